@@ -1,0 +1,40 @@
+# ikplay — the two commands of the README:
+#   make run    set everything up (a private .venv) and open the playground
+#   make test   set everything up and run the whole test suite (headless, EGL + Xvfb)
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.ikplay-installed
+
+.PHONY: run test setup lint bench clean
+
+run: $(STAMP)
+	@$(BIN)/python -m app.doctor --window
+	$(BIN)/ikplay
+
+test: $(STAMP)
+	@$(BIN)/python -m app.doctor --gl
+	$(BIN)/python -m pytest -q
+
+setup: $(STAMP)
+
+lint: $(STAMP)
+	$(BIN)/ruff check . && $(BIN)/ruff format --check .
+
+bench: $(STAMP)
+	$(BIN)/ikplay bench all --quick
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON) >/dev/null 2>&1 || { \
+	  echo "ikplay needs Python 3.11+: install it (Debian/Ubuntu: sudo apt-get install python3 python3-venv)"; exit 1; }
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' || { \
+	  echo "ikplay needs Python 3.11 or newer; $(PYTHON) is $$($(PYTHON) --version 2>&1). Set PYTHON=python3.11 (or newer)."; exit 1; }
+	@$(PYTHON) -c 'import venv, ensurepip' 2>/dev/null || { \
+	  echo "Python's venv module is missing: sudo apt-get install python3-venv"; exit 1; }
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

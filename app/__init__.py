@@ -1,0 +1,1 @@
+"""ikplay viewer application: UI, rendering and window/headless hosts."""

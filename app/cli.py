@@ -1,0 +1,75 @@
+"""The ``ikplay`` command: the playground window and its headless tools.
+
+Subcommands are resolved lazily ("module:function"), so ``ikplay bench kinematics`` never imports
+OpenGL and ``ikplay --help`` works on any machine. A subcommand whose issue has not landed yet
+says so instead of failing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+
+# name -> (module:function taking argv, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("app.main:run_window", "open the playground window (the default)"),
+    "render": ("app.render_cli:main", "render a scene headless to PNG (EGL, no display needed)"),
+    "replay": ("app.replay:main", "replay a recorded session headless, writing PNGs and a solver log"),
+    "check": ("ikcore.io.check:main", "validate a scene or URDF file and print every problem found"),
+    "bench": ("app.bench:main", "benchmarks: kinematics | solvers | analysis | viewer | all"),
+    "plot": ("app.plot:main", "headless plots: convergence | workspace"),
+}
+
+
+def _resolve(spec: str) -> Callable[[list[str]], int] | None:
+    module, func = spec.split(":")
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name and (exc.name == module or module.startswith(exc.name + ".")):
+            return None
+        raise
+    return getattr(mod, func, None)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser (subcommands parse their own arguments)."""
+    ap = argparse.ArgumentParser(
+        prog="ikplay",
+        description="An interactive playground for inverse kinematics. Without a subcommand it "
+        "opens the playground window.",
+        epilog="Run `ikplay COMMAND --help` for a command's own options.",
+    )
+    ap.add_argument("--solver", metavar="FILE", action="append", default=[],
+                    help="load your own solver from a Python file (may be repeated)")
+    ap.add_argument("scene", nargs="?", help="scene file or preset name to open in the window")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, help_text) in COMMANDS.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ikplay`` console script."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args and args[0] in COMMANDS:
+        name, rest = args[0], args[1:]
+    elif args and args[0] in ("-h", "--help"):
+        build_parser().print_help()
+        return 0
+    else:
+        name, rest = "run", args
+    fn = _resolve(COMMANDS[name][0])
+    if fn is None:
+        print(f"ikplay {name}: not yet available in this build", file=sys.stderr)
+        return 2
+    try:
+        return int(fn(rest) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,47 @@
+"""Kinematics benchmark: single FK + Jacobian (µs) and batched FK throughput.
+
+Targets (issue 2, 7-DOF arm, 2 cores): single FK + 6×7 Jacobian ≤ 30 µs median; batched FK of
+B = 10,000 configurations ≥ 1,000,000 configurations/s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import forward_kinematics, presets, site_jacobian
+from . import time_call
+
+
+def run(quick: bool = False) -> list[dict]:
+    """Measure every model; returns one row per model."""
+    rng = np.random.default_rng(0)
+    rows = []
+    models = [presets.panda(), presets.planar_chain(100), presets.humanoid()]
+    for model in models:
+        q = model.random_q(rng)
+        site = 0
+
+        def single(model=model, q=q, site=site) -> object:
+            return site_jacobian(model, forward_kinematics(model, q), site)
+
+        def fk_only(model=model, q=q) -> object:
+            return forward_kinematics(model, q)
+
+        t_single = time_call(single, repeat=200 if quick else 2000)
+        t_fk = time_call(fk_only, repeat=200 if quick else 2000)
+        B = 10_000
+        Q = model.random_q(rng, B)
+        t_batch = time_call(lambda model=model, Q=Q: forward_kinematics(model, Q), repeat=3 if quick else 10, warmup=1)
+        rows.append(
+            {
+                "model": model.name,
+                "nq": model.nq,
+                "fk_us_median": float(np.median(t_fk) * 1e6),
+                "fk_jac_us_median": float(np.median(t_single) * 1e6),
+                "fk_jac_us_p95": float(np.percentile(t_single, 95) * 1e6),
+                "batch_B": B,
+                "batch_fk_ms": float(np.median(t_batch) * 1e3),
+                "batch_configs_per_s": float(B / np.median(t_batch)),
+            }
+        )
+    return rows

@@ -1,0 +1,638 @@
+"""The immutable kinematic tree: bodies, the joints between them, sites, masses and limits.
+
+Structure (struct of arrays, one row per body). Body ``i`` hangs from ``parent[i]`` (−1 = the
+world) through its *inboard joint* ``i``; a body may have any number of children, so trees with
+several end effectors are natural. The world is implicit; several bodies may hang from it.
+
+Each joint has a placement on its inboard body, ``T_parent_joint`` (the joint frame in the
+parent's coordinates; for a body hanging from the world this is the root transform), and a
+placement on its outboard body, ``T_child_joint`` (the same joint frame in the child's
+coordinates). With ``M(q)`` the joint's own motion, expressed in the joint frame,
+
+    T_parent_child(q) = T_parent_joint · M(q) · T_child_joint⁻¹.
+
+Joint kinds and their motion ``M`` (all in the joint frame; ``a`` = unit axis):
+
+========== ===== =======================================================================
+kind       DOF   motion
+========== ===== =======================================================================
+fixed      0     identity
+revolute   1     rotation by q about ``a`` through the joint origin (the lecture's *pin*)
+prismatic  1     translation by q along ``a`` (the lecture's *prism*)
+ball       3     rotation ``exp([r])`` by the rotation vector r = q (Rodrigues)
+free       6     translation t = q[0:3] then rotation ``exp([r])``, r = q[3:6] (floating root)
+========== ===== =======================================================================
+
+Configuration layout: ``q`` is a flat float array of length :attr:`Model.nq`; joint ``i`` owns
+``q[q_start[i] : q_start[i] + q_width[i]]``, in body order. :attr:`Model.dof_names` names every
+entry (``"elbow"``, ``"shoulder.rx"``, ``"base.tx"``...). Rotation vectors are used for ball and
+free joints, so the configuration and its tangent space have the same size.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError, ModelError, ShapeError, unknown_name
+from .spatial import invert_transform, make_transform, rotation_aligning_z
+
+__all__ = ["MAX_BODIES", "JointKind", "Model", "ModelBuilder", "chain"]
+
+Array = NDArray[np.float64]
+
+#: Largest tree a model may have (guards against absurd files; 100-link chains are routine).
+MAX_BODIES = 10_000
+
+
+class JointKind(IntEnum):
+    """Kind of a body's inboard joint. The value is stored in :attr:`Model.joint_kind`."""
+
+    FIXED = 0
+    REVOLUTE = 1
+    PRISMATIC = 2
+    BALL = 3
+    FREE = 4
+
+    @property
+    def dof(self) -> int:
+        """Number of configuration entries this kind of joint owns."""
+        return _DOF[self]
+
+    @classmethod
+    def parse(cls, value: object) -> JointKind:
+        """Accept a JointKind, its name (``"revolute"``) or a lecture alias (``"pin"``)."""
+        if isinstance(value, JointKind):
+            return value
+        if isinstance(value, str):
+            key = value.strip().lower()
+            key = _ALIASES.get(key, key)
+            for kind in cls:
+                if kind.name.lower() == key:
+                    return kind
+        valid = [k.name.lower() for k in cls] + sorted(_ALIASES)
+        raise ModelError(f"unknown joint kind {value!r}; valid kinds: {', '.join(valid)}")
+
+
+_DOF = {
+    JointKind.FIXED: 0,
+    JointKind.REVOLUTE: 1,
+    JointKind.PRISMATIC: 1,
+    JointKind.BALL: 3,
+    JointKind.FREE: 6,
+}
+_ALIASES = {
+    "pin": "revolute",
+    "hinge": "revolute",
+    "continuous": "revolute",
+    "prism": "prismatic",
+    "slider": "prismatic",
+    "spherical": "ball",
+    "floating": "free",
+}
+_DOF_SUFFIXES = {
+    JointKind.BALL: ("rx", "ry", "rz"),
+    JointKind.FREE: ("tx", "ty", "tz", "rx", "ry", "rz"),
+}
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """An immutable, validated kinematic tree. Build one with :class:`ModelBuilder`.
+
+    All arrays are read-only. ``nb`` = number of bodies, ``nq`` = configuration size,
+    ``ns`` = number of sites.
+    """
+
+    name: str
+    body_names: tuple[str, ...]
+    """(nb,) unique body names, in topological order (a parent precedes its children)."""
+    joint_names: tuple[str, ...]
+    """(nb,) unique name of each body's inboard joint."""
+    parent: NDArray[np.int64]
+    """(nb,) index of each body's parent body, −1 for bodies attached to the world."""
+    joint_kind: NDArray[np.int64]
+    """(nb,) :class:`JointKind` value of each inboard joint."""
+    joint_axis: Array
+    """(nb, 3) unit axis in the joint frame (revolute/prismatic; +z for others)."""
+    T_parent_joint: Array
+    """(nb, 4, 4) inboard placement: joint frame in parent (or world) coordinates."""
+    T_child_joint: Array
+    """(nb, 4, 4) outboard placement: joint frame in the child body's coordinates."""
+    q_start: NDArray[np.int64]
+    """(nb,) first index in q of each joint's entries."""
+    q_width: NDArray[np.int64]
+    """(nb,) number of q entries of each joint (0, 1, 3 or 6)."""
+    lower: Array
+    """(nq,) lower limits (−inf where unlimited). Radians or metres per entry."""
+    upper: Array
+    """(nq,) upper limits (+inf where unlimited)."""
+    rest: Array
+    """(nq,) rest / preferred configuration (also the default start pose)."""
+    body_mass: Array
+    """(nb,) mass of each body (kg); zero for massless bodies."""
+    body_com: Array
+    """(nb, 3) centre of mass of each body, in the body's frame."""
+    site_names: tuple[str, ...]
+    """(ns,) names of sites (end effectors, markers): points with a frame on a body."""
+    site_body: NDArray[np.int64]
+    """(ns,) body index each site is attached to."""
+    T_body_site: Array
+    """(ns, 4, 4) site frame in its body's coordinates."""
+    planar: bool = False
+    """True when every motion stays in the x–z plane (the viewer then offers a 2D view)."""
+    _body_index: dict[str, int] = field(default_factory=dict, repr=False)
+    _site_index: dict[str, int] = field(default_factory=dict, repr=False)
+    _joint_index: dict[str, int] = field(default_factory=dict, repr=False)
+
+    # -- sizes ---------------------------------------------------------------------------------
+    @property
+    def nb(self) -> int:
+        """Number of bodies."""
+        return len(self.body_names)
+
+    @property
+    def nq(self) -> int:
+        """Number of configuration entries (= degrees of freedom)."""
+        return int(self.lower.shape[0])
+
+    @property
+    def ns(self) -> int:
+        """Number of sites."""
+        return len(self.site_names)
+
+    @property
+    def total_mass(self) -> float:
+        """Sum of body masses (kg)."""
+        return float(self.body_mass.sum())
+
+    # -- names -----------------------------------------------------------------------------------
+    def body_index(self, body: str | int) -> int:
+        """Index of a body given its name or index; unknown names list the valid ones."""
+        return _lookup(self._body_index, body, "body", self.nb)
+
+    def site_index(self, site: str | int) -> int:
+        """Index of a site given its name or index; unknown names list the valid ones."""
+        return _lookup(self._site_index, site, "site", self.ns)
+
+    def joint_index(self, joint: str | int) -> int:
+        """Index of a joint (= its outboard body) given its name or index."""
+        return _lookup(self._joint_index, joint, "joint", self.nb)
+
+    def joint_slice(self, joint: str | int) -> slice:
+        """The slice of q owned by a joint."""
+        j = self.joint_index(joint)
+        s = int(self.q_start[j])
+        return slice(s, s + int(self.q_width[j]))
+
+    def kind(self, joint: str | int) -> JointKind:
+        """The :class:`JointKind` of a joint."""
+        return JointKind(int(self.joint_kind[self.joint_index(joint)]))
+
+    @cached_property
+    def dof_names(self) -> tuple[str, ...]:
+        """(nq,) a name for every entry of q."""
+        names: list[str] = []
+        for j, jname in enumerate(self.joint_names):
+            kind = JointKind(int(self.joint_kind[j]))
+            if kind.dof == 1:
+                names.append(jname)
+            else:
+                names.extend(f"{jname}.{s}" for s in _DOF_SUFFIXES.get(kind, ()))
+        return tuple(names)
+
+    # -- derived structure (cached; the model is immutable) -----------------------------------------
+    @cached_property
+    def dof_joint(self) -> NDArray[np.int64]:
+        """(nq,) the joint (= body) index owning each q entry."""
+        return _readonly(np.repeat(np.arange(self.nb), self.q_width))
+
+    @cached_property
+    def dof_kind(self) -> NDArray[np.int64]:
+        """(nq,) :class:`JointKind` of the joint owning each q entry."""
+        return _readonly(self.joint_kind[self.dof_joint])
+
+    @cached_property
+    def ancestors_mask(self) -> NDArray[np.bool_]:
+        """(nb, nb) ``mask[b, j]`` is True when joint j lies on the path world → body b."""
+        m = np.zeros((self.nb, self.nb), dtype=bool)
+        for b in range(self.nb):
+            p = self.parent[b]
+            if p >= 0:
+                m[b] = m[p]
+            m[b, b] = True
+        return _readonly(m)
+
+    @cached_property
+    def dof_mask(self) -> NDArray[np.bool_]:
+        """(nb, nq) ``mask[b, k]`` is True when q entry k moves body b."""
+        return _readonly(self.ancestors_mask[:, self.dof_joint])
+
+    @cached_property
+    def children(self) -> tuple[tuple[int, ...], ...]:
+        """(nb,) children of each body."""
+        kids: list[list[int]] = [[] for _ in range(self.nb)]
+        for b, p in enumerate(self.parent):
+            if p >= 0:
+                kids[p].append(b)
+        return tuple(tuple(k) for k in kids)
+
+    @cached_property
+    def limited(self) -> NDArray[np.bool_]:
+        """(nq,) True where q has a finite lower or upper limit."""
+        return _readonly(np.isfinite(self.lower) | np.isfinite(self.upper))
+
+    # -- q helpers ---------------------------------------------------------------------------------
+    def check_q(self, q: ArrayLike, name: str = "q") -> Array:
+        """Return ``q`` as a float array of shape (nq,) or (B, nq); reject wrong shapes and NaN."""
+        arr = np.asarray(q, dtype=float)
+        if arr.ndim not in (1, 2) or arr.shape[-1] != self.nq:
+            raise ShapeError(
+                f"{name} has shape {arr.shape}; model {self.name!r} needs ({self.nq},) or "
+                f"(B, {self.nq}) — entries: {', '.join(self.dof_names) or '(none)'}"
+            )
+        if not np.all(np.isfinite(arr)):
+            bad = np.argwhere(~np.isfinite(arr))[0]
+            k = int(bad[-1])
+            raise InputError(f"{name}[{', '.join(map(str, bad))}] ({self.dof_names[k]}) is not finite")
+        return arr
+
+    def clip_to_limits(self, q: ArrayLike) -> Array:
+        """``q`` clipped into [lower, upper] (a new array)."""
+        return np.clip(np.asarray(q, dtype=float), self.lower, self.upper)
+
+    def within_limits(self, q: ArrayLike, tol: float = 1e-9) -> NDArray[np.bool_]:
+        """True (per configuration) when every entry lies within its limits (± tol)."""
+        q = np.asarray(q, dtype=float)
+        return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=-1)
+
+    def random_q(self, rng: np.random.Generator, size: int | None = None, span: float = math.pi) -> Array:
+        """Uniform random configurations within limits; unlimited entries in [−span, span]."""
+        lo = np.where(np.isfinite(self.lower), self.lower, -span)
+        hi = np.where(np.isfinite(self.upper), self.upper, span)
+        shape = (self.nq,) if size is None else (size, self.nq)
+        return rng.uniform(lo, hi, size=shape)
+
+    # -- precomputed FK factors --------------------------------------------------------------------
+    @cached_property
+    def _fk_factors(self) -> tuple[Array, Array]:
+        """``A``, ``Bm`` with ``T_parent_child = A · M_aligned(q) · Bm`` for every body.
+
+        For revolute/prismatic joints the joint frame is rotated (by C) so its axis is +z, which
+        makes their motion a plain z-rotation / z-translation: ``A = T_parent_joint · C``,
+        ``Bm = Cᵀ · T_child_joint⁻¹``.
+        """
+        A = self.T_parent_joint.copy()
+        Bm = invert_transform(self.T_child_joint)
+        for j in range(self.nb):
+            if self.joint_kind[j] in (JointKind.REVOLUTE, JointKind.PRISMATIC):
+                C = np.eye(4)
+                C[:3, :3] = rotation_aligning_z(self.joint_axis[j])
+                A[j] = A[j] @ C
+                Bm[j] = C.T @ Bm[j]
+        return _readonly(A), _readonly(Bm)
+
+    def summary(self) -> str:
+        """One line: name, bodies, DOF, sites."""
+        return f"{self.name}: {self.nb} bodies, {self.nq} DOF, {self.ns} sites"
+
+
+def _lookup(index: dict[str, int], key: str | int, kind: str, n: int) -> int:
+    if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+        if 0 <= int(key) < n:
+            return int(key)
+        raise unknown_name(kind, key, index)
+    try:
+        return index[key]  # type: ignore[index]
+    except (KeyError, TypeError):
+        raise unknown_name(kind, key, index) from None
+
+
+@dataclass
+class _BodySpec:
+    name: str
+    parent: str | None
+    joint_name: str
+    kind: JointKind
+    axis: Array
+    T_parent_joint: Array
+    T_child_joint: Array
+    lower: Array
+    upper: Array
+    rest: Array
+    mass: float
+    com: Array
+
+
+def _vec(value: ArrayLike, n: int, what: str) -> Array:
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what} must be {n} numbers, got {value!r}") from None
+    if arr.shape != (n,):
+        raise ModelError(f"{what} must have {n} entries, got {arr.shape[0]}")
+    return arr
+
+
+def _transform(value: ArrayLike | None, what: str) -> Array:
+    if value is None:
+        return np.eye(4)
+    try:
+        T = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what} must be a 4x4 transform, got {value!r}") from None
+    if T.shape != (4, 4):
+        raise ModelError(f"{what} must be a 4x4 transform, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ModelError(f"{what} has non-finite entries (NaN or inf)")
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ModelError(f"{what} rotation part is not a proper rotation (orthonormal, det +1)")
+    if not np.allclose(T[3], [0, 0, 0, 1]):
+        raise ModelError(f"{what} last row must be [0, 0, 0, 1]")
+    return T
+
+
+class ModelBuilder:
+    """Collects bodies, joints and sites, then validates and freezes them into a :class:`Model`.
+
+    Example — the lecture's 2-segment arm (Z-up, angles from the z axis, pins along y)::
+
+        b = ModelBuilder("two_link")
+        b.add_body("upper", None, "revolute", axis=(0, 1, 0), mass=1.0, com=(0, 0, 0.5))
+        b.add_body("lower", "upper", "revolute", axis=(0, 1, 0), origin=(0, 0, 1.0))
+        b.add_site("tip", "lower", position=(0, 0, 1.0))
+        model = b.build()
+    """
+
+    def __init__(self, name: str = "model") -> None:
+        self.name = str(name)
+        self._bodies: list[_BodySpec] = []
+        self._sites: list[tuple[str, str, Array]] = []
+        self._planar = False
+
+    def add_body(
+        self,
+        name: str,
+        parent: str | None,
+        kind: JointKind | str = JointKind.REVOLUTE,
+        *,
+        axis: ArrayLike = (0.0, 0.0, 1.0),
+        origin: ArrayLike = (0.0, 0.0, 0.0),
+        rpy: ArrayLike | None = None,
+        T_parent_joint: ArrayLike | None = None,
+        T_child_joint: ArrayLike | None = None,
+        lower: ArrayLike | float | None = None,
+        upper: ArrayLike | float | None = None,
+        rest: ArrayLike | float | None = None,
+        mass: float = 0.0,
+        com: ArrayLike = (0.0, 0.0, 0.0),
+        joint_name: str | None = None,
+    ) -> ModelBuilder:
+        """Add a body hanging from ``parent`` (None = the world) through a joint of ``kind``.
+
+        The inboard placement is ``T_parent_joint`` if given, else built from ``origin`` (xyz in
+        the parent frame) and ``rpy`` (URDF roll-pitch-yaw). ``T_child_joint`` (default
+        identity) is the joint frame in the new body's coordinates. ``lower``/``upper``/``rest``
+        are per DOF of the joint (scalars broadcast); omitted limits are unlimited.
+        """
+        kind = JointKind.parse(kind)
+        where = f"body {name!r}"
+        if not isinstance(name, str) or not name:
+            raise ModelError(f"body name must be a non-empty string, got {name!r}")
+        if T_parent_joint is None:
+            o = _vec(origin, 3, f"{where}: origin")
+            r = None if rpy is None else _vec(rpy, 3, f"{where}: rpy")
+            if not np.all(np.isfinite(o)) or (r is not None and not np.all(np.isfinite(r))):
+                raise ModelError(f"{where}: joint origin / rpy has NaN or inf entries")
+            Tp = make_transform(o, r)
+        else:
+            Tp = _transform(T_parent_joint, f"{where}: T_parent_joint")
+        Tc = _transform(T_child_joint, f"{where}: T_child_joint")
+        ax = _vec(axis, 3, f"{where}: joint axis")
+        if kind in (JointKind.REVOLUTE, JointKind.PRISMATIC):
+            norm = float(np.linalg.norm(ax))
+            if not np.all(np.isfinite(ax)) or norm < 1e-9:
+                raise ModelError(
+                    f"{where}: joint axis {ax.tolist()} must be finite and non-zero "
+                    "(e.g. (0, 0, 1) for a pin about z)"
+                )
+            ax = ax / norm
+        else:
+            ax = np.array([0.0, 0.0, 1.0])
+        n = kind.dof
+        lo = self._per_dof(lower, n, -np.inf, f"{where}: lower limit")
+        hi = self._per_dof(upper, n, np.inf, f"{where}: upper limit")
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
+            raise ModelError(f"{where}: limits must not be NaN (use ±inf for unlimited)")
+        if np.any(lo > hi):
+            raise ModelError(f"{where}: lower limit {lo.tolist()} exceeds upper limit {hi.tolist()}")
+        if rest is None:
+            rs = np.clip(np.zeros(n), lo, hi)
+        else:
+            rs = self._per_dof(rest, n, 0.0, f"{where}: rest value")
+            if not np.all(np.isfinite(rs)):
+                raise ModelError(f"{where}: rest value {rs.tolist()} must be finite")
+            if np.any(rs < lo - 1e-12) or np.any(rs > hi + 1e-12):
+                raise ModelError(
+                    f"{where}: rest value {rs.tolist()} lies outside [{lo.tolist()}, {hi.tolist()}]"
+                )
+        m = float(mass)
+        if not math.isfinite(m) or m < 0:
+            raise ModelError(f"{where}: mass {mass!r} must be finite and >= 0")
+        c = _vec(com, 3, f"{where}: com")
+        if not np.all(np.isfinite(c)):
+            raise ModelError(f"{where}: com {c.tolist()} must be finite")
+        self._bodies.append(_BodySpec(name, parent, joint_name or name, kind, ax, Tp, Tc, lo, hi, rs, m, c))
+        if len(self._bodies) > MAX_BODIES:
+            raise ModelError(f"model {self.name!r} has more than {MAX_BODIES} bodies")
+        return self
+
+    def add_site(
+        self,
+        name: str,
+        body: str,
+        *,
+        position: ArrayLike = (0.0, 0.0, 0.0),
+        rpy: ArrayLike | None = None,
+        T_body_site: ArrayLike | None = None,
+    ) -> ModelBuilder:
+        """Add a named point with a frame (an end effector / marker) on ``body``."""
+        if T_body_site is None:
+            p = _vec(position, 3, f"site {name!r}: position")
+            if not np.all(np.isfinite(p)):
+                raise ModelError(f"site {name!r}: position {p.tolist()} must be finite")
+            T = make_transform(p, None if rpy is None else _vec(rpy, 3, f"site {name!r}: rpy"))
+        else:
+            T = _transform(T_body_site, f"site {name!r}: T_body_site")
+        self._sites.append((name, body, T))
+        return self
+
+    def set_planar(self, planar: bool = True) -> ModelBuilder:
+        """Mark the model as planar in the x–z plane (a hint for the viewer's 2D view)."""
+        self._planar = bool(planar)
+        return self
+
+    @staticmethod
+    def _per_dof(value: ArrayLike | float | None, n: int, default: float, what: str) -> Array:
+        if value is None:
+            return np.full(n, default)
+        try:
+            arr = np.asarray(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ModelError(f"{what} must be a number or {n} numbers, got {value!r}") from None
+        if arr.size == 1:
+            return np.full(n, float(arr[0]))
+        if arr.shape != (n,):
+            raise ModelError(f"{what} needs {n} entries (one per DOF), got {arr.size}")
+        return arr
+
+    def build(self) -> Model:
+        """Validate (names, parents, cycles) and return the immutable :class:`Model`."""
+        specs = self._bodies
+        if not specs:
+            raise ModelError(f"model {self.name!r} has no bodies; add at least one with add_body()")
+        by_name: dict[str, int] = {}
+        for i, s in enumerate(specs):
+            if s.name in by_name:
+                raise ModelError(f"duplicate body name {s.name!r}; body names must be unique")
+            by_name[s.name] = i
+        jnames: set[str] = set()
+        for s in specs:
+            if s.joint_name in jnames:
+                raise ModelError(f"duplicate joint name {s.joint_name!r} (body {s.name!r})")
+            jnames.add(s.joint_name)
+        for s in specs:
+            if s.parent is not None and s.parent not in by_name:
+                raise ModelError(
+                    f"body {s.name!r}: unknown parent {s.parent!r}; known bodies: "
+                    f"{', '.join(sorted(by_name))} (use None for the world)"
+                )
+            if s.kind == JointKind.FREE and s.parent is not None:
+                raise ModelError(f"body {s.name!r}: a free joint may only attach a body to the world")
+        # topological order (parents first), detecting cycles
+        order: list[int] = []
+        state = [0] * len(specs)  # 0 new, 1 visiting, 2 done
+        for start in range(len(specs)):
+            path: list[int] = []
+            i: int | None = start
+            while i is not None and state[i] == 0:
+                state[i] = 1
+                path.append(i)
+                p = specs[i].parent
+                i = None if p is None else by_name[p]
+                if i is not None and state[i] == 1:
+                    cyc = " -> ".join(specs[k].name for k in [*path[path.index(i):], i])
+                    raise ModelError(f"the bodies form a cycle ({cyc}); a kinematic tree needs none")
+            for k in reversed(path):
+                state[k] = 2
+                order.append(k)
+        specs = [specs[k] for k in order]
+        index = {s.name: i for i, s in enumerate(specs)}
+        nb = len(specs)
+        parent = np.array([-1 if s.parent is None else index[s.parent] for s in specs], dtype=np.int64)
+        kinds = np.array([int(s.kind) for s in specs], dtype=np.int64)
+        widths = np.array([s.kind.dof for s in specs], dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(widths)[:-1]]).astype(np.int64)
+        site_names = [n for n, _, _ in self._sites]
+        if len(set(site_names)) != len(site_names):
+            dup = next(n for n in site_names if site_names.count(n) > 1)
+            raise ModelError(f"duplicate site name {dup!r}; site names must be unique")
+        site_body = []
+        for sname, body, _ in self._sites:
+            if body not in index:
+                raise ModelError(
+                    f"site {sname!r}: unknown body {body!r}; known bodies: {', '.join(sorted(index))}"
+                )
+            site_body.append(index[body])
+        T_sites = np.array([T for _, _, T in self._sites]).reshape(-1, 4, 4)
+        def cat(xs):
+            return np.concatenate(xs) if xs else np.zeros(0)
+        model = Model(
+            name=self.name,
+            body_names=tuple(s.name for s in specs),
+            joint_names=tuple(s.joint_name for s in specs),
+            parent=_readonly(parent),
+            joint_kind=_readonly(kinds),
+            joint_axis=_readonly(np.array([s.axis for s in specs]).reshape(nb, 3)),
+            T_parent_joint=_readonly(np.array([s.T_parent_joint for s in specs])),
+            T_child_joint=_readonly(np.array([s.T_child_joint for s in specs])),
+            q_start=_readonly(starts),
+            q_width=_readonly(widths),
+            lower=_readonly(cat([s.lower for s in specs])),
+            upper=_readonly(cat([s.upper for s in specs])),
+            rest=_readonly(cat([s.rest for s in specs])),
+            body_mass=_readonly(np.array([s.mass for s in specs])),
+            body_com=_readonly(np.array([s.com for s in specs]).reshape(nb, 3)),
+            site_names=tuple(site_names),
+            site_body=_readonly(np.array(site_body, dtype=np.int64)),
+            T_body_site=_readonly(T_sites),
+            planar=self._planar,
+            _body_index=index,
+            _site_index={n: i for i, n in enumerate(site_names)},
+            _joint_index={s.joint_name: i for i, s in enumerate(specs)},
+        )
+        return model
+
+
+def chain(
+    name: str,
+    lengths: Sequence[float],
+    *,
+    axis: ArrayLike = (0.0, 1.0, 0.0),
+    lower: float | None = None,
+    upper: float | None = None,
+    masses: Sequence[float] | None = None,
+    site: str = "tip",
+) -> Model:
+    """A serial chain of revolute joints with links along +z (the lecture's arm generalised).
+
+    Joint i sits at the end of link i−1; every joint turns about ``axis`` (default +y, so the
+    chain moves in the x–z plane with angles measured from the z axis). Link masses default to
+    the lengths (uniform rods), centred on each link. A site ``site`` marks the tip.
+    """
+    b = ModelBuilder(name)
+    prev: str | None = None
+    prev_len = 0.0
+    if len(lengths) == 0:
+        raise ModelError("chain needs at least one link length")
+    for i, length in enumerate(lengths):
+        L = float(length)
+        if not math.isfinite(L) or L < 0:
+            raise ModelError(f"chain {name!r}: link {i} length {length!r} must be finite and >= 0")
+        m = L if masses is None else float(masses[i])
+        b.add_body(
+            f"link{i + 1}",
+            prev,
+            JointKind.REVOLUTE,
+            axis=axis,
+            origin=(0.0, 0.0, prev_len),
+            lower=lower,
+            upper=upper,
+            mass=m,
+            com=(0.0, 0.0, L / 2),
+            joint_name=f"joint{i + 1}",
+        )
+        prev, prev_len = f"link{i + 1}", L
+    assert prev is not None
+    b.add_site(site, prev, position=(0.0, 0.0, prev_len))
+    ax = np.asarray(axis, dtype=float)
+    b.set_planar(
+        bool(
+            np.allclose(ax / np.linalg.norm(ax), [0, 1, 0])
+            or np.allclose(ax / np.linalg.norm(ax), [0, -1, 0])
+        )
+    )
+    return b.build()

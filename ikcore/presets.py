@@ -1,0 +1,311 @@
+"""Classroom models built in code: the lecture's arm, planar chains, real robot arms.
+
+These are the kinematic models; the scene files in ``assets/`` (targets, solver, camera) refer to
+them. Every function returns a fresh immutable :class:`~ikcore.model.Model`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .dh import DHRow, model_from_dh
+from .model import JointKind, Model, ModelBuilder, chain
+from .spatial import make_transform
+
+__all__ = [
+    "PANDA_LOWER",
+    "PANDA_UPPER",
+    "ball_arm",
+    "humanoid",
+    "panda",
+    "planar_chain",
+    "telescoping_arm",
+    "three_link_planar",
+    "two_link_arm",
+    "ur5",
+]
+
+#: Franka Emika Panda joint limits (rad), from Franka's published robot specification.
+PANDA_LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+PANDA_UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+
+
+def two_link_arm(l1: float = 1.0, l2: float = 1.0) -> Model:
+    """The lecture's 2-segment arm: Z-up, in the x–z plane, angles measured from the z axis.
+
+    Pins turn about +y, so with θ1 = q[0] (shoulder) and θ2 = q[1] (elbow) the tip is at
+    ``p_x = l1 sin θ1 + l2 sin(θ1 + θ2)``, ``p_z = l1 cos θ1 + l2 cos(θ1 + θ2)``. Site: "tip".
+    """
+    return chain("two_link_arm", [l1, l2], axis=(0.0, 1.0, 0.0))
+
+
+def three_link_planar(lengths: tuple[float, float, float] = (1.0, 0.8, 0.5)) -> Model:
+    """A 3-link planar arm in the x–z plane (same convention as :func:`two_link_arm`)."""
+    return chain("three_link_planar", list(lengths), axis=(0.0, 1.0, 0.0))
+
+
+def planar_chain(n: int = 10, length: float = 1.0, name: str | None = None) -> Model:
+    """An n-link planar chain of equal links (FABRIK's classic case; 100 links for stress)."""
+    return chain(name or f"chain{n}", [length] * n, axis=(0.0, 1.0, 0.0))
+
+
+def panda() -> Model:
+    """A Franka-Panda-like 7-DOF arm: Franka's published modified-DH parameters and limits.
+
+    Site "flange" at Tz(0.107) from frame 7 (at q = 0 it is at (0.088, 0, 0.926) m).
+    """
+    p2 = math.pi / 2
+    table = [
+        (0.0, 0.0, 0.333),
+        (0.0, -p2, 0.0),
+        (0.0, p2, 0.316),
+        (0.0825, p2, 0.0),
+        (-0.0825, -p2, 0.384),
+        (0.0, p2, 0.0),
+        (0.088, p2, 0.0),
+    ]
+    rows = [
+        DHRow(
+            a=a,
+            alpha=al,
+            d=d,
+            lower=float(PANDA_LOWER[i]),
+            upper=float(PANDA_UPPER[i]),
+            name=f"panda_link{i + 1}",
+        )
+        for i, (a, al, d) in enumerate(table)
+    ]
+    return model_from_dh(
+        "panda", rows, convention="modified", tool=make_transform((0, 0, 0.107)), site="flange"
+    )
+
+
+def ur5() -> Model:
+    """A UR5-like 6-DOF industrial arm from Universal Robots' published standard DH table."""
+    p2 = math.pi / 2
+    table = [
+        (0.0, p2, 0.089159),
+        (-0.425, 0.0, 0.0),
+        (-0.39225, 0.0, 0.0),
+        (0.0, p2, 0.10915),
+        (0.0, -p2, 0.09465),
+        (0.0, 0.0, 0.0823),
+    ]
+    lim = 2 * math.pi
+    rows = [
+        DHRow(a=a, alpha=al, d=d, lower=-lim, upper=lim, name=f"ur5_link{i + 1}")
+        for i, (a, al, d) in enumerate(table)
+    ]
+    return model_from_dh("ur5", rows, convention="standard", site="tool")
+
+
+def ball_arm(upper: float = 0.35, fore: float = 0.3, hand: float = 0.1) -> Model:
+    """Shoulder (ball) – elbow (pin) – wrist (ball): a 7-DOF human-like arm hanging along −z."""
+    b = ModelBuilder("ball_arm")
+    b.add_body(
+        "upper_arm",
+        None,
+        JointKind.BALL,
+        origin=(0, 0, 1.2),
+        lower=-2.0,
+        upper=2.0,
+        mass=2.0,
+        com=(0, 0, -upper / 2),
+    )
+    b.add_body(
+        "forearm",
+        "upper_arm",
+        JointKind.REVOLUTE,
+        axis=(0, 1, 0),
+        origin=(0, 0, -upper),
+        lower=-2.6,
+        upper=0.0,
+        mass=1.2,
+        com=(0, 0, -fore / 2),
+        joint_name="elbow",
+    )
+    b.add_body(
+        "hand",
+        "forearm",
+        JointKind.BALL,
+        origin=(0, 0, -fore),
+        lower=-1.0,
+        upper=1.0,
+        mass=0.4,
+        com=(0, 0, -hand / 2),
+        joint_name="wrist",
+    )
+    b.add_site("palm", "hand", position=(0, 0, -hand))
+    return b.build()
+
+
+def telescoping_arm() -> Model:
+    """A pin–prism–pin–prism arm: two telescoping segments (prismatic limits 0.2–1.0 m)."""
+    b = ModelBuilder("telescoping_arm")
+    b.add_body(
+        "base_link",
+        None,
+        JointKind.REVOLUTE,
+        axis=(0, 1, 0),
+        mass=0.5,
+        com=(0, 0, 0.25),
+        joint_name="shoulder",
+    )
+    b.add_body(
+        "boom",
+        "base_link",
+        JointKind.PRISMATIC,
+        axis=(0, 0, 1),
+        origin=(0, 0, 0.5),
+        lower=0.0,
+        upper=0.8,
+        mass=0.4,
+        com=(0, 0, 0.2),
+        joint_name="extend1",
+    )
+    b.add_body(
+        "fore",
+        "boom",
+        JointKind.REVOLUTE,
+        axis=(0, 1, 0),
+        origin=(0, 0, 0.4),
+        lower=-2.5,
+        upper=2.5,
+        mass=0.3,
+        com=(0, 0, 0.2),
+        joint_name="elbow",
+    )
+    b.add_body(
+        "tip_slide",
+        "fore",
+        JointKind.PRISMATIC,
+        axis=(0, 0, 1),
+        origin=(0, 0, 0.4),
+        lower=0.0,
+        upper=0.6,
+        mass=0.2,
+        com=(0, 0, 0.1),
+        joint_name="extend2",
+    )
+    b.add_site("tip", "tip_slide", position=(0, 0, 0.2))
+    b.set_planar()
+    return b.build()
+
+
+def humanoid() -> Model:
+    """A humanoid-like tree: free pelvis, spine (ball), head, two arms (ball–pin–ball), two legs
+    (ball hip, pin knee, ball ankle). 6 + 3 + 3 + 2·7 + 2·7 = 40 DOF. Sites: hands, feet, head.
+
+    Standing at q = rest, Z-up, feet on z = 0, facing +x. Masses roughly follow human segment
+    proportions for a 70 kg figure (for centre-of-mass goals).
+    """
+    b = ModelBuilder("humanoid")
+    hip_h = 0.93
+    b.add_body(
+        "pelvis",
+        None,
+        JointKind.FREE,
+        origin=(0, 0, hip_h),
+        mass=11.0,
+        com=(0, 0, 0.05),
+        lower=[-3, -3, -3, -math.pi, -math.pi, -math.pi],
+        upper=[3, 3, 3, math.pi, math.pi, math.pi],
+        joint_name="root",
+    )
+    b.add_body(
+        "torso",
+        "pelvis",
+        JointKind.BALL,
+        origin=(0, 0, 0.1),
+        lower=-0.6,
+        upper=0.6,
+        mass=26.0,
+        com=(0, 0, 0.22),
+        joint_name="spine",
+    )
+    b.add_body(
+        "head",
+        "torso",
+        JointKind.BALL,
+        origin=(0, 0, 0.5),
+        lower=-0.8,
+        upper=0.8,
+        mass=5.0,
+        com=(0, 0, 0.1),
+        joint_name="neck",
+    )
+    b.add_site("head_top", "head", position=(0, 0, 0.22))
+    for side, sy in (("l", 1.0), ("r", -1.0)):
+        b.add_body(
+            f"{side}_upper_arm",
+            "torso",
+            JointKind.BALL,
+            origin=(0, sy * 0.2, 0.45),
+            lower=[-2.5, -2.5, -2.5],
+            upper=[2.5, 2.5, 2.5],
+            mass=2.0,
+            com=(0, 0, -0.14),
+            joint_name=f"{side}_shoulder",
+        )
+        b.add_body(
+            f"{side}_forearm",
+            f"{side}_upper_arm",
+            JointKind.REVOLUTE,
+            axis=(0, 1, 0),
+            origin=(0, 0, -0.29),
+            lower=-2.6,
+            upper=0.0,
+            mass=1.2,
+            com=(0, 0, -0.12),
+            joint_name=f"{side}_elbow",
+        )
+        b.add_body(
+            f"{side}_hand",
+            f"{side}_forearm",
+            JointKind.BALL,
+            origin=(0, 0, -0.26),
+            lower=-1.0,
+            upper=1.0,
+            mass=0.5,
+            com=(0, 0, -0.06),
+            joint_name=f"{side}_wrist",
+        )
+        b.add_site(f"{side}_palm", f"{side}_hand", position=(0, 0, -0.1))
+        b.add_body(
+            f"{side}_thigh",
+            "pelvis",
+            JointKind.BALL,
+            origin=(0, sy * 0.1, -0.05),
+            lower=[-1.0, -1.8, -1.0],
+            upper=[1.0, 1.2, 1.0],
+            mass=7.0,
+            com=(0, 0, -0.2),
+            joint_name=f"{side}_hip",
+        )
+        b.add_body(
+            f"{side}_shin",
+            f"{side}_thigh",
+            JointKind.REVOLUTE,
+            axis=(0, 1, 0),
+            origin=(0, 0, -0.42),
+            lower=0.0,
+            upper=2.5,
+            mass=3.5,
+            com=(0, 0, -0.2),
+            joint_name=f"{side}_knee",
+        )
+        b.add_body(
+            f"{side}_foot",
+            f"{side}_shin",
+            JointKind.BALL,
+            origin=(0, 0, -0.40),
+            lower=-0.8,
+            upper=0.8,
+            mass=1.0,
+            com=(0.05, 0, -0.04),
+            joint_name=f"{side}_ankle",
+        )
+        b.add_site(f"{side}_sole", f"{side}_foot", position=(0.0, 0, -0.06))
+    return b.build()

@@ -1,0 +1,233 @@
+"""Rotations, rigid transforms, exponential / log maps and pose errors — one convention.
+
+Conventions (used everywhere in ikcore):
+
+* World frame is right-handed and **Z-up**. Lengths in metres (or any consistent unit), angles in
+  radians.
+* A rigid transform is a 4×4 homogeneous matrix ``T_a_b`` that maps coordinates in frame *b* to
+  frame *a*: ``x_a = T_a_b @ x_b``. Transforms compose left to right along the hierarchy:
+  ``T_world_c = T_world_b @ T_b_c``.
+* A rotation vector ``r`` (shape (3,)) encodes the rotation by angle ``|r|`` about ``r/|r|``;
+  ``exp_so3(r) = I + sinθ/θ [r] + (1 − cosθ)/θ² [r]²`` (Rodrigues).
+* Orientation error between a target and a current rotation is the *world-frame* rotation vector
+  ``log(R_target @ R_current.T)``: rotating the current frame by it about the world axes gives
+  the target. It is what a world-frame angular velocity integrates to, so it pairs with the
+  angular rows of the geometric Jacobian.
+* Pose error is the 6-vector ``[p_target − p_current, log(R_target R_currentᵀ)]`` — linear first,
+  angular second, matching the Jacobian's row order ``[v; ω]``.
+
+All functions accept leading batch dimensions (``...``) and never modify their inputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "exp_so3",
+    "invert_transform",
+    "left_jacobian_so3",
+    "log_so3",
+    "make_transform",
+    "matrix_to_rpy",
+    "pose_error",
+    "rot_x",
+    "rot_y",
+    "rot_z",
+    "rotation_aligning_z",
+    "rotation_error",
+    "rpy_to_matrix",
+    "skew",
+    "wrap_rotation_vector",
+]
+
+Array = NDArray[np.float64]
+
+_SMALL = 1e-6
+
+
+def skew(v: ArrayLike) -> Array:
+    """Cross-product matrix ``[v]`` with ``[v] @ x == cross(v, x)``. ``(..., 3) -> (..., 3, 3)``."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros((*v.shape, 3))
+    out[..., 0, 1] = -v[..., 2]
+    out[..., 0, 2] = v[..., 1]
+    out[..., 1, 0] = v[..., 2]
+    out[..., 1, 2] = -v[..., 0]
+    out[..., 2, 0] = -v[..., 1]
+    out[..., 2, 1] = v[..., 0]
+    return out
+
+
+def _rodrigues_coefficients(theta: Array) -> tuple[Array, Array, Array]:
+    """``a = sinθ/θ``, ``b = (1−cosθ)/θ²``, ``c = (θ − sinθ)/θ³`` with series near θ = 0."""
+    small = theta < _SMALL
+    t = np.where(small, 1.0, theta)
+    t2 = t * t
+    th2 = theta * theta
+    a = np.where(small, 1.0 - th2 / 6.0, np.sin(t) / t)
+    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(t)) / t2)
+    c = np.where(small, 1.0 / 6.0 - th2 / 120.0, (t - np.sin(t)) / (t2 * t))
+    return a, b, c
+
+
+def exp_so3(r: ArrayLike) -> Array:
+    """Rotation matrix of rotation vector(s) ``r``: ``(..., 3) -> (..., 3, 3)`` (Rodrigues)."""
+    r = np.asarray(r, dtype=float)
+    theta = np.sqrt(np.sum(r * r, axis=-1))
+    a, b, _ = _rodrigues_coefficients(theta)
+    K = skew(r)
+    return np.eye(3) + a[..., None, None] * K + b[..., None, None] * (K @ K)
+
+
+def left_jacobian_so3(r: ArrayLike) -> Array:
+    """Left Jacobian ``J_l(r)`` of SO(3): ``d/dt exp([r]) = [J_l(r) ṙ]× exp([r])``.
+
+    ``J_l(r) = I + (1 − cosθ)/θ² [r] + (θ − sinθ)/θ³ [r]²``; shape ``(..., 3) -> (..., 3, 3)``.
+    It maps the rate of a rotation vector to the angular velocity it produces, expressed in the
+    frame the rotation is applied in. At r = 0 it is the identity (the small-angle form).
+    """
+    r = np.asarray(r, dtype=float)
+    theta = np.sqrt(np.sum(r * r, axis=-1))
+    _, b, c = _rodrigues_coefficients(theta)
+    K = skew(r)
+    return np.eye(3) + b[..., None, None] * K + c[..., None, None] * (K @ K)
+
+
+def log_so3(R: ArrayLike) -> Array:
+    """Rotation vector of rotation matrix(es): ``(..., 3, 3) -> (..., 3)``, angle in [0, π].
+
+    Robust at both ends: near θ = 0 it uses the first-order series, near θ = π it recovers the
+    axis from the symmetric part ``(R + Rᵀ)/2 = I + (1 − cosθ) n nᵀ`` (largest diagonal entry).
+    """
+    R = np.asarray(R, dtype=float)
+    tr = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
+    cos_t = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
+    theta = np.arccos(cos_t)
+    vee = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        axis=-1,
+    )
+    sin_t = np.sin(theta)
+    small = theta < 1e-4
+    safe_sin = np.where(small, 1.0, sin_t)
+    scale = np.where(small, 0.5 + theta * theta / 12.0, theta / (2.0 * safe_sin))
+    out = scale[..., None] * vee
+    near_pi = theta > np.pi - 1e-3
+    if np.any(near_pi):
+        # (R + Rᵀ)/2 = cosθ I + (1 − cosθ) n nᵀ  →  n nᵀ = (S − cosθ I) / (1 − cosθ)
+        S = 0.5 * (R + np.swapaxes(R, -1, -2))
+        nnT = (S - cos_t[..., None, None] * np.eye(3)) / np.maximum(1.0 - cos_t, 1e-12)[..., None, None]
+        diag = np.stack([nnT[..., 0, 0], nnT[..., 1, 1], nnT[..., 2, 2]], axis=-1)
+        k = np.argmax(diag, axis=-1)
+        col = np.take_along_axis(nnT, k[..., None, None], axis=-1)[..., 0]
+        n = col / np.sqrt(np.maximum(np.take_along_axis(diag, k[..., None], axis=-1), 1e-300))
+        # the sign of n is undetermined at exactly π; near it, follow the antisymmetric part
+        sign = np.where(np.sum(n * vee, axis=-1) < 0.0, -1.0, 1.0)
+        out = np.where(near_pi[..., None], (sign * theta)[..., None] * n, out)
+    return out
+
+
+def wrap_rotation_vector(r: ArrayLike) -> Array:
+    """Equivalent rotation vector with angle in [0, π] (same rotation, shortest form)."""
+    r = np.asarray(r, dtype=float)
+    theta = np.linalg.norm(r, axis=-1, keepdims=True)
+    needs = theta > np.pi
+    if not np.any(needs):
+        return r.copy()
+    return np.where(needs, log_so3(exp_so3(r)), r)
+
+
+def rot_x(angle: ArrayLike) -> Array:
+    """Rotation about +x by ``angle`` (radians): ``(...) -> (..., 3, 3)``."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([o, z, z, z, c, -s, z, s, c], axis=-1).reshape((*a.shape, 3, 3))
+
+
+def rot_y(angle: ArrayLike) -> Array:
+    """Rotation about +y by ``angle``: maps +z towards +x (the lecture's arm plane)."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, z, s, z, o, z, -s, z, c], axis=-1).reshape((*a.shape, 3, 3))
+
+
+def rot_z(angle: ArrayLike) -> Array:
+    """Rotation about +z by ``angle``."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, -s, z, s, c, z, z, z, o], axis=-1).reshape((*a.shape, 3, 3))
+
+
+def rpy_to_matrix(rpy: ArrayLike) -> Array:
+    """URDF roll-pitch-yaw (fixed axes x, y, z): ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
+    rpy = np.asarray(rpy, dtype=float)
+    return rot_z(rpy[..., 2]) @ rot_y(rpy[..., 1]) @ rot_x(rpy[..., 0])
+
+
+def matrix_to_rpy(R: ArrayLike) -> Array:
+    """Inverse of :func:`rpy_to_matrix` (pitch in [−π/2, π/2]); ``(..., 3, 3) -> (..., 3)``."""
+    R = np.asarray(R, dtype=float)
+    pitch = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
+    roll = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    yaw = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    gimbal = np.abs(R[..., 2, 0]) > 1.0 - 1e-12
+    roll = np.where(gimbal, 0.0, roll)
+    yaw = np.where(gimbal, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), yaw)
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def make_transform(
+    xyz: ArrayLike = (0.0, 0.0, 0.0),
+    rpy: ArrayLike | None = None,
+    R: ArrayLike | None = None,
+) -> Array:
+    """4×4 transform from a translation and either URDF ``rpy`` angles or a rotation matrix."""
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = np.asarray(R, dtype=float)
+    elif rpy is not None:
+        T[:3, :3] = rpy_to_matrix(rpy)
+    T[:3, 3] = np.asarray(xyz, dtype=float)
+    return T
+
+
+def invert_transform(T: ArrayLike) -> Array:
+    """Inverse of rigid transform(s) ``(..., 4, 4)``: ``[Rᵀ, −Rᵀ p]``."""
+    T = np.asarray(T, dtype=float)
+    out = np.zeros_like(T)
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    out[..., :3, :3] = Rt
+    out[..., :3, 3] = -(Rt @ T[..., :3, 3, None])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def rotation_aligning_z(axis: ArrayLike) -> Array:
+    """A rotation ``C`` with ``C @ [0, 0, 1] = axis/|axis|`` (any such rotation; deterministic)."""
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, a)
+    x /= np.linalg.norm(x)
+    y = np.cross(a, x)
+    return np.stack([x, y, a], axis=1)
+
+
+def rotation_error(R_target: ArrayLike, R_current: ArrayLike) -> Array:
+    """World-frame orientation error ``log(R_target @ R_currentᵀ)``: ``(..., 3, 3) x2 -> (..., 3)``."""
+    Rt = np.asarray(R_target, dtype=float)
+    Rc = np.asarray(R_current, dtype=float)
+    return log_so3(Rt @ np.swapaxes(Rc, -1, -2))
+
+
+def pose_error(T_target: ArrayLike, T_current: ArrayLike) -> Array:
+    """6-vector ``[p_t − p_c, log(R_t R_cᵀ)]`` of two transforms ``(..., 4, 4)`` → ``(..., 6)``."""
+    Tt = np.asarray(T_target, dtype=float)
+    Tc = np.asarray(T_current, dtype=float)
+    dp = Tt[..., :3, 3] - Tc[..., :3, 3]
+    return np.concatenate([dp, rotation_error(Tt[..., :3, :3], Tc[..., :3, :3])], axis=-1)
