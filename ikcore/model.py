@@ -534,7 +534,7 @@ class ModelBuilder:
                 p = specs[i].parent
                 i = None if p is None else by_name[p]
                 if i is not None and state[i] == 1:
-                    cyc = " -> ".join(specs[k].name for k in [*path[path.index(i):], i])
+                    cyc = " -> ".join(specs[k].name for k in [*path[path.index(i) :], i])
                     raise ModelError(f"the bodies form a cycle ({cyc}); a kinematic tree needs none")
             for k in reversed(path):
                 state[k] = 2
@@ -558,8 +558,10 @@ class ModelBuilder:
                 )
             site_body.append(index[body])
         T_sites = np.array([T for _, _, T in self._sites]).reshape(-1, 4, 4)
+
         def cat(xs):
             return np.concatenate(xs) if xs else np.zeros(0)
+
         model = Model(
             name=self.name,
             body_names=tuple(s.name for s in specs),

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["time_call", "print_table", "write_json", "machine_info"]
+__all__ = ["machine_info", "print_table", "time_call", "write_json"]
 
 
 def time_call(fn: Callable[[], object], *, repeat: int = 200, warmup: int = 20) -> np.ndarray:
@@ -64,4 +64,6 @@ def machine_info() -> dict:
 
 def write_json(path: str | Path, name: str, rows: Sequence[dict]) -> None:
     """Write ``{"benchmark": name, "machine": ..., "rows": rows}`` to ``path``."""
-    Path(path).write_text(json.dumps({"benchmark": name, "machine": machine_info(), "rows": list(rows)}, indent=2))
+    Path(path).write_text(
+        json.dumps({"benchmark": name, "machine": machine_info(), "rows": list(rows)}, indent=2)
+    )

@@ -31,7 +31,9 @@ def run(quick: bool = False) -> list[dict]:
         t_fk = time_call(fk_only, repeat=200 if quick else 2000)
         B = 10_000
         Q = model.random_q(rng, B)
-        t_batch = time_call(lambda model=model, Q=Q: forward_kinematics(model, Q), repeat=3 if quick else 10, warmup=1)
+        t_batch = time_call(
+            lambda model=model, Q=Q: forward_kinematics(model, Q), repeat=3 if quick else 10, warmup=1
+        )
         rows.append(
             {
                 "model": model.name,

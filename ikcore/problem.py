@@ -1,0 +1,462 @@
+"""IK problems and results: goals, the problem, the status of a solve and its report.
+
+A :class:`Problem` is a model plus one or more :class:`Goal`\\ s, whether joint limits apply,
+tolerances and an iteration / time budget. Every solver takes a problem and a start
+configuration and returns a :class:`SolveResult` whose :class:`Status` tells honestly what
+happened.
+
+Goal error conventions (``e = desired − current``, so a step ``dq = J⁺ e`` reduces it):
+
+============== ===== ====================================================================
+kind           rows  error e and Jacobian J (rows of the site's geometric Jacobian ``[v; ω]``)
+============== ===== ====================================================================
+position       3     ``p_target − p_site``;                 J = J_v
+orientation    3     ``log(R_target R_siteᵀ)`` (world);     J = J_ω
+pose           6     both, linear first;                    J = [J_v; J_ω]
+com            3/2   ``c_target − c`` (``axes="xy"`` = ground projection, ``"z"`` = height)
+loop           3/6   ``p_b − p_a`` (+ ``log(R_b R_aᵀ)``);   J = J_a − J_b (site a must meet b)
+============== ===== ====================================================================
+
+Priorities: level 0 is the highest. Solvers that support strict priorities pursue level k only
+in the null space of levels < k; weights blend goals within a level. ``hard`` goals (foot plants,
+loop closures) are constraints: reported unmet if their residual exceeds the tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError
+from .kinematics import Kinematics, center_of_mass, com_jacobian, site_jacobians, site_transforms
+from .model import Model
+from .spatial import log_so3
+
+__all__ = [
+    "Goal",
+    "GoalKind",
+    "GoalReport",
+    "Problem",
+    "SolveResult",
+    "Status",
+    "Trace",
+    "com_goal",
+    "foot_plant",
+    "goal_residuals",
+    "loop_closure",
+    "orientation_goal",
+    "pose_goal",
+    "position_goal",
+    "stack_goals",
+]
+
+Array = NDArray[np.float64]
+
+
+class GoalKind(StrEnum):
+    """What a goal constrains."""
+
+    POSITION = "position"
+    ORIENTATION = "orientation"
+    POSE = "pose"
+    COM = "com"
+    LOOP = "loop"
+
+
+_AXES = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,), "xz": (0, 2)}
+
+
+@dataclass(frozen=True, eq=False)
+class Goal:
+    """One goal. Build with :func:`position_goal`, :func:`pose_goal`, :func:`com_goal`, ...
+
+    ``target`` is (3,) for position / com goals (unused entries of com axes ignored), (3, 3) for
+    orientation, (4, 4) for pose; loop goals have no target (site ``site`` meets ``other_site``;
+    ``T_offset`` optionally, not yet used, keeps it general).
+    """
+
+    kind: GoalKind
+    site: str | None = None
+    target: Array = field(default_factory=lambda: np.zeros(3))
+    other_site: str | None = None
+    axes: str = "xyz"
+    loop_pose: bool = False
+    weight: float = 1.0
+    priority: int = 1
+    hard: bool = False
+    name: str = ""
+
+    @property
+    def rows(self) -> int:
+        """Number of error rows this goal contributes."""
+        if self.kind is GoalKind.POSE:
+            return 6
+        if self.kind is GoalKind.COM:
+            return len(_AXES[self.axes])
+        if self.kind is GoalKind.LOOP:
+            return 6 if self.loop_pose else 3
+        return 3
+
+    @property
+    def label(self) -> str:
+        """A readable name: the given one, else kind and site."""
+        if self.name:
+            return self.name
+        if self.kind is GoalKind.COM:
+            return f"com({self.axes})"
+        if self.kind is GoalKind.LOOP:
+            return f"loop({self.site}~{self.other_site})"
+        return f"{self.kind.value}({self.site})"
+
+    @property
+    def has_position(self) -> bool:
+        """True when some rows are lengths (metres) rather than angles."""
+        return self.kind is not GoalKind.ORIENTATION
+
+    @property
+    def has_orientation(self) -> bool:
+        """True when some rows are angles (radians)."""
+        return (
+            self.kind is GoalKind.ORIENTATION
+            or self.kind is GoalKind.POSE
+            or (self.kind is GoalKind.LOOP and self.loop_pose)
+        )
+
+    def with_target(self, target: ArrayLike) -> Goal:
+        """The same goal with a new target (validated like the original)."""
+        return _validated(Goal(**{**self.__dict__, "target": np.asarray(target, dtype=float)}))
+
+
+def _finite(a: Array, what: str) -> Array:
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{what} is not finite: {np.asarray(a).tolist()}; give finite numbers")
+    return a
+
+
+def _validated(g: Goal) -> Goal:
+    where = f"goal {g.label!r}"
+    t = np.asarray(g.target, dtype=float)
+    if g.kind in (GoalKind.POSITION, GoalKind.COM):
+        if t.shape != (3,):
+            raise InputError(f"{where}: target must be a point of shape (3,), got {t.shape}")
+    elif g.kind is GoalKind.ORIENTATION:
+        if t.shape == (4, 4):
+            t = t[:3, :3]
+        if t.shape != (3, 3):
+            raise InputError(f"{where}: target must be a rotation of shape (3, 3), got {t.shape}")
+    elif g.kind is GoalKind.POSE:
+        if t.shape != (4, 4):
+            raise InputError(f"{where}: target must be a transform of shape (4, 4), got {t.shape}")
+    _finite(t, f"{where}: target")
+    if g.kind in (GoalKind.ORIENTATION, GoalKind.POSE):
+        R = t[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise InputError(f"{where}: target rotation is not orthonormal with det +1")
+    if not (math.isfinite(g.weight) and g.weight > 0):
+        raise InputError(f"{where}: weight {g.weight!r} must be a finite number > 0")
+    if g.kind is GoalKind.COM and g.axes not in _AXES:
+        raise InputError(f"{where}: axes {g.axes!r} invalid; valid: {', '.join(_AXES)}")
+    if g.kind is not GoalKind.COM and not g.site:
+        raise InputError(f"{where}: needs a site")
+    if g.kind is GoalKind.LOOP and not g.other_site:
+        raise InputError(f"{where}: a loop closure needs other_site")
+    if int(g.priority) < 0:
+        raise InputError(f"{where}: priority {g.priority} must be >= 0 (0 is the highest)")
+    t = t.copy()
+    t.flags.writeable = False
+    object.__setattr__(g, "target", t)
+    return g
+
+
+def position_goal(
+    site: str, target: ArrayLike, *, weight: float = 1.0, priority: int = 1, name: str = ""
+) -> Goal:
+    """Put a site's origin at a point (m)."""
+    return _validated(
+        Goal(GoalKind.POSITION, site, np.asarray(target, float), weight=weight, priority=priority, name=name)
+    )
+
+
+def orientation_goal(
+    site: str, R_target: ArrayLike, *, weight: float = 1.0, priority: int = 1, name: str = ""
+) -> Goal:
+    """Give a site's frame a world orientation."""
+    return _validated(
+        Goal(
+            GoalKind.ORIENTATION,
+            site,
+            np.asarray(R_target, float),
+            weight=weight,
+            priority=priority,
+            name=name,
+        )
+    )
+
+
+def pose_goal(
+    site: str, T_target: ArrayLike, *, weight: float = 1.0, priority: int = 1, name: str = ""
+) -> Goal:
+    """Give a site's frame a full world pose (4×4)."""
+    return _validated(
+        Goal(GoalKind.POSE, site, np.asarray(T_target, float), weight=weight, priority=priority, name=name)
+    )
+
+
+def foot_plant(site: str, T_world: ArrayLike, *, name: str = "") -> Goal:
+    """A hard constraint pinning a site's pose, at the top priority (it never slides)."""
+    return _validated(Goal(GoalKind.POSE, site, np.asarray(T_world, float), priority=0, hard=True, name=name))
+
+
+def com_goal(
+    target: ArrayLike, *, axes: str = "xyz", weight: float = 1.0, priority: int = 1, name: str = ""
+) -> Goal:
+    """Put the centre of mass on a point; ``axes="xy"`` constrains only its ground projection."""
+    return _validated(
+        Goal(
+            GoalKind.COM,
+            None,
+            np.asarray(target, float),
+            axes=axes,
+            weight=weight,
+            priority=priority,
+            name=name,
+        )
+    )
+
+
+def loop_closure(site_a: str, site_b: str, *, pose: bool = False, name: str = "") -> Goal:
+    """A hard constraint: site a coincides with site b (position, or full pose)."""
+    return _validated(
+        Goal(
+            GoalKind.LOOP,
+            site_a,
+            np.zeros(3),
+            other_site=site_b,
+            loop_pose=pose,
+            priority=0,
+            hard=True,
+            name=name,
+        )
+    )
+
+
+class Status(StrEnum):
+    """How a solve ended. Only CONVERGED means every goal is within tolerance."""
+
+    CONVERGED = "converged"
+    MAX_ITERATIONS = "max_iterations"
+    STALLED = "stalled"
+    UNREACHABLE = "unreachable"
+    DIVERGED = "diverged"
+    TIME_BUDGET = "time_budget"
+
+    @property
+    def ok(self) -> bool:
+        """True only for CONVERGED."""
+        return self is Status.CONVERGED
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A model, its goals and the solve settings. Immutable; validated on construction.
+
+    ``tol_position`` (m) and ``tol_orientation`` (rad) decide "converged": every goal's position
+    residual norm ≤ tol_position and orientation residual norm ≤ tol_orientation.
+    ``rest_weight`` > 0 pulls towards ``model.rest`` in the null space of the goals (a prior on
+    good configurations). ``locked`` lists q indices that must not move.
+    """
+
+    model: Model
+    goals: tuple[Goal, ...]
+    use_limits: bool = True
+    tol_position: float = 1e-4
+    tol_orientation: float = 1e-3
+    max_iterations: int = 200
+    time_budget: float | None = None
+    rest_weight: float = 0.0
+    locked: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        goals = tuple(self.goals)
+        object.__setattr__(self, "goals", goals)
+        if not goals:
+            raise InputError("a problem needs at least one goal")
+        for g in goals:
+            if not isinstance(g, Goal):
+                raise InputError(
+                    f"goals must be Goal objects (use position_goal(...)), got {type(g).__name__}"
+                )
+            for s in (g.site, g.other_site):
+                if s is not None:
+                    self.model.site_index(s)  # raises UnknownNameError listing valid sites
+        for name, v in (("tol_position", self.tol_position), ("tol_orientation", self.tol_orientation)):
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"{name} must be a finite number > 0, got {v!r}")
+        if int(self.max_iterations) < 1:
+            raise InputError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        if self.time_budget is not None and not (self.time_budget > 0):
+            raise InputError(f"time_budget must be > 0 seconds or None, got {self.time_budget!r}")
+        if not (math.isfinite(self.rest_weight) and self.rest_weight >= 0):
+            raise InputError(f"rest_weight must be finite and >= 0, got {self.rest_weight!r}")
+        for k in self.locked:
+            if not 0 <= int(k) < self.model.nq:
+                raise InputError(f"locked index {k} out of range 0..{self.model.nq - 1}")
+
+    @property
+    def rows(self) -> int:
+        """Total number of error rows over all goals."""
+        return sum(g.rows for g in self.goals)
+
+    @property
+    def lower(self) -> Array:
+        """Effective lower bounds (−inf when limits are off)."""
+        return self.model.lower if self.use_limits else np.full(self.model.nq, -np.inf)
+
+    @property
+    def upper(self) -> Array:
+        """Effective upper bounds (+inf when limits are off)."""
+        return self.model.upper if self.use_limits else np.full(self.model.nq, np.inf)
+
+    def with_goals(self, goals: tuple[Goal, ...] | list[Goal]) -> Problem:
+        """The same settings with other goals."""
+        return Problem(**{**self.__dict__, "goals": tuple(goals)})
+
+    def single_site(self) -> tuple[int, GoalKind] | None:
+        """(site index, kind) when the problem is one position / orientation / pose goal."""
+        if len(self.goals) == 1 and self.goals[0].kind in (
+            GoalKind.POSITION,
+            GoalKind.ORIENTATION,
+            GoalKind.POSE,
+        ):
+            g = self.goals[0]
+            return self.model.site_index(g.site), g.kind  # type: ignore[arg-type]
+        return None
+
+
+@dataclass(frozen=True)
+class GoalReport:
+    """Per-goal outcome: the "why did it not reach" panel reads these."""
+
+    name: str
+    kind: GoalKind
+    priority: int
+    met: bool
+    position_residual: float
+    """norm of the length rows (m); 0 for orientation-only goals."""
+    orientation_residual: float
+    """norm of the angle rows (rad); 0 for goals without orientation."""
+    hard: bool = False
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Per-iteration record of a solve (row 0 = the start). Shapes: (k,) or (k, ·)."""
+
+    error: Array
+    """(k,) total error norm (position residuals in m + orientation residuals in rad)."""
+    q: Array
+    """(k, nq) configuration after each iteration."""
+    step: Array
+    """(k,) norm of the joint step taken (rad / m); 0 at the start."""
+    damping: Array
+    """(k,) damping λ (or step size for the transpose method) used; NaN where not applicable."""
+    singular_values: Array | None = None
+    """(k, m) singular values of the Jacobian at each iterate, when recorded."""
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """What a solve produced. ``status`` is honest: see :class:`Status`."""
+
+    q: Array
+    """(nq,) final configuration (within limits when the problem uses them)."""
+    status: Status
+    position_error: float
+    """largest position residual over goals (m)."""
+    orientation_error: float
+    """largest orientation residual over goals (rad)."""
+    iterations: int
+    wall_time: float
+    """seconds."""
+    active_limits: NDArray[np.bool_]
+    """(nq,) True where q sits on a limit."""
+    goals: tuple[GoalReport, ...] = ()
+    trace: Trace | None = None
+    solver: str = ""
+    message: str = ""
+    closest_reach: Array | None = None
+    """for an unreachable single position goal: the nearest reachable point (m), when known."""
+
+
+def _goal_error_jacobian(
+    model: Model, goal: Goal, kin: Kinematics, T_sites: Array, J_sites: Array, site_slot: dict[str, int]
+) -> tuple[Array, Array]:
+    k = goal.kind
+    if k is GoalKind.COM:
+        ax = list(_AXES[goal.axes])
+        c = center_of_mass(model, kin)
+        e = (goal.target - c)[..., ax]
+        J = com_jacobian(model, kin)[..., ax, :]
+        return e, J
+    i = site_slot[goal.site]  # type: ignore[index]
+    T = T_sites[..., i, :, :]
+    J6 = J_sites[..., i, :, :]
+    if k is GoalKind.POSITION:
+        return goal.target - T[..., :3, 3], J6[..., :3, :]
+    if k is GoalKind.ORIENTATION:
+        return log_so3(goal.target @ np.swapaxes(T[..., :3, :3], -1, -2)), J6[..., 3:, :]
+    if k is GoalKind.POSE:
+        ep = goal.target[:3, 3] - T[..., :3, 3]
+        er = log_so3(goal.target[:3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2))
+        return np.concatenate([ep, er], axis=-1), J6
+    # loop: site a (goal.site) must meet site b (other_site)
+    j = site_slot[goal.other_site]  # type: ignore[index]
+    Tb = T_sites[..., j, :, :]
+    Jd = J6 - J_sites[..., j, :, :]
+    ep = Tb[..., :3, 3] - T[..., :3, 3]
+    if not goal.loop_pose:
+        return ep, Jd[..., :3, :]
+    er = log_so3(Tb[..., :3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2))
+    return np.concatenate([ep, er], axis=-1), Jd
+
+
+def stack_goals(problem: Problem, kin: Kinematics) -> tuple[list[Array], list[Array]]:
+    """Error vectors and Jacobians of every goal: lists of (..., rows_i) and (..., rows_i, nq).
+
+    ``J_i @ dq`` is the first-order change of the *current* value, so ``e_i − J_i dq`` is the
+    error after a step dq. Works for a single kinematics state or a batch.
+    """
+    model = problem.model
+    names: list[str] = []
+    for g in problem.goals:
+        for s in (g.site, g.other_site):
+            if s is not None and s not in names:
+                names.append(s)
+    slot = {n: i for i, n in enumerate(names)}
+    if names:
+        idx = [model.site_index(n) for n in names]
+        T_sites = site_transforms(model, kin, idx)
+        J_sites = site_jacobians(model, kin, idx)
+    else:
+        T_sites = J_sites = np.zeros(0)
+    errs, jacs = [], []
+    for g in problem.goals:
+        e, J = _goal_error_jacobian(model, g, kin, T_sites, J_sites, slot)
+        errs.append(e)
+        jacs.append(J)
+    return errs, jacs
+
+
+def goal_residuals(goal: Goal, e: Array) -> tuple[Array, Array]:
+    """(position residual norm, orientation residual norm) of one goal's error (..., rows)."""
+    k = goal.kind
+    zero = np.zeros(e.shape[:-1])
+    if k is GoalKind.ORIENTATION:
+        return zero, np.linalg.norm(e, axis=-1)
+    if k is GoalKind.POSE or (k is GoalKind.LOOP and goal.loop_pose):
+        return np.linalg.norm(e[..., :3], axis=-1), np.linalg.norm(e[..., 3:], axis=-1)
+    return np.linalg.norm(e, axis=-1), zero
