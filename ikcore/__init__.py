@@ -28,6 +28,7 @@ from .kinematics import (
     point_jacobian,
     site_jacobian,
     site_jacobians,
+    site_pose_jacobian,
     site_positions,
     site_transforms,
 )
@@ -54,6 +55,7 @@ __all__ = [
     "point_jacobian",
     "site_jacobian",
     "site_jacobians",
+    "site_pose_jacobian",
     "site_positions",
     "site_transforms",
 ]

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError, ModelError, ShapeError, unknown_name
-from .spatial import invert_transform, make_transform, rotation_aligning_z
+from .spatial import make_transform
 
 __all__ = ["MAX_BODIES", "JointKind", "Model", "ModelBuilder", "chain"]
 
@@ -284,25 +284,6 @@ class Model:
         hi = np.where(np.isfinite(self.upper), self.upper, span)
         shape = (self.nq,) if size is None else (size, self.nq)
         return rng.uniform(lo, hi, size=shape)
-
-    # -- precomputed FK factors --------------------------------------------------------------------
-    @cached_property
-    def _fk_factors(self) -> tuple[Array, Array]:
-        """``A``, ``Bm`` with ``T_parent_child = A · M_aligned(q) · Bm`` for every body.
-
-        For revolute/prismatic joints the joint frame is rotated (by C) so its axis is +z, which
-        makes their motion a plain z-rotation / z-translation: ``A = T_parent_joint · C``,
-        ``Bm = Cᵀ · T_child_joint⁻¹``.
-        """
-        A = self.T_parent_joint.copy()
-        Bm = invert_transform(self.T_child_joint)
-        for j in range(self.nb):
-            if self.joint_kind[j] in (JointKind.REVOLUTE, JointKind.PRISMATIC):
-                C = np.eye(4)
-                C[:3, :3] = rotation_aligning_z(self.joint_axis[j])
-                A[j] = A[j] @ C
-                Bm[j] = C.T @ Bm[j]
-        return _readonly(A), _readonly(Bm)
 
     def summary(self) -> str:
         """One line: name, bodies, DOF, sites."""

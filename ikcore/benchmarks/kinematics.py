@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import forward_kinematics, presets, site_jacobian
+from .. import forward_kinematics, presets, site_jacobian, site_pose_jacobian
 from . import time_call
 
 
@@ -24,11 +24,15 @@ def run(quick: bool = False) -> list[dict]:
         def single(model=model, q=q, site=site) -> object:
             return site_jacobian(model, forward_kinematics(model, q), site)
 
+        def lean(model=model, q=q, site=site) -> object:
+            return site_pose_jacobian(model, q, site)
+
         def fk_only(model=model, q=q) -> object:
             return forward_kinematics(model, q)
 
         t_single = time_call(single, repeat=200 if quick else 2000)
         t_fk = time_call(fk_only, repeat=200 if quick else 2000)
+        t_lean = time_call(lean, repeat=200 if quick else 2000)
         B = 10_000
         Q = model.random_q(rng, B)
         t_batch = time_call(
@@ -41,6 +45,7 @@ def run(quick: bool = False) -> list[dict]:
                 "fk_us_median": float(np.median(t_fk) * 1e6),
                 "fk_jac_us_median": float(np.median(t_single) * 1e6),
                 "fk_jac_us_p95": float(np.percentile(t_single, 95) * 1e6),
+                "site_pose_jac_us_median": float(np.median(t_lean) * 1e6),
                 "batch_B": B,
                 "batch_fk_ms": float(np.median(t_batch) * 1e3),
                 "batch_configs_per_s": float(B / np.median(t_batch)),

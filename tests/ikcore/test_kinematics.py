@@ -192,3 +192,29 @@ def test_ur5_home_pose() -> None:
     p = ik.site_positions(m, ik.forward_kinematics(m, np.zeros(6)))[0]
     # standard-DH UR5 at zero: x = a2 + a3, y = -(d4 + d6), z = d1 - d5
     np.testing.assert_allclose(p, [-0.81725, -0.19145, 0.089159 - 0.09465], atol=1e-9)
+
+
+@pytest.mark.parametrize("model", [presets.panda(), presets.planar_chain(12), presets.ur5(), presets.humanoid()])
+def test_lean_site_pose_jacobian_equals_general_path(model: ik.Model) -> None:
+    rng = np.random.default_rng(7)
+    for q in model.random_q(rng, 20):
+        kin = ik.forward_kinematics(model, q)
+        for s in range(model.ns):
+            T, J = ik.site_pose_jacobian(model, q, s)
+            np.testing.assert_allclose(T, ik.site_transforms(model, kin, [s])[0], atol=1e-12)
+            np.testing.assert_allclose(J, ik.site_jacobian(model, kin, s), atol=1e-12)
+
+
+def test_lean_path_masks_entries_that_do_not_move_the_site() -> None:
+    b = ik.ModelBuilder("fork")
+    b.add_body("base", None, "revolute", axis=(0, 0, 1))
+    b.add_body("left", "base", "revolute", axis=(0, 1, 0), origin=(0, 0.2, 0.5))
+    b.add_body("right", "base", "revolute", axis=(0, 1, 0), origin=(0, -0.2, 0.5))
+    b.add_site("l", "left", position=(0, 0, 0.4))
+    m = b.build()
+    q = np.array([0.3, -0.4, 0.9])
+    _, J = ik.site_pose_jacobian(m, q, "l")
+    assert np.all(J[:, 2] == 0.0)  # the right branch's joint does not move the left site
+    np.testing.assert_allclose(J, ik.fd_site_jacobian(m, q, "l"), atol=1e-8)
+    with pytest.raises(ik.InputError):
+        ik.site_pose_jacobian(m, [0.0, np.nan, 0.0], "l")

@@ -1,0 +1,211 @@
+"""A lean, batched forward kinematics + Jacobian for one site on a serial path of 1-DOF joints.
+
+The generic tree code in :mod:`ikcore.kinematics` handles every joint kind; an IK iteration on a
+7-DOF arm only needs the world pose of *one* site and its 6×nq Jacobian, and every numpy call costs
+about a microsecond, so this module does the same maths in a few dozen calls whatever the chain
+length. It is used by the solvers whenever the problem is one site goal whose path from the world
+consists of revolute, prismatic and fixed joints only (the Panda, UR5, planar chains); it is tested
+against :mod:`ikcore.kinematics`.
+
+Maths. Along the path world → site, with ``A_i`` / ``Bm_i`` the model's axis-aligned joint factors
+(``T_parent_child = A_i · M_i(q_i) · Bm_i``) and ``T_bs`` the site placement, the world transform of
+joint frame k (before its own motion, axis = its +z) and of the site are the prefix products
+
+    X_0 = A_0,   X_{k+1} = X_k · G_k,   G_k = M_k(q_k) · F_k,
+    F_k = Bm_k · A_{k+1} (k < n−1),     F_{n−1} = Bm_{n−1} · T_bs,
+
+and ``X_n`` is the site. Each ``M_k`` is linear in ``(cos q, sin q, q, 1)``: a z-rotation is
+``c E1 + s E2 + E3`` and a z-translation ``E3' + d E23``, so all ``G_k`` come from one matmul with
+precomputed bases, and the prefix products from ⌈log2(n+1)⌉ batched matmuls (a Hillis–Steele scan).
+Jacobian columns (world frame, rows ``[v; ω]``): revolute ``[z_k × (p − o_k); z_k]``, prismatic
+``[z_k; 0]``, with ``z_k, o_k`` the axis and origin of joint frame k and p the site position.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..model import JointKind, Model
+from ..spatial import invert_transform, rotation_aligning_z
+
+__all__ = ["ChainKernel", "chain_kernel"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class ChainKernel:
+    """Precomputed factors for one site of a model (see the module docstring). Immutable."""
+
+    nq: int
+    n: int
+    """number of bodies on the path world → site (fixed joints included)."""
+    basis: Array
+    """(n + 1, 4, 16): coefficient bases for ``G`` (row 0 is the constant ``A_0``)."""
+    qidx: NDArray[np.int64]
+    """(n,) q index of each path joint (0 for fixed joints, masked out)."""
+    rev: Array
+    """(n,) 1.0 for revolute joints, else 0."""
+    pri: Array
+    """(n,) 1.0 for prismatic joints, else 0."""
+    cols: NDArray[np.int64]
+    """(k,) path positions of the moving joints, in path order."""
+    qcols: NDArray[np.int64]
+    """(k,) their q indices."""
+    all_rev: bool
+    identity_cols: bool
+    """True when ``qcols == arange(nq)`` (the Jacobian needs no scatter)."""
+
+    def evaluate(self, Q: Array) -> tuple[Array, Array]:
+        """Site transforms (B, 4, 4) and Jacobians (B, 6, nq) for configurations Q (B, nq)."""
+        B = Q.shape[0]
+        n = self.n
+        N = n + 1
+        coef = np.empty((B, N, 4))
+        coef[:, 0, :3] = 0.0
+        coef[..., 3] = 1.0
+        qp = Q[:, self.qidx]
+        if self.all_rev:
+            coef[:, 1:, 0] = np.cos(qp)
+            coef[:, 1:, 1] = np.sin(qp)
+            coef[:, 1:, 2] = 0.0
+        else:
+            qr = qp * self.rev
+            coef[:, 1:, 0] = np.cos(qr)
+            coef[:, 1:, 1] = np.sin(qr)
+            coef[:, 1:, 2] = qp * self.pri
+        X = (coef[:, :, None, :] @ self.basis).reshape(B, N, 4, 4)
+        k = 1
+        while k < N:
+            X[:, k:] = X[:, :-k] @ X[:, k:]
+            k *= 2
+        T = X[:, n]
+        p = T[:, :3, 3]
+        Xj = X[:, self.cols]  # (B, k, 4, 4) joint frames of the moving joints
+        z = Xj[:, :, :3, 2]
+        J = np.zeros((B, 6, self.nq)) if not self.identity_cols else np.empty((B, 6, self.nq))
+        if self.all_rev:
+            d = p[:, None, :] - Xj[:, :, :3, 3]
+            lin = np.empty_like(z)
+            z0, z1, z2 = z[..., 0], z[..., 1], z[..., 2]
+            d0, d1, d2 = d[..., 0], d[..., 1], d[..., 2]
+            lin[..., 0] = z1 * d2 - z2 * d1
+            lin[..., 1] = z2 * d0 - z0 * d2
+            lin[..., 2] = z0 * d1 - z1 * d0
+            ang = z
+        else:
+            rv = self.rev[self.cols][None, :, None]
+            d = p[:, None, :] - Xj[:, :, :3, 3]
+            z0, z1, z2 = z[..., 0], z[..., 1], z[..., 2]
+            d0, d1, d2 = d[..., 0], d[..., 1], d[..., 2]
+            cr = np.stack([z1 * d2 - z2 * d1, z2 * d0 - z0 * d2, z0 * d1 - z1 * d0], axis=-1)
+            lin = cr * rv + z * (1.0 - rv)
+            ang = z * rv
+        if self.identity_cols:
+            J[:, :3, :] = np.swapaxes(lin, 1, 2)
+            J[:, 3:, :] = np.swapaxes(ang, 1, 2)
+        else:
+            J[:, :3, self.qcols] = np.swapaxes(lin, 1, 2)
+            J[:, 3:, self.qcols] = np.swapaxes(ang, 1, 2)
+        return T, J
+
+    def transforms(self, Q: Array) -> Array:
+        """Site transforms only (B, 4, 4) — for line searches and finite differences."""
+        B = Q.shape[0]
+        N = self.n + 1
+        coef = np.empty((B, N, 4))
+        coef[:, 0, :3] = 0.0
+        coef[..., 3] = 1.0
+        qp = Q[:, self.qidx]
+        qr = qp * self.rev
+        coef[:, 1:, 0] = np.cos(qr)
+        coef[:, 1:, 1] = np.sin(qr)
+        coef[:, 1:, 2] = qp * self.pri
+        X = (coef[:, :, None, :] @ self.basis).reshape(B, N, 4, 4)
+        # only the last product is needed: a sequential reduction in log steps
+        while X.shape[1] > 1:
+            m = X.shape[1]
+            if m % 2:
+                last = X[:, -1:]
+                X = np.concatenate([X[:, :-1:2] @ X[:, 1:-1:2], last], axis=1)
+            else:
+                X = X[:, 0::2] @ X[:, 1::2]
+        return X[:, 0]
+
+
+_E = np.zeros((4, 4, 4))
+_E[0, 0, 0] = _E[0, 1, 1] = 1.0  # cos part of Rz
+_E[1, 0, 1], _E[1, 1, 0] = -1.0, 1.0  # sin part of Rz
+_E[2, 2, 3] = 1.0  # translation along z
+_E[3, 2, 2] = _E[3, 3, 3] = 1.0  # constant part
+
+
+def chain_kernel(model: Model, site: int) -> ChainKernel | None:
+    """The kernel for ``site`` of ``model``, or None when its path has ball / free joints.
+
+    Cached on the model (which is immutable).
+    """
+    cache = model.__dict__.setdefault("_solver_chain_kernels", {})
+    if site in cache:
+        return cache[site]
+    kernel = _build(model, site)
+    cache[site] = kernel
+    return kernel
+
+
+def _factors(model: Model) -> tuple[Array, Array]:
+    """``A, Bm`` with ``T_parent_child = A · M(q) · Bm`` and every 1-DOF joint axis along +z."""
+    A = np.array(model.T_parent_joint, dtype=float)
+    Bm = invert_transform(np.asarray(model.T_child_joint, dtype=float))
+    for j in range(model.nb):
+        if int(model.joint_kind[j]) in (int(JointKind.REVOLUTE), int(JointKind.PRISMATIC)):
+            C = np.eye(4)
+            C[:3, :3] = rotation_aligning_z(model.joint_axis[j])
+            A[j] = A[j] @ C
+            Bm[j] = C.T @ Bm[j]
+    return A, Bm
+
+
+def _build(model: Model, site: int) -> ChainKernel | None:
+    body = int(model.site_body[site])
+    path = []
+    b = body
+    while b >= 0:
+        path.append(b)
+        b = int(model.parent[b])
+    path.reverse()
+    kinds = [int(model.joint_kind[b]) for b in path]
+    ok = {int(JointKind.REVOLUTE), int(JointKind.PRISMATIC), int(JointKind.FIXED)}
+    if any(k not in ok for k in kinds):
+        return None
+    A, Bm = _factors(model)
+    n = len(path)
+    basis = np.zeros((n + 1, 4, 4, 4))
+    basis[0, 3] = A[path[0]]
+    for k, b in enumerate(path):
+        F = Bm[b] @ (A[path[k + 1]] if k + 1 < n else model.T_body_site[site])
+        for c in range(4):
+            basis[k + 1, c] = _E[c] @ F
+    rev = np.array([1.0 if k == int(JointKind.REVOLUTE) else 0.0 for k in kinds])
+    pri = np.array([1.0 if k == int(JointKind.PRISMATIC) else 0.0 for k in kinds])
+    qidx = np.array(
+        [int(model.q_start[b]) if kinds[i] != int(JointKind.FIXED) else 0 for i, b in enumerate(path)],
+        dtype=np.int64,
+    )
+    cols = np.array([i for i, k in enumerate(kinds) if k != int(JointKind.FIXED)], dtype=np.int64)
+    qcols = qidx[cols]
+    return ChainKernel(
+        nq=model.nq,
+        n=n,
+        basis=basis.reshape(n + 1, 4, 16),
+        qidx=qidx,
+        rev=rev,
+        pri=pri,
+        cols=cols,
+        qcols=qcols,
+        all_rev=bool(np.all(rev == 1.0)),
+        identity_cols=bool(qcols.size == model.nq and np.array_equal(qcols, np.arange(model.nq))),
+    )
