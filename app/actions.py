@@ -1,0 +1,221 @@
+"""Intents: what the UI panels and the 3D-view input may ask for.
+
+Each action is a small frozen dataclass; :func:`app.update.apply` is the only place that turns
+them into state changes (and calls ``ikcore``). Panels and the input mapping return lists of
+these, so a test can script a session as a list of actions or of raw input events.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class OrbitView:
+    """Rotate the camera by a mouse motion (pixels)."""
+
+    dx: float
+    dy: float
+
+
+@dataclass(frozen=True)
+class PanView:
+    """Move the camera target by a mouse motion (pixels) in a viewport of height ``h``."""
+
+    dx: float
+    dy: float
+    h: int
+
+
+@dataclass(frozen=True)
+class ZoomView:
+    """Zoom by wheel steps (positive = closer)."""
+
+    steps: float
+
+
+@dataclass(frozen=True)
+class ResetView:
+    """Back to the scene's home view."""
+
+
+@dataclass(frozen=True)
+class ToggleOrtho:
+    """Switch between perspective and the orthographic (2D) view."""
+
+
+@dataclass(frozen=True)
+class BeginDrag:
+    """Start dragging goal ``goal``'s target; the mouse ray hit the drag plane at ``hit``."""
+
+    goal: int
+    ray_origin: tuple[float, float, float]
+    ray_dir: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class DragTo:
+    """Move the dragged target to where the mouse ray meets the drag plane."""
+
+    ray_origin: tuple[float, float, float]
+    ray_dir: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class EndDrag:
+    """Release the dragged target."""
+
+
+@dataclass(frozen=True)
+class SetTarget:
+    """Put goal ``goal``'s target at a world position (metres); pose goals keep orientation."""
+
+    goal: int
+    position: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SetTargetPose:
+    """Set a goal's full target (a 4×4 for pose goals, 3×3 for orientation goals), as nested lists."""
+
+    goal: int
+    target: tuple[tuple[float, ...], ...]
+
+
+@dataclass(frozen=True)
+class SelectSolver:
+    """Switch the solver (a registry key)."""
+
+    name: str
+
+
+@dataclass(frozen=True)
+class SetSolverParam:
+    """Change one solver parameter."""
+
+    name: str
+    value: Any
+
+
+@dataclass(frozen=True)
+class SetJoint:
+    """Forward-kinematics mode: set one q entry (radians or metres)."""
+
+    index: int
+    value: float
+
+
+@dataclass(frozen=True)
+class SetPose:
+    """Jump to a whole configuration (e.g. a clicked solution ghost)."""
+
+    q: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Solve:
+    """Solve the current goals from the current pose now."""
+
+
+@dataclass(frozen=True)
+class ResetPose:
+    """Back to the model's rest pose."""
+
+
+@dataclass(frozen=True)
+class LoadPreset:
+    """Open a preset scene by name."""
+
+    name: str
+
+
+@dataclass(frozen=True)
+class Toggle:
+    """Flip a boolean UI toggle of :class:`app.state.UiToggles` by field name."""
+
+    name: str
+
+
+@dataclass(frozen=True)
+class SetUseLimits:
+    """Joint limits on / off for solving."""
+
+    enabled: bool
+
+
+@dataclass(frozen=True)
+class Undo:
+    """Undo the last edit."""
+
+
+@dataclass(frozen=True)
+class Redo:
+    """Redo the last undone edit."""
+
+
+@dataclass(frozen=True)
+class Screenshot:
+    """Save the next frame to a PNG file."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class SetStepMode:
+    """Step mode on: solve one iteration at a time (and back); off: solve at once."""
+
+    enabled: bool
+
+
+@dataclass(frozen=True)
+class StepForward:
+    """Step mode: the next iteration (computed the first time, replayed after going back)."""
+
+
+@dataclass(frozen=True)
+class StepBack:
+    """Step mode: the previous iteration."""
+
+
+@dataclass(frozen=True)
+class StepTo:
+    """Step mode: show iteration ``index`` of those computed so far."""
+
+    index: int
+
+
+@dataclass(frozen=True)
+class DismissError:
+    """Close the error popup."""
+
+
+Action = (
+    OrbitView
+    | PanView
+    | ZoomView
+    | ResetView
+    | ToggleOrtho
+    | BeginDrag
+    | DragTo
+    | EndDrag
+    | SetTarget
+    | SetTargetPose
+    | SelectSolver
+    | SetSolverParam
+    | SetJoint
+    | SetPose
+    | Solve
+    | ResetPose
+    | LoadPreset
+    | Toggle
+    | SetUseLimits
+    | Undo
+    | Redo
+    | Screenshot
+    | DismissError
+    | SetStepMode
+    | StepForward
+    | StepBack
+    | StepTo
+)

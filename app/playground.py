@@ -1,0 +1,73 @@
+"""The playground: one object holding the app state, whose :meth:`Playground.build` is the
+frame callback every host calls (window, headless EGL, replays, tests).
+
+Per frame: panels → actions, 3D-view input → actions, :func:`app.update.apply`, then the draw
+list from the new state. Nothing here reads a clock or a window; the host passes ``dt``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app import actions as A
+from app import update
+from app.frame_runner import FrameInput, FrameOutput
+from app.input import PointerState, view_actions
+from app.scenes import load_preset
+from app.state import AppState
+from app.ui import panels
+from app.view import build_draw_list
+
+MENU_H = 22.0
+STATUS_H = 26.0
+
+
+class Playground:
+    """App state + the per-frame callback.
+
+    Args:
+        state: the starting state (default: the lecture's 2-link arm preset).
+        live: True in an interactive window (shows timings; they are not deterministic, so
+            headless renders and screenshot tests leave them out).
+    """
+
+    def __init__(self, state: AppState | None = None, *, live: bool = False) -> None:
+        self.state = state if state is not None else load_preset("two_link")
+        self.pointer = PointerState()
+        self.live = live
+        self.pending: list[A.Action] = []
+        """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
+        if self.state.result is None:
+            update.solve_now(self.state)
+
+    def dispatch(self, *acts: A.Action) -> None:
+        """Queue actions for the next frame."""
+        self.pending.extend(acts)
+
+    def build(self, frame: FrameInput) -> FrameOutput:
+        """The frame callback (see :mod:`app.frame_runner`)."""
+        state = self.state
+        w, h = float(frame.width), float(frame.height)
+        acts: list[A.Action] = list(self.pending)
+        self.pending.clear()
+        if state.ui.panels:
+            acts += panels.main_menu(state)
+            body_h = h - MENU_H - STATUS_H
+            acts += panels.model_panel(state, 0.0, MENU_H, body_h)
+            acts += panels.solver_panel(state, w - panels.PANEL_W, MENU_H, body_h)
+            panels.status_bar(state, w, h, self.live)
+        acts += panels.help_overlay(state, w, h)
+        acts += panels.error_popup(state)
+        acts += view_actions(state, self.pointer, frame.view_events, frame.width, frame.height)
+        update.apply(state, acts)
+        state.frame_count += 1
+        if self.live:
+            state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
+        return FrameOutput(build_draw_list(state), state.camera)
+
+    def end_effector(self) -> np.ndarray:
+        """World position of the first goal's site (for tests and scripts)."""
+        from ikcore import forward_kinematics, site_positions
+
+        site = self.state.model.site_index(self.state.goals[0].site or 0)
+        return site_positions(self.state.model, forward_kinematics(self.state.model, self.state.q), [site])[0]

@@ -1,0 +1,125 @@
+"""The playground's state: plain data, changed only by :func:`app.update.apply`.
+
+Everything the frame draws is read from an :class:`AppState`; the UI and the input mapping never
+change it directly — they emit actions (:mod:`app.actions`). No module-level mutable globals:
+a test (or a second window) makes its own state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.camera import OrbitCamera
+from ikcore import Model
+from ikcore.problem import Goal, GoalKind, SolveResult
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class DragState:
+    """A target being dragged with the mouse: it moves on a plane through its start point."""
+
+    goal: int
+    plane_point: Array
+    plane_normal: Array
+    grab_offset: Array
+    """target position minus the point the mouse ray hit when the drag began."""
+
+
+@dataclass
+class Snapshot:
+    """What undo / redo restore: the edited parts of a scene."""
+
+    q: Array
+    goals: tuple[Goal, ...]
+    solver: str
+    solver_params: dict[str, Any]
+
+
+@dataclass
+class Stepper:
+    """Step mode: the solver's states, one per iteration, to go back and forth through.
+
+    ``history[0]`` is the state at the start pose; ``index`` is the iteration shown.
+    """
+
+    history: list[Any]
+    index: int = 0
+
+    @property
+    def current(self) -> Any:
+        """The :class:`ikcore.solvers.SolverState` shown."""
+        return self.history[self.index]
+
+
+@dataclass
+class UiToggles:
+    """What is shown. Every toggle has a menu item or a key."""
+
+    show_workspace: bool = True
+    show_solutions: bool = True
+    show_frames: bool = False
+    show_com: bool = False
+    show_help: bool = False
+    show_solver_panel: bool = True
+    show_model_panel: bool = True
+    show_jacobian_panel: bool = False
+    keep_branch: bool = False
+    panels: bool = True
+    step_mode: bool = False
+
+
+@dataclass
+class AppState:
+    """The whole state of one playground session."""
+
+    scene_name: str
+    description: str
+    model: Model
+    goals: tuple[Goal, ...]
+    q: Array
+    solver: str
+    solver_params: dict[str, Any]
+    camera: OrbitCamera
+    ui: UiToggles = field(default_factory=UiToggles)
+    result: SolveResult | None = None
+    stepper: Stepper | None = None
+    """set while step mode is on (see :attr:`UiToggles.step_mode`)."""
+    drag: DragState | None = None
+    hovered_goal: int | None = None
+    selected_goal: int = 0
+    message: str = ""
+    """last status / error line shown in the status bar (errors never crash the app)."""
+    error: str = ""
+    """a problem the user should see in a popup (bad file, broken solver); cleared when dismissed."""
+    undo_stack: list[Snapshot] = field(default_factory=list)
+    redo_stack: list[Snapshot] = field(default_factory=list)
+    dirty: bool = False
+    solve_ms: float = 0.0
+    frame_ms: float = 0.0
+    frame_count: int = 0
+    use_limits: bool = True
+    screenshot_requested: str | None = None
+
+    def snapshot(self) -> Snapshot:
+        """The undoable part of the state, copied."""
+        return Snapshot(self.q.copy(), tuple(self.goals), self.solver, dict(self.solver_params))
+
+    def target_position(self, goal: int) -> Array:
+        """World position (3,) of a goal's target (pose goals: their translation)."""
+        g = self.goals[goal]
+        t = np.asarray(g.target)
+        if g.kind is GoalKind.POSE:
+            return t[:3, 3].copy()
+        return t.copy()
+
+    def draggable_goals(self) -> list[int]:
+        """Indices of goals whose target has a position the mouse can drag."""
+        return [
+            i for i, g in enumerate(self.goals) if g.kind in (GoalKind.POSITION, GoalKind.POSE, GoalKind.COM)
+        ]

@@ -1,0 +1,326 @@
+"""ImGui panels. Each is a function ``(state, ...) -> list[Action]``; none changes the state.
+
+Panels: main menu bar, solver panel (choice, parameters as sliders, status, convergence plot),
+model panel (presets, joint sliders for forward kinematics, limits), status bar, help overlay,
+error popup.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+from imgui_bundle import imgui, implot
+
+from app import actions as A
+from app import solving
+from app.input import CTRL_SHORTCUTS, SHORTCUTS
+from app.scenes import PRESETS
+from app.state import AppState
+from ikcore.problem import Status
+
+STATUS_COLOURS = {
+    Status.CONVERGED: (0.35, 0.9, 0.5, 1.0),
+    Status.UNREACHABLE: (1.0, 0.4, 0.35, 1.0),
+    Status.STALLED: (1.0, 0.75, 0.3, 1.0),
+    Status.MAX_ITERATIONS: (1.0, 0.75, 0.3, 1.0),
+    Status.DIVERGED: (1.0, 0.3, 0.3, 1.0),
+    Status.TIME_BUDGET: (1.0, 0.75, 0.3, 1.0),
+}
+PANEL_W = 300.0
+
+
+def _tooltip(text: str) -> None:
+    if imgui.is_item_hovered():
+        imgui.set_tooltip(text)
+
+
+def main_menu(state: AppState) -> list[A.Action]:
+    """The menu bar: File (presets, screenshot), View (toggles), Solver, Help."""
+    out: list[A.Action] = []
+    if not imgui.begin_main_menu_bar():
+        return out
+    if imgui.begin_menu("File"):
+        if imgui.begin_menu("Open preset"):
+            for name, p in PRESETS.items():
+                clicked, _ = imgui.menu_item(name, "", name == state.scene_name)
+                _tooltip(p.description)
+                if clicked:
+                    out.append(A.LoadPreset(name))
+            imgui.end_menu()
+        if imgui.menu_item("Screenshot", "F12", False)[0]:
+            out.append(A.Screenshot(f"ikplay-{state.scene_name}-{state.frame_count}.png"))
+        imgui.end_menu()
+    if imgui.begin_menu("View"):
+        for label, name, key in (
+            ("Workspace (reachable region)", "show_workspace", "W"),
+            ("All solutions (ghosts)", "show_solutions", "G"),
+            ("Joint and site frames", "show_frames", "F"),
+            ("Centre of mass", "show_com", "C"),
+            ("Jacobian inspector", "show_jacobian_panel", "J"),
+            ("Panels", "panels", "Tab"),
+        ):
+            if imgui.menu_item(label, key, getattr(state.ui, name))[0]:
+                out.append(A.Toggle(name))
+        if imgui.menu_item("Orthographic (2D) view", "O", state.camera.orthographic)[0]:
+            out.append(A.ToggleOrtho())
+        if imgui.menu_item("Reset view", "R", False)[0]:
+            out.append(A.ResetView())
+        imgui.end_menu()
+    if imgui.begin_menu("Edit"):
+        if imgui.menu_item("Undo", "Ctrl+Z", False, bool(state.undo_stack))[0]:
+            out.append(A.Undo())
+        if imgui.menu_item("Redo", "Ctrl+Y", False, bool(state.redo_stack))[0]:
+            out.append(A.Redo())
+        if imgui.menu_item("Rest pose", "Backspace", False)[0]:
+            out.append(A.ResetPose())
+        imgui.end_menu()
+    if imgui.begin_menu("Help"):
+        if imgui.menu_item("Keyboard and mouse", "F1", state.ui.show_help)[0]:
+            out.append(A.Toggle("show_help"))
+        imgui.end_menu()
+    imgui.end_main_menu_bar()
+    return out
+
+
+def _param_widget(name: str, f: dataclasses.Field, value: Any) -> tuple[bool, Any]:
+    meta = dict(f.metadata or {})
+    label = name.replace("_", " ")
+    if isinstance(value, bool):
+        return imgui.checkbox(label, value)
+    choices = meta.get("choices")
+    if choices:
+        items = [str(c) for c in choices]
+        idx = items.index(str(value)) if str(value) in items else 0
+        changed, idx = imgui.combo(label, idx, items)
+        return changed, list(choices)[idx]
+    if isinstance(value, int):
+        lo, hi = int(meta.get("min", 0)), int(meta.get("max", max(10, 4 * value)))
+        if hi - lo > 100_000:  # seeds and the like: a number field, not a slider
+            changed, v = imgui.input_int(label, value)
+            return changed, int(np.clip(v, lo, hi))
+        return imgui.slider_int(label, value, lo, hi)
+    if isinstance(value, float):
+        lo = float(meta.get("min", 0.0))
+        hi = float(meta.get("max", max(1.0, 4 * abs(value))))
+        flags = imgui.SliderFlags_.logarithmic if meta.get("log") else 0
+        fmt = "%.2e" if meta.get("log") or (0 < abs(value) < 1e-2) else "%.3f"
+        return imgui.slider_float(label, value, lo, hi, fmt, flags)
+    imgui.text(f"{label}: {value}")
+    return False, value
+
+
+def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]:
+    """Solver choice, parameters, status and the convergence plot."""
+    out: list[A.Action] = []
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(PANEL_W, h), imgui.Cond_.always)
+    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
+    imgui.begin("Solver", None, flags)
+    names = solving.solver_names()
+    infos = [solving.solver_info(n) for n in names]
+    labels = [i.name for i in infos]
+    cur = names.index(state.solver) if state.solver in names else 0
+    changed, cur = imgui.combo("method", cur, labels)
+    _tooltip(getattr(infos[cur], "description", ""))
+    if changed:
+        out.append(A.SelectSolver(names[cur]))
+    info = solving.solver_info(state.solver)
+    desc = getattr(info, "description", "")
+    if desc:
+        imgui.push_text_wrap_pos(0.0)
+        imgui.text_disabled(desc)
+        imgui.pop_text_wrap_pos()
+    ch, lim = imgui.checkbox("joint limits", state.use_limits)
+    _tooltip("enforce joint limits while solving")
+    if ch:
+        out.append(A.SetUseLimits(lim))
+    imgui.same_line()
+    if imgui.button("Solve"):
+        out.append(A.Solve())
+    _tooltip("solve again from the current pose (Space)")
+    ch, on = imgui.checkbox("step mode", state.ui.step_mode)
+    _tooltip("run the solver one iteration at a time; go back and forth through its iterations")
+    if ch:
+        out.append(A.SetStepMode(on))
+    st = state.stepper
+    if state.ui.step_mode and st is not None:
+        if imgui.button("< back"):
+            out.append(A.StepBack())
+        _tooltip("previous iteration (Left)")
+        imgui.same_line()
+        if imgui.button("step >"):
+            out.append(A.StepForward())
+        _tooltip("next iteration (Right)")
+        imgui.same_line()
+        done = st.history[-1].done
+        imgui.text(f"{st.index} / {len(st.history) - 1}{' (done)' if done else ''}")
+        if len(st.history) > 1:
+            ch, k = imgui.slider_int("iteration", st.index, 0, len(st.history) - 1)
+            if ch:
+                out.append(A.StepTo(k))
+    imgui.separator()
+    res = state.result
+    if res is None:
+        imgui.text_disabled("no solve yet: drag the target")
+    else:
+        imgui.text("status:")
+        imgui.same_line()
+        imgui.text_colored(imgui.ImVec4(*STATUS_COLOURS.get(res.status, (1, 1, 1, 1))), res.status.value)
+        imgui.text(f"position error  {res.position_error:.2e} m")
+        imgui.text(f"orientation err {res.orientation_error:.2e} rad")
+        imgui.text(f"iterations      {res.iterations}")
+        if res.closest_reach is not None and res.status is Status.UNREACHABLE:
+            imgui.text_colored(
+                imgui.ImVec4(1.0, 0.62, 0.12, 1.0), f"target out of reach by {res.position_error:.3f} m"
+            )
+        if res.message:
+            imgui.push_text_wrap_pos(0.0)
+            imgui.text_disabled(res.message)
+            imgui.pop_text_wrap_pos()
+        for g in res.goals:
+            mark = "met" if g.met else "NOT met"
+            imgui.bullet_text(
+                f"{g.name}: {mark}  {g.position_residual:.1e} m  {g.orientation_residual:.1e} rad"
+            )
+        errors = None
+        if state.ui.step_mode and st is not None:
+            errors = np.array([h.error for h in st.history[: st.index + 1]], dtype=np.float64)
+        elif res.trace is not None:
+            errors = res.trace.error
+        if errors is not None and len(errors) > 0:
+            err = np.ascontiguousarray(np.maximum(errors, 1e-12), dtype=np.float64)
+            its = np.arange(len(err), dtype=np.float64)
+            if implot.begin_plot("convergence", imgui.ImVec2(-1, 170)):
+                implot.setup_axes("iteration", "error")
+                implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
+                implot.setup_axis_limits(
+                    implot.ImAxis_.x1, 0, max(1.0, float(len(err) - 1)), imgui.Cond_.always
+                )
+                lo = math.floor(math.log10(float(err.min()))) - 0.2
+                hi = math.ceil(math.log10(float(err.max()))) + 0.2
+                implot.setup_axis_limits(implot.ImAxis_.y1, 10**lo, 10**hi, imgui.Cond_.always)
+                implot.plot_line(state.solver, its, err)
+                implot.end_plot()
+    if not imgui.collapsing_header("parameters", imgui.TreeNodeFlags_.default_open):
+        imgui.end()
+        return out
+    for f in dataclasses.fields(info.params_type):
+        value = state.solver_params.get(f.name)
+        if value is None:
+            continue
+        ch, new = _param_widget(f.name, f, value)
+        help_text = (f.metadata or {}).get("help", "")
+        if help_text:
+            _tooltip(help_text)
+        if ch:
+            out.append(A.SetSolverParam(f.name, new))
+    imgui.end()
+    return out
+
+
+def model_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]:
+    """Preset choice and the joint sliders (forward-kinematics mode)."""
+    out: list[A.Action] = []
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(PANEL_W, h), imgui.Cond_.always)
+    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
+    imgui.begin("Model", None, flags)
+    names = list(PRESETS)
+    cur = names.index(state.scene_name) if state.scene_name in names else 0
+    changed, cur = imgui.combo("preset", cur, names)
+    if changed:
+        out.append(A.LoadPreset(names[cur]))
+    imgui.push_text_wrap_pos(0.0)
+    imgui.text_disabled(state.description)
+    imgui.pop_text_wrap_pos()
+    m = state.model
+    imgui.text(f"{m.nb} bodies, {m.nq} DOF, {m.ns} sites")
+    imgui.separator()
+    imgui.text("joints (drag for forward kinematics)")
+    imgui.push_item_width(PANEL_W * 0.55)
+    for k, name in enumerate(m.dof_names):
+        lo = float(m.lower[k]) if np.isfinite(m.lower[k]) else -math.pi
+        hi = float(m.upper[k]) if np.isfinite(m.upper[k]) else math.pi
+        ch, v = imgui.slider_float(f"{name}##q{k}", float(state.q[k]), lo, hi, "%.3f")
+        if ch:
+            out.append(A.SetJoint(k, v))
+    imgui.pop_item_width()
+    if imgui.button("Rest pose"):
+        out.append(A.ResetPose())
+    imgui.end()
+    return out
+
+
+def status_bar(state: AppState, w: float, h: float, live: bool) -> None:
+    """One line at the bottom: scene, solver, status message, and (live hosts only) timings."""
+    bar_h = 26.0
+    imgui.set_next_window_pos(imgui.ImVec2(0, h - bar_h), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(w, bar_h), imgui.Cond_.always)
+    flags = (
+        imgui.WindowFlags_.no_decoration
+        | imgui.WindowFlags_.no_move
+        | imgui.WindowFlags_.no_saved_settings
+        | imgui.WindowFlags_.no_focus_on_appearing
+        | imgui.WindowFlags_.no_nav
+    )
+    imgui.begin("##status", None, flags)
+    try:
+        solver_name = solving.solver_info(state.solver).name
+    except Exception:
+        solver_name = state.solver
+    text = f"{state.scene_name}  |  {solver_name}"
+    if live:
+        fps = 1000.0 / state.frame_ms if state.frame_ms > 0 else 0.0
+        text += f"  |  {fps:.0f} fps  |  solve {state.solve_ms:.2f} ms"
+    if state.message:
+        text += f"  |  {state.message}"
+    imgui.text(text)
+    imgui.end()
+
+
+def help_overlay(state: AppState, w: float, h: float) -> list[A.Action]:
+    """Mouse and keyboard controls (F1)."""
+    out: list[A.Action] = []
+    if not state.ui.show_help:
+        return out
+    imgui.set_next_window_pos(imgui.ImVec2(w * 0.5, h * 0.5), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5))
+    opened = imgui.begin(
+        "Help", True, imgui.WindowFlags_.always_auto_resize | imgui.WindowFlags_.no_collapse
+    )[1]
+    imgui.text("Mouse")
+    for a, b in (
+        ("left-drag a target", "move it; the arm follows"),
+        ("left-drag elsewhere", "orbit (pan in the 2D view)"),
+        ("right / middle drag, shift+left", "pan"),
+        ("wheel", "zoom"),
+    ):
+        imgui.bullet_text(f"{a}: {b}")
+    imgui.separator()
+    imgui.text("Keys")
+    for key, (desc, _) in SHORTCUTS.items():
+        imgui.bullet_text(f"{key.upper()}: {desc}")
+    for key, (desc, _) in CTRL_SHORTCUTS.items():
+        imgui.bullet_text(f"Ctrl+{key.upper()}: {desc}")
+    imgui.end()
+    if opened is False:
+        out.append(A.Toggle("show_help"))
+    return out
+
+
+def error_popup(state: AppState) -> list[A.Action]:
+    """A modal for errors the user must see (bad file, broken solver); the scene is kept."""
+    out: list[A.Action] = []
+    if not state.error:
+        return out
+    imgui.open_popup("Problem")
+    if imgui.begin_popup_modal("Problem", None, imgui.WindowFlags_.always_auto_resize)[0]:
+        imgui.text(state.error)
+        imgui.text_disabled("Your scene is unchanged.")
+        if imgui.button("OK"):
+            out.append(A.DismissError())
+            imgui.close_current_popup()
+        imgui.end_popup()
+    return out

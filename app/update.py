@@ -1,0 +1,252 @@
+"""The one update step: apply actions to the state, call ``ikcore``, keep the result.
+
+Errors from ``ikcore`` (a bad target, a broken solver, a bad file) never escape: they become
+``state.message`` / ``state.error`` and the previous scene, pose and solver stay as they were.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable
+
+import numpy as np
+
+from app import actions as A
+from app import solving
+from app.camera import ray_plane_intersection
+from app.state import AppState, DragState, Stepper
+from ikcore import IkError
+from ikcore.problem import GoalKind
+
+UNDO_LIMIT = 200
+
+
+def apply(state: AppState, actions: Iterable[A.Action]) -> AppState:
+    """Apply ``actions`` in order to ``state`` (in place) and return it.
+
+    Any action that changes a target, the pose or the solver re-solves the goals from the
+    current pose (a drag solves once per frame, warm-started from the previous answer).
+    """
+    needs_solve = False
+    for act in actions:
+        try:
+            needs_solve |= _apply_one(state, act)
+        except IkError as exc:
+            state.message = f"{type(exc).__name__}: {exc}"
+    if needs_solve:
+        if state.ui.step_mode:
+            restart_stepper(state)
+        else:
+            solve_now(state)
+    return state
+
+
+def _record(state: AppState) -> None:
+    state.undo_stack.append(state.snapshot())
+    del state.undo_stack[:-UNDO_LIMIT]
+    state.redo_stack.clear()
+    state.dirty = True
+
+
+def _set_goal_position(state: AppState, goal: int, p: np.ndarray) -> None:
+    g = state.goals[goal]
+    if not np.all(np.isfinite(p)):
+        state.message = "target ignored: not a finite point"
+        return
+    if g.kind is GoalKind.POSE:
+        T = np.array(g.target, dtype=float)
+        T[:3, 3] = p
+        new = g.with_target(T)
+    else:
+        new = g.with_target(p)
+    goals = list(state.goals)
+    goals[goal] = new
+    state.goals = tuple(goals)
+
+
+def _apply_one(state: AppState, act: A.Action) -> bool:
+    """Apply one action; return True when the goals must be solved again."""
+    cam = state.camera
+    match act:
+        case A.OrbitView(dx, dy):
+            state.camera = cam.orbit(dx, dy)
+        case A.PanView(dx, dy, h):
+            state.camera = cam.pan(dx, dy, h)
+        case A.ZoomView(steps):
+            state.camera = cam.zoom(steps)
+        case A.ResetView():
+            state.camera = cam.reset()
+        case A.ToggleOrtho():
+            state.camera = cam.with_projection(not cam.orthographic)
+        case A.BeginDrag(goal, origin, direction):
+            p = state.target_position(goal)
+            _, _, forward = state.camera.basis()
+            normal = np.array([0.0, 1.0, 0.0]) if state.model.planar else -np.asarray(forward)
+            hit = ray_plane_intersection(origin, direction, p, normal)
+            if hit is None:
+                return False
+            _record(state)
+            state.drag = DragState(goal, p, normal, p - hit)
+            state.selected_goal = goal
+        case A.DragTo(origin, direction):
+            d = state.drag
+            if d is None:
+                return False
+            hit = ray_plane_intersection(origin, direction, d.plane_point, d.plane_normal)
+            if hit is None:
+                return False
+            _set_goal_position(state, d.goal, hit + d.grab_offset)
+            return True
+        case A.EndDrag():
+            state.drag = None
+        case A.SetTarget(goal, position):
+            _record(state)
+            _set_goal_position(state, goal, np.asarray(position, dtype=float))
+            return True
+        case A.SetTargetPose(goal, target):
+            _record(state)
+            goals = list(state.goals)
+            goals[goal] = goals[goal].with_target(np.asarray(target, dtype=float))
+            state.goals = tuple(goals)
+            return True
+        case A.SelectSolver(name):
+            info = solving.solver_info(name)  # raises UnknownNameError listing the valid names
+            _record(state)
+            state.solver = name
+            state.solver_params = solving.default_params(info)
+            return True
+        case A.SetSolverParam(name, value):
+            params = dict(state.solver_params)
+            params[name] = value
+            solving.make_params(state.solver, params)  # validates; raises InputError
+            _record(state)
+            state.solver_params = params
+            return True
+        case A.SetJoint(index, value):
+            q = state.q.copy()
+            q[index] = float(np.clip(value, state.model.lower[index], state.model.upper[index]))
+            _record(state)
+            state.q = q
+            state.result = None
+        case A.SetPose(q):
+            arr = state.model.check_q(np.asarray(q, dtype=float))
+            _record(state)
+            state.q = arr.copy()
+            state.result = None
+        case A.Solve():
+            return True
+        case A.ResetPose():
+            _record(state)
+            state.q = state.model.rest.copy()
+            return True
+        case A.LoadPreset(name):
+            from app.scenes import load_preset
+
+            try:
+                new = load_preset(name)
+            except IkError as exc:
+                state.error = f"could not open {name!r}: {exc}"
+                return False
+            keep_ui = state.ui
+            for f in dataclasses.fields(AppState):
+                setattr(state, f.name, getattr(new, f.name))
+            state.ui = keep_ui
+            state.message = f"opened {name}"
+            return True
+        case A.Toggle(name):
+            if not hasattr(state.ui, name):
+                state.message = f"unknown toggle {name!r}"
+                return False
+            setattr(state.ui, name, not getattr(state.ui, name))
+        case A.SetUseLimits(enabled):
+            state.use_limits = bool(enabled)
+            return True
+        case A.Undo():
+            if state.undo_stack:
+                state.redo_stack.append(state.snapshot())
+                _restore(state, state.undo_stack.pop())
+        case A.Redo():
+            if state.redo_stack:
+                state.undo_stack.append(state.snapshot())
+                _restore(state, state.redo_stack.pop())
+        case A.Screenshot(path):
+            state.screenshot_requested = path
+        case A.DismissError():
+            state.error = ""
+        case A.SetStepMode(enabled):
+            state.ui.step_mode = bool(enabled)
+            if enabled:
+                restart_stepper(state)
+            else:
+                state.stepper = None
+                return True
+        case A.StepForward():
+            _step(state, +1)
+        case A.StepBack():
+            _step(state, -1)
+        case A.StepTo(index):
+            if state.stepper is not None:
+                state.stepper.index = int(np.clip(index, 0, len(state.stepper.history) - 1))
+                _show_step(state)
+        case _:
+            state.message = f"unknown action {act!r}"
+    return False
+
+
+def _restore(state: AppState, snap: object) -> None:
+    state.q = snap.q.copy()  # type: ignore[attr-defined]
+    state.goals = snap.goals  # type: ignore[attr-defined]
+    state.solver = snap.solver  # type: ignore[attr-defined]
+    state.solver_params = dict(snap.solver_params)  # type: ignore[attr-defined]
+    state.result = None
+
+
+def restart_stepper(state: AppState) -> None:
+    """Step mode: start a fresh stepped solve from the current pose (no iteration yet)."""
+    try:
+        first = solving.start(state)
+    except IkError as exc:
+        state.message = f"step mode: {exc}"
+        state.stepper = None
+        return
+    state.stepper = Stepper([first], 0)
+    _show_step(state)
+
+
+def _step(state: AppState, direction: int) -> None:
+    st = state.stepper
+    if st is None:
+        return
+    if direction < 0:
+        st.index = max(0, st.index - 1)
+    elif st.index < len(st.history) - 1:
+        st.index += 1
+    elif not st.history[-1].done:
+        st.history.append(solving.step(state, st.history[-1]))
+        st.index += 1
+    _show_step(state)
+
+
+def _show_step(state: AppState) -> None:
+    st = state.stepper
+    if st is None:
+        return
+    cur = st.current
+    state.q = np.array(cur.q, dtype=float)
+    state.result = solving.finish(state, cur)
+
+
+def solve_now(state: AppState) -> None:
+    """Solve the state's goals from its current pose with its solver; keep q within limits.
+
+    On any ikcore error the pose is kept and the error goes to ``state.message``.
+    """
+    try:
+        result = solving.solve(state)
+    except IkError as exc:
+        state.message = f"solver {state.solver}: {exc}"
+        return
+    state.solve_ms = result.wall_time * 1e3  # measured by the solver; shown only in live hosts
+    if np.all(np.isfinite(result.q)):
+        state.q = result.q.copy()
+    state.result = result

@@ -1,0 +1,240 @@
+"""State → 3D draw list: links as capsules, joints by kind, targets, ghosts, frames, overlays.
+
+Links are capsules between joint centres (a body's joint to each child's joint, and to its sites
+when it has no children). Joints: pin → a disc along its axis, ball → a sphere, prism → a
+sleeve along its axis spanning the current extension. Sizes scale with the model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.render.scene import SceneDrawList
+from app.state import AppState
+from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
+from ikcore.problem import GoalKind, Status
+
+F32 = NDArray[np.float32]
+
+LINK_RGBA = (0.86, 0.64, 0.38, 1.0)
+JOINT_RGBA = (0.30, 0.34, 0.42, 1.0)
+BALL_RGBA = (0.42, 0.47, 0.58, 1.0)
+SLEEVE_RGBA = (0.55, 0.58, 0.66, 1.0)
+BASE_RGBA = (0.45, 0.48, 0.55, 1.0)
+TARGET_RGBA = (0.20, 0.85, 0.55, 1.0)
+TARGET_UNREACHABLE_RGBA = (0.95, 0.25, 0.25, 1.0)
+TARGET_SELECTED_RGBA = (0.35, 1.0, 0.70, 1.0)
+CLOSEST_RGBA = (1.0, 0.62, 0.12, 1.0)
+SITE_RGBA = (0.95, 0.92, 0.85, 1.0)
+COM_RGBA = (0.85, 0.35, 0.95, 1.0)
+GHOST_COLOURS = [
+    (0.35, 0.65, 1.0),
+    (1.0, 0.45, 0.75),
+    (0.55, 0.95, 0.45),
+    (1.0, 0.85, 0.30),
+    (0.70, 0.55, 1.0),
+    (0.35, 0.95, 0.95),
+]
+
+
+def model_scale(model: Model) -> float:
+    """A characteristic length (m): the rest pose's extent divided by a few, for glyph sizes."""
+    hit = model.__dict__.get("_view_scale")
+    if hit is None:
+        kin = forward_kinematics(model, model.rest)
+        pts = kin.T_world_frame[:, :3, 3]
+        if model.ns:
+            pts = np.concatenate([pts, site_transforms(model, kin)[:, :3, 3]])
+        extent = float(np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1))) if len(pts) > 1 else 1.0
+        hit = max(extent, 0.05)
+        model.__dict__["_view_scale"] = hit
+    return hit
+
+
+@dataclass
+class _Parts:
+    caps: list = field(default_factory=list)
+    cap_r: list = field(default_factory=list)
+    cap_c: list = field(default_factory=list)
+    sph: list = field(default_factory=list)
+    sph_r: list = field(default_factory=list)
+    sph_c: list = field(default_factory=list)
+    cyl: list = field(default_factory=list)
+    cyl_ax: list = field(default_factory=list)
+    cyl_r: list = field(default_factory=list)
+    cyl_h: list = field(default_factory=list)
+    cyl_c: list = field(default_factory=list)
+    lines: list = field(default_factory=list)
+    line_c: list = field(default_factory=list)
+    line_w: list = field(default_factory=list)
+    line_top: list = field(default_factory=list)
+
+    def line(
+        self, a: np.ndarray, b: np.ndarray, rgba: tuple, width: float = 2.0, on_top: bool = False
+    ) -> None:
+        self.lines.append((a, b))
+        self.line_c.append(rgba)
+        self.line_w.append(width)
+        self.line_top.append(on_top)
+
+
+def _arm(parts: _Parts, model: Model, kin: Kinematics, alpha: float = 1.0, tint: tuple | None = None) -> None:
+    """Capsules and joint glyphs of one configuration."""
+    s = model_scale(model)
+    r_link = 0.045 * s
+    F = kin.T_world_frame
+    origins = F[:, :3, 3]
+    link_rgba = (*tint, alpha) if tint else (*LINK_RGBA[:3], alpha)
+    site_T = site_transforms(model, kin) if model.ns else np.zeros((0, 4, 4))
+    for b in range(model.nb):
+        if (
+            model.parent[b] < 0
+            and np.linalg.norm(origins[b]) > 1e-9
+            and JointKind(int(model.joint_kind[b])) is not JointKind.FREE
+        ):
+            # a base post from the world origin to a root joint placed away from it
+            parts.caps.append((np.zeros(3), origins[b]))
+            parts.cap_r.append(r_link * 1.3)
+            parts.cap_c.append((*(tint or BASE_RGBA[:3]), alpha))
+        ends = [origins[c] for c in model.children[b]]
+        if not ends:
+            ends = [site_T[i, :3, 3] for i in range(model.ns) if model.site_body[i] == b]
+        for e in ends:
+            if np.linalg.norm(e - origins[b]) > 1e-9:
+                parts.caps.append((origins[b], e))
+                parts.cap_r.append(r_link)
+                parts.cap_c.append(link_rgba)
+        kind = JointKind(int(model.joint_kind[b]))
+        joint_rgba = (*(tint or JOINT_RGBA[:3]), alpha) if tint else (*JOINT_RGBA[:3], alpha)
+        if kind is JointKind.REVOLUTE:
+            parts.cyl.append(origins[b])
+            parts.cyl_ax.append(F[b, :3, 2])
+            parts.cyl_r.append(r_link * 1.9)
+            parts.cyl_h.append(r_link * 0.9)
+            parts.cyl_c.append(joint_rgba)
+        elif kind is JointKind.BALL:
+            parts.sph.append(origins[b])
+            parts.sph_r.append(r_link * 1.7)
+            parts.sph_c.append((*(tint or BALL_RGBA[:3]), alpha))
+        elif kind is JointKind.PRISMATIC:
+            k = int(model.q_start[b])
+            ext = float(kin.q[k])
+            axis = F[b, :3, 2]
+            start = origins[b] - axis * ext
+            mid = 0.5 * (start + origins[b])
+            parts.cyl.append(mid)
+            parts.cyl_ax.append(axis)
+            parts.cyl_r.append(r_link * 1.45)
+            parts.cyl_h.append(max(abs(ext) * 0.5, r_link * 0.6))
+            parts.cyl_c.append((*(tint or SLEEVE_RGBA[:3]), alpha * 0.85))
+    if alpha >= 1.0:
+        for i in range(model.ns):
+            parts.sph.append(site_T[i, :3, 3])
+            parts.sph_r.append(r_link * 0.9)
+            parts.sph_c.append(SITE_RGBA)
+
+
+def _frames(parts: _Parts, model: Model, kin: Kinematics) -> None:
+    s = model_scale(model) * 0.18
+    frames = list(kin.T_world_body) + (list(site_transforms(model, kin)) if model.ns else [])
+    for T in frames:
+        o = T[:3, 3]
+        for k, rgba in enumerate(((0.95, 0.3, 0.3, 1.0), (0.3, 0.9, 0.35, 1.0), (0.35, 0.55, 1.0, 1.0))):
+            parts.line(o, o + T[:3, k] * s, rgba, 2.0, True)
+
+
+def _targets(parts: _Parts, state: AppState) -> None:
+    s = model_scale(state.model)
+    res = state.result
+    unreachable = res is not None and res.status is Status.UNREACHABLE
+    for i, g in enumerate(state.goals):
+        if g.kind in (GoalKind.LOOP,):
+            continue
+        if g.kind is GoalKind.ORIENTATION:
+            continue
+        p = state.target_position(i)
+        if unreachable:
+            rgba = TARGET_UNREACHABLE_RGBA
+        elif i == state.selected_goal or (state.drag is not None and state.drag.goal == i):
+            rgba = TARGET_SELECTED_RGBA
+        else:
+            rgba = TARGET_RGBA
+        parts.sph.append(p)
+        parts.sph_r.append(0.06 * s)
+        parts.sph_c.append(rgba)
+        if g.kind is GoalKind.POSE:
+            T = np.asarray(g.target)
+            for k, c in enumerate(((0.95, 0.3, 0.3, 1.0), (0.3, 0.9, 0.35, 1.0), (0.35, 0.55, 1.0, 1.0))):
+                parts.line(p, p + T[:3, k] * 0.25 * s, c, 3.0, True)
+    if unreachable and res is not None and res.closest_reach is not None:
+        c = np.asarray(res.closest_reach, dtype=float)
+        parts.sph.append(c)
+        parts.sph_r.append(0.045 * s)
+        parts.sph_c.append(CLOSEST_RGBA)
+        parts.line(c, state.target_position(0), (*CLOSEST_RGBA[:3], 0.9), 2.0, True)
+
+
+def build_draw_list(
+    state: AppState,
+    ghosts: list[np.ndarray] | None = None,
+    workspace: tuple[np.ndarray, np.ndarray] | None = None,
+) -> SceneDrawList:
+    """Everything the 3D view shows for ``state``: the arm, its targets, optional ghost
+    solutions (alternative configurations, drawn translucent in their own colours), frames,
+    the centre of mass and a translucent workspace region (triangles, colours)."""
+    model = state.model
+    kin = forward_kinematics(model, state.q)
+    parts = _Parts()
+    _arm(parts, model, kin)
+    for k, qg in enumerate(ghosts or []):
+        _arm(
+            parts,
+            model,
+            forward_kinematics(model, qg),
+            alpha=0.35,
+            tint=GHOST_COLOURS[k % len(GHOST_COLOURS)],
+        )
+    _targets(parts, state)
+    if state.ui.show_frames:
+        _frames(parts, model, kin)
+    if state.ui.show_com and model.total_mass > 0:
+        c = center_of_mass(model, kin)
+        parts.sph.append(c)
+        parts.sph_r.append(0.05 * model_scale(model))
+        parts.sph_c.append(COM_RGBA)
+        ground = c.copy()
+        ground[2] = 0.0
+        parts.line(c, ground, (*COM_RGBA[:3], 0.8), 1.5, False)
+
+    def arr(xs: list, shape: tuple) -> F32:
+        return np.asarray(xs, dtype=np.float32).reshape((-1, *shape))
+
+    tri_v, tri_c = (np.zeros((0, 3), np.float32), np.zeros((0, 4), np.float32))
+    if workspace is not None and state.ui.show_workspace:
+        tri_v, tri_c = workspace
+    s = model_scale(model)
+    return SceneDrawList(
+        capsule_ends=arr(parts.caps, (2, 3)),
+        capsule_radius=arr(parts.cap_r, ()),
+        capsule_rgba=arr(parts.cap_c, (4,)),
+        sphere_centre=arr(parts.sph, (3,)),
+        sphere_radius=arr(parts.sph_r, ()),
+        sphere_rgba=arr(parts.sph_c, (4,)),
+        cylinder_centre=arr(parts.cyl, (3,)),
+        cylinder_axis=arr(parts.cyl_ax, (3,)),
+        cylinder_radius=arr(parts.cyl_r, ()),
+        cylinder_half_length=arr(parts.cyl_h, ()),
+        cylinder_rgba=arr(parts.cyl_c, (4,)),
+        line_segments=arr(parts.lines, (2, 3)),
+        line_rgba=arr(parts.line_c, (4,)),
+        line_width=arr(parts.line_w, ()),
+        line_on_top=np.asarray(parts.line_top, dtype=bool),
+        tri_vertices=np.asarray(tri_v, np.float32),
+        tri_rgba=np.asarray(tri_c, np.float32),
+        grid_plane="xz" if model.planar else "xy",
+        grid_spacing=float(10 ** np.floor(np.log10(max(s, 1e-3) / 2))),
+        axes_length=0.3 * s,
+    )

@@ -1,0 +1,41 @@
+"""The ``ikplay`` command as a user meets it (subprocesses, as from a shell)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+
+def _run(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, env=env, timeout=120
+    )
+
+
+def test_without_a_display_ikplay_says_so_and_suggests_render() -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = _run(env=env)
+    assert out.returncode == 1
+    assert "no display" in out.stderr and "ikplay render" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_render_writes_a_png_headless(tmp_path: Path) -> None:
+    png = tmp_path / "two_link.png"
+    out = _run("render", "two_link", "-o", str(png), "--size", "640x400")
+    assert out.returncode == 0, out.stderr
+    img = np.asarray(Image.open(png))
+    assert img.shape == (400, 640, 3)
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+
+
+def test_render_of_an_unknown_scene_is_a_clear_error(tmp_path: Path) -> None:
+    out = _run("render", "no_such_scene", "-o", str(tmp_path / "x.png"))
+    assert out.returncode == 1
+    assert "unknown preset 'no_such_scene'" in out.stderr and "two_link" in out.stderr
+    assert "Traceback" not in out.stderr
