@@ -25,7 +25,7 @@ def run_window(argv: list[str]) -> int:
         return 1
     from app.hosts.errors import HostError
     from app.playground import Playground
-    from app.scenes import load_preset
+    from app.scenes import open_scene
     from ikcore import IkError
 
     try:
@@ -34,7 +34,7 @@ def run_window(argv: list[str]) -> int:
         print(f"ikplay: --size must look like 1280x760, got {args.size!r}", file=sys.stderr)
         return 2
     try:
-        state = load_preset(args.scene)
+        state = open_scene(args.scene)
     except IkError as exc:
         print(f"ikplay: {exc}", file=sys.stderr)
         return 2

@@ -29,9 +29,9 @@ def render_scene(
     """Render ``scene`` (a preset name) to ``out`` and return the path."""
     from app.hosts.headless import HeadlessHost
     from app.playground import Playground
-    from app.scenes import load_preset
+    from app.scenes import open_scene
 
-    state = load_preset(scene)
+    state = open_scene(scene)
     state.ui.panels = panels
     app = Playground(state)
     with HeadlessHost(*size) as host:
@@ -42,7 +42,7 @@ def render_scene(
 def main(argv: list[str]) -> int:
     """Command-line entry."""
     ap = argparse.ArgumentParser(prog="ikplay render", description=__doc__)
-    ap.add_argument("scene", help="preset name")
+    ap.add_argument("scene", help="preset name or scene file")
     ap.add_argument("-o", "--output", default=None, help="PNG path (default: SCENE.png)")
     ap.add_argument("--size", default="1280x720", help="WxH pixels")
     ap.add_argument("--panels", choices=["on", "off"], default="on")

@@ -1,143 +1,148 @@
-"""Scenes the viewer can open: the presets (by name) and scene files.
+"""Scenes the viewer opens: the shipped presets (``assets/scenes/*.json``) and any scene file.
 
-A preset is a model from :mod:`ikcore.presets` with a default goal, solver and camera. Scene
-files in ``assets/scenes`` (``ikcore.io``) extend this list when that loader is present.
+A scene file (see :mod:`ikcore.io.scene`) gives the model, goals, solver, start pose, camera and
+display options; :func:`state_from_scene` turns it into an :class:`~app.state.AppState`, and
+:func:`scene_from_state` back (for Save and the autosave), so a round trip keeps the model
+reference (preset / URDF / DH) and everything the user edited.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from app.camera import OrbitCamera
-from app.state import AppState
-from ikcore import Model, forward_kinematics, presets, site_positions
-from ikcore.errors import unknown_name
-from ikcore.kinematics import site_transforms
-from ikcore.problem import Goal, pose_goal, position_goal
+from app.state import AppState, UiToggles
+from ikcore import Model, forward_kinematics, site_positions
+from ikcore.io.scene import Scene, list_presets, load_scene, preset_path
+
+DEFAULT_PRESET = "two_link"
 
 
-@dataclass(frozen=True)
-class Preset:
-    """A named starting scene."""
-
-    name: str
-    description: str
-    model: Callable[[], Model]
-    goal: str = "position"
-    """"position" or "pose" goal on the model's first site."""
-    start: tuple[float, ...] | None = None
-    """start pose (default: the model's rest pose)."""
-    target_q: tuple[float, ...] | None = None
-    """the default target is where the site is at this pose (reachable by construction)."""
-    solver: str = "dls"
+def preset_menu() -> list[tuple[str, str]]:
+    """(name, one-line description) of every shipped preset, for the menu."""
+    return [(name, desc) for name, desc, _ in list_presets()]
 
 
-PRESETS: dict[str, Preset] = {
-    p.name: p
-    for p in [
-        Preset(
-            "two_link",
-            "The lecture's 2-segment arm (Z-up, x-z plane): analytic IK, elbow up/down",
-            lambda: presets.two_link_arm(1.0, 0.8),
-            start=(0.3, 0.6),
-            target_q=(0.9, 1.2),
-            solver="two_link",
-        ),
-        Preset(
-            "three_link",
-            "A 3-link planar arm: a whole family of solutions for a point",
-            presets.three_link_planar,
-            start=(0.2, 0.4, 0.4),
-            target_q=(0.8, 0.9, 0.7),
-        ),
-        Preset(
-            "chain10",
-            "A 10-link planar chain of unit links (CCD / FABRIK comparisons)",
-            lambda: presets.planar_chain(10, 0.3),
-            start=tuple([0.15] * 10),
-            target_q=tuple([0.3] * 10),
-        ),
-        Preset(
-            "panda",
-            "A Franka-Panda-like 7-DOF arm with its published limits (full pose)",
-            presets.panda,
-            goal="pose",
-            start=(0, -0.785, 0, -2.356, 0, 1.571, 0.785),
-            target_q=(0.4, -0.3, 0.2, -2.0, 0.1, 1.9, 0.5),
-        ),
-        Preset(
-            "ur5",
-            "A UR5-like 6-DOF industrial arm (standard DH)",
-            presets.ur5,
-            goal="pose",
-            start=(0, -1.2, 1.4, -1.8, -1.57, 0),
-            target_q=(0.5, -1.0, 1.2, -1.6, -1.3, 0.3),
-        ),
-        Preset(
-            "ball_arm",
-            "Shoulder (ball) - elbow (pin) - wrist (ball)",
-            presets.ball_arm,
-            start=(0.2, 0.1, 0, -0.6, 0, 0, 0),
-            target_q=(0.6, 0.3, 0.1, -1.2, 0.2, 0, 0),
-        ),
-        Preset(
-            "telescoping",
-            "Pin - prism - pin - prism: a telescoping arm",
-            presets.telescoping_arm,
-            start=(0.3, 0.2, 0.3, 0.1),
-            target_q=(0.8, 0.5, 0.9, 0.3),
-        ),
-    ]
-}
-
-
-def preset_names() -> list[str]:
-    """Names for the preset menu."""
-    return list(PRESETS)
-
-
-def _camera_for(model: Model, q: np.ndarray) -> OrbitCamera:
+def auto_camera(model: Model, q: np.ndarray) -> OrbitCamera:
+    """A camera that frames the model at ``q`` (2D orthographic for planar models)."""
     kin = forward_kinematics(model, q)
-    pts = np.concatenate([kin.T_world_frame[:, :3, 3], site_positions(model, kin)])
+    pts = kin.T_world_frame[:, :3, 3]
+    if model.ns:
+        pts = np.concatenate([pts, site_positions(model, kin)])
     reach = float(np.max(np.linalg.norm(pts, axis=1))) * 1.1 + 0.05
-    lo = np.minimum(pts.min(axis=0), -reach * 0.2)
     if model.planar:
-        cam = OrbitCamera.planar_xz(target=(0.0, 0.0, reach * 0.35), half_height=reach * 1.15)
-        return cam.set_home()
+        return OrbitCamera.planar_xz(target=(0.0, 0.0, reach * 0.35), half_height=reach * 1.15).set_home()
+    z = float(max(pts[:, 2].min(), 0.0) + reach * 0.4)
     cam = OrbitCamera(
-        target=(0.0, 0.0, float(max(lo[2], 0.0) + reach * 0.4)),
-        distance=reach * 2.6,
-        azimuth=math.radians(-55),
-        elevation=math.radians(22),
+        target=(0.0, 0.0, z), distance=reach * 2.6, azimuth=math.radians(-55), elevation=math.radians(22)
     )
     return cam.set_home()
 
 
-def load_preset(name: str) -> AppState:
-    """A fresh state for a preset (raises UnknownNameError listing the presets)."""
-    if name not in PRESETS:
-        raise unknown_name("preset", name, PRESETS)
-    p = PRESETS[name]
-    model = p.model()
-    q0 = model.rest.copy() if p.start is None else model.clip_to_limits(np.array(p.start, float))
-    qt = model.clip_to_limits(np.array(p.target_q if p.target_q else model.rest, float))
-    T = site_transforms(model, forward_kinematics(model, qt), [0])[0]
-    site = model.site_names[0]
-    goal: Goal = pose_goal(site, T) if p.goal == "pose" else position_goal(site, T[:3, 3])
+def camera_from_dict(d: dict, model: Model, q: np.ndarray) -> OrbitCamera:
+    """The scene file's camera (angles in degrees) or, when absent, :func:`auto_camera`."""
+    if not d:
+        return auto_camera(model, q)
+    cam = OrbitCamera(
+        target=tuple(float(v) for v in d.get("target", (0.0, 0.0, 0.0))),
+        distance=float(d.get("distance", 3.0)),
+        azimuth=math.radians(float(d.get("azimuth", -60.0))),
+        elevation=math.radians(float(d.get("elevation", 25.0))),
+        fov_y=float(d.get("fov", 45.0)),
+        orthographic=bool(d.get("ortho", False)),
+        ortho_half_height=float(d.get("ortho_half_height", 1.0)),
+    )
+    return cam.set_home()
+
+
+def camera_to_dict(cam: OrbitCamera) -> dict:
+    """The camera as a scene file stores it (angles in degrees)."""
+    return {
+        "target": [float(v) for v in cam.target],
+        "distance": cam.distance,
+        "azimuth": math.degrees(cam.azimuth),
+        "elevation": math.degrees(cam.elevation),
+        "fov": cam.fov_y,
+        "ortho": cam.orthographic,
+        "ortho_half_height": cam.ortho_half_height,
+    }
+
+
+_DISPLAY_TOGGLES = ("show_workspace", "show_solutions", "show_frames", "show_com")
+
+
+def state_from_scene(scene: Scene, name: str | None = None) -> AppState:
+    """A fresh app state for a loaded scene."""
     from app import solving
 
-    solver = p.solver if p.solver in solving.solver_names() else solving.solver_names()[0]
+    q0 = scene.model.clip_to_limits(scene.start_q)
+    solver = scene.solver if scene.solver in solving.solver_names() else "dls"
+    params = solving.default_params(solving.solver_info(solver))
+    params.update({k: v for k, v in scene.solver_params.items() if k in params})
+    ui = UiToggles()
+    for key in _DISPLAY_TOGGLES:
+        if key in scene.display:
+            setattr(ui, key, bool(scene.display[key]))
+    settings = dict(scene.settings)
     return AppState(
-        scene_name=name,
-        description=p.description,
-        model=model,
-        goals=(goal,),
+        scene_name=name or scene.name or (scene.source.stem if scene.source else "scene"),
+        description=scene.description,
+        model=scene.model,
+        goals=tuple(scene.goals),
         q=q0,
         solver=solver,
-        solver_params=solving.default_params(solving.solver_info(solver)),
-        camera=_camera_for(model, q0),
+        solver_params=params,
+        camera=camera_from_dict(dict(scene.camera), scene.model, q0),
+        ui=ui,
+        use_limits=bool(settings.get("use_limits", True)),
+        scene=scene,
+        message="; ".join(scene.warnings[:3]),
     )
+
+
+def scene_from_state(state: AppState) -> Scene:
+    """The scene to save for the current state (model reference and file settings kept)."""
+    base = state.scene
+    display = dict(base.display) if base is not None else {}
+    for key in _DISPLAY_TOGGLES:
+        display[key] = bool(getattr(state.ui, key))
+    settings = dict(base.settings) if base is not None else {}
+    settings["use_limits"] = bool(state.use_limits)
+    fields = {
+        "goals": tuple(state.goals),
+        "solver": state.solver,
+        "solver_params": dict(state.solver_params),
+        "camera": camera_to_dict(state.camera),
+        "display": display,
+        "q": state.q.copy(),
+        "settings": settings,
+        "description": state.description,
+        "name": state.scene_name,
+    }
+    if base is None:
+        return Scene(model=state.model, **fields)
+    return dataclasses.replace(base, **fields)
+
+
+def load_preset(name: str) -> AppState:
+    """A fresh state for a shipped preset (UnknownNameError lists the presets)."""
+    return state_from_scene(load_scene(preset_path(name)), name)
+
+
+def load_scene_file(path: str | Path) -> AppState:
+    """A fresh state for a scene file (FileFormatError names every problem and where)."""
+    return state_from_scene(load_scene(path))
+
+
+def open_scene(name_or_path: str | Path) -> AppState:
+    """A preset by name, or a scene file by path (anything with a ``.json`` suffix or that exists)."""
+    p = Path(name_or_path)
+    if p.suffix.lower() == ".json" or p.exists():
+        state = load_scene_file(p)
+        state.scene_path = str(p)
+        return state
+    return load_preset(str(name_or_path))

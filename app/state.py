@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from app.camera import OrbitCamera
 from ikcore import Model
+from ikcore.io.scene import Scene
 from ikcore.problem import Goal, GoalKind, SolveResult
 
 Array = NDArray[np.float64]
@@ -105,6 +106,10 @@ class AppState:
     frame_count: int = 0
     use_limits: bool = True
     screenshot_requested: str | None = None
+    scene: Scene | None = None
+    """the scene file this state was opened from (kept for saving: model reference, settings)."""
+    scene_path: str | None = None
+    """where Save writes (None until the user chose a file)."""
 
     def snapshot(self) -> Snapshot:
         """The undoable part of the state, copied."""

@@ -140,10 +140,10 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             state.q = state.model.rest.copy()
             return True
         case A.LoadPreset(name):
-            from app.scenes import load_preset
+            from app.scenes import open_scene
 
             try:
-                new = load_preset(name)
+                new = open_scene(name)
             except IkError as exc:
                 state.error = f"could not open {name!r}: {exc}"
                 return False

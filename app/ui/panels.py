@@ -17,7 +17,7 @@ from imgui_bundle import imgui, implot
 from app import actions as A
 from app import solving
 from app.input import CTRL_SHORTCUTS, SHORTCUTS
-from app.scenes import PRESETS
+from app.scenes import preset_menu
 from app.state import AppState
 from ikcore.problem import Status
 
@@ -44,9 +44,9 @@ def main_menu(state: AppState) -> list[A.Action]:
         return out
     if imgui.begin_menu("File"):
         if imgui.begin_menu("Open preset"):
-            for name, p in PRESETS.items():
+            for name, description in preset_menu():
                 clicked, _ = imgui.menu_item(name, "", name == state.scene_name)
-                _tooltip(p.description)
+                _tooltip(description)
                 if clicked:
                     out.append(A.LoadPreset(name))
             imgui.end_menu()
@@ -228,10 +228,12 @@ def model_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]
     imgui.set_next_window_size(imgui.ImVec2(PANEL_W, h), imgui.Cond_.always)
     flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
     imgui.begin("Model", None, flags)
-    names = list(PRESETS)
-    cur = names.index(state.scene_name) if state.scene_name in names else 0
+    names = [n for n, _ in preset_menu()]
+    if state.scene_name not in names:
+        names.append(state.scene_name)
+    cur = names.index(state.scene_name)
     changed, cur = imgui.combo("preset", cur, names)
-    if changed:
+    if changed and names[cur] != state.scene_name:
         out.append(A.LoadPreset(names[cur]))
     imgui.push_text_wrap_pos(0.0)
     imgui.text_disabled(state.description)

@@ -9,7 +9,7 @@ from app import actions as A
 from app.events import MouseButton, MouseMove, MouseWheel
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import PRESETS, load_preset
+from app.scenes import load_preset, preset_menu
 from ikcore import forward_kinematics, site_positions
 from ikcore.problem import Status
 
@@ -42,7 +42,7 @@ def _drag(host: HeadlessHost, app: Playground, start: np.ndarray, end: np.ndarra
 def test_dragging_the_target_moves_the_end_effector_onto_it(host: HeadlessHost) -> None:
     app = Playground(load_preset("two_link"))
     start = app.state.target_position(0)
-    end = np.array([1.1, 0.0, 0.7])  # reachable: |p| = 1.30 < l1 + l2 = 1.8
+    end = np.array([1.1, 0.0, 0.7])  # reachable: |p| = 1.30 < l1 + l2 = 2
     _drag(host, app, start, end)
     target = app.state.target_position(0)
     np.testing.assert_allclose(target, end, atol=2e-2)  # the mouse ray hit within a pixel or so
@@ -53,14 +53,15 @@ def test_dragging_the_target_moves_the_end_effector_onto_it(host: HeadlessHost) 
 
 def test_drag_beyond_reach_reports_unreachable_with_closest_reach(host: HeadlessHost) -> None:
     app = Playground(load_preset("two_link"))
-    far = np.array([2.4, 0.0, 1.2])
+    m = app.state.model
+    reach = float(np.linalg.norm(site_positions(m, forward_kinematics(m, np.zeros(m.nq)))[0]))  # l1 + l2
+    far = np.array([1.0, 0.0, 0.5]) * (reach + 0.4) / np.hypot(1.0, 0.5)
     _drag(host, app, app.state.target_position(0), far, steps=6)
     res = app.state.result
     assert res is not None and res.status is Status.UNREACHABLE
     assert res.closest_reach is not None
-    np.testing.assert_allclose(np.linalg.norm(res.closest_reach), 1.8, atol=1e-6)
-    tip = app.end_effector()
-    np.testing.assert_allclose(np.linalg.norm(tip), 1.8, atol=1e-3)  # stretched towards it
+    np.testing.assert_allclose(res.closest_reach, far * reach / np.linalg.norm(far), atol=2e-3)
+    np.testing.assert_allclose(app.end_effector(), res.closest_reach, atol=1e-6)  # stretched towards it
 
 
 def test_wheel_over_the_view_zooms_but_over_a_panel_it_does_not(host: HeadlessHost) -> None:
@@ -114,7 +115,7 @@ def test_undo_restores_the_target_after_a_drag(host: HeadlessHost) -> None:
     np.testing.assert_allclose(app.state.target_position(0), before)
 
 
-@pytest.mark.parametrize("name", list(PRESETS))
+@pytest.mark.parametrize("name", [n for n, _ in preset_menu()])
 def test_every_preset_renders_and_solves_its_default_target(host: HeadlessHost, name: str) -> None:
     app = Playground(load_preset(name))
     host.run(app.build, frames=2)
