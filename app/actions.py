@@ -186,6 +186,54 @@ class StepTo:
 
 
 @dataclass(frozen=True)
+class OpenSceneFile:
+    """Open a scene file; on any problem the current scene stays and the error is shown."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class SaveScene:
+    """Save the scene (atomically) to ``path``, or to where it was opened / last saved."""
+
+    path: str | None = None
+
+
+@dataclass(frozen=True)
+class RequestQuit:
+    """The user asked to close the window: quit now, or ask first when there are unsaved edits."""
+
+
+@dataclass(frozen=True)
+class ConfirmQuit:
+    """Quit after the unsaved-edits question: ``save`` first or discard."""
+
+    save: bool
+
+
+@dataclass(frozen=True)
+class CancelQuit:
+    """Keep working (the unsaved-edits question was cancelled)."""
+
+
+@dataclass(frozen=True)
+class RestoreRecovery:
+    """Reopen the autosaved scene found at start (after a crash)."""
+
+
+@dataclass(frozen=True)
+class DiscardRecovery:
+    """Forget the autosaved scene found at start."""
+
+
+@dataclass(frozen=True)
+class SetRace:
+    """Race mode: run every solver that accepts the goals on the current target, side by side."""
+
+    enabled: bool
+
+
+@dataclass(frozen=True)
 class DismissError:
     """Close the error popup."""
 
@@ -218,4 +266,12 @@ Action = (
     | StepForward
     | StepBack
     | StepTo
+    | OpenSceneFile
+    | SaveScene
+    | RequestQuit
+    | ConfirmQuit
+    | CancelQuit
+    | RestoreRecovery
+    | DiscardRecovery
+    | SetRace
 )

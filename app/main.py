@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
+from typing import Any
 
 from app.doctor import has_display
 
@@ -42,8 +45,8 @@ def run_window(argv: list[str]) -> int:
         from app.hosts.window import WindowHost
 
         with WindowHost(w, h, title=f"ikplay — {args.scene}") as host:
-            app = Playground(state, live=True)
-            host.run(app.build)
+            app = Playground(state, live=True, recovery_path=recovery_file())
+            window_loop(host, app)
     except HostError as exc:
         print(
             f"ikplay: {exc}\nHeadless instead: ikplay render {args.scene} -o {args.scene}.png",
@@ -51,3 +54,32 @@ def run_window(argv: list[str]) -> int:
         )
         return 1
     return 0
+
+
+def recovery_file() -> Path:
+    """Where the working scene is autosaved: ``$XDG_STATE_HOME/ikplay/recovery.json``."""
+    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(base) / "ikplay" / "recovery.json"
+
+
+def window_loop(host: Any, app: Any) -> None:
+    """Frames until the user quits: a close request asks first when edits are unsaved; a
+    requested screenshot is rendered offscreen (same pixels as the headless host) and saved."""
+    import glfw
+    from PIL import Image
+
+    from app import actions as A
+
+    while not app.state.quit_now:
+        if host.should_close():
+            glfw.set_window_should_close(host.window, False)
+            app.dispatch(A.RequestQuit())
+        host.step(app.build)
+        path = app.state.screenshot_requested
+        if path:
+            app.state.screenshot_requested = None
+            try:
+                Image.fromarray(host.capture(app.build)).save(path)
+                app.state.message = f"screenshot saved to {path}"
+            except OSError as exc:
+                app.state.message = f"screenshot failed: {exc}"

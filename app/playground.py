@@ -7,6 +7,9 @@ list from the new state. Nothing here reads a clock or a window; the host passes
 
 from __future__ import annotations
 
+import contextlib
+from pathlib import Path
+
 import numpy as np
 
 from app import actions as A
@@ -20,6 +23,8 @@ from app.view import build_draw_list
 
 MENU_H = 22.0
 STATUS_H = 26.0
+AUTOSAVE_SECONDS = 3.0
+"""seconds of (host-reported) time after an edit before the recovery file is written."""
 
 
 class Playground:
@@ -31,10 +36,19 @@ class Playground:
             headless renders and screenshot tests leave them out).
     """
 
-    def __init__(self, state: AppState | None = None, *, live: bool = False) -> None:
+    def __init__(
+        self, state: AppState | None = None, *, live: bool = False, recovery_path: str | Path | None = None
+    ) -> None:
         self.state = state if state is not None else load_preset("two_link")
         self.pointer = PointerState()
+        self.scratch = panels.Scratch()
         self.live = live
+        self.recovery_path = Path(recovery_path) if recovery_path is not None else None
+        """where the working scene is autosaved (None = no autosave, e.g. headless renders)."""
+        self._autosaved_revision = self.state.revision
+        self._since_edit = 0.0
+        if self.recovery_path is not None and self.recovery_path.is_file():
+            self.state.recovery_offer = str(self.recovery_path)
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
         if self.state.result is None:
@@ -51,19 +65,50 @@ class Playground:
         acts: list[A.Action] = list(self.pending)
         self.pending.clear()
         if state.ui.panels:
-            acts += panels.main_menu(state)
+            acts += panels.main_menu(state, self.scratch)
             body_h = h - MENU_H - STATUS_H
             acts += panels.model_panel(state, 0.0, MENU_H, body_h)
             acts += panels.solver_panel(state, w - panels.PANEL_W, MENU_H, body_h)
             panels.status_bar(state, w, h, self.live)
         acts += panels.help_overlay(state, w, h)
+        acts += panels.file_popups(state, self.scratch)
         acts += panels.error_popup(state)
         acts += view_actions(state, self.pointer, frame.view_events, frame.width, frame.height)
         update.apply(state, acts)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
-        return FrameOutput(build_draw_list(state), state.camera)
+        self._autosave(frame.dt)
+        ghosts = [r.q for name, r in state.race.items() if name != state.solver]
+        return FrameOutput(build_draw_list(state, ghosts=ghosts), state.camera)
+
+    def _autosave(self, dt: float) -> None:
+        """Write the working scene to the recovery file a few seconds after an edit (atomic);
+        remove it on a clean quit. Failures go to the status line, never stop the app."""
+        if self.recovery_path is None:
+            return
+        state = self.state
+        if state.quit_now:
+            with contextlib.suppress(OSError):
+                self.recovery_path.unlink(missing_ok=True)
+            return
+        if state.revision == self._autosaved_revision or state.recovery_offer:
+            self._since_edit = 0.0
+            return
+        self._since_edit += dt
+        if self._since_edit < AUTOSAVE_SECONDS:
+            return
+        from app.scenes import scene_from_state
+        from ikcore import IkError
+        from ikcore.io.scene import save_scene
+
+        try:
+            self.recovery_path.parent.mkdir(parents=True, exist_ok=True)
+            save_scene(scene_from_state(state), self.recovery_path)
+        except (IkError, OSError) as exc:
+            state.message = f"autosave failed: {exc}"
+        self._autosaved_revision = state.revision
+        self._since_edit = 0.0
 
     def end_effector(self) -> np.ndarray:
         """World position of the first goal's site (for tests and scripts)."""

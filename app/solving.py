@@ -50,6 +50,12 @@ def solve(state: AppState, *, trace: bool = True) -> SolveResult:
     return solvers.solve(make_problem(state), state.q, params, trace=trace)
 
 
+def solve_with(state: AppState, name: str, q0: Any, *, trace: bool = True) -> SolveResult:
+    """Solve the state's goals from ``q0`` with solver ``name`` at its default parameters."""
+    info = solver_info(name)
+    return solvers.solve(make_problem(state), q0, info.params_type(), trace=trace)
+
+
 def start(state: AppState) -> Any:
     """Step mode: the solver's state before its first iteration, at the current pose."""
     return solvers.start(make_problem(state), state.q, make_params(state.solver, state.solver_params))

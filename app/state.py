@@ -73,6 +73,7 @@ class UiToggles:
     keep_branch: bool = False
     panels: bool = True
     step_mode: bool = False
+    race: bool = False
 
 
 @dataclass
@@ -101,6 +102,8 @@ class AppState:
     undo_stack: list[Snapshot] = field(default_factory=list)
     redo_stack: list[Snapshot] = field(default_factory=list)
     dirty: bool = False
+    revision: int = 0
+    """counts edits (the autosave writes when it changed)."""
     solve_ms: float = 0.0
     frame_ms: float = 0.0
     frame_count: int = 0
@@ -110,6 +113,14 @@ class AppState:
     """the scene file this state was opened from (kept for saving: model reference, settings)."""
     scene_path: str | None = None
     """where Save writes (None until the user chose a file)."""
+    quit_asked: bool = False
+    """the unsaved-edits question is showing."""
+    quit_now: bool = False
+    """the host should close the window after this frame."""
+    recovery_offer: str | None = None
+    """path of an autosaved scene found at start, offered for restoring."""
+    race: dict[str, SolveResult] = field(default_factory=dict)
+    """race mode: each solver's result on the current target (empty when off)."""
 
     def snapshot(self) -> Snapshot:
         """The undoable part of the state, copied."""

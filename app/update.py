@@ -34,14 +34,29 @@ def apply(state: AppState, actions: Iterable[A.Action]) -> AppState:
         except IkError as exc:
             state.message = f"{type(exc).__name__}: {exc}"
     if needs_solve:
+        q_start = state.q.copy()
         if state.ui.step_mode:
             restart_stepper(state)
         else:
             solve_now(state)
+        if state.ui.race:
+            run_race(state, q_start)
     return state
 
 
+def run_race(state: AppState, q_start: np.ndarray) -> None:
+    """Race mode: every solver that accepts the goals, from ``q_start``, with its defaults."""
+    results = {}
+    for name in solving.solver_names():
+        try:
+            results[name] = solving.solve_with(state, name, q_start)
+        except IkError:
+            continue  # this method does not take these goals (e.g. an analytic 2-link solver)
+    state.race = results
+
+
 def _record(state: AppState) -> None:
+    state.revision += 1
     state.undo_stack.append(state.snapshot())
     del state.undo_stack[:-UNDO_LIMIT]
     state.redo_stack.clear()
@@ -96,6 +111,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             if hit is None:
                 return False
             _set_goal_position(state, d.goal, hit + d.grab_offset)
+            state.revision += 1
             return True
         case A.EndDrag():
             state.drag = None
@@ -147,10 +163,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             except IkError as exc:
                 state.error = f"could not open {name!r}: {exc}"
                 return False
-            keep_ui = state.ui
-            for f in dataclasses.fields(AppState):
-                setattr(state, f.name, getattr(new, f.name))
-            state.ui = keep_ui
+            _replace_scene(state, new)
             state.message = f"opened {name}"
             return True
         case A.Toggle(name):
@@ -173,6 +186,70 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             state.screenshot_requested = path
         case A.DismissError():
             state.error = ""
+        case A.OpenSceneFile(path):
+            from app.scenes import load_scene_file
+
+            try:
+                new = load_scene_file(path)
+            except IkError as exc:
+                state.error = f"could not open {path}:\n{exc}"
+                return False
+            new.scene_path = str(path)
+            _replace_scene(state, new)
+            state.message = f"opened {path}"
+            return True
+        case A.SaveScene(path):
+            target = path or state.scene_path
+            if not target:
+                state.error = "choose a file name to save to (File > Save as...)"
+                return False
+            from app.scenes import scene_from_state
+            from ikcore.io.scene import save_scene
+
+            try:
+                save_scene(scene_from_state(state), target)
+            except (IkError, OSError) as exc:
+                state.error = f"could not save {target}:\n{exc}"
+                return False
+            state.scene_path = str(target)
+            state.dirty = False
+            state.message = f"saved {target}"
+        case A.RequestQuit():
+            if state.dirty:
+                state.quit_asked = True
+            else:
+                state.quit_now = True
+        case A.ConfirmQuit(save):
+            if save:
+                _apply_one(state, A.SaveScene())
+                if state.dirty:  # saving failed or no file name: keep the window open
+                    state.quit_asked = False
+                    return False
+            state.quit_now = True
+        case A.CancelQuit():
+            state.quit_asked = False
+        case A.RestoreRecovery():
+            path = state.recovery_offer
+            state.recovery_offer = None
+            if path:
+                from app.scenes import load_scene_file
+
+                try:
+                    new = load_scene_file(path)
+                except IkError as exc:
+                    state.error = f"the autosaved scene could not be read:\n{exc}"
+                    return False
+                _replace_scene(state, new)
+                state.dirty = True
+                state.message = "restored the autosaved scene"
+                return True
+        case A.DiscardRecovery():
+            state.recovery_offer = None
+        case A.SetRace(enabled):
+            state.ui.race = bool(enabled)
+            if not enabled:
+                state.race = {}
+            return enabled
         case A.SetStepMode(enabled):
             state.ui.step_mode = bool(enabled)
             if enabled:
@@ -191,6 +268,16 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
         case _:
             state.message = f"unknown action {act!r}"
     return False
+
+
+def _replace_scene(state: AppState, new: AppState) -> None:
+    """Take over a freshly opened scene, keeping the session's UI toggles and recovery offer."""
+    keep_ui, keep_offer = state.ui, state.recovery_offer
+    for f in dataclasses.fields(AppState):
+        setattr(state, f.name, getattr(new, f.name))
+    for name in ("panels", "show_help", "show_solver_panel", "show_model_panel", "show_jacobian_panel"):
+        setattr(state.ui, name, getattr(keep_ui, name))
+    state.recovery_offer = keep_offer
 
 
 def _restore(state: AppState, snap: object) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,17 @@ from app.input import CTRL_SHORTCUTS, SHORTCUTS
 from app.scenes import preset_menu
 from app.state import AppState
 from ikcore.problem import Status
+
+
+@dataclass
+class Scratch:
+    """Text typed into popups (transient UI, not part of the scene; owned by the Playground)."""
+
+    open_path: str = ""
+    save_path: str = ""
+    show_open: bool = False
+    show_save: bool = False
+
 
 STATUS_COLOURS = {
     Status.CONVERGED: (0.35, 0.9, 0.5, 1.0),
@@ -37,12 +49,24 @@ def _tooltip(text: str) -> None:
         imgui.set_tooltip(text)
 
 
-def main_menu(state: AppState) -> list[A.Action]:
-    """The menu bar: File (presets, screenshot), View (toggles), Solver, Help."""
+def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
+    """The menu bar: File (presets, open, save, screenshot, quit), View (toggles), Edit, Help."""
     out: list[A.Action] = []
     if not imgui.begin_main_menu_bar():
         return out
     if imgui.begin_menu("File"):
+        if imgui.menu_item("Open scene file...", "", False)[0]:
+            scratch.show_open = True
+        if imgui.menu_item("Save", "Ctrl+S", False)[0]:
+            if state.scene_path:
+                out.append(A.SaveScene())
+            else:
+                scratch.show_save = True
+                scratch.save_path = scratch.save_path or f"{state.scene_name}.json"
+        if imgui.menu_item("Save as...", "", False)[0]:
+            scratch.show_save = True
+            scratch.save_path = state.scene_path or f"{state.scene_name}.json"
+        imgui.separator()
         if imgui.begin_menu("Open preset"):
             for name, description in preset_menu():
                 clicked, _ = imgui.menu_item(name, "", name == state.scene_name)
@@ -52,6 +76,9 @@ def main_menu(state: AppState) -> list[A.Action]:
             imgui.end_menu()
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot(f"ikplay-{state.scene_name}-{state.frame_count}.png"))
+        imgui.separator()
+        if imgui.menu_item("Quit", "", False)[0]:
+            out.append(A.RequestQuit())
         imgui.end_menu()
     if imgui.begin_menu("View"):
         for label, name, key in (
@@ -141,6 +168,11 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
     if imgui.button("Solve"):
         out.append(A.Solve())
     _tooltip("solve again from the current pose (Space)")
+    ch, race = imgui.checkbox("race", state.ui.race)
+    _tooltip("run every solver that takes these goals on the same target: ghosts and curves side by side")
+    if ch:
+        out.append(A.SetRace(race))
+    imgui.same_line()
     ch, on = imgui.checkbox("step mode", state.ui.step_mode)
     _tooltip("run the solver one iteration at a time; go back and forth through its iterations")
     if ch:
@@ -203,7 +235,13 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
                 hi = math.ceil(math.log10(float(err.max()))) + 0.2
                 implot.setup_axis_limits(implot.ImAxis_.y1, 10**lo, 10**hi, imgui.Cond_.always)
                 implot.plot_line(state.solver, its, err)
+                for name, r in state.race.items():
+                    if r.trace is not None and name != state.solver and len(r.trace.error):
+                        e = np.ascontiguousarray(np.maximum(r.trace.error, 1e-12), dtype=np.float64)
+                        implot.plot_line(name, np.arange(len(e), dtype=np.float64), e)
                 implot.end_plot()
+        if state.race:
+            race_table(state)
     if not imgui.collapsing_header("parameters", imgui.TreeNodeFlags_.default_open):
         imgui.end()
         return out
@@ -218,6 +256,83 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
         if ch:
             out.append(A.SetSolverParam(f.name, new))
     imgui.end()
+    return out
+
+
+def race_table(state: AppState) -> None:
+    """Race mode: one row per solver (status, error, iterations)."""
+    flags = imgui.TableFlags_.borders_inner_h | imgui.TableFlags_.row_bg
+    if imgui.begin_table("race", 4, flags):
+        for col in ("solver", "status", "error", "iters"):
+            imgui.table_setup_column(col)
+        imgui.table_headers_row()
+        for name, r in state.race.items():
+            imgui.table_next_row()
+            imgui.table_next_column()
+            imgui.text(name)
+            imgui.table_next_column()
+            imgui.text_colored(imgui.ImVec4(*STATUS_COLOURS.get(r.status, (1, 1, 1, 1))), r.status.value)
+            imgui.table_next_column()
+            imgui.text(f"{r.position_error + r.orientation_error:.1e}")
+            imgui.table_next_column()
+            imgui.text(str(r.iterations))
+        imgui.end_table()
+
+
+def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
+    """Open / Save-as path popups, the unsaved-edits question and the recovery offer."""
+    out: list[A.Action] = []
+    for show, title, attr, make in (
+        ("show_open", "Open scene file", "open_path", A.OpenSceneFile),
+        ("show_save", "Save scene as", "save_path", A.SaveScene),
+    ):
+        if getattr(scratch, show):
+            imgui.open_popup(title)
+            setattr(scratch, show, False)
+        if imgui.begin_popup_modal(title, None, imgui.WindowFlags_.always_auto_resize)[0]:
+            imgui.set_next_item_width(420)
+            _, text = imgui.input_text("path", getattr(scratch, attr))
+            setattr(scratch, attr, text)
+            if imgui.button("OK") and text.strip():
+                out.append(make(text.strip()))
+                imgui.close_current_popup()
+            imgui.same_line()
+            if imgui.button("Cancel"):
+                imgui.close_current_popup()
+            imgui.end_popup()
+    if state.quit_asked:
+        imgui.open_popup("Unsaved changes")
+    if imgui.begin_popup_modal("Unsaved changes", None, imgui.WindowFlags_.always_auto_resize)[0]:
+        imgui.text("The scene has unsaved edits.")
+        if imgui.button("Save and quit"):
+            if not state.scene_path:
+                scratch.show_save = True
+                out.append(A.CancelQuit())
+            else:
+                out.append(A.ConfirmQuit(save=True))
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button("Quit without saving"):
+            out.append(A.ConfirmQuit(save=False))
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button("Cancel"):
+            out.append(A.CancelQuit())
+            imgui.close_current_popup()
+        imgui.end_popup()
+    if state.recovery_offer:
+        imgui.open_popup("Restore autosave")
+    if imgui.begin_popup_modal("Restore autosave", None, imgui.WindowFlags_.always_auto_resize)[0]:
+        imgui.text("ikplay did not close cleanly last time.")
+        imgui.text(f"Restore the autosaved scene? ({state.recovery_offer})")
+        if imgui.button("Restore"):
+            out.append(A.RestoreRecovery())
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button("Discard"):
+            out.append(A.DiscardRecovery())
+            imgui.close_current_popup()
+        imgui.end_popup()
     return out
 
 
