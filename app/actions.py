@@ -238,6 +238,27 @@ class DismissError:
     """Close the error popup."""
 
 
+# -- issue 8: bring-your-own solver (app/user_solver.py) ------------------------------------------
+@dataclass(frozen=True)
+class LoadUserSolver:
+    """Load (or reload) a user's solver file by path, register it and (``select``) select it."""
+
+    path: str
+    select: bool = True
+
+
+@dataclass(frozen=True)
+class UnloadUserSolver:
+    """Stop a user's solver file and remove its solvers from the list."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class PollUserSolvers:
+    """Per-frame check: reload changed solver files; leave a user solver whose last call failed."""
+
+
 Action = (
     OrbitView
     | PanView
@@ -274,4 +295,7 @@ Action = (
     | RestoreRecovery
     | DiscardRecovery
     | SetRace
+    | LoadUserSolver
+    | UnloadUserSolver
+    | PollUserSolvers
 )

@@ -80,9 +80,7 @@ class OrbitCamera:
         t = tuple(float(c) for c in _as_vec3(self.target, "target"))
         object.__setattr__(self, "target", t)
         object.__setattr__(self, "distance", float(np.clip(self.distance, MIN_DISTANCE, MAX_DISTANCE)))
-        object.__setattr__(
-            self, "elevation", float(np.clip(self.elevation, -MAX_ELEVATION, MAX_ELEVATION))
-        )
+        object.__setattr__(self, "elevation", float(np.clip(self.elevation, -MAX_ELEVATION, MAX_ELEVATION)))
         object.__setattr__(self, "azimuth", float(self.azimuth))
         if not 1.0 <= self.fov_y <= 170.0:
             raise ValueError(f"fov_y must be in [1, 170] degrees, got {self.fov_y}")
@@ -123,9 +121,7 @@ class OrbitCamera:
     def eye(self) -> NDArray[np.float64]:
         """Eye position, world metres, shape (3,)."""
         ce = math.cos(self.elevation)
-        d = np.array(
-            [ce * math.cos(self.azimuth), ce * math.sin(self.azimuth), math.sin(self.elevation)]
-        )
+        d = np.array([ce * math.cos(self.azimuth), ce * math.sin(self.azimuth), math.sin(self.elevation)])
         return np.asarray(self.target) + self.distance * d
 
     def basis(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -211,9 +207,7 @@ class OrbitCamera:
         """Zoom in for ``wheel_steps > 0`` (distance, and ortho half-height, divide by
         :data:`ZOOM_PER_STEP` per step)."""
         k = ZOOM_PER_STEP ** (-wheel_steps)
-        return replace(
-            self, distance=self.distance * k, ortho_half_height=self.ortho_half_height * k
-        )
+        return replace(self, distance=self.distance * k, ortho_half_height=self.ortho_half_height * k)
 
     def reset(self) -> OrbitCamera:
         """The camera's home view (the constructor values, or the last :meth:`fit`/``set_home``)."""
@@ -258,9 +252,7 @@ class OrbitCamera:
         fitted = replace(
             self,
             target=tuple(float(c) for c in centre),
-            distance=radius / math.sin(half_fov) if not self.orthographic else max(
-                self.distance, 3 * radius
-            ),
+            distance=radius / math.sin(half_fov) if not self.orthographic else max(self.distance, 3 * radius),
             ortho_half_height=radius / min(1.0, aspect),
         )
         return fitted.set_home()

@@ -26,7 +26,7 @@ def check_gl() -> str | None:
         return f"moderngl is not importable ({exc}); run `make setup` again"
     try:
         ctx = moderngl.create_standalone_context(backend="egl")
-    except Exception as exc:  # noqa: BLE001 - any failure here means: no usable EGL
+    except Exception as exc:
         return f"cannot create an OpenGL context through EGL: {exc}\n{EGL_HINT}"
     try:
         if ctx.version_code < 330:

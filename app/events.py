@@ -22,9 +22,10 @@ on the ``"type"`` field, so a session can be recorded as a JSON list and replaye
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from types import MappingProxyType
-from typing import Any, ClassVar, Mapping, Union
+from typing import Any, ClassVar
 
 
 class EventError(ValueError):
@@ -59,7 +60,9 @@ class MouseButton:
 
     def __post_init__(self) -> None:
         if not 0 <= int(self.button) <= 4:
-            raise EventError(f"MouseButton.button must be 0..4 (0=left 1=right 2=middle), got {self.button!r}")
+            raise EventError(
+                f"MouseButton.button must be 0..4 (0=left 1=right 2=middle), got {self.button!r}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
@@ -99,9 +102,7 @@ class Key:
 
     def __post_init__(self) -> None:
         if self.key not in _KEY_TABLE:
-            raise EventError(
-                f"unknown key name {self.key!r}; valid names: {', '.join(sorted(_KEY_TABLE))}"
-            )
+            raise EventError(f"unknown key name {self.key!r}; valid names: {', '.join(sorted(_KEY_TABLE))}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
@@ -148,7 +149,7 @@ class Resize:
         return cls(width=int(d["width"]), height=int(d["height"]))
 
 
-Event = Union[MouseMove, MouseButton, MouseWheel, Key, Char, Resize]
+Event = MouseMove | MouseButton | MouseWheel | Key | Char | Resize
 """Any input event."""
 
 MOUSE_EVENTS = (MouseMove, MouseButton, MouseWheel)
@@ -167,9 +168,7 @@ def event_from_dict(d: Mapping[str, Any]) -> Event:
     try:
         cls = _EVENT_TYPES[d["type"]]
     except KeyError:
-        raise EventError(
-            f"event dict needs a 'type' in {sorted(_EVENT_TYPES)}, got {dict(d)!r}"
-        ) from None
+        raise EventError(f"event dict needs a 'type' in {sorted(_EVENT_TYPES)}, got {dict(d)!r}") from None
     try:
         return cls.from_dict(d)
     except KeyError as exc:
@@ -255,9 +254,7 @@ _KEY_TABLE: Mapping[str, tuple[int, str]] = MappingProxyType(_build_key_table())
 KEY_NAMES: frozenset[str] = frozenset(_KEY_TABLE)
 """All valid :class:`Key` names."""
 
-GLFW_KEY_TO_NAME: Mapping[int, str] = MappingProxyType(
-    {code: name for name, (code, _) in _KEY_TABLE.items()}
-)
+GLFW_KEY_TO_NAME: Mapping[int, str] = MappingProxyType({code: name for name, (code, _) in _KEY_TABLE.items()})
 """glfw key code (``glfw.KEY_*``) -> key name. Codes not listed are ignored by the window host."""
 
 MODIFIER_KEYS: Mapping[str, str] = MappingProxyType(
@@ -288,9 +285,7 @@ def imgui_key(name: str) -> Any:
     try:
         attr = _KEY_TABLE[name][1]
     except KeyError:
-        raise EventError(
-            f"unknown key name {name!r}; valid names: {', '.join(sorted(_KEY_TABLE))}"
-        ) from None
+        raise EventError(f"unknown key name {name!r}; valid names: {', '.join(sorted(_KEY_TABLE))}") from None
     from imgui_bundle import imgui
 
     return getattr(imgui.Key, attr)

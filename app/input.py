@@ -29,6 +29,7 @@ SHORTCUTS: dict[str, tuple[str, A.Action]] = {
     "g": ("show every solution as ghosts", A.Toggle("show_solutions")),
     "c": ("show the centre of mass", A.Toggle("show_com")),
     "j": ("Jacobian inspector", A.Toggle("show_jacobian_panel")),
+    "t": ("target gizmo: translate arrows / rotate rings", A.Toggle("gizmo_translate")),
     "space": ("solve again from the current pose", A.Solve()),
     "backspace": ("back to the rest pose", A.ResetPose()),
     "f1": ("this help", A.Toggle("show_help")),

@@ -11,14 +11,17 @@ import contextlib
 from pathlib import Path
 
 import numpy as np
+from imgui_bundle import imgui
+from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
 from app import update
+from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
 from app.scenes import load_preset
 from app.state import AppState
-from app.ui import panels
+from app.ui import gizmo, panels
 from app.view import build_draw_list
 
 MENU_H = 22.0
@@ -59,7 +62,31 @@ class Playground:
         self.pending.extend(acts)
 
     def build(self, frame: FrameInput) -> FrameOutput:
-        """The frame callback (see :mod:`app.frame_runner`)."""
+        """The frame callback (see :mod:`app.frame_runner`).
+
+        A bug in a panel or in an update step must not take the user's scene with it: the
+        exception is shown in the error popup, ImGui's window stack is recovered, and the
+        frame still draws the (unchanged) scene.
+        """
+        state = self.state
+        recovery = imgui_internal.ErrorRecoveryState()
+        imgui_internal.error_recovery_store_state(recovery)
+        try:
+            self._frame(frame)
+        except Exception as exc:  # the app keeps running; the error is shown
+            io = imgui.get_io()
+            asserts, io.config_error_recovery_enable_assert = io.config_error_recovery_enable_assert, False
+            try:
+                imgui_internal.error_recovery_try_to_recover_state(recovery)
+            finally:
+                io.config_error_recovery_enable_assert = asserts
+            state.error = f"internal error, the scene is kept: {type(exc).__name__}: {exc}"
+            self.pointer = PointerState()
+            state.drag = None
+        ghosts = [r.q for name, r in state.race.items() if name != state.solver]
+        return FrameOutput(build_draw_list(state, ghosts=ghosts), state.camera)
+
+    def _frame(self, frame: FrameInput) -> None:
         state = self.state
         w, h = float(frame.width), float(frame.height)
         acts: list[A.Action] = list(self.pending)
@@ -73,14 +100,16 @@ class Playground:
         acts += panels.help_overlay(state, w, h)
         acts += panels.file_popups(state, self.scratch)
         acts += panels.error_popup(state)
-        acts += view_actions(state, self.pointer, frame.view_events, frame.width, frame.height)
+        acts += gizmo.target_gizmo(state, frame.width, frame.height)
+        view_events = frame.view_events
+        if gizmo.gizmo_has_mouse() and self.pointer.mode is None:
+            view_events = tuple(e for e in view_events if not isinstance(e, MouseButton))
+        acts += view_actions(state, self.pointer, view_events, frame.width, frame.height)
         update.apply(state, acts)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
         self._autosave(frame.dt)
-        ghosts = [r.q for name, r in state.race.items() if name != state.solver]
-        return FrameOutput(build_draw_list(state, ghosts=ghosts), state.camera)
 
     def _autosave(self, dt: float) -> None:
         """Write the working scene to the recovery file a few seconds after an edit (atomic);

@@ -74,6 +74,8 @@ class UiToggles:
     panels: bool = True
     step_mode: bool = False
     race: bool = False
+    gizmo_translate: bool = False
+    """the target gizmo shows translate arrows (else rotate rings)."""
 
 
 @dataclass

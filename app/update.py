@@ -265,6 +265,20 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             if state.stepper is not None:
                 state.stepper.index = int(np.clip(index, 0, len(state.stepper.history) - 1))
                 _show_step(state)
+        # -- issue 8: user solvers (app/user_solver.py) --------------------------------------------
+        case A.LoadUserSolver(path, select):
+            from app import user_solver
+
+            return user_solver.load_user_solver(state, path, select=select, record=_record)
+        case A.UnloadUserSolver(path):
+            from app import user_solver
+
+            user_solver.unload_solver_file(path)
+            return user_solver.poll(state)
+        case A.PollUserSolvers():
+            from app import user_solver
+
+            return user_solver.poll(state)
         case _:
             state.message = f"unknown action {act!r}"
     return False

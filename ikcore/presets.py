@@ -18,10 +18,12 @@ __all__ = [
     "PANDA_LOWER",
     "PANDA_UPPER",
     "ball_arm",
+    "four_bar_linkage",
     "humanoid",
     "panda",
     "planar_chain",
     "telescoping_arm",
+    "tentacle",
     "three_link_planar",
     "two_link_arm",
     "ur5",
@@ -308,4 +310,121 @@ def humanoid() -> Model:
             joint_name=f"{side}_ankle",
         )
         b.add_site(f"{side}_sole", f"{side}_foot", position=(0.0, 0, -0.06))
+    return b.build()
+
+
+def four_bar_linkage(
+    ground: float = 1.0, crank: float = 0.4, coupler: float = 1.0, rocker: float = 0.8
+) -> Model:
+    """A planar four-bar linkage (x–z plane, pins about +y), built as a tree plus a loop goal.
+
+    Fixed pivots A = (0, 0, 0) and D = (ground, 0, 0). The crank turns at A, the coupler hangs
+    from the crank's tip, the rocker turns at D. The loop closes when site "coupler_end" (the
+    coupler's far end) meets site "rocker_end" (the rocker's tip): scenes add a
+    :func:`~ikcore.problem.loop_closure` goal between them. Site "coupler_point" is a tracer on
+    the coupler (its path is the classic coupler curve). The defaults satisfy Grashof's condition
+    (shortest + longest ≤ sum of the other two), so the crank turns fully.
+    """
+    b = ModelBuilder("four_bar_linkage")
+    b.add_body(
+        "crank", None, JointKind.REVOLUTE, axis=(0, 1, 0), mass=crank, com=(0, 0, crank / 2), joint_name="A"
+    )
+    b.add_body(
+        "coupler",
+        "crank",
+        JointKind.REVOLUTE,
+        axis=(0, 1, 0),
+        origin=(0, 0, crank),
+        mass=coupler,
+        com=(0, 0, coupler / 2),
+        joint_name="B",
+    )
+    b.add_body(
+        "rocker",
+        None,
+        JointKind.REVOLUTE,
+        axis=(0, 1, 0),
+        origin=(ground, 0, 0),
+        mass=rocker,
+        com=(0, 0, rocker / 2),
+        joint_name="D",
+    )
+    b.add_site("coupler_end", "coupler", position=(0, 0, coupler))
+    b.add_site("coupler_point", "coupler", position=(-0.25 * coupler, 0, 0.5 * coupler))
+    b.add_site("rocker_end", "rocker", position=(0, 0, rocker))
+    b.set_planar()
+    return b.build()
+
+
+def four_bar_closed_q(
+    theta_crank: float,
+    ground: float = 1.0,
+    crank: float = 0.4,
+    coupler: float = 1.0,
+    rocker: float = 0.8,
+    *,
+    elbow_up: bool = True,
+) -> np.ndarray:
+    """q = (A, B, D) closing the loop of :func:`four_bar_linkage` for a crank angle (rad).
+
+    Angles are measured from +z about +y (the lecture's convention). Raises ModelError when the
+    crank angle cannot be assembled.
+    """
+    from .errors import ModelError
+
+    P = crank * np.array([math.sin(theta_crank), math.cos(theta_crank)])  # crank tip (x, z)
+    D = np.array([ground, 0.0])
+    dvec = D - P
+    dist = float(np.linalg.norm(dvec))
+    if dist > coupler + rocker or dist < abs(coupler - rocker) or dist == 0.0:
+        raise ModelError(f"the four-bar cannot be assembled at crank angle {theta_crank}")
+    # circle(P, coupler) ∩ circle(D, rocker)
+    a = (coupler**2 - rocker**2 + dist**2) / (2 * dist)
+    h = math.sqrt(max(coupler**2 - a**2, 0.0))
+    mid = P + a * dvec / dist
+    perp = np.array([-dvec[1], dvec[0]]) / dist
+    Q = mid + (h if elbow_up else -h) * perp
+    if Q[1] < mid[1] and elbow_up:
+        Q = mid - h * perp
+    cp = Q - P
+    ang_coupler = math.atan2(cp[0], cp[1])
+    rq = Q - D
+    ang_rocker = math.atan2(rq[0], rq[1])
+    return np.array([theta_crank, ang_coupler - theta_crank, ang_rocker])
+
+
+def tentacle(n: int = 32, length: float = 2.4, taper: float = 0.35) -> Model:
+    """A 3D tentacle of ``n`` segments (≥ 2) rising along +z: pins alternately about x and y.
+
+    Segment lengths shrink linearly so the tip segment is ``taper`` times the base one, and sum
+    to ``length`` (m). Each pin is limited to ±0.6 rad; masses follow the lengths. Site "tip".
+    """
+    from .errors import ModelError
+
+    if int(n) != n or n < 2:
+        raise ModelError(f"tentacle needs an integer n >= 2 segments, got {n!r}")
+    n = int(n)
+    w = np.linspace(1.0, taper, n)
+    lengths = length * w / w.sum()
+    b = ModelBuilder(f"tentacle{n}")
+    prev: str | None = None
+    prev_len = 0.0
+    for i, L in enumerate(lengths):
+        axis = (1.0, 0.0, 0.0) if i % 2 == 0 else (0.0, 1.0, 0.0)
+        name = f"seg{i + 1}"
+        b.add_body(
+            name,
+            prev,
+            JointKind.REVOLUTE,
+            axis=axis,
+            origin=(0, 0, prev_len),
+            lower=-0.6,
+            upper=0.6,
+            mass=float(L),
+            com=(0, 0, float(L) / 2),
+            joint_name=f"j{i + 1}",
+        )
+        prev, prev_len = name, float(L)
+    assert prev is not None
+    b.add_site("tip", prev, position=(0, 0, prev_len))
     return b.build()

@@ -350,6 +350,10 @@ class GoalReport:
     orientation_residual: float
     """norm of the angle rows (rad); 0 for goals without orientation."""
     hard: bool = False
+    level: int = -1
+    """priority level the solver pursued the goal at (0 = highest); −1 if the solver has none."""
+    reason: str = ""
+    """why an unmet goal stopped (e.g. "blocked by higher-priority goal(s): ..."); "" if met."""
 
 
 @dataclass(frozen=True)
@@ -390,6 +394,8 @@ class SolveResult:
     message: str = ""
     closest_reach: Array | None = None
     """for an unreachable single position goal: the nearest reachable point (m), when known."""
+    solutions: tuple[Array, ...] = ()
+    """every solution branch an analytic solver found (each (nq,)); ``q`` is one of them."""
 
 
 def _goal_error_jacobian(

@@ -1,20 +1,24 @@
 #version 330 core
 // Screen-space wide lines: each segment instance is expanded into a quad `width` pixels wide
-// (plus a 1 px anti-aliasing fringe), with square caps of half the width.
+// plus an anti-aliasing fringe. Plain lines get square caps of half the width; grid segments
+// (u_grid = 1) join end to end without caps and use a thinner fringe. i_alpha scales the
+// alpha at p0 / p1 (the CPU computes the grid fade there).
 
 uniform mat4 u_view_proj;
-uniform vec2 u_viewport;    // framebuffer size, pixels
-uniform float u_depth_bias; // clip-space z offset (times w) towards the eye
+uniform vec2 u_viewport;      // framebuffer size, pixels
+uniform float u_depth_bias;   // clip-space z offset (times w) towards the eye
+uniform float u_grid;
 
-in vec2 in_corner;          // x: 0 -> p0, 1 -> p1; y: -1 / +1 side
+in vec2 in_corner;            // x: 0 -> p0, 1 -> p1; y: -1 / +1 side
 
 in vec3 i_p0;
 in vec3 i_p1;
 in vec4 i_color;
-in float i_width;           // pixels
+in float i_width;             // pixels
+in vec2 i_alpha;              // alpha multiplier at p0, p1
 
 out vec4 v_color;
-out float v_dist;           // signed distance from the centre line, pixels
+out float v_dist;             // signed distance from the centre line, pixels
 out float v_half_width;
 
 void main() {
@@ -38,12 +42,13 @@ void main() {
     vec2 dir = l > 1e-6 ? d / l : vec2(1.0, 0.0);
     vec2 nrm = vec2(-dir.y, dir.x);
     float hw = 0.5 * max(i_width, 1.0);
-    float ext = hw + 1.0;
-    vec4 c = in_corner.x < 0.5 ? c0 : c1;
-    float along = in_corner.x < 0.5 ? -hw : hw;
-    vec2 off = nrm * in_corner.y * ext + dir * along;
+    float ext = hw + (u_grid > 0.5 ? 0.5 : 1.0);
+    bool first = in_corner.x < 0.5;
+    vec4 c = first ? c0 : c1;
+    float cap = u_grid > 0.5 ? 0.0 : hw;
+    vec2 off = nrm * in_corner.y * ext + dir * (first ? -cap : cap);
     gl_Position = c + vec4(off * 2.0 / u_viewport * c.w, -u_depth_bias * c.w, 0.0);
-    v_color = i_color;
+    v_color = vec4(i_color.rgb, i_color.a * (first ? i_alpha.x : i_alpha.y));
     v_dist = in_corner.y * ext;
     v_half_width = hw;
 }

@@ -1,6 +1,7 @@
 #version 330 core
 // Soft Lambert (wrapped) key light + hemisphere ambient + a little Blinn-Phong specular and rim.
-// Colours are given in sRGB; lighting happens in linear space.
+// Colours are sRGB; lighting happens in (gamma 2 approximated) linear space, which keeps the
+// shader cheap on software rasterisers (one pow per fragment).
 
 uniform vec3 u_light_dir;   // unit, world, pointing towards the light
 uniform vec3 u_eye;         // world eye position (perspective)
@@ -20,13 +21,14 @@ void main() {
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
     vec3 v = u_ortho > 0.5 ? -u_view_dir : normalize(u_eye - v_world);
-    vec3 base = pow(v_color.rgb, vec3(2.2));
+    vec3 base = v_color.rgb * v_color.rgb;
     float ndl = dot(n, u_light_dir);
     float diffuse = max((ndl + 0.35) / 1.35, 0.0);
     vec3 hemi = mix(GROUND, SKY, 0.5 + 0.5 * n.z);
     vec3 h = normalize(u_light_dir + v);
     float spec = pow(max(dot(n, h), 0.0), 40.0) * 0.22 * step(0.0, ndl);
-    float rim = pow(1.0 - max(dot(n, v), 0.0), 3.0) * 0.10;
+    float f = 1.0 - max(dot(n, v), 0.0);
+    float rim = f * f * f * 0.10;
     vec3 col = base * (0.38 * hemi + 0.78 * diffuse) + vec3(spec) + rim * hemi;
-    f_color = vec4(pow(col, vec3(1.0 / 2.2)), v_color.a);
+    f_color = vec4(sqrt(max(col, vec3(0.0))), v_color.a);
 }

@@ -42,3 +42,17 @@ class GrowBuffer:
     def release(self) -> None:
         """Free the GL buffer."""
         self.buffer.release()
+
+
+def release_framebuffers(ctx: moderngl.Context, objects: list) -> None:
+    """Release ``objects`` (framebuffers and their attachments), binding framebuffer 0 first.
+
+    moderngl remembers the bound framebuffer and re-binds it after creating the next one; if
+    that one was released, the re-bind raises GL_INVALID_OPERATION. Parking on framebuffer 0
+    (the window's, or none on a surfaceless EGL context) avoids it.
+    """
+    if not objects:
+        return
+    ctx.detect_framebuffer(0).use()
+    for o in objects:
+        o.release()

@@ -63,20 +63,20 @@ def _finish(verts: list, tris: list) -> UnitMesh:
     return UnitMesh(vertices=v, indices=_fix_winding(v, t).astype(np.uint32))
 
 
-def sphere_mesh(segments: int = 32, rings: int = 16) -> UnitMesh:
+def sphere_mesh(segments: int = 20, rings: int = 10) -> UnitMesh:
     """Unit sphere (end = 0 everywhere)."""
     rows = [(-np.pi / 2 + np.pi * i / rings, 0.0) for i in range(rings + 1)]
     return _finish(*_rings_mesh(rows, segments))
 
 
-def capsule_mesh(segments: int = 32, rings: int = 8) -> UnitMesh:
+def capsule_mesh(segments: int = 20, rings: int = 5) -> UnitMesh:
     """Capsule: south hemisphere at p0 (end 0), cylinder body, north hemisphere at p1 (end 1)."""
     south = [(-np.pi / 2 + (np.pi / 2) * i / rings, 0.0) for i in range(rings + 1)]
     north = [((np.pi / 2) * i / rings, 1.0) for i in range(rings + 1)]
     return _finish(*_rings_mesh(south + north, segments))
 
 
-def cylinder_mesh(segments: int = 32) -> UnitMesh:
+def cylinder_mesh(segments: int = 24) -> UnitMesh:
     """Closed cylinder from p0 to p1 with flat caps (separate vertices for sharp edges)."""
     verts: list[list[float]] = []
     tris: list[tuple[int, int, int]] = []
@@ -99,12 +99,54 @@ def cylinder_mesh(segments: int = 32) -> UnitMesh:
     return _finish(verts, tris)
 
 
-LINE_QUAD = np.array(
-    [[0, -1], [1, -1], [1, 1], [0, -1], [1, 1], [0, 1]], dtype=np.float32
-)
+LINE_QUAD = np.array([[0, -1], [1, -1], [1, 1], [0, -1], [1, 1], [0, 1]], dtype=np.float32)
 """Corners of a line-segment quad for ``shaders/line.vert.glsl`` (2 triangles, 6 vertices)."""
 
-GRID_QUAD = np.array(
-    [[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float32
-)
-"""A [-1, 1]^2 quad for ``shaders/grid.vert.glsl``."""
+
+@dataclass(frozen=True)
+class GridGeometry:
+    """Grid line segments in a plane (float64, K segments).
+
+    Attributes:
+        p0, p1: (K, 3) segment end points, metres.
+        perp: (K, 3) unit in-plane direction across the line (towards its neighbours).
+        spacing: (K,) metres to the neighbouring line of the same family.
+        major: (K,) bool, every 10th line.
+    """
+
+    p0: NDArray[np.float64]
+    p1: NDArray[np.float64]
+    perp: NDArray[np.float64]
+    spacing: NDArray[np.float64]
+    major: NDArray[np.bool_]
+
+
+def grid_geometry(
+    plane: str, spacing: float, centre: NDArray[np.float64], half_extent: float, segments: int = 12
+) -> GridGeometry:
+    """Lines every ``spacing`` metres (every 10th major) over the square of half side
+    ``half_extent`` around ``centre`` in ``plane`` (``"xy"``: z = 0, ``"xz"``: y = 0), each split
+    into ``segments`` pieces so a per-end-point fade can be applied and invisible parts culled."""
+    ua, va = (0, 1) if plane == "xy" else (0, 2)
+    n = int(np.floor(half_extent / spacing))
+    t = np.linspace(-half_extent, half_extent, segments + 1)
+    p0s, p1s, perps, majors = [], [], [], []
+    for across, along in ((ua, va), (va, ua)):
+        k = np.round(centre[across] / spacing) + np.arange(-n, n + 1)  # (L,)
+        p = np.zeros((len(k), segments + 1, 3))
+        p[:, :, across] = (k * spacing)[:, None]
+        p[:, :, along] = centre[along] + t[None, :]
+        p0s.append(p[:, :-1].reshape(-1, 3))
+        p1s.append(p[:, 1:].reshape(-1, 3))
+        perp = np.zeros(3)
+        perp[across] = 1.0
+        perps.append(np.tile(perp, (len(k) * segments, 1)))
+        majors.append(np.repeat(np.round(k).astype(np.int64) % 10 == 0, segments))
+    major = np.concatenate(majors)
+    return GridGeometry(
+        p0=np.concatenate(p0s),
+        p1=np.concatenate(p1s),
+        perp=np.concatenate(perps),
+        spacing=np.where(major, spacing * 10.0, spacing),
+        major=major,
+    )

@@ -20,6 +20,7 @@ from app import solving
 from app.input import CTRL_SHORTCUTS, SHORTCUTS
 from app.scenes import preset_menu
 from app.state import AppState
+from app.ui.user_solver import user_solver_menu
 from ikcore.problem import Status
 
 
@@ -104,6 +105,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
         if imgui.menu_item("Rest pose", "Backspace", False)[0]:
             out.append(A.ResetPose())
         imgui.end_menu()
+    out += user_solver_menu(state)  # issue 8: "Solver" menu (app/ui/user_solver.py)
     if imgui.begin_menu("Help"):
         if imgui.menu_item("Keyboard and mouse", "F1", state.ui.show_help)[0]:
             out.append(A.Toggle("show_help"))

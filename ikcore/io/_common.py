@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FileFormatError
+from ..model import MAX_BODIES
 from ..spatial import make_transform
 
 __all__ = [
@@ -36,6 +37,9 @@ MAX_FILE_BYTES = 20 * 1024 * 1024
 
 #: Deepest JSON nesting accepted (a scene needs about 6 levels).
 MAX_JSON_DEPTH = 64
+
+#: Most JSON objects ``{...}`` one file may hold (a 10 000-body scene needs about 50 000).
+MAX_JSON_OBJECTS = 200_000
 
 
 class FileProblemsError(FileFormatError):
@@ -282,7 +286,7 @@ def read_text(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES, 
         raise FileFormatError(f"is a directory, not a {what}", name)
     if st.st_size > max_bytes:
         raise FileFormatError(
-            f"{what} is {st.st_size / 1e6:.1f} MB; the limit is {max_bytes / 1e6:.0f} MB", name
+            f"{what} is {st.st_size / 2**20:.1f} MiB; the limit is {max_bytes / 2**20:g} MiB", name
         )
     try:
         with open(p, "rb") as fh:
@@ -290,7 +294,7 @@ def read_text(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES, 
     except OSError as exc:
         raise FileFormatError(f"cannot read {what}: {exc.strerror or exc}", name) from None
     if len(data) > max_bytes:
-        raise FileFormatError(f"{what} is larger than the {max_bytes / 1e6:.0f} MB limit", name)
+        raise FileFormatError(f"{what} is larger than the {max_bytes / 2**20:g} MiB limit", name)
     return decode_text(data, name, what=what)
 
 
@@ -334,13 +338,36 @@ def _checked_float(text: str) -> float:
     return v
 
 
-def parse_json(text: str, name: str = "") -> Any:
-    """Parse strict JSON: no NaN / Infinity literals, no overflowing numbers, bounded depth.
+class _TooManyObjectsError(ValueError):
+    pass
+
+
+def parse_json(text: str, name: str = "", *, max_objects: int = MAX_JSON_OBJECTS) -> Any:
+    """Parse strict JSON: no NaN / Infinity literals, no overflowing numbers, bounded depth and
+    at most ``max_objects`` objects (so an absurd file is refused while parsing, before any
+    model is built).
 
     Errors are :class:`~ikcore.errors.FileFormatError` located at ``file:line:column``.
     """
+    count = 0
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        nonlocal count
+        count += 1
+        if count > max_objects:
+            raise _TooManyObjectsError
+        return dict(items)
+
     try:
-        data = json.loads(text, parse_constant=_reject_constant, parse_float=_checked_float)
+        data = json.loads(
+            text, parse_constant=_reject_constant, parse_float=_checked_float, object_pairs_hook=pairs
+        )
+    except _TooManyObjectsError:
+        raise FileFormatError(
+            f"JSON holds more than {max_objects} objects; scenes this large are not supported "
+            f"(at most {MAX_BODIES} bodies)",
+            name or "JSON",
+        ) from None
     except _JsonConstantError as exc:
         line, col = _find_token(text, exc.token)
         raise FileFormatError(

@@ -1,0 +1,405 @@
+"""IK solvers: one registry the UI lists, and free entry points that dispatch through it.
+
+>>> from ikcore import presets
+>>> from ikcore.problem import Problem, position_goal
+>>> from ikcore.solvers import solve, LMParams
+>>> arm = presets.two_link_arm()
+>>> problem = Problem(arm, (position_goal("tip", [1.2, 0.0, 0.8]),))
+>>> solve(problem, arm.rest, LMParams()).status.value
+'converged'
+
+Entry points (none of them modifies its arguments):
+
+* :func:`solve` ``(problem, q0, params=None, *, trace=False, rng=None) -> SolveResult`` — the
+  method is chosen by the type of ``params`` (an instance of a registered parameters class), or
+  by a registry key (``"dls"``: default parameters); None means Levenberg–Marquardt.
+* :func:`start` / :func:`step` / :func:`finish` — the same solve one iteration at a time, through
+  an explicit immutable :class:`SolverState`, so a viewer can animate and scrub.
+* :func:`solve_batch` ``(problem, Q0 (B, nq), targets=None (B, ...), params=None, *, rng=None)
+  -> BatchResult`` — B problems at once, vectorised (no Python loop over B) for the methods with
+  ``supports_batch``; ``targets`` gives each element its own target for the problem's single goal.
+* :data:`SOLVERS`, :func:`get_solver`, :func:`register_solver`, :func:`solver_for` — the registry.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import SolverError, unknown_name
+from ..problem import GoalKind, Problem, SolveResult
+from . import iterative
+from .analytic import ThreeLinkParams, TwoLinkParams, solve_three_link, solve_two_link
+from .base import BatchResult, SolverInfo, SolverParams, SolverState, param
+from .ccd import CCDMethod, CCDParams
+from .evaluate import Evaluator
+from .fabrik import FABRIKMethod, FABRIKParams
+from .jacobian import (
+    DLSMethod,
+    DLSParams,
+    JacobianParams,
+    JacobianTransposeParams,
+    LMMethod,
+    LMParams,
+    PinvMethod,
+    PseudoInverseParams,
+    SDLSMethod,
+    SDLSParams,
+    TransposeMethod,
+)
+
+__all__ = [
+    "SOLVERS",
+    "BatchResult",
+    "CCDParams",
+    "DLSParams",
+    "Evaluator",
+    "FABRIKParams",
+    "JacobianParams",
+    "JacobianTransposeParams",
+    "LMParams",
+    "PseudoInverseParams",
+    "SDLSParams",
+    "SolverInfo",
+    "SolverParams",
+    "SolverState",
+    "ThreeLinkParams",
+    "TwoLinkParams",
+    "finish",
+    "get_solver",
+    "param",
+    "register_solver",
+    "solve",
+    "solve_batch",
+    "solver_for",
+    "start",
+    "step",
+]
+
+Array = NDArray[np.float64]
+
+#: Every registered solver by key, in the order the UI lists them.
+SOLVERS: dict[str, SolverInfo] = {}
+_BY_PARAMS: dict[type, str] = {}
+
+
+def register_solver(info: SolverInfo, *, replace: bool = False) -> SolverInfo:
+    """Add a solver to :data:`SOLVERS` (a user's own solver file calls this).
+
+    Raises :class:`SolverError` when the key or parameter type is already taken (unless
+    ``replace``) or when ``params_type`` is not a :class:`SolverParams` subclass.
+    """
+    if not isinstance(info, SolverInfo):
+        raise SolverError(f"register_solver needs a SolverInfo, got {type(info).__name__}")
+    if not (isinstance(info.params_type, type) and issubclass(info.params_type, SolverParams)):
+        raise SolverError(f"solver {info.key!r}: params_type must subclass SolverParams")
+    if not info.key or not info.key.replace("_", "").isalnum():
+        raise SolverError(f"solver key {info.key!r} must be a non-empty identifier like 'my_ik'")
+    if not replace:
+        if info.key in SOLVERS:
+            raise SolverError(f"a solver with key {info.key!r} is already registered (pass replace=True)")
+        if info.params_type in _BY_PARAMS:
+            raise SolverError(
+                f"{info.params_type.__name__} already belongs to solver {_BY_PARAMS[info.params_type]!r}; "
+                "give each solver its own parameters class"
+            )
+    old = SOLVERS.get(info.key)
+    if old is not None:
+        _BY_PARAMS.pop(old.params_type, None)
+    SOLVERS[info.key] = info
+    _BY_PARAMS[info.params_type] = info.key
+    return info
+
+
+def get_solver(name: str) -> SolverInfo:
+    """The registry entry for a key; :class:`~ikcore.errors.UnknownNameError` lists the valid ones."""
+    try:
+        return SOLVERS[name]
+    except (KeyError, TypeError):
+        raise unknown_name("solver", name, SOLVERS) from None
+
+
+def solver_for(params: SolverParams | str | None) -> tuple[SolverInfo, SolverParams]:
+    """Resolve ``params`` (instance, key or None) to ``(info, params instance)``."""
+    if params is None:
+        info = SOLVERS["lm"]
+        return info, info.params_type()
+    if isinstance(params, str):
+        info = get_solver(params)
+        return info, info.params_type()
+    for cls in type(params).__mro__:
+        key = _BY_PARAMS.get(cls)
+        if key is not None:
+            return SOLVERS[key], params
+    raise SolverError(
+        f"no registered solver takes {type(params).__name__}; registered parameter types: "
+        + ", ".join(t.__name__ for t in _BY_PARAMS)
+    )
+
+
+def _check(problem: Problem, info: SolverInfo) -> None:
+    if not isinstance(problem, Problem):
+        raise SolverError(f"expected a Problem, got {type(problem).__name__}")
+    info.check_problem(problem)
+
+
+def solve(
+    problem: Problem,
+    q0: ArrayLike | None = None,
+    params: SolverParams | str | None = None,
+    *,
+    trace: bool = False,
+    rng: np.random.Generator | None = None,
+) -> SolveResult:
+    """Solve ``problem`` from ``q0`` (default: the model's rest pose) with the method of ``params``.
+
+    ``trace=True`` records every iteration (error, q, step, damping, singular values) in
+    ``result.trace``. ``rng`` drives random restarts (default: ``params.seed``).
+    """
+    info, p = solver_for(params)
+    _check(problem, info)
+    q = problem.model.rest if q0 is None else q0
+    return info.solve(problem, np.array(q, dtype=float), p, trace, rng)
+
+
+def start(
+    problem: Problem, q0: ArrayLike | None = None, params: SolverParams | str | None = None
+) -> SolverState:
+    """The state before the first iteration (error evaluated at ``q0``, clipped into the limits)."""
+    info, p = solver_for(params)
+    _check(problem, info)
+    if info.start is None:
+        raise SolverError(f"solver {info.key!r} has no single-step mode")
+    q = problem.model.rest if q0 is None else q0
+    return info.start(problem, np.array(q, dtype=float), p)
+
+
+def step(problem: Problem, state: SolverState, params: SolverParams | str | None = None) -> SolverState:
+    """One iteration: a new state (``state`` is unchanged; a finished state is returned as is).
+
+    Repeating ``step`` from :func:`start` until ``state.done`` reaches the same configuration as
+    :func:`solve` (without restarts).
+    """
+    info, p = solver_for(params)
+    if info.step is None:
+        raise SolverError(f"solver {info.key!r} has no single-step mode")
+    if state.solver and state.solver != info.key:
+        raise SolverError(f"state comes from solver {state.solver!r}, not {info.key!r}; call start() again")
+    return info.step(problem, state, p)
+
+
+def finish(problem: Problem, state: SolverState, params: SolverParams | str | None = None) -> SolveResult:
+    """The :class:`SolveResult` of a stepped solve (at any point)."""
+    info, p = solver_for(params)
+    if info.finish is None:
+        raise SolverError(f"solver {info.key!r} has no single-step mode")
+    return info.finish(problem, state, p)
+
+
+def solve_batch(
+    problem: Problem,
+    Q0: ArrayLike,
+    targets: ArrayLike | None = None,
+    params: SolverParams | str | None = None,
+    *,
+    rng: np.random.Generator | None = None,
+) -> BatchResult:
+    """Solve B independent problems of one model at once.
+
+    ``Q0`` (B, nq) start configurations; ``targets`` (optional) each element's target for the
+    problem's single goal: (B, 3) position, (B, 3, 3) orientation, (B, 4, 4) pose. Methods with
+    ``supports_batch`` are vectorised over B; for the others (CCD, FABRIK) this falls back to a
+    loop, documented in their registry entry.
+    """
+    info, p = solver_for(params)
+    _check(problem, info)
+    Q = np.array(Q0, dtype=float)
+    if info.batch is not None:
+        return info.batch(problem, Q, None if targets is None else np.array(targets, dtype=float), p, rng)
+    return _loop_batch(problem, info, Q, targets, p, rng)
+
+
+def _loop_batch(
+    problem: Problem,
+    info: SolverInfo,
+    Q0: Array,
+    targets: ArrayLike | None,
+    params: SolverParams,
+    rng: np.random.Generator | None,
+) -> BatchResult:
+    """Fallback for methods without a vectorised path: one solve per element."""
+    import time
+
+    from ..problem import Status
+
+    t0 = time.perf_counter()
+    Q0 = problem.model.check_q(Q0, "Q0")
+    B = Q0.shape[0]
+    T = None
+    if targets is not None:
+        T = Evaluator(problem, np.asarray(targets, dtype=float)).targets
+        assert T is not None
+        if T.shape[0] != B:
+            from ..errors import ShapeError
+
+            raise ShapeError(f"targets has {T.shape[0]} entries but Q0 has {B}")
+    qs, st, pe, oe, its = [], [], [], [], []
+    for i in range(B):
+        pr = problem if T is None else problem.with_goals((problem.goals[0].with_target(T[i]),))
+        r = info.solve(pr, Q0[i], params, False, rng)
+        qs.append(r.q)
+        st.append(r.status)
+        pe.append(r.position_error)
+        oe.append(r.orientation_error)
+        its.append(r.iterations)
+    q = np.array(qs).reshape(B, problem.model.nq)
+    status = np.empty(B, dtype=object)
+    status[:] = st if st else []
+    del Status
+    return BatchResult(
+        q=q,
+        status=status,
+        position_error=np.array(pe, dtype=float),
+        orientation_error=np.array(oe, dtype=float),
+        iterations=np.array(its, dtype=np.int64),
+        within_limits=problem.model.within_limits(q),
+        wall_time=time.perf_counter() - t0,
+        solver=info.key,
+    )
+
+
+# -- the built-in solvers -------------------------------------------------------------------------------
+
+
+def _iterative_entry(
+    method: iterative.Method,
+    key: str,
+    name: str,
+    description: str,
+    params_type: type[SolverParams],
+    *,
+    supports_batch: bool = True,
+    supports_multi_goal: bool = True,
+    needs_chain: bool = False,
+    goal_kinds: tuple[GoalKind, ...] = tuple(GoalKind),
+    family: str = "jacobian",
+) -> SolverInfo:
+    def _solve(problem: Problem, q0: Array, p: SolverParams, trace: bool, rng: Any) -> SolveResult:
+        return iterative.run_single(problem, method, q0, p, trace=trace, rng=rng)
+
+    def _start(problem: Problem, q0: Array, p: SolverParams) -> SolverState:
+        return iterative.start_state(problem, method, q0, p)
+
+    def _step(problem: Problem, state: SolverState, p: SolverParams) -> SolverState:
+        return iterative.step_state(problem, method, state, p)
+
+    def _finish(problem: Problem, state: SolverState, p: SolverParams) -> SolveResult:
+        return iterative.finish_state(problem, method, state, p)
+
+    def _batch(problem: Problem, Q0: Array, targets: Array | None, p: SolverParams, rng: Any) -> BatchResult:
+        return iterative.batch_solve(problem, method, Q0, targets, p, rng)
+
+    return SolverInfo(
+        key=key,
+        name=name,
+        description=description,
+        params_type=params_type,
+        solve=_solve,
+        start=_start,
+        step=_step,
+        finish=_finish,
+        batch=_batch if supports_batch else None,
+        supports_batch=supports_batch,
+        supports_multi_goal=supports_multi_goal,
+        needs_chain=needs_chain,
+        goal_kinds=goal_kinds,
+        family=family,
+    )
+
+
+def _register_builtins() -> None:
+    register_solver(solve_two_link.info)  # type: ignore[attr-defined]
+    register_solver(solve_three_link.info)  # type: ignore[attr-defined]
+    register_solver(
+        _iterative_entry(
+            TransposeMethod(),
+            "transpose",
+            "Jacobian transpose",
+            "dq = α Jᵀe with Buss's optimal α: cheap, robust, slow near the goal",
+            JacobianTransposeParams,
+        )
+    )
+    register_solver(
+        _iterative_entry(
+            PinvMethod(),
+            "pinv",
+            "SVD pseudo-inverse",
+            "dq = J⁺e via the SVD, small singular values cut off: fast, jumpy near singularities",
+            PseudoInverseParams,
+        )
+    )
+    register_solver(
+        _iterative_entry(
+            DLSMethod(),
+            "dls",
+            "Damped least squares",
+            "dq = Jᵀ(JJᵀ + λ²I)⁻¹e, λ fixed or adaptive near singularities; clamped targets",
+            DLSParams,
+        )
+    )
+    register_solver(
+        _iterative_entry(
+            SDLSMethod(),
+            "sdls",
+            "Selectively damped LS",
+            "Buss & Kim 2005: each singular direction damped by how far it moves the joints",
+            SDLSParams,
+        )
+    )
+    register_solver(
+        _iterative_entry(
+            LMMethod(),
+            "lm",
+            "Levenberg–Marquardt",
+            "Gauss–Newton with error-dependent damping (Sugihara / Chan) and step rejection",
+            LMParams,
+        )
+    )
+    pose_kinds = (GoalKind.POSITION, GoalKind.ORIENTATION, GoalKind.POSE)
+    register_solver(
+        _iterative_entry(
+            CCDMethod(),
+            "ccd",
+            "Cyclic coordinate descent",
+            "one joint at a time, each to its exact optimum (pin, prism, ball)",
+            CCDParams,
+            supports_batch=False,
+            goal_kinds=pose_kinds,
+            family="heuristic",
+        )
+    )
+    register_solver(
+        _iterative_entry(
+            FABRIKMethod(),
+            "fabrik",
+            "FABRIK",
+            "forward and backward reaching on joint positions (planar revolute chains)",
+            FABRIKParams,
+            supports_batch=False,
+            supports_multi_goal=False,
+            needs_chain=True,
+            goal_kinds=(GoalKind.POSITION,),
+            family="heuristic",
+        )
+    )
+
+    # issue 4: the multi-goal solver ("prioritized", "weighted") lives in its own module
+    from .prioritized import solver_infos
+
+    for info in solver_infos():
+        register_solver(info)
+
+
+_register_builtins()

@@ -59,8 +59,23 @@ class ChainKernel:
     identity_cols: bool
     """True when ``qcols == arange(nq)`` (the Jacobian needs no scatter)."""
 
+    FT: Array | None = None
+    """(n, 4, 4) transposed constant factors ``F_kᵀ`` — the sequential form for large batches."""
+    X0: Array | None = None
+    """(3, 4) top rows of ``A_0``."""
+    kinds: tuple[int, ...] = ()
+    """(n,) 1 revolute, 2 prismatic, 0 fixed, per path joint."""
+
     def evaluate(self, Q: Array) -> tuple[Array, Array]:
-        """Site transforms (B, 4, 4) and Jacobians (B, 6, nq) for configurations Q (B, nq)."""
+        """Site transforms (B, 4, 4) and Jacobians (B, 6, nq) for configurations Q (B, nq).
+
+        Small batches use the log-depth scan of 4×4 products; large ones (B ≥ 32) the
+        sequential form, where each joint is one (3B × 4) · (4 × 4k) matrix product (BLAS) and a
+        few element-wise operations — numpy's batched 4×4 matmul costs ~90 ns per product, which
+        dominates at B = 10,000.
+        """
+        if Q.shape[0] >= _SEQ_MIN_BATCH and self.FT is not None:
+            return self._evaluate_seq(Q)
         B = Q.shape[0]
         n = self.n
         N = n + 1
@@ -112,9 +127,91 @@ class ChainKernel:
             J[:, 3:, self.qcols] = np.swapaxes(ang, 1, 2)
         return T, J
 
+    def _chain_seq(self, Q: Array, keep: bool) -> tuple[Array, Array | None, Array | None]:
+        """Sequential chain in a transposed layout: ``XT[j, b, i] = X_b[i, j]`` (4, B, 3), so the
+        joint motion mixes contiguous columns and each constant factor is one BLAS product
+        ``F_kᵀ (4×4) · XT (4 × 3B)``. Returns the site XT and, if ``keep``, the axes Z and
+        origins O of the moving joints, each (3, k, B)."""
+        B = Q.shape[0]
+        qp = Q[:, self.qidx]
+        qr = qp if self.all_rev else qp * self.rev
+        cT = np.cos(qr).T.copy()  # (n, B)
+        sT = np.sin(qr).T.copy()
+        dT = None if self.all_rev else (qp * self.pri).T.copy()
+        XT = np.empty((4, B, 3))
+        XT[:] = self.X0.T[:, None, :]
+        buf = np.empty((4, B, 3))
+        Z = O = None
+        if keep:
+            Z = np.empty((3, self.cols.size, B))
+            O = np.empty((3, self.cols.size, B))
+        col = 0
+        FT = self.FT
+        kinds = self.kinds
+        for k in range(self.n):
+            kind = kinds[k]
+            if keep and kind:
+                Z[:, col] = XT[2].T  # type: ignore[index]
+                O[:, col] = XT[3].T  # type: ignore[index]
+                col += 1
+            if kind == 1:  # revolute: X · Rz(q) mixes columns 0 and 1
+                c = cT[k][:, None]
+                s = sT[k][:, None]
+                np.multiply(XT[0], c, out=buf[0])
+                buf[0] += XT[1] * s
+                np.multiply(XT[1], c, out=buf[1])
+                buf[1] -= XT[0] * s
+                buf[2:] = XT[2:]
+                src = buf
+            elif kind == 2:  # prismatic: X · Tz(d) moves the origin along column 2
+                buf[:] = XT
+                buf[3] += XT[2] * dT[k][:, None]  # type: ignore[index]
+                src = buf
+            else:
+                src = XT
+            out = np.matmul(FT[k], src.reshape(4, B * 3)).reshape(4, B, 3)
+            if src is buf:
+                buf = XT
+            XT = out
+        return XT, Z, O
+
+    def _site_T(self, XT: Array) -> Array:
+        B = XT.shape[1]
+        T = np.empty((B, 4, 4))
+        T[:, :3, :] = XT.transpose(1, 2, 0)
+        T[:, 3] = (0.0, 0.0, 0.0, 1.0)
+        return T
+
+    def _evaluate_seq(self, Q: Array) -> tuple[Array, Array]:
+        B = Q.shape[0]
+        XT, Z, O = self._chain_seq(Q, True)
+        assert Z is not None and O is not None
+        T = self._site_T(XT)
+        p = XT[3].T  # (3, B)
+        d = p[:, None, :] - O  # (3, k, B)
+        z0, z1, z2 = Z[0], Z[1], Z[2]
+        d0, d1, d2 = d[0], d[1], d[2]
+        Jt = np.zeros((6, self.nq, B)) if not self.identity_cols else np.empty((6, self.nq, B))
+        cols = slice(None) if self.identity_cols else self.qcols
+        if self.all_rev:
+            Jt[0, cols] = z1 * d2 - z2 * d1
+            Jt[1, cols] = z2 * d0 - z0 * d2
+            Jt[2, cols] = z0 * d1 - z1 * d0
+            Jt[3:, cols] = Z
+        else:
+            rv = self.rev[self.cols][:, None]
+            pv = 1.0 - rv
+            Jt[0, cols] = (z1 * d2 - z2 * d1) * rv + z0 * pv
+            Jt[1, cols] = (z2 * d0 - z0 * d2) * rv + z1 * pv
+            Jt[2, cols] = (z0 * d1 - z1 * d0) * rv + z2 * pv
+            Jt[3:, cols] = Z * rv
+        return T, np.ascontiguousarray(Jt.transpose(2, 0, 1))
+
     def transforms(self, Q: Array) -> Array:
         """Site transforms only (B, 4, 4) — for line searches and finite differences."""
         B = Q.shape[0]
+        if B >= _SEQ_MIN_BATCH and self.FT is not None:
+            return self._site_T(self._chain_seq(Q, False)[0])
         N = self.n + 1
         coef = np.empty((B, N, 4))
         coef[:, 0, :3] = 0.0
@@ -135,6 +232,8 @@ class ChainKernel:
                 X = X[:, 0::2] @ X[:, 1::2]
         return X[:, 0]
 
+
+_SEQ_MIN_BATCH = 32
 
 _E = np.zeros((4, 4, 4))
 _E[0, 0, 0] = _E[0, 1, 1] = 1.0  # cos part of Rz
@@ -179,7 +278,7 @@ def _build(model: Model, site: int) -> ChainKernel | None:
     path.reverse()
     kinds = [int(model.joint_kind[b]) for b in path]
     ok = {int(JointKind.REVOLUTE), int(JointKind.PRISMATIC), int(JointKind.FIXED)}
-    if any(k not in ok for k in kinds):
+    if any(k not in ok for k in kinds) or model.nq == 0:
         return None
     A, Bm = _factors(model)
     n = len(path)
@@ -197,7 +296,14 @@ def _build(model: Model, site: int) -> ChainKernel | None:
     )
     cols = np.array([i for i, k in enumerate(kinds) if k != int(JointKind.FIXED)], dtype=np.int64)
     qcols = qidx[cols]
+    FT = np.array(
+        [(Bm[b] @ (A[path[k + 1]] if k + 1 < n else model.T_body_site[site])).T for k, b in enumerate(path)]
+    )
+    code = {int(JointKind.REVOLUTE): 1, int(JointKind.PRISMATIC): 2}
     return ChainKernel(
+        FT=FT,
+        X0=np.ascontiguousarray(A[path[0]][:3]),
+        kinds=tuple(code.get(k, 0) for k in kinds),
         nq=model.nq,
         n=n,
         basis=basis.reshape(n + 1, 4, 16),

@@ -31,7 +31,7 @@ def test_project_then_ray_passes_through_point(cam: OrbitCamera) -> None:
     px, depth = cam.project(pts, W, H)
     assert px.shape == (20, 2) and depth.shape == (20,)
     assert np.all(depth > 0)
-    for p, (x, y) in zip(pts, px):
+    for p, (x, y) in zip(pts, px, strict=True):
         o, d = cam.screen_ray(x, y, W, H)
         assert abs(np.linalg.norm(d) - 1) < 1e-9
         assert _dist_point_ray(p, o, d) < 1e-5

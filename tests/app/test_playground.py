@@ -136,3 +136,44 @@ def test_rendering_is_deterministic(host: HeadlessHost) -> None:
         host.run(app.build, frames=3)
         imgs.append(host.read_pixels())
     assert np.array_equal(imgs[0], imgs[1])
+
+
+def test_a_bug_in_a_panel_is_shown_and_the_app_keeps_running(host: HeadlessHost, monkeypatch: pytest.MonkeyPatch) -> None:
+    from app.ui import panels
+
+    app = Playground(load_preset("panda"))
+    host.frame([], 1 / 60, app.build)
+    q = app.state.q.copy()
+
+    def broken(*_args: object) -> list:
+        import imgui_bundle.imgui as imgui
+
+        imgui.begin("half-built window")  # left open on purpose: ImGui's stack must be recovered
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(panels, "model_panel", broken)
+    host.run(app.build, frames=3)
+    assert "boom" in app.state.error and "scene is kept" in app.state.error
+    np.testing.assert_array_equal(app.state.q, q)
+    monkeypatch.undo()
+    app.dispatch(A.DismissError())
+    host.run(app.build, frames=2)
+    assert app.state.error == ""
+    assert len(np.unique(host.read_pixels().reshape(-1, 3), axis=0)) > 50
+
+
+def test_pose_goal_gizmo_rotation_edit_is_applied(host: HeadlessHost) -> None:
+    from ikcore.spatial import rot_z
+
+    app = Playground(load_preset("panda"))
+    host.frame([], 1 / 60, app.build)
+    T = np.array(app.state.goals[0].target)
+    T[:3, :3] = rot_z(0.3) @ T[:3, :3]
+    app.dispatch(A.SetTargetPose(0, tuple(map(tuple, T))))  # what the gizmo emits
+    host.frame([], 1 / 60, app.build)
+    res = app.state.result
+    assert res is not None and res.status is Status.CONVERGED
+    from ikcore import site_transforms
+
+    Ts = site_transforms(app.state.model, forward_kinematics(app.state.model, app.state.q), [0])[0]
+    np.testing.assert_allclose(Ts[:3, :3], T[:3, :3], atol=1e-3)

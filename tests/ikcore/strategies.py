@@ -28,8 +28,15 @@ def random_trees(draw: st.DrawFn, max_bodies: int = 9) -> Model:
             kind = KINDS[int(rng.integers(len(KINDS)))]
         axis = rng.normal(size=3)
         b.add_body(
-            f"b{i}", parent, kind, axis=axis, origin=rng.uniform(-1, 1, 3), rpy=rng.uniform(-np.pi, np.pi, 3),
-            T_child_joint=_random_transform(rng), mass=float(rng.uniform(0.1, 2.0)), com=rng.uniform(-0.5, 0.5, 3),
+            f"b{i}",
+            parent,
+            kind,
+            axis=axis,
+            origin=rng.uniform(-1, 1, 3),
+            rpy=rng.uniform(-np.pi, np.pi, 3),
+            T_child_joint=_random_transform(rng),
+            mass=float(rng.uniform(0.1, 2.0)),
+            com=rng.uniform(-0.5, 0.5, 3),
         )
         names.append(f"b{i}")
         b.add_site(f"s{i}", f"b{i}", position=rng.uniform(-1, 1, 3), rpy=rng.uniform(-np.pi, np.pi, 3))

@@ -194,7 +194,9 @@ def test_ur5_home_pose() -> None:
     np.testing.assert_allclose(p, [-0.81725, -0.19145, 0.089159 - 0.09465], atol=1e-9)
 
 
-@pytest.mark.parametrize("model", [presets.panda(), presets.planar_chain(12), presets.ur5(), presets.humanoid()])
+@pytest.mark.parametrize(
+    "model", [presets.panda(), presets.planar_chain(12), presets.ur5(), presets.humanoid()]
+)
 def test_lean_site_pose_jacobian_equals_general_path(model: ik.Model) -> None:
     rng = np.random.default_rng(7)
     for q in model.random_q(rng, 20):

@@ -109,5 +109,12 @@ def test_unknown_site_lists_valid_names() -> None:
 
 
 def test_every_error_is_an_ikerror() -> None:
-    for cls in (ModelError, ShapeError, ik.InputError, ik.UnknownNameError, ik.SolverError, ik.FileFormatError):
+    for cls in (
+        ModelError,
+        ShapeError,
+        ik.InputError,
+        ik.UnknownNameError,
+        ik.SolverError,
+        ik.FileFormatError,
+    ):
         assert issubclass(cls, IkError)

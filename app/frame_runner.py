@@ -1,0 +1,357 @@
+"""The host-agnostic frame: input events -> ImGui + app ``build`` callback -> pixels.
+
+:class:`FrameRunner` draws one whole frame (3D scene + ImGui panels) into any moderngl
+framebuffer from explicit inputs: the events of this frame, ``dt`` and the app's ``build``
+callback. It never reads a clock or a window, so the glfw window host, the headless EGL host and
+tests all call the same code and a scripted session replays to the same pixels.
+
+Build-callback protocol
+-----------------------
+``build(frame: FrameInput) -> FrameOutput`` is called once per frame between
+``imgui.new_frame()`` (plus ``ImGuizmo.begin_frame()``) and ``imgui.render()``, with this
+runner's ImGui / ImPlot / ImGuizmo contexts current, so it may call any ``imgui``, ``implot``
+or ``im_guizmo`` function to build panels. It returns the scene draw list and the camera to
+draw it with. ``frame.view_events`` holds the events ImGui did not capture (mouse events when
+``io.want_capture_mouse`` is false, keyboard events when ``io.want_capture_keyboard`` is false;
+key *releases* are always forwarded so the 3D view never sees a key stuck down): turn those into
+3D-view actions (orbit, pan, zoom, pick). Note that ImGuizmo does not set
+``want_capture_mouse``; check ``im_guizmo.is_over()`` / ``is_using()`` in the callback.
+
+Input pacing
+------------
+ImGui collapses several changes of the same input within one frame (a press and a release of a
+button in one frame would be a lost click), so by default the runner *trickles* events itself:
+each frame takes queued events up to the first one that would conflict (the same rules as
+ImGui's ``io.config_input_trickle_event_queue``) and leaves the rest queued for the following
+frames; ImGui's own trickling is turned off, so every event a frame reports in
+``FrameInput.events`` was applied to ImGui in that frame. ``trickle=False`` applies all events
+of a call at once. :attr:`FrameRunner.pending_events` tells how many are still queued.
+
+Units: ImGui's display size is the framebuffer size in pixels (``display_framebuffer_scale`` is
+1), so on a HiDPI screen the UI is drawn at framebuffer resolution; scale fonts/style if needed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import imgui_bundle
+import moderngl
+from imgui_bundle import imgui, implot
+from imgui_bundle.imguizmo import im_guizmo
+
+from app.camera import OrbitCamera
+from app.events import (
+    MODIFIER_KEYS,
+    Char,
+    Event,
+    Key,
+    MouseButton,
+    MouseMove,
+    MouseWheel,
+    imgui_key,
+)
+from app.render.imgui_renderer import ImGuiRenderer
+from app.render.scene import SceneDrawList, SceneRenderer
+from app.render.target import SceneTarget
+
+DEFAULT_FONT = (
+    Path(imgui_bundle.__file__).resolve().parent / "assets" / "fonts" / "Roboto" / "Roboto-Regular.ttf"
+)
+"""Roboto Regular shipped with imgui-bundle (falls back to ImGui's built-in font if missing)."""
+
+
+@dataclass(frozen=True)
+class FrameInput:
+    """What the app's ``build`` callback gets each frame.
+
+    Attributes:
+        width, height: framebuffer size in pixels (the 3D view covers all of it).
+        dt: seconds since the previous frame, as given by the host.
+        frame_index: 0 for the first frame of this runner.
+        events: every event applied to ImGui this frame, in order.
+        view_events: the subset ImGui did not capture; feed these to the 3D view.
+        mouse_pos: last known cursor position (x, y) in framebuffer pixels (top-left origin),
+            ``None`` before the first :class:`~app.events.MouseMove`.
+        ui_wants_mouse: ``io.want_capture_mouse`` for this frame.
+        ui_wants_keyboard: ``io.want_capture_keyboard`` for this frame.
+    """
+
+    width: int
+    height: int
+    dt: float
+    frame_index: int
+    events: tuple[Event, ...]
+    view_events: tuple[Event, ...]
+    mouse_pos: tuple[float, float] | None
+    ui_wants_mouse: bool
+    ui_wants_keyboard: bool
+
+    @property
+    def aspect(self) -> float:
+        """width / height."""
+        return self.width / max(self.height, 1)
+
+
+@dataclass
+class FrameOutput:
+    """What the ``build`` callback returns: the 3D scene and the camera to draw it with."""
+
+    scene: SceneDrawList
+    camera: OrbitCamera
+
+
+BuildFn = Callable[[FrameInput], FrameOutput]
+"""The app's per-frame callback (see the module docstring)."""
+
+
+def _split_batch(events: deque[Event]) -> list[Event]:
+    """Pop the longest prefix of ``events`` that ImGui can apply in one frame without losing
+    an input change (rules mirror ImGui's trickle queue)."""
+    batch: list[Event] = []
+    buttons: set[int] = set()
+    keys: set[str] = set()
+    moved = wheeled = texted = False
+    while events:
+        e = events[0]
+        if isinstance(e, MouseMove):
+            if buttons:
+                break
+            moved = True
+        elif isinstance(e, MouseButton):
+            if e.button in buttons or wheeled:
+                break
+            buttons.add(e.button)
+        elif isinstance(e, MouseWheel):
+            if moved or buttons:
+                break
+            wheeled = True
+        elif isinstance(e, Key):
+            if e.key in keys or texted or buttons:
+                break
+            keys.add(e.key)
+        elif isinstance(e, Char):
+            if keys or buttons or moved or wheeled:
+                break
+            texted = True
+        batch.append(events.popleft())
+    return batch
+
+
+class FrameRunner:
+    """Owns the per-window rendering state and draws frames.
+
+    Owns: an ImGui context and an ImPlot context (made current around each frame and restored
+    afterwards), the ImGui renderer, the :class:`SceneRenderer` and the scene target
+    (MSAA framebuffer, resized on demand). The moderngl context is borrowed.
+
+    Args:
+        ctx: moderngl context (headless EGL or a window's).
+        msaa: scene MSAA samples, one of 0, 2, 4.
+        fxaa: FXAA post pass on the scene (costly on llvmpipe; see ``app/render/bench.py``).
+        font_path: TTF for the UI; ``None`` = Roboto from imgui-bundle, ``""`` = ImGui default.
+        font_size: UI font size in pixels.
+        trickle: pace conflicting input events over frames (see the module docstring).
+        ini_path: where ImGui saves window layout; ``None`` disables ``imgui.ini``.
+    """
+
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        *,
+        msaa: int = 2,
+        fxaa: bool = False,
+        font_path: str | Path | None = None,
+        font_size: float = 16.0,
+        trickle: bool = True,
+        ini_path: str | Path | None = None,
+    ) -> None:
+        self.ctx = ctx
+        self.trickle = trickle
+        self._pending: deque[Event] = deque()
+        self._held_keys: set[str] = set()
+        self._mouse_pos: tuple[float, float] | None = None
+        self.frame_index = 0
+        self.target = SceneTarget(ctx, msaa=msaa, fxaa=fxaa)
+        prev = imgui.get_current_context()
+        self._imgui = imgui.create_context()
+        try:
+            imgui.set_current_context(self._imgui)
+            self._implot = implot.create_context()
+            implot.set_current_context(self._implot)
+            io = imgui.get_io()
+            io.set_ini_filename(str(ini_path) if ini_path is not None else None)
+            io.config_input_trickle_event_queue = False
+            io.display_size = imgui.ImVec2(1280, 720)
+            imgui.style_colors_dark()
+            self._setup_style(font_path, font_size)
+            self.imgui_renderer = ImGuiRenderer(ctx)
+            self.scene_renderer = SceneRenderer(ctx)
+        finally:
+            if prev is not None:
+                imgui.set_current_context(prev)
+
+    # ------------------------------------------------------------------------ setup
+    @staticmethod
+    def _setup_style(font_path: str | Path | None, font_size: float) -> None:
+        io = imgui.get_io()
+        path = DEFAULT_FONT if font_path is None else Path(font_path) if font_path else None
+        if path is not None:
+            if not path.is_file():
+                if font_path is not None:
+                    raise FileNotFoundError(f"UI font not found: {path}")
+            else:
+                io.fonts.add_font_from_file_ttf(str(path), font_size)
+        style = imgui.get_style()
+        style.font_size_base = font_size
+        style.window_rounding = 6.0
+        style.frame_rounding = 4.0
+        style.grab_rounding = 4.0
+        style.window_border_size = 0.0
+        for col, rgba in (
+            (imgui.Col_.window_bg, (0.13, 0.135, 0.15, 0.94)),
+            (imgui.Col_.frame_bg, (0.21, 0.22, 0.25, 1.0)),
+            (imgui.Col_.frame_bg_hovered, (0.27, 0.29, 0.33, 1.0)),
+            (imgui.Col_.frame_bg_active, (0.31, 0.34, 0.39, 1.0)),
+        ):
+            style.set_color_(col, imgui.ImVec4(*rgba))
+
+    @contextlib.contextmanager
+    def current(self) -> Iterator[None]:
+        """Make this runner's ImGui / ImPlot / ImGuizmo contexts current (restored on exit)."""
+        prev = imgui.get_current_context()
+        prev_plot = implot.get_current_context()
+        imgui.set_current_context(self._imgui)
+        implot.set_imgui_context(self._imgui)
+        implot.set_current_context(self._implot)
+        im_guizmo.set_im_gui_context(self._imgui)
+        try:
+            yield
+        finally:
+            if prev is not None and prev is not self._imgui:
+                imgui.set_current_context(prev)
+                implot.set_imgui_context(prev)
+                im_guizmo.set_im_gui_context(prev)
+            if prev_plot is not None:
+                implot.set_current_context(prev_plot)
+
+    @property
+    def pending_events(self) -> int:
+        """Events queued for later frames (input pacing)."""
+        return len(self._pending)
+
+    # ------------------------------------------------------------------------ input
+    def _apply(self, io: imgui.IO, e: Event) -> None:
+        if isinstance(e, MouseMove):
+            io.add_mouse_pos_event(float(e.x), float(e.y))
+            self._mouse_pos = (float(e.x), float(e.y))
+        elif isinstance(e, MouseButton):
+            io.add_mouse_button_event(int(e.button), bool(e.pressed))
+        elif isinstance(e, MouseWheel):
+            io.add_mouse_wheel_event(float(e.dx), float(e.dy))
+        elif isinstance(e, Key):
+            io.add_key_event(imgui_key(e.key), bool(e.pressed))
+            if e.pressed:
+                self._held_keys.add(e.key)
+            else:
+                self._held_keys.discard(e.key)
+            mod = MODIFIER_KEYS.get(e.key)
+            if mod is not None:
+                down = any(MODIFIER_KEYS.get(k) == mod for k in self._held_keys)
+                io.add_key_event(getattr(imgui.Key, mod), down)
+        elif isinstance(e, Char):
+            io.add_input_characters_utf8(e.text)
+
+    @staticmethod
+    def _view_events(batch: Sequence[Event], want_mouse: bool, want_keyboard: bool) -> tuple[Event, ...]:
+        out = []
+        for e in batch:
+            if isinstance(e, (MouseMove, MouseButton, MouseWheel)):
+                if want_mouse:
+                    continue
+            elif isinstance(e, Key):
+                if want_keyboard and e.pressed:
+                    continue
+            elif isinstance(e, Char):
+                if want_keyboard:
+                    continue
+            out.append(e)
+        return tuple(out)
+
+    # ------------------------------------------------------------------------ frame
+    def frame(
+        self, events: Iterable[Event], dt: float, fb: moderngl.Framebuffer, build: BuildFn
+    ) -> FrameOutput:
+        """Draw one frame into ``fb`` and return what ``build`` returned.
+
+        Args:
+            events: input events since the previous frame (framebuffer pixels, top-left origin).
+            dt: seconds since the previous frame (> 0; clamped to >= 1e-6).
+            fb: destination framebuffer (window's default framebuffer or an FBO). Its size is
+                the display size; it is fully overwritten.
+            build: the app callback (see the module docstring).
+        """
+        self._pending.extend(events)
+        if self.trickle:
+            batch = _split_batch(self._pending)
+        else:
+            batch = list(self._pending)
+            self._pending.clear()
+        w, h = fb.size
+        if w <= 0 or h <= 0:
+            raise ValueError(f"framebuffer size must be positive, got {w}x{h} (skip frames while minimised)")
+        with self.current():
+            io = imgui.get_io()
+            io.display_size = imgui.ImVec2(float(w), float(h))
+            io.display_framebuffer_scale = imgui.ImVec2(1.0, 1.0)
+            io.delta_time = max(float(dt), 1e-6)
+            for e in batch:
+                self._apply(io, e)
+            imgui.new_frame()
+            try:
+                im_guizmo.begin_frame()
+                want_m, want_k = bool(io.want_capture_mouse), bool(io.want_capture_keyboard)
+                fi = FrameInput(
+                    width=w,
+                    height=h,
+                    dt=float(dt),
+                    frame_index=self.frame_index,
+                    events=tuple(batch),
+                    view_events=self._view_events(batch, want_m, want_k),
+                    mouse_pos=self._mouse_pos,
+                    ui_wants_mouse=want_m,
+                    ui_wants_keyboard=want_k,
+                )
+                out = build(fi)
+                if not isinstance(out, FrameOutput):
+                    raise TypeError(
+                        f"build callback must return FrameOutput(scene, camera), got {type(out).__name__}"
+                    )
+            except BaseException:
+                with contextlib.suppress(Exception):
+                    imgui.end_frame()
+                raise
+            imgui.render()
+            self.target.ensure((w, h))
+            self.scene_renderer.render(out.scene, out.camera, self.target)
+            self.target.present(fb)
+            self.imgui_renderer.render(imgui.get_draw_data(), fb)
+        self.frame_index += 1
+        return out
+
+    def release(self) -> None:
+        """Free GL objects and destroy the ImGui / ImPlot contexts."""
+        with self.current():
+            self.imgui_renderer.release()
+        self.scene_renderer.release()
+        self.target.release()
+        cur = imgui.get_current_context()
+        imgui.set_current_context(self._imgui)
+        implot.destroy_context(self._implot)
+        imgui.destroy_context(self._imgui)
+        if cur is not None and cur is not self._imgui:
+            imgui.set_current_context(cur)

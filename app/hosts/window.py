@@ -1,0 +1,245 @@
+"""glfw window host: turns window input into :mod:`app.events` and draws with the same
+:class:`~app.frame_runner.FrameRunner` as the headless host.
+
+* Input: cursor position (converted from window to framebuffer pixels), mouse buttons, scroll,
+  keys (modifiers are key events; auto-repeat is left to ImGui), text, framebuffer resize.
+* Frames render into the window's default framebuffer (``ctx.detect_framebuffer(0)``) and
+  are shown with ``swap_buffers`` (vsync by default).
+* :meth:`WindowHost.capture` renders a frame into an offscreen FBO of the window's size and
+  returns its pixels; screenshots should use it (the default framebuffer can differ by +-1 on
+  a few anti-aliased UI pixels between drivers).
+
+Note: creating an EGL standalone context before a GLX window in the same process made X fail
+with BadAccess here; open the window first, or use separate processes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import moderngl
+import numpy as np
+
+from app.events import Char, Event, Key, MouseButton, MouseMove, MouseWheel, Resize, glfw_key_to_name
+from app.frame_runner import BuildFn, FrameOutput, FrameRunner
+from app.hosts.errors import NoDisplayError
+from app.render.gpu import release_framebuffers
+
+NO_DISPLAY_HINT = (
+    "no display available for a window (DISPLAY/WAYLAND_DISPLAY unset or the server refused); "
+    "use `ikplay render` for headless output, or run under a virtual display: `xvfb-run -a ...`"
+)
+
+
+class WindowHost:
+    """An interactive window.
+
+    Args:
+        width, height: requested window size in screen coordinates.
+        title: window title.
+        vsync: swap interval 1 (True) or 0.
+        visible: show the window (hidden windows still render; useful in tests).
+        **runner_options: passed to :class:`FrameRunner` (``msaa``, ``fxaa``, ``font_size``...).
+
+    Raises:
+        NoDisplayError: glfw cannot initialise or create the window/context.
+    """
+
+    def __init__(
+        self,
+        width: int = 1280,
+        height: int = 720,
+        title: str = "ikplay",
+        *,
+        vsync: bool = True,
+        visible: bool = True,
+        **runner_options: object,
+    ) -> None:
+        import glfw
+
+        self._glfw = glfw
+        self._events: list[Event] = []
+        try:
+            ok = glfw.init()
+        except Exception as exc:  # glfw may raise GLFWError depending on ERROR_REPORTING
+            raise NoDisplayError(f"glfw.init() failed: {exc}; {NO_DISPLAY_HINT}") from exc
+        if not ok:
+            raise NoDisplayError(f"glfw.init() failed; {NO_DISPLAY_HINT}")
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.SAMPLES, 0)
+        glfw.window_hint(glfw.VISIBLE, bool(visible))
+        try:
+            window = glfw.create_window(int(width), int(height), title, None, None)
+        except Exception as exc:
+            glfw.terminate()
+            raise NoDisplayError(f"glfw could not create a window: {exc}; {NO_DISPLAY_HINT}") from exc
+        if not window:
+            glfw.terminate()
+            raise NoDisplayError(f"glfw could not create an OpenGL 3.3 window; {NO_DISPLAY_HINT}")
+        self.window = window
+        glfw.make_context_current(window)
+        glfw.swap_interval(1 if vsync else 0)
+        self.ctx = moderngl.create_context(require=330)
+        self.runner = FrameRunner(self.ctx, **runner_options)  # type: ignore[arg-type]
+        self._fb: moderngl.Framebuffer | None = None
+        self._capture_fbo: moderngl.Framebuffer | None = None
+        self._capture_rb: moderngl.Renderbuffer | None = None
+        self._last_time: float | None = None
+        self.last_output: FrameOutput | None = None
+
+        glfw.set_cursor_pos_callback(window, self._on_cursor)
+        glfw.set_mouse_button_callback(window, self._on_button)
+        glfw.set_scroll_callback(window, self._on_scroll)
+        glfw.set_key_callback(window, self._on_key)
+        glfw.set_char_callback(window, self._on_char)
+        glfw.set_framebuffer_size_callback(window, self._on_fb_size)
+
+    # ------------------------------------------------------------------ glfw callbacks
+    def _scale(self) -> tuple[float, float]:
+        g = self._glfw
+        ww, wh = g.get_window_size(self.window)
+        fw, fh = g.get_framebuffer_size(self.window)
+        return (fw / ww if ww else 1.0, fh / wh if wh else 1.0)
+
+    def _on_cursor(self, _w: object, x: float, y: float) -> None:
+        sx, sy = self._scale()
+        self._events.append(MouseMove(x * sx, y * sy))
+
+    def _on_button(self, _w: object, button: int, action: int, _mods: int) -> None:
+        if 0 <= button <= 4 and action in (self._glfw.PRESS, self._glfw.RELEASE):
+            self._events.append(MouseButton(button, action == self._glfw.PRESS))
+
+    def _on_scroll(self, _w: object, dx: float, dy: float) -> None:
+        self._events.append(MouseWheel(dx, dy))
+
+    def _on_key(self, _w: object, key: int, _scancode: int, action: int, _mods: int) -> None:
+        name = glfw_key_to_name(key)
+        if name is not None and action in (self._glfw.PRESS, self._glfw.RELEASE):
+            self._events.append(Key(name, action == self._glfw.PRESS))
+
+    def _on_char(self, _w: object, codepoint: int) -> None:
+        self._events.append(Char(chr(codepoint)))
+
+    def _on_fb_size(self, _w: object, width: int, height: int) -> None:
+        self._fb = None
+        self._events.append(Resize(width, height))
+
+    # ------------------------------------------------------------------ frames
+    @property
+    def framebuffer_size(self) -> tuple[int, int]:
+        """Current framebuffer size (pixels)."""
+        w, h = self._glfw.get_framebuffer_size(self.window)
+        return int(w), int(h)
+
+    def _screen(self) -> moderngl.Framebuffer:
+        size = self.framebuffer_size
+        if self._fb is None or self._fb.size != size:
+            self.ctx.viewport = (0, 0, *size)
+            fb = self.ctx.detect_framebuffer(0)
+            fb.viewport = (0, 0, *size)
+            self._fb = fb
+        return self._fb
+
+    def should_close(self) -> bool:
+        """True once the user asked to close the window."""
+        return bool(self._glfw.window_should_close(self.window))
+
+    def poll(self) -> list[Event]:
+        """Process window-system events; returns (and clears) the input collected so far."""
+        self._glfw.poll_events()
+        events, self._events = self._events, []
+        return events
+
+    def step(
+        self,
+        build: BuildFn,
+        dt: float | None = None,
+        events: Sequence[Event] | None = None,
+        swap: bool = True,
+    ) -> FrameOutput | None:
+        """Poll input, draw one frame into the window and (by default) swap buffers.
+
+        Returns what ``build`` returned, or ``None`` if no frame was drawn because the window
+        is minimised (zero-sized framebuffer; its input is kept for the next frame).
+
+        Args:
+            build: the app callback.
+            dt: seconds since the last frame; measured with a monotonic clock if ``None``.
+            events: use these instead of the window's input (scripted runs; window input is
+                then discarded).
+            swap: present the frame (``False`` lets a caller read the back buffer first).
+        """
+        polled = self.poll()
+        use = list(events) if events is not None else polled
+        if 0 in self.framebuffer_size:  # minimised: keep the input for the next real frame
+            self._events[:0] = polled
+            self._glfw.wait_events_timeout(0.1)
+            return None
+        now = time.perf_counter()
+        if dt is None:
+            dt = 1 / 60 if self._last_time is None else max(now - self._last_time, 1e-6)
+        self._last_time = now
+        self.last_output = self.runner.frame(use, dt, self._screen(), build)
+        if swap:
+            self._glfw.swap_buffers(self.window)
+        return self.last_output
+
+    def run(self, build: BuildFn, max_frames: int | None = None) -> None:
+        """Interactive loop until the window is closed (or ``max_frames`` frames)."""
+        n = 0
+        while not self.should_close() and (max_frames is None or n < max_frames):
+            self.step(build)
+            n += 1
+
+    def _offscreen(self) -> moderngl.Framebuffer:
+        size = self.framebuffer_size
+        if self._capture_fbo is None or self._capture_fbo.size != size:
+            self._release_capture()
+            self._capture_rb = self.ctx.renderbuffer(size, 4)
+            self._capture_fbo = self.ctx.framebuffer(color_attachments=[self._capture_rb])
+        return self._capture_fbo
+
+    def _read(self, fbo: moderngl.Framebuffer) -> np.ndarray:
+        self.ctx.finish()
+        w, h = fbo.size
+        data = fbo.read(components=3, alignment=1)
+        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
+
+    def read_window_pixels(self) -> np.ndarray:
+        """The window's back buffer as (H, W, 3) uint8, top row first (call before swapping).
+
+        The default framebuffer is blitted into an offscreen FBO first (moderngl's direct read
+        of framebuffer 0 selects GL_COLOR_ATTACHMENT0 and raises GL_INVALID_OPERATION)."""
+        off = self._offscreen()
+        self.ctx.copy_framebuffer(off, self._screen())
+        return self._read(off)
+
+    def capture(self, build: BuildFn, events: Sequence[Event] = (), dt: float = 1 / 60) -> np.ndarray:
+        """Render one more frame into an offscreen FBO of the window's size and return it as
+        (H, W, 3) uint8, top row first (the window itself is not updated)."""
+        off = self._offscreen()
+        self.last_output = self.runner.frame(events, dt, off, build)
+        return self._read(off)
+
+    def _release_capture(self) -> None:
+        release_framebuffers(self.ctx, [o for o in (self._capture_fbo, self._capture_rb) if o is not None])
+        self._capture_fbo = self._capture_rb = None
+
+    def close(self) -> None:
+        """Release GL resources, destroy the window and terminate glfw."""
+        if getattr(self, "runner", None) is not None:
+            self.runner.release()
+            self.runner = None  # type: ignore[assignment]
+        self._release_capture()
+        self._glfw.destroy_window(self.window)
+        self._glfw.terminate()
+
+    def __enter__(self) -> WindowHost:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

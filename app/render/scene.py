@@ -1,0 +1,620 @@
+"""3D scene drawing: a plain-data draw list and an instanced moderngl renderer.
+
+The app fills a :class:`SceneDrawList` each frame (numpy arrays, float32, world metres, sRGB
+colours with alpha in [0, 1]) and :class:`SceneRenderer` draws it with one instanced call per
+primitive kind and pass. GPU buffers are persistent and grow-only; programs, meshes and vertex
+arrays are created once in the constructor.
+
+The passes are described in :class:`SceneRenderer`.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Literal
+
+import moderngl
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from app.camera import OrbitCamera
+from app.render.gpu import GrowBuffer
+from app.render.meshes import (
+    LINE_QUAD,
+    GridGeometry,
+    capsule_mesh,
+    cylinder_mesh,
+    grid_geometry,
+    sphere_mesh,
+)
+from app.render.shaders import load_program
+from app.render.target import SceneTarget
+
+F32 = NDArray[np.float32]
+
+GHOST_ALPHA = 0.999
+"""Instances with alpha below this are drawn in the blended ghost pass."""
+
+DEFAULT_BACKGROUND = (0.118, 0.125, 0.141)
+"""Dark neutral background, sRGB."""
+
+
+class SceneDataError(ValueError):
+    """A :class:`SceneDrawList` field has the wrong shape; the message names the field."""
+
+
+def _empty(*tail: int) -> F32:
+    return np.zeros((0, *tail), dtype=np.float32)
+
+
+@dataclass
+class SceneDrawList:
+    """Everything the 3D view draws in one frame (plain data, filled by the app).
+
+    All arrays are float32 (other dtypes are converted), positions in world metres (Z up),
+    colours ``rgba`` in sRGB with alpha in [0, 1]; alpha < 1 on capsules, spheres and cylinders
+    selects the blended "ghost" pass.
+
+    Attributes:
+        capsule_ends: (N, 2, 3) segment end points (links).
+        capsule_radius: (N,) metres.
+        capsule_rgba: (N, 4).
+        sphere_centre: (S, 3) (ball joints, targets, markers).
+        sphere_radius: (S,) metres.
+        sphere_rgba: (S, 4).
+        cylinder_centre: (C, 3) (pin-joint discs, prismatic sleeves).
+        cylinder_axis: (C, 3) unit axis.
+        cylinder_radius: (C,) metres.
+        cylinder_half_length: (C,) metres along the axis.
+        cylinder_rgba: (C, 4).
+        line_segments: (L, 2, 3) end points.
+        line_rgba: (L, 4).
+        line_width: (L,) pixels (any width; drawn as screen-space quads).
+        line_on_top: (L,) bool; True draws the line over everything (axes, frames, overlays).
+        tri_vertices: (3T, 3) translucent triangles (e.g. the reachable workspace).
+        tri_rgba: (3T, 4) per-vertex colour.
+        show_grid: draw the ground grid.
+        grid_plane: ``"xy"`` (ground, z = 0) or ``"xz"`` (y = 0, for planar x-z models).
+        grid_spacing: metres between minor grid lines (major lines every 10).
+        show_axes: draw the world axes at the origin (x red, y green, z blue).
+        axes_length: metres.
+        background: sRGB clear colour.
+    """
+
+    capsule_ends: F32 = field(default_factory=lambda: _empty(2, 3))
+    capsule_radius: F32 = field(default_factory=lambda: _empty())
+    capsule_rgba: F32 = field(default_factory=lambda: _empty(4))
+    sphere_centre: F32 = field(default_factory=lambda: _empty(3))
+    sphere_radius: F32 = field(default_factory=lambda: _empty())
+    sphere_rgba: F32 = field(default_factory=lambda: _empty(4))
+    cylinder_centre: F32 = field(default_factory=lambda: _empty(3))
+    cylinder_axis: F32 = field(default_factory=lambda: _empty(3))
+    cylinder_radius: F32 = field(default_factory=lambda: _empty())
+    cylinder_half_length: F32 = field(default_factory=lambda: _empty())
+    cylinder_rgba: F32 = field(default_factory=lambda: _empty(4))
+    line_segments: F32 = field(default_factory=lambda: _empty(2, 3))
+    line_rgba: F32 = field(default_factory=lambda: _empty(4))
+    line_width: F32 = field(default_factory=lambda: _empty())
+    line_on_top: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    tri_vertices: F32 = field(default_factory=lambda: _empty(3))
+    tri_rgba: F32 = field(default_factory=lambda: _empty(4))
+    show_grid: bool = True
+    grid_plane: Literal["xy", "xz"] = "xy"
+    grid_spacing: float = 0.1
+    show_axes: bool = True
+    axes_length: float = 0.25
+    background: tuple[float, float, float] = DEFAULT_BACKGROUND
+
+    def validate(self) -> None:
+        """Check shapes; raise :class:`SceneDataError` naming the offending field."""
+        groups = {
+            "capsule": (("capsule_ends", (2, 3)), ("capsule_radius", ()), ("capsule_rgba", (4,))),
+            "sphere": (("sphere_centre", (3,)), ("sphere_radius", ()), ("sphere_rgba", (4,))),
+            "cylinder": (
+                ("cylinder_centre", (3,)),
+                ("cylinder_axis", (3,)),
+                ("cylinder_radius", ()),
+                ("cylinder_half_length", ()),
+                ("cylinder_rgba", (4,)),
+            ),
+            "line": (
+                ("line_segments", (2, 3)),
+                ("line_rgba", (4,)),
+                ("line_width", ()),
+                ("line_on_top", ()),
+            ),
+            "tri": (("tri_vertices", (3,)), ("tri_rgba", (4,))),
+        }
+        for group, fields_ in groups.items():
+            n = None
+            for name, tail in fields_:
+                a = np.asarray(getattr(self, name))
+                if a.ndim != 1 + len(tail) or a.shape[1:] != tail:
+                    raise SceneDataError(
+                        f"SceneDrawList.{name} must have shape (N, {', '.join(map(str, tail))})".replace(
+                            ", )", ")"
+                        )
+                        + f", got {a.shape}"
+                    )
+                if n is None:
+                    n = a.shape[0]
+                elif a.shape[0] != n:
+                    raise SceneDataError(
+                        f"SceneDrawList.{name} has {a.shape[0]} rows but "
+                        f"{fields_[0][0]} has {n}; all {group}_* arrays need the same length"
+                    )
+        if len(self.tri_vertices) % 3:
+            raise SceneDataError(
+                f"SceneDrawList.tri_vertices needs a multiple of 3 rows, got {len(self.tri_vertices)}"
+            )
+        if self.grid_plane not in ("xy", "xz"):
+            raise SceneDataError(f"SceneDrawList.grid_plane must be 'xy' or 'xz', got {self.grid_plane!r}")
+
+
+class SceneBuilder:
+    """Convenience accumulator for a :class:`SceneDrawList` (append items, then :meth:`build`).
+
+    Colours are sRGB ``(r, g, b)`` or ``(r, g, b, a)`` in [0, 1].
+    """
+
+    def __init__(self) -> None:
+        self._cap: list[list[float]] = []
+        self._sph: list[list[float]] = []
+        self._cyl: list[list[float]] = []
+        self._lin: list[list[float]] = []
+        self._tri_v: list[F32] = []
+        self._tri_c: list[F32] = []
+
+    @staticmethod
+    def _rgba(c: ArrayLike) -> list[float]:
+        c = [float(x) for x in np.asarray(c, dtype=np.float64).reshape(-1)]
+        return [*c, 1.0] if len(c) == 3 else c
+
+    def capsule(self, p0: ArrayLike, p1: ArrayLike, radius: float, rgba: ArrayLike) -> SceneBuilder:
+        """A link from ``p0`` to ``p1`` (metres)."""
+        self._cap.append([*np.ravel(p0), *np.ravel(p1), radius, *self._rgba(rgba)])
+        return self
+
+    def sphere(self, centre: ArrayLike, radius: float, rgba: ArrayLike) -> SceneBuilder:
+        """A ball (joint, target, marker)."""
+        self._sph.append([*np.ravel(centre), radius, *self._rgba(rgba)])
+        return self
+
+    def cylinder(
+        self, centre: ArrayLike, axis: ArrayLike, radius: float, half_length: float, rgba: ArrayLike
+    ) -> SceneBuilder:
+        """A closed cylinder along the unit ``axis`` (normalised here)."""
+        a = np.asarray(axis, dtype=np.float64)
+        a = a / max(float(np.linalg.norm(a)), 1e-12)
+        self._cyl.append([*np.ravel(centre), *a, radius, half_length, *self._rgba(rgba)])
+        return self
+
+    def line(
+        self, p0: ArrayLike, p1: ArrayLike, rgba: ArrayLike, width: float = 1.0, on_top: bool = False
+    ) -> SceneBuilder:
+        """A line segment ``width`` pixels wide."""
+        self._lin.append([*np.ravel(p0), *np.ravel(p1), *self._rgba(rgba), width, float(on_top)])
+        return self
+
+    def polyline(
+        self, points: ArrayLike, rgba: ArrayLike, width: float = 1.0, on_top: bool = False
+    ) -> SceneBuilder:
+        """Consecutive segments through ``points`` (K, 3)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        for a, b in itertools.pairwise(p):
+            self.line(a, b, rgba, width, on_top)
+        return self
+
+    def frame(
+        self, T: ArrayLike, length: float = 0.1, width: float = 2.0, on_top: bool = True
+    ) -> SceneBuilder:
+        """RGB axes of the homogeneous transform ``T`` (4, 4)."""
+        m = np.asarray(T, dtype=np.float64)
+        o = m[:3, 3]
+        for k, c in enumerate(((0.95, 0.3, 0.3), (0.4, 0.85, 0.35), (0.35, 0.55, 1.0))):
+            self.line(o, o + m[:3, k] * length, c, width, on_top)
+        return self
+
+    def triangles(self, vertices: ArrayLike, rgba: ArrayLike) -> SceneBuilder:
+        """Translucent triangles: ``vertices`` (3T, 3), ``rgba`` (4,) or (3T, 4)."""
+        v = np.asarray(vertices, dtype=np.float32).reshape(-1, 3)
+        c = np.asarray(rgba, dtype=np.float32)
+        if c.ndim == 1:
+            c = np.tile(np.asarray(self._rgba(c), dtype=np.float32), (len(v), 1))
+        self._tri_v.append(v)
+        self._tri_c.append(c.reshape(-1, 4))
+        return self
+
+    def build(self, **settings: object) -> SceneDrawList:
+        """The draw list; ``settings`` are passed to :class:`SceneDrawList` (e.g. ``show_grid``)."""
+
+        def arr(rows: list[list[float]], width: int) -> F32:
+            return np.asarray(rows, dtype=np.float32).reshape(-1, width)
+
+        cap, sph, cyl, lin = arr(self._cap, 11), arr(self._sph, 8), arr(self._cyl, 12), arr(self._lin, 12)
+        return SceneDrawList(
+            capsule_ends=cap[:, :6].reshape(-1, 2, 3),
+            capsule_radius=cap[:, 6].copy(),
+            capsule_rgba=cap[:, 7:11].copy(),
+            sphere_centre=sph[:, :3].copy(),
+            sphere_radius=sph[:, 3].copy(),
+            sphere_rgba=sph[:, 4:8].copy(),
+            cylinder_centre=cyl[:, :3].copy(),
+            cylinder_axis=cyl[:, 3:6].copy(),
+            cylinder_radius=cyl[:, 6].copy(),
+            cylinder_half_length=cyl[:, 7].copy(),
+            cylinder_rgba=cyl[:, 8:12].copy(),
+            line_segments=lin[:, :6].reshape(-1, 2, 3),
+            line_rgba=lin[:, 6:10].copy(),
+            line_width=lin[:, 10].copy(),
+            line_on_top=lin[:, 11] > 0.5,
+            tri_vertices=np.concatenate(self._tri_v) if self._tri_v else _empty(3),
+            tri_rgba=np.concatenate(self._tri_c) if self._tri_c else _empty(4),
+            **settings,  # type: ignore[arg-type]
+        )
+
+
+# ------------------------------------------------------------------------------------------
+def _mat(m: np.ndarray) -> bytes:
+    """Row-major numpy (4, 4) -> column-major bytes for a GLSL mat4 uniform."""
+    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
+
+
+def _vec(v: ArrayLike) -> tuple[float, ...]:
+    return tuple(float(x) for x in np.ravel(v))
+
+
+def _smoothstep(e0: float, e1: float, x: np.ndarray) -> np.ndarray:
+    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+class _Program:
+    """A program plus a tolerant uniform setter (uniforms the compiler removed are ignored)."""
+
+    def __init__(self, ctx: moderngl.Context, name: str, **kw: str) -> None:
+        self.prog = load_program(ctx, name, **kw)
+        self._names = set(self.prog)
+
+    def set(self, name: str, value: object) -> None:
+        if name not in self._names:
+            return
+        u = self.prog[name]
+        if isinstance(value, bytes):
+            u.write(value)  # type: ignore[union-attr]
+        else:
+            u.value = value  # type: ignore[union-attr]
+
+
+_MESH_FMT = ("3f 3f 1f", "in_offset", "in_normal", "in_end")
+_INST_FMT = ("3f 3f 1f 4f/i", "i_p0", "i_p1", "i_radius", "i_color")
+_LINE_FMT = ("3f 3f 4f 1f 2f/i", "i_p0", "i_p1", "i_color", "i_width", "i_alpha")
+_LINE_COLS = 13
+
+AXIS_COLORS = ((0.91, 0.33, 0.33, 1.0), (0.45, 0.80, 0.36, 1.0), (0.36, 0.56, 0.96, 1.0))
+"""World axes x, y, z (sRGB)."""
+
+GRID_MINOR_RGBA = (0.50, 0.53, 0.58, 0.30)
+GRID_MAJOR_RGBA = (0.60, 0.63, 0.68, 0.55)
+
+
+class SceneRenderer:
+    """Draws a :class:`SceneDrawList` with instancing.
+
+    Creates its programs, unit meshes, vertex arrays and grow-only buffers once; per frame it
+    only uploads instance data and issues draw calls. Call :meth:`release` when done.
+
+    Passes (see :class:`~app.render.target.SceneTarget` for the buffers):
+
+    1. MSAA buffer (or the single-sample buffer when ``msaa == 0``), restricted to a scissor
+       rectangle around the meshes' projected bounds: clear, opaque meshes (depth test +
+       write, back-face culling), then ghost meshes (alpha < 1; blended, no depth write).
+    2. With MSAA: the rectangle is resolved into the single-sample buffer (colour = sample
+       mean, depth = sample 0).
+    3. Single-sample: grid and depth-tested lines incl. world axes, translucent triangles (all
+       blended, depth test, no depth write), then on-top lines without depth test.
+    """
+
+    KINDS = ("capsule", "sphere", "cylinder")
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self._mesh = _Program(ctx, "mesh")
+        self._line = _Program(ctx, "line")
+        self._tri = _Program(ctx, "tri")
+        self._owned: list = []
+
+        meshes = {"capsule": capsule_mesh(), "sphere": sphere_mesh(), "cylinder": cylinder_mesh()}
+        self._vaos: dict[tuple[str, str], moderngl.VertexArray] = {}
+        self._inst: dict[tuple[str, str], GrowBuffer] = {}
+        for kind, mesh in meshes.items():
+            vbo = ctx.buffer(mesh.vertices.tobytes())
+            ibo = ctx.buffer(mesh.indices.tobytes())
+            self._owned += [vbo, ibo]
+            for pass_ in ("opaque", "ghost"):
+                inst = GrowBuffer(ctx, 64 * 44)
+                self._inst[kind, pass_] = inst
+                self._vaos[kind, pass_] = ctx.vertex_array(
+                    self._mesh.prog,
+                    [(vbo, *_MESH_FMT), (inst.buffer, *_INST_FMT)],
+                    index_buffer=ibo,
+                    index_element_size=4,
+                )
+        quad = ctx.buffer(LINE_QUAD.tobytes())
+        self._owned.append(quad)
+        self._line_inst = {k: GrowBuffer(ctx, 256 * 52) for k in ("depth", "top", "grid")}
+        self._line_vaos = {
+            k: ctx.vertex_array(self._line.prog, [(quad, "2f", "in_corner"), (b.buffer, *_LINE_FMT)])
+            for k, b in self._line_inst.items()
+        }
+        self._tri_buf = GrowBuffer(ctx, 1024 * 28)
+        self._tri_vao = ctx.vertex_array(
+            self._tri.prog, [(self._tri_buf.buffer, "3f 4f", "in_pos", "in_color")]
+        )
+        self._grid_key: tuple | None = None
+        self._grid_geo: GridGeometry | None = None
+        self._counts: dict[str, int] = {}
+        self._mesh_rect_px: tuple[int, int, int, int] | None = None
+
+    # ----------------------------------------------------------------------------- packing
+    @staticmethod
+    def _instances(scene: SceneDrawList, kind: str) -> F32:
+        """(N, 11) rows p0, p1, radius, rgba."""
+        if kind == "capsule":
+            e = np.asarray(scene.capsule_ends, dtype=np.float32).reshape(-1, 6)
+            r, c = scene.capsule_radius, scene.capsule_rgba
+        elif kind == "sphere":
+            p = np.asarray(scene.sphere_centre, dtype=np.float32).reshape(-1, 3)
+            e = np.concatenate([p, p], axis=1)
+            r, c = scene.sphere_radius, scene.sphere_rgba
+        else:
+            ctr = np.asarray(scene.cylinder_centre, dtype=np.float32).reshape(-1, 3)
+            ax = np.asarray(scene.cylinder_axis, dtype=np.float32).reshape(-1, 3)
+            hl = np.asarray(scene.cylinder_half_length, dtype=np.float32).reshape(-1, 1)
+            e = np.concatenate([ctr - ax * hl, ctr + ax * hl], axis=1)
+            r, c = scene.cylinder_radius, scene.cylinder_rgba
+        r = np.asarray(r, dtype=np.float32).reshape(-1, 1)
+        c = np.asarray(c, dtype=np.float32).reshape(-1, 4)
+        return np.concatenate([e, r, c], axis=1)
+
+    @staticmethod
+    def _lines(scene: SceneDrawList) -> tuple[F32, F32]:
+        """(K, 13) line instance rows: depth-tested (incl. world axes) and on-top."""
+        seg = np.asarray(scene.line_segments, dtype=np.float32).reshape(-1, 6)
+        rows = np.ones((len(seg), _LINE_COLS), dtype=np.float32)
+        rows[:, :6] = seg
+        rows[:, 6:10] = np.asarray(scene.line_rgba, dtype=np.float32).reshape(-1, 4)
+        rows[:, 10] = np.asarray(scene.line_width, dtype=np.float32).reshape(-1)
+        top = np.asarray(scene.line_on_top, dtype=bool).reshape(-1)
+        depth, on_top = rows[~top], rows[top]
+        if scene.show_axes:
+            axes = np.ones((3, _LINE_COLS), dtype=np.float32)
+            axes[:, :6] = 0.0
+            for k in range(3):
+                axes[k, 3 + k] = float(scene.axes_length)
+                axes[k, 6:10] = AXIS_COLORS[k]
+            axes[:, 10] = 2.5
+            depth = np.concatenate([depth, axes])
+        return depth, on_top
+
+    def _grid_rows(
+        self, scene: SceneDrawList, camera: OrbitCamera, proj: np.ndarray, h: int, aspect: float
+    ) -> F32:
+        """Visible grid segments as line rows, with the fade evaluated at both end points.
+
+        The fade combines distance from the target's foot point on the plane (minor lines fade
+        out sooner than major ones) and line density: a family fades out where neighbouring lines
+        would be closer than ~3-8 px on screen. Segments invisible at both ends are dropped.
+        """
+        k = 2 if scene.grid_plane == "xy" else 1
+        foot = np.asarray(camera.target, dtype=np.float64).copy()
+        foot[k] = 0.0
+        if camera.orthographic:
+            radius = 1.3 * camera.ortho_half_height * max(aspect, 1.0)
+        else:
+            radius = 1.2 * camera.distance
+        radius = max(radius, 2.0 * float(scene.grid_spacing))
+        extent = float(2.0 ** np.ceil(np.log2(radius)))
+        spacing = float(scene.grid_spacing)
+        while radius / spacing > 25:
+            spacing *= 10.0
+        major = 10.0 * spacing
+        centre = np.round(foot / major) * major
+        key = (scene.grid_plane, spacing, extent, tuple(centre))
+        if key != self._grid_key or self._grid_geo is None:
+            self._grid_geo = grid_geometry(scene.grid_plane, spacing, centre, extent + major)
+            self._grid_key = key
+        g = self._grid_geo
+        eye = camera.eye
+        _, _, fwd = camera.basis()
+        px_scale = float(proj[1, 1]) * h / 2.0
+        fade_r = np.where(g.major, radius, 0.6 * radius)
+        alphas = []
+        for p in (g.p0, g.p1):
+            dist = np.linalg.norm(p - foot, axis=1)
+            fade = 1.0 - _smoothstep(0.0, 1.0, (dist / fade_r - 0.3) / 0.7)
+            if camera.orthographic:
+                depth = np.ones(len(p))
+                v = np.broadcast_to(fwd, p.shape)
+            else:
+                rel = p - eye
+                depth = np.maximum(rel @ fwd, 1e-6)
+                v = rel / np.linalg.norm(rel, axis=1, keepdims=True)
+            cos_o = np.einsum("ij,ij->i", g.perp, v)
+            spacing_px = g.spacing * px_scale / depth * np.sqrt(np.maximum(1.0 - cos_o**2, 0.0))
+            alphas.append(fade * _smoothstep(3.0, 8.0, spacing_px))
+        a0, a1 = alphas
+        keep = np.maximum(a0, a1) > 1.0 / 255.0
+        n = int(keep.sum())
+        rows = np.empty((n, _LINE_COLS), dtype=np.float32)
+        rows[:, 0:3] = g.p0[keep]
+        rows[:, 3:6] = g.p1[keep]
+        mk = g.major[keep]
+        rows[:, 6:10] = np.where(mk[:, None], GRID_MAJOR_RGBA, GRID_MINOR_RGBA)
+        rows[:, 10] = np.where(mk, 1.3, 1.0)
+        rows[:, 11] = a0[keep]
+        rows[:, 12] = a1[keep]
+        return rows
+
+    @staticmethod
+    def _mesh_rect(
+        rows: F32, camera: OrbitCamera, proj: np.ndarray, w: int, h: int
+    ) -> tuple[int, int, int, int] | None:
+        """Screen rectangle (x, y, w, h; GL bottom-left origin) bounding all mesh instances
+        (``rows`` (N, 11): p0, p1, radius, ...) plus a margin; ``None`` if there are none. The
+        whole screen if any instance reaches behind the near plane."""
+        if len(rows) == 0:
+            return None
+        pts = np.concatenate([rows[:, 0:3], rows[:, 3:6]]).astype(np.float64)
+        rad = np.concatenate([rows[:, 6], rows[:, 6]]).astype(np.float64)
+        px, depth = camera.project(pts, w, h)
+        near, _ = camera.clip_planes()
+        if camera.orthographic:
+            r_px = rad * float(proj[1, 1]) * h / 2.0
+        else:
+            if np.any(depth - rad <= near * 1.5):
+                return (0, 0, w, h)
+            r_px = rad * float(proj[1, 1]) * h / 2.0 / (depth - rad)
+        lo = np.floor((px - r_px[:, None]).min(axis=0)) - 3
+        hi = np.ceil((px + r_px[:, None]).max(axis=0)) + 3
+        x0, y0 = int(max(lo[0], 0)), int(max(lo[1], 0))
+        x1, y1 = int(min(hi[0], w)), int(min(hi[1], h))
+        if x1 <= x0 or y1 <= y0:
+            return None
+        return (x0, h - y1, x1 - x0, y1 - y0)
+
+    # ----------------------------------------------------------------------------- drawing
+    def _draw_meshes(self, counts: dict[str, int], pass_: str) -> None:
+        for kind in self.KINDS:
+            n = counts[f"{kind}_{pass_}"]
+            if n:
+                self._vaos[kind, pass_].render(moderngl.TRIANGLES, instances=n)
+
+    def render(self, scene: SceneDrawList, camera: OrbitCamera, target: SceneTarget) -> None:
+        """Draw ``scene`` seen by ``camera`` into ``target`` (already :meth:`~SceneTarget.ensure`-d).
+
+        GL state touched here (blend, depth, cull, masks) is reset to moderngl defaults (all
+        disabled, depth and colour masks on) on return.
+        """
+        scene.validate()
+        ctx = self.ctx
+        assert target.size is not None, "SceneTarget.ensure(size) first"
+        w, h = target.size
+        view, proj = camera.view_matrix(), camera.projection_matrix(w / h)
+        vp = proj @ view
+        right, up, forward = camera.basis()
+        light = 0.55 * -forward + 0.7 * up - 0.4 * right + np.array([0.0, 0.0, 0.45])
+        light /= np.linalg.norm(light)
+
+        m = self._mesh
+        m.set("u_view", _mat(view))
+        m.set("u_proj", _mat(proj))
+        m.set("u_light_dir", _vec(light))
+        m.set("u_eye", _vec(camera.eye))
+        m.set("u_view_dir", _vec(forward))
+        m.set("u_ortho", 1.0 if camera.orthographic else 0.0)
+
+        counts: dict[str, int] = {}
+        all_rows = []
+        for kind in self.KINDS:
+            rows = self._instances(scene, kind)
+            all_rows.append(rows)
+            ghost = rows[:, 10] < GHOST_ALPHA
+            for pass_, sel in (("opaque", rows[~ghost]), ("ghost", rows[ghost])):
+                self._inst[kind, pass_].upload(sel)
+                counts[f"{kind}_{pass_}"] = len(sel)
+        blend = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA, moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
+        fbo = target.fbo
+        msaa_fbo = target.msaa_fbo
+        rect = self._mesh_rect(np.concatenate(all_rows), camera, proj, w, h)
+        self._mesh_rect_px = rect
+
+        # 1. clear; meshes go to the MSAA buffer (only inside `rect`) when enabled
+        fbo.use()
+        fbo.depth_mask = True
+        fbo.clear(*scene.background, 1.0, depth=1.0)
+        if rect is not None:
+            mesh_fbo = fbo if msaa_fbo is None else msaa_fbo
+            if msaa_fbo is not None:
+                msaa_fbo.use()
+                msaa_fbo.depth_mask = True
+                msaa_fbo.scissor = rect
+                msaa_fbo.clear(*scene.background, 1.0, depth=1.0)
+            ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+            ctx.cull_face = "back"
+            self._draw_meshes(counts, "opaque")
+            ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
+            ctx.blend_func = blend
+            mesh_fbo.depth_mask = False
+            self._draw_meshes(counts, "ghost")
+            mesh_fbo.depth_mask = True
+            # 2. resolve colour and depth of the rectangle into the single-sample buffer
+            if msaa_fbo is not None:
+                msaa_fbo.scissor = None
+                target.resolve(rect)
+        fbo.use()
+
+        # 3. analytically anti-aliased, blended primitives
+        ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
+        ctx.blend_func = blend
+        fbo.depth_mask = False
+        depth_lines, top_lines = self._lines(scene)
+        ln = self._line
+        ln.set("u_view_proj", _mat(vp))
+        ln.set("u_viewport", (float(w), float(h)))
+        ln.set("u_depth_bias", 2e-4)
+        n_grid = 0
+        if scene.show_grid:
+            rows = self._grid_rows(scene, camera, proj, h, w / h)
+            n_grid = len(rows)
+            if n_grid:
+                self._line_inst["grid"].upload(rows)
+                ln.set("u_grid", 1.0)
+                self._line_vaos["grid"].render(moderngl.TRIANGLES, vertices=6, instances=n_grid)
+        ln.set("u_grid", 0.0)
+        if len(depth_lines):
+            self._line_inst["depth"].upload(depth_lines)
+            self._line_vaos["depth"].render(moderngl.TRIANGLES, vertices=6, instances=len(depth_lines))
+
+        ntri = len(scene.tri_vertices)
+        if ntri:
+            data = np.empty((ntri, 7), dtype=np.float32)
+            data[:, :3] = np.asarray(scene.tri_vertices, dtype=np.float32).reshape(-1, 3)
+            data[:, 3:] = np.asarray(scene.tri_rgba, dtype=np.float32).reshape(-1, 4)
+            self._tri_buf.upload(data)
+            self._tri.set("u_view_proj", _mat(vp))
+            self._tri_vao.render(moderngl.TRIANGLES, vertices=ntri)
+
+        if len(top_lines):
+            ctx.enable_only(moderngl.BLEND)
+            self._line_inst["top"].upload(top_lines)
+            self._line_vaos["top"].render(moderngl.TRIANGLES, vertices=6, instances=len(top_lines))
+
+        fbo.depth_mask = True
+        ctx.enable_only(moderngl.NOTHING)
+        counts.update(
+            lines=len(depth_lines), lines_on_top=len(top_lines), triangles=ntri // 3, grid_segments=n_grid
+        )
+        self._counts = counts
+
+    @property
+    def last_mesh_rect(self) -> tuple[int, int, int, int] | None:
+        """Screen rectangle (GL origin) the meshes were drawn/resolved in by the last frame."""
+        return self._mesh_rect_px
+
+    @property
+    def last_counts(self) -> dict[str, int]:
+        """Instance/primitive counts drawn by the last :meth:`render` (for tests and stats)."""
+        return dict(self._counts)
+
+    def release(self) -> None:
+        """Free every GL object this renderer created."""
+        for vao in (*self._vaos.values(), *self._line_vaos.values(), self._tri_vao):
+            vao.release()
+        for b in (*self._inst.values(), *self._line_inst.values(), self._tri_buf):
+            b.release()
+        for o in self._owned:
+            o.release()
+        for p in (self._mesh, self._line, self._tri):
+            p.prog.release()

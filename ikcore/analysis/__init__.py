@@ -1,0 +1,94 @@
+"""Analysis for the viewer and the lecture: reachable / infeasible regions, every solution of a
+target, configuration-space sections, singularities and manipulability, continuity helpers.
+
+Pure numpy, no GL. Modules:
+
+* :mod:`~ikcore.analysis.workspace` — exact 2-link region (annulus cut by limits), sampled 2D maps
+  and 3D voxels with outlines and dexterity, ``reachability_query``
+* :mod:`~ikcore.analysis.solutions` — analytic branches, batched multi-start + clustering,
+  discrete vs connected (null-space walks)
+* :mod:`~ikcore.analysis.cspace` — error heatmaps over two DOF, singular curves, solver paths,
+  the line section θ0 + c·θ*
+* :mod:`~ikcore.analysis.manipulability` — singular values, condition number, Yoshikawa measure,
+  velocity ellipsoids, dependent columns
+* :mod:`~ikcore.analysis.continuity` — branch-jump detection between frames
+
+Conventions: planar models move in the x–z plane with angles measured from +z towards +x (the
+lecture's); lengths in metres, angles in radians; "wrapped" differences take revolute entries
+modulo 2π unless their limits span less than 2π.
+"""
+
+from ._common import config_delta, config_distance, contour, wrap_angle
+from .continuity import (
+    DEFAULT_JUMP_THRESHOLD,
+    BranchJump,
+    detect_branch_jump,
+    find_branch_jumps,
+    nearest_solution,
+)
+from .cspace import CSpaceMap, LineSection, cspace_map, cspace_path, default_range, line_section
+from .manipulability import Manipulability, manipulability
+from .solutions import (
+    DEFAULT_CLUSTER_TOL,
+    Connectivity,
+    Solution,
+    SolutionSet,
+    analytic_solutions,
+    find_solutions,
+    fit_to_limits,
+    is_connected,
+    null_space_walk,
+)
+from .workspace import (
+    Arc,
+    ReachMap2D,
+    ReachQuery,
+    ReachVoxels,
+    TwoLinkRegion,
+    reachability_map_2d,
+    reachability_query,
+    reachability_voxels,
+    sample_site_points,
+    two_link_region,
+    workspace,
+)
+
+__all__ = [
+    "DEFAULT_CLUSTER_TOL",
+    "DEFAULT_JUMP_THRESHOLD",
+    "Arc",
+    "BranchJump",
+    "CSpaceMap",
+    "Connectivity",
+    "LineSection",
+    "Manipulability",
+    "ReachMap2D",
+    "ReachQuery",
+    "ReachVoxels",
+    "Solution",
+    "SolutionSet",
+    "TwoLinkRegion",
+    "analytic_solutions",
+    "config_delta",
+    "config_distance",
+    "contour",
+    "cspace_map",
+    "cspace_path",
+    "default_range",
+    "detect_branch_jump",
+    "find_branch_jumps",
+    "find_solutions",
+    "fit_to_limits",
+    "is_connected",
+    "line_section",
+    "manipulability",
+    "nearest_solution",
+    "null_space_walk",
+    "reachability_map_2d",
+    "reachability_query",
+    "reachability_voxels",
+    "sample_site_points",
+    "two_link_region",
+    "workspace",
+    "wrap_angle",
+]

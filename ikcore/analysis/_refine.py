@@ -1,0 +1,185 @@
+"""Batched task evaluation and a small batched damped-least-squares refinement (analysis-private).
+
+The multi-start enumeration of :mod:`ikcore.analysis.solutions` solves the same problem from
+many seeds at once. Until the solver package's vectorised ``solve_batch`` is available this module
+does it itself, vectorised over seeds (no Python loop over the batch):
+
+    dq = Jᵀ (J Jᵀ + λ I)⁻¹ e,    λ = ½ |e|² + λ̄          (Sugihara's damping, λ̄ = 1e-6 ℓ²)
+
+with ``e`` the stacked (weighted) goal error, ``J`` its Jacobian, ℓ a length scale of the model,
+the step clipped to ``max_step`` rad (or m) per entry and the result clamped into the joint limits
+(when the problem uses them) inside every step. Locked entries get zero Jacobian columns.
+Each seed stops when it is *polished* (every residual ≤ ``polish`` × tolerance), or stalls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..kinematics import forward_kinematics
+from ..problem import GoalKind, Problem, goal_residuals, stack_goals
+from ..spatial import log_so3
+from ._chain import SerialChain, serial_chain
+
+Array = NDArray[np.float64]
+
+
+class Task:
+    """Evaluates a problem's stacked error and Jacobian for a batch of configurations.
+
+    ``__call__(Q)`` returns ``e`` (B, m), ``J`` (B, m, nq), and the largest position residual
+    (B,) (m) and orientation residual (B,) (rad) over the goals, like :class:`SolveResult`.
+    One site goal on a serial path of 1-DOF joints takes the lean :mod:`._chain` path.
+    """
+
+    def __init__(self, problem: Problem) -> None:
+        self.problem = problem
+        self.model = problem.model
+        self.nq = self.model.nq
+        self.chain: SerialChain | None = None
+        self.kind: GoalKind | None = None
+        single = problem.single_site()
+        if single is not None:
+            self.chain = serial_chain(self.model, single[0])
+            self.kind = single[1]
+            self.goal = problem.goals[0]
+        self.rows = problem.rows
+        lock = np.zeros(self.nq, dtype=bool)
+        lock[list(problem.locked)] = True
+        self.locked = lock
+        self.lower = np.asarray(problem.lower, dtype=float)
+        self.upper = np.asarray(problem.upper, dtype=float)
+
+    def __call__(self, Q: Array) -> tuple[Array, Array, Array, Array]:
+        if self.chain is not None:
+            g = self.goal
+            B = Q.shape[0]
+            if self.kind is GoalKind.POSITION:
+                p, J = self.chain.position_jacobian(Q)
+                e = g.target - p
+                pos = np.sqrt(np.einsum("bi,bi->b", e, e))
+                rot = np.zeros(B)
+            elif self.kind is GoalKind.ORIENTATION:
+                R, p, J6 = self.chain.jacobian(Q)
+                e = log_so3(g.target @ np.swapaxes(R, -1, -2))
+                J = J6[:, 3:]
+                pos = np.zeros(B)
+                rot = np.linalg.norm(e, axis=-1)
+            else:
+                R, p, J6 = self.chain.jacobian(Q)
+                ep = g.target[:3, 3] - p
+                er = log_so3(g.target[:3, :3] @ np.swapaxes(R, -1, -2))
+                e = np.concatenate([ep, er], axis=-1)
+                J = J6
+                pos = np.linalg.norm(ep, axis=-1)
+                rot = np.linalg.norm(er, axis=-1)
+            if g.weight != 1.0:
+                e = e * g.weight
+                J = J * g.weight
+        else:
+            kin = forward_kinematics(self.model, Q)
+            errs, jacs = stack_goals(self.problem, kin)
+            pos = np.zeros(Q.shape[0])
+            rot = np.zeros(Q.shape[0])
+            for goal, eg in zip(self.problem.goals, errs, strict=True):
+                pr, rr = goal_residuals(goal, eg)
+                pos = np.maximum(pos, pr)
+                rot = np.maximum(rot, rr)
+            w = [goal.weight for goal in self.problem.goals]
+            e = np.concatenate([eg * wg for wg, eg in zip(w, errs, strict=True)], -1)
+            J = np.concatenate([Jg * wg for wg, Jg in zip(w, jacs, strict=True)], -2)
+        if self.locked.any():
+            J = J.copy()
+            J[..., self.locked] = 0.0
+        return e, J, pos, rot
+
+    def ok(self, pos: Array, rot: Array, factor: float = 1.0) -> NDArray[np.bool_]:
+        """True where every residual is within ``factor`` × the problem's tolerances."""
+        return (pos <= self.problem.tol_position * factor) & (rot <= self.problem.tol_orientation * factor)
+
+
+def length_scale(problem: Problem) -> float:
+    """A characteristic length of the model (m): total distance between successive body origins
+    at rest, at least 1e-3."""
+    model = problem.model
+    kin = forward_kinematics(model, model.rest)
+    P = kin.T_world_body[:, :3, 3]
+    par = np.asarray(model.parent)
+    d = np.linalg.norm(P[par >= 0] - P[par[par >= 0]], axis=-1).sum() if np.any(par >= 0) else 0.0
+    d += float(np.linalg.norm(P[par < 0], axis=-1).sum())
+    return max(float(d), 1e-3)
+
+
+def dls_step(e: Array, J: Array, lam: Array) -> Array:
+    """Batched ``Jᵀ (J Jᵀ + λ I)⁻¹ e`` for e (B, m), J (B, m, n), λ (B,)."""
+    m = J.shape[1]
+    A = J @ np.swapaxes(J, 1, 2)
+    A[:, np.arange(m), np.arange(m)] += lam[:, None]
+    y = np.linalg.solve(A, e[..., None])
+    return (np.swapaxes(J, 1, 2) @ y)[..., 0]
+
+
+@dataclass(frozen=True)
+class RefineResult:
+    """Per-seed outcome of :func:`refine`. Shapes (B, nq) / (B,)."""
+
+    Q: Array
+    position_error: Array
+    orientation_error: Array
+    converged: NDArray[np.bool_]
+    iterations: NDArray[np.int64]
+
+
+def refine(
+    problem: Problem,
+    Q0: Array,
+    *,
+    task: Task | None = None,
+    max_iterations: int = 60,
+    polish: float = 1e-2,
+    max_step: float = 0.6,
+    scale: float | None = None,
+) -> RefineResult:
+    """Batched damped least squares from every row of Q0 (B, nq); see the module docstring."""
+    task = task or Task(problem)
+    Q = np.clip(np.array(Q0, dtype=float), task.lower, task.upper)
+    B = Q.shape[0]
+    ell = length_scale(problem) if scale is None else scale
+    lam_bar = 1e-6 * ell * ell
+    pos = np.full(B, np.inf)
+    rot = np.full(B, np.inf)
+    iters = np.zeros(B, dtype=np.int64)
+    best = np.full(B, np.inf)
+    stall = np.zeros(B, dtype=np.int64)
+    active = np.arange(B)
+    for _ in range(int(max_iterations) + 1):
+        if active.size == 0:
+            break
+        Qa = Q[active]
+        e, J, pa, ra = task(Qa)
+        pos[active] = pa
+        rot[active] = ra
+        total = pa + ra
+        done = task.ok(pa, ra, polish)
+        improved = total < best[active] * (1 - 1e-3)
+        stall[active] = np.where(improved, 0, stall[active] + 1)
+        best[active] = np.minimum(best[active], total)
+        keep = ~done & (stall[active] < 6)
+        active = active[keep]
+        if active.size == 0:
+            break
+        e, J, Qa = e[keep], J[keep], Qa[keep]
+        lam = 0.5 * np.einsum("bi,bi->b", e, e) + lam_bar
+        dq = dls_step(e, J, lam)
+        big = np.abs(dq).max(axis=1)
+        dq *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))[:, None]
+        Q[active] = np.clip(Qa + dq, task.lower, task.upper)
+        iters[active] += 1
+    if active.size:
+        _, _, pa, ra = task(Q[active])
+        pos[active] = pa
+        rot[active] = ra
+    return RefineResult(Q, pos, rot, task.ok(pos, rot), iters)

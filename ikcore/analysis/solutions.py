@@ -1,0 +1,610 @@
+"""Every solution of a target: analytic branches, batched multi-start, clustering, connectivity.
+
+**Analytic.** A position goal on a 2-link planar arm has the two elbow branches of
+:meth:`TwoLinkRegion.angles` (one on the singular circles, none outside the annulus); a pose goal
+on a 3-link planar arm fixes the wrist point ``w = p − l3 u(ψ3)`` (ψ3 from the target's in-plane
+angle), leaving the same two branches for links 1–2.
+
+**Multi-start.** Otherwise ``n_seeds`` diverse seeds — the current pose, the rest pose and
+uniform random configurations within the limits (unlimited revolute entries in [−π, π]) — are
+refined together by a batched damped least-squares solver (:mod:`._refine`, vectorised over
+seeds; the solver package's ``solve_batch`` can replace it). Converged seeds (every residual within
+the problem's tolerances) are clustered greedily, best residual first: a seed joins the first
+cluster whose representative is within ``cluster_tol`` in the *wrapped* ∞-norm — revolute
+differences are taken modulo 2π into [−π, π), so θ and θ + 2π are the same solution; other entries
+(prismatic, ball / free rotation vectors) compare directly. Default ``cluster_tol`` = 1e-2 (rad or
+m): converged seeds of one isolated solution agree to ≈ tol_position / σ_min, far below it.
+
+**Discrete or connected.** The *self-motion dimension* is the generic nullity
+``nq_free − rank J_task`` at the solutions (planar models use their x–z rows). When it is 0 the
+solutions are isolated points. When it is > 0 each solution lies on a self-motion manifold, and
+:func:`is_connected` decides which solutions share one: batched walks from a solution towards
+another move along the null space, ``Δq = N Nᵀ δ`` (δ = wrapped difference to the destination,
+clipped to a step of 0.15 rad) plus the damped Newton correction ``J⁺ e`` back onto the solution
+set; a walk that arrives within ``reach_tol`` joins the two in a union–find; one that stops making
+progress (limits, a fold of the manifold) proves nothing. Components left apart after a second
+round of walks between their closest members are reported as separate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InputError
+from ..model import Model
+from ..problem import GoalKind, Problem
+from ._common import (
+    TWO_PI,
+    config_delta,
+    planar_geometry,
+    revolute_mask,
+    sampling_bounds,
+    wrap_angle,
+)
+from ._refine import Task, dls_step, refine
+from .manipulability import svd_measures, task_rows
+from .workspace import TwoLinkRegion
+
+__all__ = [
+    "Connectivity",
+    "Solution",
+    "SolutionSet",
+    "analytic_solutions",
+    "find_solutions",
+    "fit_to_limits",
+    "is_connected",
+]
+
+Array = NDArray[np.float64]
+
+DEFAULT_CLUSTER_TOL = 1e-2
+
+
+@dataclass(frozen=True)
+class Solution:
+    """One distinct solution."""
+
+    q: Array
+    """(nq,) the configuration (revolute entries shifted by 2π into the limits when possible)."""
+    position_error: float
+    """largest position residual over the goals (m)."""
+    orientation_error: float
+    """largest orientation residual over the goals (rad)."""
+    converged: bool
+    """every residual within the problem's tolerances."""
+    limits_ok: bool
+    """q within the model's joint limits."""
+    distance: float
+    """wrapped Euclidean distance from the current pose (rad / m)."""
+    manipulability: float
+    """Yoshikawa measure √det(J Jᵀ) of the task Jacobian at q."""
+    inverse_condition: float
+    """σ_min / σ_max of the task Jacobian (0 = singular)."""
+    seeds: int = 1
+    """how many seeds converged to it (multi-start), 0 for analytic branches."""
+    branch: str = ""
+    """analytic branch name ("elbow+" / "elbow−"), empty for multi-start solutions."""
+
+
+@dataclass(frozen=True, eq=False)
+class SolutionSet:
+    """All distinct solutions found for a problem, nearest to the current pose first."""
+
+    problem: Problem
+    q_current: Array
+    solutions: tuple[Solution, ...]
+    method: str
+    """"analytic" or "multistart"."""
+    n_seeds: int
+    n_converged: int
+    cluster_tol: float
+    self_motion_dim: int
+    """0: isolated solutions; k > 0: each lies on a k-dimensional self-motion manifold."""
+    seeds_q: Array = field(default_factory=lambda: np.zeros((0, 0)))
+    """(n_converged, nq) every converged seed (samples of the manifolds when self_motion_dim > 0)."""
+
+    @property
+    def count(self) -> int:
+        """Number of distinct solutions found."""
+        return len(self.solutions)
+
+    @property
+    def Q(self) -> Array:
+        """(count, nq) the solutions' configurations."""
+        if not self.solutions:
+            return np.zeros((0, self.problem.model.nq))
+        return np.array([s.q for s in self.solutions])
+
+    @property
+    def kind(self) -> str:
+        """ "none", "discrete" or "manifold"."""
+        if not self.solutions:
+            return "none"
+        return "manifold" if self.self_motion_dim > 0 else "discrete"
+
+    @property
+    def nearest(self) -> Solution | None:
+        """The solution closest to the current pose (None when there is none)."""
+        return self.solutions[0] if self.solutions else None
+
+
+def fit_to_limits(model: Model, Q: ArrayLike) -> Array:
+    """Revolute entries shifted by multiples of 2π into [lower, upper] where possible, else
+    wrapped into [−π, π). (..., nq) → (..., nq), a new array."""
+    Q = np.array(Q, dtype=float)
+    rev = revolute_mask(model)
+    if not rev.any():
+        return Q
+    lo = np.where(np.isfinite(model.lower), model.lower, -math.pi)[rev]
+    hi = np.where(np.isfinite(model.upper), model.upper, math.pi)[rev]
+    x = Q[..., rev]
+    k = np.floor((x - lo) / TWO_PI)
+    y = x - k * TWO_PI  # in [lo, lo + 2π)
+    fits = y <= hi + 1e-9
+    y = np.where(fits, y, wrap_angle(x))
+    # keep an already-valid value (avoid jumping between equivalent in-range values)
+    inside = (x >= lo - 1e-9) & (x <= hi + 1e-9)
+    Q[..., rev] = np.where(inside, x, y)
+    return Q
+
+
+def _reduced_rows(problem: Problem) -> NDArray[np.int64] | None:
+    """Row indices of the stacked task that are not structurally zero (planar models)."""
+    model = problem.model
+    out: list[int] = []
+    off = 0
+    any_planar = False
+    for g in problem.goals:
+        rows = list(range(g.rows))
+        if g.site is not None and g.kind in (GoalKind.POSITION, GoalKind.ORIENTATION, GoalKind.POSE):
+            if planar_geometry(model, model.site_index(g.site)) is not None:
+                any_planar = True
+                base = {GoalKind.POSITION: (0, 1, 2), GoalKind.ORIENTATION: (3, 4, 5)}.get(
+                    g.kind, (0, 1, 2, 3, 4, 5)
+                )
+                keep = task_rows(g.kind.value, True)
+                rows = [base.index(k) for k in keep]
+        out += [off + r for r in rows]
+        off += g.rows
+    return np.array(out, dtype=np.int64) if any_planar else None
+
+
+def _measures(problem: Problem, task: Task, Q: Array) -> tuple[Array, Array, Array, Array, Array]:
+    _, J, pos, rot = task(Q)
+    rows = _reduced_rows(problem)
+    Jr = J if rows is None else J[:, rows]
+    free = ~task.locked
+    meas = svd_measures(Jr[..., free])
+    return pos, rot, meas["yoshikawa"], meas["inverse_condition"], meas["rank"]
+
+
+def _self_motion_dim(task: Task, rank: Array) -> int:
+    if rank.size == 0:
+        return 0
+    nfree = int((~task.locked).sum())
+    return int(max(nfree - int(rank.max()), 0))
+
+
+def _make_set(
+    problem: Problem,
+    task: Task,
+    q_current: Array,
+    Q: Array,
+    seeds: NDArray[np.int64],
+    branches: list[str],
+    method: str,
+    n_seeds: int,
+    n_conv: int,
+    cluster_tol: float,
+    seeds_q: Array,
+) -> SolutionSet:
+    model = problem.model
+    Q = fit_to_limits(model, Q)
+    if Q.shape[0]:
+        pos, rot, yosh, inv, rank = _measures(problem, task, Q)
+        dist = np.linalg.norm(config_delta(model, q_current, Q, problem.use_limits), axis=-1)
+        ok = task.ok(pos, rot)
+        lim = model.within_limits(Q, tol=1e-9)
+        dim = _self_motion_dim(task, rank)
+    else:
+        dim = 0
+    sols = []
+    for k in range(Q.shape[0]):
+        sols.append(
+            Solution(
+                q=Q[k],
+                position_error=float(pos[k]),
+                orientation_error=float(rot[k]),
+                converged=bool(ok[k]),
+                limits_ok=bool(lim[k]),
+                distance=float(dist[k]),
+                manipulability=float(yosh[k]),
+                inverse_condition=float(inv[k]),
+                seeds=int(seeds[k]),
+                branch=branches[k],
+            )
+        )
+    sols.sort(key=lambda s: (not s.converged, s.distance))
+    return SolutionSet(
+        problem=problem,
+        q_current=q_current,
+        solutions=tuple(sols),
+        method=method,
+        n_seeds=n_seeds,
+        n_converged=n_conv,
+        cluster_tol=cluster_tol,
+        self_motion_dim=dim,
+        seeds_q=seeds_q,
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# Analytic branches
+# ------------------------------------------------------------------------------------------------
+def analytic_solutions(problem: Problem, q_current: ArrayLike | None = None) -> SolutionSet | None:
+    """All branches in closed form, or None when the problem has no closed form here.
+
+    Covered: one position goal on a 2-link planar arm; one pose goal on a 3-link planar arm
+    (target rotation about y). Branches outside the joint limits are kept, flagged
+    ``limits_ok=False``; an unreachable target gives an empty set. Other DOF stay at q_current.
+    """
+    model = problem.model
+    qc = model.rest.copy() if q_current is None else model.check_q(q_current).reshape(model.nq).copy()
+    single = problem.single_site()
+    if single is None or problem.locked:
+        return None
+    s, kind = single
+    g = planar_geometry(model, s)
+    if g is None:
+        return None
+    goal = problem.goals[0]
+    n = g.lengths.size
+    if kind is GoalKind.POSITION and n == 2:
+        target = goal.target
+        if abs(target[1] - g.y) > problem.tol_position:
+            return _empty(problem, qc, "analytic")
+        wrist = target[[0, 2]]
+        S = None
+    elif kind is GoalKind.POSE and n == 3 and math.isfinite(g.phi_site):
+        T = goal.target
+        R = T[:3, :3]
+        if abs(T[1, 3] - g.y) > problem.tol_position or abs(R[1, 1] - 1.0) > 0.5 * problem.tol_orientation**2:
+            return _empty(problem, qc, "analytic")
+        omega = math.atan2(R[0, 2], R[2, 2])
+        S = omega - g.phi_site  # Σ s_j q_j
+        psi3 = g.phi[2] + S
+        wrist = T[[0, 2], 3] - g.lengths[2] * np.array([math.sin(psi3), math.cos(psi3)])
+    else:
+        return None
+    region = TwoLinkRegion(float(g.lengths[0]), float(g.lengths[1]), g.base.copy())
+    tol = problem.tol_position * 1e-3
+    psi = region.angles(wrist, tol=tol)
+    Q = np.tile(qc, (psi.shape[0], 1))
+    sq1 = psi[:, 0] - g.phi[0]
+    sq2 = psi[:, 1] - (g.phi[1] - g.phi[0])
+    Q[:, g.qidx[0]] = g.sign[0] * sq1
+    Q[:, g.qidx[1]] = g.sign[1] * sq2
+    if S is not None:
+        Q[:, g.qidx[2]] = g.sign[2] * (S - sq1 - sq2)
+    branches = ["elbow+" if p2 >= 0 else "elbow−" for p2 in psi[:, 1]]
+    if psi.shape[0] == 1:
+        branches = ["singular"]
+    task = Task(problem)
+    seeds = np.zeros(psi.shape[0], dtype=np.int64)
+    return _make_set(
+        problem, task, qc, Q, seeds, branches, "analytic", 0, psi.shape[0], 0.0, fit_to_limits(model, Q)
+    )
+
+
+def _empty(problem: Problem, qc: Array, method: str) -> SolutionSet:
+    return SolutionSet(problem, qc, (), method, 0, 0, 0.0, 0, np.zeros((0, problem.model.nq)))
+
+
+# ------------------------------------------------------------------------------------------------
+# Multi-start
+# ------------------------------------------------------------------------------------------------
+def _cluster(
+    model: Model, Q: Array, score: Array, tol: float, use_limits: bool
+) -> tuple[list[int], NDArray[np.int64]]:
+    """Greedy leader clustering (best score first); returns representative indices and counts."""
+    order = np.argsort(score, kind="stable")
+    D = np.abs(config_delta(model, Q[:, None, :], Q[None, :, :], use_limits)).max(axis=-1)
+    reps: list[int] = []
+    counts: list[int] = []
+    assigned = np.full(Q.shape[0], -1)
+    for i in order:
+        if assigned[i] >= 0:
+            continue
+        reps.append(int(i))
+        members = (assigned < 0) & (D[i] <= tol)
+        assigned[members] = len(reps) - 1
+        counts.append(int(members.sum()))
+    return reps, np.array(counts, dtype=np.int64)
+
+
+def find_solutions(
+    problem: Problem,
+    q_current: ArrayLike,
+    n_seeds: int = 64,
+    rng: np.random.Generator | int | None = None,
+    *,
+    cluster_tol: float = DEFAULT_CLUSTER_TOL,
+    method: str = "auto",
+    seeds: ArrayLike | None = None,
+    max_iterations: int = 15,
+    solver: object | None = None,
+) -> SolutionSet:
+    """Distinct solutions of ``problem``, nearest to ``q_current`` first.
+
+    ``method``: "auto" (closed form when available, else multi-start), "analytic" or
+    "multistart". ``rng`` (Generator or seed; default 0, so a dragged target sees the same seeds
+    every frame) draws the random seeds; ``seeds`` (k, nq) adds your own (e.g. last frame's
+    solutions). Returns a :class:`SolutionSet` (see the module docstring for the clustering rule).
+    Cost on the Panda (position goal, 64 seeds): a few ms.
+
+    ``solver`` None refines with this package's batched DLS (``max_iterations`` per seed, tuned
+    for enumeration: a seed that is slow to converge is dropped rather than waited for); a solver
+    key or ``SolverParams`` of :mod:`ikcore.solvers` uses its ``solve_batch`` instead.
+    """
+    model = problem.model
+    qc = model.check_q(q_current)
+    if qc.ndim != 1:
+        raise InputError(f"q_current must be one configuration of shape ({model.nq},)")
+    if method not in ("auto", "analytic", "multistart"):
+        raise InputError(f"method {method!r} invalid; valid: 'auto', 'analytic', 'multistart'")
+    if not (math.isfinite(cluster_tol) and cluster_tol > 0):
+        raise InputError(f"cluster_tol must be a finite number > 0, got {cluster_tol!r}")
+    if method != "multistart":
+        res = analytic_solutions(problem, qc)
+        if res is not None:
+            return res
+        if method == "analytic":
+            raise InputError(
+                "no closed form for this problem (covered: a position goal on a 2-link planar arm, "
+                "a pose goal on a 3-link planar arm); use method='multistart'"
+            )
+    n = int(n_seeds)
+    if n < 1:
+        raise InputError(f"n_seeds must be >= 1, got {n_seeds}")
+    g = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(0 if rng is None else rng)
+    lo, hi = sampling_bounds(model)
+    if problem.use_limits is False:
+        lo = np.where(revolute_mask(model), -math.pi, lo)
+        hi = np.where(revolute_mask(model), math.pi, hi)
+    fixed = [qc, np.asarray(model.rest, dtype=float)]
+    if seeds is not None:
+        fixed += list(model.check_q(seeds).reshape(-1, model.nq))
+    fixed_arr = np.array(fixed)[:n]
+    Q0 = np.vstack([fixed_arr, g.uniform(lo, hi, size=(max(n - fixed_arr.shape[0], 0), model.nq))])
+    if problem.locked:
+        Q0[:, list(problem.locked)] = qc[list(problem.locked)]
+    task = Task(problem)
+    if solver is None:
+        res = refine(problem, Q0, task=task, max_iterations=max_iterations)
+        Q_end, pos_end, rot_end, ok_end = res.Q, res.position_error, res.orientation_error, res.converged
+    else:
+        from ..solvers import solve_batch
+
+        br = solve_batch(problem, Q0, params=solver)  # type: ignore[arg-type]
+        Q_end, pos_end, rot_end = br.q, br.position_error, br.orientation_error
+        ok_end = task.ok(pos_end, rot_end)
+    conv = np.flatnonzero(ok_end)
+    Qc = Q_end[conv]
+    if conv.size == 0:
+        return _make_set(
+            problem,
+            task,
+            qc,
+            np.zeros((0, model.nq)),
+            np.zeros(0, np.int64),
+            [],
+            "multistart",
+            n,
+            0,
+            cluster_tol,
+            Qc,
+        )
+    score = pos_end[conv] + rot_end[conv]
+    reps, counts = _cluster(model, Qc, score, cluster_tol, problem.use_limits)
+    return _make_set(
+        problem,
+        task,
+        qc,
+        Qc[reps],
+        counts,
+        [""] * len(reps),
+        "multistart",
+        n,
+        int(conv.size),
+        cluster_tol,
+        fit_to_limits(model, Qc),
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# Connectivity
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Connectivity:
+    """Which solutions lie on a common connected piece of the solution set."""
+
+    connected: bool
+    """True when there is self-motion and every solution was joined into one component."""
+    self_motion_dim: int
+    n_components: int
+    component: NDArray[np.int64]
+    """(count,) component label of each solution (in the SolutionSet's order)."""
+    walks: int
+    """null-space walks attempted."""
+    joined: int
+    """walks that arrived."""
+
+
+def null_space_walk(
+    problem: Problem,
+    Q_from: Array,
+    Q_to: Array,
+    *,
+    step: float = 0.15,
+    reach_tol: float = 0.05,
+    max_steps: int = 120,
+    task: Task | None = None,
+    return_final: bool = False,
+) -> NDArray[np.bool_] | tuple[NDArray[np.bool_], Array]:
+    """Batched walks along the solution set from each row of Q_from towards Q_to (P, nq).
+
+    Returns (P,) True where the walk arrived within ``reach_tol`` (wrapped ∞-norm) of its
+    destination while staying on the solution set (residuals ≤ 10 × tolerance).
+    """
+    task = task or Task(problem)
+    model = problem.model
+    X = np.array(Q_from, dtype=float)
+    Y = np.asarray(Q_to, dtype=float)
+    P = X.shape[0]
+    arrived = np.zeros(P, dtype=bool)
+    best = np.full(P, np.inf)
+    stall = np.zeros(P, dtype=np.int64)
+    active = np.arange(P)
+    h = np.full(P, float(step))
+    free = (~task.locked).astype(float)
+    eps = 1e-9
+    for _ in range(int(max_steps)):
+        if active.size == 0:
+            break
+        Xa = X[active]
+        e, J, pos, rot = task(Xa)
+        d = config_delta(model, Xa, Y[active], problem.use_limits) * free
+        dist = np.abs(d).max(axis=1)
+        on = task.ok(pos, rot, 10.0)
+        hit = on & (dist <= reach_tol)
+        arrived[active[hit]] = True
+        # step control: shrink while off the solution set, grow back while on it
+        h[active] = np.where(on, np.minimum(h[active] * 1.5, step), np.maximum(h[active] * 0.5, 1e-3 * step))
+        improved = dist < best[active] - 1e-3 * h[active]
+        stall[active] = np.where(improved, 0, stall[active] + 1)
+        best[active] = np.minimum(best[active], dist)
+        keep = ~hit & (stall[active] < 12)
+        active, Xa, e, J, d = active[keep], Xa[keep], e[keep], J[keep], d[keep]
+        ha = h[active]
+        if active.size == 0:
+            break
+        lam_e = 0.5 * np.einsum("bi,bi->b", e, e) + 1e-9
+        lo, hi = task.lower, task.upper
+        free_k = np.ones(d.shape, dtype=bool)
+        for _pass in range(3):
+            # joints sitting on a limit and pushed outwards are frozen (zero Jacobian column)
+            Jm = J * free_k[:, None, :]
+            dm = d * free_k
+            t = dm - dls_step(np.einsum("bmn,bn->bm", Jm, dm), Jm, np.full(active.size, eps))
+            big = np.abs(t).max(axis=1)
+            t *= np.minimum(1.0, ha / np.maximum(big, 1e-300))[:, None]
+            dx = t + dls_step(e, Jm, lam_e)
+            blocked = free_k & (((Xa <= lo + 1e-9) & (dx < 0)) | ((Xa >= hi - 1e-9) & (dx > 0)))
+            if not blocked.any():
+                break
+            free_k &= ~blocked
+        X[active] = np.clip(Xa + dx, lo, hi)
+    if return_final:
+        return arrived, X
+    return arrived
+
+
+def is_connected(
+    solutions: SolutionSet,
+    *,
+    neighbours: int = 3,
+    step: float = 0.15,
+    reach_tol: float | None = None,
+    max_steps: int = 120,
+    rounds: int = 4,
+) -> Connectivity:
+    """Connected (self-motion manifold) or discrete? Which solutions share a component?
+
+    See the module docstring. Round 1: each solution walks to its ``neighbours`` nearest others.
+    Later rounds (up to ``rounds``): the closest pair of nodes between every two components walks
+    both ways; where a walk stalls on the solution set, its end point becomes a new node joined to
+    its start (a way-point for the next round). Cost: tens of ms for 64 Panda solutions (not meant
+    for every frame).
+    """
+    k = solutions.count
+    dim = solutions.self_motion_dim
+    if k == 0:
+        return Connectivity(False, dim, 0, np.zeros(0, np.int64), 0, 0)
+    if dim == 0:
+        return Connectivity(False, 0, k, np.arange(k, dtype=np.int64), 0, 0)
+    problem = solutions.problem
+    model = problem.model
+    task = Task(problem)
+    rt = max(3 * solutions.cluster_tol, 0.05) if reach_tol is None else float(reach_tol)
+    nodes = [q for q in solutions.Q]
+    parent = list(range(k))
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    def union(a: int, b: int) -> None:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+
+    def dist_matrix(N: Array) -> Array:
+        D = np.linalg.norm(config_delta(model, N[:, None, :], N[None, :, :], problem.use_limits), axis=-1)
+        np.fill_diagonal(D, np.inf)
+        return D
+
+    N = np.array(nodes)
+    D = dist_matrix(N)
+    pairs: set[tuple[int, int]] = set()
+    for i in range(k):
+        for j in np.argsort(D[i])[: min(neighbours, k - 1)]:
+            pairs.add((i, int(j)))
+    tried: set[tuple[int, int]] = set()
+    walks = joined = 0
+    for _round in range(max(int(rounds), 1)):
+        pl = sorted(pairs - tried)
+        if not pl:
+            break
+        tried |= set(pl)
+        A = np.array([a for a, _ in pl])
+        Bi = np.array([b for _, b in pl])
+        ok, X = null_space_walk(
+            problem, N[A], N[Bi], step=step, reach_tol=rt, max_steps=max_steps, task=task, return_final=True
+        )
+        walks += len(pl)
+        joined += int(ok.sum())
+        _, _, pos, rot = task(X)
+        on = task.ok(pos, rot, 10.0)
+        for w, (a, b) in enumerate(pl):
+            if ok[w]:
+                union(a, b)
+            elif on[w]:
+                nodes.append(X[w])
+                parent.append(len(parent))
+                union(a, len(parent) - 1)
+        N = np.array(nodes)
+        labels = np.array([find(i) for i in range(len(nodes))])
+        roots = np.unique(labels)
+        if np.unique(labels[:k]).size == 1:
+            break
+        D = dist_matrix(N)
+        pairs = set()
+        for ia, r1 in enumerate(roots):
+            for r2 in roots[ia + 1 :]:
+                m1 = np.flatnonzero(labels == r1)
+                m2 = np.flatnonzero(labels == r2)
+                sub = D[np.ix_(m1, m2)]
+                a, b = np.unravel_index(int(np.argmin(sub)), sub.shape)
+                pairs.add((int(m1[a]), int(m2[b])))
+                pairs.add((int(m2[b]), int(m1[a])))
+    roots = [find(i) for i in range(k)]
+    uniq = {r: c for c, r in enumerate(dict.fromkeys(roots))}
+    lab = np.array([uniq[r] for r in roots], dtype=np.int64)
+    ncomp = len(uniq)
+    return Connectivity(ncomp == 1, dim, ncomp, lab, walks, joined)

@@ -1,0 +1,54 @@
+"""Files: scene files (versioned JSON), URDF and DH import, the shipped presets, ``ikplay check``.
+
+Every loader is a pure function: it returns new objects or raises an
+:class:`~ikcore.errors.IkError` subclass (a :class:`~ikcore.errors.FileFormatError` for bad
+files) naming the file and the place — ``file:line`` for XML and text tables, a JSON path such
+as ``scene.json: $.model.bodies[3].joint.axis`` for JSON.
+"""
+
+from ._common import MAX_FILE_BYTES, FileProblemsError
+from .check import check_file
+from .dh_file import dh_from_dict, dh_from_text, dh_to_dict, load_dh
+from .scene import (
+    PRESET_MODELS,
+    SCENE_VERSION,
+    Scene,
+    list_presets,
+    load_scene,
+    migrate,
+    model_from_dict,
+    model_to_dict,
+    preset_path,
+    save_scene,
+    scene_from_dict,
+    scene_to_dict,
+)
+from .urdf import MimicJoint, UrdfGeometry, UrdfImport, apply_mimic, import_urdf, load_urdf
+
+__all__ = [
+    "MAX_FILE_BYTES",
+    "PRESET_MODELS",
+    "SCENE_VERSION",
+    "FileProblemsError",
+    "MimicJoint",
+    "Scene",
+    "UrdfGeometry",
+    "UrdfImport",
+    "apply_mimic",
+    "check_file",
+    "dh_from_dict",
+    "dh_from_text",
+    "dh_to_dict",
+    "import_urdf",
+    "list_presets",
+    "load_dh",
+    "load_scene",
+    "load_urdf",
+    "migrate",
+    "model_from_dict",
+    "model_to_dict",
+    "preset_path",
+    "save_scene",
+    "scene_from_dict",
+    "scene_to_dict",
+]

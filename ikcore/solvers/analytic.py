@@ -1,0 +1,454 @@
+"""Closed-form IK: the lecture's 2-segment arm (every branch) and a 3-link planar arm with an end angle.
+
+Both work on any model whose site path is a chain of revolute joints with *parallel* world axes
+(a planar arm; the presets :func:`~ikcore.presets.two_link_arm` / :func:`three_link_planar`, or a
+user's own). The geometry is read from the model at q = 0: joint origins ``o_k`` and the site
+``p`` projected on the plane ⟂ the common axis ``a`` give link lengths ``l_k`` and rest angles
+``ψ_k``; joint k turns its outboard links by ``s_k q_k`` (``s_k = ±1`` when its axis is ∓a). The
+site's height along ``a`` is constant, so a target off the plane is unreachable.
+
+2-segment arm (in the plane, origin at joint 1, d = |t|):
+
+* reachable iff ``|l1 − l2| ≤ d ≤ l1 + l2`` (within ``tol_position``); otherwise the closest
+  reachable point is ``t`` pulled radially onto the nearer boundary circle, ``d_c t / d`` with
+  ``d_c = clip(d, |l1 − l2|, l1 + l2)``, and the solution reaches exactly that point;
+* ``cos β = (d_c² − l1² − l2²) / (2 l1 l2)``, ``β = ±acos`` (the two *elbow* branches: β > 0 is
+  called "elbow_up" — for the lecture arm reaching towards +x the elbow then lies above the line
+  shoulder → target), ``θ1 = atan2(t) − atan2(l2 sin β, l1 + l2 cos β)``;
+* boundary cases: stretched (β = 0) and folded (β = π) give one branch; a target at the origin of
+  an arm with ``l1 = l2`` keeps the current shoulder angle; a zero-length link keeps the current
+  elbow angle; nothing divides by zero.
+
+3-link arm with end angle Φ (sum of the signed joint angles, from a pose goal's rotation about
+``a``; for a position goal the current one, or, when the wrist cannot reach with it, the nearest Φ
+on a 0.5° grid that can): the wrist ``w = t − l3 (cos(ψ3 + Φ), sin(ψ3 + Φ))`` is solved as a
+2-segment arm and ``q3`` closes the angle sum.
+
+Joint limits: each branch is wrapped by ±2π into the limits where possible; branches that still
+violate them are dropped (a target reachable only outside the limits is UNREACHABLE).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import SolverError
+from ..problem import GoalKind, Problem, SolveResult, Status
+from ._fast import chain_kernel
+from .base import SolverInfo, SolverParams, param
+from .iterative import Context, make_result
+
+__all__ = [
+    "PlanarGeometry",
+    "ThreeLinkParams",
+    "TwoLinkParams",
+    "planar_geometry",
+    "solve_three_link",
+    "solve_two_link",
+]
+
+Array = NDArray[np.float64]
+
+_BRANCHES = ("closest", "elbow_up", "elbow_down")
+
+
+@dataclass(frozen=True)
+class TwoLinkParams(SolverParams):
+    """Analytic 2-segment arm."""
+
+    branch: str = param(
+        "closest", choices=_BRANCHES, help="which solution to return: nearest to q0, or a named elbow"
+    )
+
+
+@dataclass(frozen=True)
+class ThreeLinkParams(SolverParams):
+    """Analytic 3-link planar arm with an end orientation."""
+
+    branch: str = param(
+        "closest", choices=_BRANCHES, help="which solution to return: nearest to q0, or a named elbow"
+    )
+
+
+@dataclass(frozen=True)
+class PlanarGeometry:
+    """A planar revolute chain read from a model (see the module docstring)."""
+
+    origin: Array
+    """(3,) world position of joint 1."""
+    axis: Array
+    """(3,) common unit axis a."""
+    ex: Array
+    """(3,) in-plane unit x (angles are measured from it towards ey = a × ex)."""
+    ey: Array
+    lengths: Array
+    """(n,) link lengths in the plane (m)."""
+    psi: Array
+    """(n,) link angles at q = 0 (rad)."""
+    sign: Array
+    """(n,) +1 / −1: joint k turns by s_k q_k about a."""
+    height: float
+    """site offset along a from joint 1 (m), constant."""
+    qidx: NDArray[np.int64]
+    """(n,) q index of each joint."""
+    R0: Array
+    """(3, 3) site orientation at q = 0."""
+
+    def to_plane(self, p: Array) -> Array:
+        d = np.asarray(p, dtype=float) - self.origin
+        return np.stack([d @ self.ex, d @ self.ey], axis=-1)
+
+    def from_plane(self, xy: Array) -> Array:
+        xy = np.asarray(xy, dtype=float)
+        return self.origin + self.height * self.axis + xy[..., :1] * self.ex + xy[..., 1:2] * self.ey
+
+
+def planar_geometry(model, site: int, n: int | None = None) -> PlanarGeometry | None:
+    """The planar chain of ``site`` (n revolute joints with parallel axes), or None."""
+    k = chain_kernel(model, site)
+    if k is None or not k.all_rev or not k.identity_cols:
+        return None
+    if n is not None and k.n != n:
+        return None
+    Q = np.zeros((1, model.nq))
+    coef = np.zeros((1, k.n + 1, 4))
+    coef[..., 3] = 1.0
+    coef[:, 1:, 0] = 1.0
+    X = (coef[:, :, None, :] @ k.basis).reshape(1, k.n + 1, 4, 4)
+    for i in range(1, k.n + 1):
+        X[:, i] = X[:, i - 1] @ X[:, i]
+    X = X[0]
+    del Q
+    z = X[: k.n, :3, 2]
+    o = X[: k.n, :3, 3]
+    p = X[k.n, :3, 3]
+    a = z[0] / np.linalg.norm(z[0])
+    dots = z @ a
+    if np.any(np.abs(np.abs(dots) - 1.0) > 1e-9):
+        return None
+    sign = np.sign(dots)
+    ref = np.array([0.0, 0.0, 1.0]) if abs(a[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    ex = ref - (ref @ a) * a
+    ex /= np.linalg.norm(ex)
+    ey = np.cross(a, ex)
+    pts = np.vstack([o, p[None]])
+    d = pts[1:] - pts[:-1]
+    d2 = np.stack([d @ ex, d @ ey], axis=-1)
+    lengths = np.hypot(d2[:, 0], d2[:, 1])
+    psi = np.arctan2(d2[:, 1], d2[:, 0])
+    return PlanarGeometry(
+        origin=o[0],
+        axis=a,
+        ex=ex,
+        ey=ey,
+        lengths=lengths,
+        psi=psi,
+        sign=sign,
+        height=float((p - o[0]) @ a),
+        qidx=k.qcols,
+        R0=X[k.n, :3, :3].copy(),
+    )
+
+
+def _wrap(x: Array) -> Array:
+    return (np.asarray(x) + np.pi) % (2 * np.pi) - np.pi
+
+
+def _into_limits(q: Array, lo: Array, hi: Array) -> Array:
+    """Shift each entry by a multiple of 2π into [lo, hi] where one exists (else keep wrapped)."""
+    q = _wrap(q)
+    for shift in (2 * np.pi, -2 * np.pi, 4 * np.pi, -4 * np.pi):
+        bad = (q < lo - 1e-12) | (q > hi + 1e-12)
+        if not bad.any():
+            break
+        cand = q + shift
+        okc = (cand >= lo - 1e-12) & (cand <= hi + 1e-12)
+        q = np.where(bad & okc, cand, q)
+    return q
+
+
+def _two_link_plane(
+    t2: Array, l1: float, l2: float, th1_cur: float, beta_cur: float
+) -> tuple[list[tuple[float, float, float]], Array, bool]:
+    """Branches ``(θ1_abs, β, sign)`` for the in-plane target t2; closest point; reachable flag."""
+    d = float(math.hypot(t2[0], t2[1]))
+    rmin, rmax = abs(l1 - l2), l1 + l2
+    dc = min(max(d, rmin), rmax)
+    u = t2 / d if d > 1e-12 else np.array([math.cos(th1_cur), math.sin(th1_cur)])
+    closest = dc * u
+    reach = rmin - 1e-12 <= d <= rmax + 1e-12
+    if l1 * l2 <= 1e-12 * max(1.0, rmax * rmax):
+        # a zero-length link: the arm is a single link; keep the current elbow angle
+        betas = [beta_cur]
+    else:
+        c = (dc * dc - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+        c = min(1.0, max(-1.0, c))
+        b = math.acos(c)
+        betas = [b, -b] if 1e-9 < b < math.pi - 1e-9 else [b]
+    out = []
+    for beta in betas:
+        vx, vy = l1 + l2 * math.cos(beta), l2 * math.sin(beta)
+        if dc <= 1e-12 or math.hypot(vx, vy) <= 1e-12:
+            th1 = th1_cur  # folded onto the origin: any shoulder angle works; keep the current one
+        else:
+            th1 = math.atan2(closest[1], closest[0]) - math.atan2(vy, vx)
+        out.append((th1, beta, 1.0 if beta >= 0 else -1.0))
+    return out, closest, reach
+
+
+def _check_chain(problem: Problem, n: int, key: str) -> tuple[PlanarGeometry, int]:
+    sel = problem.single_site()
+    if sel is None or sel[1] is GoalKind.ORIENTATION or (n == 2 and sel[1] is not GoalKind.POSITION):
+        want = "one position goal" if n == 2 else "one position or pose goal"
+        raise SolverError(f"solver {key!r} takes {want}; use 'lm' for other goals")
+    geo = planar_geometry(problem.model, sel[0], n)
+    if geo is None or problem.model.nq != n:
+        raise SolverError(
+            f"solver {key!r} needs a planar chain of exactly {n} revolute joints with parallel axes "
+            f"(model {problem.model.name!r} has {problem.model.nq} DOF); use 'lm' or 'ccd' instead"
+        )
+    return geo, sel[0]
+
+
+def _pick(cands: list[Array], branches: list[float], q0: Array, how: str) -> int:
+    if how == "elbow_up":
+        for i, s in enumerate(branches):
+            if s >= 0:
+                return i
+    if how == "elbow_down":
+        for i, s in enumerate(branches):
+            if s <= 0:
+                return i
+    dist = [float(np.abs(_wrap(c - q0)).sum()) for c in cands]
+    return int(np.argmin(dist))
+
+
+def _finish(
+    problem: Problem,
+    key: str,
+    q: Array,
+    sols: list[Array],
+    reachable: bool,
+    closest: Array | None,
+    t0: float,
+    message: str = "",
+) -> SolveResult:
+    ctx = Context.make(problem, SolverParams())
+    e = ctx.ev.error(q[None])[0]
+    res = ctx.ev.residuals(e[None])[0]
+    conv = bool(ctx.ev.converged(res[None])[0])
+    if conv:
+        status = Status.CONVERGED
+    elif not reachable:
+        status = Status.UNREACHABLE
+    else:
+        status = Status.STALLED
+    r = make_result(ctx, q, e, res, status, 1, time.perf_counter() - t0, key, None, message, closest)
+    from dataclasses import replace
+
+    return replace(r, solutions=tuple(s.copy() for s in sols))
+
+
+def _solve_two_link(
+    problem: Problem, q0: Array, params: TwoLinkParams, trace: bool, rng: object
+) -> SolveResult:
+    t0 = time.perf_counter()
+    geo, _ = _check_chain(problem, 2, "two_link")
+    q0 = problem.model.check_q(q0, "q0")
+    g = problem.goals[0]
+    return _two_link_core(problem, geo, q0, g.target, params.branch, t0)
+
+
+def _two_link_core(
+    problem: Problem, geo: PlanarGeometry, q0: Array, target: Array, branch: str, t0: float
+) -> SolveResult:
+    l1, l2 = float(geo.lengths[0]), float(geo.lengths[1])
+    s, psi = geo.sign, geo.psi
+    th1_cur = psi[0] + s[0] * q0[0]
+    beta_cur = (psi[1] + s[0] * q0[0] + s[1] * q0[1]) - th1_cur
+    t2 = geo.to_plane(target)
+    off = float((np.asarray(target) - geo.origin) @ geo.axis) - geo.height
+    branches, closest2, reach = _two_link_plane(t2, l1, l2, th1_cur, beta_cur)
+    reach = reach and abs(off) <= problem.tol_position
+    lo, hi = problem.lower, problem.upper
+    cands, signs = [], []
+    for th1, beta, sg in branches:
+        q = np.empty(2)
+        q[0] = s[0] * (th1 - psi[0])
+        q[1] = s[1] * (beta - (psi[1] - psi[0]))
+        q = _into_limits(q, lo, hi) if problem.use_limits else _wrap(q)
+        cands.append(q)
+        signs.append(sg)
+    ok = [i for i, c in enumerate(cands) if problem.model.within_limits(c) or not problem.use_limits]
+    msg = ""
+    if not ok:
+        # reachable only outside the joint limits: clip the nearest branch, report honestly
+        i = _pick(cands, signs, q0, "closest")
+        q = np.clip(cands[i], lo, hi)
+        sols: list[Array] = []
+        reach = False
+        closest = None
+        msg = "the target needs joint angles outside the limits"
+    else:
+        good = [cands[i] for i in ok]
+        sols = good
+        q = good[_pick(good, [signs[i] for i in ok], q0, branch)]
+        closest = None if reach else geo.from_plane(closest2)
+    return _finish(problem, "two_link", q, sols, reach, closest, t0, msg)
+
+
+def _solve_three_link(
+    problem: Problem, q0: Array, params: ThreeLinkParams, trace: bool, rng: object
+) -> SolveResult:
+    t0 = time.perf_counter()
+    geo, _ = _check_chain(problem, 3, "three_link")
+    q0 = problem.model.check_q(q0, "q0")
+    g = problem.goals[0]
+    s, psi, L = geo.sign, geo.psi, geo.lengths
+    l1, l2, l3 = (float(x) for x in L)
+    if g.kind is GoalKind.POSE:
+        p_t = g.target[:3, 3]
+        M = g.target[:3, :3] @ geo.R0.T  # should be a rotation about a by Φ
+        Mx = M @ geo.ex
+        phis = [math.atan2(float(Mx @ geo.ey), float(Mx @ geo.ex))]
+    else:
+        p_t = g.target
+        phi_cur = float(s @ q0)
+        phis = [
+            phi_cur,
+            *(phi_cur + np.linspace(-np.pi, np.pi, 721)[np.argsort(np.abs(np.linspace(-1, 1, 721)))]),
+        ]
+    t2 = geo.to_plane(p_t)
+    off = float((p_t - geo.origin) @ geo.axis) - geo.height
+    th1_cur = psi[0] + s[0] * q0[0]
+    beta_cur = s[1] * q0[1] + (psi[1] - psi[0])
+    best = None
+    for phi in phis:
+        a3 = psi[2] + phi
+        w2 = t2 - l3 * np.array([math.cos(a3), math.sin(a3)])
+        branches, closest2, reach = _two_link_plane(w2, l1, l2, th1_cur, beta_cur)
+        if best is None or reach:
+            best = (phi, branches, closest2, reach)
+        if reach:
+            break
+    assert best is not None
+    phi, branches, closest2, reach = best
+    if g.kind is not GoalKind.POSE and not reach:
+        # outside the annulus: stretch towards the target (radial closest point), exact
+        d = float(np.hypot(*t2))
+        Lsum = l1 + l2 + l3
+        if d > Lsum:
+            u = math.atan2(t2[1], t2[0])
+            phi = u - psi[2]
+            w2 = t2 * (Lsum - l3) / d
+            branches, closest2, _ = _two_link_plane(w2, l1, l2, th1_cur, beta_cur)
+    lo, hi = problem.lower, problem.upper
+    cands, signs = [], []
+    for th1, beta, sg in branches:
+        q = np.empty(3)
+        q[0] = s[0] * (th1 - psi[0])
+        q[1] = s[1] * (beta - (psi[1] - psi[0]))
+        q[2] = s[2] * (phi - s[0] * q[0] - s[1] * q[1])
+        q = _into_limits(q, lo, hi) if problem.use_limits else _wrap(q)
+        cands.append(q)
+        signs.append(sg)
+    ok = [i for i, c in enumerate(cands) if problem.model.within_limits(c) or not problem.use_limits]
+    reach = reach and abs(off) <= problem.tol_position
+    msg = ""
+    if not ok:
+        q = np.clip(cands[_pick(cands, signs, q0, "closest")], lo, hi)
+        sols: list[Array] = []
+        reach = False
+        msg = "the target needs joint angles outside the limits"
+    else:
+        sols = [cands[i] for i in ok]
+        q = sols[_pick(sols, [signs[i] for i in ok], q0, params.branch)]
+    closest = None
+    if not reach and g.kind is GoalKind.POSITION:
+        closest = None  # reported by make_result from the final site position
+    return _finish(problem, "three_link", q, sols, reach, closest, t0, msg)
+
+
+def _start_analytic(fn):
+    from .base import SolverState
+
+    def start(problem: Problem, q0: Array, params: SolverParams) -> SolverState:
+        q = problem.model.check_q(q0, "q0").copy()
+        q.flags.writeable = False
+        return SolverState(q=q, iteration=0, damping=math.nan, error=math.nan, step_norm=0.0, solver=fn.key)
+
+    def step(problem: Problem, state: SolverState, params: SolverParams) -> SolverState:
+        if state.done:
+            return state
+        r = fn(problem, np.array(state.q), params, False, None)
+        q = r.q.copy()
+        q.flags.writeable = False
+        return SolverState(
+            q=q,
+            iteration=1,
+            damping=math.nan,
+            error=r.position_error + r.orientation_error,
+            step_norm=float(np.linalg.norm(r.q - state.q)),
+            solver=fn.key,
+            status=r.status,
+            memory={"result": r},
+        )
+
+    def finish(problem: Problem, state: SolverState, params: SolverParams) -> SolveResult:
+        r = state.memory.get("result")
+        return r if r is not None else fn(problem, np.array(state.q), params, False, None)
+
+    return start, step, finish
+
+
+class _Fn:
+    def __init__(self, key: str, f) -> None:
+        self.key = key
+        self.f = f
+
+    def __call__(self, *a):
+        return self.f(*a)
+
+
+def _info(key: str, name: str, desc: str, ptype: type[SolverParams], f, kinds) -> SolverInfo:
+    fn = _Fn(key, f)
+    st, sp, fi = _start_analytic(fn)
+    return SolverInfo(
+        key=key,
+        name=name,
+        description=desc,
+        params_type=ptype,
+        solve=fn,
+        start=st,
+        step=sp,
+        finish=fi,
+        analytic=True,
+        needs_chain=True,
+        goal_kinds=kinds,
+        family="analytic",
+    )
+
+
+solve_two_link = _Fn("two_link", _solve_two_link)
+solve_two_link.info = _info(  # type: ignore[attr-defined]
+    "two_link",
+    "Analytic 2-segment arm",
+    "the lecture's closed form: both elbow branches, exact reachability and closest reach",
+    TwoLinkParams,
+    _solve_two_link,
+    (GoalKind.POSITION,),
+)
+solve_three_link = _Fn("three_link", _solve_three_link)
+solve_three_link.info = _info(  # type: ignore[attr-defined]
+    "three_link",
+    "Analytic 3-link planar arm",
+    "closed form with an end angle: the wrist solved as a 2-segment arm",
+    ThreeLinkParams,
+    _solve_three_link,
+    (GoalKind.POSITION, GoalKind.POSE),
+)

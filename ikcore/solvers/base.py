@@ -1,0 +1,210 @@
+"""The shared vocabulary of the solvers: parameters, registry entries, the stepping state, batches.
+
+* :class:`SolverParams` — base of every method's frozen parameter dataclass. Each field carries
+  ``metadata`` the viewer turns into a widget: ``min``, ``max``, ``log`` (logarithmic slider),
+  ``help`` (one line, with units), ``choices`` (for strings) and ``integer``. Construction
+  validates every field against it and raises :class:`~ikcore.errors.InputError` naming the field.
+* :class:`SolverInfo` — one registry entry (what the UI lists): key, display name, description,
+  parameter type, flags, and the functions that implement it.
+* :class:`SolverState` — the explicit state of an iterative solve between two iterations, so a
+  viewer can step one iteration at a time and keep earlier states to scrub back.
+* :class:`BatchResult` — the outcome of B independent solves done at once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InputError
+from ..problem import GoalKind, Problem, SolveResult, Status
+
+__all__ = [
+    "BatchResult",
+    "SolverInfo",
+    "SolverParams",
+    "SolverState",
+    "param",
+]
+
+Array = NDArray[np.float64]
+
+
+def param(
+    default: Any,
+    *,
+    min: float | None = None,
+    max: float | None = None,
+    log: bool = False,
+    help: str = "",
+    choices: tuple[str, ...] | None = None,
+    integer: bool = False,
+) -> Any:
+    """A dataclass field with the slider metadata the viewer reads (see the module docstring)."""
+    md: dict[str, Any] = {"help": help, "log": log, "integer": integer}
+    if min is not None:
+        md["min"] = min
+    if max is not None:
+        md["max"] = max
+    if choices is not None:
+        md["choices"] = tuple(choices)
+    return field(default=default, metadata=md)
+
+
+@dataclass(frozen=True)
+class SolverParams:
+    """Base class of every method's parameters (frozen; validated against field metadata)."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            md = f.metadata
+            where = f"{type(self).__name__}.{f.name}"
+            if "choices" in md:
+                if v not in md["choices"]:
+                    raise InputError(f"{where}={v!r} invalid; valid: {', '.join(map(repr, md['choices']))}")
+                continue
+            if isinstance(v, bool) or v is None:
+                continue
+            if isinstance(v, (int, float)):
+                if md.get("integer") and int(v) != v:
+                    raise InputError(f"{where}={v!r} must be a whole number")
+                if not math.isfinite(float(v)):
+                    raise InputError(f"{where}={v!r} must be a finite number")
+                lo, hi = md.get("min"), md.get("max")
+                if (lo is not None and v < lo) or (hi is not None and v > hi):
+                    raise InputError(f"{where}={v!r} out of range; valid: [{lo}, {hi}]")
+
+    def replace(self, **changes: Any) -> SolverParams:
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def fields_metadata(cls) -> dict[str, Mapping[str, Any]]:
+        """``{field name: metadata}`` in declaration order (what the viewer builds sliders from)."""
+        return {f.name: f.metadata for f in dataclasses.fields(cls)}
+
+
+@dataclass(frozen=True, eq=False)
+class SolverState:
+    """The state of an iterative solve between iterations. Immutable: :func:`step` returns a new one.
+
+    ``status`` is None while the solver would continue, else the verdict it reached (the viewer
+    stops animating then). ``memory`` holds the method's own per-iteration memory (e.g. the
+    Levenberg–Marquardt multiplier ``mu``, the stall counter), so stepping is a pure function of
+    the state.
+    """
+
+    q: Array
+    """(nq,) the current configuration (read-only)."""
+    iteration: int
+    damping: float
+    """damping λ used by the last iteration (step size α for the transpose method; NaN if none)."""
+    error: float
+    """sum of per-goal residual norms (m + rad) at ``q``."""
+    step_norm: float
+    """norm of the joint change of the last iteration (rad / m)."""
+    solver: str
+    status: Status | None = None
+    memory: Mapping[str, Any] = field(default_factory=dict)
+    e: Array | None = field(default=None, repr=False)
+    """(m,) cached stacked error at q (unweighted)."""
+    J: Array | None = field(default=None, repr=False)
+    """(m, nq) cached stacked Jacobian at q."""
+
+    @property
+    def done(self) -> bool:
+        """True once the solver has reached a verdict."""
+        return self.status is not None
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """B independent solves of one model (same goal kind), done at once. Arrays have leading B."""
+
+    q: Array
+    """(B, nq) final configurations."""
+    status: NDArray[np.object_]
+    """(B,) :class:`~ikcore.problem.Status` of each solve."""
+    position_error: Array
+    """(B,) largest position residual over goals (m)."""
+    orientation_error: Array
+    """(B,) largest orientation residual over goals (rad)."""
+    iterations: NDArray[np.int64]
+    """(B,) iterations used (summed over restarts)."""
+    within_limits: NDArray[np.bool_]
+    """(B,) True where q respects the model's joint limits."""
+    wall_time: float
+    """seconds for the whole batch."""
+    solver: str = ""
+    restarts: NDArray[np.int64] | None = None
+    """(B,) random restarts used per element (None when restarts were off)."""
+
+    @property
+    def converged(self) -> NDArray[np.bool_]:
+        """(B,) True where every goal was met."""
+        return np.array([s is Status.CONVERGED for s in self.status], dtype=bool)
+
+    @property
+    def success_rate(self) -> float:
+        """Fraction of solves that converged (0..1)."""
+        return float(self.converged.mean()) if len(self.status) else 0.0
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+
+SolveFn = Callable[..., SolveResult]
+
+
+@dataclass(frozen=True)
+class SolverInfo:
+    """A registry entry: what the UI lists and the functions behind it.
+
+    ``solve(problem, q0, params, trace, rng) -> SolveResult`` is required; ``start(problem, q0,
+    params) -> SolverState``, ``step(problem, state, params) -> SolverState`` and ``finish(problem,
+    state, params) -> SolveResult`` give single-iteration stepping; ``batch(problem, Q0, targets,
+    params, rng) -> BatchResult`` is the vectorised path (when ``supports_batch``).
+    """
+
+    key: str
+    name: str
+    description: str
+    params_type: type[SolverParams]
+    solve: SolveFn
+    start: Callable[..., SolverState] | None = None
+    step: Callable[..., SolverState] | None = None
+    finish: Callable[..., SolveResult] | None = None
+    batch: Callable[..., BatchResult] | None = None
+    supports_batch: bool = False
+    supports_multi_goal: bool = False
+    analytic: bool = False
+    needs_chain: bool = False
+    """True when the method only works on a particular model shape (planar chain, 2-link arm)."""
+    goal_kinds: tuple[GoalKind, ...] = tuple(GoalKind)
+    """goal kinds the method accepts."""
+    family: str = "jacobian"
+    """grouping for the UI: "analytic", "jacobian", "heuristic", "prioritized", "user"."""
+
+    def check_problem(self, problem: Problem) -> None:
+        """Raise :class:`~ikcore.errors.SolverError` when the method cannot take this problem."""
+        from ..errors import SolverError
+
+        bad = [g for g in problem.goals if g.kind not in self.goal_kinds]
+        if bad:
+            kinds = ", ".join(k.value for k in self.goal_kinds)
+            raise SolverError(
+                f"solver {self.key!r} does not handle {bad[0].kind.value} goals ({bad[0].label}); "
+                f"it handles: {kinds}"
+            )
+        if len(problem.goals) > 1 and not self.supports_multi_goal:
+            raise SolverError(
+                f"solver {self.key!r} takes one goal, the problem has {len(problem.goals)}; "
+                "use a Jacobian method (e.g. 'lm' or 'dls') for several goals"
+            )

@@ -1,0 +1,672 @@
+"""The shared loop of every iterative method: batched iterations, honest stopping, restarts.
+
+A method supplies :meth:`Method.propose` — the joint step ``dq`` (b, nq) for the active problems of
+a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Everything else is common:
+
+* **State.** A work dict of arrays with a leading batch axis: ``q``, ``e``, ``J`` (cached
+  evaluation at q), ``E = ½ Σ w e²``, per-goal residuals ``res``, iteration and stall counters, the
+  last step norm and damping, and the method's memory. A single solve is a batch of one, so
+  :func:`ikcore.solvers.step` and :func:`ikcore.solvers.solve` run the very same arithmetic, and a
+  batch equals its elements solved one by one.
+* **Stopping** (checked before every iteration, per problem):
+
+  - CONVERGED when every goal's position residual ≤ ``tol_position`` and orientation residual
+    ≤ ``tol_orientation``;
+  - otherwise, after ``max_iterations`` iterations, or after ``stall_patience`` consecutive
+    iterations without progress (relative decrease of E ≤ ``stall_tol`` and decrease of the
+    weighted error norm ≤ 1 % of the smaller tolerance; a rejected step counts), or
+    when the time budget is spent, the verdict is decided by the *stationarity* test below.
+
+* **Unreachable vs stalled** (the documented criterion). With the weighted error ``ẽ`` and
+  Jacobian ``J̃``, the projected gradient ``g = P(J̃ᵀ ẽ)`` drops the joints that are locked or sit on
+  a limit with the gradient pushing outwards, and ``ρ = |g| / (‖J̃‖_F |ẽ|)``. If the solve
+  stopped making progress with ``ρ ≤ grad_tol`` (or ran out of iterations with
+  ``ρ ≤ 0.01 · grad_tol``) while the goals are not met, no joint motion allowed by the limits
+  reduces the error (to first order, and a second-order probe for saddles found nothing — see
+  :func:`_escape_saddles`): the error is at a (local) minimum — the arm is stretched towards, or blocked by its limits from, a target
+  it cannot reach from here. That is reported as UNREACHABLE, with ``closest_reach`` = where the
+  site ended (a single position / pose goal). Otherwise the solver stopped while a descent
+  direction still existed: STALLED (no progress), MAX_ITERATIONS or TIME_BUDGET.
+* **Restarts** (TRAC-IK style): when ``restarts > 0`` and a solve did not converge, it is re-run
+  from uniformly random in-limit configurations, until it converges, the restarts are used up or
+  the problem's ``time_budget`` is spent; the best attempt (lowest E) is kept. In a batch only the
+  stragglers restart, vectorised together.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
+from .base import BatchResult, SolverParams, SolverState
+from .evaluate import Evaluator
+
+__all__ = ["Context", "Method", "batch_solve", "finish_state", "run_single", "start_state", "step_state"]
+
+Array = NDArray[np.float64]
+
+# status codes inside the loop
+_RUN, _CONV, _MAXIT, _STALL, _UNREACH, _DIVERGED, _TIME = range(7)
+_STATUS = {
+    _CONV: Status.CONVERGED,
+    _MAXIT: Status.MAX_ITERATIONS,
+    _STALL: Status.STALLED,
+    _UNREACH: Status.UNREACHABLE,
+    _DIVERGED: Status.DIVERGED,
+    _TIME: Status.TIME_BUDGET,
+}
+_CODE = {v: k for k, v in _STATUS.items()}
+
+
+@dataclass(eq=False)
+class Context:
+    """Everything fixed during a solve: the evaluator, effective limits, free joints, parameters."""
+
+    problem: Problem
+    ev: Evaluator
+    lo: Array
+    hi: Array
+    free: NDArray[np.bool_]
+    """(nq,) False for locked entries."""
+    limited: bool
+    params: SolverParams
+    rest: Array
+    abs_progress: float = 0.0
+
+    @classmethod
+    def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
+        jac = getattr(params, "jacobian", "analytic")
+        ev = Evaluator(problem, targets, jacobian=jac, fd_eps=getattr(params, "fd_eps", 1e-6))
+        lo, hi = problem.lower, problem.upper
+        free = np.ones(problem.model.nq, dtype=bool)
+        free[list(problem.locked)] = False
+        limited = bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
+        tol = 0.01 * min(problem.tol_position, problem.tol_orientation)
+        return cls(problem, ev, lo, hi, free, limited, params, np.asarray(problem.model.rest, float), tol)
+
+
+class Method:
+    """One iterative method. Subclasses set ``key`` and implement :meth:`propose`."""
+
+    key: ClassVar[str] = ""
+    rejects: ClassVar[bool] = False
+    """True when a step that increases the error is rejected (the LM rule)."""
+
+    def init_memory(self, ctx: Context, W: dict[str, Any]) -> None:
+        """Add per-problem memory arrays (leading axis b) to a fresh work dict."""
+
+    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+        """``(dq (b, nq), damping (b,))`` for the active problems; dq must respect the limits."""
+        raise NotImplementedError
+
+    def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
+        """Update memory after the accept / reject decision (W already holds the new arrays)."""
+
+
+# -- work dicts ------------------------------------------------------------------------------------------
+
+
+def _evaluate(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array, Array, Array]:
+    e, J = ctx.ev(Q, rows)
+    ew = e * ctx.ev.sqrt_w
+    E = 0.5 * np.einsum("bi,bi->b", ew, ew)
+    return e, J, E, ctx.ev.residuals(e)
+
+
+def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | None) -> dict[str, Any]:
+    Q = np.clip(Q0, ctx.lo, ctx.hi) if ctx.limited else np.array(Q0, dtype=float)
+    e, J, E, res = _evaluate(ctx, Q, rows)
+    b = Q.shape[0]
+    W: dict[str, Any] = {
+        "q": Q,
+        "e": e,
+        "J": J,
+        "E": E,
+        "res": res,
+        "rows": rows,
+        "it": np.zeros(b, dtype=np.int64),
+        "stall": np.zeros(b, dtype=np.int64),
+        "step": np.zeros(b),
+        "lam": np.full(b, np.nan),
+        "kicks": np.zeros(b, dtype=np.int64),
+    }
+    method.init_memory(ctx, W)
+    return W
+
+
+def _take(W: dict[str, Any], keep: NDArray[np.int64]) -> dict[str, Any]:
+    return {k: (None if v is None else v[keep]) for k, v in W.items()}
+
+
+def iterate(ctx: Context, method: Method, W: dict[str, Any]) -> dict[str, Any]:
+    """One iteration for every problem in W; returns a new work dict (W is not modified)."""
+    q = W["q"]
+    dq, lam = method.propose(ctx, W)
+    bad = ~np.all(np.isfinite(dq), axis=1)
+    if bad.any():  # a degenerate Jacobian produced NaN: take no step there
+        dq = np.where(bad[:, None], 0.0, dq)
+    qn = q + dq
+    if ctx.limited:
+        qn = np.clip(qn, ctx.lo, ctx.hi)
+    e, J, E, res = _evaluate(ctx, qn, W["rows"])
+    finite = np.isfinite(E)
+    if method.rejects:
+        accepted = finite & (E <= W["E"])
+    elif getattr(ctx.params, "backtrack", False):
+        qn, e, J, E, res = _backtrack(ctx, W, dq, qn, e, J, E, res)
+        finite = np.isfinite(E)
+        accepted = finite & (E <= W["E"])
+    else:
+        accepted = finite
+    N = dict(W)
+    if accepted.all():
+        N.update(q=qn, e=e, J=J, E=E, res=res)
+        newE = E
+    else:
+        a = accepted
+        N["q"] = np.where(a[:, None], qn, q)
+        N["e"] = np.where(a[:, None], e, W["e"])
+        N["J"] = np.where(a[:, None, None], J, W["J"])
+        newE = np.where(a, E, W["E"])
+        N["E"] = newE
+        N["res"] = np.where(a[:, None], res, W["res"])
+    oldE = W["E"]
+    # progress: a relative decrease of E, or an absolute decrease of the weighted error norm
+    # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
+    progress = ((oldE - newE) > ctx.params.stall_tol * oldE) | (  # type: ignore[attr-defined]
+        np.sqrt(2 * oldE) - np.sqrt(2 * np.maximum(newE, 0.0)) > ctx.abs_progress
+    )
+    N["stall"] = np.where(progress, 0, W["stall"] + 1)
+    N["it"] = W["it"] + 1
+    N["step"] = np.sqrt(np.einsum("bi,bi->b", N["q"] - q, N["q"] - q))
+    N["lam"] = lam
+    N["diverged"] = ~finite
+    method.after(ctx, N, accepted)
+    return N
+
+
+def _backtrack(
+    ctx: Context, W: dict[str, Any], dq: Array, qn: Array, e: Array, J: Array, E: Array, res: Array
+) -> tuple[Array, Array, Array, Array, Array]:
+    """Halve steps that increased E (up to ``_HALVINGS`` times); a step that still increases it
+    is then rejected by the caller. Keeps every Jacobian method monotone, so holding an
+    unreachable target cannot make the chain oscillate."""
+    worse = ~(E <= W["E"])
+    if not worse.any():
+        return qn, e, J, E, res
+    qn, e, J, E, res = qn.copy(), e.copy(), J.copy(), E.copy(), res.copy()
+    rows = W["rows"]
+    scale = 1.0
+    for _ in range(_HALVINGS):
+        idx = np.flatnonzero(worse)
+        if idx.size == 0:
+            break
+        scale *= 0.5
+        qi = W["q"][idx] + scale * dq[idx]
+        if ctx.limited:
+            qi = np.clip(qi, ctx.lo, ctx.hi)
+        ei, Ji, Ei, ri = _evaluate(ctx, qi, None if rows is None else rows[idx])
+        qn[idx], e[idx], J[idx], E[idx], res[idx] = qi, ei, Ji, Ei, ri
+        worse[idx] = ~(Ei <= W["E"][idx])
+    return qn, e, J, E, res
+
+
+_HALVINGS = 6
+
+
+def _stationary(ctx: Context, W: dict[str, Any], grad_tol: float) -> NDArray[np.bool_]:
+    return _gradient_ratio(ctx, W) <= grad_tol
+
+
+def _gradient_ratio(ctx: Context, W: dict[str, Any]) -> Array:
+    """ρ = |P(J̃ᵀẽ)| / (‖J̃‖_F |ẽ|) per problem (0 when the error is 0)."""
+    sw = ctx.ev.sqrt_w
+    ew = W["e"] * sw
+    Jw = W["J"] * sw[:, None]
+    g = np.einsum("bmn,bm->bn", Jw, ew)
+    q = W["q"]
+    out = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0)) | ~ctx.free
+    g = np.where(out, 0.0, g)
+    gn = np.sqrt(np.einsum("bn,bn->b", g, g))
+    scale = np.sqrt(np.einsum("bmn,bmn->b", Jw, Jw)) * np.sqrt(np.einsum("bm,bm->b", ew, ew))
+    return gn / np.maximum(scale, 1e-300)
+
+
+def _escape_saddles(ctx: Context, W: dict[str, Any], cand: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Probe apparent minima for a second-order way out; returns which problems escaped.
+
+    A stationary point of E with e ≠ 0 may be a saddle rather than a minimum — the classic case
+    is a stretched arm whose target lies inside the workspace: J has lost rank, Jᵀe = 0, yet
+    bending the elbow helps. For each candidate, E is evaluated at ``q ± δ v`` (δ = ``probe_step``,
+    v the right singular vector of the smallest singular value, null space included); if one
+    lowers E by more than a relative 1e-4 the problem moves there and continues (at most
+    ``max_kicks`` times per solve). Only a stationary point that survives the probe is reported
+    UNREACHABLE.
+    """
+    c = np.flatnonzero(cand & (W["kicks"] < _MAX_KICKS))
+    escaped = np.zeros(cand.shape[0], dtype=bool)
+    if c.size == 0:
+        return escaped
+    sw = ctx.ev.sqrt_w
+    Jw = W["J"][c] * sw[:, None] * ctx.free
+    _, _, Vt = np.linalg.svd(Jw, full_matrices=True)
+    v = Vt[:, -1, :] * _PROBE
+    q = W["q"][c]
+    Qp = np.concatenate([q + v, q - v])
+    if ctx.limited:
+        Qp = np.clip(Qp, ctx.lo, ctx.hi)
+    rows = W["rows"]
+    r2 = None if rows is None else np.concatenate([rows[c], rows[c]])
+    e, J, E, res = _evaluate(ctx, Qp, r2)
+    k = c.size
+    pick = np.where(E[:k] <= E[k:], np.arange(k), np.arange(k) + k)
+    Eb = E[pick]
+    ok = Eb < W["E"][c] * (1.0 - 1e-4)
+    if not ok.any():
+        W["kicks"] = W["kicks"].copy()
+        W["kicks"][c] = _MAX_KICKS  # a genuine minimum: do not probe again
+        return escaped
+    sel, pk = c[ok], pick[ok]
+    for key, val in (("q", Qp), ("e", e), ("J", J), ("E", E), ("res", res)):
+        arr = W[key].copy()
+        arr[sel] = val[pk]
+        W[key] = arr
+    W["stall"] = W["stall"].copy()
+    W["stall"][sel] = 0
+    W["kicks"] = W["kicks"].copy()
+    W["kicks"][sel] += 1
+    escaped[sel] = True
+    return escaped
+
+
+_MAX_KICKS = 3
+_PROBE = 0.05
+
+
+def check(
+    ctx: Context, W: dict[str, Any], max_iterations: int, out_of_time: bool
+) -> tuple[NDArray[np.int64], dict[str, Any]]:
+    """Status code per problem (_RUN to continue, else the verdict) and the work dict, which a
+    saddle escape (see :func:`_escape_saddles`) may have changed."""
+    p = ctx.params
+    conv = ctx.ev.converged(W["res"])
+    if W["q"].shape[1] == 0 or not ctx.free.any():  # nothing can move
+        return np.where(conv, _CONV, _UNREACH), W
+    code = np.where(conv, _CONV, _RUN)
+    patience = p.stall_patience  # type: ignore[attr-defined]
+    stop = ~conv & ((W["stall"] >= patience) | (W["it"] >= max_iterations))
+    if out_of_time:
+        stop = ~conv
+    div = W.get("diverged")
+    if stop.any() or (div is not None and div.any()):
+        rho = _gradient_ratio(ctx, W)
+        gt = p.grad_tol  # type: ignore[attr-defined]
+        stat = stop & (rho <= np.where(W["stall"] >= patience, gt, 1e-2 * gt))
+        if stat.any() and not out_of_time:
+            W = dict(W)
+            esc = _escape_saddles(ctx, W, stat & (W["it"] < max_iterations))
+            if esc.any():
+                stop &= ~esc
+                stat &= ~esc
+        other = np.where(W["stall"] >= patience, _STALL, _TIME if out_of_time else _MAXIT)
+        code = np.where(stop, np.where(stat, _UNREACH, other), code)
+        if div is not None:
+            code = np.where(div & ~conv, _DIVERGED, code)
+    return code, W
+
+
+# -- running ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Out:
+    q: Array
+    e: Array
+    J: Array
+    E: Array
+    res: Array
+    it: NDArray[np.int64]
+    code: NDArray[np.int64]
+
+
+def _run(
+    ctx: Context,
+    method: Method,
+    Q0: Array,
+    rows: NDArray[np.int64] | None,
+    max_iterations: int,
+    deadline: float | None,
+    tracer: list | None = None,
+) -> _Out:
+    """Iterate a batch until every problem has a verdict; converged problems leave the batch."""
+    B, n = Q0.shape
+    W = _init(ctx, method, Q0, rows)
+    out = _Out(
+        q=np.empty((B, n)),
+        e=np.empty((B, ctx.ev.m)),
+        J=np.empty((B, ctx.ev.m, n)),
+        E=np.empty(B),
+        res=np.empty((B, W["res"].shape[1])),
+        it=np.zeros(B, dtype=np.int64),
+        code=np.zeros(B, dtype=np.int64),
+    )
+    idx = np.arange(B)
+    while True:
+        late = deadline is not None and time.perf_counter() > deadline
+        code, W = check(ctx, W, max_iterations, late)
+        if tracer is not None:
+            tracer.append(W)
+        fin = code != _RUN
+        if fin.any():
+            f = np.flatnonzero(fin)
+            dst = idx[f]
+            out.q[dst], out.e[dst], out.J[dst] = W["q"][f], W["e"][f], W["J"][f]
+            out.E[dst], out.res[dst], out.it[dst], out.code[dst] = W["E"][f], W["res"][f], W["it"][f], code[f]
+            if fin.all():
+                return out
+            keep = np.flatnonzero(~fin)
+            W = _take(W, keep)
+            idx = idx[keep]
+        W = iterate(ctx, method, W)
+
+
+def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.random.Generator:
+    return rng if rng is not None else np.random.default_rng(getattr(params, "seed", 0))
+
+
+def _random_q(ctx: Context, rng: np.random.Generator, size: int) -> Array:
+    model = ctx.problem.model
+    Q = model.random_q(rng, size)
+    Q = np.clip(Q, ctx.lo, ctx.hi)
+    # locked entries keep the start value of the first attempt (filled in by the caller)
+    return Q
+
+
+def run_single(
+    problem: Problem,
+    method: Method,
+    q0: Array,
+    params: SolverParams,
+    *,
+    trace: bool = False,
+    rng: np.random.Generator | None = None,
+) -> SolveResult:
+    """Solve one problem (a batch of one), with restarts and an optional trace."""
+    t0 = time.perf_counter()
+    q0 = problem.model.check_q(q0, "q0")
+    if q0.ndim != 1:
+        from ..errors import ShapeError
+
+        raise ShapeError(f"q0 must have shape ({problem.model.nq},), got {q0.shape}; use solve_batch")
+    ctx = Context.make(problem, params)
+    deadline = None if problem.time_budget is None else t0 + problem.time_budget
+    tracer: list | None = [] if trace else None
+    best = _run(ctx, method, q0[None].copy(), None, problem.max_iterations, deadline, tracer)
+    total_it = int(best.it[0])
+    restarts = int(getattr(params, "restarts", 0))
+    used = 0
+    if restarts and best.code[0] != _CONV:
+        g = _restart_rng(params, rng)
+        while used < restarts and (deadline is None or time.perf_counter() < deadline):
+            used += 1
+            Q = _random_q(ctx, g, 1)
+            Q[0, ~ctx.free] = q0[~ctx.free]
+            o = _run(ctx, method, Q, None, problem.max_iterations, deadline, None)
+            total_it += int(o.it[0])
+            if o.code[0] == _CONV or o.E[0] < best.E[0]:
+                best = o
+            if best.code[0] == _CONV:
+                break
+    tr = _trace(ctx, tracer) if tracer is not None else None
+    msg = f"{used} random restart(s)" if used else ""
+    return make_result(
+        ctx, best.q[0], best.e[0], best.res[0], _STATUS[int(best.code[0])], total_it,
+        time.perf_counter() - t0, method.key, tr, msg,
+    )  # fmt: skip
+
+
+def _trace(ctx: Context, Ws: list[dict[str, Any]]) -> Trace:
+    """Follow the single problem of a traced run through its work dicts (it never leaves early:
+    a batch of one keeps index 0 until it stops)."""
+    sw = ctx.ev.sqrt_w
+    err = np.array([float(W["res"][0].sum()) for W in Ws])
+    q = np.array([W["q"][0] for W in Ws])
+    step = np.array([float(W["step"][0]) for W in Ws])
+    lam = np.array([float(W["lam"][0]) for W in Ws])
+    sv = [np.linalg.svd(W["J"][0] * sw[:, None], compute_uv=False) for W in Ws]
+    return Trace(error=err, q=q, step=step, damping=lam, singular_values=np.array(sv))
+
+
+def goal_reports(problem: Problem, res: Array) -> tuple[GoalReport, ...]:
+    """Per-goal reports from residuals (2G,)."""
+    out = []
+    for i, g in enumerate(problem.goals):
+        pr, orr = float(res[2 * i]), float(res[2 * i + 1])
+        out.append(
+            GoalReport(
+                name=g.label,
+                kind=g.kind,
+                priority=g.priority,
+                met=pr <= problem.tol_position and orr <= problem.tol_orientation,
+                position_residual=pr,
+                orientation_residual=orr,
+                hard=g.hard,
+            )
+        )
+    return tuple(out)
+
+
+def make_result(
+    ctx: Context,
+    q: Array,
+    e: Array,
+    res: Array,
+    status: Status,
+    iterations: int,
+    wall: float,
+    solver: str,
+    trace: Trace | None = None,
+    message: str = "",
+    closest: Array | None = None,
+) -> SolveResult:
+    """Assemble a :class:`SolveResult` (copies q; computes active limits and goal reports)."""
+    problem = ctx.problem
+    q = np.array(q, dtype=float)
+    pos = res[0::2]
+    ori = res[1::2]
+    if problem.use_limits:
+        active = (q <= ctx.lo + 1e-9) | (q >= ctx.hi - 1e-9)
+    else:
+        active = np.zeros(q.shape[0], dtype=bool)
+    if closest is None and status is Status.UNREACHABLE and ctx.ev.single is not None:
+        if ctx.ev.kind in (GoalKind.POSITION, GoalKind.POSE):
+            tgt = ctx.ev._target(None, 1)[0] if ctx.ev.targets is None else None
+            if tgt is not None:
+                p_t = tgt if ctx.ev.kind is GoalKind.POSITION else tgt[:3, 3]
+                closest = p_t - e[:3]
+    if not message:
+        message = _MESSAGES[status]
+    return SolveResult(
+        q=q,
+        status=status,
+        position_error=float(pos.max()) if pos.size else 0.0,
+        orientation_error=float(ori.max()) if ori.size else 0.0,
+        iterations=int(iterations),
+        wall_time=float(wall),
+        active_limits=active,
+        goals=goal_reports(problem, res),
+        trace=trace,
+        solver=solver,
+        message=message,
+        closest_reach=closest,
+    )
+
+
+_MESSAGES = {
+    Status.CONVERGED: "every goal within tolerance",
+    Status.MAX_ITERATIONS: "iteration budget spent while the error was still decreasing",
+    Status.STALLED: "no progress although a descent direction exists (try more damping or restarts)",
+    Status.UNREACHABLE: "error at a minimum above tolerance: target out of reach (closest reach reported)",
+    Status.DIVERGED: "the error became non-finite",
+    Status.TIME_BUDGET: "time budget spent",
+}
+
+
+# -- stepping ---------------------------------------------------------------------------------------------
+
+
+def start_state(problem: Problem, method: Method, q0: Array, params: SolverParams) -> SolverState:
+    """The state before the first iteration (q0 clipped into the limits; its error evaluated)."""
+    q0 = problem.model.check_q(q0, "q0")
+    ctx = Context.make(problem, params)
+    W = _init(ctx, method, q0[None].copy(), None)
+    code, W = check(ctx, W, problem.max_iterations, False)
+    return _to_state(method, W, code)
+
+
+_STATE_KEYS = ("q", "e", "J", "E", "res", "rows", "it", "stall", "step", "lam", "kicks")
+
+
+def _to_state(method: Method, W: dict[str, Any], code: NDArray[np.int64]) -> SolverState:
+    mem = {k: (v[0] if isinstance(v, np.ndarray) else v) for k, v in W.items() if k not in _STATE_KEYS}
+    mem["stall"] = int(W["stall"][0])
+    mem["kicks"] = int(W["kicks"][0])
+    mem["E"] = float(W["E"][0])
+    mem["res"] = W["res"][0].copy()
+    q = W["q"][0].copy()
+    q.flags.writeable = False
+    c = int(code[0])
+    return SolverState(
+        q=q,
+        iteration=int(W["it"][0]),
+        damping=float(W["lam"][0]),
+        error=float(W["res"][0].sum()),
+        step_norm=float(W["step"][0]),
+        solver=method.key,
+        status=None if c == _RUN else _STATUS[c],
+        memory=mem,
+        e=W["e"][0].copy(),
+        J=W["J"][0].copy(),
+    )
+
+
+def _from_state(state: SolverState) -> dict[str, Any]:
+    mem = dict(state.memory)
+    W: dict[str, Any] = {
+        "q": np.array(state.q, dtype=float)[None],
+        "e": np.array(state.e)[None],
+        "J": np.array(state.J)[None],
+        "E": np.array([mem.pop("E")]),
+        "res": np.array(mem.pop("res"))[None],
+        "rows": None,
+        "it": np.array([state.iteration], dtype=np.int64),
+        "stall": np.array([mem.pop("stall")], dtype=np.int64),
+        "kicks": np.array([mem.pop("kicks")], dtype=np.int64),
+        "step": np.array([state.step_norm]),
+        "lam": np.array([state.damping]),
+    }
+    for k, v in mem.items():
+        W[k] = np.array([v])
+    return W
+
+
+def step_state(problem: Problem, method: Method, state: SolverState, params: SolverParams) -> SolverState:
+    """One iteration from ``state`` (a finished state is returned unchanged)."""
+    if state.done:
+        return state
+    if state.e is None or state.J is None:
+        return start_state(problem, method, state.q, params)
+    ctx = Context.make(problem, params)
+    W = iterate(ctx, method, _from_state(state))
+    code, W = check(ctx, W, problem.max_iterations, False)
+    return _to_state(method, W, code)
+
+
+def finish_state(problem: Problem, method: Method, state: SolverState, params: SolverParams) -> SolveResult:
+    """A :class:`SolveResult` for the configuration a (possibly unfinished) state holds."""
+    ctx = Context.make(problem, params)
+    e = state.e if state.e is not None else ctx.ev.error(np.asarray(state.q)[None])[0]
+    res = ctx.ev.residuals(e[None])[0]
+    status = state.status
+    if status is None:
+        W = _from_state(state) if state.J is not None else None
+        if ctx.ev.converged(res[None])[0]:
+            status = Status.CONVERGED
+        elif W is not None and _stationary(ctx, W, params.grad_tol)[0]:  # type: ignore[attr-defined]
+            status = Status.UNREACHABLE
+        else:
+            status = Status.MAX_ITERATIONS
+    return make_result(ctx, state.q, e, res, status, state.iteration, 0.0, method.key)
+
+
+# -- batches ---------------------------------------------------------------------------------------------
+
+
+def batch_solve(
+    problem: Problem,
+    method: Method,
+    Q0: Array,
+    targets: Array | None,
+    params: SolverParams,
+    rng: np.random.Generator | None = None,
+) -> BatchResult:
+    """B problems at once (vectorised over B; converged ones leave the working set each iteration)."""
+    t0 = time.perf_counter()
+    Q0 = problem.model.check_q(Q0, "Q0")
+    if Q0.ndim != 2:
+        from ..errors import ShapeError
+
+        raise ShapeError(f"Q0 must have shape (B, {problem.model.nq}), got {Q0.shape}")
+    B = Q0.shape[0]
+    ctx = Context.make(problem, params, targets)
+    if ctx.ev.targets is not None and ctx.ev.targets.shape[0] != B:
+        from ..errors import ShapeError
+
+        raise ShapeError(f"targets has {ctx.ev.targets.shape[0]} entries but Q0 has {B}")
+    rows = np.arange(B) if ctx.ev.targets is not None else None
+    deadline = None if problem.time_budget is None else t0 + problem.time_budget
+    o = _run(ctx, method, np.array(Q0, dtype=float), rows, problem.max_iterations, deadline)
+    its = o.it.copy()
+    restarts = int(getattr(params, "restarts", 0))
+    used = np.zeros(B, dtype=np.int64)
+    if restarts:
+        g = _restart_rng(params, rng)
+        for _ in range(restarts):
+            todo = np.flatnonzero(o.code != _CONV)
+            if todo.size == 0 or (deadline is not None and time.perf_counter() > deadline):
+                break
+            Q = _random_q(ctx, g, todo.size)
+            Q[:, ~ctx.free] = Q0[todo][:, ~ctx.free]
+            r = _run(ctx, method, Q, None if rows is None else rows[todo], problem.max_iterations, deadline)
+            used[todo] += 1
+            its[todo] += r.it
+            better = (r.code == _CONV) | (r.E < o.E[todo])
+            t = todo[better]
+            o.q[t], o.e[t], o.res[t], o.E[t], o.code[t] = (
+                r.q[better],
+                r.e[better],
+                r.res[better],
+                r.E[better],
+                r.code[better],
+            )
+    status = np.empty(B, dtype=object)
+    for c, s in _STATUS.items():
+        status[o.code == c] = s
+    pos = o.res[:, 0::2].max(axis=1)
+    ori = o.res[:, 1::2].max(axis=1)
+    return BatchResult(
+        q=o.q,
+        status=status,
+        position_error=pos,
+        orientation_error=ori,
+        iterations=its,
+        within_limits=problem.model.within_limits(o.q),
+        wall_time=time.perf_counter() - t0,
+        solver=method.key,
+        restarts=used if restarts else None,
+    )

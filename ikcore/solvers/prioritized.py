@@ -1,0 +1,1143 @@
+"""Several goals at once: strict task priorities, weighted blending, limits and a posture prior.
+
+The multi-goal solver of ikcore. It takes the same :class:`~ikcore.problem.Problem` as every other
+solver and returns the same :class:`~ikcore.problem.SolveResult`, with a per-goal report that says
+which goals were met, the residual of each, the priority level it was pursued at and — for the
+viewer's "why did it not reach" panel — a reason when it was not met.
+
+Levels
+------
+Goals are grouped into *levels*. Hard goals (foot plants, loop closures) always form level 0 on
+their own. In ``mode="priority"`` the soft goals follow, one level per distinct ``priority`` value
+(smaller value = higher priority); in ``mode="weighted"`` all soft goals share one level and are
+blended by their weights only. Within a level, a goal of weight w contributes the rows
+``√w e`` and ``√w J`` (so the level minimises ``Σ w_g |e_g − J_g dq|²``).
+
+One iteration (recursive null-space projection, Siciliano & Slotine 1991; Baerlocher & Boulic 2004)
+---------------------------------------------------------------------------------------------------
+With ``n`` free joint entries, ``P_{-1} = I`` (n × n) and ``dq = 0``, for each level k (rows e_k,
+Jacobian J_k)::
+
+    J̃_k   = J_k P_{k−1}                                   (the part level k can still move)
+    dq    ← dq + J̃_kᵀ (J̃_k J̃_kᵀ + λ_k² I)⁻¹ (e_k − J_k dq)    (damped pseudo-inverse, per level)
+    P_k   = P_{k−1} − V_r V_rᵀ                            (V_r: right singular vectors of J̃_k
+                                                           with σ > sv_tol; P_k stays an exact
+                                                           orthogonal projector)
+
+and finally the posture task ``dq ← dq + P_last z`` with
+``z = min(rest_weight, 1)·(q_rest − q) + reference_weight·(q_ref − q) − limit_avoidance·∇H``,
+the lowest level of all (it cannot disturb any goal to first order: ``J_k P_last = 0``).
+``∇H`` is the gradient of Liégeois' limit-distance criterion
+``H(q) = ½ Σ_j ((q_j − m_j)/h_j)²`` (m_j the middle of joint j's range, h_j its half width).
+Because every lower-level step lies in the null space of the higher levels' Jacobians,
+``J_k dq`` is exactly what level k alone asked for: a lower-priority goal never degrades a
+higher one to first order, and the next iteration removes the second-order drift.
+
+Joint limits (unilateral constraints) — the clamping loop
+---------------------------------------------------------
+The step is solved for the joints that are free; a joint whose ``q + dq`` would leave
+``[lower, upper]`` is clamped onto its limit (its motion moves to the right-hand side,
+``e_k − J_k dq_clamped``) and the step is solved again without it, until no free joint violates
+(at most n passes; an active-set method in the spirit of Baerlocher & Boulic). Iterates never leave
+the limits. ``Problem.locked`` joints never move.
+
+Damping, acceptance and settling (why contradictory goals never oscillate)
+--------------------------------------------------------------------------
+Each level has its own damping λ_k (units of the Jacobian: m or rad per unit q). A trial step is
+accepted when it is *lexicographically* no worse: walking the levels from the top, the first level
+whose weighted squared error ``E_k = Σ w_g |e_g|²`` changed by more than its slack decides (better:
+accept, worse: reject). On rejection the damping of that level and every lower one is multiplied by
+4 (the higher levels keep theirs, so a planted foot is still corrected at full strength); on
+acceptance all are divided by 2 (down to ``min_damping``). The merit therefore never increases, so
+the iterates settle — with the joint change per iteration going to 0 — instead of oscillating, at a
+compromise of the same-level goals in proportion to their weights (for two goals pulled apart
+along a line, ``w_a r_a = w_b r_b``). A solve stops
+
+* CONVERGED — every goal within the problem's tolerances, hard goals also within
+  ``constraint_tol`` (1e-6 m / rad by default), and the posture step below ``null_space_tol``;
+* STALLED / UNREACHABLE — the iterates settled (step below ``step_tol``, or damping above
+  ``max_damping``) with goals unmet; UNREACHABLE when every unmet goal is at a stationary point of
+  its own error (beyond reach), STALLED when some goal is held back by a higher-priority goal, by
+  the same-level compromise or by joint limits;
+* MAX_ITERATIONS / TIME_BUDGET — out of budget.
+
+Shapes: ``q`` (nq,); errors (m,) stacked in the order of ``problem.goals``; Jacobians (m, nq).
+Units: metres for position rows, radians for orientation rows.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InputError, ShapeError
+from ..kinematics import (
+    Kinematics,
+    center_of_mass,
+    com_jacobian,
+    forward_kinematics,
+    site_jacobians,
+    site_transforms,
+)
+from ..model import Model
+from ..problem import Goal, GoalKind, GoalReport, Problem, SolveResult, Status, Trace
+from .base import SolverInfo, SolverParams, SolverState, param
+from .evaluate import fast_log_so3
+
+__all__ = [
+    "GoalStack",
+    "LevelInfo",
+    "PrioritizedParams",
+    "PrioritizedState",
+    "WeightedParams",
+    "build_levels",
+    "finish",
+    "level_info",
+    "prioritized_direction",
+    "solve",
+    "solver_infos",
+    "start",
+    "step",
+]
+
+Array = NDArray[np.float64]
+
+_AXES = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,), "xz": (0, 2)}
+_MODES = ("priority", "weighted")
+#: A level's error may wander within _BAND × its tolerance while lower levels are pursued (the next
+#: iteration's Newton correction removes that second-order drift; results are polished to the
+#: tolerance / constraint_tol before CONVERGED is reported) ...
+_BAND = 10.0
+#: ... and a level that its linear model says can be met may drift up to _CAP × _BAND × tolerance.
+_CAP = 10.0
+
+
+# ------------------------------------------------------------------------------------------------
+# parameters
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PrioritizedParams(SolverParams):
+    """Settings of the multi-goal solver (registry key ``"prioritized"``); defaults suit the humanoid.
+
+    ``mode="priority"`` honours ``Goal.priority`` strictly; ``"weighted"`` blends all soft goals
+    by weight (hard goals still come first). See the module docstring for the maths.
+    """
+
+    mode: str = param("priority", choices=_MODES, help="strict priority levels, or one weighted level")
+    damping: float = param(1e-2, min=1e-9, max=10.0, log=True, help="initial λ of every level (m or rad)")
+    min_damping: float = param(1e-6, min=1e-12, max=10.0, log=True, help="damping floor λ_min (m or rad)")
+    max_damping: float = param(
+        1e4, min=1e-3, max=1e8, log=True, help="λ above which a level counts as settled (m or rad)"
+    )
+    sv_tol: float = param(
+        1e-6, min=1e-12, max=0.1, log=True, help="σ below which a direction stays free for lower levels"
+    )
+    max_step: float = param(0.5, min=1e-6, max=10.0, help="largest |dq|_∞ per iteration (rad / m)")
+    step_tol: float = param(
+        1e-10, min=1e-15, max=1e-2, log=True, help="settled when |dq|_∞ is below (rad / m)"
+    )
+    constraint_tol: float = param(
+        1e-7, min=1e-12, max=1e-2, log=True, help="hard goals are polished to this residual (m / rad)"
+    )
+    reuse_jacobian: float = param(
+        0.0, min=0.0, max=1.0, help="after an accepted step with |dq|_∞ below this, reuse J once (0 = never)"
+    )
+    stall_patience: int = param(
+        10, min=1, max=1000, integer=True, help="settled after this many iterations without progress"
+    )
+    null_space_tol: float = param(
+        1e-4, min=1e-12, max=1.0, log=True, help="with a posture term: stop once its step is below (rad / m)"
+    )
+    limit_avoidance: float = param(
+        0.0, min=0.0, max=1.0, help="gain of the null-space joint-limit avoidance gradient (0 = off)"
+    )
+    reference_weight: float = param(
+        0.0,
+        min=0.0,
+        max=1.0,
+        help="null-space pull towards the reference pose (previous frame), per iteration",
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.min_damping > self.max_damping:
+            raise InputError(
+                f"{type(self).__name__}.min_damping={self.min_damping} exceeds max_damping={self.max_damping}"
+            )
+
+
+@dataclass(frozen=True)
+class WeightedParams(PrioritizedParams):
+    """The same solver blending every soft goal by weight (registry key ``"weighted"``)."""
+
+    mode: str = param("weighted", choices=_MODES, help="strict priority levels, or one weighted level")
+
+
+# ------------------------------------------------------------------------------------------------
+# goal evaluation: all goals' errors and Jacobians in one pass
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _GoalSlot:
+    goal: Goal
+    rows: slice
+    site: int  # slot in the evaluated-site list (−1 for COM)
+    other: int  # loop: slot of site b (−1 otherwise)
+    rot: int  # index into the batched orientation errors (−1 if none)
+
+
+class GoalStack:
+    """Errors and Jacobians of a list of goals, evaluated in one pass (few numpy calls).
+
+    Same conventions and numbers as :func:`ikcore.problem.stack_goals` (tested to agree), but
+    stacked: goal g occupies rows ``slots[g].rows`` of ``e`` (..., m) and ``J`` (..., m, nq).
+    The stack depends only on the goals' *structure* (kind, sites, axes); targets come from the
+    ``targets`` argument — one array per goal, optionally with the batch shape of q (the spline
+    optimiser gives every sample its own target), or what :meth:`prepare` made of them —
+    defaulting to the goals' own targets. Goals of a kind are handled together: one gather per
+    kind, not one Python step per goal.
+    """
+
+    def __init__(self, model: Model, goals: Sequence[Goal]) -> None:
+        self.model = model
+        self.goals = tuple(goals)
+        names: list[str] = []
+        for g in self.goals:
+            for s in (g.site, g.other_site):
+                if s is not None and s not in names:
+                    model.site_index(s)
+                    names.append(s)
+        self.site_ids = np.array([model.site_index(n) for n in names], dtype=np.int64)
+        slot = {n: i for i, n in enumerate(names)}
+        slots, r, nrot = [], 0, 0
+        for g in self.goals:
+            has_rot = g.has_orientation
+            slots.append(
+                _GoalSlot(
+                    g,
+                    slice(r, r + g.rows),
+                    slot[g.site] if g.site is not None else -1,
+                    slot[g.other_site] if g.other_site is not None else -1,
+                    nrot if has_rot else -1,
+                )
+            )
+            r += g.rows
+            nrot += int(has_rot)
+        self.slots = tuple(slots)
+        self.m = r
+        self.nrot = nrot
+        self.has_com = any(g.kind is GoalKind.COM for g in self.goals)
+
+        def rows3(s: _GoalSlot, first: bool) -> NDArray[np.int64]:
+            a = s.rows.start if first else s.rows.stop - 3
+            return np.arange(a, a + 3)
+
+        def ints(xs: list) -> NDArray[np.int64]:
+            return np.array(xs, dtype=np.int64).reshape(-1)
+
+        P = [i for i, s in enumerate(slots) if s.goal.kind in (GoalKind.POSITION, GoalKind.POSE)]
+        Rg = [i for i, s in enumerate(slots) if s.goal.kind in (GoalKind.ORIENTATION, GoalKind.POSE)]
+        Lp = [i for i, s in enumerate(slots) if s.goal.kind is GoalKind.LOOP]
+        Lr = [i for i in Lp if slots[i].goal.loop_pose]
+        self._p_goals, self._rg_goals = P, Rg
+        self._p_site = ints([slots[i].site for i in P])
+        self._p_rows = ints([rows3(slots[i], True) for i in P])
+        self._rg_site = ints([slots[i].site for i in Rg])
+        self._rg_rows = ints([rows3(slots[i], False) for i in Rg])
+        self._l_a = ints([slots[i].site for i in Lp])
+        self._l_b = ints([slots[i].other for i in Lp])
+        self._l_rows = ints([rows3(slots[i], True) for i in Lp])
+        self._lr_a = ints([slots[i].site for i in Lr])
+        self._lr_b = ints([slots[i].other for i in Lr])
+        self._lr_rows = ints([rows3(slots[i], False) for i in Lr])
+        self._com = [
+            (i, s.rows, list(_AXES[s.goal.axes])) for i, s in enumerate(slots) if s.goal.kind is GoalKind.COM
+        ]
+        G = len(self.goals)
+        # residual_matrix: (e*e) @ R gives squared [position residuals | orientation residuals]
+        R = np.zeros((r, 2 * G))
+        for i, s in enumerate(self.slots):
+            g = s.goal
+            a, b = s.rows.start, s.rows.stop
+            if g.kind is GoalKind.ORIENTATION:
+                R[a:b, G + i] = 1.0
+            elif g.rows == 6:
+                R[a : a + 3, i] = 1.0
+                R[a + 3 : b, G + i] = 1.0
+            else:
+                R[a:b, i] = 1.0
+        self.residual_matrix = R
+
+    def targets_of(self, goals: Sequence[Goal]) -> list[Array]:
+        """The targets of ``goals`` (same structure as this stack's goals)."""
+        return [g.target for g in goals]
+
+    def prepare(self, targets: Sequence[Array] | None = None) -> tuple:
+        """Targets stacked per kind (do it once per solve; :meth:`errors` accepts the result)."""
+        tg = self.targets_of(self.goals) if targets is None else list(targets)
+        tp = (
+            np.stack([tg[i][..., :3, 3] if tg[i].shape[-2:] == (4, 4) else tg[i] for i in self._p_goals], -2)
+            if self._p_goals
+            else None
+        )
+        tr = np.stack([tg[i][..., :3, :3] for i in self._rg_goals], -3) if self._rg_goals else None
+        tc = [tg[i] for i, _, _ in self._com]
+        return ("prepared", tp, tr, tc)
+
+    def errors(
+        self, q: ArrayLike, targets: Sequence[Array] | tuple | None = None
+    ) -> tuple[Array, Kinematics]:
+        """``(e, kin)``: stacked errors (..., m) at q (nq,) or (B, nq), and the kinematics (for
+        :meth:`jacobian`)."""
+        model = self.model
+        prep = targets if isinstance(targets, tuple) and targets and targets[0] == "prepared" else None
+        if prep is None:
+            prep = self.prepare(targets)  # type: ignore[arg-type]
+        _, tp, tr, tc = prep
+        kin = forward_kinematics(model, q)
+        batch = kin.batch_shape
+        e = np.empty((*batch, self.m))
+        if self.site_ids.size:
+            T = site_transforms(model, kin, self.site_ids)
+            pos = T[..., :3, 3]
+            if tp is not None:
+                e[..., self._p_rows] = (tp - pos[..., self._p_site, :]).reshape(*batch, -1)
+            if self._l_a.size:
+                d = pos[..., self._l_b, :] - pos[..., self._l_a, :]
+                e[..., self._l_rows] = d.reshape(*batch, -1)
+            if self.nrot:
+                Rt, Rc = [], []
+                if tr is not None:
+                    Rt.append(np.broadcast_to(tr, (*batch, *tr.shape[-3:])))
+                    Rc.append(T[..., self._rg_site, :3, :3])
+                if self._lr_a.size:
+                    Rt.append(T[..., self._lr_b, :3, :3])
+                    Rc.append(T[..., self._lr_a, :3, :3])
+                A = np.concatenate(Rt, axis=-3) if len(Rt) > 1 else Rt[0]
+                Bc = np.concatenate(Rc, axis=-3) if len(Rc) > 1 else Rc[0]
+                er = fast_log_so3((A @ np.swapaxes(Bc, -1, -2)).reshape(-1, 3, 3)).reshape(*batch, -1)
+                n_g = 3 * len(self._rg_goals)
+                if n_g:
+                    e[..., self._rg_rows] = er[..., :n_g]
+                if self._lr_a.size:
+                    e[..., self._lr_rows] = er[..., n_g:]
+        if self._com:
+            c = center_of_mass(model, kin)
+            for (_, rows, ax), t in zip(self._com, tc, strict=True):
+                e[..., rows] = (t - c)[..., ax]
+        return e, kin
+
+    def jacobian(self, kin: Kinematics) -> Array:
+        """Stacked Jacobian (..., m, nq) at the kinematics returned by :meth:`errors`."""
+        model = self.model
+        batch = kin.batch_shape
+        nq = model.nq
+        J = np.empty((*batch, self.m, nq))
+        if self.site_ids.size:
+            Js = site_jacobians(model, kin, self.site_ids)  # (..., S, 6, nq)
+            if self._p_site.size:
+                J[..., self._p_rows, :] = Js[..., self._p_site, :3, :].reshape(*batch, -1, nq)
+            if self._rg_site.size:
+                J[..., self._rg_rows, :] = Js[..., self._rg_site, 3:, :].reshape(*batch, -1, nq)
+            if self._l_a.size:
+                d = Js[..., self._l_a, :3, :] - Js[..., self._l_b, :3, :]
+                J[..., self._l_rows, :] = d.reshape(*batch, -1, nq)
+            if self._lr_a.size:
+                d = Js[..., self._lr_a, 3:, :] - Js[..., self._lr_b, 3:, :]
+                J[..., self._lr_rows, :] = d.reshape(*batch, -1, nq)
+        if self._com:
+            Jc = com_jacobian(model, kin)
+            for _, rows, ax in self._com:
+                J[..., rows, :] = Jc[..., ax, :]
+        return J
+
+    def evaluate(self, q: ArrayLike, targets: Sequence[Array] | None = None) -> tuple[Array, Array]:
+        """``(e, J)``: stacked errors (..., m) and Jacobians (..., m, nq) at q (nq,) or (B, nq)."""
+        e, kin = self.errors(q, targets)
+        return e, self.jacobian(kin)
+
+    def residuals(self, e: Array) -> tuple[Array, Array]:
+        """Per-goal (position residual norms (m), orientation residual norms (rad)), each (..., G)."""
+        r = np.sqrt((e * e) @ self.residual_matrix)
+        G = len(self.slots)
+        return r[..., :G], r[..., G:]
+
+
+# ------------------------------------------------------------------------------------------------
+# levels
+# ------------------------------------------------------------------------------------------------
+def build_levels(problem: Problem, mode: str = "priority") -> list[list[int]]:
+    """Goal indices per level, highest first: hard goals first, then by priority (``"priority"``)
+    or all soft goals in one level (``"weighted"``). Empty levels are dropped."""
+    if mode not in _MODES:
+        raise InputError(f"mode {mode!r} invalid; valid: {', '.join(_MODES)}")
+    goals = problem.goals
+    hard = [i for i, g in enumerate(goals) if g.hard]
+    soft = [i for i, g in enumerate(goals) if not g.hard]
+    levels: list[list[int]] = [hard] if hard else []
+    if mode == "weighted":
+        if soft:
+            levels.append(soft)
+    else:
+        for p in sorted({int(goals[i].priority) for i in soft}):
+            levels.append([i for i in soft if int(goals[i].priority) == p])
+    return levels
+
+
+@dataclass(frozen=True, eq=False)
+class _Context:
+    """What a solve of one problem *structure* needs (cached: frames differ only by targets)."""
+
+    model: Model
+    stack: GoalStack
+    groups: tuple[tuple[int, ...], ...]
+    goal_level: NDArray[np.int64]  # (G,) level of each goal
+    perm: NDArray[np.int64]  # (m,) stacked rows reordered level by level
+    sw: Array  # (m,) √weight of the reordered rows
+    bounds: tuple[tuple[int, int], ...]  # per level: [a, b) in the reordered rows
+    level_matrix: Array  # (m, L): (e*e) @ level_matrix = weighted squared error per level (stack order)
+    level_ind: Array  # (m, L): indicator per level in the reordered rows
+    band: Array  # (L,) tie band of E_k in the acceptance test
+    free: NDArray[np.bool_]
+    hard: NDArray[np.bool_]  # (G,)
+
+    @property
+    def levels(self) -> int:
+        return len(self.bounds)
+
+
+_CACHE: dict[tuple, _Context] = {}
+
+
+def _context(problem: Problem, mode: str) -> _Context:
+    key = (
+        id(problem.model),
+        mode,
+        problem.tol_position,
+        problem.tol_orientation,
+        problem.locked,
+        tuple(
+            (g.kind, g.site, g.other_site, g.axes, g.loop_pose, g.weight, int(g.priority), g.hard)
+            for g in problem.goals
+        ),
+    )
+    hit = _CACHE.get(key)
+    if hit is not None and hit.model is problem.model:
+        return hit
+    model = problem.model
+    stack = GoalStack(model, problem.goals)
+    groups = build_levels(problem, mode)
+    G = len(problem.goals)
+    goal_level = np.zeros(G, dtype=np.int64)
+    perm, sw, bounds, band = [], [], [], []
+    level_matrix = np.zeros((stack.m, len(groups)))
+    a = 0
+    for k, idx in enumerate(groups):
+        s = 0.0
+        for i in idx:
+            goal_level[i] = k
+            g = problem.goals[i]
+            rows = stack.slots[i].rows
+            perm.append(np.arange(rows.start, rows.stop))
+            sw.append(np.full(g.rows, math.sqrt(g.weight)))
+            level_matrix[rows, k] = g.weight
+            tol2 = (problem.tol_position**2 if g.has_position else 0.0) + (
+                problem.tol_orientation**2 if g.has_orientation else 0.0
+            )
+            s += _BAND**2 * g.weight * tol2
+        b = a + sum(problem.goals[i].rows for i in idx)
+        bounds.append((a, b))
+        band.append(s)
+        a = b
+    level_ind = np.zeros((stack.m, len(groups)))
+    for k, (a, b) in enumerate(bounds):
+        level_ind[a:b, k] = 1.0
+    free = np.ones(model.nq, dtype=bool)
+    if problem.locked:
+        free[list(problem.locked)] = False
+    ctx = _Context(
+        model=model,
+        stack=stack,
+        groups=tuple(tuple(g) for g in groups),
+        goal_level=goal_level,
+        perm=np.concatenate(perm),
+        sw=np.concatenate(sw),
+        bounds=tuple(bounds),
+        level_matrix=level_matrix,
+        level_ind=level_ind,
+        band=np.array(band),
+        free=free,
+        hard=np.array([g.hard for g in problem.goals]),
+    )
+    if len(_CACHE) > 64:
+        _CACHE.clear()
+    _CACHE[key] = ctx
+    return ctx
+
+
+# ------------------------------------------------------------------------------------------------
+# the prioritized direction (generic in matrix terms; the spline optimiser uses it too)
+# ------------------------------------------------------------------------------------------------
+def prioritized_direction(
+    errors: Sequence[Array],
+    jacobians: Sequence[Array],
+    damping: ArrayLike,
+    *,
+    free: NDArray[np.bool_] | None = None,
+    lower: Array | None = None,
+    upper: Array | None = None,
+    posture: Array | None = None,
+    sv_tol: float = 1e-6,
+    max_step: float | None = None,
+) -> tuple[Array, NDArray[np.bool_], list[int]]:
+    """One strictly prioritized, damped step with a clamping loop for box bounds on the step.
+
+    ``errors[k]`` (m_k,) and ``jacobians[k]`` (m_k, n) are level k's (already weighted) rows,
+    level 0 highest; ``damping`` (L,) the λ of each level. ``free`` (n,) marks the entries that may
+    move (default all); ``lower`` ≤ dq ≤ ``upper`` (n,) bound the step (they must contain 0;
+    default unbounded). ``posture`` (n,) is the lowest-level task, projected onto the null space of
+    all levels. Returns ``(dq, clamped, ranks)``: the step (n,), which entries were clamped onto a
+    bound, and the rank each level used (σ > sv_tol).
+
+    ``max_step`` (optional) is a budget on ``|dq|_∞`` spent in priority order: when level k's
+    increment would exceed it, that increment is shortened to fit and the levels below k (and the
+    posture task) get nothing this iteration — a big lower-level step can never throttle a higher
+    level's progress, as uniformly scaling the whole step would.
+
+    Guarantee (when nothing is clamped or budget-limited): ``J_k dq`` does not depend on any level
+    below k.
+    Per level, with ``J̃ = J_k P``: ``G = J̃ J̃ᵀ = U diag(σ²) Uᵀ`` (eigh of an m_k × m_k matrix,
+    cheaper than an SVD of J̃); damped step ``J̃ᵀ U diag(1/(σ² + λ²)) Uᵀ r``; the projector loses
+    ``V_r V_rᵀ`` with ``V_r = J̃ᵀ U_r / σ_r`` for σ_r > sv_tol.
+    """
+    L = len(errors)
+    lam2 = np.broadcast_to(np.asarray(damping, dtype=float), (L,)) ** 2
+    n = jacobians[0].shape[1] if L else (posture.shape[0] if posture is not None else 0)
+    free = np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
+    clamped = np.zeros(n, dtype=bool)
+    dq_fixed = np.zeros(n)
+    ranks: list[int] = [0] * L
+    dq = dq_fixed
+    any_fixed = False
+    for _ in range(n + 1):
+        use = free & ~clamped
+        all_cols = bool(use.all())
+        cols = None if all_cols else np.flatnonzero(use)
+        na = n if cols is None else cols.size
+        dq = dq_fixed.copy()
+        if na:
+            x = np.zeros(na)
+            P: Array | None = None  # None = identity (reduced coordinates)
+            exhausted = False
+            for k in range(L):
+                J = jacobians[k]
+                Ja = J if cols is None else J[:, cols]
+                r = errors[k] - J @ dq_fixed if any_fixed else errors[k]
+                if k:
+                    r = r - Ja @ x
+                Jt = Ja if P is None else Ja @ P
+                w, U = np.linalg.eigh(Jt @ Jt.T)
+                np.maximum(w, 0.0, out=w)
+                JtU = Jt.T @ U
+                delta = JtU @ ((U.T @ r) / (w + lam2[k]))
+                if max_step is not None:
+                    alpha = _budget(x, delta, max_step)
+                    if alpha < 1.0:
+                        x = x + alpha * delta
+                        exhausted = True
+                        break
+                x = x + delta
+                keep = w > sv_tol * sv_tol
+                nk = int(keep.sum())
+                ranks[k] = nk
+                if nk:
+                    Vr = JtU[:, keep] / np.sqrt(w[keep])
+                    P = (np.eye(na) if P is None else P) - Vr @ Vr.T
+            if posture is not None and not exhausted:
+                z = posture if cols is None else posture[cols]
+                delta = z if P is None else P @ z
+                if max_step is not None:
+                    delta = _budget(x, delta, max_step) * delta
+                x = x + delta
+            if cols is None:
+                dq = dq + x
+            else:
+                dq[cols] += x
+        if lower is None and upper is None:
+            break
+        viol = np.zeros(n, dtype=bool)
+        if lower is not None:
+            viol |= dq < lower - 1e-12
+        if upper is not None:
+            viol |= dq > upper + 1e-12
+        viol &= ~clamped
+        if not viol.any():
+            break
+        clamped |= viol
+        any_fixed = True
+        lo = -np.inf if lower is None else lower
+        hi = np.inf if upper is None else upper
+        dq_fixed[viol] = np.clip(dq, lo, hi)[viol]
+    return dq, clamped, ranks
+
+
+def _budget(x: Array, delta: Array, limit: float) -> float:
+    """Largest α ∈ [0, 1] with ``|x + α δ|_∞ ≤ limit`` (given ``|x|_∞ ≤ limit``)."""
+    if float(np.max(np.abs(x + delta), initial=0.0)) <= limit:
+        return 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = np.where(delta > 0, (limit - x) / delta, np.where(delta < 0, (-limit - x) / delta, np.inf))
+    return float(np.clip(np.min(a), 0.0, 1.0))
+
+
+# ------------------------------------------------------------------------------------------------
+# state, step, solve
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class PrioritizedState:
+    """Everything one iteration needs; :func:`step` returns a new state (the old one is untouched).
+
+    ``q`` (nq,) the current iterate; ``e`` (m,) its stacked goal errors (order of
+    ``problem.goals``); ``J`` (m, nq) their Jacobian once computed (None until an iteration needs
+    it); ``damping`` (L,) λ per level; ``done`` is the final :class:`Status` once the solve has
+    ended (None while running); ``lower`` / ``upper`` (nq,) the bounds of this solve.
+    """
+
+    q: Array
+    e: Array
+    J: Array | None
+    damping: Array
+    lower: Array
+    upper: Array
+    reference: Array
+    iteration: int = 0
+    done: Status | None = None
+    last_step: float = 0.0
+    stall: int = 0
+    """consecutive iterations without progress (rejected, or every level's error changed by less
+    than 1e-12 relatively)."""
+    posture_scale: float = 1.0
+    started: float = 0.0
+    tracing: bool = False
+    trace_error: tuple[float, ...] = ()
+    trace_q: tuple[Array, ...] = ()
+    trace_step: tuple[float, ...] = ()
+    trace_damping: tuple[float, ...] = ()
+    _kin: Kinematics | None = field(default=None, repr=False)
+    _J_prev: Array | None = field(default=None, repr=False)
+    """the Jacobian of the previous iterate (chord step: reused after a small accepted step)."""
+    _J_reused: bool = False
+    _targets: tuple | None = field(default=None, repr=False)
+
+
+def _check_q0(problem: Problem, q0: ArrayLike, name: str = "q0") -> Array:
+    q = problem.model.check_q(q0, name)
+    if q.ndim != 1:
+        raise ShapeError(
+            f"{name} must be a single configuration of shape ({problem.model.nq},), got {q.shape}"
+        )
+    return q.copy()
+
+
+def start(
+    problem: Problem,
+    q0: ArrayLike,
+    params: PrioritizedParams | None = None,
+    *,
+    trace: bool = False,
+    lower: ArrayLike | None = None,
+    upper: ArrayLike | None = None,
+    reference: ArrayLike | None = None,
+) -> PrioritizedState:
+    """The state before the first iteration (q0 clipped into the bounds; q0 is not modified).
+
+    ``lower`` / ``upper`` (nq,) optionally tighten the bounds of this solve beyond the joint limits
+    (e.g. a joint-velocity bound around the previous frame); ``reference`` (nq,) is the pose the
+    ``reference_weight`` posture term pulls towards (default: q0). ``trace`` records every
+    iteration for :attr:`SolveResult.trace`.
+    """
+    params = params or PrioritizedParams()
+    _check_problem(problem)
+    ctx = _context(problem, params.mode)
+    model = problem.model
+    q = _check_q0(problem, q0)
+    lo = problem.lower.copy()
+    hi = problem.upper.copy()
+    for arr, name in ((lower, "lower"), (upper, "upper")):
+        if arr is None:
+            continue
+        a = np.asarray(arr, dtype=float)
+        if a.shape != (model.nq,) or np.any(np.isnan(a)):
+            raise ShapeError(f"{name} bounds must be {model.nq} numbers without NaN, got shape {a.shape}")
+        if name == "lower":
+            lo = np.maximum(lo, a)
+        else:
+            hi = np.minimum(hi, a)
+    if np.any(lo > hi):
+        k = int(np.argmax(lo > hi))
+        raise InputError(f"bounds are empty for {model.dof_names[k]}: lower {lo[k]} > upper {hi[k]}")
+    q = np.clip(q, lo, hi)
+    ref = q.copy() if reference is None else _check_q0(problem, reference, "reference")
+    targets = ctx.stack.prepare(ctx.stack.targets_of(problem.goals))
+    e, kin = ctx.stack.errors(q, targets)
+    lam = np.full(ctx.levels, params.damping)
+    st = PrioritizedState(
+        q=q, e=e, J=None, damping=lam, lower=lo, upper=hi, reference=ref,
+        started=time.perf_counter(), tracing=trace, _kin=kin, _targets=targets,
+    )  # fmt: skip
+    if trace:
+        st = replace(
+            st,
+            trace_error=(_total_error(ctx, e),),
+            trace_q=(q.copy(),),
+            trace_step=(0.0,),
+            trace_damping=(float(lam.max()) if lam.size else math.nan,),
+        )
+    return st
+
+
+def _check_problem(problem: Problem) -> None:
+    if not isinstance(problem, Problem):
+        raise InputError(f"expected a Problem, got {type(problem).__name__}")
+
+
+def _total_error(ctx: _Context, e: Array) -> float:
+    pos, ori = ctx.stack.residuals(e)
+    return float(pos.sum() + ori.sum())
+
+
+def _goals_met(problem: Problem, ctx: _Context, e: Array, params: PrioritizedParams) -> tuple[bool, bool]:
+    """(every goal within the problem's tolerance, and hard goals also within constraint_tol)."""
+    pos, ori = ctx.stack.residuals(e)
+    met = bool(np.all(pos <= problem.tol_position) and np.all(ori <= problem.tol_orientation))
+    if not met or not ctx.hard.any():
+        return met, met
+    h = ctx.hard
+    tight = bool(
+        np.all(pos[h] <= min(params.constraint_tol, problem.tol_position))
+        and np.all(ori[h] <= min(params.constraint_tol, problem.tol_orientation))
+    )
+    return met, tight
+
+
+def _posture(problem: Problem, q: Array, ref: Array, params: PrioritizedParams) -> Array | None:
+    """The lowest-level task z (nq,): rest prior + reference pull + limit avoidance, or None."""
+    z = None
+    model = problem.model
+    if problem.rest_weight > 0:
+        z = min(problem.rest_weight, 1.0) * (model.rest - q)
+    if params.reference_weight > 0:
+        zr = params.reference_weight * (ref - q)
+        z = zr if z is None else z + zr
+    if params.limit_avoidance > 0:
+        lo, hi = model.lower, model.upper
+        finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+        if finite.any():
+            mid = np.where(finite, 0.5 * (lo + hi), 0.0)
+            half = np.where(finite, 0.5 * (hi - lo), 1.0)
+            # −h ∇H with H = ½ Σ ((q − m)/h)²: a pull towards mid-range, in units of q per unit gain
+            za = np.where(finite, -params.limit_avoidance * (q - mid) / half, 0.0)
+            z = za if z is None else z + za
+    return z
+
+
+def _lex_compare(old: Array, new: Array, predicted: Array, band: Array, cap: Array) -> int:
+    """Compare per-level errors lexicographically: ``−(k+1)`` if level k decides and improved,
+    ``k+1`` if it decides and got worse, 0 if every level tied.
+
+    A level ties when both values lie within its ``band``, when they are equal, or when it got
+    worse but its linear model predicted it can be met (``predicted`` ≤ band: the increase is
+    second-order drift from the levels below, which the next Newton correction removes) and the
+    new value stays under ``cap``. Any other increase is "worse" — however small, so a level at a
+    compromise can only go down (no limit cycle hiding below a relative threshold).
+    """
+    for k in range(old.size):
+        a, b = old[k], new[k]
+        if max(a, b) <= band[k] or a == b:
+            continue
+        if b > a:
+            if predicted[k] <= band[k] and b <= cap[k]:
+                continue
+            return k + 1
+        return -(k + 1)
+    return 0
+
+
+def step(
+    problem: Problem, state: PrioritizedState, params: PrioritizedParams | None = None
+) -> PrioritizedState:
+    """One iteration from ``state`` (returned unchanged when the solve has already ended).
+
+    Proposes the prioritized step, evaluates the goals there and accepts or rejects it (see the
+    module docstring); sets ``done`` when the solve ends. The viewer's step mode calls this.
+    """
+    params = params or PrioritizedParams()
+    if state.done is not None:
+        return state
+    ctx = _context(problem, params.mode)
+    q, e = state.q, state.e
+    met, tight = _goals_met(problem, ctx, e, params)
+    z = _posture(problem, q, state.reference, params)
+    if tight and z is None:
+        return replace(state, done=Status.CONVERGED)
+    if state.iteration >= problem.max_iterations:
+        return replace(state, done=Status.CONVERGED if met else Status.MAX_ITERATIONS)
+    if problem.time_budget is not None and time.perf_counter() - state.started > problem.time_budget:
+        return replace(state, done=Status.CONVERGED if met else Status.TIME_BUDGET)
+    J = state.J
+    if J is None:
+        if (
+            state._J_prev is not None and 0.0 < state.last_step <= params.reuse_jacobian and not tight
+        ):  # chord (Shamanskii) step: the iterate barely moved, keep the Jacobian once
+            J = state._J_prev
+            state = replace(state, J=J, _J_reused=True, _J_prev=None)
+        else:
+            kin = state._kin if state._kin is not None else forward_kinematics(problem.model, q)
+            J = ctx.stack.jacobian(kin)
+            state = replace(state, J=J, _J_reused=False)
+    ew = ctx.sw * e[ctx.perm]
+    Jw = ctx.sw[:, None] * J[ctx.perm]
+    errs = [ew[a:b] for a, b in ctx.bounds]
+    jacs = [Jw[a:b] for a, b in ctx.bounds]
+    if z is not None and state.posture_scale != 1.0:
+        z = z * state.posture_scale
+    dq, _, _ = prioritized_direction(
+        errs, jacs, state.damping, free=ctx.free, lower=state.lower - q, upper=state.upper - q,
+        posture=z, sv_tol=params.sv_tol, max_step=params.max_step,
+    )  # fmt: skip
+    size = float(np.max(np.abs(dq))) if dq.size else 0.0
+    if size > params.max_step:
+        dq = dq * (params.max_step / size)
+        size = params.max_step
+    if met and tight and size <= params.null_space_tol:
+        return replace(state, done=Status.CONVERGED, last_step=size)
+    if size <= params.step_tol:
+        return replace(state, done=_settled_status(problem, ctx, state, params, met), last_step=size)
+    q_new = np.clip(q + dq, state.lower, state.upper)  # rounding only: dq respects the bounds
+    tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
+    e_new, kin_new = ctx.stack.errors(q_new, tg)
+    lam = state.damping.copy()
+    ok = bool(np.all(np.isfinite(e_new)))
+    E_old = (e * e) @ ctx.level_matrix
+    E_new = (e_new * e_new) @ ctx.level_matrix if ok else E_old
+    res = ew - Jw @ dq
+    pred_res = (res * res) @ ctx.level_ind
+    cmp = _lex_compare(E_old, E_new, pred_res, ctx.band, ctx.band * _CAP**2) if ok else 1
+    it = state.iteration + 1
+    if cmp <= 0:  # accept; adapt the damping from the deciding level's gain ratio
+        if cmp == 0:
+            lam = lam / 3.0
+        else:
+            k = -cmp - 1
+            pred = float(E_old[k] - pred_res[k])
+            rho = (E_old[k] - E_new[k]) / pred if pred > 0 else 1.0
+            lam[:k] /= 3.0
+            if rho > 0.75:
+                lam[k:] /= 3.0
+            elif rho < 0.25:
+                lam[k:] *= 2.0
+        lam = np.clip(lam, params.min_damping, params.max_damping)
+        progress = bool(np.any(E_old - E_new > 1e-12 * np.maximum(E_old, 1e-300)))
+        new = replace(
+            state, q=q_new, e=e_new, J=None, _kin=kin_new, damping=lam, iteration=it, last_step=size,
+            _J_prev=None if state._J_reused else J, _J_reused=False,
+            posture_scale=min(1.0, 2.0 * state.posture_scale),
+            stall=0 if progress or met else state.stall + 1,
+        )  # fmt: skip
+        taken = size
+    else:  # reject: more damping on the first level that got worse and on every level below it
+        k = cmp - 1
+        lam[k:] *= 4.0
+        new = replace(
+            state, damping=lam, iteration=it, last_step=0.0, posture_scale=0.5 * state.posture_scale
+        )
+        taken = 0.0
+        new = replace(new, stall=state.stall + 1)
+        if state._J_reused:  # the reused Jacobian failed: recompute it at this iterate
+            new = replace(new, J=None, _J_prev=None, _J_reused=False)
+        if lam[k] > params.max_damping:
+            new = replace(new, done=_settled_status(problem, ctx, new, params, met))
+    if new.done is None and new.stall >= params.stall_patience:
+        new = replace(new, done=_settled_status(problem, ctx, new, params, met))
+    if state.tracing:
+        new = replace(
+            new,
+            trace_error=(*state.trace_error, _total_error(ctx, new.e)),
+            trace_q=(*state.trace_q, new.q.copy()),
+            trace_step=(*state.trace_step, taken),
+            trace_damping=(*state.trace_damping, float(lam.max()) if lam.size else math.nan),
+        )
+    return new
+
+
+def _settled_status(
+    problem: Problem, ctx: _Context, state: PrioritizedState, params: PrioritizedParams, met: bool
+) -> Status:
+    if met:
+        return Status.CONVERGED
+    unmet = [r for r in _diagnose(problem, ctx, state, params) if r]
+    if unmet and all(r.startswith("out of reach") for r in unmet):
+        return Status.UNREACHABLE
+    return Status.STALLED
+
+
+def _diagnose(
+    problem: Problem, ctx: _Context, state: PrioritizedState, params: PrioritizedParams
+) -> list[str]:
+    """A reason per goal ("" when met): why an unmet goal stopped where it is.
+
+    Looks at the gradient ``g = J_gᵀ e_g`` of the goal's own squared error (free joints only):
+    ``|g| ≤ 1e-4 ‖J_g‖ |e_g|`` → out of reach (a stationary point of its own error); the same once
+    joints pushing into a bound are dropped → held by joint limits; once projected onto the null
+    space of the higher levels → blocked by higher-priority goals; otherwise a compromise with the
+    goals of its own level (or, alone in its level, still moving when the solve stopped).
+    """
+    stack = ctx.stack
+    e, q = state.e, state.q
+    J = None if state._J_reused else state.J
+    if J is None:
+        J = stack.jacobian(state._kin if state._kin is not None else forward_kinematics(problem.model, q))
+    pos, ori = stack.residuals(e)
+    names = [g.label for g in problem.goals]
+    out = [""] * len(problem.goals)
+    cols = np.flatnonzero(ctx.free)
+    at_lo = (q <= state.lower + 1e-9)[cols]
+    at_hi = (q >= state.upper - 1e-9)[cols]
+    projs: list[Array] = []
+    P = np.eye(cols.size)
+    Jw = ctx.sw[:, None] * J[ctx.perm][:, cols]
+    for a, b in ctx.bounds:
+        projs.append(P.copy())
+        _, s, Vt = np.linalg.svd(Jw[a:b] @ P, full_matrices=False)
+        Vr = Vt[s > params.sv_tol]
+        P = P - Vr.T @ Vr
+    tiny = 1e-4
+    for i, _g in enumerate(problem.goals):
+        if pos[i] <= problem.tol_position and ori[i] <= problem.tol_orientation:
+            continue
+        k = int(ctx.goal_level[i])
+        sl = stack.slots[i].rows
+        eg, Jg = e[sl], J[sl][:, cols]
+        grad = Jg.T @ eg
+        scale = max(float(np.linalg.norm(Jg)) * float(np.linalg.norm(eg)), 1e-300)
+        if np.linalg.norm(grad) <= tiny * scale:
+            out[i] = "out of reach: its error is stationary over every free joint"
+            continue
+        blocked = (at_lo & (grad < 0)) | (at_hi & (grad > 0))
+        g_lim = np.where(blocked, 0.0, grad)
+        if np.linalg.norm(g_lim) <= tiny * scale:
+            lim = [problem.model.dof_names[int(cols[j])] for j in np.flatnonzero(blocked)]
+            out[i] = "held by joint limits / bounds: " + ", ".join(lim[:6]) + (" ..." if len(lim) > 6 else "")
+            continue
+        if k > 0 and np.linalg.norm(projs[k] @ g_lim) <= tiny * scale:
+            higher = [names[j] for j in range(len(names)) if ctx.goal_level[j] < k]
+            out[i] = "blocked by higher-priority goal(s): " + ", ".join(higher)
+            continue
+        same = [names[j] for j in range(len(names)) if ctx.goal_level[j] == k and j != i]
+        if same:
+            out[i] = "compromise (by weight) with same-level goal(s): " + ", ".join(same)
+        else:
+            out[i] = "still moving when the solve stopped"
+    return out
+
+
+def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams | None = None) -> SolveResult:
+    """The :class:`SolveResult` of a (finished or interrupted) state, with per-goal reports."""
+    params = params or PrioritizedParams()
+    ctx = _context(problem, params.mode)
+    pos, ori = ctx.stack.residuals(state.e)
+    met_all, _ = _goals_met(problem, ctx, state.e, params)
+    status = state.done
+    if status is None:
+        status = Status.CONVERGED if met_all else Status.MAX_ITERATIONS
+    if status is Status.CONVERGED and not met_all:  # never claim convergence that did not happen
+        status = Status.STALLED
+    reasons = [""] * len(problem.goals) if met_all else _diagnose(problem, ctx, state, params)
+    reports = []
+    for i, g in enumerate(problem.goals):
+        met = bool(pos[i] <= problem.tol_position and ori[i] <= problem.tol_orientation)
+        reports.append(
+            GoalReport(
+                name=g.label,
+                kind=g.kind,
+                priority=int(g.priority),
+                met=met,
+                position_residual=float(pos[i]),
+                orientation_residual=float(ori[i]),
+                hard=g.hard,
+                level=int(ctx.goal_level[i]),
+                reason="" if met else reasons[i],
+            )
+        )
+    q = state.q.copy()
+    model = problem.model
+    if problem.use_limits:
+        active = (q <= model.lower + 1e-9) | (q >= model.upper - 1e-9)
+    else:
+        active = np.zeros(model.nq, dtype=bool)
+    unmet = [r for r in reports if not r.met]
+    if not unmet:
+        msg = f"all {len(reports)} goals met in {state.iteration} iterations"
+    else:
+        msg = f"{len(unmet)} of {len(reports)} goals unmet: " + "; ".join(
+            f"{r.name} ({r.reason or 'unmet'})" for r in unmet
+        )
+    trace = None
+    if state.tracing and state.trace_q:
+        trace = Trace(
+            error=np.array(state.trace_error),
+            q=np.array(state.trace_q),
+            step=np.array(state.trace_step),
+            damping=np.array(state.trace_damping),
+        )
+    return SolveResult(
+        q=q,
+        status=status,
+        position_error=float(pos.max()) if pos.size else 0.0,
+        orientation_error=float(ori.max()) if ori.size else 0.0,
+        iterations=state.iteration,
+        wall_time=time.perf_counter() - state.started,
+        active_limits=active,
+        goals=tuple(reports),
+        trace=trace,
+        solver="weighted" if params.mode == "weighted" else "prioritized",
+        message=msg,
+    )
+
+
+def solve(
+    problem: Problem,
+    q0: ArrayLike,
+    params: PrioritizedParams | None = None,
+    *,
+    trace: bool = False,
+    lower: ArrayLike | None = None,
+    upper: ArrayLike | None = None,
+    reference: ArrayLike | None = None,
+) -> SolveResult:
+    """Solve ``problem`` from ``q0`` (not modified): iterate :func:`step` until it ends.
+
+    ``lower`` / ``upper`` / ``reference`` / ``trace``: see :func:`start`. Returns a
+    :class:`SolveResult` whose ``goals`` hold one :class:`GoalReport` per goal (met, residuals,
+    level, reason).
+    """
+    params = params or PrioritizedParams()
+    st = start(problem, q0, params, trace=trace, lower=lower, upper=upper, reference=reference)
+    while st.done is None:
+        st = step(problem, st, params)
+    return finish(problem, st, params)
+
+
+# ------------------------------------------------------------------------------------------------
+# introspection for the viewer / tests
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LevelInfo:
+    """One priority level at a configuration: its goals, rows, the rank it uses and the DOF left."""
+
+    level: int
+    goals: tuple[str, ...]
+    rows: int
+    rank: int
+    """directions this level uses (singular values of its projected Jacobian above sv_tol)."""
+    remaining_dof: int
+    """null-space dimension left for the levels below (free joints minus the ranks so far)."""
+
+
+def level_info(problem: Problem, q: ArrayLike, params: PrioritizedParams | None = None) -> list[LevelInfo]:
+    """Rank and remaining degrees of freedom of every level at ``q`` (a closed four-bar: 1 left)."""
+    params = params or PrioritizedParams()
+    ctx = _context(problem, params.mode)
+    _, J = ctx.stack.evaluate(_check_q0(problem, q, "q"), ctx.stack.targets_of(problem.goals))
+    cols = np.flatnonzero(ctx.free)
+    Jw = ctx.sw[:, None] * J[ctx.perm][:, cols]
+    P = np.eye(cols.size)
+    left = cols.size
+    out = []
+    for k, (a, b) in enumerate(ctx.bounds):
+        _, s, Vt = np.linalg.svd(Jw[a:b] @ P, full_matrices=False)
+        Vr = Vt[s > params.sv_tol]
+        P = P - Vr.T @ Vr
+        left -= Vr.shape[0]
+        names = tuple(problem.goals[i].label for i in ctx.groups[k])
+        out.append(LevelInfo(k, names, b - a, int(Vr.shape[0]), left))
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# registry adapters (ikcore.solvers registers these: keys "prioritized" and "weighted")
+# ------------------------------------------------------------------------------------------------
+def _wrap(key: str, st: PrioritizedState, problem: Problem, mode: str) -> SolverState:
+    ctx = _context(problem, mode)
+    q = st.q.copy()
+    q.flags.writeable = False
+    return SolverState(
+        q=q,
+        iteration=st.iteration,
+        damping=float(st.damping.max()) if st.damping.size else math.nan,
+        error=_total_error(ctx, st.e),
+        step_norm=st.last_step,
+        solver=key,
+        status=st.done,
+        memory={"prioritized": st},
+        e=st.e,
+        J=st.J,
+    )
+
+
+def _unwrap(problem: Problem, state: SolverState, params: PrioritizedParams) -> PrioritizedState:
+    inner = state.memory.get("prioritized") if state.memory else None
+    if isinstance(inner, PrioritizedState):
+        return inner
+    return start(problem, state.q, params)
+
+
+def solver_infos() -> tuple[SolverInfo, SolverInfo]:
+    """Registry entries for ``"prioritized"`` and ``"weighted"`` (registered by ikcore.solvers)."""
+
+    def make(key: str, name: str, description: str, ptype: type[PrioritizedParams]) -> SolverInfo:
+        def _solve(problem: Problem, q0: Array, p: PrioritizedParams, trace: bool, rng: Any) -> SolveResult:
+            return solve(problem, q0, p, trace=trace)
+
+        def _start(problem: Problem, q0: Array, p: PrioritizedParams) -> SolverState:
+            return _wrap(key, start(problem, q0, p), problem, p.mode)
+
+        def _step(problem: Problem, state: SolverState, p: PrioritizedParams) -> SolverState:
+            return _wrap(key, step(problem, _unwrap(problem, state, p), p), problem, p.mode)
+
+        def _finish(problem: Problem, state: SolverState, p: PrioritizedParams) -> SolveResult:
+            return finish(problem, _unwrap(problem, state, p), p)
+
+        return SolverInfo(
+            key=key,
+            name=name,
+            description=description,
+            params_type=ptype,
+            solve=_solve,
+            start=_start,
+            step=_step,
+            finish=_finish,
+            supports_multi_goal=True,
+            family="prioritized",
+        )
+
+    return (
+        make(
+            "prioritized",
+            "Strict priorities (null space)",
+            "levels solved in the null space of the higher ones (damped, per level); hard goals first; "
+            "limits by a clamping loop; rest pose in the last null space",
+            PrioritizedParams,
+        ),
+        make(
+            "weighted",
+            "Weighted blend",
+            "hard goals first, every other goal blended by weight in one damped least-squares level",
+            WeightedParams,
+        ),
+    )

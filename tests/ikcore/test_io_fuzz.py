@@ -1,0 +1,187 @@
+"""Property-based fuzzing of the loaders: random mutations of valid files (byte flips, deletions,
+insertions, truncations; type swaps and deletions in the JSON tree) never escape as anything but
+an :class:`~ikcore.errors.IkError` — no crash, no traceback for the user."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ikcore.errors import IkError
+from ikcore.io import dh_from_dict, dh_from_text, import_urdf, scene_from_dict
+from ikcore.io._common import decode_text, parse_json
+
+ROOT = Path(__file__).parents[2]
+SCENES = ROOT / "assets" / "scenes"
+ROBOTS = ROOT / "assets" / "robots"
+DATA = ROOT / "tests" / "data"
+SHARED = ROOT.parent / "shared" / "urdf"
+
+SCENE_FILES = [*sorted(SCENES.glob("*.json")), DATA / "scene_urdf.json", DATA / "scene_v0.json"]
+URDF_FILES = sorted(DATA.glob("*.urdf")) + sorted((DATA / "bad").glob("*.urdf"))
+if SHARED.is_dir():
+    URDF_FILES += [SHARED / "panda.urdf"]
+SCENE_BYTES = {p: p.read_bytes() for p in SCENE_FILES}
+URDF_BYTES = {p: p.read_bytes() for p in URDF_FILES}
+DH_JSON = json.loads((ROBOTS / "panda.dh.json").read_text())
+DH_TEXT = (ROBOTS / "ur5.dh").read_bytes()
+
+FUZZ = settings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+
+
+@st.composite
+def mutated_bytes(draw: st.DrawFn, data: bytes) -> bytes:
+    b = bytearray(data)
+    for _ in range(draw(st.integers(1, 6))):
+        if not b:
+            break
+        i = draw(st.integers(0, len(b) - 1))
+        op = draw(st.sampled_from(["flip", "delete", "insert", "truncate", "dup", "byte"]))
+        if op == "flip":
+            b[i] ^= 1 << draw(st.integers(0, 7))
+        elif op == "delete":
+            del b[i : i + draw(st.integers(1, 40))]
+        elif op == "insert":
+            b[i:i] = draw(
+                st.sampled_from(
+                    [
+                        b"<",
+                        b">",
+                        b'"',
+                        b"{",
+                        b"}",
+                        b"[",
+                        b"]",
+                        b",",
+                        b":",
+                        b"NaN",
+                        b"-1e999",
+                        b"\x00",
+                        b"\xff",
+                        b"&lol;",
+                        b"<!ENTITY x 'y'>",
+                        b"null",
+                        b"  ",
+                        b"0",
+                    ]
+                )
+            )
+        elif op == "truncate":
+            del b[i:]
+        elif op == "dup":
+            j = draw(st.integers(i, min(len(b), i + 200)))
+            b[j:j] = b[i:j]
+        else:
+            b[i] = draw(st.integers(0, 255))
+    return bytes(b)
+
+
+def load_scene_bytes(data: bytes, base: Path) -> None:
+    """What load_scene does after reading the file."""
+    scene_from_dict(
+        parse_json(decode_text(data, "fuzz.json"), "fuzz.json"), location="fuzz.json", base_dir=base
+    )
+
+
+JSON_VALUES = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**6), 10**6)
+    | st.sampled_from([0, -1, 10**30, 10**6, 2**63])
+    | st.floats(allow_nan=False, allow_infinity=False)
+    | st.text(max_size=6)
+    | st.sampled_from(["revolute", "free", "ball", "tip", "pose", "loop", "com", "flange", "", "panda"]),
+    lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=6), c, max_size=3),
+    max_leaves=6,
+)
+
+
+def _paths(obj: Any, prefix: tuple = ()) -> list[tuple]:
+    out = [prefix]
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            out.extend(_paths(v, (*prefix, k)))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            out.extend(_paths(v, (*prefix, i)))
+    return out
+
+
+@st.composite
+def mutated_tree(draw: st.DrawFn, data: Any) -> Any:
+    d = copy.deepcopy(data)
+    for _ in range(draw(st.integers(1, 4))):
+        paths = _paths(d)
+        path = draw(st.sampled_from(paths))
+        if not path:
+            continue
+        parent = d
+        for k in path[:-1]:
+            parent = parent[k]
+        key = path[-1]
+        op = draw(st.sampled_from(["replace", "replace", "delete", "wrap", "extra_key", "duplicate"]))
+        if op == "replace":
+            parent[key] = draw(JSON_VALUES)
+        elif op == "delete":
+            del parent[key]
+        elif op == "wrap":
+            parent[key] = [parent[key]] if draw(st.booleans()) else {"x": parent[key]}
+        elif op == "extra_key" and isinstance(parent, dict):
+            parent[draw(st.text(max_size=6))] = draw(JSON_VALUES)
+        elif op == "duplicate" and isinstance(parent, list):
+            parent.insert(key, copy.deepcopy(parent[key]))
+    return d
+
+
+def _ok_or_ikerror(fn, *args, **kw) -> None:
+    try:
+        fn(*args, **kw)
+    except IkError:
+        pass
+
+
+@pytest.mark.parametrize("path", SCENE_FILES, ids=lambda p: p.stem)
+@FUZZ
+@given(data=st.data())
+def test_scene_byte_mutations(path: Path, data: st.DataObject) -> None:
+    blob = data.draw(mutated_bytes(SCENE_BYTES[path]))
+    _ok_or_ikerror(load_scene_bytes, blob, path.parent)
+
+
+@pytest.mark.parametrize("path", SCENE_FILES, ids=lambda p: p.stem)
+@FUZZ
+@given(data=st.data())
+def test_scene_tree_mutations(path: Path, data: st.DataObject) -> None:
+    tree = data.draw(mutated_tree(json.loads(SCENE_BYTES[path])))
+    _ok_or_ikerror(scene_from_dict, tree, location="fuzz.json", base_dir=path.parent)
+
+
+@pytest.mark.parametrize("path", URDF_FILES, ids=lambda p: p.name)
+@FUZZ
+@given(data=st.data())
+def test_urdf_byte_mutations(path: Path, data: st.DataObject) -> None:
+    blob = data.draw(mutated_bytes(URDF_BYTES[path]))
+    _ok_or_ikerror(import_urdf, blob, root_free=data.draw(st.booleans()))
+
+
+@FUZZ
+@given(data=st.data())
+def test_dh_mutations(data: st.DataObject) -> None:
+    _ok_or_ikerror(dh_from_dict, data.draw(mutated_tree(DH_JSON)), location="fuzz.dh.json")
+    blob = data.draw(mutated_bytes(DH_TEXT))
+
+    def text_table(b: bytes) -> None:
+        dh_from_text(decode_text(b, "fuzz.dh"), location="fuzz.dh")
+
+    _ok_or_ikerror(text_table, blob)

@@ -1,0 +1,136 @@
+"""The real glfw window host renders the same pixels as the headless EGL host.
+
+The window runs in a subprocess (``window_probe.py``) so its GLX context never meets this
+process's EGL context. A display is needed: ``DISPLAY`` if set, otherwise this test starts its
+own ``Xvfb`` on a free display number. Without either it FAILS (never skips) and says how to
+install Xvfb.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import moderngl
+import numpy as np
+import pytest
+
+from app.events import MouseButton, MouseMove, MouseWheel, events_to_list
+from app.hosts.headless import HeadlessHost
+from app.render.demo import DemoApp
+
+REPO = Path(__file__).resolve().parents[2]
+W, H = 640, 400
+DT = 1 / 60
+MSAA = 2
+
+
+def _free_display() -> int:
+    for n in range(99, 300):
+        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
+            return n
+    raise RuntimeError("no free X display number in :99..:299")
+
+
+@pytest.fixture(scope="module")
+def display_env() -> Iterator[dict[str, str]]:
+    """Environment for the window subprocess, with a usable DISPLAY."""
+    env = dict(os.environ)
+    if env.get("DISPLAY"):
+        yield env
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.fail(
+            "DISPLAY is not set and Xvfb is not installed: install xvfb "
+            "(`apt-get install -y xvfb`) or run under `xvfb-run -a pytest ...`"
+        )
+    n = _free_display()
+    proc = subprocess.Popen(
+        [xvfb, f":{n}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    sock = Path(f"/tmp/.X11-unix/X{n}")
+    deadline = time.monotonic() + 15
+    while not sock.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            pytest.fail(f"Xvfb :{n} did not start: {err[-2000:]}")
+        time.sleep(0.05)
+    env["DISPLAY"] = f":{n}"
+    try:
+        yield env
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _script(gl_ctx: moderngl.Context) -> list[list]:
+    """Frames of input: warm-up, a click on the demo's button, an orbit drag, a zoom."""
+    probe = DemoApp()
+    with HeadlessHost(W, H, ctx=gl_ctx, msaa=MSAA) as h:
+        h.run(probe.build, 2)
+    bx, by, bw, bh = probe.button_rect  # type: ignore[misc]
+    b = (bx + bw / 2, by + bh / 2)
+    return [
+        [],
+        [],
+        [MouseMove(*b)],
+        [MouseButton(0, True)],
+        [MouseButton(0, False)],
+        [MouseMove(W * 0.7, H * 0.6)],
+        [MouseButton(0, True)],
+        [MouseMove(W * 0.7 + 25, H * 0.6 + 10)],
+        [MouseButton(0, False)],
+        [MouseWheel(0, 1)],
+        [],
+    ]
+
+
+def _close(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    assert a.shape == b.shape, (what, a.shape, b.shape)
+    d = np.abs(a.astype(int) - b.astype(int)).max(axis=2)
+    frac = float((d <= 2).mean())
+    print(f"{what}: {(d > 0).mean():.4%} of pixels differ, max diff {d.max()}")
+    assert frac >= 0.995, f"{what}: only {frac:.4%} of pixels within +-2 (max diff {d.max()})"
+
+
+def test_window_matches_headless(
+    display_env: dict[str, str], gl_ctx: moderngl.Context, tmp_path: Path
+) -> None:
+    frames = _script(gl_ctx)
+    script = {"width": W, "height": H, "dt": DT, "msaa": MSAA, "frames": [events_to_list(f) for f in frames]}
+    (tmp_path / "script.json").write_text(json.dumps(script))
+    proc = subprocess.run(
+        [sys.executable, "-m", "tests.render.window_probe", str(tmp_path / "script.json"), str(tmp_path)],
+        cwd=REPO,
+        env=display_env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert proc.returncode == 0, f"window probe failed:\n{proc.stdout}\n{proc.stderr}"
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["gl_error"] == "GL_NO_ERROR"
+    assert result["size"] == [W, H]
+    assert result["clicks"] == 1, "the scripted click reached the ImGui button in the window"
+
+    demo = DemoApp()
+    with HeadlessHost(W, H, ctx=gl_ctx, msaa=MSAA) as host:
+        host.run(demo.build, frames, dt=DT)
+        headless_last = host.read_pixels()
+        host.frame([], DT, demo.build)
+        headless_next = host.read_pixels()
+    assert demo.clicks == 1
+    _close(np.load(tmp_path / "capture.npy"), headless_next, "window capture() vs headless")
+    _close(np.load(tmp_path / "window.npy"), headless_last, "window framebuffer vs headless")
