@@ -138,9 +138,33 @@ def load_scene_file(path: str | Path) -> AppState:
     return state_from_scene(load_scene(path))
 
 
+def load_robot_file(path: str | Path) -> AppState:
+    """A URDF or DH file opened on its own: the robot at rest with a pose goal on its first site
+    (the target is where that site is, so the arm starts solved; drag it from there)."""
+    from ikcore import site_transforms
+    from ikcore.io.scene import scene_from_dict
+    from ikcore.problem import pose_goal
+
+    p = Path(path).resolve()
+    key = "urdf" if p.suffix.lower() == ".urdf" else "dh"
+    scene = scene_from_dict({"version": 1, "name": p.stem, "description": f"{p.name} ({key.upper()})",
+                             "model": {key: p.name}, "solver": {"name": "lm"}},
+                            location=str(p), base_dir=p.parent, source=p)
+    m = scene.model
+    goals: tuple = ()
+    if m.ns:
+        # the end effector: the site moved by the most joints (an arm's tool, not its head)
+        s = int(np.argmax(m.dof_mask[m.site_body].sum(axis=1)))
+        T = site_transforms(m, forward_kinematics(m, m.rest), [s])[0]
+        goals = (pose_goal(m.site_names[s], T),)
+    return state_from_scene(dataclasses.replace(scene, goals=goals), p.stem)
+
+
 def open_scene(name_or_path: str | Path) -> AppState:
-    """A preset by name, or a scene file by path (anything with a ``.json`` suffix or that exists)."""
+    """A preset by name, a scene file (``.json``) or a robot file (``.urdf``, ``.dh``) by path."""
     p = Path(name_or_path)
+    if p.suffix.lower() in (".urdf", ".dh") or p.name.endswith(".dh.json"):
+        return load_robot_file(p)
     if p.suffix.lower() == ".json" or p.exists():
         state = load_scene_file(p)
         state.scene_path = str(p)

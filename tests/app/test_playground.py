@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from app import actions as A
 from app.events import MouseButton, MouseMove, MouseWheel
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset, preset_menu
+from app.scenes import load_preset, open_scene, preset_menu
 from ikcore import forward_kinematics, site_positions
 from ikcore.problem import Status
 
@@ -177,3 +179,21 @@ def test_pose_goal_gizmo_rotation_edit_is_applied(host: HeadlessHost) -> None:
 
     Ts = site_transforms(app.state.model, forward_kinematics(app.state.model, app.state.q), [0])[0]
     np.testing.assert_allclose(Ts[:3, :3], T[:3, :3], atol=1e-3)
+
+
+SHARED_URDF = Path(__file__).resolve().parents[2].parent / "shared" / "urdf"
+
+
+@pytest.mark.parametrize("robot", ["panda", "sawyer", "laikago"])
+def test_the_real_urdf_robots_open_in_the_viewer(host: HeadlessHost, robot: str) -> None:
+    path = SHARED_URDF / f"{robot}.urdf"
+    if not SHARED_URDF.is_dir():
+        pytest.skip(f"the shared robot files are not beside this clone ({SHARED_URDF})")
+    app = Playground(open_scene(path))
+    host.run(app.build, frames=2)
+    assert app.state.model.nb >= 12
+    assert app.state.result is not None and app.state.result.status is Status.CONVERGED
+    img = host.read_pixels()
+    arm_px, _ = app.state.camera.project(app.end_effector(), W, H)
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+    assert 0 <= arm_px[0, 0] < W and 0 <= arm_px[0, 1] < H  # the end effector is in view
