@@ -234,6 +234,52 @@ class SetRace:
 
 
 @dataclass(frozen=True)
+class AddGoal:
+    """Add a goal on a site at its current pose: kind "position", "orientation", "pose",
+    "foot_plant" (hard, priority 0) or "com" (site ignored; axes "xy")."""
+
+    kind: str
+    site: str | None = None
+
+
+@dataclass(frozen=True)
+class RemoveGoal:
+    """Remove goal ``index``."""
+
+    index: int
+
+
+@dataclass(frozen=True)
+class SetGoalWeight:
+    """Change a goal's weight (> 0)."""
+
+    index: int
+    weight: float
+
+
+@dataclass(frozen=True)
+class SetGoalPriority:
+    """Change a goal's priority level (0 = highest)."""
+
+    index: int
+    priority: int
+
+
+@dataclass(frozen=True)
+class SelectGoal:
+    """Make goal ``index`` the selected one (gizmo, highlight)."""
+
+    index: int
+
+
+@dataclass(frozen=True)
+class SetRestWeight:
+    """Strength of the rest-pose prior pursued in the null space of the goals (>= 0)."""
+
+    weight: float
+
+
+@dataclass(frozen=True)
 class DismissError:
     """Close the error popup."""
 

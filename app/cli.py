@@ -42,8 +42,13 @@ def build_parser() -> argparse.ArgumentParser:
         "opens the playground window.",
         epilog="Run `ikplay COMMAND --help` for a command's own options.",
     )
-    ap.add_argument("--solver", metavar="FILE", action="append", default=[],
-                    help="load your own solver from a Python file (may be repeated)")
+    ap.add_argument(
+        "--solver",
+        metavar="FILE",
+        action="append",
+        default=[],
+        help="load your own solver from a Python file (may be repeated)",
+    )
     ap.add_argument("scene", nargs="?", help="scene file or preset name to open in the window")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
     for name, (_, help_text) in COMMANDS.items():

@@ -17,6 +17,12 @@ def run_window(argv: list[str]) -> int:
     ap.add_argument("scene", nargs="?", default="two_link", help="preset name (see the File menu)")
     ap.add_argument("--solver", metavar="FILE", action="append", default=[], help="load your own solver file")
     ap.add_argument("--size", default="1280x760", help="window size WxH")
+    ap.add_argument(
+        "--record",
+        metavar="FILE",
+        default=None,
+        help="record the session (input, timing, scene, solver) for `ikplay replay FILE`",
+    )
     args = ap.parse_args(argv)
     if not has_display():
         print(
@@ -45,8 +51,23 @@ def run_window(argv: list[str]) -> int:
         from app.hosts.window import WindowHost
 
         with WindowHost(w, h, title=f"ikplay — {args.scene}") as host:
+            if args.solver:  # issue 8: load the user's solver files now, so a recording starts with them
+                from app import actions as A
+                from app import update
+
+                update.apply(state, [A.LoadUserSolver(p, select=i == 0) for i, p in enumerate(args.solver)])
             app = Playground(state, live=True, recovery_path=recovery_file())
-            window_loop(host, app)
+            recorder = None
+            if args.record:
+                from app.session import Recorder
+
+                recorder = Recorder(args.record, app, size=host.framebuffer_size)
+            try:
+                window_loop(host, app, recorder.wrap(app.build) if recorder else None)
+            finally:
+                if recorder is not None:
+                    recorder.close()
+                    print(f"ikplay: recorded {recorder.frames} frames to {args.record}", file=sys.stderr)
     except HostError as exc:
         print(
             f"ikplay: {exc}\nHeadless instead: ikplay render {args.scene} -o {args.scene}.png",
@@ -62,9 +83,11 @@ def recovery_file() -> Path:
     return Path(base) / "ikplay" / "recovery.json"
 
 
-def window_loop(host: Any, app: Any) -> None:
+def window_loop(host: Any, app: Any, build: Any = None) -> None:
     """Frames until the user quits: a close request asks first when edits are unsaved; a
-    requested screenshot is rendered offscreen (same pixels as the headless host) and saved."""
+    requested screenshot is rendered offscreen (same pixels as the headless host) and saved.
+    ``build`` replaces ``app.build`` (e.g. a :class:`~app.session.Recorder`'s wrapped one)."""
+    build = app.build if build is None else build
     import glfw
     from PIL import Image
 
@@ -74,12 +97,12 @@ def window_loop(host: Any, app: Any) -> None:
         if host.should_close():
             glfw.set_window_should_close(host.window, False)
             app.dispatch(A.RequestQuit())
-        host.step(app.build)
+        host.step(build)
         path = app.state.screenshot_requested
         if path:
             app.state.screenshot_requested = None
             try:
-                Image.fromarray(host.capture(app.build)).save(path)
+                Image.fromarray(host.capture(build)).save(path)
                 app.state.message = f"screenshot saved to {path}"
             except OSError as exc:
                 app.state.message = f"screenshot failed: {exc}"

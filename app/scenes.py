@@ -88,7 +88,9 @@ def state_from_scene(scene: Scene, name: str | None = None) -> AppState:
         if key in scene.display:
             setattr(ui, key, bool(scene.display[key]))
     settings = dict(scene.settings)
+    soft = [i for i, g in enumerate(scene.goals) if not g.hard]
     return AppState(
+        selected_goal=soft[0] if soft else 0,
         scene_name=name or scene.name or (scene.source.stem if scene.source else "scene"),
         description=scene.description,
         model=scene.model,
@@ -99,6 +101,7 @@ def state_from_scene(scene: Scene, name: str | None = None) -> AppState:
         camera=camera_from_dict(dict(scene.camera), scene.model, q0),
         ui=ui,
         use_limits=bool(settings.get("use_limits", True)),
+        rest_weight=float(settings.get("rest_weight", 0.0)),
         scene=scene,
         message="; ".join(scene.warnings[:3]),
     )
@@ -112,6 +115,8 @@ def scene_from_state(state: AppState) -> Scene:
         display[key] = bool(getattr(state.ui, key))
     settings = dict(base.settings) if base is not None else {}
     settings["use_limits"] = bool(state.use_limits)
+    if state.rest_weight or "rest_weight" in settings:
+        settings["rest_weight"] = float(state.rest_weight)
     fields = {
         "goals": tuple(state.goals),
         "solver": state.solver,
@@ -147,9 +152,18 @@ def load_robot_file(path: str | Path) -> AppState:
 
     p = Path(path).resolve()
     key = "urdf" if p.suffix.lower() == ".urdf" else "dh"
-    scene = scene_from_dict({"version": 1, "name": p.stem, "description": f"{p.name} ({key.upper()})",
-                             "model": {key: p.name}, "solver": {"name": "lm"}},
-                            location=str(p), base_dir=p.parent, source=p)
+    scene = scene_from_dict(
+        {
+            "version": 1,
+            "name": p.stem,
+            "description": f"{p.name} ({key.upper()})",
+            "model": {key: p.name},
+            "solver": {"name": "lm"},
+        },
+        location=str(p),
+        base_dir=p.parent,
+        source=p,
+    )
     m = scene.model
     goals: tuple = ()
     if m.ns:

@@ -95,11 +95,13 @@ class SessionSceneError(SessionError):
 
 @dataclass(frozen=True)
 class SessionFrame:
-    """One recorded frame: the events applied in it, its ``dt`` and the framebuffer size."""
+    """One recorded frame: the events applied in it, its ``dt``, the framebuffer size and the
+    actions code queued before it."""
 
     events: tuple[Event, ...]
     dt: float
     size: tuple[int, int]
+    actions: tuple[Any, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -257,6 +259,26 @@ def _denan(obj: Any) -> Any:
     return obj
 
 
+def action_to_dict(action: Any) -> dict[str, Any]:
+    """JSON form of an :mod:`app.actions` dataclass: ``{"type": "SetTarget", ...fields}``."""
+    d = {"type": type(action).__name__}
+    for f in dataclasses.fields(action):
+        v = getattr(action, f.name)
+        d[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+    return json.loads(_dumps(d))
+
+
+def action_from_dict(d: dict[str, Any]) -> Any:
+    """Inverse of :func:`action_to_dict` (lists stay lists; the update step accepts them)."""
+    from app import actions as A
+
+    cls = getattr(A, str(d.get("type")), None)
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        raise ValueError(f"unknown action type {d.get('type')!r}")
+    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k != "type"}
+    return cls(**kw)
+
+
 def seed_everything(seed: int) -> None:
     """Seed Python's and numpy's global generators (solvers use their own seeded ones)."""
     random.seed(seed)
@@ -277,7 +299,9 @@ def load_session(path: str | os.PathLike[str], *, allow_truncated: bool = False)
     try:
         size = p.stat().st_size
         if size > MAX_SESSION_BYTES:
-            raise SessionError(f"file is {size} bytes, more than the {MAX_SESSION_BYTES} a session may have", str(p))
+            raise SessionError(
+                f"file is {size} bytes, more than the {MAX_SESSION_BYTES} a session may have", str(p)
+            )
         raw = p.read_bytes()
     except FileNotFoundError:
         raise SessionError("session file not found", str(p)) from None
@@ -314,11 +338,13 @@ def parse_session(
                     "Pass --partial to replay the complete frames",
                     location,
                 ) from None
-            raise SessionError(f"line {i + 1}: not JSON ({exc.msg} at column {exc.colno})", location) from None
+            raise SessionError(
+                f"line {i + 1}: not JSON ({exc.msg} at column {exc.colno})", location
+            ) from None
 
     header = parse(0)
     if not isinstance(header, dict) or header.get("format") != SESSION_FORMAT:
-        raise SessionError(f"line 1: not an ikplay session (no \"format\": \"{SESSION_FORMAT}\")", location)
+        raise SessionError(f'line 1: not an ikplay session (no "format": "{SESSION_FORMAT}")', location)
     version = header.get("version")
     if version != SESSION_VERSION:
         raise SessionVersionError(
@@ -332,7 +358,9 @@ def parse_session(
     try:
         w, h = (int(v) for v in header["size"])
     except (TypeError, ValueError):
-        raise SessionError(f"line 1: size must be [width, height], got {header['size']!r}", location) from None
+        raise SessionError(
+            f"line 1: size must be [width, height], got {header['size']!r}", location
+        ) from None
     if not (0 < w <= 16384 and 0 < h <= 16384):
         raise SessionError(f"line 1: size {w}x{h} out of range", location)
     size = (w, h)
@@ -357,13 +385,14 @@ def parse_session(
             if not (math.isfinite(dt) and dt > 0):
                 raise ValueError(f"dt must be a positive number, got {obj['dt']!r}")
             events = tuple(events_from_list(list(obj.get("ev", []))))
+            acts = tuple(action_from_dict(a) for a in obj.get("act", []))
         except (KeyError, TypeError, ValueError, EventError) as exc:
             raise SessionError(f"line {i + 1}: bad frame ({exc})", location) from None
         if int(obj.get("i", len(frames))) != len(frames):
             raise SessionError(
                 f"line {i + 1}: frame number {obj.get('i')!r}, expected {len(frames)} (lines lost?)", location
             )
-        frames.append(SessionFrame(events, dt, size))
+        frames.append(SessionFrame(events, dt, size, acts))
     if end is None and not allow_truncated:
         raise SessionTruncatedError(
             f"no end line after {len(frames)} frames: the recording did not finish (the app quit "
@@ -433,11 +462,18 @@ class Recorder:
         self._fh.write(_dumps(obj) + "\n")
         self._fh.flush()
 
-    def record(self, frame: FrameInput) -> None:
-        """Append one frame (its applied events, dt and size)."""
+    def record(self, frame: FrameInput, actions: Sequence[Any] = ()) -> None:
+        """Append one frame: its applied events, dt, size and the actions code queued for it
+        (``app.dispatch``: a window-close request, a loaded file...)."""
         if self._closed:
             return
-        line: dict[str, Any] = {"i": self.frames, "dt": float(frame.dt), "ev": events_to_list(list(frame.events))}
+        line: dict[str, Any] = {
+            "i": self.frames,
+            "dt": float(frame.dt),
+            "ev": events_to_list(list(frame.events)),
+        }
+        if actions:
+            line["act"] = [action_to_dict(a) for a in actions]
         size = (int(frame.width), int(frame.height))
         if size != self._size:
             line["size"] = list(size)
@@ -449,7 +485,7 @@ class Recorder:
         """A build callback that records each frame, then calls ``build``."""
 
         def recorded(frame: FrameInput) -> FrameOutput:
-            self.record(frame)
+            self.record(frame, list(getattr(self._source, "pending", ())))
             return build(frame)
 
         return recorded

@@ -41,7 +41,16 @@ def make_params(name: str, values: dict[str, Any]) -> Any:
 
 def make_problem(state: AppState, max_iterations: int = INTERACTIVE_MAX_ITERATIONS) -> Problem:
     """The ikcore problem the state describes."""
-    return Problem(state.model, state.goals, use_limits=state.use_limits, max_iterations=max_iterations)
+    settings = dict(state.scene.settings) if state.scene is not None else {}
+    kw = {k: settings[k] for k in ("tol_position", "tol_orientation") if k in settings}
+    return Problem(
+        state.model,
+        state.goals,
+        use_limits=state.use_limits,
+        max_iterations=max_iterations,
+        rest_weight=state.rest_weight,
+        **kw,
+    )
 
 
 def solve(state: AppState, *, trace: bool = True) -> SolveResult:

@@ -110,6 +110,8 @@ class AppState:
     frame_ms: float = 0.0
     frame_count: int = 0
     use_limits: bool = True
+    rest_weight: float = 0.0
+    """strength of the rest-pose prior (null space of the goals); 0 = off."""
     screenshot_requested: str | None = None
     scene: Scene | None = None
     """the scene file this state was opened from (kept for saving: model reference, settings)."""

@@ -184,6 +184,40 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                 _restore(state, state.redo_stack.pop())
         case A.Screenshot(path):
             state.screenshot_requested = path
+        case A.AddGoal(kind, site):
+            goal = _new_goal(state, kind, site)
+            _record(state)
+            state.goals = (*state.goals, goal)
+            state.selected_goal = len(state.goals) - 1
+            return True
+        case A.RemoveGoal(index):
+            if len(state.goals) <= 1:
+                state.message = "a scene keeps at least one goal"
+                return False
+            _record(state)
+            state.goals = tuple(g for i, g in enumerate(state.goals) if i != index)
+            state.selected_goal = min(state.selected_goal, len(state.goals) - 1)
+            return True
+        case A.SetGoalWeight(index, weight):
+            if not (np.isfinite(weight) and weight > 0):
+                state.message = "a goal's weight must be > 0"
+                return False
+            _record(state)
+            state.goals = _replace_goal(state, index, weight=float(weight))
+            return True
+        case A.SetGoalPriority(index, priority):
+            _record(state)
+            state.goals = _replace_goal(state, index, priority=max(0, int(priority)))
+            return True
+        case A.SelectGoal(index):
+            state.selected_goal = int(np.clip(index, 0, len(state.goals) - 1))
+        case A.SetRestWeight(weight):
+            if not (np.isfinite(weight) and weight >= 0):
+                state.message = "the rest-pose weight must be >= 0"
+                return False
+            _record(state)
+            state.rest_weight = float(weight)
+            return True
         case A.DismissError():
             state.error = ""
         case A.OpenSceneFile(path):
@@ -282,6 +316,37 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
         case _:
             state.message = f"unknown action {act!r}"
     return False
+
+
+def _replace_goal(state: AppState, index: int, **changes: object) -> tuple:
+    goals = list(state.goals)
+    goals[index] = dataclasses.replace(goals[index], **changes)
+    return tuple(goals)
+
+
+def _new_goal(state: AppState, kind: str, site: str | None) -> object:
+    """A goal of ``kind`` whose target is where the site (or the COM) is now."""
+    from ikcore import center_of_mass, forward_kinematics, site_transforms
+    from ikcore import problem as P
+
+    model = state.model
+    kin = forward_kinematics(model, state.q)
+    if kind == "com":
+        return P.com_goal(center_of_mass(model, kin), axes="xy", name="centre of mass")
+    s = model.site_index(site if site is not None else 0)  # UnknownNameError lists the sites
+    T = site_transforms(model, kin, [s])[0]
+    name = model.site_names[s]
+    makers = {
+        "position": lambda: P.position_goal(name, T[:3, 3]),
+        "orientation": lambda: P.orientation_goal(name, T[:3, :3]),
+        "pose": lambda: P.pose_goal(name, T),
+        "foot_plant": lambda: P.foot_plant(name, T, name=f"plant({name})"),
+    }
+    if kind not in makers:
+        from ikcore.errors import InputError
+
+        raise InputError(f"unknown goal kind {kind!r}; valid: {', '.join([*makers, 'com'])}")
+    return makers[kind]()
 
 
 def _replace_scene(state: AppState, new: AppState) -> None:

@@ -49,8 +49,9 @@ def target_gizmo(state: AppState, w: int, h: int) -> list[A.Action]:
     translate = state.ui.gizmo_translate and g.kind is GoalKind.POSE
     op = gz.OPERATION.translate if translate else gz.OPERATION.rotate
     obj = _m16(T)
-    changed = gz.manipulate(_m16(cam.view_matrix()), _m16(cam.projection_matrix(w / max(h, 1))),
-                            op, gz.MODE.world, obj)
+    changed = gz.manipulate(
+        _m16(cam.view_matrix()), _m16(cam.projection_matrix(w / max(h, 1))), op, gz.MODE.world, obj
+    )
     if not changed:
         return []
     M = _from_m16(obj)

@@ -358,7 +358,20 @@ def model_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]
     m = state.model
     imgui.text(f"{m.nb} bodies, {m.nq} DOF, {m.ns} sites")
     imgui.separator()
-    imgui.text("joints (drag for forward kinematics)")
+    out += goals_section(state)
+    out += joints_section(state)
+    imgui.end()
+    return out
+
+
+def joints_section(state: AppState) -> list[A.Action]:
+    """One slider per q entry (forward-kinematics mode) and the rest-pose button."""
+    out: list[A.Action] = []
+    m = state.model
+    flags = imgui.TreeNodeFlags_.default_open if m.nq <= 12 else 0
+    if not imgui.collapsing_header("Joints", flags):
+        return out
+    _tooltip("drag a joint to move the arm directly (forward kinematics)")
     imgui.push_item_width(PANEL_W * 0.55)
     for k, name in enumerate(m.dof_names):
         lo = float(m.lower[k]) if np.isfinite(m.lower[k]) else -math.pi
@@ -369,7 +382,65 @@ def model_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]
     imgui.pop_item_width()
     if imgui.button("Rest pose"):
         out.append(A.ResetPose())
-    imgui.end()
+    return out
+
+
+GOAL_KINDS = ("position", "pose", "orientation", "foot_plant", "com")
+
+
+def goals_section(state: AppState) -> list[A.Action]:
+    """Goals: select, weight, priority, remove; add a goal on a site; the rest-pose prior."""
+    out: list[A.Action] = []
+    if not imgui.collapsing_header("Goals", imgui.TreeNodeFlags_.default_open):
+        return out
+    reports = {r.name: r for r in state.result.goals} if state.result is not None else {}
+    for i, g in enumerate(state.goals):
+        imgui.push_id(f"goal{i}")
+        rep = reports.get(g.label)
+        colour = (0.35, 0.9, 0.5, 1.0) if rep is None or rep.met else (1.0, 0.45, 0.35, 1.0)
+        clicked, _ = imgui.selectable(
+            f"{g.label}  [{g.kind.value}{', hard' if g.hard else ''}]", i == state.selected_goal
+        )
+        if clicked:
+            out.append(A.SelectGoal(i))
+        if rep is not None:
+            imgui.same_line()
+            imgui.text_colored(imgui.ImVec4(*colour), "met" if rep.met else "not met")
+            if not rep.met and rep.reason:
+                _tooltip(rep.reason)
+        if i == state.selected_goal:
+            imgui.push_item_width(PANEL_W * 0.45)
+            ch, w = imgui.slider_float(
+                "weight", float(g.weight), 0.01, 100.0, "%.2f", imgui.SliderFlags_.logarithmic
+            )
+            _tooltip("relative importance within its priority level")
+            if ch:
+                out.append(A.SetGoalWeight(i, w))
+            ch, p = imgui.slider_int("priority", int(g.priority), 0, 4)
+            _tooltip("0 is the highest; a level is pursued only in the null space of the levels above")
+            if ch:
+                out.append(A.SetGoalPriority(i, p))
+            imgui.pop_item_width()
+            if imgui.small_button("remove"):
+                out.append(A.RemoveGoal(i))
+        imgui.pop_id()
+    m = state.model
+    if m.ns:
+        imgui.separator()
+        if imgui.begin_combo("##addgoal", "add a goal..."):
+            for kind in GOAL_KINDS:
+                if kind == "com":
+                    if m.total_mass > 0 and imgui.selectable("centre of mass (ground projection)", False)[0]:
+                        out.append(A.AddGoal("com"))
+                    continue
+                for site in m.site_names:
+                    if imgui.selectable(f"{kind} on {site}", False)[0]:
+                        out.append(A.AddGoal(kind, site))
+            imgui.end_combo()
+    ch, rw = imgui.slider_float("rest prior", float(state.rest_weight), 0.0, 1.0, "%.3f")
+    _tooltip("pull towards the rest pose in the null space of the goals (never against them)")
+    if ch:
+        out.append(A.SetRestWeight(rw))
     return out
 
 

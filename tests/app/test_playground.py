@@ -140,7 +140,9 @@ def test_rendering_is_deterministic(host: HeadlessHost) -> None:
     assert np.array_equal(imgs[0], imgs[1])
 
 
-def test_a_bug_in_a_panel_is_shown_and_the_app_keeps_running(host: HeadlessHost, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_bug_in_a_panel_is_shown_and_the_app_keeps_running(
+    host: HeadlessHost, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from app.ui import panels
 
     app = Playground(load_preset("panda"))

@@ -145,3 +145,30 @@ def test_nan_target_is_refused_and_nothing_changes() -> None:
     update.apply(state, [A.SetTarget(0, (float("nan"), 0.0, 1.0))])
     np.testing.assert_array_equal(state.target_position(0), before)
     assert "finite" in state.message
+
+
+def test_goals_can_be_added_weighted_prioritised_and_removed() -> None:
+    state = load_preset("ball_arm")
+    n = len(state.goals)
+    update.apply(state, [A.AddGoal("com")])
+    assert len(state.goals) == n + 1 and state.goals[-1].kind.value == "com"
+    update.apply(state, [A.SetGoalWeight(n, 5.0), A.SetGoalPriority(n, 2)])
+    assert state.goals[n].weight == 5.0 and state.goals[n].priority == 2
+    update.apply(state, [A.SetGoalWeight(n, -1.0)])
+    assert state.goals[n].weight == 5.0 and "weight" in state.message
+    update.apply(state, [A.RemoveGoal(n)])
+    assert len(state.goals) == n
+    update.apply(state, [A.AddGoal("position", "no_such_site")])
+    assert "no_such_site" in state.message and len(state.goals) == n
+
+
+def test_rest_prior_lowers_posture_error_without_moving_the_hands() -> None:
+    state = load_preset("humanoid")
+    start = tuple(state.q)
+    update.apply(state, [A.SelectSolver("prioritized"), A.SetRestWeight(0.0), A.SetPose(start), A.Solve()])
+    assert state.result is not None and state.result.status is Status.CONVERGED
+    posture_off = float(np.linalg.norm(state.q[6:] - state.model.rest[6:]))
+    update.apply(state, [A.SetRestWeight(0.5), A.SetPose(start), A.Solve()])
+    assert state.result.status is Status.CONVERGED  # the goals are still met
+    posture_on = float(np.linalg.norm(state.q[6:] - state.model.rest[6:]))
+    assert posture_on < posture_off
