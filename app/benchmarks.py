@@ -1,0 +1,77 @@
+"""``ikplay bench viewer``: whole-frame cost headless (EGL) at 1280×720 with a drag in progress.
+
+Each measured frame is the real frame function: ImGui panels (model, goals, solver with its
+convergence plot, status bar), the update step with a solve warm-started from the previous
+frame, the 3D scene and the ImGui draw, then ``ctx.finish()`` so the GPU (llvmpipe) work is
+counted. Target: median ≤ 16.7 ms (60 fps).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from app.events import MouseButton, MouseMove
+
+
+def _drag_script(app: object, w: int, h: int, frames: int) -> list[list[object]]:
+    """Events of a circular drag of the first target: press, ``frames`` moves, release."""
+    state = app.state  # type: ignore[attr-defined]
+    p = state.target_position(0)
+    px, _ = state.camera.project(p, w, h)
+    x0, y0 = float(px[0, 0]), float(px[0, 1])
+    script: list[list[object]] = [[MouseMove(x0, y0)], [MouseButton(0, True)]]
+    for k in range(frames):
+        a = 2 * math.pi * k / 120
+        script.append([MouseMove(x0 + 40 * math.sin(a), y0 + 30 * (1 - math.cos(a)))])
+    script.append([MouseButton(0, False)])
+    return script
+
+
+def bench_scene(
+    scene: str, *, frames: int = 240, size: tuple[int, int] = (1280, 720), msaa: int | None = None
+) -> dict:
+    """Median / p95 frame time (ms) of ``frames`` frames of a drag on ``scene``."""
+    from app.hosts.headless import HeadlessHost
+    from app.playground import Playground
+    from app.scenes import open_scene
+
+    opts = {} if msaa is None else {"msaa": msaa}
+    w, h = size
+    with HeadlessHost(w, h, **opts) as host:
+        app = Playground(open_scene(scene))
+        app.state.ui.show_jacobian_panel = True
+        script = _drag_script(app, w, h, frames)
+        for ev in script[:2]:
+            host.frame(ev, 1 / 60, app.build)
+        for _ in range(10):  # warm-up: shader compilation, first allocations
+            host.frame([], 1 / 60, app.build)
+        times, solve_ms = [], []
+        for ev in script[2:-1]:
+            t0 = time.perf_counter()
+            host.frame(ev, 1 / 60, app.build)
+            host.ctx.finish()
+            times.append(time.perf_counter() - t0)
+            solve_ms.append(app.state.solve_ms)
+        host.frame(script[-1], 1 / 60, app.build)
+        t = np.array(times) * 1e3
+        res = app.state.result
+        return {
+            "scene": scene,
+            "size": f"{w}x{h}",
+            "msaa": host.runner.msaa if hasattr(host.runner, "msaa") else msaa,
+            "frames": len(t),
+            "median_ms": float(np.median(t)),
+            "p95_ms": float(np.percentile(t, 95)),
+            "fps_median": float(1e3 / np.median(t)),
+            "solve_ms_median": float(np.median(solve_ms)),
+            "final_status": res.status.value if res is not None else "none",
+        }
+
+
+def run(quick: bool = False) -> list[dict]:
+    """The viewer rows: the 2-link arm (2D, analytic), the Panda (3D, full pose), the humanoid."""
+    frames = 60 if quick else 240
+    return [bench_scene(s, frames=frames) for s in ("two_link", "panda", "humanoid")]
