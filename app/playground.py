@@ -15,14 +15,16 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import update
+from app import overlays, update
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
+from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
-from app.ui import gizmo, panels
+from app.ui import analysis_panel, gizmo, panels
 from app.view import build_draw_list
+from ikcore import IkError
 
 MENU_H = 22.0
 STATUS_H = 26.0
@@ -45,6 +47,8 @@ class Playground:
         self.state = state if state is not None else load_preset("two_link")
         self.pointer = PointerState()
         self.scratch = panels.Scratch()
+        self.overlays = overlays.OverlayCache()
+        self.cspace = analysis_panel.CSpaceView()
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None
         """where the working scene is autosaved (None = no autosave, e.g. headless renders)."""
@@ -83,8 +87,26 @@ class Playground:
             state.error = f"internal error, the scene is kept: {type(exc).__name__}: {exc}"
             self.pointer = PointerState()
             state.drag = None
-        ghosts = [r.q for name, r in state.race.items() if name != state.solver]
-        return FrameOutput(build_draw_list(state, ghosts=ghosts), state.camera)
+        return FrameOutput(self._draw_list(), state.camera)
+
+    def _draw_list(self) -> SceneDrawList:
+        """The 3D view: the arm, ghosts (raced solvers, or every other solution), overlays."""
+        state = self.state
+        ws = ellipse = None
+        try:
+            if state.ui.show_workspace:
+                ws = self.overlays.workspace(state)
+            if state.ui.show_jacobian_panel:
+                ellipse = overlays.ellipse_lines(state)
+        except IkError as exc:
+            state.message = str(exc)
+        if state.race:
+            ghosts = [r.q for name, r in state.race.items() if name != state.solver]
+        elif state.ui.show_solutions:
+            ghosts = overlays.ghost_poses(self.overlays.solutions, state.q)
+        else:
+            ghosts = []
+        return build_draw_list(state, ghosts=ghosts, workspace=ws, extra_lines=ellipse)
 
     def _frame(self, frame: FrameInput) -> None:
         state = self.state
@@ -97,6 +119,17 @@ class Playground:
             acts += panels.model_panel(state, 0.0, MENU_H, body_h)
             acts += panels.solver_panel(state, w - panels.PANEL_W, MENU_H, body_h)
             panels.status_bar(state, w, h, self.live)
+        if state.ui.panels and state.ui.show_jacobian_panel:
+            ah = min(300.0, 0.45 * h)
+            acts += analysis_panel.analysis_window(
+                state,
+                self.overlays.solutions,
+                self.cspace,
+                panels.PANEL_W,
+                h - STATUS_H - ah,
+                w - 2 * panels.PANEL_W,
+                ah,
+            )
         acts += panels.help_overlay(state, w, h)
         acts += panels.file_popups(state, self.scratch)
         acts += panels.error_popup(state)
@@ -105,11 +138,36 @@ class Playground:
         if gizmo.gizmo_has_mouse() and self.pointer.mode is None:
             view_events = tuple(e for e in view_events if not isinstance(e, MouseButton))
         acts += view_actions(state, self.pointer, view_events, frame.width, frame.height)
+        q_before = state.q.copy()
+        model_before = state.model
         update.apply(state, acts)
+        if (
+            state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
+        ) and not state.ui.step_mode:
+            sols = self.overlays.solution_set(state)
+            if state.drag is not None and state.model is model_before:
+                self._check_branch(q_before, sols)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
         self._autosave(frame.dt)
+
+    def _check_branch(self, q_prev: np.ndarray, sols: object) -> None:
+        """While dragging: warn when the solve jumped to another solution branch; with "keep
+        branch" on, go to the solution nearest the previous pose instead."""
+        from ikcore import analysis as an
+
+        state = self.state
+        jump = an.detect_branch_jump(q_prev, state.q, state.model, use_limits=state.use_limits)
+        if not jump.jumped:
+            return
+        if state.ui.keep_branch and sols is not None and sols.count:  # type: ignore[attr-defined]
+            Q = np.array([s.q for s in sols.solutions if s.converged])  # type: ignore[attr-defined]
+            if len(Q):
+                state.q = Q[an.nearest_solution(Q, q_prev, state.model, use_limits=state.use_limits)].copy()
+                state.message = f"kept the branch ({jump.message})"
+                return
+        state.message = f"branch switched: {jump.message}"
 
     def _autosave(self, dt: float) -> None:
         """Write the working scene to the recovery file a few seconds after an edit (atomic);

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from app.overlays import ELLIPSOID_RGBA, Overlay
 from app.render.scene import SceneDrawList
 from app.state import AppState
 from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
@@ -180,11 +181,13 @@ def _targets(parts: _Parts, state: AppState) -> None:
 def build_draw_list(
     state: AppState,
     ghosts: list[np.ndarray] | None = None,
-    workspace: tuple[np.ndarray, np.ndarray] | None = None,
+    workspace: Overlay | None = None,
+    extra_lines: list[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> SceneDrawList:
-    """Everything the 3D view shows for ``state``: the arm, its targets, optional ghost
-    solutions (alternative configurations, drawn translucent in their own colours), frames,
-    the centre of mass and a translucent workspace region (triangles, colours)."""
+    """Everything the 3D view shows for ``state``: the arm, its targets, optional ghost poses
+    (alternative solutions or raced solvers, translucent, each in its own colour), frames, the
+    centre of mass, the workspace overlay (translucent region, outline, shell points) and extra
+    overlay lines (e.g. the manipulability ellipsoid)."""
     model = state.model
     kin = forward_kinematics(model, state.q)
     parts = _Parts()
@@ -214,7 +217,11 @@ def build_draw_list(
 
     tri_v, tri_c = (np.zeros((0, 3), np.float32), np.zeros((0, 4), np.float32))
     if workspace is not None and state.ui.show_workspace:
-        tri_v, tri_c = workspace
+        tri_v, tri_c = workspace.tri_vertices, workspace.tri_rgba
+        for a, b in workspace.lines:
+            parts.line(a, b, workspace.line_rgba, 1.5, False)
+    for a, b in extra_lines or []:
+        parts.line(a, b, ELLIPSOID_RGBA, 2.0, True)
     s = model_scale(model)
     return SceneDrawList(
         capsule_ends=arr(parts.caps, (2, 3)),

@@ -14,7 +14,8 @@ is a product of constants and joint motions
 ``M_k`` a rotation ``Rz(q_k)`` (revolute) or a translation ``Tz(q_k)`` (prismatic); fixed joints
 are folded into the constants. Positions only (:meth:`SerialChain.positions`) are evaluated *from
 the tip backwards* on a (3, B) array: ``v ← C_k (M_k v)``, two trig rows and one 3×3 BLAS matmul per
-joint, no 4×4 products — this is what makes 100,000 Panda configurations cost a few ms.
+joint, no 4×4 products: 100,000 Panda configurations cost ≈ 6–8 ms in float32 (trig dominates;
+≈ 35 ms in float64) against ≈ 100 ms for the general tree code.
 Frames and Jacobians (:meth:`SerialChain.frames`, :meth:`SerialChain.jacobian`) go forwards,
 keeping the axis ``z_k`` and origin ``o_k`` of each joint frame; Jacobian columns in the world
 frame are ``[z_k × (p − o_k); z_k]`` (revolute) and ``[z_k; 0]`` (prismatic).
@@ -150,6 +151,42 @@ class SerialChain:
         else:
             J[:, :, self.qidx] = self._lin(Z, d)
         return p, J
+
+    @cached_property
+    def _basis_t(self) -> Array:
+        """(n, 16, 4): the bases transposed for the batch-last products."""
+        return np.ascontiguousarray(self._basis.transpose(0, 2, 1))
+
+    def position_jacobian_bl(self, Q: Array) -> tuple[Array, Array]:
+        """Batch-last layout, for small batches (solver loops): site positions (3, B) and the
+        linear Jacobian columns of the path joints (3, n, B) (column k ↔ q index ``qidx[k]``).
+
+        The joint frames are products of (3, 4, B) by (4, 4, B) stacks done with ``einsum`` on a
+        contiguous batch axis — about 30 % fewer microseconds than batched 4×4 matmuls at B ≤ 64.
+        """
+        B = Q.shape[0]
+        n = self.n
+        qs = Q[:, self.qidx].T
+        coef = np.empty((n, 4, B))
+        coef[:, 0] = np.cos(qs)
+        coef[:, 1] = np.sin(qs)
+        coef[:, 2] = qs
+        coef[:, 3] = 1.0
+        G = (self._basis_t @ coef).reshape(n, 4, 4, B)
+        F = np.empty((n + 1, 3, 4, B))
+        F[0] = self.C[0][:3, :, None]
+        for k in range(n):
+            np.einsum("ikb,kjb->ijb", F[k], G[k], out=F[k + 1])
+        Z = F[:n, :, 2]
+        d = F[n, None, :, 3] - F[:n, :, 3]
+        J = np.empty((3, n, B))
+        J[0] = Z[:, 1] * d[:, 2] - Z[:, 2] * d[:, 1]
+        J[1] = Z[:, 2] * d[:, 0] - Z[:, 0] * d[:, 2]
+        J[2] = Z[:, 0] * d[:, 1] - Z[:, 1] * d[:, 0]
+        if not self.revolute.all():
+            pr = ~self.revolute
+            J[:, pr] = np.moveaxis(Z[pr], 0, 1)
+        return F[n, :, 3], J
 
     def _lin(self, Z: Array, d: Array) -> Array:
         z0, z1, z2 = Z[..., 0], Z[..., 1], Z[..., 2]

@@ -59,10 +59,20 @@ def config_distance(
     return np.linalg.norm(config_delta(model, qa, qb, use_limits), ord=ord, axis=-1)
 
 
-def sampling_bounds(model: Model, span: float = math.pi) -> tuple[Array, Array]:
-    """Finite per-entry bounds: the limits, or ±span where a q entry is unlimited."""
-    lo = np.where(np.isfinite(model.lower), model.lower, -span)
-    hi = np.where(np.isfinite(model.upper), model.upper, span)
+def sampling_bounds(model: Model, span: float = math.pi, use_limits: bool = True) -> tuple[Array, Array]:
+    """Finite per-entry bounds: the limits (unless ``use_limits`` is False), or ±span (rad) for an
+    unlimited revolute / ball / free-rotation entry and ±1 m for an unlimited prismatic /
+    free-translation entry."""
+    kind = np.asarray(model.dof_kind)
+    lin = kind == int(JointKind.PRISMATIC)
+    free = np.flatnonzero(kind == int(JointKind.FREE))
+    if free.size:
+        # the first three entries of each free joint are its translation
+        starts = np.asarray(model.q_start)[np.asarray(model.dof_joint)[free]]
+        lin[free[(free - starts) < 3]] = True
+    half = np.where(lin, 1.0, span)
+    lo = np.where(np.isfinite(model.lower) & use_limits, model.lower, -half)
+    hi = np.where(np.isfinite(model.upper) & use_limits, model.upper, half)
     return lo, hi
 
 

@@ -14,6 +14,7 @@ Each seed stops when it is *polished* (every residual ≤ ``polish`` × toleranc
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,13 +104,17 @@ class Task:
 
 def length_scale(problem: Problem) -> float:
     """A characteristic length of the model (m): total distance between successive body origins
-    at rest, at least 1e-3."""
+    at rest, at least 1e-3 (cached on the model)."""
     model = problem.model
+    hit = model.__dict__.get("_analysis_length_scale")
+    if hit is not None:
+        return float(hit)
     kin = forward_kinematics(model, model.rest)
     P = kin.T_world_body[:, :3, 3]
     par = np.asarray(model.parent)
     d = np.linalg.norm(P[par >= 0] - P[par[par >= 0]], axis=-1).sum() if np.any(par >= 0) else 0.0
     d += float(np.linalg.norm(P[par < 0], axis=-1).sum())
+    model.__dict__["_analysis_length_scale"] = max(float(d), 1e-3)
     return max(float(d), 1e-3)
 
 
@@ -142,44 +147,130 @@ def refine(
     polish: float = 1e-2,
     max_step: float = 0.6,
     scale: float | None = None,
+    time_budget: float | None = None,
 ) -> RefineResult:
-    """Batched damped least squares from every row of Q0 (B, nq); see the module docstring."""
+    """Batched damped least squares from every row of Q0 (B, nq); see the module docstring.
+
+    ``time_budget`` (s): stop iterating once it is spent (the seeds still running keep their
+    current configuration and residuals)."""
+    t_end = None if time_budget is None else time.perf_counter() + float(time_budget)
     task = task or Task(problem)
-    Q = np.clip(np.array(Q0, dtype=float), task.lower, task.upper)
+    if task.chain is not None and task.kind is GoalKind.POSITION:
+        return _refine_position_chain(problem, task, Q0, max_iterations, polish, max_step, scale, time_budget)
+    lo, hi = task.lower, task.upper
+    Q = np.clip(np.array(Q0, dtype=float), lo, hi)
     B = Q.shape[0]
     ell = length_scale(problem) if scale is None else scale
     lam_bar = 1e-6 * ell * ell
+    tp = problem.tol_position * polish
+    tr = problem.tol_orientation * polish
     pos = np.full(B, np.inf)
     rot = np.full(B, np.inf)
     iters = np.zeros(B, dtype=np.int64)
+    # compact state of the seeds still iterating (scattered back when they leave)
+    idx = np.arange(B)
+    Qa = Q.copy()
     best = np.full(B, np.inf)
     stall = np.zeros(B, dtype=np.int64)
-    active = np.arange(B)
-    for _ in range(int(max_iterations) + 1):
-        if active.size == 0:
-            break
-        Qa = Q[active]
+    n_it = 0
+    pa = ra = np.zeros(0)
+    for n_it in range(int(max_iterations) + 1):
         e, J, pa, ra = task(Qa)
-        pos[active] = pa
-        rot[active] = ra
         total = pa + ra
-        done = task.ok(pa, ra, polish)
-        improved = total < best[active] * (1 - 1e-3)
-        stall[active] = np.where(improved, 0, stall[active] + 1)
-        best[active] = np.minimum(best[active], total)
-        keep = ~done & (stall[active] < 6)
-        active = active[keep]
-        if active.size == 0:
-            break
-        e, J, Qa = e[keep], J[keep], Qa[keep]
+        improved = total < best * (1 - 1e-3)
+        stall = np.where(improved, 0, stall + 1)
+        best = np.minimum(best, total)
+        keep = (stall < 6) & ((pa > tp) | (ra > tr))
+        if n_it == max_iterations or (t_end is not None and time.perf_counter() > t_end):
+            keep[:] = False
+        if not keep.all():
+            out = ~keep
+            sel = idx[out]
+            Q[sel] = Qa[out]
+            pos[sel] = pa[out]
+            rot[sel] = ra[out]
+            iters[sel] = n_it
+            if not keep.any():
+                idx = idx[:0]
+                break
+            idx, Qa, e, J, best, stall = idx[keep], Qa[keep], e[keep], J[keep], best[keep], stall[keep]
         lam = 0.5 * np.einsum("bi,bi->b", e, e) + lam_bar
         dq = dls_step(e, J, lam)
         big = np.abs(dq).max(axis=1)
         dq *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))[:, None]
-        Q[active] = np.clip(Qa + dq, task.lower, task.upper)
-        iters[active] += 1
-    if active.size:
-        _, _, pa, ra = task(Q[active])
-        pos[active] = pa
-        rot[active] = ra
+        Qa = np.clip(Qa + dq, lo, hi)
+    return RefineResult(Q, pos, rot, task.ok(pos, rot), iters)
+
+
+def _refine_position_chain(
+    problem: Problem,
+    task: Task,
+    Q0: Array,
+    max_iterations: int,
+    polish: float,
+    max_step: float,
+    scale: float | None,
+    time_budget: float | None,
+) -> RefineResult:
+    """:func:`refine` for one position goal on a serial chain, in the batch-last layout of
+    :meth:`SerialChain.position_jacobian_bl` (same algorithm, fewer microseconds per iteration)."""
+    t_end = None if time_budget is None else time.perf_counter() + float(time_budget)
+    ch = task.chain
+    assert ch is not None
+    cols = ch.qidx
+    lo, hi = task.lower, task.upper
+    free = (~task.locked[cols]).astype(float)[:, None]  # (n, 1) zero for locked joints
+    Q = np.clip(np.array(Q0, dtype=float), lo, hi)
+    B = Q.shape[0]
+    ell = length_scale(problem) if scale is None else scale
+    lam_bar = 1e-6 * ell * ell
+    w = float(task.goal.weight)
+    target = task.goal.target[:, None]
+    tp = problem.tol_position * polish
+    pos = np.full(B, np.inf)
+    rot = np.zeros(B)
+    iters = np.zeros(B, dtype=np.int64)
+    idx = np.arange(B)
+    Qa = Q.copy()
+    best = np.full(B, np.inf)
+    stall = np.zeros(B, dtype=np.int64)
+    eye = np.eye(3)[:, :, None]
+    for n_it in range(int(max_iterations) + 1):
+        p, J = ch.position_jacobian_bl(Qa)
+        e = target - p  # (3, B)
+        pa = np.sqrt(np.einsum("ib,ib->b", e, e))
+        improved = pa < best * (1 - 1e-3)
+        stall = np.where(improved, 0, stall + 1)
+        best = np.minimum(best, pa)
+        keep = (stall < 6) & (pa > tp)
+        if n_it == max_iterations or (t_end is not None and time.perf_counter() > t_end):
+            keep[:] = False
+        if not keep.all():
+            out = ~keep
+            sel = idx[out]
+            Q[sel] = Qa[out]
+            pos[sel] = pa[out]
+            iters[sel] = n_it
+            if not keep.any():
+                break
+            idx, Qa, e, J, best, stall, pa = (
+                idx[keep],
+                Qa[keep],
+                e[:, keep],
+                J[:, :, keep],
+                best[keep],
+                stall[keep],
+                pa[keep],
+            )
+        J = J * (free * w)
+        e = e * w
+        A = np.einsum("inb,jnb->bij", J, J)
+        A += (0.5 * (pa * w) ** 2 + lam_bar)[:, None, None] * eye[:, :, 0]
+        y = np.linalg.solve(A, e.T[..., None])[..., 0]  # (B, 3)
+        dq = np.einsum("inb,bi->bn", J, y)  # (B, n)
+        big = np.abs(dq).max(axis=1)
+        dq *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))[:, None]
+        Qn = Qa.copy()
+        Qn[:, cols] += dq
+        Qa = np.clip(Qn, lo, hi)
     return RefineResult(Q, pos, rot, task.ok(pos, rot), iters)

@@ -12,13 +12,14 @@ DOF (planar models: their x–z rows) at each grid point; ``singular_mask`` mark
 ``sigma_min ≤ singular_rel · max(sigma_min)``. When the task has two rows (a planar position goal)
 the section map (θi, θj) ↦ task is 2 → 2 and ``det`` is the determinant of its 2 × 2 Jacobian (the
 chosen columns); ``singular_curves`` are the exact ``det = 0`` iso-lines (for the 2-link arm, the
-stretched and folded arm θ2 = 0, ±π). Otherwise rank loss is generically isolated points in a 2D
-section and the curves outline the mask.
+stretched and folded arm θ2 = 0, ±π; zero runs lying exactly on the map border are included).
+Otherwise rank loss is generically isolated points in a 2D section and the curves outline the
+mask.
 
 **Fast path.** For one site goal on a serial chain the grid is separable: with
 ``T(θi, θj) = L(θi) · V(θj)`` (L the product up to joint j's frame, V from joint j to the site)
 every position, joint axis and origin on the grid is one BLAS matmul of a (W·3, 4) by a (4, H)
-array — 256 × 256 maps of a 2-link arm cost ≈ 3 ms. Other problems use batched FK on the
+array — a 256 × 256 map of a 2-link arm costs ≈ 6 ms in all. Other problems use batched FK on the
 flattened grid.
 
 **Line section.** The Jacobian-transpose step direction ``θ* = Jᵀ e`` (steepest descent of ½|e|²)
@@ -316,6 +317,27 @@ def _sigma_min_planes(G: list[list[Array]]) -> Array:
     return np.sqrt(np.maximum(w[..., 0], 0.0))
 
 
+def _border_zeros(det: Array, ti: Array, tj: Array) -> list[Array]:
+    """Runs of the grid border where det vanishes (e.g. θ2 = ±π on a [−π, π] map): the contour
+    tracer cannot see a zero line that lies exactly on the border."""
+    tol = 1e-9 * max(float(np.abs(det).max()), 1e-300)
+    out: list[Array] = []
+    for vals, xs, ys in (
+        (det[0], ti, np.full_like(ti, tj[0])),
+        (det[-1], ti, np.full_like(ti, tj[-1])),
+        (det[:, 0], np.full_like(tj, ti[0]), tj),
+        (det[:, -1], np.full_like(tj, ti[-1]), tj),
+    ):
+        z = np.abs(vals) <= tol
+        if z.sum() < 2:
+            continue
+        idx = np.flatnonzero(z)
+        for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
+            if run.size >= 2:
+                out.append(np.stack([xs[run], ys[run]], axis=1))
+    return out
+
+
 def cspace_map(
     problem: Problem,
     dof_i: int | str,
@@ -417,7 +439,7 @@ def cspace_map(
     thr = singular_rel * max(float(smin.max()), 1e-300)
     mask = smin <= thr
     if det is not None:
-        curves = contour(det, 0.0, ti, tj)
+        curves = contour(det, 0.0, ti, tj) + _border_zeros(det, ti, tj)
     else:
         curves = contour(-smin, -thr, ti, tj)
     lo_i = max(float(model.lower[di]), float(ti[0]))

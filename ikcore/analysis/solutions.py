@@ -312,17 +312,21 @@ def _cluster(
 ) -> tuple[list[int], NDArray[np.int64]]:
     """Greedy leader clustering (best score first); returns representative indices and counts."""
     order = np.argsort(score, kind="stable")
-    D = np.abs(config_delta(model, Q[:, None, :], Q[None, :, :], use_limits)).max(axis=-1)
+    A = np.abs(config_delta(model, Q[:, None, :], Q[None, :, :], use_limits)).max(axis=-1) <= tol
+    near = [np.flatnonzero(row).tolist() for row in A]  # includes itself
     reps: list[int] = []
     counts: list[int] = []
-    assigned = np.full(Q.shape[0], -1)
-    for i in order:
-        if assigned[i] >= 0:
+    assigned = [False] * Q.shape[0]
+    for i in order.tolist():
+        if assigned[i]:
             continue
-        reps.append(int(i))
-        members = (assigned < 0) & (D[i] <= tol)
-        assigned[members] = len(reps) - 1
-        counts.append(int(members.sum()))
+        reps.append(i)
+        c = 0
+        for j in near[i]:
+            if not assigned[j]:
+                assigned[j] = True
+                c += 1
+        counts.append(c)
     return reps, np.array(counts, dtype=np.int64)
 
 
@@ -337,6 +341,7 @@ def find_solutions(
     seeds: ArrayLike | None = None,
     max_iterations: int = 15,
     solver: object | None = None,
+    time_budget: float | None = None,
 ) -> SolutionSet:
     """Distinct solutions of ``problem``, nearest to ``q_current`` first.
 
@@ -349,9 +354,11 @@ def find_solutions(
     ``solver`` None refines with this package's batched DLS (``max_iterations`` per seed, tuned
     for enumeration: a seed that is slow to converge is dropped rather than waited for); a solver
     key or ``SolverParams`` of :mod:`ikcore.solvers` uses its ``solve_batch`` instead.
+    ``time_budget`` (s) caps the refinement (for a per-frame call): seeds still iterating when it
+    runs out count as not converged.
     """
     model = problem.model
-    qc = model.check_q(q_current)
+    qc = np.array(model.check_q(q_current), dtype=float)  # a copy: the result keeps it
     if qc.ndim != 1:
         raise InputError(f"q_current must be one configuration of shape ({model.nq},)")
     if method not in ("auto", "analytic", "multistart"):
@@ -371,10 +378,7 @@ def find_solutions(
     if n < 1:
         raise InputError(f"n_seeds must be >= 1, got {n_seeds}")
     g = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(0 if rng is None else rng)
-    lo, hi = sampling_bounds(model)
-    if problem.use_limits is False:
-        lo = np.where(revolute_mask(model), -math.pi, lo)
-        hi = np.where(revolute_mask(model), math.pi, hi)
+    lo, hi = sampling_bounds(model, use_limits=problem.use_limits)
     fixed = [qc, np.asarray(model.rest, dtype=float)]
     if seeds is not None:
         fixed += list(model.check_q(seeds).reshape(-1, model.nq))
@@ -384,7 +388,7 @@ def find_solutions(
         Q0[:, list(problem.locked)] = qc[list(problem.locked)]
     task = Task(problem)
     if solver is None:
-        res = refine(problem, Q0, task=task, max_iterations=max_iterations)
+        res = refine(problem, Q0, task=task, max_iterations=max_iterations, time_budget=time_budget)
         Q_end, pos_end, rot_end, ok_end = res.Q, res.position_error, res.orientation_error, res.converged
     else:
         from ..solvers import solve_batch

@@ -48,7 +48,7 @@ from ._common import (
     mask_outline,
     planar_geometry,
     resolve_site,
-    revolute_mask,
+    sampling_bounds,
 )
 
 __all__ = [
@@ -329,6 +329,33 @@ class TwoLinkRegion:
                     lines.append(pts[run])
         return lines
 
+    def label_grid(
+        self, extent: tuple[float, float, float, float] | None = None, resolution: int = 256
+    ) -> tuple[NDArray[np.int8], tuple[float, float, float, float]]:
+        """A raster of the region for a heatmap: labels (H, W) at cell centres and the extent.
+
+        0 = outside the annulus (too far / too close), 1 = reachable, 2 = inside the annulus but
+        cut away by the joint limits (the infeasible part the limits create). Row i ↔ z, column
+        j ↔ x; default extent: the annulus' bounding square around the base, 5 % margin.
+        """
+        if extent is None:
+            r = 1.05 * max(self.r_max, 1e-6)
+            extent = (self.base[0] - r, self.base[0] + r, self.base[1] - r, self.base[1] + r)
+        x0, x1, z0, z1 = (float(e) for e in extent)
+        n = max(int(resolution), 2)
+        h = max(x1 - x0, z1 - z0) / n
+        W = max(math.ceil((x1 - x0) / h - 1e-9), 1)
+        H = max(math.ceil((z1 - z0) / h - 1e-9), 1)
+        xs = x0 + (np.arange(W) + 0.5) * h
+        zs = z0 + (np.arange(H) + 0.5) * h
+        X, Z = np.meshgrid(xs, zs)
+        P = np.stack([X, Z], axis=-1)
+        r = np.hypot(X - self.base[0], Z - self.base[1])
+        annulus = (r >= self.r_min - 1e-12) & (r <= self.r_max + 1e-12)
+        inside = self.contains(P)
+        lab = np.where(inside, 1, np.where(annulus, 2, 0)).astype(np.int8)
+        return lab, (x0, x0 + W * h, z0, z0 + H * h)
+
     # -- model mapping ----------------------------------------------------------------------------
     def to_q(self, psi: ArrayLike, model: Model) -> Array:
         """Configurations (k, nq) (other entries at ``model.rest``) for angles (k, 2)."""
@@ -411,10 +438,7 @@ def sample_site_points(
         if n < 1:
             raise InputError(f"n_samples must be >= 1, got {n_samples}")
         g = _rng(rng)
-        rev = revolute_mask(model)
-        span = np.where(rev, math.pi, 1.0)
-        lo = np.where(np.isfinite(model.lower) & use_limits, model.lower, -span)
-        hi = np.where(np.isfinite(model.upper) & use_limits, model.upper, span)
+        lo, hi = sampling_bounds(model, use_limits=use_limits)
         Qs = g.random((n, model.nq), dtype=np.float32)
         Qs *= (hi - lo).astype(np.float32)
         Qs += lo.astype(np.float32)
@@ -622,7 +646,7 @@ def reachability_map_2d(
     site: str | int | None = None,
     *,
     n_samples: int = 100_000,
-    resolution: int = 128,
+    resolution: int | None = None,
     extent: tuple[float, float, float, float] | None = None,
     plane_origin: ArrayLike | None = None,
     plane_normal: ArrayLike = (0.0, 1.0, 0.0),
@@ -640,9 +664,10 @@ def reachability_map_2d(
     ``plane_origin`` (default: the first joint's plane for planar models, else the world origin)
     with normal ``plane_normal`` (default +y: the x–z plane, u = x, v = z). For a non-planar
     model only points within ``thickness`` / 2 of the plane count (default: 2 cells).
-    ``resolution`` cells along the longer side; ``extent`` fixes the grid (else fitted to the
-    samples); ``fill`` closes sampling holes (see :attr:`ReachMap2D.reachable`). Cost: ≈ 10 ms
-    for 100,000 Panda samples on 2 cores.
+    ``resolution``: cells along the longer side — default 128 for a planar model and
+    ≈ (4N/3)^⅓ for a slice (≈ 51 for 100,000 samples), so cells keep a few samples each.
+    ``extent`` fixes the grid (else fitted to the samples). ``fill`` closes sampling holes (see
+    :attr:`ReachMap2D.reachable`). Cost: ≈ 10 ms for 100,000 samples of a planar arm on 2 cores.
     """
     s = resolve_site(model, site)
     pts, ap = sample_site_points(model, s, n_samples, rng=rng, use_limits=use_limits, approach=dexterity, Q=Q)
@@ -662,7 +687,13 @@ def reachability_map_2d(
     u_ax = np.cross(n, v_ax)
     rel = pts - o.astype(np.float32)
     uv = np.stack([rel @ u_ax.astype(np.float32), rel @ v_ax.astype(np.float32)], axis=1)
-    planar_here = geo is not None and abs(abs(n[1]) - 1.0) < 1e-12
+    planar_here = (geo is not None or model.planar) and abs(abs(n[1]) - 1.0) < 1e-12
+    if resolution is None:
+        # planar: 128 cells; a slice keeps ~2/R of the samples, so R ≈ (4N/3)^(1/3) leaves a
+        # few samples per cell
+        resolution = (
+            128 if planar_here else int(np.clip(round((4.0 * pts.shape[0] / 3.0) ** (1 / 3)), 8, 128))
+        )
     obin = None
     nbins = PLANAR_ORIENTATION_BINS
     if not planar_here:
@@ -753,11 +784,14 @@ class ReachVoxels:
         plane_normal: ArrayLike = (0.0, 1.0, 0.0),
         *,
         thickness: float | None = None,
-        resolution: int = 128,
+        resolution: int | None = None,
         extent: tuple[float, float, float, float] | None = None,
+        fill: int = 1,
     ) -> ReachMap2D:
         """A :class:`ReachMap2D` of the stored samples within ``thickness``/2 (default: one
-        voxel) of a plane. Plane axes: v = world z projected into the plane, u = normal × v."""
+        voxel each side) of a plane. Plane axes: v = world z projected into the plane,
+        u = normal × v. ``resolution`` None: cells about one voxel wide (the sampling density
+        supports no finer map)."""
         n = as_point(plane_normal, "plane_normal")
         n = n / max(np.linalg.norm(n), 1e-300)
         o = as_point(plane_origin, "plane_origin")
@@ -767,12 +801,15 @@ class ReachVoxels:
         v_ax = zc / np.linalg.norm(zc)
         u_ax = np.cross(n, v_ax)
         rel = self.points - o.astype(np.float32)
-        t = self.voxel_size if thickness is None else float(thickness)
+        t = 2.0 * self.voxel_size if thickness is None else float(thickness)
         keep = np.abs(rel @ n.astype(np.float32)) <= 0.5 * t
         r = rel[keep]
         uv = np.stack([r @ u_ax.astype(np.float32), r @ v_ax.astype(np.float32)], axis=1)
+        if resolution is None:
+            span = float(np.ptp(uv, axis=0).max()) if uv.shape[0] else self.voxel_size
+            resolution = int(np.clip(round(span / self.voxel_size) + 2, 4, 512))
         counts, ext, h, _ = _bin2d(uv, None, 1, resolution, extent)
-        return ReachMap2D(counts, ext, h, None, uv, o, u_ax, v_ax, int(keep.sum()))
+        return ReachMap2D(counts, ext, h, None, uv, o, u_ax, v_ax, int(keep.sum()), fill=int(fill))
 
 
 def reachability_voxels(

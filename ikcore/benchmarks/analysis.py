@@ -72,7 +72,7 @@ def run(quick: bool = False) -> list[dict]:
     )
     rows.append(_row("reachability voxels + dexterity", "panda", f"{N} samples", t))
     t = time_call(lambda: reachability_map_2d(panda, n_samples=N), repeat=max(rep // 3, 3), warmup=1)
-    rows.append(_row("reachability slice y=0", "panda", f"{N} samples, 128^2", t))
+    rows.append(_row("reachability slice y=0", "panda", f"{N} samples, auto res", t))
     three = presets.three_link_planar()
     t = time_call(lambda: reachability_map_2d(three, n_samples=N), repeat=max(rep // 3, 3), warmup=1)
     rows.append(_row("reachability map x-z + dexterity", "three_link_planar", f"{N} samples, 128^2", t))
@@ -90,7 +90,7 @@ def run(quick: bool = False) -> list[dict]:
     for tg in targets:
         pr = Problem(panda, (position_goal("flange", tg),))
         tt = time_call(lambda pr=pr: find_solutions(pr, panda.rest, 64), repeat=3 if quick else 5, warmup=1)
-        times.append(np.median(tt))
+        times.extend(tt.tolist())  # pooled over targets and repetitions
         s = find_solutions(pr, panda.rest, 64)
         counts.append(s.count)
         conv.append(s.n_converged)

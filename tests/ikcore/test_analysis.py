@@ -115,6 +115,13 @@ def test_two_link_region_with_limits_matches_sampled_configurations(limits: tupl
     # the outline lies in the region and on its boundary
     for line in ws.outline():
         assert ws.contains(line, tol=1e-7).all()
+    # raster for the viewer: 1 reachable, 2 in the annulus but cut by the limits, 0 outside
+    lab, ext = ws.label_grid(resolution=64)
+    assert lab.shape == (64, 64) and set(np.unique(lab)) == {0, 1, 2}
+    h = (ext[1] - ext[0]) / 64
+    i, j = np.argwhere(lab == 2)[0]
+    cut = np.array([ext[0] + (j + 0.5) * h, ext[2] + (i + 0.5) * h])
+    assert 0.4 <= np.hypot(*cut) <= 1.6 and not ws.contains(cut)
 
 
 def test_sampled_map_of_two_link_arm_agrees_with_exact_region() -> None:
@@ -188,7 +195,11 @@ def test_error_map_minima_coincide_with_the_solutions() -> None:
     np.testing.assert_allclose(cm.det, -0.8 * np.sin(cm.theta_j)[:, None] * np.ones((1, 256)), atol=1e-12)
     pts = np.vstack(cm.singular_curves)
     assert np.abs(np.sin(pts[:, 1])).max() < 1e-9
-    assert {round(float(v), 6) for v in pts[:, 1]} >= {0.0}
+    # stretched (θ2 = 0) and folded (θ2 = ±π, on the border of the map) lines, across the map
+    levels = {round(float(v), 6) for v in pts[:, 1]}
+    assert levels == {0.0, round(-math.pi, 6), round(math.pi, 6)}
+    for line in cm.singular_curves:
+        assert np.ptp(line[:, 0]) == pytest.approx(2 * math.pi)
     assert cm.limit_box == (-math.pi, math.pi, -math.pi, math.pi)
 
 
@@ -343,6 +354,16 @@ def test_branch_jump_detection() -> None:
     assert an.nearest_solution(np.array([down, up]), up + 0.05, m) == 1
     with pytest.raises(InputError):
         an.detect_branch_jump(up, down, m, threshold=-1.0)
+
+
+def test_planar_model_with_prismatic_joints_gets_an_x_z_map() -> None:
+    m = presets.telescoping_arm()  # pin–prism–pin–prism, marked planar
+    rm = an.reachability_map_2d(m, n_samples=20_000, rng=8)
+    assert rm.shape == (128, 128) and rm.dexterity is not None
+    q = np.array([0.4, 0.3, -0.5, 0.2])
+    p = ik.site_positions(m, ik.forward_kinematics(m, q))[0]
+    assert an.reachability_query(rm, p).reachable
+    assert isinstance(an.workspace(m, n_samples=5000), an.ReachMap2D)
 
 
 def test_planar_geometry_detection() -> None:

@@ -174,3 +174,22 @@ def test_multistart_can_use_the_solver_package_batch() -> None:
     ours = an.find_solutions(pr, np.zeros(2), 16, method="multistart")
     theirs = an.find_solutions(pr, np.zeros(2), 16, method="multistart", solver="dls")
     assert theirs.count == 2 and _same(m, ours.Q, theirs.Q, tol=1e-4)
+
+
+def test_time_budget_caps_the_multistart() -> None:
+    m = presets.panda()
+    pr = Problem(m, (position_goal("flange", [0.0, 0.5, 0.8]),))
+    quick = an.find_solutions(pr, m.rest, 64, time_budget=0.0)
+    full = an.find_solutions(pr, m.rest, 64)
+    assert quick.n_converged < full.n_converged
+    assert all(s.converged for s in quick.solutions)
+
+
+def test_locked_entries_stay_put_and_reduce_the_self_motion() -> None:
+    m = presets.panda()
+    pr = Problem(m, (position_goal("flange", [0.3, 0.3, 0.5]),), locked=(0,))
+    q0 = m.rest.copy()
+    q0[0] = 0.7
+    sols = an.find_solutions(pr, q0)
+    assert sols.count > 0 and sols.self_motion_dim == 3
+    np.testing.assert_array_equal(sols.Q[:, 0], 0.7)

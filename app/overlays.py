@@ -1,0 +1,213 @@
+"""What ``ikcore.analysis`` adds to the view: the reachable region, every solution of the
+target, the manipulability ellipsoid — computed only when their inputs change (cached).
+
+* Workspace: planar models get a filled translucent region with its outline in the x–z plane
+  (exact annulus cut by limits for the 2-link arm, a sampled map otherwise); spatial models get
+  the section of a sampled voxel map by the vertical plane through the base and the target.
+  Keyed by (model, use_limits) and, for the section, the target's bearing.
+* Solutions: :func:`ikcore.analysis.find_solutions` for the first goal, recomputed when a target
+  moves, with a per-frame time budget so a drag stays smooth.
+* Ellipsoid: the positional velocity ellipsoid of the selected goal's site at the current pose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.state import AppState
+from ikcore import IkError
+from ikcore import analysis as an
+from ikcore.problem import GoalKind, Problem
+
+F32 = NDArray[np.float32]
+
+REGION_RGBA = (0.30, 0.55, 0.95, 0.16)
+OUTLINE_RGBA = (0.45, 0.70, 1.0, 0.85)
+ELLIPSOID_RGBA = (1.0, 0.85, 0.3, 0.9)
+SOLUTION_BUDGET_S = 0.004
+"""seconds of multi-start refinement allowed per recomputation (the frame budget is 16.7 ms)."""
+
+
+@dataclass
+class Overlay:
+    """Geometry for the draw list: translucent triangles, lines, points (spheres)."""
+
+    tri_vertices: F32 = field(default_factory=lambda: np.zeros((0, 3), np.float32))
+    tri_rgba: F32 = field(default_factory=lambda: np.zeros((0, 4), np.float32))
+    lines: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    line_rgba: tuple[float, float, float, float] = OUTLINE_RGBA
+    voxels: an.ReachVoxels | None = None
+    """spatial models: the sampled voxel map, shown as a section through the target."""
+
+
+def _mask_triangles(mask: np.ndarray, u0: float, v0: float, h: float, to_world) -> F32:  # type: ignore[no-untyped-def]
+    """Triangles (6 vertices per horizontal run of reachable cells) covering a boolean grid."""
+    quads = []
+    for i in range(mask.shape[0]):
+        row = np.concatenate([[False], mask[i], [False]])
+        starts = np.flatnonzero(~row[:-1] & row[1:])
+        ends = np.flatnonzero(row[:-1] & ~row[1:])
+        for a, b in zip(starts, ends, strict=True):
+            quads.append((u0 + a * h, u0 + b * h, v0 + i * h, v0 + (i + 1) * h))
+    if not quads:
+        return np.zeros((0, 3), np.float32)
+    Q = np.array(quads)
+    ua, ub, va, vb = Q.T
+    uv = np.stack(
+        [
+            np.stack([ua, va], 1),
+            np.stack([ub, va], 1),
+            np.stack([ub, vb], 1),
+            np.stack([ua, va], 1),
+            np.stack([ub, vb], 1),
+            np.stack([ua, vb], 1),
+        ],
+        axis=1,
+    ).reshape(-1, 2)
+    return np.asarray(to_world(uv), dtype=np.float32)
+
+
+def _polyline_lines(polys: list[np.ndarray], to_world) -> list[tuple[np.ndarray, np.ndarray]]:  # type: ignore[no-untyped-def]
+    out = []
+    for poly in polys:
+        P = np.asarray(to_world(np.asarray(poly, dtype=float)))
+        out.extend((P[k], P[k + 1]) for k in range(len(P) - 1))
+    return out
+
+
+def workspace_overlay(state: AppState) -> Overlay:
+    """The reachable region of the first goal's site (see the module docstring)."""
+    model = state.model
+    goal = next((g for g in state.goals if g.site is not None), None)
+    if goal is None:
+        return Overlay()
+    ws = an.workspace(model, goal.site, use_limits=state.use_limits)
+    if isinstance(ws, an.TwoLinkRegion):
+        r = ws.r_max * 1.02
+        n = 220
+        h = 2 * r / n
+        u = -r + (np.arange(n) + 0.5) * h
+        U, V = np.meshgrid(u, u)
+        pts = np.stack([U.ravel() + ws.base[0], V.ravel() + ws.base[1]], axis=1)
+        mask = ws.contains(pts).reshape(n, n)
+
+        def to_world(uv: np.ndarray) -> np.ndarray:
+            return np.stack([uv[..., 0], np.full(uv.shape[:-1], ws.y), uv[..., 1]], axis=-1)
+
+        tris = _mask_triangles(mask, -r + ws.base[0], -r + ws.base[1], h, to_world)
+        lines = _polyline_lines(ws.outline(), to_world)
+        return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
+    if isinstance(ws, an.ReachMap2D):
+        tris = _mask_triangles(ws.reachable, ws.extent[0], ws.extent[2], ws.cell_size, ws.to_world)
+        lines = _polyline_lines(ws.outline, ws.to_world)
+        return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
+    return Overlay(voxels=ws)
+
+
+def slice_overlay(voxels: an.ReachVoxels, target: np.ndarray) -> Overlay:
+    """A spatial arm's reachable set cut by the vertical plane through the base axis and the
+    target: a translucent region with its outline (the section a person can read)."""
+    d = np.array([target[0], target[1], 0.0])
+    n = (
+        np.array([0.0, 1.0, 0.0])
+        if np.linalg.norm(d) < 1e-6
+        else np.cross([0.0, 0.0, 1.0], d / np.linalg.norm(d))
+    )
+    sm = voxels.slice_map(plane_origin=(0.0, 0.0, 0.0), plane_normal=n, thickness=3 * voxels.voxel_size)
+    tris = _mask_triangles(sm.reachable, sm.extent[0], sm.extent[2], sm.cell_size, sm.to_world)
+    lines = _polyline_lines(sm.outline, sm.to_world)
+    return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
+
+
+@dataclass
+class OverlayCache:
+    """Per-view cache of the analysis overlays (owned by the Playground, not global)."""
+
+    _ws_key: tuple | None = None
+    _ws: Overlay | None = None
+    _slice_key: tuple | None = None
+    _slice: Overlay | None = None
+    _sol_key: tuple | None = None
+    solutions: an.SolutionSet | None = None
+    error: str = ""
+
+    def workspace(self, state: AppState) -> Overlay:
+        """The workspace overlay, recomputed when the model or the limits switch change."""
+        key = (id(state.model), state.use_limits)
+        if key != self._ws_key:
+            try:
+                self._ws = workspace_overlay(state)
+                self.error = ""
+            except IkError as exc:
+                self._ws, self.error = Overlay(), f"workspace: {exc}"
+            self._ws_key = key
+        ws = self._ws or Overlay()
+        if ws.voxels is None:
+            return ws
+        target = state.target_position(state.draggable_goals()[0]) if state.draggable_goals() else np.zeros(3)
+        az = round(math.degrees(math.atan2(target[1], target[0])) / 2.0)  # a new section every 2°
+        if (key, az) != self._slice_key:
+            self._slice_key, self._slice = (key, az), slice_overlay(ws.voxels, target)
+        return self._slice or Overlay()
+
+    def solution_set(self, state: AppState) -> an.SolutionSet | None:
+        """Every distinct solution of the first goal, recomputed when a target moves."""
+        goals = [g for g in state.goals if g.kind in (GoalKind.POSITION, GoalKind.POSE, GoalKind.ORIENTATION)]
+        if not goals:
+            return None
+        g = goals[0]
+        key = (id(state.model), state.use_limits, g.site, g.kind, np.asarray(g.target).tobytes())
+        if key == self._sol_key:
+            return self.solutions
+        self._sol_key = key
+        try:
+            problem = Problem(state.model, (g,), use_limits=state.use_limits)
+            seeds = self.solutions.Q if self.solutions is not None and self.solutions.count else None
+            self.solutions = an.find_solutions(
+                problem, state.q, n_seeds=64, rng=0, seeds=seeds, time_budget=SOLUTION_BUDGET_S
+            )
+        except IkError as exc:
+            self.solutions, self.error = None, f"solutions: {exc}"
+        return self.solutions
+
+
+def ghost_poses(sols: an.SolutionSet | None, q_current: np.ndarray, max_ghosts: int = 6) -> list[np.ndarray]:
+    """The solutions to draw as ghosts: every distinct one except the one the arm is in."""
+    if sols is None:
+        return []
+    out = []
+    for s in sols.solutions:
+        if not s.converged:
+            continue
+        if an.config_distance(sols.problem.model, s.q, q_current) < 5 * max(
+            sols.cluster_tol, an.DEFAULT_CLUSTER_TOL
+        ):
+            continue
+        out.append(s.q)
+        if len(out) == max_ghosts:
+            break
+    return out
+
+
+def ellipse_lines(state: AppState) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The manipulability (velocity) ellipsoid at the selected goal's site as three ellipses."""
+    goal = state.goals[min(state.selected_goal, len(state.goals) - 1)] if state.goals else None
+    if goal is None or goal.site is None:
+        return []
+    m = an.manipulability(state.model, state.q, goal.site)
+    c = np.asarray(m.centre)
+    from app.view import model_scale  # late: view imports this module
+
+    radii = np.asarray(m.ellipsoid_radii, dtype=float)
+    scale = 0.5 * model_scale(state.model) / max(float(radii.max()), 1e-9)
+    axes = np.asarray(m.ellipsoid_axes, dtype=float) * (radii * scale)
+    t = np.linspace(0.0, 2 * math.pi, 49)
+    out = []
+    for a, b in ((0, 1), (1, 2), (0, 2)):
+        P = c + np.outer(np.cos(t), axes[:, a]) + np.outer(np.sin(t), axes[:, b])
+        out.extend((P[k], P[k + 1]) for k in range(len(P) - 1))
+    return out

@@ -1,0 +1,275 @@
+"""The analysis window (key J): every solution of the target, the Jacobian inspector and the
+configuration-space section — what the other IK tools hide.
+
+* Solutions: the distinct solutions (analytic branches, or a batched multi-start clustered in
+  configuration space), whether they form a self-motion manifold, and for each its error,
+  limits, distance from the current pose and manipulability. Click a row to jump to it.
+* Jacobian: the live task Jacobian, its singular values, condition number, Yoshikawa measure,
+  the near-singularity warning with the directions lost and the dependent columns; the velocity
+  ellipsoid is drawn at the site in the 3D view while this window is open.
+* C-space: the goal error over two chosen DOF (heatmap), the singular curves, the joint-limit
+  box, the solutions, the current pose (drag it: forward kinematics from configuration space)
+  and the solver's iteration path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from imgui_bundle import imgui, implot
+
+from app import actions as A
+from app.state import AppState
+from ikcore import IkError
+from ikcore import analysis as an
+from ikcore.problem import Problem
+
+CSPACE_RES = 96
+"""grid points per axis of the live configuration-space map (cost grows with the square)."""
+
+
+@dataclass
+class CSpaceView:
+    """Which two DOF the section shows, and the cached map (owned by the Playground)."""
+
+    dof_i: int = 0
+    dof_j: int = 1
+    key: tuple | None = None
+    cmap: an.CSpaceMap | None = None
+    error: str = ""
+    select_tab: str = ""
+    """a tab to bring to the front on the next frame ("Solutions", "Jacobian", "C-space")."""
+    hit_boxes: dict = field(default_factory=dict)
+    """screen rectangles (x0, y0, x1, y1) of clickable items drawn last frame ("solution 1",
+    "cspace marker"...): lets scripted sessions and tests click them like a person would."""
+
+
+def _section(state: AppState, view: CSpaceView) -> an.CSpaceMap | None:
+    m = state.model
+    if m.nq < 2:
+        return None
+    view.dof_i = min(view.dof_i, m.nq - 1)
+    view.dof_j = min(view.dof_j, m.nq - 1)
+    if view.dof_i == view.dof_j:
+        view.dof_j = (view.dof_i + 1) % m.nq
+    others = np.delete(state.q, [view.dof_i, view.dof_j]).round(3)
+    targets = b"".join(np.asarray(g.target).tobytes() for g in state.goals)
+    key = (id(m), view.dof_i, view.dof_j, others.tobytes(), targets, state.use_limits)
+    if key != view.key:
+        view.key = key
+        try:
+            problem = Problem(m, state.goals, use_limits=state.use_limits)
+            view.cmap = an.cspace_map(problem, view.dof_i, view.dof_j, state.q, resolution=CSPACE_RES)
+            view.error = ""
+        except IkError as exc:
+            view.cmap, view.error = None, str(exc)
+    return view.cmap
+
+
+def analysis_window(
+    state: AppState, sols: an.SolutionSet | None, view: CSpaceView, x: float, y: float, w: float, h: float
+) -> list[A.Action]:
+    """The window itself (placed in the free space between the side panels)."""
+    out: list[A.Action] = []
+    if not state.ui.show_jacobian_panel:
+        return out
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
+    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
+    opened = imgui.begin("Analysis", True, flags)[1]
+    if opened is False:
+        out.append(A.Toggle("show_jacobian_panel"))
+    if imgui.begin_tab_bar("analysis"):
+        for name in ("Solutions", "Jacobian", "C-space"):
+            tab_flags = imgui.TabItemFlags_.set_selected if view.select_tab == name else 0
+            if imgui.begin_tab_item(name, None, tab_flags)[0]:
+                if name == "Solutions":
+                    out += _solutions_tab(state, sols, view)
+                elif name == "Jacobian":
+                    _jacobian_tab(state)
+                else:
+                    out += _cspace_tab(state, sols, view)
+                imgui.end_tab_item()
+        view.select_tab = ""
+        imgui.end_tab_bar()
+    imgui.end()
+    return out
+
+
+def _remember(view: CSpaceView, name: str) -> None:
+    a, b = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+    view.hit_boxes[name] = (a.x, a.y, b.x, b.y)
+
+
+def _solutions_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) -> list[A.Action]:
+    out: list[A.Action] = []
+    ch, _keep = imgui.checkbox("keep branch while dragging", state.ui.keep_branch)
+    if imgui.is_item_hovered():
+        imgui.set_tooltip("when the solver jumps to another solution branch, stay on the nearest one")
+    if ch:
+        out.append(A.Toggle("keep_branch"))
+    if sols is None:
+        imgui.text_disabled("no position / pose goal to solve for")
+        return out
+    kind = {
+        "none": "no solution found",
+        "discrete": "discrete solutions",
+        "manifold": f"a {sols.self_motion_dim}-D family per solution (self-motion: redundant arm)",
+    }
+    imgui.text(
+        f"{sols.count} distinct ({sols.method}, {sols.n_converged}/{sols.n_seeds} seeds) — {kind[sols.kind]}"
+    )
+    flags = imgui.TableFlags_.borders_inner_h | imgui.TableFlags_.row_bg | imgui.TableFlags_.scroll_y
+    if imgui.begin_table("solutions", 6, flags, imgui.ImVec2(0, 0)):
+        for col in ("#", "error", "limits", "distance", "manipulability", "branch"):
+            imgui.table_setup_column(col)
+        imgui.table_headers_row()
+        for k, s in enumerate(sols.solutions):
+            imgui.table_next_row()
+            imgui.table_next_column()
+            if imgui.selectable(f"{k + 1}##sol{k}", False, imgui.SelectableFlags_.span_all_columns)[0]:
+                out.append(A.SetPose(tuple(float(v) for v in s.q)))
+            _remember(view, f"solution {k + 1}")
+            imgui.table_next_column()
+            imgui.text(f"{s.position_error + s.orientation_error:.1e}")
+            imgui.table_next_column()
+            imgui.text("ok" if s.limits_ok else "violated")
+            imgui.table_next_column()
+            imgui.text(f"{s.distance:.3f}")
+            imgui.table_next_column()
+            imgui.text(f"{s.manipulability:.3g}")
+            imgui.table_next_column()
+            imgui.text(s.branch or "-")
+        imgui.end_table()
+    return out
+
+
+def _jacobian_tab(state: AppState) -> None:
+    goal = state.goals[min(state.selected_goal, len(state.goals) - 1)] if state.goals else None
+    if goal is None or goal.site is None:
+        imgui.text_disabled("select a goal on a site")
+        return
+    rows = (
+        "pose"
+        if goal.has_orientation and goal.has_position
+        else ("orientation" if goal.has_orientation else "position")
+    )
+    try:
+        m = an.manipulability(state.model, state.q, goal.site, rows=rows)
+    except IkError as exc:
+        imgui.text(str(exc))
+        return
+    sv = np.asarray(m.singular_values)
+    imgui.text(f"site {goal.site}: singular values " + "  ".join(f"{v:.3g}" for v in sv))
+    cond = float(m.condition_number)
+    imgui.text(
+        f"condition {cond:.3g}   Yoshikawa {float(m.yoshikawa):.3g}   σmin/σmax {float(m.inverse_condition):.3g}"
+    )
+    if bool(m.singular) or float(m.inverse_condition) < 1e-2:
+        imgui.text_colored(
+            imgui.ImVec4(1.0, 0.55, 0.2, 1.0),
+            "near a singularity: the arm cannot move (or resist) along some task directions",
+        )
+        if m.dependent_columns:
+            names = state.model.dof_names
+            groups = [
+                "{} ~ {}".format(names[g[0]], ", ".join(names[c] for c in g[1:])) for g in m.dependent_columns
+            ]
+            imgui.text_disabled("dependent columns: " + "; ".join(groups))
+    J = np.asarray(m.J)
+    nq = J.shape[1]
+    flags = imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.row_bg | imgui.TableFlags_.scroll_x
+    if imgui.begin_table("J", nq + 1, flags):
+        imgui.table_setup_column("")
+        names = state.model.dof_names
+        prefix = _common_prefix(names) if len(names) > 1 else ""
+        for k in range(nq):
+            imgui.table_setup_column(names[k][len(prefix) :][:12] or names[k][:12])
+        imgui.table_headers_row()
+        for r in range(J.shape[0]):
+            imgui.table_next_row()
+            imgui.table_next_column()
+            imgui.text(m.row_names[r])
+            for k in range(nq):
+                imgui.table_next_column()
+                imgui.text(f"{J[r, k]:+.3f}")
+        imgui.end_table()
+
+
+def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) -> list[A.Action]:
+    out: list[A.Action] = []
+    m = state.model
+    if m.nq < 2:
+        imgui.text_disabled("needs at least two DOF")
+        return out
+    names = list(m.dof_names)
+    imgui.set_next_item_width(140)
+    _ch, view.dof_i = imgui.combo("x DOF", view.dof_i, names)
+    imgui.same_line()
+    imgui.set_next_item_width(140)
+    _ch2, view.dof_j = imgui.combo("y DOF", view.dof_j, names)
+    cmap = _section(state, view)
+    if cmap is None:
+        imgui.text(view.error or "no map")
+        return out
+    x0, x1, y0, y1 = cmap.extent
+    avail = imgui.get_content_region_avail()
+    if implot.begin_plot("##cspace", imgui.ImVec2(avail.x, max(avail.y, 80))):
+        implot.setup_axes(names[cmap.dof_i], names[cmap.dof_j])
+        implot.setup_axes_limits(x0, x1, y0, y1, imgui.Cond_.always)
+        E = np.ascontiguousarray(np.log10(np.maximum(cmap.error, 1e-6))[::-1], dtype=np.float64)
+        implot.push_colormap(implot.Colormap_.viridis.value)
+        implot.plot_heatmap(
+            "log10 error", E, float(E.min()), float(E.max()), "", implot.Point(x0, y0), implot.Point(x1, y1)
+        )
+        implot.pop_colormap()
+        for k, c in enumerate(cmap.singular_curves):
+            c = np.ascontiguousarray(c, dtype=np.float64)
+            implot.plot_line(
+                f"singular##{k}",
+                c[:, 0].copy(),
+                c[:, 1].copy(),
+                implot.Spec(line_color=imgui.ImVec4(1, 0.3, 0.3, 1)),
+            )
+        lo_i, hi_i, lo_j, hi_j = cmap.limit_box
+        bx = np.array([lo_i, hi_i, hi_i, lo_i, lo_i], dtype=np.float64)
+        by = np.array([lo_j, lo_j, hi_j, hi_j, lo_j], dtype=np.float64)
+        implot.plot_line("limits", bx, by, implot.Spec(line_color=imgui.ImVec4(1, 1, 1, 0.8)))
+        if state.result is not None and state.result.trace is not None:
+            for k, path in enumerate(an.cspace_path(cmap, state.result.trace)):
+                p = np.ascontiguousarray(path, dtype=np.float64)
+                implot.plot_line(
+                    f"solver path##{k}",
+                    p[:, 0].copy(),
+                    p[:, 1].copy(),
+                    implot.Spec(line_color=imgui.ImVec4(1, 0.85, 0.3, 1)),
+                )
+        if sols is not None and sols.count:
+            Q = sols.Q
+            implot.plot_scatter(
+                "solutions",
+                np.ascontiguousarray(Q[:, cmap.dof_i], dtype=np.float64),
+                np.ascontiguousarray(Q[:, cmap.dof_j], dtype=np.float64),
+            )
+        changed, nx, ny, *_ = implot.drag_point(
+            0, float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]), imgui.ImVec4(1, 1, 1, 1), 7
+        )
+        px = implot.plot_to_pixels(float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]))
+        view.hit_boxes["cspace marker"] = (px.x - 3, px.y - 3, px.x + 3, px.y + 3)
+        if changed:
+            q = state.q.copy()
+            q[cmap.dof_i], q[cmap.dof_j] = nx, ny
+            out.append(A.SetPose(tuple(float(v) for v in m.clip_to_limits(q))))
+        implot.end_plot()
+    return out
+
+
+def _common_prefix(names: tuple[str, ...]) -> str:
+    """The longest common prefix of names, cut back to a separator ("panda_link1_joint" ...)."""
+    p = names[0]
+    for n in names[1:]:
+        while not n.startswith(p):
+            p = p[:-1]
+    cut = max(p.rfind("_"), p.rfind("."))
+    return p[: cut + 1] if cut >= 0 else ""
