@@ -6,10 +6,11 @@ import argparse
 import importlib
 
 BENCHES = {
-    "kinematics": "ikcore.benchmarks.kinematics",
-    "solvers": "ikcore.benchmarks.solvers",
-    "analysis": "ikcore.benchmarks.analysis",
-    "viewer": "app.benchmarks",
+    "kinematics": ("ikcore.benchmarks.kinematics",),
+    # the humanoid rows (several goals + COM, tracking) belong to the solver table (issue 4)
+    "solvers": ("ikcore.benchmarks.solvers", "ikcore.benchmarks.humanoid"),
+    "analysis": ("ikcore.benchmarks.analysis",),
+    "viewer": ("app.benchmarks",),
 }
 
 
@@ -23,18 +24,14 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--json", metavar="PATH", help="also write the rows as JSON")
     args = ap.parse_args(argv)
     names = list(BENCHES) if args.name == "all" else [args.name]
-    status = 0
     for name in names:
-        try:
-            mod = importlib.import_module(BENCHES[name])
-        except ModuleNotFoundError:
-            print(f"bench {name}: not yet available in this build")
-            status = 2
-            continue
-        rows = mod.run(quick=args.quick)
-        print_table(rows, title=f"== bench {name}")
-        print()
+        rows: list[dict] = []
+        for module in BENCHES[name]:
+            part = importlib.import_module(module).run(quick=args.quick)
+            print_table(part, title=f"== bench {name} ({module.rsplit('.', 1)[-1]})")
+            print()
+            rows += part
         if args.json:
             path = args.json if len(names) == 1 else args.json.replace(".json", f".{name}.json")
             write_json(path, name, rows)
-    return status
+    return 0

@@ -51,19 +51,23 @@ def run_window(argv: list[str]) -> int:
         from app.hosts.window import WindowHost
 
         with WindowHost(w, h, title=f"ikplay — {args.scene}") as host:
-            if args.solver:  # issue 8: load the user's solver files now, so a recording starts with them
-                from app import actions as A
-                from app import update
-
-                update.apply(state, [A.LoadUserSolver(p, select=i == 0) for i, p in enumerate(args.solver)])
-            app = Playground(state, live=True, recovery_path=recovery_file())
             recorder = None
-            if args.record:
+            if args.record:  # issue 8: the header is the fresh state, before the first solve
                 from app.session import Recorder
 
-                recorder = Recorder(args.record, app, size=host.framebuffer_size)
+                recorder = Recorder(args.record, state, size=host.framebuffer_size)
+            app = Playground(state, live=True, recovery_path=recovery_file())
+            if args.solver:  # issue 8: your solver files, loaded (and recorded) in the first frame
+                from app import actions as A
+
+                app.dispatch(
+                    *(
+                        A.LoadUserSolver(str(Path(p).resolve()), select=i == 0)
+                        for i, p in enumerate(args.solver)
+                    )
+                )
             try:
-                window_loop(host, app, recorder.wrap(app.build) if recorder else None)
+                window_loop(host, app, recorder.wrap(app.build, app) if recorder else None)
             finally:
                 if recorder is not None:
                     recorder.close()

@@ -131,6 +131,9 @@ class OverlayCache:
     _ws: Overlay | None = None
     _slice_key: tuple | None = None
     _slice: Overlay | None = None
+    time_budget: float | None = None
+    """seconds per multi-start recomputation; None (headless, tests) keeps results
+    deterministic — a live window sets :data:`SOLUTION_BUDGET_S` so a drag stays smooth."""
     _sol_key: tuple | None = None
     solutions: an.SolutionSet | None = None
     error: str = ""
@@ -168,7 +171,7 @@ class OverlayCache:
             problem = Problem(state.model, (g,), use_limits=state.use_limits)
             seeds = self.solutions.Q if self.solutions is not None and self.solutions.count else None
             self.solutions = an.find_solutions(
-                problem, state.q, n_seeds=64, rng=0, seeds=seeds, time_budget=SOLUTION_BUDGET_S
+                problem, state.q, n_seeds=64, rng=0, seeds=seeds, time_budget=self.time_budget
             )
         except IkError as exc:
             self.solutions, self.error = None, f"solutions: {exc}"

@@ -1,15 +1,30 @@
-"""``ikplay render SCENE [-o out.png] [--size WxH] [--panels on|off]``: a headless picture.
+"""``ikplay render SCENE [-o out.png] [--size WxH] [--view NAME] [--panels on|off]``: a headless picture.
 
 Renders through EGL (no display needed) after solving the scene's default goals. Deterministic:
-the same scene and build give the same pixels on the same renderer (no clock is read; timings
-are left out of the status bar).
+the same scene and build give the same pixels on the same renderer (no clock is read, timings
+are left out of the status bar, the RNGs are seeded, ImGui keeps no ``imgui.ini``) — the
+project's tests render twice in separate processes and compare the PNG bytes.
+
+Views (``--view``): ``home`` (the scene's own camera, the default), ``front`` (looking along +y:
+x right, z up), ``side`` (from +x looking along −x: y right, z up), ``top`` (looking down −z),
+``iso`` (45° azimuth, 30° elevation) — perspective — and ``2d`` (orthographic front view, the
+x–z plane of planar arms). Every view keeps the scene camera's target and distance.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from app.camera import OrbitCamera
+
+if TYPE_CHECKING:
+    from app.state import AppState
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -23,20 +38,81 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def render_scene(
-    scene: str, out: Path, size: tuple[int, int] = (1280, 720), panels: bool = True, frames: int = 3
-) -> Path:
-    """Render ``scene`` (a preset name) to ``out`` and return the path."""
+VIEWS: dict[str, str] = {
+    "home": "the scene's own camera",
+    "front": "looking along +y (x right, z up), perspective",
+    "side": "from +x looking along -x (y right, z up), perspective",
+    "top": "looking straight down (x right, y up), perspective",
+    "iso": "45 degrees around, 30 degrees up, perspective",
+    "2d": "orthographic front view (the x-z plane)",
+}
+
+
+def view_camera(cam: OrbitCamera, name: str) -> OrbitCamera:
+    """The camera for a named view (see :data:`VIEWS`), keeping ``cam``'s target and distance.
+
+    Raises ValueError listing the valid names. The result is its own home (Reset view keeps it).
+    """
+    import dataclasses
+
+    if name not in VIEWS:
+        raise ValueError(f"unknown view {name!r}; valid views: {', '.join(VIEWS)}")
+    if name == "home":
+        return cam
+    half = cam.ortho_half_height if cam.orthographic else cam.distance * math.tan(math.radians(cam.fov_y) / 2)
+    angles = {
+        "front": (-90.0, 0.0),
+        "side": (0.0, 0.0),
+        "top": (-90.0, 89.5),
+        "iso": (-45.0, 30.0),
+        "2d": (-90.0, 0.0),
+    }[name]
+    out = dataclasses.replace(
+        cam,
+        azimuth=math.radians(angles[0]),
+        elevation=math.radians(angles[1]),
+        orthographic=name == "2d" or (cam.orthographic and name != "iso"),
+        ortho_half_height=half,
+        home=None,
+    )
+    return out
+
+
+def render_state(
+    state: AppState, size: tuple[int, int] = (1280, 720), *, frames: int = 3, msaa: int = 2
+) -> np.ndarray:
+    """Render an app state headless (solving its goals first) and return (H, W, 3) uint8."""
     from app.hosts.headless import HeadlessHost
     from app.playground import Playground
+    from app.session import seed_everything
+
+    seed_everything(0)
+    app = Playground(state)
+    with HeadlessHost(*size, msaa=msaa) as host:
+        host.run(app.build, frames=frames)
+        return host.read_pixels(3)
+
+
+def render_scene(
+    scene: str,
+    out: Path,
+    size: tuple[int, int] = (1280, 720),
+    panels: bool = True,
+    frames: int = 3,
+    view: str = "home",
+) -> Path:
+    """Render ``scene`` (a preset name or scene file) to the PNG ``out`` and return the path."""
+    from PIL import Image
+
     from app.scenes import open_scene
 
+    if view not in VIEWS:
+        raise ValueError(f"unknown view {view!r}; valid views: {', '.join(VIEWS)}")
     state = open_scene(scene)
     state.ui.panels = panels
-    app = Playground(state)
-    with HeadlessHost(*size) as host:
-        host.run(app.build, frames=frames)
-        return host.save_png(out)
+    state.camera = view_camera(state.camera, view)
+    Image.fromarray(render_state(state, size, frames=frames)).save(out)
+    return out
 
 
 def main(argv: list[str]) -> int:
@@ -46,6 +122,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("-o", "--output", default=None, help="PNG path (default: SCENE.png)")
     ap.add_argument("--size", default="1280x720", help="WxH pixels")
     ap.add_argument("--panels", choices=["on", "off"], default="on")
+    ap.add_argument("--view", default="home", help="camera: " + ", ".join(VIEWS))
     args = ap.parse_args(argv)
     from app.hosts.errors import HostError
     from ikcore import IkError
@@ -53,7 +130,7 @@ def main(argv: list[str]) -> int:
     try:
         size = parse_size(args.size)
         out = Path(args.output or f"{Path(args.scene).stem}.png")
-        path = render_scene(args.scene, out, size, args.panels == "on")
+        path = render_scene(args.scene, out, size, args.panels == "on", view=args.view)
     except (IkError, HostError, ValueError) as exc:
         print(f"ikplay render: {exc}", file=sys.stderr)
         return 1

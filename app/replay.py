@@ -204,10 +204,40 @@ class GifWriter:
         """Write the GIF (loops forever)."""
         if not self.frames:
             raise ValueError("no frames to write to the GIF")
+        if self._pending_ms:  # time of trailing frames that were not kept
+            self.durations[-1] += round(self._pending_ms)
+            self._pending_ms = 0.0
         path.parent.mkdir(parents=True, exist_ok=True)
         first, rest = self.frames[0], self.frames[1:]
         first.save(path, save_all=True, append_images=rest, duration=self.durations, loop=0, optimize=False)
         return path
+
+
+def check_user_solvers(session: Session, given: Sequence[str]) -> None:
+    """Load the user solver files ``given`` (``--solver``) that the session starts with, and make
+    sure every file the session loads (``LoadUserSolver`` actions) was given: a session file
+    never makes ikplay run code by itself. Raises ``IkError`` naming the missing files."""
+    from app import actions as A
+    from app import user_solver
+    from ikcore import IkError
+
+    allowed = {str(Path(p).expanduser().resolve()) for p in given}
+    in_actions = [
+        str(Path(a.path).expanduser().resolve())
+        for fr in session.frames
+        for a in fr.actions
+        if isinstance(a, A.LoadUserSolver)
+    ]
+    needed = list(dict.fromkeys([*session.user_solvers, *in_actions]))
+    missing = [p for p in needed if p not in allowed]
+    if missing:
+        raise IkError(
+            f"this session runs your solver file(s) {', '.join(missing)}; pass --solver FILE for each "
+            "to replay it (user code is only loaded when you ask for it)"
+        )
+    for p in given:
+        if str(Path(p).expanduser().resolve()) not in in_actions:
+            user_solver.load_solver_file(p)
 
 
 def main(argv: list[str]) -> int:
@@ -225,6 +255,12 @@ def main(argv: list[str]) -> int:
     ap.add_argument(
         "--solver", metavar="FILE", action="append", default=[], help="load your solver file first"
     )
+    ap.add_argument(
+        "--use-solver",
+        metavar="KEY",
+        default=None,
+        help="start with this solver instead of the recorded one (e.g. yours: compare the logs)",
+    )
     ap.add_argument("--partial", action="store_true", help="replay a truncated session's complete frames")
     ap.add_argument("--no-check", action="store_true", help="do not compare the end state with the recording")
     args = ap.parse_args(argv)
@@ -238,19 +274,9 @@ def main(argv: list[str]) -> int:
         keep = parse_frames(args.frames, len(session.frames))
         if args.gif_every < 1 or not (0.05 <= args.gif_scale <= 4):
             raise ValueError("--gif-every must be >= 1 and --gif-scale in [0.05, 4]")
-        if args.solver:
-            from app import user_solver
-
-            for f in args.solver:
-                user_solver.load_solver_file(f)
-        elif session.user_solvers:
-            from app import solving
-
-            if session.header.get("solver") not in solving.solver_names():
-                raise IkError(
-                    f"this session used your solver from {', '.join(session.user_solvers)}; "
-                    "pass --solver FILE to replay it (user code is only loaded when asked for)"
-                )
+        check_user_solvers(session, args.solver)
+        if args.use_solver:
+            session = session.with_solver(args.use_solver)
         gif = GifWriter(args.gif_every, args.gif_scale) if args.gif else None
         dts = [fr.dt for fr in session.frames]
 

@@ -137,6 +137,11 @@ class Session:
             return None
         return np.asarray(self.end["q"], dtype=float)
 
+    def with_solver(self, key: str) -> Session:
+        """The same session starting with another solver (its default parameters)."""
+        header = {**self.header, "solver": key, "solver_params": {}}
+        return dataclasses.replace(self, header=header, end=None)
+
     def build_state(self) -> AppState:
         """A fresh :class:`~app.state.AppState` as it was when the recording started.
 
@@ -327,12 +332,18 @@ def parse_session(
     if not lines or not lines[0].strip():
         raise SessionError("empty file: not an ikplay session", location)
 
+    if allow_truncated and not ends_with_newline and len(lines) > 1:
+        try:
+            json.loads(lines[-1])
+        except json.JSONDecodeError:
+            lines = lines[:-1]  # a line cut off mid-write: keep the complete ones
+
     def parse(i: int) -> Any:
         try:
             return json.loads(lines[i])
         except json.JSONDecodeError as exc:
             last = i == len(lines) - 1
-            if last and not ends_with_newline and i > 0:
+            if last and not ends_with_newline and lines[i].lstrip().startswith("{"):
                 raise SessionTruncatedError(
                     f"line {i + 1} is cut off ({exc.msg}); the recording stopped mid-write. "
                     "Pass --partial to replay the complete frames",
@@ -412,19 +423,27 @@ def parse_session(
 class Recorder:
     """Records a session while a host runs, without changing the frame code.
 
-    Wrap the build callback (any host)::
+    Start it on the fresh state, before the app's first solve, then wrap the build callback
+    (any host)::
 
-        rec = Recorder("drag.session", app, size=(1280, 720))
-        host.run(rec.wrap(app.build))
+        state = open_scene("two_link")
+        rec = Recorder("drag.session", state, size=(1280, 720))
+        app = Playground(state)      # solves the scene's goals, as the replay will
+        host.run(rec.wrap(app.build, app))
         rec.close()
 
     or call :meth:`record` with each :class:`~app.frame_runner.FrameInput` from your own loop.
     Each frame is written (and flushed) as it happens, so a crash leaves the frames so far
     (readable with ``allow_truncated``); :meth:`close` writes the end line.
 
+    The replay rebuilds the state from the header and creates a fresh ``Playground`` from it, so
+    the recording must start from a state the ``Playground`` has not solved yet (``result is
+    None``) for the replay's frames to equal the recorded ones; starting from an app that has
+    already run still replays exactly (replay = replay) but its first solve may differ.
+
     Args:
         path: the session file to write (replaced).
-        source: the app (anything with a ``.state``) or an :class:`~app.state.AppState`; the
+        source: an :class:`~app.state.AppState`, or the app (anything with ``.state``); the
             recording starts from its current state.
         size: framebuffer size at the start.
         seed: RNG seed, applied now (:func:`seed_everything`) and again by the replay.
@@ -481,8 +500,17 @@ class Recorder:
         self._write(line)
         self.frames += 1
 
-    def wrap(self, build: BuildFn) -> Callable[[FrameInput], FrameOutput]:
-        """A build callback that records each frame, then calls ``build``."""
+    def attach(self, app: Any) -> None:
+        """Follow ``app`` (its ``.state`` for the end line, its ``.pending`` actions per frame)."""
+        self._source = app
+
+    def wrap(self, build: BuildFn, app: Any = None) -> Callable[[FrameInput], FrameOutput]:
+        """A build callback that records each frame (and the actions ``app`` has queued for it,
+        e.g. a loaded solver file or a window-close request), then calls ``build``."""
+        if app is not None:
+            self.attach(app)
+        elif hasattr(getattr(build, "__self__", None), "pending"):
+            self.attach(build.__self__)  # type: ignore[attr-defined]
 
         def recorded(frame: FrameInput) -> FrameOutput:
             self.record(frame, list(getattr(self._source, "pending", ())))

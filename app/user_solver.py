@@ -316,7 +316,11 @@ class _Worker:
         self._send = Connection(p2c_w, readable=False)
         self._recv = Connection(c2p_r, writable=False)
         self.path = path
-        self.metas: list[dict[str, Any]] = self._answer(budget, "loading the file")
+        try:
+            self.metas: list[dict[str, Any]] = self._answer(budget, "loading the file")
+        except BaseException:
+            self.close()
+            raise
 
     def _answer(self, budget: float, what: str) -> Any:
         if not self._recv.poll(budget):
@@ -583,14 +587,15 @@ def _unregister(key: str) -> None:
 # =============================================================================================
 
 
-def load_solver_file(
-    path: str | os.PathLike[str], *, time_budget: float = DEFAULT_TIME_BUDGET
-) -> UserSolverFile:
+def load_solver_file(path: str | os.PathLike[str], *, time_budget: float | None = None) -> UserSolverFile:
     """Load (or reload) a solver file and register its solvers; returns the loaded file.
+
+    ``time_budget``: seconds per call (default :data:`DEFAULT_TIME_BUDGET`).
 
     Raises :class:`UserSolverError` (file missing, syntax error, exception at import, no solver
     defined, a key taken by a built-in solver, import slower than :data:`LOAD_TIME_BUDGET`).
     """
+    time_budget = DEFAULT_TIME_BUDGET if time_budget is None else float(time_budget)
     p = Path(path).expanduser().resolve()
     if p.suffix != ".py":
         raise UserSolverError(f"a solver file must be a Python file ending in .py, got {p.name!r}")
@@ -630,13 +635,17 @@ def is_user_solver(key: str) -> bool:
     return info is not None and info.family == USER_FAMILY
 
 
+_last_builtin: dict[int, str] = {}
+"""id(state) -> the last built-in solver :func:`poll` saw selected (the fallback)."""
+
+
 def _fallback_solver(state: AppState, avoid: str) -> str:
-    """The solver to go back to: the remembered previous one, else the first built-in that takes
-    the problem."""
+    """The solver to go back to: the one selected before the user's, else the first built-in
+    that takes the problem."""
     owner = _owner_of(avoid)
-    if owner is not None and owner.previous_solver and owner.previous_solver in solvers.SOLVERS:
-        if owner.previous_solver != avoid:
-            return owner.previous_solver
+    for cand in (owner.previous_solver if owner is not None else None, _last_builtin.get(id(state))):
+        if cand and cand != avoid and cand in solvers.SOLVERS and not is_user_solver(cand):
+            return cand
     from app import solving
 
     problem = solving.make_problem(state)
@@ -711,7 +720,7 @@ def load_user_solver(
     path: str,
     *,
     select: bool = True,
-    time_budget: float = DEFAULT_TIME_BUDGET,
+    time_budget: float | None = None,
     record: Callable[[AppState], None] | None = None,
 ) -> bool:
     """The update step's handler of ``LoadUserSolver``: load, register, optionally select.
@@ -744,6 +753,8 @@ def poll(state: AppState) -> bool:
     replaced).
     """
     resolve = False
+    if not is_user_solver(state.solver):
+        _last_builtin[id(state)] = state.solver
     for f in list(_FILES.values()):
         if f.changed():
             try:

@@ -48,9 +48,9 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import InputError, ShapeError
 from .problem import Goal, GoalReport, Problem, SolveResult, Status
 from .solvers.prioritized import (
-    _CAP,
     PrioritizedParams,
     _context,
+    _level_norms,
     _lex_compare,
     prioritized_direction,
     solve,
@@ -63,6 +63,7 @@ __all__ = [
     "TrackParams",
     "TrackResult",
     "bspline_basis",
+    "curve_points",
     "fit_spline",
     "spline_errors",
     "track",
@@ -223,6 +224,20 @@ def bspline_basis(n_control: int, s: ArrayLike, degree: int = 3) -> Array:
                 out[:, i] += (knots[i + d + 1] - s) / den2 * N[:, i + 1]
         N = out
     return N
+
+
+def curve_points(control: ArrayLike, n: int, degree: int = 3) -> Array:
+    """``n`` points (n, d) evenly spaced in s on the clamped B-spline with control points (K, d).
+
+    A *target* curve given by control points: e.g. ``[(goal.with_target(p),) for p in
+    curve_points(P, 60)]`` is a list of frames for :func:`track`.
+    """
+    P = np.asarray(control, dtype=float)
+    if P.ndim != 2 or not np.all(np.isfinite(P)):
+        raise InputError(f"control points must be a finite (K, d) array, got shape {P.shape}")
+    if int(n) < 1:
+        raise InputError(f"need at least 1 point, got {n}")
+    return bspline_basis(P.shape[0], np.linspace(0.0, 1.0, int(n)), degree) @ P
 
 
 @dataclass(frozen=True)
@@ -435,8 +450,13 @@ def fit_spline(
         E_old = level_E(e)
         E_new = level_E(e_new) if finite else E_old
         pred = np.array([float(np.sum((r - Jk @ dx) ** 2)) for r, Jk in zip(errs, jacs, strict=True)])
-        band = ctx.band * Tn
-        cmp = _lex_compare(E_old, E_new, pred, band, band * _CAP**2) if finite else 1
+        if finite:
+            n_old, n_met = _level_norms(pr, ctx, e, sop)
+            n_new, _ = _level_norms(pr, ctx, e_new, sop)
+            band = ctx.band * Tn
+            cmp = _lex_compare(E_old, E_new, pred, band, n_old, n_new, n_met <= 1.0, ctx.band_f, ctx.cap_f)
+        else:
+            cmp = 1
         if cmp <= 0:
             progress = bool(np.any(E_old - E_new > 1e-12 * np.maximum(E_old, 1e-300)))
             stall = 0 if progress else stall + 1

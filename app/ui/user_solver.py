@@ -63,6 +63,8 @@ def user_solver_menu(state: AppState) -> list[A.Action]:
     if imgui.begin_popup_modal(POPUP, None, imgui.WindowFlags_.always_auto_resize)[0]:
         imgui.text("Path of your solver file (.py):")
         imgui.set_next_item_width(420.0)
+        if imgui.is_window_appearing():
+            imgui.set_keyboard_focus_here()
         enter = imgui.InputTextFlags_.enter_returns_true
         entered, text = imgui.input_text("##solver_path", _path_text.get(sid, ""), enter)
         _path_text[sid] = text

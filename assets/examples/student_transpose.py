@@ -1,4 +1,4 @@
-"""A solver a student might write: the Jacobian-transpose method, in ~40 lines.
+"""A solver a student might write: the Jacobian-transpose method, in ~50 lines.
 
 Load it into the playground with ``ikplay --solver assets/examples/student_transpose.py`` (or
 File > "Load solver…"); it appears in the solver list as "Student Jacobian transpose (user)".
@@ -25,19 +25,20 @@ from ikcore.solvers import SolverInfo, SolverParams, param
 class StudentParams(SolverParams):
     """The two knobs of the method (shown as sliders in the solver panel)."""
 
-    gain: float = param(0.5, min=0.01, max=2.0, log=True, help="step size α in dq = α Jᵀe (1/m)")
+    gain: float = param(1.0, min=0.05, max=2.0, help="scale on the optimal step α (1 = Buss's α)")
     max_step: float = param(0.2, min=0.01, max=1.0, help="largest joint change per iteration (rad)")
 
 
 def _errors(problem, q):
     """Stacked error e, stacked Jacobian J and the per-goal residuals (position m, angle rad)."""
     es, Js = stack_goals(problem, forward_kinematics(problem.model, q))
-    res = [tuple(float(v) for v in goal_residuals(g, e)) for g, e in zip(problem.goals, es)]
+    res = [tuple(float(v) for v in goal_residuals(g, e)) for g, e in zip(problem.goals, es, strict=True)]
     return np.concatenate(es), np.concatenate(Js), res
 
 
 def solve(problem, q0, params, trace, rng):
-    """dq = α Jᵀ e, clamped to ``max_step`` and to the joint limits, until every goal is met."""
+    """dq = gain · α Jᵀe with α = ⟨e, JJᵀe⟩ / |JJᵀe|², clamped to ``max_step`` and to the joint
+    limits, until every goal is met (or the iteration budget is spent)."""
     t0 = time.perf_counter()
     q = np.clip(np.array(q0, dtype=float), problem.lower, problem.upper)
     errs, qs = [], []
@@ -52,7 +53,10 @@ def solve(problem, q0, params, trace, rng):
             break
         if it == problem.max_iterations:
             break
-        dq = params.gain * (J.T @ e)
+        g = J.T @ e  # the direction that reduces |e|² fastest
+        Jg = J @ g
+        alpha = (e @ Jg) / max(Jg @ Jg, 1e-12)  # Buss's step: the best α along g (linearised)
+        dq = params.gain * alpha * g
         n = np.linalg.norm(dq)
         if n > params.max_step:
             dq *= params.max_step / n
@@ -66,7 +70,7 @@ def solve(problem, q0, params, trace, rng):
         iterations=it,
         wall_time=time.perf_counter() - t0,
         active_limits=(q <= problem.lower + 1e-9) | (q >= problem.upper - 1e-9),
-        trace=Trace(np.array(errs), np.array(qs), np.zeros(k), np.full(k, params.gain)) if trace else None,
+        trace=Trace(np.array(errs), np.array(qs), np.zeros(k), np.full(k, np.nan)) if trace else None,
         solver="student_jt",
     )
 
@@ -74,7 +78,7 @@ def solve(problem, q0, params, trace, rng):
 SOLVER = SolverInfo(
     key="student_jt",
     name="Student Jacobian transpose",
-    description="dq = α Jᵀe, clamped; written by a student with ikcore's public API",
+    description="dq = α Jᵀe with Buss's α, clamped; written by a student with ikcore's public API",
     params_type=StudentParams,
     solve=solve,
     supports_multi_goal=True,

@@ -6,7 +6,8 @@ both hands on targets moving along circles of radius ``R`` (level 2, about 6 mm 
 the default speed): 4 goals + COM. Each frame is solved from the previous frame's answer (warm
 start), the way the viewer drives it. Target (issue 4): median ≤ 2 ms per solve.
 
-Figures: median / p95 wall time per solve (ms), median iterations, the fraction of frames
+Figures: median / p95 wall time per solve (ms), median CPU time of this process per solve (ms;
+less sensitive to other processes on a shared machine), median iterations, the fraction of frames
 CONVERGED, the largest foot slide (m) and the largest COM ground-projection error (m) over the run.
 """
 
@@ -18,13 +19,16 @@ import numpy as np
 
 from .. import forward_kinematics, presets
 from ..kinematics import center_of_mass, site_transforms
+from ..model import Model
 from ..problem import Problem, com_goal, foot_plant, position_goal
 from ..solvers.prioritized import PrioritizedParams, solve
 
 __all__ = ["humanoid_frames", "run"]
 
 
-def humanoid_frames(n_frames: int, radius: float = 0.1, period: int = 100):
+def humanoid_frames(
+    n_frames: int, radius: float = 0.1, period: int = 100
+) -> tuple[Model, list[Problem], np.ndarray]:
     """(model, list of Problems, q0): the benchmark's frames (also used by the tests)."""
     model = presets.humanoid()
     q0 = model.rest.copy()
@@ -60,14 +64,15 @@ def run(quick: bool = False) -> list[dict]:
     for mode in ("priority", "weighted"):
         params = PrioritizedParams(mode=mode)
         q = solve(problems[0], q0, params).q  # settle onto the first frame (not timed)
-        times, iters, ok = [], [], []
+        times, cpu, iters, ok = [], [], [], []
         slide = com_err = 0.0
         kin0 = forward_kinematics(model, q)
         T0 = site_transforms(model, kin0, [model.site_index("l_sole"), model.site_index("r_sole")])
         for p in problems[1:]:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = solve(p, q, params)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             q = res.q
             iters.append(res.iterations)
             ok.append(res.status.ok)
@@ -85,6 +90,7 @@ def run(quick: bool = False) -> list[dict]:
                 "frames": n,
                 "ms_median": float(np.median(t)),
                 "ms_p95": float(np.percentile(t, 95)),
+                "cpu_ms_median": float(np.median(cpu) * 1e3),
                 "iterations_median": float(np.median(iters)),
                 "converged": float(np.mean(ok)),
                 "max_foot_slide_m": slide,

@@ -74,6 +74,7 @@ def _row(problem_name, solver, mode, n, ok, inlim, times, its, jumps=None):
         "p95 ms": float(np.percentile(t, 95)),
         "median it": float(np.median(its)),
         "jumps": "" if jumps is None else int(jumps),
+        "solves/s": "",
     }
 
 
@@ -128,7 +129,7 @@ def _batch(name, model, pose, params, B, seed=3):
     row = _row(
         name, "lm (batch)", "home", B, r.converged, r.converged & r.within_limits, [dt / B], r.iterations
     )
-    row["solves/s"] = float(B / dt)
+    row["solves/s"] = round(B / dt)
     return row
 
 
@@ -145,7 +146,7 @@ def run(quick: bool = False) -> list[dict]:
     hundred = presets.planar_chain(100, 0.1)
     lm, dls, pinv, sdls = LMParams(), DLSParams(), PseudoInverseParams(), SDLSParams()
     jt, ccd, fab = JacobianTransposeParams(), CCDParams(), FABRIKParams()
-    lm_r = LMParams(restarts=20)
+    lm_r = LMParams(restarts=100)
     # 2-link
     for key, p in [("two_link", TwoLinkParams()), ("lm", lm), ("dls", dls), ("pinv", pinv), ("sdls", sdls),
                    ("transpose", jt), ("ccd", ccd), ("fabrik", fab)]:  # fmt: skip
@@ -175,5 +176,5 @@ def run(quick: bool = False) -> list[dict]:
         rows.append(_track("100-link", hundred, False, key, p, np.full(100, 0.02), steps))
     rows.append(_home("100-link", hundred, False, "lm", lm, np.full(100, 0.02), n_slow))
     # batched full pose
-    rows.append(_batch("panda-pose", panda, True, LMParams(restarts=5), 1000 if quick else 10_000))
+    rows.append(_batch("panda-pose", panda, True, LMParams(restarts=50), 1000 if quick else 10_000))
     return rows

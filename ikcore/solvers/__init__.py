@@ -402,4 +402,27 @@ def _register_builtins() -> None:
         register_solver(info)
 
 
+def _register_extensions() -> None:
+    """Solver modules of this package beyond the built-ins (``prioritized.py``, issue 4) register
+    themselves: a module-level ``SOLVER_INFOS`` (an iterable of :class:`SolverInfo`) is added to
+    the registry, and a module may also call :func:`register_solver` at import time. A module
+    that fails to import is reported as a warning and skipped (the rest of the registry works).
+    """
+    import importlib
+    import warnings
+
+    for name in ("prioritized",):
+        try:
+            mod = importlib.import_module(f"{__name__}.{name}")
+        except ImportError:
+            continue
+        except Exception as exc:  # a half-edited extension must not take every solver down
+            warnings.warn(f"ikcore.solvers.{name} failed to import: {exc!r}", RuntimeWarning, stacklevel=2)
+            continue
+        for info in getattr(mod, "SOLVER_INFOS", ()):
+            if info.key not in SOLVERS:
+                register_solver(info)
+
+
 _register_builtins()
+_register_extensions()

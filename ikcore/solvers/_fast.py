@@ -65,6 +65,10 @@ class ChainKernel:
     """(3, 4) top rows of ``A_0``."""
     kinds: tuple[int, ...] = ()
     """(n,) 1 revolute, 2 prismatic, 0 fixed, per path joint."""
+    simple: bool = False
+    """every path joint revolute and q entry k belongs to path joint k (the lean path)."""
+    coef0: Array | None = None
+    """(n + 1, 4) coefficient template: row 0 = (0, 0, 0, 1), others (·, ·, 0, 1)."""
 
     def evaluate(self, Q: Array) -> tuple[Array, Array]:
         """Site transforms (B, 4, 4) and Jacobians (B, 6, nq) for configurations Q (B, nq).
@@ -76,6 +80,8 @@ class ChainKernel:
         """
         if Q.shape[0] >= _SEQ_MIN_BATCH and self.FT is not None:
             return self._evaluate_seq(Q)
+        if self.simple:
+            return self._evaluate_simple(Q)
         B = Q.shape[0]
         n = self.n
         N = n + 1
@@ -126,6 +132,25 @@ class ChainKernel:
             J[:, :3, self.qcols] = np.swapaxes(lin, 1, 2)
             J[:, 3:, self.qcols] = np.swapaxes(ang, 1, 2)
         return T, J
+
+    def _evaluate_simple(self, Q: Array) -> tuple[Array, Array]:
+        """The scan for the common case — every path joint revolute, q entry k = path joint k —
+        in about 25 numpy calls."""
+        B = Q.shape[0]
+        n = self.n
+        coef = np.empty((B, n + 1, 4))
+        coef[:] = self.coef0
+        coef[:, 1:, :2] = np.cos(Q[:, :, None] - _COS_SIN)  # (cos q, sin q)
+        X = (coef[:, :, None, :] @ self.basis).reshape(B, n + 1, 4, 4)
+        k = 1
+        while k <= n:
+            X[:, k:] = X[:, :-k] @ X[:, k:]
+            k *= 2
+        T = X[:, n]
+        z = X[:, :n, :3, 2]
+        d = T[:, None, :3, 3] - X[:, :n, :3, 3]
+        lin = z[..., _I1] * d[..., _I2] - z[..., _I2] * d[..., _I1]
+        return T, np.concatenate([lin, z], axis=2).swapaxes(1, 2)
 
     def _chain_seq(self, Q: Array, keep: bool) -> tuple[Array, Array | None, Array | None]:
         """Sequential chain in a transposed layout: ``XT[j, b, i] = X_b[i, j]`` (4, B, 3), so the
@@ -234,6 +259,8 @@ class ChainKernel:
 
 
 _SEQ_MIN_BATCH = 32
+_COS_SIN = np.array([0.0, np.pi / 2])  # cos(q − π/2) = sin q
+_I1, _I2 = [1, 2, 0], [2, 0, 1]
 
 _E = np.zeros((4, 4, 4))
 _E[0, 0, 0] = _E[0, 1, 1] = 1.0  # cos part of Rz
@@ -300,7 +327,12 @@ def _build(model: Model, site: int) -> ChainKernel | None:
         [(Bm[b] @ (A[path[k + 1]] if k + 1 < n else model.T_body_site[site])).T for k, b in enumerate(path)]
     )
     code = {int(JointKind.REVOLUTE): 1, int(JointKind.PRISMATIC): 2}
+    all_rev = bool(np.all(rev == 1.0))
+    coef0 = np.zeros((n + 1, 4))
+    coef0[:, 3] = 1.0
     return ChainKernel(
+        simple=all_rev and n == model.nq and bool(np.array_equal(qidx, np.arange(n))),
+        coef0=coef0,
         FT=FT,
         X0=np.ascontiguousarray(A[path[0]][:3]),
         kinds=tuple(code.get(k, 0) for k in kinds),

@@ -22,7 +22,9 @@ site's height along ``a`` is constant, so a target off the plane is unreachable.
 3-link arm with end angle Φ (sum of the signed joint angles, from a pose goal's rotation about
 ``a``; for a position goal the current one, or, when the wrist cannot reach with it, the nearest Φ
 on a 0.5° grid that can): the wrist ``w = t − l3 (cos(ψ3 + Φ), sin(ψ3 + Φ))`` is solved as a
-2-segment arm and ``q3`` closes the angle sum.
+2-segment arm and ``q3`` closes the angle sum. A position target beyond the outer circle
+``l1 + l2 + l3`` is reached exactly at its closest point (the arm stretched at it); inside an
+inner hole the reported closest reach is the best point the Φ grid found.
 
 Joint limits: each branch is wrapped by ±2π into the limits where possible; branches that still
 violate them are dropped (a target reachable only outside the limits is UNREACHABLE).
@@ -37,10 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import SolverError
+from ..errors import ShapeError, SolverError
 from ..problem import GoalKind, Problem, SolveResult, Status
 from ._fast import chain_kernel
-from .base import SolverInfo, SolverParams, param
+from .base import BatchResult, SolverInfo, SolverParams, param
 from .iterative import Context, make_result
 
 __all__ = [
@@ -415,10 +417,89 @@ class _Fn:
         return self.f(*a)
 
 
-def _info(key: str, name: str, desc: str, ptype: type[SolverParams], f, kinds) -> SolverInfo:
+def _batch_two_link(
+    problem: Problem, Q0: Array, targets: Array | None, params: TwoLinkParams, rng: object
+) -> BatchResult:
+    """The 2-segment closed form for B targets at once (no Python loop over B).
+
+    Same rules as the single solve: both branches, wrapped into the limits, the one nearest q0
+    (or the named elbow) among those within limits; out-of-reach targets get the arm pointed at
+    their radially closest reachable point and status UNREACHABLE.
+    """
+    t0 = time.perf_counter()
+    geo, _ = _check_chain(problem, 2, "two_link")
+    Q0 = problem.model.check_q(Q0, "Q0")
+    if Q0.ndim != 2:
+        raise ShapeError(f"Q0 must have shape (B, 2), got {Q0.shape}")
+    B = Q0.shape[0]
+    ctx = Context.make(problem, SolverParams(), targets)
+    if ctx.ev.targets is not None and ctx.ev.targets.shape[0] != B:
+        raise ShapeError(f"targets has {ctx.ev.targets.shape[0]} entries but Q0 has {B}")
+    tgt = ctx.ev.targets if ctx.ev.targets is not None else np.broadcast_to(problem.goals[0].target, (B, 3))
+    l1, l2 = float(geo.lengths[0]), float(geo.lengths[1])
+    s, psi = geo.sign, geo.psi
+    th1_cur = psi[0] + s[0] * Q0[:, 0]
+    beta_cur = (psi[1] - psi[0]) + s[1] * Q0[:, 1]
+    t2 = geo.to_plane(tgt)
+    off = (tgt - geo.origin) @ geo.axis - geo.height
+    d = np.hypot(t2[:, 0], t2[:, 1])
+    rmin, rmax = abs(l1 - l2), l1 + l2
+    dc = np.clip(d, rmin, rmax)
+    safe = d > 1e-12
+    ux = np.where(safe, t2[:, 0] / np.where(safe, d, 1.0), np.cos(th1_cur))
+    uy = np.where(safe, t2[:, 1] / np.where(safe, d, 1.0), np.sin(th1_cur))
+    cx, cy = dc * ux, dc * uy
+    reach = (d >= rmin - 1e-12) & (d <= rmax + 1e-12) & (np.abs(off) <= problem.tol_position)
+    if l1 * l2 <= 1e-12 * max(1.0, rmax * rmax):
+        betas = beta_cur[:, None]
+    else:
+        c = np.clip((dc * dc - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
+        b = np.arccos(c)
+        betas = np.stack([b, -b], axis=1)  # (B, 2): elbow_up, elbow_down
+    vx, vy = l1 + l2 * np.cos(betas), l2 * np.sin(betas)
+    degenerate = (dc[:, None] <= 1e-12) | (np.hypot(vx, vy) <= 1e-12)
+    th1 = np.where(degenerate, th1_cur[:, None], np.arctan2(cy, cx)[:, None] - np.arctan2(vy, vx))
+    cand = np.stack([s[0] * (th1 - psi[0]), s[1] * (betas - (psi[1] - psi[0]))], axis=-1)  # (B, k, 2)
+    lo, hi = problem.lower, problem.upper
+    cand = _into_limits(cand, lo, hi) if problem.use_limits else _wrap(cand)
+    valid = problem.model.within_limits(cand) if problem.use_limits else np.ones(cand.shape[:2], bool)
+    dist = np.abs(_wrap(cand - Q0[:, None, :])).sum(axis=2)
+    if params.branch == "closest" or cand.shape[1] == 1:
+        score = dist
+    else:
+        want = 0 if params.branch == "elbow_up" else 1
+        score = np.where(np.arange(cand.shape[1]) == want, 0.0, 1.0) + 1e-9 * dist
+    score = np.where(valid, score, np.inf)
+    pick = np.argmin(score, axis=1)
+    none = ~valid.any(axis=1)
+    pick = np.where(none, np.argmin(dist, axis=1), pick)
+    q = cand[np.arange(B), pick]
+    q = np.clip(q, lo, hi)
+    e = ctx.ev.error(q, None if ctx.ev.targets is None else np.arange(B))
+    res = ctx.ev.residuals(e)
+    conv = ctx.ev.converged(res)
+    status = np.empty(B, dtype=object)
+    status[:] = Status.STALLED
+    status[~(reach & ~none)] = Status.UNREACHABLE
+    status[conv] = Status.CONVERGED
+    return BatchResult(
+        q=q,
+        status=status,
+        position_error=res[:, 0::2].max(axis=1),
+        orientation_error=res[:, 1::2].max(axis=1),
+        iterations=np.ones(B, dtype=np.int64),
+        within_limits=problem.model.within_limits(q),
+        wall_time=time.perf_counter() - t0,
+        solver="two_link",
+    )
+
+
+def _info(key: str, name: str, desc: str, ptype: type[SolverParams], f, kinds, batch=None) -> SolverInfo:
     fn = _Fn(key, f)
     st, sp, fi = _start_analytic(fn)
     return SolverInfo(
+        batch=batch,
+        supports_batch=batch is not None,
         key=key,
         name=name,
         description=desc,
@@ -442,6 +523,7 @@ solve_two_link.info = _info(  # type: ignore[attr-defined]
     TwoLinkParams,
     _solve_two_link,
     (GoalKind.POSITION,),
+    _batch_two_link,
 )
 solve_three_link = _Fn("three_link", _solve_three_link)
 solve_three_link.info = _info(  # type: ignore[attr-defined]

@@ -25,6 +25,9 @@ orientation rows this is the derivative of the log error itself, which equals th
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -63,6 +66,82 @@ def fast_log_so3(R: Array) -> Array:
     return out
 
 
+def _log1(M: Array) -> Array:
+    """:func:`fast_log_so3` for a single rotation (1, 3, 3), in Python floats (same formulas)."""
+    (a, b, c), (d, e, f), (g, h, i) = M[0].tolist()
+    cs = min(1.0, max(-1.0, (a + e + i - 1.0) * 0.5))
+    th = math.acos(cs)
+    if th > math.pi - 1e-3:
+        return log_so3(M)
+    if th < 1e-4:
+        scale = 0.5 + th * th / 12.0
+    else:
+        scale = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
+    return np.array([[(h - f) * scale, (c - g) * scale, (d - b) * scale]])
+
+
+@dataclass(frozen=True, eq=False)
+class _Structure:
+    m: int
+    sqrt_w: Array
+    row_angle: NDArray[np.bool_]
+    residual_matrix: Array
+    tol: Array
+    single: tuple[int, GoalKind] | None
+    kernel: ChainKernel | None
+
+
+def _structure(problem: Problem) -> _Structure:
+    """Row layout, weights and tolerances of a problem's goals — everything but the targets.
+
+    Cached on the (immutable) model, keyed by the goals' structure, so a drag that builds a new
+    problem per frame with a moved target does not rebuild it.
+    """
+    key = (
+        tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose, g.weight) for g in problem.goals),
+        problem.tol_position,
+        problem.tol_orientation,
+    )
+    cache = problem.model.__dict__.setdefault("_solver_structures", {})
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    goals = problem.goals
+    m = problem.rows
+    w, ang, R, tol = [], [], np.zeros((m, 2 * len(goals))), []
+    r0 = 0
+    for gi, g in enumerate(goals):
+        rows = g.rows
+        if g.kind is GoalKind.ORIENTATION:
+            a = [True] * rows
+        elif g.kind is GoalKind.POSE or (g.kind is GoalKind.LOOP and g.loop_pose):
+            a = [False, False, False, True, True, True]
+        else:
+            a = [False] * rows
+        for k in range(rows):
+            R[r0 + k, 2 * gi + (1 if a[k] else 0)] = 1.0
+        w += [np.sqrt(g.weight)] * rows
+        ang += a
+        tol += [problem.tol_position, problem.tol_orientation]
+        r0 += rows
+    single = problem.single_site()
+    st = _Structure(
+        m=m,
+        sqrt_w=np.array(w),
+        row_angle=np.array(ang, dtype=bool),
+        residual_matrix=R,
+        tol=np.array(tol),
+        single=single,
+        kernel=chain_kernel(problem.model, single[0]) if single else None,
+    )
+    for a_ in (st.sqrt_w, st.row_angle, st.residual_matrix, st.tol):
+        a_.flags.writeable = False
+    if len(cache) > 256:
+        cache.clear()
+    cache[key] = st
+    return st
+
+
 class Evaluator:
     """Stacked goal errors / Jacobians of ``problem`` for batches of configurations.
 
@@ -87,30 +166,15 @@ class Evaluator:
         self.fd = jacobian == "finite_difference"
         self.fd_eps = float(fd_eps)
         goals = problem.goals
-        self.m = problem.rows
-        w, ang, R, tol = [], [], np.zeros((self.m, 2 * len(goals))), []
-        r0 = 0
-        for gi, g in enumerate(goals):
-            rows = g.rows
-            if g.kind is GoalKind.ORIENTATION:
-                a = [True] * rows
-            elif g.kind is GoalKind.POSE or (g.kind is GoalKind.LOOP and g.loop_pose):
-                a = [False, False, False, True, True, True]
-            else:
-                a = [False] * rows
-            for k in range(rows):
-                R[r0 + k, 2 * gi + (1 if a[k] else 0)] = 1.0
-            w += [np.sqrt(g.weight)] * rows
-            ang += a
-            tol += [problem.tol_position, problem.tol_orientation]
-            r0 += rows
-        self.sqrt_w = np.array(w)
-        self.row_angle = np.array(ang, dtype=bool)
-        self.residual_matrix = R
-        self.tol = np.array(tol)
-        self.single = problem.single_site()
+        st = _structure(problem)
+        self.m = st.m
+        self.sqrt_w = st.sqrt_w
+        self.row_angle = st.row_angle
+        self.residual_matrix = st.residual_matrix
+        self.tol = st.tol
+        self.single = st.single
         self.kind = self.single[1] if self.single else None
-        self.kernel: ChainKernel | None = chain_kernel(self.model, self.single[0]) if self.single else None
+        self.kernel: ChainKernel | None = st.kernel
         self.targets: Array | None = None
         if targets is not None:
             if self.single is None:
@@ -147,15 +211,11 @@ class Evaluator:
         if kind is GoalKind.POSITION:
             return tgt - T[:, :3, 3]
         Rt = tgt if kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
-        B = T.shape[0]
-        M = np.broadcast_to(Rt, (B, 3, 3)) @ np.swapaxes(T[:, :3, :3], 1, 2)
-        er = fast_log_so3(M)
+        M = Rt @ np.swapaxes(T[:, :3, :3], 1, 2)
+        er = _log1(M) if M.shape[0] == 1 else fast_log_so3(M)
         if kind is GoalKind.ORIENTATION:
             return er
-        e = np.empty((B, 6))
-        e[:, :3] = tgt[:, :3, 3] - T[:, :3, 3]
-        e[:, 3:] = er
-        return e
+        return np.concatenate([tgt[:, :3, 3] - T[:, :3, 3], er], axis=1)
 
     def _single_jac(self, J6: Array) -> Array:
         if self.kind is GoalKind.POSITION:
@@ -167,6 +227,9 @@ class Evaluator:
     # -- public -------------------------------------------------------------------------------------------
     def error(self, Q: Array, rows: NDArray[np.int64] | None = None) -> Array:
         """Stacked unweighted error (B, m) at configurations Q (B, nq)."""
+        return self._goal_error(Q, rows)
+
+    def _goal_error(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
         B = Q.shape[0]
         if self.single is not None:
             if self.kernel is not None:
@@ -180,9 +243,12 @@ class Evaluator:
 
     def __call__(self, Q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
         """``(e (B, m), J (B, m, nq))`` at configurations Q (B, nq), unweighted."""
-        B = Q.shape[0]
         if self.fd:
             return self.error(Q, rows), self._fd_jacobian(Q, rows)
+        return self._goal_eval(Q, rows)
+
+    def _goal_eval(self, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array]:
+        B = Q.shape[0]
         if self.single is not None:
             if self.kernel is not None:
                 T, J6 = self.kernel.evaluate(Q)

@@ -78,11 +78,11 @@ class FABRIKMethod(Method):
                 if (ctx.ev.targets is None or rows is None)
                 else ctx.ev.targets[rows[i]]
             )
-            out[i] = _pass(geo, Q[i], t, ctx.lo, ctx.hi) - Q[i]
+            out[i] = _pass(geo, Q[i], t, ctx.lo, ctx.hi, ctx.free) - Q[i]
         return out, np.full(Q.shape[0], np.nan)
 
 
-def _pass(geo: PlanarGeometry, q: Array, target: Array, lo: Array, hi: Array) -> Array:
+def _pass(geo: PlanarGeometry, q: Array, target: Array, lo: Array, hi: Array, free: Array) -> Array:
     L = [float(x) for x in geo.lengths]
     psi = [float(x) for x in geo.psi]
     sg = [float(x) for x in geo.sign]
@@ -132,7 +132,7 @@ def _pass(geo: PlanarGeometry, q: Array, target: Array, lo: Array, hi: Array) ->
         # joint k's signed angle: ang = psi_k + acc + s_k q_k
         qk = sg[k] * _wrap(ang - psi[k] - acc - sg[k] * qv[idx[k]]) + qv[idx[k]]
         j = idx[k]
-        qk = min(max(qk, float(lo[j])), float(hi[j]))
+        qk = min(max(qk, float(lo[j])), float(hi[j])) if free[j] else qv[j]  # locked joints stay
         qn[j] = qk
         acc += sg[k] * qk
         a = psi[k] + acc

@@ -28,13 +28,18 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   site ended (a single position / pose goal). Otherwise the solver stopped while a descent
   direction still existed: STALLED (no progress), MAX_ITERATIONS or TIME_BUDGET.
 * **Restarts** (TRAC-IK style): when ``restarts > 0`` and a solve did not converge, it is re-run
-  from uniformly random in-limit configurations, until it converges, the restarts are used up or
-  the problem's ``time_budget`` is spent; the best attempt (lowest E) is kept. In a batch only the
-  stragglers restart, vectorised together.
+  from uniformly random in-limit configurations (each attempt with ``attempt_iterations``
+  iterations), until it converges, the restarts are used up or the problem's ``time_budget`` is
+  spent; the best attempt (lowest E) is kept. In a batch only the stragglers restart, vectorised
+  together — and when few are left, several random starts of each run side by side (a batch of
+  ~256 costs little more per iteration than a batch of one).
+* **A batch of one** (the viewer's case) takes :meth:`Method.iterate1` when a method has it (LM):
+  the same arithmetic in 2-D arrays and Python floats, about half the numpy calls.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -61,6 +66,10 @@ _STATUS = {
     _TIME: Status.TIME_BUDGET,
 }
 _CODE = {v: k for k, v in _STATUS.items()}
+_CONV_1 = np.array([_CONV])
+_RUN_1 = np.array([_RUN])
+_CONV_1.flags.writeable = False
+_RUN_1.flags.writeable = False
 
 
 @dataclass(eq=False)
@@ -77,17 +86,30 @@ class Context:
     params: SolverParams
     rest: Array
     abs_progress: float = 0.0
+    can_move: bool = True
+    unit_w: bool = False
+    """every row weight is 1 (the weighting multiplications are skipped)."""
 
     @classmethod
     def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
         jac = getattr(params, "jacobian", "analytic")
         ev = Evaluator(problem, targets, jacobian=jac, fd_eps=getattr(params, "fd_eps", 1e-6))
-        lo, hi = problem.lower, problem.upper
-        free = np.ones(problem.model.nq, dtype=bool)
-        free[list(problem.locked)] = False
-        limited = bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
+        model = problem.model
+        key = (problem.use_limits, tuple(problem.locked))
+        cache = model.__dict__.setdefault("_solver_limits", {})
+        hit = cache.get(key)
+        if hit is None:
+            lo, hi = problem.lower, problem.upper
+            free = np.ones(model.nq, dtype=bool)
+            free[list(problem.locked)] = False
+            for a in (lo, hi, free):
+                a.flags.writeable = False
+            limited = bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
+            hit = cache[key] = (lo, hi, free, limited, bool(model.nq > 0 and free.any()))
+        lo, hi, free, limited, can = hit
         tol = 0.01 * min(problem.tol_position, problem.tol_orientation)
-        return cls(problem, ev, lo, hi, free, limited, params, np.asarray(problem.model.rest, float), tol)
+        unit = bool(np.all(ev.sqrt_w == 1.0))
+        return cls(problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit)
 
 
 class Method:
@@ -107,19 +129,23 @@ class Method:
     def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
         """Update memory after the accept / reject decision (W already holds the new arrays)."""
 
+    # A method may define ``iterate1(ctx, W) -> dict | None``: the same iteration for a batch
+    # of one, written for speed (None = not applicable here, use the batched code).
+    iterate1: Any = None
+
 
 # -- work dicts ------------------------------------------------------------------------------------------
 
 
 def _evaluate(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array, Array, Array]:
     e, J = ctx.ev(Q, rows)
-    ew = e * ctx.ev.sqrt_w
+    ew = e if ctx.unit_w else e * ctx.ev.sqrt_w
     E = 0.5 * np.einsum("bi,bi->b", ew, ew)
     return e, J, E, ctx.ev.residuals(e)
 
 
 def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | None) -> dict[str, Any]:
-    Q = np.clip(Q0, ctx.lo, ctx.hi) if ctx.limited else np.array(Q0, dtype=float)
+    Q = np.minimum(np.maximum(Q0, ctx.lo), ctx.hi) if ctx.limited else np.array(Q0, dtype=float)
     e, J, E, res = _evaluate(ctx, Q, rows)
     b = Q.shape[0]
     W: dict[str, Any] = {
@@ -146,13 +172,19 @@ def _take(W: dict[str, Any], keep: NDArray[np.int64]) -> dict[str, Any]:
 def iterate(ctx: Context, method: Method, W: dict[str, Any]) -> dict[str, Any]:
     """One iteration for every problem in W; returns a new work dict (W is not modified)."""
     q = W["q"]
+    if q.shape[0] == 1:
+        fast = getattr(method, "iterate1", None)
+        if fast is not None:
+            N = fast(ctx, W)
+            if N is not None:
+                return N
     dq, lam = method.propose(ctx, W)
-    bad = ~np.all(np.isfinite(dq), axis=1)
-    if bad.any():  # a degenerate Jacobian produced NaN: take no step there
+    if not np.isfinite(dq).all():  # a degenerate Jacobian produced NaN: take no step there
+        bad = ~np.all(np.isfinite(dq), axis=1)
         dq = np.where(bad[:, None], 0.0, dq)
     qn = q + dq
     if ctx.limited:
-        qn = np.clip(qn, ctx.lo, ctx.hi)
+        qn = np.minimum(np.maximum(qn, ctx.lo), ctx.hi)
     e, J, E, res = _evaluate(ctx, qn, W["rows"])
     finite = np.isfinite(E)
     if method.rejects:
@@ -164,26 +196,37 @@ def iterate(ctx: Context, method: Method, W: dict[str, Any]) -> dict[str, Any]:
     else:
         accepted = finite
     N = dict(W)
-    if accepted.all():
-        N.update(q=qn, e=e, J=J, E=E, res=res)
-        newE = E
-    else:
-        a = accepted
-        N["q"] = np.where(a[:, None], qn, q)
-        N["e"] = np.where(a[:, None], e, W["e"])
-        N["J"] = np.where(a[:, None, None], J, W["J"])
-        newE = np.where(a, E, W["E"])
-        N["E"] = newE
-        N["res"] = np.where(a[:, None], res, W["res"])
+    if not accepted.all():
+        # keep the old values of rejected problems (the fresh arrays are ours to overwrite;
+        # qn / e / J may alias nothing the caller holds)
+        rej = ~accepted
+        qn, e, J, E, res = qn.copy(), e.copy(), J.copy(), E.copy(), res.copy()
+        qn[rej], e[rej], J[rej], E[rej], res[rej] = (
+            q[rej],
+            W["e"][rej],
+            W["J"][rej],
+            W["E"][rej],
+            W["res"][rej],
+        )
+    N.update(q=qn, e=e, J=J, E=E, res=res)
+    newE = E
     oldE = W["E"]
     # progress: a relative decrease of E, or an absolute decrease of the weighted error norm
     # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
-    progress = ((oldE - newE) > ctx.params.stall_tol * oldE) | (  # type: ignore[attr-defined]
-        np.sqrt(2 * oldE) - np.sqrt(2 * np.maximum(newE, 0.0)) > ctx.abs_progress
-    )
-    N["stall"] = np.where(progress, 0, W["stall"] + 1)
+    tol = ctx.params.stall_tol  # type: ignore[attr-defined]
+    if q.shape[0] == 1:  # the interactive case: plain floats are cheaper than array calls
+        o, nE = float(oldE[0]), float(newE[0])
+        prog = (o - nE) > tol * o or (math.sqrt(2 * o) - math.sqrt(2 * max(nE, 0.0))) > ctx.abs_progress
+        N["stall"] = np.zeros(1, np.int64) if prog else W["stall"] + 1
+        dqa = N["q"][0] - q[0]
+        N["step"] = np.array([math.sqrt(float(dqa @ dqa))])
+    else:
+        progress = ((oldE - newE) > tol * oldE) | (
+            np.sqrt(2 * oldE) - np.sqrt(2 * np.maximum(newE, 0.0)) > ctx.abs_progress
+        )
+        N["stall"] = np.where(progress, 0, W["stall"] + 1)
+        N["step"] = np.sqrt(np.einsum("bi,bi->b", N["q"] - q, N["q"] - q))
     N["it"] = W["it"] + 1
-    N["step"] = np.sqrt(np.einsum("bi,bi->b", N["q"] - q, N["q"] - q))
     N["lam"] = lam
     N["diverged"] = ~finite
     method.after(ctx, N, accepted)
@@ -295,14 +338,19 @@ def check(
     saddle escape (see :func:`_escape_saddles`) may have changed."""
     p = ctx.params
     conv = ctx.ev.converged(W["res"])
-    if W["q"].shape[1] == 0 or not ctx.free.any():  # nothing can move
+    if not ctx.can_move:
         return np.where(conv, _CONV, _UNREACH), W
-    code = np.where(conv, _CONV, _RUN)
     patience = p.stall_patience  # type: ignore[attr-defined]
+    div = W.get("diverged")
+    if conv.shape[0] == 1 and not out_of_time and (div is None or not div[0]):
+        if conv[0]:
+            return _CONV_1, W
+        if W["stall"][0] < patience and W["it"][0] < max_iterations:
+            return _RUN_1, W
+    code = np.where(conv, _CONV, _RUN)
     stop = ~conv & ((W["stall"] >= patience) | (W["it"] >= max_iterations))
     if out_of_time:
         stop = ~conv
-    div = W.get("diverged")
     if stop.any() or (div is not None and div.any()):
         rho = _gradient_ratio(ctx, W)
         gt = p.grad_tol  # type: ignore[attr-defined]
@@ -346,6 +394,15 @@ def _run(
     """Iterate a batch until every problem has a verdict; converged problems leave the batch."""
     B, n = Q0.shape
     W = _init(ctx, method, Q0, rows)
+    if B == 1:  # the interactive case: no bookkeeping of a shrinking batch
+        while True:
+            late = deadline is not None and time.perf_counter() > deadline
+            code, W = check(ctx, W, max_iterations, late)
+            if tracer is not None:
+                tracer.append(W)
+            if code[0] != _RUN:
+                return _Out(W["q"], W["e"], W["J"], W["E"], W["res"], W["it"], code)
+            W = iterate(ctx, method, W)
     out = _Out(
         q=np.empty((B, n)),
         e=np.empty((B, ctx.ev.m)),
@@ -373,6 +430,16 @@ def _run(
             W = _take(W, keep)
             idx = idx[keep]
         W = iterate(ctx, method, W)
+
+
+def _attempt_iterations(problem: Problem, params: SolverParams, first: bool) -> int:
+    """Iteration budget of one attempt: ``problem.max_iterations``, or, when restarts are on,
+    ``params.attempt_iterations`` (if > 0) for the restarts — TRAC-IK's short random restarts.
+    The first attempt (from the caller's q0) keeps the full budget."""
+    cap = int(getattr(params, "attempt_iterations", 0))
+    if first or cap <= 0 or not getattr(params, "restarts", 0):
+        return problem.max_iterations
+    return min(cap, problem.max_iterations)
 
 
 def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.random.Generator:
@@ -406,7 +473,8 @@ def run_single(
     ctx = Context.make(problem, params)
     deadline = None if problem.time_budget is None else t0 + problem.time_budget
     tracer: list | None = [] if trace else None
-    best = _run(ctx, method, q0[None].copy(), None, problem.max_iterations, deadline, tracer)
+    first_it = _attempt_iterations(problem, params, True)
+    best = _run(ctx, method, q0[None].copy(), None, first_it, deadline, tracer)
     total_it = int(best.it[0])
     restarts = int(getattr(params, "restarts", 0))
     used = 0
@@ -416,14 +484,18 @@ def run_single(
             used += 1
             Q = _random_q(ctx, g, 1)
             Q[0, ~ctx.free] = q0[~ctx.free]
-            o = _run(ctx, method, Q, None, problem.max_iterations, deadline, None)
+            o = _run(ctx, method, Q, None, _attempt_iterations(problem, params, False), deadline, None)
             total_it += int(o.it[0])
             if o.code[0] == _CONV or o.E[0] < best.E[0]:
                 best = o
             if best.code[0] == _CONV:
                 break
     tr = _trace(ctx, tracer) if tracer is not None else None
-    msg = f"{used} random restart(s)" if used else ""
+    msg = ""
+    if used:
+        msg = f"{used} random restart(s); " + _MESSAGES[_STATUS[int(best.code[0])]]
+        if tracer is not None:
+            msg += " (the trace shows the first attempt, from q0)"
     return make_result(
         ctx, best.q[0], best.e[0], best.res[0], _STATUS[int(best.code[0])], total_it,
         time.perf_counter() - t0, method.key, tr, msg,
@@ -576,13 +648,23 @@ def _from_state(state: SolverState) -> dict[str, Any]:
 
 
 def step_state(problem: Problem, method: Method, state: SolverState, params: SolverParams) -> SolverState:
-    """One iteration from ``state`` (a finished state is returned unchanged)."""
+    """One iteration from ``state`` (a finished state is returned unchanged).
+
+    The error and Jacobian are re-evaluated for ``problem`` at ``state.q`` first, so stepping
+    stays right when the target moved between steps (the viewer's step mode during a drag); for
+    an unchanged problem that gives the very numbers the state cached.
+    """
     if state.done:
         return state
     if state.e is None or state.J is None:
         return start_state(problem, method, state.q, params)
     ctx = Context.make(problem, params)
-    W = iterate(ctx, method, _from_state(state))
+    W = _from_state(state)
+    if W["e"].shape[1] != ctx.ev.m:
+        return start_state(problem, method, state.q, params)  # the goals changed shape
+    e, J, E, res = _evaluate(ctx, W["q"], None)
+    W.update(e=e, J=J, E=E, res=res)
+    W = iterate(ctx, method, W)
     code, W = check(ctx, W, problem.max_iterations, False)
     return _to_state(method, W, code)
 
@@ -630,30 +712,35 @@ def batch_solve(
         raise ShapeError(f"targets has {ctx.ev.targets.shape[0]} entries but Q0 has {B}")
     rows = np.arange(B) if ctx.ev.targets is not None else None
     deadline = None if problem.time_budget is None else t0 + problem.time_budget
-    o = _run(ctx, method, np.array(Q0, dtype=float), rows, problem.max_iterations, deadline)
+    o = _run(
+        ctx, method, np.array(Q0, dtype=float), rows, _attempt_iterations(problem, params, True), deadline
+    )
     its = o.it.copy()
     restarts = int(getattr(params, "restarts", 0))
     used = np.zeros(B, dtype=np.int64)
     if restarts:
         g = _restart_rng(params, rng)
-        for _ in range(restarts):
-            todo = np.flatnonzero(o.code != _CONV)
+        while True:
+            todo = np.flatnonzero((o.code != _CONV) & (used < restarts))
             if todo.size == 0 or (deadline is not None and time.perf_counter() > deadline):
                 break
-            Q = _random_q(ctx, g, todo.size)
-            Q[:, ~ctx.free] = Q0[todo][:, ~ctx.free]
-            r = _run(ctx, method, Q, None if rows is None else rows[todo], problem.max_iterations, deadline)
-            used[todo] += 1
-            its[todo] += r.it
-            better = (r.code == _CONV) | (r.E < o.E[todo])
-            t = todo[better]
-            o.q[t], o.e[t], o.res[t], o.E[t], o.code[t] = (
-                r.q[better],
-                r.e[better],
-                r.res[better],
-                r.E[better],
-                r.code[better],
-            )
+            # few stragglers: try several random starts of each at once (a batch of ≥ ~256 is
+            # about as cheap per iteration as a batch of 1), keep each one's best
+            fan = int(min(16, max(1, -(-256 // todo.size)), int((restarts - used[todo]).min())))
+            src = np.repeat(todo, fan)
+            Q = _random_q(ctx, g, src.size)
+            Q[:, ~ctx.free] = Q0[src][:, ~ctx.free]
+            rr = None if rows is None else rows[src]
+            r = _run(ctx, method, Q, rr, _attempt_iterations(problem, params, False), deadline)
+            used[todo] += fan
+            np.add.at(its, src, r.it)
+            # per straggler: the first converged attempt, else the lowest E
+            score = np.where(r.code == _CONV, -np.inf, r.E).reshape(todo.size, fan)
+            pick = np.argmin(score, axis=1)
+            k = np.arange(todo.size) * fan + pick
+            better = (r.code[k] == _CONV) | (r.E[k] < o.E[todo])
+            t, kb = todo[better], k[better]
+            o.q[t], o.e[t], o.res[t], o.E[t], o.code[t] = r.q[kb], r.e[kb], r.res[kb], r.E[kb], r.code[kb]
     status = np.empty(B, dtype=object)
     for c, s in _STATUS.items():
         status[o.code == c] = s

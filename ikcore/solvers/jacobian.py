@@ -12,7 +12,11 @@ step ``dq``; all of them share three safeguards (each a parameter, 0 = off):
   cross a limit are set to land exactly on it and removed from the free set; the method is re-solved
   for the remaining entries with the error left over, ``ẽ − J̃_fixed dq_fixed``, up to
   ``limit_passes`` times. Joints already on a limit and pushed outwards therefore stop taking the
-  step instead of fighting the clip, and the other joints compensate for them in the same step.
+  step instead of fighting the clip, and the other joints compensate for them in the same step;
+* **rest pull**: with ``problem.rest_weight = ρ > 0`` the step gains ``(I − J̃⁺J̃) ρ (q_rest − q)``,
+  a pull towards the rest pose in the null space of the goals (so it never fights them);
+* **monotone steps** (``backtrack``): a step that would increase E is halved up to 6 times and
+  otherwise not taken, so holding an unreachable target cannot make the chain oscillate.
 
 Methods (Buss 2009, "Introduction to inverse kinematics with Jacobian transpose, pseudoinverse and
 damped least squares methods"; Buss & Kim 2005; Sugihara 2011):
@@ -22,7 +26,8 @@ damped least squares methods"; Buss & Kim 2005; Sugihara 2011):
 * pinv: ``dq = V Σ⁺ Uᵀ ẽ`` from the SVD, singular values below ``rcond · σ_max`` treated as zero.
 * dls: ``dq = J̃ᵀ (J̃J̃ᵀ + λ² I)⁻¹ ẽ`` (the m×m or nq×nq form, whichever is smaller). Fixed λ, or
   adaptive (Nakamura–Hanafusa / Chiaverini): ``λ² = λ_min² + λ² · max(0, 1 − σ_min² / ε²)``, which
-  damps only near a singularity (σ_min < ε) and lets the solve be exact elsewhere.
+  damps only near a singularity (σ_min < ε) and lets the solve be exact elsewhere; optionally
+  ``+ error_gain · |ẽ|²`` so the damping also grows with the (clamped) error.
 * sdls: per singular triple ``(σ_i, u_i, v_i)`` the step ``σ_i⁻¹ (u_iᵀẽ) v_i`` is clamped to
   ``γ_i = min(1, N_i / M_i) γ_max`` where ``N_i = Σ_ℓ ‖u_i^ℓ‖`` and ``M_i = σ_i⁻¹ Σ_j |v_ji| ρ_j``,
   ``ρ_j = Σ_ℓ ‖J̃^ℓ_j‖`` (ℓ over the 3-row blocks: each goal's position and orientation); the sum is
@@ -99,6 +104,13 @@ class JacobianParams(SolverParams):
     restarts: int = param(
         0, min=0, max=100_000, integer=True, help="random restarts after a failed attempt (TRAC-IK style)"
     )
+    attempt_iterations: int = param(
+        30,
+        min=0,
+        max=100_000,
+        integer=True,
+        help="iteration budget of each random restart; 0 = the problem's",
+    )
     seed: int = param(0, min=0, max=2**31 - 1, integer=True, help="seed of the restart generator")
 
 
@@ -142,6 +154,9 @@ class DLSParams(JacobianParams):
     adaptive: bool = param(True, help="damp only near singularities (σ_min < ε)")
     epsilon: float = param(0.1, min=1e-6, max=10.0, log=True, help="ε: singular value where damping starts")
     damping_min: float = param(1e-3, min=0.0, max=1.0, help="λ_min: damping floor of the adaptive rule")
+    error_gain: float = param(
+        0.0, min=0.0, max=10.0, help="adds error_gain·|e|² to λ² (damping that grows with the error)"
+    )
     max_target_distance: float = param(
         0.5, min=0.0, max=100.0, help="clamp each position error to this length (m); 0 = off"
     )
@@ -165,17 +180,20 @@ class LMParams(JacobianParams):
     """Levenberg–Marquardt with error-dependent damping (Sugihara 2011 or Chan & Lawrence 1988)."""
 
     variant: str = param("sugihara", choices=("sugihara", "chan"), help="damping rule")
-    error_weight: float = param(1.0, min=0.0, max=1e3, log=False, help="w in λ = μ(w·E + λ_min) (1/m² scale)")
+    error_weight: float = param(0.1, min=0.0, max=1e3, log=False, help="w in λ = μ(w·E + λ_min) (1/m² scale)")
     damping_min: float = param(
-        1e-5, min=0.0, max=1.0, log=True, help="λ_min: damping floor (keeps the solve regular)"
+        1e-6, min=0.0, max=1.0, log=True, help="λ_min: damping floor (keeps the solve regular)"
     )
-    mu_up: float = param(4.0, min=1.0, max=100.0, help="μ factor after a rejected step")
+    mu_up: float = param(10.0, min=1.0, max=100.0, help="μ factor after a rejected step")
     mu_down: float = param(2.0, min=1.0, max=100.0, help="μ divisor after an accepted step")
     max_target_distance: float = param(
         2.0, min=0.0, max=100.0, help="clamp each position error to this length (m); 0 = off"
     )
     max_step: float = param(
         1.0, min=0.0, max=10.0, help="largest joint change per iteration (rad / m); 0 = off"
+    )
+    stall_patience: int = param(
+        6, min=1, max=1_000_000, integer=True, help="iterations without progress before stopping"
     )
 
 
@@ -188,12 +206,15 @@ def _clamp_targets(ctx: Context, W: dict[str, Any], ew: Array) -> Array:
     if dmax <= 0 and amax <= 0:
         return ew
     res = W["res"]  # (b, 2G) unweighted norms
-    lim = np.empty(res.shape[1])
-    lim[0::2] = dmax if dmax > 0 else np.inf
-    lim[1::2] = amax if amax > 0 else np.inf
-    f = np.minimum(1.0, lim / np.maximum(res, 1e-300))
-    if np.all(f >= 1.0):
+    lim = ctx.__dict__.get("_clamp_lim")
+    if lim is None:
+        lim = np.empty(res.shape[1])
+        lim[0::2] = dmax if dmax > 0 else np.inf
+        lim[1::2] = amax if amax > 0 else np.inf
+        ctx.__dict__["_clamp_lim"] = lim
+    if not (res > lim).any():
         return ew
+    f = np.minimum(1.0, lim / np.maximum(res, 1e-300))
     return ew * (f @ ctx.ev.residual_matrix.T)
 
 
@@ -201,21 +222,37 @@ def _clamp_step(d: Array, max_step: float) -> Array:
     if max_step <= 0:
         return d
     a = np.abs(d).max(axis=1)
+    if a.max() <= max_step:
+        return d
     s = np.minimum(1.0, max_step / np.maximum(a, 1e-300))
     return d * s[:, None]
 
 
-def spd_solve(A: Array, b: Array) -> Array:
-    """Solve ``A x = b`` for symmetric positive definite A (B, k, k), b (B, k) → (B, k).
+try:  # the LAPACK gufunc behind np.linalg.solve, without its per-call Python checks (~5 µs)
+    from numpy.linalg import _umath_linalg
 
-    Small batches go to LAPACK; large ones use a Cholesky factorisation written column by column
-    over the batch axis (k ≤ 8 here), ~60 element-wise numpy calls on length-B vectors instead
-    of B tiny LAPACK calls — several times faster at B = 10,000.
-    """
+    _solve1 = _umath_linalg.solve1
+except (ImportError, AttributeError):  # pragma: no cover - other numpy builds
+    _solve1 = None
+
+
+def spd_solve(A: Array, b: Array) -> Array:
+    """Solve ``A x = b`` for symmetric positive definite A (B, k, k), b (B, k) → (B, k)."""
     B, k, _ = A.shape
-    if B < 64 or k > 8:
+    if B < _SOA_MIN_BATCH or k > 8:
+        if _solve1 is not None:
+            return _solve1(A, b)
         return np.linalg.solve(A, b[:, :, None])[:, :, 0]
-    At = np.ascontiguousarray(A.transpose(1, 2, 0))  # (k, k, B)
+    return _chol_solve_soa(np.ascontiguousarray(A.transpose(1, 2, 0)), np.ascontiguousarray(b.T)).T
+
+
+def _chol_solve_soa(At: Array, bt: Array) -> Array:
+    """Cholesky solve over a batch in struct-of-arrays layout: At (k, k, B), bt (k, B) → (k, B).
+
+    Written column by column over the batch axis (k ≤ 8 here): ~60 element-wise numpy calls on
+    length-B vectors instead of B tiny LAPACK calls — several times faster at B = 10,000.
+    """
+    k, _, B = At.shape
     L = np.zeros_like(At)
     for j in range(k):
         s = At[j, j] - (L[j, :j] * L[j, :j]).sum(axis=0) if j else At[j, j]
@@ -226,37 +263,62 @@ def spd_solve(A: Array, b: Array) -> Array:
             if j:
                 rest = rest - (L[j + 1 :, :j] * L[j, :j][None]).sum(axis=1)
             L[j + 1 :, j] = rest / ljj
-    bt = b.T
     y = np.empty((k, B))
     for j in range(k):
         y[j] = (bt[j] - (L[j, :j] * y[:j]).sum(axis=0)) / L[j, j] if j else bt[j] / L[j, j]
     x = np.empty((k, B))
     for j in range(k - 1, -1, -1):
         x[j] = (y[j] - (L[j + 1 :, j] * x[j + 1 :]).sum(axis=0)) / L[j, j] if j + 1 < k else y[j] / L[j, j]
-    return x.T
+    return x
+
+
+_SOA_MIN_BATCH = 64
 
 
 def _damped(Jf: Array, r: Array, lam2: Array) -> Array:
-    """``(JᵀJ + λ² I)⁻¹ Jᵀ r`` in the cheaper of the two equivalent forms. lam2: (b,)."""
-    _b, m, n = Jf.shape
+    """``(JᵀJ + λ² I)⁻¹ Jᵀ r`` in the cheaper of the two equivalent forms. lam2: (b,).
+
+    Large batches with few rows (m ≤ 8 ≤ ... the usual 3 or 6) work in struct-of-arrays layout:
+    numpy's batched matmul of tiny matrices costs ~0.1 µs per product, element-wise products
+    over the batch axis far less.
+    """
+    b, m, n = Jf.shape
+    if b >= _SOA_MIN_BATCH and m <= min(n, 8):
+        Jt = np.ascontiguousarray(Jf.transpose(1, 2, 0))  # (m, n, B)
+        A = np.empty((m, m, b))
+        for i in range(m):
+            for j in range(i, m):
+                A[i, j] = np.einsum("nb,nb->b", Jt[i], Jt[j])
+                if j != i:
+                    A[j, i] = A[i, j]
+            A[i, i] += lam2
+        y = _chol_solve_soa(A, np.ascontiguousarray(r.T))  # (m, B)
+        return np.einsum("mnb,mb->bn", Jt, y)
     Jt = np.swapaxes(Jf, 1, 2)
     if m <= n:
         A = Jf @ Jt
-        A += lam2[:, None, None] * np.eye(m)
+        A.reshape(b, m * m)[:, :: m + 1] += lam2[:, None]
         return (Jt @ spd_solve(A, r)[:, :, None])[:, :, 0]
     A = Jt @ Jf
-    A += lam2[:, None, None] * np.eye(n)
+    A.reshape(b, n * n)[:, :: n + 1] += lam2[:, None]
     return spd_solve(A, (Jt @ r[:, :, None])[:, :, 0])
 
 
 def _active_set_step(
     ctx: Context, W: dict[str, Any], direction: Any, Jw: Array, ew: Array
 ) -> tuple[Array, Array]:
-    """The limit-aware step: solve, clamp violators onto their limits, re-solve for the rest."""
+    """The limit-aware step: solve, clamp violators onto their limits, re-solve for the rest.
+
+    ``direction(Jf, r, sel)`` computes the unconstrained step for the problems ``sel`` (an index
+    array, or None for all). Only the problems that hit a limit are re-solved.
+    """
     p = ctx.params
     q = W["q"]
     free_all = bool(ctx.free.all())
-    d, lam = direction(Jw if free_all else Jw * ctx.free, ew)
+    d, lam = direction(Jw if free_all else Jw * ctx.free, ew, None)
+    rho = ctx.problem.rest_weight
+    if rho > 0:
+        d = d + _null_space_pull(Jw if free_all else Jw * ctx.free, rho * (ctx.rest - q))
     if not free_all:
         d = d * ctx.free
     d = _clamp_step(d, p.max_step)  # type: ignore[attr-defined]
@@ -265,22 +327,36 @@ def _active_set_step(
     qn = q + d
     viol = (qn < ctx.lo) | (qn > ctx.hi)
     passes = p.limit_passes  # type: ignore[attr-defined]
-    if passes == 0 or not viol.any():
+    hit = viol.any(axis=1)
+    if passes == 0 or not hit.any():
         return d, lam
-    free = np.broadcast_to(ctx.free, q.shape).copy()
-    fixed = np.zeros_like(q)
+    sel = np.flatnonzero(hit)
+    d, lam = d.copy(), np.array(lam, dtype=float, copy=True)
+    qs, Js, es = q[sel], Jw[sel], ew[sel]
+    vs, ds = viol[sel], d[sel]
+    free = np.broadcast_to(ctx.free, qs.shape).copy()
+    fixed = np.zeros_like(qs)
     for k in range(passes):
-        fixed = np.where(viol, np.clip(qn, ctx.lo, ctx.hi) - q, fixed)
-        free &= ~viol
-        r = ew - (Jw @ fixed[:, :, None])[:, :, 0]
-        dd, lam = direction(Jw * free[:, None, :], r)
+        fixed = np.where(vs, np.minimum(np.maximum(qs + ds, ctx.lo), ctx.hi) - qs, fixed)
+        free &= ~vs
+        r = es - (Js @ fixed[:, :, None])[:, :, 0]
+        dd, ls = direction(Js * free[:, None, :], r, sel)
         dd = _clamp_step(dd * free, p.max_step)  # type: ignore[attr-defined]
-        d = dd + fixed
-        qn = q + d
-        viol = free & ((qn < ctx.lo) | (qn > ctx.hi))
-        if not viol.any() or k == passes - 1:
+        ds = dd + fixed
+        qn = qs + ds
+        vs = free & ((qn < ctx.lo) | (qn > ctx.hi))
+        if not vs.any() or k == passes - 1:
             break
+    d[sel] = ds
+    lam[sel] = ls
     return d, lam
+
+
+def _null_space_pull(Jf: Array, z: Array) -> Array:
+    """``(I − J⁺J) z``: the part of the joint motion z that leaves the goals unchanged to first
+    order (``J⁺`` the slightly damped pseudo-inverse ``Jᵀ(JJᵀ + 1e-9 I)⁻¹``). It carries
+    ``problem.rest_weight``'s pull towards the rest pose, ``z = ρ (q_rest − q)``."""
+    return z - _damped(Jf, np.einsum("bmn,bn->bm", Jf, z), np.full(Jf.shape[0], 1e-9))
 
 
 # -- methods ------------------------------------------------------------------------------------------------
@@ -292,10 +368,10 @@ class _JacobianMethod(Method):
 
     def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
         sw = ctx.ev.sqrt_w
-        ew = W["e"] * sw
-        Jw = W["J"] * sw[:, None]
+        ew = W["e"] if ctx.unit_w else W["e"] * sw
+        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
         ew = _clamp_targets(ctx, W, ew)
-        return _active_set_step(ctx, W, lambda Jf, r: self.direction(ctx, W, Jf, r), Jw, ew)
+        return _active_set_step(ctx, W, lambda Jf, r, sel: self.direction(ctx, W, Jf, r), Jw, ew)
 
 
 class TransposeMethod(_JacobianMethod):
@@ -336,6 +412,9 @@ class DLSMethod(_JacobianMethod):
             lam2 = p.damping_min**2 + lam**2 * np.maximum(0.0, 1.0 - smin2 / eps2)  # type: ignore[attr-defined]
         else:
             lam2 = np.full(b, lam * lam)
+        gain = p.error_gain  # type: ignore[attr-defined]
+        if gain > 0:
+            lam2 = lam2 + gain * np.einsum("bm,bm->b", r, r)
         lam2 = np.maximum(lam2, 1e-12)
         return _damped(Jf, r, lam2), np.sqrt(lam2)
 
@@ -370,21 +449,24 @@ class LMMethod(_JacobianMethod):
 
     def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
         sw = ctx.ev.sqrt_w
-        ew = _clamp_targets(ctx, W, W["e"] * sw)
-        Jw = W["J"] * sw[:, None]
+        ew = _clamp_targets(ctx, W, W["e"] if ctx.unit_w else W["e"] * sw)
+        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
         # the damping follows the (clamped) error the step aims at, so a target at 1e9 m does
         # not freeze the arm with λ ~ 1e18
         Ec = 0.5 * np.einsum("bi,bi->b", ew, ew)
-        return _active_set_step(ctx, W, lambda Jf, r: self._direction(ctx, W, Jf, r, Ec), Jw, ew)
+        return _active_set_step(ctx, W, lambda Jf, r, sel: self._direction(ctx, W, Jf, r, Ec, sel), Jw, ew)
 
     def _direction(
-        self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array, E: Array
+        self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array, E: Array, sel: Any
     ) -> tuple[Array, Array]:
         p = ctx.params
+        mu = W["mu"]
+        if sel is not None:
+            mu, E = mu[sel], E[sel]
         if p.variant == "sugihara":  # type: ignore[attr-defined]
-            lam = W["mu"] * (p.error_weight * E + p.damping_min)  # type: ignore[attr-defined]
+            lam = mu * (p.error_weight * E + p.damping_min)  # type: ignore[attr-defined]
         else:
-            lam = W["mu"] * p.error_weight * E + 1e-12  # type: ignore[attr-defined]
+            lam = mu * p.error_weight * E + 1e-12  # type: ignore[attr-defined]
         lam = np.maximum(lam, 1e-12)
         return _damped(Jf, r, lam), lam
 
@@ -396,3 +478,124 @@ class LMMethod(_JacobianMethod):
             np.maximum(mu / p.mu_down, 1.0),  # type: ignore[attr-defined]
             np.minimum(mu * p.mu_up, 1e12),  # type: ignore[attr-defined]
         )
+
+    def iterate1(self, ctx: Context, W: dict[str, Any]) -> dict[str, Any] | None:
+        """One LM iteration for a batch of one, in plain 2-D arrays and Python floats.
+
+        The same arithmetic as the batched :func:`~ikcore.solvers.iterative.iterate` with
+        :meth:`propose` (the tests check they agree), in about half the numpy calls — this is
+        the path a drag in the viewer takes. Steps that hit a joint limit use the batched
+        active-set code.
+        """
+        p = ctx.params
+        ev = ctx.ev
+        if ctx.problem.rest_weight > 0:
+            return None  # the null-space pull lives in the batched path
+        q = W["q"][0]
+        e = W["e"][0]
+        J = W["J"][0]
+        E = float(W["E"][0])
+        sw = ev.sqrt_w
+        unit = ctx.unit_w
+        ew = e if unit else e * sw
+        Jw = J if unit else J * sw[:, None]
+        dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
+        if dmax > 0 or amax > 0:
+            res = W["res"][0].tolist()
+            f = [
+                min(1.0, (dmax if k % 2 == 0 else amax) / max(r, 1e-300))
+                if (dmax if k % 2 == 0 else amax) > 0
+                else 1.0
+                for k, r in enumerate(res)
+            ]
+            if min(f) < 1.0:
+                ew = ew * (np.array(f) @ ev.residual_matrix.T)
+        Ec = 0.5 * float(ew @ ew)
+        mu = float(W["mu"][0])
+        if p.variant == "sugihara":  # type: ignore[attr-defined]
+            lam = mu * (p.error_weight * Ec + p.damping_min)  # type: ignore[attr-defined]
+        else:
+            lam = mu * p.error_weight * Ec + 1e-12  # type: ignore[attr-defined]
+        lam = max(lam, 1e-12)
+        free_all = bool(ctx.free.all())
+        ms = p.max_step  # type: ignore[attr-defined]
+        d = _damped_2d(Jw if free_all else Jw * ctx.free, ew, lam)
+        if not free_all:
+            d = d * ctx.free
+        d = _clamp_step_1(d, ms)
+        lamv = np.array([lam])
+        if ctx.limited:
+            lo, hi = ctx.lo, ctx.hi
+            qn = q + d
+            viol = (qn < lo) | (qn > hi)
+            passes = p.limit_passes  # type: ignore[attr-defined]
+            if passes and viol.any():
+                # the active set of _active_set_step, for one problem
+                free = ctx.free.copy()
+                fixed = np.zeros_like(q)
+                for k in range(passes):
+                    fixed = np.where(viol, np.minimum(np.maximum(qn, lo), hi) - q, fixed)
+                    free &= ~viol
+                    dd = _damped_2d(Jw * free, ew - Jw @ fixed, lam)
+                    d = _clamp_step_1(dd * free, ms) + fixed
+                    qn = q + d
+                    viol = free & ((qn < lo) | (qn > hi))
+                    if not viol.any() or k == passes - 1:
+                        break
+        if not np.isfinite(d).all():
+            d = np.zeros_like(d)
+        qn = q + d
+        if ctx.limited:
+            qn = np.minimum(np.maximum(qn, ctx.lo), ctx.hi)
+        Qn = qn[None]
+        en, Jn = ev(Qn, W["rows"])
+        ewn = en[0] if unit else en[0] * sw
+        En = 0.5 * float(ewn @ ewn)
+        finite = math.isfinite(En)
+        N = dict(W)
+        if finite and En <= E:
+            N["q"], N["e"], N["J"] = Qn, en, Jn
+            N["E"] = np.array([En])
+            N["res"] = ev.residuals(en)
+            N["mu"] = np.array([max(mu / p.mu_down, 1.0)])  # type: ignore[attr-defined]
+            newE = En
+        else:
+            N["mu"] = np.array([min(mu * p.mu_up, 1e12)])  # type: ignore[attr-defined]
+            newE = E
+        tol = p.stall_tol  # type: ignore[attr-defined]
+        prog = (E - newE) > tol * E or (math.sqrt(2 * E) - math.sqrt(2 * max(newE, 0.0))) > ctx.abs_progress
+        N["stall"] = np.zeros(1, np.int64) if prog else W["stall"] + 1
+        dqa = N["q"][0] - q
+        N["step"] = np.array([math.sqrt(float(dqa @ dqa))])
+        N["it"] = W["it"] + 1
+        N["lam"] = lamv
+        N["diverged"] = np.array([not finite])
+        return N
+
+
+def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
+    """:func:`_damped` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
+    m, n = Jf.shape
+    if m <= n:
+        A = Jf @ Jf.T
+        A.flat[:: m + 1] += lam
+        return Jf.T @ _solve_2d(A, r)
+    A = Jf.T @ Jf
+    A.flat[:: n + 1] += lam
+    return _solve_2d(A, Jf.T @ r)
+
+
+def _clamp_step_1(d: Array, max_step: float) -> Array:
+    """:func:`_clamp_step` for one problem."""
+    if max_step <= 0 or d.size == 0:
+        return d
+    a = float(np.abs(d).max())
+    if a <= max_step:
+        return d
+    return d * min(1.0, max_step / max(a, 1e-300))
+
+
+def _solve_2d(A: Array, b: Array) -> Array:
+    if _solve1 is not None:
+        return _solve1(A, b)
+    return np.linalg.solve(A, b)

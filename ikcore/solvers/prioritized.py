@@ -25,13 +25,20 @@ Jacobian J_k)::
                                                            orthogonal projector)
 
 and finally the posture task ``dq ← dq + P_last z`` with
-``z = min(rest_weight, 1)·(q_rest − q) + reference_weight·(q_ref − q) − limit_avoidance·∇H``,
+``z = min(rest_weight, 1)·(q_rest − q) + reference_weight·(q_ref − q) − limit_avoidance·h∇H``,
 the lowest level of all (it cannot disturb any goal to first order: ``J_k P_last = 0``).
 ``∇H`` is the gradient of Liégeois' limit-distance criterion
 ``H(q) = ½ Σ_j ((q_j − m_j)/h_j)²`` (m_j the middle of joint j's range, h_j its half width).
 Because every lower-level step lies in the null space of the higher levels' Jacobians,
 ``J_k dq`` is exactly what level k alone asked for: a lower-priority goal never degrades a
-higher one to first order, and the next iteration removes the second-order drift.
+higher one to first order, and the next iteration removes the second-order drift. (Near a
+*singular* optimum of a higher level — an arm stretched towards an unreachable target — the
+higher level's restoring force is itself second order; there the lower levels slow its
+convergence, they cannot make it worse: see the acceptance rule.)
+
+``max_step`` is a budget on ``|dq|_∞`` spent in priority order: a level whose increment would
+overrun it is shortened and the levels below get nothing that iteration (uniform scaling of the
+whole step would let a big lower-level step throttle a higher level).
 
 Joint limits (unilateral constraints) — the clamping loop
 ---------------------------------------------------------
@@ -44,21 +51,37 @@ the limits. ``Problem.locked`` joints never move.
 Damping, acceptance and settling (why contradictory goals never oscillate)
 --------------------------------------------------------------------------
 Each level has its own damping λ_k (units of the Jacobian: m or rad per unit q). A trial step is
-accepted when it is *lexicographically* no worse: walking the levels from the top, the first level
-whose weighted squared error ``E_k = Σ w_g |e_g|²`` changed by more than its slack decides (better:
-accept, worse: reject). On rejection the damping of that level and every lower one is multiplied by
-4 (the higher levels keep theirs, so a planted foot is still corrected at full strength); on
-acceptance all are divided by 2 (down to ``min_damping``). The merit therefore never increases, so
-the iterates settle — with the joint change per iteration going to 0 — instead of oscillating, at a
-compromise of the same-level goals in proportion to their weights (for two goals pulled apart
-along a line, ``w_a r_a = w_b r_b``). A solve stops
+accepted when it is *lexicographically* no worse in the weighted squared errors
+``E_k = Σ w_g |e_g|²``. Walking the levels from the top: a level that improved while not met
+decides (accept) — so a higher level still off its tolerance always wins; a level that got worse
+decides (reject) unless its largest residual stayed within 10 tolerances before and after, or its
+linear model says it can be met and it stayed within 100 tolerances (second-order drift from the
+levels below, which the next Newton correction removes); otherwise the next level is looked at.
+Residuals are measured per goal in units of their own tolerance (m / tol_position,
+rad / tol_orientation), so lengths and angles are never mixed in these tests. Any other increase,
+however small, rejects: an unmet level at a compromise can only go down.
 
-* CONVERGED — every goal within the problem's tolerances, hard goals also within
-  ``constraint_tol`` (1e-6 m / rad by default), and the posture step below ``null_space_tol``;
-* STALLED / UNREACHABLE — the iterates settled (step below ``step_tol``, or damping above
-  ``max_damping``) with goals unmet; UNREACHABLE when every unmet goal is at a stationary point of
-  its own error (beyond reach), STALLED when some goal is held back by a higher-priority goal, by
-  the same-level compromise or by joint limits;
+On rejection the damping of the deciding level and every lower one is multiplied by 4 — or only
+of the lower ones when the deciding level was within its band (its own correction was small, so
+the drift of the levels below is the culprit, and it keeps correcting at full strength) — and the
+posture gain is halved. On acceptance the damping follows the deciding level's gain ratio
+ρ = actual / predicted decrease, by Nielsen's rule λ ← λ · max(1/3, 1 − (2ρ − 1)³) (the levels
+above: / 3), within [min_damping, max_damping]. When the hard level is more than 10 tolerances off, the iteration is
+a pure Newton step on the hard goals alone (restoration). The merit of an unmet level never
+increases, so the iterates settle — the joint change per iteration going to 0 — instead of
+oscillating, at a compromise of the same-level goals in proportion to their weights (for two
+goals pulled apart along a line, ``w_a r_a = w_b r_b``). A solve that ends unconverged first
+spends up to 5 Newton steps on the hard goals alone, so a foot plant or a loop is never returned
+open when it can be closed. A solve stops
+
+* CONVERGED — every goal within the problem's tolerances (the iterations go on while the hard
+  goals are above ``constraint_tol``, 2e-7 m / rad by default, or the posture step is above
+  ``null_space_tol``, and stop CONVERGED when that settles);
+* STALLED / UNREACHABLE — the iterates settled (step below ``step_tol``, damping above
+  ``max_damping``, or ``stall_patience`` iterations without progress) with goals unmet;
+  UNREACHABLE when every unmet goal is at a stationary point of its own error (beyond reach),
+  STALLED when some goal is held back by a higher-priority goal, by the same-level compromise or
+  by joint limits — each goal's report says which (:func:`finish`);
 * MAX_ITERATIONS / TIME_BUDGET — out of budget.
 
 Shapes: ``q`` (nq,); errors (m,) stacked in the order of ``problem.goals``; Jacobians (m, nq).
@@ -91,6 +114,7 @@ from .base import SolverInfo, SolverParams, SolverState, param
 from .evaluate import fast_log_so3
 
 __all__ = [
+    "SOLVER_INFOS",
     "GoalStack",
     "LevelInfo",
     "PrioritizedParams",
@@ -110,11 +134,11 @@ Array = NDArray[np.float64]
 
 _AXES = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,), "xz": (0, 2)}
 _MODES = ("priority", "weighted")
-#: A level's error may wander within _BAND × its tolerance while lower levels are pursued (the next
-#: iteration's Newton correction removes that second-order drift; results are polished to the
-#: tolerance / constraint_tol before CONVERGED is reported) ...
+#: A level's residuals may wander within _BAND tolerances while lower levels are pursued (the next
+#: iteration's Newton correction removes that second-order drift; hard goals are polished to
+#: constraint_tol, and restored before an unconverged solve returns) ...
 _BAND = 10.0
-#: ... and a level that its linear model says can be met may drift up to _CAP × _BAND × tolerance.
+#: ... and a level that its linear model says can be met may drift up to _CAP × _BAND tolerances.
 _CAP = 10.0
 
 
@@ -143,10 +167,13 @@ class PrioritizedParams(SolverParams):
         1e-10, min=1e-15, max=1e-2, log=True, help="settled when |dq|_∞ is below (rad / m)"
     )
     constraint_tol: float = param(
-        1e-7, min=1e-12, max=1e-2, log=True, help="hard goals are polished to this residual (m / rad)"
+        2e-7, min=1e-12, max=1e-2, log=True, help="hard goals are polished to this residual (m / rad)"
     )
     reuse_jacobian: float = param(
-        0.0, min=0.0, max=1.0, help="after an accepted step with |dq|_∞ below this, reuse J once (0 = never)"
+        0.05,
+        min=0.0,
+        max=1.0,
+        help="polishing: after a step with |dq|_∞ below this, reuse J once (0 = never)",
     )
     stall_patience: int = param(
         10, min=1, max=1000, integer=True, help="settled after this many iterations without progress"
@@ -320,7 +347,12 @@ class GoalStack:
                     Rc.append(T[..., self._lr_a, :3, :3])
                 A = np.concatenate(Rt, axis=-3) if len(Rt) > 1 else Rt[0]
                 Bc = np.concatenate(Rc, axis=-3) if len(Rc) > 1 else Rc[0]
-                er = fast_log_so3((A @ np.swapaxes(Bc, -1, -2)).reshape(-1, 3, 3)).reshape(*batch, -1)
+                M = A @ np.swapaxes(Bc, -1, -2)
+                small = _log_few(M) if not batch and self.nrot <= 6 else None
+                if small is not None:
+                    er = np.array(small)
+                else:
+                    er = fast_log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
                 n_g = 3 * len(self._rg_goals)
                 if n_g:
                     e[..., self._rg_rows] = er[..., :n_g]
@@ -368,6 +400,19 @@ class GoalStack:
         return r[..., :G], r[..., G:]
 
 
+def _log_few(M: Array) -> list[float] | None:
+    """``log`` of a few rotations (k, 3, 3) → 3k floats in plain Python (cheaper than numpy for
+    k ≤ 6; same formula as :func:`fast_log_so3`); None within 1e-3 rad of π (use the robust path)."""
+    out: list[float] = []
+    for (a, b, c), (d, e, f), (g, h, i) in M.tolist():
+        th = math.acos(max(-1.0, min(1.0, 0.5 * (a + e + i - 1.0))))
+        if th > math.pi - 1e-3:
+            return None
+        sc = 0.5 + th * th / 12.0 if th < 1e-4 else th / (2.0 * math.sin(th))
+        out += [sc * (h - f), sc * (c - g), sc * (d - b)]
+    return out
+
+
 # ------------------------------------------------------------------------------------------------
 # levels
 # ------------------------------------------------------------------------------------------------
@@ -402,9 +447,26 @@ class _Context:
     bounds: tuple[tuple[int, int], ...]  # per level: [a, b) in the reordered rows
     level_matrix: Array  # (m, L): (e*e) @ level_matrix = weighted squared error per level (stack order)
     level_ind: Array  # (m, L): indicator per level in the reordered rows
-    band: Array  # (L,) tie band of E_k in the acceptance test
+    band: Array  # (L,) tie band of E_k in the acceptance test (hard level: its tolerance)
+    band_f: Array  # (L,) tie band in tolerances (hard level 1, others _BAND)
+    cap_f: Array  # (L,) drift cap in tolerances (hard level 1, others _BAND × _CAP)
+    w_pos: Array  # (L,) Σ weight of the level's goals with length rows
+    w_ori: Array  # (L,) Σ weight of the level's goals with angle rows
+    hard_level: NDArray[np.bool_]  # (L,) True for the level of hard goals
     free: NDArray[np.bool_]
     hard: NDArray[np.bool_]  # (G,)
+    memo: list = field(default_factory=list, repr=False, compare=False)
+    """the last few (e, residuals) pairs, by identity of e (e arrays are never modified)."""
+
+    def residuals(self, e: Array) -> tuple[Array, Array]:
+        """``stack.residuals(e)``, remembered for the last few error arrays."""
+        for ee, r in self.memo:
+            if ee is e:
+                return r
+        r = self.stack.residuals(e)
+        self.memo.insert(0, (e, r))
+        del self.memo[4:]
+        return r
 
     @property
     def levels(self) -> int:
@@ -434,11 +496,13 @@ def _context(problem: Problem, mode: str) -> _Context:
     groups = build_levels(problem, mode)
     G = len(problem.goals)
     goal_level = np.zeros(G, dtype=np.int64)
-    perm, sw, bounds, band = [], [], [], []
+    perm, sw, bounds, band, w_pos, w_ori = [], [], [], [], [], []
     level_matrix = np.zeros((stack.m, len(groups)))
     a = 0
     for k, idx in enumerate(groups):
         s = 0.0
+        w_pos.append(sum(problem.goals[i].weight for i in idx if problem.goals[i].has_position))
+        w_ori.append(sum(problem.goals[i].weight for i in idx if problem.goals[i].has_orientation))
         for i in idx:
             goal_level[i] = k
             g = problem.goals[i]
@@ -471,6 +535,11 @@ def _context(problem: Problem, mode: str) -> _Context:
         level_matrix=level_matrix,
         level_ind=level_ind,
         band=np.array(band),
+        band_f=np.full(len(groups), _BAND),
+        cap_f=np.full(len(groups), _BAND * _CAP),
+        w_pos=np.array(w_pos),
+        w_ori=np.array(w_ori),
+        hard_level=np.array([all(problem.goals[i].hard for i in idx) for idx in groups]),
         free=free,
         hard=np.array([g.hard for g in problem.goals]),
     )
@@ -494,6 +563,7 @@ def prioritized_direction(
     posture: Array | None = None,
     sv_tol: float = 1e-6,
     max_step: float | None = None,
+    increments: list[float] | None = None,
 ) -> tuple[Array, NDArray[np.bool_], list[int]]:
     """One strictly prioritized, damped step with a clamping loop for box bounds on the step.
 
@@ -502,7 +572,9 @@ def prioritized_direction(
     move (default all); ``lower`` ≤ dq ≤ ``upper`` (n,) bound the step (they must contain 0;
     default unbounded). ``posture`` (n,) is the lowest-level task, projected onto the null space of
     all levels. Returns ``(dq, clamped, ranks)``: the step (n,), which entries were clamped onto a
-    bound, and the rank each level used (σ > sv_tol).
+    bound, and the rank each level used (σ > sv_tol). When ``increments`` is a list it receives
+    ``|δ_k|_∞`` of every level's increment (and the posture task's last), for the caller's
+    trust-region bookkeeping.
 
     ``max_step`` (optional) is a budget on ``|dq|_∞`` spent in priority order: when level k's
     increment would exceed it, that increment is shortened to fit and the levels below k (and the
@@ -534,6 +606,7 @@ def prioritized_direction(
             x = np.zeros(na)
             P: Array | None = None  # None = identity (reduced coordinates)
             exhausted = False
+            incs = [0.0] * (L + 1)
             for k in range(L):
                 J = jacobians[k]
                 Ja = J if cols is None else J[:, cols]
@@ -549,13 +622,15 @@ def prioritized_direction(
                     alpha = _budget(x, delta, max_step)
                     if alpha < 1.0:
                         x = x + alpha * delta
+                        incs[k] = alpha * float(np.abs(delta).max())
                         exhausted = True
                         break
+                incs[k] = float(np.abs(delta).max()) if delta.size else 0.0
                 x = x + delta
                 keep = w > sv_tol * sv_tol
                 nk = int(keep.sum())
                 ranks[k] = nk
-                if nk:
+                if nk and (k < L - 1 or posture is not None):  # (the last projector is unused)
                     Vr = JtU[:, keep] / np.sqrt(w[keep])
                     P = (np.eye(na) if P is None else P) - Vr @ Vr.T
             if posture is not None and not exhausted:
@@ -563,7 +638,10 @@ def prioritized_direction(
                 delta = z if P is None else P @ z
                 if max_step is not None:
                     delta = _budget(x, delta, max_step) * delta
+                incs[L] = float(np.abs(delta).max()) if delta.size else 0.0
                 x = x + delta
+            if increments is not None:
+                increments[:] = incs
             if cols is None:
                 dq = dq + x
             else:
@@ -707,13 +785,13 @@ def _check_problem(problem: Problem) -> None:
 
 
 def _total_error(ctx: _Context, e: Array) -> float:
-    pos, ori = ctx.stack.residuals(e)
+    pos, ori = ctx.residuals(e)
     return float(pos.sum() + ori.sum())
 
 
 def _goals_met(problem: Problem, ctx: _Context, e: Array, params: PrioritizedParams) -> tuple[bool, bool]:
     """(every goal within the problem's tolerance, and hard goals also within constraint_tol)."""
-    pos, ori = ctx.stack.residuals(e)
+    pos, ori = ctx.residuals(e)
     met = bool(np.all(pos <= problem.tol_position) and np.all(ori <= problem.tol_orientation))
     if not met or not ctx.hard.any():
         return met, met
@@ -746,26 +824,57 @@ def _posture(problem: Problem, q: Array, ref: Array, params: PrioritizedParams) 
     return z
 
 
-def _lex_compare(old: Array, new: Array, predicted: Array, band: Array, cap: Array) -> int:
+def _lex_compare(
+    old: Array, new: Array, predicted: Array, band: Array, n_old: Array, n_new: Array, met_old: Array,
+    band_f: Array, cap_f: Array,
+) -> int:  # fmt: skip
     """Compare per-level errors lexicographically: ``−(k+1)`` if level k decides and improved,
     ``k+1`` if it decides and got worse, 0 if every level tied.
 
-    A level ties when both values lie within its ``band``, when they are equal, or when it got
-    worse but its linear model predicted it can be met (``predicted`` ≤ band: the increase is
-    second-order drift from the levels below, which the next Newton correction removes) and the
-    new value stays under ``cap``. Any other increase is "worse" — however small, so a level at a
-    compromise can only go down (no limit cycle hiding below a relative threshold).
+    ``old`` / ``new`` / ``predicted`` (L,) are the weighted squared errors E_k before, after and
+    as the linear model predicted; ``n_old`` / ``n_new`` (L,) the level's largest residual in units
+    of its tolerance (position / tol_position, angle / tol_orientation: unit-consistent);
+    ``met_old`` whether the level was met (hard goals: within ``constraint_tol``).
+
+    A level *decides* when it improved while unmet — so a higher level not yet met always wins —
+    or when it got worse, unless both values lie within ``band_f`` tolerances, or its linear
+    model predicted it can be met (``predicted`` ≤ ``band``) and it stayed within ``cap_f``
+    tolerances (second-order drift from the levels below, which the next Newton correction
+    removes; for the hard goals both factors are 1, so a foot plant never slides beyond its
+    tolerance, not even in an intermediate iterate). Any other increase, however small, is "worse",
+    so a level at a compromise can only go down (no limit cycle hiding below a threshold).
     """
     for k in range(old.size):
         a, b = old[k], new[k]
-        if max(a, b) <= band[k] or a == b:
+        if b < a:
+            if not met_old[k]:
+                return -(k + 1)
             continue
         if b > a:
-            if predicted[k] <= band[k] and b <= cap[k]:
+            if n_old[k] <= band_f[k] and n_new[k] <= band_f[k]:
+                continue
+            if predicted[k] <= band[k] and n_new[k] <= cap_f[k]:
                 continue
             return k + 1
-        return -(k + 1)
     return 0
+
+
+def _level_norms(problem: Problem, ctx: _Context, e: Array, params: PrioritizedParams) -> tuple[Array, Array]:
+    """Per level (L,): the largest goal residual in units of its tolerance, and the same with the
+    hard goals measured against ``constraint_tol`` (> 1 means "not met"). Max over any batch axis."""
+    pos, ori = ctx.residuals(e)
+    if pos.ndim > 1:
+        pos, ori = pos.max(axis=tuple(range(pos.ndim - 1))), ori.max(axis=tuple(range(ori.ndim - 1)))
+    tp, to = problem.tol_position, problem.tol_orientation
+    r = np.maximum(pos / tp, ori / to)
+    ct = params.constraint_tol
+    r_met = np.where(ctx.hard, np.maximum(pos / min(ct, tp), ori / min(ct, to)), r)
+    L = ctx.levels
+    n = np.zeros(L)
+    n_met = np.zeros(L)
+    np.maximum.at(n, ctx.goal_level, r)
+    np.maximum.at(n_met, ctx.goal_level, r_met)
+    return n, n_met
 
 
 def step(
@@ -786,14 +895,18 @@ def step(
     if tight and z is None:
         return replace(state, done=Status.CONVERGED)
     if state.iteration >= problem.max_iterations:
-        return replace(state, done=Status.CONVERGED if met else Status.MAX_ITERATIONS)
+        return _end(problem, ctx, state, params, Status.CONVERGED if met else Status.MAX_ITERATIONS)
     if problem.time_budget is not None and time.perf_counter() - state.started > problem.time_budget:
-        return replace(state, done=Status.CONVERGED if met else Status.TIME_BUDGET)
+        return _end(problem, ctx, state, params, Status.CONVERGED if met else Status.TIME_BUDGET)
     J = state.J
     if J is None:
         if (
-            state._J_prev is not None and 0.0 < state.last_step <= params.reuse_jacobian and not tight
-        ):  # chord (Shamanskii) step: the iterate barely moved, keep the Jacobian once
+            state._J_prev is not None
+            and 0.0 < state.last_step <= params.reuse_jacobian
+            and not tight
+            and bool(np.all(_level_norms(problem, ctx, e, params)[0] <= ctx.band_f))
+        ):  # chord (Shamanskii) step while polishing: every level is within 10× its tolerance
+            # and the iterate barely moved, so the previous Jacobian is kept once
             J = state._J_prev
             state = replace(state, J=J, _J_reused=True, _J_prev=None)
         else:
@@ -804,10 +917,15 @@ def step(
     Jw = ctx.sw[:, None] * J[ctx.perm]
     errs = [ew[a:b] for a, b in ctx.bounds]
     jacs = [Jw[a:b] for a, b in ctx.bounds]
+    E_old = (e * e) @ ctx.level_matrix
+    n_old, n_met_old = _level_norms(problem, ctx, e, params)
+    restore = bool(ctx.hard_level.size and ctx.hard_level[0] and n_old[0] > _BAND)
+    if restore:  # hard goals off their tolerance: a pure Newton step back onto them first
+        errs, jacs, z = errs[:1], jacs[:1], None
     if z is not None and state.posture_scale != 1.0:
         z = z * state.posture_scale
     dq, _, _ = prioritized_direction(
-        errs, jacs, state.damping, free=ctx.free, lower=state.lower - q, upper=state.upper - q,
+        errs, jacs, state.damping[: len(errs)], free=ctx.free, lower=state.lower - q, upper=state.upper - q,
         posture=z, sv_tol=params.sv_tol, max_step=params.max_step,
     )  # fmt: skip
     size = float(np.max(np.abs(dq))) if dq.size else 0.0
@@ -817,17 +935,23 @@ def step(
     if met and tight and size <= params.null_space_tol:
         return replace(state, done=Status.CONVERGED, last_step=size)
     if size <= params.step_tol:
-        return replace(state, done=_settled_status(problem, ctx, state, params, met), last_step=size)
+        st = replace(state, last_step=size)
+        return _end(problem, ctx, st, params, _settled_status(problem, ctx, st, params, met))
     q_new = np.clip(q + dq, state.lower, state.upper)  # rounding only: dq respects the bounds
     tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
     e_new, kin_new = ctx.stack.errors(q_new, tg)
     lam = state.damping.copy()
     ok = bool(np.all(np.isfinite(e_new)))
-    E_old = (e * e) @ ctx.level_matrix
     E_new = (e_new * e_new) @ ctx.level_matrix if ok else E_old
-    res = ew - Jw @ dq
+    res = ew - Jw @ dq  # (all levels: the predicted residual of the step actually taken)
     pred_res = (res * res) @ ctx.level_ind
-    cmp = _lex_compare(E_old, E_new, pred_res, ctx.band, ctx.band * _CAP**2) if ok else 1
+    if ok:
+        n_new, _ = _level_norms(problem, ctx, e_new, params)
+        cmp = _lex_compare(
+            E_old, E_new, pred_res, ctx.band, n_old, n_new, n_met_old <= 1.0, ctx.band_f, ctx.cap_f
+        )
+    else:
+        cmp = 1
     it = state.iteration + 1
     if cmp <= 0:  # accept; adapt the damping from the deciding level's gain ratio
         if cmp == 0:
@@ -837,22 +961,27 @@ def step(
             pred = float(E_old[k] - pred_res[k])
             rho = (E_old[k] - E_new[k]) / pred if pred > 0 else 1.0
             lam[:k] /= 3.0
-            if rho > 0.75:
-                lam[k:] /= 3.0
-            elif rho < 0.25:
-                lam[k:] *= 2.0
+            lam[k:] *= max(1.0 / 3.0, 1.0 - (2.0 * min(rho, 1.0) - 1.0) ** 3)  # Nielsen (1999)
         lam = np.clip(lam, params.min_damping, params.max_damping)
         progress = bool(np.any(E_old - E_new > 1e-12 * np.maximum(E_old, 1e-300)))
+        done = None
+        if z is None and _goals_met(problem, ctx, e_new, params)[1]:
+            done = Status.CONVERGED  # (saves the viewer and solve() one more call to find out)
         new = replace(
             state, q=q_new, e=e_new, J=None, _kin=kin_new, damping=lam, iteration=it, last_step=size,
             _J_prev=None if state._J_reused else J, _J_reused=False,
             posture_scale=min(1.0, 2.0 * state.posture_scale),
-            stall=0 if progress or met else state.stall + 1,
+            stall=0 if progress or met else state.stall + 1, done=done,
         )  # fmt: skip
         taken = size
-    else:  # reject: more damping on the first level that got worse and on every level below it
+    else:  # reject: more damping on the level that got worse and every level below it — or, when
+        # that level was within its band before (its own step was a small correction, so the drift
+        # of the levels below is the culprit), only on those: it keeps correcting at full strength
         k = cmp - 1
-        lam[k:] *= 4.0
+        if n_old[k] <= ctx.band_f[k] and k + 1 < lam.size and not restore:
+            lam[k + 1 :] *= 4.0
+        else:
+            lam[k:] *= 4.0
         new = replace(
             state, damping=lam, iteration=it, last_step=0.0, posture_scale=0.5 * state.posture_scale
         )
@@ -861,9 +990,9 @@ def step(
         if state._J_reused:  # the reused Jacobian failed: recompute it at this iterate
             new = replace(new, J=None, _J_prev=None, _J_reused=False)
         if lam[k] > params.max_damping:
-            new = replace(new, done=_settled_status(problem, ctx, new, params, met))
+            new = _end(problem, ctx, new, params, _settled_status(problem, ctx, new, params, met))
     if new.done is None and new.stall >= params.stall_patience:
-        new = replace(new, done=_settled_status(problem, ctx, new, params, met))
+        new = _end(problem, ctx, new, params, _settled_status(problem, ctx, new, params, met))
     if state.tracing:
         new = replace(
             new,
@@ -873,6 +1002,61 @@ def step(
             trace_damping=(*state.trace_damping, float(lam.max()) if lam.size else math.nan),
         )
     return new
+
+
+def _end(
+    problem: Problem, ctx: _Context, state: PrioritizedState, params: PrioritizedParams, status: Status
+) -> PrioritizedState:
+    """Finish with ``status`` — after restoring the hard goals when they are off.
+
+    A solve that stops unconverged (budget, stall, compromise) may leave the hard goals within the
+    drift band but off their tolerance; up to 5 pure Newton steps on the hard level alone (kept
+    only while they reduce its error) put them back, so a foot plant or a loop closure is never
+    returned open when it can be closed. The status is then re-checked (CONVERGED only if every
+    goal is met).
+    """
+    if status is Status.CONVERGED or not (ctx.hard_level.size and ctx.hard_level[0]):
+        return replace(state, done=status)
+    a, b = ctx.bounds[0]
+    tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
+    for _ in range(5):
+        if (
+            _goals_met(problem, ctx, state.e, params)[1]
+            or _level_norms(problem, ctx, state.e, params)[1][0] <= 1
+        ):
+            break
+        J = state.J
+        if J is None or state._J_reused:
+            kin = state._kin if state._kin is not None else forward_kinematics(problem.model, state.q)
+            J = ctx.stack.jacobian(kin)
+        r = ctx.perm[a:b]
+        sw = ctx.sw[a:b]
+        dq, _, _ = prioritized_direction(
+            [sw * state.e[r]], [sw[:, None] * J[r]], [params.min_damping], free=ctx.free,
+            lower=state.lower - state.q, upper=state.upper - state.q, sv_tol=params.sv_tol,
+            max_step=params.max_step,
+        )  # fmt: skip
+        q_new = np.clip(state.q + dq, state.lower, state.upper)
+        e_new, kin_new = ctx.stack.errors(q_new, tg)
+        E0 = float(((state.e * state.e) @ ctx.level_matrix)[0])
+        E1 = float(((e_new * e_new) @ ctx.level_matrix)[0])
+        if not (np.all(np.isfinite(e_new)) and E1 < E0):
+            break
+        state = replace(
+            state, q=q_new, e=e_new, J=None, _kin=kin_new, _J_reused=False, iteration=state.iteration + 1,
+            last_step=float(np.max(np.abs(dq))),
+        )  # fmt: skip
+        if state.tracing:
+            state = replace(
+                state,
+                trace_error=(*state.trace_error, _total_error(ctx, e_new)),
+                trace_q=(*state.trace_q, q_new.copy()),
+                trace_step=(*state.trace_step, state.last_step),
+                trace_damping=(*state.trace_damping, params.min_damping),
+            )
+    if _goals_met(problem, ctx, state.e, params)[0]:
+        status = Status.CONVERGED
+    return replace(state, done=status)
 
 
 def _settled_status(
@@ -950,7 +1134,7 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
     """The :class:`SolveResult` of a (finished or interrupted) state, with per-goal reports."""
     params = params or PrioritizedParams()
     ctx = _context(problem, params.mode)
-    pos, ori = ctx.stack.residuals(state.e)
+    pos, ori = ctx.residuals(state.e)
     met_all, _ = _goals_met(problem, ctx, state.e, params)
     status = state.done
     if status is None:
@@ -1141,3 +1325,7 @@ def solver_infos() -> tuple[SolverInfo, SolverInfo]:
             WeightedParams,
         ),
     )
+
+
+#: The registry entries ``ikcore.solvers`` picks up (see ``_register_extensions`` there).
+SOLVER_INFOS: tuple[SolverInfo, ...] = solver_infos()

@@ -39,3 +39,15 @@ def test_render_of_an_unknown_scene_is_a_clear_error(tmp_path: Path) -> None:
     assert out.returncode == 1
     assert "unknown preset 'no_such_scene'" in out.stderr and "two_link" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_bench_prints_a_table_and_writes_json(tmp_path: Path) -> None:
+    import json
+
+    path = tmp_path / "kin.json"
+    out = _run("bench", "kinematics", "--quick", "--json", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "fk_jac_us_median" in out.stdout
+    rows = json.loads(path.read_text())["rows"]
+    assert {r["model"] for r in rows} >= {"panda", "chain100"}
+    assert all(r["batch_configs_per_s"] > 0 for r in rows)

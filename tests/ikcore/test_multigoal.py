@@ -234,6 +234,23 @@ def test_contradictory_goals_settle_with_residuals_split_by_weight(params) -> No
     assert all(not g.met and "compromise" in g.reason for g in r.goals)
 
 
+def test_humanoid_hands_pulled_apart_settle_with_feet_planted(humanoid) -> None:
+    m = humanoid
+    T = _poses(m, m.rest)
+    goals = (
+        foot_plant("l_sole", T["l_sole"]),
+        foot_plant("r_sole", T["r_sole"]),
+        position_goal("l_palm", [0, 3, 1.3], weight=1.0),  # 6 m apart: far beyond the arm span
+        position_goal("r_palm", [0, -3, 1.3], weight=4.0),
+    )
+    r = P.solve(Problem(m, goals, max_iterations=400), m.rest, WeightedParams(), trace=True)
+    assert r.status in (Status.STALLED, Status.UNREACHABLE), r.status  # settled, not out of budget
+    assert r.trace is not None and np.max(r.trace.step[-5:]) < 1e-6
+    assert r.goals[0].met and r.goals[1].met  # the feet never gave way
+    assert r.goals[3].position_residual < r.goals[2].position_residual  # heavier goal: closer
+    assert all(not g.met and g.reason for g in r.goals[2:])
+
+
 def test_contradictory_goals_by_priority_higher_wins() -> None:
     p = Problem(
         cart_two_arms(),

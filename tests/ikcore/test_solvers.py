@@ -558,3 +558,54 @@ def test_fast_kernel_matches_kinematics(model: ik.Model) -> None:
 
 def test_fast_kernel_declines_ball_joints() -> None:
     assert chain_kernel(presets.ball_arm(), 0) is None
+
+
+def test_large_batch_uses_the_sequential_kernel_and_matches() -> None:
+    m = presets.panda()
+    T = _targets(m, 40, 22, pose=True)  # B ≥ 32: the sequential FK and the SoA Cholesky
+    br = solve_batch(_problem(m, T[0]), np.tile(READY, (40, 1)), T, LMParams())
+    agree = 0
+    for i in range(40):
+        r = solve(_problem(m, T[i]), READY, LMParams())
+        agree += bool(np.allclose(br.q[i], r.q, atol=1e-6)) and br.status[i] is r.status
+    assert agree >= 38  # rounding differs between the kernels; a rare accept/reject may flip
+
+
+def test_rest_weight_and_locked_joints() -> None:
+    m = presets.planar_chain(5)
+    t = _tip(m, np.array([0.3, 0.2, 0.1, 0.4, 0.2]))
+    free = solve(_problem(m, t), m.rest, LMParams())
+    pulled = solve(_problem(m, t, rest_weight=0.05), m.rest, LMParams())
+    assert free.status is pulled.status is Status.CONVERGED
+    assert np.linalg.norm(pulled.q) <= np.linalg.norm(free.q) + 1e-9
+    for p in (LMParams(), DLSParams(), CCDParams(), FABRIKParams()):
+        r = solve(_problem(m, t, locked=(1,), max_iterations=500), np.full(5, 0.25), p)
+        assert r.q[1] == 0.25
+        assert r.status is Status.CONVERGED, type(p).__name__
+
+
+def test_two_link_batch_matches_single_solves() -> None:
+    m = ik.chain("lim2b", [1.0, 0.7], lower=-2.5, upper=2.5)
+    rng = np.random.default_rng(23)
+    T = np.concatenate([_targets(m, 60, 24), rng.uniform(-3, 3, (20, 3)) * [1, 0, 1], np.zeros((1, 3))])
+    Q0 = m.clip_to_limits(rng.uniform(-2, 2, (len(T), 2)))
+    for branch in ("closest", "elbow_up", "elbow_down"):
+        p = TwoLinkParams(branch=branch)
+        br = solve_batch(_problem(m, T[0]), Q0, T, p)
+        assert get_solver("two_link").supports_batch
+        for i, t in enumerate(T):
+            r = solve(_problem(m, t), Q0[i], p)
+            np.testing.assert_allclose(br.q[i], r.q, atol=1e-12)
+            assert br.status[i] is r.status
+
+
+def test_step_follows_a_target_moved_between_steps() -> None:
+    m = presets.two_link_arm()
+    a, b = np.array([1.0, 0.0, 1.0]), np.array([-0.8, 0.0, 1.1])
+    s = start(_problem(m, a), np.array([0.2, 0.3]), "lm")
+    for _ in range(3):
+        s = step(_problem(m, a), s, "lm")
+    while not s.done:
+        s = step(_problem(m, b), s, "lm")  # the drag moved the target
+    assert s.status is Status.CONVERGED
+    np.testing.assert_allclose(_tip(m, s.q), b, atol=1e-4)

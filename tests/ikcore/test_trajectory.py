@@ -13,6 +13,7 @@ from ikcore.trajectory import (
     SplineParams,
     TrackParams,
     bspline_basis,
+    curve_points,
     fit_spline,
     spline_errors,
     track,
@@ -118,10 +119,17 @@ def _circle_frames(arm, q0, n=80, radius=0.25):
     return frames
 
 
-def test_track_has_bounded_per_step_change_and_no_jumps() -> None:
+@pytest.mark.parametrize("target_curve", ["circle", "control_points"])
+def test_track_has_bounded_per_step_change_and_no_jumps(target_curve) -> None:
     arm = chain("five", [0.35] * 5, lower=-2.0, upper=2.0)
     q0 = np.array([0.4, 0.3, 0.3, 0.3, 0.3])
-    frames = _circle_frames(arm, q0)
+    if target_curve == "circle":
+        frames = _circle_frames(arm, q0)
+    else:  # a target curve given by control points (x–z plane)
+        p0 = _tip(arm, q0)
+        ctrl = p0 + np.array([[0, 0, 0], [-0.3, 0, 0.2], [-0.5, 0, -0.2], [-0.2, 0, -0.4], [0.0, 0, -0.1]])
+        goal = position_goal("tip", p0)
+        frames = [(goal.with_target(pt),) for pt in curve_points(ctrl, 80)]
     p = Problem(arm, frames[0])
     v = 0.08
     r = track(p, frames, q0, TrackParams(max_joint_step=v))
