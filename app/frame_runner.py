@@ -63,6 +63,8 @@ DEFAULT_FONT = (
     Path(imgui_bundle.__file__).resolve().parent / "assets" / "fonts" / "Roboto" / "Roboto-Regular.ttf"
 )
 """Roboto Regular shipped with imgui-bundle (falls back to ImGui's built-in font if missing)."""
+MATH_FONT = DEFAULT_FONT.parents[1] / "latex" / "latinmodern-math.otf"
+"""Latin Modern Math (shipped with imgui-bundle), merged in for Greek letters and maths symbols."""
 
 
 @dataclass(frozen=True)
@@ -206,6 +208,11 @@ class FrameRunner:
                     raise FileNotFoundError(f"UI font not found: {path}")
             else:
                 io.fonts.add_font_from_file_ttf(str(path), font_size)
+                if MATH_FONT.is_file():
+                    # fallback glyphs for the maths in solver descriptions (λ, σ, ᵀ, ⁻¹, ≤, ...)
+                    cfg = imgui.ImFontConfig()
+                    cfg.merge_mode = True
+                    io.fonts.add_font_from_file_ttf(str(MATH_FONT), font_size, cfg)
         style = imgui.get_style()
         style.font_size_base = font_size
         style.window_rounding = 6.0

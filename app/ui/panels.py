@@ -45,9 +45,18 @@ STATUS_COLOURS = {
 PANEL_W = 300.0
 
 
+# superscripts the UI fonts lack, written the ASCII way (the rest of the maths renders as is)
+_ASCII_SUPERSCRIPTS = str.maketrans({"ᵀ": "^T", "⁺": "^+", "⁻": "^-"})
+
+
+def ui_text(text: str) -> str:
+    """Text as the UI fonts can draw it (see :data:`_ASCII_SUPERSCRIPTS`)."""
+    return text.replace("⁻¹", "^-1").translate(_ASCII_SUPERSCRIPTS)
+
+
 def _tooltip(text: str) -> None:
     if imgui.is_item_hovered():
-        imgui.set_tooltip(text)
+        imgui.set_tooltip(ui_text(text))
 
 
 def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
@@ -160,7 +169,7 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
     desc = getattr(info, "description", "")
     if desc:
         imgui.push_text_wrap_pos(0.0)
-        imgui.text_disabled(desc)
+        imgui.text_disabled(ui_text(desc))
         imgui.pop_text_wrap_pos()
     ch, lim = imgui.checkbox("joint limits", state.use_limits)
     _tooltip("enforce joint limits while solving")
@@ -212,7 +221,7 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
             )
         if res.message:
             imgui.push_text_wrap_pos(0.0)
-            imgui.text_disabled(res.message)
+            imgui.text_disabled(ui_text(res.message))
             imgui.pop_text_wrap_pos()
         for g in res.goals:
             mark = "met" if g.met else "NOT met"
