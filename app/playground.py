@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import overlays, update
+from app import overlays, update, user_solver
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
@@ -113,6 +113,8 @@ class Playground:
         w, h = float(frame.width), float(frame.height)
         acts: list[A.Action] = list(self.pending)
         self.pending.clear()
+        if user_solver.loaded_files():  # reload edited solver files (an mtime check per file)
+            acts.append(A.PollUserSolvers())
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
             body_h = h - MENU_H - STATUS_H

@@ -336,6 +336,11 @@ class _Worker:
             raise UserSolverError(
                 f"{self.path.name}: the solver process ended while {what} (exit code {self.proc.returncode})"
             ) from None
+        except Exception as exc:  # an answer that cannot be unpickled here (a class of the user's file)
+            raise UserSolverResultError(
+                f"{self.path.name}: {what} returned an object the viewer cannot read "
+                f"({type(exc).__name__}: {exc}); return ikcore types (SolveResult, SolverState) or a q array"
+            ) from None
         if kind == "error":
             raise UserSolverError(f"{self.path.name}: {what} failed: {value}")
         return value
@@ -349,6 +354,8 @@ class _Worker:
         except (BrokenPipeError, OSError):
             self.close()
             raise UserSolverError(f"{self.path.name}: the solver process has stopped") from None
+        except Exception as exc:  # e.g. a parameter value that cannot be pickled
+            raise UserSolverError(f"{self.path.name}: cannot send the call to the solver: {exc}") from None
         return self._answer(budget, f"solver {key!r} ({op})")
 
     @property

@@ -30,8 +30,10 @@ class Scratch:
 
     open_path: str = ""
     save_path: str = ""
+    solver_path: str = ""
     show_open: bool = False
     show_save: bool = False
+    show_solver: bool = False
 
 
 STATUS_COLOURS = {
@@ -114,7 +116,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
         if imgui.menu_item("Rest pose", "Backspace", False)[0]:
             out.append(A.ResetPose())
         imgui.end_menu()
-    out += user_solver_menu(state)  # issue 8: "Solver" menu (app/ui/user_solver.py)
+    out += user_solver_menu(state, scratch)  # issue 8: "Solver" menu (app/ui/user_solver.py)
     if imgui.begin_menu("Help"):
         if imgui.menu_item("Keyboard and mouse", "F1", state.ui.show_help)[0]:
             out.append(A.Toggle("show_help"))

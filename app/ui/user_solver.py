@@ -9,32 +9,32 @@ field for the path. Errors of the user's code are shown by the app's error popup
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from imgui_bundle import imgui
 
 from app import actions as A
 from app import user_solver
 from app.state import AppState
 
+if TYPE_CHECKING:
+    from app.ui.panels import Scratch
+
 POPUP = "Load solver file"
 
-# Transient widget text (the path being typed), per app state. Not scene state: nothing to undo,
-# save or replay, like ImGui's own per-widget storage.
-_path_text: dict[int, str] = {}
-_open_requested: set[int] = set()
 
+def user_solver_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
+    """The "Solver" menu and the load popup; returns the actions asked for. The path being typed
+    lives in ``scratch`` (transient UI text owned by the Playground, not scene state).
 
-def user_solver_menu(state: AppState) -> list[A.Action]:
-    """The "Solver" menu and the load popup; returns the actions asked for.
-
-    Always returns :class:`~app.actions.PollUserSolvers` while a solver file is loaded, so a
+    The playground polls loaded solver files every frame itself, panels shown or not, so a
     changed file is reloaded (and a failing user solver is replaced) on the next update step.
     """
     out: list[A.Action] = []
-    sid = id(state)
     files = user_solver.loaded_files()
     if imgui.begin_menu("Solver"):
         if imgui.menu_item("Load solver…", "", False)[0]:
-            _open_requested.add(sid)
+            scratch.show_solver = True
         if imgui.is_item_hovered():
             imgui.set_tooltip("load your own solver from a Python file (see assets/examples/)")
         if files:
@@ -57,8 +57,8 @@ def user_solver_menu(state: AppState) -> list[A.Action]:
                     out.append(A.UnloadUserSolver(str(f.path)))
                 imgui.end_menu()
         imgui.end_menu()
-    if sid in _open_requested:
-        _open_requested.discard(sid)
+    if scratch.show_solver:
+        scratch.show_solver = False
         imgui.open_popup(POPUP)
     if imgui.begin_popup_modal(POPUP, None, imgui.WindowFlags_.always_auto_resize)[0]:
         imgui.text("Path of your solver file (.py):")
@@ -66,8 +66,8 @@ def user_solver_menu(state: AppState) -> list[A.Action]:
         if imgui.is_window_appearing():
             imgui.set_keyboard_focus_here()
         enter = imgui.InputTextFlags_.enter_returns_true
-        entered, text = imgui.input_text("##solver_path", _path_text.get(sid, ""), enter)
-        _path_text[sid] = text
+        entered, text = imgui.input_text("##solver_path", scratch.solver_path, enter)
+        scratch.solver_path = text
         imgui.text_disabled("e.g. assets/examples/student_transpose.py; it runs in its own process")
         if (imgui.button("Load") or entered) and text.strip():
             out.append(A.LoadUserSolver(text.strip()))
@@ -76,6 +76,4 @@ def user_solver_menu(state: AppState) -> list[A.Action]:
         if imgui.button("Cancel"):
             imgui.close_current_popup()
         imgui.end_popup()
-    if files:
-        out.append(A.PollUserSolvers())
     return out

@@ -23,6 +23,7 @@ from app import user_solver
 from app.replay import replay
 from app.scenes import load_preset
 from app.session import load_session
+from app.testing.pytest_plugin import GoldenChecker
 from ikcore import forward_kinematics, site_positions, solvers
 from ikcore.problem import Problem, Status, position_goal
 
@@ -61,7 +62,7 @@ def test_it_does_not_claim_an_unreachable_target(key: str) -> None:
     assert r.status is not Status.CONVERGED
 
 
-def test_it_follows_the_recorded_drag(key: str, golden) -> None:  # noqa: ANN001 - pytest fixture
+def test_it_follows_the_recorded_drag(key: str, golden: GoldenChecker) -> None:
     session = load_session(SESSION).with_solver(key)
     last = len(session.frames) - 1
     result = replay(session, keep=(last,))

@@ -19,6 +19,23 @@ Entry points (none of them modifies its arguments):
   -> BatchResult`` — B problems at once, vectorised (no Python loop over B) for the methods with
   ``supports_batch``; ``targets`` gives each element its own target for the problem's single goal.
 * :data:`SOLVERS`, :func:`get_solver`, :func:`register_solver`, :func:`solver_for` — the registry.
+
+Modules: :mod:`.analytic` (2-segment arm, 3-link planar arm), :mod:`.jacobian` (transpose,
+pseudo-inverse, DLS, SDLS, Levenberg–Marquardt and the limit handling they share), :mod:`.ccd`,
+:mod:`.fabrik`, :mod:`.iterative` (the common loop: stopping rules, the UNREACHABLE criterion,
+restarts, batching), :mod:`.evaluate` (stacked goal errors / Jacobians, finite differences),
+:mod:`._fast` (the lean FK + Jacobian for one site on a serial chain).
+
+Which method: Levenberg–Marquardt (``"lm"``, the default) is the robust all-rounder and the
+fastest here for full-pose targets; add ``restarts`` for hard full-pose targets (TRAC-IK style).
+DLS / pseudo-inverse / transpose / SDLS / CCD / FABRIK are there to be compared — each behaves as
+its paper describes, with the shared safeguards documented in :mod:`.jacobian`.
+
+Measured on the 2-core reference machine (``ikplay bench solvers``; numpy only): Panda full pose
+from the ready pose, LM + restarts: 100 % of 1000 targets within limits, median 0.8 ms (8
+iterations at ~70 µs each — numpy call overhead bounds an iteration); tracking a drag: median
+0.19 ms, no jumps; 10,000 full-pose targets batched: ~9,000 solves/s at 100 %; a 100-link chain
+tracking a position: 0.37 ms.
 """
 
 from __future__ import annotations

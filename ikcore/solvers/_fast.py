@@ -80,8 +80,24 @@ class ChainKernel:
         """
         if Q.shape[0] >= _SEQ_MIN_BATCH and self.FT is not None:
             return self._evaluate_seq(Q)
+        if Q.shape[0] == 1:
+            # a drag solves from the previous answer, whose FK + Jacobian were the last thing
+            # computed: one cached entry (read-only arrays) saves a quarter of a tracking solve
+            last = self.__dict__.get("_last")
+            key = Q.tobytes()
+            if last is not None and last[0] == key:
+                return last[1], last[2]
+            T, J = self._evaluate_simple(Q) if self.simple else self._evaluate_scan(Q)
+            T.flags.writeable = False
+            J.flags.writeable = False
+            self.__dict__["_last"] = (key, T, J)
+            return T, J
         if self.simple:
             return self._evaluate_simple(Q)
+        return self._evaluate_scan(Q)
+
+    def _evaluate_scan(self, Q: Array) -> tuple[Array, Array]:
+        """The log-depth scan for any path (fixed / prismatic joints, scattered q entries)."""
         B = Q.shape[0]
         n = self.n
         N = n + 1

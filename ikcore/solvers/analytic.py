@@ -111,7 +111,14 @@ class PlanarGeometry:
 
 
 def planar_geometry(model, site: int, n: int | None = None) -> PlanarGeometry | None:
-    """The planar chain of ``site`` (n revolute joints with parallel axes), or None."""
+    """The planar chain of ``site`` (n revolute joints with parallel axes), or None (cached)."""
+    cache = model.__dict__.setdefault("_solver_planar", {})
+    if (site, n) not in cache:
+        cache[(site, n)] = _planar_geometry(model, site, n)
+    return cache[(site, n)]
+
+
+def _planar_geometry(model, site: int, n: int | None) -> PlanarGeometry | None:
     k = chain_kernel(model, site)
     if k is None or not k.all_rev or not k.identity_cols:
         return None

@@ -7,7 +7,8 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   evaluation at q), ``E = ½ Σ w e²``, per-goal residuals ``res``, iteration and stall counters, the
   last step norm and damping, and the method's memory. A single solve is a batch of one, so
   :func:`ikcore.solvers.step` and :func:`ikcore.solvers.solve` run the very same arithmetic, and a
-  batch equals its elements solved one by one.
+  batch equals its elements solved one by one (to rounding: large batches use the sequential FK
+  kernel and a batched Cholesky, so a marginal accept / reject can rarely differ).
 * **Stopping** (checked before every iteration, per problem):
 
   - CONVERGED when every goal's position residual ≤ ``tol_position`` and orientation residual
@@ -23,9 +24,11 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   stopped making progress with ``ρ ≤ grad_tol`` (or ran out of iterations with
   ``ρ ≤ 0.01 · grad_tol``) while the goals are not met, no joint motion allowed by the limits
   reduces the error (to first order, and a second-order probe for saddles found nothing — see
-  :func:`_escape_saddles`): the error is at a (local) minimum — the arm is stretched towards, or blocked by its limits from, a target
-  it cannot reach from here. That is reported as UNREACHABLE, with ``closest_reach`` = where the
-  site ended (a single position / pose goal). Otherwise the solver stopped while a descent
+  :func:`_escape_saddles`): the error is at a (local) minimum — the arm is stretched towards, or
+  blocked by its limits from, a target it cannot reach from here. That is reported as
+  UNREACHABLE, with ``closest_reach`` = where the site ended (a single position / pose goal).
+  (A local minimum is not proof that no other configuration reaches the target; restarts try
+  others. The analytic 2-link solver's verdict is exact.) Otherwise the solver stopped while a descent
   direction still existed: STALLED (no progress), MAX_ITERATIONS or TIME_BUDGET.
 * **Restarts** (TRAC-IK style): when ``restarts > 0`` and a solve did not converge, it is re-run
   from uniformly random in-limit configurations (each attempt with ``attempt_iterations``

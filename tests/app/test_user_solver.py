@@ -228,14 +228,30 @@ def test_unloading_removes_the_solver_and_selects_another(host: HeadlessHost, tm
 
 def test_the_load_popup_takes_a_typed_path(host: HeadlessHost) -> None:
     from app.events import Char, Key
-    from app.ui import user_solver as ui
 
     app = Playground(load_preset("two_link"))
     frames(host, app)
-    ui._open_requested.add(id(app.state))  # what the "Solver > Load solver…" item does
+    app.scratch.show_solver = True  # what the "Solver > Load solver…" item does
     frames(host, app)
     path = str(EXAMPLES / "student_transpose.py")
     host.run(app.build, [[Char(c)] for c in path])
     host.run(app.build, [[Key("enter", True)], [Key("enter", False)], [], []])
     assert app.state.error == ""
     assert app.state.solver == "student_jt"
+
+
+def test_the_student_harness_runs_against_a_solver_file(pytester: pytest.Pytester) -> None:
+    """assets/examples/test_student_solver.py, as a student runs it on their own solver."""
+    harness = EXAMPLES / "test_student_solver.py"
+    pytester.makepyfile(test_harness=harness.read_text())
+    env = {"IKPLAY_SOLVER": str(EXAMPLES / "student_transpose.py"), "PYTEST_DISABLE_PLUGIN_AUTOLOAD": "1"}
+    with pytest.MonkeyPatch.context() as mp:
+        for k, v in env.items():
+            mp.setenv(k, v)
+        r = pytester.runpytest_subprocess("-p", "app.testing.pytest_plugin", "-q", "--update-goldens")
+        r.assert_outcomes(passed=5)
+        assert (pytester.path / "goldens" / "drag_end.png").is_file()
+        mp.setenv("IKPLAY_SOLVER", str(EXAMPLES / "broken_solver.py"))
+        r = pytester.runpytest_subprocess("-p", "app.testing.pytest_plugin", "-q")
+        r.assert_outcomes(failed=5)
+        r.stdout.fnmatch_lines(["*LinAlgError*broken_solver.py, line*"])
