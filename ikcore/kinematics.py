@@ -76,6 +76,7 @@ class _Plan:
     free_slot: NDArray[np.int64]  # positions within rot_* that are free joints
     free_body: NDArray[np.int64]
     free_tq: NDArray[np.int64]  # (f, 3) translation entries
+    K: Array  # (nb, 4, 4) parent's F frame → body i's joint frame before its motion
     F_to_body: Array  # (nb, 4, 4) T_world_body = F · F_to_body  (= C⁻¹ · T_child_joint⁻¹)
     F_site: Array  # (ns, 4, 4) T_world_site = F[site_body] · F_site
     com_F: Array  # (nb, 3) body COM in the F frame
@@ -145,6 +146,7 @@ def _plan(model: Model) -> _Plan:
         free_slot=np.arange(ball.size, ball.size + free.size, dtype=np.int64),
         free_body=free,
         free_tq=(starts[free, None] + np.arange(3)).reshape(-1, 3).astype(np.int64),
+        K=K,
         F_to_body=F_to_body,
         F_site=F_site,
         com_F=com_F,
@@ -469,3 +471,34 @@ def fd_com_jacobian(model: Model, q: ArrayLike, eps: float = 1e-6, subtree: int 
     H = np.eye(n) * eps
     c = center_of_mass(model, forward_kinematics(model, np.concatenate([q + H, q - H])), subtree)
     return ((c[:n] - c[n:]) / (2 * eps)).T
+
+
+def reach_sphere(model: Model, site: int | str) -> tuple[Array, float]:
+    """A ball (centre (3,), radius m) that contains every position the site can reach.
+
+    The centre is the first moving joint on the path world → site (every joint above it is
+    fixed, so it never moves); the radius adds up the rigid distances between consecutive joint
+    centres along the path, the site's offset and the largest travel of each prismatic joint.
+    A free root or an unlimited prismatic joint gives ``inf``. A target farther than the radius
+    from the centre is out of reach, whatever the joint limits and the start pose — a cheap,
+    certain test that solvers use before calling a stopped solve "unreachable".
+    """
+    s = model.site_index(site)
+    plan = _plan(model)
+    path = np.flatnonzero(model.ancestors_mask[int(model.site_body[s])])  # root → site, in order
+    moving = [int(b) for b in path if model.q_width[b] > 0]
+    if not moving or any(model.joint_kind[b] == JointKind.FREE for b in moving):
+        kin = forward_kinematics(model, model.rest)
+        p = site_positions(model, kin, [s])[0]
+        return p, (0.0 if not moving else float("inf"))
+    first = moving[0]
+    centre = forward_kinematics(model, model.rest).T_world_frame[first, :3, 3].copy()
+    radius = 0.0
+    for b in path[path.tolist().index(first) + 1 :]:
+        radius += float(np.linalg.norm(plan.K[b, :3, 3]))
+    radius += float(np.linalg.norm(plan.F_site[s, :3, 3]))
+    for b in moving:
+        if model.joint_kind[b] == JointKind.PRISMATIC:
+            k = int(model.q_start[b])
+            radius += float(max(abs(model.lower[k]), abs(model.upper[k])))
+    return centre, radius

@@ -50,6 +50,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ..kinematics import reach_sphere
 from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
 from .base import BatchResult, SolverParams, SolverState
 from .evaluate import Evaluator
@@ -59,7 +60,7 @@ __all__ = ["Context", "Method", "batch_solve", "finish_state", "run_single", "st
 Array = NDArray[np.float64]
 
 # status codes inside the loop
-_RUN, _CONV, _MAXIT, _STALL, _UNREACH, _DIVERGED, _TIME = range(7)
+_RUN, _CONV, _MAXIT, _STALL, _UNREACH, _DIVERGED, _TIME, _LIMIT = range(8)
 _STATUS = {
     _CONV: Status.CONVERGED,
     _MAXIT: Status.MAX_ITERATIONS,
@@ -69,6 +70,13 @@ _STATUS = {
     _TIME: Status.TIME_BUDGET,
 }
 _CODE = {v: k for k, v in _STATUS.items()}
+# a minimum that only the joint limits create: reported STALLED, never UNREACHABLE (the target may
+# well be reachable from another start, as restarts often show)
+_STATUS[_LIMIT] = Status.STALLED
+_LIMIT_MESSAGE = (
+    "stopped against joint limits at a local minimum: the limits block every descent direction "
+    "from here; this is not proof the target is out of reach (try restarts or another start pose)"
+)
 _CONV_1 = np.array([_CONV])
 _RUN_1 = np.array([_RUN])
 _CONV_1.flags.writeable = False
@@ -92,6 +100,9 @@ class Context:
     can_move: bool = True
     unit_w: bool = False
     """every row weight is 1 (the weighting multiplications are skipped)."""
+    reach: tuple[Array, float] | None = None
+    """single position / pose goal: a ball containing every reachable site position
+    (:func:`ikcore.kinematics.reach_sphere`), for the certain "out of reach" test."""
 
     @classmethod
     def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
@@ -112,7 +123,13 @@ class Context:
         lo, hi, free, limited, can = hit
         tol = 0.01 * min(problem.tol_position, problem.tol_orientation)
         unit = bool(np.all(ev.sqrt_w == 1.0))
-        return cls(problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit)
+        reach = None
+        if ev.single is not None and ev.kind in (GoalKind.POSITION, GoalKind.POSE) and not problem.locked:
+            rkey = ("_solver_reach", ev.single[0])
+            reach = model.__dict__.get(rkey)
+            if reach is None:
+                reach = model.__dict__[rkey] = reach_sphere(model, ev.single[0])
+        return cls(problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit, reach)
 
 
 class Method:
@@ -266,21 +283,37 @@ _HALVINGS = 6
 
 
 def _stationary(ctx: Context, W: dict[str, Any], grad_tol: float) -> NDArray[np.bool_]:
-    return _gradient_ratio(ctx, W) <= grad_tol
+    """Stationary with the limits *and* without them: a true minimum, not one the limits make."""
+    return (_gradient_ratio(ctx, W) <= grad_tol) & (_gradient_ratio(ctx, W, limits=False) <= grad_tol)
 
 
-def _gradient_ratio(ctx: Context, W: dict[str, Any]) -> Array:
-    """ρ = |P(J̃ᵀẽ)| / (‖J̃‖_F |ẽ|) per problem (0 when the error is 0)."""
+def _gradient_ratio(ctx: Context, W: dict[str, Any], *, limits: bool = True) -> Array:
+    """ρ = |P(J̃ᵀẽ)| / (‖J̃‖_F |ẽ|) per problem (0 when the error is 0). ``limits=False`` keeps
+    the gradient of joints sitting on a limit (only locked joints are dropped)."""
     sw = ctx.ev.sqrt_w
     ew = W["e"] * sw
     Jw = W["J"] * sw[:, None]
     g = np.einsum("bmn,bm->bn", Jw, ew)
     q = W["q"]
-    out = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0)) | ~ctx.free
+    out = ~ctx.free
+    if limits:
+        out = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0)) | out
     g = np.where(out, 0.0, g)
     gn = np.sqrt(np.einsum("bn,bn->b", g, g))
     scale = np.sqrt(np.einsum("bmn,bmn->b", Jw, Jw)) * np.sqrt(np.einsum("bm,bm->b", ew, ew))
     return gn / np.maximum(scale, 1e-300)
+
+
+def _out_of_reach(ctx: Context, W: dict[str, Any]) -> NDArray[np.bool_]:
+    """Per problem: the target is certainly out of reach (outside :attr:`Context.reach`)."""
+    B = W["q"].shape[0]
+    if ctx.reach is None:
+        return np.zeros(B, dtype=bool)
+    centre, radius = ctx.reach
+    tgt = ctx.ev._target(W["rows"], B)
+    p = tgt if ctx.ev.kind is GoalKind.POSITION else tgt[..., :3, 3]
+    d = np.linalg.norm(np.broadcast_to(p, (B, 3)) - centre, axis=-1)
+    return d > radius + ctx.problem.tol_position
 
 
 def _escape_saddles(ctx: Context, W: dict[str, Any], cand: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -365,7 +398,13 @@ def check(
                 stop &= ~esc
                 stat &= ~esc
         other = np.where(W["stall"] >= patience, _STALL, _TIME if out_of_time else _MAXIT)
-        code = np.where(stop, np.where(stat, _UNREACH, other), code)
+        # a minimum only because limits block the way is not evidence of an unreachable target,
+        # unless the target lies outside the ball every reachable position lies in
+        held = stat & (
+            _gradient_ratio(ctx, W, limits=False) > np.where(W["stall"] >= patience, gt, 1e-2 * gt)
+        )
+        held &= ~_out_of_reach(ctx, W)
+        code = np.where(stop, np.where(stat, np.where(held, _LIMIT, _UNREACH), other), code)
         if div is not None:
             code = np.where(div & ~conv, _DIVERGED, code)
     return code, W
@@ -494,9 +533,10 @@ def run_single(
             if best.code[0] == _CONV:
                 break
     tr = _trace(ctx, tracer) if tracer is not None else None
-    msg = ""
+    code = int(best.code[0])
+    msg = _LIMIT_MESSAGE if code == _LIMIT else ""
     if used:
-        msg = f"{used} random restart(s); " + _MESSAGES[_STATUS[int(best.code[0])]]
+        msg = f"{used} random restart(s); " + (msg or _MESSAGES[_STATUS[code]])
         if tracer is not None:
             msg += " (the trace shows the first attempt, from q0)"
     return make_result(
@@ -678,15 +718,23 @@ def finish_state(problem: Problem, method: Method, state: SolverState, params: S
     e = state.e if state.e is not None else ctx.ev.error(np.asarray(state.q)[None])[0]
     res = ctx.ev.residuals(e[None])[0]
     status = state.status
-    if status is None:
-        W = _from_state(state) if state.J is not None else None
-        if ctx.ev.converged(res[None])[0]:
-            status = Status.CONVERGED
-        elif W is not None and _stationary(ctx, W, params.grad_tol)[0]:  # type: ignore[attr-defined]
-            status = Status.UNREACHABLE
-        else:
-            status = Status.MAX_ITERATIONS
-    return make_result(ctx, state.q, e, res, status, state.iteration, 0.0, method.key)
+    message = ""
+    W = _from_state(state) if state.J is not None else None
+    if status is None or status is Status.STALLED:
+        gt = params.grad_tol  # type: ignore[attr-defined]
+        at_min = W is not None and bool(_gradient_ratio(ctx, W)[0] <= gt)
+        free_min = W is not None and bool(_gradient_ratio(ctx, W, limits=False)[0] <= gt)
+        held = at_min and not free_min and not bool(_out_of_reach(ctx, W)[0])  # type: ignore[arg-type]
+        if status is None:
+            if ctx.ev.converged(res[None])[0]:
+                status = Status.CONVERGED
+            elif at_min and not held:
+                status = Status.UNREACHABLE
+            else:
+                status = Status.STALLED if held else Status.MAX_ITERATIONS
+        if status is Status.STALLED and held:
+            message = _LIMIT_MESSAGE
+    return make_result(ctx, state.q, e, res, status, state.iteration, 0.0, method.key, message=message)
 
 
 # -- batches ---------------------------------------------------------------------------------------------

@@ -220,3 +220,27 @@ def test_lean_path_masks_entries_that_do_not_move_the_site() -> None:
     np.testing.assert_allclose(J, ik.fd_site_jacobian(m, q, "l"), atol=1e-8)
     with pytest.raises(ik.InputError):
         ik.site_pose_jacobian(m, [0.0, np.nan, 0.0], "l")
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        presets.two_link_arm(1.0, 0.8),
+        presets.panda(),
+        presets.telescoping_arm(),
+        presets.ur5(),
+        presets.ball_arm(),
+    ],
+)
+def test_reach_sphere_contains_every_reachable_point(model: ik.Model) -> None:
+    centre, radius = ik.reach_sphere(model, 0)
+    Q = model.random_q(np.random.default_rng(2), 20_000)
+    p = ik.site_positions(model, ik.forward_kinematics(model, Q), [0])[:, 0]
+    d = np.linalg.norm(p - centre, axis=1)
+    assert d.max() <= radius + 1e-9
+    assert d.max() > 0.8 * radius  # and it is not a uselessly loose bound
+
+
+def test_reach_sphere_of_a_free_root_is_unbounded() -> None:
+    _, r = ik.reach_sphere(presets.humanoid(), "l_palm")
+    assert r == float("inf")
