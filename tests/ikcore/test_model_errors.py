@@ -45,7 +45,7 @@ def test_bad_axis(axis: tuple[float, float, float]) -> None:
 
 
 def test_nan_length() -> None:
-    with pytest.raises(ModelError, match="body 'arm'.*NaN"):
+    with pytest.raises(ModelError, match=r"body 'arm'.*NaN"):
         _builder().add_body("arm", "base", "revolute", origin=(0, 0, np.nan))
     with pytest.raises(ModelError, match="link 1 length nan"):
         ik.chain("c", [1.0, float("nan")])
