@@ -2,7 +2,8 @@
 
 Only the events ImGui did not capture reach here (see :mod:`app.frame_runner`).
 
-Mouse: left-drag on a target moves it (on the model's plane for planar models, else on the plane
+Mouse: a click on a ghost (another solution) makes it the current pose; left-drag on a target
+moves it (on the model's plane for planar models, else on the plane
 facing the camera); left-drag elsewhere orbits (pans in the 2D view); right- or middle-drag or
 shift+left-drag pans; the wheel zooms. Keys: see :data:`SHORTCUTS`.
 """
@@ -55,6 +56,8 @@ class PointerState:
     """what the current drag does: "target", "orbit", "pan" or None."""
     shift: bool = False
     ctrl: bool = False
+    ghosts: list[np.ndarray] = field(default_factory=list)
+    """the ghost poses drawn last frame (clicking one makes it the current pose)."""
 
 
 def _pick(state: AppState, x: float, y: float, w: int, h: int) -> int | None:
@@ -67,6 +70,38 @@ def _pick(state: AppState, x: float, y: float, w: int, h: int) -> int | None:
     d[depth <= 0] = np.inf
     k = int(np.argmin(d))
     return goals[k] if d[k] <= PICK_RADIUS_PX else None
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (px) from the point p (2,) to each segment a→b (k, 2)."""
+    ab = b - a
+    t = np.clip(np.einsum("ki,ki->k", p - a, ab) / np.maximum(np.einsum("ki,ki->k", ab, ab), 1e-12), 0, 1)
+    return np.linalg.norm(a + t[:, None] * ab - p, axis=1)
+
+
+def _pick_ghost(state: AppState, ghosts: list[np.ndarray], x: float, y: float, w: int, h: int) -> int | None:
+    """Index of the ghost pose whose links pass within :data:`PICK_RADIUS_PX` of (x, y)."""
+    from ikcore import forward_kinematics, site_positions
+
+    m = state.model
+    best, best_d = None, PICK_RADIUS_PX
+    for k, q in enumerate(ghosts):
+        kin = forward_kinematics(m, q)
+        pts = kin.T_world_frame[:, :3, 3]
+        ends = [(b, c) for b in range(m.nb) for c in m.children[b]]
+        ends += [(int(m.site_body[s]), m.nb + s) for s in range(m.ns)]
+        if not ends:
+            continue
+        allp = np.concatenate([pts, site_positions(m, kin)]) if m.ns else pts
+        px, depth = state.camera.project(allp, w, h)
+        idx = np.array(ends)
+        ok = (depth[idx[:, 0]] > 0) & (depth[idx[:, 1]] > 0)
+        if not ok.any():
+            continue
+        d = _segment_distance(np.array([x, y]), px[idx[ok, 0]], px[idx[ok, 1]])
+        if float(d.min()) < best_d:
+            best, best_d = k, float(d.min())
+    return best
 
 
 def view_actions(
@@ -92,10 +127,14 @@ def view_actions(
                     continue
                 if e.button == 0 and not ptr.shift:
                     goal = _pick(state, ptr.x, ptr.y, w, h)
+                    ghost = None if goal is not None else _pick_ghost(state, ptr.ghosts, ptr.x, ptr.y, w, h)
                     if goal is not None:
                         o, d = state.camera.screen_ray(ptr.x, ptr.y, w, h)
                         out.append(A.BeginDrag(goal, tuple(o), tuple(d)))
                         ptr.mode = "target"
+                    elif ghost is not None:
+                        out.append(A.SetPose(tuple(float(v) for v in ptr.ghosts[ghost])))
+                        ptr.mode = "ghost"
                     else:
                         ptr.mode = "pan" if state.camera.orthographic else "orbit"
                 else:

@@ -106,6 +106,7 @@ class Playground:
             ghosts = overlays.ghost_poses(self.overlays.solutions, state.q)
         else:
             ghosts = []
+        self.pointer.ghosts = ghosts
         return build_draw_list(state, ghosts=ghosts, workspace=ws, extra_lines=ellipse)
 
     def _frame(self, frame: FrameInput) -> None:

@@ -100,3 +100,19 @@ def test_the_jacobian_tab_shows_the_live_jacobian_and_the_ellipsoid(host: Headle
     yellow = np.all(np.abs(dl.line_rgba[:, :3] - (1.0, 0.85, 0.3)) < 1e-3, axis=1)
     assert yellow.sum() == 3 * 48  # three principal ellipses of the velocity ellipsoid
     assert app.state.error == ""
+
+
+def test_clicking_the_ghost_in_the_3d_view_makes_it_the_current_pose(host: HeadlessHost) -> None:
+    app = _open(host, "two_link", "Solutions")
+    app.state.ui.show_jacobian_panel = False
+    host.frame([], 1 / 60, app.build)
+    ghosts = app.pointer.ghosts
+    assert len(ghosts) == 1
+    m = app.state.model
+    kin = forward_kinematics(m, ghosts[0])
+    elbow = kin.T_world_frame[1, :3, 3]  # the ghost's elbow is away from the real arm
+    px, _ = app.state.camera.project(elbow, W, H)
+    tip = app.end_effector()
+    _click(host, app, (px[0, 0], px[0, 1], px[0, 0], px[0, 1]))
+    np.testing.assert_allclose(app.state.q, ghosts[0], atol=1e-12)
+    np.testing.assert_allclose(app.end_effector(), tip, atol=1e-9)
