@@ -280,6 +280,48 @@ class SetRestWeight:
 
 
 @dataclass(frozen=True)
+class SetLinkLength:
+    """Model edit: the link of body ``body`` (index) gets ``length`` metres."""
+
+    body: int
+    length: float
+
+
+@dataclass(frozen=True)
+class SetJointLimits:
+    """Model edit: q entry ``index`` gets limits [lower, upper]."""
+
+    index: int
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
+class SetJointKind:
+    """Model edit: joint ``body`` becomes "revolute", "prismatic", "ball" or "fixed"."""
+
+    body: int
+    kind: str
+
+
+@dataclass(frozen=True)
+class AddLink:
+    """Model edit: one more revolute link at the end of the first site's chain."""
+
+
+@dataclass(frozen=True)
+class RemoveLink:
+    """Model edit: remove the last link of the first site's chain."""
+
+
+@dataclass(frozen=True)
+class ToggleLock:
+    """Lock / unlock q entry ``index`` (a locked joint never moves while solving)."""
+
+    index: int
+
+
+@dataclass(frozen=True)
 class DismissError:
     """Close the error popup."""
 

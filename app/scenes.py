@@ -102,6 +102,9 @@ def state_from_scene(scene: Scene, name: str | None = None) -> AppState:
         ui=ui,
         use_limits=bool(settings.get("use_limits", True)),
         rest_weight=float(settings.get("rest_weight", 0.0)),
+        locked=tuple(
+            scene.model.dof_names[k] if isinstance(k, int) else str(k) for k in settings.get("locked", ())
+        ),
         scene=scene,
         message="; ".join(scene.warnings[:3]),
     )
@@ -117,6 +120,8 @@ def scene_from_state(state: AppState) -> Scene:
     settings["use_limits"] = bool(state.use_limits)
     if state.rest_weight or "rest_weight" in settings:
         settings["rest_weight"] = float(state.rest_weight)
+    if state.locked or "locked" in settings:
+        settings["locked"] = list(state.locked)
     fields = {
         "goals": tuple(state.goals),
         "solver": state.solver,
@@ -130,6 +135,8 @@ def scene_from_state(state: AppState) -> Scene:
     }
     if base is None:
         return Scene(model=state.model, **fields)
+    if state.model is not base.model:  # edited in the UI: the scene now holds the model in full
+        return dataclasses.replace(base, model=state.model, model_ref=None, **fields)
     return dataclasses.replace(base, **fields)
 
 

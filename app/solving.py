@@ -43,6 +43,8 @@ def make_problem(state: AppState, max_iterations: int = INTERACTIVE_MAX_ITERATIO
     """The ikcore problem the state describes."""
     settings = dict(state.scene.settings) if state.scene is not None else {}
     kw = {k: settings[k] for k in ("tol_position", "tol_orientation") if k in settings}
+    names = state.model.dof_names
+    kw["locked"] = tuple(names.index(n) for n in state.locked if n in names)
     return Problem(
         state.model,
         state.goals,

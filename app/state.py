@@ -112,6 +112,8 @@ class AppState:
     use_limits: bool = True
     rest_weight: float = 0.0
     """strength of the rest-pose prior (null space of the goals); 0 = off."""
+    locked: tuple[str, ...] = ()
+    """names of q entries that never move while solving (``model.dof_names``)."""
     screenshot_requested: str | None = None
     scene: Scene | None = None
     """the scene file this state was opened from (kept for saving: model reference, settings)."""

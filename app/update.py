@@ -12,7 +12,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from app import actions as A
-from app import solving
+from app import model_edit, solving
 from app.camera import ray_plane_intersection
 from app.state import AppState, DragState, Stepper
 from ikcore import IkError
@@ -218,6 +218,23 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             _record(state)
             state.rest_weight = float(weight)
             return True
+        case A.SetLinkLength(body, length):
+            return _edit_model(state, lambda m: model_edit.set_link_length(m, body, float(length)))
+        case A.SetJointLimits(index, lower, upper):
+            return _edit_model(state, lambda m: model_edit.set_joint_limits(m, index, lower, upper))
+        case A.SetJointKind(body, kind):
+            return _edit_model(state, lambda m: model_edit.set_joint_kind(m, body, kind))
+        case A.AddLink():
+            return _edit_model(state, model_edit.add_link)
+        case A.RemoveLink():
+            return _edit_model(state, model_edit.remove_link)
+        case A.ToggleLock(index):
+            name = state.model.dof_names[index]
+            _record(state)
+            state.locked = (
+                tuple(n for n in state.locked if n != name) if name in state.locked else (*state.locked, name)
+            )
+            return True
         case A.DismissError():
             state.error = ""
         case A.OpenSceneFile(path):
@@ -316,6 +333,36 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
         case _:
             state.message = f"unknown action {act!r}"
     return False
+
+
+def _edit_model(state: AppState, edit: object) -> bool:
+    """Apply a model edit (a function Model -> Model): the pose carries over by DOF name and
+    goals on sites that no longer exist are dropped; on a ModelError nothing changes."""
+    try:
+        new = edit(state.model)  # type: ignore[operator]
+    except IkError as exc:
+        state.message = f"model edit refused: {exc}"
+        return False
+    _record(state)
+    old = state.model
+    state.q = model_edit.remap_q(old, state.q, new)
+    state.goals = tuple(
+        g for g in state.goals if all(s is None or s in new.site_names for s in (g.site, g.other_site))
+    )
+    state.model = new
+    state.locked = tuple(n for n in state.locked if n in new.dof_names)
+    state.result = None
+    state.stepper = None
+    state.selected_goal = min(state.selected_goal, max(len(state.goals) - 1, 0))
+    if state.goals:
+        try:
+            solving.solve(state, trace=False)  # does the solver still take this model?
+        except IkError:  # e.g. the analytic 2-link solver after a link was added
+            fallback = "dls"
+            state.message = f"{state.solver} does not take the edited model; switched to {fallback}"
+            state.solver = fallback
+            state.solver_params = solving.default_params(solving.solver_info(fallback))
+    return bool(state.goals)
 
 
 def _replace_goal(state: AppState, index: int, **changes: object) -> tuple:

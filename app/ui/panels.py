@@ -21,6 +21,7 @@ from app.input import CTRL_SHORTCUTS, SHORTCUTS
 from app.scenes import preset_menu
 from app.state import AppState
 from app.ui.user_solver import user_solver_menu
+from ikcore import JointKind
 from ikcore.problem import Status
 
 
@@ -387,12 +388,66 @@ def joints_section(state: AppState) -> list[A.Action]:
     for k, name in enumerate(m.dof_names):
         lo = float(m.lower[k]) if np.isfinite(m.lower[k]) else -math.pi
         hi = float(m.upper[k]) if np.isfinite(m.upper[k]) else math.pi
+        locked = name in state.locked
+        if locked:
+            imgui.begin_disabled()
         ch, v = imgui.slider_float(f"{name}##q{k}", float(state.q[k]), lo, hi, "%.3f")
+        if locked:
+            imgui.end_disabled()
         if ch:
             out.append(A.SetJoint(k, v))
     imgui.pop_item_width()
     if imgui.button("Rest pose"):
         out.append(A.ResetPose())
+    out += _edit_section(state)
+    return out
+
+
+JOINT_KIND_NAMES = ("revolute", "prismatic", "ball", "fixed")
+
+
+def _edit_section(state: AppState) -> list[A.Action]:
+    """Model edits per joint (kind, limits, lock, link length) and adding / removing links."""
+    from app.model_edit import link_length
+
+    out: list[A.Action] = []
+    m = state.model
+    if not imgui.tree_node("edit the model"):
+        return out
+    _tooltip("change joint kinds, limits and link lengths; the workspace and solutions update")
+    for b in range(m.nb):
+        kind = JointKind(int(m.joint_kind[b]))
+        if not imgui.tree_node(f"{m.joint_names[b]} ({kind.name.lower()})##edit{b}"):
+            continue
+        if kind is not JointKind.FREE:
+            cur = JOINT_KIND_NAMES.index(kind.name.lower())
+            ch, cur = imgui.combo(f"kind##k{b}", cur, list(JOINT_KIND_NAMES))
+            if ch:
+                out.append(A.SetJointKind(b, JOINT_KIND_NAMES[cur]))
+        if m.children[b] or any(int(m.site_body[s]) == b for s in range(m.ns)):
+            length = link_length(m, b)
+            ch, new = imgui.drag_float(f"link length (m)##L{b}", length, 0.005, 0.0, 10.0, "%.3f")
+            if ch and new != length:
+                out.append(A.SetLinkLength(b, new))
+        s0 = int(m.q_start[b])
+        for k in range(s0, s0 + int(m.q_width[b])):
+            lo = float(m.lower[k]) if np.isfinite(m.lower[k]) else -math.pi
+            hi = float(m.upper[k]) if np.isfinite(m.upper[k]) else math.pi
+            ch, lo2, hi2 = imgui.drag_float_range2(f"limits##lim{k}", lo, hi, 0.01, -10.0, 10.0)
+            if ch and lo2 <= hi2:
+                out.append(A.SetJointLimits(k, lo2, hi2))
+            ch, _ = imgui.checkbox(f"lock {m.dof_names[k]}##lock{k}", m.dof_names[k] in state.locked)
+            _tooltip("a locked joint keeps its value while solving")
+            if ch:
+                out.append(A.ToggleLock(k))
+        imgui.tree_pop()
+    if imgui.button("add link"):
+        out.append(A.AddLink())
+    _tooltip("one more pin joint at the end of the chain (the end effector moves to its tip)")
+    imgui.same_line()
+    if imgui.button("remove last link"):
+        out.append(A.RemoveLink())
+    imgui.tree_pop()
     return out
 
 
