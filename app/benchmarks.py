@@ -41,7 +41,7 @@ def bench_scene(
     opts = {} if msaa is None else {"msaa": msaa}
     w, h = size
     with HeadlessHost(w, h, **opts) as host:
-        app = Playground(open_scene(scene))
+        app = Playground(open_scene(scene), live=True)  # as in the window (time-budgeted analysis)
         app.state.ui.show_jacobian_panel = True
         script = _drag_script(app, w, h, frames)
         for ev in script[:2]:
@@ -61,7 +61,7 @@ def bench_scene(
         return {
             "scene": scene,
             "size": f"{w}x{h}",
-            "msaa": host.runner.msaa if hasattr(host.runner, "msaa") else msaa,
+            "msaa": host.runner.target.msaa,
             "frames": len(t),
             "median_ms": float(np.median(t)),
             "p95_ms": float(np.percentile(t, 95)),
@@ -72,6 +72,8 @@ def bench_scene(
 
 
 def run(quick: bool = False) -> list[dict]:
-    """The viewer rows: the 2-link arm (2D, analytic), the Panda (3D, full pose), the humanoid."""
+    """The viewer rows: the 2-link arm (2D, analytic), the Panda (3D, full pose), the humanoid,
+    each without MSAA (what the window picks on llvmpipe) and with 2× MSAA (the default on a GPU
+    and for headless renders)."""
     frames = 60 if quick else 240
-    return [bench_scene(s, frames=frames) for s in ("two_link", "panda", "humanoid")]
+    return [bench_scene(s, frames=frames, msaa=m) for m in (0, 2) for s in ("two_link", "panda", "humanoid")]

@@ -350,6 +350,14 @@ class FrameRunner:
         self.frame_index += 1
         return out
 
+    def set_msaa(self, msaa: int) -> None:
+        """Switch the scene's MSAA samples (0, 2, 4): the offscreen targets are rebuilt."""
+        if msaa == self.target.msaa:
+            return
+        fxaa = self.target.fxaa
+        self.target.release()
+        self.target = SceneTarget(self.ctx, msaa=msaa, fxaa=fxaa)
+
     def release(self) -> None:
         """Free GL objects and destroy the ImGui / ImPlot contexts."""
         with self.current():

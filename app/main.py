@@ -18,6 +18,12 @@ def run_window(argv: list[str]) -> int:
     ap.add_argument("--solver", metavar="FILE", action="append", default=[], help="load your own solver file")
     ap.add_argument("--size", default="1280x760", help="window size WxH")
     ap.add_argument(
+        "--msaa",
+        default="auto",
+        choices=["auto", "0", "2", "4"],
+        help="scene anti-aliasing samples; auto = 2, or 0 on a software renderer (llvmpipe)",
+    )
+    ap.add_argument(
         "--record",
         metavar="FILE",
         default=None,
@@ -51,6 +57,7 @@ def run_window(argv: list[str]) -> int:
         from app.hosts.window import WindowHost
 
         with WindowHost(w, h, title=f"ikplay — {args.scene}") as host:
+            host.runner.set_msaa(choose_msaa(args.msaa, host.ctx.info.get("GL_RENDERER", "")))
             recorder = None
             if args.record:  # issue 8: the header is the fresh state, before the first solve
                 from app.session import Recorder
@@ -110,3 +117,11 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
                 app.state.message = f"screenshot saved to {path}"
             except OSError as exc:
                 app.state.message = f"screenshot failed: {exc}"
+
+
+def choose_msaa(option: str, renderer: str) -> int:
+    """MSAA samples for the window: the option, or for "auto" 2 — except 0 on a software
+    renderer (Mesa llvmpipe / softpipe), where 2× MSAA costs about 5–20 ms per frame."""
+    if option != "auto":
+        return int(option)
+    return 0 if any(s in renderer.lower() for s in ("llvmpipe", "softpipe", "swrast")) else 2

@@ -9,6 +9,7 @@ reference (preset / URDF / DH) and everything the user edited.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from pathlib import Path
 
@@ -22,9 +23,10 @@ from ikcore.io.scene import Scene, list_presets, load_scene, preset_path
 DEFAULT_PRESET = "two_link"
 
 
-def preset_menu() -> list[tuple[str, str]]:
-    """(name, one-line description) of every shipped preset, for the menu."""
-    return [(name, desc) for name, desc, _ in list_presets()]
+@functools.cache
+def preset_menu() -> tuple[tuple[str, str], ...]:
+    """(name, one-line description) of every shipped preset, for the menu (read once)."""
+    return tuple((name, desc) for name, desc, _ in list_presets())
 
 
 def auto_camera(model: Model, q: np.ndarray) -> OrbitCamera:

@@ -51,3 +51,11 @@ def test_bench_prints_a_table_and_writes_json(tmp_path: Path) -> None:
     rows = json.loads(path.read_text())["rows"]
     assert {r["model"] for r in rows} >= {"panda", "chain100"}
     assert all(r["batch_configs_per_s"] > 0 for r in rows)
+
+
+def test_window_msaa_choice() -> None:
+    from app.main import choose_msaa
+
+    assert choose_msaa("auto", "llvmpipe (LLVM 15.0.6, 256 bits)") == 0
+    assert choose_msaa("auto", "NVIDIA GeForce RTX 3080/PCIe/SSE2") == 2
+    assert choose_msaa("4", "llvmpipe") == 4

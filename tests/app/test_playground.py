@@ -199,3 +199,18 @@ def test_the_real_urdf_robots_open_in_the_viewer(host: HeadlessHost, robot: str)
     arm_px, _ = app.state.camera.project(app.end_effector(), W, H)
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50
     assert 0 <= arm_px[0, 0] < W and 0 <= arm_px[0, 1] < H  # the end effector is in view
+
+
+def test_msaa_can_be_switched_at_run_time(host: HeadlessHost) -> None:
+    app = Playground(load_preset("panda"))
+    host.run(app.build, frames=2)
+    with_msaa = host.read_pixels()
+    host.runner.set_msaa(0)
+    try:
+        host.run(app.build, frames=2)
+        without = host.read_pixels()
+        assert host.runner.target.msaa == 0
+        differ = np.any(with_msaa != without, axis=2)
+        assert 0 < differ.mean() < 0.05  # only silhouette pixels change
+    finally:
+        host.runner.set_msaa(2)
