@@ -224,10 +224,10 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
             "log10 error", E, float(E.min()), float(E.max()), "", implot.Point(x0, y0), implot.Point(x1, y1)
         )
         implot.pop_colormap()
-        for k, c in enumerate(cmap.singular_curves):
+        for c in cmap.singular_curves:
             c = np.ascontiguousarray(c, dtype=np.float64)
             implot.plot_line(
-                f"singular##{k}",
+                "singular",
                 c[:, 0].copy(),
                 c[:, 1].copy(),
                 implot.Spec(line_color=imgui.ImVec4(1, 0.3, 0.3, 1)),
@@ -237,10 +237,10 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
         by = np.array([lo_j, lo_j, hi_j, hi_j, lo_j], dtype=np.float64)
         implot.plot_line("limits", bx, by, implot.Spec(line_color=imgui.ImVec4(1, 1, 1, 0.8)))
         if state.result is not None and state.result.trace is not None:
-            for k, path in enumerate(an.cspace_path(cmap, state.result.trace)):
+            for path in an.cspace_path(cmap, state.result.trace):
                 p = np.ascontiguousarray(path, dtype=np.float64)
                 implot.plot_line(
-                    f"solver path##{k}",
+                    "solver path",
                     p[:, 0].copy(),
                     p[:, 1].copy(),
                     implot.Spec(line_color=imgui.ImVec4(1, 0.85, 0.3, 1)),
