@@ -73,16 +73,7 @@ def cam(target, distance, az, el, ortho=False, half=None):
 
 def write_dh() -> None:
     ROBOTS.mkdir(parents=True, exist_ok=True)
-    p2 = math.pi / 2
-    panda_table = [
-        (0.0, 0.0, 0.333),
-        (0.0, -p2, 0.0),
-        (0.0, p2, 0.316),
-        (0.0825, p2, 0.0),
-        (-0.0825, -p2, 0.384),
-        (0.0, p2, 0.0),
-        (0.088, p2, 0.0),
-    ]
+    panda_table = presets.PANDA_DH
     rows = [
         DHRow(
             a=a,
@@ -104,14 +95,7 @@ def write_dh() -> None:
         description="Franka Emika Panda: Franka's published modified (Craig) DH table and joint limits",
     )
     atomic_write_text(ROBOTS / "panda.dh.json", dumps_json(d))
-    ur5_table = [
-        (0.0, p2, 0.089159),
-        (-0.425, 0.0, 0.0),
-        (-0.39225, 0.0, 0.0),
-        (0.0, p2, 0.10915),
-        (0.0, -p2, 0.09465),
-        (0.0, 0.0, 0.0823),
-    ]
+    ur5_table = presets.UR5_DH
     lim = 2 * math.pi
     rows = [
         DHRow(a=a, alpha=al, d=d, theta=0.0, lower=-lim, upper=lim, name=f"ur5_link{i + 1}")

@@ -29,6 +29,26 @@ __all__ = [
     "ur5",
 ]
 
+_P2 = math.pi / 2
+#: Franka Emika Panda, Franka's published modified (Craig) DH table: (a_{i-1} m, α_{i-1} rad, d_i m).
+PANDA_DH = (
+    (0.0, 0.0, 0.333),
+    (0.0, -_P2, 0.0),
+    (0.0, _P2, 0.316),
+    (0.0825, _P2, 0.0),
+    (-0.0825, -_P2, 0.384),
+    (0.0, _P2, 0.0),
+    (0.088, _P2, 0.0),
+)
+#: UR5, Universal Robots' published standard DH table: (a_i m, α_i rad, d_i m).
+UR5_DH = (
+    (0.0, _P2, 0.089159),
+    (-0.425, 0.0, 0.0),
+    (-0.39225, 0.0, 0.0),
+    (0.0, _P2, 0.10915),
+    (0.0, -_P2, 0.09465),
+    (0.0, 0.0, 0.0823),
+)
 #: Franka Emika Panda joint limits (rad), from Franka's published robot specification.
 PANDA_LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
 PANDA_UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
@@ -58,16 +78,7 @@ def panda() -> Model:
 
     Site "flange" at Tz(0.107) from frame 7 (at q = 0 it is at (0.088, 0, 0.926) m).
     """
-    p2 = math.pi / 2
-    table = [
-        (0.0, 0.0, 0.333),
-        (0.0, -p2, 0.0),
-        (0.0, p2, 0.316),
-        (0.0825, p2, 0.0),
-        (-0.0825, -p2, 0.384),
-        (0.0, p2, 0.0),
-        (0.088, p2, 0.0),
-    ]
+    table = PANDA_DH
     rows = [
         DHRow(
             a=a,
@@ -86,15 +97,7 @@ def panda() -> Model:
 
 def ur5() -> Model:
     """A UR5-like 6-DOF industrial arm from Universal Robots' published standard DH table."""
-    p2 = math.pi / 2
-    table = [
-        (0.0, p2, 0.089159),
-        (-0.425, 0.0, 0.0),
-        (-0.39225, 0.0, 0.0),
-        (0.0, p2, 0.10915),
-        (0.0, -p2, 0.09465),
-        (0.0, 0.0, 0.0823),
-    ]
+    table = UR5_DH
     lim = 2 * math.pi
     rows = [
         DHRow(a=a, alpha=al, d=d, lower=-lim, upper=lim, name=f"ur5_link{i + 1}")

@@ -21,6 +21,7 @@ from imgui_bundle import imgui, implot
 
 from app import actions as A
 from app.state import AppState
+from app.ui.panels import fixed_window
 from ikcore import IkError
 from ikcore import analysis as an
 from ikcore.problem import Problem
@@ -74,10 +75,7 @@ def analysis_window(
     out: list[A.Action] = []
     if not state.ui.show_jacobian_panel:
         return out
-    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
-    imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
-    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
-    opened = imgui.begin("Analysis", True, flags)[1]
+    opened = fixed_window("Analysis", x, y, w, h, closable=True)
     if opened is False:
         out.append(A.Toggle("show_jacobian_panel"))
     if imgui.begin_tab_bar("analysis"):

@@ -153,13 +153,18 @@ def _param_widget(name: str, f: dataclasses.Field, value: Any) -> tuple[bool, An
     return False, value
 
 
+def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: bool = False) -> bool | None:
+    """Begin a docked panel at a fixed place and size; returns ``begin``'s "still open" flag."""
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
+    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
+    return imgui.begin(title, True if closable else None, flags)[1]
+
+
 def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]:
     """Solver choice, parameters, status and the convergence plot."""
     out: list[A.Action] = []
-    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
-    imgui.set_next_window_size(imgui.ImVec2(PANEL_W, h), imgui.Cond_.always)
-    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
-    imgui.begin("Solver", None, flags)
+    fixed_window("Solver", x, y, PANEL_W, h)
     names = solving.solver_names()
     infos = [solving.solver_info(n) for n in names]
     labels = [i.name for i in infos]
@@ -353,10 +358,7 @@ def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
 def model_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]:
     """Preset choice and the joint sliders (forward-kinematics mode)."""
     out: list[A.Action] = []
-    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
-    imgui.set_next_window_size(imgui.ImVec2(PANEL_W, h), imgui.Cond_.always)
-    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
-    imgui.begin("Model", None, flags)
+    fixed_window("Model", x, y, PANEL_W, h)
     names = [n for n, _ in preset_menu()]
     if state.scene_name not in names:
         names.append(state.scene_name)
