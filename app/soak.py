@@ -26,8 +26,15 @@ def _rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def soak(frames: int, size: tuple[int, int] = (640, 400), seed: int = 0, report_every: int = 1000) -> dict:
-    """Run the soak; returns the figures (and prints progress lines)."""
+def soak(frames: int, size: tuple[int, int] = (640, 400), seed: int = 0, report_every: int = 1000,
+         trace_memory: bool = False) -> dict:
+    """Run the soak; returns the figures (and prints progress lines). ``trace_memory`` prints
+    where Python memory grew between the end of the warm-up and the end (tracemalloc)."""
+    import tracemalloc
+
+    if trace_memory:
+        tracemalloc.start(12)
+    snapshot = None
     from app import actions as A
     from app import solving
     from app.events import MouseButton, MouseMove
@@ -77,12 +84,19 @@ def soak(frames: int, size: tuple[int, int] = (640, 400), seed: int = 0, report_
                 nan_frames += 1
             if i + 1 == warm:
                 rss_warm = _rss_mb()
+                if trace_memory:
+                    snapshot = tracemalloc.take_snapshot()
             if report_every and (i + 1) % report_every == 0:
                 print(
                     f"frame {i + 1}: rss {_rss_mb():.1f} MB, gl errors {gl_errors}, nan frames {nan_frames}",
                     flush=True,
                 )
         elapsed = time.perf_counter() - t0
+    if trace_memory and snapshot is not None:
+        for stat in tracemalloc.take_snapshot().compare_to(snapshot, "traceback")[:5]:
+            print(stat)
+            for line in stat.traceback.format()[-8:]:
+                print("   ", line)
     rss_end = _rss_mb()
     return {
         "frames": frames,
@@ -101,9 +115,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=100_000)
     ap.add_argument("--size", default="640x400")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--trace-memory", action="store_true", help="print where Python memory grew")
     args = ap.parse_args(argv)
     w, h = (int(v) for v in args.size.split("x"))
-    res = soak(args.frames, (w, h), args.seed)
+    res = soak(args.frames, (w, h), args.seed, trace_memory=args.trace_memory)
     for k, v in res.items():
         print(f"{k}: {v:.2f}" if isinstance(v, float) else f"{k}: {v}")
     ok = res["gl_errors"] == 0 and res["nan_frames"] == 0 and (res["growth_mb"] or 0) < 5
