@@ -26,8 +26,13 @@ def _rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def soak(frames: int, size: tuple[int, int] = (640, 400), seed: int = 0, report_every: int = 1000,
-         trace_memory: bool = False) -> dict:
+def soak(
+    frames: int,
+    size: tuple[int, int] = (640, 400),
+    seed: int = 0,
+    report_every: int = 1000,
+    trace_memory: bool = False,
+) -> dict:
     """Run the soak; returns the figures (and prints progress lines). ``trace_memory`` prints
     where Python memory grew between the end of the warm-up and the end (tracemalloc)."""
     import tracemalloc

@@ -40,6 +40,9 @@ class Snapshot:
     goals: tuple[Goal, ...]
     solver: str
     solver_params: dict[str, Any]
+    model: Model | None = None
+    locked: tuple[str, ...] = ()
+    rest_weight: float = 0.0
 
 
 @dataclass
@@ -130,7 +133,15 @@ class AppState:
 
     def snapshot(self) -> Snapshot:
         """The undoable part of the state, copied."""
-        return Snapshot(self.q.copy(), tuple(self.goals), self.solver, dict(self.solver_params))
+        return Snapshot(
+            self.q.copy(),
+            tuple(self.goals),
+            self.solver,
+            dict(self.solver_params),
+            self.model,
+            self.locked,
+            self.rest_weight,
+        )
 
     def target_position(self, goal: int) -> Array:
         """World position (3,) of a goal's target (pose goals: their translation)."""

@@ -14,7 +14,7 @@ import numpy as np
 from app import actions as A
 from app import model_edit, solving
 from app.camera import ray_plane_intersection
-from app.state import AppState, DragState, Stepper
+from app.state import AppState, DragState, Snapshot, Stepper
 from ikcore import IkError
 from ikcore.problem import GoalKind
 
@@ -406,11 +406,15 @@ def _replace_scene(state: AppState, new: AppState) -> None:
     state.recovery_offer = keep_offer
 
 
-def _restore(state: AppState, snap: object) -> None:
-    state.q = snap.q.copy()  # type: ignore[attr-defined]
-    state.goals = snap.goals  # type: ignore[attr-defined]
-    state.solver = snap.solver  # type: ignore[attr-defined]
-    state.solver_params = dict(snap.solver_params)  # type: ignore[attr-defined]
+def _restore(state: AppState, snap: Snapshot) -> None:
+    if snap.model is not None:
+        state.model = snap.model  # model edits are undone too (q below matches this model)
+    state.locked, state.rest_weight = snap.locked, snap.rest_weight
+    state.stepper = None
+    state.q = snap.q.copy()
+    state.goals = snap.goals
+    state.solver = snap.solver
+    state.solver_params = dict(snap.solver_params)
     state.result = None
 
 

@@ -64,7 +64,17 @@ def test_editing_the_link_length_updates_the_workspace_and_saves_in_full() -> No
     scene = scene_from_state(state)
     assert scene.model_ref is None and scene.model is state.model  # the edited model is saved itself
     update.apply(state, [A.Undo()])
-    assert state.result is None or state.model.nq == 2
+    assert an.two_link_region(state.model).r_max == pytest.approx(2.0)  # the edit is undone
+
+
+def test_undo_and_redo_of_adding_a_link() -> None:
+    state = load_preset("two_link")
+    update.apply(state, [A.AddLink()])
+    assert state.model.nq == 3 and state.q.shape == (3,)
+    update.apply(state, [A.Undo()])
+    assert state.model.nq == 2 and state.q.shape == (2,)
+    update.apply(state, [A.Redo(), A.Solve()])
+    assert state.model.nq == 3 and state.result is not None
 
 
 def test_lock_keeps_a_joint_while_solving() -> None:
