@@ -156,9 +156,9 @@ class Redo:
 
 @dataclass(frozen=True)
 class Screenshot:
-    """Save the next frame to a PNG file."""
+    """Save the next frame to a PNG file (default: ``ikplay-SCENE-FRAME.png`` in the current folder)."""
 
-    path: str
+    path: str | None = None
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ SHORTCUTS: dict[str, tuple[str, A.Action]] = {
     "w": ("show the reachable workspace", A.Toggle("show_workspace")),
     "g": ("show every solution as ghosts", A.Toggle("show_solutions")),
     "c": ("show the centre of mass", A.Toggle("show_com")),
-    "j": ("Jacobian inspector", A.Toggle("show_jacobian_panel")),
+    "j": ("analysis window: solutions, Jacobian, c-space", A.Toggle("show_jacobian_panel")),
     "t": ("target gizmo: translate arrows / rotate rings", A.Toggle("gizmo_translate")),
     "space": ("solve again from the current pose", A.Solve()),
     "backspace": ("back to the rest pose", A.ResetPose()),
@@ -37,7 +37,7 @@ SHORTCUTS: dict[str, tuple[str, A.Action]] = {
     "tab": ("hide / show the panels", A.Toggle("panels")),
     "right": ("step mode: next iteration", A.StepForward()),
     "left": ("step mode: previous iteration", A.StepBack()),
-    "f12": ("screenshot to a PNG file", A.Screenshot("ikplay-screenshot.png")),
+    "f12": ("screenshot to a PNG file (ikplay-SCENE-FRAME.png)", A.Screenshot()),
 }
 CTRL_SHORTCUTS: dict[str, tuple[str, A.Action]] = {
     "z": ("undo", A.Undo()),

@@ -183,7 +183,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                 state.undo_stack.append(state.snapshot())
                 _restore(state, state.redo_stack.pop())
         case A.Screenshot(path):
-            state.screenshot_requested = path
+            state.screenshot_requested = path or f"ikplay-{state.scene_name}-{state.frame_count:06d}.png"
         case A.AddGoal(kind, site):
             goal = _new_goal(state, kind, site)
             _record(state)

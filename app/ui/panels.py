@@ -88,7 +88,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
                     out.append(A.LoadPreset(name))
             imgui.end_menu()
         if imgui.menu_item("Screenshot", "F12", False)[0]:
-            out.append(A.Screenshot(f"ikplay-{state.scene_name}-{state.frame_count}.png"))
+            out.append(A.Screenshot())
         imgui.separator()
         if imgui.menu_item("Quit", "", False)[0]:
             out.append(A.RequestQuit())

@@ -172,3 +172,15 @@ def test_rest_prior_lowers_posture_error_without_moving_the_hands() -> None:
     assert state.result.status is Status.CONVERGED  # the goals are still met
     posture_on = float(np.linalg.norm(state.q[6:] - state.model.rest[6:]))
     assert posture_on < posture_off
+
+
+def test_screenshot_requests_get_a_fresh_name_per_frame() -> None:
+    state = load_preset("two_link")
+    update.apply(state, [A.Screenshot()])
+    first = state.screenshot_requested
+    assert first is not None and first.startswith("ikplay-two_link-") and first.endswith(".png")
+    state.frame_count += 5
+    update.apply(state, [A.Screenshot()])
+    assert state.screenshot_requested != first
+    update.apply(state, [A.Screenshot("mine.png")])
+    assert state.screenshot_requested == "mine.png"
