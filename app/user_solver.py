@@ -579,14 +579,10 @@ def _owner_of(key: str) -> UserSolverFile | None:
 
 
 def _unregister(key: str) -> None:
-    """Remove a user solver from the registry (ikcore has no public unregister yet)."""
+    """Remove a user solver from the registry (built-in solvers are never removed here)."""
     info = solvers.SOLVERS.get(key)
-    if info is None or info.family != USER_FAMILY:
-        return
-    del solvers.SOLVERS[key]
-    by_params = getattr(solvers, "_BY_PARAMS", None)
-    if isinstance(by_params, dict):
-        by_params.pop(info.params_type, None)
+    if info is not None and info.family == USER_FAMILY:
+        solvers.unregister_solver(key)
 
 
 # =============================================================================================

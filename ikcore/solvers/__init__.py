@@ -93,6 +93,7 @@ __all__ = [
     "solver_for",
     "start",
     "step",
+    "unregister_solver",
 ]
 
 Array = NDArray[np.float64]
@@ -127,6 +128,16 @@ def register_solver(info: SolverInfo, *, replace: bool = False) -> SolverInfo:
         _BY_PARAMS.pop(old.params_type, None)
     SOLVERS[info.key] = info
     _BY_PARAMS[info.params_type] = info.key
+    return info
+
+
+def unregister_solver(key: str) -> SolverInfo:
+    """Remove a solver from :data:`SOLVERS` (e.g. a user's solver file being unloaded) and return
+    its entry; :class:`~ikcore.errors.UnknownNameError` lists the valid keys."""
+    info = get_solver(key)
+    del SOLVERS[key]
+    if _BY_PARAMS.get(info.params_type) == key:
+        del _BY_PARAMS[info.params_type]
     return info
 
 

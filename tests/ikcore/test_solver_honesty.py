@@ -46,3 +46,28 @@ def test_stretched_towards_an_outside_target_is_unreachable_with_the_closest_rea
     r = solve(Problem(m, (position_goal("flange", target),)), m.rest, "lm")
     assert r.status is Status.UNREACHABLE
     assert np.linalg.norm(r.closest_reach - c) <= radius + 1e-9
+
+
+def test_register_and_unregister_a_solver() -> None:
+    import dataclasses
+
+    import pytest
+
+    from ikcore import UnknownNameError
+    from ikcore.solvers import SOLVERS, get_solver, register_solver, unregister_solver
+    from ikcore.solvers.base import SolverParams
+
+    @dataclasses.dataclass(frozen=True)
+    class MineParams(SolverParams):
+        pass
+
+    base = get_solver("lm")
+    info = dataclasses.replace(base, key="mine_test", name="mine", params_type=MineParams)
+    register_solver(info)
+    assert get_solver("mine_test") is info
+    assert unregister_solver("mine_test") is info
+    assert "mine_test" not in SOLVERS
+    with pytest.raises(UnknownNameError, match="mine_test"):
+        unregister_solver("mine_test")
+    register_solver(info)  # its params class is free again
+    unregister_solver("mine_test")
