@@ -28,6 +28,8 @@ from ikcore import IkError
 
 MENU_H = 22.0
 STATUS_H = 26.0
+SOLUTIONS_EVERY = 3
+"""while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
 AUTOSAVE_SECONDS = 3.0
 """seconds of (host-reported) time after an edit before the recovery file is written."""
 
@@ -144,10 +146,14 @@ class Playground:
         q_before = state.q.copy()
         model_before = state.model
         update.apply(state, acts)
-        if (
-            state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
-        ) and not state.ui.step_mode:
-            sols = self.overlays.solution_set(state)
+        wants_solutions = state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
+        # while dragging, the multi-start solution search runs every SOLUTIONS_EVERY-th frame only
+        # (the ghosts lag a frame or two; keep-branch needs it every frame)
+        throttled = (
+            state.drag is not None and state.frame_count % SOLUTIONS_EVERY and not state.ui.keep_branch
+        )
+        if wants_solutions and not state.ui.step_mode:
+            sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
             if state.drag is not None and state.model is model_before:
                 self._check_branch(q_before, sols)
         state.frame_count += 1
