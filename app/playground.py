@@ -28,6 +28,9 @@ from ikcore import IkError
 
 MENU_H = 22.0
 STATUS_H = 26.0
+ANALYSIS_H = 300.0
+ANALYSIS_FRACTION = 0.45
+"""the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame."""
 SOLUTIONS_EVERY = 3
 """while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
 AUTOSAVE_SECONDS = 3.0
@@ -89,9 +92,19 @@ class Playground:
             state.error = f"internal error, the scene is kept: {type(exc).__name__}: {exc}"
             self.pointer = PointerState()
             state.drag = None
-        return FrameOutput(self._draw_list(), state.camera)
+        return FrameOutput(self._draw_list(self._view_rect(frame.width, frame.height)), state.camera)
 
-    def _draw_list(self) -> SceneDrawList:
+    def _view_rect(self, w: int, h: int) -> tuple[int, int, int, int] | None:
+        """Where the 3D view shows (between the docked panels, above the analysis window)."""
+        ui = self.state.ui
+        if not ui.panels:
+            return None
+        bottom = h - STATUS_H
+        if ui.show_jacobian_panel:
+            bottom -= min(ANALYSIS_H, ANALYSIS_FRACTION * h)
+        return (int(panels.PANEL_W), int(MENU_H), int(w - 2 * panels.PANEL_W), int(bottom - MENU_H))
+
+    def _draw_list(self, view_rect: tuple[int, int, int, int] | None = None) -> SceneDrawList:
         """The 3D view: the arm, ghosts (raced solvers, or every other solution), overlays."""
         state = self.state
         ws = ellipse = None
@@ -109,7 +122,7 @@ class Playground:
         else:
             ghosts = []
         self.pointer.ghosts = ghosts
-        return build_draw_list(state, ghosts=ghosts, workspace=ws, extra_lines=ellipse)
+        return build_draw_list(state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect)
 
     def _frame(self, frame: FrameInput) -> None:
         state = self.state
@@ -125,7 +138,7 @@ class Playground:
             acts += panels.solver_panel(state, w - panels.PANEL_W, MENU_H, body_h)
             panels.status_bar(state, w, h, self.live)
         if state.ui.panels and state.ui.show_jacobian_panel:
-            ah = min(300.0, 0.45 * h)
+            ah = min(ANALYSIS_H, ANALYSIS_FRACTION * h)
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,

@@ -183,6 +183,7 @@ def build_draw_list(
     ghosts: list[np.ndarray] | None = None,
     workspace: Overlay | None = None,
     extra_lines: list[tuple[np.ndarray, np.ndarray]] | None = None,
+    view_rect: tuple[int, int, int, int] | None = None,
 ) -> SceneDrawList:
     """Everything the 3D view shows for ``state``: the arm, its targets, optional ghost poses
     (alternative solutions or raced solvers, translucent, each in its own colour), frames, the
@@ -241,6 +242,7 @@ def build_draw_list(
         line_on_top=np.asarray(parts.line_top, dtype=bool),
         tri_vertices=np.asarray(tri_v, np.float32),
         tri_rgba=np.asarray(tri_c, np.float32),
+        view_rect=view_rect,
         grid_plane="xz" if model.planar else "xy",
         grid_spacing=float(10 ** np.floor(np.log10(max(s, 1e-3) / 2))),
         axes_length=0.3 * s,

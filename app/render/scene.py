@@ -80,6 +80,10 @@ class SceneDrawList:
         show_axes: draw the world axes at the origin (x red, y green, z blue).
         axes_length: metres.
         background: sRGB clear colour.
+        view_rect: (x, y, w, h) framebuffer pixels, top-left origin: the part of the frame the
+            3D view is visible in (e.g. between opaque panels). The whole frame is cleared, but
+            geometry is only rasterised inside it — on a software renderer that is most of the
+            cost. ``None`` = the whole frame.
     """
 
     capsule_ends: F32 = field(default_factory=lambda: _empty(2, 3))
@@ -99,6 +103,7 @@ class SceneDrawList:
     line_on_top: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     tri_vertices: F32 = field(default_factory=lambda: _empty(3))
     tri_rgba: F32 = field(default_factory=lambda: _empty(4))
+    view_rect: tuple[int, int, int, int] | None = None
     show_grid: bool = True
     grid_plane: Literal["xy", "xz"] = "xy"
     grid_spacing: float = 0.1
@@ -527,7 +532,8 @@ class SceneRenderer:
         blend = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA, moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         fbo = target.fbo
         msaa_fbo = target.msaa_fbo
-        rect = self._mesh_rect(np.concatenate(all_rows), camera, proj, w, h)
+        view = _gl_rect(scene.view_rect, w, h)
+        rect = _intersect(self._mesh_rect(np.concatenate(all_rows), camera, proj, w, h), view)
         self._mesh_rect_px = rect
 
         # 1. clear; meshes go to the MSAA buffer (only inside `rect`) when enabled
@@ -541,6 +547,8 @@ class SceneRenderer:
                 msaa_fbo.depth_mask = True
                 msaa_fbo.scissor = rect
                 msaa_fbo.clear(*scene.background, 1.0, depth=1.0)
+            else:
+                fbo.scissor = rect
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
             ctx.cull_face = "back"
             self._draw_meshes(counts, "opaque")
@@ -554,6 +562,7 @@ class SceneRenderer:
                 msaa_fbo.scissor = None
                 target.resolve(rect)
         fbo.use()
+        fbo.scissor = view  # None = the whole frame
 
         # 3. analytically anti-aliased, blended primitives
         ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
@@ -592,6 +601,7 @@ class SceneRenderer:
             self._line_vaos["top"].render(moderngl.TRIANGLES, vertices=6, instances=len(top_lines))
 
         fbo.depth_mask = True
+        fbo.scissor = None
         ctx.enable_only(moderngl.NOTHING)
         counts.update(
             lines=len(depth_lines), lines_on_top=len(top_lines), triangles=ntri // 3, grid_segments=n_grid
@@ -618,3 +628,28 @@ class SceneRenderer:
             o.release()
         for p in (self._mesh, self._line, self._tri):
             p.prog.release()
+
+
+def _gl_rect(rect: tuple[int, int, int, int] | None, w: int, h: int) -> tuple[int, int, int, int] | None:
+    """A top-left-origin (x, y, w, h) rectangle in GL's bottom-left convention, clipped to the frame."""
+    if rect is None:
+        return None
+    x, y, rw, rh = (round(v) for v in rect)
+    x0, y0 = max(x, 0), max(y, 0)
+    x1, y1 = min(x + rw, w), min(y + rh, h)
+    if x1 <= x0 or y1 <= y0:
+        return (0, 0, 0, 0)
+    return (x0, h - y1, x1 - x0, y1 - y0)
+
+
+def _intersect(
+    a: tuple[int, int, int, int] | None, b: tuple[int, int, int, int] | None
+) -> tuple[int, int, int, int] | None:
+    """Intersection of two GL rectangles (None = unbounded for ``b``; None result = empty)."""
+    if a is None or b is None:
+        return a
+    x0, y0 = max(a[0], b[0]), max(a[1], b[1])
+    x1, y1 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return (x0, y0, x1 - x0, y1 - y0)
