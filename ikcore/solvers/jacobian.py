@@ -65,6 +65,18 @@ __all__ = [
 Array = NDArray[np.float64]
 
 
+def _target_distance(default: float) -> Any:
+    """The ``max_target_distance`` field (each method picks its own default)."""
+    return param(default, min=0.0, max=100.0, help="clamp each position error to this length (m); 0 = off")
+
+
+def _target_angle(default: float) -> Any:
+    """The ``max_target_angle`` field (each method picks its own default)."""
+    return param(
+        default, min=0.0, max=math.pi, help="clamp each orientation error to this angle (rad); 0 = off"
+    )
+
+
 @dataclass(frozen=True)
 class JacobianParams(SolverParams):
     """Parameters every Jacobian method shares (see the module docstring)."""
@@ -76,12 +88,8 @@ class JacobianParams(SolverParams):
     max_step: float = param(
         0.5, min=0.0, max=10.0, help="largest joint change per iteration (rad / m); 0 = off"
     )
-    max_target_distance: float = param(
-        0.0, min=0.0, max=100.0, help="clamp each position error to this length (m); 0 = off"
-    )
-    max_target_angle: float = param(
-        0.0, min=0.0, max=math.pi, help="clamp each orientation error to this angle (rad); 0 = off"
-    )
+    max_target_distance: float = _target_distance(0.0)
+    max_target_angle: float = _target_angle(0.0)
     limit_passes: int = param(
         3, min=0, max=20, integer=True, help="active-set re-solves for joints that hit a limit"
     )
@@ -121,12 +129,8 @@ class JacobianTransposeParams(JacobianParams):
     max_step: float = param(
         0.2, min=0.0, max=10.0, help="largest joint change per iteration (rad / m); 0 = off"
     )
-    max_target_distance: float = param(
-        0.5, min=0.0, max=100.0, help="clamp each position error to this length (m); 0 = off"
-    )
-    max_target_angle: float = param(
-        0.5, min=0.0, max=math.pi, help="clamp each orientation error to this angle (rad); 0 = off"
-    )
+    max_target_distance: float = _target_distance(0.5)
+    max_target_angle: float = _target_angle(0.5)
 
 
 @dataclass(frozen=True)
@@ -136,12 +140,8 @@ class PseudoInverseParams(JacobianParams):
     rcond: float = param(
         1e-3, min=1e-12, max=0.5, log=True, help="singular values below rcond·σ_max are dropped"
     )
-    max_target_distance: float = param(
-        0.5, min=0.0, max=100.0, help="clamp each position error to this length (m); 0 = off"
-    )
-    max_target_angle: float = param(
-        0.5, min=0.0, max=math.pi, help="clamp each orientation error to this angle (rad); 0 = off"
-    )
+    max_target_distance: float = _target_distance(0.5)
+    max_target_angle: float = _target_angle(0.5)
 
 
 @dataclass(frozen=True)
@@ -157,12 +157,8 @@ class DLSParams(JacobianParams):
     error_gain: float = param(
         0.0, min=0.0, max=10.0, help="adds error_gain·|e|² to λ² (damping that grows with the error)"
     )
-    max_target_distance: float = param(
-        0.5, min=0.0, max=100.0, help="clamp each position error to this length (m); 0 = off"
-    )
-    max_target_angle: float = param(
-        0.5, min=0.0, max=math.pi, help="clamp each orientation error to this angle (rad); 0 = off"
-    )
+    max_target_distance: float = _target_distance(0.5)
+    max_target_angle: float = _target_angle(0.5)
 
 
 @dataclass(frozen=True)
@@ -186,9 +182,7 @@ class LMParams(JacobianParams):
     )
     mu_up: float = param(10.0, min=1.0, max=100.0, help="μ factor after a rejected step")
     mu_down: float = param(2.0, min=1.0, max=100.0, help="μ divisor after an accepted step")
-    max_target_distance: float = param(
-        2.0, min=0.0, max=100.0, help="clamp each position error to this length (m); 0 = off"
-    )
+    max_target_distance: float = _target_distance(2.0)
     max_step: float = param(
         1.0, min=0.0, max=10.0, help="largest joint change per iteration (rad / m); 0 = off"
     )
