@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +36,7 @@ from ..errors import InputError, ShapeError
 from ..kinematics import forward_kinematics, site_jacobians, site_transforms
 from ..problem import GoalKind, Problem, stack_goals
 from ..spatial import log_so3
+from ._codegen import ChainCode, chain_code
 from ._fast import ChainKernel, chain_kernel
 
 __all__ = ["JACOBIAN_MODES", "Evaluator", "fast_log_so3"]
@@ -89,6 +91,8 @@ class _Structure:
     tol: Array
     single: tuple[int, GoalKind] | None
     kernel: ChainKernel | None
+    code: ChainCode | None
+    unit_weights: bool
 
 
 def _structure(problem: Problem) -> _Structure:
@@ -133,6 +137,8 @@ def _structure(problem: Problem) -> _Structure:
         tol=np.array(tol),
         single=single,
         kernel=chain_kernel(problem.model, single[0]) if single else None,
+        code=chain_code(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
+        unit_weights=all(x == 1.0 for x in w),
     )
     for a_ in (st.sqrt_w, st.row_angle, st.residual_matrix, st.tol):
         a_.flags.writeable = False
@@ -140,6 +146,14 @@ def _structure(problem: Problem) -> _Structure:
         cache.clear()
     cache[key] = st
     return st
+
+
+#: Longest chain evaluated through generated code (:mod:`._codegen`); longer ones (the 100-link
+#: chain: ~1,800 lines) use the batched 4×4 scan, which is cheaper per joint there.
+_CODE_MAX_NQ = 24
+#: Smallest batch evaluated through the generated code as struct-of-arrays numpy (one
+#: element-wise call per line); smaller batches (but 1) use the scan.
+_CODE_MIN_BATCH = 32
 
 
 class Evaluator:
@@ -175,6 +189,10 @@ class Evaluator:
         self.single = st.single
         self.kind = self.single[1] if self.single else None
         self.kernel: ChainKernel | None = st.kernel
+        self.code: ChainCode | None = st.code
+        self.unit_weights = st.unit_weights
+        """every row weight is 1."""
+        self._flat_target: tuple[Array, Any, Any] | None = None  # (target, its lists) for eval_flat
         self.targets: Array | None = None
         if targets is not None:
             if self.single is None:
@@ -232,7 +250,11 @@ class Evaluator:
     def _goal_error(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
         B = Q.shape[0]
         if self.single is not None:
-            if self.kernel is not None:
+            if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
+                if B == 1:
+                    return self._eval_one(Q[0], rows, jacobian=False)[0]
+                T = self._code_transforms(Q)
+            elif self.kernel is not None:
                 T = self.kernel.transforms(Q)
             else:
                 kin = forward_kinematics(self.model, Q)
@@ -250,7 +272,11 @@ class Evaluator:
     def _goal_eval(self, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array]:
         B = Q.shape[0]
         if self.single is not None:
-            if self.kernel is not None:
+            if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
+                if B == 1:
+                    return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
+                T, J6 = self._code_evaluate(Q)
+            elif self.kernel is not None:
                 T, J6 = self.kernel.evaluate(Q)
             else:
                 kin = forward_kinematics(self.model, Q)
@@ -260,6 +286,119 @@ class Evaluator:
             return self._single_error(T, self._target(rows, B)), self._single_jac(J6)
         errs, jacs = stack_goals(self.problem, forward_kinematics(self.model, Q))
         return np.concatenate(errs, axis=-1), np.concatenate(jacs, axis=-2)
+
+    # -- the generated-code paths ------------------------------------------------------------------------
+    def _eval_one(
+        self, q: Array, rows: NDArray[np.int64] | None, *, jacobian: bool
+    ) -> tuple[Array, Array | None]:
+        """One configuration through the generated code: ``(e (1, m), J (1, m, nq) or None)``."""
+        e, J, _, _ = self.eval_flat(q, jacobian=jacobian, target=self._target(rows, 1)[0])
+        return e[None], (None if J is None else J[None])
+
+    def eval_flat(
+        self, q: Array | list[float], *, jacobian: bool = True, target: Array | None = None
+    ) -> tuple[Array, Array | None, float, float]:
+        """One configuration q (nq,) through the generated code, in Python floats:
+        ``(e (m,), J (m, nq) or None, position residual, orientation residual)`` — the same
+        formulas as :meth:`_single_error`, :func:`_log1` and :meth:`residuals`. Needs
+        :attr:`code` (a single goal on a serial chain); ``target`` defaults to the goal's.
+        ``q`` may be a list of floats."""
+        code = self.code
+        assert code is not None
+        ql = q if isinstance(q, list) else q.tolist()
+        # a drag solves from the previous answer, whose kinematics was the last thing computed
+        # (a target-independent, one-entry cache on the code object; its J is read-only)
+        last = code.__dict__.get("_last")
+        J6c = None
+        if last is not None and last[0] == ql and (last[2] is not None or not jacobian):
+            v, J6c = last[1], last[2]
+        elif jacobian:
+            v = code.pose_jac(ql, math.cos, math.sin)
+        else:
+            v = code.pose(ql, math.cos, math.sin)
+        tgt = self.problem.goals[0].target if target is None else target
+        hit = self._flat_target
+        if hit is None or hit[0] is not tgt:
+            t_ = tgt.tolist()
+            if self.kind is GoalKind.POSE:
+                hit = (tgt, [r[:3] for r in t_[:3]], [t_[0][3], t_[1][3], t_[2][3]])
+            elif self.kind is GoalKind.ORIENTATION:
+                hit = (tgt, t_, [0.0, 0.0, 0.0])
+            else:
+                hit = (tgt, None, t_)
+            self._flat_target = hit
+        _, Rt, t3 = hit
+        kind = self.kind
+        n = self.nq
+        J6 = None
+        if jacobian:
+            if J6c is None:
+                J6c = np.array(v[12:], dtype=float).reshape(6, n)
+                J6c.flags.writeable = False
+                code.__dict__["_last"] = (list(ql), v, J6c)
+            J6 = J6c
+        if kind is GoalKind.POSITION:
+            e0, e1, e2 = t3[0] - v[9], t3[1] - v[10], t3[2] - v[11]
+            J = None if J6 is None else J6[:3]
+            return np.array([e0, e1, e2]), J, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), 0.0
+        if kind is GoalKind.ORIENTATION:
+            lin: list[float] = []
+            rp = 0.0
+        else:
+            lin = [t3[0] - v[9], t3[1] - v[10], t3[2] - v[11]]
+            rp = math.sqrt(lin[0] * lin[0] + lin[1] * lin[1] + lin[2] * lin[2])
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = v[:9]
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Rt
+        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log
+        m00 = a0 * r00 + a1 * r01 + a2 * r02
+        m01 = a0 * r10 + a1 * r11 + a2 * r12
+        m02 = a0 * r20 + a1 * r21 + a2 * r22
+        m10 = b0 * r00 + b1 * r01 + b2 * r02
+        m11 = b0 * r10 + b1 * r11 + b2 * r12
+        m12 = b0 * r20 + b1 * r21 + b2 * r22
+        m20 = c0 * r00 + c1 * r01 + c2 * r02
+        m21 = c0 * r10 + c1 * r11 + c2 * r12
+        m22 = c0 * r20 + c1 * r21 + c2 * r22
+        cs = min(1.0, max(-1.0, (m00 + m11 + m22 - 1.0) * 0.5))
+        th = math.acos(cs)
+        if th > math.pi - 1e-3:
+            w = log_so3(np.array([[m00, m01, m02], [m10, m11, m12], [m20, m21, m22]])).tolist()
+        else:
+            sc = 0.5 + th * th / 12.0 if th < 1e-4 else th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
+            w = [(m21 - m12) * sc, (m02 - m20) * sc, (m10 - m01) * sc]
+        ro = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        e = np.array(lin + w)
+        if J6 is None:
+            return e, None, rp, ro
+        return e, (J6[3:] if kind is GoalKind.ORIENTATION else J6), rp, ro
+
+    def _code_values(self, Q: Array, jacobian: bool) -> Array:
+        """Generated code over a batch in struct-of-arrays form → (12 [+ 6 nq], B)."""
+        code = self.code
+        assert code is not None
+        QT = np.ascontiguousarray(Q.T)
+        v = code.pose_jac(QT, np.cos, np.sin) if jacobian else code.pose(QT, np.cos, np.sin)
+        out = np.empty((len(v), Q.shape[0]))
+        for i, x in enumerate(v):
+            out[i] = x
+        return out
+
+    def _code_transforms(self, Q: Array) -> Array:
+        out = self._code_values(Q, False)
+        T = np.zeros((Q.shape[0], 4, 4))
+        T[:, :3, :3] = out[:9].T.reshape(-1, 3, 3)
+        T[:, :3, 3] = out[9:12].T
+        T[:, 3, 3] = 1.0
+        return T
+
+    def _code_evaluate(self, Q: Array) -> tuple[Array, Array]:
+        out = self._code_values(Q, True)
+        B = Q.shape[0]
+        T = np.zeros((B, 4, 4))
+        T[:, :3, :3] = out[:9].T.reshape(B, 3, 3)
+        T[:, :3, 3] = out[9:12].T
+        T[:, 3, 3] = 1.0
+        return T, np.ascontiguousarray(out[12:].T).reshape(B, 6, self.nq)
 
     def _fd_jacobian(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
         B, n = Q.shape

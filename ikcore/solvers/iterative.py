@@ -36,8 +36,9 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   spent; the best attempt (lowest E) is kept. In a batch only the stragglers restart, vectorised
   together — and when few are left, several random starts of each run side by side (a batch of
   ~256 costs little more per iteration than a batch of one).
-* **A batch of one** (the viewer's case) takes :meth:`Method.iterate1` when a method has it (LM):
-  the same arithmetic in 2-D arrays and Python floats, about half the numpy calls.
+* **A batch of one** (the viewer's case) takes :meth:`Method.run1` when a method has it (LM on a
+  serial chain): the same arithmetic in Python floats and 1-D / 2-D arrays over the generated
+  kinematics code, iterating until a verdict is needed; :func:`check` then gives the verdict.
 """
 
 from __future__ import annotations
@@ -103,6 +104,10 @@ class Context:
     reach: tuple[Array, float] | None = None
     """single position / pose goal: a ball containing every reachable site position
     (:func:`ikcore.kinematics.reach_sphere`), for the certain "out of reach" test."""
+    tol2: tuple[float, float] = (0.0, 0.0)
+    """(position, orientation) tolerance of the first goal (the single-goal fast checks)."""
+    limit_bands: tuple[Array, Array] = (np.zeros(0), np.zeros(0))
+    """``(lo + 1e-9, hi − 1e-9)``: q at or beyond these is reported on its limit."""
 
     @classmethod
     def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
@@ -119,17 +124,19 @@ class Context:
             for a in (lo, hi, free):
                 a.flags.writeable = False
             limited = bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
-            hit = cache[key] = (lo, hi, free, limited, bool(model.nq > 0 and free.any()))
-        lo, hi, free, limited, can = hit
+            bands = (lo + 1e-9, hi - 1e-9)
+            hit = cache[key] = (lo, hi, free, limited, bool(model.nq > 0 and free.any()), bands)
+        lo, hi, free, limited, can, bands = hit
         tol = 0.01 * min(problem.tol_position, problem.tol_orientation)
-        unit = bool(np.all(ev.sqrt_w == 1.0))
+        unit = ev.unit_weights
         reach = None
         if ev.single is not None and ev.kind in (GoalKind.POSITION, GoalKind.POSE) and not problem.locked:
             rkey = ("_solver_reach", ev.single[0])
             reach = model.__dict__.get(rkey)
             if reach is None:
                 reach = model.__dict__[rkey] = reach_sphere(model, ev.single[0])
-        return cls(problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit, reach)
+        tol2 = (problem.tol_position, problem.tol_orientation)
+        return cls(problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit, reach, tol2, bands)
 
 
 class Method:
@@ -150,8 +157,11 @@ class Method:
         """Update memory after the accept / reject decision (W already holds the new arrays)."""
 
     # A method may define ``iterate1(ctx, W) -> dict | None``: the same iteration for a batch
-    # of one, written for speed (None = not applicable here, use the batched code).
+    # of one, written for speed (None = not applicable here, use the batched code), and
+    # ``run1(ctx, W, max_iterations, deadline) -> dict | None``: such iterations until the
+    # problem converges or needs a verdict (stall, iteration cap, time, non-finite error).
     iterate1: Any = None
+    run1: Any = None
 
 
 # -- work dicts ------------------------------------------------------------------------------------------
@@ -166,8 +176,16 @@ def _evaluate(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> tuple[A
 
 def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | None) -> dict[str, Any]:
     Q = np.minimum(np.maximum(Q0, ctx.lo), ctx.hi) if ctx.limited else np.array(Q0, dtype=float)
-    e, J, E, res = _evaluate(ctx, Q, rows)
     b = Q.shape[0]
+    ev = ctx.ev
+    if b == 1 and rows is None and ev.code is not None and not ev.fd:
+        # one problem on a serial chain: the generated code in floats (Evaluator.eval_flat)
+        e1, J1, rp, ro = ev.eval_flat(Q[0])
+        e, J = e1[None], J1[None]  # type: ignore[index]
+        E = np.array([0.5 * float(ev.sqrt_w[0]) ** 2 * (rp * rp + ro * ro)])
+        res = np.array([[rp, ro]])
+    else:
+        e, J, E, res = _evaluate(ctx, Q, rows)
     W: dict[str, Any] = {
         "q": Q,
         "e": e,
@@ -373,7 +391,12 @@ def check(
     """Status code per problem (_RUN to continue, else the verdict) and the work dict, which a
     saddle escape (see :func:`_escape_saddles`) may have changed."""
     p = ctx.params
-    conv = ctx.ev.converged(W["res"])
+    res = W["res"]
+    if res.shape[0] == 1 and res.shape[1] == 2:  # one goal, one problem: floats are cheaper
+        (rp, ro), (tp, to) = res[0].tolist(), ctx.tol2
+        conv = np.array([rp <= tp and ro <= to])
+    else:
+        conv = ctx.ev.converged(res)
     if not ctx.can_move:
         return np.where(conv, _CONV, _UNREACH), W
     patience = p.stall_patience  # type: ignore[attr-defined]
@@ -437,6 +460,8 @@ def _run(
     B, n = Q0.shape
     W = _init(ctx, method, Q0, rows)
     if B == 1:  # the interactive case: no bookkeeping of a shrinking batch
+        # a method's run1 iterates until it needs a verdict; a trace needs every iteration's W
+        run1 = getattr(method, "run1", None) if tracer is None else None
         while True:
             late = deadline is not None and time.perf_counter() > deadline
             code, W = check(ctx, W, max_iterations, late)
@@ -444,7 +469,8 @@ def _run(
                 tracer.append(W)
             if code[0] != _RUN:
                 return _Out(W["q"], W["e"], W["J"], W["E"], W["res"], W["it"], code)
-            W = iterate(ctx, method, W)
+            N = None if run1 is None else run1(ctx, W, max_iterations, deadline)
+            W = N if N is not None else iterate(ctx, method, W)
     out = _Out(
         q=np.empty((B, n)),
         e=np.empty((B, ctx.ev.m)),
@@ -560,8 +586,9 @@ def _trace(ctx: Context, Ws: list[dict[str, Any]]) -> Trace:
 def goal_reports(problem: Problem, res: Array) -> tuple[GoalReport, ...]:
     """Per-goal reports from residuals (2G,)."""
     out = []
+    rl = res.tolist()
     for i, g in enumerate(problem.goals):
-        pr, orr = float(res[2 * i]), float(res[2 * i + 1])
+        pr, orr = rl[2 * i], rl[2 * i + 1]
         out.append(
             GoalReport(
                 name=g.label,
@@ -592,10 +619,12 @@ def make_result(
     """Assemble a :class:`SolveResult` (copies q; computes active limits and goal reports)."""
     problem = ctx.problem
     q = np.array(q, dtype=float)
-    pos = res[0::2]
-    ori = res[1::2]
+    rl = res.tolist()
+    pos = rl[0::2]
+    ori = rl[1::2]
     if problem.use_limits:
-        active = (q <= ctx.lo + 1e-9) | (q >= ctx.hi - 1e-9)
+        lo_e, hi_e = ctx.limit_bands
+        active = (q <= lo_e) | (q >= hi_e)
     else:
         active = np.zeros(q.shape[0], dtype=bool)
     if closest is None and status is Status.UNREACHABLE and ctx.ev.single is not None:
@@ -609,8 +638,8 @@ def make_result(
     return SolveResult(
         q=q,
         status=status,
-        position_error=float(pos.max()) if pos.size else 0.0,
-        orientation_error=float(ori.max()) if ori.size else 0.0,
+        position_error=max(pos) if pos else 0.0,
+        orientation_error=max(ori) if ori else 0.0,
         iterations=int(iterations),
         wall_time=float(wall),
         active_limits=active,

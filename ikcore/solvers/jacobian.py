@@ -43,6 +43,7 @@ damped least squares methods"; Buss & Kim 2005; Sugihara 2011):
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -474,96 +475,153 @@ class LMMethod(_JacobianMethod):
         )
 
     def iterate1(self, ctx: Context, W: dict[str, Any]) -> dict[str, Any] | None:
-        """One LM iteration for a batch of one, in plain 2-D arrays and Python floats.
+        """Exactly one iteration of :meth:`run1` (the viewer's step mode), or None."""
+        return self.run1(ctx, W, 0, None, once=True)
+
+    def run1(
+        self,
+        ctx: Context,
+        W: dict[str, Any],
+        max_iterations: int,
+        deadline: float | None,
+        *,
+        once: bool = False,
+    ) -> dict[str, Any] | None:
+        """LM iterations on a batch of one until it converges, stalls (``stall_patience``), runs out
+        of iterations or time, or its error stops being finite; returns the new work dict (W is not
+        modified), or None when this path does not apply (use the batched code).
 
         The same arithmetic as the batched :func:`~ikcore.solvers.iterative.iterate` with
-        :meth:`propose` (the tests check they agree), in about half the numpy calls — this is
-        the path a drag in the viewer takes. Steps that hit a joint limit use the batched
-        active-set code.
+        :meth:`propose` (the tests check they agree): damping λ = μ(w·E_c + λ_min) on the clamped
+        error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step``, the active set for joints
+        that would cross a limit, accept when E does not grow (μ ÷ μ_down, else μ × μ_up).
+        Written for one problem on a serial chain: the kinematics runs through the generated
+        code in Python floats (:meth:`Evaluator.eval_flat`) and the loop keeps plain floats, so
+        an iteration of the 7-DOF arm costs a few small numpy calls. This is the path a drag in the
+        viewer and a single :func:`~ikcore.solvers.solve` take.
         """
-        p = ctx.params
         ev = ctx.ev
-        if ctx.problem.rest_weight > 0:
-            return None  # the null-space pull lives in the batched path
+        if ev.code is None or ev.fd or ctx.problem.rest_weight > 0 or W["rows"] is not None:
+            return None
+        p = ctx.params
+        sw = float(ev.sqrt_w[0])
+        w2 = sw * sw
         q = W["q"][0]
         e = W["e"][0]
         J = W["J"][0]
         E = float(W["E"][0])
-        sw = ev.sqrt_w
-        unit = ctx.unit_w
-        ew = e if unit else e * sw
-        Jw = J if unit else J * sw[:, None]
-        dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
-        if dmax > 0 or amax > 0:
-            res = W["res"][0].tolist()
-            f = [
-                min(1.0, (dmax if k % 2 == 0 else amax) / max(r, 1e-300))
-                if (dmax if k % 2 == 0 else amax) > 0
-                else 1.0
-                for k, r in enumerate(res)
-            ]
-            if min(f) < 1.0:
-                ew = ew * (np.array(f) @ ev.residual_matrix.T)
-        Ec = 0.5 * float(ew @ ew)
+        rp, ro = W["res"][0].tolist()
         mu = float(W["mu"][0])
-        if p.variant == "sugihara":  # type: ignore[attr-defined]
-            lam = mu * (p.error_weight * Ec + p.damping_min)  # type: ignore[attr-defined]
-        else:
-            lam = mu * p.error_weight * Ec + 1e-12  # type: ignore[attr-defined]
-        lam = max(lam, 1e-12)
-        free_all = bool(ctx.free.all())
+        it = int(W["it"][0])
+        stall = int(W["stall"][0])
+        tolp, tolo = ev.tol.tolist()
+        free = ctx.free
+        free_all = bool(free.all())
+        limited = ctx.limited
+        lo, hi = ctx.lo, ctx.hi
+        dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
+        sugihara = p.variant == "sugihara"  # type: ignore[attr-defined]
+        ew_gain, lam_min = p.error_weight, p.damping_min  # type: ignore[attr-defined]
+        mu_up, mu_down = p.mu_up, p.mu_down  # type: ignore[attr-defined]
         ms = p.max_step  # type: ignore[attr-defined]
-        d = _damped_2d(Jw if free_all else Jw * ctx.free, ew, lam)
-        if not free_all:
-            d = d * ctx.free
-        d = _clamp_step_1(d, ms)
-        lamv = np.array([lam])
-        if ctx.limited:
-            lo, hi = ctx.lo, ctx.hi
-            qn = q + d
-            viol = (qn < lo) | (qn > hi)
-            passes = p.limit_passes  # type: ignore[attr-defined]
-            if passes and viol.any():
-                # the active set of _active_set_step, for one problem
-                free = ctx.free.copy()
-                fixed = np.zeros_like(q)
-                for k in range(passes):
-                    fixed = np.where(viol, np.minimum(np.maximum(qn, lo), hi) - q, fixed)
-                    free &= ~viol
-                    dd = _damped_2d(Jw * free, ew - Jw @ fixed, lam)
-                    d = _clamp_step_1(dd * free, ms) + fixed
-                    qn = q + d
-                    viol = free & ((qn < lo) | (qn > hi))
-                    if not viol.any() or k == passes - 1:
-                        break
-        if not np.isfinite(d).all():
-            d = np.zeros_like(d)
-        qn = q + d
-        if ctx.limited:
-            qn = np.minimum(np.maximum(qn, ctx.lo), ctx.hi)
-        Qn = qn[None]
-        en, Jn = ev(Qn, W["rows"])
-        ewn = en[0] if unit else en[0] * sw
-        En = 0.5 * float(ewn @ ewn)
-        finite = math.isfinite(En)
+        passes = p.limit_passes  # type: ignore[attr-defined]
+        stall_tol, patience = p.stall_tol, p.stall_patience  # type: ignore[attr-defined]
+        abs_prog = ctx.abs_progress
+        row_angle = ev.row_angle
+        lam = math.nan
+        diverged = False
+        ql = q.tolist()
+        lol, hil = lo.tolist(), hi.tolist()
+        freel = free.tolist()
+        while True:
+            ew = e if sw == 1.0 else e * sw
+            Jw = J if sw == 1.0 else J * sw
+            fp = dmax / rp if 0.0 < dmax < rp else 1.0
+            fa = amax / ro if 0.0 < amax < ro else 1.0
+            if fp < 1.0 or fa < 1.0:  # clamp the target distance / angle the step aims at
+                ew = ew * np.where(row_angle, fa, fp)
+            Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)  # = ½|ew|² after the clamp
+            lam = mu * (ew_gain * Ec + lam_min) if sugihara else mu * ew_gain * Ec + 1e-12
+            lam = max(lam, 1e-12)
+            dl = _damped_2d(Jw if free_all else Jw * free, ew, lam).tolist()
+            if not free_all:
+                dl = [x if f else 0.0 for x, f in zip(dl, freel, strict=True)]
+            if ms > 0.0 and dl:
+                amax_d = max(max(dl), -min(dl))
+                if amax_d > ms:
+                    sc = ms / amax_d
+                    dl = [x * sc for x in dl]
+            qnl = [a + b for a, b in zip(ql, dl, strict=True)]
+            if limited:
+                qcl = [min(max(x, l_), h_) for x, l_, h_ in zip(qnl, lol, hil, strict=True)]
+                if passes and qcl != qnl:
+                    # the active set of _active_set_step, for one problem: joints that would
+                    # cross a limit are put on it, the rest re-solved (about half the
+                    # iterations of a solve from far away touch a limit)
+                    viol = [x != c for x, c in zip(qnl, qcl, strict=True)]
+                    fr = list(freel)
+                    fixed = [0.0] * len(ql)
+                    for k in range(passes):
+                        fixed = [
+                            (min(max(x, l_), h_) - a) if v else f
+                            for x, a, l_, h_, v, f in zip(qnl, ql, lol, hil, viol, fixed, strict=True)
+                        ]
+                        fr = [f and not v for f, v in zip(fr, viol, strict=True)]
+                        Jr = Jw * np.array(fr, dtype=float)
+                        dl = _damped_2d(Jr, ew - Jw @ np.array(fixed), lam).tolist()
+                        dl = [x if f else 0.0 for x, f in zip(dl, fr, strict=True)]
+                        if ms > 0.0:
+                            amax_d = max(max(dl), -min(dl))
+                            if amax_d > ms:
+                                sc = ms / amax_d
+                                dl = [x * sc for x in dl]
+                        dl = [x + f for x, f in zip(dl, fixed, strict=True)]
+                        qnl = [a + b for a, b in zip(ql, dl, strict=True)]
+                        viol = [
+                            f and (x < l_ or x > h_) for x, l_, h_, f in zip(qnl, lol, hil, fr, strict=True)
+                        ]
+                        if True not in viol or k == passes - 1:
+                            break
+                    qcl = [min(max(x, l_), h_) for x, l_, h_ in zip(qnl, lol, hil, strict=True)]
+                qnl = qcl
+            if not all(map(math.isfinite, dl)):
+                qnl = list(ql)  # a degenerate Jacobian produced NaN: take no step
+            en, Jn, rpn, ron = ev.eval_flat(qnl)
+            En = 0.5 * w2 * (rpn * rpn + ron * ron)
+            it += 1
+            if math.isfinite(En) and En <= E:
+                prog = (E - En) > stall_tol * E or (math.sqrt(2 * E) - math.sqrt(2 * En)) > abs_prog
+                qprev = ql
+                ql, e, J, E, rp, ro = qnl, en, Jn, En, rpn, ron  # type: ignore[assignment]
+                q = np.array(ql)
+                mu = max(mu / mu_down, 1.0)
+            else:
+                diverged = not math.isfinite(En)
+                qprev = ql
+                prog = False
+                mu = min(mu * mu_up, 1e12)
+            stall = 0 if prog else stall + 1
+            if once or diverged or (rp <= tolp and ro <= tolo) or stall >= patience or it >= max_iterations:
+                break
+            if deadline is not None and time.perf_counter() > deadline:
+                break
+        step = math.sqrt(
+            sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=True))
+        )  # the last step taken
         N = dict(W)
-        if finite and En <= E:
-            N["q"], N["e"], N["J"] = Qn, en, Jn
-            N["E"] = np.array([En])
-            N["res"] = ev.residuals(en)
-            N["mu"] = np.array([max(mu / p.mu_down, 1.0)])  # type: ignore[attr-defined]
-            newE = En
-        else:
-            N["mu"] = np.array([min(mu * p.mu_up, 1e12)])  # type: ignore[attr-defined]
-            newE = E
-        tol = p.stall_tol  # type: ignore[attr-defined]
-        prog = (E - newE) > tol * E or (math.sqrt(2 * E) - math.sqrt(2 * max(newE, 0.0))) > ctx.abs_progress
-        N["stall"] = np.zeros(1, np.int64) if prog else W["stall"] + 1
-        dqa = N["q"][0] - q
-        N["step"] = np.array([math.sqrt(float(dqa @ dqa))])
-        N["it"] = W["it"] + 1
-        N["lam"] = lamv
-        N["diverged"] = np.array([not finite])
+        N.update(
+            q=q[None],
+            e=e[None],
+            J=J[None],
+            E=np.array([E]),
+            res=np.array([[rp, ro]]),
+            mu=np.array([mu]),
+            it=np.array([it], dtype=np.int64),
+            stall=np.array([stall], dtype=np.int64),
+            step=np.array([step]),
+            lam=np.array([lam]),
+            diverged=np.array([diverged]),
+        )
         return N
 
 
