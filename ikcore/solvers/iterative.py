@@ -35,7 +35,8 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   iterations), until it converges, the restarts are used up or the problem's ``time_budget`` is
   spent; the best attempt (lowest E) is kept. In a batch only the stragglers restart, vectorised
   together — and when few are left, several random starts of each run side by side (a batch of
-  ~256 costs little more per iteration than a batch of one).
+  ~256 costs little more per iteration than a batch of one). With restarts on, a batch's first
+  attempt also gets ``attempt_iterations`` (a single solve's first attempt keeps the full budget).
 * **A batch of one** (the viewer's case) takes :meth:`Method.run1` when a method has it (LM on a
   serial chain): the same arithmetic in Python floats and 1-D / 2-D arrays over the generated
   kinematics code, iterating until a verdict is needed; :func:`check` then gives the verdict.
@@ -162,6 +163,9 @@ class Method:
     # problem converges or needs a verdict (stall, iteration cap, time, non-finite error).
     iterate1: Any = None
     run1: Any = None
+    # ``run_batch(ctx, Q0, rows, max_iterations, deadline) -> dict | None``: the same for a large
+    # batch (all problems' work dict at the end), e.g. in struct-of-arrays layout.
+    run_batch: Any = None
 
 
 # -- work dicts ------------------------------------------------------------------------------------------
@@ -458,7 +462,14 @@ def _run(
 ) -> _Out:
     """Iterate a batch until every problem has a verdict; converged problems leave the batch."""
     B, n = Q0.shape
-    W = _init(ctx, method, Q0, rows)
+    W = None
+    run_batch = getattr(method, "run_batch", None)
+    if run_batch is not None and tracer is None and B >= _BATCH_FAST_MIN:
+        # a method's struct-of-arrays path iterates the whole batch until each problem
+        # converges or needs a verdict (None: it does not apply to this problem)
+        W = run_batch(ctx, Q0, rows, max_iterations, deadline)
+    if W is None:
+        W = _init(ctx, method, Q0, rows)
     if B == 1:  # the interactive case: no bookkeeping of a shrinking batch
         # a method's run1 iterates until it needs a verdict; a trace needs every iteration's W
         run1 = getattr(method, "run1", None) if tracer is None else None
@@ -498,6 +509,13 @@ def _run(
             W = _take(W, keep)
             idx = idx[keep]
         W = iterate(ctx, method, W)
+
+
+#: Problems per restart round of a batch (several random starts per straggler when few are left).
+_RESTART_BATCH = 256
+
+#: Smallest batch handed to a method's ``run_batch`` (struct-of-arrays numpy pays off from here).
+_BATCH_FAST_MIN = 64
 
 
 def _attempt_iterations(problem: Problem, params: SolverParams, first: bool) -> int:
@@ -792,11 +810,12 @@ def batch_solve(
         raise ShapeError(f"targets has {ctx.ev.targets.shape[0]} entries but Q0 has {B}")
     rows = np.arange(B) if ctx.ev.targets is not None else None
     deadline = None if problem.time_budget is None else t0 + problem.time_budget
-    o = _run(
-        ctx, method, np.array(Q0, dtype=float), rows, _attempt_iterations(problem, params, True), deadline
-    )
-    its = o.it.copy()
     restarts = int(getattr(params, "restarts", 0))
+    # with restarts on, a batch gives the first attempt the restarts' short budget too: the few
+    # problems that creep along for hundreds of iterations are cheaper to restart than to wait for
+    first_it = _attempt_iterations(problem, params, not restarts)
+    o = _run(ctx, method, np.array(Q0, dtype=float), rows, first_it, deadline)
+    its = o.it.copy()
     used = np.zeros(B, dtype=np.int64)
     if restarts:
         g = _restart_rng(params, rng)
@@ -804,9 +823,9 @@ def batch_solve(
             todo = np.flatnonzero((o.code != _CONV) & (used < restarts))
             if todo.size == 0 or (deadline is not None and time.perf_counter() > deadline):
                 break
-            # few stragglers: try several random starts of each at once (a batch of ≥ ~256 is
-            # about as cheap per iteration as a batch of 1), keep each one's best
-            fan = int(min(16, max(1, -(-256 // todo.size)), int((restarts - used[todo]).min())))
+            # few stragglers: try several random starts of each at once (an iteration of a batch
+            # costs a fixed ~1 ms plus ~1.5 µs per problem), keep each one's best
+            fan = int(min(16, max(1, -(-_RESTART_BATCH // todo.size)), int((restarts - used[todo]).min())))
             src = np.repeat(todo, fan)
             Q = _random_q(ctx, g, src.size)
             Q[:, ~ctx.free] = Q0[src][:, ~ctx.free]

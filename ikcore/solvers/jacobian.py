@@ -50,6 +50,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ._soa import lm_batch
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
 from .iterative import Context, Method
@@ -474,6 +475,14 @@ class LMMethod(_JacobianMethod):
             np.minimum(mu * p.mu_up, 1e12),  # type: ignore[attr-defined]
         )
 
+    def run_batch(
+        self, ctx: Context, Q0: Array, rows: Any, max_iterations: int, deadline: float | None
+    ) -> dict[str, Any] | None:
+        """The batch in struct-of-arrays layout (:func:`ikcore.solvers._soa.lm_batch`), or None."""
+        return lm_batch(
+            ctx, Q0, rows, max_iterations, deadline, lambda W1: self.run1(ctx, W1, max_iterations, deadline)
+        )
+
     def iterate1(self, ctx: Context, W: dict[str, Any]) -> dict[str, Any] | None:
         """Exactly one iteration of :meth:`run1` (the viewer's step mode), or None."""
         return self.run1(ctx, W, 0, None, once=True)
@@ -501,8 +510,10 @@ class LMMethod(_JacobianMethod):
         viewer and a single :func:`~ikcore.solvers.solve` take.
         """
         ev = ctx.ev
-        if ev.code is None or ev.fd or ctx.problem.rest_weight > 0 or W["rows"] is not None:
+        if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
             return None
+        # a batch's straggler carries its own target (see ikcore.solvers._soa)
+        tgt = None if W["rows"] is None else ev._target(W["rows"], 1)[0]
         p = ctx.params
         sw = float(ev.sqrt_w[0])
         w2 = sw * sw
@@ -586,7 +597,7 @@ class LMMethod(_JacobianMethod):
                 qnl = qcl
             if not all(map(math.isfinite, dl)):
                 qnl = list(ql)  # a degenerate Jacobian produced NaN: take no step
-            en, Jn, rpn, ron = ev.eval_flat(qnl)
+            en, Jn, rpn, ron = ev.eval_flat(qnl, target=tgt)
             En = 0.5 * w2 * (rpn * rpn + ron * ron)
             it += 1
             if math.isfinite(En) and En <= E:

@@ -166,9 +166,6 @@ def test_fit_to_limits_shifts_by_two_pi() -> None:
 
 
 def test_multistart_can_use_the_solver_package_batch() -> None:
-    solvers = pytest.importorskip("ikcore.solvers")
-    if not hasattr(solvers, "solve_batch"):
-        pytest.skip("ikcore.solvers.solve_batch not available")
     m = presets.two_link_arm(1.0, 0.6)
     pr = Problem(m, (position_goal("tip", [0.8, 0.0, 0.9]),))
     ours = an.find_solutions(pr, np.zeros(2), 16, method="multistart")

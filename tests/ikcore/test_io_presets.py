@@ -96,9 +96,8 @@ def test_preset_default_target_is_solvable(name: str) -> None:
 
 @pytest.mark.parametrize("name", EXPECTED)
 def test_preset_solves_with_its_own_solver(name: str) -> None:
-    solvers = pytest.importorskip("ikcore.solvers")
-    if not hasattr(solvers, "SOLVERS"):
-        pytest.skip("ikcore.solvers has no registry yet")
+    from ikcore import solvers
+
     scene = load_scene(PRESETS[name])
     info = solvers.SOLVERS[scene.solver]
     problem = scene.problem()
@@ -182,7 +181,6 @@ def test_check_reports_every_problem_and_exits_1(tmp_path: Path) -> None:
 
 
 def test_check_flags_a_solver_that_cannot_take_the_goals(tmp_path: Path) -> None:
-    pytest.importorskip("ikcore.solvers")
     f = tmp_path / "s.json"
     f.write_text(
         json.dumps(

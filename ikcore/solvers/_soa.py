@@ -1,0 +1,360 @@
+"""Levenberg–Marquardt over a large batch in struct-of-arrays layout — the fast batched path.
+
+:func:`~ikcore.solvers.iterative.iterate` keeps a batch as arrays of small matrices (``J`` of
+shape (B, m, n)); numpy then spends ~0.1 µs per tiny matrix product and more on the bookkeeping of
+every problem's work dict. Here a batch is a set of *rows over the batch*: ``Q`` is (n, b), the
+error ``e`` (m, b), the Jacobian ``J`` (m, n, b), so every operation is one element-wise numpy call
+over b problems (~0.7 ns per element on this machine), the kinematics comes from the generated
+chain code (:mod:`._codegen`) and the normal equations are assembled and Cholesky-solved entry by
+entry.
+
+The iteration is the same as :class:`~ikcore.solvers.jacobian.LMMethod`'s (the tests check the
+results agree): the clamped error ``ẽ``; ``λ = μ(w·½|ẽ|² + λ_min)`` (Sugihara) or ``μ w ½|ẽ|²``
+(Chan); the step ``d = Jᵀ(JJᵀ + λI)⁻¹ẽ`` (or ``(JᵀJ + λI)⁻¹Jᵀẽ`` when m > n) clamped to
+``max_step``; joints that would cross a limit are fixed on it and the rest re-solved (the
+active set, ``limit_passes`` times); the step is accepted when E = ½|√w e|² does not grow
+(μ ÷ μ_down, else μ × μ_up). A problem leaves the batch when it converges, stalls
+(``stall_patience`` iterations without progress), runs out of iterations or its error stops being
+finite; the caller (:func:`~ikcore.solvers.iterative._run`) then gives each the same verdict as
+for any other path (converged, unreachable, stalled, ...).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..problem import GoalKind
+from ..spatial import log_so3
+
+Array = NDArray[np.float64]
+
+__all__ = ["lm_batch"]
+
+#: Below this many unfinished problems, each continues in the one-problem loop.
+_HANDOVER = 32
+
+
+def _chol_solve(A: list[list[Array]], r: Array) -> Array:
+    """Solve ``A x = r`` for symmetric positive definite A given as rows of (b,) arrays
+    (only ``A[i][j]``, j ≤ i, is read); r (k, b) → x (k, b). Cholesky, entry by entry."""
+    k = r.shape[0]
+    L: list[list[Any]] = [[None] * k for _ in range(k)]
+    inv = [None] * k
+    for j in range(k):
+        s = A[j][j]
+        for t in range(j):
+            s = s - L[j][t] * L[j][t]
+        ljj = np.sqrt(np.maximum(s, 1e-300))
+        inv[j] = 1.0 / ljj  # type: ignore[call-overload]
+        for i in range(j + 1, k):
+            s = A[i][j]
+            for t in range(j):
+                s = s - L[i][t] * L[j][t]
+            L[i][j] = s * inv[j]
+    y: list[Any] = [None] * k
+    for i in range(k):
+        s = r[i]
+        for t in range(i):
+            s = s - L[i][t] * y[t]
+        y[i] = s * inv[i]
+    x: list[Any] = [None] * k
+    for i in range(k - 1, -1, -1):
+        s = y[i]
+        for t in range(i + 1, k):
+            s = s - L[t][i] * x[t]
+        x[i] = s * inv[i]
+    return np.array(x)
+
+
+def _damped(J: Array, r: Array, lam: Array) -> Array:
+    """``(JᵀJ + λI)⁻¹ Jᵀ r`` for J (m, n, b), r (m, b), λ (b,) → (n, b), in the smaller form."""
+    m, n, _ = J.shape
+    if m <= n:
+        A = [
+            [np.einsum("nb,nb->b", J[i], J[j]) + (lam if i == j else 0.0) for j in range(i + 1)]
+            for i in range(m)
+        ]
+        y = _chol_solve(A, r)
+        return np.einsum("mnb,mb->nb", J, y)
+    A = [
+        [np.einsum("mb,mb->b", J[:, i], J[:, j]) + (lam if i == j else 0.0) for j in range(i + 1)]
+        for i in range(n)
+    ]
+    return _chol_solve(A, np.einsum("mnb,mb->nb", J, r))
+
+
+def _clamp(d: Array, max_step: float) -> Array:
+    if max_step <= 0:
+        return d
+    a = np.abs(d).max(axis=0)
+    return d * np.minimum(1.0, max_step / np.maximum(a, 1e-300))
+
+
+def _log_soa(M: list[list[Array]]) -> Array:
+    """Rotation vectors (3, b) of rotations given as rows of (b,) arrays (the formulas of
+    :func:`ikcore.solvers.evaluate.fast_log_so3`; within 1e-3 rad of π: :func:`log_so3`)."""
+    tr = M[0][0] + M[1][1] + M[2][2]
+    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
+    th = np.arccos(c)
+    s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
+    scale = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * s))
+    out = np.array([(M[2][1] - M[1][2]) * scale, (M[0][2] - M[2][0]) * scale, (M[1][0] - M[0][1]) * scale])
+    near = th > math.pi - 1e-3
+    if near.any():
+        idx = np.flatnonzero(near)
+        Rn = np.array([[M[i][j][idx] for j in range(3)] for i in range(3)]).transpose(2, 0, 1)
+        out[:, idx] = log_so3(Rn).T
+    return out
+
+
+class _Kin:
+    """Error and Jacobian of a batch through the generated code, in struct-of-arrays layout."""
+
+    def __init__(self, ev: Any, tgt: Array) -> None:
+        self.code = ev.code
+        self.kind = ev.kind
+        self.n = ev.nq
+        self.rows = {GoalKind.POSITION: slice(0, 3), GoalKind.ORIENTATION: slice(3, 6)}.get(
+            self.kind, slice(0, 6)
+        )
+        b = tgt.shape[0]
+        if self.kind is GoalKind.POSITION:
+            self.tp = np.ascontiguousarray(np.broadcast_to(tgt, (b, 3)).T)
+            self.Rt = None
+        else:
+            R = tgt if self.kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
+            self.Rt = np.ascontiguousarray(R.transpose(1, 2, 0))  # (3, 3, b)
+            self.tp = None if self.kind is GoalKind.ORIENTATION else np.ascontiguousarray(tgt[:, :3, 3].T)
+
+    def take(self, keep: NDArray[np.int64]) -> None:
+        if self.tp is not None:
+            self.tp = self.tp[:, keep]
+        if self.Rt is not None:
+            self.Rt = self.Rt[:, :, keep]
+
+    def __call__(self, Q: Array) -> tuple[Array, Array, Array, Array]:
+        """``(e (m, b), J (m, n, b), position residual (b,), orientation residual (b,))``."""
+        b = Q.shape[1]
+        n = self.n
+        v = self.code.pose_jac(Q, np.cos, np.sin)
+        J6 = np.empty((6, n, b))
+        Jf = J6.reshape(6 * n, b)
+        for i, x in enumerate(v[12:]):
+            Jf[i] = x
+        J = J6[self.rows]
+        parts = []
+        zero = np.zeros(b)
+        rp = ro = zero
+        if self.tp is not None:
+            dp = np.array([self.tp[0] - v[9], self.tp[1] - v[10], self.tp[2] - v[11]])
+            parts.append(dp)
+            rp = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
+        if self.Rt is not None:
+            Rt = self.Rt
+            R = (v[0:3], v[3:6], v[6:9])
+            # M = Rt · Rᵀ, row i column j = Σ_k Rt[i, k] R[j, k]
+            M = [
+                [Rt[i, 0] * R[j][0] + Rt[i, 1] * R[j][1] + Rt[i, 2] * R[j][2] for j in range(3)]
+                for i in range(3)
+            ]
+            w = _log_soa(M)
+            parts.append(w)
+            ro = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        e = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)
+        return e, J, rp, ro
+
+
+def lm_batch(
+    ctx: Any,
+    Q0: Array,
+    rows: NDArray[np.int64] | None,
+    max_iterations: int,
+    deadline: float | None,
+    single: Callable[[dict[str, Any]], dict[str, Any] | None] | None = None,
+) -> dict[str, Any] | None:
+    """Run LM on every problem of the batch until each converges or needs a verdict; returns the
+    work dict of :func:`~ikcore.solvers.iterative._init` (AoS layout, all B problems), or None
+    when this path does not apply (no generated code, finite differences, a rest prior, ...).
+
+    An iteration here costs ~600 numpy calls whatever the batch size, so once fewer than
+    ``_HANDOVER`` problems are left, each straggler continues on its own through ``single``
+    (the one-problem loop :meth:`~ikcore.solvers.jacobian.LMMethod.run1`, given its work dict)."""
+    ev = ctx.ev
+    if ev.code is None or ev.fd or ctx.problem.rest_weight > 0 or ev.single is None:
+        return None
+    p = ctx.params
+    B, n = Q0.shape
+    sw = float(ev.sqrt_w[0])
+    w2 = sw * sw
+    tolp, tolo = ctx.tol2
+    lo = ctx.lo[:, None]
+    hi = ctx.hi[:, None]
+    free = ctx.free[:, None].astype(float)
+    free_all = bool(ctx.free.all())
+    limited = ctx.limited
+    dmax, amax = p.max_target_distance, p.max_target_angle
+    sugihara = p.variant == "sugihara"
+    gain, lam_min = p.error_weight, p.damping_min
+    ms, passes = p.max_step, p.limit_passes
+    stall_tol, patience = p.stall_tol, p.stall_patience
+    abs_prog = ctx.abs_progress
+    kind = ev.kind
+    n_lin = 3 if kind in (GoalKind.POSITION, GoalKind.POSE) else 0
+
+    tgt = ev._target(rows, B)
+    kin = _Kin(ev, np.broadcast_to(tgt, (B, *tgt.shape[1:])))
+    Q = np.ascontiguousarray((np.minimum(np.maximum(Q0, ctx.lo), ctx.hi) if limited else Q0).T)
+    e, J, rp, ro = kin(Q)
+    E = 0.5 * w2 * (rp * rp + ro * ro)
+    m = e.shape[0]
+    mu = np.ones(B)
+    it = np.zeros(B, dtype=np.int64)
+    stall = np.zeros(B, dtype=np.int64)
+    step = np.zeros(B)
+    lamv = np.full(B, np.nan)
+    div = np.zeros(B, dtype=bool)
+    # outputs (SoA), written when a problem leaves the batch
+    oQ, oe, oJ = np.empty((n, B)), np.empty((m, B)), np.empty((m, n, B))
+    orp, oro, oE, omu = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
+    oit, ostall = np.empty(B, dtype=np.int64), np.empty(B, dtype=np.int64)
+    ostep, olam, odiv = np.empty(B), np.empty(B), np.empty(B, dtype=bool)
+    idx = np.arange(B)
+
+    def leave(mask: NDArray[np.bool_]) -> None:
+        k = np.flatnonzero(mask)
+        dst = idx[k]
+        oQ[:, dst], oe[:, dst], oJ[:, :, dst] = Q[:, k], e[:, k], J[:, :, k]
+        orp[dst], oro[dst], oE[dst], omu[dst] = rp[k], ro[k], E[k], mu[k]
+        oit[dst], ostall[dst], ostep[dst], olam[dst], odiv[dst] = it[k], stall[k], step[k], lamv[k], div[k]
+
+    conv = (rp <= tolp) & (ro <= tolo)
+    out = conv | (max_iterations <= 0)
+    while True:
+        if out.any():
+            leave(out)
+            keep = np.flatnonzero(~out)
+            if keep.size == 0:
+                break
+            idx = idx[keep]
+            Q, e, J = Q[:, keep], e[:, keep], J[:, :, keep]
+            rp, ro, E, mu = rp[keep], ro[keep], E[keep], mu[keep]
+            it, stall, step, lamv, div = it[keep], stall[keep], step[keep], lamv[keep], div[keep]
+            kin.take(keep)
+        if deadline is not None and time.perf_counter() > deadline:
+            leave(np.ones(idx.size, dtype=bool))
+            break
+        if single is not None and idx.size < _HANDOVER:
+            for k in range(idx.size):
+                W1 = {
+                    "q": Q[:, k][None].copy(), "e": e[:, k][None].copy(), "J": J[:, :, k][None].copy(),
+                    "E": E[k : k + 1].copy(), "res": np.array([[rp[k], ro[k]]]),
+                    "rows": None if rows is None else rows[idx[k] : idx[k] + 1],
+                    "it": it[k : k + 1].copy(), "stall": stall[k : k + 1].copy(), "step": step[k : k + 1].copy(),
+                    "lam": lamv[k : k + 1].copy(), "kicks": np.zeros(1, dtype=np.int64), "mu": mu[k : k + 1].copy(),
+                    "diverged": div[k : k + 1].copy(),
+                }  # fmt: skip
+                N = single(W1)
+                if N is None:
+                    break
+                i = idx[k]
+                oQ[:, i], oe[:, i], oJ[:, :, i] = N["q"][0], N["e"][0], N["J"][0]
+                orp[i], oro[i] = N["res"][0]
+                oE[i], omu[i], oit[i], ostall[i] = N["E"][0], N["mu"][0], N["it"][0], N["stall"][0]
+                ostep[i], olam[i], odiv[i] = N["step"][0], N["lam"][0], N["diverged"][0]
+            else:
+                break
+            raise AssertionError("run1 declined a problem lm_batch accepted")  # pragma: no cover
+        # -- the step ------------------------------------------------------------------------
+        ew = e if sw == 1.0 else e * sw
+        Jw = J if sw == 1.0 else J * sw
+        fp = np.minimum(1.0, dmax / np.maximum(rp, 1e-300)) if dmax > 0 else None
+        fa = np.minimum(1.0, amax / np.maximum(ro, 1e-300)) if amax > 0 else None
+        if fp is not None or fa is not None:
+            ew = ew.copy()
+            if fp is not None and n_lin:
+                ew[:n_lin] *= fp
+            if fa is not None and m > n_lin:
+                ew[n_lin:] *= fa
+        f2 = (rp * fp) ** 2 if fp is not None else rp * rp
+        g2 = (ro * fa) ** 2 if fa is not None else ro * ro
+        Ec = 0.5 * w2 * (f2 + g2)
+        lam = mu * (gain * Ec + lam_min) if sugihara else mu * gain * Ec + 1e-12
+        lam = np.maximum(lam, 1e-12)
+        Jf = Jw if free_all else Jw * free
+        d = _damped(Jf, ew, lam)
+        if not free_all:
+            d = d * free
+        d = _clamp(d, ms)
+        if limited:
+            qn = Q + d
+            viol = (qn < lo) | (qn > hi)
+            hit = viol.any(axis=0)
+            if passes and hit.any():
+                s = np.flatnonzero(hit)
+                qs, Js, es, vs, ls = Q[:, s], Jw[:, :, s], ew[:, s], viol[:, s], lam[s]
+                ds = d[:, s]
+                fr = np.broadcast_to(free > 0, qs.shape).copy()
+                fixed = np.zeros_like(qs)
+                for k in range(passes):
+                    fixed = np.where(vs, np.minimum(np.maximum(qs + ds, lo), hi) - qs, fixed)
+                    fr &= ~vs
+                    r = es - np.einsum("mnb,nb->mb", Js, fixed)
+                    dd = _damped(Js * fr, r, ls) * fr
+                    ds = _clamp(dd, ms) + fixed
+                    qn_s = qs + ds
+                    vs = fr & ((qn_s < lo) | (qn_s > hi))
+                    if not vs.any() or k == passes - 1:
+                        break
+                d[:, s] = ds
+        bad = ~np.isfinite(d).all(axis=0)
+        if bad.any():  # a degenerate Jacobian produced NaN: take no step there
+            d[:, bad] = 0.0
+        qn = Q + d
+        if limited:
+            qn = np.minimum(np.maximum(qn, lo), hi)
+        en, Jn, rpn, ron = kin(qn)
+        En = 0.5 * w2 * (rpn * rpn + ron * ron)
+        it = it + 1
+        fin = np.isfinite(En)
+        acc = fin & (En <= E)
+        prog = acc & (
+            ((E - En) > stall_tol * E) | ((np.sqrt(2 * E) - np.sqrt(2 * np.where(fin, En, 0.0))) > abs_prog)
+        )
+        dq = qn - Q
+        step = np.where(acc, np.sqrt((dq * dq).sum(axis=0)), 0.0)
+        if acc.all():
+            Q, e, J, E, rp, ro = qn, en, Jn, En, rpn, ron
+        else:
+            Q = np.where(acc, qn, Q)
+            e = np.where(acc, en, e)
+            J = np.where(acc, Jn, J)
+            E, rp, ro = np.where(acc, En, E), np.where(acc, rpn, rp), np.where(acc, ron, ro)
+        mu = np.where(acc, np.maximum(mu / p.mu_down, 1.0), np.minimum(mu * p.mu_up, 1e12))
+        stall = np.where(prog, 0, stall + 1)
+        lamv = lam
+        div = ~fin
+        conv = (rp <= tolp) & (ro <= tolo)
+        out = conv | div | (stall >= patience) | (it >= max_iterations)
+
+    W: dict[str, Any] = {
+        "q": np.ascontiguousarray(oQ.T),
+        "e": np.ascontiguousarray(oe.T),
+        "J": np.ascontiguousarray(oJ.transpose(2, 0, 1)),
+        "E": oE,
+        "res": np.stack([orp, oro], axis=1),
+        "rows": rows,
+        "it": oit,
+        "stall": ostall,
+        "step": ostep,
+        "lam": olam,
+        "kicks": np.zeros(B, dtype=np.int64),
+        "mu": omu,
+        "diverged": odiv,
+    }
+    return W

@@ -1,0 +1,181 @@
+"""The fast paths behind the solvers: generated chain code, the one-problem LM loop (run1) and the
+struct-of-arrays batched LM — each checked against the general code it replaces."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ikcore as ik
+from ikcore import presets
+from ikcore.model import ModelBuilder
+from ikcore.problem import GoalKind, Problem, Status, orientation_goal, pose_goal, position_goal
+from ikcore.solvers import LMParams, solve, solve_batch
+from ikcore.solvers._codegen import chain_code, evaluate_batch, evaluate_floats
+from ikcore.solvers._soa import lm_batch
+from ikcore.solvers.iterative import Context, _init, iterate
+from ikcore.solvers.jacobian import LMMethod
+
+READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+
+
+def _mixed_chain() -> ik.Model:
+    """Revolute joints on tilted axes, a prismatic joint, a fixed joint and a side branch."""
+    b = ModelBuilder("mixed")
+    b.add_body("a", None, "revolute", axis=(0, 0, 1), lower=-2, upper=2)
+    b.add_body(
+        "b",
+        "a",
+        "revolute",
+        axis=(0.3, 1, 0.2),
+        origin=(0.1, 0.0, 0.4),
+        rpy=(0.2, 0.0, 0.4),
+        lower=-2,
+        upper=2,
+    )
+    b.add_body("side", "a", "revolute", axis=(1, 0, 0), origin=(0.0, 0.2, 0.1))
+    b.add_body("c", "b", "prismatic", axis=(1, 0, 0.5), origin=(0.3, 0.05, 0.0), lower=0, upper=0.4)
+    b.add_body("d", "c", "fixed", origin=(0.0, 0.0, 0.2), rpy=(0.0, 0.5, 0.0))
+    b.add_body("e", "d", "revolute", axis=(0, 1, 0), origin=(0.25, 0.0, 0.0), lower=-3, upper=3)
+    b.add_site("tip", "e", position=(0.15, 0.02, -0.03))
+    return b.build()
+
+
+MODELS = {
+    "panda": presets.panda,
+    "ur5": presets.ur5,
+    "two_link": presets.two_link_arm,
+    "ten": lambda: presets.planar_chain(10),
+    "telescoping": presets.telescoping_arm,
+    "mixed": _mixed_chain,
+}
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_generated_code_matches_the_kinematics(name: str) -> None:
+    m = MODELS[name]()
+    code = chain_code(m, 0)
+    assert code is not None and code.operations > 0
+    Q = m.random_q(np.random.default_rng(7), 64)
+    kin = ik.forward_kinematics(m, Q)
+    T = ik.site_transforms(m, kin, [0])[:, 0]
+    J = ik.site_jacobians(m, kin, [0])[:, 0]
+    Tb, Jb = evaluate_batch(code, Q)
+    np.testing.assert_allclose(Tb, T, atol=1e-12)
+    np.testing.assert_allclose(Jb, J, atol=1e-12)
+    for q, t, j in zip(Q[:8], T[:8], J[:8], strict=True):
+        Tf, Jf = evaluate_floats(code, q)
+        np.testing.assert_allclose(Tf, t, atol=1e-12)
+        np.testing.assert_allclose(Jf, j, atol=1e-12)
+
+
+def test_generated_code_folds_constants() -> None:
+    # the Panda's DH twists are 0 / ±90°: far fewer operations than dense 4×4 products
+    code = chain_code(presets.panda(), 0)
+    assert code is not None
+    assert code.operations < 250  # dense: 8 products × ~100 multiply-adds
+    assert "6.123" not in code.source  # cos(π/2) folded to an exact 0
+
+
+def test_no_code_for_ball_joints() -> None:
+    assert chain_code(presets.ball_arm(), 0) is None
+
+
+@pytest.mark.parametrize("kind", [GoalKind.POSITION, GoalKind.ORIENTATION, GoalKind.POSE])
+def test_flat_evaluation_matches_the_batched_error(kind: GoalKind) -> None:
+    m = presets.panda()
+    rng = np.random.default_rng(3)
+    Tt = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(rng, 1)), [0])[0, 0]
+    site = m.site_names[0]
+    goal = {
+        GoalKind.POSITION: position_goal(site, Tt[:3, 3]),
+        GoalKind.ORIENTATION: orientation_goal(site, Tt[:3, :3]),
+        GoalKind.POSE: pose_goal(site, Tt),
+    }[kind]
+    ctx = Context.make(Problem(m, (goal,)), LMParams())
+    ev = ctx.ev
+    for q in m.random_q(rng, 20):
+        e, J, rp, ro = ev.eval_flat(q)
+        e_ref = ev._single_error(ev.kernel.transforms(q[None]), ev._target(None, 1))[0]
+        _, J_ref = ev.kernel.evaluate(q[None])
+        np.testing.assert_allclose(e, e_ref, atol=1e-12)
+        np.testing.assert_allclose(J, ev._single_jac(J_ref)[0], atol=1e-12)
+        res = ev.residuals(e[None])[0]
+        assert math.isclose(rp, res[0], abs_tol=1e-12) and math.isclose(ro, res[1], abs_tol=1e-12)
+
+
+def test_run1_iteration_equals_the_batched_iteration() -> None:
+    """One LM iteration through run1 and through the generic batched propose/accept code."""
+    m = presets.panda()
+    rng = np.random.default_rng(11)
+    T = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(rng, 30)), [0])[:, 0]
+    method = LMMethod()
+    checked = 0
+    for t in T:
+        pr = Problem(m, (pose_goal(m.site_names[0], t),))
+        ctx = Context.make(pr, LMParams())
+        W = _init(ctx, method, READY[None].copy(), None)
+        for _ in range(6):  # a few iterations in, limits get touched (the active set)
+            fast = method.run1(ctx, W, 0, None, once=True)
+            # the generic path: hide run1/iterate1 by calling the batched code on a batch of 2
+            W2 = {k: (None if v is None else np.concatenate([v, v])) for k, v in W.items()}
+            slow = iterate(ctx, method, W2)
+            np.testing.assert_allclose(fast["q"][0], slow["q"][0], atol=1e-12)
+            np.testing.assert_allclose(fast["E"][0], slow["E"][0], rtol=1e-9, atol=1e-15)
+            assert fast["mu"][0] == slow["mu"][0] and fast["stall"][0] == slow["stall"][0]
+            W = fast
+            checked += 1
+    assert checked == 180
+
+
+def test_struct_of_arrays_batch_matches_single_solves() -> None:
+    m = presets.panda()
+    rng = np.random.default_rng(21)
+    B = 96  # ≥ 64: the struct-of-arrays path, with the handover to run1 for the last ones
+    T = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(rng, B)), [0])[:, 0]
+    pr = Problem(m, (pose_goal(m.site_names[0], T[0]),))
+    br = solve_batch(pr, np.tile(READY, (B, 1)), T, LMParams())
+    agree = 0
+    for i in range(B):
+        r = solve(pr.with_goals((pr.goals[0].with_target(T[i]),)), READY, LMParams())
+        agree += bool(np.allclose(br.q[i], r.q, atol=1e-6)) and br.status[i] is r.status
+    assert agree >= 0.95 * B  # rounding differs between layouts; a marginal accept may flip
+    # every "converged" is true when re-checked through the general kinematics
+    Tq = ik.site_transforms(m, ik.forward_kinematics(m, br.q), [0])[:, 0]
+    dp = np.linalg.norm(Tq[:, :3, 3] - T[:, :3, 3], axis=1)
+    ok = br.status == Status.CONVERGED
+    assert ok.sum() >= 0.75 * B
+    assert np.all(dp[ok] <= 1e-4)
+    assert np.all(m.within_limits(br.q))
+
+
+def test_struct_of_arrays_batch_is_honest_about_unreachable_targets() -> None:
+    m = presets.panda()
+    far = np.eye(4)
+    far[:3, 3] = [3.0, 0.0, 0.5]  # outside the reach sphere
+    rng = np.random.default_rng(5)
+    Q = m.random_q(rng, 80)
+    T = ik.site_transforms(m, ik.forward_kinematics(m, Q), [0])[:, 0]
+    T[::4] = far
+    pr = Problem(m, (pose_goal(m.site_names[0], T[0]),))
+    br = solve_batch(pr, np.tile(READY, (80, 1)), T, LMParams())
+    assert not any(s is Status.CONVERGED for s in br.status[::4])
+    assert np.all(np.isfinite(br.q)) and np.all(m.within_limits(br.q))
+
+
+def test_struct_of_arrays_handles_degenerate_input() -> None:
+    m = presets.two_link_arm()
+    rng = np.random.default_rng(1)
+    B = 70
+    T = rng.uniform(-3, 3, (B, 3))
+    T[:5] = 0.0  # the shoulder: a singular Jacobian everywhere the arm folds
+    pr = Problem(m, (position_goal(m.site_names[0], T[0]),))
+    ctx = Context.make(pr, LMParams(), T)
+    W = lm_batch(ctx, np.zeros((B, 2)), np.arange(B), 200, None)
+    assert W is not None
+    for k in ("q", "e", "J", "E", "res"):
+        assert np.all(np.isfinite(W[k])), k
+    br = solve_batch(pr, np.zeros((B, 2)), T, LMParams())
+    assert np.all(np.isfinite(br.q))
