@@ -31,8 +31,9 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   others. The analytic 2-link solver's verdict is exact.) Otherwise the solver stopped while a descent
   direction still existed: STALLED (no progress), MAX_ITERATIONS or TIME_BUDGET.
 * **Restarts** (TRAC-IK style): when ``restarts > 0`` and a solve did not converge, it is re-run
-  from uniformly random in-limit configurations (each attempt with ``attempt_iterations``
-  iterations), until it converges, the restarts are used up or the problem's ``time_budget`` is
+  (each attempt with ``attempt_iterations`` iterations) from uniformly random in-limit
+  configurations — the first restart, when wide-range revolute joints ended on a limit, from that
+  answer with those joints sent the long way round (:func:`_wrapped_seed`) — until it converges, the restarts are used up or the problem's ``time_budget`` is
   spent; the best attempt (lowest E) is kept. In a batch only the stragglers restart, vectorised
   together — and when few are left, several random starts of each run side by side (a batch of
   ~256 costs little more per iteration than a batch of one). With restarts on, a batch's first
@@ -53,6 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..kinematics import reach_sphere
+from ..model import JointKind
 from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
 from .base import BatchResult, SolverParams, SolverState
 from .evaluate import Evaluator
@@ -540,6 +542,30 @@ def _random_q(ctx: Context, rng: np.random.Generator, size: int) -> Array:
     return Q
 
 
+def _wrapped_seed(ctx: Context, Q: Array) -> tuple[Array, NDArray[np.bool_]]:
+    """Restart seeds that send joints stuck on a limit the long way round.
+
+    A revolute joint whose range spans more than π and that ended on a limit (the Panda's
+    flange joint, ±2.9 rad) often stopped there because the orientation error's shortest
+    rotation pointed at the limit, while the same angle lies within reach the other way round:
+    ``q ← clip(q − 2π·sign(q))``. Returns the seeds (k, nq) and which rows changed (k,).
+    """
+    lo, hi = ctx.lo, ctx.hi
+    model = ctx.problem.model
+    cache = model.__dict__.setdefault("_solver_wide_revolute", {})
+    key = (lo.tobytes(), hi.tobytes())
+    wide = cache.get(key)
+    if wide is None:
+        rev = np.zeros(model.nq, dtype=bool)
+        for j in range(model.nb):
+            if int(model.joint_kind[j]) == int(JointKind.REVOLUTE):
+                rev[int(model.q_start[j])] = True
+        wide = cache[key] = rev & ((hi - lo) > math.pi) & ctx.free
+    on = wide & ((Q <= lo + 1e-9) | (Q >= hi - 1e-9))
+    S = np.where(on, np.clip(Q - 2.0 * math.pi * np.sign(Q), lo, hi), Q)
+    return S, on.any(axis=1)
+
+
 def run_single(
     problem: Problem,
     method: Method,
@@ -569,6 +595,10 @@ def run_single(
         while used < restarts and (deadline is None or time.perf_counter() < deadline):
             used += 1
             Q = _random_q(ctx, g, 1)
+            if used == 1:  # first: joints stuck on a limit go the long way round (if any)
+                S, moved = _wrapped_seed(ctx, best.q[:1])
+                if moved[0]:
+                    Q = S
             Q[0, ~ctx.free] = q0[~ctx.free]
             o = _run(ctx, method, Q, None, _attempt_iterations(problem, params, False), deadline, None)
             total_it += int(o.it[0])
@@ -828,6 +858,11 @@ def batch_solve(
             fan = int(min(16, max(1, -(-_RESTART_BATCH // todo.size)), int((restarts - used[todo]).min())))
             src = np.repeat(todo, fan)
             Q = _random_q(ctx, g, src.size)
+            first = used[todo] == 0
+            if first.any():  # a straggler's first restart: stuck joints go the long way round
+                S, moved = _wrapped_seed(ctx, o.q[todo])
+                pick = first & moved
+                Q[np.flatnonzero(pick) * fan] = S[pick]
             Q[:, ~ctx.free] = Q0[src][:, ~ctx.free]
             rr = None if rows is None else rows[src]
             r = _run(ctx, method, Q, rr, _attempt_iterations(problem, params, False), deadline)
