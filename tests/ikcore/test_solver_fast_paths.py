@@ -179,3 +179,40 @@ def test_struct_of_arrays_handles_degenerate_input() -> None:
         assert np.all(np.isfinite(W[k])), k
     br = solve_batch(pr, np.zeros((B, 2)), T, LMParams())
     assert np.all(np.isfinite(br.q))
+
+
+def test_first_restart_sends_joints_stuck_on_a_limit_the_long_way_round() -> None:
+    from ikcore.solvers.iterative import _wrapped_seed
+
+    m = presets.panda()
+    ctx = Context.make(Problem(m, (pose_goal(m.site_names[0], np.eye(4)),)), LMParams())
+    q = READY.copy()
+    q[6] = m.upper[6]  # the flange joint (range 5.8 rad > π) on its upper limit
+    q[3] = m.upper[3]  # the elbow (range 3.0 rad < π) on its limit: left alone
+    S, moved = _wrapped_seed(ctx, q[None])
+    assert moved[0]
+    assert S[0, 6] == m.lower[6] and S[0, 3] == q[3]
+    np.testing.assert_array_equal(S[0, :3], q[:3])
+    _, moved = _wrapped_seed(ctx, READY[None])
+    assert not moved[0]
+    # on the real failure mode: plain LM stalls with the flange joint on a limit; one restart
+    # (the long way round) rescues at least a third of those targets
+    rng = np.random.default_rng(1)
+    T = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(rng, 150)), [0])[:, 0]
+    stuck = rescued = 0
+    for t in T:
+        pr = Problem(m, (pose_goal(m.site_names[0], t),))
+        r = solve(pr, READY, LMParams())
+        if r.status.ok or not r.active_limits[6]:
+            continue
+        stuck += 1
+        r1 = solve(pr, READY, LMParams(restarts=1))
+        rescued += r1.status is Status.CONVERGED
+        assert "restart" in r1.message
+        # the restart started from exactly the wrapped answer, with the restart budget
+        S, moved = _wrapped_seed(ctx, r.q[None])
+        assert moved[0]
+        direct = solve(Problem(m, pr.goals, max_iterations=30), S[0], LMParams())
+        if direct.status is Status.CONVERGED:
+            np.testing.assert_allclose(r1.q, direct.q, atol=1e-9)
+    assert stuck >= 5 and rescued >= stuck / 3
