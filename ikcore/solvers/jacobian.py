@@ -191,6 +191,13 @@ class LMParams(JacobianParams):
     stall_patience: int = param(
         6, min=1, max=1_000_000, integer=True, help="iterations without progress before stopping"
     )
+    attempt_iterations: int = param(
+        20,
+        min=0,
+        max=100_000,
+        integer=True,
+        help="iteration budget of each random restart; 0 = the problem's",
+    )  # LM converges in ~8 iterations when it will: short attempts, more of them
 
 
 # -- shared pieces --------------------------------------------------------------------------------------

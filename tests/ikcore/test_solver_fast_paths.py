@@ -212,7 +212,7 @@ def test_first_restart_sends_joints_stuck_on_a_limit_the_long_way_round() -> Non
         # the restart started from exactly the wrapped answer, with the restart budget
         S, moved = _wrapped_seed(ctx, r.q[None])
         assert moved[0]
-        direct = solve(Problem(m, pr.goals, max_iterations=30), S[0], LMParams())
+        direct = solve(Problem(m, pr.goals, max_iterations=LMParams().attempt_iterations), S[0], LMParams())
         if direct.status is Status.CONVERGED:
             np.testing.assert_allclose(r1.q, direct.q, atol=1e-9)
     assert stuck >= 5 and rescued >= stuck / 3

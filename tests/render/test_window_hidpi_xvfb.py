@@ -1,0 +1,87 @@
+"""The real glfw window on a 200 % screen: the UI scale comes from the content scale and the
+window draws what the headless host draws at UI scale 2 into a framebuffer twice as big.
+
+The screen is a private ``Xvfb`` whose resource database says ``Xft.dpi: 192`` (set by the
+probe subprocess, so this test never touches a real display's settings). Without Xvfb it FAILS
+(never skips) and says how to install it.
+"""
+
+import json
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import moderngl
+import numpy as np
+import pytest
+
+from app.hosts.headless import HeadlessHost
+from app.playground import Playground
+from app.scenes import load_preset
+from tests.render.test_window_xvfb import REPO, _close, _free_display
+
+W, H = 480, 300
+"""the window size asked for, in screen coordinates at scale 1."""
+
+
+@pytest.fixture(scope="module")
+def private_display() -> Iterator[dict[str, str]]:
+    import os
+
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.fail("Xvfb is not installed: install xvfb (`apt-get install -y xvfb`)")
+    n = _free_display()
+    proc = subprocess.Popen(
+        [xvfb, f":{n}", "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    sock = Path(f"/tmp/.X11-unix/X{n}")
+    deadline = time.monotonic() + 15
+    while not sock.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            pytest.fail(f"Xvfb :{n} did not start: {err[-2000:]}")
+        time.sleep(0.05)
+    env = dict(os.environ, DISPLAY=f":{n}")
+    env.pop("WAYLAND_DISPLAY", None)
+    try:
+        yield env
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_window_on_a_200_percent_screen_scales_the_ui(
+    private_display: dict[str, str], gl_ctx: moderngl.Context, tmp_path: Path
+) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "tests.render.hidpi_window_probe", str(W), str(H), str(tmp_path)],
+        cwd=REPO,
+        env=private_display,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert proc.returncode == 0, f"hidpi window probe failed:\n{proc.stdout}\n{proc.stderr}"
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["gl_error"] == "GL_NO_ERROR"
+    assert result["content_scale"] == 2.0
+    assert result["ui_scale"] == 2.0  # automatic: the content scale
+    # X11: window coordinates are pixels; SCALE_TO_MONITOR made the window twice the request
+    assert result["window_size"] == result["framebuffer_size"] == [2 * W, 2 * H]
+
+    app = Playground(load_preset("two_link"))
+    with HeadlessHost(2 * W, 2 * H, ctx=gl_ctx, msaa=2, ui_scale=2.0) as host:
+        host.run(app.build, frames=4)
+        headless = host.read_pixels()
+    _close(np.load(tmp_path / "capture.npy"), headless, "hidpi window capture() vs headless at scale 2")
