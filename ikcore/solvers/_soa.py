@@ -296,22 +296,30 @@ def lm_batch(
             viol = (qn < lo) | (qn > hi)
             hit = viol.any(axis=0)
             if passes and hit.any():
+                # re-solve only the problems that still cross a limit after each pass (one
+                # that crosses none keeps its step: another pass would give the same)
                 s = np.flatnonzero(hit)
-                qs, Js, es, vs, ls = Q[:, s], Jw[:, :, s], ew[:, s], viol[:, s], lam[s]
-                ds = d[:, s]
-                fr = np.broadcast_to(free > 0, qs.shape).copy()
-                fixed = np.zeros_like(qs)
+                fr_all = np.broadcast_to(free > 0, (n, s.size)).copy()
+                fixed_all = np.zeros((n, s.size))
+                act = np.arange(s.size)
+                vs, ds = viol[:, s], d[:, s]
                 for k in range(passes):
-                    fixed = np.where(vs, np.minimum(np.maximum(qs + ds, lo), hi) - qs, fixed)
-                    fr &= ~vs
-                    r = es - np.einsum("mnb,nb->mb", Js, fixed)
-                    dd = _damped(Js * fr, r, ls) * fr
+                    sa = s[act]
+                    qa = Q[:, sa]
+                    Ja = Jw[:, :, sa]
+                    fixed = np.where(vs, np.minimum(np.maximum(qa + ds, lo), hi) - qa, fixed_all[:, act])
+                    fr = fr_all[:, act] & ~vs
+                    r = ew[:, sa] - np.einsum("mnb,nb->mb", Ja, fixed)
+                    dd = _damped(Ja * fr, r, lam[sa]) * fr
                     ds = _clamp(dd, ms) + fixed
-                    qn_s = qs + ds
-                    vs = fr & ((qn_s < lo) | (qn_s > hi))
-                    if not vs.any() or k == passes - 1:
+                    d[:, sa] = ds
+                    fixed_all[:, act], fr_all[:, act] = fixed, fr
+                    qn_a = qa + ds
+                    vs = fr & ((qn_a < lo) | (qn_a > hi))
+                    still = vs.any(axis=0)
+                    if not still.any() or k == passes - 1:
                         break
-                d[:, s] = ds
+                    act, vs, ds = act[still], vs[:, still], ds[:, still]
         bad = ~np.isfinite(d).all(axis=0)
         if bad.any():  # a degenerate Jacobian produced NaN: take no step there
             d[:, bad] = 0.0
