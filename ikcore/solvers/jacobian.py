@@ -646,13 +646,20 @@ class LMMethod(_JacobianMethod):
 def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
     """:func:`_damped` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
     m, n = Jf.shape
-    if m <= n:
-        A = Jf @ Jf.T
-        A.flat[:: m + 1] += lam
-        return Jf.T @ _solve_2d(A, r)
-    A = Jf.T @ Jf
-    A.flat[:: n + 1] += lam
-    return _solve_2d(A, Jf.T @ r)
+    k = min(m, n)
+    eye = _EYES.get(k)
+    if eye is None:
+        eye = _EYES[k] = np.eye(k)
+    if m <= n:  # np.dot and a scaled identity: the cheapest form of these few calls
+        A = np.dot(Jf, Jf.T)
+        A += eye * lam
+        return np.dot(_solve_2d(A, r), Jf)
+    A = np.dot(Jf.T, Jf)
+    A += eye * lam
+    return _solve_2d(A, np.dot(r, Jf))
+
+
+_EYES: dict[int, Array] = {}
 
 
 def _clamp_step_1(d: Array, max_step: float) -> Array:
