@@ -2,13 +2,20 @@
 
 Targets (issue 2, 7-DOF arm, 2 cores): single FK + 6×7 Jacobian ≤ 30 µs median; batched FK of
 B = 10,000 configurations ≥ 1,000,000 configurations/s.
+
+``code_*`` columns: the solvers' generated straight-line chain code (:mod:`ikcore.solvers._codegen`,
+serial chains of up to 24 joints) — pose + Jacobian of one site for one configuration in Python
+floats, and for B = 10,000 configurations in struct-of-arrays numpy.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .. import forward_kinematics, presets, site_jacobian, site_pose_jacobian
+from ..solvers._codegen import chain_code
 from . import time_call
 
 
@@ -38,6 +45,20 @@ def run(quick: bool = False) -> list[dict]:
         t_batch = time_call(
             lambda model=model, Q=Q: forward_kinematics(model, Q), repeat=3 if quick else 10, warmup=1
         )
+        code = chain_code(model, site) if model.nq <= 24 else None
+        code_one = code_batch = float("nan")
+        if code is not None:
+            ql = q.tolist()
+            code_one = float(
+                np.median(time_call(lambda c=code, ql=ql: c.pose_jac(ql, math.cos, math.sin), repeat=2000))
+                * 1e6
+            )
+            QT = np.ascontiguousarray(Q.T)
+            code_batch = float(
+                np.median(
+                    time_call(lambda c=code, QT=QT: c.pose_jac(QT, np.cos, np.sin), repeat=10, warmup=1)
+                )
+            )
         rows.append(
             {
                 "model": model.name,
@@ -49,6 +70,8 @@ def run(quick: bool = False) -> list[dict]:
                 "batch_B": B,
                 "batch_fk_ms": float(np.median(t_batch) * 1e3),
                 "batch_configs_per_s": float(B / np.median(t_batch)),
+                "code_pose_jac_us": code_one,
+                "code_batch_pose_jac_per_s": float(B / code_batch) if code is not None else float("nan"),
             }
         )
     return rows
