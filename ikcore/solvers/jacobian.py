@@ -650,6 +650,7 @@ def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
     eye = _EYES.get(k)
     if eye is None:
         eye = _EYES[k] = np.eye(k)
+        eye.flags.writeable = False
     if m <= n:  # np.dot and a scaled identity: the cheapest form of these few calls
         A = np.dot(Jf, Jf.T)
         A += eye * lam

@@ -473,12 +473,11 @@ class _Context:
         return len(self.bounds)
 
 
-_CACHE: dict[tuple, _Context] = {}
-
-
 def _context(problem: Problem, mode: str) -> _Context:
+    # cached on the (immutable) model, so the cache dies with it (a module-level table would
+    # keep the models of earlier scenes alive)
+    cache: dict[tuple, _Context] = problem.model.__dict__.setdefault("_prioritized_contexts", {})
     key = (
-        id(problem.model),
         mode,
         problem.tol_position,
         problem.tol_orientation,
@@ -488,8 +487,8 @@ def _context(problem: Problem, mode: str) -> _Context:
             for g in problem.goals
         ),
     )
-    hit = _CACHE.get(key)
-    if hit is not None and hit.model is problem.model:
+    hit = cache.get(key)
+    if hit is not None:
         return hit
     model = problem.model
     stack = GoalStack(model, problem.goals)
@@ -543,9 +542,9 @@ def _context(problem: Problem, mode: str) -> _Context:
         free=free,
         hard=np.array([g.hard for g in problem.goals]),
     )
-    if len(_CACHE) > 64:
-        _CACHE.clear()
-    _CACHE[key] = ctx
+    if len(cache) > 64:
+        cache.clear()
+    cache[key] = ctx
     return ctx
 
 
