@@ -49,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         help="load your own solver from a Python file (may be repeated)",
     )
+    ap.add_argument(
+        "--ui-scale",
+        metavar="S",
+        default="auto",
+        help="UI size factor for HiDPI screens; auto = the screen's content scale (also `ikplay render`)",
+    )
     ap.add_argument("scene", nargs="?", help="scene file or preset name to open in the window")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
     for name, (_, help_text) in COMMANDS.items():

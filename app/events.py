@@ -7,7 +7,11 @@ Conventions
 -----------
 * Positions are in **framebuffer pixels**, origin at the **top-left** corner, x to the right,
   y downwards (the same convention Dear ImGui uses). A host on a HiDPI screen converts window
-  coordinates to framebuffer pixels before emitting events.
+  coordinates to framebuffer pixels before emitting events (the glfw host:
+  :func:`app.hosts.window.window_to_framebuffer`; on a Retina display a cursor at window
+  (100, 50) is the event ``MouseMove(200, 100)``). How big the UI is drawn is not part of the
+  events: it is the frame runner's UI scale (see "Units and HiDPI" in :mod:`app.frame_runner`),
+  so a recorded session replays in the same pixels at the same framebuffer size and UI scale.
 * Mouse buttons: ``0`` = left, ``1`` = right, ``2`` = middle (ImGui's numbering).
 * Wheel: ``dy > 0`` is scrolling up / away from the user, ``dx > 0`` is scrolling right, in
   "notches" (one wheel click is 1.0; touch pads send fractions).

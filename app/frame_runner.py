@@ -27,13 +27,32 @@ frames; ImGui's own trickling is turned off, so every event a frame reports in
 ``FrameInput.events`` was applied to ImGui in that frame. ``trickle=False`` applies all events
 of a call at once. :attr:`FrameRunner.pending_events` tells how many are still queued.
 
-Units: ImGui's display size is the framebuffer size in pixels (``display_framebuffer_scale`` is
-1), so on a HiDPI screen the UI is drawn at framebuffer resolution; scale fonts/style if needed.
+Units and HiDPI
+---------------
+One unit everywhere: **framebuffer pixels**. Input events (see :mod:`app.events`), ImGui's
+display size (= the framebuffer size; ``display_framebuffer_scale`` stays 1), every ImGui
+coordinate (window rectangles, item rectangles, hit boxes), :class:`FrameInput` and the scene's
+``view_rect`` are in framebuffer pixels, top-left origin. A host on a screen whose window
+coordinates are not pixels (macOS Retina, Wayland with scaling: framebuffer 2x the window) converts
+its cursor positions before making events (:func:`app.hosts.window.window_to_framebuffer`).
+
+How big the UI is drawn is a separate knob, the **UI scale** (``ui_scale``, 1 = the sizes the UI
+is written in; the window host uses the monitor's content scale). :meth:`FrameRunner.set_ui_scale`
+rebuilds the style from scratch at that scale: ``style.scale_all_sizes(scale)`` (paddings,
+spacings, roundings, scrollbar and grab sizes), ``style.font_scale_dpi = scale`` (ImGui 1.92 bakes
+glyphs at the final pixel size, so text at 2x is rasterised at 32 px, not magnified), the ImPlot
+paddings and default sizes and the ImGuizmo handle sizes; the scene's line widths
+(:attr:`~app.render.scene.SceneDrawList.line_width`, written at 1x) are multiplied by it when the
+frame is drawn. App code that lays out panels in pixels multiplies its own constants by
+:attr:`FrameInput.ui_scale` (or :func:`app.ui.scale.ui_scale` inside a panel). So a frame at UI
+scale 2 into a 2x framebuffer lays out the same UI as scale 1 at 1x, every rectangle doubled.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import math
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -41,6 +60,7 @@ from pathlib import Path
 
 import imgui_bundle
 import moderngl
+import numpy as np
 from imgui_bundle import imgui, implot
 from imgui_bundle.imguizmo import im_guizmo
 
@@ -81,6 +101,8 @@ class FrameInput:
             ``None`` before the first :class:`~app.events.MouseMove`.
         ui_wants_mouse: ``io.want_capture_mouse`` for this frame.
         ui_wants_keyboard: ``io.want_capture_keyboard`` for this frame.
+        ui_scale: the UI scale of this frame (see "Units and HiDPI" in the module docstring):
+            multiply pixel sizes written at 1x (panel widths, pick radii) by it.
     """
 
     width: int
@@ -92,6 +114,7 @@ class FrameInput:
     mouse_pos: tuple[float, float] | None
     ui_wants_mouse: bool
     ui_wants_keyboard: bool
+    ui_scale: float = 1.0
 
     @property
     def aspect(self) -> float:
@@ -144,6 +167,57 @@ def _split_batch(events: deque[Event]) -> list[Event]:
     return batch
 
 
+IMPLOT_SIZES = (
+    "annotation_padding",
+    "digital_padding",
+    "digital_spacing",
+    "label_padding",
+    "legend_inner_padding",
+    "legend_padding",
+    "legend_spacing",
+    "major_tick_len",
+    "minor_tick_len",
+    "mouse_pos_padding",
+    "plot_default_size",
+    "plot_min_size",
+    "plot_padding",
+)
+"""ImPlot style sizes scaled with the UI (line thicknesses stay 1 px, like ImGui's borders)."""
+_GIZMO_1X = {
+    a: float(getattr(im_guizmo.get_style(), a))
+    for a in (
+        "center_circle_size",
+        "hatched_axis_line_thickness",
+        "rotation_line_thickness",
+        "rotation_outer_line_thickness",
+        "scale_line_circle_size",
+        "scale_line_thickness",
+        "translation_line_arrow_size",
+        "translation_line_thickness",
+    )
+}
+"""ImGuizmo's (process-global) handle sizes at 1x; each frame sets them for its runner's scale."""
+
+
+def _check_scale(scale: float) -> float:
+    s = float(scale)
+    if not (math.isfinite(s) and 0.25 <= s <= 8.0):
+        raise ValueError(f"UI scale must be between 0.25 and 8, got {scale!r}")
+    return s
+
+
+def _copy_size(v: object) -> float | tuple[float, float]:
+    return (float(v.x), float(v.y)) if isinstance(v, imgui.ImVec2) else float(v)  # type: ignore[arg-type]
+
+
+def _scaled_size(v: float | tuple[float, float], scale: float) -> float | imgui.ImVec2:
+    if scale == 1.0:
+        return imgui.ImVec2(*v) if isinstance(v, tuple) else v
+    if isinstance(v, tuple):
+        return imgui.ImVec2(math.trunc(v[0] * scale), math.trunc(v[1] * scale))
+    return math.trunc(v * scale)
+
+
 class FrameRunner:
     """Owns the per-window rendering state and draws frames.
 
@@ -156,9 +230,11 @@ class FrameRunner:
         msaa: scene MSAA samples, one of 0, 2, 4.
         fxaa: FXAA post pass on the scene (costly on llvmpipe; see ``app/render/bench.py``).
         font_path: TTF for the UI; ``None`` = Roboto from imgui-bundle, ``""`` = ImGui default.
-        font_size: UI font size in pixels.
+        font_size: UI font size in pixels at UI scale 1.
         trickle: pace conflicting input events over frames (see the module docstring).
         ini_path: where ImGui saves window layout; ``None`` disables ``imgui.ini``.
+        ui_scale: how big the UI is drawn (see "Units and HiDPI"); :meth:`set_ui_scale`
+            changes it later (e.g. the window moved to a monitor of another content scale).
     """
 
     def __init__(
@@ -171,8 +247,11 @@ class FrameRunner:
         font_size: float = 16.0,
         trickle: bool = True,
         ini_path: str | Path | None = None,
+        ui_scale: float = 1.0,
     ) -> None:
         self.ctx = ctx
+        self.font_size = float(font_size)
+        self._ui_scale = _check_scale(ui_scale)
         self.trickle = trickle
         self._pending: deque[Event] = deque()
         self._held_keys: set[str] = set()
@@ -189,8 +268,9 @@ class FrameRunner:
             io.set_ini_filename(str(ini_path) if ini_path is not None else None)
             io.config_input_trickle_event_queue = False
             io.display_size = imgui.ImVec2(1280, 720)
-            imgui.style_colors_dark()
-            self._setup_style(font_path, font_size)
+            self._load_fonts(font_path, font_size)
+            self._plot_sizes_1x = {a: _copy_size(getattr(implot.get_style(), a)) for a in IMPLOT_SIZES}
+            self._apply_scale()
             self.imgui_renderer = ImGuiRenderer(ctx)
             self.scene_renderer = SceneRenderer(ctx)
         finally:
@@ -199,22 +279,32 @@ class FrameRunner:
 
     # ------------------------------------------------------------------------ setup
     @staticmethod
-    def _setup_style(font_path: str | Path | None, font_size: float) -> None:
+    def _load_fonts(font_path: str | Path | None, font_size: float) -> None:
         io = imgui.get_io()
         path = DEFAULT_FONT if font_path is None else Path(font_path) if font_path else None
-        if path is not None:
-            if not path.is_file():
-                if font_path is not None:
-                    raise FileNotFoundError(f"UI font not found: {path}")
-            else:
-                io.fonts.add_font_from_file_ttf(str(path), font_size)
-                if MATH_FONT.is_file():
-                    # fallback glyphs for the maths in solver descriptions (λ, σ, ᵀ, ⁻¹, ≤, ...)
-                    cfg = imgui.ImFontConfig()
-                    cfg.merge_mode = True
-                    io.fonts.add_font_from_file_ttf(str(MATH_FONT), font_size, cfg)
+        if path is None:
+            return
+        if not path.is_file():
+            if font_path is not None:
+                raise FileNotFoundError(f"UI font not found: {path}")
+            return
+        # ImGui 1.92 fonts are dynamic: glyphs are baked at the size they are drawn at
+        # (font_size_base x font_scale_dpi), so one load serves every UI scale, crisp
+        io.fonts.add_font_from_file_ttf(str(path), font_size)
+        if MATH_FONT.is_file():
+            # fallback glyphs for the maths in solver descriptions (λ, σ, ᵀ, ⁻¹, ≤, ...)
+            cfg = imgui.ImFontConfig()
+            cfg.merge_mode = True
+            io.fonts.add_font_from_file_ttf(str(MATH_FONT), font_size, cfg)
+
+    def _apply_scale(self) -> None:
+        """Rebuild the ImGui style (and ImPlot sizes) at the UI scale, from the 1x values, so
+        changing the scale back and forth never accumulates rounding. Context must be current."""
+        scale = self._ui_scale
+        imgui.get_current_context().style = imgui.Style()  # ImGui's defaults (1x)
+        imgui.style_colors_dark()
         style = imgui.get_style()
-        style.font_size_base = font_size
+        style.font_size_base = self.font_size
         style.window_rounding = 6.0
         style.frame_rounding = 4.0
         style.grab_rounding = 4.0
@@ -226,6 +316,27 @@ class FrameRunner:
             (imgui.Col_.frame_bg_active, (0.31, 0.34, 0.39, 1.0)),
         ):
             style.set_color_(col, imgui.ImVec4(*rgba))
+        if scale != 1.0:
+            style.scale_all_sizes(scale)
+        style.font_scale_dpi = scale
+        plot_style = implot.get_style()
+        for attr, v in self._plot_sizes_1x.items():
+            setattr(plot_style, attr, _scaled_size(v, scale))
+
+    @property
+    def ui_scale(self) -> float:
+        """The UI scale (see "Units and HiDPI" in the module docstring)."""
+        return self._ui_scale
+
+    def set_ui_scale(self, scale: float) -> None:
+        """Draw the UI at another scale from the next frame on (fonts, style, plot and gizmo
+        sizes, scene line widths). Call between frames. ValueError unless 0.25 <= scale <= 8."""
+        scale = _check_scale(scale)
+        if scale == self._ui_scale:
+            return
+        self._ui_scale = scale
+        with self.current():
+            self._apply_scale()
 
     @contextlib.contextmanager
     def current(self) -> Iterator[None]:
@@ -314,8 +425,11 @@ class FrameRunner:
         with self.current():
             io = imgui.get_io()
             io.display_size = imgui.ImVec2(float(w), float(h))
-            io.display_framebuffer_scale = imgui.ImVec2(1.0, 1.0)
+            io.display_framebuffer_scale = imgui.ImVec2(1.0, 1.0)  # one unit: framebuffer pixels
             io.delta_time = max(float(dt), 1e-6)
+            gizmo_style = im_guizmo.get_style()
+            for attr, v in _GIZMO_1X.items():
+                setattr(gizmo_style, attr, v * self._ui_scale)
             for e in batch:
                 self._apply(io, e)
             imgui.new_frame()
@@ -332,6 +446,7 @@ class FrameRunner:
                     mouse_pos=self._mouse_pos,
                     ui_wants_mouse=want_m,
                     ui_wants_keyboard=want_k,
+                    ui_scale=self._ui_scale,
                 )
                 out = build(fi)
                 if not isinstance(out, FrameOutput):
@@ -344,7 +459,12 @@ class FrameRunner:
                 raise
             imgui.render()
             self.target.ensure((w, h))
-            self.scene_renderer.render(out.scene, out.camera, self.target)
+            scene = out.scene
+            if self._ui_scale != 1.0 and len(scene.line_width):  # widths are written at 1x
+                scene = dataclasses.replace(
+                    scene, line_width=np.asarray(scene.line_width, dtype=np.float32) * self._ui_scale
+                )
+            self.scene_renderer.render(scene, out.camera, self.target)
             self.target.present(fb)
             self.imgui_renderer.render(imgui.get_draw_data(), fb)
         self.frame_index += 1

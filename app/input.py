@@ -18,7 +18,7 @@ from app import actions as A
 from app.events import Event, Key, MouseButton, MouseMove, MouseWheel
 from app.state import AppState
 
-#: pixels within which a press grabs a target
+#: pixels within which a press grabs a target (at UI scale 1; times the UI scale on HiDPI)
 PICK_RADIUS_PX = 16.0
 
 #: key -> (description, action factory); ctrl-combinations are handled separately.
@@ -60,7 +60,7 @@ class PointerState:
     """the ghost poses drawn last frame (clicking one makes it the current pose)."""
 
 
-def _pick(state: AppState, x: float, y: float, w: int, h: int) -> int | None:
+def _pick(state: AppState, x: float, y: float, w: int, h: int, radius: float = PICK_RADIUS_PX) -> int | None:
     goals = state.draggable_goals()
     if not goals:
         return None
@@ -69,7 +69,7 @@ def _pick(state: AppState, x: float, y: float, w: int, h: int) -> int | None:
     d = np.hypot(px[:, 0] - x, px[:, 1] - y)
     d[depth <= 0] = np.inf
     k = int(np.argmin(d))
-    return goals[k] if d[k] <= PICK_RADIUS_PX else None
+    return goals[k] if d[k] <= radius else None
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -79,12 +79,20 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
     return np.linalg.norm(a + t[:, None] * ab - p, axis=1)
 
 
-def _pick_ghost(state: AppState, ghosts: list[np.ndarray], x: float, y: float, w: int, h: int) -> int | None:
-    """Index of the ghost pose whose links pass within :data:`PICK_RADIUS_PX` of (x, y)."""
+def _pick_ghost(
+    state: AppState,
+    ghosts: list[np.ndarray],
+    x: float,
+    y: float,
+    w: int,
+    h: int,
+    radius: float = PICK_RADIUS_PX,
+) -> int | None:
+    """Index of the ghost pose whose links pass within ``radius`` pixels of (x, y)."""
     from ikcore import forward_kinematics, site_positions
 
     m = state.model
-    best, best_d = None, PICK_RADIUS_PX
+    best, best_d = None, radius
     for k, q in enumerate(ghosts):
         kin = forward_kinematics(m, q)
         pts = kin.T_world_frame[:, :3, 3]
@@ -105,10 +113,14 @@ def _pick_ghost(state: AppState, ghosts: list[np.ndarray], x: float, y: float, w
 
 
 def view_actions(
-    state: AppState, ptr: PointerState, events: tuple[Event, ...], w: int, h: int
+    state: AppState, ptr: PointerState, events: tuple[Event, ...], w: int, h: int, scale: float = 1.0
 ) -> list[A.Action]:
-    """Turn this frame's uncaptured events into actions, updating the pointer state."""
+    """Turn this frame's uncaptured events into actions, updating the pointer state.
+
+    Positions are framebuffer pixels; ``scale`` is the UI scale (HiDPI): the pick radius grows
+    with it and an orbit turns by the same angle per physical mouse movement."""
     out: list[A.Action] = []
+    radius = PICK_RADIUS_PX * scale
     for e in events:
         if isinstance(e, MouseMove):
             dx, dy = e.x - ptr.x, e.y - ptr.y
@@ -117,7 +129,7 @@ def view_actions(
                 o, d = state.camera.screen_ray(e.x, e.y, w, h)
                 out.append(A.DragTo(tuple(o), tuple(d)))
             elif ptr.mode == "orbit":
-                out.append(A.OrbitView(dx, dy))
+                out.append(A.OrbitView(dx / scale, dy / scale))
             elif ptr.mode == "pan":
                 out.append(A.PanView(dx, dy, h))
         elif isinstance(e, MouseButton):
@@ -126,8 +138,12 @@ def view_actions(
                 if ptr.mode is not None:
                     continue
                 if e.button == 0 and not ptr.shift:
-                    goal = _pick(state, ptr.x, ptr.y, w, h)
-                    ghost = None if goal is not None else _pick_ghost(state, ptr.ghosts, ptr.x, ptr.y, w, h)
+                    goal = _pick(state, ptr.x, ptr.y, w, h, radius)
+                    ghost = (
+                        None
+                        if goal is not None
+                        else _pick_ghost(state, ptr.ghosts, ptr.x, ptr.y, w, h, radius)
+                    )
                     if goal is not None:
                         o, d = state.camera.screen_ray(ptr.x, ptr.y, w, h)
                         out.append(A.BeginDrag(goal, tuple(o), tuple(d)))

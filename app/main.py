@@ -24,6 +24,12 @@ def run_window(argv: list[str]) -> int:
         help="scene anti-aliasing samples; auto = 2, or 0 on a software renderer (llvmpipe)",
     )
     ap.add_argument(
+        "--ui-scale",
+        default="auto",
+        metavar="S",
+        help="UI size factor (fonts, panels); auto = the screen's content scale (2 on a 200%% screen)",
+    )
+    ap.add_argument(
         "--record",
         metavar="FILE",
         default=None,
@@ -40,6 +46,7 @@ def run_window(argv: list[str]) -> int:
         return 1
     from app.hosts.errors import HostError
     from app.playground import Playground
+    from app.render_cli import parse_ui_scale
     from app.scenes import open_scene
     from ikcore import IkError
 
@@ -49,6 +56,11 @@ def run_window(argv: list[str]) -> int:
         print(f"ikplay: --size must look like 1280x760, got {args.size!r}", file=sys.stderr)
         return 2
     try:
+        ui_scale = parse_ui_scale(args.ui_scale)
+    except ValueError as exc:
+        print(f"ikplay: --ui-scale: {exc}", file=sys.stderr)
+        return 2
+    try:
         state = open_scene(args.scene)
     except IkError as exc:
         print(f"ikplay: {exc}", file=sys.stderr)
@@ -56,7 +68,7 @@ def run_window(argv: list[str]) -> int:
     try:
         from app.hosts.window import WindowHost
 
-        with WindowHost(w, h, title=f"ikplay — {args.scene}") as host:
+        with WindowHost(w, h, title=f"ikplay — {args.scene}", ui_scale=ui_scale) as host:
             host.runner.set_msaa(choose_msaa(args.msaa, host.ctx.info.get("GL_RENDERER", "")))
             recorder = None
             if args.record:  # issue 8: the header is the fresh state, before the first solve

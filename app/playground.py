@@ -30,7 +30,9 @@ MENU_H = 22.0
 STATUS_H = 26.0
 ANALYSIS_H = 300.0
 ANALYSIS_FRACTION = 0.45
-"""the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame."""
+"""the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame.
+Pixel sizes here (and ``panels.PANEL_W``) are at UI scale 1; the layout multiplies them by
+``FrameInput.ui_scale`` (HiDPI, see :mod:`app.frame_runner`)."""
 SOLUTIONS_EVERY = 3
 """while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
 AUTOSAVE_SECONDS = 3.0
@@ -92,17 +94,19 @@ class Playground:
             state.error = f"internal error, the scene is kept: {type(exc).__name__}: {exc}"
             self.pointer = PointerState()
             state.drag = None
-        return FrameOutput(self._draw_list(self._view_rect(frame.width, frame.height)), state.camera)
+        rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
+        return FrameOutput(self._draw_list(rect), state.camera)
 
-    def _view_rect(self, w: int, h: int) -> tuple[int, int, int, int] | None:
+    def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""
         ui = self.state.ui
         if not ui.panels:
             return None
-        bottom = h - STATUS_H
+        panel_w, menu_h = panels.PANEL_W * scale, MENU_H * scale
+        bottom = h - STATUS_H * scale
         if ui.show_jacobian_panel:
-            bottom -= min(ANALYSIS_H, ANALYSIS_FRACTION * h)
-        return (int(panels.PANEL_W), int(MENU_H), int(w - 2 * panels.PANEL_W), int(bottom - MENU_H))
+            bottom -= min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h)
+        return (int(panel_w), int(menu_h), int(w - 2 * panel_w), int(bottom - menu_h))
 
     def _draw_list(self, view_rect: tuple[int, int, int, int] | None = None) -> SceneDrawList:
         """The 3D view: the arm, ghosts (raced solvers, or every other solution), overlays."""
@@ -127,25 +131,27 @@ class Playground:
     def _frame(self, frame: FrameInput) -> None:
         state = self.state
         w, h = float(frame.width), float(frame.height)
+        s = frame.ui_scale
+        menu_h, status_h, panel_w = MENU_H * s, STATUS_H * s, panels.PANEL_W * s
         acts: list[A.Action] = list(self.pending)
         self.pending.clear()
         if user_solver.loaded_files():  # reload edited solver files (an mtime check per file)
             acts.append(A.PollUserSolvers())
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
-            body_h = h - MENU_H - STATUS_H
-            acts += panels.model_panel(state, 0.0, MENU_H, body_h)
-            acts += panels.solver_panel(state, w - panels.PANEL_W, MENU_H, body_h)
+            body_h = h - menu_h - status_h
+            acts += panels.model_panel(state, 0.0, menu_h, body_h)
+            acts += panels.solver_panel(state, w - panel_w, menu_h, body_h)
             panels.status_bar(state, w, h, self.live)
         if state.ui.panels and state.ui.show_jacobian_panel:
-            ah = min(ANALYSIS_H, ANALYSIS_FRACTION * h)
+            ah = min(ANALYSIS_H * s, ANALYSIS_FRACTION * h)
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,
                 self.cspace,
-                panels.PANEL_W,
-                h - STATUS_H - ah,
-                w - 2 * panels.PANEL_W,
+                panel_w,
+                h - status_h - ah,
+                w - 2 * panel_w,
                 ah,
             )
         acts += panels.help_overlay(state, w, h)
@@ -155,7 +161,7 @@ class Playground:
         view_events = frame.view_events
         if gizmo.gizmo_has_mouse() and self.pointer.mode is None:
             view_events = tuple(e for e in view_events if not isinstance(e, MouseButton))
-        acts += view_actions(state, self.pointer, view_events, frame.width, frame.height)
+        acts += view_actions(state, self.pointer, view_events, frame.width, frame.height, scale=s)
         q_before = state.q.copy()
         model_before = state.model
         update.apply(state, acts)

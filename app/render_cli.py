@@ -1,4 +1,4 @@
-"""``ikplay render SCENE [-o out.png] [--size WxH] [--view NAME] [--panels on|off]``: a headless picture.
+"""``ikplay render SCENE [-o out.png] [--size WxH] [--view NAME] [--panels on|off] [--ui-scale S]``: a headless picture.
 
 Renders through EGL (no display needed) after solving the scene's default goals. Deterministic:
 the same scene and build give the same pixels on the same renderer (no clock is read, timings
@@ -9,6 +9,10 @@ Views (``--view``): ``home`` (the scene's own camera, the default), ``front`` (l
 x right, z up), ``side`` (from +x looking along −x: y right, z up), ``top`` (looking down −z),
 ``iso`` (45° azimuth, 30° elevation) — perspective — and ``2d`` (orthographic front view, the
 x–z plane of planar arms). Every view keeps the scene camera's target and distance.
+
+``--ui-scale`` draws the panels (fonts, paddings, widths) that many times bigger in the same
+``--size`` pixels, as on a HiDPI screen: ``--size 2560x1440 --ui-scale 2`` is the 1280x720
+picture at twice the resolution. ``auto`` is 1 here (there is no screen to ask).
 """
 
 from __future__ import annotations
@@ -36,6 +40,19 @@ def parse_size(text: str) -> tuple[int, int]:
     if not (16 <= w <= 8192 and 16 <= h <= 8192):
         raise ValueError(f"size {w}x{h} out of range (16..8192 per side)")
     return w, h
+
+
+def parse_ui_scale(text: str) -> float | None:
+    """``"auto"`` → None (the screen's content scale), else a number in [0.25, 8]."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        s = float(text)
+    except ValueError:
+        raise ValueError(f"UI scale must be 'auto' or a number such as 1.5, got {text!r}") from None
+    if not (math.isfinite(s) and 0.25 <= s <= 8.0):
+        raise ValueError(f"UI scale {text} out of range (0.25..8)")
+    return s
 
 
 VIEWS: dict[str, str] = {
@@ -79,7 +96,12 @@ def view_camera(cam: OrbitCamera, name: str) -> OrbitCamera:
 
 
 def render_state(
-    state: AppState, size: tuple[int, int] = (1280, 720), *, frames: int = 3, msaa: int = 2
+    state: AppState,
+    size: tuple[int, int] = (1280, 720),
+    *,
+    frames: int = 3,
+    msaa: int = 2,
+    ui_scale: float = 1.0,
 ) -> np.ndarray:
     """Render an app state headless (solving its goals first) and return (H, W, 3) uint8."""
     from app.hosts.headless import HeadlessHost
@@ -88,7 +110,7 @@ def render_state(
 
     seed_everything(0)
     app = Playground(state)
-    with HeadlessHost(*size, msaa=msaa) as host:
+    with HeadlessHost(*size, msaa=msaa, ui_scale=ui_scale) as host:
         host.run(app.build, frames=frames)
         return host.read_pixels(3)
 
@@ -100,6 +122,7 @@ def render_scene(
     panels: bool = True,
     frames: int = 3,
     view: str = "home",
+    ui_scale: float = 1.0,
 ) -> Path:
     """Render ``scene`` (a preset name or scene file) to the PNG ``out`` and return the path."""
     from PIL import Image
@@ -111,7 +134,7 @@ def render_scene(
     state = open_scene(scene)
     state.ui.panels = panels
     state.camera = view_camera(state.camera, view)
-    Image.fromarray(render_state(state, size, frames=frames)).save(out)
+    Image.fromarray(render_state(state, size, frames=frames, ui_scale=ui_scale)).save(out)
     return out
 
 
@@ -123,14 +146,21 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--size", default="1280x720", help="WxH pixels")
     ap.add_argument("--panels", choices=["on", "off"], default="on")
     ap.add_argument("--view", default="home", help="camera: " + ", ".join(VIEWS))
+    ap.add_argument(
+        "--ui-scale",
+        default="auto",
+        metavar="S",
+        help="draw the UI S times bigger (HiDPI); auto = 1 headless",
+    )
     args = ap.parse_args(argv)
     from app.hosts.errors import HostError
     from ikcore import IkError
 
     try:
         size = parse_size(args.size)
+        ui_scale = parse_ui_scale(args.ui_scale) or 1.0
         out = Path(args.output or f"{Path(args.scene).stem}.png")
-        path = render_scene(args.scene, out, size, args.panels == "on", view=args.view)
+        path = render_scene(args.scene, out, size, args.panels == "on", view=args.view, ui_scale=ui_scale)
     except (IkError, HostError, ValueError) as exc:
         print(f"ikplay render: {exc}", file=sys.stderr)
         return 1

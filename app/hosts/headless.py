@@ -42,7 +42,8 @@ class HeadlessHost:
         width, height: framebuffer size in pixels.
         ctx: an existing moderngl context to use (not released by :meth:`close`); by default a
             new EGL context is created and owned.
-        **runner_options: passed to :class:`FrameRunner` (``msaa``, ``fxaa``, ``font_size``...).
+        **runner_options: passed to :class:`FrameRunner` (``msaa``, ``fxaa``, ``font_size``,
+            ``ui_scale``...).
     """
 
     def __init__(

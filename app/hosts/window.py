@@ -3,6 +3,14 @@
 
 * Input: cursor position (converted from window to framebuffer pixels), mouse buttons, scroll,
   keys (modifiers are key events; auto-repeat is left to ImGui), text, framebuffer resize.
+* HiDPI: events are in framebuffer pixels (:func:`window_to_framebuffer`: on macOS Retina or
+  scaled Wayland glfw reports the cursor in window coordinates, half the framebuffer's), and
+  the UI scale is the window's content scale (``glfw.get_window_content_scale``, 2 on a
+  200 % screen) unless a fixed ``ui_scale`` is given; it follows the window to a monitor of
+  another scale (content-scale callback). With the automatic scale the window is also created
+  at the content scale (``SCALE_TO_MONITOR``: a 1280x760 request is 2560x1520 pixels on a 200 %
+  X11 / Windows screen, where window coordinates are pixels). See "Units and HiDPI" in
+  :mod:`app.frame_runner`.
 * Frames render into the window's default framebuffer (``ctx.detect_framebuffer(0)``) and
   are shown with ``swap_buffers`` (vsync by default).
 * :meth:`WindowHost.capture` renders a frame into an offscreen FBO of the window's size and
@@ -15,6 +23,7 @@ with BadAccess here; open the window first, or use separate processes.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 
@@ -32,6 +41,22 @@ NO_DISPLAY_HINT = (
 )
 
 
+def window_to_framebuffer(
+    x: float, y: float, window_size: tuple[int, int], framebuffer_size: tuple[int, int]
+) -> tuple[float, float]:
+    """A cursor position in window coordinates (what glfw reports) → framebuffer pixels.
+
+    The ratio is taken per axis from the current sizes (2 on a Retina display, 1 on X11 and
+    Windows, where window coordinates are pixels); a zero-sized window (minimised) leaves the
+    position as it is."""
+    (ww, wh), (fw, fh) = window_size, framebuffer_size
+    return (x * fw / ww if ww > 0 else x, y * fh / wh if wh > 0 else y)
+
+
+def _valid_scale(s: float) -> bool:
+    return math.isfinite(s) and 0.25 <= s <= 8.0
+
+
 class WindowHost:
     """An interactive window.
 
@@ -40,6 +65,8 @@ class WindowHost:
         title: window title.
         vsync: swap interval 1 (True) or 0.
         visible: show the window (hidden windows still render; useful in tests).
+        ui_scale: fixed UI scale; ``None`` (the default) uses the window's content scale and
+            follows it when the window moves to another monitor.
         **runner_options: passed to :class:`FrameRunner` (``msaa``, ``fxaa``, ``font_size``...).
 
     Raises:
@@ -54,6 +81,7 @@ class WindowHost:
         *,
         vsync: bool = True,
         visible: bool = True,
+        ui_scale: float | None = None,
         **runner_options: object,
     ) -> None:
         import glfw
@@ -72,6 +100,9 @@ class WindowHost:
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
         glfw.window_hint(glfw.SAMPLES, 0)
         glfw.window_hint(glfw.VISIBLE, bool(visible))
+        self.auto_ui_scale = ui_scale is None
+        if self.auto_ui_scale and hasattr(glfw, "SCALE_TO_MONITOR"):
+            glfw.window_hint(glfw.SCALE_TO_MONITOR, True)
         try:
             window = glfw.create_window(int(width), int(height), title, None, None)
         except Exception as exc:
@@ -84,7 +115,8 @@ class WindowHost:
         glfw.make_context_current(window)
         glfw.swap_interval(1 if vsync else 0)
         self.ctx = moderngl.create_context(require=330)
-        self.runner = FrameRunner(self.ctx, **runner_options)  # type: ignore[arg-type]
+        scale = self.content_scale() if ui_scale is None else ui_scale
+        self.runner = FrameRunner(self.ctx, ui_scale=scale, **runner_options)  # type: ignore[arg-type]
         self._fb: moderngl.Framebuffer | None = None
         self._capture_fbo: moderngl.Framebuffer | None = None
         self._capture_rb: moderngl.Renderbuffer | None = None
@@ -97,17 +129,36 @@ class WindowHost:
         glfw.set_key_callback(window, self._on_key)
         glfw.set_char_callback(window, self._on_char)
         glfw.set_framebuffer_size_callback(window, self._on_fb_size)
+        glfw.set_window_content_scale_callback(window, self._on_content_scale)
+
+    # ------------------------------------------------------------------ HiDPI
+    def content_scale(self) -> float:
+        """The window's content scale (monitor DPI / 96 on X11 and Windows; 2 on Retina); 1
+        if glfw reports nothing usable."""
+        try:
+            sx, sy = self._glfw.get_window_content_scale(self.window)
+        except Exception:  # very old glfw
+            return 1.0
+        s = max(float(sx), float(sy))
+        return s if _valid_scale(s) else 1.0
+
+    @property
+    def ui_scale(self) -> float:
+        """The UI scale the frames are drawn at."""
+        return self.runner.ui_scale
+
+    def _on_content_scale(self, _w: object, sx: float, sy: float) -> None:
+        s = max(float(sx), float(sy))
+        if self.auto_ui_scale and _valid_scale(s):
+            self.runner.set_ui_scale(s)  # between frames: callbacks run inside poll_events
 
     # ------------------------------------------------------------------ glfw callbacks
-    def _scale(self) -> tuple[float, float]:
-        g = self._glfw
-        ww, wh = g.get_window_size(self.window)
-        fw, fh = g.get_framebuffer_size(self.window)
-        return (fw / ww if ww else 1.0, fh / wh if wh else 1.0)
-
     def _on_cursor(self, _w: object, x: float, y: float) -> None:
-        sx, sy = self._scale()
-        self._events.append(MouseMove(x * sx, y * sy))
+        g = self._glfw
+        fx, fy = window_to_framebuffer(
+            x, y, g.get_window_size(self.window), g.get_framebuffer_size(self.window)
+        )
+        self._events.append(MouseMove(fx, fy))
 
     def _on_button(self, _w: object, button: int, action: int, _mods: int) -> None:
         if 0 <= button <= 4 and action in (self._glfw.PRESS, self._glfw.RELEASE):

@@ -22,6 +22,7 @@ from imgui_bundle import imgui, implot
 from app import actions as A
 from app.state import AppState
 from app.ui.panels import fixed_window
+from app.ui.scale import px
 from ikcore import IkError
 from ikcore import analysis as an
 from ikcore.problem import Problem
@@ -202,10 +203,10 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
         imgui.text_disabled("needs at least two DOF")
         return out
     names = list(m.dof_names)
-    imgui.set_next_item_width(140)
+    imgui.set_next_item_width(px(140))
     _ch, view.dof_i = imgui.combo("x DOF", view.dof_i, names)
     imgui.same_line()
-    imgui.set_next_item_width(140)
+    imgui.set_next_item_width(px(140))
     _ch2, view.dof_j = imgui.combo("y DOF", view.dof_j, names)
     cmap = _section(state, view)
     if cmap is None:
@@ -213,7 +214,7 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
         return out
     x0, x1, y0, y1 = cmap.extent
     avail = imgui.get_content_region_avail()
-    if implot.begin_plot("##cspace", imgui.ImVec2(avail.x, max(avail.y, 80))):
+    if implot.begin_plot("##cspace", imgui.ImVec2(avail.x, max(avail.y, px(80)))):
         implot.setup_axes(names[cmap.dof_i], names[cmap.dof_j])
         implot.setup_axes_limits(x0, x1, y0, y1, imgui.Cond_.always)
         E = np.ascontiguousarray(np.log10(np.maximum(cmap.error, 1e-6))[::-1], dtype=np.float64)
@@ -251,10 +252,11 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
                 np.ascontiguousarray(Q[:, cmap.dof_j], dtype=np.float64),
             )
         changed, nx, ny, *_ = implot.drag_point(
-            0, float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]), imgui.ImVec4(1, 1, 1, 1), 7
+            0, float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]), imgui.ImVec4(1, 1, 1, 1), px(7)
         )
-        px = implot.plot_to_pixels(float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]))
-        view.hit_boxes["cspace marker"] = (px.x - 3, px.y - 3, px.x + 3, px.y + 3)
+        pt = implot.plot_to_pixels(float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]))
+        r = px(3)
+        view.hit_boxes["cspace marker"] = (pt.x - r, pt.y - r, pt.x + r, pt.y + r)
         if changed:
             q = state.q.copy()
             q[cmap.dof_i], q[cmap.dof_j] = nx, ny

@@ -20,6 +20,7 @@ from app import solving
 from app.input import CTRL_SHORTCUTS, SHORTCUTS
 from app.scenes import preset_menu
 from app.state import AppState
+from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
 from ikcore import JointKind
 from ikcore.problem import Status
@@ -46,6 +47,7 @@ STATUS_COLOURS = {
     Status.TIME_BUDGET: (1.0, 0.75, 0.3, 1.0),
 }
 PANEL_W = 300.0
+"""width of the docked side panels at UI scale 1 (multiply by the UI scale; see app/ui/scale.py)."""
 
 
 # superscripts the UI fonts lack, written the ASCII way (the rest of the maths renders as is)
@@ -164,7 +166,7 @@ def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: b
 def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]:
     """Solver choice, parameters, status and the convergence plot."""
     out: list[A.Action] = []
-    fixed_window("Solver", x, y, PANEL_W, h)
+    fixed_window("Solver", x, y, px(PANEL_W), h)
     names = solving.solver_names()
     infos = [solving.solver_info(n) for n in names]
     labels = [i.name for i in infos]
@@ -244,7 +246,7 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
         if errors is not None and len(errors) > 0:
             err = np.ascontiguousarray(np.maximum(errors, 1e-12), dtype=np.float64)
             its = np.arange(len(err), dtype=np.float64)
-            if implot.begin_plot("convergence", imgui.ImVec2(-1, 170)):
+            if implot.begin_plot("convergence", imgui.ImVec2(-1, px(170))):
                 implot.setup_axes("iteration", "error")
                 implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
                 implot.setup_axis_limits(
@@ -309,7 +311,7 @@ def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
             imgui.open_popup(title)
             setattr(scratch, show, False)
         if imgui.begin_popup_modal(title, None, imgui.WindowFlags_.always_auto_resize)[0]:
-            imgui.set_next_item_width(420)
+            imgui.set_next_item_width(px(420))
             _, text = imgui.input_text("path", getattr(scratch, attr))
             setattr(scratch, attr, text)
             if imgui.button("OK") and text.strip():
@@ -358,7 +360,7 @@ def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
 def model_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]:
     """Preset choice and the joint sliders (forward-kinematics mode)."""
     out: list[A.Action] = []
-    fixed_window("Model", x, y, PANEL_W, h)
+    fixed_window("Model", x, y, px(PANEL_W), h)
     names = [n for n, _ in preset_menu()]
     if state.scene_name not in names:
         names.append(state.scene_name)
@@ -386,7 +388,7 @@ def joints_section(state: AppState) -> list[A.Action]:
     if not imgui.collapsing_header("Joints", flags):
         return out
     _tooltip("drag a joint to move the arm directly (forward kinematics)")
-    imgui.push_item_width(PANEL_W * 0.55)
+    imgui.push_item_width(px(PANEL_W) * 0.55)
     for k, name in enumerate(m.dof_names):
         lo = float(m.lower[k]) if np.isfinite(m.lower[k]) else -math.pi
         hi = float(m.upper[k]) if np.isfinite(m.upper[k]) else math.pi
@@ -477,7 +479,7 @@ def goals_section(state: AppState) -> list[A.Action]:
             if not rep.met and rep.reason:
                 _tooltip(rep.reason)
         if i == state.selected_goal:
-            imgui.push_item_width(PANEL_W * 0.45)
+            imgui.push_item_width(px(PANEL_W) * 0.45)
             ch, w = imgui.slider_float(
                 "weight", float(g.weight), 0.01, 100.0, "%.2f", imgui.SliderFlags_.logarithmic
             )
@@ -514,7 +516,7 @@ def goals_section(state: AppState) -> list[A.Action]:
 
 def status_bar(state: AppState, w: float, h: float, live: bool) -> None:
     """One line at the bottom: scene, solver, status message, and (live hosts only) timings."""
-    bar_h = 26.0
+    bar_h = px(26.0)
     imgui.set_next_window_pos(imgui.ImVec2(0, h - bar_h), imgui.Cond_.always)
     imgui.set_next_window_size(imgui.ImVec2(w, bar_h), imgui.Cond_.always)
     flags = (

@@ -16,6 +16,7 @@ from imgui_bundle import imgui
 from app import actions as A
 from app import user_solver
 from app.state import AppState
+from app.ui.scale import px
 
 if TYPE_CHECKING:
     from app.ui.panels import Scratch
@@ -43,7 +44,7 @@ def user_solver_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             label = f"{f.path.name}: {', '.join(f.keys) or '(no solver)'}"
             if imgui.begin_menu(label):
                 if f.error:
-                    imgui.push_text_wrap_pos(420.0)
+                    imgui.push_text_wrap_pos(px(420.0))
                     imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.35, 1.0), f.error)
                     imgui.pop_text_wrap_pos()
                 else:
@@ -62,7 +63,7 @@ def user_solver_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
         imgui.open_popup(POPUP)
     if imgui.begin_popup_modal(POPUP, None, imgui.WindowFlags_.always_auto_resize)[0]:
         imgui.text("Path of your solver file (.py):")
-        imgui.set_next_item_width(420.0)
+        imgui.set_next_item_width(px(420.0))
         if imgui.is_window_appearing():
             imgui.set_keyboard_focus_here()
         enter = imgui.InputTextFlags_.enter_returns_true

@@ -67,6 +67,22 @@ class ChainCode:
     operations: int
     """arithmetic operations in ``pose_jac`` (for the docs / benchmark)."""
 
+    def __reduce__(self) -> tuple[Any, tuple[int, str, int]]:
+        # compiled functions do not pickle (a model crosses to a user solver's worker process
+        # with its caches): rebuild from the source; the one-entry kinematics cache is dropped
+        return _from_source, (self.nq, self.source, self.operations)
+
+
+def _compile(source: str, name: str) -> dict[str, Any]:
+    namespace: dict[str, Any] = {}
+    exec(compile(source, name, "exec"), namespace)
+    return namespace
+
+
+def _from_source(nq: int, source: str, operations: int) -> ChainCode:
+    ns = _compile(source, "<ikplay chain code (unpickled)>")
+    return ChainCode(nq=nq, pose_jac=ns["pose_jac"], pose=ns["pose"], source=source, operations=operations)
+
 
 def chain_code(model: Model, site: int) -> ChainCode | None:
     """The compiled code for ``site`` of ``model``, or None when its path has ball / free joints.
@@ -243,8 +259,7 @@ def _generate(model: Model, site: int, kernel: ChainKernel) -> ChainCode:
     ]
     src_p = ["def pose(q, cos, sin):", *pre_pose, *pose_lines, f"    return ({', '.join(map(fmt, outs))},)"]
     source = "\n".join(src_pj) + "\n\n\n" + "\n".join(src_p) + "\n"
-    namespace: dict[str, Any] = {}
-    exec(compile(source, f"<ikplay chain code: {model.name or 'model'} site {site}>", "exec"), namespace)
+    namespace = _compile(source, f"<ikplay chain code: {model.name or 'model'} site {site}>")
     return ChainCode(
         nq=model.nq,
         pose_jac=namespace["pose_jac"],

@@ -249,6 +249,28 @@ def test_the_window_host_follows_the_content_scale_unless_it_is_fixed() -> None:
     assert _window_host(_FakeGlfw((1, 1), (1, 1), (float("nan"), 0.0)), auto=True).content_scale() == 1.0
 
 
+def test_scene_line_widths_grow_with_the_ui_scale(host1: HeadlessHost, host2: HeadlessHost) -> None:
+    """A 3-pixel line at 1x is 6 pixels wide at 2x (the 3D view's lines are written at 1x)."""
+    from app.camera import OrbitCamera
+    from app.render.scene import SceneBuilder
+
+    scene = (
+        SceneBuilder()
+        .line((-0.5, 0.0, 0.0), (0.5, 0.0, 0.0), (1.0, 0.0, 0.0), width=3.0)
+        .build(show_grid=False, show_axes=False, background=(0.0, 0.0, 0.0))
+    )
+    cam = OrbitCamera.planar_xz(half_height=1.0)
+
+    def thickness(host: HeadlessHost) -> float:
+        host.frame([], 1 / 60, lambda _f: FrameOutput(scene, cam))
+        col = host.read_pixels().astype(float)[:, host.size[0] // 2]
+        assert col[:, 1:].max() == 0  # only the red line in that column
+        return float(col[:, 0].sum() / 255)  # its coverage: the line's width in pixels
+
+    assert thickness(host1) == pytest.approx(3.0, abs=0.3)
+    assert thickness(host2) == pytest.approx(6.0, abs=0.3)
+
+
 # ------------------------------------------------------------------ command line
 def test_parse_ui_scale() -> None:
     assert parse_ui_scale("auto") is None
@@ -260,6 +282,8 @@ def test_parse_ui_scale() -> None:
 
 
 def test_render_ui_scale_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """(Last in this file: ``ikplay render`` makes and releases its own EGL context, which leaves
+    no context current for the module's hosts.)"""
     from PIL import Image
 
     from app.render_cli import main

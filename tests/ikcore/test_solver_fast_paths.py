@@ -216,3 +216,18 @@ def test_first_restart_sends_joints_stuck_on_a_limit_the_long_way_round() -> Non
         if direct.status is Status.CONVERGED:
             np.testing.assert_allclose(r1.q, direct.q, atol=1e-9)
     assert stuck >= 5 and rescued >= stuck / 3
+
+
+def test_models_with_generated_code_still_pickle() -> None:
+    """A model crosses to a user solver's worker process; its caches must not stop that."""
+    import pickle
+
+    m = presets.panda()
+    solve(Problem(m, (pose_goal(m.site_names[0], np.eye(4)),)), READY, LMParams())  # fills caches
+    assert chain_code(m, 0) is not None
+    m2 = pickle.loads(pickle.dumps(m))
+    q = READY + 0.1
+    T1, J1 = evaluate_floats(chain_code(m, 0), q)
+    T2, J2 = evaluate_floats(chain_code(m2, 0), q)
+    np.testing.assert_array_equal(T1, T2)
+    np.testing.assert_array_equal(J1, J2)

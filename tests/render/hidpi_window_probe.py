@@ -40,7 +40,7 @@ def set_xft_dpi(dpi: int) -> None:
         ctypes.c_char_p,
         ctypes.c_int,
     ]
-    x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    x11.XFlush.argtypes = [ctypes.c_void_p]
     d = x11.XOpenDisplay(None)
     if not d:
         raise RuntimeError("cannot open the X display")
@@ -48,7 +48,7 @@ def set_xft_dpi(dpi: int) -> None:
     xa_string, prop_mode_replace = 31, 0
     atom = x11.XInternAtom(d, b"RESOURCE_MANAGER", 0)
     x11.XChangeProperty(d, x11.XDefaultRootWindow(d), atom, xa_string, 8, prop_mode_replace, data, len(data))
-    x11.XCloseDisplay(d)  # flushes
+    x11.XFlush(d)  # the connection stays open: when its last client leaves, Xvfb resets the property
 
 
 def main(argv: list[str]) -> int:
