@@ -140,7 +140,9 @@ class OverlayCache:
 
     def workspace(self, state: AppState) -> Overlay:
         """The workspace overlay, recomputed when the model or the limits switch change."""
-        key = (id(state.model), state.use_limits)
+        # the model itself, not its id: the key keeps it alive, so a later model cannot reuse
+        # the id and be shown an earlier scene's workspace (models compare by identity)
+        key = (state.model, state.use_limits)
         if key != self._ws_key:
             try:
                 self._ws = workspace_overlay(state)
@@ -163,7 +165,7 @@ class OverlayCache:
         if not goals:
             return None
         g = goals[0]
-        key = (id(state.model), state.use_limits, g.site, g.kind, np.asarray(g.target).tobytes())
+        key = (state.model, state.use_limits, g.site, g.kind, np.asarray(g.target).tobytes())
         if key == self._sol_key:
             return self.solutions
         self._sol_key = key

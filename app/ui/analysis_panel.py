@@ -57,7 +57,7 @@ def _section(state: AppState, view: CSpaceView) -> an.CSpaceMap | None:
         view.dof_j = (view.dof_i + 1) % m.nq
     others = np.delete(state.q, [view.dof_i, view.dof_j]).round(3)
     targets = b"".join(np.asarray(g.target).tobytes() for g in state.goals)
-    key = (id(m), view.dof_i, view.dof_j, others.tobytes(), targets, state.use_limits)
+    key = (m, view.dof_i, view.dof_j, others.tobytes(), targets, state.use_limits)  # m by identity
     if key != view.key:
         view.key = key
         try:
