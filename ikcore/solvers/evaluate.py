@@ -68,18 +68,24 @@ def fast_log_so3(R: Array) -> Array:
     return out
 
 
-def _log1(M: Array) -> Array:
-    """:func:`fast_log_so3` for a single rotation (1, 3, 3), in Python floats (same formulas)."""
-    (a, b, c), (d, e, f), (g, h, i) = M[0].tolist()
+def _log_floats(
+    a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, i: float
+) -> list[float]:
+    """:func:`fast_log_so3` of one rotation given row by row as Python floats (same formulas)."""
     cs = min(1.0, max(-1.0, (a + e + i - 1.0) * 0.5))
     th = math.acos(cs)
     if th > math.pi - 1e-3:
-        return log_so3(M)
+        return log_so3(np.array([[a, b, c], [d, e, f], [g, h, i]])).tolist()
     if th < 1e-4:
         scale = 0.5 + th * th / 12.0
     else:
         scale = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-    return np.array([[(h - f) * scale, (c - g) * scale, (d - b) * scale]])
+    return [(h - f) * scale, (c - g) * scale, (d - b) * scale]
+
+
+def _log1(M: Array) -> Array:
+    """:func:`fast_log_so3` for a single rotation (1, 3, 3)."""
+    return np.array([_log_floats(*M[0].ravel().tolist())])
 
 
 @dataclass(frozen=True, eq=False)
@@ -359,13 +365,7 @@ class Evaluator:
         m20 = c0 * r00 + c1 * r01 + c2 * r02
         m21 = c0 * r10 + c1 * r11 + c2 * r12
         m22 = c0 * r20 + c1 * r21 + c2 * r22
-        cs = min(1.0, max(-1.0, (m00 + m11 + m22 - 1.0) * 0.5))
-        th = math.acos(cs)
-        if th > math.pi - 1e-3:
-            w = log_so3(np.array([[m00, m01, m02], [m10, m11, m12], [m20, m21, m22]])).tolist()
-        else:
-            sc = 0.5 + th * th / 12.0 if th < 1e-4 else th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-            w = [(m21 - m12) * sc, (m02 - m20) * sc, (m10 - m01) * sc]
+        w = _log_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
         ro = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
         e = np.array(lin + w)
         if J6 is None:

@@ -79,6 +79,17 @@ def _target_angle(default: float) -> Any:
     )
 
 
+def _attempt_iterations(default: int) -> Any:
+    """The ``attempt_iterations`` field (each method picks its own default)."""
+    return param(
+        default,
+        min=0,
+        max=100_000,
+        integer=True,
+        help="iteration budget of each random restart; 0 = the problem's",
+    )
+
+
 @dataclass(frozen=True)
 class JacobianParams(SolverParams):
     """Parameters every Jacobian method shares (see the module docstring)."""
@@ -114,13 +125,7 @@ class JacobianParams(SolverParams):
     restarts: int = param(
         0, min=0, max=100_000, integer=True, help="random restarts after a failed attempt (TRAC-IK style)"
     )
-    attempt_iterations: int = param(
-        30,
-        min=0,
-        max=100_000,
-        integer=True,
-        help="iteration budget of each random restart; 0 = the problem's",
-    )
+    attempt_iterations: int = _attempt_iterations(30)
     seed: int = param(0, min=0, max=2**31 - 1, integer=True, help="seed of the restart generator")
 
 
@@ -191,13 +196,8 @@ class LMParams(JacobianParams):
     stall_patience: int = param(
         6, min=1, max=1_000_000, integer=True, help="iterations without progress before stopping"
     )
-    attempt_iterations: int = param(
-        20,
-        min=0,
-        max=100_000,
-        integer=True,
-        help="iteration budget of each random restart; 0 = the problem's",
-    )  # LM converges in ~8 iterations when it will: short attempts, more of them
+    # LM converges in ~8 iterations when it will: short attempts, more of them
+    attempt_iterations: int = _attempt_iterations(20)
 
 
 # -- shared pieces --------------------------------------------------------------------------------------
