@@ -9,7 +9,10 @@ the current value by ``J dq`` and the error by ``−J dq``). Solvers weight rows
 Two paths give the same numbers:
 
 * the *fast path*: one position / orientation / pose goal on a site whose path from the world has
-  only revolute, prismatic or fixed joints — :mod:`ikcore.solvers._fast`;
+  only revolute, prismatic or fixed joints — the generated straight-line code of
+  :mod:`ikcore.solvers._codegen` (chains of up to ``_CODE_MAX_NQ`` joints; Python floats for one
+  configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from ``_CODE_MIN_BATCH``),
+  else the batched 4×4 scan of :mod:`ikcore.solvers._fast`;
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
   :mod:`ikcore.kinematics` and :func:`~ikcore.problem.stack_goals`.
 
