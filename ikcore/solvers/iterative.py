@@ -627,8 +627,9 @@ def _trace(ctx: Context, Ws: list[dict[str, Any]]) -> Trace:
     q = np.array([W["q"][0] for W in Ws])
     step = np.array([float(W["step"][0]) for W in Ws])
     lam = np.array([float(W["lam"][0]) for W in Ws])
-    sv = [np.linalg.svd(W["J"][0] * sw[:, None], compute_uv=False) for W in Ws]
-    return Trace(error=err, q=q, step=step, damping=lam, singular_values=np.array(sv))
+    Js = np.array([W["J"][0] for W in Ws]) * sw[:, None]
+    sv = np.linalg.svd(Js, compute_uv=False)  # one batched call for every iterate
+    return Trace(error=err, q=q, step=step, damping=lam, singular_values=sv)
 
 
 def goal_reports(problem: Problem, res: Array) -> tuple[GoalReport, ...]:
