@@ -7,10 +7,9 @@ probe subprocess, so this test never touches a real display's settings). Without
 """
 
 import json
-import shutil
+import os
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -21,7 +20,8 @@ import pytest
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
 from app.scenes import load_preset
-from tests.render.test_window_xvfb import REPO, _close, _free_display
+from tests.render.test_window_xvfb import REPO, _close
+from tests.render.xvfb import private_xvfb
 
 W, H = 480, 300
 """the window size asked for, in screen coordinates at scale 1."""
@@ -29,36 +29,10 @@ W, H = 480, 300
 
 @pytest.fixture(scope="module")
 def private_display() -> Iterator[dict[str, str]]:
-    import os
-
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        pytest.fail("Xvfb is not installed: install xvfb (`apt-get install -y xvfb`)")
-    n = _free_display()
-    proc = subprocess.Popen(
-        [xvfb, f":{n}", "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
-    sock = Path(f"/tmp/.X11-unix/X{n}")
-    deadline = time.monotonic() + 15
-    while not sock.exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-            pytest.fail(f"Xvfb :{n} did not start: {err[-2000:]}")
-        time.sleep(0.05)
-    env = dict(os.environ, DISPLAY=f":{n}")
-    env.pop("WAYLAND_DISPLAY", None)
-    try:
+    with private_xvfb("1600x1000x24") as display:
+        env = dict(os.environ, DISPLAY=display)
+        env.pop("WAYLAND_DISPLAY", None)
         yield env
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def test_window_on_a_200_percent_screen_scales_the_ui(

@@ -8,10 +8,8 @@ install Xvfb.
 
 import json
 import os
-import shutil
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,18 +20,12 @@ import pytest
 from app.events import MouseButton, MouseMove, MouseWheel, events_to_list
 from app.hosts.headless import HeadlessHost
 from app.render.demo import DemoApp
+from tests.render.xvfb import private_xvfb
 
 REPO = Path(__file__).resolve().parents[2]
 W, H = 640, 400
 DT = 1 / 60
 MSAA = 2
-
-
-def _free_display() -> int:
-    for n in range(99, 300):
-        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
-            return n
-    raise RuntimeError("no free X display number in :99..:299")
 
 
 @pytest.fixture(scope="module")
@@ -43,36 +35,10 @@ def display_env() -> Iterator[dict[str, str]]:
     if env.get("DISPLAY"):
         yield env
         return
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        pytest.fail(
-            "DISPLAY is not set and Xvfb is not installed: install xvfb "
-            "(`apt-get install -y xvfb`) or run under `xvfb-run -a pytest ...`"
-        )
-    n = _free_display()
-    proc = subprocess.Popen(
-        [xvfb, f":{n}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
-    sock = Path(f"/tmp/.X11-unix/X{n}")
-    deadline = time.monotonic() + 15
-    while not sock.exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-            pytest.fail(f"Xvfb :{n} did not start: {err[-2000:]}")
-        time.sleep(0.05)
-    env["DISPLAY"] = f":{n}"
-    try:
+    hint = " or run under `xvfb-run -a pytest ...` (DISPLAY is not set)"
+    with private_xvfb("1280x800x24", missing_hint=hint) as display:
+        env["DISPLAY"] = display
         yield env
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def _script(gl_ctx: moderngl.Context) -> list[list]:
