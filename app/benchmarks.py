@@ -15,11 +15,15 @@ import numpy as np
 
 from app.events import MouseButton, MouseMove
 
+#: The target each scene's drag moves (goal index): the first, except the humanoid's left hand
+#: (its feet stay planted, as a user would leave them).
+_DRAG_GOAL = {"humanoid": 2}
 
-def _drag_script(app: object, w: int, h: int, frames: int) -> list[list[object]]:
-    """Events of a circular drag of the first target: press, ``frames`` moves, release."""
+
+def _drag_script(app: object, w: int, h: int, frames: int, goal: int = 0) -> list[list[object]]:
+    """Events of a circular drag of target ``goal``: press, ``frames`` moves, release."""
     state = app.state  # type: ignore[attr-defined]
-    p = state.target_position(0)
+    p = state.target_position(goal)
     px, _ = state.camera.project(p, w, h)
     x0, y0 = float(px[0, 0]), float(px[0, 1])
     script: list[list[object]] = [[MouseMove(x0, y0)], [MouseButton(0, True)]]
@@ -43,18 +47,25 @@ def bench_scene(
     with HeadlessHost(w, h, **opts) as host:
         app = Playground(open_scene(scene), live=True)  # as in the window (time-budgeted analysis)
         app.state.ui.show_jacobian_panel = True
-        script = _drag_script(app, w, h, frames)
+        goal = _DRAG_GOAL.get(scene, 0)
+        script = _drag_script(app, w, h, frames, goal)
+        for _ in range(10):  # warm-up: shader compilation, first allocations, the UI's first layout
+            host.frame([], 1 / 60, app.build)
         for ev in script[:2]:
             host.frame(ev, 1 / 60, app.build)
-        for _ in range(10):  # warm-up: shader compilation, first allocations
-            host.frame([], 1 / 60, app.build)
+        if app.state.drag is None or app.state.drag.goal != goal:  # frames without a drag would mislead
+            raise RuntimeError(f"bench viewer: the press did not grab target {goal} of {scene!r}")
         times, solve_ms = [], []
+        revision = app.state.result
+        solves = 0
         for ev in script[2:-1]:
             t0 = time.perf_counter()
             host.frame(ev, 1 / 60, app.build)
             host.ctx.finish()
             times.append(time.perf_counter() - t0)
             solve_ms.append(app.state.solve_ms)
+            solves += app.state.result is not revision
+            revision = app.state.result
         host.frame(script[-1], 1 / 60, app.build)
         t = np.array(times) * 1e3
         res = app.state.result
@@ -67,6 +78,7 @@ def bench_scene(
             "p95_ms": float(np.percentile(t, 95)),
             "fps_median": float(1e3 / np.median(t)),
             "solve_ms_median": float(np.median(solve_ms)),
+            "solves": solves,
             "final_status": res.status.value if res is not None else "none",
         }
 

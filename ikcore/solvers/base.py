@@ -194,9 +194,12 @@ class SolverInfo:
 
     def check_problem(self, problem: Problem) -> None:
         """Raise :class:`~ikcore.errors.SolverError` when the method cannot take this problem."""
+        goals = problem.goals
+        if len(goals) == 1 and goals[0].kind in self.goal_kinds:  # the drag's case, checked per frame
+            return
         from ..errors import SolverError
 
-        bad = [g for g in problem.goals if g.kind not in self.goal_kinds]
+        bad = [g for g in goals if g.kind not in self.goal_kinds]
         if bad:
             kinds = ", ".join(k.value for k in self.goal_kinds)
             raise SolverError(

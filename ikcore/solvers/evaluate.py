@@ -342,7 +342,7 @@ class Evaluator:
         J6 = None
         if jacobian:
             if J6c is None:
-                J6c = np.array(v[12:], dtype=float).reshape(6, n)
+                J6c = np.fromiter(v[12:], float, 6 * n).reshape(6, n)  # 0.7 µs less than np.array
                 J6c.flags.writeable = False
                 code.__dict__["_last"] = (list(ql), v, J6c)
             J6 = J6c

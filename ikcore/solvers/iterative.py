@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
@@ -111,6 +111,10 @@ class Context:
     """(position, orientation) tolerance of the first goal (the single-goal fast checks)."""
     limit_bands: tuple[Array, Array] = (np.zeros(0), np.zeros(0))
     """``(lo + 1e-9, hi − 1e-9)``: q at or beyond these is reported on its limit."""
+    limits_l: list[tuple[float, float]] = field(default_factory=list)
+    """``[(lo_k, hi_k), ...]`` as Python floats (the one-problem loops)."""
+    free_l: list[bool] = field(default_factory=list)
+    """``free`` as Python bools."""
 
     @classmethod
     def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
@@ -128,8 +132,10 @@ class Context:
                 a.flags.writeable = False
             limited = bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
             bands = (lo + 1e-9, hi - 1e-9)
-            hit = cache[key] = (lo, hi, free, limited, bool(model.nq > 0 and free.any()), bands)
-        lo, hi, free, limited, can, bands = hit
+            lims = list(zip(lo.tolist(), hi.tolist(), strict=True))
+            can = bool(model.nq > 0 and free.any())
+            hit = cache[key] = (lo, hi, free, limited, can, bands, lims, free.tolist())
+        lo, hi, free, limited, can, bands, lims, free_l = hit
         tol = 0.01 * min(problem.tol_position, problem.tol_orientation)
         unit = ev.unit_weights
         reach = None
@@ -139,7 +145,9 @@ class Context:
             if reach is None:
                 reach = model.__dict__[rkey] = reach_sphere(model, ev.single[0])
         tol2 = (problem.tol_position, problem.tol_orientation)
-        return cls(problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit, reach, tol2, bands)
+        return cls(
+            problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit, reach, tol2, bands, lims, free_l
+        )  # fmt: skip
 
 
 class Method:
@@ -163,8 +171,12 @@ class Method:
     # of one, written for speed (None = not applicable here, use the batched code), and
     # ``run1(ctx, W, max_iterations, deadline) -> dict | None``: such iterations until the
     # problem converges or needs a verdict (stall, iteration cap, time, non-finite error).
+    # ``solve1(ctx, q0, max_iterations, deadline)``: a whole single solve from q0 (nq,) that
+    # returns ``(q, e, J, position residual, orientation residual, iterations)`` when it ends
+    # within tolerance, else the work dict for the verdict (or None: not applicable).
     iterate1: Any = None
     run1: Any = None
+    solve1: Any = None
     # ``run_batch(ctx, Q0, rows, max_iterations, deadline) -> dict | None``: the same for a large
     # batch (all problems' work dict at the end), e.g. in struct-of-arrays layout.
     run_batch: Any = None
@@ -470,6 +482,18 @@ def _run(
         # a method's struct-of-arrays path iterates the whole batch until each problem
         # converges or needs a verdict (None: it does not apply to this problem)
         W = run_batch(ctx, Q0, rows, max_iterations, deadline)
+    if B == 1 and W is None and tracer is None and rows is None:
+        # a method's solve1 runs a whole single solve without work dicts while it goes well
+        solve1 = getattr(method, "solve1", None)
+        r = None if solve1 is None else solve1(ctx, Q0[0], max_iterations, deadline)
+        if type(r) is tuple:  # within tolerance
+            ql, e1, J1, rp, ro, it1 = r
+            w2 = float(ctx.ev.sqrt_w[0]) ** 2
+            return _Out(
+                np.array([ql]), e1[None], J1[None], np.array([0.5 * w2 * (rp * rp + ro * ro)]),
+                np.array([[rp, ro]]), np.array([it1], dtype=np.int64), _CONV_1,
+            )  # fmt: skip
+        W = r
     if W is None:
         W = _init(ctx, method, Q0, rows)
     if B == 1:  # the interactive case: no bookkeeping of a shrinking batch

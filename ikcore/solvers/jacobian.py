@@ -196,8 +196,9 @@ class LMParams(JacobianParams):
     stall_patience: int = param(
         6, min=1, max=1_000_000, integer=True, help="iterations without progress before stopping"
     )
-    # LM converges in ~8 iterations when it will: short attempts, more of them
-    attempt_iterations: int = _attempt_iterations(20)
+    # LM converges in ~8 iterations when it will (90 % within 13): short attempts, more of them;
+    # 12 gave the most solves per second over 10,000 Panda targets (10–30 tried)
+    attempt_iterations: int = _attempt_iterations(12)
 
 
 # -- shared pieces --------------------------------------------------------------------------------------
@@ -505,142 +506,194 @@ class LMMethod(_JacobianMethod):
     ) -> dict[str, Any] | None:
         """LM iterations on a batch of one until it converges, stalls (``stall_patience``), runs out
         of iterations or time, or its error stops being finite; returns the new work dict (W is not
-        modified), or None when this path does not apply (use the batched code).
-
-        The same arithmetic as the batched :func:`~ikcore.solvers.iterative.iterate` with
-        :meth:`propose` (the tests check they agree): damping λ = μ(w·E_c + λ_min) on the clamped
-        error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step``, the active set for joints
-        that would cross a limit, accept when E does not grow (μ ÷ μ_down, else μ × μ_up).
-        Written for one problem on a serial chain: the kinematics runs through the generated
-        code in Python floats (:meth:`Evaluator.eval_flat`) and the loop keeps plain floats, so
-        an iteration of the 7-DOF arm costs a few small numpy calls. This is the path a drag in the
-        viewer and a single :func:`~ikcore.solvers.solve` take.
-        """
+        modified), or None when this path does not apply (use the batched code). The loop itself
+        is :func:`_lm1`."""
         ev = ctx.ev
         if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
             return None
         # a batch's straggler carries its own target (see ikcore.solvers._soa)
         tgt = None if W["rows"] is None else ev._target(W["rows"], 1)[0]
-        p = ctx.params
-        sw = float(ev.sqrt_w[0])
-        w2 = sw * sw
-        q = W["q"][0]
-        e = W["e"][0]
-        J = W["J"][0]
-        E = float(W["E"][0])
         rp, ro = W["res"][0].tolist()
-        mu = float(W["mu"][0])
-        it = int(W["it"][0])
-        stall = int(W["stall"][0])
-        tolp, tolo = ev.tol.tolist()
-        free = ctx.free
-        free_all = bool(free.all())
-        limited = ctx.limited
-        lo, hi = ctx.lo, ctx.hi
-        dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
-        sugihara = p.variant == "sugihara"  # type: ignore[attr-defined]
-        ew_gain, lam_min = p.error_weight, p.damping_min  # type: ignore[attr-defined]
-        mu_up, mu_down = p.mu_up, p.mu_down  # type: ignore[attr-defined]
-        ms = p.max_step  # type: ignore[attr-defined]
-        passes = p.limit_passes  # type: ignore[attr-defined]
-        stall_tol, patience = p.stall_tol, p.stall_patience  # type: ignore[attr-defined]
-        abs_prog = ctx.abs_progress
-        row_angle = ev.row_angle
-        lam = math.nan
-        diverged = False
-        ql = q.tolist()
-        lol, hil = lo.tolist(), hi.tolist()
-        freel = free.tolist()
-        while True:
-            ew = e if sw == 1.0 else e * sw
-            Jw = J if sw == 1.0 else J * sw
-            fp = dmax / rp if 0.0 < dmax < rp else 1.0
-            fa = amax / ro if 0.0 < amax < ro else 1.0
-            if fp < 1.0 or fa < 1.0:  # clamp the target distance / angle the step aims at
-                ew = ew * np.where(row_angle, fa, fp)
-            Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)  # = ½|ew|² after the clamp
-            lam = mu * (ew_gain * Ec + lam_min) if sugihara else mu * ew_gain * Ec + 1e-12
-            lam = max(lam, 1e-12)
-            dl = _damped_2d(Jw if free_all else Jw * free, ew, lam).tolist()
-            if not free_all:
-                dl = [x if f else 0.0 for x, f in zip(dl, freel, strict=True)]
-            if ms > 0.0 and dl:
-                amax_d = max(max(dl), -min(dl))
-                if amax_d > ms:
-                    sc = ms / amax_d
-                    dl = [x * sc for x in dl]
-            qnl = [a + b for a, b in zip(ql, dl, strict=True)]
-            if limited:
-                qcl = [min(max(x, l_), h_) for x, l_, h_ in zip(qnl, lol, hil, strict=True)]
-                if passes and qcl != qnl:
-                    # the active set of _active_set_step, for one problem: joints that would
-                    # cross a limit are put on it, the rest re-solved (about half the
-                    # iterations of a solve from far away touch a limit)
-                    viol = [x != c for x, c in zip(qnl, qcl, strict=True)]
-                    fr = list(freel)
-                    fixed = [0.0] * len(ql)
-                    for k in range(passes):
-                        fixed = [
-                            (min(max(x, l_), h_) - a) if v else f
-                            for x, a, l_, h_, v, f in zip(qnl, ql, lol, hil, viol, fixed, strict=True)
-                        ]
-                        fr = [f and not v for f, v in zip(fr, viol, strict=True)]
-                        Jr = Jw * np.array(fr, dtype=float)
-                        dl = _damped_2d(Jr, ew - Jw @ np.array(fixed), lam).tolist()
-                        dl = [x if f else 0.0 for x, f in zip(dl, fr, strict=True)]
-                        if ms > 0.0:
-                            amax_d = max(max(dl), -min(dl))
-                            if amax_d > ms:
-                                sc = ms / amax_d
-                                dl = [x * sc for x in dl]
-                        dl = [x + f for x, f in zip(dl, fixed, strict=True)]
-                        qnl = [a + b for a, b in zip(ql, dl, strict=True)]
-                        viol = [
-                            f and (x < l_ or x > h_) for x, l_, h_, f in zip(qnl, lol, hil, fr, strict=True)
-                        ]
-                        if True not in viol or k == passes - 1:
-                            break
-                    qcl = [min(max(x, l_), h_) for x, l_, h_ in zip(qnl, lol, hil, strict=True)]
-                qnl = qcl
-            if not all(map(math.isfinite, dl)):
-                qnl = list(ql)  # a degenerate Jacobian produced NaN: take no step
-            en, Jn, rpn, ron = ev.eval_flat(qnl, target=tgt)
-            En = 0.5 * w2 * (rpn * rpn + ron * ron)
-            it += 1
-            if math.isfinite(En) and En <= E:
-                prog = (E - En) > stall_tol * E or (math.sqrt(2 * E) - math.sqrt(2 * En)) > abs_prog
-                qprev = ql
-                ql, e, J, E, rp, ro = qnl, en, Jn, En, rpn, ron  # type: ignore[assignment]
-                q = np.array(ql)
-                mu = max(mu / mu_down, 1.0)
-            else:
-                diverged = not math.isfinite(En)
-                qprev = ql
-                prog = False
-                mu = min(mu * mu_up, 1e12)
-            stall = 0 if prog else stall + 1
-            if once or diverged or (rp <= tolp and ro <= tolo) or stall >= patience or it >= max_iterations:
-                break
-            if deadline is not None and time.perf_counter() > deadline:
-                break
-        step = math.sqrt(
-            sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=True))
-        )  # the last step taken
-        N = dict(W)
-        N.update(
-            q=q[None],
-            e=e[None],
-            J=J[None],
-            E=np.array([E]),
-            res=np.array([[rp, ro]]),
-            mu=np.array([mu]),
-            it=np.array([it], dtype=np.int64),
-            stall=np.array([stall], dtype=np.int64),
-            step=np.array([step]),
-            lam=np.array([lam]),
-            diverged=np.array([diverged]),
-        )
-        return N
+        st = _lm1(
+            ctx, W["q"][0].tolist(), W["e"][0], W["J"][0], float(W["E"][0]), rp, ro, float(W["mu"][0]),
+            int(W["it"][0]), int(W["stall"][0]), max_iterations, deadline, once, tgt,
+        )  # fmt: skip
+        return _pack1(W, st)
+
+    def solve1(
+        self, ctx: Context, q0: Array, max_iterations: int, deadline: float | None
+    ) -> tuple[list[float], Array, Array, float, float, int] | dict[str, Any] | None:
+        """A whole single solve from q0 (nq,) in the one-problem loop, without a work dict while it
+        goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when the start
+        or the loop ends within tolerance, else the work dict for the caller's verdict (stall,
+        iteration cap, ...; :func:`~ikcore.solvers.iterative.check`), or None when this path does
+        not apply. The drag's and :func:`~ikcore.solvers.solve`'s path: it skips the work-dict
+        round trips of :func:`~ikcore.solvers.iterative._init` and :meth:`run1`."""
+        ev = ctx.ev
+        if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
+            return None
+        ql = q0.tolist()
+        if ctx.limited:  # q0 clipped into the limits, as _init does
+            ql = [
+                lo_ if x < lo_ else (hi_ if x > hi_ else x)
+                for x, (lo_, hi_) in zip(ql, ctx.limits_l, strict=True)
+            ]
+        e, J, rp, ro = ev.eval_flat(ql)
+        sw = float(ev.sqrt_w[0])
+        E = 0.5 * sw * sw * (rp * rp + ro * ro)
+        tolp, tolo = ctx.tol2
+        if rp <= tolp and ro <= tolo:
+            return ql, e, J, rp, ro, 0  # type: ignore[return-value]
+        st = _lm1(ctx, ql, e, J, E, rp, ro, 1.0, 0, 0, max_iterations, deadline, False, None)
+        ql, _, e, J, _, rp, ro, _, it, _, _, diverged = st
+        if rp <= tolp and ro <= tolo and not diverged:
+            return ql, e, J, rp, ro, it  # type: ignore[return-value]
+        # the work dict _init would have made, at the loop's end state (_pack1 fills in the rest)
+        return _pack1({"rows": None, "kicks": np.zeros(1, dtype=np.int64)}, st)
+
+
+def _pack1(W: dict[str, Any], st: tuple) -> dict[str, Any]:
+    """A work dict of one problem from :func:`_lm1`'s state (the rest of W carried over)."""
+    ql, qprev, e, J, E, rp, ro, mu, it, stall, lam, diverged = st
+    step = math.sqrt(sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=True)))  # the last step
+    N = dict(W)
+    N.update(
+        q=np.array([ql]),
+        e=e[None],
+        J=J[None],
+        E=np.array([E]),
+        res=np.array([[rp, ro]]),
+        mu=np.array([mu]),
+        it=np.array([it], dtype=np.int64),
+        stall=np.array([stall], dtype=np.int64),
+        step=np.array([step]),
+        lam=np.array([lam]),
+        diverged=np.array([diverged]),
+    )
+    return N
+
+
+def _lm1(
+    ctx: Context,
+    ql: list[float],
+    e: Array,
+    J: Array,
+    E: float,
+    rp: float,
+    ro: float,
+    mu: float,
+    it: int,
+    stall: int,
+    max_iterations: int,
+    deadline: float | None,
+    once: bool,
+    tgt: Array | None,
+) -> tuple:
+    """The one-problem LM loop, from the state (q as a list, e (m,), J (m, n), E, residuals, μ,
+    iteration and stall counts) to the state when it converges, stalls, runs out of iterations or
+    time, or the error stops being finite (``once``: after one iteration). Returns
+    ``(q, q_before_last_iteration, e, J, E, rp, ro, μ, it, stall, λ, diverged)``.
+
+    The same arithmetic as the batched :func:`~ikcore.solvers.iterative.iterate` with
+    :meth:`LMMethod.propose` (the tests check they agree): damping λ = μ(w·E_c + λ_min) on the
+    clamped error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step``, the active set for joints
+    that would cross a limit, accept when E does not grow (μ ÷ μ_down, else μ × μ_up).
+    Written for one problem on a serial chain: the kinematics runs through the generated code in
+    Python floats (:meth:`Evaluator.eval_flat`) and the loop keeps plain floats, so an iteration of
+    the 7-DOF arm costs a few small numpy calls (clipping is written with conditional
+    expressions: ``min(max(·))`` costs 3 µs for seven joints, these 0.8 µs).
+    """
+    ev = ctx.ev
+    p = ctx.params
+    sw = float(ev.sqrt_w[0])
+    w2 = sw * sw
+    tolp, tolo = ctx.tol2
+    free = ctx.free
+    free_all = bool(free.all())
+    limited = ctx.limited
+    dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
+    sugihara = p.variant == "sugihara"  # type: ignore[attr-defined]
+    ew_gain, lam_min = p.error_weight, p.damping_min  # type: ignore[attr-defined]
+    mu_up, mu_down = p.mu_up, p.mu_down  # type: ignore[attr-defined]
+    ms = p.max_step  # type: ignore[attr-defined]
+    passes = p.limit_passes  # type: ignore[attr-defined]
+    stall_tol, patience = p.stall_tol, p.stall_patience  # type: ignore[attr-defined]
+    abs_prog = ctx.abs_progress
+    row_angle = ev.row_angle
+    lam = math.nan
+    diverged = False
+    lims = ctx.limits_l
+    freel = ctx.free_l
+    qprev = ql
+    while True:
+        ew = e if sw == 1.0 else e * sw
+        Jw = J if sw == 1.0 else J * sw
+        fp = dmax / rp if 0.0 < dmax < rp else 1.0
+        fa = amax / ro if 0.0 < amax < ro else 1.0
+        if fp < 1.0 or fa < 1.0:  # clamp the target distance / angle the step aims at
+            ew = ew * np.where(row_angle, fa, fp)
+        Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)  # = ½|ew|² after the clamp
+        lam = mu * (ew_gain * Ec + lam_min) if sugihara else mu * ew_gain * Ec + 1e-12
+        lam = max(lam, 1e-12)
+        dl = _damped_2d(Jw if free_all else Jw * free, ew, lam).tolist()
+        if not free_all:
+            dl = [x if f else 0.0 for x, f in zip(dl, freel, strict=True)]
+        if ms > 0.0 and dl:
+            amax_d = max(max(dl), -min(dl))
+            if amax_d > ms:
+                sc = ms / amax_d
+                dl = [x * sc for x in dl]
+        qnl = [a + b for a, b in zip(ql, dl, strict=True)]
+        if limited:
+            viol = [x < l_ or x > h_ for x, (l_, h_) in zip(qnl, lims, strict=True)]
+            if passes and True in viol:
+                # the active set of _active_set_step, for one problem: joints that would
+                # cross a limit are put on it, the rest re-solved (about half the
+                # iterations of a solve from far away touch a limit)
+                fr = list(freel)
+                fixed = [0.0] * len(ql)
+                for k in range(passes):
+                    fixed = [
+                        ((l_ if x < l_ else (h_ if x > h_ else x)) - a) if v else f
+                        for x, a, (l_, h_), v, f in zip(qnl, ql, lims, viol, fixed, strict=True)
+                    ]
+                    fr = [f and not v for f, v in zip(fr, viol, strict=True)]
+                    Jr = Jw * np.array(fr, dtype=float)
+                    dl = _damped_2d(Jr, ew - Jw @ np.array(fixed), lam).tolist()
+                    dl = [x if f else 0.0 for x, f in zip(dl, fr, strict=True)]
+                    if ms > 0.0:
+                        amax_d = max(max(dl), -min(dl))
+                        if amax_d > ms:
+                            sc = ms / amax_d
+                            dl = [x * sc for x in dl]
+                    dl = [x + f for x, f in zip(dl, fixed, strict=True)]
+                    qnl = [a + b for a, b in zip(ql, dl, strict=True)]
+                    viol = [f and (x < l_ or x > h_) for x, (l_, h_), f in zip(qnl, lims, fr, strict=True)]
+                    if True not in viol or k == passes - 1:
+                        break
+                qnl = [l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=True)]
+            elif True in viol:
+                qnl = [l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=True)]
+        if not all(map(math.isfinite, dl)):
+            qnl = list(ql)  # a degenerate Jacobian produced NaN: take no step
+        en, Jn, rpn, ron = ev.eval_flat(qnl, target=tgt)
+        En = 0.5 * w2 * (rpn * rpn + ron * ron)
+        it += 1
+        qprev = ql
+        if En <= E and math.isfinite(En):
+            prog = (E - En) > stall_tol * E or (math.sqrt(2 * E) - math.sqrt(2 * En)) > abs_prog
+            ql, e, J, E, rp, ro = qnl, en, Jn, En, rpn, ron  # type: ignore[assignment]
+            mu = max(mu / mu_down, 1.0)
+        else:
+            diverged = not math.isfinite(En)
+            prog = False
+            mu = min(mu * mu_up, 1e12)
+        stall = 0 if prog else stall + 1
+        if once or diverged or (rp <= tolp and ro <= tolo) or stall >= patience or it >= max_iterations:
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+    return ql, qprev, e, J, E, rp, ro, mu, it, stall, lam, diverged
 
 
 def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:

@@ -130,6 +130,40 @@ def test_run1_iteration_equals_the_batched_iteration() -> None:
     assert checked == 180
 
 
+def test_solve1_gives_the_same_result_as_the_work_dict_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A single solve through LMMethod.solve1 (no work dicts while it goes well) against the same
+    solve with solve1 hidden (_init, check, run1): reachable, unreachable and limit-stalled
+    targets, a start outside the limits and a start already within tolerance."""
+    m = presets.panda()
+    rng = np.random.default_rng(31)
+    Q = m.random_q(rng, 40)
+    T = ik.site_transforms(m, ik.forward_kinematics(m, Q), [0])[:, 0]
+    far = T[:5].copy()
+    far[:, :3, 3] *= 3.0  # beyond the arm's reach
+    starts = [READY, m.upper + 0.3, Q[7]]  # the last one solves target 7 before any iteration
+    cases = [(t, q0) for t in np.concatenate([T, far]) for q0 in starts[:2]] + [(T[7], Q[7])]
+
+    def run() -> list:
+        out = []
+        for t, q0 in cases:
+            r = solve(Problem(m, (pose_goal(m.site_names[0], t),)), q0, LMParams())
+            out.append(r)
+        return out
+
+    fast = run()
+    monkeypatch.setattr(LMMethod, "solve1", None)
+    slow = run()
+    statuses = set()
+    for a, b in zip(fast, slow, strict=True):
+        assert a.status is b.status and a.iterations == b.iterations
+        np.testing.assert_allclose(a.q, b.q, atol=1e-12)
+        assert math.isclose(a.position_error, b.position_error, rel_tol=1e-9, abs_tol=1e-15)
+        np.testing.assert_array_equal(a.active_limits, b.active_limits)
+        statuses.add(a.status)
+    assert {Status.CONVERGED, Status.UNREACHABLE} <= statuses
+    assert fast[-1].iterations == 0 and fast[-1].status is Status.CONVERGED
+
+
 def test_struct_of_arrays_batch_matches_single_solves() -> None:
     m = presets.panda()
     rng = np.random.default_rng(21)
