@@ -38,9 +38,11 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   together — and when few are left, several random starts of each run side by side (a batch of
   ~256 costs little more per iteration than a batch of one). With restarts on, a batch's first
   attempt also gets ``attempt_iterations`` (a single solve's first attempt keeps the full budget).
-* **A batch of one** (the viewer's case) takes :meth:`Method.run1` when a method has it (LM on a
-  serial chain): the same arithmetic in Python floats and 1-D / 2-D arrays over the generated
-  kinematics code, iterating until a verdict is needed; :func:`check` then gives the verdict.
+* **A batch of one** (the viewer's case) takes :meth:`Method.solve1` when a method has it (LM on a
+  serial chain): the whole solve in Python floats and 1-D / 2-D arrays over the generated
+  kinematics code, with no work dict unless a verdict other than "converged" is needed, which
+  :func:`check` then gives as for every other path (a trace records each state on the way).
+  :meth:`Method.run1` is the same loop continued from a work dict (a batch's stragglers).
 """
 
 from __future__ import annotations
@@ -482,10 +484,10 @@ def _run(
         # a method's struct-of-arrays path iterates the whole batch until each problem
         # converges or needs a verdict (None: it does not apply to this problem)
         W = run_batch(ctx, Q0, rows, max_iterations, deadline)
-    if B == 1 and W is None and tracer is None and rows is None:
+    if B == 1 and W is None and rows is None:
         # a method's solve1 runs a whole single solve without work dicts while it goes well
         solve1 = getattr(method, "solve1", None)
-        r = None if solve1 is None else solve1(ctx, Q0[0], max_iterations, deadline)
+        r = None if solve1 is None else solve1(ctx, Q0[0], max_iterations, deadline, tracer)
         if type(r) is tuple:  # within tolerance
             ql, e1, J1, rp, ro, it1 = r
             w2 = float(ctx.ev.sqrt_w[0]) ** 2

@@ -521,14 +521,24 @@ class LMMethod(_JacobianMethod):
         return _pack1(W, st)
 
     def solve1(
-        self, ctx: Context, q0: Array, max_iterations: int, deadline: float | None
+        self,
+        ctx: Context,
+        q0: Array,
+        max_iterations: int,
+        deadline: float | None,
+        tracer: list | None = None,
     ) -> tuple[list[float], Array, Array, float, float, int] | dict[str, Any] | None:
         """A whole single solve from q0 (nq,) in the one-problem loop, without a work dict while it
         goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when the start
         or the loop ends within tolerance, else the work dict for the caller's verdict (stall,
         iteration cap, ...; :func:`~ikcore.solvers.iterative.check`), or None when this path does
         not apply. The drag's and :func:`~ikcore.solvers.solve`'s path: it skips the work-dict
-        round trips of :func:`~ikcore.solvers.iterative._init` and :meth:`run1`."""
+        round trips of :func:`~ikcore.solvers.iterative._init` and :meth:`run1`.
+
+        ``tracer``: a trace's list of work dicts; each state gets one (``q``, ``res``, ``step``,
+        ``lam``, ``J``: what :func:`~ikcore.solvers.iterative._trace` reads) — all of them when
+        the solve ends within tolerance, all but the last otherwise (the caller records that one
+        after its verdict, as for every other path)."""
         ev = ctx.ev
         if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
             return None
@@ -542,14 +552,23 @@ class LMMethod(_JacobianMethod):
         sw = float(ev.sqrt_w[0])
         E = 0.5 * sw * sw * (rp * rp + ro * ro)
         tolp, tolo = ctx.tol2
+        if tracer is not None:
+            tracer.append(_trace_entry(ql, rp, ro, 0.0, math.nan, J))
         if rp <= tolp and ro <= tolo:
             return ql, e, J, rp, ro, 0  # type: ignore[return-value]
-        st = _lm1(ctx, ql, e, J, E, rp, ro, 1.0, 0, 0, max_iterations, deadline, False, None)
+        st = _lm1(ctx, ql, e, J, E, rp, ro, 1.0, 0, 0, max_iterations, deadline, False, None, tracer)
         ql, _, e, J, _, rp, ro, _, it, _, _, diverged = st
         if rp <= tolp and ro <= tolo and not diverged:
             return ql, e, J, rp, ro, it  # type: ignore[return-value]
+        if tracer is not None:
+            tracer.pop()  # the caller records the last state after its verdict
         # the work dict _init would have made, at the loop's end state (_pack1 fills in the rest)
         return _pack1({"rows": None, "kicks": np.zeros(1, dtype=np.int64)}, st)
+
+
+def _trace_entry(ql: list[float], rp: float, ro: float, step: float, lam: float, J: Array) -> dict[str, Any]:
+    """The parts of a work dict a trace reads (:func:`~ikcore.solvers.iterative._trace`)."""
+    return {"q": np.array([ql]), "res": np.array([[rp, ro]]), "step": [step], "lam": [lam], "J": J[None]}
 
 
 def _pack1(W: dict[str, Any], st: tuple) -> dict[str, Any]:
@@ -588,6 +607,7 @@ def _lm1(
     deadline: float | None,
     once: bool,
     tgt: Array | None,
+    tracer: list | None = None,
 ) -> tuple:
     """The one-problem LM loop, from the state (q as a list, e (m,), J (m, n), E, residuals, μ,
     iteration and stall counts) to the state when it converges, stalls, runs out of iterations or
@@ -601,7 +621,8 @@ def _lm1(
     Written for one problem on a serial chain: the kinematics runs through the generated code in
     Python floats (:meth:`Evaluator.eval_flat`) and the loop keeps plain floats, so an iteration of
     the 7-DOF arm costs a few small numpy calls (clipping is written with conditional
-    expressions: ``min(max(·))`` costs 3 µs for seven joints, these 0.8 µs).
+    expressions: ``min(max(·))`` costs 3 µs for seven joints, these 0.8 µs). ``tracer`` gets
+    one :func:`_trace_entry` per iteration.
     """
     ev = ctx.ev
     p = ctx.params
@@ -689,6 +710,9 @@ def _lm1(
             prog = False
             mu = min(mu * mu_up, 1e12)
         stall = 0 if prog else stall + 1
+        if tracer is not None:
+            d2 = sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=True))
+            tracer.append(_trace_entry(ql, rp, ro, math.sqrt(d2), lam, J))
         if once or diverged or (rp <= tolp and ro <= tolo) or stall >= patience or it >= max_iterations:
             break
         if deadline is not None and time.perf_counter() > deadline:

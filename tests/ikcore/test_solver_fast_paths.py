@@ -145,8 +145,9 @@ def test_solve1_gives_the_same_result_as_the_work_dict_path(monkeypatch: pytest.
 
     def run() -> list:
         out = []
-        for t, q0 in cases:
-            r = solve(Problem(m, (pose_goal(m.site_names[0], t),)), q0, LMParams())
+        for k, (t, q0) in enumerate(cases):
+            # every third one traced (the viewer's solves): the same trace either way
+            r = solve(Problem(m, (pose_goal(m.site_names[0], t),)), q0, LMParams(), trace=k % 3 == 0)
             out.append(r)
         return out
 
@@ -159,6 +160,11 @@ def test_solve1_gives_the_same_result_as_the_work_dict_path(monkeypatch: pytest.
         np.testing.assert_allclose(a.q, b.q, atol=1e-12)
         assert math.isclose(a.position_error, b.position_error, rel_tol=1e-9, abs_tol=1e-15)
         np.testing.assert_array_equal(a.active_limits, b.active_limits)
+        assert (a.trace is None) == (b.trace is None)
+        if a.trace is not None:
+            assert len(a.trace.error) == len(b.trace.error) == a.iterations + 1
+            for f in ("error", "q", "step", "damping", "singular_values"):
+                np.testing.assert_allclose(getattr(a.trace, f), getattr(b.trace, f), atol=1e-12, err_msg=f)
         statuses.add(a.status)
     assert {Status.CONVERGED, Status.UNREACHABLE} <= statuses
     assert fast[-1].iterations == 0 and fast[-1].status is Status.CONVERGED
