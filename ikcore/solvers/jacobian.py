@@ -196,6 +196,12 @@ class LMParams(JacobianParams):
     stall_patience: int = param(
         6, min=1, max=1_000_000, integer=True, help="iterations without progress before stopping"
     )
+    # two active-set re-solves: a third changed no outcome over 10,000 Panda targets (99.98 %
+    # either way) and cost 13 % of a batch's time; one was 20 % faster still, but let a chain
+    # pinned on its limits creep for 200 iterations instead of stalling (tests/…/test_solver_honesty)
+    limit_passes: int = param(
+        2, min=0, max=20, integer=True, help="active-set re-solves for joints that hit a limit"
+    )
     # LM converges in ~8 iterations when it will (90 % within 13): short attempts, more of them;
     # 12 gave the most solves per second over 10,000 Panda targets (10–30 tried)
     attempt_iterations: int = _attempt_iterations(12)
