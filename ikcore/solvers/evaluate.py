@@ -71,13 +71,16 @@ def fast_log_so3(R: Array) -> Array:
     return out
 
 
+_NEAR_PI = math.pi - 1e-3
+
+
 def _log_floats(
     a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, i: float
 ) -> list[float]:
     """:func:`fast_log_so3` of one rotation given row by row as Python floats (same formulas)."""
     cs = min(1.0, max(-1.0, (a + e + i - 1.0) * 0.5))
     th = math.acos(cs)
-    if th > math.pi - 1e-3:
+    if th > _NEAR_PI:
         return log_so3(np.array([[a, b, c], [d, e, f], [g, h, i]])).tolist()
     if th < 1e-4:
         scale = 0.5 + th * th / 12.0
@@ -314,17 +317,23 @@ class Evaluator:
         ``q`` may be a list of floats."""
         code = self.code
         assert code is not None
-        ql = q if isinstance(q, list) else q.tolist()
+        ql = q if type(q) is list else q.tolist()  # type: ignore[union-attr]
         # a drag solves from the previous answer, whose kinematics was the last thing computed
         # (a target-independent, one-entry cache on the code object; its J is read-only)
-        last = code.__dict__.get("_last")
-        J6c = None
+        cd = code.__dict__
+        last = cd.get("_last")
+        J6 = None
         if last is not None and last[0] == ql and (last[2] is not None or not jacobian):
-            v, J6c = last[1], last[2]
+            v, J6 = last[1], last[2]
         elif jacobian:
             v = code.pose_jac(ql, math.cos, math.sin)
+            J6 = np.fromiter(v[12:], float, 6 * self.nq).reshape(6, self.nq)  # 0.7 µs less than np.array
+            J6.flags.writeable = False
+            cd["_last"] = (list(ql), v, J6)
         else:
             v = code.pose(ql, math.cos, math.sin)
+        if not jacobian:
+            J6 = None
         tgt = self.problem.goals[0].target if target is None else target
         hit = self._flat_target
         if hit is None or hit[0] is not tgt:
@@ -336,44 +345,42 @@ class Evaluator:
             else:
                 hit = (tgt, None, t_)
             self._flat_target = hit
-        _, Rt, t3 = hit
+        _, Rt, (t0, t1, t2) = hit
         kind = self.kind
-        n = self.nq
-        J6 = None
-        if jacobian:
-            if J6c is None:
-                J6c = np.fromiter(v[12:], float, 6 * n).reshape(6, n)  # 0.7 µs less than np.array
-                J6c.flags.writeable = False
-                code.__dict__["_last"] = (list(ql), v, J6c)
-            J6 = J6c
         if kind is GoalKind.POSITION:
-            e0, e1, e2 = t3[0] - v[9], t3[1] - v[10], t3[2] - v[11]
+            e0, e1, e2 = t0 - v[9], t1 - v[10], t2 - v[11]
             J = None if J6 is None else J6[:3]
             return np.array([e0, e1, e2]), J, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), 0.0
-        if kind is GoalKind.ORIENTATION:
-            lin: list[float] = []
-            rp = 0.0
-        else:
-            lin = [t3[0] - v[9], t3[1] - v[10], t3[2] - v[11]]
-            rp = math.sqrt(lin[0] * lin[0] + lin[1] * lin[1] + lin[2] * lin[2])
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = v[:9]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = v[:12]
         (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Rt
-        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log
+        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log (the formulas of
+        # _log_floats, written out: this runs once per iteration of every single solve)
         m00 = a0 * r00 + a1 * r01 + a2 * r02
+        m11 = b0 * r10 + b1 * r11 + b2 * r12
+        m22 = c0 * r20 + c1 * r21 + c2 * r22
         m01 = a0 * r10 + a1 * r11 + a2 * r12
         m02 = a0 * r20 + a1 * r21 + a2 * r22
         m10 = b0 * r00 + b1 * r01 + b2 * r02
-        m11 = b0 * r10 + b1 * r11 + b2 * r12
         m12 = b0 * r20 + b1 * r21 + b2 * r22
         m20 = c0 * r00 + c1 * r01 + c2 * r02
         m21 = c0 * r10 + c1 * r11 + c2 * r12
-        m22 = c0 * r20 + c1 * r21 + c2 * r22
-        w = _log_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
-        ro = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-        e = np.array(lin + w)
-        if J6 is None:
-            return e, None, rp, ro
-        return e, (J6[3:] if kind is GoalKind.ORIENTATION else J6), rp, ro
+        cs = (m00 + m11 + m22 - 1.0) * 0.5
+        cs = 1.0 if cs > 1.0 else (-1.0 if cs < -1.0 else cs)
+        th = math.acos(cs)
+        if th > _NEAR_PI:
+            w0, w1, w2 = _log_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
+        else:
+            if th < 1e-4:
+                sc = 0.5 + th * th / 12.0
+            else:
+                sc = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
+            w0, w1, w2 = (m21 - m12) * sc, (m02 - m20) * sc, (m10 - m01) * sc
+        ro = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        if kind is GoalKind.ORIENTATION:
+            return np.array([w0, w1, w2]), (None if J6 is None else J6[3:]), 0.0, ro
+        e0, e1, e2 = t0 - p0, t1 - p1, t2 - p2
+        rp = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        return np.array([e0, e1, e2, w0, w1, w2]), J6, rp, ro
 
     def _code_values(self, Q: Array, jacobian: bool) -> Array:
         """Generated code over a batch in struct-of-arrays form → (12 [+ 6 nq], B)."""

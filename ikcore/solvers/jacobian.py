@@ -628,7 +628,8 @@ def _lm1(
     Python floats (:meth:`Evaluator.eval_flat`) and the loop keeps plain floats, so an iteration of
     the 7-DOF arm costs a few small numpy calls (clipping is written with conditional
     expressions: ``min(max(·))`` costs 3 µs for seven joints, these 0.8 µs). ``tracer`` gets
-    one :func:`_trace_entry` per iteration.
+    one :func:`_trace_entry` per iteration. (Every list here has nq entries, so the zips skip
+    the length check, and :func:`_damped_2d` is written out: 2 µs of a ~25 µs iteration.)
     """
     ev = ctx.ev
     p = ctx.params
@@ -651,6 +652,11 @@ def _lm1(
     diverged = False
     lims = ctx.limits_l
     freel = ctx.free_l
+    m, n = J.shape
+    eye = _eye(min(m, n))
+    wide = m <= n  # (JJᵀ + λI)⁻¹ in the m × m form, else the n × n one
+    dot = np.dot
+    solve = _solve_2d
     qprev = ql
     while True:
         ew = e if sw == 1.0 else e * sw
@@ -662,17 +668,25 @@ def _lm1(
         Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)  # = ½|ew|² after the clamp
         lam = mu * (ew_gain * Ec + lam_min) if sugihara else mu * ew_gain * Ec + 1e-12
         lam = max(lam, 1e-12)
-        dl = _damped_2d(Jw if free_all else Jw * free, ew, lam).tolist()
+        Jf = Jw if free_all else Jw * free
+        if wide:
+            A = dot(Jf, Jf.T)
+            A += eye * lam
+            dl = dot(solve(A, ew), Jf).tolist()
+        else:
+            A = dot(Jf.T, Jf)
+            A += eye * lam
+            dl = solve(A, dot(ew, Jf)).tolist()
         if not free_all:
-            dl = [x if f else 0.0 for x, f in zip(dl, freel, strict=True)]
+            dl = [x if f else 0.0 for x, f in zip(dl, freel, strict=False)]
         if ms > 0.0 and dl:
             amax_d = max(max(dl), -min(dl))
             if amax_d > ms:
                 sc = ms / amax_d
                 dl = [x * sc for x in dl]
-        qnl = [a + b for a, b in zip(ql, dl, strict=True)]
+        qnl = [a + b for a, b in zip(ql, dl, strict=False)]
         if limited:
-            viol = [x < l_ or x > h_ for x, (l_, h_) in zip(qnl, lims, strict=True)]
+            viol = [x < l_ or x > h_ for x, (l_, h_) in zip(qnl, lims, strict=False)]
             if passes and True in viol:
                 # the active set of _active_set_step, for one problem: joints that would
                 # cross a limit are put on it, the rest re-solved (about half the
@@ -682,25 +696,29 @@ def _lm1(
                 for k in range(passes):
                     fixed = [
                         ((l_ if x < l_ else (h_ if x > h_ else x)) - a) if v else f
-                        for x, a, (l_, h_), v, f in zip(qnl, ql, lims, viol, fixed, strict=True)
+                        for x, a, (l_, h_), v, f in zip(qnl, ql, lims, viol, fixed, strict=False)
                     ]
-                    fr = [f and not v for f, v in zip(fr, viol, strict=True)]
+                    fr = [f and not v for f, v in zip(fr, viol, strict=False)]
                     Jr = Jw * np.array(fr, dtype=float)
                     dl = _damped_2d(Jr, ew - Jw @ np.array(fixed), lam).tolist()
-                    dl = [x if f else 0.0 for x, f in zip(dl, fr, strict=True)]
+                    dl = [x if f else 0.0 for x, f in zip(dl, fr, strict=False)]
                     if ms > 0.0:
                         amax_d = max(max(dl), -min(dl))
                         if amax_d > ms:
                             sc = ms / amax_d
                             dl = [x * sc for x in dl]
-                    dl = [x + f for x, f in zip(dl, fixed, strict=True)]
-                    qnl = [a + b for a, b in zip(ql, dl, strict=True)]
-                    viol = [f and (x < l_ or x > h_) for x, (l_, h_), f in zip(qnl, lims, fr, strict=True)]
+                    dl = [x + f for x, f in zip(dl, fixed, strict=False)]
+                    qnl = [a + b for a, b in zip(ql, dl, strict=False)]
+                    viol = [f and (x < l_ or x > h_) for x, (l_, h_), f in zip(qnl, lims, fr, strict=False)]
                     if True not in viol or k == passes - 1:
                         break
-                qnl = [l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=True)]
+                qnl = [
+                    l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=False)
+                ]
             elif True in viol:
-                qnl = [l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=True)]
+                qnl = [
+                    l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=False)
+                ]
         if not all(map(math.isfinite, dl)):
             qnl = list(ql)  # a degenerate Jacobian produced NaN: take no step
         en, Jn, rpn, ron = ev.eval_flat(qnl, target=tgt)
@@ -717,7 +735,7 @@ def _lm1(
             mu = min(mu * mu_up, 1e12)
         stall = 0 if prog else stall + 1
         if tracer is not None:
-            d2 = sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=True))
+            d2 = sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=False))
             tracer.append(_trace_entry(ql, rp, ro, math.sqrt(d2), lam, J))
         if once or diverged or (rp <= tolp and ro <= tolo) or stall >= patience or it >= max_iterations:
             break
@@ -726,14 +744,19 @@ def _lm1(
     return ql, qprev, e, J, E, rp, ro, mu, it, stall, lam, diverged
 
 
-def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
-    """:func:`_damped` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
-    m, n = Jf.shape
-    k = min(m, n)
+def _eye(k: int) -> Array:
+    """A cached, read-only k × k identity."""
     eye = _EYES.get(k)
     if eye is None:
         eye = _EYES[k] = np.eye(k)
         eye.flags.writeable = False
+    return eye
+
+
+def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
+    """:func:`_damped` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
+    m, n = Jf.shape
+    eye = _eye(min(m, n))
     if m <= n:  # np.dot and a scaled identity: the cheapest form of these few calls
         A = np.dot(Jf, Jf.T)
         A += eye * lam
@@ -756,7 +779,5 @@ def _clamp_step_1(d: Array, max_step: float) -> Array:
     return d * min(1.0, max_step / max(a, 1e-300))
 
 
-def _solve_2d(A: Array, b: Array) -> Array:
-    if _solve1 is not None:
-        return _solve1(A, b)
-    return np.linalg.solve(A, b)
+_solve_2d = _solve1 if _solve1 is not None else np.linalg.solve
+"""``A x = b`` for one square A: numpy's gufunc without :func:`numpy.linalg.solve`'s checks."""

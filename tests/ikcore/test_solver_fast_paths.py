@@ -96,7 +96,11 @@ def test_flat_evaluation_matches_the_batched_error(kind: GoalKind) -> None:
     }[kind]
     ctx = Context.make(Problem(m, (goal,)), LMParams())
     ev = ctx.ev
-    for q in m.random_q(rng, 20):
+    # random poses, plus poses whose rotation still to go is near π, within 1e-3 of it (the
+    # log map's other branch), small (< 1e-4 rad) and zero
+    q_goal = m.random_q(np.random.default_rng(3), 1)[0]  # the configuration the target came from
+    near = [q_goal + np.eye(7)[6] * a for a in (np.pi - 2e-3, np.pi - 5e-4, 3e-5, 0.0)]
+    for q in [*m.random_q(rng, 20), *near]:
         e, J, rp, ro = ev.eval_flat(q)
         e_ref = ev._single_error(ev.kernel.transforms(q[None]), ev._target(None, 1))[0]
         _, J_ref = ev.kernel.evaluate(q[None])
