@@ -325,8 +325,12 @@ def _solve_three_link(
         M = g.target[:3, :3] @ geo.R0.T  # should be a rotation about a by Φ
         Mx = M @ geo.ex
         phis = [math.atan2(float(Mx @ geo.ey), float(Mx @ geo.ex))]
+        # a planar arm only turns about its axis a: the angle between M·a and a is the part of
+        # the target orientation no configuration reaches (Φ above is its closest rotation)
+        tilt = math.acos(max(-1.0, min(1.0, float(geo.axis @ (M @ geo.axis)))))
     else:
         p_t = g.target
+        tilt = 0.0
         phi_cur = float(s @ q0)
         phis = [
             phi_cur,
@@ -367,8 +371,13 @@ def _solve_three_link(
         cands.append(q)
         signs.append(sg)
     ok = [i for i, c in enumerate(cands) if problem.model.within_limits(c) or not problem.use_limits]
-    reach = reach and abs(off) <= problem.tol_position
+    reach = reach and abs(off) <= problem.tol_position and tilt <= problem.tol_orientation
     msg = ""
+    if tilt > problem.tol_orientation:
+        msg = (
+            f"the target orientation tilts {tilt:.3g} rad out of the arm's plane (a planar arm only "
+            "turns about its axis): unreachable; the end turns to the closest rotation about the axis"
+        )
     if not ok:
         q = np.clip(cands[_pick(cands, signs, q0, "closest")], lo, hi)
         sols: list[Array] = []

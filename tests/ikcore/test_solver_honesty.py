@@ -19,13 +19,16 @@ def _panda_target() -> np.ndarray:
 def test_a_minimum_made_by_joint_limits_is_stalled_not_unreachable() -> None:
     m = presets.panda()  # at rest the elbow sits on its upper limit (q4 = -0.0698)
     problem = Problem(m, (pose_goal("flange", _panda_target()),))
+    stalled = 0
     for key in ("dls", "lm"):
         r = solve(problem, m.rest, key)
         if r.status is Status.CONVERGED:
-            continue
+            continue  # a method may find its way round the limit; then there is no verdict to check
         assert r.status is Status.STALLED, (key, r.status)
         assert "joint limits" in r.message and "not proof" in r.message
-        assert r.closest_reach is None
+        assert r.closest_reach is None and r.active_limits[3]
+        stalled += 1
+    assert stalled >= 1  # the case this test is about did happen (both stall today)
     # the target really is reachable: another start gets there
     r = solve(problem, m.rest, "pinv")
     assert r.status is Status.CONVERGED

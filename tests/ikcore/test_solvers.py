@@ -216,6 +216,24 @@ def test_three_link_analytic_and_numeric() -> None:
     assert _rate(m, LMParams(), P, m.rest) == 1.0
 
 
+def test_three_link_orientation_tilted_out_of_the_plane_is_unreachable() -> None:
+    """A planar arm only turns about its axis: a pose target tilted out of the plane is reported
+    unreachable (not "stalled"), with the position and the in-plane turn still reached."""
+    m = presets.three_link_planar()
+    t = _targets(m, 1, 6, pose=True)[0]
+    tilt = 0.5
+    c, s_ = math.cos(tilt), math.sin(tilt)
+    tilted = t.copy()
+    tilted[:3, :3] = t[:3, :3] @ np.array([[1.0, 0.0, 0.0], [0.0, c, -s_], [0.0, s_, c]])
+    axis = ik.forward_kinematics(m, m.rest).T_world_frame[0, :3, 2]  # the joints' common axis
+    assert abs(float(axis @ (tilted[:3, :3] @ axis)) - 1.0) > 1e-3  # the rotation really tilts it
+    r = solve(_problem(m, tilted), m.rest, ThreeLinkParams())
+    assert r.status is Status.UNREACHABLE
+    assert r.position_error < 1e-9
+    assert "out of the arm's plane" in r.message
+    assert solve(_problem(m, t), m.rest, ThreeLinkParams()).status is Status.CONVERGED
+
+
 def test_multi_goal_tree_with_lm_and_dls() -> None:
     b = ik.ModelBuilder("fork")
     b.add_body("base", None, "revolute", axis=(0, 0, 1))
@@ -249,6 +267,12 @@ def test_two_link_branches_both_reproduce_target() -> None:
         up = solve(_problem(m, t), m.rest, TwoLinkParams(branch="elbow_up")).q
         down = solve(_problem(m, t), m.rest, TwoLinkParams(branch="elbow_down")).q
         assert not np.allclose(up, down)
+        # the names mean what the docs say: reaching towards +x, elbow_up's elbow (the origin
+        # of link2) lies above the line shoulder → target, elbow_down's below it
+        if t[0] > 0.1:
+            elbows = [ik.forward_kinematics(m, q).T_world_frame[1, :3, 3] for q in (up, down)]
+            side = [float(t[0] * e[2] - t[2] * e[0]) for e in elbows]  # (t × e)·(−y) in the x-z plane
+            assert side[0] > 0 > side[1]
 
 
 @pytest.mark.parametrize(
@@ -346,8 +370,28 @@ def test_holding_unreachable_target_does_not_oscillate(params) -> None:
             steps.append(float(np.abs(s2.q - s.q).max()))
             s = s2
         assert not s.done
-        assert max(steps[-20:]) < 1e-3, (type(params).__name__, steps[-5:])
+        # the joint change per iteration dies out (measured: at most 1e-4 rad over the last 20
+        # steps, Jacobian transpose on the Panda; a jumping or oscillating chain moves ~0.1–1 rad)
+        assert max(steps[-20:]) < 3e-4, (type(params).__name__, steps[-5:])
+        assert max(steps[-20:]) <= 0.01 * max(steps[:20]), (type(params).__name__, steps[:3])
         assert steps[-1] <= steps[9] + 1e-12
+
+
+def test_fabrik_holding_an_unreachable_target_stays_stretched() -> None:
+    """FABRIK stretches the chain straight at an out-of-reach target and stops there (its verdict
+    is exact): further steps return the same state, so nothing can oscillate."""
+    m = presets.planar_chain(10)
+    t = np.array([20.0, 0.0, 3.0])  # the chain moves in the x-z plane
+    pr = _problem(m, t)
+    s = step(pr, start(pr, np.full(10, 0.1), FABRIKParams()), FABRIKParams())
+    stretched = s.q.copy()
+    for _ in range(30):
+        s = step(pr, s, FABRIKParams())
+        np.testing.assert_allclose(s.q, stretched, atol=1e-12)
+    assert s.done and s.status is Status.UNREACHABLE
+    tip = _tip(m, s.q)
+    np.testing.assert_allclose(tip / np.linalg.norm(tip), t / np.linalg.norm(t), atol=1e-9)
+    assert abs(np.linalg.norm(tip) - 10.0) < 1e-9
 
 
 # -- limits ---------------------------------------------------------------------------------------------------
@@ -535,8 +579,11 @@ def test_time_budget_is_honoured() -> None:
     t = np.array([2.0, 0.0, 0.5])  # unreachable: restarts keep trying until the budget runs out
     pr = _problem(m, t, time_budget=0.05)
     r = solve(pr, READY, LMParams(restarts=10_000))
-    assert r.status is not Status.CONVERGED
-    assert r.wall_time < 0.5
+    assert r.status is Status.UNREACHABLE  # the best attempt's verdict, after the budget ran out
+    assert "random restart" in r.message
+    # restarts ran until the budget was spent, and stopped within a few attempts of it (each is
+    # ~1 ms; 0.1 s of slack for a slow machine)
+    assert 0.05 <= r.wall_time < 0.15
 
 
 # -- the fast chain kernel ----------------------------------------------------------------------------------

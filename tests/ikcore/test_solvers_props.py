@@ -20,9 +20,12 @@ from ikcore.solvers import (
     LMParams,
     PseudoInverseParams,
     SDLSParams,
+    ThreeLinkParams,
+    TwoLinkParams,
     solve,
     solve_batch,
 )
+from ikcore.solvers.analytic import planar_geometry
 from ikcore.spatial import exp_so3, make_transform
 
 from .strategies import random_trees
@@ -45,7 +48,7 @@ def _sane(model: ik.Model, problem: Problem, r) -> None:
 _FAR = st.sampled_from([0.0, 1e-9, 1.0, 3.0, 1e3, 1e9])
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     model=random_trees(max_bodies=6),
     seed=st.integers(0, 2**31 - 1),
@@ -99,7 +102,7 @@ def test_degenerate_planar_problems(params) -> None:
                         assert r.status is Status.UNREACHABLE, (m.name, t, r.status)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), B=st.integers(1, 12))
 def test_batch_never_nan_and_matches_shapes(seed: int, B: int) -> None:
     m = presets.panda()
@@ -123,3 +126,125 @@ def test_singular_stretched_start_reaches_inner_target() -> None:
     for params in (LMParams(), DLSParams(), PseudoInverseParams(), JacobianTransposeParams()):
         r = solve(Problem(m, (position_goal("tip", t),), max_iterations=500), m.rest, params)
         assert r.status is Status.CONVERGED, (type(params).__name__, r.status)
+
+
+def _nasty_targets(rng: np.random.Generator, n: int, reach: float) -> np.ndarray:
+    """n positions (n, 3): reachable, at the origin, on the reach boundary, just outside it, at
+    1e9 m, within 1e-12 of the origin — in equal shares, shuffled."""
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    scale = rng.choice([0.5 * reach, 0.0, reach, reach * (1 + 1e-9), reach + 1e-3, 1e9, 1e-12], size=n)
+    return d * scale[:, None]
+
+
+# (method, least share of the known-reachable position / pose targets solved): measured 0.84 / 0.42,
+# 0.80 / 0.30, 0.79 / 0.28, 0.77 / 0.27, 0.86 / 0.09, 0.12 / 0.0 and 0.98 / 0.73 from these starts
+_BATCH_RATES = [
+    (LMParams(), 0.75, 0.3),
+    (DLSParams(), 0.7, 0.2),
+    (DLSParams(adaptive=False), 0.7, 0.2),
+    (PseudoInverseParams(), 0.65, 0.18),
+    (SDLSParams(), 0.75, 0.04),
+    (JacobianTransposeParams(), 0.06, 0.0),
+    (LMParams(restarts=2), 0.9, 0.6),
+]
+
+
+@pytest.mark.parametrize(("params", "pos_rate", "pose_rate"), _BATCH_RATES)
+def test_thousands_of_batched_problems_never_nan(params, pos_rate: float, pose_rate: float) -> None:
+    """Per method 2,000 position and 1,000 pose problems in two batches on the Panda (limits on),
+    from random, stretched (singular) and all-on-a-limit starts, with reachable, boundary, origin
+    and far targets: every answer finite and within the limits, every "converged" really within
+    tolerance, the reported errors the real ones, nothing beyond the reach reported as
+    converged, and most of the targets known to be reachable solved."""
+    m = presets.panda()
+    rng = np.random.default_rng(5)
+    c, radius = ik.reach_sphere(m, "flange")
+    reach = radius + 0.4  # the nasty targets reach 0.4 m past the ball every position lies in
+    n = 2000
+    Q0 = m.random_q(rng, n)
+    Q0[::3] = m.clip_to_limits(np.zeros(7))  # the stretched arm: J loses rank
+    Q0[1::3] = m.lower  # everything on a limit
+    P = c + _nasty_targets(rng, n, reach)
+    # a quarter are the flange poses of random in-limit configurations (known to be reachable)
+    Tr = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(rng, n)), [0])[:, 0]
+    known = np.arange(n) % 4 == 3
+    P[known] = Tr[known, :3, 3]
+    for pose in (False, True):
+        k = n // 2 if pose else n
+        if pose:
+            turns = rng.normal(size=(k, 3)) * rng.choice([0.0, 1.0, np.pi], (k, 1))
+            R = np.array([exp_so3(v) for v in turns])
+            R[known[:k]] = Tr[:k][known[:k], :3, :3]
+            T = np.array([make_transform(P[i], R=R[i]) for i in range(k)])
+            pr = Problem(m, (pose_goal("flange", T[0]),), max_iterations=30)
+        else:
+            T = P
+            pr = Problem(m, (position_goal("flange", T[0]),), max_iterations=30)
+        r = solve_batch(pr, Q0[:k], T, params)
+        assert np.all(np.isfinite(r.q)) and np.all(m.within_limits(r.q))
+        assert np.all(np.isfinite(r.position_error)) and np.all(np.isfinite(r.orientation_error))
+        conv = r.converged
+        assert np.all(r.position_error[conv] <= 1e-4) and np.all(r.orientation_error[conv] <= 1e-3)
+        Tq = ik.site_transforms(m, ik.forward_kinematics(m, r.q), [0])[:, 0]
+        tp = T[:, :3, 3] if pose else T
+        assert not conv[np.linalg.norm(tp - c, axis=1) > radius + 1e-6].any()  # out of reach
+        np.testing.assert_allclose(
+            r.position_error, np.linalg.norm(Tq[:, :3, 3] - tp, axis=1), rtol=1e-6, atol=1e-9
+        )
+        assert conv[known[:k]].mean() >= (pose_rate if pose else pos_rate)
+
+
+def test_analytic_solvers_on_thousands_of_degenerate_targets() -> None:
+    """The analytic 2-link and 3-link solvers on targets at the origin, on both boundary
+    circles, just outside them, far away and off the plane, for arms with equal, unequal and
+    zero-length links: never NaN, every listed branch within the limits, a converged answer and
+    every branch reproduce the target, and an unreachable one reports a finite closest point."""
+    rng = np.random.default_rng(9)
+    arms = [presets.two_link_arm(1.0, 0.7), presets.two_link_arm(1.0, 1.0), ik.chain("zero", [1.0, 0.0])]
+    for m in arms:
+        l1, l2 = (float(x) for x in planar_geometry(m, 0).lengths)
+        radii = [
+            0.0,
+            abs(l1 - l2),
+            l1 + l2,
+            (l1 + l2) * (1 + 1e-12),
+            abs(l1 - l2) * (1 - 1e-12),
+            1e9,
+            0.5 * (l1 + l2),
+        ]
+        a = rng.uniform(-np.pi, np.pi, 1200)
+        rad = rng.choice(radii, 1200)
+        off = rng.choice([0.0, 0.0, 0.0, 0.3], 1200)
+        T = np.stack([rad * np.sin(a), off, rad * np.cos(a)], axis=1)
+        for q0 in (m.rest, np.array([0.5, np.pi])):
+            for i in range(0, 1200, 3):
+                pr = Problem(m, (position_goal("tip", T[i]),))
+                r = solve(pr, q0, TwoLinkParams())
+                _sane(m, pr, r)
+                for q in r.solutions:
+                    assert np.all(np.isfinite(q)) and m.within_limits(q)
+                    if r.status is Status.CONVERGED:
+                        tip = ik.site_positions(m, ik.forward_kinematics(m, q))[0]
+                        assert np.linalg.norm(tip - T[i]) <= 1e-4
+                if r.status is Status.UNREACHABLE:
+                    assert r.closest_reach is not None and np.all(np.isfinite(r.closest_reach))
+            rb = solve_batch(
+                Problem(m, (position_goal("tip", T[0]),)), np.tile(q0, (1200, 1)), T, TwoLinkParams()
+            )
+            assert np.all(np.isfinite(rb.q))
+    m3 = presets.three_link_planar()
+    for k in range(600):
+        ang = rng.uniform(-np.pi, np.pi)
+        rad = rng.choice([0.0, 0.3, 1.3, 2.3, 2.3 * (1 + 1e-12), 5.0, 1e9])
+        R = exp_so3(
+            np.array([0.0, 1.0, 0.0]) * rng.uniform(-4, 4)
+            + np.array([1.0, 0.0, 0.0]) * rng.choice([0.0, 0.4])
+        )
+        t = make_transform(np.array([rad * np.sin(ang), 0.0, rad * np.cos(ang)]), R=R)
+        goal = pose_goal("tip", t) if k % 2 else position_goal("tip", t[:3, 3])
+        pr = Problem(m3, (goal,))
+        r = solve(pr, m3.rest, ThreeLinkParams())
+        _sane(m3, pr, r)
+        for q in r.solutions:
+            assert np.all(np.isfinite(q))
