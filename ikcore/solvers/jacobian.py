@@ -411,22 +411,62 @@ class PinvMethod(_JacobianMethod):
 class DLSMethod(_JacobianMethod):
     key: ClassVar[str] = "dls"
 
+    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+        sw = ctx.ev.sqrt_w
+        ew = W["e"] if ctx.unit_w else W["e"] * sw
+        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
+        ew = _clamp_targets(ctx, W, ew)
+        # error_gain damps with the iteration's clamped error |ẽ|², also in the limit re-solves
+        # (whose right-hand side is only the error left over after the fixed joints)
+        e2 = np.einsum("bm,bm->b", ew, ew)
+        return _active_set_step(
+            ctx, W, lambda Jf, r, sel: self._direction(ctx, Jf, r, e2 if sel is None else e2[sel]), Jw, ew
+        )
+
     def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+        return self._direction(ctx, Jf, r, np.einsum("bm,bm->b", r, r))
+
+    def _direction(self, ctx: Context, Jf: Array, r: Array, e2: Array) -> tuple[Array, Array]:
         p = ctx.params
         b, m, n = Jf.shape
         lam = p.damping  # type: ignore[attr-defined]
         if p.adaptive:  # type: ignore[attr-defined]
             A = Jf @ np.swapaxes(Jf, 1, 2) if m <= n else np.swapaxes(Jf, 1, 2) @ Jf
-            smin2 = np.maximum(np.linalg.eigvalsh(A)[:, 0], 0.0)
+            # σ_min of the directions the goals can move in at all: a planar chain's position
+            # goal has a row no configuration moves (the off-plane one), which is not a
+            # singularity to damp (skip the structurally zero eigenvalues)
+            k = min(m, n) - _structural_rank(ctx)  # (a goal nothing moves: rank 0, the last)
+            smin2 = np.maximum(np.linalg.eigvalsh(A)[:, min(max(k, 0), min(m, n) - 1)], 0.0)
             eps2 = p.epsilon**2  # type: ignore[attr-defined]
             lam2 = p.damping_min**2 + lam**2 * np.maximum(0.0, 1.0 - smin2 / eps2)  # type: ignore[attr-defined]
         else:
             lam2 = np.full(b, lam * lam)
         gain = p.error_gain  # type: ignore[attr-defined]
         if gain > 0:
-            lam2 = lam2 + gain * np.einsum("bm,bm->b", r, r)
+            lam2 = lam2 + gain * e2
         lam2 = np.maximum(lam2, 1e-12)
         return _damped(Jf, r, lam2), np.sqrt(lam2)
+
+
+def _structural_rank(ctx: Context) -> int:
+    """The largest rank of the weighted, free-joint goal Jacobian over a few random in-limit
+    configurations: the number of error directions the joints can move at all (a planar chain's
+    3-D position goal: 2). Cached on the model per goal structure and free set."""
+    problem = ctx.problem
+    key = (
+        tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose) for g in problem.goals),
+        ctx.free.tobytes(),
+    )
+    cache = problem.model.__dict__.setdefault("_solver_structural_rank", {})
+    rank = cache.get(key)
+    if rank is None:
+        model = problem.model
+        Q = np.clip(model.random_q(np.random.default_rng(12345), 6), ctx.lo, ctx.hi)
+        # J does not depend on the targets; a batch's evaluator needs a row of its targets each
+        _, J = ctx.ev(Q, None if ctx.ev.targets is None else np.zeros(6, dtype=np.int64))
+        S = np.linalg.svd(J * ctx.ev.sqrt_w[:, None] * ctx.free, compute_uv=False)
+        rank = cache[key] = int((S > 1e-9 * max(float(S.max()), 1e-300)).sum(axis=1).max())
+    return rank
 
 
 class SDLSMethod(_JacobianMethod):

@@ -656,3 +656,17 @@ def test_step_follows_a_target_moved_between_steps() -> None:
         s = step(_problem(m, b), s, "lm")  # the drag moved the target
     assert s.status is Status.CONVERGED
     np.testing.assert_allclose(_tip(m, s.q), b, atol=1e-4)
+
+
+def test_adaptive_dls_damps_singularities_not_the_plane_a_planar_chain_cannot_leave() -> None:
+    """A planar chain's 3-D position goal has a direction no configuration moves (off the plane).
+    The adaptive rule damps by σ_min of the directions the joints do move: bent, the first
+    step gets only λ_min; stretched straight (a real singularity), nearly the full λ."""
+    m = presets.planar_chain(3)
+    pr = _problem(m, np.array([1.0, 0.0, 2.0]))
+    p = DLSParams()
+    bent = solve(pr, np.array([0.3, 0.4, 0.2]), p, trace=True)
+    assert bent.status is Status.CONVERGED
+    assert bent.trace.damping[1] == pytest.approx(p.damping_min, rel=1e-9)
+    stretched = solve(pr, np.zeros(3), p, trace=True)
+    assert stretched.trace.damping[1] > 0.9 * p.damping
