@@ -438,7 +438,15 @@ def test_batch_equals_one_by_one() -> None:
     T = _targets(m, 16, 12, pose=True)
     Q0 = np.tile(READY, (16, 1))
     pr = _problem(m, T[0])
-    for p in (LMParams(), DLSParams(), PseudoInverseParams()):
+    jt = JacobianTransposeParams()
+    for p in (
+        LMParams(),
+        DLSParams(),
+        PseudoInverseParams(),
+        SDLSParams(),
+        jt,
+        LMParams(jacobian="finite_difference"),
+    ):
         br = solve_batch(pr, Q0, T, p)
         assert br.q.shape == (16, 7) and len(br) == 16
         for i in range(16):
@@ -457,7 +465,14 @@ def test_batch_with_restarts_reaches_every_pose() -> None:
     assert np.all(br.position_error <= 1e-4) and np.all(br.orientation_error <= 1e-3)
 
 
-def test_batch_fallback_loop_for_ccd_and_shape_errors() -> None:
+def test_batch_fallback_loop_and_shape_errors() -> None:
+    # a method without a vectorised path (the analytic 3-link arm) is solved element by element
+    m3 = presets.three_link_planar()
+    T3 = _targets(m3, 5, 14)
+    br = solve_batch(_problem(m3, T3[0]), np.zeros((5, 3)), T3, "three_link")
+    assert br.q.shape == (5, 3) and br.converged.all()
+    for i in range(5):
+        np.testing.assert_allclose(br.q[i], solve(_problem(m3, T3[i]), np.zeros(3), "three_link").q)
     m = presets.planar_chain(4)
     T = _targets(m, 5, 14)
     br = solve_batch(_problem(m, T[0]), np.zeros((5, 4)), T, "fabrik")
