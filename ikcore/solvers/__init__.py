@@ -238,8 +238,9 @@ def solve_batch(
 
     ``Q0`` (B, nq) start configurations; ``targets`` (optional) each element's target for the
     problem's single goal: (B, 3) position, (B, 3, 3) orientation, (B, 4, 4) pose. Methods with
-    ``supports_batch`` are vectorised over B; for the others (CCD, FABRIK) this falls back to a
-    loop, documented in their registry entry.
+    ``supports_batch`` are vectorised over B (every iterative method: the Jacobian ones, CCD and
+    FABRIK; and the analytic 2-link arm); for the others (the analytic 3-link arm, the multi-goal
+    prioritized solver, a user's solver) this falls back to one solve per element.
     """
     info, p = solver_for(params)
     _check(problem, info)
@@ -403,7 +404,7 @@ def _register_builtins() -> None:
             "Cyclic coordinate descent",
             "one joint at a time, each to its exact optimum (pin, prism, ball)",
             CCDParams,
-            supports_batch=False,
+            supports_batch=True,
             goal_kinds=pose_kinds,
             family="heuristic",
         )
@@ -415,7 +416,7 @@ def _register_builtins() -> None:
             "FABRIK",
             "forward and backward reaching on joint positions (planar revolute chains)",
             FABRIKParams,
-            supports_batch=False,
+            supports_batch=True,
             supports_multi_goal=False,
             needs_chain=True,
             goal_kinds=(GoalKind.POSITION,),

@@ -19,6 +19,11 @@ site axes ``u_gc`` (target axes ``v_gc``, c = x, y, z, weighted by ``w_g · orie
   composed correctly with the joint's own rotation: ``exp(q') = R_wjᵀ Δ R_wj exp(q)``, then
   clipped to the limits per rotation-vector entry. Free joints are left alone.
 
+A sweep is vectorised over the problems of a batch: the loops run over joints and goals only,
+every quantity above is an array with a leading batch axis (each problem with its own target when
+the batch carries per-element targets), so a single solve and the step mode (a batch of one) run
+the very same code as :func:`ikcore.solvers.iterative.batch_solve`.
+
 CCD is simple and never singular but converges linearly and tends to curl chains; the viewer shows
 it sweep by sweep.
 """
@@ -63,147 +68,225 @@ class CCDParams(SolverParams):
     )
 
 
-def _rot(axis: Array, ang: float) -> Array:
-    return exp_so3(axis * ang)
+def _einsum_dot(x: Array, y: Array) -> Array:
+    """Dot product over the last axis, broadcasting the leading ones."""
+    return np.einsum("...i,...i->...", x, y)
+
+
+#: Dot product over the last axis, broadcasting: (..., 3), (..., 3) → (...). ``np.vecdot`` (numpy ≥ 2)
+#: is one cheap ufunc call, which matters for a batch of one; numpy 1.26 uses einsum.
+_dot = getattr(np, "vecdot", _einsum_dot)
+
+_I1 = np.array([1, 2, 0])
+_I2 = np.array([2, 0, 1])
+
+
+def _cross(x: Array, y: Array) -> Array:
+    """Cross product over the last axis, broadcasting (fewer numpy calls than ``np.cross``)."""
+    return x[..., _I1] * y[..., _I2] - x[..., _I2] * y[..., _I1]
 
 
 class CCDMethod(Method):
+    """One CCD sweep per iteration, vectorised over the batch (see the module docstring).
+
+    A batch of one (a single solve, the step mode) runs the very same array code as a batch of B.
+    """
+
     key: ClassVar[str] = "ccd"
 
     def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
         Q = W["q"]
-        out = np.empty_like(Q)
-        for i in range(Q.shape[0]):
-            rows = W["rows"]
-            out[i] = self._sweep(ctx, Q[i], None if rows is None else int(rows[i])) - Q[i]
-        return out, np.full(Q.shape[0], np.nan)
+        return _sweep(ctx, Q, W["rows"]) - Q, np.full(Q.shape[0], np.nan)
 
-    def _sweep(self, ctx: Context, q: Array, row: int | None) -> Array:
-        problem = ctx.problem
-        model = problem.model
-        p: CCDParams = ctx.params  # type: ignore[assignment]
-        q = q.copy()
-        kin = forward_kinematics(model, q)
-        Fr = kin.T_world_frame  # (nb, 4, 4) joint frames after their motion
-        sites = [model.site_index(g.site) for g in problem.goals]  # type: ignore[arg-type]
-        T = site_transforms(model, kin, sites)
-        P = T[:, :3, 3].copy()
-        R = T[:, :3, :3].copy()
-        tgt_p, tgt_R, wp, wo = [], [], [], []
-        for gi, g in enumerate(problem.goals):
-            t = g.target if (ctx.ev.targets is None or row is None) else ctx.ev.targets[row]
-            if g.kind is GoalKind.POSITION:
-                tgt_p.append(t), tgt_R.append(None), wp.append(g.weight), wo.append(0.0)
-            elif g.kind is GoalKind.ORIENTATION:
-                (
-                    tgt_p.append(P[gi]),
-                    tgt_R.append(t),
-                    wp.append(0.0),
-                    wo.append(g.weight * p.orientation_weight),
-                )
-            else:
-                tgt_p.append(t[:3, 3]), tgt_R.append(t[:3, :3]), wp.append(g.weight)
-                wo.append(g.weight * p.orientation_weight)
-        anc = model.ancestors_mask  # (nb, nb): anc[b, j] joint j moves body b
-        site_body = [int(model.site_body[s]) for s in sites]
-        lo, hi = ctx.lo, ctx.hi
-        for j in range(model.nb - 1, -1, -1):
-            moved = [gi for gi, b in enumerate(site_body) if anc[b, j]]
-            if not moved:
+
+def _sweep(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> Array:
+    """One sweep, tip to root, for every problem of a batch: Q (b, nq) → the new Q (b, nq).
+
+    Per goal g the site position ``P[g]`` (b, 3) and axes ``U[g]`` (b, 3, 3) — *rows* u_x, u_y, u_z,
+    i.e. the site rotation transposed — are moved along with each joint, so the joint frames
+    ``Fr`` (b, nb, 4, 4) of one forward-kinematics pass stay valid (a joint's frame depends only on
+    inboard joints, which are visited later). A pin joint rotates vectors by Rodrigues' formula
+    ``v' = v cos θ + (a × v) sin θ + a (a·v)(1 − cos θ)``; it also gives the objective's
+    coefficients without forming r⊥, s⊥: ``r⊥·s⊥ = r·s − (a·r)(a·s)``, ``a·(r×s) = (a×r)·s``.
+    """
+    problem = ctx.problem
+    model = problem.model
+    p: CCDParams = ctx.params  # type: ignore[assignment]
+    b = Q.shape[0]
+    q = Q.copy()
+    kin = forward_kinematics(model, Q)
+    Fr = kin.T_world_frame  # (b, nb, 4, 4) joint frames after their motion
+    sites = [model.site_index(g.site) for g in problem.goals]  # type: ignore[arg-type]
+    T = site_transforms(model, kin, sites)  # (b, G, 4, 4)
+    # per goal: weights and what it reads (None: not used); targets are (b, ...) with per-element
+    # targets, else (1, ...) broadcast over the batch. Per-element targets exist only for a single
+    # goal (the Evaluator enforces it).
+    per_row = ctx.ev.targets is not None and rows is not None
+    P: list[Array | None] = []
+    U: list[Array | None] = []
+    tp: list[Array | None] = []
+    tU: list[Array | None] = []
+    wp: list[float] = []
+    wo: list[float] = []
+    for gi, g in enumerate(problem.goals):
+        t = ctx.ev.targets[rows] if per_row else np.asarray(g.target, dtype=float)[None]  # type: ignore[index]
+        pos = g.kind is not GoalKind.ORIENTATION
+        ori = g.kind is not GoalKind.POSITION
+        wp.append(g.weight if pos else 0.0)
+        wo.append(g.weight * p.orientation_weight if ori else 0.0)
+        P.append(T[:, gi, :3, 3] if wp[-1] > 0 else None)
+        U.append(np.swapaxes(T[:, gi, :3, :3], 1, 2) if wo[-1] > 0 else None)
+        tp.append((t if g.kind is GoalKind.POSITION else t[:, :3, 3]) if wp[-1] > 0 else None)
+        tU.append(
+            np.swapaxes(t if g.kind is GoalKind.ORIENTATION else t[:, :3, :3], 1, 2) if wo[-1] > 0 else None
+        )
+    moves = model.ancestors_mask[model.site_body[sites]].T.tolist()  # moves[j][g]: joint j moves site g
+    kinds = model.joint_kind.tolist()
+    starts = model.q_start.tolist()
+    lo, hi = ctx.lo, ctx.hi
+    step = p.max_joint_step
+    used = [gi for gi in range(len(sites)) if P[gi] is not None or U[gi] is not None]  # weight > 0
+    for j in range(model.nb - 1, -1, -1):
+        moved = [gi for gi in used if moves[j][gi]]
+        kind, s0 = kinds[j], starts[j]
+        if not moved or kind == JointKind.FIXED or kind == JointKind.FREE or not ctx.free[s0]:
+            continue
+        a = Fr[:, j, :3, 2]  # (b, 3) axis
+        o = Fr[:, j, :3, 3]  # (b, 3) centre
+        if kind == JointKind.REVOLUTE:
+            a3 = a[:, None, :]
+            k1: Any = 0.0
+            k2: Any = 0.0
+            scale: Any = 0.0
+            # per goal, kept for the rotation: r, a·r, a×r and the axes' U, a·u, a×u
+            kp: dict[int, tuple[Array, Array, Array]] = {}
+            ku: dict[int, tuple[Array, Array, Array]] = {}
+            for gi in moved:
+                Pg, Ug = P[gi], U[gi]
+                if Pg is not None:
+                    r = Pg - o
+                    s = tp[gi] - o  # type: ignore[operator]
+                    ra, axr = _dot(r, a), _cross(a, r)
+                    k1 = k1 + wp[gi] * (_dot(r, s) - ra * _dot(s, a))
+                    k2 = k2 + wp[gi] * _dot(axr, s)
+                    scale = scale + wp[gi] * np.sqrt(_dot(r, r) * _dot(s, s))
+                    kp[gi] = (r, ra, axr)
+                if Ug is not None:
+                    V = tU[gi]  # rows: target axes
+                    ua, axu = _dot(Ug, a3), _cross(a3, Ug)  # (b, 3), (b, 3, 3)
+                    k1 = k1 + wo[gi] * (_dot(Ug, V).sum(axis=1) - _dot(ua, _dot(V, a3)))  # type: ignore[arg-type]
+                    k2 = k2 + wo[gi] * _dot(axu, V).sum(axis=1)  # type: ignore[arg-type]
+                    scale = scale + 3.0 * wo[gi]
+                    ku[gi] = (Ug, ua, axu)
+            # the best gain is hypot(k1, k2) − k1; skip joints that cannot help measurably
+            # (a site on the joint's axis, a flat direction), so nothing drifts
+            act = np.hypot(k1, k2) - k1 > 1e-12 * scale + 1e-300
+            if not act.any():
                 continue
-            kind = int(model.joint_kind[j])
-            s0 = int(model.q_start[j])
-            if kind == JointKind.FIXED or kind == JointKind.FREE or not ctx.free[s0]:
-                continue
-            a = Fr[j, :3, 2]
-            o = Fr[j, :3, 3]
-            if kind == JointKind.REVOLUTE:
-                k1 = k2 = scale = 0.0
-                for gi in moved:
-                    if wp[gi] > 0:
-                        r = P[gi] - o
-                        s = tgt_p[gi] - o
-                        rp = r - (r @ a) * a
-                        sp = s - (s @ a) * a
-                        k1 += wp[gi] * float(rp @ sp)
-                        k2 += wp[gi] * float(a @ np.cross(rp, sp))
-                        scale += wp[gi] * float(np.linalg.norm(r) * np.linalg.norm(s))
-                    if wo[gi] > 0 and tgt_R[gi] is not None:
-                        U, V = R[gi], tgt_R[gi]  # columns: current / target axes
-                        Up = U - np.outer(a, a @ U)
-                        Vp = V - np.outer(a, a @ V)
-                        k1 += wo[gi] * float(np.sum(Up * Vp))
-                        k2 += wo[gi] * float(a @ np.cross(U.T, V.T).sum(axis=0))
-                        scale += 3.0 * wo[gi]
-                # the best gain is hypot(k1, k2) − k1; skip joints that cannot help measurably
-                # (a site on the joint's axis, a flat direction), so nothing drifts
-                if math.hypot(k1, k2) - k1 <= 1e-12 * scale + 1e-300:
-                    continue
-                th = math.atan2(k2, k1)
-                a_lo = max(-p.max_joint_step, float(lo[s0]) - q[s0])
-                a_hi = min(p.max_joint_step, float(hi[s0]) - q[s0])
-                if not a_lo <= th <= a_hi:
-                    # f(d) = k1 cos d + k2 sin d is unimodal on the circle: the best allowed
-                    # change is the end of [a_lo, a_hi] with the larger f
-                    th = max((a_lo, a_hi), key=lambda d: k1 * math.cos(d) + k2 * math.sin(d))
-                q[s0] += th
-                Rd = _rot(a, th)
-                for gi in moved:
-                    P[gi] = o + Rd @ (P[gi] - o)
-                    R[gi] = Rd @ R[gi]
-            elif kind == JointKind.PRISMATIC:
-                num = sum(wp[gi] * float(a @ (tgt_p[gi] - P[gi])) for gi in moved)
-                den = sum(wp[gi] for gi in moved)
-                if den <= 0:
-                    continue
-                d = num / den
-                d = max(-p.max_joint_step, min(p.max_joint_step, d))
-                d = min(max(q[s0] + d, lo[s0]), hi[s0]) - q[s0]
-                q[s0] += d
-                for gi in moved:
-                    P[gi] = P[gi] + d * a
-            elif kind == JointKind.BALL:
-                X, Y, w = [], [], []
-                for gi in moved:
-                    if wp[gi] > 0:
-                        X.append(P[gi] - o), Y.append(tgt_p[gi] - o), w.append(wp[gi])
-                    if wo[gi] > 0 and tgt_R[gi] is not None:
-                        for c in range(3):
-                            X.append(R[gi][:, c]), Y.append(tgt_R[gi][:, c]), w.append(wo[gi])
-                Rd = _best_rotation(np.array(X), np.array(Y), np.array(w))
-                r = q[s0 : s0 + 3]
-                Rwj = Fr[j, :3, :3] @ exp_so3(-r)
-                M = Rwj.T @ Rd @ Rwj @ exp_so3(r)
-                rn = np.clip(log_so3(M), lo[s0 : s0 + 3], hi[s0 : s0 + 3])
-                # the rotation actually applied (after clipping), to move the sites consistently
-                Rd = Rwj @ exp_so3(rn) @ exp_so3(-r) @ Rwj.T
-                q[s0 : s0 + 3] = rn
-                for gi in moved:
-                    P[gi] = o + Rd @ (P[gi] - o)
-                    R[gi] = Rd @ R[gi]
-        return q
+            every = bool(act.all())
+            th = np.arctan2(k2, k1)
+            qj = q[:, s0]
+            a_lo = np.maximum(-step, lo[s0] - qj)
+            a_hi = np.minimum(step, hi[s0] - qj)
+            # f(d) = k1 cos d + k2 sin d is unimodal on the circle: the best allowed change
+            # outside [a_lo, a_hi] is the end with the larger f (a_lo on a tie)
+            inside = (a_lo <= th) & (th <= a_hi)
+            if not inside.all():
+                f_lo = k1 * np.cos(a_lo) + k2 * np.sin(a_lo)
+                f_hi = k1 * np.cos(a_hi) + k2 * np.sin(a_hi)
+                th = np.where(inside, th, np.where(f_hi > f_lo, a_hi, a_lo))
+            if not every:
+                th = np.where(act, th, 0.0)
+            q[:, s0] = qj + th
+            c, sn = np.cos(th), np.sin(th)
+            c1 = 1.0 - c
+            c_, s_, c1_ = c[:, None], sn[:, None], c1[:, None]
+            for gi in moved:
+                if P[gi] is not None:
+                    r, ra, axr = kp[gi]
+                    Pn = o + (r * c_ + axr * s_ + a * (ra * c1)[:, None])
+                    # problems whose joint stays put keep their sites bit for bit
+                    P[gi] = Pn if every else np.where(act[:, None], Pn, P[gi])
+                if U[gi] is not None:
+                    Ug, ua, axu = ku[gi]
+                    Un = Ug * c_[:, None] + axu * s_[:, None] + a3 * (ua * c1_)[:, :, None]
+                    U[gi] = Un if every else np.where(act[:, None, None], Un, Ug)
+        elif kind == JointKind.PRISMATIC:
+            pg = [gi for gi in moved if P[gi] is not None]
+            if not pg:
+                continue  # orientation is unaffected
+            den = sum(wp[gi] for gi in pg)
+            num: Any = 0.0
+            for gi in pg:
+                num = num + wp[gi] * _dot(a, tp[gi] - P[gi])  # type: ignore[operator]
+            d = np.minimum(np.maximum(num / den, -step), step)
+            qj = q[:, s0]
+            d = np.minimum(np.maximum(qj + d, lo[s0]), hi[s0]) - qj
+            q[:, s0] = qj + d
+            for gi in pg:
+                P[gi] = P[gi] + d[:, None] * a  # type: ignore[operator]
+        elif kind == JointKind.BALL:
+            X: list[Array] = []
+            Y: list[Array] = []
+            w: list[float] = []
+            for gi in moved:
+                Pg, Ug, Vg = P[gi], U[gi], tU[gi]
+                if Pg is not None:
+                    X.append(Pg - o), Y.append(tp[gi] - o), w.append(wp[gi])  # type: ignore[operator]
+                if Ug is not None and Vg is not None:
+                    for k in range(3):
+                        X.append(Ug[:, k]), Y.append(Vg[:, k]), w.append(wo[gi])
+            Yb = [np.broadcast_to(y, (b, 3)) for y in Y]
+            Rd = _best_rotation(np.stack(X, axis=1), np.stack(Yb, axis=1), np.array(w))
+            r = q[:, s0 : s0 + 3]
+            Rwj = Fr[:, j, :3, :3] @ exp_so3(-r)
+            RwjT = np.swapaxes(Rwj, 1, 2)
+            M = RwjT @ Rd @ Rwj @ exp_so3(r)
+            rn = np.clip(log_so3(M), lo[s0 : s0 + 3], hi[s0 : s0 + 3])
+            # the rotation actually applied (after clipping), to move the sites consistently
+            Rd = Rwj @ exp_so3(rn) @ exp_so3(-r) @ RwjT
+            q[:, s0 : s0 + 3] = rn
+            for gi in moved:
+                Pg, Ug = P[gi], U[gi]
+                if Pg is not None:
+                    P[gi] = o + np.einsum("bij,bj->bi", Rd, Pg - o)
+                if Ug is not None:
+                    U[gi] = Ug @ np.swapaxes(Rd, 1, 2)  # rows: u' = Rd u
+    return q
 
 
 def _best_rotation(X: Array, Y: Array, w: Array) -> Array:
-    """The rotation R maximising Σ w yᵢ·(R xᵢ) (Wahba); minimal rotation for a single pair."""
-    if X.shape[0] == 1:
-        x, y = X[0], Y[0]
-        nx, ny = np.linalg.norm(x), np.linalg.norm(y)
-        if nx < 1e-12 or ny < 1e-12:
-            return np.eye(3)
-        c = np.cross(x, y)
-        sn = np.linalg.norm(c)
-        ang = math.atan2(sn, float(x @ y))
-        if sn < 1e-12:
-            if x @ y > 0:
-                return np.eye(3)
-            perp = np.cross(x, [1.0, 0, 0])
-            if np.linalg.norm(perp) < 1e-9:
-                perp = np.cross(x, [0, 1.0, 0])
-            return exp_so3(perp / np.linalg.norm(perp) * math.pi)
-        return exp_so3(c / sn * ang)
-    H = (Y * w[:, None]).T @ X  # Σ w y xᵀ
-    U, _, Vt = np.linalg.svd(H)
-    D = np.eye(3)
-    D[2, 2] = np.sign(np.linalg.det(U @ Vt)) or 1.0
-    return U @ D @ Vt
+    """Per problem, the rotation R maximising Σ_k w_k y_k·(R x_k) (Wahba); X, Y (b, n, 3), w (n,).
+
+    For a single pair (n = 1) the minimal rotation taking x to y (about x × y; a half turn about
+    an axis ⊥ x when y is opposite; the identity for a zero vector). Otherwise the SVD solution
+    ``R = U diag(1, 1, det(U Vᵀ)) Vᵀ`` of ``H = Σ w y xᵀ = U S Vᵀ``. Returns (b, 3, 3).
+    """
+    b = X.shape[0]
+    if X.shape[1] == 1:
+        x, y = X[:, 0], Y[:, 0]
+        nx, ny = np.sqrt(_dot(x, x)), np.sqrt(_dot(y, y))
+        c = _cross(x, y)
+        sn = np.sqrt(_dot(c, c))
+        xy = _dot(x, y)
+        ang = np.arctan2(sn, xy)
+        par = sn < 1e-12  # x, y (anti)parallel
+        out = exp_so3(c / np.where(par, 1.0, sn)[:, None] * ang[:, None])
+        flip = par & (xy <= 0)
+        if flip.any():
+            xf = x[flip]
+            perp = _cross(xf, np.array([1.0, 0.0, 0.0]))
+            small = np.sqrt(_dot(perp, perp)) < 1e-9
+            perp = np.where(small[:, None], _cross(xf, np.array([0.0, 1.0, 0.0])), perp)
+            out[flip] = exp_so3(perp / np.sqrt(_dot(perp, perp))[:, None] * math.pi)
+        still = (nx < 1e-12) | (ny < 1e-12) | (par & (xy > 0))
+        if still.any():
+            out[still] = np.eye(3)
+        return out
+    H = np.swapaxes(Y * w[None, :, None], 1, 2) @ X  # (b, 3, 3) Σ w y xᵀ
+    Us, _, Vt = np.linalg.svd(H)
+    sgn = np.sign(np.linalg.det(Us @ Vt))
+    sgn[sgn == 0] = 1.0
+    D = np.ones((b, 3))
+    D[:, 2] = sgn
+    return (Us * D[:, None, :]) @ Vt
