@@ -140,11 +140,78 @@ class FABRIKMethod(Method):
         Q = W["q"]
         b = Q.shape[0]
         T = _plane_targets(ctx, ch, W["rows"], b)
+        if b == 1:  # a single solve / a drag: the same passes in Python scalars (5× faster here)
+            return np.array([_pass1(ch, Q[0].tolist(), complex(T[0]))]) - Q, _NAN_1
         return _pass(ch, Q, T) - Q, np.full(b, np.nan)
 
 
 _TWO_PI = 2.0 * math.pi
 _EPS = 1e-12  # lengths and distances at or below this count as zero
+_NAN_1 = np.full(1, np.nan)
+_NAN_1.flags.writeable = False
+
+
+def _pass1(ch: _Chain, q: list[float], t: complex) -> list[float]:
+    """:func:`_pass` for one problem in Python floats and complex numbers: the same formulas,
+    step by step (on a 100-link chain a batch of one spends ~3 ms per iteration in numpy calls;
+    this ~0.5 ms). ``q`` (nq,) as a list, ``t`` the in-plane target; returns the new q."""
+    L, psi, pos, idx = ch.lengths, ch.psi, ch.positive, ch.qidx
+    n = len(L)
+    th: list[float] = []
+    acc = 0.0
+    for k in range(n):  # absolute link angles θ_k = ψ_k + Σ_{i≤k} s_i q_i
+        acc = acc + q[idx[k]] if pos[k] else acc - q[idx[k]]
+        th.append(psi[k] + acc)
+    U = [complex(math.cos(a), math.sin(a)) for a in th]
+    far = abs(t) >= ch.total
+    B: list[complex] | None = None
+    if not far:
+        F = [0j]
+        for k in range(n):
+            F.append(F[-1] + L[k] * U[k])
+        B = F  # the backward pass, in place: P_n ← t, then each P_k towards P_{k+1}
+        B[n] = t
+        for k in range(n - 1, -1, -1):
+            nxt = B[k + 1]
+            if L[k] <= _EPS:
+                B[k] = nxt
+                continue
+            d = B[k] - nxt
+            r = abs(d)
+            B[k] = nxt + L[k] * d / r if r > _EPS else nxt - L[k] * U[k]
+    aim = math.atan2(t.imag, t.real) if far else 0.0
+    keep = far and abs(t) <= _EPS  # only when Σ l_k ≈ 0: keep the directions
+    out = list(q)
+    c = 0j  # P_k of the new configuration
+    acc = 0.0  # Σ_{i<k} s_i q'_i
+    for k in range(n):
+        j = idx[k]
+        qj = q[j]
+        if ch.free[k]:
+            if far:
+                ang = th[k] if keep else aim
+            elif L[k] <= _EPS:
+                ang = th[k]
+            else:
+                g = B[k + 1] - c  # type: ignore[index]
+                ang = th[k] if abs(g) <= _EPS else math.atan2(g.imag, g.real)
+            x = ang - psi[k] - acc - (qj if pos[k] else -qj)
+            w = (x + math.pi) % _TWO_PI - math.pi  # wrap to [−π, π)
+            qk = qj + w if pos[k] else qj - w
+            lo, hi = ch.lo[k], ch.hi[k]
+            if lo is not None and qk < lo:
+                qk = lo
+            if hi is not None and qk > hi:
+                qk = hi
+        else:
+            qk = qj  # a locked joint stays
+        out[j] = qk
+        if k == n - 1:
+            break
+        acc = acc + qk if pos[k] else acc - qk
+        a = psi[k] + acc
+        c = c + L[k] * complex(math.cos(a), math.sin(a))
+    return out
 
 
 def _pass(ch: _Chain, Q: Array, T: Array) -> Array:

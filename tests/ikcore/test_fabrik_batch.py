@@ -263,3 +263,7 @@ def test_one_iteration_matches_the_per_problem_code(name: str, limits: bool, loc
     for i in range(3):
         ref = _reference_pass(geo, Q[i], T[0], ctx1.lo, ctx1.hi, ctx1.free)
         np.testing.assert_allclose(Q[i] + dq1[i], ref, atol=1e-11, rtol=0)
+    # a batch of one (a single solve) takes the scalar pass: the same numbers, element by element
+    for i, r in enumerate(rows):
+        d1, _ = FABRIKMethod().propose(ctx, {"q": Q[r : r + 1], "rows": rows[i : i + 1]})
+        np.testing.assert_allclose(Q[r] + d1[0], W["q"][i] + dq[i], atol=1e-11, rtol=0, err_msg=f"row {r}")
