@@ -173,9 +173,10 @@ class Method:
     # of one, written for speed (None = not applicable here, use the batched code), and
     # ``run1(ctx, W, max_iterations, deadline) -> dict | None``: such iterations until the
     # problem converges or needs a verdict (stall, iteration cap, time, non-finite error).
-    # ``solve1(ctx, q0, max_iterations, deadline)``: a whole single solve from q0 (nq,) that
-    # returns ``(q, e, J, position residual, orientation residual, iterations)`` when it ends
-    # within tolerance, else the work dict for the verdict (or None: not applicable).
+    # ``solve1(ctx, q0, max_iterations, deadline, tracer)``: a whole single solve from q0 (nq,)
+    # that returns ``(q, e, J, position residual, orientation residual, iterations)`` when it
+    # ends within tolerance, else the work dict for the verdict (or None: not applicable); a
+    # tracer list gets every state on the way (all but the last one when it returns a dict).
     iterate1: Any = None
     run1: Any = None
     solve1: Any = None
