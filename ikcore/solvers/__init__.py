@@ -414,7 +414,7 @@ def _register_builtins() -> None:
             FABRIKMethod(),
             "fabrik",
             "FABRIK",
-            "forward and backward reaching on joint positions (planar revolute chains)",
+            "forward and backward reaching on joint positions (chains of pins and ball joints)",
             FABRIKParams,
             supports_batch=True,
             supports_multi_goal=False,

@@ -137,8 +137,9 @@ def test_solver_rejects_problems_it_cannot_take() -> None:
         solve(_problem(panda, np.array([0.3, 0.0, 0.5])), READY, "two_link")
     with pytest.raises(SolverError, match="pose"):
         solve(_problem(panda, np.eye(4)), READY, "fabrik")
-    with pytest.raises(SolverError, match="planar"):
-        solve(_problem(panda, np.array([0.3, 0.0, 0.5])), READY, "fabrik")
+    tele = presets.telescoping_arm()  # FABRIK moves points on rigid links: no prismatic joints
+    with pytest.raises(SolverError, match="prismatic"):
+        solve(_problem(tele, np.array([0.3, 0.0, 0.5])), tele.rest, "fabrik")
 
 
 # -- convergence on reachable targets -------------------------------------------------------------------
