@@ -583,8 +583,10 @@ def prioritized_direction(
     Guarantee (when nothing is clamped or budget-limited): ``J_k dq`` does not depend on any level
     below k.
     Per level, with ``J̃ = J_k P``: ``G = J̃ J̃ᵀ = U diag(σ²) Uᵀ`` (eigh of an m_k × m_k matrix,
-    cheaper than an SVD of J̃); damped step ``J̃ᵀ U diag(1/(σ² + λ²)) Uᵀ r``; the projector loses
-    ``V_r V_rᵀ`` with ``V_r = J̃ᵀ U_r / σ_r`` for σ_r > sv_tol.
+    cheaper than an SVD of J̃); damped step ``P J̃ᵀ U diag(1/(σ² + λ²)) Uᵀ r`` (the leading P is
+    1 in exact arithmetic; in floating point it keeps the increment in the null space of the
+    levels above to rounding); the projector loses ``V_r V_rᵀ`` with ``V_r = J̃ᵀ U_r / σ_r`` for
+    σ_r > sv_tol.
     """
     L = len(errors)
     lam2 = np.broadcast_to(np.asarray(damping, dtype=float), (L,)) ** 2
@@ -617,6 +619,12 @@ def prioritized_direction(
                 np.maximum(w, 0.0, out=w)
                 JtU = Jt.T @ U
                 delta = JtU @ ((U.T @ r) / (w + lam2[k]))
+                if P is not None:
+                    # back into the null space of the levels above: a weak direction (σ ~ λ)
+                    # gains up to 1/(2λ), and the rounding error of its vector with it (without
+                    # this, up to 1e-3 of a higher level's task-space step leaked on random
+                    # trees; with it ≤ 3e-13)
+                    delta = P @ delta
                 if max_step is not None:
                     alpha = _budget(x, delta, max_step)
                     if alpha < 1.0:
