@@ -160,7 +160,7 @@ def run(quick: bool = False) -> list[dict]:
     for key, p in [("lm", lm), ("dls", dls), ("fabrik", fab), ("ccd", ccd)]:
         rows.append(_track("10-link", ten, False, key, p, np.full(10, 0.15), steps))
     # Panda position only
-    for key, p in [("lm", lm), ("dls", dls), ("pinv", pinv), ("sdls", sdls), ("ccd", ccd)]:
+    for key, p in [("lm", lm), ("dls", dls), ("pinv", pinv), ("sdls", sdls), ("ccd", ccd), ("fabrik", fab)]:
         rows.append(_home("panda-pos", panda, False, key, p, PANDA_READY, n_small))
     # Panda full pose
     rows.append(_home("panda-pose", panda, True, "lm", lm, PANDA_READY, n_panda))
