@@ -86,6 +86,27 @@ def _cross(x: Array, y: Array) -> Array:
     return x[..., _I1] * y[..., _I2] - x[..., _I2] * y[..., _I1]
 
 
+_TWO_PI = 2.0 * math.pi
+
+
+def _pin_angle(k1: Array, k2: Array, a_lo: Array, a_hi: Array) -> Array:
+    """The change θ ∈ [a_lo, a_hi] maximising ``k1 cos θ + k2 sin θ`` (a_lo ≤ 0 ≤ a_hi, finite).
+
+    θ* = atan2(k2, k1) if allowed, or θ* ∓ 2π (the same angle) if that is; otherwise the end with
+    the larger objective — exact, since the objective is unimodal on the circle."""
+    th = np.arctan2(k2, k1)
+    inside = (a_lo <= th) & (th <= a_hi)
+    if inside.all():
+        return th
+    for w in (th - _TWO_PI, th + _TWO_PI):
+        ok = ~inside & (a_lo <= w) & (w <= a_hi)
+        th = np.where(ok, w, th)
+        inside = inside | ok
+    f_lo = k1 * np.cos(a_lo) + k2 * np.sin(a_lo)
+    f_hi = k1 * np.cos(a_hi) + k2 * np.sin(a_hi)
+    return np.where(inside, th, np.where(f_hi > f_lo, a_hi, a_lo))
+
+
 class CCDMethod(Method):
     """One CCD sweep per iteration, vectorised over the batch (see the module docstring).
 
@@ -184,17 +205,10 @@ def _sweep(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> Array:
             if not act.any():
                 continue
             every = bool(act.all())
-            th = np.arctan2(k2, k1)
             qj = q[:, s0]
             a_lo = np.maximum(-step, lo[s0] - qj)
             a_hi = np.minimum(step, hi[s0] - qj)
-            # f(d) = k1 cos d + k2 sin d is unimodal on the circle: the best allowed change
-            # outside [a_lo, a_hi] is the end with the larger f (a_lo on a tie)
-            inside = (a_lo <= th) & (th <= a_hi)
-            if not inside.all():
-                f_lo = k1 * np.cos(a_lo) + k2 * np.sin(a_lo)
-                f_hi = k1 * np.cos(a_hi) + k2 * np.sin(a_hi)
-                th = np.where(inside, th, np.where(f_hi > f_lo, a_hi, a_lo))
+            th = _pin_angle(k1, k2, a_lo, a_hi)
             if not every:
                 th = np.where(act, th, 0.0)
             q[:, s0] = qj + th

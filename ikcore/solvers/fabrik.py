@@ -82,7 +82,7 @@ from ..problem import GoalKind
 from ..spatial import exp_so3, log_so3
 from .analytic import planar_geometry
 from .base import SolverParams, param
-from .ccd import _best_rotation, _cross, _dot
+from .ccd import _best_rotation, _cross, _dot, _pin_angle
 from .iterative import Context, Method
 
 __all__ = ["FABRIKMethod", "FABRIKParams"]
@@ -511,24 +511,6 @@ def _spatial_targets(ctx: Context, rows: NDArray[np.int64] | None, b: int) -> Ar
 def _mv(R: Array, v: Array) -> Array:
     """Batched matrix–vector product: (b, 3, 3), (b, 3) → (b, 3)."""
     return (R @ v[:, :, None])[:, :, 0]
-
-
-def _pin_angle(k1: Array, k2: Array, a_lo: Array, a_hi: Array) -> Array:
-    """The change θ ∈ [a_lo, a_hi] maximising ``k1 cos θ + k2 sin θ`` (a_lo ≤ 0 ≤ a_hi, finite).
-
-    θ* = atan2(k2, k1) if allowed, or θ* ∓ 2π (the same angle) if that is; otherwise the end with
-    the larger objective — exact, since the objective is unimodal on the circle."""
-    th = np.arctan2(k2, k1)
-    inside = (a_lo <= th) & (th <= a_hi)
-    if inside.all():
-        return th
-    for w in (th - _TWO_PI, th + _TWO_PI):
-        ok = ~inside & (a_lo <= w) & (w <= a_hi)
-        th = np.where(ok, w, th)
-        inside = inside | ok
-    f_lo = k1 * np.cos(a_lo) + k2 * np.sin(a_lo)
-    f_hi = k1 * np.cos(a_hi) + k2 * np.sin(a_hi)
-    return np.where(inside, th, np.where(f_hi > f_lo, a_hi, a_lo))
 
 
 def _rodrigues(a: Array, th: Array) -> Array:
