@@ -686,3 +686,16 @@ def test_adaptive_dls_damps_singularities_not_the_plane_a_planar_chain_cannot_le
     assert bent.trace.damping[1] == pytest.approx(p.damping_min, rel=1e-9)
     stretched = solve(pr, np.zeros(3), p, trace=True)
     assert stretched.trace.damping[1] > 0.9 * p.damping
+
+
+def test_dls_error_gain_uses_the_iterations_error_in_the_limit_re_solve() -> None:
+    """λ² = λ_0² + error_gain·|ẽ|² with ẽ the iteration's (clamped) error, also when a joint hits
+    its limit and the rest is re-solved (whose right-hand side is only the error left over)."""
+    m = ik.chain("lim3", [1.0, 1.0, 1.0], lower=-0.4, upper=0.4)
+    q0 = np.array([0.3, 0.3, 0.3])
+    e = np.array([0.3, 0.0, -0.1])  # within DLS's 0.5 m target clamp
+    t = _tip(m, q0) + e
+    p = DLSParams(adaptive=False, damping=0.1, error_gain=2.0)
+    r = solve(_problem(m, t), q0, p, trace=True)
+    assert r.trace.q[1][0] == pytest.approx(0.4)  # the first step put joint 1 on its limit
+    assert r.trace.damping[1] == pytest.approx(math.sqrt(0.1**2 + 2.0 * float(e @ e)), rel=1e-12)
