@@ -49,7 +49,7 @@ from ..errors import SolverError, unknown_name
 from ..problem import GoalKind, Problem, SolveResult
 from . import iterative
 from .analytic import ThreeLinkParams, TwoLinkParams, solve_three_link, solve_two_link
-from .base import BatchResult, SolverInfo, SolverParams, SolverState, param
+from .base import BatchResult, SolverInfo, SolverParams, SolverState, on_limits, param
 from .ccd import CCDMethod, CCDParams
 from .evaluate import Evaluator
 from .fabrik import FABRIKMethod, FABRIKParams
@@ -296,6 +296,7 @@ def _loop_batch(
         within_limits=problem.model.within_limits(q),
         wall_time=time.perf_counter() - t0,
         solver=info.key,
+        active_limits=on_limits(problem, q),
     )
 
 

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from ..errors import ShapeError, SolverError
 from ..problem import GoalKind, Problem, SolveResult, Status
 from ._fast import chain_kernel
-from .base import BatchResult, SolverInfo, SolverParams, param
+from .base import BatchResult, SolverInfo, SolverParams, on_limits, param
 from .iterative import Context, make_result
 
 __all__ = [
@@ -507,6 +507,7 @@ def _batch_two_link(
         within_limits=problem.model.within_limits(q),
         wall_time=time.perf_counter() - t0,
         solver="two_link",
+        active_limits=on_limits(problem, q),
     )
 
 

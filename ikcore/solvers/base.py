@@ -145,6 +145,9 @@ class BatchResult:
     solver: str = ""
     restarts: NDArray[np.int64] | None = None
     """(B,) random restarts used per element (None when restarts were off)."""
+    active_limits: NDArray[np.bool_] | None = None
+    """(B, nq) True where q sits on a limit (as :attr:`SolveResult.active_limits`; all False when
+    the problem does not use limits)."""
 
     @property
     def converged(self) -> NDArray[np.bool_]:
@@ -211,3 +214,12 @@ class SolverInfo:
                 f"solver {self.key!r} takes one goal, the problem has {len(problem.goals)}; "
                 "use a Jacobian method (e.g. 'lm' or 'dls') for several goals"
             )
+
+
+def on_limits(problem: Problem, q: Array) -> NDArray[np.bool_]:
+    """(…, nq) True where q lies within 1e-9 of a limit (or beyond it); all False when the problem
+    does not use limits. What :attr:`SolveResult.active_limits` reports."""
+    q = np.asarray(q, dtype=float)
+    if not problem.use_limits:
+        return np.zeros(q.shape, dtype=bool)
+    return (q <= problem.lower + 1e-9) | (q >= problem.upper - 1e-9)

@@ -58,7 +58,7 @@ from numpy.typing import NDArray
 from ..kinematics import reach_sphere
 from ..model import JointKind
 from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
-from .base import BatchResult, SolverParams, SolverState
+from .base import BatchResult, SolverParams, SolverState, on_limits
 from .evaluate import Evaluator
 
 __all__ = ["Context", "Method", "batch_solve", "finish_state", "run_single", "start_state", "step_state"]
@@ -698,7 +698,7 @@ def make_result(
     rl = res.tolist()
     pos = rl[0::2]
     ori = rl[1::2]
-    if problem.use_limits:
+    if problem.use_limits:  # (on_limits, with the bands precomputed: this runs every solve)
         lo_e, hi_e = ctx.limit_bands
         active = (q <= lo_e) | (q >= hi_e)
     else:
@@ -918,4 +918,5 @@ def batch_solve(
         wall_time=time.perf_counter() - t0,
         solver=method.key,
         restarts=used if restarts else None,
+        active_limits=on_limits(problem, o.q),
     )

@@ -699,3 +699,23 @@ def test_dls_error_gain_uses_the_iterations_error_in_the_limit_re_solve() -> Non
     r = solve(_problem(m, t), q0, p, trace=True)
     assert r.trace.q[1][0] == pytest.approx(0.4)  # the first step put joint 1 on its limit
     assert r.trace.damping[1] == pytest.approx(math.sqrt(0.1**2 + 2.0 * float(e @ e)), rel=1e-12)
+
+
+@pytest.mark.parametrize("key", ["lm", "dls", "ccd", "two_link", "three_link"])
+def test_batch_reports_the_active_limits_of_each_element(key: str) -> None:
+    """BatchResult.active_limits (B, nq) is what each element's SolveResult.active_limits says,
+    for the vectorised paths (Jacobian, CCD, the analytic 2-link arm) and the per-element loop."""
+    m = {"two_link": ik.chain("lim2", [1.0, 0.7], lower=-1.0, upper=1.0),
+         "three_link": presets.three_link_planar()}.get(key, presets.panda())  # fmt: skip
+    rng = np.random.default_rng(4)
+    T = _targets(m, 12, 13, pose=key == "three_link")
+    if key != "three_link":
+        T = T + rng.normal(scale=0.3, size=T.shape)  # some need a joint on its limit
+    Q0 = np.tile(READY if m.nq == 7 else m.rest, (12, 1))
+    br = solve_batch(_problem(m, T[0]), Q0, T, key)
+    assert br.active_limits is not None and br.active_limits.shape == (12, m.nq)
+    for i in range(12):
+        r = solve(_problem(m, T[i]), Q0[i], key)
+        np.testing.assert_array_equal(br.active_limits[i], r.active_limits)
+    if key in ("lm", "two_link"):
+        assert br.active_limits.any()  # the case is really exercised
