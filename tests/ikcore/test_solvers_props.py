@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 
 import ikcore as ik
 from ikcore import presets
+from ikcore.errors import SolverError
+from ikcore.model import JointKind
 from ikcore.problem import Problem, Status, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import (
     CCDParams,
@@ -54,7 +56,7 @@ _FAR = st.sampled_from([0.0, 1e-9, 1.0, 3.0, 1e3, 1e9])
     seed=st.integers(0, 2**31 - 1),
     far=_FAR,
     kind=st.sampled_from(["position", "orientation", "pose", "two"]),
-    which=st.integers(0, len(JACOBIAN) + 1),
+    which=st.integers(0, len(JACOBIAN) + 2),
     limits=st.booleans(),
 )
 def test_random_trees_never_nan(model, seed, far, kind, which, limits) -> None:
@@ -74,7 +76,14 @@ def test_random_trees_never_nan(model, seed, far, kind, which, limits) -> None:
         goals = (position_goal(site, p), pose_goal(other, make_transform(-p, R=R), weight=0.5))
     pr = Problem(model, goals, use_limits=limits, max_iterations=30)
     q0 = model.clip_to_limits(rng.uniform(-1.5, 1.5, model.nq)) if rng.random() < 0.7 else model.rest
-    params = [*JACOBIAN, CCDParams(), LMParams(jacobian="finite_difference")][which]
+    params = [*JACOBIAN, CCDParams(), LMParams(jacobian="finite_difference"), FABRIKParams()][which]
+    if isinstance(params, FABRIKParams):  # one position goal; a typed refusal only for a slider
+        pr = Problem(model, (position_goal(site, p),), use_limits=limits, max_iterations=30)
+        path = [j for j in range(model.nb) if model.ancestors_mask[model.site_body[s], j]]
+        if any(int(model.joint_kind[j]) in (int(JointKind.PRISMATIC), int(JointKind.FREE)) for j in path):
+            with pytest.raises(SolverError, match="revolute and ball joints only"):
+                solve(pr, q0, params)
+            return
     r = solve(pr, q0, params)
     _sane(model, pr, r)
 
