@@ -6,10 +6,7 @@ probe subprocess, so this test never touches a real display's settings). Without
 (never skips) and says how to install it.
 """
 
-import json
 import os
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,8 +17,8 @@ import pytest
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
 from app.scenes import load_preset
-from tests.render.test_window_xvfb import REPO, _close
-from tests.render.xvfb import private_xvfb
+from tests.render.test_window_xvfb import _close
+from tests.render.xvfb import private_xvfb, run_probe
 
 W, H = 480, 300
 """the window size asked for, in screen coordinates at scale 1."""
@@ -38,16 +35,8 @@ def private_display() -> Iterator[dict[str, str]]:
 def test_window_on_a_200_percent_screen_scales_the_ui(
     private_display: dict[str, str], gl_ctx: moderngl.Context, tmp_path: Path
 ) -> None:
-    proc = subprocess.run(
-        [sys.executable, "-m", "tests.render.hidpi_window_probe", str(W), str(H), str(tmp_path)],
-        cwd=REPO,
-        env=private_display,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    assert proc.returncode == 0, f"hidpi window probe failed:\n{proc.stdout}\n{proc.stderr}"
-    result = json.loads((tmp_path / "result.json").read_text())
+    args = [str(W), str(H), str(tmp_path)]
+    result = run_probe("tests.render.hidpi_window_probe", args, private_display, tmp_path)
     assert result["gl_error"] == "GL_NO_ERROR"
     assert result["content_scale"] == 2.0
     assert result["ui_scale"] == 2.0  # automatic: the content scale

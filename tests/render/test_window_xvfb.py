@@ -8,8 +8,6 @@ install Xvfb.
 
 import json
 import os
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,7 +18,7 @@ import pytest
 from app.events import MouseButton, MouseMove, MouseWheel, events_to_list
 from app.hosts.headless import HeadlessHost
 from app.render.demo import DemoApp
-from tests.render.xvfb import private_xvfb
+from tests.render.xvfb import private_xvfb, run_probe
 
 REPO = Path(__file__).resolve().parents[2]
 W, H = 640, 400
@@ -77,16 +75,8 @@ def test_window_matches_headless(
     frames = _script(gl_ctx)
     script = {"width": W, "height": H, "dt": DT, "msaa": MSAA, "frames": [events_to_list(f) for f in frames]}
     (tmp_path / "script.json").write_text(json.dumps(script))
-    proc = subprocess.run(
-        [sys.executable, "-m", "tests.render.window_probe", str(tmp_path / "script.json"), str(tmp_path)],
-        cwd=REPO,
-        env=display_env,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    assert proc.returncode == 0, f"window probe failed:\n{proc.stdout}\n{proc.stderr}"
-    result = json.loads((tmp_path / "result.json").read_text())
+    args = [str(tmp_path / "script.json"), str(tmp_path)]
+    result = run_probe("tests.render.window_probe", args, display_env, tmp_path)
     assert result["gl_error"] == "GL_NO_ERROR"
     assert result["size"] == [W, H]
     assert result["clicks"] == 1, "the scripted click reached the ImGui button in the window"

@@ -1,13 +1,17 @@
 """Start a private ``Xvfb`` for the window tests (they fail, never skip, without it)."""
 
+import json
 import shutil
 import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def free_display() -> int:
@@ -48,3 +52,18 @@ def private_xvfb(screen: str = "1280x800x24", *, missing_hint: str = "") -> Iter
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+def run_probe(module: str, args: list[str], env: dict[str, str], out_dir: Path) -> dict:
+    """Run a window probe (``python -m module *args``) on a display given by ``env``; fail with
+    its output if it fails, else return the ``result.json`` it wrote into ``out_dir``."""
+    proc = subprocess.run(
+        [sys.executable, "-m", module, *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert proc.returncode == 0, f"{module} failed:\n{proc.stdout}\n{proc.stderr}"
+    return json.loads((out_dir / "result.json").read_text())
