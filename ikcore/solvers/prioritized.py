@@ -175,6 +175,18 @@ class PrioritizedParams(SolverParams):
         max=1.0,
         help="polishing: after a step with |dq|_∞ below this, reuse J once (0 = never)",
     )
+    stationary_tol: float = param(
+        0.0,
+        min=0.0,
+        max=0.1,
+        help="settled once every unmet level's relative gradient is below this (0 = off; the viewer's "
+        "humanoid uses 1e-3)",
+    )
+    feasible_trials: bool = param(
+        False,
+        help="project every trial point back onto the hard goals before judging it (hard goals held "
+        "at every iterate; the viewer's humanoid uses it)",
+    )
     stall_patience: int = param(
         10, min=1, max=1000, integer=True, help="settled after this many iterations without progress"
     )
@@ -455,6 +467,9 @@ class _Context:
     hard_level: NDArray[np.bool_]  # (L,) True for the level of hard goals
     free: NDArray[np.bool_]
     hard: NDArray[np.bool_]  # (G,)
+    hard_stack: GoalStack | None = None
+    """the hard goals alone (level 0 when there are any), in level-0 row order: their Jacobian
+    for the restoration steps (cheaper than the whole stack's)."""
     memo: list = field(default_factory=list, repr=False, compare=False)
     """the last few (e, residuals) pairs, by identity of e (e arrays are never modified)."""
 
@@ -541,6 +556,11 @@ def _context(problem: Problem, mode: str) -> _Context:
         hard_level=np.array([all(problem.goals[i].hard for i in idx) for idx in groups]),
         free=free,
         hard=np.array([g.hard for g in problem.goals]),
+        hard_stack=(
+            GoalStack(model, [problem.goals[i] for i in groups[0]])
+            if groups and all(problem.goals[i].hard for i in groups[0])
+            else None
+        ),
     )
     if len(cache) > 64:
         cache.clear()
@@ -563,6 +583,7 @@ def prioritized_direction(
     sv_tol: float = 1e-6,
     max_step: float | None = None,
     increments: list[float] | None = None,
+    gradients: list[float] | None = None,
 ) -> tuple[Array, NDArray[np.bool_], list[int]]:
     """One strictly prioritized, damped step with a clamping loop for box bounds on the step.
 
@@ -573,7 +594,11 @@ def prioritized_direction(
     all levels. Returns ``(dq, clamped, ranks)``: the step (n,), which entries were clamped onto a
     bound, and the rank each level used (σ > sv_tol). When ``increments`` is a list it receives
     ``|δ_k|_∞`` of every level's increment (and the posture task's last), for the caller's
-    trust-region bookkeeping.
+    trust-region bookkeeping. When ``gradients`` is a list it receives, per level, the relative
+    size of the level's own gradient in the motion left to it, ``|J̃_kᵀ r_k| / (‖J̃_k‖_F |r_k|)``
+    (r_k: the level's rows minus what the levels above already did; clamped entries excluded;
+    ``inf`` for a level the step budget cut off): ≈ 0 means level k is at a stationary point of
+    its own error within the null space of the levels above (the caller's "settled" test).
 
     ``max_step`` (optional) is a budget on ``|dq|_∞`` spent in priority order: when level k's
     increment would exceed it, that increment is shortened to fit and the levels below k (and the
@@ -608,6 +633,7 @@ def prioritized_direction(
             P: Array | None = None  # None = identity (reduced coordinates)
             exhausted = False
             incs = [0.0] * (L + 1)
+            grads = [math.inf] * L
             for k in range(L):
                 J = jacobians[k]
                 Ja = J if cols is None else J[:, cols]
@@ -618,7 +644,12 @@ def prioritized_direction(
                 w, U = np.linalg.eigh(Jt @ Jt.T)
                 np.maximum(w, 0.0, out=w)
                 JtU = Jt.T @ U
-                delta = JtU @ ((U.T @ r) / (w + lam2[k]))
+                Utr = U.T @ r
+                if gradients is not None:  # |J̃ᵀ r| = |diag(σ) Uᵀ r| (J̃ᵀ U has orthogonal columns)
+                    gn = math.sqrt(float(w @ (Utr * Utr)))
+                    sc = math.sqrt(float(w.sum())) * float(np.linalg.norm(r))
+                    grads[k] = gn / sc if sc > 0 else 0.0
+                delta = JtU @ (Utr / (w + lam2[k]))
                 if P is not None:
                     # back into the null space of the levels above: a weak direction (σ ~ λ)
                     # gains up to 1/(2λ), and the rounding error of its vector with it (without
@@ -649,6 +680,8 @@ def prioritized_direction(
                 x = x + delta
             if increments is not None:
                 increments[:] = incs
+            if gradients is not None:
+                gradients[:] = grads
             if cols is None:
                 dq = dq + x
             else:
@@ -931,10 +964,18 @@ def step(
         errs, jacs, z = errs[:1], jacs[:1], None
     if z is not None and state.posture_scale != 1.0:
         z = z * state.posture_scale
+    grads: list[float] = []
     dq, _, _ = prioritized_direction(
         errs, jacs, state.damping[: len(errs)], free=ctx.free, lower=state.lower - q, upper=state.upper - q,
-        posture=z, sv_tol=params.sv_tol, max_step=params.max_step,
+        posture=z, sv_tol=params.sv_tol, max_step=params.max_step, gradients=grads,
     )  # fmt: skip
+    if params.stationary_tol > 0 and not restore and not met:
+        unmet = n_met_old > 1.0
+        if all(g <= params.stationary_tol for g, u in zip(grads, unmet, strict=True) if u):
+            # every unmet level is at a stationary point of its own error in the motion the
+            # levels above leave it (first-order optimal): more iterations only creep
+            st = replace(state, last_step=0.0)
+            return _end(problem, ctx, st, params, _settled_status(problem, ctx, st, params, met))
     size = float(np.max(np.abs(dq))) if dq.size else 0.0
     if size > params.max_step:
         dq = dq * (params.max_step / size)
@@ -947,8 +988,12 @@ def step(
     q_new = np.clip(q + dq, state.lower, state.upper)  # rounding only: dq respects the bounds
     tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
     e_new, kin_new = ctx.stack.errors(q_new, tg)
-    lam = state.damping.copy()
     ok = bool(np.all(np.isfinite(e_new)))
+    if ok and params.feasible_trials and not restore:  # the trial point back onto the hard goals before it is judged
+        q_new, e_new, kin_new, _ = _restore_hard(
+            problem, ctx, params, q_new, e_new, kin_new, tg, state.lower, state.upper, steps=3
+        )
+    lam = state.damping.copy()
     E_new = (e_new * e_new) @ ctx.level_matrix if ok else E_old
     res = ew - Jw @ dq  # (all levels: the predicted residual of the step actually taken)
     pred_res = (res * res) @ ctx.level_ind
@@ -1011,58 +1056,95 @@ def step(
     return new
 
 
+def _restore_hard(
+    problem: Problem,
+    ctx: _Context,
+    params: PrioritizedParams,
+    q: Array,
+    e: Array,
+    kin: Kinematics,
+    targets: Any,
+    lower: Array,
+    upper: Array,
+    *,
+    steps: int,
+    chord: bool = True,
+) -> tuple[Array, Array, Kinematics, int]:
+    """Newton steps on the hard goals alone from ``q``: ``(q, e, kin, steps taken)``.
+
+    Each step is level 0's damped (λ = ``min_damping``) minimum-norm Gauss–Newton step within the
+    bounds, ``dq = J_hᵀ (J_h J_hᵀ + λ² I)⁻¹ e_h`` (weighted rows, clamping loop), kept only while it
+    lowers the hard level's squared error; the steps stop once every hard goal is within
+    ``constraint_tol`` (and the problem's tolerances). The minimum-norm step is the smallest joint
+    change that closes the constraints to first order, so it disturbs the soft goals as little as
+    any correction can. With ``chord`` the hard Jacobian of the first step is kept for the next
+    ones: they move q by about the residual, so it stays accurate to that order (a drift of 1e-4 m
+    comes back to ~1e-8 m in two steps).
+    """
+    if ctx.hard_stack is None:
+        return q, e, kin, 0
+    a, b = ctx.bounds[0]
+    sw = ctx.sw[a:b]
+    rows = ctx.perm[a:b]
+    col = ctx.level_matrix[:, 0]
+    Jh = None
+    taken = 0
+    for _ in range(steps):
+        if _level_norms(problem, ctx, e, params)[1][0] <= 1.0:
+            break
+        if Jh is None or not chord:
+            Jh = ctx.hard_stack.jacobian(kin)
+        dq, _, _ = prioritized_direction(
+            [sw * e[rows]], [sw[:, None] * Jh], [params.min_damping], free=ctx.free,
+            lower=lower - q, upper=upper - q, sv_tol=params.sv_tol, max_step=params.max_step,
+        )  # fmt: skip
+        q1 = np.clip(q + dq, lower, upper)
+        e1, kin1 = ctx.stack.errors(q1, targets)
+        if not (np.all(np.isfinite(e1)) and float((e1 * e1) @ col) < float((e * e) @ col)):
+            break
+        q, e, kin = q1, e1, kin1
+        taken += 1
+    return q, e, kin, taken
+
+
 def _end(
     problem: Problem, ctx: _Context, state: PrioritizedState, params: PrioritizedParams, status: Status
 ) -> PrioritizedState:
     """Finish with ``status`` — after restoring the hard goals when they are off.
 
-    A solve that stops unconverged (budget, stall, compromise) may leave the hard goals within the
-    drift band but off their tolerance; up to 5 pure Newton steps on the hard level alone (kept
-    only while they reduce its error) put them back, so a foot plant or a loop closure is never
-    returned open when it can be closed. The status is then re-checked (CONVERGED only if every
-    goal is met).
+    Whatever ended the solve (convergence of the other goals at the iteration cap, budget, stall,
+    compromise), the hard goals may sit off ``constraint_tol``; up to 5 Newton steps on the hard
+    level alone (:func:`_restore_hard`, kept only while they reduce its error) put them back, so a
+    foot plant or a loop closure is never returned open when it can be closed. The status is then
+    re-checked (CONVERGED only if every goal is met).
     """
-    if status is Status.CONVERGED or not (ctx.hard_level.size and ctx.hard_level[0]):
+    if ctx.hard_stack is None:
         return replace(state, done=status)
-    a, b = ctx.bounds[0]
     tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
     for _ in range(5):
-        if (
-            _goals_met(problem, ctx, state.e, params)[1]
-            or _level_norms(problem, ctx, state.e, params)[1][0] <= 1
-        ):
-            break
-        J = state.J
-        if J is None or state._J_reused:
-            kin = state._kin if state._kin is not None else forward_kinematics(problem.model, state.q)
-            J = ctx.stack.jacobian(kin)
-        r = ctx.perm[a:b]
-        sw = ctx.sw[a:b]
-        dq, _, _ = prioritized_direction(
-            [sw * state.e[r]], [sw[:, None] * J[r]], [params.min_damping], free=ctx.free,
-            lower=state.lower - state.q, upper=state.upper - state.q, sv_tol=params.sv_tol,
-            max_step=params.max_step,
-        )  # fmt: skip
-        q_new = np.clip(state.q + dq, state.lower, state.upper)
-        e_new, kin_new = ctx.stack.errors(q_new, tg)
-        E0 = float(((state.e * state.e) @ ctx.level_matrix)[0])
-        E1 = float(((e_new * e_new) @ ctx.level_matrix)[0])
-        if not (np.all(np.isfinite(e_new)) and E1 < E0):
+        kin = state._kin if state._kin is not None else forward_kinematics(problem.model, state.q)
+        q, e, kin, n = _restore_hard(
+            problem, ctx, params, state.q, state.e, kin, tg, state.lower, state.upper, steps=1
+        )
+        if not n:
             break
         state = replace(
-            state, q=q_new, e=e_new, J=None, _kin=kin_new, _J_reused=False, iteration=state.iteration + 1,
-            last_step=float(np.max(np.abs(dq))),
+            state, q=q, e=e, J=None, _kin=kin, _J_reused=False, _J_prev=None,
+            iteration=state.iteration + 1, last_step=float(np.max(np.abs(q - state.q))),
         )  # fmt: skip
         if state.tracing:
             state = replace(
                 state,
-                trace_error=(*state.trace_error, _total_error(ctx, e_new)),
-                trace_q=(*state.trace_q, q_new.copy()),
+                trace_error=(*state.trace_error, _total_error(ctx, e)),
+                trace_q=(*state.trace_q, q.copy()),
                 trace_step=(*state.trace_step, state.last_step),
                 trace_damping=(*state.trace_damping, params.min_damping),
             )
-    if _goals_met(problem, ctx, state.e, params)[0]:
+    met = _goals_met(problem, ctx, state.e, params)[0]
+    if met:
         status = Status.CONVERGED
+    elif status is Status.CONVERGED:  # the restoration could not keep what was met
+        status = Status.STALLED
     return replace(state, done=status)
 
 
