@@ -990,9 +990,12 @@ def step(
     e_new, kin_new = ctx.stack.errors(q_new, tg)
     ok = bool(np.all(np.isfinite(e_new)))
     if ok and params.feasible_trials and not restore:  # the trial point back onto the hard goals before it is judged
-        q_new, e_new, kin_new, _ = _restore_hard(
-            problem, ctx, params, q_new, e_new, kin_new, tg, state.lower, state.upper, steps=3
-        )
+        q_new, e_new, kin_new, n_fix, J_trial = _restore_hard(
+            problem, ctx, params, q_new, e_new, kin_new, tg, state.lower, state.upper, steps=3,
+            full_jacobian=True,
+        )  # fmt: skip
+    else:
+        n_fix, J_trial = 0, None
     lam = state.damping.copy()
     E_new = (e_new * e_new) @ ctx.level_matrix if ok else E_old
     res = ew - Jw @ dq  # (all levels: the predicted residual of the step actually taken)
@@ -1025,6 +1028,9 @@ def step(
             posture_scale=min(1.0, 2.0 * state.posture_scale),
             stall=0 if progress or met else state.stall + 1, done=done,
         )  # fmt: skip
+        if J_trial is not None:  # the trial point's Jacobian, a restoration away from q_new: kept
+            # for the next iteration as a chord step (recomputed if that step fails)
+            new = replace(new, J=J_trial, _J_prev=None, _J_reused=n_fix > 0)
         taken = size
     else:  # reject: more damping on the level that got worse and every level below it — or, when
         # that level was within its band before (its own step was a small correction, so the drift
@@ -1069,8 +1075,9 @@ def _restore_hard(
     *,
     steps: int,
     chord: bool = True,
-) -> tuple[Array, Array, Kinematics, int]:
-    """Newton steps on the hard goals alone from ``q``: ``(q, e, kin, steps taken)``.
+    full_jacobian: bool = False,
+) -> tuple[Array, Array, Kinematics, int, Array | None]:
+    """Newton steps on the hard goals alone from ``q``: ``(q, e, kin, steps taken, J)``.
 
     Each step is level 0's damped (λ = ``min_damping``) minimum-norm Gauss–Newton step within the
     bounds, ``dq = J_hᵀ (J_h J_hᵀ + λ² I)⁻¹ e_h`` (weighted rows, clamping loop), kept only while it
@@ -1079,32 +1086,62 @@ def _restore_hard(
     change that closes the constraints to first order, so it disturbs the soft goals as little as
     any correction can. With ``chord`` the hard Jacobian of the first step is kept for the next
     ones: they move q by about the residual, so it stays accurate to that order (a drift of 1e-4 m
-    comes back to ~1e-8 m in two steps).
+    comes back to ~1e-8 m in two steps). With ``full_jacobian`` the first step evaluates the whole
+    stack's Jacobian at the starting ``q`` and returns it as ``J`` (None when no step was needed):
+    the caller keeps it for the next iteration, whose point differs from it only by the
+    restoration (a chord step: one Jacobian per iteration, not two).
     """
     if ctx.hard_stack is None:
-        return q, e, kin, 0
+        return q, e, kin, 0, None
     a, b = ctx.bounds[0]
     sw = ctx.sw[a:b]
     rows = ctx.perm[a:b]
     col = ctx.level_matrix[:, 0]
-    Jh = None
+    Jh = J_full = None
     taken = 0
     for _ in range(steps):
         if _level_norms(problem, ctx, e, params)[1][0] <= 1.0:
             break
         if Jh is None or not chord:
-            Jh = ctx.hard_stack.jacobian(kin)
-        dq, _, _ = prioritized_direction(
-            [sw * e[rows]], [sw[:, None] * Jh], [params.min_damping], free=ctx.free,
-            lower=lower - q, upper=upper - q, sv_tol=params.sv_tol, max_step=params.max_step,
-        )  # fmt: skip
+            if full_jacobian and J_full is None:
+                J_full = ctx.stack.jacobian(kin)
+                Jh = sw[:, None] * J_full[rows]
+            else:
+                Jh = sw[:, None] * ctx.hard_stack.jacobian(kin)
+            if not ctx.free.all():
+                Jh[:, ~ctx.free] = 0.0
+        r = sw * e[rows]
+        # the plain minimum-norm step (one small m_h × m_h solve), re-solved without the joints it
+        # pushes through a bound they already sit on (a straight knee); the clamping loop only
+        # when that is not enough or the step would overrun max_step
+        Ja = Jh
+        fast = False
+        for _ in range(3):
+            try:
+                dq = Ja.T @ np.linalg.solve(Ja @ Ja.T + params.min_damping**2 * np.eye(r.size), r)
+            except np.linalg.LinAlgError:
+                break
+            q1 = q + dq
+            out = (q1 < lower) | (q1 > upper)
+            if not out.any():
+                fast = bool(np.all(np.isfinite(dq)) and float(np.max(np.abs(dq))) <= params.max_step)
+                break
+            if not np.all((q[out] <= lower[out]) | (q[out] >= upper[out])):
+                break
+            Ja = Ja.copy() if Ja is Jh else Ja
+            Ja[:, out] = 0.0
+        if not fast:
+            dq, _, _ = prioritized_direction(
+                [r], [Jh], [params.min_damping], free=ctx.free, lower=lower - q, upper=upper - q,
+                sv_tol=params.sv_tol, max_step=params.max_step,
+            )  # fmt: skip
         q1 = np.clip(q + dq, lower, upper)
         e1, kin1 = ctx.stack.errors(q1, targets)
         if not (np.all(np.isfinite(e1)) and float((e1 * e1) @ col) < float((e * e) @ col)):
             break
         q, e, kin = q1, e1, kin1
         taken += 1
-    return q, e, kin, taken
+    return q, e, kin, taken, J_full
 
 
 def _end(
@@ -1123,7 +1160,7 @@ def _end(
     tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
     for _ in range(5):
         kin = state._kin if state._kin is not None else forward_kinematics(problem.model, state.q)
-        q, e, kin, n = _restore_hard(
+        q, e, kin, n, _ = _restore_hard(
             problem, ctx, params, state.q, state.e, kin, tg, state.lower, state.upper, steps=1
         )
         if not n:
