@@ -3,7 +3,12 @@
 Each measured frame is the real frame function: ImGui panels (model, goals, solver with its
 convergence plot, status bar), the update step with a solve warm-started from the previous
 frame, the 3D scene and the ImGui draw, then ``ctx.finish()`` so the GPU (llvmpipe) work is
-counted. Target: median ≤ 16.7 ms (60 fps).
+counted. Target: median ≤ 16.7 ms (60 fps); the humanoid (40 DOF, a far drag): ≥ 30 fps.
+
+Columns: frame time median / p95 (ms) and fps, the solve's share of the frame (``solve_ms``),
+the number of re-solves, the last status, and for scenes with hard goals (the humanoid's foot
+plants) ``max_hard_error_m``: the largest hard-goal position residual over every frame's answer
+(issue 13: hard goals hold while dragging, ≤ 1e-6 m).
 """
 
 from __future__ import annotations
@@ -18,10 +23,20 @@ from app.events import MouseButton, MouseMove
 #: The target each scene's drag moves (goal index): the first, except the humanoid's left hand
 #: (its feet stay planted, as a user would leave them).
 _DRAG_GOAL = {"humanoid": 2}
+#: Size of the drag loop (px: x, y): a small circle, except the humanoid's hand, dragged FAR — a
+#: loop about 1.7 m across and 1.2 m high at its depth (≈ 240 px per m), from the reachable start
+#: across the body and above the head, mostly out of reach (issue 13).
+_DRAG_SIZE = {"humanoid": (200.0, 150.0)}
 
 
-def _drag_script(app: object, w: int, h: int, frames: int, goal: int = 0) -> list[list[object]]:
-    """Events of a circular drag of target ``goal``: press, ``frames`` moves, release."""
+def _drag_script(
+    app: object, w: int, h: int, frames: int, goal: int = 0, size: tuple[float, float] | None = None
+) -> list[list[object]]:
+    """Events of a drag of target ``goal``: press, ``frames`` moves, release.
+
+    Default: a circle of 40 × 30 px below the target; ``size=(rx, ry)``: the loop
+    ``(x0 − rx(1 − cos a), y0 + ry sin a)`` — towards the left and above, back through the start.
+    """
     state = app.state  # type: ignore[attr-defined]
     p = state.target_position(goal)
     px, _ = state.camera.project(p, w, h)
@@ -29,9 +44,19 @@ def _drag_script(app: object, w: int, h: int, frames: int, goal: int = 0) -> lis
     script: list[list[object]] = [[MouseMove(x0, y0)], [MouseButton(0, True)]]
     for k in range(frames):
         a = 2 * math.pi * k / 120
-        script.append([MouseMove(x0 + 40 * math.sin(a), y0 + 30 * (1 - math.cos(a)))])
+        if size is None:
+            script.append([MouseMove(x0 + 40 * math.sin(a), y0 + 30 * (1 - math.cos(a)))])
+        else:
+            rx, ry = size
+            script.append([MouseMove(x0 - rx * (1 - math.cos(a)), y0 - ry * math.sin(a))])
     script.append([MouseButton(0, False)])
     return script
+
+
+def _hard_error(result: object) -> float:
+    """Largest position residual (m) of the hard goals in a solve result (0 without any)."""
+    reports = getattr(result, "goals", ()) or ()
+    return max((r.position_residual for r in reports if r.hard), default=0.0)
 
 
 def bench_scene(
@@ -48,7 +73,7 @@ def bench_scene(
         app = Playground(open_scene(scene), live=True)  # as in the window (time-budgeted analysis)
         app.state.ui.show_jacobian_panel = True
         goal = _DRAG_GOAL.get(scene, 0)
-        script = _drag_script(app, w, h, frames, goal)
+        script = _drag_script(app, w, h, frames, goal, _DRAG_SIZE.get(scene))
         for _ in range(10):  # warm-up: shader compilation, first allocations, the UI's first layout
             host.frame([], 1 / 60, app.build)
         for ev in script[:2]:
@@ -58,6 +83,8 @@ def bench_scene(
         times, solve_ms = [], []
         revision = app.state.result
         solves = 0
+        hard = any(g.hard for g in app.state.goals)
+        hard_err = 0.0
         for ev in script[2:-1]:
             t0 = time.perf_counter()
             host.frame(ev, 1 / 60, app.build)
@@ -66,6 +93,7 @@ def bench_scene(
             solve_ms.append(app.state.solve_ms)
             solves += app.state.result is not revision
             revision = app.state.result
+            hard_err = max(hard_err, _hard_error(revision))
         host.frame(script[-1], 1 / 60, app.build)
         t = np.array(times) * 1e3
         res = app.state.result
@@ -80,6 +108,7 @@ def bench_scene(
             "solve_ms_median": float(np.median(solve_ms)),
             "solves": solves,
             "final_status": res.status.value if res is not None else "none",
+            "max_hard_error_m": hard_err if hard else "",
         }
 
 

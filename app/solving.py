@@ -22,6 +22,17 @@ def solver_names() -> list[str]:
     return list(solvers.SOLVERS)
 
 
+def offered_solver_names(state: AppState) -> list[str]:
+    """The registry keys the solver menu offers for the state's goals: all but the methods that
+    refuse its hard goals (a foot plant among several goals: only the prioritized solver holds it).
+    The selected solver stays listed, so the menu always shows what is in use."""
+    return [
+        n
+        for n in solver_names()
+        if n == state.solver or solvers.SOLVERS[n].refused_hard_goal(state.goals) is None
+    ]
+
+
 def solver_info(name: str) -> Any:
     """The registry entry of a solver (raises UnknownNameError listing valid names)."""
     return solvers.get_solver(name)

@@ -33,6 +33,13 @@ from ikcore.problem import (  # noqa: E402
 from ikcore.spatial import make_transform  # noqa: E402
 
 SCENES = ROOT / "assets" / "scenes"
+#: The humanoid preset's solver settings (the viewer's drag: ≥ 30 fps with the feet held to 2e-7 m).
+HUMANOID_SOLVER_PARAMS = {
+    "damping": 0.1,
+    "feasible_trials": True,
+    "stationary_tol": 1e-3,
+    "null_space_tol": 1e-2,
+}
 ROBOTS = ROOT / "assets" / "robots"
 
 
@@ -253,7 +260,11 @@ def scenes() -> list[tuple[str, Scene]]:
                 name="humanoid",
                 description="A humanoid: feet planted, hands reaching, centre of mass kept over the feet",
                 goals=goals,
-                solver="dls",
+                # the feet are hard goals: only the null-space solver keeps them exactly planted
+                # (DLS & co. refuse hard goals among several); tuned for dragging: every trial point
+                # projected back onto the feet, settled once the reach is first-order optimal
+                solver="prioritized",
+                solver_params=dict(HUMANOID_SOLVER_PARAMS),
                 settings={"rest_weight": 0.01},
                 camera=cam((0, 0, 0.9), 4.0, -60.0, 15.0),
                 display={"show_com": True},
@@ -278,7 +289,7 @@ def scenes() -> list[tuple[str, Scene]]:
                         "coupler_point", r(site_T(m, q1, "coupler_point")[:3, 3]), name="coupler point"
                     ),
                 ),
-                solver="dls",
+                solver="prioritized",  # the loop closure is hard: DLS & co. refuse it among two goals
                 q=q0,
                 camera=cam((0.5, 0, 0.5), 5.0, -90.0, 0.0, ortho=True, half=1.2),
                 display={"view": "2d", "plane": "xz"},

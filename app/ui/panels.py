@@ -167,7 +167,7 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
     """Solver choice, parameters, status and the convergence plot."""
     out: list[A.Action] = []
     fixed_window("Solver", x, y, px(PANEL_W), h)
-    names = solving.solver_names()
+    names = solving.offered_solver_names(state)  # not the methods that would refuse its hard goals
     infos = [solving.solver_info(n) for n in names]
     labels = [i.name for i in infos]
     cur = names.index(state.solver) if state.solver in names else 0

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError
-from ..problem import GoalKind, Problem, SolveResult, Status
+from ..problem import Goal, GoalKind, Problem, SolveResult, Status
 
 __all__ = [
     "BatchResult",
@@ -194,6 +194,19 @@ class SolverInfo:
     """goal kinds the method accepts."""
     family: str = "jacobian"
     """grouping for the UI: "analytic", "jacobian", "heuristic", "prioritized", "user"."""
+    supports_hard_goals: bool = False
+    """True when the method keeps hard goals (foot plants, loop closures) within tolerance at every
+    answer while it pursues other goals (the prioritized / weighted solver: hard goals are its top
+    level and are restored before it returns). Methods without it refuse a problem with a hard
+    goal among several (:meth:`refused_hard_goal`): blending a constraint with the other goals by
+    weight lets it slide."""
+
+    def refused_hard_goal(self, goals: tuple[Goal, ...] | list[Goal]) -> Goal | None:
+        """The hard goal this method refuses among ``goals`` (None when it takes them all): any
+        hard goal when there are several goals and the method lacks ``supports_hard_goals``."""
+        if self.supports_hard_goals or len(goals) < 2:
+            return None
+        return next((g for g in goals if g.hard), None)
 
     def check_problem(self, problem: Problem) -> None:
         """Raise :class:`~ikcore.errors.SolverError` when the method cannot take this problem."""
@@ -213,6 +226,13 @@ class SolverInfo:
             raise SolverError(
                 f"solver {self.key!r} takes one goal, the problem has {len(problem.goals)}; "
                 "use a Jacobian method (e.g. 'lm' or 'dls') for several goals"
+            )
+        hard = self.refused_hard_goal(goals)
+        if hard is not None:
+            raise SolverError(
+                f"solver {self.key!r} cannot hold hard goal {hard.label!r} while it pursues the other "
+                f"{len(goals) - 1} goal(s) (it blends them by weight, so a constraint would slide); "
+                "use the 'prioritized' (or 'weighted') solver, which keeps hard goals exact"
             )
 
 

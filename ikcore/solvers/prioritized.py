@@ -1433,6 +1433,7 @@ def solver_infos() -> tuple[SolverInfo, SolverInfo]:
             step=_step,
             finish=_finish,
             supports_multi_goal=True,
+            supports_hard_goals=True,
             family="prioritized",
         )
 
