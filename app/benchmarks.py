@@ -6,7 +6,8 @@ frame, the 3D scene and the ImGui draw, then ``ctx.finish()`` so the GPU (llvmpi
 counted. Target: median ≤ 16.7 ms (60 fps); the humanoid (40 DOF, a far drag): ≥ 30 fps.
 
 Columns: frame time median / p95 (ms) and fps, the solve's share of the frame (``solve_ms``),
-the number of re-solves, the last status, and for scenes with hard goals (the humanoid's foot
+the number of re-solves, the last status, how far the target was dragged from where the press
+grabbed it (``drag_span_m``, the largest distance over the frames), and for scenes with hard goals (the humanoid's foot
 plants) ``max_hard_error_m``: the largest hard-goal position residual over every frame's answer
 (issue 13: hard goals hold while dragging, ≤ 1e-6 m).
 """
@@ -84,7 +85,8 @@ def bench_scene(
         revision = app.state.result
         solves = 0
         hard = any(g.hard for g in app.state.goals)
-        hard_err = 0.0
+        hard_err = span = 0.0
+        p_start = np.array(app.state.target_position(goal), dtype=float)
         for ev in script[2:-1]:
             t0 = time.perf_counter()
             host.frame(ev, 1 / 60, app.build)
@@ -94,6 +96,7 @@ def bench_scene(
             solves += app.state.result is not revision
             revision = app.state.result
             hard_err = max(hard_err, _hard_error(revision))
+            span = max(span, float(np.linalg.norm(app.state.target_position(goal) - p_start)))
         host.frame(script[-1], 1 / 60, app.build)
         t = np.array(times) * 1e3
         res = app.state.result
@@ -108,6 +111,7 @@ def bench_scene(
             "solve_ms_median": float(np.median(solve_ms)),
             "solves": solves,
             "final_status": res.status.value if res is not None else "none",
+            "drag_span_m": span,
             "max_hard_error_m": hard_err if hard else "",
         }
 

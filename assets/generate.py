@@ -33,11 +33,17 @@ from ikcore.problem import (  # noqa: E402
 from ikcore.spatial import make_transform  # noqa: E402
 
 SCENES = ROOT / "assets" / "scenes"
-#: The humanoid preset's solver settings (the viewer's drag: ≥ 30 fps with the feet held to 2e-7 m).
+#: The humanoid preset's solver settings for dragging (issue 13): every trial point projected back
+#: onto the feet (held to constraint_tol = 2e-7 m at every iterate); a frame's solve settles once
+#: the reach is first-order optimal to 3e-3 (relative gradient; measured on a far drag: 3
+#: iterations per frame, the reach within 0.1 mm median / 9 mm worst of a fully settled solve, and
+#: the next frame goes on from there); the rest-pose pull stops once its step is below 1e-2 rad
+#: (with rest_weight 0.01 it otherwise creeps for hundreds of iterations); damping 0.3 starts
+#: where the out-of-reach frames end up (fewer rejected first steps).
 HUMANOID_SOLVER_PARAMS = {
-    "damping": 0.1,
+    "damping": 0.3,
     "feasible_trials": True,
-    "stationary_tol": 1e-3,
+    "stationary_tol": 3e-3,
     "null_space_tol": 1e-2,
 }
 ROBOTS = ROOT / "assets" / "robots"

@@ -1190,10 +1190,24 @@ def _settled_status(
 ) -> Status:
     if met:
         return Status.CONVERGED
-    unmet = [r for r in _diagnose(problem, ctx, state, params) if r]
+    unmet = [r for r in _reasons(problem, ctx, state, params) if r]
     if unmet and all(r.startswith("out of reach") for r in unmet):
         return Status.UNREACHABLE
     return Status.STALLED
+
+
+def _reasons(
+    problem: Problem, ctx: _Context, state: PrioritizedState, params: PrioritizedParams
+) -> list[str]:
+    """:func:`_diagnose`, remembered for the last iterate (the settled status and :func:`finish`
+    ask for the same one: one SVD per level instead of two)."""
+    memo = ctx.__dict__.setdefault("_reasons_memo", [])
+    key = (state.e, state.q, state.J, state.lower, state.upper)
+    if memo and memo[0][1] is params and all(a is b for a, b in zip(memo[0][0], key, strict=True)):
+        return list(memo[0][2])
+    out = _diagnose(problem, ctx, state, params)
+    memo[:] = [(key, params, tuple(out))]
+    return out
 
 
 def _diagnose(
@@ -1267,7 +1281,7 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
         status = Status.CONVERGED if met_all else Status.MAX_ITERATIONS
     if status is Status.CONVERGED and not met_all:  # never claim convergence that did not happen
         status = Status.STALLED
-    reasons = [""] * len(problem.goals) if met_all else _diagnose(problem, ctx, state, params)
+    reasons = [""] * len(problem.goals) if met_all else _reasons(problem, ctx, state, params)
     reports = []
     for i, g in enumerate(problem.goals):
         met = bool(pos[i] <= problem.tol_position and ori[i] <= problem.tol_orientation)

@@ -13,3 +13,13 @@ def test_the_viewer_bench_drags_and_solves_every_frame(scene: str) -> None:
     assert r["frames"] == 8
     assert r["solves"] == 8
     assert r["solve_ms_median"] > 0.0
+
+
+def test_the_humanoid_row_drags_the_hand_far_and_the_feet_stay_planted() -> None:
+    # issue 13: the hand is dragged far (a quarter of the bench's loop: 0.8 m across and 0.6 m up,
+    # beyond reach), and the row reports the largest foot error over every frame's answer
+    r = bench_scene("humanoid", frames=30, msaa=0)
+    assert r["solves"] == 30
+    assert r["drag_span_m"] > 0.8, r["drag_span_m"]
+    assert isinstance(r["max_hard_error_m"], float)
+    assert r["max_hard_error_m"] <= 1e-6, r["max_hard_error_m"]
