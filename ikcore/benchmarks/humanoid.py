@@ -9,6 +9,10 @@ start), the way the viewer drives it. Target (issue 4): median ≤ 2 ms per solv
 Figures: median / p95 wall time per solve (ms), median CPU time of this process per solve (ms;
 less sensitive to other processes on a shared machine), median iterations, the fraction of frames
 CONVERGED, the largest foot slide (m) and the largest COM ground-projection error (m) over the run.
+
+A third row drags the preset scene's left hand FAR (issue 13, :func:`far_drag_targets`: a loop
+1.8 m across and 1.2 m up, mostly out of reach) with the preset's own solver and settings, the
+rest-pose prior and the viewer's 100-iteration cap: the feet must hold (≤ 1e-6 m) at every frame.
 """
 
 from __future__ import annotations
@@ -23,7 +27,65 @@ from ..model import Model
 from ..problem import Problem, com_goal, foot_plant, position_goal
 from ..solvers.prioritized import PrioritizedParams, solve
 
-__all__ = ["humanoid_frames", "run"]
+__all__ = ["far_drag_targets", "humanoid_frames", "run"]
+
+
+def far_drag_targets(start: np.ndarray, n_frames: int) -> list[np.ndarray]:
+    """The far drag of a hand target from ``start`` (m): ``n_frames + 1`` points of the loop
+    ``start + (0.9 sin a, 0.6 (1 − cos a), 0.5 sin 2a)``, a = 2πk/n — 1.8 m across, 1.2 m up
+    (also used by tests/ikcore/test_hard_goals.py)."""
+    out = []
+    for k in range(n_frames + 1):
+        a = 2 * np.pi * k / n_frames
+        d = np.array([0.9 * np.sin(a), 0.6 * (1 - np.cos(a)), 0.5 * np.sin(2 * a)])
+        out.append(np.asarray(start, float) + d)
+    return out
+
+
+def _preset_far_drag(n: int) -> dict:
+    """The humanoid preset's far drag with its own solver settings (one row)."""
+    import dataclasses
+
+    from .. import solvers
+    from ..io import load_scene, preset_path
+
+    scene = load_scene(preset_path("humanoid"))
+    info = solvers.get_solver(scene.solver)
+    known = {f.name for f in dataclasses.fields(info.params_type)}
+    params = info.params_type(**{k: v for k, v in scene.solver_params.items() if k in known})
+    hand = next(i for i, g in enumerate(scene.goals) if g.label == "left hand")
+    q = scene.model.clip_to_limits(scene.start_q)
+    times, cpu, iters, ok, feet = [], [], [], [], 0.0
+    for p in far_drag_targets(np.array(scene.goals[hand].target), n):
+        goals = list(scene.goals)
+        goals[hand] = goals[hand].with_target(p)
+        t0, c0 = time.perf_counter(), time.process_time()
+        problem = Problem(
+            scene.model,
+            tuple(goals),
+            max_iterations=100,
+            rest_weight=float(scene.settings.get("rest_weight", 0)),
+        )
+        res = solvers.solve(problem, q, params)
+        times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+        q = res.q
+        iters.append(res.iterations)
+        ok.append(res.status.ok)
+        feet = max(feet, *(g.position_residual for g in res.goals if g.hard))
+    t = np.array(times) * 1e3
+    return {
+        "solver": f"{scene.solver} (preset settings, far drag)",
+        "model": f"humanoid ({scene.model.nq} DOF, 4 goals + COM)",
+        "frames": n,
+        "ms_median": float(np.median(t)),
+        "ms_p95": float(np.percentile(t, 95)),
+        "cpu_ms_median": float(np.median(cpu) * 1e3),
+        "iterations_median": float(np.median(iters)),
+        "converged": float(np.mean(ok)),
+        "max_foot_slide_m": feet,
+        "max_com_xy_error_m": "",
+    }
 
 
 def humanoid_frames(
@@ -97,4 +159,5 @@ def run(quick: bool = False) -> list[dict]:
                 "max_com_xy_error_m": com_err,
             }
         )
+    rows.append(_preset_far_drag(n))
     return rows

@@ -70,9 +70,23 @@ above: / 3), within [min_damping, max_damping]. When the hard level is more than
 a pure Newton step on the hard goals alone (restoration). The merit of an unmet level never
 increases, so the iterates settle — the joint change per iteration going to 0 — instead of
 oscillating, at a compromise of the same-level goals in proportion to their weights (for two
-goals pulled apart along a line, ``w_a r_a = w_b r_b``). A solve that ends unconverged first
-spends up to 5 Newton steps on the hard goals alone, so a foot plant or a loop is never returned
-open when it can be closed. A solve stops
+goals pulled apart along a line, ``w_a r_a = w_b r_b``).
+
+Hard goals at every answer
+--------------------------
+Whatever ends a solve (settling, the iteration cap or the time budget — also when the other goals
+are met and it ends CONVERGED), it first spends up to 5 Newton steps on the hard goals alone
+(the minimum-norm step ``J_hᵀ(J_h J_hᵀ + λ²I)⁻¹ e_h`` within the bounds, kept while it lowers
+their error) until they are within ``constraint_tol`` (2e-7 m / rad), so a foot plant or a loop
+is never returned open when it can be closed. With ``feasible_trials`` every trial point gets the
+same projection (up to 3 steps, the first Jacobian reused) before it is judged: every iterate
+then holds the hard goals, the acceptance test compares the other levels at feasible points, and
+the trial's Jacobian is kept for the next iteration (a chord step). ``stationary_tol`` > 0 adds
+a settle test for interactive use: the solve ends (STALLED / UNREACHABLE, see below) as soon as
+every unmet level's gradient within the motion left to it is below ``stationary_tol`` relative
+(``|J̃_kᵀ r_k| ≤ tol ‖J̃_k‖_F |r_k|``, :func:`prioritized_direction`), i.e. first-order optimal,
+instead of creeping towards the compromise for tens of iterations. The humanoid preset uses both
+(``assets/scenes/humanoid.json``). A solve stops
 
 * CONVERGED — every goal within the problem's tolerances (the iterations go on while the hard
   goals are above ``constraint_tol``, 2e-7 m / rad by default, or the posture step is above
@@ -989,7 +1003,7 @@ def step(
     tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
     e_new, kin_new = ctx.stack.errors(q_new, tg)
     ok = bool(np.all(np.isfinite(e_new)))
-    if ok and params.feasible_trials and not restore:  # the trial point back onto the hard goals before it is judged
+    if ok and params.feasible_trials and not restore:  # back onto the hard goals before judging
         q_new, e_new, kin_new, n_fix, J_trial = _restore_hard(
             problem, ctx, params, q_new, e_new, kin_new, tg, state.lower, state.upper, steps=3,
             full_jacobian=True,

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from ikcore import solvers
+from ikcore.benchmarks.humanoid import far_drag_targets
 from ikcore.errors import SolverError
 from ikcore.io import load_scene, preset_path
 from ikcore.problem import Problem, Status, foot_plant, position_goal
@@ -47,12 +48,6 @@ def _params(scene):
     return info.params_type(**{k: v for k, v in scene.solver_params.items() if k in known})
 
 
-def _far_path(k: int, n: int) -> np.ndarray:
-    """The hand's offset from its start (m) at frame k of n: a loop 1.8 m across, 1.2 m up."""
-    a = 2 * np.pi * k / n
-    return np.array([0.9 * np.sin(a), 0.6 * (1 - np.cos(a)), 0.5 * np.sin(2 * a)])
-
-
 def _feet(result) -> list[float]:
     return [max(g.position_residual, g.orientation_residual) for g in result.goals if g.hard]
 
@@ -71,9 +66,9 @@ def test_dragging_the_hand_far_keeps_both_feet_planted_at_every_answer(humanoid_
     q = scene.model.clip_to_limits(scene.start_q)
     n = 120
     worst, out_of_reach = 0.0, 0
-    for k in range(n + 1):
+    for k, target in enumerate(far_drag_targets(start, n)):
         goals = list(scene.goals)
-        goals[hand] = goals[hand].with_target(start + _far_path(k, n))
+        goals[hand] = goals[hand].with_target(target)
         r = solvers.solve(_problem(scene, goals), q, params)
         q = r.q  # warm start, as the viewer does
         feet = _feet(r)
@@ -111,7 +106,7 @@ def test_stepping_with_feasible_trials_keeps_the_feet_at_every_iterate(humanoid_
     params = _params(scene)
     assert params.feasible_trials
     goals = list(scene.goals)
-    goals[2] = goals[2].with_target(np.array(goals[2].target) + [0.3, 0.4, 0.3])
+    goals[2] = goals[2].with_target(np.add(goals[2].target, (0.3, 0.4, 0.3)))
     problem = _problem(scene, goals)
     q0 = solvers.solve(_problem(scene, scene.goals), scene.start_q, params).q
     st = P.start(problem, q0, params)
@@ -124,7 +119,9 @@ def test_stepping_with_feasible_trials_keeps_the_feet_at_every_iterate(humanoid_
     assert seen >= 2
 
 
-@pytest.mark.parametrize("key", sorted(k for k, i in solvers.SOLVERS.items() if not getattr(i, "supports_hard_goals", False)))
+@pytest.mark.parametrize(
+    "key", sorted(k for k, i in solvers.SOLVERS.items() if not getattr(i, "supports_hard_goals", False))
+)
 def test_solvers_that_blend_goals_refuse_a_hard_goal_among_several(humanoid_scene, key) -> None:
     # feet + hands (no COM goal, which CCD does not take): refused because of the feet
     goals = [g for g in humanoid_scene.goals if g.label != "balance"]
@@ -164,7 +161,7 @@ def test_prioritized_polishes_hard_goals_even_when_it_stops_at_once(humanoid_sce
         assert max(_feet(r)) <= params.constraint_tol, (params.mode, _feet(r))
     # and stopped by the iteration cap far from settled: the feet still planted
     goals = list(scene.goals)
-    goals[2] = goals[2].with_target(np.array(goals[2].target) + [0.4, 0.5, 0.2])
+    goals[2] = goals[2].with_target(np.add(goals[2].target, (0.4, 0.5, 0.2)))
     for cap in (1, 2, 3, 5):
         problem = Problem(scene.model, tuple(goals), max_iterations=cap, rest_weight=0.01)
         r = P.solve(problem, scene.start_q, _params(scene))
