@@ -153,11 +153,15 @@ def load_scene_file(path: str | Path) -> AppState:
 
 
 def load_robot_file(path: str | Path) -> AppState:
-    """A URDF or DH file opened on its own: the robot at rest with a pose goal on its first site
-    (the target is where that site is, so the arm starts solved; drag it from there)."""
+    """A URDF or DH file opened on its own: the robot at rest with a goal on its natural end
+    effector (:func:`~ikcore.io.urdf.natural_end_effector`: the tip of the longest movable chain or
+    the frame its gripper hangs from, never a finger) — a full pose goal when at least 6 degrees
+    of freedom move that site, else a position goal (a 2-link arm cannot hold a 6-D pose). The
+    target is where that site is, so the arm starts solved; drag it from there."""
     from ikcore import site_transforms
     from ikcore.io.scene import scene_from_dict
-    from ikcore.problem import pose_goal
+    from ikcore.io.urdf import natural_end_effector
+    from ikcore.problem import pose_goal, position_goal
 
     p = Path(path).resolve()
     key = "urdf" if p.suffix.lower() == ".urdf" else "dh"
@@ -175,11 +179,12 @@ def load_robot_file(path: str | Path) -> AppState:
     )
     m = scene.model
     goals: tuple = ()
-    if m.ns:
-        # the end effector: the site moved by the most joints (an arm's tool, not its head)
-        s = int(np.argmax(m.dof_mask[m.site_body].sum(axis=1)))
+    site = natural_end_effector(m)
+    if site is not None:
+        s = m.site_index(site)
         T = site_transforms(m, forward_kinematics(m, m.rest), [s])[0]
-        goals = (pose_goal(m.site_names[s], T),)
+        full = int(m.dof_mask[m.site_body[s]].sum()) >= 6
+        goals = (pose_goal(site, T) if full else position_goal(site, T[:3, 3]),)
     return state_from_scene(dataclasses.replace(scene, goals=goals), p.stem)
 
 

@@ -32,13 +32,21 @@ What is read (lengths in metres, angles in radians, masses in kg):
   :func:`apply_mimic` sets the mimic entries of a configuration from their leaders (the viewer
   calls it after each solve to move the Panda's second finger with the first).
 * sites: one at every leaf link's frame (links without children: end effectors, feet, cameras),
-  named like the link, plus the named ones passed in ``sites``.
+  named like the link, plus the named ones passed in ``sites``, plus one at a gripper's hand link
+  when that hand is the natural end effector and has no frame of its own.
+* :attr:`UrdfImport.end_effector` names the natural end effector (:func:`natural_end_effector`:
+  the tip of the longest movable chain, or the frame a gripper hangs from; never a finger).
 * visual ``<geometry>`` boxes / cylinders / spheres are recorded in :attr:`UrdfImport.geometry`
   (the viewer may draw them); meshes are never loaded or fetched (links are drawn as capsules).
+  Nothing uses visual geometry yet, so a problem in it (a mesh ``scale="1 1 1 1"``, a box with two
+  sizes) is a warning and never refuses the robot; everything the model uses is validated.
 
 Everything else (``<transmission>``, ``<gazebo>``, ``<safety_controller>``, ``<dynamics>``,
 ``<calibration>``, PyBullet's ``<contact>``, ...) is ignored with one warning per element name,
 listing the lines. Warnings are strings ``"file:line: message"``.
+
+Whitespace or a byte-order mark before the ``<?xml ...?>`` declaration (a leading newline, as
+in PyBullet's ``diff_ring.urdf``) is accepted, with every reported line still the file's own.
 
 Safety: the XML is parsed with :mod:`defusedxml` (entity declarations, entity expansion bombs and
 external entities / DTDs are refused), the file is capped at 20 MB and must be UTF-8 text, and
@@ -54,6 +62,8 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import string
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -69,7 +79,15 @@ from ..model import MAX_BODIES, JointKind, Model, ModelBuilder
 from ..spatial import make_transform, rotation_aligning_z
 from ._common import MAX_FILE_BYTES, Problems, decode_text, read_text
 
-__all__ = ["MimicJoint", "UrdfGeometry", "UrdfImport", "apply_mimic", "import_urdf", "load_urdf"]
+__all__ = [
+    "MimicJoint",
+    "UrdfGeometry",
+    "UrdfImport",
+    "apply_mimic",
+    "import_urdf",
+    "load_urdf",
+    "natural_end_effector",
+]
 
 Array = NDArray[np.float64]
 
@@ -78,6 +96,8 @@ _XACRO_NS = "{http://www.ros.org/wiki/xacro}"
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 _IGNORED_JOINT_CHILDREN = ("calibration", "dynamics", "safety_controller", "joint_properties")
 _IGNORED_ROBOT_CHILDREN = ("transmission", "gazebo")
+_LEADING = string.whitespace + "\ufeff"  # what may precede the first "<" of a URDF given as text
+_LATE_DECLARATION = re.compile(r"[ \t\r\n\ufeff]+(<\?xml\b.*?\?>)", re.S)
 
 
 @dataclass(frozen=True)
@@ -93,7 +113,7 @@ class MimicJoint:
 @dataclass(frozen=True)
 class UrdfGeometry:
     """One visual primitive of a link: ``kind`` box (size = x, y, z), cylinder (radius, length),
-    sphere (radius) or mesh (size = scale; ``filename`` recorded, never loaded)."""
+    sphere (radius) or mesh (size = scale x, y, z; ``filename`` recorded, never loaded)."""
 
     link: str
     kind: str
@@ -114,6 +134,9 @@ class UrdfImport(NamedTuple):
     robot_name: str
     geometry: dict[str, tuple[UrdfGeometry, ...]]
     """visual primitives by link name."""
+    end_effector: str | None = None
+    """the site a default goal should hold (:func:`natural_end_effector`): the tip of the longest
+    movable chain, or the frame the gripper hangs from; never a finger."""
 
 
 class _LineTreeBuilder(TreeBuilder):
@@ -134,6 +157,24 @@ def _line(e: Element) -> str:
 
 class _ExternalDTDError(Exception):
     pass
+
+
+def _blank_late_declaration(text: str) -> str:
+    """``text`` with an XML declaration that whitespace or a byte-order mark precedes blanked out.
+
+    XML allows nothing before ``<?xml ...?>``, but real files start with a newline (PyBullet's
+    ``diff_ring.urdf``) or a BOM after an editor's blank line; expat refuses them ("XML or text
+    declaration not at start of entity"). The text is already decoded, so the declaration says
+    nothing we need: it is replaced by spaces (its own newlines kept) and a BOM by a space, so
+    every line and column the parser reports is still the file's.
+    """
+    text = text.removeprefix("\ufeff")  # a str given directly may still hold the BOM
+    m = _LATE_DECLARATION.match(text)
+    if m is None:
+        return text
+    lead = m.group(0)[: m.start(1)].replace("\ufeff", " ")
+    decl = re.sub(r"[^\n]", " ", m.group(1))
+    return lead + decl + text[m.end() :]
 
 
 def _parse_xml(text: str, name: str) -> Element:
@@ -265,7 +306,7 @@ def import_urdf(
         text = decode_text(source[: max_bytes + 1], name, what="URDF")
         if len(source) > max_bytes:
             raise FileFormatError(f"URDF is larger than the {max_bytes / 2**20:g} MiB limit", name)
-    elif isinstance(source, str) and source.lstrip().startswith("<"):
+    elif isinstance(source, str) and source.lstrip(_LEADING).startswith("<"):
         name = "<urdf string>"
         if len(source) > max_bytes:
             raise FileFormatError(f"URDF is larger than the {max_bytes / 2**20:g} MiB limit", name)
@@ -279,7 +320,7 @@ def import_urdf(
             T_root = np.asarray(root, dtype=float).reshape(4, 4)
         except (TypeError, ValueError):
             raise FileFormatError(f"root must be a 4x4 transform, got {root!r}", name) from None
-    tree = _parse_xml(text, name)
+    tree = _parse_xml(_blank_late_declaration(text), name)
     return _build(tree, name, root_free=bool(root_free), extra_sites=sites or {}, T_root=T_root)
 
 
@@ -353,6 +394,9 @@ def _build(
 
     # ---- links ------------------------------------------------------------------------------
     links: dict[str, Element] = {}
+    # visual geometry is recorded for a viewer but drawn by nothing yet: a problem in it drops that
+    # shape with a warning instead of refusing the robot (only what the model uses is validated)
+    visual_problems = Problems(name)
     mass: dict[str, float] = {}
     com: dict[str, Array] = {}
     geometry: dict[str, list[UrdfGeometry]] = {}
@@ -387,7 +431,7 @@ def _build(
                 continue
             ignored.add(f"<{t}>", _line(child))
         for vis in el.findall("visual"):
-            g = _geometry(p, ln, vis, ignored)
+            g = _geometry(visual_problems, ln, vis, ignored)
             if g is not None:
                 geometry.setdefault(ln, []).append(g)
 
@@ -509,6 +553,9 @@ def _build(
                 "(apply_mimic() couples it)"
             )
     p.raise_if_any()
+    warnings.extend(
+        f"{loc}: {msg}; visual geometry only, so the robot loads" for loc, msg in visual_problems.items
+    )
 
     # ---- tree structure ---------------------------------------------------------------------------
     roots = [ln for ln in links if ln not in parent_joint]
@@ -665,12 +712,138 @@ def _build(
             else:
                 b.add_site(sname, link, T_body_site=P)
         model = b.build()
+        pick = _end_effector(model, hand_sites=True)
+        if pick is not None and pick[0] not in model.site_names:  # a gripper's hand without a frame
+            b.add_site(pick[0], model.body_names[pick[1]])
+            model = b.build()
     except FileFormatError:
         raise
     except IkError as exc:
         raise FileFormatError(str(exc), name) from None
     warnings.extend(ignored.warnings(name, _WHY))
-    return UrdfImport(model, warnings, mimic, robot_name, {k: tuple(v) for k, v in geometry.items()})
+    return UrdfImport(
+        model,
+        warnings,
+        mimic,
+        robot_name,
+        {k: tuple(v) for k, v in geometry.items()},
+        None if pick is None else pick[0],
+    )
+
+
+# ---- the natural end effector ------------------------------------------------------------------------
+_FINGER_NAME = re.compile(r"finger|thumb|knuckle|jaw", re.I)
+_TOOL_NAME = re.compile(r"tcp|tool|grasp|endpoint|end_?effector|eef|(^|_)ee($|_)|gripper|hand|flange", re.I)
+_SENSOR_NAME = re.compile(r"camera|optical|sensor|imu|range|sonar|laser|lidar|accel|visual|collision", re.I)
+
+
+def natural_end_effector(model: Model) -> str | None:
+    """The site a default goal should hold: the tip of the longest movable chain, fingers ignored.
+
+    The rule (it reads only the model, so a robot opened from a scene file gets the same answer as
+    the importer's :attr:`UrdfImport.end_effector`):
+
+    1. **Finger joints** are moving joints that are short (at most 3 moving joints in the subtree
+       they start, themselves included) and either are named like a finger (the joint's or the
+       child link's name contains ``finger``, ``thumb``, ``knuckle`` or ``jaw``, any case), or are
+       *jaws*: two or more sibling joints of one kind with finite limits and nothing moving below
+       them, which are everything that moves below their parent (the Panda's and Baxter's
+       prismatic fingers, R2-D2's revolute gripper; wheels are unlimited, so never jaws). The link
+       a finger hangs from is a **hand**; finger links and everything below them are never
+       candidates — unless nothing else moves at all (a gripper on its own: then its fingers are
+       the only chains there are).
+    2. **Candidates** are the model's sites outside fingers, plus (in the importer) each hand
+       without a site of its own; when such a hand wins, the importer adds a site there named like
+       the hand link (so a later call on the model finds it again).
+    3. The best candidate has, in this order: the most degrees of freedom from the world (finger
+       joints not counted) — the tip of the longest movable chain; then sits at or below a hand;
+       then has a tool-like name (``tcp``, ``tool``, ``grasp``, ``endpoint``, ``end_effector``,
+       ``eef``, ``ee``, ``gripper``, ``hand``, ``flange``: +1) rather than a sensor's (``camera``,
+       ``optical``, ``sensor``, ``imu``, ``range``, ``sonar``, ``laser``, ``lidar``, ``accel``,
+       ``visual``, ``collision``: −1); then hangs furthest beyond the last moving joint (most fixed
+       joints after it: a TCP beyond a flange); then comes first in site order.
+
+    Results on real robots: Panda → ``panda_grasptarget`` (the TCP below ``panda_hand``, not
+    ``panda_leftfinger``); Sawyer → ``right_l6``; Baxter → ``right_gripper`` (its ``right_endpoint``
+    frame); Laikago → ``FR_lower_leg`` (four equal legs: the first); Atlas → ``l_hand``; a bare
+    gripper → its first finger tip. None when the model has no sites.
+    """
+    pick = _end_effector(model, hand_sites=False)
+    return None if pick is None else pick[0]
+
+
+def _end_effector(model: Model, *, hand_sites: bool) -> tuple[str, int] | None:
+    """``(site name, body)`` of :func:`natural_end_effector`; with ``hand_sites`` a hand without a
+    site may win under its link's name (the caller then adds that site)."""
+    nb = model.nb
+    kids = model.children
+    moving = np.asarray(model.joint_kind) != int(JointKind.FIXED)
+    width = np.asarray(model.q_width)
+    n_sub = moving.astype(int)  # moving joints in the subtree a body starts (itself included)
+    for bi in range(nb - 1, -1, -1):  # bodies are in topological order
+        if model.parent[bi] >= 0:
+            n_sub[model.parent[bi]] += n_sub[bi]
+
+    def limited(bi: int) -> bool:
+        k = slice(int(model.q_start[bi]), int(model.q_start[bi] + width[bi]))
+        return bool(np.all(np.isfinite(model.lower[k])) and np.all(np.isfinite(model.upper[k])))
+
+    finger = np.zeros(nb, dtype=bool)  # the inboard joint is a finger joint
+    for bi in range(nb):
+        named = _FINGER_NAME.search(model.joint_names[bi]) or _FINGER_NAME.search(model.body_names[bi])
+        finger[bi] = moving[bi] and n_sub[bi] <= 3 and bool(named)
+    for h in range(nb):  # jaws: everything that moves below h is >= 2 limited, same-kind, bare joints
+        below = [c for c in kids[h] if n_sub[c] > 0]
+        if (
+            len(below) >= 2
+            and all(moving[c] and n_sub[c] == 1 and limited(c) for c in below)
+            and len({int(model.joint_kind[c]) for c in below}) == 1
+        ):
+            finger[below] = True
+
+    def choose(fingers: NDArray[np.bool_]) -> tuple[tuple[int, int, int, int, int], str, int] | None:
+        in_finger = np.zeros(nb, dtype=bool)
+        dof = np.zeros(nb, dtype=int)  # degrees of freedom from the world, fingers not counted
+        under_hand = np.zeros(nb, dtype=bool)
+        fixed_run = np.zeros(nb, dtype=int)  # fixed joints since the last moving one
+        hands: list[int] = []
+        for bi in range(nb):
+            par = int(model.parent[bi])
+            up_in = par >= 0 and in_finger[par]
+            in_finger[bi] = up_in or fingers[bi]
+            if fingers[bi] and not up_in and par >= 0 and par not in hands:
+                hands.append(par)
+            dof[bi] = (dof[par] if par >= 0 else 0) + (0 if in_finger[bi] else int(width[bi]))
+            fixed_run[bi] = 0 if moving[bi] else (fixed_run[par] + 1 if par >= 0 else 1)
+        for h in hands:  # hands and the fixed frames below them (fingers excluded)
+            stack = [h]
+            while stack:
+                bi = stack.pop()
+                under_hand[bi] = True
+                stack.extend(c for c in kids[bi] if not in_finger[c])
+        cands = [
+            (sn, int(sb))
+            for sn, sb in zip(model.site_names, model.site_body, strict=True)
+            if not in_finger[sb]
+        ]
+        if hand_sites:
+            cands += [
+                (model.body_names[h], h)
+                for h in hands
+                if model.body_names[h] not in model.site_names and h not in model.site_body
+            ]
+        best = None
+        for order, (sn, bi) in enumerate(cands):
+            score = (1 if _TOOL_NAME.search(sn) else 0) - (1 if _SENSOR_NAME.search(sn) else 0)
+            key = (int(dof[bi]), int(under_hand[bi]), score, int(fixed_run[bi]), -order)
+            if best is None or key > best[0]:
+                best = (key, sn, bi)
+        return best
+
+    best = choose(finger)
+    if (best is None or best[0][0] == 0) and finger.any():  # nothing but fingers moves
+        best = choose(np.zeros(nb, dtype=bool))
+    return None if best is None else (best[1], best[2])
 
 
 def _geometry(p: Problems, link: str, vis: Element, ignored: _Ignored) -> UrdfGeometry | None:
@@ -689,15 +862,21 @@ def _geometry(p: Problems, link: str, vis: Element, ignored: _Ignored) -> UrdfGe
         if t == "sphere":
             r = _float(p, shape, "radius", None)
             return None if r is None else UrdfGeometry(link, "sphere", (r,), T)
-        if t == "mesh":
+        if t == "mesh":  # never loaded: an unusual scale (PyBullet writes "1 1 1 1") is only noted
             ignored.add("<mesh>", _line(shape))
-            scale = _floats(p, shape, "scale", 3, (1.0, 1.0, 1.0))
-            return UrdfGeometry(
-                link,
-                "mesh",
-                tuple(map(float, scale)) if scale is not None else (1.0, 1.0, 1.0),
-                T,
-                shape.get("filename"),
-            )
+            raw = (shape.get("scale") or "1 1 1").split()
+            scale = (1.0, 1.0, 1.0)
+            try:
+                vals = [float(v) for v in raw]
+            except ValueError:
+                vals = []
+            if len(vals) in (1, 3) and all(math.isfinite(v) for v in vals):
+                scale = tuple(vals * 3 if len(vals) == 1 else vals)
+            else:
+                p.add(
+                    _line(shape),
+                    f"<mesh scale={shape.get('scale')!r}>: expected 3 finite numbers (1 1 1 recorded)",
+                )
+            return UrdfGeometry(link, "mesh", scale, T, shape.get("filename"))
         ignored.add(f"<{t}>", _line(shape))
     return None

@@ -12,6 +12,7 @@ import pytest
 
 from ikcore import FileFormatError, IkError, forward_kinematics, presets, site_transforms
 from ikcore.io import apply_mimic, import_urdf, load_urdf
+from ikcore.io import urdf as urdf_module
 from ikcore.model import MAX_BODIES
 
 DATA = Path(__file__).parents[1] / "data"
@@ -367,3 +368,122 @@ def test_laikago_standing_scene_loads_and_is_solvable() -> None:
         q = q + J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(len(e)), e)
     errs, _ = stack_goals(problem, forward_kinematics(m, q))
     assert max(float(goal_residuals(g, e)[0]) for g, e in zip(problem.goals, errs, strict=True)) < 1e-8
+
+
+# -- real files' quirks: text before the declaration, unused mesh scales ----------------------------
+@pytest.mark.parametrize("prefix", ["\n", "  \n\t", "\r\n\r\n", "\ufeff\n", "\n\ufeff"])
+def test_whitespace_or_bom_before_the_xml_declaration_is_accepted(tmp_path: Path, prefix: str) -> None:
+    """PyBullet's diff_ring.urdf starts with a newline before ``<?xml``: refused before (expat:
+    "XML or text declaration not at start of entity"). Accepted from a file, a str and bytes."""
+    text = (DATA / "two_link.urdf").read_text()
+    ref = load_urdf(DATA / "two_link.urdf")[0]
+    f = tmp_path / "lead.urdf"
+    f.write_text(prefix + text, encoding="utf-8")
+    for src in (f, prefix + text, (prefix + text).encode()):
+        m, warnings = load_urdf(src)
+        np.testing.assert_array_equal(m.T_parent_joint, ref.T_parent_joint)
+        assert m.body_names == ref.body_names and warnings == []
+
+
+def test_lines_stay_the_files_own_after_a_late_declaration() -> None:
+    text = '\n\n<?xml version="1.0"?>\n<robot name="r">\n  <link name="a"/>\n  <link name="a"/>\n</robot>\n'
+    with pytest.raises(FileFormatError, match=r"<urdf string>:6: duplicate link name 'a'"):
+        load_urdf(text)
+    # a declaration after other content is still malformed XML (only whitespace / BOM may precede)
+    with pytest.raises(FileFormatError, match=r":2: malformed XML"):
+        load_urdf('<!-- c -->\n<?xml version="1.0"?><robot name="r"><link name="a"/></robot>')
+
+
+_MESH_ROBOT = """<robot name="m">
+  <link name="a"><visual><geometry>{shape}</geometry></visual></link>
+  <link name="b"/>
+  <joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit lower="-1" upper="1"/></joint>
+</robot>"""
+
+
+@pytest.mark.parametrize(
+    "shape, size",
+    [
+        ('<mesh filename="c.stl" scale="1 1 1 1"/>', (1.0, 1.0, 1.0)),  # racecar_differential.urdf
+        ('<mesh filename="c.stl" scale="0.001"/>', (0.001, 0.001, 0.001)),
+        ('<mesh filename="c.stl" scale="a b c"/>', (1.0, 1.0, 1.0)),
+        ('<mesh filename="c.stl" scale="nan 1 1"/>', (1.0, 1.0, 1.0)),
+        ('<mesh filename="c.stl" scale="0.5 2 3"/>', (0.5, 2.0, 3.0)),
+        ('<box size="0.1 0.2"/>', None),  # a visual primitive nothing draws: dropped with a warning
+        ('<sphere radius="inf"/>', None),
+    ],
+)
+def test_unusable_visual_geometry_warns_and_never_refuses_the_robot(shape: str, size) -> None:
+    """A mesh ``scale="1 1 1 1"`` refused the whole robot before ("expected 3 numbers, got 4")
+    although meshes are never loaded."""
+    imp = import_urdf(_MESH_ROBOT.format(shape=shape))
+    assert imp.model.dof_names == ("j",)
+    if size is None:
+        assert "a" not in imp.geometry
+    else:
+        assert imp.geometry["a"][0].size == size
+    ok = size == (0.001,) * 3 or size == (0.5, 2.0, 3.0)
+    assert any("visual geometry only, so the robot loads" in w for w in imp.warnings) != ok
+    assert all(w.startswith("<urdf string>:") for w in imp.warnings)
+
+
+def test_geometry_the_model_uses_is_still_validated() -> None:
+    """Only visual shapes became lenient: a joint origin (the model uses it) is still refused."""
+    bad = _MESH_ROBOT.format(shape="<sphere radius='0.1'/>").replace("<limit", "<origin xyz='0 0'/><limit")
+    with pytest.raises(FileFormatError, match=r"<urdf string>:4: <origin xyz='0 0'>: expected 3 numbers"):
+        load_urdf(bad)
+
+
+# -- the natural end effector ---------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "fname, expected",
+    [
+        ("two_link.urdf", "tool"),
+        ("quadruped.urdf", "fl_calf"),  # two equal legs: the first
+        ("floating_planar.urdf", "puck"),  # 3 DOF through the planar joint beat the 1-DOF leg
+        ("mimic_gripper.urdf", "left"),  # a gripper on its own: its fingers are all that moves
+        ("arm_gripper.urdf", "hand"),  # unnamed jaws ignored; the hand beats the camera frame
+    ],
+)
+def test_natural_end_effector_of_the_projects_urdfs(fname: str, expected: str) -> None:
+    imp = import_urdf(DATA / fname)
+    assert imp.end_effector == expected
+    assert urdf_module.natural_end_effector(imp.model) == expected  # the model alone gives the same answer
+
+
+def test_a_hand_without_a_frame_gets_a_site_and_fingers_are_never_chosen() -> None:
+    imp = import_urdf(DATA / "arm_gripper.urdf")
+    m = imp.model
+    assert m.site_names == ("left_pad", "right_pad", "wrist_camera_optical", "hand")
+    assert m.site_body[m.site_index("hand")] == m.body_index("hand")
+    np.testing.assert_array_equal(m.T_body_site[m.site_index("hand")], np.eye(4))
+    # with the jaws renamed into a different kind, they are no longer jaws: the pad (7 DOF) wins
+    text = (
+        (DATA / "arm_gripper.urdf")
+        .read_text()
+        .replace('<joint name="right_slide" type="prismatic">', '<joint name="right_slide" type="revolute">')
+    )
+    other = import_urdf(text)
+    assert other.end_effector == "left_pad" and "hand" not in other.model.site_names
+    # a joint named like a finger is a finger whatever its structure
+    named = import_urdf(text.replace('"left_slide"', '"left_finger"'))
+    assert named.end_effector == "right_pad"  # right_slide (revolute, unnamed) is now the only jaw-free tip
+
+
+@needs_shared
+@pytest.mark.parametrize(
+    "name, expected",
+    [("panda", "panda_grasptarget"), ("sawyer", "right_l6"), ("laikago", "FR_lower_leg")],
+)
+def test_natural_end_effector_of_real_robots(name: str, expected: str) -> None:
+    """The Panda's default goal sat on ``panda_leftfinger`` before (the site moved by most joints:
+    7 arm joints + the finger's)."""
+    for root_free in (False, True):
+        imp = import_urdf(SHARED / f"{name}.urdf", root_free=root_free)
+        assert imp.end_effector == expected
+        assert urdf_module.natural_end_effector(imp.model) == expected
+    assert set(import_urdf(SHARED / "panda.urdf").model.site_names) == {
+        "panda_leftfinger",
+        "panda_rightfinger",
+        "panda_grasptarget",
+    }  # the TCP exists, so no site is added at the hand

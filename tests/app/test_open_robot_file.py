@@ -1,0 +1,58 @@
+"""A URDF / DH file opened on its own: the default goal sits on the natural end effector (never a
+finger) and is a full pose only where the chain can hold one."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.scenes import open_scene
+from ikcore import forward_kinematics, site_transforms
+from ikcore.problem import GoalKind
+
+ROOT = Path(__file__).parents[2]
+DATA = ROOT / "tests" / "data"
+SHARED = ROOT.parent / "shared" / "urdf"
+needs_shared = pytest.mark.skipif(
+    not SHARED.is_dir(), reason=f"real robot URDFs not found at {SHARED} (../shared/urdf beside the repo)"
+)
+
+
+def _goal(path: Path) -> tuple[str, GoalKind]:
+    state = open_scene(path)
+    (g,) = state.goals
+    m = state.model
+    T = site_transforms(m, forward_kinematics(m, state.q))[m.site_index(g.site)]
+    target = g.target if g.kind == GoalKind.POSITION else g.target[:3, 3]
+    np.testing.assert_allclose(target, T[:3, 3], atol=1e-12)  # the arm starts solved
+    return g.site, g.kind
+
+
+@pytest.mark.parametrize(
+    "path, site, kind",
+    [
+        (DATA / "arm_gripper.urdf", "hand", GoalKind.POSE),  # 6 DOF: a full pose
+        (DATA / "two_link.urdf", "tool", GoalKind.POSITION),  # 2 DOF cannot hold a 6-D pose
+        (DATA / "mimic_gripper.urdf", "left", GoalKind.POSITION),
+        (ROOT / "assets" / "robots" / "ur5.dh", "tool", GoalKind.POSE),
+    ],
+)
+def test_default_goal_of_a_robot_file(path: Path, site: str, kind: GoalKind) -> None:
+    """Before: a pose goal on the site moved by most joints, whatever the DOF (two_link got an
+    unreachable-in-general 6-D pose goal; arm_gripper's goal sat on a gripper pad)."""
+    assert _goal(path) == (site, kind)
+
+
+@needs_shared
+@pytest.mark.parametrize(
+    "name, site, kind",
+    [
+        ("panda", "panda_grasptarget", GoalKind.POSE),  # was panda_leftfinger
+        ("sawyer", "right_l6", GoalKind.POSE),
+        ("laikago", "FR_lower_leg", GoalKind.POSITION),  # a 3-DOF leg
+    ],
+)
+def test_default_goal_of_real_robots(name: str, site: str, kind: GoalKind) -> None:
+    assert _goal(SHARED / f"{name}.urdf") == (site, kind)
