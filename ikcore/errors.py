@@ -14,6 +14,7 @@ __all__ = [
     "IkError",
     "InputError",
     "ModelError",
+    "SaveError",
     "ShapeError",
     "SolverError",
     "UnknownNameError",
@@ -54,6 +55,11 @@ class FileFormatError(IkError, ValueError):
     def __init__(self, message: str, location: str = "") -> None:
         self.location = location
         super().__init__(f"{location}: {message}" if location else message)
+
+
+class SaveError(IkError, OSError):
+    """A file cannot be written (missing folder, no permission, disk full). The message names the
+    file or folder and the fix; the previous file, if any, is untouched."""
 
 
 def unknown_name(kind: str, name: object, valid: Iterable[str]) -> UnknownNameError:

@@ -7,9 +7,14 @@ for XML and text tables, a JSON path such as ``$.model.bodies[3].joint.axis`` fo
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import re
+import secrets
+import stat
+import time
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -17,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import FileFormatError
+from ..errors import FileFormatError, InputError, SaveError
 from ..model import MAX_BODIES
 from ..spatial import make_transform
 
@@ -468,28 +473,106 @@ def _dump(obj: Any, level: int, indent: int) -> str:
     raise ValueError(f"cannot write {type(obj).__name__} to JSON")
 
 
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` atomically: temp file in the same folder, fsync, os.replace.
+#: A temp file of :func:`atomic_write_text` older than this (s) is a leftover of a killed save.
+STALE_TEMP_SECONDS = 300.0
 
-    If anything fails (disk full, a crash, an exception) the previous file is left untouched and
-    the temporary file is removed.
-    """
-    import tempfile
 
-    p = Path(path)
-    folder = p.parent if str(p.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
+def _temp_pattern(name: str) -> re.Pattern[str]:
+    """Names of the temp files a save of ``name`` makes: ``.NAME.<16 hex>.tmp`` (this scheme) or
+    ``.NAME.<8 of [a-z0-9_]>.tmp`` (``tempfile.mkstemp``'s, used by earlier versions)."""
+    return re.compile(rf"\.{re.escape(name)}\.(?:[0-9a-f]{{16}}|[a-z0-9_]{{8}})\.tmp")
+
+
+def _remove_stale_temps(folder: Path, name: str, now: float) -> None:
+    """Delete this target's temp files that no save can still be writing (older than
+    :data:`STALE_TEMP_SECONDS`); a concurrent save's fresh temp file is left alone."""
+    pattern = _temp_pattern(name)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
+        entries = list(os.scandir(folder))
+    except OSError:
+        return
+    for entry in entries:
+        if not pattern.fullmatch(entry.name):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if stat.S_ISREG(st.st_mode) and now - st.st_mtime > STALE_TEMP_SECONDS:
+                os.unlink(entry.path)
+        except OSError:
+            pass
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` (UTF-8, ``\\n`` line ends) to ``path`` atomically: a temp file in the same
+    folder, fsync, :func:`os.replace`, fsync of the folder.
+
+    A crash or an exception leaves any previous file untouched. What the save keeps:
+
+    * **symlinks**: a link at ``path`` stays a link; the file it points to is replaced.
+    * **mode**: an existing file keeps its permission bits; a new file gets the default mode of
+      a new file (``0o666`` minus the umask), not ``tempfile``'s ``0o600``.
+    * **no leaked temp files**: an exception removes the temp file at once. A process killed
+      mid-write (SIGKILL, power loss) cannot clean up, and no portable scheme avoids a named temp
+      file (``O_TMPFILE`` + ``linkat`` is Linux-only and cannot replace an existing file), so the
+      next save of the same file deletes that file's temp files (``.NAME.<random>.tmp``) older
+      than :data:`STALE_TEMP_SECONDS` — a younger one may belong to a save still running.
+
+    Raises :class:`~ikcore.errors.SaveError` (an ``OSError``) naming the file or folder and the
+    fix — a missing folder, a folder path that is a file, a target that is a folder, no
+    permission, a full disk — and :class:`~ikcore.errors.InputError` for text that cannot be
+    encoded (a lone surrogate), before anything is written.
+    """
+    shown = Path(path)
+    target = Path(os.path.realpath(shown)) if shown.is_symlink() else shown
+    folder = target.parent if str(target.parent) else Path(".")
+    try:
+        data = text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise InputError(
+            f"cannot save {shown}: the text is not valid Unicode ({exc.reason} at character {exc.start})"
+        ) from None
+    if not folder.is_dir():
+        why = "is not a folder" if folder.exists() else "does not exist"
+        raise SaveError(
+            f"cannot save {shown}: the folder {folder} {why}; create it first "
+            f"(mkdir -p '{folder}') or choose another folder"
+        )
+    if target.is_dir():
+        raise SaveError(f"cannot save {shown}: it is a folder; choose a file name inside it")
+    try:
+        mode = stat.S_IMODE(os.stat(target).st_mode)
+    except OSError:
+        mode = None  # a new file: os.open's 0o666 minus the umask
+    now = time.time()
+    _remove_stale_temps(folder, target.name, now)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    while True:
+        tmp = folder / f".{target.name}.{secrets.token_hex(8)}.tmp"
+        try:
+            fd = os.open(tmp, flags, 0o666)
+            break
+        except FileExistsError:  # pragma: no cover - 64 random bits
+            continue
+        except OSError as exc:
+            raise SaveError(f"cannot save {shown}: {_why(exc, folder)}") from None
+    try:
+        if mode is not None:
+            try:
+                os.chmod(tmp, mode)
+            except OSError:  # a file system without Unix modes (FAT, some network mounts)
+                pass
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
+        os.replace(tmp, target)
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(exc, OSError) and not isinstance(exc, SaveError):
+            raise SaveError(f"cannot save {shown}: {_why(exc, folder)}") from exc
         raise
     try:  # make the rename itself durable where the platform allows it
         dfd = os.open(folder, os.O_RDONLY)
@@ -501,3 +584,12 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
         pass
     finally:
         os.close(dfd)
+
+
+def _why(exc: OSError, folder: Path) -> str:
+    """A save's OSError in words, with the fix where there is one."""
+    if isinstance(exc, PermissionError):
+        return f"no permission to write in {folder} ({exc.strerror}); choose another folder"
+    if exc.errno == errno.ENOSPC:
+        return f"the disk holding {folder} is full; free some space and save again"
+    return exc.strerror or str(exc)
