@@ -8,9 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.hosts.headless import HeadlessHost
+from app.playground import Playground
 from app.scenes import open_scene
 from ikcore import forward_kinematics, site_transforms
-from ikcore.problem import GoalKind
+from ikcore.problem import GoalKind, Status
 
 ROOT = Path(__file__).parents[2]
 DATA = ROOT / "tests" / "data"
@@ -56,3 +58,24 @@ def test_default_goal_of_a_robot_file(path: Path, site: str, kind: GoalKind) -> 
 )
 def test_default_goal_of_real_robots(name: str, site: str, kind: GoalKind) -> None:
     assert _goal(SHARED / f"{name}.urdf") == (site, kind)
+
+
+W, H = 640, 400
+
+
+@pytest.fixture(scope="module")
+def host():
+    with HeadlessHost(W, H) as h:
+        yield h
+
+
+@pytest.mark.parametrize("path", sorted(DATA.glob("*.urdf")), ids=lambda p: p.name)
+def test_every_project_urdf_opens_renders_and_shows_its_goal(host: HeadlessHost, path: Path) -> None:
+    """Every URDF the tests ship loads, renders headless and starts solved, its goal in view."""
+    app = Playground(open_scene(path))
+    host.run(app.build, frames=2)
+    assert app.state.result is not None and app.state.result.status is Status.CONVERGED
+    img = host.read_pixels()
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50  # a picture, not a blank frame
+    px, _ = app.state.camera.project(app.end_effector(), W, H)
+    assert 0 <= px[0, 0] < W and 0 <= px[0, 1] < H
