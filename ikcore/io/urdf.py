@@ -29,8 +29,8 @@ What is read (lengths in metres, angles in radians, masses in kg):
   ``root_free=True`` (floating-base robots such as the Laikago quadruped).
 * ``<mimic joint= multiplier= offset=>``: the model has no coupled joints, so a mimic joint is
   kept as an **independent DOF** (with a warning) and recorded in :attr:`UrdfImport.mimic`;
-  :func:`apply_mimic` sets the mimic entries of a configuration from their leaders (the viewer
-  calls it after each solve to move the Panda's second finger with the first).
+  :func:`apply_mimic` sets the mimic entries of a configuration from their leaders (call it after
+  a solve to move the Panda's second finger with the first; the viewer does not call it yet).
 * sites: one at every leaf link's frame (links without children: end effectors, feet, cameras),
   named like the link, plus the named ones passed in ``sites``, plus one at a gripper's hand link
   when that hand is the natural end effector and has no frame of its own.
