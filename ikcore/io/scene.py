@@ -1088,11 +1088,13 @@ def scene_to_dict(scene: Scene, *, relative_to: str | os.PathLike[str] | None = 
 
 
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
-    """Write a scene file atomically (temp file in the same folder, fsync, ``os.replace``).
+    """Write a scene file atomically (:func:`~ikcore.io._common.atomic_write_text`: temp file in
+    the same folder, fsync, ``os.replace``; a symlink stays a link, the file keeps its mode).
 
-    A crash or an exception mid-write leaves any previous file at ``path`` intact and no
-    temporary file behind. Values that cannot be written (NaN in camera options, ...) raise
-    FileFormatError before anything is written.
+    A crash or an exception mid-write leaves any previous file at ``path`` intact; an exception
+    leaves no temporary file, and a killed save's is removed by a later save. Values that cannot
+    be written (NaN in camera options, ...) raise FileFormatError and a missing folder SaveError,
+    before anything is written.
     """
     p = Path(path)
     data = scene_to_dict(scene, relative_to=p.parent if str(p.parent) else Path("."))
