@@ -238,24 +238,100 @@ class OrbitCamera:
         return replace(self, orthographic=False, distance=d)
 
     def fit(
-        self, bounds_min: ArrayLike, bounds_max: ArrayLike, aspect: float = 1.0, margin: float = 1.15
+        self,
+        points: ArrayLike,
+        size: tuple[int, int],
+        rect: tuple[float, float, float, float] | None = None,
+        margin_px: float = 0.0,
     ) -> OrbitCamera:
-        """Centre on the box ``[bounds_min, bounds_max]`` (metres) and set distance (or ortho
-        half-height) so its bounding sphere, times ``margin``, fits in the view. Keeps the view
-        direction; the result becomes the new home view."""
-        lo, hi = _as_vec3(bounds_min, "bounds_min"), _as_vec3(bounds_max, "bounds_max")
-        centre = (lo + hi) / 2
-        radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-3) * margin
-        half_fov = math.radians(self.fov_y) / 2
-        if aspect < 1.0:
-            half_fov = math.atan(math.tan(half_fov) * aspect)
-        fitted = replace(
-            self,
-            target=tuple(float(c) for c in centre),
-            distance=radius / math.sin(half_fov) if not self.orthographic else max(self.distance, 3 * radius),
-            ortho_half_height=radius / min(1.0, aspect),
+        """Frame ``points`` inside the pixel rectangle ``rect`` of a ``size`` framebuffer.
+
+        The view direction and projection are kept; the target and the distance (perspective)
+        or half-height (orthographic) are chosen so that every point projects inside ``rect``
+        shrunk by ``margin_px`` on each side. The rest of the framebuffer (what docked panels
+        cover) may show more of the scene, but nothing that has to be seen is there.
+
+        Orthographic, exactly: with ``a = p·right`` and ``b = p·up``, the metres per pixel are
+        ``s = max(span(a) / w, span(b) / h)`` of the inner rectangle's ``w, h``, and the target
+        is placed so that the middle of the spans lands on the rectangle's centre. Perspective:
+        the bounding sphere (centre c, radius r) of the points is put at the distance
+        ``d = r √(1 + m²) / m`` where ``m = tan(fov/2) · min(w, h) / H`` is the half-extent of
+        the rectangle in tangent units, with c on the rectangle's centre ray (every point is then
+        inside, roughly: a sphere off the axis projects a little larger); then ``d`` is scaled
+        by how much of the rectangle the points' projected box fills, and the box re-centred,
+        until the points just fill the rectangle.
+
+        Args:
+            points: (N, 3) world metres (N >= 1).
+            size: framebuffer ``(W, H)`` in pixels.
+            rect: ``(x, y, w, h)`` pixels, top-left origin (``None`` = the whole framebuffer).
+            margin_px: free pixels kept inside ``rect`` on every side.
+
+        Returns:
+            A camera whose home view (:meth:`reset`) is the framed view.
+        """
+        P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if not len(P) or not np.all(np.isfinite(P)):
+            raise ValueError("fit needs one or more finite points")
+        W, H = int(size[0]), int(size[1])
+        x0, y0, rw, rh = rect if rect is not None else (0.0, 0.0, float(W), float(H))
+        m = min(float(margin_px), 0.25 * rw, 0.25 * rh)
+        x0, y0, rw, rh = x0 + m, y0 + m, max(rw - 2 * m, 1.0), max(rh - 2 * m, 1.0)
+        cx, cy = x0 + rw / 2, y0 + rh / 2  # where the points' middle goes (pixels)
+        right, up, forward = self.basis()
+        a, b, f = P @ right, P @ up, P @ forward
+        centre = (
+            right * (a.max() + a.min()) / 2 + up * (b.max() + b.min()) / 2 + forward * (f.max() + f.min()) / 2
         )
-        return fitted.set_home()
+        radius = max(float(np.max(np.linalg.norm(P - centre, axis=1))), 1e-3)
+
+        shift = np.zeros(2)  # pixels: where the centre lands, relative to the rectangle's centre
+
+        def placed(d: float, s: float) -> OrbitCamera:
+            # s = metres per pixel at the centre's depth: shift the target so that the
+            # centre lands on (cx, cy) + shift instead of the framebuffer's middle
+            t = centre - right * (cx + shift[0] - W / 2) * s + up * (cy + shift[1] - H / 2) * s
+            return replace(self, target=tuple(float(c) for c in t), distance=d, ortho_half_height=s * H / 2)
+
+        if self.orthographic:
+            s = max(float(np.ptp(a)) / rw, float(np.ptp(b)) / rh, 2e-3 / min(rw, rh))
+            return placed(max(self.distance, 3 * radius), s).set_home()
+        tan_half = math.tan(math.radians(self.fov_y) / 2)
+        m_tan = tan_half * min(rw, rh) / H
+        d = radius * math.sqrt(1 + m_tan * m_tan) / m_tan  # the bounding sphere fits: an upper bound
+
+        def measure(d: float) -> tuple[OrbitCamera, float, float, NDArray[np.float64]]:
+            # the camera at distance d; the fraction of the rectangle the points' projected box
+            # fills (1 = just fits), the worst point's distance from the rectangle's centre in
+            # half-sizes (<= 1: everything inside), and the box's middle (pixels)
+            cam = placed(d, 2 * d * tan_half / H)
+            px, depth = cam.project(P, W, H)
+            if np.any(depth <= 0.05 * d):  # a point at (or behind) the eye: move back
+                return cam, math.inf, math.inf, np.array([cx, cy])
+            lo, hi = px.min(axis=0), px.max(axis=0)
+            fill = max((hi[0] - lo[0]) / rw, (hi[1] - lo[1]) / rh)
+            worst = max(max(cx - lo[0], hi[0] - cx) / (rw / 2), max(cy - lo[1], hi[1] - cy) / (rh / 2))
+            return cam, fill, worst, (lo + hi) / 2
+
+        # the projected size goes roughly as 1/d and the box's middle moves with the shift:
+        # damped steps d <- d * fill^0.7, shift <- shift - 0.6 (middle - centre) converge in a
+        # handful of rounds (undamped ones oscillate when the points span a range of depths)
+        cam, fill, worst, mid = measure(d)
+        for _ in range(24):
+            if abs(fill - 1.0) < 1e-3 and worst <= 1.0 + 1e-6:
+                break
+            if math.isfinite(fill):  # damped: near points move more than the centre does
+                shift -= 0.6 * (mid - (cx, cy))
+                d *= fill**0.7
+            else:
+                d *= 2.0
+            cam, fill, worst, mid = measure(d)
+        for _ in range(8):  # make sure: nothing outside
+            if worst <= 1.0 + 1e-6:
+                break
+            d *= 2.0 if not math.isfinite(worst) else worst * 1.001
+            cam, fill, worst, mid = measure(d)
+        return cam.set_home()
 
     # ------------------------------------------------------------------ picking
     def screen_ray(

@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import overlays, update, user_solver
+from app import framing, overlays, update, user_solver
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
@@ -95,7 +95,21 @@ class Playground:
             self.pointer = PointerState()
             state.drag = None
         rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
+        self._frame_camera(frame, rect)
         return FrameOutput(self._draw_list(rect), state.camera)
+
+    def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
+        """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,
+        resize, UI scale, panels) or the state asks for it (a new scene, Reset view)."""
+        state = self.state
+        key = (frame.width, frame.height, rect)
+        if state.framed_for == key:
+            return
+        try:
+            state.camera = framing.frame_camera(state, (frame.width, frame.height), rect, frame.ui_scale)
+        except (IkError, ValueError) as exc:  # an unframeable scene keeps its camera
+            state.message = f"could not frame the view: {exc}"
+        state.framed_for = key
 
     def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""

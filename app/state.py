@@ -94,6 +94,9 @@ class AppState:
     solver_params: dict[str, Any]
     camera: OrbitCamera
     ui: UiToggles = field(default_factory=UiToggles)
+    framed_for: tuple | None = None
+    """(framebuffer width, height, 3D-view rectangle) the camera was last framed for (see
+    :mod:`app.framing`); ``None`` frames it at the next frame (a new scene, Reset view)."""
     result: SolveResult | None = None
     stepper: Stepper | None = None
     """set while step mode is on (see :attr:`UiToggles.step_mode`)."""

@@ -91,6 +91,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             state.camera = cam.zoom(steps)
         case A.ResetView():
             state.camera = cam.reset()
+            state.framed_for = None  # framed again (reach and targets) at the next frame
         case A.ToggleOrtho():
             state.camera = cam.with_projection(not cam.orthographic)
         case A.BeginDrag(goal, origin, direction):

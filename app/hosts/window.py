@@ -11,11 +11,15 @@
   at the content scale (``SCALE_TO_MONITOR``: a 1280x760 request is 2560x1520 pixels on a 200 %
   X11 / Windows screen, where window coordinates are pixels). See "Units and HiDPI" in
   :mod:`app.frame_runner`.
-* Frames render into the window's default framebuffer (``ctx.detect_framebuffer(0)``) and
-  are shown with ``swap_buffers`` (vsync by default).
-* :meth:`WindowHost.capture` renders a frame into an offscreen FBO of the window's size and
-  returns its pixels; screenshots should use it (the default framebuffer can differ by +-1 on
-  a few anti-aliased UI pixels between drivers).
+* Frames render into an offscreen FBO of the framebuffer's current size (exactly what the
+  headless host renders), which one ``glBlitFramebuffer`` copies into the window's default
+  framebuffer before ``swap_buffers`` (vsync by default). moderngl keeps the default
+  framebuffer at the size it had when the context was created (``detect_framebuffer(0).size``
+  never changes, and its blits and scissor boxes are clipped to it), so drawing into it with
+  moderngl left black bands and a garbled UI after every resize; the blit is called directly
+  (:class:`_ScreenBlit`) with the size glfw reports.
+* :meth:`WindowHost.capture` renders a frame into the offscreen FBO and returns its pixels;
+  :meth:`WindowHost.read_window_pixels` reads back what reached the window's own framebuffer.
 
 Note: creating an EGL standalone context before a GLX window in the same process made X fail
 with BadAccess here; open the window first, or use separate processes.
@@ -23,6 +27,7 @@ with BadAccess here; open the window first, or use separate processes.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import time
 from collections.abc import Sequence
@@ -55,6 +60,42 @@ def window_to_framebuffer(
 
 def _valid_scale(s: float) -> bool:
     return math.isfinite(s) and 0.25 <= s <= 8.0
+
+
+_GL_SCISSOR_TEST = 0x0C11
+_GL_READ_FRAMEBUFFER = 0x8CA8
+_GL_DRAW_FRAMEBUFFER = 0x8CA9
+_GL_COLOR_BUFFER_BIT = 0x4000
+_GL_NEAREST = 0x2600
+
+
+class _ScreenBlit:
+    """``glBlitFramebuffer`` between two framebuffer objects (0 = the window's), full size.
+
+    Called through the context's own function pointers (``glfw.get_proc_address``) because
+    moderngl's :meth:`~moderngl.Context.copy_framebuffer` clips a blit to the default
+    framebuffer to its stale creation size. The scissor test is switched off first (it clips
+    blits too). Every moderngl draw sets its own framebuffer, viewport and scissor state, so
+    nothing needs restoring."""
+
+    def __init__(self, glfw: object) -> None:
+        def fn(name: str, *argtypes: type) -> ctypes._CFuncPtr:  # type: ignore[name-defined]
+            address = glfw.get_proc_address(name)  # type: ignore[attr-defined]
+            if not address:
+                raise NoDisplayError(f"the OpenGL context has no {name}; {NO_DISPLAY_HINT}")
+            return ctypes.CFUNCTYPE(None, *argtypes)(address)
+
+        u, i = ctypes.c_uint, ctypes.c_int
+        self._bind = fn("glBindFramebuffer", u, u)
+        self._disable = fn("glDisable", u)
+        self._blit = fn("glBlitFramebuffer", i, i, i, i, i, i, i, i, u, u)
+
+    def __call__(self, src_glo: int, dst_glo: int, size: tuple[int, int]) -> None:
+        w, h = size
+        self._disable(_GL_SCISSOR_TEST)
+        self._bind(_GL_READ_FRAMEBUFFER, src_glo)
+        self._bind(_GL_DRAW_FRAMEBUFFER, dst_glo)
+        self._blit(0, 0, w, h, 0, 0, w, h, _GL_COLOR_BUFFER_BIT, _GL_NEAREST)
 
 
 class WindowHost:
@@ -117,7 +158,7 @@ class WindowHost:
         self.ctx = moderngl.create_context(require=330)
         scale = self.content_scale() if ui_scale is None else ui_scale
         self.runner = FrameRunner(self.ctx, ui_scale=scale, **runner_options)  # type: ignore[arg-type]
-        self._fb: moderngl.Framebuffer | None = None
+        self._blit = _ScreenBlit(glfw)
         self._capture_fbo: moderngl.Framebuffer | None = None
         self._capture_rb: moderngl.Renderbuffer | None = None
         self._last_time: float | None = None
@@ -176,7 +217,6 @@ class WindowHost:
         self._events.append(Char(chr(codepoint)))
 
     def _on_fb_size(self, _w: object, width: int, height: int) -> None:
-        self._fb = None
         self._events.append(Resize(width, height))
 
     # ------------------------------------------------------------------ frames
@@ -185,15 +225,6 @@ class WindowHost:
         """Current framebuffer size (pixels)."""
         w, h = self._glfw.get_framebuffer_size(self.window)
         return int(w), int(h)
-
-    def _screen(self) -> moderngl.Framebuffer:
-        size = self.framebuffer_size
-        if self._fb is None or self._fb.size != size:
-            self.ctx.viewport = (0, 0, *size)
-            fb = self.ctx.detect_framebuffer(0)
-            fb.viewport = (0, 0, *size)
-            self._fb = fb
-        return self._fb
 
     def should_close(self) -> bool:
         """True once the user asked to close the window."""
@@ -234,7 +265,9 @@ class WindowHost:
         if dt is None:
             dt = 1 / 60 if self._last_time is None else max(now - self._last_time, 1e-6)
         self._last_time = now
-        self.last_output = self.runner.frame(use, dt, self._screen(), build)
+        off = self._offscreen()
+        self.last_output = self.runner.frame(use, dt, off, build)
+        self._blit(off.glo, 0, off.size)
         if swap:
             self._glfw.swap_buffers(self.window)
         return self.last_output
@@ -263,14 +296,14 @@ class WindowHost:
     def read_window_pixels(self) -> np.ndarray:
         """The window's back buffer as (H, W, 3) uint8, top row first (call before swapping).
 
-        The default framebuffer is blitted into an offscreen FBO first (moderngl's direct read
+        The default framebuffer is blitted into the offscreen FBO first (moderngl's direct read
         of framebuffer 0 selects GL_COLOR_ATTACHMENT0 and raises GL_INVALID_OPERATION)."""
         off = self._offscreen()
-        self.ctx.copy_framebuffer(off, self._screen())
+        self._blit(0, off.glo, off.size)
         return self._read(off)
 
     def capture(self, build: BuildFn, events: Sequence[Event] = (), dt: float = 1 / 60) -> np.ndarray:
-        """Render one more frame into an offscreen FBO of the window's size and return it as
+        """Render one more frame into the offscreen FBO (the window's size) and return it as
         (H, W, 3) uint8, top row first (the window itself is not updated)."""
         off = self._offscreen()
         self.last_output = self.runner.frame(events, dt, off, build)

@@ -111,11 +111,12 @@ def test_fit_contains_box() -> None:
     lo, hi = np.array([-0.2, -0.1, 0.0]), np.array([0.8, 0.3, 0.9])
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     for cam in (OrbitCamera(), OrbitCamera.planar_xz()):
-        f = cam.fit(lo, hi, aspect=W / H)
+        f = cam.fit(corners, (W, H))
         px, depth = f.project(corners, W, H)
         assert np.all(depth > 0)
-        assert np.all((px >= 0) & (px <= [W, H]))
-        np.testing.assert_allclose(f.target, (lo + hi) / 2)
+        assert np.all((px >= -1e-3) & (px <= np.array([W, H]) + 1e-3))
+        # centred: the projected box's middle is the frame's middle
+        np.testing.assert_allclose((px.min(axis=0) + px.max(axis=0)) / 2, [W / 2, H / 2], atol=0.5)
         assert f.orbit(50, 0).reset() == f  # fit sets the home view
 
 
