@@ -107,8 +107,9 @@ def recovery_file() -> Path:
 
 
 def window_loop(host: Any, app: Any, build: Any = None) -> None:
-    """Frames until the user quits: a close request asks first when edits are unsaved; a
-    requested screenshot is rendered offscreen (same pixels as the headless host) and saved.
+    """Frames until the user quits: a close request asks first when edits are unsaved; the
+    window follows the fullscreen toggle; a requested screenshot is rendered offscreen (same
+    pixels as the headless host) and saved.
     ``build`` replaces ``app.build`` (e.g. a :class:`~app.session.Recorder`'s wrapped one)."""
     build = app.build if build is None else build
     import glfw
@@ -121,6 +122,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
             glfw.set_window_should_close(host.window, False)
             app.dispatch(A.RequestQuit())
         host.step(build)
+        follow_window_toggles(host, app)
         path = app.state.screenshot_requested
         if path:
             app.state.screenshot_requested = None
@@ -129,6 +131,13 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
                 app.state.message = f"screenshot saved to {path}"
             except OSError as exc:
                 app.state.message = f"screenshot failed: {exc}"
+
+
+def follow_window_toggles(host: Any, app: Any) -> None:
+    """Make the window follow the state's window toggles: fullscreen (F11). The next frame
+    sees the new framebuffer size, and the camera is framed again for it."""
+    if app.state.ui.fullscreen != host.fullscreen:
+        host.set_fullscreen(app.state.ui.fullscreen)
 
 
 def choose_msaa(option: str, renderer: str) -> int:

@@ -79,6 +79,8 @@ class UiToggles:
     race: bool = False
     gizmo_translate: bool = False
     """the target gizmo shows translate arrows (else rotate rings)."""
+    fullscreen: bool = False
+    """the window covers its monitor (F11; the window host follows this toggle)."""
 
 
 @dataclass

@@ -402,7 +402,14 @@ def _replace_scene(state: AppState, new: AppState) -> None:
     keep_ui, keep_offer = state.ui, state.recovery_offer
     for f in dataclasses.fields(AppState):
         setattr(state, f.name, getattr(new, f.name))
-    for name in ("panels", "show_help", "show_solver_panel", "show_model_panel", "show_jacobian_panel"):
+    for name in (
+        "panels",
+        "show_help",
+        "show_solver_panel",
+        "show_model_panel",
+        "show_jacobian_panel",
+        "fullscreen",
+    ):
         setattr(state.ui, name, getattr(keep_ui, name))
     state.recovery_offer = keep_offer
 

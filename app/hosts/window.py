@@ -159,6 +159,8 @@ class WindowHost:
         scale = self.content_scale() if ui_scale is None else ui_scale
         self.runner = FrameRunner(self.ctx, ui_scale=scale, **runner_options)  # type: ignore[arg-type]
         self._blit = _ScreenBlit(glfw)
+        self._windowed: tuple[int, int, int, int] | None = None
+        """(x, y, width, height) of the window before it went fullscreen; None = windowed."""
         self._capture_fbo: moderngl.Framebuffer | None = None
         self._capture_rb: moderngl.Renderbuffer | None = None
         self._last_time: float | None = None
@@ -225,6 +227,34 @@ class WindowHost:
         """Current framebuffer size (pixels)."""
         w, h = self._glfw.get_framebuffer_size(self.window)
         return int(w), int(h)
+
+    @property
+    def fullscreen(self) -> bool:
+        """True while the window covers its monitor (:meth:`set_fullscreen`)."""
+        return self._windowed is not None
+
+    def set_fullscreen(self, on: bool) -> None:
+        """Cover the window's monitor (the primary one when glfw cannot tell) at its video
+        mode, or go back to the window's earlier position and size. The framebuffer-size
+        callback then reports the new size like any resize. Without a monitor it stays as is."""
+        g = self._glfw
+        if bool(on) == self.fullscreen:
+            return
+        if on:
+            monitor = g.get_window_monitor(self.window) or g.get_primary_monitor()
+            mode = g.get_video_mode(monitor) if monitor else None
+            if mode is None:
+                return
+            x, y = g.get_window_pos(self.window)
+            w, h = g.get_window_size(self.window)
+            self._windowed = (int(x), int(y), int(w), int(h))
+            g.set_window_monitor(
+                self.window, monitor, 0, 0, mode.size.width, mode.size.height, mode.refresh_rate
+            )
+        else:
+            x, y, w, h = self._windowed  # type: ignore[misc]
+            self._windowed = None
+            g.set_window_monitor(self.window, None, x, y, w, h, 0)
 
     def should_close(self) -> bool:
         """True once the user asked to close the window."""

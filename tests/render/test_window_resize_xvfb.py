@@ -1,4 +1,5 @@
-"""Resizing the real window: every size shows exactly what the headless host renders at that size.
+"""Resizing the real window (and F11 fullscreen): every size shows exactly what the headless host
+renders at that size.
 
 Before, moderngl kept the window's default framebuffer at its creation size (1280x760), so after
 a resize the frame was laid out at the old size and clipped to it: black bands at the top and
@@ -21,13 +22,15 @@ from app.testing.golden import compare_images
 from tests.render.xvfb import private_xvfb, run_probe
 
 SIZES = ((1600, 900), (1000, 600), (1400, 800))
+SCREEN = (1920, 1080)
+"""the Xvfb screen: F11 makes the window this size, and F11 again gives back the last size."""
 FRAMES = 4
 
 
 @pytest.fixture(scope="module")
 def display_env() -> Iterator[dict[str, str]]:
     env = dict(os.environ)
-    with private_xvfb("1920x1080x24") as display:  # bigger than every size tried
+    with private_xvfb(f"{SCREEN[0]}x{SCREEN[1]}x24") as display:  # bigger than every size tried
         env["DISPLAY"] = display
         yield env
 
@@ -38,8 +41,9 @@ def test_resized_window_matches_headless(
     args = [str(tmp_path), str(FRAMES), *(f"{w}x{h}" for w, h in SIZES)]
     result = run_probe("tests.render.resize_probe", args, display_env, tmp_path)
     assert result["gl_error"] == "GL_NO_ERROR"
-    assert [tuple(s) for s in result["sizes"]] == list(SIZES), "the window took each size"
-    for w, h in SIZES:
+    expected = [*SIZES, SCREEN, SIZES[-1]]
+    assert [tuple(s) for s in result["sizes"]] == expected, "the window took each size (F11: the screen's)"
+    for w, h in expected[:-1]:
         window = np.load(tmp_path / f"window_{w}x{h}.npy")
         assert window.shape == (h, w, 3)
         app = Playground(load_preset("two_link"))
