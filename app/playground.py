@@ -31,7 +31,7 @@ STATUS_H = 26.0
 ANALYSIS_H = 300.0
 ANALYSIS_FRACTION = 0.45
 """the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame.
-Pixel sizes here (and ``panels.PANEL_W``) are at UI scale 1; the layout multiplies them by
+Pixel sizes here (and ``panels.PANEL_W``, capped by :func:`app.ui.panels.panel_width`) are at UI scale 1; the layout multiplies them by
 ``FrameInput.ui_scale`` (HiDPI, see :mod:`app.frame_runner`)."""
 SOLUTIONS_EVERY = 3
 """while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
@@ -116,7 +116,7 @@ class Playground:
         ui = self.state.ui
         if not ui.panels:
             return None
-        panel_w, menu_h = panels.PANEL_W * scale, MENU_H * scale
+        panel_w, menu_h = panels.panel_width(w, scale), MENU_H * scale
         bottom = h - STATUS_H * scale
         if ui.show_jacobian_panel:
             bottom -= min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h)
@@ -146,7 +146,7 @@ class Playground:
         state = self.state
         w, h = float(frame.width), float(frame.height)
         s = frame.ui_scale
-        menu_h, status_h, panel_w = MENU_H * s, STATUS_H * s, panels.PANEL_W * s
+        menu_h, status_h, panel_w = MENU_H * s, STATUS_H * s, panels.panel_width(w, s)
         acts: list[A.Action] = list(self.pending)
         self.pending.clear()
         if user_solver.loaded_files():  # reload edited solver files (an mtime check per file)
@@ -154,8 +154,8 @@ class Playground:
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
             body_h = h - menu_h - status_h
-            acts += panels.model_panel(state, 0.0, menu_h, body_h)
-            acts += panels.solver_panel(state, w - panel_w, menu_h, body_h)
+            acts += panels.model_panel(state, 0.0, menu_h, panel_w, body_h)
+            acts += panels.solver_panel(state, w - panel_w, menu_h, panel_w, body_h)
             panels.status_bar(state, w, h, self.live)
         if state.ui.panels and state.ui.show_jacobian_panel:
             ah = min(ANALYSIS_H * s, ANALYSIS_FRACTION * h)

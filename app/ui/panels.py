@@ -48,6 +48,15 @@ STATUS_COLOURS = {
 }
 PANEL_W = 300.0
 """width of the docked side panels at UI scale 1 (multiply by the UI scale; see app/ui/scale.py)."""
+PANEL_MAX_FRACTION = 0.25
+"""a side panel never takes more than this fraction of the frame's width, so a small window or a
+large UI scale (2 at 1280x720) still leaves half the width to the 3D view."""
+
+
+def panel_width(frame_w: float, scale: float = 1.0) -> float:
+    """Width of each docked side panel, pixels: ``PANEL_W`` at the UI scale, at most
+    ``PANEL_MAX_FRACTION`` of the frame's width."""
+    return min(PANEL_W * scale, PANEL_MAX_FRACTION * frame_w)
 
 
 # superscripts the UI fonts lack, written the ASCII way (the rest of the maths renders as is)
@@ -163,10 +172,10 @@ def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: b
     return imgui.begin(title, True if closable else None, flags)[1]
 
 
-def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]:
+def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
     """Solver choice, parameters, status and the convergence plot."""
     out: list[A.Action] = []
-    fixed_window("Solver", x, y, px(PANEL_W), h)
+    fixed_window("Solver", x, y, w, h)
     names = solving.solver_names()
     infos = [solving.solver_info(n) for n in names]
     labels = [i.name for i in infos]
@@ -357,10 +366,10 @@ def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
     return out
 
 
-def model_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action]:
+def model_panel(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
     """Preset choice and the joint sliders (forward-kinematics mode)."""
     out: list[A.Action] = []
-    fixed_window("Model", x, y, px(PANEL_W), h)
+    fixed_window("Model", x, y, w, h)
     names = [n for n, _ in preset_menu()]
     if state.scene_name not in names:
         names.append(state.scene_name)
@@ -388,7 +397,7 @@ def joints_section(state: AppState) -> list[A.Action]:
     if not imgui.collapsing_header("Joints", flags):
         return out
     _tooltip("drag a joint to move the arm directly (forward kinematics)")
-    imgui.push_item_width(px(PANEL_W) * 0.55)
+    imgui.push_item_width(imgui.get_window_width() * 0.55)
     for k, name in enumerate(m.dof_names):
         lo = float(m.lower[k]) if np.isfinite(m.lower[k]) else -math.pi
         hi = float(m.upper[k]) if np.isfinite(m.upper[k]) else math.pi
@@ -479,7 +488,7 @@ def goals_section(state: AppState) -> list[A.Action]:
             if not rep.met and rep.reason:
                 _tooltip(rep.reason)
         if i == state.selected_goal:
-            imgui.push_item_width(px(PANEL_W) * 0.45)
+            imgui.push_item_width(imgui.get_window_width() * 0.45)
             ch, w = imgui.slider_float(
                 "weight", float(g.weight), 0.01, 100.0, "%.2f", imgui.SliderFlags_.logarithmic
             )

@@ -66,6 +66,8 @@ def _walk(app: Playground, host: HeadlessHost) -> None:
     host.runner.set_ui_scale(2.0)
     host.run(app.build, frames=2)
     _assert_targets_visible(app, host, 2.0, "at UI scale 2")
+    w, h = host.size
+    assert _visible_rect(app, w, h, 2.0)[2] >= w / 2, "UI scale 2 still leaves half the width to the 3D view"
     host.runner.set_ui_scale(1.0)
     app.dispatch(A.Toggle("show_jacobian_panel"))
     for size in ((1000, 600), (1600, 900), (800, 1000)):

@@ -25,6 +25,7 @@ from app.input import PICK_RADIUS_PX
 from app.playground import Playground
 from app.render_cli import parse_ui_scale
 from app.scenes import load_preset
+from app.ui import panels
 from ikcore.problem import Status
 
 W, H = 960, 540
@@ -101,7 +102,9 @@ def test_the_1x_layout_at_scale_2_would_not_match(host1: HeadlessHost, host2: He
     finally:
         host2.runner.set_ui_scale(2.0)
     assert font == 16.0
-    assert tiny["Solver"][2] - tiny["Solver"][0] == pytest.approx(one["Solver"][2] - one["Solver"][0])
+    # the panel keeps its 1x width (PANEL_W), not twice the 1x layout's
+    assert tiny["Solver"][2] - tiny["Solver"][0] == pytest.approx(panels.PANEL_W)
+    assert tiny["Solver"][2] - tiny["Solver"][0] < 2 * (one["Solver"][2] - one["Solver"][0])
 
 
 def _screen(app: Playground, p: np.ndarray, w: int, h: int) -> tuple[float, float]:
