@@ -75,6 +75,7 @@ def run_window(argv: list[str]) -> int:
                 from app.session import Recorder
 
                 recorder = Recorder(args.record, state, size=host.framebuffer_size)
+                state.recording = str(Path(args.record).resolve())
             app = Playground(state, live=True, recovery_path=recovery_file())
             if args.solver:  # issue 8: your solver files, loaded (and recorded) in the first frame
                 from app import actions as A
@@ -106,6 +107,17 @@ def recovery_file() -> Path:
     return Path(base) / "ikplay" / "recovery.json"
 
 
+def screenshot_path(name: str | Path) -> Path:
+    """Where a screenshot named ``name`` goes, as an absolute path: a bare file name (F12's
+    ``ikplay-SCENE-FRAME.png``) into ``$XDG_PICTURES_DIR/ikplay`` (``~/Pictures/ikplay``), not
+    wherever ikplay was started; a path with a folder as given."""
+    p = Path(name).expanduser()
+    if p.is_absolute() or p.parent != Path("."):
+        return p.resolve()
+    base = os.environ.get("XDG_PICTURES_DIR") or str(Path.home() / "Pictures")
+    return (Path(base) / "ikplay" / p).resolve()
+
+
 def window_loop(host: Any, app: Any, build: Any = None) -> None:
     """Frames until the user quits: a close request asks first when edits are unsaved; the
     window follows the fullscreen toggle; a requested screenshot is rendered offscreen (same
@@ -123,10 +135,12 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
             app.dispatch(A.RequestQuit())
         host.step(build)
         follow_window_toggles(host, app)
-        path = app.state.screenshot_requested
-        if path:
+        name = app.state.screenshot_requested
+        if name:
             app.state.screenshot_requested = None
             try:
+                path = screenshot_path(name)
+                path.parent.mkdir(parents=True, exist_ok=True)
                 Image.fromarray(host.capture(build)).save(path)
                 app.state.message = f"screenshot saved to {path}"
             except OSError as exc:

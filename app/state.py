@@ -123,6 +123,8 @@ class AppState:
     locked: tuple[str, ...] = ()
     """names of q entries that never move while solving (``model.dof_names``)."""
     screenshot_requested: str | None = None
+    recording: str | None = None
+    """the session file being recorded (``--record``; shown in the status bar), None when not."""
     scene: Scene | None = None
     """the scene file this state was opened from (kept for saving: model reference, settings)."""
     scene_path: str | None = None

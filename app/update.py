@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 
@@ -248,7 +249,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                 return False
             new.scene_path = str(path)
             _replace_scene(state, new)
-            state.message = f"opened {path}"
+            state.message = f"opened {Path(path).resolve()}"
             return True
         case A.SaveScene(path):
             target = path or state.scene_path
@@ -265,7 +266,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                 return False
             state.scene_path = str(target)
             state.dirty = False
-            state.message = f"saved {target}"
+            state.message = f"saved {Path(target).resolve()}"
         case A.RequestQuit():
             if state.dirty:
                 state.quit_asked = True
@@ -293,7 +294,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                     return False
                 _replace_scene(state, new)
                 state.dirty = True
-                state.message = "restored the autosaved scene"
+                state.message = f"restored the autosaved scene from {Path(path).resolve()}"
                 return True
         case A.DiscardRecovery():
             state.recovery_offer = None
@@ -399,7 +400,7 @@ def _new_goal(state: AppState, kind: str, site: str | None) -> object:
 
 def _replace_scene(state: AppState, new: AppState) -> None:
     """Take over a freshly opened scene, keeping the session's UI toggles and recovery offer."""
-    keep_ui, keep_offer = state.ui, state.recovery_offer
+    keep_ui, keep_offer, recording = state.ui, state.recovery_offer, state.recording
     for f in dataclasses.fields(AppState):
         setattr(state, f.name, getattr(new, f.name))
     for name in (
@@ -412,6 +413,7 @@ def _replace_scene(state: AppState, new: AppState) -> None:
     ):
         setattr(state.ui, name, getattr(keep_ui, name))
     state.recovery_offer = keep_offer
+    state.recording = recording
 
 
 def _restore(state: AppState, snap: Snapshot) -> None:

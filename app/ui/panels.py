@@ -540,6 +540,10 @@ def status_bar(state: AppState, w: float, h: float, live: bool) -> None:
         solver_name = solving.solver_info(state.solver).name
     except Exception:
         solver_name = state.solver
+    if state.recording:
+        imgui.text_colored(imgui.ImVec4(1.0, 0.3, 0.3, 1.0), "● REC")
+        _tooltip(f"recording this session to {state.recording}")
+        imgui.same_line()
     text = f"{state.scene_name}  |  {solver_name}"
     if live:
         fps = 1000.0 / state.frame_ms if state.frame_ms > 0 else 0.0
