@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import overlays, update, user_solver
+from app import framing, overlays, update, user_solver
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
@@ -31,7 +31,7 @@ STATUS_H = 26.0
 ANALYSIS_H = 300.0
 ANALYSIS_FRACTION = 0.45
 """the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame.
-Pixel sizes here (and ``panels.PANEL_W``) are at UI scale 1; the layout multiplies them by
+Pixel sizes here (and ``panels.PANEL_W``, capped by :func:`app.ui.panels.panel_width`) are at UI scale 1; the layout multiplies them by
 ``FrameInput.ui_scale`` (HiDPI, see :mod:`app.frame_runner`)."""
 SOLUTIONS_EVERY = 3
 """while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
@@ -95,14 +95,28 @@ class Playground:
             self.pointer = PointerState()
             state.drag = None
         rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
+        self._frame_camera(frame, rect)
         return FrameOutput(self._draw_list(rect), state.camera)
+
+    def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
+        """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,
+        resize, UI scale, panels) or the state asks for it (a new scene, Reset view)."""
+        state = self.state
+        key = (frame.width, frame.height, rect)
+        if state.framed_for == key:
+            return
+        try:
+            state.camera = framing.frame_camera(state, (frame.width, frame.height), rect, frame.ui_scale)
+        except (IkError, ValueError) as exc:  # an unframeable scene keeps its camera
+            state.message = f"could not frame the view: {exc}"
+        state.framed_for = key
 
     def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""
         ui = self.state.ui
         if not ui.panels:
             return None
-        panel_w, menu_h = panels.PANEL_W * scale, MENU_H * scale
+        panel_w, menu_h = panels.panel_width(w, scale), MENU_H * scale
         bottom = h - STATUS_H * scale
         if ui.show_jacobian_panel:
             bottom -= min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h)
@@ -132,7 +146,7 @@ class Playground:
         state = self.state
         w, h = float(frame.width), float(frame.height)
         s = frame.ui_scale
-        menu_h, status_h, panel_w = MENU_H * s, STATUS_H * s, panels.PANEL_W * s
+        menu_h, status_h, panel_w = MENU_H * s, STATUS_H * s, panels.panel_width(w, s)
         acts: list[A.Action] = list(self.pending)
         self.pending.clear()
         if user_solver.loaded_files():  # reload edited solver files (an mtime check per file)
@@ -140,8 +154,8 @@ class Playground:
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
             body_h = h - menu_h - status_h
-            acts += panels.model_panel(state, 0.0, menu_h, body_h)
-            acts += panels.solver_panel(state, w - panel_w, menu_h, body_h)
+            acts += panels.model_panel(state, 0.0, menu_h, panel_w, body_h)
+            acts += panels.solver_panel(state, w - panel_w, menu_h, panel_w, body_h)
             panels.status_bar(state, w, h, self.live)
         if state.ui.panels and state.ui.show_jacobian_panel:
             ah = min(ANALYSIS_H * s, ANALYSIS_FRACTION * h)
