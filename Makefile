@@ -24,7 +24,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/ikplay bench all --quick
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	@command -v $(PYTHON) >/dev/null 2>&1 || { \
 	  echo "ikplay needs Python 3.11+: install it (Debian/Ubuntu: sudo apt-get install python3 python3-venv)"; exit 1; }
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' || { \

@@ -1,4 +1,4 @@
-"""Load GLSL programs from the repository's ``shaders/`` folder by name.
+"""Load GLSL programs from the shipped ``shaders/`` folder by name.
 
 A program ``name`` is made of ``shaders/<name>.vert.glsl`` and ``shaders/<name>.frag.glsl``
 (GLSL 330 core); either stage can be taken from another file with ``vertex=`` / ``fragment=``.
@@ -10,8 +10,11 @@ from pathlib import Path
 
 import moderngl
 
-SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
-"""``<repo>/shaders`` (this file is ``<repo>/app/render/shaders.py``)."""
+from ikcore.resources import shipped_dir
+
+SHADER_DIR = shipped_dir("shaders")
+"""``app/_data/shaders`` in an installed ikplay, ``<checkout>/shaders`` in a source tree
+(:func:`ikcore.resources.shipped_dir`)."""
 
 
 class ShaderError(RuntimeError):
@@ -30,8 +33,8 @@ def load_source(stem: str, stage: str) -> str:
     """
     if not SHADER_DIR.is_dir():
         raise ShaderError(
-            f"shader folder not found: {SHADER_DIR} (expected next to the 'app' package; "
-            "run from a full checkout of the repository)"
+            f"shader folder not found: {SHADER_DIR}: this ikplay installation is incomplete; "
+            "reinstall it (pip install --force-reinstall ikplay, or `make setup` in a checkout)"
         )
     path = shader_path(stem, stage)
     if not path.is_file():

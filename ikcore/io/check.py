@@ -7,7 +7,8 @@ every file is valid, 1 when any file has problems, 2 for bad usage.
 
 The kind of file is decided by its name (``.urdf`` / ``.xml`` / ``.xacro`` → URDF, ``.dh`` →
 DH text table, ``.json`` → a DH table when it says ``"format": "dh"``, else a scene) or, for
-other names, by its content.
+other names, by its content. A bare name that is not a file is a shipped preset (``ikplay check
+panda``), found where :func:`~ikcore.io.scene.preset_path` finds it.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from ..errors import FileFormatError, IkError
 from ..model import Model
 from ._common import MAX_FILE_BYTES, parse_json, problems_of, read_text
 from .dh_file import dh_from_dict, dh_from_text
-from .scene import Scene, load_scene
+from .scene import Scene, load_scene, preset_path
 from .urdf import import_urdf
 
 __all__ = ["check_file", "main"]
@@ -74,10 +75,13 @@ def _solver_problem(scene: Scene) -> str:
 
 
 def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list[str]]:
-    """Validate one file. Returns ``(ok, lines)``: the report lines ``check`` prints."""
+    """Validate one file (or a shipped preset by name, as ``ikplay NAME`` opens it). Returns
+    ``(ok, lines)``: the report lines ``check`` prints."""
     p = Path(path)
     lines: list[str] = []
     try:
+        if not p.exists() and not p.suffix and p.name == str(path):
+            p = preset_path(str(path))  # UnknownNameError lists the presets
         kind = _kind(p)
         if kind == "unsupported":
             raise FileFormatError(f"{p.suffix} files are not supported; scenes are JSON (.json)", str(p))

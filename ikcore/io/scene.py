@@ -104,6 +104,7 @@ from ..problem import (
     pose_goal,
     position_goal,
 )
+from ..resources import shipped_dir
 from ._common import (
     MAX_FILE_BYTES,
     FileProblemsError,
@@ -137,8 +138,9 @@ Array = NDArray[np.float64]
 #: The scene schema version this build writes (and the newest it reads).
 SCENE_VERSION = 1
 
-#: The shipped assets folder (scenes in ``scenes/``, robot files in ``robots/``).
-ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
+#: The shipped assets folder (scenes in ``scenes/``, robot files in ``robots/``): package data of an
+#: installed ikplay, the checkout's ``assets/`` in a source tree (:func:`ikcore.resources.shipped_dir`).
+ASSETS_DIR = shipped_dir("assets")
 
 #: Models built in code that a scene may reference as ``{"preset": NAME}``. Only these functions
 #: can be called from a file — a file never names arbitrary code.

@@ -1,0 +1,169 @@
+"""Installing ikplay as a classroom machine does, and the checks `make test` makes before it starts.
+
+* A normal (non-editable) install — what ``pip install .``, ``pipx install``, a wheel or
+  ``pip install git+…`` do — must carry the scenes, robots, sessions, examples and shaders as
+  package data: the wheel is built from a copy of the sources, installed into a fresh virtual
+  environment, and ``ikplay render two_link`` / ``ikplay check panda`` run from another folder.
+  Offline: no build isolation (the test extra brings setuptools), ``--no-deps``, and the
+  dependencies come from this environment's site-packages through a ``.pth`` file.
+* ``make test`` on a machine without Xvfb stops at once with the one command that installs it,
+  before pytest starts (``app.doctor --test``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import venv
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.testing.golden import load_png
+
+REPO = Path(__file__).resolve().parents[1]
+#: what an sdist / a git clone gives the build (the build reads nothing else)
+SOURCES = ("pyproject.toml", "setup.py", "README.md", "ikcore", "app", "assets", "shaders")
+#: pip without the network: nothing but the wheel being installed
+OFFLINE = ("--no-deps", "--no-index")
+
+
+def _run(cmd: list[str], cwd: Path, env: dict[str, str] | None = None, timeout: float = 180):
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{cmd} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def _clean_env() -> dict[str, str]:
+    """The environment without anything that would point Python at the checkout."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV"))}
+    env["PYTHONNOUSERSITE"] = "1"
+    return env
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Build the wheel from a copy of the sources and install it into a fresh venv."""
+    tmp = tmp_path_factory.mktemp("install")
+    src = tmp / "src"
+    src.mkdir()
+    junk = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build", "test-artifacts")
+    for name in SOURCES:
+        p = REPO / name
+        if p.is_dir():
+            shutil.copytree(p, src / name, ignore=junk)
+        else:
+            shutil.copy2(p, src / name)
+    wheels = tmp / "wheels"
+    _run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "-q",
+            *OFFLINE,
+            "--no-build-isolation",
+            str(src),
+            "-w",
+            str(wheels),
+        ],
+        cwd=tmp,
+    )
+    (wheel,) = wheels.glob("ikplay-*.whl")
+    env_dir = tmp / "venv"
+    venv.EnvBuilder(with_pip=False).create(env_dir)
+    py = env_dir / "bin" / "python"
+    purelib = _run([str(py), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], tmp)
+    # the dependencies (numpy, moderngl, ...) from this environment, after the new one's own
+    # site-packages; ikplay itself comes from the wheel (this environment's copy is editable, and
+    # the .pth files of an added folder are not run, so its import hook stays off)
+    deps = {sysconfig.get_path("purelib"), sysconfig.get_path("platlib")}
+    Path(purelib.stdout.strip(), "ikplay_test_deps.pth").write_text("\n".join(sorted(deps)) + "\n")
+    _run(
+        [sys.executable, "-m", "pip", "--python", str(py), "install", "-q", *OFFLINE, str(wheel)],
+        cwd=tmp,
+        env=_clean_env(),
+    )
+    elsewhere = tmp / "elsewhere"
+    elsewhere.mkdir()
+    return {"wheel": wheel, "bin": env_dir / "bin", "venv": env_dir, "cwd": elsewhere}
+
+
+def test_the_wheel_carries_the_data_folders(installed: dict[str, Path]) -> None:
+    with zipfile.ZipFile(installed["wheel"]) as z:
+        names = set(z.namelist())
+    for scene in (REPO / "assets" / "scenes").glob("*.json"):
+        assert f"ikcore/_data/assets/scenes/{scene.name}" in names
+    for shader in (REPO / "shaders").glob("*.glsl"):
+        assert f"app/_data/shaders/{shader.name}" in names
+    for f in ("robots/panda.dh.json", "sessions/two_link_drag.session", "examples/student_transpose.py"):
+        assert f"ikcore/_data/assets/{f}" in names
+    # repository tools and caches stay out
+    assert not any("generate.py" in n or "__pycache__" in n or n.endswith(".pyc") for n in names)
+
+
+def test_the_installed_package_finds_its_data_through_the_package(installed: dict[str, Path]) -> None:
+    code = (
+        "import ikcore, app, ikcore.resources as r\n"
+        "print(ikcore.__file__); print(app.__file__)\n"
+        "print(r.shipped_dir('assets')); print(r.shipped_dir('shaders'))"
+    )
+    out = _run([str(installed["bin"] / "python"), "-c", code], installed["cwd"], _clean_env())
+    ikcore_file, app_file, assets, shaders = (Path(line) for line in out.stdout.split())
+    venv_dir = installed["venv"].resolve()
+    for p in (ikcore_file, app_file, assets, shaders):
+        assert venv_dir in p.resolve().parents, (p, venv_dir)
+    assert assets == ikcore_file.parent / "_data" / "assets"
+    assert shaders == app_file.parent / "_data" / "shaders"
+
+
+def test_ikplay_check_panda_from_another_folder(installed: dict[str, Path]) -> None:
+    out = _run([str(installed["bin"] / "ikplay"), "check", "panda"], installed["cwd"], _clean_env())
+    assert out.stdout.startswith("ok"), out.stdout
+    assert "panda" in out.stdout
+
+
+@pytest.mark.gl
+def test_ikplay_render_two_link_from_another_folder(installed: dict[str, Path], tmp_path: Path) -> None:
+    """The installed command renders the same picture as the checkout (renders are deterministic)."""
+    cmd = ["render", "two_link", "-o", "x.png", "--size", "320x200"]
+    _run([str(installed["bin"] / "ikplay"), *cmd], installed["cwd"], _clean_env())
+    _run([sys.executable, "-m", "app.cli", *cmd], tmp_path)
+    got, want = load_png(installed["cwd"] / "x.png"), load_png(tmp_path / "x.png")
+    assert got.shape == (200, 320, 3)
+    assert got.std() > 5  # a picture, not a cleared framebuffer
+    np.testing.assert_array_equal(got, want)
+
+
+def test_the_checkout_folders_are_found_beside_the_packages() -> None:
+    from ikcore.resources import shipped_dir, shipped_dir_candidates
+
+    assert shipped_dir_candidates("assets") == (REPO / "ikcore" / "_data" / "assets", REPO / "assets")
+    assert shipped_dir("assets") == REPO / "assets"
+    assert shipped_dir("shaders") == REPO / "shaders"
+
+
+def test_a_stray_folder_beside_an_installed_package_is_not_taken(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """In site-packages, a top-level ``assets/`` may belong to any package: only a checkout's
+    (a ``pyproject.toml`` beside it) stands in for the package data."""
+    from ikcore import resources
+    from ikcore.errors import UnknownNameError
+
+    (tmp_path / "fakepkg").mkdir()
+    (tmp_path / "fakepkg" / "__init__.py").write_text("")
+    (tmp_path / "assets").mkdir()
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setitem(resources.SHIPPED, "assets", "fakepkg")
+    assert resources.shipped_dir("assets") == tmp_path / "fakepkg" / "_data" / "assets"
+    (tmp_path / "pyproject.toml").write_text("")
+    assert resources.shipped_dir("assets") == tmp_path / "assets"
+    with pytest.raises(UnknownNameError, match="'assets', 'shaders'"):
+        resources.shipped_dir("fonts")
