@@ -5,6 +5,8 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.ikplay-installed
+# the test runner (a variable so tests/test_install.py can check that `make test` stops before it)
+PYTEST ?= $(BIN)/python -m pytest
 
 .PHONY: run test setup lint bench clean
 
@@ -12,9 +14,11 @@ run: $(STAMP)
 	@$(BIN)/python -m app.doctor --window
 	$(BIN)/ikplay
 
+# the doctor first: without EGL or Xvfb it stops at once with the apt-get line (the window tests
+# would otherwise fail minutes into the run)
 test: $(STAMP)
-	@$(BIN)/python -m app.doctor --gl
-	$(BIN)/python -m pytest -q
+	@$(BIN)/python -m app.doctor --gl --xvfb
+	$(PYTEST) -q
 
 setup: $(STAMP)
 

@@ -1,21 +1,38 @@
 """Checks the machine before `make run` / `make test`, and says exactly what to install.
 
 ``python -m app.doctor --gl`` verifies that a headless OpenGL 3.3+ context can be created through
-EGL (Mesa's llvmpipe is enough); ``--window`` only reports whether a display is available.
+EGL (Mesa's llvmpipe is enough); ``--xvfb`` that the window tests can run: the ``Xvfb`` X server
+(the tests start a private one; the HiDPI test always does), Xlib (glfw's X11 backend) and the
+GLX library (the window's OpenGL context); ``--window`` only reports whether a display is
+available. ``make test`` runs ``--gl --xvfb`` first, so a machine without them stops in a second
+with one ``apt-get`` line for everything missing, instead of failing the window tests minutes in.
 Exit status 0 when everything needed is there, 1 with an explanation otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
+import ctypes.util
 import os
+import shutil
 import sys
+from dataclasses import dataclass
 
+EGL_PACKAGES = ("libegl1", "libgl1-mesa-dri", "libgles2")
 EGL_HINT = (
     "ikplay renders headless through EGL (Mesa). Install it with:\n"
-    "    sudo apt-get install -y libegl1 libgl1-mesa-dri libgles2\n"
+    f"    sudo apt-get install -y {' '.join(EGL_PACKAGES)}\n"
     "(any OpenGL 3.3+ EGL driver works; Mesa's llvmpipe needs no GPU)"
 )
+
+
+@dataclass(frozen=True)
+class Missing:
+    """Something the machine lacks: what it is and needs it, and the Debian/Ubuntu packages."""
+
+    what: str
+    packages: tuple[str, ...]
 
 
 def check_gl() -> str | None:
@@ -36,15 +53,43 @@ def check_gl() -> str | None:
     return None
 
 
+def _loadable(soname: str, short: str) -> bool:
+    """True when the shared library ``soname`` (e.g. ``libX11.so.6``) can be loaded."""
+    try:
+        ctypes.CDLL(soname)
+        return True
+    except OSError:
+        return ctypes.util.find_library(short) is not None
+
+
+def check_window_tests() -> list[Missing]:
+    """What the window tests (a real glfw window under a private Xvfb) need and do not find."""
+    out = []
+    if shutil.which("Xvfb") is None:
+        out.append(Missing("Xvfb is not installed (the window tests run a private X server)", ("xvfb",)))
+    if not _loadable("libX11.so.6", "X11"):
+        out.append(Missing("Xlib (libX11.so.6) is missing (glfw's X11 window backend)", ("libx11-6",)))
+    if not _loadable("libGL.so.1", "GL"):
+        out.append(Missing("libGL.so.1 is missing (the window's GLX OpenGL context)", ("libgl1",)))
+    return out
+
+
+def install_line(missing: list[Missing]) -> str:
+    """The one ``sudo apt-get install -y ...`` command for everything in ``missing``."""
+    packages = dict.fromkeys(p for m in missing for p in m.packages)
+    return "sudo apt-get install -y " + " ".join(packages)
+
+
 def has_display() -> bool:
     """True when an X11 or Wayland display is available for a window."""
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry: ``python -m app.doctor [--gl] [--window]``."""
+    """Command-line entry: ``python -m app.doctor [--gl] [--xvfb] [--window]``."""
     ap = argparse.ArgumentParser(prog="python -m app.doctor", description=__doc__)
     ap.add_argument("--gl", action="store_true", help="check headless OpenGL (EGL)")
+    ap.add_argument("--xvfb", action="store_true", help="check what the window tests need (Xvfb, Xlib, GLX)")
     ap.add_argument("--window", action="store_true", help="check for a display")
     args = ap.parse_args(argv)
     if args.gl:
@@ -52,11 +97,22 @@ def main(argv: list[str] | None = None) -> int:
         if problem:
             print(f"ikplay: {problem}", file=sys.stderr)
             return 1
+    if args.xvfb:
+        missing = check_window_tests()
+        if missing:
+            lines = "\n".join(f"  - {m.what}" for m in missing)
+            print(
+                f"ikplay: the window tests cannot run on this machine:\n{lines}\n"
+                f"Install what is missing with:\n    {install_line(missing)}\n"
+                "then run `make test` again.",
+                file=sys.stderr,
+            )
+            return 1
     if args.window and not has_display():
         print(
             "ikplay: no display found (DISPLAY / WAYLAND_DISPLAY unset). The playground window needs a\n"
             "desktop session; headless, render a picture instead:\n"
-            "    .venv/bin/ikplay render assets/scenes/two_link.json -o two_link.png",
+            "    .venv/bin/ikplay render two_link -o two_link.png",
             file=sys.stderr,
         )
     return 0

@@ -167,3 +167,52 @@ def test_a_stray_folder_beside_an_installed_package_is_not_taken(
     assert resources.shipped_dir("assets") == tmp_path / "assets"
     with pytest.raises(UnknownNameError, match="'assets', 'shaders'"):
         resources.shipped_dir("fonts")
+
+
+def _make_test(path_dir: Path) -> subprocess.CompletedProcess[str]:
+    """``make test`` with ``PATH`` = ``path_dir`` only and pytest replaced by an echo (the stamp
+    counts as up to date, so nothing is installed)."""
+    make = shutil.which("make")
+    assert make, "make is not installed: sudo apt-get install -y make"
+    env = dict(os.environ, PATH=str(path_dir))
+    # were the Makefile to ignore PYTEST and run the suite, it would only collect
+    env["PYTEST_ADDOPTS"] = "--collect-only -q"
+    return subprocess.run(
+        [make, "-C", str(REPO), "-o", ".venv/.ikplay-installed", "test", "PYTEST=/bin/echo PYTEST-STARTED"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_make_test_without_xvfb_stops_before_pytest_with_the_install_command(tmp_path: Path) -> None:
+    """Item 9: a fresh machine without Xvfb learns it at the start, with the one command."""
+    (tmp_path / "bin").mkdir()
+    proc = _make_test(tmp_path / "bin")
+    assert proc.returncode != 0
+    assert "Xvfb is not installed" in proc.stderr
+    assert "    sudo apt-get install -y xvfb\n" in proc.stderr
+    assert "PYTEST-STARTED" not in proc.stdout
+    # with an Xvfb on PATH the same make goes on to the tests
+    stub = tmp_path / "bin" / "Xvfb"
+    stub.write_text("#!/bin/sh\nexit 0\n")
+    stub.chmod(0o755)
+    proc = _make_test(tmp_path / "bin")
+    assert proc.returncode == 0, proc.stderr
+    assert "PYTEST-STARTED -q" in proc.stdout
+
+
+def test_the_doctor_names_every_missing_piece_in_one_apt_line(monkeypatch: pytest.MonkeyPatch) -> None:
+    from app import doctor
+
+    monkeypatch.setenv("PATH", "")
+    monkeypatch.setattr(doctor, "_loadable", lambda soname, short: soname != "libGL.so.1")
+    missing = doctor.check_window_tests()
+    assert [m.packages for m in missing] == [("xvfb",), ("libgl1",)]
+    assert doctor.install_line(missing + missing) == "sudo apt-get install -y xvfb libgl1"
+    assert doctor.main(["--xvfb"]) == 1
+    monkeypatch.undo()
+    assert doctor._loadable("libX11.so.6", "X11")  # this machine runs the window tests
+    assert not doctor._loadable("libikplay-nope.so.9", "ikplay-nope")
+    assert doctor.check_window_tests() == [] and doctor.main(["--gl", "--xvfb"]) == 0
