@@ -20,7 +20,6 @@ DATA: dict[str, tuple[str, list[str]]] = {
             "robots/*",
             "sessions/*",
             "examples/*.py",
-            "examples/goldens/*.png",
             "lessons/**/*",
         ],
     ),

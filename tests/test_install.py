@@ -3,7 +3,8 @@
 * A normal (non-editable) install — what ``pip install .``, ``pipx install``, a wheel or
   ``pip install git+…`` do — must carry the scenes, robots, sessions, examples and shaders as
   package data: the wheel is built from a copy of the sources, installed into a fresh virtual
-  environment, and ``ikplay render two_link`` / ``ikplay check panda`` run from another folder.
+  environment, and ``ikplay render two_link`` / ``ikplay check panda`` and the student harness run
+  from another folder.
   Offline: no build isolation (the test extra brings setuptools), ``--no-deps``, and the
   dependencies come from this environment's site-packages through a ``.pth`` file.
 * ``make test`` on a machine without Xvfb stops at once with the one command that installs it,
@@ -216,3 +217,14 @@ def test_the_doctor_names_every_missing_piece_in_one_apt_line(monkeypatch: pytes
     assert doctor._loadable("libX11.so.6", "X11")  # this machine runs the window tests
     assert not doctor._loadable("libikplay-nope.so.9", "ikplay-nope")
     assert doctor.check_window_tests() == [] and doctor.main(["--gl", "--xvfb"]) == 0
+
+
+def test_the_installed_student_harness_passes_from_another_folder(installed: dict[str, Path]) -> None:
+    """The example solver and its harness as a pipx user has them: inside the installed package."""
+    py = str(installed["bin"] / "python")
+    where = _run([py, "-c", "import ikcore.resources as r; print(r.shipped_dir('assets'))"], installed["cwd"])
+    examples = Path(where.stdout.strip()) / "examples"
+    env = dict(_clean_env(), IKPLAY_SOLVER=str(examples / "student_transpose.py"))
+    cmd = [py, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "app.testing.pytest_plugin"]
+    out = _run([*cmd, str(examples / "test_student_solver.py")], installed["cwd"], env)
+    assert out.stdout.strip().splitlines()[-1].startswith("6 passed"), out.stdout[-2000:]

@@ -249,9 +249,9 @@ def test_the_student_harness_runs_against_a_solver_file(pytester: pytest.Pyteste
         for k, v in env.items():
             mp.setenv(k, v)
         r = pytester.runpytest_subprocess("-p", "app.testing.pytest_plugin", "-q", "--update-goldens")
-        r.assert_outcomes(passed=5)
+        r.assert_outcomes(passed=6)
         assert (pytester.path / "goldens" / "drag_end.png").is_file()
         mp.setenv("IKPLAY_SOLVER", str(EXAMPLES / "broken_solver.py"))
         r = pytester.runpytest_subprocess("-p", "app.testing.pytest_plugin", "-q")
-        r.assert_outcomes(failed=5)
+        r.assert_outcomes(failed=6)
         r.stdout.fnmatch_lines(["*LinAlgError*broken_solver.py, line*"])
