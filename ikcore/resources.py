@@ -14,7 +14,7 @@ shaders    ``<app>/_data/shaders``      ``<checkout>/shaders`` (beside ``app/``)
 =========  ===========================  ==============================================
 
 Only the package's own location is used, never the current directory. This module imports
-nothing but the standard library; looking up ``"shaders"`` resolves the ``app`` package, which
+only the standard library and :mod:`ikcore.errors`; looking up ``"shaders"`` resolves the ``app`` package, which
 only the viewer (``app/render/shaders.py``) does.
 """
 
