@@ -96,17 +96,30 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"wheel": wheel, "bin": env_dir / "bin", "venv": env_dir, "cwd": elsewhere}
 
 
+def _shipped_files(folder: str) -> set[str]:
+    """Every file of the repository's ``folder`` a wheel must carry (relative paths): all but the
+    README's pictures, the generator script and caches."""
+    root = REPO / folder
+    return {
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*")
+        if p.is_file()
+        and not {"readme", "__pycache__"} & set(p.relative_to(root).parts)
+        and p.name != "generate.py"
+        and p.suffix != ".pyc"
+    }
+
+
 def test_the_wheel_carries_the_data_folders(installed: dict[str, Path]) -> None:
     with zipfile.ZipFile(installed["wheel"]) as z:
         names = set(z.namelist())
-    for scene in (REPO / "assets" / "scenes").glob("*.json"):
-        assert f"ikcore/_data/assets/scenes/{scene.name}" in names
-    for shader in (REPO / "shaders").glob("*.glsl"):
-        assert f"app/_data/shaders/{shader.name}" in names
-    for f in ("robots/panda.dh.json", "sessions/two_link_drag.session", "examples/student_transpose.py"):
-        assert f"ikcore/_data/assets/{f}" in names
-    # repository tools and caches stay out
-    assert not any("generate.py" in n or "__pycache__" in n or n.endswith(".pyc") for n in names)
+    assets = {n.removeprefix("ikcore/_data/assets/") for n in names if n.startswith("ikcore/_data/assets/")}
+    shaders = {n.removeprefix("app/_data/shaders/") for n in names if n.startswith("app/_data/shaders/")}
+    assert assets == _shipped_files("assets")
+    assert shaders == _shipped_files("shaders")
+    for f in ("scenes/two_link.json", "robots/panda.dh.json", "examples/student_transpose.py"):
+        assert f in assets
+    assert "mesh.vert.glsl" in shaders
 
 
 def test_the_installed_package_finds_its_data_through_the_package(installed: dict[str, Path]) -> None:
