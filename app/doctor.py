@@ -6,7 +6,8 @@ EGL (Mesa's llvmpipe is enough); ``--xvfb`` that the window tests can run: the `
 GLX library (the window's OpenGL context); ``--window`` only reports whether a display is
 available. ``make test`` runs ``--gl --xvfb`` first, so a machine without them stops in a second
 with one ``apt-get`` line for everything missing, instead of failing the window tests minutes in.
-Exit status 0 when everything needed is there, 1 with an explanation otherwise.
+Every missing piece is listed at once, with one install command for all of them. Exit status 0
+when everything needed is there, 1 with the explanation otherwise.
 """
 
 from __future__ import annotations
@@ -19,12 +20,8 @@ import shutil
 import sys
 from dataclasses import dataclass
 
+#: Debian/Ubuntu packages of headless rendering through EGL (Mesa)
 EGL_PACKAGES = ("libegl1", "libgl1-mesa-dri", "libgles2")
-EGL_HINT = (
-    "ikplay renders headless through EGL (Mesa). Install it with:\n"
-    f"    sudo apt-get install -y {' '.join(EGL_PACKAGES)}\n"
-    "(any OpenGL 3.3+ EGL driver works; Mesa's llvmpipe needs no GPU)"
-)
 
 
 @dataclass(frozen=True)
@@ -35,19 +32,19 @@ class Missing:
     packages: tuple[str, ...]
 
 
-def check_gl() -> str | None:
-    """Return None when an EGL OpenGL >= 3.3 context can be created, else a message."""
+def check_gl() -> Missing | None:
+    """None when an EGL OpenGL >= 3.3 context can be created, else what is wrong (EGL/Mesa)."""
     try:
         import moderngl
     except ImportError as exc:  # pragma: no cover - only on a broken install
-        return f"moderngl is not importable ({exc}); run `make setup` again"
+        return Missing(f"moderngl is not importable ({exc}); run `make setup` again", ())
     try:
         ctx = moderngl.create_standalone_context(backend="egl")
     except Exception as exc:
-        return f"cannot create an OpenGL context through EGL: {exc}\n{EGL_HINT}"
+        return Missing(f"cannot create an OpenGL context through EGL: {exc}", EGL_PACKAGES)
     try:
         if ctx.version_code < 330:
-            return f"OpenGL {ctx.version_code} is too old (3.3 needed).\n{EGL_HINT}"
+            return Missing(f"OpenGL {ctx.version_code} is too old (3.3 needed)", EGL_PACKAGES)
     finally:
         ctx.release()
     return None
@@ -92,22 +89,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--xvfb", action="store_true", help="check what the window tests need (Xvfb, Xlib, GLX)")
     ap.add_argument("--window", action="store_true", help="check for a display")
     args = ap.parse_args(argv)
-    if args.gl:
-        problem = check_gl()
-        if problem:
-            print(f"ikplay: {problem}", file=sys.stderr)
-            return 1
+    missing: list[Missing] = []
+    gl = check_gl() if args.gl else None
+    if gl is not None:
+        missing.append(gl)
     if args.xvfb:
-        missing = check_window_tests()
-        if missing:
-            lines = "\n".join(f"  - {m.what}" for m in missing)
-            print(
-                f"ikplay: the window tests cannot run on this machine:\n{lines}\n"
-                f"Install what is missing with:\n    {install_line(missing)}\n"
-                "then run `make test` again.",
-                file=sys.stderr,
-            )
-            return 1
+        missing += check_window_tests()
+    if missing:
+        lines = "\n".join(f"  - {m.what}" for m in missing)
+        fix = (
+            f"Install what is missing with:\n    {install_line(missing)}\n"
+            if any(m.packages for m in missing)
+            else ""
+        )
+        egl = (
+            "(any OpenGL 3.3+ EGL driver works; Mesa's llvmpipe needs no GPU)\n" if gl and gl.packages else ""
+        )
+        print(
+            f"ikplay: this machine cannot run the tests yet:\n{lines}\n{fix}{egl}then run `make test` again.",
+            file=sys.stderr,
+        )
+        return 1
     if args.window and not has_display():
         print(
             "ikplay: no display found (DISPLAY / WAYLAND_DISPLAY unset). The playground window needs a\n"

@@ -217,7 +217,9 @@ def test_make_test_without_xvfb_stops_before_pytest_with_the_install_command(tmp
     assert "PYTEST-STARTED -q" in proc.stdout
 
 
-def test_the_doctor_names_every_missing_piece_in_one_apt_line(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_doctor_names_every_missing_piece_in_one_apt_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     from app import doctor
 
     monkeypatch.setenv("PATH", "")
@@ -226,6 +228,12 @@ def test_the_doctor_names_every_missing_piece_in_one_apt_line(monkeypatch: pytes
     assert [m.packages for m in missing] == [("xvfb",), ("libgl1",)]
     assert doctor.install_line(missing + missing) == "sudo apt-get install -y xvfb libgl1"
     assert doctor.main(["--xvfb"]) == 1
+    # with EGL missing too: every piece listed, one command for all
+    monkeypatch.setattr(doctor, "check_gl", lambda: doctor.Missing("no EGL", doctor.EGL_PACKAGES))
+    assert doctor.main(["--gl", "--xvfb"]) == 1
+    err = capsys.readouterr().err
+    assert "  - no EGL\n  - Xvfb is not installed" in err
+    assert "\n    sudo apt-get install -y libegl1 libgl1-mesa-dri libgles2 xvfb libgl1\n" in err
     monkeypatch.undo()
     assert doctor._loadable("libX11.so.6", "X11")  # this machine runs the window tests
     assert not doctor._loadable("libikplay-nope.so.9", "ikplay-nope")
