@@ -91,11 +91,17 @@ def test_the_readme_command_fails_a_solver_that_claims_convergence(tmp_path: Pat
     command = _readme_command().replace("assets/examples/student_transpose.py", str(tmp_path / "liar.py"))
     proc = _run(command, tmp_path)
     assert proc.returncode == 1, proc.stdout[-4000:]
-    counts = _counts(proc.stdout)
-    # every check fails but the final picture: three steps a frame catch up with the target by the
-    # end of the drag, so the last pose is correct; the frames before it were not
-    assert counts == {"failed": 5, "passed": 1}, proc.stdout[-3000:]
-    assert "FAILED assets/examples/test_student_solver.py::test_it_follows_the_recorded_drag" in proc.stdout
+    # every check of what it returned fails; the final picture may pass or not, depending on
+    # whether three steps a frame have caught up with the target by the end of the drag
+    harness = "FAILED assets/examples/test_student_solver.py::"
+    for test in (
+        "test_it_reaches_the_scene_target[two_link]",
+        "test_it_reaches_the_scene_target[three_link_planar]",
+        "test_it_reaches_the_scene_target[chain10]",
+        "test_it_does_not_claim_an_unreachable_target",
+        "test_it_follows_the_recorded_drag",
+    ):
+        assert harness + test in proc.stdout, proc.stdout[-3000:]
 
 
 def test_a_correct_solver_on_the_other_elbow_passes(tmp_path: Path) -> None:
