@@ -234,6 +234,21 @@ class SetRace:
 
 
 @dataclass(frozen=True)
+class RacePlay:
+    """Race playback: play every solver's iterations in step (from the start when at the end),
+    or pause."""
+
+    playing: bool
+
+
+@dataclass(frozen=True)
+class RaceSeek:
+    """Race playback: show every solver after ``step`` iterations (``None`` = their answers)."""
+
+    step: int | None
+
+
+@dataclass(frozen=True)
 class AddGoal:
     """Add a goal on a site at its current pose: kind "position", "orientation", "pose",
     "foot_plant" (hard, priority 0) or "com" (site ignored; axes "xy")."""
@@ -383,6 +398,8 @@ Action = (
     | RestoreRecovery
     | DiscardRecovery
     | SetRace
+    | RacePlay
+    | RaceSeek
     | LoadUserSolver
     | UnloadUserSolver
     | PollUserSolvers

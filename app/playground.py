@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import framing, overlays, update, user_solver
+from app import framing, overlays, race, update, user_solver
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
@@ -56,6 +56,7 @@ class Playground:
         self.scratch = panels.Scratch()
         self.overlays = overlays.OverlayCache(time_budget=overlays.SOLUTION_BUDGET_S if live else None)
         self.cspace = analysis_panel.CSpaceView()
+        self.trails = race.TrailCache()
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None
         """where the working scene is autosaved (None = no autosave, e.g. headless renders)."""
@@ -133,14 +134,31 @@ class Playground:
                 ellipse = overlays.ellipse_lines(state)
         except IkError as exc:
             state.message = str(exc)
+        colours = trails = None
         if state.race:
-            ghosts = [r.q for name, r in state.race.items() if name != state.solver]
+            # every raced solver in its colour: its pose at the playback iteration (all of them,
+            # the selected one too) or its answer (the others; the arm shows the selected one's)
+            shown = [n for n in state.race if state.race_step is not None or n != state.solver]
+            ghosts = [race.race_pose(state.race[n], state.race_step) for n in shown]
+            colours = [race.race_colour(n) for n in shown]
+            trails = [
+                (points, race.race_colour(n), state.race_step)
+                for n, points in self.trails.trails(state).items()
+            ]
         elif state.ui.show_solutions:
             ghosts = overlays.ghost_poses(self.overlays.solutions, state.q)
         else:
             ghosts = []
         self.pointer.ghosts = ghosts
-        return build_draw_list(state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect)
+        return build_draw_list(
+            state,
+            ghosts=ghosts,
+            workspace=ws,
+            extra_lines=ellipse,
+            view_rect=view_rect,
+            ghost_colours=colours,
+            trails=trails,
+        )
 
     def _frame(self, frame: FrameInput) -> None:
         state = self.state
@@ -189,6 +207,7 @@ class Playground:
             sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
             if state.drag is not None and state.model is model_before:
                 self._check_branch(q_before, sols)
+        race.advance(state, frame.dt)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3

@@ -137,6 +137,11 @@ class AppState:
     """path of an autosaved scene found at start, offered for restoring."""
     race: dict[str, SolveResult] = field(default_factory=dict)
     """race mode: each solver's result on the current target (empty when off)."""
+    race_step: int | None = None
+    """race playback: the iteration every raced solver is shown at (None = their answers)."""
+    race_playing: bool = False
+    race_clock: float = 0.0
+    """seconds of playback since iteration 0 (see :mod:`app.race`)."""
 
     def snapshot(self) -> Snapshot:
         """The undoable part of the state, copied."""

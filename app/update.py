@@ -54,6 +54,7 @@ def run_race(state: AppState, q_start: np.ndarray) -> None:
         except IkError:
             continue  # this method does not take these goals (e.g. an analytic 2-link solver)
     state.race = results
+    state.race_step, state.race_playing = None, False  # a new race shows the answers
 
 
 def _record(state: AppState) -> None:
@@ -302,7 +303,24 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             state.ui.race = bool(enabled)
             if not enabled:
                 state.race = {}
+                state.race_step, state.race_playing = None, False
             return enabled
+        case A.RacePlay(playing):
+            from app.race import PLAYBACK_ITERATIONS_PER_S, race_length
+
+            state.race_playing = bool(playing) and bool(state.race)
+            if state.race_playing:
+                step = state.race_step if state.race_step is not None else 0
+                if step >= race_length(state):
+                    step = 0  # at the end: play from the start
+                state.race_step = step
+                state.race_clock = step / PLAYBACK_ITERATIONS_PER_S
+        case A.RaceSeek(step):
+            from app.race import PLAYBACK_ITERATIONS_PER_S
+
+            state.race_playing = False
+            state.race_step = None if step is None else max(int(step), 0)
+            state.race_clock = (state.race_step or 0) / PLAYBACK_ITERATIONS_PER_S
         case A.SetStepMode(enabled):
             state.ui.step_mode = bool(enabled)
             if enabled:

@@ -7,6 +7,7 @@ sleeve along its axis spanning the current extension. Sizes scale with the model
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -178,29 +179,45 @@ def _targets(parts: _Parts, state: AppState) -> None:
         parts.line(c, state.target_position(0), (*CLOSEST_RGBA[:3], 0.9), 2.0, True)
 
 
+def _trail(parts: _Parts, points: np.ndarray, rgb: tuple, marker: int | None, s: float) -> None:
+    """A solver's end-effector path over its iterates: a polyline with a dot per iterate, and a
+    bigger dot at iteration ``marker`` (race playback)."""
+    for a, b in itertools.pairwise(points):
+        parts.line(a, b, (*rgb, 0.95), 3.0, True)
+    for p in points:
+        parts.sph.append(p)
+        parts.sph_r.append(0.012 * s)
+        parts.sph_c.append((*rgb, 1.0))
+    if marker is not None and len(points):
+        parts.sph.append(points[min(marker, len(points) - 1)])
+        parts.sph_r.append(0.03 * s)
+        parts.sph_c.append((*rgb, 1.0))
+
+
 def build_draw_list(
     state: AppState,
     ghosts: list[np.ndarray] | None = None,
     workspace: Overlay | None = None,
     extra_lines: list[tuple[np.ndarray, np.ndarray]] | None = None,
     view_rect: tuple[int, int, int, int] | None = None,
+    ghost_colours: list[tuple[float, float, float]] | None = None,
+    trails: list[tuple[np.ndarray, tuple[float, float, float], int | None]] | None = None,
 ) -> SceneDrawList:
     """Everything the 3D view shows for ``state``: the arm, its targets, optional ghost poses
-    (alternative solutions or raced solvers, translucent, each in its own colour), frames, the
-    centre of mass, the workspace overlay (translucent region, outline, shell points) and extra
-    overlay lines (e.g. the manipulability ellipsoid)."""
+    (alternative solutions or raced solvers, translucent, each in its own colour:
+    ``ghost_colours`` or :data:`GHOST_COLOURS` in turn), trails ((k, 3) points, colour, marked
+    iterate) of raced solvers' end effectors, frames, the centre of mass, the workspace overlay
+    (translucent region, outline, shell points) and extra overlay lines (e.g. the manipulability
+    ellipsoid)."""
     model = state.model
     kin = forward_kinematics(model, state.q)
     parts = _Parts()
     _arm(parts, model, kin)
     for k, qg in enumerate(ghosts or []):
-        _arm(
-            parts,
-            model,
-            forward_kinematics(model, qg),
-            alpha=0.35,
-            tint=GHOST_COLOURS[k % len(GHOST_COLOURS)],
-        )
+        tint = ghost_colours[k] if ghost_colours is not None else GHOST_COLOURS[k % len(GHOST_COLOURS)]
+        _arm(parts, model, forward_kinematics(model, qg), alpha=0.35, tint=tint)
+    for points, rgb, marker in trails or []:
+        _trail(parts, points, rgb, marker, model_scale(model))
     _targets(parts, state)
     if state.ui.show_frames:
         _frames(parts, model, kin)

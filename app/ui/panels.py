@@ -18,6 +18,7 @@ from imgui_bundle import imgui, implot
 from app import actions as A
 from app import solving
 from app.input import CTRL_SHORTCUTS, SHORTCUTS
+from app.race import race_colour, race_length
 from app.scenes import preset_menu
 from app.state import AppState
 from app.ui.scale import px
@@ -254,23 +255,38 @@ def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> lis
             errors = res.trace.error
         if errors is not None and len(errors) > 0:
             err = np.ascontiguousarray(np.maximum(errors, 1e-12), dtype=np.float64)
-            its = np.arange(len(err), dtype=np.float64)
-            if implot.begin_plot("convergence", imgui.ImVec2(-1, px(170))):
+            curves = {state.solver: err}
+            if state.race:  # every raced solver, each in its race colour
+                curves = {
+                    name: np.ascontiguousarray(np.maximum(r.trace.error, 1e-12), dtype=np.float64)
+                    for name, r in state.race.items()
+                    if r.trace is not None and len(r.trace.error)
+                } or curves
+            every = np.concatenate(list(curves.values()))
+            # in a race the table below is the legend (every solver, in its colour, outside the
+            # curves); implot's own legend would cover the curves' start
+            flags = implot.Flags_.no_legend if state.race else 0
+            if implot.begin_plot("convergence", imgui.ImVec2(-1, px(170)), flags):
                 implot.setup_axes("iteration", "error")
                 implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
+                longest = max(len(c) for c in curves.values())
                 implot.setup_axis_limits(
-                    implot.ImAxis_.x1, 0, max(1.0, float(len(err) - 1)), imgui.Cond_.always
+                    implot.ImAxis_.x1, 0, max(1.0, float(longest - 1)), imgui.Cond_.always
                 )
-                lo = math.floor(math.log10(float(err.min()))) - 0.2
-                hi = math.ceil(math.log10(float(err.max()))) + 0.2
+                lo = math.floor(math.log10(float(every.min()))) - 0.2
+                hi = math.ceil(math.log10(float(every.max()))) + 0.2
                 implot.setup_axis_limits(implot.ImAxis_.y1, 10**lo, 10**hi, imgui.Cond_.always)
-                implot.plot_line(state.solver, its, err)
-                for name, r in state.race.items():
-                    if r.trace is not None and name != state.solver and len(r.trace.error):
-                        e = np.ascontiguousarray(np.maximum(r.trace.error, 1e-12), dtype=np.float64)
-                        implot.plot_line(name, np.arange(len(e), dtype=np.float64), e)
+                for name, e in curves.items():
+                    spec = implot.Spec(
+                        line_color=imgui.ImVec4(*race_colour(name), 1.0) if state.race else None,
+                        line_weight=px(3.0 if name == state.solver else 2.0),
+                    )
+                    implot.plot_line(name, np.arange(len(e), dtype=np.float64), e, spec)
+                if state.race and state.race_step is not None:
+                    implot.tag_x(float(state.race_step), imgui.ImVec4(1, 1, 1, 0.8), f"k={state.race_step}")
                 implot.end_plot()
         if state.race:
+            out += race_playback(state)
             race_table(state)
     if not imgui.collapsing_header("parameters", imgui.TreeNodeFlags_.default_open):
         imgui.end()
@@ -289,8 +305,28 @@ def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> lis
     return out
 
 
+def race_playback(state: AppState) -> list[A.Action]:
+    """Race mode: play / pause every solver's iterations in step, and scrub to iteration k."""
+    out: list[A.Action] = []
+    n = race_length(state)
+    if imgui.button("pause" if state.race_playing else "play"):
+        out.append(A.RacePlay(not state.race_playing))
+    _tooltip("play every solver's iterations side by side (ghosts and trail markers at iteration k)")
+    imgui.same_line()
+    if imgui.button("answers"):
+        out.append(A.RaceSeek(None))
+    _tooltip("show every solver's final answer")
+    k = n if state.race_step is None else min(state.race_step, n)
+    imgui.push_item_width(-1)
+    changed, k = imgui.slider_int("##race_k", int(k), 0, max(n, 1), f"iteration %d of {n}")
+    imgui.pop_item_width()
+    if changed:
+        out.append(A.RaceSeek(int(k)))
+    return out
+
+
 def race_table(state: AppState) -> None:
-    """Race mode: one row per solver (status, error, iterations)."""
+    """Race mode: one row per solver (its colour, status, error, iterations)."""
     flags = imgui.TableFlags_.borders_inner_h | imgui.TableFlags_.row_bg
     if imgui.begin_table("race", 4, flags):
         for col in ("solver", "status", "error", "iters"):
@@ -299,7 +335,7 @@ def race_table(state: AppState) -> None:
         for name, r in state.race.items():
             imgui.table_next_row()
             imgui.table_next_column()
-            imgui.text(name)
+            imgui.text_colored(imgui.ImVec4(*race_colour(name), 1.0), name)
             imgui.table_next_column()
             imgui.text_colored(imgui.ImVec4(*STATUS_COLOURS.get(r.status, (1, 1, 1, 1))), r.status.value)
             imgui.table_next_column()
