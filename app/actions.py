@@ -156,9 +156,20 @@ class Redo:
 
 @dataclass(frozen=True)
 class Screenshot:
-    """Save the next frame to a PNG file (default: ``ikplay-SCENE-FRAME.png`` in the current folder)."""
+    """Save the next frame to a PNG file (default: ``ikplay-SCENE-FRAME.png`` in the pictures
+    folder, see :func:`app.main.screenshot_path`)."""
 
     path: str | None = None
+
+
+@dataclass(frozen=True)
+class ExportFigure:
+    """File › Export figure: the current view as a PNG (see :class:`app.export.Figure`)."""
+
+    path: str
+    size: tuple[int, int] | float = 1.0
+    panels: bool = True
+    transparent: bool = False
 
 
 @dataclass(frozen=True)
@@ -398,6 +409,7 @@ Action = (
     | RestoreRecovery
     | DiscardRecovery
     | SetRace
+    | ExportFigure
     | RacePlay
     | RaceSeek
     | LoadUserSolver

@@ -135,6 +135,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
             app.dispatch(A.RequestQuit())
         host.step(build)
         follow_window_toggles(host, app)
+        export_requested_figure(host, app)
         name = app.state.screenshot_requested
         if name:
             app.state.screenshot_requested = None
@@ -145,6 +146,24 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
                 app.state.message = f"screenshot saved to {path}"
             except OSError as exc:
                 app.state.message = f"screenshot failed: {exc}"
+
+
+def export_requested_figure(host: Any, app: Any) -> None:
+    """Draw and save the figure File › Export figure asked for (see :mod:`app.export`); the
+    status bar names the file, or says why it could not be written."""
+    figure = app.state.figure_requested
+    if figure is None:
+        return
+    app.state.figure_requested = None
+    from app.export import render_figure, save_figure
+
+    try:
+        path = save_figure(
+            render_figure(host.runner, app, host.framebuffer_size, figure), screenshot_path(figure.path)
+        )
+        app.state.message = f"figure saved to {path}"
+    except (OSError, ValueError) as exc:
+        app.state.message = f"figure not saved: {exc}"
 
 
 def follow_window_toggles(host: Any, app: Any) -> None:

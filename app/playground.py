@@ -64,6 +64,8 @@ class Playground:
         self._since_edit = 0.0
         if self.recovery_path is not None and self.recovery_path.is_file():
             self.state.recovery_offer = str(self.recovery_path)
+        self.figure = False
+        """drawing a figure (:mod:`app.export`): the 3D view without the gizmo, help or popups."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
         if self.state.result is None:
@@ -186,10 +188,11 @@ class Playground:
                 w - 2 * panel_w,
                 ah,
             )
-        acts += panels.help_overlay(state, w, h)
-        acts += panels.file_popups(state, self.scratch)
-        acts += panels.error_popup(state)
-        acts += gizmo.target_gizmo(state, frame.width, frame.height)
+        if not self.figure:
+            acts += panels.help_overlay(state, w, h)
+            acts += panels.file_popups(state, self.scratch)
+            acts += panels.error_popup(state)
+            acts += gizmo.target_gizmo(state, frame.width, frame.height)
         view_events = frame.view_events
         if gizmo.gizmo_has_mouse() and self.pointer.mode is None:
             view_events = tuple(e for e in view_events if not isinstance(e, MouseButton))

@@ -123,6 +123,8 @@ class AppState:
     locked: tuple[str, ...] = ()
     """names of q entries that never move while solving (``model.dof_names``)."""
     screenshot_requested: str | None = None
+    figure_requested: Any = None
+    """an :class:`app.export.Figure` the window host draws and saves after this frame."""
     recording: str | None = None
     """the session file being recorded (``--record``; shown in the status bar), None when not."""
     scene: Scene | None = None

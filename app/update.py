@@ -185,6 +185,13 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             if state.redo_stack:
                 state.undo_stack.append(state.snapshot())
                 _restore(state, state.redo_stack.pop())
+        case A.ExportFigure(path, size, panels, transparent):
+            from app.export import Figure
+
+            if not str(path).strip():
+                state.error = "choose a file name for the figure"
+                return False
+            state.figure_requested = Figure(str(path), size, bool(panels), bool(transparent))
         case A.Screenshot(path):
             state.screenshot_requested = path or f"ikplay-{state.scene_name}-{state.frame_count:06d}.png"
         case A.AddGoal(kind, site):

@@ -80,6 +80,9 @@ class SceneDrawList:
         show_axes: draw the world axes at the origin (x red, y green, z blue).
         axes_length: metres.
         background: sRGB clear colour.
+        background_alpha: the clear's alpha: 1 (opaque) or 0 for a figure on a transparent
+            background (translucent primitives then leave premultiplied colour; see
+            :func:`app.export.straight_alpha`).
         view_rect: (x, y, w, h) framebuffer pixels, top-left origin: the part of the frame the
             3D view is visible in (e.g. between opaque panels). The whole frame is cleared, but
             geometry is only rasterised inside it — on a software renderer that is most of the
@@ -110,6 +113,7 @@ class SceneDrawList:
     show_axes: bool = True
     axes_length: float = 0.25
     background: tuple[float, float, float] = DEFAULT_BACKGROUND
+    background_alpha: float = 1.0
 
     def validate(self) -> None:
         """Check shapes; raise :class:`SceneDataError` naming the offending field."""
@@ -539,14 +543,14 @@ class SceneRenderer:
         # 1. clear; meshes go to the MSAA buffer (only inside `rect`) when enabled
         fbo.use()
         fbo.depth_mask = True
-        fbo.clear(*scene.background, 1.0, depth=1.0)
+        fbo.clear(*scene.background, scene.background_alpha, depth=1.0)
         if rect is not None:
             mesh_fbo = fbo if msaa_fbo is None else msaa_fbo
             if msaa_fbo is not None:
                 msaa_fbo.use()
                 msaa_fbo.depth_mask = True
                 msaa_fbo.scissor = rect
-                msaa_fbo.clear(*scene.background, 1.0, depth=1.0)
+                msaa_fbo.clear(*scene.background, scene.background_alpha, depth=1.0)
             else:
                 fbo.scissor = rect
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)

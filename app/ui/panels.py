@@ -37,6 +37,12 @@ class Scratch:
     show_open: bool = False
     show_save: bool = False
     show_solver: bool = False
+    show_export: bool = False
+    export_path: str = ""
+    export_size: int = 1
+    """index into :data:`app.export.SIZES`."""
+    export_panels: bool = True
+    export_transparent: bool = False
 
 
 STATUS_COLOURS = {
@@ -101,6 +107,9 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             imgui.end_menu()
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot())
+        if imgui.menu_item("Export figure...", "", False)[0]:
+            scratch.show_export = True
+            scratch.export_path = scratch.export_path or f"{state.scene_name}-figure.png"
         imgui.separator()
         if imgui.menu_item("Quit", "", False)[0]:
             out.append(A.RequestQuit())
@@ -345,9 +354,46 @@ def race_table(state: AppState) -> None:
         imgui.end_table()
 
 
-def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
-    """Open / Save-as path popups, the unsaved-edits question and the recovery offer."""
+def export_popup(scratch: Scratch) -> list[A.Action]:
+    """File › Export figure: file name, size, with the panels or the 3D view alone, transparent."""
+    from app.export import SIZES
+
     out: list[A.Action] = []
+    if scratch.show_export:
+        imgui.open_popup("Export figure")
+        scratch.show_export = False
+    if imgui.begin_popup_modal("Export figure", None, imgui.WindowFlags_.always_auto_resize)[0]:
+        _, scratch.export_path = imgui.input_text("file (PNG)", scratch.export_path)
+        _tooltip("a bare name goes to ~/Pictures/ikplay; the status bar names the file")
+        _, scratch.export_size = imgui.combo("size", scratch.export_size, [label for label, _ in SIZES])
+        _, scratch.export_panels = imgui.checkbox("with the panels", scratch.export_panels)
+        if scratch.export_panels:
+            imgui.begin_disabled()
+        _, scratch.export_transparent = imgui.checkbox("transparent background", scratch.export_transparent)
+        if scratch.export_panels:
+            imgui.end_disabled()
+        _tooltip("the 3D view alone on a transparent background (for slides)")
+        if imgui.button("Export"):
+            out.append(
+                A.ExportFigure(
+                    scratch.export_path,
+                    SIZES[scratch.export_size][1],
+                    scratch.export_panels,
+                    scratch.export_transparent and not scratch.export_panels,
+                )
+            )
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button("Cancel"):
+            imgui.close_current_popup()
+        imgui.end_popup()
+    return out
+
+
+def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
+    """Open / Save-as path popups, the export popup, the unsaved-edits question and the
+    recovery offer."""
+    out: list[A.Action] = export_popup(scratch)
     for show, title, attr, make in (
         ("show_open", "Open scene file", "open_path", A.OpenSceneFile),
         ("show_save", "Save scene as", "save_path", A.SaveScene),
