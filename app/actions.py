@@ -108,9 +108,11 @@ class SetJoint:
 
 @dataclass(frozen=True)
 class SetPose:
-    """Jump to a whole configuration (e.g. a clicked solution ghost)."""
+    """Jump to a whole configuration (e.g. a clicked solution ghost); ``source`` says how (the
+    solver panel shows it with the goals evaluated at the new pose)."""
 
     q: tuple[float, ...]
+    source: str = "pose set"
 
 
 @dataclass(frozen=True)
@@ -214,6 +216,19 @@ class ConfirmQuit:
 @dataclass(frozen=True)
 class CancelQuit:
     """Keep working (the unsaved-edits question was cancelled)."""
+
+
+@dataclass(frozen=True)
+class ConfirmOpen:
+    """Open the scene waiting on the unsaved-edits question: ``save`` the current one first, or
+    discard its edits."""
+
+    save: bool
+
+
+@dataclass(frozen=True)
+class CancelOpen:
+    """Keep the current scene (the unsaved-edits question before opening was cancelled)."""
 
 
 @dataclass(frozen=True)
@@ -380,6 +395,8 @@ Action = (
     | RequestQuit
     | ConfirmQuit
     | CancelQuit
+    | ConfirmOpen
+    | CancelOpen
     | RestoreRecovery
     | DiscardRecovery
     | SetRace

@@ -149,7 +149,9 @@ def view_actions(
                         out.append(A.BeginDrag(goal, tuple(o), tuple(d)))
                         ptr.mode = "target"
                     elif ghost is not None:
-                        out.append(A.SetPose(tuple(float(v) for v in ptr.ghosts[ghost])))
+                        out.append(
+                            A.SetPose(tuple(float(v) for v in ptr.ghosts[ghost]), source="a clicked ghost")
+                        )
                         ptr.mode = "ghost"
                     else:
                         ptr.mode = "pan" if state.camera.orthographic else "orbit"

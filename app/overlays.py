@@ -5,8 +5,10 @@ target, the manipulability ellipsoid — computed only when their inputs change 
   (exact annulus cut by limits for the 2-link arm, a sampled map otherwise); spatial models get
   the section of a sampled voxel map by the vertical plane through the base and the target.
   Keyed by (model, use_limits) and, for the section, the target's bearing.
-* Solutions: :func:`ikcore.analysis.find_solutions` for the first goal, recomputed when a target
-  moves, with a per-frame time budget so a drag stays smooth.
+* Solutions: :func:`ikcore.analysis.find_solutions` for the scene's whole problem (every goal,
+  its tolerances and locked joints: a ghost meets every goal, not only the first), recomputed
+  when a target moves, always with a time budget (a live window's is small so a drag stays
+  smooth; the Solutions tab says when it ran out).
 * Ellipsoid: the positional velocity ellipsoid of the selected goal's site at the current pose.
 """
 
@@ -21,15 +23,21 @@ from numpy.typing import NDArray
 from app.state import AppState
 from ikcore import IkError
 from ikcore import analysis as an
-from ikcore.problem import GoalKind, Problem
+from ikcore.problem import GoalKind
 
 F32 = NDArray[np.float32]
 
 REGION_RGBA = (0.30, 0.55, 0.95, 0.16)
 OUTLINE_RGBA = (0.45, 0.70, 1.0, 0.85)
 ELLIPSOID_RGBA = (1.0, 0.85, 0.3, 0.9)
-SOLUTION_BUDGET_S = 0.004
-"""seconds of multi-start refinement allowed per recomputation (the frame budget is 16.7 ms)."""
+SOLUTION_BUDGET_S = 0.01
+"""seconds of multi-start refinement allowed per recomputation in a live window (the frame is
+16.7 ms; while dragging the search runs every few frames, see ``playground.SOLUTIONS_EVERY``)."""
+HEADLESS_SOLUTION_BUDGET_S = 1.0
+"""the same bound for headless renders and tests: large enough that it does not bite on the
+presets (results stay reproducible), small enough that no scene can hang a render."""
+GHOST_LIMITS_RGB = (0.95, 0.22, 0.18)
+"""tint of a ghost whose configuration violates the joint limits (drawn fainter, dashed)."""
 
 
 @dataclass
@@ -131,9 +139,10 @@ class OverlayCache:
     _ws: Overlay | None = None
     _slice_key: tuple | None = None
     _slice: Overlay | None = None
-    time_budget: float | None = None
-    """seconds per multi-start recomputation; None (headless, tests) keeps results
-    deterministic — a live window sets :data:`SOLUTION_BUDGET_S` so a drag stays smooth."""
+    time_budget: float = HEADLESS_SOLUTION_BUDGET_S
+    """seconds per multi-start recomputation: :data:`HEADLESS_SOLUTION_BUDGET_S` headless (the
+    presets finish well within it, so results stay reproducible); a live window sets
+    :data:`SOLUTION_BUDGET_S` so a drag stays smooth."""
     _sol_key: tuple | None = None
     solutions: an.SolutionSet | None = None
     error: str = ""
@@ -160,18 +169,37 @@ class OverlayCache:
         return self._slice or Overlay()
 
     def solution_set(self, state: AppState) -> an.SolutionSet | None:
-        """Every distinct solution of the first goal, recomputed when a target moves."""
-        goals = [g for g in state.goals if g.kind in (GoalKind.POSITION, GoalKind.POSE, GoalKind.ORIENTATION)]
-        if not goals:
+        """Every distinct solution of the scene's problem (all its goals), recomputed when a
+        target, a goal, the limits switch or the locked joints change."""
+        from app import solving  # late: solving imports the state module this one does
+
+        if not any(g.kind in (GoalKind.POSITION, GoalKind.POSE, GoalKind.ORIENTATION) for g in state.goals):
             return None
-        g = goals[0]
-        key = (state.model, state.use_limits, g.site, g.kind, np.asarray(g.target).tobytes())
+        goals_key = tuple(
+            (
+                g.kind,
+                g.site,
+                g.other_site,
+                g.axes,
+                g.loop_pose,
+                g.weight,
+                g.priority,
+                g.hard,
+                np.asarray(g.target).tobytes(),
+            )
+            for g in state.goals
+        )
+        settings = dict(state.scene.settings) if state.scene is not None else {}
+        tols = (settings.get("tol_position"), settings.get("tol_orientation"))
+        key = (state.model, state.use_limits, goals_key, state.locked, tols)
         if key == self._sol_key:
             return self.solutions
         self._sol_key = key
         try:
-            problem = Problem(state.model, (g,), use_limits=state.use_limits)
+            problem = solving.make_problem(state)
             seeds = self.solutions.Q if self.solutions is not None and self.solutions.count else None
+            if seeds is not None and seeds.shape[1] != state.model.nq:
+                seeds = None
             self.solutions = an.find_solutions(
                 problem, state.q, n_seeds=64, rng=0, seeds=seeds, time_budget=self.time_budget
             )
@@ -180,19 +208,35 @@ class OverlayCache:
         return self.solutions
 
 
-def ghost_poses(sols: an.SolutionSet | None, q_current: np.ndarray, max_ghosts: int = 6) -> list[np.ndarray]:
-    """The solutions to draw as ghosts: every distinct one except the one the arm is in."""
+@dataclass(frozen=True)
+class Ghost:
+    """A solution drawn as a ghost: its configuration, whether it keeps the joint limits, and
+    its row in the Solutions tab (1-based)."""
+
+    q: np.ndarray
+    limits_ok: bool = True
+    number: int = 0
+
+    @property
+    def label(self) -> str:
+        """What the 3D view writes next to the ghost."""
+        return f"solution {self.number}" + ("" if self.limits_ok else ": violates limits")
+
+
+def ghost_poses(sols: an.SolutionSet | None, q_current: np.ndarray, max_ghosts: int = 6) -> list[Ghost]:
+    """The solutions to draw as ghosts: every distinct one that meets every goal, except the one
+    the arm is in. A branch outside the joint limits stays, flagged (drawn distinctly)."""
     if sols is None:
         return []
     out = []
-    for s in sols.solutions:
+    for k, s in enumerate(sols.solutions):
         if not s.converged:
             continue
         if an.config_distance(sols.problem.model, s.q, q_current) < 5 * max(
             sols.cluster_tol, an.DEFAULT_CLUSTER_TOL
         ):
             continue
-        out.append(s.q)
+        out.append(Ghost(np.asarray(s.q), bool(s.limits_ok), k + 1))
         if len(out) == max_ghosts:
             break
     return out

@@ -63,6 +63,8 @@ class Playground:
         self._since_edit = 0.0
         if self.recovery_path is not None and self.recovery_path.is_file():
             self.state.recovery_offer = str(self.recovery_path)
+        self.ghost_labels: list[tuple[str, float, float]] = []
+        """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
         if self.state.result is None:
@@ -119,14 +121,38 @@ class Playground:
                 ellipse = overlays.ellipse_lines(state)
         except IkError as exc:
             state.message = str(exc)
-        if state.race:
-            ghosts = [r.q for name, r in state.race.items() if name != state.solver]
-        elif state.ui.show_solutions:
-            ghosts = overlays.ghost_poses(self.overlays.solutions, state.q)
-        else:
-            ghosts = []
-        self.pointer.ghosts = ghosts
+        ghosts = self._ghosts()
+        self.pointer.ghosts = [g.q for g in ghosts]
         return build_draw_list(state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect)
+
+    def _ghosts(self) -> list[overlays.Ghost]:
+        """What the 3D view draws as ghosts: the raced solvers' answers, or every other solution
+        of the scene's goals (those outside the joint limits flagged)."""
+        state = self.state
+        if state.race:
+            return [overlays.Ghost(r.q) for name, r in state.race.items() if name != state.solver]
+        if state.ui.show_solutions:
+            return overlays.ghost_poses(self.overlays.solutions, state.q)
+        return []
+
+    def _ghost_labels(self, w: float, h: float) -> None:
+        """Write "solution k: violates limits" next to each ghost outside the joint limits (on
+        the ImGui background layer: over the 3D view, under the panels)."""
+        from ikcore import forward_kinematics, site_positions
+
+        state = self.state
+        bad = [g for g in self._ghosts() if not g.limits_ok]
+        self.ghost_labels = []
+        if not bad or not state.goals:
+            return
+        site = state.model.site_index(state.goals[0].site or 0)
+        dl = imgui.get_background_draw_list()
+        for g in bad:
+            tip = site_positions(state.model, forward_kinematics(state.model, g.q), [site])[0]
+            px, _ = state.camera.project(tip, int(w), int(h))
+            x, y = float(px[0, 0]) + 8.0, float(px[0, 1]) - 8.0
+            dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
+            self.ghost_labels.append((g.label, x, y))
 
     def _frame(self, frame: FrameInput) -> None:
         state = self.state
@@ -167,14 +193,16 @@ class Playground:
         update.apply(state, acts)
         wants_solutions = state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
         # while dragging, the multi-start solution search runs every SOLUTIONS_EVERY-th frame only
-        # (the ghosts lag a frame or two; keep-branch needs it every frame)
+        # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
+        # ghosts and list follow the target (the stepped solve restarts when the target moves).
         throttled = (
             state.drag is not None and state.frame_count % SOLUTIONS_EVERY and not state.ui.keep_branch
         )
-        if wants_solutions and not state.ui.step_mode:
+        if wants_solutions:
             sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
-            if state.drag is not None and state.model is model_before:
+            if state.drag is not None and state.model is model_before and not state.ui.step_mode:
                 self._check_branch(q_before, sols)
+        self._ghost_labels(w, h)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
@@ -193,9 +221,9 @@ class Playground:
             Q = np.array([s.q for s in sols.solutions if s.converged])  # type: ignore[attr-defined]
             if len(Q):
                 state.q = Q[an.nearest_solution(Q, q_prev, state.model, use_limits=state.use_limits)].copy()
-                state.message = f"kept the branch ({jump.message})"
+                state.branch_note = f"kept the branch ({jump.message})"
                 return
-        state.message = f"branch switched: {jump.message}"
+        state.branch_note = f"branch switched: {jump.message}"
 
     def _autosave(self, dt: float) -> None:
         """Write the working scene to the recovery file a few seconds after an edit (atomic);

@@ -20,6 +20,15 @@ from ikcore.problem import Goal, GoalKind, SolveResult
 
 Array = NDArray[np.float64]
 
+INTERACTIVE_TIME_BUDGET = 1.0
+"""seconds one interactive solve may take (Solve, opening a scene, a solver or goal change, step
+mode): a solve that runs out ends with status TIME_BUDGET and the solver panel says so; the
+window never waits longer than this for one solve. A scene's smaller ``settings.time_budget``
+wins."""
+DRAG_TIME_BUDGET = 0.1
+"""the same bound for each frame of a drag (warm-started from the last frame's answer, so a
+solve cut short goes on next frame): the window keeps ≥ 10 fps whatever the scene."""
+
 
 @dataclass
 class DragState:
@@ -130,6 +139,19 @@ class AppState:
     """path of an autosaved scene found at start, offered for restoring."""
     race: dict[str, SolveResult] = field(default_factory=dict)
     """race mode: each solver's result on the current target (empty when off)."""
+    time_budget: float = INTERACTIVE_TIME_BUDGET
+    """seconds one interactive solve may take (see :func:`app.solving.time_budget`)."""
+    drag_time_budget: float = DRAG_TIME_BUDGET
+    """seconds one drag frame's solve may take."""
+    pose_check: Any = None
+    """an :class:`app.solving.PoseCheck` when the pose was set without a solve (ghost click,
+    undo, joint slider): what the solver panel shows instead of a solve result."""
+    branch_note: str = ""
+    """"branch switched" / "kept the branch" while it is true: set by a drag frame that jumped,
+    cleared by the next edit that moves the arm some other way (undo, a pose set, a new drag...)."""
+    open_asked: Any = None
+    """the :class:`app.actions.LoadPreset` / ``OpenSceneFile`` waiting on the unsaved-edits
+    question (None when not asking)."""
 
     def snapshot(self) -> Snapshot:
         """The undoable part of the state, copied."""

@@ -29,6 +29,8 @@ def apply(state: AppState, actions: Iterable[A.Action]) -> AppState:
     """
     needs_solve = False
     for act in actions:
+        if not isinstance(act, _KEEPS_BRANCH_NOTE):
+            state.branch_note = ""  # the arm moved some other way: the jump is history
         try:
             needs_solve |= _apply_one(state, act)
         except IkError as exc:
@@ -44,12 +46,34 @@ def apply(state: AppState, actions: Iterable[A.Action]) -> AppState:
     return state
 
 
+_KEEPS_BRANCH_NOTE = (
+    A.DragTo,
+    A.EndDrag,
+    A.OrbitView,
+    A.PanView,
+    A.ZoomView,
+    A.ResetView,
+    A.ToggleOrtho,
+    A.Toggle,
+    A.Screenshot,
+    A.SelectGoal,
+    A.DismissError,
+    A.PollUserSolvers,
+)
+"""actions that leave a "branch switched" note true (they do not move the arm)."""
+
+
 def run_race(state: AppState, q_start: np.ndarray) -> None:
-    """Race mode: every solver that accepts the goals, from ``q_start``, with its defaults."""
+    """Race mode: every solver that accepts the goals, from ``q_start``, with its defaults.
+
+    The solvers share the interactive time budget (each gets an equal part of it, at least
+    10 ms), so a race frame takes about as long as one solve."""
+    names = solving.solver_names()
+    share = max(solving.time_budget(state) / max(len(names), 1), 0.01)
     results = {}
-    for name in solving.solver_names():
+    for name in names:
         try:
-            results[name] = solving.solve_with(state, name, q_start)
+            results[name] = solving.solve_with(state, name, q_start, budget=share)
         except IkError:
             continue  # this method does not take these goals (e.g. an analytic 2-link solver)
     state.race = results
@@ -143,29 +167,23 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             q[index] = float(np.clip(value, state.model.lower[index], state.model.upper[index]))
             _record(state)
             state.q = q
-            state.result = None
-        case A.SetPose(q):
+            _pose_set(state, f"joint slider ({state.model.dof_names[index]})")
+        case A.SetPose(q, source):
             arr = state.model.check_q(np.asarray(q, dtype=float))
             _record(state)
             state.q = arr.copy()
-            state.result = None
+            _pose_set(state, source)
         case A.Solve():
             return True
         case A.ResetPose():
             _record(state)
             state.q = state.model.rest.copy()
             return True
-        case A.LoadPreset(name):
-            from app.scenes import open_scene
-
-            try:
-                new = open_scene(name)
-            except IkError as exc:
-                state.error = f"could not open {name!r}: {exc}"
+        case A.LoadPreset() | A.OpenSceneFile():
+            if state.dirty:  # the same question as quitting: save, discard or cancel
+                state.open_asked = act
                 return False
-            _replace_scene(state, new)
-            state.message = f"opened {name}"
-            return True
+            return _open(state, act)
         case A.Toggle(name):
             if not hasattr(state.ui, name):
                 state.message = f"unknown toggle {name!r}"
@@ -178,10 +196,12 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             if state.undo_stack:
                 state.redo_stack.append(state.snapshot())
                 _restore(state, state.undo_stack.pop())
+                _pose_set(state, "undo")
         case A.Redo():
             if state.redo_stack:
                 state.undo_stack.append(state.snapshot())
                 _restore(state, state.redo_stack.pop())
+                _pose_set(state, "redo")
         case A.Screenshot(path):
             state.screenshot_requested = path or f"ikplay-{state.scene_name}-{state.frame_count:06d}.png"
         case A.AddGoal(kind, site):
@@ -237,18 +257,6 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             return True
         case A.DismissError():
             state.error = ""
-        case A.OpenSceneFile(path):
-            from app.scenes import load_scene_file
-
-            try:
-                new = load_scene_file(path)
-            except IkError as exc:
-                state.error = f"could not open {path}:\n{exc}"
-                return False
-            new.scene_path = str(path)
-            _replace_scene(state, new)
-            state.message = f"opened {path}"
-            return True
         case A.SaveScene(path):
             target = path or state.scene_path
             if not target:
@@ -279,6 +287,17 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             state.quit_now = True
         case A.CancelQuit():
             state.quit_asked = False
+        case A.ConfirmOpen(save):
+            pending, state.open_asked = state.open_asked, None
+            if pending is None:
+                return False
+            if save:
+                _apply_one(state, A.SaveScene())
+                if state.dirty:  # saving failed or no file name: keep the scene
+                    return False
+            return _open(state, pending)  # a failed open keeps the scene, its edits and dirty
+        case A.CancelOpen():
+            state.open_asked = None
         case A.RestoreRecovery():
             path = state.recovery_offer
             state.recovery_offer = None
@@ -406,6 +425,41 @@ def _replace_scene(state: AppState, new: AppState) -> None:
     state.recovery_offer = keep_offer
 
 
+def _open(state: AppState, act: A.LoadPreset | A.OpenSceneFile) -> bool:
+    """Replace the scene by a preset or a scene file; on any problem the current one stays."""
+    from app.scenes import load_scene_file, open_scene
+
+    if isinstance(act, A.LoadPreset):
+        try:
+            new = open_scene(act.name)
+        except IkError as exc:
+            state.error = f"could not open {act.name!r}: {exc}"
+            return False
+        _replace_scene(state, new)
+        state.message = f"opened {act.name}"
+        return True
+    try:
+        new = load_scene_file(act.path)
+    except IkError as exc:
+        state.error = f"could not open {act.path}:\n{exc}"
+        return False
+    new.scene_path = str(act.path)
+    _replace_scene(state, new)
+    state.message = f"opened {act.path}"
+    return True
+
+
+def _pose_set(state: AppState, source: str) -> None:
+    """The pose changed without a solve: drop the old result, evaluate the goals at the new pose
+    (the solver panel shows them, not a stale or missing solve)."""
+    state.result = None
+    try:
+        state.pose_check = solving.check_pose(state, source)
+    except IkError as exc:
+        state.pose_check = None
+        state.message = f"goals at this pose: {exc}"
+
+
 def _restore(state: AppState, snap: Snapshot) -> None:
     if snap.model is not None:
         state.model = snap.model  # model edits are undone too (q below matches this model)
@@ -451,6 +505,7 @@ def _show_step(state: AppState) -> None:
     cur = st.current
     state.q = np.array(cur.q, dtype=float)
     state.result = solving.finish(state, cur)
+    state.pose_check = None
 
 
 def solve_now(state: AppState) -> None:
@@ -467,3 +522,4 @@ def solve_now(state: AppState) -> None:
     if np.all(np.isfinite(result.q)):
         state.q = result.q.copy()
     state.result = result
+    state.pose_check = None

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from app.overlays import ELLIPSOID_RGBA, Overlay
+from app.overlays import ELLIPSOID_RGBA, GHOST_LIMITS_RGB, Ghost, Overlay
 from app.render.scene import SceneDrawList
 from app.state import AppState
 from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
@@ -138,6 +138,13 @@ def _arm(parts: _Parts, model: Model, kin: Kinematics, alpha: float = 1.0, tint:
             parts.sph_c.append(SITE_RGBA)
 
 
+def _dashed(parts: _Parts, a: np.ndarray, b: np.ndarray, rgba: tuple, dashes: int = 6) -> None:
+    """A dashed line from a to b (``dashes`` dashes, each half of its period)."""
+    t = np.linspace(0.0, 1.0, 2 * dashes + 1)
+    for k in range(0, 2 * dashes, 2):
+        parts.line(a + t[k] * (b - a), a + t[k + 1] * (b - a), rgba, 2.0, True)
+
+
 def _frames(parts: _Parts, model: Model, kin: Kinematics) -> None:
     s = model_scale(model) * 0.18
     frames = list(kin.T_world_body) + (list(site_transforms(model, kin)) if model.ns else [])
@@ -180,27 +187,30 @@ def _targets(parts: _Parts, state: AppState) -> None:
 
 def build_draw_list(
     state: AppState,
-    ghosts: list[np.ndarray] | None = None,
+    ghosts: list[np.ndarray | Ghost] | None = None,
     workspace: Overlay | None = None,
     extra_lines: list[tuple[np.ndarray, np.ndarray]] | None = None,
     view_rect: tuple[int, int, int, int] | None = None,
 ) -> SceneDrawList:
     """Everything the 3D view shows for ``state``: the arm, its targets, optional ghost poses
-    (alternative solutions or raced solvers, translucent, each in its own colour), frames, the
+    (alternative solutions or raced solvers, translucent, each in its own colour; a
+    :class:`~app.overlays.Ghost` outside the joint limits red, fainter and dashed), frames, the
     centre of mass, the workspace overlay (translucent region, outline, shell points) and extra
     overlay lines (e.g. the manipulability ellipsoid)."""
     model = state.model
     kin = forward_kinematics(model, state.q)
     parts = _Parts()
     _arm(parts, model, kin)
-    for k, qg in enumerate(ghosts or []):
-        _arm(
-            parts,
-            model,
-            forward_kinematics(model, qg),
-            alpha=0.35,
-            tint=GHOST_COLOURS[k % len(GHOST_COLOURS)],
-        )
+    for k, gh in enumerate(ghosts or []):
+        g = gh if isinstance(gh, Ghost) else Ghost(np.asarray(gh))
+        gkin = forward_kinematics(model, g.q)
+        if g.limits_ok:
+            _arm(parts, model, gkin, alpha=0.35, tint=GHOST_COLOURS[k % len(GHOST_COLOURS)])
+        else:  # outside the joint limits: red, fainter, and a dashed centre line on top
+            n0 = len(parts.caps)
+            _arm(parts, model, gkin, alpha=0.2, tint=GHOST_LIMITS_RGB)
+            for a, b in parts.caps[n0:]:
+                _dashed(parts, np.asarray(a), np.asarray(b), (*GHOST_LIMITS_RGB, 0.95))
     _targets(parts, state)
     if state.ui.show_frames:
         _frames(parts, model, kin)

@@ -42,6 +42,8 @@ class CSpaceView:
     error: str = ""
     select_tab: str = ""
     """a tab to bring to the front on the next frame ("Solutions", "Jacobian", "C-space")."""
+    marker_at: tuple[float, float] | None = None
+    """where the c-space pose marker was drawn last frame (plot coordinates: q[dof_i], q[dof_j])."""
     hit_boxes: dict = field(default_factory=dict)
     """screen rectangles (x0, y0, x1, y1) of clickable items drawn last frame ("solution 1",
     "cspace marker"...): lets scripted sessions and tests click them like a person would."""
@@ -116,9 +118,16 @@ def _solutions_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceVie
         "discrete": "discrete solutions",
         "manifold": f"a {sols.self_motion_dim}-D family per solution (self-motion: redundant arm)",
     }
+    n_goals = len(sols.problem.goals)
     imgui.text(
-        f"{sols.count} distinct ({sols.method}, {sols.n_converged}/{sols.n_seeds} seeds) — {kind[sols.kind]}"
+        f"{sols.count} distinct meeting {'the goal' if n_goals == 1 else f'all {n_goals} goals'} "
+        f"({sols.method}, {sols.n_converged}/{sols.n_seeds} seeds) — {kind[sols.kind]}"
     )
+    if sols.timed_out:
+        imgui.text_colored(
+            imgui.ImVec4(1.0, 0.75, 0.3, 1.0),
+            "time budget spent: seeds still iterating were dropped (list may be short)",
+        )
     flags = imgui.TableFlags_.borders_inner_h | imgui.TableFlags_.row_bg | imgui.TableFlags_.scroll_y
     if imgui.begin_table("solutions", 6, flags, imgui.ImVec2(0, 0)):
         for col in ("#", "error", "limits", "distance", "manipulability", "branch"):
@@ -128,12 +137,15 @@ def _solutions_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceVie
             imgui.table_next_row()
             imgui.table_next_column()
             if imgui.selectable(f"{k + 1}##sol{k}", False, imgui.SelectableFlags_.span_all_columns)[0]:
-                out.append(A.SetPose(tuple(float(v) for v in s.q)))
+                out.append(A.SetPose(tuple(float(v) for v in s.q), source=f"solution {k + 1} (list)"))
             _remember(view, f"solution {k + 1}")
             imgui.table_next_column()
             imgui.text(f"{s.position_error + s.orientation_error:.1e}")
             imgui.table_next_column()
-            imgui.text("ok" if s.limits_ok else "violated")
+            if s.limits_ok:
+                imgui.text("ok")
+            else:
+                imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.4, 1.0), "violates limits")
             imgui.table_next_column()
             imgui.text(f"{s.distance:.3f}")
             imgui.table_next_column()
@@ -251,16 +263,26 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
                 np.ascontiguousarray(Q[:, cmap.dof_i], dtype=np.float64),
                 np.ascontiguousarray(Q[:, cmap.dof_j], dtype=np.float64),
             )
-        changed, nx, ny, *_ = implot.drag_point(
-            0, float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]), imgui.ImVec4(1, 1, 1, 1), px(7)
-        )
-        pt = implot.plot_to_pixels(float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]))
+        qi, qj = float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j])
+        pt = implot.plot_to_pixels(qi, qj)
         r = px(3)
         view.hit_boxes["cspace marker"] = (pt.x - r, pt.y - r, pt.x + r, pt.y + r)
+        # the drag handle itself is invisible: ImPlot draws it where the mouse is, past a limit
+        # too; the visible marker below sits at the clamped pose the arm takes
+        changed, nx, ny, *_ = implot.drag_point(0, qi, qj, imgui.ImVec4(1, 1, 1, 0), px(7))
         if changed:
             q = state.q.copy()
             q[cmap.dof_i], q[cmap.dof_j] = nx, ny
-            out.append(A.SetPose(tuple(float(v) for v in m.clip_to_limits(q))))
+            q = m.clip_to_limits(q)
+            qi, qj = float(q[cmap.dof_i]), float(q[cmap.dof_j])
+            out.append(A.SetPose(tuple(float(v) for v in q), source="the c-space marker"))
+        spec = implot.Spec()
+        spec.marker = implot.Marker_.circle
+        spec.marker_size = px(5)
+        spec.marker_fill_color = imgui.ImVec4(1, 1, 1, 1)
+        spec.marker_line_color = imgui.ImVec4(0.1, 0.1, 0.1, 1)
+        implot.plot_scatter("pose", np.array([qi]), np.array([qj]), spec)
+        view.marker_at = (qi, qj)
         implot.end_plot()
     return out
 

@@ -208,28 +208,34 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
             out.append(A.StepForward())
         _tooltip("next iteration (Right)")
         imgui.same_line()
-        done = st.history[-1].done
-        imgui.text(f"{st.index} / {len(st.history) - 1}{' (done)' if done else ''}")
+        imgui.text(step_label(state))
         if len(st.history) > 1:
             ch, k = imgui.slider_int("iteration", st.index, 0, len(st.history) - 1)
             if ch:
                 out.append(A.StepTo(k))
     imgui.separator()
     res = state.result
+    paused = state.ui.step_mode and st is not None and not st.current.done
     if res is None:
-        imgui.text_disabled("no solve yet: drag the target")
+        _pose_check_lines(state)
     else:
         imgui.text("status:")
         imgui.same_line()
-        imgui.text_colored(imgui.ImVec4(*STATUS_COLOURS.get(res.status, (1, 1, 1, 1))), res.status.value)
+        colour = (0.7, 0.8, 1.0, 1.0) if paused else STATUS_COLOURS.get(res.status, (1, 1, 1, 1))
+        imgui.text_colored(imgui.ImVec4(*colour), status_text(state))
         imgui.text(f"position error  {res.position_error:.2e} m")
         imgui.text(f"orientation err {res.orientation_error:.2e} rad")
         imgui.text(f"iterations      {res.iterations}")
-        if res.closest_reach is not None and res.status is Status.UNREACHABLE:
+        if res.status is Status.TIME_BUDGET and not paused:
+            imgui.text_colored(
+                imgui.ImVec4(*STATUS_COLOURS[Status.TIME_BUDGET]),
+                f"stopped by the time budget after {res.wall_time * 1e3:.0f} ms (the window stays responsive)",
+            )
+        if res.closest_reach is not None and res.status is Status.UNREACHABLE and not paused:
             imgui.text_colored(
                 imgui.ImVec4(1.0, 0.62, 0.12, 1.0), f"target out of reach by {res.position_error:.3f} m"
             )
-        if res.message:
+        if res.message and not paused:
             imgui.push_text_wrap_pos(0.0)
             imgui.text_disabled(ui_text(res.message))
             imgui.pop_text_wrap_pos()
@@ -242,7 +248,9 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
         if state.ui.step_mode and st is not None:
             errors = np.array([h.error for h in st.history[: st.index + 1]], dtype=np.float64)
         elif res.trace is not None:
-            errors = res.trace.error
+            errors = np.asarray(res.trace.error, dtype=np.float64)
+        if errors is not None:
+            errors = errors[np.isfinite(errors)]  # a state before any iteration may carry NaN
         if errors is not None and len(errors) > 0:
             err = np.ascontiguousarray(np.maximum(errors, 1e-12), dtype=np.float64)
             its = np.arange(len(err), dtype=np.float64)
@@ -278,6 +286,47 @@ def solver_panel(state: AppState, x: float, y: float, h: float) -> list[A.Action
             out.append(A.SetSolverParam(f.name, new))
     imgui.end()
     return out
+
+
+def status_text(state: AppState) -> str:
+    """The solver panel's status word: the result's status, "paused (step mode)" while a stepped
+    solve waits for the next step, or how the pose was set when nothing was solved."""
+    st = state.stepper
+    if state.ui.step_mode and st is not None and not st.current.done:
+        return "paused (step mode)"
+    if state.result is not None:
+        return state.result.status.value
+    if state.pose_check is not None:
+        return f"pose from {state.pose_check.source}, not solved"
+    return "no solve yet: drag the target"
+
+
+def step_label(state: AppState) -> str:
+    """Step mode's position: "paused at iteration k of n" (n = the iteration cap of the
+    interactive problem), or how the stepped solve ended."""
+    st = state.stepper
+    if st is None:
+        return ""
+    cur = st.current
+    if cur.done:
+        return f"stopped at iteration {st.index}: {cur.status.value}"
+    return f"paused at iteration {st.index} of {solving.INTERACTIVE_MAX_ITERATIONS}"
+
+
+def _pose_check_lines(state: AppState) -> None:
+    """No solve result: the goals at the current pose (set by hand), or the hint to start."""
+    pc = state.pose_check
+    if pc is None:
+        imgui.text_disabled(status_text(state))
+        return
+    imgui.text(ui_text(status_text(state)))
+    colour = STATUS_COLOURS[Status.CONVERGED] if pc.all_met else STATUS_COLOURS[Status.STALLED]
+    imgui.text_colored(
+        imgui.ImVec4(*colour),
+        "every goal met at this pose" if pc.all_met else "some goals NOT met at this pose",
+    )
+    for name, met, pos, rot in pc.goals:
+        imgui.bullet_text(f"{ui_text(name)}: {'met' if met else 'NOT met'}  {pos:.1e} m  {rot:.1e} rad")
 
 
 def race_table(state: AppState) -> None:
@@ -339,6 +388,28 @@ def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
         imgui.same_line()
         if imgui.button("Cancel"):
             out.append(A.CancelQuit())
+            imgui.close_current_popup()
+        imgui.end_popup()
+    if state.open_asked is not None:
+        imgui.open_popup("Unsaved changes##open")
+    if imgui.begin_popup_modal("Unsaved changes##open", None, imgui.WindowFlags_.always_auto_resize)[0]:
+        pending = state.open_asked
+        what = getattr(pending, "name", None) or getattr(pending, "path", "another scene")
+        imgui.text(f"The scene has unsaved edits. Open {ui_text(str(what))}?")
+        if imgui.button("Save and open"):
+            if not state.scene_path:
+                scratch.show_save = True
+                out.append(A.CancelOpen())
+            else:
+                out.append(A.ConfirmOpen(save=True))
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button("Open without saving"):
+            out.append(A.ConfirmOpen(save=False))
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button("Cancel"):
+            out.append(A.CancelOpen())
             imgui.close_current_popup()
         imgui.end_popup()
     if state.recovery_offer:
@@ -535,6 +606,8 @@ def status_bar(state: AppState, w: float, h: float, live: bool) -> None:
     if live:
         fps = 1000.0 / state.frame_ms if state.frame_ms > 0 else 0.0
         text += f"  |  {fps:.0f} fps  |  solve {state.solve_ms:.2f} ms"
+    if state.branch_note:
+        text += f"  |  {state.branch_note}"
     if state.message:
         text += f"  |  {state.message}"
     imgui.text(text)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ShapeError
 from ..kinematics import forward_kinematics
 from ..problem import GoalKind, Problem, goal_residuals, stack_goals
 from ..spatial import log_so3
@@ -119,12 +120,21 @@ def length_scale(problem: Problem) -> float:
 
 
 def dls_step(e: Array, J: Array, lam: Array) -> Array:
-    """Batched ``Jᵀ (J Jᵀ + λ I)⁻¹ e`` for e (B, m), J (B, m, n), λ (B,)."""
-    m = J.shape[1]
-    A = J @ np.swapaxes(J, 1, 2)
+    """Batched ``Jᵀ (J Jᵀ + λ I)⁻¹ e`` for e (B, m), J (B, m, n), λ (B,).
+
+    With more rows than columns (many goals: m > n) the same step is computed as
+    ``(Jᵀ J + λ I)⁻¹ Jᵀ e`` — an n × n system instead of m × m (identical for λ > 0; a scene
+    with 201 position goals on 10 joints solves 10 × 10, not 603 × 603)."""
+    m, n = J.shape[1], J.shape[2]
+    Jt = np.swapaxes(J, 1, 2)
+    if m > n:
+        A = Jt @ J
+        A[:, np.arange(n), np.arange(n)] += lam[:, None]
+        return np.linalg.solve(A, (Jt @ e[..., None]))[..., 0]
+    A = J @ Jt
     A[:, np.arange(m), np.arange(m)] += lam[:, None]
     y = np.linalg.solve(A, e[..., None])
-    return (np.swapaxes(J, 1, 2) @ y)[..., 0]
+    return (Jt @ y)[..., 0]
 
 
 @dataclass(frozen=True)
@@ -136,6 +146,8 @@ class RefineResult:
     orientation_error: Array
     converged: NDArray[np.bool_]
     iterations: NDArray[np.int64]
+    timed_out: bool = False
+    """True when the time budget stopped seeds that were still iterating."""
 
 
 def refine(
@@ -156,7 +168,9 @@ def refine(
     t_end = None if time_budget is None else time.perf_counter() + float(time_budget)
     task = task or Task(problem)
     if task.chain is not None and task.kind is GoalKind.POSITION:
-        return _refine_position_chain(problem, task, Q0, max_iterations, polish, max_step, scale, time_budget)
+        return _refine_position_chain(
+            problem, task, Q0, max_iterations, polish, max_step, scale, time_budget, None
+        )
     lo, hi = task.lower, task.upper
     Q = np.clip(np.array(Q0, dtype=float), lo, hi)
     B = Q.shape[0]
@@ -174,6 +188,7 @@ def refine(
     stall = np.zeros(B, dtype=np.int64)
     n_it = 0
     pa = ra = np.zeros(0)
+    timed_out = False
     for n_it in range(int(max_iterations) + 1):
         e, J, pa, ra = task(Qa)
         total = pa + ra
@@ -181,7 +196,9 @@ def refine(
         stall = np.where(improved, 0, stall + 1)
         best = np.minimum(best, total)
         keep = (stall < 6) & ((pa > tp) | (ra > tr))
-        if n_it == max_iterations or (t_end is not None and time.perf_counter() > t_end):
+        if n_it < max_iterations and keep.any() and t_end is not None and time.perf_counter() > t_end:
+            timed_out = True
+        if n_it == max_iterations or timed_out:
             keep[:] = False
         if not keep.all():
             out = ~keep
@@ -199,7 +216,7 @@ def refine(
         big = np.abs(dq).max(axis=1)
         dq *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))[:, None]
         Qa = np.clip(Qa + dq, lo, hi)
-    return RefineResult(Q, pos, rot, task.ok(pos, rot), iters)
+    return RefineResult(Q, pos, rot, task.ok(pos, rot), iters, timed_out)
 
 
 def _refine_position_chain(
@@ -211,9 +228,11 @@ def _refine_position_chain(
     max_step: float,
     scale: float | None,
     time_budget: float | None,
+    targets: Array | None,
 ) -> RefineResult:
     """:func:`refine` for one position goal on a serial chain, in the batch-last layout of
-    :meth:`SerialChain.position_jacobian_bl` (same algorithm, fewer microseconds per iteration)."""
+    :meth:`SerialChain.position_jacobian_bl` (same algorithm, fewer microseconds per iteration).
+    ``targets`` (B, 3): row b of Q0 aims at targets[b] instead of the goal's target."""
     t_end = None if time_budget is None else time.perf_counter() + float(time_budget)
     ch = task.chain
     assert ch is not None
@@ -225,7 +244,8 @@ def _refine_position_chain(
     ell = length_scale(problem) if scale is None else scale
     lam_bar = 1e-6 * ell * ell
     w = float(task.goal.weight)
-    target = task.goal.target[:, None]
+    target = task.goal.target[:, None] if targets is None else np.array(targets, dtype=float).T  # (3, B)
+    per_row = targets is not None
     tp = problem.tol_position * polish
     pos = np.full(B, np.inf)
     rot = np.zeros(B)
@@ -235,6 +255,7 @@ def _refine_position_chain(
     best = np.full(B, np.inf)
     stall = np.zeros(B, dtype=np.int64)
     eye = np.eye(3)[:, :, None]
+    timed_out = False
     for n_it in range(int(max_iterations) + 1):
         p, J = ch.position_jacobian_bl(Qa)
         e = target - p  # (3, B)
@@ -243,7 +264,9 @@ def _refine_position_chain(
         stall = np.where(improved, 0, stall + 1)
         best = np.minimum(best, pa)
         keep = (stall < 6) & (pa > tp)
-        if n_it == max_iterations or (t_end is not None and time.perf_counter() > t_end):
+        if n_it < max_iterations and keep.any() and t_end is not None and time.perf_counter() > t_end:
+            timed_out = True
+        if n_it == max_iterations or timed_out:
             keep[:] = False
         if not keep.all():
             out = ~keep
@@ -262,6 +285,8 @@ def _refine_position_chain(
                 stall[keep],
                 pa[keep],
             )
+            if per_row:
+                target = target[:, keep]
         J = J * (free * w)
         e = e * w
         A = np.einsum("inb,jnb->bij", J, J)
@@ -273,4 +298,28 @@ def _refine_position_chain(
         Qn = Qa.copy()
         Qn[:, cols] += dq
         Qa = np.clip(Qn, lo, hi)
-    return RefineResult(Q, pos, rot, task.ok(pos, rot), iters)
+    return RefineResult(Q, pos, rot, task.ok(pos, rot), iters, timed_out)
+
+
+def refine_to_points(
+    problem: Problem,
+    Q0: Array,
+    targets: Array,
+    *,
+    max_iterations: int = 40,
+    polish: float = 1.0,
+    time_budget: float | None = None,
+) -> RefineResult | None:
+    """Batched DLS where row b of Q0 (B, nq) aims its site at ``targets[b]`` (B, 3): many
+    position targets at once (e.g. checking the empty cells of a reachability map). ``problem``
+    has one position goal (its target is ignored) on a serial chain of 1-DOF joints; None when
+    it has not (no batched per-row path for that model)."""
+    task = Task(problem)
+    if task.chain is None or task.kind is not GoalKind.POSITION:
+        return None
+    T = np.asarray(targets, dtype=float).reshape(-1, 3)
+    if T.shape[0] != np.asarray(Q0).shape[0]:
+        raise ShapeError(
+            f"refine_to_points: {T.shape[0]} targets for {np.asarray(Q0).shape[0]} rows of Q0; give one per row"
+        )
+    return _refine_position_chain(problem, task, Q0, max_iterations, polish, 0.6, None, time_budget, T)

@@ -28,6 +28,7 @@ round of walks between their closest members are reported as separate.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -36,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from ..model import Model
-from ..problem import GoalKind, Problem
+from ..problem import Goal, GoalKind, Problem, Status, pose_goal
 from ._common import (
     TWO_PI,
     config_delta,
@@ -106,6 +107,8 @@ class SolutionSet:
     """0: isolated solutions; k > 0: each lies on a k-dimensional self-motion manifold."""
     seeds_q: Array = field(default_factory=lambda: np.zeros((0, 0)))
     """(n_converged, nq) every converged seed (samples of the manifolds when self_motion_dim > 0)."""
+    timed_out: bool = False
+    """True when ``time_budget`` stopped seeds still iterating: solutions may be missing."""
 
     @property
     def count(self) -> int:
@@ -248,20 +251,21 @@ def _make_set(
 def analytic_solutions(problem: Problem, q_current: ArrayLike | None = None) -> SolutionSet | None:
     """All branches in closed form, or None when the problem has no closed form here.
 
-    Covered: one position goal on a 2-link planar arm; one pose goal on a 3-link planar arm
-    (target rotation about y). Branches outside the joint limits are kept, flagged
+    Covered: one position goal on a 2-link planar arm; one pose goal (or a position and an
+    orientation goal on the same site) on a 3-link planar arm (target rotation about y). Branches outside the joint limits are kept, flagged
     ``limits_ok=False``; an unreachable target gives an empty set. Other DOF stay at q_current.
     """
     model = problem.model
     qc = model.rest.copy() if q_current is None else model.check_q(q_current).reshape(model.nq).copy()
-    single = problem.single_site()
-    if single is None or problem.locked:
+    if problem.locked:
         return None
-    s, kind = single
+    goal = _single_pose_goal(problem)
+    if goal is None:
+        return None
+    s, kind = model.site_index(goal.site), goal.kind
     g = planar_geometry(model, s)
     if g is None:
         return None
-    goal = problem.goals[0]
     n = g.lengths.size
     if kind is GoalKind.POSITION and n == 2:
         target = goal.target
@@ -298,6 +302,23 @@ def analytic_solutions(problem: Problem, q_current: ArrayLike | None = None) -> 
     return _make_set(
         problem, task, qc, Q, seeds, branches, "analytic", 0, psi.shape[0], 0.0, fit_to_limits(model, Q)
     )
+
+
+def _single_pose_goal(problem: Problem) -> Goal | None:
+    """The problem as one site goal, when it is one: a single position / orientation / pose goal,
+    or a position goal and an orientation goal on the same site (together a pose goal: weights
+    do not change exact solutions). None otherwise."""
+    goals = problem.goals
+    if len(goals) == 1:
+        return goals[0] if problem.single_site() is not None else None
+    if len(goals) == 2 and goals[0].site is not None and goals[0].site == goals[1].site:
+        by_kind = {g.kind: g for g in goals}
+        if set(by_kind) == {GoalKind.POSITION, GoalKind.ORIENTATION}:
+            T = np.eye(4)
+            T[:3, :3] = by_kind[GoalKind.ORIENTATION].target
+            T[:3, 3] = by_kind[GoalKind.POSITION].target
+            return pose_goal(goals[0].site, T)
+    return None
 
 
 def _empty(problem: Problem, qc: Array, method: str) -> SolutionSet:
@@ -355,7 +376,7 @@ def find_solutions(
     for enumeration: a seed that is slow to converge is dropped rather than waited for); a solver
     key or ``SolverParams`` of :mod:`ikcore.solvers` uses its ``solve_batch`` instead.
     ``time_budget`` (s) caps the refinement (for a per-frame call): seeds still iterating when it
-    runs out count as not converged.
+    runs out count as not converged, and :attr:`SolutionSet.timed_out` says so.
     """
     model = problem.model
     qc = np.array(model.check_q(q_current), dtype=float)  # a copy: the result keeps it
@@ -390,16 +411,20 @@ def find_solutions(
     if solver is None:
         res = refine(problem, Q0, task=task, max_iterations=max_iterations, time_budget=time_budget)
         Q_end, pos_end, rot_end, ok_end = res.Q, res.position_error, res.orientation_error, res.converged
+        timed_out = res.timed_out
     else:
         from ..solvers import solve_batch
 
+        if time_budget is not None:
+            problem = dataclasses.replace(problem, time_budget=float(time_budget))
         br = solve_batch(problem, Q0, params=solver)  # type: ignore[arg-type]
+        timed_out = bool(np.any(br.status == Status.TIME_BUDGET))
         Q_end, pos_end, rot_end = br.q, br.position_error, br.orientation_error
         ok_end = task.ok(pos_end, rot_end)
     conv = np.flatnonzero(ok_end)
     Qc = Q_end[conv]
     if conv.size == 0:
-        return _make_set(
+        out = _make_set(
             problem,
             task,
             qc,
@@ -412,9 +437,10 @@ def find_solutions(
             cluster_tol,
             Qc,
         )
+        return dataclasses.replace(out, timed_out=timed_out)
     score = pos_end[conv] + rot_end[conv]
     reps, counts = _cluster(model, Qc, score, cluster_tol, problem.use_limits)
-    return _make_set(
+    out = _make_set(
         problem,
         task,
         qc,
@@ -427,6 +453,7 @@ def find_solutions(
         cluster_tol,
         fit_to_limits(model, Qc),
     )
+    return dataclasses.replace(out, timed_out=timed_out)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -190,3 +190,37 @@ def test_locked_entries_stay_put_and_reduce_the_self_motion() -> None:
     sols = an.find_solutions(pr, q0)
     assert sols.count > 0 and sols.self_motion_dim == 3
     np.testing.assert_array_equal(sols.Q[:, 0], 0.7)
+
+
+def test_dls_step_takes_the_small_system_when_there_are_more_rows_than_joints() -> None:
+    # Jᵀ (J Jᵀ + λI)⁻¹ e == (JᵀJ + λI)⁻¹ Jᵀ e; the n × n form keeps 201 goals cheap (issue 13)
+    from ikcore.analysis._refine import dls_step
+
+    rng = np.random.default_rng(3)
+    for m, n in ((603, 10), (12, 5), (3, 7), (6, 6)):
+        J = rng.normal(size=(3, m, n))
+        e = rng.normal(size=(3, m))
+        lam = rng.uniform(0.1, 1.0, 3)
+        ref = np.stack([J[b].T @ np.linalg.solve(J[b] @ J[b].T + lam[b] * np.eye(m), e[b]) for b in range(3)])
+        np.testing.assert_allclose(dls_step(e, J, lam), ref, atol=1e-10)
+
+
+def test_position_and_orientation_goals_on_one_site_use_the_closed_form() -> None:
+    # issue 13: three_link listed 54 "distinct solutions" (the orientation goal was ignored)
+    m = presets.three_link_planar()
+    q = np.array([0.4, 0.7, -0.5])
+    T = _tip(m, q)
+    pr = Problem(
+        m, (position_goal("tip", T[:3, 3]), ik.problem.orientation_goal("tip", T[:3, :3], weight=0.5))
+    )
+    sols = an.find_solutions(pr, m.rest)
+    assert sols.method == "analytic" and sols.count == 2
+    assert all(s.converged for s in sols.solutions)
+    assert min(float(np.abs(an.config_delta(m, s.q, q)).max()) for s in sols.solutions) < 1e-8
+
+
+def test_find_solutions_says_when_its_time_budget_cut_seeds_short() -> None:
+    m = presets.planar_chain(10)
+    pr = Problem(m, (position_goal("tip", [0.5, 0.0, 0.8]),))
+    assert an.find_solutions(pr, m.rest, method="multistart", time_budget=1e-9).timed_out
+    assert not an.find_solutions(pr, m.rest, method="multistart").timed_out
