@@ -36,6 +36,13 @@ SOLUTION_BUDGET_S = 0.01
 HEADLESS_SOLUTION_BUDGET_S = 1.0
 """the same bound for headless renders and tests: large enough that it does not bite on the
 presets (results stay reproducible), small enough that no scene can hang a render."""
+NOT_SAMPLED_RGBA = (0.75, 0.75, 0.75, 0.10)
+"""empty cells whose reachability is unknown (not sampled, not settled by IK): faint grey."""
+VERIFY_BUDGET_S = 1.0
+"""seconds a live window spends settling a sampled map's empty cells by IK (once per model and
+limits switch; a moving slice checks only its holes); what is left is drawn "not sampled"."""
+HEADLESS_VERIFY_BUDGET_S = 10.0
+"""the same bound headless (the presets finish within it, so renders stay reproducible)."""
 GHOST_LIMITS_RGB = (0.95, 0.22, 0.18)
 """tint of a ghost whose configuration violates the joint limits (drawn fainter, dashed)."""
 
@@ -87,8 +94,24 @@ def _polyline_lines(polys: list[np.ndarray], to_world) -> list[tuple[np.ndarray,
     return out
 
 
-def workspace_overlay(state: AppState) -> Overlay:
-    """The reachable region of the first goal's site (see the module docstring)."""
+def _map_overlay(m: an.ReachMap2D, unknown: np.ndarray) -> Overlay:
+    """Translucent reachable cells with their outline, and the ``unknown`` cells in grey."""
+    tris = _mask_triangles(m.reachable, m.extent[0], m.extent[2], m.cell_size, m.to_world)
+    grey = _mask_triangles(unknown & ~m.reachable, m.extent[0], m.extent[2], m.cell_size, m.to_world)
+    rgba = np.concatenate(
+        [
+            np.tile(np.float32(REGION_RGBA), (len(tris), 1)),
+            np.tile(np.float32(NOT_SAMPLED_RGBA), (len(grey), 1)),
+        ]
+    )
+    verts = np.concatenate([tris, grey]) if len(grey) else tris
+    return Overlay(verts, rgba.reshape(-1, 4), _polyline_lines(m.outline, m.to_world))
+
+
+def workspace_overlay(state: AppState, verify_budget: float = HEADLESS_VERIFY_BUDGET_S) -> Overlay:
+    """The reachable region of the first goal's site (see the module docstring). A sampled planar
+    map's empty cells are settled by IK first (:func:`ikcore.analysis.verify_empty_cells`,
+    within ``verify_budget`` s): a cell IK reaches is drawn reachable, one left unknown grey."""
     model = state.model
     goal = next((g for g in state.goals if g.site is not None), None)
     if goal is None:
@@ -110,15 +133,23 @@ def workspace_overlay(state: AppState) -> Overlay:
         lines = _polyline_lines(ws.outline(), to_world)
         return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
     if isinstance(ws, an.ReachMap2D):
-        tris = _mask_triangles(ws.reachable, ws.extent[0], ws.extent[2], ws.cell_size, ws.to_world)
-        lines = _polyline_lines(ws.outline, ws.to_world)
-        return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
+        m = an.verify_empty_cells(
+            model, goal.site, ws, use_limits=state.use_limits, rng=2, time_budget=verify_budget
+        )
+        return _map_overlay(m, m.not_sampled)
     return Overlay(voxels=ws)
 
 
-def slice_overlay(voxels: an.ReachVoxels, target: np.ndarray) -> Overlay:
+def slice_overlay(
+    voxels: an.ReachVoxels,
+    target: np.ndarray,
+    state: AppState | None = None,
+    verify_budget: float = HEADLESS_VERIFY_BUDGET_S,
+) -> Overlay:
     """A spatial arm's reachable set cut by the vertical plane through the base axis and the
-    target: a translucent region with its outline (the section a person can read)."""
+    target: a translucent region with its outline (the section a person can read). With a
+    ``state``, the section's holes (empty cells inside the region) are settled by IK: reached
+    ones are filled, unknown ones grey."""
     d = np.array([target[0], target[1], 0.0])
     n = (
         np.array([0.0, 1.0, 0.0])
@@ -126,9 +157,13 @@ def slice_overlay(voxels: an.ReachVoxels, target: np.ndarray) -> Overlay:
         else np.cross([0.0, 0.0, 1.0], d / np.linalg.norm(d))
     )
     sm = voxels.slice_map(plane_origin=(0.0, 0.0, 0.0), plane_normal=n, thickness=3 * voxels.voxel_size)
-    tris = _mask_triangles(sm.reachable, sm.extent[0], sm.extent[2], sm.cell_size, sm.to_world)
-    lines = _polyline_lines(sm.outline, sm.to_world)
-    return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
+    if state is None or not state.goals or state.goals[0].site is None:
+        return _map_overlay(sm, np.zeros(sm.shape, dtype=bool))
+    site = next(g.site for g in state.goals if g.site is not None)
+    sm = an.verify_empty_cells(
+        state.model, site, sm, use_limits=state.use_limits, rng=2, time_budget=verify_budget, holes_only=True
+    )
+    return _map_overlay(sm, sm.not_sampled & an.enclosed_cells(sm.counts == 0))
 
 
 @dataclass
@@ -143,6 +178,8 @@ class OverlayCache:
     """seconds per multi-start recomputation: :data:`HEADLESS_SOLUTION_BUDGET_S` headless (the
     presets finish well within it, so results stay reproducible); a live window sets
     :data:`SOLUTION_BUDGET_S` so a drag stays smooth."""
+    verify_budget: float = HEADLESS_VERIFY_BUDGET_S
+    """seconds for settling a sampled map's empty cells (:data:`VERIFY_BUDGET_S` live)."""
     _sol_key: tuple | None = None
     solutions: an.SolutionSet | None = None
     error: str = ""
@@ -154,7 +191,7 @@ class OverlayCache:
         key = (state.model, state.use_limits)
         if key != self._ws_key:
             try:
-                self._ws = workspace_overlay(state)
+                self._ws = workspace_overlay(state, self.verify_budget)
                 self.error = ""
             except IkError as exc:
                 self._ws, self.error = Overlay(), f"workspace: {exc}"
@@ -165,7 +202,10 @@ class OverlayCache:
         target = state.target_position(state.draggable_goals()[0]) if state.draggable_goals() else np.zeros(3)
         az = round(math.degrees(math.atan2(target[1], target[0])) / 2.0)  # a new section every 2°
         if (key, az) != self._slice_key:
-            self._slice_key, self._slice = (key, az), slice_overlay(ws.voxels, target)
+            self._slice_key, self._slice = (
+                (key, az),
+                slice_overlay(ws.voxels, target, state, self.verify_budget),
+            )
         return self._slice or Overlay()
 
     def solution_set(self, state: AppState) -> an.SolutionSet | None:

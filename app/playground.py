@@ -54,7 +54,13 @@ class Playground:
         self.state = state if state is not None else load_preset("two_link")
         self.pointer = PointerState()
         self.scratch = panels.Scratch()
-        self.overlays = overlays.OverlayCache(time_budget=overlays.SOLUTION_BUDGET_S if live else None)
+        self.overlays = (
+            overlays.OverlayCache(
+                time_budget=overlays.SOLUTION_BUDGET_S, verify_budget=overlays.VERIFY_BUDGET_S
+            )
+            if live
+            else overlays.OverlayCache()
+        )
         self.cspace = analysis_panel.CSpaceView()
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None

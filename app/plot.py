@@ -37,6 +37,10 @@ ERROR_FLOOR = 1e-16
 
 REACH_FLOOR = 0.2
 """workspace colour of a reachable cell with the least dexterity (unreachable cells are 0)."""
+UNREACHABLE_RGBA = (0.07, 0.03, 0.16, 1.0)
+NOT_SAMPLED_RGBA = (0.62, 0.62, 0.62, 1.0)
+VERIFY_BUDGET_S = 20.0
+"""seconds the plot may spend proving its empty cells (reach ball, IK from several seeds)."""
 
 
 @dataclass
@@ -186,8 +190,19 @@ def workspace_slices(state: AppState, n_samples: int = 200_000, resolution: int 
     model = state.model
     planar = bool(model.planar)
     kw: dict[str, Any] = dict(n_samples=n_samples, resolution=resolution, rng=0, use_limits=state.use_limits)
+    from ikcore.analysis import verify_empty_cells
+
+    def verified(m: Any) -> Any:
+        # an empty cell is drawn unreachable only when proven so (issue 13 item 12)
+        return verify_empty_cells(
+            model, site, m, use_limits=state.use_limits, rng=2, time_budget=VERIFY_BUDGET_S / 2
+        )
+
     if planar:
-        m = reachability_map_2d(model, site, **kw)
+        from ikcore.analysis import reach_extent
+
+        kw["extent"] = reach_extent(model, site)  # the whole reach ball, not the samples' box
+        m = verified(reachability_map_2d(model, site, **kw))
         tuv = tuple(m.to_plane(target)[0]) if target is not None else None
         return [Slice("x-z plane", m, tuv, "x (m)", "z (m)")]
     p = np.zeros(3) if target is None else np.asarray(target, dtype=float)
@@ -202,10 +217,46 @@ def workspace_slices(state: AppState, n_samples: int = 200_000, resolution: int 
         (f"side: slice y = {p[1]:.2f} m", (0.0, 1.0, 0.0), (0.0, p[1], 0.0), "x (m)", "z (m)"),
         (f"top: slice z = {p[2]:.2f} m", (0.0, 0.0, 1.0), (0.0, 0.0, p[2]), "y (m)", "x (m)"),
     ):
-        m = reachability_map_2d(model, site, plane_origin=origin, plane_normal=normal, **kw)
+        m = verified(reachability_map_2d(model, site, plane_origin=origin, plane_normal=normal, **kw))
         tuv = tuple(m.to_plane(p)[0]) if target is not None else None
         out.append(Slice(title, m, tuv, ul, vl))
     return out
+
+
+_COLORMAP_KEYS = 18
+"""keys of the workspace colormap: 0 unreachable, 1 not sampled, 2.. a viridis ramp."""
+
+
+def cell_values(m: Any) -> np.ndarray:
+    """Heatmap values (H, W) in [0, 1] of a verified map: 0 unreachable, 1/(K−1) not sampled
+    (both exactly on a key of :func:`_reach_colormap`), reachable cells from 2/(K−1) to 1 by
+    dexterity relative to the map's best cell (cells reached only by IK at the bottom)."""
+    from ikcore.analysis import CELL_NOT_SAMPLED
+
+    k = _COLORMAP_KEYS - 1
+    dex = m.dexterity if m.dexterity is not None else np.ones(m.counts.shape)
+    top = float(dex.max(initial=0.0)) or 1.0
+    lo = 2.0 / k
+    reach = lo + (1.0 - lo) * np.clip(dex / top, 0.0, 1.0)
+    state = m.cell_state
+    not_sampled = (m.counts == 0) if state is None else (state == CELL_NOT_SAMPLED)
+    values = np.where(m.reachable | (m.counts > 0), reach, 0.0)
+    return np.where(not_sampled & ~m.reachable, 1.0 / k, values)
+
+
+def _reach_colormap() -> int:
+    """An ImPlot colormap: unreachable (dark), not sampled (grey), then viridis (created once)."""
+    from imgui_bundle import implot
+
+    name = "ikplay_reach"
+    idx = implot.get_colormap_index(name)
+    if idx >= 0:
+        return idx
+    vir = implot.Colormap_.viridis.value
+    n = _COLORMAP_KEYS - 2
+    ramp = [implot.sample_colormap(0.25 + 0.75 * t / (n - 1), vir) for t in range(n)]
+    cols = [UNREACHABLE_RGBA, NOT_SAMPLED_RGBA, *[(c.x, c.y, c.z, c.w) for c in ramp]]
+    return implot.add_colormap(name, np.array(cols, dtype=np.float32), False)
 
 
 def plot_workspace(
@@ -221,23 +272,30 @@ def plot_workspace(
         site = state.goals[0].site or "site 0"
         imgui.text(
             f"{state.scene_name}: reachable region of {site} ({slices[0].map.n_samples} sampled "
-            "configurations; dark = unreachable, colour = dexterity: orientations reached there)"
+            "configurations, empty cells checked by IK); colour = dexterity (orientations reached)"
         )
+        imgui.text_colored(imgui.ImVec4(*UNREACHABLE_RGBA[:3], 1.0), "■")
+        imgui.same_line()
+        imgui.text("unreachable (outside the reach ball, or IK from 8 seeds failed)   ")
+        imgui.same_line()
+        imgui.text_colored(imgui.ImVec4(*NOT_SAMPLED_RGBA), "■")
+        imgui.same_line()
+        imgui.text("not sampled (unknown)   ")
+        imgui.same_line()
+        imgui.text_colored(imgui.ImVec4(0.13, 0.57, 0.55, 1.0), "■")
+        imgui.same_line()
+        imgui.text("reachable (a sample, or IK)")
         avail = imgui.get_content_region_avail()
         n = len(slices)
         pw = min((avail.x - 110.0) / n, avail.y * 1.1)
         for s in slices:
             m = s.map
             u0, u1, v0, v1 = m.extent
-            dex = m.dexterity if m.dexterity is not None else np.ones(m.counts.shape)
-            top = float(dex.max(initial=0.0)) or 1.0
-            # unreachable 0; reachable REACH_FLOOR..1 by dexterity relative to the map's best cell
-            values = np.where(m.counts > 0, REACH_FLOOR + (1 - REACH_FLOOR) * dex / top, 0.0)
-            values = np.ascontiguousarray(np.flipud(values), dtype=np.float64)  # row 0 = top
+            values = np.ascontiguousarray(np.flipud(cell_values(m)), dtype=np.float64)  # row 0 = top
             if implot.begin_plot(s.title, imgui.ImVec2(pw, avail.y), implot.Flags_.equal):
                 implot.setup_axes(s.u_label, s.v_label)
                 implot.setup_axes_limits(u0, u1, v0, v1, imgui.Cond_.always)
-                implot.push_colormap(implot.Colormap_.viridis)
+                implot.push_colormap(_reach_colormap())
                 implot.plot_heatmap(
                     "##reach", values, 0.0, 1.0, "", implot.Point(u0, v0), implot.Point(u1, v1)
                 )

@@ -30,7 +30,9 @@ or rarely-hit regions: the maps are an inner approximation at the given resoluti
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
@@ -52,16 +54,23 @@ from ._common import (
 )
 
 __all__ = [
+    "CELL_IK_REACHED",
+    "CELL_NOT_SAMPLED",
+    "CELL_SAMPLED",
+    "CELL_UNREACHABLE",
     "Arc",
     "ReachMap2D",
     "ReachQuery",
     "ReachVoxels",
     "TwoLinkRegion",
+    "enclosed_cells",
+    "reach_extent",
     "reachability_map_2d",
     "reachability_query",
     "reachability_voxels",
     "sample_site_points",
     "two_link_region",
+    "verify_empty_cells",
     "workspace",
 ]
 
@@ -514,14 +523,31 @@ class ReachMap2D:
 
     fill: int = 1
     """closing radius (cells) applied to the sampled cells to fill sampling holes (0 = none)."""
+    thickness: float = 0.0
+    """slab thickness (m) of a slice: samples within thickness/2 of the plane count (0: planar)."""
+    cell_state: NDArray[np.int8] | None = None
+    """(H, W) what is known about each cell (:data:`CELL_SAMPLED`, :data:`CELL_IK_REACHED`,
+    :data:`CELL_UNREACHABLE`, :data:`CELL_NOT_SAMPLED`), set by :func:`verify_empty_cells`;
+    None before (an empty cell is then only *not sampled*, never proven unreachable)."""
 
     @cached_property
     def reachable(self) -> NDArray[np.bool_]:
         """(H, W) cells holding a sample, closed morphologically by :attr:`fill` cells (dilate
         then erode with a 3 × 3 neighbourhood): sparse sampling near the boundary leaves speckle
         holes; a closing of 1 cell removes them but may also bridge real gaps narrower than
-        2 cells."""
-        return _closing(self.counts > 0, int(self.fill))
+        2 cells. After :func:`verify_empty_cells`: plus the cells IK reached, minus the cells
+        proven unreachable."""
+        closed = _closing(self.counts > 0, int(self.fill))
+        if self.cell_state is None:
+            return closed
+        return (closed & (self.cell_state != CELL_UNREACHABLE)) | (self.cell_state == CELL_IK_REACHED)
+
+    @property
+    def not_sampled(self) -> NDArray[np.bool_]:
+        """(H, W) empty cells whose reachability is unknown (not proven either way)."""
+        if self.cell_state is None:
+            return self.counts == 0
+        return self.cell_state == CELL_NOT_SAMPLED
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -575,6 +601,163 @@ class ReachMap2D:
         if 0 <= i < H and 0 <= j < W:
             return i, j
         return None
+
+
+CELL_NOT_SAMPLED = 0
+"""an empty cell not checked (time budget spent, or no batched IK for this site): unknown."""
+CELL_SAMPLED = 1
+"""a sample fell in the cell: reachable."""
+CELL_IK_REACHED = 2
+"""no sample, but IK put the site within half a cell of the cell's centre: reachable."""
+CELL_UNREACHABLE = 3
+"""outside the site's reach ball, or IK from every seed ended farther than half a cell from the
+cell's centre: drawn unreachable."""
+
+
+def verify_empty_cells(
+    model: Model,
+    site: str | int | None,
+    m: ReachMap2D,
+    *,
+    n_seeds: int = 8,
+    use_limits: bool = True,
+    rng: np.random.Generator | int | None = None,
+    time_budget: float | None = None,
+    max_iterations: int = 40,
+    holes_only: bool = False,
+) -> ReachMap2D:
+    """``m`` with :attr:`ReachMap2D.cell_state` set: what sampling could not tell, proven.
+
+    Sampling leaves empty cells inside a reachable region (200,000 configurations of a 7-DOF arm
+    miss some); an empty cell is not evidence of unreachability. Each empty cell is settled:
+
+    * outside the reach ball (:func:`ikcore.kinematics.reach_sphere`: centre c, radius R) — the
+      cell's nearest point to c, within ½ diagonal + ½ slab of its centre, is farther than R:
+      **unreachable** (certain);
+    * else batched damped least squares (:func:`._refine.refine_to_points`) from ``n_seeds``
+      seeds per cell — first the configurations of the 3 sampled points nearest the cell's
+      centre (from a fresh batch of 4,000 samples), then, for cells not reached yet, random ones
+      within the limits — towards the centre, tolerance ½ cell: a seed that gets there puts the
+      site inside the cell (**reached**); none of them: **unreachable** (IK from every seed
+      failed). Holes (empty cells enclosed by sampled ones) are checked first;
+    * a site whose path is not a chain of 1-DOF joints (no batched path) or cells left when
+      ``time_budget`` (s) runs out: **not sampled** (unknown, drawn differently). With
+      ``holes_only`` only the holes are checked (cheap: a viewer's moving slice), the cells
+      around the region stay "not sampled".
+
+    Cost: tens of ms to a few hundred for a Panda slice (most empty cells lie outside the ball).
+    """
+    from ..kinematics import reach_sphere
+    from ..problem import Problem as _Problem
+    from ..problem import position_goal
+    from ._refine import refine_to_points
+
+    t_end = None if time_budget is None else time.perf_counter() + float(time_budget)
+    s = resolve_site(model, site)
+    state = np.where(m.counts > 0, CELL_SAMPLED, CELL_NOT_SAMPLED).astype(np.int8)
+    empty = np.argwhere(m.counts == 0)
+    if empty.size == 0:
+        return _with_state(m, state)
+    U, V = np.meshgrid(m.u_centres, m.v_centres)  # (H, W)
+    centres = m.to_world(np.stack([U, V], axis=-1))  # (H, W, 3)
+    c, R = reach_sphere(model, s)
+    slack = 0.5 * math.sqrt(2.0) * m.cell_size + 0.5 * float(m.thickness)
+    P = centres[empty[:, 0], empty[:, 1]]
+    outside = np.linalg.norm(P - c, axis=1) - slack > R
+    state[empty[outside, 0], empty[outside, 1]] = CELL_UNREACHABLE
+    todo = empty[~outside]
+    if todo.size == 0:
+        return _with_state(m, state)
+    # holes first (empty cells enclosed by sampled ones: the specks a person sees), then the rest
+    enclosed = _enclosed(m.counts == 0)[todo[:, 0], todo[:, 1]]
+    todo = todo[enclosed] if holes_only else np.concatenate([todo[enclosed], todo[~enclosed]])
+    if todo.size == 0:
+        return _with_state(m, state)
+    name = model.site_names[s]
+    problem = _Problem(
+        model, (position_goal(name, np.zeros(3)),), use_limits=use_limits, tol_position=0.5 * m.cell_size
+    )
+    g = _rng(rng)
+    lo, hi = sampling_bounds(model, use_limits=use_limits)
+    Qs = g.uniform(lo, hi, size=(4000, model.nq))
+    pts, _ = sample_site_points(model, s, Q=Qs)
+    pts = pts.astype(float)
+    p2 = (pts * pts).sum(axis=1)
+    n_near = min(3, max(int(n_seeds) - 1, 1))
+    n_rand = max(int(n_seeds) - n_near, 0)
+    chunk = 512
+    for a in range(0, todo.shape[0], chunk):
+        cells = todo[a : a + chunk]
+        T = centres[cells[:, 0], cells[:, 1]]
+        d2 = (T * T).sum(axis=1)[:, None] - 2.0 * (T @ pts.T) + p2[None, :]  # |t − p|²
+        near = np.argpartition(d2, n_near - 1, axis=1)[:, :n_near]
+        # phase 1: the configurations of the nearest samples; phase 2: random seeds, only for
+        # the cells phase 1 did not reach
+        hit = np.zeros(cells.shape[0], dtype=bool)
+        for phase in (0, 1):
+            if t_end is not None and time.perf_counter() > t_end:
+                return _with_state(m, state)  # the rest stay "not sampled"
+            rows = np.flatnonzero(~hit)
+            if phase == 0:
+                seeds = [Qs[near[:, k]] for k in range(n_near)]
+            else:
+                seeds = [g.uniform(lo, hi, size=(rows.size, model.nq)) for _ in range(n_rand)]
+            if not seeds or rows.size == 0:
+                continue
+            Q0 = np.concatenate(seeds, axis=0)  # seed k of cell i at row k * n_cells + i
+            targets = np.tile(T[rows], (len(seeds), 1))
+            left = None if t_end is None else max(t_end - time.perf_counter(), 1e-4)
+            res = refine_to_points(problem, Q0, targets, max_iterations=max_iterations, time_budget=left)
+            if res is None:
+                return _with_state(m, state)  # no batched path for this site: "not sampled"
+            hit[rows] |= res.converged.reshape(len(seeds), rows.size).any(axis=0)
+            state[cells[hit, 0], cells[hit, 1]] = CELL_IK_REACHED
+            if res.timed_out:  # seeds cut short prove nothing: those cells stay "not sampled"
+                return _with_state(m, state)
+        state[cells[~hit, 0], cells[~hit, 1]] = CELL_UNREACHABLE
+    return _with_state(m, state)
+
+
+def enclosed_cells(empty: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """(H, W) cells of the boolean grid ``empty`` not 4-connected through ``empty`` cells to the
+    grid's border: the holes of the region around them."""
+    return _enclosed(np.asarray(empty, dtype=bool))
+
+
+def reach_extent(model: Model, site: str | int | None = None) -> tuple[float, float, float, float] | None:
+    """(u_min, u_max, v_min, v_max) of a planar model's x–z map that holds the site's whole reach
+    ball (:func:`ikcore.kinematics.reach_sphere`, 2 % margin), or None when the ball is infinite.
+    A grid fitted to the samples instead cuts off what sampling rarely reaches (a stretched
+    10-link chain): cells beyond it would read as unreachable."""
+    from ..kinematics import reach_sphere
+
+    s = resolve_site(model, site)
+    c, R = reach_sphere(model, s)
+    if not math.isfinite(R) or R <= 0:
+        return None
+    r = 1.02 * R
+    return (float(c[0] - r), float(c[0] + r), float(c[2] - r), float(c[2] + r))
+
+
+def _enclosed(empty: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """(H, W) empty cells not 4-connected through empty cells to the grid's border (holes)."""
+    outside = np.zeros_like(empty)
+    outside[0, :], outside[-1, :], outside[:, 0], outside[:, -1] = (
+        empty[0, :],
+        empty[-1, :],
+        empty[:, 0],
+        empty[:, -1],
+    )
+    while True:
+        P = np.pad(outside, 1)
+        grown = empty & (outside | P[:-2, 1:-1] | P[2:, 1:-1] | P[1:-1, :-2] | P[1:-1, 2:])
+        if np.array_equal(grown, outside):
+            return empty & ~outside
+        outside = grown
+
+
+def _with_state(m: ReachMap2D, state: NDArray[np.int8]) -> ReachMap2D:
+    return dataclasses.replace(m, cell_state=state)
 
 
 def _closing(mask: NDArray[np.bool_], r: int) -> NDArray[np.bool_]:
@@ -726,6 +909,7 @@ def reachability_map_2d(
         axis_v=v_ax,
         n_samples=int(pts.shape[0]),
         fill=int(fill),
+        thickness=0.0 if planar_here else float(thickness),  # type: ignore[arg-type]
     )
 
 
@@ -809,7 +993,9 @@ class ReachVoxels:
             span = float(np.ptp(uv, axis=0).max()) if uv.shape[0] else self.voxel_size
             resolution = int(np.clip(round(span / self.voxel_size) + 2, 4, 512))
         counts, ext, h, _ = _bin2d(uv, None, 1, resolution, extent)
-        return ReachMap2D(counts, ext, h, None, uv, o, u_ax, v_ax, int(keep.sum()), fill=int(fill))
+        return ReachMap2D(
+            counts, ext, h, None, uv, o, u_ax, v_ax, int(keep.sum()), fill=int(fill), thickness=t
+        )
 
 
 def reachability_voxels(
@@ -855,6 +1041,10 @@ def workspace(
     if g is not None and g.lengths.size == 2:
         return two_link_region(model, s, use_limits=bool(kwargs.get("use_limits", True)))
     if g is not None or model.planar:
+        if "extent" not in kwargs and "plane_origin" not in kwargs:
+            ext = reach_extent(model, s)
+            if ext is not None:
+                kwargs = {**kwargs, "extent": ext}
         return reachability_map_2d(model, s, **kwargs)  # type: ignore[arg-type]
     return reachability_voxels(model, s, **kwargs)  # type: ignore[arg-type]
 
