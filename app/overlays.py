@@ -41,6 +41,10 @@ NOT_SAMPLED_RGBA = (0.75, 0.75, 0.75, 0.10)
 VERIFY_BUDGET_S = 1.0
 """seconds a live window spends settling a sampled map's empty cells by IK (once per model and
 limits switch; a moving slice checks only its holes); what is left is drawn "not sampled"."""
+SAMPLING_BUDGET_S = 1.0
+"""seconds a live window spends sampling a workspace map (fewer samples when it runs out: the
+map says how many; its empty cells are then settled by IK or drawn "not sampled")."""
+HEADLESS_SAMPLING_BUDGET_S = 20.0
 HEADLESS_VERIFY_BUDGET_S = 10.0
 """the same bound headless (the presets finish within it, so renders stay reproducible)."""
 GHOST_LIMITS_RGB = (0.95, 0.22, 0.18)
@@ -108,7 +112,11 @@ def _map_overlay(m: an.ReachMap2D, unknown: np.ndarray) -> Overlay:
     return Overlay(verts, rgba.reshape(-1, 4), _polyline_lines(m.outline, m.to_world))
 
 
-def workspace_overlay(state: AppState, verify_budget: float = HEADLESS_VERIFY_BUDGET_S) -> Overlay:
+def workspace_overlay(
+    state: AppState,
+    verify_budget: float = HEADLESS_VERIFY_BUDGET_S,
+    sampling_budget: float = HEADLESS_SAMPLING_BUDGET_S,
+) -> Overlay:
     """The reachable region of the first goal's site (see the module docstring). A sampled planar
     map's empty cells are settled by IK first (:func:`ikcore.analysis.verify_empty_cells`,
     within ``verify_budget`` s): a cell IK reaches is drawn reachable, one left unknown grey."""
@@ -116,7 +124,7 @@ def workspace_overlay(state: AppState, verify_budget: float = HEADLESS_VERIFY_BU
     goal = next((g for g in state.goals if g.site is not None), None)
     if goal is None:
         return Overlay()
-    ws = an.workspace(model, goal.site, use_limits=state.use_limits)
+    ws = an.workspace(model, goal.site, use_limits=state.use_limits, time_budget=sampling_budget)
     if isinstance(ws, an.TwoLinkRegion):
         r = ws.r_max * 1.02
         n = 220
@@ -180,6 +188,8 @@ class OverlayCache:
     :data:`SOLUTION_BUDGET_S` so a drag stays smooth."""
     verify_budget: float = HEADLESS_VERIFY_BUDGET_S
     """seconds for settling a sampled map's empty cells (:data:`VERIFY_BUDGET_S` live)."""
+    sampling_budget: float = HEADLESS_SAMPLING_BUDGET_S
+    """seconds for sampling a workspace map (:data:`SAMPLING_BUDGET_S` live)."""
     _sol_key: tuple | None = None
     solutions: an.SolutionSet | None = None
     error: str = ""
@@ -191,7 +201,7 @@ class OverlayCache:
         key = (state.model, state.use_limits)
         if key != self._ws_key:
             try:
-                self._ws = workspace_overlay(state, self.verify_budget)
+                self._ws = workspace_overlay(state, self.verify_budget, self.sampling_budget)
                 self.error = ""
             except IkError as exc:
                 self._ws, self.error = Overlay(), f"workspace: {exc}"

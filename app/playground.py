@@ -56,12 +56,16 @@ class Playground:
         self.scratch = panels.Scratch()
         self.overlays = (
             overlays.OverlayCache(
-                time_budget=overlays.SOLUTION_BUDGET_S, verify_budget=overlays.VERIFY_BUDGET_S
+                time_budget=overlays.SOLUTION_BUDGET_S,
+                verify_budget=overlays.VERIFY_BUDGET_S,
+                sampling_budget=overlays.SAMPLING_BUDGET_S,
             )
             if live
             else overlays.OverlayCache()
         )
-        self.cspace = analysis_panel.CSpaceView()
+        self.cspace = analysis_panel.CSpaceView(
+            budget=analysis_panel.CSPACE_BUDGET_S if live else analysis_panel.HEADLESS_CSPACE_BUDGET_S
+        )
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None
         """where the working scene is autosaved (None = no autosave, e.g. headless renders)."""

@@ -14,6 +14,8 @@ configuration-space section — what the other IK tools hide.
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +31,11 @@ from ikcore.problem import Problem
 
 CSPACE_RES = 96
 """grid points per axis of the live configuration-space map (cost grows with the square)."""
+CSPACE_BUDGET_S = 0.3
+"""seconds one recomputation of the c-space map may take in a live window: coarse maps are
+timed first and the resolution lowered (down to 16) when 96 × 96 would not fit (e.g. 201 goals)."""
+HEADLESS_CSPACE_BUDGET_S = 5.0
+"""the same bound headless (the presets get 96 × 96 within it, so renders stay reproducible)."""
 
 
 @dataclass
@@ -42,6 +49,10 @@ class CSpaceView:
     error: str = ""
     select_tab: str = ""
     """a tab to bring to the front on the next frame ("Solutions", "Jacobian", "C-space")."""
+    budget: float = HEADLESS_CSPACE_BUDGET_S
+    """seconds per map recomputation (see :func:`bounded_cspace_map`; live: CSPACE_BUDGET_S)."""
+    resolution: int = 0
+    """grid points per axis of the map shown (less than CSPACE_RES when the budget needed it)."""
     marker_at: tuple[float, float] | None = None
     """where the c-space pose marker was drawn last frame (plot coordinates: q[dof_i], q[dof_j])."""
     hit_boxes: dict = field(default_factory=dict)
@@ -64,11 +75,35 @@ def _section(state: AppState, view: CSpaceView) -> an.CSpaceMap | None:
         view.key = key
         try:
             problem = Problem(m, state.goals, use_limits=state.use_limits)
-            view.cmap = an.cspace_map(problem, view.dof_i, view.dof_j, state.q, resolution=CSPACE_RES)
+            view.cmap, view.resolution = bounded_cspace_map(
+                problem, view.dof_i, view.dof_j, state.q, view.budget
+            )
             view.error = ""
         except IkError as exc:
             view.cmap, view.error = None, str(exc)
     return view.cmap
+
+
+def bounded_cspace_map(
+    problem: Problem, dof_i: int, dof_j: int, q: np.ndarray, budget: float = CSPACE_BUDGET_S
+) -> tuple[an.CSpaceMap, int]:
+    """The c-space map at :data:`CSPACE_RES` per axis, or coarser so it fits ``budget`` seconds:
+    16 × 16 and 24 × 24 maps are timed, the cost fitted as overhead + cells × per-cell and
+    extrapolated. Returns (map, resolution used)."""
+    t0 = time.perf_counter()
+    coarse = an.cspace_map(problem, dof_i, dof_j, q, resolution=16)
+    t1 = time.perf_counter()
+    if t1 - t0 > 0.5 * budget:
+        return coarse, 16
+    mid = an.cspace_map(problem, dof_i, dof_j, q, resolution=24)
+    t2 = time.perf_counter()
+    per_cell = max((t2 - t1) - (t1 - t0), 1e-9) / (576 - 256)
+    overhead = max((t1 - t0) - 256 * per_cell, 0.0)
+    left = budget - (t2 - t0) - overhead
+    res = int(min(CSPACE_RES, math.sqrt(max(left, 0.0) / per_cell)))
+    if res <= 24:
+        return mid, 24
+    return an.cspace_map(problem, dof_i, dof_j, q, resolution=res), res
 
 
 def analysis_window(
@@ -225,6 +260,11 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
         imgui.text(view.error or "no map")
         return out
     x0, x1, y0, y1 = cmap.extent
+    if view.resolution < CSPACE_RES:
+        imgui.text_colored(
+            imgui.ImVec4(1.0, 0.75, 0.3, 1.0),
+            f"coarse map ({view.resolution} × {view.resolution}) to stay within {view.budget:g} s",
+        )
     avail = imgui.get_content_region_avail()
     if implot.begin_plot("##cspace", imgui.ImVec2(avail.x, max(avail.y, px(80)))):
         implot.setup_axes(names[cmap.dof_i], names[cmap.dof_j])

@@ -434,12 +434,15 @@ def sample_site_points(
     use_limits: bool = True,
     approach: bool = False,
     Q: ArrayLike | None = None,
+    time_budget: float | None = None,
 ) -> tuple[Array, Array | None]:
     """World positions (N, 3) (float32) of a site at N random configurations, and its z axis
     (N, 3) when ``approach``. ``Q`` (N, nq) overrides the random sampling.
 
     Uses the lean serial-chain evaluation when the site's path has only 1-DOF joints, else the
-    general batched forward kinematics.
+    general batched forward kinematics, 5,000 configurations at a time. ``time_budget`` (s):
+    stop after the chunk that spends it — fewer than N points come back (at least one chunk;
+    the maps report the count they used in ``n_samples``).
     """
     s = resolve_site(model, site)
     n = int(n_samples)
@@ -454,18 +457,25 @@ def sample_site_points(
     else:
         Qs = model.check_q(Q).reshape(-1, model.nq)
     ch = serial_chain(model, s)
-    if ch is not None:
-        if approach:
-            p, a = ch.positions(Qs, approach=True, dtype=np.float32)
-            return p, a
-        return ch.positions(Qs, dtype=np.float32), None  # type: ignore[return-value]
-    from ..kinematics import forward_kinematics, site_transforms
-
+    t_end = None if time_budget is None else time.perf_counter() + float(time_budget)
+    step = 5_000 if ch is None else 100_000
     out_p, out_a = [], []
-    for k in range(0, Qs.shape[0], 20_000):
-        T = site_transforms(model, forward_kinematics(model, Qs[k : k + 20_000].astype(float)), [s])[:, 0]
-        out_p.append(T[:, :3, 3].astype(np.float32))
-        out_a.append(T[:, :3, 2].astype(np.float32))
+    for k in range(0, Qs.shape[0], step):
+        if out_p and t_end is not None and time.perf_counter() > t_end:
+            break
+        Qk = Qs[k : k + step]
+        if ch is not None:
+            if approach:
+                p, a = ch.positions(Qk, approach=True, dtype=np.float32)
+            else:
+                p, a = ch.positions(Qk, dtype=np.float32), None
+        else:
+            from ..kinematics import forward_kinematics, site_transforms
+
+            T = site_transforms(model, forward_kinematics(model, Qk.astype(float)), [s])[:, 0]
+            p, a = T[:, :3, 3].astype(np.float32), T[:, :3, 2].astype(np.float32)
+        out_p.append(p)
+        out_a.append(a)
     return np.concatenate(out_p), (np.concatenate(out_a) if approach else None)
 
 
@@ -839,6 +849,7 @@ def reachability_map_2d(
     use_limits: bool = True,
     Q: ArrayLike | None = None,
     fill: int = 1,
+    time_budget: float | None = None,
 ) -> ReachMap2D:
     """A sampled 2D reachability map: the x–z plane of a planar model, or a slice of any model.
 
@@ -853,7 +864,9 @@ def reachability_map_2d(
     :attr:`ReachMap2D.reachable`). Cost: ≈ 10 ms for 100,000 samples of a planar arm on 2 cores.
     """
     s = resolve_site(model, site)
-    pts, ap = sample_site_points(model, s, n_samples, rng=rng, use_limits=use_limits, approach=dexterity, Q=Q)
+    pts, ap = sample_site_points(
+        model, s, n_samples, rng=rng, use_limits=use_limits, approach=dexterity, Q=Q, time_budget=time_budget
+    )
     n = as_point(plane_normal, "plane_normal")
     if n.shape != (3,) or np.linalg.norm(n) < 1e-12:
         raise InputError("plane_normal must be a non-zero 3-vector")
@@ -1008,11 +1021,15 @@ def reachability_voxels(
     rng: np.random.Generator | int | None = None,
     use_limits: bool = True,
     Q: ArrayLike | None = None,
+    time_budget: float | None = None,
 ) -> ReachVoxels:
     """A sampled 3D reachability map: ``resolution`` cubic voxels along the longest side of the
-    samples' bounding box. ``dexterity`` adds approach-direction bins per voxel (+≈ 10 ms)."""
+    samples' bounding box. ``dexterity`` adds approach-direction bins per voxel (+≈ 10 ms).
+    ``time_budget`` (s) bounds the sampling (see :func:`sample_site_points`)."""
     s = resolve_site(model, site)
-    pts, ap = sample_site_points(model, s, n_samples, rng=rng, use_limits=use_limits, approach=dexterity, Q=Q)
+    pts, ap = sample_site_points(
+        model, s, n_samples, rng=rng, use_limits=use_limits, approach=dexterity, Q=Q, time_budget=time_budget
+    )
     lo = pts.min(axis=0).astype(float)
     hi = pts.max(axis=0).astype(float)
     res = max(int(resolution), 1)

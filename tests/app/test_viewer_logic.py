@@ -278,3 +278,33 @@ def test_the_ghost_search_reports_a_spent_budget(host: HeadlessHost) -> None:
     state = load_preset("two_link")
     full = an.find_solutions(solving.make_problem(state), state.q, method="multistart", time_budget=5.0)
     assert not full.timed_out
+
+
+def test_the_cspace_map_gets_coarser_instead_of_freezing_the_window() -> None:
+    from app.ui.analysis_panel import CSPACE_RES, bounded_cspace_map
+    from ikcore.problem import Problem
+
+    state = load_preset("chain10")
+    sites = state.model.site_names
+    rng = np.random.default_rng(0)
+    goals = tuple(P.position_goal(sites[0], rng.uniform(-3, 3, 3) * [1, 0, 1]) for _ in range(201))
+    problem = Problem(state.model, goals)
+    # before: always 96 x 96 — 15.8 s for these 201 goals, every time a target moved
+    cmap, res = bounded_cspace_map(problem, 0, 1, state.q, budget=1e-3)
+    assert res == 16 and cmap.error.shape == (16, 16)
+    small = load_preset("two_link")
+    _, res_small = bounded_cspace_map(Problem(small.model, small.goals), 0, 1, small.q, budget=30.0)
+    assert res_small == CSPACE_RES
+
+
+def test_the_live_window_bounds_every_analysis() -> None:
+    live = Playground(load_preset("two_link"), live=True)
+    assert live.overlays.time_budget == overlays.SOLUTION_BUDGET_S
+    assert live.overlays.verify_budget == overlays.VERIFY_BUDGET_S
+    assert live.overlays.sampling_budget == overlays.SAMPLING_BUDGET_S
+    from app.ui import analysis_panel
+
+    assert live.cspace.budget == analysis_panel.CSPACE_BUDGET_S
+    headless = Playground(load_preset("two_link"))
+    for b in (headless.overlays.time_budget, headless.overlays.verify_budget, headless.cspace.budget):
+        assert b is not None and 0 < b < 60

@@ -371,3 +371,17 @@ def test_planar_geometry_detection() -> None:
     assert planar_geometry(presets.panda(), 0) is None
     with pytest.raises(InputError):
         an.two_link_region(presets.three_link_planar())
+
+
+def test_sampling_stops_when_its_time_budget_is_spent() -> None:
+    # issue 13: the viewer's workspace sampling of the humanoid took 5.6 s with no bound
+    import ikcore.analysis as an_
+    from ikcore import presets as pr
+
+    m = pr.ball_arm()  # ball joints: the general FK path, 5,000 configurations per chunk
+    site = m.site_names[0]
+    pts, _ = an_.sample_site_points(m, site, 40_000, time_budget=1e-9)
+    assert 0 < pts.shape[0] < 40_000
+    full, _ = an_.sample_site_points(m, site, 40_000)
+    assert full.shape[0] == 40_000
+    np.testing.assert_array_equal(pts, full[: pts.shape[0]])  # the same samples, fewer of them
