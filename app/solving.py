@@ -131,5 +131,5 @@ def check_pose(state: AppState, source: str) -> PoseCheck:
     for k, (g, e) in enumerate(zip(problem.goals, errs, strict=True)):
         pos, rot = (float(v) for v in goal_residuals(g, e))
         met = pos <= problem.tol_position and rot <= problem.tol_orientation
-        rows.append((g.name or f"goal {k + 1}", met, pos, rot))
+        rows.append((g.label or f"goal {k + 1}", met, pos, rot))
     return PoseCheck(source, tuple(rows))
