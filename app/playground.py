@@ -54,8 +54,18 @@ class Playground:
         self.state = state if state is not None else load_preset("two_link")
         self.pointer = PointerState()
         self.scratch = panels.Scratch()
-        self.overlays = overlays.OverlayCache(time_budget=overlays.SOLUTION_BUDGET_S if live else None)
-        self.cspace = analysis_panel.CSpaceView()
+        self.overlays = (
+            overlays.OverlayCache(
+                time_budget=overlays.SOLUTION_BUDGET_S,
+                verify_budget=overlays.VERIFY_BUDGET_S,
+                sampling_budget=overlays.SAMPLING_BUDGET_S,
+            )
+            if live
+            else overlays.OverlayCache()
+        )
+        self.cspace = analysis_panel.CSpaceView(
+            budget=analysis_panel.CSPACE_BUDGET_S if live else analysis_panel.HEADLESS_CSPACE_BUDGET_S
+        )
         self.trails = race.TrailCache()
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None
@@ -66,6 +76,8 @@ class Playground:
             self.state.recovery_offer = str(self.recovery_path)
         self.figure = False
         """drawing a figure (:mod:`app.export`): the 3D view without the gizmo, help or popups."""
+        self.ghost_labels: list[tuple[str, float, float]] = []
+        """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
         if self.state.result is None:
@@ -136,31 +148,52 @@ class Playground:
                 ellipse = overlays.ellipse_lines(state)
         except IkError as exc:
             state.message = str(exc)
-        colours = trails = None
+        ghosts = self._ghosts()
+        self.pointer.ghosts = [g.q for g in ghosts]
+        trails = None
         if state.race:
-            # every raced solver in its colour: its pose at the playback iteration (all of them,
-            # the selected one too) or its answer (the others; the arm shows the selected one's)
-            shown = [n for n in state.race if state.race_step is not None or n != state.solver]
-            ghosts = [race.race_pose(state.race[n], state.race_step) for n in shown]
-            colours = [race.race_colour(n) for n in shown]
             trails = [
                 (points, race.race_colour(n), state.race_step)
                 for n, points in self.trails.trails(state).items()
             ]
-        elif state.ui.show_solutions:
-            ghosts = overlays.ghost_poses(self.overlays.solutions, state.q)
-        else:
-            ghosts = []
-        self.pointer.ghosts = ghosts
         return build_draw_list(
-            state,
-            ghosts=ghosts,
-            workspace=ws,
-            extra_lines=ellipse,
-            view_rect=view_rect,
-            ghost_colours=colours,
-            trails=trails,
+            state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect, trails=trails
         )
+
+    def _ghosts(self) -> list[overlays.Ghost]:
+        """What the 3D view draws as ghosts: the raced solvers' answers, or every other solution
+        of the scene's goals (those outside the joint limits flagged)."""
+        state = self.state
+        if state.race:
+            # every raced solver in its colour: its pose at the playback iteration (all of them,
+            # the selected one too) or its answer (the others; the arm shows the selected one's)
+            return [
+                overlays.Ghost(race.race_pose(r, state.race_step), rgb=race.race_colour(name))
+                for name, r in state.race.items()
+                if state.race_step is not None or name != state.solver
+            ]
+        if state.ui.show_solutions:
+            return overlays.ghost_poses(self.overlays.solutions, state.q)
+        return []
+
+    def _ghost_labels(self, w: float, h: float) -> None:
+        """Write "solution k: violates limits" next to each ghost outside the joint limits (on
+        the ImGui background layer: over the 3D view, under the panels)."""
+        from ikcore import forward_kinematics, site_positions
+
+        state = self.state
+        bad = [g for g in self._ghosts() if not g.limits_ok]
+        self.ghost_labels = []
+        if not bad or not state.goals:
+            return
+        site = state.model.site_index(state.goals[0].site or 0)
+        dl = imgui.get_background_draw_list()
+        for g in bad:
+            tip = site_positions(state.model, forward_kinematics(state.model, g.q), [site])[0]
+            px, _ = state.camera.project(tip, int(w), int(h))
+            x, y = float(px[0, 0]) + 8.0, float(px[0, 1]) - 8.0
+            dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
+            self.ghost_labels.append((g.label, x, y))
 
     def _frame(self, frame: FrameInput) -> None:
         state = self.state
@@ -202,15 +235,17 @@ class Playground:
         update.apply(state, acts)
         wants_solutions = state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
         # while dragging, the multi-start solution search runs every SOLUTIONS_EVERY-th frame only
-        # (the ghosts lag a frame or two; keep-branch needs it every frame)
+        # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
+        # ghosts and list follow the target (the stepped solve restarts when the target moves).
         throttled = (
             state.drag is not None and state.frame_count % SOLUTIONS_EVERY and not state.ui.keep_branch
         )
-        if wants_solutions and not state.ui.step_mode:
+        if wants_solutions:
             sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
-            if state.drag is not None and state.model is model_before:
+            if state.drag is not None and state.model is model_before and not state.ui.step_mode:
                 self._check_branch(q_before, sols)
         race.advance(state, frame.dt)
+        self._ghost_labels(w, h)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
@@ -229,9 +264,9 @@ class Playground:
             Q = np.array([s.q for s in sols.solutions if s.converged])  # type: ignore[attr-defined]
             if len(Q):
                 state.q = Q[an.nearest_solution(Q, q_prev, state.model, use_limits=state.use_limits)].copy()
-                state.message = f"kept the branch ({jump.message})"
+                state.branch_note = f"kept the branch ({jump.message})"
                 return
-        state.message = f"branch switched: {jump.message}"
+        state.branch_note = f"branch switched: {jump.message}"
 
     def _autosave(self, dt: float) -> None:
         """Write the working scene to the recovery file a few seconds after an edit (atomic);
