@@ -30,9 +30,9 @@ def _screen(app: Playground, p: np.ndarray) -> tuple[float, float]:
 
 
 def _drag(host: HeadlessHost, app: Playground, start: np.ndarray, end: np.ndarray, steps: int = 12) -> None:
+    host.frame([], 1 / 60, app.build)  # warm-up frame (it frames the camera: project after it)
     x0, y0 = _screen(app, start)
     x1, y1 = _screen(app, end)
-    host.frame([], 1 / 60, app.build)  # warm-up frame
     host.frame([MouseMove(x0, y0)], 1 / 60, app.build)
     host.frame([MouseButton(0, True)], 1 / 60, app.build)
     for t in np.linspace(0, 1, steps)[1:]:
