@@ -48,9 +48,9 @@ def bench_scene(
         app = Playground(open_scene(scene), live=True)  # as in the window (time-budgeted analysis)
         app.state.ui.show_jacobian_panel = True
         goal = _DRAG_GOAL.get(scene, 0)
-        script = _drag_script(app, w, h, frames, goal)
         for _ in range(10):  # warm-up: shader compilation, first allocations, the UI's first layout
             host.frame([], 1 / 60, app.build)
+        script = _drag_script(app, w, h, frames, goal)  # after the first frame framed the camera
         for ev in script[:2]:
             host.frame(ev, 1 / 60, app.build)
         if app.state.drag is None or app.state.drag.goal != goal:  # frames without a drag would mislead

@@ -124,11 +124,40 @@ class FrameInput:
 
 @dataclass
 class FrameOutput:
-    """What the ``build`` callback returns: the 3D scene and the camera to draw it with."""
+    """What the ``build`` callback returns: the 3D scene and the camera to draw it with, and
+    the UI theme and zoom the app wants (applied from the next frame on: ImGui's style cannot
+    change inside a frame)."""
 
     scene: SceneDrawList
     camera: OrbitCamera
+    theme: str = "dark"
+    """``"dark"`` or ``"projector"`` (light, high contrast; see :data:`THEMES`)."""
+    min_ui_scale: float = 0.0
+    """draw the UI at least this big (presentation mode's large text; 0 = the host's UI scale)."""
 
+
+THEMES = ("dark", "projector")
+"""UI themes: the desk's dark one, and the projector's light high-contrast one (presentation mode)."""
+
+_DARK_COLOURS = (
+    (imgui.Col_.window_bg, (0.13, 0.135, 0.15, 0.94)),
+    (imgui.Col_.frame_bg, (0.21, 0.22, 0.25, 1.0)),
+    (imgui.Col_.frame_bg_hovered, (0.27, 0.29, 0.33, 1.0)),
+    (imgui.Col_.frame_bg_active, (0.31, 0.34, 0.39, 1.0)),
+)
+_PROJECTOR_COLOURS = (  # black text on near-white: 19:1; disabled text still 7:1
+    (imgui.Col_.text, (0.0, 0.0, 0.0, 1.0)),
+    (imgui.Col_.text_disabled, (0.25, 0.25, 0.27, 1.0)),
+    (imgui.Col_.window_bg, (0.97, 0.97, 0.96, 1.0)),
+    (imgui.Col_.menu_bar_bg, (0.90, 0.90, 0.89, 1.0)),
+    (imgui.Col_.popup_bg, (1.0, 1.0, 1.0, 1.0)),
+    (imgui.Col_.border, (0.35, 0.35, 0.38, 1.0)),
+    (imgui.Col_.frame_bg, (0.86, 0.87, 0.89, 1.0)),
+    (imgui.Col_.button, (0.80, 0.85, 0.95, 1.0)),
+    (imgui.Col_.header, (0.78, 0.84, 0.95, 1.0)),
+    (imgui.Col_.check_mark, (0.0, 0.25, 0.70, 1.0)),
+    (imgui.Col_.slider_grab, (0.10, 0.35, 0.80, 1.0)),
+)
 
 BuildFn = Callable[[FrameInput], FrameOutput]
 """The app's per-frame callback (see the module docstring)."""
@@ -252,6 +281,9 @@ class FrameRunner:
         self.ctx = ctx
         self.font_size = float(font_size)
         self._ui_scale = _check_scale(ui_scale)
+        self._theme = "dark"
+        self._min_scale = 0.0
+        self._restyle = False
         self.trickle = trickle
         self._pending: deque[Event] = deque()
         self._held_keys: set[str] = set()
@@ -298,23 +330,27 @@ class FrameRunner:
             io.fonts.add_font_from_file_ttf(str(MATH_FONT), font_size, cfg)
 
     def _apply_scale(self) -> None:
-        """Rebuild the ImGui style (and ImPlot sizes) at the UI scale, from the 1x values, so
-        changing the scale back and forth never accumulates rounding. Context must be current."""
-        scale = self._ui_scale
+        """Rebuild the ImGui style (and ImPlot sizes) at :attr:`effective_scale`, in the app's
+        theme, from the 1x values, so changing the scale back and forth never
+        accumulates rounding. Context must be current."""
+        scale = self.effective_scale
         imgui.get_current_context().style = imgui.Style()  # ImGui's defaults (1x)
-        imgui.style_colors_dark()
         style = imgui.get_style()
         style.font_size_base = self.font_size
         style.window_rounding = 6.0
         style.frame_rounding = 4.0
         style.grab_rounding = 4.0
         style.window_border_size = 0.0
-        for col, rgba in (
-            (imgui.Col_.window_bg, (0.13, 0.135, 0.15, 0.94)),
-            (imgui.Col_.frame_bg, (0.21, 0.22, 0.25, 1.0)),
-            (imgui.Col_.frame_bg_hovered, (0.27, 0.29, 0.33, 1.0)),
-            (imgui.Col_.frame_bg_active, (0.31, 0.34, 0.39, 1.0)),
-        ):
+        if self._theme == "projector":
+            imgui.style_colors_light()
+            implot.style_colors_light()
+            style.window_border_size = 1.0
+            colours = _PROJECTOR_COLOURS
+        else:
+            imgui.style_colors_dark()
+            implot.style_colors_auto()  # ImPlot's default: follows the ImGui colours
+            colours = _DARK_COLOURS
+        for col, rgba in colours:
             style.set_color_(col, imgui.ImVec4(*rgba))
         if scale != 1.0:
             style.scale_all_sizes(scale)
@@ -327,6 +363,21 @@ class FrameRunner:
     def ui_scale(self) -> float:
         """The UI scale (see "Units and HiDPI" in the module docstring)."""
         return self._ui_scale
+
+    @property
+    def effective_scale(self) -> float:
+        """What the UI is drawn at: the UI scale, or the app's :attr:`FrameOutput.min_ui_scale`
+        when that is bigger."""
+        return max(self._ui_scale, self._min_scale)
+
+    def _follow_app(self, out: FrameOutput) -> None:
+        """Take the theme and the least UI scale the app asked for; the style is rebuilt before
+        the next frame."""
+        theme = out.theme if out.theme in THEMES else "dark"
+        least = min(max(float(out.min_ui_scale), 0.0), 8.0) if math.isfinite(out.min_ui_scale) else 0.0
+        if (theme, least) != (self._theme, self._min_scale):
+            self._theme, self._min_scale = theme, least
+            self._restyle = True
 
     def set_ui_scale(self, scale: float) -> None:
         """Draw the UI at another scale from the next frame on (fonts, style, plot and gizmo
@@ -423,13 +474,16 @@ class FrameRunner:
         if w <= 0 or h <= 0:
             raise ValueError(f"framebuffer size must be positive, got {w}x{h} (skip frames while minimised)")
         with self.current():
+            if self._restyle:
+                self._restyle = False
+                self._apply_scale()
             io = imgui.get_io()
             io.display_size = imgui.ImVec2(float(w), float(h))
             io.display_framebuffer_scale = imgui.ImVec2(1.0, 1.0)  # one unit: framebuffer pixels
             io.delta_time = max(float(dt), 1e-6)
             gizmo_style = im_guizmo.get_style()
             for attr, v in _GIZMO_1X.items():
-                setattr(gizmo_style, attr, v * self._ui_scale)
+                setattr(gizmo_style, attr, v * self.effective_scale)
             for e in batch:
                 self._apply(io, e)
             imgui.new_frame()
@@ -446,7 +500,7 @@ class FrameRunner:
                     mouse_pos=self._mouse_pos,
                     ui_wants_mouse=want_m,
                     ui_wants_keyboard=want_k,
-                    ui_scale=self._ui_scale,
+                    ui_scale=self.effective_scale,
                 )
                 out = build(fi)
                 if not isinstance(out, FrameOutput):
@@ -460,10 +514,11 @@ class FrameRunner:
             imgui.render()
             self.target.ensure((w, h))
             scene = out.scene
-            if self._ui_scale != 1.0 and len(scene.line_width):  # widths are written at 1x
+            if self.effective_scale != 1.0 and len(scene.line_width):  # widths are written at 1x
                 scene = dataclasses.replace(
-                    scene, line_width=np.asarray(scene.line_width, dtype=np.float32) * self._ui_scale
+                    scene, line_width=np.asarray(scene.line_width, dtype=np.float32) * self.effective_scale
                 )
+            self._follow_app(out)
             self.scene_renderer.render(scene, out.camera, self.target)
             self.target.present(fb)
             self.imgui_renderer.render(imgui.get_draw_data(), fb)

@@ -37,6 +37,7 @@ SHORTCUTS: dict[str, tuple[str, A.Action]] = {
     "tab": ("hide / show the panels", A.Toggle("panels")),
     "right": ("step mode: next iteration", A.StepForward()),
     "left": ("step mode: previous iteration", A.StepBack()),
+    "p": ("presentation mode: projector colours, large text, a toolbar", A.Toggle("present")),
     "f11": ("fullscreen on / off", A.Toggle("fullscreen")),
     "f12": ("screenshot to a PNG file (ikplay-SCENE-FRAME.png)", A.Screenshot()),
 }

@@ -30,6 +30,9 @@ def run_window(argv: list[str]) -> int:
         help="UI size factor (fonts, panels); auto = the screen's content scale (2 on a 200%% screen)",
     )
     ap.add_argument(
+        "--present", action="store_true", help="start in presentation mode (projector colours, large text; P)"
+    )
+    ap.add_argument(
         "--record",
         metavar="FILE",
         default=None,
@@ -62,6 +65,7 @@ def run_window(argv: list[str]) -> int:
         return 2
     try:
         state = open_scene(args.scene)
+        state.ui.present = bool(args.present)
     except IkError as exc:
         print(f"ikplay: {exc}", file=sys.stderr)
         return 2

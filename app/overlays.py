@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from app.palette import DARK
 from app.state import AppState
 from ikcore import IkError
 from ikcore import analysis as an
@@ -27,16 +28,16 @@ from ikcore.problem import GoalKind
 
 F32 = NDArray[np.float32]
 
-REGION_RGBA = (0.30, 0.55, 0.95, 0.16)
-OUTLINE_RGBA = (0.45, 0.70, 1.0, 0.85)
-ELLIPSOID_RGBA = (1.0, 0.85, 0.3, 0.9)
+REGION_RGBA = DARK.region
+OUTLINE_RGBA = DARK.outline
+ELLIPSOID_RGBA = DARK.ellipsoid
 SOLUTION_BUDGET_S = 0.01
 """seconds of multi-start refinement allowed per recomputation in a live window (the frame is
 16.7 ms; while dragging the search runs every few frames, see ``playground.SOLUTIONS_EVERY``)."""
 HEADLESS_SOLUTION_BUDGET_S = 1.0
 """the same bound for headless renders and tests: large enough that it does not bite on the
 presets (results stay reproducible), small enough that no scene can hang a render."""
-NOT_SAMPLED_RGBA = (0.75, 0.75, 0.75, 0.10)
+NOT_SAMPLED_RGBA = DARK.not_sampled
 """empty cells whose reachability is unknown (not sampled, not settled by IK): faint grey."""
 VERIFY_BUDGET_S = 1.0
 """seconds a live window spends settling a sampled map's empty cells by IK (once per model and
@@ -47,7 +48,7 @@ map says how many; its empty cells are then settled by IK or drawn "not sampled"
 HEADLESS_SAMPLING_BUDGET_S = 20.0
 HEADLESS_VERIFY_BUDGET_S = 10.0
 """the same bound headless (the presets finish within it, so renders stay reproducible)."""
-GHOST_LIMITS_RGB = (0.95, 0.22, 0.18)
+GHOST_LIMITS_RGB = DARK.ghost_limits
 """tint of a ghost whose configuration violates the joint limits (drawn fainter, dashed)."""
 
 

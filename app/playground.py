@@ -19,6 +19,7 @@ from app import framing, overlays, race, update, user_solver
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
+from app.palette import palette_for
 from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
@@ -29,6 +30,10 @@ from ikcore import IkError
 MENU_H = 22.0
 STATUS_H = 26.0
 ANALYSIS_H = 300.0
+TOOLBAR_H = 40.0
+"""presentation mode's toolbar (at UI scale 1; it is drawn at the presentation scale)."""
+PRESENT_SCALE_AT_1080P = 1.875
+"""presentation mode's UI scale at a 1080-pixel-high frame: 16 px text x 1.875 = 30 px."""
 ANALYSIS_FRACTION = 0.45
 """the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame.
 Pixel sizes here (and ``panels.PANEL_W``, capped by :func:`app.ui.panels.panel_width`) are at UI scale 1; the layout multiplies them by
@@ -111,7 +116,10 @@ class Playground:
             state.drag = None
         rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
         self._frame_camera(frame, rect)
-        return FrameOutput(self._draw_list(rect), state.camera)
+        pal = palette_for(state.ui.present)
+        # presentation mode: text of about 30 px at 1080p (16 px x 1.875), 20 px at 720p
+        least = max(1.25, PRESENT_SCALE_AT_1080P * frame.height / 1080.0) if state.ui.present else 0.0
+        return FrameOutput(self._draw_list(rect), state.camera, theme=pal.ui_theme, min_ui_scale=least)
 
     def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
         """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,
@@ -126,16 +134,23 @@ class Playground:
             state.message = f"could not frame the view: {exc}"
         state.framed_for = key
 
+    def _layout(self, w: float, h: float, scale: float) -> tuple[float, float, float, float]:
+        """(side panel width, top of the 3D view, height of the status bar, height of the
+        analysis window) in pixels. Presentation mode has no side panels: a toolbar under the
+        menu bar instead."""
+        ui = self.state.ui
+        panel_w = 0.0 if ui.present else panels.panel_width(w, scale)
+        top = (MENU_H + (TOOLBAR_H if ui.present else 0.0)) * scale
+        analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if ui.show_jacobian_panel else 0.0
+        return panel_w, top, STATUS_H * scale, analysis_h
+
     def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""
-        ui = self.state.ui
-        if not ui.panels:
+        if not self.state.ui.panels:
             return None
-        panel_w, menu_h = panels.panel_width(w, scale), MENU_H * scale
-        bottom = h - STATUS_H * scale
-        if ui.show_jacobian_panel:
-            bottom -= min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h)
-        return (int(panel_w), int(menu_h), int(w - 2 * panel_w), int(bottom - menu_h))
+        panel_w, top, status_h, analysis_h = self._layout(w, h, scale)
+        bottom = h - status_h - analysis_h
+        return (int(panel_w), int(top), int(w - 2 * panel_w), int(bottom - top))
 
     def _draw_list(self, view_rect: tuple[int, int, int, int] | None = None) -> SceneDrawList:
         """The 3D view: the arm, ghosts (raced solvers, or every other solution), overlays."""
@@ -153,7 +168,7 @@ class Playground:
         trails = None
         if state.race:
             trails = [
-                (points, race.race_colour(n), state.race_step)
+                (points, race.race_colour(n, palette_for(state.ui.present)), state.race_step)
                 for n, points in self.trails.trails(state).items()
             ]
         return build_draw_list(
@@ -168,7 +183,10 @@ class Playground:
             # every raced solver in its colour: its pose at the playback iteration (all of them,
             # the selected one too) or its answer (the others; the arm shows the selected one's)
             return [
-                overlays.Ghost(race.race_pose(r, state.race_step), rgb=race.race_colour(name))
+                overlays.Ghost(
+                    race.race_pose(r, state.race_step),
+                    rgb=race.race_colour(name, palette_for(state.ui.present)),
+                )
                 for name, r in state.race.items()
                 if state.race_step is not None or name != state.solver
             ]
@@ -199,19 +217,21 @@ class Playground:
         state = self.state
         w, h = float(frame.width), float(frame.height)
         s = frame.ui_scale
-        menu_h, status_h, panel_w = MENU_H * s, STATUS_H * s, panels.panel_width(w, s)
+        panel_w, top, status_h, ah = self._layout(w, h, s)
         acts: list[A.Action] = list(self.pending)
         self.pending.clear()
         if user_solver.loaded_files():  # reload edited solver files (an mtime check per file)
             acts.append(A.PollUserSolvers())
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
-            body_h = h - menu_h - status_h
-            acts += panels.model_panel(state, 0.0, menu_h, panel_w, body_h)
-            acts += panels.solver_panel(state, w - panel_w, menu_h, panel_w, body_h)
+            body_h = h - top - status_h
+            if state.ui.present:
+                acts += panels.toolbar(state, MENU_H * s, w, top - MENU_H * s)
+            else:
+                acts += panels.model_panel(state, 0.0, top, panel_w, body_h)
+                acts += panels.solver_panel(state, w - panel_w, top, panel_w, body_h)
             panels.status_bar(state, w, h, self.live)
         if state.ui.panels and state.ui.show_jacobian_panel:
-            ah = min(ANALYSIS_H * s, ANALYSIS_FRACTION * h)
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,

@@ -14,35 +14,21 @@ from __future__ import annotations
 import numpy as np
 
 from app import solving
+from app.palette import DARK, Palette
 from app.state import AppState
 from ikcore import forward_kinematics, site_positions
 from ikcore.problem import SolveResult
-
-RACE_COLOURS: tuple[tuple[float, float, float], ...] = (
-    (0.31, 0.61, 0.98),  # blue
-    (1.00, 0.50, 0.18),  # orange
-    (0.30, 0.83, 0.40),  # green
-    (0.96, 0.30, 0.36),  # red
-    (0.72, 0.52, 1.00),  # violet
-    (0.95, 0.85, 0.25),  # yellow
-    (0.25, 0.88, 0.90),  # cyan
-    (1.00, 0.45, 0.80),  # pink
-    (0.70, 0.70, 0.72),  # grey
-    (0.62, 0.85, 0.20),  # lime
-    (0.85, 0.62, 0.40),  # tan
-    (0.45, 0.55, 1.00),  # indigo
-)
-"""distinct hues, readable on the dark background; a solver's colour is its place in the list."""
 
 PLAYBACK_ITERATIONS_PER_S = 4.0
 """playback speed: iterations shown per second (slow enough to follow one step of each)."""
 
 
-def race_colour(name: str) -> tuple[float, float, float]:
-    """The colour of solver ``name`` (by its place in the solver list; user solvers after)."""
+def race_colour(name: str, pal: Palette = DARK) -> tuple[float, float, float]:
+    """The colour of solver ``name`` in ``pal`` (by its place in the solver list; a user's
+    solver by its name)."""
     names = solving.solver_names()
     k = names.index(name) if name in names else sum(map(ord, name))
-    return RACE_COLOURS[k % len(RACE_COLOURS)]
+    return pal.race[k % len(pal.race)]
 
 
 def race_length(state: AppState) -> int:

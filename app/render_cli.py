@@ -123,8 +123,10 @@ def render_scene(
     frames: int = 3,
     view: str = "home",
     ui_scale: float = 1.0,
+    present: bool = False,
 ) -> Path:
-    """Render ``scene`` (a preset name or scene file) to the PNG ``out`` and return the path."""
+    """Render ``scene`` (a preset name or scene file) to the PNG ``out`` and return the path
+    (``present``: in presentation mode, see :mod:`app.palette`)."""
     from PIL import Image
 
     from app.scenes import open_scene
@@ -133,6 +135,7 @@ def render_scene(
         raise ValueError(f"unknown view {view!r}; valid views: {', '.join(VIEWS)}")
     state = open_scene(scene)
     state.ui.panels = panels
+    state.ui.present = present
     state.camera = view_camera(state.camera, view)
     Image.fromarray(render_state(state, size, frames=frames, ui_scale=ui_scale)).save(out)
     return out
@@ -147,6 +150,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--panels", choices=["on", "off"], default="on")
     ap.add_argument("--view", default="home", help="camera: " + ", ".join(VIEWS))
     ap.add_argument(
+        "--present", action="store_true", help="presentation mode (projector colours, large text)"
+    )
+    ap.add_argument(
         "--ui-scale",
         default="auto",
         metavar="S",
@@ -160,7 +166,15 @@ def main(argv: list[str]) -> int:
         size = parse_size(args.size)
         ui_scale = parse_ui_scale(args.ui_scale) or 1.0
         out = Path(args.output or f"{Path(args.scene).stem}.png")
-        path = render_scene(args.scene, out, size, args.panels == "on", view=args.view, ui_scale=ui_scale)
+        path = render_scene(
+            args.scene,
+            out,
+            size,
+            args.panels == "on",
+            view=args.view,
+            ui_scale=ui_scale,
+            present=args.present,
+        )
     except (IkError, HostError, ValueError) as exc:
         print(f"ikplay render: {exc}", file=sys.stderr)
         return 1

@@ -454,6 +454,7 @@ def _replace_scene(state: AppState, new: AppState) -> None:
         "show_model_panel",
         "show_jacobian_panel",
         "fullscreen",
+        "present",
     ):
         setattr(state.ui, name, getattr(keep_ui, name))
     state.recovery_offer = keep_offer

@@ -13,33 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from app.overlays import ELLIPSOID_RGBA, GHOST_LIMITS_RGB, Ghost, Overlay
+from app.overlays import Ghost, Overlay
+from app.palette import DARK, Palette, palette_for
 from app.render.scene import SceneDrawList
 from app.state import AppState
 from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
 from ikcore.problem import GoalKind, Status
 
 F32 = NDArray[np.float32]
-
-LINK_RGBA = (0.86, 0.64, 0.38, 1.0)
-JOINT_RGBA = (0.30, 0.34, 0.42, 1.0)
-BALL_RGBA = (0.42, 0.47, 0.58, 1.0)
-SLEEVE_RGBA = (0.55, 0.58, 0.66, 1.0)
-BASE_RGBA = (0.45, 0.48, 0.55, 1.0)
-TARGET_RGBA = (0.20, 0.85, 0.55, 1.0)
-TARGET_UNREACHABLE_RGBA = (0.95, 0.25, 0.25, 1.0)
-TARGET_SELECTED_RGBA = (0.35, 1.0, 0.70, 1.0)
-CLOSEST_RGBA = (1.0, 0.62, 0.12, 1.0)
-SITE_RGBA = (0.95, 0.92, 0.85, 1.0)
-COM_RGBA = (0.85, 0.35, 0.95, 1.0)
-GHOST_COLOURS = [
-    (0.35, 0.65, 1.0),
-    (1.0, 0.45, 0.75),
-    (0.55, 0.95, 0.45),
-    (1.0, 0.85, 0.30),
-    (0.70, 0.55, 1.0),
-    (0.35, 0.95, 0.95),
-]
 
 
 def model_scale(model: Model) -> float:
@@ -83,13 +64,20 @@ class _Parts:
         self.line_top.append(on_top)
 
 
-def _arm(parts: _Parts, model: Model, kin: Kinematics, alpha: float = 1.0, tint: tuple | None = None) -> None:
+def _arm(
+    parts: _Parts,
+    model: Model,
+    kin: Kinematics,
+    alpha: float = 1.0,
+    tint: tuple | None = None,
+    pal: Palette = DARK,
+) -> None:
     """Capsules and joint glyphs of one configuration."""
     s = model_scale(model)
     r_link = 0.045 * s
     F = kin.T_world_frame
     origins = F[:, :3, 3]
-    link_rgba = (*tint, alpha) if tint else (*LINK_RGBA[:3], alpha)
+    link_rgba = (*tint, alpha) if tint else (*pal.link[:3], alpha)
     site_T = site_transforms(model, kin) if model.ns else np.zeros((0, 4, 4))
     for b in range(model.nb):
         if (
@@ -100,7 +88,7 @@ def _arm(parts: _Parts, model: Model, kin: Kinematics, alpha: float = 1.0, tint:
             # a base post from the world origin to a root joint placed away from it
             parts.caps.append((np.zeros(3), origins[b]))
             parts.cap_r.append(r_link * 1.3)
-            parts.cap_c.append((*(tint or BASE_RGBA[:3]), alpha))
+            parts.cap_c.append((*(tint or pal.base[:3]), alpha))
         ends = [origins[c] for c in model.children[b]]
         if not ends:
             ends = [site_T[i, :3, 3] for i in range(model.ns) if model.site_body[i] == b]
@@ -110,7 +98,7 @@ def _arm(parts: _Parts, model: Model, kin: Kinematics, alpha: float = 1.0, tint:
                 parts.cap_r.append(r_link)
                 parts.cap_c.append(link_rgba)
         kind = JointKind(int(model.joint_kind[b]))
-        joint_rgba = (*(tint or JOINT_RGBA[:3]), alpha) if tint else (*JOINT_RGBA[:3], alpha)
+        joint_rgba = (*(tint or pal.joint[:3]), alpha) if tint else (*pal.joint[:3], alpha)
         if kind is JointKind.REVOLUTE:
             parts.cyl.append(origins[b])
             parts.cyl_ax.append(F[b, :3, 2])
@@ -120,7 +108,7 @@ def _arm(parts: _Parts, model: Model, kin: Kinematics, alpha: float = 1.0, tint:
         elif kind is JointKind.BALL:
             parts.sph.append(origins[b])
             parts.sph_r.append(r_link * 1.7)
-            parts.sph_c.append((*(tint or BALL_RGBA[:3]), alpha))
+            parts.sph_c.append((*(tint or pal.ball[:3]), alpha))
         elif kind is JointKind.PRISMATIC:
             k = int(model.q_start[b])
             ext = float(kin.q[k])
@@ -131,12 +119,12 @@ def _arm(parts: _Parts, model: Model, kin: Kinematics, alpha: float = 1.0, tint:
             parts.cyl_ax.append(axis)
             parts.cyl_r.append(r_link * 1.45)
             parts.cyl_h.append(max(abs(ext) * 0.5, r_link * 0.6))
-            parts.cyl_c.append((*(tint or SLEEVE_RGBA[:3]), alpha * 0.85))
+            parts.cyl_c.append((*(tint or pal.sleeve[:3]), alpha * 0.85))
     if alpha >= 1.0:
         for i in range(model.ns):
             parts.sph.append(site_T[i, :3, 3])
             parts.sph_r.append(r_link * 0.9)
-            parts.sph_c.append(SITE_RGBA)
+            parts.sph_c.append(pal.site)
 
 
 def _dashed(parts: _Parts, a: np.ndarray, b: np.ndarray, rgba: tuple, dashes: int = 6) -> None:
@@ -155,7 +143,7 @@ def _frames(parts: _Parts, model: Model, kin: Kinematics) -> None:
             parts.line(o, o + T[:3, k] * s, rgba, 2.0, True)
 
 
-def _targets(parts: _Parts, state: AppState) -> None:
+def _targets(parts: _Parts, state: AppState, pal: Palette = DARK) -> None:
     s = model_scale(state.model)
     res = state.result
     unreachable = res is not None and res.status is Status.UNREACHABLE
@@ -166,11 +154,11 @@ def _targets(parts: _Parts, state: AppState) -> None:
             continue
         p = state.target_position(i)
         if unreachable:
-            rgba = TARGET_UNREACHABLE_RGBA
+            rgba = pal.target_unreachable
         elif i == state.selected_goal or (state.drag is not None and state.drag.goal == i):
-            rgba = TARGET_SELECTED_RGBA
+            rgba = pal.target_selected
         else:
-            rgba = TARGET_RGBA
+            rgba = pal.target
         parts.sph.append(p)
         parts.sph_r.append(0.06 * s)
         parts.sph_c.append(rgba)
@@ -182,8 +170,8 @@ def _targets(parts: _Parts, state: AppState) -> None:
         c = np.asarray(res.closest_reach, dtype=float)
         parts.sph.append(c)
         parts.sph_r.append(0.045 * s)
-        parts.sph_c.append(CLOSEST_RGBA)
-        parts.line(c, state.target_position(0), (*CLOSEST_RGBA[:3], 0.9), 2.0, True)
+        parts.sph_c.append(pal.closest)
+        parts.line(c, state.target_position(0), (*pal.closest[:3], 0.9), 2.0, True)
 
 
 def _trail(parts: _Parts, points: np.ndarray, rgb: tuple, marker: int | None, s: float) -> None:
@@ -201,6 +189,17 @@ def _trail(parts: _Parts, points: np.ndarray, rgb: tuple, marker: int | None, s:
         parts.sph_c.append((*rgb, 1.0))
 
 
+def _in_palette(rgba: np.ndarray, pal: Palette) -> np.ndarray:
+    """The workspace overlay's per-vertex colours (made with the desk palette's region and
+    not-sampled fills) in ``pal``."""
+    if pal is DARK or not len(rgba):
+        return rgba
+    out = np.array(rgba, dtype=np.float32, copy=True)
+    for dark, new in ((DARK.region, pal.region), (DARK.not_sampled, pal.not_sampled)):
+        out[np.all(np.isclose(rgba, np.float32(dark)), axis=1)] = new
+    return out
+
+
 def build_draw_list(
     state: AppState,
     ghosts: list[np.ndarray | Ghost] | None = None,
@@ -211,49 +210,51 @@ def build_draw_list(
 ) -> SceneDrawList:
     """Everything the 3D view shows for ``state``: the arm, its targets, optional ghost poses
     (alternative solutions or raced solvers, translucent, each in its own colour: the
-    ghost's ``rgb`` or :data:`GHOST_COLOURS` in turn; a :class:`~app.overlays.Ghost` outside the
+    ghost's ``rgb`` or the palette's ghost colours in turn; a :class:`~app.overlays.Ghost` outside the
     joint limits red, fainter and dashed), trails ((k, 3) points, colour, marked iterate) of
     raced solvers' end effectors, frames, the centre of mass, the workspace overlay (translucent
     region, outline, shell points) and extra overlay lines (e.g. the manipulability ellipsoid)."""
     model = state.model
     kin = forward_kinematics(model, state.q)
     parts = _Parts()
-    _arm(parts, model, kin)
+    pal = palette_for(state.ui.present)
+    _arm(parts, model, kin, pal=pal)
     for k, gh in enumerate(ghosts or []):
         g = gh if isinstance(gh, Ghost) else Ghost(np.asarray(gh))
         gkin = forward_kinematics(model, g.q)
         if g.limits_ok:
-            tint = g.rgb if g.rgb is not None else GHOST_COLOURS[k % len(GHOST_COLOURS)]
-            _arm(parts, model, gkin, alpha=0.35, tint=tint)
+            tint = g.rgb if g.rgb is not None else pal.ghosts[k % len(pal.ghosts)]
+            _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal)
         else:  # outside the joint limits: red, fainter, and a dashed centre line on top
             n0 = len(parts.caps)
-            _arm(parts, model, gkin, alpha=0.2, tint=GHOST_LIMITS_RGB)
+            _arm(parts, model, gkin, alpha=pal.ghost_alpha * 0.6, tint=pal.ghost_limits, pal=pal)
             for a, b in parts.caps[n0:]:
-                _dashed(parts, np.asarray(a), np.asarray(b), (*GHOST_LIMITS_RGB, 0.95))
+                _dashed(parts, np.asarray(a), np.asarray(b), (*pal.ghost_limits, 0.95))
     for points, rgb, marker in trails or []:
         _trail(parts, points, rgb, marker, model_scale(model))
-    _targets(parts, state)
+    _targets(parts, state, pal)
     if state.ui.show_frames:
         _frames(parts, model, kin)
     if state.ui.show_com and model.total_mass > 0:
         c = center_of_mass(model, kin)
         parts.sph.append(c)
         parts.sph_r.append(0.05 * model_scale(model))
-        parts.sph_c.append(COM_RGBA)
+        parts.sph_c.append(pal.com)
         ground = c.copy()
         ground[2] = 0.0
-        parts.line(c, ground, (*COM_RGBA[:3], 0.8), 1.5, False)
+        parts.line(c, ground, (*pal.com[:3], 0.8), 1.5, False)
 
     def arr(xs: list, shape: tuple) -> F32:
         return np.asarray(xs, dtype=np.float32).reshape((-1, *shape))
 
     tri_v, tri_c = (np.zeros((0, 3), np.float32), np.zeros((0, 4), np.float32))
     if workspace is not None and state.ui.show_workspace:
-        tri_v, tri_c = workspace.tri_vertices, workspace.tri_rgba
+        tri_v, tri_c = workspace.tri_vertices, _in_palette(workspace.tri_rgba, pal)
+        outline = pal.outline if workspace.line_rgba == DARK.outline else workspace.line_rgba
         for a, b in workspace.lines:
-            parts.line(a, b, workspace.line_rgba, 1.5, False)
+            parts.line(a, b, outline, 1.5, False)
     for a, b in extra_lines or []:
-        parts.line(a, b, ELLIPSOID_RGBA, 2.0, True)
+        parts.line(a, b, pal.ellipsoid, 2.0, True)
     s = model_scale(model)
     return SceneDrawList(
         capsule_ends=arr(parts.caps, (2, 3)),
@@ -269,7 +270,7 @@ def build_draw_list(
         cylinder_rgba=arr(parts.cyl_c, (4,)),
         line_segments=arr(parts.lines, (2, 3)),
         line_rgba=arr(parts.line_c, (4,)),
-        line_width=arr(parts.line_w, ()),
+        line_width=arr(parts.line_w, ()) * np.float32(pal.line_scale),
         line_on_top=np.asarray(parts.line_top, dtype=bool),
         tri_vertices=np.asarray(tri_v, np.float32),
         tri_rgba=np.asarray(tri_c, np.float32),
@@ -277,4 +278,7 @@ def build_draw_list(
         grid_plane="xz" if model.planar else "xy",
         grid_spacing=float(10 ** np.floor(np.log10(max(s, 1e-3) / 2))),
         axes_length=0.3 * s,
+        background=pal.background,
+        grid_minor_rgba=pal.grid_minor,
+        grid_major_rgba=pal.grid_major,
     )

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from app.camera import OrbitCamera
+from app.palette import DARK
 from app.render.gpu import GrowBuffer
 from app.render.meshes import (
     LINE_QUAD,
@@ -36,8 +37,10 @@ F32 = NDArray[np.float32]
 GHOST_ALPHA = 0.999
 """Instances with alpha below this are drawn in the blended ghost pass."""
 
-DEFAULT_BACKGROUND = (0.118, 0.125, 0.141)
-"""Dark neutral background, sRGB."""
+DEFAULT_BACKGROUND = DARK.background
+"""Dark neutral background, sRGB (the desk palette's, :mod:`app.palette`)."""
+GRID_MINOR_RGBA = DARK.grid_minor
+GRID_MAJOR_RGBA = DARK.grid_major
 
 
 class SceneDataError(ValueError):
@@ -80,6 +83,7 @@ class SceneDrawList:
         show_axes: draw the world axes at the origin (x red, y green, z blue).
         axes_length: metres.
         background: sRGB clear colour.
+        grid_minor_rgba, grid_major_rgba: the grid's minor and major line colours.
         background_alpha: the clear's alpha: 1 (opaque) or 0 for a figure on a transparent
             background (translucent primitives then leave premultiplied colour; see
             :func:`app.export.straight_alpha`).
@@ -114,6 +118,8 @@ class SceneDrawList:
     axes_length: float = 0.25
     background: tuple[float, float, float] = DEFAULT_BACKGROUND
     background_alpha: float = 1.0
+    grid_minor_rgba: tuple[float, float, float, float] = GRID_MINOR_RGBA
+    grid_major_rgba: tuple[float, float, float, float] = GRID_MAJOR_RGBA
 
     def validate(self) -> None:
         """Check shapes; raise :class:`SceneDataError` naming the offending field."""
@@ -304,9 +310,6 @@ _LINE_COLS = 13
 AXIS_COLORS = ((0.91, 0.33, 0.33, 1.0), (0.45, 0.80, 0.36, 1.0), (0.36, 0.56, 0.96, 1.0))
 """World axes x, y, z (sRGB)."""
 
-GRID_MINOR_RGBA = (0.50, 0.53, 0.58, 0.30)
-GRID_MAJOR_RGBA = (0.60, 0.63, 0.68, 0.55)
-
 
 class SceneRenderer:
     """Draws a :class:`SceneDrawList` with instancing.
@@ -460,7 +463,7 @@ class SceneRenderer:
         rows[:, 0:3] = g.p0[keep]
         rows[:, 3:6] = g.p1[keep]
         mk = g.major[keep]
-        rows[:, 6:10] = np.where(mk[:, None], GRID_MAJOR_RGBA, GRID_MINOR_RGBA)
+        rows[:, 6:10] = np.where(mk[:, None], scene.grid_major_rgba, scene.grid_minor_rgba)
         rows[:, 10] = np.where(mk, 1.3, 1.0)
         rows[:, 11] = a0[keep]
         rows[:, 12] = a1[keep]

@@ -18,6 +18,7 @@ from imgui_bundle import imgui, implot
 from app import actions as A
 from app import solving
 from app.input import CTRL_SHORTCUTS, SHORTCUTS
+from app.palette import palette_for
 from app.race import race_colour, race_length
 from app.scenes import preset_menu
 from app.state import AppState
@@ -52,6 +53,14 @@ STATUS_COLOURS = {
     Status.MAX_ITERATIONS: (1.0, 0.75, 0.3, 1.0),
     Status.DIVERGED: (1.0, 0.3, 0.3, 1.0),
     Status.TIME_BUDGET: (1.0, 0.75, 0.3, 1.0),
+}
+STATUS_COLOURS_PROJECTOR = {  # the same meanings, dark enough for 4.5:1 on the light theme
+    Status.CONVERGED: (0.0, 0.42, 0.15, 1.0),
+    Status.UNREACHABLE: (0.72, 0.05, 0.05, 1.0),
+    Status.STALLED: (0.55, 0.30, 0.0, 1.0),
+    Status.MAX_ITERATIONS: (0.55, 0.30, 0.0, 1.0),
+    Status.DIVERGED: (0.72, 0.05, 0.05, 1.0),
+    Status.TIME_BUDGET: (0.55, 0.30, 0.0, 1.0),
 }
 PANEL_W = 300.0
 """width of the docked side panels at UI scale 1 (multiply by the UI scale; see app/ui/scale.py)."""
@@ -122,6 +131,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             ("Centre of mass", "show_com", "C"),
             ("Jacobian inspector", "show_jacobian_panel", "J"),
             ("Panels", "panels", "Tab"),
+            ("Presentation mode", "present", "P"),
         ):
             if imgui.menu_item(label, key, getattr(state.ui, name))[0]:
                 out.append(A.Toggle(name))
@@ -182,18 +192,76 @@ def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: b
     return imgui.begin(title, True if closable else None, flags)[1]
 
 
-def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
-    """Solver choice, parameters, status and the convergence plot."""
-    out: list[A.Action] = []
-    fixed_window("Solver", x, y, w, h)
+def solver_combo(state: AppState, label: str) -> list[A.Action]:
+    """The solver choice (the Solver panel's and the presentation toolbar's)."""
     names = solving.solver_names()
     infos = [solving.solver_info(n) for n in names]
     labels = [i.name for i in infos]
     cur = names.index(state.solver) if state.solver in names else 0
-    changed, cur = imgui.combo("method", cur, labels)
+    changed, cur = imgui.combo(label, cur, labels)
     _tooltip(getattr(infos[cur], "description", ""))
-    if changed:
-        out.append(A.SelectSolver(names[cur]))
+    return [A.SelectSolver(names[cur])] if changed else []
+
+
+def toolbar(state: AppState, y: float, w: float, h: float) -> list[A.Action]:
+    """Presentation mode's one row instead of the side panels: the solver, Solve, step mode
+    (with previous / next), race (with play / pause), reset view, the status, and the way out."""
+    out: list[A.Action] = []
+    imgui.set_next_window_pos(imgui.ImVec2(0, y), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
+    flags = (
+        imgui.WindowFlags_.no_decoration
+        | imgui.WindowFlags_.no_move
+        | imgui.WindowFlags_.no_saved_settings
+        | imgui.WindowFlags_.no_scroll_with_mouse
+    )
+    imgui.begin("##toolbar", None, flags)
+    imgui.push_item_width(px(230))
+    out += solver_combo(state, "##solver")
+    imgui.pop_item_width()
+    imgui.same_line()
+    if imgui.button("Solve"):
+        out.append(A.Solve())
+    imgui.same_line()
+    ch, step = imgui.checkbox("step", state.ui.step_mode)
+    if ch:
+        out.append(A.SetStepMode(step))
+    if state.ui.step_mode:
+        imgui.same_line()
+        if imgui.arrow_button("##back", imgui.Dir.left):
+            out.append(A.StepBack())
+        imgui.same_line()
+        if imgui.arrow_button("##next", imgui.Dir.right):
+            out.append(A.StepForward())
+    imgui.same_line()
+    ch, race = imgui.checkbox("race", state.ui.race)
+    if ch:
+        out.append(A.SetRace(race))
+    if state.race:
+        imgui.same_line()
+        if imgui.button("pause" if state.race_playing else "play"):
+            out.append(A.RacePlay(not state.race_playing))
+    imgui.same_line()
+    if imgui.button("reset view"):
+        out.append(A.ResetView())
+    res = state.result
+    if res is not None:
+        imgui.same_line()
+        imgui.text_colored(
+            imgui.ImVec4(*STATUS_COLOURS_PROJECTOR.get(res.status, (0, 0, 0, 1))), res.status.value
+        )
+    imgui.same_line()
+    if imgui.button("exit (P)"):
+        out.append(A.Toggle("present"))
+    imgui.end()
+    return out
+
+
+def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
+    """Solver choice, parameters, status and the convergence plot."""
+    out: list[A.Action] = []
+    fixed_window("Solver", x, y, w, h)
+    out += solver_combo(state, "method")
     info = solving.solver_info(state.solver)
     desc = getattr(info, "description", "")
     if desc:
@@ -295,7 +363,9 @@ def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> lis
                 implot.setup_axis_limits(implot.ImAxis_.y1, 10**lo, 10**hi, imgui.Cond_.always)
                 for name, e in curves.items():
                     spec = implot.Spec(
-                        line_color=imgui.ImVec4(*race_colour(name), 1.0) if state.race else None,
+                        line_color=imgui.ImVec4(*race_colour(name, palette_for(state.ui.present)), 1.0)
+                        if state.race
+                        else None,
                         line_weight=px(3.0 if name == state.solver else 2.0),
                     )
                     implot.plot_line(name, np.arange(len(e), dtype=np.float64), e, spec)
@@ -393,7 +463,7 @@ def race_table(state: AppState) -> None:
         for name, r in state.race.items():
             imgui.table_next_row()
             imgui.table_next_column()
-            imgui.text_colored(imgui.ImVec4(*race_colour(name), 1.0), name)
+            imgui.text_colored(imgui.ImVec4(*race_colour(name, palette_for(state.ui.present)), 1.0), name)
             imgui.table_next_column()
             imgui.text_colored(imgui.ImVec4(*STATUS_COLOURS.get(r.status, (1, 1, 1, 1))), r.status.value)
             imgui.table_next_column()

@@ -56,7 +56,9 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     build = rec.wrap(app.build, app)
     seen = {}
     with HeadlessHost(W, H) as host:
-        for i, events in enumerate(_drag_script(app)):
+        host.frame([], 1 / 60, build)  # frame 0 frames the camera: the drag is aimed after it
+        seen[0] = host.read_pixels()
+        for i, events in enumerate(_drag_script(app)[1:], start=1):
             host.frame(events, 1 / 60, build)
             if i in KEEP:
                 seen[i] = host.read_pixels()
