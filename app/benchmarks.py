@@ -35,9 +35,16 @@ def _drag_script(app: object, w: int, h: int, frames: int, goal: int = 0) -> lis
 
 
 def bench_scene(
-    scene: str, *, frames: int = 240, size: tuple[int, int] = (1280, 720), msaa: int | None = None
+    scene: str,
+    *,
+    frames: int = 240,
+    size: tuple[int, int] = (1280, 720),
+    msaa: int | None = None,
+    mode: str = "panels",
 ) -> dict:
-    """Median / p95 frame time (ms) of ``frames`` frames of a drag on ``scene``."""
+    """Median / p95 frame time (ms) of ``frames`` frames of a drag on ``scene``; ``mode``:
+    ``"panels"`` (the desk layout with the analysis window), ``"present"`` (presentation mode)
+    or ``"race"`` (every solver re-solved each frame, ghosts and trails drawn)."""
     from app.hosts.headless import HeadlessHost
     from app.playground import Playground
     from app.scenes import open_scene
@@ -46,7 +53,12 @@ def bench_scene(
     w, h = size
     with HeadlessHost(w, h, **opts) as host:
         app = Playground(open_scene(scene), live=True)  # as in the window (time-budgeted analysis)
-        app.state.ui.show_jacobian_panel = True
+        app.state.ui.show_jacobian_panel = mode == "panels"
+        app.state.ui.present = mode == "present"
+        if mode == "race":
+            from app import actions as A
+
+            app.dispatch(A.SetRace(True))
         goal = _DRAG_GOAL.get(scene, 0)
         for _ in range(10):  # warm-up: shader compilation, first allocations, the UI's first layout
             host.frame([], 1 / 60, app.build)
@@ -70,7 +82,7 @@ def bench_scene(
         t = np.array(times) * 1e3
         res = app.state.result
         return {
-            "scene": scene,
+            "scene": scene if mode == "panels" else f"{scene} ({mode})",
             "size": f"{w}x{h}",
             "msaa": host.runner.target.msaa,
             "frames": len(t),
@@ -86,6 +98,13 @@ def bench_scene(
 def run(quick: bool = False) -> list[dict]:
     """The viewer rows: the 2-link arm (2D, analytic), the Panda (3D, full pose), the humanoid,
     each without MSAA (what the window picks on llvmpipe) and with 2× MSAA (the default on a GPU
-    and for headless renders)."""
+    and for headless renders); then presentation mode (2-link, Panda) and a race (2-link, Panda)
+    without MSAA."""
     frames = 60 if quick else 240
-    return [bench_scene(s, frames=frames, msaa=m) for m in (0, 2) for s in ("two_link", "panda", "humanoid")]
+    rows = [bench_scene(s, frames=frames, msaa=m) for m in (0, 2) for s in ("two_link", "panda", "humanoid")]
+    rows += [
+        bench_scene(s, frames=frames, msaa=0, mode=m)
+        for m in ("present", "race")
+        for s in ("two_link", "panda")
+    ]
+    return rows

@@ -13,3 +13,10 @@ def test_the_viewer_bench_drags_and_solves_every_frame(scene: str) -> None:
     assert r["frames"] == 8
     assert r["solves"] == 8
     assert r["solve_ms_median"] > 0.0
+
+
+@pytest.mark.parametrize("mode", ["present", "race"])
+def test_the_presentation_and_race_rows_drag_too(mode: str) -> None:
+    r = bench_scene("two_link", frames=6, msaa=0, mode=mode)
+    assert r["scene"] == f"two_link ({mode})"
+    assert r["frames"] == 6 and r["solves"] == 6
