@@ -82,6 +82,8 @@ class Playground:
         self.figure = False
         """drawing a figure (:mod:`app.export`): the 3D view without the gizmo, help or popups."""
         self.ghost_labels: list[tuple[str, float, float]] = []
+        self.ghost_legend: list[str] = []
+        """the rows of the ghost legend drawn last frame (see :meth:`_ghost_legend`)."""
         """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
@@ -213,6 +215,34 @@ class Playground:
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
             self.ghost_labels.append((g.label, x, y))
 
+    def _ghost_legend(self, w: int, h: int, scale: float) -> None:
+        """What the ghosts' colours mean, in the 3D view's bottom-left corner (when solutions
+        are shown as ghosts; in a race the race table is the legend)."""
+        state = self.state
+        self.ghost_legend = []
+        ghosts = self._ghosts()
+        if state.race or not ghosts or self.figure:
+            return
+        pal = palette_for(state.ui.present)
+        rows = [("current pose", pal.link[:3]), ("other solutions", pal.ghosts[0])]
+        if any(not g.limits_ok for g in ghosts):
+            rows.append(("violates the joint limits (dashed)", pal.ghost_limits))
+        rect = self._view_rect(w, h, scale) or (0, 0, w, h)
+        line = imgui.get_text_line_height_with_spacing()
+        x, y = rect[0] + 10 * scale, rect[1] + rect[3] - 10 * scale - line * len(rows)
+        dl = imgui.get_background_draw_list()
+        text = imgui.get_color_u32(imgui.get_style().color_(imgui.Col_.text))
+        box = imgui.get_text_line_height() * 0.8
+        for k, (label, rgb) in enumerate(rows):
+            top = y + k * line
+            dl.add_rect_filled(
+                imgui.ImVec2(x, top + 0.1 * box),
+                imgui.ImVec2(x + box, top + 1.1 * box),
+                imgui.get_color_u32(imgui.ImVec4(*rgb, 1.0)),
+            )
+            dl.add_text(imgui.ImVec2(x + 1.5 * box, top), text, label)
+            self.ghost_legend.append(label)
+
     def _frame(self, frame: FrameInput) -> None:
         state = self.state
         w, h = float(frame.width), float(frame.height)
@@ -266,6 +296,7 @@ class Playground:
                 self._check_branch(q_before, sols)
         race.advance(state, frame.dt)
         self._ghost_labels(w, h)
+        self._ghost_legend(frame.width, frame.height, frame.ui_scale)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3

@@ -97,3 +97,14 @@ def test_turning_the_race_off_clears_the_playback(enabled: bool) -> None:
         assert (
             app.state.race == {} and app.state.race_step is None and app.pointer.ghosts != []
         )  # solutions again
+
+
+def test_the_ghost_legend_says_what_the_colours_mean() -> None:
+    with HeadlessHost(W, H, msaa=0) as host:
+        app = Playground(load_preset("two_link"))
+        host.run(app.build, frames=3)
+        assert app.pointer.ghosts, "the other elbow branch is a ghost"
+        assert app.ghost_legend == ["current pose", "other solutions"]
+        app.dispatch(A.SetRace(True))
+        host.run(app.build, frames=2)
+        assert app.ghost_legend == [], "in a race the race table is the legend"
