@@ -271,6 +271,14 @@ class Playground:
                 w - 2 * panel_w,
                 ah,
             )
+        if state.ui.panels and state.ui.show_big_plot:
+            vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
+                0,
+                0,
+                frame.width,
+                frame.height,
+            )
+            acts += panels.big_plot_window(state, vx, vy, vw, vh)
         if not self.figure:
             acts += panels.help_overlay(state, w, h)
             acts += panels.file_popups(state, self.scratch)

@@ -90,6 +90,8 @@ class UiToggles:
     """the target gizmo shows translate arrows (else rotate rings)."""
     fullscreen: bool = False
     """the window covers its monitor (F11; the window host follows this toggle)."""
+    show_big_plot: bool = False
+    """the convergence plot enlarged over the 3D view."""
     present: bool = False
     """presentation mode (P): the projector palette, large text, a toolbar instead of the side
     panels (see :mod:`app.palette` and :func:`app.ui.panels.toolbar`)."""

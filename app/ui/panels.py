@@ -192,6 +192,82 @@ def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: b
     return imgui.begin(title, True if closable else None, flags)[1]
 
 
+def convergence_curves(state: AppState) -> dict[str, np.ndarray]:
+    """Error per iteration to plot: the current solve's (or the stepped solve so far), or in a
+    race every raced solver's. Empty when there is nothing to plot."""
+    st, res = state.stepper, state.result
+    errors = None
+    if state.ui.step_mode and st is not None:
+        errors = np.array([h.error for h in st.history[: st.index + 1]], dtype=np.float64)
+    elif res is not None and res.trace is not None:
+        errors = np.asarray(res.trace.error, dtype=np.float64)
+    if errors is not None:
+        errors = errors[np.isfinite(errors)]  # a state before any iteration may carry NaN
+    curves = {}
+    if errors is not None and len(errors) > 0:
+        curves[state.solver] = np.ascontiguousarray(np.maximum(errors, 1e-12), dtype=np.float64)
+    if state.race:  # every raced solver, each in its race colour
+        raced = {
+            name: np.ascontiguousarray(np.maximum(r.trace.error, 1e-12), dtype=np.float64)
+            for name, r in state.race.items()
+            if r.trace is not None and len(r.trace.error)
+        }
+        curves = raced or curves
+    return curves
+
+
+def convergence_plot(state: AppState, size: imgui.ImVec2) -> bool:
+    """The convergence plot (error vs iteration, log scale) at ``size``; in a race every solver
+    in its race colour, without implot's legend (the race table is the legend, outside the
+    curves). Returns False when there was nothing to plot."""
+    curves = convergence_curves(state)
+    if not curves:
+        return False
+    every = np.concatenate(list(curves.values()))
+    pal = palette_for(state.ui.present)
+    flags = implot.Flags_.no_legend if state.race else 0
+    if implot.begin_plot("convergence", size, flags):
+        implot.setup_axes("iteration", "error")
+        implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
+        longest = max(len(c) for c in curves.values())
+        implot.setup_axis_limits(implot.ImAxis_.x1, 0, max(1.0, float(longest - 1)), imgui.Cond_.always)
+        lo = math.floor(math.log10(float(every.min()))) - 0.2
+        hi = math.ceil(math.log10(float(every.max()))) + 0.2
+        implot.setup_axis_limits(implot.ImAxis_.y1, 10**lo, 10**hi, imgui.Cond_.always)
+        for name, e in curves.items():
+            spec = implot.Spec(
+                line_color=imgui.ImVec4(*race_colour(name, pal), 1.0) if state.race else None,
+                line_weight=px(3.0 if name == state.solver else 2.0),
+            )
+            implot.plot_line(name, np.arange(len(e), dtype=np.float64), e, spec)
+        if state.race and state.race_step is not None:
+            implot.tag_x(float(state.race_step), imgui.ImVec4(*pal.race[0], 0.9), f"k={state.race_step}")
+        implot.end_plot()
+    return True
+
+
+def big_plot_window(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
+    """The convergence plot enlarged to the 3D view's region (Solver › enlarge plot), with the
+    race table below it in a race."""
+    out: list[A.Action] = []
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
+    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
+    visible, still_open = imgui.begin("Convergence", True, flags)
+    if visible:
+        table_h = (len(state.race) + 2) * imgui.get_frame_height_with_spacing() if state.race else 0.0
+        if not convergence_plot(
+            state, imgui.ImVec2(-1, max(imgui.get_content_region_avail().y - table_h, px(120)))
+        ):
+            imgui.text_disabled("no iterations to plot yet: drag the target or press Solve")
+        if state.race:
+            race_table(state)
+    imgui.end()
+    if not still_open:
+        out.append(A.Toggle("show_big_plot"))
+    return out
+
+
 def solver_combo(state: AppState, label: str) -> list[A.Action]:
     """The solver choice (the Solver panel's and the presentation toolbar's)."""
     names = solving.solver_names()
@@ -241,6 +317,9 @@ def toolbar(state: AppState, y: float, w: float, h: float) -> list[A.Action]:
         imgui.same_line()
         if imgui.button("pause" if state.race_playing else "play"):
             out.append(A.RacePlay(not state.race_playing))
+    imgui.same_line()
+    if imgui.button("plot"):
+        out.append(A.Toggle("show_big_plot"))
     imgui.same_line()
     if imgui.button("reset view"):
         out.append(A.ResetView())
@@ -331,47 +410,10 @@ def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> lis
             imgui.bullet_text(
                 f"{g.name}: {mark}  {g.position_residual:.1e} m  {g.orientation_residual:.1e} rad"
             )
-        errors = None
-        if state.ui.step_mode and st is not None:
-            errors = np.array([h.error for h in st.history[: st.index + 1]], dtype=np.float64)
-        elif res.trace is not None:
-            errors = np.asarray(res.trace.error, dtype=np.float64)
-        if errors is not None:
-            errors = errors[np.isfinite(errors)]  # a state before any iteration may carry NaN
-        if errors is not None and len(errors) > 0:
-            err = np.ascontiguousarray(np.maximum(errors, 1e-12), dtype=np.float64)
-            curves = {state.solver: err}
-            if state.race:  # every raced solver, each in its race colour
-                curves = {
-                    name: np.ascontiguousarray(np.maximum(r.trace.error, 1e-12), dtype=np.float64)
-                    for name, r in state.race.items()
-                    if r.trace is not None and len(r.trace.error)
-                } or curves
-            every = np.concatenate(list(curves.values()))
-            # in a race the table below is the legend (every solver, in its colour, outside the
-            # curves); implot's own legend would cover the curves' start
-            flags = implot.Flags_.no_legend if state.race else 0
-            if implot.begin_plot("convergence", imgui.ImVec2(-1, px(170)), flags):
-                implot.setup_axes("iteration", "error")
-                implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
-                longest = max(len(c) for c in curves.values())
-                implot.setup_axis_limits(
-                    implot.ImAxis_.x1, 0, max(1.0, float(longest - 1)), imgui.Cond_.always
-                )
-                lo = math.floor(math.log10(float(every.min()))) - 0.2
-                hi = math.ceil(math.log10(float(every.max()))) + 0.2
-                implot.setup_axis_limits(implot.ImAxis_.y1, 10**lo, 10**hi, imgui.Cond_.always)
-                for name, e in curves.items():
-                    spec = implot.Spec(
-                        line_color=imgui.ImVec4(*race_colour(name, palette_for(state.ui.present)), 1.0)
-                        if state.race
-                        else None,
-                        line_weight=px(3.0 if name == state.solver else 2.0),
-                    )
-                    implot.plot_line(name, np.arange(len(e), dtype=np.float64), e, spec)
-                if state.race and state.race_step is not None:
-                    implot.tag_x(float(state.race_step), imgui.ImVec4(1, 1, 1, 0.8), f"k={state.race_step}")
-                implot.end_plot()
+        if convergence_plot(state, imgui.ImVec2(-1, px(170))):
+            if imgui.small_button("enlarge plot"):
+                out.append(A.Toggle("show_big_plot"))
+            _tooltip("the convergence plot in a big window over the 3D view (for the back of the room)")
         if state.race:
             out += race_playback(state)
             race_table(state)

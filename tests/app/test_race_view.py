@@ -108,3 +108,28 @@ def test_the_ghost_legend_says_what_the_colours_mean() -> None:
         app.dispatch(A.SetRace(True))
         host.run(app.build, frames=2)
         assert app.ghost_legend == [], "in a race the race table is the legend"
+
+
+def test_the_convergence_plot_enlarges_over_the_3d_view() -> None:
+    from imgui_bundle.imgui import internal as imgui_internal
+
+    from app.frame_runner import FrameInput, FrameOutput
+
+    with HeadlessHost(W, H, msaa=0) as host:
+        app = _raced(host)
+        app.dispatch(A.Toggle("show_big_plot"))
+        seen: list[tuple[float, ...]] = []
+
+        def build(frame: FrameInput) -> FrameOutput:
+            out = app.build(frame)
+            win = imgui_internal.find_window_by_name("Convergence")
+            seen[:] = (
+                [] if win is None or not win.active else [(win.pos.x, win.pos.y, win.size.x, win.size.y)]
+            )
+            return out
+
+        host.run(build, frames=2)
+        assert seen and seen[0] == pytest.approx(tuple(float(v) for v in app._view_rect(W, H)))
+        app.dispatch(A.Toggle("show_big_plot"))
+        host.run(build, frames=2)
+        assert not seen, "closed again"
