@@ -5,8 +5,10 @@ target, the manipulability ellipsoid — computed only when their inputs change 
   (exact annulus cut by limits for the 2-link arm, a sampled map otherwise); spatial models get
   the section of a sampled voxel map by the vertical plane through the base and the target.
   Keyed by (model, use_limits) and, for the section, the target's bearing.
-* Solutions: :func:`ikcore.analysis.find_solutions` for the first goal, recomputed when a target
-  moves, with a per-frame time budget so a drag stays smooth.
+* Solutions: :func:`ikcore.analysis.find_solutions` for the scene's whole problem (every goal,
+  its tolerances and locked joints: a ghost meets every goal, not only the first), recomputed
+  when a target moves, always with a time budget (a live window's is small so a drag stays
+  smooth; the Solutions tab says when it ran out).
 * Ellipsoid: the positional velocity ellipsoid of the selected goal's site at the current pose.
 """
 
@@ -18,18 +20,36 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from app.palette import DARK
 from app.state import AppState
 from ikcore import IkError
 from ikcore import analysis as an
-from ikcore.problem import GoalKind, Problem
+from ikcore.problem import GoalKind
 
 F32 = NDArray[np.float32]
 
-REGION_RGBA = (0.30, 0.55, 0.95, 0.16)
-OUTLINE_RGBA = (0.45, 0.70, 1.0, 0.85)
-ELLIPSOID_RGBA = (1.0, 0.85, 0.3, 0.9)
-SOLUTION_BUDGET_S = 0.004
-"""seconds of multi-start refinement allowed per recomputation (the frame budget is 16.7 ms)."""
+REGION_RGBA = DARK.region
+OUTLINE_RGBA = DARK.outline
+ELLIPSOID_RGBA = DARK.ellipsoid
+SOLUTION_BUDGET_S = 0.01
+"""seconds of multi-start refinement allowed per recomputation in a live window (the frame is
+16.7 ms; while dragging the search runs every few frames, see ``playground.SOLUTIONS_EVERY``)."""
+HEADLESS_SOLUTION_BUDGET_S = 1.0
+"""the same bound for headless renders and tests: large enough that it does not bite on the
+presets (results stay reproducible), small enough that no scene can hang a render."""
+NOT_SAMPLED_RGBA = DARK.not_sampled
+"""empty cells whose reachability is unknown (not sampled, not settled by IK): faint grey."""
+VERIFY_BUDGET_S = 1.0
+"""seconds a live window spends settling a sampled map's empty cells by IK (once per model and
+limits switch; a moving slice checks only its holes); what is left is drawn "not sampled"."""
+SAMPLING_BUDGET_S = 1.0
+"""seconds a live window spends sampling a workspace map (fewer samples when it runs out: the
+map says how many; its empty cells are then settled by IK or drawn "not sampled")."""
+HEADLESS_SAMPLING_BUDGET_S = 20.0
+HEADLESS_VERIFY_BUDGET_S = 10.0
+"""the same bound headless (the presets finish within it, so renders stay reproducible)."""
+GHOST_LIMITS_RGB = DARK.ghost_limits
+"""tint of a ghost whose configuration violates the joint limits (drawn fainter, dashed)."""
 
 
 @dataclass
@@ -79,13 +99,33 @@ def _polyline_lines(polys: list[np.ndarray], to_world) -> list[tuple[np.ndarray,
     return out
 
 
-def workspace_overlay(state: AppState) -> Overlay:
-    """The reachable region of the first goal's site (see the module docstring)."""
+def _map_overlay(m: an.ReachMap2D, unknown: np.ndarray) -> Overlay:
+    """Translucent reachable cells with their outline, and the ``unknown`` cells in grey."""
+    tris = _mask_triangles(m.reachable, m.extent[0], m.extent[2], m.cell_size, m.to_world)
+    grey = _mask_triangles(unknown & ~m.reachable, m.extent[0], m.extent[2], m.cell_size, m.to_world)
+    rgba = np.concatenate(
+        [
+            np.tile(np.float32(REGION_RGBA), (len(tris), 1)),
+            np.tile(np.float32(NOT_SAMPLED_RGBA), (len(grey), 1)),
+        ]
+    )
+    verts = np.concatenate([tris, grey]) if len(grey) else tris
+    return Overlay(verts, rgba.reshape(-1, 4), _polyline_lines(m.outline, m.to_world))
+
+
+def workspace_overlay(
+    state: AppState,
+    verify_budget: float = HEADLESS_VERIFY_BUDGET_S,
+    sampling_budget: float = HEADLESS_SAMPLING_BUDGET_S,
+) -> Overlay:
+    """The reachable region of the first goal's site (see the module docstring). A sampled planar
+    map's empty cells are settled by IK first (:func:`ikcore.analysis.verify_empty_cells`,
+    within ``verify_budget`` s): a cell IK reaches is drawn reachable, one left unknown grey."""
     model = state.model
     goal = next((g for g in state.goals if g.site is not None), None)
     if goal is None:
         return Overlay()
-    ws = an.workspace(model, goal.site, use_limits=state.use_limits)
+    ws = an.workspace(model, goal.site, use_limits=state.use_limits, time_budget=sampling_budget)
     if isinstance(ws, an.TwoLinkRegion):
         r = ws.r_max * 1.02
         n = 220
@@ -102,15 +142,23 @@ def workspace_overlay(state: AppState) -> Overlay:
         lines = _polyline_lines(ws.outline(), to_world)
         return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
     if isinstance(ws, an.ReachMap2D):
-        tris = _mask_triangles(ws.reachable, ws.extent[0], ws.extent[2], ws.cell_size, ws.to_world)
-        lines = _polyline_lines(ws.outline, ws.to_world)
-        return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
+        m = an.verify_empty_cells(
+            model, goal.site, ws, use_limits=state.use_limits, rng=2, time_budget=verify_budget
+        )
+        return _map_overlay(m, m.not_sampled)
     return Overlay(voxels=ws)
 
 
-def slice_overlay(voxels: an.ReachVoxels, target: np.ndarray) -> Overlay:
+def slice_overlay(
+    voxels: an.ReachVoxels,
+    target: np.ndarray,
+    state: AppState | None = None,
+    verify_budget: float = HEADLESS_VERIFY_BUDGET_S,
+) -> Overlay:
     """A spatial arm's reachable set cut by the vertical plane through the base axis and the
-    target: a translucent region with its outline (the section a person can read)."""
+    target: a translucent region with its outline (the section a person can read). With a
+    ``state``, the section's holes (empty cells inside the region) are settled by IK: reached
+    ones are filled, unknown ones grey."""
     d = np.array([target[0], target[1], 0.0])
     n = (
         np.array([0.0, 1.0, 0.0])
@@ -118,9 +166,13 @@ def slice_overlay(voxels: an.ReachVoxels, target: np.ndarray) -> Overlay:
         else np.cross([0.0, 0.0, 1.0], d / np.linalg.norm(d))
     )
     sm = voxels.slice_map(plane_origin=(0.0, 0.0, 0.0), plane_normal=n, thickness=3 * voxels.voxel_size)
-    tris = _mask_triangles(sm.reachable, sm.extent[0], sm.extent[2], sm.cell_size, sm.to_world)
-    lines = _polyline_lines(sm.outline, sm.to_world)
-    return Overlay(tris, np.tile(np.float32(REGION_RGBA), (len(tris), 1)), lines)
+    if state is None or not state.goals or state.goals[0].site is None:
+        return _map_overlay(sm, np.zeros(sm.shape, dtype=bool))
+    site = next(g.site for g in state.goals if g.site is not None)
+    sm = an.verify_empty_cells(
+        state.model, site, sm, use_limits=state.use_limits, rng=2, time_budget=verify_budget, holes_only=True
+    )
+    return _map_overlay(sm, sm.not_sampled & an.enclosed_cells(sm.counts == 0))
 
 
 @dataclass
@@ -131,9 +183,14 @@ class OverlayCache:
     _ws: Overlay | None = None
     _slice_key: tuple | None = None
     _slice: Overlay | None = None
-    time_budget: float | None = None
-    """seconds per multi-start recomputation; None (headless, tests) keeps results
-    deterministic — a live window sets :data:`SOLUTION_BUDGET_S` so a drag stays smooth."""
+    time_budget: float = HEADLESS_SOLUTION_BUDGET_S
+    """seconds per multi-start recomputation: :data:`HEADLESS_SOLUTION_BUDGET_S` headless (the
+    presets finish well within it, so results stay reproducible); a live window sets
+    :data:`SOLUTION_BUDGET_S` so a drag stays smooth."""
+    verify_budget: float = HEADLESS_VERIFY_BUDGET_S
+    """seconds for settling a sampled map's empty cells (:data:`VERIFY_BUDGET_S` live)."""
+    sampling_budget: float = HEADLESS_SAMPLING_BUDGET_S
+    """seconds for sampling a workspace map (:data:`SAMPLING_BUDGET_S` live)."""
     _sol_key: tuple | None = None
     solutions: an.SolutionSet | None = None
     error: str = ""
@@ -145,7 +202,7 @@ class OverlayCache:
         key = (state.model, state.use_limits)
         if key != self._ws_key:
             try:
-                self._ws = workspace_overlay(state)
+                self._ws = workspace_overlay(state, self.verify_budget, self.sampling_budget)
                 self.error = ""
             except IkError as exc:
                 self._ws, self.error = Overlay(), f"workspace: {exc}"
@@ -156,22 +213,44 @@ class OverlayCache:
         target = state.target_position(state.draggable_goals()[0]) if state.draggable_goals() else np.zeros(3)
         az = round(math.degrees(math.atan2(target[1], target[0])) / 2.0)  # a new section every 2°
         if (key, az) != self._slice_key:
-            self._slice_key, self._slice = (key, az), slice_overlay(ws.voxels, target)
+            self._slice_key, self._slice = (
+                (key, az),
+                slice_overlay(ws.voxels, target, state, self.verify_budget),
+            )
         return self._slice or Overlay()
 
     def solution_set(self, state: AppState) -> an.SolutionSet | None:
-        """Every distinct solution of the first goal, recomputed when a target moves."""
-        goals = [g for g in state.goals if g.kind in (GoalKind.POSITION, GoalKind.POSE, GoalKind.ORIENTATION)]
-        if not goals:
+        """Every distinct solution of the scene's problem (all its goals), recomputed when a
+        target, a goal, the limits switch or the locked joints change."""
+        from app import solving  # late: solving imports the state module this one does
+
+        if not any(g.kind in (GoalKind.POSITION, GoalKind.POSE, GoalKind.ORIENTATION) for g in state.goals):
             return None
-        g = goals[0]
-        key = (state.model, state.use_limits, g.site, g.kind, np.asarray(g.target).tobytes())
+        goals_key = tuple(
+            (
+                g.kind,
+                g.site,
+                g.other_site,
+                g.axes,
+                g.loop_pose,
+                g.weight,
+                g.priority,
+                g.hard,
+                np.asarray(g.target).tobytes(),
+            )
+            for g in state.goals
+        )
+        settings = dict(state.scene.settings) if state.scene is not None else {}
+        tols = (settings.get("tol_position"), settings.get("tol_orientation"))
+        key = (state.model, state.use_limits, goals_key, state.locked, tols)
         if key == self._sol_key:
             return self.solutions
         self._sol_key = key
         try:
-            problem = Problem(state.model, (g,), use_limits=state.use_limits)
+            problem = solving.make_problem(state)
             seeds = self.solutions.Q if self.solutions is not None and self.solutions.count else None
+            if seeds is not None and seeds.shape[1] != state.model.nq:
+                seeds = None
             self.solutions = an.find_solutions(
                 problem, state.q, n_seeds=64, rng=0, seeds=seeds, time_budget=self.time_budget
             )
@@ -180,19 +259,37 @@ class OverlayCache:
         return self.solutions
 
 
-def ghost_poses(sols: an.SolutionSet | None, q_current: np.ndarray, max_ghosts: int = 6) -> list[np.ndarray]:
-    """The solutions to draw as ghosts: every distinct one except the one the arm is in."""
+@dataclass(frozen=True)
+class Ghost:
+    """A solution drawn as a ghost: its configuration, whether it keeps the joint limits, and
+    its row in the Solutions tab (1-based)."""
+
+    q: np.ndarray
+    limits_ok: bool = True
+    number: int = 0
+    rgb: tuple[float, float, float] | None = None
+    """its colour (a raced solver's, :func:`app.race.race_colour`); None = the next ghost colour."""
+
+    @property
+    def label(self) -> str:
+        """What the 3D view writes next to the ghost."""
+        return f"solution {self.number}" + ("" if self.limits_ok else ": violates limits")
+
+
+def ghost_poses(sols: an.SolutionSet | None, q_current: np.ndarray, max_ghosts: int = 6) -> list[Ghost]:
+    """The solutions to draw as ghosts: every distinct one that meets every goal, except the one
+    the arm is in. A branch outside the joint limits stays, flagged (drawn distinctly)."""
     if sols is None:
         return []
     out = []
-    for s in sols.solutions:
+    for k, s in enumerate(sols.solutions):
         if not s.converged:
             continue
         if an.config_distance(sols.problem.model, s.q, q_current) < 5 * max(
             sols.cluster_tol, an.DEFAULT_CLUSTER_TOL
         ):
             continue
-        out.append(s.q)
+        out.append(Ghost(np.asarray(s.q), bool(s.limits_ok), k + 1))
         if len(out) == max_ghosts:
             break
     return out

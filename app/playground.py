@@ -15,10 +15,11 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import framing, overlays, update, user_solver
+from app import framing, overlays, race, update, user_solver
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
+from app.palette import palette_for
 from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
@@ -29,6 +30,10 @@ from ikcore import IkError
 MENU_H = 22.0
 STATUS_H = 26.0
 ANALYSIS_H = 300.0
+TOOLBAR_H = 40.0
+"""presentation mode's toolbar (at UI scale 1; it is drawn at the presentation scale)."""
+PRESENT_SCALE_AT_1080P = 1.875
+"""presentation mode's UI scale at a 1080-pixel-high frame: 16 px text x 1.875 = 30 px."""
 ANALYSIS_FRACTION = 0.45
 """the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame.
 Pixel sizes here (and ``panels.PANEL_W``, capped by :func:`app.ui.panels.panel_width`) are at UI scale 1; the layout multiplies them by
@@ -54,8 +59,19 @@ class Playground:
         self.state = state if state is not None else load_preset("two_link")
         self.pointer = PointerState()
         self.scratch = panels.Scratch()
-        self.overlays = overlays.OverlayCache(time_budget=overlays.SOLUTION_BUDGET_S if live else None)
-        self.cspace = analysis_panel.CSpaceView()
+        self.overlays = (
+            overlays.OverlayCache(
+                time_budget=overlays.SOLUTION_BUDGET_S,
+                verify_budget=overlays.VERIFY_BUDGET_S,
+                sampling_budget=overlays.SAMPLING_BUDGET_S,
+            )
+            if live
+            else overlays.OverlayCache()
+        )
+        self.cspace = analysis_panel.CSpaceView(
+            budget=analysis_panel.CSPACE_BUDGET_S if live else analysis_panel.HEADLESS_CSPACE_BUDGET_S
+        )
+        self.trails = race.TrailCache()
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None
         """where the working scene is autosaved (None = no autosave, e.g. headless renders)."""
@@ -63,6 +79,12 @@ class Playground:
         self._since_edit = 0.0
         if self.recovery_path is not None and self.recovery_path.is_file():
             self.state.recovery_offer = str(self.recovery_path)
+        self.figure = False
+        """drawing a figure (:mod:`app.export`): the 3D view without the gizmo, help or popups."""
+        self.ghost_labels: list[tuple[str, float, float]] = []
+        self.ghost_legend: list[str] = []
+        """the rows of the ghost legend drawn last frame (see :meth:`_ghost_legend`)."""
+        """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
         if self.state.result is None:
@@ -96,7 +118,10 @@ class Playground:
             state.drag = None
         rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
         self._frame_camera(frame, rect)
-        return FrameOutput(self._draw_list(rect), state.camera)
+        pal = palette_for(state.ui.present)
+        # presentation mode: text of about 30 px at 1080p (16 px x 1.875), 20 px at 720p
+        least = max(1.25, PRESENT_SCALE_AT_1080P * frame.height / 1080.0) if state.ui.present else 0.0
+        return FrameOutput(self._draw_list(rect), state.camera, theme=pal.ui_theme, min_ui_scale=least)
 
     def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
         """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,
@@ -111,16 +136,23 @@ class Playground:
             state.message = f"could not frame the view: {exc}"
         state.framed_for = key
 
+    def _layout(self, w: float, h: float, scale: float) -> tuple[float, float, float, float]:
+        """(side panel width, top of the 3D view, height of the status bar, height of the
+        analysis window) in pixels. Presentation mode has no side panels: a toolbar under the
+        menu bar instead."""
+        ui = self.state.ui
+        panel_w = 0.0 if ui.present else panels.panel_width(w, scale)
+        top = (MENU_H + (TOOLBAR_H if ui.present else 0.0)) * scale
+        analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if ui.show_jacobian_panel else 0.0
+        return panel_w, top, STATUS_H * scale, analysis_h
+
     def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""
-        ui = self.state.ui
-        if not ui.panels:
+        if not self.state.ui.panels:
             return None
-        panel_w, menu_h = panels.panel_width(w, scale), MENU_H * scale
-        bottom = h - STATUS_H * scale
-        if ui.show_jacobian_panel:
-            bottom -= min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h)
-        return (int(panel_w), int(menu_h), int(w - 2 * panel_w), int(bottom - menu_h))
+        panel_w, top, status_h, analysis_h = self._layout(w, h, scale)
+        bottom = h - status_h - analysis_h
+        return (int(panel_w), int(top), int(w - 2 * panel_w), int(bottom - top))
 
     def _draw_list(self, view_rect: tuple[int, int, int, int] | None = None) -> SceneDrawList:
         """The 3D view: the arm, ghosts (raced solvers, or every other solution), overlays."""
@@ -133,32 +165,103 @@ class Playground:
                 ellipse = overlays.ellipse_lines(state)
         except IkError as exc:
             state.message = str(exc)
+        ghosts = self._ghosts()
+        self.pointer.ghosts = [g.q for g in ghosts]
+        trails = None
         if state.race:
-            ghosts = [r.q for name, r in state.race.items() if name != state.solver]
-        elif state.ui.show_solutions:
-            ghosts = overlays.ghost_poses(self.overlays.solutions, state.q)
-        else:
-            ghosts = []
-        self.pointer.ghosts = ghosts
-        return build_draw_list(state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect)
+            trails = [
+                (points, race.race_colour(n, palette_for(state.ui.present)), state.race_step)
+                for n, points in self.trails.trails(state).items()
+            ]
+        return build_draw_list(
+            state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect, trails=trails
+        )
+
+    def _ghosts(self) -> list[overlays.Ghost]:
+        """What the 3D view draws as ghosts: the raced solvers' answers, or every other solution
+        of the scene's goals (those outside the joint limits flagged)."""
+        state = self.state
+        if state.race:
+            # every raced solver in its colour: its pose at the playback iteration (all of them,
+            # the selected one too) or its answer (the others; the arm shows the selected one's)
+            return [
+                overlays.Ghost(
+                    race.race_pose(r, state.race_step),
+                    rgb=race.race_colour(name, palette_for(state.ui.present)),
+                )
+                for name, r in state.race.items()
+                if state.race_step is not None or name != state.solver
+            ]
+        if state.ui.show_solutions:
+            return overlays.ghost_poses(self.overlays.solutions, state.q)
+        return []
+
+    def _ghost_labels(self, w: float, h: float) -> None:
+        """Write "solution k: violates limits" next to each ghost outside the joint limits (on
+        the ImGui background layer: over the 3D view, under the panels)."""
+        from ikcore import forward_kinematics, site_positions
+
+        state = self.state
+        bad = [g for g in self._ghosts() if not g.limits_ok]
+        self.ghost_labels = []
+        if not bad or not state.goals:
+            return
+        site = state.model.site_index(state.goals[0].site or 0)
+        dl = imgui.get_background_draw_list()
+        for g in bad:
+            tip = site_positions(state.model, forward_kinematics(state.model, g.q), [site])[0]
+            px, _ = state.camera.project(tip, int(w), int(h))
+            x, y = float(px[0, 0]) + 8.0, float(px[0, 1]) - 8.0
+            dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
+            self.ghost_labels.append((g.label, x, y))
+
+    def _ghost_legend(self, w: int, h: int, scale: float) -> None:
+        """What the ghosts' colours mean, in the 3D view's bottom-left corner (when solutions
+        are shown as ghosts; in a race the race table is the legend)."""
+        state = self.state
+        self.ghost_legend = []
+        ghosts = self._ghosts()
+        if state.race or not ghosts or self.figure:
+            return
+        pal = palette_for(state.ui.present)
+        rows = [("current pose", pal.link[:3]), ("other solutions", pal.ghosts[0])]
+        if any(not g.limits_ok for g in ghosts):
+            rows.append(("violates the joint limits (dashed)", pal.ghost_limits))
+        rect = self._view_rect(w, h, scale) or (0, 0, w, h)
+        line = imgui.get_text_line_height_with_spacing()
+        x, y = rect[0] + 10 * scale, rect[1] + rect[3] - 10 * scale - line * len(rows)
+        dl = imgui.get_background_draw_list()
+        text = imgui.get_color_u32(imgui.get_style().color_(imgui.Col_.text))
+        box = imgui.get_text_line_height() * 0.8
+        for k, (label, rgb) in enumerate(rows):
+            top = y + k * line
+            dl.add_rect_filled(
+                imgui.ImVec2(x, top + 0.1 * box),
+                imgui.ImVec2(x + box, top + 1.1 * box),
+                imgui.get_color_u32(imgui.ImVec4(*rgb, 1.0)),
+            )
+            dl.add_text(imgui.ImVec2(x + 1.5 * box, top), text, label)
+            self.ghost_legend.append(label)
 
     def _frame(self, frame: FrameInput) -> None:
         state = self.state
         w, h = float(frame.width), float(frame.height)
         s = frame.ui_scale
-        menu_h, status_h, panel_w = MENU_H * s, STATUS_H * s, panels.panel_width(w, s)
+        panel_w, top, status_h, ah = self._layout(w, h, s)
         acts: list[A.Action] = list(self.pending)
         self.pending.clear()
         if user_solver.loaded_files():  # reload edited solver files (an mtime check per file)
             acts.append(A.PollUserSolvers())
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
-            body_h = h - menu_h - status_h
-            acts += panels.model_panel(state, 0.0, menu_h, panel_w, body_h)
-            acts += panels.solver_panel(state, w - panel_w, menu_h, panel_w, body_h)
+            body_h = h - top - status_h
+            if state.ui.present:
+                acts += panels.toolbar(state, MENU_H * s, w, top - MENU_H * s)
+            else:
+                acts += panels.model_panel(state, 0.0, top, panel_w, body_h)
+                acts += panels.solver_panel(state, w - panel_w, top, panel_w, body_h)
             panels.status_bar(state, w, h, self.live)
         if state.ui.panels and state.ui.show_jacobian_panel:
-            ah = min(ANALYSIS_H * s, ANALYSIS_FRACTION * h)
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,
@@ -168,10 +271,19 @@ class Playground:
                 w - 2 * panel_w,
                 ah,
             )
-        acts += panels.help_overlay(state, w, h)
-        acts += panels.file_popups(state, self.scratch)
-        acts += panels.error_popup(state)
-        acts += gizmo.target_gizmo(state, frame.width, frame.height)
+        if state.ui.panels and state.ui.show_big_plot:
+            vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
+                0,
+                0,
+                frame.width,
+                frame.height,
+            )
+            acts += panels.big_plot_window(state, vx, vy, vw, vh)
+        if not self.figure:
+            acts += panels.help_overlay(state, w, h)
+            acts += panels.file_popups(state, self.scratch)
+            acts += panels.error_popup(state)
+            acts += gizmo.target_gizmo(state, frame.width, frame.height)
         view_events = frame.view_events
         if gizmo.gizmo_has_mouse() and self.pointer.mode is None:
             view_events = tuple(e for e in view_events if not isinstance(e, MouseButton))
@@ -181,14 +293,18 @@ class Playground:
         update.apply(state, acts)
         wants_solutions = state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
         # while dragging, the multi-start solution search runs every SOLUTIONS_EVERY-th frame only
-        # (the ghosts lag a frame or two; keep-branch needs it every frame)
+        # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
+        # ghosts and list follow the target (the stepped solve restarts when the target moves).
         throttled = (
             state.drag is not None and state.frame_count % SOLUTIONS_EVERY and not state.ui.keep_branch
         )
-        if wants_solutions and not state.ui.step_mode:
+        if wants_solutions:
             sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
-            if state.drag is not None and state.model is model_before:
+            if state.drag is not None and state.model is model_before and not state.ui.step_mode:
                 self._check_branch(q_before, sols)
+        race.advance(state, frame.dt)
+        self._ghost_labels(w, h)
+        self._ghost_legend(frame.width, frame.height, frame.ui_scale)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
@@ -207,9 +323,9 @@ class Playground:
             Q = np.array([s.q for s in sols.solutions if s.converged])  # type: ignore[attr-defined]
             if len(Q):
                 state.q = Q[an.nearest_solution(Q, q_prev, state.model, use_limits=state.use_limits)].copy()
-                state.message = f"kept the branch ({jump.message})"
+                state.branch_note = f"kept the branch ({jump.message})"
                 return
-        state.message = f"branch switched: {jump.message}"
+        state.branch_note = f"branch switched: {jump.message}"
 
     def _autosave(self, dt: float) -> None:
         """Write the working scene to the recovery file a few seconds after an edit (atomic);

@@ -20,6 +20,15 @@ from ikcore.problem import Goal, GoalKind, SolveResult
 
 Array = NDArray[np.float64]
 
+INTERACTIVE_TIME_BUDGET = 1.0
+"""seconds one interactive solve may take (Solve, opening a scene, a solver or goal change, step
+mode): a solve that runs out ends with status TIME_BUDGET and the solver panel says so; the
+window never waits longer than this for one solve. A scene's smaller ``settings.time_budget``
+wins."""
+DRAG_TIME_BUDGET = 0.1
+"""the same bound for each frame of a drag (warm-started from the last frame's answer, so a
+solve cut short goes on next frame): the window keeps ≥ 10 fps whatever the scene."""
+
 
 @dataclass
 class DragState:
@@ -81,6 +90,11 @@ class UiToggles:
     """the target gizmo shows translate arrows (else rotate rings)."""
     fullscreen: bool = False
     """the window covers its monitor (F11; the window host follows this toggle)."""
+    show_big_plot: bool = False
+    """the convergence plot enlarged over the 3D view."""
+    present: bool = False
+    """presentation mode (P): the projector palette, large text, a toolbar instead of the side
+    panels (see :mod:`app.palette` and :func:`app.ui.panels.toolbar`)."""
 
 
 @dataclass
@@ -123,6 +137,8 @@ class AppState:
     locked: tuple[str, ...] = ()
     """names of q entries that never move while solving (``model.dof_names``)."""
     screenshot_requested: str | None = None
+    figure_requested: Any = None
+    """an :class:`app.export.Figure` the window host draws and saves after this frame."""
     recording: str | None = None
     """the session file being recorded (``--record``; shown in the status bar), None when not."""
     scene: Scene | None = None
@@ -137,6 +153,24 @@ class AppState:
     """path of an autosaved scene found at start, offered for restoring."""
     race: dict[str, SolveResult] = field(default_factory=dict)
     """race mode: each solver's result on the current target (empty when off)."""
+    race_step: int | None = None
+    """race playback: the iteration every raced solver is shown at (None = their answers)."""
+    race_playing: bool = False
+    race_clock: float = 0.0
+    """seconds of playback since iteration 0 (see :mod:`app.race`)."""
+    time_budget: float = INTERACTIVE_TIME_BUDGET
+    """seconds one interactive solve may take (see :func:`app.solving.time_budget`)."""
+    drag_time_budget: float = DRAG_TIME_BUDGET
+    """seconds one drag frame's solve may take."""
+    pose_check: Any = None
+    """an :class:`app.solving.PoseCheck` when the pose was set without a solve (ghost click,
+    undo, joint slider): what the solver panel shows instead of a solve result."""
+    branch_note: str = ""
+    """"branch switched" / "kept the branch" while it is true: set by a drag frame that jumped,
+    cleared by the next edit that moves the arm some other way (undo, a pose set, a new drag...)."""
+    open_asked: Any = None
+    """the :class:`app.actions.LoadPreset` / ``OpenSceneFile`` waiting on the unsaved-edits
+    question (None when not asking)."""
 
     def snapshot(self) -> Snapshot:
         """The undoable part of the state, copied."""

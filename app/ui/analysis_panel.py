@@ -14,6 +14,8 @@ configuration-space section — what the other IK tools hide.
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +31,11 @@ from ikcore.problem import Problem
 
 CSPACE_RES = 96
 """grid points per axis of the live configuration-space map (cost grows with the square)."""
+CSPACE_BUDGET_S = 0.3
+"""seconds one recomputation of the c-space map may take in a live window: coarse maps are
+timed first and the resolution lowered (down to 16) when 96 × 96 would not fit (e.g. 201 goals)."""
+HEADLESS_CSPACE_BUDGET_S = 5.0
+"""the same bound headless (the presets get 96 × 96 within it, so renders stay reproducible)."""
 
 
 @dataclass
@@ -42,6 +49,12 @@ class CSpaceView:
     error: str = ""
     select_tab: str = ""
     """a tab to bring to the front on the next frame ("Solutions", "Jacobian", "C-space")."""
+    budget: float = HEADLESS_CSPACE_BUDGET_S
+    """seconds per map recomputation (see :func:`bounded_cspace_map`; live: CSPACE_BUDGET_S)."""
+    resolution: int = 0
+    """grid points per axis of the map shown (less than CSPACE_RES when the budget needed it)."""
+    marker_at: tuple[float, float] | None = None
+    """where the c-space pose marker was drawn last frame (plot coordinates: q[dof_i], q[dof_j])."""
     hit_boxes: dict = field(default_factory=dict)
     """screen rectangles (x0, y0, x1, y1) of clickable items drawn last frame ("solution 1",
     "cspace marker"...): lets scripted sessions and tests click them like a person would."""
@@ -62,11 +75,35 @@ def _section(state: AppState, view: CSpaceView) -> an.CSpaceMap | None:
         view.key = key
         try:
             problem = Problem(m, state.goals, use_limits=state.use_limits)
-            view.cmap = an.cspace_map(problem, view.dof_i, view.dof_j, state.q, resolution=CSPACE_RES)
+            view.cmap, view.resolution = bounded_cspace_map(
+                problem, view.dof_i, view.dof_j, state.q, view.budget
+            )
             view.error = ""
         except IkError as exc:
             view.cmap, view.error = None, str(exc)
     return view.cmap
+
+
+def bounded_cspace_map(
+    problem: Problem, dof_i: int, dof_j: int, q: np.ndarray, budget: float = CSPACE_BUDGET_S
+) -> tuple[an.CSpaceMap, int]:
+    """The c-space map at :data:`CSPACE_RES` per axis, or coarser so it fits ``budget`` seconds:
+    16 × 16 and 24 × 24 maps are timed, the cost fitted as overhead + cells × per-cell and
+    extrapolated. Returns (map, resolution used)."""
+    t0 = time.perf_counter()
+    coarse = an.cspace_map(problem, dof_i, dof_j, q, resolution=16)
+    t1 = time.perf_counter()
+    if t1 - t0 > 0.5 * budget:
+        return coarse, 16
+    mid = an.cspace_map(problem, dof_i, dof_j, q, resolution=24)
+    t2 = time.perf_counter()
+    per_cell = max((t2 - t1) - (t1 - t0), 1e-9) / (576 - 256)
+    overhead = max((t1 - t0) - 256 * per_cell, 0.0)
+    left = budget - (t2 - t0) - overhead
+    res = int(min(CSPACE_RES, math.sqrt(max(left, 0.0) / per_cell)))
+    if res <= 24:
+        return mid, 24
+    return an.cspace_map(problem, dof_i, dof_j, q, resolution=res), res
 
 
 def analysis_window(
@@ -116,9 +153,16 @@ def _solutions_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceVie
         "discrete": "discrete solutions",
         "manifold": f"a {sols.self_motion_dim}-D family per solution (self-motion: redundant arm)",
     }
+    n_goals = len(sols.problem.goals)
     imgui.text(
-        f"{sols.count} distinct ({sols.method}, {sols.n_converged}/{sols.n_seeds} seeds) — {kind[sols.kind]}"
+        f"{sols.count} distinct meeting {'the goal' if n_goals == 1 else f'all {n_goals} goals'} "
+        f"({sols.method}, {sols.n_converged}/{sols.n_seeds} seeds) — {kind[sols.kind]}"
     )
+    if sols.timed_out:
+        imgui.text_colored(
+            imgui.ImVec4(1.0, 0.75, 0.3, 1.0),
+            "time budget spent: seeds still iterating were dropped (list may be short)",
+        )
     flags = imgui.TableFlags_.borders_inner_h | imgui.TableFlags_.row_bg | imgui.TableFlags_.scroll_y
     if imgui.begin_table("solutions", 6, flags, imgui.ImVec2(0, 0)):
         for col in ("#", "error", "limits", "distance", "manipulability", "branch"):
@@ -128,12 +172,15 @@ def _solutions_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceVie
             imgui.table_next_row()
             imgui.table_next_column()
             if imgui.selectable(f"{k + 1}##sol{k}", False, imgui.SelectableFlags_.span_all_columns)[0]:
-                out.append(A.SetPose(tuple(float(v) for v in s.q)))
+                out.append(A.SetPose(tuple(float(v) for v in s.q), source=f"solution {k + 1} (list)"))
             _remember(view, f"solution {k + 1}")
             imgui.table_next_column()
             imgui.text(f"{s.position_error + s.orientation_error:.1e}")
             imgui.table_next_column()
-            imgui.text("ok" if s.limits_ok else "violated")
+            if s.limits_ok:
+                imgui.text("ok")
+            else:
+                imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.4, 1.0), "violates limits")
             imgui.table_next_column()
             imgui.text(f"{s.distance:.3f}")
             imgui.table_next_column()
@@ -213,6 +260,11 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
         imgui.text(view.error or "no map")
         return out
     x0, x1, y0, y1 = cmap.extent
+    if view.resolution < CSPACE_RES:
+        imgui.text_colored(
+            imgui.ImVec4(1.0, 0.75, 0.3, 1.0),
+            f"coarse map ({view.resolution} × {view.resolution}) to stay within {view.budget:g} s",
+        )
     avail = imgui.get_content_region_avail()
     if implot.begin_plot("##cspace", imgui.ImVec2(avail.x, max(avail.y, px(80)))):
         implot.setup_axes(names[cmap.dof_i], names[cmap.dof_j])
@@ -251,16 +303,26 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
                 np.ascontiguousarray(Q[:, cmap.dof_i], dtype=np.float64),
                 np.ascontiguousarray(Q[:, cmap.dof_j], dtype=np.float64),
             )
-        changed, nx, ny, *_ = implot.drag_point(
-            0, float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]), imgui.ImVec4(1, 1, 1, 1), px(7)
-        )
-        pt = implot.plot_to_pixels(float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j]))
+        qi, qj = float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j])
+        pt = implot.plot_to_pixels(qi, qj)
         r = px(3)
         view.hit_boxes["cspace marker"] = (pt.x - r, pt.y - r, pt.x + r, pt.y + r)
+        # the drag handle itself is invisible: ImPlot draws it where the mouse is, past a limit
+        # too; the visible marker below sits at the clamped pose the arm takes
+        changed, nx, ny, *_ = implot.drag_point(0, qi, qj, imgui.ImVec4(1, 1, 1, 0), px(7))
         if changed:
             q = state.q.copy()
             q[cmap.dof_i], q[cmap.dof_j] = nx, ny
-            out.append(A.SetPose(tuple(float(v) for v in m.clip_to_limits(q))))
+            q = m.clip_to_limits(q)
+            qi, qj = float(q[cmap.dof_i]), float(q[cmap.dof_j])
+            out.append(A.SetPose(tuple(float(v) for v in q), source="the c-space marker"))
+        spec = implot.Spec()
+        spec.marker = implot.Marker_.circle
+        spec.marker_size = px(5)
+        spec.marker_fill_color = imgui.ImVec4(1, 1, 1, 1)
+        spec.marker_line_color = imgui.ImVec4(0.1, 0.1, 0.1, 1)
+        implot.plot_scatter("pose", np.array([qi]), np.array([qj]), spec)
+        view.marker_at = (qi, qj)
         implot.end_plot()
     return out
 

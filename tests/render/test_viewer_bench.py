@@ -23,3 +23,10 @@ def test_the_humanoid_row_drags_the_hand_far_and_the_feet_stay_planted() -> None
     assert r["drag_span_m"] > 0.8, r["drag_span_m"]
     assert isinstance(r["max_hard_error_m"], float)
     assert r["max_hard_error_m"] <= 1e-6, r["max_hard_error_m"]
+
+
+@pytest.mark.parametrize("mode", ["present", "race"])
+def test_the_presentation_and_race_rows_drag_too(mode: str) -> None:
+    r = bench_scene("two_link", frames=6, msaa=0, mode=mode)
+    assert r["scene"] == f"two_link ({mode})"
+    assert r["frames"] == 6 and r["solves"] == 6
