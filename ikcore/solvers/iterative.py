@@ -18,18 +18,29 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
     weighted error norm ≤ 1 % of the smaller tolerance; a rejected step counts), or
     when the time budget is spent, the verdict is decided by the *stationarity* test below.
 
-* **Unreachable vs stalled** (the documented criterion). With the weighted error ``ẽ`` and
-  Jacobian ``J̃``, the projected gradient ``g = P(J̃ᵀ ẽ)`` drops the joints that are locked or sit on
-  a limit with the gradient pushing outwards, and ``ρ = |g| / (‖J̃‖_F |ẽ|)``. If the solve
-  stopped making progress with ``ρ ≤ grad_tol`` (or ran out of iterations with
-  ``ρ ≤ 0.01 · grad_tol``) while the goals are not met, no joint motion allowed by the limits
-  reduces the error (to first order, and a second-order probe for saddles found nothing — see
-  :func:`_escape_saddles`): the error is at a (local) minimum — the arm is stretched towards, or
-  blocked by its limits from, a target it cannot reach from here. That is reported as
-  UNREACHABLE, with ``closest_reach`` = where the site ended (a single position / pose goal).
-  (A local minimum is not proof that no other configuration reaches the target; restarts try
-  others. The analytic 2-link solver's verdict is exact.) Otherwise the solver stopped while a descent
-  direction still existed: STALLED (no progress), MAX_ITERATIONS or TIME_BUDGET.
+* **Unreachable vs stalled** (the documented criterion, decided in one place, :func:`_verdict`;
+  the prioritized solvers use the same test through :func:`proven_unreachable`). UNREACHABLE
+  needs proof, one of:
+
+  1. the target lies outside the reach ball of the site (:func:`ikcore.kinematics.reach_sphere`:
+     the sum of the link lengths and prismatic travels from the first moving joint, a sound
+     upper bound) — certain, whatever the start and the limits, so a far target (3× reach,
+     10⁶ m) is UNREACHABLE however the iterations ended, with ``closest_reach`` = where the site
+     ended;
+  2. a *confirmed* minimum: with the weighted error ``ẽ`` and Jacobian ``J̃``, the projected
+     gradient ``g = P(J̃ᵀ ẽ)`` (dropping locked joints and joints on a limit pushed outwards),
+     ``ρ = |g| / (‖J̃‖_F |ẽ|) ≤ grad_tol`` (``0.01 · grad_tol`` when the iterations ran out) with
+     and without the limits; then the second-order test :func:`_probe_minimum` (a
+     finite-difference Hessian and probes along its negative directions, the singular
+     direction and every joint axis) finds no descent — a zero gradient at a saddle, a folded
+     (q = −π) or stretched singular start is *not* a minimum: the probe moves the arm off it and
+     the solve goes on; and ``_GLOBAL_SEEDS`` seeded short LM descents from other starts
+     (:func:`_beaten_elsewhere`) get no lower (else STALLED: a local minimum, not a dead end).
+
+  A minimum only the limits make is STALLED ("not proof"), as is a stationary point the test
+  could not confirm. Otherwise the solver stopped while a descent direction still existed:
+  STALLED (no progress), MAX_ITERATIONS or TIME_BUDGET. Statuses are decided from these values,
+  never from message strings.
 * **Restarts** (TRAC-IK style): when ``restarts > 0`` and a solve did not converge, it is re-run
   (each attempt with ``attempt_iterations`` iterations) from uniformly random in-limit
   configurations — the first restart, when wide-range revolute joints ended on a limit, from that
@@ -61,12 +72,21 @@ from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
 from .base import BatchResult, SolverParams, SolverState, on_limits
 from .evaluate import Evaluator
 
-__all__ = ["Context", "Method", "batch_solve", "finish_state", "run_single", "start_state", "step_state"]
+__all__ = [
+    "Context",
+    "Method",
+    "batch_solve",
+    "finish_state",
+    "proven_unreachable",
+    "run_single",
+    "start_state",
+    "step_state",
+]
 
 Array = NDArray[np.float64]
 
 # status codes inside the loop
-_RUN, _CONV, _MAXIT, _STALL, _UNREACH, _DIVERGED, _TIME, _LIMIT = range(8)
+_RUN, _CONV, _MAXIT, _STALL, _UNREACH, _DIVERGED, _TIME, _LIMIT, _UNPROVEN, _MINIMUM, _LOCAL = range(11)
 _STATUS = {
     _CONV: Status.CONVERGED,
     _MAXIT: Status.MAX_ITERATIONS,
@@ -75,7 +95,6 @@ _STATUS = {
     _DIVERGED: Status.DIVERGED,
     _TIME: Status.TIME_BUDGET,
 }
-_CODE = {v: k for k, v in _STATUS.items()}
 # a minimum that only the joint limits create: reported STALLED, never UNREACHABLE (the target may
 # well be reachable from another start, as restarts often show)
 _STATUS[_LIMIT] = Status.STALLED
@@ -83,6 +102,29 @@ _LIMIT_MESSAGE = (
     "stopped against joint limits at a local minimum: the limits block every descent direction "
     "from here; this is not proof the target is out of reach (try restarts or another start pose)"
 )
+# a stationary point the second-order test did not confirm as a minimum (a saddle it could not
+# leave, or its escapes ran out): STALLED, never UNREACHABLE
+_STATUS[_UNPROVEN] = Status.STALLED
+_UNPROVEN_MESSAGE = (
+    "stopped at a stationary point (a saddle or a singular pose, e.g. a folded or stretched arm) "
+    "that the second-order test could not confirm as a minimum: not proof the target is out of "
+    "reach (try restarts or another start pose)"
+)
+# the two proofs of UNREACHABLE: the reach ball (_UNREACH), a confirmed minimum (_MINIMUM)
+_STATUS[_MINIMUM] = Status.UNREACHABLE
+_MINIMUM_MESSAGE = (
+    "error at a confirmed local minimum above tolerance (stationary, and the second-order test "
+    "found no descent): no motion from here reduces it; closest reach reported"
+)
+# a confirmed local minimum that another start beats: STALLED (the target may well be reachable)
+_STATUS[_LOCAL] = Status.STALLED
+_LOCAL_MESSAGE = (
+    "stopped at a local minimum of the error (no motion from here reduces it), but another start "
+    "gets closer to the target: not out of reach (restarts or another start pose find it)"
+)
+_REACH_MESSAGE = "target outside the reach of the chain (beyond its reach ball): closest reach reported"
+_CODE_MESSAGES = {_LIMIT: _LIMIT_MESSAGE, _UNPROVEN: _UNPROVEN_MESSAGE, _MINIMUM: _MINIMUM_MESSAGE,
+                  _UNREACH: _REACH_MESSAGE, _LOCAL: _LOCAL_MESSAGE}  # fmt: skip
 _CONV_1 = np.array([_CONV])
 _RUN_1 = np.array([_RUN])
 _CONV_1.flags.writeable = False
@@ -117,6 +159,9 @@ class Context:
     """``[(lo_k, hi_k), ...]`` as Python floats (the one-problem loops)."""
     free_l: list[bool] = field(default_factory=list)
     """``free`` as Python bools."""
+    confirm: bool = True
+    """a confirmed local minimum is checked against other starts before it is called
+    UNREACHABLE (:func:`_beaten_elsewhere`; off inside that check)."""
 
     @classmethod
     def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
@@ -355,62 +400,130 @@ def _out_of_reach(ctx: Context, W: dict[str, Any]) -> NDArray[np.bool_]:
     return d > radius + ctx.problem.tol_position
 
 
-def _escape_saddles(ctx: Context, W: dict[str, Any], cand: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Probe apparent minima for a second-order way out; returns which problems escaped.
+def _probe_minimum(
+    ctx: Context, W: dict[str, Any], cand: NDArray[np.bool_], *, move: bool = True
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+    """The second-order test of apparent minima: ``(escaped, verified, limit_held)`` per problem.
 
-    A stationary point of E with e ≠ 0 may be a saddle rather than a minimum — the classic case
-    is a stretched arm whose target lies inside the workspace: J has lost rank, Jᵀe = 0, yet
-    bending the elbow helps. For each candidate, E is evaluated at ``q ± δ v`` (δ = ``probe_step``,
-    v the right singular vector of the smallest singular value, null space included); if one
-    lowers E by more than a relative 1e-4 the problem moves there and continues (at most
-    ``max_kicks`` times per solve). Only a stationary point that survives the probe is reported
-    UNREACHABLE.
+    A stationary point of ``E = ½|ẽ|²`` with e ≠ 0 may be a saddle or a maximum rather than a
+    minimum — a folded arm (q = −π: the site on the base, the gradient exactly 0, every bend
+    of the elbow helps), or a stretched arm whose target lies inside the workspace (J has lost
+    rank, Jᵀe = 0, yet bending helps). For each candidate (at most ``_MAX_KICKS`` escapes per
+    solve):
+
+    1. the Hessian ``H = ∂²E/∂q²`` over the free joints by central differences of the gradient
+       ``−J̃ᵀẽ`` (step ``_HESS_H``; 2·nq evaluations), symmetrised; λ_min its smallest eigenvalue;
+    2. E at ``q ± s·v`` for s in ``_PROBE_STEPS`` and v each of: the eigenvectors of H with
+       negative eigenvalues (two most negative), the right singular vector of J̃'s smallest
+       singular value (null space included), and — for nq ≤ ``_AXIS_PROBE_MAX_NQ`` — every free
+       joint axis; probes are clipped into the limits.
+
+    If a probe lowers E by more than a relative ``_PROBE_GAIN`` the point is not a minimum: with
+    ``move`` the problem moves to the best probe and continues (its stall counter reset), and it
+    is ``escaped``. Otherwise it is ``verified`` a minimum when ``λ_min ≥ −_CURV_TOL · max|λ|``
+    (no descent to second order either); when H has a clearly negative direction that the
+    probes could not use because joints sit on a limit, it is ``limit_held`` (a minimum the
+    limits make, not evidence of an unreachable target). A candidate with neither flag is an
+    unconfirmed stationary point: never reported UNREACHABLE.
     """
+    B = cand.shape[0]
+    escaped = np.zeros(B, dtype=bool)
+    verified = np.zeros(B, dtype=bool)
+    held = np.zeros(B, dtype=bool)
     c = np.flatnonzero(cand & (W["kicks"] < _MAX_KICKS))
-    escaped = np.zeros(cand.shape[0], dtype=bool)
     if c.size == 0:
-        return escaped
+        return escaped, verified, held
+    n = W["q"].shape[1]
+    free = np.asarray(ctx.free, dtype=bool)
+    fidx = np.flatnonzero(free)
+    rows = W["rows"]
     sw = ctx.ev.sqrt_w
-    Jw = W["J"][c] * sw[:, None] * ctx.free
-    _, _, Vt = np.linalg.svd(Jw, full_matrices=True)
-    v = Vt[:, -1, :] * _PROBE
     q = W["q"][c]
-    Qp = np.concatenate([q + v, q - v])
+    k = c.size
+    E0 = W["E"][c]
+    # 1. Hessian of E by central differences of the gradient −J̃ᵀẽ (free joints only)
+    nf = fidx.size
+    h = _HESS_H
+    steps = np.zeros((nf, n))
+    steps[np.arange(nf), fidx] = h
+    Qh = np.concatenate(
+        [(q[:, None, :] + steps[None]).reshape(-1, n), (q[:, None, :] - steps[None]).reshape(-1, n)]
+    )
+    rh = None if rows is None else np.tile(np.repeat(rows[c], nf), 2)
+    eh, Jh = ctx.ev(Qh, rh)
+    gh = -np.einsum("bmn,bm->bn", Jh * (sw * sw)[:, None], eh)[:, fidx]  # ∇E at each probe
+    gp, gm = gh[: k * nf].reshape(k, nf, nf), gh[k * nf :].reshape(k, nf, nf)
+    H = (gp - gm) / (2.0 * h)
+    H = 0.5 * (H + np.swapaxes(H, 1, 2))
+    H = np.where(np.isfinite(H), H, 0.0)
+    lam, V = np.linalg.eigh(H)
+    lam_min = lam[:, 0]
+    scale = np.maximum(np.abs(lam).max(axis=1), 1e-300)
+    negative = lam_min < -_CURV_TOL * scale
+    # 2. probe directions (k, d, n)
+    dirs = []
+    for j in range(min(2, nf)):
+        d = np.zeros((k, n))
+        d[:, fidx] = V[:, :, j]
+        dirs.append(d)
+    Jw = W["J"][c] * sw[:, None] * free
+    _, _, Vt = np.linalg.svd(Jw, full_matrices=True)
+    dirs.append(Vt[:, -1, :])
+    if n <= _AXIS_PROBE_MAX_NQ:
+        for j in fidx:
+            d = np.zeros((k, n))
+            d[:, j] = 1.0
+            dirs.append(d)
+    D = np.stack(dirs, axis=1)  # (k, d, n)
+    S = np.array([s * sign for s in _PROBE_STEPS for sign in (1.0, -1.0)])
+    P = q[:, None, None, :] + S[None, :, None, None] * D[:, None, :, :]  # (k, s, d, n)
+    ns, nd = S.size, D.shape[1]
+    Qp = P.reshape(-1, n)
     if ctx.limited:
         Qp = np.clip(Qp, ctx.lo, ctx.hi)
-    rows = W["rows"]
-    r2 = None if rows is None else np.concatenate([rows[c], rows[c]])
-    e, J, E, res = _evaluate(ctx, Qp, r2)
-    k = c.size
-    pick = np.where(E[:k] <= E[k:], np.arange(k), np.arange(k) + k)
-    Eb = E[pick]
-    ok = Eb < W["E"][c] * (1.0 - 1e-4)
-    if not ok.any():
-        W["kicks"] = W["kicks"].copy()
-        W["kicks"][c] = _MAX_KICKS  # a genuine minimum: do not probe again
-        return escaped
-    sel, pk = c[ok], pick[ok]
-    for key, val in (("q", Qp), ("e", e), ("J", J), ("E", E), ("res", res)):
-        arr = W[key].copy()
-        arr[sel] = val[pk]
-        W[key] = arr
-    W["stall"] = W["stall"].copy()
-    W["stall"][sel] = 0
-    W["kicks"] = W["kicks"].copy()
-    W["kicks"][sel] += 1
-    escaped[sel] = True
-    return escaped
+    rp = None if rows is None else np.repeat(rows[c], ns * nd)
+    e, J, E, res = _evaluate(ctx, Qp, rp)
+    E = np.where(np.isfinite(E), E, np.inf).reshape(k, ns * nd)
+    best = np.argmin(E, axis=1)
+    Eb = E[np.arange(k), best]
+    ok = Eb < E0 * (1.0 - _PROBE_GAIN)
+    on_lim = (
+        ((q <= ctx.lo + 1e-9) | (q >= ctx.hi - 1e-9))[:, free].any(axis=1)
+        if ctx.limited
+        else np.zeros(k, dtype=bool)
+    )
+    verified[c] = ~ok & ~negative
+    held[c] = ~ok & negative & on_lim
+    kicks = W["kicks"].copy()
+    if move and ok.any():
+        sel = c[ok]
+        pk = np.arange(k)[ok] * (ns * nd) + best[ok]
+        for key, val in (("q", Qp), ("e", e), ("J", J), ("E", E.reshape(-1)), ("res", res)):
+            arr = W[key].copy()
+            arr[sel] = val[pk]
+            W[key] = arr
+        W["stall"] = W["stall"].copy()
+        W["stall"][sel] = 0
+        kicks[sel] += 1
+        escaped[sel] = True
+    W["kicks"] = kicks
+    return escaped, verified, held
 
 
-_MAX_KICKS = 3
-_PROBE = 0.05
+_MAX_KICKS = 8
+_HESS_H = 1e-5
+_PROBE_STEPS = (1e-3, 0.05, 0.3)
+_PROBE_GAIN = 1e-7
+_CURV_TOL = 1e-6
+_AXIS_PROBE_MAX_NQ = 24
 
 
 def check(
     ctx: Context, W: dict[str, Any], max_iterations: int, out_of_time: bool
 ) -> tuple[NDArray[np.int64], dict[str, Any]]:
     """Status code per problem (_RUN to continue, else the verdict) and the work dict, which a
-    saddle escape (see :func:`_escape_saddles`) may have changed."""
+    saddle escape (see :func:`_probe_minimum`) may have changed. The verdict of a stopped,
+    unconverged problem is :func:`_verdict`'s."""
     p = ctx.params
     res = W["res"]
     if res.shape[0] == 1 and res.shape[1] == 2:  # one goal, one problem: floats are cheaper
@@ -419,7 +532,7 @@ def check(
     else:
         conv = ctx.ev.converged(res)
     if not ctx.can_move:
-        return np.where(conv, _CONV, _UNREACH), W
+        return np.where(conv, _CONV, np.where(_out_of_reach(ctx, W), _UNREACH, _STALL)), W
     patience = p.stall_patience  # type: ignore[attr-defined]
     div = W.get("diverged")
     if conv.shape[0] == 1 and not out_of_time and (div is None or not div[0]):
@@ -432,26 +545,144 @@ def check(
     if out_of_time:
         stop = ~conv
     if stop.any() or (div is not None and div.any()):
-        rho = _gradient_ratio(ctx, W)
-        gt = p.grad_tol  # type: ignore[attr-defined]
-        stat = stop & (rho <= np.where(W["stall"] >= patience, gt, 1e-2 * gt))
-        if stat.any() and not out_of_time:
-            W = dict(W)
-            esc = _escape_saddles(ctx, W, stat & (W["it"] < max_iterations))
-            if esc.any():
-                stop &= ~esc
-                stat &= ~esc
-        other = np.where(W["stall"] >= patience, _STALL, _TIME if out_of_time else _MAXIT)
-        # a minimum only because limits block the way is not evidence of an unreachable target,
-        # unless the target lies outside the ball every reachable position lies in
-        held = stat & (
-            _gradient_ratio(ctx, W, limits=False) > np.where(W["stall"] >= patience, gt, 1e-2 * gt)
-        )
-        held &= ~_out_of_reach(ctx, W)
-        code = np.where(stop, np.where(stat, np.where(held, _LIMIT, _UNREACH), other), code)
+        W = dict(W)
+        verdict, escaped = _verdict(ctx, W, stop, max_iterations, out_of_time)
+        stop &= ~escaped
+        code = np.where(stop, verdict, code)
         if div is not None:
             code = np.where(div & ~conv, _DIVERGED, code)
     return code, W
+
+
+def _verdict(
+    ctx: Context,
+    W: dict[str, Any],
+    stop: NDArray[np.bool_],
+    max_iterations: int,
+    out_of_time: bool,
+    *,
+    move: bool = True,
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """The one place that decides why a stopped, unconverged solve stopped (every iterative
+    method: the Jacobian ones, CCD, FABRIK; :func:`goal_unreachable` gives the same test to the
+    prioritized solvers). Returns ``(code, escaped)`` per problem; ``escaped`` problems were
+    moved off a saddle (W changed) and go on.
+
+    * UNREACHABLE with proof only: the target lies outside the reach ball (certain, whatever
+      the start and the limits — a far target is UNREACHABLE however the iterations ended), or
+      the solve is at a minimum that the second-order test :func:`_probe_minimum` confirmed
+      (stationary with and without the limits, no probe lowers E, no negative curvature).
+    * STALLED (``_LIMIT``) when the limits make the minimum; STALLED (``_UNPROVEN``) when the
+      point looks stationary but the test could not confirm a minimum (or its escapes ran out);
+    * else STALLED / MAX_ITERATIONS / TIME_BUDGET by what ran out.
+    """
+    p = ctx.params
+    patience = p.stall_patience  # type: ignore[attr-defined]
+    gt = p.grad_tol  # type: ignore[attr-defined]
+    stalled = W["stall"] >= patience
+    other = np.where(stalled, _STALL, _TIME if out_of_time else _MAXIT)
+    far = stop & _out_of_reach(ctx, W)
+    code = np.where(far, _UNREACH, other)
+    escaped = np.zeros(stop.shape[0], dtype=bool)
+    rest = stop & ~far
+    if not rest.any():
+        return code, escaped
+    thr = np.where(stalled, gt, 1e-2 * gt)
+    rho = _gradient_ratio(ctx, W)
+    stat = rest & (rho <= thr)
+    if not stat.any():
+        return code, escaped
+    free_stat = _gradient_ratio(ctx, W, limits=False) <= thr
+    code = np.where(stat & ~free_stat, _LIMIT, code)  # the limits block every descent direction
+    cand = stat & free_stat
+    if cand.any():
+        may_move = move and not out_of_time
+        esc, ver, held = _probe_minimum(
+            ctx, W, cand & (W["it"] < max_iterations) if may_move else cand, move=may_move
+        )
+        unproven = cand & ~esc & ~ver & ~held
+        if ctx.confirm and (cand & ver).any():
+            # a confirmed local minimum is still no proof when another start gets lower
+            beaten = _beaten_elsewhere(ctx, W, cand & ver)
+            code = np.where(cand & ver & beaten, _LOCAL, code)
+            ver = ver & ~beaten
+        code = np.where(cand & ver, _MINIMUM, code)
+        code = np.where(cand & held, _LIMIT, code)
+        code = np.where(unproven, np.where(stalled, _UNPROVEN, other), code)
+        escaped = esc
+    return code, escaped
+
+
+def _beaten_elsewhere(ctx: Context, W: dict[str, Any], cand: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Per problem: some other start reaches a lower error than this confirmed local minimum.
+
+    For each candidate, ``_GLOBAL_SEEDS`` seeded uniformly random in-limit configurations (the
+    same ones every time: repeated verdicts at a held target agree) each get
+    ``_GLOBAL_ITERATIONS`` Levenberg–Marquardt iterations, run side by side as one batch; the
+    candidate is beaten when one of them ends with E below ``(1 − 1e-6)·E``. This does not make
+    a local minimum a proof (nothing short of an exact solver does), but it turns the classic
+    false verdict — a 6-DOF arm in a local minimum of the pose error, for a target it reaches
+    from elsewhere — into STALLED.
+    """
+    from .jacobian import LMMethod, LMParams
+
+    out = np.zeros(cand.shape[0], dtype=bool)
+    c = np.flatnonzero(cand)
+    if c.size == 0:
+        return out
+    k = _GLOBAL_SEEDS
+    sub = Context.make(ctx.problem, LMParams(), ctx.ev.targets)
+    sub.confirm = False  # no nested check
+    g = np.random.default_rng(0)
+    Q = np.clip(ctx.problem.model.random_q(g, k), ctx.lo, ctx.hi)
+    Q = np.tile(Q, (c.size, 1))
+    src = np.repeat(c, k)
+    Q[:, ~ctx.free] = W["q"][src][:, ~ctx.free]
+    rows = W["rows"]
+    rr = None if rows is None else rows[src]
+    o = _run(sub, LMMethod(), Q, rr, _GLOBAL_ITERATIONS, None)
+    best = o.E.reshape(c.size, k).min(axis=1)
+    out[c] = best < W["E"][c] * (1.0 - 1e-6)
+    return out
+
+
+_GLOBAL_SEEDS = 8
+_GLOBAL_ITERATIONS = 40
+
+
+@dataclass(frozen=True)
+class _ProofParams(SolverParams):
+    """The settings :func:`proven_unreachable` judges with (a stalled solve, a strict gradient)."""
+
+    grad_tol: float = 1e-3
+    stall_patience: int = 1
+    stall_tol: float = 0.0
+
+
+def proven_unreachable(problem: Problem, q: Array, *, grad_tol: float = 1e-3) -> NDArray[np.bool_]:
+    """(G,) per goal of ``problem``: True when goal i is unmet at ``q`` and provably cannot be
+    met from here — its target is outside the reach ball of its site, or ``q`` is a confirmed
+    minimum of that goal's own error (:func:`_verdict`, the test every iterative method uses:
+    stationary with and without the limits at relative gradient ≤ ``grad_tol``, and no probe of
+    the second-order test lowers it). A met goal, a saddle, a singular start or a minimum the
+    limits make give False. The prioritized / weighted solvers decide UNREACHABLE with this.
+    """
+    q = problem.model.check_q(q, "q")
+    out = np.zeros(len(problem.goals), dtype=bool)
+    params = _ProofParams(grad_tol=grad_tol)
+    for i, g in enumerate(problem.goals):
+        sub = problem.with_goals((g,))
+        ctx = Context.make(sub, params)
+        W = _init(ctx, Method(), np.asarray(q, dtype=float)[None].copy(), None)
+        if ctx.ev.converged(W["res"])[0]:
+            continue
+        W["stall"] = np.ones(1, dtype=np.int64)
+        if not ctx.can_move:
+            out[i] = bool(_out_of_reach(ctx, W)[0])
+            continue
+        code, _ = _verdict(ctx, W, np.ones(1, dtype=bool), 1 << 30, False, move=False)
+        out[i] = int(code[0]) in (_UNREACH, _MINIMUM)
+    return out
 
 
 # -- running ---------------------------------------------------------------------------------------------
@@ -635,7 +866,7 @@ def run_single(
                 break
     tr = _trace(ctx, tracer) if tracer is not None else None
     code = int(best.code[0])
-    msg = _LIMIT_MESSAGE if code == _LIMIT else ""
+    msg = _CODE_MESSAGES.get(code, "")
     if used:
         msg = f"{used} random restart(s); " + (msg or _MESSAGES[_STATUS[code]])
         if tracer is not None:
@@ -769,7 +1000,7 @@ def _to_state(method: Method, W: dict[str, Any], code: NDArray[np.int64]) -> Sol
         step_norm=float(W["step"][0]),
         solver=method.key,
         status=None if c == _RUN else _STATUS[c],
-        memory=mem,
+        memory={**mem, "verdict_code": None if c == _RUN else c},
         e=W["e"][0].copy(),
         J=W["J"][0].copy(),
     )
@@ -777,6 +1008,7 @@ def _to_state(method: Method, W: dict[str, Any], code: NDArray[np.int64]) -> Sol
 
 def _from_state(state: SolverState) -> dict[str, Any]:
     mem = dict(state.memory)
+    mem.pop("verdict_code", None)
     W: dict[str, Any] = {
         "q": np.array(state.q, dtype=float)[None],
         "e": np.array(state.e)[None],
@@ -824,21 +1056,16 @@ def finish_state(problem: Problem, method: Method, state: SolverState, params: S
     res = ctx.ev.residuals(e[None])[0]
     status = state.status
     message = ""
-    W = _from_state(state) if state.J is not None else None
-    if status is None or status is Status.STALLED:
-        gt = params.grad_tol  # type: ignore[attr-defined]
-        at_min = W is not None and bool(_gradient_ratio(ctx, W)[0] <= gt)
-        free_min = W is not None and bool(_gradient_ratio(ctx, W, limits=False)[0] <= gt)
-        held = at_min and not free_min and not bool(_out_of_reach(ctx, W)[0])  # type: ignore[arg-type]
-        if status is None:
-            if ctx.ev.converged(res[None])[0]:
-                status = Status.CONVERGED
-            elif at_min and not held:
-                status = Status.UNREACHABLE
-            else:
-                status = Status.STALLED if held else Status.MAX_ITERATIONS
-        if status is Status.STALLED and held:
-            message = _LIMIT_MESSAGE
+    code = state.memory.get("verdict_code")
+    if status is None and ctx.ev.converged(res[None])[0]:
+        status = Status.CONVERGED
+    elif status is None:  # paused before a verdict: what the solve would say if it stopped here
+        W = _from_state(state) if state.J is not None else _init(ctx, method, np.asarray(state.q)[None], None)
+        c, _ = _verdict(ctx, W, np.ones(1, dtype=bool), state.iteration, True)
+        code = int(c[0])
+        status = Status.MAX_ITERATIONS if code == _TIME else _STATUS[code]
+    if code is not None:
+        message = _CODE_MESSAGES.get(int(code), "")
     return make_result(ctx, state.q, e, res, status, state.iteration, 0.0, method.key, message=message)
 
 

@@ -902,7 +902,9 @@ def step(
     if tight and z is None:
         return replace(state, done=Status.CONVERGED)
     if state.iteration >= problem.max_iterations:
-        return _end(problem, ctx, state, params, Status.CONVERGED if met else Status.MAX_ITERATIONS)
+        # a far target is UNREACHABLE (with proof), whichever budget ran out first
+        out = Status.UNREACHABLE if not met and _unmet_proven(problem, ctx, state) else Status.MAX_ITERATIONS
+        return _end(problem, ctx, state, params, Status.CONVERGED if met else out)
     if problem.time_budget is not None and time.perf_counter() - state.started > problem.time_budget:
         return _end(problem, ctx, state, params, Status.CONVERGED if met else Status.TIME_BUDGET)
     J = state.J
@@ -1071,10 +1073,19 @@ def _settled_status(
 ) -> Status:
     if met:
         return Status.CONVERGED
-    unmet = [r for r in _diagnose(problem, ctx, state, params) if r]
-    if unmet and all(r.startswith("out of reach") for r in unmet):
-        return Status.UNREACHABLE
-    return Status.STALLED
+    return Status.UNREACHABLE if _unmet_proven(problem, ctx, state) else Status.STALLED
+
+
+def _unmet_proven(problem: Problem, ctx: _Context, state: PrioritizedState) -> bool:
+    """True when every unmet goal is provably out of reach from ``state.q`` — by the test every
+    iterative solver uses (:func:`ikcore.solvers.iterative.proven_unreachable`: the reach ball,
+    or a confirmed minimum of the goal's own error; never a saddle or a folded start)."""
+    from .iterative import proven_unreachable
+
+    pos, ori = ctx.stack.residuals(state.e)
+    unmet = [i for i in range(len(problem.goals))
+             if pos[i] > problem.tol_position or ori[i] > problem.tol_orientation]  # fmt: skip
+    return bool(unmet) and bool(proven_unreachable(problem, state.q)[unmet].all())
 
 
 def _diagnose(
@@ -1108,6 +1119,7 @@ def _diagnose(
         Vr = Vt[s > params.sv_tol]
         P = P - Vr.T @ Vr
     tiny = 1e-4
+    proven = None
     for i, _g in enumerate(problem.goals):
         if pos[i] <= problem.tol_position and ori[i] <= problem.tol_orientation:
             continue
@@ -1117,7 +1129,16 @@ def _diagnose(
         grad = Jg.T @ eg
         scale = max(float(np.linalg.norm(Jg)) * float(np.linalg.norm(eg)), 1e-300)
         if np.linalg.norm(grad) <= tiny * scale:
-            out[i] = "out of reach: its error is stationary over every free joint"
+            if proven is None:
+                from .iterative import proven_unreachable
+
+                proven = proven_unreachable(problem, q)
+            out[i] = (
+                "out of reach: its error is stationary over every free joint"
+                if proven[i]
+                else "at a stationary point of its own error that is no proof (a saddle, a singular "
+                "pose such as a folded arm, or a local minimum another start beats)"
+            )
             continue
         blocked = (at_lo & (grad < 0)) | (at_hi & (grad > 0))
         g_lim = np.where(blocked, 0.0, grad)
@@ -1198,7 +1219,16 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
         trace=trace,
         solver="weighted" if params.mode == "weighted" else "prioritized",
         message=msg,
+        closest_reach=_closest_reach(problem, state.e) if status is Status.UNREACHABLE else None,
     )
+
+
+def _closest_reach(problem: Problem, e: Array) -> Array | None:
+    """Where the site ended (m), for an unreachable single position / pose goal (else None)."""
+    if len(problem.goals) != 1 or problem.goals[0].kind not in (GoalKind.POSITION, GoalKind.POSE):
+        return None
+    t = problem.goals[0].target
+    return np.array((t if t.shape == (3,) else t[:3, 3]) - e[:3], dtype=float)
 
 
 def solve(

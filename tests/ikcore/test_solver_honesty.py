@@ -74,3 +74,57 @@ def test_register_and_unregister_a_solver() -> None:
         unregister_solver("mine_test")
     register_solver(info)  # its params class is free again
     unregister_solver("mine_test")
+
+
+def test_a_folded_start_is_a_saddle_not_a_minimum() -> None:
+    """q = −π folds the arm onto its base: the gradient is exactly 0 (a maximum along the elbow,
+    flat along the shoulder). Every method without restarts used to stop there UNREACHABLE
+    with a residual of the full arm length; the second-order probe now moves it off (the
+    prioritized solver stays and says so)."""
+    from ikcore.solvers import DLSParams, JacobianTransposeParams, LMParams, PseudoInverseParams, SDLSParams
+
+    m = presets.two_link_arm()
+    folded = np.full(m.nq, -np.pi)
+    target = ik.site_transforms(m, ik.forward_kinematics(m, np.zeros(m.nq)), [0])[0][:3, 3]
+    problem = Problem(m, (position_goal("tip", target),))
+    for params in (LMParams(restarts=0), DLSParams(restarts=0), PseudoInverseParams(restarts=0),
+                   SDLSParams(restarts=0), JacobianTransposeParams(restarts=0), "prioritized"):  # fmt: skip
+        r = solve(problem, folded, params)
+        assert r.status is not Status.UNREACHABLE, (params, r.message)
+        if params == "prioritized":  # it does not perturb the start; it reports it as such
+            assert r.status is Status.STALLED and "folded arm" in r.message, r.message
+        elif isinstance(params, JacobianTransposeParams):  # slow at a target on the reach boundary
+            assert r.position_error < 0.05, r.position_error  # was 2 m: it left the fold
+        else:
+            assert r.status is Status.CONVERGED, (params, r.status, r.position_error)
+
+
+def test_a_local_minimum_that_another_start_beats_is_stalled() -> None:
+    """A UR5 pose target (the FK of its stretched pose) from the folded start: LM ends in a true
+    local minimum of the pose error (no perturbation lowers it; 1.9 cm off) — not proof the
+    target is out of reach, since other starts reach it."""
+    from ikcore.solvers import LMParams
+
+    m = presets.ur5()
+    site = m.site_names[-1]
+    T = ik.site_transforms(m, ik.forward_kinematics(m, np.zeros(m.nq)), [m.site_index(site)])[0]
+    r = solve(Problem(m, (pose_goal(site, T),)), np.full(m.nq, -np.pi), LMParams(restarts=0))
+    assert r.status is Status.STALLED, r.status
+    assert r.position_error > 1e-3 and "another start" in r.message
+
+
+def test_far_targets_are_unreachable_for_every_solver_with_the_closest_reach() -> None:
+    """10⁶ m and 3× the reach: outside the reach ball is proof, however the iterations ended
+    (pinv / DLS / SDLS ended MAX_ITERATIONS or STALLED, prioritized STALLED)."""
+    from ikcore.solvers import SOLVERS
+
+    m = presets.telescoping_arm()
+    site = m.site_names[-1]
+    c, radius = ik.reach_sphere(m, site)
+    for d in (3.0 * radius, 1e6):
+        problem = Problem(m, (position_goal(site, c + np.array([0.0, 0.6, 0.8]) * d),))
+        for key in ("transpose", "pinv", "dls", "sdls", "lm", "ccd", "prioritized", "weighted"):
+            SOLVERS[key].check_problem(problem)
+            r = solve(problem, m.rest, key)
+            assert r.status is Status.UNREACHABLE, (key, d, r.status)
+            assert r.closest_reach is not None and np.linalg.norm(r.closest_reach - c) <= radius + 1e-9
