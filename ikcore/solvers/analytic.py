@@ -120,9 +120,12 @@ def planar_geometry(model, site: int, n: int | None = None) -> PlanarGeometry | 
 
 def _planar_geometry(model, site: int, n: int | None) -> PlanarGeometry | None:
     k = chain_kernel(model, site)
-    if k is None or not k.all_rev or not k.identity_cols:
+    # fixed joints (e.g. the one an importer adds at a URDF's root, or a tool frame) are rigid
+    # offsets, never joints of the chain: only the moving joints must be revolute and count
+    if k is None or not k.identity_cols or not np.all(k.rev[k.cols] == 1.0):
         return None
-    if n is not None and k.n != n:
+    cols = k.cols
+    if n is not None and cols.size != n:
         return None
     Q = np.zeros((1, model.nq))
     coef = np.zeros((1, k.n + 1, 4))
@@ -133,8 +136,8 @@ def _planar_geometry(model, site: int, n: int | None) -> PlanarGeometry | None:
         X[:, i] = X[:, i - 1] @ X[:, i]
     X = X[0]
     del Q
-    z = X[: k.n, :3, 2]
-    o = X[: k.n, :3, 3]
+    z = X[cols, :3, 2]  # each moving joint's axis and origin at q = 0
+    o = X[cols, :3, 3]
     p = X[k.n, :3, 3]
     a = z[0] / np.linalg.norm(z[0])
     dots = z @ a
@@ -219,7 +222,8 @@ def _check_chain(problem: Problem, n: int, key: str) -> tuple[PlanarGeometry, in
     if geo is None or problem.model.nq != n:
         raise SolverError(
             f"solver {key!r} needs a planar chain of exactly {n} revolute joints with parallel axes "
-            f"(model {problem.model.name!r} has {problem.model.nq} DOF); use 'lm' or 'ccd' instead"
+            f"(fixed joints do not count; model {problem.model.name!r} has {problem.model.nq} DOF); "
+            "use 'lm' or 'ccd' instead"
         )
     return geo, sel[0]
 
