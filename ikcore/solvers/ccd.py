@@ -66,6 +66,12 @@ class CCDParams(SolverParams):
     grad_tol: float = param(
         1e-2, min=0.0, max=0.5, log=True, help="relative gradient below which a stall means: unreachable"
     )
+    # a sweep costs O(joints) array operations whatever the number of goals, but on the humanoid
+    # it is still ~10–40 ms, and 200 sweeps that do not converge took seconds (14.7 s with 201
+    # goals before the sweep was vectorised over goals): bound a solve, so a frame cannot freeze
+    time_budget: float = param(
+        1.0, min=0.0, max=600.0, help="wall-time budget of one solve (s); 0 = none; ends TIME_BUDGET"
+    )
 
 
 def _einsum_dot(x: Array, y: Array) -> Array:
@@ -143,62 +149,71 @@ def _sweep(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> Array:
     # targets, else (1, ...) broadcast over the batch. Per-element targets exist only for a single
     # goal (the Evaluator enforces it).
     per_row = ctx.ev.targets is not None and rows is not None
-    P: list[Array | None] = []
-    U: list[Array | None] = []
-    tp: list[Array | None] = []
-    tU: list[Array | None] = []
-    wp: list[float] = []
-    wo: list[float] = []
+    # every goal's site position / axes stacked on one goal axis (position goals: Pp (b, Gp, 3);
+    # orientation goals: Uo (b, Go, 3, 3)), so a joint's optimum is a few array operations over
+    # the goals it moves, whatever their number (a loop over 201 goals took 14.7 s per solve)
+    ip_of: list[int] = []
+    io_of: list[int] = []
+    Pl, tpl, wpl, Ul, tUl, wol = [], [], [], [], [], []
     for gi, g in enumerate(problem.goals):
         t = ctx.ev.targets[rows] if per_row else np.asarray(g.target, dtype=float)[None]  # type: ignore[index]
-        pos = g.kind is not GoalKind.ORIENTATION
-        ori = g.kind is not GoalKind.POSITION
-        wp.append(g.weight if pos else 0.0)
-        wo.append(g.weight * p.orientation_weight if ori else 0.0)
-        P.append(T[:, gi, :3, 3] if wp[-1] > 0 else None)
-        U.append(np.swapaxes(T[:, gi, :3, :3], 1, 2) if wo[-1] > 0 else None)
-        tp.append((t if g.kind is GoalKind.POSITION else t[:, :3, 3]) if wp[-1] > 0 else None)
-        tU.append(
-            np.swapaxes(t if g.kind is GoalKind.ORIENTATION else t[:, :3, :3], 1, 2) if wo[-1] > 0 else None
-        )
-    moves = model.ancestors_mask[model.site_body[sites]].T.tolist()  # moves[j][g]: joint j moves site g
+        if g.kind is not GoalKind.ORIENTATION and g.weight > 0:
+            ip_of.append(gi)
+            Pl.append(T[:, gi, :3, 3])
+            tpl.append(t if g.kind is GoalKind.POSITION else t[:, :3, 3])
+            wpl.append(g.weight)
+        if g.kind is not GoalKind.POSITION and g.weight * p.orientation_weight > 0:
+            io_of.append(gi)
+            Ul.append(np.swapaxes(T[:, gi, :3, :3], 1, 2))
+            tUl.append(np.swapaxes(t if g.kind is GoalKind.ORIENTATION else t[:, :3, :3], 1, 2))
+            wol.append(g.weight * p.orientation_weight)
+    Pp = np.stack(Pl, axis=1) if Pl else np.zeros((b, 0, 3))
+    tpp = np.stack([np.broadcast_to(x, (b, 3)) for x in tpl], axis=1) if tpl else np.zeros((b, 0, 3))
+    wpp = np.array(wpl, dtype=float)
+    Uo = np.stack(Ul, axis=1) if Ul else np.zeros((b, 0, 3, 3))
+    tUo = np.stack([np.broadcast_to(x, (b, 3, 3)) for x in tUl], axis=1) if tUl else np.zeros((b, 0, 3, 3))
+    wo = np.array(wol, dtype=float)
+    anc = model.ancestors_mask[model.site_body[sites]]  # (G, nb): joint j moves goal g's site
+    movesP = [np.flatnonzero(anc[ip_of, j]) if ip_of else np.zeros(0, np.int64) for j in range(model.nb)]
+    movesO = [np.flatnonzero(anc[io_of, j]) if io_of else np.zeros(0, np.int64) for j in range(model.nb)]
     kinds = model.joint_kind.tolist()
     starts = model.q_start.tolist()
     lo, hi = ctx.lo, ctx.hi
     step = p.max_joint_step
-    used = [gi for gi in range(len(sites)) if P[gi] is not None or U[gi] is not None]  # weight > 0
     for j in range(model.nb - 1, -1, -1):
-        moved = [gi for gi in used if moves[j][gi]]
+        ip, io = movesP[j], movesO[j]
         kind, s0 = kinds[j], starts[j]
-        if not moved or kind == JointKind.FIXED or kind == JointKind.FREE or not ctx.free[s0]:
+        if (
+            (not ip.size and not io.size)
+            or kind == JointKind.FIXED
+            or kind == JointKind.FREE
+            or not ctx.free[s0]
+        ):
             continue
         a = Fr[:, j, :3, 2]  # (b, 3) axis
         o = Fr[:, j, :3, 3]  # (b, 3) centre
+        a2, o2 = a[:, None, :], o[:, None, :]
         if kind == JointKind.REVOLUTE:
-            a3 = a[:, None, :]
+            a4 = a[:, None, None, :]
             k1: Any = 0.0
             k2: Any = 0.0
             scale: Any = 0.0
-            # per goal, kept for the rotation: r, a·r, a×r and the axes' U, a·u, a×u
-            kp: dict[int, tuple[Array, Array, Array]] = {}
-            ku: dict[int, tuple[Array, Array, Array]] = {}
-            for gi in moved:
-                Pg, Ug = P[gi], U[gi]
-                if Pg is not None:
-                    r = Pg - o
-                    s = tp[gi] - o  # type: ignore[operator]
-                    ra, axr = _dot(r, a), _cross(a, r)
-                    k1 = k1 + wp[gi] * (_dot(r, s) - ra * _dot(s, a))
-                    k2 = k2 + wp[gi] * _dot(axr, s)
-                    scale = scale + wp[gi] * np.sqrt(_dot(r, r) * _dot(s, s))
-                    kp[gi] = (r, ra, axr)
-                if Ug is not None:
-                    V = tU[gi]  # rows: target axes
-                    ua, axu = _dot(Ug, a3), _cross(a3, Ug)  # (b, 3), (b, 3, 3)
-                    k1 = k1 + wo[gi] * (_dot(Ug, V).sum(axis=1) - _dot(ua, _dot(V, a3)))  # type: ignore[arg-type]
-                    k2 = k2 + wo[gi] * _dot(axu, V).sum(axis=1)  # type: ignore[arg-type]
-                    scale = scale + 3.0 * wo[gi]
-                    ku[gi] = (Ug, ua, axu)
+            if ip.size:
+                w = wpp[ip]
+                r = Pp[:, ip] - o2  # (b, k, 3)
+                sv = tpp[:, ip] - o2
+                ra, axr = _dot(r, a2), _cross(a2, r)
+                k1 = k1 + (w * (_dot(r, sv) - ra * _dot(sv, a2))).sum(axis=1)
+                k2 = k2 + (w * _dot(axr, sv)).sum(axis=1)
+                scale = scale + (w * np.sqrt(_dot(r, r) * _dot(sv, sv))).sum(axis=1)
+            if io.size:
+                w = wo[io]
+                Ug = Uo[:, io]  # (b, k, 3, 3) rows: site axes
+                V = tUo[:, io]  # rows: target axes
+                ua, axu = _dot(Ug, a4), _cross(a4, Ug)  # (b, k, 3), (b, k, 3, 3)
+                k1 = k1 + (w * (_dot(Ug, V).sum(axis=2) - _dot(ua, _dot(V, a4)))).sum(axis=1)
+                k2 = k2 + (w * _dot(axu, V).sum(axis=2)).sum(axis=1)
+                scale = scale + 3.0 * float(w.sum())
             # the best gain is hypot(k1, k2) − k1; skip joints that cannot help measurably
             # (a site on the joint's axis, a flat direction), so nothing drifts
             act = np.hypot(k1, k2) - k1 > 1e-12 * scale + 1e-300
@@ -214,44 +229,31 @@ def _sweep(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> Array:
             q[:, s0] = qj + th
             c, sn = np.cos(th), np.sin(th)
             c1 = 1.0 - c
-            c_, s_, c1_ = c[:, None], sn[:, None], c1[:, None]
-            for gi in moved:
-                if P[gi] is not None:
-                    r, ra, axr = kp[gi]
-                    Pn = o + (r * c_ + axr * s_ + a * (ra * c1)[:, None])
-                    # problems whose joint stays put keep their sites bit for bit
-                    P[gi] = Pn if every else np.where(act[:, None], Pn, P[gi])
-                if U[gi] is not None:
-                    Ug, ua, axu = ku[gi]
-                    Un = Ug * c_[:, None] + axu * s_[:, None] + a3 * (ua * c1_)[:, :, None]
-                    U[gi] = Un if every else np.where(act[:, None, None], Un, Ug)
+            if ip.size:
+                Pn = o2 + (
+                    r * c[:, None, None] + axr * sn[:, None, None] + a2 * (ra * c1[:, None])[:, :, None]
+                )
+                # problems whose joint stays put keep their sites bit for bit
+                Pp[:, ip] = Pn if every else np.where(act[:, None, None], Pn, Pp[:, ip])
+            if io.size:
+                c4 = c[:, None, None, None]
+                Un = Ug * c4 + axu * sn[:, None, None, None] + a4 * (ua * c1[:, None, None])[..., None]
+                Uo[:, io] = Un if every else np.where(act[:, None, None, None], Un, Ug)
         elif kind == JointKind.PRISMATIC:
-            pg = [gi for gi in moved if P[gi] is not None]
-            if not pg:
+            if not ip.size:
                 continue  # orientation is unaffected
-            den = sum(wp[gi] for gi in pg)
-            num: Any = 0.0
-            for gi in pg:
-                num = num + wp[gi] * _dot(a, tp[gi] - P[gi])  # type: ignore[operator]
-            d = np.minimum(np.maximum(num / den, -step), step)
+            w = wpp[ip]
+            d = (w * _dot(a2, tpp[:, ip] - Pp[:, ip])).sum(axis=1) / float(w.sum())
+            d = np.minimum(np.maximum(d, -step), step)
             qj = q[:, s0]
             d = np.minimum(np.maximum(qj + d, lo[s0]), hi[s0]) - qj
             q[:, s0] = qj + d
-            for gi in pg:
-                P[gi] = P[gi] + d[:, None] * a  # type: ignore[operator]
+            Pp[:, ip] = Pp[:, ip] + d[:, None, None] * a2
         elif kind == JointKind.BALL:
-            X: list[Array] = []
-            Y: list[Array] = []
-            w: list[float] = []
-            for gi in moved:
-                Pg, Ug, Vg = P[gi], U[gi], tU[gi]
-                if Pg is not None:
-                    X.append(Pg - o), Y.append(tp[gi] - o), w.append(wp[gi])  # type: ignore[operator]
-                if Ug is not None and Vg is not None:
-                    for k in range(3):
-                        X.append(Ug[:, k]), Y.append(Vg[:, k]), w.append(wo[gi])
-            Yb = [np.broadcast_to(y, (b, 3)) for y in Y]
-            Rd = _best_rotation(np.stack(X, axis=1), np.stack(Yb, axis=1), np.array(w))
+            X = np.concatenate([Pp[:, ip] - o2, Uo[:, io].reshape(b, -1, 3)], axis=1)
+            Y = np.concatenate([tpp[:, ip] - o2, tUo[:, io].reshape(b, -1, 3)], axis=1)
+            wv = np.concatenate([wpp[ip], np.repeat(wo[io], 3)])
+            Rd = _best_rotation(X, Y, wv)
             r = q[:, s0 : s0 + 3]
             Rwj = Fr[:, j, :3, :3] @ exp_so3(-r)
             RwjT = np.swapaxes(Rwj, 1, 2)
@@ -260,12 +262,10 @@ def _sweep(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> Array:
             # the rotation actually applied (after clipping), to move the sites consistently
             Rd = Rwj @ exp_so3(rn) @ exp_so3(-r) @ RwjT
             q[:, s0 : s0 + 3] = rn
-            for gi in moved:
-                Pg, Ug = P[gi], U[gi]
-                if Pg is not None:
-                    P[gi] = o + np.einsum("bij,bj->bi", Rd, Pg - o)
-                if Ug is not None:
-                    U[gi] = Ug @ np.swapaxes(Rd, 1, 2)  # rows: u' = Rd u
+            if ip.size:
+                Pp[:, ip] = o2 + np.einsum("bij,bkj->bki", Rd, Pp[:, ip] - o2)
+            if io.size:
+                Uo[:, io] = Uo[:, io] @ np.swapaxes(Rd, 1, 2)[:, None]  # rows: u' = Rd u
     return q
 
 

@@ -595,10 +595,9 @@ def _verdict(
     free_stat = _gradient_ratio(ctx, W, limits=False) <= thr
     code = np.where(stat & ~free_stat, _LIMIT, code)  # the limits block every descent direction
     cand = stat & free_stat
-    if cand.any():
-        may_move = move and not out_of_time
+    if cand.any() and not out_of_time:  # out of time: no probing, the verdict is TIME_BUDGET
         esc, ver, held = _probe_minimum(
-            ctx, W, cand & (W["it"] < max_iterations) if may_move else cand, move=may_move
+            ctx, W, cand & (W["it"] < max_iterations) if move else cand, move=move
         )
         unproven = cand & ~esc & ~ver & ~held
         if ctx.confirm and (cand & ver).any():
@@ -739,7 +738,9 @@ def _run(
             if tracer is not None:
                 tracer.append(W)
             if code[0] != _RUN:
-                return _Out(W["q"], W["e"], W["J"], W["E"], W["res"], W["it"], code)
+                return _hold(
+                    ctx, method, _Out(W["q"], W["e"], W["J"], W["E"], W["res"], W["it"], code), Q0, rows
+                )
             N = None if run1 is None else run1(ctx, W, max_iterations, deadline)
             W = N if N is not None else iterate(ctx, method, W)
     out = _Out(
@@ -764,11 +765,50 @@ def _run(
             out.q[dst], out.e[dst], out.J[dst] = W["q"][f], W["e"][f], W["J"][f]
             out.E[dst], out.res[dst], out.it[dst], out.code[dst] = W["E"][f], W["res"][f], W["it"][f], code[f]
             if fin.all():
-                return out
+                return _hold(ctx, method, out, Q0, rows)
             keep = np.flatnonzero(~fin)
             W = _take(W, keep)
             idx = idx[keep]
         W = iterate(ctx, method, W)
+
+
+def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.int64] | None) -> _Out:
+    """No creeping at a held target: a solve that stopped unconverged without measurable progress
+    over its whole run returns its start unchanged.
+
+    A method may keep taking steps that each lower E by less than the stall threshold (SDLS
+    holding a pose beyond reach moved ~1e-4 rad per call, for ever, as the viewer re-solved
+    from each answer). When the final E is not below the start's by more than
+    ``stall_patience`` × the per-iteration progress threshold (relative ``stall_tol``, or an
+    absolute ``abs_progress`` of the weighted error norm), the start (clipped into the limits)
+    is returned, with its error — so repeated solves from the previous answer at the same
+    target leave q unchanged after they stall.
+    """
+    cand = (out.code != _CONV) & (out.code != _DIVERGED)
+    if not cand.any():
+        return out
+    idx = np.flatnonzero(cand)
+    Q = Q0[idx]
+    if ctx.limited:
+        Q = np.minimum(np.maximum(Q, ctx.lo), ctx.hi)
+    if np.array_equal(Q, out.q[idx]):
+        return out
+    e, J, E0, res = _evaluate(ctx, Q, None if rows is None else rows[idx])
+    p = ctx.params
+    k = float(p.stall_patience)  # type: ignore[attr-defined]
+    E1 = out.E[idx]
+    rel = (E0 - E1) > k * p.stall_tol * E0  # type: ignore[attr-defined]
+    ab = (np.sqrt(2 * np.maximum(E0, 0.0)) - np.sqrt(2 * np.maximum(E1, 0.0))) > k * ctx.abs_progress
+    keep = np.isfinite(E0) & ~rel & ~ab
+    if not keep.any():
+        return out
+    sel = idx[keep]
+    for name, val in (("q", Q), ("e", e), ("J", J), ("E", E0), ("res", res)):
+        arr = getattr(out, name)
+        arr = arr.copy() if not arr.flags.writeable else arr
+        arr[sel] = val[keep]
+        setattr(out, name, arr)
+    return out
 
 
 #: Problems per restart round of a batch (several random starts per straggler when few are left).
@@ -776,6 +816,20 @@ _RESTART_BATCH = 256
 
 #: Smallest batch handed to a method's ``run_batch`` (struct-of-arrays numpy pays off from here).
 _BATCH_FAST_MIN = 64
+
+
+def _deadline(problem: Problem, params: SolverParams, t0: float, B: int) -> float | None:
+    """When a solve of B problems started at ``t0`` must stop: ``problem.time_budget`` (s), and a
+    method's own ``time_budget`` parameter per problem (× B for a batch), whichever is sooner;
+    None without either. A solve that runs out ends TIME_BUDGET (unless converged or proven
+    unreachable)."""
+    out = math.inf
+    if problem.time_budget is not None:
+        out = t0 + problem.time_budget
+    own = getattr(params, "time_budget", None)
+    if own:
+        out = min(out, t0 + float(own) * max(1, B))
+    return None if out == math.inf else out
 
 
 def _attempt_iterations(problem: Problem, params: SolverParams, first: bool) -> int:
@@ -841,16 +895,21 @@ def run_single(
 
         raise ShapeError(f"q0 must have shape ({problem.model.nq},), got {q0.shape}; use solve_batch")
     ctx = Context.make(problem, params)
-    deadline = None if problem.time_budget is None else t0 + problem.time_budget
+    restarts = int(getattr(params, "restarts", 0))
+    # with restarts the other starts are the restarts themselves (no extra seeded descents)
+    ctx.confirm = not restarts
+    deadline = _deadline(problem, params, t0, 1)
     tracer: list | None = [] if trace else None
     first_it = _attempt_iterations(problem, params, True)
     best = _run(ctx, method, q0[None].copy(), None, first_it, deadline, tracer)
     total_it = int(best.it[0])
-    restarts = int(getattr(params, "restarts", 0))
     used = 0
-    if restarts and best.code[0] != _CONV:
+    # no restart can help a target outside the reach ball (the verdict is certain)
+    if restarts and best.code[0] not in (_CONV, _UNREACH):
         g = _restart_rng(params, rng)
-        while used < restarts and (deadline is None or time.perf_counter() < deadline):
+        rb = float(getattr(params, "restart_budget", 0.0) or 0.0)
+        rdl = deadline if rb <= 0 else min(deadline or math.inf, t0 + rb)
+        while used < restarts and (rdl is None or time.perf_counter() < rdl):
             used += 1
             Q = _random_q(ctx, g, 1)
             if used == 1:  # first: joints stuck on a limit go the long way round (if any)
@@ -858,13 +917,15 @@ def run_single(
                 if moved[0]:
                     Q = S
             Q[0, ~ctx.free] = q0[~ctx.free]
-            o = _run(ctx, method, Q, None, _attempt_iterations(problem, params, False), deadline, None)
+            o = _run(ctx, method, Q, None, _attempt_iterations(problem, params, False), rdl, None)
             total_it += int(o.it[0])
             if o.code[0] == _CONV or o.E[0] < best.E[0]:
                 best = o
             if best.code[0] == _CONV:
                 break
     tr = _trace(ctx, tracer) if tracer is not None else None
+    if restarts and used == 0 and int(best.code[0]) == _MINIMUM:
+        best.code = np.array([_TIME])  # a local minimum no other start was tried against: no proof
     code = int(best.code[0])
     msg = _CODE_MESSAGES.get(code, "")
     if used:
@@ -1089,12 +1150,13 @@ def batch_solve(
         raise ShapeError(f"Q0 must have shape (B, {problem.model.nq}), got {Q0.shape}")
     B = Q0.shape[0]
     ctx = Context.make(problem, params, targets)
+    ctx.confirm = not int(getattr(params, "restarts", 0))  # the restarts are the other starts
     if ctx.ev.targets is not None and ctx.ev.targets.shape[0] != B:
         from ..errors import ShapeError
 
         raise ShapeError(f"targets has {ctx.ev.targets.shape[0]} entries but Q0 has {B}")
     rows = np.arange(B) if ctx.ev.targets is not None else None
-    deadline = None if problem.time_budget is None else t0 + problem.time_budget
+    deadline = _deadline(problem, params, t0, B)
     restarts = int(getattr(params, "restarts", 0))
     # with restarts on, a batch gives the first attempt the restarts' short budget too: the few
     # problems that creep along for hundreds of iterations are cheaper to restart than to wait for
@@ -1130,6 +1192,8 @@ def batch_solve(
             better = (r.code[k] == _CONV) | (r.E[k] < o.E[todo])
             t, kb = todo[better], k[better]
             o.q[t], o.e[t], o.res[t], o.E[t], o.code[t] = r.q[kb], r.e[kb], r.res[kb], r.E[kb], r.code[kb]
+    if restarts:  # a local minimum no other start was tried against (time ran out): no proof
+        o.code = np.where((o.code == _MINIMUM) & (used == 0), _TIME, o.code)
     status = np.empty(B, dtype=object)
     for c, s in _STATUS.items():
         status[o.code == c] = s

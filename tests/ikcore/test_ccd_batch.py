@@ -49,10 +49,11 @@ def test_batch_equals_one_by_one(name: str, build, kind: str) -> None:
     T = _site_targets(m, B, 7, kind)
     Q0 = m.random_q(np.random.default_rng(8), B)
     problem = Problem(m, (_goal(m, kind, T[0]),))
-    br = batch_solve(problem, CCDMethod(), Q0, T, CCDParams())
+    p = CCDParams(time_budget=0.0)  # a wall-time budget would make the comparison machine-dependent
+    br = batch_solve(problem, CCDMethod(), Q0, T, p)
     assert br.q.shape == (B, m.nq) and br.solver == "ccd"
     for i in range(B):
-        r = solve(problem.with_goals((_goal(m, kind, T[i]),)), Q0[i], CCDParams())
+        r = solve(problem.with_goals((_goal(m, kind, T[i]),)), Q0[i], p)
         np.testing.assert_allclose(br.q[i], r.q, atol=1e-10, rtol=0, err_msg=f"{name} element {i}")
         assert br.status[i] is r.status, (name, i, br.status[i], r.status)
         assert br.iterations[i] == r.iterations, (name, i)
@@ -68,9 +69,10 @@ def test_batch_with_shared_goals_equals_one_by_one() -> None:
     goals = tuple(position_goal(s, site_pose(m, qt, s)[:3, 3]) for s in ("l_tip", "r_tip"))
     problem = Problem(m, goals)
     Q0 = m.random_q(rng, 12)
-    br = batch_solve(problem, CCDMethod(), Q0, None, CCDParams())
+    p = CCDParams(time_budget=0.0)  # deterministic: no wall-time budget
+    br = batch_solve(problem, CCDMethod(), Q0, None, p)
     for i in range(Q0.shape[0]):
-        r = solve(problem, Q0[i], CCDParams())
+        r = solve(problem, Q0[i], p)
         np.testing.assert_allclose(br.q[i], r.q, atol=1e-10, rtol=0)
         assert br.status[i] is r.status and br.iterations[i] == r.iterations
     assert br.converged.sum() >= 6

@@ -248,7 +248,7 @@ def test_multi_goal_tree_with_lm_and_dls() -> None:
     q_true = np.array([0.3, 0.4, -0.5, 0.6, 0.2])
     P = ik.site_positions(m, ik.forward_kinematics(m, q_true))
     pr = Problem(m, (position_goal("ta", P[0]), position_goal("tb", P[1], weight=2.0)))
-    for p in (LMParams(), DLSParams(), CCDParams()):
+    for p in (LMParams(), DLSParams(), CCDParams(time_budget=0.0)):  # CCD: 2000 sweeps, no wall budget
         r = solve(pr, m.rest, p) if not isinstance(p, CCDParams) else solve(_longer(pr), m.rest, p)
         assert r.status is Status.CONVERGED
         assert len(r.goals) == 2 and all(g.met for g in r.goals)
@@ -593,7 +593,8 @@ def test_tracking_has_no_jumps() -> None:
 def test_time_budget_is_honoured() -> None:
     m = presets.panda()
     t = np.array([2.0, 0.0, 0.5])  # unreachable: restarts keep trying until the budget runs out
-    pr = _problem(m, t, time_budget=0.05)
+    # (a locked joint: no reach-ball proof, so the restarts run; beyond the ball they are skipped)
+    pr = _problem(m, t, time_budget=0.05, locked=(6,))
     r = solve(pr, READY, LMParams(restarts=10_000))
     assert r.status is Status.UNREACHABLE  # the best attempt's verdict, after the budget ran out
     assert "random restart" in r.message
