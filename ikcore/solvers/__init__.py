@@ -27,7 +27,9 @@ restarts, batching), :mod:`.evaluate` (stacked goal errors / Jacobians, finite d
 :mod:`._fast` (the lean FK + Jacobian for one site on a serial chain).
 
 Which method: Levenberg–Marquardt (``"lm"``, the default) is the robust all-rounder and the
-fastest here for full-pose targets; add ``restarts`` for hard full-pose targets (TRAC-IK style).
+fastest here for full-pose targets; a single solve whose first attempt fails restarts from random
+configurations within ``restart_budget`` (0.1 s) by default (TRAC-IK style: full-pose targets on
+the Panda URDF from home 18/30 → 30/30); ``restarts = N`` gives a fixed count (and batches restarts).
 DLS / pseudo-inverse / transpose / SDLS / CCD / FABRIK are there to be compared — each behaves as
 its paper describes, with the shared safeguards documented in :mod:`.jacobian`.
 

@@ -41,6 +41,12 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   could not confirm. Otherwise the solver stopped while a descent direction still existed:
   STALLED (no progress), MAX_ITERATIONS or TIME_BUDGET. Statuses are decided from these values,
   never from message strings.
+* **Automatic restarts** (the default of the Jacobian methods, ``auto_restarts`` with
+  ``restarts = 0``): a *single* solve whose first attempt did not converge restarts from seeded
+  random configurations until one converges or ``restart_budget`` (0.1 s) is spent — TRAC-IK's
+  behaviour, so full-pose goals on real 7-DOF arms succeed from home; a first attempt that
+  converges (the drag) never restarts, and a target outside the reach ball is not retried.
+  Batches restart only with an explicit ``restarts`` count.
 * **Restarts** (TRAC-IK style): when ``restarts > 0`` and a solve did not converge, it is re-run
   (each attempt with ``attempt_iterations`` iterations) from uniformly random in-limit
   configurations — the first restart, when wide-range revolute joints ended on a limit, from that
@@ -818,6 +824,10 @@ _RESTART_BATCH = 256
 _BATCH_FAST_MIN = 64
 
 
+#: Restarts of a single solve with ``auto_restarts`` (``restart_budget`` bounds them first).
+_AUTO_RESTARTS = 100_000
+
+
 def _deadline(problem: Problem, params: SolverParams, t0: float, B: int) -> float | None:
     """When a solve of B problems started at ``t0`` must stop: ``problem.time_budget`` (s), and a
     method's own ``time_budget`` parameter per problem (× B for a batch), whichever is sooner;
@@ -896,6 +906,10 @@ def run_single(
         raise ShapeError(f"q0 must have shape ({problem.model.nq},), got {q0.shape}; use solve_batch")
     ctx = Context.make(problem, params)
     restarts = int(getattr(params, "restarts", 0))
+    auto = bool(not restarts and getattr(params, "auto_restarts", False)
+                and getattr(params, "restart_budget", 0.0) > 0)  # fmt: skip
+    if auto:
+        restarts = _AUTO_RESTARTS  # bounded by restart_budget (TRAC-IK's default behaviour)
     # with restarts the other starts are the restarts themselves (no extra seeded descents)
     ctx.confirm = not restarts
     deadline = _deadline(problem, params, t0, 1)
@@ -907,7 +921,9 @@ def run_single(
     # no restart can help a target outside the reach ball (the verdict is certain)
     if restarts and best.code[0] not in (_CONV, _UNREACH):
         g = _restart_rng(params, rng)
-        rb = float(getattr(params, "restart_budget", 0.0) or 0.0)
+        rb = float(params.restart_budget) if auto else 0.0  # type: ignore[attr-defined]
+        cap = int(getattr(params, "attempt_iterations", 0))  # TRAC-IK's short attempts
+        rit = min(cap, problem.max_iterations) if cap > 0 else problem.max_iterations
         rdl = deadline if rb <= 0 else min(deadline or math.inf, t0 + rb)
         while used < restarts and (rdl is None or time.perf_counter() < rdl):
             used += 1
@@ -917,7 +933,7 @@ def run_single(
                 if moved[0]:
                     Q = S
             Q[0, ~ctx.free] = q0[~ctx.free]
-            o = _run(ctx, method, Q, None, _attempt_iterations(problem, params, False), rdl, None)
+            o = _run(ctx, method, Q, None, rit, rdl, None)
             total_it += int(o.it[0])
             if o.code[0] == _CONV or o.E[0] < best.E[0]:
                 best = o

@@ -3,6 +3,8 @@ past its time budget, restarts are on by default within a time budget."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,42 @@ def test_ccd_with_many_copies_of_a_goal_is_the_same_as_one_goal_of_their_weight(
         b = solve(Problem(m, (pose_goal(site, T, weight=40.0),), max_iterations=n), m.rest, p)
         assert a.iterations == b.iterations
         np.testing.assert_allclose(a.q, b.q, atol=1e-9)
+
+
+SHARED = Path(__file__).parents[2].parent / "shared" / "urdf"  # as tests/ikcore/test_io_urdf.py
+
+
+def _urdf_pose_targets(name: str, site: str, n: int):
+    from ikcore.io.urdf import load_urdf
+
+    m, _ = load_urdf(SHARED / f"{name}.urdf")
+    Q = m.random_q(np.random.default_rng(13), n)
+    T = ik.site_transforms(m, ik.forward_kinematics(m, Q), [m.site_index(site)])[:, 0]
+    return m, [Problem(m, (pose_goal(site, T[i]),)) for i in range(n)]
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f"real robot URDFs not found at {SHARED}")
+@pytest.mark.parametrize(("name", "site"), [("panda", "panda_grasptarget"), ("sawyer", "right_l6")])
+def test_restarts_are_on_by_default_for_full_pose_goals_on_real_arms(name: str, site: str) -> None:
+    """Full-pose targets (FK of random in-limit configurations) from home: the default LM used
+    to give up after its first attempt (Panda URDF 18/30, Sawyer 28/30). By default a failed
+    single solve now restarts from seeded random configurations within ``restart_budget``
+    (0.1 s; here 10 s so the count of restarts, not the machine's speed, decides)."""
+    from ikcore.solvers import LMParams
+
+    assert LMParams().auto_restarts and LMParams().restarts == 0 and 0 < LMParams().restart_budget < 1
+    m, problems = _urdf_pose_targets(name, site, 30)
+    once = LMParams(auto_restarts=False)
+    default = LMParams(restart_budget=10.0)
+    first = [solve(p, m.rest, once) for p in problems]
+    failed = [p for p, r in zip(problems, first, strict=True) if not r.status.ok]
+    assert failed  # the case this test is about happens
+    for p in failed:
+        r = solve(p, m.rest, default)
+        assert r.status.ok and "random restart" in r.message, (r.status, r.message)
+    # a first attempt that converges (the tracking path) never restarts
+    for p, r0 in zip(problems, first, strict=True):
+        if r0.status.ok:
+            r = solve(p, m.rest, LMParams())
+            assert r.status.ok and "restart" not in r.message and r.iterations == r0.iterations
+            break

@@ -151,7 +151,12 @@ def test_solve1_gives_the_same_result_as_the_work_dict_path(monkeypatch: pytest.
         out = []
         for k, (t, q0) in enumerate(cases):
             # every third one traced (the viewer's solves): the same trace either way
-            r = solve(Problem(m, (pose_goal(m.site_names[0], t),)), q0, LMParams(), trace=k % 3 == 0)
+            r = solve(
+                Problem(m, (pose_goal(m.site_names[0], t),)),
+                q0,
+                LMParams(auto_restarts=False),
+                trace=k % 3 == 0,
+            )
             out.append(r)
         return out
 
@@ -180,10 +185,10 @@ def test_struct_of_arrays_batch_matches_single_solves() -> None:
     B = 96  # ≥ 64: the struct-of-arrays path, with the handover to run1 for the last ones
     T = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(rng, B)), [0])[:, 0]
     pr = Problem(m, (pose_goal(m.site_names[0], T[0]),))
-    br = solve_batch(pr, np.tile(READY, (B, 1)), T, LMParams())
+    br = solve_batch(pr, np.tile(READY, (B, 1)), T, LMParams(auto_restarts=False))
     agree = 0
     for i in range(B):
-        r = solve(pr.with_goals((pr.goals[0].with_target(T[i]),)), READY, LMParams())
+        r = solve(pr.with_goals((pr.goals[0].with_target(T[i]),)), READY, LMParams(auto_restarts=False))
         agree += bool(np.allclose(br.q[i], r.q, atol=1e-6)) and br.status[i] is r.status
     assert agree >= 0.95 * B  # rounding differs between layouts; a marginal accept may flip
     # every "converged" is true when re-checked through the general kinematics
@@ -229,7 +234,7 @@ def test_first_restart_sends_joints_stuck_on_a_limit_the_long_way_round() -> Non
     from ikcore.solvers.iterative import _wrapped_seed
 
     m = presets.panda()
-    ctx = Context.make(Problem(m, (pose_goal(m.site_names[0], np.eye(4)),)), LMParams())
+    ctx = Context.make(Problem(m, (pose_goal(m.site_names[0], np.eye(4)),)), LMParams(auto_restarts=False))
     q = READY.copy()
     q[6] = m.upper[6]  # the flange joint (range 5.8 rad > π) on its upper limit
     q[3] = m.upper[3]  # the elbow (range 3.0 rad < π) on its limit: left alone
@@ -246,7 +251,7 @@ def test_first_restart_sends_joints_stuck_on_a_limit_the_long_way_round() -> Non
     stuck = rescued = 0
     for t in T:
         pr = Problem(m, (pose_goal(m.site_names[0], t),))
-        r = solve(pr, READY, LMParams())
+        r = solve(pr, READY, LMParams(auto_restarts=False))
         if r.status.ok or not r.active_limits[6]:
             continue
         stuck += 1
@@ -256,7 +261,11 @@ def test_first_restart_sends_joints_stuck_on_a_limit_the_long_way_round() -> Non
         # the restart started from exactly the wrapped answer, with the restart budget
         S, moved = _wrapped_seed(ctx, r.q[None])
         assert moved[0]
-        direct = solve(Problem(m, pr.goals, max_iterations=LMParams().attempt_iterations), S[0], LMParams())
+        direct = solve(
+            Problem(m, pr.goals, max_iterations=LMParams(auto_restarts=False).attempt_iterations),
+            S[0],
+            LMParams(auto_restarts=False),
+        )
         if direct.status is Status.CONVERGED:
             np.testing.assert_allclose(r1.q, direct.q, atol=1e-9)
     assert stuck >= 5 and rescued >= stuck / 3

@@ -20,8 +20,10 @@ def test_a_minimum_made_by_joint_limits_is_stalled_not_unreachable() -> None:
     m = presets.panda()  # at rest the elbow sits on its upper limit (q4 = -0.0698)
     problem = Problem(m, (pose_goal("flange", _panda_target()),))
     stalled = 0
-    for key in ("dls", "lm"):
-        r = solve(problem, m.rest, key)
+    from ikcore.solvers import DLSParams, LMParams
+
+    for key, params in (("dls", DLSParams(auto_restarts=False)), ("lm", LMParams(auto_restarts=False))):
+        r = solve(problem, m.rest, params)
         if r.status is Status.CONVERGED:
             continue  # a method may find its way round the limit; then there is no verdict to check
         assert r.status is Status.STALLED, (key, r.status)
@@ -87,8 +89,9 @@ def test_a_folded_start_is_a_saddle_not_a_minimum() -> None:
     folded = np.full(m.nq, -np.pi)
     target = ik.site_transforms(m, ik.forward_kinematics(m, np.zeros(m.nq)), [0])[0][:3, 3]
     problem = Problem(m, (position_goal("tip", target),))
-    for params in (LMParams(restarts=0), DLSParams(restarts=0), PseudoInverseParams(restarts=0),
-                   SDLSParams(restarts=0), JacobianTransposeParams(restarts=0), "prioritized"):  # fmt: skip
+    one = {"auto_restarts": False}  # the first attempt's own verdict
+    for params in (LMParams(**one), DLSParams(**one), PseudoInverseParams(**one),
+                   SDLSParams(**one), JacobianTransposeParams(**one), "prioritized"):  # fmt: skip
         r = solve(problem, folded, params)
         assert r.status is not Status.UNREACHABLE, (params, r.message)
         if params == "prioritized":  # it does not perturb the start; it reports it as such
@@ -108,7 +111,7 @@ def test_a_local_minimum_that_another_start_beats_is_stalled() -> None:
     m = presets.ur5()
     site = m.site_names[-1]
     T = ik.site_transforms(m, ik.forward_kinematics(m, np.zeros(m.nq)), [m.site_index(site)])[0]
-    r = solve(Problem(m, (pose_goal(site, T),)), np.full(m.nq, -np.pi), LMParams(restarts=0))
+    r = solve(Problem(m, (pose_goal(site, T),)), np.full(m.nq, -np.pi), LMParams(auto_restarts=False))
     assert r.status is Status.STALLED, r.status
     assert r.position_error > 1e-3 and "another start" in r.message
 

@@ -439,14 +439,14 @@ def test_batch_equals_one_by_one() -> None:
     T = _targets(m, 16, 12, pose=True)
     Q0 = np.tile(READY, (16, 1))
     pr = _problem(m, T[0])
-    jt = JacobianTransposeParams()
+    jt = JacobianTransposeParams(auto_restarts=False)
     for p in (
-        LMParams(),
-        DLSParams(),
-        PseudoInverseParams(),
-        SDLSParams(),
+        LMParams(auto_restarts=False),
+        DLSParams(auto_restarts=False),
+        PseudoInverseParams(auto_restarts=False),
+        SDLSParams(auto_restarts=False),
         jt,
-        LMParams(jacobian="finite_difference"),
+        LMParams(jacobian="finite_difference", auto_restarts=False),
     ):
         br = solve_batch(pr, Q0, T, p)
         assert br.q.shape == (16, 7) and len(br) == 16
@@ -627,10 +627,10 @@ def test_fast_kernel_declines_ball_joints() -> None:
 def test_large_batch_uses_the_sequential_kernel_and_matches() -> None:
     m = presets.panda()
     T = _targets(m, 40, 22, pose=True)  # B ≥ 32: the sequential FK and the SoA Cholesky
-    br = solve_batch(_problem(m, T[0]), np.tile(READY, (40, 1)), T, LMParams())
+    br = solve_batch(_problem(m, T[0]), np.tile(READY, (40, 1)), T, LMParams(auto_restarts=False))
     agree = 0
     for i in range(40):
-        r = solve(_problem(m, T[i]), READY, LMParams())
+        r = solve(_problem(m, T[i]), READY, LMParams(auto_restarts=False))
         agree += bool(np.allclose(br.q[i], r.q, atol=1e-6)) and br.status[i] is r.status
     assert agree >= 38  # rounding differs between the kernels; a rare accept/reject may flip
 
