@@ -655,6 +655,21 @@ _GLOBAL_SEEDS = 8
 _GLOBAL_ITERATIONS = 40
 
 
+def _confirm_minimum(
+    ctx: Context, o: _Out, rows: NDArray[np.int64] | None, few: NDArray[np.bool_] | None = None
+) -> None:
+    """Attempts whose verdict is a confirmed local minimum (``_MINIMUM``) but which too few other
+    starts were tried against (``few``; all when None): STALLED (``_LOCAL``) when a seeded
+    descent from elsewhere (:func:`_beaten_elsewhere`) gets lower. Changes ``o.code``."""
+    cand = o.code == _MINIMUM
+    if few is not None:
+        cand &= few
+    if not cand.any():
+        return
+    beaten = _beaten_elsewhere(ctx, {"q": o.q, "E": o.E, "rows": rows}, cand)
+    o.code = np.where(cand & beaten, _LOCAL, o.code)
+
+
 @dataclass(frozen=True)
 class _ProofParams(SolverParams):
     """The settings :func:`proven_unreachable` judges with (a stalled solve, a strict gradient)."""
@@ -940,8 +955,10 @@ def run_single(
             if best.code[0] == _CONV:
                 break
     tr = _trace(ctx, tracer) if tracer is not None else None
-    if restarts and used == 0 and int(best.code[0]) == _MINIMUM:
-        best.code = np.array([_TIME])  # a local minimum no other start was tried against: no proof
+    if restarts and used < _GLOBAL_SEEDS and int(best.code[0]) == _MINIMUM:
+        # a local minimum too few other starts were tried against (the restart budget ran out):
+        # the seeded descents of every verdict decide
+        _confirm_minimum(ctx, best, None)
     code = int(best.code[0])
     msg = _CODE_MESSAGES.get(code, "")
     if used:
@@ -1208,8 +1225,8 @@ def batch_solve(
             better = (r.code[k] == _CONV) | (r.E[k] < o.E[todo])
             t, kb = todo[better], k[better]
             o.q[t], o.e[t], o.res[t], o.E[t], o.code[t] = r.q[kb], r.e[kb], r.res[kb], r.E[kb], r.code[kb]
-    if restarts:  # a local minimum no other start was tried against (time ran out): no proof
-        o.code = np.where((o.code == _MINIMUM) & (used == 0), _TIME, o.code)
+    if restarts:  # local minima too few other starts were tried against: the seeded descents
+        _confirm_minimum(ctx, o, rows, used < _GLOBAL_SEEDS)
     status = np.empty(B, dtype=object)
     for c, s in _STATUS.items():
         status[o.code == c] = s

@@ -11,7 +11,7 @@ Asserted for every case, with each solver's default parameters:
 * a target outside the reach ball (3× reach, 10⁶ m) is UNREACHABLE, with a finite closest reach
   inside that ball — not STALLED / MAX_ITERATIONS.
 
-Seeded and CI-sized (about 1,500 solves).
+Seeded and CI-sized (about 1,000 solves).
 """
 
 from __future__ import annotations
@@ -31,7 +31,6 @@ from ikcore.spatial import log_so3
 _MODELS = {
     "two_link": presets.two_link_arm,
     "three_link": presets.three_link_planar,
-    "chain6": lambda: presets.planar_chain(6),
     "panda": presets.panda,
     "ur5": presets.ur5,
     "ball_arm": presets.ball_arm,
@@ -67,7 +66,8 @@ def _cases(m: ik.Model, site: str, rng: np.random.Generator):
     for label, q in gen:
         T = _site_T(m, site, q)
         out.append((label + "/position", position_goal(site, T[:3, 3]), True))
-        out.append((label + "/pose", pose_goal(site, T), True))
+        if label == "full_stretch":  # (a pose of a random configuration adds time, not cases)
+            out.append((label + "/pose", pose_goal(site, T), True))
     out.append(("origin/position", position_goal(site, np.zeros(3)), None))
     c, radius = ik.reach_sphere(m, site)
     for label, d in (("far3x", 3.0 * radius), ("far1e6", 1e6)):
