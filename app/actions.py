@@ -165,6 +165,16 @@ class Screenshot:
 
 
 @dataclass(frozen=True)
+class ExportClip:
+    """File › Export clip: a GIF of the last motion (a drag, a step or race playback) at
+    ``size`` pixels, with the panels or the 3D view alone (see :mod:`app.clip`)."""
+
+    path: str
+    size: tuple[int, int] = (640, 400)
+    panels: bool = False
+
+
+@dataclass(frozen=True)
 class ExportFigure:
     """File › Export figure: the current view as a PNG (see :class:`app.export.Figure`)."""
 
@@ -427,6 +437,7 @@ Action = (
     | DiscardRecovery
     | SetRace
     | ExportFigure
+    | ExportClip
     | RacePlay
     | RaceSeek
     | LoadUserSolver

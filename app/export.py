@@ -76,6 +76,7 @@ def render_figure(runner: FrameRunner, app: object, window: tuple[int, int], fig
     scale = w / window[0] if not isinstance(figure.size, tuple) else 1.0
     state.ui.panels = figure.panels
     app.figure = not figure.panels  # type: ignore[attr-defined]
+    app.offscreen = True  # type: ignore[attr-defined]  # not a frame the user saw: not recorded
     rb = ctx.renderbuffer((w, h), 4)
     fbo = ctx.framebuffer(color_attachments=[rb])
     transparent = figure.transparent and not figure.panels
@@ -105,7 +106,7 @@ def render_figure(runner: FrameRunner, app: object, window: tuple[int, int], fig
         if scale != 1.0:
             runner.set_ui_scale(ui_scale)
         state.camera, state.framed_for, state.ui.panels = keep
-        app.figure = False  # type: ignore[attr-defined]
+        app.figure = app.offscreen = False  # type: ignore[attr-defined]
         release_framebuffers(ctx, [fbo, rb])
     img = np.frombuffer(data, dtype=np.uint8).reshape(h, w, comps)[::-1].copy()
     return straight_alpha(img) if transparent else img

@@ -133,6 +133,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
 
     from app import actions as A
 
+    clip = None
     while not app.state.quit_now:
         if host.should_close():
             glfw.set_window_should_close(host.window, False)
@@ -140,6 +141,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
         host.step(build)
         follow_window_toggles(host, app)
         export_requested_figure(host, app)
+        clip = export_requested_clip(host, app, clip)
         name = app.state.screenshot_requested
         if name:
             app.state.screenshot_requested = None
@@ -168,6 +170,37 @@ def export_requested_figure(host: Any, app: Any) -> None:
         app.state.message = f"figure saved to {path}"
     except (OSError, ValueError) as exc:
         app.state.message = f"figure not saved: {exc}"
+
+
+def export_requested_clip(host: Any, app: Any, job: Any = None) -> Any:
+    """File › Export clip: start a :class:`app.clip.ClipExport` of the last motion when asked,
+    render a few of its frames per window frame (the window stays responsive; the status bar
+    shows the progress), and name the GIF when it is written. Returns the job still running."""
+    from app.clip import ClipExport
+
+    request = app.state.clip_requested
+    if request is not None:
+        app.state.clip_requested = None
+        try:
+            job = ClipExport(
+                app, list(app.clip.frames), screenshot_path(request.path), request.size, request.panels
+            )
+        except ValueError as exc:
+            app.state.message = f"clip not saved: {exc}"
+            return None
+    if job is None:
+        return None
+    try:
+        path = job.step(host.runner, host.framebuffer_size)
+    except (OSError, ValueError) as exc:
+        app.state.message = f"clip not saved: {exc}"
+        return None
+    if path is None:
+        app.state.message = f"exporting the clip: frame {job.done} of {len(job.frames)}"
+        return job
+    kb = path.stat().st_size / 1024
+    app.state.message = f"clip saved to {path} ({len(job.writer.frames)} frames, {kb:.0f} KB)"
+    return None
 
 
 def follow_window_toggles(host: Any, app: Any) -> None:

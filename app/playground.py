@@ -16,6 +16,7 @@ from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
 from app import framing, overlays, race, update, user_solver
+from app.clip import ClipRecorder
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
 from app.input import PointerState, view_actions
@@ -81,6 +82,10 @@ class Playground:
             self.state.recovery_offer = str(self.recovery_path)
         self.figure = False
         """drawing a figure (:mod:`app.export`): the 3D view without the gizmo, help or popups."""
+        self.offscreen = False
+        """drawing a frame the user does not see (a figure, a clip): it is not recorded."""
+        self.clip = ClipRecorder()
+        """the frames of the last motion, for File › Export clip (:mod:`app.clip`)."""
         self.ghost_labels: list[tuple[str, float, float]] = []
         self.ghost_legend: list[str] = []
         """the rows of the ghost legend drawn last frame (see :meth:`_ghost_legend`)."""
@@ -281,7 +286,7 @@ class Playground:
             acts += panels.big_plot_window(state, vx, vy, vw, vh)
         if not self.figure:
             acts += panels.help_overlay(state, w, h)
-            acts += panels.file_popups(state, self.scratch)
+            acts += panels.file_popups(state, self.scratch, self.clip.seconds)
             acts += panels.error_popup(state)
             acts += gizmo.target_gizmo(state, frame.width, frame.height)
         view_events = frame.view_events
@@ -303,6 +308,8 @@ class Playground:
             if state.drag is not None and state.model is model_before and not state.ui.step_mode:
                 self._check_branch(q_before, sols)
         race.advance(state, frame.dt)
+        if not self.offscreen:
+            self.clip.record(state, frame.dt)
         self._ghost_labels(w, h)
         self._ghost_legend(frame.width, frame.height, frame.ui_scale)
         state.frame_count += 1

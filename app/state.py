@@ -137,6 +137,8 @@ class AppState:
     locked: tuple[str, ...] = ()
     """names of q entries that never move while solving (``model.dof_names``)."""
     screenshot_requested: str | None = None
+    clip_requested: Any = None
+    """an :class:`app.actions.ExportClip` the window host renders over the next frames."""
     figure_requested: Any = None
     """an :class:`app.export.Figure` the window host draws and saves after this frame."""
     recording: str | None = None

@@ -205,6 +205,11 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                 state.undo_stack.append(state.snapshot())
                 _restore(state, state.redo_stack.pop())
                 _pose_set(state, "redo")
+        case A.ExportClip(path):
+            if not str(path).strip():
+                state.error = "choose a file name for the clip"
+                return False
+            state.clip_requested = act
         case A.ExportFigure(path, size, panels, transparent):
             from app.export import Figure
 

@@ -44,6 +44,11 @@ class Scratch:
     """index into :data:`app.export.SIZES`."""
     export_panels: bool = True
     export_transparent: bool = False
+    show_clip: bool = False
+    clip_path: str = ""
+    clip_size: int = 0
+    """index into :data:`app.clip.SIZES`."""
+    clip_panels: bool = False
 
 
 STATUS_COLOURS = {
@@ -119,6 +124,9 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
         if imgui.menu_item("Export figure...", "", False)[0]:
             scratch.show_export = True
             scratch.export_path = scratch.export_path or f"{state.scene_name}-figure.png"
+        if imgui.menu_item("Export clip...", "", False)[0]:
+            scratch.show_clip = True
+            scratch.clip_path = scratch.clip_path or f"{state.scene_name}-clip.gif"
         imgui.separator()
         if imgui.menu_item("Quit", "", False)[0]:
             out.append(A.RequestQuit())
@@ -551,10 +559,41 @@ def export_popup(scratch: Scratch) -> list[A.Action]:
     return out
 
 
-def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
-    """Open / Save-as path popups, the export popup, the unsaved-edits question and the
-    recovery offer."""
-    out: list[A.Action] = export_popup(scratch)
+def clip_popup(scratch: Scratch, seconds: float) -> list[A.Action]:
+    """File › Export clip: a GIF of the last motion (``seconds`` long), its size and panels."""
+    from app.clip import SIZES
+
+    out: list[A.Action] = []
+    if scratch.show_clip:
+        imgui.open_popup("Export clip")
+        scratch.show_clip = False
+    if imgui.begin_popup_modal("Export clip", None, imgui.WindowFlags_.always_auto_resize)[0]:
+        if seconds > 0:
+            imgui.text(f"the last motion: {seconds:.1f} s (a drag, a step or race playback)")
+        else:
+            imgui.text_disabled("nothing has moved yet: drag a target, step or play a race first")
+        _, scratch.clip_path = imgui.input_text("file (GIF)", scratch.clip_path)
+        _tooltip("a bare name goes to ~/Pictures/ikplay; the status bar names the file")
+        _, scratch.clip_size = imgui.combo("size", scratch.clip_size, [label for label, _ in SIZES])
+        _, scratch.clip_panels = imgui.checkbox("with the panels", scratch.clip_panels)
+        if seconds <= 0:
+            imgui.begin_disabled()
+        if imgui.button("Export"):
+            out.append(A.ExportClip(scratch.clip_path, SIZES[scratch.clip_size][1], scratch.clip_panels))
+            imgui.close_current_popup()
+        if seconds <= 0:
+            imgui.end_disabled()
+        imgui.same_line()
+        if imgui.button("Cancel"):
+            imgui.close_current_popup()
+        imgui.end_popup()
+    return out
+
+
+def file_popups(state: AppState, scratch: Scratch, clip_seconds: float = 0.0) -> list[A.Action]:
+    """Open / Save-as path popups, the figure and clip exports, the unsaved-edits question and
+    the recovery offer."""
+    out: list[A.Action] = export_popup(scratch) + clip_popup(scratch, clip_seconds)
     for show, title, attr, make in (
         ("show_open", "Open scene file", "open_path", A.OpenSceneFile),
         ("show_save", "Save scene as", "save_path", A.SaveScene),
