@@ -46,6 +46,11 @@ class Palette:
     race: tuple[RGB, ...]
     """one colour per solver in a race (see :mod:`app.race`)."""
     ghost_alpha: float
+    """< 1: translucent ghosts (drawn before the region's fill, which then tints them); 1: solid
+    ghosts, drawn with depth like the figure (the projector's: a strong fill would wash
+    translucent ones out)."""
+    ghost_limits_alpha: float
+    """the alpha of a ghost outside the joint limits (red and dashed as well)."""
     line_scale: float
     """every 3D line width is multiplied by this."""
     ui_theme: str
@@ -96,6 +101,7 @@ DARK = Palette(
         (0.45, 0.55, 1.00),  # indigo
     ),
     ghost_alpha=0.35,
+    ghost_limits_alpha=0.2,
     line_scale=1.0,
     ui_theme="dark",
 )
@@ -143,7 +149,8 @@ PROJECTOR = Palette(  # a mid-blue region (3.8:1 on white) under a near-black fi
         (0.40, 0.22, 0.08),
         (0.12, 0.16, 0.50),
     ),
-    ghost_alpha=0.85,
+    ghost_alpha=1.0,
+    ghost_limits_alpha=1.0,
     line_scale=2.0,
     ui_theme="projector",
 )

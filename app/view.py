@@ -227,7 +227,7 @@ def build_draw_list(
             _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal)
         else:  # outside the joint limits: red, fainter, and a dashed centre line on top
             n0 = len(parts.caps)
-            _arm(parts, model, gkin, alpha=pal.ghost_alpha * 0.6, tint=pal.ghost_limits, pal=pal)
+            _arm(parts, model, gkin, alpha=pal.ghost_limits_alpha, tint=pal.ghost_limits, pal=pal)
             for a, b in parts.caps[n0:]:
                 _dashed(parts, np.asarray(a), np.asarray(b), (*pal.ghost_limits, 0.95))
     for points, rgb, marker in trails or []:
