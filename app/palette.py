@@ -53,6 +53,8 @@ class Palette:
     """the alpha of a ghost outside the joint limits (red and dashed as well)."""
     line_scale: float
     """every 3D line width is multiplied by this."""
+    marker_scale: float
+    """targets are drawn this much bigger (seen from the back of a room)."""
     ui_theme: str
     """``"dark"`` or ``"projector"`` (see :meth:`app.frame_runner.FrameRunner.set_theme`)."""
 
@@ -103,6 +105,7 @@ DARK = Palette(
     ghost_alpha=0.35,
     ghost_limits_alpha=0.2,
     line_scale=1.0,
+    marker_scale=1.0,
     ui_theme="dark",
 )
 
@@ -152,6 +155,7 @@ PROJECTOR = Palette(  # a mid-blue region (3.8:1 on white) under a near-black fi
     ghost_alpha=1.0,
     ghost_limits_alpha=1.0,
     line_scale=2.0,
+    marker_scale=1.6,
     ui_theme="projector",
 )
 

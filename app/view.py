@@ -160,7 +160,7 @@ def _targets(parts: _Parts, state: AppState, pal: Palette = DARK) -> None:
         else:
             rgba = pal.target
         parts.sph.append(p)
-        parts.sph_r.append(0.06 * s)
+        parts.sph_r.append(0.06 * s * pal.marker_scale)
         parts.sph_c.append(rgba)
         if g.kind is GoalKind.POSE:
             T = np.asarray(g.target)
