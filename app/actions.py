@@ -158,9 +158,20 @@ class Redo:
 
 @dataclass(frozen=True)
 class Screenshot:
-    """Save the next frame to a PNG file (default: ``ikplay-SCENE-FRAME.png`` in the current folder)."""
+    """Save the next frame to a PNG file (default: ``ikplay-SCENE-FRAME.png`` in the pictures
+    folder, see :func:`app.main.screenshot_path`)."""
 
     path: str | None = None
+
+
+@dataclass(frozen=True)
+class ExportFigure:
+    """File › Export figure: the current view as a PNG (see :class:`app.export.Figure`)."""
+
+    path: str
+    size: tuple[int, int] | float = 1.0
+    panels: bool = True
+    transparent: bool = False
 
 
 @dataclass(frozen=True)
@@ -246,6 +257,21 @@ class SetRace:
     """Race mode: run every solver that accepts the goals on the current target, side by side."""
 
     enabled: bool
+
+
+@dataclass(frozen=True)
+class RacePlay:
+    """Race playback: play every solver's iterations in step (from the start when at the end),
+    or pause."""
+
+    playing: bool
+
+
+@dataclass(frozen=True)
+class RaceSeek:
+    """Race playback: show every solver after ``step`` iterations (``None`` = their answers)."""
+
+    step: int | None
 
 
 @dataclass(frozen=True)
@@ -400,6 +426,9 @@ Action = (
     | RestoreRecovery
     | DiscardRecovery
     | SetRace
+    | ExportFigure
+    | RacePlay
+    | RaceSeek
     | LoadUserSolver
     | UnloadUserSolver
     | PollUserSolvers

@@ -90,6 +90,11 @@ class UiToggles:
     """the target gizmo shows translate arrows (else rotate rings)."""
     fullscreen: bool = False
     """the window covers its monitor (F11; the window host follows this toggle)."""
+    show_big_plot: bool = False
+    """the convergence plot enlarged over the 3D view."""
+    present: bool = False
+    """presentation mode (P): the projector palette, large text, a toolbar instead of the side
+    panels (see :mod:`app.palette` and :func:`app.ui.panels.toolbar`)."""
 
 
 @dataclass
@@ -132,6 +137,8 @@ class AppState:
     locked: tuple[str, ...] = ()
     """names of q entries that never move while solving (``model.dof_names``)."""
     screenshot_requested: str | None = None
+    figure_requested: Any = None
+    """an :class:`app.export.Figure` the window host draws and saves after this frame."""
     recording: str | None = None
     """the session file being recorded (``--record``; shown in the status bar), None when not."""
     scene: Scene | None = None
@@ -146,6 +153,11 @@ class AppState:
     """path of an autosaved scene found at start, offered for restoring."""
     race: dict[str, SolveResult] = field(default_factory=dict)
     """race mode: each solver's result on the current target (empty when off)."""
+    race_step: int | None = None
+    """race playback: the iteration every raced solver is shown at (None = their answers)."""
+    race_playing: bool = False
+    race_clock: float = 0.0
+    """seconds of playback since iteration 0 (see :mod:`app.race`)."""
     time_budget: float = INTERACTIVE_TIME_BUDGET
     """seconds one interactive solve may take (see :func:`app.solving.time_budget`)."""
     drag_time_budget: float = DRAG_TIME_BUDGET

@@ -78,6 +78,7 @@ def run_race(state: AppState, q_start: np.ndarray) -> None:
         except IkError:
             continue  # this method does not take these goals (e.g. an analytic 2-link solver)
     state.race = results
+    state.race_step, state.race_playing = None, False  # a new race shows the answers
 
 
 def _record(state: AppState) -> None:
@@ -204,6 +205,13 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                 state.undo_stack.append(state.snapshot())
                 _restore(state, state.redo_stack.pop())
                 _pose_set(state, "redo")
+        case A.ExportFigure(path, size, panels, transparent):
+            from app.export import Figure
+
+            if not str(path).strip():
+                state.error = "choose a file name for the figure"
+                return False
+            state.figure_requested = Figure(str(path), size, bool(panels), bool(transparent))
         case A.Screenshot(path):
             state.screenshot_requested = path or f"ikplay-{state.scene_name}-{state.frame_count:06d}.png"
         case A.AddGoal(kind, site):
@@ -321,7 +329,24 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             state.ui.race = bool(enabled)
             if not enabled:
                 state.race = {}
+                state.race_step, state.race_playing = None, False
             return enabled
+        case A.RacePlay(playing):
+            from app.race import PLAYBACK_ITERATIONS_PER_S, race_length
+
+            state.race_playing = bool(playing) and bool(state.race)
+            if state.race_playing:
+                step = state.race_step if state.race_step is not None else 0
+                if step >= race_length(state):
+                    step = 0  # at the end: play from the start
+                state.race_step = step
+                state.race_clock = step / PLAYBACK_ITERATIONS_PER_S
+        case A.RaceSeek(step):
+            from app.race import PLAYBACK_ITERATIONS_PER_S
+
+            state.race_playing = False
+            state.race_step = None if step is None else max(int(step), 0)
+            state.race_clock = (state.race_step or 0) / PLAYBACK_ITERATIONS_PER_S
         case A.SetStepMode(enabled):
             state.ui.step_mode = bool(enabled)
             if enabled:
@@ -429,6 +454,7 @@ def _replace_scene(state: AppState, new: AppState) -> None:
         "show_model_panel",
         "show_jacobian_panel",
         "fullscreen",
+        "present",
     ):
         setattr(state.ui, name, getattr(keep_ui, name))
     state.recovery_offer = keep_offer

@@ -18,6 +18,8 @@ from imgui_bundle import imgui, implot
 from app import actions as A
 from app import solving
 from app.input import CTRL_SHORTCUTS, SHORTCUTS
+from app.palette import palette_for
+from app.race import race_colour, race_length
 from app.scenes import preset_menu
 from app.state import AppState
 from app.ui.scale import px
@@ -36,6 +38,12 @@ class Scratch:
     show_open: bool = False
     show_save: bool = False
     show_solver: bool = False
+    show_export: bool = False
+    export_path: str = ""
+    export_size: int = 1
+    """index into :data:`app.export.SIZES`."""
+    export_panels: bool = True
+    export_transparent: bool = False
 
 
 STATUS_COLOURS = {
@@ -45,6 +53,14 @@ STATUS_COLOURS = {
     Status.MAX_ITERATIONS: (1.0, 0.75, 0.3, 1.0),
     Status.DIVERGED: (1.0, 0.3, 0.3, 1.0),
     Status.TIME_BUDGET: (1.0, 0.75, 0.3, 1.0),
+}
+STATUS_COLOURS_PROJECTOR = {  # the same meanings, dark enough for 4.5:1 on the light theme
+    Status.CONVERGED: (0.0, 0.42, 0.15, 1.0),
+    Status.UNREACHABLE: (0.72, 0.05, 0.05, 1.0),
+    Status.STALLED: (0.55, 0.30, 0.0, 1.0),
+    Status.MAX_ITERATIONS: (0.55, 0.30, 0.0, 1.0),
+    Status.DIVERGED: (0.72, 0.05, 0.05, 1.0),
+    Status.TIME_BUDGET: (0.55, 0.30, 0.0, 1.0),
 }
 PANEL_W = 300.0
 """width of the docked side panels at UI scale 1 (multiply by the UI scale; see app/ui/scale.py)."""
@@ -100,6 +116,9 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             imgui.end_menu()
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot())
+        if imgui.menu_item("Export figure...", "", False)[0]:
+            scratch.show_export = True
+            scratch.export_path = scratch.export_path or f"{state.scene_name}-figure.png"
         imgui.separator()
         if imgui.menu_item("Quit", "", False)[0]:
             out.append(A.RequestQuit())
@@ -112,6 +131,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             ("Centre of mass", "show_com", "C"),
             ("Jacobian inspector", "show_jacobian_panel", "J"),
             ("Panels", "panels", "Tab"),
+            ("Presentation mode", "present", "P"),
         ):
             if imgui.menu_item(label, key, getattr(state.ui, name))[0]:
                 out.append(A.Toggle(name))
@@ -172,18 +192,155 @@ def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: b
     return imgui.begin(title, True if closable else None, flags)[1]
 
 
-def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
-    """Solver choice, parameters, status and the convergence plot."""
+def convergence_curves(state: AppState) -> dict[str, np.ndarray]:
+    """Error per iteration to plot: the current solve's (or the stepped solve so far), or in a
+    race every raced solver's. Empty when there is nothing to plot."""
+    st, res = state.stepper, state.result
+    errors = None
+    if state.ui.step_mode and st is not None:
+        errors = np.array([h.error for h in st.history[: st.index + 1]], dtype=np.float64)
+    elif res is not None and res.trace is not None:
+        errors = np.asarray(res.trace.error, dtype=np.float64)
+    if errors is not None:
+        errors = errors[np.isfinite(errors)]  # a state before any iteration may carry NaN
+    curves = {}
+    if errors is not None and len(errors) > 0:
+        curves[state.solver] = np.ascontiguousarray(np.maximum(errors, 1e-12), dtype=np.float64)
+    if state.race:  # every raced solver, each in its race colour
+        raced = {
+            name: np.ascontiguousarray(np.maximum(r.trace.error, 1e-12), dtype=np.float64)
+            for name, r in state.race.items()
+            if r.trace is not None and len(r.trace.error)
+        }
+        curves = raced or curves
+    return curves
+
+
+def convergence_plot(state: AppState, size: imgui.ImVec2) -> bool:
+    """The convergence plot (error vs iteration, log scale) at ``size``; in a race every solver
+    in its race colour, without implot's legend (the race table is the legend, outside the
+    curves). Returns False when there was nothing to plot."""
+    curves = convergence_curves(state)
+    if not curves:
+        return False
+    every = np.concatenate(list(curves.values()))
+    pal = palette_for(state.ui.present)
+    flags = implot.Flags_.no_legend if state.race else 0
+    if implot.begin_plot("convergence", size, flags):
+        implot.setup_axes("iteration", "error")
+        implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
+        longest = max(len(c) for c in curves.values())
+        implot.setup_axis_limits(implot.ImAxis_.x1, 0, max(1.0, float(longest - 1)), imgui.Cond_.always)
+        lo = math.floor(math.log10(float(every.min()))) - 0.2
+        hi = math.ceil(math.log10(float(every.max()))) + 0.2
+        implot.setup_axis_limits(implot.ImAxis_.y1, 10**lo, 10**hi, imgui.Cond_.always)
+        for name, e in curves.items():
+            spec = implot.Spec(
+                line_color=imgui.ImVec4(*race_colour(name, pal), 1.0) if state.race else None,
+                line_weight=px(3.0 if name == state.solver else 2.0),
+            )
+            implot.plot_line(name, np.arange(len(e), dtype=np.float64), e, spec)
+        if state.race and state.race_step is not None:
+            implot.tag_x(float(state.race_step), imgui.ImVec4(*pal.race[0], 0.9), f"k={state.race_step}")
+        implot.end_plot()
+    return True
+
+
+def big_plot_window(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
+    """The convergence plot enlarged to the 3D view's region (Solver › enlarge plot), with the
+    race table below it in a race."""
     out: list[A.Action] = []
-    fixed_window("Solver", x, y, w, h)
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
+    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
+    visible, still_open = imgui.begin("Convergence", True, flags)
+    if visible:
+        table_h = (len(state.race) + 2) * imgui.get_frame_height_with_spacing() if state.race else 0.0
+        if not convergence_plot(
+            state, imgui.ImVec2(-1, max(imgui.get_content_region_avail().y - table_h, px(120)))
+        ):
+            imgui.text_disabled("no iterations to plot yet: drag the target or press Solve")
+        if state.race:
+            race_table(state)
+    imgui.end()
+    if not still_open:
+        out.append(A.Toggle("show_big_plot"))
+    return out
+
+
+def solver_combo(state: AppState, label: str) -> list[A.Action]:
+    """The solver choice (the Solver panel's and the presentation toolbar's)."""
     names = solving.solver_names()
     infos = [solving.solver_info(n) for n in names]
     labels = [i.name for i in infos]
     cur = names.index(state.solver) if state.solver in names else 0
-    changed, cur = imgui.combo("method", cur, labels)
+    changed, cur = imgui.combo(label, cur, labels)
     _tooltip(getattr(infos[cur], "description", ""))
-    if changed:
-        out.append(A.SelectSolver(names[cur]))
+    return [A.SelectSolver(names[cur])] if changed else []
+
+
+def toolbar(state: AppState, y: float, w: float, h: float) -> list[A.Action]:
+    """Presentation mode's one row instead of the side panels: the solver, Solve, step mode
+    (with previous / next), race (with play / pause), reset view, the status, and the way out."""
+    out: list[A.Action] = []
+    imgui.set_next_window_pos(imgui.ImVec2(0, y), imgui.Cond_.always)
+    imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
+    flags = (
+        imgui.WindowFlags_.no_decoration
+        | imgui.WindowFlags_.no_move
+        | imgui.WindowFlags_.no_saved_settings
+        | imgui.WindowFlags_.no_scroll_with_mouse
+    )
+    imgui.begin("##toolbar", None, flags)
+    imgui.push_item_width(px(230))
+    out += solver_combo(state, "##solver")
+    imgui.pop_item_width()
+    imgui.same_line()
+    if imgui.button("Solve"):
+        out.append(A.Solve())
+    imgui.same_line()
+    ch, step = imgui.checkbox("step", state.ui.step_mode)
+    if ch:
+        out.append(A.SetStepMode(step))
+    if state.ui.step_mode:
+        imgui.same_line()
+        if imgui.arrow_button("##back", imgui.Dir.left):
+            out.append(A.StepBack())
+        imgui.same_line()
+        if imgui.arrow_button("##next", imgui.Dir.right):
+            out.append(A.StepForward())
+    imgui.same_line()
+    ch, race = imgui.checkbox("race", state.ui.race)
+    if ch:
+        out.append(A.SetRace(race))
+    if state.race:
+        imgui.same_line()
+        if imgui.button("pause" if state.race_playing else "play"):
+            out.append(A.RacePlay(not state.race_playing))
+    imgui.same_line()
+    if imgui.button("plot"):
+        out.append(A.Toggle("show_big_plot"))
+    imgui.same_line()
+    if imgui.button("reset view"):
+        out.append(A.ResetView())
+    res = state.result
+    if res is not None:
+        imgui.same_line()
+        imgui.text_colored(
+            imgui.ImVec4(*STATUS_COLOURS_PROJECTOR.get(res.status, (0, 0, 0, 1))), res.status.value
+        )
+    imgui.same_line()
+    if imgui.button("exit (P)"):
+        out.append(A.Toggle("present"))
+    imgui.end()
+    return out
+
+
+def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
+    """Solver choice, parameters, status and the convergence plot."""
+    out: list[A.Action] = []
+    fixed_window("Solver", x, y, w, h)
+    out += solver_combo(state, "method")
     info = solving.solver_info(state.solver)
     desc = getattr(info, "description", "")
     if desc:
@@ -253,32 +410,12 @@ def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> lis
             imgui.bullet_text(
                 f"{g.name}: {mark}  {g.position_residual:.1e} m  {g.orientation_residual:.1e} rad"
             )
-        errors = None
-        if state.ui.step_mode and st is not None:
-            errors = np.array([h.error for h in st.history[: st.index + 1]], dtype=np.float64)
-        elif res.trace is not None:
-            errors = np.asarray(res.trace.error, dtype=np.float64)
-        if errors is not None:
-            errors = errors[np.isfinite(errors)]  # a state before any iteration may carry NaN
-        if errors is not None and len(errors) > 0:
-            err = np.ascontiguousarray(np.maximum(errors, 1e-12), dtype=np.float64)
-            its = np.arange(len(err), dtype=np.float64)
-            if implot.begin_plot("convergence", imgui.ImVec2(-1, px(170))):
-                implot.setup_axes("iteration", "error")
-                implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
-                implot.setup_axis_limits(
-                    implot.ImAxis_.x1, 0, max(1.0, float(len(err) - 1)), imgui.Cond_.always
-                )
-                lo = math.floor(math.log10(float(err.min()))) - 0.2
-                hi = math.ceil(math.log10(float(err.max()))) + 0.2
-                implot.setup_axis_limits(implot.ImAxis_.y1, 10**lo, 10**hi, imgui.Cond_.always)
-                implot.plot_line(state.solver, its, err)
-                for name, r in state.race.items():
-                    if r.trace is not None and name != state.solver and len(r.trace.error):
-                        e = np.ascontiguousarray(np.maximum(r.trace.error, 1e-12), dtype=np.float64)
-                        implot.plot_line(name, np.arange(len(e), dtype=np.float64), e)
-                implot.end_plot()
+        if convergence_plot(state, imgui.ImVec2(-1, px(170))):
+            if imgui.small_button("enlarge plot"):
+                out.append(A.Toggle("show_big_plot"))
+            _tooltip("the convergence plot in a big window over the 3D view (for the back of the room)")
         if state.race:
+            out += race_playback(state)
             race_table(state)
     if not imgui.collapsing_header("parameters", imgui.TreeNodeFlags_.default_open):
         imgui.end()
@@ -294,6 +431,26 @@ def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> lis
         if ch:
             out.append(A.SetSolverParam(f.name, new))
     imgui.end()
+    return out
+
+
+def race_playback(state: AppState) -> list[A.Action]:
+    """Race mode: play / pause every solver's iterations in step, and scrub to iteration k."""
+    out: list[A.Action] = []
+    n = race_length(state)
+    if imgui.button("pause" if state.race_playing else "play"):
+        out.append(A.RacePlay(not state.race_playing))
+    _tooltip("play every solver's iterations side by side (ghosts and trail markers at iteration k)")
+    imgui.same_line()
+    if imgui.button("answers"):
+        out.append(A.RaceSeek(None))
+    _tooltip("show every solver's final answer")
+    k = n if state.race_step is None else min(state.race_step, n)
+    imgui.push_item_width(-1)
+    changed, k = imgui.slider_int("##race_k", int(k), 0, max(n, 1), f"iteration %d of {n}")
+    imgui.pop_item_width()
+    if changed:
+        out.append(A.RaceSeek(int(k)))
     return out
 
 
@@ -339,7 +496,7 @@ def _pose_check_lines(state: AppState) -> None:
 
 
 def race_table(state: AppState) -> None:
-    """Race mode: one row per solver (status, error, iterations)."""
+    """Race mode: one row per solver (its colour, status, error, iterations)."""
     flags = imgui.TableFlags_.borders_inner_h | imgui.TableFlags_.row_bg
     if imgui.begin_table("race", 4, flags):
         for col in ("solver", "status", "error", "iters"):
@@ -348,7 +505,7 @@ def race_table(state: AppState) -> None:
         for name, r in state.race.items():
             imgui.table_next_row()
             imgui.table_next_column()
-            imgui.text(name)
+            imgui.text_colored(imgui.ImVec4(*race_colour(name, palette_for(state.ui.present)), 1.0), name)
             imgui.table_next_column()
             imgui.text_colored(imgui.ImVec4(*STATUS_COLOURS.get(r.status, (1, 1, 1, 1))), r.status.value)
             imgui.table_next_column()
@@ -358,9 +515,46 @@ def race_table(state: AppState) -> None:
         imgui.end_table()
 
 
-def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
-    """Open / Save-as path popups, the unsaved-edits question and the recovery offer."""
+def export_popup(scratch: Scratch) -> list[A.Action]:
+    """File › Export figure: file name, size, with the panels or the 3D view alone, transparent."""
+    from app.export import SIZES
+
     out: list[A.Action] = []
+    if scratch.show_export:
+        imgui.open_popup("Export figure")
+        scratch.show_export = False
+    if imgui.begin_popup_modal("Export figure", None, imgui.WindowFlags_.always_auto_resize)[0]:
+        _, scratch.export_path = imgui.input_text("file (PNG)", scratch.export_path)
+        _tooltip("a bare name goes to ~/Pictures/ikplay; the status bar names the file")
+        _, scratch.export_size = imgui.combo("size", scratch.export_size, [label for label, _ in SIZES])
+        _, scratch.export_panels = imgui.checkbox("with the panels", scratch.export_panels)
+        if scratch.export_panels:
+            imgui.begin_disabled()
+        _, scratch.export_transparent = imgui.checkbox("transparent background", scratch.export_transparent)
+        if scratch.export_panels:
+            imgui.end_disabled()
+        _tooltip("the 3D view alone on a transparent background (for slides)")
+        if imgui.button("Export"):
+            out.append(
+                A.ExportFigure(
+                    scratch.export_path,
+                    SIZES[scratch.export_size][1],
+                    scratch.export_panels,
+                    scratch.export_transparent and not scratch.export_panels,
+                )
+            )
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button("Cancel"):
+            imgui.close_current_popup()
+        imgui.end_popup()
+    return out
+
+
+def file_popups(state: AppState, scratch: Scratch) -> list[A.Action]:
+    """Open / Save-as path popups, the export popup, the unsaved-edits question and the
+    recovery offer."""
+    out: list[A.Action] = export_popup(scratch)
     for show, title, attr, make in (
         ("show_open", "Open scene file", "open_path", A.OpenSceneFile),
         ("show_save", "Save scene as", "save_path", A.SaveScene),
