@@ -160,7 +160,7 @@ def _targets(parts: _Parts, state: AppState, pal: Palette = DARK) -> None:
         else:
             rgba = pal.target
         parts.sph.append(p)
-        parts.sph_r.append(0.06 * s)
+        parts.sph_r.append(0.06 * s * pal.marker_scale)
         parts.sph_c.append(rgba)
         if g.kind is GoalKind.POSE:
             T = np.asarray(g.target)
@@ -227,7 +227,7 @@ def build_draw_list(
             _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal)
         else:  # outside the joint limits: red, fainter, and a dashed centre line on top
             n0 = len(parts.caps)
-            _arm(parts, model, gkin, alpha=pal.ghost_alpha * 0.6, tint=pal.ghost_limits, pal=pal)
+            _arm(parts, model, gkin, alpha=pal.ghost_limits_alpha, tint=pal.ghost_limits, pal=pal)
             for a, b in parts.caps[n0:]:
                 _dashed(parts, np.asarray(a), np.asarray(b), (*pal.ghost_limits, 0.95))
     for points, rgb, marker in trails or []:

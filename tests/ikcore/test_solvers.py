@@ -248,7 +248,7 @@ def test_multi_goal_tree_with_lm_and_dls() -> None:
     q_true = np.array([0.3, 0.4, -0.5, 0.6, 0.2])
     P = ik.site_positions(m, ik.forward_kinematics(m, q_true))
     pr = Problem(m, (position_goal("ta", P[0]), position_goal("tb", P[1], weight=2.0)))
-    for p in (LMParams(), DLSParams(), CCDParams()):
+    for p in (LMParams(), DLSParams(), CCDParams(time_budget=0.0)):  # CCD: 2000 sweeps, no wall budget
         r = solve(pr, m.rest, p) if not isinstance(p, CCDParams) else solve(_longer(pr), m.rest, p)
         assert r.status is Status.CONVERGED
         assert len(r.goals) == 2 and all(g.met for g in r.goals)
@@ -439,14 +439,14 @@ def test_batch_equals_one_by_one() -> None:
     T = _targets(m, 16, 12, pose=True)
     Q0 = np.tile(READY, (16, 1))
     pr = _problem(m, T[0])
-    jt = JacobianTransposeParams()
+    jt = JacobianTransposeParams(auto_restarts=False)
     for p in (
-        LMParams(),
-        DLSParams(),
-        PseudoInverseParams(),
-        SDLSParams(),
+        LMParams(auto_restarts=False),
+        DLSParams(auto_restarts=False),
+        PseudoInverseParams(auto_restarts=False),
+        SDLSParams(auto_restarts=False),
         jt,
-        LMParams(jacobian="finite_difference"),
+        LMParams(jacobian="finite_difference", auto_restarts=False),
     ):
         br = solve_batch(pr, Q0, T, p)
         assert br.q.shape == (16, 7) and len(br) == 16
@@ -593,7 +593,8 @@ def test_tracking_has_no_jumps() -> None:
 def test_time_budget_is_honoured() -> None:
     m = presets.panda()
     t = np.array([2.0, 0.0, 0.5])  # unreachable: restarts keep trying until the budget runs out
-    pr = _problem(m, t, time_budget=0.05)
+    # (a locked joint: no reach-ball proof, so the restarts run; beyond the ball they are skipped)
+    pr = _problem(m, t, time_budget=0.05, locked=(6,))
     r = solve(pr, READY, LMParams(restarts=10_000))
     assert r.status is Status.UNREACHABLE  # the best attempt's verdict, after the budget ran out
     assert "random restart" in r.message
@@ -626,10 +627,10 @@ def test_fast_kernel_declines_ball_joints() -> None:
 def test_large_batch_uses_the_sequential_kernel_and_matches() -> None:
     m = presets.panda()
     T = _targets(m, 40, 22, pose=True)  # B ≥ 32: the sequential FK and the SoA Cholesky
-    br = solve_batch(_problem(m, T[0]), np.tile(READY, (40, 1)), T, LMParams())
+    br = solve_batch(_problem(m, T[0]), np.tile(READY, (40, 1)), T, LMParams(auto_restarts=False))
     agree = 0
     for i in range(40):
-        r = solve(_problem(m, T[i]), READY, LMParams())
+        r = solve(_problem(m, T[i]), READY, LMParams(auto_restarts=False))
         agree += bool(np.allclose(br.q[i], r.q, atol=1e-6)) and br.status[i] is r.status
     assert agree >= 38  # rounding differs between the kernels; a rare accept/reject may flip
 
