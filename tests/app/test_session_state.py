@@ -91,6 +91,9 @@ def test_autosave_writes_the_recovery_file_and_the_next_start_offers_it(
 
 def test_race_mode_runs_every_solver_that_takes_the_goals() -> None:
     state = load_preset("chain10")
+    # the race splits the interactive budget between the solvers (0.1 s each of 1 s); give them
+    # room so a loaded machine does not turn a converging CCD into TIME_BUDGET
+    state.time_budget = 10.0
     update.apply(state, [A.SetRace(True)])
     assert {"dls", "ccd", "fabrik", "lm"} <= set(state.race)
     assert "two_link" not in state.race  # the analytic 2-link solver does not take this model
