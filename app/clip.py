@@ -70,12 +70,18 @@ def _shown(state: AppState) -> dict[str, Any]:
 
 
 def _moved(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether a frame shows something else than the previous one: the pose by value, plain
+    values (race step, solver name...) by equality, everything else (models, goal tuples, solve
+    results, race dicts: replaced, never changed in place) by identity."""
     for name in _DRAWN:
         x, y = a[name], b[name]
         if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
             if not (np.shape(x) == np.shape(y) and np.array_equal(x, y)):
                 return True
-        elif x is not y and x != y:
+        elif isinstance(x, (int, float, str, bool, type(None))):
+            if x != y:
+                return True
+        elif x is not y:
             return True
     return False
 

@@ -80,3 +80,16 @@ def test_no_motion_yet_says_so(tmp_path: Path) -> None:
             is None
         )
         assert app.state.message.startswith("clip not saved: no motion recorded yet")
+
+
+def test_a_race_is_recorded_without_comparing_results_by_value() -> None:
+    # results and race dicts hold arrays: comparing them with == raised inside the frame
+    with HeadlessHost(W, H, msaa=0) as host:
+        app = Playground(load_preset("two_link"))
+        host.run(app.build, frames=2)
+        app.dispatch(A.SetRace(True))
+        host.run(app.build, frames=2)
+        app.dispatch(A.RacePlay(True))
+        host.run(app.build, frames=20)
+        assert app.state.error == "" and app.state.race
+        assert len(app.clip.frames) >= 3, "the playback is a motion"
