@@ -80,6 +80,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(fn(rest) or 0)
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # the reader of our output went away (``ikplay check F | head -c3``): exit quietly
+        from ikcore.io.check import silence_stdout
+
+        silence_stdout()
+        return 1
 
 
 if __name__ == "__main__":

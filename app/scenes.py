@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ import numpy as np
 from app.camera import OrbitCamera
 from app.state import AppState, UiToggles
 from ikcore import Model, forward_kinematics, site_positions
-from ikcore.io.scene import Scene, list_presets, load_scene, preset_path
+from ikcore.io.scene import Scene, file_kind, list_presets, load_scene, open_file, preset_path, robot_scene
 
 DEFAULT_PRESET = "two_link"
 
@@ -148,48 +149,32 @@ def load_preset(name: str) -> AppState:
 
 
 def load_scene_file(path: str | Path) -> AppState:
-    """A fresh state for a scene file (FileFormatError names every problem and where)."""
-    return state_from_scene(load_scene(path))
+    """A fresh state for a file the window opens (File > Open): a scene, URDF or DH file, read by
+    :func:`open_scene` — the loader ``ikplay check`` uses. FileFormatError names every problem
+    and where; the caller keeps its current scene."""
+    p = Path(path)
+    state = state_from_scene(open_file(p))
+    if file_kind(p) == "scene":  # Save writes back to a scene file, never over a robot file
+        state.scene_path = str(p)
+    return state
 
 
 def load_robot_file(path: str | Path) -> AppState:
-    """A URDF or DH file opened on its own: the robot at rest with a pose goal on its first site
-    (the target is where that site is, so the arm starts solved; drag it from there)."""
-    from ikcore import site_transforms
-    from ikcore.io.scene import scene_from_dict
-    from ikcore.problem import pose_goal
-
-    p = Path(path).resolve()
-    key = "urdf" if p.suffix.lower() == ".urdf" else "dh"
-    scene = scene_from_dict(
-        {
-            "version": 1,
-            "name": p.stem,
-            "description": f"{p.name} ({key.upper()})",
-            "model": {key: p.name},
-            "solver": {"name": "lm"},
-        },
-        location=str(p),
-        base_dir=p.parent,
-        source=p,
-    )
-    m = scene.model
-    goals: tuple = ()
-    if m.ns:
-        # the end effector: the site moved by the most joints (an arm's tool, not its head)
-        s = int(np.argmax(m.dof_mask[m.site_body].sum(axis=1)))
-        T = site_transforms(m, forward_kinematics(m, m.rest), [s])[0]
-        goals = (pose_goal(m.site_names[s], T),)
-    return state_from_scene(dataclasses.replace(scene, goals=goals), p.stem)
+    """A URDF or DH file opened on its own: the robot at rest with a pose goal on its end
+    effector (see :func:`ikcore.io.scene.robot_scene`; drag the target from there)."""
+    p = Path(path)
+    return state_from_scene(robot_scene(p, "urdf" if file_kind(p) == "urdf" else "dh"), p.stem)
 
 
 def open_scene(name_or_path: str | Path) -> AppState:
-    """A preset by name, a scene file (``.json``) or a robot file (``.urdf``, ``.dh``) by path."""
+    """A preset by name, or any file ``ikplay check`` reads (scene, URDF, DH) by path.
+
+    Files go through :func:`ikcore.io.scene.open_file`, the loader ``ikplay check`` uses, so
+    what check accepts opens here and what it refuses raises the same located
+    :class:`~ikcore.errors.FileFormatError` (the caller keeps its current scene). A name that is
+    not an existing path and has no file suffix is a preset name.
+    """
     p = Path(name_or_path)
-    if p.suffix.lower() in (".urdf", ".dh") or p.name.endswith(".dh.json"):
-        return load_robot_file(p)
-    if p.suffix.lower() == ".json" or p.exists():
-        state = load_scene_file(p)
-        state.scene_path = str(p)
-        return state
+    if p.suffix or os.path.lexists(p) or len(p.parts) > 1:
+        return load_scene_file(p)
     return load_preset(str(name_or_path))

@@ -241,11 +241,10 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             from app.scenes import load_scene_file
 
             try:
-                new = load_scene_file(path)
+                new = load_scene_file(path)  # sets scene_path for scene files, not robot files
             except IkError as exc:
                 state.error = f"could not open {path}:\n{exc}"
                 return False
-            new.scene_path = str(path)
             _replace_scene(state, new)
             state.message = f"opened {path}"
             return True

@@ -43,12 +43,31 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import InputError, ModelError, ShapeError, unknown_name
 from .spatial import make_transform
 
-__all__ = ["MAX_BODIES", "JointKind", "Model", "ModelBuilder", "chain"]
+__all__ = [
+    "MAX_BODIES",
+    "MAX_LENGTH",
+    "MAX_MASS",
+    "JointKind",
+    "Model",
+    "ModelBuilder",
+    "chain",
+    "check_name",
+]
 
 Array = NDArray[np.float64]
 
 #: Largest tree a model may have (guards against absurd files; 100-link chains are routine).
 MAX_BODIES = 10_000
+
+#: Largest coordinate a model may hold (m): every placement / site / centre-of-mass offset, and
+#: every finite joint limit and rest value (m for prismatic, rad for revolute entries), lies in
+#: ``[-MAX_LENGTH, MAX_LENGTH]``. A 10 000-body chain of such links spans 1e10 m, which float64
+#: products still carry with ~1e-6 relative error; 1e100 or 1e308 would overflow to inf / NaN in
+#: forward kinematics, the generated chain code or ``random_q``.
+MAX_LENGTH = 1e6
+
+#: Heaviest body a model may hold (kg).
+MAX_MASS = 1e6
 
 
 class JointKind(IntEnum):
@@ -156,6 +175,11 @@ class Model:
     _body_index: dict[str, int] = field(default_factory=dict, repr=False)
     _site_index: dict[str, int] = field(default_factory=dict, repr=False)
     _joint_index: dict[str, int] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        # Every way of making a Model (the builder, a loader, dataclasses.replace after a UI edit)
+        # passes here, so a model that exists is finite and within MAX_LENGTH / MAX_MASS.
+        _validate_model(self)
 
     # -- sizes ---------------------------------------------------------------------------------
     @property
@@ -303,6 +327,141 @@ def _lookup(index: dict[str, int], key: str | int, kind: str, n: int) -> int:
         raise unknown_name(kind, key, index) from None
 
 
+def check_name(kind: str, name: object) -> str:
+    """``name`` as a valid name of a ``kind`` (body, joint, site, model): a non-empty string of
+    valid Unicode (no lone surrogates such as ``"\\ud800"``, which cannot be printed, drawn by
+    ImGui or saved as UTF-8). Raises :class:`ModelError`."""
+    if not isinstance(name, str) or not name:
+        raise ModelError(f"{kind} name must be a non-empty string, got {name!r}")
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise ModelError(
+            f"{kind} name {name!r} is not valid Unicode (a lone surrogate at character {exc.start}); "
+            "use printable UTF-8 text"
+        ) from None
+    return name
+
+
+def _fmt(a: ArrayLike) -> str:
+    return str(np.asarray(a, dtype=float).reshape(-1).tolist())
+
+
+def _check_placement(what: str, T: Array) -> None:
+    """A 4x4 rigid transform with finite entries and a translation within ±MAX_LENGTH m."""
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4):
+        raise ModelError(f"{what} must be a 4x4 transform, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ModelError(f"{what} has non-finite entries (NaN or inf)")
+    if np.any(np.abs(T[:3, 3]) > MAX_LENGTH):
+        raise ModelError(
+            f"{what} translation {_fmt(T[:3, 3])} m is out of range: each coordinate must lie "
+            f"within ±{MAX_LENGTH:g} m"
+        )
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ModelError(f"{what} rotation part is not a proper rotation (orthonormal, det +1)")
+    if not np.allclose(T[3], [0, 0, 0, 1]):
+        raise ModelError(f"{what} last row must be [0, 0, 0, 1]")
+
+
+def _check_dof_values(where: str, lo: Array, hi: Array, rest: Array) -> None:
+    """Limits (NaN refused, ±inf = unlimited, finite ones within ±MAX_LENGTH, lower ≤ upper) and
+    a finite rest value inside them."""
+    for what, a in (("lower limit", lo), ("upper limit", hi)):
+        if np.any(np.isnan(a)):
+            raise ModelError(f"{where}: {what} {_fmt(a)} must not be NaN (use ±inf for unlimited)")
+        finite = a[np.isfinite(a)]
+        if np.any(np.abs(finite) > MAX_LENGTH):
+            raise ModelError(
+                f"{where}: {what} {_fmt(a)} is out of range: a finite limit must lie within "
+                f"±{MAX_LENGTH:g} (m or rad); leave it out (null) for an unlimited joint"
+            )
+    if np.any(lo > hi):
+        raise ModelError(f"{where}: lower limit {_fmt(lo)} exceeds upper limit {_fmt(hi)}")
+    if not np.all(np.isfinite(rest)) or np.any(np.abs(rest) > MAX_LENGTH):
+        raise ModelError(f"{where}: rest value {_fmt(rest)} must be finite and within ±{MAX_LENGTH:g}")
+    if np.any(rest < lo - 1e-9) or np.any(rest > hi + 1e-9):
+        raise ModelError(f"{where}: rest value {_fmt(rest)} lies outside [{_fmt(lo)}, {_fmt(hi)}]")
+
+
+def _check_inertia(where: str, mass: float, com: Array) -> None:
+    if not (math.isfinite(mass) and 0.0 <= mass <= MAX_MASS):
+        raise ModelError(f"{where}: mass {mass!r} kg must be finite, >= 0 and at most {MAX_MASS:g} kg")
+    if not np.all(np.isfinite(com)) or np.any(np.abs(com) > MAX_LENGTH):
+        raise ModelError(f"{where}: com {_fmt(com)} m must be finite and within ±{MAX_LENGTH:g} m")
+
+
+def _validate_model(m: Model) -> None:
+    """Check a whole model (called by its constructor): names, shapes, finite and bounded numbers.
+
+    The common, valid case is a handful of vectorised tests; the per-body checks only run to name
+    the first offending body, joint or site in the :class:`ModelError`.
+    """
+    check_name("model", m.name)
+    nb, ns = len(m.body_names), len(m.site_names)
+    for kind, names in (("body", m.body_names), ("joint", m.joint_names), ("site", m.site_names)):
+        for n in names:
+            check_name(kind, n)
+    shapes = {
+        "joint_names": (len(m.joint_names), nb),
+        "parent": (m.parent.shape, (nb,)),
+        "joint_kind": (m.joint_kind.shape, (nb,)),
+        "joint_axis": (m.joint_axis.shape, (nb, 3)),
+        "T_parent_joint": (m.T_parent_joint.shape, (nb, 4, 4)),
+        "T_child_joint": (m.T_child_joint.shape, (nb, 4, 4)),
+        "q_width": (m.q_width.shape, (nb,)),
+        "body_mass": (m.body_mass.shape, (nb,)),
+        "body_com": (m.body_com.shape, (nb, 3)),
+        "site_body": (m.site_body.shape, (ns,)),
+        "T_body_site": (m.T_body_site.shape, (ns, 4, 4)),
+        "upper": (m.upper.shape, m.lower.shape),
+        "rest": (m.rest.shape, m.lower.shape),
+    }
+    for key, (got, want) in shapes.items():
+        if got != want:
+            raise ModelError(f"model {m.name!r}: {key} has shape {got}, expected {want}")
+    if int(np.sum(m.q_width)) != m.lower.shape[0]:
+        raise ModelError(
+            f"model {m.name!r}: q_width sums to {int(np.sum(m.q_width))}, not nq = {m.lower.shape[0]}"
+        )
+
+    def placement_ok(T: Array) -> bool:
+        return bool(np.all(np.isfinite(T)) and np.all(np.abs(T[..., :3, 3]) <= MAX_LENGTH))
+
+    lo, hi, rest = m.lower, m.upper, m.rest
+    dof_ok = bool(
+        not np.any(np.isnan(lo) | np.isnan(hi))
+        and np.all(np.abs(lo[np.isfinite(lo)]) <= MAX_LENGTH)
+        and np.all(np.abs(hi[np.isfinite(hi)]) <= MAX_LENGTH)
+        and np.all(lo <= hi)
+        and np.all(np.isfinite(rest))
+        and np.all(np.abs(rest) <= MAX_LENGTH)
+        and np.all((rest >= lo - 1e-9) & (rest <= hi + 1e-9))
+    )
+    body_ok = (
+        placement_ok(m.T_parent_joint)
+        and placement_ok(m.T_child_joint)
+        and bool(np.all(np.isfinite(m.joint_axis)))
+        and bool(np.all(np.isfinite(m.body_mass) & (m.body_mass >= 0) & (m.body_mass <= MAX_MASS)))
+        and bool(np.all(np.isfinite(m.body_com)) and np.all(np.abs(m.body_com) <= MAX_LENGTH))
+    )
+    if not (dof_ok and body_ok):
+        for i in range(nb):
+            where = f"body {m.body_names[i]!r} (joint {m.joint_names[i]!r})"
+            _check_placement(f"{where}: T_parent_joint", m.T_parent_joint[i])
+            _check_placement(f"{where}: T_child_joint", m.T_child_joint[i])
+            if not np.all(np.isfinite(m.joint_axis[i])):
+                raise ModelError(f"{where}: joint axis {_fmt(m.joint_axis[i])} must be finite")
+            s = slice(int(m.q_start[i]), int(m.q_start[i] + m.q_width[i]))
+            _check_dof_values(where, lo[s], hi[s], rest[s])
+            _check_inertia(where, float(m.body_mass[i]), m.body_com[i])
+    if ns and not placement_ok(m.T_body_site):
+        for k in range(ns):
+            _check_placement(f"site {m.site_names[k]!r}: T_body_site", m.T_body_site[k])
+
+
 @dataclass
 class _BodySpec:
     name: str
@@ -322,7 +481,7 @@ class _BodySpec:
 def _vec(value: ArrayLike, n: int, what: str) -> Array:
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ModelError(f"{what} must be {n} numbers, got {value!r}") from None
     if arr.shape != (n,):
         raise ModelError(f"{what} must have {n} entries, got {arr.shape[0]}")
@@ -334,17 +493,9 @@ def _transform(value: ArrayLike | None, what: str) -> Array:
         return np.eye(4)
     try:
         T = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ModelError(f"{what} must be a 4x4 transform, got {value!r}") from None
-    if T.shape != (4, 4):
-        raise ModelError(f"{what} must be a 4x4 transform, got shape {T.shape}")
-    if not np.all(np.isfinite(T)):
-        raise ModelError(f"{what} has non-finite entries (NaN or inf)")
-    R = T[:3, :3]
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-        raise ModelError(f"{what} rotation part is not a proper rotation (orthonormal, det +1)")
-    if not np.allclose(T[3], [0, 0, 0, 1]):
-        raise ModelError(f"{what} last row must be [0, 0, 0, 1]")
+    _check_placement(what, T)
     return T
 
 
@@ -392,15 +543,17 @@ class ModelBuilder:
         are per DOF of the joint (scalars broadcast); omitted limits are unlimited.
         """
         kind = JointKind.parse(kind)
+        check_name("body", name)
+        if joint_name is not None:
+            check_name("joint", joint_name)
         where = f"body {name!r}"
-        if not isinstance(name, str) or not name:
-            raise ModelError(f"body name must be a non-empty string, got {name!r}")
         if T_parent_joint is None:
             o = _vec(origin, 3, f"{where}: origin")
             r = None if rpy is None else _vec(rpy, 3, f"{where}: rpy")
             if not np.all(np.isfinite(o)) or (r is not None and not np.all(np.isfinite(r))):
                 raise ModelError(f"{where}: joint origin / rpy has NaN or inf entries")
             Tp = make_transform(o, r)
+            _check_placement(f"{where}: joint origin", Tp)
         else:
             Tp = _transform(T_parent_joint, f"{where}: T_parent_joint")
         Tc = _transform(T_child_joint, f"{where}: T_child_joint")
@@ -418,26 +571,19 @@ class ModelBuilder:
         n = kind.dof
         lo = self._per_dof(lower, n, -np.inf, f"{where}: lower limit")
         hi = self._per_dof(upper, n, np.inf, f"{where}: upper limit")
-        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
-            raise ModelError(f"{where}: limits must not be NaN (use ±inf for unlimited)")
-        if np.any(lo > hi):
-            raise ModelError(f"{where}: lower limit {lo.tolist()} exceeds upper limit {hi.tolist()}")
         if rest is None:
             rs = np.clip(np.zeros(n), lo, hi)
+            if np.any(np.isnan(rs)):  # a NaN limit: reported as such by _check_dof_values
+                rs = np.zeros(n)
         else:
             rs = self._per_dof(rest, n, 0.0, f"{where}: rest value")
-            if not np.all(np.isfinite(rs)):
-                raise ModelError(f"{where}: rest value {rs.tolist()} must be finite")
-            if np.any(rs < lo - 1e-12) or np.any(rs > hi + 1e-12):
-                raise ModelError(
-                    f"{where}: rest value {rs.tolist()} lies outside [{lo.tolist()}, {hi.tolist()}]"
-                )
-        m = float(mass)
-        if not math.isfinite(m) or m < 0:
-            raise ModelError(f"{where}: mass {mass!r} must be finite and >= 0")
+        _check_dof_values(where, lo, hi, rs)
+        try:
+            m = float(mass)
+        except (TypeError, ValueError):
+            raise ModelError(f"{where}: mass must be a number, got {mass!r}") from None
         c = _vec(com, 3, f"{where}: com")
-        if not np.all(np.isfinite(c)):
-            raise ModelError(f"{where}: com {c.tolist()} must be finite")
+        _check_inertia(where, m, c)
         self._bodies.append(_BodySpec(name, parent, joint_name or name, kind, ax, Tp, Tc, lo, hi, rs, m, c))
         if len(self._bodies) > MAX_BODIES:
             raise ModelError(f"model {self.name!r} has more than {MAX_BODIES} bodies")
@@ -453,11 +599,16 @@ class ModelBuilder:
         T_body_site: ArrayLike | None = None,
     ) -> ModelBuilder:
         """Add a named point with a frame (an end effector / marker) on ``body``."""
+        check_name("site", name)
         if T_body_site is None:
             p = _vec(position, 3, f"site {name!r}: position")
             if not np.all(np.isfinite(p)):
                 raise ModelError(f"site {name!r}: position {p.tolist()} must be finite")
-            T = make_transform(p, None if rpy is None else _vec(rpy, 3, f"site {name!r}: rpy"))
+            r = None if rpy is None else _vec(rpy, 3, f"site {name!r}: rpy")
+            if r is not None and not np.all(np.isfinite(r)):
+                raise ModelError(f"site {name!r}: rpy {r.tolist()} must be finite")
+            T = make_transform(p, r)
+            _check_placement(f"site {name!r}: position", T)
         else:
             T = _transform(T_body_site, f"site {name!r}: T_body_site")
         self._sites.append((name, body, T))
@@ -474,7 +625,7 @@ class ModelBuilder:
             return np.full(n, default)
         try:
             arr = np.asarray(value, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ModelError(f"{what} must be a number or {n} numbers, got {value!r}") from None
         if arr.size == 1:
             return np.full(n, float(arr[0]))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FileFormatError
-from ..model import MAX_BODIES
+from ..model import MAX_BODIES, MAX_LENGTH
 from ..spatial import make_transform
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
     "dumps_json",
     "parse_json",
     "read_text",
+    "tree_problem",
 ]
 
 Array = NDArray[np.float64]
@@ -101,9 +103,17 @@ class Problems:
 
     # -- typed getters: each records a problem and returns None when the value is unusable ---------
     def number(
-        self, value: object, where: str, *, minimum: float | None = None, positive: bool = False
+        self,
+        value: object,
+        where: str,
+        *,
+        minimum: float | None = None,
+        positive: bool = False,
+        maximum: float | None = None,
+        bound: float | None = None,
     ) -> float | None:
-        """A finite float (JSON int or float, not bool)."""
+        """A finite float (JSON int or float, not bool); optionally ``>= minimum`` / ``> 0`` /
+        ``<= maximum`` / within ``±bound``."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.add(where, f"must be a number, got {_describe(value)}")
             return None
@@ -121,15 +131,26 @@ class Problems:
         if minimum is not None and v < minimum:
             self.add(where, f"must be >= {minimum}, got {v!r}")
             return None
+        if maximum is not None and v > maximum:
+            self.add(where, f"must be <= {maximum:g}, got {v!r}")
+            return None
+        if bound is not None and abs(v) > bound:
+            self.add(where, f"{v!r} is out of range: must lie within ±{bound:g}")
+            return None
         return v
 
-    def integer(self, value: object, where: str, *, minimum: int | None = None) -> int | None:
-        """A JSON integer (not bool)."""
+    def integer(
+        self, value: object, where: str, *, minimum: int | None = None, maximum: int | None = None
+    ) -> int | None:
+        """A JSON integer (not bool), optionally within ``[minimum, maximum]``."""
         if isinstance(value, bool) or not isinstance(value, int):
             self.add(where, f"must be an integer, got {_describe(value)}")
             return None
         if minimum is not None and value < minimum:
-            self.add(where, f"must be >= {minimum}, got {value}")
+            self.add(where, f"must be >= {minimum}, got {_describe(value)}")
+            return None
+        if maximum is not None and value > maximum:
+            self.add(where, f"must be <= {maximum}, got {_describe(value)}")
             return None
         return value
 
@@ -140,6 +161,10 @@ class Problems:
             return None
         if nonempty and not value.strip():
             self.add(where, "must be a non-empty string")
+            return None
+        bad = unicode_problem(value)
+        if bad:
+            self.add(where, bad)
             return None
         return value
 
@@ -167,15 +192,15 @@ class Problems:
             return None
         return value
 
-    def vector(self, value: object, where: str, n: int) -> Array | None:
-        """An array of exactly ``n`` finite numbers."""
+    def vector(self, value: object, where: str, n: int, *, bound: float | None = None) -> Array | None:
+        """An array of exactly ``n`` finite numbers (each within ``±bound`` when given)."""
         arr = self.array(value, where)
         if arr is None:
             return None
         if len(arr) != n:
             self.add(where, f"must have {n} numbers, got {len(arr)}")
             return None
-        out = [self.number(v, f"{where}[{i}]") for i, v in enumerate(arr)]
+        out = [self.number(v, f"{where}[{i}]", bound=bound) for i, v in enumerate(arr)]
         if any(v is None for v in out):
             return None
         return np.array(out, dtype=float)
@@ -208,10 +233,16 @@ class Problems:
         return R
 
     def transform(self, value: object, where: str) -> Array | None:
-        """A rigid transform: a 4x4 matrix or ``{"xyz": [...], "rpy": [...]}`` (both optional)."""
+        """A rigid transform: a 4x4 matrix or ``{"xyz": [...], "rpy": [...]}`` (both optional).
+
+        The translation (m) must lie within ±:data:`~ikcore.model.MAX_LENGTH` per coordinate."""
         if isinstance(value, dict):
             self.keys(value, where, required=(), optional=("xyz", "rpy"))
-            xyz = self.vector(value["xyz"], f"{where}.xyz", 3) if "xyz" in value else np.zeros(3)
+            xyz = (
+                self.vector(value["xyz"], f"{where}.xyz", 3, bound=MAX_LENGTH)
+                if "xyz" in value
+                else np.zeros(3)
+            )
             rpy = self.vector(value["rpy"], f"{where}.rpy", 3) if "rpy" in value else None
             if xyz is None or ("rpy" in value and rpy is None):
                 return None
@@ -224,6 +255,13 @@ class Problems:
             return None
         if not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0]):
             self.add(where, "last row must be [0, 0, 0, 1]")
+            return None
+        if np.any(np.abs(T[:3, 3]) > MAX_LENGTH):
+            self.add(
+                where,
+                f"translation {T[:3, 3].tolist()} m is out of range: each coordinate "
+                f"must lie within ±{MAX_LENGTH:g} m",
+            )
             return None
         return T
 
@@ -266,6 +304,52 @@ def _describe(value: object) -> str:
     return type(value).__name__
 
 
+def unicode_problem(text: str) -> str:
+    """Why ``text`` is not valid Unicode ("" when it is): a lone surrogate such as the JSON escape
+    ``"\\ud800"`` decodes to a str that cannot be printed, drawn or written back as UTF-8."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        return (
+            f"is not valid Unicode: a lone surrogate {text[exc.start]!r} at character {exc.start} "
+            "(a JSON escape such as \\ud800 without its pair); use real UTF-8 text"
+        )
+    return ""
+
+
+def tree_problem(obj: Any, root: str = "$", *, max_depth: int = MAX_JSON_DEPTH) -> tuple[str, str] | None:
+    """The first ``(json_path, message)`` that makes a JSON-like tree unusable, or None.
+
+    Checks, without recursion (so a 100 000-level tree is fine to inspect): nesting deeper than
+    ``max_depth``, object keys that are not strings, strings or keys that are not valid
+    Unicode, and NaN / infinite floats (which a parsed file cannot hold either). Every loader of dicts calls this first, so a dict from a script meets the same rules
+    as a parsed file (which :func:`parse_json` checks the same way).
+    """
+    stack: list[tuple[Any, str, int]] = [(obj, root, 1)]
+    while stack:
+        o, path, d = stack.pop()
+        if isinstance(o, str):
+            bad = unicode_problem(o)
+            if bad:
+                return path, f"the string {bad}"
+        elif isinstance(o, float) and not math.isfinite(o):
+            return path, f"the number {o!r} is not allowed (JSON numbers are finite; null = unlimited)"
+        elif isinstance(o, (dict, list, tuple)):
+            if d > max_depth:
+                return path, f"nested deeper than {max_depth} levels (a scene needs about 6)"
+            if isinstance(o, dict):
+                for k, v in o.items():
+                    if not isinstance(k, str):
+                        return path, f"object key {k!r} is not a string"
+                    bad = unicode_problem(k)
+                    if bad:
+                        return path, f"the key {k!r} {bad}"
+                    stack.append((v, f"{path}.{k}", d + 1))
+            else:
+                stack.extend((v, f"{path}[{i}]", d + 1) for i, v in enumerate(o))
+    return None
+
+
 # -- reading -----------------------------------------------------------------------------------------
 
 
@@ -284,18 +368,40 @@ def read_text(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES, 
         raise FileFormatError(f"cannot read {what}: {exc.strerror or exc}", name) from None
     if p.is_dir():
         raise FileFormatError(f"is a directory, not a {what}", name)
+    if not stat.S_ISREG(st.st_mode):
+        raise FileFormatError(_not_regular(st.st_mode, what), name)
     if st.st_size > max_bytes:
         raise FileFormatError(
             f"{what} is {st.st_size / 2**20:.1f} MiB; the limit is {max_bytes / 2**20:g} MiB", name
         )
     try:
-        with open(p, "rb") as fh:
-            data = fh.read(max_bytes + 1)
+        # O_NONBLOCK: should the path have become a FIFO since the stat, opening it must not wait
+        # for a writer; fstat on the open file then refuses it.
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except OSError as exc:
         raise FileFormatError(f"cannot read {what}: {exc.strerror or exc}", name) from None
+    with os.fdopen(fd, "rb") as fh:
+        st = os.fstat(fh.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise FileFormatError(_not_regular(st.st_mode, what), name)
+        try:
+            data = fh.read(max_bytes + 1)
+        except OSError as exc:
+            raise FileFormatError(f"cannot read {what}: {exc.strerror or exc}", name) from None
     if len(data) > max_bytes:
         raise FileFormatError(f"{what} is larger than the {max_bytes / 2**20:g} MiB limit", name)
     return decode_text(data, name, what=what)
+
+
+def _not_regular(mode: int, what: str) -> str:
+    kinds = (
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    )
+    kind = next((k for test, k in kinds if test(mode)), "not a regular file")
+    return f"is {kind}, not a regular {what}; only regular files are read (save the data to a file)"
 
 
 def decode_text(data: bytes, name: str = "", *, what: str = "file") -> str:
@@ -383,8 +489,10 @@ def parse_json(text: str, name: str = "", *, max_objects: int = MAX_JSON_OBJECTS
         raise FileFormatError("JSON is nested too deeply", name or "JSON") from None
     except ValueError as exc:  # e.g. an integer with too many digits
         raise FileFormatError(f"malformed JSON: {exc}", name or "JSON") from None
-    if _depth(data) > MAX_JSON_DEPTH:
-        raise FileFormatError(f"JSON is nested deeper than {MAX_JSON_DEPTH} levels", name or "JSON")
+    bad = tree_problem(data)
+    if bad is not None:
+        where, msg = bad
+        raise FileFormatError(msg, f"{name}: {where}" if name else where)
     return data
 
 
@@ -394,19 +502,6 @@ def _find_token(text: str, token: str) -> tuple[int, int]:
         return 1, 1
     line = text.count("\n", 0, i) + 1
     return line, i - (text.rfind("\n", 0, i) + 1) + 1
-
-
-def _depth(obj: Any) -> int:
-    depth = 0
-    stack = [(obj, 1)]
-    while stack:
-        o, d = stack.pop()
-        if isinstance(o, (dict, list)):
-            depth = max(depth, d)
-            if depth > MAX_JSON_DEPTH:
-                return depth
-            stack.extend((v, d + 1) for v in (o.values() if isinstance(o, dict) else o))
-    return depth
 
 
 # -- writing -----------------------------------------------------------------------------------------

@@ -5,14 +5,19 @@ any warnings as ``warning: ...`` lines, or one ``error: LOCATION: message`` line
 (``file:line`` for XML and text tables, ``file: $.json.path`` for JSON). Exit status: 0 when
 every file is valid, 1 when any file has problems, 2 for bad usage.
 
-The kind of file is decided by its name (``.urdf`` / ``.xml`` / ``.xacro`` → URDF, ``.dh`` →
-DH text table, ``.json`` → a DH table when it says ``"format": "dh"``, else a scene) or, for
-other names, by its content.
+Every file is opened by :func:`ikcore.io.scene.open_file`, the one loader the window and
+``ikplay render`` use too: its kind is decided by :func:`~ikcore.io.scene.file_kind` (``.urdf``
+/ ``.xml`` → URDF, ``.dh`` → DH text table, ``.json`` → a DH table when it says ``"format":
+"dh"``, else a scene; ``.xacro`` is refused with the command that expands it; other names by
+their content), only regular files are read (a FIFO or a device is refused, never waited on),
+and a scene whose solver cannot take its goals is refused. Output to a closed pipe
+(``ikplay check F | head -c3``) ends quietly.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections import Counter
 from collections.abc import Sequence
@@ -21,34 +26,10 @@ from typing import TextIO
 
 from ..errors import FileFormatError, IkError
 from ..model import Model
-from ._common import MAX_FILE_BYTES, parse_json, problems_of, read_text
-from .dh_file import dh_from_dict, dh_from_text
-from .scene import Scene, load_scene
-from .urdf import import_urdf
+from ._common import problems_of
+from .scene import Scene, file_kind, open_file
 
-__all__ = ["check_file", "main"]
-
-
-def _kind(path: Path) -> str:
-    suffix = path.suffix.lower()
-    if suffix in (".urdf", ".xml", ".xacro"):
-        return "urdf"
-    if suffix == ".dh":
-        return "dh"
-    if suffix == ".json":
-        return "json"
-    if suffix in (".toml", ".yaml", ".yml"):
-        return "unsupported"
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(512).lstrip()
-    except OSError:
-        return "json"
-    if head.startswith(b"<"):
-        return "urdf"
-    if head.startswith(b"{"):
-        return "json"
-    return "dh"
+__all__ = ["check_file", "main", "silence_stdout"]
 
 
 def _model_summary(m: Model) -> str:
@@ -56,47 +37,30 @@ def _model_summary(m: Model) -> str:
     return f"{m.nb} bodies, {m.nq} DOF, {m.ns} sites ({sites or 'none'})"
 
 
-def _solver_problem(scene: Scene) -> str:
-    """Why the scene's solver cannot take its goals ("" when it can, or when unknown)."""
-    from .scene import _solver_registry
-
-    reg = _solver_registry()
-    if reg is None or scene.solver not in reg or not scene.goals:
-        return ""
-    check = getattr(reg[scene.solver], "check_problem", None)
-    if check is None:
-        return ""
-    try:
-        check(scene.problem())
-    except IkError as exc:
-        return str(exc)
-    return ""
+def _scene_summary(p: Path, scene: Scene) -> str:
+    counts = Counter(
+        g.kind.value if not (g.hard and g.priority == 0 and g.kind.value == "pose") else "foot_plant"
+        for g in scene.goals
+    )
+    goals = ", ".join(f"{n} {k}" for k, n in counts.items()) or "none"
+    return (
+        f"ok: {p}: scene {scene.name!r}: model {scene.model.name!r}: {_model_summary(scene.model)}; "
+        f"{len(scene.goals)} goal(s) ({goals}); solver {scene.solver!r}"
+    )
 
 
 def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list[str]]:
-    """Validate one file. Returns ``(ok, lines)``: the report lines ``check`` prints."""
+    """Validate one file. Returns ``(ok, lines)``: the report lines ``check`` prints.
+
+    The file is opened by :func:`~ikcore.io.scene.open_file`, the loader the window and
+    ``ikplay render`` use, so ``ok`` here means the window opens it, and each ``error:`` line is
+    the message opening it would give.
+    """
     p = Path(path)
     lines: list[str] = []
     try:
-        kind = _kind(p)
-        if kind == "unsupported":
-            raise FileFormatError(f"{p.suffix} files are not supported; scenes are JSON (.json)", str(p))
-        if kind == "urdf":
-            imp = import_urdf(p, root_free=root_free)
-            extra = f"; {len(imp.mimic)} mimic joint(s)" if imp.mimic else ""
-            lines.append(f"ok: {p}: URDF robot {imp.robot_name!r}: {_model_summary(imp.model)}{extra}")
-            lines.extend(f"warning: {w}" for w in imp.warnings)
-            return True, lines
-        if kind == "dh":
-            m = dh_from_text(read_text(p, what="DH file"), location=str(p))
-            lines.append(f"ok: {p}: DH table {m.name!r}: {_model_summary(m)}")
-            return True, lines
-        data = parse_json(read_text(p, max_bytes=MAX_FILE_BYTES, what="file"), str(p))
-        if isinstance(data, dict) and data.get("format") == "dh":
-            m = dh_from_dict(data, location=str(p))
-            lines.append(f"ok: {p}: DH table {m.name!r}: {_model_summary(m)}")
-            return True, lines
-        scene = load_scene(p)
+        scene = open_file(p, root_free=root_free)
+        kind = file_kind(p)
     except FileFormatError as exc:
         lines.extend(f"error: {loc}: {msg}" if loc else f"error: {msg}" for loc, msg in problems_of(exc))
         n = len(lines)
@@ -104,23 +68,20 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
         return False, lines
     except IkError as exc:
         lines.append(f"error: {p}: {exc}")
-        return False, lines
-    solver_problem = _solver_problem(scene)
-    if solver_problem:
-        lines.append(f"error: {p}: $.solver.name: {solver_problem}")
         lines.append(f"{p}: 1 problem found")
         return False, lines
-    counts = Counter(
-        g.kind.value if not (g.hard and g.priority == 0 and g.kind.value == "pose") else "foot_plant"
-        for g in scene.goals
-    )
-    goals = ", ".join(f"{n} {k}" for k, n in counts.items()) or "none"
-    lines.append(
-        f"ok: {p}: scene {scene.name!r}: model {scene.model.name!r}: {_model_summary(scene.model)}; "
-        f"{len(scene.goals)} goal(s) ({goals}); solver {scene.solver!r}"
-    )
-    if not scene.goals:
-        lines.append(f"warning: {p}: $.goals: the scene has no goals (nothing to solve)")
+    if kind == "urdf":
+        from .urdf import import_urdf
+
+        imp = import_urdf(p, root_free=root_free)  # the summary's robot name and mimic joints
+        extra = f"; {len(imp.mimic)} mimic joint(s)" if imp.mimic else ""
+        lines.append(f"ok: {p}: URDF robot {imp.robot_name!r}: {_model_summary(scene.model)}{extra}")
+    elif kind in ("dh", "dh_json"):
+        lines.append(f"ok: {p}: DH table {scene.model.name!r}: {_model_summary(scene.model)}")
+    else:
+        lines.append(_scene_summary(p, scene))
+        if not scene.goals:
+            lines.append(f"warning: {p}: $.goals: the scene has no goals (nothing to solve)")
     lines.extend(f"warning: {w}" for w in scene.warnings)
     return True, lines
 
@@ -141,15 +102,32 @@ def main(argv: Sequence[str] | None = None, *, out: TextIO | None = None) -> int
     except SystemExit as exc:
         return int(exc.code or 0)
     status = 0
-    for f in args.files:
-        ok, lines = check_file(f, root_free=args.root_free)
-        for line in lines:
-            if args.quiet and line.startswith("warning:"):
-                continue
-            print(line, file=stream)
-        if not ok:
-            status = 1
+    try:
+        for f in args.files:
+            ok, lines = check_file(f, root_free=args.root_free)
+            for line in lines:
+                if args.quiet and line.startswith("warning:"):
+                    continue
+                print(line, file=stream)
+            if not ok:
+                status = 1
+        stream.flush()
+    except BrokenPipeError:
+        # the reader went away (``ikplay check F | head -c3``): stop quietly, as cat does.
+        silence_stdout()
+        return 1 if status == 0 else status
     return status
+
+
+def silence_stdout() -> None:
+    """After a broken pipe, point stdout at /dev/null so the interpreter's final flush of what
+    is still buffered does not print a second BrokenPipeError at exit."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

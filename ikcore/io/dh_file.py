@@ -46,9 +46,9 @@ import numpy as np
 
 from ..dh import DHRow, model_from_dh
 from ..errors import IkError
-from ..model import MAX_BODIES, Model
+from ..model import MAX_BODIES, MAX_LENGTH, Model
 from ..spatial import make_transform
-from ._common import MAX_FILE_BYTES, Problems, parse_json, read_text
+from ._common import MAX_FILE_BYTES, Problems, parse_json, read_text, tree_problem
 
 __all__ = ["dh_from_dict", "dh_from_text", "dh_to_dict", "load_dh"]
 
@@ -57,10 +57,11 @@ _ROW_KEYS = ("a", "alpha", "d", "theta", "kind", "lower", "upper", "name")
 
 
 def load_dh(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> Model:
-    """Read a DH file: JSON when the name ends in ``.json``, else the text table form."""
+    """Read a DH file: JSON when the name ends in ``.json`` or the content starts with ``{``
+    (as :func:`ikcore.io.scene.file_kind` decides), else the text table form."""
     p = Path(path)
     text = read_text(p, max_bytes=max_bytes, what="DH file")
-    if p.suffix.lower() == ".json":
+    if p.suffix.lower() == ".json" or (p.suffix.lower() != ".dh" and text.lstrip().startswith("{")):
         return dh_from_dict(parse_json(text, str(p)), location=str(p))
     return dh_from_text(text, location=str(p))
 
@@ -90,6 +91,10 @@ def dh_from_dict(data: Any, *, location: str = "", path: str = "$") -> Model:
     ``location`` names the file and ``path`` the table's place in it (for inline tables).
     """
     p = Problems(location)
+    bad = tree_problem(data, path)
+    if bad is not None:
+        p.add(*bad)
+        p.raise_if_any()
     d = p.mapping(data, path)
     if d is None:
         p.raise_if_any()
@@ -121,8 +126,8 @@ def dh_from_dict(data: Any, *, location: str = "", path: str = "$") -> Model:
         if row is None:
             continue
         p.keys(row, rw, required=("a", "alpha", "d"), optional=("theta", "kind", "lower", "upper", "name"))
-        vals = {k: p.number(row[k], f"{rw}.{k}") for k in ("a", "alpha", "d") if k in row}
-        theta = p.number(row.get("theta", 0.0), f"{rw}.theta")
+        vals = {k: p.number(row[k], f"{rw}.{k}", bound=MAX_LENGTH) for k in ("a", "alpha", "d") if k in row}
+        theta = p.number(row.get("theta", 0.0), f"{rw}.theta", bound=MAX_LENGTH)
         kind = p.string(row.get("kind", "revolute"), f"{rw}.kind")
         if kind is not None and kind not in ("revolute", "prismatic"):
             p.add(f"{rw}.kind", f"DH joints are 'revolute' or 'prismatic', got {kind!r}")
@@ -130,7 +135,7 @@ def dh_from_dict(data: Any, *, location: str = "", path: str = "$") -> Model:
         lims = []
         for k in ("lower", "upper"):
             v = row.get(k)
-            lims.append(None if v is None else p.number(v, f"{rw}.{k}"))
+            lims.append(None if v is None else p.number(v, f"{rw}.{k}", bound=MAX_LENGTH))
         bname = p.string(row["name"], f"{rw}.name") if "name" in row else None
         if len(vals) < 3 or any(v is None for v in vals.values()) or theta is None or kind is None:
             continue
@@ -163,8 +168,11 @@ def _tokens_transform(p: Problems, value: str, where: str, scale: float) -> np.n
     except ValueError:
         p.add(where, f"expected 3 or 6 numbers (x y z [roll pitch yaw]), got {value!r}")
         return None
-    if len(nums) not in (3, 6) or not all(math.isfinite(v) for v in nums):
-        p.add(where, f"expected 3 or 6 finite numbers (x y z [roll pitch yaw]), got {value!r}")
+    if len(nums) not in (3, 6) or not all(math.isfinite(v) and abs(v) <= MAX_LENGTH for v in nums):
+        p.add(
+            where,
+            f"expected 3 or 6 finite numbers within ±{MAX_LENGTH:g} (x y z [roll pitch yaw]), got {value!r}",
+        )
         return None
     return make_transform(nums[:3], None if len(nums) == 3 else np.array(nums[3:]) * scale)
 
@@ -219,7 +227,7 @@ def dh_from_text(text: str, *, location: str = "") -> Model:
         for col, t in zip(("a", "alpha", "d", "theta"), toks[:4], strict=True):
             v = _num(t)
             if v is None:
-                p.add(ln, f"column {col}: {t!r} is not a finite number")
+                p.add(ln, f"column {col}: {t!r} is not a finite number within ±{MAX_LENGTH:g}")
             else:
                 nums.append(v)
         kind = toks[4] if len(toks) >= 5 else "revolute"
@@ -232,7 +240,10 @@ def dh_from_text(text: str, *, location: str = "") -> Model:
                 if t != "-":
                     v = _num(t)
                     if v is None:
-                        p.add(ln, f"limit {t!r} is not a finite number (use - for unlimited)")
+                        p.add(
+                            ln,
+                            f"limit {t!r} is not a finite number within ±{MAX_LENGTH:g} (use - for unlimited)",
+                        )
                         nums = []
                     else:
                         lims[i] = v * (scale if kind == "revolute" else 1.0)
@@ -263,11 +274,12 @@ def _is_number(s: str) -> bool:
 
 
 def _num(s: str) -> float | None:
+    """A table entry as a finite number within ±MAX_LENGTH (m or rad), else None."""
     try:
         v = float(s)
     except ValueError:
         return None
-    return v if math.isfinite(v) else None
+    return v if math.isfinite(v) and abs(v) <= MAX_LENGTH else None
 
 
 def dh_to_dict(

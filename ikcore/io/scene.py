@@ -93,7 +93,7 @@ from numpy.typing import NDArray
 
 from .. import presets
 from ..errors import FileFormatError, IkError
-from ..model import MAX_BODIES, JointKind, Model, ModelBuilder
+from ..model import MAX_BODIES, MAX_LENGTH, JointKind, Model, ModelBuilder
 from ..problem import (
     Goal,
     GoalKind,
@@ -113,20 +113,25 @@ from ._common import (
     parse_json,
     problems_of,
     read_text,
+    tree_problem,
 )
 
 __all__ = [
     "ASSETS_DIR",
+    "FOV_RANGE",
     "MIGRATIONS",
     "PRESET_MODELS",
     "SCENE_VERSION",
     "Scene",
+    "file_kind",
     "list_presets",
     "load_scene",
     "migrate",
     "model_from_dict",
     "model_to_dict",
+    "open_file",
     "preset_path",
+    "robot_scene",
     "save_scene",
     "scene_from_dict",
     "scene_to_dict",
@@ -180,6 +185,13 @@ _SETTINGS = (
     "locked",
 )
 _CAMERA_NUMBERS = ("distance", "azimuth", "elevation", "fov", "ortho_half_height")
+
+#: Vertical field of view a scene camera may ask for (degrees); the viewer's camera
+#: (``app.camera.OrbitCamera``) accepts exactly this range.
+FOV_RANGE = (1.0, 170.0)
+
+#: Most iterations a scene's ``problem.max_iterations`` may ask for (one solve stays bounded).
+MAX_ITERATIONS = 100_000
 _GOAL_KINDS = ("position", "orientation", "pose", "foot_plant", "com", "loop")
 
 
@@ -309,6 +321,7 @@ def model_from_dict(
     relative paths of references (default: the current directory). Raises
     :class:`~ikcore.io._common.FileProblemsError` listing every problem found.
     """
+    _check_tree(data, location)
     p = Problems(location)
     model, _ = _model(p, data, "$", Path(base_dir) if base_dir is not None else Path("."))
     p.raise_if_any()
@@ -702,7 +715,7 @@ def _goal(p: Problems, raw: Any, where: str, model: Model | None) -> Goal | None
     if "target" in g:
         tw = f"{where}.target"
         if kind in ("position", "com"):
-            target = p.vector(g["target"], tw, 3)
+            target = p.vector(g["target"], tw, 3, bound=MAX_LENGTH)
         elif kind == "orientation":
             target = p.rotation(g["target"], tw)
         elif kind in ("pose", "foot_plant"):
@@ -834,7 +847,7 @@ def _settings(p: Problems, raw: Any, where: str, model: Model | None) -> dict[st
             if x is not None:
                 out[k] = x
         elif k == "max_iterations":
-            n = p.integer(v, w, minimum=1)
+            n = p.integer(v, w, minimum=1, maximum=MAX_ITERATIONS)
             if n is not None:
                 out[k] = n
         elif k == "time_budget":
@@ -872,13 +885,18 @@ def _camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
     if d is None:
         return {}
     ok = True
-    if "target" in d and p.vector(d["target"], f"{where}.target", 3) is None:
+    if "target" in d and p.vector(d["target"], f"{where}.target", 3, bound=MAX_LENGTH) is None:
         ok = False
     for k in _CAMERA_NUMBERS:
-        if (
-            k in d
-            and p.number(d[k], f"{where}.{k}", positive=k in ("distance", "fov", "ortho_half_height")) is None
-        ):
+        if k not in d:
+            continue
+        if k == "fov":
+            v = p.number(d[k], f"{where}.fov", minimum=FOV_RANGE[0], maximum=FOV_RANGE[1])
+        else:
+            v = p.number(
+                d[k], f"{where}.{k}", positive=k in ("distance", "ortho_half_height"), bound=MAX_LENGTH
+            )
+        if v is None:
             ok = False
     if "ortho" in d and p.boolean(d["ortho"], f"{where}.ortho") is None:
         ok = False
@@ -949,6 +967,14 @@ def _loc(file: str, where: str) -> str:
     return f"{file}: {where}" if file else where
 
 
+def _check_tree(data: Any, location: str, root: str = "$") -> None:
+    """Refuse a tree nested too deeply or holding invalid Unicode (as :func:`parse_json` does for
+    files), before anything walks it recursively."""
+    bad = tree_problem(data, root)
+    if bad is not None:
+        raise FileFormatError(bad[1], _loc(location, bad[0]))
+
+
 _TOP = ("version", "name", "description", "model", "goals", "solver", "problem", "q", "camera", "display")
 
 
@@ -965,6 +991,7 @@ def scene_from_dict(
     Collects every problem it can find and raises one
     :class:`~ikcore.io._common.FileProblemsError` listing them all.
     """
+    _check_tree(data, location)
     d = migrate(data, location=location)
     p = Problems(location)
     base = Path(base_dir) if base_dir is not None else (Path(source).parent if source else Path("."))
@@ -1010,7 +1037,7 @@ def scene_from_dict(
     assert model is not None  # guaranteed: every path that yields no model records a problem
     if q is not None:
         q.flags.writeable = False
-    return Scene(
+    scene = Scene(
         model=model,
         goals=tuple(goals),
         solver=solver,
@@ -1025,6 +1052,26 @@ def scene_from_dict(
         settings=settings,
         warnings=tuple(warnings),
     )
+    check_scene_solver(scene, location)
+    return scene
+
+
+def check_scene_solver(scene: Scene, location: str = "") -> None:
+    """Refuse (FileProblemsError at ``$.solver.name``) a scene whose solver cannot take its goals
+    and settings — the same test the solver makes before its first solve, so a scene that loads
+    also solves. A scene without goals, or a solver this build does not register, passes."""
+    reg = _solver_registry()
+    if reg is None or scene.solver not in reg or not scene.goals:
+        return
+    check = getattr(reg[scene.solver], "check_problem", None)
+    p = Problems(location)
+    try:
+        problem = scene.problem()
+        if check is not None:
+            check(problem)
+    except IkError as exc:
+        p.add("$.solver.name", f"solver {scene.solver!r} cannot solve this scene: {exc}")
+    p.raise_if_any()
 
 
 def load_scene(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> Scene:
@@ -1101,6 +1148,118 @@ def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
     except ValueError as exc:
         raise FileFormatError(f"cannot save scene: {exc}", str(p)) from None
     atomic_write_text(p, text)
+
+
+# =====================================================================================================
+# one dispatch for every file a user may open: ikplay check, ikplay render and the window
+# =====================================================================================================
+
+#: Names ``file_kind`` gives, and what each is read as.
+FILE_KINDS = {
+    "scene": "a scene file (JSON)",
+    "urdf": "a URDF robot (XML)",
+    "dh": "a DH table (text)",
+    "dh_json": "a DH table (JSON)",
+}
+
+
+def _sniff(text: str) -> str:
+    head = text.lstrip()[:1]
+    return "urdf" if head == "<" else "json" if head == "{" else "dh"
+
+
+def file_kind(path: str | os.PathLike[str], text: str | None = None) -> str:
+    """What a file is (a key of :data:`FILE_KINDS`), from its name and, where the name does not
+    say, its content. Refuses (FileFormatError) kinds that are not read at all.
+
+    ``.urdf`` / ``.xml`` → URDF; ``.dh`` → DH text table; ``.json`` → a DH table when it says
+    ``"format": "dh"``, else a scene; ``.xacro``, ``.toml``, ``.yaml`` are refused with what to do;
+    any other name is read (a regular file only, as every loader does) and decided by its first
+    character: ``<`` URDF, ``{`` JSON, else a DH text table. ``text`` is the file's content when
+    the caller has already read it.
+    """
+    p = Path(path)
+    name = p.name.lower()
+    suffix = p.suffix.lower()
+    if name.endswith(".xacro"):
+        raise FileFormatError(
+            "xacro macros are not expanded here; expand the file first "
+            f"(xacro {p.name} > {p.name[: -len('.xacro')] or 'robot'}.urdf) and open the .urdf",
+            str(p),
+        )
+    if suffix in (".toml", ".yaml", ".yml"):
+        raise FileFormatError(
+            f"{suffix} files are not supported; scenes are JSON (.json), robots .urdf or .dh", str(p)
+        )
+    if suffix in (".urdf", ".xml"):
+        return "urdf"
+    if suffix == ".dh":
+        return "dh"
+    if text is None and suffix != ".json":
+        text = read_text(p, what="file")
+    kind = "json" if suffix == ".json" else _sniff(text or "")
+    if kind != "json":
+        return kind
+    if text is None:
+        text = read_text(p, what="file")
+    data = parse_json(text, str(p))
+    return "dh_json" if isinstance(data, dict) and data.get("format") == "dh" else "scene"
+
+
+def open_file(path: str | os.PathLike[str], *, root_free: bool = False) -> Scene:
+    """Open any file a user may give — scene, URDF or DH (JSON or text) — as a :class:`Scene`.
+
+    The one loader behind ``ikplay check``, ``ikplay render`` and the window's File > Open, so
+    what one accepts the others open, and what one refuses the others refuse with the same
+    located message. A robot file (URDF / DH) becomes :func:`robot_scene`. Raises
+    :class:`~ikcore.errors.FileFormatError` (FileProblemsError: every problem, located).
+    """
+    p = Path(path)
+    kind = file_kind(p)
+    if kind == "scene":
+        return load_scene(p)
+    return robot_scene(p, "urdf" if kind == "urdf" else "dh", root_free=root_free)
+
+
+def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = False) -> Scene:
+    """A URDF (``key="urdf"``) or DH (``key="dh"``) file opened on its own: the robot at rest, the
+    LM solver, and a pose goal on its end effector — the site moved by the most joints (an
+    arm's tool, not its head) — placed where that site is, so the arm starts solved.
+
+    The scene keeps the file as a reference (``{"urdf": name}``), so saving it writes a small
+    scene that points at the robot file.
+    """
+    from ..kinematics import forward_kinematics, site_transforms
+    from .dh_file import load_dh
+    from .urdf import import_urdf
+
+    p = Path(path)
+    ref: dict[str, Any] = {key: p.name}
+    warnings: tuple[str, ...] = ()
+    if key == "urdf":
+        if root_free:
+            ref["root_free"] = True
+        imp = import_urdf(p, root_free=root_free)
+        m, warnings = imp.model, tuple(imp.warnings)
+    else:
+        m = load_dh(p)
+    goals: tuple[Goal, ...] = ()
+    if m.ns:
+        s = int(np.argmax(m.dof_mask[m.site_body].sum(axis=1)))
+        T = site_transforms(m, forward_kinematics(m, m.rest), [s])[0]
+        goals = (pose_goal(m.site_names[s], T),)
+    scene = Scene(
+        model=m,
+        goals=goals,
+        solver="lm",
+        description=f"{p.name} ({key.upper()})",
+        source=p,
+        name=p.stem,
+        model_ref=ref,
+        warnings=warnings,
+    )
+    check_scene_solver(scene, str(p))
+    return scene
 
 
 # =====================================================================================================

@@ -59,3 +59,63 @@ def test_window_msaa_choice() -> None:
     assert choose_msaa("auto", "llvmpipe (LLVM 15.0.6, 256 bits)") == 0
     assert choose_msaa("auto", "NVIDIA GeForce RTX 3080/PCIe/SSE2") == 2
     assert choose_msaa("4", "llvmpipe") == 4
+
+
+def test_output_to_a_closed_pipe_exits_quietly() -> None:
+    """``ikplay check F | head -c3``: before, a BrokenPipeError traceback (issue 13)."""
+    scene = str(Path(__file__).parents[2] / "assets" / "scenes" / "two_link.json")
+    cmd = f"{sys.executable} -m app.cli check {' '.join([scene] * 600)} | head -c3"
+    out = subprocess.run(["sh", "-c", cmd], capture_output=True, text=True, timeout=120)
+    assert out.stdout == "ok:"
+    assert out.stderr == "", out.stderr
+
+
+def test_check_render_and_the_window_agree_on_refusals(tmp_path: Path) -> None:
+    """One loader: every file check refuses, render and the window's File > Open refuse with the
+    same located message (and the window keeps its scene). Before: render said "malformed JSON"
+    for a .xacro, read a .urdf link to /dev/zero as a DH table, and accepted a fov of 179.9999
+    that check had passed too; the window then crashed (issue 13)."""
+    import json
+
+    from app import actions as A
+    from app import update
+    from app.scenes import open_scene
+    from ikcore.io.check import check_file
+
+    files = []
+    x = tmp_path / "arm.urdf.xacro"
+    x.write_text('<robot xmlns:xacro="http://ros.org/wiki/xacro" name="r"/>')
+    files.append(x)
+    z = tmp_path / "zero.urdf"
+    z.symlink_to("/dev/zero")
+    files.append(z)
+    fov = tmp_path / "fov.json"
+    fov.write_text(
+        json.dumps({"version": 1, "model": {"preset": "two_link_arm"}, "camera": {"fov": 179.9999}})
+    )
+    files.append(fov)
+    far = tmp_path / "far.json"
+    far.write_text(
+        json.dumps(
+            {
+                "version": 1,
+                "model": {
+                    "bodies": [
+                        {"name": "a", "joint": {"kind": "revolute", "T_parent_joint": {"xyz": [0, 0, 1e100]}}}
+                    ]
+                },
+            }
+        )
+    )
+    files.append(far)
+    state = open_scene("two_link")
+    for f in files:
+        ok, lines = check_file(f)
+        assert not ok
+        first = lines[0].removeprefix("error: ")
+        render = _run("render", str(f), "-o", str(tmp_path / "x.png"))
+        assert render.returncode == 1 and "Traceback" not in render.stderr
+        assert first in render.stderr, (first, render.stderr)
+        update.apply(state, [A.OpenSceneFile(str(f))])
+        assert first in state.error and state.scene_name == "two_link"
+        state.error = ""

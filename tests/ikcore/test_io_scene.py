@@ -548,3 +548,197 @@ def test_presets_module_models_are_unchanged() -> None:
 
     p = site_positions(m, forward_kinematics(m, q))
     np.testing.assert_allclose(p[m.site_index("coupler_end")], p[m.site_index("rocker_end")], atol=1e-12)
+
+
+# -- one validation path: what check accepts opens; what it refuses, opening refuses (issue 13) -------
+# Before: check said "ok" to the first four (the window then crashed), render read the .xacro as
+# "malformed JSON" and the /dev/zero link as a DH table, a FIFO hung both, and scene_from_dict let
+# RecursionError / a lone surrogate through.
+
+from ikcore.io.check import check_file  # noqa: E402
+from ikcore.io.scene import file_kind, open_file  # noqa: E402
+
+
+def _two_link_scene(**extra: object) -> dict:
+    d = {
+        "version": 1,
+        "model": {
+            "name": "arm",
+            "bodies": [
+                {"name": "upper", "parent": None, "joint": {"kind": "revolute", "axis": [0, 1, 0]}},
+                {
+                    "name": "lower",
+                    "parent": "upper",
+                    "joint": {"kind": "prismatic", "axis": [0, 0, 1], "T_parent_joint": {"xyz": [0, 0, 1]}},
+                },
+            ],
+            "sites": [{"name": "tip", "body": "lower", "T_body_site": {"xyz": [0, 0, 1]}}],
+        },
+        "goals": [{"kind": "position", "site": "tip", "target": [0.5, 0, 1.2]}],
+        "solver": {"name": "lm"},
+    }
+    d.update(extra)
+    return d
+
+
+def _set(d: dict, path: tuple, value: object) -> dict:
+    d = copy.deepcopy(d)
+    o = d
+    for k in path[:-1]:
+        o = o[k]
+    o[path[-1]] = value
+    return d
+
+
+HOSTILE_SCENES = {
+    "origin_1e100": (
+        ("model", "bodies", 1, "joint", "T_parent_joint", "xyz", 2),
+        1e100,
+        r"\$\.model\.bodies\[1\]\.joint\.T_parent_joint\.xyz\[2\]: 1e\+100 is out of range",
+    ),
+    "site_1e308": (
+        ("model", "sites", 0, "T_body_site", "xyz", 2),
+        1e308,
+        r"\$\.model\.sites\[0\]\.T_body_site\.xyz\[2\]: 1e\+308 is out of range",
+    ),
+    "prismatic_limits_1e308": (
+        ("model", "bodies", 1, "joint", "lower"),
+        -1e308,
+        r"\$\.model\.bodies\[1\]: body 'lower': lower limit \[-1e\+308\] is out of range",
+    ),
+    "target_1e308": (
+        ("goals", 0, "target", 0),
+        1e308,
+        r"\$\.goals\[0\]\.target\[0\]: 1e\+308 is out of range",
+    ),
+    "fov_179.9999": (("camera",), {"fov": 179.9999}, r"\$\.camera\.fov: must be <= 170"),
+    "surrogate_name": (("name",), "\ud800", r"\$\.name: the string is not valid Unicode"),
+    "surrogate_site": (
+        ("model", "sites", 0, "name"),
+        "tip\udfff",
+        r"\$\.model\.sites\[0\]\.name: the string is not valid",
+    ),
+    "surrogate_key": (("display",), {"\ud800": 1}, r"\$\.display: the key .* is not valid Unicode"),
+    "max_iterations": (
+        ("problem",),
+        {"max_iterations": 10**12},
+        r"\$\.problem\.max_iterations: must be <= 100000",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HOSTILE_SCENES))
+def test_hostile_values_are_refused_alike_by_dict_file_and_check(tmp_path: Path, name: str) -> None:
+    path, value, pattern = HOSTILE_SCENES[name]
+    d = _set(_two_link_scene(), path, value)
+    with pytest.raises(FileFormatError, match=pattern):
+        scene_from_dict(d, location="s.json")
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(d))  # ensure_ascii: a surrogate is written as the escape \ud800
+    with pytest.raises(FileFormatError, match=pattern) as info:
+        open_file(f)
+    ok, lines = check_file(f)
+    assert not ok and any(str(f) in ln and __import__("re").search(pattern, ln) for ln in lines), lines
+    assert "\n".join(lines).encode("utf-8")  # printable: check no longer crashes printing a name
+    assert str(info.value).splitlines()[0] in "\n".join(lines).replace("error: ", "")
+
+
+def test_the_clean_scene_opens_and_solves(tmp_path: Path) -> None:
+    from ikcore import solvers
+
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(_two_link_scene()))
+    assert check_file(f)[0]
+    scene = open_file(f)
+    assert solvers.solve(scene.problem(), scene.start_q, "lm").status.ok
+
+
+@pytest.mark.parametrize("depth", [65, 1000, 100_000])
+def test_deep_dicts_are_a_located_error_not_recursion(depth: int) -> None:
+    d: object = 0
+    for _ in range(depth):
+        d = [d]
+    with pytest.raises(
+        FileFormatError, match=r"s.json: \$\.display\.x(\[0\])+: nested deeper than 64 levels"
+    ):
+        scene_from_dict(_two_link_scene(display={"x": d}), location="s.json")
+
+
+def test_nan_in_a_dict_is_refused_where_it_is() -> None:
+    """A script's dict may hold NaN where a file cannot (display options were kept, then Save
+    failed); it is refused at its path like the NaN token of a file."""
+    with pytest.raises(FileFormatError, match=r"\$\.display\.v\[1\]: the number nan is not allowed"):
+        scene_from_dict(_two_link_scene(display={"v": [0, float("nan")]}), location="s.json")
+
+
+def test_solver_that_cannot_take_the_goals_is_refused_by_opening_too(tmp_path: Path) -> None:
+    d = {
+        "version": 1,
+        "model": {"preset": "two_link_arm"},
+        "solver": {"name": "fabrik"},
+        "goals": [{"kind": "com", "target": [0, 0, 1]}],
+    }
+    with pytest.raises(FileFormatError, match=r"\$\.solver\.name: solver 'fabrik' cannot solve this scene"):
+        scene_from_dict(d, location="s.json")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this platform")
+def test_fifo_and_devices_are_refused_without_waiting(tmp_path: Path) -> None:
+    import signal
+
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    zero = tmp_path / "robot.urdf"
+    zero.symlink_to("/dev/zero")
+    other = tmp_path / "robot"  # no suffix: decided by content, which is never read from a FIFO
+    os.mkfifo(other)
+    signal.signal(signal.SIGALRM, lambda *a: (_ for _ in ()).throw(TimeoutError("hung on a FIFO")))
+    signal.alarm(20)
+    try:
+        for f, pattern in ((fifo, "is a FIFO"), (zero, "is a character device"), (other, "is a FIFO")):
+            with pytest.raises(FileFormatError, match=pattern + r".*only regular files are read"):
+                open_file(f)
+            ok, lines = check_file(f)
+            assert not ok and pattern in lines[0], lines
+    finally:
+        signal.alarm(0)
+
+
+def test_xacro_and_unsupported_kinds(tmp_path: Path) -> None:
+    x = tmp_path / "arm.urdf.xacro"
+    x.write_text('<robot xmlns:xacro="http://ros.org/wiki/xacro" name="r"/>')
+    with pytest.raises(
+        FileFormatError, match=r"xacro macros are not expanded.*xacro arm.urdf.xacro > arm.urdf"
+    ):
+        file_kind(x)
+    ok, lines = check_file(x)
+    assert not ok and "xacro arm.urdf.xacro > arm.urdf" in lines[0]
+    y = tmp_path / "s.yaml"
+    y.write_text("a: 1")
+    assert "not supported" in check_file(y)[1][0]
+
+
+def test_file_kind_by_name_then_content(tmp_path: Path) -> None:
+    cases = {
+        "a.urdf": "<robot/>",
+        "a.xml": "<robot/>",
+        "a.dh": "0 0 1 0",
+        "a.json": '{"version": 1}',
+        "a.dh.json": '{"format": "dh", "rows": []}',
+        "noext_xml": "\n  <robot/>",
+        "noext_json": '{"format": "dh"}',
+        "noext_table": "0 0 1 0",
+    }
+    want = {
+        "a.urdf": "urdf",
+        "a.xml": "urdf",
+        "a.dh": "dh",
+        "a.json": "scene",
+        "a.dh.json": "dh_json",
+        "noext_xml": "urdf",
+        "noext_json": "dh_json",
+        "noext_table": "dh",
+    }
+    for name, text in cases.items():
+        (tmp_path / name).write_text(text)
+        assert file_kind(tmp_path / name) == want[name], name

@@ -118,3 +118,94 @@ def test_every_error_is_an_ikerror() -> None:
         ik.FileFormatError,
     ):
         assert issubclass(cls, IkError)
+
+
+# -- numbers bounded to physical ranges, names valid Unicode (issue 13, item 3) -------------------------
+# Before: each of these built a model, which then broke the viewer (OverflowError in random_q,
+# NaN in the generated chain code, ValueError in the workspace, LinAlgError in the first solve).
+
+
+@pytest.mark.parametrize(
+    "kw, pattern",
+    [
+        (
+            {"origin": (0.0, 0.0, 1e100)},
+            r"body 'arm': joint origin translation \[0.0, 0.0, 1e\+100\] m is out of range",
+        ),
+        ({"origin": (1e308, 0.0, 0.0)}, r"body 'arm'.*within ±1e\+06 m"),
+        (
+            {"kind": "prismatic", "lower": -1e308, "upper": 1e308},
+            r"body 'arm': lower limit \[-1e\+308\] is out of range",
+        ),
+        (
+            {"kind": "prismatic", "lower": 0.0, "upper": 2e6},
+            r"body 'arm': upper limit \[2000000.0\] is out of range",
+        ),
+        ({"rest": 1e7}, r"body 'arm': rest value \[10000000.0\] must be finite and within"),
+        ({"mass": 1e300}, r"body 'arm': mass 1e\+300 kg must be finite, >= 0 and at most"),
+        ({"com": (0.0, 1e9, 0.0)}, r"body 'arm': com \[0.0, 1000000000.0, 0.0\] m must be finite and within"),
+        (
+            {"T_child_joint": np.diag([1.0, 1.0, 1.0, 1.0]) + np.eye(4, k=3) * 5e6},
+            r"T_child_joint translation",
+        ),
+    ],
+)
+def test_out_of_range_numbers_are_refused_by_name(kw: dict, pattern: str) -> None:
+    b = _builder()
+    kind = kw.pop("kind", "revolute")
+    with pytest.raises(ModelError, match=pattern):
+        b.add_body("arm", "base", kind, **kw)
+
+
+def test_site_offset_out_of_range() -> None:
+    b = _builder()
+    with pytest.raises(
+        ModelError, match=r"site 'tip': position translation \[0.0, 0.0, 1e\+308\] m is out of range"
+    ):
+        b.add_site("tip", "base", position=(0.0, 0.0, 1e308))
+
+
+def test_bounds_hold_for_every_way_of_making_a_model() -> None:
+    """The Model constructor validates, so dataclasses.replace (a UI edit) cannot bypass it."""
+    from dataclasses import replace
+
+    m = presets.two_link_arm()
+    T = np.array(m.T_parent_joint)
+    T[1, 0, 3] = 1e100
+    with pytest.raises(ModelError, match=r"body 'link2' \(joint '\w+'\): T_parent_joint translation"):
+        replace(m, T_parent_joint=T)
+    lo = np.array(m.lower)
+    lo[0] = np.nan
+    with pytest.raises(ModelError, match="must not be NaN"):
+        replace(m, lower=lo)
+    Ts = np.array(m.T_body_site)
+    Ts[0, 2, 3] = np.inf
+    with pytest.raises(ModelError, match="site 'tip': T_body_site has non-finite entries"):
+        replace(m, T_body_site=Ts)
+
+
+def test_a_model_at_the_bounds_works() -> None:
+    """±1e6 m placements and prismatic limits: finite FK, random_q and a solve (no overflow)."""
+    from ikcore import solvers
+    from ikcore.problem import Problem, position_goal
+
+    b = ik.ModelBuilder("big")
+    b.add_body("slide", None, "prismatic", axis=(1, 0, 0), lower=-1e6, upper=1e6, origin=(0, 0, 1e6))
+    b.add_body("arm", "slide", "revolute", axis=(0, 1, 0), origin=(1e6, 0, 0))
+    b.add_site("tip", "arm", position=(0, 0, 1e6))
+    m = b.build()
+    assert np.all(np.isfinite(m.random_q(np.random.default_rng(0), 100)))
+    res = solvers.solve(Problem(m, (position_goal("tip", (5e5, 0, 1.5e6)),)), m.rest, "lm")
+    assert np.all(np.isfinite(res.q)) and np.isfinite(res.position_error)
+
+
+@pytest.mark.parametrize("bad", ["\ud800", "arm\udfff"])
+def test_names_must_be_valid_unicode(bad: str) -> None:
+    with pytest.raises(ModelError, match="is not valid Unicode"):
+        _builder().add_body(bad, "base")
+    with pytest.raises(ModelError, match="is not valid Unicode"):
+        _builder().add_body("arm", "base", joint_name=bad)
+    with pytest.raises(ModelError, match="is not valid Unicode"):
+        _builder().add_site(bad, "base")
+    with pytest.raises(ModelError, match=r"model name .* is not valid Unicode"):
+        ik.ModelBuilder(bad).add_body("a", None).build()
