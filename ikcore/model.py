@@ -347,49 +347,56 @@ def _fmt(a: ArrayLike) -> str:
     return str(np.asarray(a, dtype=float).reshape(-1).tolist())
 
 
+_I3 = np.eye(3)
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
+
 def _check_placement(what: str, T: Array) -> None:
     """A 4x4 rigid transform with finite entries and a translation within ±MAX_LENGTH m."""
     T = np.asarray(T, dtype=float)
     if T.shape != (4, 4):
         raise ModelError(f"{what} must be a 4x4 transform, got shape {T.shape}")
-    if not np.all(np.isfinite(T)):
+    if not np.isfinite(T).all():
         raise ModelError(f"{what} has non-finite entries (NaN or inf)")
-    if np.any(np.abs(T[:3, 3]) > MAX_LENGTH):
+    if np.abs(T[:3, 3]).max() > MAX_LENGTH:
         raise ModelError(
             f"{what} translation {_fmt(T[:3, 3])} m is out of range: each coordinate must lie "
             f"within ±{MAX_LENGTH:g} m"
         )
     R = T[:3, :3]
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+    # (a plain max-abs test: np.allclose costs ~10x more, and models are built body by body)
+    if np.abs(R).max() > 1.0 + 1e-6 or np.abs(R @ R.T - _I3).max() > 1e-6 or np.linalg.det(R) < 0:
         raise ModelError(f"{what} rotation part is not a proper rotation (orthonormal, det +1)")
-    if not np.allclose(T[3], [0, 0, 0, 1]):
+    if not np.array_equal(T[3], _LAST_ROW) and np.abs(T[3] - _LAST_ROW).max() > 1e-8:
         raise ModelError(f"{what} last row must be [0, 0, 0, 1]")
 
 
 def _check_dof_values(where: str, lo: Array, hi: Array, rest: Array) -> None:
     """Limits (NaN refused, ±inf = unlimited, finite ones within ±MAX_LENGTH, lower ≤ upper) and
-    a finite rest value inside them."""
-    for what, a in (("lower limit", lo), ("upper limit", hi)):
-        if np.any(np.isnan(a)):
-            raise ModelError(f"{where}: {what} {_fmt(a)} must not be NaN (use ±inf for unlimited)")
-        finite = a[np.isfinite(a)]
-        if np.any(np.abs(finite) > MAX_LENGTH):
-            raise ModelError(
-                f"{where}: {what} {_fmt(a)} is out of range: a finite limit must lie within "
-                f"±{MAX_LENGTH:g} (m or rad); leave it out (null) for an unlimited joint"
-            )
-    if np.any(lo > hi):
+    a finite rest value inside them. (Plain floats: a joint has at most 6 entries, and numpy's
+    per-call cost would dominate building a 10 000-body model.)"""
+    los, his, rs = lo.tolist(), hi.tolist(), rest.tolist()
+    for what, a, vals in (("lower limit", lo, los), ("upper limit", hi, his)):
+        for v in vals:
+            if math.isnan(v):
+                raise ModelError(f"{where}: {what} {_fmt(a)} must not be NaN (use ±inf for unlimited)")
+            if math.isfinite(v) and abs(v) > MAX_LENGTH:
+                raise ModelError(
+                    f"{where}: {what} {_fmt(a)} is out of range: a finite limit must lie within "
+                    f"±{MAX_LENGTH:g} (m or rad); leave it out (null) for an unlimited joint"
+                )
+    if any(lv > hv for lv, hv in zip(los, his, strict=True)):
         raise ModelError(f"{where}: lower limit {_fmt(lo)} exceeds upper limit {_fmt(hi)}")
-    if not np.all(np.isfinite(rest)) or np.any(np.abs(rest) > MAX_LENGTH):
+    if not all(math.isfinite(v) and abs(v) <= MAX_LENGTH for v in rs):
         raise ModelError(f"{where}: rest value {_fmt(rest)} must be finite and within ±{MAX_LENGTH:g}")
-    if np.any(rest < lo - 1e-9) or np.any(rest > hi + 1e-9):
+    if any(r < lv - 1e-9 or r > hv + 1e-9 for r, lv, hv in zip(rs, los, his, strict=True)):
         raise ModelError(f"{where}: rest value {_fmt(rest)} lies outside [{_fmt(lo)}, {_fmt(hi)}]")
 
 
 def _check_inertia(where: str, mass: float, com: Array) -> None:
     if not (math.isfinite(mass) and 0.0 <= mass <= MAX_MASS):
         raise ModelError(f"{where}: mass {mass!r} kg must be finite, >= 0 and at most {MAX_MASS:g} kg")
-    if not np.all(np.isfinite(com)) or np.any(np.abs(com) > MAX_LENGTH):
+    if not all(math.isfinite(v) and abs(v) <= MAX_LENGTH for v in np.asarray(com, dtype=float).tolist()):
         raise ModelError(f"{where}: com {_fmt(com)} m must be finite and within ±{MAX_LENGTH:g} m")
 
 

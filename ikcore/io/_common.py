@@ -284,6 +284,8 @@ class Problems:
 
 
 def _is_rotation(R: Array) -> bool:
+    if not np.all(np.abs(R) <= 1.0 + 1e-6):  # (also keeps R @ R.T from overflowing on 1e308)
+        return False
     return bool(np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0)
 
 

@@ -185,3 +185,95 @@ def test_dh_mutations(data: st.DataObject) -> None:
         dh_from_text(decode_text(b, "fuzz.dh"), location="fuzz.dh")
 
     _ok_or_ikerror(text_table, blob)
+
+
+# -- the seeded fuzzer (ikcore.fuzz), CI size, with a headless render of every accepted case -----------
+# Before (issue 13): scene_from_dict let mutated dicts out as RecursionError / TypeError, lone
+# surrogates were accepted (then check crashed printing the name and Save raised
+# UnicodeEncodeError), and out-of-range numbers were accepted and broke the first solve / render.
+
+
+class _Render:
+    """on_accepted hook: draw one frame of the accepted scene in the viewer, headless, as the
+    window would (live Playground: the solve, the panels, the overlays). The workspace overlay
+    samples 200,000 configurations, so it is drawn for every 10th accepted scene of <= 12 DOF."""
+
+    def __init__(self, host) -> None:
+        self.host = host
+        self.count = 0
+        self.workspace = 0
+
+    def __call__(self, scene, case) -> None:
+        from app.playground import Playground
+        from app.scenes import state_from_scene
+
+        state = state_from_scene(scene)
+        state.ui.show_workspace = self.count % 10 == 0 and scene.model.nq <= 12
+        self.workspace += state.ui.show_workspace
+        app = Playground(state, live=True)
+        self.host.run(app.build, frames=1)
+        img = self.host.read_pixels(3)
+        self.count += 1
+        assert img.shape == (72, 128, 3) and img.std() > 0, "blank frame"
+        assert not state.error, state.error
+        if scene.goals:  # without goals the viewer says so ("a problem needs at least one goal")
+            assert not state.message.startswith(f"solver {state.solver}:"), state.message
+
+
+def test_seeded_fuzzer_ci_run() -> None:
+    """2,000 seeded cases over every seed kind: each refused with a located IkError, or loaded,
+    solved, saved, reopened and drawn without an exception."""
+    from app.hosts.headless import HeadlessHost
+    from ikcore import fuzz
+
+    with HeadlessHost(128, 72, msaa=0) as host:
+        render = _Render(host)
+        report = fuzz.run(2000, seed=0, on_accepted=render)
+    print(report.summary(), f"rendered {render.count} (workspace overlay on {render.workspace})")
+    failures = [fuzz.describe(c, d) for c, d in (report.untyped + report.broken)[:5]]
+    assert report.cases == 2000
+    assert not report.untyped and not report.broken, "\n\n".join(failures)
+    assert render.count == report.accepted
+    # both outcomes are exercised, and every kind of seed
+    assert report.accepted >= 150 and report.refused >= 1000
+    assert set(report.by_kind) >= {"dict", "scene", "urdf", "dh", "dh_json", "special"}
+
+
+def test_fuzzer_is_reproducible_and_mutates() -> None:
+    from ikcore import fuzz
+
+    a = [(c.kind, c.seed, c.mutations) for c in fuzz.cases(60, seed=7)]
+    b = [(c.kind, c.seed, c.mutations) for c in fuzz.cases(60, seed=7)]
+    c = [(c.kind, c.seed, c.mutations) for c in fuzz.cases(60, seed=8)]
+    assert a == b and a != c
+    assert all(m for _, _, m in a)
+    seeds = fuzz.seeds()
+    assert len(seeds["scene"]) >= 10 and seeds["urdf"] and seeds["dh"] and seeds["dh_json"]
+
+
+def test_fuzzer_counts_escapes_and_broken_scenes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The fuzzer itself can fail: an untyped exception and an accepted scene that breaks are
+    counted (and the command exits 1)."""
+    from ikcore import fuzz
+    from ikcore.io import scene as scene_mod
+
+    files = fuzz.seeds()  # before the patch: the seeds are checked to load
+    calls = {"n": 0}
+    real = scene_mod.scene_from_dict
+
+    def flaky(data, **kw):
+        calls["n"] += 1
+        if calls["n"] % 3 == 0:
+            raise KeyError("escaped")
+        return real(data, **kw)
+
+    monkeypatch.setattr(scene_mod, "scene_from_dict", flaky)
+
+    def breaks(scene, case):
+        raise RuntimeError("render failed")
+
+    report = fuzz.run(60, seed=1, on_accepted=breaks, seed_files=files)
+    assert report.untyped and "KeyError" in report.untyped[0][1]
+    assert any("render failed" in detail for _, detail in report.broken)
+    monkeypatch.undo()
+    assert fuzz.main(["--cases", "12", "--seed", "3"]) == 0
