@@ -1147,6 +1147,9 @@ def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
         text = dumps_json(data)
     except ValueError as exc:
         raise FileFormatError(f"cannot save scene: {exc}", str(p)) from None
+    bad = tree_problem(data)  # e.g. a goal named "\ud800" by a script: UTF-8 cannot hold it
+    if bad is not None:
+        raise FileFormatError(f"cannot save scene: {bad[0]}: {bad[1]}", str(p))
     atomic_write_text(p, text)
 
 

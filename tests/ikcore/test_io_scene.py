@@ -742,3 +742,18 @@ def test_file_kind_by_name_then_content(tmp_path: Path) -> None:
     for name, text in cases.items():
         (tmp_path / name).write_text(text)
         assert file_kind(tmp_path / name) == want[name], name
+
+
+def test_save_refuses_what_utf8_cannot_hold_before_writing(tmp_path: Path) -> None:
+    """A scene built by a script with a lone surrogate in a goal name: before, Save raised a bare
+    UnicodeEncodeError (past update.apply in the viewer); now a located FileFormatError, and the
+    previous file is untouched."""
+    scene = scene_from_dict(_two_link_scene())
+    bad = replace(scene, goals=(replace(scene.goals[0], name="hand\ud800"),))
+    f = tmp_path / "s.json"
+    f.write_text("previous")
+    with pytest.raises(
+        FileFormatError, match=r"cannot save scene: \$\.goals\[0\]\.name: the string is not valid"
+    ):
+        save_scene(bad, f)
+    assert f.read_text() == "previous"
