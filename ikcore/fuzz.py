@@ -577,6 +577,7 @@ def run(
                 bucket = report.untyped if outcome == "untyped" else report.broken
                 bucket.append((case, detail) if len(bucket) < keep else (case, ""))
             if progress is not None and report.cases % 1000 == 0:
+                report.seconds = time.perf_counter() - t0
                 progress(report)
     report.seconds = time.perf_counter() - t0
     return report
