@@ -61,6 +61,11 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
     try:
         scene = open_file(p, root_free=root_free)
         kind = file_kind(p)
+        imp = None
+        if kind == "urdf":  # for the summary's robot name and mimic joints
+            from .urdf import import_urdf
+
+            imp = import_urdf(p, root_free=root_free)
     except FileFormatError as exc:
         lines.extend(f"error: {loc}: {msg}" if loc else f"error: {msg}" for loc, msg in problems_of(exc))
         n = len(lines)
@@ -70,10 +75,7 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
         lines.append(f"error: {p}: {exc}")
         lines.append(f"{p}: 1 problem found")
         return False, lines
-    if kind == "urdf":
-        from .urdf import import_urdf
-
-        imp = import_urdf(p, root_free=root_free)  # the summary's robot name and mimic joints
+    if imp is not None:
         extra = f"; {len(imp.mimic)} mimic joint(s)" if imp.mimic else ""
         lines.append(f"ok: {p}: URDF robot {imp.robot_name!r}: {_model_summary(scene.model)}{extra}")
     elif kind in ("dh", "dh_json"):

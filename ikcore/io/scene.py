@@ -1026,7 +1026,7 @@ def scene_from_dict(
     q = None
     if "q" in d and d["q"] is not None:
         if model is not None:
-            q = p.vector(d["q"], "$.q", model.nq)
+            q = p.vector(d["q"], "$.q", model.nq, bound=MAX_LENGTH)
         else:
             p.array(d["q"], "$.q")
     camera = _camera(p, d["camera"], "$.camera") if "camera" in d else {}

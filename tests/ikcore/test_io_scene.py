@@ -611,6 +611,7 @@ HOSTILE_SCENES = {
         1e308,
         r"\$\.goals\[0\]\.target\[0\]: 1e\+308 is out of range",
     ),
+    "q_1e308": (("q",), [0.0, 1e308], r"\$\.q\[1\]: 1e\+308 is out of range"),
     "fov_179.9999": (("camera",), {"fov": 179.9999}, r"\$\.camera\.fov: must be <= 170"),
     "surrogate_name": (("name",), "\ud800", r"\$\.name: the string is not valid Unicode"),
     "surrogate_site": (
