@@ -261,9 +261,11 @@ def mutate_tree(data: Any, rng: random.Random, n_ops: int | None = None) -> tupl
         where = "$" + "".join(f"[{k}]" if isinstance(k, int) else f".{k}" for k in path)
         r = rng.random()
         if isinstance(old, (int, float)) and not isinstance(old, bool) and r < 0.45:
-            new = rng.choice(
-                [-old, old * 1e6, old * 1e100, old + 1e-9, rng.choice(HOSTILE_NUMBERS), math.nan, old * 1e308]
-            )
+            factor = rng.choice([-1.0, 1e6, 1e100, 1e308, None, None, math.nan])
+            try:
+                new = rng.choice(HOSTILE_NUMBERS) if factor is None else old * factor
+            except OverflowError:  # an int of 400 digits times a float
+                new = math.inf
             parent[key] = new
             done.append(f"{where}: number {old!r} -> {new!r}")
         elif r < 0.55:

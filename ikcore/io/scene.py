@@ -375,7 +375,8 @@ def _preset_model(p: Problems, d: Mapping[str, Any], where: str) -> Model | None
         elif isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isfinite(float(v)):
             p.add(f"{where}.args.{k}", "must be finite")
             ok = False
-        elif isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAX_BODIES:
+        elif isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) > MAX_BODIES:
+            # (a count such as n = 3.2e7 would build 10 000 bodies before the builder refused)
             p.add(f"{where}.args.{k}", f"{v} is out of range (at most {MAX_BODIES})")
             ok = False
         elif isinstance(v, list):

@@ -277,3 +277,19 @@ def test_fuzzer_counts_escapes_and_broken_scenes(monkeypatch: pytest.MonkeyPatch
     assert any("render failed" in detail for _, detail in report.broken)
     monkeypatch.undo()
     assert fuzz.main(["--cases", "12", "--seed", "3"]) == 0
+
+
+def test_mutator_survives_its_own_hostile_values() -> None:
+    """Mutating already-mutated trees (a 400-digit int, NaN, nesting) never breaks the fuzzer
+    itself (before: OverflowError multiplying 10**400 by 1e6 stopped a --long run)."""
+    import random
+
+    from ikcore import fuzz
+
+    rng = random.Random(3)
+    tree: object = {"a": [10**400, 2, 1.5, "x"], "b": {"c": None}}
+    for _ in range(2000):
+        out, done = fuzz.mutate_tree(tree, rng)
+        assert done
+        if isinstance(out, dict) and out and not any("nested" in d for d in done):
+            tree = out  # mutate the mutant next (deep ones are left: they only get deeper)

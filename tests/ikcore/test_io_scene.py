@@ -758,3 +758,11 @@ def test_save_refuses_what_utf8_cannot_hold_before_writing(tmp_path: Path) -> No
     ):
         save_scene(bad, f)
     assert f.read_text() == "previous"
+
+
+def test_a_preset_count_too_large_is_refused_before_building() -> None:
+    """n = 3.2e7 (a float) used to build 10,000 bodies (seconds) before the builder refused."""
+    with pytest.raises(FileFormatError, match=r"\$\.model\.args\.n: 32000000.0 is out of range"):
+        scene_from_dict(
+            {"version": 1, "model": {"preset": "tentacle", "args": {"n": 3.2e7}}}, location="s.json"
+        )
