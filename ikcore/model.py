@@ -47,6 +47,7 @@ __all__ = [
     "MAX_BODIES",
     "MAX_LENGTH",
     "MAX_MASS",
+    "MAX_REACH",
     "JointKind",
     "Model",
     "ModelBuilder",
@@ -68,6 +69,12 @@ MAX_LENGTH = 1e6
 
 #: Heaviest body a model may hold (kg).
 MAX_MASS = 1e6
+
+#: Farthest point any valid model can place a site (m): MAX_BODIES bodies, each adding at most
+#: two placements (√3·MAX_LENGTH each) and a prismatic travel of MAX_LENGTH, plus the site offset,
+#: stay below 4.5e10 m. Goal and camera targets are bounded by this, so a target a model reaches
+#: (e.g. the default goal placed at a robot's end effector) can always be saved and read back.
+MAX_REACH = 1e11
 
 
 class JointKind(IntEnum):
@@ -447,10 +454,11 @@ def _validate_model(m: Model) -> None:
         and np.all(np.abs(rest) <= MAX_LENGTH)
         and np.all((rest >= lo - 1e-9) & (rest <= hi + 1e-9))
     )
+    axis_norm = np.linalg.norm(m.joint_axis, axis=1) if nb else np.zeros(0)
     body_ok = (
         placement_ok(m.T_parent_joint)
         and placement_ok(m.T_child_joint)
-        and bool(np.all(np.isfinite(m.joint_axis)))
+        and bool(np.all(np.abs(axis_norm - 1.0) <= 1e-6))
         and bool(np.all(np.isfinite(m.body_mass) & (m.body_mass >= 0) & (m.body_mass <= MAX_MASS)))
         and bool(np.all(np.isfinite(m.body_com)) and np.all(np.abs(m.body_com) <= MAX_LENGTH))
     )
@@ -459,8 +467,8 @@ def _validate_model(m: Model) -> None:
             where = f"body {m.body_names[i]!r} (joint {m.joint_names[i]!r})"
             _check_placement(f"{where}: T_parent_joint", m.T_parent_joint[i])
             _check_placement(f"{where}: T_child_joint", m.T_child_joint[i])
-            if not np.all(np.isfinite(m.joint_axis[i])):
-                raise ModelError(f"{where}: joint axis {_fmt(m.joint_axis[i])} must be finite")
+            if not abs(float(np.linalg.norm(m.joint_axis[i])) - 1.0) <= 1e-6:
+                raise ModelError(f"{where}: joint axis {_fmt(m.joint_axis[i])} must be a finite unit vector")
             s = slice(int(m.q_start[i]), int(m.q_start[i] + m.q_width[i]))
             _check_dof_values(where, lo[s], hi[s], rest[s])
             _check_inertia(where, float(m.body_mass[i]), m.body_com[i])
@@ -566,13 +574,16 @@ class ModelBuilder:
         Tc = _transform(T_child_joint, f"{where}: T_child_joint")
         ax = _vec(axis, 3, f"{where}: joint axis")
         if kind in (JointKind.REVOLUTE, JointKind.PRISMATIC):
-            norm = float(np.linalg.norm(ax))
-            if not np.all(np.isfinite(ax)) or norm < 1e-9:
+            # scaled by the largest entry first, so [0, 1, -1e308] normalises instead of
+            # overflowing to a norm of inf (which made a zero axis and NaN kinematics)
+            big = float(np.abs(ax).max()) if np.all(np.isfinite(ax)) else math.nan
+            norm = big * float(np.linalg.norm(ax / big)) if big > 0 else 0.0
+            if not math.isfinite(norm) or norm < 1e-9:
                 raise ModelError(
                     f"{where}: joint axis {ax.tolist()} must be finite and non-zero "
                     "(e.g. (0, 0, 1) for a pin about z)"
                 )
-            ax = ax / norm
+            ax = (ax / big) / (norm / big)
         else:
             ax = np.array([0.0, 0.0, 1.0])
         n = kind.dof

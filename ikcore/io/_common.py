@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FileFormatError
-from ..model import MAX_BODIES, MAX_LENGTH
+from ..model import MAX_BODIES, MAX_LENGTH, MAX_REACH
 from ..spatial import make_transform
 
 __all__ = [
@@ -232,17 +232,15 @@ class Problems:
             return None
         return R
 
-    def transform(self, value: object, where: str) -> Array | None:
+    def transform(self, value: object, where: str, *, target: bool = False) -> Array | None:
         """A rigid transform: a 4x4 matrix or ``{"xyz": [...], "rpy": [...]}`` (both optional).
 
-        The translation (m) must lie within ±:data:`~ikcore.model.MAX_LENGTH` per coordinate."""
+        The translation (m) must lie within ±:data:`~ikcore.model.MAX_LENGTH` per coordinate (a
+        placement), or ±:data:`~ikcore.model.MAX_REACH` for a ``target`` (a goal pose)."""
+        limit = MAX_REACH if target else MAX_LENGTH
         if isinstance(value, dict):
             self.keys(value, where, required=(), optional=("xyz", "rpy"))
-            xyz = (
-                self.vector(value["xyz"], f"{where}.xyz", 3, bound=MAX_LENGTH)
-                if "xyz" in value
-                else np.zeros(3)
-            )
+            xyz = self.vector(value["xyz"], f"{where}.xyz", 3, bound=limit) if "xyz" in value else np.zeros(3)
             rpy = self.vector(value["rpy"], f"{where}.rpy", 3) if "rpy" in value else None
             if xyz is None or ("rpy" in value and rpy is None):
                 return None
@@ -256,11 +254,11 @@ class Problems:
         if not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0]):
             self.add(where, "last row must be [0, 0, 0, 1]")
             return None
-        if np.any(np.abs(T[:3, 3]) > MAX_LENGTH):
+        if np.any(np.abs(T[:3, 3]) > limit):
             self.add(
                 where,
                 f"translation {T[:3, 3].tolist()} m is out of range: each coordinate "
-                f"must lie within ±{MAX_LENGTH:g} m",
+                f"must lie within ±{limit:g} m",
             )
             return None
         return T

@@ -93,7 +93,7 @@ from numpy.typing import NDArray
 
 from .. import presets
 from ..errors import FileFormatError, IkError
-from ..model import MAX_BODIES, MAX_LENGTH, JointKind, Model, ModelBuilder
+from ..model import MAX_BODIES, MAX_LENGTH, MAX_REACH, JointKind, Model, ModelBuilder
 from ..problem import (
     Goal,
     GoalKind,
@@ -716,11 +716,11 @@ def _goal(p: Problems, raw: Any, where: str, model: Model | None) -> Goal | None
     if "target" in g:
         tw = f"{where}.target"
         if kind in ("position", "com"):
-            target = p.vector(g["target"], tw, 3, bound=MAX_LENGTH)
+            target = p.vector(g["target"], tw, 3, bound=MAX_REACH)
         elif kind == "orientation":
             target = p.rotation(g["target"], tw)
         elif kind in ("pose", "foot_plant"):
-            target = p.transform(g["target"], tw)
+            target = p.transform(g["target"], tw, target=True)
     if len(p.items) > n0:
         return None
     assert weight is not None and priority is not None and hard is not None and name is not None
@@ -886,7 +886,7 @@ def _camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
     if d is None:
         return {}
     ok = True
-    if "target" in d and p.vector(d["target"], f"{where}.target", 3, bound=MAX_LENGTH) is None:
+    if "target" in d and p.vector(d["target"], f"{where}.target", 3, bound=MAX_REACH) is None:
         ok = False
     for k in _CAMERA_NUMBERS:
         if k not in d:
@@ -895,7 +895,7 @@ def _camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
             v = p.number(d[k], f"{where}.fov", minimum=FOV_RANGE[0], maximum=FOV_RANGE[1])
         else:
             v = p.number(
-                d[k], f"{where}.{k}", positive=k in ("distance", "ortho_half_height"), bound=MAX_LENGTH
+                d[k], f"{where}.{k}", positive=k in ("distance", "ortho_half_height"), bound=MAX_REACH
             )
         if v is None:
             ok = False

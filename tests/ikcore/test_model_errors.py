@@ -209,3 +209,32 @@ def test_names_must_be_valid_unicode(bad: str) -> None:
         _builder().add_site(bad, "base")
     with pytest.raises(ModelError, match=r"model name .* is not valid Unicode"):
         ik.ModelBuilder(bad).add_body("a", None).build()
+
+
+def test_a_huge_axis_entry_normalises_instead_of_overflowing() -> None:
+    """axis (0, 1, -1e308): before, its norm overflowed to inf, the axis became zero and forward
+    kinematics NaN (found by the fuzzer); now it is scaled first and normalises to (0, 0, -1)."""
+    b = ik.ModelBuilder("m")
+    b.add_body("a", None, "revolute", axis=(0.0, 1.0, -1e308))
+    b.add_site("tip", "a", position=(1.0, 0.0, 0.0))
+    m = b.build()
+    np.testing.assert_allclose(m.joint_axis[0], [0.0, 0.0, -1.0], atol=1e-300)
+    T = ik.forward_kinematics(m, [0.5]).T_world_frame
+    assert np.all(np.isfinite(T))
+    with pytest.raises(ModelError, match="must be finite and non-zero"):
+        ik.ModelBuilder("m").add_body("a", None, "revolute", axis=(0.0, 0.0, 1e-10))
+
+
+def test_the_default_goal_of_a_long_robot_can_be_saved_and_read_back(tmp_path) -> None:
+    """A 3-link chain of 1e6 m links puts its tip 3e6 m out: goal targets are bounded by
+    MAX_REACH (what any valid model reaches), not by one link's MAX_LENGTH (found by the fuzzer:
+    a DH robot's default goal could not be saved and reopened)."""
+    from ikcore.io import load_scene, save_scene
+    from ikcore.io.scene import open_file
+
+    dh = tmp_path / "long.dh"
+    dh.write_text("1e6 0 0 0\n1e6 0 0 0\n1e6 0 0 0\n")
+    scene = open_file(dh)
+    assert scene.goals[0].target[0, 3] == pytest.approx(3e6)
+    save_scene(scene, tmp_path / "long.json")
+    assert load_scene(tmp_path / "long.json").goals[0].target[0, 3] == pytest.approx(3e6)
