@@ -2,7 +2,7 @@
 
 ::
 
-    python -m ikcore.fuzz [--long] [--seed N] [--cases N] [--show K]
+    python -m ikcore.fuzz [--long] [--seed N] [--cases N] [--show K] [--jobs J]
 
 Seeds: every shipped preset scene (``assets/scenes``), the scenes, URDFs and DH files of
 ``tests/data`` and ``assets/robots`` (lesson files join once they exist). Each case mutates one
@@ -552,10 +552,12 @@ def run(
     keep: int = 20,
     seed_files: dict[str, list[Path]] | None = None,
     progress: Callable[[FuzzReport], None] | None = None,
+    shard: tuple[int, int] = (0, 1),
 ) -> FuzzReport:
     """Run ``n`` cases from ``seed``; returns the counts (the first ``keep`` failures of each
     class with their tracebacks). ``on_accepted(scene, case)`` is called for every accepted
-    case (the test suite renders there); an exception it raises counts as broken."""
+    case (the test suite renders there); an exception it raises counts as broken.
+    ``shard=(k, m)`` runs only the cases whose index is k modulo m (see ``--jobs``)."""
     report = FuzzReport()
     t0 = time.perf_counter()
     files = seed_files if seed_files is not None else seeds()
@@ -568,6 +570,8 @@ def run(
                 dest.parent.mkdir(parents=True, exist_ok=True)
                 dest.write_bytes(p.read_bytes())
         for case in cases(n, seed, files):
+            if case.index % shard[1] != shard[0]:
+                continue
             outcome, detail = run_case(case, folder, on_accepted)
             report.cases += 1
             report.by_kind[case.kind] += 1
@@ -585,6 +589,36 @@ def run(
     return report
 
 
+def _shard(args: tuple[int, int, int, int]) -> FuzzReport:
+    n, seed, k, m = args
+    return run(n, seed, shard=(k, m), progress=_progress if k == 0 and n >= 5000 else None)
+
+
+def _progress(r: FuzzReport) -> None:
+    print(f"  ... {r.summary()}", file=sys.stderr, flush=True)
+
+
+def run_parallel(n: int, seed: int, jobs: int) -> FuzzReport:
+    """:func:`run` split over ``jobs`` processes (the same cases; the counts are summed)."""
+    if jobs <= 1:
+        return run(n, seed, progress=_progress if n >= 5000 else None)
+    import multiprocessing
+
+    t0 = time.perf_counter()
+    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+        parts = pool.map(_shard, [(n, seed, k, jobs) for k in range(jobs)])
+    out = FuzzReport()
+    for r in parts:
+        out.cases += r.cases
+        out.refused += r.refused
+        out.accepted += r.accepted
+        out.untyped += r.untyped
+        out.broken += r.broken
+        out.by_kind += r.by_kind
+    out.seconds = time.perf_counter() - t0
+    return out
+
+
 def describe(case: Case, detail: str) -> str:
     """A failure for the report: the case, its mutations and the traceback."""
     head = f"case {case.index} ({case.kind}, seed {case.seed}): " + "; ".join(case.mutations)
@@ -598,13 +632,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cases", type=int, default=None, metavar="N", help="number of cases")
     ap.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default 0)")
     ap.add_argument("--show", type=int, default=5, metavar="K", help="failures to print per class")
+    ap.add_argument("--jobs", type=int, default=1, metavar="J", help="worker processes (default 1)")
     args = ap.parse_args(argv)
     n = args.cases if args.cases is not None else 50_000 if args.long else 2000
-
-    def progress(r: FuzzReport) -> None:
-        print(f"  ... {r.summary()}", file=sys.stderr, flush=True)
-
-    report = run(n, args.seed, progress=progress if n >= 5000 else None)
+    report = run_parallel(n, args.seed, max(1, args.jobs))
     print(report.summary())
     for title, items in (("untyped", report.untyped), ("accepted-but-broken", report.broken)):
         for case, detail in items[: args.show]:
