@@ -149,12 +149,18 @@ def load_preset(name: str) -> AppState:
 
 
 def load_scene_file(path: str | Path) -> AppState:
-    """A fresh state for a file the window opens (File > Open): a scene, URDF or DH file, read by
-    :func:`open_scene` — the loader ``ikplay check`` uses. FileFormatError names every problem
-    and where; the caller keeps its current scene."""
+    """A fresh state for a scene, URDF or DH file, read by :func:`ikcore.io.scene.open_file` —
+    the loader ``ikplay check`` uses (FileFormatError names every problem and where; the caller
+    keeps its current scene). The state has no ``scene_path`` (e.g. a restored autosave)."""
+    return state_from_scene(open_file(Path(path)))
+
+
+def open_path(path: str | Path) -> AppState:
+    """File > Open: :func:`load_scene_file`, and Save then writes back to the file if it is a
+    scene (never over a URDF or DH file)."""
     p = Path(path)
-    state = state_from_scene(open_file(p))
-    if file_kind(p) == "scene":  # Save writes back to a scene file, never over a robot file
+    state = load_scene_file(p)
+    if file_kind(p) == "scene":
         state.scene_path = str(p)
     return state
 
@@ -176,5 +182,5 @@ def open_scene(name_or_path: str | Path) -> AppState:
     """
     p = Path(name_or_path)
     if p.suffix or os.path.lexists(p) or len(p.parts) > 1:
-        return load_scene_file(p)
+        return open_path(p)
     return load_preset(str(name_or_path))

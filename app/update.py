@@ -238,10 +238,10 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
         case A.DismissError():
             state.error = ""
         case A.OpenSceneFile(path):
-            from app.scenes import load_scene_file
+            from app.scenes import open_path
 
             try:
-                new = load_scene_file(path)  # sets scene_path for scene files, not robot files
+                new = open_path(path)  # sets scene_path for scene files, not robot files
             except IkError as exc:
                 state.error = f"could not open {path}:\n{exc}"
                 return False
