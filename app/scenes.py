@@ -166,7 +166,7 @@ def open_path(path: str | Path) -> AppState:
 
 
 def load_robot_file(path: str | Path) -> AppState:
-    """A URDF or DH file opened on its own: the robot at rest with a pose goal on its end
+    """A URDF or DH file opened on its own: the robot at rest with a goal on its natural end
     effector (see :func:`ikcore.io.scene.robot_scene`; drag the target from there)."""
     p = Path(path)
     return state_from_scene(robot_scene(p, "urdf" if file_kind(p) == "urdf" else "dh"), p.stem)

@@ -79,6 +79,8 @@ class UiToggles:
     race: bool = False
     gizmo_translate: bool = False
     """the target gizmo shows translate arrows (else rotate rings)."""
+    fullscreen: bool = False
+    """the window covers its monitor (F11; the window host follows this toggle)."""
 
 
 @dataclass
@@ -94,6 +96,9 @@ class AppState:
     solver_params: dict[str, Any]
     camera: OrbitCamera
     ui: UiToggles = field(default_factory=UiToggles)
+    framed_for: tuple | None = None
+    """(framebuffer width, height, 3D-view rectangle) the camera was last framed for (see
+    :mod:`app.framing`); ``None`` frames it at the next frame (a new scene, Reset view)."""
     result: SolveResult | None = None
     stepper: Stepper | None = None
     """set while step mode is on (see :attr:`UiToggles.step_mode`)."""
@@ -118,6 +123,8 @@ class AppState:
     locked: tuple[str, ...] = ()
     """names of q entries that never move while solving (``model.dof_names``)."""
     screenshot_requested: str | None = None
+    recording: str | None = None
+    """the session file being recorded (``--record``; shown in the status bar), None when not."""
     scene: Scene | None = None
     """the scene file this state was opened from (kept for saving: model reference, settings)."""
     scene_path: str | None = None

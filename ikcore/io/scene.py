@@ -1136,11 +1136,13 @@ def scene_to_dict(scene: Scene, *, relative_to: str | os.PathLike[str] | None = 
 
 
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
-    """Write a scene file atomically (temp file in the same folder, fsync, ``os.replace``).
+    """Write a scene file atomically (:func:`~ikcore.io._common.atomic_write_text`: temp file in
+    the same folder, fsync, ``os.replace``; a symlink stays a link, the file keeps its mode).
 
-    A crash or an exception mid-write leaves any previous file at ``path`` intact and no
-    temporary file behind. Values that cannot be written (NaN in camera options, ...) raise
-    FileFormatError before anything is written.
+    A crash or an exception mid-write leaves any previous file at ``path`` intact; an exception
+    leaves no temporary file, and a killed save's is removed by a later save. Values that cannot
+    be written (NaN in camera options, ...) raise FileFormatError and a missing folder SaveError,
+    before anything is written.
     """
     p = Path(path)
     data = scene_to_dict(scene, relative_to=p.parent if str(p.parent) else Path("."))
@@ -1227,15 +1229,19 @@ def open_file(path: str | os.PathLike[str], *, root_free: bool = False) -> Scene
 
 def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = False) -> Scene:
     """A URDF (``key="urdf"``) or DH (``key="dh"``) file opened on its own: the robot at rest, the
-    LM solver, and a pose goal on its end effector — the site moved by the most joints (an
-    arm's tool, not its head) — placed where that site is, so the arm starts solved.
+    LM solver, and a goal on its natural end effector
+    (:func:`~ikcore.io.urdf.natural_end_effector`: the tip of the longest movable chain or the
+    frame its gripper hangs from, never a finger) — a full pose goal when at least 6 degrees of
+    freedom move that site, else a position goal (a 2-link arm cannot hold a 6-D pose) — placed
+    where that site is, so the arm starts solved.
 
     The scene keeps the file as a reference (``{"urdf": name}``), so saving it writes a small
     scene that points at the robot file.
     """
     from ..kinematics import forward_kinematics, site_transforms
+    from ..problem import position_goal
     from .dh_file import load_dh
-    from .urdf import import_urdf
+    from .urdf import import_urdf, natural_end_effector
 
     p = Path(path)
     ref: dict[str, Any] = {key: p.name}
@@ -1248,10 +1254,12 @@ def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = Fal
     else:
         m = load_dh(p)
     goals: tuple[Goal, ...] = ()
-    if m.ns:
-        s = int(np.argmax(m.dof_mask[m.site_body].sum(axis=1)))
+    site = natural_end_effector(m)
+    if site is not None:
+        s = m.site_index(site)
         T = site_transforms(m, forward_kinematics(m, m.rest), [s])[0]
-        goals = (pose_goal(m.site_names[s], T),)
+        full = int(m.dof_mask[m.site_body[s]].sum()) >= 6
+        goals = (pose_goal(site, T) if full else position_goal(site, T[:3, 3]),)
     scene = Scene(
         model=m,
         goals=goals,

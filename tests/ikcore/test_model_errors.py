@@ -235,6 +235,8 @@ def test_the_default_goal_of_a_long_robot_can_be_saved_and_read_back(tmp_path) -
     dh = tmp_path / "long.dh"
     dh.write_text("1e6 0 0 0\n1e6 0 0 0\n1e6 0 0 0\n")
     scene = open_file(dh)
-    assert scene.goals[0].target[0, 3] == pytest.approx(3e6)
+    x = float(np.asarray(scene.goals[0].target).reshape(-1)[0])  # a position goal (3 DOF)
+    assert x == pytest.approx(3e6)
     save_scene(scene, tmp_path / "long.json")
-    assert load_scene(tmp_path / "long.json").goals[0].target[0, 3] == pytest.approx(3e6)
+    back = load_scene(tmp_path / "long.json").goals[0].target
+    assert float(np.asarray(back).reshape(-1)[0]) == pytest.approx(3e6)
