@@ -25,7 +25,7 @@ Every case must end in one of two ways:
   :class:`~ikcore.errors.FileFormatError` with a location in the file); or
 * **accepted**: the scene then works — one solve with the scene's own solver and parameters
   (iterations capped at the window's per-frame 100), finite forward kinematics at the start pose
-  and the answer, ``Model.random_q``, the reach sphere of every site, ``check``'s summary line
+  and the answer, ``Model.random_q``, the reach sphere of (up to 8) sites, ``check``'s summary line
   and every name encodable as UTF-8, and Save → Open (``scene_to_dict`` → JSON text →
   ``scene_from_dict``) giving the scene back; plus, in the test suite, a headless render
   (``on_accepted``: this module never imports the viewer).
@@ -426,7 +426,7 @@ def exercise(scene: Any, base_dir: Path | None = None) -> None:
 
     One solve with the scene's solver and parameters from its start pose (iterations capped at
     the window's per-frame 100), finite forward kinematics at the start and the answer,
-    ``random_q``, the reach sphere of every site, check's summary and every name as UTF-8, and
+    ``random_q``, the reach sphere of (up to 8) sites, check's summary and every name as UTF-8, and
     Save → Open returning an equivalent scene.
     """
     from . import solvers
