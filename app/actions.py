@@ -108,9 +108,11 @@ class SetJoint:
 
 @dataclass(frozen=True)
 class SetPose:
-    """Jump to a whole configuration (e.g. a clicked solution ghost)."""
+    """Jump to a whole configuration (e.g. a clicked solution ghost); ``source`` says how (the
+    solver panel shows it with the goals evaluated at the new pose)."""
 
     q: tuple[float, ...]
+    source: str = "pose set"
 
 
 @dataclass(frozen=True)
@@ -156,9 +158,20 @@ class Redo:
 
 @dataclass(frozen=True)
 class Screenshot:
-    """Save the next frame to a PNG file (default: ``ikplay-SCENE-FRAME.png`` in the current folder)."""
+    """Save the next frame to a PNG file (default: ``ikplay-SCENE-FRAME.png`` in the pictures
+    folder, see :func:`app.main.screenshot_path`)."""
 
     path: str | None = None
+
+
+@dataclass(frozen=True)
+class ExportFigure:
+    """File › Export figure: the current view as a PNG (see :class:`app.export.Figure`)."""
+
+    path: str
+    size: tuple[int, int] | float = 1.0
+    panels: bool = True
+    transparent: bool = False
 
 
 @dataclass(frozen=True)
@@ -217,6 +230,19 @@ class CancelQuit:
 
 
 @dataclass(frozen=True)
+class ConfirmOpen:
+    """Open the scene waiting on the unsaved-edits question: ``save`` the current one first, or
+    discard its edits."""
+
+    save: bool
+
+
+@dataclass(frozen=True)
+class CancelOpen:
+    """Keep the current scene (the unsaved-edits question before opening was cancelled)."""
+
+
+@dataclass(frozen=True)
 class RestoreRecovery:
     """Reopen the autosaved scene found at start (after a crash)."""
 
@@ -231,6 +257,21 @@ class SetRace:
     """Race mode: run every solver that accepts the goals on the current target, side by side."""
 
     enabled: bool
+
+
+@dataclass(frozen=True)
+class RacePlay:
+    """Race playback: play every solver's iterations in step (from the start when at the end),
+    or pause."""
+
+    playing: bool
+
+
+@dataclass(frozen=True)
+class RaceSeek:
+    """Race playback: show every solver after ``step`` iterations (``None`` = their answers)."""
+
+    step: int | None
 
 
 @dataclass(frozen=True)
@@ -380,9 +421,14 @@ Action = (
     | RequestQuit
     | ConfirmQuit
     | CancelQuit
+    | ConfirmOpen
+    | CancelOpen
     | RestoreRecovery
     | DiscardRecovery
     | SetRace
+    | ExportFigure
+    | RacePlay
+    | RaceSeek
     | LoadUserSolver
     | UnloadUserSolver
     | PollUserSolvers

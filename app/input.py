@@ -37,6 +37,7 @@ SHORTCUTS: dict[str, tuple[str, A.Action]] = {
     "tab": ("hide / show the panels", A.Toggle("panels")),
     "right": ("step mode: next iteration", A.StepForward()),
     "left": ("step mode: previous iteration", A.StepBack()),
+    "p": ("presentation mode: projector colours, large text, a toolbar", A.Toggle("present")),
     "f11": ("fullscreen on / off", A.Toggle("fullscreen")),
     "f12": ("screenshot to a PNG file (ikplay-SCENE-FRAME.png)", A.Screenshot()),
 }
@@ -150,7 +151,9 @@ def view_actions(
                         out.append(A.BeginDrag(goal, tuple(o), tuple(d)))
                         ptr.mode = "target"
                     elif ghost is not None:
-                        out.append(A.SetPose(tuple(float(v) for v in ptr.ghosts[ghost])))
+                        out.append(
+                            A.SetPose(tuple(float(v) for v in ptr.ghosts[ghost]), source="a clicked ghost")
+                        )
                         ptr.mode = "ghost"
                     else:
                         ptr.mode = "pan" if state.camera.orthographic else "orbit"

@@ -11,7 +11,8 @@ Every file is opened by :func:`ikcore.io.scene.open_file`, the one loader the wi
 "dh"``, else a scene; ``.xacro`` is refused with the command that expands it; other names by
 their content), only regular files are read (a FIFO or a device is refused, never waited on),
 and a scene whose solver cannot take its goals is refused. Output to a closed pipe
-(``ikplay check F | head -c3``) ends quietly.
+(``ikplay check F | head -c3``) ends quietly. A bare name that is not a file is a
+shipped preset (``ikplay check panda``), found where :func:`~ikcore.io.scene.preset_path` finds it.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from typing import TextIO
 from ..errors import FileFormatError, IkError
 from ..model import Model
 from ._common import problems_of
-from .scene import Scene, file_kind, open_file
+from .scene import Scene, file_kind, open_file, preset_path
 
 __all__ = ["check_file", "main", "silence_stdout"]
 
@@ -50,7 +51,8 @@ def _scene_summary(p: Path, scene: Scene) -> str:
 
 
 def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list[str]]:
-    """Validate one file. Returns ``(ok, lines)``: the report lines ``check`` prints.
+    """Validate one file (or a shipped preset by name, as ``ikplay NAME`` opens it). Returns
+    ``(ok, lines)``: the report lines ``check`` prints.
 
     The file is opened by :func:`~ikcore.io.scene.open_file`, the loader the window and
     ``ikplay render`` use, so ``ok`` here means the window opens it, and each ``error:`` line is
@@ -59,6 +61,8 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
     p = Path(path)
     lines: list[str] = []
     try:
+        if not p.exists() and not p.is_symlink() and not p.suffix and p.name == str(path):
+            p = preset_path(str(path))  # UnknownNameError lists the presets
         scene = open_file(p, root_free=root_free)
         kind = file_kind(p)
         imp = None
