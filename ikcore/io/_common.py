@@ -370,6 +370,8 @@ def read_text(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES, 
         raise FileFormatError(f"{what} not found", name) from None
     except OSError as exc:
         raise FileFormatError(f"cannot read {what}: {exc.strerror or exc}", name) from None
+    except ValueError:  # "embedded null byte": no file system can name such a file
+        raise FileFormatError(f"cannot read {what}: the path holds a NUL character", repr(name)) from None
     if p.is_dir():
         raise FileFormatError(f"is a directory, not a {what}", name)
     if not stat.S_ISREG(st.st_mode):

@@ -374,12 +374,18 @@ def _preset_model(p: Problems, d: Mapping[str, Any], where: str) -> Model | None
         elif not isinstance(v, (int, float, str, bool, list)):
             p.add(f"{where}.args.{k}", "must be a number, string, boolean or array of numbers")
             ok = False
-        elif isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isfinite(float(v)):
+        elif isinstance(v, float) and not math.isfinite(v):
             p.add(f"{where}.args.{k}", "must be finite")
             ok = False
         elif isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) > MAX_BODIES:
+            # (compared as given: float() of a 400-digit JSON integer would overflow)
             # (a count such as n = 3.2e7 would build 10 000 bodies before the builder refused)
-            p.add(f"{where}.args.{k}", f"{v} is out of range (at most {MAX_BODIES})")
+            shown = (
+                f"{v:.3g}"
+                if isinstance(v, float) or abs(v) < 10**12
+                else f"an integer of {len(str(abs(v)))} digits"
+            )
+            p.add(f"{where}.args.{k}", f"{shown} is out of range (at most {MAX_BODIES})")
             ok = False
         elif isinstance(v, list):
             if len(v) > MAX_BODIES or not all(
@@ -405,6 +411,9 @@ def _ref_path(p: Problems, value: Any, where: str, base: Path) -> Path | None:
         return None
     if "://" in s:
         p.add(where, f"{s!r}: only local file paths are supported (nothing is fetched)")
+        return None
+    if "\x00" in s:
+        p.add(where, f"{s!r}: a file path cannot hold a NUL character")
         return None
     path = Path(s)
     return path if path.is_absolute() else base / path

@@ -762,7 +762,29 @@ def test_save_refuses_what_utf8_cannot_hold_before_writing(tmp_path: Path) -> No
 
 def test_a_preset_count_too_large_is_refused_before_building() -> None:
     """n = 3.2e7 (a float) used to build 10,000 bodies (seconds) before the builder refused."""
-    with pytest.raises(FileFormatError, match=r"\$\.model\.args\.n: 32000000.0 is out of range"):
+    with pytest.raises(FileFormatError, match=r"\$\.model\.args\.n: 3.2e\+07 is out of range"):
         scene_from_dict(
             {"version": 1, "model": {"preset": "tentacle", "args": {"n": 3.2e7}}}, location="s.json"
         )
+
+
+def test_escapes_found_by_the_long_fuzz_run_are_located_errors(tmp_path: Path) -> None:
+    """The 50,000-case run found three untyped escapes: a 400-digit integer preset argument
+    (OverflowError in float()) and a model path holding a NUL character (ValueError from
+    os.stat). Both are now located FileFormatErrors, from a dict and from a file."""
+    big = {"version": 1, "model": {"preset": "tentacle", "args": {"n": 10**400}}}
+    with pytest.raises(
+        FileFormatError, match=r"\$\.model\.args\.n: an integer of 401 digits is out of range"
+    ):
+        scene_from_dict(big, location="s.json")
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(big))
+    with pytest.raises(FileFormatError, match=r"\$\.model\.args\.n: an integer of 401 digits"):
+        open_file(f)
+    nul = {"version": 1, "model": {"dh": "robot.dh\x00"}}
+    with pytest.raises(FileFormatError, match=r"s.json: \$\.model\.dh: .* cannot hold a NUL character"):
+        scene_from_dict(nul, location="s.json")
+    from ikcore.io._common import read_text
+
+    with pytest.raises(FileFormatError, match="the path holds a NUL character"):
+        read_text("a\x00b.json")
