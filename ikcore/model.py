@@ -340,6 +340,9 @@ def check_name(kind: str, name: object) -> str:
     ImGui or saved as UTF-8). Raises :class:`ModelError`."""
     if not isinstance(name, str) or not name:
         raise ModelError(f"{kind} name must be a non-empty string, got {name!r}")
+    bad = next((c for c in name if ord(c) < 32 or ord(c) == 127), None)
+    if bad is not None:  # NUL broke compile() of the generated chain code; newlines break labels
+        raise ModelError(f"{kind} name {name!r} holds the control character {bad!r}; use printable text")
     try:
         name.encode("utf-8")
     except UnicodeEncodeError as exc:

@@ -240,3 +240,13 @@ def test_the_default_goal_of_a_long_robot_can_be_saved_and_read_back(tmp_path) -
     save_scene(scene, tmp_path / "long.json")
     back = load_scene(tmp_path / "long.json").goals[0].target
     assert float(np.asarray(back).reshape(-1)[0]) == pytest.approx(3e6)
+
+
+@pytest.mark.parametrize("bad", ["panda\x00", "arm\n2", "x\x7f"])
+def test_names_hold_no_control_characters(bad: str) -> None:
+    """A DH table named "panda\\x00" loaded, then the first solve raised ValueError compiling
+    the chain code named after the model (the --long fuzz run, seed 1, case 30991)."""
+    with pytest.raises(ModelError, match="holds the control character"):
+        ik.ModelBuilder(bad).add_body("a", None).build()
+    with pytest.raises(ModelError, match="holds the control character"):
+        _builder().add_body(bad, "base")
