@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ import numpy as np
 from app.camera import OrbitCamera
 from app.state import AppState, UiToggles
 from ikcore import Model, forward_kinematics, site_positions
-from ikcore.io.scene import Scene, list_presets, load_scene, preset_path
+from ikcore.io.scene import Scene, file_kind, list_presets, load_scene, open_file, preset_path, robot_scene
 
 DEFAULT_PRESET = "two_link"
 
@@ -148,53 +149,38 @@ def load_preset(name: str) -> AppState:
 
 
 def load_scene_file(path: str | Path) -> AppState:
-    """A fresh state for a scene file (FileFormatError names every problem and where)."""
-    return state_from_scene(load_scene(path))
+    """A fresh state for a scene, URDF or DH file, read by :func:`ikcore.io.scene.open_file` —
+    the loader ``ikplay check`` uses (FileFormatError names every problem and where; the caller
+    keeps its current scene). The state has no ``scene_path`` (e.g. a restored autosave)."""
+    return state_from_scene(open_file(Path(path)))
+
+
+def open_path(path: str | Path) -> AppState:
+    """File > Open: :func:`load_scene_file`, and Save then writes back to the file if it is a
+    scene (never over a URDF or DH file)."""
+    p = Path(path)
+    state = load_scene_file(p)
+    if file_kind(p) == "scene":
+        state.scene_path = str(p)
+    return state
 
 
 def load_robot_file(path: str | Path) -> AppState:
     """A URDF or DH file opened on its own: the robot at rest with a goal on its natural end
-    effector (:func:`~ikcore.io.urdf.natural_end_effector`: the tip of the longest movable chain or
-    the frame its gripper hangs from, never a finger) — a full pose goal when at least 6 degrees
-    of freedom move that site, else a position goal (a 2-link arm cannot hold a 6-D pose). The
-    target is where that site is, so the arm starts solved; drag it from there."""
-    from ikcore import site_transforms
-    from ikcore.io.scene import scene_from_dict
-    from ikcore.io.urdf import natural_end_effector
-    from ikcore.problem import pose_goal, position_goal
-
-    p = Path(path).resolve()
-    key = "urdf" if p.suffix.lower() == ".urdf" else "dh"
-    scene = scene_from_dict(
-        {
-            "version": 1,
-            "name": p.stem,
-            "description": f"{p.name} ({key.upper()})",
-            "model": {key: p.name},
-            "solver": {"name": "lm"},
-        },
-        location=str(p),
-        base_dir=p.parent,
-        source=p,
-    )
-    m = scene.model
-    goals: tuple = ()
-    site = natural_end_effector(m)
-    if site is not None:
-        s = m.site_index(site)
-        T = site_transforms(m, forward_kinematics(m, m.rest), [s])[0]
-        full = int(m.dof_mask[m.site_body[s]].sum()) >= 6
-        goals = (pose_goal(site, T) if full else position_goal(site, T[:3, 3]),)
-    return state_from_scene(dataclasses.replace(scene, goals=goals), p.stem)
+    effector (see :func:`ikcore.io.scene.robot_scene`; drag the target from there)."""
+    p = Path(path)
+    return state_from_scene(robot_scene(p, "urdf" if file_kind(p) == "urdf" else "dh"), p.stem)
 
 
 def open_scene(name_or_path: str | Path) -> AppState:
-    """A preset by name, a scene file (``.json``) or a robot file (``.urdf``, ``.dh``) by path."""
+    """A preset by name, or any file ``ikplay check`` reads (scene, URDF, DH) by path.
+
+    Files go through :func:`ikcore.io.scene.open_file`, the loader ``ikplay check`` uses, so
+    what check accepts opens here and what it refuses raises the same located
+    :class:`~ikcore.errors.FileFormatError` (the caller keeps its current scene). A name that is
+    not an existing path and has no file suffix is a preset name.
+    """
     p = Path(name_or_path)
-    if p.suffix.lower() in (".urdf", ".dh") or p.name.endswith(".dh.json"):
-        return load_robot_file(p)
-    if p.suffix.lower() == ".json" or p.exists():
-        state = load_scene_file(p)
-        state.scene_path = str(p)
-        return state
+    if p.suffix or os.path.lexists(p) or len(p.parts) > 1:
+        return open_path(p)
     return load_preset(str(name_or_path))

@@ -468,7 +468,7 @@ def _replace_scene(state: AppState, new: AppState) -> None:
 
 def _open(state: AppState, act: A.LoadPreset | A.OpenSceneFile) -> bool:
     """Replace the scene by a preset or a scene file; on any problem the current one stays."""
-    from app.scenes import load_scene_file, open_scene
+    from app.scenes import open_path, open_scene
 
     if isinstance(act, A.LoadPreset):
         try:
@@ -480,11 +480,10 @@ def _open(state: AppState, act: A.LoadPreset | A.OpenSceneFile) -> bool:
         state.message = f"opened {act.name}"
         return True
     try:
-        new = load_scene_file(act.path)
+        new = open_path(act.path)  # the loader of ikplay check; scene_path only for scene files
     except IkError as exc:
         state.error = f"could not open {act.path}:\n{exc}"
         return False
-    new.scene_path = str(act.path)
     _replace_scene(state, new)
     state.message = f"opened {Path(act.path).resolve()}"
     return True

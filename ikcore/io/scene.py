@@ -93,7 +93,7 @@ from numpy.typing import NDArray
 
 from .. import presets
 from ..errors import FileFormatError, IkError
-from ..model import MAX_BODIES, JointKind, Model, ModelBuilder
+from ..model import MAX_BODIES, MAX_LENGTH, MAX_REACH, JointKind, Model, ModelBuilder
 from ..problem import (
     Goal,
     GoalKind,
@@ -114,20 +114,25 @@ from ._common import (
     parse_json,
     problems_of,
     read_text,
+    tree_problem,
 )
 
 __all__ = [
     "ASSETS_DIR",
+    "FOV_RANGE",
     "MIGRATIONS",
     "PRESET_MODELS",
     "SCENE_VERSION",
     "Scene",
+    "file_kind",
     "list_presets",
     "load_scene",
     "migrate",
     "model_from_dict",
     "model_to_dict",
+    "open_file",
     "preset_path",
+    "robot_scene",
     "save_scene",
     "scene_from_dict",
     "scene_to_dict",
@@ -182,6 +187,13 @@ _SETTINGS = (
     "locked",
 )
 _CAMERA_NUMBERS = ("distance", "azimuth", "elevation", "fov", "ortho_half_height")
+
+#: Vertical field of view a scene camera may ask for (degrees); the viewer's camera
+#: (``app.camera.OrbitCamera``) accepts exactly this range.
+FOV_RANGE = (1.0, 170.0)
+
+#: Most iterations a scene's ``problem.max_iterations`` may ask for (one solve stays bounded).
+MAX_ITERATIONS = 100_000
 _GOAL_KINDS = ("position", "orientation", "pose", "foot_plant", "com", "loop")
 
 
@@ -311,6 +323,7 @@ def model_from_dict(
     relative paths of references (default: the current directory). Raises
     :class:`~ikcore.io._common.FileProblemsError` listing every problem found.
     """
+    _check_tree(data, location)
     p = Problems(location)
     model, _ = _model(p, data, "$", Path(base_dir) if base_dir is not None else Path("."))
     p.raise_if_any()
@@ -361,11 +374,18 @@ def _preset_model(p: Problems, d: Mapping[str, Any], where: str) -> Model | None
         elif not isinstance(v, (int, float, str, bool, list)):
             p.add(f"{where}.args.{k}", "must be a number, string, boolean or array of numbers")
             ok = False
-        elif isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isfinite(float(v)):
+        elif isinstance(v, float) and not math.isfinite(v):
             p.add(f"{where}.args.{k}", "must be finite")
             ok = False
-        elif isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAX_BODIES:
-            p.add(f"{where}.args.{k}", f"{v} is out of range (at most {MAX_BODIES})")
+        elif isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) > MAX_BODIES:
+            # (compared as given: float() of a 400-digit JSON integer would overflow)
+            # (a count such as n = 3.2e7 would build 10 000 bodies before the builder refused)
+            shown = (
+                f"{v:.3g}"
+                if isinstance(v, float) or abs(v) < 10**12
+                else f"an integer of {len(str(abs(v)))} digits"
+            )
+            p.add(f"{where}.args.{k}", f"{shown} is out of range (at most {MAX_BODIES})")
             ok = False
         elif isinstance(v, list):
             if len(v) > MAX_BODIES or not all(
@@ -391,6 +411,9 @@ def _ref_path(p: Problems, value: Any, where: str, base: Path) -> Path | None:
         return None
     if "://" in s:
         p.add(where, f"{s!r}: only local file paths are supported (nothing is fetched)")
+        return None
+    if "\x00" in s:
+        p.add(where, f"{s!r}: a file path cannot hold a NUL character")
         return None
     path = Path(s)
     return path if path.is_absolute() else base / path
@@ -704,11 +727,11 @@ def _goal(p: Problems, raw: Any, where: str, model: Model | None) -> Goal | None
     if "target" in g:
         tw = f"{where}.target"
         if kind in ("position", "com"):
-            target = p.vector(g["target"], tw, 3)
+            target = p.vector(g["target"], tw, 3, bound=MAX_REACH)
         elif kind == "orientation":
             target = p.rotation(g["target"], tw)
         elif kind in ("pose", "foot_plant"):
-            target = p.transform(g["target"], tw)
+            target = p.transform(g["target"], tw, target=True)
     if len(p.items) > n0:
         return None
     assert weight is not None and priority is not None and hard is not None and name is not None
@@ -836,7 +859,7 @@ def _settings(p: Problems, raw: Any, where: str, model: Model | None) -> dict[st
             if x is not None:
                 out[k] = x
         elif k == "max_iterations":
-            n = p.integer(v, w, minimum=1)
+            n = p.integer(v, w, minimum=1, maximum=MAX_ITERATIONS)
             if n is not None:
                 out[k] = n
         elif k == "time_budget":
@@ -874,13 +897,18 @@ def _camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
     if d is None:
         return {}
     ok = True
-    if "target" in d and p.vector(d["target"], f"{where}.target", 3) is None:
+    if "target" in d and p.vector(d["target"], f"{where}.target", 3, bound=MAX_REACH) is None:
         ok = False
     for k in _CAMERA_NUMBERS:
-        if (
-            k in d
-            and p.number(d[k], f"{where}.{k}", positive=k in ("distance", "fov", "ortho_half_height")) is None
-        ):
+        if k not in d:
+            continue
+        if k == "fov":
+            v = p.number(d[k], f"{where}.fov", minimum=FOV_RANGE[0], maximum=FOV_RANGE[1])
+        else:
+            v = p.number(
+                d[k], f"{where}.{k}", positive=k in ("distance", "ortho_half_height"), bound=MAX_REACH
+            )
+        if v is None:
             ok = False
     if "ortho" in d and p.boolean(d["ortho"], f"{where}.ortho") is None:
         ok = False
@@ -951,6 +979,14 @@ def _loc(file: str, where: str) -> str:
     return f"{file}: {where}" if file else where
 
 
+def _check_tree(data: Any, location: str, root: str = "$") -> None:
+    """Refuse a tree nested too deeply or holding invalid Unicode (as :func:`parse_json` does for
+    files), before anything walks it recursively."""
+    bad = tree_problem(data, root)
+    if bad is not None:
+        raise FileFormatError(bad[1], _loc(location, bad[0]))
+
+
 _TOP = ("version", "name", "description", "model", "goals", "solver", "problem", "q", "camera", "display")
 
 
@@ -967,6 +1003,7 @@ def scene_from_dict(
     Collects every problem it can find and raises one
     :class:`~ikcore.io._common.FileProblemsError` listing them all.
     """
+    _check_tree(data, location)
     d = migrate(data, location=location)
     p = Problems(location)
     base = Path(base_dir) if base_dir is not None else (Path(source).parent if source else Path("."))
@@ -1001,7 +1038,7 @@ def scene_from_dict(
     q = None
     if "q" in d and d["q"] is not None:
         if model is not None:
-            q = p.vector(d["q"], "$.q", model.nq)
+            q = p.vector(d["q"], "$.q", model.nq, bound=MAX_LENGTH)
         else:
             p.array(d["q"], "$.q")
     camera = _camera(p, d["camera"], "$.camera") if "camera" in d else {}
@@ -1012,7 +1049,7 @@ def scene_from_dict(
     assert model is not None  # guaranteed: every path that yields no model records a problem
     if q is not None:
         q.flags.writeable = False
-    return Scene(
+    scene = Scene(
         model=model,
         goals=tuple(goals),
         solver=solver,
@@ -1027,6 +1064,26 @@ def scene_from_dict(
         settings=settings,
         warnings=tuple(warnings),
     )
+    check_scene_solver(scene, location)
+    return scene
+
+
+def check_scene_solver(scene: Scene, location: str = "") -> None:
+    """Refuse (FileProblemsError at ``$.solver.name``) a scene whose solver cannot take its goals
+    and settings — the same test the solver makes before its first solve, so a scene that loads
+    also solves. A scene without goals, or a solver this build does not register, passes."""
+    reg = _solver_registry()
+    if reg is None or scene.solver not in reg or not scene.goals:
+        return
+    check = getattr(reg[scene.solver], "check_problem", None)
+    p = Problems(location)
+    try:
+        problem = scene.problem()
+        if check is not None:
+            check(problem)
+    except IkError as exc:
+        p.add("$.solver.name", f"solver {scene.solver!r} cannot solve this scene: {exc}")
+    p.raise_if_any()
 
 
 def load_scene(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> Scene:
@@ -1104,7 +1161,128 @@ def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
         text = dumps_json(data)
     except ValueError as exc:
         raise FileFormatError(f"cannot save scene: {exc}", str(p)) from None
+    bad = tree_problem(data)  # e.g. a goal named "\ud800" by a script: UTF-8 cannot hold it
+    if bad is not None:
+        raise FileFormatError(f"cannot save scene: {bad[0]}: {bad[1]}", str(p))
     atomic_write_text(p, text)
+
+
+# =====================================================================================================
+# one dispatch for every file a user may open: ikplay check, ikplay render and the window
+# =====================================================================================================
+
+#: Names ``file_kind`` gives, and what each is read as.
+FILE_KINDS = {
+    "scene": "a scene file (JSON)",
+    "urdf": "a URDF robot (XML)",
+    "dh": "a DH table (text)",
+    "dh_json": "a DH table (JSON)",
+}
+
+
+def _sniff(text: str) -> str:
+    head = text.lstrip()[:1]
+    return "urdf" if head == "<" else "json" if head == "{" else "dh"
+
+
+def file_kind(path: str | os.PathLike[str], text: str | None = None) -> str:
+    """What a file is (a key of :data:`FILE_KINDS`), from its name and, where the name does not
+    say, its content. Refuses (FileFormatError) kinds that are not read at all.
+
+    ``.urdf`` / ``.xml`` → URDF; ``.dh`` → DH text table; ``.json`` → a DH table when it says
+    ``"format": "dh"``, else a scene; ``.xacro``, ``.toml``, ``.yaml`` are refused with what to do;
+    any other name is read (a regular file only, as every loader does) and decided by its first
+    character: ``<`` URDF, ``{`` JSON, else a DH text table. ``text`` is the file's content when
+    the caller has already read it.
+    """
+    p = Path(path)
+    name = p.name.lower()
+    suffix = p.suffix.lower()
+    if name.endswith(".xacro"):
+        raise FileFormatError(
+            "xacro macros are not expanded here; expand the file first "
+            f"(xacro {p.name} > {p.name[: -len('.xacro')] or 'robot'}.urdf) and open the .urdf",
+            str(p),
+        )
+    if suffix in (".toml", ".yaml", ".yml"):
+        raise FileFormatError(
+            f"{suffix} files are not supported; scenes are JSON (.json), robots .urdf or .dh", str(p)
+        )
+    if suffix in (".urdf", ".xml"):
+        return "urdf"
+    if suffix == ".dh":
+        return "dh"
+    if text is None and suffix != ".json":
+        text = read_text(p, what="file")
+    kind = "json" if suffix == ".json" else _sniff(text or "")
+    if kind != "json":
+        return kind
+    if text is None:
+        text = read_text(p, what="file")
+    data = parse_json(text, str(p))
+    return "dh_json" if isinstance(data, dict) and data.get("format") == "dh" else "scene"
+
+
+def open_file(path: str | os.PathLike[str], *, root_free: bool = False) -> Scene:
+    """Open any file a user may give — scene, URDF or DH (JSON or text) — as a :class:`Scene`.
+
+    The one loader behind ``ikplay check``, ``ikplay render`` and the window's File > Open, so
+    what one accepts the others open, and what one refuses the others refuse with the same
+    located message. A robot file (URDF / DH) becomes :func:`robot_scene`. Raises
+    :class:`~ikcore.errors.FileFormatError` (FileProblemsError: every problem, located).
+    """
+    p = Path(path)
+    kind = file_kind(p)
+    if kind == "scene":
+        return load_scene(p)
+    return robot_scene(p, "urdf" if kind == "urdf" else "dh", root_free=root_free)
+
+
+def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = False) -> Scene:
+    """A URDF (``key="urdf"``) or DH (``key="dh"``) file opened on its own: the robot at rest, the
+    LM solver, and a goal on its natural end effector
+    (:func:`~ikcore.io.urdf.natural_end_effector`: the tip of the longest movable chain or the
+    frame its gripper hangs from, never a finger) — a full pose goal when at least 6 degrees of
+    freedom move that site, else a position goal (a 2-link arm cannot hold a 6-D pose) — placed
+    where that site is, so the arm starts solved.
+
+    The scene keeps the file as a reference (``{"urdf": name}``), so saving it writes a small
+    scene that points at the robot file.
+    """
+    from ..kinematics import forward_kinematics, site_transforms
+    from ..problem import position_goal
+    from .dh_file import load_dh
+    from .urdf import import_urdf, natural_end_effector
+
+    p = Path(path)
+    ref: dict[str, Any] = {key: p.name}
+    warnings: tuple[str, ...] = ()
+    if key == "urdf":
+        if root_free:
+            ref["root_free"] = True
+        imp = import_urdf(p, root_free=root_free)
+        m, warnings = imp.model, tuple(imp.warnings)
+    else:
+        m = load_dh(p)
+    goals: tuple[Goal, ...] = ()
+    site = natural_end_effector(m)
+    if site is not None:
+        s = m.site_index(site)
+        T = site_transforms(m, forward_kinematics(m, m.rest), [s])[0]
+        full = int(m.dof_mask[m.site_body[s]].sum()) >= 6
+        goals = (pose_goal(site, T) if full else position_goal(site, T[:3, 3]),)
+    scene = Scene(
+        model=m,
+        goals=goals,
+        solver="lm",
+        description=f"{p.name} ({key.upper()})",
+        source=p,
+        name=p.stem,
+        model_ref=ref,
+        warnings=warnings,
+    )
+    check_scene_solver(scene, str(p))
+    return scene
 
 
 # =====================================================================================================
