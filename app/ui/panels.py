@@ -45,6 +45,8 @@ class Scratch:
     export_panels: bool = True
     export_transparent: bool = False
     show_clip: bool = False
+    open_question: str = ""
+    """the text of the unsaved-edits question before opening another scene."""
     clip_path: str = ""
     clip_size: int = 0
     """index into :data:`app.clip.SIZES`."""
@@ -590,6 +592,39 @@ def clip_popup(scratch: Scratch, seconds: float) -> list[A.Action]:
     return out
 
 
+def _unsaved_question(
+    state: AppState,
+    scratch: Scratch,
+    title: str,
+    question: str,
+    verb: str,
+    confirm: type[A.ConfirmQuit] | type[A.ConfirmOpen],
+    cancel: A.Action,
+) -> list[A.Action]:
+    """The unsaved-edits question before quitting or opening another scene: "Save and <verb>"
+    (Save as... first when the scene has no file yet), "<Verb> without saving", "Cancel"."""
+    out: list[A.Action] = []
+    if imgui.begin_popup_modal(title, None, imgui.WindowFlags_.always_auto_resize)[0]:
+        imgui.text(question)
+        if imgui.button(f"Save and {verb}"):
+            if not state.scene_path:
+                scratch.show_save = True
+                out.append(cancel)
+            else:
+                out.append(confirm(save=True))
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button(f"{verb.capitalize()} without saving"):
+            out.append(confirm(save=False))
+            imgui.close_current_popup()
+        imgui.same_line()
+        if imgui.button("Cancel"):
+            out.append(cancel)
+            imgui.close_current_popup()
+        imgui.end_popup()
+    return out
+
+
 def file_popups(state: AppState, scratch: Scratch, clip_seconds: float = 0.0) -> list[A.Action]:
     """Open / Save-as path popups, the figure and clip exports, the unsaved-edits question and
     the recovery offer."""
@@ -614,46 +649,23 @@ def file_popups(state: AppState, scratch: Scratch, clip_seconds: float = 0.0) ->
             imgui.end_popup()
     if state.quit_asked:
         imgui.open_popup("Unsaved changes")
-    if imgui.begin_popup_modal("Unsaved changes", None, imgui.WindowFlags_.always_auto_resize)[0]:
-        imgui.text("The scene has unsaved edits.")
-        if imgui.button("Save and quit"):
-            if not state.scene_path:
-                scratch.show_save = True
-                out.append(A.CancelQuit())
-            else:
-                out.append(A.ConfirmQuit(save=True))
-            imgui.close_current_popup()
-        imgui.same_line()
-        if imgui.button("Quit without saving"):
-            out.append(A.ConfirmQuit(save=False))
-            imgui.close_current_popup()
-        imgui.same_line()
-        if imgui.button("Cancel"):
-            out.append(A.CancelQuit())
-            imgui.close_current_popup()
-        imgui.end_popup()
+    out += _unsaved_question(
+        state,
+        scratch,
+        "Unsaved changes",
+        "The scene has unsaved edits.",
+        "quit",
+        A.ConfirmQuit,
+        A.CancelQuit(),
+    )
     if state.open_asked is not None:
         imgui.open_popup("Unsaved changes##open")
-    if imgui.begin_popup_modal("Unsaved changes##open", None, imgui.WindowFlags_.always_auto_resize)[0]:
         pending = state.open_asked
         what = getattr(pending, "name", None) or getattr(pending, "path", "another scene")
-        imgui.text(f"The scene has unsaved edits. Open {ui_text(str(what))}?")
-        if imgui.button("Save and open"):
-            if not state.scene_path:
-                scratch.show_save = True
-                out.append(A.CancelOpen())
-            else:
-                out.append(A.ConfirmOpen(save=True))
-            imgui.close_current_popup()
-        imgui.same_line()
-        if imgui.button("Open without saving"):
-            out.append(A.ConfirmOpen(save=False))
-            imgui.close_current_popup()
-        imgui.same_line()
-        if imgui.button("Cancel"):
-            out.append(A.CancelOpen())
-            imgui.close_current_popup()
-        imgui.end_popup()
+        scratch.open_question = f"The scene has unsaved edits. Open {ui_text(str(what))}?"
+    out += _unsaved_question(
+        state, scratch, "Unsaved changes##open", scratch.open_question, "open", A.ConfirmOpen, A.CancelOpen()
+    )
     if state.recovery_offer:
         imgui.open_popup("Restore autosave")
     if imgui.begin_popup_modal("Restore autosave", None, imgui.WindowFlags_.always_auto_resize)[0]:

@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ikcore.errors import IkError
+from ikcore.fuzz import INSERTS
 from ikcore.io import dh_from_dict, dh_from_text, import_urdf, scene_from_dict
 from ikcore.io._common import decode_text, parse_json
 
@@ -53,30 +54,7 @@ def mutated_bytes(draw: st.DrawFn, data: bytes) -> bytes:
         elif op == "delete":
             del b[i : i + draw(st.integers(1, 40))]
         elif op == "insert":
-            b[i:i] = draw(
-                st.sampled_from(
-                    [
-                        b"<",
-                        b">",
-                        b'"',
-                        b"{",
-                        b"}",
-                        b"[",
-                        b"]",
-                        b",",
-                        b":",
-                        b"NaN",
-                        b"-1e999",
-                        b"\x00",
-                        b"\xff",
-                        b"&lol;",
-                        b"<!ENTITY x 'y'>",
-                        b"null",
-                        b"  ",
-                        b"0",
-                    ]
-                )
-            )
+            b[i:i] = draw(st.sampled_from(INSERTS))  # the fuzzer's own insertions (ikcore.fuzz)
         elif op == "truncate":
             del b[i:]
         elif op == "dup":
