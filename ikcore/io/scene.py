@@ -646,7 +646,10 @@ def _explicit_model(p: Problems, d: Mapping[str, Any], where: str) -> Model | No
                 continue
             if sname is None or sbody is None or T is None:
                 continue
-            builder.add_site(sname, sbody, T_body_site=T)
+            try:
+                builder.add_site(sname, sbody, T_body_site=T)
+            except IkError as exc:  # e.g. a name with a control character
+                p.add(f"{sw}.name", str(exc))
     if planar:
         builder.set_planar()
     if len(p.items) > n_before:

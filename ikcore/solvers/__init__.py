@@ -55,6 +55,7 @@ from .base import BatchResult, SolverInfo, SolverParams, SolverState, on_limits,
 from .ccd import CCDMethod, CCDParams
 from .evaluate import Evaluator
 from .fabrik import FABRIKMethod, FABRIKParams
+from .fabrik import check_model as fabrik_check_model
 from .jacobian import (
     DLSMethod,
     DLSParams,
@@ -317,6 +318,7 @@ def _iterative_entry(
     needs_chain: bool = False,
     goal_kinds: tuple[GoalKind, ...] = tuple(GoalKind),
     family: str = "jacobian",
+    check_model: Any = None,
 ) -> SolverInfo:
     def _solve(problem: Problem, q0: Array, p: SolverParams, trace: bool, rng: Any) -> SolveResult:
         return iterative.run_single(problem, method, q0, p, trace=trace, rng=rng)
@@ -348,6 +350,7 @@ def _iterative_entry(
         needs_chain=needs_chain,
         goal_kinds=goal_kinds,
         family=family,
+        check_model=check_model,
     )
 
 
@@ -424,6 +427,7 @@ def _register_builtins() -> None:
             needs_chain=True,
             goal_kinds=(GoalKind.POSITION,),
             family="heuristic",
+            check_model=fabrik_check_model,
         )
     )
 

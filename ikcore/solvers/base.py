@@ -70,12 +70,22 @@ class SolverParams:
                 if v not in md["choices"]:
                     raise InputError(f"{where}={v!r} invalid; valid: {', '.join(map(repr, md['choices']))}")
                 continue
+            default = f.default
+            if isinstance(default, bool) and not isinstance(v, bool):
+                raise InputError(f"{where}={v!r} must be true or false")
             if isinstance(v, bool) or v is None:
                 continue
+            numeric = isinstance(default, (int, float))  # (a bool default was handled above)
+            if numeric and not isinstance(v, (int, float)):
+                raise InputError(f"{where}={v!r} must be a number")
             if isinstance(v, (int, float)):
                 if md.get("integer") and int(v) != v:
                     raise InputError(f"{where}={v!r} must be a whole number")
-                if not math.isfinite(float(v)):
+                try:
+                    finite = math.isfinite(float(v))
+                except OverflowError:  # an int too large for a float
+                    finite = False
+                if not finite:
                     raise InputError(f"{where}={v!r} must be a finite number")
                 lo, hi = md.get("min"), md.get("max")
                 if (lo is not None and v < lo) or (hi is not None and v > hi):
@@ -194,6 +204,9 @@ class SolverInfo:
     """goal kinds the method accepts."""
     family: str = "jacobian"
     """grouping for the UI: "analytic", "jacobian", "heuristic", "prioritized", "user"."""
+    check_model: Callable[[Problem], None] | None = None
+    """raises :class:`~ikcore.errors.SolverError` when the method cannot take the problem's model
+    (e.g. FABRIK and a prismatic joint); part of :meth:`check_problem`."""
     supports_hard_goals: bool = False
     """True when the method keeps hard goals (foot plants, loop closures) within tolerance at every
     answer while it pursues other goals (the prioritized / weighted solver: hard goals are its top
@@ -211,6 +224,8 @@ class SolverInfo:
     def check_problem(self, problem: Problem) -> None:
         """Raise :class:`~ikcore.errors.SolverError` when the method cannot take this problem."""
         goals = problem.goals
+        if self.check_model is not None:
+            self.check_model(problem)
         if len(goals) == 1 and goals[0].kind in self.goal_kinds:  # the drag's case, checked per frame
             return
         from ..errors import SolverError

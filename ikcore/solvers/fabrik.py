@@ -78,7 +78,7 @@ from numpy.typing import NDArray
 from ..errors import SolverError
 from ..kinematics import forward_kinematics, site_positions
 from ..model import JointKind, Model
-from ..problem import GoalKind
+from ..problem import GoalKind, Problem
 from ..spatial import exp_so3, log_so3
 from .analytic import planar_geometry
 from .base import SolverParams, param
@@ -440,9 +440,9 @@ class _Spatial:
     """per joint: some entry is free."""
 
 
-def _spatial_chain(ctx: Context, site: int) -> _Spatial:
-    """The :class:`_Spatial` chain of ``site``; SolverError for a prismatic or free joint on it."""
-    model = ctx.problem.model
+def _chain_path(model: Model, site: int) -> list[int]:
+    """The bodies root → ``site`` (root first); SolverError for a prismatic or free joint on the
+    way (FABRIK places joint positions at fixed distances: a joint that slides has none)."""
     sb = int(model.site_body[site])
     path = [j for j in range(model.nb) if model.ancestors_mask[sb, j]]  # bodies are ordered root first
     kinds = model.joint_kind.tolist()
@@ -452,6 +452,22 @@ def _spatial_chain(ctx: Context, site: int) -> _Spatial:
                 f"FABRIK handles revolute and ball joints only: joint {model.joint_names[j]!r} of model "
                 f"{model.name!r} is {JointKind(kinds[j]).name.lower()}; use 'ccd' or 'lm'"
             )
+    return path
+
+
+def check_model(problem: Problem) -> None:
+    """SolverError when FABRIK cannot take the problem's model (see :func:`_chain_path`): checked
+    when a scene is opened and before a solve, not first in the middle of one."""
+    sel = problem.single_site()
+    if sel is not None:
+        _chain_path(problem.model, sel[0])
+
+
+def _spatial_chain(ctx: Context, site: int) -> _Spatial:
+    """The :class:`_Spatial` chain of ``site``; SolverError for a prismatic or free joint on it."""
+    model = ctx.problem.model
+    path = _chain_path(model, site)
+    kinds = model.joint_kind.tolist()
     body = tuple(j for j in path if kinds[j] in (JointKind.REVOLUTE, JointKind.BALL))
     n = len(body)
     kin = forward_kinematics(model, model.rest)

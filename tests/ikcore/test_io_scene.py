@@ -121,7 +121,7 @@ def every_goal_scene(model: Model) -> Scene:
     return Scene(
         model=model,
         goals=goals,
-        solver="dls",
+        solver="prioritized",  # it has hard goals: the blending solvers refuse them among others
         solver_params={"damping": 0.05, "max_step": 0.2},
         camera={
             "target": [0, 0, 1],
@@ -187,7 +187,7 @@ def test_scene_round_trip_every_goal_kind(tmp_path: Path) -> None:
             b.name,
         )
         np.testing.assert_array_equal(a.target, b.target)
-    assert loaded.solver == "dls" and loaded.solver_params == scene.solver_params
+    assert loaded.solver == "prioritized" and loaded.solver_params == scene.solver_params
     assert loaded.camera == scene.camera and loaded.display == scene.display
     assert loaded.settings == scene.settings
     np.testing.assert_array_equal(loaded.q, scene.q)
