@@ -201,13 +201,13 @@ class Playground:
             return overlays.ghost_poses(self.overlays.solutions, state.q)
         return []
 
-    def _ghost_labels(self, w: float, h: float) -> None:
+    def _ghost_labels(self, ghosts: list[overlays.Ghost], w: float, h: float) -> None:
         """Write "solution k: violates limits" next to each ghost outside the joint limits (on
         the ImGui background layer: over the 3D view, under the panels)."""
         from ikcore import forward_kinematics, site_positions
 
         state = self.state
-        bad = [g for g in self._ghosts() if not g.limits_ok]
+        bad = [g for g in ghosts if not g.limits_ok]
         self.ghost_labels = []
         if not bad or not state.goals:
             return
@@ -220,12 +220,11 @@ class Playground:
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
             self.ghost_labels.append((g.label, x, y))
 
-    def _ghost_legend(self, w: int, h: int, scale: float) -> None:
+    def _ghost_legend(self, ghosts: list[overlays.Ghost], w: int, h: int, scale: float) -> None:
         """What the ghosts' colours mean, in the 3D view's bottom-left corner (when solutions
         are shown as ghosts; in a race the race table is the legend)."""
         state = self.state
         self.ghost_legend = []
-        ghosts = self._ghosts()
         if state.race or not ghosts or self.figure:
             return
         pal = palette_for(state.ui.present)
@@ -310,8 +309,9 @@ class Playground:
         race.advance(state, frame.dt)
         if not self.offscreen:
             self.clip.record(state, frame.dt)
-        self._ghost_labels(w, h)
-        self._ghost_legend(frame.width, frame.height, frame.ui_scale)
+        ghosts = self._ghosts()  # after the update step: what this frame draws
+        self._ghost_labels(ghosts, w, h)
+        self._ghost_legend(ghosts, frame.width, frame.height, frame.ui_scale)
         state.frame_count += 1
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
