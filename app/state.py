@@ -95,6 +95,23 @@ class UiToggles:
     present: bool = False
     """presentation mode (P): the projector palette, large text, a toolbar instead of the side
     panels (see :mod:`app.palette` and :func:`app.ui.panels.toolbar`)."""
+    # -- the lecture's overlays and panels (lesson mode; each also has a menu item) --
+    show_angles: bool = False
+    """angle arcs with θᵢ and their values at the pins, link lengths lᵢ beside the links."""
+    show_error: bool = False
+    """the target p and the error vector e = goal − current at the end effector."""
+    show_jacobian_columns: bool = False
+    """the Jacobian's columns ∂p/∂θᵢ as arrows at the end effector."""
+    show_formulas: bool = False
+    """the formula panel: the lecture's formulas with today's numbers substituted."""
+    show_section: bool = False
+    """the analysis window's 1-D configuration-space section θ(c) = θ₀ + c·θ*."""
+    show_timeline: bool = False
+    """the timeline: a target trajectory over time, played and scrubbed, solved per frame."""
+    naive_jacobian: bool = False
+    """compare the naive concatenation of local Jacobians with the world-frame composition."""
+    ball_small_rotation: bool = False
+    """compare a ball joint's small-rotation Jacobian −[p]× with the exact derivative."""
 
 
 @dataclass
@@ -170,6 +187,10 @@ class AppState:
     branch_note: str = ""
     """"branch switched" / "kept the branch" while it is true: set by a drag frame that jumped,
     cleared by the next edit that moves the arm some other way (undo, a pose set, a new drag...)."""
+    formulas: tuple[str, ...] = ()
+    """ids (:data:`app.formulas.FORMULA_IDS`) the formula panel shows; () = the model's usual ones."""
+    lesson: Any = None
+    """the open lesson and its step (lesson mode), None when no lesson is open."""
     open_asked: Any = None
     """the :class:`app.actions.LoadPreset` / ``OpenSceneFile`` waiting on the unsaved-edits
     question (None when not asking)."""
