@@ -189,6 +189,8 @@ class AppState:
     cleared by the next edit that moves the arm some other way (undo, a pose set, a new drag...)."""
     formulas: tuple[str, ...] = ()
     """ids (:data:`app.formulas.FORMULA_IDS`) the formula panel shows; () = the model's usual ones."""
+    timeline: Any = None
+    """the timeline's target trajectory and its solved poses (:mod:`app.timeline`), None when off."""
     lesson: Any = None
     """the open lesson and its step (lesson mode), None when no lesson is open."""
     open_asked: Any = None
