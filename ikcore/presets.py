@@ -18,10 +18,13 @@ __all__ = [
     "PANDA_LOWER",
     "PANDA_UPPER",
     "ball_arm",
+    "ball_joint",
     "four_bar_linkage",
+    "gantry",
     "humanoid",
     "panda",
     "planar_chain",
+    "prism_arm",
     "telescoping_arm",
     "tentacle",
     "three_link_planar",
@@ -195,6 +198,83 @@ def telescoping_arm() -> Model:
         joint_name="extend2",
     )
     b.add_site("tip", "tip_slide", position=(0, 0, 0.2))
+    b.set_planar()
+    return b.build()
+
+
+def ball_joint(length: float = 1.0) -> Model:
+    """One ball joint at the origin and one link along +z: the joint-kinds / Rodrigues slides.
+
+    q is the joint's rotation vector r (3,) (rad, unlimited); the tip is at
+    ``exp([r]) · (0, 0, length)`` (Rodrigues), so it stays on a sphere of radius ``length`` and
+    turning about the link itself does not move it (the position Jacobian has rank 2).
+    Joint "ball", site "tip".
+    """
+    b = ModelBuilder("ball_joint")
+    b.add_body("link", None, JointKind.BALL, mass=1.0, com=(0, 0, length / 2), joint_name="ball")
+    b.add_site("tip", "link", position=(0, 0, length))
+    return b.build()
+
+
+def prism_arm(base: float = 0.8, travel: float = 1.0) -> Model:
+    """A pin then a prism: the polar arm of the prismatic-Jacobian slide (x–z plane, Z-up).
+
+    θ = q[0] turns about +y from the z axis, d = q[1] ∈ [0, travel] slides along the link, the
+    tip is at ``(base + d) · (sin θ, 0, cos θ)``. Jacobian columns: ``(base + d)(cos θ, 0, −sin θ)``
+    for the pin, the link's axis ``(sin θ, 0, cos θ)`` for the prism. Joints "pin", "prism";
+    site "tip".
+    """
+    b = ModelBuilder("prism_arm")
+    b.add_body(
+        "link", None, JointKind.REVOLUTE, axis=(0, 1, 0), mass=0.6, com=(0, 0, base / 2), joint_name="pin"
+    )
+    b.add_body(
+        "slide",
+        "link",
+        JointKind.PRISMATIC,
+        axis=(0, 0, 1),
+        origin=(0, 0, base / 2),
+        lower=0.0,
+        upper=travel,
+        mass=0.3,
+        com=(0, 0, base / 4),
+        joint_name="prism",
+    )
+    b.add_site("tip", "slide", position=(0, 0, base / 2))
+    b.set_planar()
+    return b.build()
+
+
+def gantry(x_travel: float = 1.0, z_travel: float = 1.2, height: float = 0.3) -> Model:
+    """Two prisms, along x then z: a purely prismatic (Cartesian) robot in the x–z plane.
+
+    The tip is at ``(x, 0, height + z)`` with x = q[0] ∈ [−x_travel, x_travel] and
+    z = q[1] ∈ [0, z_travel]: FK is linear, the Jacobian is constant (the two axes), one Newton
+    step solves any reachable target. Joints "x", "z"; site "tip".
+    """
+    b = ModelBuilder("gantry")
+    b.add_body(
+        "carriage",
+        None,
+        JointKind.PRISMATIC,
+        axis=(1, 0, 0),
+        lower=-x_travel,
+        upper=x_travel,
+        mass=1.0,
+        joint_name="x",
+    )
+    b.add_body(
+        "lift",
+        "carriage",
+        JointKind.PRISMATIC,
+        axis=(0, 0, 1),
+        origin=(0, 0, height),
+        lower=0.0,
+        upper=z_travel,
+        mass=0.5,
+        joint_name="z",
+    )
+    b.add_site("tip", "lift", position=(0, 0, 0))
     b.set_planar()
     return b.build()
 

@@ -158,6 +158,9 @@ PRESET_MODELS: dict[str, Callable[..., Model]] = {
     "ball_arm": presets.ball_arm,
     "telescoping_arm": presets.telescoping_arm,
     "humanoid": presets.humanoid,
+    "ball_joint": presets.ball_joint,
+    "prism_arm": presets.prism_arm,
+    "gantry": presets.gantry,
 }
 for _name in ("four_bar_linkage", "tentacle"):
     if hasattr(presets, _name):
@@ -166,13 +169,17 @@ for _name in ("four_bar_linkage", "tentacle"):
 #: Menu order of the shipped presets (files not listed come after, alphabetically).
 PRESET_ORDER = (
     "two_link",
+    "two_link_unequal",
     "three_link_planar",
     "chain10",
     "panda",
     "ur5",
     "humanoid",
     "four_bar",
+    "ball_joint",
     "ball_arm",
+    "prism_arm",
+    "gantry",
     "telescoping",
     "tentacle",
 )

@@ -21,20 +21,24 @@ DATA = ROOT / "tests" / "data"
 SHARED = ROOT.parent / "shared" / "urdf"
 EXPECTED = [
     "two_link",
+    "two_link_unequal",
     "three_link_planar",
     "chain10",
     "panda",
     "ur5",
     "humanoid",
     "four_bar",
+    "ball_joint",
     "ball_arm",
+    "prism_arm",
+    "gantry",
     "telescoping",
     "tentacle",
 ]
 PRESETS = {name: path for name, _, path in list_presets()}
 
 
-def test_list_presets_gives_the_ten_classroom_scenes_in_menu_order() -> None:
+def test_list_presets_gives_the_classroom_scenes_in_menu_order() -> None:
     items = list_presets()
     assert [n for n, _, _ in items] == EXPECTED
     for name, desc, path in items:
