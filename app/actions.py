@@ -444,3 +444,51 @@ Action = (
     | UnloadUserSolver
     | PollUserSolvers
 )
+
+
+# -- issue 14, section (L3): the c-space section, the timeline (app/timeline.py) -------------------
+@dataclass(frozen=True)
+class SetSectionMethod:
+    """The analysis window's section direction θ*: "newton" (J⁻¹Δp, pseudo-inverse) or
+    "transpose" (Jᵀe) — :data:`ikcore.analysis.lecture.SECTION_METHODS`."""
+
+    method: str
+
+
+@dataclass(frozen=True)
+class SetTimeline:
+    """Open a timeline: ``path`` target positions (x, y, z) of goal ``goal`` at equal time steps
+    over ``duration`` seconds, solved by ``fit`` "track" (frame by frame, warm-started) or
+    "spline" (control-point fit); ``max_joint_step`` (rad or m per frame, None = unbounded)
+    bounds a track's joint change per frame. See :mod:`app.timeline`."""
+
+    path: tuple[tuple[float, float, float], ...]
+    duration: float
+    goal: int = 0
+    fit: str = "track"
+    max_joint_step: float | None = None
+
+
+@dataclass(frozen=True)
+class TimelinePlay:
+    """Play (True) or pause (False) the timeline; it advances by each frame's dt. ``loop``
+    (None = unchanged): start again at 0 after the end, or stop there."""
+
+    on: bool
+    loop: bool | None = None
+
+
+@dataclass(frozen=True)
+class TimelineSeek:
+    """Show the timeline at time ``t`` seconds (scrubbing; pauses playback)."""
+
+    t: float
+
+
+@dataclass(frozen=True)
+class ClearTimeline:
+    """Close the timeline: the pose and target from before it come back."""
+
+
+TIMELINE_ACTIONS = (SetTimeline, TimelinePlay, TimelineSeek, ClearTimeline)
+"""the actions :func:`app.timeline.apply_action` handles."""

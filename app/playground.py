@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import framing, overlays, race, update, user_solver
+from app import framing, overlays, race, timeline, update, user_solver
 from app.clip import ClipRecorder
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
@@ -24,7 +24,7 @@ from app.palette import palette_for
 from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
-from app.ui import analysis_panel, gizmo, panels
+from app.ui import analysis_panel, gizmo, panels, timeline_panel
 from app.view import build_draw_list
 from ikcore import IkError
 
@@ -73,6 +73,7 @@ class Playground:
             budget=analysis_panel.CSPACE_BUDGET_S if live else analysis_panel.HEADLESS_CSPACE_BUDGET_S
         )
         self.trails = race.TrailCache()
+        self.timeline_view = timeline_panel.TimelineView()
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None
         """where the working scene is autosaved (None = no autosave, e.g. headless renders)."""
@@ -148,7 +149,7 @@ class Playground:
         ui = self.state.ui
         panel_w = 0.0 if ui.present else panels.panel_width(w, scale)
         top = (MENU_H + (TOOLBAR_H if ui.present else 0.0)) * scale
-        analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if ui.show_jacobian_panel else 0.0
+        analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if analysis_panel.window_open(ui) else 0.0
         return panel_w, top, STATUS_H * scale, analysis_h
 
     def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
@@ -178,6 +179,9 @@ class Playground:
                 (points, race.race_colour(n, palette_for(state.ui.present)), state.race_step)
                 for n, points in self.trails.trails(state).items()
             ]
+        if state.timeline is not None:  # the target path and the end effector's path (issue 14)
+            pal = palette_for(state.ui.present)
+            trails = (trails or []) + timeline.trails(state, pal.target[:3], pal.site[:3])
         return build_draw_list(
             state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect, trails=trails
         )
@@ -265,7 +269,7 @@ class Playground:
                 acts += panels.model_panel(state, 0.0, top, panel_w, body_h)
                 acts += panels.solver_panel(state, w - panel_w, top, panel_w, body_h)
             panels.status_bar(state, w, h, self.live)
-        if state.ui.panels and state.ui.show_jacobian_panel:
+        if state.ui.panels and analysis_panel.window_open(state.ui):
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,
@@ -275,6 +279,15 @@ class Playground:
                 w - 2 * panel_w,
                 ah,
             )
+        if state.ui.panels and state.ui.show_timeline:  # issue 14: at the bottom of the 3D view
+            vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
+                0,
+                0,
+                frame.width,
+                frame.height,
+            )
+            th = min(timeline_panel.TIMELINE_H * s, 0.6 * vh)
+            acts += timeline_panel.timeline_window(state, self.timeline_view, vx, vy + vh - th, vw, th)
         if state.ui.panels and state.ui.show_big_plot:
             vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
                 0,
@@ -300,13 +313,16 @@ class Playground:
         # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
         # ghosts and list follow the target (the stepped solve restarts when the target moves).
         throttled = (
-            state.drag is not None and state.frame_count % SOLUTIONS_EVERY and not state.ui.keep_branch
+            (state.drag is not None or timeline.playing(state))
+            and state.frame_count % SOLUTIONS_EVERY
+            and not state.ui.keep_branch
         )
         if wants_solutions:
             sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
             if state.drag is not None and state.model is model_before and not state.ui.step_mode:
                 self._check_branch(q_before, sols)
         race.advance(state, frame.dt)
+        timeline.advance(state, frame.dt)
         if not self.offscreen:
             self.clip.record(state, frame.dt)
         ghosts = self._ghosts()  # after the update step: what this frame draws

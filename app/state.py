@@ -191,6 +191,8 @@ class AppState:
     """ids (:data:`app.formulas.FORMULA_IDS`) the formula panel shows; () = the model's usual ones."""
     timeline: Any = None
     """the timeline's target trajectory and its solved poses (:mod:`app.timeline`), None when off."""
+    section_method: str = "newton"
+    """the c-space section's direction θ*: "newton" (J⁻¹Δp) or "transpose" (Jᵀe)."""
     lesson: Any = None
     """the open lesson and its step (lesson mode), None when no lesson is open."""
     open_asked: Any = None

@@ -381,6 +381,18 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             from app import user_solver
 
             return user_solver.poll(state)
+        # -- issue 14, section (L3): the c-space section's direction, the timeline -------------------
+        case A.SetSectionMethod(method):
+            from ikcore.analysis.lecture import SECTION_METHODS
+
+            if method not in SECTION_METHODS:
+                state.message = f"unknown section method {method!r}; valid: {', '.join(SECTION_METHODS)}"
+                return False
+            state.section_method = method
+        case A.SetTimeline() | A.TimelinePlay() | A.TimelineSeek() | A.ClearTimeline():
+            from app import timeline
+
+            timeline.apply_action(state, act)
         case _:
             state.message = f"unknown action {act!r}"
     return False

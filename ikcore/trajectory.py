@@ -362,8 +362,10 @@ def fit_spline(
     ``samples[t]`` are the goals at time ``times[t]`` ∈ [0, 1] (default: uniform in (0, 1]); every
     sample must have the same goal structure (only targets differ). ``q0`` (nq,) initialises every
     control point (and is the start of the curve when ``fix_start``). ``problem`` supplies the
-    model and settings (tolerances, limits, rest weight). Returns control points, the dense
-    trajectory (with its maximum per-step joint change) and per-sample reports.
+    model and settings (tolerances, limits, rest weight; its ``time_budget``, when set, bounds
+    the whole fit: the fit stops after the iteration that spends it, with status TIME_BUDGET
+    unless every goal is met). Returns control points, the dense trajectory (with its maximum
+    per-step joint change) and per-sample reports.
     """
     params = params or SplineParams()
     model = problem.model
@@ -473,6 +475,10 @@ def fit_spline(
                 break
         if stall >= sop.stall_patience:
             status = Status.CONVERGED if met(e)[0] else Status.STALLED
+            break
+        if pr.time_budget is not None and time.perf_counter() - t_start > pr.time_budget:
+            # the whole fit's budget is spent: the best control points so far, honestly labelled
+            status = Status.CONVERGED if met(e)[0] else Status.TIME_BUDGET
             break
     ok, pos, ori = met(e)
     if status is None:

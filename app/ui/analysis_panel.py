@@ -10,6 +10,17 @@ configuration-space section — what the other IK tools hide.
 * C-space: the goal error over two chosen DOF (heatmap), the singular curves, the joint-limit
   box, the solutions, the current pose (drag it: forward kinematics from configuration space)
   and the solver's iteration path.
+* Section (the lecture's ``cspace-line``): the 1-D section θ(c) = θ₀ + c·θ* with θ* = J⁻¹Δp
+  (pseudo-inverse) or Jᵀe, the true error along c beside its linear prediction |e − c·Jθ*|
+  (∂p/∂c = Jθ*), and for 2-DOF models the heatmap beside it with the section's line.
+  (:mod:`ikcore.analysis.lecture`.)
+
+The Jacobian tab also shows the lecture's two comparisons when their toggles are on: the naive
+concatenation of local Jacobians against the world-frame composition (``ui.naive_jacobian``),
+and a ball joint's small-rotation Jacobian −[p]× beside the exact one (``ui.ball_small_rotation``).
+The window is open while ``ui.show_jacobian_panel`` or one of ``ui.show_section``,
+``ui.naive_jacobian``, ``ui.ball_small_rotation`` is on; turning one of those on brings its tab
+to the front.
 """
 
 from __future__ import annotations
@@ -22,11 +33,14 @@ import numpy as np
 from imgui_bundle import imgui, implot
 
 from app import actions as A
-from app.state import AppState
+from app import solving
+from app.state import AppState, UiToggles
 from app.ui.panels import fixed_window
 from app.ui.scale import px
 from ikcore import IkError
 from ikcore import analysis as an
+from ikcore.analysis import lecture
+from ikcore.model import JointKind
 from ikcore.problem import Problem
 
 CSPACE_RES = 96
@@ -58,6 +72,26 @@ class CSpaceView:
     hit_boxes: dict = field(default_factory=dict)
     """screen rectangles (x0, y0, x1, y1) of clickable items drawn last frame ("solution 1",
     "cspace marker"...): lets scripted sessions and tests click them like a person would."""
+    section_key: tuple | None = None
+    section: lecture.Section | None = None
+    """the 1-D section θ₀ + c·θ* shown (recomputed when the pose, targets or method change)."""
+    section_error: str = ""
+    gap_key: tuple | None = None
+    gap: tuple | None = None
+    """(angles, relative gap) of the ball comparison's curve, cached."""
+    seen: tuple = ()
+    """the window's toggles last frame (a toggle turned on brings its tab to the front)."""
+
+
+WINDOW_TOGGLES = ("show_jacobian_panel", "show_section", "naive_jacobian", "ball_small_rotation")
+"""any of these on opens the analysis window."""
+_TAB_OF = {"show_section": "Section", "naive_jacobian": "Jacobian", "ball_small_rotation": "Jacobian"}
+TABS = ("Solutions", "Jacobian", "C-space", "Section")
+
+
+def window_open(ui: UiToggles) -> bool:
+    """True when the analysis window shows (see the module docstring)."""
+    return any(getattr(ui, name) for name in WINDOW_TOGGLES)
 
 
 def _section(state: AppState, view: CSpaceView) -> an.CSpaceMap | None:
@@ -111,21 +145,28 @@ def analysis_window(
 ) -> list[A.Action]:
     """The window itself (placed in the free space between the side panels)."""
     out: list[A.Action] = []
-    if not state.ui.show_jacobian_panel:
+    seen = tuple(name for name in WINDOW_TOGGLES if getattr(state.ui, name))
+    turned_on = [name for name in seen if name not in view.seen and name in _TAB_OF]
+    view.seen = seen
+    if not seen:
         return out
+    if turned_on and not view.select_tab:
+        view.select_tab = _TAB_OF[turned_on[-1]]
     opened = fixed_window("Analysis", x, y, w, h, closable=True)
-    if opened is False:
-        out.append(A.Toggle("show_jacobian_panel"))
+    if opened is False:  # the close box turns off everything that keeps the window open
+        out += [A.Toggle(name) for name in seen]
     if imgui.begin_tab_bar("analysis"):
-        for name in ("Solutions", "Jacobian", "C-space"):
+        for name in TABS:
             tab_flags = imgui.TabItemFlags_.set_selected if view.select_tab == name else 0
             if imgui.begin_tab_item(name, None, tab_flags)[0]:
                 if name == "Solutions":
                     out += _solutions_tab(state, sols, view)
                 elif name == "Jacobian":
-                    _jacobian_tab(state)
-                else:
+                    out += _jacobian_tab(state, view)
+                elif name == "C-space":
                     out += _cspace_tab(state, sols, view)
+                else:
+                    out += _section_tab(state, sols, view)
                 imgui.end_tab_item()
         view.select_tab = ""
         imgui.end_tab_bar()
@@ -191,11 +232,19 @@ def _solutions_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceVie
     return out
 
 
-def _jacobian_tab(state: AppState) -> None:
+def _jacobian_tab(state: AppState, view: CSpaceView) -> list[A.Action]:
+    out = _comparison_checkboxes(state)
     goal = state.goals[min(state.selected_goal, len(state.goals) - 1)] if state.goals else None
     if goal is None or goal.site is None:
         imgui.text_disabled("select a goal on a site")
-        return
+        return out
+    # the lecture's comparisons first (they are what a step that turns them on is about)
+    if state.ui.naive_jacobian:
+        _naive_comparison(state, goal.site)
+    if state.ui.ball_small_rotation:
+        _ball_comparison(state, goal.site, view)
+    if state.ui.naive_jacobian or state.ui.ball_small_rotation:
+        imgui.separator_text("the task Jacobian")
     rows = (
         "pose"
         if goal.has_orientation and goal.has_position
@@ -205,7 +254,7 @@ def _jacobian_tab(state: AppState) -> None:
         m = an.manipulability(state.model, state.q, goal.site, rows=rows)
     except IkError as exc:
         imgui.text(str(exc))
-        return
+        return out
     sv = np.asarray(m.singular_values)
     imgui.text(f"site {goal.site}: singular values " + "  ".join(f"{v:.3g}" for v in sv))
     cond = float(m.condition_number)
@@ -226,7 +275,8 @@ def _jacobian_tab(state: AppState) -> None:
     J = np.asarray(m.J)
     nq = J.shape[1]
     flags = imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.row_bg | imgui.TableFlags_.scroll_x
-    if imgui.begin_table("J", nq + 1, flags):
+    table_h = (J.shape[0] + 2.2) * imgui.get_text_line_height_with_spacing()
+    if imgui.begin_table("J", nq + 1, flags, imgui.ImVec2(0, table_h)):
         imgui.table_setup_column("")
         names = state.model.dof_names
         prefix = _common_prefix(names) if len(names) > 1 else ""
@@ -241,6 +291,7 @@ def _jacobian_tab(state: AppState) -> None:
                 imgui.table_next_column()
                 imgui.text(f"{J[r, k]:+.3f}")
         imgui.end_table()
+    return out
 
 
 def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) -> list[A.Action]:
@@ -259,14 +310,35 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
     if cmap is None:
         imgui.text(view.error or "no map")
         return out
-    x0, x1, y0, y1 = cmap.extent
     if view.resolution < CSPACE_RES:
         imgui.text_colored(
             imgui.ImVec4(1.0, 0.75, 0.3, 1.0),
             f"coarse map ({view.resolution} × {view.resolution}) to stay within {view.budget:g} s",
         )
     avail = imgui.get_content_region_avail()
-    if implot.begin_plot("##cspace", imgui.ImVec2(avail.x, max(avail.y, px(80)))):
+    line = _section_on_map(state, view, cmap) if state.ui.show_section else None
+    out += _heatmap(state, sols, view, cmap, "##cspace", imgui.ImVec2(avail.x, max(avail.y, px(80))), line)
+    return out
+
+
+def _heatmap(
+    state: AppState,
+    sols: an.SolutionSet | None,
+    view: CSpaceView,
+    cmap: an.CSpaceMap,
+    plot_id: str,
+    size: imgui.ImVec2,
+    line: np.ndarray | None = None,
+    legend: bool = True,
+) -> list[A.Action]:
+    """The c-space heatmap with its overlays and the draggable pose marker; ``line`` (k, 2):
+    the section's line in the map's coordinates (drawn when given); ``legend`` off for the
+    small map beside the section."""
+    out: list[A.Action] = []
+    m = state.model
+    names = list(m.dof_names)
+    x0, x1, y0, y1 = cmap.extent
+    if implot.begin_plot(plot_id, size, 0 if legend else implot.Flags_.no_legend):
         implot.setup_axes(names[cmap.dof_i], names[cmap.dof_j])
         implot.setup_axes_limits(x0, x1, y0, y1, imgui.Cond_.always)
         E = np.ascontiguousarray(np.log10(np.maximum(cmap.error, 1e-6))[::-1], dtype=np.float64)
@@ -303,6 +375,14 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
                 np.ascontiguousarray(Q[:, cmap.dof_i], dtype=np.float64),
                 np.ascontiguousarray(Q[:, cmap.dof_j], dtype=np.float64),
             )
+        if line is not None:  # the section θ₀ + c·θ* (2-DOF models: it lies in the map's plane)
+            xy = np.ascontiguousarray(line, dtype=np.float64)
+            implot.plot_line(
+                "section θ₀ + c·θ*",
+                xy[:, 0].copy(),
+                xy[:, 1].copy(),
+                implot.Spec(line_color=imgui.ImVec4(0.3, 0.9, 1.0, 1.0), line_weight=px(2)),
+            )
         qi, qj = float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j])
         pt = implot.plot_to_pixels(qi, qj)
         r = px(3)
@@ -335,3 +415,246 @@ def _common_prefix(names: tuple[str, ...]) -> str:
             p = p[:-1]
     cut = max(p.rfind("_"), p.rfind("."))
     return p[: cut + 1] if cut >= 0 else ""
+
+
+# -- the lecture's comparisons in the Jacobian tab (issue 14) ----------------------------------------
+_ORANGE = imgui.ImVec4(1.0, 0.6, 0.25, 1.0)
+
+
+def _comparison_checkboxes(state: AppState) -> list[A.Action]:
+    out: list[A.Action] = []
+    for label, name, tip in (
+        (
+            "naive local Jacobians",
+            "naive_jacobian",
+            "each column written in its own joint's frame and concatenated as it is,\n"
+            "against the world-frame composition J[:, k] = R_k · J_local[:, k]",
+        ),
+        (
+            "ball: small rotation vs exact",
+            "ball_small_rotation",
+            "a ball joint's columns: the lecture's small-rotation form −[p − o]× R_j\n"
+            "beside the exact derivative −[p − o]× R_j J_l(r) of Rodrigues' formula",
+        ),
+    ):
+        if imgui.checkbox(label, getattr(state.ui, name))[0]:
+            out.append(A.Toggle(name))
+        if imgui.is_item_hovered():
+            imgui.set_tooltip(tip)
+        imgui.same_line()
+    imgui.new_line()
+    return out
+
+
+def _matrix_table(
+    table_id: str, rows: list[tuple[str, np.ndarray, np.ndarray | None]], cols: list[str]
+) -> None:
+    """A small table: per row a label and values; values where ``flag`` is True are orange."""
+    flags = imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.row_bg | imgui.TableFlags_.sizing_fixed_fit
+    if imgui.begin_table(table_id, len(cols) + 1, flags):
+        imgui.table_setup_column("")
+        for c in cols:
+            imgui.table_setup_column(c)
+        imgui.table_headers_row()
+        for label, vals, flag in rows:
+            imgui.table_next_row()
+            imgui.table_next_column()
+            imgui.text(label)
+            for k, v in enumerate(vals):
+                imgui.table_next_column()
+                if flag is not None and bool(flag[k]):
+                    imgui.text_colored(_ORANGE, f"{v:+.3f}")
+                else:
+                    imgui.text(f"{v:+.3f}")
+        imgui.end_table()
+
+
+def _dof_labels(state: AppState) -> list[str]:
+    names = state.model.dof_names
+    prefix = _common_prefix(names) if len(names) > 1 else ""
+    return [n[len(prefix) :][:12] or n[:12] for n in names]
+
+
+def _naive_comparison(state: AppState, site: str) -> None:
+    try:
+        nj = lecture.naive_jacobian(state.model, state.q, site)
+    except IkError as exc:
+        imgui.text(str(exc))
+        return
+    imgui.separator_text("naive concatenation of local Jacobians vs the world frame")
+    imgui.text_wrapped(
+        "local column k = R_kᵀ ∂p/∂θ_k (seen from joint k's own frame); world column = R_k · local. "
+        "Concatenating the local columns as they are mixes frames:"
+    )
+    wrong = nj.column_error > 1e-9 * max(float(np.abs(nj.world).max()), 1e-12)
+    rows: list[tuple[str, np.ndarray, np.ndarray | None]] = []
+    for r, axis in enumerate("xyz"):
+        rows.append((f"world ∂p{axis}", nj.world[r], None))
+    for r, axis in enumerate("xyz"):
+        rows.append((f"naive ∂p{axis}", nj.naive[r], wrong))
+    rows.append(("|column error|", nj.column_error, wrong))
+    _matrix_table("naive", rows, _dof_labels(state))
+    imgui.text(
+        f"‖J_naive − J‖ = {nj.error:.3g}  ({100 * nj.relative_error:.1f} % of ‖J‖); "
+        f"{int(wrong.sum())} of {len(wrong)} columns wrong"
+    )
+
+
+def _ball_joints(state: AppState, site: str) -> list[int]:
+    m = state.model
+    body = m.site_body[m.site_index(site)]
+    return [
+        j for j in range(m.nb) if m.ancestors_mask[body, j] and int(m.joint_kind[j]) == int(JointKind.BALL)
+    ]
+
+
+def _ball_comparison(state: AppState, site: str, view: CSpaceView) -> None:
+    imgui.separator_text("ball joint: small-rotation Jacobian vs exact")
+    joints = _ball_joints(state, site)
+    if not joints:
+        imgui.text_disabled(f"no ball joint moves {site!r}: open a model with one (ball_joint, ball_arm)")
+        return
+    m = state.model
+    for j in joints:
+        try:
+            bj = lecture.ball_jacobian(m, state.q, site, j)
+        except IkError as exc:
+            imgui.text(str(exc))
+            continue
+        imgui.text(
+            f"{m.joint_names[j]}: r = ({', '.join(f'{v:+.2f}' for v in bj.r)}), |r| = {bj.angle:.3f} rad   "
+            f"‖small − exact‖ = {bj.error:.3g} m/rad ({100 * bj.relative_error:.1f} %)"
+        )
+        diff = np.abs(bj.difference) > 1e-9 * max(float(np.abs(bj.exact).max()), 1e-12)
+        rows: list[tuple[str, np.ndarray, np.ndarray | None]] = []
+        for r, axis in enumerate("xyz"):
+            rows.append((f"∂p{axis}/∂r", np.concatenate([bj.small[r], bj.exact[r]]), np.tile(diff[r], 2)))
+        _matrix_table(
+            f"ball{j}", rows, ["small rx", "small ry", "small rz", "exact rx", "exact ry", "exact rz"]
+        )
+    # where they differ: the relative gap as the first ball joint's rotation grows along its axis
+    j = joints[0]
+    key = (m, j, site, state.q.round(3).tobytes())
+    if key != view.gap_key:
+        view.gap_key = key
+        angles = np.linspace(0.0, np.pi, 33)
+        try:
+            view.gap = (angles, lecture.ball_jacobian_gap(m, state.q, site, angles, j))
+        except IkError:
+            view.gap = None
+    if view.gap is not None:
+        angles, gap = view.gap
+        if implot.begin_plot(
+            "##ballgap", imgui.ImVec2(min(imgui.get_content_region_avail().x, px(460)), px(130))
+        ):
+            implot.setup_axes("|r| (rad) along r's axis", "relative gap", 0, implot.AxisFlags_.auto_fit)
+            implot.setup_axes_limits(0.0, float(np.pi), 0.0, 1.0, imgui.Cond_.always)
+            implot.plot_line(
+                "‖small − exact‖ / ‖exact‖",
+                np.ascontiguousarray(angles, dtype=np.float64),
+                np.ascontiguousarray(gap, dtype=np.float64),
+            )
+            implot.plot_inf_lines("|r| now", np.array([float(np.linalg.norm(state.q[m.joint_slice(j)]))]))
+            implot.end_plot()
+
+
+# -- the Section tab: θ(c) = θ₀ + c·θ* (issue 14) -------------------------------------------------------
+SECTION_SAMPLES = 161
+"""samples of c along the section."""
+
+
+def section_of(state: AppState, view: CSpaceView) -> lecture.Section | None:
+    """The section at the current pose (cached on the pose, targets, limits and method)."""
+    if not state.goals:
+        view.section, view.section_error = None, "no goal: add one to see the section"
+        return None
+    targets = b"".join(np.asarray(g.target).tobytes() for g in state.goals)
+    key = (state.model, state.q.tobytes(), targets, state.use_limits, state.locked, state.section_method)
+    if key != view.section_key:
+        view.section_key = key
+        try:
+            problem = solving.make_problem(state)
+            view.section = lecture.section(problem, state.q, state.section_method, n=SECTION_SAMPLES)
+            view.section_error = ""
+        except IkError as exc:
+            view.section, view.section_error = None, str(exc)
+    return view.section
+
+
+def _section_on_map(state: AppState, view: CSpaceView, cmap: an.CSpaceMap) -> np.ndarray | None:
+    """The section's line in the map's (θi, θj) plane, when it lies there (θ* moves no other DOF:
+    every 2-DOF model), else None."""
+    sec = section_of(state, view)
+    if sec is None:
+        return None
+    d = sec.theta_star
+    others = np.delete(d, [cmap.dof_i, cmap.dof_j])
+    if others.size and float(np.abs(others).max()) > 1e-9 * max(float(np.abs(d).max()), 1e-300):
+        return None
+    return sec.q[:, [cmap.dof_i, cmap.dof_j]]
+
+
+def _vec(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
+
+
+def _section_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) -> list[A.Action]:
+    out: list[A.Action] = []
+    for method, label in (
+        ("newton", "θ* = J⁻¹Δp (Newton, pseudo-inverse)"),
+        ("transpose", "θ* = Jᵀe (transpose)"),
+    ):
+        if imgui.radio_button(label, state.section_method == method) and state.section_method != method:
+            out.append(A.SetSectionMethod(method))
+        _remember(view, f"section {method}")
+        imgui.same_line()
+    imgui.new_line()
+    sec = section_of(state, view)
+    if sec is None:
+        imgui.text(view.section_error or "no section")
+        return out
+    imgui.text(
+        f"θ(c) = θ₀ + c·θ*     θ₀ = {_vec(sec.theta0)}     θ* = {_vec(sec.theta_star)}   ({', '.join(_dof_labels(state))})"
+    )
+    rows = "".join("xyz"[r % 3] for r in range(min(len(sec.e), 3)))
+    imgui.text(
+        f"Δp = e = {_vec(sec.e)}     ∂p/∂c = Jθ* = {_vec(sec.dp_dc)}   (rows {rows}{'…' if len(sec.e) > 3 else ''})"
+    )
+    if float(np.linalg.norm(sec.e)) < 1e-12:
+        imgui.text_disabled(
+            "the goal is met here: e = 0, so θ* = 0 — drag the target away to see the section"
+        )
+    elif sec.rank < min(sec.J.shape):
+        imgui.text_colored(
+            _ORANGE,
+            f"J is singular here (rank {sec.rank} of {min(sec.J.shape)}, σ_min = {float(sec.sigma[-1]):.2g}): "
+            "the pseudo-inverse drops the lost direction",
+        )
+    k_best = int(np.argmin(sec.error))
+    c_lin = "undefined" if not np.isfinite(sec.c_linear) else f"{sec.c_linear:.3f}"
+    imgui.text(
+        f"prediction's minimum at c = {c_lin}; true error lowest at c = {sec.c_best:.3f} "
+        f"(|e| {float(sec.error[0]):.3g} → {float(sec.error[k_best]):.3g})"
+    )
+    two_dof = state.model.nq == 2
+    cmap = _section(state, view) if two_dof else None
+    avail = imgui.get_content_region_avail()
+    plot_w = avail.x * (0.55 if cmap is not None else 1.0)
+    size = imgui.ImVec2(plot_w, max(avail.y, px(80)))
+    if implot.begin_plot("##section", size):
+        implot.setup_axes("c", "error", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
+        implot.setup_legend(
+            implot.Location_.north, implot.LegendFlags_.horizontal | implot.LegendFlags_.outside
+        )
+        c = np.ascontiguousarray(sec.c, dtype=np.float64)
+        implot.plot_line("true |goal − p(θ(c))|", c, np.ascontiguousarray(sec.error, dtype=np.float64))
+        implot.plot_line("linear |e − c·Jθ*|", c, np.ascontiguousarray(sec.linear_error, dtype=np.float64))
+        if np.isfinite(sec.c_linear):
+            implot.plot_inf_lines("c* (linear minimum)", np.array([sec.c_linear], dtype=np.float64))
+        implot.end_plot()
+    _remember(view, "section plot")
+    if cmap is not None:
+        imgui.same_line()
+        line = _section_on_map(state, view, cmap)
+        out += _heatmap(state, sols, view, cmap, "##sectionmap", imgui.ImVec2(-1, size.y), line, legend=False)
+    return out

@@ -149,6 +149,16 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             out.append(A.ToggleOrtho())
         if imgui.menu_item("Reset view", "R", False)[0]:
             out.append(A.ResetView())
+        # issue 14 (section, L3): the c-space section, the two Jacobian comparisons, the timeline
+        imgui.separator()
+        for label, name in (
+            ("C-space section θ(c) = θ₀ + c·θ*", "show_section"),
+            ("Naive local Jacobians vs world", "naive_jacobian"),
+            ("Ball joint: small rotation vs exact", "ball_small_rotation"),
+            ("Timeline", "show_timeline"),
+        ):
+            if imgui.menu_item(label, "", getattr(state.ui, name))[0]:
+                out.append(A.Toggle(name))
         imgui.end_menu()
     if imgui.begin_menu("Edit"):
         if imgui.menu_item("Undo", "Ctrl+Z", False, bool(state.undo_stack))[0]:
