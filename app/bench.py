@@ -11,7 +11,10 @@ BENCHES = {
     "solvers": ("ikcore.benchmarks.solvers", "ikcore.benchmarks.humanoid"),
     "analysis": ("ikcore.benchmarks.analysis",),
     "viewer": ("app.benchmarks",),
+    # ikcore against roboticstoolbox-python / ikpy / pinocchio when installed (not part of "all")
+    "peers": ("ikcore.benchmarks.peers",),
 }
+ALL = ("kinematics", "solvers", "analysis", "viewer")
 
 
 def main(argv: list[str]) -> int:
@@ -22,12 +25,14 @@ def main(argv: list[str]) -> int:
     ap.add_argument("name", choices=[*BENCHES, "all"])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
     ap.add_argument("--json", metavar="PATH", help="also write the rows as JSON")
+    ap.add_argument("--urdf", metavar="PATH", help="peers: the Panda URDF to use (default: the shipped one)")
     args = ap.parse_args(argv)
-    names = list(BENCHES) if args.name == "all" else [args.name]
+    names = list(ALL) if args.name == "all" else [args.name]
     for name in names:
         rows: list[dict] = []
         for module in BENCHES[name]:
-            part = importlib.import_module(module).run(quick=args.quick)
+            extra = {"urdf": args.urdf} if name == "peers" and args.urdf else {}
+            part = importlib.import_module(module).run(quick=args.quick, **extra)
             print_table(part, title=f"== bench {name} ({module.rsplit('.', 1)[-1]})")
             print()
             rows += part
