@@ -87,6 +87,14 @@ MATH_FONT = DEFAULT_FONT.parents[1] / "latex" / "latinmodern-math.otf"
 """Latin Modern Math (shipped with imgui-bundle), merged in for Greek letters and maths symbols."""
 
 
+def maths_font() -> Path:
+    """The DejaVu Sans subset shipped in ``assets/fonts`` (sub- and superscripts θ₁, Jᵀ, J⁺, ⁻¹,
+    which neither Roboto nor Latin Modern Math has), merged in after :data:`MATH_FONT`."""
+    from ikcore.resources import shipped_dir
+
+    return shipped_dir("assets") / "fonts" / "DejaVuSans-maths.ttf"
+
+
 @dataclass(frozen=True)
 class FrameInput:
     """What the app's ``build`` callback gets each frame.
@@ -328,6 +336,12 @@ class FrameRunner:
             cfg = imgui.ImFontConfig()
             cfg.merge_mode = True
             io.fonts.add_font_from_file_ttf(str(MATH_FONT), font_size, cfg)
+        if maths_font().is_file():
+            # the formula panel's sub- and superscripts (θ₁, ᵀ, ⁺, ⁻¹): ImGui 1.92 loads glyphs on
+            # demand, so no glyph ranges are needed, only a font that has them
+            cfg = imgui.ImFontConfig()
+            cfg.merge_mode = True
+            io.fonts.add_font_from_file_ttf(str(maths_font()), font_size, cfg)
 
     def _apply_scale(self) -> None:
         """Rebuild the ImGui style (and ImPlot sizes) at :attr:`effective_scale`, in the app's
