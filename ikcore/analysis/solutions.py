@@ -88,7 +88,8 @@ class Solution:
     seeds: int = 1
     """how many seeds converged to it (multi-start), 0 for analytic branches."""
     branch: str = ""
-    """analytic branch name ("elbow+" / "elbow−"), empty for multi-start solutions."""
+    """analytic branch name ("elbow_up": the elbow above the line shoulder → target, "elbow_down",
+    "singular" for the one solution on the annulus' edge), empty for multi-start solutions."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -294,7 +295,13 @@ def analytic_solutions(problem: Problem, q_current: ArrayLike | None = None) -> 
     Q[:, g.qidx[1]] = g.sign[1] * sq2
     if S is not None:
         Q[:, g.qidx[2]] = g.sign[2] * (S - sq1 - sq2)
-    branches = ["elbow+" if p2 >= 0 else "elbow−" for p2 in psi[:, 1]]
+    # the solvers' names (one definition): elbow_up = the elbow above the line shoulder → wrist;
+    # ψ is measured from +z towards +x, i.e. plane axes ex = +z, ey = +x
+    from ..solvers.analytic import ELBOW_DOWN, ELBOW_UP, elbow_up_sign
+
+    d = np.asarray(wrist, dtype=float) - g.base  # (x, z) from the shoulder
+    up = float(elbow_up_sign(np.array([d[1], d[0]]), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])))
+    branches = [ELBOW_UP if (p2 >= 0) == (up > 0) else ELBOW_DOWN for p2 in psi[:, 1]]
     if psi.shape[0] == 1:
         branches = ["singular"]
     task = Task(problem)

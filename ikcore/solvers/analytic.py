@@ -12,9 +12,11 @@ site's height along ``a`` is constant, so a target off the plane is unreachable.
 * reachable iff ``|l1 − l2| ≤ d ≤ l1 + l2`` (within ``tol_position``); otherwise the closest
   reachable point is ``t`` pulled radially onto the nearer boundary circle, ``d_c t / d`` with
   ``d_c = clip(d, |l1 − l2|, l1 + l2)``, and the solution reaches exactly that point;
-* ``cos β = (d_c² − l1² − l2²) / (2 l1 l2)``, ``β = ±acos`` (the two *elbow* branches: β > 0 is
-  called "elbow_up" — for the lecture arm reaching towards +x the elbow then lies above the line
-  shoulder → target), ``θ1 = atan2(t) − atan2(l2 sin β, l1 + l2 cos β)``;
+* ``cos β = (d_c² − l1² − l2²) / (2 l1 l2)``, ``β = ±acos`` (the two *elbow* branches),
+  ``θ1 = atan2(t) − atan2(l2 sin β, l1 + l2 cos β)``. The branch named "elbow_up" is the one whose
+  elbow lies above the line shoulder → target (world +z), whichever side of the shoulder the
+  target is on: β > 0 for a target on one side, β < 0 on the other (:func:`elbow_up_sign`);
+  "elbow_down" is the other one;
 * boundary cases: stretched (β = 0) and folded (β = π) give one branch; a target at the origin of
   an arm with ``l1 = l2`` keeps the current shoulder angle; a zero-length link keeps the current
   elbow angle; nothing divides by zero.
@@ -46,9 +48,12 @@ from .base import BatchResult, SolverInfo, SolverParams, on_limits, param
 from .iterative import Context, make_result
 
 __all__ = [
+    "ELBOW_DOWN",
+    "ELBOW_UP",
     "PlanarGeometry",
     "ThreeLinkParams",
     "TwoLinkParams",
+    "elbow_up_sign",
     "planar_geometry",
     "solve_three_link",
     "solve_two_link",
@@ -56,7 +61,31 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-_BRANCHES = ("closest", "elbow_up", "elbow_down")
+ELBOW_UP = "elbow_up"
+"""the branch whose elbow lies above the line shoulder → target (world +z)."""
+ELBOW_DOWN = "elbow_down"
+"""the other branch: the elbow below that line."""
+_BRANCHES = ("closest", ELBOW_UP, ELBOW_DOWN)
+
+
+def elbow_up_sign(target_plane: Array, ex: Array, ey: Array) -> Array:
+    """The sign of β (the relative elbow angle, positive from ``ex`` towards ``ey``) that puts the
+    elbow *above* the line shoulder → target: +1 or −1 per target, shape ``target_plane[..., 0]``.
+
+    ``target_plane`` (..., 2) is the target (or wrist) in the arm's plane coordinates (origin at
+    the shoulder, axes ``ex``, ``ey``: world unit vectors (3,)). With t = d (cos φ, sin φ), the
+    branch β > 0 turns link 1 by −δ (δ ∈ (0, π)) from the line, so its elbow lies on the side
+    ``sin φ ex − cos φ ey``, whose world height is ``(t_y ex_z − t_x ey_z) / d``: that sign is
+    the answer. Where it is 0 — the target straight above or below the shoulder, or an arm in a
+    horizontal plane — "above" means nothing and β > 0 is called elbow_up (+1).
+
+    This is the one definition of the branch names: the analytic solvers' ``branch`` parameter
+    and the solution list (:func:`ikcore.analysis.analytic_solutions`) both use it.
+    """
+    t = np.asarray(target_plane, dtype=float)
+    up = t[..., 1] * float(ex[2]) - t[..., 0] * float(ey[2])
+    d = np.hypot(t[..., 0], t[..., 1])
+    return np.where(up < -1e-12 * np.maximum(d, 1e-300), -1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -185,9 +214,10 @@ def _into_limits(q: Array, lo: Array, hi: Array) -> Array:
 
 
 def _two_link_plane(
-    t2: Array, l1: float, l2: float, th1_cur: float, beta_cur: float
+    t2: Array, l1: float, l2: float, th1_cur: float, beta_cur: float, up: float = 1.0
 ) -> tuple[list[tuple[float, float, float]], Array, bool]:
-    """Branches ``(θ1_abs, β, sign)`` for the in-plane target t2; closest point; reachable flag."""
+    """Branches ``(θ1_abs, β, sign)`` for the in-plane target t2 (sign +1 = elbow_up: β has the
+    sign ``up`` of :func:`elbow_up_sign`); closest point; reachable flag."""
     d = float(math.hypot(t2[0], t2[1]))
     rmin, rmax = abs(l1 - l2), l1 + l2
     dc = min(max(d, rmin), rmax)
@@ -209,7 +239,7 @@ def _two_link_plane(
             th1 = th1_cur  # folded onto the origin: any shoulder angle works; keep the current one
         else:
             th1 = math.atan2(closest[1], closest[0]) - math.atan2(vy, vx)
-        out.append((th1, beta, 1.0 if beta >= 0 else -1.0))
+        out.append((th1, beta, 1.0 if (beta >= 0) == (up > 0) or beta == 0 else -1.0))
     return out, closest, reach
 
 
@@ -229,11 +259,11 @@ def _check_chain(problem: Problem, n: int, key: str) -> tuple[PlanarGeometry, in
 
 
 def _pick(cands: list[Array], branches: list[float], q0: Array, how: str) -> int:
-    if how == "elbow_up":
+    if how == ELBOW_UP:
         for i, s in enumerate(branches):
             if s >= 0:
                 return i
-    if how == "elbow_down":
+    if how == ELBOW_DOWN:
         for i, s in enumerate(branches):
             if s <= 0:
                 return i
@@ -286,7 +316,8 @@ def _two_link_core(
     beta_cur = (psi[1] + s[0] * q0[0] + s[1] * q0[1]) - th1_cur
     t2 = geo.to_plane(target)
     off = float((np.asarray(target) - geo.origin) @ geo.axis) - geo.height
-    branches, closest2, reach = _two_link_plane(t2, l1, l2, th1_cur, beta_cur)
+    up = float(elbow_up_sign(t2, geo.ex, geo.ey))
+    branches, closest2, reach = _two_link_plane(t2, l1, l2, th1_cur, beta_cur, up)
     reach = reach and abs(off) <= problem.tol_position
     lo, hi = problem.lower, problem.upper
     cands, signs = [], []
@@ -348,7 +379,9 @@ def _solve_three_link(
     for phi in phis:
         a3 = psi[2] + phi
         w2 = t2 - l3 * np.array([math.cos(a3), math.sin(a3)])
-        branches, closest2, reach = _two_link_plane(w2, l1, l2, th1_cur, beta_cur)
+        branches, closest2, reach = _two_link_plane(
+            w2, l1, l2, th1_cur, beta_cur, float(elbow_up_sign(w2, geo.ex, geo.ey))
+        )
         if best is None or reach:
             best = (phi, branches, closest2, reach)
         if reach:
@@ -363,7 +396,9 @@ def _solve_three_link(
             u = math.atan2(t2[1], t2[0])
             phi = u - psi[2]
             w2 = t2 * (Lsum - l3) / d
-            branches, closest2, _ = _two_link_plane(w2, l1, l2, th1_cur, beta_cur)
+            branches, closest2, _ = _two_link_plane(
+                w2, l1, l2, th1_cur, beta_cur, float(elbow_up_sign(w2, geo.ex, geo.ey))
+            )
     lo, hi = problem.lower, problem.upper
     cands, signs = [], []
     for th1, beta, sg in branches:
@@ -475,7 +510,7 @@ def _batch_two_link(
     else:
         c = np.clip((dc * dc - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
         b = np.arccos(c)
-        betas = np.stack([b, -b], axis=1)  # (B, 2): elbow_up, elbow_down
+        betas = np.stack([b, -b], axis=1)  # (B, 2): β > 0, β < 0
     vx, vy = l1 + l2 * np.cos(betas), l2 * np.sin(betas)
     degenerate = (dc[:, None] <= 1e-12) | (np.hypot(vx, vy) <= 1e-12)
     th1 = np.where(degenerate, th1_cur[:, None], np.arctan2(cy, cx)[:, None] - np.arctan2(vy, vx))
@@ -487,8 +522,10 @@ def _batch_two_link(
     if params.branch == "closest" or cand.shape[1] == 1:
         score = dist
     else:
-        want = 0 if params.branch == "elbow_up" else 1
-        score = np.where(np.arange(cand.shape[1]) == want, 0.0, 1.0) + 1e-9 * dist
+        # column 0 has β > 0: elbow_up where elbow_up_sign is +1, elbow_down where it is −1
+        up = elbow_up_sign(np.stack([cx, cy], axis=-1), geo.ex, geo.ey) > 0
+        want = np.where(up == (params.branch == ELBOW_UP), 0, 1)
+        score = np.where(np.arange(cand.shape[1])[None, :] == want[:, None], 0.0, 1.0) + 1e-9 * dist
     score = np.where(valid, score, np.inf)
     pick = np.argmin(score, axis=1)
     none = ~valid.any(axis=1)

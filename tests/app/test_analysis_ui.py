@@ -40,7 +40,7 @@ def test_the_two_link_arm_lists_two_solutions_and_clicking_one_selects_it(host: 
     app = _open(host, "two_link", "Solutions")
     sols = app.overlays.solutions
     assert sols is not None and sols.count == 2
-    assert {s.branch for s in sols.solutions} == {"elbow+", "elbow−"}
+    assert {s.branch for s in sols.solutions} == {"elbow_up", "elbow_down"}
     k, other = next(
         (i + 1, s)
         for i, s in enumerate(sols.solutions)

@@ -58,7 +58,7 @@ def test_three_link_lists_its_two_elbows_when_the_orientation_goal_counts(host: 
     host.run(app.build, frames=3)
     sols = app.overlays.solutions
     assert sols is not None and sols.count == 2
-    assert {s.branch for s in sols.solutions} == {"elbow+", "elbow−"}
+    assert {s.branch for s in sols.solutions} == {"elbow_up", "elbow_down"}
     for s in sols.solutions:
         assert _goals_met_at(app, s.q).all_met
 

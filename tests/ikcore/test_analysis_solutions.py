@@ -30,7 +30,7 @@ def test_two_link_analytic_branches_are_found_by_the_multistart_too() -> None:
     pr = Problem(m, (position_goal("tip", [0.8, 0.0, 0.9]),))
     exact = an.find_solutions(pr, np.zeros(2))
     assert exact.method == "analytic" and exact.count == 2 and exact.kind == "discrete"
-    assert {s.branch for s in exact.solutions} == {"elbow+", "elbow−"}
+    assert {s.branch for s in exact.solutions} == {"elbow_up", "elbow_down"}
     for s in exact.solutions:
         np.testing.assert_allclose(_tip(m, s.q)[:3, 3], [0.8, 0, 0.9], atol=1e-12)
         assert s.converged and s.limits_ok and s.manipulability > 0
