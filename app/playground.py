@@ -24,7 +24,7 @@ from app.palette import palette_for
 from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
-from app.ui import analysis_panel, gizmo, panels
+from app.ui import analysis_panel, formula_panel, gizmo, panels
 from app.view import build_draw_list
 from ikcore import IkError
 
@@ -90,6 +90,10 @@ class Playground:
         self.ghost_legend: list[str] = []
         """the rows of the ghost legend drawn last frame (see :meth:`_ghost_legend`)."""
         """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
+        self.formulas_shown: list = []
+        """the :class:`app.formulas.Formula` objects the formula panel drew last frame."""
+        self.lecture_labels: list[tuple[str, float, float]] = []
+        """the lecture overlays' labels written last frame (text, x, y in pixels)."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
         if self.state.result is None:
@@ -220,6 +224,23 @@ class Playground:
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
             self.ghost_labels.append((g.label, x, y))
 
+    def _lecture_labels(self, w: float, h: float) -> None:
+        """The lecture overlays' text (θᵢ at the arcs, lᵢ, e, ∂p/∂θᵢ) at their 3D points, on the
+        ImGui background layer (see :func:`app.view.lecture_overlay`)."""
+        from app.view import lecture_overlay
+
+        self.lecture_labels = []
+        ov = lecture_overlay(self.state)
+        if ov is None or not ov.labels:
+            return
+        dl = imgui.get_background_draw_list()
+        pts = np.array([p for _, p, _ in ov.labels], dtype=float)
+        px, _ = self.state.camera.project(pts, int(w), int(h))
+        for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
+            x, y = float(x) + 6.0, float(y) - 6.0
+            dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
+            self.lecture_labels.append((text, x, y))
+
     def _ghost_legend(self, ghosts: list[overlays.Ghost], w: int, h: int, scale: float) -> None:
         """What the ghosts' colours mean, in the 3D view's bottom-left corner (when solutions
         are shown as ghosts; in a race the race table is the legend)."""
@@ -311,6 +332,16 @@ class Playground:
             self.clip.record(state, frame.dt)
         ghosts = self._ghosts()  # after the update step: what this frame draws
         self._ghost_labels(ghosts, w, h)
+        # lesson mode (formulas helper): the formula panel and the overlays' labels, after the
+        # update step so their numbers are this frame's pose
+        self._lecture_labels(w, h)
+        if state.ui.panels and not self.figure:
+            close, self.formulas_shown = formula_panel.formula_panel(
+                state, self._view_rect(frame.width, frame.height, s), w, h
+            )
+            self.pending.extend(close)
+        else:
+            self.formulas_shown = []
         self._ghost_legend(ghosts, frame.width, frame.height, frame.ui_scale)
         state.frame_count += 1
         if self.live:

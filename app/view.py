@@ -8,6 +8,7 @@ sleeve along its axis spanning the current extension. Sizes scale with the model
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,6 +19,7 @@ from app.palette import DARK, Palette, palette_for
 from app.render.scene import SceneDrawList
 from app.state import AppState
 from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
+from ikcore.errors import IkError
 from ikcore.problem import GoalKind, Status
 
 F32 = NDArray[np.float32]
@@ -200,6 +202,195 @@ def _in_palette(rgba: np.ndarray, pal: Palette) -> np.ndarray:
     return out
 
 
+# ------------------------------------------------------------------------------------------------
+# The lecture's overlays (lesson mode): angle arcs θᵢ, link lengths lᵢ, the error e, J's columns
+# ------------------------------------------------------------------------------------------------
+ANGLE_RGB = (1.0, 0.62, 0.1)
+"""angle arcs and their labels (orange: readable on the dark and the projector background)."""
+LENGTH_RGB = (0.55, 0.75, 1.0)
+ERROR_RGB = (0.95, 0.2, 0.5)
+COLUMN_RGBS = ((0.2, 0.8, 0.95), (0.45, 0.85, 0.3), (0.7, 0.45, 1.0), (0.95, 0.8, 0.2))
+COLUMN_LENGTH = 0.6
+"""the longest Jacobian-column arrow is this many model scales long (the others in proportion)."""
+ARC_RADIUS = 0.35
+"""angle arcs' radius in model scales."""
+
+
+@dataclass(frozen=True)
+class Arc:
+    """One angle arc at a pin: from the joint's zero direction ``ref`` to its current one, about
+    ``axis`` through ``centre``; ``angle`` = θ wrapped into (−π, π] (rad)."""
+
+    symbol: str
+    centre: np.ndarray
+    axis: np.ndarray
+    ref: np.ndarray
+    angle: float
+    points: np.ndarray
+    """(k, 3) the arc's polyline."""
+
+
+@dataclass(frozen=True)
+class Column:
+    """One Jacobian column drawn as an arrow at the end effector: ``base + scale·vector``."""
+
+    symbol: str
+    base: np.ndarray
+    vector: np.ndarray
+    """(3,) ∂p/∂θᵢ (m per rad, or m per m for a prism)."""
+    scale: float
+    """the arrows' common scale (s): tip = base + scale·vector."""
+
+
+@dataclass
+class LectureOverlay:
+    """What the lecture's overlays draw for a state: lines for the 3D view, labels for the text
+    layer (3D points, projected by the playground), and the geometry behind them (tests)."""
+
+    lines: list[tuple[np.ndarray, np.ndarray, tuple, float]] = field(default_factory=list)
+    labels: list[tuple[str, np.ndarray, tuple]] = field(default_factory=list)
+    arcs: list[Arc] = field(default_factory=list)
+    lengths: list[tuple[str, float]] = field(default_factory=list)
+    error: tuple[np.ndarray, np.ndarray] | None = None
+    """(p, g): the end effector and its goal; e = g − p."""
+    columns: list[Column] = field(default_factory=list)
+
+
+def _perp(v: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
+    """A unit vector ⟂ v (⟂ hint too when given and possible)."""
+    if hint is not None:
+        w = np.cross(v, hint)
+        if np.linalg.norm(w) > 1e-9:
+            return w / np.linalg.norm(w)
+    ref = np.array([0.0, 0.0, 1.0]) if abs(v[2]) < 0.9 * np.linalg.norm(v) else np.array([1.0, 0.0, 0.0])
+    w = np.cross(v, ref)
+    return w / max(np.linalg.norm(w), 1e-300)
+
+
+def _arrow(ov: LectureOverlay, a: np.ndarray, b: np.ndarray, rgba: tuple, normal: np.ndarray | None) -> None:
+    """A line a → b with a two-stroke head at b (the strokes in the plane ⟂ ``normal``)."""
+    ov.lines.append((a, b, rgba, 3.0))
+    d = b - a
+    n = float(np.linalg.norm(d))
+    if n < 1e-12:
+        return
+    u = d / n
+    side = _perp(u, normal) if normal is not None else _perp(u)
+    head = min(0.25 * n, 0.08 * max(n, 1e-9) + 0.02)
+    for sgn in (1.0, -1.0):
+        ov.lines.append((b, b - head * u + sgn * 0.5 * head * side, rgba, 3.0))
+
+
+def lecture_overlay(state: AppState) -> LectureOverlay | None:
+    """The lecture's overlays for ``state`` (None when none is on).
+
+    * ``show_angles``: at every pin on the way to the selected goal's end effector, an arc of
+      radius ``ARC_RADIUS·s`` about the pin's axis from its *zero direction* (where the outboard
+      link would point with this joint at θᵢ = 0 and the others as now: the current direction
+      turned back by −θᵢ, so the arc spans exactly θᵢ), a dashed zero line, and the label
+      "θᵢ = …"; each link's length "lᵢ = … m" at its middle; prisms "dᵢ = … m".
+    * ``show_error``: the error vector e = g − p as an arrow from the end effector p to its
+      goal g (:mod:`ikcore.problem`'s sign), labelled with e and |e|.
+    * ``show_jacobian_columns``: ∂p/∂θᵢ (ikcore's site Jacobian, position rows) as arrows at p,
+      all scaled by one factor so the longest is ``COLUMN_LENGTH·s`` long, labelled.
+    """
+    ui = state.ui
+    if not (ui.show_angles or ui.show_error or ui.show_jacobian_columns):
+        return None
+    from app.formulas import Context, NotApplicableError, num, vec
+    from app.words import dof_symbol, sub
+    from ikcore import site_jacobian
+    from ikcore.spatial import exp_so3
+
+    ctx = Context(state)
+    try:
+        site = ctx.site
+    except (NotApplicableError, IkError):
+        return LectureOverlay()
+    model, kin = state.model, ctx.kin
+    s = model_scale(model)
+    F = kin.T_world_frame
+    p = ctx.p
+    ov = LectureOverlay()
+    normal = np.array([0.0, 1.0, 0.0]) if model.planar else None
+    if ui.show_angles:
+        path = ctx.path
+        site_p = p
+        for n_link, b in enumerate(path):
+            o, a = F[b, :3, 3], F[b, :3, 2]
+            nxt = F[path[n_link + 1], :3, 3] if n_link + 1 < len(path) else site_p
+            kind = JointKind(int(model.joint_kind[b]))
+            k = int(model.q_start[b])
+            length = float(np.linalg.norm(nxt - o))
+            if length > 1e-9:
+                sym = f"l{sub(n_link + 1)}"
+                mid = 0.5 * (o + nxt)
+                off = _perp(nxt - o, normal) * 0.12 * s
+                ov.labels.append((f"{sym} = {num(length, 2)} m", mid + off, (*LENGTH_RGB, 1.0)))
+                ov.lengths.append((sym, length))
+            if kind is JointKind.PRISMATIC:
+                ov.labels.append(
+                    (f"{dof_symbol(model, k)} = {num(float(state.q[k]))} m", o, (*ANGLE_RGB, 1.0))
+                )
+                continue
+            if kind is not JointKind.REVOLUTE:
+                continue
+            theta = float(state.q[k])
+            cur = nxt - o
+            cur = cur - (cur @ a) * a
+            if np.linalg.norm(cur) < 1e-6 * s:  # the link runs along the axis: the frame's x axis
+                cur = F[b, :3, 0] - (F[b, :3, 0] @ a) * a
+            cur = cur / np.linalg.norm(cur)
+            wrapped = float((theta + np.pi) % (2 * np.pi) - np.pi)
+            if wrapped == -np.pi:
+                wrapped = np.pi
+            ref = exp_so3(-wrapped * a) @ cur  # the zero direction
+            r = ARC_RADIUS * s
+            ts = np.linspace(0.0, wrapped, max(4, int(abs(wrapped) / 0.08) + 2))
+            side = np.cross(a, ref)
+            pts = o + r * (np.cos(ts)[:, None] * ref + np.sin(ts)[:, None] * side)
+            rgba = (*ANGLE_RGB, 1.0)
+            for u, v in itertools.pairwise(pts):
+                ov.lines.append((u, v, rgba, 2.5))
+            zero_end = o + 1.25 * r * ref
+            seg = np.linspace(0.0, 1.0, 9)
+            for i in range(0, 8, 2):  # the zero direction, dashed
+                ov.lines.append(
+                    (o + seg[i] * (zero_end - o), o + seg[i + 1] * (zero_end - o), (*ANGLE_RGB, 0.7), 1.5)
+                )
+            sym = dof_symbol(model, k)
+            mid = o + 1.15 * r * (np.cos(0.5 * wrapped) * ref + np.sin(0.5 * wrapped) * side)
+            ov.labels.append((f"{sym} = {num(theta, 2)} ({math.degrees(theta):.0f}°)", mid, rgba))
+            ov.arcs.append(Arc(sym, o.copy(), a.copy(), ref, wrapped, pts))
+    if ui.show_error and ctx.goal.kind in (GoalKind.POSITION, GoalKind.POSE):
+        g = ctx.target
+        e = g - p
+        ov.error = (p.copy(), g.copy())
+        rgba = (*ERROR_RGB, 1.0)
+        _arrow(ov, p, g, rgba, normal)
+        ov.labels.append(("p", p, rgba))
+        ov.labels.append(("g", g, rgba))
+        ov.labels.append((f"e = {vec(e, 2)}, |e| = {num(float(np.linalg.norm(e)), 3)}", 0.5 * (p + g), rgba))
+    if ui.show_jacobian_columns:
+        J = site_jacobian(model, kin, site)[:3]
+        movers = [k for k in range(model.nq) if np.linalg.norm(J[:, k]) > 1e-12]
+        longest = max((float(np.linalg.norm(J[:, k])) for k in movers), default=0.0)
+        if longest > 0:
+            scale = COLUMN_LENGTH * s / longest
+            for n_col, k in enumerate(movers[:12]):
+                v = J[:, k]
+                rgba = (*COLUMN_RGBS[n_col % len(COLUMN_RGBS)], 1.0)
+                tip = p + scale * v
+                _arrow(ov, p, tip, rgba, normal)
+                sym = dof_symbol(model, k)
+                ov.labels.append((f"∂p/∂{sym}", tip, rgba))
+                ov.columns.append(Column(sym, p.copy(), v.copy(), scale))
+            ov.labels.append(
+                (f"arrows: ∂p/∂θᵢ × {num(scale, 3)}", p + np.array([0.0, 0.0, -0.15 * s]), (0.8, 0.8, 0.8, 1.0))
+            )
+    return ov
+
+
 def build_draw_list(
     state: AppState,
     ghosts: list[np.ndarray | Ghost] | None = None,
@@ -255,6 +446,9 @@ def build_draw_list(
             parts.line(a, b, outline, 1.5, False)
     for a, b in extra_lines or []:
         parts.line(a, b, pal.ellipsoid, 2.0, True)
+    lecture = lecture_overlay(state)
+    for a, b, rgba, width in lecture.lines if lecture is not None else ():
+        parts.line(a, b, rgba, width, True)
     s = model_scale(model)
     return SceneDrawList(
         capsule_ends=arr(parts.caps, (2, 3)),

@@ -140,6 +140,11 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             ("Joint and site frames", "show_frames", "F"),
             ("Centre of mass", "show_com", "C"),
             ("Jacobian inspector", "show_jacobian_panel", "J"),
+            # the lecture's overlays and the formula panel (lesson mode; no keys)
+            ("Formulas (live numbers)", "show_formulas", ""),
+            ("Angles θᵢ and link lengths lᵢ", "show_angles", ""),
+            ("Error vector e = g − p", "show_error", ""),
+            ("Jacobian columns ∂p/∂θᵢ", "show_jacobian_columns", ""),
             ("Panels", "panels", "Tab"),
             ("Presentation mode", "present", "P"),
         ):

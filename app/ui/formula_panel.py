@@ -1,0 +1,100 @@
+"""The formula panel: the lecture's formulas with today's numbers (View › Formulas).
+
+Shows :func:`app.formulas.shown_formulas` — the lesson step's formulas, or the model's usual ones
+— each as its title, the static formula (the lecture's symbols) and the live form with the
+current numbers, a matrix as a small table. It is drawn *after* the frame's update step, so the
+numbers are those of the pose this frame shows (a drag never shows last frame's θ). Text uses
+the UI font with the maths fonts merged in (:func:`app.frame_runner.maths_font`), at the UI scale,
+so presentation mode (P) draws it at its large size.
+"""
+
+from __future__ import annotations
+
+from imgui_bundle import imgui
+
+from app import actions as A
+from app import formulas as F
+from app.palette import palette_for
+from app.state import AppState
+from app.ui.scale import px
+
+PANEL_W = 420.0
+"""the panel's width at UI scale 1 (at most 38 % of the 3D view's width)."""
+
+
+def formula_panel(
+    state: AppState, view_rect: tuple[int, int, int, int] | None, frame_w: float, frame_h: float
+) -> tuple[list[A.Action], list[F.Formula]]:
+    """Draw the panel at the 3D view's top-right corner; returns (actions, the formulas shown).
+
+    The only action is closing it (``Toggle("show_formulas")``).
+    """
+    out: list[A.Action] = []
+    if not state.ui.show_formulas:
+        return out, []
+    shown = F.formulas(F.shown_formulas(state), state)
+    x0, y0, vw, vh = view_rect or (0, 0, int(frame_w), int(frame_h))
+    w = min(px(PANEL_W), 0.38 * vw)
+    imgui.set_next_window_pos(imgui.ImVec2(x0 + vw - w - px(8), y0 + px(8)), imgui.Cond_.always)
+    imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, max(vh - px(16), px(80))))
+    imgui.set_next_window_bg_alpha(0.8)
+    flags = (
+        imgui.WindowFlags_.no_move
+        | imgui.WindowFlags_.always_auto_resize
+        | imgui.WindowFlags_.no_collapse
+        | imgui.WindowFlags_.no_saved_settings
+        | imgui.WindowFlags_.no_focus_on_appearing
+    )
+    visible, still_open = imgui.begin("Formulas", True, flags)
+    if visible:
+        accent = palette_for(state.ui.present).target_selected
+        for k, f in enumerate(shown):
+            if k:
+                imgui.separator()
+            imgui.text_colored(imgui.ImVec4(*accent[:3], 1.0), f.title)
+            imgui.push_text_wrap_pos(0.0)
+            for line in f.static:
+                imgui.text(line)
+            imgui.pop_text_wrap_pos()
+            if f.applies:
+                imgui.indent(px(10))
+                for j, line in enumerate(f.live):
+                    if isinstance(line, F.Matrix):
+                        _matrix(line, f"{f.id}{j}")
+                    else:
+                        imgui.push_text_wrap_pos(0.0)
+                        imgui.text(line)
+                        imgui.pop_text_wrap_pos()
+                imgui.unindent(px(10))
+            if f.note:
+                imgui.push_text_wrap_pos(0.0)
+                imgui.text_disabled(f.note)
+                imgui.pop_text_wrap_pos()
+    imgui.end()
+    if still_open is False:
+        out.append(A.Toggle("show_formulas"))
+    return out, shown
+
+
+def _matrix(m: F.Matrix, key: str) -> None:
+    """A matrix as a table: its name, then one column per matrix column (headed by its label)."""
+    cols = len(m.cells[0]) if m.cells else 0
+    flags = imgui.TableFlags_.sizing_fixed_fit | imgui.TableFlags_.borders_outer_v
+    if not cols or not imgui.begin_table(f"##m{key}", cols + 1, flags):
+        return
+    if m.col_labels:
+        imgui.table_next_row()
+        imgui.table_next_column()
+        for lab in m.col_labels:
+            imgui.table_next_column()
+            imgui.text_disabled(lab)
+    for i, row in enumerate(m.cells):
+        imgui.table_next_row()
+        imgui.table_next_column()
+        imgui.text(m.name if i == 0 else "")
+        for cell in row:
+            imgui.table_next_column()
+            imgui.text(cell)
+    imgui.end_table()
+    if m.more_columns:
+        imgui.text_disabled(f"… {m.more_columns} more columns")
