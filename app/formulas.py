@@ -163,8 +163,10 @@ def parse_num(text: str) -> float:
 
 
 def vec(v: Sequence[float] | np.ndarray, digits: int = DIGITS) -> str:
-    """A vector as "(a, b, c)"."""
-    return "(" + ", ".join(num(float(x), digits) for x in np.asarray(v).ravel()) + ")"
+    """A vector as "(a, b, c)" (at most :data:`MAX_COLUMNS` entries, then "… k more")."""
+    x = np.asarray(v, dtype=float).ravel()
+    more = f", … {x.size - MAX_COLUMNS} more" if x.size > MAX_COLUMNS else ""
+    return "(" + ", ".join(num(float(a), digits) for a in x[:MAX_COLUMNS]) + more + ")"
 
 
 def deg(x: float) -> str:

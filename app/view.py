@@ -386,7 +386,11 @@ def lecture_overlay(state: AppState) -> LectureOverlay | None:
                 ov.labels.append((f"∂p/∂{sym}", tip, rgba))
                 ov.columns.append(Column(sym, p.copy(), v.copy(), scale))
             ov.labels.append(
-                (f"arrows: ∂p/∂θᵢ × {num(scale, 3)}", p + np.array([0.0, 0.0, -0.15 * s]), (0.8, 0.8, 0.8, 1.0))
+                (
+                    f"arrows: ∂p/∂θᵢ × {num(scale, 3)}",
+                    p + np.array([0.0, 0.0, -0.15 * s]),
+                    (0.8, 0.8, 0.8, 1.0),
+                )
             )
     return ov
 

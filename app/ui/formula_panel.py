@@ -25,7 +25,8 @@ PANEL_W = 420.0
 def formula_panel(
     state: AppState, view_rect: tuple[int, int, int, int] | None, frame_w: float, frame_h: float
 ) -> tuple[list[A.Action], list[F.Formula]]:
-    """Draw the panel at the 3D view's top-right corner; returns (actions, the formulas shown).
+    """Draw the panel at the 3D view's top-left corner (the lecture arm reaches to the right);
+    returns (actions, the formulas shown).
 
     The only action is closing it (``Toggle("show_formulas")``).
     """
@@ -35,7 +36,7 @@ def formula_panel(
     shown = F.formulas(F.shown_formulas(state), state)
     x0, y0, vw, vh = view_rect or (0, 0, int(frame_w), int(frame_h))
     w = min(px(PANEL_W), 0.38 * vw)
-    imgui.set_next_window_pos(imgui.ImVec2(x0 + vw - w - px(8), y0 + px(8)), imgui.Cond_.always)
+    imgui.set_next_window_pos(imgui.ImVec2(x0 + px(8), y0 + px(8)), imgui.Cond_.always)
     imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, max(vh - px(16), px(80))))
     imgui.set_next_window_bg_alpha(0.8)
     flags = (
