@@ -24,6 +24,7 @@ from app.scenes import preset_menu
 from app.state import AppState
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
+from app.words import dof_label, joint_label, kind_tooltip, kind_word
 from ikcore import JointKind
 from ikcore.problem import Status
 
@@ -725,9 +726,10 @@ def joints_section(state: AppState) -> list[A.Action]:
         locked = name in state.locked
         if locked:
             imgui.begin_disabled()
-        ch, v = imgui.slider_float(f"{name}##q{k}", float(state.q[k]), lo, hi, "%.3f")
+        ch, v = imgui.slider_float(f"{dof_label(m, k)}##q{k}", float(state.q[k]), lo, hi, "%.3f")
         if locked:
             imgui.end_disabled()
+        _tooltip(f"{name}: {kind_tooltip(m.dof_kind[k])}")
         if ch:
             out.append(A.SetJoint(k, v))
     imgui.pop_item_width()
@@ -738,6 +740,8 @@ def joints_section(state: AppState) -> list[A.Action]:
 
 
 JOINT_KIND_NAMES = ("revolute", "prismatic", "ball", "fixed")
+"""the kinds a joint can be changed to (the names :class:`app.actions.SetJointKind` takes); the
+combo shows the lecture's words for them (:func:`app.words.kind_word`: pin, prism, ball, fixed)."""
 
 
 def _edit_section(state: AppState) -> list[A.Action]:
@@ -751,11 +755,15 @@ def _edit_section(state: AppState) -> list[A.Action]:
     _tooltip("change joint kinds, limits and link lengths; the workspace and solutions update")
     for b in range(m.nb):
         kind = JointKind(int(m.joint_kind[b]))
-        if not imgui.tree_node(f"{m.joint_names[b]} ({kind.name.lower()})##edit{b}"):
+        node = imgui.tree_node(f"{joint_label(m, b)} ({kind_word(kind)})##edit{b}")
+        _tooltip(f"{m.joint_names[b]}: {kind_tooltip(kind)}")
+        if not node:
             continue
         if kind is not JointKind.FREE:
             cur = JOINT_KIND_NAMES.index(kind.name.lower())
-            ch, cur = imgui.combo(f"kind##k{b}", cur, list(JOINT_KIND_NAMES))
+            words = [kind_word(JointKind[n.upper()]) for n in JOINT_KIND_NAMES]
+            ch, cur = imgui.combo(f"kind##k{b}", cur, words)
+            _tooltip("pin = revolute (URDF's word), prism = prismatic, ball = 3 rotations, fixed = rigid")
             if ch:
                 out.append(A.SetJointKind(b, JOINT_KIND_NAMES[cur]))
         if m.children[b] or any(int(m.site_body[s]) == b for s in range(m.ns)):
@@ -770,14 +778,14 @@ def _edit_section(state: AppState) -> list[A.Action]:
             ch, lo2, hi2 = imgui.drag_float_range2(f"limits##lim{k}", lo, hi, 0.01, -10.0, 10.0)
             if ch and lo2 <= hi2:
                 out.append(A.SetJointLimits(k, lo2, hi2))
-            ch, _ = imgui.checkbox(f"lock {m.dof_names[k]}##lock{k}", m.dof_names[k] in state.locked)
+            ch, _ = imgui.checkbox(f"lock {dof_label(m, k)}##lock{k}", m.dof_names[k] in state.locked)
             _tooltip("a locked joint keeps its value while solving")
             if ch:
                 out.append(A.ToggleLock(k))
         imgui.tree_pop()
     if imgui.button("add link"):
         out.append(A.AddLink())
-    _tooltip("one more pin joint at the end of the chain (the end effector moves to its tip)")
+    _tooltip("one more pin (revolute) joint at the end of the chain (the end effector moves to its tip)")
     imgui.same_line()
     if imgui.button("remove last link"):
         out.append(A.RemoveLink())

@@ -48,3 +48,46 @@ def test_elbow_up_puts_the_elbow_above_the_shoulder_target_line_on_both_sides(ta
     for s in sols.solutions:
         h = _elbow_height_over_line(m, s.q, t)
         assert (h > 0) == (s.branch == ELBOW_UP)
+
+
+def test_the_solution_list_and_the_solver_parameter_use_the_same_branch_names() -> None:
+    import dataclasses
+
+    choices = dataclasses.fields(TwoLinkParams)[0].metadata["choices"]
+    for name in ("two_link", "three_link_planar"):
+        from app.scenes import load_preset
+        from app.solving import make_problem
+
+        st = load_preset(name)
+        if name == "three_link_planar":  # a pose goal: the 3-link closed form's two elbows
+            from ikcore.problem import pose_goal
+
+            T = np.eye(4)
+            T[:3, 3] = (1.2, 0.0, 0.9)
+            st.goals = (pose_goal("tip", T),)
+        sols = an.find_solutions(make_problem(st), st.q)
+        assert sols.method == "analytic"
+        assert {s.branch for s in sols.solutions} <= set(choices), name
+
+
+def test_joints_get_the_lectures_symbols_only_where_they_have_no_better_name() -> None:
+    from app.words import dof_label, dof_symbol, kind_tooltip, kind_word
+    from ikcore import JointKind
+
+    two = presets.two_link_arm()
+    assert [dof_label(two, k) for k in range(2)] == ["θ₁", "θ₂"]  # its names are joint1, joint2
+    assert [dof_label(presets.tentacle(), k) for k in range(3)] == ["θ₁", "θ₂", "θ₃"]  # j1, j2 ...
+    panda = presets.panda()
+    assert dof_label(panda, 3) == "panda_link4_joint"  # a real name stays
+    assert dof_symbol(panda, 3) == "θ₄"  # (the formulas write the symbol)
+    tele = presets.telescoping_arm()
+    assert [dof_label(tele, k) for k in range(tele.nq)] == list(tele.dof_names)
+    assert [dof_symbol(tele, k) for k in range(tele.nq)] == ["θ₁", "d₂", "θ₃", "d₄"]
+    ball = presets.ball_arm()
+    assert dof_symbol(ball, 1) == "r₁[y]" and dof_symbol(ball, 3) == "θ₄"
+    assert [kind_word(k) for k in (JointKind.REVOLUTE, JointKind.BALL, JointKind.PRISMATIC)] == [
+        "pin",
+        "ball",
+        "prism",
+    ]
+    assert "revolute" in kind_tooltip(JointKind.REVOLUTE) and "prismatic" in kind_tooltip(JointKind.PRISMATIC)
