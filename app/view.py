@@ -297,6 +297,15 @@ def lecture_overlay(state: AppState) -> LectureOverlay | None:
     ui = state.ui
     if not (ui.show_angles or ui.show_error or ui.show_jacobian_columns):
         return None
+    ov = _lecture_overlay(state)
+    if ov is not None and ui.present:  # the projector's light background: darker strokes and text
+        ov.lines = [(a, b, (*(0.62 * np.asarray(c[:3])), c[3]), w) for a, b, c, w in ov.lines]
+        ov.labels = [(t, p, (*(0.62 * np.asarray(c[:3])), c[3])) for t, p, c in ov.labels]
+    return ov
+
+
+def _lecture_overlay(state: AppState) -> LectureOverlay | None:
+    ui = state.ui
     from app.formulas import Context, NotApplicableError, num, vec
     from app.words import dof_symbol, sub
     from ikcore import site_jacobian
