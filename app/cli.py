@@ -17,7 +17,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("app.main:run_window", "open the playground window (the default)"),
     "render": ("app.render_cli:main", "render a scene headless to PNG (EGL, no display needed)"),
     "replay": ("app.replay:main", "replay a recorded session headless, writing PNGs and a solver log"),
-    "check": ("ikcore.io.check:main", "validate a scene or URDF file and print every problem found"),
+    "check": (
+        "app.lesson_cli:check_main",
+        "validate a scene, URDF, DH or lesson file and print every problem found",
+    ),
+    "lesson": (
+        "app.lesson_cli:main",
+        "open a lesson (the lecture, step by step) or --export it as PNGs + a handout",
+    ),
     "bench": ("app.bench:main", "benchmarks: kinematics | solvers | analysis | viewer | all"),
     "plot": ("app.plot:main", "headless plots: convergence | workspace"),
 }

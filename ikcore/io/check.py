@@ -21,7 +21,7 @@ import argparse
 import os
 import sys
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TextIO
 
@@ -92,8 +92,15 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
     return True, lines
 
 
-def main(argv: Sequence[str] | None = None, *, out: TextIO | None = None) -> int:
-    """Entry point of ``ikplay check``; returns the exit status."""
+def main(
+    argv: Sequence[str] | None = None,
+    *,
+    out: TextIO | None = None,
+    check: Callable[..., tuple[bool, list[str]]] | None = None,
+) -> int:
+    """Entry point of ``ikplay check``; returns the exit status. ``check`` replaces
+    :func:`check_file` per file (the app's ``ikplay check`` adds lesson files this way)."""
+    check = check or check_file
     stream = out if out is not None else sys.stdout
     ap = argparse.ArgumentParser(
         prog="ikplay check",
@@ -110,7 +117,7 @@ def main(argv: Sequence[str] | None = None, *, out: TextIO | None = None) -> int
     status = 0
     try:
         for f in args.files:
-            ok, lines = check_file(f, root_free=args.root_free)
+            ok, lines = check(f, root_free=args.root_free)
             for line in lines:
                 if args.quiet and line.startswith("warning:"):
                     continue
