@@ -444,3 +444,43 @@ Action = (
     | UnloadUserSolver
     | PollUserSolvers
 )
+
+
+# -- issue 14, lesson mode (L1, app/lesson.py) ----------------------------------------------------
+@dataclass(frozen=True)
+class OpenLesson:
+    """Open a lesson (a shipped name or a lesson file) at step ``step`` (index or id)."""
+
+    name: str
+    step: int | str = 0
+
+
+@dataclass(frozen=True)
+class LessonGo:
+    """Open step ``index`` (0-based) of the open lesson."""
+
+    index: int
+
+
+@dataclass(frozen=True)
+class LessonNext:
+    """The open lesson's next step (PageDown; Right when step mode is off)."""
+
+
+@dataclass(frozen=True)
+class LessonPrev:
+    """The open lesson's previous step (PageUp; Left when step mode is off)."""
+
+
+@dataclass(frozen=True)
+class LessonReset:
+    """Set the current step up again exactly as it opened (its motion plays again)."""
+
+
+@dataclass(frozen=True)
+class CloseLesson:
+    """Leave lesson mode; the scene stays as it is."""
+
+
+LESSON_ACTIONS = (OpenLesson, LessonGo, LessonNext, LessonPrev, LessonReset, CloseLesson)
+"""the lesson actions (:func:`app.lesson.apply_action` applies them)."""

@@ -35,8 +35,10 @@ SHORTCUTS: dict[str, tuple[str, A.Action]] = {
     "backspace": ("back to the rest pose", A.ResetPose()),
     "f1": ("this help", A.Toggle("show_help")),
     "tab": ("hide / show the panels", A.Toggle("panels")),
-    "right": ("step mode: next iteration", A.StepForward()),
-    "left": ("step mode: previous iteration", A.StepBack()),
+    "right": ("step mode: next iteration; else, in a lesson: next step", A.StepForward()),
+    "left": ("step mode: previous iteration; else, in a lesson: previous step", A.StepBack()),
+    "page_down": ("lesson: next step (a presenter's clicker)", A.LessonNext()),
+    "page_up": ("lesson: previous step", A.LessonPrev()),
     "p": ("presentation mode: projector colours, large text, a toolbar", A.Toggle("present")),
     "f11": ("fullscreen on / off", A.Toggle("fullscreen")),
     "f12": ("screenshot to a PNG file (ikplay-SCENE-FRAME.png)", A.Screenshot()),
@@ -60,6 +62,15 @@ class PointerState:
     ctrl: bool = False
     ghosts: list[np.ndarray] = field(default_factory=list)
     """the ghost poses drawn last frame (clicking one makes it the current pose)."""
+
+
+def _lesson_key(state: AppState, key: str) -> A.Action | None:
+    """Right / Left page through a lesson's steps while step mode is off (a presenter's clicker
+    sends PageDown / PageUp or the arrows); in step mode they keep stepping the solver's
+    iterations, and PageDown / PageUp still change the step."""
+    if state.lesson is None or state.ui.step_mode or key not in ("right", "left"):
+        return None
+    return A.LessonNext() if key == "right" else A.LessonPrev()
 
 
 def _pick(state: AppState, x: float, y: float, w: int, h: int, radius: float = PICK_RADIUS_PX) -> int | None:
@@ -173,7 +184,10 @@ def view_actions(
             elif e.key in ("left_ctrl", "right_ctrl"):
                 ptr.ctrl = e.pressed
             elif e.pressed:
+                lesson = _lesson_key(state, e.key) if not ptr.ctrl else None
                 table = CTRL_SHORTCUTS if ptr.ctrl else SHORTCUTS
-                if e.key in table:
+                if lesson is not None:
+                    out.append(lesson)
+                elif e.key in table:
                     out.append(table[e.key][1])
     return out

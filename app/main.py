@@ -32,6 +32,8 @@ def run_window(argv: list[str]) -> int:
     ap.add_argument(
         "--present", action="store_true", help="start in presentation mode (projector colours, large text; P)"
     )
+    ap.add_argument("--lesson", default=None, help=argparse.SUPPRESS)  # ikplay lesson NAME
+    ap.add_argument("--step", default=None, help=argparse.SUPPRESS)
     ap.add_argument(
         "--record",
         metavar="FILE",
@@ -64,7 +66,19 @@ def run_window(argv: list[str]) -> int:
         print(f"ikplay: --ui-scale: {exc}", file=sys.stderr)
         return 2
     try:
-        state = open_scene(args.scene)
+        from app import lesson as L
+
+        if args.lesson is None and L.is_lesson_file(args.scene):
+            args.lesson = args.scene  # ikplay LESSON.json
+        if args.lesson is not None:  # issue 14: the window on a lesson step
+            from app.lesson_cli import parse_step
+            from app.state import UiToggles
+
+            lesson = L.load_lesson(args.lesson)
+            state = L.step_state(lesson, parse_step(lesson, args.step), UiToggles(present=bool(args.present)))
+            args.scene = lesson.name
+        else:
+            state = open_scene(args.scene)
         state.ui.present = bool(args.present)
     except IkError as exc:
         print(f"ikplay: {exc}", file=sys.stderr)

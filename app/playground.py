@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import framing, overlays, race, update, user_solver
+from app import framing, lesson, overlays, race, update, user_solver
 from app.clip import ClipRecorder
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
@@ -24,7 +24,7 @@ from app.palette import palette_for
 from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
-from app.ui import analysis_panel, gizmo, panels
+from app.ui import analysis_panel, gizmo, lesson_panel, panels
 from app.view import build_draw_list
 from ikcore import IkError
 
@@ -92,7 +92,7 @@ class Playground:
         """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
-        if self.state.result is None:
+        if self.state.result is None and self.state.pose_check is None:  # (a pose shown as set stays)
             update.solve_now(self.state)
 
     def dispatch(self, *acts: A.Action) -> None:
@@ -151,13 +151,21 @@ class Playground:
         analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if ui.show_jacobian_panel else 0.0
         return panel_w, top, STATUS_H * scale, analysis_h
 
+    def _left_w(self, w: float, panel_w: float) -> float:
+        """Width of the left column: the side panel, or in presentation mode the lesson panel
+        (when a lesson is open; else nothing)."""
+        if self.state.ui.present and self.state.lesson is not None:
+            return lesson_panel.PRESENT_FRACTION * w
+        return panel_w
+
     def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""
         if not self.state.ui.panels:
             return None
         panel_w, top, status_h, analysis_h = self._layout(w, h, scale)
         bottom = h - status_h - analysis_h
-        return (int(panel_w), int(top), int(w - 2 * panel_w), int(bottom - top))
+        left = self._left_w(w, panel_w)
+        return (int(left), int(top), int(w - left - panel_w), int(bottom - top))
 
     def _draw_list(self, view_rect: tuple[int, int, int, int] | None = None) -> SceneDrawList:
         """The 3D view: the arm, ghosts (raced solvers, or every other solution), overlays."""
@@ -259,20 +267,30 @@ class Playground:
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
             body_h = h - top - status_h
+            left_w = self._left_w(w, panel_w)
             if state.ui.present:
                 acts += panels.toolbar(state, MENU_H * s, w, top - MENU_H * s)
+                if state.lesson is not None:  # readable from the back of the room: full height
+                    acts += lesson_panel.lesson_panel(state, 0.0, top, left_w, body_h)
             else:
-                acts += panels.model_panel(state, 0.0, top, panel_w, body_h)
+                model_top = top
+                if state.lesson is not None:  # the lesson over the model panel, in the left column
+                    lesson_h = lesson_panel.PANEL_FRACTION * body_h
+                    acts += lesson_panel.lesson_panel(state, 0.0, top, panel_w, lesson_h)
+                    model_top = top + lesson_h
+                acts += panels.model_panel(state, 0.0, model_top, panel_w, top + body_h - model_top)
                 acts += panels.solver_panel(state, w - panel_w, top, panel_w, body_h)
             panels.status_bar(state, w, h, self.live)
+        else:
+            left_w = panel_w
         if state.ui.panels and state.ui.show_jacobian_panel:
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,
                 self.cspace,
-                panel_w,
+                left_w,
                 h - status_h - ah,
-                w - 2 * panel_w,
+                w - left_w - panel_w,
                 ah,
             )
         if state.ui.panels and state.ui.show_big_plot:
@@ -295,6 +313,10 @@ class Playground:
         q_before = state.q.copy()
         model_before = state.model
         update.apply(state, acts)
+        if state.lesson is not None:  # the step's scripted motion, by this frame's dt
+            update.apply(state, lesson.motion_actions(state, frame.dt))
+            if state.lesson is not None and state.lesson.tab_request:
+                self.cspace.select_tab, state.lesson.tab_request = state.lesson.tab_request, None
         wants_solutions = state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
         # while dragging, the multi-start solution search runs every SOLUTIONS_EVERY-th frame only
         # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its

@@ -144,7 +144,9 @@ def render_scene(
 def main(argv: list[str]) -> int:
     """Command-line entry."""
     ap = argparse.ArgumentParser(prog="ikplay render", description=__doc__)
-    ap.add_argument("scene", help="preset name or scene file")
+    ap.add_argument("scene", nargs="?", default=None, help="preset name or scene file")
+    ap.add_argument("--lesson", default=None, help="render a lesson's step instead (name or lesson file)")
+    ap.add_argument("--step", default=None, help="with --lesson: the step, 1-based or its id (default 1)")
     ap.add_argument("-o", "--output", default=None, help="PNG path (default: SCENE.png)")
     ap.add_argument("--size", default="1280x720", help="WxH pixels")
     ap.add_argument("--panels", choices=["on", "off"], default="on")
@@ -162,9 +164,23 @@ def main(argv: list[str]) -> int:
     from app.hosts.errors import HostError
     from ikcore import IkError
 
+    if (args.scene is None) == (args.lesson is None):
+        print("ikplay render: give a SCENE, or --lesson NAME [--step K]", file=sys.stderr)
+        return 2
     try:
         size = parse_size(args.size)
         ui_scale = parse_ui_scale(args.ui_scale) or 1.0
+        if args.lesson is not None:  # issue 14: a lesson step, after its scripted motion
+            from app import lesson_cli
+
+            lesson = lesson_cli.L.load_lesson(args.lesson)
+            k = lesson_cli.parse_step(lesson, args.step)
+            out = Path(args.output or f"{lesson.name}-{k + 1:02d}-{lesson.steps[k].id}.png")
+            path = lesson_cli.render_step(
+                lesson, k, out, size, panels=args.panels == "on", present=args.present, ui_scale=ui_scale
+            )
+            print(f"wrote {path}")
+            return 0
         out = Path(args.output or f"{Path(args.scene).stem}.png")
         path = render_scene(
             args.scene,

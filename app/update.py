@@ -381,6 +381,18 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             from app import user_solver
 
             return user_solver.poll(state)
+        # -- issue 14: lesson mode (app/lesson.py) ------------------------------------------------
+        case (
+            A.OpenLesson()
+            | A.LessonGo()
+            | A.LessonNext()
+            | A.LessonPrev()
+            | A.LessonReset()
+            | A.CloseLesson()
+        ):
+            from app import lesson
+
+            return lesson.apply_action(state, act)
         case _:
             state.message = f"unknown action {act!r}"
     return False
@@ -479,6 +491,10 @@ def _open(state: AppState, act: A.LoadPreset | A.OpenSceneFile) -> bool:
         _replace_scene(state, new)
         state.message = f"opened {act.name}"
         return True
+    from app import lesson
+
+    if lesson.is_lesson_file(act.path):  # a lesson file opens the lesson (issue 14)
+        return lesson.apply_action(state, A.OpenLesson(str(act.path)))
     try:
         new = open_path(act.path)  # the loader of ikplay check; scene_path only for scene files
     except IkError as exc:

@@ -22,6 +22,7 @@ from app.palette import palette_for
 from app.race import race_colour, race_length
 from app.scenes import preset_menu
 from app.state import AppState
+from app.ui import lesson_panel
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
 from ikcore import JointKind
@@ -121,6 +122,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
                 if clicked:
                     out.append(A.LoadPreset(name))
             imgui.end_menu()
+        out += lesson_panel.lessons_menu(state)  # File › Lessons (issue 14)
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot())
         if imgui.menu_item("Export figure...", "", False)[0]:
