@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from app.lesson_format import *  # noqa: F403 (the format's names are lesson mode's names)
-from app.lesson_format import _USER_TOGGLES, Lesson, Step, load_lesson
+from app.lesson_format import _USER_TOGGLES, Lesson, Motion, Step, load_lesson
 from ikcore.errors import IkError
 
 # =====================================================================================================
@@ -194,9 +194,7 @@ def motion_actions(state: Any, dt: float) -> list:
     ls.clock = min(ls.clock + max(float(dt), 0.0), m.duration)
     s = ls.clock / m.duration
     if m.kind == "drag":
-        if m.goal >= len(state.goals):
-            return []
-        return [A.SetTarget(m.goal, _along(m.path, s))]
+        return _drag_tick(state, m, s)
     if m.kind == "sweep":
         if ls.sweep_from is None:
             ls.sweep_from = float(state.q[m.joint]) if m.start is None else m.start
@@ -211,6 +209,28 @@ def motion_actions(state: Any, dt: float) -> list:
     return []  # the timeline plays itself (app.timeline)
 
 
+def _drag_tick(state: Any, m: Motion, s: float) -> list:
+    """A scripted drag is a real drag (the drag's time budget and warm start, the branch check,
+    one undo entry): the target is grabbed at the first tick and dragged by a ray that meets
+    the drag plane exactly at the path's point; released at the end."""
+    from app import actions as A
+    from app import update
+    from app.state import DragState
+
+    if m.goal >= len(state.goals):
+        return []
+    point = np.asarray(_along(m.path, s))
+    normal = np.array([0.0, 1.0, 0.0])
+    if state.drag is None or state.drag.goal != m.goal:
+        update._record(state)
+        state.drag = DragState(m.goal, point, normal, np.zeros(3))
+    state.drag.plane_point, state.drag.plane_normal = point, normal  # the ray's hit is the point
+    out: list = [A.DragTo(tuple(point + normal), tuple(-normal))]
+    if s >= 1.0:
+        out.append(A.EndDrag())
+    return out
+
+
 def _along(path: tuple[tuple[float, float, float], ...], s: float) -> tuple[float, float, float]:
     """The point at fraction ``s`` ∈ [0, 1] of a polyline, equal time per segment."""
     n = len(path) - 1
@@ -220,7 +240,7 @@ def _along(path: tuple[tuple[float, float, float], ...], s: float) -> tuple[floa
     return tuple(float(v) for v in a + (b - a) * (x - k))  # type: ignore[return-value]
 
 
-def run_motion(state: Any, dt: float = 1 / 30, max_ticks: int = 100_000) -> int:
+def run_motion(state: Any, dt: float = 1 / 20, max_ticks: int = 100_000) -> int:
     """Play the open step's motion to its end without drawing (renders, handouts, tests): the
     same :func:`motion_actions` ticks the frames make, applied by :func:`app.update.apply`.
     Returns the number of ticks."""

@@ -5,7 +5,7 @@
 or a step id). ``--export DIR`` draws every step headless instead (EGL, no display needed) to
 ``DIR/NN-ID.png`` and writes ``DIR/NAME.md``, a Markdown handout with every step's title, text,
 formulas and picture. Pictures show a step after its scripted motion has played (the same
-motion ticks the window runs, at 30 per second), so they are reproducible.
+motion ticks the window runs, 20 per second), so they are reproducible.
 """
 
 from __future__ import annotations

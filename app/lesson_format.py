@@ -359,21 +359,22 @@ def _text(p: Problems, value: Any, where: str) -> tuple[str, ...]:
 
 def _open_scene(p: Problems, ref: str, where: str, base: Path, cache: dict[str, Any]) -> Any:
     """The step's scene: a preset name, or a scene file relative to the lesson (the scene
-    loader's own located problems are reported under the step)."""
+    loader's own located problems are reported under the step, for every step naming it)."""
     path = base / ref
     key = str(path.resolve()) if Path(ref).suffix else ref
-    if key in cache:
-        return cache[key]
-    try:
-        sc = scene_io.load_scene(path) if Path(ref).suffix else scene_io.load_scene(scene_io.preset_path(ref))
-    except FileFormatError as exc:
-        for loc, msg in problems_of(exc):
-            p.add(where, f"scene {ref!r}: {loc + ': ' if loc else ''}{msg}")
+    if key not in cache:
+        problems: list[str] = []
         sc = None
-    except IkError as exc:  # an unknown preset lists the presets
-        p.add(where, f"{exc} (or a scene file relative to the lesson, e.g. scenes/arm.json)")
-        sc = None
-    cache[key] = sc
+        try:
+            sc = scene_io.load_scene(path if Path(ref).suffix else scene_io.preset_path(ref))
+        except FileFormatError as exc:
+            problems = [f"scene {ref!r}: {loc + ': ' if loc else ''}{msg}" for loc, msg in problems_of(exc)]
+        except IkError as exc:  # an unknown preset lists the presets
+            problems = [f"{exc} (or a scene file relative to the lesson, e.g. scenes/arm.json)"]
+        cache[key] = (sc, problems)
+    sc, problems = cache[key]
+    for msg in problems:
+        p.add(where, msg)
     return sc
 
 
