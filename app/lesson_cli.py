@@ -54,16 +54,19 @@ def render_step(
     present: bool = False,
     ui_scale: float = 1.0,
     host: Any = None,
+    state: Any = None,
 ) -> Path:
     """One step to a PNG (headless). ``host``: a :class:`~app.hosts.headless.HeadlessHost` to
-    reuse (else one is made and closed)."""
+    reuse (else one is made and closed); ``state``: the step already prepared
+    (:func:`prepared_state`)."""
     from PIL import Image
 
     from app.playground import Playground
     from app.render_cli import render_state
     from app.session import seed_everything
 
-    state = prepared_state(lesson, index, present=present, panels=panels)
+    if state is None:
+        state = prepared_state(lesson, index, present=present, panels=panels)
     if host is None:
         img = render_state(state, size, ui_scale=ui_scale)
     else:
@@ -104,16 +107,15 @@ def export_lesson(lesson: L.Lesson, folder: str | Path, size: tuple[int, int] = 
     with HeadlessHost(*size) as host:
         for k, step in enumerate(lesson.steps):
             png = f"{k + 1:02d}-{step.id}.png"
-            render_step(lesson, k, out / png, size, host=host)
+            state = prepared_state(lesson, k)
+            formulas = [_formula_text(state, fid) for fid in step.formulas]  # before the frames
+            render_step(lesson, k, out / png, size, host=host, state=state)
             lines += [f"## {k + 1}. {step.title}", ""]
             for para in step.text:
                 lines += [f"- {para[2:]}" if para.startswith(("• ", "- ", "* ")) else para, ""]
-            if step.formulas:
-                state = prepared_state(lesson, k)
+            if formulas:
                 lines += ["Formulas:", ""]
-                lines += [
-                    f"    {line}" for fid in step.formulas for line in _formula_text(state, fid).splitlines()
-                ]
+                lines += [f"    {line}" for text in formulas for line in text.splitlines()]
                 lines.append("")
             lines += [f"![{step.title}]({png})", ""]
             if step.concepts:
