@@ -192,6 +192,8 @@ def motion_actions(state: Any, dt: float) -> list:
     m = ls.step.motion
     assert m is not None
     ls.clock = min(ls.clock + max(float(dt), 0.0), m.duration)
+    if m.duration - ls.clock < 1e-9 * m.duration:  # k steps of duration/k end it (no rounding tick)
+        ls.clock = m.duration
     s = ls.clock / m.duration
     if m.kind == "drag":
         return _drag_tick(state, m, s)
