@@ -322,7 +322,11 @@ class Playground:
         # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
         # ghosts and list follow the target (the stepped solve restarts when the target moves).
         throttled = (
-            state.drag is not None and state.frame_count % SOLUTIONS_EVERY and not state.ui.keep_branch
+            state.drag is not None
+            and state.frame_count % SOLUTIONS_EVERY
+            and not state.ui.keep_branch
+            # stale solutions of another model (a lesson step that opens with a drag) are redone
+            and getattr(getattr(self.overlays.solutions, "problem", None), "model", None) is state.model
         )
         if wants_solutions:
             sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
