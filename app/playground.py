@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import framing, overlays, race, timeline, update, user_solver
+from app import framing, lesson, overlays, race, timeline, update, user_solver
 from app.clip import ClipRecorder
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
@@ -24,7 +24,7 @@ from app.palette import palette_for
 from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
-from app.ui import analysis_panel, gizmo, panels, timeline_panel
+from app.ui import analysis_panel, formula_panel, gizmo, lesson_panel, panels, timeline_panel
 from app.view import build_draw_list
 from ikcore import IkError
 
@@ -91,9 +91,13 @@ class Playground:
         self.ghost_legend: list[str] = []
         """the rows of the ghost legend drawn last frame (see :meth:`_ghost_legend`)."""
         """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
+        self.formulas_shown: list = []
+        """the :class:`app.formulas.Formula` objects the formula panel drew last frame."""
+        self.lecture_labels: list[tuple[str, float, float]] = []
+        """the lecture overlays' labels written last frame (text, x, y in pixels)."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
-        if self.state.result is None:
+        if self.state.result is None and self.state.pose_check is None:  # (a pose shown as set stays)
             update.solve_now(self.state)
 
     def dispatch(self, *acts: A.Action) -> None:
@@ -152,13 +156,21 @@ class Playground:
         analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if analysis_panel.window_open(ui) else 0.0
         return panel_w, top, STATUS_H * scale, analysis_h
 
+    def _left_w(self, w: float, panel_w: float) -> float:
+        """Width of the left column: the side panel, or in presentation mode the lesson panel
+        (when a lesson is open; else nothing)."""
+        if self.state.ui.present and self.state.lesson is not None:
+            return lesson_panel.PRESENT_FRACTION * w
+        return panel_w
+
     def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""
         if not self.state.ui.panels:
             return None
         panel_w, top, status_h, analysis_h = self._layout(w, h, scale)
         bottom = h - status_h - analysis_h
-        return (int(panel_w), int(top), int(w - 2 * panel_w), int(bottom - top))
+        left = self._left_w(w, panel_w)
+        return (int(left), int(top), int(w - left - panel_w), int(bottom - top))
 
     def _draw_list(self, view_rect: tuple[int, int, int, int] | None = None) -> SceneDrawList:
         """The 3D view: the arm, ghosts (raced solvers, or every other solution), overlays."""
@@ -224,6 +236,23 @@ class Playground:
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
             self.ghost_labels.append((g.label, x, y))
 
+    def _lecture_labels(self, w: float, h: float) -> None:
+        """The lecture overlays' text (θᵢ at the arcs, lᵢ, e, ∂p/∂θᵢ) at their 3D points, on the
+        ImGui background layer (see :func:`app.view.lecture_overlay`)."""
+        from app.view import lecture_overlay
+
+        self.lecture_labels = []
+        ov = lecture_overlay(self.state)
+        if ov is None or not ov.labels:
+            return
+        dl = imgui.get_background_draw_list()
+        pts = np.array([p for _, p, _ in ov.labels], dtype=float)
+        px, _ = self.state.camera.project(pts, int(w), int(h))
+        for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
+            x, y = float(x) + 6.0, float(y) - 6.0
+            dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
+            self.lecture_labels.append((text, x, y))
+
     def _ghost_legend(self, ghosts: list[overlays.Ghost], w: int, h: int, scale: float) -> None:
         """What the ghosts' colours mean, in the 3D view's bottom-left corner (when solutions
         are shown as ghosts; in a race the race table is the legend)."""
@@ -263,20 +292,30 @@ class Playground:
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
             body_h = h - top - status_h
+            left_w = self._left_w(w, panel_w)
             if state.ui.present:
                 acts += panels.toolbar(state, MENU_H * s, w, top - MENU_H * s)
+                if state.lesson is not None:  # readable from the back of the room: full height
+                    acts += lesson_panel.lesson_panel(state, 0.0, top, left_w, body_h)
             else:
-                acts += panels.model_panel(state, 0.0, top, panel_w, body_h)
+                model_top = top
+                if state.lesson is not None:  # the lesson over the model panel, in the left column
+                    lesson_h = lesson_panel.PANEL_FRACTION * body_h
+                    acts += lesson_panel.lesson_panel(state, 0.0, top, panel_w, lesson_h)
+                    model_top = top + lesson_h
+                acts += panels.model_panel(state, 0.0, model_top, panel_w, top + body_h - model_top)
                 acts += panels.solver_panel(state, w - panel_w, top, panel_w, body_h)
             panels.status_bar(state, w, h, self.live)
+        else:
+            left_w = panel_w
         if state.ui.panels and analysis_panel.window_open(state.ui):
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,
                 self.cspace,
-                panel_w,
+                left_w,
                 h - status_h - ah,
-                w - 2 * panel_w,
+                w - left_w - panel_w,
                 ah,
             )
         if state.ui.panels and state.ui.show_timeline:  # issue 14: at the bottom of the 3D view
@@ -308,6 +347,10 @@ class Playground:
         q_before = state.q.copy()
         model_before = state.model
         update.apply(state, acts)
+        if state.lesson is not None:  # the step's scripted motion, by this frame's dt
+            update.apply(state, lesson.motion_actions(state, frame.dt))
+            if state.lesson is not None and state.lesson.tab_request:
+                self.cspace.select_tab, state.lesson.tab_request = state.lesson.tab_request, None
         wants_solutions = state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
         # while dragging, the multi-start solution search runs every SOLUTIONS_EVERY-th frame only
         # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
@@ -316,6 +359,8 @@ class Playground:
             (state.drag is not None or timeline.playing(state))
             and state.frame_count % SOLUTIONS_EVERY
             and not state.ui.keep_branch
+            # stale solutions of another model (a lesson step that opens with a drag) are redone
+            and getattr(getattr(self.overlays.solutions, "problem", None), "model", None) is state.model
         )
         if wants_solutions:
             sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
@@ -327,6 +372,16 @@ class Playground:
             self.clip.record(state, frame.dt)
         ghosts = self._ghosts()  # after the update step: what this frame draws
         self._ghost_labels(ghosts, w, h)
+        # lesson mode (formulas helper): the formula panel and the overlays' labels, after the
+        # update step so their numbers are this frame's pose
+        self._lecture_labels(w, h)
+        if state.ui.panels and not self.figure:
+            close, self.formulas_shown = formula_panel.formula_panel(
+                state, self._view_rect(frame.width, frame.height, s), w, h
+            )
+            self.pending.extend(close)
+        else:
+            self.formulas_shown = []
         self._ghost_legend(ghosts, frame.width, frame.height, frame.ui_scale)
         state.frame_count += 1
         if self.live:

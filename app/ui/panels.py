@@ -22,8 +22,10 @@ from app.palette import palette_for
 from app.race import race_colour, race_length
 from app.scenes import preset_menu
 from app.state import AppState
+from app.ui import lesson_panel
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
+from app.words import dof_label, joint_label, kind_tooltip, kind_word
 from ikcore import JointKind
 from ikcore.problem import Status
 
@@ -121,6 +123,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
                 if clicked:
                     out.append(A.LoadPreset(name))
             imgui.end_menu()
+        out += lesson_panel.lessons_menu(state)  # File › Lessons (issue 14)
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot())
         if imgui.menu_item("Export figure...", "", False)[0]:
@@ -140,6 +143,11 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             ("Joint and site frames", "show_frames", "F"),
             ("Centre of mass", "show_com", "C"),
             ("Jacobian inspector", "show_jacobian_panel", "J"),
+            # the lecture's overlays and the formula panel (lesson mode; no keys)
+            ("Formulas (live numbers)", "show_formulas", ""),
+            ("Angles θᵢ and link lengths lᵢ", "show_angles", ""),
+            ("Error vector e = g − p", "show_error", ""),
+            ("Jacobian columns ∂p/∂θᵢ", "show_jacobian_columns", ""),
             ("Panels", "panels", "Tab"),
             ("Presentation mode", "present", "P"),
         ):
@@ -730,9 +738,10 @@ def joints_section(state: AppState) -> list[A.Action]:
         locked = name in state.locked
         if locked:
             imgui.begin_disabled()
-        ch, v = imgui.slider_float(f"{name}##q{k}", float(state.q[k]), lo, hi, "%.3f")
+        ch, v = imgui.slider_float(f"{dof_label(m, k)}##q{k}", float(state.q[k]), lo, hi, "%.3f")
         if locked:
             imgui.end_disabled()
+        _tooltip(f"{name}: {kind_tooltip(m.dof_kind[k])}")
         if ch:
             out.append(A.SetJoint(k, v))
     imgui.pop_item_width()
@@ -743,6 +752,8 @@ def joints_section(state: AppState) -> list[A.Action]:
 
 
 JOINT_KIND_NAMES = ("revolute", "prismatic", "ball", "fixed")
+"""the kinds a joint can be changed to (the names :class:`app.actions.SetJointKind` takes); the
+combo shows the lecture's words for them (:func:`app.words.kind_word`: pin, prism, ball, fixed)."""
 
 
 def _edit_section(state: AppState) -> list[A.Action]:
@@ -756,11 +767,15 @@ def _edit_section(state: AppState) -> list[A.Action]:
     _tooltip("change joint kinds, limits and link lengths; the workspace and solutions update")
     for b in range(m.nb):
         kind = JointKind(int(m.joint_kind[b]))
-        if not imgui.tree_node(f"{m.joint_names[b]} ({kind.name.lower()})##edit{b}"):
+        node = imgui.tree_node(f"{joint_label(m, b)} ({kind_word(kind)})##edit{b}")
+        _tooltip(f"{m.joint_names[b]}: {kind_tooltip(kind)}")
+        if not node:
             continue
         if kind is not JointKind.FREE:
             cur = JOINT_KIND_NAMES.index(kind.name.lower())
-            ch, cur = imgui.combo(f"kind##k{b}", cur, list(JOINT_KIND_NAMES))
+            words = [kind_word(JointKind[n.upper()]) for n in JOINT_KIND_NAMES]
+            ch, cur = imgui.combo(f"kind##k{b}", cur, words)
+            _tooltip("pin = revolute (URDF's word), prism = prismatic, ball = 3 rotations, fixed = rigid")
             if ch:
                 out.append(A.SetJointKind(b, JOINT_KIND_NAMES[cur]))
         if m.children[b] or any(int(m.site_body[s]) == b for s in range(m.ns)):
@@ -775,14 +790,14 @@ def _edit_section(state: AppState) -> list[A.Action]:
             ch, lo2, hi2 = imgui.drag_float_range2(f"limits##lim{k}", lo, hi, 0.01, -10.0, 10.0)
             if ch and lo2 <= hi2:
                 out.append(A.SetJointLimits(k, lo2, hi2))
-            ch, _ = imgui.checkbox(f"lock {m.dof_names[k]}##lock{k}", m.dof_names[k] in state.locked)
+            ch, _ = imgui.checkbox(f"lock {dof_label(m, k)}##lock{k}", m.dof_names[k] in state.locked)
             _tooltip("a locked joint keeps its value while solving")
             if ch:
                 out.append(A.ToggleLock(k))
         imgui.tree_pop()
     if imgui.button("add link"):
         out.append(A.AddLink())
-    _tooltip("one more pin joint at the end of the chain (the end effector moves to its tip)")
+    _tooltip("one more pin (revolute) joint at the end of the chain (the end effector moves to its tip)")
     imgui.same_line()
     if imgui.button("remove last link"):
         out.append(A.RemoveLink())
