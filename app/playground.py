@@ -191,9 +191,12 @@ class Playground:
                 (points, race.race_colour(n, palette_for(state.ui.present)), state.race_step)
                 for n, points in self.trails.trails(state).items()
             ]
-        if state.timeline is not None:  # the target path and the end effector's path (issue 14)
+        if state.timeline is not None or state.ui.show_section:  # issue 14: paths over time / along c
             pal = palette_for(state.ui.present)
             trails = (trails or []) + timeline.trails(state, pal.target[:3], pal.site[:3])
+            trails += analysis_panel.section_trails(
+                state, self.cspace, analysis_panel.SECTION_RGB, pal.ellipsoid[:3]
+            )
         return build_draw_list(
             state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect, trails=trails
         )

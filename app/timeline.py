@@ -3,24 +3,29 @@
 The lecture's ``scene-over-time`` (an animation is a scene(t); IK poses the figure frame by frame),
 ``smoothness`` (control points as DOF) and ``constrained-interpolation`` slides. A trajectory is
 ``n`` target positions ``p_0 … p_{n−1}`` for one goal at equal time steps ``h = duration / (n − 1)``
-(frame k at ``t_k = k·h``); the scene's other goals stay as they are (planted feet stay planted).
-Two fits, both from :mod:`ikcore.trajectory` (one implementation):
+(frame k at ``t_k = k·h``); a path given by fewer points than :data:`FRAMES_PER_SECOND` per
+second (a lesson's few key positions) is sampled along its polyline at that rate first. The
+scene's other goals stay as they are (planted feet stay planted). Two fits, both from
+:mod:`ikcore.trajectory` (one implementation):
 
 * ``"track"``: :func:`ikcore.trajectory.track` solves frame after frame, each *warm-started*
-  from the previous frame's answer (the first from the current pose), each within the scene's
-  per-solve time budget (:func:`app.solving.time_budget`), optionally with a bound on the joint
-  change per frame. The pose shown at time t is frame ``round(t / h)``'s answer.
+  from the previous frame's answer (the first from the current pose), each within a per-solve
+  time budget (the interactive one, or :data:`TRACK_BUDGET_S` shared by the frames when that is
+  smaller), optionally with a bound on the joint change per frame. The pose shown at time t is
+  frame ``round(t / h)``'s answer.
 * ``"spline"``: :func:`ikcore.trajectory.fit_spline` fits the K control points of a cubic joint
-  B-spline ``q(s) = Σ B_k(s) c_k`` so that ``q(t_k / duration)`` meets frame k's target; the pose
-  shown at time t is the curve at ``s = t / duration`` (smooth between the samples) and the
-  target is the path interpolated linearly.
+  B-spline ``q(s) = Σ B_k(s) c_k`` so that ``q(t_k / duration)`` meets the targets of (at most
+  :data:`SPLINE_SAMPLES` of) the frames, within :data:`SPLINE_BUDGET_S`; the pose shown at time
+  t is the curve at ``s = t / duration`` (smooth between the frames) and the target the path
+  interpolated linearly.
 
 Playback (:func:`advance`) moves t by the frame's ``dt`` (never a clock), so a replay or a test
 sees exactly the same frames. While a timeline is open the pose and the moving goal's target are
 the current frame's; the solver panel shows the goals checked at that pose (not a fresh solve).
 :func:`clear` restores the pose and target from before the timeline.
 
-The figures shown: the per-frame error (m) at every sample, how many frames meet the goals, the
+The figures shown: the per-frame error (m) at every frame, how many frames meet the goals (every
+goal checked by FK at that frame's pose, not taken from the fit's own report), the
 largest joint change between consecutive frames (``max_j |q_{k+1,j} − q_{k,j}|``, rad or m —
 for the spline, over its dense curve too) and the wall time of the fit against its budget.
 """
@@ -45,6 +50,8 @@ Array = NDArray[np.float64]
 
 FITS = ("track", "spline")
 """the fits a timeline offers (see the module docstring)."""
+FRAMES_PER_SECOND = 30
+"""a path with fewer points per second (a lesson's few key positions) is sampled at this rate."""
 MAX_FRAMES = 2000
 """most samples a timeline may have (a track solves each one)."""
 SPLINE_CONTROL = 8
@@ -73,7 +80,8 @@ class Timeline:
     """A target trajectory and its solved poses (``state.timeline``). Shapes: n samples, nq DOF."""
 
     path: Array
-    """(n, 3) the goal's target at each sample (m)."""
+    """(n, 3) the goal's target at each frame (m): the given path, sampled at
+    :data:`FRAMES_PER_SECOND` when it had fewer points (:func:`resample`)."""
     duration: float
     """seconds from the first sample to the last."""
     goal: int
@@ -98,6 +106,8 @@ class Timeline:
     """(m, nq) the spline sampled densely ("spline" only)."""
     model: object = None
     """the model the poses belong to (a model edit closes the timeline)."""
+    keys: Array = field(default_factory=lambda: np.zeros((0, 3)))
+    """(k, 3) the path as given (the frames are sampled from it)."""
     q_before: Array = field(default_factory=lambda: np.zeros(0))
     target_before: object = None
     """the pose and the moving goal before the timeline opened (restored by :func:`clear`)."""
@@ -191,6 +201,20 @@ def check_path(state: AppState, path: object, duration: object, goal: object, fi
     return P, d, goal, fit
 
 
+def resample(keys: Array, duration: float) -> Array:
+    """The frames of a path given by ``keys`` (k, 3) at equal time steps over ``duration`` s: the
+    keys themselves when they are at least :data:`FRAMES_PER_SECOND` per second, else the
+    polyline through them sampled at that rate (linear in time, every key kept as a frame when
+    the rate allows it): (n, 3)."""
+    k = len(keys)
+    if k >= duration * FRAMES_PER_SECOND:
+        return keys.copy()
+    per = max(math.ceil(duration * FRAMES_PER_SECOND / (k - 1)), 1)  # frames per key interval
+    n = min((k - 1) * per + 1, MAX_FRAMES)
+    x = np.linspace(0.0, k - 1, n)
+    return np.stack([np.interp(x, np.arange(k), keys[:, c]) for c in range(3)], axis=1)
+
+
 def _frame_figures(state: AppState, problem: Problem, frames: list, gi: int, Q: Array, P: Array) -> tuple:
     """(errors (n,), met (n,)): the moving goal's position error at each frame's pose, and
     whether every goal of that frame is within the problem's tolerances there (checked by FK,
@@ -218,7 +242,8 @@ def build(
 ) -> Timeline:
     """Solve the trajectory (module docstring) from the state's pose. Raises InputError / ikcore
     errors for bad input; never changes ``state``."""
-    P, d, gi, ft = check_path(state, path, duration, goal, fit)
+    keys, d, gi, ft = check_path(state, path, duration, goal, fit)
+    P = resample(keys, d)
     problem = solving.make_problem(state)
     n = len(P)
     if ft == "track":
@@ -256,6 +281,7 @@ def build(
     tl.q_before = q0
     tl.target_before = state.goals[gi]
     tl.model = state.model
+    tl.keys = keys
     return tl
 
 

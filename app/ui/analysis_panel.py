@@ -33,15 +33,16 @@ import numpy as np
 from imgui_bundle import imgui, implot
 
 from app import actions as A
-from app import solving
+from app import solving, words
+from app.palette import palette_for
 from app.state import AppState, UiToggles
 from app.ui.panels import fixed_window
 from app.ui.scale import px
-from ikcore import IkError
+from ikcore import IkError, forward_kinematics, site_jacobian, site_positions
 from ikcore import analysis as an
 from ikcore.analysis import lecture
 from ikcore.model import JointKind
-from ikcore.problem import Problem
+from ikcore.problem import Goal, Problem
 
 CSPACE_RES = 96
 """grid points per axis of the live configuration-space map (cost grows with the square)."""
@@ -240,7 +241,7 @@ def _jacobian_tab(state: AppState, view: CSpaceView) -> list[A.Action]:
         return out
     # the lecture's comparisons first (they are what a step that turns them on is about)
     if state.ui.naive_jacobian:
-        _naive_comparison(state, goal.site)
+        _naive_comparison(state, goal)
     if state.ui.ball_small_rotation:
         _ball_comparison(state, goal.site, view)
     if state.ui.naive_jacobian or state.ui.ball_small_rotation:
@@ -277,11 +278,11 @@ def _jacobian_tab(state: AppState, view: CSpaceView) -> list[A.Action]:
     flags = imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.row_bg | imgui.TableFlags_.scroll_x
     table_h = (J.shape[0] + 2.2) * imgui.get_text_line_height_with_spacing()
     if imgui.begin_table("J", nq + 1, flags, imgui.ImVec2(0, table_h)):
-        imgui.table_setup_column("")
-        names = state.model.dof_names
-        prefix = _common_prefix(names) if len(names) > 1 else ""
-        for k in range(nq):
-            imgui.table_setup_column(names[k][len(prefix) :][:12] or names[k][:12])
+        # fixed widths: a fitted width needs a frame to measure, and a one-frame render (a
+        # lesson step's picture) drew columns a few pixels wide
+        imgui.table_setup_column("", imgui.TableColumnFlags_.width_fixed, _label_w(m.row_names))
+        for label in _dof_labels(state):
+            imgui.table_setup_column(label, imgui.TableColumnFlags_.width_fixed, _value_w(label))
         imgui.table_headers_row()
         for r in range(J.shape[0]):
             imgui.table_next_row()
@@ -336,7 +337,7 @@ def _heatmap(
     small map beside the section."""
     out: list[A.Action] = []
     m = state.model
-    names = list(m.dof_names)
+    names = [words.dof_label(m, k) for k in range(m.nq)]
     x0, x1, y0, y1 = cmap.extent
     if implot.begin_plot(plot_id, size, 0 if legend else implot.Flags_.no_legend):
         implot.setup_axes(names[cmap.dof_i], names[cmap.dof_j])
@@ -381,7 +382,7 @@ def _heatmap(
                 "section θ₀ + c·θ*",
                 xy[:, 0].copy(),
                 xy[:, 1].copy(),
-                implot.Spec(line_color=imgui.ImVec4(0.3, 0.9, 1.0, 1.0), line_weight=px(2)),
+                implot.Spec(line_color=imgui.ImVec4(*SECTION_RGB, 1.0), line_weight=px(2)),
             )
         qi, qj = float(state.q[cmap.dof_i]), float(state.q[cmap.dof_j])
         pt = implot.plot_to_pixels(qi, qj)
@@ -452,9 +453,9 @@ def _matrix_table(
     """A small table: per row a label and values; values where ``flag`` is True are orange."""
     flags = imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.row_bg | imgui.TableFlags_.sizing_fixed_fit
     if imgui.begin_table(table_id, len(cols) + 1, flags):
-        imgui.table_setup_column("")
+        imgui.table_setup_column("", imgui.TableColumnFlags_.width_fixed, _label_w([r[0] for r in rows]))
         for c in cols:
-            imgui.table_setup_column(c)
+            imgui.table_setup_column(c, imgui.TableColumnFlags_.width_fixed, _value_w(c))
         imgui.table_headers_row()
         for label, vals, flag in rows:
             imgui.table_next_row()
@@ -469,13 +470,27 @@ def _matrix_table(
         imgui.end_table()
 
 
+def _label_w(labels: object) -> float:
+    """Width (px) of a table's label column: its longest label."""
+    return max([imgui.calc_text_size(str(t)).x for t in labels] + [px(12)]) + px(6)  # type: ignore[attr-defined]
+
+
+def _value_w(header: str) -> float:
+    """Width (px) of a value column: "+0.000" or its header, whichever is wider."""
+    return max(imgui.calc_text_size("+00.000").x, imgui.calc_text_size(header).x) + px(6)
+
+
 def _dof_labels(state: AppState) -> list[str]:
-    names = state.model.dof_names
+    """Short column names for the q entries: the lecture's θ₁ … where the model's names are only
+    numbers (:func:`app.words.dof_label`), else the names without their common prefix."""
+    m = state.model
+    names = tuple(words.dof_label(m, k) for k in range(m.nq))
     prefix = _common_prefix(names) if len(names) > 1 else ""
     return [n[len(prefix) :][:12] or n[:12] for n in names]
 
 
-def _naive_comparison(state: AppState, site: str) -> None:
+def _naive_comparison(state: AppState, goal: Goal) -> None:
+    site = str(goal.site)
     try:
         nj = lecture.naive_jacobian(state.model, state.q, site)
     except IkError as exc:
@@ -487,17 +502,29 @@ def _naive_comparison(state: AppState, site: str) -> None:
         "Concatenating the local columns as they are mixes frames:"
     )
     wrong = nj.column_error > 1e-9 * max(float(np.abs(nj.world).max()), 1e-12)
+    axes = [(0, "x"), (2, "z")] if state.model.planar else [(0, "x"), (1, "y"), (2, "z")]
     rows: list[tuple[str, np.ndarray, np.ndarray | None]] = []
-    for r, axis in enumerate("xyz"):
-        rows.append((f"world ∂p{axis}", nj.world[r], None))
-    for r, axis in enumerate("xyz"):
-        rows.append((f"naive ∂p{axis}", nj.naive[r], wrong))
+    rows += [(f"world ∂p{a}", nj.world[r], None) for r, a in axes]
+    rows += [(f"naive ∂p{a}", nj.naive[r], wrong) for r, a in axes]
     rows.append(("|column error|", nj.column_error, wrong))
     _matrix_table("naive", rows, _dof_labels(state))
     imgui.text(
         f"‖J_naive − J‖ = {nj.error:.3g}  ({100 * nj.relative_error:.1f} % of ‖J‖); "
         f"{int(wrong.sum())} of {len(wrong)} columns wrong"
     )
+    if goal.has_position:  # the step it would give: Newton with each Jacobian on today's error
+        kin = forward_kinematics(state.model, state.q)
+        e = (
+            state.target_position(state.goals.index(goal))
+            - site_positions(state.model, kin, [state.model.site_index(site)])[0]
+        )
+        if float(np.linalg.norm(e)) > 1e-9:
+            _dq, dq_naive, moved = nj.newton_steps(e)
+            miss = float(np.linalg.norm(moved - e))
+            imgui.text_wrapped(
+                f"Newton's step with J_naive, Δθ = {_vec(dq_naive)}, moves the tip by J·Δθ = {_vec(moved[[r for r, _ in axes]])} "
+                f"instead of e = {_vec(e[[r for r, _ in axes]])}: off by {miss:.3g} m ({100 * miss / float(np.linalg.norm(e)):.0f} % of |e|)"
+            )
 
 
 def _ball_joints(state: AppState, site: str) -> list[int]:
@@ -537,7 +564,7 @@ def _ball_comparison(state: AppState, site: str, view: CSpaceView) -> None:
     key = (m, j, site, state.q.round(3).tobytes())
     if key != view.gap_key:
         view.gap_key = key
-        angles = np.linspace(0.0, np.pi, 33)
+        angles = np.linspace(0.0, max(np.pi, float(np.linalg.norm(state.q[m.joint_slice(j)]))), 33)
         try:
             view.gap = (angles, lecture.ball_jacobian_gap(m, state.q, site, angles, j))
         except IkError:
@@ -548,19 +575,22 @@ def _ball_comparison(state: AppState, site: str, view: CSpaceView) -> None:
             "##ballgap", imgui.ImVec2(min(imgui.get_content_region_avail().x, px(460)), px(130))
         ):
             implot.setup_axes("|r| (rad) along r's axis", "relative gap", 0, implot.AxisFlags_.auto_fit)
-            implot.setup_axes_limits(0.0, float(np.pi), 0.0, 1.0, imgui.Cond_.always)
+            r_now = float(np.linalg.norm(state.q[m.joint_slice(j)]))
+            implot.setup_axis_limits(implot.ImAxis_.x1, 0.0, max(float(np.pi), r_now), imgui.Cond_.always)
             implot.plot_line(
                 "‖small − exact‖ / ‖exact‖",
                 np.ascontiguousarray(angles, dtype=np.float64),
                 np.ascontiguousarray(gap, dtype=np.float64),
             )
-            implot.plot_inf_lines("|r| now", np.array([float(np.linalg.norm(state.q[m.joint_slice(j)]))]))
+            implot.plot_inf_lines("|r| now", np.array([r_now]))
             implot.end_plot()
 
 
 # -- the Section tab: θ(c) = θ₀ + c·θ* (issue 14) -------------------------------------------------------
 SECTION_SAMPLES = 161
 """samples of c along the section."""
+SECTION_RGB = (0.3, 0.9, 1.0)
+"""the section's colour: its line on the heatmap, the true curve, the tip's path in 3D."""
 
 
 def section_of(state: AppState, view: CSpaceView) -> lecture.Section | None:
@@ -636,6 +666,9 @@ def _section_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView)
         f"prediction's minimum at c = {c_lin}; true error lowest at c = {sec.c_best:.3f} "
         f"(|e| {float(sec.error[0]):.3g} → {float(sec.error[k_best]):.3g})"
     )
+    imgui.text_disabled(
+        "3D view: the tip along θ(c) (blue) and the prediction p₀ + c·Jθ*, a straight line (yellow)"
+    )
     two_dof = state.model.nq == 2
     cmap = _section(state, view) if two_dof else None
     avail = imgui.get_content_region_avail()
@@ -647,8 +680,20 @@ def _section_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView)
             implot.Location_.north, implot.LegendFlags_.horizontal | implot.LegendFlags_.outside
         )
         c = np.ascontiguousarray(sec.c, dtype=np.float64)
-        implot.plot_line("true |goal − p(θ(c))|", c, np.ascontiguousarray(sec.error, dtype=np.float64))
-        implot.plot_line("linear |e − c·Jθ*|", c, np.ascontiguousarray(sec.linear_error, dtype=np.float64))
+        # the colours of the two paths in the 3D view (section_trails)
+        yellow = palette_for(state.ui.present).ellipsoid
+        implot.plot_line(
+            "true |goal − p(θ(c))|",
+            c,
+            np.ascontiguousarray(sec.error, dtype=np.float64),
+            implot.Spec(line_color=imgui.ImVec4(*SECTION_RGB, 1.0), line_weight=px(2)),
+        )
+        implot.plot_line(
+            "linear |e − c·Jθ*|",
+            c,
+            np.ascontiguousarray(sec.linear_error, dtype=np.float64),
+            implot.Spec(line_color=imgui.ImVec4(*yellow[:3], 1.0), line_weight=px(2)),
+        )
         if np.isfinite(sec.c_linear):
             implot.plot_inf_lines("c* (linear minimum)", np.array([sec.c_linear], dtype=np.float64))
         implot.end_plot()
@@ -658,3 +703,22 @@ def _section_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView)
         line = _section_on_map(state, view, cmap)
         out += _heatmap(state, sols, view, cmap, "##sectionmap", imgui.ImVec2(-1, size.y), line, legend=False)
     return out
+
+
+def section_trails(state: AppState, view: CSpaceView, rgb_true: tuple, rgb_linear: tuple) -> list:
+    """The section in the 3D view (``ui.show_section``): the path the end effector really takes
+    along θ(c) = θ₀ + c·θ*, and the straight line the linearisation predicts, p₀ + c·Jθ*
+    (every 4th sample, as trails: (points, colour, marker))."""
+    if not state.ui.show_section or not state.goals or state.goals[0].site is None:
+        return []
+    sec = section_of(state, view)
+    if sec is None or not np.any(sec.theta_star):
+        return []
+    m = state.model
+    site = m.site_index(state.goals[0].site)
+    Q = sec.q[::4]
+    kin = forward_kinematics(m, Q)
+    true = site_positions(m, kin, [site])[:, 0]
+    J = site_jacobian(m, forward_kinematics(m, sec.theta0), site)[:3]
+    line = true[0] + sec.c[::4, None] * (J @ sec.theta_star)[None, :]
+    return [(true, rgb_true, None), (line, rgb_linear, None)]

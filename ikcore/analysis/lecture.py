@@ -238,6 +238,16 @@ class NaiveJacobian:
         n = float(np.linalg.norm(self.world))
         return self.error / n if n > 0.0 else 0.0
 
+    def newton_steps(self, e: ArrayLike, rcond: float = 1e-6) -> tuple[Array, Array, Array]:
+        """The Newton step for the position error ``e`` (3,) with each Jacobian, and where the
+        naive one really moves the tip: ``(Δθ = J⁺e, Δθ_naive = J_naive⁺e, J·Δθ_naive)``. The
+        true linear motion of the naive step ``J·Δθ_naive`` misses ``e`` (the world step's
+        ``J·Δθ`` reaches it when e is in J's range)."""
+        e = np.asarray(e, dtype=float).reshape(3)
+        dq, _, _ = section_direction(self.world, e, "newton", rcond=rcond)
+        dq_naive, _, _ = section_direction(self.naive, e, "newton", rcond=rcond)
+        return dq, dq_naive, self.world @ dq_naive
+
 
 def naive_jacobian(model: Model, q: ArrayLike, site: int | str) -> NaiveJacobian:
     """Local Jacobians concatenated naively against the world-frame composition, for the position

@@ -55,8 +55,11 @@ def test_track_poses_reach_their_targets(name: str) -> None:
     q_start = st.q.copy()
     update.apply(st, [A.SetTimeline(path, 3.0, 0, "track")])
     tl = st.timeline
-    assert isinstance(tl, timeline.Timeline) and tl.fit == "track" and tl.n == len(path)
-    P = np.array(path)
+    assert isinstance(tl, timeline.Timeline) and tl.fit == "track"
+    # 41 keys over 3 s are sampled at 30 frames per second along their polyline, keys kept
+    assert tl.n == 121
+    np.testing.assert_allclose(tl.path[::3], np.array(path), atol=1e-12)
+    P = tl.path
     tips = _tip(st, tl.poses)
     np.testing.assert_allclose(tl.errors, np.linalg.norm(tips - P, axis=1), atol=1e-12)  # FK, not a claim
     assert tl.met.all(), (name, tl.message)
@@ -73,9 +76,13 @@ def test_a_frame_out_of_reach_is_reported_not_met() -> None:
     path = [(0.5, 0.0, 1.0), (1.0, 0.0, 1.0), (3.0, 0.0, 0.0), (1.0, 0.0, 1.2)]  # |p| = 3 > l1 + l2
     update.apply(st, [A.SetTimeline(tuple(path), 1.5)])
     tl = st.timeline
-    assert tl.met.tolist() == [True, True, False, True]
-    assert tl.errors[2] == pytest.approx(1.0, abs=1e-3)  # stretched towards it: 3 − 2
-    assert "3/4 frames" in tl.message
+    assert tl.n == 46  # 3 key intervals of 15 frames (30 per second)
+    np.testing.assert_allclose(tl.path[[0, 15, 30, 45]], path, atol=1e-12)
+    assert tl.met[[0, 15, 45]].all() and not tl.met[30]
+    assert tl.errors[30] == pytest.approx(1.0, abs=1e-3)  # stretched towards it: 3 − 2
+    reach = np.linalg.norm(tl.path, axis=1)
+    np.testing.assert_array_equal(tl.met, reach <= 2.0)  # exactly the frames out of reach fail
+    assert f"{int(tl.met.sum())}/46 frames" in tl.message
 
 
 def test_max_joint_step_bounds_a_track() -> None:
@@ -94,9 +101,8 @@ def test_spline_is_a_curve_through_control_points_checked_by_fk() -> None:
     assert tl.fit == "spline" and tl.control is not None and tl.control.shape == (timeline.SPLINE_CONTROL, 2)
     s = np.linspace(0.0, 1.0, tl.n)
     np.testing.assert_allclose(tl.poses, bspline_basis(timeline.SPLINE_CONTROL, s) @ tl.control, atol=1e-12)
-    np.testing.assert_allclose(
-        tl.errors, np.linalg.norm(_tip(st, tl.poses) - np.array(path), axis=1), atol=1e-12
-    )
+    np.testing.assert_allclose(tl.path[::2], np.array(path), atol=1e-12)  # 31 keys over 2 s: 61 frames
+    np.testing.assert_allclose(tl.errors, np.linalg.norm(_tip(st, tl.poses) - tl.path, axis=1), atol=1e-12)
     assert tl.met.tolist() == (tl.errors <= 1e-4).tolist()
     assert np.max(tl.errors) < 0.02  # 8 control points follow the loop to a few mm
     # between the samples the pose is the curve itself, and the target the path interpolated
@@ -119,7 +125,7 @@ def test_seek_shows_that_frame_and_clear_restores_the_scene() -> None:
     k = round(1.3 / tl.h)
     assert tl.frame == k and not tl.playing
     np.testing.assert_allclose(st.q, tl.poses[k])
-    np.testing.assert_allclose(st.target_position(0), path[k])
+    np.testing.assert_allclose(st.target_position(0), tl.path[k])
     assert st.pose_check is not None and st.pose_check.all_met
     update.apply(st, [A.TimelineSeek(99.0)])
     assert tl.t == 4.0 and tl.frame == tl.n - 1

@@ -135,6 +135,19 @@ def test_naive_planar_arm_closed_form() -> None:
     assert lecture.naive_jacobian(m, np.array([0.0, 0.0, 0.0]), "tip").error == pytest.approx(0.0, abs=1e-15)
 
 
+def test_the_naive_newton_step_misses_the_error() -> None:
+    m = presets.two_link_arm()
+    q = np.array([0.7, 0.9])
+    nj = lecture.naive_jacobian(m, q, "tip")
+    e = np.array([0.1, 0.0, -0.05])
+    dq, dq_naive, moved = nj.newton_steps(e)
+    J2 = fd_site_jacobian(m, q, "tip")[[0, 2]]
+    np.testing.assert_allclose(dq, np.linalg.solve(J2, e[[0, 2]]), atol=1e-7)  # the true step reaches e
+    np.testing.assert_allclose(dq_naive, np.linalg.solve(nj.naive[[0, 2]], e[[0, 2]]), atol=1e-9)
+    np.testing.assert_allclose(moved, fd_site_jacobian(m, q, "tip")[:3] @ dq_naive, atol=1e-7)
+    assert np.linalg.norm(moved - e) > 0.2 * np.linalg.norm(e)  # the naive step goes elsewhere
+
+
 # -- ball joint: small rotation vs exact -----------------------------------------------------------------
 @pytest.mark.parametrize("joint", ["upper_arm", "wrist"])
 @pytest.mark.parametrize("angle", [0.0, 0.4, 1.3, 2.6])
