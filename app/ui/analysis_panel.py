@@ -643,65 +643,81 @@ def _section_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView)
     if sec is None:
         imgui.text(view.section_error or "no section")
         return out
-    imgui.text(
-        f"θ(c) = θ₀ + c·θ*     θ₀ = {_vec(sec.theta0)}     θ* = {_vec(sec.theta_star)}   ({', '.join(_dof_labels(state))})"
-    )
-    rows = "".join("xyz"[r % 3] for r in range(min(len(sec.e), 3)))
-    imgui.text(
-        f"Δp = e = {_vec(sec.e)}     ∂p/∂c = Jθ* = {_vec(sec.dp_dc)}   (rows {rows}{'…' if len(sec.e) > 3 else ''})"
-    )
+    two_dof = state.model.nq == 2
+    cmap = _section(state, view) if two_dof else None
+    # three columns: the numbers (wrapped), the plot, the 2-DOF map — the window is short
+    weights = (0.34, 0.40, 0.26) if cmap is not None else (0.38, 0.62)
+    # a little under the space left, so the window never needs a scrollbar (it took the map's edge)
+    avail_h = max(imgui.get_content_region_avail().y - px(6), px(80))
+    flags = imgui.TableFlags_.sizing_stretch_prop | imgui.TableFlags_.borders_inner_v
+    if not imgui.begin_table("section layout", len(weights), flags, imgui.ImVec2(0, avail_h)):
+        return out
+    for k, wgt in enumerate(weights):
+        imgui.table_setup_column(f"c{k}", imgui.TableColumnFlags_.width_stretch, wgt)
+    imgui.table_next_row()
+    imgui.table_next_column()
+    imgui.begin_child("section numbers", imgui.ImVec2(0, avail_h - px(8)))  # scrolls, never grows
+    labels = ", ".join(_dof_labels(state))
+    imgui.text_wrapped(f"θ(c) = θ₀ + c·θ*   ({labels})")
+    imgui.text_wrapped(f"θ₀ = {_vec(sec.theta0)}")
+    imgui.text_wrapped(f"θ* = {_vec(sec.theta_star)}")
+    imgui.text_wrapped(f"Δp = e = {_vec(sec.e)}")
+    imgui.text_wrapped(f"∂p/∂c = Jθ* = {_vec(sec.dp_dc)}")
     if float(np.linalg.norm(sec.e)) < 1e-12:
-        imgui.text_disabled(
-            "the goal is met here: e = 0, so θ* = 0 — drag the target away to see the section"
-        )
+        imgui.text_wrapped("the goal is met here: e = 0, so θ* = 0 — drag the target away to see the section")
     elif sec.rank < min(sec.J.shape):
-        imgui.text_colored(
-            _ORANGE,
+        imgui.push_style_color(imgui.Col_.text, _ORANGE)
+        imgui.text_wrapped(
             f"J is singular here (rank {sec.rank} of {min(sec.J.shape)}, σ_min = {float(sec.sigma[-1]):.2g}): "
-            "the pseudo-inverse drops the lost direction",
+            "the pseudo-inverse drops the lost direction"
         )
+        imgui.pop_style_color()
     k_best = int(np.argmin(sec.error))
     c_lin = "undefined" if not np.isfinite(sec.c_linear) else f"{sec.c_linear:.3f}"
-    imgui.text(
+    imgui.text_wrapped(
         f"prediction's minimum at c = {c_lin}; true error lowest at c = {sec.c_best:.3f} "
         f"(|e| {float(sec.error[0]):.3g} → {float(sec.error[k_best]):.3g})"
     )
-    imgui.text_disabled(
-        "3D view: the tip along θ(c) (blue) and the prediction p₀ + c·Jθ*, a straight line (yellow)"
+    imgui.text_wrapped(
+        "3D view: the tip along θ(c) and the straight prediction p₀ + c·Jθ*, in the plot's colours"
     )
-    two_dof = state.model.nq == 2
-    cmap = _section(state, view) if two_dof else None
-    avail = imgui.get_content_region_avail()
-    plot_w = avail.x * (0.55 if cmap is not None else 1.0)
-    size = imgui.ImVec2(plot_w, max(avail.y, px(80)))
+    imgui.end_child()
+    imgui.table_next_column()
+    size = imgui.ImVec2(imgui.get_content_region_avail().x, avail_h - px(8))
     if implot.begin_plot("##section", size):
         implot.setup_axes("c", "error", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
-        implot.setup_legend(
-            implot.Location_.north, implot.LegendFlags_.horizontal | implot.LegendFlags_.outside
-        )
+        implot.setup_legend(implot.Location_.north_east)
         c = np.ascontiguousarray(sec.c, dtype=np.float64)
         # the colours of the two paths in the 3D view (section_trails)
         yellow = palette_for(state.ui.present).ellipsoid
         implot.plot_line(
-            "true |goal − p(θ(c))|",
+            "true",
             c,
             np.ascontiguousarray(sec.error, dtype=np.float64),
             implot.Spec(line_color=imgui.ImVec4(*SECTION_RGB, 1.0), line_weight=px(2)),
         )
         implot.plot_line(
-            "linear |e − c·Jθ*|",
+            "linear",
             c,
             np.ascontiguousarray(sec.linear_error, dtype=np.float64),
             implot.Spec(line_color=imgui.ImVec4(*yellow[:3], 1.0), line_weight=px(2)),
         )
         if np.isfinite(sec.c_linear):
-            implot.plot_inf_lines("c* (linear minimum)", np.array([sec.c_linear], dtype=np.float64))
+            implot.plot_inf_lines("c*", np.array([sec.c_linear], dtype=np.float64))
         implot.end_plot()
     _remember(view, "section plot")
+    if imgui.is_item_hovered():
+        imgui.set_tooltip(
+            "true: |goal − p(θ(c))|, the arm's real error along the line\n"
+            "linear: |e − c·Jθ*|, the linearisation's prediction (∂p/∂c = Jθ*)\n"
+            "c*: where the prediction is smallest (1 for Newton's step)"
+        )
     if cmap is not None:
-        imgui.same_line()
+        imgui.table_next_column()
         line = _section_on_map(state, view, cmap)
-        out += _heatmap(state, sols, view, cmap, "##sectionmap", imgui.ImVec2(-1, size.y), line, legend=False)
+        map_size = imgui.ImVec2(imgui.get_content_region_avail().x, size.y)
+        out += _heatmap(state, sols, view, cmap, "##sectionmap", map_size, line, legend=False)
+    imgui.end_table()
     return out
 
 
