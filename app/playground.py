@@ -328,7 +328,7 @@ class Playground:
                 frame.width,
                 frame.height,
             )
-            th = min(timeline_panel.TIMELINE_H * s, 0.6 * vh)
+            th = min(timeline_panel.window_height(state, s), 0.6 * vh)
             acts += timeline_panel.timeline_window(state, self.timeline_view, vx, vy + vh - th, vw, th)
         if state.ui.panels and state.ui.show_big_plot:
             vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (

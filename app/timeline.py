@@ -422,18 +422,30 @@ def demo_path(state: AppState, goal: int = 0, n: int = 121) -> Array:
     return site_positions(m, forward_kinematics(m, Q), [site])[:, 0]
 
 
+TRAIL_POINTS = 33
+"""points a drawn path keeps (each is a dot in the 3D view; the software renderer pays per dot)."""
+
+
+def _thin(points: Array, n: int = TRAIL_POINTS) -> Array:
+    """Every few points of a polyline, its ends kept: at most ``n``."""
+    if len(points) <= n:
+        return points
+    return points[np.unique(np.linspace(0, len(points) - 1, n).round().astype(int))]
+
+
 def trails(state: AppState, rgb_target: tuple, rgb_tip: tuple) -> list:
-    """What the 3D view draws for an open timeline: the target path with the current frame
-    marked, and the path the end effector actually takes (the solved poses)."""
+    """What the 3D view draws for an open timeline (as trails: points, colour, marked point):
+    the target path and the path the end effector actually takes (the solved poses, the
+    spline's dense curve), each thinned to :data:`TRAIL_POINTS`; the current frame is where the
+    target and the arm are."""
     tl = current(state)
     if tl is None or not state.ui.show_timeline:
         return []
     g = state.goals[tl.goal]
     site = state.model.site_index(g.site or 0)
-    Q = tl.dense if tl.dense is not None else tl.poses
+    Q = _thin(tl.dense if tl.dense is not None else tl.poses)
     tip = site_positions(state.model, forward_kinematics(state.model, Q), [site])[:, 0]
-    k_tip = round(tl.t / tl.duration * (len(Q) - 1)) if tl.duration > 0 else 0
-    return [(tl.path, rgb_target, tl.frame), (tip, rgb_tip, k_tip)]
+    return [(_thin(tl.path), rgb_target, None), (tip, rgb_tip, None)]
 
 
 def apply_action(state: AppState, act: object) -> None:

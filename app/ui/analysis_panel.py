@@ -589,6 +589,8 @@ def _ball_comparison(state: AppState, site: str, view: CSpaceView) -> None:
 # -- the Section tab: θ(c) = θ₀ + c·θ* (issue 14) -------------------------------------------------------
 SECTION_SAMPLES = 161
 """samples of c along the section."""
+SECTION_TRAIL_EVERY = 5
+"""every how many samples of c the 3D view draws a point of the tip's path."""
 SECTION_RGB = (0.3, 0.9, 1.0)
 """the section's colour: its line on the heatmap, the true curve, the tip's path in 3D."""
 
@@ -724,7 +726,7 @@ def _section_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView)
 def section_trails(state: AppState, view: CSpaceView, rgb_true: tuple, rgb_linear: tuple) -> list:
     """The section in the 3D view (``ui.show_section``): the path the end effector really takes
     along θ(c) = θ₀ + c·θ*, and the straight line the linearisation predicts, p₀ + c·Jθ*
-    (every 4th sample, as trails: (points, colour, marker))."""
+    (every :data:`SECTION_TRAIL_EVERY`-th sample, as trails: (points, colour, marker))."""
     if not state.ui.show_section or not state.goals or state.goals[0].site is None:
         return []
     sec = section_of(state, view)
@@ -732,9 +734,10 @@ def section_trails(state: AppState, view: CSpaceView, rgb_true: tuple, rgb_linea
         return []
     m = state.model
     site = m.site_index(state.goals[0].site)
-    Q = sec.q[::4]
+    Q = sec.q[::SECTION_TRAIL_EVERY]
     kin = forward_kinematics(m, Q)
     true = site_positions(m, kin, [site])[:, 0]
     J = site_jacobian(m, forward_kinematics(m, sec.theta0), site)[:3]
-    line = true[0] + sec.c[::4, None] * (J @ sec.theta_star)[None, :]
+    c = sec.c[::SECTION_TRAIL_EVERY]
+    line = true[0] + c[[0, -1], None] * (J @ sec.theta_star)[None, :]  # a straight line: its ends
     return [(true, rgb_true, None), (line, rgb_linear, None)]

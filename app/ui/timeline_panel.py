@@ -18,6 +18,15 @@ from ikcore import IkError
 
 TIMELINE_H = 250.0
 """the window's height at UI scale 1 (it sits at the bottom of the 3D view)."""
+EMPTY_H = 110.0
+"""its height while no trajectory is open (the demo buttons only)."""
+
+
+def window_height(state: AppState, scale: float) -> float:
+    """The window's height in pixels at UI scale ``scale``."""
+    return (TIMELINE_H if timeline.current(state) is not None else EMPTY_H) * scale
+
+
 DEMO_SECONDS = 4.0
 """duration of the demo loop offered when no trajectory is open."""
 

@@ -194,8 +194,10 @@ def test_the_window_opens_a_demo_plays_it_and_the_view_draws_the_path(host: Head
     tl = app.state.timeline
     assert isinstance(tl, timeline.Timeline) and tl.met.all()
     dl = app._draw_list()
-    # the target path and the end effector's path: a polyline each (n − 1 segments)
-    assert len(dl.line_segments) - lines_before == 2 * (tl.n - 1)
+    # the target path and the end effector's path: a polyline each, thinned to TRAIL_POINTS
+    assert len(dl.line_segments) - lines_before == 2 * (timeline.TRAIL_POINTS - 1)
+    drawn = timeline.trails(app.state, (1, 1, 1), (1, 1, 1))[0][0]
+    assert all(np.min(np.linalg.norm(tl.path - p, axis=1)) < 1e-12 for p in drawn)  # points of the path
     _click(host, app, app.timeline_view.hit_boxes["play"])
     assert tl.playing
     t0 = tl.t
