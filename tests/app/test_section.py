@@ -102,12 +102,18 @@ def test_the_3d_view_draws_the_true_path_and_the_straight_prediction(host: Headl
     true, straight = trails[0][0], trails[1][0]
     assert len(app._draw_list().line_segments) - n0 == (len(true) - 1) + (len(straight) - 1)
     np.testing.assert_allclose(true[0], straight[0])  # both start at the tip p(θ₀)
-    d = np.diff(straight, axis=0)
-    np.testing.assert_allclose(np.cross(d[0], d[1:]), 0.0, atol=1e-12)  # the prediction is a line
     sec = app.cspace.section
-    k1 = int(np.argmin(np.abs(sec.c[::4] - 1.0)))
-    np.testing.assert_allclose(straight[k1], app.state.target_position(0), atol=1e-9)  # reaches g at c = 1
+    assert len(straight) == 2  # the prediction is a straight line: p₀ + c·Jθ* for c in [0, c_max]
+    at_1 = straight[0] + (straight[1] - straight[0]) / sec.c[-1]
+    np.testing.assert_allclose(at_1, app.state.target_position(0), atol=1e-9)  # reaches g at c = 1
+    cs = sec.c[:: analysis_panel.SECTION_TRAIL_EVERY]
+    k1 = int(np.argmin(np.abs(cs - 1.0)))
+    assert cs[k1] == pytest.approx(1.0)
     assert np.linalg.norm(true[k1] - app.state.target_position(0)) > 1e-3  # the arm does not
+    m = app.state.model
+    np.testing.assert_allclose(
+        true[k1], site_positions(m, forward_kinematics(m, sec.theta0 + sec.theta_star), [0])[0]
+    )
 
 
 @pytest.mark.parametrize(
