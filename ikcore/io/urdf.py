@@ -36,10 +36,15 @@ What is read (lengths in metres, angles in radians, masses in kg):
   when that hand is the natural end effector and has no frame of its own.
 * :attr:`UrdfImport.end_effector` names the natural end effector (:func:`natural_end_effector`:
   the tip of the longest movable chain, or the frame a gripper hangs from; never a finger).
-* visual ``<geometry>`` boxes / cylinders / spheres are recorded in :attr:`UrdfImport.geometry`
-  (the viewer may draw them); meshes are never loaded or fetched (links are drawn as capsules).
-  Nothing uses visual geometry yet, so a problem in it (a mesh ``scale="1 1 1 1"``, a box with two
-  sizes) is a warning and never refuses the robot; everything the model uses is validated.
+* ``<visual>`` shapes — boxes, cylinders, spheres and meshes, each with its ``<origin>``, a
+  mesh's ``scale`` and the ``<material>`` colour (given inline or by the name of a robot-level
+  ``<material>``) — become :attr:`UrdfImport.visuals`, a :class:`RobotVisuals` (plain data; the
+  viewer draws it, :mod:`ikcore.io.meshes` reads the mesh files). A mesh ``filename`` is resolved
+  on the local disk only (:func:`resolve_mesh`: ``package://``, ``file://``, relative and
+  absolute paths; never fetched from the network); a mesh that is not found is listed in
+  :attr:`RobotVisuals.missing` and its link is drawn as capsules. Visual geometry never changes
+  the kinematics, so a problem in it (a mesh ``scale="1 1 1 1"``, a box with two sizes) is a
+  warning and never refuses the robot; everything the model uses is validated.
 
 Everything else (``<transmission>``, ``<gazebo>``, ``<safety_controller>``, ``<dynamics>``,
 ``<calibration>``, PyBullet's ``<contact>``, ...) is ignored with one warning per element name,
@@ -60,12 +65,14 @@ is recognised and refused with that advice.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
 import string
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, NamedTuple
 from xml.etree.ElementTree import Element, ParseError, TreeBuilder
 
@@ -81,12 +88,14 @@ from ._common import MAX_FILE_BYTES, Problems, decode_text, read_text
 
 __all__ = [
     "MimicJoint",
+    "RobotVisuals",
     "UrdfGeometry",
     "UrdfImport",
     "apply_mimic",
     "import_urdf",
     "load_urdf",
     "natural_end_effector",
+    "resolve_mesh",
 ]
 
 Array = NDArray[np.float64]
@@ -112,15 +121,47 @@ class MimicJoint:
 
 @dataclass(frozen=True)
 class UrdfGeometry:
-    """One visual primitive of a link: ``kind`` box (size = x, y, z), cylinder (radius, length),
-    sphere (radius) or mesh (size = scale x, y, z; ``filename`` recorded, never loaded)."""
+    """One visual shape of a link: ``kind`` box (size = x, y, z edge lengths, m), cylinder
+    (radius, length along the geometry frame's z, m), sphere (radius, m) or mesh (size = scale
+    x, y, z, unitless; ``filename`` as written, ``path`` where it was found on disk)."""
 
     link: str
     kind: str
     size: tuple[float, ...]
     T_link_geom: Array
-    """(4, 4) geometry frame in the link frame."""
+    """(4, 4) geometry frame in the link frame (the visual ``<origin>``)."""
     filename: str | None = None
+    rgba: tuple[float, float, float, float] | None = None
+    """the ``<material>`` colour (r, g, b, a in [0, 1], as written), None when none is given."""
+    path: str | None = None
+    """a mesh's file, resolved by :func:`resolve_mesh`; None when not found (or not a mesh)."""
+    line: str = "0"
+    """the ``<visual>`` element's line in the URDF."""
+
+
+@dataclass(frozen=True, eq=False)
+class RobotVisuals:
+    """What a robot looks like: every link's visual shapes (plain data; no file is read here).
+
+    Kept beside the model (on :class:`~ikcore.io.scene.Scene`), never inside it: the kinematics do
+    not depend on it. Compared and hashed by identity, so a loader's cache can key on it.
+    """
+
+    shapes: tuple[UrdfGeometry, ...]
+    """every link's ``<visual>`` shapes, in file order."""
+    source: str
+    """the URDF (path or ``<urdf string>``), for messages."""
+    missing: tuple[str, ...] = ()
+    """``"file:line: link 'x': mesh 'y' not found (looked in ...)"`` for each unresolved mesh."""
+
+    def for_link(self, link: str) -> tuple[UrdfGeometry, ...]:
+        """The shapes of one link (may be empty)."""
+        return tuple(g for g in self.shapes if g.link == link)
+
+    @property
+    def meshes(self) -> tuple[UrdfGeometry, ...]:
+        """The mesh shapes."""
+        return tuple(g for g in self.shapes if g.kind == "mesh")
 
 
 class UrdfImport(NamedTuple):
@@ -137,6 +178,8 @@ class UrdfImport(NamedTuple):
     end_effector: str | None = None
     """the site a default goal should hold (:func:`natural_end_effector`): the tip of the longest
     movable chain, or the frame the gripper hangs from; never a finger."""
+    visuals: RobotVisuals | None = None
+    """the links' visual shapes with their mesh files resolved (:class:`RobotVisuals`)."""
 
 
 class _LineTreeBuilder(TreeBuilder):
@@ -278,7 +321,6 @@ _WHY = {
     "<calibration>": "not used",
     "<joint_properties>": "PyBullet joint settings, not used",
     "<contact>": "PyBullet contact settings, not used",
-    "<mesh>": "meshes are not loaded; links are drawn as capsules",
     "<collision>": "collision geometry is not used",
 }
 
@@ -290,6 +332,7 @@ def import_urdf(
     sites: Mapping[str, tuple[str, ArrayLike]] | None = None,
     root: ArrayLike | None = None,
     max_bytes: int = MAX_FILE_BYTES,
+    mesh_path: Sequence[str | os.PathLike[str]] = (),
 ) -> UrdfImport:
     """Import a URDF from a path, or from XML text (a str starting with ``<``) or bytes.
 
@@ -298,6 +341,8 @@ def import_urdf(
     ``root`` (4×4, default identity) places the root link in the world — e.g. to stand a Y-up
     robot upright in ikplay's Z-up world (the Laikago file needs ``rpy = (π/2, 0, π)``). With
     ``root_free`` the free joint's axes stay world-aligned and q = 0 is this pose.
+    ``mesh_path``: more folders to find visual meshes in (:func:`resolve_mesh`), after the URDF's
+    own folder and its parents.
     Returns an :class:`UrdfImport`; raises :class:`~ikcore.errors.FileFormatError` for a file that
     cannot be read, is not well-formed / safe XML or is not a valid URDF (every problem listed).
     """
@@ -314,6 +359,8 @@ def import_urdf(
     else:
         name = str(source)
         text = read_text(source, max_bytes=max_bytes, what="URDF file")
+    base = Path(name).parent if name != "<urdf bytes>" and name != "<urdf string>" else None
+    search = (*([base] if base is not None else []), *(Path(d) for d in mesh_path))
     T_root = np.eye(4)
     if root is not None:
         try:
@@ -321,7 +368,8 @@ def import_urdf(
         except (TypeError, ValueError):
             raise FileFormatError(f"root must be a 4x4 transform, got {root!r}", name) from None
     tree = _parse_xml(_blank_late_declaration(text), name)
-    return _build(tree, name, root_free=bool(root_free), extra_sites=sites or {}, T_root=T_root)
+    imp = _build(tree, name, root_free=bool(root_free), extra_sites=sites or {}, T_root=T_root)
+    return _with_visuals(imp, name, search)
 
 
 def load_urdf(
@@ -400,6 +448,11 @@ def _build(
     mass: dict[str, float] = {}
     com: dict[str, Array] = {}
     geometry: dict[str, list[UrdfGeometry]] = {}
+    materials: dict[str, tuple[float, float, float, float]] = {}  # robot-level, by name
+    for mat in robot.findall("material"):
+        rgba = _material_rgba(visual_problems, mat, {})
+        if mat.get("name") and rgba is not None:
+            materials[mat.get("name", "")] = rgba
     for el in links_el:
         ln = el.get("name")
         if not ln:
@@ -431,7 +484,7 @@ def _build(
                 continue
             ignored.add(f"<{t}>", _line(child))
         for vis in el.findall("visual"):
-            g = _geometry(visual_problems, ln, vis, ignored)
+            g = _geometry(visual_problems, ln, vis, ignored, materials)
             if g is not None:
                 geometry.setdefault(ln, []).append(g)
 
@@ -846,24 +899,52 @@ def _end_effector(model: Model, *, hand_sites: bool) -> tuple[str, int] | None:
     return None if best is None else (best[1], best[2])
 
 
-def _geometry(p: Problems, link: str, vis: Element, ignored: _Ignored) -> UrdfGeometry | None:
+def _material_rgba(
+    p: Problems, mat: Element | None, named: Mapping[str, tuple[float, float, float, float]]
+) -> tuple[float, float, float, float] | None:
+    """The colour of a ``<material>``: its ``<color rgba>``, else the robot-level material of the
+    same name; None when neither (a texture-only material)."""
+    if mat is None:
+        return None
+    c = mat.find("color")
+    if c is not None:
+        v = _floats(p, c, "rgba", 4, None)
+        if v is not None:
+            return tuple(float(x) for x in np.clip(v, 0.0, 1.0))  # type: ignore[return-value]
+    return named.get(mat.get("name") or "")
+
+
+def _geometry(
+    p: Problems,
+    link: str,
+    vis: Element,
+    ignored: _Ignored,
+    materials: Mapping[str, tuple[float, float, float, float]],
+) -> UrdfGeometry | None:
     T = _origin(p, vis)
     g = vis.find("geometry")
     if g is None or T is None:
         return None
+    rgba = _material_rgba(p, vis.find("material"), materials)
+    line = _line(vis)
     for shape in g:
         t = _tag(shape)
         if t == "box":
             s = _floats(p, shape, "size", 3, None)
-            return None if s is None else UrdfGeometry(link, "box", tuple(map(float, s)), T)
+            return (
+                None
+                if s is None
+                else UrdfGeometry(link, "box", tuple(map(float, s)), T, None, rgba, None, line)
+            )
         if t == "cylinder":
             r, length = _float(p, shape, "radius", None), _float(p, shape, "length", None)
-            return None if r is None or length is None else UrdfGeometry(link, "cylinder", (r, length), T)
+            if r is None or length is None:
+                return None
+            return UrdfGeometry(link, "cylinder", (r, length), T, None, rgba, None, line)
         if t == "sphere":
             r = _float(p, shape, "radius", None)
-            return None if r is None else UrdfGeometry(link, "sphere", (r,), T)
-        if t == "mesh":  # never loaded: an unusual scale (PyBullet writes "1 1 1 1") is only noted
-            ignored.add("<mesh>", _line(shape))
+            return None if r is None else UrdfGeometry(link, "sphere", (r,), T, None, rgba, None, line)
+        if t == "mesh":  # an unusual scale (PyBullet writes "1 1 1 1") is only noted
             raw = (shape.get("scale") or "1 1 1").split()
             scale = (1.0, 1.0, 1.0)
             try:
@@ -877,6 +958,80 @@ def _geometry(p: Problems, link: str, vis: Element, ignored: _Ignored) -> UrdfGe
                     _line(shape),
                     f"<mesh scale={shape.get('scale')!r}>: expected 3 finite numbers (1 1 1 recorded)",
                 )
-            return UrdfGeometry(link, "mesh", scale, T, shape.get("filename"))
+            return UrdfGeometry(link, "mesh", scale, T, shape.get("filename"), rgba, None, line)
         ignored.add(f"<{t}>", _line(shape))
     return None
+
+
+# ---- mesh files ----------------------------------------------------------------------------------
+_ANCESTORS = 3  # how many folders above the URDF's a package:// path may be found in
+_REMOTE = re.compile(r"^[a-z][a-z0-9+.-]*://", re.I)
+
+
+def resolve_mesh(filename: str, search: Sequence[str | os.PathLike[str]]) -> Path | None:
+    """The local file a visual's ``filename`` names, or None (nothing is ever fetched).
+
+    ``search`` is the list of folders to look in: the URDF's folder first, then the folders the
+    caller passes. ``file:///abs/x.stl`` and absolute paths are taken as they are. A relative
+    path is looked up in each folder. ``package://pkg/dir/x.stl`` names a file inside a ROS
+    package, whose folder is not known without ROS: it is looked up as every tail of
+    ``pkg/dir/x.stl`` (``pkg/dir/x.stl``, ``dir/x.stl``, ``x.stl``), longest first, in each search
+    folder and in up to three folders above each — so a robot folder copied out of its package
+    (``robot/urdf/r.urdf`` beside ``robot/meshes/x.stl``) still finds its meshes. Any other
+    scheme (``http://`` …) is never resolved.
+    """
+    name = filename.strip()
+    if name.lower().startswith("file://"):
+        p = Path(name[len("file://") :])
+        return p if p.is_absolute() and p.is_file() else None
+    package = name.lower().startswith("package://")
+    if package:
+        name = name[len("package://") :]
+    elif _REMOTE.match(name):
+        return None
+    if not package and Path(name).is_absolute():
+        return Path(name) if Path(name).is_file() else None
+    parts = [s for s in name.replace("\\", "/").split("/") if s not in ("", ".")]
+    if not parts or (".." in parts and package):
+        return None
+    bases: list[Path] = []
+    for d in search:
+        b = Path(d)
+        for _ in range(_ANCESTORS + 1 if package else 1):
+            if b not in bases:
+                bases.append(b)
+            b = b.parent
+    tails = [parts[k:] for k in range(len(parts))] if package else [parts]
+    for tail in tails:
+        for b in bases:
+            f = b.joinpath(*tail)
+            if f.is_file():
+                return f
+    return None
+
+
+def _with_visuals(imp: UrdfImport, name: str, search: Sequence[Path]) -> UrdfImport:
+    """``imp`` with its :class:`RobotVisuals`: every mesh's file looked up on disk."""
+    shapes: list[UrdfGeometry] = []
+    missing: list[str] = []
+    looked = ", ".join(str(d) for d in search) or "no folder (a URDF given as text: pass mesh_path)"
+    for link_shapes in imp.geometry.values():
+        for g in link_shapes:
+            if g.kind == "mesh":
+                f = resolve_mesh(g.filename or "", search) if g.filename else None
+                if f is None:
+                    remote = bool(_REMOTE.match(g.filename or "")) and not (
+                        g.filename or ""
+                    ).lower().startswith(("package://", "file://"))
+                    why = (
+                        "is not fetched (remote files never are)"
+                        if remote
+                        else f"not found (looked in {looked})"
+                    )
+                    missing.append(f"{name}:{g.line}: link {g.link!r}: mesh {g.filename!r} {why}")
+                else:
+                    g = dataclasses.replace(g, path=str(f))
+            shapes.append(g)
+    geometry = {k: tuple(x for x in shapes if x.link == k) for k in imp.geometry}
+    visuals = RobotVisuals(tuple(shapes), name, tuple(missing))
+    return imp._replace(geometry=geometry, visuals=visuals)
