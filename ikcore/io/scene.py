@@ -116,6 +116,7 @@ from ._common import (
     read_text,
     tree_problem,
 )
+from .urdf import RobotVisuals
 
 __all__ = [
     "ASSETS_DIR",
@@ -230,6 +231,10 @@ class Scene:
     """Problem settings given in the file (keyword arguments of :class:`~ikcore.problem.Problem`)."""
     warnings: tuple[str, ...] = ()
     """non-fatal loader messages (e.g. URDF elements that were ignored)."""
+    visuals: RobotVisuals | None = None
+    """what the robot looks like (a URDF's visual shapes and mesh files, :mod:`ikcore.io.meshes`
+    reads them); None for models without visuals (presets, DH tables, explicit models). Kept
+    beside the model, never saved into the scene file (the URDF reference brings it back)."""
 
     @property
     def start_q(self) -> Array:
@@ -325,30 +330,33 @@ def model_from_dict(
     """
     _check_tree(data, location)
     p = Problems(location)
-    model, _ = _model(p, data, "$", Path(base_dir) if base_dir is not None else Path("."))
+    model, _, _ = _model(p, data, "$", Path(base_dir) if base_dir is not None else Path("."))
     p.raise_if_any()
     assert model is not None
     return model
 
 
-def _model(p: Problems, data: Any, where: str, base: Path) -> tuple[Model | None, tuple[str, ...]]:
+def _model(
+    p: Problems, data: Any, where: str, base: Path
+) -> tuple[Model | None, tuple[str, ...], RobotVisuals | None]:
+    """``(model, loader warnings, visuals)`` of a scene's ``model`` entry."""
     d = p.mapping(data, where)
     if d is None:
-        return None, ()
+        return None, (), None
     refs = [k for k in ("preset", "urdf", "dh") if k in d]
     if len(refs) > 1:
         p.add(where, f"give one model reference, not {' and '.join(refs)}")
-        return None, ()
+        return None, (), None
     if refs == ["preset"]:
-        return _preset_model(p, d, where), ()
+        return _preset_model(p, d, where), (), None
     if refs == ["urdf"]:
         return _urdf_model(p, d, where, base)
     if refs == ["dh"]:
-        return _dh_model(p, d, where, base), ()
+        return _dh_model(p, d, where, base), (), None
     if "bodies" not in d:
         p.add(where, "a model needs 'bodies' (an explicit model) or one of 'preset', 'urdf', 'dh'")
-        return None, ()
-    return _explicit_model(p, d, where), ()
+        return None, (), None
+    return _explicit_model(p, d, where), (), None
 
 
 def _preset_model(p: Problems, d: Mapping[str, Any], where: str) -> Model | None:
@@ -421,17 +429,17 @@ def _ref_path(p: Problems, value: Any, where: str, base: Path) -> Path | None:
 
 def _urdf_model(
     p: Problems, d: Mapping[str, Any], where: str, base: Path
-) -> tuple[Model | None, tuple[str, ...]]:
+) -> tuple[Model | None, tuple[str, ...], RobotVisuals | None]:
     from .urdf import import_urdf
 
     if not p.keys(d, where, required=("urdf",), optional=("root_free", "root", "sites")):
-        return None, ()
+        return None, (), None
     path = _ref_path(p, d["urdf"], f"{where}.urdf", base)
     root_free = p.boolean(d.get("root_free", False), f"{where}.root_free")
     sites_in = p.mapping(d.get("sites", {}), f"{where}.sites")
     T_root = p.transform(d["root"], f"{where}.root") if "root" in d else np.eye(4)
     if path is None or root_free is None or sites_in is None or T_root is None:
-        return None, ()
+        return None, (), None
     sites: dict[str, tuple[str, Array]] = {}
     for sname, sd in sites_in.items():
         sw = f"{where}.sites.{sname}"
@@ -448,11 +456,11 @@ def _urdf_model(
         n = len(problems_of(exc))
         p.add(f"{where}.urdf", f"the URDF {str(d['urdf'])!r} cannot be loaded ({n} problem{'s' * (n != 1)}):")
         p.extend(exc)
-        return None, ()
+        return None, (), None
     except IkError as exc:
         p.add(f"{where}.urdf", str(exc))
-        return None, ()
-    return imp.model, tuple(imp.warnings)
+        return None, (), None
+    return imp.model, tuple(imp.warnings), imp.visuals
 
 
 def _dh_model(p: Problems, d: Mapping[str, Any], where: str, base: Path) -> Model | None:
@@ -1017,7 +1025,9 @@ def scene_from_dict(
     description = p.string(d.get("description", ""), "$.description", nonempty=False) or ""
     if "\n" in description:
         p.add("$.description", "must be one line (it is shown in the preset menu)")
-    model, warnings = (None, ()) if "model" not in d else _model(p, d["model"], "$.model", base)
+    model, warnings, visuals = (
+        (None, (), None) if "model" not in d else _model(p, d["model"], "$.model", base)
+    )
     mdict = d.get("model")
     model_ref = None
     if isinstance(mdict, dict) and any(k in mdict for k in ("preset", "urdf", "dh")):
@@ -1066,6 +1076,7 @@ def scene_from_dict(
         model_ref=model_ref,
         settings=settings,
         warnings=tuple(warnings),
+        visuals=visuals,
     )
     check_scene_solver(scene, location)
     return scene
@@ -1260,11 +1271,12 @@ def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = Fal
     p = Path(path)
     ref: dict[str, Any] = {key: p.name}
     warnings: tuple[str, ...] = ()
+    visuals: RobotVisuals | None = None
     if key == "urdf":
         if root_free:
             ref["root_free"] = True
         imp = import_urdf(p, root_free=root_free)
-        m, warnings = imp.model, tuple(imp.warnings)
+        m, warnings, visuals = imp.model, tuple(imp.warnings), imp.visuals
     else:
         m = load_dh(p)
     goals: tuple[Goal, ...] = ()
@@ -1283,6 +1295,7 @@ def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = Fal
         name=p.stem,
         model_ref=ref,
         warnings=warnings,
+        visuals=visuals,
     )
     check_scene_solver(scene, str(p))
     return scene
