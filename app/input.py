@@ -29,6 +29,7 @@ SHORTCUTS: dict[str, tuple[str, A.Action]] = {
     "w": ("show the reachable workspace", A.Toggle("show_workspace")),
     "g": ("show every solution as ghosts", A.Toggle("show_solutions")),
     "c": ("show the centre of mass", A.Toggle("show_com")),
+    "k": ("skeleton: capsules and joints instead of the robot's meshes", A.Toggle("skeleton")),
     "j": ("analysis window: solutions, Jacobian, c-space", A.Toggle("show_jacobian_panel")),
     "t": ("target gizmo: translate arrows / rotate rings", A.Toggle("gizmo_translate")),
     "space": ("solve again from the current pose", A.Solve()),

@@ -112,6 +112,8 @@ class UiToggles:
     """compare the naive concatenation of local Jacobians with the world-frame composition."""
     ball_small_rotation: bool = False
     """compare a ball joint's small-rotation Jacobian −[p]× with the exact derivative."""
+    skeleton: bool = False
+    """draw the robot as its skeleton (capsules and joint glyphs) instead of its meshes (K)."""
 
 
 @dataclass

@@ -1,8 +1,12 @@
-"""State → 3D draw list: links as capsules, joints by kind, targets, ghosts, frames, overlays.
+"""State → 3D draw list: the robot's meshes or its skeleton, targets, ghosts, frames, overlays.
 
-Links are capsules between joint centres (a body's joint to each child's joint, and to its sites
-when it has no children). Joints: pin → a disc along its axis, ball → a sphere, prism → a
-sleeve along its axis spanning the current extension. Sizes scale with the model.
+A robot opened from a URDF with visuals (:attr:`ikcore.io.scene.Scene.visuals`) is drawn with
+its meshes and primitives (:func:`robot_meshes`), each placed by its link's frame; a link whose
+mesh is missing or unreadable falls back to the skeleton, and :func:`mesh_note` is the UI line
+saying which. Without visuals, or with the skeleton toggle on (key K), links are capsules between
+joint centres (a body's joint to each child's joint, and to its sites when it has no children)
+and joints are drawn by kind: pin → a disc along its axis, ball → a sphere, prism → a sleeve
+along its axis spanning the current extension. Sizes scale with the model.
 """
 
 from __future__ import annotations
@@ -18,9 +22,30 @@ from app.palette import DARK, Palette, palette_for
 from app.render.scene import SceneDrawList
 from app.state import AppState
 from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
+from ikcore.io.meshes import LoadedVisuals, MeshData, load_visuals
 from ikcore.problem import GoalKind, Status
 
 F32 = NDArray[np.float32]
+
+GHOST_MESH_TRIANGLES = 40_000
+"""ghosts (other solutions, raced solvers) are drawn with the robot's meshes, translucent, while
+its meshes have at most this many triangles; heavier robots' ghosts are skeletons (each ghost
+would cost as much as the robot on a software renderer)."""
+
+
+def robot_meshes(state: AppState) -> LoadedVisuals | None:
+    """The loaded visuals of the state's robot (cached per scene), or None when it has none."""
+    sc = state.scene
+    if sc is None or sc.visuals is None or not sc.visuals.shapes:
+        return None
+    return load_visuals(sc.visuals)
+
+
+def mesh_note(state: AppState) -> str:
+    """One line naming the links drawn as capsules because their mesh is missing or unreadable
+    ("" when every mesh loaded, or the robot has no visuals)."""
+    lv = robot_meshes(state)
+    return lv.note if lv is not None else ""
 
 
 def model_scale(model: Model) -> float:
@@ -45,6 +70,12 @@ class _Parts:
     sph: list = field(default_factory=list)
     sph_r: list = field(default_factory=list)
     sph_c: list = field(default_factory=list)
+    mesh_reg: dict = field(default_factory=dict)
+    """MeshData -> its index in the draw list's meshes."""
+    mesh_idx: list = field(default_factory=list)
+    mesh_T: list = field(default_factory=list)
+    mesh_c: list = field(default_factory=list)
+    mesh_v: list = field(default_factory=list)
     cyl: list = field(default_factory=list)
     cyl_ax: list = field(default_factory=list)
     cyl_r: list = field(default_factory=list)
@@ -64,6 +95,42 @@ class _Parts:
         self.line_top.append(on_top)
 
 
+def _meshes(
+    parts: _Parts,
+    model: Model,
+    kin: Kinematics,
+    lv: LoadedVisuals,
+    alpha: float = 1.0,
+    tint: tuple | None = None,
+    pal: Palette = DARK,
+) -> set[int]:
+    """The robot's visual meshes at one configuration; returns the bodies that need the skeleton
+    instead (their mesh failed to load)."""
+    index = {n: i for i, n in enumerate(model.body_names)}
+    keep = [(index[p.link], p) for p in lv.parts if p.link in index]
+    if keep:
+        bodies = np.array([b for b, _ in keep])
+        T = np.einsum("nij,njk->nik", kin.T_world_body[bodies], np.stack([p.T_link_mesh for _, p in keep]))
+        for (_, p), Tw in zip(keep, T, strict=True):
+            mesh: MeshData = p.mesh
+            k = parts.mesh_reg.setdefault(mesh, len(parts.mesh_reg))
+            parts.mesh_idx.append(k)
+            parts.mesh_T.append(Tw)
+            if tint is not None:
+                parts.mesh_c.append((*tint[:3], alpha))
+                parts.mesh_v.append(0.0)
+            elif p.rgba is not None:
+                parts.mesh_c.append((*p.rgba[:3], alpha * p.rgba[3]))
+                parts.mesh_v.append(0.0)
+            elif mesh.colors is not None:
+                parts.mesh_c.append((1.0, 1.0, 1.0, alpha))
+                parts.mesh_v.append(1.0)
+            else:
+                parts.mesh_c.append((*pal.link[:3], alpha))
+                parts.mesh_v.append(0.0)
+    return {index[n] for n in lv.failed if n in index}
+
+
 def _arm(
     parts: _Parts,
     model: Model,
@@ -71,8 +138,11 @@ def _arm(
     alpha: float = 1.0,
     tint: tuple | None = None,
     pal: Palette = DARK,
+    bodies: set[int] | None = None,
+    sites: bool = True,
 ) -> None:
-    """Capsules and joint glyphs of one configuration."""
+    """Capsules and joint glyphs of one configuration (of ``bodies`` only, when given: the links
+    whose mesh failed), and the site markers of an opaque arm."""
     s = model_scale(model)
     r_link = 0.045 * s
     F = kin.T_world_frame
@@ -80,6 +150,8 @@ def _arm(
     link_rgba = (*tint, alpha) if tint else (*pal.link[:3], alpha)
     site_T = site_transforms(model, kin) if model.ns else np.zeros((0, 4, 4))
     for b in range(model.nb):
+        if bodies is not None and b not in bodies:
+            continue
         if (
             model.parent[b] < 0
             and np.linalg.norm(origins[b]) > 1e-9
@@ -120,7 +192,7 @@ def _arm(
             parts.cyl_r.append(r_link * 1.45)
             parts.cyl_h.append(max(abs(ext) * 0.5, r_link * 0.6))
             parts.cyl_c.append((*(tint or pal.sleeve[:3]), alpha * 0.85))
-    if alpha >= 1.0:
+    if alpha >= 1.0 and sites:
         for i in range(model.ns):
             parts.sph.append(site_T[i, :3, 3])
             parts.sph_r.append(r_link * 0.9)
@@ -218,13 +290,24 @@ def build_draw_list(
     kin = forward_kinematics(model, state.q)
     parts = _Parts()
     pal = palette_for(state.ui.present)
-    _arm(parts, model, kin, pal=pal)
+    lv = None if state.ui.skeleton else robot_meshes(state)
+    if lv is not None and not lv.parts:
+        lv = None  # no mesh loaded at all: the skeleton, as before
+    if lv is None:
+        _arm(parts, model, kin, pal=pal)
+    else:
+        _arm(parts, model, kin, pal=pal, bodies=_meshes(parts, model, kin, lv, pal=pal))
+    ghost_meshes = lv is not None and lv.triangles <= GHOST_MESH_TRIANGLES
     for k, gh in enumerate(ghosts or []):
         g = gh if isinstance(gh, Ghost) else Ghost(np.asarray(gh))
         gkin = forward_kinematics(model, g.q)
         if g.limits_ok:
             tint = g.rgb if g.rgb is not None else pal.ghosts[k % len(pal.ghosts)]
-            _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal)
+            if ghost_meshes and lv is not None:
+                fallback = _meshes(parts, model, gkin, lv, alpha=pal.ghost_alpha, tint=tint, pal=pal)
+                _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal, bodies=fallback)
+            else:
+                _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal)
         else:  # outside the joint limits: red, fainter, and a dashed centre line on top
             n0 = len(parts.caps)
             _arm(parts, model, gkin, alpha=pal.ghost_limits_alpha, tint=pal.ghost_limits, pal=pal)
@@ -274,6 +357,11 @@ def build_draw_list(
         line_on_top=np.asarray(parts.line_top, dtype=bool),
         tri_vertices=np.asarray(tri_v, np.float32),
         tri_rgba=np.asarray(tri_c, np.float32),
+        meshes=tuple(parts.mesh_reg),
+        mesh_index=np.asarray(parts.mesh_idx, dtype=np.int32),
+        mesh_transform=arr(parts.mesh_T, (4, 4)),
+        mesh_rgba=arr(parts.mesh_c, (4,)),
+        mesh_vertex_colors=arr(parts.mesh_v, ()),
         view_rect=view_rect,
         grid_plane="xz" if model.planar else "xy",
         grid_spacing=float(10 ** np.floor(np.log10(max(s, 1e-3) / 2))),

@@ -19,7 +19,7 @@ sys.path.insert(0, str(ROOT))
 
 from ikcore import center_of_mass, forward_kinematics, presets, site_transforms  # noqa: E402
 from ikcore.dh import DHRow  # noqa: E402
-from ikcore.io import Scene, load_dh, save_scene  # noqa: E402
+from ikcore.io import Scene, import_urdf, load_dh, save_scene  # noqa: E402
 from ikcore.io._common import atomic_write_text, dumps_json  # noqa: E402
 from ikcore.io.dh_file import dh_to_dict  # noqa: E402
 from ikcore.problem import (  # noqa: E402
@@ -198,16 +198,39 @@ def scenes() -> list[tuple[str, Scene]]:
         )
     )
 
-    m = load_dh(ROBOTS / "panda.dh.json")
-    q = np.array([0.3, -0.4, 0.2, -2.0, 0.1, 1.8, 0.6])
-    ready = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]
+    # the shipped Panda (example-robot-data's panda_description, with its meshes): the goal on the
+    # hand's grasp frame (panda_hand_tcp, 0.1034 m beyond the hand: between the finger tips), the
+    # fingers locked half open (they do not move the grasp frame)
+    m = import_urdf(ROBOTS / "panda" / "urdf" / "panda.urdf").model
+    q = np.array([0.3, -0.4, 0.2, -2.0, 0.1, 1.8, 0.6, 0.02, 0.02])
+    ready = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398, 0.02, 0.02]
     out.append(
         (
             "panda",
             Scene(
                 model=m,
-                model_ref={"dh": "../robots/panda.dh.json"},
+                model_ref={"urdf": "../robots/panda/urdf/panda.urdf"},
                 name="panda",
+                description="Franka Emika Panda with its meshes (URDF, real limits): full pose goal on the grasp frame",
+                goals=(pose_goal("panda_hand_tcp", pose_r(site_T(m, q, "panda_hand_tcp"))),),
+                solver="lm",
+                q=np.array(ready),
+                settings={"locked": ["panda_finger_joint1", "panda_finger_joint2"]},
+                camera=cam((0.15, 0, 0.45), 1.7, -50.0, 20.0),
+            ),
+        )
+    )
+
+    m = load_dh(ROBOTS / "panda.dh.json")
+    q = np.array([0.3, -0.4, 0.2, -2.0, 0.1, 1.8, 0.6])
+    ready = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]
+    out.append(
+        (
+            "panda_dh",
+            Scene(
+                model=m,
+                model_ref={"dh": "../robots/panda.dh.json"},
+                name="panda_dh",
                 description="Franka Emika Panda (7 DOF, Franka's DH parameters and limits): full pose goal",
                 goals=(pose_goal("flange", pose_r(site_T(m, q, "flange"))),),
                 solver="lm",

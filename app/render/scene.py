@@ -31,6 +31,7 @@ from app.render.meshes import (
 )
 from app.render.shaders import load_program
 from app.render.target import SceneTarget
+from ikcore.io.meshes import MeshData
 
 F32 = NDArray[np.float32]
 
@@ -77,6 +78,12 @@ class SceneDrawList:
         line_on_top: (L,) bool; True draws the line over everything (axes, frames, overlays).
         tri_vertices: (3T, 3) translucent triangles (e.g. the reachable workspace).
         tri_rgba: (3T, 4) per-vertex colour.
+        meshes: the triangle meshes the mesh instances use (a robot's visuals,
+            :class:`ikcore.io.meshes.MeshData`; uploaded once each, then kept on the GPU).
+        mesh_index: (M,) int, which of ``meshes`` each instance draws.
+        mesh_transform: (M, 4, 4) mesh frame → world (may scale or mirror).
+        mesh_rgba: (M, 4) instance colour; alpha < 1 selects the ghost pass.
+        mesh_vertex_colors: (M,) 1 = multiply by the mesh's own vertex colours, 0 = ignore them.
         show_grid: draw the ground grid.
         grid_plane: ``"xy"`` (ground, z = 0) or ``"xz"`` (y = 0, for planar x-z models).
         grid_spacing: metres between minor grid lines (major lines every 10).
@@ -110,6 +117,11 @@ class SceneDrawList:
     line_on_top: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     tri_vertices: F32 = field(default_factory=lambda: _empty(3))
     tri_rgba: F32 = field(default_factory=lambda: _empty(4))
+    meshes: tuple[MeshData, ...] = ()
+    mesh_index: NDArray[np.int32] = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
+    mesh_transform: F32 = field(default_factory=lambda: _empty(4, 4))
+    mesh_rgba: F32 = field(default_factory=lambda: _empty(4))
+    mesh_vertex_colors: F32 = field(default_factory=lambda: _empty())
     view_rect: tuple[int, int, int, int] | None = None
     show_grid: bool = True
     grid_plane: Literal["xy", "xz"] = "xy"
@@ -140,6 +152,12 @@ class SceneDrawList:
                 ("line_on_top", ()),
             ),
             "tri": (("tri_vertices", (3,)), ("tri_rgba", (4,))),
+            "mesh": (
+                ("mesh_index", ()),
+                ("mesh_transform", (4, 4)),
+                ("mesh_rgba", (4,)),
+                ("mesh_vertex_colors", ()),
+            ),
         }
         for group, fields_ in groups.items():
             n = None
@@ -162,6 +180,12 @@ class SceneDrawList:
         if len(self.tri_vertices) % 3:
             raise SceneDataError(
                 f"SceneDrawList.tri_vertices needs a multiple of 3 rows, got {len(self.tri_vertices)}"
+            )
+        idx = np.asarray(self.mesh_index)
+        if len(idx) and (idx.min() < 0 or idx.max() >= len(self.meshes)):
+            raise SceneDataError(
+                f"SceneDrawList.mesh_index must index SceneDrawList.meshes (0..{len(self.meshes) - 1}), "
+                f"got {int(idx.min())}..{int(idx.max())}"
             )
         if self.grid_plane not in ("xy", "xz"):
             raise SceneDataError(f"SceneDrawList.grid_plane must be 'xy' or 'xz', got {self.grid_plane!r}")
@@ -306,6 +330,63 @@ _MESH_FMT = ("3f 3f 1f", "in_offset", "in_normal", "in_end")
 _INST_FMT = ("3f 3f 1f 4f/i", "i_p0", "i_p1", "i_radius", "i_color")
 _LINE_FMT = ("3f 3f 4f 1f 2f/i", "i_p0", "i_p1", "i_color", "i_width", "i_alpha")
 _LINE_COLS = 13
+_GEOM_FMT = ("3f 3f 4f", "in_pos", "in_normal", "in_color")
+_GEOM_INST_FMT = (
+    "4f 4f 4f 3f 3f 3f 4f 1f/i",
+    "i_m0",
+    "i_m1",
+    "i_m2",
+    "i_n0",
+    "i_n1",
+    "i_n2",
+    "i_color",
+    "i_vcol",
+)
+_GEOM_COLS = 26
+_GPU_MESHES_KEPT = 64
+"""meshes kept on the GPU when no longer drawn (a scene switch frees the older ones)."""
+
+
+class _GpuMesh:
+    """One :class:`~ikcore.io.meshes.MeshData` on the GPU: its vertex and index buffers, and per
+    (pass, mirrored) an instance buffer with its vertex array (created when first needed)."""
+
+    def __init__(self, ctx: moderngl.Context, prog: moderngl.Program, mesh: MeshData) -> None:
+        self.ctx, self.prog = ctx, prog
+        v = np.ones((len(mesh.vertices), 10), dtype=np.float32)
+        v[:, 0:3] = mesh.vertices
+        v[:, 3:6] = mesh.normals
+        if mesh.colors is not None:
+            v[:, 6:10] = mesh.colors
+        self.vbo = ctx.buffer(v.tobytes())
+        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
+        self.triangles = len(mesh.indices)
+        self.centre = mesh.centre.astype(np.float32)
+        self.radius = float(mesh.radius)
+        self._inst: dict[tuple[str, bool], tuple[GrowBuffer, moderngl.VertexArray]] = {}
+
+    def draw(self, key: tuple[str, bool], rows: F32) -> None:
+        """Draw ``rows`` (N, 26) instances."""
+        if key not in self._inst:
+            buf = GrowBuffer(self.ctx, max(rows.nbytes, 16 * _GEOM_COLS * 4))
+            vao = self.ctx.vertex_array(
+                self.prog,
+                [(self.vbo, *_GEOM_FMT), (buf.buffer, *_GEOM_INST_FMT)],
+                index_buffer=self.ibo,
+                index_element_size=4,
+            )
+            self._inst[key] = (buf, vao)
+        buf, vao = self._inst[key]
+        buf.upload(rows)
+        vao.render(moderngl.TRIANGLES, instances=len(rows))
+
+    def release(self) -> None:
+        for buf, vao in self._inst.values():
+            vao.release()
+            buf.release()
+        self.vbo.release()
+        self.ibo.release()
+
 
 AXIS_COLORS = ((0.91, 0.33, 0.33, 1.0), (0.45, 0.80, 0.36, 1.0), (0.36, 0.56, 0.96, 1.0))
 """World axes x, y, z (sRGB)."""
@@ -333,6 +414,8 @@ class SceneRenderer:
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
         self._mesh = _Program(ctx, "mesh")
+        self._geom = _Program(ctx, "mesh_geom", fragment="mesh")
+        self._gpu: dict[MeshData, _GpuMesh] = {}
         self._line = _Program(ctx, "line")
         self._tri = _Program(ctx, "tri")
         self._owned: list = []
@@ -389,6 +472,64 @@ class SceneRenderer:
         r = np.asarray(r, dtype=np.float32).reshape(-1, 1)
         c = np.asarray(c, dtype=np.float32).reshape(-1, 4)
         return np.concatenate([e, r, c], axis=1)
+
+    def _geom_instances(self, scene: SceneDrawList) -> tuple[list[tuple[_GpuMesh, str, bool, F32]], F32]:
+        """The mesh draws of ``scene`` — ``(gpu mesh, pass, mirrored, rows (N, 26))`` grouped by
+        mesh, pass and handedness — and (M, 11) bounding-sphere rows (centre, centre, radius, 0…)
+        for the scissor rectangle. Uploads meshes not yet on the GPU."""
+        n = len(scene.mesh_index)
+        if n == 0:
+            return [], np.zeros((0, 11), dtype=np.float32)
+        gpu = []
+        for m in scene.meshes:
+            g = self._gpu.get(m)
+            if g is None:
+                g = self._gpu[m] = _GpuMesh(self.ctx, self._geom.prog, m)
+            gpu.append(g)
+        if len(self._gpu) > _GPU_MESHES_KEPT:  # free meshes of scenes no longer shown
+            keep = set(scene.meshes)
+            for m in [m for m in self._gpu if m not in keep]:
+                self._gpu.pop(m).release()
+        idx = np.asarray(scene.mesh_index, dtype=np.int64).reshape(-1)
+        T = np.asarray(scene.mesh_transform, dtype=np.float64).reshape(-1, 4, 4)
+        A = T[:, :3, :3]
+        det = np.linalg.det(A)
+        normal_m = np.linalg.inv(np.where(np.abs(det)[:, None, None] > 1e-18, A, np.eye(3))).transpose(
+            0, 2, 1
+        )
+        rgba = np.asarray(scene.mesh_rgba, dtype=np.float32).reshape(-1, 4)
+        rows = np.empty((n, _GEOM_COLS), dtype=np.float32)
+        rows[:, 0:12] = T[:, :3, :].reshape(n, 12)
+        rows[:, 12:21] = normal_m.reshape(n, 9)
+        rows[:, 21:25] = rgba
+        rows[:, 25] = np.asarray(scene.mesh_vertex_colors, dtype=np.float32).reshape(-1)
+        centre = np.stack([gpu[i].centre for i in idx]).astype(np.float64)
+        radius = np.array([gpu[i].radius for i in idx]) * np.linalg.norm(A, axis=1).max(axis=1)
+        world = np.einsum("nij,nj->ni", A, centre) + T[:, :3, 3]
+        bounds = np.zeros((n, 11), dtype=np.float32)
+        bounds[:, 0:3] = world
+        bounds[:, 3:6] = world
+        bounds[:, 6] = radius
+        ghost = rgba[:, 3] < GHOST_ALPHA
+        mirrored = det < 0
+        draws = []
+        for pass_, in_pass in (("opaque", ~ghost), ("ghost", ghost)):
+            for mi, g in enumerate(gpu):
+                for mir in (False, True):
+                    sel = in_pass & (idx == mi) & (mirrored == mir)
+                    if sel.any():
+                        draws.append((g, pass_, mir, rows[sel]))
+        return draws, bounds
+
+    def _draw_geom(self, draws: list[tuple[_GpuMesh, str, bool, F32]], pass_: str) -> None:
+        for g, p, mirrored, rows in draws:
+            if p != pass_:
+                continue
+            if mirrored:  # a mirroring transform turns counter-clockwise triangles clockwise
+                self.ctx.front_face = "cw"
+            g.draw((p, mirrored), rows)
+            if mirrored:
+                self.ctx.front_face = "ccw"
 
     @staticmethod
     def _lines(scene: SceneDrawList) -> tuple[F32, F32]:
@@ -519,13 +660,13 @@ class SceneRenderer:
         light = 0.55 * -forward + 0.7 * up - 0.4 * right + np.array([0.0, 0.0, 0.45])
         light /= np.linalg.norm(light)
 
-        m = self._mesh
-        m.set("u_view", _mat(view))
-        m.set("u_proj", _mat(proj))
-        m.set("u_light_dir", _vec(light))
-        m.set("u_eye", _vec(camera.eye))
-        m.set("u_view_dir", _vec(forward))
-        m.set("u_ortho", 1.0 if camera.orthographic else 0.0)
+        for m in (self._mesh, self._geom):
+            m.set("u_view", _mat(view))
+            m.set("u_proj", _mat(proj))
+            m.set("u_light_dir", _vec(light))
+            m.set("u_eye", _vec(camera.eye))
+            m.set("u_view_dir", _vec(forward))
+            m.set("u_ortho", 1.0 if camera.orthographic else 0.0)
 
         counts: dict[str, int] = {}
         all_rows = []
@@ -536,6 +677,11 @@ class SceneRenderer:
             for pass_, sel in (("opaque", rows[~ghost]), ("ghost", rows[ghost])):
                 self._inst[kind, pass_].upload(sel)
                 counts[f"{kind}_{pass_}"] = len(sel)
+        geom_draws, geom_bounds = self._geom_instances(scene)
+        all_rows.append(geom_bounds)
+        counts["mesh_opaque"] = sum(len(r) for _, p, _, r in geom_draws if p == "opaque")
+        counts["mesh_ghost"] = sum(len(r) for _, p, _, r in geom_draws if p == "ghost")
+        counts["mesh_triangles"] = sum(g.triangles * len(r) for g, _, _, r in geom_draws)
         blend = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA, moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         fbo = target.fbo
         msaa_fbo = target.msaa_fbo
@@ -559,10 +705,12 @@ class SceneRenderer:
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
             ctx.cull_face = "back"
             self._draw_meshes(counts, "opaque")
+            self._draw_geom(geom_draws, "opaque")
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
             ctx.blend_func = blend
             mesh_fbo.depth_mask = False
             self._draw_meshes(counts, "ghost")
+            self._draw_geom(geom_draws, "ghost")
             mesh_fbo.depth_mask = True
             # 2. resolve colour and depth of the rectangle into the single-sample buffer
             if msaa_fbo is not None:
@@ -633,7 +781,10 @@ class SceneRenderer:
             b.release()
         for o in self._owned:
             o.release()
-        for p in (self._mesh, self._line, self._tri):
+        for g in self._gpu.values():
+            g.release()
+        self._gpu.clear()
+        for p in (self._mesh, self._geom, self._line, self._tri):
             p.prog.release()
 
 

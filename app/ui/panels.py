@@ -24,6 +24,7 @@ from app.scenes import preset_menu
 from app.state import AppState
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
+from app.view import mesh_note
 from ikcore import JointKind
 from ikcore.problem import Status
 
@@ -139,6 +140,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             ("All solutions (ghosts)", "show_solutions", "G"),
             ("Joint and site frames", "show_frames", "F"),
             ("Centre of mass", "show_com", "C"),
+            ("Skeleton (capsules, not meshes)", "skeleton", "K"),
             ("Jacobian inspector", "show_jacobian_panel", "J"),
             ("Panels", "panels", "Tab"),
             ("Presentation mode", "present", "P"),
@@ -698,6 +700,11 @@ def model_panel(state: AppState, x: float, y: float, w: float, h: float) -> list
     imgui.pop_text_wrap_pos()
     m = state.model
     imgui.text(f"{m.nb} bodies, {m.nq} DOF, {m.ns} sites")
+    note = mesh_note(state)  # the links whose mesh is missing or unreadable (drawn as capsules)
+    if note:
+        imgui.push_text_wrap_pos(0.0)
+        imgui.text_colored(imgui.ImVec4(1.0, 0.75, 0.3, 1.0), ui_text(note))
+        imgui.pop_text_wrap_pos()
     imgui.separator()
     out += goals_section(state)
     out += joints_section(state)

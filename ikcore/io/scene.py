@@ -170,6 +170,7 @@ PRESET_ORDER = (
     "three_link_planar",
     "chain10",
     "panda",
+    "panda_dh",
     "ur5",
     "humanoid",
     "four_bar",

@@ -24,6 +24,7 @@ EXPECTED = [
     "three_link_planar",
     "chain10",
     "panda",
+    "panda_dh",
     "ur5",
     "humanoid",
     "four_bar",
@@ -34,7 +35,7 @@ EXPECTED = [
 PRESETS = {name: path for name, _, path in list_presets()}
 
 
-def test_list_presets_gives_the_ten_classroom_scenes_in_menu_order() -> None:
+def test_list_presets_gives_the_classroom_scenes_in_menu_order() -> None:
     items = list_presets()
     assert [n for n, _, _ in items] == EXPECTED
     for name, desc, path in items:
