@@ -68,8 +68,8 @@ def test_drag_beyond_reach_reports_unreachable_with_closest_reach(host: Headless
 
 def test_wheel_over_the_view_zooms_but_over_a_panel_it_does_not(host: HeadlessHost) -> None:
     app = Playground(load_preset("panda"))
-    d0 = app.state.camera.distance
     host.frame([MouseMove(W / 2, H / 2)], 1 / 60, app.build)
+    d0 = app.state.camera.distance  # after the first frame: it frames the robot in the view
     host.frame([MouseWheel(0, 2)], 1 / 60, app.build)
     host.frame([], 1 / 60, app.build)
     d1 = app.state.camera.distance

@@ -108,7 +108,7 @@ def test_race_mode_runs_every_solver_that_takes_the_goals() -> None:
 
 
 def test_step_mode_goes_forward_and_back_and_reaches_the_solve() -> None:
-    state = load_preset("panda")
+    state = load_preset("panda_dh")
     start = tuple(state.model.clip_to_limits([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]))
     update.apply(state, [A.SelectSolver("dls"), A.SetPose(start), A.Solve()])
     assert state.result is not None and state.result.status is Status.CONVERGED

@@ -28,7 +28,7 @@ def _reaches(model, site: str, p: np.ndarray, tol: float, seeds: int = 24) -> bo
 
 @pytest.fixture(scope="module")
 def panda_side():  # type: ignore[no-untyped-def]
-    state = load_preset("panda")
+    state = load_preset("panda_dh")
     return state, workspace_slices(state)[0].map
 
 
@@ -69,7 +69,7 @@ def test_a_cell_drawn_unreachable_is_outside_the_ball_or_out_of_reach_of_an_inde
 
 
 def test_cells_nobody_settled_are_not_sampled_not_unreachable() -> None:
-    state = load_preset("panda")
+    state = load_preset("panda_dh")
     raw = an.reachability_map_2d(state.model, "flange", n_samples=20_000, plane_normal=(0.0, 1.0, 0.0))
     cut = an.verify_empty_cells(state.model, "flange", raw, time_budget=1e-9)  # no time at all
     empty_inside = (raw.counts == 0) & (cut.cell_state != an.CELL_UNREACHABLE)
@@ -94,7 +94,7 @@ def test_the_viewer_draws_the_whole_reach_of_a_ten_link_chain() -> None:
 
 
 def test_a_viewer_slice_fills_its_holes_by_ik() -> None:
-    state = load_preset("panda")
+    state = load_preset("panda_dh")
     raw = an.reachability_map_2d(
         state.model, "flange", n_samples=30_000, plane_normal=(0.0, 1.0, 0.0), fill=0
     )
