@@ -9,7 +9,11 @@ Columns: frame time median / p95 (ms) and fps, the solve's share of the frame (`
 the number of re-solves, the last status, how far the target was dragged from where the press
 grabbed it (``drag_span_m``, the largest distance over the frames), and for scenes with hard goals (the humanoid's foot
 plants) ``max_hard_error_m``: the largest hard-goal position residual over every frame's answer
-(issue 13: hard goals hold while dragging, ≤ 1e-6 m).
+(issue 13: hard goals hold while dragging, ≤ 1e-6 m). ``mesh_triangles``: the triangles of the
+robot's meshes drawn in the last frame, ghosts included (0 for robots drawn as skeletons).
+
+The ``panda`` rows are the shipped Panda with its meshes (issue 17); ``panda (skeleton)`` is the
+same drag with the skeleton toggle (K) on, for comparison.
 """
 
 from __future__ import annotations
@@ -69,8 +73,9 @@ def bench_scene(
     mode: str = "panels",
 ) -> dict:
     """Median / p95 frame time (ms) of ``frames`` frames of a drag on ``scene``; ``mode``:
-    ``"panels"`` (the desk layout with the analysis window), ``"present"`` (presentation mode)
-    or ``"race"`` (every solver re-solved each frame, ghosts and trails drawn)."""
+    ``"panels"`` (the desk layout with the analysis window), ``"present"`` (presentation mode),
+    ``"race"`` (every solver re-solved each frame, ghosts and trails drawn) or ``"skeleton"``
+    (the desk layout with the robot drawn as capsules instead of its meshes)."""
     from app.hosts.headless import HeadlessHost
     from app.playground import Playground
     from app.scenes import open_scene
@@ -79,8 +84,9 @@ def bench_scene(
     w, h = size
     with HeadlessHost(w, h, **opts) as host:
         app = Playground(open_scene(scene), live=True)  # as in the window (time-budgeted analysis)
-        app.state.ui.show_jacobian_panel = mode == "panels"
+        app.state.ui.show_jacobian_panel = mode in ("panels", "skeleton")
         app.state.ui.present = mode == "present"
+        app.state.ui.skeleton = mode == "skeleton"
         if mode == "race":
             from app import actions as A
 
@@ -126,14 +132,15 @@ def bench_scene(
             "final_status": res.status.value if res is not None else "none",
             "drag_span_m": span,
             "max_hard_error_m": hard_err if hard else "",
+            "mesh_triangles": host.runner.scene_renderer.last_counts.get("mesh_triangles", 0),
         }
 
 
 def run(quick: bool = False) -> list[dict]:
     """The viewer rows: the 2-link arm (2D, analytic), the Panda (3D, full pose), the humanoid,
     each without MSAA (what the window picks on llvmpipe) and with 2× MSAA (the default on a GPU
-    and for headless renders); then presentation mode (2-link, Panda) and a race (2-link, Panda)
-    without MSAA."""
+    and for headless renders); then presentation mode (2-link, Panda), a race (2-link, Panda) and
+    the Panda as a skeleton without MSAA."""
     frames = 60 if quick else 240
     rows = [bench_scene(s, frames=frames, msaa=m) for m in (0, 2) for s in ("two_link", "panda", "humanoid")]
     rows += [
@@ -141,4 +148,5 @@ def run(quick: bool = False) -> list[dict]:
         for m in ("present", "race")
         for s in ("two_link", "panda")
     ]
+    rows.append(bench_scene("panda", frames=frames, msaa=0, mode="skeleton"))
     return rows

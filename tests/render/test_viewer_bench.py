@@ -30,3 +30,13 @@ def test_the_presentation_and_race_rows_drag_too(mode: str) -> None:
     r = bench_scene("two_link", frames=6, msaa=0, mode=mode)
     assert r["scene"] == f"two_link ({mode})"
     assert r["frames"] == 6 and r["solves"] == 6
+
+
+def test_the_panda_rows_draw_its_meshes_and_the_skeleton_row_none() -> None:
+    # issue 17: the panda row is the meshed Panda (its 11 visual meshes, ghosts included), the
+    # skeleton row the same drag with the capsules (K)
+    meshed = bench_scene("panda", frames=4, msaa=0)
+    skeleton = bench_scene("panda", frames=4, msaa=0, mode="skeleton")
+    assert meshed["mesh_triangles"] >= 2364  # the shipped collision STLs: 2,364 triangles
+    assert skeleton["mesh_triangles"] == 0 and skeleton["scene"] == "panda (skeleton)"
+    assert meshed["solves"] == 4 and skeleton["solves"] == 4
