@@ -25,8 +25,8 @@ from app.state import AppState
 from app.ui import lesson_panel
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
-from app.words import dof_label, joint_label, kind_tooltip, kind_word
 from app.view import mesh_note
+from app.words import dof_label, joint_label, kind_tooltip, kind_word
 from ikcore import JointKind
 from ikcore.problem import Status
 
