@@ -170,7 +170,9 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             q[index] = float(np.clip(value, state.model.lower[index], state.model.upper[index]))
             _record(state)
             state.q = q
-            _pose_set(state, f"joint slider ({state.model.dof_names[index]})")
+            from app.words import dof_label  # the panels' name for the entry (θ₁ for joint1)
+
+            _pose_set(state, f"joint slider ({dof_label(state.model, index)})")
         case A.SetPose(q, source):
             arr = state.model.check_q(np.asarray(q, dtype=float))
             _record(state)

@@ -334,7 +334,12 @@ def _lecture_overlay(state: AppState) -> LectureOverlay | None:
             if length > 1e-9:
                 sym = f"l{sub(n_link + 1)}"
                 mid = 0.5 * (o + nxt)
-                off = _perp(nxt - o, normal) * 0.12 * s
+                off = _perp(nxt - o, normal)
+                if kind is JointKind.REVOLUTE and float(state.q[k]) != 0.0:
+                    # on the side away from this joint's arc (which lies towards the zero line)
+                    away = np.cross(a, nxt - o) * np.sign(float(state.q[k]))
+                    off = off if off @ away >= 0 else -off
+                off = off * 0.12 * s
                 ov.labels.append((f"{sym} = {num(length, 2)} m", mid + off, (*LENGTH_RGB, 1.0)))
                 ov.lengths.append((sym, length))
             if kind is JointKind.PRISMATIC:

@@ -83,13 +83,12 @@ def panel_width(frame_w: float, scale: float = 1.0) -> float:
     return min(PANEL_W * scale, PANEL_MAX_FRACTION * frame_w)
 
 
-# superscripts the UI fonts lack, written the ASCII way (the rest of the maths renders as is)
-_ASCII_SUPERSCRIPTS = str.maketrans({"ᵀ": "^T", "⁺": "^+", "⁻": "^-"})
-
-
 def ui_text(text: str) -> str:
-    """Text as the UI fonts can draw it (see :data:`_ASCII_SUPERSCRIPTS`)."""
-    return text.replace("⁻¹", "^-1").translate(_ASCII_SUPERSCRIPTS)
+    """Text as the UI fonts can draw it. Since the maths font (:func:`app.frame_runner.maths_font`)
+    is merged in, every superscript the solver descriptions use (ᵀ, ⁺, ⁻¹) has a glyph, so the
+    text is shown as written (it used to be spelt ^T, ^+, ^-1); kept as the one place to adapt
+    text to the fonts."""
+    return text
 
 
 def _tooltip(text: str) -> None:

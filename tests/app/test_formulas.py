@@ -182,6 +182,15 @@ def test_the_maths_glyphs_are_in_the_ui_font(host: HeadlessHost) -> None:
 
     text = "".join(f.text() for f in F.formulas(F.FORMULA_IDS, load_preset("humanoid")))
     text += "".join(f.text() for f in F.formulas(F.FORMULA_IDS, load_preset("two_link")))
+    # the solver panel's descriptions and parameter help are shown as written (app.ui.panels.ui_text)
+    import dataclasses
+
+    from app import solving
+
+    for name in solving.solver_names():
+        info = solving.solver_info(name)
+        text += info.description
+        text += "".join((f.metadata or {}).get("help", "") for f in dataclasses.fields(info.params_type))
     with host.runner.current():
         font = imgui.get_io().fonts.fonts[0]
         missing = sorted({c for c in text if ord(c) > 127 and not font.is_glyph_in_font(ord(c))})
