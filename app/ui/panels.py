@@ -22,8 +22,10 @@ from app.palette import palette_for
 from app.race import race_colour, race_length
 from app.scenes import preset_menu
 from app.state import AppState
+from app.ui import lesson_panel
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
+from app.view import mesh_note
 from app.words import dof_label, joint_label, kind_tooltip, kind_word
 from ikcore import JointKind
 from ikcore.problem import Status
@@ -121,6 +123,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
                 if clicked:
                     out.append(A.LoadPreset(name))
             imgui.end_menu()
+        out += lesson_panel.lessons_menu(state)  # File › Lessons (issue 14)
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot())
         if imgui.menu_item("Export figure...", "", False)[0]:
@@ -139,6 +142,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             ("All solutions (ghosts)", "show_solutions", "G"),
             ("Joint and site frames", "show_frames", "F"),
             ("Centre of mass", "show_com", "C"),
+            ("Skeleton (capsules, not meshes)", "skeleton", "K"),
             ("Jacobian inspector", "show_jacobian_panel", "J"),
             # the lecture's overlays and the formula panel (lesson mode; no keys)
             ("Formulas (live numbers)", "show_formulas", ""),
@@ -703,6 +707,11 @@ def model_panel(state: AppState, x: float, y: float, w: float, h: float) -> list
     imgui.pop_text_wrap_pos()
     m = state.model
     imgui.text(f"{m.nb} bodies, {m.nq} DOF, {m.ns} sites")
+    note = mesh_note(state)  # the links whose mesh is missing or unreadable (drawn as capsules)
+    if note:
+        imgui.push_text_wrap_pos(0.0)
+        imgui.text_colored(imgui.ImVec4(1.0, 0.75, 0.3, 1.0), ui_text(note))
+        imgui.pop_text_wrap_pos()
     imgui.separator()
     out += goals_section(state)
     out += joints_section(state)
