@@ -41,6 +41,14 @@ def run_window(argv: list[str]) -> int:
         help="record the session (input, timing, scene, solver) for `ikplay replay FILE`",
     )
     args = ap.parse_args(argv)
+    if not has_display() and args.lesson is not None:
+        print(
+            "ikplay: no display found (DISPLAY / WAYLAND_DISPLAY unset), so the lesson window cannot\n"
+            "open here. Render its steps headless instead:\n"
+            f"    ikplay lesson {args.lesson} --export {Path(args.lesson).stem}-handout",
+            file=sys.stderr,
+        )
+        return 1
     if not has_display():
         print(
             "ikplay: no display found (DISPLAY / WAYLAND_DISPLAY unset), so the playground window cannot\n"

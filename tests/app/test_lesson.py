@@ -323,3 +323,27 @@ def test_the_lecture_names_the_lecture_overlays_and_formulas() -> None:
     assert {"show_angles", "show_error", "show_jacobian_columns", "show_formulas"} <= toggles
     assert {"show_section", "show_timeline", "naive_jacobian", "ball_small_rotation"} <= toggles
     assert {s.motion.kind for s in les.steps if s.motion} == set(L.MOTION_KINDS)
+
+
+def test_the_readme_example_lesson_is_valid() -> None:
+    text = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
+    start = text.index("```json", text.index("## Teaching with ikplay")) + len("```json")
+    les = L.lesson_from_dict(json.loads(text[start : text.index("```", start)]), location="README.md")
+    assert [s.id for s in les.steps] == ["fk", "newton"]
+    st = L.step_state(les, 1)
+    assert L.run_motion(st) > 0 and st.stepper.index == 6
+
+
+def test_ikplay_lesson_without_a_display_says_how_to_export(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    from app import lesson_cli
+
+    f = tmp_path / "mine.json"
+    f.write_text(json.dumps(SMALL), encoding="utf-8")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    err = io.StringIO()
+    monkeypatch.setattr("sys.stderr", err)
+    assert lesson_cli.main([str(f), "--step", "drag"]) == 1
+    assert f"ikplay lesson {f} --export mine-handout" in err.getvalue()
