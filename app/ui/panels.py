@@ -25,6 +25,7 @@ from app.state import AppState
 from app.ui import lesson_panel
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
+from app.view import mesh_note
 from app.words import dof_label, joint_label, kind_tooltip, kind_word
 from ikcore import JointKind
 from ikcore.problem import Status
@@ -84,13 +85,12 @@ def panel_width(frame_w: float, scale: float = 1.0) -> float:
     return min(PANEL_W * scale, PANEL_MAX_FRACTION * frame_w)
 
 
-# superscripts the UI fonts lack, written the ASCII way (the rest of the maths renders as is)
-_ASCII_SUPERSCRIPTS = str.maketrans({"ᵀ": "^T", "⁺": "^+", "⁻": "^-"})
-
-
 def ui_text(text: str) -> str:
-    """Text as the UI fonts can draw it (see :data:`_ASCII_SUPERSCRIPTS`)."""
-    return text.replace("⁻¹", "^-1").translate(_ASCII_SUPERSCRIPTS)
+    """Text as the UI fonts can draw it. Since the maths font (:func:`app.frame_runner.maths_font`)
+    is merged in, every superscript the solver descriptions use (ᵀ, ⁺, ⁻¹) has a glyph, so the
+    text is shown as written (it used to be spelt ^T, ^+, ^-1); kept as the one place to adapt
+    text to the fonts."""
+    return text
 
 
 def _tooltip(text: str) -> None:
@@ -142,6 +142,7 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             ("All solutions (ghosts)", "show_solutions", "G"),
             ("Joint and site frames", "show_frames", "F"),
             ("Centre of mass", "show_com", "C"),
+            ("Skeleton (capsules, not meshes)", "skeleton", "K"),
             ("Jacobian inspector", "show_jacobian_panel", "J"),
             # the lecture's overlays and the formula panel (lesson mode; no keys)
             ("Formulas (live numbers)", "show_formulas", ""),
@@ -716,6 +717,11 @@ def model_panel(state: AppState, x: float, y: float, w: float, h: float) -> list
     imgui.pop_text_wrap_pos()
     m = state.model
     imgui.text(f"{m.nb} bodies, {m.nq} DOF, {m.ns} sites")
+    note = mesh_note(state)  # the links whose mesh is missing or unreadable (drawn as capsules)
+    if note:
+        imgui.push_text_wrap_pos(0.0)
+        imgui.text_colored(imgui.ImVec4(1.0, 0.75, 0.3, 1.0), ui_text(note))
+        imgui.pop_text_wrap_pos()
     imgui.separator()
     out += goals_section(state)
     out += joints_section(state)

@@ -25,6 +25,7 @@ EXPECTED = [
     "three_link_planar",
     "chain10",
     "panda",
+    "panda_dh",
     "ur5",
     "humanoid",
     "four_bar",
