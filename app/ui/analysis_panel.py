@@ -268,7 +268,7 @@ def _jacobian_tab(state: AppState, view: CSpaceView) -> list[A.Action]:
             "near a singularity: the arm cannot move (or resist) along some task directions",
         )
         if m.dependent_columns:
-            names = state.model.dof_names
+            names = [words.dof_label(state.model, k) for k in range(state.model.nq)]
             groups = [
                 "{} ~ {}".format(names[g[0]], ", ".join(names[c] for c in g[1:])) for g in m.dependent_columns
             ]
@@ -301,7 +301,7 @@ def _cspace_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) 
     if m.nq < 2:
         imgui.text_disabled("needs at least two DOF")
         return out
-    names = list(m.dof_names)
+    names = [words.dof_label(m, k) for k in range(m.nq)]
     imgui.set_next_item_width(px(140))
     _ch, view.dof_i = imgui.combo("x DOF", view.dof_i, names)
     imgui.same_line()
