@@ -530,5 +530,12 @@ class ClearTimeline:
     """Close the timeline: the pose and target from before it come back."""
 
 
-TIMELINE_ACTIONS = (SetTimeline, TimelinePlay, TimelineSeek, ClearTimeline)
+@dataclass(frozen=True)
+class TimelineRecord:
+    """Arm (True) the recording of the next drag as a timeline (letting go opens it), or stop."""
+
+    on: bool
+
+
+TIMELINE_ACTIONS = (SetTimeline, TimelinePlay, TimelineSeek, ClearTimeline, TimelineRecord)
 """the actions :func:`app.timeline.apply_action` handles."""

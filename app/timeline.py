@@ -20,7 +20,8 @@ scene's other goals stay as they are (planted feet stay planted). Two fits, both
   interpolated linearly.
 
 Playback (:func:`advance`) moves t by the frame's ``dt`` (never a clock), so a replay or a test
-sees exactly the same frames. While a timeline is open the pose and the moving goal's target are
+sees exactly the same frames. A drag can be recorded too (:func:`record`): each frame of the
+drag adds the target's position at the drag's time (the same dt), and letting go opens it. While a timeline is open the pose and the moving goal's target are
 the current frame's; the solver panel shows the goals checked at that pose (not a fresh solve).
 :func:`clear` restores the pose and target from before the timeline.
 
@@ -64,6 +65,7 @@ TRACK_BUDGET_S = 10.0
 """seconds a track may take in all: each frame's solve gets the interactive budget or this
 divided by the number of frames, whichever is smaller."""
 RECORD_MIN_FRAMES = 2
+"""frames a recorded drag needs to become a trajectory."""
 
 
 def goal_at(goal: Goal, p: Array) -> Goal:
@@ -166,6 +168,22 @@ class Timeline:
             return q, np.asarray(target, dtype=float)
         k = int(np.clip(round(t / self.h), 0, self.n - 1)) if self.n > 1 else 0
         return self.poses[k].copy(), self.path[k].copy()
+
+
+@dataclass
+class Recording:
+    """A drag being recorded into a trajectory (``state.timeline`` while armed): every frame
+    of the next drag adds the dragged target's position at the drag's own time (the frames' dt);
+    letting go opens the timeline of that path (:func:`finish_recording`)."""
+
+    goal: int | None = None
+    """the goal being dragged (the first drag's)."""
+    q_start: Array | None = None
+    """the pose before the drag (the track starts there)."""
+    times: list = field(default_factory=list)
+    points: list = field(default_factory=list)
+    clock: float = 0.0
+    """seconds of drag recorded so far."""
 
 
 def check_path(state: AppState, path: object, duration: object, goal: object, fit: object) -> tuple:
@@ -366,6 +384,59 @@ def play(state: AppState, on: bool, loop: bool | None = None) -> None:
         show(state)
 
 
+def record(state: AppState, on: bool) -> None:
+    """Arm the recording of the next drag (``on``), or stop: a recorded path (2 points or more)
+    becomes the timeline, otherwise nothing changes."""
+    if on:
+        if isinstance(state.timeline, Timeline):
+            clear(state)
+        state.timeline = Recording()
+        state.ui.show_timeline = True
+        state.message = "recording: drag a target; letting go opens its path as a timeline"
+        return
+    finish_recording(state)
+
+
+def finish_recording(state: AppState) -> None:
+    """Turn the recorded drag into a timeline ("track", from the pose before the drag)."""
+    rec = state.timeline
+    if not isinstance(rec, Recording):
+        return
+    state.timeline = None
+    if rec.goal is None or len(rec.points) < RECORD_MIN_FRAMES or rec.clock <= 0:
+        state.message = "recording stopped: no drag was recorded"
+        return
+    times = np.asarray(rec.times, dtype=float)
+    pts = np.asarray(rec.points, dtype=float)
+    duration = float(times[-1] - times[0]) if times[-1] > times[0] else rec.clock
+    n = int(min(max(round(duration * FRAMES_PER_SECOND) + 1, 2), MAX_FRAMES))
+    t = np.linspace(times[0], times[0] + duration, n)
+    path = np.stack([np.interp(t, times, pts[:, c]) for c in range(3)], axis=1)
+    if rec.q_start is not None and rec.q_start.shape == state.q.shape:
+        state.q = rec.q_start.copy()  # the track starts where the drag started
+    goals = list(state.goals)
+    goals[rec.goal] = goal_at(goals[rec.goal], path[0])
+    state.goals = tuple(goals)
+    set_timeline(state, build(state, path, duration, rec.goal, "track"))
+
+
+def _record_frame(state: AppState, rec: Recording, dt: float) -> None:
+    if state.drag is None:
+        if rec.points:  # the drag ended: its path becomes the timeline
+            finish_recording(state)
+        return
+    goal = state.drag.goal
+    if rec.goal is None:
+        rec.goal = goal
+        # the pose before the drag: BeginDrag put it on the undo stack
+        rec.q_start = state.undo_stack[-1].q.copy() if state.undo_stack else state.q.copy()
+    if goal != rec.goal:
+        return
+    rec.times.append(rec.clock)
+    rec.points.append(state.target_position(goal))
+    rec.clock += max(float(dt), 0.0)
+
+
 def playing(state: AppState) -> bool:
     """True while a timeline plays (the playground then refreshes the solution ghosts less often,
     as during a drag)."""
@@ -375,6 +446,9 @@ def playing(state: AppState) -> bool:
 
 def advance(state: AppState, dt: float) -> None:
     """Per frame: move a playing timeline on by the frame's ``dt`` seconds and show that frame."""
+    if isinstance(state.timeline, Recording):
+        _record_frame(state, state.timeline, dt)
+        return
     tl = current(state)
     if tl is None or not tl.playing or not (dt > 0):
         return
@@ -461,4 +535,8 @@ def apply_action(state: AppState, act: object) -> None:
         case A.TimelineSeek(t):
             seek(state, t)
         case A.ClearTimeline():
+            if isinstance(state.timeline, Recording):
+                state.timeline = None
             clear(state)
+        case A.TimelineRecord(on):
+            record(state, on)

@@ -403,7 +403,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                 state.message = f"unknown section method {method!r}; valid: {', '.join(SECTION_METHODS)}"
                 return False
             state.section_method = method
-        case A.SetTimeline() | A.TimelinePlay() | A.TimelineSeek() | A.ClearTimeline():
+        case A.SetTimeline() | A.TimelinePlay() | A.TimelineSeek() | A.ClearTimeline() | A.TimelineRecord():
             from app import timeline
 
             timeline.apply_action(state, act)

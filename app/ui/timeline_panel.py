@@ -24,7 +24,7 @@ EMPTY_H = 110.0
 
 def window_height(state: AppState, scale: float) -> float:
     """The window's height in pixels at UI scale ``scale``."""
-    return (TIMELINE_H if timeline.current(state) is not None else EMPTY_H) * scale
+    return (EMPTY_H if timeline.current(state) is None else TIMELINE_H) * scale
 
 
 DEMO_SECONDS = 4.0
@@ -71,6 +71,17 @@ def timeline_window(
     opened = fixed_window("Timeline", x, y, w, h, closable=True)
     if opened is False:
         out.append(A.Toggle("show_timeline"))
+    if isinstance(state.timeline, timeline.Recording):
+        rec = state.timeline
+        imgui.text_wrapped(
+            "Recording: drag a target in the 3D view; when you let go its path opens as a timeline "
+            f"(solved frame by frame). {len(rec.points)} frames, {rec.clock:.2f} s so far."
+        )
+        if imgui.button("stop"):
+            out.append(A.TimelineRecord(False))
+        _remember(view, "stop recording")
+        imgui.end()
+        return out
     tl = timeline.current(state)
     if tl is None:
         imgui.text_wrapped(
@@ -91,7 +102,9 @@ def timeline_window(
                     state.message = state.message or "no position goal on a site to move"
             _remember(view, f"demo {fit}")
             imgui.same_line()
-        imgui.new_line()
+        if imgui.button("record a drag"):
+            out.append(A.TimelineRecord(True))
+        _remember(view, "record")
         imgui.end()
         return out
     if imgui.button("pause" if tl.playing else "play", imgui.ImVec2(px(60), 0)):

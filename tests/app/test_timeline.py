@@ -206,3 +206,50 @@ def test_the_window_opens_a_demo_plays_it_and_the_view_draws_the_path(host: Head
     _click(host, app, app.timeline_view.hit_boxes["close"])
     assert app.state.timeline is None
     assert app.state.error == ""
+
+
+def _screen(app: Playground, p: np.ndarray) -> tuple[float, float]:
+    px, _ = app.state.camera.project(np.asarray(p, dtype=float), W, H)
+    return float(px[0, 0]), float(px[0, 1])
+
+
+def test_a_recorded_drag_becomes_a_timeline_with_the_drags_own_time(host: HeadlessHost) -> None:
+    app = Playground(load_preset("two_link"))
+    host.run(app.build, frames=2)
+    q0, start = app.state.q.copy(), app.state.target_position(0)
+    app.dispatch(A.TimelineRecord(True))
+    host.frame([], 1 / 60, app.build)
+    assert isinstance(app.state.timeline, timeline.Recording)
+    end = np.array([0.9, 0.0, 1.2])
+    x0, y0 = _screen(app, start)
+    x1, y1 = _screen(app, end)
+    host.frame([MouseMove(x0, y0)], 0.05, app.build)
+    host.frame([MouseButton(0, True)], 0.05, app.build)
+    seen = []
+    for t in np.linspace(0, 1, 11)[1:]:
+        host.frame([MouseMove(x0 + t * (x1 - x0), y0 + t * (y1 - y0))], 0.05, app.build)
+        seen.append(app.state.target_position(0))
+    host.frame([MouseButton(0, False)], 0.05, app.build)
+    host.frame([], 0.05, app.build)
+    tl = app.state.timeline
+    assert isinstance(tl, timeline.Timeline) and tl.fit == "track"
+    rec_frames = tl.n
+    assert tl.duration == pytest.approx(0.05 * (len(seen)), abs=0.051)  # the drag's frames × dt, no clock
+    assert rec_frames == round(tl.duration * timeline.FRAMES_PER_SECOND) + 1
+    np.testing.assert_allclose(tl.path[-1], seen[-1], atol=1e-9)  # ends where the drag let go
+    assert np.linalg.norm(tl.path[0] - start) < 0.05  # and starts where it began
+    np.testing.assert_allclose(tl.q_before, q0)  # the track starts from the pose before the drag
+    assert tl.met.all()
+    app.dispatch(A.ClearTimeline())
+    host.frame([], 1 / 60, app.build)
+    np.testing.assert_allclose(app.state.q, q0)
+
+
+def test_recording_without_a_drag_changes_nothing() -> None:
+    st = _state()
+    q = st.q.copy()
+    update.apply(st, [A.TimelineRecord(True)])
+    timeline.advance(st, 0.1)
+    update.apply(st, [A.TimelineRecord(False)])
+    assert st.timeline is None and "no drag" in st.message
+    np.testing.assert_array_equal(st.q, q)
