@@ -17,7 +17,6 @@ from app import model_edit, solving
 from app.camera import ray_plane_intersection
 from app.state import AppState, DragState, Snapshot, Stepper
 from ikcore import IkError
-from ikcore.problem import GoalKind
 
 UNDO_LIMIT = 200
 
@@ -90,16 +89,12 @@ def _record(state: AppState) -> None:
 
 
 def _set_goal_position(state: AppState, goal: int, p: np.ndarray) -> None:
-    g = state.goals[goal]
+    from app.timeline import goal_at  # one definition of "this goal with its target moved to p"
+
     if not np.all(np.isfinite(p)):
         state.message = "target ignored: not a finite point"
         return
-    if g.kind is GoalKind.POSE:
-        T = np.array(g.target, dtype=float)
-        T[:3, 3] = p
-        new = g.with_target(T)
-    else:
-        new = g.with_target(p)
+    new = goal_at(state.goals[goal], p)
     goals = list(state.goals)
     goals[goal] = new
     state.goals = tuple(goals)
