@@ -18,7 +18,7 @@ run: $(STAMP)
 # would otherwise fail minutes into the run)
 test: $(STAMP)
 	@$(BIN)/python -m app.doctor --gl --xvfb
-	$(PYTEST) -q
+	OPENBLAS_NUM_THREADS=$${OPENBLAS_NUM_THREADS:-1} $(PYTEST) -q
 
 setup: $(STAMP)
 

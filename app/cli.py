@@ -9,8 +9,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Callable, Sequence
+
+# One BLAS thread unless the user chose (set before any subcommand imports numpy): ikcore's
+# matrices are small (tens to a few hundred rows) and llvmpipe rasterises on the same cores, so
+# OpenBLAS' thread pool only competes. Measured on this 2-core machine under load: a 75×75 eigh
+# 128 ms with the default threads, 4.1 ms with one; the humanoid drag's solve 105–116 ms vs 67–91 ms.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 # name -> (module:function taking argv, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {

@@ -119,3 +119,18 @@ def test_check_render_and_the_window_agree_on_refusals(tmp_path: Path) -> None:
         update.apply(state, [A.OpenSceneFile(str(f))])
         assert first in state.error and state.scene_name == "two_link"
         state.error = ""
+
+
+def test_ikplay_uses_one_blas_thread_unless_the_user_chose() -> None:
+    probe = "import app.cli, os, numpy; print(os.environ['OPENBLAS_NUM_THREADS'])"
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "1"
+    out = subprocess.run(
+        [sys.executable, "-c", probe],
+        env={**env, "OPENBLAS_NUM_THREADS": "2"},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip() == "2"
