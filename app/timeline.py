@@ -3,24 +3,30 @@
 The lecture's ``scene-over-time`` (an animation is a scene(t); IK poses the figure frame by frame),
 ``smoothness`` (control points as DOF) and ``constrained-interpolation`` slides. A trajectory is
 ``n`` target positions ``p_0 … p_{n−1}`` for one goal at equal time steps ``h = duration / (n − 1)``
-(frame k at ``t_k = k·h``); the scene's other goals stay as they are (planted feet stay planted).
-Two fits, both from :mod:`ikcore.trajectory` (one implementation):
+(frame k at ``t_k = k·h``); a path given by fewer points than :data:`FRAMES_PER_SECOND` per
+second (a lesson's few key positions) is sampled along its polyline at that rate first. The
+scene's other goals stay as they are (planted feet stay planted). Two fits, both from
+:mod:`ikcore.trajectory` (one implementation):
 
 * ``"track"``: :func:`ikcore.trajectory.track` solves frame after frame, each *warm-started*
-  from the previous frame's answer (the first from the current pose), each within the scene's
-  per-solve time budget (:func:`app.solving.time_budget`), optionally with a bound on the joint
-  change per frame. The pose shown at time t is frame ``round(t / h)``'s answer.
+  from the previous frame's answer (the first from the current pose), each within a per-solve
+  time budget (the interactive one, or :data:`TRACK_BUDGET_S` shared by the frames when that is
+  smaller), optionally with a bound on the joint change per frame. The pose shown at time t is
+  frame ``round(t / h)``'s answer.
 * ``"spline"``: :func:`ikcore.trajectory.fit_spline` fits the K control points of a cubic joint
-  B-spline ``q(s) = Σ B_k(s) c_k`` so that ``q(t_k / duration)`` meets frame k's target; the pose
-  shown at time t is the curve at ``s = t / duration`` (smooth between the samples) and the
-  target is the path interpolated linearly.
+  B-spline ``q(s) = Σ B_k(s) c_k`` so that ``q(t_k / duration)`` meets the targets of (at most
+  :data:`SPLINE_SAMPLES` of) the frames, within :data:`SPLINE_BUDGET_S`; the pose shown at time
+  t is the curve at ``s = t / duration`` (smooth between the frames) and the target the path
+  interpolated linearly.
 
 Playback (:func:`advance`) moves t by the frame's ``dt`` (never a clock), so a replay or a test
-sees exactly the same frames. While a timeline is open the pose and the moving goal's target are
+sees exactly the same frames. A drag can be recorded too (:func:`record`): each frame of the
+drag adds the target's position at the drag's time (the same dt), and letting go opens it. While a timeline is open the pose and the moving goal's target are
 the current frame's; the solver panel shows the goals checked at that pose (not a fresh solve).
 :func:`clear` restores the pose and target from before the timeline.
 
-The figures shown: the per-frame error (m) at every sample, how many frames meet the goals, the
+The figures shown: the per-frame error (m) at every frame, how many frames meet the goals (every
+goal checked by FK at that frame's pose, not taken from the fit's own report), the
 largest joint change between consecutive frames (``max_j |q_{k+1,j} − q_{k,j}|``, rad or m —
 for the spline, over its dense curve too) and the wall time of the fit against its budget.
 """
@@ -45,6 +51,8 @@ Array = NDArray[np.float64]
 
 FITS = ("track", "spline")
 """the fits a timeline offers (see the module docstring)."""
+FRAMES_PER_SECOND = 30
+"""a path with fewer points per second (a lesson's few key positions) is sampled at this rate."""
 MAX_FRAMES = 2000
 """most samples a timeline may have (a track solves each one)."""
 SPLINE_CONTROL = 8
@@ -57,6 +65,7 @@ TRACK_BUDGET_S = 10.0
 """seconds a track may take in all: each frame's solve gets the interactive budget or this
 divided by the number of frames, whichever is smaller."""
 RECORD_MIN_FRAMES = 2
+"""frames a recorded drag needs to become a trajectory."""
 
 
 def goal_at(goal: Goal, p: Array) -> Goal:
@@ -73,7 +82,8 @@ class Timeline:
     """A target trajectory and its solved poses (``state.timeline``). Shapes: n samples, nq DOF."""
 
     path: Array
-    """(n, 3) the goal's target at each sample (m)."""
+    """(n, 3) the goal's target at each frame (m): the given path, sampled at
+    :data:`FRAMES_PER_SECOND` when it had fewer points (:func:`resample`)."""
     duration: float
     """seconds from the first sample to the last."""
     goal: int
@@ -98,6 +108,8 @@ class Timeline:
     """(m, nq) the spline sampled densely ("spline" only)."""
     model: object = None
     """the model the poses belong to (a model edit closes the timeline)."""
+    keys: Array = field(default_factory=lambda: np.zeros((0, 3)))
+    """(k, 3) the path as given (the frames are sampled from it)."""
     q_before: Array = field(default_factory=lambda: np.zeros(0))
     target_before: object = None
     """the pose and the moving goal before the timeline opened (restored by :func:`clear`)."""
@@ -158,6 +170,22 @@ class Timeline:
         return self.poses[k].copy(), self.path[k].copy()
 
 
+@dataclass
+class Recording:
+    """A drag being recorded into a trajectory (``state.timeline`` while armed): every frame
+    of the next drag adds the dragged target's position at the drag's own time (the frames' dt);
+    letting go opens the timeline of that path (:func:`finish_recording`)."""
+
+    goal: int | None = None
+    """the goal being dragged (the first drag's)."""
+    q_start: Array | None = None
+    """the pose before the drag (the track starts there)."""
+    times: list = field(default_factory=list)
+    points: list = field(default_factory=list)
+    clock: float = 0.0
+    """seconds of drag recorded so far."""
+
+
 def check_path(state: AppState, path: object, duration: object, goal: object, fit: object) -> tuple:
     """Validate a SetTimeline's fields: (path (n, 3), duration, goal, fit) or InputError naming
     the field and the fix."""
@@ -191,6 +219,20 @@ def check_path(state: AppState, path: object, duration: object, goal: object, fi
     return P, d, goal, fit
 
 
+def resample(keys: Array, duration: float) -> Array:
+    """The frames of a path given by ``keys`` (k, 3) at equal time steps over ``duration`` s: the
+    keys themselves when they are at least :data:`FRAMES_PER_SECOND` per second, else the
+    polyline through them sampled at that rate (linear in time, every key kept as a frame when
+    the rate allows it): (n, 3)."""
+    k = len(keys)
+    if k >= duration * FRAMES_PER_SECOND:
+        return keys.copy()
+    per = max(math.ceil(duration * FRAMES_PER_SECOND / (k - 1)), 1)  # frames per key interval
+    n = min((k - 1) * per + 1, MAX_FRAMES)
+    x = np.linspace(0.0, k - 1, n)
+    return np.stack([np.interp(x, np.arange(k), keys[:, c]) for c in range(3)], axis=1)
+
+
 def _frame_figures(state: AppState, problem: Problem, frames: list, gi: int, Q: Array, P: Array) -> tuple:
     """(errors (n,), met (n,)): the moving goal's position error at each frame's pose, and
     whether every goal of that frame is within the problem's tolerances there (checked by FK,
@@ -218,7 +260,8 @@ def build(
 ) -> Timeline:
     """Solve the trajectory (module docstring) from the state's pose. Raises InputError / ikcore
     errors for bad input; never changes ``state``."""
-    P, d, gi, ft = check_path(state, path, duration, goal, fit)
+    keys, d, gi, ft = check_path(state, path, duration, goal, fit)
+    P = resample(keys, d)
     problem = solving.make_problem(state)
     n = len(P)
     if ft == "track":
@@ -256,6 +299,7 @@ def build(
     tl.q_before = q0
     tl.target_before = state.goals[gi]
     tl.model = state.model
+    tl.keys = keys
     return tl
 
 
@@ -340,6 +384,59 @@ def play(state: AppState, on: bool, loop: bool | None = None) -> None:
         show(state)
 
 
+def record(state: AppState, on: bool) -> None:
+    """Arm the recording of the next drag (``on``), or stop: a recorded path (2 points or more)
+    becomes the timeline, otherwise nothing changes."""
+    if on:
+        if isinstance(state.timeline, Timeline):
+            clear(state)
+        state.timeline = Recording()
+        state.ui.show_timeline = True
+        state.message = "recording: drag a target; letting go opens its path as a timeline"
+        return
+    finish_recording(state)
+
+
+def finish_recording(state: AppState) -> None:
+    """Turn the recorded drag into a timeline ("track", from the pose before the drag)."""
+    rec = state.timeline
+    if not isinstance(rec, Recording):
+        return
+    state.timeline = None
+    if rec.goal is None or len(rec.points) < RECORD_MIN_FRAMES or rec.clock <= 0:
+        state.message = "recording stopped: no drag was recorded"
+        return
+    times = np.asarray(rec.times, dtype=float)
+    pts = np.asarray(rec.points, dtype=float)
+    duration = float(times[-1] - times[0]) if times[-1] > times[0] else rec.clock
+    n = int(min(max(round(duration * FRAMES_PER_SECOND) + 1, 2), MAX_FRAMES))
+    t = np.linspace(times[0], times[0] + duration, n)
+    path = np.stack([np.interp(t, times, pts[:, c]) for c in range(3)], axis=1)
+    if rec.q_start is not None and rec.q_start.shape == state.q.shape:
+        state.q = rec.q_start.copy()  # the track starts where the drag started
+    goals = list(state.goals)
+    goals[rec.goal] = goal_at(goals[rec.goal], path[0])
+    state.goals = tuple(goals)
+    set_timeline(state, build(state, path, duration, rec.goal, "track"))
+
+
+def _record_frame(state: AppState, rec: Recording, dt: float) -> None:
+    if state.drag is None:
+        if rec.points:  # the drag ended: its path becomes the timeline
+            finish_recording(state)
+        return
+    goal = state.drag.goal
+    if rec.goal is None:
+        rec.goal = goal
+        # the pose before the drag: BeginDrag put it on the undo stack
+        rec.q_start = state.undo_stack[-1].q.copy() if state.undo_stack else state.q.copy()
+    if goal != rec.goal:
+        return
+    rec.times.append(rec.clock)
+    rec.points.append(state.target_position(goal))
+    rec.clock += max(float(dt), 0.0)
+
+
 def playing(state: AppState) -> bool:
     """True while a timeline plays (the playground then refreshes the solution ghosts less often,
     as during a drag)."""
@@ -349,6 +446,9 @@ def playing(state: AppState) -> bool:
 
 def advance(state: AppState, dt: float) -> None:
     """Per frame: move a playing timeline on by the frame's ``dt`` seconds and show that frame."""
+    if isinstance(state.timeline, Recording):
+        _record_frame(state, state.timeline, dt)
+        return
     tl = current(state)
     if tl is None or not tl.playing or not (dt > 0):
         return
@@ -396,18 +496,30 @@ def demo_path(state: AppState, goal: int = 0, n: int = 121) -> Array:
     return site_positions(m, forward_kinematics(m, Q), [site])[:, 0]
 
 
+TRAIL_POINTS = 33
+"""points a drawn path keeps (each is a dot in the 3D view; the software renderer pays per dot)."""
+
+
+def _thin(points: Array, n: int = TRAIL_POINTS) -> Array:
+    """Every few points of a polyline, its ends kept: at most ``n``."""
+    if len(points) <= n:
+        return points
+    return points[np.unique(np.linspace(0, len(points) - 1, n).round().astype(int))]
+
+
 def trails(state: AppState, rgb_target: tuple, rgb_tip: tuple) -> list:
-    """What the 3D view draws for an open timeline: the target path with the current frame
-    marked, and the path the end effector actually takes (the solved poses)."""
+    """What the 3D view draws for an open timeline (as trails: points, colour, marked point):
+    the target path and the path the end effector actually takes (the solved poses, the
+    spline's dense curve), each thinned to :data:`TRAIL_POINTS`; the current frame is where the
+    target and the arm are."""
     tl = current(state)
     if tl is None or not state.ui.show_timeline:
         return []
     g = state.goals[tl.goal]
     site = state.model.site_index(g.site or 0)
-    Q = tl.dense if tl.dense is not None else tl.poses
+    Q = _thin(tl.dense if tl.dense is not None else tl.poses)
     tip = site_positions(state.model, forward_kinematics(state.model, Q), [site])[:, 0]
-    k_tip = round(tl.t / tl.duration * (len(Q) - 1)) if tl.duration > 0 else 0
-    return [(tl.path, rgb_target, tl.frame), (tip, rgb_tip, k_tip)]
+    return [(_thin(tl.path), rgb_target, None), (tip, rgb_tip, None)]
 
 
 def apply_action(state: AppState, act: object) -> None:
@@ -423,4 +535,8 @@ def apply_action(state: AppState, act: object) -> None:
         case A.TimelineSeek(t):
             seek(state, t)
         case A.ClearTimeline():
+            if isinstance(state.timeline, Recording):
+                state.timeline = None
             clear(state)
+        case A.TimelineRecord(on):
+            record(state, on)
