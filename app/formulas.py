@@ -977,7 +977,27 @@ def _smoothness(c: Context) -> tuple[list[Line], dict[str, Any], str]:
     tl = c.state.timeline
     if tl is None:
         raise NotApplicableError("no timeline: a target trajectory over time (View › Timeline)")
-    raise NotApplicableError("the timeline has no solved frames yet")
+    errors = np.asarray(tl.errors, dtype=float)
+    poses = np.asarray(tl.poses, dtype=float)
+    n, nq = poses.shape
+    total = float(np.sum(errors**2))
+    step = float(np.max(np.abs(np.diff(poses, axis=0)))) if n > 1 else 0.0
+    met = int(np.count_nonzero(tl.met))
+    live: list[Line] = []
+    if tl.fit == "spline" and tl.control is not None:
+        K = int(np.asarray(tl.control).shape[0])
+        live.append(
+            f"{K} control points × {nq} DOF = {K * nq} unknowns (frame by frame: {n} × {nq} = {n * nq})"
+        )
+        note = "the spline is smooth by construction; fewer control points, smoother motion"
+    else:
+        live.append(f"{tl.fit}: each of the {n} frames solved on its own, warm-started (no smoothness term)")
+        note = "the spline fit makes the motion itself the unknown (Timeline › fit)"
+    live += [
+        f"Σₖ |p(θ(tₖ)) − gₖ|² = {num(total, 6)} over {n} frames,  max |eₖ| = {num(float(errors.max()), 4)} m",
+        f"{met} of {n} frames meet the goals;  largest joint change between frames {num(step)}",
+    ]
+    return live, {"sum_sq": total, "max_step": step, "met": met}, note
 
 
 # ------------------------------------------------------------------------------------------------
