@@ -453,10 +453,13 @@ def _lecture_overlay(state: AppState) -> LectureOverlay | None:
         e = g - p
         ov.error = (p.copy(), g.copy())
         rgba = (*ERROR_RGB, 1.0)
-        _arrow(ov, p, g, rgba, normal)
-        ov.labels.append(("p", p, rgba))
-        ov.labels.append(("g", g, rgba))
-        ov.labels.append((f"e = {vec(e, 2)}, |e| = {num(float(np.linalg.norm(e)), 3)}", 0.5 * (p + g), rgba))
+        if float(np.linalg.norm(e)) < 1e-4 * s:  # met: one quiet label instead of a pile at p
+            ov.labels.append(("e = 0 (the goal is met)", p, rgba))
+        else:
+            _arrow(ov, p, g, rgba, normal)
+            ov.labels.append(("p", p, rgba))
+            ov.labels.append(("g", g, rgba))
+            ov.labels.append((f"e = {vec(e, 2)}, |e| = {num(float(np.linalg.norm(e)), 3)}", 0.5 * (p + g), rgba))
     if ui.show_jacobian_columns:
         J = site_jacobian(model, kin, site)[:3]
         movers = [k for k in range(model.nq) if np.linalg.norm(J[:, k]) > 1e-12]

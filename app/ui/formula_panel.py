@@ -18,8 +18,8 @@ from app.palette import palette_for
 from app.state import AppState
 from app.ui.scale import px
 
-PANEL_W = 420.0
-"""the panel's width at UI scale 1 (at most 38 % of the 3D view's width)."""
+PANEL_W = 440.0
+"""the panel's width at UI scale 1 (at most 42 % of the 3D view's width)."""
 
 
 def formula_panel(
@@ -35,7 +35,7 @@ def formula_panel(
         return out, []
     shown = F.formulas(F.shown_formulas(state), state)
     x0, y0, vw, vh = view_rect or (0, 0, int(frame_w), int(frame_h))
-    w = min(px(PANEL_W), 0.38 * vw)
+    w = min(px(PANEL_W), 0.42 * vw)
     imgui.set_next_window_pos(imgui.ImVec2(x0 + px(8), y0 + px(8)), imgui.Cond_.always)
     imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, max(vh - px(16), px(80))))
     imgui.set_next_window_bg_alpha(0.8)

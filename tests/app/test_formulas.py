@@ -265,3 +265,15 @@ def test_the_overlay_labels_are_written_at_their_points(host: HeadlessHost) -> N
     assert any(t.startswith("l₂ = 1.00 m") for t in texts)
     assert any(t.startswith("∂p/∂θ₂") for t in texts)
     assert "g" in texts and "p" in texts
+
+
+def test_a_met_goal_gets_one_quiet_error_label() -> None:
+    st = _lecture_state("two_link")
+    from app import update
+
+    update.solve_now(st)  # the analytic solve meets the target exactly
+    ov = lecture_overlay(st)
+    p, g = ov.error
+    assert np.linalg.norm(g - p) < 1e-9
+    assert [t for t, _, _ in ov.labels if t.startswith("e ")] == ["e = 0 (the goal is met)"]
+    assert "g" not in [t for t, _, _ in ov.labels]
