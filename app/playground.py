@@ -232,20 +232,46 @@ class Playground:
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
             self.ghost_labels.append((g.label, x, y))
 
-    def _lecture_labels(self, w: float, h: float) -> None:
+    def _lecture_labels(self, w: float, h: float, view_rect: tuple[int, int, int, int] | None = None) -> None:
         """The lecture overlays' text (θᵢ at the arcs, lᵢ, e, ∂p/∂θᵢ) at their 3D points, on the
-        ImGui background layer (see :func:`app.view.lecture_overlay`)."""
+        ImGui background layer (see :func:`app.view.lecture_overlay`), placed greedily so no two
+        overlap: a label that would overlap one already written moves to the nearest free line
+        below or above it. Notes (the arrows' scale) go to the 3D view's bottom-right corner."""
         from app.view import lecture_overlay
 
         self.lecture_labels = []
         ov = lecture_overlay(self.state)
-        if ov is None or not ov.labels:
+        if ov is None:
             return
         dl = imgui.get_background_draw_list()
-        pts = np.array([p for _, p, _ in ov.labels], dtype=float)
-        px, _ = self.state.camera.project(pts, int(w), int(h))
-        for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
-            x, y = float(x) + 6.0, float(y) - 6.0
+        placed: list[tuple[float, float, float, float]] = []
+        if ov.labels:
+            pts = np.array([p for _, p, _ in ov.labels], dtype=float)
+            px, _ = self.state.camera.project(pts, int(w), int(h))
+            for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
+                size = imgui.calc_text_size(text)
+                x0, y0 = float(x) + 6.0, float(y) - 0.5 * size.y
+                step = size.y + 2.0
+                # beside its point if free, else the nearest free line above or below (a crowd of
+                # labels, e.g. a 7-joint arm's, ends up as a column beside it)
+                for k in (
+                    *(j * sg for j in range(13) for sg in ((1,) if j == 0 else (1, -1))),
+                    *range(13, 200),
+                ):
+                    yy = y0 + k * step
+                    box = (x0, yy, x0 + size.x, yy + size.y)
+                    if not any(
+                        box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed
+                    ):
+                        break
+                placed.append(box)
+                dl.add_text(imgui.ImVec2(box[0], box[1]), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
+                self.lecture_labels.append((text, box[0], box[1]))
+        vx, vy, vw, vh = view_rect or (0, 0, int(w), int(h))
+        line = imgui.get_text_line_height_with_spacing()
+        for k, (text, rgba) in enumerate(reversed(ov.legend)):
+            size = imgui.calc_text_size(text)
+            x, y = vx + vw - size.x - 10.0, vy + vh - 10.0 - (k + 1) * line
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
             self.lecture_labels.append((text, x, y))
 
@@ -360,7 +386,7 @@ class Playground:
         self._ghost_labels(ghosts, w, h)
         # lesson mode (formulas helper): the formula panel and the overlays' labels, after the
         # update step so their numbers are this frame's pose
-        self._lecture_labels(w, h)
+        self._lecture_labels(w, h, self._view_rect(frame.width, frame.height, s))
         if state.ui.panels and not self.figure:
             close, self.formulas_shown = formula_panel.formula_panel(
                 state, self._view_rect(frame.width, frame.height, s), w, h

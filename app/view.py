@@ -326,6 +326,8 @@ class LectureOverlay:
     error: tuple[np.ndarray, np.ndarray] | None = None
     """(p, g): the end effector and its goal; e = g − p."""
     columns: list[Column] = field(default_factory=list)
+    legend: list[tuple[str, tuple]] = field(default_factory=list)
+    """notes for the view's corner (text, rgba), e.g. the Jacobian arrows' scale."""
 
 
 def _perp(v: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
@@ -373,6 +375,7 @@ def lecture_overlay(state: AppState) -> LectureOverlay | None:
     if ov is not None and ui.present:  # the projector's light background: darker strokes and text
         ov.lines = [(a, b, (*(0.62 * np.asarray(c[:3])), c[3]), w) for a, b, c, w in ov.lines]
         ov.labels = [(t, p, (*(0.62 * np.asarray(c[:3])), c[3])) for t, p, c in ov.labels]
+        ov.legend = [(t, (0.25, 0.25, 0.25, 1.0)) for t, _ in ov.legend]
     return ov
 
 
@@ -459,7 +462,9 @@ def _lecture_overlay(state: AppState) -> LectureOverlay | None:
             _arrow(ov, p, g, rgba, normal)
             ov.labels.append(("p", p, rgba))
             ov.labels.append(("g", g, rgba))
-            ov.labels.append((f"e = {vec(e, 2)}, |e| = {num(float(np.linalg.norm(e)), 3)}", 0.5 * (p + g), rgba))
+            ov.labels.append(
+                (f"e = {vec(e, 2)}, |e| = {num(float(np.linalg.norm(e)), 3)}", 0.5 * (p + g), rgba)
+            )
     if ui.show_jacobian_columns:
         J = site_jacobian(model, kin, site)[:3]
         movers = [k for k in range(model.nq) if np.linalg.norm(J[:, k]) > 1e-12]
@@ -474,13 +479,7 @@ def _lecture_overlay(state: AppState) -> LectureOverlay | None:
                 sym = dof_symbol(model, k)
                 ov.labels.append((f"∂p/∂{sym}", tip, rgba))
                 ov.columns.append(Column(sym, p.copy(), v.copy(), scale))
-            ov.labels.append(
-                (
-                    f"arrows: ∂p/∂θᵢ × {num(scale, 3)}",
-                    p + np.array([0.0, 0.0, -0.15 * s]),
-                    (0.8, 0.8, 0.8, 1.0),
-                )
-            )
+            ov.legend.append((f"arrows at the tip: ∂p/∂θᵢ × {num(scale, 3)}", (0.75, 0.75, 0.75, 1.0)))
     return ov
 
 

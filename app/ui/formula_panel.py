@@ -22,6 +22,19 @@ PANEL_W = 440.0
 """the panel's width at UI scale 1 (at most 42 % of the 3D view's width)."""
 
 
+def formula_panel_rect(
+    view_rect: tuple[int, int, int, int] | None, frame_w: float, frame_h: float, ui_scale: float = 1.0
+) -> tuple[float, float, float, float]:
+    """(x, y, w, h) in pixels: where the formula panel may be, at most — the 3D view's left part,
+    ``min(PANEL_W·scale, 42 % of the view)`` wide, as high as the view less margins (the panel
+    auto-sizes its height to its formulas, never beyond). For the camera framing, which should
+    keep the figure out of it (the free part of the view is right of ``x + w``)."""
+    x0, y0, vw, vh = view_rect or (0, 0, int(frame_w), int(frame_h))
+    m = 8.0 * ui_scale
+    w = min(PANEL_W * ui_scale, 0.42 * vw)
+    return (x0 + m, y0 + m, w, max(vh - 2 * m, 80.0 * ui_scale))
+
+
 def formula_panel(
     state: AppState, view_rect: tuple[int, int, int, int] | None, frame_w: float, frame_h: float
 ) -> tuple[list[A.Action], list[F.Formula]]:
@@ -34,10 +47,9 @@ def formula_panel(
     if not state.ui.show_formulas:
         return out, []
     shown = F.formulas(F.shown_formulas(state), state)
-    x0, y0, vw, vh = view_rect or (0, 0, int(frame_w), int(frame_h))
-    w = min(px(PANEL_W), 0.42 * vw)
-    imgui.set_next_window_pos(imgui.ImVec2(x0 + px(8), y0 + px(8)), imgui.Cond_.always)
-    imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, max(vh - px(16), px(80))))
+    x, y, w, h = formula_panel_rect(view_rect, frame_w, frame_h, px(1.0))
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+    imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, h))
     imgui.set_next_window_bg_alpha(0.8)
     flags = (
         imgui.WindowFlags_.no_move
@@ -52,8 +64,8 @@ def formula_panel(
         for k, f in enumerate(shown):
             if k:
                 imgui.separator()
-            imgui.text_colored(imgui.ImVec4(*accent[:3], 1.0), f.title)
             imgui.push_text_wrap_pos(0.0)
+            imgui.text_colored(imgui.ImVec4(*accent[:3], 1.0), f.title)
             for line in f.static:
                 imgui.text(line)
             imgui.pop_text_wrap_pos()

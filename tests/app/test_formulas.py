@@ -277,3 +277,25 @@ def test_a_met_goal_gets_one_quiet_error_label() -> None:
     assert np.linalg.norm(g - p) < 1e-9
     assert [t for t, _, _ in ov.labels if t.startswith("e ")] == ["e = 0 (the goal is met)"]
     assert "g" not in [t for t, _, _ in ov.labels]
+
+
+def test_the_overlay_labels_never_overlap_and_the_scale_note_sits_in_the_corner(host: HeadlessHost) -> None:
+    from imgui_bundle import imgui
+
+    for name, q in (("two_link", [0.5, 0.3]), ("three_link_planar", [0.4, 0.6, 0.5]), ("panda", None)):
+        app = Playground(_lecture_state(name))
+        if q is not None:
+            app.state.q = np.array(q)
+        host.run(app.build, frames=2)
+        with host.runner.current():
+            boxes = []
+            for text, x, y in app.lecture_labels:
+                size = imgui.calc_text_size(text)
+                boxes.append((x, y, x + size.x, y + size.y))
+        assert len(boxes) >= 6
+        for i, a in enumerate(boxes):
+            for b in boxes[:i]:
+                assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (name, a, b)
+        note = next((t, x, y) for t, x, y in app.lecture_labels if t.startswith("arrows at the tip"))
+        vx, vy, vw, vh = app._view_rect(W, H)
+        assert note[1] > vx + 0.5 * vw and note[2] > vy + 0.8 * vh  # the view's bottom-right corner
