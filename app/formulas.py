@@ -169,6 +169,12 @@ def vec(v: Sequence[float] | np.ndarray, digits: int = DIGITS) -> str:
     return "(" + ", ".join(num(float(a), digits) for a in x[:MAX_COLUMNS]) + more + ")"
 
 
+def plus(x: float, digits: int = DIGITS) -> str:
+    """``x`` as a term after another: "+ 0.500" or "− 0.416" (never "+ −0.416")."""
+    t = num(x, digits)
+    return f"− {t[1:]}" if t.startswith("−") else f"+ {t}"
+
+
 def deg(x: float) -> str:
     """An angle in degrees, one decimal."""
     return f"{num(math.degrees(x), 1)}°"
@@ -430,8 +436,8 @@ def _two_link_fk(c: Context) -> tuple[list[Line], dict[str, Any], str]:
     bz0 = f"{num(z0)} + " if abs(z0) > 1e-12 else ""
     live: list[Line] = [
         f"θ₁ = {num(t1)} rad ({deg(t1)}),  θ₂ = {num(t2)} rad ({deg(t2)}),  l₁ = {num(l1)} m,  l₂ = {num(l2)} m",
-        f"p_x = {bx0}{num(l1)}·sin({num(t1)}) + {num(l2)}·sin({num(t1 + t2)}) = {bx0}{num(ax)} + {num(bx)} = {num(px)} m",
-        f"p_z = {bz0}{num(l1)}·cos({num(t1)}) + {num(l2)}·cos({num(t1 + t2)}) = {bz0}{num(az)} + {num(bz)} = {num(pz)} m",
+        f"p_x = {bx0}{num(l1)}·sin({num(t1)}) + {num(l2)}·sin({num(t1 + t2)}) = {bx0}{num(ax)} {plus(bx)} = {num(px)} m",
+        f"p_z = {bz0}{num(l1)}·cos({num(t1)}) + {num(l2)}·cos({num(t1 + t2)}) = {bz0}{num(az)} {plus(bz)} = {num(pz)} m",
     ]
     vals = {
         "theta1": t1,

@@ -448,7 +448,7 @@ def _lecture_overlay(state: AppState) -> LectureOverlay | None:
                     (o + seg[i] * (zero_end - o), o + seg[i + 1] * (zero_end - o), (*ANGLE_RGB, 0.7), 1.5)
                 )
             sym = dof_symbol(model, k)
-            mid = o + 1.15 * r * (np.cos(0.5 * wrapped) * ref + np.sin(0.5 * wrapped) * side)
+            mid = o + 1.3 * r * (np.cos(0.5 * wrapped) * ref + np.sin(0.5 * wrapped) * side)
             ov.labels.append((f"{sym} = {num(theta, 2)} ({math.degrees(theta):.0f}°)", mid, rgba))
             ov.arcs.append(Arc(sym, o.copy(), a.copy(), ref, wrapped, pts))
     if ui.show_error and ctx.goal.kind in (GoalKind.POSITION, GoalKind.POSE):

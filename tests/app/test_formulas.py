@@ -72,6 +72,11 @@ def test_the_live_two_link_fk_shows_ikcore_fk_while_the_target_is_dragged(host: 
         assert F.parse_num(re.search(r"θ₂ = ([−\d.]+)", th).group(1)) == pytest.approx(
             round(app.state.q[1], 3)
         )
+        # the displayed terms add up to the displayed FK (within their rounding)
+        for row in ("p_x =", "p_z ="):
+            terms = _line(f, row).split(" = ")[2].replace("− ", "-").replace("−", "-").replace("+ ", "")
+            total = sum(float(t) for t in terms.split())
+            assert total == pytest.approx(_last_number(_line(f, row), " m"), abs=2e-3)
         # the closed form, term by term, is ikcore's FK (θᵢ = qᵢ for this preset)
         np.testing.assert_allclose(f.values["closed_form"], fk[[0, 2]], atol=1e-12)
         Jf = next(f for f in app.formulas_shown if f.id == "jacobian_2link")
