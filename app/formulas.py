@@ -647,7 +647,10 @@ def _svd_pinv(c: Context) -> tuple[list[Line], dict[str, Any], str]:
     live: list[Line] = [
         sig_text,
         f"rank {int(m['rank'])} of {min(J.shape)}" + ("  (singular)" if bool(m["singular"]) else ""),
-        _matrix("J⁺ =", Jp.T, c.row_names) if Jp.shape[0] > MAX_COLUMNS else _matrix("J⁺ =", Jp, c.row_names),
+        # J⁺ is nq × m: a long arm's is shown transposed, one row per goal row, a column per joint
+        _matrix("(J⁺)ᵀ =", Jp.T, c.symbols)
+        if Jp.shape[0] > MAX_COLUMNS
+        else _matrix("J⁺ =", Jp, c.row_names),
         f"Δθ = J⁺ e = {vec(d)}",
     ]
     note = "J⁺ shown transposed (one row per goal row)" if Jp.shape[0] > MAX_COLUMNS else ""

@@ -90,24 +90,34 @@ def formula_panel(
 
 
 def _matrix(m: F.Matrix, key: str) -> None:
-    """A matrix as a table: its name, then one column per matrix column (headed by its label)."""
+    """A matrix as a table: its name, then one column per matrix column (headed by its label);
+    as many columns as fit the panel's width, then "… k more columns"."""
     cols = len(m.cells[0]) if m.cells else 0
+    if not cols:
+        return
+    style = imgui.get_style()
+    pad = 2 * style.cell_padding.x
+    widest = max(imgui.calc_text_size(c).x for row in m.cells for c in row)
+    widest = max(widest, *(imgui.calc_text_size(c).x for c in m.col_labels)) if m.col_labels else widest
+    room = imgui.get_content_region_avail().x - imgui.calc_text_size(m.name).x - pad
+    fit = max(1, min(cols, int(room // (widest + pad))))
     flags = imgui.TableFlags_.sizing_fixed_fit | imgui.TableFlags_.borders_outer_v
-    if not cols or not imgui.begin_table(f"##m{key}", cols + 1, flags):
+    if not imgui.begin_table(f"##m{key}", fit + 1, flags):
         return
     if m.col_labels:
         imgui.table_next_row()
         imgui.table_next_column()
-        for lab in m.col_labels:
+        for lab in m.col_labels[:fit]:
             imgui.table_next_column()
             imgui.text_disabled(lab)
     for i, row in enumerate(m.cells):
         imgui.table_next_row()
         imgui.table_next_column()
         imgui.text(m.name if i == 0 else "")
-        for cell in row:
+        for cell in row[:fit]:
             imgui.table_next_column()
             imgui.text(cell)
     imgui.end_table()
-    if m.more_columns:
-        imgui.text_disabled(f"… {m.more_columns} more columns")
+    more = m.more_columns + cols - fit
+    if more:
+        imgui.text_disabled(f"… {more} more column{'s' if more > 1 else ''}")

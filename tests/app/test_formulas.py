@@ -304,3 +304,12 @@ def test_the_overlay_labels_never_overlap_and_the_scale_note_sits_in_the_corner(
         note = next((t, x, y) for t, x, y in app.lecture_labels if t.startswith("arrows at the tip"))
         vx, vy, vw, vh = app._view_rect(W, H)
         assert note[1] > vx + 0.5 * vw and note[2] > vy + 0.8 * vh  # the view's bottom-right corner
+
+
+def test_a_long_arms_pseudo_inverse_is_shown_transposed_with_joint_columns() -> None:
+    st = load_preset("chain10")
+    st.q = st.model.rest + 0.1
+    f = F.formula("svd_pinv", st)
+    m = next(x for x in f.live if isinstance(x, F.Matrix))
+    assert m.name == "(J⁺)ᵀ =" and m.col_labels[:2] == ("θ₁", "θ₂") and len(m.cells) == 2  # x, z rows
+    np.testing.assert_allclose([F.parse_num(c) for c in m.cells[0]], np.round(f.values["pinv"].T[0, :8], 3))
