@@ -313,3 +313,26 @@ def test_a_long_arms_pseudo_inverse_is_shown_transposed_with_joint_columns() -> 
     m = next(x for x in f.live if isinstance(x, F.Matrix))
     assert m.name == "(J⁺)ᵀ =" and m.col_labels[:2] == ("θ₁", "θ₂") and len(m.cells) == 2  # x, z rows
     np.testing.assert_allclose([F.parse_num(c) for c in m.cells[0]], np.round(f.values["pinv"].T[0, :8], 3))
+
+
+@pytest.mark.parametrize("fit", ["spline", "track"])
+def test_the_smoothness_formula_reads_the_open_timeline(fit: str) -> None:
+    from app import update
+
+    st = load_preset("two_link")
+    assert not F.formula("smoothness", st).applies
+    path = ((1.4, 0.0, 0.9), (1.0, 0.0, 1.5), (0.3, 0.0, 1.7), (-0.5, 0.0, 1.5))
+    update.apply(st, [A.SetTimeline(path, 3.0, 0, fit)])
+    tl = st.timeline
+    assert tl is not None
+    f = F.formula("smoothness", st)
+    assert f.applies, f.note
+    assert f.values["sum_sq"] == pytest.approx(float(np.sum(np.asarray(tl.errors) ** 2)))
+    assert f.values["met"] == int(np.count_nonzero(tl.met))
+    poses = np.asarray(tl.poses)
+    assert f.values["max_step"] == pytest.approx(float(np.abs(np.diff(poses, axis=0)).max()))
+    first = f.live[0]
+    if fit == "spline":
+        assert first.startswith(f"{np.asarray(tl.control).shape[0]} control points × 2 DOF")
+    else:
+        assert "solved on its own" in first
