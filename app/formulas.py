@@ -65,7 +65,7 @@ FORMULA_IDS: tuple[str, ...] = (
     "ball_rodrigues",  # R(r) = I + sin|r| [r̂]× + (1 − cos|r|) [r̂]×²
     "ball_jacobian",  # ∂p/∂r ≈ −[p]× (small rotation) beside the exact derivative
     "naive_concat",  # local Jacobians concatenated vs the world-frame composition
-    "finite_differences",  # ∂p/∂θᵢ ≈ (p(θ + h eᵢ) − p(θ)) / h
+    "finite_differences",  # ∂p/∂θᵢ ≈ (p(θ + h eᵢ) − p(θ − h eᵢ)) / 2h (ikcore's central differences)
     "ccd",  # rotate joint i by the angle between (p_e − p_i) and (g − p_i)
     "com",  # c = Σ mᵢ cᵢ / Σ mᵢ
     "limits",  # θ_min ≤ θ ≤ θ_max
