@@ -65,7 +65,7 @@ FORMULA_IDS: tuple[str, ...] = (
     "ball_rodrigues",  # R(r) = I + sin|r| [r̂]× + (1 − cos|r|) [r̂]×²
     "ball_jacobian",  # ∂p/∂r ≈ −[p]× (small rotation) beside the exact derivative
     "naive_concat",  # local Jacobians concatenated vs the world-frame composition
-    "finite_differences",  # ∂p/∂θᵢ ≈ (p(θ + h eᵢ) − p(θ)) / h
+    "finite_differences",  # ∂p/∂θᵢ ≈ (p(θ + h eᵢ) − p(θ − h eᵢ)) / 2h (ikcore's central differences)
     "ccd",  # rotate joint i by the angle between (p_e − p_i) and (g − p_i)
     "com",  # c = Σ mᵢ cᵢ / Σ mᵢ
     "limits",  # θ_min ≤ θ ≤ θ_max
@@ -167,6 +167,12 @@ def vec(v: Sequence[float] | np.ndarray, digits: int = DIGITS) -> str:
     x = np.asarray(v, dtype=float).ravel()
     more = f", … {x.size - MAX_COLUMNS} more" if x.size > MAX_COLUMNS else ""
     return "(" + ", ".join(num(float(a), digits) for a in x[:MAX_COLUMNS]) + more + ")"
+
+
+def plus(x: float, digits: int = DIGITS) -> str:
+    """``x`` as a term after another: "+ 0.500" or "− 0.416" (never "+ −0.416")."""
+    t = num(x, digits)
+    return f"− {t[1:]}" if t.startswith("−") else f"+ {t}"
 
 
 def deg(x: float) -> str:
@@ -430,8 +436,8 @@ def _two_link_fk(c: Context) -> tuple[list[Line], dict[str, Any], str]:
     bz0 = f"{num(z0)} + " if abs(z0) > 1e-12 else ""
     live: list[Line] = [
         f"θ₁ = {num(t1)} rad ({deg(t1)}),  θ₂ = {num(t2)} rad ({deg(t2)}),  l₁ = {num(l1)} m,  l₂ = {num(l2)} m",
-        f"p_x = {bx0}{num(l1)}·sin({num(t1)}) + {num(l2)}·sin({num(t1 + t2)}) = {bx0}{num(ax)} + {num(bx)} = {num(px)} m",
-        f"p_z = {bz0}{num(l1)}·cos({num(t1)}) + {num(l2)}·cos({num(t1 + t2)}) = {bz0}{num(az)} + {num(bz)} = {num(pz)} m",
+        f"p_x = {bx0}{num(l1)}·sin({num(t1)}) + {num(l2)}·sin({num(t1 + t2)}) = {bx0}{num(ax)} {plus(bx)} = {num(px)} m",
+        f"p_z = {bz0}{num(l1)}·cos({num(t1)}) + {num(l2)}·cos({num(t1 + t2)}) = {bz0}{num(az)} {plus(bz)} = {num(pz)} m",
     ]
     vals = {
         "theta1": t1,
@@ -641,7 +647,10 @@ def _svd_pinv(c: Context) -> tuple[list[Line], dict[str, Any], str]:
     live: list[Line] = [
         sig_text,
         f"rank {int(m['rank'])} of {min(J.shape)}" + ("  (singular)" if bool(m["singular"]) else ""),
-        _matrix("J⁺ =", Jp.T, c.row_names) if Jp.shape[0] > MAX_COLUMNS else _matrix("J⁺ =", Jp, c.row_names),
+        # J⁺ is nq × m: a long arm's is shown transposed, one row per goal row, a column per joint
+        _matrix("(J⁺)ᵀ =", Jp.T, c.symbols)
+        if Jp.shape[0] > MAX_COLUMNS
+        else _matrix("J⁺ =", Jp, c.row_names),
         f"Δθ = J⁺ e = {vec(d)}",
     ]
     note = "J⁺ shown transposed (one row per goal row)" if Jp.shape[0] > MAX_COLUMNS else ""
@@ -977,7 +986,27 @@ def _smoothness(c: Context) -> tuple[list[Line], dict[str, Any], str]:
     tl = c.state.timeline
     if tl is None:
         raise NotApplicableError("no timeline: a target trajectory over time (View › Timeline)")
-    raise NotApplicableError("the timeline has no solved frames yet")
+    errors = np.asarray(tl.errors, dtype=float)
+    poses = np.asarray(tl.poses, dtype=float)
+    n, nq = poses.shape
+    total = float(np.sum(errors**2))
+    step = float(np.max(np.abs(np.diff(poses, axis=0)))) if n > 1 else 0.0
+    met = int(np.count_nonzero(tl.met))
+    live: list[Line] = []
+    if tl.fit == "spline" and tl.control is not None:
+        K = int(np.asarray(tl.control).shape[0])
+        live.append(
+            f"{K} control points × {nq} DOF = {K * nq} unknowns (frame by frame: {n} × {nq} = {n * nq})"
+        )
+        note = "the spline is smooth by construction; fewer control points, smoother motion"
+    else:
+        live.append(f"{tl.fit}: each of the {n} frames solved on its own, warm-started (no smoothness term)")
+        note = "the spline fit makes the motion itself the unknown (Timeline › fit)"
+    live += [
+        f"Σₖ |p(θ(tₖ)) − gₖ|² = {num(total, 6)} over {n} frames,  max |eₖ| = {num(float(errors.max()), 4)} m",
+        f"{met} of {n} frames meet the goals;  largest joint change between frames {num(step)}",
+    ]
+    return live, {"sum_sq": total, "max_step": step, "met": met}, note
 
 
 # ------------------------------------------------------------------------------------------------
