@@ -53,6 +53,10 @@ class LessonState:
         return m is not None and self.clock < m.duration
 
 
+TIMELINE_RATE = 30
+"""samples per second of a timeline motion's target path (its polyline, at equal time steps)."""
+
+
 def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
     """A fresh :class:`~app.state.AppState` set up as step ``index`` says — a pure function of
     the lesson, the index and the user's own toggles in ``keep_ui`` (panels, presentation mode,
@@ -85,6 +89,7 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
     if step.rest_weight is not None:
         state.rest_weight = step.rest_weight
     state.camera = _step_camera(step, state)
+    state.ui.show_formulas = bool(step.formulas)  # a step's formulas are on screen unless it says not
     for name, on in step.view.items():
         if name not in ("step_mode", "race"):
             setattr(state.ui, name, on)
@@ -106,8 +111,10 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
         if set_timeline is None:
             state.message = "the timeline is not in this build: the step's motion does not run"
         else:
+            n = max(len(m.path), round(m.duration * TIMELINE_RATE) + 1)  # frames at equal time steps
+            path = tuple(_along(m.path, i / (n - 1)) for i in range(n))
             update.apply(
-                state, [set_timeline(m.path, m.duration, goal=m.goal, fit=m.fit), A.TimelinePlay(True)]
+                state, [set_timeline(path, m.duration, goal=m.goal, fit=m.fit), A.TimelinePlay(True)]
             )
     state.undo_stack.clear()
     state.redo_stack.clear()
@@ -248,8 +255,14 @@ def run_motion(state: Any, dt: float = 1 / 20, max_ticks: int = 100_000) -> int:
     Returns the number of ticks."""
     from app import update
 
+    try:  # the timeline plays itself, by the frame's dt, in the playground's frame
+        from app.timeline import advance as timeline_advance
+    except ImportError:  # (a build without the timeline)
+        timeline_advance = None
     n = 0
     while state.lesson is not None and state.lesson.motion_running and n < max_ticks:
         update.apply(state, motion_actions(state, dt))
+        if timeline_advance is not None and state.lesson.step.motion.kind == "timeline":
+            timeline_advance(state, dt)
         n += 1
     return n

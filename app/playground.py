@@ -126,11 +126,23 @@ class Playground:
             self.pointer = PointerState()
             state.drag = None
         rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
-        self._frame_camera(frame, rect)
+        self._frame_camera(frame, self._framing_rect(rect, frame.ui_scale))
         pal = palette_for(state.ui.present)
         # presentation mode: text of about 30 px at 1080p (16 px x 1.875), 20 px at 720p
         least = max(1.25, PRESENT_SCALE_AT_1080P * frame.height / 1080.0) if state.ui.present else 0.0
         return FrameOutput(self._draw_list(rect), state.camera, theme=pal.ui_theme, min_ui_scale=least)
+
+    def _framing_rect(
+        self, rect: tuple[int, int, int, int] | None, scale: float
+    ) -> tuple[int, int, int, int] | None:
+        """The part of the 3D view the figure is framed into: the view less the formula panel's
+        column at its left (the panel floats over the view; a lesson step that shows formulas
+        must not draw the arm under them)."""
+        if rect is None or not self.state.ui.show_formulas:
+            return rect
+        x, y, w, h = rect
+        cut = int(formula_panel.panel_width(w, scale) + 16 * scale)
+        return (x + cut, y, max(w - cut, 1), h)
 
     def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
         """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,

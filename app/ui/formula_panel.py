@@ -22,6 +22,11 @@ PANEL_W = 420.0
 """the panel's width at UI scale 1 (at most 38 % of the 3D view's width)."""
 
 
+def panel_width(view_w: float, scale: float = 1.0) -> float:
+    """The panel's width (px) in a 3D view ``view_w`` pixels wide at UI scale ``scale``."""
+    return min(PANEL_W * scale, 0.38 * view_w)
+
+
 def formula_panel(
     state: AppState, view_rect: tuple[int, int, int, int] | None, frame_w: float, frame_h: float
 ) -> tuple[list[A.Action], list[F.Formula]]:
@@ -35,7 +40,7 @@ def formula_panel(
         return out, []
     shown = F.formulas(F.shown_formulas(state), state)
     x0, y0, vw, vh = view_rect or (0, 0, int(frame_w), int(frame_h))
-    w = min(px(PANEL_W), 0.38 * vw)
+    w = panel_width(vw, px(1.0))
     imgui.set_next_window_pos(imgui.ImVec2(x0 + px(8), y0 + px(8)), imgui.Cond_.always)
     imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, max(vh - px(16), px(80))))
     imgui.set_next_window_bg_alpha(0.8)

@@ -1,6 +1,6 @@
 """Goldens of lesson steps (EGL, never skipped): the lesson panel, the step's overlays and
 formulas as the step sets them up, after its scripted motion. Steps whose picture does not
-depend on a solver's wall-clock budget (FK sweeps, the analytic 2-link solver).
+depend on a solver's wall-clock budget (FK sweeps and poses shown unsolved), and no analysis window.
 
 After an intended change of the look run
 ``pytest tests/app/test_lesson_goldens.py --update-goldens`` and look at the new PNGs.
@@ -19,7 +19,7 @@ SIZE = (800, 450)
 GOLDEN_STEPS = (
     "joint-transform",
     "two-link-fk",
-    "multiple-solutions",
+    "fk-compose",
     "error-metric",
     "jacobian",
     "singular",
