@@ -80,17 +80,11 @@ def render_step(
 
 
 def _formula_text(state: Any, fid: str) -> str:
-    """A formula as handout text with the step's numbers (app.formulas' own text when it has
-    one, else its id)."""
+    """A formula as handout text with the step's numbers (:meth:`app.formulas.Formula.text`:
+    the title, the lecture's form, today's numbers)."""
     from app import formulas
 
-    fn = getattr(formulas, "formula_text", None)
-    if fn is None:
-        return fid
-    try:
-        return str(fn(fid, state))
-    except Exception as exc:  # a formula that cannot be evaluated here still names itself
-        return f"{fid} ({type(exc).__name__}: {exc})"
+    return formulas.formula(fid, state).text()
 
 
 def export_lesson(lesson: L.Lesson, folder: str | Path, size: tuple[int, int] = (1280, 720)) -> Path:
@@ -113,10 +107,9 @@ def export_lesson(lesson: L.Lesson, folder: str | Path, size: tuple[int, int] = 
             lines += [f"## {k + 1}. {step.title}", ""]
             for para in step.text:
                 lines += [f"- {para[2:]}" if para.startswith(("• ", "- ", "* ")) else para, ""]
-            if formulas:
-                lines += ["Formulas:", ""]
-                lines += [f"    {line}" for text in formulas for line in text.splitlines()]
-                lines.append("")
+            for text in formulas:  # its title, then the formula and today's numbers as code
+                title, *rest = text.splitlines() or [""]
+                lines += [f"**{title}**", "", *(f"    {line}" for line in rest), ""]
             lines += [f"![{step.title}]({png})", ""]
             if step.concepts:
                 lines += ["*Lecture:* " + "; ".join(concept_text[c] for c in step.concepts), ""]

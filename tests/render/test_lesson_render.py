@@ -126,6 +126,8 @@ def test_export_writes_every_step_and_a_handout(tmp_path: Path) -> None:
                 "id": "fk",
                 "title": "FK",
                 "scene": "two_link",
+                "q": [0.0, 0.0],
+                "solve": False,
                 "text": ["The tip of the arm.", "• θ₁ first"],
                 "formulas": ["two_link_fk"],
                 "concepts": ["two-link-fk"],
@@ -141,4 +143,7 @@ def test_export_writes_every_step_and_a_handout(tmp_path: Path) -> None:
     assert sorted(p.name for p in out.glob("*.png")) == ["01-fk.png", "02-ik.png"]
     md = (out / "mine.md").read_text(encoding="utf-8")
     assert "# Handout test" in md and "## 1. FK" in md and "![FK](01-fk.png)" in md
-    assert "- θ₁ first" in md and "Formulas:" in md and "## 2. IK" in md
+    assert "- θ₁ first" in md and "## 2. IK" in md
+    # the formula with the step's numbers (θ₁ = θ₂ = 0: the arm straight up, p_z = 2 m)
+    assert "**The 2-link arm's forward kinematics" in md and "p_x = l₁ sin θ₁ + l₂ sin(θ₁+θ₂)" in md
+    assert "= 2.000 m" in md
