@@ -119,7 +119,10 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
     state.undo_stack.clear()
     state.redo_stack.clear()
     state.dirty = False
-    state.message = f"lesson: step {index + 1} of {len(lesson.steps)}: {step.title}"
+    said = state.message  # a scene warning or a solver's trouble stays on the status line
+    state.message = f"lesson: step {index + 1} of {len(lesson.steps)}: {step.title}" + (
+        f" — {said}" if said else ""
+    )
     return state
 
 

@@ -384,6 +384,7 @@ def _step(
     d = p.mapping(raw, where)
     if d is None:
         return None, prev_ref, prev_scene
+    n_before = len(p.items)
     p.keys(d, where, required=("id", "title"), optional=[k for k in _STEP_KEYS if k not in ("id", "title")])
     sid = p.string(d.get("id"), f"{where}.id") if "id" in d else None
     if sid is not None and not _ID.match(sid):
@@ -465,6 +466,13 @@ def _step(
     if "tab" in d and (tab := p.string(d["tab"], f"{where}.tab")) is not None and tab not in TABS:
         p.add(f"{where}.tab", f"unknown tab {tab!r}; valid: {', '.join(TABS)}")
     motion = _motion(p, d["motion"], f"{where}.motion", model, view) if "motion" in d else None
+    if scene is not None and solver is not None and len(p.items) == n_before:  # as a scene is checked:
+        try:  # the solver must take the step's goals (else opening the step could not solve)
+            trial = dataclasses.replace(scene, solver=solver, solver_params=params, goals=goals)
+            scene_io.check_scene_solver(trial, p.file)
+        except FileFormatError as exc:
+            for _, msg in problems_of(exc):
+                p.add(f"{where}.solver", msg)
     if sid is None or title is None:
         return None, ref, scene
     step = Step(

@@ -114,6 +114,11 @@ def test_a_step_inherits_the_previous_scene_and_text_splits_into_paragraphs() ->
         (_bad(step1_targets=[None, [1, 0, 1]]), "$.steps[1](drag).targets[1]", "has 1 goal(s)"),
         (_bad(step1_solver="nosuch"), "$.steps[1](drag).solver.name", "dls"),
         (_bad(step1_scene="two_lnk"), "$.steps[1](drag).scene", "'two_link'"),
+        (
+            _bad(step1_scene="three_link_planar", step1_solver="two_link", step1_targets=[]),
+            "$.steps[1](drag).solver",
+            "cannot solve this scene",
+        ),
         (_bad(step1_scene="missing.json"), "$.steps[1](drag).scene", "missing.json"),
         (_bad(step1_id="fk"), "$.steps[1](fk).id", "already the id of step 0"),
         (_bad(step1_colour=1), "$.steps[1](drag).colour", "valid fields"),
