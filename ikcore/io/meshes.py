@@ -28,6 +28,7 @@ become separate vertices).
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import threading
@@ -340,7 +341,13 @@ def load_mesh(path: str | os.PathLike[str], *, max_triangles: int = MESH_TRIANGL
         if hit is not None:
             _cache.move_to_end(key)
             return hit
-    v, f, rgba = _read(p)
+    log = logging.getLogger("trimesh")  # it logs tracebacks of optional speed-ups (scipy) it lacks
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        v, f, rgba = _read(p)
+    finally:
+        log.setLevel(level)
     file_tris = len(f)
     v, f = merge_positions(v, f)
     v, f, face_of = _simplify(v, f, budget)
