@@ -21,6 +21,7 @@ DATA = ROOT / "tests" / "data"
 SHARED = ROOT.parent / "shared" / "urdf"
 EXPECTED = [
     "two_link",
+    "two_link_unequal",
     "three_link_planar",
     "chain10",
     "panda",
@@ -28,7 +29,10 @@ EXPECTED = [
     "ur5",
     "humanoid",
     "four_bar",
+    "ball_joint",
     "ball_arm",
+    "prism_arm",
+    "gantry",
     "telescoping",
     "tentacle",
 ]
