@@ -20,6 +20,7 @@ from app.camera import OrbitCamera
 from app.state import AppState, UiToggles
 from ikcore import Model, forward_kinematics, site_positions
 from ikcore.io.scene import Scene, file_kind, list_presets, load_scene, open_file, preset_path, robot_scene
+from ikcore.resources import shipped_dir
 
 DEFAULT_PRESET = "two_link"
 
@@ -109,8 +110,21 @@ def state_from_scene(scene: Scene, name: str | None = None) -> AppState:
             scene.model.dof_names[k] if isinstance(k, int) else str(k) for k in settings.get("locked", ())
         ),
         scene=scene,
-        message="; ".join(scene.warnings[:3]),
+        # a shipped preset's loader notes are expected (the Panda's mimic finger, its ignored
+        # <collision> elements): the model panel lists them; a user's file shows them here too
+        message="" if _shipped(scene) else "; ".join(scene.warnings[:3]),
     )
+
+
+def _shipped(scene: Scene) -> bool:
+    """The scene is one of ikplay's own files (``assets/``)."""
+    if scene.source is None:
+        return False
+    try:
+        Path(scene.source).resolve().relative_to(shipped_dir("assets").resolve())
+    except ValueError:
+        return False
+    return True
 
 
 def scene_from_state(state: AppState) -> Scene:

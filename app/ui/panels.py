@@ -713,6 +713,13 @@ def model_panel(state: AppState, x: float, y: float, w: float, h: float) -> list
         imgui.push_text_wrap_pos(0.0)
         imgui.text_colored(imgui.ImVec4(1.0, 0.75, 0.3, 1.0), ui_text(note))
         imgui.pop_text_wrap_pos()
+    notes = state.scene.warnings if state.scene is not None else ()
+    if notes and imgui.tree_node(f"loader notes ({len(notes)})"):
+        imgui.push_text_wrap_pos(0.0)
+        for line in notes:
+            imgui.text_disabled(ui_text(line))
+        imgui.pop_text_wrap_pos()
+        imgui.tree_pop()
     imgui.separator()
     out += goals_section(state)
     out += joints_section(state)

@@ -432,7 +432,8 @@ def _ref_path(p: Problems, value: Any, where: str, base: Path) -> Path | None:
         p.add(where, f"{s!r}: a file path cannot hold a NUL character")
         return None
     path = Path(s)
-    return path if path.is_absolute() else base / path
+    # normalised ("scenes/../robots/x.urdf" -> "robots/x.urdf"): the path shows in messages
+    return path if path.is_absolute() else Path(os.path.normpath(base / path))
 
 
 def _urdf_model(

@@ -201,3 +201,16 @@ def test_a_missing_mesh_falls_back_to_capsules_with_a_note(gl_ctx: moderngl.Cont
     kin = forward_kinematics(state.model, state.q)
     o3 = kin.T_world_body[state.model.body_names.index("panda_link3")][:3, 3]
     assert np.any(np.all(np.isclose(ends[:, 0], o3, atol=1e-5), axis=1))  # a capsule from link 3's joint
+
+
+def test_the_shipped_panda_opens_without_a_status_line_and_keeps_its_notes(tmp_path: Path) -> None:
+    # the lead's note: the status bar began with an absolute ".../scenes/../robots/..." mimic warning
+    state = load_preset("panda")
+    assert state.message == ""
+    notes = state.scene.warnings
+    assert notes and all("/../" not in w for w in notes)  # the model panel lists them
+    assert any("mimics" in w for w in notes)
+    # a user's own copy still says so in the status bar
+    shutil.copytree(shipped_dir("assets") / "robots" / "panda", tmp_path / "panda")
+    user = open_scene(tmp_path / "panda" / "urdf" / "panda.urdf")
+    assert "mimics" in user.message
