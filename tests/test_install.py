@@ -3,7 +3,7 @@
 * A normal (non-editable) install — what ``pip install .``, ``pipx install``, a wheel or
   ``pip install git+…`` do — must carry the scenes, robots, sessions, examples and shaders as
   package data: the wheel is built from a copy of the sources, installed into a fresh virtual
-  environment, and ``ikplay render two_link`` / ``ikplay check panda`` and the student harness run
+  environment, and ``ikplay render two_link`` and ``panda`` (with its meshes) / ``ikplay check panda`` and the student harness run
   from another folder.
   Offline: no build isolation (the test extra brings setuptools), ``--no-deps``, and the
   dependencies come from this environment's site-packages through a ``.pth`` file.
@@ -144,9 +144,11 @@ def test_ikplay_check_panda_from_another_folder(installed: dict[str, Path]) -> N
 
 
 @pytest.mark.gl
-def test_ikplay_render_two_link_from_another_folder(installed: dict[str, Path], tmp_path: Path) -> None:
-    """The installed command renders the same picture as the checkout (renders are deterministic)."""
-    cmd = ["render", "two_link", "-o", "x.png", "--size", "320x200"]
+@pytest.mark.parametrize("scene", ["two_link", "panda"])
+def test_ikplay_render_from_another_folder(installed: dict[str, Path], tmp_path: Path, scene: str) -> None:
+    """The installed command renders the same picture as the checkout (renders are deterministic);
+    the panda's, drawn with its meshes, only if the wheel carries the mesh files."""
+    cmd = ["render", scene, "-o", "x.png", "--size", "320x200"]
     _run([str(installed["bin"] / "ikplay"), *cmd], installed["cwd"], _clean_env())
     _run([sys.executable, "-m", "app.cli", *cmd], tmp_path)
     got, want = load_png(installed["cwd"] / "x.png"), load_png(tmp_path / "x.png")
