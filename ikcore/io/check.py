@@ -89,6 +89,8 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
         if not scene.goals:
             lines.append(f"warning: {p}: $.goals: the scene has no goals (nothing to solve)")
     lines.extend(f"warning: {w}" for w in scene.warnings)
+    if scene.visuals is not None:  # the window draws these links as capsules
+        lines.extend(f"warning: {m}; drawn as capsules" for m in scene.visuals.missing)
     return True, lines
 
 

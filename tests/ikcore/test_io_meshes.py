@@ -283,3 +283,14 @@ def test_the_panda_preset_solves_full_poses_from_home() -> None:
         np.testing.assert_allclose(res.q[7:], home[7:])  # the locked fingers never moved
         solved += ok
     assert solved >= 19, solved  # LM with restarts: 20 of 20 here
+
+
+def test_ikplay_check_names_the_missing_meshes(robot_dir: Path) -> None:
+    from ikcore.io.check import check_file
+
+    ok, lines = check_file(robot_dir / "urdf" / "r.urdf")
+    assert ok  # a missing mesh never refuses the robot
+    missing = [ln for ln in lines if "drawn as capsules" in ln]
+    assert any("nowhere.stl" in ln and ln.startswith("warning: ") for ln in missing), lines
+    ok, lines = check_file(PANDA_URDF)
+    assert ok and not any("drawn as capsules" in ln for ln in lines)
