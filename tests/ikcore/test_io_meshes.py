@@ -11,6 +11,7 @@ import pytest
 from ikcore import forward_kinematics, site_transforms
 from ikcore.io import load_scene, preset_path
 from ikcore.io.meshes import (
+    MESH_TRIANGLE_BUDGET,
     ROBOT_TRIANGLE_BUDGET,
     MeshLoadError,
     cluster_vertices,
@@ -178,8 +179,8 @@ def test_a_heavy_mesh_is_simplified_to_its_budget(tmp_path: Path) -> None:
     # the shape is kept: every vertex still about on the unit sphere
     r = np.linalg.norm(m.vertices, axis=1)
     assert np.all(np.abs(r - 1.0) < 0.05), (r.min(), r.max())
-    full = load_mesh(path)  # the default budget (20,000 triangles)
-    assert full.triangles <= 20_000 and full.triangles > m.triangles
+    full = load_mesh(path)  # the default budget
+    assert full.triangles <= MESH_TRIANGLE_BUDGET and full.triangles > m.triangles
 
 
 def test_vertex_clustering_drops_collapsed_and_repeated_triangles() -> None:

@@ -214,3 +214,19 @@ def test_the_shipped_panda_opens_without_a_status_line_and_keeps_its_notes(tmp_p
     shutil.copytree(shipped_dir("assets") / "robots" / "panda", tmp_path / "panda")
     user = open_scene(tmp_path / "panda" / "urdf" / "panda.urdf")
     assert "mimics" in user.message
+
+
+def test_ghosts_are_translucent_meshes_for_a_light_robot_and_skeletons_for_a_heavy_one(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import app.view as view
+
+    state = load_preset("panda")
+    ghost = state.model.clip_to_limits(state.q + 0.3)
+    dl = build_draw_list(state, ghosts=[ghost])
+    assert len(dl.mesh_index) == 22  # the arm's 11 meshes and the ghost's 11
+    assert np.sum(dl.mesh_rgba[:, 3] < 1.0) == 11 and len(dl.capsule_ends) == 0
+    monkeypatch.setattr(view, "GHOST_MESH_TRIANGLES", 1000)  # the Panda's 2,364 are now "heavy"
+    dl = build_draw_list(state, ghosts=[ghost])
+    assert len(dl.mesh_index) == 11 and np.all(dl.mesh_rgba[:, 3] == 1.0)
+    assert len(dl.capsule_ends) > 0 and np.all(dl.capsule_rgba[:, 3] < 1.0)  # the ghost's skeleton
