@@ -170,7 +170,9 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             q[index] = float(np.clip(value, state.model.lower[index], state.model.upper[index]))
             _record(state)
             state.q = q
-            _pose_set(state, f"joint slider ({state.model.dof_names[index]})")
+            from app.words import dof_label  # the panels' name for the entry (θ₁ for joint1)
+
+            _pose_set(state, f"joint slider ({dof_label(state.model, index)})")
         case A.SetPose(q, source):
             arr = state.model.check_q(np.asarray(q, dtype=float))
             _record(state)
@@ -393,6 +395,18 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             from app import lesson
 
             return lesson.apply_action(state, act)
+        # -- issue 14, section (L3): the c-space section's direction, the timeline -------------------
+        case A.SetSectionMethod(method):
+            from ikcore.analysis.lecture import SECTION_METHODS
+
+            if method not in SECTION_METHODS:
+                state.message = f"unknown section method {method!r}; valid: {', '.join(SECTION_METHODS)}"
+                return False
+            state.section_method = method
+        case A.SetTimeline() | A.TimelinePlay() | A.TimelineSeek() | A.ClearTimeline():
+            from app import timeline
+
+            timeline.apply_action(state, act)
         case _:
             state.message = f"unknown action {act!r}"
     return False
