@@ -39,6 +39,8 @@ def _goal(path: Path) -> tuple[str, GoalKind]:
         (DATA / "two_link.urdf", "tool", GoalKind.POSITION),  # 2 DOF cannot hold a 6-D pose
         (DATA / "mimic_gripper.urdf", "left", GoalKind.POSITION),
         (ROOT / "assets" / "robots" / "ur5.dh", "tool", GoalKind.POSE),
+        # the shipped Panda (every clone): the hand's grasp frame, not a finger
+        (ROOT / "assets" / "robots" / "panda" / "urdf" / "panda.urdf", "panda_hand_tcp", GoalKind.POSE),
     ],
 )
 def test_default_goal_of_a_robot_file(path: Path, site: str, kind: GoalKind) -> None:

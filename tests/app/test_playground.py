@@ -186,10 +186,12 @@ def test_pose_goal_gizmo_rotation_edit_is_applied(host: HeadlessHost) -> None:
 SHARED_URDF = Path(__file__).resolve().parents[2].parent / "shared" / "urdf"
 
 
-@pytest.mark.parametrize("robot", ["panda", "sawyer", "laikago"])
+@pytest.mark.parametrize("robot", ["shipped panda", "panda", "sawyer", "laikago"])
 def test_the_real_urdf_robots_open_in_the_viewer(host: HeadlessHost, robot: str) -> None:
     path = SHARED_URDF / f"{robot}.urdf"
-    if not SHARED_URDF.is_dir():
+    if robot == "shipped panda":  # in every clone
+        path = Path(__file__).resolve().parents[2] / "assets" / "robots" / "panda" / "urdf" / "panda.urdf"
+    elif not SHARED_URDF.is_dir():
         pytest.skip(f"the shared robot files are not beside this clone ({SHARED_URDF})")
     app = Playground(open_scene(path))
     host.run(app.build, frames=2)

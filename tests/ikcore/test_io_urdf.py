@@ -243,6 +243,25 @@ def test_real_robots_summaries_and_warnings() -> None:
         assert all(":" in w for w in imp.warnings)  # every warning names file:line
 
 
+SHIPPED_PANDA = Path(__file__).parents[2] / "assets" / "robots" / "panda" / "urdf" / "panda.urdf"
+
+
+def test_shipped_panda_fk_matches_its_urdf_frames_and_the_dh_flange() -> None:
+    """The real-robot checks in every clone (the ../shared URDFs stay extra coverage): the
+    shipped example-robot-data Panda composes like its file, and its link8 is Franka's DH flange."""
+    _check_fk_matches(SHIPPED_PANDA, seeds=range(4))
+    urdf, _ = load_urdf(SHIPPED_PANDA)
+    dh = presets.panda()
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = dh.random_q(rng)
+        qu = np.zeros(urdf.nq)
+        qu[:7] = q
+        T8 = forward_kinematics(urdf, qu).T_world_body[urdf.body_index("panda_link8")]
+        T_flange = site_transforms(dh, forward_kinematics(dh, q))[dh.site_index("flange")]
+        np.testing.assert_allclose(T8, T_flange, atol=1e-9)
+
+
 @needs_shared
 def test_panda_urdf_link8_equals_the_dh_preset_flange() -> None:
     urdf, _ = load_urdf(SHARED / "panda.urdf")
