@@ -1,14 +1,16 @@
 # ikplay — the two commands of the README:
 #   make run    set everything up (a private .venv) and open the playground
 #   make test   set everything up and run the whole test suite (headless, EGL + Xvfb)
+#   make robots add the robot gallery (example-robot-data, a 131 MB wheel; `make test` needs it)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.ikplay-installed
+ROBOTS_STAMP := $(VENV)/.ikplay-robots-installed
 # the test runner (a variable so tests/test_install.py can check that `make test` stops before it)
 PYTEST ?= $(BIN)/python -m pytest
 
-.PHONY: run test setup lint bench clean
+.PHONY: run test setup robots lint bench clean
 
 run: $(STAMP)
 	@$(BIN)/python -m app.doctor --window
@@ -16,11 +18,14 @@ run: $(STAMP)
 
 # the doctor first: without EGL or Xvfb it stops at once with the apt-get line (the window tests
 # would otherwise fail minutes into the run)
-test: $(STAMP)
+# the gallery's tests need the robots extra, so the test setup installs it (~20 s here)
+test: $(STAMP) $(ROBOTS_STAMP)
 	@$(BIN)/python -m app.doctor --gl --xvfb
 	$(PYTEST) -q
 
 setup: $(STAMP)
+
+robots: $(ROBOTS_STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
@@ -39,6 +44,10 @@ $(STAMP): pyproject.toml setup.py
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	@touch $(STAMP)
+
+$(ROBOTS_STAMP): $(STAMP) pyproject.toml
+	$(BIN)/python -m pip install --quiet -e '.[robots]'
+	@touch $(ROBOTS_STAMP)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

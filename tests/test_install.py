@@ -192,7 +192,17 @@ def _make_test(path_dir: Path) -> subprocess.CompletedProcess[str]:
     # were the Makefile to ignore PYTEST and run the suite, it would only collect
     env["PYTEST_ADDOPTS"] = "--collect-only -q"
     return subprocess.run(
-        [make, "-C", str(REPO), "-o", ".venv/.ikplay-installed", "test", "PYTEST=/bin/echo PYTEST-STARTED"],
+        [
+            make,
+            "-C",
+            str(REPO),
+            "-o",
+            ".venv/.ikplay-installed",
+            "-o",
+            ".venv/.ikplay-robots-installed",
+            "test",
+            "PYTEST=/bin/echo PYTEST-STARTED",
+        ],
         env=env,
         capture_output=True,
         text=True,
