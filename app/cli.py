@@ -20,6 +20,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "check": ("ikcore.io.check:main", "validate a scene or URDF file and print every problem found"),
     "bench": ("app.bench:main", "benchmarks: kinematics | solvers | analysis | viewer | all"),
     "plot": ("app.plot:main", "headless plots: convergence | workspace"),
+    "robots": ("ikcore.robots:main", "list the robot gallery (pip install ikplay[robots])"),
+    "robot": ("app.main:run_robot", "open a gallery robot in the window: ikplay robot NAME"),
 }
 
 

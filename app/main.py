@@ -11,6 +11,23 @@ from typing import Any
 from app.doctor import has_display
 
 
+def run_robot(argv: list[str]) -> int:
+    """``ikplay robot NAME [window options]``: the window on a gallery robot (``ikplay robots``
+    lists them); an unknown name or a missing ``ikplay[robots]`` says what to do."""
+    from ikcore import IkError
+    from ikcore.robots import PREFIX, entry
+
+    if not argv or argv[0].startswith("-"):
+        print("usage: ikplay robot NAME [window options]  (`ikplay robots` lists the names)", file=sys.stderr)
+        return 2
+    try:
+        name = entry(argv[0]).name
+    except IkError as exc:
+        print(f"ikplay robot: {exc}", file=sys.stderr)
+        return 2
+    return run_window([PREFIX + name, *argv[1:]])
+
+
 def run_window(argv: list[str]) -> int:
     """Open the playground on a preset; without a display, say so and suggest ``ikplay render``."""
     ap = argparse.ArgumentParser(prog="ikplay", description="open the playground window")

@@ -20,6 +20,7 @@ from app.camera import OrbitCamera
 from app.state import AppState, UiToggles
 from ikcore import Model, forward_kinematics, site_positions
 from ikcore.io.scene import Scene, file_kind, list_presets, load_scene, open_file, preset_path, robot_scene
+from ikcore.robots import PREFIX as ROBOT_PREFIX
 
 DEFAULT_PRESET = "two_link"
 
@@ -173,14 +174,25 @@ def load_robot_file(path: str | Path) -> AppState:
 
 
 def open_scene(name_or_path: str | Path) -> AppState:
-    """A preset by name, or any file ``ikplay check`` reads (scene, URDF, DH) by path.
+    """A preset by name, a gallery robot (``example-robot-data:NAME``), or any file ``ikplay
+    check`` reads (scene, URDF, DH) by path.
 
     Files go through :func:`ikcore.io.scene.open_file`, the loader ``ikplay check`` uses, so
     what check accepts opens here and what it refuses raises the same located
     :class:`~ikcore.errors.FileFormatError` (the caller keeps its current scene). A name that is
     not an existing path and has no file suffix is a preset name.
     """
+    if str(name_or_path).startswith(ROBOT_PREFIX):  # a gallery robot: example-robot-data:talos
+        return load_gallery_robot(str(name_or_path))
     p = Path(name_or_path)
     if p.suffix or os.path.lexists(p) or len(p.parts) > 1:
         return open_path(p)
     return load_preset(str(name_or_path))
+
+
+def load_gallery_robot(name: str) -> AppState:
+    """A gallery robot (``talos`` or ``example-robot-data:talos``) set up for IK
+    (:func:`ikcore.robots.gallery_scene`); MissingExtraError without ``ikplay[robots]``."""
+    from ikcore.robots import entry, gallery_scene
+
+    return state_from_scene(gallery_scene(name), entry(name).name)

@@ -13,6 +13,7 @@ __all__ = [
     "FileFormatError",
     "IkError",
     "InputError",
+    "MissingExtraError",
     "ModelError",
     "SaveError",
     "ShapeError",
@@ -55,6 +56,14 @@ class FileFormatError(IkError, ValueError):
     def __init__(self, message: str, location: str = "") -> None:
         self.location = location
         super().__init__(f"{location}: {message}" if location else message)
+
+
+class MissingExtraError(IkError, LookupError):
+    """An optional part of ikplay is not installed (e.g. the robot gallery). The message names
+    what is missing and the one command that installs it."""
+
+    def __str__(self) -> str:  # LookupError would otherwise repr-quote the message
+        return str(self.args[0]) if self.args else ""
 
 
 class SaveError(IkError, OSError):

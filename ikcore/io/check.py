@@ -60,6 +60,8 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
     """
     p = Path(path)
     lines: list[str] = []
+    if str(path).startswith("example-robot-data:"):  # a gallery robot by name
+        return _check_gallery(str(path))
     try:
         if not p.exists() and not p.is_symlink() and not p.suffix and p.name == str(path):
             p = preset_path(str(path))  # UnknownNameError lists the presets
@@ -90,6 +92,20 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
             lines.append(f"warning: {p}: $.goals: the scene has no goals (nothing to solve)")
     lines.extend(f"warning: {w}" for w in scene.warnings)
     return True, lines
+
+
+def _check_gallery(ref: str) -> tuple[bool, list[str]]:
+    """``ikplay check example-robot-data:NAME``: the gallery robot's scene, as the window opens it."""
+    from ..robots import gallery_scene, parse_reference
+
+    try:
+        scene = gallery_scene(parse_reference(ref))
+    except FileFormatError as exc:
+        lines = [f"error: {loc}: {msg}" if loc else f"error: {msg}" for loc, msg in problems_of(exc)]
+        return False, [*lines, f"{ref}: {len(lines)} problem(s) found"]
+    except IkError as exc:
+        return False, [f"error: {ref}: {exc}", f"{ref}: 1 problem found"]
+    return True, [_scene_summary(Path(ref), scene), *(f"warning: {w}" for w in scene.warnings)]
 
 
 def main(argv: Sequence[str] | None = None, *, out: TextIO | None = None) -> int:

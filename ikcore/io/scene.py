@@ -31,6 +31,13 @@ towards +z, as in :mod:`app.camera`, which works in radians).
   relative to the scene file (``root``: where the root link sits in the world, e.g. to stand a
   Y-up robot upright; ``root_free``: float it on a 6-DOF free joint; ``sites``: extra named
   sites besides the automatic one at every leaf link).
+  ``"up": "y"`` names the file's up axis (``x``, ``y`` or ``z``, the default): the robot is
+  turned so that axis points up the world's +z (:func:`up_transform`; Y-up robots such as the
+  Laikago as Unitree publishes it), before ``root`` places it.
+* ``{"robot": "example-robot-data:talos"}`` — a robot of the gallery by name
+  (:mod:`ikcore.robots`, ``pip install ikplay[robots]``): its URDF, SRDF end effectors, root
+  and home pose as :func:`ikcore.robots.open_robot` sets them up. Saving writes the name back,
+  never the robot's files or meshes.
 * ``{"dh": "robots/panda.dh.json"}`` or ``{"dh": {...table...}}`` — a DH file or an inline DH
   table (see :mod:`ikcore.io.dh_file`).
 * explicit::
@@ -123,6 +130,7 @@ __all__ = [
     "MIGRATIONS",
     "PRESET_MODELS",
     "SCENE_VERSION",
+    "UP_AXES",
     "Scene",
     "file_kind",
     "list_presets",
@@ -136,6 +144,7 @@ __all__ = [
     "save_scene",
     "scene_from_dict",
     "scene_to_dict",
+    "up_transform",
 ]
 
 Array = NDArray[np.float64]
@@ -195,6 +204,29 @@ FOV_RANGE = (1.0, 170.0)
 #: Most iterations a scene's ``problem.max_iterations`` may ask for (one solve stays bounded).
 MAX_ITERATIONS = 100_000
 _GOAL_KINDS = ("position", "orientation", "pose", "foot_plant", "com", "loop")
+_MODEL_REFS = ("preset", "urdf", "dh", "robot")
+
+#: a robot file's up axis -> the rotation (world <- file) that turns it to point up +z, the
+#: other axes following right-handedly: y-up: Rx(+90°) (file +y -> world +z, file +z -> world -y);
+#: x-up: Ry(-90°) (file +x -> world +z, file +z -> world -x).
+UP_AXES: dict[str, tuple[tuple[float, ...], ...]] = {
+    "z": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    "y": ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+    "x": ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)),
+}
+
+
+def up_transform(axis: str) -> Array:
+    """(4, 4) the rotation of :data:`UP_AXES` for a file whose up axis is ``axis``.
+
+    UnknownNameError lists the valid axes."""
+    if axis not in UP_AXES:
+        from ..errors import unknown_name
+
+        raise unknown_name("up axis", axis, UP_AXES)
+    T = np.eye(4)
+    T[:3, :3] = UP_AXES[axis]
+    return T
 
 
 @dataclass(frozen=True, eq=False)
@@ -335,7 +367,7 @@ def _model(p: Problems, data: Any, where: str, base: Path) -> tuple[Model | None
     d = p.mapping(data, where)
     if d is None:
         return None, ()
-    refs = [k for k in ("preset", "urdf", "dh") if k in d]
+    refs = [k for k in _MODEL_REFS if k in d]
     if len(refs) > 1:
         p.add(where, f"give one model reference, not {' and '.join(refs)}")
         return None, ()
@@ -345,8 +377,10 @@ def _model(p: Problems, data: Any, where: str, base: Path) -> tuple[Model | None
         return _urdf_model(p, d, where, base)
     if refs == ["dh"]:
         return _dh_model(p, d, where, base), ()
+    if refs == ["robot"]:
+        return _gallery_model(p, d, where)
     if "bodies" not in d:
-        p.add(where, "a model needs 'bodies' (an explicit model) or one of 'preset', 'urdf', 'dh'")
+        p.add(where, "a model needs 'bodies' (an explicit model) or one of 'preset', 'urdf', 'dh', 'robot'")
         return None, ()
     return _explicit_model(p, d, where), ()
 
@@ -424,14 +458,19 @@ def _urdf_model(
 ) -> tuple[Model | None, tuple[str, ...]]:
     from .urdf import import_urdf
 
-    if not p.keys(d, where, required=("urdf",), optional=("root_free", "root", "sites")):
+    if not p.keys(d, where, required=("urdf",), optional=("root_free", "root", "sites", "up")):
         return None, ()
     path = _ref_path(p, d["urdf"], f"{where}.urdf", base)
     root_free = p.boolean(d.get("root_free", False), f"{where}.root_free")
     sites_in = p.mapping(d.get("sites", {}), f"{where}.sites")
     T_root = p.transform(d["root"], f"{where}.root") if "root" in d else np.eye(4)
-    if path is None or root_free is None or sites_in is None or T_root is None:
+    up = p.string(d.get("up", "z"), f"{where}.up")
+    if up is not None and up not in UP_AXES:
+        p.add(f"{where}.up", f"unknown up axis {up!r}; valid: {', '.join(UP_AXES)}")
+        up = None
+    if path is None or root_free is None or sites_in is None or T_root is None or up is None:
         return None, ()
+    T_root = T_root @ up_transform(up)  # turned up first, then placed
     sites: dict[str, tuple[str, Array]] = {}
     for sname, sd in sites_in.items():
         sw = f"{where}.sites.{sname}"
@@ -453,6 +492,26 @@ def _urdf_model(
         p.add(f"{where}.urdf", str(exc))
         return None, ()
     return imp.model, tuple(imp.warnings)
+
+
+def _gallery_model(p: Problems, d: Mapping[str, Any], where: str) -> tuple[Model | None, tuple[str, ...]]:
+    """``{"robot": "example-robot-data:NAME"}``: a gallery robot. Without the extra installed
+    this raises :class:`~ikcore.errors.MissingExtraError` (the file is fine: the machine lacks
+    a package, and the message names the command that installs it)."""
+    from ..errors import UnknownNameError
+    from ..robots import open_robot, parse_reference
+
+    if not p.keys(d, where, required=("robot",), optional=()):
+        return None, ()
+    ref = p.string(d["robot"], f"{where}.robot")
+    if ref is None:
+        return None, ()
+    try:
+        setup = open_robot(parse_reference(ref))
+    except UnknownNameError as exc:
+        p.add(f"{where}.robot", str(exc))
+        return None, ()
+    return setup.model, setup.warnings
 
 
 def _dh_model(p: Problems, d: Mapping[str, Any], where: str, base: Path) -> Model | None:
@@ -1020,7 +1079,7 @@ def scene_from_dict(
     model, warnings = (None, ()) if "model" not in d else _model(p, d["model"], "$.model", base)
     mdict = d.get("model")
     model_ref = None
-    if isinstance(mdict, dict) and any(k in mdict for k in ("preset", "urdf", "dh")):
+    if isinstance(mdict, dict) and any(k in mdict for k in _MODEL_REFS):
         model_ref = copy.deepcopy(mdict)
     goals: list[Goal] = []
     graw = p.array(d.get("goals", []), "$.goals", max_len=10_000)

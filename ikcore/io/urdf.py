@@ -84,6 +84,7 @@ __all__ = [
     "UrdfGeometry",
     "UrdfImport",
     "apply_mimic",
+    "chain_tips",
     "import_urdf",
     "load_urdf",
     "natural_end_effector",
@@ -772,9 +773,23 @@ def natural_end_effector(model: Model) -> str | None:
     return None if pick is None else pick[0]
 
 
-def _end_effector(model: Model, *, hand_sites: bool) -> tuple[str, int] | None:
+def chain_tips(model: Model) -> tuple[tuple[str, int, bool], ...]:
+    """The tips of the movable chains, fingers excluded: ``(name, body, is_site)`` per tip.
+
+    A *tip* is a moving joint's body with no moving joint below it other than fingers (the
+    finger rule of :func:`natural_end_effector`); each tip's frame is the best-ranked candidate
+    (same ranking) among the sites on it or on the fixed frames below it — or, for a hand without
+    a site of its own, the hand link (``is_site`` False: the caller adds a site named like it).
+    Order: as the tips come in the model. A robot that moves nothing but fingers (a bare hand)
+    gets its finger tips. Empty when nothing moves.
+    """
+    return _end_effector(model, hand_sites=True, tips=True)  # type: ignore[return-value]
+
+
+def _end_effector(model: Model, *, hand_sites: bool, tips: bool = False):
     """``(site name, body)`` of :func:`natural_end_effector`; with ``hand_sites`` a hand without a
-    site may win under its link's name (the caller then adds that site)."""
+    site may win under its link's name (the caller then adds that site). With ``tips`` the best
+    candidate of every chain tip instead (:func:`chain_tips`)."""
     nb = model.nb
     kids = model.children
     moving = np.asarray(model.joint_kind) != int(JointKind.FIXED)
@@ -833,13 +848,37 @@ def _end_effector(model: Model, *, hand_sites: bool) -> tuple[str, int] | None:
                 if model.body_names[h] not in model.site_names and h not in model.site_body
             ]
         best = None
+        # the chain tip a body belongs to: its last moving (non-finger) joint's body, when nothing
+        # but fingers moves below that one (-1: no tip)
+        last = np.full(nb, -1)
+        moves_below = np.zeros(nb, dtype=bool)
+        for bi in range(nb - 1, -1, -1):
+            par = int(model.parent[bi])
+            if par >= 0 and not in_finger[bi] and (moving[bi] or moves_below[bi]):
+                moves_below[par] = True
+        for bi in range(nb):
+            par = int(model.parent[bi])
+            if in_finger[bi]:
+                continue
+            last[bi] = bi if moving[bi] else (last[par] if par >= 0 else -1)
+        per_tip: dict[int, tuple[tuple[int, int, int, int, int], str, int]] = {}
         for order, (sn, bi) in enumerate(cands):
             score = (1 if _TOOL_NAME.search(sn) else 0) - (1 if _SENSOR_NAME.search(sn) else 0)
             key = (int(dof[bi]), int(under_hand[bi]), score, int(fixed_run[bi]), -order)
             if best is None or key > best[0]:
                 best = (key, sn, bi)
+            t = int(last[bi])
+            if t >= 0 and not moves_below[t] and (t not in per_tip or key > per_tip[t][0]):
+                per_tip[t] = (key, sn, bi)
+        if tips:
+            return [per_tip[t] for t in sorted(per_tip)]
         return best
 
+    if tips:
+        found = choose(finger)
+        if not found and finger.any():  # nothing but fingers moves: a bare hand's finger tips
+            found = choose(np.zeros(nb, dtype=bool))
+        return tuple((sn, bi, sn in model.site_names) for _, sn, bi in found)
     best = choose(finger)
     if (best is None or best[0][0] == 0) and finger.any():  # nothing but fingers moves
         best = choose(np.zeros(nb, dtype=bool))
