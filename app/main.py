@@ -149,8 +149,10 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
     from PIL import Image
 
     from app import actions as A
+    from app.gallery import ThumbnailBook
 
     clip = None
+    thumbs = ThumbnailBook()  # File › Robots: one thumbnail per frame while it is open
     while not app.state.quit_now:
         if host.should_close():
             glfw.set_window_should_close(host.window, False)
@@ -158,6 +160,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
         host.step(build)
         follow_window_toggles(host, app)
         export_requested_figure(host, app)
+        thumbs.step(host.runner, app.scratch)
         clip = export_requested_clip(host, app, clip)
         name = app.state.screenshot_requested
         if name:

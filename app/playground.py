@@ -25,6 +25,7 @@ from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
 from app.ui import analysis_panel, gizmo, panels
+from app.ui import gallery as gallery_ui
 from app.view import build_draw_list
 from ikcore import IkError
 
@@ -286,6 +287,7 @@ class Playground:
         if not self.figure:
             acts += panels.help_overlay(state, w, h)
             acts += panels.file_popups(state, self.scratch, self.clip.seconds)
+            acts += gallery_ui.robots_window(self.scratch)
             acts += panels.error_popup(state)
             acts += gizmo.target_gizmo(state, frame.width, frame.height)
         view_events = frame.view_events

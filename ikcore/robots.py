@@ -467,7 +467,8 @@ def gallery_scene(name: str):
         name=r.name,
         model_ref={"robot": r.reference},
         settings={"rest_weight": 0.01} if setup.feet else {},
-        display={"show_com": True} if setup.feet else {},
+        # a floating base has a continuum of solutions: the ghosts of "every other" would be noise
+        display={"show_com": True, "show_solutions": False} if setup.feet else {},
         warnings=setup.warnings,
     )
     check_scene_solver(scene, r.reference)

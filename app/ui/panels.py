@@ -51,6 +51,14 @@ class Scratch:
     clip_size: int = 0
     """index into :data:`app.clip.SIZES`."""
     clip_panels: bool = False
+    show_robots: bool = False
+    """File › Robots is open (:mod:`app.ui.gallery`)."""
+    robot_selected: str = ""
+    robot_thumbs: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> (ImGui texture id, w, h), or None when it has no picture (filled in by
+    :class:`app.gallery.ThumbnailBook` between frames)."""
+    robot_hit_boxes: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> its Open button's rectangle (x0, y0, x1, y1) last frame (for tests)."""
 
 
 STATUS_COLOURS = {
@@ -121,6 +129,8 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
                 if clicked:
                     out.append(A.LoadPreset(name))
             imgui.end_menu()
+        if imgui.menu_item("Robots...", "", scratch.show_robots)[0]:  # the gallery (app/ui/gallery.py)
+            scratch.show_robots = True
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot())
         if imgui.menu_item("Export figure...", "", False)[0]:
