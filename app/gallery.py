@@ -124,10 +124,11 @@ def load_or_render(runner: Any, name: str) -> np.ndarray:
 class ThumbnailBook:
     """Thumbnails as ImGui textures, filled in while File › Robots is open.
 
-    :meth:`step` (called by the host between frames) makes at most one texture per call — from
-    the cache, or rendered — and writes ``{name: (texture id, w, h)}`` into the panel's scratch
-    (``scratch.robot_thumbs``); a robot whose thumbnail fails gets ``None`` there (the panel shows
-    why in its tooltip, never a crash)."""
+    :meth:`step` (called by the host between frames) opens at most one robot per call and makes
+    its texture — from the cache, or rendered — writing ``{name: (texture id, w, h)}`` into the
+    panel's scratch (``scratch.robot_thumbs``) and its DOF and end effectors into
+    ``scratch.robot_info``; a robot that fails gets ``None`` and the reason there, never a crash.
+    (Opening all 67 robots at once took 25 s here: one per frame keeps the window live.)"""
 
     def __init__(self) -> None:
         self.textures: dict[str, Any] = {}
@@ -139,7 +140,7 @@ class ThumbnailBook:
         if not getattr(scratch, "show_robots", False):
             return None
         from ikcore.errors import IkError
-        from ikcore.robots import data_dir, list_robots
+        from ikcore.robots import data_dir, list_robots, open_robot
 
         if data_dir() is None:
             return None
@@ -147,10 +148,14 @@ class ThumbnailBook:
             if r.name in self.textures or r.name in self.errors:
                 continue
             try:
+                setup = open_robot(r.name)  # (cached) the list's DOF and end effectors
+                dof = f"{setup.model.nq - 6}+6" if r.free_root else str(setup.model.nq)
+                scratch.robot_info[r.name] = (dof, ", ".join([*setup.feet, *setup.end_effectors]))
                 img = load_or_render(runner, r.name)
             except IkError as exc:
                 self.errors[r.name] = str(exc)
                 scratch.robot_thumbs[r.name] = None
+                scratch.robot_info.setdefault(r.name, ("?", f"cannot be opened: {exc}"))
                 return r.name
             h, w = img.shape[:2]
             tex = runner.ctx.texture((w, h), 3, np.ascontiguousarray(img).tobytes())

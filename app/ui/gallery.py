@@ -10,8 +10,6 @@ window says so and names the install command; nothing else is shown.
 
 from __future__ import annotations
 
-import functools
-
 from imgui_bundle import imgui
 
 from app import actions as A
@@ -19,26 +17,6 @@ from app.ui.scale import ui_scale
 
 WINDOW_SIZE = (760.0, 560.0)
 """the window's first size at UI scale 1 (pixels)."""
-
-
-@functools.cache
-def _rows() -> tuple[tuple[str, str, str, str, str, str], ...]:
-    """(name, title, kind, DOF, licence, end effectors) of every robot (each opened once; the
-    models are cached by :func:`ikcore.robots.open_robot`)."""
-    from ikcore.errors import IkError
-    from ikcore.robots import licence, list_robots, open_robot
-
-    out = []
-    for r in list_robots():
-        try:
-            s = open_robot(r.name)
-            dof = f"{s.model.nq - 6}+6" if r.free_root else str(s.model.nq)
-            ees = ", ".join([*s.feet, *s.end_effectors])
-            lic = licence(r.name)[0]
-        except IkError as exc:
-            dof, ees, lic = "?", f"cannot be opened: {exc}", "?"
-        out.append((r.name, r.title, r.kind, dof, lic, ees))
-    return tuple(out)
 
 
 def robots_window(scratch: object) -> list[A.Action]:
@@ -63,12 +41,15 @@ def robots_window(scratch: object) -> list[A.Action]:
         imgui.text(INSTALL_HINT)
         imgui.end()
         return out
-    rows = _rows()
+    from ikcore.robots import list_robots
+
+    robots = list_robots()
     thumbs: dict = scratch.robot_thumbs
-    missing = sum(1 for r in rows if r[0] not in thumbs)
+    info: dict = scratch.robot_info  # DOF and end effectors, filled in with the thumbnails
+    missing = sum(1 for r in robots if r.name not in thumbs)
     imgui.text(
-        f"{len(rows)} robots. Double-click one (or Open) to set it up for IK."
-        + (f"  Rendering thumbnails: {len(rows) - missing} of {len(rows)}" if missing else "")
+        f"{len(robots)} robots. Double-click one (or Open) to set it up for IK."
+        + (f"  Rendering thumbnails: {len(robots) - missing} of {len(robots)}" if missing else "")
     )
     sel = scratch.robot_selected
     detail_h = 130.0 * s
@@ -83,7 +64,9 @@ def robots_window(scratch: object) -> list[A.Action]:
         imgui.table_setup_column("licence", imgui.TableColumnFlags_.width_fixed, 130.0 * s)
         imgui.table_setup_column("", imgui.TableColumnFlags_.width_fixed, 60.0 * s)
         imgui.table_headers_row()
-        for name, title, kind, dof, lic, _ in rows:
+        for r in robots:
+            name, title, kind = r.name, r.title, r.kind
+            dof = info[name][0] if name in info else "..."
             imgui.table_next_row(0, th)
             imgui.table_next_column()
             t = thumbs.get(name)
@@ -103,7 +86,7 @@ def robots_window(scratch: object) -> list[A.Action]:
             imgui.table_next_column()
             imgui.text(dof)
             imgui.table_next_column()
-            imgui.text(lic)
+            imgui.text(licence(name)[0])
             imgui.table_next_column()
             if imgui.small_button(f"Open##{name}"):
                 out.append(A.LoadPreset(f"example-robot-data:{name}"))
@@ -111,9 +94,9 @@ def robots_window(scratch: object) -> list[A.Action]:
             scratch.robot_hit_boxes[name] = (a.x, a.y, b.x, b.y)
         imgui.end_table()
     if sel:
-        row = next(r for r in rows if r[0] == sel)
         spdx, text = licence(sel)
-        imgui.text(f"{sel}: end effectors {row[5] or '(none)'}")
+        ees = info[sel][1] if sel in info else "..."
+        imgui.text(f"{sel}: end effectors {ees or '(none)'}")
         imgui.text(f"Licence: {spdx}")
         imgui.begin_child("licence", imgui.ImVec2(0.0, 0.0), imgui.ChildFlags_.borders)
         imgui.text_wrapped(text)
@@ -121,4 +104,6 @@ def robots_window(scratch: object) -> list[A.Action]:
     else:
         imgui.text_disabled("Select a robot to see its end effectors and licence.")
     imgui.end()
+    if out:  # a robot is being opened: the window gets out of its way
+        scratch.show_robots = False
     return out

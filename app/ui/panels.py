@@ -57,6 +57,8 @@ class Scratch:
     robot_thumbs: dict = dataclasses.field(default_factory=dict)
     """gallery robot -> (ImGui texture id, w, h), or None when it has no picture (filled in by
     :class:`app.gallery.ThumbnailBook` between frames)."""
+    robot_info: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> (DOF text, end effectors text), filled in with the thumbnails."""
     robot_hit_boxes: dict = dataclasses.field(default_factory=dict)
     """gallery robot -> its Open button's rectangle (x0, y0, x1, y1) last frame (for tests)."""
 

@@ -91,10 +91,13 @@ def test_file_robots_lists_the_robots_with_thumbnails_and_opens_one_set_up_for_i
     made = [book.step(host.runner, app.scratch) for _ in range(3)]
     assert made == sorted(GALLERY)[:3]  # one new thumbnail per call, in list order
     assert all(isinstance(app.scratch.robot_thumbs[n][0], int) for n in made)
+    assert app.scratch.robot_info["a1"] == ("12+6", "FL_foot, FR_foot, RL_foot, RR_foot")
+    assert len(app.scratch.robot_info) == 3  # one robot opened per step: the window stays live
     host.run(app.build, frames=2)
     assert "a1" in app.scratch.robot_hit_boxes
     _click(host, app, app.scratch.robot_hit_boxes["a1"])
     state = app.state
+    assert not app.scratch.show_robots  # the window closes when a robot opens
     assert state.scene_name == "a1" and state.scene.model_ref == {"robot": "example-robot-data:a1"}
     assert sum(1 for g in state.goals if g.hard) == 4  # four feet planted
     assert state.result is not None and state.result.status.value == "converged"
