@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -410,9 +411,11 @@ def open_robot(name: str) -> RobotSetup:
         T_root[2, 3] += lift
         model = import_urdf(urdf, root_free=robot.free_root, root=T_root, sites=extra).model
     model = replace(model, rest=_frozen(model.clip_to_limits(q)))
-    return RobotSetup(
-        robot, model, hands, feet, legged and robot.kind == "humanoid", tuple(warnings), urdf, srdf_path
-    )
+    # messages name the files as the package does ("example-robot-data/talos_data/..."), not by
+    # the install's absolute path
+    root = f"{_require_dir()}{os.sep}"
+    shown = tuple(w.replace(root, f"{DISTRIBUTION}/") for w in warnings)
+    return RobotSetup(robot, model, hands, feet, legged and robot.kind == "humanoid", shown, urdf, srdf_path)
 
 
 def _frozen(a: Array) -> Array:
