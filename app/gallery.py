@@ -25,15 +25,16 @@ import numpy as np
 
 THUMB_SIZE = (192, 144)
 """thumbnail (width, height) pixels."""
-THUMB_VERSION = 1
+THUMB_VERSION = 2
 """bumped when the thumbnails' look changes (older cached files are then ignored)."""
 THUMB_MARGIN_PX = 8.0
 """free pixels between the robot and the thumbnail's edge."""
 
 
 def figure_points(draw: Any, camera: Any) -> np.ndarray:
-    """(N, 3) what a thumbnail frames: the drawn robot — capsules, spheres, cylinders and lines
-    (frames) of a :class:`~app.render.scene.SceneDrawList` — each point pushed out by its radius along the
+    """(N, 3) what a thumbnail frames: the drawn robot — meshes (their boxes' corners), capsules,
+    spheres, cylinders and lines (frames) of a :class:`~app.render.scene.SceneDrawList` — each
+    point pushed out by its radius along the
     camera's right and up axes, so the silhouette and not only the skeleton fits (the reach of
     the goals, which the window frames too, is left out: an arm would be a speck in it)."""
     right, up, _ = camera.basis()
@@ -43,6 +44,17 @@ def figure_points(draw: Any, camera: Any) -> np.ndarray:
     radii.append(np.asarray(draw.cylinder_radius, float) + np.asarray(draw.cylinder_half_length, float))
     centres.append(np.asarray(draw.line_segments, float).reshape(-1, 3))  # target and site frames
     radii.append(np.zeros(len(centres[-1])))
+    if len(draw.mesh_index):  # each mesh instance by the 8 corners of its box, placed
+        boxes = []
+        for mesh in draw.meshes:
+            v = np.asarray(mesh.vertices, float)
+            lo, hi = (v.min(axis=0), v.max(axis=0)) if len(v) else (np.zeros(3), np.zeros(3))
+            boxes.append(np.array([[(hi if (k >> i) & 1 else lo)[i] for i in range(3)] for k in range(8)]))
+        T = np.asarray(draw.mesh_transform, float)
+        corners = np.stack([boxes[int(i)] for i in draw.mesh_index])  # (M, 8, 3)
+        placed = np.einsum("mij,mkj->mki", T[:, :3, :3], corners) + T[:, None, :3, 3]
+        centres.append(placed.reshape(-1, 3))
+        radii.append(np.zeros(len(centres[-1])))
     c, r = np.concatenate(centres), np.concatenate(radii)[:, None]
     pts = np.concatenate([c + r * right, c - r * right, c + r * up, c - r * up])
     return pts[np.all(np.isfinite(pts), axis=1)]
@@ -121,52 +133,85 @@ def load_or_render(runner: Any, name: str) -> np.ndarray:
     return img
 
 
+def prepare(name: str) -> tuple[str, str]:
+    """The CPU part of a thumbnail, safe off the GL thread: open the robot and load its meshes
+    (both cached, so the render that follows only draws). Returns its (DOF, end effectors) text
+    for the list."""
+    from ikcore.io.meshes import load_visuals
+    from ikcore.robots import open_robot
+
+    setup = open_robot(name)
+    if setup.visuals is not None and setup.visuals.shapes and not thumbnail_path(name).is_file():
+        load_visuals(setup.visuals)
+    free = setup.robot.free_root
+    dof = f"{setup.model.nq - 6}+6" if free else str(setup.model.nq)
+    return dof, ", ".join([*setup.feet, *setup.end_effectors])
+
+
 class ThumbnailBook:
     """Thumbnails as ImGui textures, filled in while File › Robots is open.
 
-    :meth:`step` (called by the host between frames) opens at most one robot per call and makes
-    its texture — from the cache, or rendered — writing ``{name: (texture id, w, h)}`` into the
+    Opening a robot and loading its meshes takes from 0.1 s to tens of seconds (the B1's
+    COLLADA meshes: 30 s on this loaded 2-core machine), so :func:`prepare` runs on one worker
+    thread while the window goes on; :meth:`step` (called by the host between frames, on the GL
+    thread) starts the next robot's preparation, and when one is ready draws (or reads from the
+    cache) its thumbnail, makes its texture and writes ``{name: (texture id, w, h)}`` into the
     panel's scratch (``scratch.robot_thumbs``) and its DOF and end effectors into
-    ``scratch.robot_info``; a robot that fails gets ``None`` and the reason there, never a crash.
-    (Opening all 67 robots at once took 25 s here: one per frame keeps the window live.)"""
+    ``scratch.robot_info``. A robot that fails gets ``None`` and the reason there, never a crash.
+    (Opening all 67 robots in the first frame froze the window for 25 s before, without meshes.)
+    """
 
     def __init__(self) -> None:
         self.textures: dict[str, Any] = {}
         self.errors: dict[str, str] = {}
+        self._pool: Any = None
+        self._job: tuple[str, Any] | None = None
 
-    def step(self, runner: Any, scratch: Any) -> str | None:
-        """Make the next missing thumbnail; returns its name (None when none is missing or the
-        window is closed)."""
+    def step(self, runner: Any, scratch: Any, *, wait: bool = False) -> str | None:
+        """Advance the filling-in: returns the name of the robot whose thumbnail was made by
+        this call, or None (still preparing, nothing missing, the window closed, or no extra).
+        ``wait`` blocks until the next thumbnail is made (scripts and tests)."""
         if not getattr(scratch, "show_robots", False):
             return None
-        from ikcore.errors import IkError
-        from ikcore.robots import data_dir, list_robots, open_robot
+        from ikcore.robots import data_dir, list_robots
 
         if data_dir() is None:
             return None
-        for r in list_robots():
-            if r.name in self.textures or r.name in self.errors:
-                continue
-            try:
-                setup = open_robot(r.name)  # (cached) the list's DOF and end effectors
-                dof = f"{setup.model.nq - 6}+6" if r.free_root else str(setup.model.nq)
-                scratch.robot_info[r.name] = (dof, ", ".join([*setup.feet, *setup.end_effectors]))
-                img = load_or_render(runner, r.name)
-            except IkError as exc:
-                self.errors[r.name] = str(exc)
-                scratch.robot_thumbs[r.name] = None
-                scratch.robot_info.setdefault(r.name, ("?", f"cannot be opened: {exc}"))
-                return r.name
-            h, w = img.shape[:2]
-            tex = runner.ctx.texture((w, h), 3, np.ascontiguousarray(img).tobytes())
-            self.textures[r.name] = tex
-            scratch.robot_thumbs[r.name] = (runner.imgui_renderer.register_texture(tex), w, h)
-            return r.name
-        return None
+        if self._job is None:
+            todo = [
+                r.name for r in list_robots() if r.name not in self.textures and r.name not in self.errors
+            ]
+            if not todo:
+                return None
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ikplay-thumbnails")
+            self._job = (todo[0], self._pool.submit(prepare, todo[0]))
+        name, future = self._job
+        if not (wait or future.done()):
+            return None
+        self._job = None
+        try:
+            scratch.robot_info[name] = future.result()
+            img = load_or_render(runner, name)
+        except Exception as exc:  # a robot that cannot be shown is listed with why, never a crash
+            self.errors[name] = f"{type(exc).__name__}: {exc}"
+            scratch.robot_thumbs[name] = None
+            scratch.robot_info.setdefault(name, ("?", f"cannot be opened: {exc}"))
+            return name
+        h, w = img.shape[:2]
+        tex = runner.ctx.texture((w, h), 3, np.ascontiguousarray(img).tobytes())
+        self.textures[name] = tex
+        scratch.robot_thumbs[name] = (runner.imgui_renderer.register_texture(tex), w, h)
+        return name
 
     def release(self, runner: Any) -> None:
-        """Free the textures."""
+        """Free the textures and the worker thread."""
         for tex in self.textures.values():
             runner.imgui_renderer.unregister_texture(tex.glo)
             tex.release()
         self.textures.clear()
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None

@@ -49,6 +49,8 @@ def run_window(argv: list[str]) -> int:
     ap.add_argument(
         "--present", action="store_true", help="start in presentation mode (projector colours, large text; P)"
     )
+    ap.add_argument("--lesson", default=None, help=argparse.SUPPRESS)  # ikplay lesson NAME
+    ap.add_argument("--step", default=None, help=argparse.SUPPRESS)
     ap.add_argument(
         "--record",
         metavar="FILE",
@@ -81,7 +83,19 @@ def run_window(argv: list[str]) -> int:
         print(f"ikplay: --ui-scale: {exc}", file=sys.stderr)
         return 2
     try:
-        state = open_scene(args.scene)
+        from app import lesson as L
+
+        if args.lesson is None and L.is_lesson_file(args.scene):
+            args.lesson = args.scene  # ikplay LESSON.json
+        if args.lesson is not None:  # issue 14: the window on a lesson step
+            from app.lesson_cli import parse_step
+            from app.state import UiToggles
+
+            lesson = L.load_lesson(args.lesson)
+            state = L.step_state(lesson, parse_step(lesson, args.step), UiToggles(present=bool(args.present)))
+            args.scene = lesson.name
+        else:
+            state = open_scene(args.scene)
         state.ui.present = bool(args.present)
     except IkError as exc:
         print(f"ikplay: {exc}", file=sys.stderr)
@@ -152,7 +166,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
     from app.gallery import ThumbnailBook
 
     clip = None
-    thumbs = ThumbnailBook()  # File › Robots: one thumbnail per frame while it is open
+    thumbs = ThumbnailBook()  # File › Robots: thumbnails filled in while it is open
     while not app.state.quit_now:
         if host.should_close():
             glfw.set_window_should_close(host.window, False)
@@ -172,6 +186,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
                 app.state.message = f"screenshot saved to {path}"
             except OSError as exc:
                 app.state.message = f"screenshot failed: {exc}"
+    thumbs.release(host.runner)
 
 
 def export_requested_figure(host: Any, app: Any) -> None:

@@ -40,13 +40,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .errors import MissingExtraError, unknown_name
 from .model import Model
+
+if TYPE_CHECKING:
+    from .io.urdf import RobotVisuals
 
 __all__ = [
     "DISTRIBUTION",
@@ -308,6 +311,8 @@ class RobotSetup:
     warnings: tuple[str, ...]
     urdf: Path
     srdf: Path | None
+    visuals: RobotVisuals | None = None
+    """the URDF's visual shapes (meshes resolved inside the installed package; never copied)."""
 
     @property
     def home(self) -> Array:
@@ -409,13 +414,16 @@ def open_robot(name: str) -> RobotSetup:
     if abs(lift) > 0:
         T_root = R_up.copy()
         T_root[2, 3] += lift
-        model = import_urdf(urdf, root_free=robot.free_root, root=T_root, sites=extra).model
+        imp = import_urdf(urdf, root_free=robot.free_root, root=T_root, sites=extra)
+        model = imp.model
     model = replace(model, rest=_frozen(model.clip_to_limits(q)))
     # messages name the files as the package does ("example-robot-data/talos_data/..."), not by
     # the install's absolute path
     root = f"{_require_dir()}{os.sep}"
     shown = tuple(w.replace(root, f"{DISTRIBUTION}/") for w in warnings)
-    return RobotSetup(robot, model, hands, feet, legged and robot.kind == "humanoid", shown, urdf, srdf_path)
+    return RobotSetup(
+        robot, model, hands, feet, legged and robot.kind == "humanoid", shown, urdf, srdf_path, imp.visuals
+    )
 
 
 def _frozen(a: Array) -> Array:
@@ -473,6 +481,7 @@ def gallery_scene(name: str):
         # a floating base has a continuum of solutions: the ghosts of "every other" would be noise
         display={"show_com": True, "show_solutions": False} if setup.feet else {},
         warnings=setup.warnings,
+        visuals=setup.visuals,
     )
     check_scene_solver(scene, r.reference)
     return scene
