@@ -11,6 +11,23 @@ from typing import Any
 from app.doctor import has_display
 
 
+def run_robot(argv: list[str]) -> int:
+    """``ikplay robot NAME [window options]``: the window on a gallery robot (``ikplay robots``
+    lists them); an unknown name or a missing ``ikplay[robots]`` says what to do."""
+    from ikcore import IkError
+    from ikcore.robots import PREFIX, entry
+
+    if not argv or argv[0].startswith("-"):
+        print("usage: ikplay robot NAME [window options]  (`ikplay robots` lists the names)", file=sys.stderr)
+        return 2
+    try:
+        name = entry(argv[0]).name
+    except IkError as exc:
+        print(f"ikplay robot: {exc}", file=sys.stderr)
+        return 2
+    return run_window([PREFIX + name, *argv[1:]])
+
+
 def run_window(argv: list[str]) -> int:
     """Open the playground on a preset; without a display, say so and suggest ``ikplay render``."""
     ap = argparse.ArgumentParser(prog="ikplay", description="open the playground window")
@@ -154,8 +171,10 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
     from PIL import Image
 
     from app import actions as A
+    from app.gallery import ThumbnailBook
 
     clip = None
+    thumbs = ThumbnailBook()  # File › Robots: thumbnails filled in while it is open
     while not app.state.quit_now:
         if host.should_close():
             glfw.set_window_should_close(host.window, False)
@@ -163,6 +182,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
         host.step(build)
         follow_window_toggles(host, app)
         export_requested_figure(host, app)
+        thumbs.step(host.runner, app.scratch)
         clip = export_requested_clip(host, app, clip)
         name = app.state.screenshot_requested
         if name:
@@ -174,6 +194,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
                 app.state.message = f"screenshot saved to {path}"
             except OSError as exc:
                 app.state.message = f"screenshot failed: {exc}"
+    thumbs.release(host.runner)
 
 
 def export_requested_figure(host: Any, app: Any) -> None:
