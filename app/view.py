@@ -18,6 +18,7 @@ from app.palette import DARK, Palette, palette_for
 from app.render.scene import SceneDrawList
 from app.state import AppState
 from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
+from ikcore.cache import derived
 from ikcore.problem import GoalKind, Status
 
 F32 = NDArray[np.float32]
@@ -25,16 +26,16 @@ F32 = NDArray[np.float32]
 
 def model_scale(model: Model) -> float:
     """A characteristic length (m): the rest pose's extent divided by a few, for glyph sizes."""
-    hit = model.__dict__.get("_view_scale")
-    if hit is None:
-        kin = forward_kinematics(model, model.rest)
-        pts = kin.T_world_frame[:, :3, 3]
-        if model.ns:
-            pts = np.concatenate([pts, site_transforms(model, kin)[:, :3, 3]])
-        extent = float(np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1))) if len(pts) > 1 else 1.0
-        hit = max(extent, 0.05)
-        model.__dict__["_view_scale"] = hit
-    return hit
+    return derived(model, "view_scale", lambda: _model_scale(model))
+
+
+def _model_scale(model: Model) -> float:
+    kin = forward_kinematics(model, model.rest)
+    pts = kin.T_world_frame[:, :3, 3]
+    if model.ns:
+        pts = np.concatenate([pts, site_transforms(model, kin)[:, :3, 3]])
+    extent = float(np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1))) if len(pts) > 1 else 1.0
+    return max(extent, 0.05)
 
 
 @dataclass

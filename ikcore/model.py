@@ -33,9 +33,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from enum import IntEnum
-from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -134,12 +133,46 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
-@dataclass(frozen=True, eq=False)
+def _derived_structure(model: Model) -> dict[str, object]:
+    """The structure fields of a model (``init=False`` in :class:`Model`), from its other fields."""
+    names: list[str] = []
+    for j, jname in enumerate(model.joint_names):
+        kind = JointKind(int(model.joint_kind[j]))
+        if kind.dof == 1:
+            names.append(jname)
+        else:
+            names.extend(f"{jname}.{s}" for s in _DOF_SUFFIXES.get(kind, ()))
+    nb = len(model.body_names)
+    dof_joint = np.repeat(np.arange(nb), model.q_width)
+    anc = np.zeros((nb, nb), dtype=bool)
+    kids: list[list[int]] = [[] for _ in range(nb)]
+    for b in range(nb):
+        p = int(model.parent[b])
+        if p >= 0:
+            anc[b] = anc[p]
+            kids[p].append(b)
+        anc[b, b] = True
+    return {
+        "dof_names": tuple(names),
+        "dof_joint": _readonly(dof_joint),
+        "dof_kind": _readonly(model.joint_kind[dof_joint]),
+        "ancestors_mask": _readonly(anc),
+        "dof_mask": _readonly(anc[:, dof_joint]),
+        "children": tuple(tuple(k) for k in kids),
+        "limited": _readonly(np.isfinite(model.lower) | np.isfinite(model.upper)),
+    }
+
+
+@dataclass(frozen=True, eq=False, slots=True, weakref_slot=True)
 class Model:
     """An immutable, validated kinematic tree. Build one with :class:`ModelBuilder`.
 
-    All arrays are read-only. ``nb`` = number of bodies, ``nq`` = configuration size,
-    ``ns`` = number of sites.
+    A frozen value: all arrays are read-only and the object has no ``__dict__`` (nothing can be
+    hung on it). The structure derived from the fields (:attr:`dof_joint`, :attr:`dof_mask`, ...)
+    is computed once at construction; kernels and plans built from a model (kinematic plans,
+    compiled chains, solver layouts) live in its table of :mod:`ikcore.cache`, which lives and
+    dies with the object and is never pickled or copied.
+    ``nb`` = number of bodies, ``nq`` = configuration size, ``ns`` = number of sites.
     """
 
     name: str
@@ -182,11 +215,38 @@ class Model:
     _body_index: dict[str, int] = field(default_factory=dict, repr=False)
     _site_index: dict[str, int] = field(default_factory=dict, repr=False)
     _joint_index: dict[str, int] = field(default_factory=dict, repr=False)
+    # -- derived structure, computed in __post_init__ from the fields above ------------------------
+    dof_names: tuple[str, ...] = field(init=False, repr=False)
+    """(nq,) a name for every entry of q."""
+    dof_joint: NDArray[np.int64] = field(init=False, repr=False)
+    """(nq,) the joint (= body) index owning each q entry."""
+    dof_kind: NDArray[np.int64] = field(init=False, repr=False)
+    """(nq,) :class:`JointKind` of the joint owning each q entry."""
+    ancestors_mask: NDArray[np.bool_] = field(init=False, repr=False)
+    """(nb, nb) ``mask[b, j]`` is True when joint j lies on the path world → body b."""
+    dof_mask: NDArray[np.bool_] = field(init=False, repr=False)
+    """(nb, nq) ``mask[b, k]`` is True when q entry k moves body b."""
+    children: tuple[tuple[int, ...], ...] = field(init=False, repr=False)
+    """(nb,) children of each body."""
+    limited: NDArray[np.bool_] = field(init=False, repr=False)
+    """(nq,) True where q has a finite lower or upper limit."""
+    _derived: dict[str, object] = field(default_factory=dict, init=False, repr=False, compare=False)
+    """the model's table in :mod:`ikcore.cache` (owned by that module; never pickled or copied)."""
 
     def __post_init__(self) -> None:
         # Every way of making a Model (the builder, a loader, dataclasses.replace after a UI edit)
         # passes here, so a model that exists is finite and within MAX_LENGTH / MAX_MASS.
         _validate_model(self)
+        for name, value in _derived_structure(self).items():
+            object.__setattr__(self, name, value)
+
+    def __getstate__(self) -> list[object]:
+        # the derived table holds compiled code and dies with this object: a copy starts empty
+        return [{} if f.name == "_derived" else getattr(self, f.name) for f in fields(self)]
+
+    def __setstate__(self, state: list[object]) -> None:
+        for f, value in zip(fields(self), state, strict=True):
+            object.__setattr__(self, f.name, value)
 
     # -- sizes ---------------------------------------------------------------------------------
     @property
@@ -231,59 +291,6 @@ class Model:
     def kind(self, joint: str | int) -> JointKind:
         """The :class:`JointKind` of a joint."""
         return JointKind(int(self.joint_kind[self.joint_index(joint)]))
-
-    @cached_property
-    def dof_names(self) -> tuple[str, ...]:
-        """(nq,) a name for every entry of q."""
-        names: list[str] = []
-        for j, jname in enumerate(self.joint_names):
-            kind = JointKind(int(self.joint_kind[j]))
-            if kind.dof == 1:
-                names.append(jname)
-            else:
-                names.extend(f"{jname}.{s}" for s in _DOF_SUFFIXES.get(kind, ()))
-        return tuple(names)
-
-    # -- derived structure (cached; the model is immutable) -----------------------------------------
-    @cached_property
-    def dof_joint(self) -> NDArray[np.int64]:
-        """(nq,) the joint (= body) index owning each q entry."""
-        return _readonly(np.repeat(np.arange(self.nb), self.q_width))
-
-    @cached_property
-    def dof_kind(self) -> NDArray[np.int64]:
-        """(nq,) :class:`JointKind` of the joint owning each q entry."""
-        return _readonly(self.joint_kind[self.dof_joint])
-
-    @cached_property
-    def ancestors_mask(self) -> NDArray[np.bool_]:
-        """(nb, nb) ``mask[b, j]`` is True when joint j lies on the path world → body b."""
-        m = np.zeros((self.nb, self.nb), dtype=bool)
-        for b in range(self.nb):
-            p = self.parent[b]
-            if p >= 0:
-                m[b] = m[p]
-            m[b, b] = True
-        return _readonly(m)
-
-    @cached_property
-    def dof_mask(self) -> NDArray[np.bool_]:
-        """(nb, nq) ``mask[b, k]`` is True when q entry k moves body b."""
-        return _readonly(self.ancestors_mask[:, self.dof_joint])
-
-    @cached_property
-    def children(self) -> tuple[tuple[int, ...], ...]:
-        """(nb,) children of each body."""
-        kids: list[list[int]] = [[] for _ in range(self.nb)]
-        for b, p in enumerate(self.parent):
-            if p >= 0:
-                kids[p].append(b)
-        return tuple(tuple(k) for k in kids)
-
-    @cached_property
-    def limited(self) -> NDArray[np.bool_]:
-        """(nq,) True where q has a finite lower or upper limit."""
-        return _readonly(np.isfinite(self.lower) | np.isfinite(self.upper))
 
     # -- q helpers ---------------------------------------------------------------------------------
     def check_q(self, q: ArrayLike, name: str = "q") -> Array:

@@ -4,14 +4,16 @@ contour extraction (marching squares) and the planar-chain geometry of x–z mod
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..cache import derived
 from ..errors import InputError
+from ..kinematics.chain import serial_chain
+from ..kinematics.planar import PlanarGeometry
+from ..kinematics.planar import planar_geometry as kin_planar_geometry
 from ..model import JointKind, Model
-from ._chain import serial_chain
 
 Array = NDArray[np.float64]
 
@@ -240,93 +242,33 @@ def mask_outline(mask: ArrayLike, x: ArrayLike, y: ArrayLike) -> list[Array]:
 # ------------------------------------------------------------------------------------------------
 # Planar chains (x–z plane)
 # ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class PlanarGeometry:
-    """A site on a serial chain of revolute joints about ±y, moving in the x–z plane.
-
-    With ``u(a) = (sin a, cos a)`` in (x, z) — angles from the +z axis towards +x, the lecture's
-    convention — the site is at
-
-        p(q) = base + Σ_k L_k u(φ_k + Σ_{j≤k} s_j q_j),
-
-    and its frame's in-plane angle (its z axis) is ``φ_site + Σ_j s_j q_j``.
-    """
-
-    base: Array
-    """(2,) (x, z) of the first joint."""
-    y: float
-    """the constant y of the plane the site moves in (m)."""
-    lengths: Array
-    """(n,) link lengths L_k: joint k → joint k+1, the last one joint n → site (m)."""
-    phi: Array
-    """(n,) absolute link angles at q = 0 (rad)."""
-    sign: Array
-    """(n,) +1 where the joint axis is +y, −1 where it is −y."""
-    phi_site: float
-    """in-plane angle of the site frame's z axis at q = 0 (rad); NaN when that axis is not in the
-    plane (then orientation goals have no planar closed form)."""
-    qidx: NDArray[np.int64]
-    """(n,) q index of each joint, root first."""
-
-    def tip(self, Q: ArrayLike) -> Array:
-        """(..., 2) site (x, z) for configurations (..., nq)."""
-        Q = np.asarray(Q, dtype=float)
-        ang = self.phi + np.cumsum(self.sign * Q[..., self.qidx], axis=-1)
-        return self.base + np.stack(
-            [(self.lengths * np.sin(ang)).sum(-1), (self.lengths * np.cos(ang)).sum(-1)], axis=-1
-        )
-
-
 def planar_geometry(model: Model, site: int) -> PlanarGeometry | None:
-    """The :class:`PlanarGeometry` of a site, or None when its chain is not a planar y-axis chain.
+    """The :class:`~ikcore.kinematics.planar.PlanarGeometry` of a site whose chain turns about ±y
+    in one x–z plane (angles ψ from +z towards +x, :attr:`~PlanarGeometry.base` and
+    :attr:`~PlanarGeometry.y` in world x, z and y), or None.
 
     Checked numerically: the closed form must reproduce the kinematics at a few random poses.
     """
-    cache = model.__dict__.setdefault("_analysis_planar", {})
-    if site in cache:
-        return cache[site]
-    geo = _planar(model, site)
-    cache[site] = geo
-    return geo
+    return derived(model, f"analysis_planar_{site}", lambda: _planar(model, site))
 
 
 def _planar(model: Model, site: int) -> PlanarGeometry | None:
+    geo = kin_planar_geometry(model, site, normal=(0.0, 1.0, 0.0))
     ch = serial_chain(model, site)
-    if ch is None or ch.n == 0 or not ch.revolute.all():
+    if geo is None or ch is None:
         return None
-    q0 = np.zeros((1, model.nq))
-    Z, O, R, p = ch.frames(q0)
-    Z, O, R, p = Z[0], O[0], R[0], p[0]
-    if not np.allclose(np.abs(Z[:, 1]), 1.0, atol=1e-9):
+    scale = max(1.0, float(geo.lengths.sum()))
+    if abs(geo.height) > 1e-9 * scale:  # every joint and the site in one plane y = const
         return None
-    sign = np.sign(Z[:, 1])
-    pts = np.vstack([O, p[None]])
-    if not np.allclose(pts[:, 1], pts[0, 1], atol=1e-9):
-        return None
-    d = np.diff(pts[:, [0, 2]], axis=0)
-    lengths = np.hypot(d[:, 0], d[:, 1])
-    phi = np.arctan2(d[:, 0], d[:, 1])
-    in_plane = abs(R[1, 2]) < 1e-9  # the site's z axis lies in the x–z plane
-    phi_site = float(math.atan2(R[0, 2], R[2, 2])) if in_plane else math.nan
-    geo = PlanarGeometry(
-        base=pts[0, [0, 2]].copy(),
-        y=float(pts[0, 1]),
-        lengths=lengths,
-        phi=phi,
-        sign=sign,
-        phi_site=phi_site,
-        qidx=ch.qidx.copy(),
-    )
     rng = np.random.default_rng(12345)
     Q = rng.uniform(-3, 3, (4, model.nq))
-    R4, p4 = ch.frames(Q)[2:]
-    scale = max(1.0, float(lengths.sum()))
-    if not np.allclose(geo.tip(Q), p4[:, [0, 2]], atol=1e-9 * scale):
+    T, _ = ch.evaluate(Q)
+    if not np.allclose(geo.tip(Q), geo.to_plane(T[:, :3, 3]), atol=1e-9 * scale):
         return None
-    if not np.allclose(p4[:, 1], geo.y, atol=1e-9 * scale):
+    if not np.allclose(T[:, 1, 3], geo.y, atol=1e-9 * scale):
         return None
-    ang = phi_site + Q[:, geo.qidx] @ sign
-    ok_sin = np.allclose(np.sin(ang), R4[:, 0, 2], atol=1e-9)
-    if in_plane and not (ok_sin and np.allclose(np.cos(ang), R4[:, 2, 2], atol=1e-9)):
+    ang = geo.phi_site + Q[:, geo.qidx] @ geo.sign
+    ok_sin = np.allclose(np.sin(ang), T[:, 0, 2], atol=1e-9)
+    if math.isfinite(geo.phi_site) and not (ok_sin and np.allclose(np.cos(ang), T[:, 2, 2], atol=1e-9)):
         return None
     return geo

@@ -20,11 +20,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..cache import derived
 from ..errors import ShapeError
 from ..kinematics import forward_kinematics
+from ..kinematics.chain import SerialChain, serial_chain
+from ..model import Model
 from ..problem import GoalKind, Problem, goal_residuals, stack_goals
 from ..spatial import log_so3
-from ._chain import SerialChain, serial_chain
 
 Array = NDArray[np.float64]
 
@@ -34,7 +36,7 @@ class Task:
 
     ``__call__(Q)`` returns ``e`` (B, m), ``J`` (B, m, nq), and the largest position residual
     (B,) (m) and orientation residual (B,) (rad) over the goals, like :class:`SolveResult`.
-    One site goal on a serial path of 1-DOF joints takes the lean :mod:`._chain` path.
+    One site goal on a serial path of 1-DOF joints takes the lean :mod:`ikcore.kinematics.chain` path.
     """
 
     def __init__(self, problem: Problem) -> None:
@@ -105,17 +107,16 @@ class Task:
 
 def length_scale(problem: Problem) -> float:
     """A characteristic length of the model (m): total distance between successive body origins
-    at rest, at least 1e-3 (cached on the model)."""
-    model = problem.model
-    hit = model.__dict__.get("_analysis_length_scale")
-    if hit is not None:
-        return float(hit)
+    at rest, at least 1e-3 (kept in the model's derived table)."""
+    return derived(problem.model, "analysis_length_scale", lambda: _length_scale(problem.model))
+
+
+def _length_scale(model: Model) -> float:
     kin = forward_kinematics(model, model.rest)
     P = kin.T_world_body[:, :3, 3]
     par = np.asarray(model.parent)
     d = np.linalg.norm(P[par >= 0] - P[par[par >= 0]], axis=-1).sum() if np.any(par >= 0) else 0.0
     d += float(np.linalg.norm(P[par < 0], axis=-1).sum())
-    model.__dict__["_analysis_length_scale"] = max(float(d), 1e-3)
     return max(float(d), 1e-3)
 
 

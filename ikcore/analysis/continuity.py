@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
+from ..kinematics.chain import serial_chain
 from ..model import Model
-from ._chain import serial_chain
 from ._common import config_delta, resolve_site
 
 __all__ = [

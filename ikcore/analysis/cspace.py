@@ -36,10 +36,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
+from ..kinematics.chain import serial_chain
 from ..model import JointKind, Model
 from ..problem import GoalKind, Problem, Trace
 from ..spatial import log_so3
-from ._chain import serial_chain
 from ._common import TWO_PI, contour
 from ._refine import Task
 from .solutions import _reduced_rows

@@ -31,8 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from ..kinematics import Kinematics, site_jacobian
+from ..kinematics.chain import serial_chain
 from ..model import Model
-from ._chain import serial_chain
 from ._common import planar_geometry, resolve_site
 
 __all__ = ["ROW_NAMES", "Manipulability", "manipulability", "svd_measures", "task_rows"]

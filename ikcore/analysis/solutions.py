@@ -280,7 +280,7 @@ def analytic_solutions(problem: Problem, q_current: ArrayLike | None = None) -> 
             return _empty(problem, qc, "analytic")
         omega = math.atan2(R[0, 2], R[2, 2])
         S = omega - g.phi_site  # Σ s_j q_j
-        psi3 = g.phi[2] + S
+        psi3 = g.psi[2] + S
         wrist = T[[0, 2], 3] - g.lengths[2] * np.array([math.sin(psi3), math.cos(psi3)])
     else:
         return None
@@ -288,8 +288,8 @@ def analytic_solutions(problem: Problem, q_current: ArrayLike | None = None) -> 
     tol = problem.tol_position * 1e-3
     psi = region.angles(wrist, tol=tol)
     Q = np.tile(qc, (psi.shape[0], 1))
-    sq1 = psi[:, 0] - g.phi[0]
-    sq2 = psi[:, 1] - (g.phi[1] - g.phi[0])
+    sq1 = psi[:, 0] - g.psi[0]
+    sq2 = psi[:, 1] - (g.psi[1] - g.psi[0])
     Q[:, g.qidx[0]] = g.sign[0] * sq1
     Q[:, g.qidx[1]] = g.sign[1] * sq2
     if S is not None:

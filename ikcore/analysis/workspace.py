@@ -41,8 +41,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
+from ..kinematics.chain import serial_chain
 from ..model import Model
-from ._chain import serial_chain
 from ._common import (
     TWO_PI,
     PlanarGeometry,
@@ -373,8 +373,8 @@ class TwoLinkRegion:
             raise InputError("this TwoLinkRegion was not built from a model (use two_link_region)")
         psi = np.asarray(psi, dtype=float).reshape(-1, 2)
         Q = np.tile(np.asarray(model.rest, dtype=float), (psi.shape[0], 1))
-        Q[:, g.qidx[0]] = (psi[:, 0] - g.phi[0]) * g.sign[0]
-        Q[:, g.qidx[1]] = (psi[:, 1] - (g.phi[1] - g.phi[0])) * g.sign[1]
+        Q[:, g.qidx[0]] = (psi[:, 0] - g.psi[0]) * g.sign[0]
+        Q[:, g.qidx[1]] = (psi[:, 1] - (g.psi[1] - g.psi[0])) * g.sign[1]
         return Q
 
 
@@ -391,7 +391,7 @@ def two_link_region(model: Model, site: str | int | None = None, *, use_limits: 
             "plane; use reachability_map_2d / reachability_voxels for a sampled map"
         )
     ranges = []
-    offsets = (g.phi[0], g.phi[1] - g.phi[0])
+    offsets = (g.psi[0], g.psi[1] - g.psi[0])
     fulls = []
     for k in range(2):
         qi = int(g.qidx[k])

@@ -3,7 +3,7 @@
 Targets (issue 2, 7-DOF arm, 2 cores): single FK + 6×7 Jacobian ≤ 30 µs median; batched FK of
 B = 10,000 configurations ≥ 1,000,000 configurations/s.
 
-``code_*`` columns: the solvers' generated straight-line chain code (:mod:`ikcore.solvers._codegen`,
+``code_*`` columns: the solvers' generated straight-line chain code (:mod:`ikcore.kinematics.chain`,
 serial chains of up to 24 joints) — pose + Jacobian of one site for one configuration in Python
 floats, and for B = 10,000 configurations in struct-of-arrays numpy.
 """
@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from .. import forward_kinematics, presets, site_jacobian, site_pose_jacobian
-from ..solvers._codegen import chain_code
+from ..kinematics.chain import serial_chain
 from . import time_call
 
 
@@ -45,7 +45,7 @@ def run(quick: bool = False) -> list[dict]:
         t_batch = time_call(
             lambda model=model, Q=Q: forward_kinematics(model, Q), repeat=3 if quick else 10, warmup=1
         )
-        code = chain_code(model, site) if model.nq <= 24 else None
+        code = serial_chain(model, site) if model.nq <= 24 else None
         code_one = code_batch = float("nan")
         if code is not None:
             ql = q.tolist()

@@ -23,8 +23,8 @@ Entry points (none of them modifies its arguments):
 Modules: :mod:`.analytic` (2-segment arm, 3-link planar arm), :mod:`.jacobian` (transpose,
 pseudo-inverse, DLS, SDLS, Levenberg–Marquardt and the limit handling they share), :mod:`.ccd`,
 :mod:`.fabrik`, :mod:`.iterative` (the common loop: stopping rules, the UNREACHABLE criterion,
-restarts, batching), :mod:`.evaluate` (stacked goal errors / Jacobians, finite differences),
-:mod:`._fast` (the lean FK + Jacobian for one site on a serial chain).
+restarts, batching), :mod:`.evaluate` (stacked goal errors / Jacobians, finite differences; a
+single site on a serial chain runs through :mod:`ikcore.kinematics.chain`).
 
 Which method: Levenberg–Marquardt (``"lm"``, the default) is the robust all-rounder and the
 fastest here for full-pose targets; a single solve whose first attempt fails restarts from random

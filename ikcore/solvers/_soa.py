@@ -5,7 +5,7 @@ shape (B, m, n)); numpy then spends ~0.1 µs per tiny matrix product and more on
 every problem's work dict. Here a batch is a set of *rows over the batch*: ``Q`` is (n, b), the
 error ``e`` (m, b), the Jacobian ``J`` (m, n, b), so every operation is one element-wise numpy call
 over b problems (~0.7 ns per element on this machine), the kinematics comes from the generated
-chain code (:mod:`._codegen`) and the normal equations are assembled and Cholesky-solved entry by
+chain code (:mod:`ikcore.kinematics.chain`) and the normal equations are assembled and Cholesky-solved entry by
 entry.
 
 The iteration is the same as :class:`~ikcore.solvers.jacobian.LMMethod`'s (the tests check the

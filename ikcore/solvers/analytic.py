@@ -2,10 +2,11 @@
 
 Both work on any model whose site path is a chain of revolute joints with *parallel* world axes
 (a planar arm; the presets :func:`~ikcore.presets.two_link_arm` / :func:`three_link_planar`, or a
-user's own). The geometry is read from the model at q = 0: joint origins ``o_k`` and the site
-``p`` projected on the plane ⟂ the common axis ``a`` give link lengths ``l_k`` and rest angles
-``ψ_k``; joint k turns its outboard links by ``s_k q_k`` (``s_k = ±1`` when its axis is ∓a). The
-site's height along ``a`` is constant, so a target off the plane is unreachable.
+user's own), described by :class:`ikcore.kinematics.planar.PlanarGeometry`: joint origins ``o_k``
+and the site ``p`` at q = 0, projected on the plane ⟂ the common axis ``a``, give link lengths
+``l_k`` and rest angles ``ψ_k``; joint k turns its outboard links by ``s_k q_k`` (``s_k = ±1`` when
+its axis is ±a). The site's height along ``a`` is constant, so a target off the plane is
+unreachable.
 
 2-segment arm (in the plane, origin at joint 1, d = |t|):
 
@@ -40,8 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ShapeError, SolverError
+from ..kinematics.planar import PlanarGeometry, planar_geometry
 from ..problem import GoalKind, Problem, SolveResult, Status
-from ._fast import chain_kernel
 from .base import BatchResult, SolverInfo, SolverParams, on_limits, param
 from .iterative import Context, make_result
 
@@ -74,96 +75,6 @@ class ThreeLinkParams(SolverParams):
 
     branch: str = param(
         "closest", choices=_BRANCHES, help="which solution to return: nearest to q0, or a named elbow"
-    )
-
-
-@dataclass(frozen=True)
-class PlanarGeometry:
-    """A planar revolute chain read from a model (see the module docstring)."""
-
-    origin: Array
-    """(3,) world position of joint 1."""
-    axis: Array
-    """(3,) common unit axis a."""
-    ex: Array
-    """(3,) in-plane unit x (angles are measured from it towards ey = a × ex)."""
-    ey: Array
-    lengths: Array
-    """(n,) link lengths in the plane (m)."""
-    psi: Array
-    """(n,) link angles at q = 0 (rad)."""
-    sign: Array
-    """(n,) +1 / −1: joint k turns by s_k q_k about a."""
-    height: float
-    """site offset along a from joint 1 (m), constant."""
-    qidx: NDArray[np.int64]
-    """(n,) q index of each joint."""
-    R0: Array
-    """(3, 3) site orientation at q = 0."""
-
-    def to_plane(self, p: Array) -> Array:
-        d = np.asarray(p, dtype=float) - self.origin
-        return np.stack([d @ self.ex, d @ self.ey], axis=-1)
-
-    def from_plane(self, xy: Array) -> Array:
-        xy = np.asarray(xy, dtype=float)
-        return self.origin + self.height * self.axis + xy[..., :1] * self.ex + xy[..., 1:2] * self.ey
-
-
-def planar_geometry(model, site: int, n: int | None = None) -> PlanarGeometry | None:
-    """The planar chain of ``site`` (n revolute joints with parallel axes), or None (cached)."""
-    cache = model.__dict__.setdefault("_solver_planar", {})
-    if (site, n) not in cache:
-        cache[(site, n)] = _planar_geometry(model, site, n)
-    return cache[(site, n)]
-
-
-def _planar_geometry(model, site: int, n: int | None) -> PlanarGeometry | None:
-    k = chain_kernel(model, site)
-    # fixed joints (e.g. the one an importer adds at a URDF's root, or a tool frame) are rigid
-    # offsets, never joints of the chain: only the moving joints must be revolute and count
-    if k is None or not k.identity_cols or not np.all(k.rev[k.cols] == 1.0):
-        return None
-    cols = k.cols
-    if n is not None and cols.size != n:
-        return None
-    Q = np.zeros((1, model.nq))
-    coef = np.zeros((1, k.n + 1, 4))
-    coef[..., 3] = 1.0
-    coef[:, 1:, 0] = 1.0
-    X = (coef[:, :, None, :] @ k.basis).reshape(1, k.n + 1, 4, 4)
-    for i in range(1, k.n + 1):
-        X[:, i] = X[:, i - 1] @ X[:, i]
-    X = X[0]
-    del Q
-    z = X[cols, :3, 2]  # each moving joint's axis and origin at q = 0
-    o = X[cols, :3, 3]
-    p = X[k.n, :3, 3]
-    a = z[0] / np.linalg.norm(z[0])
-    dots = z @ a
-    if np.any(np.abs(np.abs(dots) - 1.0) > 1e-9):
-        return None
-    sign = np.sign(dots)
-    ref = np.array([0.0, 0.0, 1.0]) if abs(a[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    ex = ref - (ref @ a) * a
-    ex /= np.linalg.norm(ex)
-    ey = np.cross(a, ex)
-    pts = np.vstack([o, p[None]])
-    d = pts[1:] - pts[:-1]
-    d2 = np.stack([d @ ex, d @ ey], axis=-1)
-    lengths = np.hypot(d2[:, 0], d2[:, 1])
-    psi = np.arctan2(d2[:, 1], d2[:, 0])
-    return PlanarGeometry(
-        origin=o[0],
-        axis=a,
-        ex=ex,
-        ey=ey,
-        lengths=lengths,
-        psi=psi,
-        sign=sign,
-        height=float((p - o[0]) @ a),
-        qidx=k.qcols,
-        R0=X[k.n, :3, :3].copy(),
     )
 
 

@@ -10,9 +10,9 @@ Two paths give the same numbers:
 
 * the *fast path*: one position / orientation / pose goal on a site whose path from the world has
   only revolute, prismatic or fixed joints — the generated straight-line code of
-  :mod:`ikcore.solvers._codegen` (chains of up to ``_CODE_MAX_NQ`` joints; Python floats for one
-  configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from ``_CODE_MIN_BATCH``),
-  else the batched 4×4 scan of :mod:`ikcore.solvers._fast`;
+  :class:`ikcore.kinematics.chain.SerialChain` (chains of up to ``_CODE_MAX_NQ`` joints; Python
+  floats for one configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from
+  ``_CODE_MIN_BATCH``), else the same chain's batched 4×4 scan;
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
   :mod:`ikcore.kinematics` and :func:`~ikcore.problem.stack_goals`.
 
@@ -35,12 +35,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..cache import derived_table
 from ..errors import InputError, ShapeError
 from ..kinematics import forward_kinematics, site_jacobians, site_transforms
+from ..kinematics.chain import SerialChain, serial_chain
 from ..problem import GoalKind, Problem, stack_goals
 from ..spatial import log_so3
-from ._codegen import ChainCode, chain_code
-from ._fast import ChainKernel, chain_kernel
 
 __all__ = ["JACOBIAN_MODES", "Evaluator", "fast_log_so3"]
 
@@ -102,15 +102,15 @@ class _Structure:
     residual_matrix: Array
     tol: Array
     single: tuple[int, GoalKind] | None
-    kernel: ChainKernel | None
-    code: ChainCode | None
+    kernel: SerialChain | None
+    code: SerialChain | None
     unit_weights: bool
 
 
 def _structure(problem: Problem) -> _Structure:
     """Row layout, weights and tolerances of a problem's goals — everything but the targets.
 
-    Cached on the (immutable) model, keyed by the goals' structure, so a drag that builds a new
+    Kept in the model's derived table (:mod:`ikcore.cache`), keyed by the goals' structure, so a drag that builds a new
     problem per frame with a moved target does not rebuild it.
     """
     key = (
@@ -118,7 +118,7 @@ def _structure(problem: Problem) -> _Structure:
         problem.tol_position,
         problem.tol_orientation,
     )
-    cache = problem.model.__dict__.setdefault("_solver_structures", {})
+    cache = derived_table(problem.model, "solver_structures")
     hit = cache.get(key)
     if hit is not None:
         return hit
@@ -148,8 +148,8 @@ def _structure(problem: Problem) -> _Structure:
         residual_matrix=R,
         tol=np.array(tol),
         single=single,
-        kernel=chain_kernel(problem.model, single[0]) if single else None,
-        code=chain_code(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
+        kernel=serial_chain(problem.model, single[0]) if single else None,
+        code=serial_chain(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
         unit_weights=all(x == 1.0 for x in w),
     )
     for a_ in (st.sqrt_w, st.row_angle, st.residual_matrix, st.tol):
@@ -160,7 +160,7 @@ def _structure(problem: Problem) -> _Structure:
     return st
 
 
-#: Longest chain evaluated through generated code (:mod:`._codegen`); longer ones (the 100-link
+#: Longest chain evaluated through generated code (:mod:`ikcore.kinematics.chain`); longer ones (the 100-link
 #: chain: ~1,800 lines) use the batched 4×4 scan, which is cheaper per joint there.
 _CODE_MAX_NQ = 24
 #: Smallest batch evaluated through the generated code as struct-of-arrays numpy (one
@@ -200,8 +200,8 @@ class Evaluator:
         self.tol = st.tol
         self.single = st.single
         self.kind = self.single[1] if self.single else None
-        self.kernel: ChainKernel | None = st.kernel
-        self.code: ChainCode | None = st.code
+        self.kernel: SerialChain | None = st.kernel
+        self.code: SerialChain | None = st.code
         self.unit_weights = st.unit_weights
         """every row weight is 1."""
         self._flat_target: tuple[Array, Any, Any] | None = None  # (target, its lists) for eval_flat

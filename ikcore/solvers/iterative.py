@@ -72,6 +72,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ..cache import derived, derived_table
 from ..kinematics import reach_sphere
 from ..model import JointKind
 from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
@@ -175,7 +176,7 @@ class Context:
         ev = Evaluator(problem, targets, jacobian=jac, fd_eps=getattr(params, "fd_eps", 1e-6))
         model = problem.model
         key = (problem.use_limits, tuple(problem.locked))
-        cache = model.__dict__.setdefault("_solver_limits", {})
+        cache = derived_table(model, "solver_limits")
         hit = cache.get(key)
         if hit is None:
             lo, hi = problem.lower, problem.upper
@@ -193,10 +194,8 @@ class Context:
         unit = ev.unit_weights
         reach = None
         if ev.single is not None and ev.kind in (GoalKind.POSITION, GoalKind.POSE) and not problem.locked:
-            rkey = ("_solver_reach", ev.single[0])
-            reach = model.__dict__.get(rkey)
-            if reach is None:
-                reach = model.__dict__[rkey] = reach_sphere(model, ev.single[0])
+            site = ev.single[0]
+            reach = derived(model, f"solver_reach_{site}", lambda: reach_sphere(model, site))
         tol2 = (problem.tol_position, problem.tol_orientation)
         return cls(
             problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit, reach, tol2, bands, lims, free_l
@@ -889,7 +888,7 @@ def _wrapped_seed(ctx: Context, Q: Array) -> tuple[Array, NDArray[np.bool_]]:
     """
     lo, hi = ctx.lo, ctx.hi
     model = ctx.problem.model
-    cache = model.__dict__.setdefault("_solver_wide_revolute", {})
+    cache = derived_table(model, "solver_wide_revolute")
     key = (lo.tobytes(), hi.tobytes())
     wide = cache.get(key)
     if wide is None:

@@ -50,6 +50,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ..cache import derived_table
 from ._soa import lm_batch
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
@@ -466,7 +467,7 @@ def _structural_rank(ctx: Context) -> int:
         tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose) for g in problem.goals),
         ctx.free.tobytes(),
     )
-    cache = problem.model.__dict__.setdefault("_solver_structural_rank", {})
+    cache = derived_table(problem.model, "solver_structural_rank")
     rank = cache.get(key)
     if rank is None:
         model = problem.model

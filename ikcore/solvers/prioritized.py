@@ -113,6 +113,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..cache import derived_table
 from ..errors import InputError, ShapeError
 from ..kinematics import (
     Kinematics,
@@ -503,9 +504,8 @@ class _Context:
 
 
 def _context(problem: Problem, mode: str) -> _Context:
-    # cached on the (immutable) model, so the cache dies with it (a module-level table would
-    # keep the models of earlier scenes alive)
-    cache: dict[tuple, _Context] = problem.model.__dict__.setdefault("_prioritized_contexts", {})
+    # in the model's derived table, so the cache dies with it (ikcore.cache)
+    cache: dict[tuple, _Context] = derived_table(problem.model, "prioritized_contexts")
     key = (
         mode,
         problem.tol_position,

@@ -10,9 +10,9 @@ import pytest
 import ikcore as ik
 import ikcore.analysis as an
 from ikcore import presets
-from ikcore.analysis._chain import serial_chain
 from ikcore.analysis._common import planar_geometry
 from ikcore.errors import InputError
+from ikcore.kinematics.chain import serial_chain
 from ikcore.problem import Problem, pose_goal, position_goal
 from ikcore.spatial import make_transform, rot_y
 

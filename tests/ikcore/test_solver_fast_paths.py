@@ -10,10 +10,11 @@ import pytest
 
 import ikcore as ik
 from ikcore import presets
+from ikcore.kinematics.chain import evaluate_batch, evaluate_floats
+from ikcore.kinematics.chain import serial_chain as chain_code
 from ikcore.model import ModelBuilder
 from ikcore.problem import GoalKind, Problem, Status, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import LMParams, solve, solve_batch
-from ikcore.solvers._codegen import chain_code, evaluate_batch, evaluate_floats
 from ikcore.solvers._soa import lm_batch
 from ikcore.solvers.iterative import Context, _init, iterate
 from ikcore.solvers.jacobian import LMMethod

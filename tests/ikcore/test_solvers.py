@@ -11,6 +11,7 @@ import pytest
 import ikcore as ik
 from ikcore import presets
 from ikcore.errors import InputError, SolverError, UnknownNameError
+from ikcore.kinematics.chain import serial_chain as chain_kernel
 from ikcore.problem import Problem, Status, pose_goal, position_goal
 from ikcore.solvers import (
     SOLVERS,
@@ -33,7 +34,6 @@ from ikcore.solvers import (
     start,
     step,
 )
-from ikcore.solvers._fast import chain_kernel
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 

@@ -38,8 +38,9 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .model import JointKind, Model
-from .spatial import exp_so3, invert_transform, left_jacobian_so3, log_so3, rotation_aligning_z
+from ..cache import derived
+from ..model import JointKind, Model
+from ..spatial import exp_so3, invert_transform, left_jacobian_so3, log_so3, rotation_aligning_z
 
 __all__ = [
     "Kinematics",
@@ -59,7 +60,7 @@ Array = NDArray[np.float64]
 
 
 # ------------------------------------------------------------------------------------------------
-# The precomputed plan of a model (cached on the model; the model is immutable)
+# The precomputed plan of a model (in the model's derived cache, ikcore.cache)
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class _Plan:
@@ -89,9 +90,10 @@ class _Plan:
 
 
 def _plan(model: Model) -> _Plan:
-    hit = model.__dict__.get("_kin_plan")
-    if hit is not None:
-        return hit
+    return derived(model, "kinematics_plan", lambda: _build_plan(model))
+
+
+def _build_plan(model: Model) -> _Plan:
     nb = model.nb
     kinds = model.joint_kind
     starts = model.q_start
@@ -160,7 +162,6 @@ def _plan(model: Model) -> _Plan:
     for a in plan.__dict__.values():
         if isinstance(a, np.ndarray):
             a.flags.writeable = False
-    model.__dict__["_kin_plan"] = plan  # cached beside the model's own cached properties
     return plan
 
 
@@ -270,13 +271,12 @@ def _dof_twists(kin: Kinematics) -> tuple[Array, Array | None, Array]:
 
 
 def _axial_mask(model: Model, kind: JointKind) -> Array:
-    key = f"_kin_mask_{int(kind)}"
-    hit = model.__dict__.get(key)
-    if hit is None:
-        hit = (model.dof_kind == kind).astype(float)[:, None]
-        hit.flags.writeable = False
-        model.__dict__[key] = hit
-    return hit
+    def build() -> Array:
+        m = (model.dof_kind == kind).astype(float)[:, None]
+        m.flags.writeable = False
+        return m
+
+    return derived(model, f"kinematics_mask_{int(kind)}", build)
 
 
 def site_transforms(model: Model, kin: Kinematics, sites: ArrayLike | None = None) -> Array:
@@ -353,7 +353,7 @@ def site_pose_jacobian(model: Model, q: ArrayLike, site: int | str) -> tuple[Arr
     if arr.shape != (model.nq,) or not np.isfinite(arr).all():
         arr = model.check_q(arr)  # raises the typed error with the details
         if arr.ndim != 1:
-            from .errors import ShapeError
+            from ..errors import ShapeError
 
             raise ShapeError(f"site_pose_jacobian takes one configuration of shape ({model.nq},)")
     if not (plan.all_revolute and plan.one_dof_per_body):
@@ -451,7 +451,7 @@ def fd_site_jacobian(model: Model, q: ArrayLike, site: int | str, eps: float = 1
     Uses one batched FK of 2·nq configurations."""
     q = model.check_q(q)
     if q.ndim != 1:
-        from .errors import ShapeError
+        from ..errors import ShapeError
 
         raise ShapeError(f"fd_site_jacobian takes one configuration of shape ({model.nq},), got {q.shape}")
     s = model.site_index(site)
