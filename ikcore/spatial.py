@@ -21,6 +21,8 @@ All functions accept leading batch dimensions (``...``) and never modify their i
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -29,6 +31,7 @@ __all__ = [
     "invert_transform",
     "left_jacobian_so3",
     "log_so3",
+    "log_so3_floats",
     "make_transform",
     "matrix_to_rpy",
     "pose_error",
@@ -95,38 +98,73 @@ def left_jacobian_so3(r: ArrayLike) -> Array:
     return np.eye(3) + b[..., None, None] * K + c[..., None, None] * (K @ K)
 
 
+#: Within this angle of π the log reads its axis from the symmetric part (``sin θ`` ≈ 0 there).
+_NEAR_PI = math.pi - 1e-3
+#: Up to this many rotations the log runs in Python floats (cheaper than a dozen numpy calls).
+_FEW = 6
+
+
 def log_so3(R: ArrayLike) -> Array:
     """Rotation vector of rotation matrix(es): ``(..., 3, 3) -> (..., 3)``, angle in [0, π].
 
-    Robust at both ends: near θ = 0 it uses the first-order series, near θ = π it recovers the
-    axis from the symmetric part ``(R + Rᵀ)/2 = I + (1 − cosθ) n nᵀ`` (largest diagonal entry).
+    ``θ = acos((tr R − 1)/2)``, ``r = θ / (2 sin θ) · vee(R − Rᵀ)`` with ``sin θ = √(1 − cos²θ)``;
+    near θ = 0 the series ``½ + θ²/12`` for the factor, and within 1e-3 rad of π the axis from the
+    symmetric part ``(R + Rᵀ)/2 = cos θ I + (1 − cos θ) n nᵀ`` (largest diagonal entry), its sign
+    following the antisymmetric part. The one SO(3) log of ikcore: up to ``_FEW`` rotations run
+    through :func:`log_so3_floats` (the same formulas in Python floats), more as numpy arrays.
     """
     R = np.asarray(R, dtype=float)
-    tr = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
-    cos_t = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
-    theta = np.arccos(cos_t)
-    vee = np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
-        axis=-1,
-    )
-    sin_t = np.sin(theta)
-    small = theta < 1e-4
-    safe_sin = np.where(small, 1.0, sin_t)
-    scale = np.where(small, 0.5 + theta * theta / 12.0, theta / (2.0 * safe_sin))
-    out = scale[..., None] * vee
-    near_pi = theta > np.pi - 1e-3
-    if np.any(near_pi):
-        # (R + Rᵀ)/2 = cosθ I + (1 − cosθ) n nᵀ  →  n nᵀ = (S − cosθ I) / (1 − cosθ)
-        S = 0.5 * (R + np.swapaxes(R, -1, -2))
-        nnT = (S - cos_t[..., None, None] * np.eye(3)) / np.maximum(1.0 - cos_t, 1e-12)[..., None, None]
-        diag = np.stack([nnT[..., 0, 0], nnT[..., 1, 1], nnT[..., 2, 2]], axis=-1)
-        k = np.argmax(diag, axis=-1)
-        col = np.take_along_axis(nnT, k[..., None, None], axis=-1)[..., 0]
-        n = col / np.sqrt(np.maximum(np.take_along_axis(diag, k[..., None], axis=-1), 1e-300))
-        # the sign of n is undetermined at exactly π; near it, follow the antisymmetric part
-        sign = np.where(np.sum(n * vee, axis=-1) < 0.0, -1.0, 1.0)
-        out = np.where(near_pi[..., None], (sign * theta)[..., None] * n, out)
-    return out
+    shape = R.shape[:-2]
+    Rf = R.reshape(-1, 3, 3)
+    if Rf.shape[0] <= _FEW:
+        return np.array([log_so3_floats(*r) for r in Rf.reshape(-1, 9).tolist()]).reshape(*shape, 3)
+    tr = Rf[:, 0, 0] + Rf[:, 1, 1] + Rf[:, 2, 2]
+    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
+    th = np.arccos(c)
+    v = np.empty((Rf.shape[0], 3))
+    v[:, 0] = Rf[:, 2, 1] - Rf[:, 1, 2]
+    v[:, 1] = Rf[:, 0, 2] - Rf[:, 2, 0]
+    v[:, 2] = Rf[:, 1, 0] - Rf[:, 0, 1]
+    sn = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
+    out = v * np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * sn))[:, None]
+    near = th > _NEAR_PI
+    if near.any():
+        out[near] = _log_near_pi(Rf[near], c[near], th[near], v[near])
+    return out.reshape(*shape, 3)
+
+
+def log_so3_floats(
+    a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, i: float
+) -> tuple[float, float, float]:
+    """:func:`log_so3` of ONE rotation given row by row as Python floats → its rotation vector
+    as three floats (same formulas; for the solvers' per-iteration loops)."""
+    cs = (a + e + i - 1.0) * 0.5
+    cs = 1.0 if cs > 1.0 else (-1.0 if cs < -1.0 else cs)
+    th = math.acos(cs)
+    if th > _NEAR_PI:
+        M = np.array([[a, b, c], [d, e, f], [g, h, i]])
+        v = np.array([h - f, c - g, d - b])
+        w = _log_near_pi(M[None], np.array([cs]), np.array([th]), v[None])[0]
+        return float(w[0]), float(w[1]), float(w[2])
+    if th < 1e-4:
+        sc = 0.5 + th * th / 12.0
+    else:
+        sc = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
+    return (h - f) * sc, (c - g) * sc, (d - b) * sc
+
+
+def _log_near_pi(R: Array, cos_t: Array, theta: Array, vee: Array) -> Array:
+    """The log of rotations (k, 3, 3) within 1e-3 rad of π: the axis n from
+    ``n nᵀ = (S − cos θ I) / (1 − cos θ)``, S the symmetric part; the sign of n is undetermined at
+    exactly π, near it n follows the antisymmetric part ``vee``."""
+    S = 0.5 * (R + np.swapaxes(R, -1, -2))
+    nnT = (S - cos_t[:, None, None] * np.eye(3)) / np.maximum(1.0 - cos_t, 1e-12)[:, None, None]
+    diag = np.stack([nnT[:, 0, 0], nnT[:, 1, 1], nnT[:, 2, 2]], axis=-1)
+    k = np.argmax(diag, axis=-1)
+    col = np.take_along_axis(nnT, k[:, None, None], axis=-1)[:, :, 0]
+    n = col / np.sqrt(np.maximum(np.take_along_axis(diag, k[:, None], axis=-1), 1e-300))
+    sign = np.where(np.sum(n * vee, axis=-1) < 0.0, -1.0, 1.0)
+    return (sign * theta)[:, None] * n
 
 
 def wrap_rotation_vector(r: ArrayLike) -> Array:

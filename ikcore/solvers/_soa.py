@@ -21,7 +21,6 @@ for any other path (converged, unreachable, stalled, ...).
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -96,23 +95,6 @@ def _clamp(d: Array, max_step: float) -> Array:
     return d * np.minimum(1.0, max_step / np.maximum(a, 1e-300))
 
 
-def _log_soa(M: list[list[Array]]) -> Array:
-    """Rotation vectors (3, b) of rotations given as rows of (b,) arrays (the formulas of
-    :func:`ikcore.solvers.evaluate.fast_log_so3`; within 1e-3 rad of π: :func:`log_so3`)."""
-    tr = M[0][0] + M[1][1] + M[2][2]
-    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
-    th = np.arccos(c)
-    s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
-    scale = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * s))
-    out = np.array([(M[2][1] - M[1][2]) * scale, (M[0][2] - M[2][0]) * scale, (M[1][0] - M[0][1]) * scale])
-    near = th > math.pi - 1e-3
-    if near.any():
-        idx = np.flatnonzero(near)
-        Rn = np.array([[M[i][j][idx] for j in range(3)] for i in range(3)]).transpose(2, 0, 1)
-        out[:, idx] = log_so3(Rn).T
-    return out
-
-
 class _Kin:
     """Error and Jacobian of a batch through the generated code, in struct-of-arrays layout."""
 
@@ -163,7 +145,7 @@ class _Kin:
                 [Rt[i, 0] * R[j][0] + Rt[i, 1] * R[j][1] + Rt[i, 2] * R[j][2] for j in range(3)]
                 for i in range(3)
             ]
-            w = _log_soa(M)
+            w = log_so3(np.array(M).transpose(2, 0, 1)).T
             parts.append(w)
             ro = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
         e = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)

@@ -40,58 +40,14 @@ from ..errors import InputError, ShapeError
 from ..kinematics import forward_kinematics, site_jacobians, site_transforms
 from ..kinematics.chain import SerialChain, serial_chain
 from ..problem import GoalKind, Problem, stack_goals
-from ..spatial import log_so3
+from ..spatial import log_so3, log_so3_floats
 
-__all__ = ["JACOBIAN_MODES", "Evaluator", "fast_log_so3"]
+__all__ = ["JACOBIAN_MODES", "Evaluator"]
 
 Array = NDArray[np.float64]
 
 #: Valid values of every Jacobian method's ``jacobian`` parameter.
 JACOBIAN_MODES = ("analytic", "finite_difference")
-
-
-def fast_log_so3(R: Array) -> Array:
-    """``log`` of rotation matrices (B, 3, 3) → (B, 3) in few numpy calls (exact near 0 and π).
-
-    Falls back to :func:`ikcore.spatial.log_so3` for the rare entries within 1e-3 rad of π.
-    """
-    tr = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
-    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
-    th = np.arccos(c)
-    v = np.empty((R.shape[0], 3))
-    v[:, 0] = R[:, 2, 1] - R[:, 1, 2]
-    v[:, 1] = R[:, 0, 2] - R[:, 2, 0]
-    v[:, 2] = R[:, 1, 0] - R[:, 0, 1]
-    s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
-    scale = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * s))
-    out = v * scale[:, None]
-    near = th > np.pi - 1e-3
-    if near.any():
-        out[near] = log_so3(R[near])
-    return out
-
-
-_NEAR_PI = math.pi - 1e-3
-
-
-def _log_floats(
-    a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, i: float
-) -> list[float]:
-    """:func:`fast_log_so3` of one rotation given row by row as Python floats (same formulas)."""
-    cs = min(1.0, max(-1.0, (a + e + i - 1.0) * 0.5))
-    th = math.acos(cs)
-    if th > _NEAR_PI:
-        return log_so3(np.array([[a, b, c], [d, e, f], [g, h, i]])).tolist()
-    if th < 1e-4:
-        scale = 0.5 + th * th / 12.0
-    else:
-        scale = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-    return [(h - f) * scale, (c - g) * scale, (d - b) * scale]
-
-
-def _log1(M: Array) -> Array:
-    """:func:`fast_log_so3` for a single rotation (1, 3, 3)."""
-    return np.array([_log_floats(*M[0].ravel().tolist())])
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,7 +198,7 @@ class Evaluator:
             return tgt - T[:, :3, 3]
         Rt = tgt if kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
         M = Rt @ np.swapaxes(T[:, :3, :3], 1, 2)
-        er = _log1(M) if M.shape[0] == 1 else fast_log_so3(M)
+        er = log_so3(M)
         if kind is GoalKind.ORIENTATION:
             return er
         return np.concatenate([tgt[:, :3, 3] - T[:, :3, 3], er], axis=1)
@@ -312,7 +268,7 @@ class Evaluator:
     ) -> tuple[Array, Array | None, float, float]:
         """One configuration q (nq,) through the generated code, in Python floats:
         ``(e (m,), J (m, nq) or None, position residual, orientation residual)`` — the same
-        formulas as :meth:`_single_error`, :func:`_log1` and :meth:`residuals`. Needs
+        formulas as :meth:`_single_error`, :func:`~ikcore.spatial.log_so3_floats` and :meth:`residuals`. Needs
         :attr:`code` (a single goal on a serial chain); ``target`` defaults to the goal's.
         ``q`` may be a list of floats."""
         code = self.code
@@ -353,8 +309,7 @@ class Evaluator:
             return np.array([e0, e1, e2]), J, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), 0.0
         r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = v[:12]
         (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Rt
-        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log (the formulas of
-        # _log_floats, written out: this runs once per iteration of every single solve)
+        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log
         m00 = a0 * r00 + a1 * r01 + a2 * r02
         m11 = b0 * r10 + b1 * r11 + b2 * r12
         m22 = c0 * r20 + c1 * r21 + c2 * r22
@@ -364,17 +319,7 @@ class Evaluator:
         m12 = b0 * r20 + b1 * r21 + b2 * r22
         m20 = c0 * r00 + c1 * r01 + c2 * r02
         m21 = c0 * r10 + c1 * r11 + c2 * r12
-        cs = (m00 + m11 + m22 - 1.0) * 0.5
-        cs = 1.0 if cs > 1.0 else (-1.0 if cs < -1.0 else cs)
-        th = math.acos(cs)
-        if th > _NEAR_PI:
-            w0, w1, w2 = _log_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
-        else:
-            if th < 1e-4:
-                sc = 0.5 + th * th / 12.0
-            else:
-                sc = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-            w0, w1, w2 = (m21 - m12) * sc, (m02 - m20) * sc, (m10 - m01) * sc
+        w0, w1, w2 = log_so3_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
         ro = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         if kind is GoalKind.ORIENTATION:
             return np.array([w0, w1, w2]), (None if J6 is None else J6[3:]), 0.0, ro

@@ -529,16 +529,6 @@ def _mv(R: Array, v: Array) -> Array:
     return (R @ v[:, :, None])[:, :, 0]
 
 
-def _rodrigues(a: Array, th: Array) -> Array:
-    """(b, 3, 3) rotations by ``th`` (b,) about unit axes ``a`` (b, 3):
-    ``cos θ I + sin θ [a]× + (1 − cos θ) a aᵀ``."""
-    c, s = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
-    K = np.zeros((*a.shape, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = a[:, 2], -a[:, 1], a[:, 0]
-    return c * np.eye(3) + s * K + (1.0 - c) * (a[:, :, None] * a[:, None, :])
-
-
 def _ball_step(
     ch: _Spatial, k: int, Fr: Array, rq: Array, rr: Array, ss: Array, w: Array
 ) -> tuple[Array, Array]:
@@ -632,7 +622,7 @@ def _spatial_pass(ctx: Context, ch: _Spatial, Q: Array, T: Array, ws: float) -> 
             th = _pin_angle(k1, k2, a_lo, a_hi)
             th = np.where(act, th, 0.0)
             q[:, s0] = qj + th
-            D = _rodrigues(a, th)
+            D = exp_so3(a * th[:, None])  # rotation by th about the unit axis a
         if k == n - 1:
             break  # the site's new position is not needed
         if R is None:

@@ -461,7 +461,7 @@ class DLSMethod(_JacobianMethod):
 def _structural_rank(ctx: Context) -> int:
     """The largest rank of the weighted, free-joint goal Jacobian over a few random in-limit
     configurations: the number of error directions the joints can move at all (a planar chain's
-    3-D position goal: 2). Cached on the model per goal structure and free set."""
+    3-D position goal: 2). Kept in the model's derived table (ikcore.cache) per goal structure and free set."""
     problem = ctx.problem
     key = (
         tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose) for g in problem.goals),

@@ -125,8 +125,8 @@ from ..kinematics import (
 )
 from ..model import Model
 from ..problem import Goal, GoalKind, GoalReport, Problem, SolveResult, Status, Trace
+from ..spatial import log_so3
 from .base import SolverInfo, SolverParams, SolverState, param
-from .evaluate import fast_log_so3
 
 __all__ = [
     "SOLVER_INFOS",
@@ -375,11 +375,7 @@ class GoalStack:
                 A = np.concatenate(Rt, axis=-3) if len(Rt) > 1 else Rt[0]
                 Bc = np.concatenate(Rc, axis=-3) if len(Rc) > 1 else Rc[0]
                 M = A @ np.swapaxes(Bc, -1, -2)
-                small = _log_few(M) if not batch and self.nrot <= 6 else None
-                if small is not None:
-                    er = np.array(small)
-                else:
-                    er = fast_log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
+                er = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
                 n_g = 3 * len(self._rg_goals)
                 if n_g:
                     e[..., self._rg_rows] = er[..., :n_g]
@@ -425,19 +421,6 @@ class GoalStack:
         r = np.sqrt((e * e) @ self.residual_matrix)
         G = len(self.slots)
         return r[..., :G], r[..., G:]
-
-
-def _log_few(M: Array) -> list[float] | None:
-    """``log`` of a few rotations (k, 3, 3) → 3k floats in plain Python (cheaper than numpy for
-    k ≤ 6; same formula as :func:`fast_log_so3`); None within 1e-3 rad of π (use the robust path)."""
-    out: list[float] = []
-    for (a, b, c), (d, e, f), (g, h, i) in M.tolist():
-        th = math.acos(max(-1.0, min(1.0, 0.5 * (a + e + i - 1.0))))
-        if th > math.pi - 1e-3:
-            return None
-        sc = 0.5 + th * th / 12.0 if th < 1e-4 else th / (2.0 * math.sin(th))
-        out += [sc * (h - f), sc * (c - g), sc * (d - b)]
-    return out
 
 
 # ------------------------------------------------------------------------------------------------
