@@ -2,9 +2,13 @@
 
 No OpenGL, no UI: importable and testable on its own. Modules:
 
-* :mod:`ikcore.spatial` — rotations, transforms, exp/log maps, pose error (the one convention)
-* :mod:`ikcore.model` — the immutable kinematic tree and its builder
-* :mod:`ikcore.kinematics` — batched forward kinematics, Jacobians, centre of mass
+* :mod:`ikcore.spatial` — rotations, transforms, the one SO(3) exp / log pair, pose error (the one
+  convention)
+* :mod:`ikcore.model` — the immutable kinematic tree (a frozen value) and its builder
+* :mod:`ikcore.cache` — the one cache of data derived from a model, living and dying with it
+* :mod:`ikcore.kinematics` — batched forward kinematics, Jacobians, centre of mass of any tree
+  (:mod:`~ikcore.kinematics.tree`), the one compiled serial-chain kernel per (model, site)
+  (:mod:`~ikcore.kinematics.chain`) and the planar-chain description (:mod:`~ikcore.kinematics.planar`)
 * :mod:`ikcore.presets` — the classroom models built in code (2-link arm, Panda-like arm, ...)
 * :mod:`ikcore.errors` — the one exception family (:class:`IkError`)
 """

@@ -208,7 +208,16 @@ class SerialChain:
     def position_jacobian_bl(self, Q: Array) -> tuple[Array, Array]:
         """Batch-last layout, for the analysis' refinement loops: site positions (3, B) and the
         linear Jacobian columns of the path joints (3, n, B) (column k ↔ q index ``qidx[k]``)."""
-        T, J = self.evaluate(Q)
+        B = Q.shape[0]
+        if B >= _CODE_MIN_BATCH:  # the generated code's rows are already batch-last
+            v = self.pose_jac(np.ascontiguousarray(Q.T), np.cos, np.sin)
+            rows = [9, 10, 11] + [12 + r * self.nq + int(c) for r in range(3) for c in self.qidx]
+            out = np.empty((len(rows), B))
+            for i, k in enumerate(rows):
+                out[i] = v[k]  # a row or a constant (broadcast)
+            return out[:3], out[3:].reshape(3, self.n, B)
+        T, J = self._scan(Q)
+        assert J is not None
         return T[:, :3, 3].T, J[:, :3, self.qidx].transpose(1, 2, 0)
 
     # -- the scan (small batches, long chains) ------------------------------------------------------------

@@ -1,4 +1,7 @@
-"""Batched forward kinematics, geometric Jacobians and the centre of mass.
+"""Batched forward kinematics, geometric Jacobians and the centre of mass of any tree.
+
+The general half of :mod:`ikcore.kinematics` (every joint kind, every site at once); one site on a
+serial path of 1-DOF joints has its own compiled kernel, :mod:`ikcore.kinematics.chain`.
 
 Everything here accepts a single configuration ``q`` of shape (nq,) or a batch (B, nq) and
 returns arrays with the same leading batch axis (or none), vectorised in numpy — the only Python

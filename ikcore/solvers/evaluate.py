@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from ..cache import derived_table
 from ..errors import InputError, ShapeError
 from ..kinematics import forward_kinematics, site_jacobians, site_transforms
-from ..kinematics.chain import SerialChain, serial_chain
+from ..kinematics.chain import SerialChain, evaluate_batch, serial_chain
 from ..problem import GoalKind, Problem, stack_goals
 from ..spatial import log_so3, log_so3_floats
 
@@ -221,7 +221,7 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=False)[0]
-                T = self._code_transforms(Q)
+                T = self.code.transforms(Q)
             elif self.kernel is not None:
                 T = self.kernel.transforms(Q)
             else:
@@ -243,7 +243,7 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
-                T, J6 = self._code_evaluate(Q)
+                T, J6 = evaluate_batch(self.code, Q)
             elif self.kernel is not None:
                 T, J6 = self.kernel.evaluate(Q)
             else:
@@ -326,34 +326,6 @@ class Evaluator:
         e0, e1, e2 = t0 - p0, t1 - p1, t2 - p2
         rp = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         return np.array([e0, e1, e2, w0, w1, w2]), J6, rp, ro
-
-    def _code_values(self, Q: Array, jacobian: bool) -> Array:
-        """Generated code over a batch in struct-of-arrays form → (12 [+ 6 nq], B)."""
-        code = self.code
-        assert code is not None
-        QT = np.ascontiguousarray(Q.T)
-        v = code.pose_jac(QT, np.cos, np.sin) if jacobian else code.pose(QT, np.cos, np.sin)
-        out = np.empty((len(v), Q.shape[0]))
-        for i, x in enumerate(v):
-            out[i] = x
-        return out
-
-    def _code_transforms(self, Q: Array) -> Array:
-        out = self._code_values(Q, False)
-        T = np.zeros((Q.shape[0], 4, 4))
-        T[:, :3, :3] = out[:9].T.reshape(-1, 3, 3)
-        T[:, :3, 3] = out[9:12].T
-        T[:, 3, 3] = 1.0
-        return T
-
-    def _code_evaluate(self, Q: Array) -> tuple[Array, Array]:
-        out = self._code_values(Q, True)
-        B = Q.shape[0]
-        T = np.zeros((B, 4, 4))
-        T[:, :3, :3] = out[:9].T.reshape(B, 3, 3)
-        T[:, :3, 3] = out[9:12].T
-        T[:, 3, 3] = 1.0
-        return T, np.ascontiguousarray(out[12:].T).reshape(B, 6, self.nq)
 
     def _fd_jacobian(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
         B, n = Q.shape

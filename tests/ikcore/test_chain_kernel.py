@@ -100,6 +100,9 @@ def test_every_driver_agrees_with_the_tree_kinematics(make: Callable[[], ik.Mode
         np.testing.assert_allclose(TB, T[:B], atol=1e-12)
         np.testing.assert_allclose(JB, J[:B], atol=1e-12)
         np.testing.assert_allclose(ch.transforms(Q[:B]), T[:B], atol=1e-12)
+        p, Jv = ch.position_jacobian_bl(Q[:B])  # the analysis' batch-last layout
+        np.testing.assert_allclose(p, T[:B, :3, 3].T, atol=1e-12)
+        np.testing.assert_allclose(Jv, J[:B, :3][:, :, ch.qidx].transpose(1, 2, 0), atol=1e-12)
     Tb, Jb = evaluate_batch(ch, Q[:3])
     np.testing.assert_allclose(Tb, T[:3], atol=1e-12)
     np.testing.assert_allclose(Jb, J[:3], atol=1e-12)
