@@ -45,19 +45,7 @@ from ..cache import derived
 from ..model import JointKind, Model
 from ..spatial import exp_so3, invert_transform, left_jacobian_so3, log_so3, rotation_aligning_z
 
-__all__ = [
-    "Kinematics",
-    "center_of_mass",
-    "com_jacobian",
-    "fd_com_jacobian",
-    "fd_site_jacobian",
-    "forward_kinematics",
-    "point_jacobian",
-    "site_jacobian",
-    "site_jacobians",
-    "site_positions",
-    "site_transforms",
-]
+# the public names are listed once, in ikcore/kinematics/__init__.py
 
 Array = NDArray[np.float64]
 
