@@ -25,6 +25,7 @@ from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
 from app.ui import analysis_panel, formula_panel, gizmo, lesson_panel, panels, timeline_panel
+from app.ui import gallery as gallery_ui
 from app.view import build_draw_list
 from ikcore import IkError
 
@@ -127,11 +128,24 @@ class Playground:
             self.pointer = PointerState()
             state.drag = None
         rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
-        self._frame_camera(frame, rect)
+        self._frame_camera(frame, self._framing_rect(rect, frame.ui_scale))
         pal = palette_for(state.ui.present)
         # presentation mode: text of about 30 px at 1080p (16 px x 1.875), 20 px at 720p
         least = max(1.25, PRESENT_SCALE_AT_1080P * frame.height / 1080.0) if state.ui.present else 0.0
         return FrameOutput(self._draw_list(rect), state.camera, theme=pal.ui_theme, min_ui_scale=least)
+
+    def _framing_rect(
+        self, rect: tuple[int, int, int, int] | None, scale: float
+    ) -> tuple[int, int, int, int] | None:
+        """The part of the 3D view the figure is framed into: the view less the formula panel's
+        column at its left (the panel floats over the view; a lesson step that shows formulas
+        must not draw the arm under them)."""
+        if rect is None or not self.state.ui.show_formulas:
+            return rect
+        x, y, w, h = rect
+        fx, _, fw, _ = formula_panel.formula_panel_rect(rect, float(w), float(h), scale)
+        cut = int(fx + fw + 8 * scale - x)
+        return (x + cut, y, max(w - cut, 1), h)
 
     def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
         """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,
@@ -239,20 +253,46 @@ class Playground:
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
             self.ghost_labels.append((g.label, x, y))
 
-    def _lecture_labels(self, w: float, h: float) -> None:
+    def _lecture_labels(self, w: float, h: float, view_rect: tuple[int, int, int, int] | None = None) -> None:
         """The lecture overlays' text (θᵢ at the arcs, lᵢ, e, ∂p/∂θᵢ) at their 3D points, on the
-        ImGui background layer (see :func:`app.view.lecture_overlay`)."""
+        ImGui background layer (see :func:`app.view.lecture_overlay`), placed greedily so no two
+        overlap: a label that would overlap one already written moves to the nearest free line
+        below or above it. Notes (the arrows' scale) go to the 3D view's bottom-right corner."""
         from app.view import lecture_overlay
 
         self.lecture_labels = []
         ov = lecture_overlay(self.state)
-        if ov is None or not ov.labels:
+        if ov is None:
             return
         dl = imgui.get_background_draw_list()
-        pts = np.array([p for _, p, _ in ov.labels], dtype=float)
-        px, _ = self.state.camera.project(pts, int(w), int(h))
-        for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
-            x, y = float(x) + 6.0, float(y) - 6.0
+        placed: list[tuple[float, float, float, float]] = []
+        if ov.labels:
+            pts = np.array([p for _, p, _ in ov.labels], dtype=float)
+            px, _ = self.state.camera.project(pts, int(w), int(h))
+            for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
+                size = imgui.calc_text_size(text)
+                x0, y0 = float(x) + 6.0, float(y) - 0.5 * size.y
+                step = size.y + 2.0
+                # beside its point if free, else the nearest free line above or below (a crowd of
+                # labels, e.g. a 7-joint arm's, ends up as a column beside it)
+                for k in (
+                    *(j * sg for j in range(13) for sg in ((1,) if j == 0 else (1, -1))),
+                    *range(13, 200),
+                ):
+                    yy = y0 + k * step
+                    box = (x0, yy, x0 + size.x, yy + size.y)
+                    if not any(
+                        box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed
+                    ):
+                        break
+                placed.append(box)
+                dl.add_text(imgui.ImVec2(box[0], box[1]), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
+                self.lecture_labels.append((text, box[0], box[1]))
+        vx, vy, vw, vh = view_rect or (0, 0, int(w), int(h))
+        line = imgui.get_text_line_height_with_spacing()
+        for k, (text, rgba) in enumerate(reversed(ov.legend)):
+            size = imgui.calc_text_size(text)
+            x, y = vx + vw - size.x - 10.0, vy + vh - 10.0 - (k + 1) * line
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
             self.lecture_labels.append((text, x, y))
 
@@ -341,6 +381,7 @@ class Playground:
         if not self.figure:
             acts += panels.help_overlay(state, w, h)
             acts += panels.file_popups(state, self.scratch, self.clip.seconds)
+            acts += gallery_ui.robots_window(self.scratch)
             acts += panels.error_popup(state)
             acts += gizmo.target_gizmo(state, frame.width, frame.height)
         view_events = frame.view_events
@@ -377,7 +418,7 @@ class Playground:
         self._ghost_labels(ghosts, w, h)
         # lesson mode (formulas helper): the formula panel and the overlays' labels, after the
         # update step so their numbers are this frame's pose
-        self._lecture_labels(w, h)
+        self._lecture_labels(w, h, self._view_rect(frame.width, frame.height, s))
         if state.ui.panels and not self.figure:
             close, self.formulas_shown = formula_panel.formula_panel(
                 state, self._view_rect(frame.width, frame.height, s), w, h

@@ -54,6 +54,16 @@ class Scratch:
     clip_size: int = 0
     """index into :data:`app.clip.SIZES`."""
     clip_panels: bool = False
+    show_robots: bool = False
+    """File › Robots is open (:mod:`app.ui.gallery`)."""
+    robot_selected: str = ""
+    robot_thumbs: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> (ImGui texture id, w, h), or None when it has no picture (filled in by
+    :class:`app.gallery.ThumbnailBook` between frames)."""
+    robot_info: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> (DOF text, end effectors text), filled in with the thumbnails."""
+    robot_hit_boxes: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> its Open button's rectangle (x0, y0, x1, y1) last frame (for tests)."""
 
 
 STATUS_COLOURS = {
@@ -123,6 +133,8 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
                 if clicked:
                     out.append(A.LoadPreset(name))
             imgui.end_menu()
+        if imgui.menu_item("Robots...", "", scratch.show_robots)[0]:  # the gallery (app/ui/gallery.py)
+            scratch.show_robots = True
         out += lesson_panel.lessons_menu(state)  # File › Lessons (issue 14)
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot())
@@ -722,6 +734,13 @@ def model_panel(state: AppState, x: float, y: float, w: float, h: float) -> list
         imgui.push_text_wrap_pos(0.0)
         imgui.text_colored(imgui.ImVec4(1.0, 0.75, 0.3, 1.0), ui_text(note))
         imgui.pop_text_wrap_pos()
+    notes = state.scene.warnings if state.scene is not None else ()
+    if notes and imgui.tree_node(f"loader notes ({len(notes)})"):
+        imgui.push_text_wrap_pos(0.0)
+        for line in notes:
+            imgui.text_disabled(ui_text(line))
+        imgui.pop_text_wrap_pos()
+        imgui.tree_pop()
     imgui.separator()
     out += goals_section(state)
     out += joints_section(state)

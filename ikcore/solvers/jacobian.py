@@ -50,6 +50,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ..cache import derived_table
 from ._soa import lm_batch
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
@@ -460,13 +461,13 @@ class DLSMethod(_JacobianMethod):
 def _structural_rank(ctx: Context) -> int:
     """The largest rank of the weighted, free-joint goal Jacobian over a few random in-limit
     configurations: the number of error directions the joints can move at all (a planar chain's
-    3-D position goal: 2). Cached on the model per goal structure and free set."""
+    3-D position goal: 2). Kept in the model's derived table (ikcore.cache) per goal structure and free set."""
     problem = ctx.problem
     key = (
         tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose) for g in problem.goals),
         ctx.free.tobytes(),
     )
-    cache = problem.model.__dict__.setdefault("_solver_structural_rank", {})
+    cache = derived_table(problem.model, "solver_structural_rank")
     rank = cache.get(key)
     if rank is None:
         model = problem.model
