@@ -253,3 +253,17 @@ def test_recording_without_a_drag_changes_nothing() -> None:
     update.apply(st, [A.TimelineRecord(False)])
     assert st.timeline is None and "no drag" in st.message
     np.testing.assert_array_equal(st.q, q)
+
+
+def test_timeline_actions_survive_a_session_file_round_trip() -> None:
+    from app.session import action_from_dict, action_to_dict
+
+    st = _state()
+    path = _path(st, 11)
+    acts = [A.SetTimeline(path, 1.0, 0, "track"), A.TimelinePlay(True, loop=False), A.TimelineSeek(0.4)]
+    again = [action_from_dict(action_to_dict(a)) for a in acts]
+    st2 = _state()
+    update.apply(st, acts)
+    update.apply(st2, again)
+    np.testing.assert_array_equal(st.timeline.poses, st2.timeline.poses)
+    assert (st2.timeline.t, st2.timeline.loop, st2.timeline.playing) == (0.4, False, False)
