@@ -336,7 +336,7 @@ def _formula(fid: str, title: str, *static: str) -> Callable[[Builder], Builder]
 
 def _theta_note(g: Any) -> str:
     """How θ is measured from q on this 2-link arm ("" when θᵢ = qᵢ)."""
-    off = (float(g.phi[0]), float(g.phi[1] - g.phi[0]))
+    off = (float(g.psi[0]), float(g.psi[1] - g.psi[0]))
     parts = []
     for i in range(2):
         s = "" if g.sign[i] > 0 else "−"
@@ -349,8 +349,8 @@ def _theta_note(g: Any) -> str:
 
 def _thetas(c: Context) -> tuple[float, float]:
     g = c.two_link
-    t1 = float(g.phi[0] + g.sign[0] * c.q[g.qidx[0]])
-    t2 = float(g.phi[1] - g.phi[0] + g.sign[1] * c.q[g.qidx[1]])
+    t1 = float(g.psi[0] + g.sign[0] * c.q[g.qidx[0]])
+    t2 = float(g.psi[1] - g.psi[0] + g.sign[1] * c.q[g.qidx[1]])
     return t1, t2
 
 
