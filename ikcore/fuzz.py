@@ -194,10 +194,11 @@ def seeds(root: Path = ROOT) -> dict[str, list[Path]]:
         "dh": sorted(robots.glob("*.dh")),
         "dh_json": sorted(robots.glob("*.dh.json")),
     }
-    lessons = sorted((root / "assets" / "lessons").glob("*.json"))
-    if lessons:  # no lesson loader exists yet: they are fuzzed as the JSON files they are
-        out["lesson"] = lessons
-    return {k: [p for p in v if _loads(p)] for k, v in out.items() if v}
+    out = {k: [p for p in v if _loads(p)] for k, v in out.items()}
+    # lesson files: their loader is the app's (app.lesson_format); here they are fuzzed as the JSON
+    # files they are, opened by open_file (which refuses them, located), so they skip _loads
+    out["lesson"] = sorted((root / "assets" / "lessons").glob("*.json"))
+    return {k: v for k, v in out.items() if v}
 
 
 def _loads(p: Path) -> bool:
