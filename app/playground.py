@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import framing, lesson, overlays, race, update, user_solver
+from app import framing, lesson, overlays, race, timeline, update, user_solver
 from app.clip import ClipRecorder
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
@@ -24,7 +24,8 @@ from app.palette import palette_for
 from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
-from app.ui import analysis_panel, formula_panel, gizmo, lesson_panel, panels
+from app.ui import analysis_panel, formula_panel, gizmo, lesson_panel, panels, timeline_panel
+from app.ui import gallery as gallery_ui
 from app.view import build_draw_list
 from ikcore import IkError
 
@@ -73,6 +74,7 @@ class Playground:
             budget=analysis_panel.CSPACE_BUDGET_S if live else analysis_panel.HEADLESS_CSPACE_BUDGET_S
         )
         self.trails = race.TrailCache()
+        self.timeline_view = timeline_panel.TimelineView()
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None
         """where the working scene is autosaved (None = no autosave, e.g. headless renders)."""
@@ -141,7 +143,8 @@ class Playground:
         if rect is None or not self.state.ui.show_formulas:
             return rect
         x, y, w, h = rect
-        cut = int(formula_panel.panel_width(w, scale) + 16 * scale)
+        fx, _, fw, _ = formula_panel.formula_panel_rect(rect, float(w), float(h), scale)
+        cut = int(fx + fw + 8 * scale - x)
         return (x + cut, y, max(w - cut, 1), h)
 
     def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
@@ -164,7 +167,7 @@ class Playground:
         ui = self.state.ui
         panel_w = 0.0 if ui.present else panels.panel_width(w, scale)
         top = (MENU_H + (TOOLBAR_H if ui.present else 0.0)) * scale
-        analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if ui.show_jacobian_panel else 0.0
+        analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if analysis_panel.window_open(ui) else 0.0
         return panel_w, top, STATUS_H * scale, analysis_h
 
     def _left_w(self, w: float, panel_w: float) -> float:
@@ -202,6 +205,12 @@ class Playground:
                 (points, race.race_colour(n, palette_for(state.ui.present)), state.race_step)
                 for n, points in self.trails.trails(state).items()
             ]
+        if state.timeline is not None or state.ui.show_section:  # issue 14: paths over time / along c
+            pal = palette_for(state.ui.present)
+            trails = (trails or []) + timeline.trails(state, pal.target[:3], pal.site[:3])
+            trails += analysis_panel.section_trails(
+                state, self.cspace, analysis_panel.SECTION_RGB, pal.ellipsoid[:3]
+            )
         return build_draw_list(
             state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect, trails=trails
         )
@@ -244,20 +253,46 @@ class Playground:
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
             self.ghost_labels.append((g.label, x, y))
 
-    def _lecture_labels(self, w: float, h: float) -> None:
+    def _lecture_labels(self, w: float, h: float, view_rect: tuple[int, int, int, int] | None = None) -> None:
         """The lecture overlays' text (θᵢ at the arcs, lᵢ, e, ∂p/∂θᵢ) at their 3D points, on the
-        ImGui background layer (see :func:`app.view.lecture_overlay`)."""
+        ImGui background layer (see :func:`app.view.lecture_overlay`), placed greedily so no two
+        overlap: a label that would overlap one already written moves to the nearest free line
+        below or above it. Notes (the arrows' scale) go to the 3D view's bottom-right corner."""
         from app.view import lecture_overlay
 
         self.lecture_labels = []
         ov = lecture_overlay(self.state)
-        if ov is None or not ov.labels:
+        if ov is None:
             return
         dl = imgui.get_background_draw_list()
-        pts = np.array([p for _, p, _ in ov.labels], dtype=float)
-        px, _ = self.state.camera.project(pts, int(w), int(h))
-        for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
-            x, y = float(x) + 6.0, float(y) - 6.0
+        placed: list[tuple[float, float, float, float]] = []
+        if ov.labels:
+            pts = np.array([p for _, p, _ in ov.labels], dtype=float)
+            px, _ = self.state.camera.project(pts, int(w), int(h))
+            for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
+                size = imgui.calc_text_size(text)
+                x0, y0 = float(x) + 6.0, float(y) - 0.5 * size.y
+                step = size.y + 2.0
+                # beside its point if free, else the nearest free line above or below (a crowd of
+                # labels, e.g. a 7-joint arm's, ends up as a column beside it)
+                for k in (
+                    *(j * sg for j in range(13) for sg in ((1,) if j == 0 else (1, -1))),
+                    *range(13, 200),
+                ):
+                    yy = y0 + k * step
+                    box = (x0, yy, x0 + size.x, yy + size.y)
+                    if not any(
+                        box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed
+                    ):
+                        break
+                placed.append(box)
+                dl.add_text(imgui.ImVec2(box[0], box[1]), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
+                self.lecture_labels.append((text, box[0], box[1]))
+        vx, vy, vw, vh = view_rect or (0, 0, int(w), int(h))
+        line = imgui.get_text_line_height_with_spacing()
+        for k, (text, rgba) in enumerate(reversed(ov.legend)):
+            size = imgui.calc_text_size(text)
+            x, y = vx + vw - size.x - 10.0, vy + vh - 10.0 - (k + 1) * line
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
             self.lecture_labels.append((text, x, y))
 
@@ -316,7 +351,7 @@ class Playground:
             panels.status_bar(state, w, h, self.live)
         else:
             left_w = panel_w
-        if state.ui.panels and state.ui.show_jacobian_panel:
+        if state.ui.panels and analysis_panel.window_open(state.ui):
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,
@@ -326,6 +361,15 @@ class Playground:
                 w - left_w - panel_w,
                 ah,
             )
+        if state.ui.panels and state.ui.show_timeline:  # issue 14: at the bottom of the 3D view
+            vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
+                0,
+                0,
+                frame.width,
+                frame.height,
+            )
+            th = min(timeline_panel.window_height(state, s), 0.6 * vh)
+            acts += timeline_panel.timeline_window(state, self.timeline_view, vx, vy + vh - th, vw, th)
         if state.ui.panels and state.ui.show_big_plot:
             vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
                 0,
@@ -337,6 +381,7 @@ class Playground:
         if not self.figure:
             acts += panels.help_overlay(state, w, h)
             acts += panels.file_popups(state, self.scratch, self.clip.seconds)
+            acts += gallery_ui.robots_window(self.scratch)
             acts += panels.error_popup(state)
             acts += gizmo.target_gizmo(state, frame.width, frame.height)
         view_events = frame.view_events
@@ -355,7 +400,7 @@ class Playground:
         # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
         # ghosts and list follow the target (the stepped solve restarts when the target moves).
         throttled = (
-            state.drag is not None
+            (state.drag is not None or timeline.playing(state))
             and state.frame_count % SOLUTIONS_EVERY
             and not state.ui.keep_branch
             # stale solutions of another model (a lesson step that opens with a drag) are redone
@@ -366,13 +411,14 @@ class Playground:
             if state.drag is not None and state.model is model_before and not state.ui.step_mode:
                 self._check_branch(q_before, sols)
         race.advance(state, frame.dt)
+        timeline.advance(state, frame.dt)
         if not self.offscreen:
             self.clip.record(state, frame.dt)
         ghosts = self._ghosts()  # after the update step: what this frame draws
         self._ghost_labels(ghosts, w, h)
         # lesson mode (formulas helper): the formula panel and the overlays' labels, after the
         # update step so their numbers are this frame's pose
-        self._lecture_labels(w, h)
+        self._lecture_labels(w, h, self._view_rect(frame.width, frame.height, s))
         if state.ui.panels and not self.figure:
             close, self.formulas_shown = formula_panel.formula_panel(
                 state, self._view_rect(frame.width, frame.height, s), w, h

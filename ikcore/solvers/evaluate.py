@@ -10,9 +10,9 @@ Two paths give the same numbers:
 
 * the *fast path*: one position / orientation / pose goal on a site whose path from the world has
   only revolute, prismatic or fixed joints — the generated straight-line code of
-  :mod:`ikcore.solvers._codegen` (chains of up to ``_CODE_MAX_NQ`` joints; Python floats for one
-  configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from ``_CODE_MIN_BATCH``),
-  else the batched 4×4 scan of :mod:`ikcore.solvers._fast`;
+  :class:`ikcore.kinematics.chain.SerialChain` (chains of up to ``_CODE_MAX_NQ`` joints; Python
+  floats for one configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from
+  ``_CODE_MIN_BATCH``), else the same chain's batched 4×4 scan;
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
   :mod:`ikcore.kinematics` and :func:`~ikcore.problem.stack_goals`.
 
@@ -35,63 +35,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..cache import derived_table
 from ..errors import InputError, ShapeError
 from ..kinematics import forward_kinematics, site_jacobians, site_transforms
+from ..kinematics.chain import SerialChain, evaluate_batch, serial_chain
 from ..problem import GoalKind, Problem, stack_goals
-from ..spatial import log_so3
-from ._codegen import ChainCode, chain_code
-from ._fast import ChainKernel, chain_kernel
+from ..spatial import log_so3, log_so3_floats
 
-__all__ = ["JACOBIAN_MODES", "Evaluator", "fast_log_so3"]
+__all__ = ["JACOBIAN_MODES", "Evaluator"]
 
 Array = NDArray[np.float64]
 
 #: Valid values of every Jacobian method's ``jacobian`` parameter.
 JACOBIAN_MODES = ("analytic", "finite_difference")
-
-
-def fast_log_so3(R: Array) -> Array:
-    """``log`` of rotation matrices (B, 3, 3) → (B, 3) in few numpy calls (exact near 0 and π).
-
-    Falls back to :func:`ikcore.spatial.log_so3` for the rare entries within 1e-3 rad of π.
-    """
-    tr = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
-    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
-    th = np.arccos(c)
-    v = np.empty((R.shape[0], 3))
-    v[:, 0] = R[:, 2, 1] - R[:, 1, 2]
-    v[:, 1] = R[:, 0, 2] - R[:, 2, 0]
-    v[:, 2] = R[:, 1, 0] - R[:, 0, 1]
-    s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
-    scale = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * s))
-    out = v * scale[:, None]
-    near = th > np.pi - 1e-3
-    if near.any():
-        out[near] = log_so3(R[near])
-    return out
-
-
-_NEAR_PI = math.pi - 1e-3
-
-
-def _log_floats(
-    a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, i: float
-) -> list[float]:
-    """:func:`fast_log_so3` of one rotation given row by row as Python floats (same formulas)."""
-    cs = min(1.0, max(-1.0, (a + e + i - 1.0) * 0.5))
-    th = math.acos(cs)
-    if th > _NEAR_PI:
-        return log_so3(np.array([[a, b, c], [d, e, f], [g, h, i]])).tolist()
-    if th < 1e-4:
-        scale = 0.5 + th * th / 12.0
-    else:
-        scale = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-    return [(h - f) * scale, (c - g) * scale, (d - b) * scale]
-
-
-def _log1(M: Array) -> Array:
-    """:func:`fast_log_so3` for a single rotation (1, 3, 3)."""
-    return np.array([_log_floats(*M[0].ravel().tolist())])
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,15 +58,15 @@ class _Structure:
     residual_matrix: Array
     tol: Array
     single: tuple[int, GoalKind] | None
-    kernel: ChainKernel | None
-    code: ChainCode | None
+    kernel: SerialChain | None
+    code: SerialChain | None
     unit_weights: bool
 
 
 def _structure(problem: Problem) -> _Structure:
     """Row layout, weights and tolerances of a problem's goals — everything but the targets.
 
-    Cached on the (immutable) model, keyed by the goals' structure, so a drag that builds a new
+    Kept in the model's derived table (:mod:`ikcore.cache`), keyed by the goals' structure, so a drag that builds a new
     problem per frame with a moved target does not rebuild it.
     """
     key = (
@@ -118,7 +74,7 @@ def _structure(problem: Problem) -> _Structure:
         problem.tol_position,
         problem.tol_orientation,
     )
-    cache = problem.model.__dict__.setdefault("_solver_structures", {})
+    cache = derived_table(problem.model, "solver_structures")
     hit = cache.get(key)
     if hit is not None:
         return hit
@@ -148,8 +104,8 @@ def _structure(problem: Problem) -> _Structure:
         residual_matrix=R,
         tol=np.array(tol),
         single=single,
-        kernel=chain_kernel(problem.model, single[0]) if single else None,
-        code=chain_code(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
+        kernel=serial_chain(problem.model, single[0]) if single else None,
+        code=serial_chain(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
         unit_weights=all(x == 1.0 for x in w),
     )
     for a_ in (st.sqrt_w, st.row_angle, st.residual_matrix, st.tol):
@@ -160,7 +116,7 @@ def _structure(problem: Problem) -> _Structure:
     return st
 
 
-#: Longest chain evaluated through generated code (:mod:`._codegen`); longer ones (the 100-link
+#: Longest chain evaluated through generated code (:mod:`ikcore.kinematics.chain`); longer ones (the 100-link
 #: chain: ~1,800 lines) use the batched 4×4 scan, which is cheaper per joint there.
 _CODE_MAX_NQ = 24
 #: Smallest batch evaluated through the generated code as struct-of-arrays numpy (one
@@ -200,8 +156,8 @@ class Evaluator:
         self.tol = st.tol
         self.single = st.single
         self.kind = self.single[1] if self.single else None
-        self.kernel: ChainKernel | None = st.kernel
-        self.code: ChainCode | None = st.code
+        self.kernel: SerialChain | None = st.kernel
+        self.code: SerialChain | None = st.code
         self.unit_weights = st.unit_weights
         """every row weight is 1."""
         self._flat_target: tuple[Array, Any, Any] | None = None  # (target, its lists) for eval_flat
@@ -242,7 +198,7 @@ class Evaluator:
             return tgt - T[:, :3, 3]
         Rt = tgt if kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
         M = Rt @ np.swapaxes(T[:, :3, :3], 1, 2)
-        er = _log1(M) if M.shape[0] == 1 else fast_log_so3(M)
+        er = log_so3(M)
         if kind is GoalKind.ORIENTATION:
             return er
         return np.concatenate([tgt[:, :3, 3] - T[:, :3, 3], er], axis=1)
@@ -265,7 +221,7 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=False)[0]
-                T = self._code_transforms(Q)
+                T = self.code.transforms(Q)
             elif self.kernel is not None:
                 T = self.kernel.transforms(Q)
             else:
@@ -287,7 +243,7 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
-                T, J6 = self._code_evaluate(Q)
+                T, J6 = evaluate_batch(self.code, Q)
             elif self.kernel is not None:
                 T, J6 = self.kernel.evaluate(Q)
             else:
@@ -312,7 +268,7 @@ class Evaluator:
     ) -> tuple[Array, Array | None, float, float]:
         """One configuration q (nq,) through the generated code, in Python floats:
         ``(e (m,), J (m, nq) or None, position residual, orientation residual)`` — the same
-        formulas as :meth:`_single_error`, :func:`_log1` and :meth:`residuals`. Needs
+        formulas as :meth:`_single_error`, :func:`~ikcore.spatial.log_so3_floats` and :meth:`residuals`. Needs
         :attr:`code` (a single goal on a serial chain); ``target`` defaults to the goal's.
         ``q`` may be a list of floats."""
         code = self.code
@@ -353,8 +309,7 @@ class Evaluator:
             return np.array([e0, e1, e2]), J, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), 0.0
         r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = v[:12]
         (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Rt
-        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log (the formulas of
-        # _log_floats, written out: this runs once per iteration of every single solve)
+        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log
         m00 = a0 * r00 + a1 * r01 + a2 * r02
         m11 = b0 * r10 + b1 * r11 + b2 * r12
         m22 = c0 * r20 + c1 * r21 + c2 * r22
@@ -364,51 +319,13 @@ class Evaluator:
         m12 = b0 * r20 + b1 * r21 + b2 * r22
         m20 = c0 * r00 + c1 * r01 + c2 * r02
         m21 = c0 * r10 + c1 * r11 + c2 * r12
-        cs = (m00 + m11 + m22 - 1.0) * 0.5
-        cs = 1.0 if cs > 1.0 else (-1.0 if cs < -1.0 else cs)
-        th = math.acos(cs)
-        if th > _NEAR_PI:
-            w0, w1, w2 = _log_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
-        else:
-            if th < 1e-4:
-                sc = 0.5 + th * th / 12.0
-            else:
-                sc = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-            w0, w1, w2 = (m21 - m12) * sc, (m02 - m20) * sc, (m10 - m01) * sc
+        w0, w1, w2 = log_so3_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
         ro = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         if kind is GoalKind.ORIENTATION:
             return np.array([w0, w1, w2]), (None if J6 is None else J6[3:]), 0.0, ro
         e0, e1, e2 = t0 - p0, t1 - p1, t2 - p2
         rp = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         return np.array([e0, e1, e2, w0, w1, w2]), J6, rp, ro
-
-    def _code_values(self, Q: Array, jacobian: bool) -> Array:
-        """Generated code over a batch in struct-of-arrays form → (12 [+ 6 nq], B)."""
-        code = self.code
-        assert code is not None
-        QT = np.ascontiguousarray(Q.T)
-        v = code.pose_jac(QT, np.cos, np.sin) if jacobian else code.pose(QT, np.cos, np.sin)
-        out = np.empty((len(v), Q.shape[0]))
-        for i, x in enumerate(v):
-            out[i] = x
-        return out
-
-    def _code_transforms(self, Q: Array) -> Array:
-        out = self._code_values(Q, False)
-        T = np.zeros((Q.shape[0], 4, 4))
-        T[:, :3, :3] = out[:9].T.reshape(-1, 3, 3)
-        T[:, :3, 3] = out[9:12].T
-        T[:, 3, 3] = 1.0
-        return T
-
-    def _code_evaluate(self, Q: Array) -> tuple[Array, Array]:
-        out = self._code_values(Q, True)
-        B = Q.shape[0]
-        T = np.zeros((B, 4, 4))
-        T[:, :3, :3] = out[:9].T.reshape(B, 3, 3)
-        T[:, :3, 3] = out[9:12].T
-        T[:, 3, 3] = 1.0
-        return T, np.ascontiguousarray(out[12:].T).reshape(B, 6, self.nq)
 
     def _fd_jacobian(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
         B, n = Q.shape
