@@ -137,15 +137,20 @@ class Playground:
     def _framing_rect(
         self, rect: tuple[int, int, int, int] | None, scale: float
     ) -> tuple[int, int, int, int] | None:
-        """The part of the 3D view the figure is framed into: the view less the formula panel's
-        column at its left (the panel floats over the view; a lesson step that shows formulas
-        must not draw the arm under them)."""
-        if rect is None or not self.state.ui.show_formulas:
+        """The part of the 3D view the figure is framed into: the view less the windows that
+        float over it — the formula panel's column at its left and the timeline window at its
+        bottom (a lesson step that opens them must not draw the figure under them)."""
+        ui = self.state.ui
+        if rect is None or not (ui.show_formulas or ui.show_timeline):
             return rect
         x, y, w, h = rect
-        fx, _, fw, _ = formula_panel.formula_panel_rect(rect, float(w), float(h), scale)
-        cut = int(fx + fw + 8 * scale - x)
-        return (x + cut, y, max(w - cut, 1), h)
+        if ui.show_timeline:  # the same height the timeline window is given below
+            h = max(int(h - min(timeline_panel.window_height(self.state, scale), 0.6 * h)), 1)
+        if ui.show_formulas:
+            fx, _, fw, _ = formula_panel.formula_panel_rect(rect, float(w), float(h), scale)
+            cut = int(fx + fw + 8 * scale - x)
+            x, w = x + cut, max(w - cut, 1)
+        return (x, y, w, h)
 
     def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
         """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,
