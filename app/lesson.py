@@ -256,6 +256,7 @@ def run_motion(state: Any, dt: float = 1 / 20, max_ticks: int = 100_000) -> int:
     """Play the open step's motion to its end without drawing (renders, handouts, tests): the
     same :func:`motion_actions` ticks the frames make, applied by :func:`app.update.apply`.
     Returns the number of ticks."""
+    from app import actions as A
     from app import update
 
     try:  # the timeline plays itself, by the frame's dt, in the playground's frame
@@ -268,4 +269,8 @@ def run_motion(state: Any, dt: float = 1 / 20, max_ticks: int = 100_000) -> int:
         if timeline_advance is not None and state.lesson.step.motion.kind == "timeline":
             timeline_advance(state, dt)
         n += 1
+    m = state.lesson.step.motion if state.lesson is not None else None
+    seek = getattr(A, "TimelineSeek", None)
+    if m is not None and m.kind == "timeline" and seek is not None and n:  # a looping timeline
+        update.apply(state, [seek(m.duration)])  # wrapped to its start: show its end, paused
     return n
