@@ -5,7 +5,8 @@ convergence plot, status bar), the update step with a solve warm-started from th
 frame, the 3D scene and the ImGui draw, then ``ctx.finish()`` so the GPU (llvmpipe) work is
 counted. Target: median ≤ 16.7 ms (60 fps); the humanoid (40 DOF, a far drag): ≥ 30 fps.
 
-Columns: frame time median / p95 (ms) and fps, the solve's share of the frame (``solve_ms``),
+Columns: frame time median / p95 (ms) and fps, the fastest frame (``best_ms``: on a loaded
+machine the closest to what a quiet one measures), the solve's share of the frame (``solve_ms``),
 the number of re-solves, the last status, how far the target was dragged from where the press
 grabbed it (``drag_span_m``, the largest distance over the frames), and for scenes with hard goals (the humanoid's foot
 plants) ``max_hard_error_m``: the largest hard-goal position residual over every frame's answer
@@ -125,6 +126,7 @@ def bench_scene(
             "msaa": host.runner.target.msaa,
             "frames": len(t),
             "median_ms": float(np.median(t)),
+            "best_ms": float(np.min(t)),
             "p95_ms": float(np.percentile(t, 95)),
             "fps_median": float(1e3 / np.median(t)),
             "solve_ms_median": float(np.median(solve_ms)),
