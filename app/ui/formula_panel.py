@@ -18,8 +18,21 @@ from app.palette import palette_for
 from app.state import AppState
 from app.ui.scale import px
 
-PANEL_W = 420.0
-"""the panel's width at UI scale 1 (at most 38 % of the 3D view's width)."""
+PANEL_W = 440.0
+"""the panel's width at UI scale 1 (at most 42 % of the 3D view's width)."""
+
+
+def formula_panel_rect(
+    view_rect: tuple[int, int, int, int] | None, frame_w: float, frame_h: float, ui_scale: float = 1.0
+) -> tuple[float, float, float, float]:
+    """(x, y, w, h) in pixels: where the formula panel may be, at most — the 3D view's left part,
+    ``min(PANEL_W·scale, 42 % of the view)`` wide, as high as the view less margins (the panel
+    auto-sizes its height to its formulas, never beyond). For the camera framing, which should
+    keep the figure out of it (the free part of the view is right of ``x + w``)."""
+    x0, y0, vw, vh = view_rect or (0, 0, int(frame_w), int(frame_h))
+    m = 8.0 * ui_scale
+    w = min(PANEL_W * ui_scale, 0.42 * vw)
+    return (x0 + m, y0 + m, w, max(vh - 2 * m, 80.0 * ui_scale))
 
 
 def formula_panel(
@@ -34,10 +47,9 @@ def formula_panel(
     if not state.ui.show_formulas:
         return out, []
     shown = F.formulas(F.shown_formulas(state), state)
-    x0, y0, vw, vh = view_rect or (0, 0, int(frame_w), int(frame_h))
-    w = min(px(PANEL_W), 0.38 * vw)
-    imgui.set_next_window_pos(imgui.ImVec2(x0 + px(8), y0 + px(8)), imgui.Cond_.always)
-    imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, max(vh - px(16), px(80))))
+    x, y, w, h = formula_panel_rect(view_rect, frame_w, frame_h, px(1.0))
+    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
+    imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, h))
     imgui.set_next_window_bg_alpha(0.8)
     flags = (
         imgui.WindowFlags_.no_move
@@ -52,8 +64,8 @@ def formula_panel(
         for k, f in enumerate(shown):
             if k:
                 imgui.separator()
-            imgui.text_colored(imgui.ImVec4(*accent[:3], 1.0), f.title)
             imgui.push_text_wrap_pos(0.0)
+            imgui.text_colored(imgui.ImVec4(*accent[:3], 1.0), f.title)
             for line in f.static:
                 imgui.text(line)
             imgui.pop_text_wrap_pos()
@@ -78,24 +90,34 @@ def formula_panel(
 
 
 def _matrix(m: F.Matrix, key: str) -> None:
-    """A matrix as a table: its name, then one column per matrix column (headed by its label)."""
+    """A matrix as a table: its name, then one column per matrix column (headed by its label);
+    as many columns as fit the panel's width, then "… k more columns"."""
     cols = len(m.cells[0]) if m.cells else 0
+    if not cols:
+        return
+    style = imgui.get_style()
+    pad = 2 * style.cell_padding.x
+    widest = max(imgui.calc_text_size(c).x for row in m.cells for c in row)
+    widest = max(widest, *(imgui.calc_text_size(c).x for c in m.col_labels)) if m.col_labels else widest
+    room = imgui.get_content_region_avail().x - imgui.calc_text_size(m.name).x - pad
+    fit = max(1, min(cols, int(room // (widest + pad))))
     flags = imgui.TableFlags_.sizing_fixed_fit | imgui.TableFlags_.borders_outer_v
-    if not cols or not imgui.begin_table(f"##m{key}", cols + 1, flags):
+    if not imgui.begin_table(f"##m{key}", fit + 1, flags):
         return
     if m.col_labels:
         imgui.table_next_row()
         imgui.table_next_column()
-        for lab in m.col_labels:
+        for lab in m.col_labels[:fit]:
             imgui.table_next_column()
             imgui.text_disabled(lab)
     for i, row in enumerate(m.cells):
         imgui.table_next_row()
         imgui.table_next_column()
         imgui.text(m.name if i == 0 else "")
-        for cell in row:
+        for cell in row[:fit]:
             imgui.table_next_column()
             imgui.text(cell)
     imgui.end_table()
-    if m.more_columns:
-        imgui.text_disabled(f"… {m.more_columns} more columns")
+    more = m.more_columns + cols - fit
+    if more:
+        imgui.text_disabled(f"… {more} more column{'s' if more > 1 else ''}")

@@ -72,6 +72,11 @@ def test_the_live_two_link_fk_shows_ikcore_fk_while_the_target_is_dragged(host: 
         assert F.parse_num(re.search(r"θ₂ = ([−\d.]+)", th).group(1)) == pytest.approx(
             round(app.state.q[1], 3)
         )
+        # the displayed terms add up to the displayed FK (within their rounding)
+        for row in ("p_x =", "p_z ="):
+            terms = _line(f, row).split(" = ")[2].replace("− ", "-").replace("−", "-").replace("+ ", "")
+            total = sum(float(t) for t in terms.split())
+            assert total == pytest.approx(_last_number(_line(f, row), " m"), abs=2e-3)
         # the closed form, term by term, is ikcore's FK (θᵢ = qᵢ for this preset)
         np.testing.assert_allclose(f.values["closed_form"], fk[[0, 2]], atol=1e-12)
         Jf = next(f for f in app.formulas_shown if f.id == "jacobian_2link")
@@ -265,3 +270,69 @@ def test_the_overlay_labels_are_written_at_their_points(host: HeadlessHost) -> N
     assert any(t.startswith("l₂ = 1.00 m") for t in texts)
     assert any(t.startswith("∂p/∂θ₂") for t in texts)
     assert "g" in texts and "p" in texts
+
+
+def test_a_met_goal_gets_one_quiet_error_label() -> None:
+    st = _lecture_state("two_link")
+    from app import update
+
+    update.solve_now(st)  # the analytic solve meets the target exactly
+    ov = lecture_overlay(st)
+    p, g = ov.error
+    assert np.linalg.norm(g - p) < 1e-9
+    assert [t for t, _, _ in ov.labels if t.startswith("e ")] == ["e = 0 (the goal is met)"]
+    assert "g" not in [t for t, _, _ in ov.labels]
+
+
+def test_the_overlay_labels_never_overlap_and_the_scale_note_sits_in_the_corner(host: HeadlessHost) -> None:
+    from imgui_bundle import imgui
+
+    for name, q in (("two_link", [0.5, 0.3]), ("three_link_planar", [0.4, 0.6, 0.5]), ("panda", None)):
+        app = Playground(_lecture_state(name))
+        if q is not None:
+            app.state.q = np.array(q)
+        host.run(app.build, frames=2)
+        with host.runner.current():
+            boxes = []
+            for text, x, y in app.lecture_labels:
+                size = imgui.calc_text_size(text)
+                boxes.append((x, y, x + size.x, y + size.y))
+        assert len(boxes) >= 6
+        for i, a in enumerate(boxes):
+            for b in boxes[:i]:
+                assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (name, a, b)
+        note = next((t, x, y) for t, x, y in app.lecture_labels if t.startswith("arrows at the tip"))
+        vx, vy, vw, vh = app._view_rect(W, H)
+        assert note[1] > vx + 0.5 * vw and note[2] > vy + 0.8 * vh  # the view's bottom-right corner
+
+
+def test_a_long_arms_pseudo_inverse_is_shown_transposed_with_joint_columns() -> None:
+    st = load_preset("chain10")
+    st.q = st.model.rest + 0.1
+    f = F.formula("svd_pinv", st)
+    m = next(x for x in f.live if isinstance(x, F.Matrix))
+    assert m.name == "(J⁺)ᵀ =" and m.col_labels[:2] == ("θ₁", "θ₂") and len(m.cells) == 2  # x, z rows
+    np.testing.assert_allclose([F.parse_num(c) for c in m.cells[0]], np.round(f.values["pinv"].T[0, :8], 3))
+
+
+@pytest.mark.parametrize("fit", ["spline", "track"])
+def test_the_smoothness_formula_reads_the_open_timeline(fit: str) -> None:
+    from app import update
+
+    st = load_preset("two_link")
+    assert not F.formula("smoothness", st).applies
+    path = ((1.4, 0.0, 0.9), (1.0, 0.0, 1.5), (0.3, 0.0, 1.7), (-0.5, 0.0, 1.5))
+    update.apply(st, [A.SetTimeline(path, 3.0, 0, fit)])
+    tl = st.timeline
+    assert tl is not None
+    f = F.formula("smoothness", st)
+    assert f.applies, f.note
+    assert f.values["sum_sq"] == pytest.approx(float(np.sum(np.asarray(tl.errors) ** 2)))
+    assert f.values["met"] == int(np.count_nonzero(tl.met))
+    poses = np.asarray(tl.poses)
+    assert f.values["max_step"] == pytest.approx(float(np.abs(np.diff(poses, axis=0)).max()))
+    first = f.live[0]
+    if fit == "spline":
+        assert first.startswith(f"{np.asarray(tl.control).shape[0]} control points × 2 DOF")
+    else:
+        assert "solved on its own" in first
