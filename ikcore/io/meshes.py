@@ -54,6 +54,7 @@ __all__ = [
     "MeshLoadError",
     "cluster_vertices",
     "crease_normals",
+    "file_triangles",
     "load_mesh",
     "load_visuals",
     "merge_positions",
@@ -317,15 +318,12 @@ def _main_colour(m: object) -> tuple[float, float, float, float] | None:
     return tuple(float(x) for x in np.clip(c, 0.0, 1.0))  # type: ignore[return-value]
 
 
-def load_mesh(path: str | os.PathLike[str], *, max_triangles: int = MESH_TRIANGLE_BUDGET) -> MeshData:
-    """Read one mesh file (see the module's notes), simplified to at most ``max_triangles``.
+_raw_cache: OrderedDict[tuple, tuple[Array, NDArray[np.int64], NDArray[np.floating] | None]] = OrderedDict()
+_RAW_KEPT = 16
 
-    Cached per (resolved path, size, modification time, budget): a robot that uses one file for
-    several links (the Panda's two fingers) reads it once, and reopening a scene costs nothing.
-    Raises :class:`MeshLoadError` naming the file (missing, larger than :data:`MAX_MESH_BYTES`,
-    not a triangle mesh, unreadable).
-    """
-    p = Path(path)
+
+def _stat_key(p: Path) -> tuple:
+    """``(resolved path, size, mtime)`` of a readable mesh file; :class:`MeshLoadError` otherwise."""
     try:
         st = p.resolve().stat()
     except OSError as exc:
@@ -337,12 +335,16 @@ def load_mesh(path: str | os.PathLike[str], *, max_triangles: int = MESH_TRIANGL
             f"the mesh is larger than the {MAX_MESH_BYTES / 2**20:g} MiB limit ({st.st_size / 2**20:.0f} MiB)",
             str(p),
         )
-    budget = max(int(max_triangles), 12)
-    key = (str(p.resolve()), st.st_size, st.st_mtime_ns, budget)
+    return (str(p.resolve()), st.st_size, st.st_mtime_ns)
+
+
+def _raw(p: Path, key: tuple) -> tuple[Array, NDArray[np.int64], NDArray[np.floating] | None]:
+    """The file's merged vertices, faces and face colours, before simplification (a few files
+    kept, so :func:`load_visuals` can count triangles, then simplify, reading each file once)."""
     with _lock:
-        hit = _cache.get(key)
+        hit = _raw_cache.get(key)
         if hit is not None:
-            _cache.move_to_end(key)
+            _raw_cache.move_to_end(key)
             return hit
     log = logging.getLogger("trimesh")  # it logs tracebacks of optional speed-ups (scipy) it lacks
     level = log.level
@@ -351,8 +353,39 @@ def load_mesh(path: str | os.PathLike[str], *, max_triangles: int = MESH_TRIANGL
         v, f, rgba = _read(p)
     finally:
         log.setLevel(level)
-    file_tris = len(f)
     v, f = merge_positions(v, f)
+    with _lock:
+        _raw_cache[key] = (v, f, rgba)
+        while len(_raw_cache) > _RAW_KEPT:
+            _raw_cache.popitem(last=False)
+    return v, f, rgba
+
+
+def file_triangles(path: str | os.PathLike[str]) -> int:
+    """Triangles in a mesh file (read once; :class:`MeshLoadError` when it cannot be)."""
+    p = Path(path)
+    return len(_raw(p, _stat_key(p))[1])
+
+
+def load_mesh(path: str | os.PathLike[str], *, max_triangles: int = MESH_TRIANGLE_BUDGET) -> MeshData:
+    """Read one mesh file (see the module's notes), simplified to at most ``max_triangles``.
+
+    Cached per (resolved path, size, modification time, budget): a robot that uses one file for
+    several links (the Panda's two fingers) reads it once, and reopening a scene costs nothing.
+    Raises :class:`MeshLoadError` naming the file (missing, larger than :data:`MAX_MESH_BYTES`,
+    not a triangle mesh, unreadable).
+    """
+    p = Path(path)
+    file_key = _stat_key(p)
+    budget = max(int(max_triangles), 12)
+    key = (*file_key, budget)
+    with _lock:
+        hit = _cache.get(key)
+        if hit is not None:
+            _cache.move_to_end(key)
+            return hit
+    v, f, rgba = _raw(p, file_key)
+    file_tris = len(f)
     v, f, face_of = _simplify(v, f, budget)
     mesh = _finish(v, f, None if rgba is None else rgba[face_of], str(p), file_tris)
     with _lock:
@@ -452,21 +485,21 @@ def load_visuals(visuals: RobotVisuals, *, budget: int = ROBOT_TRIANGLE_BUDGET) 
             short.setdefault(g.link, f"{Path(g.filename or '?').name} not found")
     files = sorted({g.path for g in visuals.meshes if g.path})
     uses = {f: sum(1 for g in visuals.meshes if g.path == f) for f in files}
-    per_file = {f: MESH_TRIANGLE_BUDGET for f in files}
     meshes: dict[str, MeshData | str] = {}
-    for _ in range(2):  # a second pass with smaller budgets when the robot is over its budget
-        for f in files:
-            try:
-                meshes[f] = load_mesh(f, max_triangles=per_file[f])
-            except (MeshLoadError, OSError, MemoryError) as exc:
-                meshes[f] = str(exc)
-        total = sum(m.triangles * uses[f] for f, m in meshes.items() if isinstance(m, MeshData))
-        if total <= budget:
-            break
-        ratio = budget / total
-        per_file = {
-            f: max(int(m.triangles * ratio), 12) if isinstance(m, MeshData) else 0 for f, m in meshes.items()
-        }
+    want: dict[str, int] = {}  # each file's budget: its triangles, at most the per-file budget ...
+    for f in files:
+        try:
+            want[f] = min(file_triangles(f), MESH_TRIANGLE_BUDGET)
+        except (MeshLoadError, OSError, MemoryError) as exc:
+            meshes[f] = str(exc)
+    total = sum(n * uses[f] for f, n in want.items())
+    if total > budget:  # ... scaled down alike when the robot's instances would exceed its budget
+        want = {f: max(int(n * budget / total), 12) for f, n in want.items()}
+    for f, n in want.items():  # each file read once, simplified once
+        try:
+            meshes[f] = load_mesh(f, max_triangles=n)
+        except (MeshLoadError, OSError, MemoryError) as exc:
+            meshes[f] = str(exc)
     parts: list[LinkMesh] = []
     for g in visuals.shapes:
         if g.kind == "mesh":
