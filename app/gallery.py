@@ -37,6 +37,8 @@ def figure_points(draw: Any, camera: Any) -> np.ndarray:
     point pushed out by its radius along the
     camera's right and up axes, so the silhouette and not only the skeleton fits (the reach of
     the goals, which the window frames too, is left out: an arm would be a speck in it)."""
+    from app.framing import mesh_box_corners
+
     right, up, _ = camera.basis()
     centres = [np.asarray(draw.capsule_ends, float).reshape(-1, 3), np.asarray(draw.sphere_centre, float)]
     radii = [np.repeat(np.asarray(draw.capsule_radius, float), 2), np.asarray(draw.sphere_radius, float)]
@@ -44,17 +46,8 @@ def figure_points(draw: Any, camera: Any) -> np.ndarray:
     radii.append(np.asarray(draw.cylinder_radius, float) + np.asarray(draw.cylinder_half_length, float))
     centres.append(np.asarray(draw.line_segments, float).reshape(-1, 3))  # target and site frames
     radii.append(np.zeros(len(centres[-1])))
-    if len(draw.mesh_index):  # each mesh instance by the 8 corners of its box, placed
-        boxes = []
-        for mesh in draw.meshes:
-            v = np.asarray(mesh.vertices, float)
-            lo, hi = (v.min(axis=0), v.max(axis=0)) if len(v) else (np.zeros(3), np.zeros(3))
-            boxes.append(np.array([[(hi if (k >> i) & 1 else lo)[i] for i in range(3)] for k in range(8)]))
-        T = np.asarray(draw.mesh_transform, float)
-        corners = np.stack([boxes[int(i)] for i in draw.mesh_index])  # (M, 8, 3)
-        placed = np.einsum("mij,mkj->mki", T[:, :3, :3], corners) + T[:, None, :3, 3]
-        centres.append(placed.reshape(-1, 3))
-        radii.append(np.zeros(len(centres[-1])))
+    centres.append(mesh_box_corners(draw.meshes, draw.mesh_index, draw.mesh_transform))
+    radii.append(np.zeros(len(centres[-1])))
     c, r = np.concatenate(centres), np.concatenate(radii)[:, None]
     pts = np.concatenate([c + r * right, c - r * right, c + r * up, c - r * up])
     return pts[np.all(np.isfinite(pts), axis=1)]

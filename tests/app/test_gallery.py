@@ -58,6 +58,36 @@ def test_every_gallery_robot_renders_headless_not_blank_and_framed(host: Headles
     assert not bad, bad
 
 
+def test_the_window_frames_every_gallery_robot_with_its_meshes_inside_the_view() -> None:
+    """The 3D view's framing (app.framing) keeps each drawn mesh's box inside the view of a
+    1280x720 window with the panels docked (the Talos head and the Solo's body were cut by the
+    view's edge before the meshes were framed)."""
+    from app.framing import frame_camera, robot_mesh_points
+    from app.playground import Playground
+
+    from app.view import mesh_note
+
+    size = (1280, 720)
+    bad, skeletons = [], set()
+    for name in sorted(GALLERY):
+        state = load_gallery_robot(name)
+        rect = Playground(state)._view_rect(*size)
+        pts = robot_mesh_points(state)
+        if not len(pts):  # no mesh ships with it, or none is found: the skeleton, and a UI note
+            skeletons.add(name)
+            assert not state.scene.visuals.meshes or "drawn as capsules" in mesh_note(state), name
+            continue
+        cam = frame_camera(state, size, rect)
+        px, depth = cam.project(pts, *size)
+        x, y, w, h = rect
+        inside = (px[:, 0] >= x) & (px[:, 0] <= x + w) & (px[:, 1] >= y) & (px[:, 1] <= y + h)
+        if not (np.all(inside) and np.all(depth > 0)):
+            bad.append((name, int((~inside).sum())))
+    assert not bad, bad
+    # these two ship without visuals, Romeo LAAS's URDF names meshes of an SDK outside the package
+    assert skeletons == {"simple_humanoid", "simple_humanoid_classical", "romeo_laas_small"}
+
+
 def test_a_thumbnail_is_rendered_once_and_then_read_from_the_per_user_cache(
     host: HeadlessHost, _own_cache: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
