@@ -21,7 +21,7 @@ run: $(STAMP)
 # the gallery's tests need the robots extra, so the test setup installs it (~20 s here)
 test: $(STAMP) $(ROBOTS_STAMP)
 	@$(BIN)/python -m app.doctor --gl --xvfb
-	$(PYTEST) -q
+	OPENBLAS_NUM_THREADS=$${OPENBLAS_NUM_THREADS:-1} $(PYTEST) -q
 
 setup: $(STAMP)
 
