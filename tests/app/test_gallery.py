@@ -64,7 +64,6 @@ def test_the_window_frames_every_gallery_robot_with_its_meshes_inside_the_view()
     view's edge before the meshes were framed)."""
     from app.framing import frame_camera, robot_mesh_points
     from app.playground import Playground
-
     from app.view import mesh_note
 
     size = (1280, 720)
