@@ -15,7 +15,7 @@ from app.lesson_cli import prepared_state
 from app.render_cli import render_state
 from app.testing.pytest_plugin import GoldenChecker
 
-SIZE = (800, 450)
+SIZE = (1280, 720)
 GOLDEN_STEPS = (
     "joint-transform",
     "two-link-fk",
