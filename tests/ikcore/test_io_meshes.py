@@ -23,6 +23,7 @@ from ikcore.io.urdf import import_urdf, resolve_mesh
 from ikcore.problem import GoalKind, pose_goal
 from ikcore.resources import shipped_dir
 from ikcore.solvers import solve
+from ikcore.solvers.jacobian import LMParams
 
 PANDA_URDF = shipped_dir("assets") / "robots" / "panda" / "urdf" / "panda.urdf"
 
@@ -274,7 +275,9 @@ def test_the_panda_preset_solves_full_poses_from_home() -> None:
         q_true = rng.uniform(lo, hi)
         q_true[7:] = home[7:]
         T = site_transforms(m, forward_kinematics(m, q_true), [s])[0]
-        res = solve(scene.problem((pose_goal("panda_hand_tcp", T),)), home, "lm")
+        # restarts get a generous wall-clock budget: 17 of 20 converged at load average 9 with the
+        # default 0.1 s (the budget, not the solver, ran out)
+        res = solve(scene.problem((pose_goal("panda_hand_tcp", T),)), home, LMParams(restart_budget=5.0))
         T_got = site_transforms(m, forward_kinematics(m, res.q), [s])[0]  # judged by our own FK
         c = (np.trace(T_got[:3, :3].T @ T[:3, :3]) - 1.0) / 2.0
         angle = float(np.arccos(np.clip(c, -1.0, 1.0)))
