@@ -34,7 +34,7 @@ GHOST_MESH_TRIANGLES = 10_000
 """ghosts (other solutions, raced solvers) are drawn with the robot's meshes, translucent, while
 its meshes have at most this many triangles; heavier robots' ghosts are skeletons (each ghost
 would cost as much as the robot on a software renderer: up to 8 ghosts of a 10,000-triangle
-robot are 80,000 triangles, twice :data:`ikcore.io.meshes.ROBOT_TRIANGLE_BUDGET`)."""
+robot already add 80,000 triangles)."""
 
 
 def robot_meshes(state: AppState) -> LoadedVisuals | None:

@@ -10,11 +10,11 @@ which links could not be drawn (a missing or unreadable file: those links fall b
 Nothing is ever fetched from the network and no error escapes: every failure is a line of text.
 
 **Simplification.** A file with more than ``max_triangles`` triangles (default
-:data:`MESH_TRIANGLE_BUDGET` = 10,000) is simplified at load by *vertex clustering*: vertices are
+:data:`MESH_TRIANGLE_BUDGET` = 20,000) is simplified at load by *vertex clustering*: vertices are
 snapped to a cubic grid, each occupied cell becomes one vertex (the mean of its vertices), and
 triangles whose corners fall into fewer than three cells (or repeat another) are dropped. The
 cell size is found by bisection (on its logarithm, 16 steps) as the smallest that meets the
-budget. A robot's meshes share :data:`ROBOT_TRIANGLE_BUDGET` = 40,000 triangles (each drawn
+budget. A robot's meshes share :data:`ROBOT_TRIANGLE_BUDGET` = 120,000 triangles (each drawn
 instance counts): over it, every file's budget is scaled down in proportion. Vertex clustering
 needs nothing but numpy (trimesh's quadric decimation needs the extra package
 ``fast-simplification``), keeps silhouettes, and is fast (≈ 10 ms for 100k triangles); it rounds
@@ -64,14 +64,16 @@ __all__ = [
 F32 = NDArray[np.float32]
 Array = NDArray[np.float64]
 
-MESH_TRIANGLE_BUDGET = 10_000
+MESH_TRIANGLE_BUDGET = 20_000
 """triangles one mesh file keeps at most (more are simplified away at load)."""
-ROBOT_TRIANGLE_BUDGET = 40_000
+ROBOT_TRIANGLE_BUDGET = 120_000
 """triangles all of one robot's mesh instances keep at most. Measured on llvmpipe at 1280×720
 (3D view alone, a loaded 2-core machine): the Panda's visual COLLADA meshes cost ~1.1 µs per
 triangle there — 120,000 triangles 171 ms, 40,000 triangles 48 ms, the 2,364 collision
-triangles 25 ms (the skeleton 20–28 ms) — so a robot may not take more than a few times the
-cost of its skeleton; 40,000 keeps the COLLADA Panda's look (see the README)."""
+triangles 25 ms (the skeleton 20–28 ms). 40,000 (with 10,000 per file) kept the COLLADA Panda's
+look but tore holes in Talos's torso and head (vertex clustering that coarse drops too many
+triangles), so the budget stays at 120,000: a heavy robot costs frame rate on llvmpipe rather
+than its looks; its ghosts are skeletons (:data:`app.view.GHOST_MESH_TRIANGLES`)."""
 CREASE_ANGLE_DEG = 30.0
 """triangles meeting at more than this angle keep a sharp edge between them."""
 MAX_MESH_BYTES = 64 * 2**20
