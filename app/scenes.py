@@ -111,10 +111,16 @@ def state_from_scene(scene: Scene, name: str | None = None) -> AppState:
             scene.model.dof_names[k] if isinstance(k, int) else str(k) for k in settings.get("locked", ())
         ),
         scene=scene,
-        # a shipped preset's loader notes are expected (the Panda's mimic finger, its ignored
-        # <collision> elements): the model panel lists them; a user's file shows them here too
-        message="" if _shipped(scene) else "; ".join(scene.warnings[:3]),
+        # a shipped preset's or a gallery robot's loader notes are expected (the Panda's mimic
+        # finger, the Talos grippers' mimic joints, ignored <collision> elements): the model panel
+        # lists them; a user's file shows them here too
+        message="" if _shipped(scene) or _gallery(scene) else "; ".join(scene.warnings[:3]),
     )
+
+
+def _gallery(scene: Scene) -> bool:
+    """The scene's robot is a gallery robot (``{"robot": "example-robot-data:NAME"}``)."""
+    return isinstance(scene.model_ref, dict) and "robot" in scene.model_ref
 
 
 def _shipped(scene: Scene) -> bool:

@@ -147,8 +147,16 @@ def test_without_the_extra_the_window_names_the_install_line(
     assert not app.scratch.robot_hit_boxes
 
 
+def test_a_gallery_robot_opens_with_its_loader_notes_in_the_model_panel_not_the_status_line() -> None:
+    state = load_gallery_robot("talos")
+    assert state.message == "" and any("mimics" in w for w in state.scene.warnings)
+
+
 @pytest.mark.parametrize("name", ["ur5", "talos", "solo12", "so101"])
 def test_golden_gallery_robot(name: str, golden: GoldenChecker) -> None:
     state = load_gallery_robot(name)
     state.ui.panels = False
+    # the robot and its goals only: the ghosts and the workspace are found within time budgets,
+    # so on a loaded machine they differ between runs (the ur5 golden did, by 0.16 % of pixels)
+    state.ui.show_solutions = state.ui.show_workspace = False
     golden.check(render_state(state, (640, 400)), f"gallery_{name}")
