@@ -401,7 +401,7 @@ def cspace_map(
             pos = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
             rot = np.linalg.norm(log_so3(g0.target[:3, :3] @ np.swapaxes(R, -1, -2)), axis=-1)
         zq = np.zeros((H, W))
-        Jrows = [[Jp.get((offset6 + r, k), zq) * g0.weight for k in free] for r in row_list]
+        Jrows = [[Jp.get((offset6 + r, k), zq) * math.sqrt(g0.weight) for k in free] for r in row_list]
     else:
         Q = np.tile(qb, (H * W, 1))
         TI, TJ = np.meshgrid(ti, tj)

@@ -294,7 +294,7 @@ def _chol_solve_soa(At: Array, bt: Array) -> Array:
 _SOA_MIN_BATCH = 64
 
 
-def _damped(Jf: Array, r: Array, lam2: Array) -> Array:
+def damped_step(Jf: Array, r: Array, lam2: Array) -> Array:
     """``(JᵀJ + λ² I)⁻¹ Jᵀ r`` in the cheaper of the two equivalent forms. lam2: (b,).
 
     Large batches with few rows (m ≤ 8 ≤ ... the usual 3 or 6) work in struct-of-arrays layout:
@@ -375,7 +375,7 @@ def _null_space_pull(Jf: Array, z: Array) -> Array:
     """``(I − J⁺J) z``: the part of the joint motion z that leaves the goals unchanged to first
     order (``J⁺`` the slightly damped pseudo-inverse ``Jᵀ(JJᵀ + 1e-9 I)⁻¹``). It carries
     ``problem.rest_weight``'s pull towards the rest pose, ``z = ρ (q_rest − q)``."""
-    return z - _damped(Jf, np.einsum("bmn,bn->bm", Jf, z), np.full(Jf.shape[0], 1e-9))
+    return z - damped_step(Jf, np.einsum("bmn,bn->bm", Jf, z), np.full(Jf.shape[0], 1e-9))
 
 
 # -- methods ------------------------------------------------------------------------------------------------
@@ -454,7 +454,7 @@ class DLSMethod(_JacobianMethod):
         if gain > 0:
             lam2 = lam2 + gain * e2
         lam2 = np.maximum(lam2, 1e-12)
-        return _damped(Jf, r, lam2), np.sqrt(lam2)
+        return damped_step(Jf, r, lam2), np.sqrt(lam2)
 
 
 def _structural_rank(ctx: Context) -> int:
@@ -527,7 +527,7 @@ class LMMethod(_JacobianMethod):
         else:
             lam = mu * p.error_weight * E + 1e-12  # type: ignore[attr-defined]
         lam = np.maximum(lam, 1e-12)
-        return _damped(Jf, r, lam), lam
+        return damped_step(Jf, r, lam), lam
 
     def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
         p = ctx.params
@@ -803,7 +803,7 @@ def _eye(k: int) -> Array:
 
 
 def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
-    """:func:`_damped` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
+    """:func:`damped_step` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
     m, n = Jf.shape
     eye = _eye(min(m, n))
     if m <= n:  # np.dot and a scaled identity: the cheapest form of these few calls
