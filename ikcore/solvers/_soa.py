@@ -31,18 +31,21 @@ from numpy.typing import NDArray
 
 from ..problem import GoalKind
 from ..spatial import log_so3
+from .iterative import made_progress
 
 Array = NDArray[np.float64]
 
-__all__ = ["lm_batch"]
+__all__ = ["chol_solve_soa", "damped_soa", "lm_batch"]
 
 #: Below this many unfinished problems, each continues in the one-problem loop.
 _HANDOVER = 32
 
 
-def _chol_solve(A: list[list[Array]], r: Array) -> Array:
-    """Solve ``A x = r`` for symmetric positive definite A given as rows of (b,) arrays
-    (only ``A[i][j]``, j ≤ i, is read); r (k, b) → x (k, b). Cholesky, entry by entry."""
+def chol_solve_soa(A: Any, r: Array) -> Array:
+    """Solve ``A x = r`` for symmetric positive definite A given as rows of (b,) arrays (a
+    (k, k, b) array or nested lists; only ``A[i][j]``, j ≤ i, is read); r (k, b) → x (k, b).
+    Cholesky entry by entry: ~k³/6 element-wise numpy calls over the batch instead of b tiny
+    LAPACK calls — several times faster at b = 10,000."""
     k = r.shape[0]
     L: list[list[Any]] = [[None] * k for _ in range(k)]
     inv = [None] * k
@@ -72,7 +75,7 @@ def _chol_solve(A: list[list[Array]], r: Array) -> Array:
     return np.array(x)
 
 
-def _damped(J: Array, r: Array, lam: Array) -> Array:
+def damped_soa(J: Array, r: Array, lam: Array) -> Array:
     """``(JᵀJ + λI)⁻¹ Jᵀ r`` for J (m, n, b), r (m, b), λ (b,) → (n, b), in the smaller form."""
     m, n, _ = J.shape
     if m <= n:
@@ -80,13 +83,13 @@ def _damped(J: Array, r: Array, lam: Array) -> Array:
             [np.einsum("nb,nb->b", J[i], J[j]) + (lam if i == j else 0.0) for j in range(i + 1)]
             for i in range(m)
         ]
-        y = _chol_solve(A, r)
+        y = chol_solve_soa(A, r)
         return np.einsum("mnb,mb->nb", J, y)
     A = [
         [np.einsum("mb,mb->b", J[:, i], J[:, j]) + (lam if i == j else 0.0) for j in range(i + 1)]
         for i in range(n)
     ]
-    return _chol_solve(A, np.einsum("mnb,mb->nb", J, r))
+    return chol_solve_soa(A, np.einsum("mnb,mb->nb", J, r))
 
 
 def _clamp(d: Array, max_step: float) -> Array:
@@ -185,6 +188,8 @@ def lm_batch(
     An iteration here costs ~600 numpy calls whatever the batch size, so once fewer than
     ``_HANDOVER`` problems are left, each straggler continues on its own through ``single``
     (the one-problem loop :meth:`~ikcore.solvers.jacobian.LMMethod.run1`, given its work dict)."""
+    from .jacobian import LMRule  # (jacobian imports this module)
+
     ev = ctx.ev
     if ev.code is None or ev.fd or ctx.problem.rest_weight > 0 or ev.single is None:
         return None
@@ -199,8 +204,7 @@ def lm_batch(
     free_all = bool(ctx.free.all())
     limited = ctx.limited
     dmax, amax = p.max_target_distance, p.max_target_angle
-    sugihara = p.variant == "sugihara"
-    gain, lam_min = p.error_weight, p.damping_min
+    rule = LMRule.of(p)
     ms, passes = p.max_step, p.limit_passes
     stall_tol, patience = p.stall_tol, p.stall_patience
     abs_prog = ctx.abs_progress
@@ -284,10 +288,9 @@ def lm_batch(
         f2 = (rp * fp) ** 2 if fp is not None else rp * rp
         g2 = (ro * fa) ** 2 if fa is not None else ro * ro
         Ec = 0.5 * w2 * (f2 + g2)
-        lam = mu * (gain * Ec + lam_min) if sugihara else mu * gain * Ec + 1e-12
-        lam = np.maximum(lam, 1e-12)
+        lam = rule.damping(mu, Ec)
         Jf = Jw if free_all else Jw * free
-        d = _damped(Jf, ew, lam)
+        d = damped_soa(Jf, ew, lam)
         if not free_all:
             d = d * free
         d = _clamp(d, ms)
@@ -310,7 +313,7 @@ def lm_batch(
                     fixed = np.where(vs, np.minimum(np.maximum(qa + ds, lo), hi) - qa, fixed_all[:, act])
                     fr = fr_all[:, act] & ~vs
                     r = ew[:, sa] - np.einsum("mnb,nb->mb", Ja, fixed)
-                    dd = _damped(Ja * fr, r, lam[sa]) * fr
+                    dd = damped_soa(Ja * fr, r, lam[sa]) * fr
                     ds = _clamp(dd, ms) + fixed
                     d[:, sa] = ds
                     fixed_all[:, act], fr_all[:, act] = fixed, fr
@@ -330,10 +333,8 @@ def lm_batch(
         En = 0.5 * w2 * (rpn * rpn + ron * ron)
         it = it + 1
         fin = np.isfinite(En)
-        acc = fin & (En <= E)
-        prog = acc & (
-            ((E - En) > stall_tol * E) | ((np.sqrt(2 * E) - np.sqrt(2 * np.where(fin, En, 0.0))) > abs_prog)
-        )
+        acc = rule.accepts(E, En)
+        prog = acc & made_progress(E, np.where(fin, En, 0.0), stall_tol, abs_prog)
         dq = qn - Q
         step = np.where(acc, np.sqrt((dq * dq).sum(axis=0)), 0.0)
         if acc.all():
@@ -343,7 +344,7 @@ def lm_batch(
             e = np.where(acc, en, e)
             J = np.where(acc, Jn, J)
             E, rp, ro = np.where(acc, En, E), np.where(acc, rpn, rp), np.where(acc, ron, ro)
-        mu = np.where(acc, np.maximum(mu / p.mu_down, 1.0), np.minimum(mu * p.mu_up, 1e12))
+        mu = rule.next_mu(mu, acc)
         stall = np.where(prog, 0, stall + 1)
         lamv = lam
         div = ~fin

@@ -325,22 +325,28 @@ def iterate(ctx: Context, method: Method, W: dict[str, Any]) -> dict[str, Any]:
     # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
     tol = ctx.params.stall_tol  # type: ignore[attr-defined]
     if q.shape[0] == 1:  # the interactive case: plain floats are cheaper than array calls
-        o, nE = float(oldE[0]), float(newE[0])
-        prog = (o - nE) > tol * o or (math.sqrt(2 * o) - math.sqrt(2 * max(nE, 0.0))) > ctx.abs_progress
+        prog = made_progress(float(oldE[0]), float(newE[0]), tol, ctx.abs_progress)
         N["stall"] = np.zeros(1, np.int64) if prog else W["stall"] + 1
         dqa = N["q"][0] - q[0]
         N["step"] = np.array([math.sqrt(float(dqa @ dqa))])
     else:
-        progress = ((oldE - newE) > tol * oldE) | (
-            np.sqrt(2 * oldE) - np.sqrt(2 * np.maximum(newE, 0.0)) > ctx.abs_progress
-        )
-        N["stall"] = np.where(progress, 0, W["stall"] + 1)
+        N["stall"] = np.where(made_progress(oldE, newE, tol, ctx.abs_progress), 0, W["stall"] + 1)
         N["step"] = np.sqrt(np.einsum("bi,bi->b", N["q"] - q, N["q"] - q))
     N["it"] = W["it"] + 1
     N["lam"] = lam
     N["diverged"] = ~finite
     method.after(ctx, N, accepted)
     return N
+
+
+def made_progress(E: Any, En: Any, stall_tol: float, abs_tol: float) -> Any:
+    """An iteration from E to E_n made progress: a relative decrease of E above ``stall_tol``,
+    or a decrease of the weighted error norm ``√(2E)`` above ``abs_tol`` (far targets: E ~ 1e18
+    changes little relatively). Floats (one problem) or (b,) arrays alike; the one progress
+    rule of every iterative method and LM driver (``stall_patience`` counts iterations without)."""
+    if type(E) is float:
+        return (E - En) > stall_tol * E or (math.sqrt(2 * E) - math.sqrt(2 * max(En, 0.0))) > abs_tol
+    return ((E - En) > stall_tol * E) | (np.sqrt(2 * E) - np.sqrt(2 * np.maximum(En, 0.0)) > abs_tol)
 
 
 def _backtrack(

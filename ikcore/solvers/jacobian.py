@@ -50,10 +50,10 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from ._soa import lm_batch
+from ._soa import chol_solve_soa, damped_soa, lm_batch
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
-from .iterative import Context, Method
+from .iterative import Context, Method, made_progress
 
 __all__ = [
     "DLSParams",
@@ -216,6 +216,53 @@ class LMParams(JacobianParams):
     attempt_iterations: int = _attempt_iterations(12)
 
 
+@dataclass(frozen=True)
+class LMRule:
+    """The Levenberg–Marquardt damping and accept / reject rule, written once: every LM driver
+    reads it — :class:`LMMethod`'s batched iterations, the one-problem loop :func:`_lm1` and the
+    struct-of-arrays batch :func:`~ikcore.solvers._soa.lm_batch`. ``μ``, ``E`` are floats (one
+    problem) or (b,) arrays alike.
+
+    * damping (m² scale of ``J̃ᵀJ̃``): ``λ = μ (w E_c + λ_min)`` (Sugihara) or ``λ = μ w E_c``
+      (Chan & Lawrence), at least 1e-12, with ``E_c = ½|ẽ|²`` of the *clamped* error;
+    * a step is accepted when the new E is finite and not above the old; then
+      ``μ ← max(μ / μ_down, 1)``, else ``μ ← min(μ · μ_up, 1e12)``.
+    """
+
+    sugihara: bool
+    error_weight: float
+    damping_min: float
+    mu_up: float
+    mu_down: float
+
+    @staticmethod
+    def of(p: LMParams) -> LMRule:
+        return LMRule(p.variant == "sugihara", p.error_weight, p.damping_min, p.mu_up, p.mu_down)
+
+    def damping(self, mu: Any, Ec: Any) -> Any:
+        """λ from the multiplier μ and the clamped error's E_c (floats or (b,) arrays)."""
+        if self.sugihara:
+            lam = mu * (self.error_weight * Ec + self.damping_min)
+        else:
+            lam = mu * self.error_weight * Ec + 1e-12
+        if type(lam) is float:
+            return max(lam, 1e-12)
+        return np.maximum(lam, 1e-12)
+
+    @staticmethod
+    def accepts(E: Any, En: Any) -> Any:
+        """The step to E_n is taken: E_n finite and ≤ E (floats or (b,) arrays)."""
+        if type(En) is float:
+            return En <= E and math.isfinite(En)
+        return np.isfinite(En) & (En <= E)
+
+    def next_mu(self, mu: Any, accepted: Any) -> Any:
+        """μ after the accept / reject decision (floats or (b,) arrays)."""
+        if type(mu) is float:
+            return max(mu / self.mu_down, 1.0) if accepted else min(mu * self.mu_up, 1e12)
+        return np.where(accepted, np.maximum(mu / self.mu_down, 1.0), np.minimum(mu * self.mu_up, 1e12))
+
+
 # -- shared pieces --------------------------------------------------------------------------------------
 
 
@@ -262,33 +309,7 @@ def spd_solve(A: Array, b: Array) -> Array:
         if _solve1 is not None:
             return _solve1(A, b)
         return np.linalg.solve(A, b[:, :, None])[:, :, 0]
-    return _chol_solve_soa(np.ascontiguousarray(A.transpose(1, 2, 0)), np.ascontiguousarray(b.T)).T
-
-
-def _chol_solve_soa(At: Array, bt: Array) -> Array:
-    """Cholesky solve over a batch in struct-of-arrays layout: At (k, k, B), bt (k, B) → (k, B).
-
-    Written column by column over the batch axis (k ≤ 8 here): ~60 element-wise numpy calls on
-    length-B vectors instead of B tiny LAPACK calls — several times faster at B = 10,000.
-    """
-    k, _, B = At.shape
-    L = np.zeros_like(At)
-    for j in range(k):
-        s = At[j, j] - (L[j, :j] * L[j, :j]).sum(axis=0) if j else At[j, j]
-        ljj = np.sqrt(np.maximum(s, 1e-300))
-        L[j, j] = ljj
-        if j + 1 < k:
-            rest = At[j + 1 :, j]
-            if j:
-                rest = rest - (L[j + 1 :, :j] * L[j, :j][None]).sum(axis=1)
-            L[j + 1 :, j] = rest / ljj
-    y = np.empty((k, B))
-    for j in range(k):
-        y[j] = (bt[j] - (L[j, :j] * y[:j]).sum(axis=0)) / L[j, j] if j else bt[j] / L[j, j]
-    x = np.empty((k, B))
-    for j in range(k - 1, -1, -1):
-        x[j] = (y[j] - (L[j + 1 :, j] * x[j + 1 :]).sum(axis=0)) / L[j, j] if j + 1 < k else y[j] / L[j, j]
-    return x
+    return chol_solve_soa(A.transpose(1, 2, 0), np.ascontiguousarray(b.T)).T
 
 
 _SOA_MIN_BATCH = 64
@@ -304,15 +325,7 @@ def damped_step(Jf: Array, r: Array, lam2: Array) -> Array:
     b, m, n = Jf.shape
     if b >= _SOA_MIN_BATCH and m <= min(n, 8):
         Jt = np.ascontiguousarray(Jf.transpose(1, 2, 0))  # (m, n, B)
-        A = np.empty((m, m, b))
-        for i in range(m):
-            for j in range(i, m):
-                A[i, j] = np.einsum("nb,nb->b", Jt[i], Jt[j])
-                if j != i:
-                    A[j, i] = A[i, j]
-            A[i, i] += lam2
-        y = _chol_solve_soa(A, np.ascontiguousarray(r.T))  # (m, B)
-        return np.einsum("mnb,mb->bn", Jt, y)
+        return damped_soa(Jt, np.ascontiguousarray(r.T), lam2).T
     Jt = np.swapaxes(Jf, 1, 2)
     if m <= n:
         A = Jf @ Jt
@@ -518,25 +531,14 @@ class LMMethod(_JacobianMethod):
     def _direction(
         self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array, E: Array, sel: Any
     ) -> tuple[Array, Array]:
-        p = ctx.params
         mu = W["mu"]
         if sel is not None:
             mu, E = mu[sel], E[sel]
-        if p.variant == "sugihara":  # type: ignore[attr-defined]
-            lam = mu * (p.error_weight * E + p.damping_min)  # type: ignore[attr-defined]
-        else:
-            lam = mu * p.error_weight * E + 1e-12  # type: ignore[attr-defined]
-        lam = np.maximum(lam, 1e-12)
+        lam = LMRule.of(ctx.params).damping(mu, E)  # type: ignore[arg-type]
         return damped_step(Jf, r, lam), lam
 
     def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
-        p = ctx.params
-        mu = W["mu"]
-        W["mu"] = np.where(
-            accepted,
-            np.maximum(mu / p.mu_down, 1.0),  # type: ignore[attr-defined]
-            np.minimum(mu * p.mu_up, 1e12),  # type: ignore[attr-defined]
-        )
+        W["mu"] = LMRule.of(ctx.params).next_mu(W["mu"], accepted)  # type: ignore[arg-type]
 
     def run_batch(
         self, ctx: Context, Q0: Array, rows: Any, max_iterations: int, deadline: float | None
@@ -689,9 +691,7 @@ def _lm1(
     free_all = bool(free.all())
     limited = ctx.limited
     dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
-    sugihara = p.variant == "sugihara"  # type: ignore[attr-defined]
-    ew_gain, lam_min = p.error_weight, p.damping_min  # type: ignore[attr-defined]
-    mu_up, mu_down = p.mu_up, p.mu_down  # type: ignore[attr-defined]
+    rule = LMRule.of(p)  # type: ignore[arg-type]
     ms = p.max_step  # type: ignore[attr-defined]
     passes = p.limit_passes  # type: ignore[attr-defined]
     stall_tol, patience = p.stall_tol, p.stall_patience  # type: ignore[attr-defined]
@@ -715,8 +715,7 @@ def _lm1(
         if fp < 1.0 or fa < 1.0:  # clamp the target distance / angle the step aims at
             ew = ew * np.where(row_angle, fa, fp)
         Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)  # = ½|ew|² after the clamp
-        lam = mu * (ew_gain * Ec + lam_min) if sugihara else mu * ew_gain * Ec + 1e-12
-        lam = max(lam, 1e-12)
+        lam = rule.damping(mu, Ec)
         Jf = Jw if free_all else Jw * free
         if wide:
             A = dot(Jf, Jf.T)
@@ -774,14 +773,14 @@ def _lm1(
         En = 0.5 * w2 * (rpn * rpn + ron * ron)
         it += 1
         qprev = ql
-        if En <= E and math.isfinite(En):
-            prog = (E - En) > stall_tol * E or (math.sqrt(2 * E) - math.sqrt(2 * En)) > abs_prog
+        acc = rule.accepts(E, En)
+        mu = rule.next_mu(mu, acc)
+        if acc:
+            prog = made_progress(E, En, stall_tol, abs_prog)
             ql, e, J, E, rp, ro = qnl, en, Jn, En, rpn, ron  # type: ignore[assignment]
-            mu = max(mu / mu_down, 1.0)
         else:
             diverged = not math.isfinite(En)
             prog = False
-            mu = min(mu * mu_up, 1e12)
         stall = 0 if prog else stall + 1
         if tracer is not None:
             d2 = sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=False))
@@ -816,16 +815,6 @@ def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
 
 
 _EYES: dict[int, Array] = {}
-
-
-def _clamp_step_1(d: Array, max_step: float) -> Array:
-    """:func:`_clamp_step` for one problem."""
-    if max_step <= 0 or d.size == 0:
-        return d
-    a = float(np.abs(d).max())
-    if a <= max_step:
-        return d
-    return d * min(1.0, max_step / max(a, 1e-300))
 
 
 _solve_2d = _solve1 if _solve1 is not None else np.linalg.solve
