@@ -18,7 +18,9 @@ Entry points (none of them modifies its arguments):
 * :func:`solve_batch` ``(problem, Q0 (B, nq), targets=None (B, ...), params=None, *, rng=None)
   -> BatchResult`` — B problems at once, vectorised (no Python loop over B) for the methods with
   ``supports_batch``; ``targets`` gives each element its own target for the problem's single goal.
-* :data:`SOLVERS`, :func:`get_solver`, :func:`register_solver`, :func:`solver_for` — the registry.
+* :class:`SolverRegistry` — solvers by key; :data:`DEFAULT` (the built-ins and users' solver
+  files: the app's and the CLI's) behind :data:`SOLVERS`, :func:`get_solver`,
+  :func:`register_solver`, :func:`solver_for`; every entry point takes ``registry=`` for another.
 
 Modules: :mod:`.analytic` (2-segment arm, 3-link planar arm), :mod:`.jacobian` (transpose,
 pseudo-inverse, DLS, SDLS, Levenberg–Marquardt and the limit handling they share), :mod:`.ccd`,
@@ -51,7 +53,7 @@ from ..errors import SolverError, unknown_name
 from ..problem import GoalKind, Problem, SolveResult
 from . import iterative
 from .analytic import ThreeLinkParams, TwoLinkParams, solve_three_link, solve_two_link
-from .base import BatchResult, SolverInfo, SolverParams, SolverState, on_limits, param
+from .base import BatchResult, Settings, SolverInfo, SolverParams, SolverState, on_limits, param
 from .ccd import CCDMethod, CCDParams
 from .evaluate import Evaluator
 from .fabrik import FABRIKMethod, FABRIKParams
@@ -71,6 +73,7 @@ from .jacobian import (
 )
 
 __all__ = [
+    "DEFAULT",
     "SOLVERS",
     "BatchResult",
     "CCDParams",
@@ -82,8 +85,10 @@ __all__ = [
     "LMParams",
     "PseudoInverseParams",
     "SDLSParams",
+    "Settings",
     "SolverInfo",
     "SolverParams",
+    "SolverRegistry",
     "SolverState",
     "ThreeLinkParams",
     "TwoLinkParams",
@@ -101,73 +106,118 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Every registered solver by key, in the order the UI lists them.
-SOLVERS: dict[str, SolverInfo] = {}
-_BY_PARAMS: dict[type, str] = {}
+
+class SolverRegistry:
+    """A set of solvers by key (what a UI lists) and the parameters class each one takes.
+
+    :data:`DEFAULT` is the registry the app and the CLI use (the built-ins, and users' solver
+    files); a test or a user's sandbox makes its own (:meth:`with_builtins`, or empty) and passes
+    it as ``registry=`` to the entry points, so what it registers leaves the default untouched.
+    """
+
+    def __init__(self) -> None:
+        self.solvers: dict[str, SolverInfo] = {}
+        """every registered solver by key, in the order the UI lists them."""
+        self.by_params: dict[type, str] = {}
+        """the key of the solver each parameters class belongs to."""
+
+    @classmethod
+    def with_builtins(cls) -> SolverRegistry:
+        """A new registry holding this package's solvers."""
+        reg = cls()
+        for info in _builtin_infos():
+            reg.register(info)
+        return reg
+
+    def register(self, info: SolverInfo, *, replace: bool = False) -> SolverInfo:
+        """Add a solver (a user's own solver file calls this, through :func:`register_solver`).
+
+        Raises :class:`SolverError` when the key or parameter type is already taken (unless
+        ``replace``) or when ``params_type`` is not a :class:`SolverParams` subclass.
+        """
+        if not isinstance(info, SolverInfo):
+            raise SolverError(f"register_solver needs a SolverInfo, got {type(info).__name__}")
+        if not (isinstance(info.params_type, type) and issubclass(info.params_type, SolverParams)):
+            raise SolverError(f"solver {info.key!r}: params_type must subclass SolverParams")
+        if not info.key or not info.key.replace("_", "").isalnum():
+            raise SolverError(f"solver key {info.key!r} must be a non-empty identifier like 'my_ik'")
+        if not replace:
+            if info.key in self.solvers:
+                raise SolverError(f"a solver with key {info.key!r} is already registered (pass replace=True)")
+            if info.params_type in self.by_params:
+                raise SolverError(
+                    f"{info.params_type.__name__} already belongs to solver "
+                    f"{self.by_params[info.params_type]!r}; give each solver its own parameters class"
+                )
+        old = self.solvers.get(info.key)
+        if old is not None:
+            self.by_params.pop(old.params_type, None)
+        self.solvers[info.key] = info
+        self.by_params[info.params_type] = info.key
+        return info
+
+    def unregister(self, key: str) -> SolverInfo:
+        """Remove a solver (e.g. a user's solver file being unloaded) and return its entry;
+        :class:`~ikcore.errors.UnknownNameError` lists the valid keys."""
+        info = self.get(key)
+        del self.solvers[key]
+        if self.by_params.get(info.params_type) == key:
+            del self.by_params[info.params_type]
+        return info
+
+    def get(self, name: str) -> SolverInfo:
+        """The entry for a key; :class:`~ikcore.errors.UnknownNameError` lists the valid ones."""
+        try:
+            return self.solvers[name]
+        except (KeyError, TypeError):
+            raise unknown_name("solver", name, self.solvers) from None
+
+    def resolve(self, params: SolverParams | str | None) -> tuple[SolverInfo, SolverParams]:
+        """``params`` (instance, key or None: Levenberg–Marquardt) → ``(info, params instance)``."""
+        if params is None:
+            info = self.get("lm")
+            return info, info.params_type()
+        if isinstance(params, str):
+            info = self.get(params)
+            return info, info.params_type()
+        for cls in type(params).__mro__:
+            key = self.by_params.get(cls)
+            if key is not None:
+                return self.solvers[key], params
+        raise SolverError(
+            f"no registered solver takes {type(params).__name__}; registered parameter types: "
+            + ", ".join(t.__name__ for t in self.by_params)
+        )
+
+
+#: The registry the app and the CLI use.
+DEFAULT = SolverRegistry()
+#: :data:`DEFAULT`'s solvers by key, in the order the UI lists them.
+SOLVERS: dict[str, SolverInfo] = DEFAULT.solvers
+_BY_PARAMS: dict[type, str] = DEFAULT.by_params
 
 
 def register_solver(info: SolverInfo, *, replace: bool = False) -> SolverInfo:
-    """Add a solver to :data:`SOLVERS` (a user's own solver file calls this).
-
-    Raises :class:`SolverError` when the key or parameter type is already taken (unless
-    ``replace``) or when ``params_type`` is not a :class:`SolverParams` subclass.
-    """
-    if not isinstance(info, SolverInfo):
-        raise SolverError(f"register_solver needs a SolverInfo, got {type(info).__name__}")
-    if not (isinstance(info.params_type, type) and issubclass(info.params_type, SolverParams)):
-        raise SolverError(f"solver {info.key!r}: params_type must subclass SolverParams")
-    if not info.key or not info.key.replace("_", "").isalnum():
-        raise SolverError(f"solver key {info.key!r} must be a non-empty identifier like 'my_ik'")
-    if not replace:
-        if info.key in SOLVERS:
-            raise SolverError(f"a solver with key {info.key!r} is already registered (pass replace=True)")
-        if info.params_type in _BY_PARAMS:
-            raise SolverError(
-                f"{info.params_type.__name__} already belongs to solver {_BY_PARAMS[info.params_type]!r}; "
-                "give each solver its own parameters class"
-            )
-    old = SOLVERS.get(info.key)
-    if old is not None:
-        _BY_PARAMS.pop(old.params_type, None)
-    SOLVERS[info.key] = info
-    _BY_PARAMS[info.params_type] = info.key
-    return info
+    """Add a solver to :data:`DEFAULT` (:meth:`SolverRegistry.register`)."""
+    return DEFAULT.register(info, replace=replace)
 
 
 def unregister_solver(key: str) -> SolverInfo:
-    """Remove a solver from :data:`SOLVERS` (e.g. a user's solver file being unloaded) and return
-    its entry; :class:`~ikcore.errors.UnknownNameError` lists the valid keys."""
-    info = get_solver(key)
-    del SOLVERS[key]
-    if _BY_PARAMS.get(info.params_type) == key:
-        del _BY_PARAMS[info.params_type]
-    return info
+    """Remove a solver from :data:`DEFAULT` (:meth:`SolverRegistry.unregister`)."""
+    return DEFAULT.unregister(key)
 
 
 def get_solver(name: str) -> SolverInfo:
-    """The registry entry for a key; :class:`~ikcore.errors.UnknownNameError` lists the valid ones."""
-    try:
-        return SOLVERS[name]
-    except (KeyError, TypeError):
-        raise unknown_name("solver", name, SOLVERS) from None
+    """:data:`DEFAULT`'s entry for a key (:meth:`SolverRegistry.get`)."""
+    return DEFAULT.get(name)
 
 
-def solver_for(params: SolverParams | str | None) -> tuple[SolverInfo, SolverParams]:
-    """Resolve ``params`` (instance, key or None) to ``(info, params instance)``."""
-    if params is None:
-        info = SOLVERS["lm"]
-        return info, info.params_type()
-    if isinstance(params, str):
-        info = get_solver(params)
-        return info, info.params_type()
-    for cls in type(params).__mro__:
-        key = _BY_PARAMS.get(cls)
-        if key is not None:
-            return SOLVERS[key], params
-    raise SolverError(
-        f"no registered solver takes {type(params).__name__}; registered parameter types: "
-        + ", ".join(t.__name__ for t in _BY_PARAMS)
-    )
+def solver_for(
+    params: SolverParams | str | None, registry: SolverRegistry | None = None
+) -> tuple[SolverInfo, SolverParams]:
+    """Resolve ``params`` (instance, key or None) to ``(info, params instance)`` in ``registry``
+    (default :data:`DEFAULT`)."""
+    return (registry or DEFAULT).resolve(params)
 
 
 def _check(problem: Problem, info: SolverInfo) -> None:
@@ -183,23 +233,29 @@ def solve(
     *,
     trace: bool = False,
     rng: np.random.Generator | None = None,
+    registry: SolverRegistry | None = None,
 ) -> SolveResult:
     """Solve ``problem`` from ``q0`` (default: the model's rest pose) with the method of ``params``.
 
     ``trace=True`` records every iteration (error, q, step, damping, singular values) in
-    ``result.trace``. ``rng`` drives random restarts (default: ``params.seed``).
+    ``result.trace``. ``rng`` drives random restarts (default: ``params.seed``). ``registry``
+    (default :data:`DEFAULT`, as for every entry point) resolves ``params``.
     """
-    info, p = solver_for(params)
+    info, p = solver_for(params, registry)
     _check(problem, info)
     q = problem.model.rest if q0 is None else q0
     return info.solve(problem, np.array(q, dtype=float), p, trace, rng)
 
 
 def start(
-    problem: Problem, q0: ArrayLike | None = None, params: SolverParams | str | None = None
+    problem: Problem,
+    q0: ArrayLike | None = None,
+    params: SolverParams | str | None = None,
+    *,
+    registry: SolverRegistry | None = None,
 ) -> SolverState:
     """The state before the first iteration (error evaluated at ``q0``, clipped into the limits)."""
-    info, p = solver_for(params)
+    info, p = solver_for(params, registry)
     _check(problem, info)
     if info.start is None:
         raise SolverError(f"solver {info.key!r} has no single-step mode")
@@ -207,13 +263,19 @@ def start(
     return info.start(problem, np.array(q, dtype=float), p)
 
 
-def step(problem: Problem, state: SolverState, params: SolverParams | str | None = None) -> SolverState:
+def step(
+    problem: Problem,
+    state: SolverState,
+    params: SolverParams | str | None = None,
+    *,
+    registry: SolverRegistry | None = None,
+) -> SolverState:
     """One iteration: a new state (``state`` is unchanged; a finished state is returned as is).
 
     Repeating ``step`` from :func:`start` until ``state.done`` reaches the same configuration as
     :func:`solve` (without restarts).
     """
-    info, p = solver_for(params)
+    info, p = solver_for(params, registry)
     if info.step is None:
         raise SolverError(f"solver {info.key!r} has no single-step mode")
     if state.solver and state.solver != info.key:
@@ -221,9 +283,15 @@ def step(problem: Problem, state: SolverState, params: SolverParams | str | None
     return info.step(problem, state, p)
 
 
-def finish(problem: Problem, state: SolverState, params: SolverParams | str | None = None) -> SolveResult:
+def finish(
+    problem: Problem,
+    state: SolverState,
+    params: SolverParams | str | None = None,
+    *,
+    registry: SolverRegistry | None = None,
+) -> SolveResult:
     """The :class:`SolveResult` of a stepped solve (at any point)."""
-    info, p = solver_for(params)
+    info, p = solver_for(params, registry)
     if info.finish is None:
         raise SolverError(f"solver {info.key!r} has no single-step mode")
     return info.finish(problem, state, p)
@@ -236,6 +304,7 @@ def solve_batch(
     params: SolverParams | str | None = None,
     *,
     rng: np.random.Generator | None = None,
+    registry: SolverRegistry | None = None,
 ) -> BatchResult:
     """Solve B independent problems of one model at once.
 
@@ -245,7 +314,7 @@ def solve_batch(
     FABRIK; and the analytic 2-link arm); for the others (the analytic 3-link arm, the multi-goal
     prioritized solver, a user's solver) this falls back to one solve per element.
     """
-    info, p = solver_for(params)
+    info, p = solver_for(params, registry)
     _check(problem, info)
     Q = np.array(Q0, dtype=float)
     if info.batch is not None:
@@ -354,56 +423,48 @@ def _iterative_entry(
     )
 
 
-def _register_builtins() -> None:
-    register_solver(solve_two_link.info)  # type: ignore[attr-defined]
-    register_solver(solve_three_link.info)  # type: ignore[attr-defined]
-    register_solver(
+def _builtin_infos() -> list[SolverInfo]:
+    """This package's solvers, in the order the UI lists them."""
+    from .prioritized import solver_infos  # the multi-goal solvers (issue 4)
+
+    return [
+        solve_two_link.info,  # type: ignore[attr-defined]
+        solve_three_link.info,  # type: ignore[attr-defined]
         _iterative_entry(
             TransposeMethod(),
             "transpose",
             "Jacobian transpose",
             "dq = α Jᵀe with Buss's optimal α: cheap, robust, slow near the goal",
             JacobianTransposeParams,
-        )
-    )
-    register_solver(
+        ),
         _iterative_entry(
             PinvMethod(),
             "pinv",
             "SVD pseudo-inverse",
             "dq = J⁺e via the SVD, small singular values cut off: fast, jumpy near singularities",
             PseudoInverseParams,
-        )
-    )
-    register_solver(
+        ),
         _iterative_entry(
             DLSMethod(),
             "dls",
             "Damped least squares",
             "dq = Jᵀ(JJᵀ + λ²I)⁻¹e, λ fixed or adaptive near singularities; clamped targets",
             DLSParams,
-        )
-    )
-    register_solver(
+        ),
         _iterative_entry(
             SDLSMethod(),
             "sdls",
             "Selectively damped LS",
             "Buss & Kim 2005: each singular direction damped by how far it moves the joints",
             SDLSParams,
-        )
-    )
-    register_solver(
+        ),
         _iterative_entry(
             LMMethod(),
             "lm",
             "Levenberg–Marquardt",
             "Gauss–Newton with error-dependent damping (Sugihara / Chan) and step rejection",
             LMParams,
-        )
-    )
-    pose_kinds = (GoalKind.POSITION, GoalKind.ORIENTATION, GoalKind.POSE)
-    register_solver(
+        ),
         _iterative_entry(
             CCDMethod(),
             "ccd",
@@ -411,11 +472,9 @@ def _register_builtins() -> None:
             "one joint at a time, each to its exact optimum (pin, prism, ball)",
             CCDParams,
             supports_batch=True,
-            goal_kinds=pose_kinds,
+            goal_kinds=(GoalKind.POSITION, GoalKind.ORIENTATION, GoalKind.POSE),
             family="heuristic",
-        )
-    )
-    register_solver(
+        ),
         _iterative_entry(
             FABRIKMethod(),
             "fabrik",
@@ -428,37 +487,11 @@ def _register_builtins() -> None:
             goal_kinds=(GoalKind.POSITION,),
             family="heuristic",
             check_model=fabrik_check_model,
-        )
-    )
-
-    # issue 4: the multi-goal solver ("prioritized", "weighted") lives in its own module
-    from .prioritized import solver_infos
-
-    for info in solver_infos():
-        register_solver(info)
+        ),
+        *solver_infos(),
+    ]
 
 
-def _register_extensions() -> None:
-    """Solver modules of this package beyond the built-ins (``prioritized.py``, issue 4) register
-    themselves: a module-level ``SOLVER_INFOS`` (an iterable of :class:`SolverInfo`) is added to
-    the registry, and a module may also call :func:`register_solver` at import time. A module
-    that fails to import is reported as a warning and skipped (the rest of the registry works).
-    """
-    import importlib
-    import warnings
-
-    for name in ("prioritized",):
-        try:
-            mod = importlib.import_module(f"{__name__}.{name}")
-        except ImportError:
-            continue
-        except Exception as exc:  # a half-edited extension must not take every solver down
-            warnings.warn(f"ikcore.solvers.{name} failed to import: {exc!r}", RuntimeWarning, stacklevel=2)
-            continue
-        for info in getattr(mod, "SOLVER_INFOS", ()):
-            if info.key not in SOLVERS:
-                register_solver(info)
-
-
-_register_builtins()
-_register_extensions()
+for _info in _builtin_infos():
+    DEFAULT.register(_info)
+del _info

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from ..problem import Goal, GoalKind, Problem, SolveResult, Status
 
 __all__ = [
     "BatchResult",
+    "Settings",
     "SolverInfo",
     "SolverParams",
     "SolverState",
@@ -58,8 +60,59 @@ def param(
 
 
 @dataclass(frozen=True)
+class Settings:
+    """The settings the common iteration framework (:mod:`ikcore.solvers.iterative`) reads from
+    every method's parameters, typed, with the value a method gets when its parameters class
+    does not expose the setting as a field (a slider): :attr:`SolverParams.settings`.
+    """
+
+    stall_tol: float = 1e-7
+    """relative decrease of E per iteration that counts as progress."""
+    stall_patience: int = 10
+    """iterations without progress before the solve stops (and gets a verdict)."""
+    grad_tol: float = 1e-2
+    """relative projected gradient below which a stall is a stationary point (the proof test)."""
+    backtrack: bool = False
+    """halve a step that increases E (the Jacobian methods' monotone steps)."""
+    restarts: int = 0
+    """random restarts after a failed attempt."""
+    auto_restarts: bool = False
+    """with ``restarts = 0``: a failed single solve restarts until ``restart_budget`` is spent."""
+    restart_budget: float = 0.0
+    """wall-time budget of those automatic restarts (s)."""
+    attempt_iterations: int = 0
+    """iteration cap of each restart (0: the problem's ``max_iterations``)."""
+    seed: int = 0
+    """seed of the restart generator."""
+    time_budget: float = 0.0
+    """the method's own wall-time budget per solve (s); 0 = none (the problem's applies)."""
+    jacobian: str = "analytic"
+    """``"analytic"`` or ``"finite_difference"`` Jacobians."""
+    fd_eps: float = 1e-6
+    """finite-difference step (rad / m)."""
+
+    def __post_init__(self) -> None:
+        # a method's field may hold 3.0 for an integer setting (validated whole, not int)
+        for f in dataclasses.fields(self):
+            conv = _SETTING_TYPES.get(str(f.type))
+            if conv is not None:
+                object.__setattr__(self, f.name, conv(getattr(self, f.name)))
+
+
+_SETTING_TYPES: dict[str, Callable[[Any], Any]] = {"int": int, "float": float, "bool": bool}
+_SETTING_NAMES = tuple(f.name for f in dataclasses.fields(Settings))
+
+
+@dataclass(frozen=True)
 class SolverParams:
     """Base class of every method's parameters (frozen; validated against field metadata)."""
+
+    @functools.cached_property
+    def settings(self) -> Settings:
+        """The framework's settings (:class:`Settings`) from this method's fields of those
+        names; the others keep the defaults. Computed once per parameters object."""
+        d = self.__dict__
+        return Settings(**{k: d[k] for k in _SETTING_NAMES if k in d and d[k] is not None})
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

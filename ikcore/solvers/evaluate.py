@@ -327,7 +327,7 @@ class Evaluator:
             v, J6 = last[1], last[2]
         elif jacobian:
             v = code.pose_jac(ql, math.cos, math.sin)
-            J6 = np.fromiter(v[12:], float, 6 * self.nq).reshape(6, self.nq)  # 0.7 µs less than np.array
+            J6 = np.fromiter(v[12:], float, 6 * self.nq).reshape(6, self.nq)
             J6.flags.writeable = False
             cd["_last"] = (list(ql), v, J6)
         else:

@@ -137,7 +137,7 @@ _CONV_1.flags.writeable = False
 _RUN_1.flags.writeable = False
 
 
-@dataclass(eq=False)
+@dataclass(eq=False, kw_only=True)
 class Context:
     """Everything fixed during a solve: the evaluator, effective limits, free joints, parameters."""
 
@@ -171,8 +171,8 @@ class Context:
 
     @classmethod
     def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
-        jac = getattr(params, "jacobian", "analytic")
-        ev = Evaluator(problem, targets, jacobian=jac, fd_eps=getattr(params, "fd_eps", 1e-6))
+        st = params.settings
+        ev = Evaluator(problem, targets, jacobian=st.jacobian, fd_eps=st.fd_eps)
         model = problem.model
         key = (problem.use_limits, tuple(problem.locked))
         cache = model.__dict__.setdefault("_solver_limits", {})
@@ -199,7 +199,9 @@ class Context:
                 reach = model.__dict__[rkey] = reach_sphere(model, ev.single[0])
         tol2 = (problem.tol_position, problem.tol_orientation)
         return cls(
-            problem, ev, lo, hi, free, limited, params, model.rest, tol, can, unit, reach, tol2, bands, lims, free_l
+            problem=problem, ev=ev, lo=lo, hi=hi, free=free, limited=limited, params=params,
+            rest=model.rest, abs_progress=tol, can_move=can, unit_w=unit, reach=reach, tol2=tol2,
+            limit_bands=bands, limits_l=lims, free_l=free_l,
         )  # fmt: skip
 
 
@@ -299,7 +301,7 @@ def iterate(ctx: Context, method: Method, W: dict[str, Any]) -> dict[str, Any]:
     finite = np.isfinite(E)
     if method.rejects:
         accepted = finite & (E <= W["E"])
-    elif getattr(ctx.params, "backtrack", False):
+    elif ctx.params.settings.backtrack:
         qn, e, J, E, res = _backtrack(ctx, W, dq, qn, e, J, E, res)
         finite = np.isfinite(E)
         accepted = finite & (E <= W["E"])
@@ -323,7 +325,7 @@ def iterate(ctx: Context, method: Method, W: dict[str, Any]) -> dict[str, Any]:
     oldE = W["E"]
     # progress: a relative decrease of E, or an absolute decrease of the weighted error norm
     # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
-    tol = ctx.params.stall_tol  # type: ignore[attr-defined]
+    tol = ctx.params.settings.stall_tol
     if q.shape[0] == 1:  # the interactive case: plain floats are cheaper than array calls
         prog = made_progress(float(oldE[0]), float(newE[0]), tol, ctx.abs_progress)
         N["stall"] = np.zeros(1, np.int64) if prog else W["stall"] + 1
@@ -545,7 +547,7 @@ def check(
         conv = ctx.ev.converged(res)
     if not ctx.can_move:
         return np.where(conv, _CONV, np.where(_out_of_reach(ctx, W), _UNREACH, _STALL)), W
-    patience = p.stall_patience  # type: ignore[attr-defined]
+    patience = p.settings.stall_patience
     div = W.get("diverged")
     if conv.shape[0] == 1 and not out_of_time and (div is None or not div[0]):
         if conv[0]:
@@ -589,8 +591,7 @@ def _verdict(
     * else STALLED / MAX_ITERATIONS / TIME_BUDGET by what ran out.
     """
     p = ctx.params
-    patience = p.stall_patience  # type: ignore[attr-defined]
-    gt = p.grad_tol  # type: ignore[attr-defined]
+    patience, gt = p.settings.stall_patience, p.settings.grad_tol
     stalled = W["stall"] >= patience
     other = np.where(stalled, _STALL, _TIME if out_of_time else _MAXIT)
     far = stop & _out_of_reach(ctx, W)
@@ -822,9 +823,9 @@ def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.i
         return out
     e, J, E0, res = _evaluate(ctx, Q, None if rows is None else rows[idx])
     p = ctx.params
-    k = float(p.stall_patience)  # type: ignore[attr-defined]
+    k = float(p.settings.stall_patience)
     E1 = out.E[idx]
-    rel = (E0 - E1) > k * p.stall_tol * E0  # type: ignore[attr-defined]
+    rel = (E0 - E1) > k * p.settings.stall_tol * E0
     ab = (np.sqrt(2 * np.maximum(E0, 0.0)) - np.sqrt(2 * np.maximum(E1, 0.0))) > k * ctx.abs_progress
     keep = np.isfinite(E0) & ~rel & ~ab
     if not keep.any():
@@ -857,7 +858,7 @@ def _deadline(problem: Problem, params: SolverParams, t0: float, B: int) -> floa
     out = math.inf
     if problem.time_budget is not None:
         out = t0 + problem.time_budget
-    own = getattr(params, "time_budget", None)
+    own = params.settings.time_budget
     if own:
         out = min(out, t0 + float(own) * max(1, B))
     return None if out == math.inf else out
@@ -867,14 +868,15 @@ def _attempt_iterations(problem: Problem, params: SolverParams, first: bool) -> 
     """Iteration budget of one attempt: ``problem.max_iterations``, or, when restarts are on,
     ``params.attempt_iterations`` (if > 0) for the restarts — TRAC-IK's short random restarts.
     The first attempt (from the caller's q0) keeps the full budget."""
-    cap = int(getattr(params, "attempt_iterations", 0))
-    if first or cap <= 0 or not getattr(params, "restarts", 0):
+    st = params.settings
+    cap = st.attempt_iterations
+    if first or cap <= 0 or not st.restarts:
         return problem.max_iterations
     return min(cap, problem.max_iterations)
 
 
 def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.random.Generator:
-    return rng if rng is not None else np.random.default_rng(getattr(params, "seed", 0))
+    return rng if rng is not None else np.random.default_rng(params.settings.seed)
 
 
 def _random_q(ctx: Context, rng: np.random.Generator, size: int) -> Array:
@@ -926,9 +928,9 @@ def run_single(
 
         raise ShapeError(f"q0 must have shape ({problem.model.nq},), got {q0.shape}; use solve_batch")
     ctx = Context.make(problem, params)
-    restarts = int(getattr(params, "restarts", 0))
-    auto = bool(not restarts and getattr(params, "auto_restarts", False)
-                and getattr(params, "restart_budget", 0.0) > 0)  # fmt: skip
+    st = params.settings
+    restarts = st.restarts
+    auto = not restarts and st.auto_restarts and st.restart_budget > 0
     if auto:
         restarts = _AUTO_RESTARTS  # bounded by restart_budget (TRAC-IK's default behaviour)
     # with restarts the other starts are the restarts themselves (no extra seeded descents)
@@ -942,8 +944,8 @@ def run_single(
     # no restart can help a target outside the reach ball (the verdict is certain)
     if restarts and best.code[0] not in (_CONV, _UNREACH):
         g = _restart_rng(params, rng)
-        rb = float(params.restart_budget) if auto else 0.0  # type: ignore[attr-defined]
-        cap = int(getattr(params, "attempt_iterations", 0))  # TRAC-IK's short attempts
+        rb = st.restart_budget if auto else 0.0
+        cap = st.attempt_iterations  # TRAC-IK's short attempts
         rit = min(cap, problem.max_iterations) if cap > 0 else problem.max_iterations
         rdl = deadline if rb <= 0 else min(deadline or math.inf, t0 + rb)
         while used < restarts and (rdl is None or time.perf_counter() < rdl):
@@ -1189,14 +1191,14 @@ def batch_solve(
         raise ShapeError(f"Q0 must have shape (B, {problem.model.nq}), got {Q0.shape}")
     B = Q0.shape[0]
     ctx = Context.make(problem, params, targets)
-    ctx.confirm = not int(getattr(params, "restarts", 0))  # the restarts are the other starts
+    restarts = params.settings.restarts
+    ctx.confirm = not restarts  # the restarts are the other starts
     if ctx.ev.targets is not None and ctx.ev.targets.shape[0] != B:
         from ..errors import ShapeError
 
         raise ShapeError(f"targets has {ctx.ev.targets.shape[0]} entries but Q0 has {B}")
     rows = np.arange(B) if ctx.ev.targets is not None else None
     deadline = _deadline(problem, params, t0, B)
-    restarts = int(getattr(params, "restarts", 0))
     # with restarts on, a batch gives the first attempt the restarts' short budget too: the few
     # problems that creep along for hundreds of iterations are cheaper to restart than to wait for
     first_it = _attempt_iterations(problem, params, not restarts)

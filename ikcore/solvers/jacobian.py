@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -205,14 +205,13 @@ class LMParams(JacobianParams):
     stall_patience: int = param(
         6, min=1, max=1_000_000, integer=True, help="iterations without progress before stopping"
     )
-    # two active-set re-solves: a third changed no outcome over 10,000 Panda targets (99.98 %
-    # either way) and cost 13 % of a batch's time; one was 20 % faster still, but let a chain
-    # pinned on its limits creep for 200 iterations instead of stalling (tests/…/test_solver_honesty)
+    # two active-set re-solves: a third changed no outcome over 10,000 Panda targets; one let a
+    # chain pinned on its limits creep instead of stalling (tests/ikcore/test_solver_honesty.py)
     limit_passes: int = param(
         2, min=0, max=20, integer=True, help="active-set re-solves for joints that hit a limit"
     )
-    # LM converges in ~8 iterations when it will (90 % within 13): short attempts, more of them;
-    # 12 gave the most solves per second over 10,000 Panda targets (10–30 tried)
+    # LM converges in ~8 iterations when it will: short attempts, more of them (12 gave the most
+    # solves per second over 10,000 Panda targets)
     attempt_iterations: int = _attempt_iterations(12)
 
 
@@ -267,8 +266,8 @@ class LMRule:
 
 
 def _clamp_targets(ctx: Context, W: dict[str, Any], ew: Array) -> Array:
-    p = ctx.params
-    dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
+    p = cast(JacobianParams, ctx.params)
+    dmax, amax = p.max_target_distance, p.max_target_angle
     if dmax <= 0 and amax <= 0:
         return ew
     res = W["res"]  # (b, 2G) unweighted norms
@@ -344,7 +343,7 @@ def _active_set_step(
     ``direction(Jf, r, sel)`` computes the unconstrained step for the problems ``sel`` (an index
     array, or None for all). Only the problems that hit a limit are re-solved.
     """
-    p = ctx.params
+    p = cast(JacobianParams, ctx.params)
     q = W["q"]
     free_all = bool(ctx.free.all())
     d, lam = direction(Jw if free_all else Jw * ctx.free, ew, None)
@@ -353,12 +352,12 @@ def _active_set_step(
         d = d + _null_space_pull(Jw if free_all else Jw * ctx.free, rho * (ctx.rest - q))
     if not free_all:
         d = d * ctx.free
-    d = _clamp_step(d, p.max_step)  # type: ignore[attr-defined]
+    d = _clamp_step(d, p.max_step)
     if not ctx.limited:
         return d, lam
     qn = q + d
     viol = (qn < ctx.lo) | (qn > ctx.hi)
-    passes = p.limit_passes  # type: ignore[attr-defined]
+    passes = p.limit_passes
     hit = viol.any(axis=1)
     if passes == 0 or not hit.any():
         return d, lam
@@ -373,7 +372,7 @@ def _active_set_step(
         free &= ~vs
         r = es - (Js @ fixed[:, :, None])[:, :, 0]
         dd, ls = direction(Js * free[:, None, :], r, sel)
-        dd = _clamp_step(dd * free, p.max_step)  # type: ignore[attr-defined]
+        dd = _clamp_step(dd * free, p.max_step)
         ds = dd + fixed
         qn = qs + ds
         vs = free & ((qn < ctx.lo) | (qn > ctx.hi))
@@ -423,7 +422,7 @@ class PinvMethod(_JacobianMethod):
 
     def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
         U, S, Vt = np.linalg.svd(Jf, full_matrices=False)
-        cut = ctx.params.rcond * S[:, :1]  # type: ignore[attr-defined]
+        cut = cast(PseudoInverseParams, ctx.params).rcond * S[:, :1]
         keep = S > np.maximum(cut, 1e-12)
         Sinv = np.where(keep, 1.0 / np.where(keep, S, 1.0), 0.0)
         c = np.einsum("bmk,bm->bk", U, r) * Sinv
@@ -449,21 +448,21 @@ class DLSMethod(_JacobianMethod):
         return self._direction(ctx, Jf, r, np.einsum("bm,bm->b", r, r))
 
     def _direction(self, ctx: Context, Jf: Array, r: Array, e2: Array) -> tuple[Array, Array]:
-        p = ctx.params
+        p = cast(DLSParams, ctx.params)
         b, m, n = Jf.shape
-        lam = p.damping  # type: ignore[attr-defined]
-        if p.adaptive:  # type: ignore[attr-defined]
+        lam = p.damping
+        if p.adaptive:
             A = Jf @ np.swapaxes(Jf, 1, 2) if m <= n else np.swapaxes(Jf, 1, 2) @ Jf
             # σ_min of the directions the goals can move in at all: a planar chain's position
             # goal has a row no configuration moves (the off-plane one), which is not a
             # singularity to damp (skip the structurally zero eigenvalues)
             k = min(m, n) - _structural_rank(ctx)  # (a goal nothing moves: rank 0, the last)
             smin2 = np.maximum(np.linalg.eigvalsh(A)[:, min(max(k, 0), min(m, n) - 1)], 0.0)
-            eps2 = p.epsilon**2  # type: ignore[attr-defined]
-            lam2 = p.damping_min**2 + lam**2 * np.maximum(0.0, 1.0 - smin2 / eps2)  # type: ignore[attr-defined]
+            eps2 = p.epsilon**2
+            lam2 = p.damping_min**2 + lam**2 * np.maximum(0.0, 1.0 - smin2 / eps2)
         else:
             lam2 = np.full(b, lam * lam)
-        gain = p.error_gain  # type: ignore[attr-defined]
+        gain = p.error_gain
         if gain > 0:
             lam2 = lam2 + gain * e2
         lam2 = np.maximum(lam2, 1e-12)
@@ -495,7 +494,7 @@ class SDLSMethod(_JacobianMethod):
     key: ClassVar[str] = "sdls"
 
     def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
-        gmax = ctx.params.gamma_max  # type: ignore[attr-defined]
+        gmax = cast(SDLSParams, ctx.params).gamma_max
         U, S, Vt = np.linalg.svd(Jf, full_matrices=False)  # U (b,m,k) S (b,k) Vt (b,k,n)
         Bm = ctx.ev.residual_matrix  # (m, 2G) blocks: each goal's position / orientation rows
         N = np.sqrt(np.einsum("bmk,ml->blk", U * U, Bm)).sum(axis=1)  # (b, k)
@@ -534,11 +533,11 @@ class LMMethod(_JacobianMethod):
         mu = W["mu"]
         if sel is not None:
             mu, E = mu[sel], E[sel]
-        lam = LMRule.of(ctx.params).damping(mu, E)  # type: ignore[arg-type]
+        lam = LMRule.of(cast(LMParams, ctx.params)).damping(mu, E)
         return damped_step(Jf, r, lam), lam
 
     def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
-        W["mu"] = LMRule.of(ctx.params).next_mu(W["mu"], accepted)  # type: ignore[arg-type]
+        W["mu"] = LMRule.of(cast(LMParams, ctx.params)).next_mu(W["mu"], accepted)
 
     def run_batch(
         self, ctx: Context, Q0: Array, rows: Any, max_iterations: int, deadline: float | None
@@ -671,30 +670,29 @@ def _lm1(
     time, or the error stops being finite (``once``: after one iteration). Returns
     ``(q, q_before_last_iteration, e, J, E, rp, ro, μ, it, stall, λ, diverged)``.
 
-    The same arithmetic as the batched :func:`~ikcore.solvers.iterative.iterate` with
-    :meth:`LMMethod.propose` (the tests check they agree): damping λ = μ(w·E_c + λ_min) on the
-    clamped error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step``, the active set for joints
-    that would cross a limit, accept when E does not grow (μ ÷ μ_down, else μ × μ_up).
-    Written for one problem on a serial chain: the kinematics runs through the generated code in
-    Python floats (:meth:`Evaluator.eval_flat`) and the loop keeps plain floats, so an iteration of
-    the 7-DOF arm costs a few small numpy calls (clipping is written with conditional
-    expressions: ``min(max(·))`` costs 3 µs for seven joints, these 0.8 µs). ``tracer`` gets
-    one :func:`_trace_entry` per iteration. (Every list here has nq entries, so the zips skip
-    the length check, and :func:`_damped_2d` is written out: 2 µs of a ~25 µs iteration.)
+    The same iteration as the batched :func:`~ikcore.solvers.iterative.iterate` with
+    :meth:`LMMethod.propose` (the tests check they agree) — the damping and accept / reject rule
+    is :class:`LMRule`, progress :func:`~ikcore.solvers.iterative.made_progress` — with the
+    clamped error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step`` and the active set for
+    joints that would cross a limit written for one problem on a serial chain: the kinematics
+    runs through the generated code in Python floats (:meth:`Evaluator.eval_flat`) and the loop
+    keeps plain floats (clipping as conditional expressions, :func:`_damped_2d` written out:
+    cheaper than the numpy calls for seven joints). ``tracer`` gets one :func:`_trace_entry`
+    per iteration. (Every list here has nq entries, so the zips skip the length check.)
     """
     ev = ctx.ev
-    p = ctx.params
+    p = cast(LMParams, ctx.params)
     sw = float(ev.sqrt_w[0])
     w2 = sw * sw
     tolp, tolo = ctx.tol2
     free = ctx.free
     free_all = bool(free.all())
     limited = ctx.limited
-    dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
-    rule = LMRule.of(p)  # type: ignore[arg-type]
-    ms = p.max_step  # type: ignore[attr-defined]
-    passes = p.limit_passes  # type: ignore[attr-defined]
-    stall_tol, patience = p.stall_tol, p.stall_patience  # type: ignore[attr-defined]
+    dmax, amax = p.max_target_distance, p.max_target_angle
+    rule = LMRule.of(p)
+    ms = p.max_step
+    passes = p.limit_passes
+    stall_tol, patience = p.stall_tol, p.stall_patience
     abs_prog = ctx.abs_progress
     row_angle = ev.row_angle
     lam = math.nan

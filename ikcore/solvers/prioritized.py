@@ -128,7 +128,6 @@ from .base import SolverInfo, SolverParams, SolverState, param
 from .evaluate import fast_log_so3
 
 __all__ = [
-    "SOLVER_INFOS",
     "GoalStack",
     "LevelInfo",
     "PrioritizedParams",
@@ -1510,7 +1509,3 @@ def solver_infos() -> tuple[SolverInfo, SolverInfo]:
             WeightedParams,
         ),
     )
-
-
-#: The registry entries ``ikcore.solvers`` picks up (see ``_register_extensions`` there).
-SOLVER_INFOS: tuple[SolverInfo, ...] = solver_infos()
