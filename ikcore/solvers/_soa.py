@@ -21,7 +21,6 @@ for any other path (converged, unreachable, stalled, ...).
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -30,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import GoalKind
-from ..spatial import log_so3
+from .evaluate import SoAGoal
 from .iterative import made_progress
 
 Array = NDArray[np.float64]
@@ -99,80 +98,6 @@ def _clamp(d: Array, max_step: float) -> Array:
     return d * np.minimum(1.0, max_step / np.maximum(a, 1e-300))
 
 
-def _log_soa(M: list[list[Array]]) -> Array:
-    """Rotation vectors (3, b) of rotations given as rows of (b,) arrays (the formulas of
-    :func:`ikcore.solvers.evaluate.fast_log_so3`; within 1e-3 rad of π: :func:`log_so3`)."""
-    tr = M[0][0] + M[1][1] + M[2][2]
-    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
-    th = np.arccos(c)
-    s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
-    scale = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * s))
-    out = np.array([(M[2][1] - M[1][2]) * scale, (M[0][2] - M[2][0]) * scale, (M[1][0] - M[0][1]) * scale])
-    near = th > math.pi - 1e-3
-    if near.any():
-        idx = np.flatnonzero(near)
-        Rn = np.array([[M[i][j][idx] for j in range(3)] for i in range(3)]).transpose(2, 0, 1)
-        out[:, idx] = log_so3(Rn).T
-    return out
-
-
-class _Kin:
-    """Error and Jacobian of a batch through the generated code, in struct-of-arrays layout."""
-
-    def __init__(self, ev: Any, tgt: Array) -> None:
-        self.code = ev.code
-        self.kind = ev.kind
-        self.n = ev.nq
-        self.rows = {GoalKind.POSITION: slice(0, 3), GoalKind.ORIENTATION: slice(3, 6)}.get(
-            self.kind, slice(0, 6)
-        )
-        b = tgt.shape[0]
-        if self.kind is GoalKind.POSITION:
-            self.tp = np.ascontiguousarray(np.broadcast_to(tgt, (b, 3)).T)
-            self.Rt = None
-        else:
-            R = tgt if self.kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
-            self.Rt = np.ascontiguousarray(R.transpose(1, 2, 0))  # (3, 3, b)
-            self.tp = None if self.kind is GoalKind.ORIENTATION else np.ascontiguousarray(tgt[:, :3, 3].T)
-
-    def take(self, keep: NDArray[np.int64]) -> None:
-        if self.tp is not None:
-            self.tp = self.tp[:, keep]
-        if self.Rt is not None:
-            self.Rt = self.Rt[:, :, keep]
-
-    def __call__(self, Q: Array) -> tuple[Array, Array, Array, Array]:
-        """``(e (m, b), J (m, n, b), position residual (b,), orientation residual (b,))``."""
-        b = Q.shape[1]
-        n = self.n
-        v = self.code.pose_jac(Q, np.cos, np.sin)
-        J6 = np.empty((6, n, b))
-        Jf = J6.reshape(6 * n, b)
-        for i, x in enumerate(v[12:]):
-            Jf[i] = x
-        J = J6[self.rows]
-        parts = []
-        zero = np.zeros(b)
-        rp = ro = zero
-        if self.tp is not None:
-            dp = np.array([self.tp[0] - v[9], self.tp[1] - v[10], self.tp[2] - v[11]])
-            parts.append(dp)
-            rp = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
-        if self.Rt is not None:
-            Rt = self.Rt
-            R = (v[0:3], v[3:6], v[6:9])
-            # M = Rt · Rᵀ, row i column j = Σ_k Rt[i, k] R[j, k]
-            M = [
-                [Rt[i, 0] * R[j][0] + Rt[i, 1] * R[j][1] + Rt[i, 2] * R[j][2] for j in range(3)]
-                for i in range(3)
-            ]
-            w = _log_soa(M)
-            parts.append(w)
-            ro = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-        e = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)
-        return e, J, rp, ro
-
-
 def lm_batch(
     ctx: Any,
     Q0: Array,
@@ -212,7 +137,7 @@ def lm_batch(
     n_lin = 3 if kind in (GoalKind.POSITION, GoalKind.POSE) else 0
 
     tgt = ev._target(rows, B)
-    kin = _Kin(ev, np.broadcast_to(tgt, (B, *tgt.shape[1:])))
+    kin = SoAGoal(ev, np.broadcast_to(tgt, (B, *tgt.shape[1:])))
     Q = np.ascontiguousarray((np.minimum(np.maximum(Q0, ctx.lo), ctx.hi) if limited else Q0).T)
     e, J, rp, ro = kin(Q)
     E = 0.5 * w2 * (rp * rp + ro * ro)

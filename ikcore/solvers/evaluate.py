@@ -52,7 +52,7 @@ from ..spatial import log_so3
 from ._codegen import ChainCode, chain_code
 from ._fast import ChainKernel, chain_kernel
 
-__all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack", "fast_log_so3"]
+__all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack", "SoAGoal", "fast_log_so3", "log_so3_soa"]
 
 Array = NDArray[np.float64]
 
@@ -486,8 +486,8 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=False)[0]
-                T = self._code_transforms(Q)
-            elif self.kernel is not None:
+                return self._code_batch(Q, rows, False)[0]
+            if self.kernel is not None:
                 T = self.kernel.transforms(Q)
             else:
                 kin = forward_kinematics(self.model, Q)
@@ -508,8 +508,8 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
-                T, J6 = self._code_evaluate(Q)
-            elif self.kernel is not None:
+                return self._code_batch(Q, rows, True)  # type: ignore[return-value]
+            if self.kernel is not None:
                 T, J6 = self.kernel.evaluate(Q)
             else:
                 kin = forward_kinematics(self.model, Q)
@@ -604,33 +604,17 @@ class Evaluator:
         rp = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         return np.array([e0, e1, e2, w0, w1, w2]), J6, rp, ro
 
-    def _code_values(self, Q: Array, jacobian: bool) -> Array:
-        """Generated code over a batch in struct-of-arrays form → (12 [+ 6 nq], B)."""
-        code = self.code
-        assert code is not None
-        QT = np.ascontiguousarray(Q.T)
-        v = code.pose_jac(QT, np.cos, np.sin) if jacobian else code.pose(QT, np.cos, np.sin)
-        out = np.empty((len(v), Q.shape[0]))
-        for i, x in enumerate(v):
-            out[i] = x
-        return out
-
-    def _code_transforms(self, Q: Array) -> Array:
-        out = self._code_values(Q, False)
-        T = np.zeros((Q.shape[0], 4, 4))
-        T[:, :3, :3] = out[:9].T.reshape(-1, 3, 3)
-        T[:, :3, 3] = out[9:12].T
-        T[:, 3, 3] = 1.0
-        return T
-
-    def _code_evaluate(self, Q: Array) -> tuple[Array, Array]:
-        out = self._code_values(Q, True)
+    def _code_batch(
+        self, Q: Array, rows: NDArray[np.int64] | None, jacobian: bool
+    ) -> tuple[Array, Array | None]:
+        """A batch through the generated code in struct-of-arrays layout (:class:`SoAGoal`),
+        transposed back: ``(e (B, m), J (B, m, nq) or None)``."""
         B = Q.shape[0]
-        T = np.zeros((B, 4, 4))
-        T[:, :3, :3] = out[:9].T.reshape(B, 3, 3)
-        T[:, :3, 3] = out[9:12].T
-        T[:, 3, 3] = 1.0
-        return T, np.ascontiguousarray(out[12:].T).reshape(B, 6, self.nq)
+        tgt = self._target(rows, B)
+        e, J, _, _ = SoAGoal(self, np.broadcast_to(tgt, (B, *tgt.shape[1:])))(
+            np.ascontiguousarray(Q.T), jacobian
+        )
+        return np.ascontiguousarray(e.T), (None if J is None else np.ascontiguousarray(J.transpose(2, 0, 1)))
 
     def _fd_jacobian(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
         B, n = Q.shape
@@ -650,3 +634,85 @@ class Evaluator:
     def converged(self, res: Array) -> NDArray[np.bool_]:
         """(B,) True where every goal is within its tolerances."""
         return np.all(res <= self.tol, axis=-1)
+
+
+def log_so3_soa(M: list[list[Array]]) -> Array:
+    """Rotation vectors (3, b) of rotations given as rows of (b,) arrays (the formulas of
+    :func:`ikcore.solvers.evaluate.fast_log_so3`; within 1e-3 rad of π: :func:`log_so3`)."""
+    tr = M[0][0] + M[1][1] + M[2][2]
+    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
+    th = np.arccos(c)
+    s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
+    scale = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * s))
+    out = np.array([(M[2][1] - M[1][2]) * scale, (M[0][2] - M[2][0]) * scale, (M[1][0] - M[0][1]) * scale])
+    near = th > math.pi - 1e-3
+    if near.any():
+        idx = np.flatnonzero(near)
+        Rn = np.array([[M[i][j][idx] for j in range(3)] for i in range(3)]).transpose(2, 0, 1)
+        out[:, idx] = log_so3(Rn).T
+    return out
+
+
+class SoAGoal:
+    """The single goal's error and Jacobian for a batch through the generated chain code, in
+    struct-of-arrays layout: configurations Q (n, b) → ``e`` (m, b), ``J`` (m, n, b) and the
+    position / orientation residuals (b,) — the layout of :func:`ikcore.solvers._soa.lm_batch`,
+    and :class:`Evaluator`'s for batches from ``_CODE_MIN_BATCH`` (transposed back). ``tgt``:
+    the targets (b, ...) of the batch's rows; :meth:`take` keeps some of them."""
+
+    def __init__(self, ev: Evaluator, tgt: Array) -> None:
+        self.code = ev.code
+        self.kind = ev.kind
+        self.n = ev.nq
+        self.rows = {GoalKind.POSITION: slice(0, 3), GoalKind.ORIENTATION: slice(3, 6)}.get(
+            self.kind, slice(0, 6)
+        )
+        b = tgt.shape[0]
+        if self.kind is GoalKind.POSITION:
+            self.tp = np.ascontiguousarray(np.broadcast_to(tgt, (b, 3)).T)
+            self.Rt = None
+        else:
+            R = tgt if self.kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
+            self.Rt = np.ascontiguousarray(R.transpose(1, 2, 0))  # (3, 3, b)
+            self.tp = None if self.kind is GoalKind.ORIENTATION else np.ascontiguousarray(tgt[:, :3, 3].T)
+
+    def take(self, keep: NDArray[np.int64]) -> None:
+        if self.tp is not None:
+            self.tp = self.tp[:, keep]
+        if self.Rt is not None:
+            self.Rt = self.Rt[:, :, keep]
+
+    def __call__(self, Q: Array, jacobian: bool = True) -> tuple[Array, Array | None, Array, Array]:
+        """``(e (m, b), J (m, n, b) or None, position residual (b,), orientation residual (b,))``."""
+        b = Q.shape[1]
+        n = self.n
+        J = None
+        if jacobian:
+            v = self.code.pose_jac(Q, np.cos, np.sin)
+            J6 = np.empty((6, n, b))
+            Jf = J6.reshape(6 * n, b)
+            for i, x in enumerate(v[12:]):
+                Jf[i] = x
+            J = J6[self.rows]
+        else:
+            v = self.code.pose(Q, np.cos, np.sin)
+        parts = []
+        zero = np.zeros(b)
+        rp = ro = zero
+        if self.tp is not None:
+            dp = np.array([self.tp[0] - v[9], self.tp[1] - v[10], self.tp[2] - v[11]])
+            parts.append(dp)
+            rp = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
+        if self.Rt is not None:
+            Rt = self.Rt
+            R = (v[0:3], v[3:6], v[6:9])
+            # M = Rt · Rᵀ, row i column j = Σ_k Rt[i, k] R[j, k]
+            M = [
+                [Rt[i, 0] * R[j][0] + Rt[i, 1] * R[j][1] + Rt[i, 2] * R[j][2] for j in range(3)]
+                for i in range(3)
+            ]
+            w = log_so3_soa(M)
+            parts.append(w)
+            ro = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        e = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)
+        return e, J, rp, ro
