@@ -6,11 +6,13 @@
   zero Jacobian columns, and the largest position / orientation residual over the goals.
 * :func:`refine` / :func:`refine_to_points` — the multi-start refinement of
   :mod:`ikcore.analysis.solutions` and :mod:`ikcore.analysis.workspace`: a thin driver of the
-  solvers' Levenberg–Marquardt (:func:`ikcore.solvers.solve_batch`, one vectorised batch over the
-  seeds) with the analysis' settings — Sugihara's damping ``λ = μ(½|e|² + λ̄)``, λ̄ = 1e-6 ℓ² (ℓ a
-  length scale of the model), the step clipped to ``max_step`` rad (or m) per entry, the joint
-  limits inside every step, no target clamping, no restarts — until each seed is *polished*
-  (every residual ≤ ``polish`` × tolerance), stalls, or runs out of iterations or time.
+  solvers' damped least squares (:func:`ikcore.solvers.solve_batch`, one vectorised batch over
+  the seeds, the Jacobian methods' one per-iteration rule) with the analysis' settings —
+  ``dq = J̃ᵀ(J̃J̃ᵀ + λ I)⁻¹ ẽ`` with Sugihara's damping ``λ = ½|ẽ|² + λ̄``, λ̄ = 1e-6 ℓ² (ℓ a
+  length scale of the model), the step scaled to ``max_step`` rad (or m) per entry, the result
+  clipped into the joint limits, no target clamping, no restarts — until each seed is
+  *polished* (every residual ≤ ``polish`` × tolerance), stalls (6 iterations without a relative
+  decrease of 1e-3), or runs out of iterations or time.
 * :func:`dls_step` — the damped least-squares step of the Jacobian methods
   (:func:`ikcore.solvers.jacobian.damped_step`), for the null-space walks.
 """
@@ -118,13 +120,13 @@ def refine(
     time_budget: float | None = None,
     targets: Array | None = None,
 ) -> RefineResult:
-    """Levenberg–Marquardt from every row of Q0 (B, nq) at once; see the module docstring.
+    """Damped least squares from every row of Q0 (B, nq) at once; see the module docstring.
 
     ``time_budget`` (s): stop iterating once it is spent (the seeds still running keep their
     current configuration and residuals). ``targets`` (B, ...): row b aims the problem's single
     goal at ``targets[b]`` (as in :func:`ikcore.solvers.solve_batch`). ``converged`` is judged
     against the problem's own tolerances."""
-    from ..solvers import LMParams, solve_batch
+    from ..solvers import DLSParams, solve_batch
 
     task = task or Task(problem)
     ell = length_scale(problem) if scale is None else scale
@@ -135,12 +137,18 @@ def refine(
         max_iterations=max(int(max_iterations), 1),
         time_budget=None if time_budget is None else max(float(time_budget), 1e-12),
     )
-    params = LMParams(
-        error_weight=1.0,
-        damping_min=min(1e-6 * ell * ell, 1.0),
+    # λ² = λ̄ + ½|ẽ|²: fixed damping √λ̄ plus error_gain·|ẽ|²; limits clipped after the step
+    params = DLSParams(
+        adaptive=False,
+        damping=min(1e-3 * ell, 10.0),
+        error_gain=0.5,
         max_step=max_step,
         max_target_distance=0.0,
-        stall_tol=2e-3,  # E = ½|e|²: a relative decrease of |e| by 1e-3, as the analysis asked for
+        max_target_angle=0.0,
+        limit_passes=0,
+        backtrack=False,
+        stall_tol=2e-3,  # E = ½|ẽ|²: a relative decrease of |ẽ| by 1e-3 counts as progress
+        stall_patience=6,
         auto_restarts=False,
     )
     Q0 = np.asarray(Q0, dtype=float)

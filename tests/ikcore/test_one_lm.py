@@ -1,7 +1,8 @@
 """Every Levenberg–Marquardt driver reads the one rule (:class:`ikcore.solvers.jacobian.LMRule`):
-the one-problem loop, the struct-of-arrays batch, the batched iterations (a rest prior, a trace
-of a finite-difference solve) and the analysis' multi-start refinement. Changing the rule there
-changes them all: a damping that never lets μ fall below 1e6 slows each of them down."""
+the one-problem loop, the struct-of-arrays batch and the batched iterations (a rest prior, a
+finite-difference solve). Changing the rule there changes them all: a damping that never lets μ
+fall below 1e6 slows each of them down. The analysis' multi-start refinement is a driver of the
+Jacobian methods' damped least squares (:class:`ikcore.solvers.jacobian.DLSMethod`), likewise."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from ikcore import presets
 from ikcore.analysis._refine import refine
 from ikcore.problem import Problem, position_goal
 from ikcore.solvers import LMParams, solve, solve_batch
-from ikcore.solvers.jacobian import LMRule
+from ikcore.solvers.jacobian import DLSMethod, LMRule
 
 
 def _problem(**kw) -> Problem:
@@ -31,7 +32,6 @@ def _runs() -> dict[str, int]:
         "traced-fd": solve(
             p, p.model.rest, LMParams(auto_restarts=False, jacobian="finite_difference")
         ).iterations,
-        "refine": int(refine(p, Q[:8]).iterations.sum()),
     }
 
 
@@ -46,3 +46,16 @@ def test_every_lm_driver_reads_the_one_rule(monkeypatch: pytest.MonkeyPatch) -> 
     slow = _runs()
     for name, n in base.items():
         assert slow[name] > n, (name, n, slow[name])
+
+
+def test_the_analysis_refinement_reads_the_dls_rule(monkeypatch: pytest.MonkeyPatch) -> None:
+    p = _problem()
+    Q = np.clip(np.random.default_rng(1).uniform(-1, 1, (8, 7)), p.lower, p.upper)
+    base = int(refine(p, Q).iterations.sum())
+    direction = DLSMethod._direction
+
+    def stiff(self, ctx, Jf, r, e2):  # λ² grows by 1e4 · |ẽ|²: tiny steps
+        return direction(self, ctx, Jf, r, e2 * 1e4)
+
+    monkeypatch.setattr(DLSMethod, "_direction", stiff)
+    assert int(refine(p, Q).iterations.sum()) > base
