@@ -6,8 +6,9 @@
   zero Jacobian columns, and the largest position / orientation residual over the goals.
 * :func:`refine` / :func:`refine_to_points` — the multi-start refinement of
   :mod:`ikcore.analysis.solutions` and :mod:`ikcore.analysis.workspace`: a thin driver of the
-  solvers' damped least squares (:func:`ikcore.solvers.solve_batch`, one vectorised batch over
-  the seeds, the Jacobian methods' one per-iteration rule) with the analysis' settings —
+  solvers' damped least squares (:func:`ikcore.solvers.iterative.batch_solve`, what
+  :func:`~ikcore.solvers.solve_batch` runs: one vectorised batch over the seeds, the Jacobian
+  methods' one per-iteration rule; without the proof test of stopped seeds) with the analysis' settings —
   ``dq = J̃ᵀ(J̃J̃ᵀ + λ I)⁻¹ ẽ`` with Sugihara's damping ``λ = ½|ẽ|² + λ̄``, λ̄ = 1e-6 ℓ² (ℓ a
   length scale of the model), the step scaled to ``max_step`` rad (or m) per entry, the result
   clipped into the joint limits, no target clamping, no restarts — until each seed is
@@ -126,12 +127,17 @@ def refine(
     current configuration and residuals). ``targets`` (B, ...): row b aims the problem's single
     goal at ``targets[b]`` (as in :func:`ikcore.solvers.solve_batch`). ``converged`` is judged
     against the problem's own tolerances."""
-    from ..solvers import DLSParams, solve_batch
+    from ..solvers.iterative import batch_solve
+    from ..solvers.jacobian import DLSMethod, DLSParams
 
     task = task or Task(problem)
     ell = length_scale(problem) if scale is None else scale
+    # every goal blended by its weight and no rest pull: the refinement finds solutions of the
+    # goals alone (no hard-goal level, no posture prior)
     polished = dataclasses.replace(
         problem,
+        goals=tuple(dataclasses.replace(g, hard=False) if g.hard else g for g in problem.goals),
+        rest_weight=0.0,
         tol_position=problem.tol_position * polish,
         tol_orientation=problem.tol_orientation * polish,
         max_iterations=max(int(max_iterations), 1),
@@ -156,7 +162,8 @@ def refine(
         Q = np.clip(Q0, task.lower, task.upper)
         _, _, pos, rot = task(Q)
         return RefineResult(Q, pos, rot, task.ok(pos, rot), np.zeros(Q.shape[0], dtype=np.int64))
-    br = solve_batch(polished, Q0, targets, params)
+    # the framework's batch loop without the proof test of stopped seeds (only q is read)
+    br = batch_solve(polished, DLSMethod(), Q0, targets, params, verdicts=False)
     pos, rot = br.position_error, br.orientation_error
     timed_out = bool(np.any(br.status == Status.TIME_BUDGET))
     return RefineResult(br.q, pos, rot, task.ok(pos, rot), br.iterations, timed_out)

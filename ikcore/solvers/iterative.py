@@ -168,6 +168,10 @@ class Context:
     confirm: bool = True
     """a confirmed local minimum is checked against other starts before it is called
     UNREACHABLE (:func:`_beaten_elsewhere`; off inside that check)."""
+    verdicts: bool = True
+    """stopped, unconverged problems get the proof test (:func:`_verdict`); False: plain
+    STALLED / MAX_ITERATIONS / TIME_BUDGET by what ran out (a refinement that only reads
+    the configurations, :func:`ikcore.analysis._refine.refine`)."""
 
     @classmethod
     def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
@@ -558,6 +562,10 @@ def check(
     stop = ~conv & ((W["stall"] >= patience) | (W["it"] >= max_iterations))
     if out_of_time:
         stop = ~conv
+    if not ctx.verdicts:
+        plain = np.where(W["stall"] >= patience, _STALL, _TIME if out_of_time else _MAXIT)
+        code = np.where(stop, plain, code)
+        return (code if div is None else np.where(div & ~conv, _DIVERGED, code)), W
     if stop.any() or (div is not None and div.any()):
         W = dict(W)
         verdict, escaped = _verdict(ctx, W, stop, max_iterations, out_of_time)
@@ -1181,8 +1189,11 @@ def batch_solve(
     targets: Array | None,
     params: SolverParams,
     rng: np.random.Generator | None = None,
+    *,
+    verdicts: bool = True,
 ) -> BatchResult:
-    """B problems at once (vectorised over B; converged ones leave the working set each iteration)."""
+    """B problems at once (vectorised over B; converged ones leave the working set each iteration).
+    ``verdicts=False``: no proof test for stopped problems (:attr:`Context.verdicts`)."""
     t0 = time.perf_counter()
     Q0 = problem.model.check_q(Q0, "Q0")
     if Q0.ndim != 2:
@@ -1193,6 +1204,7 @@ def batch_solve(
     ctx = Context.make(problem, params, targets)
     restarts = params.settings.restarts
     ctx.confirm = not restarts  # the restarts are the other starts
+    ctx.verdicts = verdicts
     if ctx.ev.targets is not None and ctx.ev.targets.shape[0] != B:
         from ..errors import ShapeError
 
