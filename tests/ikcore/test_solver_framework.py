@@ -65,3 +65,18 @@ def test_a_registry_of_ones_own_leaves_the_default_untouched() -> None:
     np.testing.assert_allclose(
         solve(pr, None, "lm", registry=reg).q, solve(pr, None, "lm").q
     )  # the built-ins of a fresh registry are the default's methods
+
+
+def test_a_batch_without_verdicts_stops_plainly() -> None:
+    from ikcore.solvers.iterative import batch_solve
+    from ikcore.solvers.jacobian import LMMethod
+
+    arm = presets.two_link_arm()
+    pr = Problem(arm, (position_goal("tip", [5.0, 0.0, 0.0]),))  # beyond the 2 m reach
+    Q0 = np.array([[0.3, 0.2], [-0.4, 0.5]])
+    p = LMParams(auto_restarts=False)
+    proven = batch_solve(pr, LMMethod(), Q0, None, p)
+    plain = batch_solve(pr, LMMethod(), Q0, None, p, verdicts=False)
+    assert all(s is Status.UNREACHABLE for s in proven.status)
+    assert all(s in (Status.STALLED, Status.MAX_ITERATIONS) for s in plain.status)
+    np.testing.assert_allclose(plain.q, proven.q)
