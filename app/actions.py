@@ -444,3 +444,98 @@ Action = (
     | UnloadUserSolver
     | PollUserSolvers
 )
+
+
+# -- issue 14, lesson mode (L1, app/lesson.py) ----------------------------------------------------
+@dataclass(frozen=True)
+class OpenLesson:
+    """Open a lesson (a shipped name or a lesson file) at step ``step`` (index or id)."""
+
+    name: str
+    step: int | str = 0
+
+
+@dataclass(frozen=True)
+class LessonGo:
+    """Open step ``index`` (0-based) of the open lesson."""
+
+    index: int
+
+
+@dataclass(frozen=True)
+class LessonNext:
+    """The open lesson's next step (PageDown; Right when step mode is off)."""
+
+
+@dataclass(frozen=True)
+class LessonPrev:
+    """The open lesson's previous step (PageUp; Left when step mode is off)."""
+
+
+@dataclass(frozen=True)
+class LessonReset:
+    """Set the current step up again exactly as it opened (its motion plays again)."""
+
+
+@dataclass(frozen=True)
+class CloseLesson:
+    """Leave lesson mode; the scene stays as it is."""
+
+
+LESSON_ACTIONS = (OpenLesson, LessonGo, LessonNext, LessonPrev, LessonReset, CloseLesson)
+"""the lesson actions (:func:`app.lesson.apply_action` applies them)."""
+
+
+# -- issue 14, section (L3): the c-space section, the timeline (app/timeline.py) -------------------
+@dataclass(frozen=True)
+class SetSectionMethod:
+    """The analysis window's section direction θ*: "newton" (J⁻¹Δp, pseudo-inverse) or
+    "transpose" (Jᵀe) — :data:`ikcore.analysis.lecture.SECTION_METHODS`."""
+
+    method: str
+
+
+@dataclass(frozen=True)
+class SetTimeline:
+    """Open a timeline: ``path`` target positions (x, y, z) of goal ``goal`` at equal time steps
+    over ``duration`` seconds, solved by ``fit`` "track" (frame by frame, warm-started) or
+    "spline" (control-point fit); ``max_joint_step`` (rad or m per frame, None = unbounded)
+    bounds a track's joint change per frame. See :mod:`app.timeline`."""
+
+    path: tuple[tuple[float, float, float], ...]
+    duration: float
+    goal: int = 0
+    fit: str = "track"
+    max_joint_step: float | None = None
+
+
+@dataclass(frozen=True)
+class TimelinePlay:
+    """Play (True) or pause (False) the timeline; it advances by each frame's dt. ``loop``
+    (None = unchanged): start again at 0 after the end, or stop there."""
+
+    on: bool
+    loop: bool | None = None
+
+
+@dataclass(frozen=True)
+class TimelineSeek:
+    """Show the timeline at time ``t`` seconds (scrubbing; pauses playback)."""
+
+    t: float
+
+
+@dataclass(frozen=True)
+class ClearTimeline:
+    """Close the timeline: the pose and target from before it come back."""
+
+
+@dataclass(frozen=True)
+class TimelineRecord:
+    """Arm (True) the recording of the next drag as a timeline (letting go opens it), or stop."""
+
+    on: bool
+
+
+TIMELINE_ACTIONS = (SetTimeline, TimelinePlay, TimelineSeek, ClearTimeline, TimelineRecord)
+"""the actions :func:`app.timeline.apply_action` handles."""

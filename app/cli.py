@@ -9,17 +9,33 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Callable, Sequence
+
+# One BLAS thread unless the user chose (set before any subcommand imports numpy): ikcore's
+# matrices are small (tens to a few hundred rows) and llvmpipe rasterises on the same cores, so
+# OpenBLAS' thread pool only competes. Measured on this 2-core machine under load: a 75×75 eigh
+# 128 ms with the default threads, 4.1 ms with one; the humanoid drag's solve 105–116 ms vs 67–91 ms.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 # name -> (module:function taking argv, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("app.main:run_window", "open the playground window (the default)"),
     "render": ("app.render_cli:main", "render a scene headless to PNG (EGL, no display needed)"),
     "replay": ("app.replay:main", "replay a recorded session headless, writing PNGs and a solver log"),
-    "check": ("ikcore.io.check:main", "validate a scene or URDF file and print every problem found"),
+    "check": (
+        "app.lesson_cli:check_main",
+        "validate a scene, URDF, DH or lesson file and print every problem found",
+    ),
+    "lesson": (
+        "app.lesson_cli:main",
+        "open a lesson (the lecture, step by step) or --export it as PNGs + a handout",
+    ),
     "bench": ("app.bench:main", "benchmarks: kinematics | solvers | analysis | viewer | all"),
     "plot": ("app.plot:main", "headless plots: convergence | workspace"),
+    "robots": ("ikcore.robots:main", "list the robot gallery (pip install ikplay[robots])"),
+    "robot": ("app.main:run_robot", "open a gallery robot in the window: ikplay robot NAME"),
 }
 
 

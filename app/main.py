@@ -11,6 +11,23 @@ from typing import Any
 from app.doctor import has_display
 
 
+def run_robot(argv: list[str]) -> int:
+    """``ikplay robot NAME [window options]``: the window on a gallery robot (``ikplay robots``
+    lists them); an unknown name or a missing ``ikplay[robots]`` says what to do."""
+    from ikcore import IkError
+    from ikcore.robots import PREFIX, entry
+
+    if not argv or argv[0].startswith("-"):
+        print("usage: ikplay robot NAME [window options]  (`ikplay robots` lists the names)", file=sys.stderr)
+        return 2
+    try:
+        name = entry(argv[0]).name
+    except IkError as exc:
+        print(f"ikplay robot: {exc}", file=sys.stderr)
+        return 2
+    return run_window([PREFIX + name, *argv[1:]])
+
+
 def run_window(argv: list[str]) -> int:
     """Open the playground on a preset; without a display, say so and suggest ``ikplay render``."""
     ap = argparse.ArgumentParser(prog="ikplay", description="open the playground window")
@@ -32,6 +49,8 @@ def run_window(argv: list[str]) -> int:
     ap.add_argument(
         "--present", action="store_true", help="start in presentation mode (projector colours, large text; P)"
     )
+    ap.add_argument("--lesson", default=None, help=argparse.SUPPRESS)  # ikplay lesson NAME
+    ap.add_argument("--step", default=None, help=argparse.SUPPRESS)
     ap.add_argument(
         "--record",
         metavar="FILE",
@@ -39,6 +58,14 @@ def run_window(argv: list[str]) -> int:
         help="record the session (input, timing, scene, solver) for `ikplay replay FILE`",
     )
     args = ap.parse_args(argv)
+    if not has_display() and args.lesson is not None:
+        print(
+            "ikplay: no display found (DISPLAY / WAYLAND_DISPLAY unset), so the lesson window cannot\n"
+            "open here. Render its steps headless instead:\n"
+            f"    ikplay lesson {args.lesson} --export {Path(args.lesson).stem}-handout",
+            file=sys.stderr,
+        )
+        return 1
     if not has_display():
         print(
             "ikplay: no display found (DISPLAY / WAYLAND_DISPLAY unset), so the playground window cannot\n"
@@ -64,7 +91,19 @@ def run_window(argv: list[str]) -> int:
         print(f"ikplay: --ui-scale: {exc}", file=sys.stderr)
         return 2
     try:
-        state = open_scene(args.scene)
+        from app import lesson as L
+
+        if args.lesson is None and L.is_lesson_file(args.scene):
+            args.lesson = args.scene  # ikplay LESSON.json
+        if args.lesson is not None:  # issue 14: the window on a lesson step
+            from app.lesson_cli import parse_step
+            from app.state import UiToggles
+
+            lesson = L.load_lesson(args.lesson)
+            state = L.step_state(lesson, parse_step(lesson, args.step), UiToggles(present=bool(args.present)))
+            args.scene = lesson.name
+        else:
+            state = open_scene(args.scene)
         state.ui.present = bool(args.present)
     except IkError as exc:
         print(f"ikplay: {exc}", file=sys.stderr)
@@ -132,8 +171,10 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
     from PIL import Image
 
     from app import actions as A
+    from app.gallery import ThumbnailBook
 
     clip = None
+    thumbs = ThumbnailBook()  # File › Robots: thumbnails filled in while it is open
     while not app.state.quit_now:
         if host.should_close():
             glfw.set_window_should_close(host.window, False)
@@ -141,6 +182,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
         host.step(build)
         follow_window_toggles(host, app)
         export_requested_figure(host, app)
+        thumbs.step(host.runner, app.scratch)
         clip = export_requested_clip(host, app, clip)
         name = app.state.screenshot_requested
         if name:
@@ -152,6 +194,7 @@ def window_loop(host: Any, app: Any, build: Any = None) -> None:
                 app.state.message = f"screenshot saved to {path}"
             except OSError as exc:
                 app.state.message = f"screenshot failed: {exc}"
+    thumbs.release(host.runner)
 
 
 def export_requested_figure(host: Any, app: Any) -> None:

@@ -15,7 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app import actions as A
-from app import framing, overlays, race, update, user_solver
+from app import framing, lesson, overlays, race, timeline, update, user_solver
 from app.clip import ClipRecorder
 from app.events import MouseButton
 from app.frame_runner import FrameInput, FrameOutput
@@ -24,7 +24,8 @@ from app.palette import palette_for
 from app.render.scene import SceneDrawList
 from app.scenes import load_preset
 from app.state import AppState
-from app.ui import analysis_panel, gizmo, panels
+from app.ui import analysis_panel, formula_panel, gizmo, lesson_panel, panels, timeline_panel
+from app.ui import gallery as gallery_ui
 from app.view import build_draw_list
 from ikcore import IkError
 
@@ -73,6 +74,7 @@ class Playground:
             budget=analysis_panel.CSPACE_BUDGET_S if live else analysis_panel.HEADLESS_CSPACE_BUDGET_S
         )
         self.trails = race.TrailCache()
+        self.timeline_view = timeline_panel.TimelineView()
         self.live = live
         self.recovery_path = Path(recovery_path) if recovery_path is not None else None
         """where the working scene is autosaved (None = no autosave, e.g. headless renders)."""
@@ -90,9 +92,13 @@ class Playground:
         self.ghost_legend: list[str] = []
         """the rows of the ghost legend drawn last frame (see :meth:`_ghost_legend`)."""
         """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
+        self.formulas_shown: list = []
+        """the :class:`app.formulas.Formula` objects the formula panel drew last frame."""
+        self.lecture_labels: list[tuple[str, float, float]] = []
+        """the lecture overlays' labels written last frame (text, x, y in pixels)."""
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
-        if self.state.result is None:
+        if self.state.result is None and self.state.pose_check is None:  # (a pose shown as set stays)
             update.solve_now(self.state)
 
     def dispatch(self, *acts: A.Action) -> None:
@@ -122,11 +128,24 @@ class Playground:
             self.pointer = PointerState()
             state.drag = None
         rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
-        self._frame_camera(frame, rect)
+        self._frame_camera(frame, self._framing_rect(rect, frame.ui_scale))
         pal = palette_for(state.ui.present)
         # presentation mode: text of about 30 px at 1080p (16 px x 1.875), 20 px at 720p
         least = max(1.25, PRESENT_SCALE_AT_1080P * frame.height / 1080.0) if state.ui.present else 0.0
         return FrameOutput(self._draw_list(rect), state.camera, theme=pal.ui_theme, min_ui_scale=least)
+
+    def _framing_rect(
+        self, rect: tuple[int, int, int, int] | None, scale: float
+    ) -> tuple[int, int, int, int] | None:
+        """The part of the 3D view the figure is framed into: the view less the formula panel's
+        column at its left (the panel floats over the view; a lesson step that shows formulas
+        must not draw the arm under them)."""
+        if rect is None or not self.state.ui.show_formulas:
+            return rect
+        x, y, w, h = rect
+        fx, _, fw, _ = formula_panel.formula_panel_rect(rect, float(w), float(h), scale)
+        cut = int(fx + fw + 8 * scale - x)
+        return (x + cut, y, max(w - cut, 1), h)
 
     def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
         """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,
@@ -148,8 +167,15 @@ class Playground:
         ui = self.state.ui
         panel_w = 0.0 if ui.present else panels.panel_width(w, scale)
         top = (MENU_H + (TOOLBAR_H if ui.present else 0.0)) * scale
-        analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if ui.show_jacobian_panel else 0.0
+        analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if analysis_panel.window_open(ui) else 0.0
         return panel_w, top, STATUS_H * scale, analysis_h
+
+    def _left_w(self, w: float, panel_w: float) -> float:
+        """Width of the left column: the side panel, or in presentation mode the lesson panel
+        (when a lesson is open; else nothing)."""
+        if self.state.ui.present and self.state.lesson is not None:
+            return lesson_panel.PRESENT_FRACTION * w
+        return panel_w
 
     def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""
@@ -157,7 +183,8 @@ class Playground:
             return None
         panel_w, top, status_h, analysis_h = self._layout(w, h, scale)
         bottom = h - status_h - analysis_h
-        return (int(panel_w), int(top), int(w - 2 * panel_w), int(bottom - top))
+        left = self._left_w(w, panel_w)
+        return (int(left), int(top), int(w - left - panel_w), int(bottom - top))
 
     def _draw_list(self, view_rect: tuple[int, int, int, int] | None = None) -> SceneDrawList:
         """The 3D view: the arm, ghosts (raced solvers, or every other solution), overlays."""
@@ -178,6 +205,12 @@ class Playground:
                 (points, race.race_colour(n, palette_for(state.ui.present)), state.race_step)
                 for n, points in self.trails.trails(state).items()
             ]
+        if state.timeline is not None or state.ui.show_section:  # issue 14: paths over time / along c
+            pal = palette_for(state.ui.present)
+            trails = (trails or []) + timeline.trails(state, pal.target[:3], pal.site[:3])
+            trails += analysis_panel.section_trails(
+                state, self.cspace, analysis_panel.SECTION_RGB, pal.ellipsoid[:3]
+            )
         return build_draw_list(
             state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect, trails=trails
         )
@@ -220,6 +253,49 @@ class Playground:
             dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(1.0, 0.45, 0.4, 1.0)), g.label)
             self.ghost_labels.append((g.label, x, y))
 
+    def _lecture_labels(self, w: float, h: float, view_rect: tuple[int, int, int, int] | None = None) -> None:
+        """The lecture overlays' text (θᵢ at the arcs, lᵢ, e, ∂p/∂θᵢ) at their 3D points, on the
+        ImGui background layer (see :func:`app.view.lecture_overlay`), placed greedily so no two
+        overlap: a label that would overlap one already written moves to the nearest free line
+        below or above it. Notes (the arrows' scale) go to the 3D view's bottom-right corner."""
+        from app.view import lecture_overlay
+
+        self.lecture_labels = []
+        ov = lecture_overlay(self.state)
+        if ov is None:
+            return
+        dl = imgui.get_background_draw_list()
+        placed: list[tuple[float, float, float, float]] = []
+        if ov.labels:
+            pts = np.array([p for _, p, _ in ov.labels], dtype=float)
+            px, _ = self.state.camera.project(pts, int(w), int(h))
+            for (text, _, rgba), (x, y) in zip(ov.labels, px[:, :2], strict=True):
+                size = imgui.calc_text_size(text)
+                x0, y0 = float(x) + 6.0, float(y) - 0.5 * size.y
+                step = size.y + 2.0
+                # beside its point if free, else the nearest free line above or below (a crowd of
+                # labels, e.g. a 7-joint arm's, ends up as a column beside it)
+                for k in (
+                    *(j * sg for j in range(13) for sg in ((1,) if j == 0 else (1, -1))),
+                    *range(13, 200),
+                ):
+                    yy = y0 + k * step
+                    box = (x0, yy, x0 + size.x, yy + size.y)
+                    if not any(
+                        box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed
+                    ):
+                        break
+                placed.append(box)
+                dl.add_text(imgui.ImVec2(box[0], box[1]), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
+                self.lecture_labels.append((text, box[0], box[1]))
+        vx, vy, vw, vh = view_rect or (0, 0, int(w), int(h))
+        line = imgui.get_text_line_height_with_spacing()
+        for k, (text, rgba) in enumerate(reversed(ov.legend)):
+            size = imgui.calc_text_size(text)
+            x, y = vx + vw - size.x - 10.0, vy + vh - 10.0 - (k + 1) * line
+            dl.add_text(imgui.ImVec2(x, y), imgui.get_color_u32(imgui.ImVec4(*rgba)), text)
+            self.lecture_labels.append((text, x, y))
+
     def _ghost_legend(self, ghosts: list[overlays.Ghost], w: int, h: int, scale: float) -> None:
         """What the ghosts' colours mean, in the 3D view's bottom-left corner (when solutions
         are shown as ghosts; in a race the race table is the legend)."""
@@ -259,22 +335,41 @@ class Playground:
         if state.ui.panels:
             acts += panels.main_menu(state, self.scratch)
             body_h = h - top - status_h
+            left_w = self._left_w(w, panel_w)
             if state.ui.present:
                 acts += panels.toolbar(state, MENU_H * s, w, top - MENU_H * s)
+                if state.lesson is not None:  # readable from the back of the room: full height
+                    acts += lesson_panel.lesson_panel(state, 0.0, top, left_w, body_h)
             else:
-                acts += panels.model_panel(state, 0.0, top, panel_w, body_h)
+                model_top = top
+                if state.lesson is not None:  # the lesson over the model panel, in the left column
+                    lesson_h = lesson_panel.PANEL_FRACTION * body_h
+                    acts += lesson_panel.lesson_panel(state, 0.0, top, panel_w, lesson_h)
+                    model_top = top + lesson_h
+                acts += panels.model_panel(state, 0.0, model_top, panel_w, top + body_h - model_top)
                 acts += panels.solver_panel(state, w - panel_w, top, panel_w, body_h)
             panels.status_bar(state, w, h, self.live)
-        if state.ui.panels and state.ui.show_jacobian_panel:
+        else:
+            left_w = panel_w
+        if state.ui.panels and analysis_panel.window_open(state.ui):
             acts += analysis_panel.analysis_window(
                 state,
                 self.overlays.solutions,
                 self.cspace,
-                panel_w,
+                left_w,
                 h - status_h - ah,
-                w - 2 * panel_w,
+                w - left_w - panel_w,
                 ah,
             )
+        if state.ui.panels and state.ui.show_timeline:  # issue 14: at the bottom of the 3D view
+            vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
+                0,
+                0,
+                frame.width,
+                frame.height,
+            )
+            th = min(timeline_panel.window_height(state, s), 0.6 * vh)
+            acts += timeline_panel.timeline_window(state, self.timeline_view, vx, vy + vh - th, vw, th)
         if state.ui.panels and state.ui.show_big_plot:
             vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
                 0,
@@ -286,6 +381,7 @@ class Playground:
         if not self.figure:
             acts += panels.help_overlay(state, w, h)
             acts += panels.file_popups(state, self.scratch, self.clip.seconds)
+            acts += gallery_ui.robots_window(self.scratch)
             acts += panels.error_popup(state)
             acts += gizmo.target_gizmo(state, frame.width, frame.height)
         view_events = frame.view_events
@@ -295,22 +391,41 @@ class Playground:
         q_before = state.q.copy()
         model_before = state.model
         update.apply(state, acts)
+        if state.lesson is not None:  # the step's scripted motion, by this frame's dt
+            update.apply(state, lesson.motion_actions(state, frame.dt))
+            if state.lesson is not None and state.lesson.tab_request:
+                self.cspace.select_tab, state.lesson.tab_request = state.lesson.tab_request, None
         wants_solutions = state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
         # while dragging, the multi-start solution search runs every SOLUTIONS_EVERY-th frame only
         # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
         # ghosts and list follow the target (the stepped solve restarts when the target moves).
         throttled = (
-            state.drag is not None and state.frame_count % SOLUTIONS_EVERY and not state.ui.keep_branch
+            (state.drag is not None or timeline.playing(state))
+            and state.frame_count % SOLUTIONS_EVERY
+            and not state.ui.keep_branch
+            # stale solutions of another model (a lesson step that opens with a drag) are redone
+            and getattr(getattr(self.overlays.solutions, "problem", None), "model", None) is state.model
         )
         if wants_solutions:
             sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
             if state.drag is not None and state.model is model_before and not state.ui.step_mode:
                 self._check_branch(q_before, sols)
         race.advance(state, frame.dt)
+        timeline.advance(state, frame.dt)
         if not self.offscreen:
             self.clip.record(state, frame.dt)
         ghosts = self._ghosts()  # after the update step: what this frame draws
         self._ghost_labels(ghosts, w, h)
+        # lesson mode (formulas helper): the formula panel and the overlays' labels, after the
+        # update step so their numbers are this frame's pose
+        self._lecture_labels(w, h, self._view_rect(frame.width, frame.height, s))
+        if state.ui.panels and not self.figure:
+            close, self.formulas_shown = formula_panel.formula_panel(
+                state, self._view_rect(frame.width, frame.height, s), w, h
+            )
+            self.pending.extend(close)
+        else:
+            self.formulas_shown = []
         self._ghost_legend(ghosts, frame.width, frame.height, frame.ui_scale)
         state.frame_count += 1
         if self.live:

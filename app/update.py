@@ -170,7 +170,9 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             q[index] = float(np.clip(value, state.model.lower[index], state.model.upper[index]))
             _record(state)
             state.q = q
-            _pose_set(state, f"joint slider ({state.model.dof_names[index]})")
+            from app.words import dof_label  # the panels' name for the entry (θ₁ for joint1)
+
+            _pose_set(state, f"joint slider ({dof_label(state.model, index)})")
         case A.SetPose(q, source):
             arr = state.model.check_q(np.asarray(q, dtype=float))
             _record(state)
@@ -381,6 +383,30 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             from app import user_solver
 
             return user_solver.poll(state)
+        # -- issue 14: lesson mode (app/lesson.py) ------------------------------------------------
+        case (
+            A.OpenLesson()
+            | A.LessonGo()
+            | A.LessonNext()
+            | A.LessonPrev()
+            | A.LessonReset()
+            | A.CloseLesson()
+        ):
+            from app import lesson
+
+            return lesson.apply_action(state, act)
+        # -- issue 14, section (L3): the c-space section's direction, the timeline -------------------
+        case A.SetSectionMethod(method):
+            from ikcore.analysis.lecture import SECTION_METHODS
+
+            if method not in SECTION_METHODS:
+                state.message = f"unknown section method {method!r}; valid: {', '.join(SECTION_METHODS)}"
+                return False
+            state.section_method = method
+        case A.SetTimeline() | A.TimelinePlay() | A.TimelineSeek() | A.ClearTimeline() | A.TimelineRecord():
+            from app import timeline
+
+            timeline.apply_action(state, act)
         case _:
             state.message = f"unknown action {act!r}"
     return False
@@ -479,6 +505,10 @@ def _open(state: AppState, act: A.LoadPreset | A.OpenSceneFile) -> bool:
         _replace_scene(state, new)
         state.message = f"opened {act.name}"
         return True
+    from app import lesson
+
+    if lesson.is_lesson_file(act.path):  # a lesson file opens the lesson (issue 14)
+        return lesson.apply_action(state, A.OpenLesson(str(act.path)))
     try:
         new = open_path(act.path)  # the loader of ikplay check; scene_path only for scene files
     except IkError as exc:

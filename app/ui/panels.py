@@ -22,8 +22,11 @@ from app.palette import palette_for
 from app.race import race_colour, race_length
 from app.scenes import preset_menu
 from app.state import AppState
+from app.ui import lesson_panel
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
+from app.view import mesh_note
+from app.words import dof_label, joint_label, kind_tooltip, kind_word
 from ikcore import JointKind
 from ikcore.problem import Status
 
@@ -51,6 +54,16 @@ class Scratch:
     clip_size: int = 0
     """index into :data:`app.clip.SIZES`."""
     clip_panels: bool = False
+    show_robots: bool = False
+    """File › Robots is open (:mod:`app.ui.gallery`)."""
+    robot_selected: str = ""
+    robot_thumbs: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> (ImGui texture id, w, h), or None when it has no picture (filled in by
+    :class:`app.gallery.ThumbnailBook` between frames)."""
+    robot_info: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> (DOF text, end effectors text), filled in with the thumbnails."""
+    robot_hit_boxes: dict = dataclasses.field(default_factory=dict)
+    """gallery robot -> its Open button's rectangle (x0, y0, x1, y1) last frame (for tests)."""
 
 
 STATUS_COLOURS = {
@@ -82,13 +95,12 @@ def panel_width(frame_w: float, scale: float = 1.0) -> float:
     return min(PANEL_W * scale, PANEL_MAX_FRACTION * frame_w)
 
 
-# superscripts the UI fonts lack, written the ASCII way (the rest of the maths renders as is)
-_ASCII_SUPERSCRIPTS = str.maketrans({"ᵀ": "^T", "⁺": "^+", "⁻": "^-"})
-
-
 def ui_text(text: str) -> str:
-    """Text as the UI fonts can draw it (see :data:`_ASCII_SUPERSCRIPTS`)."""
-    return text.replace("⁻¹", "^-1").translate(_ASCII_SUPERSCRIPTS)
+    """Text as the UI fonts can draw it. Since the maths font (:func:`app.frame_runner.maths_font`)
+    is merged in, every superscript the solver descriptions use (ᵀ, ⁺, ⁻¹) has a glyph, so the
+    text is shown as written (it used to be spelt ^T, ^+, ^-1); kept as the one place to adapt
+    text to the fonts."""
+    return text
 
 
 def _tooltip(text: str) -> None:
@@ -121,6 +133,9 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
                 if clicked:
                     out.append(A.LoadPreset(name))
             imgui.end_menu()
+        if imgui.menu_item("Robots...", "", scratch.show_robots)[0]:  # the gallery (app/ui/gallery.py)
+            scratch.show_robots = True
+        out += lesson_panel.lessons_menu(state)  # File › Lessons (issue 14)
         if imgui.menu_item("Screenshot", "F12", False)[0]:
             out.append(A.Screenshot())
         if imgui.menu_item("Export figure...", "", False)[0]:
@@ -139,7 +154,13 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             ("All solutions (ghosts)", "show_solutions", "G"),
             ("Joint and site frames", "show_frames", "F"),
             ("Centre of mass", "show_com", "C"),
+            ("Skeleton (capsules, not meshes)", "skeleton", "K"),
             ("Jacobian inspector", "show_jacobian_panel", "J"),
+            # the lecture's overlays and the formula panel (lesson mode; no keys)
+            ("Formulas (live numbers)", "show_formulas", ""),
+            ("Angles θᵢ and link lengths lᵢ", "show_angles", ""),
+            ("Error vector e = g − p", "show_error", ""),
+            ("Jacobian columns ∂p/∂θᵢ", "show_jacobian_columns", ""),
             ("Panels", "panels", "Tab"),
             ("Presentation mode", "present", "P"),
         ):
@@ -149,6 +170,16 @@ def main_menu(state: AppState, scratch: Scratch) -> list[A.Action]:
             out.append(A.ToggleOrtho())
         if imgui.menu_item("Reset view", "R", False)[0]:
             out.append(A.ResetView())
+        # issue 14 (section, L3): the c-space section, the two Jacobian comparisons, the timeline
+        imgui.separator()
+        for label, name in (
+            ("C-space section θ(c) = θ₀ + c·θ*", "show_section"),
+            ("Naive local Jacobians vs world", "naive_jacobian"),
+            ("Ball joint: small rotation vs exact", "ball_small_rotation"),
+            ("Timeline", "show_timeline"),
+        ):
+            if imgui.menu_item(label, "", getattr(state.ui, name))[0]:
+                out.append(A.Toggle(name))
         imgui.end_menu()
     if imgui.begin_menu("Edit"):
         if imgui.menu_item("Undo", "Ctrl+Z", False, bool(state.undo_stack))[0]:
@@ -698,6 +729,18 @@ def model_panel(state: AppState, x: float, y: float, w: float, h: float) -> list
     imgui.pop_text_wrap_pos()
     m = state.model
     imgui.text(f"{m.nb} bodies, {m.nq} DOF, {m.ns} sites")
+    note = mesh_note(state)  # the links whose mesh is missing or unreadable (drawn as capsules)
+    if note:
+        imgui.push_text_wrap_pos(0.0)
+        imgui.text_colored(imgui.ImVec4(1.0, 0.75, 0.3, 1.0), ui_text(note))
+        imgui.pop_text_wrap_pos()
+    notes = state.scene.warnings if state.scene is not None else ()
+    if notes and imgui.tree_node(f"loader notes ({len(notes)})"):
+        imgui.push_text_wrap_pos(0.0)
+        for line in notes:
+            imgui.text_disabled(ui_text(line))
+        imgui.pop_text_wrap_pos()
+        imgui.tree_pop()
     imgui.separator()
     out += goals_section(state)
     out += joints_section(state)
@@ -720,9 +763,10 @@ def joints_section(state: AppState) -> list[A.Action]:
         locked = name in state.locked
         if locked:
             imgui.begin_disabled()
-        ch, v = imgui.slider_float(f"{name}##q{k}", float(state.q[k]), lo, hi, "%.3f")
+        ch, v = imgui.slider_float(f"{dof_label(m, k)}##q{k}", float(state.q[k]), lo, hi, "%.3f")
         if locked:
             imgui.end_disabled()
+        _tooltip(f"{name}: {kind_tooltip(m.dof_kind[k])}")
         if ch:
             out.append(A.SetJoint(k, v))
     imgui.pop_item_width()
@@ -733,6 +777,8 @@ def joints_section(state: AppState) -> list[A.Action]:
 
 
 JOINT_KIND_NAMES = ("revolute", "prismatic", "ball", "fixed")
+"""the kinds a joint can be changed to (the names :class:`app.actions.SetJointKind` takes); the
+combo shows the lecture's words for them (:func:`app.words.kind_word`: pin, prism, ball, fixed)."""
 
 
 def _edit_section(state: AppState) -> list[A.Action]:
@@ -746,11 +792,15 @@ def _edit_section(state: AppState) -> list[A.Action]:
     _tooltip("change joint kinds, limits and link lengths; the workspace and solutions update")
     for b in range(m.nb):
         kind = JointKind(int(m.joint_kind[b]))
-        if not imgui.tree_node(f"{m.joint_names[b]} ({kind.name.lower()})##edit{b}"):
+        node = imgui.tree_node(f"{joint_label(m, b)} ({kind_word(kind)})##edit{b}")
+        _tooltip(f"{m.joint_names[b]}: {kind_tooltip(kind)}")
+        if not node:
             continue
         if kind is not JointKind.FREE:
             cur = JOINT_KIND_NAMES.index(kind.name.lower())
-            ch, cur = imgui.combo(f"kind##k{b}", cur, list(JOINT_KIND_NAMES))
+            words = [kind_word(JointKind[n.upper()]) for n in JOINT_KIND_NAMES]
+            ch, cur = imgui.combo(f"kind##k{b}", cur, words)
+            _tooltip("pin = revolute (URDF's word), prism = prismatic, ball = 3 rotations, fixed = rigid")
             if ch:
                 out.append(A.SetJointKind(b, JOINT_KIND_NAMES[cur]))
         if m.children[b] or any(int(m.site_body[s]) == b for s in range(m.ns)):
@@ -765,14 +815,14 @@ def _edit_section(state: AppState) -> list[A.Action]:
             ch, lo2, hi2 = imgui.drag_float_range2(f"limits##lim{k}", lo, hi, 0.01, -10.0, 10.0)
             if ch and lo2 <= hi2:
                 out.append(A.SetJointLimits(k, lo2, hi2))
-            ch, _ = imgui.checkbox(f"lock {m.dof_names[k]}##lock{k}", m.dof_names[k] in state.locked)
+            ch, _ = imgui.checkbox(f"lock {dof_label(m, k)}##lock{k}", m.dof_names[k] in state.locked)
             _tooltip("a locked joint keeps its value while solving")
             if ch:
                 out.append(A.ToggleLock(k))
         imgui.tree_pop()
     if imgui.button("add link"):
         out.append(A.AddLink())
-    _tooltip("one more pin joint at the end of the chain (the end effector moves to its tip)")
+    _tooltip("one more pin (revolute) joint at the end of the chain (the end effector moves to its tip)")
     imgui.same_line()
     if imgui.button("remove last link"):
         out.append(A.RemoveLink())

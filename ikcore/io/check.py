@@ -21,7 +21,7 @@ import argparse
 import os
 import sys
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TextIO
 
@@ -60,6 +60,8 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
     """
     p = Path(path)
     lines: list[str] = []
+    if str(path).startswith("example-robot-data:"):  # a gallery robot by name
+        return _check_gallery(str(path))
     try:
         if not p.exists() and not p.is_symlink() and not p.suffix and p.name == str(path):
             p = preset_path(str(path))  # UnknownNameError lists the presets
@@ -89,11 +91,34 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
         if not scene.goals:
             lines.append(f"warning: {p}: $.goals: the scene has no goals (nothing to solve)")
     lines.extend(f"warning: {w}" for w in scene.warnings)
+    if scene.visuals is not None:  # the window draws these links as capsules
+        lines.extend(f"warning: {m}; drawn as capsules" for m in scene.visuals.missing)
     return True, lines
 
 
-def main(argv: Sequence[str] | None = None, *, out: TextIO | None = None) -> int:
-    """Entry point of ``ikplay check``; returns the exit status."""
+def _check_gallery(ref: str) -> tuple[bool, list[str]]:
+    """``ikplay check example-robot-data:NAME``: the gallery robot's scene, as the window opens it."""
+    from ..robots import gallery_scene, parse_reference
+
+    try:
+        scene = gallery_scene(parse_reference(ref))
+    except FileFormatError as exc:
+        lines = [f"error: {loc}: {msg}" if loc else f"error: {msg}" for loc, msg in problems_of(exc)]
+        return False, [*lines, f"{ref}: {len(lines)} problem(s) found"]
+    except IkError as exc:
+        return False, [f"error: {ref}: {exc}", f"{ref}: 1 problem found"]
+    return True, [_scene_summary(Path(ref), scene), *(f"warning: {w}" for w in scene.warnings)]
+
+
+def main(
+    argv: Sequence[str] | None = None,
+    *,
+    out: TextIO | None = None,
+    check: Callable[..., tuple[bool, list[str]]] | None = None,
+) -> int:
+    """Entry point of ``ikplay check``; returns the exit status. ``check`` replaces
+    :func:`check_file` per file (the app's ``ikplay check`` adds lesson files this way)."""
+    check = check or check_file
     stream = out if out is not None else sys.stdout
     ap = argparse.ArgumentParser(
         prog="ikplay check",
@@ -110,7 +135,7 @@ def main(argv: Sequence[str] | None = None, *, out: TextIO | None = None) -> int
     status = 0
     try:
         for f in args.files:
-            ok, lines = check_file(f, root_free=args.root_free)
+            ok, lines = check(f, root_free=args.root_free)
             for line in lines:
                 if args.quiet and line.startswith("warning:"):
                     continue

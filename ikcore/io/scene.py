@@ -31,6 +31,13 @@ towards +z, as in :mod:`app.camera`, which works in radians).
   relative to the scene file (``root``: where the root link sits in the world, e.g. to stand a
   Y-up robot upright; ``root_free``: float it on a 6-DOF free joint; ``sites``: extra named
   sites besides the automatic one at every leaf link).
+  ``"up": "y"`` names the file's up axis (``x``, ``y`` or ``z``, the default): the robot is
+  turned so that axis points up the world's +z (:func:`up_transform`; Y-up robots such as the
+  Laikago as Unitree publishes it), before ``root`` places it.
+* ``{"robot": "example-robot-data:talos"}`` — a robot of the gallery by name
+  (:mod:`ikcore.robots`, ``pip install ikplay[robots]``): its URDF, SRDF end effectors, root
+  and home pose as :func:`ikcore.robots.open_robot` sets them up. Saving writes the name back,
+  never the robot's files or meshes.
 * ``{"dh": "robots/panda.dh.json"}`` or ``{"dh": {...table...}}`` — a DH file or an inline DH
   table (see :mod:`ikcore.io.dh_file`).
 * explicit::
@@ -116,6 +123,7 @@ from ._common import (
     read_text,
     tree_problem,
 )
+from .urdf import RobotVisuals
 
 __all__ = [
     "ASSETS_DIR",
@@ -123,6 +131,7 @@ __all__ = [
     "MIGRATIONS",
     "PRESET_MODELS",
     "SCENE_VERSION",
+    "UP_AXES",
     "Scene",
     "file_kind",
     "list_presets",
@@ -136,6 +145,7 @@ __all__ = [
     "save_scene",
     "scene_from_dict",
     "scene_to_dict",
+    "up_transform",
 ]
 
 Array = NDArray[np.float64]
@@ -158,6 +168,9 @@ PRESET_MODELS: dict[str, Callable[..., Model]] = {
     "ball_arm": presets.ball_arm,
     "telescoping_arm": presets.telescoping_arm,
     "humanoid": presets.humanoid,
+    "ball_joint": presets.ball_joint,
+    "prism_arm": presets.prism_arm,
+    "gantry": presets.gantry,
 }
 for _name in ("four_bar_linkage", "tentacle"):
     if hasattr(presets, _name):
@@ -166,13 +179,18 @@ for _name in ("four_bar_linkage", "tentacle"):
 #: Menu order of the shipped presets (files not listed come after, alphabetically).
 PRESET_ORDER = (
     "two_link",
+    "two_link_unequal",
     "three_link_planar",
     "chain10",
     "panda",
+    "panda_dh",
     "ur5",
     "humanoid",
     "four_bar",
+    "ball_joint",
     "ball_arm",
+    "prism_arm",
+    "gantry",
     "telescoping",
     "tentacle",
 )
@@ -195,6 +213,29 @@ FOV_RANGE = (1.0, 170.0)
 #: Most iterations a scene's ``problem.max_iterations`` may ask for (one solve stays bounded).
 MAX_ITERATIONS = 100_000
 _GOAL_KINDS = ("position", "orientation", "pose", "foot_plant", "com", "loop")
+_MODEL_REFS = ("preset", "urdf", "dh", "robot")
+
+#: a robot file's up axis -> the rotation (world <- file) that turns it to point up +z, the
+#: other axes following right-handedly: y-up: Rx(+90°) (file +y -> world +z, file +z -> world -y);
+#: x-up: Ry(-90°) (file +x -> world +z, file +z -> world -x).
+UP_AXES: dict[str, tuple[tuple[float, ...], ...]] = {
+    "z": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    "y": ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+    "x": ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)),
+}
+
+
+def up_transform(axis: str) -> Array:
+    """(4, 4) the rotation of :data:`UP_AXES` for a file whose up axis is ``axis``.
+
+    UnknownNameError lists the valid axes."""
+    if axis not in UP_AXES:
+        from ..errors import unknown_name
+
+        raise unknown_name("up axis", axis, UP_AXES)
+    T = np.eye(4)
+    T[:3, :3] = UP_AXES[axis]
+    return T
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,6 +271,10 @@ class Scene:
     """Problem settings given in the file (keyword arguments of :class:`~ikcore.problem.Problem`)."""
     warnings: tuple[str, ...] = ()
     """non-fatal loader messages (e.g. URDF elements that were ignored)."""
+    visuals: RobotVisuals | None = None
+    """what the robot looks like (a URDF's visual shapes and mesh files, :mod:`ikcore.io.meshes`
+    reads them); None for models without visuals (presets, DH tables, explicit models). Kept
+    beside the model, never saved into the scene file (the URDF reference brings it back)."""
 
     @property
     def start_q(self) -> Array:
@@ -325,30 +370,35 @@ def model_from_dict(
     """
     _check_tree(data, location)
     p = Problems(location)
-    model, _ = _model(p, data, "$", Path(base_dir) if base_dir is not None else Path("."))
+    model, _, _ = _model(p, data, "$", Path(base_dir) if base_dir is not None else Path("."))
     p.raise_if_any()
     assert model is not None
     return model
 
 
-def _model(p: Problems, data: Any, where: str, base: Path) -> tuple[Model | None, tuple[str, ...]]:
+def _model(
+    p: Problems, data: Any, where: str, base: Path
+) -> tuple[Model | None, tuple[str, ...], RobotVisuals | None]:
+    """``(model, loader warnings, visuals)`` of a scene's ``model`` entry."""
     d = p.mapping(data, where)
     if d is None:
-        return None, ()
-    refs = [k for k in ("preset", "urdf", "dh") if k in d]
+        return None, (), None
+    refs = [k for k in _MODEL_REFS if k in d]
     if len(refs) > 1:
         p.add(where, f"give one model reference, not {' and '.join(refs)}")
-        return None, ()
+        return None, (), None
     if refs == ["preset"]:
-        return _preset_model(p, d, where), ()
+        return _preset_model(p, d, where), (), None
     if refs == ["urdf"]:
         return _urdf_model(p, d, where, base)
     if refs == ["dh"]:
-        return _dh_model(p, d, where, base), ()
+        return _dh_model(p, d, where, base), (), None
+    if refs == ["robot"]:
+        return _gallery_model(p, d, where)
     if "bodies" not in d:
-        p.add(where, "a model needs 'bodies' (an explicit model) or one of 'preset', 'urdf', 'dh'")
-        return None, ()
-    return _explicit_model(p, d, where), ()
+        p.add(where, "a model needs 'bodies' (an explicit model) or one of 'preset', 'urdf', 'dh', 'robot'")
+        return None, (), None
+    return _explicit_model(p, d, where), (), None
 
 
 def _preset_model(p: Problems, d: Mapping[str, Any], where: str) -> Model | None:
@@ -416,22 +466,28 @@ def _ref_path(p: Problems, value: Any, where: str, base: Path) -> Path | None:
         p.add(where, f"{s!r}: a file path cannot hold a NUL character")
         return None
     path = Path(s)
-    return path if path.is_absolute() else base / path
+    # normalised ("scenes/../robots/x.urdf" -> "robots/x.urdf"): the path shows in messages
+    return path if path.is_absolute() else Path(os.path.normpath(base / path))
 
 
 def _urdf_model(
     p: Problems, d: Mapping[str, Any], where: str, base: Path
-) -> tuple[Model | None, tuple[str, ...]]:
+) -> tuple[Model | None, tuple[str, ...], RobotVisuals | None]:
     from .urdf import import_urdf
 
-    if not p.keys(d, where, required=("urdf",), optional=("root_free", "root", "sites")):
-        return None, ()
+    if not p.keys(d, where, required=("urdf",), optional=("root_free", "root", "sites", "up")):
+        return None, (), None
     path = _ref_path(p, d["urdf"], f"{where}.urdf", base)
     root_free = p.boolean(d.get("root_free", False), f"{where}.root_free")
     sites_in = p.mapping(d.get("sites", {}), f"{where}.sites")
     T_root = p.transform(d["root"], f"{where}.root") if "root" in d else np.eye(4)
-    if path is None or root_free is None or sites_in is None or T_root is None:
-        return None, ()
+    up = p.string(d.get("up", "z"), f"{where}.up")
+    if up is not None and up not in UP_AXES:
+        p.add(f"{where}.up", f"unknown up axis {up!r}; valid: {', '.join(UP_AXES)}")
+        up = None
+    if path is None or root_free is None or sites_in is None or T_root is None or up is None:
+        return None, (), None
+    T_root = T_root @ up_transform(up)  # turned up first, then placed
     sites: dict[str, tuple[str, Array]] = {}
     for sname, sd in sites_in.items():
         sw = f"{where}.sites.{sname}"
@@ -448,11 +504,34 @@ def _urdf_model(
         n = len(problems_of(exc))
         p.add(f"{where}.urdf", f"the URDF {str(d['urdf'])!r} cannot be loaded ({n} problem{'s' * (n != 1)}):")
         p.extend(exc)
-        return None, ()
+        return None, (), None
     except IkError as exc:
         p.add(f"{where}.urdf", str(exc))
-        return None, ()
-    return imp.model, tuple(imp.warnings)
+        return None, (), None
+    return imp.model, tuple(imp.warnings), imp.visuals
+
+
+def _gallery_model(
+    p: Problems, d: Mapping[str, Any], where: str
+) -> tuple[Model | None, tuple[str, ...], RobotVisuals | None]:
+    """``{"robot": "example-robot-data:NAME"}``: a gallery robot (its model, warnings and
+    visuals as :func:`ikcore.robots.open_robot` sets them up). Without the extra installed this
+    raises :class:`~ikcore.errors.MissingExtraError` (the file is fine: the machine lacks a
+    package, and the message names the command that installs it)."""
+    from ..errors import UnknownNameError
+    from ..robots import open_robot, parse_reference
+
+    if not p.keys(d, where, required=("robot",), optional=()):
+        return None, (), None
+    ref = p.string(d["robot"], f"{where}.robot")
+    if ref is None:
+        return None, (), None
+    try:
+        setup = open_robot(parse_reference(ref))
+    except UnknownNameError as exc:
+        p.add(f"{where}.robot", str(exc))
+        return None, (), None
+    return setup.model, setup.warnings, setup.visuals
 
 
 def _dh_model(p: Problems, d: Mapping[str, Any], where: str, base: Path) -> Model | None:
@@ -1017,10 +1096,12 @@ def scene_from_dict(
     description = p.string(d.get("description", ""), "$.description", nonempty=False) or ""
     if "\n" in description:
         p.add("$.description", "must be one line (it is shown in the preset menu)")
-    model, warnings = (None, ()) if "model" not in d else _model(p, d["model"], "$.model", base)
+    model, warnings, visuals = (
+        (None, (), None) if "model" not in d else _model(p, d["model"], "$.model", base)
+    )
     mdict = d.get("model")
     model_ref = None
-    if isinstance(mdict, dict) and any(k in mdict for k in ("preset", "urdf", "dh")):
+    if isinstance(mdict, dict) and any(k in mdict for k in _MODEL_REFS):
         model_ref = copy.deepcopy(mdict)
     goals: list[Goal] = []
     graw = p.array(d.get("goals", []), "$.goals", max_len=10_000)
@@ -1066,6 +1147,7 @@ def scene_from_dict(
         model_ref=model_ref,
         settings=settings,
         warnings=tuple(warnings),
+        visuals=visuals,
     )
     check_scene_solver(scene, location)
     return scene
@@ -1260,11 +1342,12 @@ def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = Fal
     p = Path(path)
     ref: dict[str, Any] = {key: p.name}
     warnings: tuple[str, ...] = ()
+    visuals: RobotVisuals | None = None
     if key == "urdf":
         if root_free:
             ref["root_free"] = True
         imp = import_urdf(p, root_free=root_free)
-        m, warnings = imp.model, tuple(imp.warnings)
+        m, warnings, visuals = imp.model, tuple(imp.warnings), imp.visuals
     else:
         m = load_dh(p)
     goals: tuple[Goal, ...] = ()
@@ -1283,6 +1366,7 @@ def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = Fal
         name=p.stem,
         model_ref=ref,
         warnings=warnings,
+        visuals=visuals,
     )
     check_scene_solver(scene, str(p))
     return scene

@@ -10,9 +10,9 @@ Two paths give the same numbers:
 
 * the *fast path*: one position / orientation / pose goal on a site whose path from the world has
   only revolute, prismatic or fixed joints — the generated straight-line code of
-  :mod:`ikcore.solvers._codegen` (chains of up to ``_CODE_MAX_NQ`` joints; Python floats for one
-  configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from ``_CODE_MIN_BATCH``),
-  else the batched 4×4 scan of :mod:`ikcore.solvers._fast`;
+  :class:`ikcore.kinematics.chain.SerialChain` (chains of up to ``_CODE_MAX_NQ`` joints; Python
+  floats for one configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from
+  ``_CODE_MIN_BATCH``), else the same chain's batched 4×4 scan;
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
   :mod:`ikcore.kinematics` and :class:`GoalStack` (every goal of a kind in one gather; the
   prioritized solver builds its levels from the same stack).
@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..cache import derived_table
 from ..errors import InputError, ShapeError
 from ..kinematics import (
     Kinematics,
@@ -46,62 +47,17 @@ from ..kinematics import (
     site_jacobians,
     site_transforms,
 )
+from ..kinematics.chain import SerialChain, evaluate_batch, serial_chain
 from ..model import Model
 from ..problem import Goal, GoalKind, Problem
-from ..spatial import log_so3
-from ._codegen import ChainCode, chain_code
-from ._fast import ChainKernel, chain_kernel
+from ..spatial import log_so3, log_so3_floats
 
-__all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack", "SoAGoal", "fast_log_so3", "log_so3_soa"]
+__all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack", "SoAGoal"]
 
 Array = NDArray[np.float64]
 
 #: Valid values of every Jacobian method's ``jacobian`` parameter.
 JACOBIAN_MODES = ("analytic", "finite_difference")
-
-
-def fast_log_so3(R: Array) -> Array:
-    """``log`` of rotation matrices (B, 3, 3) → (B, 3) in few numpy calls (exact near 0 and π).
-
-    Falls back to :func:`ikcore.spatial.log_so3` for the rare entries within 1e-3 rad of π.
-    """
-    tr = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
-    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
-    th = np.arccos(c)
-    v = np.empty((R.shape[0], 3))
-    v[:, 0] = R[:, 2, 1] - R[:, 1, 2]
-    v[:, 1] = R[:, 0, 2] - R[:, 2, 0]
-    v[:, 2] = R[:, 1, 0] - R[:, 0, 1]
-    s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
-    scale = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * s))
-    out = v * scale[:, None]
-    near = th > np.pi - 1e-3
-    if near.any():
-        out[near] = log_so3(R[near])
-    return out
-
-
-_NEAR_PI = math.pi - 1e-3
-
-
-def _log_floats(
-    a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, i: float
-) -> list[float]:
-    """:func:`fast_log_so3` of one rotation given row by row as Python floats (same formulas)."""
-    cs = min(1.0, max(-1.0, (a + e + i - 1.0) * 0.5))
-    th = math.acos(cs)
-    if th > _NEAR_PI:
-        return log_so3(np.array([[a, b, c], [d, e, f], [g, h, i]])).tolist()
-    if th < 1e-4:
-        scale = 0.5 + th * th / 12.0
-    else:
-        scale = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-    return [(h - f) * scale, (c - g) * scale, (d - b) * scale]
-
-
-def _log1(M: Array) -> Array:
-    """:func:`fast_log_so3` for a single rotation (1, 3, 3)."""
-    return np.array([_log_floats(*M[0].ravel().tolist())])
 
 
 _AXES = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,), "xz": (0, 2)}
@@ -246,11 +202,7 @@ class GoalStack:
                 A = np.concatenate(Rt, axis=-3) if len(Rt) > 1 else Rt[0]
                 Bc = np.concatenate(Rc, axis=-3) if len(Rc) > 1 else Rc[0]
                 M = A @ np.swapaxes(Bc, -1, -2)
-                small = _log_few(M) if not batch and self.nrot <= 6 else None
-                if small is not None:
-                    er = np.array(small)
-                else:
-                    er = fast_log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
+                er = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
                 n_g = 3 * len(self._rg_goals)
                 if n_g:
                     e[..., self._rg_rows] = er[..., :n_g]
@@ -298,19 +250,6 @@ class GoalStack:
         return r[..., :G], r[..., G:]
 
 
-def _log_few(M: Array) -> list[float] | None:
-    """``log`` of a few rotations (k, 3, 3) → 3k floats in plain Python (cheaper than numpy for
-    k ≤ 6; same formula as :func:`fast_log_so3`); None within 1e-3 rad of π (use the robust path)."""
-    out: list[float] = []
-    for (a, b, c), (d, e, f), (g, h, i) in M.tolist():
-        th = math.acos(max(-1.0, min(1.0, 0.5 * (a + e + i - 1.0))))
-        if th > math.pi - 1e-3:
-            return None
-        sc = 0.5 + th * th / 12.0 if th < 1e-4 else th / (2.0 * math.sin(th))
-        out += [sc * (h - f), sc * (c - g), sc * (d - b)]
-    return out
-
-
 @dataclass(frozen=True, eq=False)
 class _Structure:
     m: int
@@ -319,8 +258,8 @@ class _Structure:
     residual_matrix: Array
     tol: Array
     single: tuple[int, GoalKind] | None
-    kernel: ChainKernel | None
-    code: ChainCode | None
+    kernel: SerialChain | None
+    code: SerialChain | None
     unit_weights: bool
     stack: GoalStack | None
     """several goals (or one on a site the chain code does not cover): the stacked evaluation."""
@@ -329,7 +268,7 @@ class _Structure:
 def _structure(problem: Problem) -> _Structure:
     """Row layout, weights and tolerances of a problem's goals — everything but the targets.
 
-    Cached on the (immutable) model, keyed by the goals' structure, so a drag that builds a new
+    Kept in the model's derived table (:mod:`ikcore.cache`), keyed by the goals' structure, so a drag that builds a new
     problem per frame with a moved target does not rebuild it.
     """
     key = (
@@ -337,7 +276,7 @@ def _structure(problem: Problem) -> _Structure:
         problem.tol_position,
         problem.tol_orientation,
     )
-    cache = problem.model.__dict__.setdefault("_solver_structures", {})
+    cache = derived_table(problem.model, "solver_structures")
     hit = cache.get(key)
     if hit is not None:
         return hit
@@ -367,8 +306,8 @@ def _structure(problem: Problem) -> _Structure:
         residual_matrix=R,
         tol=np.array(tol),
         single=single,
-        kernel=chain_kernel(problem.model, single[0]) if single else None,
-        code=chain_code(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
+        kernel=serial_chain(problem.model, single[0]) if single else None,
+        code=serial_chain(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
         unit_weights=all(x == 1.0 for x in w),
         stack=None if single else GoalStack(problem.model, goals),
     )
@@ -380,7 +319,7 @@ def _structure(problem: Problem) -> _Structure:
     return st
 
 
-#: Longest chain evaluated through generated code (:mod:`._codegen`); longer ones (the 100-link
+#: Longest chain evaluated through generated code (:mod:`ikcore.kinematics.chain`); longer ones (the 100-link
 #: chain: ~1,800 lines) use the batched 4×4 scan, which is cheaper per joint there.
 _CODE_MAX_NQ = 24
 #: Smallest batch evaluated through the generated code as struct-of-arrays numpy (one
@@ -420,8 +359,8 @@ class Evaluator:
         self.tol = st.tol
         self.single = st.single
         self.kind = self.single[1] if self.single else None
-        self.kernel: ChainKernel | None = st.kernel
-        self.code: ChainCode | None = st.code
+        self.kernel: SerialChain | None = st.kernel
+        self.code: SerialChain | None = st.code
         self.unit_weights = st.unit_weights
         """every row weight is 1."""
         self.stack: GoalStack | None = st.stack
@@ -463,7 +402,7 @@ class Evaluator:
             return tgt - T[:, :3, 3]
         Rt = tgt if kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
         M = Rt @ np.swapaxes(T[:, :3, :3], 1, 2)
-        er = _log1(M) if M.shape[0] == 1 else fast_log_so3(M)
+        er = log_so3(M)
         if kind is GoalKind.ORIENTATION:
             return er
         return np.concatenate([tgt[:, :3, 3] - T[:, :3, 3], er], axis=1)
@@ -486,8 +425,8 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=False)[0]
-                return self._code_batch(Q, rows, False)[0]
-            if self.kernel is not None:
+                T = self.code.transforms(Q)
+            elif self.kernel is not None:
                 T = self.kernel.transforms(Q)
             else:
                 kin = forward_kinematics(self.model, Q)
@@ -508,8 +447,8 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
-                return self._code_batch(Q, rows, True)  # type: ignore[return-value]
-            if self.kernel is not None:
+                T, J6 = evaluate_batch(self.code, Q)
+            elif self.kernel is not None:
                 T, J6 = self.kernel.evaluate(Q)
             else:
                 kin = forward_kinematics(self.model, Q)
@@ -534,7 +473,7 @@ class Evaluator:
     ) -> tuple[Array, Array | None, float, float]:
         """One configuration q (nq,) through the generated code, in Python floats:
         ``(e (m,), J (m, nq) or None, position residual, orientation residual)`` — the same
-        formulas as :meth:`_single_error`, :func:`_log1` and :meth:`residuals`. Needs
+        formulas as :meth:`_single_error`, :func:`~ikcore.spatial.log_so3_floats` and :meth:`residuals`. Needs
         :attr:`code` (a single goal on a serial chain); ``target`` defaults to the goal's.
         ``q`` may be a list of floats."""
         code = self.code
@@ -575,8 +514,7 @@ class Evaluator:
             return np.array([e0, e1, e2]), J, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), 0.0
         r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = v[:12]
         (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Rt
-        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log (the formulas of
-        # _log_floats, written out: this runs once per iteration of every single solve)
+        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log
         m00 = a0 * r00 + a1 * r01 + a2 * r02
         m11 = b0 * r10 + b1 * r11 + b2 * r12
         m22 = c0 * r20 + c1 * r21 + c2 * r22
@@ -586,35 +524,13 @@ class Evaluator:
         m12 = b0 * r20 + b1 * r21 + b2 * r22
         m20 = c0 * r00 + c1 * r01 + c2 * r02
         m21 = c0 * r10 + c1 * r11 + c2 * r12
-        cs = (m00 + m11 + m22 - 1.0) * 0.5
-        cs = 1.0 if cs > 1.0 else (-1.0 if cs < -1.0 else cs)
-        th = math.acos(cs)
-        if th > _NEAR_PI:
-            w0, w1, w2 = _log_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
-        else:
-            if th < 1e-4:
-                sc = 0.5 + th * th / 12.0
-            else:
-                sc = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-            w0, w1, w2 = (m21 - m12) * sc, (m02 - m20) * sc, (m10 - m01) * sc
+        w0, w1, w2 = log_so3_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
         ro = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         if kind is GoalKind.ORIENTATION:
             return np.array([w0, w1, w2]), (None if J6 is None else J6[3:]), 0.0, ro
         e0, e1, e2 = t0 - p0, t1 - p1, t2 - p2
         rp = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         return np.array([e0, e1, e2, w0, w1, w2]), J6, rp, ro
-
-    def _code_batch(
-        self, Q: Array, rows: NDArray[np.int64] | None, jacobian: bool
-    ) -> tuple[Array, Array | None]:
-        """A batch through the generated code in struct-of-arrays layout (:class:`SoAGoal`),
-        transposed back: ``(e (B, m), J (B, m, nq) or None)``."""
-        B = Q.shape[0]
-        tgt = self._target(rows, B)
-        e, J, _, _ = SoAGoal(self, np.broadcast_to(tgt, (B, *tgt.shape[1:])))(
-            np.ascontiguousarray(Q.T), jacobian
-        )
-        return np.ascontiguousarray(e.T), (None if J is None else np.ascontiguousarray(J.transpose(2, 0, 1)))
 
     def _fd_jacobian(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
         B, n = Q.shape
@@ -636,29 +552,11 @@ class Evaluator:
         return np.all(res <= self.tol, axis=-1)
 
 
-def log_so3_soa(M: list[list[Array]]) -> Array:
-    """Rotation vectors (3, b) of rotations given as rows of (b,) arrays (the formulas of
-    :func:`ikcore.solvers.evaluate.fast_log_so3`; within 1e-3 rad of π: :func:`log_so3`)."""
-    tr = M[0][0] + M[1][1] + M[2][2]
-    c = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
-    th = np.arccos(c)
-    s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
-    scale = np.where(th < 1e-4, 0.5 + th * th / 12.0, th / (2.0 * s))
-    out = np.array([(M[2][1] - M[1][2]) * scale, (M[0][2] - M[2][0]) * scale, (M[1][0] - M[0][1]) * scale])
-    near = th > math.pi - 1e-3
-    if near.any():
-        idx = np.flatnonzero(near)
-        Rn = np.array([[M[i][j][idx] for j in range(3)] for i in range(3)]).transpose(2, 0, 1)
-        out[:, idx] = log_so3(Rn).T
-    return out
-
-
 class SoAGoal:
     """The single goal's error and Jacobian for a batch through the generated chain code, in
     struct-of-arrays layout: configurations Q (n, b) → ``e`` (m, b), ``J`` (m, n, b) and the
-    position / orientation residuals (b,) — the layout of :func:`ikcore.solvers._soa.lm_batch`,
-    and :class:`Evaluator`'s for batches from ``_CODE_MIN_BATCH`` (transposed back). ``tgt``:
-    the targets (b, ...) of the batch's rows; :meth:`take` keeps some of them."""
+    position / orientation residuals (b,) — the layout of :func:`ikcore.solvers._soa.lm_batch`.
+    ``tgt``: the targets (b, ...) of the batch's rows; :meth:`take` keeps some of them."""
 
     def __init__(self, ev: Evaluator, tgt: Array) -> None:
         self.code = ev.code
@@ -711,7 +609,7 @@ class SoAGoal:
                 [Rt[i, 0] * R[j][0] + Rt[i, 1] * R[j][1] + Rt[i, 2] * R[j][2] for j in range(3)]
                 for i in range(3)
             ]
-            w = log_so3_soa(M)
+            w = log_so3(np.array(M).transpose(2, 0, 1)).T
             parts.append(w)
             ro = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
         e = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)
