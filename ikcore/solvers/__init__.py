@@ -22,11 +22,16 @@ Entry points (none of them modifies its arguments):
   files: the app's and the CLI's) behind :data:`SOLVERS`, :func:`get_solver`,
   :func:`register_solver`, :func:`solver_for`; every entry point takes ``registry=`` for another.
 
-Modules: :mod:`.analytic` (2-segment arm, 3-link planar arm), :mod:`.jacobian` (transpose,
-pseudo-inverse, DLS, SDLS, Levenberg–Marquardt and the limit handling they share), :mod:`.ccd`,
-:mod:`.fabrik`, :mod:`.iterative` (the common loop: stopping rules, the UNREACHABLE criterion,
-restarts, batching), :mod:`.evaluate` (stacked goal errors / Jacobians, finite differences; a
-single site on a serial chain runs through :mod:`ikcore.kinematics.chain`).
+Modules: :mod:`.base` (parameters and the :class:`Settings` the loop reads, registry entries,
+states), :mod:`.analytic` (2-segment arm, 3-link planar arm), :mod:`.jacobian` (transpose,
+pseudo-inverse, DLS, SDLS, Levenberg–Marquardt — the one LM rule :class:`~.jacobian.LMRule` —
+and the limit handling they share), :mod:`._soa` (LM over a large batch in struct-of-arrays
+layout), :mod:`.ccd`, :mod:`.fabrik`, :mod:`.iterative` (the common loop: progress and stopping
+rules, the UNREACHABLE criterion, restarts, batching), :mod:`.evaluate` (the one goal evaluator:
+stacked goal errors / Jacobians with √w row weights, the multi-goal :class:`~.evaluate.GoalStack`,
+finite differences; a single site on a serial chain runs through :mod:`ikcore.kinematics.chain`),
+:mod:`.nullspace` (strict-priority null-space steps) and :mod:`.prioritized` (the multi-goal
+solver: levels from the goal stack).
 
 Which method: Levenberg–Marquardt (``"lm"``, the default) is the robust all-rounder and the
 fastest here for full-pose targets; a single solve whose first attempt fails restarts from random
