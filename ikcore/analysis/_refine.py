@@ -57,6 +57,8 @@ class Task:
         self.nq = self.model.nq
         self.ev = Evaluator(problem)
         self.kind: GoalKind | None = self.ev.kind
+        self.chain = self.ev.kernel
+        """the compiled chain of a single site goal (:mod:`ikcore.kinematics.chain`), or None."""
         self.rows = problem.rows
         lock = np.zeros(self.nq, dtype=bool)
         lock[list(problem.locked)] = True

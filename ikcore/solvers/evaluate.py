@@ -219,6 +219,8 @@ class GoalStack:
         model = self.model
         batch = kin.batch_shape
         nq = model.nq
+        if nq == 0:  # nothing moves (e.g. one fixed body): no columns to gather
+            return np.zeros((*batch, self.m, 0))
         J = np.empty((*batch, self.m, nq))
         if self.site_ids.size:
             Js = site_jacobians(model, kin, self.site_ids)  # (..., S, 6, nq)
