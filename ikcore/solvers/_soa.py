@@ -29,19 +29,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import GoalKind
-from ..spatial import log_so3
+from .evaluate import SoAGoal
+from .iterative import made_progress
 
 Array = NDArray[np.float64]
 
-__all__ = ["lm_batch"]
+__all__ = ["chol_solve_soa", "damped_soa", "lm_batch"]
 
 #: Below this many unfinished problems, each continues in the one-problem loop.
 _HANDOVER = 32
 
 
-def _chol_solve(A: list[list[Array]], r: Array) -> Array:
-    """Solve ``A x = r`` for symmetric positive definite A given as rows of (b,) arrays
-    (only ``A[i][j]``, j ≤ i, is read); r (k, b) → x (k, b). Cholesky, entry by entry."""
+def chol_solve_soa(A: Any, r: Array) -> Array:
+    """Solve ``A x = r`` for symmetric positive definite A given as rows of (b,) arrays (a
+    (k, k, b) array or nested lists; only ``A[i][j]``, j ≤ i, is read); r (k, b) → x (k, b).
+    Cholesky entry by entry: ~k³/6 element-wise numpy calls over the batch instead of b tiny
+    LAPACK calls — several times faster at b = 10,000."""
     k = r.shape[0]
     L: list[list[Any]] = [[None] * k for _ in range(k)]
     inv = [None] * k
@@ -71,7 +74,7 @@ def _chol_solve(A: list[list[Array]], r: Array) -> Array:
     return np.array(x)
 
 
-def _damped(J: Array, r: Array, lam: Array) -> Array:
+def damped_soa(J: Array, r: Array, lam: Array) -> Array:
     """``(JᵀJ + λI)⁻¹ Jᵀ r`` for J (m, n, b), r (m, b), λ (b,) → (n, b), in the smaller form."""
     m, n, _ = J.shape
     if m <= n:
@@ -79,13 +82,13 @@ def _damped(J: Array, r: Array, lam: Array) -> Array:
             [np.einsum("nb,nb->b", J[i], J[j]) + (lam if i == j else 0.0) for j in range(i + 1)]
             for i in range(m)
         ]
-        y = _chol_solve(A, r)
+        y = chol_solve_soa(A, r)
         return np.einsum("mnb,mb->nb", J, y)
     A = [
         [np.einsum("mb,mb->b", J[:, i], J[:, j]) + (lam if i == j else 0.0) for j in range(i + 1)]
         for i in range(n)
     ]
-    return _chol_solve(A, np.einsum("mnb,mb->nb", J, r))
+    return chol_solve_soa(A, np.einsum("mnb,mb->nb", J, r))
 
 
 def _clamp(d: Array, max_step: float) -> Array:
@@ -93,63 +96,6 @@ def _clamp(d: Array, max_step: float) -> Array:
         return d
     a = np.abs(d).max(axis=0)
     return d * np.minimum(1.0, max_step / np.maximum(a, 1e-300))
-
-
-class _Kin:
-    """Error and Jacobian of a batch through the generated code, in struct-of-arrays layout."""
-
-    def __init__(self, ev: Any, tgt: Array) -> None:
-        self.code = ev.code
-        self.kind = ev.kind
-        self.n = ev.nq
-        self.rows = {GoalKind.POSITION: slice(0, 3), GoalKind.ORIENTATION: slice(3, 6)}.get(
-            self.kind, slice(0, 6)
-        )
-        b = tgt.shape[0]
-        if self.kind is GoalKind.POSITION:
-            self.tp = np.ascontiguousarray(np.broadcast_to(tgt, (b, 3)).T)
-            self.Rt = None
-        else:
-            R = tgt if self.kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
-            self.Rt = np.ascontiguousarray(R.transpose(1, 2, 0))  # (3, 3, b)
-            self.tp = None if self.kind is GoalKind.ORIENTATION else np.ascontiguousarray(tgt[:, :3, 3].T)
-
-    def take(self, keep: NDArray[np.int64]) -> None:
-        if self.tp is not None:
-            self.tp = self.tp[:, keep]
-        if self.Rt is not None:
-            self.Rt = self.Rt[:, :, keep]
-
-    def __call__(self, Q: Array) -> tuple[Array, Array, Array, Array]:
-        """``(e (m, b), J (m, n, b), position residual (b,), orientation residual (b,))``."""
-        b = Q.shape[1]
-        n = self.n
-        v = self.code.pose_jac(Q, np.cos, np.sin)
-        J6 = np.empty((6, n, b))
-        Jf = J6.reshape(6 * n, b)
-        for i, x in enumerate(v[12:]):
-            Jf[i] = x
-        J = J6[self.rows]
-        parts = []
-        zero = np.zeros(b)
-        rp = ro = zero
-        if self.tp is not None:
-            dp = np.array([self.tp[0] - v[9], self.tp[1] - v[10], self.tp[2] - v[11]])
-            parts.append(dp)
-            rp = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
-        if self.Rt is not None:
-            Rt = self.Rt
-            R = (v[0:3], v[3:6], v[6:9])
-            # M = Rt · Rᵀ, row i column j = Σ_k Rt[i, k] R[j, k]
-            M = [
-                [Rt[i, 0] * R[j][0] + Rt[i, 1] * R[j][1] + Rt[i, 2] * R[j][2] for j in range(3)]
-                for i in range(3)
-            ]
-            w = log_so3(np.array(M).transpose(2, 0, 1)).T
-            parts.append(w)
-            ro = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-        e = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)
-        return e, J, rp, ro
 
 
 def lm_batch(
@@ -167,6 +113,8 @@ def lm_batch(
     An iteration here costs ~600 numpy calls whatever the batch size, so once fewer than
     ``_HANDOVER`` problems are left, each straggler continues on its own through ``single``
     (the one-problem loop :meth:`~ikcore.solvers.jacobian.LMMethod.run1`, given its work dict)."""
+    from .jacobian import LMRule  # (jacobian imports this module)
+
     ev = ctx.ev
     if ev.code is None or ev.fd or ctx.problem.rest_weight > 0 or ev.single is None:
         return None
@@ -181,8 +129,7 @@ def lm_batch(
     free_all = bool(ctx.free.all())
     limited = ctx.limited
     dmax, amax = p.max_target_distance, p.max_target_angle
-    sugihara = p.variant == "sugihara"
-    gain, lam_min = p.error_weight, p.damping_min
+    rule = LMRule.of(p)
     ms, passes = p.max_step, p.limit_passes
     stall_tol, patience = p.stall_tol, p.stall_patience
     abs_prog = ctx.abs_progress
@@ -190,7 +137,7 @@ def lm_batch(
     n_lin = 3 if kind in (GoalKind.POSITION, GoalKind.POSE) else 0
 
     tgt = ev._target(rows, B)
-    kin = _Kin(ev, np.broadcast_to(tgt, (B, *tgt.shape[1:])))
+    kin = SoAGoal(ev, np.broadcast_to(tgt, (B, *tgt.shape[1:])))
     Q = np.ascontiguousarray((np.minimum(np.maximum(Q0, ctx.lo), ctx.hi) if limited else Q0).T)
     e, J, rp, ro = kin(Q)
     E = 0.5 * w2 * (rp * rp + ro * ro)
@@ -266,10 +213,9 @@ def lm_batch(
         f2 = (rp * fp) ** 2 if fp is not None else rp * rp
         g2 = (ro * fa) ** 2 if fa is not None else ro * ro
         Ec = 0.5 * w2 * (f2 + g2)
-        lam = mu * (gain * Ec + lam_min) if sugihara else mu * gain * Ec + 1e-12
-        lam = np.maximum(lam, 1e-12)
+        lam = rule.damping(mu, Ec)
         Jf = Jw if free_all else Jw * free
-        d = _damped(Jf, ew, lam)
+        d = damped_soa(Jf, ew, lam)
         if not free_all:
             d = d * free
         d = _clamp(d, ms)
@@ -292,7 +238,7 @@ def lm_batch(
                     fixed = np.where(vs, np.minimum(np.maximum(qa + ds, lo), hi) - qa, fixed_all[:, act])
                     fr = fr_all[:, act] & ~vs
                     r = ew[:, sa] - np.einsum("mnb,nb->mb", Ja, fixed)
-                    dd = _damped(Ja * fr, r, lam[sa]) * fr
+                    dd = damped_soa(Ja * fr, r, lam[sa]) * fr
                     ds = _clamp(dd, ms) + fixed
                     d[:, sa] = ds
                     fixed_all[:, act], fr_all[:, act] = fixed, fr
@@ -312,10 +258,8 @@ def lm_batch(
         En = 0.5 * w2 * (rpn * rpn + ron * ron)
         it = it + 1
         fin = np.isfinite(En)
-        acc = fin & (En <= E)
-        prog = acc & (
-            ((E - En) > stall_tol * E) | ((np.sqrt(2 * E) - np.sqrt(2 * np.where(fin, En, 0.0))) > abs_prog)
-        )
+        acc = rule.accepts(E, En)
+        prog = acc & made_progress(E, np.where(fin, En, 0.0), stall_tol, abs_prog)
         dq = qn - Q
         step = np.where(acc, np.sqrt((dq * dq).sum(axis=0)), 0.0)
         if acc.all():
@@ -325,7 +269,7 @@ def lm_batch(
             e = np.where(acc, en, e)
             J = np.where(acc, Jn, J)
             E, rp, ro = np.where(acc, En, E), np.where(acc, rpn, rp), np.where(acc, ron, ro)
-        mu = np.where(acc, np.maximum(mu / p.mu_down, 1.0), np.minimum(mu * p.mu_up, 1e12))
+        mu = rule.next_mu(mu, acc)
         stall = np.where(prog, 0, stall + 1)
         lamv = lam
         div = ~fin

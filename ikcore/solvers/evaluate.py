@@ -14,7 +14,8 @@ Two paths give the same numbers:
   floats for one configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from
   ``_CODE_MIN_BATCH``), else the same chain's batched 4×4 scan;
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
-  :mod:`ikcore.kinematics` and :func:`~ikcore.problem.stack_goals`.
+  :mod:`ikcore.kinematics` and :class:`GoalStack` (every goal of a kind in one gather; the
+  prioritized solver builds its levels from the same stack).
 
 A batch may carry its own targets for the single goal (``targets`` of shape (B, 3), (B, 3, 3) or
 (B, 4, 4)); row ``i`` of ``Q`` is then paired with target ``rows[i]``.
@@ -29,25 +30,226 @@ orientation rows this is the derivative of the log error itself, which equals th
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..cache import derived_table
 from ..errors import InputError, ShapeError
-from ..kinematics import forward_kinematics, site_jacobians, site_transforms
+from ..kinematics import (
+    Kinematics,
+    center_of_mass,
+    com_jacobian,
+    forward_kinematics,
+    site_jacobians,
+    site_transforms,
+)
 from ..kinematics.chain import SerialChain, evaluate_batch, serial_chain
-from ..problem import GoalKind, Problem, stack_goals
+from ..model import Model
+from ..problem import Goal, GoalKind, Problem
 from ..spatial import log_so3, log_so3_floats
 
-__all__ = ["JACOBIAN_MODES", "Evaluator"]
+__all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack", "SoAGoal"]
 
 Array = NDArray[np.float64]
 
 #: Valid values of every Jacobian method's ``jacobian`` parameter.
 JACOBIAN_MODES = ("analytic", "finite_difference")
+
+
+_AXES = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,), "xz": (0, 2)}
+
+
+@dataclass(frozen=True, eq=False)
+class _GoalSlot:
+    goal: Goal
+    rows: slice
+    site: int  # slot in the evaluated-site list (−1 for COM)
+    other: int  # loop: slot of site b (−1 otherwise)
+    rot: int  # index into the batched orientation errors (−1 if none)
+
+
+class GoalStack:
+    """Errors and Jacobians of a list of goals, evaluated in one pass (few numpy calls).
+
+    The multi-goal engine of :class:`Evaluator` (and the prioritized solver's levels): the
+    conventions of :func:`ikcore.problem.stack_goals` (tested to agree), but stacked: goal g occupies rows ``slots[g].rows`` of ``e`` (..., m) and ``J`` (..., m, nq).
+    The stack depends only on the goals' *structure* (kind, sites, axes); targets come from the
+    ``targets`` argument — one array per goal, optionally with the batch shape of q (the spline
+    optimiser gives every sample its own target), or what :meth:`prepare` made of them —
+    defaulting to the goals' own targets. Goals of a kind are handled together: one gather per
+    kind, not one Python step per goal.
+    """
+
+    def __init__(self, model: Model, goals: Sequence[Goal]) -> None:
+        self.model = model
+        self.goals = tuple(goals)
+        names: list[str] = []
+        for g in self.goals:
+            for s in (g.site, g.other_site):
+                if s is not None and s not in names:
+                    model.site_index(s)
+                    names.append(s)
+        self.site_ids = np.array([model.site_index(n) for n in names], dtype=np.int64)
+        slot = {n: i for i, n in enumerate(names)}
+        slots, r, nrot = [], 0, 0
+        for g in self.goals:
+            has_rot = g.has_orientation
+            slots.append(
+                _GoalSlot(
+                    g,
+                    slice(r, r + g.rows),
+                    slot[g.site] if g.site is not None else -1,
+                    slot[g.other_site] if g.other_site is not None else -1,
+                    nrot if has_rot else -1,
+                )
+            )
+            r += g.rows
+            nrot += int(has_rot)
+        self.slots = tuple(slots)
+        self.m = r
+        self.nrot = nrot
+        self.has_com = any(g.kind is GoalKind.COM for g in self.goals)
+
+        def rows3(s: _GoalSlot, first: bool) -> NDArray[np.int64]:
+            a = s.rows.start if first else s.rows.stop - 3
+            return np.arange(a, a + 3)
+
+        def ints(xs: list) -> NDArray[np.int64]:
+            return np.array(xs, dtype=np.int64).reshape(-1)
+
+        P = [i for i, s in enumerate(slots) if s.goal.kind in (GoalKind.POSITION, GoalKind.POSE)]
+        Rg = [i for i, s in enumerate(slots) if s.goal.kind in (GoalKind.ORIENTATION, GoalKind.POSE)]
+        Lp = [i for i, s in enumerate(slots) if s.goal.kind is GoalKind.LOOP]
+        Lr = [i for i in Lp if slots[i].goal.loop_pose]
+        self._p_goals, self._rg_goals = P, Rg
+        self._p_site = ints([slots[i].site for i in P])
+        self._p_rows = ints([rows3(slots[i], True) for i in P])
+        self._rg_site = ints([slots[i].site for i in Rg])
+        self._rg_rows = ints([rows3(slots[i], False) for i in Rg])
+        self._l_a = ints([slots[i].site for i in Lp])
+        self._l_b = ints([slots[i].other for i in Lp])
+        self._l_rows = ints([rows3(slots[i], True) for i in Lp])
+        self._lr_a = ints([slots[i].site for i in Lr])
+        self._lr_b = ints([slots[i].other for i in Lr])
+        self._lr_rows = ints([rows3(slots[i], False) for i in Lr])
+        self._com = [
+            (i, s.rows, list(_AXES[s.goal.axes])) for i, s in enumerate(slots) if s.goal.kind is GoalKind.COM
+        ]
+        G = len(self.goals)
+        # residual_matrix: (e*e) @ R gives squared [position residuals | orientation residuals]
+        R = np.zeros((r, 2 * G))
+        for i, s in enumerate(self.slots):
+            g = s.goal
+            a, b = s.rows.start, s.rows.stop
+            if g.kind is GoalKind.ORIENTATION:
+                R[a:b, G + i] = 1.0
+            elif g.rows == 6:
+                R[a : a + 3, i] = 1.0
+                R[a + 3 : b, G + i] = 1.0
+            else:
+                R[a:b, i] = 1.0
+        self.residual_matrix = R
+
+    def targets_of(self, goals: Sequence[Goal]) -> list[Array]:
+        """The targets of ``goals`` (same structure as this stack's goals)."""
+        return [g.target for g in goals]
+
+    def prepare(self, targets: Sequence[Array] | None = None) -> tuple:
+        """Targets stacked per kind (do it once per solve; :meth:`errors` accepts the result)."""
+        tg = self.targets_of(self.goals) if targets is None else list(targets)
+        tp = (
+            np.stack([tg[i][..., :3, 3] if tg[i].shape[-2:] == (4, 4) else tg[i] for i in self._p_goals], -2)
+            if self._p_goals
+            else None
+        )
+        tr = np.stack([tg[i][..., :3, :3] for i in self._rg_goals], -3) if self._rg_goals else None
+        tc = [tg[i] for i, _, _ in self._com]
+        return ("prepared", tp, tr, tc)
+
+    def errors(
+        self, q: ArrayLike, targets: Sequence[Array] | tuple | None = None
+    ) -> tuple[Array, Kinematics]:
+        """``(e, kin)``: stacked errors (..., m) at q (nq,) or (B, nq), and the kinematics (for
+        :meth:`jacobian`)."""
+        model = self.model
+        prep = targets if isinstance(targets, tuple) and targets and targets[0] == "prepared" else None
+        if prep is None:
+            prep = self.prepare(targets)  # type: ignore[arg-type]
+        _, tp, tr, tc = prep
+        kin = forward_kinematics(model, q)
+        batch = kin.batch_shape
+        e = np.empty((*batch, self.m))
+        if self.site_ids.size:
+            T = site_transforms(model, kin, self.site_ids)
+            pos = T[..., :3, 3]
+            if tp is not None:
+                e[..., self._p_rows] = (tp - pos[..., self._p_site, :]).reshape(*batch, -1)
+            if self._l_a.size:
+                d = pos[..., self._l_b, :] - pos[..., self._l_a, :]
+                e[..., self._l_rows] = d.reshape(*batch, -1)
+            if self.nrot:
+                Rt, Rc = [], []
+                if tr is not None:
+                    Rt.append(np.broadcast_to(tr, (*batch, *tr.shape[-3:])))
+                    Rc.append(T[..., self._rg_site, :3, :3])
+                if self._lr_a.size:
+                    Rt.append(T[..., self._lr_b, :3, :3])
+                    Rc.append(T[..., self._lr_a, :3, :3])
+                A = np.concatenate(Rt, axis=-3) if len(Rt) > 1 else Rt[0]
+                Bc = np.concatenate(Rc, axis=-3) if len(Rc) > 1 else Rc[0]
+                M = A @ np.swapaxes(Bc, -1, -2)
+                er = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
+                n_g = 3 * len(self._rg_goals)
+                if n_g:
+                    e[..., self._rg_rows] = er[..., :n_g]
+                if self._lr_a.size:
+                    e[..., self._lr_rows] = er[..., n_g:]
+        if self._com:
+            c = center_of_mass(model, kin)
+            for (_, rows, ax), t in zip(self._com, tc, strict=True):
+                e[..., rows] = (t - c)[..., ax]
+        return e, kin
+
+    def jacobian(self, kin: Kinematics) -> Array:
+        """Stacked Jacobian (..., m, nq) at the kinematics returned by :meth:`errors`."""
+        model = self.model
+        batch = kin.batch_shape
+        nq = model.nq
+        if nq == 0:  # nothing moves (e.g. one fixed body): no columns to gather
+            return np.zeros((*batch, self.m, 0))
+        J = np.empty((*batch, self.m, nq))
+        if self.site_ids.size:
+            Js = site_jacobians(model, kin, self.site_ids)  # (..., S, 6, nq)
+            if self._p_site.size:
+                J[..., self._p_rows, :] = Js[..., self._p_site, :3, :].reshape(*batch, -1, nq)
+            if self._rg_site.size:
+                J[..., self._rg_rows, :] = Js[..., self._rg_site, 3:, :].reshape(*batch, -1, nq)
+            if self._l_a.size:
+                d = Js[..., self._l_a, :3, :] - Js[..., self._l_b, :3, :]
+                J[..., self._l_rows, :] = d.reshape(*batch, -1, nq)
+            if self._lr_a.size:
+                d = Js[..., self._lr_a, 3:, :] - Js[..., self._lr_b, 3:, :]
+                J[..., self._lr_rows, :] = d.reshape(*batch, -1, nq)
+        if self._com:
+            Jc = com_jacobian(model, kin)
+            for _, rows, ax in self._com:
+                J[..., rows, :] = Jc[..., ax, :]
+        return J
+
+    def evaluate(self, q: ArrayLike, targets: Sequence[Array] | None = None) -> tuple[Array, Array]:
+        """``(e, J)``: stacked errors (..., m) and Jacobians (..., m, nq) at q (nq,) or (B, nq)."""
+        e, kin = self.errors(q, targets)
+        return e, self.jacobian(kin)
+
+    def residuals(self, e: Array) -> tuple[Array, Array]:
+        """Per-goal (position residual norms (m), orientation residual norms (rad)), each (..., G)."""
+        r = np.sqrt((e * e) @ self.residual_matrix)
+        G = len(self.slots)
+        return r[..., :G], r[..., G:]
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,6 +263,8 @@ class _Structure:
     kernel: SerialChain | None
     code: SerialChain | None
     unit_weights: bool
+    stack: GoalStack | None
+    """several goals (or one on a site the chain code does not cover): the stacked evaluation."""
 
 
 def _structure(problem: Problem) -> _Structure:
@@ -107,6 +311,7 @@ def _structure(problem: Problem) -> _Structure:
         kernel=serial_chain(problem.model, single[0]) if single else None,
         code=serial_chain(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
         unit_weights=all(x == 1.0 for x in w),
+        stack=None if single else GoalStack(problem.model, goals),
     )
     for a_ in (st.sqrt_w, st.row_angle, st.residual_matrix, st.tol):
         a_.flags.writeable = False
@@ -160,6 +365,7 @@ class Evaluator:
         self.code: SerialChain | None = st.code
         self.unit_weights = st.unit_weights
         """every row weight is 1."""
+        self.stack: GoalStack | None = st.stack
         self._flat_target: tuple[Array, Any, Any] | None = None  # (target, its lists) for eval_flat
         self.targets: Array | None = None
         if targets is not None:
@@ -228,8 +434,8 @@ class Evaluator:
                 kin = forward_kinematics(self.model, Q)
                 T = site_transforms(self.model, kin, [self.single[0]])[:, 0]
             return self._single_error(T, self._target(rows, B))
-        errs, _ = stack_goals(self.problem, forward_kinematics(self.model, Q))
-        return np.concatenate(errs, axis=-1)
+        assert self.stack is not None
+        return self.stack.errors(Q)[0]
 
     def __call__(self, Q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
         """``(e (B, m), J (B, m, nq))`` at configurations Q (B, nq), unweighted."""
@@ -252,8 +458,9 @@ class Evaluator:
                 T = site_transforms(self.model, kin, s)[:, 0]
                 J6 = site_jacobians(self.model, kin, s)[:, 0]
             return self._single_error(T, self._target(rows, B)), self._single_jac(J6)
-        errs, jacs = stack_goals(self.problem, forward_kinematics(self.model, Q))
-        return np.concatenate(errs, axis=-1), np.concatenate(jacs, axis=-2)
+        assert self.stack is not None
+        e, kin = self.stack.errors(Q)
+        return e, self.stack.jacobian(kin)
 
     # -- the generated-code paths ------------------------------------------------------------------------
     def _eval_one(
@@ -283,7 +490,7 @@ class Evaluator:
             v, J6 = last[1], last[2]
         elif jacobian:
             v = code.pose_jac(ql, math.cos, math.sin)
-            J6 = np.fromiter(v[12:], float, 6 * self.nq).reshape(6, self.nq)  # 0.7 µs less than np.array
+            J6 = np.fromiter(v[12:], float, 6 * self.nq).reshape(6, self.nq)
             J6.flags.writeable = False
             cd["_last"] = (list(ql), v, J6)
         else:
@@ -345,3 +552,67 @@ class Evaluator:
     def converged(self, res: Array) -> NDArray[np.bool_]:
         """(B,) True where every goal is within its tolerances."""
         return np.all(res <= self.tol, axis=-1)
+
+
+class SoAGoal:
+    """The single goal's error and Jacobian for a batch through the generated chain code, in
+    struct-of-arrays layout: configurations Q (n, b) → ``e`` (m, b), ``J`` (m, n, b) and the
+    position / orientation residuals (b,) — the layout of :func:`ikcore.solvers._soa.lm_batch`.
+    ``tgt``: the targets (b, ...) of the batch's rows; :meth:`take` keeps some of them."""
+
+    def __init__(self, ev: Evaluator, tgt: Array) -> None:
+        self.code = ev.code
+        self.kind = ev.kind
+        self.n = ev.nq
+        self.rows = {GoalKind.POSITION: slice(0, 3), GoalKind.ORIENTATION: slice(3, 6)}.get(
+            self.kind, slice(0, 6)
+        )
+        b = tgt.shape[0]
+        if self.kind is GoalKind.POSITION:
+            self.tp = np.ascontiguousarray(np.broadcast_to(tgt, (b, 3)).T)
+            self.Rt = None
+        else:
+            R = tgt if self.kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
+            self.Rt = np.ascontiguousarray(R.transpose(1, 2, 0))  # (3, 3, b)
+            self.tp = None if self.kind is GoalKind.ORIENTATION else np.ascontiguousarray(tgt[:, :3, 3].T)
+
+    def take(self, keep: NDArray[np.int64]) -> None:
+        if self.tp is not None:
+            self.tp = self.tp[:, keep]
+        if self.Rt is not None:
+            self.Rt = self.Rt[:, :, keep]
+
+    def __call__(self, Q: Array, jacobian: bool = True) -> tuple[Array, Array | None, Array, Array]:
+        """``(e (m, b), J (m, n, b) or None, position residual (b,), orientation residual (b,))``."""
+        b = Q.shape[1]
+        n = self.n
+        J = None
+        if jacobian:
+            v = self.code.pose_jac(Q, np.cos, np.sin)
+            J6 = np.empty((6, n, b))
+            Jf = J6.reshape(6 * n, b)
+            for i, x in enumerate(v[12:]):
+                Jf[i] = x
+            J = J6[self.rows]
+        else:
+            v = self.code.pose(Q, np.cos, np.sin)
+        parts = []
+        zero = np.zeros(b)
+        rp = ro = zero
+        if self.tp is not None:
+            dp = np.array([self.tp[0] - v[9], self.tp[1] - v[10], self.tp[2] - v[11]])
+            parts.append(dp)
+            rp = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
+        if self.Rt is not None:
+            Rt = self.Rt
+            R = (v[0:3], v[3:6], v[6:9])
+            # M = Rt · Rᵀ, row i column j = Σ_k Rt[i, k] R[j, k]
+            M = [
+                [Rt[i, 0] * R[j][0] + Rt[i, 1] * R[j][1] + Rt[i, 2] * R[j][2] for j in range(3)]
+                for i in range(3)
+            ]
+            w = log_so3(np.array(M).transpose(2, 0, 1)).T
+            parts.append(w)
+            ro = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        e = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)
+        return e, J, rp, ro

@@ -45,16 +45,16 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..cache import derived_table
-from ._soa import lm_batch
+from ._soa import chol_solve_soa, damped_soa, lm_batch
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
-from .iterative import Context, Method
+from .iterative import Context, Method, made_progress
 
 __all__ = [
     "DLSParams",
@@ -206,23 +206,69 @@ class LMParams(JacobianParams):
     stall_patience: int = param(
         6, min=1, max=1_000_000, integer=True, help="iterations without progress before stopping"
     )
-    # two active-set re-solves: a third changed no outcome over 10,000 Panda targets (99.98 %
-    # either way) and cost 13 % of a batch's time; one was 20 % faster still, but let a chain
-    # pinned on its limits creep for 200 iterations instead of stalling (tests/…/test_solver_honesty)
+    # two active-set re-solves: a third changed no outcome over 10,000 Panda targets; one let a
+    # chain pinned on its limits creep instead of stalling (tests/ikcore/test_solver_honesty.py)
     limit_passes: int = param(
         2, min=0, max=20, integer=True, help="active-set re-solves for joints that hit a limit"
     )
-    # LM converges in ~8 iterations when it will (90 % within 13): short attempts, more of them;
-    # 12 gave the most solves per second over 10,000 Panda targets (10–30 tried)
+    # LM converges in ~8 iterations when it will: short attempts, more of them (12 gave the most
+    # solves per second over 10,000 Panda targets)
     attempt_iterations: int = _attempt_iterations(12)
+
+
+@dataclass(frozen=True)
+class LMRule:
+    """The Levenberg–Marquardt damping and accept / reject rule, written once: every LM driver
+    reads it — :class:`LMMethod`'s batched iterations, the one-problem loop :func:`_lm1` and the
+    struct-of-arrays batch :func:`~ikcore.solvers._soa.lm_batch`. ``μ``, ``E`` are floats (one
+    problem) or (b,) arrays alike.
+
+    * damping (m² scale of ``J̃ᵀJ̃``): ``λ = μ (w E_c + λ_min)`` (Sugihara) or ``λ = μ w E_c``
+      (Chan & Lawrence), at least 1e-12, with ``E_c = ½|ẽ|²`` of the *clamped* error;
+    * a step is accepted when the new E is finite and not above the old; then
+      ``μ ← max(μ / μ_down, 1)``, else ``μ ← min(μ · μ_up, 1e12)``.
+    """
+
+    sugihara: bool
+    error_weight: float
+    damping_min: float
+    mu_up: float
+    mu_down: float
+
+    @staticmethod
+    def of(p: LMParams) -> LMRule:
+        return LMRule(p.variant == "sugihara", p.error_weight, p.damping_min, p.mu_up, p.mu_down)
+
+    def damping(self, mu: Any, Ec: Any) -> Any:
+        """λ from the multiplier μ and the clamped error's E_c (floats or (b,) arrays)."""
+        if self.sugihara:
+            lam = mu * (self.error_weight * Ec + self.damping_min)
+        else:
+            lam = mu * self.error_weight * Ec + 1e-12
+        if type(lam) is float:
+            return max(lam, 1e-12)
+        return np.maximum(lam, 1e-12)
+
+    @staticmethod
+    def accepts(E: Any, En: Any) -> Any:
+        """The step to E_n is taken: E_n finite and ≤ E (floats or (b,) arrays)."""
+        if type(En) is float:
+            return En <= E and math.isfinite(En)
+        return np.isfinite(En) & (En <= E)
+
+    def next_mu(self, mu: Any, accepted: Any) -> Any:
+        """μ after the accept / reject decision (floats or (b,) arrays)."""
+        if type(mu) is float:
+            return max(mu / self.mu_down, 1.0) if accepted else min(mu * self.mu_up, 1e12)
+        return np.where(accepted, np.maximum(mu / self.mu_down, 1.0), np.minimum(mu * self.mu_up, 1e12))
 
 
 # -- shared pieces --------------------------------------------------------------------------------------
 
 
 def _clamp_targets(ctx: Context, W: dict[str, Any], ew: Array) -> Array:
-    p = ctx.params
-    dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
+    p = cast(JacobianParams, ctx.params)
+    dmax, amax = p.max_target_distance, p.max_target_angle
     if dmax <= 0 and amax <= 0:
         return ew
     res = W["res"]  # (b, 2G) unweighted norms
@@ -263,39 +309,13 @@ def spd_solve(A: Array, b: Array) -> Array:
         if _solve1 is not None:
             return _solve1(A, b)
         return np.linalg.solve(A, b[:, :, None])[:, :, 0]
-    return _chol_solve_soa(np.ascontiguousarray(A.transpose(1, 2, 0)), np.ascontiguousarray(b.T)).T
-
-
-def _chol_solve_soa(At: Array, bt: Array) -> Array:
-    """Cholesky solve over a batch in struct-of-arrays layout: At (k, k, B), bt (k, B) → (k, B).
-
-    Written column by column over the batch axis (k ≤ 8 here): ~60 element-wise numpy calls on
-    length-B vectors instead of B tiny LAPACK calls — several times faster at B = 10,000.
-    """
-    k, _, B = At.shape
-    L = np.zeros_like(At)
-    for j in range(k):
-        s = At[j, j] - (L[j, :j] * L[j, :j]).sum(axis=0) if j else At[j, j]
-        ljj = np.sqrt(np.maximum(s, 1e-300))
-        L[j, j] = ljj
-        if j + 1 < k:
-            rest = At[j + 1 :, j]
-            if j:
-                rest = rest - (L[j + 1 :, :j] * L[j, :j][None]).sum(axis=1)
-            L[j + 1 :, j] = rest / ljj
-    y = np.empty((k, B))
-    for j in range(k):
-        y[j] = (bt[j] - (L[j, :j] * y[:j]).sum(axis=0)) / L[j, j] if j else bt[j] / L[j, j]
-    x = np.empty((k, B))
-    for j in range(k - 1, -1, -1):
-        x[j] = (y[j] - (L[j + 1 :, j] * x[j + 1 :]).sum(axis=0)) / L[j, j] if j + 1 < k else y[j] / L[j, j]
-    return x
+    return chol_solve_soa(A.transpose(1, 2, 0), np.ascontiguousarray(b.T)).T
 
 
 _SOA_MIN_BATCH = 64
 
 
-def _damped(Jf: Array, r: Array, lam2: Array) -> Array:
+def damped_step(Jf: Array, r: Array, lam2: Array) -> Array:
     """``(JᵀJ + λ² I)⁻¹ Jᵀ r`` in the cheaper of the two equivalent forms. lam2: (b,).
 
     Large batches with few rows (m ≤ 8 ≤ ... the usual 3 or 6) work in struct-of-arrays layout:
@@ -305,15 +325,7 @@ def _damped(Jf: Array, r: Array, lam2: Array) -> Array:
     b, m, n = Jf.shape
     if b >= _SOA_MIN_BATCH and m <= min(n, 8):
         Jt = np.ascontiguousarray(Jf.transpose(1, 2, 0))  # (m, n, B)
-        A = np.empty((m, m, b))
-        for i in range(m):
-            for j in range(i, m):
-                A[i, j] = np.einsum("nb,nb->b", Jt[i], Jt[j])
-                if j != i:
-                    A[j, i] = A[i, j]
-            A[i, i] += lam2
-        y = _chol_solve_soa(A, np.ascontiguousarray(r.T))  # (m, B)
-        return np.einsum("mnb,mb->bn", Jt, y)
+        return damped_soa(Jt, np.ascontiguousarray(r.T), lam2).T
     Jt = np.swapaxes(Jf, 1, 2)
     if m <= n:
         A = Jf @ Jt
@@ -332,7 +344,7 @@ def _active_set_step(
     ``direction(Jf, r, sel)`` computes the unconstrained step for the problems ``sel`` (an index
     array, or None for all). Only the problems that hit a limit are re-solved.
     """
-    p = ctx.params
+    p = cast(JacobianParams, ctx.params)
     q = W["q"]
     free_all = bool(ctx.free.all())
     d, lam = direction(Jw if free_all else Jw * ctx.free, ew, None)
@@ -341,12 +353,12 @@ def _active_set_step(
         d = d + _null_space_pull(Jw if free_all else Jw * ctx.free, rho * (ctx.rest - q))
     if not free_all:
         d = d * ctx.free
-    d = _clamp_step(d, p.max_step)  # type: ignore[attr-defined]
+    d = _clamp_step(d, p.max_step)
     if not ctx.limited:
         return d, lam
     qn = q + d
     viol = (qn < ctx.lo) | (qn > ctx.hi)
-    passes = p.limit_passes  # type: ignore[attr-defined]
+    passes = p.limit_passes
     hit = viol.any(axis=1)
     if passes == 0 or not hit.any():
         return d, lam
@@ -361,7 +373,7 @@ def _active_set_step(
         free &= ~vs
         r = es - (Js @ fixed[:, :, None])[:, :, 0]
         dd, ls = direction(Js * free[:, None, :], r, sel)
-        dd = _clamp_step(dd * free, p.max_step)  # type: ignore[attr-defined]
+        dd = _clamp_step(dd * free, p.max_step)
         ds = dd + fixed
         qn = qs + ds
         vs = free & ((qn < ctx.lo) | (qn > ctx.hi))
@@ -376,7 +388,7 @@ def _null_space_pull(Jf: Array, z: Array) -> Array:
     """``(I − J⁺J) z``: the part of the joint motion z that leaves the goals unchanged to first
     order (``J⁺`` the slightly damped pseudo-inverse ``Jᵀ(JJᵀ + 1e-9 I)⁻¹``). It carries
     ``problem.rest_weight``'s pull towards the rest pose, ``z = ρ (q_rest − q)``."""
-    return z - _damped(Jf, np.einsum("bmn,bn->bm", Jf, z), np.full(Jf.shape[0], 1e-9))
+    return z - damped_step(Jf, np.einsum("bmn,bn->bm", Jf, z), np.full(Jf.shape[0], 1e-9))
 
 
 # -- methods ------------------------------------------------------------------------------------------------
@@ -411,7 +423,7 @@ class PinvMethod(_JacobianMethod):
 
     def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
         U, S, Vt = np.linalg.svd(Jf, full_matrices=False)
-        cut = ctx.params.rcond * S[:, :1]  # type: ignore[attr-defined]
+        cut = cast(PseudoInverseParams, ctx.params).rcond * S[:, :1]
         keep = S > np.maximum(cut, 1e-12)
         Sinv = np.where(keep, 1.0 / np.where(keep, S, 1.0), 0.0)
         c = np.einsum("bmk,bm->bk", U, r) * Sinv
@@ -437,25 +449,25 @@ class DLSMethod(_JacobianMethod):
         return self._direction(ctx, Jf, r, np.einsum("bm,bm->b", r, r))
 
     def _direction(self, ctx: Context, Jf: Array, r: Array, e2: Array) -> tuple[Array, Array]:
-        p = ctx.params
+        p = cast(DLSParams, ctx.params)
         b, m, n = Jf.shape
-        lam = p.damping  # type: ignore[attr-defined]
-        if p.adaptive:  # type: ignore[attr-defined]
+        lam = p.damping
+        if p.adaptive:
             A = Jf @ np.swapaxes(Jf, 1, 2) if m <= n else np.swapaxes(Jf, 1, 2) @ Jf
             # σ_min of the directions the goals can move in at all: a planar chain's position
             # goal has a row no configuration moves (the off-plane one), which is not a
             # singularity to damp (skip the structurally zero eigenvalues)
             k = min(m, n) - _structural_rank(ctx)  # (a goal nothing moves: rank 0, the last)
             smin2 = np.maximum(np.linalg.eigvalsh(A)[:, min(max(k, 0), min(m, n) - 1)], 0.0)
-            eps2 = p.epsilon**2  # type: ignore[attr-defined]
-            lam2 = p.damping_min**2 + lam**2 * np.maximum(0.0, 1.0 - smin2 / eps2)  # type: ignore[attr-defined]
+            eps2 = p.epsilon**2
+            lam2 = p.damping_min**2 + lam**2 * np.maximum(0.0, 1.0 - smin2 / eps2)
         else:
             lam2 = np.full(b, lam * lam)
-        gain = p.error_gain  # type: ignore[attr-defined]
+        gain = p.error_gain
         if gain > 0:
             lam2 = lam2 + gain * e2
         lam2 = np.maximum(lam2, 1e-12)
-        return _damped(Jf, r, lam2), np.sqrt(lam2)
+        return damped_step(Jf, r, lam2), np.sqrt(lam2)
 
 
 def _structural_rank(ctx: Context) -> int:
@@ -483,7 +495,7 @@ class SDLSMethod(_JacobianMethod):
     key: ClassVar[str] = "sdls"
 
     def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
-        gmax = ctx.params.gamma_max  # type: ignore[attr-defined]
+        gmax = cast(SDLSParams, ctx.params).gamma_max
         U, S, Vt = np.linalg.svd(Jf, full_matrices=False)  # U (b,m,k) S (b,k) Vt (b,k,n)
         Bm = ctx.ev.residual_matrix  # (m, 2G) blocks: each goal's position / orientation rows
         N = np.sqrt(np.einsum("bmk,ml->blk", U * U, Bm)).sum(axis=1)  # (b, k)
@@ -519,25 +531,14 @@ class LMMethod(_JacobianMethod):
     def _direction(
         self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array, E: Array, sel: Any
     ) -> tuple[Array, Array]:
-        p = ctx.params
         mu = W["mu"]
         if sel is not None:
             mu, E = mu[sel], E[sel]
-        if p.variant == "sugihara":  # type: ignore[attr-defined]
-            lam = mu * (p.error_weight * E + p.damping_min)  # type: ignore[attr-defined]
-        else:
-            lam = mu * p.error_weight * E + 1e-12  # type: ignore[attr-defined]
-        lam = np.maximum(lam, 1e-12)
-        return _damped(Jf, r, lam), lam
+        lam = LMRule.of(cast(LMParams, ctx.params)).damping(mu, E)
+        return damped_step(Jf, r, lam), lam
 
     def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
-        p = ctx.params
-        mu = W["mu"]
-        W["mu"] = np.where(
-            accepted,
-            np.maximum(mu / p.mu_down, 1.0),  # type: ignore[attr-defined]
-            np.minimum(mu * p.mu_up, 1e12),  # type: ignore[attr-defined]
-        )
+        W["mu"] = LMRule.of(cast(LMParams, ctx.params)).next_mu(W["mu"], accepted)
 
     def run_batch(
         self, ctx: Context, Q0: Array, rows: Any, max_iterations: int, deadline: float | None
@@ -670,32 +671,29 @@ def _lm1(
     time, or the error stops being finite (``once``: after one iteration). Returns
     ``(q, q_before_last_iteration, e, J, E, rp, ro, μ, it, stall, λ, diverged)``.
 
-    The same arithmetic as the batched :func:`~ikcore.solvers.iterative.iterate` with
-    :meth:`LMMethod.propose` (the tests check they agree): damping λ = μ(w·E_c + λ_min) on the
-    clamped error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step``, the active set for joints
-    that would cross a limit, accept when E does not grow (μ ÷ μ_down, else μ × μ_up).
-    Written for one problem on a serial chain: the kinematics runs through the generated code in
-    Python floats (:meth:`Evaluator.eval_flat`) and the loop keeps plain floats, so an iteration of
-    the 7-DOF arm costs a few small numpy calls (clipping is written with conditional
-    expressions: ``min(max(·))`` costs 3 µs for seven joints, these 0.8 µs). ``tracer`` gets
-    one :func:`_trace_entry` per iteration. (Every list here has nq entries, so the zips skip
-    the length check, and :func:`_damped_2d` is written out: 2 µs of a ~25 µs iteration.)
+    The same iteration as the batched :func:`~ikcore.solvers.iterative.iterate` with
+    :meth:`LMMethod.propose` (the tests check they agree) — the damping and accept / reject rule
+    is :class:`LMRule`, progress :func:`~ikcore.solvers.iterative.made_progress` — with the
+    clamped error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step`` and the active set for
+    joints that would cross a limit written for one problem on a serial chain: the kinematics
+    runs through the generated code in Python floats (:meth:`Evaluator.eval_flat`) and the loop
+    keeps plain floats (clipping as conditional expressions, :func:`_damped_2d` written out:
+    cheaper than the numpy calls for seven joints). ``tracer`` gets one :func:`_trace_entry`
+    per iteration. (Every list here has nq entries, so the zips skip the length check.)
     """
     ev = ctx.ev
-    p = ctx.params
+    p = cast(LMParams, ctx.params)
     sw = float(ev.sqrt_w[0])
     w2 = sw * sw
     tolp, tolo = ctx.tol2
     free = ctx.free
     free_all = bool(free.all())
     limited = ctx.limited
-    dmax, amax = p.max_target_distance, p.max_target_angle  # type: ignore[attr-defined]
-    sugihara = p.variant == "sugihara"  # type: ignore[attr-defined]
-    ew_gain, lam_min = p.error_weight, p.damping_min  # type: ignore[attr-defined]
-    mu_up, mu_down = p.mu_up, p.mu_down  # type: ignore[attr-defined]
-    ms = p.max_step  # type: ignore[attr-defined]
-    passes = p.limit_passes  # type: ignore[attr-defined]
-    stall_tol, patience = p.stall_tol, p.stall_patience  # type: ignore[attr-defined]
+    dmax, amax = p.max_target_distance, p.max_target_angle
+    rule = LMRule.of(p)
+    ms = p.max_step
+    passes = p.limit_passes
+    stall_tol, patience = p.stall_tol, p.stall_patience
     abs_prog = ctx.abs_progress
     row_angle = ev.row_angle
     lam = math.nan
@@ -716,8 +714,7 @@ def _lm1(
         if fp < 1.0 or fa < 1.0:  # clamp the target distance / angle the step aims at
             ew = ew * np.where(row_angle, fa, fp)
         Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)  # = ½|ew|² after the clamp
-        lam = mu * (ew_gain * Ec + lam_min) if sugihara else mu * ew_gain * Ec + 1e-12
-        lam = max(lam, 1e-12)
+        lam = rule.damping(mu, Ec)
         Jf = Jw if free_all else Jw * free
         if wide:
             A = dot(Jf, Jf.T)
@@ -775,14 +772,14 @@ def _lm1(
         En = 0.5 * w2 * (rpn * rpn + ron * ron)
         it += 1
         qprev = ql
-        if En <= E and math.isfinite(En):
-            prog = (E - En) > stall_tol * E or (math.sqrt(2 * E) - math.sqrt(2 * En)) > abs_prog
+        acc = rule.accepts(E, En)
+        mu = rule.next_mu(mu, acc)
+        if acc:
+            prog = made_progress(E, En, stall_tol, abs_prog)
             ql, e, J, E, rp, ro = qnl, en, Jn, En, rpn, ron  # type: ignore[assignment]
-            mu = max(mu / mu_down, 1.0)
         else:
             diverged = not math.isfinite(En)
             prog = False
-            mu = min(mu * mu_up, 1e12)
         stall = 0 if prog else stall + 1
         if tracer is not None:
             d2 = sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=False))
@@ -804,7 +801,7 @@ def _eye(k: int) -> Array:
 
 
 def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
-    """:func:`_damped` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
+    """:func:`damped_step` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
     m, n = Jf.shape
     eye = _eye(min(m, n))
     if m <= n:  # np.dot and a scaled identity: the cheapest form of these few calls
@@ -817,16 +814,6 @@ def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
 
 
 _EYES: dict[int, Array] = {}
-
-
-def _clamp_step_1(d: Array, max_step: float) -> Array:
-    """:func:`_clamp_step` for one problem."""
-    if max_step <= 0 or d.size == 0:
-        return d
-    a = float(np.abs(d).max())
-    if a <= max_step:
-        return d
-    return d * min(1.0, max_step / max(a, 1e-300))
 
 
 _solve_2d = _solve1 if _solve1 is not None else np.linalg.solve

@@ -16,7 +16,8 @@ blended by their weights only. Within a level, a goal of weight w contributes th
 One iteration (recursive null-space projection, Siciliano & Slotine 1991; Baerlocher & Boulic 2004)
 ---------------------------------------------------------------------------------------------------
 With ``n`` free joint entries, ``P_{-1} = I`` (n × n) and ``dq = 0``, for each level k (rows e_k,
-Jacobian J_k)::
+Jacobian J_k; the matrix part is :func:`ikcore.solvers.nullspace.prioritized_direction`, the levels
+come from the common goal evaluator :class:`ikcore.solvers.evaluate.GoalStack`)::
 
     J̃_k   = J_k P_{k−1}                                   (the part level k can still move)
     dq    ← dq + J̃_kᵀ (J̃_k J̃_kᵀ + λ_k² I)⁻¹ (e_k − J_k dq)    (damped pseudo-inverse, per level)
@@ -106,7 +107,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -117,19 +117,15 @@ from ..cache import derived_table
 from ..errors import InputError, ShapeError
 from ..kinematics import (
     Kinematics,
-    center_of_mass,
-    com_jacobian,
     forward_kinematics,
-    site_jacobians,
-    site_transforms,
 )
 from ..model import Model
-from ..problem import Goal, GoalKind, GoalReport, Problem, SolveResult, Status, Trace
-from ..spatial import log_so3
+from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
 from .base import SolverInfo, SolverParams, SolverState, param
+from .evaluate import GoalStack
+from .nullspace import prioritized_direction
 
 __all__ = [
-    "SOLVER_INFOS",
     "GoalStack",
     "LevelInfo",
     "PrioritizedParams",
@@ -147,7 +143,6 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-_AXES = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,), "xz": (0, 2)}
 _MODES = ("priority", "weighted")
 #: A level's residuals may wander within _BAND tolerances while lower levels are pursued (the next
 #: iteration's Newton correction removes that second-order drift; hard goals are polished to
@@ -231,196 +226,6 @@ class WeightedParams(PrioritizedParams):
     """The same solver blending every soft goal by weight (registry key ``"weighted"``)."""
 
     mode: str = param("weighted", choices=_MODES, help="strict priority levels, or one weighted level")
-
-
-# ------------------------------------------------------------------------------------------------
-# goal evaluation: all goals' errors and Jacobians in one pass
-# ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class _GoalSlot:
-    goal: Goal
-    rows: slice
-    site: int  # slot in the evaluated-site list (−1 for COM)
-    other: int  # loop: slot of site b (−1 otherwise)
-    rot: int  # index into the batched orientation errors (−1 if none)
-
-
-class GoalStack:
-    """Errors and Jacobians of a list of goals, evaluated in one pass (few numpy calls).
-
-    Same conventions and numbers as :func:`ikcore.problem.stack_goals` (tested to agree), but
-    stacked: goal g occupies rows ``slots[g].rows`` of ``e`` (..., m) and ``J`` (..., m, nq).
-    The stack depends only on the goals' *structure* (kind, sites, axes); targets come from the
-    ``targets`` argument — one array per goal, optionally with the batch shape of q (the spline
-    optimiser gives every sample its own target), or what :meth:`prepare` made of them —
-    defaulting to the goals' own targets. Goals of a kind are handled together: one gather per
-    kind, not one Python step per goal.
-    """
-
-    def __init__(self, model: Model, goals: Sequence[Goal]) -> None:
-        self.model = model
-        self.goals = tuple(goals)
-        names: list[str] = []
-        for g in self.goals:
-            for s in (g.site, g.other_site):
-                if s is not None and s not in names:
-                    model.site_index(s)
-                    names.append(s)
-        self.site_ids = np.array([model.site_index(n) for n in names], dtype=np.int64)
-        slot = {n: i for i, n in enumerate(names)}
-        slots, r, nrot = [], 0, 0
-        for g in self.goals:
-            has_rot = g.has_orientation
-            slots.append(
-                _GoalSlot(
-                    g,
-                    slice(r, r + g.rows),
-                    slot[g.site] if g.site is not None else -1,
-                    slot[g.other_site] if g.other_site is not None else -1,
-                    nrot if has_rot else -1,
-                )
-            )
-            r += g.rows
-            nrot += int(has_rot)
-        self.slots = tuple(slots)
-        self.m = r
-        self.nrot = nrot
-        self.has_com = any(g.kind is GoalKind.COM for g in self.goals)
-
-        def rows3(s: _GoalSlot, first: bool) -> NDArray[np.int64]:
-            a = s.rows.start if first else s.rows.stop - 3
-            return np.arange(a, a + 3)
-
-        def ints(xs: list) -> NDArray[np.int64]:
-            return np.array(xs, dtype=np.int64).reshape(-1)
-
-        P = [i for i, s in enumerate(slots) if s.goal.kind in (GoalKind.POSITION, GoalKind.POSE)]
-        Rg = [i for i, s in enumerate(slots) if s.goal.kind in (GoalKind.ORIENTATION, GoalKind.POSE)]
-        Lp = [i for i, s in enumerate(slots) if s.goal.kind is GoalKind.LOOP]
-        Lr = [i for i in Lp if slots[i].goal.loop_pose]
-        self._p_goals, self._rg_goals = P, Rg
-        self._p_site = ints([slots[i].site for i in P])
-        self._p_rows = ints([rows3(slots[i], True) for i in P])
-        self._rg_site = ints([slots[i].site for i in Rg])
-        self._rg_rows = ints([rows3(slots[i], False) for i in Rg])
-        self._l_a = ints([slots[i].site for i in Lp])
-        self._l_b = ints([slots[i].other for i in Lp])
-        self._l_rows = ints([rows3(slots[i], True) for i in Lp])
-        self._lr_a = ints([slots[i].site for i in Lr])
-        self._lr_b = ints([slots[i].other for i in Lr])
-        self._lr_rows = ints([rows3(slots[i], False) for i in Lr])
-        self._com = [
-            (i, s.rows, list(_AXES[s.goal.axes])) for i, s in enumerate(slots) if s.goal.kind is GoalKind.COM
-        ]
-        G = len(self.goals)
-        # residual_matrix: (e*e) @ R gives squared [position residuals | orientation residuals]
-        R = np.zeros((r, 2 * G))
-        for i, s in enumerate(self.slots):
-            g = s.goal
-            a, b = s.rows.start, s.rows.stop
-            if g.kind is GoalKind.ORIENTATION:
-                R[a:b, G + i] = 1.0
-            elif g.rows == 6:
-                R[a : a + 3, i] = 1.0
-                R[a + 3 : b, G + i] = 1.0
-            else:
-                R[a:b, i] = 1.0
-        self.residual_matrix = R
-
-    def targets_of(self, goals: Sequence[Goal]) -> list[Array]:
-        """The targets of ``goals`` (same structure as this stack's goals)."""
-        return [g.target for g in goals]
-
-    def prepare(self, targets: Sequence[Array] | None = None) -> tuple:
-        """Targets stacked per kind (do it once per solve; :meth:`errors` accepts the result)."""
-        tg = self.targets_of(self.goals) if targets is None else list(targets)
-        tp = (
-            np.stack([tg[i][..., :3, 3] if tg[i].shape[-2:] == (4, 4) else tg[i] for i in self._p_goals], -2)
-            if self._p_goals
-            else None
-        )
-        tr = np.stack([tg[i][..., :3, :3] for i in self._rg_goals], -3) if self._rg_goals else None
-        tc = [tg[i] for i, _, _ in self._com]
-        return ("prepared", tp, tr, tc)
-
-    def errors(
-        self, q: ArrayLike, targets: Sequence[Array] | tuple | None = None
-    ) -> tuple[Array, Kinematics]:
-        """``(e, kin)``: stacked errors (..., m) at q (nq,) or (B, nq), and the kinematics (for
-        :meth:`jacobian`)."""
-        model = self.model
-        prep = targets if isinstance(targets, tuple) and targets and targets[0] == "prepared" else None
-        if prep is None:
-            prep = self.prepare(targets)  # type: ignore[arg-type]
-        _, tp, tr, tc = prep
-        kin = forward_kinematics(model, q)
-        batch = kin.batch_shape
-        e = np.empty((*batch, self.m))
-        if self.site_ids.size:
-            T = site_transforms(model, kin, self.site_ids)
-            pos = T[..., :3, 3]
-            if tp is not None:
-                e[..., self._p_rows] = (tp - pos[..., self._p_site, :]).reshape(*batch, -1)
-            if self._l_a.size:
-                d = pos[..., self._l_b, :] - pos[..., self._l_a, :]
-                e[..., self._l_rows] = d.reshape(*batch, -1)
-            if self.nrot:
-                Rt, Rc = [], []
-                if tr is not None:
-                    Rt.append(np.broadcast_to(tr, (*batch, *tr.shape[-3:])))
-                    Rc.append(T[..., self._rg_site, :3, :3])
-                if self._lr_a.size:
-                    Rt.append(T[..., self._lr_b, :3, :3])
-                    Rc.append(T[..., self._lr_a, :3, :3])
-                A = np.concatenate(Rt, axis=-3) if len(Rt) > 1 else Rt[0]
-                Bc = np.concatenate(Rc, axis=-3) if len(Rc) > 1 else Rc[0]
-                M = A @ np.swapaxes(Bc, -1, -2)
-                er = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
-                n_g = 3 * len(self._rg_goals)
-                if n_g:
-                    e[..., self._rg_rows] = er[..., :n_g]
-                if self._lr_a.size:
-                    e[..., self._lr_rows] = er[..., n_g:]
-        if self._com:
-            c = center_of_mass(model, kin)
-            for (_, rows, ax), t in zip(self._com, tc, strict=True):
-                e[..., rows] = (t - c)[..., ax]
-        return e, kin
-
-    def jacobian(self, kin: Kinematics) -> Array:
-        """Stacked Jacobian (..., m, nq) at the kinematics returned by :meth:`errors`."""
-        model = self.model
-        batch = kin.batch_shape
-        nq = model.nq
-        J = np.empty((*batch, self.m, nq))
-        if self.site_ids.size:
-            Js = site_jacobians(model, kin, self.site_ids)  # (..., S, 6, nq)
-            if self._p_site.size:
-                J[..., self._p_rows, :] = Js[..., self._p_site, :3, :].reshape(*batch, -1, nq)
-            if self._rg_site.size:
-                J[..., self._rg_rows, :] = Js[..., self._rg_site, 3:, :].reshape(*batch, -1, nq)
-            if self._l_a.size:
-                d = Js[..., self._l_a, :3, :] - Js[..., self._l_b, :3, :]
-                J[..., self._l_rows, :] = d.reshape(*batch, -1, nq)
-            if self._lr_a.size:
-                d = Js[..., self._lr_a, 3:, :] - Js[..., self._lr_b, 3:, :]
-                J[..., self._lr_rows, :] = d.reshape(*batch, -1, nq)
-        if self._com:
-            Jc = com_jacobian(model, kin)
-            for _, rows, ax in self._com:
-                J[..., rows, :] = Jc[..., ax, :]
-        return J
-
-    def evaluate(self, q: ArrayLike, targets: Sequence[Array] | None = None) -> tuple[Array, Array]:
-        """``(e, J)``: stacked errors (..., m) and Jacobians (..., m, nq) at q (nq,) or (B, nq)."""
-        e, kin = self.errors(q, targets)
-        return e, self.jacobian(kin)
-
-    def residuals(self, e: Array) -> tuple[Array, Array]:
-        """Per-goal (position residual norms (m), orientation residual norms (rad)), each (..., G)."""
-        r = np.sqrt((e * e) @ self.residual_matrix)
-        G = len(self.slots)
-        return r[..., :G], r[..., G:]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -563,151 +368,6 @@ def _context(problem: Problem, mode: str) -> _Context:
         cache.clear()
     cache[key] = ctx
     return ctx
-
-
-# ------------------------------------------------------------------------------------------------
-# the prioritized direction (generic in matrix terms; the spline optimiser uses it too)
-# ------------------------------------------------------------------------------------------------
-def prioritized_direction(
-    errors: Sequence[Array],
-    jacobians: Sequence[Array],
-    damping: ArrayLike,
-    *,
-    free: NDArray[np.bool_] | None = None,
-    lower: Array | None = None,
-    upper: Array | None = None,
-    posture: Array | None = None,
-    sv_tol: float = 1e-6,
-    max_step: float | None = None,
-    increments: list[float] | None = None,
-    gradients: list[float] | None = None,
-) -> tuple[Array, NDArray[np.bool_], list[int]]:
-    """One strictly prioritized, damped step with a clamping loop for box bounds on the step.
-
-    ``errors[k]`` (m_k,) and ``jacobians[k]`` (m_k, n) are level k's (already weighted) rows,
-    level 0 highest; ``damping`` (L,) the λ of each level. ``free`` (n,) marks the entries that may
-    move (default all); ``lower`` ≤ dq ≤ ``upper`` (n,) bound the step (they must contain 0;
-    default unbounded). ``posture`` (n,) is the lowest-level task, projected onto the null space of
-    all levels. Returns ``(dq, clamped, ranks)``: the step (n,), which entries were clamped onto a
-    bound, and the rank each level used (σ > sv_tol). When ``increments`` is a list it receives
-    ``|δ_k|_∞`` of every level's increment (and the posture task's last), for the caller's
-    trust-region bookkeeping. When ``gradients`` is a list it receives, per level, the relative
-    size of the level's own gradient in the motion left to it, ``|J̃_kᵀ r_k| / (‖J̃_k‖_F |r_k|)``
-    (r_k: the level's rows minus what the levels above already did; clamped entries excluded;
-    ``inf`` for a level the step budget cut off): ≈ 0 means level k is at a stationary point of
-    its own error within the null space of the levels above (the caller's "settled" test).
-
-    ``max_step`` (optional) is a budget on ``|dq|_∞`` spent in priority order: when level k's
-    increment would exceed it, that increment is shortened to fit and the levels below k (and the
-    posture task) get nothing this iteration — a big lower-level step can never throttle a higher
-    level's progress, as uniformly scaling the whole step would.
-
-    Guarantee (when nothing is clamped or budget-limited): ``J_k dq`` does not depend on any level
-    below k.
-    Per level, with ``J̃ = J_k P``: ``G = J̃ J̃ᵀ = U diag(σ²) Uᵀ`` (eigh of an m_k × m_k matrix,
-    cheaper than an SVD of J̃); damped step ``P J̃ᵀ U diag(1/(σ² + λ²)) Uᵀ r`` (the leading P is
-    1 in exact arithmetic; in floating point it keeps the increment in the null space of the
-    levels above to rounding); the projector loses ``V_r V_rᵀ`` with ``V_r = J̃ᵀ U_r / σ_r`` for
-    σ_r > sv_tol.
-    """
-    L = len(errors)
-    lam2 = np.broadcast_to(np.asarray(damping, dtype=float), (L,)) ** 2
-    n = jacobians[0].shape[1] if L else (posture.shape[0] if posture is not None else 0)
-    free = np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
-    clamped = np.zeros(n, dtype=bool)
-    dq_fixed = np.zeros(n)
-    ranks: list[int] = [0] * L
-    dq = dq_fixed
-    any_fixed = False
-    for _ in range(n + 1):
-        use = free & ~clamped
-        all_cols = bool(use.all())
-        cols = None if all_cols else np.flatnonzero(use)
-        na = n if cols is None else cols.size
-        dq = dq_fixed.copy()
-        if na:
-            x = np.zeros(na)
-            P: Array | None = None  # None = identity (reduced coordinates)
-            exhausted = False
-            incs = [0.0] * (L + 1)
-            grads = [math.inf] * L
-            for k in range(L):
-                J = jacobians[k]
-                Ja = J if cols is None else J[:, cols]
-                r = errors[k] - J @ dq_fixed if any_fixed else errors[k]
-                if k:
-                    r = r - Ja @ x
-                Jt = Ja if P is None else Ja @ P
-                w, U = np.linalg.eigh(Jt @ Jt.T)
-                np.maximum(w, 0.0, out=w)
-                JtU = Jt.T @ U
-                Utr = U.T @ r
-                if gradients is not None:  # |J̃ᵀ r| = |diag(σ) Uᵀ r| (J̃ᵀ U has orthogonal columns)
-                    gn = math.sqrt(float(w @ (Utr * Utr)))
-                    sc = math.sqrt(float(w.sum())) * float(np.linalg.norm(r))
-                    grads[k] = gn / sc if sc > 0 else 0.0
-                delta = JtU @ (Utr / (w + lam2[k]))
-                if P is not None:
-                    # back into the null space of the levels above: a weak direction (σ ~ λ)
-                    # gains up to 1/(2λ), and the rounding error of its vector with it (without
-                    # this, up to 1e-3 of a higher level's task-space step leaked on random
-                    # trees; with it ≤ 3e-13)
-                    delta = P @ delta
-                if max_step is not None:
-                    alpha = _budget(x, delta, max_step)
-                    if alpha < 1.0:
-                        x = x + alpha * delta
-                        incs[k] = alpha * float(np.abs(delta).max())
-                        exhausted = True
-                        break
-                incs[k] = float(np.abs(delta).max()) if delta.size else 0.0
-                x = x + delta
-                keep = w > sv_tol * sv_tol
-                nk = int(keep.sum())
-                ranks[k] = nk
-                if nk and (k < L - 1 or posture is not None):  # (the last projector is unused)
-                    Vr = JtU[:, keep] / np.sqrt(w[keep])
-                    P = (np.eye(na) if P is None else P) - Vr @ Vr.T
-            if posture is not None and not exhausted:
-                z = posture if cols is None else posture[cols]
-                delta = z if P is None else P @ z
-                if max_step is not None:
-                    delta = _budget(x, delta, max_step) * delta
-                incs[L] = float(np.abs(delta).max()) if delta.size else 0.0
-                x = x + delta
-            if increments is not None:
-                increments[:] = incs
-            if gradients is not None:
-                gradients[:] = grads
-            if cols is None:
-                dq = dq + x
-            else:
-                dq[cols] += x
-        if lower is None and upper is None:
-            break
-        viol = np.zeros(n, dtype=bool)
-        if lower is not None:
-            viol |= dq < lower - 1e-12
-        if upper is not None:
-            viol |= dq > upper + 1e-12
-        viol &= ~clamped
-        if not viol.any():
-            break
-        clamped |= viol
-        any_fixed = True
-        lo = -np.inf if lower is None else lower
-        hi = np.inf if upper is None else upper
-        dq_fixed[viol] = np.clip(dq, lo, hi)[viol]
-    return dq, clamped, ranks
-
-
-def _budget(x: Array, delta: Array, limit: float) -> float:
-    """Largest α ∈ [0, 1] with ``|x + α δ|_∞ ≤ limit`` (given ``|x|_∞ ≤ limit``)."""
-    if float(np.max(np.abs(x + delta), initial=0.0)) <= limit:
-        return 1.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = np.where(delta > 0, (limit - x) / delta, np.where(delta < 0, (-limit - x) / delta, np.inf))
-    return float(np.clip(np.min(a), 0.0, 1.0))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1493,7 +1153,3 @@ def solver_infos() -> tuple[SolverInfo, SolverInfo]:
             WeightedParams,
         ),
     )
-
-
-#: The registry entries ``ikcore.solvers`` picks up (see ``_register_extensions`` there).
-SOLVER_INFOS: tuple[SolverInfo, ...] = solver_infos()
