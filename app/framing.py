@@ -24,6 +24,9 @@ from ikcore.kinematics import Kinematics, reach_sphere
 
 MARGIN_PX = 24.0
 """free pixels (at UI scale 1) between what is framed and the edge of the 3D view."""
+LABEL_MARGIN_PX = 56.0
+"""the margin while the lecture's labels are drawn (angles, lengths, e, ∂p/∂θᵢ): a label such as
+"θ₂ = 0.90 (52°)" starts beside its pin and runs up to ~50 px past the framed reach at UI scale 1 (measured on the lecture steps)."""
 
 
 def framing_points(state: AppState, camera: OrbitCamera) -> np.ndarray:
@@ -106,4 +109,6 @@ def frame_camera(
     pts = framing_points(state, cam)
     if not len(pts):
         return cam
-    return cam.fit(pts, size, rect, margin_px=MARGIN_PX * ui_scale)
+    ui = state.ui
+    labels = ui.show_angles or ui.show_error or ui.show_jacobian_columns
+    return cam.fit(pts, size, rect, margin_px=(LABEL_MARGIN_PX if labels else MARGIN_PX) * ui_scale)
