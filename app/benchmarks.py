@@ -14,7 +14,8 @@ plants) ``max_hard_error_m``: the largest hard-goal position residual over every
 robot's meshes drawn in the last frame, ghosts included (0 for robots drawn as skeletons).
 
 The ``panda`` rows are the shipped Panda with its meshes (issue 17); ``panda (skeleton)`` is the
-same drag with the skeleton toggle (K) on, for comparison.
+same drag with the skeleton toggle (K) on, for comparison; the last row is the gallery's Talos
+with its meshes (its left gripper dragged, the feet held), when the ikplay[robots] extra is installed.
 """
 
 from __future__ import annotations
@@ -25,10 +26,13 @@ import time
 import numpy as np
 
 from app.events import MouseButton, MouseMove
+from ikcore.errors import MissingExtraError
 
+TALOS = "example-robot-data:talos"
+"""the gallery's Talos (38 DOF, meshes, feet held): its left gripper is dragged (the ikplay[robots] extra)."""
 #: The target each scene's drag moves (goal index): the first, except the humanoid's left hand
 #: (its feet stay planted, as a user would leave them).
-_DRAG_GOAL = {"humanoid": 2}
+_DRAG_GOAL = {"humanoid": 2, TALOS: 3}
 #: Size of the drag loop (px: x, y): a small circle, except the humanoid's hand, dragged FAR — a
 #: loop about 1.7 m across and 1.2 m high at its depth (≈ 240 px per m), from the reachable start
 #: across the body and above the head, mostly out of reach (issue 13).
@@ -151,4 +155,8 @@ def run(quick: bool = False) -> list[dict]:
         for s in ("two_link", "panda")
     ]
     rows.append(bench_scene("panda", frames=frames, msaa=0, mode="skeleton"))
+    try:
+        rows.append(bench_scene(TALOS, frames=frames, msaa=0))
+    except MissingExtraError as exc:  # the gallery is an optional extra: the row says how to get it
+        rows.append({"scene": TALOS, "note": str(exc)[:100]})
     return rows

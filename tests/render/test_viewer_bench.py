@@ -40,3 +40,13 @@ def test_the_panda_rows_draw_its_meshes_and_the_skeleton_row_none() -> None:
     assert meshed["mesh_triangles"] >= 2364  # the shipped collision STLs: 2,364 triangles
     assert skeleton["mesh_triangles"] == 0 and skeleton["scene"] == "panda (skeleton)"
     assert meshed["solves"] == 4 and skeleton["solves"] == 4
+
+
+def test_the_talos_row_drags_a_gripper_with_its_meshes_and_its_feet_held() -> None:
+    # issue 17: a gallery humanoid with meshes (the robots extra is part of `make test`)
+    from app.benchmarks import TALOS
+
+    r = bench_scene(TALOS, frames=6, msaa=0)
+    assert r["solves"] == 6
+    assert r["mesh_triangles"] > 10_000
+    assert r["max_hard_error_m"] <= 1e-6, r["max_hard_error_m"]
