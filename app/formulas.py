@@ -681,7 +681,7 @@ def _transpose(c: Context) -> tuple[list[Line], dict[str, Any], str]:
     "(λ = 0: the pseudo-inverse; larger λ: shorter, safer steps near singularities)",
 )
 def _dls(c: Context) -> tuple[list[Line], dict[str, Any], str]:
-    from ikcore.solvers.jacobian import DLSParams, _damped
+    from ikcore.solvers.jacobian import DLSParams, damped_step
 
     st = c.state
     lam = (
@@ -690,7 +690,7 @@ def _dls(c: Context) -> tuple[list[Line], dict[str, Any], str]:
         else DLSParams().damping
     )
     J, e = c.J, c.e
-    d = _damped(J[None], e[None], np.array([lam * lam]))[0]
+    d = damped_step(J[None], e[None], np.array([lam * lam]))[0]
     live: list[Line] = [
         f"λ = {num(lam, 3)}"
         + ("  (the DLS solver's damping)" if st.solver == "dls" else "  (DLS's default)"),
