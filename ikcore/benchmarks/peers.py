@@ -3,7 +3,7 @@
 One run, one robot description, one judge. The robot is the Franka Panda's URDF (ikcore loads it
 with :func:`ikcore.io.open_file`; the peers load a copy with the ``<visual>`` / ``<collision>``
 elements removed, since they would look for the meshes); the end effector is its
-``panda_grasptarget`` frame. Targets are full poses T (4×4) from the forward kinematics of random
+grasp frame (``panda_hand_tcp``; ``panda_grasptarget`` in other copies). Targets are full poses T (4×4) from the forward kinematics of random
 in-limit configurations of the seven arm joints (fixed seeds), so every one is reachable; every
 solver starts from the Panda's "ready" pose.
 
@@ -46,7 +46,9 @@ from ..spatial import rotation_error
 from .solvers import PANDA_READY, _track_path
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
-SITE = "panda_grasptarget"
+END_FRAMES = ("panda_hand_tcp", "panda_grasptarget")
+"""the grasp frame's name: example-robot-data's Panda (shipped) calls it ``panda_hand_tcp``, the
+pybullet one ``panda_grasptarget``; the first the URDF has is the end frame of every solver."""
 POS_TOL = 1e-4
 """m: the largest position error a success may have."""
 ROT_TOL = 1e-3
@@ -62,8 +64,8 @@ Solver = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 def default_urdf() -> Path:
-    """The Panda URDF the benchmark uses: the one the project ships (``assets/robots/panda``)."""
-    folder = shipped_dir("robots") / "panda"
+    """The Panda URDF the benchmark uses: the one the project ships (``assets/robots/panda/urdf``)."""
+    folder = shipped_dir("assets") / "robots" / "panda" / "urdf"
     found = sorted(folder.glob("*.urdf")) if folder.is_dir() else []
     if not found:
         raise FileNotFoundError(f"no Panda URDF in {folder}: pass one with `ikplay bench peers --urdf PATH`")
@@ -93,7 +95,12 @@ class Judge:
 
     def __init__(self, model: Any) -> None:
         self.model = model
-        self.site = model.site_names.index(SITE)
+        self.site_name = next((n for n in END_FRAMES if n in model.site_names), END_FRAMES[0])
+        if self.site_name not in model.site_names:
+            raise ValueError(
+                f"the URDF has none of the grasp frames {END_FRAMES}; its sites: {model.site_names}"
+            )
+        self.site = model.site_names.index(self.site_name)
         self.arm = np.array([model.dof_names.index(n) for n in ARM_JOINTS])
 
     def full_q(self, q_arm: np.ndarray) -> np.ndarray:
@@ -128,21 +135,35 @@ def _version(dist: str) -> str:
 
 def _ikcore(scene: Any, judge: Judge) -> Solver:
     params = LMParams(restarts=100)
-    base = Problem(scene.model, (pose_goal(SITE, np.eye(4)),))
+    site = judge.site_name
+    base = Problem(scene.model, (pose_goal(site, np.eye(4)),))
 
     def run(T: np.ndarray, q0: np.ndarray) -> np.ndarray:
-        problem = base.with_goals((pose_goal(SITE, T),))
+        problem = base.with_goals((pose_goal(site, T),))
         return solve(problem, judge.full_q(q0), params).q[judge.arm]
 
     return run
 
 
-def _rtb(bare: Path) -> Solver:
+def chain_elements(urdf: Path, end: str) -> list[str]:
+    """[root link, joint, link, …, ``end``]: the URDF's elements from its root to ``end``."""
+    root = SafeET.parse(str(urdf)).getroot()
+    parent = {
+        j.find("child").get("link"): (j.get("name"), j.find("parent").get("link")) for j in root.iter("joint")
+    }
+    out = [end]
+    while out[-1] in parent:
+        joint, link = parent[out[-1]]
+        out += [joint, link]
+    return out[::-1]
+
+
+def _rtb(bare: Path, end: str) -> Solver:
     from roboticstoolbox.models.URDF.URDFRobot import URDF_read  # type: ignore[import-not-found]
     from roboticstoolbox.robot.Robot import Robot  # type: ignore[import-not-found]
 
     read = URDF_read(str(bare))  # (links, name, ...): the tail differs between versions
-    ets = Robot(read[0], name=read[1]).ets(end=SITE)
+    ets = Robot(read[0], name=read[1]).ets(end=end)
 
     def run(T: np.ndarray, q0: np.ndarray) -> np.ndarray:
         # fresh contiguous arrays: the C++ binding refuses broadcast / read-only views
@@ -154,13 +175,10 @@ def _rtb(bare: Path) -> Solver:
     return run
 
 
-def _ikpy(bare: Path) -> Solver:
+def _ikpy(bare: Path, end: str) -> Solver:
     from ikpy.chain import Chain  # type: ignore[import-not-found]
 
-    names = ["panda_link0"]
-    for i in range(1, 9):
-        names += [f"panda_joint{i}", f"panda_link{i}"]
-    names += ["panda_hand_joint", "panda_hand", "panda_grasptarget_hand", SITE]
+    names = chain_elements(bare, end)
     probe = Chain.from_urdf_file(str(bare), base_elements=names)
     mask = np.array([link.joint_type == "revolute" for link in probe.links])
     chain = Chain.from_urdf_file(str(bare), base_elements=names, active_links_mask=mask.tolist())
@@ -175,14 +193,14 @@ def _ikpy(bare: Path) -> Solver:
     return run
 
 
-def _pinocchio(bare: Path) -> Solver:
+def _pinocchio(bare: Path, end: str) -> Solver:
     import pinocchio as pin  # type: ignore[import-not-found]
 
     full = pin.buildModelFromUrdf(str(bare))
     fingers = [full.getJointId(n) for n in full.names if n.startswith("panda_finger")]
     model = pin.buildReducedModel(full, fingers, pin.neutral(full))
     data = model.createData()
-    frame = model.getFrameId(SITE)
+    frame = model.getFrameId(end)
     eps, it_max, dt, damp = 1e-4, 1000, 1e-1, 1e-12
 
     def run(T: np.ndarray, q0: np.ndarray) -> np.ndarray:
@@ -201,8 +219,8 @@ def _pinocchio(bare: Path) -> Solver:
     return run
 
 
-#: peer name -> (distribution for the version, builder(bare URDF) -> solver)
-PEERS: dict[str, tuple[str, Callable[[Path], Solver]]] = {
+#: peer name -> (distribution for the version, builder(bare URDF, end frame) -> solver)
+PEERS: dict[str, tuple[str, Callable[[Path, str], Solver]]] = {
     "rtb ik_LM": ("roboticstoolbox-python", _rtb),
     "ikpy": ("ikpy", _ikpy),
     "pinocchio CLIK": ("pin", _pinocchio),
@@ -269,7 +287,7 @@ def run(quick: bool = False, urdf: str | Path | None = None) -> list[dict]:
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    solvers.append((name, version, build(bare), ""))
+                    solvers.append((name, version, build(bare, judge.site_name), ""))
             except Exception as exc:  # a peer that cannot load the URDF is reported, not fatal
                 solvers.append((name, version, None, f"could not load the URDF: {exc}"[:120]))
     ref: dict[str, float] = {}
@@ -303,7 +321,7 @@ class _ArmLimits:
 
 def _batch(scene: Any, judge: Judge, targets: np.ndarray) -> dict:
     """ikcore's batched LM on the same home targets (one solve_batch call; judged the same way)."""
-    problem = Problem(scene.model, (pose_goal(SITE, targets[0]),))
+    problem = Problem(scene.model, (pose_goal(judge.site_name, targets[0]),))
     Q0 = np.broadcast_to(judge.full_q(PANDA_READY), (len(targets), scene.model.nq))
     t0 = time.perf_counter()
     r = solve_batch(problem, Q0, targets, LMParams(restarts=50))

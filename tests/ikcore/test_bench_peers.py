@@ -55,3 +55,9 @@ def test_rows_without_the_peers_say_how_to_install_them(monkeypatch: pytest.Monk
     assert by[("ikcore lm (batch)", "home")]["in-limits %"] >= 99.0
     for name, (dist, _) in peers.PEERS.items():
         assert f"pip install {dist}" in by[(name, "home")]["note"]
+
+
+def test_the_default_robot_is_the_shipped_panda() -> None:
+    path = peers.default_urdf()
+    assert path.name == "panda.urdf" and "assets" in path.parts
+    assert peers.Judge(open_file(path).model).site >= 0
