@@ -7,6 +7,7 @@ it, so these tests require it: without it they fail with the install line, never
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 from pathlib import Path
@@ -24,7 +25,7 @@ from ikcore.io.urdf import _FINGER_NAME
 from ikcore.kinematics import center_of_mass, forward_kinematics, site_transforms
 from ikcore.model import JointKind
 from ikcore.problem import GoalKind
-from ikcore.solvers import solve
+from ikcore.solvers import solve, solver_for
 from ikcore.spatial import pose_error
 
 DATA = robots.data_dir()
@@ -82,7 +83,12 @@ def test_every_gallery_robot_loads_checks_and_solves_a_reachable_target_on_each_
     q_near = model.clip_to_limits(setup.home + rng.normal(0.0, 0.1, model.nq))
     goals = robots.goals_for(setup, q_near)
     problem = scene.problem(goals)
-    result = solve(problem, setup.home, scene.solver)
+    _, params = solver_for(scene.solver)
+    if any(f.name == "restart_budget" for f in dataclasses.fields(params)):
+        # the auto restarts are bounded by wall-clock time (0.1 s by default): on a loaded CI
+        # machine 9 of 67 robots ran out of it, so the test gives them 10 s (the count is the same)
+        params = dataclasses.replace(params, restart_budget=10.0)
+    result = solve(problem, setup.home, params)
     assert result.status.value == "converged", (result.status, result.message)
     assert np.all(model.within_limits(result.q))
     for g in goals:
