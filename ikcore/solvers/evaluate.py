@@ -366,6 +366,9 @@ class Evaluator:
         self.unit_weights = st.unit_weights
         """every row weight is 1."""
         self.stack: GoalStack | None = st.stack
+        # the stack is cached by the goals' structure and holds the goals it was built from, so
+        # this problem's targets are passed to it on every evaluation (never the stack's own)
+        self._stack_targets = None if st.stack is None else st.stack.prepare([g.target for g in goals])
         self._flat_target: tuple[Array, Any, Any] | None = None  # (target, its lists) for eval_flat
         self.targets: Array | None = None
         if targets is not None:
@@ -435,7 +438,7 @@ class Evaluator:
                 T = site_transforms(self.model, kin, [self.single[0]])[:, 0]
             return self._single_error(T, self._target(rows, B))
         assert self.stack is not None
-        return self.stack.errors(Q)[0]
+        return self.stack.errors(Q, self._stack_targets)[0]
 
     def __call__(self, Q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
         """``(e (B, m), J (B, m, nq))`` at configurations Q (B, nq), unweighted."""
@@ -459,7 +462,7 @@ class Evaluator:
                 J6 = site_jacobians(self.model, kin, s)[:, 0]
             return self._single_error(T, self._target(rows, B)), self._single_jac(J6)
         assert self.stack is not None
-        e, kin = self.stack.errors(Q)
+        e, kin = self.stack.errors(Q, self._stack_targets)
         return e, self.stack.jacobian(kin)
 
     # -- the generated-code paths ------------------------------------------------------------------------

@@ -720,3 +720,25 @@ def test_batch_reports_the_active_limits_of_each_element(key: str) -> None:
         np.testing.assert_array_equal(br.active_limits[i], r.active_limits)
     if key in ("lm", "two_link"):
         assert br.active_limits.any()  # the case is really exercised
+
+
+def test_a_second_problem_of_the_same_goal_structure_is_solved_for_its_own_targets() -> None:
+    """The evaluator's goal stack is cached by the goals' structure: it must take each problem's
+    targets. It kept the first problem's: a second LM solve with moved targets said CONVERGED at
+    once with residual 0 and the hands 0.2 m off (the gallery robots after the app had opened them)."""
+    from ikcore import forward_kinematics, presets, site_positions
+    from ikcore.problem import Problem, position_goal
+    from ikcore.solvers import LMParams, solve
+
+    model = presets.humanoid()
+    hands = ("l_palm", "r_palm")
+    idx = [model.site_names.index(s) for s in hands]
+    at_rest = site_positions(model, forward_kinematics(model, model.rest), idx)
+    first = Problem(model, tuple(position_goal(s, p) for s, p in zip(hands, at_rest, strict=True)))
+    assert solve(first, model.rest, LMParams()).status.value == "converged"
+    moved = at_rest + np.array([[0.1, 0.05, 0.1], [0.1, -0.05, 0.05]])
+    second = first.with_goals(tuple(position_goal(s, p) for s, p in zip(hands, moved, strict=True)))
+    r = solve(second, model.rest, LMParams())
+    reached = site_positions(model, forward_kinematics(model, r.q), idx)
+    assert r.status.value == "converged" and r.iterations > 0
+    assert np.abs(reached - moved).max() <= second.tol_position * 1.01
