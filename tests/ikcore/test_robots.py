@@ -85,8 +85,8 @@ def test_every_gallery_robot_loads_checks_and_solves_a_reachable_target_on_each_
     problem = scene.problem(goals)
     _, params = solver_for(scene.solver)
     if any(f.name == "restart_budget" for f in dataclasses.fields(params)):
-        # the auto restarts are bounded by wall-clock time (0.1 s by default): on a loaded CI
-        # machine 9 of 67 robots ran out of it, so the test gives them 10 s (the count is the same)
+        # the auto restarts are bounded by wall-clock time (0.1 s by default): a loaded CI
+        # machine must not turn a slow restart into a failure, so the test gives them 10 s
         params = dataclasses.replace(params, restart_budget=10.0)
     result = solve(problem, setup.home, params)
     assert result.status.value == "converged", (result.status, result.message)
