@@ -939,14 +939,14 @@ def _weighted(c: Context) -> tuple[list[Line], dict[str, Any], str]:
     "(the pull acts only in J's null space: it never works against the goals)",
 )
 def _rest_prior(c: Context) -> tuple[list[Line], dict[str, Any], str]:
-    from ikcore.solvers.jacobian import _null_space_pull
+    from ikcore.solvers.jacobian import null_space_pull
 
     k = float(c.state.rest_weight)
     J = c.J
     rank = int(np.linalg.matrix_rank(J)) if J.size else 0
     null = c.model.nq - rank
     z = k * (c.model.rest - c.q)
-    pull = _null_space_pull(J[None], z[None])[0]
+    pull = null_space_pull(J[None], z[None])[0]
     live: list[Line] = [
         f"k = {num(k)},  null space of J: {null} dimension{'s' if null != 1 else ''} ({c.model.nq} DOF − rank {rank})",
         f"k (θ_rest − θ) = {vec(z)}",

@@ -350,7 +350,7 @@ def _active_set_step(
     d, lam = direction(Jw if free_all else Jw * ctx.free, ew, None)
     rho = ctx.problem.rest_weight
     if rho > 0:
-        d = d + _null_space_pull(Jw if free_all else Jw * ctx.free, rho * (ctx.rest - q))
+        d = d + null_space_pull(Jw if free_all else Jw * ctx.free, rho * (ctx.rest - q))
     if not free_all:
         d = d * ctx.free
     d = _clamp_step(d, p.max_step)
@@ -384,7 +384,7 @@ def _active_set_step(
     return d, lam
 
 
-def _null_space_pull(Jf: Array, z: Array) -> Array:
+def null_space_pull(Jf: Array, z: Array) -> Array:
     """``(I − J⁺J) z``: the part of the joint motion z that leaves the goals unchanged to first
     order (``J⁺`` the slightly damped pseudo-inverse ``Jᵀ(JJᵀ + 1e-9 I)⁻¹``). It carries
     ``problem.rest_weight``'s pull towards the rest pose, ``z = ρ (q_rest − q)``."""
