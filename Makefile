@@ -43,6 +43,8 @@ $(STAMP): pyproject.toml setup.py
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@# the compiled solver kernels: one cold compile now (~20 s), not in the first window / test run
+	$(BIN)/python -m ikcore.compiled --warm
 	@touch $(STAMP)
 
 $(ROBOTS_STAMP): $(STAMP) pyproject.toml

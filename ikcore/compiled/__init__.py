@@ -1,0 +1,101 @@
+"""The compiled kernels (numba) and the one place that sets the JIT up.
+
+ikcore's hot loops — the Levenberg–Marquardt iteration on a serial chain, for one problem, a
+batch (``prange``) and a traced run — are compiled by numba (:mod:`ikcore.compiled._lm`); the
+rest of ikcore stays numpy. This module owns how they are compiled:
+
+* **a per-user cache folder**, chosen here before numba is imported: ``$IKPLAY_CACHE_DIR`` if
+  set, else ``$XDG_CACHE_HOME/ikplay/numba``, else ``~/.cache/ikplay/numba`` (a
+  ``NUMBA_CACHE_DIR`` the user set is respected). The first start compiles the kernels once
+  (tens of seconds on a slow machine, see ``make setup``'s warm step); every later process loads
+  them from the cache in a fraction of a second.
+* **a folder that cannot be written** (read-only home, a sandbox) is not an error: the kernels are
+  then compiled in memory, in every process, and :func:`jit_status` says so. Importing ikcore
+  never fails because of the cache.
+* **numba is imported lazily**: ``import ikcore`` does not pay for it; the first solve that needs
+  a kernel does (:func:`kernels`).
+
+``python -m ikcore.compiled --warm`` compiles (or loads) every entry point and prints the time:
+``make setup`` runs it, so the first window or test run does not compile.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+__all__ = ["cache_dir", "jit_status", "kernels", "njit"]
+
+_STATE: dict[str, Any] = {}
+
+
+def _candidate() -> Path:
+    """The cache folder this user's processes share (not created here)."""
+    own = os.environ.get("IKPLAY_CACHE_DIR")
+    if own:
+        return Path(own)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "ikplay" / "numba"
+
+
+def _writable(path: Path) -> bool:
+    """``path`` exists (made if needed) and a file can be created in it."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".probe-"):
+            pass
+    except OSError:
+        return False
+    return True
+
+
+def cache_dir() -> Path | None:
+    """The folder numba caches compiled kernels in, or None when none is writable (the kernels
+    are then compiled in memory). Decided once per process, before numba is imported."""
+    if "dir" in _STATE:
+        return _STATE["dir"]
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    path = Path(user) if user else _candidate()
+    ok = _writable(path)
+    _STATE["dir"] = path if ok else None
+    _STATE["why"] = "" if ok else f"cache folder {str(path)!r} is not writable: kernels compile in memory"
+    if ok and not user:
+        os.environ["NUMBA_CACHE_DIR"] = str(path)
+    return _STATE["dir"]
+
+
+def njit(*args: Any, parallel: bool = False) -> Any:
+    """``numba.njit`` with ikcore's settings: cached on disk when :func:`cache_dir` is writable,
+    ``nogil``, no ``fastmath`` (the kernels must give numpy's numbers to rounding)."""
+    cache = cache_dir() is not None
+    import numba
+
+    if cache and numba.config.CACHE_DIR != os.environ.get("NUMBA_CACHE_DIR", numba.config.CACHE_DIR):
+        # numba was imported before us: point its cache at the folder chosen here
+        numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+    return numba.njit(*args, cache=cache, nogil=True, parallel=parallel, error_model="numpy")
+
+
+def kernels() -> ModuleType:
+    """The kernel module :mod:`ikcore.compiled._lm` (imports numba on first use)."""
+    mod = _STATE.get("mod")
+    if mod is None:
+        cache_dir()
+        from . import _lm as mod
+
+        _STATE["mod"] = mod
+    return mod
+
+
+# decided when ikcore.solvers is imported (cheap: no numba import), so a test or a program that
+# changes HOME / XDG_CACHE_HOME later does not move the cache under a running process
+cache_dir()
+
+
+def jit_status() -> str:
+    """One line: where the kernels are cached, or why they compile in memory."""
+    d = cache_dir()
+    return f"compiled kernels cached in {d}" if d is not None else _STATE["why"]

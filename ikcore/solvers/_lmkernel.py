@@ -1,0 +1,295 @@
+"""The drivers of the compiled LM kernel (:mod:`ikcore.compiled._lm`): a solve's context as the
+kernel's arrays, and the kernel's state back as the framework's work dicts.
+
+What is fixed per model — the serial chain's arrays, the limits / free-joint table — is prepared
+once and kept in the model's derived cache (:mod:`ikcore.cache`); per call only the target, the
+parameter vector and the state are built. The kernel returns q and how it stopped; a problem that
+did not converge goes back to :func:`ikcore.solvers.iterative.check` as a work dict, whose
+verdict code is the same as for every other path.
+
+Three uses, one kernel:
+
+* :func:`solve1` — a whole attempt from q0 (the drag, a single solve, each restart), optionally
+  traced (every state, as the trace's work dicts);
+* :func:`run1` — iterations continued from a work dict of one problem (after a saddle escape, the
+  viewer's step mode with ``once``);
+* :func:`run_batch` — B problems from Q0 (B, nq), split over threads when B is large.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cache import derived_table
+from ..compiled import kernels
+from ..problem import GoalKind
+
+Array = NDArray[np.float64]
+
+__all__ = ["applies", "run1", "run_batch", "solve1"]
+
+#: Iterations per kernel call when a deadline or a trace needs the caller in between.
+CHUNK = 64
+#: Smallest batch split over threads.
+_THREAD_MIN = 256
+_KIND = {GoalKind.POSITION: 0, GoalKind.ORIENTATION: 1, GoalKind.POSE: 2}
+_ROWS = {GoalKind.POSITION: (0, 3), GoalKind.ORIENTATION: (3, 3), GoalKind.POSE: (0, 6)}
+_POOL: list[ThreadPoolExecutor] = []
+
+
+def applies(ctx: Any) -> bool:
+    """The kernel serves this solve: one position / orientation / pose goal on a serial chain of
+    revolute / prismatic / fixed joints, analytic Jacobian, no rest prior."""
+    ev = ctx.ev
+    return ev.kernel is not None and not ev.fd and ctx.problem.rest_weight <= 0 and ev.single is not None
+
+
+def _chain(ctx: Any) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_]]:
+    """The chain's arrays (writable, contiguous copies: numba types read-only arrays apart)."""
+    ch = ctx.ev.kernel
+    table = derived_table(ctx.problem.model, "lm_kernel_chain")
+    hit = table.get(ch.site)
+    if hit is None:
+        hit = table[ch.site] = (
+            np.ascontiguousarray(ch.C, dtype=np.float64).copy(),
+            np.ascontiguousarray(ch.qidx, dtype=np.int64).copy(),
+            np.ascontiguousarray(ch.revolute, dtype=np.bool_).copy(),
+        )
+    return hit
+
+
+def _limits(ctx: Any) -> Array:
+    """L (3, nq): lower, upper limits and the free mask (1 / 0) of the context."""
+    table = derived_table(ctx.problem.model, "lm_kernel_limits")
+    key = (id(ctx.lo), id(ctx.hi), id(ctx.free))
+    hit = table.get(key)
+    if hit is None or hit[0] is not ctx.lo or hit[1] is not ctx.hi or hit[2] is not ctx.free:
+        L = np.stack([ctx.lo, ctx.hi, ctx.free.astype(float)]).astype(np.float64)
+        if len(table) > 64:
+            table.clear()
+        hit = table[key] = (ctx.lo, ctx.hi, ctx.free, L)
+    return hit[3]
+
+
+def _params(ctx: Any) -> Array:
+    """P (:data:`~ikcore.compiled._lm.P_FIELDS`) of the context."""
+    p = ctx.params
+    r0, m = _ROWS[ctx.ev.kind]
+    tolp, tolo = ctx.tol2
+    return np.array(
+        [
+            float(ctx.ev.sqrt_w[0]), tolp, tolo, p.max_target_distance, p.max_target_angle,
+            1.0 if p.variant == "sugihara" else 0.0, p.error_weight, p.damping_min, p.mu_up,
+            p.mu_down, p.max_step, p.stall_tol, ctx.abs_progress, p.limit_passes,
+            p.stall_patience, 1.0 if ctx.limited else 0.0, r0, m,
+        ],
+        dtype=np.float64,
+    )  # fmt: skip
+
+
+def _targets(ctx: Any, rows: NDArray[np.int64] | None, B: int) -> Array:
+    """TG (B or 1, 3, 4): ``[R_target | p_target]`` of each problem's goal."""
+    ev = ctx.ev
+    tgt = ev._target(rows, B)
+    kind = ev.kind
+    TG = np.zeros((tgt.shape[0], 3, 4))
+    if kind is GoalKind.POSITION:
+        TG[:, :, 3] = tgt
+    elif kind is GoalKind.ORIENTATION:
+        TG[:, :, :3] = tgt
+    else:
+        TG[:] = tgt[:, :3, :]
+    return TG
+
+
+def _call(
+    ctx: Any,
+    TG: Array,
+    Q: Array,
+    S: Array,
+    E6: Array,
+    J6: Array,
+    max_it: int,
+    deadline: float | None,
+    once: bool,
+    start: bool,
+    tr: Array | None = None,
+    on_chunk: Any = None,
+) -> None:
+    """Run the kernel until every problem stops, or the deadline passes (checked every
+    :data:`CHUNK` iterations); ``on_chunk(rows)`` gets each call's trace rows."""
+    C, jq, jr = _chain(ctx)
+    model = (C, jq, jr, _KIND[ctx.ev.kind])
+    L, P = _limits(ctx), _params(ctx)
+    trace = np.empty((0, 7 * Q.shape[1] + 4)) if tr is None else tr
+    chunked = deadline is not None or tr is not None
+    first = True
+    while True:
+        if once:
+            stop = int(S[0, 6]) + 1
+        elif chunked:
+            stop = int(S[:, 6].max()) + CHUNK
+        else:
+            stop = max_it
+        flags = (max_it, stop, int(once), int(start and first), trace)
+        _kernel(model, TG, L, P, Q, S, E6, J6, flags)
+        if on_chunk is not None:
+            on_chunk(trace[: int(S[0, 10])])
+        first = False
+        if once or (S[:, 9] != 0.0).all():
+            return
+        if deadline is not None and time.perf_counter() > deadline:
+            return
+
+
+def _kernel(model: tuple, TG: Array, L: Array, P: Array, Q: Array, S: Array, E6: Array, J6: Array,
+            flags: tuple) -> None:  # fmt: skip
+    """One kernel call; a large batch split over threads (the kernel releases the GIL)."""
+    lm = kernels().lm_batch
+    B = Q.shape[0]
+    threads = _threads()
+    if B < _THREAD_MIN or threads < 2:
+        lm(*model, TG, L, P, Q, S, E6, J6, *flags)
+        return
+    cuts = np.linspace(0, B, threads + 1).astype(int).tolist()
+    pool = _pool(threads)
+    futs = [
+        pool.submit(
+            lm, *model, TG if TG.shape[0] == 1 else TG[a:b], L, P, Q[a:b], S[a:b], E6[a:b], J6[a:b], *flags
+        )
+        for a, b in itertools.pairwise(cuts)
+    ]
+    for f in futs:
+        f.result()
+
+
+def _threads() -> int:
+    n = os.environ.get("IKPLAY_THREADS")
+    if n:
+        return max(1, int(n))
+    return max(1, min(os.cpu_count() or 1, 8))
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(threads, thread_name_prefix="ikplay-lm"))
+    return _POOL[0]
+
+
+# -- the framework's state --------------------------------------------------------------------------
+
+
+def _state(B: int, nq: int) -> tuple[Array, Array, Array, Array]:
+    """Fresh S (μ = 1, λ = NaN), E6, J6 for B problems."""
+    S = np.zeros((B, 11))
+    S[:, 3] = 1.0
+    S[:, 4] = math.nan
+    return S, np.zeros((B, 6)), np.zeros((B, 6, nq))
+
+
+def _work(ctx: Any, Q: Array, S: Array, E6: Array, J6: Array, W: dict[str, Any]) -> dict[str, Any]:
+    """A work dict (the rest of W carried over) from the kernel's arrays."""
+    r0, m = _ROWS[ctx.ev.kind]
+    N = dict(W)
+    N.update(
+        q=Q,
+        e=np.ascontiguousarray(E6[:, r0 : r0 + m]),
+        J=np.ascontiguousarray(J6[:, r0 : r0 + m]),
+        E=S[:, 0].copy(),
+        res=np.ascontiguousarray(S[:, 1:3]),
+        mu=S[:, 3].copy(),
+        lam=S[:, 4].copy(),
+        step=S[:, 5].copy(),
+        it=S[:, 6].astype(np.int64),
+        stall=S[:, 7].astype(np.int64),
+        diverged=S[:, 8] != 0.0,
+    )
+    return N
+
+
+def _from_work(ctx: Any, W: dict[str, Any]) -> tuple[Array, Array, Array, Array]:
+    """The kernel's arrays (copies) from a work dict."""
+    r0, m = _ROWS[ctx.ev.kind]
+    B, nq = W["q"].shape
+    S, E6, J6 = _state(B, nq)
+    S[:, 0] = W["E"]
+    S[:, 1:3] = W["res"]
+    S[:, 3] = W["mu"]
+    S[:, 4] = W["lam"]
+    S[:, 5] = W["step"]
+    S[:, 6] = W["it"]
+    S[:, 7] = W["stall"]
+    E6[:, r0 : r0 + m] = W["e"]
+    J6[:, r0 : r0 + m] = W["J"]
+    return np.array(W["q"], dtype=np.float64), S, E6, J6
+
+
+def _trace_rows(ctx: Any, rows: Array, tracer: list) -> None:
+    """Trace rows of the kernel as the work-dict entries :func:`~ikcore.solvers.iterative._trace`
+    reads (q, res, step, lam, J)."""
+    r0, m = _ROWS[ctx.ev.kind]
+    nq = ctx.ev.nq
+    for row in rows:
+        J = row[nq + 4 :].reshape(6, nq)[r0 : r0 + m]
+        tracer.append(
+            {"q": row[None, :nq].copy(), "res": row[None, nq : nq + 2].copy(), "step": [float(row[nq + 2])],
+             "lam": [float(row[nq + 3])], "J": J[None].copy()}
+        )  # fmt: skip
+
+
+# -- the three uses -----------------------------------------------------------------------------------
+
+
+def solve1(
+    ctx: Any, q0: Array, max_iterations: int, deadline: float | None, tracer: list | None = None
+) -> tuple[Array, Array, Array, float, float, int] | dict[str, Any]:
+    """One attempt from q0 (nq,): ``(q, e, J, rp, ro, iterations)`` when it ends within
+    tolerance, else the work dict for the verdict. ``tracer`` gets every state (all but the last
+    when a work dict is returned: the caller records that one after its verdict)."""
+    nq = q0.shape[0]
+    Q = np.array(q0, dtype=np.float64).reshape(1, nq)
+    S, E6, J6 = _state(1, nq)
+    TG = _targets(ctx, None, 1)
+    tr = None if tracer is None else np.empty((CHUNK + 1, 7 * nq + 4))
+    _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, False, True, tr,
+          None if tracer is None else (lambda rows: _trace_rows(ctx, rows, tracer)))  # fmt: skip
+    rp, ro = float(S[0, 1]), float(S[0, 2])
+    tolp, tolo = ctx.tol2
+    r0, m = _ROWS[ctx.ev.kind]
+    if rp <= tolp and ro <= tolo and S[0, 8] == 0.0:
+        return Q[0], E6[0, r0 : r0 + m].copy(), J6[0, r0 : r0 + m].copy(), rp, ro, int(S[0, 6])
+    if tracer is not None:
+        tracer.pop()  # the caller records the last state after its verdict
+    return _work(ctx, Q, S, E6, J6, {"rows": None, "kicks": np.zeros(1, dtype=np.int64)})
+
+
+def run1(
+    ctx: Any, W: dict[str, Any], max_iterations: int, deadline: float | None, *, once: bool = False
+) -> dict[str, Any]:
+    """Iterations continued from the work dict W of one problem (W is not modified); ``once``:
+    exactly one."""
+    Q, S, E6, J6 = _from_work(ctx, W)
+    TG = _targets(ctx, W["rows"], 1)
+    _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, once, False)
+    return _work(ctx, Q, S, E6, J6, W)
+
+
+def run_batch(
+    ctx: Any, Q0: Array, rows: NDArray[np.int64] | None, max_iterations: int, deadline: float | None
+) -> dict[str, Any]:
+    """B problems from Q0 (B, nq) until each converges or needs a verdict: the work dict of
+    :func:`~ikcore.solvers.iterative._init`'s layout for all B."""
+    B, nq = Q0.shape
+    Q = np.array(Q0, dtype=np.float64, order="C")
+    S, E6, J6 = _state(B, nq)
+    TG = _targets(ctx, rows, B)
+    _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, False, True)
+    return _work(ctx, Q, S, E6, J6, {"rows": rows, "kicks": np.zeros(B, dtype=np.int64)})
