@@ -16,20 +16,28 @@ rest of ikcore stays numpy. This module owns how they are compiled:
   a kernel does (:func:`kernels`).
 
 ``python -m ikcore.compiled --warm`` compiles (or loads) every entry point and prints the time:
-``make setup`` runs it, so the first window or test run does not compile.
+``make setup`` runs it, so the first window or test run does not compile. A program that wants
+to show a "preparing solvers (once)" screen asks :func:`cache_is_warm` (cheap, never compiles)
+and runs :func:`warm` (with a progress callback) in a thread.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
+import sys
 import tempfile
+import threading
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-__all__ = ["cache_dir", "jit_status", "kernels", "njit"]
+__all__ = ["cache_dir", "cache_is_warm", "jit_status", "kernels", "njit", "warm"]
 
 _STATE: dict[str, Any] = {}
+_LOCK = threading.Lock()
 
 
 def _candidate() -> Path:
@@ -80,14 +88,79 @@ def njit(*args: Any, parallel: bool = False) -> Any:
 
 
 def kernels() -> ModuleType:
-    """The kernel module :mod:`ikcore.compiled._lm` (imports numba on first use)."""
+    """The kernel module :mod:`ikcore.compiled._lm` with every entry point compiled (imports
+    numba and compiles or loads the kernels on first use: :func:`warm`)."""
     mod = _STATE.get("mod")
     if mod is None:
-        cache_dir()
-        from . import _lm as mod
-
-        _STATE["mod"] = mod
+        mod = warm()
     return mod
+
+
+def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
+    """Compile (or load from the cache) every entry point of :mod:`ikcore.compiled._lm` and
+    return the module; ``progress(done, total, name)`` is called before each one and at the end
+    (``done == total``). Safe from any thread (one at a time); a second call returns at once.
+
+    Each entry point gets exactly its signature in ``SIGNATURES`` and no other: a call with other
+    types raises ``TypeError`` instead of compiling a second specialisation in the middle of a
+    drag."""
+    with _LOCK:
+        mod = _STATE.get("mod")
+        if mod is not None:
+            return mod
+        cache_dir()
+        from . import _lm
+
+        names = list(_lm.SIGNATURES)
+        for i, name in enumerate(names):
+            if progress is not None:
+                progress(i, len(names), name)
+            disp = getattr(_lm, name)
+            disp.compile(_lm.SIGNATURES[name])
+            disp.disable_compile()
+        if progress is not None:
+            progress(len(names), len(names), "")
+        _mark_warm()
+        _STATE["mod"] = _lm
+        return _lm
+
+
+def _stamp() -> dict[str, Any]:
+    """What a warm cache was made for: numba's version, Python's, the kernel source's stat."""
+    from importlib.metadata import version
+
+    st = os.stat(Path(__file__).with_name("_lm.py"))
+    return {"numba": version("numba"), "python": sys.version.split()[0], "source": [st.st_mtime, st.st_size]}
+
+
+def _marker() -> Path | None:
+    d = cache_dir()
+    return None if d is None else d / f"ikplay-warm-{hashlib.sha1(__file__.encode()).hexdigest()[:12]}.json"
+
+
+def _mark_warm() -> None:
+    m = _marker()
+    if m is None:
+        return
+    try:
+        m.write_text(json.dumps(_stamp()))
+    except OSError:
+        pass
+
+
+def cache_is_warm() -> bool:
+    """True when the kernels are loaded in this process, or the cache holds them for this
+    source, numba and Python (written by :func:`warm`), so the first solve does not compile.
+    Cheap (a file read; never imports numba, never compiles)."""
+    if _STATE.get("mod") is not None:
+        return True
+    m = _marker()
+    if m is None:
+        return False
+    try:
+        return json.loads(m.read_text()) == json.loads(json.dumps(_stamp()))
+    except (OSError, ValueError):
+        return False
 
 
 # decided when ikcore.solvers is imported (cheap: no numba import), so a test or a program that

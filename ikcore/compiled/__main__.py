@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from . import jit_status, kernels
+from . import cache_is_warm, jit_status, warm
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -15,9 +15,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warm", action="store_true", help="compile or load every kernel now")
     args = ap.parse_args(argv)
     print(jit_status())
+    print("cache warm" if cache_is_warm() else "cache cold: the first solve compiles the kernels (~20 s)")
     if args.warm:
         t0 = time.perf_counter()
-        kernels()
+        warm(lambda i, n, name: print(f"  [{i}/{n}] {name}" if name else "  done", flush=True))
         print(f"kernels ready in {time.perf_counter() - t0:.1f} s (numba import included)")
     return 0
 

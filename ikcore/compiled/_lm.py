@@ -52,7 +52,7 @@ import numpy as np
 
 from . import njit
 
-__all__ = ["P_FIELDS", "S_FIELDS", "chain_eval", "lm_batch"]
+__all__ = ["P_FIELDS", "SIGNATURES", "S_FIELDS", "chain_eval", "lm_batch"]
 
 #: The entries of the parameter vector ``P`` (float64; flags and counts as exact floats).
 P_FIELDS = (
@@ -421,9 +421,15 @@ def _lm(C, jq, jr, kind, tg, L, P, q, S, e, J, max_it, it_stop, once, start, tr)
 
 _CHAIN = "float64[:, :, ::1], int64[::1], boolean[::1]"
 
+#: The entry points and their one signature each (compiled by :func:`ikcore.compiled.warm`).
+SIGNATURES = {
+    "lm_batch": f"void({_CHAIN}, int64, float64[:, :, ::1], float64[:, ::1], float64[::1], float64[:, ::1], "
+    "float64[:, ::1], float64[:, ::1], float64[:, :, ::1], int64, int64, int64, int64, float64[:, ::1])",
+    "chain_eval": f"void({_CHAIN}, float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1])",
+}
 
-@njit(f"void({_CHAIN}, int64, float64[:, :, ::1], float64[:, ::1], float64[::1], float64[:, ::1], "
-      "float64[:, ::1], float64[:, ::1], float64[:, :, ::1], int64, int64, int64, int64, float64[:, ::1])")  # fmt: skip
+
+@njit
 def lm_batch(C, jq, jr, kind, TG, L, P, Q, S, E6, J6, max_it, it_stop, once, start, tr):  # pragma: no cover
     """B problems, rows of Q (B, nq), S (B, S_SIZE), E6 (B, 6), J6 (B, 6, nq), in place: LM
     iterations from each state until it stops or reaches ``it_stop`` iterations (see the module
@@ -443,7 +449,7 @@ def lm_batch(C, jq, jr, kind, TG, L, P, Q, S, E6, J6, max_it, it_stop, once, sta
                 max_it, it_stop, once, start, tr if b == 0 else none)  # fmt: skip
 
 
-@njit(f"void({_CHAIN}, float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1])")
+@njit
 def chain_eval(C, jq, jr, Q, T, J):  # pragma: no cover - compiled
     """Site transforms T (B, 4, 4) and world Jacobians J (B, 6, nq) of configurations Q (B, nq)."""
     for b in range(Q.shape[0]):
