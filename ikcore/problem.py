@@ -137,6 +137,22 @@ def _finite(a: Array, what: str) -> Array:
     return a
 
 
+def _rotation_ok(R: list[list[float]]) -> bool:
+    """``R Rᵀ = I`` within ``np.allclose(…, atol=1e-6)`` (1e-6 off the diagonal, 1.1e-5 on it)
+    and ``det R ≥ 0``, in Python floats: a goal is validated every time its target moves (each
+    frame of a drag), and the numpy form of this test cost ~60 µs."""
+    (a, b, c), (d, e, f), (g, h, i) = R
+    rows = ((a, b, c), (d, e, f), (g, h, i))
+    for k in range(3):
+        x = rows[k]
+        for j in range(k, 3):
+            y = rows[j]
+            dot = x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+            if not abs(dot - (1.0 if j == k else 0.0)) <= (1.1e-5 if j == k else 1e-6):
+                return False
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) >= 0.0
+
+
 def _validated(g: Goal) -> Goal:
     where = f"goal {g.label!r}"
     t = np.asarray(g.target, dtype=float)
@@ -153,8 +169,7 @@ def _validated(g: Goal) -> Goal:
             raise InputError(f"{where}: target must be a transform of shape (4, 4), got {t.shape}")
     _finite(t, f"{where}: target")
     if g.kind in (GoalKind.ORIENTATION, GoalKind.POSE):
-        R = t[:3, :3]
-        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        if not _rotation_ok(t[:3, :3].tolist()):
             raise InputError(f"{where}: target rotation is not orthonormal with det +1")
     if not (math.isfinite(g.weight) and g.weight > 0):
         raise InputError(f"{where}: weight {g.weight!r} must be a finite number > 0")

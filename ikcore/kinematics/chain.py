@@ -17,22 +17,20 @@ and fixed joints folded into the constants, the site transform is
 ``[z_k; 0]`` (prismatic), with ``z_k`` / ``o_k`` the axis and origin of joint k's frame
 ``C_0 M_1 ⋯ C_{k−1}`` and p the site position.
 
-Implementation: the chain is written out once as straight-line code with every constant folded
-(:mod:`ikcore.kinematics._codegen`), compiled on first use, and that code is what runs
+Implementation — one kernel, compiled:
 
-* for one configuration — Python floats, no numpy call (:meth:`SerialChain.pose_jac` with
-  ``math.cos``), the solvers' single-solve loop;
-* for a batch of ``_CODE_MIN_BATCH`` or more — the same code on (B,) rows of an (nq, B) array,
-  one element-wise numpy call per line;
-* for the position-only sweeps of the analysis — the backward-pass functions ``position`` /
-  ``position_approach`` on rows of any float dtype (float32 for the sampled reachability maps).
+* the pose and Jacobian of any batch (B ≥ 1, any chain length) — the compiled kernel
+  :func:`ikcore.compiled._lm.chain_eval` (numba) over the arrays ``C``, ``qidx``, ``revolute``,
+  the very kinematics the compiled LM iterates on (:meth:`SerialChain.evaluate`,
+  :meth:`~SerialChain.transforms`, :meth:`~SerialChain.position_jacobian_bl`);
+* the position-only sweeps of the analysis — straight-line code with every constant folded
+  (:mod:`ikcore.kinematics._codegen`, the backward pass ``position`` / ``position_approach``) on
+  rows of any float dtype (float32 for the sampled reachability maps), one element-wise numpy
+  call per line over a large batch;
+* the same generator's forward code (``pose_jac``, Python floats) for the evaluator's one
+  configuration in floats (:meth:`ikcore.solvers.evaluate.Evaluator.eval_flat`).
 
-For a small batch (2 ≤ B < ``_CODE_MIN_BATCH``), where a numpy call per line costs more than the
-arithmetic, and for chains longer than ``_CODE_MAX_JOINTS`` moving joints at B = 1, the same
-product is evaluated as a log-depth scan of batched 4×4 products (:meth:`SerialChain._scan`:
-``G_0 = C_0``, ``G_k = M_k · C_k`` from one matmul with precomputed bases, since ``M_k`` is linear
-in ``(cos q, sin q, q, 1)``; prefix products in ⌈log2(n+1)⌉ steps, Hillis–Steele).
-Both are tested against :mod:`ikcore.kinematics.tree`.
+All are tested against :mod:`ikcore.kinematics.tree`.
 """
 
 from __future__ import annotations
@@ -46,6 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cache import derived_table
+from ..compiled import kernels
 from ..model import JointKind, Model
 from ..spatial import invert_transform, rotation_aligning_z
 from ._codegen import compile_chain, emit_chain
@@ -53,24 +52,6 @@ from ._codegen import compile_chain, emit_chain
 __all__ = ["SerialChain", "evaluate_batch", "evaluate_floats", "serial_chain"]
 
 Array = NDArray[np.float64]
-
-#: Smallest batch evaluated through the generated code as struct-of-arrays numpy; smaller batches
-#: (but 1) take the scan.
-_CODE_MIN_BATCH = 32
-#: Longest chain evaluated through the generated code for ONE configuration; longer ones (the
-#: 100-link chain: ~1,800 lines of floats) take the scan, which is cheaper per joint there.
-_CODE_MAX_JOINTS = 24
-
-_COS_SIN = np.array([0.0, np.pi / 2])  # cos(q − π/2) = sin q
-_I1, _I2 = [1, 2, 0], [2, 0, 1]
-
-# M_k = cos·E[0] + sin·E[1] + q·E[2] + E[3]: Rz(q) for a revolute joint (q = 0), Tz(q) for a
-# prismatic one (cos = 1, sin = 0)
-_E = np.zeros((4, 4, 4))
-_E[0, 0, 0] = _E[0, 1, 1] = 1.0
-_E[1, 0, 1], _E[1, 1, 0] = -1.0, 1.0
-_E[2, 2, 3] = 1.0
-_E[3, 2, 2] = _E[3, 3, 3] = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,11 +84,6 @@ class SerialChain:
     def all_revolute(self) -> bool:
         """Every moving joint is revolute."""
         return bool(self.revolute.all())
-
-    @cached_property
-    def identity_cols(self) -> bool:
-        """Moving joint k owns q entry k and there are nq of them (no scatter into J)."""
-        return bool(self.n == self.nq and np.array_equal(self.qidx, np.arange(self.nq)))
 
     # -- the generated code -------------------------------------------------------------------------------
     def _compiled(self, part: str) -> dict[str, Any]:
@@ -146,33 +122,38 @@ class SerialChain:
         return self._forward["pose"]
 
     # -- drivers ----------------------------------------------------------------------------------------
+    @cached_property
+    def arrays(self) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_]]:
+        """``(C, qidx, revolute)`` as writable contiguous copies — the compiled kernels' view of
+        the chain (numba types read-only arrays apart, so these are private copies)."""
+        return (
+            np.array(self.C, dtype=np.float64, order="C"),
+            np.array(self.qidx, dtype=np.int64, order="C"),
+            np.array(self.revolute, dtype=np.bool_, order="C"),
+        )
+
     def evaluate(self, Q: Array) -> tuple[Array, Array]:
-        """Site transforms (B, 4, 4) and Jacobians (B, 6, nq) for configurations Q (B, nq)."""
+        """Site transforms (B, 4, 4) and Jacobians (B, 6, nq) for configurations Q (B, nq), through
+        the compiled kernel (whatever B)."""
         B = Q.shape[0]
         if B == 1:
             key = Q.tobytes()
             last = self._last_TJ[0]
             if last is not None and last[0] == key:
                 return last[1], last[2]
-            if self.n <= _CODE_MAX_JOINTS:
-                T, J = _unpack(self.pose_jac(Q[0].tolist(), math.cos, math.sin), 1, self.nq)
-            else:
-                T, J = self._scan(Q)
+        Qc = np.array(Q, dtype=np.float64, order="C")  # (a writable copy: see arrays)
+        T = np.empty((B, 4, 4))
+        J = np.empty((B, 6, self.nq))
+        kernels().chain_eval(*self.arrays, Qc, T, J)
+        if B == 1:
             T.flags.writeable = False
             J.flags.writeable = False
             self._last_TJ[0] = (key, T, J)
-            return T, J
-        if B >= _CODE_MIN_BATCH:
-            return evaluate_batch(self, Q)
-        return self._scan(Q)
+        return T, J
 
     def transforms(self, Q: Array) -> Array:
         """Site transforms only (B, 4, 4) — for line searches and finite differences."""
-        B = Q.shape[0]
-        if (B == 1 and self.n <= _CODE_MAX_JOINTS) or B >= _CODE_MIN_BATCH:
-            v = self.pose(Q[0].tolist(), math.cos, math.sin) if B == 1 else self.pose(Q.T, np.cos, np.sin)
-            return _unpack(v, B, self.nq)[0]
-        return self._scan(Q, jacobian=False)[0]
+        return self.evaluate(Q)[0]
 
     def positions(
         self, Q: Array, *, approach: bool = False, dtype: type = np.float64
@@ -208,65 +189,8 @@ class SerialChain:
     def position_jacobian_bl(self, Q: Array) -> tuple[Array, Array]:
         """Batch-last layout, for the analysis' refinement loops: site positions (3, B) and the
         linear Jacobian columns of the path joints (3, n, B) (column k ↔ q index ``qidx[k]``)."""
-        B = Q.shape[0]
-        if B >= _CODE_MIN_BATCH:  # the generated code's rows are already batch-last
-            v = self.pose_jac(np.ascontiguousarray(Q.T), np.cos, np.sin)
-            rows = [9, 10, 11] + [12 + r * self.nq + int(c) for r in range(3) for c in self.qidx]
-            out = np.empty((len(rows), B))
-            for i, k in enumerate(rows):
-                out[i] = v[k]  # a row or a constant (broadcast)
-            return out[:3], out[3:].reshape(3, self.n, B)
-        T, J = self._scan(Q)
-        assert J is not None
+        T, J = self.evaluate(Q)
         return T[:, :3, 3].T, J[:, :3, self.qidx].transpose(1, 2, 0)
-
-    # -- the scan (small batches, long chains) ------------------------------------------------------------
-    @cached_property
-    def _basis(self) -> Array:
-        """(n + 1, 4, 16): ``G_k = [cos, sin, q, 1] · basis[k]`` (flattened 4×4); row 0 is ``C_0``."""
-        basis = np.zeros((self.n + 1, 4, 4, 4))
-        basis[0, 3] = self.C[0]
-        basis[1:] = _E[None] @ self.C[1:, None]
-        return basis.reshape(self.n + 1, 4, 16)
-
-    def _scan(self, Q: Array, jacobian: bool = True) -> tuple[Array, Array | None]:
-        """The product as a log-depth scan of batched 4×4 matmuls: ``(T (B, 4, 4), J (B, 6, nq))``."""
-        B = Q.shape[0]
-        n = self.n
-        coef = np.empty((B, n + 1, 4))
-        coef[:, 0] = (0.0, 0.0, 0.0, 1.0)
-        coef[:, 1:, 3] = 1.0
-        qp = Q[:, self.qidx]
-        if self.all_revolute:
-            coef[:, 1:, :2] = np.cos(qp[:, :, None] - _COS_SIN)  # (cos q, sin q)
-            coef[:, 1:, 2] = 0.0
-        else:
-            qr = qp * self.revolute
-            coef[:, 1:, 0] = np.cos(qr)
-            coef[:, 1:, 1] = np.sin(qr)
-            coef[:, 1:, 2] = qp * ~self.revolute
-        X = (coef[:, :, None, :] @ self._basis).reshape(B, n + 1, 4, 4)
-        k = 1
-        while k <= n:
-            X[:, k:] = X[:, :-k] @ X[:, k:]
-            k *= 2
-        T = X[:, n]
-        if not jacobian:
-            return T, None
-        z = X[:, :n, :3, 2]  # (B, n, 3) joint axes (frame of joint k+1 = X[:, k])
-        d = T[:, None, :3, 3] - X[:, :n, :3, 3]  # lever arms p − o
-        lin = z[..., _I1] * d[..., _I2] - z[..., _I2] * d[..., _I1]
-        ang = z
-        if not self.all_revolute:
-            pr = ~self.revolute
-            lin[:, pr] = z[:, pr]
-            ang = z * self.revolute[:, None]
-        if self.identity_cols:
-            return T, np.concatenate([lin, ang], axis=2).swapaxes(1, 2)
-        J = np.zeros((B, 6, self.nq))
-        J[:, :3, self.qidx] = lin.swapaxes(1, 2)
-        J[:, 3:, self.qidx] = ang.swapaxes(1, 2)
-        return T, J
 
 
 def _unpack(v: tuple[Any, ...], B: int, nq: int) -> tuple[Array, Array]:

@@ -155,8 +155,8 @@ def _kernel(model: tuple, TG: Array, L: Array, P: Array, Q: Array, S: Array, E6:
     """One kernel call; a large batch split over threads (the kernel releases the GIL)."""
     lm = kernels().lm_batch
     B = Q.shape[0]
-    threads = _threads()
-    if B < _THREAD_MIN or threads < 2:
+    threads = 1 if B < _THREAD_MIN else _threads()
+    if threads < 2:
         lm(*model, TG, L, P, Q, S, E6, J6, *flags)
         return
     cuts = np.linspace(0, B, threads + 1).astype(int).tolist()
@@ -172,10 +172,14 @@ def _kernel(model: tuple, TG: Array, L: Array, P: Array, Q: Array, S: Array, E6:
 
 
 def _threads() -> int:
+    """Threads a large batch is split over: ``$IKPLAY_THREADS``, else the CPUs (at most 8)."""
     n = os.environ.get("IKPLAY_THREADS")
     if n:
         return max(1, int(n))
-    return max(1, min(os.cpu_count() or 1, 8))
+    return _CPUS
+
+
+_CPUS = max(1, min(os.cpu_count() or 1, 8))  # (os.cpu_count costs ~20 µs: asked once)
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:

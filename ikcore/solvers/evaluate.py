@@ -47,7 +47,7 @@ from ..kinematics import (
     site_jacobians,
     site_transforms,
 )
-from ..kinematics.chain import SerialChain, evaluate_batch, serial_chain
+from ..kinematics.chain import SerialChain, serial_chain
 from ..model import Model
 from ..problem import Goal, GoalKind, Problem
 from ..spatial import log_so3, log_so3_floats
@@ -452,7 +452,7 @@ class Evaluator:
             if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
                 if B == 1:
                     return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
-                T, J6 = evaluate_batch(self.code, Q)
+                T, J6 = self.code.evaluate(Q)
             elif self.kernel is not None:
                 T, J6 = self.kernel.evaluate(Q)
             else:

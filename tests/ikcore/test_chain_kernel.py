@@ -19,6 +19,7 @@ import ikcore as ik
 from ikcore import presets
 from ikcore.analysis._common import planar_geometry as analysis_planar_geometry
 from ikcore.analysis._refine import Task
+from ikcore.compiled import kernels
 from ikcore.kinematics.chain import SerialChain, evaluate_batch, evaluate_floats, serial_chain
 from ikcore.kinematics.planar import PlanarGeometry
 from ikcore.problem import Problem, pose_goal
@@ -45,7 +46,7 @@ def _count_calls(chain: SerialChain) -> Counter[str]:
     return calls
 
 
-def test_the_solvers_batches_and_analysis_share_one_chain() -> None:
+def test_the_solvers_batches_and_analysis_share_one_chain(monkeypatch: pytest.MonkeyPatch) -> None:
     m = presets.panda()
     problem = Problem(m, (pose_goal(m.site_names[0], np.eye(4)),))
     ch = serial_chain(m, 0)
@@ -55,23 +56,31 @@ def test_the_solvers_batches_and_analysis_share_one_chain() -> None:
     assert Task(problem).chain is ch  # the analysis' refinement
 
     calls = _count_calls(ch)
+    lm = kernels()
+    compiled = lm.chain_eval
+
+    def counted(*a: Any) -> None:
+        calls["compiled"] += 1
+        compiled(*a)
+
+    monkeypatch.setattr(lm, "chain_eval", counted)
     rng = np.random.default_rng(4)
     Q = m.random_q(rng, 40)
     kin = ik.forward_kinematics(m, Q)
     T = ik.site_transforms(m, kin, [0])[:, 0]
     J = ik.site_jacobians(m, kin, [0])[:, 0]
 
-    T1, J1 = ch.evaluate(Q[:1])  # one configuration: the code in Python floats
-    assert calls["pose_jac"] == 1
-    TB, JB = ch.evaluate(Q)  # a batch of 40: the same code over (B,) rows
-    assert calls["pose_jac"] == 2
+    T1, J1 = ch.evaluate(Q[:1])  # one configuration: the compiled kernel
+    assert calls["compiled"] == 1
+    TB, JB = ch.evaluate(Q)  # a batch of 40: the same kernel
+    assert calls["compiled"] == 2
     p32 = ch.positions(Q, dtype=np.float32)  # the analysis' float32 position sweep
     p, a = ch.positions(Q, approach=True)
     assert calls["position"] == 1 and calls["position_approach"] == 1
-    ev.eval_flat(Q[1])  # the single-solve loop reads the very same function
-    assert calls["pose_jac"] == 3
-    Ts, Js = ch.evaluate(Q[:8])  # a small batch: the scan over the same factors
-    assert calls["pose_jac"] == 3
+    ev.eval_flat(Q[1])  # the evaluator's one configuration in floats: the forward code
+    assert calls["pose_jac"] == 1
+    Ts, Js = ch.evaluate(Q[:8])  # a small batch: the same kernel again
+    assert calls["compiled"] == 3 and calls["pose_jac"] == 1
 
     np.testing.assert_allclose(T1[0], T[0], atol=1e-12)
     np.testing.assert_allclose(J1[0], J[0], atol=1e-12)
@@ -87,7 +96,7 @@ def test_the_solvers_batches_and_analysis_share_one_chain() -> None:
 
 @pytest.mark.parametrize("make", [presets.telescoping_arm, lambda: presets.planar_chain(30, 0.1)])
 def test_every_driver_agrees_with_the_tree_kinematics(make: Callable[[], ik.Model]) -> None:
-    """Prismatic joints and a chain longer than the float-code limit (scan at B = 1)."""
+    """Prismatic joints and a long chain (30 links), batches of 1, 5 and 33."""
     m = make()
     ch = serial_chain(m, 0)
     assert ch is not None
