@@ -53,21 +53,14 @@ def applies(ctx: Any) -> bool:
 
 
 def _chain(ctx: Any) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_]]:
-    """The chain's arrays (writable, contiguous copies: numba types read-only arrays apart)."""
-    ch = ctx.ev.kernel
-    table = derived_table(ctx.problem.model, "lm_kernel_chain")
-    hit = table.get(ch.site)
-    if hit is None:
-        hit = table[ch.site] = (
-            np.ascontiguousarray(ch.C, dtype=np.float64).copy(),
-            np.ascontiguousarray(ch.qidx, dtype=np.int64).copy(),
-            np.ascontiguousarray(ch.revolute, dtype=np.bool_).copy(),
-        )
-    return hit
+    """The chain's arrays (:attr:`~ikcore.kinematics.chain.SerialChain.arrays`, made once per
+    (model, site))."""
+    return ctx.ev.kernel.arrays
 
 
 def _limits(ctx: Any) -> Array:
-    """L (3, nq): lower, upper limits and the free mask (1 / 0) of the context."""
+    """L (3, nq): lower, upper limits and the free mask (1 / 0) of the context, made once per
+    model and set of limits (the context's arrays come from the model's derived cache)."""
     table = derived_table(ctx.problem.model, "lm_kernel_limits")
     key = (id(ctx.lo), id(ctx.hi), id(ctx.free))
     hit = table.get(key)
@@ -80,19 +73,31 @@ def _limits(ctx: Any) -> Array:
 
 
 def _params(ctx: Any) -> Array:
-    """P (:data:`~ikcore.compiled._lm.P_FIELDS`) of the context."""
+    """P (:data:`~ikcore.compiled._lm.P_FIELDS`) of the context, made once per parameters object
+    and problem structure (a small table: a drag keeps both)."""
     p = ctx.params
+    key = (id(p), ctx.ev.kind, ctx.tol2, float(ctx.ev.sqrt_w[0]), ctx.abs_progress, ctx.limited)
+    hit = _P_CACHE.get(key)
+    if hit is not None and hit[0] is p:
+        return hit[1]
     r0, m = _ROWS[ctx.ev.kind]
     tolp, tolo = ctx.tol2
-    return np.array(
+    P = np.array(
         [
-            float(ctx.ev.sqrt_w[0]), tolp, tolo, p.max_target_distance, p.max_target_angle,
+            key[3], tolp, tolo, p.max_target_distance, p.max_target_angle,
             1.0 if p.variant == "sugihara" else 0.0, p.error_weight, p.damping_min, p.mu_up,
             p.mu_down, p.max_step, p.stall_tol, ctx.abs_progress, p.limit_passes,
             p.stall_patience, 1.0 if ctx.limited else 0.0, r0, m,
         ],
         dtype=np.float64,
     )  # fmt: skip
+    if len(_P_CACHE) > 64:
+        _P_CACHE.clear()
+    _P_CACHE[key] = (p, P)  # (holding p: its id is not reused while the entry lives)
+    return P
+
+
+_P_CACHE: dict[tuple, tuple[Any, Array]] = {}
 
 
 def _targets(ctx: Any, rows: NDArray[np.int64] | None, B: int) -> Array:
@@ -144,7 +149,7 @@ def _call(
         if on_chunk is not None:
             on_chunk(trace[: int(S[0, 10])])
         first = False
-        if once or (S[:, 9] != 0.0).all():
+        if once or (S[0, 9] != 0.0 if S.shape[0] == 1 else (S[:, 9] != 0.0).all()):
             return
         if deadline is not None and time.perf_counter() > deadline:
             return
@@ -191,12 +196,15 @@ def _pool(threads: int) -> ThreadPoolExecutor:
 # -- the framework's state --------------------------------------------------------------------------
 
 
-def _state(B: int, nq: int) -> tuple[Array, Array, Array, Array]:
+def _state(B: int, nq: int) -> tuple[Array, Array, Array]:
     """Fresh S (μ = 1, λ = NaN), E6, J6 for B problems."""
-    S = np.zeros((B, 11))
-    S[:, 3] = 1.0
-    S[:, 4] = math.nan
+    S = np.repeat(_S0, B, axis=0) if B > 1 else _S0.copy()
     return S, np.zeros((B, 6)), np.zeros((B, 6, nq))
+
+
+_S0 = np.zeros((1, 11))
+_S0[0, 3] = 1.0  # μ
+_S0[0, 4] = math.nan  # λ
 
 
 def _work(ctx: Any, Q: Array, S: Array, E6: Array, J6: Array, W: dict[str, Any]) -> dict[str, Any]:
