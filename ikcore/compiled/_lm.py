@@ -217,28 +217,29 @@ def _damped(Jf, r0, m, r, lam, A, y, out):  # pragma: no cover - compiled
             for c in range(m):
                 s += r[r0 + c] * Jf[r0 + c, i]
             y[i] = s
-    # Cholesky A = L Lᵀ in the lower triangle (a pivot ≤ 0 from rounding taken as 1e-300)
+    # Cholesky A = L Lᵀ in the lower triangle, its diagonal kept as 1 / L_jj (multiplications
+    # instead of divisions; a pivot ≤ 0 from rounding taken as 1e-300)
     for j in range(k):
         s = A[j, j]
         for t in range(j):
             s -= A[j, t] * A[j, t]
-        ljj = math.sqrt(max(s, 1e-300))
-        A[j, j] = ljj
+        inv = 1.0 / math.sqrt(max(s, 1e-300))
+        A[j, j] = inv
         for i in range(j + 1, k):
             s = A[i, j]
             for t in range(j):
                 s -= A[i, t] * A[j, t]
-            A[i, j] = s / ljj
+            A[i, j] = s * inv
     for i in range(k):
         s = y[i]
         for t in range(i):
             s -= A[i, t] * y[t]
-        y[i] = s / A[i, i]
+        y[i] = s * A[i, i]
     for i in range(k - 1, -1, -1):
         s = y[i]
         for t in range(i + 1, k):
             s -= A[t, i] * y[t]
-        y[i] = s / A[i, i]
+        y[i] = s * A[i, i]
     if m <= n:
         for c in range(n):
             s = 0.0
@@ -279,8 +280,11 @@ def _record(tr, row, q, rp, ro, step, lam, J):  # pragma: no cover - compiled
 
 
 @njit
-def _lm(C, jq, jr, kind, tg, L, P, q, S, e, J, max_it, it_stop, once, start, tr):  # pragma: no cover
-    """The LM loop of one problem (see the module docstring); q, S, e, J in place."""
+def _lm(
+    C, jq, jr, kind, tg, L, P, q, S, e, J, max_it, it_stop, once, start, tr, wk, viol
+):  # pragma: no cover
+    """The LM loop of one problem (see the module docstring); q, S, e, J in place. ``wk`` /
+    ``viol``: work buffers of at least :func:`_work_size` floats / nq bools."""
     nq = q.shape[0]
     sw = P[0]
     w2 = sw * sw
@@ -293,19 +297,23 @@ def _lm(C, jq, jr, kind, tg, L, P, q, S, e, J, max_it, it_stop, once, start, tr)
     limited = P[15] != 0.0
     r0, m = int(P[16]), int(P[17])
     kmax = max(min(m, nq), 1)
-    A = np.empty((kmax, kmax))
-    y = np.empty(kmax)
-    Jw = np.empty((6, nq))
-    Jf = np.empty((6, nq))
-    Jn = np.empty((6, nq))
-    en = np.empty(6)
-    ew = np.empty(6)
-    rr = np.empty(6)
-    dl = np.empty(nq)
-    qn = np.empty(nq)
-    fixed = np.empty(nq)
-    fr = np.empty(nq)
-    viol = np.zeros(nq, dtype=np.bool_)
+    # the work arrays, views of the caller's one buffer wk (no allocation per problem)
+    o = kmax * kmax
+    A = wk[:o].reshape((kmax, kmax))
+    y = wk[o : o + kmax]
+    o += kmax
+    Jw = wk[o : o + 6 * nq].reshape((6, nq))
+    Jf = wk[o + 6 * nq : o + 12 * nq].reshape((6, nq))
+    Jn = wk[o + 12 * nq : o + 18 * nq].reshape((6, nq))
+    o += 18 * nq
+    en = wk[o : o + 6]
+    ew = wk[o + 6 : o + 12]
+    rr = wk[o + 12 : o + 18]
+    o += 18
+    dl = wk[o : o + nq]
+    qn = wk[o + nq : o + 2 * nq]
+    fixed = wk[o + 2 * nq : o + 3 * nq]
+    fr = wk[o + 3 * nq : o + 4 * nq]
     ntr = 0
     K = tr.shape[0]
     E, rp, ro, mu, lam, step = S[0], S[1], S[2], S[3], S[4], S[5]
@@ -430,6 +438,13 @@ SIGNATURES = {
 
 
 @njit
+def _work_size(nq):  # pragma: no cover - compiled
+    """Floats of :func:`_lm`'s work buffer for nq joints (A, y, three 6×nq, three 6, four nq)."""
+    k = max(min(6, nq), 1)
+    return k * k + k + 18 * nq + 18 + 4 * nq
+
+
+@njit
 def lm_batch(C, jq, jr, kind, TG, L, P, Q, S, E6, J6, max_it, it_stop, once, start, tr):  # pragma: no cover
     """B problems, rows of Q (B, nq), S (B, S_SIZE), E6 (B, 6), J6 (B, 6, nq), in place: LM
     iterations from each state until it stops or reaches ``it_stop`` iterations (see the module
@@ -440,13 +455,15 @@ def lm_batch(C, jq, jr, kind, TG, L, P, Q, S, E6, J6, max_it, it_stop, once, sta
 
     The one entry point of the LM (one problem is a batch of one). It holds no lock (``nogil``):
     a large batch is split over threads by the caller."""
-    B = Q.shape[0]
+    B, nq = Q.shape
     nt = TG.shape[0]
     none = tr[:0]
+    wk = np.empty(_work_size(nq))
+    viol = np.zeros(nq, dtype=np.bool_)
     for b in range(B):
         if S[b, 9] == 0.0:
             _lm(C, jq, jr, kind, TG[b if nt > 1 else 0], L, P, Q[b], S[b], E6[b], J6[b],
-                max_it, it_stop, once, start, tr if b == 0 else none)  # fmt: skip
+                max_it, it_stop, once, start, tr if b == 0 else none, wk, viol)  # fmt: skip
 
 
 @njit
