@@ -81,10 +81,63 @@ def njit(*args: Any, parallel: bool = False) -> Any:
     cache = cache_dir() is not None
     import numba
 
-    if cache and numba.config.CACHE_DIR != os.environ.get("NUMBA_CACHE_DIR", numba.config.CACHE_DIR):
-        # numba was imported before us: point its cache at the folder chosen here
-        numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+    if cache:
+        if numba.config.CACHE_DIR != os.environ.get("NUMBA_CACHE_DIR", numba.config.CACHE_DIR):
+            # numba was imported before us: point its cache at the folder chosen here
+            numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+        _content_locator()
     return numba.njit(*args, cache=cache, nogil=True, parallel=parallel, error_model="numpy")
+
+
+def _digest(path: str) -> str:
+    """A short hash of a source file's bytes."""
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()[:20]
+
+
+def _content_locator() -> None:
+    """Cache ikcore's kernels by the *content* of their source file, not its path and mtime
+    (numba's default): an editable checkout, an installed wheel and a copy in a test's temporary
+    environment then share one compile. Other numba users keep numba's locators. Built on numba's
+    cache-locator interface; where that interface is not there, numba's own locators serve."""
+    if _STATE.get("locator"):
+        return
+    _STATE["locator"] = True
+    try:
+        from numba.core.caching import CacheImpl, _CacheLocator
+    except ImportError:  # pragma: no cover - another numba
+        return
+    here = os.path.dirname(os.path.abspath(__file__))
+    root = cache_dir()
+
+    class _ContentLocator(_CacheLocator):
+        def __init__(self, py_file: str) -> None:
+            self._digest = _digest(py_file)
+            self._path = str(Path(str(root)) / f"{Path(py_file).stem}-{self._digest}")
+
+        def get_cache_path(self) -> str:
+            return self._path
+
+        def get_source_stamp(self) -> str:
+            return self._digest
+
+        def get_disambiguator(self) -> str:
+            return self._digest[:8]
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> _ContentLocator | None:
+            if root is None or os.path.dirname(os.path.abspath(py_file)) != here:
+                return None
+            try:
+                self = cls(py_file)
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            return self
+
+    classes = getattr(CacheImpl, "_locator_classes", None)
+    if isinstance(classes, list):
+        classes.insert(0, _ContentLocator)
 
 
 def kernels() -> ModuleType:
@@ -126,16 +179,15 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
 
 
 def _stamp() -> dict[str, Any]:
-    """What a warm cache was made for: numba's version, Python's, the kernel source's stat."""
+    """What a warm cache was made for: numba's version, Python's, the kernel source's content."""
     from importlib.metadata import version
 
-    st = os.stat(Path(__file__).with_name("_lm.py"))
-    return {"numba": version("numba"), "python": sys.version.split()[0], "source": [st.st_mtime, st.st_size]}
+    return {"numba": version("numba"), "python": sys.version.split()[0]}
 
 
 def _marker() -> Path | None:
     d = cache_dir()
-    return None if d is None else d / f"ikplay-warm-{hashlib.sha1(__file__.encode()).hexdigest()[:12]}.json"
+    return None if d is None else d / f"ikplay-warm-{_digest(str(Path(__file__).with_name('_lm.py')))}.json"
 
 
 def _mark_warm() -> None:

@@ -273,3 +273,31 @@ def test_the_cache_folder_follows_xdg(tmp_path) -> None:
     assert out.returncode == 0, out.stderr
     want = str(tmp_path / "xdg" / "ikplay" / "numba")
     assert out.stdout.split() == [want, want]
+
+
+def test_a_copy_of_the_package_elsewhere_loads_the_same_compile(tmp_path) -> None:
+    """The cache is keyed by the kernel source's content, not its path: an installed wheel (or
+    this copy) loads what the checkout compiled instead of compiling again (~20 s)."""
+    import shutil
+
+    import ikcore
+
+    kernels()  # compiled or loaded here first
+    shutil.copytree(
+        os.path.dirname(ikcore.__file__), tmp_path / "ikcore", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    code = textwrap.dedent(
+        """
+        import ikcore, ikcore.compiled as c
+        assert ikcore.__file__.startswith(%r), ikcore.__file__
+        m = c.warm()
+        print(sum(m.lm_batch.stats.cache_hits.values()), sum(m.lm_batch.stats.cache_misses.values()))
+        """
+        % str(tmp_path)
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "0"], out.stdout  # loaded from the cache, not compiled
