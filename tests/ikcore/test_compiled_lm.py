@@ -287,13 +287,12 @@ def test_a_copy_of_the_package_elsewhere_loads_the_same_compile(tmp_path) -> Non
         os.path.dirname(ikcore.__file__), tmp_path / "ikcore", ignore=shutil.ignore_patterns("__pycache__")
     )
     code = textwrap.dedent(
-        """
+        f"""
         import ikcore, ikcore.compiled as c
-        assert ikcore.__file__.startswith(%r), ikcore.__file__
+        assert ikcore.__file__.startswith({str(tmp_path)!r}), ikcore.__file__
         m = c.warm()
         print(sum(m.lm_batch.stats.cache_hits.values()), sum(m.lm_batch.stats.cache_misses.values()))
         """
-        % str(tmp_path)
     )
     env = {**os.environ, "PYTHONPATH": str(tmp_path)}
     out = subprocess.run(
