@@ -2,7 +2,7 @@
 
 :func:`~ikcore.solvers.iterative.iterate` keeps a batch as arrays of small matrices (``J`` of
 shape (B, m, n)); numpy then spends ~0.1 µs per tiny matrix product and more on the bookkeeping of
-every problem's work dict. Here a batch is a set of *rows over the batch*: ``Q`` is (n, b), the
+every problem's iteration state. Here a batch is a set of *rows over the batch*: ``Q`` is (n, b), the
 error ``e`` (m, b), the Jacobian ``J`` (m, n, b), so every operation is one element-wise numpy call
 over b problems (~0.7 ns per element on this machine), the kinematics comes from the generated
 chain code (:mod:`ikcore.kinematics.chain`) and the normal equations are assembled and Cholesky-solved entry by
@@ -23,14 +23,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import GoalKind
 from .evaluate import SoAGoal
-from .iterative import made_progress
+from .iterative import IterState, made_progress
 
 Array = NDArray[np.float64]
 
@@ -104,16 +104,16 @@ def lm_batch(
     rows: NDArray[np.int64] | None,
     max_iterations: int,
     deadline: float | None,
-    single: Callable[[dict[str, Any]], dict[str, Any] | None] | None = None,
-) -> dict[str, Any] | None:
+    single: Callable[[IterState], IterState | None] | None = None,
+) -> IterState | None:
     """Run LM on every problem of the batch until each converges or needs a verdict; returns the
-    work dict of :func:`~ikcore.solvers.iterative._init` (AoS layout, all B problems), or None
+    :class:`~ikcore.solvers.iterative.IterState` (AoS layout, all B problems), or None
     when this path does not apply (no generated code, finite differences, a rest prior, ...).
 
     An iteration here costs ~600 numpy calls whatever the batch size, so once fewer than
     ``_HANDOVER`` problems are left, each straggler continues on its own through ``single``
-    (the one-problem loop :meth:`~ikcore.solvers.jacobian.LMMethod.run1`, given its work dict)."""
-    from .jacobian import LMRule  # (jacobian imports this module)
+    (the one-problem loop :meth:`~ikcore.solvers.jacobian.LMMethod.run1`, given its state)."""
+    from .jacobian import LMMemory, LMRule  # (jacobian imports this module)
 
     ev = ctx.ev
     if ev.code is None or ev.fd or ctx.problem.rest_weight > 0 or ev.single is None:
@@ -180,22 +180,22 @@ def lm_batch(
             break
         if single is not None and idx.size < _HANDOVER:
             for k in range(idx.size):
-                W1 = {
-                    "q": Q[:, k][None].copy(), "e": e[:, k][None].copy(), "J": J[:, :, k][None].copy(),
-                    "E": E[k : k + 1].copy(), "res": np.array([[rp[k], ro[k]]]),
-                    "rows": None if rows is None else rows[idx[k] : idx[k] + 1],
-                    "it": it[k : k + 1].copy(), "stall": stall[k : k + 1].copy(), "step": step[k : k + 1].copy(),
-                    "lam": lamv[k : k + 1].copy(), "kicks": np.zeros(1, dtype=np.int64), "mu": mu[k : k + 1].copy(),
-                    "diverged": div[k : k + 1].copy(),
-                }  # fmt: skip
+                W1 = IterState(
+                    q=Q[:, k][None].copy(), e=e[:, k][None].copy(), J=J[:, :, k][None].copy(),
+                    E=E[k : k + 1].copy(), res=np.array([[rp[k], ro[k]]]),
+                    rows=None if rows is None else rows[idx[k] : idx[k] + 1],
+                    it=it[k : k + 1].copy(), stall=stall[k : k + 1].copy(), step=step[k : k + 1].copy(),
+                    lam=lamv[k : k + 1].copy(), kicks=np.zeros(1, dtype=np.int64),
+                    diverged=div[k : k + 1].copy(), memory=LMMemory(mu[k : k + 1].copy()),
+                )  # fmt: skip
                 N = single(W1)
                 if N is None:
                     break
                 i = idx[k]
-                oQ[:, i], oe[:, i], oJ[:, :, i] = N["q"][0], N["e"][0], N["J"][0]
-                orp[i], oro[i] = N["res"][0]
-                oE[i], omu[i], oit[i], ostall[i] = N["E"][0], N["mu"][0], N["it"][0], N["stall"][0]
-                ostep[i], olam[i], odiv[i] = N["step"][0], N["lam"][0], N["diverged"][0]
+                oQ[:, i], oe[:, i], oJ[:, :, i] = N.q[0], N.e[0], N.J[0]
+                orp[i], oro[i] = N.res[0]
+                oE[i], omu[i], oit[i], ostall[i] = N.E[0], cast(LMMemory, N.memory).mu[0], N.it[0], N.stall[0]
+                ostep[i], olam[i], odiv[i] = N.step[0], N.lam[0], N.diverged is not None and N.diverged[0]
             else:
                 break
             raise AssertionError("run1 declined a problem lm_batch accepted")  # pragma: no cover
@@ -276,19 +276,18 @@ def lm_batch(
         conv = (rp <= tolp) & (ro <= tolo)
         out = conv | div | (stall >= patience) | (it >= max_iterations)
 
-    W: dict[str, Any] = {
-        "q": np.ascontiguousarray(oQ.T),
-        "e": np.ascontiguousarray(oe.T),
-        "J": np.ascontiguousarray(oJ.transpose(2, 0, 1)),
-        "E": oE,
-        "res": np.stack([orp, oro], axis=1),
-        "rows": rows,
-        "it": oit,
-        "stall": ostall,
-        "step": ostep,
-        "lam": olam,
-        "kicks": np.zeros(B, dtype=np.int64),
-        "mu": omu,
-        "diverged": odiv,
-    }
-    return W
+    return IterState(
+        q=np.ascontiguousarray(oQ.T),
+        e=np.ascontiguousarray(oe.T),
+        J=np.ascontiguousarray(oJ.transpose(2, 0, 1)),
+        E=oE,
+        res=np.stack([orp, oro], axis=1),
+        rows=rows,
+        it=oit,
+        stall=ostall,
+        step=ostep,
+        lam=olam,
+        kicks=np.zeros(B, dtype=np.int64),
+        diverged=odiv,
+        memory=LMMemory(omu),
+    )

@@ -18,13 +18,16 @@ import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..problem import Goal, GoalKind, Problem, SolveResult, Status
+
+if TYPE_CHECKING:
+    from .iterative import Paused
 
 __all__ = [
     "BatchResult",
@@ -159,9 +162,9 @@ class SolverState:
     """The state of an iterative solve between iterations. Immutable: :func:`step` returns a new one.
 
     ``status`` is None while the solver would continue, else the verdict it reached (the viewer
-    stops animating then). ``memory`` holds the method's own per-iteration memory (e.g. the
-    Levenberg–Marquardt multiplier ``mu``, the stall counter), so stepping is a pure function of
-    the state.
+    stops animating then). An iterative method (:mod:`ikcore.solvers.iterative`) keeps its whole
+    iteration state in ``paused`` (the Levenberg–Marquardt multiplier μ, the stall counter, ...),
+    so stepping is a pure function of the state; other solvers keep what they need in ``memory``.
     """
 
     q: Array
@@ -180,6 +183,8 @@ class SolverState:
     """(m,) cached stacked error at q (unweighted)."""
     J: Array | None = field(default=None, repr=False)
     """(m, nq) cached stacked Jacobian at q."""
+    paused: Paused | None = field(default=None, repr=False)
+    """an iterative method's state between steps (:class:`ikcore.solvers.iterative.Paused`)."""
 
     @property
     def done(self) -> bool:

@@ -42,7 +42,7 @@ from ..model import JointKind
 from ..problem import GoalKind
 from ..spatial import exp_so3, log_so3
 from .base import SolverParams, param
-from .iterative import Context, Method
+from .iterative import Context, IterState, Method
 
 __all__ = ["CCDMethod", "CCDParams"]
 
@@ -121,9 +121,9 @@ class CCDMethod(Method):
 
     key: ClassVar[str] = "ccd"
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
-        Q = W["q"]
-        return _sweep(ctx, Q, W["rows"]) - Q, np.full(Q.shape[0], np.nan)
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
+        Q = W.q
+        return _sweep(ctx, Q, W.rows) - Q, np.full(Q.shape[0], np.nan)
 
 
 def _sweep(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> Array:

@@ -83,7 +83,7 @@ from ..spatial import exp_so3, log_so3
 from .analytic import planar_geometry
 from .base import SolverParams, param
 from .ccd import _best_rotation, _cross, _dot, _pin_angle
-from .iterative import Context, Method
+from .iterative import Context, IterState, Method
 
 __all__ = ["FABRIKMethod", "FABRIKParams"]
 
@@ -131,7 +131,7 @@ class _Chain:
 def _chain(ctx: Context) -> _Chain | _Spatial:
     """The solve's :class:`_Chain` (planar) or :class:`_Spatial` chain (cached on the context);
     SolverError if FABRIK does not apply."""
-    cache = ctx.__dict__.get("_fabrik_chain")
+    cache = ctx.scratch.get("fabrik_chain")
     if cache is not None:
         return cache
     sel = ctx.problem.single_site()
@@ -143,7 +143,7 @@ def _chain(ctx: Context) -> _Chain | _Spatial:
     geo = planar_geometry(ctx.problem.model, sel[0])
     if geo is None or ctx.problem.model.nq != len(geo.lengths):
         sp = _spatial_chain(ctx, sel[0])
-        ctx.__dict__["_fabrik_chain"] = sp
+        ctx.scratch["fabrik_chain"] = sp
         return sp
     idx = tuple(int(k) for k in geo.qidx)
     lo, hi = ctx.lo.tolist(), ctx.hi.tolist()
@@ -159,7 +159,7 @@ def _chain(ctx: Context) -> _Chain | _Spatial:
         hi=tuple(hi[j] if math.isfinite(hi[j]) else None for j in idx),
         free=tuple(bool(ctx.free[j]) for j in idx),
     )
-    ctx.__dict__["_fabrik_chain"] = ch
+    ctx.scratch["fabrik_chain"] = ch
     return ch
 
 
@@ -167,10 +167,10 @@ def _plane_targets(ctx: Context, ch: _Chain, rows: NDArray[np.int64] | None, b: 
     """(b,) complex in-plane targets ``x + i y`` of the active problems: the batch's own targets
     (``ctx.ev.targets``, followed through the shrinking batch by ``rows``) or the goal's."""
     own = rows is not None and ctx.ev.targets is not None
-    key = "_fabrik_targets_own" if own else "_fabrik_target"
-    hit = ctx.__dict__.get(key)
+    key = "fabrik_targets_own" if own else "fabrik_target"
+    hit = ctx.scratch.get(key)
     if hit is None:  # converted once per solve
-        hit = ctx.__dict__[key] = _to_plane(ch, ctx.ev.targets if own else ctx.problem.goals[0].target[None])
+        hit = ctx.scratch[key] = _to_plane(ch, ctx.ev.targets if own else ctx.problem.goals[0].target[None])
     return hit[rows] if own else np.broadcast_to(hit, (b,))
 
 
@@ -194,18 +194,18 @@ class FABRIKMethod(Method):
 
     key: ClassVar[str] = "fabrik"
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
-        """``(q' − q, NaN)`` per problem, q' = :func:`_pass` of W["q"] (b, nq)."""
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
+        """``(q' − q, NaN)`` per problem, q' = :func:`_pass` of W.q (b, nq)."""
         ch = _chain(ctx)
-        Q = W["q"]
+        Q = W.q
         b = Q.shape[0]
         if isinstance(ch, _Spatial):
-            Ts = _spatial_targets(ctx, W["rows"], b)
+            Ts = _spatial_targets(ctx, W.rows, b)
             ws = float(ctx.params.site_weight)  # type: ignore[attr-defined]
             if b == 1:  # a single solve / a drag: the same pass in Python floats
                 return _spatial_pass1(ch, Q[0], Ts[0], ws)[None] - Q, _NAN_1
             return _spatial_pass(ctx, ch, Q, Ts, ws) - Q, np.full(b, np.nan)
-        T = _plane_targets(ctx, ch, W["rows"], b)
+        T = _plane_targets(ctx, ch, W.rows, b)
         if b == 1:  # a single solve / a drag: the same passes in Python scalars (5× faster here)
             return np.array([_pass1(ch, Q[0].tolist(), complex(T[0]))]) - Q, _NAN_1
         return _pass(ch, Q, T) - Q, np.full(b, np.nan)

@@ -3,9 +3,10 @@
 A method supplies :meth:`Method.propose` — the joint step ``dq`` (b, nq) for the active problems of
 a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Everything else is common:
 
-* **State.** A work dict of arrays with a leading batch axis: ``q``, ``e``, ``J`` (cached
-  evaluation at q), ``E = ½ Σ w e²``, per-goal residuals ``res``, iteration and stall counters, the
-  last step norm and damping, and the method's memory. A single solve is a batch of one, so
+* **State.** An :class:`IterState` of arrays with a leading batch axis: ``q``, ``e``, ``J``
+  (cached evaluation at q), ``E = ½ Σ w e²``, per-goal residuals ``res``, iteration, stall and
+  escape counters, the last step norm and damping, and the method's memory as its own typed
+  object (:class:`Memory`; Levenberg–Marquardt's multiplier μ). A single solve is a batch of one, so
   :func:`ikcore.solvers.step` and :func:`ikcore.solvers.solve` run the very same arithmetic, and a
   batch equals its elements solved one by one (to rounding: large batches use the sequential FK
   kernel and a batched Cholesky, so a marginal accept / reject can rarely differ).
@@ -57,9 +58,11 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   attempt also gets ``attempt_iterations`` (a single solve's first attempt keeps the full budget).
 * **A batch of one** (the viewer's case) takes :meth:`Method.solve1` when a method has it (LM on a
   serial chain): the whole solve in Python floats and 1-D / 2-D arrays over the generated
-  kinematics code, with no work dict unless a verdict other than "converged" is needed, which
-  :func:`check` then gives as for every other path (a trace records each state on the way).
-  :meth:`Method.run1` is the same loop continued from a work dict (a batch's stragglers).
+  kinematics code, with no :class:`IterState` unless a verdict other than "converged" is needed,
+  which :func:`check` then gives as for every other path (a trace records each state on the way).
+  :meth:`Method.run1` is the same loop continued from an :class:`IterState` (a batch's stragglers).
+* **Between steps** (the viewer's step mode) a :class:`~ikcore.solvers.base.SolverState` carries
+  the one-problem :class:`IterState` and the loop's status code in a :class:`Paused`.
 """
 
 from __future__ import annotations
@@ -81,7 +84,11 @@ from .evaluate import Evaluator
 
 __all__ = [
     "Context",
+    "IterState",
+    "Memory",
     "Method",
+    "Paused",
+    "TracePoint",
     "batch_solve",
     "finish_state",
     "proven_unreachable",
@@ -173,9 +180,22 @@ class Context:
     """stopped, unconverged problems get the proof test (:func:`_verdict`); False: plain
     STALLED / MAX_ITERATIONS / TIME_BUDGET by what ran out (a refinement that only reads
     the configurations, :func:`ikcore.analysis._refine.refine`)."""
+    scratch: dict[str, Any] = field(default_factory=dict)
+    """values a method derives once per solve, under the method's own keys (FABRIK's chain, the
+    Jacobian methods' clamp lengths)."""
 
     @classmethod
-    def make(cls, problem: Problem, params: SolverParams, targets: Array | None = None) -> Context:
+    def make(
+        cls,
+        problem: Problem,
+        params: SolverParams,
+        targets: Array | None = None,
+        *,
+        confirm: bool = True,
+        verdicts: bool = True,
+    ) -> Context:
+        """The context of a solve of ``problem`` (with a batch's own ``targets``, (B, ...));
+        ``confirm`` / ``verdicts``: the fields of those names."""
         st = params.settings
         ev = Evaluator(problem, targets, jacobian=st.jacobian, fd_eps=st.fd_eps)
         model = problem.model
@@ -204,44 +224,161 @@ class Context:
         return cls(
             problem=problem, ev=ev, lo=lo, hi=hi, free=free, limited=limited, params=params,
             rest=model.rest, abs_progress=tol, can_move=can, unit_w=unit, reach=reach, tol2=tol2,
-            limit_bands=bands, limits_l=lims, free_l=free_l,
+            limit_bands=bands, limits_l=lims, free_l=free_l, confirm=confirm, verdicts=verdicts,
         )  # fmt: skip
 
 
+class Memory:
+    """A method's own per-problem memory between iterations (leading axis b); the base class is
+    "no memory". A subclass (a dataclass of (b,) arrays, e.g. :class:`~ikcore.solvers.jacobian.LMMemory`)
+    implements :meth:`take`, which the loop calls when a batch shrinks or is copied."""
+
+    def take(self, keep: NDArray[np.int64]) -> Memory:
+        """The memory of the problems ``keep`` (an index array, entries may repeat)."""
+        return self
+
+
+_NO_MEMORY = Memory()
+
+
+@dataclass(eq=False, kw_only=True)
+class IterState:
+    """The state of b problems between two iterations (every array has the leading batch axis b).
+
+    Iterations never modify a state's arrays in place: :func:`iterate` returns a new state, and
+    code that changes a few rows (a saddle escape) copies the array first.
+    """
+
+    q: Array
+    """(b, nq) configurations (within the limits)."""
+    e: Array
+    """(b, m) stacked goal error at q (unweighted)."""
+    J: Array
+    """(b, m, nq) its Jacobian."""
+    E: Array
+    """(b,) ``½ Σ w |e|²``."""
+    res: Array
+    """(b, 2G) per-goal position / orientation residual norms (m, rad)."""
+    rows: NDArray[np.int64] | None
+    """(b,) each problem's row in a batch's own targets (``Context.ev.targets``); None: the goal's."""
+    it: NDArray[np.int64]
+    """(b,) iterations done."""
+    stall: NDArray[np.int64]
+    """(b,) consecutive iterations without progress (:func:`made_progress`)."""
+    step: Array
+    """(b,) norm of the last joint change (rad / m; 0 before the first iteration)."""
+    lam: Array
+    """(b,) damping of the last iteration (NaN: none)."""
+    kicks: NDArray[np.int64]
+    """(b,) saddle escapes so far (:func:`_probe_minimum`)."""
+    diverged: NDArray[np.bool_] | None = None
+    """(b,) the last trial step's error was not finite; None: no iteration yet."""
+    memory: Memory = _NO_MEMORY
+    """the method's own memory (:meth:`Method.memory`)."""
+
+    def but(self, **changes: Any) -> IterState:
+        """A copy with the fields ``changes`` (field name = value) replaced; the arrays are shared.
+        (:func:`dataclasses.replace` does the same at three times the cost: this runs every
+        iteration.)"""
+        d = self.__dict__.copy()
+        d.update(changes)
+        out = object.__new__(IterState)
+        out.__dict__ = d
+        return out
+
+    def take(self, keep: NDArray[np.int64]) -> IterState:
+        """The problems ``keep`` (an index array; entries may repeat) as a new state."""
+        return IterState(
+            q=self.q[keep], e=self.e[keep], J=self.J[keep], E=self.E[keep], res=self.res[keep],
+            rows=None if self.rows is None else self.rows[keep], it=self.it[keep],
+            stall=self.stall[keep], step=self.step[keep], lam=self.lam[keep], kicks=self.kicks[keep],
+            diverged=None if self.diverged is None else self.diverged[keep], memory=self.memory.take(keep),
+        )  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class Paused:
+    """What a :class:`~ikcore.solvers.base.SolverState` of an iterative method carries between two
+    steps: the one-problem :class:`IterState` and the loop's status code (``_RUN`` while it goes
+    on, else the verdict, whose message :func:`finish_state` reports)."""
+
+    work: IterState
+    code: int
+
+
+@dataclass(frozen=True, eq=False)
+class TracePoint:
+    """One state of a traced single solve, what :func:`_trace` reads."""
+
+    q: Array
+    """(nq,)"""
+    res: Array
+    """(2G,) residuals."""
+    step: float
+    lam: float
+    J: Array
+    """(m, nq) unweighted Jacobian."""
+
+    @staticmethod
+    def of(W: IterState) -> TracePoint:
+        """The first (only) problem of a batch of one."""
+        return TracePoint(W.q[0], W.res[0], float(W.step[0]), float(W.lam[0]), W.J[0])
+
+
 class Method:
-    """One iterative method. Subclasses set ``key`` and implement :meth:`propose`."""
+    """One iterative method. Subclasses set ``key`` and implement :meth:`propose`; the fast paths
+    (:meth:`iterate1`, :meth:`run1`, :meth:`solve1`, :meth:`run_batch`) return None here, which
+    means "not applicable: use the batched code"."""
 
     key: ClassVar[str] = ""
     rejects: ClassVar[bool] = False
     """True when a step that increases the error is rejected (the LM rule)."""
 
-    def init_memory(self, ctx: Context, W: dict[str, Any]) -> None:
-        """Add per-problem memory arrays (leading axis b) to a fresh work dict."""
+    def memory(self, ctx: Context, b: int) -> Memory:
+        """The memory of b fresh problems (none by default)."""
+        return _NO_MEMORY
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
         """``(dq (b, nq), damping (b,))`` for the active problems; dq must respect the limits."""
         raise NotImplementedError
 
-    def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
-        """Update memory after the accept / reject decision (W already holds the new arrays)."""
+    def after(self, ctx: Context, W: IterState, accepted: NDArray[np.bool_]) -> None:
+        """Update ``W.memory`` after the accept / reject decision (W already holds the new arrays)."""
 
-    # A method may define ``iterate1(ctx, W) -> dict | None``: the same iteration for a batch
-    # of one, written for speed (None = not applicable here, use the batched code), and
-    # ``run1(ctx, W, max_iterations, deadline) -> dict | None``: such iterations until the
-    # problem converges or needs a verdict (stall, iteration cap, time, non-finite error).
-    # ``solve1(ctx, q0, max_iterations, deadline, tracer)``: a whole single solve from q0 (nq,)
-    # that returns ``(q, e, J, position residual, orientation residual, iterations)`` when it
-    # ends within tolerance, else the work dict for the verdict (or None: not applicable); a
-    # tracer list gets every state on the way (all but the last one when it returns a dict).
-    iterate1: Any = None
-    run1: Any = None
-    solve1: Any = None
-    # ``run_batch(ctx, Q0, rows, max_iterations, deadline) -> dict | None``: the same for a large
-    # batch (all problems' work dict at the end), e.g. in struct-of-arrays layout.
-    run_batch: Any = None
+    def iterate1(self, ctx: Context, W: IterState) -> IterState | None:
+        """The same iteration for a batch of one, written for speed."""
+        return None
+
+    def run1(
+        self, ctx: Context, W: IterState, max_iterations: int, deadline: float | None
+    ) -> IterState | None:
+        """Such iterations on a batch of one until the problem converges or needs a verdict
+        (stall, iteration cap, time, non-finite error)."""
+        return None
+
+    def solve1(
+        self, ctx: Context, q0: Array, max_iterations: int, deadline: float | None, tracer: list | None
+    ) -> tuple[list[float], Array, Array, float, float, int] | IterState | None:
+        """A whole single solve from q0 (nq,): ``(q, e, J, position residual, orientation residual,
+        iterations)`` when it ends within tolerance, else the state for the verdict; a tracer list
+        gets a :class:`TracePoint` of every state on the way (all but the last one when it
+        returns a state)."""
+        return None
+
+    def run_batch(
+        self,
+        ctx: Context,
+        Q0: Array,
+        rows: NDArray[np.int64] | None,
+        max_iterations: int,
+        deadline: float | None,
+    ) -> IterState | None:
+        """The same as :meth:`run1` for a large batch (every problem's state at the end), e.g. in
+        struct-of-arrays layout."""
+        return None
 
 
-# -- work dicts ------------------------------------------------------------------------------------------
+# -- iteration states ------------------------------------------------------------------------------------
 
 
 def _evaluate(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array, Array, Array]:
@@ -251,7 +388,7 @@ def _evaluate(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> tuple[A
     return e, J, E, ctx.ev.residuals(e)
 
 
-def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | None) -> dict[str, Any]:
+def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | None) -> IterState:
     Q = np.minimum(np.maximum(Q0, ctx.lo), ctx.hi) if ctx.limited else np.array(Q0, dtype=float)
     b = Q.shape[0]
     ev = ctx.ev
@@ -263,36 +400,20 @@ def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | Non
         res = np.array([[rp, ro]])
     else:
         e, J, E, res = _evaluate(ctx, Q, rows)
-    W: dict[str, Any] = {
-        "q": Q,
-        "e": e,
-        "J": J,
-        "E": E,
-        "res": res,
-        "rows": rows,
-        "it": np.zeros(b, dtype=np.int64),
-        "stall": np.zeros(b, dtype=np.int64),
-        "step": np.zeros(b),
-        "lam": np.full(b, np.nan),
-        "kicks": np.zeros(b, dtype=np.int64),
-    }
-    method.init_memory(ctx, W)
-    return W
+    return IterState(
+        q=Q, e=e, J=J, E=E, res=res, rows=rows, it=np.zeros(b, dtype=np.int64),
+        stall=np.zeros(b, dtype=np.int64), step=np.zeros(b), lam=np.full(b, np.nan),
+        kicks=np.zeros(b, dtype=np.int64), memory=method.memory(ctx, b),
+    )  # fmt: skip
 
 
-def _take(W: dict[str, Any], keep: NDArray[np.int64]) -> dict[str, Any]:
-    return {k: (None if v is None else v[keep]) for k, v in W.items()}
-
-
-def iterate(ctx: Context, method: Method, W: dict[str, Any]) -> dict[str, Any]:
-    """One iteration for every problem in W; returns a new work dict (W is not modified)."""
-    q = W["q"]
+def iterate(ctx: Context, method: Method, W: IterState) -> IterState:
+    """One iteration for every problem in W; returns a new state (W is not modified)."""
+    q = W.q
     if q.shape[0] == 1:
-        fast = getattr(method, "iterate1", None)
-        if fast is not None:
-            N = fast(ctx, W)
-            if N is not None:
-                return N
+        N1 = method.iterate1(ctx, W)
+        if N1 is not None:
+            return N1
     dq, lam = method.propose(ctx, W)
     if not np.isfinite(dq).all():  # a degenerate Jacobian produced NaN: take no step there
         bad = ~np.all(np.isfinite(dq), axis=1)
@@ -300,46 +421,35 @@ def iterate(ctx: Context, method: Method, W: dict[str, Any]) -> dict[str, Any]:
     qn = q + dq
     if ctx.limited:
         qn = np.minimum(np.maximum(qn, ctx.lo), ctx.hi)
-    e, J, E, res = _evaluate(ctx, qn, W["rows"])
+    e, J, E, res = _evaluate(ctx, qn, W.rows)
     finite = np.isfinite(E)
     if method.rejects:
-        accepted = finite & (E <= W["E"])
+        accepted = finite & (E <= W.E)
     elif ctx.params.settings.backtrack:
         qn, e, J, E, res = _backtrack(ctx, W, dq, qn, e, J, E, res)
         finite = np.isfinite(E)
-        accepted = finite & (E <= W["E"])
+        accepted = finite & (E <= W.E)
     else:
         accepted = finite
-    N = dict(W)
     if not accepted.all():
         # keep the old values of rejected problems (the fresh arrays are ours to overwrite;
         # qn / e / J may alias nothing the caller holds)
         rej = ~accepted
         qn, e, J, E, res = qn.copy(), e.copy(), J.copy(), E.copy(), res.copy()
-        qn[rej], e[rej], J[rej], E[rej], res[rej] = (
-            q[rej],
-            W["e"][rej],
-            W["J"][rej],
-            W["E"][rej],
-            W["res"][rej],
-        )
-    N.update(q=qn, e=e, J=J, E=E, res=res)
-    newE = E
-    oldE = W["E"]
+        qn[rej], e[rej], J[rej], E[rej], res[rej] = q[rej], W.e[rej], W.J[rej], W.E[rej], W.res[rej]
+    oldE = W.E
     # progress: a relative decrease of E, or an absolute decrease of the weighted error norm
     # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
     tol = ctx.params.settings.stall_tol
     if q.shape[0] == 1:  # the interactive case: plain floats are cheaper than array calls
-        prog = made_progress(float(oldE[0]), float(newE[0]), tol, ctx.abs_progress)
-        N["stall"] = np.zeros(1, np.int64) if prog else W["stall"] + 1
-        dqa = N["q"][0] - q[0]
-        N["step"] = np.array([math.sqrt(float(dqa @ dqa))])
+        prog = made_progress(float(oldE[0]), float(E[0]), tol, ctx.abs_progress)
+        stall = np.zeros(1, np.int64) if prog else W.stall + 1
+        dqa = qn[0] - q[0]
+        step = np.array([math.sqrt(float(dqa @ dqa))])
     else:
-        N["stall"] = np.where(made_progress(oldE, newE, tol, ctx.abs_progress), 0, W["stall"] + 1)
-        N["step"] = np.sqrt(np.einsum("bi,bi->b", N["q"] - q, N["q"] - q))
-    N["it"] = W["it"] + 1
-    N["lam"] = lam
-    N["diverged"] = ~finite
+        stall = np.where(made_progress(oldE, E, tol, ctx.abs_progress), 0, W.stall + 1)
+        step = np.sqrt(np.einsum("bi,bi->b", qn - q, qn - q))
+    N = W.but(q=qn, e=e, J=J, E=E, res=res, stall=stall, step=step, it=W.it + 1, lam=lam, diverged=~finite)
     method.after(ctx, N, accepted)
     return N
 
@@ -355,47 +465,47 @@ def made_progress(E: Any, En: Any, stall_tol: float, abs_tol: float) -> Any:
 
 
 def _backtrack(
-    ctx: Context, W: dict[str, Any], dq: Array, qn: Array, e: Array, J: Array, E: Array, res: Array
+    ctx: Context, W: IterState, dq: Array, qn: Array, e: Array, J: Array, E: Array, res: Array
 ) -> tuple[Array, Array, Array, Array, Array]:
     """Halve steps that increased E (up to ``_HALVINGS`` times); a step that still increases it
     is then rejected by the caller. Keeps every Jacobian method monotone, so holding an
     unreachable target cannot make the chain oscillate."""
-    worse = ~(E <= W["E"])
+    worse = ~(E <= W.E)
     if not worse.any():
         return qn, e, J, E, res
     qn, e, J, E, res = qn.copy(), e.copy(), J.copy(), E.copy(), res.copy()
-    rows = W["rows"]
+    rows = W.rows
     scale = 1.0
     for _ in range(_HALVINGS):
         idx = np.flatnonzero(worse)
         if idx.size == 0:
             break
         scale *= 0.5
-        qi = W["q"][idx] + scale * dq[idx]
+        qi = W.q[idx] + scale * dq[idx]
         if ctx.limited:
             qi = np.clip(qi, ctx.lo, ctx.hi)
         ei, Ji, Ei, ri = _evaluate(ctx, qi, None if rows is None else rows[idx])
         qn[idx], e[idx], J[idx], E[idx], res[idx] = qi, ei, Ji, Ei, ri
-        worse[idx] = ~(Ei <= W["E"][idx])
+        worse[idx] = ~(Ei <= W.E[idx])
     return qn, e, J, E, res
 
 
 _HALVINGS = 6
 
 
-def _stationary(ctx: Context, W: dict[str, Any], grad_tol: float) -> NDArray[np.bool_]:
+def _stationary(ctx: Context, W: IterState, grad_tol: float) -> NDArray[np.bool_]:
     """Stationary with the limits *and* without them: a true minimum, not one the limits make."""
     return (_gradient_ratio(ctx, W) <= grad_tol) & (_gradient_ratio(ctx, W, limits=False) <= grad_tol)
 
 
-def _gradient_ratio(ctx: Context, W: dict[str, Any], *, limits: bool = True) -> Array:
+def _gradient_ratio(ctx: Context, W: IterState, *, limits: bool = True) -> Array:
     """ρ = |P(J̃ᵀẽ)| / (‖J̃‖_F |ẽ|) per problem (0 when the error is 0). ``limits=False`` keeps
     the gradient of joints sitting on a limit (only locked joints are dropped)."""
     sw = ctx.ev.sqrt_w
-    ew = W["e"] * sw
-    Jw = W["J"] * sw[:, None]
+    ew = W.e * sw
+    Jw = W.J * sw[:, None]
     g = np.einsum("bmn,bm->bn", Jw, ew)
-    q = W["q"]
+    q = W.q
     out = ~ctx.free
     if limits:
         out = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0)) | out
@@ -405,20 +515,20 @@ def _gradient_ratio(ctx: Context, W: dict[str, Any], *, limits: bool = True) -> 
     return gn / np.maximum(scale, 1e-300)
 
 
-def _out_of_reach(ctx: Context, W: dict[str, Any]) -> NDArray[np.bool_]:
+def _out_of_reach(ctx: Context, W: IterState) -> NDArray[np.bool_]:
     """Per problem: the target is certainly out of reach (outside :attr:`Context.reach`)."""
-    B = W["q"].shape[0]
+    B = W.q.shape[0]
     if ctx.reach is None:
         return np.zeros(B, dtype=bool)
     centre, radius = ctx.reach
-    tgt = ctx.ev._target(W["rows"], B)
+    tgt = ctx.ev._target(W.rows, B)
     p = tgt if ctx.ev.kind is GoalKind.POSITION else tgt[..., :3, 3]
     d = np.linalg.norm(np.broadcast_to(p, (B, 3)) - centre, axis=-1)
     return d > radius + ctx.problem.tol_position
 
 
 def _probe_minimum(
-    ctx: Context, W: dict[str, Any], cand: NDArray[np.bool_], *, move: bool = True
+    ctx: Context, W: IterState, cand: NDArray[np.bool_], *, move: bool = True
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
     """The second-order test of apparent minima: ``(escaped, verified, limit_held)`` per problem.
 
@@ -447,17 +557,17 @@ def _probe_minimum(
     escaped = np.zeros(B, dtype=bool)
     verified = np.zeros(B, dtype=bool)
     held = np.zeros(B, dtype=bool)
-    c = np.flatnonzero(cand & (W["kicks"] < _MAX_KICKS))
+    c = np.flatnonzero(cand & (W.kicks < _MAX_KICKS))
     if c.size == 0:
         return escaped, verified, held
-    n = W["q"].shape[1]
+    n = W.q.shape[1]
     free = np.asarray(ctx.free, dtype=bool)
     fidx = np.flatnonzero(free)
-    rows = W["rows"]
+    rows = W.rows
     sw = ctx.ev.sqrt_w
-    q = W["q"][c]
+    q = W.q[c]
     k = c.size
-    E0 = W["E"][c]
+    E0 = W.E[c]
     # 1. Hessian of E by central differences of the gradient −J̃ᵀẽ (free joints only)
     nf = fidx.size
     h = _HESS_H
@@ -483,7 +593,7 @@ def _probe_minimum(
         d = np.zeros((k, n))
         d[:, fidx] = V[:, :, j]
         dirs.append(d)
-    Jw = W["J"][c] * sw[:, None] * free
+    Jw = W.J[c] * sw[:, None] * free
     _, _, Vt = np.linalg.svd(Jw, full_matrices=True)
     dirs.append(Vt[:, -1, :])
     if n <= _AXIS_PROBE_MAX_NQ:
@@ -511,19 +621,19 @@ def _probe_minimum(
     )
     verified[c] = ~ok & ~negative
     held[c] = ~ok & negative & on_lim
-    kicks = W["kicks"].copy()
+    kicks = W.kicks.copy()
     if move and ok.any():
         sel = c[ok]
         pk = np.arange(k)[ok] * (ns * nd) + best[ok]
         for key, val in (("q", Qp), ("e", e), ("J", J), ("E", E.reshape(-1)), ("res", res)):
-            arr = W[key].copy()
+            arr = getattr(W, key).copy()
             arr[sel] = val[pk]
-            W[key] = arr
-        W["stall"] = W["stall"].copy()
-        W["stall"][sel] = 0
+            setattr(W, key, arr)
+        W.stall = W.stall.copy()
+        W.stall[sel] = 0
         kicks[sel] += 1
         escaped[sel] = True
-    W["kicks"] = kicks
+    W.kicks = kicks
     return escaped, verified, held
 
 
@@ -536,13 +646,13 @@ _AXIS_PROBE_MAX_NQ = 24
 
 
 def check(
-    ctx: Context, W: dict[str, Any], max_iterations: int, out_of_time: bool
-) -> tuple[NDArray[np.int64], dict[str, Any]]:
-    """Status code per problem (_RUN to continue, else the verdict) and the work dict, which a
+    ctx: Context, W: IterState, max_iterations: int, out_of_time: bool
+) -> tuple[NDArray[np.int64], IterState]:
+    """Status code per problem (_RUN to continue, else the verdict) and the state, which a
     saddle escape (see :func:`_probe_minimum`) may have changed. The verdict of a stopped,
     unconverged problem is :func:`_verdict`'s."""
     p = ctx.params
-    res = W["res"]
+    res = W.res
     if res.shape[0] == 1 and res.shape[1] == 2:  # one goal, one problem: floats are cheaper
         (rp, ro), (tp, to) = res[0].tolist(), ctx.tol2
         conv = np.array([rp <= tp and ro <= to])
@@ -551,22 +661,22 @@ def check(
     if not ctx.can_move:
         return np.where(conv, _CONV, np.where(_out_of_reach(ctx, W), _UNREACH, _STALL)), W
     patience = p.settings.stall_patience
-    div = W.get("diverged")
+    div = W.diverged
     if conv.shape[0] == 1 and not out_of_time and (div is None or not div[0]):
         if conv[0]:
             return _CONV_1, W
-        if W["stall"][0] < patience and W["it"][0] < max_iterations:
+        if W.stall[0] < patience and W.it[0] < max_iterations:
             return _RUN_1, W
     code = np.where(conv, _CONV, _RUN)
-    stop = ~conv & ((W["stall"] >= patience) | (W["it"] >= max_iterations))
+    stop = ~conv & ((W.stall >= patience) | (W.it >= max_iterations))
     if out_of_time:
         stop = ~conv
     if not ctx.verdicts:
-        plain = np.where(W["stall"] >= patience, _STALL, _TIME if out_of_time else _MAXIT)
+        plain = np.where(W.stall >= patience, _STALL, _TIME if out_of_time else _MAXIT)
         code = np.where(stop, plain, code)
         return (code if div is None else np.where(div & ~conv, _DIVERGED, code)), W
     if stop.any() or (div is not None and div.any()):
-        W = dict(W)
+        W = W.but()  # a saddle escape changes the copy, not the caller's state
         verdict, escaped = _verdict(ctx, W, stop, max_iterations, out_of_time)
         stop &= ~escaped
         code = np.where(stop, verdict, code)
@@ -577,7 +687,7 @@ def check(
 
 def _verdict(
     ctx: Context,
-    W: dict[str, Any],
+    W: IterState,
     stop: NDArray[np.bool_],
     max_iterations: int,
     out_of_time: bool,
@@ -599,7 +709,7 @@ def _verdict(
     """
     p = ctx.params
     patience, gt = p.settings.stall_patience, p.settings.grad_tol
-    stalled = W["stall"] >= patience
+    stalled = W.stall >= patience
     other = np.where(stalled, _STALL, _TIME if out_of_time else _MAXIT)
     far = stop & _out_of_reach(ctx, W)
     code = np.where(far, _UNREACH, other)
@@ -616,13 +726,11 @@ def _verdict(
     code = np.where(stat & ~free_stat, _LIMIT, code)  # the limits block every descent direction
     cand = stat & free_stat
     if cand.any() and not out_of_time:  # out of time: no probing, the verdict is TIME_BUDGET
-        esc, ver, held = _probe_minimum(
-            ctx, W, cand & (W["it"] < max_iterations) if move else cand, move=move
-        )
+        esc, ver, held = _probe_minimum(ctx, W, cand & (W.it < max_iterations) if move else cand, move=move)
         unproven = cand & ~esc & ~ver & ~held
         if ctx.confirm and (cand & ver).any():
             # a confirmed local minimum is still no proof when another start gets lower
-            beaten = _beaten_elsewhere(ctx, W, cand & ver)
+            beaten = _beaten_elsewhere(ctx, W.q, W.E, W.rows, cand & ver)
             code = np.where(cand & ver & beaten, _LOCAL, code)
             ver = ver & ~beaten
         code = np.where(cand & ver, _MINIMUM, code)
@@ -632,8 +740,11 @@ def _verdict(
     return code, escaped
 
 
-def _beaten_elsewhere(ctx: Context, W: dict[str, Any], cand: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Per problem: some other start reaches a lower error than this confirmed local minimum.
+def _beaten_elsewhere(
+    ctx: Context, q: Array, E: Array, rows: NDArray[np.int64] | None, cand: NDArray[np.bool_]
+) -> NDArray[np.bool_]:
+    """Per problem (configurations q (b, nq), their E (b,), target rows): some other start
+    reaches a lower error than this confirmed local minimum.
 
     For each candidate, ``_GLOBAL_SEEDS`` seeded uniformly random in-limit configurations (the
     same ones every time: repeated verdicts at a held target agree) each get
@@ -650,18 +761,16 @@ def _beaten_elsewhere(ctx: Context, W: dict[str, Any], cand: NDArray[np.bool_]) 
     if c.size == 0:
         return out
     k = _GLOBAL_SEEDS
-    sub = Context.make(ctx.problem, LMParams(), ctx.ev.targets)
-    sub.confirm = False  # no nested check
+    sub = Context.make(ctx.problem, LMParams(), ctx.ev.targets, confirm=False)  # no nested check
     g = np.random.default_rng(0)
     Q = np.clip(ctx.problem.model.random_q(g, k), ctx.lo, ctx.hi)
     Q = np.tile(Q, (c.size, 1))
     src = np.repeat(c, k)
-    Q[:, ~ctx.free] = W["q"][src][:, ~ctx.free]
-    rows = W["rows"]
+    Q[:, ~ctx.free] = q[src][:, ~ctx.free]
     rr = None if rows is None else rows[src]
     o = _run(sub, LMMethod(), Q, rr, _GLOBAL_ITERATIONS, None)
     best = o.E.reshape(c.size, k).min(axis=1)
-    out[c] = best < W["E"][c] * (1.0 - 1e-6)
+    out[c] = best < E[c] * (1.0 - 1e-6)
     return out
 
 
@@ -680,7 +789,7 @@ def _confirm_minimum(
         cand &= few
     if not cand.any():
         return
-    beaten = _beaten_elsewhere(ctx, {"q": o.q, "E": o.E, "rows": rows}, cand)
+    beaten = _beaten_elsewhere(ctx, o.q, o.E, rows, cand)
     o.code = np.where(cand & beaten, _LOCAL, o.code)
 
 
@@ -708,9 +817,9 @@ def proven_unreachable(problem: Problem, q: Array, *, grad_tol: float = 1e-3) ->
         sub = problem.with_goals((g,))
         ctx = Context.make(sub, params)
         W = _init(ctx, Method(), np.asarray(q, dtype=float)[None].copy(), None)
-        if ctx.ev.converged(W["res"])[0]:
+        if ctx.ev.converged(W.res)[0]:
             continue
-        W["stall"] = np.ones(1, dtype=np.int64)
+        W.stall = np.ones(1, dtype=np.int64)
         if not ctx.can_move:
             out[i] = bool(_out_of_reach(ctx, W)[0])
             continue
@@ -742,18 +851,17 @@ def _run(
     deadline: float | None,
     tracer: list | None = None,
 ) -> _Out:
-    """Iterate a batch until every problem has a verdict; converged problems leave the batch."""
+    """Iterate a batch until every problem has a verdict; converged problems leave the batch.
+    ``tracer`` (a batch of one only) gets a :class:`TracePoint` of every state."""
     B, n = Q0.shape
     W = None
-    run_batch = getattr(method, "run_batch", None)
-    if run_batch is not None and tracer is None and B >= _BATCH_FAST_MIN:
+    if tracer is None and B >= _BATCH_FAST_MIN:
         # a method's struct-of-arrays path iterates the whole batch until each problem
         # converges or needs a verdict (None: it does not apply to this problem)
-        W = run_batch(ctx, Q0, rows, max_iterations, deadline)
-    if B == 1 and W is None and rows is None:
-        # a method's solve1 runs a whole single solve without work dicts while it goes well
-        solve1 = getattr(method, "solve1", None)
-        r = None if solve1 is None else solve1(ctx, Q0[0], max_iterations, deadline, tracer)
+        W = method.run_batch(ctx, Q0, rows, max_iterations, deadline)
+    if B == 1 and rows is None:
+        # a method's solve1 runs a whole single solve without iteration states while it goes well
+        r = method.solve1(ctx, Q0[0], max_iterations, deadline, tracer)
         if type(r) is tuple:  # within tolerance
             ql, e1, J1, rp, ro, it1 = r
             w2 = float(ctx.ev.sqrt_w[0]) ** 2
@@ -766,24 +874,21 @@ def _run(
         W = _init(ctx, method, Q0, rows)
     if B == 1:  # the interactive case: no bookkeeping of a shrinking batch
         # a method's run1 iterates until it needs a verdict; a trace needs every iteration's W
-        run1 = getattr(method, "run1", None) if tracer is None else None
         while True:
             late = deadline is not None and time.perf_counter() > deadline
             code, W = check(ctx, W, max_iterations, late)
             if tracer is not None:
-                tracer.append(W)
+                tracer.append(TracePoint.of(W))
             if code[0] != _RUN:
-                return _hold(
-                    ctx, method, _Out(W["q"], W["e"], W["J"], W["E"], W["res"], W["it"], code), Q0, rows
-                )
-            N = None if run1 is None else run1(ctx, W, max_iterations, deadline)
+                return _hold(ctx, method, _Out(W.q, W.e, W.J, W.E, W.res, W.it, code), Q0, rows)
+            N = None if tracer is not None else method.run1(ctx, W, max_iterations, deadline)
             W = N if N is not None else iterate(ctx, method, W)
     out = _Out(
         q=np.empty((B, n)),
         e=np.empty((B, ctx.ev.m)),
         J=np.empty((B, ctx.ev.m, n)),
         E=np.empty(B),
-        res=np.empty((B, W["res"].shape[1])),
+        res=np.empty((B, W.res.shape[1])),
         it=np.zeros(B, dtype=np.int64),
         code=np.zeros(B, dtype=np.int64),
     )
@@ -791,18 +896,16 @@ def _run(
     while True:
         late = deadline is not None and time.perf_counter() > deadline
         code, W = check(ctx, W, max_iterations, late)
-        if tracer is not None:
-            tracer.append(W)
         fin = code != _RUN
         if fin.any():
             f = np.flatnonzero(fin)
             dst = idx[f]
-            out.q[dst], out.e[dst], out.J[dst] = W["q"][f], W["e"][f], W["J"][f]
-            out.E[dst], out.res[dst], out.it[dst], out.code[dst] = W["E"][f], W["res"][f], W["it"][f], code[f]
+            out.q[dst], out.e[dst], out.J[dst] = W.q[f], W.e[f], W.J[f]
+            out.E[dst], out.res[dst], out.it[dst], out.code[dst] = W.E[f], W.res[f], W.it[f], code[f]
             if fin.all():
                 return _hold(ctx, method, out, Q0, rows)
             keep = np.flatnonzero(~fin)
-            W = _take(W, keep)
+            W = W.take(keep)
             idx = idx[keep]
         W = iterate(ctx, method, W)
 
@@ -934,14 +1037,13 @@ def run_single(
         from ..errors import ShapeError
 
         raise ShapeError(f"q0 must have shape ({problem.model.nq},), got {q0.shape}; use solve_batch")
-    ctx = Context.make(problem, params)
     st = params.settings
     restarts = st.restarts
     auto = not restarts and st.auto_restarts and st.restart_budget > 0
     if auto:
         restarts = _AUTO_RESTARTS  # bounded by restart_budget (TRAC-IK's default behaviour)
     # with restarts the other starts are the restarts themselves (no extra seeded descents)
-    ctx.confirm = not restarts
+    ctx = Context.make(problem, params, confirm=not restarts)
     deadline = _deadline(problem, params, t0, 1)
     tracer: list | None = [] if trace else None
     first_it = _attempt_iterations(problem, params, True)
@@ -986,15 +1088,14 @@ def run_single(
     )  # fmt: skip
 
 
-def _trace(ctx: Context, Ws: list[dict[str, Any]]) -> Trace:
-    """Follow the single problem of a traced run through its work dicts (it never leaves early:
-    a batch of one keeps index 0 until it stops)."""
+def _trace(ctx: Context, points: list[TracePoint]) -> Trace:
+    """The trace of a single solve from the states it went through."""
     sw = ctx.ev.sqrt_w
-    err = np.array([float(W["res"][0].sum()) for W in Ws])
-    q = np.array([W["q"][0] for W in Ws])
-    step = np.array([float(W["step"][0]) for W in Ws])
-    lam = np.array([float(W["lam"][0]) for W in Ws])
-    Js = np.array([W["J"][0] for W in Ws]) * sw[:, None]
+    err = np.array([float(t.res.sum()) for t in points])
+    q = np.array([t.q for t in points])
+    step = np.array([t.step for t in points])
+    lam = np.array([t.lam for t in points])
+    Js = np.array([t.J for t in points]) * sw[:, None]
     sv = np.linalg.svd(Js, compute_uv=False)  # one batched call for every iterate
     return Trace(error=err, q=q, step=step, damping=lam, singular_values=sv)
 
@@ -1089,51 +1190,35 @@ def start_state(problem: Problem, method: Method, q0: Array, params: SolverParam
     return _to_state(method, W, code)
 
 
-_STATE_KEYS = ("q", "e", "J", "E", "res", "rows", "it", "stall", "step", "lam", "kicks")
-
-
-def _to_state(method: Method, W: dict[str, Any], code: NDArray[np.int64]) -> SolverState:
-    mem = {k: (v[0] if isinstance(v, np.ndarray) else v) for k, v in W.items() if k not in _STATE_KEYS}
-    mem["stall"] = int(W["stall"][0])
-    mem["kicks"] = int(W["kicks"][0])
-    mem["E"] = float(W["E"][0])
-    mem["res"] = W["res"][0].copy()
-    q = W["q"][0].copy()
+def _to_state(method: Method, W: IterState, code: NDArray[np.int64]) -> SolverState:
+    q = W.q[0].copy()
     q.flags.writeable = False
     c = int(code[0])
     return SolverState(
         q=q,
-        iteration=int(W["it"][0]),
-        damping=float(W["lam"][0]),
-        error=float(W["res"][0].sum()),
-        step_norm=float(W["step"][0]),
+        iteration=int(W.it[0]),
+        damping=float(W.lam[0]),
+        error=float(W.res[0].sum()),
+        step_norm=float(W.step[0]),
         solver=method.key,
         status=None if c == _RUN else _STATUS[c],
-        memory={**mem, "verdict_code": None if c == _RUN else c},
-        e=W["e"][0].copy(),
-        J=W["J"][0].copy(),
+        e=W.e[0].copy(),
+        J=W.J[0].copy(),
+        paused=Paused(W, c),
     )
 
 
-def _from_state(state: SolverState) -> dict[str, Any]:
-    mem = dict(state.memory)
-    mem.pop("verdict_code", None)
-    W: dict[str, Any] = {
-        "q": np.array(state.q, dtype=float)[None],
-        "e": np.array(state.e)[None],
-        "J": np.array(state.J)[None],
-        "E": np.array([mem.pop("E")]),
-        "res": np.array(mem.pop("res"))[None],
-        "rows": None,
-        "it": np.array([state.iteration], dtype=np.int64),
-        "stall": np.array([mem.pop("stall")], dtype=np.int64),
-        "kicks": np.array([mem.pop("kicks")], dtype=np.int64),
-        "step": np.array([state.step_norm]),
-        "lam": np.array([state.damping]),
-    }
-    for k, v in mem.items():
-        W[k] = np.array([v])
-    return W
+def _from_state(state: SolverState, paused: Paused) -> IterState:
+    """The one-problem state to continue from: ``paused.work`` with the configuration, error,
+    Jacobian, counters and damping the public fields of ``state`` hold."""
+    return paused.work.but(
+        q=np.array(state.q, dtype=float)[None],
+        e=np.array(state.e)[None],
+        J=np.array(state.J)[None],
+        it=np.array([state.iteration], dtype=np.int64),
+        step=np.array([state.step_norm]),
+        lam=np.array([state.damping]),
+    )
 
 
 def step_state(problem: Problem, method: Method, state: SolverState, params: SolverParams) -> SolverState:
@@ -1145,15 +1230,14 @@ def step_state(problem: Problem, method: Method, state: SolverState, params: Sol
     """
     if state.done:
         return state
-    if state.e is None or state.J is None:
+    if state.e is None or state.J is None or state.paused is None:
         return start_state(problem, method, state.q, params)
     ctx = Context.make(problem, params)
-    W = _from_state(state)
-    if W["e"].shape[1] != ctx.ev.m:
+    W = _from_state(state, state.paused)
+    if W.e.shape[1] != ctx.ev.m:
         return start_state(problem, method, state.q, params)  # the goals changed shape
-    e, J, E, res = _evaluate(ctx, W["q"], None)
-    W.update(e=e, J=J, E=E, res=res)
-    W = iterate(ctx, method, W)
+    e, J, E, res = _evaluate(ctx, W.q, None)
+    W = iterate(ctx, method, W.but(e=e, J=J, E=E, res=res))
     code, W = check(ctx, W, problem.max_iterations, False)
     return _to_state(method, W, code)
 
@@ -1165,11 +1249,15 @@ def finish_state(problem: Problem, method: Method, state: SolverState, params: S
     res = ctx.ev.residuals(e[None])[0]
     status = state.status
     message = ""
-    code = state.memory.get("verdict_code")
+    paused = state.paused
+    code = None if paused is None or paused.code == _RUN else paused.code
     if status is None and ctx.ev.converged(res[None])[0]:
         status = Status.CONVERGED
     elif status is None:  # paused before a verdict: what the solve would say if it stopped here
-        W = _from_state(state) if state.J is not None else _init(ctx, method, np.asarray(state.q)[None], None)
+        if state.J is not None and paused is not None:
+            W = _from_state(state, paused)
+        else:
+            W = _init(ctx, method, np.asarray(state.q)[None], None)
         c, _ = _verdict(ctx, W, np.ones(1, dtype=bool), state.iteration, True)
         code = int(c[0])
         status = Status.MAX_ITERATIONS if code == _TIME else _STATUS[code]
@@ -1200,10 +1288,9 @@ def batch_solve(
 
         raise ShapeError(f"Q0 must have shape (B, {problem.model.nq}), got {Q0.shape}")
     B = Q0.shape[0]
-    ctx = Context.make(problem, params, targets)
     restarts = params.settings.restarts
-    ctx.confirm = not restarts  # the restarts are the other starts
-    ctx.verdicts = verdicts
+    # the restarts are the other starts
+    ctx = Context.make(problem, params, targets, confirm=not restarts, verdicts=verdicts)
     if ctx.ev.targets is not None and ctx.ev.targets.shape[0] != B:
         from ..errors import ShapeError
 

@@ -54,7 +54,7 @@ from ..cache import derived_table
 from ._soa import chol_solve_soa, damped_soa, lm_batch
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
-from .iterative import Context, Method, made_progress
+from .iterative import Context, IterState, Memory, Method, TracePoint, made_progress
 
 __all__ = [
     "DLSParams",
@@ -266,18 +266,18 @@ class LMRule:
 # -- shared pieces --------------------------------------------------------------------------------------
 
 
-def _clamp_targets(ctx: Context, W: dict[str, Any], ew: Array) -> Array:
+def _clamp_targets(ctx: Context, W: IterState, ew: Array) -> Array:
     p = cast(JacobianParams, ctx.params)
     dmax, amax = p.max_target_distance, p.max_target_angle
     if dmax <= 0 and amax <= 0:
         return ew
-    res = W["res"]  # (b, 2G) unweighted norms
-    lim = ctx.__dict__.get("_clamp_lim")
+    res = W.res  # (b, 2G) unweighted norms
+    lim = ctx.scratch.get("clamp_lim")
     if lim is None:
         lim = np.empty(res.shape[1])
         lim[0::2] = dmax if dmax > 0 else np.inf
         lim[1::2] = amax if amax > 0 else np.inf
-        ctx.__dict__["_clamp_lim"] = lim
+        ctx.scratch["clamp_lim"] = lim
     if not (res > lim).any():
         return ew
     f = np.minimum(1.0, lim / np.maximum(res, 1e-300))
@@ -336,16 +336,14 @@ def damped_step(Jf: Array, r: Array, lam2: Array) -> Array:
     return spd_solve(A, (Jt @ r[:, :, None])[:, :, 0])
 
 
-def _active_set_step(
-    ctx: Context, W: dict[str, Any], direction: Any, Jw: Array, ew: Array
-) -> tuple[Array, Array]:
+def _active_set_step(ctx: Context, W: IterState, direction: Any, Jw: Array, ew: Array) -> tuple[Array, Array]:
     """The limit-aware step: solve, clamp violators onto their limits, re-solve for the rest.
 
     ``direction(Jf, r, sel)`` computes the unconstrained step for the problems ``sel`` (an index
     array, or None for all). Only the problems that hit a limit are re-solved.
     """
     p = cast(JacobianParams, ctx.params)
-    q = W["q"]
+    q = W.q
     free_all = bool(ctx.free.all())
     d, lam = direction(Jw if free_all else Jw * ctx.free, ew, None)
     rho = ctx.problem.rest_weight
@@ -395,13 +393,13 @@ def null_space_pull(Jf: Array, z: Array) -> Array:
 
 
 class _JacobianMethod(Method):
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         raise NotImplementedError
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
         sw = ctx.ev.sqrt_w
-        ew = W["e"] if ctx.unit_w else W["e"] * sw
-        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
+        ew = W.e if ctx.unit_w else W.e * sw
+        Jw = W.J if ctx.unit_w else W.J * sw[:, None]
         ew = _clamp_targets(ctx, W, ew)
         return _active_set_step(ctx, W, lambda Jf, r, sel: self.direction(ctx, W, Jf, r), Jw, ew)
 
@@ -409,7 +407,7 @@ class _JacobianMethod(Method):
 class TransposeMethod(_JacobianMethod):
     key: ClassVar[str] = "transpose"
 
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         g = np.einsum("bmn,bm->bn", Jf, r)
         Jg = np.einsum("bmn,bn->bm", Jf, g)
         num = np.einsum("bm,bm->b", r, Jg)
@@ -421,7 +419,7 @@ class TransposeMethod(_JacobianMethod):
 class PinvMethod(_JacobianMethod):
     key: ClassVar[str] = "pinv"
 
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         U, S, Vt = np.linalg.svd(Jf, full_matrices=False)
         cut = cast(PseudoInverseParams, ctx.params).rcond * S[:, :1]
         keep = S > np.maximum(cut, 1e-12)
@@ -433,10 +431,10 @@ class PinvMethod(_JacobianMethod):
 class DLSMethod(_JacobianMethod):
     key: ClassVar[str] = "dls"
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
         sw = ctx.ev.sqrt_w
-        ew = W["e"] if ctx.unit_w else W["e"] * sw
-        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
+        ew = W.e if ctx.unit_w else W.e * sw
+        Jw = W.J if ctx.unit_w else W.J * sw[:, None]
         ew = _clamp_targets(ctx, W, ew)
         # error_gain damps with the iteration's clamped error |ẽ|², also in the limit re-solves
         # (whose right-hand side is only the error left over after the fixed joints)
@@ -445,7 +443,7 @@ class DLSMethod(_JacobianMethod):
             ctx, W, lambda Jf, r, sel: self._direction(ctx, Jf, r, e2 if sel is None else e2[sel]), Jw, ew
         )
 
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         return self._direction(ctx, Jf, r, np.einsum("bm,bm->b", r, r))
 
     def _direction(self, ctx: Context, Jf: Array, r: Array, e2: Array) -> tuple[Array, Array]:
@@ -494,7 +492,7 @@ def _structural_rank(ctx: Context) -> int:
 class SDLSMethod(_JacobianMethod):
     key: ClassVar[str] = "sdls"
 
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         gmax = cast(SDLSParams, ctx.params).gamma_max
         U, S, Vt = np.linalg.svd(Jf, full_matrices=False)  # U (b,m,k) S (b,k) Vt (b,k,n)
         Bm = ctx.ev.residual_matrix  # (m, 2G) blocks: each goal's position / orientation rows
@@ -512,68 +510,83 @@ class SDLSMethod(_JacobianMethod):
         return _clamp_step(d, gmax), gamma.min(axis=1)
 
 
+@dataclass(frozen=True, eq=False)
+class LMMemory(Memory):
+    """Levenberg–Marquardt's memory: the damping multiplier μ (b,) of :class:`LMRule`."""
+
+    mu: Array
+
+    def take(self, keep: NDArray[np.int64]) -> LMMemory:
+        return LMMemory(self.mu[keep])
+
+
+def _mu(W: IterState) -> Array:
+    """μ (b,) of an LM state."""
+    return cast(LMMemory, W.memory).mu
+
+
 class LMMethod(_JacobianMethod):
     key: ClassVar[str] = "lm"
     rejects: ClassVar[bool] = True
 
-    def init_memory(self, ctx: Context, W: dict[str, Any]) -> None:
-        W["mu"] = np.ones(W["q"].shape[0])
+    def memory(self, ctx: Context, b: int) -> LMMemory:
+        return LMMemory(np.ones(b))
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
         sw = ctx.ev.sqrt_w
-        ew = _clamp_targets(ctx, W, W["e"] if ctx.unit_w else W["e"] * sw)
-        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
+        ew = _clamp_targets(ctx, W, W.e if ctx.unit_w else W.e * sw)
+        Jw = W.J if ctx.unit_w else W.J * sw[:, None]
         # the damping follows the (clamped) error the step aims at, so a target at 1e9 m does
         # not freeze the arm with λ ~ 1e18
         Ec = 0.5 * np.einsum("bi,bi->b", ew, ew)
         return _active_set_step(ctx, W, lambda Jf, r, sel: self._direction(ctx, W, Jf, r, Ec, sel), Jw, ew)
 
     def _direction(
-        self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array, E: Array, sel: Any
+        self, ctx: Context, W: IterState, Jf: Array, r: Array, E: Array, sel: Any
     ) -> tuple[Array, Array]:
-        mu = W["mu"]
+        mu = _mu(W)
         if sel is not None:
             mu, E = mu[sel], E[sel]
         lam = LMRule.of(cast(LMParams, ctx.params)).damping(mu, E)
         return damped_step(Jf, r, lam), lam
 
-    def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
-        W["mu"] = LMRule.of(cast(LMParams, ctx.params)).next_mu(W["mu"], accepted)
+    def after(self, ctx: Context, W: IterState, accepted: NDArray[np.bool_]) -> None:
+        W.memory = LMMemory(LMRule.of(cast(LMParams, ctx.params)).next_mu(_mu(W), accepted))
 
     def run_batch(
         self, ctx: Context, Q0: Array, rows: Any, max_iterations: int, deadline: float | None
-    ) -> dict[str, Any] | None:
+    ) -> IterState | None:
         """The batch in struct-of-arrays layout (:func:`ikcore.solvers._soa.lm_batch`), or None."""
         return lm_batch(
             ctx, Q0, rows, max_iterations, deadline, lambda W1: self.run1(ctx, W1, max_iterations, deadline)
         )
 
-    def iterate1(self, ctx: Context, W: dict[str, Any]) -> dict[str, Any] | None:
+    def iterate1(self, ctx: Context, W: IterState) -> IterState | None:
         """Exactly one iteration of :meth:`run1` (the viewer's step mode), or None."""
         return self.run1(ctx, W, 0, None, once=True)
 
     def run1(
         self,
         ctx: Context,
-        W: dict[str, Any],
+        W: IterState,
         max_iterations: int,
         deadline: float | None,
         *,
         once: bool = False,
-    ) -> dict[str, Any] | None:
+    ) -> IterState | None:
         """LM iterations on a batch of one until it converges, stalls (``stall_patience``), runs out
-        of iterations or time, or its error stops being finite; returns the new work dict (W is not
+        of iterations or time, or its error stops being finite; returns the new state (W is not
         modified), or None when this path does not apply (use the batched code). The loop itself
         is :func:`_lm1`."""
         ev = ctx.ev
         if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
             return None
         # a batch's straggler carries its own target (see ikcore.solvers._soa)
-        tgt = None if W["rows"] is None else ev._target(W["rows"], 1)[0]
-        rp, ro = W["res"][0].tolist()
+        tgt = None if W.rows is None else ev._target(W.rows, 1)[0]
+        rp, ro = W.res[0].tolist()
         st = _lm1(
-            ctx, W["q"][0].tolist(), W["e"][0], W["J"][0], float(W["E"][0]), rp, ro, float(W["mu"][0]),
-            int(W["it"][0]), int(W["stall"][0]), max_iterations, deadline, once, tgt,
+            ctx, W.q[0].tolist(), W.e[0], W.J[0], float(W.E[0]), rp, ro, float(_mu(W)[0]),
+            int(W.it[0]), int(W.stall[0]), max_iterations, deadline, once, tgt,
         )  # fmt: skip
         return _pack1(W, st)
 
@@ -584,16 +597,15 @@ class LMMethod(_JacobianMethod):
         max_iterations: int,
         deadline: float | None,
         tracer: list | None = None,
-    ) -> tuple[list[float], Array, Array, float, float, int] | dict[str, Any] | None:
-        """A whole single solve from q0 (nq,) in the one-problem loop, without a work dict while it
-        goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when the start
-        or the loop ends within tolerance, else the work dict for the caller's verdict (stall,
+    ) -> tuple[list[float], Array, Array, float, float, int] | IterState | None:
+        """A whole single solve from q0 (nq,) in the one-problem loop, without an iteration state while
+        it goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when the start
+        or the loop ends within tolerance, else the :class:`IterState` for the caller's verdict (stall,
         iteration cap, ...; :func:`~ikcore.solvers.iterative.check`), or None when this path does
-        not apply. The drag's and :func:`~ikcore.solvers.solve`'s path: it skips the work-dict
+        not apply. The drag's and :func:`~ikcore.solvers.solve`'s path: it skips the iteration-state
         round trips of :func:`~ikcore.solvers.iterative._init` and :meth:`run1`.
 
-        ``tracer``: a trace's list of work dicts; each state gets one (``q``, ``res``, ``step``,
-        ``lam``, ``J``: what :func:`~ikcore.solvers.iterative._trace` reads) — all of them when
+        ``tracer``: a trace's list; each state gets a :class:`~ikcore.solvers.iterative.TracePoint` — all of them when
         the solve ends within tolerance, all but the last otherwise (the caller records that one
         after its verdict, as for every other path)."""
         ev = ctx.ev
@@ -619,34 +631,35 @@ class LMMethod(_JacobianMethod):
             return ql, e, J, rp, ro, it  # type: ignore[return-value]
         if tracer is not None:
             tracer.pop()  # the caller records the last state after its verdict
-        # the work dict _init would have made, at the loop's end state (_pack1 fills in the rest)
-        return _pack1({"rows": None, "kicks": np.zeros(1, dtype=np.int64)}, st)
+        # the state _init would have made, at the loop's end state (_pack1 fills in the rest)
+        return _pack1(None, st)
 
 
-def _trace_entry(ql: list[float], rp: float, ro: float, step: float, lam: float, J: Array) -> dict[str, Any]:
-    """The parts of a work dict a trace reads (:func:`~ikcore.solvers.iterative._trace`)."""
-    return {"q": np.array([ql]), "res": np.array([[rp, ro]]), "step": [step], "lam": [lam], "J": J[None]}
+def _trace_entry(ql: list[float], rp: float, ro: float, step: float, lam: float, J: Array) -> TracePoint:
+    """The trace point of a state of the one-problem loop."""
+    return TracePoint(np.array(ql), np.array([rp, ro]), step, lam, J)
 
 
-def _pack1(W: dict[str, Any], st: tuple) -> dict[str, Any]:
-    """A work dict of one problem from :func:`_lm1`'s state (the rest of W carried over)."""
+def _pack1(W: IterState | None, st: tuple) -> IterState:
+    """A state of one problem from :func:`_lm1`'s state (W's rows and escape count carried over;
+    None: a fresh solve's)."""
     ql, qprev, e, J, E, rp, ro, mu, it, stall, lam, diverged = st
     step = math.sqrt(sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=True)))  # the last step
-    N = dict(W)
-    N.update(
+    return IterState(
         q=np.array([ql]),
         e=e[None],
         J=J[None],
         E=np.array([E]),
         res=np.array([[rp, ro]]),
-        mu=np.array([mu]),
+        rows=None if W is None else W.rows,
         it=np.array([it], dtype=np.int64),
         stall=np.array([stall], dtype=np.int64),
         step=np.array([step]),
         lam=np.array([lam]),
+        kicks=np.zeros(1, dtype=np.int64) if W is None else W.kicks,
         diverged=np.array([diverged]),
+        memory=LMMemory(np.array([mu])),
     )
-    return N
 
 
 def _lm1(

@@ -11,7 +11,7 @@ from ikcore.model import JointKind
 from ikcore.problem import Goal, Problem, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import CCDParams, solve
 from ikcore.solvers.ccd import CCDMethod
-from ikcore.solvers.iterative import Context, batch_solve
+from ikcore.solvers.iterative import Context, _init, batch_solve
 
 from .multigoal_models import cart_two_arms, site_pose
 
@@ -130,7 +130,7 @@ def test_sweeps_keep_the_batch_within_limits(build, kind: str) -> None:
     err = np.linalg.norm(ik.site_positions(m, ik.forward_kinematics(m, Q), site)[:, 0] - tgt_p, axis=1)
     on_limit = np.zeros(B, dtype=bool)
     for _ in range(30):
-        dq, _lam = method.propose(ctx, {"q": Q, "rows": rows})
+        dq, _lam = method.propose(ctx, _init(ctx, method, Q, rows))
         Q = Q + dq
         assert np.all(Q >= m.lower - 1e-12) and np.all(Q <= m.upper + 1e-12)
         on_limit |= np.any((Q <= m.lower + 1e-9) | (Q >= m.upper - 1e-9), axis=1)
@@ -165,7 +165,7 @@ def test_the_root_joint_ends_a_sweep_at_its_exact_optimum(build) -> None:
     params = CCDParams()
     ctx = Context.make(problem, params, T)
     Q = m.random_q(np.random.default_rng(32), B)
-    dq, _ = CCDMethod().propose(ctx, {"q": Q, "rows": np.arange(B)})
+    dq, _ = CCDMethod().propose(ctx, _init(ctx, CCDMethod(), Q, np.arange(B)))
     Qn = Q + dq
     w = params.orientation_weight
     f0, f1 = _ccd_objective(m, Q, T, w), _ccd_objective(m, Qn, T, w)

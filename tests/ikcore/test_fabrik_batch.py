@@ -15,7 +15,7 @@ from ikcore.problem import Problem, Status, position_goal
 from ikcore.solvers import FABRIKParams, solve
 from ikcore.solvers.analytic import PlanarGeometry, planar_geometry
 from ikcore.solvers.fabrik import FABRIKMethod
-from ikcore.solvers.iterative import Context, batch_solve
+from ikcore.solvers.iterative import Context, _init, batch_solve
 
 # preset, its link lengths, and the joint-limit bound (rad) of its limited twin
 CASES: dict[str, tuple[Callable[[], ik.Model], list[float], float]] = {
@@ -143,7 +143,7 @@ def test_limits_never_violated(name: str) -> None:
     rows = np.arange(B)
     on_limit = 0
     for _ in range(15):
-        dq, _ = FABRIKMethod().propose(ctx, {"q": Q, "rows": rows})
+        dq, _ = FABRIKMethod().propose(ctx, _init(ctx, FABRIKMethod(), Q, rows))
         Qn = Q + dq
         assert np.all(m.within_limits(Qn, tol=1e-12))
         on_limit += int(np.sum(np.abs(np.abs(Qn) - bound) <= 1e-12))
@@ -251,19 +251,19 @@ def test_one_iteration_matches_the_per_problem_code(name: str, limits: bool, loc
     # a shrinking batch: problems keep their own targets through ``rows``
     rows = rng.permutation(len(T))[: len(T) - 3]
     rows = np.concatenate([rows[rows < len(T) - 2], [len(T) - 2, len(T) - 1]])
-    W = {"q": Q[rows], "rows": rows}
+    W = _init(ctx, FABRIKMethod(), Q[rows], rows)
     dq, lam = FABRIKMethod().propose(ctx, W)
     assert dq.shape == (len(rows), m.nq) and np.all(np.isnan(lam))
     for i, r in enumerate(rows):
         ref = _reference_pass(geo, Q[r], T[r], ctx.lo, ctx.hi, ctx.free)
-        np.testing.assert_allclose(W["q"][i] + dq[i], ref, atol=1e-11, rtol=0, err_msg=f"row {r}")
+        np.testing.assert_allclose(W.q[i] + dq[i], ref, atol=1e-11, rtol=0, err_msg=f"row {r}")
     # without per-element targets (a single solve, the step mode) every problem aims at the goal
     ctx1 = Context.make(pr, FABRIKParams())
-    dq1, _ = FABRIKMethod().propose(ctx1, {"q": Q[:3], "rows": None})
+    dq1, _ = FABRIKMethod().propose(ctx1, _init(ctx1, FABRIKMethod(), Q[:3], None))
     for i in range(3):
         ref = _reference_pass(geo, Q[i], T[0], ctx1.lo, ctx1.hi, ctx1.free)
         np.testing.assert_allclose(Q[i] + dq1[i], ref, atol=1e-11, rtol=0)
     # a batch of one (a single solve) takes the scalar pass: the same numbers, element by element
     for i, r in enumerate(rows):
-        d1, _ = FABRIKMethod().propose(ctx, {"q": Q[r : r + 1], "rows": rows[i : i + 1]})
-        np.testing.assert_allclose(Q[r] + d1[0], W["q"][i] + dq[i], atol=1e-11, rtol=0, err_msg=f"row {r}")
+        d1, _ = FABRIKMethod().propose(ctx, _init(ctx, FABRIKMethod(), Q[r : r + 1], rows[i : i + 1]))
+        np.testing.assert_allclose(Q[r] + d1[0], W.q[i] + dq[i], atol=1e-11, rtol=0, err_msg=f"row {r}")

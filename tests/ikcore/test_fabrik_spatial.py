@@ -16,7 +16,7 @@ from ikcore.errors import SolverError
 from ikcore.problem import Problem, Status, pose_goal, position_goal
 from ikcore.solvers import FABRIKParams, solve, solve_batch
 from ikcore.solvers.fabrik import FABRIKMethod, _Chain, _chain, _Spatial, _spatial_pass, _spatial_pass1
-from ikcore.solvers.iterative import Context, batch_solve
+from ikcore.solvers.iterative import Context, _init, batch_solve
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # the Panda's ready pose
 
@@ -102,7 +102,7 @@ def test_limits_never_violated(name: str) -> None:
     rows = np.arange(B)
     on_limit = 0
     for _ in range(10):
-        dq, _ = FABRIKMethod().propose(ctx, {"q": Q, "rows": rows})
+        dq, _ = FABRIKMethod().propose(ctx, _init(ctx, FABRIKMethod(), Q, rows))
         Qn = Q + dq
         assert np.all(m.within_limits(Qn, tol=1e-12))
         on_limit += int(np.sum((np.abs(Qn - m.lower) <= 1e-12) | (np.abs(Qn - m.upper) <= 1e-12)))

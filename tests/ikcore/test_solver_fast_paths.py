@@ -16,7 +16,7 @@ from ikcore.model import ModelBuilder
 from ikcore.problem import GoalKind, Problem, Status, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import LMParams, solve, solve_batch
 from ikcore.solvers._soa import lm_batch
-from ikcore.solvers.iterative import Context, _init, iterate
+from ikcore.solvers.iterative import Context, Method, _init, iterate
 from ikcore.solvers.jacobian import LMMethod
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
@@ -125,18 +125,17 @@ def test_run1_iteration_equals_the_batched_iteration() -> None:
         for _ in range(6):  # a few iterations in, limits get touched (the active set)
             fast = method.run1(ctx, W, 0, None, once=True)
             # the generic path: hide run1/iterate1 by calling the batched code on a batch of 2
-            W2 = {k: (None if v is None else np.concatenate([v, v])) for k, v in W.items()}
-            slow = iterate(ctx, method, W2)
-            np.testing.assert_allclose(fast["q"][0], slow["q"][0], atol=1e-12)
-            np.testing.assert_allclose(fast["E"][0], slow["E"][0], rtol=1e-9, atol=1e-15)
-            assert fast["mu"][0] == slow["mu"][0] and fast["stall"][0] == slow["stall"][0]
+            slow = iterate(ctx, method, W.take(np.array([0, 0])))
+            np.testing.assert_allclose(fast.q[0], slow.q[0], atol=1e-12)
+            np.testing.assert_allclose(fast.E[0], slow.E[0], rtol=1e-9, atol=1e-15)
+            assert fast.memory.mu[0] == slow.memory.mu[0] and fast.stall[0] == slow.stall[0]
             W = fast
             checked += 1
     assert checked == 180
 
 
 def test_solve1_gives_the_same_result_as_the_work_dict_path(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A single solve through LMMethod.solve1 (no work dicts while it goes well) against the same
+    """A single solve through LMMethod.solve1 (no iteration states while it goes well) against the same
     solve with solve1 hidden (_init, check, run1): reachable, unreachable and limit-stalled
     targets, a start outside the limits and a start already within tolerance."""
     m = presets.panda()
@@ -162,7 +161,7 @@ def test_solve1_gives_the_same_result_as_the_work_dict_path(monkeypatch: pytest.
         return out
 
     fast = run()
-    monkeypatch.setattr(LMMethod, "solve1", None)
+    monkeypatch.setattr(LMMethod, "solve1", Method.solve1)  # the base's: not applicable
     slow = run()
     statuses = set()
     for a, b in zip(fast, slow, strict=True):
@@ -226,7 +225,7 @@ def test_struct_of_arrays_handles_degenerate_input() -> None:
     W = lm_batch(ctx, np.zeros((B, 2)), np.arange(B), 200, None)
     assert W is not None
     for k in ("q", "e", "J", "E", "res"):
-        assert np.all(np.isfinite(W[k])), k
+        assert np.all(np.isfinite(getattr(W, k))), k
     br = solve_batch(pr, np.zeros((B, 2)), T, LMParams())
     assert np.all(np.isfinite(br.q))
 
