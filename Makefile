@@ -13,14 +13,14 @@ PYTEST ?= $(BIN)/python -m pytest
 .PHONY: run test setup robots lint bench clean
 
 run: $(STAMP)
-	@$(BIN)/python -m app.doctor --window
+	@$(BIN)/python -m app.cli.doctor --window
 	$(BIN)/ikplay
 
 # the doctor first: without EGL or Xvfb it stops at once with the apt-get line (the window tests
 # would otherwise fail minutes into the run)
 # the gallery's tests need the robots extra, so the test setup installs it (~20 s here)
 test: $(STAMP) $(ROBOTS_STAMP)
-	@$(BIN)/python -m app.doctor --gl --xvfb
+	@$(BIN)/python -m app.cli.doctor --gl --xvfb
 	OPENBLAS_NUM_THREADS=$${OPENBLAS_NUM_THREADS:-1} $(PYTEST) -q
 
 setup: $(STAMP)

@@ -1,7 +1,7 @@
 """The playground: one object holding the app state, whose :meth:`Playground.build` is the
 frame callback every host calls (window, headless EGL, replays, tests).
 
-Per frame: panels → actions, 3D-view input → actions, :func:`app.update.apply`, then the draw
+Per frame: panels → actions, 3D-view input → actions, :func:`app.loop.update.apply`, then the draw
 list from the new state. Nothing here reads a clock or a window; the host passes ``dt``.
 """
 
@@ -14,19 +14,21 @@ import numpy as np
 from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
-from app import actions as A
-from app import framing, lesson, overlays, race, timeline, update, user_solver
-from app.clip import ClipRecorder
-from app.events import MouseButton
-from app.frame_runner import FrameInput, FrameOutput
-from app.input import PointerState, view_actions
-from app.palette import palette_for
+from app.base import actions as A
+from app.base.events import MouseButton
+from app.base.palette import palette_for
+from app.base.state import AppState
+from app.features import lesson, race, timeline, user_solver
+from app.features.scenes import load_preset
+from app.loop import update
+from app.loop.clip import ClipRecorder
+from app.loop.frame_runner import FrameInput, FrameOutput
+from app.loop.input import PointerState, view_actions
 from app.render.scene import SceneDrawList
-from app.scenes import load_preset
-from app.state import AppState
 from app.ui import analysis_panel, formula_panel, gizmo, lesson_panel, panels, timeline_panel
 from app.ui import gallery as gallery_ui
-from app.view import build_draw_list
+from app.view import framing, overlays
+from app.view.draw_list import build_draw_list
 from ikcore import IkError
 
 MENU_H = 22.0
@@ -39,7 +41,7 @@ PRESENT_SCALE_AT_1080P = 1.875
 ANALYSIS_FRACTION = 0.45
 """the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame.
 Pixel sizes here (and ``panels.PANEL_W``, capped by :func:`app.ui.panels.panel_width`) are at UI scale 1; the layout multiplies them by
-``FrameInput.ui_scale`` (HiDPI, see :mod:`app.frame_runner`)."""
+``FrameInput.ui_scale`` (HiDPI, see :mod:`app.loop.frame_runner`)."""
 SOLUTIONS_EVERY = 3
 """while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
 AUTOSAVE_SECONDS = 3.0
@@ -83,17 +85,17 @@ class Playground:
         if self.recovery_path is not None and self.recovery_path.is_file():
             self.state.recovery_offer = str(self.recovery_path)
         self.figure = False
-        """drawing a figure (:mod:`app.export`): the 3D view without the gizmo, help or popups."""
+        """drawing a figure (:mod:`app.loop.export`): the 3D view without the gizmo, help or popups."""
         self.offscreen = False
         """drawing a frame the user does not see (a figure, a clip): it is not recorded."""
         self.clip = ClipRecorder()
-        """the frames of the last motion, for File › Export clip (:mod:`app.clip`)."""
+        """the frames of the last motion, for File › Export clip (:mod:`app.loop.clip`)."""
         self.ghost_labels: list[tuple[str, float, float]] = []
         self.ghost_legend: list[str] = []
         """the rows of the ghost legend drawn last frame (see :meth:`_ghost_legend`)."""
         """the ghost labels written last frame (text, x, y in pixels), for tests and scripts."""
         self.formulas_shown: list = []
-        """the :class:`app.formulas.Formula` objects the formula panel drew last frame."""
+        """the :class:`app.features.formulas.Formula` objects the formula panel drew last frame."""
         self.lecture_labels: list[tuple[str, float, float]] = []
         """the lecture overlays' labels written last frame (text, x, y in pixels)."""
         self.pending: list[A.Action] = []
@@ -106,7 +108,7 @@ class Playground:
         self.pending.extend(acts)
 
     def build(self, frame: FrameInput) -> FrameOutput:
-        """The frame callback (see :mod:`app.frame_runner`).
+        """The frame callback (see :mod:`app.loop.frame_runner`).
 
         A bug in a panel or in an update step must not take the user's scene with it: the
         exception is shown in the error popup, ImGui's window stack is recovered, and the
@@ -153,7 +155,7 @@ class Playground:
         return (x, y, w, h)
 
     def _frame_camera(self, frame: FrameInput, rect: tuple[int, int, int, int] | None) -> None:
-        """Frame the camera (see :mod:`app.framing`) when the 3D view's region changed (start,
+        """Frame the camera (see :mod:`app.view.framing`) when the 3D view's region changed (start,
         resize, UI scale, panels) or the state asks for it (a new scene, Reset view)."""
         state = self.state
         key = (frame.width, frame.height, rect)
@@ -260,10 +262,10 @@ class Playground:
 
     def _lecture_labels(self, w: float, h: float, view_rect: tuple[int, int, int, int] | None = None) -> None:
         """The lecture overlays' text (θᵢ at the arcs, lᵢ, e, ∂p/∂θᵢ) at their 3D points, on the
-        ImGui background layer (see :func:`app.view.lecture_overlay`), placed greedily so no two
+        ImGui background layer (see :func:`app.view.draw_list.lecture_overlay`), placed greedily so no two
         overlap: a label that would overlap one already written moves to the nearest free line
         below or above it. Notes (the arrows' scale) go to the 3D view's bottom-right corner."""
-        from app.view import lecture_overlay
+        from app.view.draw_list import lecture_overlay
 
         self.lecture_labels = []
         ov = lecture_overlay(self.state)
@@ -470,7 +472,7 @@ class Playground:
         self._since_edit += dt
         if self._since_edit < AUTOSAVE_SECONDS:
             return
-        from app.scenes import scene_from_state
+        from app.features.scenes import scene_from_state
         from ikcore import IkError
         from ikcore.io.scene import save_scene
 

@@ -195,7 +195,7 @@ def seeds(root: Path = ROOT) -> dict[str, list[Path]]:
         "dh_json": sorted(robots.glob("*.dh.json")),
     }
     out = {k: [p for p in v if _loads(p)] for k, v in out.items()}
-    # lessons are not scenes (their loader is the app's, app.lesson_format): they are fuzzed as
+    # lessons are not scenes (their loader is the app's, app.features.lesson_format): they are fuzzed as
     # the JSON files they are, through open_file, which must refuse them with a typed error
     out["lesson"] = sorted((root / "assets" / "lessons").glob("*.json"))
     return {k: v for k, v in out.items() if v}

@@ -8,7 +8,7 @@
   Offline: no build isolation (the test extra brings setuptools), ``--no-deps``, and the
   dependencies come from this environment's site-packages through a ``.pth`` file.
 * ``make test`` on a machine without Xvfb stops at once with the one command that installs it,
-  before pytest starts (``app.doctor --test``).
+  before pytest starts (``app.cli.doctor --test``).
 """
 
 from __future__ import annotations
@@ -232,7 +232,7 @@ def test_make_test_without_xvfb_stops_before_pytest_with_the_install_command(tmp
 def test_the_doctor_names_every_missing_piece_in_one_apt_line(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from app import doctor
+    from app.cli import doctor
 
     monkeypatch.setenv("PATH", "")
     monkeypatch.setattr(doctor, "_loadable", lambda soname, short: soname != "libGL.so.1")

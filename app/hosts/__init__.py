@@ -1,5 +1,5 @@
 """Hosts run the frame code: :mod:`app.hosts.headless` (EGL, offscreen) and
-:mod:`app.hosts.window` (glfw). Both drive the same :class:`app.frame_runner.FrameRunner`.
+:mod:`app.hosts.window` (glfw). Both drive the same :class:`app.loop.frame_runner.FrameRunner`.
 
 Import the submodules explicitly; this package only re-exports the error types so callers can
 catch them without importing glfw or creating GL contexts.

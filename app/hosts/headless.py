@@ -16,9 +16,9 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
-from app.events import Event
-from app.frame_runner import BuildFn, FrameOutput, FrameRunner
+from app.base.events import Event
 from app.hosts.errors import EGLUnavailableError
+from app.loop.frame_runner import BuildFn, FrameOutput, FrameRunner
 from app.render.gpu import release_framebuffers
 
 EGL_HINT = (

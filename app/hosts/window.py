@@ -1,5 +1,5 @@
-"""glfw window host: turns window input into :mod:`app.events` and draws with the same
-:class:`~app.frame_runner.FrameRunner` as the headless host.
+"""glfw window host: turns window input into :mod:`app.base.events` and draws with the same
+:class:`~app.loop.frame_runner.FrameRunner` as the headless host.
 
 * Input: cursor position (converted from window to framebuffer pixels), mouse buttons, scroll,
   keys (modifiers are key events; auto-repeat is left to ImGui), text, framebuffer resize.
@@ -10,7 +10,7 @@
   another scale (content-scale callback). With the automatic scale the window is also created
   at the content scale (``SCALE_TO_MONITOR``: a 1280x760 request is 2560x1520 pixels on a 200 %
   X11 / Windows screen, where window coordinates are pixels). See "Units and HiDPI" in
-  :mod:`app.frame_runner`.
+  :mod:`app.loop.frame_runner`.
 * Frames render into an offscreen FBO of the framebuffer's current size (exactly what the
   headless host renders), which one ``glBlitFramebuffer`` copies into the window's default
   framebuffer before ``swap_buffers`` (vsync by default). moderngl keeps the default
@@ -35,9 +35,9 @@ from collections.abc import Sequence
 import moderngl
 import numpy as np
 
-from app.events import Char, Event, Key, MouseButton, MouseMove, MouseWheel, Resize, glfw_key_to_name
-from app.frame_runner import BuildFn, FrameOutput, FrameRunner
+from app.base.events import Char, Event, Key, MouseButton, MouseMove, MouseWheel, Resize, glfw_key_to_name
 from app.hosts.errors import NoDisplayError
+from app.loop.frame_runner import BuildFn, FrameOutput, FrameRunner
 from app.render.gpu import release_framebuffers
 
 NO_DISPLAY_HINT = (

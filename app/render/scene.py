@@ -18,8 +18,8 @@ import moderngl
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from app.camera import OrbitCamera
-from app.palette import DARK
+from app.base.camera import OrbitCamera
+from app.base.palette import DARK
 from app.render.gpu import GrowBuffer
 from app.render.meshes import (
     LINE_QUAD,
@@ -39,7 +39,7 @@ GHOST_ALPHA = 0.999
 """Instances with alpha below this are drawn in the blended ghost pass."""
 
 DEFAULT_BACKGROUND = DARK.background
-"""Dark neutral background, sRGB (the desk palette's, :mod:`app.palette`)."""
+"""Dark neutral background, sRGB (the desk palette's, :mod:`app.base.palette`)."""
 GRID_MINOR_RGBA = DARK.grid_minor
 GRID_MAJOR_RGBA = DARK.grid_major
 
@@ -93,7 +93,7 @@ class SceneDrawList:
         grid_minor_rgba, grid_major_rgba: the grid's minor and major line colours.
         background_alpha: the clear's alpha: 1 (opaque) or 0 for a figure on a transparent
             background (translucent primitives then leave premultiplied colour; see
-            :func:`app.export.straight_alpha`).
+            :func:`app.loop.export.straight_alpha`).
         view_rect: (x, y, w, h) framebuffer pixels, top-left origin: the part of the frame the
             3D view is visible in (e.g. between opaque panels). The whole frame is cleared, but
             geometry is only rasterised inside it — on a software renderer that is most of the

@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from app import actions as A
-from app import solving, words
-from app.palette import palette_for
-from app.state import AppState, UiToggles
+from app.base import actions as A
+from app.base import solving, words
+from app.base.palette import palette_for
+from app.base.state import AppState, UiToggles
 from app.ui.panels import fixed_window
 from app.ui.scale import px
 from ikcore import IkError, forward_kinematics, site_jacobian, site_positions
@@ -482,7 +482,7 @@ def _value_w(header: str) -> float:
 
 def _dof_labels(state: AppState) -> list[str]:
     """Short column names for the q entries: the lecture's θ₁ … where the model's names are only
-    numbers (:func:`app.words.dof_label`), else the names without their common prefix."""
+    numbers (:func:`app.base.words.dof_label`), else the names without their common prefix."""
     m = state.model
     names = tuple(words.dof_label(m, k) for k in range(m.nq))
     prefix = _common_prefix(names) if len(names) > 1 else ""

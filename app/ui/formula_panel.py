@@ -1,10 +1,10 @@
 """The formula panel: the lecture's formulas with today's numbers (View › Formulas).
 
-Shows :func:`app.formulas.shown_formulas` — the lesson step's formulas, or the model's usual ones
+Shows :func:`app.features.formulas.shown_formulas` — the lesson step's formulas, or the model's usual ones
 — each as its title, the static formula (the lecture's symbols) and the live form with the
 current numbers, a matrix as a small table. It is drawn *after* the frame's update step, so the
 numbers are those of the pose this frame shows (a drag never shows last frame's θ). Text uses
-the UI font with the maths fonts merged in (:func:`app.frame_runner.maths_font`), at the UI scale,
+the UI font with the maths fonts merged in (:func:`app.loop.frame_runner.maths_font`), at the UI scale,
 so presentation mode (P) draws it at its large size.
 """
 
@@ -12,10 +12,10 @@ from __future__ import annotations
 
 from imgui_bundle import imgui
 
-from app import actions as A
-from app import formulas as F
-from app.palette import palette_for
-from app.state import AppState
+from app.base import actions as A
+from app.base.palette import palette_for
+from app.base.state import AppState
+from app.features import formulas as F
 from app.ui.scale import px
 
 PANEL_W = 440.0

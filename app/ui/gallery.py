@@ -1,10 +1,10 @@
 """File › Robots: the robot gallery window (state -> actions).
 
 Every robot of :mod:`ikcore.robots` in a scrolling table — thumbnail (rendered on first use by
-:class:`app.gallery.ThumbnailBook`, cached per user), name and maker, kind, degrees of freedom,
+:class:`app.view.thumbnails.ThumbnailBook`, cached per user), name and maker, kind, degrees of freedom,
 licence — and, for the selected robot, its end effectors and licence text. **Open** (or a
 double click on the row) opens the robot set up for IK, through the same action as a preset
-(:class:`app.actions.LoadPreset` with ``example-robot-data:NAME``). Without the robots extra the
+(:class:`app.base.actions.LoadPreset` with ``example-robot-data:NAME``). Without the robots extra the
 window says so and names the install command; nothing else is shown.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from imgui_bundle import imgui
 
-from app import actions as A
+from app.base import actions as A
 from app.ui.scale import ui_scale
 
 WINDOW_SIZE = (760.0, 560.0)
@@ -54,7 +54,7 @@ def robots_window(scratch: object) -> list[A.Action]:
     sel = scratch.robot_selected
     detail_h = 130.0 * s
     flags = imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_h | imgui.TableFlags_.scroll_y
-    from app.gallery import THUMB_SIZE
+    from app.view.thumbnails import THUMB_SIZE
 
     tw, th = THUMB_SIZE[0] * 0.5 * s, THUMB_SIZE[1] * 0.5 * s
     if imgui.begin_table("robots", 5, flags, imgui.ImVec2(0.0, -detail_h)):

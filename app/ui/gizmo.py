@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from imgui_bundle.imguizmo import im_guizmo
 
-from app import actions as A
-from app.state import AppState
+from app.base import actions as A
+from app.base.state import AppState
 from ikcore.problem import GoalKind
 
 gz = im_guizmo

@@ -1,13 +1,13 @@
 """The lesson panel (title, text, step k of n, previous / next / reset, the step list) and the
-File › Lessons menu. Each is a function state -> actions (:mod:`app.lesson` applies them)."""
+File › Lessons menu. Each is a function state -> actions (:mod:`app.features.lesson` applies them)."""
 
 from __future__ import annotations
 
 from imgui_bundle import imgui
 
-from app import actions as A
-from app.lesson import CONCEPTS, LessonState, list_lessons
-from app.state import AppState
+from app.base import actions as A
+from app.base.state import AppState
+from app.features.lesson import CONCEPTS, LessonState, list_lessons
 
 PANEL_FRACTION = 0.5
 """the lesson panel's share of the left column's height (the model panel keeps the rest)."""

@@ -15,18 +15,18 @@ from typing import Any
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from app import actions as A
-from app import solving
-from app.input import CTRL_SHORTCUTS, SHORTCUTS
-from app.palette import palette_for
-from app.race import race_colour, race_length
-from app.scenes import preset_menu
-from app.state import AppState
+from app.base import actions as A
+from app.base import solving
+from app.base.palette import palette_for
+from app.base.state import AppState
+from app.base.words import dof_label, joint_label, kind_tooltip, kind_word
+from app.features.race import race_colour, race_length
+from app.features.scenes import preset_menu
+from app.loop.input import CTRL_SHORTCUTS, SHORTCUTS
 from app.ui import lesson_panel
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
-from app.view import mesh_note
-from app.words import dof_label, joint_label, kind_tooltip, kind_word
+from app.view.draw_list import mesh_note
 from ikcore import JointKind
 from ikcore.problem import Status
 
@@ -44,7 +44,7 @@ class Scratch:
     show_export: bool = False
     export_path: str = ""
     export_size: int = 1
-    """index into :data:`app.export.SIZES`."""
+    """index into :data:`app.loop.export.SIZES`."""
     export_panels: bool = True
     export_transparent: bool = False
     show_clip: bool = False
@@ -52,14 +52,14 @@ class Scratch:
     """the text of the unsaved-edits question before opening another scene."""
     clip_path: str = ""
     clip_size: int = 0
-    """index into :data:`app.clip.SIZES`."""
+    """index into :data:`app.loop.clip.SIZES`."""
     clip_panels: bool = False
     show_robots: bool = False
     """File › Robots is open (:mod:`app.ui.gallery`)."""
     robot_selected: str = ""
     robot_thumbs: dict = dataclasses.field(default_factory=dict)
     """gallery robot -> (ImGui texture id, w, h), or None when it has no picture (filled in by
-    :class:`app.gallery.ThumbnailBook` between frames)."""
+    :class:`app.view.thumbnails.ThumbnailBook` between frames)."""
     robot_info: dict = dataclasses.field(default_factory=dict)
     """gallery robot -> (DOF text, end effectors text), filled in with the thumbnails."""
     robot_hit_boxes: dict = dataclasses.field(default_factory=dict)
@@ -96,7 +96,7 @@ def panel_width(frame_w: float, scale: float = 1.0) -> float:
 
 
 def ui_text(text: str) -> str:
-    """Text as the UI fonts can draw it. Since the maths font (:func:`app.frame_runner.maths_font`)
+    """Text as the UI fonts can draw it. Since the maths font (:func:`app.loop.frame_runner.maths_font`)
     is merged in, every superscript the solver descriptions use (ᵀ, ⁺, ⁻¹) has a glyph, so the
     text is shown as written (it used to be spelt ^T, ^+, ^-1); kept as the one place to adapt
     text to the fonts."""
@@ -558,7 +558,7 @@ def race_table(state: AppState) -> None:
 
 def export_popup(scratch: Scratch) -> list[A.Action]:
     """File › Export figure: file name, size, with the panels or the 3D view alone, transparent."""
-    from app.export import SIZES
+    from app.loop.export import SIZES
 
     out: list[A.Action] = []
     if scratch.show_export:
@@ -594,7 +594,7 @@ def export_popup(scratch: Scratch) -> list[A.Action]:
 
 def clip_popup(scratch: Scratch, seconds: float) -> list[A.Action]:
     """File › Export clip: a GIF of the last motion (``seconds`` long), its size and panels."""
-    from app.clip import SIZES
+    from app.loop.clip import SIZES
 
     out: list[A.Action] = []
     if scratch.show_clip:
@@ -777,13 +777,13 @@ def joints_section(state: AppState) -> list[A.Action]:
 
 
 JOINT_KIND_NAMES = ("revolute", "prismatic", "ball", "fixed")
-"""the kinds a joint can be changed to (the names :class:`app.actions.SetJointKind` takes); the
-combo shows the lecture's words for them (:func:`app.words.kind_word`: pin, prism, ball, fixed)."""
+"""the kinds a joint can be changed to (the names :class:`app.base.actions.SetJointKind` takes); the
+combo shows the lecture's words for them (:func:`app.base.words.kind_word`: pin, prism, ball, fixed)."""
 
 
 def _edit_section(state: AppState) -> list[A.Action]:
     """Model edits per joint (kind, limits, lock, link length) and adding / removing links."""
-    from app.model_edit import link_length
+    from app.features.model_edit import link_length
 
     out: list[A.Action] = []
     m = state.model

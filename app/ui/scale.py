@@ -1,8 +1,8 @@
 """The UI scale inside a panel (HiDPI): sizes in ``app/ui`` are written at 1x, in pixels, and
 multiplied by the scale of the current ImGui context, which
-:meth:`app.frame_runner.FrameRunner.set_ui_scale` keeps in ``style.font_scale_dpi``.
+:meth:`app.loop.frame_runner.FrameRunner.set_ui_scale` keeps in ``style.font_scale_dpi``.
 
-Every coordinate stays in framebuffer pixels (see "Units and HiDPI" in :mod:`app.frame_runner`).
+Every coordinate stays in framebuffer pixels (see "Units and HiDPI" in :mod:`app.loop.frame_runner`).
 """
 
 from __future__ import annotations

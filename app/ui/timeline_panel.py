@@ -1,6 +1,6 @@
 """The timeline window (View › Timeline, ``ui.show_timeline``): play / pause, the scrubber, the
 fit (track or spline), the per-frame error and the largest joint step, and a plot of both over
-time with the current time marked. The trajectory itself is :mod:`app.timeline`."""
+time with the current time marked. The trajectory itself is :mod:`app.features.timeline`."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from app import actions as A
-from app import timeline
-from app.state import AppState
+from app.base import actions as A
+from app.base.state import AppState
+from app.features import timeline
 from app.ui.panels import fixed_window
 from app.ui.scale import px
 from ikcore import IkError

@@ -13,9 +13,9 @@ from typing import TYPE_CHECKING
 
 from imgui_bundle import imgui
 
-from app import actions as A
-from app import user_solver
-from app.state import AppState
+from app.base import actions as A
+from app.base.state import AppState
+from app.features import user_solver
 from app.ui.scale import px
 
 if TYPE_CHECKING:

@@ -34,10 +34,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import solving, user_solver
-from app.replay import ReplayResult, replay
-from app.scenes import load_preset
-from app.session import Session, load_session
+from app.base import solving
+from app.cli.replay import ReplayResult, replay
+from app.features import user_solver
+from app.features.scenes import load_preset
+from app.loop.session import Session, load_session
 from app.testing.golden import GoldenMismatchError, compare_images, write_diff_artifacts
 from app.testing.pytest_plugin import GoldenChecker
 from ikcore import forward_kinematics, site_positions, solvers

@@ -20,7 +20,7 @@ A scene file is UTF-8 JSON (at most 20 MB), one object, **schema version 1**::
     }
 
 Camera angles are in degrees (``azimuth`` from +x towards +y, ``elevation`` from the x–y plane
-towards +z, as in :mod:`app.camera`, which works in radians).
+towards +z, as in :mod:`app.base.camera`, which works in radians).
 
 ``MODEL`` is a *reference* or an *explicit* model:
 
@@ -207,7 +207,7 @@ _SETTINGS = (
 _CAMERA_NUMBERS = ("distance", "azimuth", "elevation", "fov", "ortho_half_height")
 
 #: Vertical field of view a scene camera may ask for (degrees); the viewer's camera
-#: (``app.camera.OrbitCamera``) accepts exactly this range.
+#: (``app.base.camera.OrbitCamera``) accepts exactly this range.
 FOV_RANGE = (1.0, 170.0)
 
 #: Most iterations a scene's ``problem.max_iterations`` may ask for (one solve stays bounded).
@@ -254,7 +254,7 @@ class Scene:
     """keyword parameters of the solver's params dataclass."""
     camera: Mapping[str, Any] = field(default_factory=dict)
     """target (3,) m, distance m, azimuth / elevation / fov in **degrees** (azimuth from +x towards
-    +y, elevation from the x–y plane up — app.camera's convention, which uses radians), ortho
+    +y, elevation from the x–y plane up — app.base.camera's convention, which uses radians), ortho
     bool, ortho_half_height m, plus any other keys the viewer wrote."""
     display: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""

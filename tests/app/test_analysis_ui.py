@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app import actions as A
-from app.events import MouseButton, MouseMove
+from app.base import actions as A
+from app.base.events import MouseButton, MouseMove
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset
 from ikcore import analysis as an
 from ikcore import forward_kinematics, site_positions
 

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import update
-from app.main import screenshot_path
-from app.render_cli import render_state
-from app.scenes import load_preset
+from app.base import actions as A
+from app.cli.render import render_state
+from app.cli.run import screenshot_path
+from app.features.scenes import load_preset
+from app.loop import update
 
 
 def test_a_bare_screenshot_name_goes_to_the_pictures_folder(

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from app.camera import OrbitCamera, ray_plane_intersection
+from app.base.camera import OrbitCamera, ray_plane_intersection
 
 W, H = 1280, 720
 

@@ -54,7 +54,7 @@ def test_bench_prints_a_table_and_writes_json(tmp_path: Path) -> None:
 
 
 def test_window_msaa_choice() -> None:
-    from app.main import choose_msaa
+    from app.cli.run import choose_msaa
 
     assert choose_msaa("auto", "llvmpipe (LLVM 15.0.6, 256 bits)") == 0
     assert choose_msaa("auto", "NVIDIA GeForce RTX 3080/PCIe/SSE2") == 2
@@ -77,9 +77,9 @@ def test_check_render_and_the_window_agree_on_refusals(tmp_path: Path) -> None:
     that check had passed too; the window then crashed (issue 13)."""
     import json
 
-    from app import actions as A
-    from app import update
-    from app.scenes import open_scene
+    from app.base import actions as A
+    from app.features.scenes import open_scene
+    from app.loop import update
     from ikcore.io.check import check_file
 
     files = []

@@ -10,13 +10,13 @@ from types import SimpleNamespace
 import numpy as np
 from PIL import Image
 
-from app import actions as A
-from app.clip import STILL_S
-from app.events import MouseButton, MouseMove
+from app.base import actions as A
+from app.base.events import MouseButton, MouseMove
+from app.cli.run import export_requested_clip
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
-from app.main import export_requested_clip
+from app.loop.clip import STILL_S
 from app.playground import Playground
-from app.scenes import load_preset
 
 W, H = 960, 540
 

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app import actions as A
-from app.export import Figure, render_figure, straight_alpha
+from app.base import actions as A
+from app.cli.run import export_requested_figure
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
-from app.main import export_requested_figure
+from app.loop.export import Figure, render_figure, straight_alpha
 from app.playground import Playground
-from app.scenes import load_preset
 from app.testing.golden import compare_images
 
 W, H = 960, 540

@@ -8,13 +8,13 @@ import re
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import formulas as F
-from app.events import MouseButton, MouseMove
+from app.base import actions as A
+from app.base.events import MouseButton, MouseMove
+from app.features import formulas as F
+from app.features.scenes import load_preset, preset_menu
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset, preset_menu
-from app.view import COLUMN_LENGTH, build_draw_list, lecture_overlay, model_scale
+from app.view.draw_list import COLUMN_LENGTH, build_draw_list, lecture_overlay, model_scale
 from ikcore import fd_site_jacobian, forward_kinematics, site_jacobian, site_positions
 from ikcore.errors import UnknownNameError
 
@@ -190,7 +190,7 @@ def test_the_maths_glyphs_are_in_the_ui_font(host: HeadlessHost) -> None:
     # the solver panel's descriptions and parameter help are shown as written (app.ui.panels.ui_text)
     import dataclasses
 
-    from app import solving
+    from app.base import solving
 
     for name in solving.solver_names():
         info = solving.solver_info(name)
@@ -274,7 +274,7 @@ def test_the_overlay_labels_are_written_at_their_points(host: HeadlessHost) -> N
 
 def test_a_met_goal_gets_one_quiet_error_label() -> None:
     st = _lecture_state("two_link")
-    from app import update
+    from app.loop import update
 
     update.solve_now(st)  # the analytic solve meets the target exactly
     ov = lecture_overlay(st)
@@ -317,7 +317,7 @@ def test_a_long_arms_pseudo_inverse_is_shown_transposed_with_joint_columns() -> 
 
 @pytest.mark.parametrize("fit", ["spline", "track"])
 def test_the_smoothness_formula_reads_the_open_timeline(fit: str) -> None:
-    from app import update
+    from app.loop import update
 
     st = load_preset("two_link")
     assert not F.formula("smoothness", st).applies

@@ -11,11 +11,11 @@ import moderngl
 import numpy as np
 import pytest
 
-from app import actions as A
-from app.camera import OrbitCamera
+from app.base import actions as A
+from app.base.camera import OrbitCamera
+from app.features.scenes import load_preset, load_robot_file, preset_menu
 from app.hosts.headless import HeadlessHost, create_egl_context
 from app.playground import Playground
-from app.scenes import load_preset, load_robot_file, preset_menu
 from ikcore import forward_kinematics, site_positions
 
 PRESETS = [name for name, _ in preset_menu()]

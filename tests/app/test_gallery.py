@@ -1,4 +1,4 @@
-"""File › Robots (app.gallery, app.ui.gallery): every gallery robot renders headless (EGL), not
+"""File › Robots (app.view.thumbnails, app.ui.gallery): every gallery robot renders headless (EGL), not
 blank and framed; thumbnails are cached per user; the window lists the robots and opens one;
 goldens of ur5, talos, solo12 and so101. Needs the robots extra (the test setup installs it)."""
 
@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import gallery
-from app.events import MouseButton, MouseMove
+from app.base.events import MouseButton, MouseMove
+from app.cli.render import render_state
+from app.features.scenes import load_gallery_robot, load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.render_cli import render_state
-from app.scenes import load_gallery_robot, load_preset
 from app.testing.pytest_plugin import GoldenChecker
+from app.view import thumbnails as gallery
 from ikcore import robots
 from ikcore.robots import GALLERY
 
@@ -59,12 +59,12 @@ def test_every_gallery_robot_renders_headless_not_blank_and_framed(host: Headles
 
 
 def test_the_window_frames_every_gallery_robot_with_its_meshes_inside_the_view() -> None:
-    """The 3D view's framing (app.framing) keeps each drawn mesh's box inside the view of a
+    """The 3D view's framing (app.view.framing) keeps each drawn mesh's box inside the view of a
     1280x720 window with the panels docked (the Talos head and the Solo's body were cut by the
     view's edge before the meshes were framed)."""
-    from app.framing import frame_camera, robot_mesh_points
     from app.playground import Playground
-    from app.view import mesh_note
+    from app.view.draw_list import mesh_note
+    from app.view.framing import frame_camera, robot_mesh_points
 
     size = (1280, 720)
     bad, skeletons = [], set()

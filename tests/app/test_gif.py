@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from app.events import MouseButton, MouseMove
+from app.base.events import MouseButton, MouseMove
+from app.cli.replay import GifWriter
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.replay import GifWriter
-from app.scenes import load_preset
 
 W, H = 640, 400
 SECONDS = 5.0

@@ -10,9 +10,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from app.render_cli import render_state, view_camera
-from app.scenes import load_preset
-from app.state import AppState
+from app.base.state import AppState
+from app.cli.render import render_state, view_camera
+from app.features.scenes import load_preset
 from app.testing.pytest_plugin import GoldenChecker
 
 SIZE = (640, 400)

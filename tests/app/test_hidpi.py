@@ -1,6 +1,6 @@
 """HiDPI: the UI scale (fonts, style, layout) and the window → framebuffer coordinate conversion.
 
-One unit everywhere: framebuffer pixels (see "Units and HiDPI" in app/frame_runner.py). A frame
+One unit everywhere: framebuffer pixels (see "Units and HiDPI" in app/loop/frame_runner.py). A frame
 at UI scale 2 into a framebuffer twice as big must lay out the 1x UI with every rectangle doubled,
 and input in framebuffer pixels must still drag the arm. Headless (EGL), never skipped.
 """
@@ -16,15 +16,15 @@ import pytest
 from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
-from app import actions as A
-from app.events import MouseButton, MouseMove
-from app.frame_runner import FrameInput, FrameOutput
+from app.base import actions as A
+from app.base.events import MouseButton, MouseMove
+from app.cli.render import parse_ui_scale
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost, create_egl_context
 from app.hosts.window import WindowHost, window_to_framebuffer
-from app.input import PICK_RADIUS_PX
+from app.loop.frame_runner import FrameInput, FrameOutput
+from app.loop.input import PICK_RADIUS_PX
 from app.playground import Playground
-from app.render_cli import parse_ui_scale
-from app.scenes import load_preset
 from app.ui import panels
 from ikcore.problem import Status
 
@@ -254,7 +254,7 @@ def test_the_window_host_follows_the_content_scale_unless_it_is_fixed() -> None:
 
 def test_scene_line_widths_grow_with_the_ui_scale(host1: HeadlessHost, host2: HeadlessHost) -> None:
     """A 3-pixel line at 1x is 6 pixels wide at 2x (the 3D view's lines are written at 1x)."""
-    from app.camera import OrbitCamera
+    from app.base.camera import OrbitCamera
     from app.render.scene import SceneBuilder
 
     scene = (
@@ -289,7 +289,7 @@ def test_render_ui_scale_option(tmp_path: Path, capsys: pytest.CaptureFixture[st
     no context current for the module's hosts.)"""
     from PIL import Image
 
-    from app.render_cli import main
+    from app.cli.render import main
 
     paths = {}
     for s in ("1", "2"):

@@ -55,8 +55,8 @@ def test_the_solution_list_and_the_solver_parameter_use_the_same_branch_names() 
 
     choices = dataclasses.fields(TwoLinkParams)[0].metadata["choices"]
     for name in ("two_link", "three_link_planar"):
-        from app.scenes import load_preset
-        from app.solving import make_problem
+        from app.base.solving import make_problem
+        from app.features.scenes import load_preset
 
         st = load_preset(name)
         if name == "three_link_planar":  # a pose goal: the 3-link closed form's two elbows
@@ -71,7 +71,7 @@ def test_the_solution_list_and_the_solver_parameter_use_the_same_branch_names() 
 
 
 def test_joints_get_the_lectures_symbols_only_where_they_have_no_better_name() -> None:
-    from app.words import dof_label, dof_symbol, kind_tooltip, kind_word
+    from app.base.words import dof_label, dof_symbol, kind_tooltip, kind_word
     from ikcore import JointKind
 
     two = presets.two_link_arm()

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import lesson as L
-from app import update
-from app.events import Key
-from app.input import PointerState, view_actions
-from app.lesson_cli import check_main
+from app.base import actions as A
+from app.base.events import Key
+from app.cli.lesson import check_main
+from app.features import lesson as L
+from app.loop import update
+from app.loop.input import PointerState, view_actions
 from ikcore.io._common import FileProblemsError
 from ikcore.problem import Status
 
@@ -342,7 +342,7 @@ def test_the_readme_example_lesson_is_valid() -> None:
 def test_ikplay_lesson_without_a_display_says_how_to_export(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
-    from app import lesson_cli
+    from app.cli import lesson as lesson_cli
 
     f = tmp_path / "mine.json"
     f.write_text(json.dumps(SMALL), encoding="utf-8")

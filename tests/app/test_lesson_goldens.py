@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import pytest
 
-from app import lesson as L
-from app.lesson_cli import prepared_state
-from app.render_cli import render_state
+from app.cli.lesson import prepared_state
+from app.cli.render import render_state
+from app.features import lesson as L
 from app.testing.pytest_plugin import GoldenChecker
 
 SIZE = (1280, 720)

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import model_edit, update
+from app.base import actions as A
+from app.features import model_edit
+from app.features.scenes import load_preset, scene_from_state
 from app.hosts.headless import HeadlessHost
+from app.loop import update
 from app.playground import Playground
-from app.scenes import load_preset, scene_from_state
 from ikcore import ModelError, forward_kinematics, presets, site_positions
 from ikcore import analysis as an
 from ikcore.problem import Status

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.features.scenes import open_scene
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import open_scene
 from ikcore import forward_kinematics, site_transforms
 from ikcore.problem import GoalKind, Status
 

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import actions as A
-from app.events import MouseButton, MouseMove, MouseWheel
+from app.base import actions as A
+from app.base.events import MouseButton, MouseMove, MouseWheel
+from app.features.scenes import load_preset, open_scene, preset_menu
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset, open_scene, preset_menu
 from ikcore import forward_kinematics, site_positions
 from ikcore.problem import Status
 
@@ -82,7 +82,7 @@ def test_wheel_over_the_view_zooms_but_over_a_panel_it_does_not(host: HeadlessHo
 
 def test_switching_solvers_changes_the_result(host: HeadlessHost) -> None:
     app = Playground(load_preset("chain10"))
-    from app import solving
+    from app.base import solving
 
     names = [n for n in solving.solver_names() if n in ("dls", "ccd", "jacobian_transpose", "pinv", "lm")]
     assert len(names) >= 2

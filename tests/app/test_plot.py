@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from app.plot import convergence_data, plot_convergence, workspace_slices
-from app.scenes import load_preset
+from app.cli.plot import convergence_data, plot_convergence, workspace_slices
+from app.features.scenes import load_preset
 
 
 def test_convergence_covers_every_solver_that_takes_the_goals() -> None:

@@ -8,12 +8,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import race
+from app.base import actions as A
+from app.base.palette import DARK, PROJECTOR, contrast_ratio
+from app.features import race
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
-from app.palette import DARK, PROJECTOR, contrast_ratio
 from app.playground import Playground
-from app.scenes import load_preset
 
 
 def _rgb(px: np.ndarray) -> tuple[float, float, float]:

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import race
+from app.base import actions as A
+from app.features import race
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset
 
 W, H = 1280, 720
 
@@ -113,7 +113,7 @@ def test_the_ghost_legend_says_what_the_colours_mean() -> None:
 def test_the_convergence_plot_enlarges_over_the_3d_view() -> None:
     from imgui_bundle.imgui import internal as imgui_internal
 
-    from app.frame_runner import FrameInput, FrameOutput
+    from app.loop.frame_runner import FrameInput, FrameOutput
 
     with HeadlessHost(W, H, msaa=0) as host:
         app = _raced(host)

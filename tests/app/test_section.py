@@ -6,12 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import solving, update
-from app.events import MouseButton, MouseMove
+from app.base import actions as A
+from app.base import solving
+from app.base.events import MouseButton, MouseMove
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
+from app.loop import update
 from app.playground import Playground
-from app.scenes import load_preset
 from app.ui import analysis_panel
 from ikcore import forward_kinematics, site_positions
 from ikcore.analysis import lecture

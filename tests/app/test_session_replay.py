@@ -14,12 +14,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.events import MouseButton, MouseMove
+from app.base.events import MouseButton, MouseMove
+from app.cli.replay import parse_frames, replay
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
-from app.playground import Playground
-from app.replay import parse_frames, replay
-from app.scenes import load_preset
-from app.session import (
+from app.loop.session import (
     SESSION_VERSION,
     Recorder,
     SessionError,
@@ -28,6 +27,7 @@ from app.session import (
     SessionVersionError,
     load_session,
 )
+from app.playground import Playground
 
 W, H = 480, 300
 KEEP = (0, 5, 11)
@@ -261,8 +261,8 @@ def test_frame_selection() -> None:
 
 
 def test_a_session_with_a_user_solver_replays_only_when_the_file_is_given(tmp_path: Path) -> None:
-    from app import actions as A
-    from app import user_solver
+    from app.base import actions as A
+    from app.features import user_solver
 
     solver = Path(__file__).resolve().parents[2] / "assets" / "examples" / "student_transpose.py"
     path = tmp_path / "mine.session"

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import update
+from app.base import actions as A
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
+from app.loop import update
 from app.playground import AUTOSAVE_SECONDS, Playground
-from app.scenes import load_preset
 from ikcore.problem import Status
 
 

@@ -1,4 +1,4 @@
-"""The soak script runs (a few frames only; the real soak is `python -m app.soak`, not a test)."""
+"""The soak script runs (a few frames only; the real soak is `python -m app.cli.soak`, not a test)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from app import soak
+from app.cli import soak
 
 
 def test_a_short_soak_reports_every_figure(capsys: pytest.CaptureFixture[str]) -> None:

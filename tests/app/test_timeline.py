@@ -1,4 +1,4 @@
-"""The timeline (app/timeline.py, the Timeline window): a target trajectory solved per frame,
+"""The timeline (app/features/timeline.py, the Timeline window): a target trajectory solved per frame,
 played by the frame's dt and scrubbed, through actions and the real frame function."""
 
 from __future__ import annotations
@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import timeline, update
-from app.events import MouseButton, MouseMove
+from app.base import actions as A
+from app.base.events import MouseButton, MouseMove
+from app.features import timeline
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
+from app.loop import update
 from app.playground import Playground
-from app.scenes import load_preset
 from ikcore import forward_kinematics, site_positions
 from ikcore.trajectory import bspline_basis
 
@@ -256,7 +257,7 @@ def test_recording_without_a_drag_changes_nothing() -> None:
 
 
 def test_timeline_actions_survive_a_session_file_round_trip() -> None:
-    from app.session import action_from_dict, action_to_dict
+    from app.loop.session import action_from_dict, action_to_dict
 
     st = _state()
     path = _path(st, 11)

@@ -13,11 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import solving, user_solver
+from app.base import actions as A
+from app.base import solving
+from app.features import user_solver
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset
 from ikcore import solvers
 from ikcore.problem import Status
 
@@ -227,7 +228,7 @@ def test_unloading_removes_the_solver_and_selects_another(host: HeadlessHost, tm
 
 
 def test_the_load_popup_takes_a_typed_path(host: HeadlessHost) -> None:
-    from app.events import Char, Key
+    from app.base.events import Char, Key
 
     app = Playground(load_preset("two_link"))
     frames(host, app)

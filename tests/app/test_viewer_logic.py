@@ -8,13 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from app import actions as A
-from app import overlays, solving
-from app.events import MouseButton, MouseMove
+from app.base import actions as A
+from app.base import solving
+from app.base.events import MouseButton, MouseMove
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset
 from app.ui import panels
+from app.view import overlays
 from ikcore import analysis as an
 from ikcore import problem as P
 from ikcore.problem import Status

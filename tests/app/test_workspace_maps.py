@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app import overlays
-from app.plot import _COLORMAP_KEYS, cell_values, workspace_slices
-from app.scenes import load_preset
+from app.cli.plot import _COLORMAP_KEYS, cell_values, workspace_slices
+from app.features.scenes import load_preset
+from app.view import overlays
 from ikcore import analysis as an
 from ikcore import solvers
 from ikcore.kinematics import reach_sphere

@@ -24,7 +24,7 @@ from ikcore.problem import Problem, Status, foot_plant, position_goal
 from ikcore.solvers import prioritized as P
 
 FOOT_TOL = 1e-6  # m / rad: the bar of the issue (the solver polishes to constraint_tol = 2e-7)
-INTERACTIVE_MAX_ITERATIONS = 100  # what the viewer allows a drag frame (app.solving)
+INTERACTIVE_MAX_ITERATIONS = 100  # what the viewer allows a drag frame (app.base.solving)
 
 
 @pytest.fixture(scope="module")

@@ -182,8 +182,8 @@ class _Render:
         self.workspace = 0
 
     def __call__(self, scene, case) -> None:
+        from app.features.scenes import state_from_scene
         from app.playground import Playground
-        from app.scenes import state_from_scene
 
         state = state_from_scene(scene)
         state.ui.show_workspace = self.count % 10 == 0 and scene.model.nq <= 12

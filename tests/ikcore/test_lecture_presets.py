@@ -1,13 +1,13 @@
 """The joint slides' presets (ball_joint, prism_arm, gantry, two_link_unequal): their models match
-the lecture's formulas, and the shipped scenes open and solve through app.scenes.load_preset."""
+the lecture's formulas, and the shipped scenes open and solve through app.features.scenes.load_preset."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from app import solving
-from app.scenes import load_preset, preset_menu
+from app.base import solving
+from app.features.scenes import load_preset, preset_menu
 from ikcore import JointKind, fd_site_jacobian, forward_kinematics, presets, site_positions
 from ikcore.analysis import analytic_solutions, lecture
 from ikcore.problem import Problem, Status, position_goal

@@ -9,8 +9,8 @@ from collections.abc import Iterator
 import moderngl
 import pytest
 
+from app.cli.demo import DemoApp
 from app.hosts.headless import HeadlessHost, create_egl_context
-from app.render.demo import DemoApp
 
 W, H = 960, 540
 

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from app.features.scenes import load_preset
 from app.hosts.window import WindowHost
 from app.playground import Playground
-from app.scenes import load_preset
 
 
 def set_xft_dpi(dpi: int) -> None:

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from app.events import Key
+from app.base.events import Key
+from app.cli.run import follow_window_toggles
+from app.features.scenes import load_preset
 from app.hosts.window import WindowHost
-from app.main import follow_window_toggles
 from app.playground import Playground
-from app.scenes import load_preset
 
 
 def main(argv: list[str]) -> int:

@@ -6,7 +6,7 @@ import glfw
 import pytest
 from imgui_bundle import imgui
 
-from app.events import (
+from app.base.events import (
     GLFW_KEY_TO_NAME,
     KEY_NAMES,
     Char,
@@ -21,7 +21,7 @@ from app.events import (
     events_to_list,
     imgui_key,
 )
-from app.frame_runner import _split_batch
+from app.loop.frame_runner import _split_batch
 
 ALL = [
     MouseMove(10.5, 20.0),

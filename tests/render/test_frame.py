@@ -6,11 +6,11 @@ import moderngl
 import numpy as np
 import pytest
 
-from app.camera import OrbitCamera
-from app.events import Key, MouseButton, MouseMove, MouseWheel
-from app.frame_runner import FrameInput, FrameOutput
+from app.base.camera import OrbitCamera
+from app.base.events import Key, MouseButton, MouseMove, MouseWheel
+from app.cli.demo import LINK_RGB, DemoApp
 from app.hosts.headless import HeadlessHost
-from app.render.demo import LINK_RGB, DemoApp
+from app.loop.frame_runner import FrameInput, FrameOutput
 from app.render.scene import DEFAULT_BACKGROUND, SceneDrawList
 
 from .conftest import H, W

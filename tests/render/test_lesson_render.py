@@ -15,13 +15,13 @@ import moderngl
 import numpy as np
 import pytest
 
-from app import lesson as L
-from app import update
-from app.events import Key
+from app.base.events import Key
+from app.base.state import UiToggles
+from app.features import lesson as L
 from app.hosts.headless import HeadlessHost
+from app.loop import update
+from app.loop.session import seed_everything
 from app.playground import Playground
-from app.session import seed_everything
-from app.state import UiToggles
 
 SIZE = (640, 400)
 LECTURE = L.load_lesson("lecture")
@@ -92,7 +92,7 @@ def test_walk_through_the_whole_lesson_with_key_events(lesson_host: HeadlessHost
     _press(lesson_host, app, "page_up")
     assert app.state.lesson.index == n - 2
     newton = LECTURE.index_of("newton")  # a step-mode step: Right steps the solver there
-    app.dispatch(__import__("app.actions", fromlist=["LessonGo"]).LessonGo(newton))
+    app.dispatch(__import__("app.base.actions", fromlist=["LessonGo"]).LessonGo(newton))
     lesson_host.run(app.build, frames=1)
     it = app.state.stepper.index
     _press(lesson_host, app, "right")

@@ -11,14 +11,14 @@ import moderngl
 import numpy as np
 import pytest
 
-from app.camera import OrbitCamera
-from app.events import Key
+from app.base.camera import OrbitCamera
+from app.base.events import Key
+from app.features.scenes import load_preset, open_scene
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
 from app.render.scene import DEFAULT_BACKGROUND, SceneDrawList, SceneRenderer
 from app.render.target import SceneTarget
-from app.scenes import load_preset, open_scene
-from app.view import build_draw_list, mesh_note
+from app.view.draw_list import build_draw_list, mesh_note
 from ikcore.io.meshes import MeshData
 from ikcore.resources import shipped_dir
 
@@ -219,7 +219,7 @@ def test_the_shipped_panda_opens_without_a_status_line_and_keeps_its_notes(tmp_p
 def test_ghosts_are_translucent_meshes_for_a_light_robot_and_skeletons_for_a_heavy_one(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import app.view as view
+    import app.view.draw_list as view
 
     state = load_preset("panda")
     ghost = state.model.clip_to_limits(state.q + 0.3)

@@ -6,7 +6,7 @@ import moderngl
 import numpy as np
 import pytest
 
-from app.camera import OrbitCamera
+from app.base.camera import OrbitCamera
 from app.render.meshes import capsule_mesh, cylinder_mesh, sphere_mesh
 from app.render.scene import DEFAULT_BACKGROUND, SceneBuilder, SceneDataError, SceneDrawList, SceneRenderer
 from app.render.shaders import SHADER_DIR, ShaderError, load_program, load_source

@@ -2,7 +2,7 @@
 
 import pytest
 
-from app.benchmarks import bench_scene
+from app.cli.bench_viewer import bench_scene
 
 
 @pytest.mark.parametrize("scene", ["two_link", "panda", "humanoid"])
@@ -44,7 +44,7 @@ def test_the_panda_rows_draw_its_meshes_and_the_skeleton_row_none() -> None:
 
 def test_the_talos_row_drags_a_gripper_with_its_meshes_and_its_feet_held() -> None:
     # issue 17: a gallery humanoid with meshes (the robots extra is part of `make test`)
-    from app.benchmarks import TALOS
+    from app.cli.bench_viewer import TALOS
 
     r = bench_scene(TALOS, frames=6, msaa=0)
     assert r["solves"] == 6

@@ -14,9 +14,9 @@ import moderngl
 import numpy as np
 import pytest
 
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset
 from tests.render.test_window_xvfb import _close
 from tests.render.xvfb import private_xvfb, run_probe
 

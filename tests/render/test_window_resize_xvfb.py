@@ -15,9 +15,9 @@ import moderngl
 import numpy as np
 import pytest
 
+from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import load_preset
 from app.testing.golden import compare_images
 from tests.render.xvfb import private_xvfb, run_probe
 

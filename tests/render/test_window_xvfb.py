@@ -15,9 +15,9 @@ import moderngl
 import numpy as np
 import pytest
 
-from app.events import MouseButton, MouseMove, MouseWheel, events_to_list
+from app.base.events import MouseButton, MouseMove, MouseWheel, events_to_list
+from app.cli.demo import DemoApp
 from app.hosts.headless import HeadlessHost
-from app.render.demo import DemoApp
 from tests.render.xvfb import private_xvfb, run_probe
 
 REPO = Path(__file__).resolve().parents[2]

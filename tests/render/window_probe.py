@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from app.events import events_from_list
+from app.base.events import events_from_list
+from app.cli.demo import DemoApp
 from app.hosts.window import WindowHost
-from app.render.demo import DemoApp
 
 
 def main(argv: list[str]) -> int:

@@ -1,0 +1,7 @@
+"""``python -m app.cli``: the ``ikplay`` command (:func:`app.cli.main`)."""
+
+import sys
+
+from app.cli import main
+
+sys.exit(main())

@@ -1,0 +1,588 @@
+"""State → 3D draw list: the robot's meshes or its skeleton, targets, ghosts, frames, overlays.
+
+A robot opened from a URDF with visuals (:attr:`ikcore.io.scene.Scene.visuals`) is drawn with
+its meshes and primitives (:func:`robot_meshes`), each placed by its link's frame; a link whose
+mesh is missing or unreadable falls back to the skeleton, and :func:`mesh_note` is the UI line
+saying which. Without visuals, or with the skeleton toggle on (key K), links are capsules between
+joint centres (a body's joint to each child's joint, and to its sites when it has no children)
+and joints are drawn by kind: pin → a disc along its axis, ball → a sphere, prism → a sleeve
+along its axis spanning the current extension. Sizes scale with the model.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.base.palette import DARK, Palette, palette_for
+from app.base.state import AppState
+from app.render.scene import SceneDrawList
+from app.view.overlays import Ghost, Overlay
+from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
+from ikcore.cache import derived
+from ikcore.errors import IkError
+from ikcore.io.meshes import LoadedVisuals, MeshData, load_visuals
+from ikcore.problem import GoalKind, Status
+
+F32 = NDArray[np.float32]
+
+GHOST_MESH_TRIANGLES = 10_000
+"""ghosts (other solutions, raced solvers) are drawn with the robot's meshes, translucent, while
+its meshes have at most this many triangles; heavier robots' ghosts are skeletons (each ghost
+would cost as much as the robot on a software renderer: up to 8 ghosts of a 10,000-triangle
+robot already add 80,000 triangles)."""
+
+
+def robot_meshes(state: AppState) -> LoadedVisuals | None:
+    """The loaded visuals of the state's robot (cached per scene), or None when it has none."""
+    sc = state.scene
+    if sc is None or sc.visuals is None or not sc.visuals.shapes:
+        return None
+    return load_visuals(sc.visuals)
+
+
+def mesh_note(state: AppState) -> str:
+    """One line naming the links drawn as capsules because their mesh is missing or unreadable
+    ("" when every mesh loaded, or the robot has no visuals)."""
+    lv = robot_meshes(state)
+    return lv.note if lv is not None else ""
+
+
+def model_scale(model: Model) -> float:
+    """A characteristic length (m): the rest pose's extent divided by a few, for glyph sizes."""
+    return derived(model, "view_scale", lambda: _model_scale(model))
+
+
+def _model_scale(model: Model) -> float:
+    kin = forward_kinematics(model, model.rest)
+    pts = kin.T_world_frame[:, :3, 3]
+    if model.ns:
+        pts = np.concatenate([pts, site_transforms(model, kin)[:, :3, 3]])
+    extent = float(np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1))) if len(pts) > 1 else 1.0
+    return max(extent, 0.05)
+
+
+@dataclass
+class _Parts:
+    caps: list = field(default_factory=list)
+    cap_r: list = field(default_factory=list)
+    cap_c: list = field(default_factory=list)
+    sph: list = field(default_factory=list)
+    sph_r: list = field(default_factory=list)
+    sph_c: list = field(default_factory=list)
+    mesh_reg: dict = field(default_factory=dict)
+    """MeshData -> its index in the draw list's meshes."""
+    mesh_idx: list = field(default_factory=list)
+    mesh_T: list = field(default_factory=list)
+    mesh_c: list = field(default_factory=list)
+    mesh_v: list = field(default_factory=list)
+    cyl: list = field(default_factory=list)
+    cyl_ax: list = field(default_factory=list)
+    cyl_r: list = field(default_factory=list)
+    cyl_h: list = field(default_factory=list)
+    cyl_c: list = field(default_factory=list)
+    lines: list = field(default_factory=list)
+    line_c: list = field(default_factory=list)
+    line_w: list = field(default_factory=list)
+    line_top: list = field(default_factory=list)
+
+    def line(
+        self, a: np.ndarray, b: np.ndarray, rgba: tuple, width: float = 2.0, on_top: bool = False
+    ) -> None:
+        self.lines.append((a, b))
+        self.line_c.append(rgba)
+        self.line_w.append(width)
+        self.line_top.append(on_top)
+
+
+def _meshes(
+    parts: _Parts,
+    model: Model,
+    kin: Kinematics,
+    lv: LoadedVisuals,
+    alpha: float = 1.0,
+    tint: tuple | None = None,
+    pal: Palette = DARK,
+) -> set[int]:
+    """The robot's visual meshes at one configuration; returns the bodies that need the skeleton
+    instead (their mesh failed to load)."""
+    index = {n: i for i, n in enumerate(model.body_names)}
+    keep = [(index[p.link], p) for p in lv.parts if p.link in index]
+    if keep:
+        bodies = np.array([b for b, _ in keep])
+        T = np.einsum("nij,njk->nik", kin.T_world_body[bodies], np.stack([p.T_link_mesh for _, p in keep]))
+        for (_, p), Tw in zip(keep, T, strict=True):
+            mesh: MeshData = p.mesh
+            k = parts.mesh_reg.setdefault(mesh, len(parts.mesh_reg))
+            parts.mesh_idx.append(k)
+            parts.mesh_T.append(Tw)
+            if tint is not None:
+                parts.mesh_c.append((*tint[:3], alpha))
+                parts.mesh_v.append(0.0)
+            elif p.rgba is not None:
+                parts.mesh_c.append((*p.rgba[:3], alpha * p.rgba[3]))
+                parts.mesh_v.append(0.0)
+            elif mesh.colors is not None:
+                parts.mesh_c.append((1.0, 1.0, 1.0, alpha))
+                parts.mesh_v.append(1.0)
+            else:
+                parts.mesh_c.append((*pal.link[:3], alpha))
+                parts.mesh_v.append(0.0)
+    return {index[n] for n in lv.failed if n in index}
+
+
+def _arm(
+    parts: _Parts,
+    model: Model,
+    kin: Kinematics,
+    alpha: float = 1.0,
+    tint: tuple | None = None,
+    pal: Palette = DARK,
+    bodies: set[int] | None = None,
+    sites: bool = True,
+) -> None:
+    """Capsules and joint glyphs of one configuration (of ``bodies`` only, when given: the links
+    whose mesh failed), and the site markers of an opaque arm."""
+    s = model_scale(model)
+    r_link = 0.045 * s
+    F = kin.T_world_frame
+    origins = F[:, :3, 3]
+    link_rgba = (*tint, alpha) if tint else (*pal.link[:3], alpha)
+    site_T = site_transforms(model, kin) if model.ns else np.zeros((0, 4, 4))
+    for b in range(model.nb):
+        if bodies is not None and b not in bodies:
+            continue
+        if (
+            model.parent[b] < 0
+            and np.linalg.norm(origins[b]) > 1e-9
+            and JointKind(int(model.joint_kind[b])) is not JointKind.FREE
+        ):
+            # a base post from the world origin to a root joint placed away from it
+            parts.caps.append((np.zeros(3), origins[b]))
+            parts.cap_r.append(r_link * 1.3)
+            parts.cap_c.append((*(tint or pal.base[:3]), alpha))
+        ends = [origins[c] for c in model.children[b]]
+        if not ends:
+            ends = [site_T[i, :3, 3] for i in range(model.ns) if model.site_body[i] == b]
+        for e in ends:
+            if np.linalg.norm(e - origins[b]) > 1e-9:
+                parts.caps.append((origins[b], e))
+                parts.cap_r.append(r_link)
+                parts.cap_c.append(link_rgba)
+        kind = JointKind(int(model.joint_kind[b]))
+        joint_rgba = (*(tint or pal.joint[:3]), alpha) if tint else (*pal.joint[:3], alpha)
+        if kind is JointKind.REVOLUTE:
+            parts.cyl.append(origins[b])
+            parts.cyl_ax.append(F[b, :3, 2])
+            parts.cyl_r.append(r_link * 1.9)
+            parts.cyl_h.append(r_link * 0.9)
+            parts.cyl_c.append(joint_rgba)
+        elif kind is JointKind.BALL:
+            parts.sph.append(origins[b])
+            parts.sph_r.append(r_link * 1.7)
+            parts.sph_c.append((*(tint or pal.ball[:3]), alpha))
+        elif kind is JointKind.PRISMATIC:
+            k = int(model.q_start[b])
+            ext = float(kin.q[k])
+            axis = F[b, :3, 2]
+            start = origins[b] - axis * ext
+            mid = 0.5 * (start + origins[b])
+            parts.cyl.append(mid)
+            parts.cyl_ax.append(axis)
+            parts.cyl_r.append(r_link * 1.45)
+            parts.cyl_h.append(max(abs(ext) * 0.5, r_link * 0.6))
+            parts.cyl_c.append((*(tint or pal.sleeve[:3]), alpha * 0.85))
+    if alpha >= 1.0 and sites:
+        for i in range(model.ns):
+            parts.sph.append(site_T[i, :3, 3])
+            parts.sph_r.append(r_link * 0.9)
+            parts.sph_c.append(pal.site)
+
+
+def _dashed(parts: _Parts, a: np.ndarray, b: np.ndarray, rgba: tuple, dashes: int = 6) -> None:
+    """A dashed line from a to b (``dashes`` dashes, each half of its period)."""
+    t = np.linspace(0.0, 1.0, 2 * dashes + 1)
+    for k in range(0, 2 * dashes, 2):
+        parts.line(a + t[k] * (b - a), a + t[k + 1] * (b - a), rgba, 2.0, True)
+
+
+def _frames(parts: _Parts, model: Model, kin: Kinematics) -> None:
+    s = model_scale(model) * 0.18
+    frames = list(kin.T_world_body) + (list(site_transforms(model, kin)) if model.ns else [])
+    for T in frames:
+        o = T[:3, 3]
+        for k, rgba in enumerate(((0.95, 0.3, 0.3, 1.0), (0.3, 0.9, 0.35, 1.0), (0.35, 0.55, 1.0, 1.0))):
+            parts.line(o, o + T[:3, k] * s, rgba, 2.0, True)
+
+
+def _targets(parts: _Parts, state: AppState, pal: Palette = DARK) -> None:
+    s = model_scale(state.model)
+    res = state.result
+    unreachable = res is not None and res.status is Status.UNREACHABLE
+    for i, g in enumerate(state.goals):
+        if g.kind in (GoalKind.LOOP,):
+            continue
+        if g.kind is GoalKind.ORIENTATION:
+            continue
+        p = state.target_position(i)
+        if unreachable:
+            rgba = pal.target_unreachable
+        elif i == state.selected_goal or (state.drag is not None and state.drag.goal == i):
+            rgba = pal.target_selected
+        else:
+            rgba = pal.target
+        parts.sph.append(p)
+        parts.sph_r.append(0.06 * s * pal.marker_scale)
+        parts.sph_c.append(rgba)
+        if g.kind is GoalKind.POSE:
+            T = np.asarray(g.target)
+            for k, c in enumerate(((0.95, 0.3, 0.3, 1.0), (0.3, 0.9, 0.35, 1.0), (0.35, 0.55, 1.0, 1.0))):
+                parts.line(p, p + T[:3, k] * 0.25 * s, c, 3.0, True)
+    if unreachable and res is not None and res.closest_reach is not None:
+        c = np.asarray(res.closest_reach, dtype=float)
+        parts.sph.append(c)
+        parts.sph_r.append(0.045 * s)
+        parts.sph_c.append(pal.closest)
+        parts.line(c, state.target_position(0), (*pal.closest[:3], 0.9), 2.0, True)
+
+
+def _trail(parts: _Parts, points: np.ndarray, rgb: tuple, marker: int | None, s: float) -> None:
+    """A solver's end-effector path over its iterates: a polyline with a dot per iterate, and a
+    bigger dot at iteration ``marker`` (race playback)."""
+    for a, b in itertools.pairwise(points):
+        parts.line(a, b, (*rgb, 0.95), 3.0, True)
+    for p in points:
+        parts.sph.append(p)
+        parts.sph_r.append(0.012 * s)
+        parts.sph_c.append((*rgb, 1.0))
+    if marker is not None and len(points):
+        parts.sph.append(points[min(marker, len(points) - 1)])
+        parts.sph_r.append(0.03 * s)
+        parts.sph_c.append((*rgb, 1.0))
+
+
+def _in_palette(rgba: np.ndarray, pal: Palette) -> np.ndarray:
+    """The workspace overlay's per-vertex colours (made with the desk palette's region and
+    not-sampled fills) in ``pal``."""
+    if pal is DARK or not len(rgba):
+        return rgba
+    out = np.array(rgba, dtype=np.float32, copy=True)
+    for dark, new in ((DARK.region, pal.region), (DARK.not_sampled, pal.not_sampled)):
+        out[np.all(np.isclose(rgba, np.float32(dark)), axis=1)] = new
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# The lecture's overlays (lesson mode): angle arcs θᵢ, link lengths lᵢ, the error e, J's columns
+# ------------------------------------------------------------------------------------------------
+ANGLE_RGB = (1.0, 0.62, 0.1)
+"""angle arcs and their labels (orange: readable on the dark and the projector background)."""
+LENGTH_RGB = (0.55, 0.75, 1.0)
+ERROR_RGB = (0.95, 0.2, 0.5)
+COLUMN_RGBS = ((0.2, 0.8, 0.95), (0.45, 0.85, 0.3), (0.7, 0.45, 1.0), (0.95, 0.8, 0.2))
+COLUMN_LENGTH = 0.6
+"""the longest Jacobian-column arrow is this many model scales long (the others in proportion)."""
+ARC_RADIUS = 0.35
+"""angle arcs' radius in model scales."""
+
+
+@dataclass(frozen=True)
+class Arc:
+    """One angle arc at a pin: from the joint's zero direction ``ref`` to its current one, about
+    ``axis`` through ``centre``; ``angle`` = θ wrapped into (−π, π] (rad)."""
+
+    symbol: str
+    centre: np.ndarray
+    axis: np.ndarray
+    ref: np.ndarray
+    angle: float
+    points: np.ndarray
+    """(k, 3) the arc's polyline."""
+
+
+@dataclass(frozen=True)
+class Column:
+    """One Jacobian column drawn as an arrow at the end effector: ``base + scale·vector``."""
+
+    symbol: str
+    base: np.ndarray
+    vector: np.ndarray
+    """(3,) ∂p/∂θᵢ (m per rad, or m per m for a prism)."""
+    scale: float
+    """the arrows' common scale (s): tip = base + scale·vector."""
+
+
+@dataclass
+class LectureOverlay:
+    """What the lecture's overlays draw for a state: lines for the 3D view, labels for the text
+    layer (3D points, projected by the playground), and the geometry behind them (tests)."""
+
+    lines: list[tuple[np.ndarray, np.ndarray, tuple, float]] = field(default_factory=list)
+    labels: list[tuple[str, np.ndarray, tuple]] = field(default_factory=list)
+    arcs: list[Arc] = field(default_factory=list)
+    lengths: list[tuple[str, float]] = field(default_factory=list)
+    error: tuple[np.ndarray, np.ndarray] | None = None
+    """(p, g): the end effector and its goal; e = g − p."""
+    columns: list[Column] = field(default_factory=list)
+    legend: list[tuple[str, tuple]] = field(default_factory=list)
+    """notes for the view's corner (text, rgba), e.g. the Jacobian arrows' scale."""
+
+
+def _perp(v: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
+    """A unit vector ⟂ v (⟂ hint too when given and possible)."""
+    if hint is not None:
+        w = np.cross(v, hint)
+        if np.linalg.norm(w) > 1e-9:
+            return w / np.linalg.norm(w)
+    ref = np.array([0.0, 0.0, 1.0]) if abs(v[2]) < 0.9 * np.linalg.norm(v) else np.array([1.0, 0.0, 0.0])
+    w = np.cross(v, ref)
+    return w / max(np.linalg.norm(w), 1e-300)
+
+
+def _arrow(ov: LectureOverlay, a: np.ndarray, b: np.ndarray, rgba: tuple, normal: np.ndarray | None) -> None:
+    """A line a → b with a two-stroke head at b (the strokes in the plane ⟂ ``normal``)."""
+    ov.lines.append((a, b, rgba, 3.0))
+    d = b - a
+    n = float(np.linalg.norm(d))
+    if n < 1e-12:
+        return
+    u = d / n
+    side = _perp(u, normal) if normal is not None else _perp(u)
+    head = min(0.25 * n, 0.08 * max(n, 1e-9) + 0.02)
+    for sgn in (1.0, -1.0):
+        ov.lines.append((b, b - head * u + sgn * 0.5 * head * side, rgba, 3.0))
+
+
+def lecture_overlay(state: AppState) -> LectureOverlay | None:
+    """The lecture's overlays for ``state`` (None when none is on).
+
+    * ``show_angles``: at every pin on the way to the selected goal's end effector, an arc of
+      radius ``ARC_RADIUS·s`` about the pin's axis from its *zero direction* (where the outboard
+      link would point with this joint at θᵢ = 0 and the others as now: the current direction
+      turned back by −θᵢ, so the arc spans exactly θᵢ), a dashed zero line, and the label
+      "θᵢ = …"; each link's length "lᵢ = … m" at its middle; prisms "dᵢ = … m".
+    * ``show_error``: the error vector e = g − p as an arrow from the end effector p to its
+      goal g (:mod:`ikcore.problem`'s sign), labelled with e and |e|.
+    * ``show_jacobian_columns``: ∂p/∂θᵢ (ikcore's site Jacobian, position rows) as arrows at p,
+      all scaled by one factor so the longest is ``COLUMN_LENGTH·s`` long, labelled.
+    """
+    ui = state.ui
+    if not (ui.show_angles or ui.show_error or ui.show_jacobian_columns):
+        return None
+    ov = _lecture_overlay(state)
+    if ov is not None and ui.present:  # the projector's light background: darker strokes and text
+        ov.lines = [(a, b, (*(0.62 * np.asarray(c[:3])), c[3]), w) for a, b, c, w in ov.lines]
+        ov.labels = [(t, p, (*(0.62 * np.asarray(c[:3])), c[3])) for t, p, c in ov.labels]
+        ov.legend = [(t, (0.25, 0.25, 0.25, 1.0)) for t, _ in ov.legend]
+    return ov
+
+
+def _lecture_overlay(state: AppState) -> LectureOverlay | None:
+    ui = state.ui
+    from app.base.words import dof_symbol, sub
+    from app.features.formulas import Context, NotApplicableError, num, vec
+    from ikcore import site_jacobian
+    from ikcore.spatial import exp_so3
+
+    ctx = Context(state)
+    try:
+        site = ctx.site
+    except (NotApplicableError, IkError):
+        return LectureOverlay()
+    model, kin = state.model, ctx.kin
+    s = model_scale(model)
+    F = kin.T_world_frame
+    p = ctx.p
+    ov = LectureOverlay()
+    normal = np.array([0.0, 1.0, 0.0]) if model.planar else None
+    if ui.show_angles:
+        path = ctx.path
+        site_p = p
+        for n_link, b in enumerate(path):
+            o, a = F[b, :3, 3], F[b, :3, 2]
+            nxt = F[path[n_link + 1], :3, 3] if n_link + 1 < len(path) else site_p
+            kind = JointKind(int(model.joint_kind[b]))
+            k = int(model.q_start[b])
+            length = float(np.linalg.norm(nxt - o))
+            if length > 1e-9:
+                sym = f"l{sub(n_link + 1)}"
+                mid = 0.5 * (o + nxt)
+                off = _perp(nxt - o, normal)
+                if kind is JointKind.REVOLUTE and float(state.q[k]) != 0.0:
+                    # on the side away from this joint's arc (which lies towards the zero line)
+                    away = np.cross(a, nxt - o) * np.sign(float(state.q[k]))
+                    off = off if off @ away >= 0 else -off
+                off = off * 0.12 * s
+                ov.labels.append((f"{sym} = {num(length, 2)} m", mid + off, (*LENGTH_RGB, 1.0)))
+                ov.lengths.append((sym, length))
+            if kind is JointKind.PRISMATIC:
+                ov.labels.append(
+                    (f"{dof_symbol(model, k)} = {num(float(state.q[k]))} m", o, (*ANGLE_RGB, 1.0))
+                )
+                continue
+            if kind is not JointKind.REVOLUTE:
+                continue
+            theta = float(state.q[k])
+            cur = nxt - o
+            cur = cur - (cur @ a) * a
+            if np.linalg.norm(cur) < 1e-6 * s:  # the link runs along the axis: the frame's x axis
+                cur = F[b, :3, 0] - (F[b, :3, 0] @ a) * a
+            cur = cur / np.linalg.norm(cur)
+            wrapped = float((theta + np.pi) % (2 * np.pi) - np.pi)
+            if wrapped == -np.pi:
+                wrapped = np.pi
+            ref = exp_so3(-wrapped * a) @ cur  # the zero direction
+            r = ARC_RADIUS * s
+            ts = np.linspace(0.0, wrapped, max(4, int(abs(wrapped) / 0.08) + 2))
+            side = np.cross(a, ref)
+            pts = o + r * (np.cos(ts)[:, None] * ref + np.sin(ts)[:, None] * side)
+            rgba = (*ANGLE_RGB, 1.0)
+            for u, v in itertools.pairwise(pts):
+                ov.lines.append((u, v, rgba, 2.5))
+            zero_end = o + 1.25 * r * ref
+            seg = np.linspace(0.0, 1.0, 9)
+            for i in range(0, 8, 2):  # the zero direction, dashed
+                ov.lines.append(
+                    (o + seg[i] * (zero_end - o), o + seg[i + 1] * (zero_end - o), (*ANGLE_RGB, 0.7), 1.5)
+                )
+            sym = dof_symbol(model, k)
+            mid = o + 1.3 * r * (np.cos(0.5 * wrapped) * ref + np.sin(0.5 * wrapped) * side)
+            ov.labels.append((f"{sym} = {num(theta, 2)} ({math.degrees(theta):.0f}°)", mid, rgba))
+            ov.arcs.append(Arc(sym, o.copy(), a.copy(), ref, wrapped, pts))
+    if ui.show_error and ctx.goal.kind in (GoalKind.POSITION, GoalKind.POSE):
+        g = ctx.target
+        e = g - p
+        ov.error = (p.copy(), g.copy())
+        rgba = (*ERROR_RGB, 1.0)
+        if float(np.linalg.norm(e)) < 1e-4 * s:  # met: one quiet label instead of a pile at p
+            ov.labels.append(("e = 0 (the goal is met)", p, rgba))
+        else:
+            _arrow(ov, p, g, rgba, normal)
+            ov.labels.append(("p", p, rgba))
+            ov.labels.append(("g", g, rgba))
+            ov.labels.append(
+                (f"e = {vec(e, 2)}, |e| = {num(float(np.linalg.norm(e)), 3)}", 0.5 * (p + g), rgba)
+            )
+    if ui.show_jacobian_columns:
+        J = site_jacobian(model, kin, site)[:3]
+        movers = [k for k in range(model.nq) if np.linalg.norm(J[:, k]) > 1e-12]
+        longest = max((float(np.linalg.norm(J[:, k])) for k in movers), default=0.0)
+        if longest > 0:
+            scale = COLUMN_LENGTH * s / longest
+            for n_col, k in enumerate(movers[:12]):
+                v = J[:, k]
+                rgba = (*COLUMN_RGBS[n_col % len(COLUMN_RGBS)], 1.0)
+                tip = p + scale * v
+                _arrow(ov, p, tip, rgba, normal)
+                sym = dof_symbol(model, k)
+                ov.labels.append((f"∂p/∂{sym}", tip, rgba))
+                ov.columns.append(Column(sym, p.copy(), v.copy(), scale))
+            ov.legend.append((f"arrows at the tip: ∂p/∂θᵢ × {num(scale, 3)}", (0.75, 0.75, 0.75, 1.0)))
+    return ov
+
+
+def build_draw_list(
+    state: AppState,
+    ghosts: list[np.ndarray | Ghost] | None = None,
+    workspace: Overlay | None = None,
+    extra_lines: list[tuple[np.ndarray, np.ndarray]] | None = None,
+    view_rect: tuple[int, int, int, int] | None = None,
+    trails: list[tuple[np.ndarray, tuple[float, float, float], int | None]] | None = None,
+) -> SceneDrawList:
+    """Everything the 3D view shows for ``state``: the arm, its targets, optional ghost poses
+    (alternative solutions or raced solvers, translucent, each in its own colour: the
+    ghost's ``rgb`` or the palette's ghost colours in turn; a :class:`~app.view.overlays.Ghost` outside the
+    joint limits red, fainter and dashed), trails ((k, 3) points, colour, marked iterate) of
+    raced solvers' end effectors, frames, the centre of mass, the workspace overlay (translucent
+    region, outline, shell points) and extra overlay lines (e.g. the manipulability ellipsoid)."""
+    model = state.model
+    kin = forward_kinematics(model, state.q)
+    parts = _Parts()
+    pal = palette_for(state.ui.present)
+    lv = None if state.ui.skeleton else robot_meshes(state)
+    if lv is not None and not lv.parts:
+        lv = None  # no mesh loaded at all: the skeleton, as before
+    if lv is None:
+        _arm(parts, model, kin, pal=pal)
+    else:
+        _arm(parts, model, kin, pal=pal, bodies=_meshes(parts, model, kin, lv, pal=pal))
+    ghost_meshes = lv is not None and lv.triangles <= GHOST_MESH_TRIANGLES
+    for k, gh in enumerate(ghosts or []):
+        g = gh if isinstance(gh, Ghost) else Ghost(np.asarray(gh))
+        gkin = forward_kinematics(model, g.q)
+        if g.limits_ok:
+            tint = g.rgb if g.rgb is not None else pal.ghosts[k % len(pal.ghosts)]
+            if ghost_meshes and lv is not None:
+                fallback = _meshes(parts, model, gkin, lv, alpha=pal.ghost_alpha, tint=tint, pal=pal)
+                _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal, bodies=fallback)
+            else:
+                _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal)
+        else:  # outside the joint limits: red, fainter, and a dashed centre line on top
+            n0 = len(parts.caps)
+            _arm(parts, model, gkin, alpha=pal.ghost_limits_alpha, tint=pal.ghost_limits, pal=pal)
+            for a, b in parts.caps[n0:]:
+                _dashed(parts, np.asarray(a), np.asarray(b), (*pal.ghost_limits, 0.95))
+    for points, rgb, marker in trails or []:
+        _trail(parts, points, rgb, marker, model_scale(model))
+    _targets(parts, state, pal)
+    if state.ui.show_frames:
+        _frames(parts, model, kin)
+    if state.ui.show_com and model.total_mass > 0:
+        c = center_of_mass(model, kin)
+        parts.sph.append(c)
+        parts.sph_r.append(0.05 * model_scale(model))
+        parts.sph_c.append(pal.com)
+        ground = c.copy()
+        ground[2] = 0.0
+        parts.line(c, ground, (*pal.com[:3], 0.8), 1.5, False)
+
+    def arr(xs: list, shape: tuple) -> F32:
+        return np.asarray(xs, dtype=np.float32).reshape((-1, *shape))
+
+    tri_v, tri_c = (np.zeros((0, 3), np.float32), np.zeros((0, 4), np.float32))
+    if workspace is not None and state.ui.show_workspace:
+        tri_v, tri_c = workspace.tri_vertices, _in_palette(workspace.tri_rgba, pal)
+        outline = pal.outline if workspace.line_rgba == DARK.outline else workspace.line_rgba
+        for a, b in workspace.lines:
+            parts.line(a, b, outline, 1.5, False)
+    for a, b in extra_lines or []:
+        parts.line(a, b, pal.ellipsoid, 2.0, True)
+    lecture = lecture_overlay(state)
+    for a, b, rgba, width in lecture.lines if lecture is not None else ():
+        parts.line(a, b, rgba, width, True)
+    s = model_scale(model)
+    return SceneDrawList(
+        capsule_ends=arr(parts.caps, (2, 3)),
+        capsule_radius=arr(parts.cap_r, ()),
+        capsule_rgba=arr(parts.cap_c, (4,)),
+        sphere_centre=arr(parts.sph, (3,)),
+        sphere_radius=arr(parts.sph_r, ()),
+        sphere_rgba=arr(parts.sph_c, (4,)),
+        cylinder_centre=arr(parts.cyl, (3,)),
+        cylinder_axis=arr(parts.cyl_ax, (3,)),
+        cylinder_radius=arr(parts.cyl_r, ()),
+        cylinder_half_length=arr(parts.cyl_h, ()),
+        cylinder_rgba=arr(parts.cyl_c, (4,)),
+        line_segments=arr(parts.lines, (2, 3)),
+        line_rgba=arr(parts.line_c, (4,)),
+        line_width=arr(parts.line_w, ()) * np.float32(pal.line_scale),
+        line_on_top=np.asarray(parts.line_top, dtype=bool),
+        tri_vertices=np.asarray(tri_v, np.float32),
+        tri_rgba=np.asarray(tri_c, np.float32),
+        meshes=tuple(parts.mesh_reg),
+        mesh_index=np.asarray(parts.mesh_idx, dtype=np.int32),
+        mesh_transform=arr(parts.mesh_T, (4, 4)),
+        mesh_rgba=arr(parts.mesh_c, (4,)),
+        mesh_vertex_colors=arr(parts.mesh_v, ()),
+        view_rect=view_rect,
+        grid_plane="xz" if model.planar else "xy",
+        grid_spacing=float(10 ** np.floor(np.log10(max(s, 1e-3) / 2))),
+        axes_length=0.3 * s,
+        background=pal.background,
+        grid_minor_rgba=pal.grid_minor,
+        grid_major_rgba=pal.grid_major,
+    )
