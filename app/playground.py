@@ -15,6 +15,7 @@ from imgui_bundle import imgui
 from imgui_bundle.imgui import internal as imgui_internal
 
 from app.base import actions as A
+from app.base import solving
 from app.base.events import MouseButton
 from app.base.palette import palette_for
 from app.base.state import AppState
@@ -27,6 +28,7 @@ from app.loop.input import PointerState, view_actions
 from app.render.scene import SceneDrawList
 from app.ui import analysis_panel, formula_panel, gizmo, lesson_panel, panels, timeline_panel
 from app.ui import gallery as gallery_ui
+from app.ui.common import Scratch
 from app.view import framing, overlays
 from app.view.draw_list import build_draw_list
 from ikcore import IkError
@@ -62,7 +64,7 @@ class Playground:
     ) -> None:
         self.state = state if state is not None else load_preset("two_link")
         self.pointer = PointerState()
-        self.scratch = panels.Scratch()
+        self.scratch = Scratch()
         self.overlays = (
             overlays.OverlayCache(
                 time_budget=overlays.SOLUTION_BUDGET_S,
@@ -101,7 +103,7 @@ class Playground:
         self.pending: list[A.Action] = []
         """actions queued by code (tests, CLI, replays); applied at the start of the next frame."""
         if self.state.result is None and self.state.pose_check is None:  # (a pose shown as set stays)
-            update.solve_now(self.state)
+            solving.solve_now(self.state)
 
     def dispatch(self, *acts: A.Action) -> None:
         """Queue actions for the next frame."""

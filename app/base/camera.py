@@ -400,3 +400,45 @@ def ray_plane_intersection(
     if t < 0:
         return None
     return o + t * d
+
+
+# =====================================================================================================
+# named views (ikplay render --view, a lesson step's "view")
+# =====================================================================================================
+
+VIEWS: dict[str, str] = {
+    "home": "the scene's own camera",
+    "front": "looking along +y (x right, z up), perspective",
+    "side": "from +x looking along -x (y right, z up), perspective",
+    "top": "looking straight down (x right, y up), perspective",
+    "iso": "45 degrees around, 30 degrees up, perspective",
+    "2d": "orthographic front view (the x-z plane)",
+}
+
+
+def view_camera(cam: OrbitCamera, name: str) -> OrbitCamera:
+    """The camera for a named view (see :data:`VIEWS`), keeping ``cam``'s target and distance.
+
+    Raises ValueError listing the valid names. The result is its own home (Reset view keeps it).
+    """
+    if name not in VIEWS:
+        raise ValueError(f"unknown view {name!r}; valid views: {', '.join(VIEWS)}")
+    if name == "home":
+        return cam
+    half = cam.ortho_half_height if cam.orthographic else cam.distance * math.tan(math.radians(cam.fov_y) / 2)
+    angles = {
+        "front": (-90.0, 0.0),
+        "side": (0.0, 0.0),
+        "top": (-90.0, 89.5),
+        "iso": (-45.0, 30.0),
+        "2d": (-90.0, 0.0),
+    }[name]
+    out = replace(
+        cam,
+        azimuth=math.radians(angles[0]),
+        elevation=math.radians(angles[1]),
+        orthographic=name == "2d" or (cam.orthographic and name != "iso"),
+        ortho_half_height=half,
+        home=None,
+    )
+    return out

@@ -10,8 +10,10 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from app.base.state import AppState
-from ikcore import solvers
+import numpy as np
+
+from app.base.state import AppState, Stepper
+from ikcore import IkError, solvers
 from ikcore.problem import Problem, SolveResult
 
 #: Iteration cap per frame while dragging (a drag re-solves every frame, warm-started).
@@ -144,3 +146,87 @@ def check_pose(state: AppState, source: str) -> PoseCheck:
         met = pos <= problem.tol_position and rot <= problem.tol_orientation
         rows.append((g.label or f"goal {k + 1}", met, pos, rot))
     return PoseCheck(source, tuple(rows))
+
+
+# =====================================================================================================
+# the state's solve: what the update step does after an edit (app.loop.update)
+# =====================================================================================================
+
+
+def solve_again(state: AppState) -> None:
+    """After an action that changed a target, the pose or the solver: solve the goals from the
+    current pose (step mode: start a fresh stepped solve instead), and run the race when it is on."""
+    q_start = state.q.copy()
+    if state.ui.step_mode:
+        restart_stepper(state)
+    else:
+        solve_now(state)
+    if state.ui.race:
+        run_race(state, q_start)
+
+
+def solve_now(state: AppState) -> None:
+    """Solve the state's goals from its current pose with its solver; keep q within limits.
+
+    On any ikcore error the pose is kept and the error goes to ``state.message``.
+    """
+    try:
+        result = solve(state)
+    except IkError as exc:
+        state.message = f"solver {state.solver}: {exc}"
+        return
+    state.solve_ms = result.wall_time * 1e3  # measured by the solver; shown only in live hosts
+    if np.all(np.isfinite(result.q)):
+        state.q = result.q.copy()
+    state.result = result
+    state.pose_check = None
+
+
+def restart_stepper(state: AppState) -> None:
+    """Step mode: start a fresh stepped solve from the current pose (no iteration yet)."""
+    try:
+        first = start(state)
+    except IkError as exc:
+        state.message = f"step mode: {exc}"
+        state.stepper = None
+        return
+    state.stepper = Stepper([first], 0)
+    show_step(state)
+
+
+def show_step(state: AppState) -> None:
+    st = state.stepper
+    if st is None:
+        return
+    cur = st.current
+    state.q = np.array(cur.q, dtype=float)
+    state.result = finish(state, cur)
+    state.pose_check = None
+
+
+def pose_set(state: AppState, source: str) -> None:
+    """The pose changed without a solve: drop the old result, evaluate the goals at the new pose
+    (the solver panel shows them, not a stale or missing solve)."""
+    state.result = None
+    try:
+        state.pose_check = check_pose(state, source)
+    except IkError as exc:
+        state.pose_check = None
+        state.message = f"goals at this pose: {exc}"
+
+
+def run_race(state: AppState, q_start: np.ndarray) -> None:
+    """Race mode: every solver that accepts the goals, from ``q_start``, with its defaults.
+
+    The solvers share the interactive time budget (each gets an equal part of it, at least
+    10 ms), so a race frame takes about as long as one solve."""
+    names = solver_names()
+    share = max(time_budget(state) / max(len(names), 1), 0.01)
+    results = {}
+    for name in names:
+        try:
+            results[name] = solve_with(state, name, q_start, budget=share)
+        except IkError:
+            continue  # this method does not take these goals (e.g. an analytic 2-link solver)
+    state.race = results
+    state.race_step, state.race_playing = None, False  # a new race shows the answers

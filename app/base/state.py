@@ -20,6 +20,9 @@ from ikcore.problem import Goal, GoalKind, SolveResult
 
 Array = NDArray[np.float64]
 
+UNDO_LIMIT = 200
+"""undo entries kept (the oldest are dropped)."""
+
 INTERACTIVE_TIME_BUDGET = 1.0
 """seconds one interactive solve may take (Solve, opening a scene, a solver or goal change, step
 mode): a solve that runs out ends with status TIME_BUDGET and the solver panel says so; the
@@ -212,6 +215,15 @@ class AppState:
             self.locked,
             self.rest_weight,
         )
+
+    def record_undo(self) -> None:
+        """Before an undoable edit: push the undoable part of the state (at most
+        :data:`UNDO_LIMIT` entries), drop the redo stack, mark the document edited."""
+        self.revision += 1
+        self.undo_stack.append(self.snapshot())
+        del self.undo_stack[:-UNDO_LIMIT]
+        self.redo_stack.clear()
+        self.dirty = True
 
     def target_position(self, goal: int) -> Array:
         """World position (3,) of a goal's target (pose goals: their translation)."""

@@ -3,6 +3,15 @@
 Subcommands are resolved lazily ("module:function"), so ``ikplay bench kinematics`` never imports
 OpenGL and ``ikplay --help`` works on any machine. A subcommand whose issue has not landed yet
 says so instead of failing.
+
+The subcommands live here: :mod:`~app.cli.run` (the window, ``ikplay robot``),
+:mod:`~app.cli.render`, :mod:`~app.cli.lesson` (``lesson``, ``check``), :mod:`~app.cli.replay`,
+:mod:`~app.cli.plot`, :mod:`~app.cli.bench` (with :mod:`~app.cli.bench_viewer` and
+:mod:`~app.cli.bench_render`), :mod:`~app.cli.soak`, :mod:`~app.cli.doctor`, the render demo
+:mod:`~app.cli.demo`; :mod:`~app.cli.options` parses the arguments they share. This module
+itself imports only the standard library, so ``ikplay --help`` never loads numpy or OpenGL.
+
+May import: everything in ``app`` (the commands are the top of the layering).
 """
 
 from __future__ import annotations

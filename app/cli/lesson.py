@@ -16,67 +16,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from app.cli.options import parse_size, parse_step
+from app.cli.render import prepared_state, render_step
 from app.features import lesson as L
-
-
-def parse_step(lesson: L.Lesson, text: str | None) -> int:
-    """``--step``: a 1-based number or a step id → the 0-based index (UnknownNameError lists
-    the ids)."""
-    if text is None:
-        return 0
-    if text.isdigit():
-        k = int(text) - 1
-        if not 0 <= k < len(lesson.steps):
-            from ikcore.errors import InputError
-
-            raise InputError(f"--step {text}: the lesson has steps 1..{len(lesson.steps)}")
-        return k
-    return lesson.index_of(text)
-
-
-def prepared_state(lesson: L.Lesson, index: int, *, present: bool = False, panels: bool = True) -> Any:
-    """Step ``index`` set up and its motion played to the end (what a picture shows)."""
-    from app.base.state import UiToggles
-
-    ui = UiToggles(panels=panels, present=present)
-    state = L.step_state(lesson, index, ui)
-    L.run_motion(state)
-    return state
-
-
-def render_step(
-    lesson: L.Lesson,
-    index: int,
-    out: str | Path,
-    size: tuple[int, int] = (1280, 720),
-    *,
-    panels: bool = True,
-    present: bool = False,
-    ui_scale: float = 1.0,
-    host: Any = None,
-    state: Any = None,
-) -> Path:
-    """One step to a PNG (headless). ``host``: a :class:`~app.hosts.headless.HeadlessHost` to
-    reuse (else one is made and closed); ``state``: the step already prepared
-    (:func:`prepared_state`)."""
-    from PIL import Image
-
-    from app.cli.render import render_state
-    from app.loop.session import seed_everything
-    from app.playground import Playground
-
-    if state is None:
-        state = prepared_state(lesson, index, present=present, panels=panels)
-    if host is None:
-        img = render_state(state, size, ui_scale=ui_scale)
-    else:
-        seed_everything(0)
-        host.resize(*size)
-        app = Playground(state)
-        host.run(app.build, frames=3)
-        img = host.read_pixels(3)
-    Image.fromarray(img).save(out)
-    return Path(out)
 
 
 def _formula_text(state: Any, fid: str) -> str:
@@ -131,7 +73,6 @@ def main(argv: Sequence[str]) -> int:
         "--present", action="store_true", help="presentation mode (projector colours, large text)"
     )
     args = ap.parse_args(list(argv))
-    from app.cli.render import parse_size
     from app.hosts.errors import HostError
     from ikcore import IkError
 

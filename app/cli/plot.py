@@ -332,7 +332,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--solver", metavar="FILE", action="append", default=[], help="add your own solver file")
     args = ap.parse_args(argv)
 
-    from app.cli.render import parse_size
+    from app.cli.options import parse_size
     from app.features.scenes import open_scene
     from app.hosts.errors import HostError
     from ikcore import IkError

@@ -18,81 +18,18 @@ picture at twice the resolution. ``auto`` is 1 here (there is no screen to ask).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.base.camera import OrbitCamera
+from app.base.camera import VIEWS, view_camera
+from app.cli.options import parse_size, parse_step, parse_ui_scale
 
 if TYPE_CHECKING:
     from app.base.state import AppState
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"1280x720"`` → (1280, 720); raises ValueError with the expected form."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ValueError(f"size must look like 1280x720, got {text!r}") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise ValueError(f"size {w}x{h} out of range (16..8192 per side)")
-    return w, h
-
-
-def parse_ui_scale(text: str) -> float | None:
-    """``"auto"`` → None (the screen's content scale), else a number in [0.25, 8]."""
-    if text.strip().lower() == "auto":
-        return None
-    try:
-        s = float(text)
-    except ValueError:
-        raise ValueError(f"UI scale must be 'auto' or a number such as 1.5, got {text!r}") from None
-    if not (math.isfinite(s) and 0.25 <= s <= 8.0):
-        raise ValueError(f"UI scale {text} out of range (0.25..8)")
-    return s
-
-
-VIEWS: dict[str, str] = {
-    "home": "the scene's own camera",
-    "front": "looking along +y (x right, z up), perspective",
-    "side": "from +x looking along -x (y right, z up), perspective",
-    "top": "looking straight down (x right, y up), perspective",
-    "iso": "45 degrees around, 30 degrees up, perspective",
-    "2d": "orthographic front view (the x-z plane)",
-}
-
-
-def view_camera(cam: OrbitCamera, name: str) -> OrbitCamera:
-    """The camera for a named view (see :data:`VIEWS`), keeping ``cam``'s target and distance.
-
-    Raises ValueError listing the valid names. The result is its own home (Reset view keeps it).
-    """
-    import dataclasses
-
-    if name not in VIEWS:
-        raise ValueError(f"unknown view {name!r}; valid views: {', '.join(VIEWS)}")
-    if name == "home":
-        return cam
-    half = cam.ortho_half_height if cam.orthographic else cam.distance * math.tan(math.radians(cam.fov_y) / 2)
-    angles = {
-        "front": (-90.0, 0.0),
-        "side": (0.0, 0.0),
-        "top": (-90.0, 89.5),
-        "iso": (-45.0, 30.0),
-        "2d": (-90.0, 0.0),
-    }[name]
-    out = dataclasses.replace(
-        cam,
-        azimuth=math.radians(angles[0]),
-        elevation=math.radians(angles[1]),
-        orthographic=name == "2d" or (cam.orthographic and name != "iso"),
-        ortho_half_height=half,
-        home=None,
-    )
-    return out
+    from app.features.lesson import Lesson
 
 
 def render_state(
@@ -141,6 +78,55 @@ def render_scene(
     return out
 
 
+# -- a lesson step (issue 14): ikplay render --lesson, ikplay lesson --export --------------------------
+
+
+def prepared_state(lesson: Lesson, index: int, *, present: bool = False, panels: bool = True) -> Any:
+    """Step ``index`` set up and its motion played to the end (what a picture shows)."""
+    from app.base.state import UiToggles
+    from app.features.lesson import step_state
+    from app.loop.update import run_motion
+
+    ui = UiToggles(panels=panels, present=present)
+    state = step_state(lesson, index, ui)
+    run_motion(state)
+    return state
+
+
+def render_step(
+    lesson: Lesson,
+    index: int,
+    out: str | Path,
+    size: tuple[int, int] = (1280, 720),
+    *,
+    panels: bool = True,
+    present: bool = False,
+    ui_scale: float = 1.0,
+    host: Any = None,
+    state: Any = None,
+) -> Path:
+    """One step to a PNG (headless). ``host``: a :class:`~app.hosts.headless.HeadlessHost` to
+    reuse (else one is made and closed); ``state``: the step already prepared
+    (:func:`prepared_state`)."""
+    from PIL import Image
+
+    from app.loop.session import seed_everything
+    from app.playground import Playground
+
+    if state is None:
+        state = prepared_state(lesson, index, present=present, panels=panels)
+    if host is None:
+        img = render_state(state, size, ui_scale=ui_scale)
+    else:
+        seed_everything(0)
+        host.resize(*size)
+        app = Playground(state)
+        host.run(app.build, frames=3)
+        img = host.read_pixels(3)
+    Image.fromarray(img).save(out)
+    return Path(out)
+
+
 def main(argv: list[str]) -> int:
     """Command-line entry."""
     ap = argparse.ArgumentParser(prog="ikplay render", description=__doc__)
@@ -171,12 +157,12 @@ def main(argv: list[str]) -> int:
         size = parse_size(args.size)
         ui_scale = parse_ui_scale(args.ui_scale) or 1.0
         if args.lesson is not None:  # issue 14: a lesson step, after its scripted motion
-            from app.cli import lesson as lesson_cli
+            from app.features.lesson import load_lesson
 
-            lesson = lesson_cli.L.load_lesson(args.lesson)
-            k = lesson_cli.parse_step(lesson, args.step)
+            lesson = load_lesson(args.lesson)
+            k = parse_step(lesson, args.step)
             out = Path(args.output or f"{lesson.name}-{k + 1:02d}-{lesson.steps[k].id}.png")
-            path = lesson_cli.render_step(
+            path = render_step(
                 lesson, k, out, size, panels=args.panels == "on", present=args.present, ui_scale=ui_scale
             )
             print(f"wrote {path}")

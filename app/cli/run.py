@@ -74,7 +74,7 @@ def run_window(argv: list[str]) -> int:
             file=sys.stderr,
         )
         return 1
-    from app.cli.render import parse_ui_scale
+    from app.cli.options import parse_step, parse_ui_scale
     from app.features.scenes import open_scene
     from app.hosts.errors import HostError
     from app.playground import Playground
@@ -97,7 +97,6 @@ def run_window(argv: list[str]) -> int:
             args.lesson = args.scene  # ikplay LESSON.json
         if args.lesson is not None:  # issue 14: the window on a lesson step
             from app.base.state import UiToggles
-            from app.cli.lesson import parse_step
 
             lesson = L.load_lesson(args.lesson)
             state = L.step_state(lesson, parse_step(lesson, args.step), UiToggles(present=bool(args.present)))

@@ -64,9 +64,9 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
     time. The motion is not run yet (the frames run it); the goals are solved unless the step
     says ``"solve": false``."""
     from app.base import actions as A
-    from app.base.solving import default_params, solver_info
+    from app.base import solving
+    from app.features import timeline
     from app.features.scenes import state_from_scene
-    from app.loop import update
 
     step = lesson.steps[index]
     state = state_from_scene(step.scene)
@@ -75,13 +75,16 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
             setattr(state.ui, name, getattr(keep_ui, name))
     if step.solver is not None:
         state.solver = step.solver
-        state.solver_params = {**default_params(solver_info(step.solver)), **step.solver_params}
+        state.solver_params = {
+            **solving.default_params(solving.solver_info(step.solver)),
+            **step.solver_params,
+        }
     if step.goals is not None:
         state.goals = tuple(state.goals[i] for i in step.goals)
         state.selected_goal = 0
     for k, t in enumerate(step.targets):
         if t is not None:
-            update._set_goal_position(state, k, np.asarray(t, dtype=float))
+            timeline.set_goal_position(state, k, np.asarray(t, dtype=float))
     if step.q is not None:
         state.q = state.model.clip_to_limits(np.asarray(step.q, dtype=float))
     if step.use_limits is not None:
@@ -97,14 +100,18 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
         state.ui.show_jacobian_panel = True
     state.formulas = tuple(step.formulas)
     state.lesson = LessonState(lesson, index, tab_request=step.tab)
+    # below: what the update step (app.loop.update) does for SetStepMode(True), SetRace(True),
+    # SetTimeline and TimelinePlay(True), called directly (features do not call the update step)
     if step.view.get("step_mode"):
-        update.apply(state, [A.SetStepMode(True)])
+        state.ui.step_mode = True
+        solving.restart_stepper(state)
     elif step.solve:
-        update.solve_now(state)
+        solving.solve_now(state)
     else:
-        update._pose_set(state, f"lesson step {step.id}")
+        solving.pose_set(state, f"lesson step {step.id}")
     if step.view.get("race"):
-        update.apply(state, [A.SetRace(True)])
+        state.ui.race = True
+        solving.solve_again(state)
     m = step.motion
     if m is not None and m.kind == "timeline":
         set_timeline = getattr(A, "SetTimeline", None)
@@ -113,9 +120,11 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
         else:
             n = max(len(m.path), round(m.duration * TIMELINE_RATE) + 1)  # frames at equal time steps
             path = tuple(_along(m.path, i / (n - 1)) for i in range(n))
-            update.apply(
-                state, [set_timeline(path, m.duration, goal=m.goal, fit=m.fit), A.TimelinePlay(True)]
-            )
+            for act in (set_timeline(path, m.duration, goal=m.goal, fit=m.fit), A.TimelinePlay(True)):
+                try:
+                    timeline.apply_action(state, act)
+                except IkError as exc:
+                    state.message = f"{type(exc).__name__}: {exc}"
     state.undo_stack.clear()
     state.redo_stack.clear()
     state.dirty = False
@@ -127,7 +136,7 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
 
 
 def _step_camera(step: Step, state: Any) -> Any:
-    from app.cli.render import view_camera
+    from app.base.camera import view_camera
     from app.features.scenes import camera_from_dict
 
     cam = state.camera
@@ -227,14 +236,13 @@ def _drag_tick(state: Any, m: Motion, s: float) -> list:
     the drag plane exactly at the path's point; released at the end."""
     from app.base import actions as A
     from app.base.state import DragState
-    from app.loop import update
 
     if m.goal >= len(state.goals):
         return []
     point = np.asarray(_along(m.path, s))
     normal = np.array([0.0, 1.0, 0.0])
     if state.drag is None or state.drag.goal != m.goal:
-        update._record(state)
+        state.record_undo()
         state.drag = DragState(m.goal, point, normal, np.zeros(3))
     state.drag.plane_point, state.drag.plane_normal = point, normal  # the ray's hit is the point
     out: list = [A.DragTo(tuple(point + normal), tuple(-normal))]
@@ -250,27 +258,3 @@ def _along(path: tuple[tuple[float, float, float], ...], s: float) -> tuple[floa
     k = min(int(x), n - 1)
     a, b = np.asarray(path[k]), np.asarray(path[k + 1])
     return tuple(float(v) for v in a + (b - a) * (x - k))  # type: ignore[return-value]
-
-
-def run_motion(state: Any, dt: float = 1 / 20, max_ticks: int = 100_000) -> int:
-    """Play the open step's motion to its end without drawing (renders, handouts, tests): the
-    same :func:`motion_actions` ticks the frames make, applied by :func:`app.loop.update.apply`.
-    Returns the number of ticks."""
-    from app.base import actions as A
-    from app.loop import update
-
-    try:  # the timeline plays itself, by the frame's dt, in the playground's frame
-        from app.features.timeline import advance as timeline_advance
-    except ImportError:  # (a build without the timeline)
-        timeline_advance = None
-    n = 0
-    while state.lesson is not None and state.lesson.motion_running and n < max_ticks:
-        update.apply(state, motion_actions(state, dt))
-        if timeline_advance is not None and state.lesson.step.motion.kind == "timeline":
-            timeline_advance(state, dt)
-        n += 1
-    m = state.lesson.step.motion if state.lesson is not None else None
-    seek = getattr(A, "TimelineSeek", None)
-    if m is not None and m.kind == "timeline" and seek is not None and n:  # a looping timeline
-        update.apply(state, [seek(m.duration)])  # wrapped to its start: show its end, paused
-    return n

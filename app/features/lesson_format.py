@@ -62,7 +62,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from app.cli.render import VIEWS
+from app.base.camera import VIEWS
 from app.features.formulas import FORMULA_IDS
 from ikcore.errors import FileFormatError, IkError
 from ikcore.io import scene as scene_io

@@ -2,7 +2,7 @@
 synchronised playback of the iterations (iteration k of every solver at once).
 
 Every solver that takes the goals solves the same problem from the same start
-(:func:`app.loop.update.run_race`). They often end in the same pose, so their final ghosts overlap;
+(:func:`app.base.solving.run_race`). They often end in the same pose, so their final ghosts overlap;
 the difference is in how they got there: the trail of the end effector over the iterates
 (``Trace.q`` through forward kinematics) and the playback, which shows the pose of every solver
 at the same iteration k. The colour of a solver is fixed by its place in the solver list, and

@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.base import solving
+from app.base.model_scale import model_scale
 from app.base.state import AppState
 from ikcore import InputError, forward_kinematics, site_jacobian, site_positions
 from ikcore.problem import Goal, GoalKind, Problem, Status, goal_residuals, stack_goals
@@ -75,6 +76,18 @@ def goal_at(goal: Goal, p: Array) -> Goal:
         T[:3, 3] = p
         return goal.with_target(T)
     return goal.with_target(p)
+
+
+def set_goal_position(state: AppState, goal: int, p: np.ndarray) -> None:
+    """Move goal ``goal``'s target to ``p`` (3,) m (:func:`goal_at`); a point that is not finite is
+    refused on the status line."""
+    if not np.all(np.isfinite(p)):
+        state.message = "target ignored: not a finite point"
+        return
+    new = goal_at(state.goals[goal], p)
+    goals = list(state.goals)
+    goals[goal] = new
+    state.goals = tuple(goals)
 
 
 @dataclass
@@ -470,7 +483,6 @@ def demo_path(state: AppState, goal: int = 0, n: int = 121) -> Array:
     site's position Jacobian over the DOF that move no other goal's site (and are not locked),
     a_i sized so the site moves about a fifth of the model's size — reachable by construction.
     """
-    from app.view.draw_list import model_scale
 
     m = state.model
     g = state.goals[goal]

@@ -3,6 +3,9 @@
 
 Import the submodules explicitly; this package only re-exports the error types so callers can
 catch them without importing glfw or creating GL contexts.
+
+May import: :mod:`app.loop` (the frame runner), :mod:`app.render`, :mod:`app.base`; not the UI,
+the playground or the commands (a host runs any ``build`` callback it is given).
 """
 
 from app.hosts.errors import EGLUnavailableError, HostError, NoDisplayError

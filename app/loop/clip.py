@@ -5,7 +5,7 @@ the solve, the race and its playback step, the model) for the
 frames of the current *motion*: frames where something moved, until nothing did for
 ``STILL_S`` seconds; the next motion starts a new clip. Export renders those frames again,
 offscreen, at the clip's size through the app's own frame function (:func:`app.loop.export.render_figure`)
-and writes them with :class:`app.cli.replay.GifWriter` (one palette, delta frames, frame times from
+and writes them with :class:`app.loop.gif.GifWriter` (one palette, delta frames, frame times from
 the recording, a first frame that does not stall). It runs a few frames per window frame
 (:meth:`ClipExport.step`), so the window stays responsive and shows the progress.
 """
@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from app.base.state import AppState
-from app.cli.replay import GifWriter
 from app.loop.export import Figure, render_figure
+from app.loop.gif import GifWriter
 
 STILL_S = 1.0
 """seconds without motion that end a clip."""

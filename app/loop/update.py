@@ -15,11 +15,9 @@ import numpy as np
 from app.base import actions as A
 from app.base import solving
 from app.base.camera import ray_plane_intersection
-from app.base.state import AppState, DragState, Snapshot, Stepper
-from app.features import model_edit
+from app.base.state import AppState, DragState, Snapshot
+from app.features import lesson, model_edit, timeline
 from ikcore import IkError
-
-UNDO_LIMIT = 200
 
 
 def apply(state: AppState, actions: Iterable[A.Action]) -> AppState:
@@ -37,13 +35,7 @@ def apply(state: AppState, actions: Iterable[A.Action]) -> AppState:
         except IkError as exc:
             state.message = f"{type(exc).__name__}: {exc}"
     if needs_solve:
-        q_start = state.q.copy()
-        if state.ui.step_mode:
-            restart_stepper(state)
-        else:
-            solve_now(state)
-        if state.ui.race:
-            run_race(state, q_start)
+        solving.solve_again(state)
     return state
 
 
@@ -62,43 +54,6 @@ _KEEPS_BRANCH_NOTE = (
     A.PollUserSolvers,
 )
 """actions that leave a "branch switched" note true (they do not move the arm)."""
-
-
-def run_race(state: AppState, q_start: np.ndarray) -> None:
-    """Race mode: every solver that accepts the goals, from ``q_start``, with its defaults.
-
-    The solvers share the interactive time budget (each gets an equal part of it, at least
-    10 ms), so a race frame takes about as long as one solve."""
-    names = solving.solver_names()
-    share = max(solving.time_budget(state) / max(len(names), 1), 0.01)
-    results = {}
-    for name in names:
-        try:
-            results[name] = solving.solve_with(state, name, q_start, budget=share)
-        except IkError:
-            continue  # this method does not take these goals (e.g. an analytic 2-link solver)
-    state.race = results
-    state.race_step, state.race_playing = None, False  # a new race shows the answers
-
-
-def _record(state: AppState) -> None:
-    state.revision += 1
-    state.undo_stack.append(state.snapshot())
-    del state.undo_stack[:-UNDO_LIMIT]
-    state.redo_stack.clear()
-    state.dirty = True
-
-
-def _set_goal_position(state: AppState, goal: int, p: np.ndarray) -> None:
-    from app.features.timeline import goal_at  # one definition of "this goal with its target moved to p"
-
-    if not np.all(np.isfinite(p)):
-        state.message = "target ignored: not a finite point"
-        return
-    new = goal_at(state.goals[goal], p)
-    goals = list(state.goals)
-    goals[goal] = new
-    state.goals = tuple(goals)
 
 
 def _apply_one(state: AppState, act: A.Action) -> bool:
@@ -123,7 +78,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             hit = ray_plane_intersection(origin, direction, p, normal)
             if hit is None:
                 return False
-            _record(state)
+            state.record_undo()
             state.drag = DragState(goal, p, normal, p - hit)
             state.selected_goal = goal
         case A.DragTo(origin, direction):
@@ -133,24 +88,24 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             hit = ray_plane_intersection(origin, direction, d.plane_point, d.plane_normal)
             if hit is None:
                 return False
-            _set_goal_position(state, d.goal, hit + d.grab_offset)
+            timeline.set_goal_position(state, d.goal, hit + d.grab_offset)
             state.revision += 1
             return True
         case A.EndDrag():
             state.drag = None
         case A.SetTarget(goal, position):
-            _record(state)
-            _set_goal_position(state, goal, np.asarray(position, dtype=float))
+            state.record_undo()
+            timeline.set_goal_position(state, goal, np.asarray(position, dtype=float))
             return True
         case A.SetTargetPose(goal, target):
-            _record(state)
+            state.record_undo()
             goals = list(state.goals)
             goals[goal] = goals[goal].with_target(np.asarray(target, dtype=float))
             state.goals = tuple(goals)
             return True
         case A.SelectSolver(name):
             info = solving.solver_info(name)  # raises UnknownNameError listing the valid names
-            _record(state)
+            state.record_undo()
             state.solver = name
             state.solver_params = solving.default_params(info)
             return True
@@ -158,26 +113,26 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             params = dict(state.solver_params)
             params[name] = value
             solving.make_params(state.solver, params)  # validates; raises InputError
-            _record(state)
+            state.record_undo()
             state.solver_params = params
             return True
         case A.SetJoint(index, value):
             q = state.q.copy()
             q[index] = float(np.clip(value, state.model.lower[index], state.model.upper[index]))
-            _record(state)
+            state.record_undo()
             state.q = q
             from app.base.words import dof_label  # the panels' name for the entry (θ₁ for joint1)
 
-            _pose_set(state, f"joint slider ({dof_label(state.model, index)})")
+            solving.pose_set(state, f"joint slider ({dof_label(state.model, index)})")
         case A.SetPose(q, source):
             arr = state.model.check_q(np.asarray(q, dtype=float))
-            _record(state)
+            state.record_undo()
             state.q = arr.copy()
-            _pose_set(state, source)
+            solving.pose_set(state, source)
         case A.Solve():
             return True
         case A.ResetPose():
-            _record(state)
+            state.record_undo()
             state.q = state.model.rest.copy()
             return True
         case A.LoadPreset() | A.OpenSceneFile():
@@ -197,12 +152,12 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             if state.undo_stack:
                 state.redo_stack.append(state.snapshot())
                 _restore(state, state.undo_stack.pop())
-                _pose_set(state, "undo")
+                solving.pose_set(state, "undo")
         case A.Redo():
             if state.redo_stack:
                 state.undo_stack.append(state.snapshot())
                 _restore(state, state.redo_stack.pop())
-                _pose_set(state, "redo")
+                solving.pose_set(state, "redo")
         case A.ExportClip(path):
             if not str(path).strip():
                 state.error = "choose a file name for the clip"
@@ -219,7 +174,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             state.screenshot_requested = path or f"ikplay-{state.scene_name}-{state.frame_count:06d}.png"
         case A.AddGoal(kind, site):
             goal = _new_goal(state, kind, site)
-            _record(state)
+            state.record_undo()
             state.goals = (*state.goals, goal)
             state.selected_goal = len(state.goals) - 1
             return True
@@ -227,7 +182,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             if len(state.goals) <= 1:
                 state.message = "a scene keeps at least one goal"
                 return False
-            _record(state)
+            state.record_undo()
             state.goals = tuple(g for i, g in enumerate(state.goals) if i != index)
             state.selected_goal = min(state.selected_goal, len(state.goals) - 1)
             return True
@@ -235,11 +190,11 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             if not (np.isfinite(weight) and weight > 0):
                 state.message = "a goal's weight must be > 0"
                 return False
-            _record(state)
+            state.record_undo()
             state.goals = _replace_goal(state, index, weight=float(weight))
             return True
         case A.SetGoalPriority(index, priority):
-            _record(state)
+            state.record_undo()
             state.goals = _replace_goal(state, index, priority=max(0, int(priority)))
             return True
         case A.SelectGoal(index):
@@ -248,7 +203,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             if not (np.isfinite(weight) and weight >= 0):
                 state.message = "the rest-pose weight must be >= 0"
                 return False
-            _record(state)
+            state.record_undo()
             state.rest_weight = float(weight)
             return True
         case A.SetLinkLength(body, length):
@@ -263,7 +218,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             return _edit_model(state, model_edit.remove_link)
         case A.ToggleLock(index):
             name = state.model.dof_names[index]
-            _record(state)
+            state.record_undo()
             state.locked = (
                 tuple(n for n in state.locked if n != name) if name in state.locked else (*state.locked, name)
             )
@@ -353,7 +308,7 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
         case A.SetStepMode(enabled):
             state.ui.step_mode = bool(enabled)
             if enabled:
-                restart_stepper(state)
+                solving.restart_stepper(state)
             else:
                 state.stepper = None
                 return True
@@ -364,12 +319,12 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
         case A.StepTo(index):
             if state.stepper is not None:
                 state.stepper.index = int(np.clip(index, 0, len(state.stepper.history) - 1))
-                _show_step(state)
+                solving.show_step(state)
         # -- issue 8: user solvers (app/features/user_solver.py) --------------------------------------------
         case A.LoadUserSolver(path, select):
             from app.features import user_solver
 
-            return user_solver.load_user_solver(state, path, select=select, record=_record)
+            return user_solver.load_user_solver(state, path, select=select, record=AppState.record_undo)
         case A.UnloadUserSolver(path):
             from app.features import user_solver
 
@@ -388,8 +343,6 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             | A.LessonReset()
             | A.CloseLesson()
         ):
-            from app.features import lesson
-
             return lesson.apply_action(state, act)
         # -- issue 14, section (L3): the c-space section's direction, the timeline -------------------
         case A.SetSectionMethod(method):
@@ -400,8 +353,6 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
                 return False
             state.section_method = method
         case A.SetTimeline() | A.TimelinePlay() | A.TimelineSeek() | A.ClearTimeline() | A.TimelineRecord():
-            from app.features import timeline
-
             timeline.apply_action(state, act)
         case _:
             state.message = f"unknown action {act!r}"
@@ -416,7 +367,7 @@ def _edit_model(state: AppState, edit: object) -> bool:
     except IkError as exc:
         state.message = f"model edit refused: {exc}"
         return False
-    _record(state)
+    state.record_undo()
     old = state.model
     state.q = model_edit.remap_q(old, state.q, new)
     state.goals = tuple(
@@ -501,8 +452,6 @@ def _open(state: AppState, act: A.LoadPreset | A.OpenSceneFile) -> bool:
         _replace_scene(state, new)
         state.message = f"opened {act.name}"
         return True
-    from app.features import lesson
-
     if lesson.is_lesson_file(act.path):  # a lesson file opens the lesson (issue 14)
         return lesson.apply_action(state, A.OpenLesson(str(act.path)))
     try:
@@ -513,17 +462,6 @@ def _open(state: AppState, act: A.LoadPreset | A.OpenSceneFile) -> bool:
     _replace_scene(state, new)
     state.message = f"opened {Path(act.path).resolve()}"
     return True
-
-
-def _pose_set(state: AppState, source: str) -> None:
-    """The pose changed without a solve: drop the old result, evaluate the goals at the new pose
-    (the solver panel shows them, not a stale or missing solve)."""
-    state.result = None
-    try:
-        state.pose_check = solving.check_pose(state, source)
-    except IkError as exc:
-        state.pose_check = None
-        state.message = f"goals at this pose: {exc}"
 
 
 def _restore(state: AppState, snap: Snapshot) -> None:
@@ -538,18 +476,6 @@ def _restore(state: AppState, snap: Snapshot) -> None:
     state.result = None
 
 
-def restart_stepper(state: AppState) -> None:
-    """Step mode: start a fresh stepped solve from the current pose (no iteration yet)."""
-    try:
-        first = solving.start(state)
-    except IkError as exc:
-        state.message = f"step mode: {exc}"
-        state.stepper = None
-        return
-    state.stepper = Stepper([first], 0)
-    _show_step(state)
-
-
 def _step(state: AppState, direction: int) -> None:
     st = state.stepper
     if st is None:
@@ -561,31 +487,20 @@ def _step(state: AppState, direction: int) -> None:
     elif not st.history[-1].done:
         st.history.append(solving.step(state, st.history[-1]))
         st.index += 1
-    _show_step(state)
+    solving.show_step(state)
 
 
-def _show_step(state: AppState) -> None:
-    st = state.stepper
-    if st is None:
-        return
-    cur = st.current
-    state.q = np.array(cur.q, dtype=float)
-    state.result = solving.finish(state, cur)
-    state.pose_check = None
-
-
-def solve_now(state: AppState) -> None:
-    """Solve the state's goals from its current pose with its solver; keep q within limits.
-
-    On any ikcore error the pose is kept and the error goes to ``state.message``.
-    """
-    try:
-        result = solving.solve(state)
-    except IkError as exc:
-        state.message = f"solver {state.solver}: {exc}"
-        return
-    state.solve_ms = result.wall_time * 1e3  # measured by the solver; shown only in live hosts
-    if np.all(np.isfinite(result.q)):
-        state.q = result.q.copy()
-    state.result = result
-    state.pose_check = None
+def run_motion(state: AppState, dt: float = 1 / 20, max_ticks: int = 100_000) -> int:
+    """Play the open step's motion to its end without drawing (renders, handouts, tests): the
+    same :func:`app.features.lesson.motion_actions` ticks the frames make, applied by :func:`apply`.
+    Returns the number of ticks."""
+    n = 0
+    while state.lesson is not None and state.lesson.motion_running and n < max_ticks:
+        apply(state, lesson.motion_actions(state, dt))
+        if state.lesson.step.motion.kind == "timeline":  # the timeline plays itself, by the frame's dt
+            timeline.advance(state, dt)
+        n += 1
+    m = state.lesson.step.motion if state.lesson is not None else None
+    if m is not None and m.kind == "timeline" and n:  # a looping timeline
+        apply(state, [A.TimelineSeek(m.duration)])  # wrapped to its start: show its end, paused
+    return n

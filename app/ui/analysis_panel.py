@@ -36,7 +36,7 @@ from app.base import actions as A
 from app.base import solving, words
 from app.base.palette import palette_for
 from app.base.state import AppState, UiToggles
-from app.ui.panels import fixed_window
+from app.ui.common import fixed_window
 from app.ui.scale import px
 from ikcore import IkError, forward_kinematics, site_jacobian, site_positions
 from ikcore import analysis as an

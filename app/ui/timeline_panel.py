@@ -12,7 +12,7 @@ from imgui_bundle import imgui, implot
 from app.base import actions as A
 from app.base.state import AppState
 from app.features import timeline
-from app.ui.panels import fixed_window
+from app.ui.common import fixed_window
 from app.ui.scale import px
 from ikcore import IkError
 

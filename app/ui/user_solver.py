@@ -19,7 +19,7 @@ from app.features import user_solver
 from app.ui.scale import px
 
 if TYPE_CHECKING:
-    from app.ui.panels import Scratch
+    from app.ui.common import Scratch
 
 POPUP = "Load solver file"
 

@@ -18,12 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from app.base.model_scale import model_scale
 from app.base.palette import DARK, Palette, palette_for
 from app.base.state import AppState
 from app.render.scene import SceneDrawList
 from app.view.overlays import Ghost, Overlay
 from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
-from ikcore.cache import derived
 from ikcore.errors import IkError
 from ikcore.io.meshes import LoadedVisuals, MeshData, load_visuals
 from ikcore.problem import GoalKind, Status
@@ -50,20 +50,6 @@ def mesh_note(state: AppState) -> str:
     ("" when every mesh loaded, or the robot has no visuals)."""
     lv = robot_meshes(state)
     return lv.note if lv is not None else ""
-
-
-def model_scale(model: Model) -> float:
-    """A characteristic length (m): the rest pose's extent divided by a few, for glyph sizes."""
-    return derived(model, "view_scale", lambda: _model_scale(model))
-
-
-def _model_scale(model: Model) -> float:
-    kin = forward_kinematics(model, model.rest)
-    pts = kin.T_world_frame[:, :3, 3]
-    if model.ns:
-        pts = np.concatenate([pts, site_transforms(model, kin)[:, :3, 3]])
-    extent = float(np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1))) if len(pts) > 1 else 1.0
-    return max(extent, 0.05)
 
 
 @dataclass

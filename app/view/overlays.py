@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from app.base.model_scale import model_scale
 from app.base.palette import DARK
 from app.base.state import AppState
 from ikcore import IkError
@@ -302,7 +303,6 @@ def ellipse_lines(state: AppState) -> list[tuple[np.ndarray, np.ndarray]]:
         return []
     m = an.manipulability(state.model, state.q, goal.site)
     c = np.asarray(m.centre)
-    from app.view.draw_list import model_scale  # late: view imports this module
 
     radii = np.asarray(m.ellipsoid_radii, dtype=float)
     scale = 0.5 * model_scale(state.model) / max(float(radii.max()), 1e-9)

@@ -10,11 +10,12 @@ import pytest
 
 from app.base import actions as A
 from app.base.events import MouseButton, MouseMove
+from app.base.model_scale import model_scale
 from app.features import formulas as F
 from app.features.scenes import load_preset, preset_menu
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.view.draw_list import COLUMN_LENGTH, build_draw_list, lecture_overlay, model_scale
+from app.view.draw_list import COLUMN_LENGTH, build_draw_list, lecture_overlay
 from ikcore import fd_site_jacobian, forward_kinematics, site_jacobian, site_positions
 from ikcore.errors import UnknownNameError
 
@@ -274,9 +275,9 @@ def test_the_overlay_labels_are_written_at_their_points(host: HeadlessHost) -> N
 
 def test_a_met_goal_gets_one_quiet_error_label() -> None:
     st = _lecture_state("two_link")
-    from app.loop import update
+    from app.base import solving
 
-    update.solve_now(st)  # the analytic solve meets the target exactly
+    solving.solve_now(st)  # the analytic solve meets the target exactly
     ov = lecture_overlay(st)
     p, g = ov.error
     assert np.linalg.norm(g - p) < 1e-9

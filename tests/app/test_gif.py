@@ -11,9 +11,9 @@ import numpy as np
 from PIL import Image
 
 from app.base.events import MouseButton, MouseMove
-from app.cli.replay import GifWriter
 from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
+from app.loop.gif import GifWriter
 from app.playground import Playground
 
 W, H = 640, 400

@@ -10,8 +10,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from app.base.camera import view_camera
 from app.base.state import AppState
-from app.cli.render import render_state, view_camera
+from app.cli.render import render_state
 from app.features.scenes import load_preset
 from app.testing.pytest_plugin import GoldenChecker
 

@@ -33,7 +33,7 @@ def test_scenes_without_hard_goals_still_offer_every_solver() -> None:
 def test_a_refusing_solver_selected_anyway_says_which_solver_to_use() -> None:
     # e.g. an older humanoid scene file that still names "dls": the solve is refused with the
     # typed error, the pose is kept and the message names the goal and the solver to use
-    from app.loop.update import solve_now
+    from app.base.solving import solve_now
 
     state = load_preset("humanoid")
     q = state.q.copy()

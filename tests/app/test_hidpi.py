@@ -18,7 +18,7 @@ from imgui_bundle.imgui import internal as imgui_internal
 
 from app.base import actions as A
 from app.base.events import MouseButton, MouseMove
-from app.cli.render import parse_ui_scale
+from app.cli.options import parse_ui_scale
 from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost, create_egl_context
 from app.hosts.window import WindowHost, window_to_framebuffer

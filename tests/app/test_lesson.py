@@ -286,16 +286,16 @@ def test_keys_page_down_up_and_the_arrows_outside_step_mode() -> None:
 def test_motions_follow_dt_and_end_exactly_at_their_last_point(dt: float) -> None:
     les = small()
     st = L.step_state(les, 0)
-    ticks = L.run_motion(st, dt)
+    ticks = update.run_motion(st, dt)
     assert ticks == int(np.ceil(1.0 / dt - 1e-9)) and st.q[1] == 1.2 and st.q[0] == 0.3
     st = L.step_state(les, 1)
     update.apply(st, L.motion_actions(st, dt))
     assert st.drag is not None  # a scripted drag is a real drag (the drag's budget, one undo entry)
-    L.run_motion(st, dt)
+    update.run_motion(st, dt)
     assert np.array_equal(st.goals[0].target, [0.2, 0.0, 1.6]) and st.drag is None
     assert len(st.undo_stack) == 1 and st.result is not None and st.result.status is Status.CONVERGED
     st = L.step_state(les, 2)
-    L.run_motion(st, dt)
+    update.run_motion(st, dt)
     assert st.stepper is not None and st.stepper.index == 4
 
 
@@ -336,7 +336,7 @@ def test_the_readme_example_lesson_is_valid() -> None:
     les = L.lesson_from_dict(json.loads(text[start : text.index("```", start)]), location="README.md")
     assert [s.id for s in les.steps] == ["fk", "newton"]
     st = L.step_state(les, 1)
-    assert L.run_motion(st) > 0 and st.stepper.index == 6
+    assert update.run_motion(st) > 0 and st.stepper.index == 6
 
 
 def test_ikplay_lesson_without_a_display_says_how_to_export(

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.cli.lesson import prepared_state
-from app.cli.render import render_state
+from app.cli.render import prepared_state, render_state
 from app.features import lesson as L
 from app.testing.pytest_plugin import GoldenChecker
 

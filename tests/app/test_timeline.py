@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from app.base import actions as A
+from app.base import solving
 from app.base.events import MouseButton, MouseMove
 from app.features import timeline
 from app.features.scenes import load_preset
@@ -45,7 +46,7 @@ def _path(state, n=41):
 
 def _state(name="two_link"):
     st = load_preset(name)
-    update.solve_now(st)
+    solving.solve_now(st)
     return st
 
 

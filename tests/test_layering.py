@@ -1,0 +1,205 @@
+"""``app/`` is layered: every module imports only its own folder and the folders below it, and no
+two modules import each other, directly or round a circle.
+
+Every import counts — at the top of a module, inside a function (a "late" import is still a
+dependency), under ``TYPE_CHECKING``, and ``__import__("app.…")`` / ``importlib.import_module("app.…")``
+with a literal name. The ranks are the layering the package docstrings describe (``app/__init__.py``
+has the picture); a new folder must be given a rank here.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: folder (package) -> rank; a module may import its own folder and any folder of a lower rank
+RANKS: dict[str, int] = {
+    "app.testing": 0,  # the golden-image harness and the pytest plugin: nothing else of app/
+    "app.base": 1,  # plain data used everywhere: state, camera, actions, events, palette, words, solving
+    "app.features": 2,  # what the playground can do, as functions of the state: scenes, lessons, timeline…
+    "app.render": 3,  # OpenGL: draws a SceneDrawList; knows nothing of the state
+    "app.view": 4,  # the state -> the 3D view's draw list: robot, overlays, framing, thumbnails
+    "app.loop": 5,  # one frame: events -> actions -> update -> draw; sessions, figures, clips
+    "app.hosts": 6,  # where frames run: a glfw window or headless EGL
+    "app.ui": 7,  # the ImGui panels: read the state, return actions
+    "app": 8,  # the playground (app/playground.py) wires the features, view, UI into the loop
+    "app.cli": 9,  # every ikplay subcommand
+}
+
+
+def _modules(root: Path) -> dict[str, Path]:
+    """Dotted module name -> file, for every ``.py`` file under ``root`` (a package named after it)."""
+    out = {}
+    for p in sorted(root.rglob("*.py")):
+        parts = p.relative_to(root.parent).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = p
+    return out
+
+
+def _package(module: str, modules: dict[str, Path]) -> str:
+    """The folder a module belongs to (a package's ``__init__`` belongs to the package itself)."""
+    if modules[module].name == "__init__.py":
+        return module
+    return module.rpartition(".")[0] or module
+
+
+def _literal_import(node: ast.Call) -> str | None:
+    """The module a ``__import__("…")`` or ``importlib.import_module("…")`` call names, if literal."""
+    f = node.func
+    named = (isinstance(f, ast.Name) and f.id in ("__import__", "import_module")) or (
+        isinstance(f, ast.Attribute) and f.attr == "import_module"
+    )
+    if named and node.args and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str):
+        return node.args[0].value
+    return None
+
+
+def imports(root: Path) -> dict[str, dict[str, int]]:
+    """module -> {app module it imports: line of the first such import}, every import counted."""
+    modules = _modules(root)
+    top = root.name
+    graph: dict[str, dict[str, int]] = {}
+    for name, path in modules.items():
+        here = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        deps: dict[str, int] = {}
+
+        def add(target: str, line: int, deps: dict[str, int] = deps) -> None:
+            # the deepest module the dotted name reaches (``from app.x import y`` may be a function)
+            while target and target not in modules:
+                target = target.rpartition(".")[0]
+            if target:
+                deps.setdefault(target, line)
+
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.split(".")[0] == top:
+                        add(a.name, node.lineno)
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = here.split(".")[: len(here.split(".")) - (node.level - 1)]
+                    mod = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    mod = node.module or ""
+                if mod.split(".")[0] == top:
+                    for a in node.names:
+                        add(f"{mod}.{a.name}" if f"{mod}.{a.name}" in modules else mod, node.lineno)
+            elif isinstance(node, ast.Call):
+                lit = _literal_import(node)
+                if lit is not None and lit.split(".")[0] == top:
+                    add(lit, node.lineno)
+        deps.pop(name, None)
+        graph[name] = deps
+    return graph
+
+
+def upward_imports(root: Path, ranks: dict[str, int] = RANKS) -> list[str]:
+    """Every import of a folder of higher rank (and every module in a folder without a rank)."""
+    modules = _modules(root)
+    bad = []
+    for name, deps in imports(root).items():
+        pkg = _package(name, modules)
+        if pkg not in ranks:
+            bad.append(f"{name}: its folder {pkg} has no rank in tests/test_layering.py")
+            continue
+        for dep, line in deps.items():
+            dep_pkg = _package(dep, modules)
+            if dep_pkg != pkg and ranks.get(dep_pkg, 99) > ranks[pkg]:
+                bad.append(
+                    f"{modules[name].relative_to(root.parent)}:{line}: {name} (rank {ranks[pkg]}) imports "
+                    f"{dep} ({dep_pkg}, rank {ranks.get(dep_pkg, '?')})"
+                )
+    return bad
+
+
+def circles(root: Path) -> list[list[str]]:
+    """The import circles: each strongly connected group of two or more modules (Tarjan)."""
+    graph = {m: sorted(d) for m, d in imports(root).items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                out.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_runs_upward():
+    bad = upward_imports(REPO / "app")
+    assert not bad, f"{len(bad)} imports run upward (see the ranks in tests/test_layering.py):\n" + "\n".join(
+        bad
+    )
+
+
+def test_no_import_circles():
+    found = circles(REPO / "app")
+    assert not found, "import circles:\n" + "\n".join(" -> ".join(c) for c in found)
+
+
+def test_every_folder_has_a_rank_and_says_its_role():
+    """Each folder of app/ is ranked here and its ``__init__.py`` docstring says what it may import."""
+    for init in sorted((REPO / "app").rglob("__init__.py")):
+        pkg = ".".join(init.parent.relative_to(REPO).parts)
+        if "_data" in pkg:
+            continue
+        assert pkg in RANKS, f"{pkg} has no rank in tests/test_layering.py"
+        doc = ast.get_docstring(ast.parse(init.read_text(encoding="utf-8"))) or ""
+        assert "import" in doc.lower(), (
+            f"{init.relative_to(REPO)}: its docstring must say what the folder may import"
+        )
+
+
+@pytest.mark.parametrize(
+    ("source", "upward", "circular"),
+    [
+        ("from app.loop.update import apply\n", True, False),
+        ("def f():\n    from app.cli import run  # a late import is still an import\n", True, False),
+        ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from app.ui import panels\n", True, False),
+        ("x = __import__('app.view.draw_list', fromlist=['y'])\n", True, False),
+        ("from app.base import state\n", False, False),
+        ("from app.features import b\n", False, True),
+    ],
+)
+def test_the_checks_see_every_kind_of_import(tmp_path, source, upward, circular):
+    """The checks themselves: a tiny app/ with features/a.py holding ``source`` (and features/b.py
+    importing a) is flagged exactly when ``source`` reaches up, or round to b."""
+    root = tmp_path / "app"
+    for pkg in ("", "base", "features", "view", "loop", "ui", "cli"):
+        (root / pkg).mkdir(parents=True, exist_ok=True)
+        (root / pkg / "__init__.py").write_text('"""may import nothing."""\n')
+    for mod in ("base/state", "view/draw_list", "loop/update", "ui/panels", "cli/run"):
+        (root / f"{mod}.py").write_text("")
+    (root / "features" / "a.py").write_text(source)
+    (root / "features" / "b.py").write_text("from app.features import a\n")
+    assert bool(upward_imports(root)) is upward
+    assert bool(circles(root)) is circular
