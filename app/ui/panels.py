@@ -9,62 +9,26 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from app import actions as A
-from app import solving
-from app.input import CTRL_SHORTCUTS, SHORTCUTS
-from app.palette import palette_for
-from app.race import race_colour, race_length
-from app.scenes import preset_menu
-from app.state import AppState
+from app.base import actions as A
+from app.base import solving
+from app.base.palette import palette_for
+from app.base.state import AppState
+from app.base.words import dof_label, joint_label, kind_tooltip, kind_word
+from app.features.race import race_colour, race_length
+from app.features.scenes import preset_menu
+from app.loop.input import CTRL_SHORTCUTS, SHORTCUTS
 from app.ui import lesson_panel
+from app.ui.common import Scratch, fixed_window
 from app.ui.scale import px
 from app.ui.user_solver import user_solver_menu
-from app.view import mesh_note
-from app.words import dof_label, joint_label, kind_tooltip, kind_word
+from app.view.draw_list import mesh_note
 from ikcore import JointKind
 from ikcore.problem import Status
-
-
-@dataclass
-class Scratch:
-    """Text typed into popups (transient UI, not part of the scene; owned by the Playground)."""
-
-    open_path: str = ""
-    save_path: str = ""
-    solver_path: str = ""
-    show_open: bool = False
-    show_save: bool = False
-    show_solver: bool = False
-    show_export: bool = False
-    export_path: str = ""
-    export_size: int = 1
-    """index into :data:`app.export.SIZES`."""
-    export_panels: bool = True
-    export_transparent: bool = False
-    show_clip: bool = False
-    open_question: str = ""
-    """the text of the unsaved-edits question before opening another scene."""
-    clip_path: str = ""
-    clip_size: int = 0
-    """index into :data:`app.clip.SIZES`."""
-    clip_panels: bool = False
-    show_robots: bool = False
-    """File › Robots is open (:mod:`app.ui.gallery`)."""
-    robot_selected: str = ""
-    robot_thumbs: dict = dataclasses.field(default_factory=dict)
-    """gallery robot -> (ImGui texture id, w, h), or None when it has no picture (filled in by
-    :class:`app.gallery.ThumbnailBook` between frames)."""
-    robot_info: dict = dataclasses.field(default_factory=dict)
-    """gallery robot -> (DOF text, end effectors text), filled in with the thumbnails."""
-    robot_hit_boxes: dict = dataclasses.field(default_factory=dict)
-    """gallery robot -> its Open button's rectangle (x0, y0, x1, y1) last frame (for tests)."""
-
 
 STATUS_COLOURS = {
     Status.CONVERGED: (0.35, 0.9, 0.5, 1.0),
@@ -96,7 +60,7 @@ def panel_width(frame_w: float, scale: float = 1.0) -> float:
 
 
 def ui_text(text: str) -> str:
-    """Text as the UI fonts can draw it. Since the maths font (:func:`app.frame_runner.maths_font`)
+    """Text as the UI fonts can draw it. Since the maths font (:func:`app.loop.frame_runner.maths_font`)
     is merged in, every superscript the solver descriptions use (ᵀ, ⁺, ⁻¹) has a glyph, so the
     text is shown as written (it used to be spelt ^T, ^+, ^-1); kept as the one place to adapt
     text to the fonts."""
@@ -223,14 +187,6 @@ def _param_widget(name: str, f: dataclasses.Field, value: Any) -> tuple[bool, An
         return imgui.slider_float(label, value, lo, hi, fmt, flags)
     imgui.text(f"{label}: {value}")
     return False, value
-
-
-def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: bool = False) -> bool | None:
-    """Begin a docked panel at a fixed place and size; returns ``begin``'s "still open" flag."""
-    imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
-    imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
-    flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
-    return imgui.begin(title, True if closable else None, flags)[1]
 
 
 def convergence_curves(state: AppState) -> dict[str, np.ndarray]:
@@ -558,7 +514,7 @@ def race_table(state: AppState) -> None:
 
 def export_popup(scratch: Scratch) -> list[A.Action]:
     """File › Export figure: file name, size, with the panels or the 3D view alone, transparent."""
-    from app.export import SIZES
+    from app.loop.export import SIZES
 
     out: list[A.Action] = []
     if scratch.show_export:
@@ -594,7 +550,7 @@ def export_popup(scratch: Scratch) -> list[A.Action]:
 
 def clip_popup(scratch: Scratch, seconds: float) -> list[A.Action]:
     """File › Export clip: a GIF of the last motion (``seconds`` long), its size and panels."""
-    from app.clip import SIZES
+    from app.loop.clip import SIZES
 
     out: list[A.Action] = []
     if scratch.show_clip:
@@ -777,13 +733,13 @@ def joints_section(state: AppState) -> list[A.Action]:
 
 
 JOINT_KIND_NAMES = ("revolute", "prismatic", "ball", "fixed")
-"""the kinds a joint can be changed to (the names :class:`app.actions.SetJointKind` takes); the
-combo shows the lecture's words for them (:func:`app.words.kind_word`: pin, prism, ball, fixed)."""
+"""the kinds a joint can be changed to (the names :class:`app.base.actions.SetJointKind` takes); the
+combo shows the lecture's words for them (:func:`app.base.words.kind_word`: pin, prism, ball, fixed)."""
 
 
 def _edit_section(state: AppState) -> list[A.Action]:
     """Model edits per joint (kind, limits, lock, link length) and adding / removing links."""
-    from app.model_edit import link_length
+    from app.features.model_edit import link_length
 
     out: list[A.Action] = []
     m = state.model
