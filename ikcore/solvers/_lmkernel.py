@@ -1,17 +1,18 @@
 """The drivers of the compiled LM kernel (:mod:`ikcore.compiled._lm`): a solve's context as the
-kernel's arrays, and the kernel's state back as the framework's work dicts.
+kernel's arrays, and the kernel's state back as the framework's states.
 
 What is fixed per model — the serial chain's arrays, the limits / free-joint table — is prepared
 once and kept in the model's derived cache (:mod:`ikcore.cache`); per call only the target, the
 parameter vector and the state are built. The kernel returns q and how it stopped; a problem that
-did not converge goes back to :func:`ikcore.solvers.iterative.check` as a work dict, whose
-verdict code is the same as for every other path.
+did not converge goes back to :func:`ikcore.solvers.iterative.check` as an
+:class:`~ikcore.solvers.iterative.IterState`, whose verdict code is the same as for every other
+path.
 
 Three uses, one kernel:
 
 * :func:`solve1` — a whole attempt from q0 (the drag, a single solve, each restart), optionally
-  traced (every state, as the trace's work dicts);
-* :func:`run1` — iterations continued from a work dict of one problem (after a saddle escape, the
+  traced (every state, as the trace's points);
+* :func:`run1` — iterations continued from the state of one problem (after a saddle escape, the
   viewer's step mode with ``once``);
 * :func:`run_batch` — B problems from Q0 (B, nq), split over threads when B is large.
 """
@@ -31,6 +32,7 @@ from numpy.typing import NDArray
 from ..cache import derived_table
 from ..compiled import kernels
 from ..problem import GoalKind
+from .iterative import IterState, TracePoint
 
 Array = NDArray[np.float64]
 
@@ -80,13 +82,16 @@ def _params(ctx: Any) -> Array:
     hit = _P_CACHE.get(key)
     if hit is not None and hit[0] is p:
         return hit[1]
+    from .jacobian import LMRule  # (jacobian imports this module)
+
+    rule = LMRule.of(p)  # the one rule's parameters (its formulas are compiled in the kernel)
     r0, m = _ROWS[ctx.ev.kind]
     tolp, tolo = ctx.tol2
     P = np.array(
         [
             key[3], tolp, tolo, p.max_target_distance, p.max_target_angle,
-            1.0 if p.variant == "sugihara" else 0.0, p.error_weight, p.damping_min, p.mu_up,
-            p.mu_down, p.max_step, p.stall_tol, ctx.abs_progress, p.limit_passes,
+            1.0 if rule.sugihara else 0.0, rule.error_weight, rule.damping_min, rule.mu_up,
+            rule.mu_down, p.max_step, p.stall_tol, ctx.abs_progress, p.limit_passes,
             p.stall_patience, 1.0 if ctx.limited else 0.0, r0, m,
         ],
         dtype=np.float64,
@@ -207,54 +212,54 @@ _S0[0, 3] = 1.0  # μ
 _S0[0, 4] = math.nan  # λ
 
 
-def _work(ctx: Any, Q: Array, S: Array, E6: Array, J6: Array, W: dict[str, Any]) -> dict[str, Any]:
-    """A work dict (the rest of W carried over) from the kernel's arrays."""
+def _work(ctx: Any, Q: Array, S: Array, E6: Array, J6: Array, rows: Any, kicks: Any) -> IterState:
+    """The framework's state of the kernel's problems (``rows`` / ``kicks`` carried over)."""
+    from .jacobian import LMMemory  # (jacobian imports this module)
+
     r0, m = _ROWS[ctx.ev.kind]
-    N = dict(W)
-    N.update(
+    return IterState(
         q=Q,
         e=np.ascontiguousarray(E6[:, r0 : r0 + m]),
         J=np.ascontiguousarray(J6[:, r0 : r0 + m]),
         E=S[:, 0].copy(),
         res=np.ascontiguousarray(S[:, 1:3]),
-        mu=S[:, 3].copy(),
-        lam=S[:, 4].copy(),
-        step=S[:, 5].copy(),
+        rows=rows,
         it=S[:, 6].astype(np.int64),
         stall=S[:, 7].astype(np.int64),
+        step=S[:, 5].copy(),
+        lam=S[:, 4].copy(),
+        kicks=np.zeros(Q.shape[0], dtype=np.int64) if kicks is None else kicks,
         diverged=S[:, 8] != 0.0,
+        memory=LMMemory(S[:, 3].copy()),
     )
-    return N
 
 
-def _from_work(ctx: Any, W: dict[str, Any]) -> tuple[Array, Array, Array, Array]:
-    """The kernel's arrays (copies) from a work dict."""
+def _from_work(ctx: Any, W: IterState) -> tuple[Array, Array, Array, Array]:
+    """The kernel's arrays (copies) from the framework's state."""
     r0, m = _ROWS[ctx.ev.kind]
-    B, nq = W["q"].shape
+    B, nq = W.q.shape
     S, E6, J6 = _state(B, nq)
-    S[:, 0] = W["E"]
-    S[:, 1:3] = W["res"]
-    S[:, 3] = W["mu"]
-    S[:, 4] = W["lam"]
-    S[:, 5] = W["step"]
-    S[:, 6] = W["it"]
-    S[:, 7] = W["stall"]
-    E6[:, r0 : r0 + m] = W["e"]
-    J6[:, r0 : r0 + m] = W["J"]
-    return np.array(W["q"], dtype=np.float64), S, E6, J6
+    S[:, 0] = W.E
+    S[:, 1:3] = W.res
+    S[:, 3] = W.memory.mu  # type: ignore[attr-defined]
+    S[:, 4] = W.lam
+    S[:, 5] = W.step
+    S[:, 6] = W.it
+    S[:, 7] = W.stall
+    E6[:, r0 : r0 + m] = W.e
+    J6[:, r0 : r0 + m] = W.J
+    return np.array(W.q, dtype=np.float64), S, E6, J6
 
 
 def _trace_rows(ctx: Any, rows: Array, tracer: list) -> None:
-    """Trace rows of the kernel as the work-dict entries :func:`~ikcore.solvers.iterative._trace`
-    reads (q, res, step, lam, J)."""
+    """Trace rows of the kernel (q, rp, ro, step, λ, J) as the trace's points."""
     r0, m = _ROWS[ctx.ev.kind]
     nq = ctx.ev.nq
     for row in rows:
-        J = row[nq + 4 :].reshape(6, nq)[r0 : r0 + m]
+        J = row[nq + 4 :].reshape(6, nq)[r0 : r0 + m].copy()
         tracer.append(
-            {"q": row[None, :nq].copy(), "res": row[None, nq : nq + 2].copy(), "step": [float(row[nq + 2])],
-             "lam": [float(row[nq + 3])], "J": J[None].copy()}
-        )  # fmt: skip
+            TracePoint(row[:nq].copy(), row[nq : nq + 2].copy(), float(row[nq + 2]), float(row[nq + 3]), J)
+        )
 
 
 # -- the three uses -----------------------------------------------------------------------------------
@@ -262,10 +267,11 @@ def _trace_rows(ctx: Any, rows: Array, tracer: list) -> None:
 
 def solve1(
     ctx: Any, q0: Array, max_iterations: int, deadline: float | None, tracer: list | None = None
-) -> tuple[Array, Array, Array, float, float, int] | dict[str, Any]:
+) -> tuple[Array, Array, Array, float, float, int] | IterState:
     """One attempt from q0 (nq,): ``(q, e, J, rp, ro, iterations)`` when it ends within
-    tolerance, else the work dict for the verdict. ``tracer`` gets every state (all but the last
-    when a work dict is returned: the caller records that one after its verdict)."""
+    tolerance, else the state for the verdict. ``tracer`` gets every state as a
+    :class:`~ikcore.solvers.iterative.TracePoint` (all but the last when a state is returned: the
+    caller records that one after its verdict)."""
     nq = q0.shape[0]
     Q = np.array(q0, dtype=np.float64).reshape(1, nq)
     S, E6, J6 = _state(1, nq)
@@ -280,28 +286,27 @@ def solve1(
         return Q[0], E6[0, r0 : r0 + m].copy(), J6[0, r0 : r0 + m].copy(), rp, ro, int(S[0, 6])
     if tracer is not None:
         tracer.pop()  # the caller records the last state after its verdict
-    return _work(ctx, Q, S, E6, J6, {"rows": None, "kicks": np.zeros(1, dtype=np.int64)})
+    return _work(ctx, Q, S, E6, J6, None, None)
 
 
 def run1(
-    ctx: Any, W: dict[str, Any], max_iterations: int, deadline: float | None, *, once: bool = False
-) -> dict[str, Any]:
-    """Iterations continued from the work dict W of one problem (W is not modified); ``once``:
+    ctx: Any, W: IterState, max_iterations: int, deadline: float | None, *, once: bool = False
+) -> IterState:
+    """Iterations continued from the state W of one problem (W is not modified); ``once``:
     exactly one."""
     Q, S, E6, J6 = _from_work(ctx, W)
-    TG = _targets(ctx, W["rows"], 1)
+    TG = _targets(ctx, W.rows, 1)
     _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, once, False)
-    return _work(ctx, Q, S, E6, J6, W)
+    return _work(ctx, Q, S, E6, J6, W.rows, W.kicks)
 
 
 def run_batch(
     ctx: Any, Q0: Array, rows: NDArray[np.int64] | None, max_iterations: int, deadline: float | None
-) -> dict[str, Any]:
-    """B problems from Q0 (B, nq) until each converges or needs a verdict: the work dict of
-    :func:`~ikcore.solvers.iterative._init`'s layout for all B."""
+) -> IterState:
+    """B problems from Q0 (B, nq) until each converges or needs a verdict: the state of all B."""
     B, nq = Q0.shape
     Q = np.array(Q0, dtype=np.float64, order="C")
     S, E6, J6 = _state(B, nq)
     TG = _targets(ctx, rows, B)
     _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, False, True)
-    return _work(ctx, Q, S, E6, J6, {"rows": rows, "kicks": np.zeros(B, dtype=np.int64)})
+    return _work(ctx, Q, S, E6, J6, rows, None)

@@ -52,7 +52,7 @@ from ..model import Model
 from ..problem import Goal, GoalKind, Problem
 from ..spatial import log_so3, log_so3_floats
 
-__all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack", "SoAGoal"]
+__all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack"]
 
 Array = NDArray[np.float64]
 
@@ -484,22 +484,13 @@ class Evaluator:
         code = self.code
         assert code is not None
         ql = q if type(q) is list else q.tolist()  # type: ignore[union-attr]
-        # a drag solves from the previous answer, whose kinematics was the last thing computed
-        # (a target-independent, one-entry cache on the code object; its J is read-only)
-        cd = code.__dict__
-        last = cd.get("_last")
-        J6 = None
-        if last is not None and last[0] == ql and (last[2] is not None or not jacobian):
-            v, J6 = last[1], last[2]
-        elif jacobian:
-            v = code.pose_jac(ql, math.cos, math.sin)
-            J6 = np.fromiter(v[12:], float, 6 * self.nq).reshape(6, self.nq)
-            J6.flags.writeable = False
-            cd["_last"] = (list(ql), v, J6)
-        else:
-            v = code.pose(ql, math.cos, math.sin)
-        if not jacobian:
-            J6 = None
+        # the compiled chain kernel, the very kinematics the compiled LM iterates on (so an
+        # accept / reject never flips between the two on rounding); its one-entry cache serves a
+        # drag, which solves from the previous answer
+        T1, J1 = code.evaluate(np.array([ql], dtype=np.float64))
+        T0 = T1[0]
+        v = [*T0[:3, :3].ravel().tolist(), *T0[:3, 3].tolist()]
+        J6 = J1[0] if jacobian else None
         tgt = self.problem.goals[0].target if target is None else target
         hit = self._flat_target
         if hit is None or hit[0] is not tgt:
@@ -555,67 +546,3 @@ class Evaluator:
     def converged(self, res: Array) -> NDArray[np.bool_]:
         """(B,) True where every goal is within its tolerances."""
         return np.all(res <= self.tol, axis=-1)
-
-
-class SoAGoal:
-    """The single goal's error and Jacobian for a batch through the generated chain code, in
-    struct-of-arrays layout: configurations Q (n, b) → ``e`` (m, b), ``J`` (m, n, b) and the
-    position / orientation residuals (b,) — the layout of :func:`ikcore.solvers._soa.lm_batch`.
-    ``tgt``: the targets (b, ...) of the batch's rows; :meth:`take` keeps some of them."""
-
-    def __init__(self, ev: Evaluator, tgt: Array) -> None:
-        self.code = ev.code
-        self.kind = ev.kind
-        self.n = ev.nq
-        self.rows = {GoalKind.POSITION: slice(0, 3), GoalKind.ORIENTATION: slice(3, 6)}.get(
-            self.kind, slice(0, 6)
-        )
-        b = tgt.shape[0]
-        if self.kind is GoalKind.POSITION:
-            self.tp = np.ascontiguousarray(np.broadcast_to(tgt, (b, 3)).T)
-            self.Rt = None
-        else:
-            R = tgt if self.kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
-            self.Rt = np.ascontiguousarray(R.transpose(1, 2, 0))  # (3, 3, b)
-            self.tp = None if self.kind is GoalKind.ORIENTATION else np.ascontiguousarray(tgt[:, :3, 3].T)
-
-    def take(self, keep: NDArray[np.int64]) -> None:
-        if self.tp is not None:
-            self.tp = self.tp[:, keep]
-        if self.Rt is not None:
-            self.Rt = self.Rt[:, :, keep]
-
-    def __call__(self, Q: Array, jacobian: bool = True) -> tuple[Array, Array | None, Array, Array]:
-        """``(e (m, b), J (m, n, b) or None, position residual (b,), orientation residual (b,))``."""
-        b = Q.shape[1]
-        n = self.n
-        J = None
-        if jacobian:
-            v = self.code.pose_jac(Q, np.cos, np.sin)
-            J6 = np.empty((6, n, b))
-            Jf = J6.reshape(6 * n, b)
-            for i, x in enumerate(v[12:]):
-                Jf[i] = x
-            J = J6[self.rows]
-        else:
-            v = self.code.pose(Q, np.cos, np.sin)
-        parts = []
-        zero = np.zeros(b)
-        rp = ro = zero
-        if self.tp is not None:
-            dp = np.array([self.tp[0] - v[9], self.tp[1] - v[10], self.tp[2] - v[11]])
-            parts.append(dp)
-            rp = np.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
-        if self.Rt is not None:
-            Rt = self.Rt
-            R = (v[0:3], v[3:6], v[6:9])
-            # M = Rt · Rᵀ, row i column j = Σ_k Rt[i, k] R[j, k]
-            M = [
-                [Rt[i, 0] * R[j][0] + Rt[i, 1] * R[j][1] + Rt[i, 2] * R[j][2] for j in range(3)]
-                for i in range(3)
-            ]
-            w = log_so3(np.array(M).transpose(2, 0, 1)).T
-            parts.append(w)
-            ro = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-        e = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)
-        return e, J, rp, ro

@@ -952,8 +952,8 @@ def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.i
 #: Problems per restart round of a batch (several random starts per straggler when few are left).
 _RESTART_BATCH = 256
 
-#: Smallest batch handed to a method's ``run_batch`` (struct-of-arrays numpy pays off from here).
-_BATCH_FAST_MIN = 64
+#: Smallest batch handed to a method's ``run_batch`` (LM's compiled kernel serves any batch).
+_BATCH_FAST_MIN = 2
 
 
 #: Restarts of a single solve with ``auto_restarts`` (``restart_budget`` bounds them first).

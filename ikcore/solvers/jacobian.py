@@ -43,7 +43,6 @@ damped least squares methods"; Buss & Kim 2005; Sugihara 2011):
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import Any, ClassVar, cast
 
@@ -51,10 +50,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cache import derived_table
-from ._soa import chol_solve_soa, damped_soa, lm_batch
+from . import _lmkernel
+from ._soa import chol_solve_soa, damped_soa
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
-from .iterative import Context, IterState, Memory, Method, TracePoint, made_progress
+from .iterative import Context, IterState, Memory, Method
 
 __all__ = [
     "DLSParams",
@@ -218,10 +218,11 @@ class LMParams(JacobianParams):
 
 @dataclass(frozen=True)
 class LMRule:
-    """The Levenberg–Marquardt damping and accept / reject rule, written once: every LM driver
-    reads it — :class:`LMMethod`'s batched iterations, the one-problem loop :func:`_lm1` and the
-    struct-of-arrays batch :func:`~ikcore.solvers._soa.lm_batch`. ``μ``, ``E`` are floats (one
-    problem) or (b,) arrays alike.
+    """The Levenberg–Marquardt damping and accept / reject rule: :class:`LMMethod`'s batched numpy
+    iterations evaluate it here, and the compiled kernel (:mod:`ikcore.compiled._lm`, the single
+    solve, the batch, tracking and step mode on a serial chain) takes its parameters from
+    :meth:`of` and computes the same three formulas in compiled form (the tests pin the two to
+    1e-12). ``μ``, ``E`` are floats (one problem) or (b,) arrays alike.
 
     * damping (m² scale of ``J̃ᵀJ̃``): ``λ = μ (w E_c + λ_min)`` (Sugihara) or ``λ = μ w E_c``
       (Chan & Lawrence), at least 1e-12, with ``E_c = ½|ẽ|²`` of the *clamped* error;
@@ -553,12 +554,17 @@ class LMMethod(_JacobianMethod):
     def after(self, ctx: Context, W: IterState, accepted: NDArray[np.bool_]) -> None:
         W.memory = LMMemory(LMRule.of(cast(LMParams, ctx.params)).next_mu(_mu(W), accepted))
 
+    # -- the compiled kernel (ikcore.compiled._lm, driven by ikcore.solvers._lmkernel): one
+    # position / orientation / pose goal on a serial chain, analytic Jacobian, no rest prior —
+    # one problem, a batch, tracking, the traced run and step mode; else the batched numpy code
+    # above (propose / after through ikcore.solvers.iterative.iterate)
+
     def run_batch(
         self, ctx: Context, Q0: Array, rows: Any, max_iterations: int, deadline: float | None
     ) -> IterState | None:
-        """The batch in struct-of-arrays layout (:func:`ikcore.solvers._soa.lm_batch`), or None."""
-        return lm_batch(
-            ctx, Q0, rows, max_iterations, deadline, lambda W1: self.run1(ctx, W1, max_iterations, deadline)
+        """The whole batch in the compiled kernel (threads over large batches), or None."""
+        return (
+            _lmkernel.run_batch(ctx, Q0, rows, max_iterations, deadline) if _lmkernel.applies(ctx) else None
         )
 
     def iterate1(self, ctx: Context, W: IterState) -> IterState | None:
@@ -576,19 +582,10 @@ class LMMethod(_JacobianMethod):
     ) -> IterState | None:
         """LM iterations on a batch of one until it converges, stalls (``stall_patience``), runs out
         of iterations or time, or its error stops being finite; returns the new state (W is not
-        modified), or None when this path does not apply (use the batched code). The loop itself
-        is :func:`_lm1`."""
-        ev = ctx.ev
-        if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
+        modified), or None when the kernel does not apply (use the batched code)."""
+        if not _lmkernel.applies(ctx):
             return None
-        # a batch's straggler carries its own target (see ikcore.solvers._soa)
-        tgt = None if W.rows is None else ev._target(W.rows, 1)[0]
-        rp, ro = W.res[0].tolist()
-        st = _lm1(
-            ctx, W.q[0].tolist(), W.e[0], W.J[0], float(W.E[0]), rp, ro, float(_mu(W)[0]),
-            int(W.it[0]), int(W.stall[0]), max_iterations, deadline, once, tgt,
-        )  # fmt: skip
-        return _pack1(W, st)
+        return _lmkernel.run1(ctx, W, max_iterations, deadline, once=once)
 
     def solve1(
         self,
@@ -597,237 +594,14 @@ class LMMethod(_JacobianMethod):
         max_iterations: int,
         deadline: float | None,
         tracer: list | None = None,
-    ) -> tuple[list[float], Array, Array, float, float, int] | IterState | None:
-        """A whole single solve from q0 (nq,) in the one-problem loop, without an iteration state while
-        it goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when the start
-        or the loop ends within tolerance, else the :class:`IterState` for the caller's verdict (stall,
-        iteration cap, ...; :func:`~ikcore.solvers.iterative.check`), or None when this path does
-        not apply. The drag's and :func:`~ikcore.solvers.solve`'s path: it skips the iteration-state
-        round trips of :func:`~ikcore.solvers.iterative._init` and :meth:`run1`.
-
-        ``tracer``: a trace's list; each state gets a :class:`~ikcore.solvers.iterative.TracePoint` — all of them when
-        the solve ends within tolerance, all but the last otherwise (the caller records that one
-        after its verdict, as for every other path)."""
-        ev = ctx.ev
-        if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
+    ) -> tuple[Array, Array, Array, float, float, int] | IterState | None:
+        """A whole single solve from q0 (nq,) in the kernel, without an iteration state while it
+        goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when the start
+        or the loop ends within tolerance, else the :class:`IterState` for the caller's verdict
+        (stall, iteration cap, ...; :func:`~ikcore.solvers.iterative.check`), or None when the
+        kernel does not apply. ``tracer``: a trace's list; each state gets a
+        :class:`~ikcore.solvers.iterative.TracePoint` — all of them when the solve ends within
+        tolerance, all but the last otherwise (the caller records that one after its verdict)."""
+        if not _lmkernel.applies(ctx):
             return None
-        ql = q0.tolist()
-        if ctx.limited:  # q0 clipped into the limits, as _init does
-            ql = [
-                lo_ if x < lo_ else (hi_ if x > hi_ else x)
-                for x, (lo_, hi_) in zip(ql, ctx.limits_l, strict=True)
-            ]
-        e, J, rp, ro = ev.eval_flat(ql)
-        sw = float(ev.sqrt_w[0])
-        E = 0.5 * sw * sw * (rp * rp + ro * ro)
-        tolp, tolo = ctx.tol2
-        if tracer is not None:
-            tracer.append(_trace_entry(ql, rp, ro, 0.0, math.nan, J))
-        if rp <= tolp and ro <= tolo:
-            return ql, e, J, rp, ro, 0  # type: ignore[return-value]
-        st = _lm1(ctx, ql, e, J, E, rp, ro, 1.0, 0, 0, max_iterations, deadline, False, None, tracer)
-        ql, _, e, J, _, rp, ro, _, it, _, _, diverged = st
-        if rp <= tolp and ro <= tolo and not diverged:
-            return ql, e, J, rp, ro, it  # type: ignore[return-value]
-        if tracer is not None:
-            tracer.pop()  # the caller records the last state after its verdict
-        # the state _init would have made, at the loop's end state (_pack1 fills in the rest)
-        return _pack1(None, st)
-
-
-def _trace_entry(ql: list[float], rp: float, ro: float, step: float, lam: float, J: Array) -> TracePoint:
-    """The trace point of a state of the one-problem loop."""
-    return TracePoint(np.array(ql), np.array([rp, ro]), step, lam, J)
-
-
-def _pack1(W: IterState | None, st: tuple) -> IterState:
-    """A state of one problem from :func:`_lm1`'s state (W's rows and escape count carried over;
-    None: a fresh solve's)."""
-    ql, qprev, e, J, E, rp, ro, mu, it, stall, lam, diverged = st
-    step = math.sqrt(sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=True)))  # the last step
-    return IterState(
-        q=np.array([ql]),
-        e=e[None],
-        J=J[None],
-        E=np.array([E]),
-        res=np.array([[rp, ro]]),
-        rows=None if W is None else W.rows,
-        it=np.array([it], dtype=np.int64),
-        stall=np.array([stall], dtype=np.int64),
-        step=np.array([step]),
-        lam=np.array([lam]),
-        kicks=np.zeros(1, dtype=np.int64) if W is None else W.kicks,
-        diverged=np.array([diverged]),
-        memory=LMMemory(np.array([mu])),
-    )
-
-
-def _lm1(
-    ctx: Context,
-    ql: list[float],
-    e: Array,
-    J: Array,
-    E: float,
-    rp: float,
-    ro: float,
-    mu: float,
-    it: int,
-    stall: int,
-    max_iterations: int,
-    deadline: float | None,
-    once: bool,
-    tgt: Array | None,
-    tracer: list | None = None,
-) -> tuple:
-    """The one-problem LM loop, from the state (q as a list, e (m,), J (m, n), E, residuals, μ,
-    iteration and stall counts) to the state when it converges, stalls, runs out of iterations or
-    time, or the error stops being finite (``once``: after one iteration). Returns
-    ``(q, q_before_last_iteration, e, J, E, rp, ro, μ, it, stall, λ, diverged)``.
-
-    The same iteration as the batched :func:`~ikcore.solvers.iterative.iterate` with
-    :meth:`LMMethod.propose` (the tests check they agree) — the damping and accept / reject rule
-    is :class:`LMRule`, progress :func:`~ikcore.solvers.iterative.made_progress` — with the
-    clamped error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step`` and the active set for
-    joints that would cross a limit written for one problem on a serial chain: the kinematics
-    runs through the generated code in Python floats (:meth:`Evaluator.eval_flat`) and the loop
-    keeps plain floats (clipping as conditional expressions, :func:`_damped_2d` written out:
-    cheaper than the numpy calls for seven joints). ``tracer`` gets one :func:`_trace_entry`
-    per iteration. (Every list here has nq entries, so the zips skip the length check.)
-    """
-    ev = ctx.ev
-    p = cast(LMParams, ctx.params)
-    sw = float(ev.sqrt_w[0])
-    w2 = sw * sw
-    tolp, tolo = ctx.tol2
-    free = ctx.free
-    free_all = bool(free.all())
-    limited = ctx.limited
-    dmax, amax = p.max_target_distance, p.max_target_angle
-    rule = LMRule.of(p)
-    ms = p.max_step
-    passes = p.limit_passes
-    stall_tol, patience = p.stall_tol, p.stall_patience
-    abs_prog = ctx.abs_progress
-    row_angle = ev.row_angle
-    lam = math.nan
-    diverged = False
-    lims = ctx.limits_l
-    freel = ctx.free_l
-    m, n = J.shape
-    eye = _eye(min(m, n))
-    wide = m <= n  # (JJᵀ + λI)⁻¹ in the m × m form, else the n × n one
-    dot = np.dot
-    solve = _solve_2d
-    qprev = ql
-    while True:
-        ew = e if sw == 1.0 else e * sw
-        Jw = J if sw == 1.0 else J * sw
-        fp = dmax / rp if 0.0 < dmax < rp else 1.0
-        fa = amax / ro if 0.0 < amax < ro else 1.0
-        if fp < 1.0 or fa < 1.0:  # clamp the target distance / angle the step aims at
-            ew = ew * np.where(row_angle, fa, fp)
-        Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)  # = ½|ew|² after the clamp
-        lam = rule.damping(mu, Ec)
-        Jf = Jw if free_all else Jw * free
-        if wide:
-            A = dot(Jf, Jf.T)
-            A += eye * lam
-            dl = dot(solve(A, ew), Jf).tolist()
-        else:
-            A = dot(Jf.T, Jf)
-            A += eye * lam
-            dl = solve(A, dot(ew, Jf)).tolist()
-        if not free_all:
-            dl = [x if f else 0.0 for x, f in zip(dl, freel, strict=False)]
-        if ms > 0.0 and dl:
-            amax_d = max(max(dl), -min(dl))
-            if amax_d > ms:
-                sc = ms / amax_d
-                dl = [x * sc for x in dl]
-        qnl = [a + b for a, b in zip(ql, dl, strict=False)]
-        if limited:
-            viol = [x < l_ or x > h_ for x, (l_, h_) in zip(qnl, lims, strict=False)]
-            if passes and True in viol:
-                # the active set of _active_set_step, for one problem: joints that would
-                # cross a limit are put on it, the rest re-solved (about half the
-                # iterations of a solve from far away touch a limit)
-                fr = list(freel)
-                fixed = [0.0] * len(ql)
-                for k in range(passes):
-                    fixed = [
-                        ((l_ if x < l_ else (h_ if x > h_ else x)) - a) if v else f
-                        for x, a, (l_, h_), v, f in zip(qnl, ql, lims, viol, fixed, strict=False)
-                    ]
-                    fr = [f and not v for f, v in zip(fr, viol, strict=False)]
-                    Jr = Jw * np.array(fr, dtype=float)
-                    dl = _damped_2d(Jr, ew - Jw @ np.array(fixed), lam).tolist()
-                    dl = [x if f else 0.0 for x, f in zip(dl, fr, strict=False)]
-                    if ms > 0.0:
-                        amax_d = max(max(dl), -min(dl))
-                        if amax_d > ms:
-                            sc = ms / amax_d
-                            dl = [x * sc for x in dl]
-                    dl = [x + f for x, f in zip(dl, fixed, strict=False)]
-                    qnl = [a + b for a, b in zip(ql, dl, strict=False)]
-                    viol = [f and (x < l_ or x > h_) for x, (l_, h_), f in zip(qnl, lims, fr, strict=False)]
-                    if True not in viol or k == passes - 1:
-                        break
-                qnl = [
-                    l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=False)
-                ]
-            elif True in viol:
-                qnl = [
-                    l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=False)
-                ]
-        if not all(map(math.isfinite, dl)):
-            qnl = list(ql)  # a degenerate Jacobian produced NaN: take no step
-        en, Jn, rpn, ron = ev.eval_flat(qnl, target=tgt)
-        En = 0.5 * w2 * (rpn * rpn + ron * ron)
-        it += 1
-        qprev = ql
-        acc = rule.accepts(E, En)
-        mu = rule.next_mu(mu, acc)
-        if acc:
-            prog = made_progress(E, En, stall_tol, abs_prog)
-            ql, e, J, E, rp, ro = qnl, en, Jn, En, rpn, ron  # type: ignore[assignment]
-        else:
-            diverged = not math.isfinite(En)
-            prog = False
-        stall = 0 if prog else stall + 1
-        if tracer is not None:
-            d2 = sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=False))
-            tracer.append(_trace_entry(ql, rp, ro, math.sqrt(d2), lam, J))
-        if once or diverged or (rp <= tolp and ro <= tolo) or stall >= patience or it >= max_iterations:
-            break
-        if deadline is not None and time.perf_counter() > deadline:
-            break
-    return ql, qprev, e, J, E, rp, ro, mu, it, stall, lam, diverged
-
-
-def _eye(k: int) -> Array:
-    """A cached, read-only k × k identity."""
-    eye = _EYES.get(k)
-    if eye is None:
-        eye = _EYES[k] = np.eye(k)
-        eye.flags.writeable = False
-    return eye
-
-
-def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
-    """:func:`damped_step` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
-    m, n = Jf.shape
-    eye = _eye(min(m, n))
-    if m <= n:  # np.dot and a scaled identity: the cheapest form of these few calls
-        A = np.dot(Jf, Jf.T)
-        A += eye * lam
-        return np.dot(_solve_2d(A, r), Jf)
-    A = np.dot(Jf.T, Jf)
-    A += eye * lam
-    return _solve_2d(A, np.dot(r, Jf))
-
-
-_EYES: dict[int, Array] = {}
-
-
-_solve_2d = _solve1 if _solve1 is not None else np.linalg.solve
-"""``A x = b`` for one square A: numpy's gufunc without :func:`numpy.linalg.solve`'s checks."""
+        return _lmkernel.solve1(ctx, q0, max_iterations, deadline, tracer)

@@ -77,10 +77,10 @@ def test_the_solvers_batches_and_analysis_share_one_chain(monkeypatch: pytest.Mo
     p32 = ch.positions(Q, dtype=np.float32)  # the analysis' float32 position sweep
     p, a = ch.positions(Q, approach=True)
     assert calls["position"] == 1 and calls["position_approach"] == 1
-    ev.eval_flat(Q[1])  # the evaluator's one configuration in floats: the forward code
-    assert calls["pose_jac"] == 1
+    ev.eval_flat(Q[1])  # the evaluator's one configuration: the same kernel
+    assert calls["compiled"] == 3
     Ts, Js = ch.evaluate(Q[:8])  # a small batch: the same kernel again
-    assert calls["compiled"] == 3 and calls["pose_jac"] == 1
+    assert calls["compiled"] == 4 and calls["pose_jac"] == 0
 
     np.testing.assert_allclose(T1[0], T[0], atol=1e-12)
     np.testing.assert_allclose(J1[0], J[0], atol=1e-12)

@@ -22,7 +22,7 @@ from ikcore.model import ModelBuilder
 from ikcore.problem import Problem, Status, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import LMParams, solve
 from ikcore.solvers import _lmkernel as K
-from ikcore.solvers.iterative import Context, _init, iterate
+from ikcore.solvers.iterative import Context, Method, _init, iterate
 from ikcore.solvers.jacobian import LMMethod
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
@@ -83,13 +83,15 @@ def test_compiled_goal_error_matches_the_evaluator(kind: str) -> None:
     for q in [*m.random_q(np.random.default_rng(4), 20), *near]:
         W = K.solve1(ctx, q, 0, None)  # no iteration: the start state
         if type(W) is tuple:  # already within tolerance: (q, e, J, rp, ro, iterations)
-            W = {"e": W[1][None], "J": W[2][None], "res": np.array([W[3:5]]), "it": [W[5]], "mu": [1.0]}
+            e, J, res, it, mu = W[1][None], W[2][None], np.array([W[3:5]]), W[5], 1.0
+        else:
+            e, J, res, it, mu = W.e, W.J, W.res, int(W.it[0]), float(W.memory.mu[0])
         e_ref = ev._single_error(ev.kernel.transforms(q[None]), ev._target(None, 1))
         _, J_ref = ev.kernel.evaluate(q[None])
-        np.testing.assert_allclose(W["e"], e_ref, atol=1e-12)
-        np.testing.assert_allclose(W["J"], ev._single_jac(J_ref), atol=1e-12)
-        np.testing.assert_allclose(W["res"], ev.residuals(e_ref), atol=1e-12)
-        assert W["it"][0] == 0 and W["mu"][0] == 1.0
+        np.testing.assert_allclose(e, e_ref, atol=1e-12)
+        np.testing.assert_allclose(J, ev._single_jac(J_ref), atol=1e-12)
+        np.testing.assert_allclose(res, ev.residuals(e_ref), atol=1e-12)
+        assert it == 0 and mu == 1.0
 
 
 def _locked_panda_problem(t: np.ndarray) -> Problem:
@@ -125,34 +127,23 @@ def test_one_compiled_iteration_equals_the_numpy_iteration(case: str) -> None:
         W = _init(ctx, method, READY[None].copy(), None)
         for _ in range(6):  # a few iterations in, limits get touched (the active set)
             fast = K.run1(ctx, W, 0, None, once=True)
-            W2 = {k: (None if v is None else np.concatenate([v, v])) for k, v in W.items()}
-            slow = iterate(ctx, method, W2)
-            np.testing.assert_allclose(fast["q"][0], slow["q"][0], atol=1e-12)
-            np.testing.assert_allclose(fast["E"][0], slow["E"][0], rtol=1e-9, atol=1e-15)
-            np.testing.assert_allclose(fast["lam"][0], slow["lam"][0], rtol=1e-12)
-            assert fast["mu"][0] == slow["mu"][0] and fast["stall"][0] == slow["stall"][0]
-            assert fast["it"][0] == slow["it"][0] == W["it"][0] + 1
-            rejected += fast["mu"][0] > W["mu"][0]
+            slow = iterate(ctx, method, W.take(np.array([0, 0])))  # (a batch of 2: the numpy code)
+            np.testing.assert_allclose(fast.q[0], slow.q[0], atol=1e-12)
+            np.testing.assert_allclose(fast.E[0], slow.E[0], rtol=1e-9, atol=1e-15)
+            np.testing.assert_allclose(fast.lam[0], slow.lam[0], rtol=1e-12)
+            assert fast.memory.mu[0] == slow.memory.mu[0] and fast.stall[0] == slow.stall[0]
+            assert fast.it[0] == slow.it[0] == W.it[0] + 1
+            rejected += fast.memory.mu[0] > W.memory.mu[0]
             W = fast
             checked += 1
     assert checked == 180
     assert rejected > 0 or case != "default"  # the reject branch ran too
 
 
-def _kernel_lm(monkeypatch: pytest.MonkeyPatch) -> None:
-    """LMMethod's one-problem paths through the kernel."""
-    monkeypatch.setattr(
-        LMMethod, "solve1", lambda self, ctx, q0, mi, dl, tracer=None: K.solve1(ctx, q0, mi, dl, tracer)
-    )
-    monkeypatch.setattr(
-        LMMethod, "run1", lambda self, ctx, W, mi, dl, *, once=False: K.run1(ctx, W, mi, dl, once=once)
-    )
-    monkeypatch.setattr(LMMethod, "iterate1", lambda self, ctx, W: K.run1(ctx, W, 0, None, once=True))
-
-
 def _numpy_lm(monkeypatch: pytest.MonkeyPatch) -> None:
+    """LMMethod without its kernel paths: the batched numpy iteration (propose / after)."""
     for name in ("solve1", "run1", "iterate1", "run_batch"):
-        monkeypatch.setattr(LMMethod, name, None)
+        monkeypatch.setattr(LMMethod, name, getattr(Method, name))
 
 
 def test_compiled_solves_equal_numpy_solves(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -178,7 +169,6 @@ def test_compiled_solves_equal_numpy_solves(monkeypatch: pytest.MonkeyPatch) -> 
             for k, (t, q0) in enumerate(cases)
         ]
 
-    _kernel_lm(monkeypatch)
     fast = run()
     _numpy_lm(monkeypatch)
     slow = run()
@@ -209,9 +199,9 @@ def test_a_threaded_batch_equals_its_problems_one_by_one(monkeypatch: pytest.Mon
     for i in range(0, B, 7):
         c1 = Context.make(pr.with_goals((pr.goals[0].with_target(T[i]),)), LMParams())
         r = K.solve1(c1, READY, 60, None)
-        q1, it1 = (r[0], r[5]) if type(r) is tuple else (r["q"][0], int(r["it"][0]))
-        np.testing.assert_array_equal(W["q"][i], q1)
-        assert W["it"][i] == it1
+        q1, it1 = (r[0], r[5]) if type(r) is tuple else (r.q[0], int(r.it[0]))
+        np.testing.assert_array_equal(W.q[i], q1)
+        assert W.it[i] == it1
         conv += type(r) is tuple
     assert conv > 0.5 * len(range(0, B, 7))
 
@@ -224,11 +214,11 @@ def test_a_deadline_pauses_the_kernel_between_chunks() -> None:
     ctx = Context.make(Problem(m, (position_goal(m.site_names[0], far),)), LMParams(stall_patience=10**6))
     q0 = np.full(100, 0.3)
     late = K.solve1(ctx, q0, 10_000, time.perf_counter() - 1.0)
-    assert type(late) is dict and late["it"][0] == K.CHUNK  # stopped after the first chunk
+    assert type(late) is not tuple and late.it[0] == K.CHUNK  # stopped after the first chunk
     a = K.solve1(ctx, q0, 3 * K.CHUNK + 5, None)
     b = K.solve1(ctx, q0, 3 * K.CHUNK + 5, time.perf_counter() + 600.0)
-    np.testing.assert_array_equal(a["q"], b["q"])
-    assert a["it"][0] == b["it"][0] == 3 * K.CHUNK + 5
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.it[0] == b.it[0] == 3 * K.CHUNK + 5
 
 
 def test_an_unwritable_cache_folder_compiles_in_memory(tmp_path) -> None:

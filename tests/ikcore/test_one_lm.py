@@ -1,7 +1,7 @@
 """Every Levenberg–Marquardt driver reads the one rule (:class:`ikcore.solvers.jacobian.LMRule`):
-the one-problem loop, the struct-of-arrays batch and the batched iterations (a rest prior, a
-finite-difference solve). Changing the rule there changes them all: a damping that never lets μ
-fall below 1e6 slows each of them down. The analysis' multi-start refinement is a driver of the
+the compiled kernel (one problem, a batch) and the batched numpy iterations (a rest prior, a
+finite-difference solve). Changing the rule there changes them all: a damping floor of 1e3
+slows each of them down. The analysis' multi-start refinement is a driver of the
 Jacobian methods' damped least squares (:class:`ikcore.solvers.jacobian.DLSMethod`), likewise."""
 
 from __future__ import annotations
@@ -36,13 +36,17 @@ def _runs() -> dict[str, int]:
 
 
 def test_every_lm_driver_reads_the_one_rule(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The rule's parameters come from LMRule.of for every driver: the compiled kernel (single
+    solves, batches) and the numpy iterations (a rest prior, finite differences). (The kernel's
+    compiled formulas are pinned to LMRule's to 1e-12 in test_compiled_lm.)"""
     base = _runs()
-    damping = LMRule.damping
+    of = LMRule.of
 
-    def stiff(self: LMRule, mu, Ec):  # μ never below 1e6: tiny steps
-        return damping(self, np.maximum(mu, 1e6) if not isinstance(mu, float) else max(mu, 1e6), Ec)
+    def stiff(p: LMParams) -> LMRule:  # a damping floor of 1e3: tiny steps
+        r = of(p)
+        return LMRule(r.sugihara, r.error_weight, 1e3, r.mu_up, r.mu_down)
 
-    monkeypatch.setattr(LMRule, "damping", stiff)
+    monkeypatch.setattr(LMRule, "of", staticmethod(stiff))
     slow = _runs()
     for name, n in base.items():
         assert slow[name] > n, (name, n, slow[name])

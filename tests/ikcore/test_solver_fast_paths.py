@@ -15,7 +15,7 @@ from ikcore.kinematics.chain import serial_chain as chain_code
 from ikcore.model import ModelBuilder
 from ikcore.problem import GoalKind, Problem, Status, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import LMParams, solve, solve_batch
-from ikcore.solvers._soa import lm_batch
+from ikcore.solvers._lmkernel import run_batch
 from ikcore.solvers.iterative import Context, Method, _init, iterate
 from ikcore.solvers.jacobian import LMMethod
 
@@ -222,7 +222,7 @@ def test_struct_of_arrays_handles_degenerate_input() -> None:
     T[:5] = 0.0  # the shoulder: a singular Jacobian everywhere the arm folds
     pr = Problem(m, (position_goal(m.site_names[0], T[0]),))
     ctx = Context.make(pr, LMParams(), T)
-    W = lm_batch(ctx, np.zeros((B, 2)), np.arange(B), 200, None)
+    W = run_batch(ctx, np.zeros((B, 2)), np.arange(B), 200, None)
     assert W is not None
     for k in ("q", "e", "J", "E", "res"):
         assert np.all(np.isfinite(getattr(W, k))), k
