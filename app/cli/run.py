@@ -95,15 +95,13 @@ def run_window(argv: list[str]) -> int:
 
         if args.lesson is None and L.is_lesson_file(args.scene):
             args.lesson = args.scene  # ikplay LESSON.json
-        if args.lesson is not None:  # issue 14: the window on a lesson step
-            from app.base.state import UiToggles
-
-            lesson = L.load_lesson(args.lesson)
-            state = L.step_state(lesson, parse_step(lesson, args.step), UiToggles(present=bool(args.present)))
+        lesson, step_index, state = None, 0, None
+        if args.lesson is not None:  # issue 14: the window on a lesson step (solved once the
+            lesson = L.load_lesson(args.lesson)  # kernels are ready: see prepare_solvers)
+            step_index = parse_step(lesson, args.step)
             args.scene = lesson.name
         else:
-            state = open_scene(args.scene)
-        state.ui.present = bool(args.present)
+            state = open_scene(args.scene)  # reads and checks the file; solves nothing
     except IkError as exc:
         print(f"ikplay: {exc}", file=sys.stderr)
         return 2
@@ -112,6 +110,18 @@ def run_window(argv: list[str]) -> int:
 
         with WindowHost(w, h, title=f"ikplay — {args.scene}", ui_scale=ui_scale) as host:
             host.runner.set_msaa(choose_msaa(args.msaa, host.ctx.info.get("GL_RENDERER", "")))
+            if not prepare_solvers(host, present=bool(args.present)):
+                return 0  # closed while the kernels compiled
+            if lesson is not None:
+                from app.base.state import UiToggles
+
+                try:
+                    state = L.step_state(lesson, step_index, UiToggles(present=bool(args.present)))
+                except IkError as exc:
+                    print(f"ikplay: {exc}", file=sys.stderr)
+                    return 2
+            assert state is not None
+            state.ui.present = bool(args.present)
             recorder = None
             if args.record:  # issue 8: the header is the fresh state, before the first solve
                 from app.loop.session import Recorder
@@ -141,6 +151,27 @@ def run_window(argv: list[str]) -> int:
         )
         return 1
     return 0
+
+
+def prepare_solvers(host: Any, present: bool = False) -> bool:
+    """On a first start (ikcore's compiled kernels not in the cache), show "preparing solvers
+    (once)" in the window while they compile in a thread, instead of freezing in the first solve.
+    Returns False when the user closed the window meanwhile. A warm cache returns at once."""
+    from app.loop.warmup import Warmup
+    from app.ui.preparing import preparing_build
+
+    if not Warmup.needed():
+        return True
+    warmup = Warmup().start()
+    build = preparing_build(warmup, present)
+    while not warmup.finished:
+        if host.should_close():
+            return False
+        host.step(build)
+        warmup.wait(1 / 30)  # a frame now and then: the compile, not the screen, gets the CPU
+    if warmup.error is not None:
+        print(f"ikplay: compiling the solver kernels failed: {warmup.error}", file=sys.stderr)
+    return True
 
 
 def recovery_file() -> Path:
