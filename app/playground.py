@@ -26,7 +26,20 @@ from app.loop.clip import ClipRecorder
 from app.loop.frame_runner import FrameInput, FrameOutput
 from app.loop.input import PointerState, view_actions
 from app.render.scene import SceneDrawList
-from app.ui import analysis_panel, formula_panel, gizmo, lesson_panel, panels, timeline_panel
+from app.ui import (
+    analysis_lecture,
+    analysis_panel,
+    analysis_widgets,
+    bars,
+    common,
+    formula_panel,
+    gizmo,
+    lesson_panel,
+    menus,
+    model_panel,
+    solver_panel,
+    timeline_panel,
+)
 from app.ui import gallery as gallery_ui
 from app.ui.common import Scratch
 from app.view import framing, overlays
@@ -42,7 +55,7 @@ PRESENT_SCALE_AT_1080P = 1.875
 """presentation mode's UI scale at a 1080-pixel-high frame: 16 px text x 1.875 = 30 px."""
 ANALYSIS_FRACTION = 0.45
 """the analysis window's height: ANALYSIS_H pixels, at most this fraction of the frame.
-Pixel sizes here (and ``panels.PANEL_W``, capped by :func:`app.ui.panels.panel_width`) are at UI scale 1; the layout multiplies them by
+Pixel sizes here (and ``app.ui.common.PANEL_W``, capped by :func:`app.ui.common.panel_width`) are at UI scale 1; the layout multiplies them by
 ``FrameInput.ui_scale`` (HiDPI, see :mod:`app.loop.frame_runner`)."""
 SOLUTIONS_EVERY = 3
 """while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
@@ -74,8 +87,8 @@ class Playground:
             if live
             else overlays.OverlayCache()
         )
-        self.cspace = analysis_panel.CSpaceView(
-            budget=analysis_panel.CSPACE_BUDGET_S if live else analysis_panel.HEADLESS_CSPACE_BUDGET_S
+        self.cspace = analysis_widgets.CSpaceView(
+            budget=analysis_widgets.CSPACE_BUDGET_S if live else analysis_widgets.HEADLESS_CSPACE_BUDGET_S
         )
         self.trails = race.TrailCache()
         self.timeline_view = timeline_panel.TimelineView()
@@ -174,7 +187,7 @@ class Playground:
         analysis window) in pixels. Presentation mode has no side panels: a toolbar under the
         menu bar instead."""
         ui = self.state.ui
-        panel_w = 0.0 if ui.present else panels.panel_width(w, scale)
+        panel_w = 0.0 if ui.present else common.panel_width(w, scale)
         top = (MENU_H + (TOOLBAR_H if ui.present else 0.0)) * scale
         analysis_h = min(ANALYSIS_H * scale, ANALYSIS_FRACTION * h) if analysis_panel.window_open(ui) else 0.0
         return panel_w, top, STATUS_H * scale, analysis_h
@@ -217,8 +230,8 @@ class Playground:
         if state.timeline is not None or state.ui.show_section:  # issue 14: paths over time / along c
             pal = palette_for(state.ui.present)
             trails = (trails or []) + timeline.trails(state, pal.target[:3], pal.site[:3])
-            trails += analysis_panel.section_trails(
-                state, self.cspace, analysis_panel.SECTION_RGB, pal.ellipsoid[:3]
+            trails += analysis_lecture.section_trails(
+                state, self.cspace, analysis_widgets.SECTION_RGB, pal.ellipsoid[:3]
             )
         return build_draw_list(
             state, ghosts=ghosts, workspace=ws, extra_lines=ellipse, view_rect=view_rect, trails=trails
@@ -342,11 +355,11 @@ class Playground:
         if user_solver.loaded_files():  # reload edited solver files (an mtime check per file)
             acts.append(A.PollUserSolvers())
         if state.ui.panels:
-            acts += panels.main_menu(state, self.scratch)
+            acts += menus.main_menu(state, self.scratch)
             body_h = h - top - status_h
             left_w = self._left_w(w, panel_w)
             if state.ui.present:
-                acts += panels.toolbar(state, MENU_H * s, w, top - MENU_H * s)
+                acts += bars.toolbar(state, MENU_H * s, w, top - MENU_H * s)
                 if state.lesson is not None:  # readable from the back of the room: full height
                     acts += lesson_panel.lesson_panel(state, 0.0, top, left_w, body_h)
             else:
@@ -355,9 +368,9 @@ class Playground:
                     lesson_h = lesson_panel.PANEL_FRACTION * body_h
                     acts += lesson_panel.lesson_panel(state, 0.0, top, panel_w, lesson_h)
                     model_top = top + lesson_h
-                acts += panels.model_panel(state, 0.0, model_top, panel_w, top + body_h - model_top)
-                acts += panels.solver_panel(state, w - panel_w, top, panel_w, body_h)
-            panels.status_bar(state, w, h, self.live)
+                acts += model_panel.model_panel(state, 0.0, model_top, panel_w, top + body_h - model_top)
+                acts += solver_panel.solver_panel(state, w - panel_w, top, panel_w, body_h)
+            bars.status_bar(state, w, h, self.live)
         else:
             left_w = panel_w
         if state.ui.panels and analysis_panel.window_open(state.ui):
@@ -386,12 +399,12 @@ class Playground:
                 frame.width,
                 frame.height,
             )
-            acts += panels.big_plot_window(state, vx, vy, vw, vh)
+            acts += solver_panel.big_plot_window(state, vx, vy, vw, vh)
         if not self.figure:
-            acts += panels.help_overlay(state, w, h)
-            acts += panels.file_popups(state, self.scratch, self.clip.seconds)
+            acts += bars.help_overlay(state, w, h)
+            acts += menus.file_popups(state, self.scratch, self.clip.seconds)
             acts += gallery_ui.robots_window(self.scratch)
-            acts += panels.error_popup(state)
+            acts += menus.error_popup(state)
             acts += gizmo.target_gizmo(state, frame.width, frame.height)
         view_events = frame.view_events
         if gizmo.gizmo_has_mouse() and self.pointer.mode is None:

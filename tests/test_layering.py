@@ -4,7 +4,8 @@ two modules import each other, directly or round a circle.
 Every import counts — at the top of a module, inside a function (a "late" import is still a
 dependency), under ``TYPE_CHECKING``, and ``__import__("app.…")`` / ``importlib.import_module("app.…")``
 with a literal name. The ranks are the layering the package docstrings describe (``app/__init__.py``
-has the picture); a new folder must be given a rank here.
+has the picture); a new folder must be given a rank here (a folder inside one, e.g. ``app/features/formulas/``,
+has its folder's rank; its modules are still checked for circles).
 """
 
 from __future__ import annotations
@@ -43,10 +44,12 @@ def _modules(root: Path) -> dict[str, Path]:
 
 
 def _package(module: str, modules: dict[str, Path]) -> str:
-    """The folder a module belongs to (a package's ``__init__`` belongs to the package itself)."""
-    if modules[module].name == "__init__.py":
-        return module
-    return module.rpartition(".")[0] or module
+    """The folder of ``app/`` a module belongs to: ``app.features.formulas.context`` and
+    ``app.features.formulas`` belong to ``app.features``; ``app.playground`` and ``app`` to ``app``."""
+    parts = module.split(".")
+    if len(parts) == 1 or (len(parts) == 2 and modules[module].name != "__init__.py"):
+        return parts[0]
+    return ".".join(parts[:2])
 
 
 def _literal_import(node: ast.Call) -> str | None:
@@ -172,7 +175,7 @@ def test_every_folder_has_a_rank_and_says_its_role():
         pkg = ".".join(init.parent.relative_to(REPO).parts)
         if "_data" in pkg:
             continue
-        assert pkg in RANKS, f"{pkg} has no rank in tests/test_layering.py"
+        assert ".".join(pkg.split(".")[:2]) in RANKS, f"{pkg} has no rank in tests/test_layering.py"
         doc = ast.get_docstring(ast.parse(init.read_text(encoding="utf-8"))) or ""
         assert "import" in doc.lower(), (
             f"{init.relative_to(REPO)}: its docstring must say what the folder may import"
@@ -203,3 +206,20 @@ def test_the_checks_see_every_kind_of_import(tmp_path, source, upward, circular)
     (root / "features" / "b.py").write_text("from app.features import a\n")
     assert bool(upward_imports(root)) is upward
     assert bool(circles(root)) is circular
+
+
+def test_a_folder_inside_a_folder_has_its_rank(tmp_path):
+    """``app/features/formulas/x.py`` is a feature: importing the loop is flagged, importing
+    ``app.base`` or its own package is not."""
+    root = tmp_path / "app"
+    for pkg in ("", "base", "features", "features/formulas", "loop"):
+        (root / pkg).mkdir(parents=True, exist_ok=True)
+        (root / pkg / "__init__.py").write_text('"""may import nothing."""\n')
+    (root / "base" / "state.py").write_text("")
+    (root / "loop" / "update.py").write_text("")
+    (root / "features" / "formulas" / "x.py").write_text(
+        "from app.base import state\nfrom app.features import formulas\n"
+    )
+    assert upward_imports(root) == []
+    (root / "features" / "formulas" / "x.py").write_text("from app.loop import update\n")
+    assert len(upward_imports(root)) == 1

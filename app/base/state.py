@@ -97,7 +97,7 @@ class UiToggles:
     """the convergence plot enlarged over the 3D view."""
     present: bool = False
     """presentation mode (P): the projector palette, large text, a toolbar instead of the side
-    panels (see :mod:`app.base.palette` and :func:`app.ui.panels.toolbar`)."""
+    panels (see :mod:`app.base.palette` and :func:`app.ui.bars.toolbar`)."""
     # -- the lecture's overlays and panels (lesson mode; each also has a menu item) --
     show_angles: bool = False
     """angle arcs with θᵢ and their values at the pins, link lengths lᵢ beside the links."""

@@ -22,7 +22,7 @@ from app.features import lesson as L
 
 
 def _formula_text(state: Any, fid: str) -> str:
-    """A formula as handout text with the step's numbers (:meth:`app.features.formulas.Formula.text`:
+    """A formula as handout text with the step's numbers (:meth:`app.features.formulas.context.Formula.text`:
     the title, the lecture's form, today's numbers)."""
     from app.features import formulas
 

@@ -1,4 +1,5 @@
-"""What the panels share: the popups' typed text (:class:`Scratch`) and docked windows."""
+"""What the panels share: the popups' typed text (:class:`Scratch`), docked windows and their
+width, status colours, tooltips."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import dataclasses
 from dataclasses import dataclass
 
 from imgui_bundle import imgui
+
+from ikcore.problem import Status
 
 
 def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: bool = False) -> bool | None:
@@ -49,3 +52,45 @@ class Scratch:
     """gallery robot -> (DOF text, end effectors text), filled in with the thumbnails."""
     robot_hit_boxes: dict = dataclasses.field(default_factory=dict)
     """gallery robot -> its Open button's rectangle (x0, y0, x1, y1) last frame (for tests)."""
+
+
+STATUS_COLOURS = {
+    Status.CONVERGED: (0.35, 0.9, 0.5, 1.0),
+    Status.UNREACHABLE: (1.0, 0.4, 0.35, 1.0),
+    Status.STALLED: (1.0, 0.75, 0.3, 1.0),
+    Status.MAX_ITERATIONS: (1.0, 0.75, 0.3, 1.0),
+    Status.DIVERGED: (1.0, 0.3, 0.3, 1.0),
+    Status.TIME_BUDGET: (1.0, 0.75, 0.3, 1.0),
+}
+STATUS_COLOURS_PROJECTOR = {  # the same meanings, dark enough for 4.5:1 on the light theme
+    Status.CONVERGED: (0.0, 0.42, 0.15, 1.0),
+    Status.UNREACHABLE: (0.72, 0.05, 0.05, 1.0),
+    Status.STALLED: (0.55, 0.30, 0.0, 1.0),
+    Status.MAX_ITERATIONS: (0.55, 0.30, 0.0, 1.0),
+    Status.DIVERGED: (0.72, 0.05, 0.05, 1.0),
+    Status.TIME_BUDGET: (0.55, 0.30, 0.0, 1.0),
+}
+PANEL_W = 300.0
+"""width of the docked side panels at UI scale 1 (multiply by the UI scale; see app/ui/scale.py)."""
+PANEL_MAX_FRACTION = 0.25
+"""a side panel never takes more than this fraction of the frame's width, so a small window or a
+large UI scale (2 at 1280x720) still leaves half the width to the 3D view."""
+
+
+def panel_width(frame_w: float, scale: float = 1.0) -> float:
+    """Width of each docked side panel, pixels: ``PANEL_W`` at the UI scale, at most
+    ``PANEL_MAX_FRACTION`` of the frame's width."""
+    return min(PANEL_W * scale, PANEL_MAX_FRACTION * frame_w)
+
+
+def ui_text(text: str) -> str:
+    """Text as the UI fonts can draw it. Since the maths font (:func:`app.loop.frame_runner.maths_font`)
+    is merged in, every superscript the solver descriptions use (ᵀ, ⁺, ⁻¹) has a glyph, so the
+    text is shown as written (it used to be spelt ^T, ^+, ^-1); kept as the one place to adapt
+    text to the fonts."""
+    return text
+
+
+def tooltip(text: str) -> None:
+    if imgui.is_item_hovered():
+        imgui.set_tooltip(ui_text(text))

@@ -16,6 +16,7 @@ from app.base import actions as A
 from app.base.palette import palette_for
 from app.base.state import AppState
 from app.features import formulas as F
+from app.features.formulas.context import Formula, Matrix
 from app.ui.scale import px
 
 PANEL_W = 440.0
@@ -37,7 +38,7 @@ def formula_panel_rect(
 
 def formula_panel(
     state: AppState, view_rect: tuple[int, int, int, int] | None, frame_w: float, frame_h: float
-) -> tuple[list[A.Action], list[F.Formula]]:
+) -> tuple[list[A.Action], list[Formula]]:
     """Draw the panel at the 3D view's top-left corner (the lecture arm reaches to the right);
     returns (actions, the formulas shown).
 
@@ -72,7 +73,7 @@ def formula_panel(
             if f.applies:
                 imgui.indent(px(10))
                 for j, line in enumerate(f.live):
-                    if isinstance(line, F.Matrix):
+                    if isinstance(line, Matrix):
                         _matrix(line, f"{f.id}{j}")
                     else:
                         imgui.push_text_wrap_pos(0.0)
@@ -89,7 +90,7 @@ def formula_panel(
     return out, shown
 
 
-def _matrix(m: F.Matrix, key: str) -> None:
+def _matrix(m: Matrix, key: str) -> None:
     """A matrix as a table: its name, then one column per matrix column (headed by its label);
     as many columns as fit the panel's width, then "… k more columns"."""
     cols = len(m.cells[0]) if m.cells else 0

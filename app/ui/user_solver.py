@@ -1,7 +1,7 @@
 """The "Solver" menu of the main menu bar: load your own solver file, see its status, reload it.
 
 :func:`user_solver_menu` is called between ``imgui.begin_main_menu_bar()`` and
-``imgui.end_main_menu_bar()`` (from :func:`app.ui.panels.main_menu`). A file dialog is not
+``imgui.end_main_menu_bar()`` (from :func:`app.ui.menus.main_menu`). A file dialog is not
 available in every host (headless, tests), so "Load solver…" opens a small popup with a text
 field for the path. Errors of the user's code are shown by the app's error popup
 (``state.error``); this menu only lists the files and their last error.

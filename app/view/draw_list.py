@@ -370,7 +370,7 @@ def lecture_overlay(state: AppState) -> LectureOverlay | None:
 def _lecture_overlay(state: AppState) -> LectureOverlay | None:
     ui = state.ui
     from app.base.words import dof_symbol, sub
-    from app.features.formulas import Context, NotApplicableError, num, vec
+    from app.features.formulas.context import Context, NotApplicableError, num, vec
     from ikcore import site_jacobian
     from ikcore.spatial import exp_so3
 

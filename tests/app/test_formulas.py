@@ -11,7 +11,9 @@ import pytest
 from app.base import actions as A
 from app.base.events import MouseButton, MouseMove
 from app.base.model_scale import model_scale
+from app.base.words import sub
 from app.features import formulas as F
+from app.features.formulas.context import Formula, Matrix, parse_num
 from app.features.scenes import load_preset, preset_menu
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
@@ -37,10 +39,10 @@ def _last_number(line: str, before: str = "") -> float:
     """The last number of a live line (optionally the one right before ``before``)."""
     text = line.split(before)[0] if before else line
     nums = re.findall(r"[−-]?\d+\.\d+", text)
-    return F.parse_num(nums[-1])
+    return parse_num(nums[-1])
 
 
-def _line(f: F.Formula, start: str) -> str:
+def _line(f: Formula, start: str) -> str:
     return next(ln for ln in f.live if isinstance(ln, str) and ln.startswith(start))
 
 
@@ -67,12 +69,8 @@ def test_the_live_two_link_fk_shows_ikcore_fk_while_the_target_is_dragged(host: 
         assert _last_number(_line(f, "p_x ="), " m") == pytest.approx(round(fk[0], 3), abs=1e-9)
         assert _last_number(_line(f, "p_z ="), " m") == pytest.approx(round(fk[2], 3), abs=1e-9)
         th = _line(f, "θ₁ =")
-        assert F.parse_num(re.search(r"θ₁ = ([−\d.]+)", th).group(1)) == pytest.approx(
-            round(app.state.q[0], 3)
-        )
-        assert F.parse_num(re.search(r"θ₂ = ([−\d.]+)", th).group(1)) == pytest.approx(
-            round(app.state.q[1], 3)
-        )
+        assert parse_num(re.search(r"θ₁ = ([−\d.]+)", th).group(1)) == pytest.approx(round(app.state.q[0], 3))
+        assert parse_num(re.search(r"θ₂ = ([−\d.]+)", th).group(1)) == pytest.approx(round(app.state.q[1], 3))
         # the displayed terms add up to the displayed FK (within their rounding)
         for row in ("p_x =", "p_z ="):
             terms = _line(f, row).split(" = ")[2].replace("− ", "-").replace("−", "-").replace("+ ", "")
@@ -100,7 +98,7 @@ def test_every_formula_renders_for_every_preset_or_says_it_does_not_apply() -> N
             assert f.static, f.id
             if f.applies:
                 applies[f.id] += 1
-                assert f.live and all(isinstance(x, str | F.Matrix) for x in f.live), f.id
+                assert f.live and all(isinstance(x, str | Matrix) for x in f.live), f.id
                 assert "NaN" not in f.text(), (f.id, st.scene_name)
             else:
                 assert f.note.startswith("does not apply here: "), (f.id, st.scene_name, f.note)
@@ -188,7 +186,7 @@ def test_the_maths_glyphs_are_in_the_ui_font(host: HeadlessHost) -> None:
 
     text = "".join(f.text() for f in F.formulas(F.FORMULA_IDS, load_preset("humanoid")))
     text += "".join(f.text() for f in F.formulas(F.FORMULA_IDS, load_preset("two_link")))
-    # the solver panel's descriptions and parameter help are shown as written (app.ui.panels.ui_text)
+    # the solver panel's descriptions and parameter help are shown as written (app.ui.common.ui_text)
     import dataclasses
 
     from app.base import solving
@@ -216,7 +214,7 @@ def _lecture_state(name: str, q: list[float] | None = None):
 def test_angle_arcs_span_the_joint_angles_from_the_zero_direction(name: str, q: list[float]) -> None:
     st = _lecture_state(name, q)
     ov = lecture_overlay(st)
-    assert [a.symbol for a in ov.arcs] == [f"θ{F.sub(i + 1)}" for i in range(len(q))]
+    assert [a.symbol for a in ov.arcs] == [f"θ{sub(i + 1)}" for i in range(len(q))]
     for arc, theta in zip(ov.arcs, q, strict=True):
         assert arc.angle == pytest.approx(theta)
         v0, v1 = arc.points[0] - arc.centre, arc.points[-1] - arc.centre
@@ -243,7 +241,7 @@ def test_the_error_arrow_is_goal_minus_fk_and_the_columns_are_jacobian_columns()
     np.testing.assert_allclose(goal - tip, st.target_position(0) - p)
     J = site_jacobian(m, kin, 0)[:3]
     movers = [k for k in range(m.nq) if np.linalg.norm(J[:, k]) > 1e-12]  # θ₇ turns about the flange
-    assert [c.symbol for c in ov.columns] == [f"θ{F.sub(k + 1)}" for k in movers] and len(movers) == 6
+    assert [c.symbol for c in ov.columns] == [f"θ{sub(k + 1)}" for k in movers] and len(movers) == 6
     lengths = [np.linalg.norm(c.scale * c.vector) for c in ov.columns]
     for k, c in zip(movers, ov.columns, strict=True):
         np.testing.assert_allclose(c.vector, J[:, k])
@@ -311,9 +309,9 @@ def test_a_long_arms_pseudo_inverse_is_shown_transposed_with_joint_columns() -> 
     st = load_preset("chain10")
     st.q = st.model.rest + 0.1
     f = F.formula("svd_pinv", st)
-    m = next(x for x in f.live if isinstance(x, F.Matrix))
+    m = next(x for x in f.live if isinstance(x, Matrix))
     assert m.name == "(J⁺)ᵀ =" and m.col_labels[:2] == ("θ₁", "θ₂") and len(m.cells) == 2  # x, z rows
-    np.testing.assert_allclose([F.parse_num(c) for c in m.cells[0]], np.round(f.values["pinv"].T[0, :8], 3))
+    np.testing.assert_allclose([parse_num(c) for c in m.cells[0]], np.round(f.values["pinv"].T[0, :8], 3))
 
 
 @pytest.mark.parametrize("fit", ["spline", "track"])

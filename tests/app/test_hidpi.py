@@ -25,7 +25,7 @@ from app.hosts.window import WindowHost, window_to_framebuffer
 from app.loop.frame_runner import FrameInput, FrameOutput
 from app.loop.input import PICK_RADIUS_PX
 from app.playground import Playground
-from app.ui import panels
+from app.ui import common
 from ikcore.problem import Status
 
 W, H = 960, 540
@@ -103,7 +103,7 @@ def test_the_1x_layout_at_scale_2_would_not_match(host1: HeadlessHost, host2: He
         host2.runner.set_ui_scale(2.0)
     assert font == 16.0
     # the panel keeps its 1x width (PANEL_W), not twice the 1x layout's
-    assert tiny["Solver"][2] - tiny["Solver"][0] == pytest.approx(panels.PANEL_W)
+    assert tiny["Solver"][2] - tiny["Solver"][0] == pytest.approx(common.PANEL_W)
     assert tiny["Solver"][2] - tiny["Solver"][0] < 2 * (one["Solver"][2] - one["Solver"][0])
 
 

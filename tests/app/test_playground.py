@@ -143,7 +143,7 @@ def test_rendering_is_deterministic(host: HeadlessHost) -> None:
 def test_a_bug_in_a_panel_is_shown_and_the_app_keeps_running(
     host: HeadlessHost, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from app.ui import panels
+    from app.ui import model_panel
 
     app = Playground(load_preset("panda"))
     host.frame([], 1 / 60, app.build)
@@ -155,7 +155,7 @@ def test_a_bug_in_a_panel_is_shown_and_the_app_keeps_running(
         imgui.begin("half-built window")  # left open on purpose: ImGui's stack must be recovered
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(panels, "model_panel", broken)
+    monkeypatch.setattr(model_panel, "model_panel", broken)
     host.run(app.build, frames=3)
     assert "boom" in app.state.error and "scene is kept" in app.state.error
     np.testing.assert_array_equal(app.state.q, q)

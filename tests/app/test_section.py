@@ -13,7 +13,7 @@ from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.loop import update
 from app.playground import Playground
-from app.ui import analysis_panel
+from app.ui import analysis_lecture, analysis_panel, analysis_widgets
 from ikcore import forward_kinematics, site_positions
 from ikcore.analysis import lecture
 
@@ -48,7 +48,7 @@ def test_show_section_opens_the_window_on_the_section_tab(host: HeadlessHost) ->
     assert "section plot" in app.cspace.hit_boxes  # the Section tab was brought to the front
     sec = app.cspace.section
     want = lecture.section(
-        solving.make_problem(app.state), app.state.q, "newton", n=analysis_panel.SECTION_SAMPLES
+        solving.make_problem(app.state), app.state.q, "newton", n=analysis_lecture.SECTION_SAMPLES
     )
     np.testing.assert_allclose(sec.theta_star, want.theta_star)
     np.testing.assert_allclose(sec.error, want.error)
@@ -78,9 +78,9 @@ def test_the_2dof_heatmap_shows_the_section_line() -> None:
     st = load_preset("two_link")
     st.q = np.array([0.3, 0.5])
     st.ui.show_section = True
-    view = analysis_panel.CSpaceView()
-    cmap = analysis_panel._section(st, view)
-    line = analysis_panel._section_on_map(st, view, cmap)
+    view = analysis_widgets.CSpaceView()
+    cmap = analysis_widgets.cspace_map(st, view)
+    line = analysis_lecture.section_on_map(st, view, cmap)
     sec = view.section
     np.testing.assert_allclose(line[0], st.q)  # c = 0: θ₀
     np.testing.assert_allclose(line[-1], st.q + sec.c[-1] * sec.theta_star)  # straight: θ₀ + c·θ*
@@ -88,8 +88,8 @@ def test_the_2dof_heatmap_shows_the_section_line() -> None:
     pd = load_preset("panda")
     update.apply(pd, [A.SetTarget(0, (0.4, 0.2, 0.5))])
     pd.q = pd.model.rest.copy()
-    pview = analysis_panel.CSpaceView()
-    assert analysis_panel._section_on_map(pd, pview, analysis_panel._section(pd, pview)) is None
+    pview = analysis_widgets.CSpaceView()
+    assert analysis_lecture.section_on_map(pd, pview, analysis_widgets.cspace_map(pd, pview)) is None
 
 
 def test_the_3d_view_draws_the_true_path_and_the_straight_prediction(host: HeadlessHost) -> None:
@@ -99,7 +99,7 @@ def test_the_3d_view_draws_the_true_path_and_the_straight_prediction(host: Headl
     n0 = len(app._draw_list().line_segments)
     app.dispatch(A.Toggle("show_section"))
     host.run(app.build, frames=2)
-    trails = analysis_panel.section_trails(app.state, app.cspace, (0, 0, 1), (1, 1, 0))
+    trails = analysis_lecture.section_trails(app.state, app.cspace, (0, 0, 1), (1, 1, 0))
     true, straight = trails[0][0], trails[1][0]
     assert len(app._draw_list().line_segments) - n0 == (len(true) - 1) + (len(straight) - 1)
     np.testing.assert_allclose(true[0], straight[0])  # both start at the tip p(θ₀)
@@ -107,7 +107,7 @@ def test_the_3d_view_draws_the_true_path_and_the_straight_prediction(host: Headl
     assert len(straight) == 2  # the prediction is a straight line: p₀ + c·Jθ* for c in [0, c_max]
     at_1 = straight[0] + (straight[1] - straight[0]) / sec.c[-1]
     np.testing.assert_allclose(at_1, app.state.target_position(0), atol=1e-9)  # reaches g at c = 1
-    cs = sec.c[:: analysis_panel.SECTION_TRAIL_EVERY]
+    cs = sec.c[:: analysis_lecture.SECTION_TRAIL_EVERY]
     k1 = int(np.argmin(np.abs(cs - 1.0)))
     assert cs[k1] == pytest.approx(1.0)
     assert np.linalg.norm(true[k1] - app.state.target_position(0)) > 1e-3  # the arm does not

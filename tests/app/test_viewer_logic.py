@@ -14,7 +14,7 @@ from app.base.events import MouseButton, MouseMove
 from app.features.scenes import load_preset
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.ui import panels
+from app.ui import solver_panel
 from app.view import overlays
 from ikcore import analysis as an
 from ikcore import problem as P
@@ -116,8 +116,10 @@ def test_step_mode_says_paused_with_the_total_and_follows_a_moved_target(host: H
     assert app.state.error == ""
     assert st is not None and st.index == 7 and not st.current.done
     # before: "7 / 7" and status "max_iterations" (iteration budget spent) while merely paused
-    assert panels.step_label(app.state) == f"paused at iteration 7 of {solving.INTERACTIVE_MAX_ITERATIONS}"
-    assert panels.status_text(app.state) == "paused (step mode)"
+    assert (
+        solver_panel.step_label(app.state) == f"paused at iteration 7 of {solving.INTERACTIVE_MAX_ITERATIONS}"
+    )
+    assert solver_panel.status_text(app.state) == "paused (step mode)"
     # before: the solution list / ghosts kept the old target's solutions in step mode
     sols = app.overlays.solutions
     assert sols is not None
@@ -159,7 +161,7 @@ def test_after_a_ghost_click_the_panel_shows_the_goals_at_that_pose(host: Headle
     host.frame([], 1 / 60, app.build)
     assert app.state.result is None
     # before: "no solve yet: drag the target"
-    assert panels.status_text(app.state) == "pose from a clicked ghost, not solved"
+    assert solver_panel.status_text(app.state) == "pose from a clicked ghost, not solved"
     assert app.state.pose_check.all_met  # a ghost meets every goal
 
 
@@ -168,14 +170,14 @@ def test_after_an_undo_the_panel_shows_the_goals_at_the_restored_pose(host: Head
     host.run(app.build, frames=2)
     app.dispatch(A.SetJoint(0, 0.3))
     host.frame([], 1 / 60, app.build)
-    assert panels.status_text(app.state).startswith("pose from joint slider")
+    assert solver_panel.status_text(app.state).startswith("pose from joint slider")
     app.dispatch(A.Undo())
     host.frame([], 1 / 60, app.build)
-    assert panels.status_text(app.state) == "pose from undo, not solved"
+    assert solver_panel.status_text(app.state) == "pose from undo, not solved"
     assert app.state.pose_check.all_met  # the pose before the slider move was solved
     app.dispatch(A.Solve())
     host.frame([], 1 / 60, app.build)
-    assert app.state.pose_check is None and panels.status_text(app.state) == "converged"
+    assert app.state.pose_check is None and solver_panel.status_text(app.state) == "converged"
 
 
 # -- opening over unsaved edits asks, like quitting -------------------------------------------------
@@ -255,7 +257,7 @@ def test_a_scene_with_201_goals_solves_within_the_time_budget(host: HeadlessHost
     res = app.state.result
     assert res is not None and res.status is Status.TIME_BUDGET
     assert res.iterations < solving.INTERACTIVE_MAX_ITERATIONS
-    assert panels.status_text(app.state) == "time_budget"
+    assert solver_panel.status_text(app.state) == "time_budget"
 
 
 def test_race_solvers_share_the_budget(host: HeadlessHost) -> None:
@@ -282,7 +284,7 @@ def test_the_ghost_search_reports_a_spent_budget(host: HeadlessHost) -> None:
 
 
 def test_the_cspace_map_gets_coarser_instead_of_freezing_the_window() -> None:
-    from app.ui.analysis_panel import CSPACE_RES, bounded_cspace_map
+    from app.ui.analysis_widgets import CSPACE_RES, bounded_cspace_map
     from ikcore.problem import Problem
 
     state = load_preset("chain10")
@@ -303,9 +305,9 @@ def test_the_live_window_bounds_every_analysis() -> None:
     assert live.overlays.time_budget == overlays.SOLUTION_BUDGET_S
     assert live.overlays.verify_budget == overlays.VERIFY_BUDGET_S
     assert live.overlays.sampling_budget == overlays.SAMPLING_BUDGET_S
-    from app.ui import analysis_panel
+    from app.ui import analysis_widgets
 
-    assert live.cspace.budget == analysis_panel.CSPACE_BUDGET_S
+    assert live.cspace.budget == analysis_widgets.CSPACE_BUDGET_S
     headless = Playground(load_preset("two_link"))
     for b in (headless.overlays.time_budget, headless.overlays.verify_budget, headless.cspace.budget):
         assert b is not None and 0 < b < 60
