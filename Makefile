@@ -2,6 +2,8 @@
 #   make run    set everything up (a private .venv) and open the playground
 #   make test   set everything up and run the whole test suite (headless, EGL + Xvfb)
 #   make robots add the robot gallery (example-robot-data, a 131 MB wheel; `make test` needs it)
+# Each target warms the compiled solver kernels first (python -m ikcore.compiled --warm: ~15-20 s
+# of CPU once, into ~/.cache/ikplay/numba or $XDG_CACHE_HOME/ikplay/numba; ~1 s when warm).
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -43,6 +45,8 @@ $(STAMP): pyproject.toml setup.py
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@# the compiled solver kernels: one cold compile now (~20 s), not in the first window / test run
+	$(BIN)/python -m ikcore.compiled --warm
 	@touch $(STAMP)
 
 $(ROBOTS_STAMP): $(STAMP) pyproject.toml

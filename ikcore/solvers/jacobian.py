@@ -43,7 +43,6 @@ damped least squares methods"; Buss & Kim 2005; Sugihara 2011):
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import Any, ClassVar, cast
 
@@ -51,10 +50,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cache import derived_table
-from ._soa import chol_solve_soa, damped_soa, lm_batch
+from . import _lmkernel
+from ._soa import chol_solve_soa, damped_soa
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
-from .iterative import Context, Method, made_progress
+from .iterative import Context, IterState, Memory, Method
 
 __all__ = [
     "DLSParams",
@@ -218,10 +218,11 @@ class LMParams(JacobianParams):
 
 @dataclass(frozen=True)
 class LMRule:
-    """The Levenberg–Marquardt damping and accept / reject rule, written once: every LM driver
-    reads it — :class:`LMMethod`'s batched iterations, the one-problem loop :func:`_lm1` and the
-    struct-of-arrays batch :func:`~ikcore.solvers._soa.lm_batch`. ``μ``, ``E`` are floats (one
-    problem) or (b,) arrays alike.
+    """The Levenberg–Marquardt damping and accept / reject rule: :class:`LMMethod`'s batched numpy
+    iterations evaluate it here, and the compiled kernel (:mod:`ikcore.compiled._lm`, the single
+    solve, the batch, tracking and step mode on a serial chain) takes its parameters from
+    :meth:`of` and computes the same three formulas in compiled form (the tests pin the two to
+    1e-12). ``μ``, ``E`` are floats (one problem) or (b,) arrays alike.
 
     * damping (m² scale of ``J̃ᵀJ̃``): ``λ = μ (w E_c + λ_min)`` (Sugihara) or ``λ = μ w E_c``
       (Chan & Lawrence), at least 1e-12, with ``E_c = ½|ẽ|²`` of the *clamped* error;
@@ -266,18 +267,18 @@ class LMRule:
 # -- shared pieces --------------------------------------------------------------------------------------
 
 
-def _clamp_targets(ctx: Context, W: dict[str, Any], ew: Array) -> Array:
+def _clamp_targets(ctx: Context, W: IterState, ew: Array) -> Array:
     p = cast(JacobianParams, ctx.params)
     dmax, amax = p.max_target_distance, p.max_target_angle
     if dmax <= 0 and amax <= 0:
         return ew
-    res = W["res"]  # (b, 2G) unweighted norms
-    lim = ctx.__dict__.get("_clamp_lim")
+    res = W.res  # (b, 2G) unweighted norms
+    lim = ctx.scratch.get("clamp_lim")
     if lim is None:
         lim = np.empty(res.shape[1])
         lim[0::2] = dmax if dmax > 0 else np.inf
         lim[1::2] = amax if amax > 0 else np.inf
-        ctx.__dict__["_clamp_lim"] = lim
+        ctx.scratch["clamp_lim"] = lim
     if not (res > lim).any():
         return ew
     f = np.minimum(1.0, lim / np.maximum(res, 1e-300))
@@ -336,16 +337,14 @@ def damped_step(Jf: Array, r: Array, lam2: Array) -> Array:
     return spd_solve(A, (Jt @ r[:, :, None])[:, :, 0])
 
 
-def _active_set_step(
-    ctx: Context, W: dict[str, Any], direction: Any, Jw: Array, ew: Array
-) -> tuple[Array, Array]:
+def _active_set_step(ctx: Context, W: IterState, direction: Any, Jw: Array, ew: Array) -> tuple[Array, Array]:
     """The limit-aware step: solve, clamp violators onto their limits, re-solve for the rest.
 
     ``direction(Jf, r, sel)`` computes the unconstrained step for the problems ``sel`` (an index
     array, or None for all). Only the problems that hit a limit are re-solved.
     """
     p = cast(JacobianParams, ctx.params)
-    q = W["q"]
+    q = W.q
     free_all = bool(ctx.free.all())
     d, lam = direction(Jw if free_all else Jw * ctx.free, ew, None)
     rho = ctx.problem.rest_weight
@@ -395,13 +394,13 @@ def null_space_pull(Jf: Array, z: Array) -> Array:
 
 
 class _JacobianMethod(Method):
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         raise NotImplementedError
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
         sw = ctx.ev.sqrt_w
-        ew = W["e"] if ctx.unit_w else W["e"] * sw
-        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
+        ew = W.e if ctx.unit_w else W.e * sw
+        Jw = W.J if ctx.unit_w else W.J * sw[:, None]
         ew = _clamp_targets(ctx, W, ew)
         return _active_set_step(ctx, W, lambda Jf, r, sel: self.direction(ctx, W, Jf, r), Jw, ew)
 
@@ -409,7 +408,7 @@ class _JacobianMethod(Method):
 class TransposeMethod(_JacobianMethod):
     key: ClassVar[str] = "transpose"
 
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         g = np.einsum("bmn,bm->bn", Jf, r)
         Jg = np.einsum("bmn,bn->bm", Jf, g)
         num = np.einsum("bm,bm->b", r, Jg)
@@ -421,7 +420,7 @@ class TransposeMethod(_JacobianMethod):
 class PinvMethod(_JacobianMethod):
     key: ClassVar[str] = "pinv"
 
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         U, S, Vt = np.linalg.svd(Jf, full_matrices=False)
         cut = cast(PseudoInverseParams, ctx.params).rcond * S[:, :1]
         keep = S > np.maximum(cut, 1e-12)
@@ -433,10 +432,10 @@ class PinvMethod(_JacobianMethod):
 class DLSMethod(_JacobianMethod):
     key: ClassVar[str] = "dls"
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
         sw = ctx.ev.sqrt_w
-        ew = W["e"] if ctx.unit_w else W["e"] * sw
-        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
+        ew = W.e if ctx.unit_w else W.e * sw
+        Jw = W.J if ctx.unit_w else W.J * sw[:, None]
         ew = _clamp_targets(ctx, W, ew)
         # error_gain damps with the iteration's clamped error |ẽ|², also in the limit re-solves
         # (whose right-hand side is only the error left over after the fixed joints)
@@ -445,7 +444,7 @@ class DLSMethod(_JacobianMethod):
             ctx, W, lambda Jf, r, sel: self._direction(ctx, Jf, r, e2 if sel is None else e2[sel]), Jw, ew
         )
 
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         return self._direction(ctx, Jf, r, np.einsum("bm,bm->b", r, r))
 
     def _direction(self, ctx: Context, Jf: Array, r: Array, e2: Array) -> tuple[Array, Array]:
@@ -494,7 +493,7 @@ def _structural_rank(ctx: Context) -> int:
 class SDLSMethod(_JacobianMethod):
     key: ClassVar[str] = "sdls"
 
-    def direction(self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array) -> tuple[Array, Array]:
+    def direction(self, ctx: Context, W: IterState, Jf: Array, r: Array) -> tuple[Array, Array]:
         gmax = cast(SDLSParams, ctx.params).gamma_max
         U, S, Vt = np.linalg.svd(Jf, full_matrices=False)  # U (b,m,k) S (b,k) Vt (b,k,n)
         Bm = ctx.ev.residual_matrix  # (m, 2G) blocks: each goal's position / orientation rows
@@ -512,70 +511,81 @@ class SDLSMethod(_JacobianMethod):
         return _clamp_step(d, gmax), gamma.min(axis=1)
 
 
+@dataclass(frozen=True, eq=False)
+class LMMemory(Memory):
+    """Levenberg–Marquardt's memory: the damping multiplier μ (b,) of :class:`LMRule`."""
+
+    mu: Array
+
+    def take(self, keep: NDArray[np.int64]) -> LMMemory:
+        return LMMemory(self.mu[keep])
+
+
+def _mu(W: IterState) -> Array:
+    """μ (b,) of an LM state."""
+    return cast(LMMemory, W.memory).mu
+
+
 class LMMethod(_JacobianMethod):
     key: ClassVar[str] = "lm"
     rejects: ClassVar[bool] = True
 
-    def init_memory(self, ctx: Context, W: dict[str, Any]) -> None:
-        W["mu"] = np.ones(W["q"].shape[0])
+    def memory(self, ctx: Context, b: int) -> LMMemory:
+        return LMMemory(np.ones(b))
 
-    def propose(self, ctx: Context, W: dict[str, Any]) -> tuple[Array, Array]:
+    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
         sw = ctx.ev.sqrt_w
-        ew = _clamp_targets(ctx, W, W["e"] if ctx.unit_w else W["e"] * sw)
-        Jw = W["J"] if ctx.unit_w else W["J"] * sw[:, None]
+        ew = _clamp_targets(ctx, W, W.e if ctx.unit_w else W.e * sw)
+        Jw = W.J if ctx.unit_w else W.J * sw[:, None]
         # the damping follows the (clamped) error the step aims at, so a target at 1e9 m does
         # not freeze the arm with λ ~ 1e18
         Ec = 0.5 * np.einsum("bi,bi->b", ew, ew)
         return _active_set_step(ctx, W, lambda Jf, r, sel: self._direction(ctx, W, Jf, r, Ec, sel), Jw, ew)
 
     def _direction(
-        self, ctx: Context, W: dict[str, Any], Jf: Array, r: Array, E: Array, sel: Any
+        self, ctx: Context, W: IterState, Jf: Array, r: Array, E: Array, sel: Any
     ) -> tuple[Array, Array]:
-        mu = W["mu"]
+        mu = _mu(W)
         if sel is not None:
             mu, E = mu[sel], E[sel]
         lam = LMRule.of(cast(LMParams, ctx.params)).damping(mu, E)
         return damped_step(Jf, r, lam), lam
 
-    def after(self, ctx: Context, W: dict[str, Any], accepted: NDArray[np.bool_]) -> None:
-        W["mu"] = LMRule.of(cast(LMParams, ctx.params)).next_mu(W["mu"], accepted)
+    def after(self, ctx: Context, W: IterState, accepted: NDArray[np.bool_]) -> None:
+        W.memory = LMMemory(LMRule.of(cast(LMParams, ctx.params)).next_mu(_mu(W), accepted))
+
+    # -- the compiled kernel (ikcore.compiled._lm, driven by ikcore.solvers._lmkernel): one
+    # position / orientation / pose goal on a serial chain, analytic Jacobian, no rest prior —
+    # one problem, a batch, tracking, the traced run and step mode; else the batched numpy code
+    # above (propose / after through ikcore.solvers.iterative.iterate)
 
     def run_batch(
         self, ctx: Context, Q0: Array, rows: Any, max_iterations: int, deadline: float | None
-    ) -> dict[str, Any] | None:
-        """The batch in struct-of-arrays layout (:func:`ikcore.solvers._soa.lm_batch`), or None."""
-        return lm_batch(
-            ctx, Q0, rows, max_iterations, deadline, lambda W1: self.run1(ctx, W1, max_iterations, deadline)
+    ) -> IterState | None:
+        """The whole batch in the compiled kernel (threads over large batches), or None."""
+        return (
+            _lmkernel.run_batch(ctx, Q0, rows, max_iterations, deadline) if _lmkernel.applies(ctx) else None
         )
 
-    def iterate1(self, ctx: Context, W: dict[str, Any]) -> dict[str, Any] | None:
+    def iterate1(self, ctx: Context, W: IterState) -> IterState | None:
         """Exactly one iteration of :meth:`run1` (the viewer's step mode), or None."""
         return self.run1(ctx, W, 0, None, once=True)
 
     def run1(
         self,
         ctx: Context,
-        W: dict[str, Any],
+        W: IterState,
         max_iterations: int,
         deadline: float | None,
         *,
         once: bool = False,
-    ) -> dict[str, Any] | None:
+    ) -> IterState | None:
         """LM iterations on a batch of one until it converges, stalls (``stall_patience``), runs out
-        of iterations or time, or its error stops being finite; returns the new work dict (W is not
-        modified), or None when this path does not apply (use the batched code). The loop itself
-        is :func:`_lm1`."""
-        ev = ctx.ev
-        if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
+        of iterations or time, or its error stops being finite; returns the new state (W is not
+        modified), or None when the kernel does not apply (use the batched code)."""
+        if not _lmkernel.applies(ctx):
             return None
-        # a batch's straggler carries its own target (see ikcore.solvers._soa)
-        tgt = None if W["rows"] is None else ev._target(W["rows"], 1)[0]
-        rp, ro = W["res"][0].tolist()
-        st = _lm1(
-            ctx, W["q"][0].tolist(), W["e"][0], W["J"][0], float(W["E"][0]), rp, ro, float(W["mu"][0]),
-            int(W["it"][0]), int(W["stall"][0]), max_iterations, deadline, once, tgt,
-        )  # fmt: skip
-        return _pack1(W, st)
+        return _lmkernel.run1(ctx, W, max_iterations, deadline, once=once)
 
     def solve1(
         self,
@@ -584,237 +594,14 @@ class LMMethod(_JacobianMethod):
         max_iterations: int,
         deadline: float | None,
         tracer: list | None = None,
-    ) -> tuple[list[float], Array, Array, float, float, int] | dict[str, Any] | None:
-        """A whole single solve from q0 (nq,) in the one-problem loop, without a work dict while it
+    ) -> tuple[Array, Array, Array, float, float, int] | IterState | None:
+        """A whole single solve from q0 (nq,) in the kernel, without an iteration state while it
         goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when the start
-        or the loop ends within tolerance, else the work dict for the caller's verdict (stall,
-        iteration cap, ...; :func:`~ikcore.solvers.iterative.check`), or None when this path does
-        not apply. The drag's and :func:`~ikcore.solvers.solve`'s path: it skips the work-dict
-        round trips of :func:`~ikcore.solvers.iterative._init` and :meth:`run1`.
-
-        ``tracer``: a trace's list of work dicts; each state gets one (``q``, ``res``, ``step``,
-        ``lam``, ``J``: what :func:`~ikcore.solvers.iterative._trace` reads) — all of them when
-        the solve ends within tolerance, all but the last otherwise (the caller records that one
-        after its verdict, as for every other path)."""
-        ev = ctx.ev
-        if ev.code is None or ev.fd or ctx.problem.rest_weight > 0:
+        or the loop ends within tolerance, else the :class:`IterState` for the caller's verdict
+        (stall, iteration cap, ...; :func:`~ikcore.solvers.iterative.check`), or None when the
+        kernel does not apply. ``tracer``: a trace's list; each state gets a
+        :class:`~ikcore.solvers.iterative.TracePoint` — all of them when the solve ends within
+        tolerance, all but the last otherwise (the caller records that one after its verdict)."""
+        if not _lmkernel.applies(ctx):
             return None
-        ql = q0.tolist()
-        if ctx.limited:  # q0 clipped into the limits, as _init does
-            ql = [
-                lo_ if x < lo_ else (hi_ if x > hi_ else x)
-                for x, (lo_, hi_) in zip(ql, ctx.limits_l, strict=True)
-            ]
-        e, J, rp, ro = ev.eval_flat(ql)
-        sw = float(ev.sqrt_w[0])
-        E = 0.5 * sw * sw * (rp * rp + ro * ro)
-        tolp, tolo = ctx.tol2
-        if tracer is not None:
-            tracer.append(_trace_entry(ql, rp, ro, 0.0, math.nan, J))
-        if rp <= tolp and ro <= tolo:
-            return ql, e, J, rp, ro, 0  # type: ignore[return-value]
-        st = _lm1(ctx, ql, e, J, E, rp, ro, 1.0, 0, 0, max_iterations, deadline, False, None, tracer)
-        ql, _, e, J, _, rp, ro, _, it, _, _, diverged = st
-        if rp <= tolp and ro <= tolo and not diverged:
-            return ql, e, J, rp, ro, it  # type: ignore[return-value]
-        if tracer is not None:
-            tracer.pop()  # the caller records the last state after its verdict
-        # the work dict _init would have made, at the loop's end state (_pack1 fills in the rest)
-        return _pack1({"rows": None, "kicks": np.zeros(1, dtype=np.int64)}, st)
-
-
-def _trace_entry(ql: list[float], rp: float, ro: float, step: float, lam: float, J: Array) -> dict[str, Any]:
-    """The parts of a work dict a trace reads (:func:`~ikcore.solvers.iterative._trace`)."""
-    return {"q": np.array([ql]), "res": np.array([[rp, ro]]), "step": [step], "lam": [lam], "J": J[None]}
-
-
-def _pack1(W: dict[str, Any], st: tuple) -> dict[str, Any]:
-    """A work dict of one problem from :func:`_lm1`'s state (the rest of W carried over)."""
-    ql, qprev, e, J, E, rp, ro, mu, it, stall, lam, diverged = st
-    step = math.sqrt(sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=True)))  # the last step
-    N = dict(W)
-    N.update(
-        q=np.array([ql]),
-        e=e[None],
-        J=J[None],
-        E=np.array([E]),
-        res=np.array([[rp, ro]]),
-        mu=np.array([mu]),
-        it=np.array([it], dtype=np.int64),
-        stall=np.array([stall], dtype=np.int64),
-        step=np.array([step]),
-        lam=np.array([lam]),
-        diverged=np.array([diverged]),
-    )
-    return N
-
-
-def _lm1(
-    ctx: Context,
-    ql: list[float],
-    e: Array,
-    J: Array,
-    E: float,
-    rp: float,
-    ro: float,
-    mu: float,
-    it: int,
-    stall: int,
-    max_iterations: int,
-    deadline: float | None,
-    once: bool,
-    tgt: Array | None,
-    tracer: list | None = None,
-) -> tuple:
-    """The one-problem LM loop, from the state (q as a list, e (m,), J (m, n), E, residuals, μ,
-    iteration and stall counts) to the state when it converges, stalls, runs out of iterations or
-    time, or the error stops being finite (``once``: after one iteration). Returns
-    ``(q, q_before_last_iteration, e, J, E, rp, ro, μ, it, stall, λ, diverged)``.
-
-    The same iteration as the batched :func:`~ikcore.solvers.iterative.iterate` with
-    :meth:`LMMethod.propose` (the tests check they agree) — the damping and accept / reject rule
-    is :class:`LMRule`, progress :func:`~ikcore.solvers.iterative.made_progress` — with the
-    clamped error, the step ``Jᵀ(JJᵀ + λI)⁻¹e`` clamped to ``max_step`` and the active set for
-    joints that would cross a limit written for one problem on a serial chain: the kinematics
-    runs through the generated code in Python floats (:meth:`Evaluator.eval_flat`) and the loop
-    keeps plain floats (clipping as conditional expressions, :func:`_damped_2d` written out:
-    cheaper than the numpy calls for seven joints). ``tracer`` gets one :func:`_trace_entry`
-    per iteration. (Every list here has nq entries, so the zips skip the length check.)
-    """
-    ev = ctx.ev
-    p = cast(LMParams, ctx.params)
-    sw = float(ev.sqrt_w[0])
-    w2 = sw * sw
-    tolp, tolo = ctx.tol2
-    free = ctx.free
-    free_all = bool(free.all())
-    limited = ctx.limited
-    dmax, amax = p.max_target_distance, p.max_target_angle
-    rule = LMRule.of(p)
-    ms = p.max_step
-    passes = p.limit_passes
-    stall_tol, patience = p.stall_tol, p.stall_patience
-    abs_prog = ctx.abs_progress
-    row_angle = ev.row_angle
-    lam = math.nan
-    diverged = False
-    lims = ctx.limits_l
-    freel = ctx.free_l
-    m, n = J.shape
-    eye = _eye(min(m, n))
-    wide = m <= n  # (JJᵀ + λI)⁻¹ in the m × m form, else the n × n one
-    dot = np.dot
-    solve = _solve_2d
-    qprev = ql
-    while True:
-        ew = e if sw == 1.0 else e * sw
-        Jw = J if sw == 1.0 else J * sw
-        fp = dmax / rp if 0.0 < dmax < rp else 1.0
-        fa = amax / ro if 0.0 < amax < ro else 1.0
-        if fp < 1.0 or fa < 1.0:  # clamp the target distance / angle the step aims at
-            ew = ew * np.where(row_angle, fa, fp)
-        Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)  # = ½|ew|² after the clamp
-        lam = rule.damping(mu, Ec)
-        Jf = Jw if free_all else Jw * free
-        if wide:
-            A = dot(Jf, Jf.T)
-            A += eye * lam
-            dl = dot(solve(A, ew), Jf).tolist()
-        else:
-            A = dot(Jf.T, Jf)
-            A += eye * lam
-            dl = solve(A, dot(ew, Jf)).tolist()
-        if not free_all:
-            dl = [x if f else 0.0 for x, f in zip(dl, freel, strict=False)]
-        if ms > 0.0 and dl:
-            amax_d = max(max(dl), -min(dl))
-            if amax_d > ms:
-                sc = ms / amax_d
-                dl = [x * sc for x in dl]
-        qnl = [a + b for a, b in zip(ql, dl, strict=False)]
-        if limited:
-            viol = [x < l_ or x > h_ for x, (l_, h_) in zip(qnl, lims, strict=False)]
-            if passes and True in viol:
-                # the active set of _active_set_step, for one problem: joints that would
-                # cross a limit are put on it, the rest re-solved (about half the
-                # iterations of a solve from far away touch a limit)
-                fr = list(freel)
-                fixed = [0.0] * len(ql)
-                for k in range(passes):
-                    fixed = [
-                        ((l_ if x < l_ else (h_ if x > h_ else x)) - a) if v else f
-                        for x, a, (l_, h_), v, f in zip(qnl, ql, lims, viol, fixed, strict=False)
-                    ]
-                    fr = [f and not v for f, v in zip(fr, viol, strict=False)]
-                    Jr = Jw * np.array(fr, dtype=float)
-                    dl = _damped_2d(Jr, ew - Jw @ np.array(fixed), lam).tolist()
-                    dl = [x if f else 0.0 for x, f in zip(dl, fr, strict=False)]
-                    if ms > 0.0:
-                        amax_d = max(max(dl), -min(dl))
-                        if amax_d > ms:
-                            sc = ms / amax_d
-                            dl = [x * sc for x in dl]
-                    dl = [x + f for x, f in zip(dl, fixed, strict=False)]
-                    qnl = [a + b for a, b in zip(ql, dl, strict=False)]
-                    viol = [f and (x < l_ or x > h_) for x, (l_, h_), f in zip(qnl, lims, fr, strict=False)]
-                    if True not in viol or k == passes - 1:
-                        break
-                qnl = [
-                    l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=False)
-                ]
-            elif True in viol:
-                qnl = [
-                    l_ if x < l_ else (h_ if x > h_ else x) for x, (l_, h_) in zip(qnl, lims, strict=False)
-                ]
-        if not all(map(math.isfinite, dl)):
-            qnl = list(ql)  # a degenerate Jacobian produced NaN: take no step
-        en, Jn, rpn, ron = ev.eval_flat(qnl, target=tgt)
-        En = 0.5 * w2 * (rpn * rpn + ron * ron)
-        it += 1
-        qprev = ql
-        acc = rule.accepts(E, En)
-        mu = rule.next_mu(mu, acc)
-        if acc:
-            prog = made_progress(E, En, stall_tol, abs_prog)
-            ql, e, J, E, rp, ro = qnl, en, Jn, En, rpn, ron  # type: ignore[assignment]
-        else:
-            diverged = not math.isfinite(En)
-            prog = False
-        stall = 0 if prog else stall + 1
-        if tracer is not None:
-            d2 = sum((a - b) * (a - b) for a, b in zip(ql, qprev, strict=False))
-            tracer.append(_trace_entry(ql, rp, ro, math.sqrt(d2), lam, J))
-        if once or diverged or (rp <= tolp and ro <= tolo) or stall >= patience or it >= max_iterations:
-            break
-        if deadline is not None and time.perf_counter() > deadline:
-            break
-    return ql, qprev, e, J, E, rp, ro, mu, it, stall, lam, diverged
-
-
-def _eye(k: int) -> Array:
-    """A cached, read-only k × k identity."""
-    eye = _EYES.get(k)
-    if eye is None:
-        eye = _EYES[k] = np.eye(k)
-        eye.flags.writeable = False
-    return eye
-
-
-def _damped_2d(Jf: Array, r: Array, lam: float) -> Array:
-    """:func:`damped_step` for one problem: ``(JᵀJ + λ I)⁻¹ Jᵀ r`` with J (m, n)."""
-    m, n = Jf.shape
-    eye = _eye(min(m, n))
-    if m <= n:  # np.dot and a scaled identity: the cheapest form of these few calls
-        A = np.dot(Jf, Jf.T)
-        A += eye * lam
-        return np.dot(_solve_2d(A, r), Jf)
-    A = np.dot(Jf.T, Jf)
-    A += eye * lam
-    return _solve_2d(A, np.dot(r, Jf))
-
-
-_EYES: dict[int, Array] = {}
-
-
-_solve_2d = _solve1 if _solve1 is not None else np.linalg.solve
-"""``A x = b`` for one square A: numpy's gufunc without :func:`numpy.linalg.solve`'s checks."""
+        return _lmkernel.solve1(ctx, q0, max_iterations, deadline, tracer)
