@@ -467,7 +467,13 @@ class FrameRunner:
 
     # ------------------------------------------------------------------------ frame
     def frame(
-        self, events: Iterable[Event], dt: float, fb: moderngl.Framebuffer, build: BuildFn
+        self,
+        events: Iterable[Event],
+        dt: float,
+        fb: moderngl.Framebuffer,
+        build: BuildFn,
+        *,
+        fb_has_depth: bool | None = None,
     ) -> FrameOutput:
         """Draw one frame into ``fb`` and return what ``build`` returned.
 
@@ -477,6 +483,10 @@ class FrameRunner:
             fb: destination framebuffer (window's default framebuffer or an FBO). Its size is
                 the display size; it is fully overwritten.
             build: the app callback (see the module docstring).
+            fb_has_depth: whether ``fb`` has a depth buffer the scene may use; ``None`` = it has
+                a depth attachment (an FBO made with one). With depth and without MSAA / FXAA the
+                scene is drawn straight into ``fb`` (:attr:`SceneTarget.direct`), else offscreen
+                and copied.
         """
         self._pending.extend(events)
         if self.trickle:
@@ -526,7 +536,8 @@ class FrameRunner:
                     imgui.end_frame()
                 raise
             imgui.render()
-            self.target.ensure((w, h))
+            depth = fb.depth_attachment is not None if fb_has_depth is None else fb_has_depth
+            self.target.ensure((w, h), fb if depth else None)
             scene = out.scene
             if self.effective_scale != 1.0 and len(scene.line_width):  # widths are written at 1x
                 scene = dataclasses.replace(

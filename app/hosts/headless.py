@@ -58,6 +58,7 @@ class HeadlessHost:
         self.ctx = create_egl_context() if ctx is None else ctx
         self._fbo: moderngl.Framebuffer | None = None
         self._color: moderngl.Renderbuffer | None = None
+        self._depth: moderngl.Renderbuffer | None = None
         self.resize(width, height)
         self.runner = FrameRunner(self.ctx, **runner_options)  # type: ignore[arg-type]
         self.last_output: FrameOutput | None = None
@@ -82,7 +83,10 @@ class HeadlessHost:
             return
         self._release_fbo()
         self._color = self.ctx.renderbuffer((width, height), 4)
-        self._fbo = self.ctx.framebuffer(color_attachments=[self._color])
+        # with a depth buffer a frame without MSAA draws its scene straight into this FBO (as the
+        # window host does into its own framebuffer: see SceneTarget's direct mode)
+        self._depth = self.ctx.depth_renderbuffer((width, height))
+        self._fbo = self.ctx.framebuffer(color_attachments=[self._color], depth_attachment=self._depth)
 
     def frame(self, events: Sequence[Event], dt: float, build: BuildFn) -> None:
         """Draw one frame; its :class:`FrameOutput` is kept in :attr:`last_output`."""
@@ -110,8 +114,8 @@ class HeadlessHost:
         return p
 
     def _release_fbo(self) -> None:
-        release_framebuffers(self.ctx, [o for o in (self._fbo, self._color) if o is not None])
-        self._fbo = self._color = None
+        release_framebuffers(self.ctx, [o for o in (self._fbo, self._color, self._depth) if o is not None])
+        self._fbo = self._color = self._depth = None
 
     def close(self) -> None:
         """Release GL resources (and the context if this host created it)."""

@@ -11,13 +11,15 @@
   at the content scale (``SCALE_TO_MONITOR``: a 1280x760 request is 2560x1520 pixels on a 200 %
   X11 / Windows screen, where window coordinates are pixels). See "Units and HiDPI" in
   :mod:`app.frame_runner`.
-* Frames render into an offscreen FBO of the framebuffer's current size (exactly what the
-  headless host renders), which one ``glBlitFramebuffer`` copies into the window's default
-  framebuffer before ``swap_buffers`` (vsync by default). moderngl keeps the default
-  framebuffer at the size it had when the context was created (``detect_framebuffer(0).size``
-  never changes, and its blits and scissor boxes are clipped to it), so drawing into it with
-  moderngl left black bands and a garbled UI after every resize; the blit is called directly
-  (:class:`_ScreenBlit`) with the size glfw reports.
+* Frames without MSAA / FXAA (what the window picks on llvmpipe) are drawn straight into the
+  window's default framebuffer (it has a depth buffer: the scene's direct mode, see
+  :mod:`app.render.target`), then ``swap_buffers`` (vsync by default). moderngl's
+  ``ctx.screen`` keeps the size the default framebuffer had when the context was created (its
+  viewport, blits and scissor boxes were clipped to it: black bands and a garbled UI after a
+  resize), so whenever the size changes the host takes a fresh ``detect_framebuffer(0)``
+  wrapper and gives it the size glfw reports and the matching viewport (:meth:`WindowHost._screen`). Other frames (MSAA, FXAA, or a default framebuffer without
+  depth) render into an offscreen FBO of the framebuffer's size (exactly what the headless
+  host renders), which one ``glBlitFramebuffer`` copies into the window (:class:`_ScreenBlit`).
 * :meth:`WindowHost.capture` renders a frame into the offscreen FBO and returns its pixels;
   :meth:`WindowHost.read_window_pixels` reads back what reached the window's own framebuffer.
 
@@ -67,6 +69,9 @@ _GL_READ_FRAMEBUFFER = 0x8CA8
 _GL_DRAW_FRAMEBUFFER = 0x8CA9
 _GL_COLOR_BUFFER_BIT = 0x4000
 _GL_NEAREST = 0x2600
+_GL_DEPTH = 0x1801
+_GL_DEPTH_SIZE = 0x8216  # GL_FRAMEBUFFER_ATTACHMENT_DEPTH_SIZE
+_GL_OBJECT_TYPE = 0x8CD0  # GL_FRAMEBUFFER_ATTACHMENT_OBJECT_TYPE
 
 
 class _ScreenBlit:
@@ -89,6 +94,20 @@ class _ScreenBlit:
         self._bind = fn("glBindFramebuffer", u, u)
         self._disable = fn("glDisable", u)
         self._blit = fn("glBlitFramebuffer", i, i, i, i, i, i, i, i, u, u)
+        self._attachment_iv = fn(
+            "glGetFramebufferAttachmentParameteriv", u, u, u, ctypes.POINTER(ctypes.c_int)
+        )
+
+    def screen_depth_bits(self) -> int:
+        """Depth bits of the window's default framebuffer (0 = none). The object type is asked
+        first: the size of a missing attachment is GL_INVALID_ENUM."""
+        kind, bits = ctypes.c_int(0), ctypes.c_int(0)
+        self._bind(_GL_DRAW_FRAMEBUFFER, 0)
+        self._attachment_iv(_GL_DRAW_FRAMEBUFFER, _GL_DEPTH, _GL_OBJECT_TYPE, ctypes.byref(kind))
+        if kind.value == 0:  # GL_NONE
+            return 0
+        self._attachment_iv(_GL_DRAW_FRAMEBUFFER, _GL_DEPTH, _GL_DEPTH_SIZE, ctypes.byref(bits))
+        return int(bits.value)
 
     def __call__(self, src_glo: int, dst_glo: int, size: tuple[int, int]) -> None:
         w, h = size
@@ -140,6 +159,7 @@ class WindowHost:
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
         glfw.window_hint(glfw.SAMPLES, 0)
+        glfw.window_hint(glfw.DEPTH_BITS, 24)  # the scene draws straight into it (direct mode)
         glfw.window_hint(glfw.VISIBLE, bool(visible))
         self.auto_ui_scale = ui_scale is None
         if self.auto_ui_scale and hasattr(glfw, "SCALE_TO_MONITOR"):
@@ -159,10 +179,14 @@ class WindowHost:
         scale = self.content_scale() if ui_scale is None else ui_scale
         self.runner = FrameRunner(self.ctx, ui_scale=scale, **runner_options)  # type: ignore[arg-type]
         self._blit = _ScreenBlit(glfw)
+        self._screen_has_depth = self._blit.screen_depth_bits() > 0
+        self._screen_fb: moderngl.Framebuffer | None = None
+        """the default framebuffer at its current size (:meth:`_screen`)."""
         self._windowed: tuple[int, int, int, int] | None = None
         """(x, y, width, height) of the window before it went fullscreen; None = windowed."""
         self._capture_fbo: moderngl.Framebuffer | None = None
         self._capture_rb: moderngl.Renderbuffer | None = None
+        self._capture_depth: moderngl.Renderbuffer | None = None
         self._last_time: float | None = None
         self.last_output: FrameOutput | None = None
 
@@ -295,9 +319,13 @@ class WindowHost:
         if dt is None:
             dt = 1 / 60 if self._last_time is None else max(now - self._last_time, 1e-6)
         self._last_time = now
-        off = self._offscreen()
-        self.last_output = self.runner.frame(use, dt, off, build)
-        self._blit(off.glo, 0, off.size)
+        screen = self._screen() if self.runner.target.direct else None
+        if screen is not None:  # straight into the window: no offscreen frame, no copy
+            self.last_output = self.runner.frame(use, dt, screen, build, fb_has_depth=True)
+        else:
+            off = self._offscreen()
+            self.last_output = self.runner.frame(use, dt, off, build)
+            self._blit(off.glo, 0, off.size)
         if swap:
             self._glfw.swap_buffers(self.window)
         return self.last_output
@@ -309,12 +337,31 @@ class WindowHost:
             self.step(build)
             n += 1
 
+    def _screen(self) -> moderngl.Framebuffer | None:
+        """The window's default framebuffer as a moderngl framebuffer of its current size, or
+        ``None`` when frames cannot draw into it (no depth buffer: the offscreen path is used)."""
+        if not self._screen_has_depth:
+            return None
+        size = self.framebuffer_size
+        if self._screen_fb is None or self._screen_fb.size != size:
+            # moderngl's default framebuffer object keeps its creation size; its viewport is
+            # settable (use() applies it), its full-frame clear and disabled scissor ignore the
+            # size, and the Python wrapper's size is what the frame lays out and clips to
+            fb = self.ctx.detect_framebuffer(0)
+            fb._size = size  # the wrapper's own copy of the size (see above)
+            fb.viewport = (0, 0, *size)
+            self._screen_fb = fb
+        return self._screen_fb
+
     def _offscreen(self) -> moderngl.Framebuffer:
         size = self.framebuffer_size
         if self._capture_fbo is None or self._capture_fbo.size != size:
             self._release_capture()
             self._capture_rb = self.ctx.renderbuffer(size, 4)
-            self._capture_fbo = self.ctx.framebuffer(color_attachments=[self._capture_rb])
+            self._capture_depth = self.ctx.depth_renderbuffer(size)
+            self._capture_fbo = self.ctx.framebuffer(
+                color_attachments=[self._capture_rb], depth_attachment=self._capture_depth
+            )
         return self._capture_fbo
 
     def _read(self, fbo: moderngl.Framebuffer) -> np.ndarray:
@@ -340,8 +387,9 @@ class WindowHost:
         return self._read(off)
 
     def _release_capture(self) -> None:
-        release_framebuffers(self.ctx, [o for o in (self._capture_fbo, self._capture_rb) if o is not None])
-        self._capture_fbo = self._capture_rb = None
+        objs = (self._capture_fbo, self._capture_rb, self._capture_depth)
+        release_framebuffers(self.ctx, [o for o in objs if o is not None])
+        self._capture_fbo = self._capture_rb = self._capture_depth = None
 
     def close(self) -> None:
         """Release GL resources, destroy the window and terminate glfw."""

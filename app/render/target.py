@@ -15,6 +15,12 @@ Buffers (all the framebuffer size, recreated only when the size changes):
 :meth:`SceneTarget.present` copies the scene into the destination (window's default
 framebuffer or an FBO) with a blit, or through an FXAA pass when ``fxaa`` is on. The same path
 is used for every host, so the scene is byte-identical across them.
+
+**Direct mode.** Without MSAA and FXAA nothing needs resolving or filtering, so when the
+destination has a depth buffer (``ensure(size, dst)``) the scene is drawn straight into it:
+no offscreen colour / depth buffers, no copy. On llvmpipe at 1280x720 that saves a full-frame
+copy and the flush it forces between the scene and the UI (the window's default framebuffer
+and the headless host's FBO both have depth, so both hosts take this path).
 """
 
 from __future__ import annotations
@@ -70,10 +76,24 @@ class SceneTarget:
         assert self._color_fbo is not None, "call ensure() first"
         return self._color_fbo
 
-    def ensure(self, size: tuple[int, int]) -> None:
-        """Make the buffers ``size`` (w, h) pixels, recreating attachments if it changed."""
+    @property
+    def direct(self) -> bool:
+        """True when the scene may be drawn straight into a destination with a depth buffer (no
+        MSAA to resolve, no FXAA pass): see "Direct mode" in the module docstring."""
+        return self.msaa == 0 and not self.fxaa
+
+    def ensure(self, size: tuple[int, int], dst: moderngl.Framebuffer | None = None) -> None:
+        """Make the buffers ``size`` (w, h) pixels, recreating attachments if it changed.
+
+        ``dst``: the frame's destination, when it has a depth buffer; in :attr:`direct` mode the
+        scene is then drawn into it (:attr:`fbo` is ``dst``, :meth:`present` has nothing to do)."""
         size = (int(size[0]), int(size[1]))
-        if size == self.size:
+        if dst is not None and self.direct:
+            if self._objs:  # offscreen buffers of an earlier, indirect frame
+                self._release_attachments()
+            self._fbo, self._color_fbo, self.size = dst, None, size
+            return
+        if size == self.size and self._objs:
             return
         self._release_attachments()
         ctx = self.ctx
@@ -120,8 +140,11 @@ class SceneTarget:
         dst.scissor = None
 
     def present(self, dst: moderngl.Framebuffer) -> None:
-        """Copy the finished scene into ``dst`` (same size), through FXAA if enabled."""
+        """Copy the finished scene into ``dst`` (same size), through FXAA if enabled; nothing
+        when the scene was drawn into ``dst`` itself (direct mode)."""
         ctx = self.ctx
+        if dst is self._fbo:
+            return
         if not self.fxaa:
             ctx.copy_framebuffer(dst, self.color_fbo)
             return

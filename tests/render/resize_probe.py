@@ -3,7 +3,8 @@ real glfw window, resize the window to each size given, then press F11 (fullscre
 again, and save what reached the window's own framebuffer after each change
 (``window_WxH.npy``) plus ``result.json`` (the sizes seen).
 
-Usage: ``python -m tests.render.resize_probe OUT_DIR FRAMES W1xH1 W2xH2 ...``. Never creates an
+Usage: ``python -m tests.render.resize_probe OUT_DIR FRAMES MSAA W1xH1 W2xH2 ...``; ``result.json``
+also says whether the frames were drawn straight into the window (``direct``: MSAA 0). Never creates an
 EGL context (an EGL context before a GLX window in one process made X fail with BadAccess).
 """
 
@@ -21,11 +22,11 @@ from app.scenes import load_preset
 
 
 def main(argv: list[str]) -> int:
-    out, frames = Path(argv[0]), int(argv[1])
-    sizes = [tuple(int(v) for v in s.split("x")) for s in argv[2:]]
+    out, frames, msaa = Path(argv[0]), int(argv[1]), int(argv[2])
+    sizes = [tuple(int(v) for v in s.split("x")) for s in argv[3:]]
     app = Playground(load_preset("two_link"))
-    seen = []
-    with WindowHost(1280, 760, "ikplay resize probe", vsync=False, msaa=2, ui_scale=1.0) as host:
+    seen, direct = [], []
+    with WindowHost(1280, 760, "ikplay resize probe", vsync=False, msaa=msaa, ui_scale=1.0) as host:
 
         def settle() -> None:  # frames at the new size, then what reached the window
             for i in range(frames):
@@ -34,6 +35,7 @@ def main(argv: list[str]) -> int:
             np.save(out / f"window_{w}x{h}.npy", host.read_window_pixels())
             host._glfw.swap_buffers(host.window)
             seen.append([w, h])
+            direct.append(host.runner.target.fbo is host._screen_fb)
 
         for _ in range(frames):
             host.step(app.build, dt=1 / 60)
@@ -46,7 +48,7 @@ def main(argv: list[str]) -> int:
             follow_window_toggles(host, app)
             settle()
         error = host.ctx.error
-    (out / "result.json").write_text(json.dumps({"sizes": seen, "gl_error": error}))
+    (out / "result.json").write_text(json.dumps({"sizes": seen, "direct": direct, "gl_error": error}))
     return 0
 
 

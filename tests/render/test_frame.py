@@ -320,3 +320,35 @@ def test_save_png(host: HeadlessHost, demo: DemoApp, tmp_path) -> None:
     host.run(demo.build, 2)
     p = host.save_png(tmp_path / "f.png")
     assert np.array_equal(np.asarray(Image.open(p)), host.read_pixels())
+
+
+def test_without_msaa_the_scene_is_drawn_straight_into_the_frame_and_looks_the_same(
+    gl_ctx: moderngl.Context,
+) -> None:
+    # issue 18: no MSAA and no FXAA means nothing to resolve, so the scene goes into the
+    # destination itself (its depth buffer) instead of an offscreen texture copied across; the
+    # pixels are those of the offscreen path (forced here by an FBO without depth)
+    from app.playground import Playground
+    from app.scenes import load_preset
+
+    with HeadlessHost(W, H, ctx=gl_ctx, msaa=0) as host:
+        app = Playground(load_preset("panda"))
+        host.run(app.build, 3)
+        assert host.runner.target.fbo is host.fbo, "drawn into the host's framebuffer"
+        direct = host.read_pixels()
+        color = gl_ctx.renderbuffer((W, H), 4)
+        plain = gl_ctx.framebuffer(color_attachments=[color])  # no depth: the offscreen path
+        host.runner.frame([], 1 / 60, plain, app.build)
+        assert host.runner.target.fbo is not plain
+        gl_ctx.finish()
+        data = plain.read(components=3, alignment=1)
+        offscreen = np.frombuffer(data, dtype=np.uint8).reshape(H, W, 3)[::-1]
+        host.frame([], 1 / 60, app.build)  # back to direct (the offscreen buffers are freed)
+        assert host.runner.target.fbo is host.fbo
+        again = host.read_pixels()
+        release = [plain, color]
+        from app.render.gpu import release_framebuffers
+
+        release_framebuffers(gl_ctx, release)
+    assert np.array_equal(direct, offscreen)
+    assert np.array_equal(direct, again)

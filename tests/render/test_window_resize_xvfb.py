@@ -35,19 +35,23 @@ def display_env() -> Iterator[dict[str, str]]:
         yield env
 
 
+@pytest.mark.parametrize("msaa", [0, 2])
 def test_resized_window_matches_headless(
-    display_env: dict[str, str], gl_ctx: moderngl.Context, tmp_path: Path
+    display_env: dict[str, str], gl_ctx: moderngl.Context, tmp_path: Path, msaa: int
 ) -> None:
-    args = [str(tmp_path), str(FRAMES), *(f"{w}x{h}" for w, h in SIZES)]
+    # msaa 0 (what the window picks on llvmpipe) draws straight into the window's own
+    # framebuffer, whose moderngl size must follow every resize; msaa 2 draws offscreen and blits
+    args = [str(tmp_path), str(FRAMES), str(msaa), *(f"{w}x{h}" for w, h in SIZES)]
     result = run_probe("tests.render.resize_probe", args, display_env, tmp_path)
     assert result["gl_error"] == "GL_NO_ERROR"
     expected = [*SIZES, SCREEN, SIZES[-1]]
     assert [tuple(s) for s in result["sizes"]] == expected, "the window took each size (F11: the screen's)"
+    assert result["direct"] == [msaa == 0] * len(expected), "msaa 0 frames are drawn into the window itself"
     for w, h in expected[:-1]:
         window = np.load(tmp_path / f"window_{w}x{h}.npy")
         assert window.shape == (h, w, 3)
         app = Playground(load_preset("two_link"))
-        with HeadlessHost(w, h, ctx=gl_ctx, msaa=2) as host:
+        with HeadlessHost(w, h, ctx=gl_ctx, msaa=msaa) as host:
             host.run(app.build, frames=FRAMES)
             headless = host.read_pixels(3)
         # the regions the old bug blanked: the top band (menu bar) and the right band (Solver panel)

@@ -42,7 +42,7 @@ def display_env() -> Iterator[dict[str, str]]:
 def _script(gl_ctx: moderngl.Context) -> list[list]:
     """Frames of input: warm-up, a click on the demo's button, an orbit drag, a zoom."""
     probe = DemoApp()
-    with HeadlessHost(W, H, ctx=gl_ctx, msaa=MSAA) as h:
+    with HeadlessHost(W, H, ctx=gl_ctx, msaa=2) as h:
         h.run(probe.build, 2)
     bx, by, bw, bh = probe.button_rect  # type: ignore[misc]
     b = (bx + bw / 2, by + bh / 2)
@@ -69,11 +69,13 @@ def _close(a: np.ndarray, b: np.ndarray, what: str) -> None:
     assert frac >= 0.995, f"{what}: only {frac:.4%} of pixels within +-2 (max diff {d.max()})"
 
 
+@pytest.mark.parametrize("msaa", [0, MSAA])
 def test_window_matches_headless(
-    display_env: dict[str, str], gl_ctx: moderngl.Context, tmp_path: Path
+    display_env: dict[str, str], gl_ctx: moderngl.Context, tmp_path: Path, msaa: int
 ) -> None:
+    # msaa 0: both hosts draw the scene straight into their framebuffer (the window's own one)
     frames = _script(gl_ctx)
-    script = {"width": W, "height": H, "dt": DT, "msaa": MSAA, "frames": [events_to_list(f) for f in frames]}
+    script = {"width": W, "height": H, "dt": DT, "msaa": msaa, "frames": [events_to_list(f) for f in frames]}
     (tmp_path / "script.json").write_text(json.dumps(script))
     args = [str(tmp_path / "script.json"), str(tmp_path)]
     result = run_probe("tests.render.window_probe", args, display_env, tmp_path)
@@ -82,7 +84,7 @@ def test_window_matches_headless(
     assert result["clicks"] == 1, "the scripted click reached the ImGui button in the window"
 
     demo = DemoApp()
-    with HeadlessHost(W, H, ctx=gl_ctx, msaa=MSAA) as host:
+    with HeadlessHost(W, H, ctx=gl_ctx, msaa=msaa) as host:
         host.run(demo.build, frames, dt=DT)
         headless_last = host.read_pixels()
         host.frame([], DT, demo.build)
