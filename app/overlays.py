@@ -45,6 +45,13 @@ limits switch; a moving slice checks only its holes); what is left is drawn "not
 SAMPLING_BUDGET_S = 1.0
 """seconds a live window spends sampling a workspace map (fewer samples when it runs out: the
 map says how many; its empty cells are then settled by IK or drawn "not sampled")."""
+DRAG_VERIFY_BUDGET_S = 0.0
+"""while a target is dragged, the seconds a live window spends settling a new section's holes
+(the section follows the target's bearing, a new one every 2°; settling costs tens of ms even
+when its budget is tiny, so none): the holes are drawn "not sampled" until the drag stops, when
+the section shown is settled with :data:`VERIFY_BUDGET_S`."""
+SLICES_KEPT = 180
+"""sections kept per model (one per 2° of bearing): dragging back and forth reuses them."""
 HEADLESS_SAMPLING_BUDGET_S = 20.0
 HEADLESS_VERIFY_BUDGET_S = 10.0
 """the same bound headless (the presets finish within it, so renders stay reproducible)."""
@@ -65,18 +72,21 @@ class Overlay:
 
 
 def _mask_triangles(mask: np.ndarray, u0: float, v0: float, h: float, to_world) -> F32:  # type: ignore[no-untyped-def]
-    """Triangles (6 vertices per horizontal run of reachable cells) covering a boolean grid."""
-    quads = []
-    for i in range(mask.shape[0]):
-        row = np.concatenate([[False], mask[i], [False]])
-        starts = np.flatnonzero(~row[:-1] & row[1:])
-        ends = np.flatnonzero(row[:-1] & ~row[1:])
-        for a, b in zip(starts, ends, strict=True):
-            quads.append((u0 + a * h, u0 + b * h, v0 + i * h, v0 + (i + 1) * h))
-    if not quads:
+    """Triangles (6 vertices per horizontal run of reachable cells) covering a boolean grid.
+
+    Runs are found for the whole grid at once: padded with a False column on each side, a run
+    starts where a row steps False → True and ends where it steps True → False; row-major order
+    pairs each start with its end."""
+    m = np.asarray(mask, dtype=bool)
+    padded = np.zeros((m.shape[0], m.shape[1] + 2), dtype=bool)
+    padded[:, 1:-1] = m
+    step = padded[:, 1:].astype(np.int8) - padded[:, :-1].astype(np.int8)
+    rows, starts = np.nonzero(step == 1)
+    _, ends = np.nonzero(step == -1)
+    if not len(rows):
         return np.zeros((0, 3), np.float32)
-    Q = np.array(quads)
-    ua, ub, va, vb = Q.T
+    ua, ub = u0 + starts * h, u0 + ends * h
+    va, vb = v0 + rows * h, v0 + (rows + 1) * h
     uv = np.stack(
         [
             np.stack([ua, va], 1),
@@ -157,8 +167,9 @@ def slice_overlay(
 ) -> Overlay:
     """A spatial arm's reachable set cut by the vertical plane through the base axis and the
     target: a translucent region with its outline (the section a person can read). With a
-    ``state``, the section's holes (empty cells inside the region) are settled by IK: reached
-    ones are filled, unknown ones grey."""
+    ``state``, the section's holes (empty cells inside the region) are settled by IK within
+    ``verify_budget`` s: reached ones are filled, unknown ones grey (all grey when the budget is
+    0: nothing is settled)."""
     d = np.array([target[0], target[1], 0.0])
     n = (
         np.array([0.0, 1.0, 0.0])
@@ -168,6 +179,8 @@ def slice_overlay(
     sm = voxels.slice_map(plane_origin=(0.0, 0.0, 0.0), plane_normal=n, thickness=3 * voxels.voxel_size)
     if state is None or not state.goals or state.goals[0].site is None:
         return _map_overlay(sm, np.zeros(sm.shape, dtype=bool))
+    if verify_budget <= 0.0:  # nothing settled (a drag in progress): every hole is "not sampled"
+        return _map_overlay(sm, an.enclosed_cells(sm.counts == 0))
     site = next(g.site for g in state.goals if g.site is not None)
     sm = an.verify_empty_cells(
         state.model, site, sm, use_limits=state.use_limits, rng=2, time_budget=verify_budget, holes_only=True
@@ -181,8 +194,8 @@ class OverlayCache:
 
     _ws_key: tuple | None = None
     _ws: Overlay | None = None
-    _slice_key: tuple | None = None
-    _slice: Overlay | None = None
+    _slices: dict = field(default_factory=dict)
+    """section overlays of the current workspace by bearing bin: (Overlay, fully settled)."""
     time_budget: float = HEADLESS_SOLUTION_BUDGET_S
     """seconds per multi-start recomputation: :data:`HEADLESS_SOLUTION_BUDGET_S` headless (the
     presets finish well within it, so results stay reproducible); a live window sets
@@ -191,6 +204,10 @@ class OverlayCache:
     """seconds for settling a sampled map's empty cells (:data:`VERIFY_BUDGET_S` live)."""
     sampling_budget: float = HEADLESS_SAMPLING_BUDGET_S
     """seconds for sampling a workspace map (:data:`SAMPLING_BUDGET_S` live)."""
+    drag_verify_budget: float | None = None
+    """seconds for settling a new section's holes while a target is dragged
+    (:data:`DRAG_VERIFY_BUDGET_S` live); ``None`` = :attr:`verify_budget` (headless renders stay
+    reproducible)."""
     _sol_key: tuple | None = None
     solutions: an.SolutionSet | None = None
     error: str = ""
@@ -201,6 +218,7 @@ class OverlayCache:
         # the id and be shown an earlier scene's workspace (models compare by identity)
         key = (state.model, state.use_limits)
         if key != self._ws_key:
+            self._slices = {}
             try:
                 self._ws = workspace_overlay(state, self.verify_budget, self.sampling_budget)
                 self.error = ""
@@ -212,12 +230,14 @@ class OverlayCache:
             return ws
         target = state.target_position(state.draggable_goals()[0]) if state.draggable_goals() else np.zeros(3)
         az = round(math.degrees(math.atan2(target[1], target[0])) / 2.0)  # a new section every 2°
-        if (key, az) != self._slice_key:
-            self._slice_key, self._slice = (
-                (key, az),
-                slice_overlay(ws.voxels, target, state, self.verify_budget),
-            )
-        return self._slice or Overlay()
+        dragging = state.drag is not None and self.drag_verify_budget is not None
+        kept = self._slices.get(az)
+        if kept is None or (not kept[1] and not dragging):  # new, or settled once the drag stops
+            budget = self.drag_verify_budget if dragging else self.verify_budget
+            if len(self._slices) >= SLICES_KEPT:
+                self._slices.pop(next(iter(self._slices)))
+            kept = self._slices[az] = (slice_overlay(ws.voxels, target, state, budget), not dragging)
+        return kept[0]
 
     def solution_set(self, state: AppState) -> an.SolutionSet | None:
         """Every distinct solution of the scene's problem (all its goals), recomputed when a

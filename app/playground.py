@@ -66,6 +66,7 @@ class Playground:
                 time_budget=overlays.SOLUTION_BUDGET_S,
                 verify_budget=overlays.VERIFY_BUDGET_S,
                 sampling_budget=overlays.SAMPLING_BUDGET_S,
+                drag_verify_budget=overlays.DRAG_VERIFY_BUDGET_S,
             )
             if live
             else overlays.OverlayCache()
