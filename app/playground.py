@@ -42,6 +42,16 @@ Pixel sizes here (and ``panels.PANEL_W``, capped by :func:`app.ui.panels.panel_w
 ``FrameInput.ui_scale`` (HiDPI, see :mod:`app.frame_runner`)."""
 SOLUTIONS_EVERY = 3
 """while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
+LIVE_DRAG_TIME_BUDGET = 0.010
+"""seconds a live window's solve may take in each frame of a drag (the frame is 16.7 ms; the
+humanoid's prioritized solve needs 15-35 ms to converge a frame's move on this 2-core machine,
+the gallery's Talos ran into the 0.1 s drag budget). A solve cut short (TIME_BUDGET; the hard
+goals still held: every iterate of the prioritized solver is projected back onto them) goes on
+from its answer in the next frame, also while the pointer holds still, and a drag that ends cut
+short is finished with the full interactive budget. A solve whose set-up alone used the budget
+(no iteration: a loaded machine) is redone at once with :data:`app.state.DRAG_TIME_BUDGET`, so
+a drag always makes progress. Headless hosts keep ``DRAG_TIME_BUDGET`` (renders and tests stay
+reproducible)."""
 AUTOSAVE_SECONDS = 3.0
 """seconds of (host-reported) time after an edit before the recovery file is written."""
 
@@ -396,7 +406,11 @@ class Playground:
         acts += view_actions(state, self.pointer, view_events, frame.width, frame.height, scale=s)
         q_before = state.q.copy()
         model_before = state.model
+        drag_before, result_before = state.drag, state.result
+        if self.live:  # per frame: a scene switch brings the state's default back
+            state.drag_time_budget = LIVE_DRAG_TIME_BUDGET
         update.apply(state, acts)
+        self._finish_cut_short_solve(drag_before, result_before)
         if state.lesson is not None:  # the step's scripted motion, by this frame's dt
             update.apply(state, lesson.motion_actions(state, frame.dt))
             if state.lesson is not None and state.lesson.tab_request:
@@ -437,6 +451,25 @@ class Playground:
         if self.live:
             state.frame_ms = 0.9 * state.frame_ms + 0.1 * frame.dt * 1e3 if state.frame_ms else frame.dt * 1e3
         self._autosave(frame.dt)
+
+    def _finish_cut_short_solve(self, drag_before: object, result_before: object) -> None:
+        """A drag's solve that ran out of its per-frame budget goes on (warm-started from its
+        answer) in a frame without a move of the target, and once more with the full interactive
+        budget when the drag ends: the arm catches up with a target held still or let go. One
+        that ran out before its first iteration is redone at once with the drag budget."""
+        from app.state import DRAG_TIME_BUDGET
+        from ikcore.problem import Status
+
+        state = self.state
+        res = state.result
+        if res is None or res.status is not Status.TIME_BUDGET or state.ui.step_mode:
+            return
+        released = drag_before is not None and state.drag is None
+        if state.drag is not None and res is not result_before and res.iterations == 0:
+            state.drag_time_budget = DRAG_TIME_BUDGET  # no progress in the frame's budget
+            update.solve_now(state)
+        elif released or (state.drag is not None and res is result_before):
+            update.solve_now(state)
 
     def _check_branch(self, q_prev: np.ndarray, sols: object) -> None:
         """While dragging: warn when the solve jumped to another solution branch; with "keep
