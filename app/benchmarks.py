@@ -8,7 +8,10 @@ counted. Target: median ≤ 16.7 ms (60 fps); the humanoid (40 DOF, a far drag):
 Columns: frame time median / p95 (ms) and fps, the fastest frame (``best_ms``: on a loaded
 machine the closest to what a quiet one measures), the solve's share of the frame (``solve_ms``),
 the number of re-solves, the last status, how far the target was dragged from where the press
-grabbed it (``drag_span_m``, the largest distance over the frames), and for scenes with hard goals (the humanoid's foot
+grabbed it (``drag_span_m``, the largest distance over the frames), how far the dragged site is from
+its target after each frame's solve (``drag_error_m_median``: a solve cut short by the live
+window's per-frame budget, ``app.playground.LIVE_DRAG_TIME_BUDGET``, lags; a target out of reach
+leaves the closest reach), and for scenes with hard goals (the humanoid's foot
 plants) ``max_hard_error_m``: the largest hard-goal position residual over every frame's answer
 (issue 13: hard goals hold while dragging, ≤ 1e-6 m). ``mesh_triangles``: the triangles of the
 robot's meshes drawn in the last frame, ghosts included (0 for robots drawn as skeletons).
@@ -63,6 +66,13 @@ def _drag_script(
     return script
 
 
+def _goal_error(result: object, goal: int) -> float:
+    """Position residual (m) of goal ``goal`` in a solve result (how far the dragged site lags
+    its target: a frame's solve cut short by its time budget leaves it behind)."""
+    reports = getattr(result, "goals", ()) or ()
+    return float(reports[goal].position_residual) if goal < len(reports) else float("nan")
+
+
 def _hard_error(result: object) -> float:
     """Largest position residual (m) of the hard goals in a solve result (0 without any)."""
     reports = getattr(result, "goals", ()) or ()
@@ -105,7 +115,7 @@ def bench_scene(
             host.frame(ev, 1 / 60, app.build)
         if app.state.drag is None or app.state.drag.goal != goal:  # frames without a drag would mislead
             raise RuntimeError(f"bench viewer: the press did not grab target {goal} of {scene!r}")
-        times, solve_ms = [], []
+        times, solve_ms, lag = [], [], []
         revision = app.state.result
         solves = 0
         hard = any(g.hard for g in app.state.goals)
@@ -120,6 +130,7 @@ def bench_scene(
             solves += app.state.result is not revision
             revision = app.state.result
             hard_err = max(hard_err, _hard_error(revision))
+            lag.append(_goal_error(revision, goal))
             span = max(span, float(np.linalg.norm(app.state.target_position(goal) - p_start)))
         host.frame(script[-1], 1 / 60, app.build)
         t = np.array(times) * 1e3
@@ -137,6 +148,7 @@ def bench_scene(
             "solves": solves,
             "final_status": res.status.value if res is not None else "none",
             "drag_span_m": span,
+            "drag_error_m_median": float(np.median(lag)),
             "max_hard_error_m": hard_err if hard else "",
             "mesh_triangles": host.runner.scene_renderer.last_counts.get("mesh_triangles", 0),
         }

@@ -449,6 +449,10 @@ class SceneRenderer:
         )
         self._grid_key: tuple | None = None
         self._grid_geo: GridGeometry | None = None
+        self._grid_rows_key: tuple | None = None
+        self._grid_rows_cache: F32 | None = None
+        """the last frame's grid rows and what they depend on (the camera does not move
+        while a target is dragged, so the per-segment fade is not evaluated again)."""
         self._counts: dict[str, int] = {}
         self._mesh_rect_px: tuple[int, int, int, int] | None = None
 
@@ -578,6 +582,17 @@ class SceneRenderer:
         if key != self._grid_key or self._grid_geo is None:
             self._grid_geo = grid_geometry(scene.grid_plane, spacing, centre, extent + major)
             self._grid_key = key
+        rows_key = (
+            key,
+            proj.tobytes(),
+            camera.view_matrix().tobytes(),
+            bool(camera.orthographic),
+            h,
+            tuple(scene.grid_major_rgba),
+            tuple(scene.grid_minor_rgba),
+        )
+        if rows_key == self._grid_rows_key and self._grid_rows_cache is not None:
+            return self._grid_rows_cache
         g = self._grid_geo
         eye = camera.eye
         _, _, fwd = camera.basis()
@@ -608,6 +623,7 @@ class SceneRenderer:
         rows[:, 10] = np.where(mk, 1.3, 1.0)
         rows[:, 11] = a0[keep]
         rows[:, 12] = a1[keep]
+        self._grid_rows_key, self._grid_rows_cache = rows_key, rows
         return rows
 
     @staticmethod

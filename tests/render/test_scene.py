@@ -151,6 +151,29 @@ def test_grid_and_axes(renderer: SceneRenderer, target: SceneTarget) -> None:
     assert (np.abs(img - BG).max(axis=2) > 8).mean() > 0.01
 
 
+def test_the_grid_is_kept_while_the_camera_stays_and_follows_it_when_it_moves(
+    renderer: SceneRenderer, target: SceneTarget
+) -> None:
+    # issue 18: a drag does not move the camera, so the grid's per-segment fade is reused; an
+    # orbit (or a zoom, or a colour change) recomputes it, and the pixels match a fresh renderer
+    cam = OrbitCamera(target=(0, 0, 0), distance=2.0, elevation=0.6)
+    scene = SceneDrawList(show_grid=True, show_axes=False)
+    first = _render(renderer, target, scene, cam)
+    rows = renderer._grid_rows_cache
+    assert np.array_equal(_render(renderer, target, scene, cam), first)
+    assert renderer._grid_rows_cache is rows, "same camera: the rows are reused"
+    orbited = OrbitCamera(target=(0, 0, 0), distance=2.0, elevation=0.6, azimuth=0.7)
+    moved = _render(renderer, target, scene, orbited)
+    assert renderer._grid_rows_cache is not rows
+    fresh = SceneRenderer(renderer.ctx)
+    try:
+        assert np.array_equal(_render(fresh, target, scene, orbited), moved)
+        zoomed = OrbitCamera(target=(0, 0, 0), distance=1.2, elevation=0.6, azimuth=0.7)
+        assert np.array_equal(_render(renderer, target, scene, zoomed), _render(fresh, target, scene, zoomed))
+    finally:
+        fresh.release()
+
+
 def test_mesh_rect_bounds_the_meshes(renderer: SceneRenderer, gl_ctx: moderngl.Context) -> None:
     t = SceneTarget(gl_ctx, msaa=2)
     t.ensure((W, H))
