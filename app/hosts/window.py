@@ -1,5 +1,5 @@
-"""glfw window host: turns window input into :mod:`app.events` and draws with the same
-:class:`~app.frame_runner.FrameRunner` as the headless host.
+"""glfw window host: turns window input into :mod:`app.base.events` and draws with the same
+:class:`~app.loop.frame_runner.FrameRunner` as the headless host.
 
 * Input: cursor position (converted from window to framebuffer pixels), mouse buttons, scroll,
   keys (modifiers are key events; auto-repeat is left to ImGui), text, framebuffer resize.
@@ -10,14 +10,15 @@
   another scale (content-scale callback). With the automatic scale the window is also created
   at the content scale (``SCALE_TO_MONITOR``: a 1280x760 request is 2560x1520 pixels on a 200 %
   X11 / Windows screen, where window coordinates are pixels). See "Units and HiDPI" in
-  :mod:`app.frame_runner`.
+  :mod:`app.loop.frame_runner`.
 * Frames without MSAA / FXAA (what the window picks on llvmpipe) are drawn straight into the
   window's default framebuffer (it has a depth buffer: the scene's direct mode, see
   :mod:`app.render.target`), then ``swap_buffers`` (vsync by default). moderngl's
   ``ctx.screen`` keeps the size the default framebuffer had when the context was created (its
   viewport, blits and scissor boxes were clipped to it: black bands and a garbled UI after a
   resize), so whenever the size changes the host takes a fresh ``detect_framebuffer(0)``
-  wrapper and gives it the size glfw reports and the matching viewport (:meth:`WindowHost._screen`). Other frames (MSAA, FXAA, or a default framebuffer without
+  wrapper and gives it the size glfw reports and the matching viewport
+  (:meth:`WindowHost._screen`). Other frames (MSAA, FXAA, or a default framebuffer without
   depth) render into an offscreen FBO of the framebuffer's size (exactly what the headless
   host renders), which one ``glBlitFramebuffer`` copies into the window (:class:`_ScreenBlit`).
 * :meth:`WindowHost.capture` renders a frame into the offscreen FBO and returns its pixels;
@@ -37,9 +38,9 @@ from collections.abc import Sequence
 import moderngl
 import numpy as np
 
-from app.events import Char, Event, Key, MouseButton, MouseMove, MouseWheel, Resize, glfw_key_to_name
-from app.frame_runner import BuildFn, FrameOutput, FrameRunner
+from app.base.events import Char, Event, Key, MouseButton, MouseMove, MouseWheel, Resize, glfw_key_to_name
 from app.hosts.errors import NoDisplayError
+from app.loop.frame_runner import BuildFn, FrameOutput, FrameRunner
 from app.render.gpu import release_framebuffers
 
 NO_DISPLAY_HINT = (

@@ -7,11 +7,11 @@ from __future__ import annotations
 import pytest
 
 from app import playground
-from app import state as app_state
-from app.benchmarks import _DRAG_GOAL, _drag_script, _hard_error
+from app.base import state as app_state
+from app.cli.bench_viewer import _DRAG_GOAL, _drag_script, _hard_error
+from app.features.scenes import open_scene
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.scenes import open_scene
 from ikcore.problem import Status
 
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from app import overlays
-from app.scenes import load_preset
-from app.state import DragState
+from app.base.state import DragState
+from app.features.scenes import load_preset
+from app.view import overlays
 
 
 def _drag(state) -> DragState:  # type: ignore[no-untyped-def]

@@ -6,11 +6,11 @@ import moderngl
 import numpy as np
 import pytest
 
-from app.camera import OrbitCamera
-from app.events import Key, MouseButton, MouseMove, MouseWheel
-from app.frame_runner import FrameInput, FrameOutput
+from app.base.camera import OrbitCamera
+from app.base.events import Key, MouseButton, MouseMove, MouseWheel
+from app.cli.demo import LINK_RGB, DemoApp
 from app.hosts.headless import HeadlessHost
-from app.render.demo import LINK_RGB, DemoApp
+from app.loop.frame_runner import FrameInput, FrameOutput
 from app.render.scene import DEFAULT_BACKGROUND, SceneDrawList
 
 from .conftest import H, W
@@ -328,8 +328,8 @@ def test_without_msaa_the_scene_is_drawn_straight_into_the_frame_and_looks_the_s
     # issue 18: no MSAA and no FXAA means nothing to resolve, so the scene goes into the
     # destination itself (its depth buffer) instead of an offscreen texture copied across; the
     # pixels are those of the offscreen path (forced here by an FBO without depth)
+    from app.features.scenes import load_preset
     from app.playground import Playground
-    from app.scenes import load_preset
 
     with HeadlessHost(W, H, ctx=gl_ctx, msaa=0) as host:
         app = Playground(load_preset("panda"))
