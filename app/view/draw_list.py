@@ -62,10 +62,6 @@ class _Parts:
     sph_c: list = field(default_factory=list)
     mesh_reg: dict = field(default_factory=dict)
     """MeshData -> its index in the draw list's meshes."""
-    mesh_idx: list = field(default_factory=list)
-    mesh_T: list = field(default_factory=list)
-    mesh_c: list = field(default_factory=list)
-    mesh_v: list = field(default_factory=list)
     cyl: list = field(default_factory=list)
     cyl_ax: list = field(default_factory=list)
     cyl_r: list = field(default_factory=list)
@@ -75,6 +71,11 @@ class _Parts:
     line_c: list = field(default_factory=list)
     line_w: list = field(default_factory=list)
     line_top: list = field(default_factory=list)
+    line_chunks: list = field(default_factory=list)
+    """finished runs of lines as arrays (segments (K, 2, 3), rgba (K, 4), width (K,), on top (K,)),
+    in drawing order; :meth:`line` appends to the lists, :meth:`segments` adds a whole run."""
+    mesh_chunks: list = field(default_factory=list)
+    """mesh instances as arrays (index (M,), transform (M, 4, 4), rgba (M, 4), vertex colours (M,))."""
 
     def line(
         self, a: np.ndarray, b: np.ndarray, rgba: tuple, width: float = 2.0, on_top: bool = False
@@ -83,6 +84,55 @@ class _Parts:
         self.line_c.append(rgba)
         self.line_w.append(width)
         self.line_top.append(on_top)
+
+    def _flush_lines(self) -> None:
+        if self.lines:
+            n = len(self.lines)
+            self.line_chunks.append(
+                (
+                    np.asarray(self.lines, dtype=np.float32).reshape(n, 2, 3),
+                    np.asarray(self.line_c, dtype=np.float32).reshape(n, 4),
+                    np.asarray(self.line_w, dtype=np.float32).reshape(n),
+                    np.asarray(self.line_top, dtype=bool).reshape(n),
+                )
+            )
+            self.lines, self.line_c, self.line_w, self.line_top = [], [], [], []
+
+    def segments(self, seg: np.ndarray, rgba: tuple, width: float, on_top: bool) -> None:
+        """A run of segments ``seg`` (K, 2, 3) in one colour and width (one array, not K calls)."""
+        seg = np.asarray(seg, dtype=np.float32).reshape(-1, 2, 3)
+        if not len(seg):
+            return
+        self._flush_lines()  # keep the drawing order
+        k = len(seg)
+        self.line_chunks.append(
+            (
+                seg,
+                np.broadcast_to(np.asarray(rgba, dtype=np.float32), (k, 4)),
+                np.full(k, width, dtype=np.float32),
+                np.full(k, bool(on_top)),
+            )
+        )
+
+    def line_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every line so far: segments (L, 2, 3), rgba (L, 4), width (L,), on top (L,)."""
+        self._flush_lines()
+        if not self.line_chunks:
+            z = np.zeros(0, dtype=np.float32)
+            return z.reshape(0, 2, 3), z.reshape(0, 4), z, np.zeros(0, dtype=bool)
+        return tuple(np.concatenate(c) for c in zip(*self.line_chunks, strict=True))  # type: ignore[return-value]
+
+    def mesh_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every mesh instance: index (M,), transform (M, 4, 4), rgba (M, 4), vertex colours (M,)."""
+        if not self.mesh_chunks:
+            return (
+                np.zeros(0, dtype=np.int32),
+                np.zeros((0, 4, 4), np.float32),
+                np.zeros((0, 4), np.float32),
+                np.zeros(0, np.float32),
+            )
+        idx, T, c, v = (np.concatenate(x) for x in zip(*self.mesh_chunks, strict=True))
+        return idx.astype(np.int32), T.astype(np.float32), c.astype(np.float32), v.astype(np.float32)
 
 
 def _meshes(
@@ -101,24 +151,32 @@ def _meshes(
     if keep:
         bodies = np.array([b for b, _ in keep])
         T = np.einsum("nij,njk->nik", kin.T_world_body[bodies], np.stack([p.T_link_mesh for _, p in keep]))
-        for (_, p), Tw in zip(keep, T, strict=True):
-            mesh: MeshData = p.mesh
-            k = parts.mesh_reg.setdefault(mesh, len(parts.mesh_reg))
-            parts.mesh_idx.append(k)
-            parts.mesh_T.append(Tw)
-            if tint is not None:
-                parts.mesh_c.append((*tint[:3], alpha))
-                parts.mesh_v.append(0.0)
-            elif p.rgba is not None:
-                parts.mesh_c.append((*p.rgba[:3], alpha * p.rgba[3]))
-                parts.mesh_v.append(0.0)
-            elif mesh.colors is not None:
-                parts.mesh_c.append((1.0, 1.0, 1.0, alpha))
-                parts.mesh_v.append(1.0)
-            else:
-                parts.mesh_c.append((*pal.link[:3], alpha))
-                parts.mesh_v.append(0.0)
+        idx = np.array([parts.mesh_reg.setdefault(p.mesh, len(parts.mesh_reg)) for _, p in keep])
+        if tint is not None:
+            rgba = np.tile((*tint[:3], alpha), (len(keep), 1))
+            vcol = np.zeros(len(keep))
+        else:
+            rgba, vcol = _part_colours(tuple(p for _, p in keep), alpha, pal)
+        parts.mesh_chunks.append((idx, T, rgba, vcol))
     return {index[n] for n in lv.failed if n in index}
+
+
+def _part_colours(parts: tuple, alpha: float, pal: Palette) -> tuple[np.ndarray, np.ndarray]:
+    """(rgba (P, 4), vertex colours (P,)) of untinted mesh parts: the URDF material, else the
+    mesh's own vertex colours (white × colours), else the palette's link colour."""
+    rgba, vcol = [], []
+    for p in parts:
+        mesh: MeshData = p.mesh
+        if p.rgba is not None:
+            rgba.append((*p.rgba[:3], alpha * p.rgba[3]))
+            vcol.append(0.0)
+        elif mesh.colors is not None:
+            rgba.append((1.0, 1.0, 1.0, alpha))
+            vcol.append(1.0)
+        else:
+            rgba.append((*pal.link[:3], alpha))
+            vcol.append(0.0)
+    return np.array(rgba), np.array(vcol)
 
 
 def _arm(
@@ -475,7 +533,7 @@ def build_draw_list(
     state: AppState,
     ghosts: list[np.ndarray | Ghost] | None = None,
     workspace: Overlay | None = None,
-    extra_lines: list[tuple[np.ndarray, np.ndarray]] | None = None,
+    extra_lines: np.ndarray | list[tuple[np.ndarray, np.ndarray]] | None = None,
     view_rect: tuple[int, int, int, int] | None = None,
     trails: list[tuple[np.ndarray, tuple[float, float, float], int | None]] | None = None,
 ) -> SceneDrawList:
@@ -533,14 +591,15 @@ def build_draw_list(
     if workspace is not None and state.ui.show_workspace:
         tri_v, tri_c = workspace.tri_vertices, _in_palette(workspace.tri_rgba, pal)
         outline = pal.outline if workspace.line_rgba == DARK.outline else workspace.line_rgba
-        for a, b in workspace.lines:
-            parts.line(a, b, outline, 1.5, False)
-    for a, b in extra_lines or []:
-        parts.line(a, b, pal.ellipsoid, 2.0, True)
+        parts.segments(workspace.segments(), outline, 1.5, False)
+    if extra_lines is not None and len(extra_lines):
+        parts.segments(np.asarray(extra_lines, dtype=np.float32), pal.ellipsoid, 2.0, True)
     lecture = lecture_overlay(state)
     for a, b, rgba, width in lecture.lines if lecture is not None else ():
         parts.line(a, b, rgba, width, True)
     s = model_scale(model)
+    seg, seg_c, seg_w, seg_top = parts.line_arrays()
+    mesh_idx, mesh_T, mesh_c, mesh_v = parts.mesh_arrays()
     return SceneDrawList(
         capsule_ends=arr(parts.caps, (2, 3)),
         capsule_radius=arr(parts.cap_r, ()),
@@ -553,17 +612,17 @@ def build_draw_list(
         cylinder_radius=arr(parts.cyl_r, ()),
         cylinder_half_length=arr(parts.cyl_h, ()),
         cylinder_rgba=arr(parts.cyl_c, (4,)),
-        line_segments=arr(parts.lines, (2, 3)),
-        line_rgba=arr(parts.line_c, (4,)),
-        line_width=arr(parts.line_w, ()) * np.float32(pal.line_scale),
-        line_on_top=np.asarray(parts.line_top, dtype=bool),
+        line_segments=seg,
+        line_rgba=seg_c,
+        line_width=seg_w * np.float32(pal.line_scale),
+        line_on_top=seg_top,
         tri_vertices=np.asarray(tri_v, np.float32),
         tri_rgba=np.asarray(tri_c, np.float32),
         meshes=tuple(parts.mesh_reg),
-        mesh_index=np.asarray(parts.mesh_idx, dtype=np.int32),
-        mesh_transform=arr(parts.mesh_T, (4, 4)),
-        mesh_rgba=arr(parts.mesh_c, (4,)),
-        mesh_vertex_colors=arr(parts.mesh_v, ()),
+        mesh_index=mesh_idx,
+        mesh_transform=mesh_T,
+        mesh_rgba=mesh_c,
+        mesh_vertex_colors=mesh_v,
         view_rect=view_rect,
         grid_plane="xz" if model.planar else "xy",
         grid_spacing=float(10 ** np.floor(np.log10(max(s, 1e-3) / 2))),

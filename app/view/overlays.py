@@ -70,6 +70,14 @@ class Overlay:
     line_rgba: tuple[float, float, float, float] = OUTLINE_RGBA
     voxels: an.ReachVoxels | None = None
     """spatial models: the sampled voxel map, shown as a section through the target."""
+    _segments: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def segments(self) -> np.ndarray:
+        """:attr:`lines` as one (K, 2, 3) float32 array (made once: the overlay is cached and
+        drawn every frame)."""
+        if self._segments is None or len(self._segments) != len(self.lines):
+            self._segments = np.asarray(self.lines, dtype=np.float32).reshape(-1, 2, 3)
+        return self._segments
 
 
 def _mask_triangles(mask: np.ndarray, u0: float, v0: float, h: float, to_world) -> F32:  # type: ignore[no-untyped-def]
@@ -316,11 +324,12 @@ def ghost_poses(sols: an.SolutionSet | None, q_current: np.ndarray, max_ghosts: 
     return out
 
 
-def ellipse_lines(state: AppState) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The manipulability (velocity) ellipsoid at the selected goal's site as three ellipses."""
+def ellipse_lines(state: AppState) -> np.ndarray:
+    """The manipulability (velocity) ellipsoid at the selected goal's site as three ellipses:
+    (K, 2, 3) segment end points (K = 0 without a goal site)."""
     goal = state.goals[min(state.selected_goal, len(state.goals) - 1)] if state.goals else None
     if goal is None or goal.site is None:
-        return []
+        return np.zeros((0, 2, 3))
     m = an.manipulability(state.model, state.q, goal.site)
     c = np.asarray(m.centre)
 
@@ -331,5 +340,5 @@ def ellipse_lines(state: AppState) -> list[tuple[np.ndarray, np.ndarray]]:
     out = []
     for a, b in ((0, 1), (1, 2), (0, 2)):
         P = c + np.outer(np.cos(t), axes[:, a]) + np.outer(np.sin(t), axes[:, b])
-        out.extend((P[k], P[k + 1]) for k in range(len(P) - 1))
-    return out
+        out.append(np.stack([P[:-1], P[1:]], axis=1))
+    return np.concatenate(out)
