@@ -54,6 +54,16 @@ def applies(ctx: Any) -> bool:
     return ev.kernel is not None and not ev.fd and ctx.problem.rest_weight <= 0 and ev.single is not None
 
 
+def _prep(ctx: Any) -> tuple[tuple, Array, Array]:
+    """``((C, jq, jr, kind), L, P)`` of the context: the chain's, the limits' and the parameters'
+    arrays, kept in the context's scratch (the restarts of a solve share them) and made from the
+    model-keyed tables below."""
+    hit = ctx.scratch.get("lm_kernel")
+    if hit is None:
+        hit = ctx.scratch["lm_kernel"] = ((*_chain(ctx), _KIND[ctx.ev.kind]), _limits(ctx), _params(ctx))
+    return hit
+
+
 def _chain(ctx: Any) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_]]:
     """The chain's arrays (:attr:`~ikcore.kinematics.chain.SerialChain.arrays`, made once per
     (model, site))."""
@@ -110,13 +120,13 @@ def _targets(ctx: Any, rows: NDArray[np.int64] | None, B: int) -> Array:
     ev = ctx.ev
     tgt = ev._target(rows, B)
     kind = ev.kind
+    if kind is GoalKind.POSE:
+        return tgt[:, :3, :].copy()  # (a contiguous copy)
     TG = np.zeros((tgt.shape[0], 3, 4))
     if kind is GoalKind.POSITION:
         TG[:, :, 3] = tgt
     elif kind is GoalKind.ORIENTATION:
         TG[:, :, :3] = tgt
-    else:
-        TG[:] = tgt[:, :3, :]
     return TG
 
 
@@ -136,10 +146,8 @@ def _call(
 ) -> None:
     """Run the kernel until every problem stops, or the deadline passes (checked every
     :data:`CHUNK` iterations); ``on_chunk(rows)`` gets each call's trace rows."""
-    C, jq, jr = _chain(ctx)
-    model = (C, jq, jr, _KIND[ctx.ev.kind])
-    L, P = _limits(ctx), _params(ctx)
-    trace = np.empty((0, 7 * Q.shape[1] + 4)) if tr is None else tr
+    model, L, P = _prep(ctx)
+    trace = _no_trace(Q.shape[1]) if tr is None else tr
     chunked = deadline is not None or tr is not None
     first = True
     while True:
@@ -158,6 +166,17 @@ def _call(
             return
         if deadline is not None and time.perf_counter() > deadline:
             return
+
+
+def _no_trace(nq: int) -> Array:
+    """The empty trace array (0, 7·nq + 4) of an untraced call (one per nq)."""
+    t = _NO_TRACE.get(nq)
+    if t is None:
+        t = _NO_TRACE[nq] = np.empty((0, 7 * nq + 4))
+    return t
+
+
+_NO_TRACE: dict[int, Array] = {}
 
 
 def _kernel(model: tuple, TG: Array, L: Array, P: Array, Q: Array, S: Array, E6: Array, J6: Array,
@@ -217,20 +236,21 @@ def _work(ctx: Any, Q: Array, S: Array, E6: Array, J6: Array, rows: Any, kicks: 
     from .jacobian import LMMemory  # (jacobian imports this module)
 
     r0, m = _ROWS[ctx.ev.kind]
+    # views of the kernel's arrays, which nothing touches again
     return IterState(
         q=Q,
-        e=np.ascontiguousarray(E6[:, r0 : r0 + m]),
-        J=np.ascontiguousarray(J6[:, r0 : r0 + m]),
-        E=S[:, 0].copy(),
-        res=np.ascontiguousarray(S[:, 1:3]),
+        e=E6 if m == 6 else E6[:, r0 : r0 + m],
+        J=J6 if m == 6 else J6[:, r0 : r0 + m],
+        E=S[:, 0],
+        res=S[:, 1:3],
         rows=rows,
         it=S[:, 6].astype(np.int64),
         stall=S[:, 7].astype(np.int64),
-        step=S[:, 5].copy(),
-        lam=S[:, 4].copy(),
+        step=S[:, 5],
+        lam=S[:, 4],
         kicks=np.zeros(Q.shape[0], dtype=np.int64) if kicks is None else kicks,
         diverged=S[:, 8] != 0.0,
-        memory=LMMemory(S[:, 3].copy()),
+        memory=LMMemory(S[:, 3]),
     )
 
 
