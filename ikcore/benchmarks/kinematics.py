@@ -3,14 +3,12 @@
 Targets (issue 2, 7-DOF arm, 2 cores): single FK + 6×7 Jacobian ≤ 30 µs median; batched FK of
 B = 10,000 configurations ≥ 1,000,000 configurations/s.
 
-``code_*`` columns: the solvers' generated straight-line chain code (:mod:`ikcore.kinematics.chain`,
-serial chains of up to 24 joints) — pose + Jacobian of one site for one configuration in Python
-floats, and for B = 10,000 configurations in struct-of-arrays numpy.
+``chain_*`` columns: the solvers' serial chain (:mod:`ikcore.kinematics.chain`, the compiled
+kernel) — pose + Jacobian of one site for one configuration (a Python call of the kernel) and for
+B = 10,000 configurations in one call.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -45,20 +43,18 @@ def run(quick: bool = False) -> list[dict]:
         t_batch = time_call(
             lambda model=model, Q=Q: forward_kinematics(model, Q), repeat=3 if quick else 10, warmup=1
         )
-        code = serial_chain(model, site) if model.nq <= 24 else None
+        chain = serial_chain(model, site)
         code_one = code_batch = float("nan")
-        if code is not None:
-            ql = q.tolist()
-            code_one = float(
-                np.median(time_call(lambda c=code, ql=ql: c.pose_jac(ql, math.cos, math.sin), repeat=2000))
-                * 1e6
-            )
-            QT = np.ascontiguousarray(Q.T)
-            code_batch = float(
-                np.median(
-                    time_call(lambda c=code, QT=QT: c.pose_jac(QT, np.cos, np.sin), repeat=10, warmup=1)
-                )
-            )
+        if chain is not None:
+            Q1 = [q[None] + 1e-9 * k for k in range(2)]  # (alternating: past the one-entry cache)
+            state = {"k": 0}
+
+            def one(chain=chain, Q1=Q1, state=state) -> object:
+                state["k"] ^= 1
+                return chain.evaluate(Q1[state["k"]])
+
+            code_one = float(np.median(time_call(one, repeat=2000)) * 1e6)
+            code_batch = float(np.median(time_call(lambda c=chain, Q=Q: c.evaluate(Q), repeat=10, warmup=1)))
         rows.append(
             {
                 "model": model.name,
@@ -70,8 +66,8 @@ def run(quick: bool = False) -> list[dict]:
                 "batch_B": B,
                 "batch_fk_ms": float(np.median(t_batch) * 1e3),
                 "batch_configs_per_s": float(B / np.median(t_batch)),
-                "code_pose_jac_us": code_one,
-                "code_batch_pose_jac_per_s": float(B / code_batch) if code is not None else float("nan"),
+                "chain_pose_jac_us": code_one,
+                "chain_batch_pose_jac_per_s": float(B / code_batch) if chain is not None else float("nan"),
             }
         )
     return rows

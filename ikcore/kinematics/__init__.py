@@ -3,11 +3,11 @@
 * :mod:`ikcore.kinematics.tree` — batched forward kinematics, geometric Jacobians and the centre
   of mass of any tree (every joint kind, every site at once): :func:`forward_kinematics`,
   :func:`site_transforms`, :func:`site_jacobians`, :func:`center_of_mass`, ... (the names below);
-* :mod:`ikcore.kinematics.chain` — :class:`~ikcore.kinematics.chain.SerialChain`, ONE compiled
-  kernel per (model, site) whose path has only revolute, prismatic and fixed joints: generated
-  straight-line code that serves one configuration (Python floats), a batch (struct-of-arrays
-  numpy) and the float32 position-only sweeps of the analysis; every solver and analysis tool
-  takes its single-site fast path through it;
+* :mod:`ikcore.kinematics.chain` — :class:`~ikcore.kinematics.chain.SerialChain`, ONE chain per
+  (model, site) whose path has only revolute, prismatic and fixed joints: pose and Jacobian of
+  any batch through the compiled kernel (:mod:`ikcore.compiled`, the kinematics the compiled LM
+  iterates on), and generated straight-line code for the float32 position-only sweeps of the
+  analysis; every solver and analysis tool takes its single-site fast path through it;
 * :mod:`ikcore.kinematics.planar` — the planar-chain description (parallel revolute axes) that
   the closed-form solvers, FABRIK and the analysis read.
 

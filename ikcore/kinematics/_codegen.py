@@ -1,5 +1,6 @@
-"""The emitter behind :class:`ikcore.kinematics.chain.SerialChain`: a serial chain written out as
-straight-line Python with every constant folded in.
+"""The emitter behind :class:`ikcore.kinematics.chain.SerialChain`'s position sweeps (the
+analysis' sampled maps, float32 rows of 100,000 configurations): a serial chain's site position
+written out as straight-line Python with every constant folded in.
 
 The chain's constant factors (Denavit–Hartenberg twists of 0 or ±90° on the Panda and the UR5)
 are mostly signed permutations with one or two non-zero offsets, so most of the arithmetic of a
@@ -129,25 +130,13 @@ def _rot(em: _Emitter, x: Sym, y: Sym, qi: int) -> tuple[Sym, Sym]:
     return em.combine("r", [(1.0, (c, x)), (-1.0, (s, y))]), em.combine("r", [(1.0, (s, x)), (1.0, (c, y))])
 
 
-def emit_chain(
-    C: NDArray[np.float64], qidx: NDArray[np.int64], revolute: NDArray[np.bool_], nq: int, part: str
-) -> tuple[str, int]:
-    """Source of ``pose_jac`` and ``pose`` (``part="forward"``) or of ``position`` and
-    ``position_approach`` (``part="backward"``) for the chain
+def emit_chain(C: NDArray[np.float64], qidx: NDArray[np.int64], revolute: NDArray[np.bool_]) -> str:
+    """Source of ``position`` and ``position_approach`` for the chain
     ``T(q) = C_0 · M_1(q) · C_1 ⋯ M_n(q) · C_n`` (``M_k`` = ``Rz(q)`` or ``Tz(q)`` of q entry
-    ``qidx[k−1]``), and the number of arithmetic operations of ``pose_jac``.
-
-    * ``pose_jac`` → ``12 + 6·nq`` values: the site rotation row by row (9), the position (3), then
-      the world Jacobian row by row (6 × nq, rows ``[v; ω]``); ``pose`` → the first 12.
-      Forward pass ``X ← C_0; X ← X · M_k · C_k``, keeping each joint frame's axis ``z_k`` (the
-      third column of X before ``M_k``) and origin ``o_k``; Jacobian columns ``[z_k × (p − o_k); z_k]``
-      (revolute) and ``[z_k; 0]`` (prismatic).
-    * ``position`` → the 3 site coordinates; ``position_approach`` → those and the site's z axis.
-      Backward pass from the tip, ``v ← C_{k−1} · (M_k · v)`` on the site origin (and direction),
-      which is far shorter: a 3-vector per joint instead of a 3×4 frame.
-
-    The two parts are emitted (and compiled) separately: the position sweeps of a 100-link chain
-    need only the short backward part.
+    ``qidx[k−1]``): ``position`` → the 3 site coordinates; ``position_approach`` → those and the
+    site's z axis. Backward pass from the tip, ``v ← C_{k−1} · (M_k · v)`` on the site origin (and
+    direction): a 3-vector per joint instead of a 3×4 frame. (The pose and Jacobian are the
+    compiled kernel's, :func:`ikcore.compiled._lm.chain_eval`.)
     """
     n = len(qidx)
     K = [[[_clean(float(C[k, i, j])) for j in range(4)] for i in range(4)] for k in range(n + 1)]
@@ -164,55 +153,10 @@ def emit_chain(
             "",
         ]
 
-    if part == "backward":
-        pos_lines, pos_out = _backward(K, qidx, revolute, False)
-        app_lines, app_out = _backward(K, qidx, revolute, True)
-        src = [*fn("position", pos_lines, pos_out), *fn("position_approach", app_lines, app_out)]
-        return "\n".join(src) + "\n", 0
-
-    # -- forward: pose and Jacobian ----------------------------------------------------------------
-    em = _Emitter()
-    X: list[list[Sym]] = [list(K[0][i]) for i in range(3)]
-    frames: list[tuple[int, bool, list[Sym], list[Sym]]] = []  # (q index, revolute, z, o)
-    for k in range(n):
-        qi, rev = int(qidx[k]), bool(revolute[k])
-        frames.append((qi, rev, [X[i][2] for i in range(3)], [X[i][3] for i in range(3)]))
-        c, s = f"c{qi}", f"s{qi}"
-        for i in range(3):
-            if rev:  # X · Rz(q): columns 0 and 1 mix
-                x0, x1 = X[i][0], X[i][1]
-                X[i][0] = em.combine("r", [(1.0, (c, x0)), (1.0, (s, x1))])
-                X[i][1] = em.combine("r", [(1.0, (c, x1)), (-1.0, (s, x0))])
-            else:  # X · Tz(d): the origin moves along column 2
-                X[i][3] = em.combine("t", [(1.0, (X[i][3],)), (1.0, (f"d{qi}", X[i][2]))])
-        F = K[k + 1]
-        X = [
-            [
-                em.combine(
-                    "x", [(F[l][j], (X[i][l],)) for l in range(3)] + ([(1.0, (X[i][3],))] if j == 3 else [])
-                )
-                for j in range(4)
-            ]
-            for i in range(3)
-        ]
-    p = [X[i][3] for i in range(3)]
-    outs: list[Sym] = [X[i][j] for i in range(3) for j in range(3)] + p
-    pose_lines = list(em.lines)
-    J: list[list[Sym]] = [[0.0] * nq for _ in range(6)]
-    for qi, rev, z, o in frames:
-        if not rev:
-            for r in range(3):
-                J[r][qi] = z[r]
-            continue
-        dv = [em.combine("d", [(1.0, (p[r],)), (-1.0, (o[r],))]) for r in range(3)]
-        for r, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
-            J[r][qi] = em.combine("j", [(1.0, (z[a], dv[b])), (-1.0, (z[b], dv[a]))])
-        for r in range(3):
-            J[3 + r][qi] = z[r]
-    outs_j = outs + [J[r][c] for r in range(6) for c in range(nq)]
-
-    src = [*fn("pose_jac", em.lines, outs_j), *fn("pose", pose_lines, outs)]
-    return "\n".join(src) + "\n", em.ops
+    pos_lines, pos_out = _backward(K, qidx, revolute, False)
+    app_lines, app_out = _backward(K, qidx, revolute, True)
+    src = [*fn("position", pos_lines, pos_out), *fn("position_approach", app_lines, app_out)]
+    return "\n".join(src) + "\n"
 
 
 def _backward(

@@ -27,15 +27,12 @@ Implementation — one kernel, compiled:
   (:mod:`ikcore.kinematics._codegen`, the backward pass ``position`` / ``position_approach``) on
   rows of any float dtype (float32 for the sampled reachability maps), one element-wise numpy
   call per line over a large batch;
-* the same generator's forward code (``pose_jac``, Python floats) for the evaluator's one
-  configuration in floats (:meth:`ikcore.solvers.evaluate.Evaluator.eval_flat`).
 
 All are tested against :mod:`ikcore.kinematics.tree`.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -49,7 +46,7 @@ from ..model import JointKind, Model
 from ..spatial import invert_transform, rotation_aligning_z
 from ._codegen import compile_chain, emit_chain
 
-__all__ = ["SerialChain", "evaluate_batch", "evaluate_floats", "serial_chain"]
+__all__ = ["SerialChain", "serial_chain"]
 
 Array = NDArray[np.float64]
 
@@ -86,40 +83,19 @@ class SerialChain:
         return bool(self.revolute.all())
 
     # -- the generated code -------------------------------------------------------------------------------
-    def _compiled(self, part: str) -> dict[str, Any]:
-        source, ops = emit_chain(self.C, self.qidx, self.revolute, self.nq, part)
-        ns = compile_chain(source, f"{self.label} ({part})")
-        ns["__source__"], ns["__operations__"] = source, ops
-        return ns
-
-    @cached_property
-    def _forward(self) -> dict[str, Any]:
-        return self._compiled("forward")
-
     @cached_property
     def _backward(self) -> dict[str, Any]:
-        return self._compiled("backward")
+        """The generated position-only code (its namespace: ``position``, ``position_approach``)."""
+        source = emit_chain(self.C, self.qidx, self.revolute)
+        ns = compile_chain(source, f"{self.label} (positions)")
+        ns["__source__"] = source
+        return ns
 
     @property
     def source(self) -> str:
-        """The generated Python source (see :func:`~ikcore.kinematics._codegen.emit_chain`)."""
-        return self._forward["__source__"] + "\n\n" + self._backward["__source__"]
-
-    @property
-    def operations(self) -> int:
-        """Arithmetic operations in :attr:`pose_jac` (for the docs / benchmark)."""
-        return self._forward["__operations__"]
-
-    @property
-    def pose_jac(self) -> Any:
-        """``pose_jac(q, cos, sin)`` → ``12 + 6·nq`` values: site rotation row by row, position,
-        Jacobian row by row. ``q`` a list of floats (with :mod:`math`) or an (nq, B) array (numpy)."""
-        return self._forward["pose_jac"]
-
-    @property
-    def pose(self) -> Any:
-        """``pose(q, cos, sin)`` → the first 12 values of :attr:`pose_jac`."""
-        return self._forward["pose"]
+        """The generated Python source of the position sweeps
+        (:func:`~ikcore.kinematics._codegen.emit_chain`)."""
+        return self._backward["__source__"]
 
     # -- drivers ----------------------------------------------------------------------------------------
     @cached_property
@@ -191,32 +167,6 @@ class SerialChain:
         linear Jacobian columns of the path joints (3, n, B) (column k ↔ q index ``qidx[k]``)."""
         T, J = self.evaluate(Q)
         return T[:, :3, 3].T, J[:, :3, self.qidx].transpose(1, 2, 0)
-
-
-def _unpack(v: tuple[Any, ...], B: int, nq: int) -> tuple[Array, Array]:
-    """Values of ``pose`` / ``pose_jac`` (scalars or (B,) rows) → T (B, 4, 4) and J (B, 6, nq)
-    (J empty (B, 6, 0) for ``pose``)."""
-    out = np.empty((len(v), B))
-    for i, x in enumerate(v):
-        out[i] = x
-    T = np.zeros((B, 4, 4))
-    T[:, :3, :3] = out[:9].T.reshape(B, 3, 3)
-    T[:, :3, 3] = out[9:12].T
-    T[:, 3, 3] = 1.0
-    return T, np.ascontiguousarray(out[12:].T).reshape(B, -1, nq) if len(v) > 12 else np.empty((B, 6, 0))
-
-
-def evaluate_floats(chain: SerialChain, q: Any) -> tuple[Array, Array]:
-    """Site transform (4, 4) and Jacobian (6, nq) of one configuration through the generated code
-    in Python floats."""
-    T, J = _unpack(chain.pose_jac([float(x) for x in q], math.cos, math.sin), 1, chain.nq)
-    return T[0], J[0]
-
-
-def evaluate_batch(chain: SerialChain, Q: Array) -> tuple[Array, Array]:
-    """Site transforms (B, 4, 4) and Jacobians (B, 6, nq) of configurations Q (B, nq) through
-    the generated code in struct-of-arrays form (whatever B)."""
-    return _unpack(chain.pose_jac(np.ascontiguousarray(Q.T), np.cos, np.sin), Q.shape[0], chain.nq)
 
 
 def serial_chain(model: Model, site: int) -> SerialChain | None:

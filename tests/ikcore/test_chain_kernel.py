@@ -20,7 +20,7 @@ from ikcore import presets
 from ikcore.analysis._common import planar_geometry as analysis_planar_geometry
 from ikcore.analysis._refine import Task
 from ikcore.compiled import kernels
-from ikcore.kinematics.chain import SerialChain, evaluate_batch, evaluate_floats, serial_chain
+from ikcore.kinematics.chain import SerialChain, serial_chain
 from ikcore.kinematics.planar import PlanarGeometry
 from ikcore.problem import Problem, pose_goal
 from ikcore.solvers import LMParams, solve, solve_batch
@@ -33,8 +33,8 @@ READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 def _count_calls(chain: SerialChain) -> Counter[str]:
     """Wrap the chain's compiled functions so that every call is counted by name."""
     calls: Counter[str] = Counter()
-    for part in (chain._forward, chain._backward):
-        for name in ("pose_jac", "pose", "position", "position_approach"):
+    for part in (chain._backward,):
+        for name in ("position", "position_approach"):
             if name in part:
                 fn = part[name]
 
@@ -80,7 +80,7 @@ def test_the_solvers_batches_and_analysis_share_one_chain(monkeypatch: pytest.Mo
     ev.eval_flat(Q[1])  # the evaluator's one configuration: the same kernel
     assert calls["compiled"] == 3
     Ts, Js = ch.evaluate(Q[:8])  # a small batch: the same kernel again
-    assert calls["compiled"] == 4 and calls["pose_jac"] == 0
+    assert calls["compiled"] == 4
 
     np.testing.assert_allclose(T1[0], T[0], atol=1e-12)
     np.testing.assert_allclose(J1[0], J[0], atol=1e-12)
@@ -112,12 +112,6 @@ def test_every_driver_agrees_with_the_tree_kinematics(make: Callable[[], ik.Mode
         p, Jv = ch.position_jacobian_bl(Q[:B])  # the analysis' batch-last layout
         np.testing.assert_allclose(p, T[:B, :3, 3].T, atol=1e-12)
         np.testing.assert_allclose(Jv, J[:B, :3][:, :, ch.qidx].transpose(1, 2, 0), atol=1e-12)
-    Tb, Jb = evaluate_batch(ch, Q[:3])
-    np.testing.assert_allclose(Tb, T[:3], atol=1e-12)
-    np.testing.assert_allclose(Jb, J[:3], atol=1e-12)
-    Tf, Jf = evaluate_floats(ch, Q[0])
-    np.testing.assert_allclose(Tf, T[0], atol=1e-12)
-    np.testing.assert_allclose(Jf, J[0], atol=1e-12)
     np.testing.assert_allclose(ch.positions(Q), T[:, :3, 3], atol=1e-12)
 
 

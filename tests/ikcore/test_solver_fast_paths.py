@@ -10,7 +10,6 @@ import pytest
 
 import ikcore as ik
 from ikcore import presets
-from ikcore.kinematics.chain import evaluate_batch, evaluate_floats
 from ikcore.kinematics.chain import serial_chain as chain_code
 from ikcore.model import ModelBuilder
 from ikcore.problem import GoalKind, Problem, Status, orientation_goal, pose_goal, position_goal
@@ -55,29 +54,31 @@ MODELS = {
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))
-def test_generated_code_matches_the_kinematics(name: str) -> None:
+def test_the_chain_matches_the_kinematics(name: str) -> None:
+    """The compiled pose + Jacobian (a batch and one configuration) and the generated position
+    code, against the tree kinematics."""
     m = MODELS[name]()
     code = chain_code(m, 0)
-    assert code is not None and code.operations > 0
+    assert code is not None
     Q = m.random_q(np.random.default_rng(7), 64)
     kin = ik.forward_kinematics(m, Q)
     T = ik.site_transforms(m, kin, [0])[:, 0]
     J = ik.site_jacobians(m, kin, [0])[:, 0]
-    Tb, Jb = evaluate_batch(code, Q)
+    Tb, Jb = code.evaluate(Q)
     np.testing.assert_allclose(Tb, T, atol=1e-12)
     np.testing.assert_allclose(Jb, J, atol=1e-12)
     for q, t, j in zip(Q[:8], T[:8], J[:8], strict=True):
-        Tf, Jf = evaluate_floats(code, q)
-        np.testing.assert_allclose(Tf, t, atol=1e-12)
-        np.testing.assert_allclose(Jf, j, atol=1e-12)
+        Tf, Jf = code.evaluate(q[None])
+        np.testing.assert_allclose(Tf[0], t, atol=1e-12)
+        np.testing.assert_allclose(Jf[0], j, atol=1e-12)
+    np.testing.assert_allclose(code.positions(Q), T[:, :3, 3], atol=1e-12)
 
 
 def test_generated_code_folds_constants() -> None:
-    # the Panda's DH twists are 0 / ±90°: far fewer operations than dense 4×4 products
+    # the Panda's DH twists are 0 / ±90°: their cos(π/2) = 6.1e-17 becomes an exact 0
     code = chain_code(presets.panda(), 0)
     assert code is not None
-    assert code.operations < 250  # dense: 8 products × ~100 multiply-adds
-    assert "6.123" not in code.source  # cos(π/2) folded to an exact 0
+    assert "def position(" in code.source and "6.123" not in code.source
 
 
 def test_no_code_for_ball_joints() -> None:
@@ -280,7 +281,7 @@ def test_models_with_generated_code_still_pickle() -> None:
     assert chain_code(m, 0) is not None
     m2 = pickle.loads(pickle.dumps(m))
     q = READY + 0.1
-    T1, J1 = evaluate_floats(chain_code(m, 0), q)
-    T2, J2 = evaluate_floats(chain_code(m2, 0), q)
+    T1, J1 = chain_code(m, 0).evaluate(q[None])
+    T2, J2 = chain_code(m2, 0).evaluate(q[None])
     np.testing.assert_array_equal(T1, T2)
     np.testing.assert_array_equal(J1, J2)
