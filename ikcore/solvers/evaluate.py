@@ -9,10 +9,9 @@ the current value by ``J dq`` and the error by ``−J dq``). Solvers weight rows
 Two paths give the same numbers:
 
 * the *fast path*: one position / orientation / pose goal on a site whose path from the world has
-  only revolute, prismatic or fixed joints — the generated straight-line code of
-  :class:`ikcore.kinematics.chain.SerialChain` (chains of up to ``_CODE_MAX_NQ`` joints; Python
-  floats for one configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from
-  ``_CODE_MIN_BATCH``), else the same chain's batched 4×4 scan;
+  only revolute, prismatic or fixed joints — :class:`ikcore.kinematics.chain.SerialChain`'s
+  compiled pose + Jacobian (for one configuration with the error in Python floats,
+  :meth:`Evaluator.eval_flat`, on chains of up to ``_CODE_MAX_NQ`` joints);
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
   :mod:`ikcore.kinematics` and :class:`GoalStack` (every goal of a kind in one gather; the
   prioritized solver builds its levels from the same stack).

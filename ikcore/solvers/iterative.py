@@ -57,8 +57,8 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   ~256 costs little more per iteration than a batch of one). With restarts on, a batch's first
   attempt also gets ``attempt_iterations`` (a single solve's first attempt keeps the full budget).
 * **A batch of one** (the viewer's case) takes :meth:`Method.solve1` when a method has it (LM on a
-  serial chain): the whole solve in Python floats and 1-D / 2-D arrays over the generated
-  kinematics code, with no :class:`IterState` unless a verdict other than "converged" is needed,
+  serial chain): the whole attempt in the compiled kernel (:mod:`ikcore.compiled`), with no
+  :class:`IterState` unless a verdict other than "converged" is needed,
   which :func:`check` then gives as for every other path (a trace records each state on the way).
   :meth:`Method.run1` is the same loop continued from an :class:`IterState` (a batch's stragglers).
 * **Between steps** (the viewer's step mode) a :class:`~ikcore.solvers.base.SolverState` carries
