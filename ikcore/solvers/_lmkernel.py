@@ -38,8 +38,11 @@ Array = NDArray[np.float64]
 
 __all__ = ["applies", "run1", "run_batch", "solve1"]
 
-#: Iterations per kernel call when a deadline or a trace needs the caller in between.
+#: Iterations per kernel call when a deadline or a trace needs the caller in between ...
 CHUNK = 64
+#: ... and at most this many problem-iterations per call (~10 ms), so a large batch checks its
+#: deadline as often.
+_CHUNK_WORK = 8192
 #: Smallest batch split over threads.
 _THREAD_MIN = 256
 _KIND = {GoalKind.POSITION: 0, GoalKind.ORIENTATION: 1, GoalKind.POSE: 2}
@@ -154,7 +157,7 @@ def _call(
         if once:
             stop = int(S[0, 6]) + 1
         elif chunked:
-            stop = int(S[:, 6].max()) + CHUNK
+            stop = int(S[:, 6].max()) + max(1, min(CHUNK, _CHUNK_WORK // S.shape[0]))
         else:
             stop = max_it
         flags = (max_it, stop, int(once), int(start and first), trace)

@@ -290,3 +290,13 @@ def test_a_copy_of_the_package_elsewhere_loads_the_same_compile(tmp_path) -> Non
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["1", "0"], out.stdout  # loaded from the cache, not compiled
+
+
+def test_a_large_batch_checks_its_deadline_every_few_iterations() -> None:
+    """10,000 problems past their deadline stop after one short chunk, not 64 iterations each."""
+    m = presets.panda()
+    B = 10_000
+    T = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(np.random.default_rng(8), B)), [0])[:, 0]
+    ctx = Context.make(Problem(m, (pose_goal(m.site_names[0], T[0]),)), LMParams(), T)
+    W = K.run_batch(ctx, np.tile(READY, (B, 1)), np.arange(B), 200, time.perf_counter() - 1.0)
+    assert W.it.max() == max(1, K._CHUNK_WORK // B) < K.CHUNK
