@@ -3,7 +3,11 @@
 Each measured frame is the real frame function: ImGui panels (model, goals, solver with its
 convergence plot, status bar), the update step with a solve warm-started from the previous
 frame, the 3D scene and the ImGui draw, then ``ctx.finish()`` so the GPU (llvmpipe) work is
-counted. Target: median ≤ 16.7 ms (60 fps); the humanoid (40 DOF, a far drag): ≥ 30 fps.
+counted. The app is the live window's (``Playground(live=True)``: its analysis and per-frame
+drag budgets), and without MSAA the scene is drawn straight into the host's framebuffer, as the
+window draws into its own (:mod:`app.render.target`, direct mode): the rows time the window's
+frame less its ``swap_buffers``. Target: median ≤ 16.7 ms (60 fps); the humanoid (40 DOF, a far
+drag): ≥ 30 fps.
 
 Columns: frame time median / p95 (ms) and fps, the fastest frame (``best_ms``: on a loaded
 machine the closest to what a quiet one measures), the solve's share of the frame (``solve_ms``),
