@@ -144,7 +144,7 @@ class Playground:
             state.error = f"internal error, the scene is kept: {type(exc).__name__}: {exc}"
             self.pointer = PointerState()
             state.drag = None
-        rect = self._view_rect(frame.width, frame.height, frame.ui_scale)
+        rect = self.view_rect(frame.width, frame.height, frame.ui_scale)
         self._frame_camera(frame, self._framing_rect(rect, frame.ui_scale))
         pal = palette_for(state.ui.present)
         # presentation mode: text of about 30 px at 1080p (16 px x 1.875), 20 px at 720p
@@ -199,7 +199,7 @@ class Playground:
             return lesson_panel.PRESENT_FRACTION * w
         return panel_w
 
-    def _view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
+    def view_rect(self, w: int, h: int, scale: float = 1.0) -> tuple[int, int, int, int] | None:
         """Where the 3D view shows (between the docked panels, above the analysis window)."""
         if not self.state.ui.panels:
             return None
@@ -329,7 +329,7 @@ class Playground:
         rows = [("current pose", pal.link[:3]), ("other solutions", pal.ghosts[0])]
         if any(not g.limits_ok for g in ghosts):
             rows.append(("violates the joint limits (dashed)", pal.ghost_limits))
-        rect = self._view_rect(w, h, scale) or (0, 0, w, h)
+        rect = self.view_rect(w, h, scale) or (0, 0, w, h)
         line = imgui.get_text_line_height_with_spacing()
         x, y = rect[0] + 10 * scale, rect[1] + rect[3] - 10 * scale - line * len(rows)
         dl = imgui.get_background_draw_list()
@@ -384,7 +384,7 @@ class Playground:
                 ah,
             )
         if state.ui.panels and state.ui.show_timeline:  # issue 14: at the bottom of the 3D view
-            vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
+            vx, vy, vw, vh = self.view_rect(frame.width, frame.height, s) or (
                 0,
                 0,
                 frame.width,
@@ -393,7 +393,7 @@ class Playground:
             th = min(timeline_panel.window_height(state, s), 0.6 * vh)
             acts += timeline_panel.timeline_window(state, self.timeline_view, vx, vy + vh - th, vw, th)
         if state.ui.panels and state.ui.show_big_plot:
-            vx, vy, vw, vh = self._view_rect(frame.width, frame.height, s) or (
+            vx, vy, vw, vh = self.view_rect(frame.width, frame.height, s) or (
                 0,
                 0,
                 frame.width,
@@ -440,10 +440,10 @@ class Playground:
         self._ghost_labels(ghosts, w, h)
         # lesson mode (formulas helper): the formula panel and the overlays' labels, after the
         # update step so their numbers are this frame's pose
-        self._lecture_labels(w, h, self._view_rect(frame.width, frame.height, s))
+        self._lecture_labels(w, h, self.view_rect(frame.width, frame.height, s))
         if state.ui.panels and not self.figure:
             close, self.formulas_shown = formula_panel.formula_panel(
-                state, self._view_rect(frame.width, frame.height, s), w, h
+                state, self.view_rect(frame.width, frame.height, s), w, h
             )
             self.pending.extend(close)
         else:

@@ -157,6 +157,43 @@ def circles(root: Path) -> list[list[str]]:
     return out
 
 
+def private_imports(root: Path) -> list[str]:
+    """Every use of another app module's private name: ``from app.x import _y``, or ``m._y`` where
+    ``m`` is an imported app module (a name one module shares with another is public, documented)."""
+    modules = _modules(root)
+    top = root.name
+    bad = []
+    for path in modules.values():
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        aliases = set()
+        for node in ast.walk(tree):
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.level == 0
+                and (node.module or "").split(".")[0] == top
+            ):
+                for a in node.names:
+                    full = f"{node.module}.{a.name}"
+                    if full in modules:
+                        aliases.add(a.asname or a.name)
+                    elif a.name.startswith("_"):
+                        bad.append(
+                            f"{path.relative_to(root.parent)}:{node.lineno}: imports {node.module}.{a.name}"
+                        )
+            elif isinstance(node, ast.Import):
+                aliases |= {a.asname for a in node.names if a.asname and a.name in modules}
+        for node in ast.walk(tree):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in aliases
+                and node.attr.startswith("_")
+                and not node.attr.startswith("__")
+            ):
+                bad.append(f"{path.relative_to(root.parent)}:{node.lineno}: uses {node.value.id}.{node.attr}")
+    return bad
+
+
 def test_no_import_runs_upward():
     bad = upward_imports(REPO / "app")
     assert not bad, f"{len(bad)} imports run upward (see the ranks in tests/test_layering.py):\n" + "\n".join(
@@ -167,6 +204,13 @@ def test_no_import_runs_upward():
 def test_no_import_circles():
     found = circles(REPO / "app")
     assert not found, "import circles:\n" + "\n".join(" -> ".join(c) for c in found)
+
+
+def test_no_module_uses_another_modules_private_names():
+    bad = private_imports(REPO / "app")
+    assert not bad, (
+        "private names used across modules (make them public where they are defined):\n" + "\n".join(bad)
+    )
 
 
 def test_every_folder_has_a_rank_and_says_its_role():
@@ -223,3 +267,19 @@ def test_a_folder_inside_a_folder_has_its_rank(tmp_path):
     assert upward_imports(root) == []
     (root / "features" / "formulas" / "x.py").write_text("from app.loop import update\n")
     assert len(upward_imports(root)) == 1
+
+
+def test_the_private_name_check_sees_both_forms(tmp_path):
+    root = tmp_path / "app"
+    (root / "base").mkdir(parents=True)
+    for f in ("__init__.py", "base/__init__.py"):
+        (root / f).write_text('"""may import nothing."""\n')
+    (root / "base" / "state.py").write_text("_HIDDEN = 1\nSHOWN = 2\n")
+    (root / "base" / "a.py").write_text(
+        "from app.base.state import SHOWN\nfrom app.base import state\nx = state.SHOWN\n"
+    )
+    assert private_imports(root) == []
+    (root / "base" / "a.py").write_text("from app.base.state import _HIDDEN\n")
+    assert len(private_imports(root)) == 1
+    (root / "base" / "a.py").write_text("from app.base import state as S\nx = S._HIDDEN\n")
+    assert len(private_imports(root)) == 1

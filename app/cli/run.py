@@ -168,7 +168,9 @@ def prepare_solvers(host: Any, present: bool = False) -> bool:
         if host.should_close():
             return False
         host.step(build)
-        warmup.wait(0.25)  # 4 frames a second: the compile (Python under the GIL), not the screen, gets the CPU
+        warmup.wait(
+            0.25
+        )  # 4 frames a second: the compile (Python under the GIL), not the screen, gets the CPU
     if warmup.error is not None:
         print(f"ikplay: compiling the solver kernels failed: {warmup.error}", file=sys.stderr)
     return True

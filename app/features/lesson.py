@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from app.features.lesson_format import *  # noqa: F403 (the format's names are lesson mode's names)
-from app.features.lesson_format import _USER_TOGGLES, Lesson, Motion, Step, load_lesson
+from app.features.lesson_format import USER_TOGGLES, Lesson, Motion, Step, load_lesson
 from ikcore.errors import IkError
 
 # =====================================================================================================
@@ -71,7 +71,7 @@ def step_state(lesson: Lesson, index: int, keep_ui: Any = None) -> Any:
     step = lesson.steps[index]
     state = state_from_scene(step.scene)
     if keep_ui is not None:
-        for name in _USER_TOGGLES:
+        for name in USER_TOGGLES:
             setattr(state.ui, name, getattr(keep_ui, name))
     if step.solver is not None:
         state.solver = step.solver

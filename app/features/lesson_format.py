@@ -146,12 +146,12 @@ TABS = ("Solutions", "Jacobian", "C-space", "Section")
 """the analysis window's tabs a step may bring to the front."""
 MOTION_KINDS = ("drag", "sweep", "iterate", "timeline")
 TIMELINE_FITS = ("track", "spline")
-_USER_TOGGLES = ("panels", "present", "fullscreen", "show_help")
+USER_TOGGLES = ("panels", "present", "fullscreen", "show_help")
 """toggles that stay the user's: a step never changes them (it keeps the presenter's screen)."""
 STEP_TOGGLES: tuple[str, ...] = tuple(
     f.name
     for f in dataclasses.fields(__import__("app.base.state", fromlist=["UiToggles"]).UiToggles)
-    if f.type in ("bool", bool) and f.name not in _USER_TOGGLES
+    if f.type in ("bool", bool) and f.name not in USER_TOGGLES
 )
 """the :class:`app.base.state.UiToggles` a step's ``"view"`` may set."""
 _STEP_KEYS = ("id", "title", "text", "concepts", "formulas", "scene", "solver", "goals", "targets", "q", "solve", "use_limits", "rest_weight", "camera", "view", "tab", "motion")  # fmt: skip
@@ -458,7 +458,7 @@ def _step(
     if "view" in d and (vd := p.mapping(d["view"], f"{where}.view")) is not None:
         for k2, v2 in vd.items():
             if k2 not in STEP_TOGGLES:
-                why = " (the presenter's own)" if k2 in _USER_TOGGLES else ""
+                why = " (the presenter's own)" if k2 in USER_TOGGLES else ""
                 p.add(f"{where}.view.{k2}", f"not a step toggle{why}; valid: {', '.join(STEP_TOGGLES)}")
             elif (b := p.boolean(v2, f"{where}.view.{k2}")) is not None:
                 view[k2] = b

@@ -148,7 +148,7 @@ class ClipExport:
         keep = state.ui.panels
         state.ui.panels = self.panels
         try:
-            rect = self.app._view_rect(self.size[0], self.size[1], scale)
+            rect = self.app.view_rect(self.size[0], self.size[1], scale)
         finally:
             state.ui.panels = keep
         return framing.frame_camera(state, self.size, rect, scale)

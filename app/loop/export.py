@@ -86,7 +86,7 @@ def render_figure(runner: FrameRunner, app: object, window: tuple[int, int], fig
         state.framed_for = (
             frame.width,
             frame.height,
-            app._view_rect(frame.width, frame.height, frame.ui_scale),
+            app.view_rect(frame.width, frame.height, frame.ui_scale),
         )  # type: ignore[attr-defined]
         out = app.build(frame)  # type: ignore[attr-defined]
         if transparent:

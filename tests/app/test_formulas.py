@@ -301,7 +301,7 @@ def test_the_overlay_labels_never_overlap_and_the_scale_note_sits_in_the_corner(
             for b in boxes[:i]:
                 assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (name, a, b)
         note = next((t, x, y) for t, x, y in app.lecture_labels if t.startswith("arrows at the tip"))
-        vx, vy, vw, vh = app._view_rect(W, H)
+        vx, vy, vw, vh = app.view_rect(W, H)
         assert note[1] > vx + 0.5 * vw and note[2] > vy + 0.8 * vh  # the view's bottom-right corner
 
 

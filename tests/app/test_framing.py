@@ -31,7 +31,7 @@ def ctx() -> Iterator[moderngl.Context]:
 
 
 def _visible_rect(app: Playground, w: int, h: int, scale: float) -> tuple[float, float, float, float]:
-    rect = app._view_rect(w, h, scale)
+    rect = app.view_rect(w, h, scale)
     return (0.0, 0.0, float(w), float(h)) if rect is None else tuple(float(v) for v in rect)  # type: ignore[return-value]
 
 

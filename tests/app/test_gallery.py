@@ -70,7 +70,7 @@ def test_the_window_frames_every_gallery_robot_with_its_meshes_inside_the_view()
     bad, skeletons = [], set()
     for name in sorted(GALLERY):
         state = load_gallery_robot(name)
-        rect = Playground(state)._view_rect(*size)
+        rect = Playground(state).view_rect(*size)
         pts = robot_mesh_points(state)
         if not len(pts):  # no mesh ships with it, or none is found: the skeleton, and a UI note
             skeletons.add(name)

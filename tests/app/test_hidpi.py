@@ -87,8 +87,8 @@ def test_ui_scale_2_into_a_2x_framebuffer_lays_out_the_1x_ui_doubled(
         np.testing.assert_allclose(two[name], 2 * np.array(one[name]), atol=1.0, err_msg=name)
     for name in ("solution 1", "solution 2"):  # table rows: font metrics and paddings, +-2 px
         np.testing.assert_allclose(two[name], 2 * np.array(one[name]), atol=2.0, err_msg=name)
-    rect1 = Playground(load_preset("two_link"))._view_rect(W, H, 1.0)
-    rect2 = Playground(load_preset("two_link"))._view_rect(2 * W, 2 * H, 2.0)
+    rect1 = Playground(load_preset("two_link")).view_rect(W, H, 1.0)
+    rect2 = Playground(load_preset("two_link")).view_rect(2 * W, 2 * H, 2.0)
     assert rect2 == tuple(2 * v for v in rect1)
 
 
@@ -117,7 +117,7 @@ def _app_with_target_in_view(host: HeadlessHost) -> Playground:
     app.dispatch(A.SetTarget(0, START))
     host.frame([], 1 / 60, app.build)
     x, _ = _screen(app, app.state.target_position(0), *host.size)
-    rect = app._view_rect(*host.size, host.runner.ui_scale)
+    rect = app.view_rect(*host.size, host.runner.ui_scale)
     assert rect is not None and rect[0] + 20 * host.runner.ui_scale < x < rect[0] + rect[2]
     return app
 

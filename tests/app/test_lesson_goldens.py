@@ -57,7 +57,7 @@ def test_the_lecture_labels_stay_inside_the_3d_view(step: str, present: bool) ->
     def build(frame):  # type: ignore[no-untyped-def]
         out = app.build(frame)
         widths[:] = [(t, x, y, imgui.calc_text_size(t).x) for t, x, y in app.lecture_labels]
-        rect[0] = app._view_rect(frame.width, frame.height, frame.ui_scale)
+        rect[0] = app.view_rect(frame.width, frame.height, frame.ui_scale)
         return out
 
     with HeadlessHost(*SIZE, msaa=0) as host:

@@ -34,7 +34,7 @@ def test_text_is_large_and_the_3d_view_keeps_most_of_the_window(size: tuple[int,
     with HeadlessHost(w, h, msaa=0) as host:
         app = _presenting(host)
         font_px = host.runner.font_size * host.runner.effective_scale
-        _x, _y, rw, rh = app._view_rect(w, h, host.runner.effective_scale)
+        _x, _y, rw, rh = app.view_rect(w, h, host.runner.effective_scale)
     assert font_px == pytest.approx(30.0 if h == 1080 else 20.0, abs=0.5)
     assert rw * rh >= 0.70 * w * h, f"3D view {rw}x{rh} of {w}x{h}"
 
@@ -42,7 +42,7 @@ def test_text_is_large_and_the_3d_view_keeps_most_of_the_window(size: tuple[int,
 def test_ui_scale_2_at_720p_still_leaves_the_3d_view() -> None:
     with HeadlessHost(1280, 720, msaa=0, ui_scale=2.0) as host:
         app = _presenting(host)
-        _, _, rw, rh = app._view_rect(1280, 720, host.runner.effective_scale)
+        _, _, rw, rh = app.view_rect(1280, 720, host.runner.effective_scale)
     assert rw * rh >= 0.70 * 1280 * 720
 
 
@@ -52,7 +52,7 @@ def test_projector_contrast_measured_on_pixels() -> None:
         app = _presenting(host)
         px = host.read_pixels(3)
         st = app.state
-        x, y, _rw, _rh = app._view_rect(w, h, host.runner.effective_scale)
+        x, y, _rw, _rh = app.view_rect(w, h, host.runner.effective_scale)
         # --- text against its background: the status bar (one line of text on the window colour)
         bar = px[h - 40 : h - 6, 0:900].reshape(-1, 3).astype(int)
         colours, counts = np.unique(bar, axis=0, return_counts=True)

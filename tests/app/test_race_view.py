@@ -37,7 +37,7 @@ def test_every_solver_has_its_own_colour_and_a_trail_in_it() -> None:
         ends = {n: trails[n][1] for n in iterative}
         assert max(np.linalg.norm(ends[a] - ends[b]) for a in iterative for b in iterative) > 0.05
         px = host.read_pixels(3).astype(int)
-        x0, y0, rw, rh = app._view_rect(W, H)
+        x0, y0, rw, rh = app.view_rect(W, H)
         view = px[y0 : y0 + rh, x0 : x0 + rw]
         # solvers that took the same path (pinv, DLS with a small λ, the multi-goal solvers on
         # one goal) draw one trail over the other: each distinct path shows one of its colours
@@ -129,7 +129,7 @@ def test_the_convergence_plot_enlarges_over_the_3d_view() -> None:
             return out
 
         host.run(build, frames=2)
-        assert seen and seen[0] == pytest.approx(tuple(float(v) for v in app._view_rect(W, H)))
+        assert seen and seen[0] == pytest.approx(tuple(float(v) for v in app.view_rect(W, H)))
         app.dispatch(A.Toggle("show_big_plot"))
         host.run(build, frames=2)
         assert not seen, "closed again"

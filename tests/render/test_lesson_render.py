@@ -57,7 +57,7 @@ def test_every_step_opens_plays_its_motion_and_renders(index: int, lesson_host: 
     lesson_host.run(app.build, frames=2)
     assert not _trouble(app.state), _trouble(app.state)
     img = lesson_host.read_pixels(3)
-    x, y, w, h = app._view_rect(*SIZE)
+    x, y, w, h = app.view_rect(*SIZE)
     view = img[y : y + h, x : x + w].reshape(-1, 3)
     colours = len(np.unique(view.astype(np.uint32) @ np.array([1, 256, 65536], dtype=np.uint32)))
     assert colours > 150, f"the 3D view looks blank ({colours} colours)"
