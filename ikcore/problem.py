@@ -25,6 +25,7 @@ loop closures) are constraints: reported unmet if their residual exceeds the tol
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -32,9 +33,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
-from .kinematics import Kinematics, center_of_mass, com_jacobian, site_jacobians, site_transforms
+from .kinematics import Kinematics
 from .model import Model
-from .spatial import log_so3
 
 __all__ = [
     "Goal",
@@ -46,6 +46,7 @@ __all__ = [
     "Trace",
     "com_goal",
     "foot_plant",
+    "goal_reports",
     "goal_residuals",
     "loop_closure",
     "orientation_goal",
@@ -356,6 +357,38 @@ class GoalReport:
     """why an unmet goal stopped (e.g. "blocked by higher-priority goal(s): ..."); "" if met."""
 
 
+def goal_reports(
+    problem: Problem,
+    pos: ArrayLike,
+    ori: ArrayLike,
+    *,
+    levels: Sequence[int] | None = None,
+    reasons: Sequence[str] | None = None,
+) -> tuple[GoalReport, ...]:
+    """One :class:`GoalReport` per goal of ``problem`` from its position residuals (m) and
+    orientation residuals (rad), (G,) each: met when both are within the problem's tolerances.
+    ``levels`` (G,): the priority level each goal was pursued at (default −1: none);
+    ``reasons`` (G,): why each goal stopped, reported for the unmet ones."""
+    pl, ol = np.asarray(pos, dtype=float).tolist(), np.asarray(ori, dtype=float).tolist()
+    out = []
+    for i, g in enumerate(problem.goals):
+        met = pl[i] <= problem.tol_position and ol[i] <= problem.tol_orientation
+        out.append(
+            GoalReport(
+                name=g.label,
+                kind=g.kind,
+                priority=int(g.priority),
+                met=met,
+                position_residual=pl[i],
+                orientation_residual=ol[i],
+                hard=g.hard,
+                level=-1 if levels is None else int(levels[i]),
+                reason="" if met or reasons is None else reasons[i],
+            )
+        )
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class Trace:
     """Per-iteration record of a solve (row 0 = the start). Shapes: (k,) or (k, ·)."""
@@ -398,63 +431,16 @@ class SolveResult:
     """every solution branch an analytic solver found (each (nq,)); ``q`` is one of them."""
 
 
-def _goal_error_jacobian(
-    model: Model, goal: Goal, kin: Kinematics, T_sites: Array, J_sites: Array, site_slot: dict[str, int]
-) -> tuple[Array, Array]:
-    k = goal.kind
-    if k is GoalKind.COM:
-        ax = list(_AXES[goal.axes])
-        c = center_of_mass(model, kin)
-        e = (goal.target - c)[..., ax]
-        J = com_jacobian(model, kin)[..., ax, :]
-        return e, J
-    i = site_slot[goal.site]  # type: ignore[index]
-    T = T_sites[..., i, :, :]
-    J6 = J_sites[..., i, :, :]
-    if k is GoalKind.POSITION:
-        return goal.target - T[..., :3, 3], J6[..., :3, :]
-    if k is GoalKind.ORIENTATION:
-        return log_so3(goal.target @ np.swapaxes(T[..., :3, :3], -1, -2)), J6[..., 3:, :]
-    if k is GoalKind.POSE:
-        ep = goal.target[:3, 3] - T[..., :3, 3]
-        er = log_so3(goal.target[:3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2))
-        return np.concatenate([ep, er], axis=-1), J6
-    # loop: site a (goal.site) must meet site b (other_site)
-    j = site_slot[goal.other_site]  # type: ignore[index]
-    Tb = T_sites[..., j, :, :]
-    Jd = J6 - J_sites[..., j, :, :]
-    ep = Tb[..., :3, 3] - T[..., :3, 3]
-    if not goal.loop_pose:
-        return ep, Jd[..., :3, :]
-    er = log_so3(Tb[..., :3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2))
-    return np.concatenate([ep, er], axis=-1), Jd
-
-
 def stack_goals(problem: Problem, kin: Kinematics) -> tuple[list[Array], list[Array]]:
     """Error vectors and Jacobians of every goal: lists of (..., rows_i) and (..., rows_i, nq).
 
     ``J_i @ dq`` is the first-order change of the *current* value, so ``e_i − J_i dq`` is the
-    error after a step dq. Works for a single kinematics state or a batch.
+    error after a step dq. Works for a single kinematics state or a batch. The per-goal split
+    of the one stacked evaluation, :class:`ikcore.goals.GoalStack`.
     """
-    model = problem.model
-    names: list[str] = []
-    for g in problem.goals:
-        for s in (g.site, g.other_site):
-            if s is not None and s not in names:
-                names.append(s)
-    slot = {n: i for i, n in enumerate(names)}
-    if names:
-        idx = [model.site_index(n) for n in names]
-        T_sites = site_transforms(model, kin, idx)
-        J_sites = site_jacobians(model, kin, idx)
-    else:
-        T_sites = J_sites = np.zeros(0)
-    errs, jacs = [], []
-    for g in problem.goals:
-        e, J = _goal_error_jacobian(model, g, kin, T_sites, J_sites, slot)
-        errs.append(e)
-        jacs.append(J)
-    return errs, jacs
+    from .goals import GoalStack  # (ikcore.goals imports this module)
+
+    return GoalStack.of(problem.model, problem.goals).split(kin, [g.target for g in problem.goals])
 
 
 def goal_residuals(goal: Goal, e: Array) -> tuple[Array, Array]:

@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError, ShapeError
-from .problem import Goal, GoalReport, Problem, SolveResult, Status
+from .problem import Goal, GoalReport, Problem, SolveResult, Status, goal_reports
 from .solvers.prioritized import (
     PrioritizedParams,
     _context,
@@ -485,25 +485,8 @@ def fit_spline(
         status = Status.CONVERGED if ok else Status.MAX_ITERATIONS
     if status is Status.CONVERGED and not ok:
         status = Status.STALLED
-    reports = []
-    for t in range(Tn):
-        row = []
-        for i, g in enumerate(pr.goals):
-            m_ok = bool(pos[t, i] <= pr.tol_position and ori[t, i] <= pr.tol_orientation)
-            row.append(
-                GoalReport(
-                    name=g.label,
-                    kind=g.kind,
-                    priority=int(g.priority),
-                    met=m_ok,
-                    position_residual=float(pos[t, i]),
-                    orientation_residual=float(ori[t, i]),
-                    hard=g.hard,
-                    level=int(ctx.goal_level[i]),
-                    reason="" if m_ok else "unmet at this sample",
-                )
-            )
-        reports.append(tuple(row))
+    why = ["unmet at this sample"] * len(pr.goals)
+    reports = [goal_reports(pr, pos[t], ori[t], levels=ctx.goal_level, reasons=why) for t in range(Tn)]
     s_out = np.linspace(0.0, 1.0, int(params.n_out))
     dense = JointTrajectory(bspline_basis(K, s_out) @ C, s_out)
     n_unmet = sum(not r.met for row in reports for r in row)

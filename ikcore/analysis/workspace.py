@@ -771,26 +771,31 @@ def _with_state(m: ReachMap2D, state: NDArray[np.int8]) -> ReachMap2D:
 
 
 def _closing(mask: NDArray[np.bool_], r: int) -> NDArray[np.bool_]:
-    out = mask
+    """Morphological closing (r dilations, then r erosions, 3 × 3 neighbourhoods) of a 2-D mask,
+    united with the mask."""
     if r <= 0:
-        return out.copy()
+        return mask.copy()
+    out = mask
     for _ in range(r):
-        P = np.pad(out, 1, constant_values=False)
-        H, W = out.shape
-        d = np.zeros_like(out)
-        for di in (0, 1, 2):
-            for dj in (0, 1, 2):
-                d |= P[di : di + H, dj : dj + W]
-        out = d
+        out = _neighbourhood(out, grow=True)
     for _ in range(r):
-        P = np.pad(out, 1, constant_values=True)
-        H, W = out.shape
-        e = np.ones_like(out)
-        for di in (0, 1, 2):
-            for dj in (0, 1, 2):
-                e &= P[di : di + H, dj : dj + W]
-        out = e
+        out = _neighbourhood(out, grow=False)
     return out | mask
+
+
+def _neighbourhood(m: NDArray[np.bool_], *, grow: bool) -> NDArray[np.bool_]:
+    """One dilation (``grow``: any cell of the 3 × 3 neighbourhood set) or erosion (every cell
+    set; cells beyond the edge count as set)."""
+    P = np.pad(m, 1, constant_values=not grow)
+    H, W = m.shape
+    out = np.zeros_like(m) if grow else np.ones_like(m)
+    for di in (0, 1, 2):
+        for dj in (0, 1, 2):
+            if grow:
+                out |= P[di : di + H, dj : dj + W]
+            else:
+                out &= P[di : di + H, dj : dj + W]
+    return out
 
 
 def _bin2d(

@@ -73,18 +73,36 @@ def _preset_far_drag(n: int) -> dict:
         iters.append(res.iterations)
         ok.append(res.status.ok)
         feet = max(feet, *(g.position_residual for g in res.goals if g.hard))
+    return _row(
+        f"{scene.solver} (preset settings, far drag)", scene.model, n, times, cpu, iters, ok, feet, ""
+    )
+
+
+def _row(
+    solver: str,
+    model: Model,
+    frames: int,
+    times: list,
+    cpu: list,
+    iters: list,
+    ok: list,
+    slide: float,
+    com: float | str,
+) -> dict:
+    """One table row of ``frames`` frames from the per-frame wall times (s), CPU times (s),
+    iterations and outcomes, the largest foot slide (m) and COM error (m, "" when not measured)."""
     t = np.array(times) * 1e3
     return {
-        "solver": f"{scene.solver} (preset settings, far drag)",
-        "model": f"humanoid ({scene.model.nq} DOF, 4 goals + COM)",
-        "frames": n,
+        "solver": solver,
+        "model": f"humanoid ({model.nq} DOF, 4 goals + COM)",
+        "frames": frames,
         "ms_median": float(np.median(t)),
         "ms_p95": float(np.percentile(t, 95)),
         "cpu_ms_median": float(np.median(cpu) * 1e3),
         "iterations_median": float(np.median(iters)),
         "converged": float(np.mean(ok)),
-        "max_foot_slide_m": feet,
-        "max_com_xy_error_m": "",
+        "max_foot_slide_m": slide,
+        "max_com_xy_error_m": com,
     }
 
 
@@ -144,20 +162,7 @@ def run(quick: bool = False) -> list[dict]:
             com_err = max(
                 com_err, float(np.abs(center_of_mass(model, kin)[:2] - p.goals[2].target[:2]).max())
             )
-        t = np.array(times) * 1e3
-        rows.append(
-            {
-                "solver": "prioritized" if mode == "priority" else "weighted",
-                "model": f"humanoid ({model.nq} DOF, 4 goals + COM)",
-                "frames": n,
-                "ms_median": float(np.median(t)),
-                "ms_p95": float(np.percentile(t, 95)),
-                "cpu_ms_median": float(np.median(cpu) * 1e3),
-                "iterations_median": float(np.median(iters)),
-                "converged": float(np.mean(ok)),
-                "max_foot_slide_m": slide,
-                "max_com_xy_error_m": com_err,
-            }
-        )
+        name = "prioritized" if mode == "priority" else "weighted"
+        rows.append(_row(name, model, n, times, cpu, iters, ok, slide, com_err))
     rows.append(_preset_far_drag(n))
     return rows

@@ -707,22 +707,13 @@ def _build(
                     com=com[ln],
                     joint_name=jn,
                 )
-            elif j.type == "fixed":
-                b.add_body(
-                    ln,
-                    j.parent,
-                    JointKind.FIXED,
-                    T_parent_joint=j.T,
-                    mass=mass[ln],
-                    com=com[ln],
-                    joint_name=jn,
-                )
-            elif j.type == "floating":
-                warnings.append(
-                    f"{name}:{j.line}: floating joint {jn!r} locked (treated as fixed): free "
-                    "joints may only attach a root to the world; use root_free=True to float "
-                    "the root link"
-                )
+            elif j.type in ("fixed", "floating"):
+                if j.type == "floating":
+                    warnings.append(
+                        f"{name}:{j.line}: floating joint {jn!r} locked (treated as fixed): free "
+                        "joints may only attach a root to the world; use root_free=True to float "
+                        "the root link"
+                    )
                 b.add_body(
                     ln,
                     j.parent,

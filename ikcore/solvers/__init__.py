@@ -28,7 +28,7 @@ pseudo-inverse, DLS, SDLS, Levenberg–Marquardt — the one LM rule :class:`~.j
 and the limit handling they share), :mod:`._soa` (LM over a large batch in struct-of-arrays
 layout), :mod:`.ccd`, :mod:`.fabrik`, :mod:`.iterative` (the common loop: progress and stopping
 rules, the UNREACHABLE criterion, restarts, batching), :mod:`.evaluate` (the one goal evaluator:
-stacked goal errors / Jacobians with √w row weights, the multi-goal :class:`~.evaluate.GoalStack`,
+stacked goal errors / Jacobians with √w row weights, the multi-goal :class:`ikcore.goals.GoalStack`,
 finite differences; a single site on a serial chain runs through :mod:`ikcore.kinematics.chain`),
 :mod:`.nullspace` (strict-priority null-space steps) and :mod:`.prioritized` (the multi-goal
 solver: levels from the goal stack).

@@ -1,10 +1,10 @@
 """Goal errors and Jacobians of a problem for a batch of configurations — what every solver reads.
 
 An :class:`Evaluator` turns configurations ``Q`` (B, nq) into the stacked, *unweighted* goal
-error ``e`` (B, m) and Jacobian ``J`` (B, m, nq) of :func:`ikcore.problem.stack_goals` (same row
-order and conventions: ``e = desired − current``, so ``J dq ≈ −Δe``... i.e. a step ``dq`` changes
-the current value by ``J dq`` and the error by ``−J dq``). Solvers weight rows with
-:attr:`Evaluator.sqrt_w` (``√goal.weight`` per row).
+error ``e`` (B, m) and Jacobian ``J`` (B, m, nq) of the goals (the row order and conventions of
+:mod:`ikcore.goals`: ``e = desired − current``, a step ``dq`` changes the current value by
+``J dq`` and the error by ``−J dq``). Solvers weight rows with :attr:`Evaluator.sqrt_w`
+(``√goal.weight`` per row, so the objective is ``½ Σ w |e|²``).
 
 Two paths give the same numbers:
 
@@ -14,8 +14,8 @@ Two paths give the same numbers:
   floats for one configuration, :meth:`Evaluator.eval_flat`, struct-of-arrays numpy from
   ``_CODE_MIN_BATCH``), else the same chain's batched 4×4 scan;
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
-  :mod:`ikcore.kinematics` and :class:`GoalStack` (every goal of a kind in one gather; the
-  prioritized solver builds its levels from the same stack).
+  :mod:`ikcore.kinematics` and :class:`ikcore.goals.GoalStack` (one class per goal kind, every
+  goal of a kind in one gather; the prioritized solver builds its levels from the same stack).
 
 A batch may carry its own targets for the single goal (``targets`` of shape (B, 3), (B, 3, 3) or
 (B, 4, 4)); row ``i`` of ``Q`` is then paired with target ``rows[i]``.
@@ -30,26 +30,18 @@ orientation rows this is the derivative of the log error itself, which equals th
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from ..cache import derived_table
 from ..errors import InputError, ShapeError
-from ..kinematics import (
-    Kinematics,
-    center_of_mass,
-    com_jacobian,
-    forward_kinematics,
-    site_jacobians,
-    site_transforms,
-)
+from ..goals import GoalStack, angle_rows
+from ..kinematics import forward_kinematics, site_jacobians, site_transforms
 from ..kinematics.chain import SerialChain, evaluate_batch, serial_chain
-from ..model import Model
-from ..problem import Goal, GoalKind, Problem
+from ..problem import GoalKind, Problem
 from ..spatial import log_so3, log_so3_floats
 
 __all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack", "SoAGoal"]
@@ -58,198 +50,6 @@ Array = NDArray[np.float64]
 
 #: Valid values of every Jacobian method's ``jacobian`` parameter.
 JACOBIAN_MODES = ("analytic", "finite_difference")
-
-
-_AXES = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,), "xz": (0, 2)}
-
-
-@dataclass(frozen=True, eq=False)
-class _GoalSlot:
-    goal: Goal
-    rows: slice
-    site: int  # slot in the evaluated-site list (−1 for COM)
-    other: int  # loop: slot of site b (−1 otherwise)
-    rot: int  # index into the batched orientation errors (−1 if none)
-
-
-class GoalStack:
-    """Errors and Jacobians of a list of goals, evaluated in one pass (few numpy calls).
-
-    The multi-goal engine of :class:`Evaluator` (and the prioritized solver's levels): the
-    conventions of :func:`ikcore.problem.stack_goals` (tested to agree), but stacked: goal g occupies rows ``slots[g].rows`` of ``e`` (..., m) and ``J`` (..., m, nq).
-    The stack depends only on the goals' *structure* (kind, sites, axes); targets come from the
-    ``targets`` argument — one array per goal, optionally with the batch shape of q (the spline
-    optimiser gives every sample its own target), or what :meth:`prepare` made of them —
-    defaulting to the goals' own targets. Goals of a kind are handled together: one gather per
-    kind, not one Python step per goal.
-    """
-
-    def __init__(self, model: Model, goals: Sequence[Goal]) -> None:
-        self.model = model
-        self.goals = tuple(goals)
-        names: list[str] = []
-        for g in self.goals:
-            for s in (g.site, g.other_site):
-                if s is not None and s not in names:
-                    model.site_index(s)
-                    names.append(s)
-        self.site_ids = np.array([model.site_index(n) for n in names], dtype=np.int64)
-        slot = {n: i for i, n in enumerate(names)}
-        slots, r, nrot = [], 0, 0
-        for g in self.goals:
-            has_rot = g.has_orientation
-            slots.append(
-                _GoalSlot(
-                    g,
-                    slice(r, r + g.rows),
-                    slot[g.site] if g.site is not None else -1,
-                    slot[g.other_site] if g.other_site is not None else -1,
-                    nrot if has_rot else -1,
-                )
-            )
-            r += g.rows
-            nrot += int(has_rot)
-        self.slots = tuple(slots)
-        self.m = r
-        self.nrot = nrot
-        self.has_com = any(g.kind is GoalKind.COM for g in self.goals)
-
-        def rows3(s: _GoalSlot, first: bool) -> NDArray[np.int64]:
-            a = s.rows.start if first else s.rows.stop - 3
-            return np.arange(a, a + 3)
-
-        def ints(xs: list) -> NDArray[np.int64]:
-            return np.array(xs, dtype=np.int64).reshape(-1)
-
-        P = [i for i, s in enumerate(slots) if s.goal.kind in (GoalKind.POSITION, GoalKind.POSE)]
-        Rg = [i for i, s in enumerate(slots) if s.goal.kind in (GoalKind.ORIENTATION, GoalKind.POSE)]
-        Lp = [i for i, s in enumerate(slots) if s.goal.kind is GoalKind.LOOP]
-        Lr = [i for i in Lp if slots[i].goal.loop_pose]
-        self._p_goals, self._rg_goals = P, Rg
-        self._p_site = ints([slots[i].site for i in P])
-        self._p_rows = ints([rows3(slots[i], True) for i in P])
-        self._rg_site = ints([slots[i].site for i in Rg])
-        self._rg_rows = ints([rows3(slots[i], False) for i in Rg])
-        self._l_a = ints([slots[i].site for i in Lp])
-        self._l_b = ints([slots[i].other for i in Lp])
-        self._l_rows = ints([rows3(slots[i], True) for i in Lp])
-        self._lr_a = ints([slots[i].site for i in Lr])
-        self._lr_b = ints([slots[i].other for i in Lr])
-        self._lr_rows = ints([rows3(slots[i], False) for i in Lr])
-        self._com = [
-            (i, s.rows, list(_AXES[s.goal.axes])) for i, s in enumerate(slots) if s.goal.kind is GoalKind.COM
-        ]
-        G = len(self.goals)
-        # residual_matrix: (e*e) @ R gives squared [position residuals | orientation residuals]
-        R = np.zeros((r, 2 * G))
-        for i, s in enumerate(self.slots):
-            g = s.goal
-            a, b = s.rows.start, s.rows.stop
-            if g.kind is GoalKind.ORIENTATION:
-                R[a:b, G + i] = 1.0
-            elif g.rows == 6:
-                R[a : a + 3, i] = 1.0
-                R[a + 3 : b, G + i] = 1.0
-            else:
-                R[a:b, i] = 1.0
-        self.residual_matrix = R
-
-    def targets_of(self, goals: Sequence[Goal]) -> list[Array]:
-        """The targets of ``goals`` (same structure as this stack's goals)."""
-        return [g.target for g in goals]
-
-    def prepare(self, targets: Sequence[Array] | None = None) -> tuple:
-        """Targets stacked per kind (do it once per solve; :meth:`errors` accepts the result)."""
-        tg = self.targets_of(self.goals) if targets is None else list(targets)
-        tp = (
-            np.stack([tg[i][..., :3, 3] if tg[i].shape[-2:] == (4, 4) else tg[i] for i in self._p_goals], -2)
-            if self._p_goals
-            else None
-        )
-        tr = np.stack([tg[i][..., :3, :3] for i in self._rg_goals], -3) if self._rg_goals else None
-        tc = [tg[i] for i, _, _ in self._com]
-        return ("prepared", tp, tr, tc)
-
-    def errors(
-        self, q: ArrayLike, targets: Sequence[Array] | tuple | None = None
-    ) -> tuple[Array, Kinematics]:
-        """``(e, kin)``: stacked errors (..., m) at q (nq,) or (B, nq), and the kinematics (for
-        :meth:`jacobian`)."""
-        model = self.model
-        prep = targets if isinstance(targets, tuple) and targets and targets[0] == "prepared" else None
-        if prep is None:
-            prep = self.prepare(targets)  # type: ignore[arg-type]
-        _, tp, tr, tc = prep
-        kin = forward_kinematics(model, q)
-        batch = kin.batch_shape
-        e = np.empty((*batch, self.m))
-        if self.site_ids.size:
-            T = site_transforms(model, kin, self.site_ids)
-            pos = T[..., :3, 3]
-            if tp is not None:
-                e[..., self._p_rows] = (tp - pos[..., self._p_site, :]).reshape(*batch, -1)
-            if self._l_a.size:
-                d = pos[..., self._l_b, :] - pos[..., self._l_a, :]
-                e[..., self._l_rows] = d.reshape(*batch, -1)
-            if self.nrot:
-                Rt, Rc = [], []
-                if tr is not None:
-                    Rt.append(np.broadcast_to(tr, (*batch, *tr.shape[-3:])))
-                    Rc.append(T[..., self._rg_site, :3, :3])
-                if self._lr_a.size:
-                    Rt.append(T[..., self._lr_b, :3, :3])
-                    Rc.append(T[..., self._lr_a, :3, :3])
-                A = np.concatenate(Rt, axis=-3) if len(Rt) > 1 else Rt[0]
-                Bc = np.concatenate(Rc, axis=-3) if len(Rc) > 1 else Rc[0]
-                M = A @ np.swapaxes(Bc, -1, -2)
-                er = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
-                n_g = 3 * len(self._rg_goals)
-                if n_g:
-                    e[..., self._rg_rows] = er[..., :n_g]
-                if self._lr_a.size:
-                    e[..., self._lr_rows] = er[..., n_g:]
-        if self._com:
-            c = center_of_mass(model, kin)
-            for (_, rows, ax), t in zip(self._com, tc, strict=True):
-                e[..., rows] = (t - c)[..., ax]
-        return e, kin
-
-    def jacobian(self, kin: Kinematics) -> Array:
-        """Stacked Jacobian (..., m, nq) at the kinematics returned by :meth:`errors`."""
-        model = self.model
-        batch = kin.batch_shape
-        nq = model.nq
-        if nq == 0:  # nothing moves (e.g. one fixed body): no columns to gather
-            return np.zeros((*batch, self.m, 0))
-        J = np.empty((*batch, self.m, nq))
-        if self.site_ids.size:
-            Js = site_jacobians(model, kin, self.site_ids)  # (..., S, 6, nq)
-            if self._p_site.size:
-                J[..., self._p_rows, :] = Js[..., self._p_site, :3, :].reshape(*batch, -1, nq)
-            if self._rg_site.size:
-                J[..., self._rg_rows, :] = Js[..., self._rg_site, 3:, :].reshape(*batch, -1, nq)
-            if self._l_a.size:
-                d = Js[..., self._l_a, :3, :] - Js[..., self._l_b, :3, :]
-                J[..., self._l_rows, :] = d.reshape(*batch, -1, nq)
-            if self._lr_a.size:
-                d = Js[..., self._lr_a, 3:, :] - Js[..., self._lr_b, 3:, :]
-                J[..., self._lr_rows, :] = d.reshape(*batch, -1, nq)
-        if self._com:
-            Jc = com_jacobian(model, kin)
-            for _, rows, ax in self._com:
-                J[..., rows, :] = Jc[..., ax, :]
-        return J
-
-    def evaluate(self, q: ArrayLike, targets: Sequence[Array] | None = None) -> tuple[Array, Array]:
-        """``(e, J)``: stacked errors (..., m) and Jacobians (..., m, nq) at q (nq,) or (B, nq)."""
-        e, kin = self.errors(q, targets)
-        return e, self.jacobian(kin)
-
-    def residuals(self, e: Array) -> tuple[Array, Array]:
-        """Per-goal (position residual norms (m), orientation residual norms (rad)), each (..., G)."""
-        r = np.sqrt((e * e) @ self.residual_matrix)
-        G = len(self.slots)
-        return r[..., :G], r[..., G:]
 
 
 @dataclass(frozen=True, eq=False)
@@ -288,16 +88,11 @@ def _structure(problem: Problem) -> _Structure:
     r0 = 0
     for gi, g in enumerate(goals):
         rows = g.rows
-        if g.kind is GoalKind.ORIENTATION:
-            a = [True] * rows
-        elif g.kind is GoalKind.POSE or (g.kind is GoalKind.LOOP and g.loop_pose):
-            a = [False, False, False, True, True, True]
-        else:
-            a = [False] * rows
+        a = angle_rows(g)
         for k in range(rows):
             R[r0 + k, 2 * gi + (1 if a[k] else 0)] = 1.0
         w += [np.sqrt(g.weight)] * rows
-        ang += a
+        ang += list(a)
         tol += [problem.tol_position, problem.tol_orientation]
         r0 += rows
     single = problem.single_site()
@@ -311,7 +106,7 @@ def _structure(problem: Problem) -> _Structure:
         kernel=serial_chain(problem.model, single[0]) if single else None,
         code=serial_chain(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
         unit_weights=all(x == 1.0 for x in w),
-        stack=None if single else GoalStack(problem.model, goals),
+        stack=None if single else GoalStack.of(problem.model, goals),
     )
     for a_ in (st.sqrt_w, st.row_angle, st.residual_matrix, st.tol):
         a_.flags.writeable = False

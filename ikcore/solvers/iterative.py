@@ -78,7 +78,7 @@ from numpy.typing import NDArray
 from ..cache import derived, derived_table
 from ..kinematics import reach_sphere
 from ..model import JointKind
-from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
+from ..problem import GoalKind, Problem, SolveResult, Status, Trace, goal_reports
 from .base import BatchResult, SolverParams, SolverState, on_limits
 from .evaluate import Evaluator
 
@@ -101,44 +101,47 @@ Array = NDArray[np.float64]
 
 # status codes inside the loop
 _RUN, _CONV, _MAXIT, _STALL, _UNREACH, _DIVERGED, _TIME, _LIMIT, _UNPROVEN, _MINIMUM, _LOCAL = range(11)
-_STATUS = {
-    _CONV: Status.CONVERGED,
-    _MAXIT: Status.MAX_ITERATIONS,
-    _STALL: Status.STALLED,
-    _UNREACH: Status.UNREACHABLE,
-    _DIVERGED: Status.DIVERGED,
-    _TIME: Status.TIME_BUDGET,
+#: per verdict code: the status it reports, and its own message ("": the status's, ``_MESSAGES``)
+_VERDICTS: dict[int, tuple[Status, str]] = {
+    _CONV: (Status.CONVERGED, ""),
+    _MAXIT: (Status.MAX_ITERATIONS, ""),
+    _STALL: (Status.STALLED, ""),
+    _DIVERGED: (Status.DIVERGED, ""),
+    _TIME: (Status.TIME_BUDGET, ""),
+    # the two proofs of UNREACHABLE: the reach ball (_UNREACH), a confirmed minimum (_MINIMUM)
+    _UNREACH: (
+        Status.UNREACHABLE,
+        "target outside the reach of the chain (beyond its reach ball): closest reach reported",
+    ),
+    _MINIMUM: (
+        Status.UNREACHABLE,
+        "error at a confirmed local minimum above tolerance (stationary, and the second-order test "
+        "found no descent): no motion from here reduces it; closest reach reported",
+    ),
+    # a minimum that only the joint limits create: STALLED, never UNREACHABLE (the target may
+    # well be reachable from another start, as restarts often show)
+    _LIMIT: (
+        Status.STALLED,
+        "stopped against joint limits at a local minimum: the limits block every descent direction "
+        "from here; this is not proof the target is out of reach (try restarts or another start pose)",
+    ),
+    # a stationary point the second-order test did not confirm as a minimum (a saddle it could
+    # not leave, or its escapes ran out): STALLED, never UNREACHABLE
+    _UNPROVEN: (
+        Status.STALLED,
+        "stopped at a stationary point (a saddle or a singular pose, e.g. a folded or stretched arm) "
+        "that the second-order test could not confirm as a minimum: not proof the target is out of "
+        "reach (try restarts or another start pose)",
+    ),
+    # a confirmed local minimum that another start beats: STALLED (the target may well be reachable)
+    _LOCAL: (
+        Status.STALLED,
+        "stopped at a local minimum of the error (no motion from here reduces it), but another start "
+        "gets closer to the target: not out of reach (restarts or another start pose find it)",
+    ),
 }
-# a minimum that only the joint limits create: reported STALLED, never UNREACHABLE (the target may
-# well be reachable from another start, as restarts often show)
-_STATUS[_LIMIT] = Status.STALLED
-_LIMIT_MESSAGE = (
-    "stopped against joint limits at a local minimum: the limits block every descent direction "
-    "from here; this is not proof the target is out of reach (try restarts or another start pose)"
-)
-# a stationary point the second-order test did not confirm as a minimum (a saddle it could not
-# leave, or its escapes ran out): STALLED, never UNREACHABLE
-_STATUS[_UNPROVEN] = Status.STALLED
-_UNPROVEN_MESSAGE = (
-    "stopped at a stationary point (a saddle or a singular pose, e.g. a folded or stretched arm) "
-    "that the second-order test could not confirm as a minimum: not proof the target is out of "
-    "reach (try restarts or another start pose)"
-)
-# the two proofs of UNREACHABLE: the reach ball (_UNREACH), a confirmed minimum (_MINIMUM)
-_STATUS[_MINIMUM] = Status.UNREACHABLE
-_MINIMUM_MESSAGE = (
-    "error at a confirmed local minimum above tolerance (stationary, and the second-order test "
-    "found no descent): no motion from here reduces it; closest reach reported"
-)
-# a confirmed local minimum that another start beats: STALLED (the target may well be reachable)
-_STATUS[_LOCAL] = Status.STALLED
-_LOCAL_MESSAGE = (
-    "stopped at a local minimum of the error (no motion from here reduces it), but another start "
-    "gets closer to the target: not out of reach (restarts or another start pose find it)"
-)
-_REACH_MESSAGE = "target outside the reach of the chain (beyond its reach ball): closest reach reported"
-_CODE_MESSAGES = {_LIMIT: _LIMIT_MESSAGE, _UNPROVEN: _UNPROVEN_MESSAGE, _MINIMUM: _MINIMUM_MESSAGE,
-                  _UNREACH: _REACH_MESSAGE, _LOCAL: _LOCAL_MESSAGE}  # fmt: skip
+_STATUS = {c: s for c, (s, _) in _VERDICTS.items()}
+_CODE_MESSAGES = {c: m for c, (_, m) in _VERDICTS.items() if m}
 _CONV_1 = np.array([_CONV])
 _RUN_1 = np.array([_RUN])
 _CONV_1.flags.writeable = False
@@ -1100,26 +1103,6 @@ def _trace(ctx: Context, points: list[TracePoint]) -> Trace:
     return Trace(error=err, q=q, step=step, damping=lam, singular_values=sv)
 
 
-def goal_reports(problem: Problem, res: Array) -> tuple[GoalReport, ...]:
-    """Per-goal reports from residuals (2G,)."""
-    out = []
-    rl = res.tolist()
-    for i, g in enumerate(problem.goals):
-        pr, orr = rl[2 * i], rl[2 * i + 1]
-        out.append(
-            GoalReport(
-                name=g.label,
-                kind=g.kind,
-                priority=g.priority,
-                met=pr <= problem.tol_position and orr <= problem.tol_orientation,
-                position_residual=pr,
-                orientation_residual=orr,
-                hard=g.hard,
-            )
-        )
-    return tuple(out)
-
-
 def make_result(
     ctx: Context,
     q: Array,
@@ -1160,7 +1143,7 @@ def make_result(
         iterations=int(iterations),
         wall_time=float(wall),
         active_limits=active,
-        goals=goal_reports(problem, res),
+        goals=goal_reports(problem, pos, ori),
         trace=trace,
         solver=solver,
         message=message,

@@ -17,7 +17,7 @@ One iteration (recursive null-space projection, Siciliano & Slotine 1991; Baerlo
 ---------------------------------------------------------------------------------------------------
 With ``n`` free joint entries, ``P_{-1} = I`` (n × n) and ``dq = 0``, for each level k (rows e_k,
 Jacobian J_k; the matrix part is :func:`ikcore.solvers.nullspace.prioritized_direction`, the levels
-come from the common goal evaluator :class:`ikcore.solvers.evaluate.GoalStack`)::
+come from the common goal evaluator :class:`ikcore.goals.GoalStack`)::
 
     J̃_k   = J_k P_{k−1}                                   (the part level k can still move)
     dq    ← dq + J̃_kᵀ (J̃_k J̃_kᵀ + λ_k² I)⁻¹ (e_k − J_k dq)    (damped pseudo-inverse, per level)
@@ -115,14 +115,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..cache import derived_table
 from ..errors import InputError, ShapeError
+from ..goals import GoalStack
 from ..kinematics import (
     Kinematics,
     forward_kinematics,
 )
 from ..model import Model
-from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace
+from ..problem import GoalKind, Problem, SolveResult, Status, Trace, goal_reports
 from .base import SolverInfo, SolverParams, SolverState, param
-from .evaluate import GoalStack
 from .nullspace import prioritized_direction
 
 __all__ = [
@@ -308,7 +308,7 @@ def _context(problem: Problem, mode: str) -> _Context:
     if hit is not None:
         return hit
     model = problem.model
-    stack = GoalStack(model, problem.goals)
+    stack = GoalStack.of(model, problem.goals)
     groups = build_levels(problem, mode)
     G = len(problem.goals)
     goal_level = np.zeros(G, dtype=np.int64)
@@ -359,7 +359,7 @@ def _context(problem: Problem, mode: str) -> _Context:
         free=free,
         hard=np.array([g.hard for g in problem.goals]),
         hard_stack=(
-            GoalStack(model, [problem.goals[i] for i in groups[0]])
+            GoalStack.of(model, [problem.goals[i] for i in groups[0]])
             if groups and all(problem.goals[i].hard for i in groups[0])
             else None
         ),
@@ -959,23 +959,8 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
         status = Status.CONVERGED if met_all else Status.MAX_ITERATIONS
     if status is Status.CONVERGED and not met_all:  # never claim convergence that did not happen
         status = Status.STALLED
-    reasons = [""] * len(problem.goals) if met_all else _reasons(problem, ctx, state, params)
-    reports = []
-    for i, g in enumerate(problem.goals):
-        met = bool(pos[i] <= problem.tol_position and ori[i] <= problem.tol_orientation)
-        reports.append(
-            GoalReport(
-                name=g.label,
-                kind=g.kind,
-                priority=int(g.priority),
-                met=met,
-                position_residual=float(pos[i]),
-                orientation_residual=float(ori[i]),
-                hard=g.hard,
-                level=int(ctx.goal_level[i]),
-                reason="" if met else reasons[i],
-            )
-        )
+    reasons = None if met_all else _reasons(problem, ctx, state, params)
+    reports = goal_reports(problem, pos, ori, levels=ctx.goal_level, reasons=reasons)
     q = state.q.copy()
     model = problem.model
     if problem.use_limits:
