@@ -275,6 +275,8 @@ class _Context:
     for the restoration steps (cheaper than the whole stack's)."""
     memo: list = field(default_factory=list, repr=False, compare=False)
     """the last few (e, residuals) pairs, by identity of e (e arrays are never modified)."""
+    reasons_memo: list = field(default_factory=list, repr=False, compare=False)
+    """the last iterate's per-goal reasons (:func:`_reasons`)."""
 
     def residuals(self, e: Array) -> tuple[Array, Array]:
         """``stack.residuals(e)``, remembered for the last few error arrays."""
@@ -869,7 +871,7 @@ def _reasons(
 ) -> list[str]:
     """:func:`_diagnose`, remembered for the last iterate (the settled status and :func:`finish`
     ask for the same one: one SVD per level instead of two)."""
-    memo = ctx.__dict__.setdefault("_reasons_memo", [])
+    memo = ctx.reasons_memo
     key = (state.e, state.q, state.J, state.lower, state.upper)
     if memo and memo[0][1] is params and all(a is b for a, b in zip(memo[0][0], key, strict=True)):
         return list(memo[0][2])
