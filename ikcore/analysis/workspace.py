@@ -770,6 +770,16 @@ def _with_state(m: ReachMap2D, state: NDArray[np.int8]) -> ReachMap2D:
     return dataclasses.replace(m, cell_state=state)
 
 
+def _plane_axes(n: Array) -> tuple[Array, Array]:
+    """In-plane axes ``(u, v)`` of the plane with unit normal n (3,): v = world z projected into
+    the plane (world x when n is along z), u = n × v."""
+    zc = np.array([0.0, 0.0, 1.0]) - n[2] * n
+    if np.linalg.norm(zc) < 1e-9:
+        zc = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    v_ax = zc / np.linalg.norm(zc)
+    return np.cross(n, v_ax), v_ax
+
+
 def _closing(mask: NDArray[np.bool_], r: int) -> NDArray[np.bool_]:
     """Morphological closing (r dilations, then r erosions, 3 × 3 neighbourhoods) of a 2-D mask,
     united with the mask."""
@@ -881,11 +891,7 @@ def reachability_map_2d(
         o = np.array([0.0, geo.y, 0.0]) if geo is not None else np.zeros(3)
     else:
         o = as_point(plane_origin, "plane_origin")
-    zc = np.array([0.0, 0.0, 1.0]) - n[2] * n
-    if np.linalg.norm(zc) < 1e-9:
-        zc = np.array([1.0, 0.0, 0.0]) - n[0] * n
-    v_ax = zc / np.linalg.norm(zc)
-    u_ax = np.cross(n, v_ax)
+    u_ax, v_ax = _plane_axes(n)
     rel = pts - o.astype(np.float32)
     uv = np.stack([rel @ u_ax.astype(np.float32), rel @ v_ax.astype(np.float32)], axis=1)
     planar_here = (geo is not None or model.planar) and abs(abs(n[1]) - 1.0) < 1e-12
@@ -997,11 +1003,7 @@ class ReachVoxels:
         n = as_point(plane_normal, "plane_normal")
         n = n / max(np.linalg.norm(n), 1e-300)
         o = as_point(plane_origin, "plane_origin")
-        zc = np.array([0.0, 0.0, 1.0]) - n[2] * n
-        if np.linalg.norm(zc) < 1e-9:
-            zc = np.array([1.0, 0.0, 0.0]) - n[0] * n
-        v_ax = zc / np.linalg.norm(zc)
-        u_ax = np.cross(n, v_ax)
+        u_ax, v_ax = _plane_axes(n)
         rel = self.points - o.astype(np.float32)
         t = 2.0 * self.voxel_size if thickness is None else float(thickness)
         keep = np.abs(rel @ n.astype(np.float32)) <= 0.5 * t
