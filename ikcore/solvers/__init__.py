@@ -29,7 +29,7 @@ and the limit handling they share; its LM on a serial chain runs in the compiled
 :mod:`ikcore.compiled`, driven by :mod:`._lmkernel`), :mod:`._soa` (the batched damped solve in
 struct-of-arrays layout), :mod:`.ccd`, :mod:`.fabrik`, :mod:`.iterative` (the common loop: progress and stopping
 rules, the UNREACHABLE criterion, restarts, batching), :mod:`.evaluate` (the one goal evaluator:
-stacked goal errors / Jacobians with √w row weights, the multi-goal :class:`~.evaluate.GoalStack`,
+stacked goal errors / Jacobians with √w row weights, the multi-goal :class:`ikcore.goals.GoalStack`,
 finite differences; a single site on a serial chain runs through :mod:`ikcore.kinematics.chain`),
 :mod:`.nullspace` (strict-priority null-space steps) and :mod:`.prioritized` (the multi-goal
 solver: levels from the goal stack).
