@@ -132,11 +132,11 @@ class PositionGoals(_Goals):
     def errors(self, e: Array, f: _Frame, tg: Any) -> None:
         batch = e.shape[:-1]
         pos = f.T[..., :3, 3]  # type: ignore[index]  # (two steps: ``site`` and 3 in one index would move the axes)
-        e[..., self.rows] = (tg - pos[..., self.site, :]).reshape(*batch, -1)
+        e[..., self.rows] = (tg - pos[..., self.site, :]).reshape(*batch, self.rows.size)
 
     def jacobian(self, J: Array, f: _Frame) -> None:
         batch, nq = J.shape[:-2], J.shape[-1]
-        J[..., self.rows, :] = f.Js[..., self.site, :3, :].reshape(*batch, -1, nq)  # type: ignore[index]
+        J[..., self.rows, :] = f.Js[..., self.site, :3, :].reshape(*batch, self.rows.size, nq)  # type: ignore[index]
 
 
 class OrientationGoals(_Goals):
@@ -158,11 +158,11 @@ class OrientationGoals(_Goals):
         Rc = f.T[..., self.site, :3, :3]  # type: ignore[index]
         Rt = np.broadcast_to(tg, (*batch, *tg.shape[-3:]))
         M = Rt @ np.swapaxes(Rc, -1, -2)
-        e[..., self.rows] = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
+        e[..., self.rows] = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, self.rows.size)
 
     def jacobian(self, J: Array, f: _Frame) -> None:
         batch, nq = J.shape[:-2], J.shape[-1]
-        J[..., self.rows, :] = f.Js[..., self.site, 3:, :].reshape(*batch, -1, nq)  # type: ignore[index]
+        J[..., self.rows, :] = f.Js[..., self.site, 3:, :].reshape(*batch, self.rows.size, nq)  # type: ignore[index]
 
 
 class PoseGoals(_Goals):
@@ -231,19 +231,19 @@ class LoopGoals(_Goals):
         batch = e.shape[:-1]
         T = f.T
         pos = T[..., :3, 3]  # type: ignore[index]
-        e[..., self.rows] = (pos[..., self.b, :] - pos[..., self.a, :]).reshape(*batch, -1)
+        e[..., self.rows] = (pos[..., self.b, :] - pos[..., self.a, :]).reshape(*batch, self.rows.size)
         if self.ra.size:
             M = T[..., self.rb, :3, :3] @ np.swapaxes(T[..., self.ra, :3, :3], -1, -2)  # type: ignore[index]
-            e[..., self.rrows] = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, -1)
+            e[..., self.rrows] = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, self.rrows.size)
 
     def jacobian(self, J: Array, f: _Frame) -> None:
         batch, nq = J.shape[:-2], J.shape[-1]
         Js = f.Js
         d = Js[..., self.a, :3, :] - Js[..., self.b, :3, :]  # type: ignore[index]
-        J[..., self.rows, :] = d.reshape(*batch, -1, nq)
+        J[..., self.rows, :] = d.reshape(*batch, self.rows.size, nq)
         if self.ra.size:
             d = Js[..., self.ra, 3:, :] - Js[..., self.rb, 3:, :]  # type: ignore[index]
-            J[..., self.rrows, :] = d.reshape(*batch, -1, nq)
+            J[..., self.rrows, :] = d.reshape(*batch, self.rrows.size, nq)
 
 
 _KINDS: dict[GoalKind, type[_Goals]] = {

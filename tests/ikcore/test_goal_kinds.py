@@ -150,3 +150,13 @@ def test_one_row_layout_for_the_stack_and_the_evaluator(humanoid) -> None:
     G = len(goals)
     np.testing.assert_array_equal(ev.residual_matrix[:, 0::2], stack.residual_matrix[:, :G])
     np.testing.assert_array_equal(ev.residual_matrix[:, 1::2], stack.residual_matrix[:, G:])
+
+
+def test_an_empty_batch_evaluates_to_empty_rows(humanoid) -> None:
+    """B = 0 configurations (a finite-difference Jacobian of a model with nq = 0 asks for them)
+    give (0, m) errors and (0, m, nq) Jacobians of every kind; reshape(B, -1) failed on them."""
+    m = humanoid
+    goals = _goals(m)
+    stack = GoalStack(m, goals)
+    e, J = stack.evaluate(np.zeros((0, m.nq)))
+    assert e.shape == (0, stack.m) and J.shape == (0, stack.m, m.nq)
