@@ -25,7 +25,7 @@ from app.loop import update
 from app.loop.clip import ClipRecorder
 from app.loop.frame_runner import FrameInput, FrameOutput
 from app.loop.input import PointerState, view_actions
-from app.render.scene import SceneDrawList
+from app.render.draw_list import SceneDrawList
 from app.ui import (
     analysis_lecture,
     analysis_panel,
@@ -43,7 +43,7 @@ from app.ui import (
 from app.ui import gallery as gallery_ui
 from app.ui.common import Scratch
 from app.view import framing, overlays
-from app.view.draw_list import build_draw_list
+from app.view.scene_view import build_draw_list
 from ikcore import IkError
 
 MENU_H = 22.0
@@ -288,10 +288,10 @@ class Playground:
 
     def _lecture_labels(self, w: float, h: float, view_rect: tuple[int, int, int, int] | None = None) -> None:
         """The lecture overlays' text (θᵢ at the arcs, lᵢ, e, ∂p/∂θᵢ) at their 3D points, on the
-        ImGui background layer (see :func:`app.view.draw_list.lecture_overlay`), placed greedily so no two
+        ImGui background layer (see :func:`app.view.scene_view.lecture_overlay`), placed greedily so no two
         overlap: a label that would overlap one already written moves to the nearest free line
         below or above it. Notes (the arrows' scale) go to the 3D view's bottom-right corner."""
-        from app.view.draw_list import lecture_overlay
+        from app.view.scene_view import lecture_overlay
 
         self.lecture_labels = []
         ov = lecture_overlay(self.state)

@@ -232,7 +232,7 @@ def test_every_folder_has_a_rank_and_says_its_role():
         ("from app.loop.update import apply\n", True, False),
         ("def f():\n    from app.cli import run  # a late import is still an import\n", True, False),
         ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from app.ui import panels\n", True, False),
-        ("x = __import__('app.view.draw_list', fromlist=['y'])\n", True, False),
+        ("x = __import__('app.view.scene_view', fromlist=['y'])\n", True, False),
         ("from app.base import state\n", False, False),
         ("from app.features import b\n", False, True),
     ],
@@ -244,7 +244,7 @@ def test_the_checks_see_every_kind_of_import(tmp_path, source, upward, circular)
     for pkg in ("", "base", "features", "view", "loop", "ui", "cli"):
         (root / pkg).mkdir(parents=True, exist_ok=True)
         (root / pkg / "__init__.py").write_text('"""may import nothing."""\n')
-    for mod in ("base/state", "view/draw_list", "loop/update", "ui/panels", "cli/run"):
+    for mod in ("base/state", "view/scene_view", "loop/update", "ui/panels", "cli/run"):
         (root / f"{mod}.py").write_text("")
     (root / "features" / "a.py").write_text(source)
     (root / "features" / "b.py").write_text("from app.features import a\n")

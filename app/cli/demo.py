@@ -24,7 +24,7 @@ from imgui_bundle.imguizmo import im_guizmo
 from app.base.camera import OrbitCamera
 from app.base.events import MouseButton, MouseMove, MouseWheel
 from app.loop.frame_runner import FrameInput, FrameOutput
-from app.render.scene import SceneBuilder
+from app.render.draw_list import SceneBuilder
 
 LINK_RGB = (0.96, 0.62, 0.22)
 """Link colour (warm orange, sRGB)."""

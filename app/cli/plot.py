@@ -112,7 +112,7 @@ def _render(draw: Callable[[float, float], None], out: Path, size: tuple[int, in
     from app.base.camera import OrbitCamera
     from app.hosts.headless import HeadlessHost
     from app.loop.frame_runner import FrameInput, FrameOutput
-    from app.render.scene import SceneDrawList
+    from app.render.draw_list import SceneDrawList
 
     def build(fi: FrameInput) -> FrameOutput:
         draw(float(fi.width), float(fi.height))

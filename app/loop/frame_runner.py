@@ -42,7 +42,7 @@ rebuilds the style from scratch at that scale: ``style.scale_all_sizes(scale)`` 
 spacings, roundings, scrollbar and grab sizes), ``style.font_scale_dpi = scale`` (ImGui 1.92 bakes
 glyphs at the final pixel size, so text at 2x is rasterised at 32 px, not magnified), the ImPlot
 paddings and default sizes and the ImGuizmo handle sizes; the scene's line widths
-(:attr:`~app.render.scene.SceneDrawList.line_width`, written at 1x) are multiplied by it when the
+(:attr:`~app.render.draw_list.SceneDrawList.line_width`, written at 1x) are multiplied by it when the
 frame is drawn. App code that lays out panels in pixels multiplies its own constants by
 :attr:`FrameInput.ui_scale` (or :func:`app.ui.scale.ui_scale` inside a panel). So a frame at UI
 scale 2 into a 2x framebuffer lays out the same UI as scale 1 at 1x, every rectangle doubled.
@@ -66,8 +66,9 @@ from imgui_bundle.imguizmo import im_guizmo
 
 from app.base.camera import OrbitCamera
 from app.base.events import MODIFIER_KEYS, Char, Event, Key, MouseButton, MouseMove, MouseWheel, imgui_key
+from app.render.draw_list import SceneDrawList
 from app.render.imgui_renderer import ImGuiRenderer
-from app.render.scene import SceneDrawList, SceneRenderer
+from app.render.scene import SceneRenderer
 from app.render.target import SceneTarget
 
 DEFAULT_FONT = (

@@ -13,7 +13,7 @@ from app.base.state import AppState
 from app.base.words import dof_label, joint_label, kind_tooltip, kind_word
 from app.features.scenes import preset_menu
 from app.ui.common import fixed_window, tooltip, ui_text
-from app.view.draw_list import mesh_note
+from app.view.scene_view import mesh_note
 from ikcore import JointKind
 
 

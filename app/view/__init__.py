@@ -1,6 +1,6 @@
-"""The state -> what the 3D view shows, as a :class:`~app.render.scene.SceneDrawList`.
+"""The state -> what the 3D view shows, as a :class:`~app.render.draw_list.SceneDrawList`.
 
-* :mod:`~app.view.draw_list` — the robot (meshes or skeleton), targets, ghosts, frames, trails,
+* :mod:`~app.view.scene_view` — the robot (meshes or skeleton), targets, ghosts, frames, trails,
   the lecture overlay.
 * :mod:`~app.view.overlays` — analysis overlays (solution sets, workspace, ellipsoids).
 * :mod:`~app.view.framing` — fitting the camera to what is drawn.

@@ -80,8 +80,8 @@ def mesh_box_corners(meshes: Sequence[MeshData], index: ArrayLike, T_world_mesh:
 def robot_mesh_points(state: AppState, kin: Kinematics | None = None) -> np.ndarray:
     """(N, 3) the corners of the boxes of the robot's meshes at ``state.q`` (empty when it is
     drawn as a skeleton: no visuals). The meshes are those the 3D view draws
-    (:func:`app.view.draw_list.robot_meshes`, cached per scene)."""
-    from app.view.draw_list import robot_meshes
+    (:func:`app.view.scene_view.robot_meshes`, cached per scene)."""
+    from app.view.scene_view import robot_meshes
 
     lv = robot_meshes(state)
     model = state.model

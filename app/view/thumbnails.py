@@ -33,7 +33,7 @@ THUMB_MARGIN_PX = 8.0
 
 def figure_points(draw: Any, camera: Any) -> np.ndarray:
     """(N, 3) what a thumbnail frames: the drawn robot — meshes (their boxes' corners), capsules,
-    spheres, cylinders and lines (frames) of a :class:`~app.render.scene.SceneDrawList` — each
+    spheres, cylinders and lines (frames) of a :class:`~app.render.draw_list.SceneDrawList` — each
     point pushed out by its radius along the
     camera's right and up axes, so the silhouette and not only the skeleton fits (the reach of
     the goals, which the window frames too, is left out: an arm would be a speck in it)."""
@@ -78,7 +78,7 @@ def render_thumbnail(runner: Any, name: str, size: tuple[int, int] = THUMB_SIZE)
     from app.features.scenes import load_gallery_robot
     from app.render.gpu import release_framebuffers
     from app.render.target import SceneTarget
-    from app.view.draw_list import build_draw_list
+    from app.view.scene_view import build_draw_list
 
     state = load_gallery_robot(name)
     state.ui.panels = False

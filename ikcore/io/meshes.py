@@ -73,7 +73,7 @@ triangle there — 120,000 triangles 171 ms, 40,000 triangles 48 ms, the 2,364 c
 triangles 25 ms (the skeleton 20–28 ms). 40,000 (with 10,000 per file) kept the COLLADA Panda's
 look but tore holes in Talos's torso and head (vertex clustering that coarse drops too many
 triangles), so the budget stays at 120,000: a heavy robot costs frame rate on llvmpipe rather
-than its looks; its ghosts are skeletons (:data:`app.view.draw_list.GHOST_MESH_TRIANGLES`)."""
+than its looks; its ghosts are skeletons (:data:`app.view.scene_view.GHOST_MESH_TRIANGLES`)."""
 CREASE_ANGLE_DEG = 30.0
 """triangles meeting at more than this angle keep a sharp edge between them."""
 MAX_MESH_BYTES = 64 * 2**20

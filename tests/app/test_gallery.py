@@ -63,8 +63,8 @@ def test_the_window_frames_every_gallery_robot_with_its_meshes_inside_the_view()
     1280x720 window with the panels docked (the Talos head and the Solo's body were cut by the
     view's edge before the meshes were framed)."""
     from app.playground import Playground
-    from app.view.draw_list import mesh_note
     from app.view.framing import frame_camera, robot_mesh_points
+    from app.view.scene_view import mesh_note
 
     size = (1280, 720)
     bad, skeletons = [], set()

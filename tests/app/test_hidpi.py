@@ -255,7 +255,7 @@ def test_the_window_host_follows_the_content_scale_unless_it_is_fixed() -> None:
 def test_scene_line_widths_grow_with_the_ui_scale(host1: HeadlessHost, host2: HeadlessHost) -> None:
     """A 3-pixel line at 1x is 6 pixels wide at 2x (the 3D view's lines are written at 1x)."""
     from app.base.camera import OrbitCamera
-    from app.render.scene import SceneBuilder
+    from app.render.draw_list import SceneBuilder
 
     scene = (
         SceneBuilder()

@@ -11,7 +11,7 @@ from app.base.events import Key, MouseButton, MouseMove, MouseWheel
 from app.cli.demo import LINK_RGB, DemoApp
 from app.hosts.headless import HeadlessHost
 from app.loop.frame_runner import FrameInput, FrameOutput
-from app.render.scene import DEFAULT_BACKGROUND, SceneDrawList
+from app.render.draw_list import DEFAULT_BACKGROUND, SceneDrawList
 
 from .conftest import H, W
 

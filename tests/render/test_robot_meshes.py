@@ -16,9 +16,10 @@ from app.base.events import Key
 from app.features.scenes import load_preset, open_scene
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.render.scene import DEFAULT_BACKGROUND, SceneDrawList, SceneRenderer
+from app.render.draw_list import DEFAULT_BACKGROUND, SceneDrawList
+from app.render.scene import SceneRenderer
 from app.render.target import SceneTarget
-from app.view.draw_list import build_draw_list, mesh_note
+from app.view.scene_view import build_draw_list, mesh_note
 from ikcore.io.meshes import MeshData
 from ikcore.resources import shipped_dir
 
@@ -121,7 +122,7 @@ def test_translucent_mesh_instances_blend_over_the_background(
 
 
 def test_a_bad_mesh_index_is_refused_naming_the_field() -> None:
-    from app.render.scene import SceneDataError
+    from app.render.draw_list import SceneDataError
 
     scene = _meshes([_T(0.0)], [(1, 1, 1, 1)], _cube())
     scene.mesh_index = np.array([1], np.int32)
@@ -219,7 +220,7 @@ def test_the_shipped_panda_opens_without_a_status_line_and_keeps_its_notes(tmp_p
 def test_ghosts_are_translucent_meshes_for_a_light_robot_and_skeletons_for_a_heavy_one(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import app.view.draw_list as view
+    import app.view.scene_view as view
 
     state = load_preset("panda")
     ghost = state.model.clip_to_limits(state.q + 0.3)

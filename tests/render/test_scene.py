@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from app.base.camera import OrbitCamera
+from app.render.draw_list import DEFAULT_BACKGROUND, SceneBuilder, SceneDataError, SceneDrawList
 from app.render.meshes import capsule_mesh, cylinder_mesh, sphere_mesh
-from app.render.scene import DEFAULT_BACKGROUND, SceneBuilder, SceneDataError, SceneDrawList, SceneRenderer
+from app.render.scene import SceneRenderer
 from app.render.shaders import SHADER_DIR, ShaderError, load_program, load_source
 from app.render.target import SceneTarget
 

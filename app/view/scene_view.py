@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from app.base.model_scale import model_scale
 from app.base.palette import DARK, Palette, palette_for
 from app.base.state import AppState
-from app.render.scene import SceneDrawList
+from app.render.draw_list import SceneDrawList
 from app.view.overlays import Ghost, Overlay
 from ikcore import JointKind, Kinematics, Model, center_of_mass, forward_kinematics, site_transforms
 from ikcore.errors import IkError
