@@ -3,7 +3,7 @@ order they were added among single lines, and mesh instances per configuration a
 
 import numpy as np
 
-from app.view.draw_list import _Parts
+from app.view.scene_view import _Parts
 
 
 def test_single_lines_and_runs_keep_their_order_colour_width_and_layer() -> None:
