@@ -283,3 +283,45 @@ def test_the_private_name_check_sees_both_forms(tmp_path):
     assert len(private_imports(root)) == 1
     (root / "base" / "a.py").write_text("from app.base import state as S\nx = S._HIDDEN\n")
     assert len(private_imports(root)) == 1
+
+
+def ikcore_private_imports(root: Path) -> list[str]:
+    """Every import of a private ikcore module or name by the app: ``ikcore.io._common`` (a
+    module path with a part that starts with ``_``) or ``from ikcore.x import _y``. The app uses
+    ikcore through its public names only (``ikcore.io``, ``ikcore.analysis``, ...)."""
+    bad = []
+    for path in _modules(root).values():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            names: list[tuple[str, str]] = []
+            if isinstance(node, ast.ImportFrom) and node.level == 0:
+                mod = node.module or ""
+                names = [(mod, a.name) for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [(a.name, "") for a in node.names]
+            for mod, name in names:
+                parts = mod.split(".")
+                if parts[0] != "ikcore":
+                    continue
+                hidden = any(p.startswith("_") and not p.startswith("__") for p in parts[1:])
+                if hidden or (name.startswith("_") and not name.startswith("__")):
+                    bad.append(
+                        f"{path.relative_to(root.parent)}:{node.lineno}: imports {mod}{'.' + name if name else ''}"
+                    )
+    return bad
+
+
+def test_the_app_uses_only_public_ikcore_names():
+    bad = ikcore_private_imports(REPO / "app")
+    assert not bad, "the app imports private ikcore names (make them public in ikcore):\n" + "\n".join(bad)
+
+
+def test_the_ikcore_private_check_sees_modules_and_names(tmp_path):
+    root = tmp_path / "app"
+    root.mkdir()
+    (root / "__init__.py").write_text('"""x."""\n')
+    (root / "a.py").write_text("from ikcore.io import Problems\nimport ikcore.analysis\n")
+    assert ikcore_private_imports(root) == []
+    (root / "a.py").write_text("from ikcore.io._common import Problems\n")
+    assert len(ikcore_private_imports(root)) == 1
+    (root / "a.py").write_text("from ikcore.io.scene import _camera\n")
+    assert len(ikcore_private_imports(root)) == 1

@@ -103,7 +103,7 @@ def check_lesson_file(path: str | Path) -> tuple[bool, list[str]]:
     """``ikplay check`` for a lesson file: ``ok`` with a summary, or one located ``error:`` line
     per problem (the same messages opening the lesson gives)."""
     from ikcore.errors import FileFormatError, IkError
-    from ikcore.io._common import problems_of
+    from ikcore.io import problems_of
 
     p = Path(path)
     try:

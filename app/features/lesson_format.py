@@ -45,8 +45,8 @@ clock), and ends exactly at its last point:
   "goal": 0}`` — the timeline (:mod:`app.features.timeline`) takes the target path and plays it.
 
 Validation collects every problem with its place (``lesson.json: $.steps[3](two-link-fk).q``)
-and raises one :class:`~ikcore.io._common.FileProblemsError`, with the helpers the scene loader
-uses (:class:`~ikcore.io._common.Problems`); a step's scene is opened by the scene loader, so
+and raises one :class:`~ikcore.io.FileProblemsError`, with the helpers the scene loader
+uses (:class:`~ikcore.io.Problems`); a step's scene is opened by the scene loader, so
 its problems are reported too. ``ikplay check LESSON.json`` reports them (see
 :mod:`app.cli.lesson`).
 
@@ -65,8 +65,8 @@ from typing import Any
 from app.base.camera import VIEWS
 from app.features.formulas import FORMULA_IDS
 from ikcore.errors import FileFormatError, IkError
+from ikcore.io import Problems, parse_json, problems_of, read_text, tree_problem
 from ikcore.io import scene as scene_io
-from ikcore.io._common import Problems, parse_json, problems_of, read_text, tree_problem
 from ikcore.problem import GoalKind
 from ikcore.resources import shipped_dir
 
@@ -508,7 +508,7 @@ def _camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
         if v not in VIEWS:
             p.add(f"{where}.view", f"unknown view {v!r}; valid: {', '.join(VIEWS)}")
         out["view"] = v
-    cam = scene_io._camera(p, {k: v for k, v in d.items() if k != "view"}, where)  # the scene's checks
+    cam = scene_io.check_camera(p, {k: v for k, v in d.items() if k != "view"}, where)  # the scene's checks
     return {**cam, **({"view": out["view"]} if "view" in out else {})}
 
 

@@ -18,7 +18,7 @@ lecture's); lengths in metres, angles in radians; "wrapped" differences take rev
 modulo 2π unless their limits span less than 2π.
 """
 
-from ._common import config_delta, config_distance, contour, wrap_angle
+from ._common import config_delta, config_distance, contour, planar_geometry, wrap_angle
 from .continuity import (
     DEFAULT_JUMP_THRESHOLD,
     BranchJump,
@@ -96,6 +96,7 @@ __all__ = [
     "manipulability",
     "nearest_solution",
     "null_space_walk",
+    "planar_geometry",
     "reach_extent",
     "reachability_map_2d",
     "reachability_query",

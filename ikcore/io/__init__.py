@@ -4,15 +4,29 @@ Every loader is a pure function: it returns new objects or raises an
 :class:`~ikcore.errors.IkError` subclass (a :class:`~ikcore.errors.FileFormatError` for bad
 files) naming the file and the place — ``file:line`` for XML and text tables, a JSON path such
 as ``scene.json: $.model.bodies[3].joint.axis`` for JSON.
+
+Other JSON formats built on these files (the app's lesson files) use the same located-problem
+helpers: :class:`Problems` (collects every problem with its place, then raises one
+:class:`FileProblemsError`), :func:`read_text` / :func:`parse_json` (size- and depth-bounded
+reading), :func:`tree_problem`, :func:`problems_of` and :func:`check_camera`.
 """
 
-from ._common import MAX_FILE_BYTES, FileProblemsError
+from ._common import (
+    MAX_FILE_BYTES,
+    FileProblemsError,
+    Problems,
+    parse_json,
+    problems_of,
+    read_text,
+    tree_problem,
+)
 from .check import check_file
 from .dh_file import dh_from_dict, dh_from_text, dh_to_dict, load_dh
 from .scene import (
     PRESET_MODELS,
     SCENE_VERSION,
     Scene,
+    check_camera,
     file_kind,
     list_presets,
     load_scene,
@@ -33,10 +47,12 @@ __all__ = [
     "SCENE_VERSION",
     "FileProblemsError",
     "MimicJoint",
+    "Problems",
     "Scene",
     "UrdfGeometry",
     "UrdfImport",
     "apply_mimic",
+    "check_camera",
     "check_file",
     "dh_from_dict",
     "dh_from_text",
@@ -51,8 +67,12 @@ __all__ = [
     "model_from_dict",
     "model_to_dict",
     "open_file",
+    "parse_json",
     "preset_path",
+    "problems_of",
+    "read_text",
     "save_scene",
     "scene_from_dict",
     "scene_to_dict",
+    "tree_problem",
 ]

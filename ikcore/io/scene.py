@@ -974,7 +974,10 @@ def _settings(p: Problems, raw: Any, where: str, model: Model | None) -> dict[st
     return out
 
 
-def _camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
+def check_camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
+    """A scene file's ``camera`` object checked into ``p`` (located problems at ``where``): the
+    dict of its valid entries ({} when it is not an object). Other formats that embed a camera
+    (lesson steps) check theirs with it."""
     d = p.mapping(raw, where)
     if d is None:
         return {}
@@ -1125,7 +1128,7 @@ def scene_from_dict(
             q = p.vector(d["q"], "$.q", model.nq, bound=MAX_LENGTH)
         else:
             p.array(d["q"], "$.q")
-    camera = _camera(p, d["camera"], "$.camera") if "camera" in d else {}
+    camera = check_camera(p, d["camera"], "$.camera") if "camera" in d else {}
     display = copy.deepcopy(p.mapping(d["display"], "$.display") or {}) if "display" in d else {}
     if model is None and not p:
         p.add("$.model", "the model could not be built")

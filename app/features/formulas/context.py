@@ -238,7 +238,7 @@ class Context:
     @cached_property
     def two_link(self) -> Any:
         """The analysis' x–z planar geometry when the goal's site is on a 2-link planar arm."""
-        from ikcore.analysis._common import planar_geometry
+        from ikcore.analysis import planar_geometry
 
         try:
             g = planar_geometry(self.model, self.site)
