@@ -773,8 +773,17 @@ def _beaten_elsewhere(
     rr = None if rows is None else rows[src]
     o = _run(sub, LMMethod(), Q, rr, _GLOBAL_ITERATIONS, None)
     best = o.E.reshape(c.size, k).min(axis=1)
-    out[c] = best < E[c] * (1.0 - 1e-6)
+    out[c] = lower(best, E[c])
     return out
+
+
+def lower(E_new: Any, E_old: Any) -> Any:
+    """True where ``E_new`` is lower than ``E_old`` by more than rounding: ``E_new < E_old (1 −
+    1e-6)`` (E = ½|√w e|², so |e| lower by about 5e-7 relative). Another start that ends in the
+    same minimum differs from it by rounding only (q by ~1e-9 rad); such an answer is not
+    "better", so a re-solve at a held target keeps its q (the viewer re-solves every frame) and
+    a minimum is not "beaten elsewhere" by itself."""
+    return E_new < E_old * (1.0 - 1e-6)
 
 
 _GLOBAL_SEEDS = 8
@@ -1070,7 +1079,7 @@ def run_single(
             Q[0, ~ctx.free] = q0[~ctx.free]
             o = _run(ctx, method, Q, None, rit, rdl, None)
             total_it += int(o.it[0])
-            if o.code[0] == _CONV or o.E[0] < best.E[0]:
+            if o.code[0] == _CONV or lower(o.E[0], best.E[0]):
                 best = o
             if best.code[0] == _CONV:
                 break
@@ -1311,7 +1320,7 @@ def batch_solve(
             score = np.where(r.code == _CONV, -np.inf, r.E).reshape(todo.size, fan)
             pick = np.argmin(score, axis=1)
             k = np.arange(todo.size) * fan + pick
-            better = (r.code[k] == _CONV) | (r.E[k] < o.E[todo])
+            better = (r.code[k] == _CONV) | lower(r.E[k], o.E[todo])
             t, kb = todo[better], k[better]
             o.q[t], o.e[t], o.res[t], o.E[t], o.code[t] = r.q[kb], r.e[kb], r.res[kb], r.E[kb], r.code[kb]
     if restarts:  # local minima too few other starts were tried against: the seeded descents

@@ -11,7 +11,7 @@ import pytest
 import ikcore as ik
 from ikcore import presets
 from ikcore.problem import Problem, Status, pose_goal, position_goal
-from ikcore.solvers import CCDParams, solve
+from ikcore.solvers import CCDParams, LMParams, solve
 
 _HELD = ("transpose", "pinv", "dls", "sdls", "lm", "ccd", "prioritized", "weighted")
 
@@ -127,3 +127,23 @@ def test_restarts_are_on_by_default_for_full_pose_goals_on_real_arms(name: str, 
             r = solve(p, m.rest, LMParams())
             assert r.status.ok and "restart" not in r.message and r.iterations == r0.iterations
             break
+
+
+def test_restarts_at_a_held_target_keep_the_answer() -> None:
+    """LM's restarts at an unreachable pose end in the same local minimum again and again, their
+    E differing by rounding. Before: a restart whose E was lower by 1e-16 relative replaced the
+    answer (q moved by 1.2e-9 rad), so a held target crept whenever the wall-clock restart budget
+    let another restart run (CI, loaded: test_no_solver_creeps_at_a_held_target[inner-lm]). An
+    explicit count makes it deterministic: 500 restarts, none better by more than rounding."""
+    m = presets.panda()
+    problem = Problem(m, (pose_goal(m.site_names[0], _panda_targets()["inner"]),))
+    settle = LMParams(restarts=100, auto_restarts=False)  # counts, not the wall clock
+    q = m.rest.copy()
+    for _ in range(40):
+        r = solve(problem, q, settle)
+        if np.array_equal(r.q, q):
+            break
+        q = r.q
+    r = solve(problem, q, LMParams(restarts=500, auto_restarts=False))
+    assert not r.status.ok and "500 random restart(s)" in r.message
+    assert np.array_equal(r.q, q), float(np.abs(r.q - q).max())
