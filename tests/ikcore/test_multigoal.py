@@ -45,25 +45,40 @@ def _pose_diff(A, B):
 
 
 # -- the goal stack agrees with the shared contract ------------------------------------------------
-def test_goal_stack_matches_problem_stack_goals(humanoid) -> None:
+def test_goal_stack_jacobian_is_the_derivative_of_its_errors(humanoid) -> None:
+    """An independent pin of the one goal evaluation, whatever computes it (numpy or compiled):
+    every row of J is minus the derivative of the stacked error e (e = desired − current), checked
+    by central differences along random directions, e(q + h d) − e(q − h d) = −2 h J d + O(h³).
+    The angle rows are checked where their error is zero (targets taken from FK at q), where the
+    rotation-vector error's derivative is exactly −ω; the loop closures' position rows are
+    checked at a non-zero error. ``stack_goals`` is the same evaluation split per goal."""
     m = humanoid
     rng = np.random.default_rng(1)
     q = m.rest + rng.normal(0, 0.3, m.nq)
-    T = _poses(m, m.rest)
+    T = _poses(m, q)
     goals = (
         foot_plant("l_sole", T["l_sole"]),
-        pose_goal("r_palm", T["r_palm"] @ np.diag([1.0, 1, 1, 1])),
+        pose_goal("r_palm", T["r_palm"]),
         position_goal("l_palm", [0.3, 0.2, 1.1], weight=2.0, priority=2),
-        orientation_goal("head_top", rot_z(0.4), priority=3),
+        orientation_goal("head_top", T["head_top"][:3, :3], priority=3),
         com_goal([0.05, 0.0, 0.9], axes="xy"),
-        loop_closure("l_palm", "r_palm", pose=True),
         loop_closure("l_palm", "head_top"),
     )
-    p = Problem(m, goals)
-    e, J = P.GoalStack(m, goals).evaluate(q)
-    e2, J2 = stack_goals(p, forward_kinematics(m, q))
-    np.testing.assert_allclose(e, np.concatenate(e2), atol=1e-12)
-    np.testing.assert_allclose(J, np.concatenate(J2), atol=1e-12)
+    stack = P.GoalStack(m, goals)
+    e, J = stack.evaluate(q)
+    assert e.shape == (J.shape[0],) and J.shape[1] == m.nq
+    assert np.linalg.norm(e) > 0.1  # the position, COM and loop rows are away from zero
+    h = 1e-6
+    for _ in range(4):
+        d = rng.normal(0, 1, m.nq)
+        fd = (stack.evaluate(q + h * d)[0] - stack.evaluate(q - h * d)[0]) / (2 * h)
+        np.testing.assert_allclose(fd, -J @ d, atol=2e-7)
+    # a sign flip or a column shift in any one goal's block would break the line above; the split
+    # per goal is the same numbers in the goals' order
+    e2, J2 = stack_goals(Problem(m, goals), forward_kinematics(m, q))
+    assert [len(x) for x in e2] == [6, 6, 3, 3, 2, 3]
+    np.testing.assert_array_equal(np.concatenate(e2), e)
+    np.testing.assert_array_equal(np.concatenate(J2), J)
 
 
 # -- strict priority ------------------------------------------------------------------------------
