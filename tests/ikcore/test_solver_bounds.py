@@ -3,6 +3,7 @@ past its time budget, restarts are on by default within a time budget."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +26,22 @@ def _panda_targets() -> dict[str, np.ndarray]:
     return {"far": far, "inner": inner}
 
 
+@pytest.fixture
+def counting_clock(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``time.perf_counter`` advancing 0.2 ms per call: wall-time budgets (automatic restarts,
+    TIME_BUDGET) then end after the same work on every call, whatever the machine's load.
+
+    Without it a held target's answer depends on the load: restarts run for a wall-time budget,
+    so a call on a loaded machine may fit more restarts than the call that settled, and a new
+    restart may find a better minimum (CI and a load-5 run saw pinv jump 3.1 rad at "inner").
+    That is a jump found by more work, not the creep this test is for."""
+    ticks = iter(range(1, 1 << 62))
+    monkeypatch.setattr(time, "perf_counter", lambda: next(ticks) * 2e-4)
+
+
 @pytest.mark.parametrize("key", _HELD)
 @pytest.mark.parametrize("where", ["far", "inner"])
-def test_no_solver_creeps_at_a_held_target(key: str, where: str) -> None:
+def test_no_solver_creeps_at_a_held_target(key: str, where: str, counting_clock: None) -> None:
     """The viewer re-solves from each answer while the target is held. Before: SDLS at a pose
     beyond reach moved every call (3.6e-7 … decaying, 1.5e-4 rad seen in the window), the
     transpose method under the shoulder 1.9e-6 rad per call."""
