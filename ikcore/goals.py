@@ -1,46 +1,43 @@
-"""Goal errors and Jacobians: one small class per goal kind, stacked by :class:`GoalStack`.
+"""Goal errors and Jacobians: one small class per goal kind, stacked by :class:`GoalStack`, and
+evaluated by the compiled tree kernel (:mod:`ikcore.compiled._tree`).
 
-Every goal kind of :class:`ikcore.problem.GoalKind` has one class here that evaluates *all* the
-goals of that kind in a stack at once (one gather per kind, not one Python step per goal — a
-loop over 201 goals took seconds): :class:`PositionGoals`, :class:`OrientationGoals`,
-:class:`PoseGoals`, :class:`ComGoals`, :class:`LoopGoals`. Each writes its goals' rows of the
-stacked error ``e`` (..., m) and Jacobian ``J`` (..., m, nq) with the one convention of ikcore:
+Every goal kind of :class:`ikcore.problem.GoalKind` has one class here — :class:`PositionGoals`,
+:class:`OrientationGoals`, :class:`PoseGoals`, :class:`ComGoals`, :class:`LoopGoals` — that says
+what the kernel needs of the goals of that kind in a stack: their kernel code and their targets
+packed as ``[R_t | t]`` (:meth:`~_Goals.pack`). The kernel writes every goal's rows of the stacked
+error ``e`` (..., m) and Jacobian ``J`` (..., m, nq) with the one convention of ikcore:
 
 * ``e = desired − current`` (unweighted): a position ``t − p`` (m), an orientation the rotation
-  still to go, ``log(R_t R_cᵀ)`` in world coordinates (rad, :func:`ikcore.spatial.log_so3`), a
-  pose both (position rows first), a centre of mass ``(t − c)`` on the goal's axes, a loop site b
-  minus site a (and with ``loop_pose`` the rotation from a to b);
+  still to go, ``log(R_t R_cᵀ)`` in world coordinates (rad, the log of :func:`ikcore.spatial.log_so3`),
+  a pose both (position rows first), a centre of mass ``(t − c)`` on the goal's axes, a loop
+  site b minus site a (and with ``loop_pose`` the rotation from a to b);
 * ``J`` the Jacobian of the *current* value, so ``J dq`` is the first-order change of the site
   and ``e − J dq`` the error after a step dq.
 
 :class:`GoalStack` is the one stacked evaluation: the solvers' :class:`~ikcore.solvers.evaluate.Evaluator`
-(several goals), the prioritized solver's levels, the trajectory optimiser and
-:func:`ikcore.problem.stack_goals` (the per-goal split the viewer's panels read) all use it.
-:func:`angle_rows` says which rows of a goal are angles (rad) — the row layout every residual
-and tolerance test reads.
+(several goals, or one on a tree the serial-chain kernel does not cover), the prioritized
+solver's levels, the trajectory optimiser and :func:`ikcore.problem.stack_goals` (the per-goal
+split the viewer's panels read) all use it. One compiled pass computes the kinematics and every
+goal's rows for a configuration or a batch — the numbers of :mod:`ikcore.kinematics.tree`'s
+numpy functions to rounding (``tests/ikcore/test_goal_kinds.py``). :func:`angle_rows` says which
+rows of a goal are angles (rad) — the row layout every residual and tolerance test reads.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .cache import derived_table
-from .kinematics import (
-    Kinematics,
-    center_of_mass,
-    com_jacobian,
-    forward_kinematics,
-    site_jacobians,
-    site_transforms,
-)
+from .cache import derived, derived_table
+from .compiled import kernels
+from .errors import ShapeError
+from .kinematics import Kinematics, forward_kinematics
+from .kinematics.tree import _plan
 from .model import Model
 from .problem import _AXES, Goal, GoalKind
-from .spatial import log_so3
 
 __all__ = [
     "ComGoals",
@@ -50,6 +47,8 @@ __all__ = [
     "PoseGoals",
     "PositionGoals",
     "angle_rows",
+    "goal_table",
+    "tree_arrays",
 ]
 
 Array = NDArray[np.float64]
@@ -68,33 +67,11 @@ def angle_rows(goal: Goal) -> tuple[bool, ...]:
 class _GoalSlot:
     goal: Goal
     rows: slice
-    site: int  # slot in the evaluated-site list (−1 for COM)
-    other: int  # loop: slot of site b (−1 otherwise)
-
-
-@dataclass(frozen=True, eq=False)
-class _Frame:
-    """What the goal classes read at one (batch of) configuration(s): the kinematics, the
-    evaluated sites' transforms ``T`` (..., S, 4, 4) and, for the Jacobian, their Jacobians
-    ``Js`` (..., S, 6, nq)."""
-
-    kin: Kinematics
-    T: Array | None
-    Js: Array | None = None
-
-
-def _ints(xs: list) -> NDArray[np.int64]:
-    return np.array(xs, dtype=np.int64).reshape(-1)
-
-
-def _rows3(slots: Sequence[_GoalSlot], first: bool) -> NDArray[np.int64]:
-    """The first (``first``) or last three rows of each slot, flattened."""
-    starts = [s.rows.start if first else s.rows.stop - 3 for s in slots]
-    return _ints([np.arange(a, a + 3) for a in starts])
 
 
 class _Goals:
-    """The goals of one kind in a stack (``index``: their positions in the stack's goal list)."""
+    """The goals of one kind in a stack (``index``: their positions in the stack's goal list):
+    what the compiled evaluator needs of them."""
 
     kind: GoalKind
 
@@ -102,41 +79,21 @@ class _Goals:
         self.slots = tuple(slots)
         self.index = tuple(index)
 
-    def prepare(self, targets: Sequence[Array]) -> Any:
-        """This kind's targets stacked (``targets``: one per goal of the stack), or None."""
-        return None
-
-    def errors(self, e: Array, f: _Frame, tg: Any) -> None:
-        """Write this kind's rows of ``e`` (..., m)."""
-        raise NotImplementedError
-
-    def jacobian(self, J: Array, f: _Frame) -> None:
-        """Write this kind's rows of ``J`` (..., m, nq)."""
-        raise NotImplementedError
+    def pack(self, TG: Array, targets: Sequence[Array]) -> None:
+        """Write this kind's targets (``targets``: one per goal of the stack, each optionally with
+        a leading batch axis) into ``TG`` (T or 1, G, 3, 4) as ``[R_t | t]``."""
 
 
 class PositionGoals(_Goals):
-    """Site origins at points: ``e = t − p`` (3 rows each), ``J`` = the sites' linear rows."""
+    """Site origins at points: ``e = t − p`` (3 rows each), ``J`` = the sites' linear rows.
+    A target is a point (3,) or a pose (4, 4) whose origin is taken."""
 
     kind = GoalKind.POSITION
 
-    def __init__(self, slots: Sequence[_GoalSlot], index: Sequence[int]) -> None:
-        super().__init__(slots, index)
-        self.site = _ints([s.site for s in self.slots])
-        self.rows = _rows3(self.slots, True)
-
-    def prepare(self, targets: Sequence[Array]) -> Any:
-        pts = [targets[i][..., :3, 3] if targets[i].shape[-2:] == (4, 4) else targets[i] for i in self.index]
-        return np.stack(pts, -2)
-
-    def errors(self, e: Array, f: _Frame, tg: Any) -> None:
-        batch = e.shape[:-1]
-        pos = f.T[..., :3, 3]  # type: ignore[index]  # (two steps: ``site`` and 3 in one index would move the axes)
-        e[..., self.rows] = (tg - pos[..., self.site, :]).reshape(*batch, self.rows.size)
-
-    def jacobian(self, J: Array, f: _Frame) -> None:
-        batch, nq = J.shape[:-2], J.shape[-1]
-        J[..., self.rows, :] = f.Js[..., self.site, :3, :].reshape(*batch, self.rows.size, nq)  # type: ignore[index]
+    def pack(self, TG: Array, targets: Sequence[Array]) -> None:
+        for i in self.index:
+            t = targets[i]
+            TG[:, i, :, 3] = t[..., :3, 3] if t.shape[-2:] == (4, 4) else t
 
 
 class OrientationGoals(_Goals):
@@ -145,24 +102,9 @@ class OrientationGoals(_Goals):
 
     kind = GoalKind.ORIENTATION
 
-    def __init__(self, slots: Sequence[_GoalSlot], index: Sequence[int]) -> None:
-        super().__init__(slots, index)
-        self.site = _ints([s.site for s in self.slots])
-        self.rows = _rows3(self.slots, False)
-
-    def prepare(self, targets: Sequence[Array]) -> Any:
-        return np.stack([targets[i][..., :3, :3] for i in self.index], -3)
-
-    def errors(self, e: Array, f: _Frame, tg: Any) -> None:
-        batch = e.shape[:-1]
-        Rc = f.T[..., self.site, :3, :3]  # type: ignore[index]
-        Rt = np.broadcast_to(tg, (*batch, *tg.shape[-3:]))
-        M = Rt @ np.swapaxes(Rc, -1, -2)
-        e[..., self.rows] = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, self.rows.size)
-
-    def jacobian(self, J: Array, f: _Frame) -> None:
-        batch, nq = J.shape[:-2], J.shape[-1]
-        J[..., self.rows, :] = f.Js[..., self.site, 3:, :].reshape(*batch, self.rows.size, nq)  # type: ignore[index]
+    def pack(self, TG: Array, targets: Sequence[Array]) -> None:
+        for i in self.index:
+            TG[:, i, :, :3] = targets[i][..., :3, :3]
 
 
 class PoseGoals(_Goals):
@@ -170,80 +112,28 @@ class PoseGoals(_Goals):
 
     kind = GoalKind.POSE
 
-    def __init__(self, slots: Sequence[_GoalSlot], index: Sequence[int]) -> None:
-        super().__init__(slots, index)
-        self.position = PositionGoals(slots, index)
-        self.orientation = OrientationGoals(slots, index)
-
-    def prepare(self, targets: Sequence[Array]) -> Any:
-        return self.position.prepare(targets), self.orientation.prepare(targets)
-
-    def errors(self, e: Array, f: _Frame, tg: Any) -> None:
-        self.position.errors(e, f, tg[0])
-        self.orientation.errors(e, f, tg[1])
-
-    def jacobian(self, J: Array, f: _Frame) -> None:
-        self.position.jacobian(J, f)
-        self.orientation.jacobian(J, f)
+    def pack(self, TG: Array, targets: Sequence[Array]) -> None:
+        for i in self.index:
+            TG[:, i] = targets[i][..., :3, :]
 
 
 class ComGoals(_Goals):
     """The centre of mass on some world axes: ``e = (t − c)[axes]``, ``J`` = the COM Jacobian's
-    rows of those axes."""
+    rows of those axes (``J = Σ_b m_b J_v(c_b) / M``)."""
 
     kind = GoalKind.COM
 
-    def __init__(self, slots: Sequence[_GoalSlot], index: Sequence[int]) -> None:
-        super().__init__(slots, index)
-        self.axes = [list(_AXES[s.goal.axes]) for s in self.slots]
-
-    def prepare(self, targets: Sequence[Array]) -> Any:
-        return [targets[i] for i in self.index]
-
-    def errors(self, e: Array, f: _Frame, tg: Any) -> None:
-        c = center_of_mass(f.kin.model, f.kin)
-        for s, ax, t in zip(self.slots, self.axes, tg, strict=True):
-            e[..., s.rows] = (t - c)[..., ax]
-
-    def jacobian(self, J: Array, f: _Frame) -> None:
-        Jc = com_jacobian(f.kin.model, f.kin)
-        for s, ax in zip(self.slots, self.axes, strict=True):
-            J[..., s.rows, :] = Jc[..., ax, :]
+    def pack(self, TG: Array, targets: Sequence[Array]) -> None:
+        for i in self.index:
+            TG[:, i, :, 3] = targets[i]
 
 
 class LoopGoals(_Goals):
     """Site a meets site b: ``e = p_b − p_a`` (and with ``loop_pose`` the rotation from a's frame
-    to b's, ``log(R_b R_aᵀ)``), ``J = J_a − J_b`` (the derivative of the current value a − b)."""
+    to b's, ``log(R_b R_aᵀ)``), ``J = J_a − J_b`` (the derivative of the current value a − b).
+    No target."""
 
     kind = GoalKind.LOOP
-
-    def __init__(self, slots: Sequence[_GoalSlot], index: Sequence[int]) -> None:
-        super().__init__(slots, index)
-        self.a = _ints([s.site for s in self.slots])
-        self.b = _ints([s.other for s in self.slots])
-        self.rows = _rows3(self.slots, True)
-        rot = [s for s in self.slots if s.goal.loop_pose]
-        self.ra = _ints([s.site for s in rot])
-        self.rb = _ints([s.other for s in rot])
-        self.rrows = _rows3(rot, False)
-
-    def errors(self, e: Array, f: _Frame, tg: Any) -> None:
-        batch = e.shape[:-1]
-        T = f.T
-        pos = T[..., :3, 3]  # type: ignore[index]
-        e[..., self.rows] = (pos[..., self.b, :] - pos[..., self.a, :]).reshape(*batch, self.rows.size)
-        if self.ra.size:
-            M = T[..., self.rb, :3, :3] @ np.swapaxes(T[..., self.ra, :3, :3], -1, -2)  # type: ignore[index]
-            e[..., self.rrows] = log_so3(M.reshape(-1, 3, 3)).reshape(*batch, self.rrows.size)
-
-    def jacobian(self, J: Array, f: _Frame) -> None:
-        batch, nq = J.shape[:-2], J.shape[-1]
-        Js = f.Js
-        d = Js[..., self.a, :3, :] - Js[..., self.b, :3, :]  # type: ignore[index]
-        J[..., self.rows, :] = d.reshape(*batch, self.rows.size, nq)
-        if self.ra.size:
-            d = Js[..., self.ra, 3:, :] - Js[..., self.rb, 3:, :]  # type: ignore[index]
-            J[..., self.rrows, :] = d.reshape(*batch, self.rrows.size, nq)
 
 
 _KINDS: dict[GoalKind, type[_Goals]] = {
@@ -254,16 +144,82 @@ _KINDS: dict[GoalKind, type[_Goals]] = {
     GoalKind.LOOP: LoopGoals,
 }
 
+#: The compiled kernel's code of each goal kind (:mod:`ikcore.compiled._tree`; 5: a loop with
+#: orientation).
+_CODES = {GoalKind.POSITION: 0, GoalKind.ORIENTATION: 1, GoalKind.POSE: 2, GoalKind.COM: 3, GoalKind.LOOP: 4}
+_AXIS_BITS = {axes: sum(1 << a for a in ax) for axes, ax in _AXES.items()}
+
+
+def tree_arrays(model: Model) -> tuple[Array, ...]:
+    """The model as the compiled tree evaluator's arrays (:func:`ikcore.compiled._tree.tree_eval`):
+    ``MI`` (nb, 3) parent / joint kind / q start, ``MK`` (nb, 4, 4) the constant ``K_i`` (rows 0–2)
+    and ``[centre of mass in the joint frame, mass]`` (row 3), ``SK`` (ns, 3, 4) each site in its
+    body's joint frame, ``SB`` (ns,) its body, ``mask`` (nb, nq) which q entries move which body.
+    Made once per model (:mod:`ikcore.cache`), from the tree kinematics' plan."""
+
+    def build() -> tuple[Array, ...]:
+        plan = _plan(model)
+        nb = model.nb
+        MI = np.stack([model.parent, model.joint_kind, model.q_start], axis=1).astype(np.int64)
+        MK = np.zeros((nb, 4, 4))
+        MK[:, :3, :] = plan.K[:, :3, :]
+        MK[:, 3, :3] = plan.com_F
+        MK[:, 3, 3] = model.body_mass
+        SK = np.array(plan.F_site[:, :3, :], order="C") if model.ns else np.zeros((0, 3, 4))
+        SB = np.array(model.site_body, dtype=np.int64)
+        mask = np.array(model.dof_mask, dtype=np.bool_).reshape(nb, model.nq)
+        return MI, MK, SK, SB, mask
+
+    return derived(model, "tree_kernel_arrays", build)
+
+
+def goal_table(model: Model, goals: Sequence[Goal]) -> NDArray[np.int64]:
+    """GI (G, 6): per goal ``[kernel code, site a, site b, first row, axes bits, rows]`` (model
+    site indices, −1 where none) — the compiled tree evaluator's description of a stack."""
+    rows, r = [], 0
+    for g in goals:
+        code = _CODES[g.kind] + (1 if g.kind is GoalKind.LOOP and g.loop_pose else 0)
+        a = model.site_index(g.site) if g.site is not None else -1
+        b = model.site_index(g.other_site) if g.other_site is not None else -1
+        ax = _AXIS_BITS[g.axes] if g.kind is GoalKind.COM else 0
+        rows.append((code, a, b, r, ax, g.rows))
+        r += g.rows
+    return np.array(rows, dtype=np.int64).reshape(len(rows), 6)
+
+
+class StackKinematics(Kinematics):
+    """What :meth:`GoalStack.errors` returns in place of a numpy forward kinematics: a
+    :class:`~ikcore.kinematics.Kinematics` at ``q`` whose frames (``T_world_frame``, and what
+    derives from them) are computed by the numpy tree code only if something reads them; the
+    stack itself reads only ``q`` (its kernel computes the kinematics), and keeps the Jacobian
+    once computed (it does not depend on the targets)."""
+
+    stack: GoalStack
+    J: Array | None
+
+    @staticmethod
+    def at(stack: GoalStack, q: Array, J: Array | None = None) -> StackKinematics:
+        out = object.__new__(StackKinematics)
+        out.__dict__.update(model=stack.model, q=q, stack=stack, J=J)
+        return out
+
+    @property
+    def T_world_frame(self) -> Array:  # type: ignore[override]
+        F = self.__dict__.get("_frames")
+        if F is None:
+            F = self.__dict__["_frames"] = forward_kinematics(self.model, self.q).T_world_frame
+        return F
+
 
 class GoalStack:
-    """Errors and Jacobians of a list of goals, evaluated in one pass (a few numpy calls per kind).
+    """Errors and Jacobians of a list of goals, evaluated in one compiled pass.
 
     Goal g occupies rows ``slots[g].rows`` of ``e`` (..., m) and ``J`` (..., m, nq), in the order
     of ``goals``. The stack depends only on the goals' *structure* (kind, sites, axes); targets come
     from the ``targets`` argument — one array per goal, optionally with the batch shape of q (the
     spline optimiser gives every sample its own target), or what :meth:`prepare` made of them —
     defaulting to the goals' own targets. ``kinds``: one object per goal kind present
-    (:class:`PositionGoals`, ...), each evaluating all the goals of its kind at once.
+    (:class:`PositionGoals`, ...), each packing the targets of its kind for the kernel.
     """
 
     @staticmethod
@@ -287,19 +243,13 @@ class GoalStack:
     def __init__(self, model: Model, goals: Sequence[Goal]) -> None:
         self.model = model
         self.goals = tuple(goals)
-        names: list[str] = []
         for g in self.goals:
             for s in (g.site, g.other_site):
-                if s is not None and s not in names:
-                    model.site_index(s)
-                    names.append(s)
-        self.site_ids = np.array([model.site_index(n) for n in names], dtype=np.int64)
-        slot = {n: i for i, n in enumerate(names)}
+                if s is not None:
+                    model.site_index(s)  # (raises the typed error naming the sites)
         slots, r = [], 0
         for g in self.goals:
-            a = slot[g.site] if g.site is not None else -1
-            b = slot[g.other_site] if g.other_site is not None else -1
-            slots.append(_GoalSlot(g, slice(r, r + g.rows), a, b))
+            slots.append(_GoalSlot(g, slice(r, r + g.rows)))
             r += g.rows
         self.slots = tuple(slots)
         self.m = r
@@ -309,6 +259,9 @@ class GoalStack:
             if idx:
                 kinds.append(cls([slots[i] for i in idx], idx))
         self.kinds: tuple[_Goals, ...] = tuple(kinds)
+        self.table = goal_table(model, self.goals)
+        """GI (G, 6), the kernel's description of the goals (:func:`goal_table`)."""
+        self.arrays = tree_arrays(model)
         G = len(self.goals)
         # residual_matrix: (e*e) @ R gives squared [position residuals | orientation residuals]
         R = np.zeros((r, 2 * G))
@@ -316,60 +269,95 @@ class GoalStack:
             for k, ang in enumerate(angle_rows(s.goal)):
                 R[s.rows.start + k, G * ang + i] = 1.0
         self.residual_matrix = R
+        self._own: tuple | None = None
+        self._noJ = np.zeros((1, self.m, model.nq))
 
     def targets_of(self, goals: Sequence[Goal]) -> list[Array]:
         """The targets of ``goals`` (same structure as this stack's goals)."""
         return [g.target for g in goals]
 
     def prepare(self, targets: Sequence[Array] | None = None) -> tuple:
-        """Targets stacked per kind (do it once per solve; :meth:`errors` accepts the result)."""
-        tg = self.targets_of(self.goals) if targets is None else list(targets)
-        return ("prepared", *(k.prepare(tg) for k in self.kinds))
+        """The targets packed for the kernel, ``("prepared", TG)`` with TG (T or 1, G, 3, 4) —
+        do it once per solve; :meth:`errors` accepts the result. None: the goals' own targets."""
+        if targets is None:
+            if self._own is None:
+                self._own = self.prepare(self.targets_of(self.goals))
+            return self._own
+        tg = [None if t is None else np.asarray(t, dtype=float) for t in targets]
+        T = 1
+        for g, t in zip(self.goals, tg, strict=True):
+            if t is not None and g.kind is not GoalKind.LOOP:
+                extra = t.ndim - (2 if g.kind in (GoalKind.ORIENTATION, GoalKind.POSE) else 1)
+                if g.kind is GoalKind.POSITION and t.shape[-2:] == (4, 4):
+                    extra = t.ndim - 2
+                if extra > 0:
+                    T = max(T, t.shape[0])
+        TG = np.zeros((T, len(self.goals), 3, 4))
+        for k in self.kinds:
+            k.pack(TG, tg)  # type: ignore[arg-type]
+        return ("prepared", TG)
+
+    def _targets(self, targets: Sequence[Array] | tuple | None) -> Array:
+        if isinstance(targets, tuple) and targets and isinstance(targets[0], str):
+            return targets[1]
+        return self.prepare(targets)[1]  # type: ignore[arg-type]
+
+    def _run(self, q: Array, TG: Array, want_J: bool) -> tuple[Array, Array | None]:
+        """One kernel call at q (nq,) or (B, nq): e (..., m) and J (..., m, nq) or None."""
+        single = q.ndim == 1
+        Q = q.reshape(1, -1) if single else q
+        if not (Q.flags.c_contiguous and Q.flags.writeable) or Q.dtype != np.float64:
+            Q = np.array(Q, dtype=np.float64, order="C")  # (the kernel's one signature)
+        B = Q.shape[0]
+        nq = self.model.nq
+        e = np.empty((B, self.m))
+        J = np.empty((B, self.m, nq)) if want_J else self._noJ
+        if TG.shape[0] not in (1, B):
+            raise ShapeError(
+                f"the goals' targets carry {TG.shape[0]} samples but q has {B} configurations: "
+                "give one target per configuration, or one for all"
+            )
+        kernels().tree_eval(*self.arrays, self.table, TG, Q, e, J, 1 if want_J else 0)
+        if single:
+            return e[0], (J[0] if want_J else None)
+        return e, (J if want_J else None)
 
     def errors(
         self, q: ArrayLike, targets: Sequence[Array] | tuple | None = None
     ) -> tuple[Array, Kinematics]:
         """``(e, kin)``: stacked errors (..., m) at q (nq,) or (B, nq), and the kinematics (for
-        :meth:`jacobian`)."""
-        kin = forward_kinematics(self.model, q)
-        return self.errors_at(kin, targets), kin
+        :meth:`jacobian`; a :class:`StackKinematics`)."""
+        qa = self.model.check_q(q)
+        e, _ = self._run(qa, self._targets(targets), False)
+        return e, StackKinematics.at(self, qa)
 
     def errors_at(self, kin: Kinematics, targets: Sequence[Array] | tuple | None = None) -> Array:
-        """Stacked errors (..., m) at the kinematics ``kin`` (a state or a batch)."""
-        prep = targets if isinstance(targets, tuple) and targets and targets[0] == "prepared" else None
-        if prep is None:
-            prep = self.prepare(targets)  # type: ignore[arg-type]
-        e = np.empty((*kin.batch_shape, self.m))
-        f = _Frame(kin, site_transforms(self.model, kin, self.site_ids) if self.site_ids.size else None)
-        for k, tg in zip(self.kinds, prep[1:], strict=True):
-            k.errors(e, f, tg)
-        return e
+        """Stacked errors (..., m) at the kinematics ``kin`` (a state or a batch; only its q is read)."""
+        return self._run(kin.q, self._targets(targets), False)[0]
 
     def jacobian(self, kin: Kinematics) -> Array:
-        """Stacked Jacobian (..., m, nq) at the kinematics returned by :meth:`errors`."""
-        batch = kin.batch_shape
-        nq = self.model.nq
-        if nq == 0:  # nothing moves (e.g. one fixed body): no columns to gather
-            return np.zeros((*batch, self.m, 0))
-        J = np.empty((*batch, self.m, nq))
-        Js = site_jacobians(self.model, kin, self.site_ids) if self.site_ids.size else None
-        f = _Frame(kin, None, Js)
-        for k in self.kinds:
-            k.jacobian(J, f)
-        return J
+        """Stacked Jacobian (..., m, nq) at the kinematics returned by :meth:`errors` (or any
+        kinematics of the model: only its q is read)."""
+        if isinstance(kin, StackKinematics) and kin.stack is self and kin.J is not None:
+            return kin.J
+        _, J = self._run(kin.q, self.prepare()[1], True)
+        if isinstance(kin, StackKinematics) and kin.stack is self:
+            kin.__dict__["J"] = J
+        return J  # type: ignore[return-value]
 
-    def evaluate(self, q: ArrayLike, targets: Sequence[Array] | None = None) -> tuple[Array, Array]:
-        """``(e, J)``: stacked errors (..., m) and Jacobians (..., m, nq) at q (nq,) or (B, nq)."""
-        e, kin = self.errors(q, targets)
-        return e, self.jacobian(kin)
+    def evaluate(self, q: ArrayLike, targets: Sequence[Array] | tuple | None = None) -> tuple[Array, Array]:
+        """``(e, J)``: stacked errors (..., m) and Jacobians (..., m, nq) at q (nq,) or (B, nq),
+        in one kernel call."""
+        e, J = self._run(self.model.check_q(q), self._targets(targets), True)
+        return e, J  # type: ignore[return-value]
 
     def split(
         self, kin: Kinematics, targets: Sequence[Array] | None = None
     ) -> tuple[list[Array], list[Array]]:
         """Per goal, at ``kin``: the errors (..., rows_g) and Jacobians (..., rows_g, nq), as
         lists (:func:`ikcore.problem.stack_goals`)."""
-        e = self.errors_at(kin, targets)
-        J = self.jacobian(kin)
+        e, J = self._run(kin.q, self._targets(targets), True)
+        assert J is not None
         return [e[..., s.rows] for s in self.slots], [J[..., s.rows, :] for s in self.slots]
 
     def residuals(self, e: Array) -> tuple[Array, Array]:

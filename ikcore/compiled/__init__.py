@@ -89,10 +89,18 @@ def njit(*args: Any, parallel: bool = False) -> Any:
     return numba.njit(*args, cache=cache, nogil=True, parallel=parallel, error_model="numpy")
 
 
-def _digest(path: str) -> str:
-    """A short hash of a source file's bytes."""
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()[:20]
+#: The kernel modules, compiled in this order by :func:`warm` (each has a ``SIGNATURES`` table).
+_MODULES = ("_lm", "_tree")
+
+
+def _digest() -> str:
+    """A short hash of every kernel module's source: the kernels call each other across modules,
+    and numba's cache only checks a function's own file, so one digest keys them all."""
+    h = hashlib.sha256()
+    here = Path(__file__).parent
+    for name in _MODULES:
+        h.update((here / f"{name}.py").read_bytes())
+    return h.hexdigest()[:20]
 
 
 def _content_locator() -> None:
@@ -112,7 +120,7 @@ def _content_locator() -> None:
 
     class _ContentLocator(_CacheLocator):
         def __init__(self, py_file: str) -> None:
-            self._digest = _digest(py_file)
+            self._digest = _digest()
             self._path = str(Path(str(root)) / f"{Path(py_file).stem}-{self._digest}")
 
         def get_cache_path(self) -> str:
@@ -141,8 +149,9 @@ def _content_locator() -> None:
 
 
 def kernels() -> ModuleType:
-    """The kernel module :mod:`ikcore.compiled._lm` with every entry point compiled (imports
-    numba and compiles or loads the kernels on first use: :func:`warm`)."""
+    """Every entry point of the kernel modules (:mod:`ikcore.compiled._lm`,
+    :mod:`ikcore.compiled._tree`), compiled, as attributes of one namespace (imports numba and
+    compiles or loads the kernels on first use: :func:`warm`)."""
     mod = _STATE.get("mod")
     if mod is None:
         mod = warm()
@@ -150,8 +159,8 @@ def kernels() -> ModuleType:
 
 
 def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
-    """Compile (or load from the cache) every entry point of :mod:`ikcore.compiled._lm` and
-    return the module; ``progress(done, total, name)`` is called before each one and at the end
+    """Compile (or load from the cache) every entry point of the kernel modules and return them
+    (:func:`kernels`); ``progress(done, total, name)`` is called before each one and at the end
     (``done == total``). Safe from any thread (one at a time); a second call returns at once.
 
     Each entry point gets exactly its signature in ``SIGNATURES`` and no other: a call with other
@@ -162,20 +171,23 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
         if mod is not None:
             return mod
         cache_dir()
-        from . import _lm
+        import importlib
 
-        names = list(_lm.SIGNATURES)
-        for i, name in enumerate(names):
+        mods = [importlib.import_module(f"{__name__}.{m}") for m in _MODULES]
+        todo = [(mod, name) for mod in mods for name in mod.SIGNATURES]
+        for i, (mod, name) in enumerate(todo):
             if progress is not None:
-                progress(i, len(names), name)
-            disp = getattr(_lm, name)
-            disp.compile(_lm.SIGNATURES[name])
+                progress(i, len(todo), name)
+            disp = getattr(mod, name)
+            disp.compile(mod.SIGNATURES[name])
             disp.disable_compile()
         if progress is not None:
-            progress(len(names), len(names), "")
+            progress(len(todo), len(todo), "")
         _mark_warm()
-        _STATE["mod"] = _lm
-        return _lm
+        _STATE["mod"] = out = ModuleType("ikcore.compiled.entry_points")
+        for mod, name in todo:
+            setattr(out, name, getattr(mod, name))
+        return out
 
 
 def _stamp() -> dict[str, Any]:
@@ -187,7 +199,7 @@ def _stamp() -> dict[str, Any]:
 
 def _marker() -> Path | None:
     d = cache_dir()
-    return None if d is None else d / f"ikplay-warm-{_digest(str(Path(__file__).with_name('_lm.py')))}.json"
+    return None if d is None else d / f"ikplay-warm-{_digest()}.json"
 
 
 def _mark_warm() -> None:

@@ -51,6 +51,7 @@ import math
 import numpy as np
 
 from . import njit
+from ._tree import _log
 
 __all__ = ["P_FIELDS", "SIGNATURES", "S_FIELDS", "chain_eval", "lm_batch"]
 
@@ -65,8 +66,6 @@ P_FIELDS = (
 S_FIELDS = ("E", "rp", "ro", "mu", "lam", "step", "it", "stall", "diverged", "done", "traced")
 S_SIZE = len(S_FIELDS)
 E_, RP, RO, MU, LAM, STEP, IT, STALL, DIV, DONE, TRACED = range(S_SIZE)
-
-_NEAR_PI = math.pi - 1e-3  # ikcore.spatial._NEAR_PI
 
 
 @njit
@@ -155,38 +154,6 @@ def _fk(C, jq, jr, q, e, J, kind, tg):  # pragma: no cover - compiled
         e[3], e[4], e[5] = w0, w1, w2
         ro = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     return rp, ro
-
-
-@njit
-def _log(a, b, c, d, e, f, g, h, i):  # pragma: no cover - compiled
-    """:func:`ikcore.spatial.log_so3_floats`: the rotation vector of one rotation (row by row)."""
-    cs = (a + e + i - 1.0) * 0.5
-    cs = 1.0 if cs > 1.0 else (-1.0 if cs < -1.0 else cs)
-    th = math.acos(cs)
-    if th > _NEAR_PI:
-        # the axis from the symmetric part: n nᵀ = (S − cos θ I) / (1 − cos θ)
-        den = max(1.0 - cs, 1e-12)
-        n00 = (a - cs) / den
-        n11 = (e - cs) / den
-        n22 = (i - cs) / den
-        s01 = 0.5 * (b + d) / den
-        s02 = 0.5 * (c + g) / den
-        s12 = 0.5 * (f + h) / den
-        if n00 >= n11 and n00 >= n22:
-            k0, k1, k2, dk = n00, s01, s02, n00
-        elif n11 >= n22:
-            k0, k1, k2, dk = s01, n11, s12, n11
-        else:
-            k0, k1, k2, dk = s02, s12, n22, n22
-        nrm = math.sqrt(max(dk, 1e-300))
-        k0, k1, k2 = k0 / nrm, k1 / nrm, k2 / nrm
-        sign = -1.0 if k0 * (h - f) + k1 * (c - g) + k2 * (d - b) < 0.0 else 1.0
-        return sign * th * k0, sign * th * k1, sign * th * k2
-    if th < 1e-4:
-        sc = 0.5 + th * th / 12.0
-    else:
-        sc = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-    return (h - f) * sc, (c - g) * sc, (d - b) * sc
 
 
 @njit

@@ -13,8 +13,9 @@ Two paths give the same numbers:
   compiled pose + Jacobian (for one configuration with the error in Python floats,
   :meth:`Evaluator.eval_flat`, on chains of up to ``_CODE_MAX_NQ`` joints);
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
-  :mod:`ikcore.kinematics` and :class:`ikcore.goals.GoalStack` (one class per goal kind, every
-  goal of a kind in one gather; the prioritized solver builds its levels from the same stack).
+  :class:`ikcore.goals.GoalStack`, the compiled tree evaluator (:mod:`ikcore.compiled._tree`:
+  kinematics and every goal's rows in one pass; the prioritized solver builds its levels from
+  the same stack).
 
 A batch may carry its own targets for the single goal (``targets`` of shape (B, 3), (B, 3, 3) or
 (B, 4, 4)); row ``i`` of ``Q`` is then paired with target ``rows[i]``.
@@ -38,7 +39,6 @@ from numpy.typing import NDArray
 from ..cache import derived_table
 from ..errors import InputError, ShapeError
 from ..goals import GoalStack, angle_rows
-from ..kinematics import forward_kinematics, site_jacobians, site_transforms
 from ..kinematics.chain import SerialChain, serial_chain
 from ..problem import GoalKind, Problem
 from ..spatial import log_so3, log_so3_floats
@@ -95,6 +95,7 @@ def _structure(problem: Problem) -> _Structure:
         tol += [problem.tol_position, problem.tol_orientation]
         r0 += rows
     single = problem.single_site()
+    chain = serial_chain(problem.model, single[0]) if single else None
     st = _Structure(
         m=m,
         sqrt_w=np.array(w),
@@ -102,10 +103,10 @@ def _structure(problem: Problem) -> _Structure:
         residual_matrix=R,
         tol=np.array(tol),
         single=single,
-        kernel=serial_chain(problem.model, single[0]) if single else None,
-        code=serial_chain(problem.model, single[0]) if single and problem.model.nq <= _CODE_MAX_NQ else None,
+        kernel=chain,
+        code=chain if problem.model.nq <= _CODE_MAX_NQ else None,
         unit_weights=all(x == 1.0 for x in w),
-        stack=None if single else GoalStack.of(problem.model, goals),
+        stack=None if chain is not None else GoalStack.of(problem.model, goals),
     )
     for a_ in (st.sqrt_w, st.row_angle, st.residual_matrix, st.tol):
         a_.flags.writeable = False
@@ -118,9 +119,6 @@ def _structure(problem: Problem) -> _Structure:
 #: Longest chain evaluated through generated code (:mod:`ikcore.kinematics.chain`); longer ones (the 100-link
 #: chain: ~1,800 lines) use the batched 4×4 scan, which is cheaper per joint there.
 _CODE_MAX_NQ = 24
-#: Smallest batch evaluated through the generated code as struct-of-arrays numpy (one
-#: element-wise call per line); smaller batches (but 1) use the scan.
-_CODE_MIN_BATCH = 32
 
 
 class Evaluator:
@@ -220,19 +218,19 @@ class Evaluator:
 
     def _goal_error(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
         B = Q.shape[0]
-        if self.single is not None:
-            if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
-                if B == 1:
-                    return self._eval_one(Q[0], rows, jacobian=False)[0]
-                T = self.code.transforms(Q)
-            elif self.kernel is not None:
-                T = self.kernel.transforms(Q)
-            else:
-                kin = forward_kinematics(self.model, Q)
-                T = site_transforms(self.model, kin, [self.single[0]])[:, 0]
-            return self._single_error(T, self._target(rows, B))
+        if self.kernel is not None:
+            if self.code is not None and B == 1:
+                return self._eval_one(Q[0], rows, jacobian=False)[0]
+            return self._single_error(self.kernel.transforms(Q), self._target(rows, B))
         assert self.stack is not None
-        return self.stack.errors(Q, self._stack_targets)[0]
+        return self.stack.errors(Q, self._stack_targets_of(rows, B))[0]
+
+    def _stack_targets_of(self, rows: NDArray[np.int64] | None, B: int) -> tuple:
+        """The stack's prepared targets: the problem's, or each row's own (a batch's targets)."""
+        if self.targets is None:
+            return self._stack_targets  # type: ignore[return-value]
+        assert self.stack is not None
+        return self.stack.prepare([self._target(rows, B)])
 
     def __call__(self, Q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
         """``(e (B, m), J (B, m, nq))`` at configurations Q (B, nq), unweighted."""
@@ -242,22 +240,13 @@ class Evaluator:
 
     def _goal_eval(self, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array]:
         B = Q.shape[0]
-        if self.single is not None:
-            if self.code is not None and (B == 1 or B >= _CODE_MIN_BATCH):
-                if B == 1:
-                    return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
-                T, J6 = self.code.evaluate(Q)
-            elif self.kernel is not None:
-                T, J6 = self.kernel.evaluate(Q)
-            else:
-                kin = forward_kinematics(self.model, Q)
-                s = [self.single[0]]
-                T = site_transforms(self.model, kin, s)[:, 0]
-                J6 = site_jacobians(self.model, kin, s)[:, 0]
+        if self.kernel is not None:
+            if self.code is not None and B == 1:
+                return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
+            T, J6 = self.kernel.evaluate(Q)
             return self._single_error(T, self._target(rows, B)), self._single_jac(J6)
         assert self.stack is not None
-        e, kin = self.stack.errors(Q, self._stack_targets)
-        return e, self.stack.jacobian(kin)
+        return self.stack.evaluate(Q, self._stack_targets_of(rows, B))
 
     # -- the generated-code paths ------------------------------------------------------------------------
     def _eval_one(
