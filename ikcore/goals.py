@@ -40,6 +40,7 @@ from .model import Model
 from .problem import _AXES, Goal, GoalKind
 
 __all__ = [
+    "NO_CHAIN",
     "ComGoals",
     "GoalStack",
     "LoopGoals",
@@ -48,6 +49,7 @@ __all__ = [
     "PositionGoals",
     "angle_rows",
     "goal_table",
+    "no_tree",
     "tree_arrays",
 ]
 
@@ -187,6 +189,26 @@ def goal_table(model: Model, goals: Sequence[Goal]) -> NDArray[np.int64]:
     return np.array(rows, dtype=np.int64).reshape(len(rows), 6)
 
 
+#: The serial-chain arguments of the compiled kernel when the goals go through the tree
+#: evaluator, and :func:`no_tree` the tree arguments when they go through the chain.
+NO_CHAIN = (np.zeros((1, 4, 4)), np.zeros(0, np.int64), np.zeros(0, np.bool_))
+_NO_TRACE = np.empty((0, 1))
+
+
+def no_tree(nq: int) -> tuple:
+    """The empty tree-evaluator arguments (a model of no bodies, no goals) for nq columns."""
+    t = _NO_TREE.get(nq)
+    if t is None:
+        t = _NO_TREE[nq] = (
+            np.zeros((0, 3), np.int64), np.zeros((0, 4, 4)), np.zeros((0, 3, 4)), np.zeros(0, np.int64),
+            np.zeros((0, nq), np.bool_), np.zeros((0, 6), np.int64),
+        )  # fmt: skip
+    return t
+
+
+_NO_TREE: dict[int, tuple] = {}
+
+
 class StackKinematics(Kinematics):
     """What :meth:`GoalStack.errors` returns in place of a numpy forward kinematics: a
     :class:`~ikcore.kinematics.Kinematics` at ``q`` whose frames (``T_world_frame``, and what
@@ -269,8 +291,9 @@ class GoalStack:
             for k, ang in enumerate(angle_rows(s.goal)):
                 R[s.rows.start + k, G * ang + i] = 1.0
         self.residual_matrix = R
+        self.kernel_model = (*NO_CHAIN, *self.arrays, self.table)
+        """The compiled LM's goal-evaluation arguments for this stack (no serial chain)."""
         self._own: tuple | None = None
-        self._noJ = np.zeros((1, self.m, model.nq))
 
     def targets_of(self, goals: Sequence[Goal]) -> list[Array]:
         """The targets of ``goals`` (same structure as this stack's goals)."""
@@ -303,24 +326,46 @@ class GoalStack:
         return self.prepare(targets)[1]  # type: ignore[arg-type]
 
     def _run(self, q: Array, TG: Array, want_J: bool) -> tuple[Array, Array | None]:
-        """One kernel call at q (nq,) or (B, nq): e (..., m) and J (..., m, nq) or None."""
+        """One kernel call at q (nq,) or (B, nq): e (..., m) and J (..., m, nq) or None — the
+        compiled LM's entry point with no iteration (its start state is the evaluation)."""
         single = q.ndim == 1
         Q = q.reshape(1, -1) if single else q
         if not (Q.flags.c_contiguous and Q.flags.writeable) or Q.dtype != np.float64:
             Q = np.array(Q, dtype=np.float64, order="C")  # (the kernel's one signature)
         B = Q.shape[0]
         nq = self.model.nq
-        e = np.empty((B, self.m))
-        J = np.empty((B, self.m, nq)) if want_J else self._noJ
         if TG.shape[0] not in (1, B):
             raise ShapeError(
                 f"the goals' targets carry {TG.shape[0]} samples but q has {B} configurations: "
                 "give one target per configuration, or one for all"
             )
-        kernels().tree_eval(*self.arrays, self.table, TG, Q, e, J, 1 if want_J else 0)
+        e = np.empty((B, self.m))
+        J = np.empty((B, self.m, nq if want_J else 0))  # (no columns: the kernel writes none)
+        L, P, RW = self._eval_args()
+        kernels().lm_batch(
+            *self.kernel_model, TG, L, P[0 if want_J else 1], RW, Q, np.zeros((B, 9)), e, J,
+            np.empty((B, self.residual_matrix.shape[1])), 0, 0, 0, 1, _NO_TRACE,
+        )  # fmt: skip
         if single:
             return e[0], (J[0] if want_J else None)
         return e, (J if want_J else None)
+
+    def _eval_args(self) -> tuple[Array, Array, Array]:
+        """``(L, P, RW)`` of an evaluation: no limits, P with and without the Jacobian
+        (``errors_only``), the rows' unit weights and residual columns."""
+        hit = self.__dict__.get("_eval")
+        if hit is None:
+            from .compiled._lm import P_FIELDS  # (imports numba: only once evaluating)
+
+            P = np.zeros((2, len(P_FIELDS)))
+            P[1, P_FIELDS.index("errors_only")] = 1.0
+            cols = np.argmax(self.residual_matrix, axis=1) if self.m else np.zeros(0)
+            G = len(self.goals)
+            # the kernel's residual columns are (length, angle) per goal: 2g, 2g + 1
+            cols = np.where(cols >= G, 2 * (cols - G) + 1, 2 * cols).astype(float)
+            RW = np.stack([np.ones(self.m), cols]).reshape(2, self.m)
+            hit = self.__dict__["_eval"] = (np.zeros((4, self.model.nq)), P, RW)
+        return hit
 
     def errors(
         self, q: ArrayLike, targets: Sequence[Array] | tuple | None = None

@@ -1,8 +1,9 @@
 """The compiled kernels (numba) and the one place that sets the JIT up.
 
-ikcore's hot loops — the Levenberg–Marquardt iteration on a serial chain, for one problem, a
-batch (``prange``) and a traced run — are compiled by numba (:mod:`ikcore.compiled._lm`); the
-rest of ikcore stays numpy. This module owns how they are compiled:
+ikcore's hot loops — the Levenberg–Marquardt iteration (one problem, a batch, a traced run) on
+a serial chain or on any tree with several goals (:mod:`ikcore.compiled._lm`), and the goal
+evaluation of any tree (:mod:`ikcore.compiled._tree`) — are compiled by numba; the rest of
+ikcore stays numpy. This module owns how they are compiled:
 
 * **a per-user cache folder**, chosen here before numba is imported: ``$IKPLAY_CACHE_DIR`` if
   set, else ``$XDG_CACHE_HOME/ikplay/numba``, else ``~/.cache/ikplay/numba`` (a

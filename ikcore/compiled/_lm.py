@@ -1,47 +1,61 @@
-"""The compiled Levenberg–Marquardt kernel on a serial chain (numba), and the chain kinematics it
-runs on — one implementation, two entry points:
+"""The compiled Levenberg–Marquardt kernel (numba) — ikcore's one LM — and the serial-chain
+kinematics it runs on besides the tree evaluator; two entry points:
 
 * :func:`lm_batch` — B problems, each through the one LM loop :func:`_lm`, in place: the single
   solve and the drag (a batch of one), a batch's continuation after a verdict, a large batch
-  (the caller splits it over threads: the kernel holds no GIL), and the traced run (each
+  (the caller splits it over threads: the kernel holds no GIL), the traced run (each
   iteration's state written into a preallocated trace array: the viewer's step mode and
-  convergence plot);
-* :func:`chain_eval` — site transforms and 6×nq Jacobians of B configurations.
+  convergence plot), and — with no iteration — the goal evaluation of
+  :class:`ikcore.goals.GoalStack` (``errors_only``: the start state without its Jacobian);
+* :func:`chain_eval` — site transforms and 6×nq Jacobians of B configurations of a serial chain.
 
-Data (prepared once per model / per solve by :mod:`ikcore.solvers.jacobian`, never here):
+Data (prepared once per model / per solve by :mod:`ikcore.solvers._lmkernel` and
+:mod:`ikcore.goals`, never here):
 
-* the chain ``C`` (n+1, 4, 4), ``jq`` (n,) q index and ``jr`` (n,) revolute flag of each moving
-  joint — :class:`ikcore.kinematics.chain.SerialChain`'s arrays: ``T(q) = C_0 M_1(q) C_1 ⋯
-  M_n(q) C_n`` with ``M_k = Rz(q)`` or ``Tz(q)``; world Jacobian columns ``[z_k × (p − o_k); z_k]``
-  (revolute) and ``[z_k; 0]`` (prismatic), rows ``[v; ω]`` (m/rad, rad/rad);
-* the goal: ``kind`` (0 position, 1 orientation, 2 pose) and its target ``tg`` (3, 4) =
-  ``[R_target | p_target]``; error ``e = [p_t − p; log(R_t Rᵀ)]`` (the same formulas as
-  :meth:`ikcore.solvers.evaluate.Evaluator.eval_flat` and :func:`ikcore.spatial.log_so3`);
-* ``L`` (3, nq): lower limits, upper limits, free (1) / locked (0) entries;
+* the goals' evaluation, one of two:
+
+  - a serial chain to one site (``P[chain]`` = goal kind + 1: 1 position, 2 orientation, 3
+    pose): ``C`` (n+1, 4, 4), ``jq`` (n,) q index and ``jr`` (n,) revolute flag of each moving
+    joint — :class:`ikcore.kinematics.chain.SerialChain`'s arrays: ``T(q) = C_0 M_1(q) C_1 ⋯
+    M_n(q) C_n`` with ``M_k = Rz(q)`` or ``Tz(q)``; world Jacobian columns
+    ``[z_k × (p − o_k); z_k]`` (revolute) and ``[z_k; 0]`` (prismatic), rows ``[v; ω]``; error
+    ``e = [p_t − p; log(R_t Rᵀ)]`` (its position and / or orientation rows);
+  - any goals on any tree (``P[chain]`` = 0): ``MI`` … ``GI``, the arrays of
+    :mod:`ikcore.compiled._tree` (position, orientation, pose, centre of mass, loops);
+
+  the targets ``tg`` (G, 3, 4) = ``[R_target | p_target]`` per goal;
+* ``L`` (4, nq): lower limits, upper limits, free (1) / locked (0) entries, the rest pose;
+* ``RW`` (2, m): each row's weight √w and its residual column (2g + 1 for an angle row of goal
+  g, else 2g);
 * ``P``: the parameters (:data:`P_FIELDS`), and per call ``max_it`` / ``it_stop`` / ``once`` /
   ``start``;
-* the state ``S`` (:data:`S_FIELDS`), ``q`` (nq,), ``e`` (6,), ``J`` (6, nq), updated in place.
+* the state ``S`` (:data:`S_FIELDS`), ``q`` (nq,), ``e`` (m,), ``J`` (m, nq), the residuals
+  ``res`` (2G: per goal the norm of its length rows, m, and of its angle rows, rad), in place.
 
-The iteration is :class:`ikcore.solvers.jacobian.LMRule`'s and
-:func:`ikcore.solvers.iterative.made_progress`'s, written for one problem (the tests check it
-against the numpy iteration of :class:`~ikcore.solvers.jacobian.LMMethod`): the clamped error
-``ẽ`` (position part to ``max_target_distance``, angle part to ``max_target_angle``), ``λ`` from
-``μ`` and ``E_c = ½|ẽ|²``, the step ``J̃ᵀ(J̃J̃ᵀ + λI)⁻¹ẽ`` (or ``(J̃ᵀJ̃ + λI)⁻¹J̃ᵀẽ`` when m > n,
-Cholesky) over the free joints, clamped to ``max_step``; joints that would cross a limit put on it
-and the rest re-solved with the error left over (the active set, ``limit_passes`` times); a step
-accepted when E = ½|√w e|² is finite and not larger (μ ÷ μ_down, never below 1; else μ × μ_up, at
-most 1e12). The loop stops when the goal is within tolerance, after ``stall_patience``
-iterations without progress, at ``max_it`` iterations, when E stops being finite, after one
-iteration (``once``) or — paused, ``S[DONE] = 0`` — at ``it_stop`` iterations, so the caller can
-check its clock and continue. What the stop *means* (converged, unreachable, stalled, ...) is
-not decided here: :func:`ikcore.solvers.iterative.check` gives the verdict.
+The iteration (written for one problem; the tests check it against a numpy oracle): the
+weighted error ``ẽ = √w e`` clamped per goal (its length part to ``max_target_distance``, its
+angle part to ``max_target_angle``), the damping ``λ = μ (w E_c + λ_min)`` (Sugihara) or
+``μ w E_c`` (Chan & Lawrence), at least 1e-12, with ``E_c = ½|ẽ|²``; the step
+``J̃ᵀ(J̃J̃ᵀ + λI)⁻¹ẽ`` (or ``(J̃ᵀJ̃ + λI)⁻¹J̃ᵀẽ`` when m > n, Cholesky) over the free joints, plus
+with ``rest_weight = ρ > 0`` the pull ``(I − J̃⁺J̃) ρ (q_rest − q)`` in the goals' null space,
+clamped to ``max_step``; joints that would cross a limit put on it and the rest re-solved with
+the error left over (the active set, ``limit_passes`` times); the Jacobian analytic or by
+central differences of e (``fd``, step ``fd_eps``); a step accepted when E = ½|√w e|² is finite
+and not larger (μ ÷ μ_down, never below 1; else μ × μ_up, at most 1e12) — the LM rule, here and
+nowhere else; progress as :func:`ikcore.solvers.iterative.made_progress`. The loop stops when
+every goal is within tolerance, after ``stall_patience`` iterations without progress, at
+``max_it`` iterations, when E stops being finite, after one iteration (``once``) or — paused,
+``S[DONE] = 0`` — at ``it_stop`` iterations, so the caller can check its clock and continue.
+What the stop *means* (converged, unreachable, stalled, ...) is not decided here:
+:func:`ikcore.solvers.iterative.check` gives the verdict.
 
 Compile time: every loop is written out over scalars (no slice assignment, no temporary array
-expressions: those cost numba seconds of compile each), one call site of each helper, two entry
-points with explicit signatures (a second specialisation — a literal argument, a non-contiguous
-array — would compile everything again), compiled once into the cache of :mod:`ikcore.compiled`.
-No ``prange``: numba's parallel pipeline tripled the compile time; threads over the nogil kernel
-give the same parallelism.
+expressions: those cost numba seconds of compile each), each helper called with one set of
+argument types, two entry points with explicit signatures (a second specialisation — a literal
+argument, a non-contiguous array — would compile everything again; the tree evaluator has no
+entry point of its own, since every entry point that holds it compiles it again), compiled
+once into the cache of :mod:`ikcore.compiled`. No ``prange``: numba's parallel pipeline tripled
+the compile time; threads over the nogil kernel give the same parallelism.
 """
 
 from __future__ import annotations
@@ -51,21 +65,22 @@ import math
 import numpy as np
 
 from . import njit
-from ._tree import _log
+from ._tree import _goals_at, _log, tree_work_size
 
 __all__ = ["P_FIELDS", "SIGNATURES", "S_FIELDS", "chain_eval", "lm_batch"]
 
 #: The entries of the parameter vector ``P`` (float64; flags and counts as exact floats).
 P_FIELDS = (
-    "sqrt_w", "tol_position", "tol_orientation", "max_target_distance", "max_target_angle",
+    "tol_position", "tol_orientation", "max_target_distance", "max_target_angle",
     "sugihara", "error_weight", "damping_min", "mu_up", "mu_down", "max_step", "stall_tol",
-    "abs_progress", "limit_passes", "stall_patience", "limited", "row0", "rows",
+    "abs_progress", "limit_passes", "stall_patience", "limited", "chain", "fd", "fd_eps",
+    "rest_weight", "errors_only",
 )  # fmt: skip
-#: The entries of the state vector ``S`` (float64): E, residuals, μ, the last λ and step norm,
-#: iteration and stall counts, diverged, done, trace rows written by this call.
-S_FIELDS = ("E", "rp", "ro", "mu", "lam", "step", "it", "stall", "diverged", "done", "traced")
+#: The entries of the state vector ``S`` (float64): E, μ, the last λ and step norm, iteration and
+#: stall counts, diverged, done, trace rows written by this call.
+S_FIELDS = ("E", "mu", "lam", "step", "it", "stall", "diverged", "done", "traced")
 S_SIZE = len(S_FIELDS)
-E_, RP, RO, MU, LAM, STEP, IT, STALL, DIV, DONE, TRACED = range(S_SIZE)
+E_, MU, LAM, STEP, IT, STALL, DIV, DONE, TRACED = range(S_SIZE)
 
 
 @njit
@@ -231,100 +246,235 @@ def _clamp_step(dl, ms):  # pragma: no cover - compiled
 
 
 @njit
-def _record(tr, row, q, rp, ro, step, lam, J):  # pragma: no cover - compiled
-    """Trace row: q (nq), rp, ro, step, λ, J (6·nq)."""
+def _record(tr, row, q, res, step, lam, J):  # pragma: no cover - compiled
+    """Trace row: q (nq), the residuals (2G), step, λ, J (m·nq)."""
     nq = q.shape[0]
+    nc = res.shape[0]
     for k in range(nq):
         tr[row, k] = q[k]
-    tr[row, nq] = rp
-    tr[row, nq + 1] = ro
-    tr[row, nq + 2] = step
-    tr[row, nq + 3] = lam
-    o = nq + 4
-    for r in range(6):
+    for c in range(nc):
+        tr[row, nq + c] = res[c]
+    o = nq + nc
+    tr[row, o] = step
+    tr[row, o + 1] = lam
+    o += 2
+    m = J.shape[0]
+    for r in range(m):
         for c in range(nq):
             tr[row, o + r * nq + c] = J[r, c]
 
 
 @njit
-def _lm(
-    C, jq, jr, kind, tg, L, P, q, S, e, J, max_it, it_stop, once, start, tr, wk, viol
+def _errors(C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, q, e, J, want_J, wk6, J6, wt):  # pragma: no cover
+    """The goals' errors e (m,) and, with ``want_J``, Jacobian J (m, nq) at q: the serial chain's
+    kernel (``chain`` = its goal kind + 1: rows of its 6 written to e) or the tree evaluator."""
+    if chain > 0:
+        kind = chain - 1
+        _fk(C, jq, jr, q, wk6, J6, kind, tg[0])
+        r0 = 3 if kind == 1 else 0
+        m = e.shape[0]
+        for r in range(m):
+            e[r] = wk6[r0 + r]
+            if want_J:
+                for c in range(q.shape[0]):
+                    J[r, c] = J6[r0 + r, c]
+    else:
+        _goals_at(MI, MK, SK, SB, mask, GI, tg, q, e, J, want_J, wt)
+
+
+@njit
+def _evaluate(
+    C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, fd, h, want_J, q, e, J, RW, res, wk6, J6, wt, ep, em
 ):  # pragma: no cover
-    """The LM loop of one problem (see the module docstring); q, S, e, J in place. ``wk`` /
+    """e and (``want_J``) J at q (J by central differences of e with step h when ``fd``:
+    ``J[:, k] = −(e(q + h e_k) − e(q − h e_k)) / 2h``), the residuals res (2G: each goal's length
+    rows' norm, then its angle rows') and E = ½ Σ (√w e)² (returned)."""
+    nq = q.shape[0]
+    m = e.shape[0]
+    _errors(C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, q, e, J, want_J and not fd, wk6, J6, wt)
+    if fd and want_J:
+        for k in range(nq):
+            qk = q[k]
+            q[k] = qk + h
+            _errors(C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, q, ep, J, False, wk6, J6, wt)
+            q[k] = qk - h
+            _errors(C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, q, em, J, False, wk6, J6, wt)
+            q[k] = qk
+            for r in range(m):
+                J[r, k] = -(ep[r] - em[r]) / (2.0 * h)
+    for c in range(res.shape[0]):
+        res[c] = 0.0
+    E = 0.0
+    for r in range(m):
+        x = e[r]
+        res[int(RW[1, r])] += x * x
+        x *= RW[0, r]
+        E += x * x
+    for c in range(res.shape[0]):
+        res[c] = math.sqrt(res[c])
+    return 0.5 * E
+
+
+@njit
+def _converged(res, tolp, tolo):  # pragma: no cover - compiled
+    """Every goal within its tolerances: res (2G) = (length, angle) residuals per goal."""
+    for c in range(res.shape[0]):
+        if res[c] > (tolo if c % 2 else tolp):
+            return False
+    return True
+
+
+@njit
+def _lm(
+    C,
+    jq,
+    jr,
+    MI,
+    MK,
+    SK,
+    SB,
+    mask,
+    GI,
+    tg,
+    L,
+    P,
+    RW,
+    q,
+    S,
+    e,
+    J,
+    res,
+    max_it,
+    it_stop,
+    once,
+    start,
+    tr,
+    wk,
+    viol,
+):  # pragma: no cover
+    """The LM loop of one problem (see the module docstring); q, S, e, J, res in place. ``wk`` /
     ``viol``: work buffers of at least :func:`_work_size` floats / nq bools."""
     nq = q.shape[0]
-    sw = P[0]
-    w2 = sw * sw
-    tolp, tolo = P[1], P[2]
-    dmax, amax = P[3], P[4]
-    sugihara = P[5] != 0.0
-    ew_, dmin, mu_up, mu_down = P[6], P[7], P[8], P[9]
-    ms, stall_tol, abs_prog = P[10], P[11], P[12]
-    passes, patience = int(P[13]), int(P[14])
-    limited = P[15] != 0.0
-    r0, m = int(P[16]), int(P[17])
+    m = e.shape[0]
+    nc = res.shape[0]
+    tolp, tolo = P[0], P[1]
+    dmax, amax = P[2], P[3]
+    sugihara = P[4] != 0.0
+    ew_, dmin, mu_up, mu_down = P[5], P[6], P[7], P[8]
+    ms, stall_tol, abs_prog = P[9], P[10], P[11]
+    passes, patience = int(P[12]), int(P[13])
+    limited = P[14] != 0.0
+    chain = int(P[15])
+    fd = P[16] != 0.0
+    h = P[17]
+    rho = P[18]
+    want_J = P[19] == 0.0  # (errors_only: the evaluation of the start alone, with max_it = 0)
     kmax = max(min(m, nq), 1)
     # the work arrays, views of the caller's one buffer wk (no allocation per problem)
     o = kmax * kmax
     A = wk[:o].reshape((kmax, kmax))
     y = wk[o : o + kmax]
     o += kmax
-    Jw = wk[o : o + 6 * nq].reshape((6, nq))
-    Jf = wk[o + 6 * nq : o + 12 * nq].reshape((6, nq))
-    Jn = wk[o + 12 * nq : o + 18 * nq].reshape((6, nq))
-    o += 18 * nq
-    en = wk[o : o + 6]
-    ew = wk[o + 6 : o + 12]
-    rr = wk[o + 12 : o + 18]
-    o += 18
+    Jw = wk[o : o + m * nq].reshape((m, nq))
+    Jf = wk[o + m * nq : o + 2 * m * nq].reshape((m, nq))
+    Jn = wk[o + 2 * m * nq : o + 3 * m * nq].reshape((m, nq))
+    o += 3 * m * nq
+    en = wk[o : o + m]
+    ew = wk[o + m : o + 2 * m]
+    rr = wk[o + 2 * m : o + 3 * m]
+    ep = wk[o + 3 * m : o + 4 * m]
+    em = wk[o + 4 * m : o + 5 * m]
+    o += 5 * m
     dl = wk[o : o + nq]
     qn = wk[o + nq : o + 2 * nq]
     fixed = wk[o + 2 * nq : o + 3 * nq]
     fr = wk[o + 3 * nq : o + 4 * nq]
+    zr = wk[o + 4 * nq : o + 5 * nq]
+    o += 5 * nq
+    resn = wk[o : o + nc]
+    fc = wk[o + nc : o + 2 * nc]
+    o += 2 * nc
+    wk6 = wk[o : o + 6]
+    J6 = wk[o + 6 : o + 6 + 6 * nq].reshape((6, nq))
+    o += 6 + 6 * nq
+    wt = wk[o:]
     ntr = 0
     K = tr.shape[0]
-    E, rp, ro, mu, lam, step = S[0], S[1], S[2], S[3], S[4], S[5]
-    it, stall = int(S[6]), int(S[7])
-    diverged = S[8] != 0.0
+    E, mu, lam, step = S[0], S[1], S[2], S[3]
+    it, stall = int(S[4]), int(S[5])
+    diverged = S[6] != 0.0
     done = False
     if start:
         if limited:
             for k in range(nq):
                 q[k] = min(max(q[k], L[0, k]), L[1, k])
-        rp, ro = _fk(C, jq, jr, q, e, J, kind, tg)
-        E = 0.5 * w2 * (rp * rp + ro * ro)
+        E = _evaluate(
+            C,
+            jq,
+            jr,
+            MI,
+            MK,
+            SK,
+            SB,
+            mask,
+            GI,
+            tg,
+            chain,
+            fd,
+            h,
+            want_J,
+            q,
+            e,
+            J,
+            RW,
+            res,
+            wk6,
+            J6,
+            wt,
+            ep,
+            em,
+        )
         step = 0.0
         lam = math.nan
-        done = (rp <= tolp and ro <= tolo) or max_it <= 0
+        done = _converged(res, tolp, tolo) or max_it <= 0
     while True:
-        if K > 0 and (start or it > int(S[6])):  # the state before this iteration, traced
-            _record(tr, ntr, q, rp, ro, step, lam, J)
+        if K > 0 and (start or it > int(S[4])):  # the state before this iteration, traced
+            _record(tr, ntr, q, res, step, lam, J)
             ntr += 1
         if done or it >= it_stop:
             break
-        # the clamped, weighted error the step aims at, and the damping from its E_c
-        fp = dmax / rp if 0.0 < dmax < rp else 1.0
-        fa = amax / ro if 0.0 < amax < ro else 1.0
-        for r in range(6):
-            x = e[r] if sw == 1.0 else e[r] * sw
-            ew[r] = x * (fa if r >= 3 else fp) if (fp < 1.0 or fa < 1.0) else x
-        Ec = 0.5 * w2 * (rp * rp * fp * fp + ro * ro * fa * fa)
+        # the clamped, weighted error the step aims at (each goal's length part to
+        # max_target_distance, its angle part to max_target_angle), and the damping from its E_c
+        clamp = False
+        for c in range(nc):
+            lim = amax if c % 2 else dmax
+            fc[c] = lim / res[c] if 0.0 < lim < res[c] else 1.0
+            clamp = clamp or fc[c] < 1.0
+        Ec = 0.0
+        for r in range(m):
+            x = e[r] * RW[0, r]
+            if clamp:
+                x *= fc[int(RW[1, r])]
+            ew[r] = x
+            Ec += x * x
+        Ec *= 0.5
+        # the LM damping (Sugihara: λ = μ (w E_c + λ_min); Chan & Lawrence: λ = μ w E_c)
         if sugihara:
             lam = mu * (ew_ * Ec + dmin)
         else:
             lam = mu * ew_ * Ec + 1e-12
         lam = max(lam, 1e-12)
-        for r in range(6):
+        for r in range(m):
             rr[r] = ew[r]
             for c in range(nq):
-                Jw[r, c] = J[r, c] if sw == 1.0 else J[r, c] * sw
+                Jw[r, c] = J[r, c] * RW[0, r]
         for c in range(nq):
             fr[c] = L[2, c]
             fixed[c] = 0.0
             viol[c] = False
-        # pass 0: the damped step over the free joints; passes 1 … limit_passes: the active set
-        # (joints that would cross a limit put on it, the rest re-solved with the error left
-        # over, ẽ − J̃ d_fixed)
+        # pass 0: the damped step over the free joints (plus the rest pull in the null space of
+        # the goals); passes 1 … limit_passes: the active set (joints that would cross a limit
+        # put on it, the rest re-solved with the error left over, ẽ − J̃ d_fixed)
         hit = False
         for kp in range(passes + 1):
             if kp > 0:
@@ -332,15 +482,28 @@ def _lm(
                     if viol[c]:
                         fixed[c] = min(max(qn[c], L[0, c]), L[1, c]) - q[c]
                         fr[c] = 0.0
-                for r in range(6):
+                for r in range(m):
                     s = ew[r]
                     for c in range(nq):
                         s -= Jw[r, c] * fixed[c]
                     rr[r] = s
-            for r in range(6):
+            for r in range(m):
                 for c in range(nq):
                     Jf[r, c] = Jw[r, c] * fr[c]
-            _damped(Jf, r0, m, rr, lam, A, y, dl)
+            _damped(Jf, 0, m, rr, lam, A, y, dl)
+            if kp == 0 and rho > 0.0:
+                # (I − J̃⁺J̃) z with z = ρ (q_rest − q), J̃⁺ = J̃ᵀ(J̃J̃ᵀ + 1e-9 I)⁻¹ (the pull
+                # towards the rest pose that leaves the goals unchanged to first order)
+                for c in range(nq):
+                    zr[c] = rho * (L[3, c] - q[c])
+                for r in range(m):
+                    s = 0.0
+                    for c in range(nq):
+                        s += Jf[r, c] * zr[c]
+                    en[r] = s
+                _damped(Jf, 0, m, en, 1e-9, A, y, qn)
+                for c in range(nq):
+                    dl[c] += zr[c] - qn[c]
             for c in range(nq):
                 if fr[c] == 0.0:
                     dl[c] = 0.0
@@ -365,9 +528,35 @@ def _lm(
         if not finite:  # a degenerate Jacobian produced NaN: take no step
             for c in range(nq):
                 qn[c] = q[c]
-        rpn, ron = _fk(C, jq, jr, qn, en, Jn, kind, tg)
-        En = 0.5 * w2 * (rpn * rpn + ron * ron)
+        En = _evaluate(
+            C,
+            jq,
+            jr,
+            MI,
+            MK,
+            SK,
+            SB,
+            mask,
+            GI,
+            tg,
+            chain,
+            fd,
+            h,
+            True,
+            qn,
+            en,
+            Jn,
+            RW,
+            resn,
+            wk6,
+            J6,
+            wt,
+            ep,
+            em,
+        )
         it += 1
+        # the LM rule: a step is taken when E does not grow (μ ÷ μ_down, never below 1), else
+        # rejected (μ × μ_up, at most 1e12)
         acc = En <= E and math.isfinite(En)
         mu = max(mu / mu_down, 1.0) if acc else min(mu * mu_up, 1e12)
         if acc:
@@ -377,60 +566,72 @@ def _lm(
                 d2 += (qn[c] - q[c]) * (qn[c] - q[c])
                 q[c] = qn[c]
             step = math.sqrt(d2)
-            for r in range(6):
+            for r in range(m):
                 e[r] = en[r]
                 for c in range(nq):
                     J[r, c] = Jn[r, c]
-            E, rp, ro = En, rpn, ron
+            for c in range(nc):
+                res[c] = resn[c]
+            E = En
         else:
             diverged = not math.isfinite(En)
             prog = False
             step = 0.0
         stall = 0 if prog else stall + 1
-        done = once != 0 or diverged or (rp <= tolp and ro <= tolo) or stall >= patience or it >= max_it
-    S[0], S[1], S[2], S[3], S[4], S[5] = E, rp, ro, mu, lam, step
-    S[6], S[7], S[8] = it, stall, 1.0 if diverged else 0.0
-    S[9] = 1.0 if done else 0.0
-    S[10] = ntr
+        done = once != 0 or diverged or _converged(res, tolp, tolo) or stall >= patience or it >= max_it
+    S[0], S[1], S[2], S[3] = E, mu, lam, step
+    S[4], S[5], S[6] = it, stall, 1.0 if diverged else 0.0
+    S[7] = 1.0 if done else 0.0
+    S[8] = ntr
 
 
 _CHAIN = "float64[:, :, ::1], int64[::1], boolean[::1]"
+_TREE = "int64[:, ::1], float64[:, :, ::1], float64[:, :, ::1], int64[::1], boolean[:, ::1], int64[:, ::1]"
 
 #: The entry points and their one signature each (compiled by :func:`ikcore.compiled.warm`).
 SIGNATURES = {
-    "lm_batch": f"void({_CHAIN}, int64, float64[:, :, ::1], float64[:, ::1], float64[::1], float64[:, ::1], "
-    "float64[:, ::1], float64[:, ::1], float64[:, :, ::1], int64, int64, int64, int64, float64[:, ::1])",
+    "lm_batch": f"void({_CHAIN}, {_TREE}, float64[:, :, :, ::1], float64[:, ::1], float64[::1], "
+    "float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, :, ::1], float64[:, ::1], "
+    "int64, int64, int64, int64, float64[:, ::1])",
     "chain_eval": f"void({_CHAIN}, float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1])",
 }
 
 
 @njit
-def _work_size(nq):  # pragma: no cover - compiled
-    """Floats of :func:`_lm`'s work buffer for nq joints (A, y, three 6×nq, three 6, four nq)."""
-    k = max(min(6, nq), 1)
-    return k * k + k + 18 * nq + 18 + 4 * nq
+def _work_size(nq, m, nc, nb):  # pragma: no cover - compiled
+    """Floats of :func:`_lm`'s work buffer: A, y, three m×nq, five m, five nq, two 2G, the
+    chain's 6 + 6×nq, the tree evaluator's."""
+    k = max(min(m, nq), 1)
+    return k * k + k + 3 * m * nq + 5 * m + 5 * nq + 2 * nc + 6 + 6 * nq + tree_work_size(nb, nq)
 
 
 @njit
-def lm_batch(C, jq, jr, kind, TG, L, P, Q, S, E6, J6, max_it, it_stop, once, start, tr):  # pragma: no cover
-    """B problems, rows of Q (B, nq), S (B, S_SIZE), E6 (B, 6), J6 (B, 6, nq), in place: LM
-    iterations from each state until it stops or reaches ``it_stop`` iterations (see the module
-    docstring); problems whose ``S[DONE]`` is set are skipped (a continuation after the
-    caller's clock check). TG (B or 1, 3, 4): their targets. ``start``: clip q into the limits
-    and evaluate it first (a fresh solve; μ, it, stall are the caller's). ``tr`` (K, 7·nq + 4),
-    for B = 1 only: one row per state (q, rp, ro, step, λ, J), the start's first; K = 0: none.
+def lm_batch(
+    C, jq, jr, MI, MK, SK, SB, mask, GI, TG, L, P, RW, Q, S, E, J, R, max_it, it_stop, once, start, tr
+):  # pragma: no cover
+    """B problems, rows of Q (B, nq), S (B, S_SIZE), E (B, m), J (B, m, nq), R (B, 2G), in place:
+    LM iterations from each state until it stops or reaches ``it_stop`` iterations (see the
+    module docstring); problems whose ``S[DONE]`` is set are skipped (a continuation after the
+    caller's clock check). TG (B or 1, G, 3, 4): their goals' targets. ``start``: clip q into the
+    limits and evaluate it first (a fresh solve; μ, it, stall are the caller's). ``tr`` (K,
+    nq + 2G + 2 + m·nq), for B = 1 only: one row per state (q, residuals, step, λ, J), the
+    start's first; K = 0: none.
+
+    The goals are evaluated by the serial chain's kernel (``P[chain]`` = the goal kind + 1; then
+    C, jq, jr are the chain and TG[:, 0] its target) or by the tree evaluator (``P[chain]`` = 0:
+    MI … GI, :func:`ikcore.compiled._tree.tree_eval`'s model and goal arrays).
 
     The one entry point of the LM (one problem is a batch of one). It holds no lock (``nogil``):
     a large batch is split over threads by the caller."""
     B, nq = Q.shape
     nt = TG.shape[0]
     none = tr[:0]
-    wk = np.empty(_work_size(nq))
+    wk = np.empty(_work_size(nq, E.shape[1], R.shape[1], MI.shape[0]))
     viol = np.zeros(nq, dtype=np.bool_)
     for b in range(B):
-        if S[b, 9] == 0.0:
-            _lm(C, jq, jr, kind, TG[b if nt > 1 else 0], L, P, Q[b], S[b], E6[b], J6[b],
-                max_it, it_stop, once, start, tr if b == 0 else none, wk, viol)  # fmt: skip
+        if S[b, 7] == 0.0:
+            _lm(C, jq, jr, MI, MK, SK, SB, mask, GI, TG[b if nt > 1 else 0], L, P, RW, Q[b], S[b], E[b], J[b],
+                R[b], max_it, it_stop, once, start, tr if b == 0 else none, wk, viol)  # fmt: skip
 
 
 @njit

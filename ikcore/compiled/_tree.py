@@ -1,8 +1,9 @@
 """The compiled goal evaluation on any tree (numba): errors and Jacobians of a stack of goals —
 one implementation, for one configuration, a batch and the LM loop of :mod:`ikcore.compiled._lm`.
 
-Entry point :func:`tree_eval` (B configurations); :func:`_goals_at` is the one-configuration
-evaluation the entry point and the LM loop share.
+:func:`_goals_at` evaluates one configuration; the one entry point of the kernels,
+:func:`ikcore.compiled._lm.lm_batch`, runs it for a batch — with no iteration (``errors_only``)
+for :class:`ikcore.goals.GoalStack`, in the LM loop for a solve.
 
 Kinematics (the formulas of :mod:`ikcore.kinematics.tree`, its plan's arrays): bodies in tree
 order (a parent before its children), joint frames after their motion ``F_i = F_parent(i) · K_i ·
@@ -36,11 +37,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from . import njit
 
-__all__ = ["SIGNATURES", "tree_eval", "tree_work_size"]
+__all__ = ["SIGNATURES", "tree_work_size"]
 
 _SMALL = 1e-6  # ikcore.spatial._SMALL: the series of the Rodrigues coefficients below it
 _NEAR_PI = math.pi - 1e-3  # ikcore.spatial._NEAR_PI
@@ -392,24 +391,7 @@ def tree_work_size(nb, nq):  # pragma: no cover - compiled
     return 12 * nb + 9 * nq + 36 + 3 * nb
 
 
-#: The entry point's one signature (compiled by :func:`ikcore.compiled.warm`).
-_MODEL = "int64[:, ::1], float64[:, :, ::1], float64[:, :, ::1], int64[::1], boolean[:, ::1]"
-SIGNATURES = {
-    "tree_eval": f"void({_MODEL}, int64[:, ::1], float64[:, :, :, ::1], float64[:, ::1], float64[:, ::1], "
-    "float64[:, :, ::1], int64)",
-}
-
-
-@njit
-def tree_eval(MI, MK, SK, SB, mask, GI, TG, Q, E, J, want_J):  # pragma: no cover - compiled
-    """Stacked goal errors E (B, m) and, with ``want_J``, Jacobians J (B, m, nq) of B
-    configurations Q (B, nq) (without ``want_J``, J may be any (1, m, nq) array); TG (B or 1, G, 3, 4) the goals' targets. The model: MI (nb, 3)
-    parent / joint kind / q start of each body, MK (nb, 4, 4) its constant K (rows 0–2) and
-    centre of mass in its joint frame and mass (row 3), SK (ns, 3, 4) each site in its body's
-    joint frame, SB (ns,) its body, mask (nb, nq) which q entries move which body."""
-    B, nq = Q.shape
-    nt = TG.shape[0]
-    wk = np.empty(tree_work_size(MI.shape[0], nq))
-    for b in range(B):
-        _goals_at(MI, MK, SK, SB, mask, GI, TG[b if nt > 1 else 0], Q[b], E[b],
-                  J[b if want_J else 0], want_J, wk)  # fmt: skip
+#: No entry point of its own: :func:`ikcore.compiled._lm.lm_batch` evaluates the goals of any
+#: tree (its start state, with no iteration, is the evaluation; one entry point compiles faster
+#: than two that both hold this code).
+SIGNATURES: dict[str, str] = {}

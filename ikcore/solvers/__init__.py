@@ -24,9 +24,9 @@ Entry points (none of them modifies its arguments):
 
 Modules: :mod:`.base` (parameters and the :class:`Settings` the loop reads, registry entries,
 states), :mod:`.analytic` (2-segment arm, 3-link planar arm), :mod:`.jacobian` (transpose,
-pseudo-inverse, DLS, SDLS, Levenberg–Marquardt — the one LM rule :class:`~.jacobian.LMRule` —
-and the limit handling they share; its LM on a serial chain runs in the compiled kernel of
-:mod:`ikcore.compiled`, driven by :mod:`._lmkernel`), :mod:`._soa` (the batched damped solve in
+pseudo-inverse, DLS, SDLS, Levenberg–Marquardt, and the limit handling they share; LM — one
+goal or several, chain or tree — runs in the compiled kernel of :mod:`ikcore.compiled`, which
+holds its rule, driven by :mod:`._lmkernel`), :mod:`._soa` (the batched damped solve in
 struct-of-arrays layout), :mod:`.ccd`, :mod:`.fabrik`, :mod:`.iterative` (the common loop: progress and stopping
 rules, the UNREACHABLE criterion, restarts, batching), :mod:`.evaluate` (the one goal evaluator:
 stacked goal errors / Jacobians with √w row weights, the multi-goal :class:`ikcore.goals.GoalStack`,

@@ -1,9 +1,11 @@
 """The drivers of the compiled LM kernel (:mod:`ikcore.compiled._lm`): a solve's context as the
 kernel's arrays, and the kernel's state back as the framework's states.
 
-What is fixed per model — the serial chain's arrays, the limits / free-joint table — is prepared
-once and kept in the model's derived cache (:mod:`ikcore.cache`); per call only the target, the
-parameter vector and the state are built. The kernel returns q and how it stopped; a problem that
+What is fixed per model — the serial chain's or the tree evaluator's arrays, the limits /
+free-joint / rest table — is prepared once and kept in the model's derived cache
+(:mod:`ikcore.cache`); per call only the targets, the parameter vector and the state are built.
+Every Levenberg–Marquardt solve runs here: one goal on a serial chain, several goals, a tree,
+the centre of mass, the rest prior, finite differences. The kernel returns q and how it stopped; a problem that
 did not converge goes back to :func:`ikcore.solvers.iterative.check` as an
 :class:`~ikcore.solvers.iterative.IterState`, whose verdict code is the same as for every other
 path.
@@ -31,6 +33,7 @@ from numpy.typing import NDArray
 
 from ..cache import derived_table
 from ..compiled import kernels
+from ..goals import no_tree
 from ..problem import GoalKind
 from .iterative import IterState, TracePoint
 
@@ -46,71 +49,85 @@ _CHUNK_WORK = 8192
 #: Smallest batch split over threads.
 _THREAD_MIN = 256
 _KIND = {GoalKind.POSITION: 0, GoalKind.ORIENTATION: 1, GoalKind.POSE: 2}
-_ROWS = {GoalKind.POSITION: (0, 3), GoalKind.ORIENTATION: (3, 3), GoalKind.POSE: (0, 6)}
 _POOL: list[ThreadPoolExecutor] = []
 
 
 def applies(ctx: Any) -> bool:
-    """The kernel serves this solve: one position / orientation / pose goal on a serial chain of
-    revolute / prismatic / fixed joints, analytic Jacobian, no rest prior."""
+    """The kernel serves this solve: any goals (one on a serial chain through the chain's
+    kinematics, else through the compiled tree evaluator), analytic or finite-difference
+    Jacobian, with or without the rest prior."""
     ev = ctx.ev
-    return ev.kernel is not None and not ev.fd and ctx.problem.rest_weight <= 0 and ev.single is not None
+    return ev.kernel is not None or ev.stack is not None
 
 
-def _prep(ctx: Any) -> tuple[tuple, Array, Array]:
-    """``((C, jq, jr, kind), L, P)`` of the context: the chain's, the limits' and the parameters'
-    arrays, kept in the context's scratch (the restarts of a solve share them) and made from the
-    model-keyed tables below."""
+def _prep(ctx: Any) -> tuple[tuple, Array, Array, Array]:
+    """``(model, L, P, RW)`` of the context: the goals' evaluation arrays (the chain's or the
+    tree's), the limits', the parameters' and the rows' arrays, kept in the context's scratch
+    (the restarts of a solve share them) and made from the model-keyed tables below."""
     hit = ctx.scratch.get("lm_kernel")
     if hit is None:
-        hit = ctx.scratch["lm_kernel"] = ((*_chain(ctx), _KIND[ctx.ev.kind]), _limits(ctx), _params(ctx))
+        hit = ctx.scratch["lm_kernel"] = (_model(ctx), _limits(ctx), _params(ctx), _rows(ctx))
     return hit
 
 
-def _chain(ctx: Any) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_]]:
-    """The chain's arrays (:attr:`~ikcore.kinematics.chain.SerialChain.arrays`, made once per
-    (model, site))."""
-    return ctx.ev.kernel.arrays
+def _model(ctx: Any) -> tuple:
+    """``(C, jq, jr, MI, MK, SK, SB, mask, GI)``: the serial chain's arrays
+    (:attr:`~ikcore.kinematics.chain.SerialChain.arrays`, made once per (model, site)) or the
+    tree evaluator's (:attr:`ikcore.goals.GoalStack.kernel_model`), the other half empty."""
+    ev = ctx.ev
+    if ev.kernel is not None:
+        return (*ev.kernel.arrays, *no_tree(ev.nq))
+    return ev.stack.kernel_model
 
 
 def _limits(ctx: Any) -> Array:
-    """L (3, nq): lower, upper limits and the free mask (1 / 0) of the context, made once per
-    model and set of limits (the context's arrays come from the model's derived cache)."""
+    """L (4, nq): lower, upper limits, the free mask (1 / 0) and the rest pose of the context,
+    made once per model and set of limits (the context's arrays come from the model's derived
+    cache)."""
     table = derived_table(ctx.problem.model, "lm_kernel_limits")
-    key = (id(ctx.lo), id(ctx.hi), id(ctx.free))
+    key = (id(ctx.lo), id(ctx.hi), id(ctx.free), id(ctx.rest))
     hit = table.get(key)
-    if hit is None or hit[0] is not ctx.lo or hit[1] is not ctx.hi or hit[2] is not ctx.free:
-        L = np.stack([ctx.lo, ctx.hi, ctx.free.astype(float)]).astype(np.float64)
+    if (
+        hit is None
+        or hit[0] is not ctx.lo
+        or hit[1] is not ctx.hi
+        or hit[2] is not ctx.free
+        or hit[3] is not ctx.rest
+    ):
+        L = np.stack([ctx.lo, ctx.hi, ctx.free.astype(float), ctx.rest]).astype(np.float64)
         if len(table) > 64:
             table.clear()
-        hit = table[key] = (ctx.lo, ctx.hi, ctx.free, L)
-    return hit[3]
+        hit = table[key] = (ctx.lo, ctx.hi, ctx.free, ctx.rest, L)
+    return hit[4]
 
 
 def _params(ctx: Any) -> Array:
     """P (:data:`~ikcore.compiled._lm.P_FIELDS`) of the context, made once per parameters object
-    and problem structure (a small table: a drag keeps both)."""
+    and problem structure (a small table: a drag keeps both). The LM rule's parameters —
+    Sugihara or Chan & Lawrence damping, w, λ_min, μ_up, μ_down — are read here; its formulas
+    exist once, in the kernel."""
     p = ctx.params
-    key = (id(p), ctx.ev.kind, ctx.tol2, float(ctx.ev.sqrt_w[0]), ctx.abs_progress, ctx.limited)
+    ev = ctx.ev
+    chain = 0 if ev.kernel is None else _KIND[ev.kind] + 1
+    tolp, tolo = float(ev.tol[0]), float(ev.tol[1])
+    rho = float(ctx.problem.rest_weight)
+    key = (id(p), chain, tolp, tolo, ctx.abs_progress, ctx.limited, ev.fd, ev.fd_eps, rho)
     hit = _P_CACHE.get(key)
     if hit is not None and hit[0] is p:
         return hit[1]
-    from .jacobian import LMRule  # (jacobian imports this module)
-
-    rule = LMRule.of(p)  # the one rule's parameters (its formulas are compiled in the kernel)
-    r0, m = _ROWS[ctx.ev.kind]
-    tolp, tolo = ctx.tol2
     P = np.array(
         [
-            key[3], tolp, tolo, p.max_target_distance, p.max_target_angle,
-            1.0 if rule.sugihara else 0.0, rule.error_weight, rule.damping_min, rule.mu_up,
-            rule.mu_down, p.max_step, p.stall_tol, ctx.abs_progress, p.limit_passes,
-            p.stall_patience, 1.0 if ctx.limited else 0.0, r0, m,
+            tolp, tolo, p.max_target_distance, p.max_target_angle,
+            1.0 if p.variant == "sugihara" else 0.0, p.error_weight, p.damping_min, p.mu_up,
+            p.mu_down, p.max_step, p.stall_tol, ctx.abs_progress, p.limit_passes,
+            p.stall_patience, 1.0 if ctx.limited else 0.0, chain, 1.0 if ev.fd else 0.0, ev.fd_eps,
+            max(rho, 0.0), 0.0,
         ],
         dtype=np.float64,
     )  # fmt: skip
     if len(_P_CACHE) > 64:
         _P_CACHE.clear()
+    assert P.shape[0] == len(_lm_fields()), "P must follow P_FIELDS"
     _P_CACHE[key] = (p, P)  # (holding p: its id is not reused while the entry lives)
     return P
 
@@ -118,18 +135,37 @@ def _params(ctx: Any) -> Array:
 _P_CACHE: dict[tuple, tuple[Any, Array]] = {}
 
 
-def _targets(ctx: Any, rows: NDArray[np.int64] | None, B: int) -> Array:
-    """TG (B or 1, 3, 4): ``[R_target | p_target]`` of each problem's goal."""
+def _lm_fields() -> tuple[str, ...]:
+    from ..compiled._lm import P_FIELDS
+
+    return P_FIELDS
+
+
+def _rows(ctx: Any) -> Array:
+    """RW (2, m): each row's weight √w and its residual column (2g for a length row of goal g,
+    2g + 1 for an angle row: the evaluator's ``residual_matrix``)."""
     ev = ctx.ev
+    hit = ev.__dict__.get("_lm_rows")
+    if hit is None:
+        hit = np.stack([ev.sqrt_w, np.argmax(ev.residual_matrix, axis=1).astype(float)]).astype(np.float64)
+        ev.__dict__["_lm_rows"] = hit
+    return hit
+
+
+def _targets(ctx: Any, rows: NDArray[np.int64] | None, B: int) -> Array:
+    """TG (B or 1, G, 3, 4): ``[R_target | p_target]`` of each problem's goals."""
+    ev = ctx.ev
+    if ev.kernel is None:
+        return ev._stack_targets_of(rows, B)[1]
     tgt = ev._target(rows, B)
     kind = ev.kind
+    TG = np.zeros((tgt.shape[0], 1, 3, 4))
     if kind is GoalKind.POSE:
-        return tgt[:, :3, :].copy()  # (a contiguous copy)
-    TG = np.zeros((tgt.shape[0], 3, 4))
-    if kind is GoalKind.POSITION:
-        TG[:, :, 3] = tgt
+        TG[:, 0] = tgt[:, :3, :]
+    elif kind is GoalKind.POSITION:
+        TG[:, 0, :, 3] = tgt
     elif kind is GoalKind.ORIENTATION:
-        TG[:, :, :3] = tgt
+        TG[:, 0, :, :3] = tgt
     return TG
 
 
@@ -138,8 +174,7 @@ def _call(
     TG: Array,
     Q: Array,
     S: Array,
-    E6: Array,
-    J6: Array,
+    ER: tuple[Array, Array, Array],
     max_it: int,
     deadline: float | None,
     once: bool,
@@ -148,54 +183,71 @@ def _call(
     on_chunk: Any = None,
 ) -> None:
     """Run the kernel until every problem stops, or the deadline passes (checked every
-    :data:`CHUNK` iterations); ``on_chunk(rows)`` gets each call's trace rows."""
-    model, L, P = _prep(ctx)
+    :data:`CHUNK` iterations); ``on_chunk(rows)`` gets each call's trace rows. ``ER``: the
+    problems' errors (B, m), Jacobians (B, m, nq) and residuals (B, 2G)."""
+    model, L, P, RW = _prep(ctx)
     trace = _no_trace(Q.shape[1]) if tr is None else tr
     chunked = deadline is not None or tr is not None
     first = True
     while True:
         if once:
-            stop = int(S[0, 6]) + 1
+            stop = int(S[:, _IT].max()) + 1
         elif chunked:
-            stop = int(S[:, 6].max()) + max(1, min(CHUNK, _CHUNK_WORK // S.shape[0]))
+            stop = int(S[:, _IT].max()) + max(1, min(CHUNK, _CHUNK_WORK // S.shape[0]))
         else:
             stop = max_it
         flags = (max_it, stop, int(once), int(start and first), trace)
-        _kernel(model, TG, L, P, Q, S, E6, J6, flags)
+        _kernel(model, TG, L, P, RW, Q, S, ER, flags)
         if on_chunk is not None:
-            on_chunk(trace[: int(S[0, 10])])
+            on_chunk(trace[: int(S[0, _TRACED])])
         first = False
-        if once or (S[0, 9] != 0.0 if S.shape[0] == 1 else (S[:, 9] != 0.0).all()):
+        if once or (S[0, _DONE] != 0.0 if S.shape[0] == 1 else (S[:, _DONE] != 0.0).all()):
             return
         if deadline is not None and time.perf_counter() > deadline:
             return
 
 
+#: columns of the kernel's state S (:data:`ikcore.compiled._lm.S_FIELDS`)
+_E, _MU, _LAM, _STEP, _IT, _STALL, _DIV, _DONE, _TRACED = range(9)
+
+
 def _no_trace(nq: int) -> Array:
-    """The empty trace array (0, 7·nq + 4) of an untraced call (one per nq)."""
+    """The empty trace array (0, ·) of an untraced call (one per nq)."""
     t = _NO_TRACE.get(nq)
     if t is None:
-        t = _NO_TRACE[nq] = np.empty((0, 7 * nq + 4))
+        t = _NO_TRACE[nq] = np.empty((0, nq + 4))
     return t
 
 
 _NO_TRACE: dict[int, Array] = {}
 
 
-def _kernel(model: tuple, TG: Array, L: Array, P: Array, Q: Array, S: Array, E6: Array, J6: Array,
-            flags: tuple) -> None:  # fmt: skip
+def _kernel(model: tuple, TG: Array, L: Array, P: Array, RW: Array, Q: Array, S: Array,
+            ER: tuple[Array, Array, Array], flags: tuple) -> None:  # fmt: skip
     """One kernel call; a large batch split over threads (the kernel releases the GIL)."""
     lm = kernels().lm_batch
+    E, J, R = ER
     B = Q.shape[0]
     threads = 1 if B < _THREAD_MIN else _threads()
     if threads < 2:
-        lm(*model, TG, L, P, Q, S, E6, J6, *flags)
+        lm(*model, TG, L, P, RW, Q, S, E, J, R, *flags)
         return
     cuts = np.linspace(0, B, threads + 1).astype(int).tolist()
     pool = _pool(threads)
     futs = [
         pool.submit(
-            lm, *model, TG if TG.shape[0] == 1 else TG[a:b], L, P, Q[a:b], S[a:b], E6[a:b], J6[a:b], *flags
+            lm,
+            *model,
+            TG if TG.shape[0] == 1 else TG[a:b],
+            L,
+            P,
+            RW,
+            Q[a:b],
+            S[a:b],
+            E[a:b],
+            J[a:b],
+            R[a:b],
+            *flags,
         )
         for a, b in itertools.pairwise(cuts)
     ]
@@ -223,66 +275,61 @@ def _pool(threads: int) -> ThreadPoolExecutor:
 # -- the framework's state --------------------------------------------------------------------------
 
 
-def _state(B: int, nq: int) -> tuple[Array, Array, Array]:
-    """Fresh S (μ = 1, λ = NaN), E6, J6 for B problems."""
+def _state(ctx: Any, B: int, nq: int) -> tuple[Array, tuple[Array, Array, Array]]:
+    """Fresh S (μ = 1, λ = NaN) and (errors, Jacobians, residuals) for B problems."""
     S = np.repeat(_S0, B, axis=0) if B > 1 else _S0.copy()
-    return S, np.zeros((B, 6)), np.zeros((B, 6, nq))
+    ev = ctx.ev
+    return S, (np.zeros((B, ev.m)), np.zeros((B, ev.m, nq)), np.zeros((B, ev.tol.shape[0])))
 
 
-_S0 = np.zeros((1, 11))
-_S0[0, 3] = 1.0  # μ
-_S0[0, 4] = math.nan  # λ
+_S0 = np.zeros((1, 9))
+_S0[0, _MU] = 1.0
+_S0[0, _LAM] = math.nan
 
 
-def _work(ctx: Any, Q: Array, S: Array, E6: Array, J6: Array, rows: Any, kicks: Any) -> IterState:
+def _work(Q: Array, S: Array, ER: tuple[Array, Array, Array], rows: Any, kicks: Any) -> IterState:
     """The framework's state of the kernel's problems (``rows`` / ``kicks`` carried over)."""
     from .jacobian import LMMemory  # (jacobian imports this module)
 
-    r0, m = _ROWS[ctx.ev.kind]
+    E, J, R = ER
     # views of the kernel's arrays, which nothing touches again
     return IterState(
-        q=Q,
-        e=E6 if m == 6 else E6[:, r0 : r0 + m],
-        J=J6 if m == 6 else J6[:, r0 : r0 + m],
-        E=S[:, 0],
-        res=S[:, 1:3],
-        rows=rows,
-        it=S[:, 6].astype(np.int64),
-        stall=S[:, 7].astype(np.int64),
-        step=S[:, 5],
-        lam=S[:, 4],
+        q=Q, e=E, J=J, E=S[:, _E], res=R, rows=rows, it=S[:, _IT].astype(np.int64),
+        stall=S[:, _STALL].astype(np.int64), step=S[:, _STEP], lam=S[:, _LAM],
         kicks=np.zeros(Q.shape[0], dtype=np.int64) if kicks is None else kicks,
-        diverged=S[:, 8] != 0.0,
-        memory=LMMemory(S[:, 3]),
-    )
+        diverged=S[:, _DIV] != 0.0, memory=LMMemory(S[:, _MU]),
+    )  # fmt: skip
 
 
-def _from_work(ctx: Any, W: IterState) -> tuple[Array, Array, Array, Array]:
+def _from_work(ctx: Any, W: IterState) -> tuple[Array, Array, tuple[Array, Array, Array]]:
     """The kernel's arrays (copies) from the framework's state."""
-    r0, m = _ROWS[ctx.ev.kind]
     B, nq = W.q.shape
-    S, E6, J6 = _state(B, nq)
-    S[:, 0] = W.E
-    S[:, 1:3] = W.res
-    S[:, 3] = W.memory.mu  # type: ignore[attr-defined]
-    S[:, 4] = W.lam
-    S[:, 5] = W.step
-    S[:, 6] = W.it
-    S[:, 7] = W.stall
-    E6[:, r0 : r0 + m] = W.e
-    J6[:, r0 : r0 + m] = W.J
-    return np.array(W.q, dtype=np.float64), S, E6, J6
+    S, _ = _state(ctx, B, nq)
+    S[:, _E] = W.E
+    S[:, _MU] = W.memory.mu  # type: ignore[attr-defined]
+    S[:, _LAM] = W.lam
+    S[:, _STEP] = W.step
+    S[:, _IT] = W.it
+    S[:, _STALL] = W.stall
+    ER = (np.array(W.e, dtype=np.float64, order="C"), np.array(W.J, dtype=np.float64, order="C"),
+          np.array(W.res, dtype=np.float64, order="C"))  # fmt: skip
+    return np.array(W.q, dtype=np.float64, order="C"), S, ER
+
+
+def _trace_width(ctx: Any) -> int:
+    """Floats of one trace row: q, the residuals, step, λ, J."""
+    ev = ctx.ev
+    return ev.nq + ev.tol.shape[0] + 2 + ev.m * ev.nq
 
 
 def _trace_rows(ctx: Any, rows: Array, tracer: list) -> None:
-    """Trace rows of the kernel (q, rp, ro, step, λ, J) as the trace's points."""
-    r0, m = _ROWS[ctx.ev.kind]
-    nq = ctx.ev.nq
+    """Trace rows of the kernel (q, residuals, step, λ, J) as the trace's points."""
+    ev = ctx.ev
+    nq, nc, m = ev.nq, ev.tol.shape[0], ev.m
+    o = nq + nc
     for row in rows:
-        J = row[nq + 4 :].reshape(6, nq)[r0 : r0 + m].copy()
-        tracer.append(
-            TracePoint(row[:nq].copy(), row[nq : nq + 2].copy(), float(row[nq + 2]), float(row[nq + 3]), J)
-        )
+        J = row[o + 2 :].reshape(m, nq).copy()
+        tracer.append(TracePoint(row[:nq].copy(), row[nq:o].copy(), float(row[o]), float(row[o + 1]), J))
 
 
 # -- the three uses -----------------------------------------------------------------------------------
@@ -291,36 +338,37 @@ def _trace_rows(ctx: Any, rows: Array, tracer: list) -> None:
 def solve1(
     ctx: Any, q0: Array, max_iterations: int, deadline: float | None, tracer: list | None = None
 ) -> tuple[Array, Array, Array, float, float, int] | IterState:
-    """One attempt from q0 (nq,): ``(q, e, J, rp, ro, iterations)`` when it ends within
-    tolerance, else the state for the verdict. ``tracer`` gets every state as a
-    :class:`~ikcore.solvers.iterative.TracePoint` (all but the last when a state is returned: the
-    caller records that one after its verdict)."""
+    """One attempt from q0 (nq,): ``(q, e, J, rp, ro, iterations)`` when one goal ends within
+    tolerance, else the state (for the verdict, or several goals' convergence). ``tracer`` gets
+    every state as a :class:`~ikcore.solvers.iterative.TracePoint` (all but the last when a
+    state is returned: the caller records that one after its verdict)."""
     nq = q0.shape[0]
     Q = np.array(q0, dtype=np.float64).reshape(1, nq)
-    S, E6, J6 = _state(1, nq)
+    S, ER = _state(ctx, 1, nq)
     TG = _targets(ctx, None, 1)
-    tr = None if tracer is None else np.empty((CHUNK + 1, 7 * nq + 4))
-    _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, False, True, tr,
+    tr = None if tracer is None else np.empty((CHUNK + 1, _trace_width(ctx)))
+    _call(ctx, TG, Q, S, ER, max_iterations, deadline, False, True, tr,
           None if tracer is None else (lambda rows: _trace_rows(ctx, rows, tracer)))  # fmt: skip
-    rp, ro = float(S[0, 1]), float(S[0, 2])
-    tolp, tolo = ctx.tol2
-    r0, m = _ROWS[ctx.ev.kind]
-    if rp <= tolp and ro <= tolo and S[0, 8] == 0.0:
-        return Q[0], E6[0, r0 : r0 + m].copy(), J6[0, r0 : r0 + m].copy(), rp, ro, int(S[0, 6])
+    E, J, R = ER
+    if R.shape[1] == 2 and S[0, _DIV] == 0.0:
+        rp, ro = float(R[0, 0]), float(R[0, 1])
+        tolp, tolo = ctx.tol2
+        if rp <= tolp and ro <= tolo:
+            return Q[0], E[0], J[0], rp, ro, int(S[0, _IT])
     if tracer is not None:
         tracer.pop()  # the caller records the last state after its verdict
-    return _work(ctx, Q, S, E6, J6, None, None)
+    return _work(Q, S, ER, None, None)
 
 
 def run1(
     ctx: Any, W: IterState, max_iterations: int, deadline: float | None, *, once: bool = False
 ) -> IterState:
-    """Iterations continued from the state W of one problem (W is not modified); ``once``:
-    exactly one."""
-    Q, S, E6, J6 = _from_work(ctx, W)
-    TG = _targets(ctx, W.rows, 1)
-    _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, once, False)
-    return _work(ctx, Q, S, E6, J6, W.rows, W.kicks)
+    """Iterations continued from the state W (W is not modified); ``once``: exactly one of each
+    problem."""
+    Q, S, ER = _from_work(ctx, W)
+    TG = _targets(ctx, W.rows, Q.shape[0])
+    _call(ctx, TG, Q, S, ER, max_iterations, deadline, once, False)
+    return _work(Q, S, ER, W.rows, W.kicks)
 
 
 def run_batch(
@@ -329,7 +377,7 @@ def run_batch(
     """B problems from Q0 (B, nq) until each converges or needs a verdict: the state of all B."""
     B, nq = Q0.shape
     Q = np.array(Q0, dtype=np.float64, order="C")
-    S, E6, J6 = _state(B, nq)
+    S, ER = _state(ctx, B, nq)
     TG = _targets(ctx, rows, B)
-    _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, False, True)
-    return _work(ctx, Q, S, E6, J6, rows, None)
+    _call(ctx, TG, Q, S, ER, max_iterations, deadline, False, True)
+    return _work(Q, S, ER, rows, None)

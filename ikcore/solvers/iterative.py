@@ -349,7 +349,7 @@ class Method:
         """Update ``W.memory`` after the accept / reject decision (W already holds the new arrays)."""
 
     def iterate1(self, ctx: Context, W: IterState) -> IterState | None:
-        """The same iteration for a batch of one, written for speed."""
+        """The same iteration written for speed (a compiled kernel); None: use :meth:`propose`."""
         return None
 
     def run1(
@@ -413,10 +413,9 @@ def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | Non
 def iterate(ctx: Context, method: Method, W: IterState) -> IterState:
     """One iteration for every problem in W; returns a new state (W is not modified)."""
     q = W.q
-    if q.shape[0] == 1:
-        N1 = method.iterate1(ctx, W)
-        if N1 is not None:
-            return N1
+    N1 = method.iterate1(ctx, W)  # (a compiled method iterates any batch itself: LM)
+    if N1 is not None:
+        return N1
     dq, lam = method.propose(ctx, W)
     if not np.isfinite(dq).all():  # a degenerate Jacobian produced NaN: take no step there
         bad = ~np.all(np.isfinite(dq), axis=1)

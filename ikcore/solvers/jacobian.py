@@ -37,7 +37,9 @@ damped least squares methods"; Buss & Kim 2005; Sugihara 2011):
   does not decrease E is rejected and ``μ`` multiplied by ``mu_up``; an accepted one divides ``μ`` by
   ``mu_down`` (never below 1). Because λ shrinks with E, convergence is quadratic near a solution
   and strongly damped far away / near singularities. E in λ is that of the clamped error (so a
-  target at 1e9 m is approached like one at ``max_target_distance``).
+  target at 1e9 m is approached like one at ``max_target_distance``). LM runs, for every problem,
+  in the compiled kernel (:mod:`ikcore.compiled._lm`), the one place its rule is written; the
+  other methods run the batched numpy code here.
 """
 
 from __future__ import annotations
@@ -214,54 +216,6 @@ class LMParams(JacobianParams):
     # LM converges in ~8 iterations when it will: short attempts, more of them (12 gave the most
     # solves per second over 10,000 Panda targets)
     attempt_iterations: int = _attempt_iterations(12)
-
-
-@dataclass(frozen=True)
-class LMRule:
-    """The Levenberg–Marquardt damping and accept / reject rule: :class:`LMMethod`'s batched numpy
-    iterations evaluate it here, and the compiled kernel (:mod:`ikcore.compiled._lm`, the single
-    solve, the batch, tracking and step mode on a serial chain) takes its parameters from
-    :meth:`of` and computes the same three formulas in compiled form (the tests pin the two to
-    1e-12). ``μ``, ``E`` are floats (one problem) or (b,) arrays alike.
-
-    * damping (m² scale of ``J̃ᵀJ̃``): ``λ = μ (w E_c + λ_min)`` (Sugihara) or ``λ = μ w E_c``
-      (Chan & Lawrence), at least 1e-12, with ``E_c = ½|ẽ|²`` of the *clamped* error;
-    * a step is accepted when the new E is finite and not above the old; then
-      ``μ ← max(μ / μ_down, 1)``, else ``μ ← min(μ · μ_up, 1e12)``.
-    """
-
-    sugihara: bool
-    error_weight: float
-    damping_min: float
-    mu_up: float
-    mu_down: float
-
-    @staticmethod
-    def of(p: LMParams) -> LMRule:
-        return LMRule(p.variant == "sugihara", p.error_weight, p.damping_min, p.mu_up, p.mu_down)
-
-    def damping(self, mu: Any, Ec: Any) -> Any:
-        """λ from the multiplier μ and the clamped error's E_c (floats or (b,) arrays)."""
-        if self.sugihara:
-            lam = mu * (self.error_weight * Ec + self.damping_min)
-        else:
-            lam = mu * self.error_weight * Ec + 1e-12
-        if type(lam) is float:
-            return max(lam, 1e-12)
-        return np.maximum(lam, 1e-12)
-
-    @staticmethod
-    def accepts(E: Any, En: Any) -> Any:
-        """The step to E_n is taken: E_n finite and ≤ E (floats or (b,) arrays)."""
-        if type(En) is float:
-            return En <= E and math.isfinite(En)
-        return np.isfinite(En) & (En <= E)
-
-    def next_mu(self, mu: Any, accepted: Any) -> Any:
-        """μ after the accept / reject decision (floats or (b,) arrays)."""
-        if type(mu) is float:
-            return max(mu / self.mu_down, 1.0) if accepted else min(mu * self.mu_up, 1e12)
-        return np.where(accepted, np.maximum(mu / self.mu_down, 1.0), np.minimum(mu * self.mu_up, 1e12))
 
 
 # -- shared pieces --------------------------------------------------------------------------------------
@@ -513,7 +467,7 @@ class SDLSMethod(_JacobianMethod):
 
 @dataclass(frozen=True, eq=False)
 class LMMemory(Memory):
-    """Levenberg–Marquardt's memory: the damping multiplier μ (b,) of :class:`LMRule`."""
+    """Levenberg–Marquardt's memory: the damping multiplier μ (b,) (the kernel's state)."""
 
     mu: Array
 
@@ -521,54 +475,30 @@ class LMMemory(Memory):
         return LMMemory(self.mu[keep])
 
 
-def _mu(W: IterState) -> Array:
-    """μ (b,) of an LM state."""
-    return cast(LMMemory, W.memory).mu
+class LMMethod(Method):
+    """Levenberg–Marquardt, run by the compiled kernel (:mod:`ikcore.compiled._lm`, driven by
+    :mod:`ikcore.solvers._lmkernel`) for every problem — one goal on a serial chain or several
+    goals on a tree, the rest prior, finite differences — one problem, a batch, tracking, the
+    traced run and step mode: its damping and accept / reject rule (the module docstring) is
+    written once, in the kernel."""
 
-
-class LMMethod(_JacobianMethod):
     key: ClassVar[str] = "lm"
     rejects: ClassVar[bool] = True
 
     def memory(self, ctx: Context, b: int) -> LMMemory:
         return LMMemory(np.ones(b))
 
-    def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
-        sw = ctx.ev.sqrt_w
-        ew = _clamp_targets(ctx, W, W.e if ctx.unit_w else W.e * sw)
-        Jw = W.J if ctx.unit_w else W.J * sw[:, None]
-        # the damping follows the (clamped) error the step aims at, so a target at 1e9 m does
-        # not freeze the arm with λ ~ 1e18
-        Ec = 0.5 * np.einsum("bi,bi->b", ew, ew)
-        return _active_set_step(ctx, W, lambda Jf, r, sel: self._direction(ctx, W, Jf, r, Ec, sel), Jw, ew)
-
-    def _direction(
-        self, ctx: Context, W: IterState, Jf: Array, r: Array, E: Array, sel: Any
-    ) -> tuple[Array, Array]:
-        mu = _mu(W)
-        if sel is not None:
-            mu, E = mu[sel], E[sel]
-        lam = LMRule.of(cast(LMParams, ctx.params)).damping(mu, E)
-        return damped_step(Jf, r, lam), lam
-
-    def after(self, ctx: Context, W: IterState, accepted: NDArray[np.bool_]) -> None:
-        W.memory = LMMemory(LMRule.of(cast(LMParams, ctx.params)).next_mu(_mu(W), accepted))
-
-    # -- the compiled kernel (ikcore.compiled._lm, driven by ikcore.solvers._lmkernel): one
-    # position / orientation / pose goal on a serial chain, analytic Jacobian, no rest prior —
-    # one problem, a batch, tracking, the traced run and step mode; else the batched numpy code
-    # above (propose / after through ikcore.solvers.iterative.iterate)
-
     def run_batch(
         self, ctx: Context, Q0: Array, rows: Any, max_iterations: int, deadline: float | None
     ) -> IterState | None:
-        """The whole batch in the compiled kernel (threads over large batches), or None."""
+        """The whole batch in the compiled kernel (threads over large batches)."""
         return (
             _lmkernel.run_batch(ctx, Q0, rows, max_iterations, deadline) if _lmkernel.applies(ctx) else None
         )
 
     def iterate1(self, ctx: Context, W: IterState) -> IterState | None:
-        """Exactly one iteration of :meth:`run1` (the viewer's step mode), or None."""
+        """Exactly one iteration of every problem of W (the viewer's step mode, a batch after a
+        saddle escape) in the kernel."""
         return self.run1(ctx, W, 0, None, once=True)
 
     def run1(
@@ -580,9 +510,9 @@ class LMMethod(_JacobianMethod):
         *,
         once: bool = False,
     ) -> IterState | None:
-        """LM iterations on a batch of one until it converges, stalls (``stall_patience``), runs out
-        of iterations or time, or its error stops being finite; returns the new state (W is not
-        modified), or None when the kernel does not apply (use the batched code)."""
+        """LM iterations from the state W until it converges, stalls (``stall_patience``), runs
+        out of iterations or time, or its error stops being finite; returns the new state (W is
+        not modified)."""
         if not _lmkernel.applies(ctx):
             return None
         return _lmkernel.run1(ctx, W, max_iterations, deadline, once=once)
@@ -596,12 +526,12 @@ class LMMethod(_JacobianMethod):
         tracer: list | None = None,
     ) -> tuple[Array, Array, Array, float, float, int] | IterState | None:
         """A whole single solve from q0 (nq,) in the kernel, without an iteration state while it
-        goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when the start
-        or the loop ends within tolerance, else the :class:`IterState` for the caller's verdict
-        (stall, iteration cap, ...; :func:`~ikcore.solvers.iterative.check`), or None when the
-        kernel does not apply. ``tracer``: a trace's list; each state gets a
-        :class:`~ikcore.solvers.iterative.TracePoint` — all of them when the solve ends within
-        tolerance, all but the last otherwise (the caller records that one after its verdict)."""
+        goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when one goal
+        ends within tolerance, else the :class:`IterState` for the caller's verdict (stall,
+        iteration cap, ...; :func:`~ikcore.solvers.iterative.check`). ``tracer``: a trace's list;
+        each state gets a :class:`~ikcore.solvers.iterative.TracePoint` — all of them when the
+        tuple is returned, all but the last otherwise (the caller records that one after its
+        verdict)."""
         if not _lmkernel.applies(ctx):
             return None
         return _lmkernel.solve1(ctx, q0, max_iterations, deadline, tracer)

@@ -1,8 +1,9 @@
-"""The compiled LM kernel (:mod:`ikcore.compiled._lm`, driven by :mod:`ikcore.solvers._lmkernel`)
-against the numpy code that stays: the tree kinematics, the evaluator's goal errors, and the
-batched iteration of :class:`~ikcore.solvers.jacobian.LMMethod` (``propose`` / ``after`` through
-:func:`~ikcore.solvers.iterative.iterate`, the path of rest priors and finite differences).
-Same q to rounding, same iteration counts, the same statuses through the same verdict code."""
+"""The compiled LM kernel (:mod:`ikcore.compiled._lm`, driven by :mod:`ikcore.solvers._lmkernel`),
+the one Levenberg–Marquardt of ikcore, against the numpy code that stays: the tree kinematics, the
+evaluator's goal errors, and a numpy oracle of one iteration built from the Jacobian methods'
+shared pieces (the clamps, the active set, the rest pull); the chain's kinematics against the
+tree evaluator inside the one LM loop. Same q to rounding, same iteration counts, the same
+statuses through the same verdict code."""
 
 from __future__ import annotations
 
@@ -19,10 +20,11 @@ import ikcore as ik
 from ikcore import presets
 from ikcore.compiled import kernels
 from ikcore.model import ModelBuilder
-from ikcore.problem import Problem, Status, orientation_goal, pose_goal, position_goal
-from ikcore.solvers import LMParams, solve
+from ikcore.problem import Problem, Status, com_goal, orientation_goal, pose_goal, position_goal
+from ikcore.solvers import LMParams, evaluate, solve
 from ikcore.solvers import _lmkernel as K
-from ikcore.solvers.iterative import Context, Method, _init, iterate
+from ikcore.solvers import jacobian as J_
+from ikcore.solvers.iterative import Context, _evaluate, _init, made_progress
 from ikcore.solvers.jacobian import LMMethod
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
@@ -57,7 +59,7 @@ MODELS = {
 def test_compiled_chain_matches_the_tree_kinematics(name: str) -> None:
     m = MODELS[name]()
     ctx = Context.make(Problem(m, (position_goal(m.site_names[0], np.zeros(3)),)), LMParams())
-    C, jq, jr = K._chain(ctx)
+    C, jq, jr = ctx.ev.kernel.arrays
     Q = m.random_q(np.random.default_rng(7), 16)
     T = np.empty((16, 4, 4))
     J = np.empty((16, 6, m.nq))
@@ -94,62 +96,117 @@ def test_compiled_goal_error_matches_the_evaluator(kind: str) -> None:
         assert it == 0 and mu == 1.0
 
 
-def _locked_panda_problem(t: np.ndarray) -> Problem:
+def _numpy_lm_iteration(ctx: Context, W):
+    """The test's oracle: one LM iteration in numpy, from the shared Jacobian-method pieces of
+    :mod:`ikcore.solvers.jacobian` (target clamps, the active set, the rest pull in the goals'
+    null space, the damped step) and the LM rule written out (Sugihara / Chan & Lawrence damping
+    from the clamped error, accept when E does not grow, μ ÷ μ_down or × μ_up) — the numpy
+    iteration the kernel replaced."""
+    p = ctx.params
+    sw = ctx.ev.sqrt_w
+    ew = J_._clamp_targets(ctx, W, W.e * sw)
+    Jw = W.J * sw[:, None]
+    Ec = 0.5 * np.einsum("bi,bi->b", ew, ew)
+    mu = W.memory.mu
+
+    def direction(Jf, r, sel):
+        m_, E_ = (mu, Ec) if sel is None else (mu[sel], Ec[sel])
+        if p.variant == "sugihara":
+            lam = m_ * (p.error_weight * E_ + p.damping_min)
+        else:
+            lam = m_ * p.error_weight * E_ + 1e-12
+        lam = np.maximum(lam, 1e-12)
+        return J_.damped_step(Jf, r, lam), lam
+
+    dq, lam = J_._active_set_step(ctx, W, direction, Jw, ew)
+    dq = np.where(np.isfinite(dq).all(axis=1)[:, None], dq, 0.0)
+    qn = np.clip(W.q + dq, ctx.lo, ctx.hi) if ctx.limited else W.q + dq
+    E = _evaluate(ctx, qn, W.rows)[2]
+    acc = np.isfinite(E) & (E <= W.E)
+    mu_n = np.where(acc, np.maximum(mu / p.mu_down, 1.0), np.minimum(mu * p.mu_up, 1e12))
+    q = np.where(acc[:, None], qn, W.q)
+    E = np.where(acc, E, W.E)
+    prog = acc & made_progress(W.E, E, p.stall_tol, ctx.abs_progress)
+    return q, E, lam, mu_n, np.where(prog, 0, W.stall + 1)
+
+
+def _panda(t, **kw):
     m = presets.panda()
-    return Problem(m, (pose_goal(m.site_names[0], t),), locked=(2,))
+    return Problem(m, (pose_goal(m.site_names[0], t),), **kw)
 
 
-PARAMS = {
-    "default": (LMParams(), False),
+def _humanoid(t, **kw):
+    """Four goals and the COM on a tree of free and ball joints (the kernel's tree path)."""
+    m = presets.humanoid()
+    S = dict(zip(m.site_names, ik.site_transforms(m, ik.forward_kinematics(m, m.rest)), strict=True))
+    goals = (
+        pose_goal("l_sole", S["l_sole"]), pose_goal("r_sole", S["r_sole"]),
+        position_goal("l_palm", t[:3, 3] * 0.5 + [0.1, 0.2, 0.6], weight=2.0),
+        orientation_goal("head_top", t[:3, :3]), com_goal([0.02, 0.0, 0.0], axes="xy"),
+    )  # fmt: skip
+    return Problem(m, goals, **kw)
+
+
+CASES = {
+    "default": (_panda, LMParams(), {}),
     # Chan & Lawrence damping, the target clamps on, no active set, a tight step clamp
     "chan-clamped": (
+        _panda,
         LMParams(variant="chan", max_target_distance=0.1, max_target_angle=0.3, limit_passes=0, max_step=0.2),
-        False,
+        {},
     ),
-    "locked-joint": (LMParams(), True),
+    "locked-joint": (_panda, LMParams(), {"locked": (2,)}),
+    "rest-prior": (_panda, LMParams(), {"rest_weight": 0.05}),
+    "finite-differences": (_panda, LMParams(jacobian="finite_difference"), {}),
+    "humanoid": (_humanoid, LMParams(max_target_distance=0.2), {}),
+    "humanoid-rest": (_humanoid, LMParams(), {"rest_weight": 0.01}),
 }
 
 
-@pytest.mark.parametrize("case", sorted(PARAMS))
-def test_one_compiled_iteration_equals_the_numpy_iteration(case: str) -> None:
-    """One LM iteration through the kernel and through the generic batched propose / accept code
-    (a batch of 2 keeps it off every one-problem shortcut): the LMRule maths (damping, accept /
-    reject, μ), the clamps, the active set of joints that hit a limit, locked joints."""
-    params, locked = PARAMS[case]
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_one_compiled_iteration_equals_the_numpy_reference(case: str) -> None:
+    """One LM iteration of the kernel (a batch of 2: the batched entry) against the numpy
+    oracle above: the damping, accept / reject and μ, the clamps, the active set of joints that
+    hit a limit, locked joints, the rest prior, finite differences, several weighted goals and
+    the COM on a tree."""
+    make, params, kw = CASES[case]
     m = presets.panda()
     rng = np.random.default_rng(11)
     T = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(rng, 30)), [0])[:, 0]
     method = LMMethod()
     checked = rejected = 0
-    for t in T:
-        pr = _locked_panda_problem(t) if locked else Problem(m, (pose_goal(m.site_names[0], t),))
-        ctx = Context.make(pr, params)
-        W = _init(ctx, method, READY[None].copy(), None)
+    tol = 1e-9 if case == "finite-differences" else 1e-12  # (differences of e divided by 2h)
+    for t in T[:10] if make is _humanoid else T:
+        ctx = Context.make(make(t, **kw), params)
+        q0 = READY if make is _panda else ctx.problem.model.rest + 0.1
+        W = _init(ctx, method, np.array([q0, q0]), None)
         for _ in range(6):  # a few iterations in, limits get touched (the active set)
             fast = K.run1(ctx, W, 0, None, once=True)
-            slow = iterate(ctx, method, W.take(np.array([0, 0])))  # (a batch of 2: the numpy code)
-            np.testing.assert_allclose(fast.q[0], slow.q[0], atol=1e-12)
-            np.testing.assert_allclose(fast.E[0], slow.E[0], rtol=1e-9, atol=1e-15)
-            np.testing.assert_allclose(fast.lam[0], slow.lam[0], rtol=1e-12)
-            assert fast.memory.mu[0] == slow.memory.mu[0] and fast.stall[0] == slow.stall[0]
-            assert fast.it[0] == slow.it[0] == W.it[0] + 1
+            q, E, lam, mu, stall = _numpy_lm_iteration(ctx, W)
+            np.testing.assert_allclose(fast.q, q, atol=tol)
+            np.testing.assert_allclose(fast.E, E, rtol=1e-9, atol=1e-15)
+            np.testing.assert_allclose(fast.lam, lam, rtol=1e-12)
+            np.testing.assert_array_equal(fast.memory.mu, mu)
+            np.testing.assert_array_equal(fast.stall, stall)
+            assert (fast.it == W.it + 1).all()
             rejected += fast.memory.mu[0] > W.memory.mu[0]
             W = fast
             checked += 1
-    assert checked == 180
+    assert checked == (60 if make is _humanoid else 180)
     assert rejected > 0 or case != "default"  # the reject branch ran too
 
 
-def _numpy_lm(monkeypatch: pytest.MonkeyPatch) -> None:
-    """LMMethod without its kernel paths: the batched numpy iteration (propose / after)."""
-    for name in ("solve1", "run1", "iterate1", "run_batch"):
-        monkeypatch.setattr(LMMethod, name, getattr(Method, name))
+def _tree_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Evaluators built from now on see no serial chain: one goal goes through the compiled tree
+    evaluator (fresh models: the structures are cached per model)."""
+    monkeypatch.setattr(evaluate, "serial_chain", lambda model, site: None)
 
 
-def test_compiled_solves_equal_numpy_solves(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_tree_path_solves_a_chain_as_the_chain_path_does(monkeypatch: pytest.MonkeyPatch) -> None:
     """Whole single solves (reachable, beyond reach, from outside the limits, already solved;
-    every third traced) through the kernel and through the numpy iteration: the same statuses
-    from the same verdict code, iteration counts, q to rounding, traces."""
+    every third traced) through the chain's kinematics and through the tree evaluator, in the
+    one LM loop: the same statuses from the same verdict code, iteration counts, q to rounding,
+    traces."""
     m = presets.panda()
     rng = np.random.default_rng(31)
     Q = m.random_q(rng, 30)
@@ -159,9 +216,10 @@ def test_compiled_solves_equal_numpy_solves(monkeypatch: pytest.MonkeyPatch) -> 
     cases = [(t, q0) for t in np.concatenate([T, far]) for q0 in (READY, m.upper + 0.3)] + [(T[7], Q[7])]
 
     def run() -> list:
+        mm = presets.panda()
         return [
             solve(
-                Problem(m, (pose_goal(m.site_names[0], t),)),
+                Problem(mm, (pose_goal(mm.site_names[0], t),)),
                 q0,
                 LMParams(auto_restarts=False),
                 trace=k % 3 == 0,
@@ -170,8 +228,11 @@ def test_compiled_solves_equal_numpy_solves(monkeypatch: pytest.MonkeyPatch) -> 
         ]
 
     fast = run()
-    _numpy_lm(monkeypatch)
+    _tree_path(monkeypatch)
     slow = run()
+    assert (
+        Context.make(Problem(presets.panda(), (pose_goal("flange", T[0]),)), LMParams()).ev.stack is not None
+    )
     statuses = set()
     for a, b in zip(fast, slow, strict=True):
         assert a.status is b.status and a.iterations == b.iterations

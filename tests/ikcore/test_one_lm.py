@@ -1,8 +1,9 @@
-"""Every Levenberg–Marquardt driver reads the one rule (:class:`ikcore.solvers.jacobian.LMRule`):
-the compiled kernel (one problem, a batch) and the batched numpy iterations (a rest prior, a
-finite-difference solve). Changing the rule there changes them all: a damping floor of 1e3
-slows each of them down. The analysis' multi-start refinement is a driver of the
-Jacobian methods' damped least squares (:class:`ikcore.solvers.jacobian.DLSMethod`), likewise."""
+"""Every Levenberg–Marquardt driver runs the one compiled rule (:mod:`ikcore.compiled._lm`, its
+parameters read once by :func:`ikcore.solvers._lmkernel._params`): a single solve, a batch, the
+rest prior, finite differences, several goals on a tree. Changing the rule's parameters there
+changes them all: a damping floor of 1e3 slows each of them down. The analysis' multi-start
+refinement is a driver of the Jacobian methods' damped least squares
+(:class:`ikcore.solvers.jacobian.DLSMethod`), likewise."""
 
 from __future__ import annotations
 
@@ -11,9 +12,11 @@ import pytest
 
 from ikcore import presets
 from ikcore.analysis._refine import refine
-from ikcore.problem import Problem, position_goal
-from ikcore.solvers import LMParams, solve, solve_batch
-from ikcore.solvers.jacobian import DLSMethod, LMRule
+from ikcore.compiled._lm import P_FIELDS
+from ikcore.problem import Problem, com_goal, position_goal
+from ikcore.solvers import LMParams, _lmkernel, solve, solve_batch
+from ikcore.solvers.iterative import Method
+from ikcore.solvers.jacobian import DLSMethod, LMMethod
 
 
 def _problem(**kw) -> Problem:
@@ -25,28 +28,33 @@ def _runs() -> dict[str, int]:
     rng = np.random.default_rng(0)
     Q = np.clip(rng.uniform(-1, 1, (96, 7)), p.lower, p.upper)
     plain = LMParams(auto_restarts=False)
+    h = presets.humanoid()
+    tree = Problem(h, (position_goal("l_palm", [0.3, 0.3, 1.0]), com_goal([0.05, 0.0, 0.0], axes="xy")))
     return {
         "single": solve(p, p.model.rest, plain).iterations,
         "batch": int(solve_batch(p, Q, params=plain).iterations.sum()),
-        "batched-iterate": solve(_problem(rest_weight=0.01), p.model.rest, plain).iterations,
-        "traced-fd": solve(
+        "rest-prior": solve(_problem(rest_weight=0.01), p.model.rest, plain).iterations,
+        "finite-differences": solve(
             p, p.model.rest, LMParams(auto_restarts=False, jacobian="finite_difference")
         ).iterations,
+        "tree": solve(tree, h.rest, plain).iterations,
+        "tree-batch": int(solve_batch(tree, np.tile(h.rest, (4, 1)), params=plain).iterations.sum()),
     }
 
 
-def test_every_lm_driver_reads_the_one_rule(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The rule's parameters come from LMRule.of for every driver: the compiled kernel (single
-    solves, batches) and the numpy iterations (a rest prior, finite differences). (The kernel's
-    compiled formulas are pinned to LMRule's to 1e-12 in test_compiled_lm.)"""
+def test_every_lm_driver_runs_the_one_compiled_rule(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The rule's parameters come from _lmkernel._params for every driver, and no numpy LM is
+    left: LMMethod's batched numpy hooks are the base class's (propose raises)."""
+    assert LMMethod.propose is Method.propose and LMMethod.after is Method.after
     base = _runs()
-    of = LMRule.of
+    params = _lmkernel._params
 
-    def stiff(p: LMParams) -> LMRule:  # a damping floor of 1e3: tiny steps
-        r = of(p)
-        return LMRule(r.sugihara, r.error_weight, 1e3, r.mu_up, r.mu_down)
+    def stiff(ctx):  # a damping floor of 1e3: tiny steps
+        P = params(ctx).copy()
+        P[P_FIELDS.index("damping_min")] = 1e3
+        return P
 
-    monkeypatch.setattr(LMRule, "of", staticmethod(stiff))
+    monkeypatch.setattr(_lmkernel, "_params", stiff)
     slow = _runs()
     for name, n in base.items():
         assert slow[name] > n, (name, n, slow[name])
