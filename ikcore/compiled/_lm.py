@@ -1,7 +1,7 @@
 """The compiled Levenberg–Marquardt kernel (numba) — ikcore's one LM — and the serial-chain
 kinematics it runs on besides the tree evaluator; two entry points:
 
-* :func:`lm_batch` — B problems, each through the one LM loop :func:`_lm`, in place: the single
+* :func:`lm_batch` — B problems, each through the one LM loop (written inside it), in place: the single
   solve and the drag (a batch of one), a batch's continuation after a verdict, a large batch
   (the caller splits it over threads: the kernel holds no GIL), the traced run (each
   iteration's state written into a preallocated trace array: the viewer's step mode and
@@ -265,324 +265,12 @@ def _record(tr, row, q, res, step, lam, J):  # pragma: no cover - compiled
 
 
 @njit
-def _errors(C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, q, e, J, want_J, wk6, J6, wt):  # pragma: no cover
-    """The goals' errors e (m,) and, with ``want_J``, Jacobian J (m, nq) at q: the serial chain's
-    kernel (``chain`` = its goal kind + 1: rows of its 6 written to e) or the tree evaluator."""
-    if chain > 0:
-        kind = chain - 1
-        _fk(C, jq, jr, q, wk6, J6, kind, tg[0])
-        r0 = 3 if kind == 1 else 0
-        m = e.shape[0]
-        for r in range(m):
-            e[r] = wk6[r0 + r]
-            if want_J:
-                for c in range(q.shape[0]):
-                    J[r, c] = J6[r0 + r, c]
-    else:
-        _goals_at(MI, MK, SK, SB, mask, GI, tg, q, e, J, want_J, wt)
-
-
-@njit
-def _evaluate(
-    C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, fd, h, want_J, q, e, J, RW, res, wk6, J6, wt, ep, em
-):  # pragma: no cover
-    """e and (``want_J``) J at q (J by central differences of e with step h when ``fd``:
-    ``J[:, k] = −(e(q + h e_k) − e(q − h e_k)) / 2h``), the residuals res (2G: each goal's length
-    rows' norm, then its angle rows') and E = ½ Σ (√w e)² (returned)."""
-    nq = q.shape[0]
-    m = e.shape[0]
-    _errors(C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, q, e, J, want_J and not fd, wk6, J6, wt)
-    if fd and want_J:
-        for k in range(nq):
-            qk = q[k]
-            q[k] = qk + h
-            _errors(C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, q, ep, J, False, wk6, J6, wt)
-            q[k] = qk - h
-            _errors(C, jq, jr, MI, MK, SK, SB, mask, GI, tg, chain, q, em, J, False, wk6, J6, wt)
-            q[k] = qk
-            for r in range(m):
-                J[r, k] = -(ep[r] - em[r]) / (2.0 * h)
-    for c in range(res.shape[0]):
-        res[c] = 0.0
-    E = 0.0
-    for r in range(m):
-        x = e[r]
-        res[int(RW[1, r])] += x * x
-        x *= RW[0, r]
-        E += x * x
-    for c in range(res.shape[0]):
-        res[c] = math.sqrt(res[c])
-    return 0.5 * E
-
-
-@njit
 def _converged(res, tolp, tolo):  # pragma: no cover - compiled
     """Every goal within its tolerances: res (2G) = (length, angle) residuals per goal."""
     for c in range(res.shape[0]):
         if res[c] > (tolo if c % 2 else tolp):
             return False
     return True
-
-
-@njit
-def _lm(
-    C,
-    jq,
-    jr,
-    MI,
-    MK,
-    SK,
-    SB,
-    mask,
-    GI,
-    tg,
-    L,
-    P,
-    RW,
-    q,
-    S,
-    e,
-    J,
-    res,
-    max_it,
-    it_stop,
-    once,
-    start,
-    tr,
-    wk,
-    viol,
-):  # pragma: no cover
-    """The LM loop of one problem (see the module docstring); q, S, e, J, res in place. ``wk`` /
-    ``viol``: work buffers of at least :func:`_work_size` floats / nq bools."""
-    nq = q.shape[0]
-    m = e.shape[0]
-    nc = res.shape[0]
-    tolp, tolo = P[0], P[1]
-    dmax, amax = P[2], P[3]
-    sugihara = P[4] != 0.0
-    ew_, dmin, mu_up, mu_down = P[5], P[6], P[7], P[8]
-    ms, stall_tol, abs_prog = P[9], P[10], P[11]
-    passes, patience = int(P[12]), int(P[13])
-    limited = P[14] != 0.0
-    chain = int(P[15])
-    fd = P[16] != 0.0
-    h = P[17]
-    rho = P[18]
-    want_J = P[19] == 0.0  # (errors_only: the evaluation of the start alone, with max_it = 0)
-    kmax = max(min(m, nq), 1)
-    # the work arrays, views of the caller's one buffer wk (no allocation per problem)
-    o = kmax * kmax
-    A = wk[:o].reshape((kmax, kmax))
-    y = wk[o : o + kmax]
-    o += kmax
-    Jw = wk[o : o + m * nq].reshape((m, nq))
-    Jf = wk[o + m * nq : o + 2 * m * nq].reshape((m, nq))
-    Jn = wk[o + 2 * m * nq : o + 3 * m * nq].reshape((m, nq))
-    o += 3 * m * nq
-    en = wk[o : o + m]
-    ew = wk[o + m : o + 2 * m]
-    rr = wk[o + 2 * m : o + 3 * m]
-    ep = wk[o + 3 * m : o + 4 * m]
-    em = wk[o + 4 * m : o + 5 * m]
-    o += 5 * m
-    dl = wk[o : o + nq]
-    qn = wk[o + nq : o + 2 * nq]
-    fixed = wk[o + 2 * nq : o + 3 * nq]
-    fr = wk[o + 3 * nq : o + 4 * nq]
-    zr = wk[o + 4 * nq : o + 5 * nq]
-    o += 5 * nq
-    resn = wk[o : o + nc]
-    fc = wk[o + nc : o + 2 * nc]
-    o += 2 * nc
-    wk6 = wk[o : o + 6]
-    J6 = wk[o + 6 : o + 6 + 6 * nq].reshape((6, nq))
-    o += 6 + 6 * nq
-    wt = wk[o:]
-    ntr = 0
-    K = tr.shape[0]
-    E, mu, lam, step = S[0], S[1], S[2], S[3]
-    it, stall = int(S[4]), int(S[5])
-    diverged = S[6] != 0.0
-    done = False
-    if start:
-        if limited:
-            for k in range(nq):
-                q[k] = min(max(q[k], L[0, k]), L[1, k])
-        E = _evaluate(
-            C,
-            jq,
-            jr,
-            MI,
-            MK,
-            SK,
-            SB,
-            mask,
-            GI,
-            tg,
-            chain,
-            fd,
-            h,
-            want_J,
-            q,
-            e,
-            J,
-            RW,
-            res,
-            wk6,
-            J6,
-            wt,
-            ep,
-            em,
-        )
-        step = 0.0
-        lam = math.nan
-        done = _converged(res, tolp, tolo) or max_it <= 0
-    while True:
-        if K > 0 and (start or it > int(S[4])):  # the state before this iteration, traced
-            _record(tr, ntr, q, res, step, lam, J)
-            ntr += 1
-        if done or it >= it_stop:
-            break
-        # the clamped, weighted error the step aims at (each goal's length part to
-        # max_target_distance, its angle part to max_target_angle), and the damping from its E_c
-        clamp = False
-        for c in range(nc):
-            lim = amax if c % 2 else dmax
-            fc[c] = lim / res[c] if 0.0 < lim < res[c] else 1.0
-            clamp = clamp or fc[c] < 1.0
-        Ec = 0.0
-        for r in range(m):
-            x = e[r] * RW[0, r]
-            if clamp:
-                x *= fc[int(RW[1, r])]
-            ew[r] = x
-            Ec += x * x
-        Ec *= 0.5
-        # the LM damping (Sugihara: λ = μ (w E_c + λ_min); Chan & Lawrence: λ = μ w E_c)
-        if sugihara:
-            lam = mu * (ew_ * Ec + dmin)
-        else:
-            lam = mu * ew_ * Ec + 1e-12
-        lam = max(lam, 1e-12)
-        for r in range(m):
-            rr[r] = ew[r]
-            for c in range(nq):
-                Jw[r, c] = J[r, c] * RW[0, r]
-        for c in range(nq):
-            fr[c] = L[2, c]
-            fixed[c] = 0.0
-            viol[c] = False
-        # pass 0: the damped step over the free joints (plus the rest pull in the null space of
-        # the goals); passes 1 … limit_passes: the active set (joints that would cross a limit
-        # put on it, the rest re-solved with the error left over, ẽ − J̃ d_fixed)
-        hit = False
-        for kp in range(passes + 1):
-            if kp > 0:
-                for c in range(nq):
-                    if viol[c]:
-                        fixed[c] = min(max(qn[c], L[0, c]), L[1, c]) - q[c]
-                        fr[c] = 0.0
-                for r in range(m):
-                    s = ew[r]
-                    for c in range(nq):
-                        s -= Jw[r, c] * fixed[c]
-                    rr[r] = s
-            for r in range(m):
-                for c in range(nq):
-                    Jf[r, c] = Jw[r, c] * fr[c]
-            _damped(Jf, 0, m, rr, lam, A, y, dl)
-            if kp == 0 and rho > 0.0:
-                # (I − J̃⁺J̃) z with z = ρ (q_rest − q), J̃⁺ = J̃ᵀ(J̃J̃ᵀ + 1e-9 I)⁻¹ (the pull
-                # towards the rest pose that leaves the goals unchanged to first order)
-                for c in range(nq):
-                    zr[c] = rho * (L[3, c] - q[c])
-                for r in range(m):
-                    s = 0.0
-                    for c in range(nq):
-                        s += Jf[r, c] * zr[c]
-                    en[r] = s
-                _damped(Jf, 0, m, en, 1e-9, A, y, qn)
-                for c in range(nq):
-                    dl[c] += zr[c] - qn[c]
-            for c in range(nq):
-                if fr[c] == 0.0:
-                    dl[c] = 0.0
-            if ms > 0.0 and nq > 0:
-                _clamp_step(dl, ms)
-            any_v = False
-            for c in range(nq):
-                dl[c] += fixed[c]
-                qn[c] = q[c] + dl[c]
-                viol[c] = limited and fr[c] != 0.0 and (qn[c] < L[0, c] or qn[c] > L[1, c])
-                any_v = any_v or viol[c]
-            hit = hit or any_v
-            if not any_v:
-                break
-        if hit:
-            for c in range(nq):
-                qn[c] = min(max(qn[c], L[0, c]), L[1, c])
-        finite = True
-        for c in range(nq):
-            if not math.isfinite(dl[c]):
-                finite = False
-        if not finite:  # a degenerate Jacobian produced NaN: take no step
-            for c in range(nq):
-                qn[c] = q[c]
-        En = _evaluate(
-            C,
-            jq,
-            jr,
-            MI,
-            MK,
-            SK,
-            SB,
-            mask,
-            GI,
-            tg,
-            chain,
-            fd,
-            h,
-            True,
-            qn,
-            en,
-            Jn,
-            RW,
-            resn,
-            wk6,
-            J6,
-            wt,
-            ep,
-            em,
-        )
-        it += 1
-        # the LM rule: a step is taken when E does not grow (μ ÷ μ_down, never below 1), else
-        # rejected (μ × μ_up, at most 1e12)
-        acc = En <= E and math.isfinite(En)
-        mu = max(mu / mu_down, 1.0) if acc else min(mu * mu_up, 1e12)
-        if acc:
-            prog = (E - En) > stall_tol * E or (math.sqrt(2 * E) - math.sqrt(2 * max(En, 0.0))) > abs_prog
-            d2 = 0.0
-            for c in range(nq):
-                d2 += (qn[c] - q[c]) * (qn[c] - q[c])
-                q[c] = qn[c]
-            step = math.sqrt(d2)
-            for r in range(m):
-                e[r] = en[r]
-                for c in range(nq):
-                    J[r, c] = Jn[r, c]
-            for c in range(nc):
-                res[c] = resn[c]
-            E = En
-        else:
-            diverged = not math.isfinite(En)
-            prog = False
-            step = 0.0
-        stall = 0 if prog else stall + 1
-        done = once != 0 or diverged or _converged(res, tolp, tolo) or stall >= patience or it >= max_it
-    S[0], S[1], S[2], S[3] = E, mu, lam, step
-    S[4], S[5], S[6] = it, stall, 1.0 if diverged else 0.0
-    S[7] = 1.0 if done else 0.0
-    S[8] = ntr
 
 
 _CHAIN = "float64[:, :, ::1], int64[::1], boolean[::1]"
@@ -599,7 +287,7 @@ SIGNATURES = {
 
 @njit
 def _work_size(nq, m, nc, nb):  # pragma: no cover - compiled
-    """Floats of :func:`_lm`'s work buffer: A, y, three m×nq, five m, five nq, two 2G, the
+    """Floats of the LM loop's work buffer: A, y, three m×nq, five m, five nq, two 2G, the
     chain's 6 + 6×nq, the tree evaluator's."""
     k = max(min(m, nq), 1)
     return k * k + k + 3 * m * nq + 5 * m + 5 * nq + 2 * nc + 6 + 6 * nq + tree_work_size(nb, nq)
@@ -607,9 +295,9 @@ def _work_size(nq, m, nc, nb):  # pragma: no cover - compiled
 
 @njit
 def lm_batch(
-    C, jq, jr, MI, MK, SK, SB, mask, GI, TG, L, P, RW, Q, S, E, J, R, max_it, it_stop, once, start, tr
+    C, jq, jr, MI, MK, SK, SB, mask, GI, TG, L, P, RW, Q, SS, EE, JJ, RR, max_it, it_stop, once, start, TR
 ):  # pragma: no cover
-    """B problems, rows of Q (B, nq), S (B, S_SIZE), E (B, m), J (B, m, nq), R (B, 2G), in place:
+    """B problems, rows of Q (B, nq), SS (B, S_SIZE), EE (B, m), JJ (B, m, nq), RR (B, 2G), in place:
     LM iterations from each state until it stops or reaches ``it_stop`` iterations (see the
     module docstring); problems whose ``S[DONE]`` is set are skipped (a continuation after the
     caller's clock check). TG (B or 1, G, 3, 4): their goals' targets. ``start``: clip q into the
@@ -625,13 +313,252 @@ def lm_batch(
     a large batch is split over threads by the caller."""
     B, nq = Q.shape
     nt = TG.shape[0]
-    none = tr[:0]
-    wk = np.empty(_work_size(nq, E.shape[1], R.shape[1], MI.shape[0]))
+    none = TR[:0]
+    wk = np.empty(_work_size(nq, EE.shape[1], RR.shape[1], MI.shape[0]))
     viol = np.zeros(nq, dtype=np.bool_)
     for b in range(B):
-        if S[b, 7] == 0.0:
-            _lm(C, jq, jr, MI, MK, SK, SB, mask, GI, TG[b if nt > 1 else 0], L, P, RW, Q[b], S[b], E[b], J[b],
-                R[b], max_it, it_stop, once, start, tr if b == 0 else none, wk, viol)  # fmt: skip
+        if SS[b, 7] != 0.0:
+            continue
+        # the LM loop of problem b (written here, not in a function of its own: each level of
+        # calls compiles everything below it again); q, S, e, J, res in place
+        tg = TG[b if nt > 1 else 0]
+        q, S, e, J, res = Q[b], SS[b], EE[b], JJ[b], RR[b]
+        tr = TR if b == 0 else none
+        nq = q.shape[0]
+        m = e.shape[0]
+        nc = res.shape[0]
+        tolp, tolo = P[0], P[1]
+        dmax, amax = P[2], P[3]
+        sugihara = P[4] != 0.0
+        ew_, dmin, mu_up, mu_down = P[5], P[6], P[7], P[8]
+        ms, stall_tol, abs_prog = P[9], P[10], P[11]
+        passes, patience = int(P[12]), int(P[13])
+        limited = P[14] != 0.0
+        chain = int(P[15])
+        fd = P[16] != 0.0
+        h = P[17]
+        rho = P[18]
+        want_J = P[19] == 0.0  # (errors_only: the evaluation of the start alone, with max_it = 0)
+        kmax = max(min(m, nq), 1)
+        # the work arrays, views of the caller's one buffer wk (no allocation per problem)
+        o = kmax * kmax
+        A = wk[:o].reshape((kmax, kmax))
+        y = wk[o : o + kmax]
+        o += kmax
+        Jw = wk[o : o + m * nq].reshape((m, nq))
+        Jf = wk[o + m * nq : o + 2 * m * nq].reshape((m, nq))
+        Jn = wk[o + 2 * m * nq : o + 3 * m * nq].reshape((m, nq))
+        o += 3 * m * nq
+        en = wk[o : o + m]
+        ew = wk[o + m : o + 2 * m]
+        rr = wk[o + 2 * m : o + 3 * m]
+        ep = wk[o + 3 * m : o + 4 * m]
+        em = wk[o + 4 * m : o + 5 * m]
+        o += 5 * m
+        dl = wk[o : o + nq]
+        qn = wk[o + nq : o + 2 * nq]
+        fixed = wk[o + 2 * nq : o + 3 * nq]
+        fr = wk[o + 3 * nq : o + 4 * nq]
+        zr = wk[o + 4 * nq : o + 5 * nq]
+        o += 5 * nq
+        resn = wk[o : o + nc]
+        fc = wk[o + nc : o + 2 * nc]
+        o += 2 * nc
+        wk6 = wk[o : o + 6]
+        J6 = wk[o + 6 : o + 6 + 6 * nq].reshape((6, nq))
+        o += 6 + 6 * nq
+        wt = wk[o:]
+        ntr = 0
+        K = tr.shape[0]
+        E, mu, lam, step = S[0], S[1], S[2], S[3]
+        it, stall = int(S[4]), int(S[5])
+        diverged = S[6] != 0.0
+        done = False
+        fresh = start  # the start state still to evaluate (through the loop's one evaluation)
+        if start and limited:
+            for k in range(nq):
+                q[k] = min(max(q[k], L[0, k]), L[1, k])
+        while True:
+            if fresh:
+                for c in range(nq):
+                    qn[c] = q[c]
+            else:
+                if K > 0 and (start or it > int(S[4])):  # the state before this iteration, traced
+                    _record(tr, ntr, q, res, step, lam, J)
+                    ntr += 1
+                if done or it >= it_stop:
+                    break
+                # the clamped, weighted error the step aims at (each goal's length part to
+                # max_target_distance, its angle part to max_target_angle), and the damping from its E_c
+                clamp = False
+                for c in range(nc):
+                    lim = amax if c % 2 else dmax
+                    fc[c] = lim / res[c] if 0.0 < lim < res[c] else 1.0
+                    clamp = clamp or fc[c] < 1.0
+                Ec = 0.0
+                for r in range(m):
+                    x = e[r] * RW[0, r]
+                    if clamp:
+                        x *= fc[int(RW[1, r])]
+                    ew[r] = x
+                    Ec += x * x
+                Ec *= 0.5
+                # the LM damping (Sugihara: λ = μ (w E_c + λ_min); Chan & Lawrence: λ = μ w E_c)
+                if sugihara:
+                    lam = mu * (ew_ * Ec + dmin)
+                else:
+                    lam = mu * ew_ * Ec + 1e-12
+                lam = max(lam, 1e-12)
+                for r in range(m):
+                    rr[r] = ew[r]
+                    for c in range(nq):
+                        Jw[r, c] = J[r, c] * RW[0, r]
+                for c in range(nq):
+                    fr[c] = L[2, c]
+                    fixed[c] = 0.0
+                    viol[c] = False
+                # pass 0: the damped step over the free joints (plus the rest pull in the null space of
+                # the goals); passes 1 … limit_passes: the active set (joints that would cross a limit
+                # put on it, the rest re-solved with the error left over, ẽ − J̃ d_fixed)
+                hit = False
+                for kp in range(passes + 1):
+                    if kp > 0:
+                        for c in range(nq):
+                            if viol[c]:
+                                fixed[c] = min(max(qn[c], L[0, c]), L[1, c]) - q[c]
+                                fr[c] = 0.0
+                        for r in range(m):
+                            s = ew[r]
+                            for c in range(nq):
+                                s -= Jw[r, c] * fixed[c]
+                            rr[r] = s
+                    for r in range(m):
+                        for c in range(nq):
+                            Jf[r, c] = Jw[r, c] * fr[c]
+                    _damped(Jf, 0, m, rr, lam, A, y, dl)
+                    if kp == 0 and rho > 0.0:
+                        # (I − J̃⁺J̃) z with z = ρ (q_rest − q), J̃⁺ = J̃ᵀ(J̃J̃ᵀ + 1e-9 I)⁻¹ (the pull
+                        # towards the rest pose that leaves the goals unchanged to first order)
+                        for c in range(nq):
+                            zr[c] = rho * (L[3, c] - q[c])
+                        for r in range(m):
+                            s = 0.0
+                            for c in range(nq):
+                                s += Jf[r, c] * zr[c]
+                            en[r] = s
+                        _damped(Jf, 0, m, en, 1e-9, A, y, qn)
+                        for c in range(nq):
+                            dl[c] += zr[c] - qn[c]
+                    for c in range(nq):
+                        if fr[c] == 0.0:
+                            dl[c] = 0.0
+                    if ms > 0.0 and nq > 0:
+                        _clamp_step(dl, ms)
+                    any_v = False
+                    for c in range(nq):
+                        dl[c] += fixed[c]
+                        qn[c] = q[c] + dl[c]
+                        viol[c] = limited and fr[c] != 0.0 and (qn[c] < L[0, c] or qn[c] > L[1, c])
+                        any_v = any_v or viol[c]
+                    hit = hit or any_v
+                    if not any_v:
+                        break
+                if hit:
+                    for c in range(nq):
+                        qn[c] = min(max(qn[c], L[0, c]), L[1, c])
+                finite = True
+                for c in range(nq):
+                    if not math.isfinite(dl[c]):
+                        finite = False
+                if not finite:  # a degenerate Jacobian produced NaN: take no step
+                    for c in range(nq):
+                        qn[c] = q[c]
+            # the evaluation at qn (the one call site of the goals' code: each one compiles it
+            # again): e, and J analytic or by central differences of e,
+            # J[:, k] = −(e(q + h e_k) − e(q − h e_k)) / 2h (jv = 2k + 1, 2k + 2), the residuals
+            # (each goal's length rows' norm, its angle rows') and E = ½ Σ (√w e)²
+            wantv = want_J or not fresh
+            nv = 2 * nq + 1 if fd and wantv else 1
+            qk = 0.0
+            for jv in range(nv):
+                kv = (jv - 1) // 2
+                out = en
+                if jv % 2 == 1:
+                    qk = qn[kv]
+                    qn[kv] = qk + h
+                    out = ep
+                elif jv > 0:
+                    qn[kv] = qk - h
+                    out = em
+                want = jv == 0 and wantv and not fd
+                if chain > 0:  # the serial chain's kinematics: its position / orientation rows of 6
+                    _fk(C, jq, jr, qn, wk6, J6, chain - 1, tg[0])
+                    r0 = 3 if chain == 2 else 0
+                    for r in range(m):
+                        out[r] = wk6[r0 + r]
+                        if want:
+                            for c in range(nq):
+                                Jn[r, c] = J6[r0 + r, c]
+                else:
+                    _goals_at(MI, MK, SK, SB, mask, GI, tg, qn, out, Jn, want, wt)
+                if jv > 0 and jv % 2 == 0:
+                    qn[kv] = qk
+                    for r in range(m):
+                        Jn[r, kv] = -(ep[r] - em[r]) / (2.0 * h)
+            for c in range(nc):
+                resn[c] = 0.0
+            En = 0.0
+            for r in range(m):
+                x = en[r]
+                resn[int(RW[1, r])] += x * x
+                x *= RW[0, r]
+                En += x * x
+            for c in range(nc):
+                resn[c] = math.sqrt(resn[c])
+            En *= 0.5
+            if fresh:  # the start state: taken whatever its error
+                for r in range(m):
+                    e[r] = en[r]
+                    if want_J:
+                        for c in range(nq):
+                            J[r, c] = Jn[r, c]
+                for c in range(nc):
+                    res[c] = resn[c]
+                E = En
+                step = 0.0
+                lam = math.nan
+                done = _converged(res, tolp, tolo) or max_it <= 0
+                fresh = False
+                continue
+            it += 1
+            # the LM rule: a step is taken when E does not grow (μ ÷ μ_down, never below 1), else
+            # rejected (μ × μ_up, at most 1e12)
+            acc = En <= E and math.isfinite(En)
+            mu = max(mu / mu_down, 1.0) if acc else min(mu * mu_up, 1e12)
+            if acc:
+                prog = (E - En) > stall_tol * E or (math.sqrt(2 * E) - math.sqrt(2 * max(En, 0.0))) > abs_prog
+                d2 = 0.0
+                for c in range(nq):
+                    d2 += (qn[c] - q[c]) * (qn[c] - q[c])
+                    q[c] = qn[c]
+                step = math.sqrt(d2)
+                for r in range(m):
+                    e[r] = en[r]
+                    for c in range(nq):
+                        J[r, c] = Jn[r, c]
+                for c in range(nc):
+                    res[c] = resn[c]
+                E = En
+            else:
+                diverged = not math.isfinite(En)
+                prog = False
+                step = 0.0
+            stall = 0 if prog else stall + 1
+            done = once != 0 or diverged or _converged(res, tolp, tolo) or stall >= patience or it >= max_it
+        S[0], S[1], S[2], S[3] = E, mu, lam, step
+        S[4], S[5], S[6] = it, stall, 1.0 if diverged else 0.0
+        S[7] = 1.0 if done else 0.0
+        S[8] = ntr
 
 
 @njit

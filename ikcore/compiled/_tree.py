@@ -372,7 +372,7 @@ def _goals_at(MI, MK, SK, SB, mask, GI, tg, q, e, J, want_J, wk):  # pragma: no 
             if kd != 0:
                 _rot_err(tg[g], Y, e, ro)
             if want_J:
-                _site_jac(TW, mask, SB, sa, Y, J, r, kd != 1, kd != 0, 1.0, False)
+                _site_jac(TW, mask, SB, sa, Y, J, r, kd != 1, kd != 0, 1.0, kd < 0)
         else:  # a loop: site b minus site a
             _site(F, SK, SB, sb, Z)
             e[r] = Z[0, 3] - Y[0, 3]
@@ -381,8 +381,9 @@ def _goals_at(MI, MK, SK, SB, mask, GI, tg, q, e, J, want_J, wk):  # pragma: no 
             if kd == 5:
                 _rot_err(Z, Y, e, r + 3)
             if want_J:
-                _site_jac(TW, mask, SB, sa, Y, J, r, True, kd == 5, 1.0, False)
-                _site_jac(TW, mask, SB, sb, Z, J, r, True, kd == 5, -1.0, True)
+                # (flags as values, not literals: a literal True / False compiles another copy)
+                _site_jac(TW, mask, SB, sa, Y, J, r, kd > 0, kd == 5, 1.0, kd < 0)
+                _site_jac(TW, mask, SB, sb, Z, J, r, kd > 0, kd == 5, -1.0, kd > 0)
 
 
 @njit
