@@ -10,6 +10,8 @@ The passes are described in :class:`SceneRenderer`.
 
 from __future__ import annotations
 
+import time
+
 import moderngl
 import numpy as np
 from numpy.typing import ArrayLike
@@ -194,6 +196,20 @@ class SceneRenderer:
         while a target is dragged, so the per-segment fade is not evaluated again)."""
         self._counts: dict[str, int] = {}
         self._mesh_rect_px: tuple[int, int, int, int] | None = None
+        self.profile_passes = False
+        """when True, :meth:`render` waits for the GPU (``ctx.finish``) after each pass and records
+        the wall time of each in :attr:`last_pass_ms` (a profile: the waits cost time themselves)."""
+        self.last_pass_ms: dict[str, float] = {}
+        self._t_mark = 0.0
+
+    def _mark(self, name: str) -> None:
+        """End of pass ``name`` when profiling (see :attr:`profile_passes`)."""
+        if not self.profile_passes:
+            return
+        self.ctx.finish()
+        t = time.perf_counter()
+        self.last_pass_ms[name] = self.last_pass_ms.get(name, 0.0) + (t - self._t_mark) * 1e3
+        self._t_mark = t
 
     # ----------------------------------------------------------------------------- packing
     @staticmethod
@@ -405,6 +421,10 @@ class SceneRenderer:
         GL state touched here (blend, depth, cull, masks) is reset to moderngl defaults (all
         disabled, depth and colour masks on) on return.
         """
+        if self.profile_passes:
+            self.ctx.finish()
+            self.last_pass_ms = {}
+            self._t_mark = time.perf_counter()
         scene.validate()
         ctx = self.ctx
         assert target.size is not None, "SceneTarget.ensure(size) first"
@@ -443,6 +463,7 @@ class SceneRenderer:
         view = _gl_rect(scene.view_rect, w, h)
         rect = _intersect(self._mesh_rect(np.concatenate(all_rows), camera, proj, w, h), view)
         self._mesh_rect_px = rect
+        self._mark("python")
 
         # 1. clear; meshes go to the MSAA buffer (only inside `rect`) when enabled
         fbo.use()
@@ -459,18 +480,24 @@ class SceneRenderer:
                 fbo.scissor = rect
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
             ctx.cull_face = "back"
+            self._mark("clear")
             self._draw_meshes(counts, "opaque")
+            self._mark("opaque_prims")
             self._draw_geom(geom_draws, "opaque")
+            self._mark("opaque_meshes")
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
             ctx.blend_func = blend
             mesh_fbo.depth_mask = False
             self._draw_meshes(counts, "ghost")
+            self._mark("ghost_prims")
             self._draw_geom(geom_draws, "ghost")
+            self._mark("ghost_meshes")
             mesh_fbo.depth_mask = True
             # 2. resolve colour and depth of the rectangle into the single-sample buffer
             if msaa_fbo is not None:
                 msaa_fbo.scissor = None
                 target.resolve(rect)
+                self._mark("resolve")
         fbo.use()
         fbo.scissor = view  # None = the whole frame
 
@@ -491,10 +518,12 @@ class SceneRenderer:
                 self._line_inst["grid"].upload(rows)
                 ln.set("u_grid", 1.0)
                 self._line_vaos["grid"].render(moderngl.TRIANGLES, vertices=6, instances=n_grid)
+        self._mark("grid")
         ln.set("u_grid", 0.0)
         if len(depth_lines):
             self._line_inst["depth"].upload(depth_lines)
             self._line_vaos["depth"].render(moderngl.TRIANGLES, vertices=6, instances=len(depth_lines))
+        self._mark("depth_lines")
 
         ntri = len(scene.tri_vertices)
         if ntri:
@@ -504,11 +533,13 @@ class SceneRenderer:
             self._tri_buf.upload(data)
             self._tri.set("u_view_proj", _mat(vp))
             self._tri_vao.render(moderngl.TRIANGLES, vertices=ntri)
+        self._mark("translucent_tris")
 
         if len(top_lines):
             ctx.enable_only(moderngl.BLEND)
             self._line_inst["top"].upload(top_lines)
             self._line_vaos["top"].render(moderngl.TRIANGLES, vertices=6, instances=len(top_lines))
+        self._mark("top_lines")
 
         fbo.depth_mask = True
         fbo.scissor = None
