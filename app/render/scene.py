@@ -33,6 +33,14 @@ from ikcore.io.meshes import MeshData
 
 GHOST_ALPHA = 0.999
 """Instances with alpha below this are drawn in the blended ghost pass."""
+GHOST_CAPSULE = (12, 3)
+GHOST_SPHERE = (12, 6)
+GHOST_CYLINDER = (16,)
+"""Tessellation of the ghost pass's unit capsule (segments, rings per cap), sphere (segments,
+rings) and cylinder (segments): 144, 120 and 64 triangles instead of the opaque pass's 400, 360
+and 96. A ghost is translucent and mostly behind or inside the opaque arm, and on a software
+renderer every triangle costs (set-up and binning on the calling thread): the Panda's skeleton
+ghosts (6 ghosts, 110 instances) drew 27,000 triangles, now 11,000."""
 
 
 # ------------------------------------------------------------------------------------------
@@ -161,14 +169,23 @@ class SceneRenderer:
         self._tri = _Program(ctx, "tri")
         self._owned: list = []
 
-        meshes = {"capsule": capsule_mesh(), "sphere": sphere_mesh(), "cylinder": cylinder_mesh()}
+        meshes = {
+            "opaque": {"capsule": capsule_mesh(), "sphere": sphere_mesh(), "cylinder": cylinder_mesh()},
+            "ghost": {
+                "capsule": capsule_mesh(*GHOST_CAPSULE),
+                "sphere": sphere_mesh(*GHOST_SPHERE),
+                "cylinder": cylinder_mesh(*GHOST_CYLINDER),
+            },
+        }
         self._vaos: dict[tuple[str, str], moderngl.VertexArray] = {}
         self._inst: dict[tuple[str, str], GrowBuffer] = {}
-        for kind, mesh in meshes.items():
-            vbo = ctx.buffer(mesh.vertices.tobytes())
-            ibo = ctx.buffer(mesh.indices.tobytes())
-            self._owned += [vbo, ibo]
-            for pass_ in ("opaque", "ghost"):
+        self._unit_triangles: dict[tuple[str, str], int] = {}
+        for pass_, kinds in meshes.items():
+            for kind, mesh in kinds.items():
+                vbo = ctx.buffer(mesh.vertices.tobytes())
+                ibo = ctx.buffer(mesh.indices.tobytes())
+                self._owned += [vbo, ibo]
+                self._unit_triangles[kind, pass_] = len(mesh.indices)
                 inst = GrowBuffer(ctx, 64 * 44)
                 self._inst[kind, pass_] = inst
                 self._vaos[kind, pass_] = ctx.vertex_array(
@@ -452,6 +469,9 @@ class SceneRenderer:
             for pass_, sel in (("opaque", rows[~ghost]), ("ghost", rows[ghost])):
                 self._inst[kind, pass_].upload(sel)
                 counts[f"{kind}_{pass_}"] = len(sel)
+        counts["prim_triangles"] = sum(
+            counts[f"{kind}_{pass_}"] * n for (kind, pass_), n in self._unit_triangles.items()
+        )
         geom_draws, geom_bounds = self._geom_instances(scene)
         all_rows.append(geom_bounds)
         counts["mesh_opaque"] = sum(len(r) for _, p, _, r in geom_draws if p == "opaque")
@@ -556,7 +576,10 @@ class SceneRenderer:
 
     @property
     def last_counts(self) -> dict[str, int]:
-        """Instance/primitive counts drawn by the last :meth:`render` (for tests and stats)."""
+        """Instance/primitive counts drawn by the last :meth:`render` (for tests and stats):
+        instances per kind and pass (``capsule_ghost`` ...), ``prim_triangles`` (the capsules',
+        spheres' and cylinders' triangles), ``mesh_triangles`` (the mesh instances'), lines,
+        translucent triangles and grid segments."""
         return dict(self._counts)
 
     def release(self) -> None:

@@ -37,12 +37,21 @@ would cost as much as the robot on a software renderer: up to 8 ghosts of a 10,0
 robot already add 80,000 triangles)."""
 
 
-def robot_meshes(state: AppState) -> LoadedVisuals | None:
-    """The loaded visuals of the state's robot (cached per scene), or None when it has none."""
+GHOST_TRIANGLE_BUDGET = 800
+"""triangles one mesh ghost keeps: a robot's meshes are simplified again for its ghosts
+(:func:`ikcore.io.meshes.load_visuals` with this budget: vertex clustering, each file's share
+in proportion). A ghost is translucent and mostly behind or inside the opaque arm, so a third
+of the Panda's 2,364 collision triangles looks the same there, and on a software renderer every
+triangle costs: six Panda ghosts drew 14,200 triangles, now 4,700."""
+
+
+def robot_meshes(state: AppState, budget: int | None = None) -> LoadedVisuals | None:
+    """The loaded visuals of the state's robot (cached per scene and budget), or None when it has
+    none; ``budget``: at most that many triangles in all (None: the loader's default)."""
     sc = state.scene
     if sc is None or sc.visuals is None or not sc.visuals.shapes:
         return None
-    return load_visuals(sc.visuals)
+    return load_visuals(sc.visuals) if budget is None else load_visuals(sc.visuals, budget=budget)
 
 
 def mesh_note(state: AppState) -> str:
@@ -554,14 +563,16 @@ def build_draw_list(
         _arm(parts, model, kin, pal=pal)
     else:
         _arm(parts, model, kin, pal=pal, bodies=_meshes(parts, model, kin, lv, pal=pal))
-    ghost_meshes = lv is not None and lv.triangles <= GHOST_MESH_TRIANGLES
+    ghost_lv = None
+    if lv is not None and lv.triangles <= GHOST_MESH_TRIANGLES and ghosts:
+        ghost_lv = robot_meshes(state, GHOST_TRIANGLE_BUDGET)
     for k, gh in enumerate(ghosts or []):
         g = gh if isinstance(gh, Ghost) else Ghost(np.asarray(gh))
         gkin = forward_kinematics(model, g.q)
         if g.limits_ok:
             tint = g.rgb if g.rgb is not None else pal.ghosts[k % len(pal.ghosts)]
-            if ghost_meshes and lv is not None:
-                fallback = _meshes(parts, model, gkin, lv, alpha=pal.ghost_alpha, tint=tint, pal=pal)
+            if ghost_lv is not None:
+                fallback = _meshes(parts, model, gkin, ghost_lv, alpha=pal.ghost_alpha, tint=tint, pal=pal)
                 _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal, bodies=fallback)
             else:
                 _arm(parts, model, gkin, alpha=pal.ghost_alpha, tint=tint, pal=pal)
