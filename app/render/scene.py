@@ -107,15 +107,21 @@ class _GpuMesh:
         v[:, 3:6] = mesh.normals
         if mesh.colors is not None:
             v[:, 6:10] = mesh.colors
-        self.vbo = ctx.buffer(v.tobytes())
-        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
         self.triangles = len(mesh.indices)
+        # a mesh simplified away to nothing (a tiny file under a small budget) draws nothing; GL
+        # buffers cannot be empty, so it gets placeholders
+        self.vbo = ctx.buffer(v.tobytes() if len(v) else b"\0" * 40)
+        self.ibo = ctx.buffer(
+            np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes() if self.triangles else b"\0" * 12
+        )
         self.centre = mesh.centre.astype(np.float32)
         self.radius = float(mesh.radius)
         self._inst: dict[tuple[str, bool], tuple[GrowBuffer, moderngl.VertexArray]] = {}
 
     def draw(self, key: tuple[str, bool], rows: F32) -> None:
         """Draw ``rows`` (N, 26) instances."""
+        if not self.triangles:
+            return
         if key not in self._inst:
             buf = GrowBuffer(self.ctx, max(rows.nbytes, 16 * _GEOM_COLS * 4))
             vao = self.ctx.vertex_array(

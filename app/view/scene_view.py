@@ -37,6 +37,12 @@ would cost as much as the robot on a software renderer: up to 8 ghosts of a 10,0
 robot already add 80,000 triangles)."""
 
 
+VIEW_TRIANGLE_BUDGET = 30_000
+"""triangles a robot's meshes keep in the 3D view (each drawn instance counts): heavier robots
+are simplified at load to it (:func:`ikcore.io.meshes.load_visuals`: vertex clustering, each
+file's share in proportion). On llvmpipe a triangle costs about 0.2-0.4 µs of the frame: the
+gallery's Talos (159,380 triangles in its files, 120,322 at the loader's default budget) drew
+its meshes in 25-57 ms, at 30,000 in 8-14 ms; at 15,000 its chest turns coarse."""
 GHOST_TRIANGLE_BUDGET = 800
 """triangles one mesh ghost keeps: a robot's meshes are simplified again for its ghosts
 (:func:`ikcore.io.meshes.load_visuals` with this budget: vertex clustering, each file's share
@@ -46,12 +52,12 @@ triangle costs: six Panda ghosts drew 14,200 triangles, now 4,700."""
 
 
 def robot_meshes(state: AppState, budget: int | None = None) -> LoadedVisuals | None:
-    """The loaded visuals of the state's robot (cached per scene and budget), or None when it has
-    none; ``budget``: at most that many triangles in all (None: the loader's default)."""
+    """The loaded visuals of the state's robot within ``budget`` triangles in all (default
+    :data:`VIEW_TRIANGLE_BUDGET`; cached per scene and budget), or None when it has none."""
     sc = state.scene
     if sc is None or sc.visuals is None or not sc.visuals.shapes:
         return None
-    return load_visuals(sc.visuals) if budget is None else load_visuals(sc.visuals, budget=budget)
+    return load_visuals(sc.visuals, budget=VIEW_TRIANGLE_BUDGET if budget is None else budget)
 
 
 def mesh_note(state: AppState) -> str:

@@ -130,12 +130,13 @@ def prepare(name: str) -> tuple[str, str]:
     """The CPU part of a thumbnail, safe off the GL thread: open the robot and load its meshes
     (both cached, so the render that follows only draws). Returns its (DOF, end effectors) text
     for the list."""
+    from app.view.scene_view import VIEW_TRIANGLE_BUDGET
     from ikcore.io.meshes import load_visuals
     from ikcore.robots import open_robot
 
     setup = open_robot(name)
     if setup.visuals is not None and setup.visuals.shapes and not thumbnail_path(name).is_file():
-        load_visuals(setup.visuals)
+        load_visuals(setup.visuals, budget=VIEW_TRIANGLE_BUDGET)  # what the view draws
     free = setup.robot.free_root
     dof = f"{setup.model.nq - 6}+6" if free else str(setup.model.nq)
     return dof, ", ".join([*setup.feet, *setup.end_effectors])

@@ -134,7 +134,10 @@ def cluster_vertices(
 
     Returns ``(vertices (V', 3), faces (T', 3), face_of)`` where ``face_of`` (T',) is the input
     triangle each kept one came from. Triangles collapsed to a line or a point, and repeats of a
-    triangle already kept (same corners, any order), are dropped.
+    triangle already kept (same corners in the same winding, any rotation), are dropped. The same
+    corners in the opposite winding are the other side of a sheet and stay: a thin wall
+    collapsed to one sheet is seen from both sides (with back faces culled, keeping one side
+    only tore holes in Talos's torso and head).
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -149,7 +152,9 @@ def cluster_vertices(
     ok = (g[:, 0] != g[:, 1]) & (g[:, 1] != g[:, 2]) & (g[:, 0] != g[:, 2])
     idx = np.flatnonzero(ok)
     g = g[ok]
-    gs = np.sort(g, axis=1)
+    r = np.argmin(g, axis=1)  # rotate each corner triple to start at its smallest: keeps the winding
+    rows = np.arange(len(g))[:, None]
+    gs = g[rows, (r[:, None] + np.arange(3)) % 3]
     n = int(gs.max()) + 1 if len(gs) else 1
     _, first = np.unique((gs[:, 0] * n + gs[:, 1]) * n + gs[:, 2], return_index=True)
     first.sort()

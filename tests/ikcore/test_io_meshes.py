@@ -188,9 +188,22 @@ def test_vertex_clustering_drops_collapsed_and_repeated_triangles() -> None:
     v, f = cube()
     vv, ff, face_of = cluster_vertices(v, f, 10.0)  # one cell: everything collapses
     assert len(vv) == 0 and len(ff) == 0 and len(face_of) == 0
-    # cells smaller than the cube: nothing merges, and a triangle given twice (any order) is kept once
-    vv, ff, face_of = cluster_vertices(v, np.concatenate([f, f[:, ::-1]]), 0.1)
+    # cells smaller than the cube: nothing merges, and a triangle given twice in the same winding
+    # (any rotation) is kept once
+    vv, ff, face_of = cluster_vertices(v, np.concatenate([f, np.roll(f, 1, axis=1)]), 0.1)
     assert len(vv) == 8 and len(ff) == 12 and np.array_equal(face_of, np.arange(12))
+
+
+def test_vertex_clustering_keeps_both_sides_of_a_collapsed_thin_wall() -> None:
+    # a closed slab 1 x 1 x 0.01 m: clustered with 0.05 m cells its top and bottom faces fall into
+    # the same cells; they are one sheet then, and both windings stay, so the sheet is seen from
+    # above and below with back faces culled (one winding only left a hole on one side)
+    v, f = cube()
+    slab = (v - 0.5 * (v.min(axis=0) + v.max(axis=0))) / np.ptp(v, axis=0) * np.array([1.0, 1.0, 0.01])
+    vv, ff, _ = cluster_vertices(slab, f, 0.05)
+    n = np.cross(vv[ff[:, 1]] - vv[ff[:, 0]], vv[ff[:, 2]] - vv[ff[:, 0]])
+    up, down = (n[:, 2] > 1e-9).sum(), (n[:, 2] < -1e-9).sum()
+    assert up >= 2 and down >= 2, (up, down)  # the sheet faces both ways
 
 
 def test_collada_and_obj_load_with_their_colours(tmp_path: Path) -> None:

@@ -91,5 +91,61 @@ def test_a_meshed_robots_ghosts_use_its_meshes_simplified_to_the_ghost_budget(
     ref = _picture(r, target, build_draw_list(state, ghosts=ghosts), cam)
     assert r.last_counts["mesh_triangles"] == 4 * 2364 and drawn <= 2364 + 3 * GHOST_TRIANGLE_BUDGET
     r.release()
-    cmp = compare_images(img, ref, tolerance=24, max_fraction=0.01)
+    cmp = compare_images(img, ref, tolerance=24, max_fraction=0.02)  # 0.96 %: the ghosts' edges
     assert cmp.ok, cmp
+
+
+def test_a_heavy_robot_is_drawn_within_the_views_triangle_budget_and_looks_the_same(
+    gl_ctx: moderngl.Context, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # issue 17: the gallery's Talos (159,380 triangles in its files) is simplified at load to the
+    # view's budget; its picture stays that of the full-resolution meshes
+    import app.view.scene_view as view
+    from app.features.scenes import open_scene
+    from app.view.framing import frame_camera
+
+    state = open_scene("example-robot-data:talos")
+    cam = frame_camera(state, (W, H), None)
+    target = SceneTarget(gl_ctx, msaa=0)
+    target.ensure((W, H))
+    r = SceneRenderer(gl_ctx)
+    img = _picture(r, target, build_draw_list(state), cam)
+    # the budget is the mesh files' (its primitives, a few hundred triangles, come on top)
+    assert (
+        0.9 * view.VIEW_TRIANGLE_BUDGET <= r.last_counts["mesh_triangles"] <= 1.02 * view.VIEW_TRIANGLE_BUDGET
+    )
+    monkeypatch.setattr(view, "VIEW_TRIANGLE_BUDGET", 10**6)
+    ref = _picture(r, target, build_draw_list(state), cam)
+    assert r.last_counts["mesh_triangles"] > 150_000  # every file within the per-file budget
+    r.release()
+    target.release()
+    cmp = compare_images(
+        img, ref, tolerance=24, max_fraction=0.02
+    )  # 1.1 %: the head's and chest's small parts
+    assert cmp.ok, cmp
+
+
+def test_a_mesh_simplified_to_nothing_draws_nothing_instead_of_failing(
+    gl_ctx: moderngl.Context, target: SceneTarget
+) -> None:
+    # a tiny file under a small share of the budget can cluster away to no triangle at all (a
+    # gallery robot did at the view's budget): GL refuses empty buffers, so the frame failed
+    from app.render.draw_list import SceneDrawList
+    from ikcore.io.meshes import MeshData
+
+    z = np.zeros((0, 3), np.float32)
+    empty = MeshData(z, z, None, np.zeros((0, 3), np.uint32), "<simplified away>", 40)
+    dl = SceneDrawList(
+        meshes=(empty,),
+        mesh_index=np.zeros(1, np.int32),
+        mesh_transform=np.eye(4, dtype=np.float32)[None],
+        mesh_rgba=np.ones((1, 4), np.float32),
+        mesh_vertex_colors=np.zeros(1, np.float32),
+        show_grid=False,
+        show_axes=False,
+    )
+    r = SceneRenderer(gl_ctx)
+    img = _picture(r, target, dl)
+    assert r.last_counts["mesh_triangles"] == 0 and r.last_counts["mesh_opaque"] == 1
+    r.release()
+    assert np.ptp(img.reshape(-1, 3), axis=0).max() == 0  # the background alone
