@@ -285,8 +285,8 @@ class SceneRenderer:
         rows[:, 12:21] = normal_m.reshape(n, 9)
         rows[:, 21:25] = rgba
         rows[:, 25] = np.asarray(scene.mesh_vertex_colors, dtype=np.float32).reshape(-1)
-        centre = np.stack([gpu[i].centre for i in idx]).astype(np.float64)
-        radius = np.array([gpu[i].radius for i in idx]) * np.linalg.norm(A, axis=1).max(axis=1)
+        centre = np.array([g.centre for g in gpu], dtype=np.float64)[idx]
+        radius = np.array([g.radius for g in gpu])[idx] * np.linalg.norm(A, axis=1).max(axis=1)
         world = np.einsum("nij,nj->ni", A, centre) + T[:, :3, 3]
         bounds = np.zeros((n, 11), dtype=np.float32)
         bounds[:, 0:3] = world
@@ -294,13 +294,20 @@ class SceneRenderer:
         bounds[:, 6] = radius
         ghost = rgba[:, 3] < GHOST_ALPHA
         mirrored = det < 0
+        # one draw per (pass, mesh, handedness), in that order, its rows in drawing order
+        key = (ghost.astype(np.int64) * len(gpu) + idx) * 2 + mirrored
+        order = np.argsort(key, kind="stable")
         draws = []
-        for pass_, in_pass in (("opaque", ~ghost), ("ghost", ghost)):
-            for mi, g in enumerate(gpu):
-                for mir in (False, True):
-                    sel = in_pass & (idx == mi) & (mirrored == mir)
-                    if sel.any():
-                        draws.append((g, pass_, mir, rows[sel]))
+        for group in np.split(order, np.flatnonzero(np.diff(key[order])) + 1):
+            k = int(key[group[0]])
+            draws.append(
+                (
+                    gpu[(k // 2) % len(gpu)],
+                    "ghost" if k // 2 >= len(gpu) else "opaque",
+                    bool(k % 2),
+                    rows[group],
+                )
+            )
         return draws, bounds
 
     def _draw_geom(self, draws: list[tuple[_GpuMesh, str, bool, F32]], pass_: str) -> None:

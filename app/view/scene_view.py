@@ -150,6 +150,55 @@ class _Parts:
         return idx.astype(np.int32), T.astype(np.float32), c.astype(np.float32), v.astype(np.float32)
 
 
+@dataclass(frozen=True, eq=False)
+class _Placed:
+    """What :func:`_meshes` needs of one robot's visuals for one model, prepared once (the arrays
+    are read-only views shared by every frame)."""
+
+    bodies: NDArray[np.intp]
+    """(P,) the body each drawn part hangs on."""
+    T_link_mesh: NDArray[np.float64]
+    """(P, 4, 4) each part's placement in its link's frame."""
+    meshes: tuple[MeshData, ...]
+    """the distinct meshes, in first-use order."""
+    mesh_of: NDArray[np.intp]
+    """(P,) each part's index into :attr:`meshes`."""
+    parts: tuple
+    """the drawn parts (:class:`ikcore.io.meshes.LinkMesh`)."""
+    failed: frozenset[int]
+    """bodies whose mesh failed to load (drawn as the skeleton instead)."""
+    colours: dict = field(default_factory=dict)
+    """(alpha, palette) -> (rgba (P, 4), vertex colours (P,)) of the untinted parts."""
+
+
+_PLACED: dict[tuple[int, int], tuple[LoadedVisuals, Model, _Placed]] = {}
+"""per (visuals, model) identity: the prepared parts (the pair is kept alive with them, so an
+id is never reused while its entry stays; a few entries: one per scene and budget shown)."""
+
+
+def _placed(model: Model, lv: LoadedVisuals) -> _Placed:
+    key = (id(lv), id(model))
+    hit = _PLACED.get(key)
+    if hit is not None and hit[0] is lv and hit[1] is model:
+        return hit[2]
+    index = {n: i for i, n in enumerate(model.body_names)}
+    keep = [(index[p.link], p) for p in lv.parts if p.link in index]
+    meshes = tuple(dict.fromkeys(p.mesh for _, p in keep))
+    at = {m: i for i, m in enumerate(meshes)}
+    placed = _Placed(
+        bodies=np.array([b for b, _ in keep], dtype=np.intp),
+        T_link_mesh=np.stack([p.T_link_mesh for _, p in keep]) if keep else np.zeros((0, 4, 4)),
+        meshes=meshes,
+        mesh_of=np.array([at[p.mesh] for _, p in keep], dtype=np.intp),
+        parts=tuple(p for _, p in keep),
+        failed=frozenset(index[n] for n in lv.failed if n in index),
+    )
+    if len(_PLACED) >= 16:
+        _PLACED.pop(next(iter(_PLACED)))
+    _PLACED[key] = (lv, model, placed)
+    return placed
+
+
 def _meshes(
     parts: _Parts,
     model: Model,
@@ -161,19 +210,24 @@ def _meshes(
 ) -> set[int]:
     """The robot's visual meshes at one configuration; returns the bodies that need the skeleton
     instead (their mesh failed to load)."""
-    index = {n: i for i, n in enumerate(model.body_names)}
-    keep = [(index[p.link], p) for p in lv.parts if p.link in index]
-    if keep:
-        bodies = np.array([b for b, _ in keep])
-        T = np.einsum("nij,njk->nik", kin.T_world_body[bodies], np.stack([p.T_link_mesh for _, p in keep]))
-        idx = np.array([parts.mesh_reg.setdefault(p.mesh, len(parts.mesh_reg)) for _, p in keep])
+    pl = _placed(model, lv)
+    n = len(pl.bodies)
+    if n:
+        T = np.matmul(kin.T_world_body[pl.bodies], pl.T_link_mesh)
+        reg = parts.mesh_reg
+        local = np.array([reg.setdefault(m, len(reg)) for m in pl.meshes], dtype=np.intp)
+        idx = local[pl.mesh_of]
         if tint is not None:
-            rgba = np.tile((*tint[:3], alpha), (len(keep), 1))
-            vcol = np.zeros(len(keep))
+            rgba = np.empty((n, 4))
+            rgba[:, :3], rgba[:, 3] = tint[:3], alpha
+            vcol = np.zeros(n)
         else:
-            rgba, vcol = _part_colours(tuple(p for _, p in keep), alpha, pal)
+            key = (alpha, pal)
+            if key not in pl.colours:
+                pl.colours[key] = _part_colours(pl.parts, alpha, pal)
+            rgba, vcol = pl.colours[key]
         parts.mesh_chunks.append((idx, T, rgba, vcol))
-    return {index[n] for n in lv.failed if n in index}
+    return set(pl.failed)
 
 
 def _part_colours(parts: tuple, alpha: float, pal: Palette) -> tuple[np.ndarray, np.ndarray]:
