@@ -18,7 +18,10 @@ window's per-frame budget, ``app.playground.LIVE_DRAG_TIME_BUDGET``, lags; a tar
 leaves the closest reach), and for scenes with hard goals (the humanoid's foot
 plants) ``max_hard_error_m``: the largest hard-goal position residual over every frame's answer
 (issue 13: hard goals hold while dragging, ≤ 1e-6 m). ``mesh_triangles``: the triangles of the
-robot's meshes drawn in the last frame, ghosts included (0 for robots drawn as skeletons).
+robot's meshes drawn in the last frame, ghosts included (0 for robots drawn as skeletons);
+``ghost_instances``: the instances of its ghost pass (other solutions, raced solvers): the live
+window's solution search has a small time budget, so how many ghosts a row draws depends on the
+machine's load (``python -m app.cli.bench_render scenes`` times the scene alone with fixed ghosts).
 
 The ``panda`` rows are the shipped Panda with its meshes (issue 17); ``panda (skeleton)`` is the
 same drag with the skeleton toggle (K) on, for comparison; the last row is the gallery's Talos
@@ -139,6 +142,7 @@ def bench_scene(
         host.frame(script[-1], 1 / 60, app.build)
         t = np.array(times) * 1e3
         res = app.state.result
+        counts = host.runner.scene_renderer.last_counts
         return {
             "scene": scene if mode == "panels" else f"{scene} ({mode})",
             "size": f"{w}x{h}",
@@ -154,7 +158,8 @@ def bench_scene(
             "drag_span_m": span,
             "drag_error_m_median": float(np.median(lag)),
             "max_hard_error_m": hard_err if hard else "",
-            "mesh_triangles": host.runner.scene_renderer.last_counts.get("mesh_triangles", 0),
+            "mesh_triangles": counts.get("mesh_triangles", 0),
+            "ghost_instances": sum(v for k, v in counts.items() if k.endswith("_ghost")),
         }
 
 

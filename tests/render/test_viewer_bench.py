@@ -50,3 +50,9 @@ def test_the_talos_row_drags_a_gripper_with_its_meshes_and_its_feet_held() -> No
     assert r["solves"] == 6
     assert r["mesh_triangles"] > 10_000
     assert r["max_hard_error_m"] <= 1e-6, r["max_hard_error_m"]
+
+
+def test_the_rows_say_how_many_ghost_instances_the_last_frame_drew() -> None:
+    # the live solution search is time-budgeted, so the ghosts a row draws vary with the load
+    r = bench_scene("two_link", frames=4, msaa=0, mode="race")  # a race: a ghost per other solver
+    assert r["ghost_instances"] > 0
