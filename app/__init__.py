@@ -18,10 +18,9 @@ checks every import, late ones included, and that no modules import each other r
 :mod:`ikcore` never imports ``app`` (``tests/test_boundaries.py``); no module uses another's
 private names (``tests/test_layering.py``).
 
-Module sizes: every module is under 600 lines but one. The largest read best whole, each one
-concept: ``view/scene_view.py`` (633, the state -> the 3D view's draw list: robot, ghosts,
-targets, overlays' primitives, mesh instances), ``features/lesson_format.py`` (572, the lesson
-file format and its validation), ``render/scene.py`` (568, the GL renderer of a draw list),
+Module sizes: every module is under 600 lines. The largest read best whole, each one
+concept: ``features/lesson_format.py`` (572, the lesson file format and its validation),
+``render/scene.py`` (571, the GL renderer of a draw list),
 ``loop/frame_runner.py`` (563, one frame), ``features/timeline.py`` (554, one trajectory: build,
 play, record, draw), ``base/actions.py`` (541, the table of actions), ``playground.py`` (541, the
 wiring) and ``loop/session.py`` (540, the session format, reader and recorder). The draw list

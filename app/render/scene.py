@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 
 from app.base.camera import OrbitCamera
 from app.render.draw_list import F32, SceneDrawList
-from app.render.gpu import GrowBuffer
+from app.render.gpu import GEOM_COLS, GPU_MESHES_KEPT, GpuMesh, GrowBuffer
 from app.render.meshes import (
     LINE_QUAD,
     GridGeometry,
@@ -79,70 +79,6 @@ _MESH_FMT = ("3f 3f 1f", "in_offset", "in_normal", "in_end")
 _INST_FMT = ("3f 3f 1f 4f/i", "i_p0", "i_p1", "i_radius", "i_color")
 _LINE_FMT = ("3f 3f 4f 1f 2f/i", "i_p0", "i_p1", "i_color", "i_width", "i_alpha")
 _LINE_COLS = 13
-_GEOM_FMT = ("3f 3f 4f", "in_pos", "in_normal", "in_color")
-_GEOM_INST_FMT = (
-    "4f 4f 4f 3f 3f 3f 4f 1f/i",
-    "i_m0",
-    "i_m1",
-    "i_m2",
-    "i_n0",
-    "i_n1",
-    "i_n2",
-    "i_color",
-    "i_vcol",
-)
-_GEOM_COLS = 26
-_GPU_MESHES_KEPT = 64
-"""meshes kept on the GPU when no longer drawn (a scene switch frees the older ones)."""
-
-
-class _GpuMesh:
-    """One :class:`~ikcore.io.meshes.MeshData` on the GPU: its vertex and index buffers, and per
-    (pass, mirrored) an instance buffer with its vertex array (created when first needed)."""
-
-    def __init__(self, ctx: moderngl.Context, prog: moderngl.Program, mesh: MeshData) -> None:
-        self.ctx, self.prog = ctx, prog
-        v = np.ones((len(mesh.vertices), 10), dtype=np.float32)
-        v[:, 0:3] = mesh.vertices
-        v[:, 3:6] = mesh.normals
-        if mesh.colors is not None:
-            v[:, 6:10] = mesh.colors
-        self.triangles = len(mesh.indices)
-        # a mesh simplified away to nothing (a tiny file under a small budget) draws nothing; GL
-        # buffers cannot be empty, so it gets placeholders
-        self.vbo = ctx.buffer(v.tobytes() if len(v) else b"\0" * 40)
-        self.ibo = ctx.buffer(
-            np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes() if self.triangles else b"\0" * 12
-        )
-        self.centre = mesh.centre.astype(np.float32)
-        self.radius = float(mesh.radius)
-        self._inst: dict[tuple[str, bool], tuple[GrowBuffer, moderngl.VertexArray]] = {}
-
-    def draw(self, key: tuple[str, bool], rows: F32) -> None:
-        """Draw ``rows`` (N, 26) instances."""
-        if not self.triangles:
-            return
-        if key not in self._inst:
-            buf = GrowBuffer(self.ctx, max(rows.nbytes, 16 * _GEOM_COLS * 4))
-            vao = self.ctx.vertex_array(
-                self.prog,
-                [(self.vbo, *_GEOM_FMT), (buf.buffer, *_GEOM_INST_FMT)],
-                index_buffer=self.ibo,
-                index_element_size=4,
-            )
-            self._inst[key] = (buf, vao)
-        buf, vao = self._inst[key]
-        buf.upload(rows)
-        vao.render(moderngl.TRIANGLES, instances=len(rows))
-
-    def release(self) -> None:
-        for buf, vao in self._inst.values():
-            vao.release()
-            buf.release()
-        self.vbo.release()
-        self.ibo.release()
-
-
 AXIS_COLORS = ((0.91, 0.33, 0.33, 1.0), (0.45, 0.80, 0.36, 1.0), (0.36, 0.56, 0.96, 1.0))
 """World axes x, y, z (sRGB)."""
 
@@ -170,7 +106,7 @@ class SceneRenderer:
         self.ctx = ctx
         self._mesh = _Program(ctx, "mesh")
         self._geom = _Program(ctx, "mesh_geom", fragment="mesh")
-        self._gpu: dict[MeshData, _GpuMesh] = {}
+        self._gpu: dict[MeshData, GpuMesh] = {}
         self._line = _Program(ctx, "line")
         self._tri = _Program(ctx, "tri")
         self._owned: list = []
@@ -255,7 +191,7 @@ class SceneRenderer:
         c = np.asarray(c, dtype=np.float32).reshape(-1, 4)
         return np.concatenate([e, r, c], axis=1)
 
-    def _geom_instances(self, scene: SceneDrawList) -> tuple[list[tuple[_GpuMesh, str, bool, F32]], F32]:
+    def _geom_instances(self, scene: SceneDrawList) -> tuple[list[tuple[GpuMesh, str, bool, F32]], F32]:
         """The mesh draws of ``scene`` — ``(gpu mesh, pass, mirrored, rows (N, 26))`` grouped by
         mesh, pass and handedness — and (M, 11) bounding-sphere rows (centre, centre, radius, 0…)
         for the scissor rectangle. Uploads meshes not yet on the GPU."""
@@ -266,9 +202,9 @@ class SceneRenderer:
         for m in scene.meshes:
             g = self._gpu.get(m)
             if g is None:
-                g = self._gpu[m] = _GpuMesh(self.ctx, self._geom.prog, m)
+                g = self._gpu[m] = GpuMesh(self.ctx, self._geom.prog, m)
             gpu.append(g)
-        if len(self._gpu) > _GPU_MESHES_KEPT:  # free meshes of scenes no longer shown
+        if len(self._gpu) > GPU_MESHES_KEPT:  # free meshes of scenes no longer shown
             keep = set(scene.meshes)
             for m in [m for m in self._gpu if m not in keep]:
                 self._gpu.pop(m).release()
@@ -280,7 +216,7 @@ class SceneRenderer:
             0, 2, 1
         )
         rgba = np.asarray(scene.mesh_rgba, dtype=np.float32).reshape(-1, 4)
-        rows = np.empty((n, _GEOM_COLS), dtype=np.float32)
+        rows = np.empty((n, GEOM_COLS), dtype=np.float32)
         rows[:, 0:12] = T[:, :3, :].reshape(n, 12)
         rows[:, 12:21] = normal_m.reshape(n, 9)
         rows[:, 21:25] = rgba
@@ -310,7 +246,7 @@ class SceneRenderer:
             )
         return draws, bounds
 
-    def _draw_geom(self, draws: list[tuple[_GpuMesh, str, bool, F32]], pass_: str) -> None:
+    def _draw_geom(self, draws: list[tuple[GpuMesh, str, bool, F32]], pass_: str) -> None:
         for g, p, mirrored, rows in draws:
             if p != pass_:
                 continue

@@ -17,7 +17,8 @@ from app.features.formulas.context import Formula, Matrix, parse_num
 from app.features.scenes import load_preset, preset_menu
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from app.view.scene_view import COLUMN_LENGTH, build_draw_list, lecture_overlay
+from app.view.lecture_overlay import COLUMN_LENGTH, lecture_overlay
+from app.view.scene_view import build_draw_list
 from ikcore import fd_site_jacobian, forward_kinematics, site_jacobian, site_positions
 from ikcore.errors import UnknownNameError
 
