@@ -10,13 +10,15 @@ The passes are described in :class:`SceneRenderer`.
 
 from __future__ import annotations
 
+import time
+
 import moderngl
 import numpy as np
 from numpy.typing import ArrayLike
 
 from app.base.camera import OrbitCamera
 from app.render.draw_list import F32, SceneDrawList
-from app.render.gpu import GrowBuffer
+from app.render.gpu import GEOM_COLS, GPU_MESHES_KEPT, GpuMesh, GrowBuffer
 from app.render.meshes import (
     LINE_QUAD,
     GridGeometry,
@@ -31,6 +33,14 @@ from ikcore.io.meshes import MeshData
 
 GHOST_ALPHA = 0.999
 """Instances with alpha below this are drawn in the blended ghost pass."""
+GHOST_CAPSULE = (12, 3)
+GHOST_SPHERE = (12, 6)
+GHOST_CYLINDER = (16,)
+"""Tessellation of the ghost pass's unit capsule (segments, rings per cap), sphere (segments,
+rings) and cylinder (segments): 144, 120 and 64 triangles instead of the opaque pass's 400, 360
+and 96. A ghost is translucent and mostly behind or inside the opaque arm, and on a software
+renderer every triangle costs (set-up and binning on the calling thread): the Panda's skeleton
+ghosts (6 ghosts, 110 instances) drew 27,000 triangles, now 11,000."""
 
 
 # ------------------------------------------------------------------------------------------
@@ -69,64 +79,6 @@ _MESH_FMT = ("3f 3f 1f", "in_offset", "in_normal", "in_end")
 _INST_FMT = ("3f 3f 1f 4f/i", "i_p0", "i_p1", "i_radius", "i_color")
 _LINE_FMT = ("3f 3f 4f 1f 2f/i", "i_p0", "i_p1", "i_color", "i_width", "i_alpha")
 _LINE_COLS = 13
-_GEOM_FMT = ("3f 3f 4f", "in_pos", "in_normal", "in_color")
-_GEOM_INST_FMT = (
-    "4f 4f 4f 3f 3f 3f 4f 1f/i",
-    "i_m0",
-    "i_m1",
-    "i_m2",
-    "i_n0",
-    "i_n1",
-    "i_n2",
-    "i_color",
-    "i_vcol",
-)
-_GEOM_COLS = 26
-_GPU_MESHES_KEPT = 64
-"""meshes kept on the GPU when no longer drawn (a scene switch frees the older ones)."""
-
-
-class _GpuMesh:
-    """One :class:`~ikcore.io.meshes.MeshData` on the GPU: its vertex and index buffers, and per
-    (pass, mirrored) an instance buffer with its vertex array (created when first needed)."""
-
-    def __init__(self, ctx: moderngl.Context, prog: moderngl.Program, mesh: MeshData) -> None:
-        self.ctx, self.prog = ctx, prog
-        v = np.ones((len(mesh.vertices), 10), dtype=np.float32)
-        v[:, 0:3] = mesh.vertices
-        v[:, 3:6] = mesh.normals
-        if mesh.colors is not None:
-            v[:, 6:10] = mesh.colors
-        self.vbo = ctx.buffer(v.tobytes())
-        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
-        self.triangles = len(mesh.indices)
-        self.centre = mesh.centre.astype(np.float32)
-        self.radius = float(mesh.radius)
-        self._inst: dict[tuple[str, bool], tuple[GrowBuffer, moderngl.VertexArray]] = {}
-
-    def draw(self, key: tuple[str, bool], rows: F32) -> None:
-        """Draw ``rows`` (N, 26) instances."""
-        if key not in self._inst:
-            buf = GrowBuffer(self.ctx, max(rows.nbytes, 16 * _GEOM_COLS * 4))
-            vao = self.ctx.vertex_array(
-                self.prog,
-                [(self.vbo, *_GEOM_FMT), (buf.buffer, *_GEOM_INST_FMT)],
-                index_buffer=self.ibo,
-                index_element_size=4,
-            )
-            self._inst[key] = (buf, vao)
-        buf, vao = self._inst[key]
-        buf.upload(rows)
-        vao.render(moderngl.TRIANGLES, instances=len(rows))
-
-    def release(self) -> None:
-        for buf, vao in self._inst.values():
-            vao.release()
-            buf.release()
-        self.vbo.release()
-        self.ibo.release()
-
-
 AXIS_COLORS = ((0.91, 0.33, 0.33, 1.0), (0.45, 0.80, 0.36, 1.0), (0.36, 0.56, 0.96, 1.0))
 """World axes x, y, z (sRGB)."""
 
@@ -154,19 +106,28 @@ class SceneRenderer:
         self.ctx = ctx
         self._mesh = _Program(ctx, "mesh")
         self._geom = _Program(ctx, "mesh_geom", fragment="mesh")
-        self._gpu: dict[MeshData, _GpuMesh] = {}
+        self._gpu: dict[MeshData, GpuMesh] = {}
         self._line = _Program(ctx, "line")
         self._tri = _Program(ctx, "tri")
         self._owned: list = []
 
-        meshes = {"capsule": capsule_mesh(), "sphere": sphere_mesh(), "cylinder": cylinder_mesh()}
+        meshes = {
+            "opaque": {"capsule": capsule_mesh(), "sphere": sphere_mesh(), "cylinder": cylinder_mesh()},
+            "ghost": {
+                "capsule": capsule_mesh(*GHOST_CAPSULE),
+                "sphere": sphere_mesh(*GHOST_SPHERE),
+                "cylinder": cylinder_mesh(*GHOST_CYLINDER),
+            },
+        }
         self._vaos: dict[tuple[str, str], moderngl.VertexArray] = {}
         self._inst: dict[tuple[str, str], GrowBuffer] = {}
-        for kind, mesh in meshes.items():
-            vbo = ctx.buffer(mesh.vertices.tobytes())
-            ibo = ctx.buffer(mesh.indices.tobytes())
-            self._owned += [vbo, ibo]
-            for pass_ in ("opaque", "ghost"):
+        self._unit_triangles: dict[tuple[str, str], int] = {}
+        for pass_, kinds in meshes.items():
+            for kind, mesh in kinds.items():
+                vbo = ctx.buffer(mesh.vertices.tobytes())
+                ibo = ctx.buffer(mesh.indices.tobytes())
+                self._owned += [vbo, ibo]
+                self._unit_triangles[kind, pass_] = len(mesh.indices)
                 inst = GrowBuffer(ctx, 64 * 44)
                 self._inst[kind, pass_] = inst
                 self._vaos[kind, pass_] = ctx.vertex_array(
@@ -194,6 +155,20 @@ class SceneRenderer:
         while a target is dragged, so the per-segment fade is not evaluated again)."""
         self._counts: dict[str, int] = {}
         self._mesh_rect_px: tuple[int, int, int, int] | None = None
+        self.profile_passes = False
+        """when True, :meth:`render` waits for the GPU (``ctx.finish``) after each pass and records
+        the wall time of each in :attr:`last_pass_ms` (a profile: the waits cost time themselves)."""
+        self.last_pass_ms: dict[str, float] = {}
+        self._t_mark = 0.0
+
+    def _mark(self, name: str) -> None:
+        """End of pass ``name`` when profiling (see :attr:`profile_passes`)."""
+        if not self.profile_passes:
+            return
+        self.ctx.finish()
+        t = time.perf_counter()
+        self.last_pass_ms[name] = self.last_pass_ms.get(name, 0.0) + (t - self._t_mark) * 1e3
+        self._t_mark = t
 
     # ----------------------------------------------------------------------------- packing
     @staticmethod
@@ -216,7 +191,7 @@ class SceneRenderer:
         c = np.asarray(c, dtype=np.float32).reshape(-1, 4)
         return np.concatenate([e, r, c], axis=1)
 
-    def _geom_instances(self, scene: SceneDrawList) -> tuple[list[tuple[_GpuMesh, str, bool, F32]], F32]:
+    def _geom_instances(self, scene: SceneDrawList) -> tuple[list[tuple[GpuMesh, str, bool, F32]], F32]:
         """The mesh draws of ``scene`` — ``(gpu mesh, pass, mirrored, rows (N, 26))`` grouped by
         mesh, pass and handedness — and (M, 11) bounding-sphere rows (centre, centre, radius, 0…)
         for the scissor rectangle. Uploads meshes not yet on the GPU."""
@@ -227,9 +202,9 @@ class SceneRenderer:
         for m in scene.meshes:
             g = self._gpu.get(m)
             if g is None:
-                g = self._gpu[m] = _GpuMesh(self.ctx, self._geom.prog, m)
+                g = self._gpu[m] = GpuMesh(self.ctx, self._geom.prog, m)
             gpu.append(g)
-        if len(self._gpu) > _GPU_MESHES_KEPT:  # free meshes of scenes no longer shown
+        if len(self._gpu) > GPU_MESHES_KEPT:  # free meshes of scenes no longer shown
             keep = set(scene.meshes)
             for m in [m for m in self._gpu if m not in keep]:
                 self._gpu.pop(m).release()
@@ -241,13 +216,13 @@ class SceneRenderer:
             0, 2, 1
         )
         rgba = np.asarray(scene.mesh_rgba, dtype=np.float32).reshape(-1, 4)
-        rows = np.empty((n, _GEOM_COLS), dtype=np.float32)
+        rows = np.empty((n, GEOM_COLS), dtype=np.float32)
         rows[:, 0:12] = T[:, :3, :].reshape(n, 12)
         rows[:, 12:21] = normal_m.reshape(n, 9)
         rows[:, 21:25] = rgba
         rows[:, 25] = np.asarray(scene.mesh_vertex_colors, dtype=np.float32).reshape(-1)
-        centre = np.stack([gpu[i].centre for i in idx]).astype(np.float64)
-        radius = np.array([gpu[i].radius for i in idx]) * np.linalg.norm(A, axis=1).max(axis=1)
+        centre = np.array([g.centre for g in gpu], dtype=np.float64)[idx]
+        radius = np.array([g.radius for g in gpu])[idx] * np.linalg.norm(A, axis=1).max(axis=1)
         world = np.einsum("nij,nj->ni", A, centre) + T[:, :3, 3]
         bounds = np.zeros((n, 11), dtype=np.float32)
         bounds[:, 0:3] = world
@@ -255,16 +230,23 @@ class SceneRenderer:
         bounds[:, 6] = radius
         ghost = rgba[:, 3] < GHOST_ALPHA
         mirrored = det < 0
+        # one draw per (pass, mesh, handedness), in that order, its rows in drawing order
+        key = (ghost.astype(np.int64) * len(gpu) + idx) * 2 + mirrored
+        order = np.argsort(key, kind="stable")
         draws = []
-        for pass_, in_pass in (("opaque", ~ghost), ("ghost", ghost)):
-            for mi, g in enumerate(gpu):
-                for mir in (False, True):
-                    sel = in_pass & (idx == mi) & (mirrored == mir)
-                    if sel.any():
-                        draws.append((g, pass_, mir, rows[sel]))
+        for group in np.split(order, np.flatnonzero(np.diff(key[order])) + 1):
+            k = int(key[group[0]])
+            draws.append(
+                (
+                    gpu[(k // 2) % len(gpu)],
+                    "ghost" if k // 2 >= len(gpu) else "opaque",
+                    bool(k % 2),
+                    rows[group],
+                )
+            )
         return draws, bounds
 
-    def _draw_geom(self, draws: list[tuple[_GpuMesh, str, bool, F32]], pass_: str) -> None:
+    def _draw_geom(self, draws: list[tuple[GpuMesh, str, bool, F32]], pass_: str) -> None:
         for g, p, mirrored, rows in draws:
             if p != pass_:
                 continue
@@ -405,6 +387,10 @@ class SceneRenderer:
         GL state touched here (blend, depth, cull, masks) is reset to moderngl defaults (all
         disabled, depth and colour masks on) on return.
         """
+        if self.profile_passes:
+            self.ctx.finish()
+            self.last_pass_ms = {}
+            self._t_mark = time.perf_counter()
         scene.validate()
         ctx = self.ctx
         assert target.size is not None, "SceneTarget.ensure(size) first"
@@ -432,6 +418,9 @@ class SceneRenderer:
             for pass_, sel in (("opaque", rows[~ghost]), ("ghost", rows[ghost])):
                 self._inst[kind, pass_].upload(sel)
                 counts[f"{kind}_{pass_}"] = len(sel)
+        counts["prim_triangles"] = sum(
+            counts[f"{kind}_{pass_}"] * n for (kind, pass_), n in self._unit_triangles.items()
+        )
         geom_draws, geom_bounds = self._geom_instances(scene)
         all_rows.append(geom_bounds)
         counts["mesh_opaque"] = sum(len(r) for _, p, _, r in geom_draws if p == "opaque")
@@ -443,6 +432,7 @@ class SceneRenderer:
         view = _gl_rect(scene.view_rect, w, h)
         rect = _intersect(self._mesh_rect(np.concatenate(all_rows), camera, proj, w, h), view)
         self._mesh_rect_px = rect
+        self._mark("python")
 
         # 1. clear; meshes go to the MSAA buffer (only inside `rect`) when enabled
         fbo.use()
@@ -459,18 +449,24 @@ class SceneRenderer:
                 fbo.scissor = rect
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
             ctx.cull_face = "back"
+            self._mark("clear")
             self._draw_meshes(counts, "opaque")
+            self._mark("opaque_prims")
             self._draw_geom(geom_draws, "opaque")
+            self._mark("opaque_meshes")
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
             ctx.blend_func = blend
             mesh_fbo.depth_mask = False
             self._draw_meshes(counts, "ghost")
+            self._mark("ghost_prims")
             self._draw_geom(geom_draws, "ghost")
+            self._mark("ghost_meshes")
             mesh_fbo.depth_mask = True
             # 2. resolve colour and depth of the rectangle into the single-sample buffer
             if msaa_fbo is not None:
                 msaa_fbo.scissor = None
                 target.resolve(rect)
+                self._mark("resolve")
         fbo.use()
         fbo.scissor = view  # None = the whole frame
 
@@ -491,10 +487,12 @@ class SceneRenderer:
                 self._line_inst["grid"].upload(rows)
                 ln.set("u_grid", 1.0)
                 self._line_vaos["grid"].render(moderngl.TRIANGLES, vertices=6, instances=n_grid)
+        self._mark("grid")
         ln.set("u_grid", 0.0)
         if len(depth_lines):
             self._line_inst["depth"].upload(depth_lines)
             self._line_vaos["depth"].render(moderngl.TRIANGLES, vertices=6, instances=len(depth_lines))
+        self._mark("depth_lines")
 
         ntri = len(scene.tri_vertices)
         if ntri:
@@ -504,11 +502,13 @@ class SceneRenderer:
             self._tri_buf.upload(data)
             self._tri.set("u_view_proj", _mat(vp))
             self._tri_vao.render(moderngl.TRIANGLES, vertices=ntri)
+        self._mark("translucent_tris")
 
         if len(top_lines):
             ctx.enable_only(moderngl.BLEND)
             self._line_inst["top"].upload(top_lines)
             self._line_vaos["top"].render(moderngl.TRIANGLES, vertices=6, instances=len(top_lines))
+        self._mark("top_lines")
 
         fbo.depth_mask = True
         fbo.scissor = None
@@ -525,7 +525,10 @@ class SceneRenderer:
 
     @property
     def last_counts(self) -> dict[str, int]:
-        """Instance/primitive counts drawn by the last :meth:`render` (for tests and stats)."""
+        """Instance/primitive counts drawn by the last :meth:`render` (for tests and stats):
+        instances per kind and pass (``capsule_ghost`` ...), ``prim_triangles`` (the capsules',
+        spheres' and cylinders' triangles), ``mesh_triangles`` (the mesh instances'), lines,
+        translucent triangles and grid segments."""
         return dict(self._counts)
 
     def release(self) -> None:
