@@ -6,7 +6,15 @@
   Extra user textures can be shown with ``imgui.image`` after :meth:`register_texture`.
 * Geometry: ImGui vertices are 20 bytes (2f position in pixels, 2f uv, 4 unorm bytes colour),
   indices 32-bit. All draw lists are concatenated (indices rebased) into two persistent
-  grow-only buffers; each command is one indexed draw with its own scissor rectangle.
+  grow-only buffers, uploaded once a frame; each command is drawn with its own scissor rectangle.
+* Fill cost (llvmpipe): most of the panels' pixels are flat colour — window, frame, menu and
+  plot backgrounds — drawn with every vertex at the font atlas's white pixel, whose texel is
+  exactly (1, 1, 1, 1). :func:`plan_draws` splits each command into runs, in ImGui's order: a
+  run of such triangles covering at least :data:`MIN_SOLID_AREA` pixels is drawn with the
+  ``imgui_solid`` program (the colour alone: no texture fetch, 4 varyings instead of 6) and, when
+  every vertex is opaque, without blending (``src·1 + dst·0 = src``). Both give the same pixels as
+  the textured, blended draw; on llvmpipe they cost about 1/2.4 and 1/4 of it per pixel
+  (``ikplay bench viewer``: the panels' fill was ~10 ms a frame at 1280×720).
 
 Must be constructed and used while the owning ImGui context is current.
 """
@@ -30,6 +38,118 @@ def _view(address: int, nbytes: int, dtype: type) -> np.ndarray:
     return np.frombuffer((ctypes.c_ubyte * nbytes).from_address(address), dtype=dtype)
 
 
+TEXTURED, SOLID, OPAQUE = 0, 1, 2
+"""Kinds of draw in :func:`plan_draws`: textured and blended (ImGui's own), flat colour blended,
+flat opaque colour without blending."""
+MIN_SOLID_AREA = 4096.0
+"""Pixels (one 64×64 llvmpipe tile) a run of flat triangles must cover to get a draw call of its
+own; smaller runs (anti-aliased fringes, check marks) stay in the textured draw, which paints
+them the same: a draw call costs more than the fill it would save."""
+_UV_SLACK = np.float32(1 / 64)
+"""texels of slack around a uv's bilinear footprint (the rasteriser's interpolated uv may differ
+from the vertex's by rounding)."""
+
+
+def white_blocks(pixels: np.ndarray) -> np.ndarray:
+    """(H, W) bool from an (H, W, 4) uint8 texture: True where the 2×2 block of texels from
+    (y, x) to (y + 1, x + 1), clamped to the edge, is all (255, 255, 255, 255) — a bilinear sample
+    whose footprint lies in such blocks is exactly white."""
+    white = (pixels == 255).all(axis=2)
+    right = np.concatenate([white[:, 1:], white[:, -1:]], axis=1)
+    pair = white & right
+    return pair & np.concatenate([pair[1:], pair[-1:]], axis=0)
+
+
+def _flat_uv(u: np.ndarray, v: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """True where a bilinear (CLAMP_TO_EDGE) sample at uv ``(u, v)`` reads only white texels of
+    the texture whose :func:`white_blocks` are ``blocks``, with :data:`_UV_SLACK` of margin."""
+    h, w = blocks.shape
+    tu, tv = u * np.float32(w) - np.float32(0.5), v * np.float32(h) - np.float32(0.5)
+    # footprint: texels floor(t − slack) .. floor(t + slack) + 1, at most 3 wide, covered by the
+    # 2×2 blocks at its first and at its last-but-one texel
+    xa = np.clip(np.floor(tu - _UV_SLACK), 0, w - 1).astype(np.intp)
+    xb = np.clip(np.floor(tu + _UV_SLACK), 0, w - 1).astype(np.intp)
+    ya = np.clip(np.floor(tv - _UV_SLACK), 0, h - 1).astype(np.intp)
+    yb = np.clip(np.floor(tv + _UV_SLACK), 0, h - 1).astype(np.intp)
+    ok = np.isfinite(tu) & np.isfinite(tv)
+    return ok & blocks[ya, xa] & blocks[ya, xb] & blocks[yb, xa] & blocks[yb, xb]
+
+
+def plan_draws(
+    vertices: np.ndarray,
+    indices: np.ndarray,
+    commands: np.ndarray,
+    blocks: list[np.ndarray | None],
+    min_area: float = MIN_SOLID_AREA,
+) -> list[tuple[int, int, int, int]]:
+    """Split ImGui's draw commands into runs drawn the cheapest way that gives the same pixels.
+
+    A triangle is *flat* when its three vertices share one uv whose bilinear footprint in the
+    command's texture is all white texels (the font atlas's white pixel and its other white
+    blocks, which ImGui's fills use): the textured shader then paints exactly the vertex colour.
+    It is *opaque* when, besides, every vertex's colour alpha is 255: blending then gives
+    ``src·1 + dst·0 = src``, the same as not blending.
+
+    Args:
+        vertices: (V, 20) uint8, ImGui's vertices (2f position in pixels, 2f uv, RGBA bytes),
+            every draw list's concatenated.
+        indices: (I,) uint32, the triangles (rebased to ``vertices``).
+        commands: (C, 3) int: ``(first_index, index_count, texture)`` per command in draw order
+            (counts multiples of 3); ``texture`` indexes ``blocks``.
+        blocks: per texture, its :func:`white_blocks` (None: never flat, e.g. a user image).
+        min_area: least pixel area (the triangles' areas summed) of a flat run of its own.
+
+    Returns:
+        ``(first_index, index_count, kind, command)`` in draw order: ``kind`` is
+        :data:`TEXTURED`, :data:`SOLID` (flat) or :data:`OPAQUE` (flat and opaque); neighbouring
+        runs of one command differ in kind. Together they cover every command's triangles once,
+        in ImGui's order, so the painter's order, and the picture, are unchanged.
+    """
+    commands = np.asarray(commands, dtype=np.int64).reshape(-1, 3)
+    n_tri = len(indices) // 3
+    if n_tri == 0 or len(commands) == 0:
+        return []
+    kind = np.zeros(n_tri, dtype=np.int8)
+    cmd = np.full(n_tri, -1, dtype=np.int64)
+    tex = np.full(n_tri, -1, dtype=np.int64)
+    for k, (first, count, t) in enumerate(commands):
+        cmd[first // 3 : (first + count) // 3] = k
+        tex[first // 3 : (first + count) // 3] = t if blocks[t] is not None else -1
+    vb = vertices.reshape(-1, 20)
+    f = vb.view(np.float32)  # (V, 5): x, y, u, v, colour bits
+    i0, i1, i2 = indices[0::3], indices[1::3], indices[2::3]
+    u, v = f[:, 2], f[:, 3]
+    cand = np.flatnonzero(
+        (tex >= 0) & (u[i0] == u[i1]) & (u[i0] == u[i2]) & (v[i0] == v[i1]) & (v[i0] == v[i2])
+    )
+    area = np.zeros(n_tri, dtype=np.float32)
+    if len(cand):
+        c0, c1, c2 = i0[cand], i1[cand], i2[cand]
+        flat = np.zeros(len(cand), dtype=bool)
+        for t in np.unique(tex[cand]):
+            sel = tex[cand] == t
+            flat[sel] = _flat_uv(u[c0[sel]], v[c0[sel]], blocks[t])  # type: ignore[arg-type]
+        alpha = vb[:, 19]
+        opaque = flat & (alpha[c0] == 255) & (alpha[c1] == 255) & (alpha[c2] == 255)
+        kind[cand] = flat.astype(np.int8) + opaque
+        x, y = f[:, 0], f[:, 1]
+        area[cand] = 0.5 * np.abs((x[c1] - x[c0]) * (y[c2] - y[c0]) - (y[c1] - y[c0]) * (x[c2] - x[c0]))
+    starts = np.flatnonzero(np.concatenate(([True], (kind[1:] != kind[:-1]) | (cmd[1:] != cmd[:-1]))))
+    run_kind = kind[starts].astype(np.int64)
+    run_kind[np.add.reduceat(area, starts) < min_area] = TEXTURED
+    run_cmd = cmd[starts]
+    # merge neighbours left with one kind (a small flat run between textured ones) within a
+    # command (one contiguous index range); drop the triangles of skipped commands
+    same = (run_kind[1:] == run_kind[:-1]) & (run_cmd[1:] == run_cmd[:-1])
+    first = (run_cmd >= 0) & np.concatenate(([True], ~same))
+    last = (run_cmd >= 0) & np.concatenate((~same, [True]))
+    ends = np.append(starts[1:], n_tri)
+    return [
+        (int(a) * 3, int(b - a) * 3, int(kd), int(k))
+        for a, b, kd, k in zip(starts[first], ends[last], run_kind[first], run_cmd[first], strict=True)
+    ]
+
+
 class ImGuiRenderer:
     """Renders ``imgui.get_draw_data()`` into a moderngl framebuffer."""
 
@@ -42,6 +162,7 @@ class ImGuiRenderer:
             )
         self.ctx = ctx
         self.prog = load_program(ctx, "imgui")
+        self.solid_prog = load_program(ctx, "imgui_solid")
         self._vbo = GrowBuffer(ctx, 64 * 1024)
         self._ibo = GrowBuffer(ctx, 128 * 1024)
         self.vao = ctx.vertex_array(
@@ -50,7 +171,20 @@ class ImGuiRenderer:
             index_buffer=self._ibo.buffer,
             index_element_size=4,
         )
+        self.solid_vao = ctx.vertex_array(
+            self.solid_prog,
+            [(self._vbo.buffer, "2f 8x 4f1", "in_pos", "in_color")],
+            index_buffer=self._ibo.buffer,
+            index_element_size=4,
+        )
+        self.split_flat = True
+        """draw flat runs with the solid program (:func:`plan_draws`); False = one textured draw
+        per command, as ImGui's reference backends do (same pixels, for comparison)."""
+        self.last_counts: dict[str, int] = {}
+        """the last frame's ``draws`` (of which ``solid_draws`` and ``opaque_draws``: see
+        :func:`plan_draws`), ``vertices``, ``indices`` and ImGui ``commands``."""
         self._textures: dict[int, moderngl.Texture] = {}
+        self._white: dict[int, np.ndarray] = {}  # ImGui's textures' white_blocks (not user images)
         self._user_ids: set[int] = set()
         io = imgui.get_io()
         io.backend_flags |= imgui.BackendFlags_.renderer_has_textures
@@ -85,6 +219,7 @@ class ImGuiRenderer:
                 gl_tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
                 gl_tex.repeat_x = gl_tex.repeat_y = False
                 self._textures[gl_tex.glo] = gl_tex
+                self._white[gl_tex.glo] = white_blocks(np.asarray(pixels).reshape(tex.height, tex.width, 4))
                 tex.set_tex_id(gl_tex.glo)
                 tex.set_status(imgui.ImTextureStatus.ok)
             elif status == imgui.ImTextureStatus.want_updates:
@@ -93,8 +228,10 @@ class ImGuiRenderer:
                 for r in tex.updates:
                     sub = np.ascontiguousarray(img[r.y : r.y + r.h, r.x : r.x + r.w])
                     gl_tex.write(sub, viewport=(r.x, r.y, r.w, r.h))
+                self._white[gl_tex.glo] = white_blocks(img)  # new glyphs: rare, ~0.1 ms
                 tex.set_status(imgui.ImTextureStatus.ok)
             elif status == imgui.ImTextureStatus.want_destroy:
+                self._white.pop(tex.tex_id, None)
                 gl_tex = self._textures.pop(tex.tex_id, None)
                 if gl_tex is not None:
                     gl_tex.release()
@@ -112,18 +249,53 @@ class ImGuiRenderer:
         sx, sy = draw_data.framebuffer_scale.x, draw_data.framebuffer_scale.y
         ox, oy = draw_data.display_pos.x, draw_data.display_pos.y
 
-        vtx_parts, idx_parts, list_starts = [], [], []
+        vtx_parts, idx_parts = [], []
+        commands: list[tuple[int, int, int]] = []  # (first index, count, flat_ok) per kept command
+        scissors: list[tuple[int, int, int, int]] = []
+        textures: list[moderngl.Texture] = []
         vbase = ibase = 0
         for dl in draw_data.cmd_lists:
             nv, ni = dl.vtx_buffer.size(), dl.idx_buffer.size()
             vtx_parts.append(_view(dl.vtx_buffer.data_address(), nv * 20, np.uint8))
             idx = _view(dl.idx_buffer.data_address(), ni * 4, np.uint32)
             idx_parts.append(idx + np.uint32(vbase) if vbase else idx)
-            list_starts.append(ibase)
+            for cmd in dl.cmd_buffer:
+                n = cmd.elem_count
+                if n == 0:
+                    continue  # (user callbacks are not exposed by the bindings)
+                c = cmd.clip_rect
+                x1, y1 = max((c.x - ox) * sx, 0.0), max((c.y - oy) * sy, 0.0)
+                x2, y2 = min((c.z - ox) * sx, fb_w), min((c.w - oy) * sy, fb_h)
+                if x2 <= x1 or y2 <= y1:
+                    continue
+                tex_id = cmd.tex_ref.get_tex_id()
+                tex = self._textures.get(tex_id)
+                if tex is None:
+                    continue
+                commands.append((ibase + cmd.idx_offset, n, len(textures)))
+                scissors.append((int(x1), int(fb_h - y2), int(x2 - x1), int(y2 - y1)))
+                textures.append(tex)
             vbase += nv
             ibase += ni
-        self._vbo.upload(np.concatenate(vtx_parts))
-        self._ibo.upload(np.concatenate(idx_parts))
+        if not commands:
+            return
+        vertices = np.concatenate(vtx_parts)
+        indices = np.concatenate(idx_parts)
+        self._vbo.upload(vertices)
+        self._ibo.upload(indices)
+        if self.split_flat and all(n % 3 == 0 for _, n, _ in commands):
+            blocks = [self._white.get(t.glo) for t in textures]
+            draws = plan_draws(vertices, indices, np.array(commands), blocks)
+        else:
+            draws = [(first, n, TEXTURED, k) for k, (first, n, _) in enumerate(commands)]
+        self.last_counts = {
+            "draws": len(draws),
+            "solid_draws": sum(d[2] == SOLID for d in draws),
+            "opaque_draws": sum(d[2] == OPAQUE for d in draws),
+            "vertices": vbase,
+            "indices": ibase,
+            "commands": len(commands),
+        }
 
         L, R, T, B = ox, ox + dw, oy, oy + dh
         proj = np.array(
@@ -135,6 +307,7 @@ class ImGuiRenderer:
             ],
             dtype=np.float32,
         )
+        proj_bytes = np.ascontiguousarray(proj.T).tobytes()
         fb.use()
         ctx = self.ctx
         ctx.enable_only(moderngl.BLEND)
@@ -145,28 +318,24 @@ class ImGuiRenderer:
             moderngl.ONE,
             moderngl.ONE_MINUS_SRC_ALPHA,
         )
-        self.prog["u_proj"].write(np.ascontiguousarray(proj.T).tobytes())  # type: ignore[union-attr]
+        self.prog["u_proj"].write(proj_bytes)  # type: ignore[union-attr]
         self.prog["u_texture"].value = 0  # type: ignore[union-attr]
-        bound = None
+        self.solid_prog["u_proj"].write(proj_bytes)  # type: ignore[union-attr]
+        bound_tex = bound_cmd = None
+        blending = True
+        vaos = (self.vao, self.solid_vao, self.solid_vao)
         try:
-            for dl, start in zip(draw_data.cmd_lists, list_starts, strict=True):
-                for cmd in dl.cmd_buffer:
-                    if cmd.elem_count == 0:
-                        continue  # (user callbacks are not exposed by the bindings)
-                    c = cmd.clip_rect
-                    x1, y1 = max((c.x - ox) * sx, 0.0), max((c.y - oy) * sy, 0.0)
-                    x2, y2 = min((c.z - ox) * sx, fb_w), min((c.w - oy) * sy, fb_h)
-                    if x2 <= x1 or y2 <= y1:
-                        continue
-                    tex_id = cmd.tex_ref.get_tex_id()
-                    if tex_id != bound:
-                        tex = self._textures.get(tex_id)
-                        if tex is None:
-                            continue
-                        tex.use(0)
-                        bound = tex_id
-                    fb.scissor = (int(x1), int(fb_h - y2), int(x2 - x1), int(y2 - y1))
-                    self.vao.render(moderngl.TRIANGLES, vertices=cmd.elem_count, first=start + cmd.idx_offset)
+            for first, n, kind, k in draws:
+                if k != bound_cmd:
+                    fb.scissor = scissors[k]
+                    bound_cmd = k
+                if kind == TEXTURED and textures[k] is not bound_tex:
+                    textures[k].use(0)
+                    bound_tex = textures[k]
+                if (kind != OPAQUE) != blending:
+                    blending = kind != OPAQUE
+                    ctx.enable_only(moderngl.BLEND if blending else moderngl.NOTHING)
+                vaos[kind].render(moderngl.TRIANGLES, vertices=n, first=first)
         finally:
             fb.scissor = None
             ctx.enable_only(moderngl.NOTHING)
@@ -181,7 +350,10 @@ class ImGuiRenderer:
             if tid not in self._user_ids:
                 t.release()
         self._textures.clear()
+        self._white.clear()
         self.vao.release()
+        self.solid_vao.release()
+        self.solid_prog.release()
         self._vbo.release()
         self._ibo.release()
         self.prog.release()
