@@ -39,12 +39,12 @@ def _view(address: int, nbytes: int, dtype: type) -> np.ndarray:
 
 
 TEXTURED, SOLID, OPAQUE = 0, 1, 2
-"""Kinds of draw in :func:`plan_draws`: textured and blended (ImGui's own), flat colour blended,
-flat opaque colour without blending."""
+"""Kinds of draw in :func:`plan_draws`: textured and blended (ImGui's own); flat colour, blended;
+flat opaque colour, not blended."""
 MIN_SOLID_AREA = 4096.0
-"""Pixels (one 64×64 llvmpipe tile) a run of flat triangles must cover to get a draw call of its
-own; smaller runs (anti-aliased fringes, check marks) stay in the textured draw, which paints
-them the same: a draw call costs more than the fill it would save."""
+"""Pixels (one 64×64 llvmpipe tile) a run must cover to get a draw call of its own; smaller runs
+(anti-aliased fringes, check marks) stay in the neighbouring draw, which paints them the same: a
+draw call costs more than the fill it would save."""
 _UV_SLACK = np.float32(1 / 64)
 """texels of slack around a uv's bilinear footprint (the rasteriser's interpolated uv may differ
 from the vertex's by rounding)."""
@@ -75,6 +75,12 @@ def _flat_uv(u: np.ndarray, v: np.ndarray, blocks: np.ndarray) -> np.ndarray:
     return ok & blocks[ya, xa] & blocks[ya, xb] & blocks[yb, xa] & blocks[yb, xb]
 
 
+def _runs(kind: np.ndarray, cmd: np.ndarray) -> np.ndarray:
+    """Start of each run of equal ``(kind, cmd)``."""
+    change = (kind[1:] != kind[:-1]) | (cmd[1:] != cmd[:-1])
+    return np.flatnonzero(np.concatenate(([True], change)))
+
+
 def plan_draws(
     vertices: np.ndarray,
     indices: np.ndarray,
@@ -97,7 +103,8 @@ def plan_draws(
         commands: (C, 3) int: ``(first_index, index_count, texture)`` per command in draw order
             (counts multiples of 3); ``texture`` indexes ``blocks``.
         blocks: per texture, its :func:`white_blocks` (None: never flat, e.g. a user image).
-        min_area: least pixel area (the triangles' areas summed) of a flat run of its own.
+        min_area: least pixel area (the triangles' areas summed) of a flat run of its own; a
+            smaller one stays in the textured draw.
 
     Returns:
         ``(first_index, index_count, kind, command)`` in draw order: ``kind`` is
@@ -112,41 +119,38 @@ def plan_draws(
     kind = np.zeros(n_tri, dtype=np.int8)
     cmd = np.full(n_tri, -1, dtype=np.int64)
     tex = np.full(n_tri, -1, dtype=np.int64)
-    for k, (first, count, t) in enumerate(commands):
+    for k, (first, count, t) in enumerate(commands.tolist()):
         cmd[first // 3 : (first + count) // 3] = k
         tex[first // 3 : (first + count) // 3] = t if blocks[t] is not None else -1
     vb = vertices.reshape(-1, 20)
     f = vb.view(np.float32)  # (V, 5): x, y, u, v, colour bits
+    x, y, u, v = f[:, 0], f[:, 1], f[:, 2], f[:, 3]
     i0, i1, i2 = indices[0::3], indices[1::3], indices[2::3]
-    u, v = f[:, 2], f[:, 3]
-    cand = np.flatnonzero(
-        (tex >= 0) & (u[i0] == u[i1]) & (u[i0] == u[i2]) & (v[i0] == v[i1]) & (v[i0] == v[i2])
-    )
-    area = np.zeros(n_tri, dtype=np.float32)
+    # candidates: the three vertices share one uv (fills; glyphs and lines span texels)
+    u0, v0 = u[i0], v[i0]
+    cand = np.flatnonzero((tex >= 0) & (u0 == u[i1]) & (u0 == u[i2]) & (v0 == v[i1]) & (v0 == v[i2]))
+    area = np.zeros(n_tri, dtype=np.float32)  # of the candidates (only flat runs are measured)
     if len(cand):
         c0, c1, c2 = i0[cand], i1[cand], i2[cand]
-        flat = np.zeros(len(cand), dtype=bool)
-        for t in np.unique(tex[cand]):
-            sel = tex[cand] == t
-            flat[sel] = _flat_uv(u[c0[sel]], v[c0[sel]], blocks[t])  # type: ignore[arg-type]
+        x0, y0 = x[c0], y[c0]
+        area[cand] = 0.5 * np.abs((x[c1] - x0) * (y[c2] - y0) - (y[c1] - y0) * (x[c2] - x0))
         alpha = vb[:, 19]
-        opaque = flat & (alpha[c0] == 255) & (alpha[c1] == 255) & (alpha[c2] == 255)
-        kind[cand] = flat.astype(np.int8) + opaque
-        x, y = f[:, 0], f[:, 1]
-        area[cand] = 0.5 * np.abs((x[c1] - x[c0]) * (y[c2] - y[c0]) - (y[c1] - y[c0]) * (x[c2] - x[c0]))
-    starts = np.flatnonzero(np.concatenate(([True], (kind[1:] != kind[:-1]) | (cmd[1:] != cmd[:-1]))))
-    run_kind = kind[starts].astype(np.int64)
-    run_kind[np.add.reduceat(area, starts) < min_area] = TEXTURED
-    run_cmd = cmd[starts]
-    # merge neighbours left with one kind (a small flat run between textured ones) within a
-    # command (one contiguous index range); drop the triangles of skipped commands
-    same = (run_kind[1:] == run_kind[:-1]) & (run_cmd[1:] == run_cmd[:-1])
-    first = (run_cmd >= 0) & np.concatenate(([True], ~same))
-    last = (run_cmd >= 0) & np.concatenate((~same, [True]))
+        opaque = (alpha[c0] == 255) & (alpha[c1] == 255) & (alpha[c2] == 255)
+        t_c = tex[cand]
+        for t in np.unique(t_c):
+            mine = t_c == t
+            flat = mine & _flat_uv(u0[cand], v0[cand], blocks[t])  # type: ignore[arg-type]
+            kind[cand[flat]] = np.where(opaque[flat], OPAQUE, SOLID)
+    # small flat runs stay in the textured draw (which paints them the same)
+    starts = _runs(kind, cmd)
+    small = (kind[starts] != TEXTURED) & (np.add.reduceat(area, starts) < min_area)
+    kind[np.repeat(small, np.diff(np.append(starts, n_tri)))] = TEXTURED
+    starts = _runs(kind, cmd)
     ends = np.append(starts[1:], n_tri)
+    keep = cmd[starts] >= 0  # the triangles of skipped commands are left out
     return [
-        (int(a) * 3, int(b - a) * 3, int(kd), int(k))
-        for a, b, kd, k in zip(starts[first], ends[last], run_kind[first], run_cmd[first], strict=True)
+        (int(a) * 3, int(b - a) * 3, int(kind[a]), int(cmd[a]))
+        for a, b in zip(starts[keep], ends[keep], strict=True)
     ]
 
 
@@ -252,7 +256,9 @@ class ImGuiRenderer:
         vtx_parts, idx_parts = [], []
         commands: list[tuple[int, int, int]] = []  # (first index, count, flat_ok) per kept command
         scissors: list[tuple[int, int, int, int]] = []
-        textures: list[moderngl.Texture] = []
+        textures: list[moderngl.Texture] = []  # per command
+        slots: dict[int, int] = {}  # GL name -> index in `distinct`
+        distinct: list[moderngl.Texture] = []
         vbase = ibase = 0
         for dl in draw_data.cmd_lists:
             nv, ni = dl.vtx_buffer.size(), dl.idx_buffer.size()
@@ -272,7 +278,10 @@ class ImGuiRenderer:
                 tex = self._textures.get(tex_id)
                 if tex is None:
                     continue
-                commands.append((ibase + cmd.idx_offset, n, len(textures)))
+                if tex.glo not in slots:
+                    slots[tex.glo] = len(distinct)
+                    distinct.append(tex)
+                commands.append((ibase + cmd.idx_offset, n, slots[tex.glo]))
                 scissors.append((int(x1), int(fb_h - y2), int(x2 - x1), int(y2 - y1)))
                 textures.append(tex)
             vbase += nv
@@ -284,7 +293,7 @@ class ImGuiRenderer:
         self._vbo.upload(vertices)
         self._ibo.upload(indices)
         if self.split_flat and all(n % 3 == 0 for _, n, _ in commands):
-            blocks = [self._white.get(t.glo) for t in textures]
+            blocks = [self._white.get(t.glo) for t in distinct]
             draws = plan_draws(vertices, indices, np.array(commands), blocks)
         else:
             draws = [(first, n, TEXTURED, k) for k, (first, n, _) in enumerate(commands)]
