@@ -292,7 +292,7 @@ class ImGuiRenderer:
         indices = np.concatenate(idx_parts)
         self._vbo.upload(vertices)
         self._ibo.upload(indices)
-        if self.split_flat and all(n % 3 == 0 for _, n, _ in commands):
+        if self.split_flat and all(first % 3 == 0 and n % 3 == 0 for first, n, _ in commands):
             blocks = [self._white.get(t.glo) for t in distinct]
             draws = plan_draws(vertices, indices, np.array(commands), blocks)
         else:
