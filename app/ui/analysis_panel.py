@@ -33,6 +33,7 @@ from imgui_bundle import imgui
 
 from app.base import actions as A
 from app.base import words
+from app.base.palette import palette_for
 from app.base.state import AppState, UiToggles
 from app.ui.analysis_lecture import (
     ball_comparison,
@@ -79,7 +80,9 @@ def analysis_window(
         return out
     if turned_on and not view.select_tab:
         view.select_tab = _TAB_OF[turned_on[-1]]
-    opened = fixed_window("Analysis", x, y, w, h, closable=True)
+    opened = fixed_window(
+        "Analysis", x, y, w, h, closable=True, behind=palette_for(state.ui.present).background
+    )
     if opened is False:  # the close box turns off everything that keeps the window open
         out += [A.Toggle(name) for name in seen]
     if imgui.begin_tab_bar("analysis"):

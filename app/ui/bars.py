@@ -6,9 +6,10 @@ from imgui_bundle import imgui
 
 from app.base import actions as A
 from app.base import solving
+from app.base.palette import palette_for
 from app.base.state import AppState
 from app.loop.input import CTRL_SHORTCUTS, SHORTCUTS
-from app.ui.common import STATUS_COLOURS_PROJECTOR, tooltip
+from app.ui.common import STATUS_COLOURS_PROJECTOR, docked_background, tooltip
 from app.ui.scale import px
 from app.ui.solver_panel import solver_combo
 
@@ -82,7 +83,8 @@ def status_bar(state: AppState, w: float, h: float, live: bool) -> None:
         | imgui.WindowFlags_.no_focus_on_appearing
         | imgui.WindowFlags_.no_nav
     )
-    imgui.begin("##status", None, flags)
+    with docked_background(palette_for(state.ui.present).background):
+        imgui.begin("##status", None, flags)
     try:
         solver_name = solving.solver_info(state.solver).name
     except Exception:

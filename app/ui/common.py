@@ -3,7 +3,9 @@ width, status colours, tooltips."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 from imgui_bundle import imgui
@@ -11,12 +13,59 @@ from imgui_bundle import imgui
 from ikcore.problem import Status
 
 
-def fixed_window(title: str, x: float, y: float, w: float, h: float, closable: bool = False) -> bool | None:
-    """Begin a docked panel at a fixed place and size; returns ``begin``'s "still open" flag."""
+def _unorm8(c: float) -> int:
+    """A colour channel as the GPU stores it (0..1 → 0..255, rounded)."""
+    return int(min(max(c, 0.0), 1.0) * 255.0 + 0.5)
+
+
+def opaque_over(rgba: Sequence[float], behind: Sequence[float]) -> tuple[float, float, float, float]:
+    """``rgba`` blended over the opaque colour ``behind`` (``src·a + dst·(1 − a)``), computed on
+    the 8-bit values the framebuffer holds, so that drawing the result opaque leaves the pixels
+    drawing ``rgba`` translucently over ``behind`` leaves."""
+    a = _unorm8(rgba[3]) / 255.0
+    mixed = (
+        _unorm8(c) / 255.0 * a + _unorm8(b) / 255.0 * (1.0 - a) for c, b in zip(rgba[:3], behind, strict=True)
+    )
+    r, g, b = (_unorm8(c) / 255.0 for c in mixed)
+    return (r, g, b, 1.0)
+
+
+@contextlib.contextmanager
+def docked_background(behind: Sequence[float] | None) -> Iterator[None]:
+    """Around a docked window's ``begin``: with ``behind`` (the colour under it: the 3D view's
+    clear colour, since the scene draws geometry only inside its view rectangle, between the
+    docked windows), the window's translucent background is drawn opaque, pre-blended over
+    ``behind`` — the same pixels, and on llvmpipe a flat opaque fill costs about half a blended
+    one (the docked panels are ~40 % of a 1280×720 frame). ``None``, or an opaque background
+    already (the projector theme): the style's own colour."""
+    c = imgui.get_style().color_(imgui.Col_.window_bg)
+    if behind is None or c.w >= 1.0:
+        yield
+        return
+    imgui.push_style_color(imgui.Col_.window_bg, imgui.ImVec4(*opaque_over((c.x, c.y, c.z, c.w), behind)))
+    try:
+        yield
+    finally:
+        imgui.pop_style_color()
+
+
+def fixed_window(
+    title: str,
+    x: float,
+    y: float,
+    w: float,
+    h: float,
+    closable: bool = False,
+    behind: Sequence[float] | None = None,
+) -> bool | None:
+    """Begin a docked panel at a fixed place and size; returns ``begin``'s "still open" flag.
+    ``behind``: the colour under the window when it is only the 3D view's clear colour (see
+    :func:`docked_background`)."""
     imgui.set_next_window_pos(imgui.ImVec2(x, y), imgui.Cond_.always)
     imgui.set_next_window_size(imgui.ImVec2(w, h), imgui.Cond_.always)
     flags = imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
-    return imgui.begin(title, True if closable else None, flags)[1]
+    with docked_background(behind):
+        return imgui.begin(title, True if closable else None, flags)[1]
 
 
 @dataclass

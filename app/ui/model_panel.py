@@ -9,6 +9,7 @@ import numpy as np
 from imgui_bundle import imgui
 
 from app.base import actions as A
+from app.base.palette import palette_for
 from app.base.state import AppState
 from app.base.words import dof_label, joint_label, kind_tooltip, kind_word
 from app.features.scenes import preset_menu
@@ -20,7 +21,7 @@ from ikcore import JointKind
 def model_panel(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
     """Preset choice and the joint sliders (forward-kinematics mode)."""
     out: list[A.Action] = []
-    fixed_window("Model", x, y, w, h)
+    fixed_window("Model", x, y, w, h, behind=palette_for(state.ui.present).background)
     names = [n for n, _ in preset_menu()]
     if state.scene_name not in names:
         names.append(state.scene_name)

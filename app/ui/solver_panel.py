@@ -137,7 +137,7 @@ def solver_combo(state: AppState, label: str) -> list[A.Action]:
 def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> list[A.Action]:
     """Solver choice, parameters, status and the convergence plot."""
     out: list[A.Action] = []
-    fixed_window("Solver", x, y, w, h)
+    fixed_window("Solver", x, y, w, h, behind=palette_for(state.ui.present).background)
     out += solver_combo(state, "method")
     info = solving.solver_info(state.solver)
     desc = getattr(info, "description", "")
