@@ -8,13 +8,16 @@
   indices 32-bit. All draw lists are concatenated (indices rebased) into two persistent
   grow-only buffers, uploaded once a frame; each command is drawn with its own scissor rectangle.
 * Fill cost (llvmpipe): most of the panels' pixels are flat colour — window, frame, menu and
-  plot backgrounds — drawn with every vertex at the font atlas's white pixel, whose texel is
+  plot backgrounds — drawn with all three vertices at one uv inside a white block of the font
+  atlas (its white pixel, or the 1.92 atlas's other white texels), where the texture reads
   exactly (1, 1, 1, 1). :func:`plan_draws` splits each command into runs, in ImGui's order: a
   run of such triangles covering at least :data:`MIN_SOLID_AREA` pixels is drawn with the
   ``imgui_solid`` program (the colour alone: no texture fetch, 4 varyings instead of 6) and, when
   every vertex is opaque, without blending (``src·1 + dst·0 = src``). Both give the same pixels as
-  the textured, blended draw; on llvmpipe they cost about 1/2.4 and 1/4 of it per pixel
-  (``ikplay bench viewer``: the panels' fill was ~10 ms a frame at 1280×720).
+  the textured, blended draw (tests/render/test_imgui_renderer.py compares them bit for bit); on
+  llvmpipe a flat blended pixel costs about 1/2.4 of a textured one and a flat opaque one about
+  1/4. What is left is mostly the glyphs: ~2,000 small textured quads a frame, whose cost is
+  per triangle rather than per pixel (nearest sampling saved under 0.6 ms of CPU a frame).
 
 Must be constructed and used while the owning ImGui context is current.
 """
@@ -254,7 +257,7 @@ class ImGuiRenderer:
         ox, oy = draw_data.display_pos.x, draw_data.display_pos.y
 
         vtx_parts, idx_parts = [], []
-        commands: list[tuple[int, int, int]] = []  # (first index, count, flat_ok) per kept command
+        commands: list[tuple[int, int, int]] = []  # (first index, count, texture slot) per kept command
         scissors: list[tuple[int, int, int, int]] = []
         textures: list[moderngl.Texture] = []  # per command
         slots: dict[int, int] = {}  # GL name -> index in `distinct`
