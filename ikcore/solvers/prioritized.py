@@ -277,6 +277,8 @@ class _Context:
     """the last few (e, residuals) pairs, by identity of e (e arrays are never modified)."""
     reasons_memo: list = field(default_factory=list, repr=False, compare=False)
     """the last iterate's per-goal reasons (:func:`_reasons`)."""
+    proof_memo: list = field(default_factory=list, repr=False, compare=False)
+    """[q, problem, {goal: proven}]: the unreachability proofs at the last iterate (:func:`_proven`)."""
 
     def residuals(self, e: Array) -> tuple[Array, Array]:
         """``stack.residuals(e)``, remembered for the last few error arrays."""
@@ -856,14 +858,28 @@ def _settled_status(
 
 def _unmet_proven(problem: Problem, ctx: _Context, state: PrioritizedState) -> bool:
     """True when every unmet goal is provably out of reach from ``state.q`` — by the test every
-    iterative solver uses (:func:`ikcore.solvers.iterative.proven_unreachable`: the reach ball,
-    or a confirmed minimum of the goal's own error; never a saddle or a folded start)."""
-    from .iterative import proven_unreachable
-
-    pos, ori = ctx.stack.residuals(state.e)
+    iterative solver uses (:func:`_proven`: the reach ball, or a confirmed minimum of the goal's
+    own error; never a saddle or a folded start). Stops at the first unmet goal without a proof."""
+    pos, ori = ctx.residuals(state.e)
     unmet = [i for i in range(len(problem.goals))
              if pos[i] > problem.tol_position or ori[i] > problem.tol_orientation]  # fmt: skip
-    return bool(unmet) and bool(proven_unreachable(problem, state.q)[unmet].all())
+    return bool(unmet) and all(_proven(problem, ctx, state.q, i) for i in unmet)
+
+
+def _proven(problem: Problem, ctx: _Context, q: Array, i: int) -> bool:
+    """:func:`ikcore.solvers.iterative.proven_unreachable` of goal ``i`` alone at ``q`` (the test
+    is per goal, so asking for one goal gives that goal's entry of the whole problem's answer),
+    remembered for the last ``q`` (by identity: iterates are never modified) — the settled status
+    and the diagnosis of the same answer ask for the same proofs."""
+    from .iterative import proven_unreachable
+
+    memo = ctx.proof_memo
+    if not memo or memo[0] is not q or memo[1] is not problem:
+        memo[:] = [q, problem, {}]
+    known: dict[int, bool] = memo[2]
+    if i not in known:
+        known[i] = bool(proven_unreachable(problem.with_goals((problem.goals[i],)), q)[0])
+    return known[i]
 
 
 def _reasons(
@@ -911,7 +927,6 @@ def _diagnose(
         Vr = Vt[s > params.sv_tol]
         P = P - Vr.T @ Vr
     tiny = 1e-4
-    proven = None
     for i, _g in enumerate(problem.goals):
         if pos[i] <= problem.tol_position and ori[i] <= problem.tol_orientation:
             continue
@@ -921,13 +936,9 @@ def _diagnose(
         grad = Jg.T @ eg
         scale = max(float(np.linalg.norm(Jg)) * float(np.linalg.norm(eg)), 1e-300)
         if np.linalg.norm(grad) <= tiny * scale:
-            if proven is None:
-                from .iterative import proven_unreachable
-
-                proven = proven_unreachable(problem, q)
             out[i] = (
                 "out of reach: its error is stationary over every free joint"
-                if proven[i]
+                if _proven(problem, ctx, q, i)
                 else "at a stationary point of its own error that is no proof (a saddle, a singular "
                 "pose such as a folded arm, or a local minimum another start beats)"
             )
