@@ -24,6 +24,14 @@ from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
 
+try:  # the gufunc behind np.linalg.eigh (see _eigh)
+    from numpy.linalg._umath_linalg import eigh_lo as _EIGH_LO
+except ImportError:  # pragma: no cover - another numpy layout: the public wrapper
+
+    def _EIGH_LO(G: Array, signature: str = "") -> tuple[Array, Array]:
+        return np.linalg.eigh(G)
+
+
 __all__ = ["prioritized_direction"]
 
 
@@ -70,7 +78,8 @@ def prioritized_direction(
     σ_r > sv_tol.
     """
     L = len(errors)
-    lam2 = np.broadcast_to(np.asarray(damping, dtype=float), (L,)) ** 2
+    lam = np.asarray(damping, dtype=float)
+    lam2 = lam * lam if lam.shape == (L,) else np.broadcast_to(lam, (L,)) ** 2
     n = jacobians[0].shape[1] if L else (posture.shape[0] if posture is not None else 0)
     free = np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
     clamped = np.zeros(n, dtype=bool)
@@ -78,10 +87,10 @@ def prioritized_direction(
     ranks: list[int] = [0] * L
     dq = dq_fixed
     any_fixed = False
+    sv2 = sv_tol * sv_tol
     for _ in range(n + 1):
         use = free & ~clamped
-        all_cols = bool(use.all())
-        cols = None if all_cols else np.flatnonzero(use)
+        cols = None if use.all() else np.flatnonzero(use)
         na = n if cols is None else cols.size
         dq = dq_fixed.copy()
         if na:
@@ -97,13 +106,13 @@ def prioritized_direction(
                 if k:
                     r = r - Ja @ x
                 Jt = Ja if P is None else Ja @ P
-                w, U = np.linalg.eigh(Jt @ Jt.T)
+                w, U = _eigh(Jt @ Jt.T)
                 np.maximum(w, 0.0, out=w)
                 JtU = Jt.T @ U
                 Utr = U.T @ r
                 if gradients is not None:  # |J̃ᵀ r| = |diag(σ) Uᵀ r| (J̃ᵀ U has orthogonal columns)
                     gn = math.sqrt(float(w @ (Utr * Utr)))
-                    sc = math.sqrt(float(w.sum())) * float(np.linalg.norm(r))
+                    sc = math.sqrt(float(w.sum())) * math.sqrt(float(r @ r))
                     grads[k] = gn / sc if sc > 0 else 0.0
                 delta = JtU @ (Utr / (w + lam2[k]))
                 if P is not None:
@@ -112,20 +121,21 @@ def prioritized_direction(
                     # this, up to 1e-3 of a higher level's task-space step leaked on random
                     # trees; with it ≤ 3e-13)
                     delta = P @ delta
+                inc = float(np.abs(delta).max()) if delta.size else 0.0
                 if max_step is not None:
                     alpha = _budget(x, delta, max_step)
                     if alpha < 1.0:
                         x = x + alpha * delta
-                        incs[k] = alpha * float(np.abs(delta).max())
+                        incs[k] = alpha * inc
                         exhausted = True
                         break
-                incs[k] = float(np.abs(delta).max()) if delta.size else 0.0
+                incs[k] = inc
                 x = x + delta
-                keep = w > sv_tol * sv_tol
-                nk = int(keep.sum())
+                keep = w > sv2
+                nk = int(np.count_nonzero(keep))
                 ranks[k] = nk
                 if nk and (k < L - 1 or posture is not None):  # (the last projector is unused)
-                    Vr = JtU[:, keep] / np.sqrt(w[keep])
+                    Vr = JtU / np.sqrt(w) if nk == w.size else JtU[:, keep] / np.sqrt(w[keep])
                     P = (np.eye(na) if P is None else P) - Vr @ Vr.T
             if posture is not None and not exhausted:
                 z = posture if cols is None else posture[cols]
@@ -144,11 +154,12 @@ def prioritized_direction(
                 dq[cols] += x
         if lower is None and upper is None:
             break
-        viol = np.zeros(n, dtype=bool)
         if lower is not None:
-            viol |= dq < lower - 1e-12
-        if upper is not None:
-            viol |= dq > upper + 1e-12
+            viol = dq < lower - 1e-12
+            if upper is not None:
+                viol |= dq > upper + 1e-12
+        else:
+            viol = dq > upper + 1e-12
         viol &= ~clamped
         if not viol.any():
             break
@@ -160,9 +171,15 @@ def prioritized_direction(
     return dq, clamped, ranks
 
 
+def _eigh(G: Array) -> tuple[Array, Array]:
+    """``np.linalg.eigh(G)`` of one real symmetric matrix (lower triangle), without the wrapper's
+    checks (the same LAPACK call: identical values; about half the cost at 12 × 12)."""
+    return _EIGH_LO(G, signature="d->dd")
+
+
 def _budget(x: Array, delta: Array, limit: float) -> float:
     """Largest α ∈ [0, 1] with ``|x + α δ|_∞ ≤ limit`` (given ``|x|_∞ ≤ limit``)."""
-    if float(np.max(np.abs(x + delta), initial=0.0)) <= limit:
+    if not x.size or float(np.abs(x + delta).max()) <= limit:
         return 1.0
     with np.errstate(divide="ignore", invalid="ignore"):
         a = np.where(delta > 0, (limit - x) / delta, np.where(delta < 0, (-limit - x) / delta, np.inf))

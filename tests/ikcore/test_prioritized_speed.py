@@ -31,3 +31,18 @@ def test_a_proof_of_one_goal_is_that_goals_entry_of_the_whole_problem() -> None:
     assert r.status is Status.STALLED  # goal 1 unmet without a proof: not UNREACHABLE
     assert r.goals[0].reason.startswith("out of reach")
     assert np.all(np.isfinite(r.q))
+
+
+def test_the_bare_eigh_is_numpys_eigh() -> None:
+    """``nullspace._eigh`` calls the gufunc behind ``np.linalg.eigh`` without its checks: the
+    values and vectors must be numpy's, bit for bit (the null-space step's projectors and
+    damped steps are built from them)."""
+    from ikcore.solvers.nullspace import _eigh
+
+    rng = np.random.default_rng(7)
+    for m in (1, 2, 8, 12):
+        A = rng.normal(size=(m, 40))
+        G = A @ A.T
+        w, U = _eigh(G)
+        w0, U0 = np.linalg.eigh(G)
+        assert np.array_equal(w, w0) and np.array_equal(U, U0)
