@@ -107,7 +107,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -121,7 +121,7 @@ from ..kinematics import (
     forward_kinematics,
 )
 from ..model import Model
-from ..problem import GoalKind, Problem, SolveResult, Status, Trace, goal_reports
+from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace, goal_reports
 from .base import SolverInfo, SolverParams, SolverState, param
 from .nullspace import prioritized_direction
 
@@ -961,8 +961,101 @@ def _diagnose(
     return out
 
 
+class _Explanation:
+    """The per-goal reasons of one answer (:func:`_reasons`), diagnosed on first read.
+
+    A drag re-solves every frame and most frames' reasons are never looked at (the bench rows,
+    a batch, an interim TIME_BUDGET answer the next frame replaces); the diagnosis (an SVD per
+    level, a Jacobian, proofs) is made when the viewer's "why" tooltip, the message or a test
+    reads a reason. The status never depends on it (it is decided before, in :func:`step` /
+    :func:`finish`). ``state`` is immutable, so the answer is the one an eager diagnosis gave.
+    """
+
+    __slots__ = ("_args", "_out")
+
+    def __init__(self, problem: Problem, ctx: _Context, state: PrioritizedState, params: PrioritizedParams):
+        self._args: tuple | None = (problem, ctx, state, params)
+        self._out: tuple[str, ...] | None = None
+
+    def reasons(self) -> tuple[str, ...]:
+        if self._out is None:
+            args = self._args
+            assert args is not None
+            self._out = tuple(_reasons(*args))
+            self._args = None  # (the diagnosed state need not be kept alive)
+        return self._out
+
+    def message(self, reports: tuple[GoalReport, ...]) -> str:
+        """The result's message: the unmet goals with their reasons."""
+        unmet = [r for r in reports if not r.met]
+        return f"{len(unmet)} of {len(reports)} goals unmet: " + "; ".join(
+            f"{r.name} ({r.reason or 'unmet'})" for r in unmet
+        )
+
+
+class _Lazy:
+    """A report's text still to be made: ``text()`` gives it (see :class:`_Explanation`)."""
+
+    __slots__ = ("make",)
+
+    def __init__(self, make: Any) -> None:
+        self.make = make
+
+
+def _lazy_text(name: str) -> property:
+    """A dataclass field whose value may be given as :class:`_Lazy`: made on first read, then
+    kept (the frozen dataclass's ``__init__`` stores it through the setter)."""
+    slot = "_" + name
+
+    def get(self: Any) -> str:
+        v = self.__dict__[slot]
+        if isinstance(v, _Lazy):
+            v = self.__dict__[slot] = v.make()
+        return v
+
+    def put(self: Any, value: Any) -> None:
+        self.__dict__[slot] = value
+
+    return property(get, put)
+
+
+class _ExplainedReport(GoalReport):
+    """A :class:`GoalReport` whose ``reason`` is diagnosed when first read (:class:`_Explanation`).
+    Equal to, and pickled / copied as, the plain report with that reason."""
+
+    reason = _lazy_text("reason")  # type: ignore[assignment]
+
+    def __reduce__(self) -> tuple:
+        return GoalReport, tuple(_fields_of(self).values())
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, GoalReport) and _fields_of(self) == _fields_of(other)
+
+    __hash__ = GoalReport.__hash__
+
+
+class _ExplainedResult(SolveResult):
+    """A :class:`SolveResult` whose ``message`` (the unmet goals' reasons) is made when first
+    read. Equal to, and pickled / copied as, the plain result with that message."""
+
+    message = _lazy_text("message")  # type: ignore[assignment]
+
+    def __reduce__(self) -> tuple:
+        return SolveResult, tuple(getattr(self, f.name) for f in fields(SolveResult))
+
+    def __eq__(self, other: object) -> bool:  # (as the plain result's: field by field)
+        if not isinstance(other, SolveResult):
+            return NotImplemented
+        return _compared(self) == _compared(other)
+
+    __hash__ = SolveResult.__hash__
+
+
 def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams | None = None) -> SolveResult:
-    """The :class:`SolveResult` of a (finished or interrupted) state, with per-goal reports."""
+    """The :class:`SolveResult` of a (finished or interrupted) state, with per-goal reports.
+
+    The status and residuals are decided here; the unmet goals' reasons (and the message that
+    lists them) are diagnosed when first read (:class:`_Explanation`)."""
     params = params or PrioritizedParams()
     ctx = _context(problem, params.mode)
     pos, ori = ctx.residuals(state.e)
@@ -972,20 +1065,20 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
         status = Status.CONVERGED if met_all else Status.MAX_ITERATIONS
     if status is Status.CONVERGED and not met_all:  # never claim convergence that did not happen
         status = Status.STALLED
-    reasons = None if met_all else _reasons(problem, ctx, state, params)
-    reports = goal_reports(problem, pos, ori, levels=ctx.goal_level, reasons=reasons)
+    reports = goal_reports(problem, pos, ori, levels=ctx.goal_level)
     q = state.q.copy()
     model = problem.model
     if problem.use_limits:
         active = (q <= model.lower + 1e-9) | (q >= model.upper - 1e-9)
     else:
         active = np.zeros(model.nq, dtype=bool)
-    unmet = [r for r in reports if not r.met]
-    if not unmet:
-        msg = f"all {len(reports)} goals met in {state.iteration} iterations"
-    else:
-        msg = f"{len(unmet)} of {len(reports)} goals unmet: " + "; ".join(
-            f"{r.name} ({r.reason or 'unmet'})" for r in unmet
+    why = None if met_all else _Explanation(problem, ctx, state, params)
+    if why is not None:
+        reports = tuple(
+            r
+            if r.met
+            else _ExplainedReport(**{**_fields_of(r), "reason": _Lazy(lambda i=i: why.reasons()[i])})
+            for i, r in enumerate(reports)
         )
     trace = None
     if state.tracing and state.trace_q:
@@ -995,7 +1088,8 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
             step=np.array(state.trace_step),
             damping=np.array(state.trace_damping),
         )
-    return SolveResult(
+    kind = _ExplainedResult if why is not None else SolveResult
+    return kind(
         q=q,
         status=status,
         position_error=float(pos.max()) if pos.size else 0.0,
@@ -1003,12 +1097,26 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
         iterations=state.iteration,
         wall_time=time.perf_counter() - state.started,
         active_limits=active,
-        goals=tuple(reports),
+        goals=reports,
         trace=trace,
         solver="weighted" if params.mode == "weighted" else "prioritized",
-        message=msg,
+        message=(
+            f"all {len(reports)} goals met in {state.iteration} iterations"
+            if why is None
+            else _Lazy(lambda: why.message(reports))
+        ),
         closest_reach=_closest_reach(problem, state.e) if status is Status.UNREACHABLE else None,
     )
+
+
+def _compared(result: SolveResult) -> tuple:
+    """What the plain :class:`SolveResult`'s ``==`` compares: its fields, as a tuple."""
+    return tuple(getattr(result, f.name) for f in fields(SolveResult) if f.compare)
+
+
+def _fields_of(report: GoalReport) -> dict[str, Any]:
+    """A report's fields by name (a lazy reason is made)."""
+    return {f.name: getattr(report, f.name) for f in fields(GoalReport)}
 
 
 def _closest_reach(problem: Problem, e: Array) -> Array | None:

@@ -46,3 +46,61 @@ def test_the_bare_eigh_is_numpys_eigh() -> None:
         w, U = _eigh(G)
         w0, U0 = np.linalg.eigh(G)
         assert np.array_equal(w, w0) and np.array_equal(U, U0)
+
+
+def _cart_stalled():
+    from .multigoal_models import cart_two_arms
+
+    p = Problem(
+        cart_two_arms(),
+        (
+            position_goal("l_tip", [-5, 0, 1], priority=1),
+            position_goal("r_tip", [5, 0, 1], weight=3.0, priority=2),
+        ),
+    )
+    return p, np.array([0.0, 0.3, 0.2, -0.3, 0.1])
+
+
+def test_the_diagnosis_is_made_when_a_reason_is_read_and_is_the_eager_one(monkeypatch) -> None:
+    """An unmet answer's reasons are diagnosed on first read, once, and they (and the message)
+    are what diagnosing the final state right away gives; the status is decided without them."""
+    p, q0 = _cart_stalled()
+    params = P.PrioritizedParams()
+    st = P.start(p, q0, params)
+    while st.done is None:
+        st = P.step(p, st, params)
+    ctx = P._context(p, params.mode)
+    eager = P._diagnose(p, ctx, st, params)  # before finish: what the reasons must be
+    calls = []
+    real = P._diagnose
+    monkeypatch.setattr(P, "_diagnose", lambda *a: calls.append(1) or real(*a))
+    ctx.reasons_memo.clear()
+    r = P.finish(p, st, params)
+    assert r.status is Status.STALLED and calls == []  # decided, nothing diagnosed yet
+    assert [g.reason for g in r.goals] == ["", eager[1]] and "higher-priority" in eager[1]
+    assert r.message == f"1 of 2 goals unmet: {r.goals[1].name} ({eager[1]})"
+    assert calls == [1]  # once, for the reports and the message together
+    assert [g.reason for g in r.goals] == ["", eager[1]] and calls == [1]
+
+
+def test_a_lazily_explained_result_equals_copies_and_pickles_as_the_plain_one() -> None:
+    import copy
+    import dataclasses
+    import pickle
+
+    from ikcore.problem import GoalReport, SolveResult
+
+    p, q0 = _cart_stalled()
+    r = P.solve(p, q0)
+    plain = SolveResult(**{f.name: getattr(r, f.name) for f in dataclasses.fields(SolveResult)})
+    for other in (pickle.loads(pickle.dumps(r)), copy.deepcopy(r), dataclasses.replace(r, solver="x")):
+        assert type(other) in (SolveResult, type(r))
+        assert other.message == plain.message and other.goals == plain.goals
+        assert all(
+            type(g) is GoalReport or g.reason == h.reason
+            for g, h in zip(other.goals, plain.goals, strict=True)
+        )
+    assert (
+        r.goals == plain.goals and r.goals[1] == plain.goals[1] and hash(r.goals[1]) == hash(plain.goals[1])
+    )
+    assert r.goals[1].reason == plain.goals[1].reason != ""
