@@ -155,7 +155,7 @@ def goals_section(state: AppState) -> list[A.Action]:
         if rep is not None:
             imgui.same_line()
             imgui.text_colored(imgui.ImVec4(*colour), "met" if rep.met else "not met")
-            if not rep.met and rep.reason:
+            if not rep.met and imgui.is_item_hovered() and rep.reason:  # (read on hover: diagnosed then)
                 tooltip(rep.reason)
         if i == state.selected_goal:
             imgui.push_item_width(imgui.get_window_width() * 0.45)

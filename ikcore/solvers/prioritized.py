@@ -966,8 +966,7 @@ class _Explanation:
 
     A drag re-solves every frame and most frames' reasons are never looked at (the bench rows,
     a batch, an interim TIME_BUDGET answer the next frame replaces); the diagnosis (an SVD per
-    level, a Jacobian, proofs) is made when the viewer's "why" tooltip, the message or a test
-    reads a reason. The status never depends on it (it is decided before, in :func:`step` /
+    level, a Jacobian, proofs) is made when the viewer's "why" tooltip or a test reads a reason. The status never depends on it (it is decided before, in :func:`step` /
     :func:`finish`). ``state`` is immutable, so the answer is the one an eager diagnosis gave.
     """
 
@@ -985,45 +984,23 @@ class _Explanation:
             self._args = None  # (the diagnosed state need not be kept alive)
         return self._out
 
-    def message(self, reports: tuple[GoalReport, ...]) -> str:
-        """The result's message: the unmet goals with their reasons."""
-        unmet = [r for r in reports if not r.met]
-        return f"{len(unmet)} of {len(reports)} goals unmet: " + "; ".join(
-            f"{r.name} ({r.reason or 'unmet'})" for r in unmet
-        )
-
-
-class _Lazy:
-    """A report's text still to be made: ``text()`` gives it (see :class:`_Explanation`)."""
-
-    __slots__ = ("make",)
-
-    def __init__(self, make: Any) -> None:
-        self.make = make
-
-
-def _lazy_text(name: str) -> property:
-    """A dataclass field whose value may be given as :class:`_Lazy`: made on first read, then
-    kept (the frozen dataclass's ``__init__`` stores it through the setter)."""
-    slot = "_" + name
-
-    def get(self: Any) -> str:
-        v = self.__dict__[slot]
-        if isinstance(v, _Lazy):
-            v = self.__dict__[slot] = v.make()
-        return v
-
-    def put(self: Any, value: Any) -> None:
-        self.__dict__[slot] = value
-
-    return property(get, put)
-
 
 class _ExplainedReport(GoalReport):
-    """A :class:`GoalReport` whose ``reason`` is diagnosed when first read (:class:`_Explanation`).
-    Equal to, and pickled / copied as, the plain report with that reason."""
+    """A :class:`GoalReport` whose ``reason`` is diagnosed when first read: built with
+    ``reason=(explanation, goal index)`` (:class:`_Explanation`), it reads as the string. Equal
+    to, hashed, pickled and copied as the plain report with that reason."""
 
-    reason = _lazy_text("reason")  # type: ignore[assignment]
+    def _get_reason(self) -> str:
+        v = self.__dict__["_reason"]
+        if type(v) is tuple:
+            why, i = v
+            v = self.__dict__["_reason"] = why.reasons()[i]
+        return v
+
+    def _set_reason(self, value: Any) -> None:  # (the frozen dataclass's __init__ stores through it)
+        self.__dict__["_reason"] = value
+
+    reason = property(_get_reason, _set_reason)  # type: ignore[assignment]
 
     def __reduce__(self) -> tuple:
         return GoalReport, tuple(_fields_of(self).values())
@@ -1034,28 +1011,12 @@ class _ExplainedReport(GoalReport):
     __hash__ = GoalReport.__hash__
 
 
-class _ExplainedResult(SolveResult):
-    """A :class:`SolveResult` whose ``message`` (the unmet goals' reasons) is made when first
-    read. Equal to, and pickled / copied as, the plain result with that message."""
-
-    message = _lazy_text("message")  # type: ignore[assignment]
-
-    def __reduce__(self) -> tuple:
-        return SolveResult, tuple(getattr(self, f.name) for f in fields(SolveResult))
-
-    def __eq__(self, other: object) -> bool:  # (as the plain result's: field by field)
-        if not isinstance(other, SolveResult):
-            return NotImplemented
-        return _compared(self) == _compared(other)
-
-    __hash__ = SolveResult.__hash__
-
-
 def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams | None = None) -> SolveResult:
     """The :class:`SolveResult` of a (finished or interrupted) state, with per-goal reports.
 
-    The status and residuals are decided here; the unmet goals' reasons (and the message that
-    lists them) are diagnosed when first read (:class:`_Explanation`)."""
+    The status and residuals are decided here; the unmet goals' reasons are diagnosed when
+    first read (:class:`_Explanation`): the message names the unmet goals only, so showing it
+    every frame costs no diagnosis."""
     params = params or PrioritizedParams()
     ctx = _context(problem, params.mode)
     pos, ori = ctx.residuals(state.e)
@@ -1075,9 +1036,7 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
     why = None if met_all else _Explanation(problem, ctx, state, params)
     if why is not None:
         reports = tuple(
-            r
-            if r.met
-            else _ExplainedReport(**{**_fields_of(r), "reason": _Lazy(lambda i=i: why.reasons()[i])})
+            r if r.met else _ExplainedReport(**{**_fields_of(r), "reason": (why, i)})
             for i, r in enumerate(reports)
         )
     trace = None
@@ -1088,8 +1047,7 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
             step=np.array(state.trace_step),
             damping=np.array(state.trace_damping),
         )
-    kind = _ExplainedResult if why is not None else SolveResult
-    return kind(
+    return SolveResult(
         q=q,
         status=status,
         position_error=float(pos.max()) if pos.size else 0.0,
@@ -1100,18 +1058,17 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
         goals=reports,
         trace=trace,
         solver="weighted" if params.mode == "weighted" else "prioritized",
-        message=(
-            f"all {len(reports)} goals met in {state.iteration} iterations"
-            if why is None
-            else _Lazy(lambda: why.message(reports))
-        ),
+        message=_message(reports, state.iteration),
         closest_reach=_closest_reach(problem, state.e) if status is Status.UNREACHABLE else None,
     )
 
 
-def _compared(result: SolveResult) -> tuple:
-    """What the plain :class:`SolveResult`'s ``==`` compares: its fields, as a tuple."""
-    return tuple(getattr(result, f.name) for f in fields(SolveResult) if f.compare)
+def _message(reports: tuple[GoalReport, ...], iterations: int) -> str:
+    """The result's one line: every goal met, or which are not (their reports say why)."""
+    unmet = [r.name for r in reports if not r.met]
+    if not unmet:
+        return f"all {len(reports)} goals met in {iterations} iterations"
+    return f"{len(unmet)} of {len(reports)} goals unmet: " + "; ".join(unmet) + " (see each goal's reason)"
 
 
 def _fields_of(report: GoalReport) -> dict[str, Any]:

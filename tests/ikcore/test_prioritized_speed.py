@@ -62,8 +62,9 @@ def _cart_stalled():
 
 
 def test_the_diagnosis_is_made_when_a_reason_is_read_and_is_the_eager_one(monkeypatch) -> None:
-    """An unmet answer's reasons are diagnosed on first read, once, and they (and the message)
-    are what diagnosing the final state right away gives; the status is decided without them."""
+    """An unmet answer's reasons are diagnosed on first read, once, and they are what diagnosing
+    the final state right away gives; the status and the message (which names the unmet goals,
+    shown every frame) are made without them."""
     p, q0 = _cart_stalled()
     params = P.PrioritizedParams()
     st = P.start(p, q0, params)
@@ -76,31 +77,32 @@ def test_the_diagnosis_is_made_when_a_reason_is_read_and_is_the_eager_one(monkey
     monkeypatch.setattr(P, "_diagnose", lambda *a: calls.append(1) or real(*a))
     ctx.reasons_memo.clear()
     r = P.finish(p, st, params)
-    assert r.status is Status.STALLED and calls == []  # decided, nothing diagnosed yet
+    assert r.status is Status.STALLED and not r.goals[1].met
+    assert r.message == f"1 of 2 goals unmet: {r.goals[1].name} (see each goal's reason)"
+    assert calls == []  # decided and described, nothing diagnosed yet
     assert [g.reason for g in r.goals] == ["", eager[1]] and "higher-priority" in eager[1]
-    assert r.message == f"1 of 2 goals unmet: {r.goals[1].name} ({eager[1]})"
-    assert calls == [1]  # once, for the reports and the message together
-    assert [g.reason for g in r.goals] == ["", eager[1]] and calls == [1]
+    assert calls == [1]
+    assert [g.reason for g in r.goals] == ["", eager[1]] and calls == [1]  # once
 
 
-def test_a_lazily_explained_result_equals_copies_and_pickles_as_the_plain_one() -> None:
+def test_a_lazily_explained_report_equals_hashes_copies_and_pickles_as_the_plain_one() -> None:
     import copy
     import dataclasses
     import pickle
 
-    from ikcore.problem import GoalReport, SolveResult
+    from ikcore.problem import GoalReport
 
     p, q0 = _cart_stalled()
-    r = P.solve(p, q0)
-    plain = SolveResult(**{f.name: getattr(r, f.name) for f in dataclasses.fields(SolveResult)})
-    for other in (pickle.loads(pickle.dumps(r)), copy.deepcopy(r), dataclasses.replace(r, solver="x")):
-        assert type(other) in (SolveResult, type(r))
-        assert other.message == plain.message and other.goals == plain.goals
-        assert all(
-            type(g) is GoalReport or g.reason == h.reason
-            for g, h in zip(other.goals, plain.goals, strict=True)
-        )
-    assert (
-        r.goals == plain.goals and r.goals[1] == plain.goals[1] and hash(r.goals[1]) == hash(plain.goals[1])
-    )
-    assert r.goals[1].reason == plain.goals[1].reason != ""
+    lazy = P.solve(p, q0).goals[1]
+    assert type(lazy) is not GoalReport and isinstance(lazy, GoalReport)
+    plain = GoalReport(**{f.name: getattr(lazy, f.name) for f in dataclasses.fields(GoalReport)})
+    assert plain.reason.startswith("blocked by higher-priority")
+    for other in (
+        pickle.loads(pickle.dumps(P.solve(p, q0))).goals[1],
+        copy.deepcopy(P.solve(p, q0).goals[1]),
+    ):
+        assert type(other) is GoalReport and other == plain
+    again = P.solve(p, q0).goals[1]
+    assert again == plain and plain == again and hash(again) == hash(plain)
+    assert dataclasses.replace(again, name="x").reason == plain.reason
+    assert again.reason == plain.reason
