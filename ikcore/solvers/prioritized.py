@@ -277,6 +277,8 @@ class _Context:
     """the last few (e, residuals) pairs, by identity of e (e arrays are never modified)."""
     reasons_memo: list = field(default_factory=list, repr=False, compare=False)
     """the last iterate's per-goal reasons (:func:`_reasons`)."""
+    norms_memo: list = field(default_factory=list, repr=False, compare=False)
+    """the last few (e, constraint_tol, level norms) (:func:`_level_norms`)."""
     proof_memo: list = field(default_factory=list, repr=False, compare=False)
     """[q, problem, {goal: proven}]: the unreachability proofs at the last iterate (:func:`_proven`)."""
 
@@ -562,20 +564,28 @@ def _lex_compare(
 
 def _level_norms(problem: Problem, ctx: _Context, e: Array, params: PrioritizedParams) -> tuple[Array, Array]:
     """Per level (L,): the largest goal residual in units of its tolerance, and the same with the
-    hard goals measured against ``constraint_tol`` (> 1 means "not met"). Max over any batch axis."""
+    hard goals measured against ``constraint_tol`` (> 1 means "not met"). Max over any batch axis.
+    Remembered for the last few error arrays (by identity: e arrays are never modified)."""
+    ct = params.constraint_tol
+    memo = ctx.norms_memo
+    for ee, c, out in memo:
+        if ee is e and c == ct:
+            return out
     pos, ori = ctx.residuals(e)
     if pos.ndim > 1:
         pos, ori = pos.max(axis=tuple(range(pos.ndim - 1))), ori.max(axis=tuple(range(ori.ndim - 1)))
     tp, to = problem.tol_position, problem.tol_orientation
     r = np.maximum(pos / tp, ori / to)
-    ct = params.constraint_tol
     r_met = np.where(ctx.hard, np.maximum(pos / min(ct, tp), ori / min(ct, to)), r)
-    L = ctx.levels
-    n = np.zeros(L)
-    n_met = np.zeros(L)
+    n = np.zeros(ctx.levels)
+    n_met = np.zeros(ctx.levels)
     np.maximum.at(n, ctx.goal_level, r)
     np.maximum.at(n_met, ctx.goal_level, r_met)
-    return n, n_met
+    n.flags.writeable = n_met.flags.writeable = False  # (shared by every caller of the memo)
+    out = (n, n_met)
+    memo.insert(0, (e, ct, out))
+    del memo[4:]
+    return out
 
 
 def step(
