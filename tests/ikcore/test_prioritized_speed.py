@@ -106,3 +106,81 @@ def test_a_lazily_explained_report_equals_hashes_copies_and_pickles_as_the_plain
     assert again == plain and plain == again and hash(again) == hash(plain)
     assert dataclasses.replace(again, name="x").reason == plain.reason
     assert again.reason == plain.reason
+
+
+def _humanoid_drag():
+    import dataclasses
+
+    from ikcore import solvers
+    from ikcore.benchmarks.humanoid import far_drag_targets
+    from ikcore.io import load_scene, preset_path
+
+    scene = load_scene(preset_path("humanoid"))
+    info = solvers.get_solver(scene.solver)
+    known = {f.name for f in dataclasses.fields(info.params_type)}
+    params = info.params_type(**{k: v for k, v in scene.solver_params.items() if k in known})
+    targets = far_drag_targets(np.array(scene.goals[2].target), 12)[1:4]
+    return scene, params, targets
+
+
+def _frame(scene, goals, **kw):
+    return Problem(scene.model, tuple(goals), max_iterations=100, rest_weight=0.01, **kw)
+
+
+def test_a_drag_reuses_one_context_and_it_answers_as_a_fresh_one() -> None:
+    """Frames of a drag differ only by targets: every frame's solve gets the same prepared
+    context (``_context``), and its answers are bit for bit those of a solve whose context was
+    just built (the cache emptied before each frame)."""
+    scene, params, targets = _humanoid_drag()
+    cache = scene.model._derived.setdefault("prioritized_contexts", {})
+    q_reused = q_fresh = scene.model.clip_to_limits(scene.start_q)
+    seen = set()
+    for t in targets:
+        goals = list(scene.goals)
+        goals[2] = goals[2].with_target(t)
+        p = _frame(scene, goals)
+        reused = P.solve(p, q_reused, params)
+        seen.add(id(P._context(p, params.mode)))
+        cache.clear()
+        fresh = P.solve(p, q_fresh, params)
+        assert reused.status is fresh.status and reused.iterations == fresh.iterations
+        assert np.array_equal(reused.q, fresh.q)
+        assert [g.reason for g in reused.goals] == [g.reason for g in fresh.goals]
+        q_reused, q_fresh = reused.q, fresh.q
+    p = _frame(scene, scene.goals)
+    assert P._context(p, params.mode) is P._context(_frame(scene, goals), params.mode)  # targets only
+
+
+def test_a_changed_goal_structure_gets_its_own_context() -> None:
+    """Whatever a context holds (levels, weights, hard rows, tolerances, locked joints, rows) is
+    in its key: each change below gets another context, whose solve is a fresh context's."""
+    import dataclasses
+
+    scene, params, _ = _humanoid_drag()
+    base = list(scene.goals)
+    hand = base[2]
+    variants = {
+        "weight": [*base[:2], dataclasses.replace(hand, weight=4.0), *base[3:]],
+        "priority": [*base[:2], dataclasses.replace(hand, priority=5), *base[3:]],
+        "hard": [*base[:2], dataclasses.replace(hand, hard=True), *base[3:]],
+        "site": [*base[:2], dataclasses.replace(hand, site="head_top"), *base[3:]],
+        "axes": [*base[:4], dataclasses.replace(base[4], axes="xyz")],
+        "fewer goals": base[:4],
+    }
+    q0 = scene.model.clip_to_limits(scene.start_q)
+    p0 = _frame(scene, base)
+    ctx0 = P._context(p0, params.mode)
+    problems = {k: _frame(scene, g) for k, g in variants.items()}
+    problems["tolerance"] = _frame(scene, base, tol_position=1e-3)
+    problems["locked"] = _frame(scene, base, locked=(7,))
+    cache = scene.model._derived.setdefault("prioritized_contexts", {})
+    for name, p in problems.items():
+        ctx = P._context(p, params.mode)
+        assert ctx is not ctx0, name
+        assert ctx.stack.m == sum(g.rows for g in p.goals), name
+        P.solve(p0, q0, params)  # the base context in use just before
+        reused = P.solve(p, q0, params)
+        cache.clear()
+        fresh = P.solve(p, q0, params)
+        assert reused.status is fresh.status and np.array_equal(reused.q, fresh.q), name
+    assert P._context(p0, "weighted") is not P._context(p0, "priority")
