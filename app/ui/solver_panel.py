@@ -199,7 +199,9 @@ def solver_panel(state: AppState, x: float, y: float, w: float, h: float) -> lis
             imgui.text_colored(
                 imgui.ImVec4(1.0, 0.62, 0.12, 1.0), f"target out of reach by {res.position_error:.3f} m"
             )
-        if res.message and not paused:
+        # (while a target is dragged, each frame brings a new answer: its message, which for
+        # several goals lists the unmet ones' reasons, diagnosed on read, shows at release)
+        if not paused and state.drag is None and res.message:
             imgui.push_text_wrap_pos(0.0)
             imgui.text_disabled(ui_text(res.message))
             imgui.pop_text_wrap_pos()

@@ -1021,12 +1021,50 @@ class _ExplainedReport(GoalReport):
     __hash__ = GoalReport.__hash__
 
 
+class _ExplainedResult(SolveResult):
+    """A :class:`SolveResult` whose ``message`` — the unmet goals with their reasons — is made
+    when first read (built with ``message=reports``, the tuple of reports it lists). Equal to,
+    pickled and copied as, the plain result with that message."""
+
+    def _get_message(self) -> str:
+        v = self.__dict__["_message"]
+        if type(v) is tuple:
+            v = self.__dict__["_message"] = _unmet_message(v)
+        return v
+
+    def _set_message(self, value: Any) -> None:  # (the frozen dataclass's __init__ stores through it)
+        self.__dict__["_message"] = value
+
+    message = property(_get_message, _set_message)  # type: ignore[assignment]
+
+    def __reduce__(self) -> tuple:
+        return SolveResult, tuple(getattr(self, f.name) for f in fields(SolveResult))
+
+    def __eq__(self, other: object) -> bool:  # (the plain result's test: its fields as a tuple)
+        if not isinstance(other, SolveResult):
+            return NotImplemented
+        return _compared(self) == _compared(other)
+
+    __hash__ = SolveResult.__hash__
+
+
+def _compared(result: SolveResult) -> tuple:
+    return tuple(getattr(result, f.name) for f in fields(SolveResult) if f.compare)
+
+
+def _unmet_message(reports: tuple[GoalReport, ...]) -> str:
+    """The result's line for unmet goals: each with its reason (diagnosed here if not yet)."""
+    unmet = [r for r in reports if not r.met]
+    return f"{len(unmet)} of {len(reports)} goals unmet: " + "; ".join(
+        f"{r.name} ({r.reason or 'unmet'})" for r in unmet
+    )
+
+
 def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams | None = None) -> SolveResult:
     """The :class:`SolveResult` of a (finished or interrupted) state, with per-goal reports.
 
-    The status and residuals are decided here; the unmet goals' reasons are diagnosed when
-    first read (:class:`_Explanation`): the message names the unmet goals only, so showing it
-    every frame costs no diagnosis."""
+    The status and residuals are decided here; the unmet goals' reasons, and the message that
+    lists them, are diagnosed when first read (:class:`_Explanation`)."""
     params = params or PrioritizedParams()
     ctx = _context(problem, params.mode)
     pos, ori = ctx.residuals(state.e)
@@ -1057,7 +1095,8 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
             step=np.array(state.trace_step),
             damping=np.array(state.trace_damping),
         )
-    return SolveResult(
+    kind = SolveResult if why is None else _ExplainedResult
+    return kind(
         q=q,
         status=status,
         position_error=float(pos.max()) if pos.size else 0.0,
@@ -1068,17 +1107,9 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
         goals=reports,
         trace=trace,
         solver="weighted" if params.mode == "weighted" else "prioritized",
-        message=_message(reports, state.iteration),
+        message=f"all {len(reports)} goals met in {state.iteration} iterations" if why is None else reports,
         closest_reach=_closest_reach(problem, state.e) if status is Status.UNREACHABLE else None,
     )
-
-
-def _message(reports: tuple[GoalReport, ...], iterations: int) -> str:
-    """The result's one line: every goal met, or which are not (their reports say why)."""
-    unmet = [r.name for r in reports if not r.met]
-    if not unmet:
-        return f"all {len(reports)} goals met in {iterations} iterations"
-    return f"{len(unmet)} of {len(reports)} goals unmet: " + "; ".join(unmet) + " (see each goal's reason)"
 
 
 def _fields_of(report: GoalReport) -> dict[str, Any]:

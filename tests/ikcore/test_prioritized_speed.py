@@ -62,9 +62,9 @@ def _cart_stalled():
 
 
 def test_the_diagnosis_is_made_when_a_reason_is_read_and_is_the_eager_one(monkeypatch) -> None:
-    """An unmet answer's reasons are diagnosed on first read, once, and they are what diagnosing
-    the final state right away gives; the status and the message (which names the unmet goals,
-    shown every frame) are made without them."""
+    """An unmet answer's reasons — and its message, which lists them — are diagnosed on first
+    read, once, and they are what diagnosing the final state right away gives; the status is
+    decided without them."""
     p, q0 = _cart_stalled()
     params = P.PrioritizedParams()
     st = P.start(p, q0, params)
@@ -77,35 +77,40 @@ def test_the_diagnosis_is_made_when_a_reason_is_read_and_is_the_eager_one(monkey
     monkeypatch.setattr(P, "_diagnose", lambda *a: calls.append(1) or real(*a))
     ctx.reasons_memo.clear()
     r = P.finish(p, st, params)
-    assert r.status is Status.STALLED and not r.goals[1].met
-    assert r.message == f"1 of 2 goals unmet: {r.goals[1].name} (see each goal's reason)"
-    assert calls == []  # decided and described, nothing diagnosed yet
-    assert [g.reason for g in r.goals] == ["", eager[1]] and "higher-priority" in eager[1]
-    assert calls == [1]
-    assert [g.reason for g in r.goals] == ["", eager[1]] and calls == [1]  # once
+    assert r.status is Status.STALLED and not r.goals[1].met and r.position_error > 1.0
+    assert calls == []  # decided, nothing diagnosed yet
+    assert r.message == f"1 of 2 goals unmet: {r.goals[1].name} ({eager[1]})"
+    assert calls == [1] and "higher-priority" in eager[1]
+    assert [g.reason for g in r.goals] == ["", eager[1]] and calls == [1]  # once for both
+    r2 = P.finish(p, st, params)
+    assert [g.reason for g in r2.goals] == ["", eager[1]] and calls == [1]  # the memo: same state
 
 
-def test_a_lazily_explained_report_equals_hashes_copies_and_pickles_as_the_plain_one() -> None:
+def test_a_lazily_explained_answer_equals_hashes_copies_and_pickles_as_the_plain_one() -> None:
     import copy
     import dataclasses
     import pickle
 
-    from ikcore.problem import GoalReport
+    from ikcore.problem import GoalReport, SolveResult
 
     p, q0 = _cart_stalled()
-    lazy = P.solve(p, q0).goals[1]
-    assert type(lazy) is not GoalReport and isinstance(lazy, GoalReport)
-    plain = GoalReport(**{f.name: getattr(lazy, f.name) for f in dataclasses.fields(GoalReport)})
-    assert plain.reason.startswith("blocked by higher-priority")
-    for other in (
-        pickle.loads(pickle.dumps(P.solve(p, q0))).goals[1],
-        copy.deepcopy(P.solve(p, q0).goals[1]),
-    ):
-        assert type(other) is GoalReport and other == plain
-    again = P.solve(p, q0).goals[1]
-    assert again == plain and plain == again and hash(again) == hash(plain)
-    assert dataclasses.replace(again, name="x").reason == plain.reason
-    assert again.reason == plain.reason
+    lazy = P.solve(p, q0)
+    assert type(lazy) is not SolveResult and isinstance(lazy, SolveResult)
+    assert type(lazy.goals[1]) is not GoalReport and isinstance(lazy.goals[1], GoalReport)
+    plain_goal = GoalReport(
+        **{f.name: getattr(lazy.goals[1], f.name) for f in dataclasses.fields(GoalReport)}
+    )
+    plain = SolveResult(**{f.name: getattr(lazy, f.name) for f in dataclasses.fields(SolveResult)})
+    assert plain_goal.reason.startswith("blocked by higher-priority") and plain_goal.reason in plain.message
+    for other in (pickle.loads(pickle.dumps(P.solve(p, q0))), copy.deepcopy(P.solve(p, q0))):
+        assert type(other) is SolveResult and type(other.goals[1]) is GoalReport
+        assert other.message == plain.message and other.goals == plain.goals
+    again = P.solve(p, q0)
+    g = again.goals[1]
+    assert g == plain_goal and plain_goal == g and hash(g) == hash(plain_goal)
+    assert dataclasses.replace(again, solver="x").message == plain.message
+    assert dataclasses.replace(g, name="x").reason == plain_goal.reason
+    assert again.goals == plain.goals and again.message == plain.message
 
 
 def _humanoid_drag():

@@ -1,0 +1,41 @@
+"""Issue 13 / 18: while the humanoid's hand is dragged, no frame pays for the prioritized
+solver's "why" diagnosis (its reasons are made when read, and the panels read them only when
+they show them: a goal row's tooltip on hover, the solver panel's message after the release)."""
+
+from __future__ import annotations
+
+from app.cli.bench_viewer import _DRAG_GOAL, _drag_script, _hard_error
+from app.features.scenes import open_scene
+from app.hosts.headless import HeadlessHost
+from app.playground import Playground
+from ikcore.solvers import prioritized as P
+
+
+def test_dragging_far_diagnoses_nothing_and_the_release_shows_the_reasons(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    calls: list[int] = []
+    real = P._diagnose
+    monkeypatch.setattr(P, "_diagnose", lambda *a: calls.append(1) or real(*a))
+    with HeadlessHost(640, 400, msaa=0) as host:
+        app = Playground(open_scene("humanoid"), live=True)
+        app.state.time_budget = 30.0  # the release's solve: generous on a loaded machine
+        for _ in range(3):
+            host.frame([], 1 / 60, app.build)
+        script = _drag_script(app, *host.size, 40, _DRAG_GOAL["humanoid"], (200.0, 150.0))
+        for ev in script[:2]:
+            host.frame(ev, 1 / 60, app.build)
+        assert app.state.drag is not None
+        unmet = 0
+        for ev in script[2:-1]:
+            host.frame(ev, 1 / 60, app.build)
+            res = app.state.result
+            assert _hard_error(res) <= 1e-6  # the feet stay planted
+            unmet += not all(g.met for g in res.goals)
+        assert unmet >= 10, unmet  # the hand was dragged out of reach: answers with reasons
+        assert calls == []  # ... and none was diagnosed while dragging
+        host.frame(script[-1], 1 / 60, app.build)  # release: the solve is finished
+        host.frame([], 1 / 60, app.build)  # ... and the panel shows its message
+        res = app.state.result
+        assert app.state.drag is None
+        if not all(g.met for g in res.goals):
+            assert calls, "the solver panel's message lists the reasons after the release"
+            assert all(g.reason for g in res.goals if not g.met)
