@@ -61,6 +61,11 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   :class:`IterState` unless a verdict other than "converged" is needed,
   which :func:`check` then gives as for every other path (a trace records each state on the way).
   :meth:`Method.run1` is the same loop continued from an :class:`IterState` (a batch's stragglers).
+* **Rules** (:class:`Rule`): an iteration is stop → propose → evaluate → accept
+  (:func:`advance`; :func:`run_rule` loops it for one problem). :class:`ERule` is the E rule
+  above (:func:`iterate`), whose stop test :func:`check` the batch loop applies;
+  :class:`ikcore.solvers.prioritized.PrioritizedRule` is the multi-goal solver's (levels, a
+  lexicographic test, its own stop tests), run on the same :func:`advance`.
 * **Between steps** (the viewer's step mode) a :class:`~ikcore.solvers.base.SolverState` carries
   the one-problem :class:`IterState` and the loop's status code in a :class:`Paused`.
 """
@@ -84,14 +89,19 @@ from .evaluate import Evaluator
 
 __all__ = [
     "Context",
+    "ERule",
     "IterState",
     "Memory",
     "Method",
     "Paused",
+    "Rule",
+    "Stop",
     "TracePoint",
+    "advance",
     "batch_solve",
     "finish_state",
     "proven_unreachable",
+    "run_rule",
     "run_single",
     "start_state",
     "step_state",
@@ -410,51 +420,146 @@ def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | Non
     )  # fmt: skip
 
 
+class Rule:
+    """One iterative method's rules on the common loop (:func:`advance`, :func:`run_rule`).
+
+    An iteration is ``stop`` (the end tests before it) → ``propose`` (the step) → ``evaluate``
+    (the goals at the trial point) → ``accept`` (keep or reject it, adapt the method's memory,
+    return the next state). ``stop`` and ``propose`` return a :class:`Stop` with the final
+    state when the solve ends there; ``ended`` says whether a state is final. Two rules:
+
+    * :class:`ERule` — the E rule of every Jacobian method on an :class:`IterState` batch: a
+      step is judged by ``E = ½ Σ w |e|²`` alone (kept, rejected when it rises with the LM
+      rule, or backtracked). Its stop test is :func:`check` with the verdicts, which the batch
+      loop (:func:`_run`) applies between iterations, removing finished problems from the batch;
+      :func:`iterate` is its iteration.
+    * :class:`ikcore.solvers.prioritized.PrioritizedRule` — strict task priorities on one
+      problem: levels, a lexicographic accept test, damping per level, the hard goals restored
+      at every trial point, its own stop tests (settled, stationary, budgets) and proofs.
+    """
+
+    def stop(self, W: Any) -> Stop | None:
+        """Before an iteration: :class:`Stop` when the solve ends here (None: go on)."""
+        return None
+
+    def propose(self, W: Any) -> Any:
+        """The step from W (what :meth:`evaluate` and :meth:`accept` read), or :class:`Stop`."""
+        raise NotImplementedError
+
+    def evaluate(self, W: Any, step: Any) -> Any:
+        """The goals at the trial point of ``step``."""
+        raise NotImplementedError
+
+    def accept(self, W: Any, step: Any, trial: Any) -> Any:
+        """The next state: the trial point accepted or rejected, the method's memory updated."""
+        raise NotImplementedError
+
+    def ended(self, W: Any) -> bool:
+        """W is a final state (:func:`run_rule` stops there)."""
+        return False
+
+
+@dataclass(frozen=True, eq=False)
+class Stop:
+    """What :meth:`Rule.stop` / :meth:`Rule.propose` return when the solve ends: its final state."""
+
+    state: Any
+
+
+def advance(rule: Rule, W: Any) -> Any:
+    """One iteration of the common loop: ``rule``'s stop tests, then propose → evaluate → accept."""
+    end = rule.stop(W)
+    if end is not None:
+        return end.state
+    step = rule.propose(W)
+    if type(step) is Stop:
+        return step.state
+    return rule.accept(W, step, rule.evaluate(W, step))
+
+
+def run_rule(rule: Rule, W: Any) -> Any:
+    """Iterate :func:`advance` from W until ``rule.ended`` (a single problem's solve)."""
+    while not rule.ended(W):
+        W = advance(rule, W)
+    return W
+
+
+class ERule(Rule):
+    """The E rule of :class:`Method` ``method`` on an :class:`IterState` batch (see :class:`Rule`).
+
+    propose: ``method.propose`` (a non-finite step becomes no step); evaluate: the goals at
+    ``q + dq`` clipped into the limits; accept: a finite trial is kept — unless it raises E and
+    the method rejects such steps (LM), or, with ``backtrack``, after up to ``_HALVINGS``
+    halvings — then the stall counter (:func:`made_progress`), the step norm and
+    ``method.after``."""
+
+    __slots__ = ("ctx", "method")
+
+    def __init__(self, ctx: Context, method: Method) -> None:
+        self.ctx = ctx
+        self.method = method
+
+    def propose(self, W: IterState) -> tuple[Array, Array]:
+        dq, lam = self.method.propose(self.ctx, W)
+        if not np.isfinite(dq).all():  # a degenerate Jacobian produced NaN: take no step there
+            bad = ~np.all(np.isfinite(dq), axis=1)
+            dq = np.where(bad[:, None], 0.0, dq)
+        return dq, lam
+
+    def evaluate(self, W: IterState, step: tuple[Array, Array]) -> tuple[Array, ...]:
+        ctx = self.ctx
+        qn = W.q + step[0]
+        if ctx.limited:
+            qn = np.minimum(np.maximum(qn, ctx.lo), ctx.hi)
+        return (qn, *_evaluate(ctx, qn, W.rows))
+
+    def accept(self, W: IterState, step: tuple[Array, Array], trial: tuple[Array, ...]) -> IterState:
+        ctx, method = self.ctx, self.method
+        dq, lam = step
+        q = W.q
+        qn, e, J, E, res = trial
+        finite = np.isfinite(E)
+        if method.rejects:
+            accepted = finite & (E <= W.E)
+        elif ctx.params.settings.backtrack:
+            qn, e, J, E, res = _backtrack(ctx, W, dq, qn, e, J, E, res)
+            finite = np.isfinite(E)
+            accepted = finite & (E <= W.E)
+        else:
+            accepted = finite
+        if not accepted.all():
+            # keep the old values of rejected problems (the fresh arrays are ours to overwrite;
+            # qn / e / J may alias nothing the caller holds)
+            rej = ~accepted
+            qn, e, J, E, res = qn.copy(), e.copy(), J.copy(), E.copy(), res.copy()
+            qn[rej], e[rej], J[rej], E[rej], res[rej] = q[rej], W.e[rej], W.J[rej], W.E[rej], W.res[rej]
+        oldE = W.E
+        # progress: a relative decrease of E, or an absolute decrease of the weighted error norm
+        # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
+        tol = ctx.params.settings.stall_tol
+        if q.shape[0] == 1:  # the interactive case: plain floats are cheaper than array calls
+            prog = made_progress(float(oldE[0]), float(E[0]), tol, ctx.abs_progress)
+            stall = np.zeros(1, np.int64) if prog else W.stall + 1
+            dqa = qn[0] - q[0]
+            step_norm = np.array([math.sqrt(float(dqa @ dqa))])
+        else:
+            stall = np.where(made_progress(oldE, E, tol, ctx.abs_progress), 0, W.stall + 1)
+            step_norm = np.sqrt(np.einsum("bi,bi->b", qn - q, qn - q))
+        N = W.but(
+            q=qn, e=e, J=J, E=E, res=res, stall=stall, step=step_norm, it=W.it + 1, lam=lam, diverged=~finite
+        )
+        method.after(ctx, N, accepted)
+        return N
+
+
 def iterate(ctx: Context, method: Method, W: IterState) -> IterState:
-    """One iteration for every problem in W; returns a new state (W is not modified)."""
-    q = W.q
-    if q.shape[0] == 1:
+    """One iteration of the E rule (:class:`ERule`) for every problem in W; returns a new state
+    (W is not modified). A batch of one takes ``method.iterate1`` when the method has it."""
+    if W.q.shape[0] == 1:
         N1 = method.iterate1(ctx, W)
         if N1 is not None:
             return N1
-    dq, lam = method.propose(ctx, W)
-    if not np.isfinite(dq).all():  # a degenerate Jacobian produced NaN: take no step there
-        bad = ~np.all(np.isfinite(dq), axis=1)
-        dq = np.where(bad[:, None], 0.0, dq)
-    qn = q + dq
-    if ctx.limited:
-        qn = np.minimum(np.maximum(qn, ctx.lo), ctx.hi)
-    e, J, E, res = _evaluate(ctx, qn, W.rows)
-    finite = np.isfinite(E)
-    if method.rejects:
-        accepted = finite & (E <= W.E)
-    elif ctx.params.settings.backtrack:
-        qn, e, J, E, res = _backtrack(ctx, W, dq, qn, e, J, E, res)
-        finite = np.isfinite(E)
-        accepted = finite & (E <= W.E)
-    else:
-        accepted = finite
-    if not accepted.all():
-        # keep the old values of rejected problems (the fresh arrays are ours to overwrite;
-        # qn / e / J may alias nothing the caller holds)
-        rej = ~accepted
-        qn, e, J, E, res = qn.copy(), e.copy(), J.copy(), E.copy(), res.copy()
-        qn[rej], e[rej], J[rej], E[rej], res[rej] = q[rej], W.e[rej], W.J[rej], W.E[rej], W.res[rej]
-    oldE = W.E
-    # progress: a relative decrease of E, or an absolute decrease of the weighted error norm
-    # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
-    tol = ctx.params.settings.stall_tol
-    if q.shape[0] == 1:  # the interactive case: plain floats are cheaper than array calls
-        prog = made_progress(float(oldE[0]), float(E[0]), tol, ctx.abs_progress)
-        stall = np.zeros(1, np.int64) if prog else W.stall + 1
-        dqa = qn[0] - q[0]
-        step = np.array([math.sqrt(float(dqa @ dqa))])
-    else:
-        stall = np.where(made_progress(oldE, E, tol, ctx.abs_progress), 0, W.stall + 1)
-        step = np.sqrt(np.einsum("bi,bi->b", qn - q, qn - q))
-    N = W.but(q=qn, e=e, J=J, E=E, res=res, stall=stall, step=step, it=W.it + 1, lam=lam, diverged=~finite)
-    method.after(ctx, N, accepted)
-    return N
+    return advance(ERule(ctx, method), W)  # (its stop test, check, is the batch loop's: _run)
 
 
 def made_progress(E: Any, En: Any, stall_tol: float, abs_tol: float) -> Any:

@@ -3,7 +3,10 @@
 The multi-goal solver of ikcore. It takes the same :class:`~ikcore.problem.Problem` as every other
 solver and returns the same :class:`~ikcore.problem.SolveResult`, with a per-goal report that says
 which goals were met, the residual of each, the priority level it was pursued at and — for the
-viewer's "why did it not reach" panel — a reason when it was not met.
+viewer's "why did it not reach" panel — a reason when it was not met (diagnosed when first read).
+It runs on the common iteration loop (:func:`ikcore.solvers.iterative.advance`):
+:class:`PrioritizedRule` is its stop / propose / evaluate / accept rule, as
+:class:`~ikcore.solvers.iterative.ERule` is the Jacobian methods'.
 
 Levels
 ------
@@ -123,6 +126,7 @@ from ..kinematics import (
 from ..model import Model
 from ..problem import GoalKind, GoalReport, Problem, SolveResult, Status, Trace, goal_reports
 from .base import SolverInfo, SolverParams, SolverState, param
+from .iterative import Rule, Stop, advance, proven_unreachable, run_rule
 from .nullspace import prioritized_direction
 
 __all__ = [
@@ -594,145 +598,215 @@ def step(
     """One iteration from ``state`` (returned unchanged when the solve has already ended).
 
     Proposes the prioritized step, evaluates the goals there and accepts or rejects it (see the
-    module docstring); sets ``done`` when the solve ends. The viewer's step mode calls this.
+    module docstring); sets ``done`` when the solve ends. The viewer's step mode calls this. It is
+    one iteration of the common loop (:func:`ikcore.solvers.iterative.advance`) with
+    :class:`PrioritizedRule`.
     """
-    params = params or PrioritizedParams()
-    if state.done is not None:
-        return state
-    ctx = _context(problem, params.mode)
-    q, e = state.q, state.e
-    met, tight = _goals_met(problem, ctx, e, params)
-    z = _posture(problem, q, state.reference, params)
-    if tight and z is None:
-        return replace(state, done=Status.CONVERGED)
-    if state.iteration >= problem.max_iterations:
-        # a far target is UNREACHABLE (with proof), whichever budget ran out first
-        out = Status.UNREACHABLE if not met and _unmet_proven(problem, ctx, state) else Status.MAX_ITERATIONS
-        return _end(problem, ctx, state, params, Status.CONVERGED if met else out)
-    if problem.time_budget is not None and time.perf_counter() - state.started > problem.time_budget:
-        return _end(problem, ctx, state, params, Status.CONVERGED if met else Status.TIME_BUDGET)
-    J = state.J
-    if J is None:
-        if (
-            state._J_prev is not None
-            and 0.0 < state.last_step <= params.reuse_jacobian
-            and not tight
-            and bool(np.all(_level_norms(problem, ctx, e, params)[0] <= ctx.band_f))
-        ):  # chord (Shamanskii) step while polishing: every level is within 10× its tolerance
-            # and the iterate barely moved, so the previous Jacobian is kept once
-            J = state._J_prev
-            state = replace(state, J=J, _J_reused=True, _J_prev=None)
-        else:
-            kin = state._kin if state._kin is not None else forward_kinematics(problem.model, q)
-            J = ctx.stack.jacobian(kin)
-            state = replace(state, J=J, _J_reused=False)
-    ew = ctx.sw * e[ctx.perm]
-    Jw = ctx.sw[:, None] * J[ctx.perm]
-    errs = [ew[a:b] for a, b in ctx.bounds]
-    jacs = [Jw[a:b] for a, b in ctx.bounds]
-    E_old = (e * e) @ ctx.level_matrix
-    n_old, n_met_old = _level_norms(problem, ctx, e, params)
-    restore = bool(ctx.hard_level.size and ctx.hard_level[0] and n_old[0] > _BAND)
-    if restore:  # hard goals off their tolerance: a pure Newton step back onto them first
-        errs, jacs, z = errs[:1], jacs[:1], None
-    if z is not None and state.posture_scale != 1.0:
-        z = z * state.posture_scale
-    grads: list[float] = []
-    dq, _, _ = prioritized_direction(
-        errs, jacs, state.damping[: len(errs)], free=ctx.free, lower=state.lower - q, upper=state.upper - q,
-        posture=z, sv_tol=params.sv_tol, max_step=params.max_step, gradients=grads,
-    )  # fmt: skip
-    if params.stationary_tol > 0 and not restore and not met:
-        unmet = n_met_old > 1.0
-        if all(g <= params.stationary_tol for g, u in zip(grads, unmet, strict=True) if u):
-            # every unmet level is at a stationary point of its own error in the motion the
-            # levels above leave it (first-order optimal): more iterations only creep
-            st = replace(state, last_step=0.0)
-            return _end(problem, ctx, st, params, _settled_status(problem, ctx, st, params, met))
-    size = float(np.max(np.abs(dq))) if dq.size else 0.0
-    if size > params.max_step:
-        dq = dq * (params.max_step / size)
-        size = params.max_step
-    if met and tight and size <= params.null_space_tol:
-        return replace(state, done=Status.CONVERGED, last_step=size)
-    if size <= params.step_tol:
-        st = replace(state, last_step=size)
-        return _end(problem, ctx, st, params, _settled_status(problem, ctx, st, params, met))
-    q_new = np.clip(q + dq, state.lower, state.upper)  # rounding only: dq respects the bounds
-    tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
-    e_new, kin_new = ctx.stack.errors(q_new, tg)
-    ok = bool(np.all(np.isfinite(e_new)))
-    if ok and params.feasible_trials and not restore:  # back onto the hard goals before judging
-        q_new, e_new, kin_new, n_fix, J_trial = _restore_hard(
-            problem, ctx, params, q_new, e_new, kin_new, tg, state.lower, state.upper, steps=3,
-            full_jacobian=True,
+    return advance(PrioritizedRule(problem, params or PrioritizedParams()), state)
+
+
+@dataclass(eq=False)
+class _Proposal:
+    """What :meth:`PrioritizedRule.propose` hands on: the state (with its Jacobian), the step
+    ``dq`` (nq,) and its size ``|dq|_∞``, the weighted rows in level order (``ew`` (m,), ``Jw``
+    (m, nq)), the per-level errors before (``E_old``, ``n_old``, ``n_met_old``), whether the hard
+    goals are met and tight, the posture task ``z`` and whether this is a restoration step."""
+
+    state: PrioritizedState
+    met: bool
+    z: Array | None
+    J: Array
+    ew: Array
+    Jw: Array
+    E_old: Array
+    n_old: Array
+    n_met_old: Array
+    restore: bool
+    dq: Array
+    size: float
+
+
+class PrioritizedRule(Rule):
+    """The prioritized iteration on the common loop (:class:`ikcore.solvers.iterative.Rule`).
+
+    ``stop``: CONVERGED when every goal is met tightly and there is no posture task; the
+    iteration cap (UNREACHABLE with proof, else MAX_ITERATIONS) and the time budget, both after
+    restoring the hard goals (:func:`_end`). ``propose``: the strictly prioritized, damped step
+    (:func:`prioritized_direction`, a chord Jacobian while polishing, a pure Newton step on the
+    hard goals when they are more than 10 tolerances off) — or the end when every unmet level is
+    stationary (``stationary_tol``), the posture settled (``null_space_tol``) or the step is below
+    ``step_tol``. ``evaluate``: the goals at ``q + dq``, projected back onto the hard goals with
+    ``feasible_trials``. ``accept``: the lexicographic test (:func:`_lex_compare`), damping per
+    level, the stall counter and the trace; the end once the damping or the patience runs out.
+    """
+
+    __slots__ = ("ctx", "params", "problem")
+
+    def __init__(self, problem: Problem, params: PrioritizedParams) -> None:
+        self.problem = problem
+        self.params = params
+        self.ctx = _context(problem, params.mode)
+
+    def ended(self, W: PrioritizedState) -> bool:
+        return W.done is not None
+
+    def stop(self, W: PrioritizedState) -> Stop | None:
+        problem, ctx, params, state = self.problem, self.ctx, self.params, W
+        if state.done is not None:
+            return Stop(state)
+        met, tight = _goals_met(problem, ctx, state.e, params)
+        if tight and _posture(problem, state.q, state.reference, params) is None:
+            return Stop(replace(state, done=Status.CONVERGED))
+        if state.iteration >= problem.max_iterations:
+            # a far target is UNREACHABLE (with proof), whichever budget ran out first
+            out = (
+                Status.UNREACHABLE
+                if not met and _unmet_proven(problem, ctx, state)
+                else Status.MAX_ITERATIONS
+            )
+            return Stop(_end(problem, ctx, state, params, Status.CONVERGED if met else out))
+        if problem.time_budget is not None and time.perf_counter() - state.started > problem.time_budget:
+            return Stop(_end(problem, ctx, state, params, Status.CONVERGED if met else Status.TIME_BUDGET))
+        return None
+
+    def propose(self, W: PrioritizedState) -> _Proposal | Stop:
+        problem, ctx, params, state = self.problem, self.ctx, self.params, W
+        q, e = state.q, state.e
+        met, tight = _goals_met(problem, ctx, e, params)
+        z = _posture(problem, q, state.reference, params)
+        J = state.J
+        if J is None:
+            if (
+                state._J_prev is not None
+                and 0.0 < state.last_step <= params.reuse_jacobian
+                and not tight
+                and bool(np.all(_level_norms(problem, ctx, e, params)[0] <= ctx.band_f))
+            ):  # chord (Shamanskii) step while polishing: every level is within 10× its tolerance
+                # and the iterate barely moved, so the previous Jacobian is kept once
+                J = state._J_prev
+                state = replace(state, J=J, _J_reused=True, _J_prev=None)
+            else:
+                kin = state._kin if state._kin is not None else forward_kinematics(problem.model, q)
+                J = ctx.stack.jacobian(kin)
+                state = replace(state, J=J, _J_reused=False)
+        ew = ctx.sw * e[ctx.perm]
+        Jw = ctx.sw[:, None] * J[ctx.perm]
+        errs = [ew[a:b] for a, b in ctx.bounds]
+        jacs = [Jw[a:b] for a, b in ctx.bounds]
+        E_old = (e * e) @ ctx.level_matrix
+        n_old, n_met_old = _level_norms(problem, ctx, e, params)
+        restore = bool(ctx.hard_level.size and ctx.hard_level[0] and n_old[0] > _BAND)
+        if restore:  # hard goals off their tolerance: a pure Newton step back onto them first
+            errs, jacs, z = errs[:1], jacs[:1], None
+        if z is not None and state.posture_scale != 1.0:
+            z = z * state.posture_scale
+        grads: list[float] = []
+        dq, _, _ = prioritized_direction(
+            errs, jacs, state.damping[: len(errs)], free=ctx.free, lower=state.lower - q, upper=state.upper - q,
+            posture=z, sv_tol=params.sv_tol, max_step=params.max_step, gradients=grads,
         )  # fmt: skip
-    else:
-        n_fix, J_trial = 0, None
-    lam = state.damping.copy()
-    E_new = (e_new * e_new) @ ctx.level_matrix if ok else E_old
-    res = ew - Jw @ dq  # (all levels: the predicted residual of the step actually taken)
-    pred_res = (res * res) @ ctx.level_ind
-    if ok:
-        n_new, _ = _level_norms(problem, ctx, e_new, params)
-        cmp = _lex_compare(
-            E_old, E_new, pred_res, ctx.band, n_old, n_new, n_met_old <= 1.0, ctx.band_f, ctx.cap_f
-        )
-    else:
-        cmp = 1
-    it = state.iteration + 1
-    if cmp <= 0:  # accept; adapt the damping from the deciding level's gain ratio
-        if cmp == 0:
-            lam = lam / 3.0
+        if params.stationary_tol > 0 and not restore and not met:
+            unmet = n_met_old > 1.0
+            if all(g <= params.stationary_tol for g, u in zip(grads, unmet, strict=True) if u):
+                # every unmet level is at a stationary point of its own error in the motion the
+                # levels above leave it (first-order optimal): more iterations only creep
+                st = replace(state, last_step=0.0)
+                return Stop(_end(problem, ctx, st, params, _settled_status(problem, ctx, st, params, met)))
+        size = float(np.max(np.abs(dq))) if dq.size else 0.0
+        if size > params.max_step:
+            dq = dq * (params.max_step / size)
+            size = params.max_step
+        if met and tight and size <= params.null_space_tol:
+            return Stop(replace(state, done=Status.CONVERGED, last_step=size))
+        if size <= params.step_tol:
+            st = replace(state, last_step=size)
+            return Stop(_end(problem, ctx, st, params, _settled_status(problem, ctx, st, params, met)))
+        return _Proposal(state, met, z, J, ew, Jw, E_old, n_old, n_met_old, restore, dq, size)
+
+    def evaluate(self, W: PrioritizedState, step: _Proposal) -> tuple:
+        """``(q_new, e_new, kin_new, finite, restoration steps, the trial's Jacobian or None)``."""
+        problem, ctx, params, state = self.problem, self.ctx, self.params, step.state
+        q_new = np.clip(state.q + step.dq, state.lower, state.upper)  # rounding only: dq respects the bounds
+        tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
+        e_new, kin_new = ctx.stack.errors(q_new, tg)
+        ok = bool(np.all(np.isfinite(e_new)))
+        if ok and params.feasible_trials and not step.restore:  # back onto the hard goals before judging
+            q_new, e_new, kin_new, n_fix, J_trial = _restore_hard(
+                problem, ctx, params, q_new, e_new, kin_new, tg, state.lower, state.upper, steps=3,
+                full_jacobian=True,
+            )  # fmt: skip
         else:
-            k = -cmp - 1
-            pred = float(E_old[k] - pred_res[k])
-            rho = (E_old[k] - E_new[k]) / pred if pred > 0 else 1.0
-            lam[:k] /= 3.0
-            lam[k:] *= max(1.0 / 3.0, 1.0 - (2.0 * min(rho, 1.0) - 1.0) ** 3)  # Nielsen (1999)
-        lam = np.clip(lam, params.min_damping, params.max_damping)
-        progress = bool(np.any(E_old - E_new > 1e-12 * np.maximum(E_old, 1e-300)))
-        done = None
-        if z is None and _goals_met(problem, ctx, e_new, params)[1]:
-            done = Status.CONVERGED  # (saves the viewer and solve() one more call to find out)
-        new = replace(
-            state, q=q_new, e=e_new, J=None, _kin=kin_new, damping=lam, iteration=it, last_step=size,
-            _J_prev=None if state._J_reused else J, _J_reused=False,
-            posture_scale=min(1.0, 2.0 * state.posture_scale),
-            stall=0 if progress or met else state.stall + 1, done=done,
-        )  # fmt: skip
-        if J_trial is not None:  # the trial point's Jacobian, a restoration away from q_new: kept
-            # for the next iteration as a chord step (recomputed if that step fails)
-            new = replace(new, J=J_trial, _J_prev=None, _J_reused=n_fix > 0)
-        taken = size
-    else:  # reject: more damping on the level that got worse and every level below it — or, when
-        # that level was within its band before (its own step was a small correction, so the drift
-        # of the levels below is the culprit), only on those: it keeps correcting at full strength
-        k = cmp - 1
-        if n_old[k] <= ctx.band_f[k] and k + 1 < lam.size and not restore:
-            lam[k + 1 :] *= 4.0
+            n_fix, J_trial = 0, None
+        return q_new, e_new, kin_new, ok, n_fix, J_trial
+
+    def accept(self, W: PrioritizedState, step: _Proposal, trial: tuple) -> PrioritizedState:
+        problem, ctx, params, state = self.problem, self.ctx, self.params, step.state
+        q_new, e_new, kin_new, ok, n_fix, J_trial = trial
+        met, z, J, E_old, n_old, size = step.met, step.z, step.J, step.E_old, step.n_old, step.size
+        lam = state.damping.copy()
+        E_new = (e_new * e_new) @ ctx.level_matrix if ok else E_old
+        res = step.ew - step.Jw @ step.dq  # (all levels: the predicted residual of the step actually taken)
+        pred_res = (res * res) @ ctx.level_ind
+        if ok:
+            n_new, _ = _level_norms(problem, ctx, e_new, params)
+            cmp = _lex_compare(
+                E_old, E_new, pred_res, ctx.band, n_old, n_new, step.n_met_old <= 1.0, ctx.band_f, ctx.cap_f
+            )
         else:
-            lam[k:] *= 4.0
-        new = replace(
-            state, damping=lam, iteration=it, last_step=0.0, posture_scale=0.5 * state.posture_scale
-        )
-        taken = 0.0
-        new = replace(new, stall=state.stall + 1)
-        if state._J_reused:  # the reused Jacobian failed: recompute it at this iterate
-            new = replace(new, J=None, _J_prev=None, _J_reused=False)
-        if lam[k] > params.max_damping:
+            cmp = 1
+        it = state.iteration + 1
+        if cmp <= 0:  # accept; adapt the damping from the deciding level's gain ratio
+            if cmp == 0:
+                lam = lam / 3.0
+            else:
+                k = -cmp - 1
+                pred = float(E_old[k] - pred_res[k])
+                rho = (E_old[k] - E_new[k]) / pred if pred > 0 else 1.0
+                lam[:k] /= 3.0
+                lam[k:] *= max(1.0 / 3.0, 1.0 - (2.0 * min(rho, 1.0) - 1.0) ** 3)  # Nielsen (1999)
+            lam = np.clip(lam, params.min_damping, params.max_damping)
+            progress = bool(np.any(E_old - E_new > 1e-12 * np.maximum(E_old, 1e-300)))
+            done = None
+            if z is None and _goals_met(problem, ctx, e_new, params)[1]:
+                done = Status.CONVERGED  # (saves the viewer and solve() one more call to find out)
+            new = replace(
+                state, q=q_new, e=e_new, J=None, _kin=kin_new, damping=lam, iteration=it, last_step=size,
+                _J_prev=None if state._J_reused else J, _J_reused=False,
+                posture_scale=min(1.0, 2.0 * state.posture_scale),
+                stall=0 if progress or met else state.stall + 1, done=done,
+            )  # fmt: skip
+            if J_trial is not None:  # the trial point's Jacobian, a restoration away from q_new: kept
+                # for the next iteration as a chord step (recomputed if that step fails)
+                new = replace(new, J=J_trial, _J_prev=None, _J_reused=n_fix > 0)
+            taken = size
+        else:  # reject: more damping on the level that got worse and every level below it — or, when
+            # that level was within its band before (its own step was a small correction, so the drift
+            # of the levels below is the culprit), only on those: it keeps correcting at full strength
+            k = cmp - 1
+            if n_old[k] <= ctx.band_f[k] and k + 1 < lam.size and not step.restore:
+                lam[k + 1 :] *= 4.0
+            else:
+                lam[k:] *= 4.0
+            new = replace(
+                state, damping=lam, iteration=it, last_step=0.0, posture_scale=0.5 * state.posture_scale
+            )
+            taken = 0.0
+            new = replace(new, stall=state.stall + 1)
+            if state._J_reused:  # the reused Jacobian failed: recompute it at this iterate
+                new = replace(new, J=None, _J_prev=None, _J_reused=False)
+            if lam[k] > params.max_damping:
+                new = _end(problem, ctx, new, params, _settled_status(problem, ctx, new, params, met))
+        if new.done is None and new.stall >= params.stall_patience:
             new = _end(problem, ctx, new, params, _settled_status(problem, ctx, new, params, met))
-    if new.done is None and new.stall >= params.stall_patience:
-        new = _end(problem, ctx, new, params, _settled_status(problem, ctx, new, params, met))
-    if state.tracing:
-        new = replace(
-            new,
-            trace_error=(*state.trace_error, _total_error(ctx, new.e)),
-            trace_q=(*state.trace_q, new.q.copy()),
-            trace_step=(*state.trace_step, taken),
-            trace_damping=(*state.trace_damping, float(lam.max()) if lam.size else math.nan),
-        )
-    return new
+        if state.tracing:
+            new = replace(
+                new,
+                trace_error=(*state.trace_error, _total_error(ctx, new.e)),
+                trace_q=(*state.trace_q, new.q.copy()),
+                trace_step=(*state.trace_step, taken),
+                trace_damping=(*state.trace_damping, float(lam.max()) if lam.size else math.nan),
+            )
+        return new
 
 
 def _restore_hard(
@@ -881,8 +955,6 @@ def _proven(problem: Problem, ctx: _Context, q: Array, i: int) -> bool:
     is per goal, so asking for one goal gives that goal's entry of the whole problem's answer),
     remembered for the last ``q`` (by identity: iterates are never modified) — the settled status
     and the diagnosis of the same answer ask for the same proofs."""
-    from .iterative import proven_unreachable
-
     memo = ctx.proof_memo
     if not memo or memo[0] is not q or memo[1] is not problem:
         memo[:] = [q, problem, {}]
@@ -1135,7 +1207,8 @@ def solve(
     upper: ArrayLike | None = None,
     reference: ArrayLike | None = None,
 ) -> SolveResult:
-    """Solve ``problem`` from ``q0`` (not modified): iterate :func:`step` until it ends.
+    """Solve ``problem`` from ``q0`` (not modified): iterate :func:`step` until it ends (the common
+    loop, :func:`ikcore.solvers.iterative.run_rule`, with :class:`PrioritizedRule`).
 
     ``lower`` / ``upper`` / ``reference`` / ``trace``: see :func:`start`. Returns a
     :class:`SolveResult` whose ``goals`` hold one :class:`GoalReport` per goal (met, residuals,
@@ -1143,8 +1216,7 @@ def solve(
     """
     params = params or PrioritizedParams()
     st = start(problem, q0, params, trace=trace, lower=lower, upper=upper, reference=reference)
-    while st.done is None:
-        st = step(problem, st, params)
+    st = run_rule(PrioritizedRule(problem, params), st)  # the common loop (ikcore.solvers.iterative)
     return finish(problem, st, params)
 
 

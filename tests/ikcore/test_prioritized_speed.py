@@ -189,3 +189,65 @@ def test_a_changed_goal_structure_gets_its_own_context() -> None:
         fresh = P.solve(p, q0, params)
         assert reused.status is fresh.status and np.array_equal(reused.q, fresh.q), name
     assert P._context(p0, "weighted") is not P._context(p0, "priority")
+
+
+# -- one loop (issue 16): the prioritized step and the E rule are rules of iterative.advance ------------
+def test_the_prioritized_solver_runs_on_the_common_loop() -> None:
+    """``step`` is one :func:`iterative.advance` of :class:`PrioritizedRule`, and ``solve`` is
+    :func:`iterative.run_rule` of it: driving the rule by hand through the common loop's parts
+    (stop → propose → evaluate → accept) gives every iterate and the answer bit for bit."""
+    from ikcore.solvers import iterative as I
+
+    scene, params, targets = _humanoid_drag()
+    goals = list(scene.goals)
+    goals[2] = goals[2].with_target(targets[1])
+    p = _frame(scene, goals)
+    q0 = scene.model.clip_to_limits(scene.start_q)
+    rule = P.PrioritizedRule(p, params)
+    assert isinstance(rule, I.Rule)
+    st = by_hand = P.start(p, q0, params)
+    kinds = set()
+    while st.done is None:
+        stepped = P.step(p, st, params)
+        end = rule.stop(by_hand)
+        if end is None:
+            proposal = rule.propose(by_hand)
+            if type(proposal) is I.Stop:
+                by_hand, kind = proposal.state, "propose"
+            else:
+                by_hand, kind = rule.accept(by_hand, proposal, rule.evaluate(by_hand, proposal)), "accept"
+        else:
+            by_hand, kind = end.state, "stop"
+        kinds.add(kind)
+        assert np.array_equal(stepped.q, by_hand.q) and stepped.done is by_hand.done
+        assert stepped.iteration == by_hand.iteration
+        st = by_hand = stepped
+    assert "accept" in kinds and kinds - {"accept"}  # iterations, then an end from a test
+    solved = P.solve(p, q0, params)
+    assert np.array_equal(solved.q, P.finish(p, st, params).q) and solved.status is st.done
+    assert np.array_equal(I.run_rule(rule, P.start(p, q0, params)).q, st.q)
+
+
+def test_iterate_is_the_e_rule_on_the_common_loop() -> None:
+    """``iterative.iterate`` (every Jacobian method's batched iteration) is :func:`advance` of
+    :class:`ERule`: its parts by hand give the same next states bit for bit (a batch of trees;
+    the LM rule rejects some steps, DLS backtracks)."""
+    from ikcore.solvers import iterative as I
+    from ikcore.solvers.jacobian import DLSMethod, DLSParams, LMMethod, LMParams
+
+    model = presets.humanoid()
+    p = Problem(model, (position_goal("l_palm", [0.4, 0.3, 1.2]), position_goal("r_palm", [0.3, -0.2, 0.9])))
+    rng = np.random.default_rng(2)
+    Q = np.stack([model.rest + rng.normal(0, 0.4, model.nq) for _ in range(3)])
+    for method, params in ((DLSMethod(), DLSParams()), (LMMethod(), LMParams())):
+        ctx = I.Context.make(p, params)
+        W = I._init(ctx, method, Q, None)
+        for _ in range(4):
+            rule = I.ERule(ctx, method)
+            step = rule.propose(W)
+            by_hand = rule.accept(W, step, rule.evaluate(W, step))
+            N = I.iterate(ctx, method, W)
+            assert np.array_equal(N.q, by_hand.q) and np.array_equal(N.E, by_hand.E)
+            assert np.array_equal(N.stall, by_hand.stall)
+            W = N
+        assert np.all(W.it == 4)
