@@ -121,8 +121,9 @@ def prioritized_direction(
                     # this, up to 1e-3 of a higher level's task-space step leaked on random
                     # trees; with it ≤ 3e-13)
                     delta = P @ delta
-                inc = float(np.abs(delta).max()) if delta.size else 0.0
-                if max_step is not None:
+                inc = 0.0 if increments is None or not delta.size else float(np.abs(delta).max())
+                xd = x + delta
+                if max_step is not None and float(np.abs(xd).max()) > max_step:
                     alpha = _budget(x, delta, max_step)
                     if alpha < 1.0:
                         x = x + alpha * delta
@@ -130,7 +131,7 @@ def prioritized_direction(
                         exhausted = True
                         break
                 incs[k] = inc
-                x = x + delta
+                x = xd
                 keep = w > sv2
                 nk = int(np.count_nonzero(keep))
                 ranks[k] = nk
@@ -140,10 +141,13 @@ def prioritized_direction(
             if posture is not None and not exhausted:
                 z = posture if cols is None else posture[cols]
                 delta = z if P is None else P @ z
-                if max_step is not None:
+                xd = x + delta
+                if max_step is not None and float(np.abs(xd).max()) > max_step:
                     delta = _budget(x, delta, max_step) * delta
-                incs[L] = float(np.abs(delta).max()) if delta.size else 0.0
-                x = x + delta
+                    xd = x + delta
+                if increments is not None:
+                    incs[L] = float(np.abs(delta).max()) if delta.size else 0.0
+                x = xd
             if increments is not None:
                 increments[:] = incs
             if gradients is not None:

@@ -700,12 +700,13 @@ class PrioritizedRule(Rule):
             errs, jacs, z = errs[:1], jacs[:1], None
         if z is not None and state.posture_scale != 1.0:
             z = z * state.posture_scale
+        settle = params.stationary_tol > 0 and not restore and not met  # (the settle test below)
         grads: list[float] = []
         dq, _, _ = prioritized_direction(
             errs, jacs, state.damping[: len(errs)], free=ctx.free, lower=state.lower - q, upper=state.upper - q,
-            posture=z, sv_tol=params.sv_tol, max_step=params.max_step, gradients=grads,
+            posture=z, sv_tol=params.sv_tol, max_step=params.max_step, gradients=grads if settle else None,
         )  # fmt: skip
-        if params.stationary_tol > 0 and not restore and not met:
+        if settle:
             unmet = n_met_old > 1.0
             if all(g <= params.stationary_tol for g, u in zip(grads, unmet, strict=True) if u):
                 # every unmet level is at a stationary point of its own error in the motion the
@@ -769,15 +770,16 @@ class PrioritizedRule(Rule):
             done = None
             if z is None and _goals_met(problem, ctx, e_new, params)[1]:
                 done = Status.CONVERGED  # (saves the viewer and solve() one more call to find out)
-            new = replace(
-                state, q=q_new, e=e_new, J=None, _kin=kin_new, damping=lam, iteration=it, last_step=size,
-                _J_prev=None if state._J_reused else J, _J_reused=False,
-                posture_scale=min(1.0, 2.0 * state.posture_scale),
-                stall=0 if progress or met else state.stall + 1, done=done,
-            )  # fmt: skip
             if J_trial is not None:  # the trial point's Jacobian, a restoration away from q_new: kept
                 # for the next iteration as a chord step (recomputed if that step fails)
-                new = replace(new, J=J_trial, _J_prev=None, _J_reused=n_fix > 0)
+                jac = {"J": J_trial, "_J_prev": None, "_J_reused": n_fix > 0}
+            else:
+                jac = {"J": None, "_J_prev": None if state._J_reused else J, "_J_reused": False}
+            new = replace(
+                state, q=q_new, e=e_new, _kin=kin_new, damping=lam, iteration=it, last_step=size,
+                posture_scale=min(1.0, 2.0 * state.posture_scale),
+                stall=0 if progress or met else state.stall + 1, done=done, **jac,
+            )  # fmt: skip
             taken = size
         else:  # reject: more damping on the level that got worse and every level below it — or, when
             # that level was within its band before (its own step was a small correction, so the drift
@@ -787,13 +789,13 @@ class PrioritizedRule(Rule):
                 lam[k + 1 :] *= 4.0
             else:
                 lam[k:] *= 4.0
+            # (a reused Jacobian that failed is recomputed at this iterate)
+            jac = {"J": None, "_J_prev": None, "_J_reused": False} if state._J_reused else {}
             new = replace(
-                state, damping=lam, iteration=it, last_step=0.0, posture_scale=0.5 * state.posture_scale
-            )
+                state, damping=lam, iteration=it, last_step=0.0, posture_scale=0.5 * state.posture_scale,
+                stall=state.stall + 1, **jac,
+            )  # fmt: skip
             taken = 0.0
-            new = replace(new, stall=state.stall + 1)
-            if state._J_reused:  # the reused Jacobian failed: recompute it at this iterate
-                new = replace(new, J=None, _J_prev=None, _J_reused=False)
             if lam[k] > params.max_damping:
                 new = _end(problem, ctx, new, params, _settled_status(problem, ctx, new, params, met))
         if new.done is None and new.stall >= params.stall_patience:
