@@ -47,10 +47,30 @@ def default_params(info: Any) -> dict[str, Any]:
 
 
 def make_params(name: str, values: dict[str, Any]) -> Any:
-    """The solver's params dataclass from a dict (unknown keys are ignored, values validated)."""
+    """The solver's params dataclass from a dict (unknown keys are ignored, values validated).
+
+    Built once per (solver, values): a drag solves every frame with the same settings, and
+    building (validating) the frozen dataclass cost about as much as a tracking solve."""
+    try:
+        key = (name, tuple(sorted(values.items())))
+        hash(key)
+    except TypeError:  # an unhashable value (a list): built every time
+        key = None
+    hit = _PARAMS.get(key) if key is not None else None
+    if hit is not None:
+        return hit
     info = solver_info(name)
     known = {f.name for f in dataclasses.fields(info.params_type)}
-    return info.params_type(**{k: v for k, v in values.items() if k in known})
+    params = info.params_type(**{k: v for k, v in values.items() if k in known})
+    if key is not None:
+        if len(_PARAMS) > 64:
+            _PARAMS.clear()
+        _PARAMS[key] = params
+    return params
+
+
+#: make_params' built parameters by (solver, sorted values); frozen, so shared safely.
+_PARAMS: dict[tuple, Any] = {}
 
 
 def time_budget(state: AppState) -> float:
@@ -83,8 +103,15 @@ def make_problem(state: AppState, max_iterations: int = INTERACTIVE_MAX_ITERATIO
     )
 
 
-def solve(state: AppState, *, trace: bool = True) -> SolveResult:
-    """Solve the state's goals from its pose with its solver (raises ikcore errors)."""
+def solve(state: AppState, *, trace: bool | None = None) -> SolveResult:
+    """Solve the state's goals from its pose with its solver (raises ikcore errors).
+
+    ``trace`` (the convergence plot's record of every iteration) defaults to on, except while a
+    target is dragged and the big plot is not open: a drag re-solves every frame, and recording
+    cost more than the solve itself (the Panda's tracking LM: +190 µs against ~60 µs). The
+    release's solve is traced again."""
+    if trace is None:
+        trace = state.drag is None or state.ui.show_big_plot
     params = make_params(state.solver, state.solver_params)
     return solvers.solve(make_problem(state), state.q, params, trace=trace)
 

@@ -39,3 +39,38 @@ def test_dragging_far_diagnoses_nothing_and_the_release_shows_the_reasons(monkey
         if not all(g.met for g in res.goals):
             assert calls, "the solver panel's message lists the reasons after the release"
             assert all(g.reason for g in res.goals if not g.met)
+
+
+def test_a_drag_builds_the_params_once_and_records_no_trace_until_the_release() -> None:
+    """Each drag frame solves with the same parameters object (built once per solver and values)
+    and without the convergence plot's per-iteration record; the release solves once more,
+    traced, so the plot shows the answer left in place. A changed value builds new parameters,
+    and a bad one still raises."""
+    import pytest
+
+    from app.base import solving
+    from ikcore.errors import InputError
+
+    with HeadlessHost(640, 400, msaa=0) as host:
+        app = Playground(open_scene("humanoid"), live=True)
+        state = app.state
+        assert solving.make_params(state.solver, state.solver_params) is solving.make_params(
+            state.solver, dict(state.solver_params)
+        )
+        changed = {**state.solver_params, "damping": 0.5}
+        assert solving.make_params(state.solver, changed).damping == 0.5
+        with pytest.raises(InputError):
+            solving.make_params(state.solver, {**state.solver_params, "damping": -1.0})
+        for _ in range(3):
+            host.frame([], 1 / 60, app.build)
+        script = _drag_script(app, *host.size, 6, _DRAG_GOAL["humanoid"], (200.0, 150.0))
+        for ev in script[:2]:
+            host.frame(ev, 1 / 60, app.build)
+        for ev in script[2:-1]:
+            before = state.result
+            host.frame(ev, 1 / 60, app.build)
+            assert state.result is not before and state.result.trace is None
+        host.frame(script[-1], 1 / 60, app.build)
+        assert state.drag is None and state.result.trace is not None
+        assert len(state.result.trace.error) >= 1
+        assert _hard_error(state.result) <= 1e-6
