@@ -24,6 +24,7 @@ loop closures) are constraints: reported unmet if their residual exceeds the tol
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -102,9 +103,10 @@ class Goal:
             return 6 if self.loop_pose else 3
         return 3
 
-    @property
+    @functools.cached_property
     def label(self) -> str:
-        """A readable name: the given one, else kind and site."""
+        """A readable name: the given one, else kind and site (kept: every result reports it;
+        :meth:`with_target` copies it along, the fields it depends on being the same)."""
         if self.name:
             return self.name
         if self.kind is GoalKind.COM:
@@ -128,12 +130,23 @@ class Goal:
         )
 
     def with_target(self, target: ArrayLike) -> Goal:
-        """The same goal with a new target (validated like the original)."""
-        return _validated(Goal(**{**self.__dict__, "target": np.asarray(target, dtype=float)}))
+        """The same goal with a new target (validated like the original).
+
+        Only the target is checked again (shape, finite, a rotation for orientation / pose
+        goals): every other field is this goal's, validated when it was built. This runs every
+        frame of a drag, so it costs a few microseconds (a copy of the fields, no dataclass
+        ``__init__``)."""
+        t = _checked_target(self, np.array(target, dtype=float))
+        t.flags.writeable = False
+        g = object.__new__(Goal)
+        d = g.__dict__
+        d.update(self.__dict__)
+        d["target"] = t
+        return g
 
 
 def _finite(a: Array, what: str) -> Array:
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise InputError(f"{what} is not finite: {np.asarray(a).tolist()}; give finite numbers")
     return a
 
@@ -154,24 +167,34 @@ def _rotation_ok(R: list[list[float]]) -> bool:
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) >= 0.0
 
 
-def _validated(g: Goal) -> Goal:
-    where = f"goal {g.label!r}"
-    t = np.asarray(g.target, dtype=float)
-    if g.kind in (GoalKind.POSITION, GoalKind.COM):
+def _checked_target(g: Goal, t: Array) -> Array:
+    """The target ``t`` (a float array) of goal ``g``'s kind, checked: its shape, finite
+    entries, and for orientation / pose goals a rotation (``R Rᵀ = I``, det +1). An orientation
+    goal given a 4×4 transform keeps its rotation block. Raises :class:`InputError` naming the
+    goal."""
+    kind = g.kind
+    if kind is GoalKind.POSE:
+        if t.shape != (4, 4):
+            raise InputError(f"goal {g.label!r}: target must be a transform of shape (4, 4), got {t.shape}")
+    elif kind is GoalKind.POSITION or kind is GoalKind.COM:
         if t.shape != (3,):
-            raise InputError(f"{where}: target must be a point of shape (3,), got {t.shape}")
-    elif g.kind is GoalKind.ORIENTATION:
+            raise InputError(f"goal {g.label!r}: target must be a point of shape (3,), got {t.shape}")
+    elif kind is GoalKind.ORIENTATION:
         if t.shape == (4, 4):
             t = t[:3, :3]
         if t.shape != (3, 3):
-            raise InputError(f"{where}: target must be a rotation of shape (3, 3), got {t.shape}")
-    elif g.kind is GoalKind.POSE:
-        if t.shape != (4, 4):
-            raise InputError(f"{where}: target must be a transform of shape (4, 4), got {t.shape}")
-    _finite(t, f"{where}: target")
-    if g.kind in (GoalKind.ORIENTATION, GoalKind.POSE):
+            raise InputError(f"goal {g.label!r}: target must be a rotation of shape (3, 3), got {t.shape}")
+    if not np.isfinite(t).all():  # (the message is built only when it fails)
+        _finite(t, f"goal {g.label!r}: target")
+    if kind is GoalKind.POSE or kind is GoalKind.ORIENTATION:
         if not _rotation_ok(t[:3, :3].tolist()):
-            raise InputError(f"{where}: target rotation is not orthonormal with det +1")
+            raise InputError(f"goal {g.label!r}: target rotation is not orthonormal with det +1")
+    return t
+
+
+def _validated(g: Goal) -> Goal:
+    where = f"goal {g.label!r}"
+    t = _checked_target(g, np.asarray(g.target, dtype=float))
     if not (math.isfinite(g.weight) and g.weight > 0):
         raise InputError(f"{where}: weight {g.weight!r} must be a finite number > 0")
     if g.kind is GoalKind.COM and g.axes not in _AXES:
@@ -338,8 +361,21 @@ class Problem:
         return self.model.upper if self.use_limits else np.full(self.model.nq, np.inf)
 
     def with_goals(self, goals: tuple[Goal, ...] | list[Goal]) -> Problem:
-        """The same settings with other goals."""
-        return Problem(**{**self.__dict__, "goals": tuple(goals)})
+        """The same settings with other goals.
+
+        Goals on the sites this problem's goals already name (a drag's moved target) need no
+        new check of the settings or the site names: the problem is copied with them (a few
+        microseconds, every frame of a drag); any other goals go through the full validation."""
+        goals = tuple(goals)
+        if goals:
+            known = {s for g in self.goals for s in (g.site, g.other_site)}
+            if all(type(g) is Goal and g.site in known and g.other_site in known for g in goals):
+                out = object.__new__(Problem)
+                d = out.__dict__
+                d.update(self.__dict__)
+                d["goals"] = goals
+                return out
+        return Problem(**{**self.__dict__, "goals": goals})
 
     def single_site(self) -> tuple[int, GoalKind] | None:
         """(site index, kind) when the problem is one position / orientation / pose goal."""
@@ -384,23 +420,21 @@ def goal_reports(
     orientation residuals (rad), (G,) each: met when both are within the problem's tolerances.
     ``levels`` (G,): the priority level each goal was pursued at (default −1: none);
     ``reasons`` (G,): why each goal stopped, reported for the unmet ones."""
-    pl, ol = np.asarray(pos, dtype=float).tolist(), np.asarray(ori, dtype=float).tolist()
+    pl = pos if type(pos) is list else np.asarray(pos, dtype=float).tolist()
+    ol = ori if type(ori) is list else np.asarray(ori, dtype=float).tolist()
+    tp, to = problem.tol_position, problem.tol_orientation
     out = []
     for i, g in enumerate(problem.goals):
-        met = pl[i] <= problem.tol_position and ol[i] <= problem.tol_orientation
-        out.append(
-            GoalReport(
-                name=g.label,
-                kind=g.kind,
-                priority=int(g.priority),
-                met=met,
-                position_residual=pl[i],
-                orientation_residual=ol[i],
-                hard=g.hard,
-                level=-1 if levels is None else int(levels[i]),
-                reason="" if met or reasons is None else reasons[i],
-            )
-        )
+        met = pl[i] <= tp and ol[i] <= to
+        # every solve reports its goals: built without the dataclass __init__ (a frozen one
+        # sets each field through object.__setattr__), every field given
+        r = object.__new__(GoalReport)
+        r.__dict__.update(
+            name=g.label, kind=g.kind, priority=int(g.priority), met=met, position_residual=float(pl[i]),
+            orientation_residual=float(ol[i]), hard=g.hard, level=-1 if levels is None else int(levels[i]),
+            reason="" if met or reasons is None else reasons[i],
+        )  # fmt: skip
+        out.append(r)
     return tuple(out)
 
 

@@ -59,11 +59,11 @@ def applies(ctx: Any) -> bool:
 
 def _prep(ctx: Any) -> tuple[tuple, Array, Array]:
     """``((C, jq, jr, kind), L, P)`` of the context: the chain's, the limits' and the parameters'
-    arrays, kept in the context's scratch (the restarts of a solve share them) and made from the
-    model-keyed tables below."""
-    hit = ctx.scratch.get("lm_kernel")
+    arrays, kept in the context's ``shared`` values (every solve of the structure shares them)
+    and made from the model-keyed tables below."""
+    hit = ctx.shared.get("lm_kernel")
     if hit is None:
-        hit = ctx.scratch["lm_kernel"] = ((*_chain(ctx), _KIND[ctx.ev.kind]), _limits(ctx), _params(ctx))
+        hit = ctx.shared["lm_kernel"] = ((*_chain(ctx), _KIND[ctx.ev.kind]), _limits(ctx), _params(ctx))
     return hit
 
 
@@ -185,7 +185,7 @@ _NO_TRACE: dict[int, Array] = {}
 def _kernel(model: tuple, TG: Array, L: Array, P: Array, Q: Array, S: Array, E6: Array, J6: Array,
             flags: tuple) -> None:  # fmt: skip
     """One kernel call; a large batch split over threads (the kernel releases the GIL)."""
-    lm = kernels().lm_batch
+    lm = _ENTRY[0] if _ENTRY else _entry()
     B = Q.shape[0]
     threads = 1 if B < _THREAD_MIN else _threads()
     if threads < 2:
@@ -201,6 +201,24 @@ def _kernel(model: tuple, TG: Array, L: Array, P: Array, Q: Array, S: Array, E6:
     ]
     for f in futs:
         f.result()
+
+
+def _entry() -> Any:
+    """The kernel ``lm_batch``'s compiled entry point for its one signature, called without the
+    dispatcher's type resolution (~4 µs of a ~10 µs call: each of its 16 arguments is typed on
+    every call). Every argument is an array this module made (float64 / int64 / bool, C order:
+    the signature's types), so the resolution would pick that one signature anyway. The
+    dispatcher itself where numba does not expose the entry point."""
+    disp = kernels().lm_batch
+    fn = disp
+    sigs = getattr(disp, "signatures", ())
+    if len(sigs) == 1:
+        fn = getattr(disp.overloads.get(sigs[0]), "entry_point", None) or disp
+    _ENTRY.append(fn)
+    return fn
+
+
+_ENTRY: list[Any] = []
 
 
 def _threads() -> int:

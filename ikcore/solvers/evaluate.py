@@ -189,6 +189,21 @@ class Evaluator:
                     raise InputError(f"targets[{bad}]: rotation is not orthonormal with det +1")
             self.targets = t
 
+    def for_problem(self, problem: Problem) -> Evaluator:
+        """This evaluator for ``problem``, a problem of the same goal structure (kinds, sites,
+        weights, tolerances) with other targets — a drag's next frame: a copy that reads the new
+        problem's targets, without rebuilding the layout. Only for an evaluator without a
+        batch's own ``targets``."""
+        assert self.targets is None
+        ev = object.__new__(Evaluator)
+        d = ev.__dict__
+        d.update(self.__dict__)
+        d["problem"] = problem
+        d["_flat_target"] = None
+        if self.stack is not None:
+            d["_stack_targets"] = self.stack.prepare([g.target for g in problem.goals])
+        return ev
+
     # -- the single-goal target for a batch -----------------------------------------------------------
     def _target(self, rows: NDArray[np.int64] | None, B: int) -> Array:
         if self.targets is None:

@@ -186,6 +186,10 @@ class Context:
     scratch: dict[str, Any] = field(default_factory=dict)
     """values a method derives once per solve, under the method's own keys (FABRIK's chain, the
     Jacobian methods' clamp lengths)."""
+    shared: dict[str, Any] = field(default_factory=dict)
+    """values derived from the structure alone (model, goal layout, settings, parameters — never
+    the targets), shared by every context of that structure: the compiled kernel's prepared
+    arrays (:mod:`ikcore.solvers._lmkernel`)."""
 
     @classmethod
     def make(
@@ -198,7 +202,44 @@ class Context:
         verdicts: bool = True,
     ) -> Context:
         """The context of a solve of ``problem`` (with a batch's own ``targets``, (B, ...));
-        ``confirm`` / ``verdicts``: the fields of those names."""
+        ``confirm`` / ``verdicts``: the fields of those names.
+
+        Everything but the targets depends on the problem's structure only, so a context is
+        made once per structure (kept in the model's derived table, :mod:`ikcore.cache`: a new
+        or edited model starts empty) and copied for each problem of that structure with its
+        own targets — a drag builds a new problem every frame."""
+        if targets is not None:
+            return cls._build(problem, params, targets, confirm, verdicts)
+        key = (
+            tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose, g.weight) for g in problem.goals),
+            problem.tol_position, problem.tol_orientation, problem.use_limits, problem.locked,
+            problem.rest_weight, id(params), confirm, verdicts,
+        )  # fmt: skip
+        table = derived_table(problem.model, "solver_contexts")
+        hit = table.get(key)
+        if hit is None or hit.params is not params:  # (holding params: its id is not reused meanwhile)
+            if len(table) > 64:
+                table.clear()
+            hit = table[key] = cls._build(problem, params, None, confirm, verdicts)
+        if hit.problem is problem:
+            return hit._copy(problem, hit.ev)
+        return hit._copy(problem, hit.ev.for_problem(problem))
+
+    def _copy(self, problem: Problem, ev: Evaluator) -> Context:
+        """This context for ``problem`` (of the same structure) with evaluator ``ev`` and an empty
+        scratch (``shared`` is shared)."""
+        out = object.__new__(Context)
+        d = out.__dict__
+        d.update(self.__dict__)
+        d["problem"] = problem
+        d["ev"] = ev
+        d["scratch"] = {}
+        return out
+
+    @classmethod
+    def _build(
+        cls, problem: Problem, params: SolverParams, targets: Array | None, confirm: bool, verdicts: bool
+    ) -> Context:
         st = params.settings
         ev = Evaluator(problem, targets, jacobian=st.jacobian, fd_eps=st.fd_eps)
         model = problem.model
@@ -862,23 +903,25 @@ def _run(
     max_iterations: int,
     deadline: float | None,
     tracer: list | None = None,
+    W: IterState | None = None,
 ) -> _Out:
     """Iterate a batch until every problem has a verdict; converged problems leave the batch.
-    ``tracer`` (a batch of one only) gets a :class:`TracePoint` of every state."""
+    ``tracer`` (a batch of one only) gets a :class:`TracePoint` of every state. ``W``: the state
+    of Q0's problems to go on from (what a method's :meth:`~Method.solve1` returned when it
+    needed a verdict), instead of starting at Q0."""
     B, n = Q0.shape
-    W = None
-    if tracer is None and B >= _BATCH_FAST_MIN:
+    if W is None and tracer is None and B >= _BATCH_FAST_MIN:
         # a method's struct-of-arrays path iterates the whole batch until each problem
         # converges or needs a verdict (None: it does not apply to this problem)
         W = method.run_batch(ctx, Q0, rows, max_iterations, deadline)
-    if B == 1 and rows is None:
+    elif W is None and B == 1 and rows is None:
         # a method's solve1 runs a whole single solve without iteration states while it goes well
         r = method.solve1(ctx, Q0[0], max_iterations, deadline, tracer)
         if type(r) is tuple:  # within tolerance
             ql, e1, J1, rp, ro, it1 = r
             w2 = float(ctx.ev.sqrt_w[0]) ** 2
             return _Out(
-                np.array([ql]), e1[None], J1[None], np.array([0.5 * w2 * (rp * rp + ro * ro)]),
+                ql[None], e1[None], J1[None], np.array([0.5 * w2 * (rp * rp + ro * ro)]),
                 np.array([[rp, ro]]), np.array([it1], dtype=np.int64), _CONV_1,
             )  # fmt: skip
         W = r
@@ -1059,7 +1102,18 @@ def run_single(
     deadline = _deadline(problem, params, t0, 1)
     tracer: list | None = [] if trace else None
     first_it = _attempt_iterations(problem, params, True)
-    best = _run(ctx, method, q0[None].copy(), None, first_it, deadline, tracer)
+    W0 = None
+    if tracer is None:
+        # the whole attempt in the method's fast path (the compiled kernel); a converged one is
+        # the result at once (the drag's case: no restart, no verdict, no state)
+        r = method.solve1(ctx, q0, first_it, deadline, None)
+        if type(r) is tuple:
+            ql, e1, _, rp, ro, it1 = r
+            return make_result(
+                ctx, ql, e1, [rp, ro], Status.CONVERGED, it1, time.perf_counter() - t0, method.key
+            )
+        W0 = r
+    best = _run(ctx, method, q0[None].copy(), None, first_it, deadline, tracer, W0)
     total_it = int(best.it[0])
     used = 0
     # no restart can help a target outside the reach ball (the verdict is certain)
@@ -1125,10 +1179,11 @@ def make_result(
     message: str = "",
     closest: Array | None = None,
 ) -> SolveResult:
-    """Assemble a :class:`SolveResult` (copies q; computes active limits and goal reports)."""
+    """Assemble a :class:`SolveResult` (copies q; computes active limits and goal reports).
+    ``res`` (2G,): the goals' residuals, an array or a list of floats."""
     problem = ctx.problem
     q = np.array(q, dtype=float)
-    rl = res.tolist()
+    rl = res if type(res) is list else res.tolist()
     pos = rl[0::2]
     ori = rl[1::2]
     if problem.use_limits:  # (on_limits, with the bands precomputed: this runs every solve)
@@ -1144,20 +1199,15 @@ def make_result(
                 closest = p_t - e[:3]
     if not message:
         message = _MESSAGES[status]
-    return SolveResult(
-        q=q,
-        status=status,
-        position_error=max(pos) if pos else 0.0,
-        orientation_error=max(ori) if ori else 0.0,
-        iterations=int(iterations),
-        wall_time=float(wall),
-        active_limits=active,
-        goals=goal_reports(problem, pos, ori),
-        trace=trace,
-        solver=solver,
-        message=message,
-        closest_reach=closest,
-    )
+    # every solve ends here: built without the frozen dataclass's __init__, every field given
+    out = object.__new__(SolveResult)
+    out.__dict__.update(
+        q=q, status=status, position_error=max(pos) if pos else 0.0,
+        orientation_error=max(ori) if ori else 0.0, iterations=int(iterations), wall_time=float(wall),
+        active_limits=active, goals=goal_reports(problem, pos, ori), trace=trace, solver=solver,
+        message=message, closest_reach=closest, solutions=(),
+    )  # fmt: skip
+    return out
 
 
 _MESSAGES = {
