@@ -323,7 +323,9 @@ class Model:
         lo = np.where(np.isfinite(self.lower), self.lower, -span)
         hi = np.where(np.isfinite(self.upper), self.upper, span)
         shape = (self.nq,) if size is None else (size, self.nq)
-        return rng.uniform(lo, hi, size=shape)
+        # = rng.uniform(lo, hi, shape), the same numbers (uniform computes lo + (hi − lo)·u from
+        # the same doubles), without its broadcasting path (~40 µs a call; restarts draw often)
+        return lo + (hi - lo) * rng.random(shape)
 
     def summary(self) -> str:
         """One line: name, bodies, DOF, sites."""

@@ -539,35 +539,69 @@ _HALVINGS = 6
 
 def _stationary(ctx: Context, W: IterState, grad_tol: float) -> NDArray[np.bool_]:
     """Stationary with the limits *and* without them: a true minimum, not one the limits make."""
-    return (_gradient_ratio(ctx, W) <= grad_tol) & (_gradient_ratio(ctx, W, limits=False) <= grad_tol)
+    rho, rho_free = _gradient_ratios(ctx, W)
+    return (rho <= grad_tol) & (rho_free <= grad_tol)
 
 
 def _gradient_ratio(ctx: Context, W: IterState, *, limits: bool = True) -> Array:
     """ρ = |P(J̃ᵀẽ)| / (‖J̃‖_F |ẽ|) per problem (0 when the error is 0). ``limits=False`` keeps
     the gradient of joints sitting on a limit (only locked joints are dropped)."""
-    sw = ctx.ev.sqrt_w
-    ew = W.e * sw
-    Jw = W.J * sw[:, None]
-    g = np.einsum("bmn,bm->bn", Jw, ew)
+    return _gradient_ratios(ctx, W)[0 if limits else 1]
+
+
+def _gradient_ratios(ctx: Context, W: IterState) -> tuple[Array, Array]:
+    """(ρ with the limits, ρ without them) per problem (b,), one gradient for both:
+    ``g = J̃ᵀẽ``; P drops locked joints, and with the limits also joints on a limit that g
+    pushes outwards; ``ρ = |P g| / (‖J̃‖_F |ẽ|)``. (Matrix products rather than einsum: this
+    runs for every stopped attempt, and einsum's parsing is most of its cost at these sizes; one
+    problem's projection is a loop over its joints in floats.)"""
+    ew, Jw = W.e, W.J
+    if not ctx.unit_w:
+        sw = ctx.ev.sqrt_w
+        ew = ew * sw
+        Jw = Jw * sw[:, None]
+    if ew.shape[0] == 1:
+        e1, J1 = ew[0], Jw[0]
+        s_lim = s_free = 0.0
+        for gj, qj, (lo, hi), free in zip(
+            (e1 @ J1).tolist(), W.q[0].tolist(), ctx.limits_l, ctx.free_l, strict=True
+        ):
+            if free:
+                s_free += gj * gj
+                if not ((qj <= lo + 1e-12 and gj < 0) or (qj >= hi - 1e-12 and gj > 0)):
+                    s_lim += gj * gj
+        sc = max(math.sqrt(float(np.vdot(J1, J1))) * math.sqrt(float(e1 @ e1)), 1e-300)
+        return np.array([math.sqrt(s_lim) / sc]), np.array([math.sqrt(s_free) / sc])
+    g = (ew[:, None, :] @ Jw)[:, 0, :]  # (b, n)
     q = W.q
-    out = ~ctx.free
-    if limits:
-        out = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0)) | out
-    g = np.where(out, 0.0, g)
-    gn = np.sqrt(np.einsum("bn,bn->b", g, g))
-    scale = np.sqrt(np.einsum("bmn,bmn->b", Jw, Jw)) * np.sqrt(np.einsum("bm,bm->b", ew, ew))
-    return gn / np.maximum(scale, 1e-300)
+    locked = ~ctx.free
+    at_limit = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0))
+    g_free = np.where(locked, 0.0, g) if locked.any() else g
+    g_lim = np.where(at_limit | locked, 0.0, g)
+    scale = np.sqrt((Jw * Jw).sum(axis=(1, 2))) * np.sqrt((ew * ew).sum(axis=1))
+    scale = np.maximum(scale, 1e-300)
+    return np.sqrt((g_lim * g_lim).sum(axis=1)) / scale, np.sqrt((g_free * g_free).sum(axis=1)) / scale
 
 
 def _out_of_reach(ctx: Context, W: IterState) -> NDArray[np.bool_]:
-    """Per problem: the target is certainly out of reach (outside :attr:`Context.reach`)."""
+    """Per problem: the target is certainly out of reach (outside :attr:`Context.reach`). The
+    goal's own target (no batch rows) is tested once per solve."""
     B = W.q.shape[0]
     if ctx.reach is None:
         return np.zeros(B, dtype=bool)
-    centre, radius = ctx.reach
-    tgt = ctx.ev._target(W.rows, B)
+    if W.rows is None:
+        far = ctx.scratch.get("out_of_reach")
+        if far is None:
+            far = ctx.scratch["out_of_reach"] = bool(_far(ctx, ctx.ev._target(None, 1))[0])
+        return np.full(B, far)
+    return _far(ctx, ctx.ev._target(W.rows, B))
+
+
+def _far(ctx: Context, tgt: Array) -> NDArray[np.bool_]:
+    """(k,) targets (k, 3) or (k, 4, 4) outside the reach ball by more than the tolerance."""
+    centre, radius = ctx.reach  # type: ignore[misc]
     p = tgt if ctx.ev.kind is GoalKind.POSITION else tgt[..., :3, 3]
-    d = np.linalg.norm(np.broadcast_to(p, (B, 3)) - centre, axis=-1)
+    d = np.sqrt(((p - centre) ** 2).sum(axis=-1))
     return d > radius + ctx.problem.tol_position
 
 
@@ -711,6 +745,10 @@ def check(
             return _CONV_1, W
         if W.stall[0] < patience and W.it[0] < max_iterations:
             return _RUN_1, W
+        if ctx.verdicts:  # stopped: the verdict, in floats unless the second-order test is needed
+            c = _verdict1(ctx, W, out_of_time)
+            if c is not None:
+                return np.array([c]), W
     code = np.where(conv, _CONV, _RUN)
     stop = ~conv & ((W.stall >= patience) | (W.it >= max_iterations))
     if out_of_time:
@@ -762,11 +800,11 @@ def _verdict(
     if not rest.any():
         return code, escaped
     thr = np.where(stalled, gt, 1e-2 * gt)
-    rho = _gradient_ratio(ctx, W)
+    rho, rho_free = _gradient_ratios(ctx, W)
     stat = rest & (rho <= thr)
     if not stat.any():
         return code, escaped
-    free_stat = _gradient_ratio(ctx, W, limits=False) <= thr
+    free_stat = rho_free <= thr
     code = np.where(stat & ~free_stat, _LIMIT, code)  # the limits block every descent direction
     cand = stat & free_stat
     if cand.any() and not out_of_time:  # out of time: no probing, the verdict is TIME_BUDGET
@@ -782,6 +820,25 @@ def _verdict(
         code = np.where(unproven, np.where(stalled, _UNPROVEN, other), code)
         escaped = esc
     return code, escaped
+
+
+def _verdict1(ctx: Context, W: IterState, out_of_time: bool) -> int | None:
+    """:func:`_verdict`'s first-order part for one stopped problem, in floats: its code when that
+    decides it — out of the reach ball, not stationary, or stationary only because of the
+    limits — else None (a stationary point: the second-order test of :func:`_verdict` decides).
+    The same tests and thresholds as :func:`_verdict`'s arrays (a NaN ratio is "not stationary")."""
+    st = ctx.params.settings
+    stalled = int(W.stall[0]) >= st.stall_patience
+    other = _STALL if stalled else (_TIME if out_of_time else _MAXIT)
+    if _out_of_reach(ctx, W)[0]:
+        return _UNREACH
+    thr = st.grad_tol if stalled else 1e-2 * st.grad_tol
+    rho, rho_free = _gradient_ratios(ctx, W)
+    if not rho[0] <= thr:
+        return other
+    if not rho_free[0] <= thr:
+        return _LIMIT
+    return None
 
 
 def _beaten_elsewhere(
@@ -894,6 +951,11 @@ class _Out:
     it: NDArray[np.int64]
     code: NDArray[np.int64]
 
+    def one(self, j: int) -> _Out:
+        """Problem j alone (a batch of one; views)."""
+        s = slice(j, j + 1)
+        return _Out(self.q[s], self.e[s], self.J[s], self.E[s], self.res[s], self.it[s], self.code[s])
+
 
 def _run(
     ctx: Context,
@@ -904,11 +966,14 @@ def _run(
     deadline: float | None,
     tracer: list | None = None,
     W: IterState | None = None,
+    hold: bool = True,
 ) -> _Out:
     """Iterate a batch until every problem has a verdict; converged problems leave the batch.
     ``tracer`` (a batch of one only) gets a :class:`TracePoint` of every state. ``W``: the state
     of Q0's problems to go on from (what a method's :meth:`~Method.solve1` returned when it
-    needed a verdict), instead of starting at Q0."""
+    needed a verdict), instead of starting at Q0. ``hold``: apply :func:`_hold` (a restart from
+    a random seed has no start to hold: the caller keeps its earlier answer unless this one is
+    lower)."""
     B, n = Q0.shape
     if W is None and tracer is None and B >= _BATCH_FAST_MIN:
         # a method's struct-of-arrays path iterates the whole batch until each problem
@@ -935,7 +1000,8 @@ def _run(
             if tracer is not None:
                 tracer.append(TracePoint.of(W))
             if code[0] != _RUN:
-                return _hold(ctx, method, _Out(W.q, W.e, W.J, W.E, W.res, W.it, code), Q0, rows)
+                o1 = _Out(W.q, W.e, W.J, W.E, W.res, W.it, code)
+                return _hold(ctx, method, o1, Q0, rows) if hold else o1
             N = None if tracer is not None else method.run1(ctx, W, max_iterations, deadline)
             W = N if N is not None else iterate(ctx, method, W)
     out = _Out(
@@ -958,7 +1024,7 @@ def _run(
             out.q[dst], out.e[dst], out.J[dst] = W.q[f], W.e[f], W.J[f]
             out.E[dst], out.res[dst], out.it[dst], out.code[dst] = W.E[f], W.res[f], W.it[f], code[f]
             if fin.all():
-                return _hold(ctx, method, out, Q0, rows)
+                return _hold(ctx, method, out, Q0, rows) if hold else out
             keep = np.flatnonzero(~fin)
             W = W.take(keep)
             idx = idx[keep]
@@ -977,6 +1043,9 @@ def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.i
     is returned, with its error — so repeated solves from the previous answer at the same
     target leave q unchanged after they stall.
     """
+    ev = ctx.ev
+    if out.q.shape[0] == 1 and rows is None and ev.code is not None and not ev.fd:
+        return _hold1(ctx, out, Q0)
     cand = (out.code != _CONV) & (out.code != _DIVERGED)
     if not cand.any():
         return out
@@ -1004,12 +1073,42 @@ def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.i
     return out
 
 
+def _hold1(ctx: Context, out: _Out, Q0: Array) -> _Out:
+    """:func:`_hold` for one problem of a single goal on a serial chain, in floats (the start's
+    error from :meth:`~ikcore.solvers.evaluate.Evaluator.eval_flat`, as the kernel's own)."""
+    c = int(out.code[0])
+    if c == _CONV or c == _DIVERGED:
+        return out
+    q = Q0[0]
+    if ctx.limited:
+        q = np.minimum(np.maximum(q, ctx.lo), ctx.hi)
+    if (q == out.q[0]).all():
+        return out
+    e, J, rp, ro = ctx.ev.eval_flat(q)
+    E0 = 0.5 * float(ctx.ev.sqrt_w[0]) ** 2 * (rp * rp + ro * ro)
+    E1 = float(out.E[0])
+    st = ctx.params.settings
+    k = float(st.stall_patience)
+    if not math.isfinite(E0) or (E0 - E1) > k * st.stall_tol * E0:
+        return out
+    if math.sqrt(2 * max(E0, 0.0)) - math.sqrt(2 * max(E1, 0.0)) > k * ctx.abs_progress:
+        return out
+    return _Out(np.array(q, dtype=float)[None], e[None], J[None], np.array([E0]), np.array([[rp, ro]]),
+                out.it, out.code)  # fmt: skip
+
+
 #: Problems per restart round of a batch (several random starts per straggler when few are left).
 _RESTART_BATCH = 256
 
 #: Smallest batch handed to a method's ``run_batch`` (LM's compiled kernel serves any batch).
 _BATCH_FAST_MIN = 2
 
+
+#: Restarts of a single solve run side by side in rounds of this many, doubling up to
+#: ``_RESTART_ROUND_MAX`` (LM's attempts are ~12 kernel iterations, ~20 µs: a round of 16 costs
+#: about what the Python around one attempt does).
+_RESTART_ROUND = 4
+_RESTART_ROUND_MAX = 16
 
 #: Restarts of a single solve with ``auto_restarts`` (``restart_budget`` bounds them first).
 _AUTO_RESTARTS = 100_000
@@ -1045,11 +1144,10 @@ def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.ra
 
 
 def _random_q(ctx: Context, rng: np.random.Generator, size: int) -> Array:
-    model = ctx.problem.model
-    Q = model.random_q(rng, size)
-    Q = np.clip(Q, ctx.lo, ctx.hi)
-    # locked entries keep the start value of the first attempt (filled in by the caller)
-    return Q
+    # uniform within the model's limits (±π where unlimited), which ctx.lo / ctx.hi (the
+    # model's limits, or ±inf without them) contain: no clip needed. Locked entries keep the
+    # start value of the first attempt (filled in by the caller)
+    return ctx.problem.model.random_q(rng, size)
 
 
 def _wrapped_seed(ctx: Context, Q: Array) -> tuple[Array, NDArray[np.bool_]]:
@@ -1061,17 +1159,16 @@ def _wrapped_seed(ctx: Context, Q: Array) -> tuple[Array, NDArray[np.bool_]]:
     ``q ← clip(q − 2π·sign(q))``. Returns the seeds (k, nq) and which rows changed (k,).
     """
     lo, hi = ctx.lo, ctx.hi
-    model = ctx.problem.model
-    cache = derived_table(model, "solver_wide_revolute")
-    key = (lo.tobytes(), hi.tobytes())
-    wide = cache.get(key)
+    wide = ctx.shared.get("wide_revolute")  # (per structure: the limits and the locked joints)
     if wide is None:
+        model = ctx.problem.model
         rev = np.zeros(model.nq, dtype=bool)
         for j in range(model.nb):
             if int(model.joint_kind[j]) == int(JointKind.REVOLUTE):
                 rev[int(model.q_start[j])] = True
-        wide = cache[key] = rev & ((hi - lo) > math.pi) & ctx.free
-    on = wide & ((Q <= lo + 1e-9) | (Q >= hi - 1e-9))
+        wide = ctx.shared["wide_revolute"] = rev & ((hi - lo) > math.pi) & ctx.free
+    lo_b, hi_b = ctx.limit_bands
+    on = wide & ((Q <= lo_b) | (Q >= hi_b))
     S = np.where(on, np.clip(Q - 2.0 * math.pi * np.sign(Q), lo, hi), Q)
     return S, on.any(axis=1)
 
@@ -1123,20 +1220,29 @@ def run_single(
         cap = st.attempt_iterations  # TRAC-IK's short attempts
         rit = min(cap, problem.max_iterations) if cap > 0 else problem.max_iterations
         rdl = deadline if rb <= 0 else min(deadline or math.inf, t0 + rb)
+        size = _RESTART_ROUND
         while used < restarts and (rdl is None or time.perf_counter() < rdl):
-            used += 1
-            Q = _random_q(ctx, g, 1)
-            if used == 1:  # first: joints stuck on a limit go the long way round (if any)
+            # a round of restarts side by side (one call, one verdict for all: the Python around
+            # an attempt costs more than its dozen kernel iterations); read in draw order, so
+            # the answer is the sequential loop's: the first converged, else the lowest E
+            n = min(size, restarts - used)
+            Q = _random_q(ctx, g, n)  # (the stream of n draws of one)
+            if used == 0:  # first: joints stuck on a limit go the long way round (if any)
                 S, moved = _wrapped_seed(ctx, best.q[:1])
                 if moved[0]:
-                    Q = S
-            Q[0, ~ctx.free] = q0[~ctx.free]
-            o = _run(ctx, method, Q, None, rit, rdl, None)
-            total_it += int(o.it[0])
-            if o.code[0] == _CONV or lower(o.E[0], best.E[0]):
-                best = o
+                    Q[0] = S[0]
+            Q[:, ~ctx.free] = q0[~ctx.free]
+            o = _run(ctx, method, Q, None, rit, rdl, None, hold=False)
+            for j in range(n):
+                used += 1
+                total_it += int(o.it[j])
+                if o.code[j] == _CONV or lower(o.E[j], best.E[0]):
+                    best = o.one(j)
+                if best.code[0] == _CONV:
+                    break
             if best.code[0] == _CONV:
                 break
+            size = min(2 * size, _RESTART_ROUND_MAX)
     tr = _trace(ctx, tracer) if tracer is not None else None
     if restarts and used < _GLOBAL_SEEDS and int(best.code[0]) == _MINIMUM:
         # a local minimum too few other starts were tried against (the restart budget ran out):

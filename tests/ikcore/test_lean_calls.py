@@ -130,3 +130,97 @@ def test_results_built_field_by_field_carry_every_field() -> None:
     assert all(set(g.__dict__) == {f.name for f in dataclasses.fields(GoalReport)} for g in r.goals)
     assert dataclasses.replace(r).__dict__.keys() == r.__dict__.keys()
     assert r.goals[0].met and r.goals[0].name == pr.goals[0].label
+
+
+def _row(W, i, rows=None):
+    from ikcore.solvers.iterative import IterState
+
+    k = slice(i, i + 1)
+    return IterState(
+        q=W.q[k], e=W.e[k], J=W.J[k], E=W.E[k], res=W.res[k], rows=rows, it=W.it[k], stall=W.stall[k],
+        step=W.step[k], lam=W.lam[k], kicks=W.kicks[k], diverged=None if W.diverged is None else W.diverged[k],
+        memory=W.memory.take(np.array([i])),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("weight, locked", [(1.0, ()), (2.5, (2,))])
+def test_the_one_problem_gradient_ratios_in_floats_are_the_batch_ratios(weight, locked) -> None:
+    """ρ with and without the limits of one problem (floats) equals the batch's (arrays), for
+    states on and off the limits, weighted rows, locked joints."""
+    from ikcore.solvers.iterative import Method, _gradient_ratios, _init
+
+    m = presets.panda()
+    rng = np.random.default_rng(7)
+    Q = np.clip(m.lower + (m.upper - m.lower) * rng.uniform(-0.15, 1.15, (40, 7)), m.lower, m.upper)
+    pr = Problem(m, (pose_goal(m.site_names[0], _pose(m, READY), weight=weight),), locked=locked)
+    ctx = Context.make(pr, LMParams())
+    W = _init(ctx, Method(), Q, None)
+    rho_b, free_b = _gradient_ratios(ctx, W)
+    assert (rho_b < free_b).any()  # some joints on a limit were dropped
+    for i in range(len(Q)):
+        r1, f1 = _gradient_ratios(ctx, _row(W, i))
+        np.testing.assert_allclose([r1[0], f1[0]], [rho_b[i], free_b[i]], rtol=1e-12, atol=1e-300)
+
+
+def test_the_one_problem_verdict_in_floats_is_the_batch_verdict() -> None:
+    """Real stopped first attempts (Panda full pose from the ready pose: about one in six stops
+    against a limit): the verdict of each alone (floats) equals its verdict inside the batch
+    (arrays), and so does a far target's (the reach ball)."""
+    from ikcore.solvers import _lmkernel as K
+    from ikcore.solvers.iterative import check
+
+    m = presets.panda()
+    n = 80
+    T = _pose_batch(m, m.random_q(np.random.default_rng(1), n))
+    T[-4:, 0, 3] += 5.0  # the last four beyond the reach ball
+    pr = Problem(m, (pose_goal(m.site_names[0], T[0]),))
+    p = LMParams()
+    ctx_b = Context.make(pr, p, T)
+    W = K.run_batch(ctx_b, np.tile(READY, (n, 1)), np.arange(n), 200, None)
+    code_b, _ = check(ctx_b, W.but(), 200, False)
+    seen = set()
+    for i in range(n):
+        ctx_1 = Context.make(pr.with_goals((pr.goals[0].with_target(T[i]),)), p)
+        c1, _ = check(ctx_1, _row(W, i), 200, False)
+        assert c1[0] == code_b[i], (i, c1[0], code_b[i])
+        seen.add(int(c1[0]))
+    assert len(seen - {0}) >= 2, seen  # several verdicts were exercised (0: still running)
+
+
+def _pose_batch(m, Q):
+    return ik.site_transforms(m, ik.forward_kinematics(m, Q), [0])[:, 0]
+
+
+def test_random_configurations_are_the_uniform_draws() -> None:
+    """``Model.random_q`` draws exactly ``rng.uniform(lo, hi)`` (restarts and their seeds keep
+    their sequence), in one call of k or k calls of one."""
+    for m in (presets.panda(), presets.planar_chain(5)):
+        lo = np.where(np.isfinite(m.lower), m.lower, -np.pi)
+        hi = np.where(np.isfinite(m.upper), m.upper, np.pi)
+        for seed in range(5):
+            want = np.random.default_rng(seed).uniform(lo, hi, size=(6, m.nq))
+            np.testing.assert_array_equal(m.random_q(np.random.default_rng(seed), 6), want)
+            g = np.random.default_rng(seed)
+            np.testing.assert_array_equal(np.stack([m.random_q(g) for _ in range(6)]), want)
+
+
+def test_restarts_in_rounds_give_the_sequential_answer(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A single solve's restarts run side by side in rounds; read in draw order they give the
+    answer, the iteration count and the restart count of one restart at a time."""
+    from ikcore.solvers import iterative
+
+    m = presets.panda()
+    T = _pose_batch(m, m.random_q(np.random.default_rng(1), 120))
+    pr = Problem(m, (pose_goal(m.site_names[0], T[0]),))
+    p = LMParams(restarts=40)  # an explicit count: no wall-clock budget decides how many run
+    problems = [pr.with_goals((pr.goals[0].with_target(t),)) for t in T]
+    rounds = [solve(x, READY, p) for x in problems]
+    monkeypatch.setattr(iterative, "_RESTART_ROUND", 1)
+    monkeypatch.setattr(iterative, "_RESTART_ROUND_MAX", 1)
+    one_by_one = [solve(x, READY, p) for x in problems]
+    restarted = 0
+    for a, b in zip(rounds, one_by_one, strict=True):
+        assert (a.status, a.iterations, a.message) == (b.status, b.iterations, b.message)
+        np.testing.assert_allclose(a.q, b.q, atol=1e-9)
+        restarted += "random restart" in a.message
+    assert restarted >= 5  # (restarts were exercised)
