@@ -979,6 +979,8 @@ def _run(
         # a method's struct-of-arrays path iterates the whole batch until each problem
         # converges or needs a verdict (None: it does not apply to this problem)
         W = method.run_batch(ctx, Q0, rows, max_iterations, deadline)
+        if W is not None:
+            ctx.scratch["run_batch"] = True  # (a batch's restart rounds are sized for it)
     elif W is None and B == 1 and rows is None:
         # a method's solve1 runs a whole single solve without iteration states while it goes well
         r = method.solve1(ctx, Q0[0], max_iterations, deadline, tracer)
@@ -1099,6 +1101,11 @@ def _hold1(ctx: Context, out: _Out, Q0: Array) -> _Out:
 
 #: Problems per restart round of a batch (several random starts per straggler when few are left).
 _RESTART_BATCH = 256
+#: ... when the method's ``run_batch`` serves the batch (the compiled kernel: its cost grows with
+#: the problems, not with the rounds): fanning each of a few stragglers out to 16 starts wasted
+#: iterations (Panda full pose, 1,000 targets: 21.9 iterations a problem with 256,
+#: 19.3 with 64, the same 100 % converged; 16 left more stragglers unsolved at 50 restarts).
+_RESTART_BATCH_FAST = 64
 
 #: Smallest batch handed to a method's ``run_batch`` (LM's compiled kernel serves any batch).
 _BATCH_FAST_MIN = 2
@@ -1459,7 +1466,8 @@ def batch_solve(
                 break
             # few stragglers: try several random starts of each at once (an iteration of a batch
             # costs a fixed ~1 ms plus ~1.5 µs per problem), keep each one's best
-            fan = int(min(16, max(1, -(-_RESTART_BATCH // todo.size)), int((restarts - used[todo]).min())))
+            per_round = _RESTART_BATCH_FAST if ctx.scratch.get("run_batch") else _RESTART_BATCH
+            fan = int(min(16, max(1, -(-per_round // todo.size)), int((restarts - used[todo]).min())))
             src = np.repeat(todo, fan)
             Q = _random_q(ctx, g, src.size)
             first = used[todo] == 0

@@ -224,3 +224,21 @@ def test_restarts_in_rounds_give_the_sequential_answer(monkeypatch: pytest.Monke
         np.testing.assert_allclose(a.q, b.q, atol=1e-9)
         restarted += "random restart" in a.message
     assert restarted >= 5  # (restarts were exercised)
+
+
+def test_a_kernel_batch_restarts_its_stragglers_without_a_wide_fan(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the compiled kernel a batch's cost is its problems' iterations: the restart rounds do
+    not fan each of a few stragglers out to 16 random starts at once (fewer iterations in all,
+    every problem still solved)."""
+    from ikcore.solvers import iterative, solve_batch
+
+    m = presets.panda()
+    T = _pose_batch(m, m.random_q(np.random.default_rng(3), 300))
+    pr = Problem(m, (pose_goal(m.site_names[0], T[0]),))
+    Q0 = np.tile(READY, (300, 1))
+    p = LMParams(restarts=50)
+    lean = solve_batch(pr, Q0, T, p)
+    monkeypatch.setattr(iterative, "_RESTART_BATCH_FAST", iterative._RESTART_BATCH)
+    wide = solve_batch(pr, Q0, T, p)
+    assert lean.converged.all() and wide.converged.all()
+    assert lean.iterations.sum() < 0.85 * wide.iterations.sum()  # (5,628 and 7,917)
