@@ -1147,7 +1147,20 @@ def _attempt_iterations(problem: Problem, params: SolverParams, first: bool) -> 
 
 
 def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.random.Generator:
-    return rng if rng is not None else np.random.default_rng(params.settings.seed)
+    """``rng``, else a fresh generator of the parameters' seed: ``default_rng(seed)``'s stream,
+    from a kept seed sequence (hashing the seed is half of ``default_rng``'s ~25 µs)."""
+    if rng is not None:
+        return rng
+    seed = params.settings.seed
+    ss = _SEEDS.get(seed)
+    if ss is None:
+        if len(_SEEDS) > 64:
+            _SEEDS.clear()
+        ss = _SEEDS[seed] = np.random.SeedSequence(seed)
+    return np.random.Generator(np.random.PCG64(ss))
+
+
+_SEEDS: dict[int, np.random.SeedSequence] = {}
 
 
 def _random_q(ctx: Context, rng: np.random.Generator, size: int) -> Array:
@@ -1240,14 +1253,17 @@ def run_single(
                     Q[0] = S[0]
             Q[:, ~ctx.free] = q0[~ctx.free]
             o = _run(ctx, method, Q, None, rit, rdl, None, hold=False)
-            for j in range(n):
+            best_E, done = float(best.E[0]), False
+            for j, (it_j, code_j, E_j) in enumerate(
+                zip(o.it.tolist(), o.code.tolist(), o.E.tolist(), strict=True)
+            ):
                 used += 1
-                total_it += int(o.it[j])
-                if o.code[j] == _CONV or lower(o.E[j], best.E[0]):
-                    best = o.one(j)
-                if best.code[0] == _CONV:
+                total_it += it_j
+                if code_j == _CONV or lower(E_j, best_E):
+                    best, best_E, done = o.one(j), E_j, code_j == _CONV
+                if done:
                     break
-            if best.code[0] == _CONV:
+            if done:
                 break
             size = min(2 * size, _RESTART_ROUND_MAX)
     tr = _trace(ctx, tracer) if tracer is not None else None

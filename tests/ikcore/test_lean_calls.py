@@ -242,3 +242,12 @@ def test_a_kernel_batch_restarts_its_stragglers_without_a_wide_fan(monkeypatch: 
     wide = solve_batch(pr, Q0, T, p)
     assert lean.converged.all() and wide.converged.all()
     assert lean.iterations.sum() < 0.85 * wide.iterations.sum()  # (5,628 and 7,917)
+
+
+def test_the_restart_generator_is_default_rngs_stream() -> None:
+    from ikcore.solvers.iterative import _restart_rng
+
+    for seed in (0, 7):
+        a = _restart_rng(LMParams(seed=seed), None).random(20)
+        np.testing.assert_array_equal(a, np.random.default_rng(seed).random(20))
+        np.testing.assert_array_equal(_restart_rng(LMParams(seed=seed), None).random(20), a)  # fresh each time
