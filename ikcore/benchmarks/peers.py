@@ -21,7 +21,8 @@ Success is judged by ikcore's own FK of the returned joints, the same for every 
 error ≤ 1e-4 m and rotation error ≤ 1e-3 rad (``success %``), and the joints within the URDF's
 limits as well (``in-limits %``). Times are per call, as a user calls it: ikcore's include
 building the goal and the problem. ``× ikcore`` is the peer's median over ikcore's (above 1:
-ikcore is faster). Tracking rows follow a smooth joint-space path, each solve starting from the
+ikcore is faster); ``p95 cpu ms`` is the p95 of the process's CPU time over the same calls (a
+busy machine's time slices taken by other processes count in the wall-clock p95 only). Tracking rows follow a smooth joint-space path, each solve starting from the
 previous answer; ``jumps`` counts steps where a joint moved more than 0.5 rad.
 """
 
@@ -229,14 +230,16 @@ PEERS: dict[str, tuple[str, Callable[[Path, str], Solver]]] = {
 
 def _measure(solver: Solver, judge: Judge, targets: np.ndarray, starts: np.ndarray, chain: bool) -> dict:
     """Time ``solver`` on each target; ``chain`` starts each solve from the previous answer."""
-    ok, inl, times = [], [], []
+    ok, inl, times, cpu = [], [], [], []
     jumps = 0
     q = starts[0]
     for i, T in enumerate(targets):
         q0 = q if chain else starts[i]
+        c0 = time.process_time()
         t0 = time.perf_counter()
         q = solver(T, q0)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         reached, inside = judge(q, T)
         ok.append(reached)
         inl.append(inside)
@@ -249,6 +252,7 @@ def _measure(solver: Solver, judge: Judge, targets: np.ndarray, starts: np.ndarr
         "in-limits %": 100.0 * float(np.mean(inl)),
         "median ms": float(np.median(t)),
         "p95 ms": float(np.percentile(t, 95)),
+        "p95 cpu ms": float(np.percentile(np.asarray(cpu) * 1e3, 95)),
         "jumps": jumps if chain else "",
         "solves/s": round(1e3 / float(np.mean(t))),
     }

@@ -12,7 +12,9 @@ Start modes: ``home`` (a fixed start pose: the rest pose, or the Panda's "ready"
 ``track`` (the target follows a smooth path, moving a little each step, and each solve starts from
 the previous answer, like a drag; ``jumps`` counts steps where any joint moved by more than
 0.5 rad). ``success`` = converged; ``in-limits`` = converged with q within the joint limits.
-Times are per solve call (the problem is built outside the timed region). The ``batch`` rows solve
+Times are per solve call (the problem is built outside the timed region); ``p95 cpu ms`` is the
+p95 of the process's CPU time over the same calls (on a busy machine the wall-clock p95 also
+counts the time slices other processes took). The ``batch`` rows solve
 many full-pose targets in one :func:`~ikcore.solvers.solve_batch` call and report solves/s.
 """
 
@@ -61,8 +63,9 @@ def _track_path(model, rng, steps, home, amp=0.6):
     return np.clip(Q, model.lower + 1e-3, model.upper - 1e-3)
 
 
-def _row(problem_name, solver, mode, n, ok, inlim, times, its, jumps=None):
+def _row(problem_name, solver, mode, n, ok, inlim, times, its, jumps=None, cpu=None):
     t = np.asarray(times) * 1e3
+    c = t if cpu is None else np.asarray(cpu) * 1e3
     return {
         "problem": problem_name,
         "solver": solver,
@@ -72,6 +75,7 @@ def _row(problem_name, solver, mode, n, ok, inlim, times, its, jumps=None):
         "in-limits %": 100.0 * float(np.mean(inlim)),
         "median ms": float(np.median(t)),
         "p95 ms": float(np.percentile(t, 95)),
+        "p95 cpu ms": float(np.percentile(c, 95)),
         "median it": float(np.median(its)),
         "jumps": "" if jumps is None else int(jumps),
         "solves/s": "",
@@ -83,16 +87,18 @@ def _home(name, model, pose, key, params, q0, n, seed=1, base=None):
     Q = model.random_q(rng, n)
     T = _targets(model, Q, pose)
     base = base or Problem(model, (_goal(model, T[0], pose),))
-    ok, inl, times, its = [], [], [], []
+    ok, inl, times, its, cpu = [], [], [], [], []
     for i in range(n):
         pr = base.with_goals((base.goals[0].with_target(T[i]),))
+        c0 = time.process_time()
         t0 = time.perf_counter()
         r = solve(pr, q0, params)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         ok.append(r.status.ok)
         inl.append(r.status.ok and bool(model.within_limits(r.q)))
         its.append(r.iterations)
-    return _row(name, key, "home", n, ok, inl, times, its)
+    return _row(name, key, "home", n, ok, inl, times, its, cpu=cpu)
 
 
 def _track(name, model, pose, key, params, q0, steps, seed=2, amp=0.6):
@@ -101,20 +107,22 @@ def _track(name, model, pose, key, params, q0, steps, seed=2, amp=0.6):
     T = _targets(model, Qp, pose)
     base = Problem(model, (_goal(model, T[0], pose),))
     q = Qp[0].copy()
-    ok, inl, times, its = [], [], [], []
+    ok, inl, times, its, cpu = [], [], [], [], []
     jumps = 0
     for i in range(steps):
         pr = base.with_goals((base.goals[0].with_target(T[i]),))
+        c0 = time.process_time()
         t0 = time.perf_counter()
         r = solve(pr, q, params)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         if np.abs(r.q - q).max() > 0.5:
             jumps += 1
         q = r.q
         ok.append(r.status.ok)
         inl.append(r.status.ok and bool(model.within_limits(r.q)))
         its.append(r.iterations)
-    return _row(name, key, "track", steps, ok, inl, times, its, jumps)
+    return _row(name, key, "track", steps, ok, inl, times, its, jumps, cpu)
 
 
 def _batch(name, model, pose, params, B, seed=3):
