@@ -147,6 +147,19 @@ class SolverParams:
                 if (lo is not None and v < lo) or (hi is not None and v > hi):
                     raise InputError(f"{where}={v!r} out of range; valid: [{lo}, {hi}]")
 
+    @functools.cached_property
+    def identity(self) -> tuple[Any, ...]:
+        """``(type, field values...)``: equal parameters give equal keys, so caches made per
+        parameters (a solve's context per structure) serve new but equal parameter objects — the
+        viewer builds its parameters afresh for every solve. Unhashable field values key by
+        object identity instead. Computed once per parameters object."""
+        key = (type(self), *(getattr(self, f.name) for f in dataclasses.fields(self)))
+        try:
+            hash(key)
+        except TypeError:
+            return (type(self), id(self))
+        return key
+
     def replace(self, **changes: Any) -> SolverParams:
         """A copy with some fields changed (validated)."""
         return dataclasses.replace(self, **changes)

@@ -213,11 +213,13 @@ class Context:
         key = (
             tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose, g.weight) for g in problem.goals),
             problem.tol_position, problem.tol_orientation, problem.use_limits, problem.locked,
-            problem.rest_weight, id(params), confirm, verdicts,
+            problem.rest_weight, params.identity, confirm, verdicts,
         )  # fmt: skip
         table = derived_table(problem.model, "solver_contexts")
         hit = table.get(key)
-        if hit is None or hit.params is not params:  # (holding params: its id is not reused meanwhile)
+        # (an equal parameters object shares the context; an identity key holds its object, so
+        # the id is not reused while the entry lives)
+        if hit is None:
             if len(table) > 64:
                 table.clear()
             hit = table[key] = cls._build(problem, params, None, confirm, verdicts)

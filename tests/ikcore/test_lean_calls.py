@@ -250,4 +250,18 @@ def test_the_restart_generator_is_default_rngs_stream() -> None:
     for seed in (0, 7):
         a = _restart_rng(LMParams(seed=seed), None).random(20)
         np.testing.assert_array_equal(a, np.random.default_rng(seed).random(20))
-        np.testing.assert_array_equal(_restart_rng(LMParams(seed=seed), None).random(20), a)  # fresh each time
+        np.testing.assert_array_equal(
+            _restart_rng(LMParams(seed=seed), None).random(20), a
+        )  # fresh each time
+
+
+def test_equal_parameters_share_a_context_and_other_ones_do_not() -> None:
+    """The viewer builds its parameters afresh for every solve: an equal object finds the
+    structure's context (its prepared arrays), a changed value gets its own."""
+    m = presets.panda()
+    pr = Problem(m, (pose_goal(m.site_names[0], _pose(m, READY)),))
+    a = Context.make(pr, LMParams(max_step=0.4))
+    b = Context.make(pr, LMParams(max_step=0.4))
+    c = Context.make(pr, LMParams(max_step=0.3))
+    assert b.shared is a.shared and c.shared is not a.shared
+    assert c.params.max_step == 0.3 and b.params.max_step == 0.4
