@@ -96,14 +96,19 @@ class Settings:
 
     def __post_init__(self) -> None:
         # a method's field may hold 3.0 for an integer setting (validated whole, not int)
-        for f in dataclasses.fields(self):
-            conv = _SETTING_TYPES.get(str(f.type))
-            if conv is not None:
-                object.__setattr__(self, f.name, conv(getattr(self, f.name)))
+        d = self.__dict__
+        for name, conv in _SETTING_CONVERSIONS:
+            d[name] = conv(d[name])
 
 
 _SETTING_TYPES: dict[str, Callable[[Any], Any]] = {"int": int, "float": float, "bool": bool}
 _SETTING_NAMES = tuple(f.name for f in dataclasses.fields(Settings))
+#: (field, conversion) of every typed setting (what ``Settings.__post_init__`` applies)
+_SETTING_CONVERSIONS = tuple(
+    (f.name, _SETTING_TYPES[str(f.type)])
+    for f in dataclasses.fields(Settings)
+    if str(f.type) in _SETTING_TYPES
+)
 
 
 @dataclass(frozen=True)
@@ -115,50 +120,80 @@ class SolverParams:
         """The framework's settings (:class:`Settings`) from this method's fields of those
         names; the others keep the defaults. Computed once per parameters object."""
         d = self.__dict__
-        return Settings(**{k: d[k] for k in _SETTING_NAMES if k in d and d[k] is not None})
+        key = d.get("identity")
+        hit = _SETTINGS.get(key) if key is not None else None
+        if hit is None:
+            hit = Settings(**{k: d[k] for k in _SETTING_NAMES if k in d and d[k] is not None})
+            if key is not None:
+                if len(_SETTINGS) > 1024:
+                    _SETTINGS.clear()
+                _SETTINGS[key] = hit
+        return hit
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
+        d = self.__dict__
+        fields = _fields(type(self))
+        values = tuple(d[f.name] for f in fields)
+        # the value types are part of the key: 1 == True == 1.0, yet only True is a valid bool
+        key: tuple[Any, ...] | None = (type(self), values, tuple(map(type, values)))
+        try:
+            if key in _VALID:  # these very values passed before (the viewer rebuilds them per solve)
+                d["identity"] = key
+                return
+        except TypeError:  # an unhashable value: validated every time
+            key = None
+        self._validate(fields)
+        if key is not None:
+            if len(_VALID) > 4096:
+                _VALID.clear()
+            _VALID.add(key)
+            d["identity"] = key
+
+    def _validate(self, fields: tuple[dataclasses.Field, ...]) -> None:
+        """Every field against its metadata (:func:`param`): choices, booleans, numbers (whole
+        where ``integer``, finite, within ``min`` / ``max``); raises :class:`InputError`."""
+        d = self.__dict__
+        for f in fields:
+            v = d[f.name]
             md = f.metadata
-            where = f"{type(self).__name__}.{f.name}"
             if "choices" in md:
                 if v not in md["choices"]:
-                    raise InputError(f"{where}={v!r} invalid; valid: {', '.join(map(repr, md['choices']))}")
+                    raise InputError(
+                        f"{self._where(f)}={v!r} invalid; valid: {', '.join(map(repr, md['choices']))}"
+                    )
                 continue
             default = f.default
             if isinstance(default, bool) and not isinstance(v, bool):
-                raise InputError(f"{where}={v!r} must be true or false")
+                raise InputError(f"{self._where(f)}={v!r} must be true or false")
             if isinstance(v, bool) or v is None:
                 continue
             numeric = isinstance(default, (int, float))  # (a bool default was handled above)
             if numeric and not isinstance(v, (int, float)):
-                raise InputError(f"{where}={v!r} must be a number")
+                raise InputError(f"{self._where(f)}={v!r} must be a number")
             if isinstance(v, (int, float)):
                 if md.get("integer") and int(v) != v:
-                    raise InputError(f"{where}={v!r} must be a whole number")
+                    raise InputError(f"{self._where(f)}={v!r} must be a whole number")
                 try:
                     finite = math.isfinite(float(v))
                 except OverflowError:  # an int too large for a float
                     finite = False
                 if not finite:
-                    raise InputError(f"{where}={v!r} must be a finite number")
+                    raise InputError(f"{self._where(f)}={v!r} must be a finite number")
                 lo, hi = md.get("min"), md.get("max")
                 if (lo is not None and v < lo) or (hi is not None and v > hi):
-                    raise InputError(f"{where}={v!r} out of range; valid: [{lo}, {hi}]")
+                    raise InputError(f"{self._where(f)}={v!r} out of range; valid: [{lo}, {hi}]")
+
+    def _where(self, f: dataclasses.Field) -> str:
+        """``Class.field``: where an invalid value is (built only for the message)."""
+        return f"{type(self).__name__}.{f.name}"
 
     @functools.cached_property
     def identity(self) -> tuple[Any, ...]:
-        """``(type, field values...)``: equal parameters give equal keys, so caches made per
-        parameters (a solve's context per structure) serve new but equal parameter objects — the
-        viewer builds its parameters afresh for every solve. Unhashable field values key by
-        object identity instead. Computed once per parameters object."""
-        key = (type(self), *(getattr(self, f.name) for f in dataclasses.fields(self)))
-        try:
-            hash(key)
-        except TypeError:
-            return (type(self), id(self))
-        return key
+        """``(type, field values, their types)``: equal parameters give equal keys, so caches
+        made per parameters (a solve's context per structure, its settings) serve new but equal
+        parameter objects — the viewer builds its parameters afresh for every solve. Set when
+        the object is validated; unhashable field values key by object identity instead."""
+        return (type(self), id(self))  # (valid values that are hashable set it at construction)
 
     def replace(self, **changes: Any) -> SolverParams:
         """A copy with some fields changed (validated)."""
@@ -168,6 +203,20 @@ class SolverParams:
     def fields_metadata(cls) -> dict[str, Mapping[str, Any]]:
         """``{field name: metadata}`` in declaration order (what the viewer builds sliders from)."""
         return {f.name: f.metadata for f in dataclasses.fields(cls)}
+
+
+def _fields(cls: type) -> tuple[dataclasses.Field, ...]:
+    """``dataclasses.fields(cls)``, kept per class (it is asked for every parameters object)."""
+    out = _FIELDS.get(cls)
+    if out is None:
+        out = _FIELDS[cls] = dataclasses.fields(cls)
+    return out
+
+
+_FIELDS: dict[type, tuple[dataclasses.Field, ...]] = {}
+#: (type, field values) of parameters that passed validation, and their settings (frozen, shared)
+_VALID: set[tuple[Any, ...]] = set()
+_SETTINGS: dict[tuple[Any, ...], Settings] = {}
 
 
 @dataclass(frozen=True, eq=False)

@@ -265,3 +265,15 @@ def test_equal_parameters_share_a_context_and_other_ones_do_not() -> None:
     c = Context.make(pr, LMParams(max_step=0.3))
     assert b.shared is a.shared and c.shared is not a.shared
     assert c.params.max_step == 0.3 and b.params.max_step == 0.4
+
+
+def test_a_remembered_validation_never_admits_an_invalid_value() -> None:
+    """Parameters whose values passed validation before are not checked again — keyed with
+    the values' types: ``1 == True == 1.0``, yet 1 is no boolean."""
+    assert LMParams(auto_restarts=True).auto_restarts is True
+    with pytest.raises(InputError, match="true or false"):
+        LMParams(auto_restarts=1)
+    assert LMParams(stall_patience=6).settings.stall_patience == 6
+    with pytest.raises(InputError, match="whole number"):
+        LMParams(stall_patience=6.5)
+    assert LMParams(max_step=0.25).settings is LMParams(max_step=0.25).settings  # (shared, frozen)
