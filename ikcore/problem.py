@@ -115,6 +115,13 @@ class Goal:
             return f"loop({self.site}~{self.other_site})"
         return f"{self.kind.value}({self.site})"
 
+    @functools.cached_property
+    def structure(self) -> tuple:
+        """``(kind, site, other_site, axes, loop_pose, weight)``: what a solver's layout of this
+        goal depends on (everything but the target, priority and name); kept, and copied along
+        by :meth:`with_target`."""
+        return (self.kind, self.site, self.other_site, self.axes, self.loop_pose, self.weight)
+
     @property
     def has_position(self) -> bool:
         """True when some rows are lengths (metres) rather than angles."""

@@ -157,7 +157,8 @@ def _call(
         if once:
             stop = int(S[0, 6]) + 1
         elif chunked:
-            stop = int(S[:, 6].max()) + max(1, min(CHUNK, _CHUNK_WORK // S.shape[0]))
+            done = int(S[0, 6]) if S.shape[0] == 1 else int(S[:, 6].max())
+            stop = done + max(1, min(CHUNK, _CHUNK_WORK // S.shape[0]))
         else:
             stop = max_it
         flags = (max_it, stop, int(once), int(start and first), trace)
@@ -320,11 +321,13 @@ def solve1(
     tr = None if tracer is None else np.empty((CHUNK + 1, 7 * nq + 4))
     _call(ctx, TG, Q, S, E6, J6, max_iterations, deadline, False, True, tr,
           None if tracer is None else (lambda rows: _trace_rows(ctx, rows, tracer)))  # fmt: skip
-    rp, ro = float(S[0, 1]), float(S[0, 2])
+    s = S[0].tolist()
+    rp, ro = s[1], s[2]
     tolp, tolo = ctx.tol2
-    r0, m = _ROWS[ctx.ev.kind]
-    if rp <= tolp and ro <= tolo and S[0, 8] == 0.0:
-        return Q[0], E6[0, r0 : r0 + m].copy(), J6[0, r0 : r0 + m].copy(), rp, ro, int(S[0, 6])
+    if rp <= tolp and ro <= tolo and s[8] == 0.0:
+        r0, m = _ROWS[ctx.ev.kind]
+        # (views: Q, E6 and J6 were made for this call and nothing else holds them)
+        return Q[0], E6[0, r0 : r0 + m], J6[0, r0 : r0 + m], rp, ro, int(s[6])
     if tracer is not None:
         tracer.pop()  # the caller records the last state after its verdict
     return _work(ctx, Q, S, E6, J6, None, None)

@@ -73,7 +73,7 @@ def _structure(problem: Problem) -> _Structure:
     problem per frame with a moved target does not rebuild it.
     """
     key = (
-        tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose, g.weight) for g in problem.goals),
+        tuple([g.structure for g in problem.goals]),
         problem.tol_position,
         problem.tol_orientation,
     )

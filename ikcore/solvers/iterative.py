@@ -211,7 +211,7 @@ class Context:
         if targets is not None:
             return cls._build(problem, params, targets, confirm, verdicts)
         key = (
-            tuple((g.kind, g.site, g.other_site, g.axes, g.loop_pose, g.weight) for g in problem.goals),
+            tuple([g.structure for g in problem.goals]),
             problem.tol_position, problem.tol_orientation, problem.use_limits, problem.locked,
             problem.rest_weight, params.identity, confirm, verdicts,
         )  # fmt: skip
