@@ -24,6 +24,7 @@ loop closures) are constraints: reported unmet if their residual exceeds the tol
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Sequence
@@ -147,9 +148,17 @@ class Goal:
         t.flags.writeable = False
         g = object.__new__(Goal)
         d = g.__dict__
-        d.update(self.__dict__)
+        mine = self.__dict__
+        for k in _GOAL_KEPT:  # the fields, and the kept values that do not depend on the target
+            if k in mine:
+                d[k] = mine[k]
         d["target"] = t
         return g
+
+
+#: What :meth:`Goal.with_target` copies: every field, and the kept (cached) values that do not
+#: depend on the target.
+_GOAL_KEPT = (*(f.name for f in dataclasses.fields(Goal)), "label", "structure")
 
 
 def _finite(a: Array, what: str) -> Array:
@@ -379,7 +388,9 @@ class Problem:
             if all(type(g) is Goal and g.site in known and g.other_site in known for g in goals):
                 out = object.__new__(Problem)
                 d = out.__dict__
-                d.update(self.__dict__)
+                mine = self.__dict__
+                for k in _PROBLEM_FIELDS:
+                    d[k] = mine[k]
                 d["goals"] = goals
                 return out
         return Problem(**{**self.__dict__, "goals": goals})
@@ -394,6 +405,9 @@ class Problem:
             g = self.goals[0]
             return self.model.site_index(g.site), g.kind  # type: ignore[arg-type]
         return None
+
+
+_PROBLEM_FIELDS = tuple(f.name for f in dataclasses.fields(Problem))
 
 
 @dataclass(frozen=True)
