@@ -209,18 +209,17 @@ def _checked_target(g: Goal, t: Array) -> Array:
 
 
 def _validated(g: Goal) -> Goal:
-    where = f"goal {g.label!r}"
     t = _checked_target(g, np.asarray(g.target, dtype=float))
     if not (math.isfinite(g.weight) and g.weight > 0):
-        raise InputError(f"{where}: weight {g.weight!r} must be a finite number > 0")
+        raise InputError(f"goal {g.label!r}: weight {g.weight!r} must be a finite number > 0")
     if g.kind is GoalKind.COM and g.axes not in _AXES:
-        raise InputError(f"{where}: axes {g.axes!r} invalid; valid: {', '.join(_AXES)}")
+        raise InputError(f"goal {g.label!r}: axes {g.axes!r} invalid; valid: {', '.join(_AXES)}")
     if g.kind is not GoalKind.COM and not g.site:
-        raise InputError(f"{where}: needs a site")
+        raise InputError(f"goal {g.label!r}: needs a site")
     if g.kind is GoalKind.LOOP and not g.other_site:
-        raise InputError(f"{where}: a loop closure needs other_site")
+        raise InputError(f"goal {g.label!r}: a loop closure needs other_site")
     if int(g.priority) < 0:
-        raise InputError(f"{where}: priority {g.priority} must be >= 0 (0 is the highest)")
+        raise InputError(f"goal {g.label!r}: priority {g.priority} must be >= 0 (0 is the highest)")
     t = t.copy()
     t.flags.writeable = False
     object.__setattr__(g, "target", t)
