@@ -52,7 +52,9 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   (each attempt with ``attempt_iterations`` iterations) from uniformly random in-limit
   configurations — the first restart, when wide-range revolute joints ended on a limit, from that
   answer with those joints sent the long way round (:func:`_wrapped_seed`) — until it converges, the restarts are used up or the problem's ``time_budget`` is
-  spent; the best attempt (lowest E) is kept. In a batch only the stragglers restart, vectorised
+  spent; the best attempt (lowest E) is kept. A single solve runs its restarts side by side in
+  rounds (4, then 8, then 16 at a time: one call and one verdict per round), read in draw
+  order, so the answer is that of one restart at a time. In a batch only the stragglers restart, vectorised
   together — and when few are left, several random starts of each run side by side (a batch of
   ~256 costs little more per iteration than a batch of one). With restarts on, a batch's first
   attempt also gets ``attempt_iterations`` (a single solve's first attempt keeps the full budget).
