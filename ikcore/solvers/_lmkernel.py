@@ -62,11 +62,11 @@ def applies(ctx: Any) -> bool:
 
 def _prep(ctx: Any) -> tuple[tuple, Array, Array, Array]:
     """``(model, L, P, RW)`` of the context: the goals' evaluation arrays (the chain's or the
-    tree's), the limits', the parameters' and the rows' arrays, kept in the context's scratch
-    (the restarts of a solve share them) and made from the model-keyed tables below."""
-    hit = ctx.scratch.get("lm_kernel")
+    tree's), the limits', the parameters' and the rows' arrays, kept in the context's ``shared``
+    values (every solve of the structure shares them) and made from the model-keyed tables below."""
+    hit = ctx.shared.get("lm_kernel")
     if hit is None:
-        hit = ctx.scratch["lm_kernel"] = (_model(ctx), _limits(ctx), _params(ctx), _rows(ctx))
+        hit = ctx.shared["lm_kernel"] = (_model(ctx), _limits(ctx), _params(ctx), _rows(ctx))
     return hit
 
 
@@ -193,7 +193,8 @@ def _call(
         if once:
             stop = int(S[:, _IT].max()) + 1
         elif chunked:
-            stop = int(S[:, _IT].max()) + max(1, min(CHUNK, _CHUNK_WORK // S.shape[0]))
+            done = int(S[0, _IT]) if S.shape[0] == 1 else int(S[:, _IT].max())
+            stop = done + max(1, min(CHUNK, _CHUNK_WORK // S.shape[0]))
         else:
             stop = max_it
         flags = (max_it, stop, int(once), int(start and first), trace)
@@ -225,7 +226,7 @@ _NO_TRACE: dict[int, Array] = {}
 def _kernel(model: tuple, TG: Array, L: Array, P: Array, RW: Array, Q: Array, S: Array,
             ER: tuple[Array, Array, Array], flags: tuple) -> None:  # fmt: skip
     """One kernel call; a large batch split over threads (the kernel releases the GIL)."""
-    lm = kernels().lm_batch
+    lm = _ENTRY[0] if _ENTRY else _entry()
     E, J, R = ER
     B = Q.shape[0]
     threads = 1 if B < _THREAD_MIN else _threads()
@@ -253,6 +254,24 @@ def _kernel(model: tuple, TG: Array, L: Array, P: Array, RW: Array, Q: Array, S:
     ]
     for f in futs:
         f.result()
+
+
+def _entry() -> Any:
+    """The kernel ``lm_batch``'s compiled entry point for its one signature, called without the
+    dispatcher's type resolution (~4 µs of a ~10 µs call: each of its 16 arguments is typed on
+    every call). Every argument is an array this module made (float64 / int64 / bool, C order:
+    the signature's types), so the resolution would pick that one signature anyway. The
+    dispatcher itself where numba does not expose the entry point."""
+    disp = kernels().lm_batch
+    fn = disp
+    sigs = getattr(disp, "signatures", ())
+    if len(sigs) == 1:
+        fn = getattr(disp.overloads.get(sigs[0]), "entry_point", None) or disp
+    _ENTRY.append(fn)
+    return fn
+
+
+_ENTRY: list[Any] = []
 
 
 def _threads() -> int:
