@@ -969,8 +969,8 @@ def _proven(problem: Problem, ctx: _Context, q: Array, i: int) -> bool:
 def _reasons(
     problem: Problem, ctx: _Context, state: PrioritizedState, params: PrioritizedParams
 ) -> list[str]:
-    """:func:`_diagnose`, remembered for the last iterate (the settled status and :func:`finish`
-    ask for the same one: one SVD per level instead of two)."""
+    """:func:`_diagnose`, remembered for the last state diagnosed (step mode finishes the same
+    state again whenever it is shown)."""
     memo = ctx.reasons_memo
     key = (state.e, state.q, state.J, state.lower, state.upper)
     if memo and memo[0][1] is params and all(a is b for a, b in zip(memo[0][0], key, strict=True)):
@@ -1050,8 +1050,10 @@ class _Explanation:
 
     A drag re-solves every frame and most frames' reasons are never looked at (the bench rows,
     a batch, an interim TIME_BUDGET answer the next frame replaces); the diagnosis (an SVD per
-    level, a Jacobian, proofs) is made when the viewer's "why" tooltip or a test reads a reason. The status never depends on it (it is decided before, in :func:`step` /
-    :func:`finish`). ``state`` is immutable, so the answer is the one an eager diagnosis gave.
+    level, a Jacobian, proofs) is made when a reason or the result's message is read (the
+    viewer's goal tooltip, its solver panel after a drag, a test). The status never depends on
+    it (it is decided before, in the rule's tests and :func:`finish`). ``state`` is immutable,
+    so the answer is the one an eager diagnosis gave.
     """
 
     __slots__ = ("_args", "_out")

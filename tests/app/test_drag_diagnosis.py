@@ -74,3 +74,28 @@ def test_a_drag_builds_the_params_once_and_records_no_trace_until_the_release() 
         assert state.drag is None and state.result.trace is not None
         assert len(state.result.trace.error) >= 1
         assert _hard_error(state.result) <= 1e-6
+
+
+def test_make_params_keys_on_the_parameters_class(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A user solver loaded again registers a new parameters class under the same name: its
+    parameters must be of that class, not the cached ones of the class before (the registry
+    refuses those: test_user_solver failed in the whole suite's order)."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from app.base import solving
+
+    def cls():
+        @dataclasses.dataclass(frozen=True)
+        class StudentParams:
+            gain: float = 1.0
+
+        return StudentParams
+
+    first, second = cls(), cls()
+    monkeypatch.setattr(solving, "solver_info", lambda name: SimpleNamespace(params_type=first))
+    a = solving.make_params("student", {"gain": 2.0})
+    assert type(a) is first and solving.make_params("student", {"gain": 2.0}) is a
+    monkeypatch.setattr(solving, "solver_info", lambda name: SimpleNamespace(params_type=second))
+    b = solving.make_params("student", {"gain": 2.0})
+    assert type(b) is second and b.gain == 2.0
