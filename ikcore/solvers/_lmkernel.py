@@ -143,13 +143,19 @@ def _lm_fields() -> tuple[str, ...]:
 
 def _rows(ctx: Any) -> Array:
     """RW (2, m): each row's weight √w and its residual column (2g for a length row of goal g,
-    2g + 1 for an angle row: the evaluator's ``residual_matrix``)."""
+    2g + 1 for an angle row: the evaluator's ``residual_matrix``), made once per problem
+    structure (the evaluator's arrays are the structure's, shared by every solve of it)."""
     ev = ctx.ev
-    hit = ev.__dict__.get("_lm_rows")
-    if hit is None:
-        hit = np.stack([ev.sqrt_w, np.argmax(ev.residual_matrix, axis=1).astype(float)]).astype(np.float64)
-        ev.__dict__["_lm_rows"] = hit
-    return hit
+    hit = _RW_CACHE.get(id(ev.residual_matrix))
+    if hit is None or hit[0] is not ev.residual_matrix:
+        RW = np.stack([ev.sqrt_w, np.argmax(ev.residual_matrix, axis=1).astype(float)]).astype(np.float64)
+        if len(_RW_CACHE) > 64:
+            _RW_CACHE.clear()
+        hit = _RW_CACHE[id(ev.residual_matrix)] = (ev.residual_matrix, RW)
+    return hit[1]
+
+
+_RW_CACHE: dict[int, tuple[Array, Array]] = {}
 
 
 def _targets(ctx: Any, rows: NDArray[np.int64] | None, B: int) -> Array:
@@ -159,10 +165,10 @@ def _targets(ctx: Any, rows: NDArray[np.int64] | None, B: int) -> Array:
         return ev._stack_targets_of(rows, B)[1]
     tgt = ev._target(rows, B)
     kind = ev.kind
-    TG = np.zeros((tgt.shape[0], 1, 3, 4))
     if kind is GoalKind.POSE:
-        TG[:, 0] = tgt[:, :3, :]
-    elif kind is GoalKind.POSITION:
+        return np.array(tgt[:, None, :3, :], order="C")  # (a writable copy: the kernel's signature)
+    TG = np.zeros((tgt.shape[0], 1, 3, 4))
+    if kind is GoalKind.POSITION:
         TG[:, 0, :, 3] = tgt
     elif kind is GoalKind.ORIENTATION:
         TG[:, 0, :, :3] = tgt
