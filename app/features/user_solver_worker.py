@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ikcore import solvers
+from ikcore.compiled import kernels
 from ikcore.errors import SolverError
 from ikcore.problem import Problem, SolveResult, Status, goal_residuals, stack_goals
 from ikcore.solvers.base import SolverInfo
@@ -167,6 +168,10 @@ def _worker_main(inbox: Connection, conn: Connection, path_text: str) -> None:
     """Worker process: import the user's file, then answer calls until the pipe closes."""
     path = Path(path_text)
     try:
+        # ikcore's compiled kernels (numba: ~1 s to import and load from the cache) load here,
+        # inside the file's load budget, not in the first call's budget (a student's solve that
+        # calls ikcore's kinematics took > 2 s on a loaded machine: "an endless loop?")
+        kernels()
         before = dict(solvers.SOLVERS)
         name = _module_name(path)
         spec = importlib.util.spec_from_file_location(name, path)
