@@ -277,3 +277,26 @@ def test_a_remembered_validation_never_admits_an_invalid_value() -> None:
     with pytest.raises(InputError, match="whole number"):
         LMParams(stall_patience=6.5)
     assert LMParams(max_step=0.25).settings is LMParams(max_step=0.25).settings  # (shared, frozen)
+
+
+def test_a_copied_context_evaluates_its_own_problems_targets() -> None:
+    """Several goals (the stacked evaluation): the context copied from the structure's first
+    problem evaluates the new problem's targets — the same e and J as a fresh evaluator."""
+    from ikcore.problem import orientation_goal
+    from ikcore.solvers.evaluate import Evaluator
+
+    m = presets.panda()
+    site = m.site_names[0]
+    T1, T2 = _pose(m, READY), _pose(m, np.clip(READY + 0.3, m.lower, m.upper))
+    first = Problem(m, (position_goal(site, T1[:3, 3]), orientation_goal(site, T1[:3, :3], weight=0.5)))
+    second = first.with_goals((first.goals[0].with_target(T2[:3, 3]), first.goals[1].with_target(T2[:3, :3])))
+    p = LMParams()
+    Context.make(first, p)
+    ctx = Context.make(second, p)
+    assert ctx.ev.stack is not None and ctx.problem is second
+    Q = m.random_q(np.random.default_rng(2), 5)
+    e, J = ctx.ev(Q)
+    e0, J0 = Evaluator(second)(Q)
+    np.testing.assert_array_equal(e, e0)
+    np.testing.assert_array_equal(J, J0)
+    assert not np.allclose(e, Evaluator(first)(Q)[0])  # (the targets differ)
