@@ -231,15 +231,19 @@ def test_the_prioritized_solver_runs_on_the_common_loop() -> None:
 def test_iterate_is_the_e_rule_on_the_common_loop() -> None:
     """``iterative.iterate`` (every Jacobian method's batched iteration) is :func:`advance` of
     :class:`ERule`: its parts by hand give the same next states bit for bit (a batch of trees;
-    the LM rule rejects some steps, DLS backtracks)."""
+    a rejecting rule turns some steps down, DLS backtracks). (LM iterates in its compiled kernel,
+    ``LMMethod.iterate1``, not through ERule.)"""
     from ikcore.solvers import iterative as I
-    from ikcore.solvers.jacobian import DLSMethod, DLSParams, LMMethod, LMParams
+    from ikcore.solvers.jacobian import DLSMethod, DLSParams
+
+    class Rejecting(DLSMethod):  # the accept rule of a method that rejects (as LM's did)
+        rejects = True
 
     model = presets.humanoid()
     p = Problem(model, (position_goal("l_palm", [0.4, 0.3, 1.2]), position_goal("r_palm", [0.3, -0.2, 0.9])))
     rng = np.random.default_rng(2)
     Q = np.stack([model.rest + rng.normal(0, 0.4, model.nq) for _ in range(3)])
-    for method, params in ((DLSMethod(), DLSParams()), (LMMethod(), LMParams())):
+    for method, params in ((DLSMethod(), DLSParams()), (Rejecting(), DLSParams(damping=0.01))):
         ctx = I.Context.make(p, params)
         W = I._init(ctx, method, Q, None)
         for _ in range(4):
