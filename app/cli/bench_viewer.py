@@ -10,7 +10,10 @@ frame less its ``swap_buffers``. Target: median ≤ 16.7 ms (60 fps); the humano
 drag): ≥ 30 fps.
 
 Columns: frame time median / p95 (ms) and fps, the fastest frame (``best_ms``: on a loaded
-machine the closest to what a quiet one measures), the solve's share of the frame (``solve_ms``),
+machine the closest to what a quiet one measures), the process's CPU time per frame
+(``cpu_ms_median``: every thread's, llvmpipe's rasteriser threads included, so on 2 cores it can
+exceed the frame's wall time; other processes inflate it much less than the wall time, which
+makes it the figure to compare on a shared machine), the solve's share of the frame (``solve_ms``),
 the number of re-solves, the last status, how far the target was dragged from where the press
 grabbed it (``drag_span_m``, the largest distance over the frames), how far the dragged site is from
 its target after each frame's solve (``drag_error_m_median``: a solve cut short by the live
@@ -128,11 +131,13 @@ def bench_scene(
         hard = any(g.hard for g in app.state.goals)
         hard_err = span = 0.0
         p_start = np.array(app.state.target_position(goal), dtype=float)
+        cpu = []
         for ev in script[2:-1]:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             host.frame(ev, 1 / 60, app.build)
             host.ctx.finish()
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             solve_ms.append(app.state.solve_ms)
             solves += app.state.result is not revision
             revision = app.state.result
@@ -152,6 +157,7 @@ def bench_scene(
             "best_ms": float(np.min(t)),
             "p95_ms": float(np.percentile(t, 95)),
             "fps_median": float(1e3 / np.median(t)),
+            "cpu_ms_median": float(np.median(cpu) * 1e3),
             "solve_ms_median": float(np.median(solve_ms)),
             "solves": solves,
             "final_status": res.status.value if res is not None else "none",

@@ -13,6 +13,7 @@ def test_the_viewer_bench_drags_and_solves_every_frame(scene: str) -> None:
     assert r["frames"] == 8
     assert r["solves"] == 8
     assert r["solve_ms_median"] > 0.0
+    assert r["cpu_ms_median"] > 0.0  # the process's CPU time per frame, every thread's
 
 
 def test_the_humanoid_row_drags_the_hand_far_and_the_feet_stay_planted() -> None:
