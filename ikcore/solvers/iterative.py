@@ -52,7 +52,9 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   (each attempt with ``attempt_iterations`` iterations) from uniformly random in-limit
   configurations — the first restart, when wide-range revolute joints ended on a limit, from that
   answer with those joints sent the long way round (:func:`_wrapped_seed`) — until it converges, the restarts are used up or the problem's ``time_budget`` is
-  spent; the best attempt (lowest E) is kept. In a batch only the stragglers restart, vectorised
+  spent; the best attempt (lowest E) is kept. A single solve runs its restarts side by side in
+  rounds (4, then 8, then 16 at a time: one call and one verdict per round), read in draw
+  order, so the answer is that of one restart at a time. In a batch only the stragglers restart, vectorised
   together — and when few are left, several random starts of each run side by side (a batch of
   ~256 costs little more per iteration than a batch of one). With restarts on, a batch's first
   attempt also gets ``attempt_iterations`` (a single solve's first attempt keeps the full budget).
@@ -61,6 +63,11 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   :class:`IterState` unless a verdict other than "converged" is needed,
   which :func:`check` then gives as for every other path (a trace records each state on the way).
   :meth:`Method.run1` is the same loop continued from an :class:`IterState` (a batch's stragglers).
+* **Rules** (:class:`Rule`): an iteration is stop → propose → evaluate → accept
+  (:func:`advance`; :func:`run_rule` loops it for one problem). :class:`ERule` is the E rule
+  above (:func:`iterate`), whose stop test :func:`check` the batch loop applies;
+  :class:`ikcore.solvers.prioritized.PrioritizedRule` is the multi-goal solver's (levels, a
+  lexicographic test, its own stop tests), run on the same :func:`advance`.
 * **Between steps** (the viewer's step mode) a :class:`~ikcore.solvers.base.SolverState` carries
   the one-problem :class:`IterState` and the loop's status code in a :class:`Paused`.
 """
@@ -84,14 +91,19 @@ from .evaluate import Evaluator
 
 __all__ = [
     "Context",
+    "ERule",
     "IterState",
     "Memory",
     "Method",
     "Paused",
+    "Rule",
+    "Stop",
     "TracePoint",
+    "advance",
     "batch_solve",
     "finish_state",
     "proven_unreachable",
+    "run_rule",
     "run_single",
     "start_state",
     "step_state",
@@ -186,6 +198,10 @@ class Context:
     scratch: dict[str, Any] = field(default_factory=dict)
     """values a method derives once per solve, under the method's own keys (FABRIK's chain, the
     Jacobian methods' clamp lengths)."""
+    shared: dict[str, Any] = field(default_factory=dict)
+    """values derived from the structure alone (model, goal layout, settings, parameters — never
+    the targets), shared by every context of that structure: the compiled kernel's prepared
+    arrays (:mod:`ikcore.solvers._lmkernel`)."""
 
     @classmethod
     def make(
@@ -198,7 +214,46 @@ class Context:
         verdicts: bool = True,
     ) -> Context:
         """The context of a solve of ``problem`` (with a batch's own ``targets``, (B, ...));
-        ``confirm`` / ``verdicts``: the fields of those names."""
+        ``confirm`` / ``verdicts``: the fields of those names.
+
+        Everything but the targets depends on the problem's structure only, so a context is
+        made once per structure (kept in the model's derived table, :mod:`ikcore.cache`: a new
+        or edited model starts empty) and copied for each problem of that structure with its
+        own targets — a drag builds a new problem every frame."""
+        if targets is not None:
+            return cls._build(problem, params, targets, confirm, verdicts)
+        key = (
+            tuple([g.structure for g in problem.goals]),
+            problem.tol_position, problem.tol_orientation, problem.use_limits, problem.locked,
+            problem.rest_weight, params.identity, confirm, verdicts,
+        )  # fmt: skip
+        table = derived_table(problem.model, "solver_contexts")
+        hit = table.get(key)
+        # (an equal parameters object shares the context; an identity key holds its object, so
+        # the id is not reused while the entry lives)
+        if hit is None:
+            if len(table) > 64:
+                table.clear()
+            hit = table[key] = cls._build(problem, params, None, confirm, verdicts)
+        if hit.problem is problem:
+            return hit._copy(problem, hit.ev)
+        return hit._copy(problem, hit.ev.for_problem(problem))
+
+    def _copy(self, problem: Problem, ev: Evaluator) -> Context:
+        """This context for ``problem`` (of the same structure) with evaluator ``ev`` and an empty
+        scratch (``shared`` is shared)."""
+        out = object.__new__(Context)
+        d = out.__dict__
+        d.update(self.__dict__)
+        d["problem"] = problem
+        d["ev"] = ev
+        d["scratch"] = {}
+        return out
+
+    @classmethod
+    def _build(
+        cls, problem: Problem, params: SolverParams, targets: Array | None, confirm: bool, verdicts: bool
+    ) -> Context:
         st = params.settings
         ev = Evaluator(problem, targets, jacobian=st.jacobian, fd_eps=st.fd_eps)
         model = problem.model
@@ -349,7 +404,7 @@ class Method:
         """Update ``W.memory`` after the accept / reject decision (W already holds the new arrays)."""
 
     def iterate1(self, ctx: Context, W: IterState) -> IterState | None:
-        """The same iteration for a batch of one, written for speed."""
+        """The same iteration written for speed (a compiled kernel); None: use :meth:`propose`."""
         return None
 
     def run1(
@@ -410,51 +465,145 @@ def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | Non
     )  # fmt: skip
 
 
-def iterate(ctx: Context, method: Method, W: IterState) -> IterState:
-    """One iteration for every problem in W; returns a new state (W is not modified)."""
-    q = W.q
-    if q.shape[0] == 1:
-        N1 = method.iterate1(ctx, W)
-        if N1 is not None:
-            return N1
-    dq, lam = method.propose(ctx, W)
-    if not np.isfinite(dq).all():  # a degenerate Jacobian produced NaN: take no step there
-        bad = ~np.all(np.isfinite(dq), axis=1)
-        dq = np.where(bad[:, None], 0.0, dq)
-    qn = q + dq
-    if ctx.limited:
-        qn = np.minimum(np.maximum(qn, ctx.lo), ctx.hi)
-    e, J, E, res = _evaluate(ctx, qn, W.rows)
-    finite = np.isfinite(E)
-    if method.rejects:
-        accepted = finite & (E <= W.E)
-    elif ctx.params.settings.backtrack:
-        qn, e, J, E, res = _backtrack(ctx, W, dq, qn, e, J, E, res)
+class Rule:
+    """One iterative method's rules on the common loop (:func:`advance`, :func:`run_rule`).
+
+    An iteration is ``stop`` (the end tests before it) → ``propose`` (the step) → ``evaluate``
+    (the goals at the trial point) → ``accept`` (keep or reject it, adapt the method's memory,
+    return the next state). ``stop`` and ``propose`` return a :class:`Stop` with the final
+    state when the solve ends there; ``ended`` says whether a state is final. Two rules:
+
+    * :class:`ERule` — the E rule of every Jacobian method on an :class:`IterState` batch: a
+      step is judged by ``E = ½ Σ w |e|²`` alone (kept, rejected when it rises with the LM
+      rule, or backtracked). Its stop test is :func:`check` with the verdicts, which the batch
+      loop (:func:`_run`) applies between iterations, removing finished problems from the batch;
+      :func:`iterate` is its iteration.
+    * :class:`ikcore.solvers.prioritized.PrioritizedRule` — strict task priorities on one
+      problem: levels, a lexicographic accept test, damping per level, the hard goals restored
+      at every trial point, its own stop tests (settled, stationary, budgets) and proofs.
+    """
+
+    def stop(self, W: Any) -> Stop | None:
+        """Before an iteration: :class:`Stop` when the solve ends here (None: go on)."""
+        return None
+
+    def propose(self, W: Any) -> Any:
+        """The step from W (what :meth:`evaluate` and :meth:`accept` read), or :class:`Stop`."""
+        raise NotImplementedError
+
+    def evaluate(self, W: Any, step: Any) -> Any:
+        """The goals at the trial point of ``step``."""
+        raise NotImplementedError
+
+    def accept(self, W: Any, step: Any, trial: Any) -> Any:
+        """The next state: the trial point accepted or rejected, the method's memory updated."""
+        raise NotImplementedError
+
+    def ended(self, W: Any) -> bool:
+        """W is a final state (:func:`run_rule` stops there)."""
+        return False
+
+
+@dataclass(frozen=True, eq=False)
+class Stop:
+    """What :meth:`Rule.stop` / :meth:`Rule.propose` return when the solve ends: its final state."""
+
+    state: Any
+
+
+def advance(rule: Rule, W: Any) -> Any:
+    """One iteration of the common loop: ``rule``'s stop tests, then propose → evaluate → accept."""
+    end = rule.stop(W)
+    if end is not None:
+        return end.state
+    step = rule.propose(W)
+    if type(step) is Stop:
+        return step.state
+    return rule.accept(W, step, rule.evaluate(W, step))
+
+
+def run_rule(rule: Rule, W: Any) -> Any:
+    """Iterate :func:`advance` from W until ``rule.ended`` (a single problem's solve)."""
+    while not rule.ended(W):
+        W = advance(rule, W)
+    return W
+
+
+class ERule(Rule):
+    """The E rule of :class:`Method` ``method`` on an :class:`IterState` batch (see :class:`Rule`).
+
+    propose: ``method.propose`` (a non-finite step becomes no step); evaluate: the goals at
+    ``q + dq`` clipped into the limits; accept: a finite trial is kept — unless it raises E and
+    the method rejects such steps (LM), or, with ``backtrack``, after up to ``_HALVINGS``
+    halvings — then the stall counter (:func:`made_progress`), the step norm and
+    ``method.after``."""
+
+    __slots__ = ("ctx", "method")
+
+    def __init__(self, ctx: Context, method: Method) -> None:
+        self.ctx = ctx
+        self.method = method
+
+    def propose(self, W: IterState) -> tuple[Array, Array]:
+        dq, lam = self.method.propose(self.ctx, W)
+        if not np.isfinite(dq).all():  # a degenerate Jacobian produced NaN: take no step there
+            bad = ~np.all(np.isfinite(dq), axis=1)
+            dq = np.where(bad[:, None], 0.0, dq)
+        return dq, lam
+
+    def evaluate(self, W: IterState, step: tuple[Array, Array]) -> tuple[Array, ...]:
+        ctx = self.ctx
+        qn = W.q + step[0]
+        if ctx.limited:
+            qn = np.minimum(np.maximum(qn, ctx.lo), ctx.hi)
+        return (qn, *_evaluate(ctx, qn, W.rows))
+
+    def accept(self, W: IterState, step: tuple[Array, Array], trial: tuple[Array, ...]) -> IterState:
+        ctx, method = self.ctx, self.method
+        dq, lam = step
+        q = W.q
+        qn, e, J, E, res = trial
         finite = np.isfinite(E)
-        accepted = finite & (E <= W.E)
-    else:
-        accepted = finite
-    if not accepted.all():
-        # keep the old values of rejected problems (the fresh arrays are ours to overwrite;
-        # qn / e / J may alias nothing the caller holds)
-        rej = ~accepted
-        qn, e, J, E, res = qn.copy(), e.copy(), J.copy(), E.copy(), res.copy()
-        qn[rej], e[rej], J[rej], E[rej], res[rej] = q[rej], W.e[rej], W.J[rej], W.E[rej], W.res[rej]
-    oldE = W.E
-    # progress: a relative decrease of E, or an absolute decrease of the weighted error norm
-    # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
-    tol = ctx.params.settings.stall_tol
-    if q.shape[0] == 1:  # the interactive case: plain floats are cheaper than array calls
-        prog = made_progress(float(oldE[0]), float(E[0]), tol, ctx.abs_progress)
-        stall = np.zeros(1, np.int64) if prog else W.stall + 1
-        dqa = qn[0] - q[0]
-        step = np.array([math.sqrt(float(dqa @ dqa))])
-    else:
-        stall = np.where(made_progress(oldE, E, tol, ctx.abs_progress), 0, W.stall + 1)
-        step = np.sqrt(np.einsum("bi,bi->b", qn - q, qn - q))
-    N = W.but(q=qn, e=e, J=J, E=E, res=res, stall=stall, step=step, it=W.it + 1, lam=lam, diverged=~finite)
-    method.after(ctx, N, accepted)
-    return N
+        if method.rejects:
+            accepted = finite & (E <= W.E)
+        elif ctx.params.settings.backtrack:
+            qn, e, J, E, res = _backtrack(ctx, W, dq, qn, e, J, E, res)
+            finite = np.isfinite(E)
+            accepted = finite & (E <= W.E)
+        else:
+            accepted = finite
+        if not accepted.all():
+            # keep the old values of rejected problems (the fresh arrays are ours to overwrite;
+            # qn / e / J may alias nothing the caller holds)
+            rej = ~accepted
+            qn, e, J, E, res = qn.copy(), e.copy(), J.copy(), E.copy(), res.copy()
+            qn[rej], e[rej], J[rej], E[rej], res[rej] = q[rej], W.e[rej], W.J[rej], W.E[rej], W.res[rej]
+        oldE = W.E
+        # progress: a relative decrease of E, or an absolute decrease of the weighted error norm
+        # above 1 % of the tolerance (far targets: E ~ 1e18 changes little relatively)
+        tol = ctx.params.settings.stall_tol
+        if q.shape[0] == 1:  # the interactive case: plain floats are cheaper than array calls
+            prog = made_progress(float(oldE[0]), float(E[0]), tol, ctx.abs_progress)
+            stall = np.zeros(1, np.int64) if prog else W.stall + 1
+            dqa = qn[0] - q[0]
+            step_norm = np.array([math.sqrt(float(dqa @ dqa))])
+        else:
+            stall = np.where(made_progress(oldE, E, tol, ctx.abs_progress), 0, W.stall + 1)
+            step_norm = np.sqrt(np.einsum("bi,bi->b", qn - q, qn - q))
+        N = W.but(
+            q=qn, e=e, J=J, E=E, res=res, stall=stall, step=step_norm, it=W.it + 1, lam=lam, diverged=~finite
+        )
+        method.after(ctx, N, accepted)
+        return N
+
+
+def iterate(ctx: Context, method: Method, W: IterState) -> IterState:
+    """One iteration of the E rule (:class:`ERule`) for every problem in W; returns a new state
+    (W is not modified). A compiled method iterates any batch itself (``method.iterate1``: LM)."""
+    N1 = method.iterate1(ctx, W)
+    if N1 is not None:
+        return N1
+    return advance(ERule(ctx, method), W)  # (its stop test, check, is the batch loop's: _run)
 
 
 def made_progress(E: Any, En: Any, stall_tol: float, abs_tol: float) -> Any:
@@ -498,35 +647,69 @@ _HALVINGS = 6
 
 def _stationary(ctx: Context, W: IterState, grad_tol: float) -> NDArray[np.bool_]:
     """Stationary with the limits *and* without them: a true minimum, not one the limits make."""
-    return (_gradient_ratio(ctx, W) <= grad_tol) & (_gradient_ratio(ctx, W, limits=False) <= grad_tol)
+    rho, rho_free = _gradient_ratios(ctx, W)
+    return (rho <= grad_tol) & (rho_free <= grad_tol)
 
 
 def _gradient_ratio(ctx: Context, W: IterState, *, limits: bool = True) -> Array:
     """ρ = |P(J̃ᵀẽ)| / (‖J̃‖_F |ẽ|) per problem (0 when the error is 0). ``limits=False`` keeps
     the gradient of joints sitting on a limit (only locked joints are dropped)."""
-    sw = ctx.ev.sqrt_w
-    ew = W.e * sw
-    Jw = W.J * sw[:, None]
-    g = np.einsum("bmn,bm->bn", Jw, ew)
+    return _gradient_ratios(ctx, W)[0 if limits else 1]
+
+
+def _gradient_ratios(ctx: Context, W: IterState) -> tuple[Array, Array]:
+    """(ρ with the limits, ρ without them) per problem (b,), one gradient for both:
+    ``g = J̃ᵀẽ``; P drops locked joints, and with the limits also joints on a limit that g
+    pushes outwards; ``ρ = |P g| / (‖J̃‖_F |ẽ|)``. (Matrix products rather than einsum: this
+    runs for every stopped attempt, and einsum's parsing is most of its cost at these sizes; one
+    problem's projection is a loop over its joints in floats.)"""
+    ew, Jw = W.e, W.J
+    if not ctx.unit_w:
+        sw = ctx.ev.sqrt_w
+        ew = ew * sw
+        Jw = Jw * sw[:, None]
+    if ew.shape[0] == 1:
+        e1, J1 = ew[0], Jw[0]
+        s_lim = s_free = 0.0
+        for gj, qj, (lo, hi), free in zip(
+            (e1 @ J1).tolist(), W.q[0].tolist(), ctx.limits_l, ctx.free_l, strict=True
+        ):
+            if free:
+                s_free += gj * gj
+                if not ((qj <= lo + 1e-12 and gj < 0) or (qj >= hi - 1e-12 and gj > 0)):
+                    s_lim += gj * gj
+        sc = max(math.sqrt(float(np.vdot(J1, J1))) * math.sqrt(float(e1 @ e1)), 1e-300)
+        return np.array([math.sqrt(s_lim) / sc]), np.array([math.sqrt(s_free) / sc])
+    g = (ew[:, None, :] @ Jw)[:, 0, :]  # (b, n)
     q = W.q
-    out = ~ctx.free
-    if limits:
-        out = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0)) | out
-    g = np.where(out, 0.0, g)
-    gn = np.sqrt(np.einsum("bn,bn->b", g, g))
-    scale = np.sqrt(np.einsum("bmn,bmn->b", Jw, Jw)) * np.sqrt(np.einsum("bm,bm->b", ew, ew))
-    return gn / np.maximum(scale, 1e-300)
+    locked = ~ctx.free
+    at_limit = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0))
+    g_free = np.where(locked, 0.0, g) if locked.any() else g
+    g_lim = np.where(at_limit | locked, 0.0, g)
+    scale = np.sqrt((Jw * Jw).sum(axis=(1, 2))) * np.sqrt((ew * ew).sum(axis=1))
+    scale = np.maximum(scale, 1e-300)
+    return np.sqrt((g_lim * g_lim).sum(axis=1)) / scale, np.sqrt((g_free * g_free).sum(axis=1)) / scale
 
 
 def _out_of_reach(ctx: Context, W: IterState) -> NDArray[np.bool_]:
-    """Per problem: the target is certainly out of reach (outside :attr:`Context.reach`)."""
+    """Per problem: the target is certainly out of reach (outside :attr:`Context.reach`). The
+    goal's own target (no batch rows) is tested once per solve."""
     B = W.q.shape[0]
     if ctx.reach is None:
         return np.zeros(B, dtype=bool)
-    centre, radius = ctx.reach
-    tgt = ctx.ev._target(W.rows, B)
+    if W.rows is None:
+        far = ctx.scratch.get("out_of_reach")
+        if far is None:
+            far = ctx.scratch["out_of_reach"] = bool(_far(ctx, ctx.ev._target(None, 1))[0])
+        return np.full(B, far)
+    return _far(ctx, ctx.ev._target(W.rows, B))
+
+
+def _far(ctx: Context, tgt: Array) -> NDArray[np.bool_]:
+    """(k,) targets (k, 3) or (k, 4, 4) outside the reach ball by more than the tolerance."""
+    centre, radius = ctx.reach  # type: ignore[misc]
     p = tgt if ctx.ev.kind is GoalKind.POSITION else tgt[..., :3, 3]
-    d = np.linalg.norm(np.broadcast_to(p, (B, 3)) - centre, axis=-1)
+    d = np.sqrt(((p - centre) ** 2).sum(axis=-1))
     return d > radius + ctx.problem.tol_position
 
 
@@ -670,6 +853,10 @@ def check(
             return _CONV_1, W
         if W.stall[0] < patience and W.it[0] < max_iterations:
             return _RUN_1, W
+        if ctx.verdicts:  # stopped: the verdict, in floats unless the second-order test is needed
+            c = _verdict1(ctx, W, out_of_time)
+            if c is not None:
+                return np.array([c]), W
     code = np.where(conv, _CONV, _RUN)
     stop = ~conv & ((W.stall >= patience) | (W.it >= max_iterations))
     if out_of_time:
@@ -721,11 +908,11 @@ def _verdict(
     if not rest.any():
         return code, escaped
     thr = np.where(stalled, gt, 1e-2 * gt)
-    rho = _gradient_ratio(ctx, W)
+    rho, rho_free = _gradient_ratios(ctx, W)
     stat = rest & (rho <= thr)
     if not stat.any():
         return code, escaped
-    free_stat = _gradient_ratio(ctx, W, limits=False) <= thr
+    free_stat = rho_free <= thr
     code = np.where(stat & ~free_stat, _LIMIT, code)  # the limits block every descent direction
     cand = stat & free_stat
     if cand.any() and not out_of_time:  # out of time: no probing, the verdict is TIME_BUDGET
@@ -741,6 +928,25 @@ def _verdict(
         code = np.where(unproven, np.where(stalled, _UNPROVEN, other), code)
         escaped = esc
     return code, escaped
+
+
+def _verdict1(ctx: Context, W: IterState, out_of_time: bool) -> int | None:
+    """:func:`_verdict`'s first-order part for one stopped problem, in floats: its code when that
+    decides it — out of the reach ball, not stationary, or stationary only because of the
+    limits — else None (a stationary point: the second-order test of :func:`_verdict` decides).
+    The same tests and thresholds as :func:`_verdict`'s arrays (a NaN ratio is "not stationary")."""
+    st = ctx.params.settings
+    stalled = int(W.stall[0]) >= st.stall_patience
+    other = _STALL if stalled else (_TIME if out_of_time else _MAXIT)
+    if _out_of_reach(ctx, W)[0]:
+        return _UNREACH
+    thr = st.grad_tol if stalled else 1e-2 * st.grad_tol
+    rho, rho_free = _gradient_ratios(ctx, W)
+    if not rho[0] <= thr:
+        return other
+    if not rho_free[0] <= thr:
+        return _LIMIT
+    return None
 
 
 def _beaten_elsewhere(
@@ -853,6 +1059,11 @@ class _Out:
     it: NDArray[np.int64]
     code: NDArray[np.int64]
 
+    def one(self, j: int) -> _Out:
+        """Problem j alone (a batch of one; views)."""
+        s = slice(j, j + 1)
+        return _Out(self.q[s], self.e[s], self.J[s], self.E[s], self.res[s], self.it[s], self.code[s])
+
 
 def _run(
     ctx: Context,
@@ -862,23 +1073,30 @@ def _run(
     max_iterations: int,
     deadline: float | None,
     tracer: list | None = None,
+    W: IterState | None = None,
+    hold: bool = True,
 ) -> _Out:
     """Iterate a batch until every problem has a verdict; converged problems leave the batch.
-    ``tracer`` (a batch of one only) gets a :class:`TracePoint` of every state."""
+    ``tracer`` (a batch of one only) gets a :class:`TracePoint` of every state. ``W``: the state
+    of Q0's problems to go on from (what a method's :meth:`~Method.solve1` returned when it
+    needed a verdict), instead of starting at Q0. ``hold``: apply :func:`_hold` (a restart from
+    a random seed has no start to hold: the caller keeps its earlier answer unless this one is
+    lower)."""
     B, n = Q0.shape
-    W = None
-    if tracer is None and B >= _BATCH_FAST_MIN:
+    if W is None and tracer is None and B >= _BATCH_FAST_MIN:
         # a method's struct-of-arrays path iterates the whole batch until each problem
         # converges or needs a verdict (None: it does not apply to this problem)
         W = method.run_batch(ctx, Q0, rows, max_iterations, deadline)
-    if B == 1 and rows is None:
+        if W is not None:
+            ctx.scratch["run_batch"] = True  # (a batch's restart rounds are sized for it)
+    elif W is None and B == 1 and rows is None:
         # a method's solve1 runs a whole single solve without iteration states while it goes well
         r = method.solve1(ctx, Q0[0], max_iterations, deadline, tracer)
         if type(r) is tuple:  # within tolerance
             ql, e1, J1, rp, ro, it1 = r
             w2 = float(ctx.ev.sqrt_w[0]) ** 2
             return _Out(
-                np.array([ql]), e1[None], J1[None], np.array([0.5 * w2 * (rp * rp + ro * ro)]),
+                ql[None], e1[None], J1[None], np.array([0.5 * w2 * (rp * rp + ro * ro)]),
                 np.array([[rp, ro]]), np.array([it1], dtype=np.int64), _CONV_1,
             )  # fmt: skip
         W = r
@@ -892,7 +1110,8 @@ def _run(
             if tracer is not None:
                 tracer.append(TracePoint.of(W))
             if code[0] != _RUN:
-                return _hold(ctx, method, _Out(W.q, W.e, W.J, W.E, W.res, W.it, code), Q0, rows)
+                o1 = _Out(W.q, W.e, W.J, W.E, W.res, W.it, code)
+                return _hold(ctx, method, o1, Q0, rows) if hold else o1
             N = None if tracer is not None else method.run1(ctx, W, max_iterations, deadline)
             W = N if N is not None else iterate(ctx, method, W)
     out = _Out(
@@ -915,7 +1134,7 @@ def _run(
             out.q[dst], out.e[dst], out.J[dst] = W.q[f], W.e[f], W.J[f]
             out.E[dst], out.res[dst], out.it[dst], out.code[dst] = W.E[f], W.res[f], W.it[f], code[f]
             if fin.all():
-                return _hold(ctx, method, out, Q0, rows)
+                return _hold(ctx, method, out, Q0, rows) if hold else out
             keep = np.flatnonzero(~fin)
             W = W.take(keep)
             idx = idx[keep]
@@ -934,6 +1153,9 @@ def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.i
     is returned, with its error — so repeated solves from the previous answer at the same
     target leave q unchanged after they stall.
     """
+    ev = ctx.ev
+    if out.q.shape[0] == 1 and rows is None and ev.code is not None and not ev.fd:
+        return _hold1(ctx, out, Q0)
     cand = (out.code != _CONV) & (out.code != _DIVERGED)
     if not cand.any():
         return out
@@ -961,12 +1183,47 @@ def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.i
     return out
 
 
+def _hold1(ctx: Context, out: _Out, Q0: Array) -> _Out:
+    """:func:`_hold` for one problem of a single goal on a serial chain, in floats (the start's
+    error from :meth:`~ikcore.solvers.evaluate.Evaluator.eval_flat`, as the kernel's own)."""
+    c = int(out.code[0])
+    if c == _CONV or c == _DIVERGED:
+        return out
+    q = Q0[0]
+    if ctx.limited:
+        q = np.minimum(np.maximum(q, ctx.lo), ctx.hi)
+    if (q == out.q[0]).all():
+        return out
+    e, J, rp, ro = ctx.ev.eval_flat(q)
+    E0 = 0.5 * float(ctx.ev.sqrt_w[0]) ** 2 * (rp * rp + ro * ro)
+    E1 = float(out.E[0])
+    st = ctx.params.settings
+    k = float(st.stall_patience)
+    if not math.isfinite(E0) or (E0 - E1) > k * st.stall_tol * E0:
+        return out
+    if math.sqrt(2 * max(E0, 0.0)) - math.sqrt(2 * max(E1, 0.0)) > k * ctx.abs_progress:
+        return out
+    return _Out(np.array(q, dtype=float)[None], e[None], J[None], np.array([E0]), np.array([[rp, ro]]),
+                out.it, out.code)  # fmt: skip
+
+
 #: Problems per restart round of a batch (several random starts per straggler when few are left).
 _RESTART_BATCH = 256
+#: ... when the method's ``run_batch`` serves the batch (the compiled kernel: its cost grows with
+#: the problems, not with the rounds): fanning each of a few stragglers out to 16 starts wasted
+#: iterations (Panda full pose, 1,000 targets: 21.9 iterations a problem with 256,
+#: 19.3 with 64, the same 100 % converged; 16 left more stragglers unsolved at 50 restarts).
+_RESTART_BATCH_FAST = 64
 
 #: Smallest batch handed to a method's ``run_batch`` (LM's compiled kernel serves any batch).
 _BATCH_FAST_MIN = 2
 
+
+#: Restarts of a single solve run side by side in rounds of this many, doubling up to
+#: ``_RESTART_ROUND_MAX`` (LM's attempts are ~12 kernel iterations, ~20 µs: a round of 16 costs
+#: about what the Python around one attempt does).
+_RESTART_ROUND = 4
+_RESTART_ROUND_MAX = 16
 
 #: Restarts of a single solve with ``auto_restarts`` (``restart_budget`` bounds them first).
 _AUTO_RESTARTS = 100_000
@@ -998,15 +1255,27 @@ def _attempt_iterations(problem: Problem, params: SolverParams, first: bool) -> 
 
 
 def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.random.Generator:
-    return rng if rng is not None else np.random.default_rng(params.settings.seed)
+    """``rng``, else a fresh generator of the parameters' seed: ``default_rng(seed)``'s stream,
+    from a kept seed sequence (hashing the seed is half of ``default_rng``'s ~25 µs)."""
+    if rng is not None:
+        return rng
+    seed = params.settings.seed
+    ss = _SEEDS.get(seed)
+    if ss is None:
+        if len(_SEEDS) > 64:
+            _SEEDS.clear()
+        ss = _SEEDS[seed] = np.random.SeedSequence(seed)
+    return np.random.Generator(np.random.PCG64(ss))
+
+
+_SEEDS: dict[int, np.random.SeedSequence] = {}
 
 
 def _random_q(ctx: Context, rng: np.random.Generator, size: int) -> Array:
-    model = ctx.problem.model
-    Q = model.random_q(rng, size)
-    Q = np.clip(Q, ctx.lo, ctx.hi)
-    # locked entries keep the start value of the first attempt (filled in by the caller)
-    return Q
+    # uniform within the model's limits (±π where unlimited), which ctx.lo / ctx.hi (the
+    # model's limits, or ±inf without them) contain: no clip needed. Locked entries keep the
+    # start value of the first attempt (filled in by the caller)
+    return ctx.problem.model.random_q(rng, size)
 
 
 def _wrapped_seed(ctx: Context, Q: Array) -> tuple[Array, NDArray[np.bool_]]:
@@ -1018,17 +1287,16 @@ def _wrapped_seed(ctx: Context, Q: Array) -> tuple[Array, NDArray[np.bool_]]:
     ``q ← clip(q − 2π·sign(q))``. Returns the seeds (k, nq) and which rows changed (k,).
     """
     lo, hi = ctx.lo, ctx.hi
-    model = ctx.problem.model
-    cache = derived_table(model, "solver_wide_revolute")
-    key = (lo.tobytes(), hi.tobytes())
-    wide = cache.get(key)
+    wide = ctx.shared.get("wide_revolute")  # (per structure: the limits and the locked joints)
     if wide is None:
+        model = ctx.problem.model
         rev = np.zeros(model.nq, dtype=bool)
         for j in range(model.nb):
             if int(model.joint_kind[j]) == int(JointKind.REVOLUTE):
                 rev[int(model.q_start[j])] = True
-        wide = cache[key] = rev & ((hi - lo) > math.pi) & ctx.free
-    on = wide & ((Q <= lo + 1e-9) | (Q >= hi - 1e-9))
+        wide = ctx.shared["wide_revolute"] = rev & ((hi - lo) > math.pi) & ctx.free
+    lo_b, hi_b = ctx.limit_bands
+    on = wide & ((Q <= lo_b) | (Q >= hi_b))
     S = np.where(on, np.clip(Q - 2.0 * math.pi * np.sign(Q), lo, hi), Q)
     return S, on.any(axis=1)
 
@@ -1059,7 +1327,18 @@ def run_single(
     deadline = _deadline(problem, params, t0, 1)
     tracer: list | None = [] if trace else None
     first_it = _attempt_iterations(problem, params, True)
-    best = _run(ctx, method, q0[None].copy(), None, first_it, deadline, tracer)
+    W0 = None
+    if tracer is None:
+        # the whole attempt in the method's fast path (the compiled kernel); a converged one is
+        # the result at once (the drag's case: no restart, no verdict, no state)
+        r = method.solve1(ctx, q0, first_it, deadline, None)
+        if type(r) is tuple:
+            ql, e1, _, rp, ro, it1 = r
+            return make_result(
+                ctx, ql, e1, [rp, ro], Status.CONVERGED, it1, time.perf_counter() - t0, method.key
+            )
+        W0 = r
+    best = _run(ctx, method, q0[None].copy(), None, first_it, deadline, tracer, W0)
     total_it = int(best.it[0])
     used = 0
     # no restart can help a target outside the reach ball (the verdict is certain)
@@ -1069,20 +1348,32 @@ def run_single(
         cap = st.attempt_iterations  # TRAC-IK's short attempts
         rit = min(cap, problem.max_iterations) if cap > 0 else problem.max_iterations
         rdl = deadline if rb <= 0 else min(deadline or math.inf, t0 + rb)
+        size = _RESTART_ROUND
         while used < restarts and (rdl is None or time.perf_counter() < rdl):
-            used += 1
-            Q = _random_q(ctx, g, 1)
-            if used == 1:  # first: joints stuck on a limit go the long way round (if any)
+            # a round of restarts side by side (one call, one verdict for all: the Python around
+            # an attempt costs more than its dozen kernel iterations); read in draw order, so
+            # the answer is the sequential loop's: the first converged, else the lowest E
+            n = min(size, restarts - used)
+            Q = _random_q(ctx, g, n)  # (the stream of n draws of one)
+            if used == 0:  # first: joints stuck on a limit go the long way round (if any)
                 S, moved = _wrapped_seed(ctx, best.q[:1])
                 if moved[0]:
-                    Q = S
-            Q[0, ~ctx.free] = q0[~ctx.free]
-            o = _run(ctx, method, Q, None, rit, rdl, None)
-            total_it += int(o.it[0])
-            if o.code[0] == _CONV or lower(o.E[0], best.E[0]):
-                best = o
-            if best.code[0] == _CONV:
+                    Q[0] = S[0]
+            Q[:, ~ctx.free] = q0[~ctx.free]
+            o = _run(ctx, method, Q, None, rit, rdl, None, hold=False)
+            best_E, done = float(best.E[0]), False
+            for j, (it_j, code_j, E_j) in enumerate(
+                zip(o.it.tolist(), o.code.tolist(), o.E.tolist(), strict=True)
+            ):
+                used += 1
+                total_it += it_j
+                if code_j == _CONV or lower(E_j, best_E):
+                    best, best_E, done = o.one(j), E_j, code_j == _CONV
+                if done:
+                    break
+            if done:
                 break
+            size = min(2 * size, _RESTART_ROUND_MAX)
     tr = _trace(ctx, tracer) if tracer is not None else None
     if restarts and used < _GLOBAL_SEEDS and int(best.code[0]) == _MINIMUM:
         # a local minimum too few other starts were tried against (the restart budget ran out):
@@ -1125,10 +1416,11 @@ def make_result(
     message: str = "",
     closest: Array | None = None,
 ) -> SolveResult:
-    """Assemble a :class:`SolveResult` (copies q; computes active limits and goal reports)."""
+    """Assemble a :class:`SolveResult` (copies q; computes active limits and goal reports).
+    ``res`` (2G,): the goals' residuals, an array or a list of floats."""
     problem = ctx.problem
     q = np.array(q, dtype=float)
-    rl = res.tolist()
+    rl = res if type(res) is list else res.tolist()
     pos = rl[0::2]
     ori = rl[1::2]
     if problem.use_limits:  # (on_limits, with the bands precomputed: this runs every solve)
@@ -1144,20 +1436,15 @@ def make_result(
                 closest = p_t - e[:3]
     if not message:
         message = _MESSAGES[status]
-    return SolveResult(
-        q=q,
-        status=status,
-        position_error=max(pos) if pos else 0.0,
-        orientation_error=max(ori) if ori else 0.0,
-        iterations=int(iterations),
-        wall_time=float(wall),
-        active_limits=active,
-        goals=goal_reports(problem, pos, ori),
-        trace=trace,
-        solver=solver,
-        message=message,
-        closest_reach=closest,
-    )
+    # every solve ends here: built without the frozen dataclass's __init__, every field given
+    out = object.__new__(SolveResult)
+    out.__dict__.update(
+        q=q, status=status, position_error=max(pos) if pos else 0.0,
+        orientation_error=max(ori) if ori else 0.0, iterations=int(iterations), wall_time=float(wall),
+        active_limits=active, goals=goal_reports(problem, pos, ori), trace=trace, solver=solver,
+        message=message, closest_reach=closest, solutions=(),
+    )  # fmt: skip
+    return out
 
 
 _MESSAGES = {
@@ -1303,7 +1590,8 @@ def batch_solve(
                 break
             # few stragglers: try several random starts of each at once (an iteration of a batch
             # costs a fixed ~1 ms plus ~1.5 µs per problem), keep each one's best
-            fan = int(min(16, max(1, -(-_RESTART_BATCH // todo.size)), int((restarts - used[todo]).min())))
+            per_round = _RESTART_BATCH_FAST if ctx.scratch.get("run_batch") else _RESTART_BATCH
+            fan = int(min(16, max(1, -(-per_round // todo.size)), int((restarts - used[todo]).min())))
             src = np.repeat(todo, fan)
             Q = _random_q(ctx, g, src.size)
             first = used[todo] == 0
