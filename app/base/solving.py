@@ -104,15 +104,12 @@ def make_problem(state: AppState, max_iterations: int = INTERACTIVE_MAX_ITERATIO
     )
 
 
-def solve(state: AppState, *, trace: bool | None = None) -> SolveResult:
+def solve(state: AppState, *, trace: bool = True) -> SolveResult:
     """Solve the state's goals from its pose with its solver (raises ikcore errors).
 
-    ``trace`` (the convergence plot's record of every iteration) defaults to on, except while a
-    target is dragged and the big plot is not open: a drag re-solves every frame, and recording
-    cost more than the solve itself (the Panda's tracking LM: +190 µs against ~60 µs). The
-    release's solve is traced again."""
-    if trace is None:
-        trace = state.drag is None or state.ui.show_big_plot
+    ``trace`` (the convergence plot's record of every iteration) stays on while a target is
+    dragged: the plot follows the drag, and recording costs ~0.1 ms a solve (Panda tracking
+    0.08 → 0.17 ms, the humanoid's 2.9 → 3.0 ms) against a 20–30 ms frame."""
     params = make_params(state.solver, state.solver_params)
     return solvers.solve(make_problem(state), state.q, params, trace=trace)
 

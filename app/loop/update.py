@@ -93,10 +93,6 @@ def _apply_one(state: AppState, act: A.Action) -> bool:
             return True
         case A.EndDrag():
             state.drag = None
-            # the drag's answers were not traced (app.base.solving.solve): the release solves
-            # once more, traced, so the convergence plot shows the answer left in place
-            res = state.result
-            return res is not None and res.trace is None and not state.ui.step_mode
         case A.SetTarget(goal, position):
             state.record_undo()
             timeline.set_goal_position(state, goal, np.asarray(position, dtype=float))

@@ -41,11 +41,10 @@ def test_dragging_far_diagnoses_nothing_and_the_release_shows_the_reasons(monkey
             assert all(g.reason for g in res.goals if not g.met)
 
 
-def test_a_drag_builds_the_params_once_and_records_no_trace_until_the_release() -> None:
-    """Each drag frame solves with the same parameters object (built once per solver and values)
-    and without the convergence plot's per-iteration record; the release solves once more,
-    traced, so the plot shows the answer left in place. A changed value builds new parameters,
-    and a bad one still raises."""
+def test_a_drag_builds_the_params_once_and_every_frame_keeps_its_trace() -> None:
+    """Each drag frame solves with the same parameters object (built once per solver and values),
+    and every answer keeps the convergence plot's per-iteration record, so the plot follows the
+    drag. A changed value builds new parameters, and a bad one still raises."""
     import pytest
 
     from app.base import solving
@@ -69,7 +68,8 @@ def test_a_drag_builds_the_params_once_and_records_no_trace_until_the_release() 
         for ev in script[2:-1]:
             before = state.result
             host.frame(ev, 1 / 60, app.build)
-            assert state.result is not before and state.result.trace is None
+            assert state.result is not before and state.result.trace is not None
+            assert len(state.result.trace.error) >= 1
         host.frame(script[-1], 1 / 60, app.build)
         assert state.drag is None and state.result.trace is not None
         assert len(state.result.trace.error) >= 1
