@@ -49,29 +49,11 @@ def default_params(info: Any) -> dict[str, Any]:
 def make_params(name: str, values: dict[str, Any]) -> Any:
     """The solver's params dataclass from a dict (unknown keys are ignored, values validated).
 
-    Built once per (solver, parameters class, values): a drag solves every frame with the same
-    settings, and building (validating) the frozen dataclass cost about as much as a tracking
-    solve. The class is in the key: a user solver loaded again is a new class of the same name."""
+    Built afresh for every solve (~13 µs: ikcore remembers validated values, and equal
+    parameters share a solve's context), so a user solver loaded again gets its new class."""
     info = solver_info(name)
-    try:
-        key = (name, info.params_type, tuple(sorted(values.items())))
-        hash(key)
-    except TypeError:  # an unhashable value (a list): built every time
-        key = None
-    hit = _PARAMS.get(key) if key is not None else None
-    if hit is not None:
-        return hit
     known = {f.name for f in dataclasses.fields(info.params_type)}
-    params = info.params_type(**{k: v for k, v in values.items() if k in known})
-    if key is not None:
-        if len(_PARAMS) > 64:
-            _PARAMS.clear()
-        _PARAMS[key] = params
-    return params
-
-
-#: make_params' built parameters by (solver, parameters class, sorted values); frozen, so shared.
-_PARAMS: dict[tuple, Any] = {}
+    return info.params_type(**{k: v for k, v in values.items() if k in known})
 
 
 def time_budget(state: AppState) -> float:

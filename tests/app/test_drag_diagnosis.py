@@ -41,10 +41,10 @@ def test_dragging_far_diagnoses_nothing_and_the_release_shows_the_reasons(monkey
             assert all(g.reason for g in res.goals if not g.met)
 
 
-def test_a_drag_builds_the_params_once_and_every_frame_keeps_its_trace() -> None:
-    """Each drag frame solves with the same parameters object (built once per solver and values),
-    and every answer keeps the convergence plot's per-iteration record, so the plot follows the
-    drag. A changed value builds new parameters, and a bad one still raises."""
+def test_a_drag_keeps_its_parameters_and_every_frame_keeps_its_trace() -> None:
+    """Each drag frame solves with equal parameters, and every answer keeps the convergence
+    plot's per-iteration record, so the plot follows the drag. A changed value builds new
+    parameters, and a bad one still raises."""
     import pytest
 
     from app.base import solving
@@ -53,7 +53,7 @@ def test_a_drag_builds_the_params_once_and_every_frame_keeps_its_trace() -> None
     with HeadlessHost(640, 400, msaa=0) as host:
         app = Playground(open_scene("humanoid"), live=True)
         state = app.state
-        assert solving.make_params(state.solver, state.solver_params) is solving.make_params(
+        assert solving.make_params(state.solver, state.solver_params) == solving.make_params(
             state.solver, dict(state.solver_params)
         )
         changed = {**state.solver_params, "damping": 0.5}
@@ -76,7 +76,7 @@ def test_a_drag_builds_the_params_once_and_every_frame_keeps_its_trace() -> None
         assert _hard_error(state.result) <= 1e-6
 
 
-def test_make_params_keys_on_the_parameters_class(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+def test_make_params_uses_the_registered_parameters_class(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """A user solver loaded again registers a new parameters class under the same name: its
     parameters must be of that class, not the cached ones of the class before (the registry
     refuses those: test_user_solver failed in the whole suite's order)."""
@@ -95,7 +95,7 @@ def test_make_params_keys_on_the_parameters_class(monkeypatch) -> None:  # type:
     first, second = cls(), cls()
     monkeypatch.setattr(solving, "solver_info", lambda name: SimpleNamespace(params_type=first))
     a = solving.make_params("student", {"gain": 2.0})
-    assert type(a) is first and solving.make_params("student", {"gain": 2.0}) is a
+    assert type(a) is first and a.gain == 2.0
     monkeypatch.setattr(solving, "solver_info", lambda name: SimpleNamespace(params_type=second))
     b = solving.make_params("student", {"gain": 2.0})
     assert type(b) is second and b.gain == 2.0
