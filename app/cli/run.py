@@ -156,11 +156,16 @@ def run_window(argv: list[str]) -> int:
 def prepare_solvers(host: Any, present: bool = False) -> bool:
     """On a first start (ikcore's compiled kernels not in the cache), show "preparing solvers
     (once)" in the window while they compile in a thread, instead of freezing in the first solve.
-    Returns False when the user closed the window meanwhile. A warm cache returns at once."""
+    Returns False when the user closed the window meanwhile. A warm cache loads them at once."""
     from app.loop.warmup import Warmup
     from app.ui.preparing import preparing_build
 
     if not Warmup.needed():
+        # loaded from the cache now (~0.7 s, numba's import included, no dialog): else the first
+        # solve paid it, and the status bar showed "solve 799 ms" for a 4-iteration LM solve
+        from ikcore.compiled import kernels
+
+        kernels()
         return True
     warmup = Warmup().start()
     build = preparing_build(warmup, present)

@@ -80,17 +80,24 @@ def test_the_screen_shows_while_the_kernels_compile(monkeypatch: pytest.MonkeyPa
     assert (np.abs(centre - bg).max(axis=-1) > 40).mean() > 0.05, "the dialog is drawn in the centre"
 
 
-def test_a_warm_cache_opens_at_once(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_warm_cache_loads_the_kernels_at_once_without_the_screen(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No dialog frame, and the kernels are loaded (from the cache: no progress callback, no
+    compile thread) before the first solve, whose time the status bar shows — it showed
+    "solve 799 ms" for a 4-iteration solve when the load happened inside it."""
     monkeypatch.setattr(ikcore.compiled, "cache_is_warm", lambda: True)
+    monkeypatch.setitem(ikcore.compiled._STATE, "mod", None)  # not loaded in this process yet
+    loads: list[object] = []
 
-    def no_compile(progress=None):
-        raise AssertionError("a warm cache must not compile")
+    def load(progress=None):
+        loads.append(progress)
+        return object()
 
-    monkeypatch.setattr(ikcore.compiled, "warm", no_compile)
+    monkeypatch.setattr(ikcore.compiled, "warm", load)
     with HeadlessHost(W, H, msaa=0) as hh:
         host = _Host(hh)
         assert prepare_solvers(host) is True
     assert host.frames == 0
+    assert loads == [None]
 
 
 def test_closing_the_window_while_compiling_leaves(monkeypatch: pytest.MonkeyPatch) -> None:
