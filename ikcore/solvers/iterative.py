@@ -184,10 +184,11 @@ class Context:
     """(position, orientation) tolerance of the first goal (the single-goal fast checks)."""
     limit_bands: tuple[Array, Array] = (np.zeros(0), np.zeros(0))
     """``(lo + 1e-9, hi − 1e-9)``: q at or beyond these is reported on its limit."""
-    limits_l: list[tuple[float, float]] = field(default_factory=list)
-    """``[(lo_k, hi_k), ...]`` as Python floats (the one-problem loops)."""
-    free_l: list[bool] = field(default_factory=list)
-    """``free`` as Python bools."""
+    grad_bands: tuple[Array, Array] = (np.zeros(0), np.zeros(0))
+    """``(lo + 1e-12, hi − 1e-12)``: a joint at or beyond these with the gradient pushing outwards
+    is on its limit (:func:`_gradient_ratios`)."""
+    free_f: Array = field(default_factory=lambda: np.zeros(0))
+    """``free`` as 0.0 / 1.0 (nq,)."""
     confirm: bool = True
     """a confirmed local minimum is checked against other starts before it is called
     UNREACHABLE (:func:`_beaten_elsewhere`; off inside that check)."""
@@ -268,10 +269,10 @@ class Context:
                 a.flags.writeable = False
             limited = bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
             bands = (lo + 1e-9, hi - 1e-9)
-            lims = list(zip(lo.tolist(), hi.tolist(), strict=True))
+            gbands = (lo + 1e-12, hi - 1e-12)
             can = bool(model.nq > 0 and free.any())
-            hit = cache[key] = (lo, hi, free, limited, can, bands, lims, free.tolist())
-        lo, hi, free, limited, can, bands, lims, free_l = hit
+            hit = cache[key] = (lo, hi, free, limited, can, bands, gbands, free.astype(float))
+        lo, hi, free, limited, can, bands, gbands, free_f = hit
         tol = 0.01 * min(problem.tol_position, problem.tol_orientation)
         unit = ev.unit_weights
         reach = None
@@ -282,7 +283,7 @@ class Context:
         return cls(
             problem=problem, ev=ev, lo=lo, hi=hi, free=free, limited=limited, params=params,
             rest=model.rest, abs_progress=tol, can_move=can, unit_w=unit, reach=reach, tol2=tol2,
-            limit_bands=bands, limits_l=lims, free_l=free_l, confirm=confirm, verdicts=verdicts,
+            limit_bands=bands, grad_bands=gbands, free_f=free_f, confirm=confirm, verdicts=verdicts,
         )  # fmt: skip
 
 
@@ -440,24 +441,24 @@ class Method:
 
 
 def _evaluate(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array, Array, Array]:
-    e, J = ctx.ev(Q, rows)
-    ew = e if ctx.unit_w else e * ctx.ev.sqrt_w
+    """``(e (b, m), J (b, m, nq), E (b,), res (b, 2G))`` at configurations Q (b, nq)."""
+    ev = ctx.ev
+    if Q.shape[0] == 1 and rows is None and ev.code is not None and not ev.fd:
+        # one problem on a serial chain: the generated code in floats (Evaluator.eval_flat), the
+        # kinematics and residuals the compiled LM kernel computes
+        e1, J1, rp, ro = ev.eval_flat(Q[0])
+        E1 = 0.5 * float(ev.sqrt_w[0]) ** 2 * (rp * rp + ro * ro)
+        return e1[None], J1[None], np.array([E1]), np.array([[rp, ro]])  # type: ignore[index]
+    e, J = ev(Q, rows)
+    ew = e if ctx.unit_w else e * ev.sqrt_w
     E = 0.5 * np.einsum("bi,bi->b", ew, ew)
-    return e, J, E, ctx.ev.residuals(e)
+    return e, J, E, ev.residuals(e)
 
 
 def _init(ctx: Context, method: Method, Q0: Array, rows: NDArray[np.int64] | None) -> IterState:
     Q = np.minimum(np.maximum(Q0, ctx.lo), ctx.hi) if ctx.limited else np.array(Q0, dtype=float)
     b = Q.shape[0]
-    ev = ctx.ev
-    if b == 1 and rows is None and ev.code is not None and not ev.fd:
-        # one problem on a serial chain: the generated code in floats (Evaluator.eval_flat)
-        e1, J1, rp, ro = ev.eval_flat(Q[0])
-        e, J = e1[None], J1[None]  # type: ignore[index]
-        E = np.array([0.5 * float(ev.sqrt_w[0]) ** 2 * (rp * rp + ro * ro)])
-        res = np.array([[rp, ro]])
-    else:
-        e, J, E, res = _evaluate(ctx, Q, rows)
+    e, J, E, res = _evaluate(ctx, Q, rows)
     return IterState(
         q=Q, e=e, J=J, E=E, res=res, rows=rows, it=np.zeros(b, dtype=np.int64),
         stall=np.zeros(b, dtype=np.int64), step=np.zeros(b), lam=np.full(b, np.nan),
@@ -660,35 +661,25 @@ def _gradient_ratio(ctx: Context, W: IterState, *, limits: bool = True) -> Array
 def _gradient_ratios(ctx: Context, W: IterState) -> tuple[Array, Array]:
     """(ρ with the limits, ρ without them) per problem (b,), one gradient for both:
     ``g = J̃ᵀẽ``; P drops locked joints, and with the limits also joints on a limit that g
-    pushes outwards; ``ρ = |P g| / (‖J̃‖_F |ẽ|)``. (Matrix products rather than einsum: this
-    runs for every stopped attempt, and einsum's parsing is most of its cost at these sizes; one
-    problem's projection is a loop over its joints in floats.)"""
+    pushes outwards; ``ρ = |P g| / (‖J̃‖_F |ẽ|)``. (Few array calls, matrix products rather
+    than einsum: this runs for every stopped attempt, a single solve's too, where each call's
+    overhead is most of the cost.)"""
     ew, Jw = W.e, W.J
     if not ctx.unit_w:
         sw = ctx.ev.sqrt_w
         ew = ew * sw
         Jw = Jw * sw[:, None]
-    if ew.shape[0] == 1:
-        e1, J1 = ew[0], Jw[0]
-        s_lim = s_free = 0.0
-        for gj, qj, (lo, hi), free in zip(
-            (e1 @ J1).tolist(), W.q[0].tolist(), ctx.limits_l, ctx.free_l, strict=True
-        ):
-            if free:
-                s_free += gj * gj
-                if not ((qj <= lo + 1e-12 and gj < 0) or (qj >= hi - 1e-12 and gj > 0)):
-                    s_lim += gj * gj
-        sc = max(math.sqrt(float(np.vdot(J1, J1))) * math.sqrt(float(e1 @ e1)), 1e-300)
-        return np.array([math.sqrt(s_lim) / sc]), np.array([math.sqrt(s_free) / sc])
-    g = (ew[:, None, :] @ Jw)[:, 0, :]  # (b, n)
-    q = W.q
-    locked = ~ctx.free
-    at_limit = ((q <= ctx.lo + 1e-12) & (g < 0)) | ((q >= ctx.hi - 1e-12) & (g > 0))
-    g_free = np.where(locked, 0.0, g) if locked.any() else g
-    g_lim = np.where(at_limit | locked, 0.0, g)
-    scale = np.sqrt((Jw * Jw).sum(axis=(1, 2))) * np.sqrt((ew * ew).sum(axis=1))
-    scale = np.maximum(scale, 1e-300)
-    return np.sqrt((g_lim * g_lim).sum(axis=1)) / scale, np.sqrt((g_free * g_free).sum(axis=1)) / scale
+    b, m, n = Jw.shape
+    g = (ew[:, None, :] @ Jw).reshape(b, n)
+    g2 = g * g
+    # kept with the limits: inside the band on the side g pushes towards (g = 0 adds nothing)
+    lo_t, hi_t = ctx.grad_bands
+    inside = np.where(g < 0, W.q > lo_t, W.q < hi_t)
+    ff = ctx.free_f
+    jj = Jw.reshape(b, 1, m * n) @ Jw.reshape(b, m * n, 1)
+    ee = ew.reshape(b, 1, m) @ ew.reshape(b, m, 1)
+    scale = np.maximum(np.sqrt(jj.reshape(b) * ee.reshape(b)), 1e-300)
+    return np.sqrt((g2 * inside) @ ff) / scale, np.sqrt(g2 @ ff) / scale
 
 
 def _out_of_reach(ctx: Context, W: IterState) -> NDArray[np.bool_]:
@@ -853,10 +844,6 @@ def check(
             return _CONV_1, W
         if W.stall[0] < patience and W.it[0] < max_iterations:
             return _RUN_1, W
-        if ctx.verdicts:  # stopped: the verdict, in floats unless the second-order test is needed
-            c = _verdict1(ctx, W, out_of_time)
-            if c is not None:
-                return np.array([c]), W
     code = np.where(conv, _CONV, _RUN)
     stop = ~conv & ((W.stall >= patience) | (W.it >= max_iterations))
     if out_of_time:
@@ -865,7 +852,7 @@ def check(
         plain = np.where(W.stall >= patience, _STALL, _TIME if out_of_time else _MAXIT)
         code = np.where(stop, plain, code)
         return (code if div is None else np.where(div & ~conv, _DIVERGED, code)), W
-    if stop.any() or (div is not None and div.any()):
+    if np.count_nonzero(stop) or (div is not None and np.count_nonzero(div)):
         W = W.but()  # a saddle escape changes the copy, not the caller's state
         verdict, escaped = _verdict(ctx, W, stop, max_iterations, out_of_time)
         stop &= ~escaped
@@ -905,17 +892,17 @@ def _verdict(
     code = np.where(far, _UNREACH, other)
     escaped = np.zeros(stop.shape[0], dtype=bool)
     rest = stop & ~far
-    if not rest.any():
+    if not np.count_nonzero(rest):
         return code, escaped
     thr = np.where(stalled, gt, 1e-2 * gt)
     rho, rho_free = _gradient_ratios(ctx, W)
     stat = rest & (rho <= thr)
-    if not stat.any():
+    if not np.count_nonzero(stat):
         return code, escaped
     free_stat = rho_free <= thr
     code = np.where(stat & ~free_stat, _LIMIT, code)  # the limits block every descent direction
     cand = stat & free_stat
-    if cand.any() and not out_of_time:  # out of time: no probing, the verdict is TIME_BUDGET
+    if np.count_nonzero(cand) and not out_of_time:  # out of time: no probing, the verdict is TIME_BUDGET
         esc, ver, held = _probe_minimum(ctx, W, cand & (W.it < max_iterations) if move else cand, move=move)
         unproven = cand & ~esc & ~ver & ~held
         if ctx.confirm and (cand & ver).any():
@@ -928,25 +915,6 @@ def _verdict(
         code = np.where(unproven, np.where(stalled, _UNPROVEN, other), code)
         escaped = esc
     return code, escaped
-
-
-def _verdict1(ctx: Context, W: IterState, out_of_time: bool) -> int | None:
-    """:func:`_verdict`'s first-order part for one stopped problem, in floats: its code when that
-    decides it — out of the reach ball, not stationary, or stationary only because of the
-    limits — else None (a stationary point: the second-order test of :func:`_verdict` decides).
-    The same tests and thresholds as :func:`_verdict`'s arrays (a NaN ratio is "not stationary")."""
-    st = ctx.params.settings
-    stalled = int(W.stall[0]) >= st.stall_patience
-    other = _STALL if stalled else (_TIME if out_of_time else _MAXIT)
-    if _out_of_reach(ctx, W)[0]:
-        return _UNREACH
-    thr = st.grad_tol if stalled else 1e-2 * st.grad_tol
-    rho, rho_free = _gradient_ratios(ctx, W)
-    if not rho[0] <= thr:
-        return other
-    if not rho_free[0] <= thr:
-        return _LIMIT
-    return None
 
 
 def _beaten_elsewhere(
@@ -1153,58 +1121,33 @@ def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.i
     is returned, with its error — so repeated solves from the previous answer at the same
     target leave q unchanged after they stall.
     """
-    ev = ctx.ev
-    if out.q.shape[0] == 1 and rows is None and ev.code is not None and not ev.fd:
-        return _hold1(ctx, out, Q0)
     cand = (out.code != _CONV) & (out.code != _DIVERGED)
-    if not cand.any():
+    n = np.count_nonzero(cand)
+    if not n:
         return out
-    idx = np.flatnonzero(cand)
-    Q = Q0[idx]
-    if ctx.limited:
-        Q = np.minimum(np.maximum(Q, ctx.lo), ctx.hi)
-    if np.array_equal(Q, out.q[idx]):
+    whole = n == cand.shape[0]  # (a single solve's case: no rows to pick)
+    Q = Q0 if whole else Q0[cand]
+    Q = np.minimum(np.maximum(Q, ctx.lo), ctx.hi) if ctx.limited else Q.copy()
+    if (Q == (out.q if whole else out.q[cand])).all():
         return out
-    e, J, E0, res = _evaluate(ctx, Q, None if rows is None else rows[idx])
-    p = ctx.params
-    k = float(p.settings.stall_patience)
-    E1 = out.E[idx]
-    rel = (E0 - E1) > k * p.settings.stall_tol * E0
-    ab = (np.sqrt(2 * np.maximum(E0, 0.0)) - np.sqrt(2 * np.maximum(E1, 0.0))) > k * ctx.abs_progress
-    keep = np.isfinite(E0) & ~rel & ~ab
-    if not keep.any():
+    e, J, E0, res = _evaluate(ctx, Q, rows if rows is None or whole else rows[cand])
+    st = ctx.params.settings
+    k = float(st.stall_patience)
+    # the whole run's progress by the per-iteration rule with stall_patience × its thresholds
+    E1 = out.E if whole else out.E[cand]
+    keep = np.isfinite(E0) & ~made_progress(E0, E1, k * st.stall_tol, k * ctx.abs_progress)
+    nk = np.count_nonzero(keep)
+    if not nk:
         return out
-    sel = idx[keep]
+    if whole and nk == n:  # every problem goes back to its start
+        return _Out(Q, e, J, E0, res, out.it, out.code)
+    sel = np.flatnonzero(cand)[keep]
     for name, val in (("q", Q), ("e", e), ("J", J), ("E", E0), ("res", res)):
         arr = getattr(out, name)
         arr = arr.copy() if not arr.flags.writeable else arr
         arr[sel] = val[keep]
         setattr(out, name, arr)
     return out
-
-
-def _hold1(ctx: Context, out: _Out, Q0: Array) -> _Out:
-    """:func:`_hold` for one problem of a single goal on a serial chain, in floats (the start's
-    error from :meth:`~ikcore.solvers.evaluate.Evaluator.eval_flat`, as the kernel's own)."""
-    c = int(out.code[0])
-    if c == _CONV or c == _DIVERGED:
-        return out
-    q = Q0[0]
-    if ctx.limited:
-        q = np.minimum(np.maximum(q, ctx.lo), ctx.hi)
-    if (q == out.q[0]).all():
-        return out
-    e, J, rp, ro = ctx.ev.eval_flat(q)
-    E0 = 0.5 * float(ctx.ev.sqrt_w[0]) ** 2 * (rp * rp + ro * ro)
-    E1 = float(out.E[0])
-    st = ctx.params.settings
-    k = float(st.stall_patience)
-    if not math.isfinite(E0) or (E0 - E1) > k * st.stall_tol * E0:
-        return out
-    if math.sqrt(2 * max(E0, 0.0)) - math.sqrt(2 * max(E1, 0.0)) > k * ctx.abs_progress:
-        return out
-    return _Out(np.array(q, dtype=float)[None], e[None], J[None], np.array([E0]), np.array([[rp, ro]]),
-                out.it, out.code)  # fmt: skip
 
 
 #: Problems per restart round of a batch (several random starts per straggler when few are left).

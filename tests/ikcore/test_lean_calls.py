@@ -14,6 +14,7 @@ stale, and what is built without a dataclass ``__init__`` is complete.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -143,10 +144,28 @@ def _row(W, i, rows=None):
     )  # fmt: skip
 
 
+def _ratios_by_hand(ctx, q, e, J):
+    """ρ with and without the limits of one state from the definition, joint by joint in floats:
+    g = J̃ᵀẽ; locked joints dropped, and with the limits joints on a limit g pushes outwards."""
+    sw = ctx.ev.sqrt_w
+    ew, Jw = e * sw, J * sw[:, None]
+    g = ew @ Jw
+    s_lim = s_free = 0.0
+    for j, gj in enumerate(g.tolist()):
+        if not ctx.free[j]:
+            continue
+        s_free += gj * gj
+        if not ((q[j] <= ctx.lo[j] + 1e-12 and gj < 0) or (q[j] >= ctx.hi[j] - 1e-12 and gj > 0)):
+            s_lim += gj * gj
+    sc = max(math.sqrt(float((Jw * Jw).sum())) * math.sqrt(float(ew @ ew)), 1e-300)
+    return math.sqrt(s_lim) / sc, math.sqrt(s_free) / sc
+
+
 @pytest.mark.parametrize("weight, locked", [(1.0, ()), (2.5, (2,))])
-def test_the_one_problem_gradient_ratios_in_floats_are_the_batch_ratios(weight, locked) -> None:
-    """ρ with and without the limits of one problem (floats) equals the batch's (arrays), for
-    states on and off the limits, weighted rows, locked joints."""
+def test_the_gradient_ratios_of_one_problem_and_of_a_batch_are_the_definition(weight, locked) -> None:
+    """ρ with and without the limits (one coding for a batch and a batch of one) equals the
+    definition computed joint by joint, for states on and off the limits, weighted rows,
+    locked joints; each problem alone gives its ratios inside the batch."""
     from ikcore.solvers.iterative import Method, _gradient_ratios, _init
 
     m = presets.panda()
@@ -158,14 +177,16 @@ def test_the_one_problem_gradient_ratios_in_floats_are_the_batch_ratios(weight, 
     rho_b, free_b = _gradient_ratios(ctx, W)
     assert (rho_b < free_b).any()  # some joints on a limit were dropped
     for i in range(len(Q)):
+        want = _ratios_by_hand(ctx, W.q[i], W.e[i], W.J[i])
+        np.testing.assert_allclose([rho_b[i], free_b[i]], want, rtol=1e-12, atol=1e-300)
         r1, f1 = _gradient_ratios(ctx, _row(W, i))
-        np.testing.assert_allclose([r1[0], f1[0]], [rho_b[i], free_b[i]], rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose([r1[0], f1[0]], want, rtol=1e-12, atol=1e-300)
 
 
-def test_the_one_problem_verdict_in_floats_is_the_batch_verdict() -> None:
+def test_the_one_problem_verdict_is_the_batch_verdict() -> None:
     """Real stopped first attempts (Panda full pose from the ready pose: about one in six stops
-    against a limit): the verdict of each alone (floats) equals its verdict inside the batch
-    (arrays), and so does a far target's (the reach ball)."""
+    against a limit): the verdict of each alone (a batch of one, its own target) equals its
+    verdict inside the batch (per-sample targets), and so does a far target's (the reach ball)."""
     from ikcore.solvers import _lmkernel as K
     from ikcore.solvers.iterative import check
 
