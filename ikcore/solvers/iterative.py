@@ -63,11 +63,13 @@ a batch — and optionally an accept / reject rule (Levenberg–Marquardt). Ever
   :class:`IterState` unless a verdict other than "converged" is needed,
   which :func:`check` then gives as for every other path (a trace records each state on the way).
   :meth:`Method.run1` is the same loop continued from an :class:`IterState` (a batch's stragglers).
-* **Rules** (:class:`Rule`): an iteration is stop → propose → evaluate → accept
-  (:func:`advance`; :func:`run_rule` loops it for one problem). :class:`ERule` is the E rule
-  above (:func:`iterate`), whose stop test :func:`check` the batch loop applies;
+* **Rules and the one loop** (:class:`Rule`): an iteration is stop → propose → evaluate →
+  accept (:func:`advance`), and :func:`run_rule` is the one loop that repeats it for every
+  driver. :class:`ERule` is the E rule above (:func:`iterate`); :class:`_BatchRule` drives it
+  over a batch with the stop test :func:`check` (finished problems leave the batch; a single
+  solve is a batch of one, traced or not; restart rounds are batches);
   :class:`ikcore.solvers.prioritized.PrioritizedRule` is the multi-goal solver's (levels, a
-  lexicographic test, its own stop tests), run on the same :func:`advance`.
+  lexicographic test, its own stop tests), run on the same loop.
 * **Between steps** (the viewer's step mode) a :class:`~ikcore.solvers.base.SolverState` carries
   the one-problem :class:`IterState` and the loop's status code in a :class:`Paused`.
 """
@@ -476,9 +478,9 @@ class Rule:
 
     * :class:`ERule` — the E rule of every Jacobian method on an :class:`IterState` batch: a
       step is judged by ``E = ½ Σ w |e|²`` alone (kept, rejected when it rises with the LM
-      rule, or backtracked). Its stop test is :func:`check` with the verdicts, which the batch
-      loop (:func:`_run`) applies between iterations, removing finished problems from the batch;
-      :func:`iterate` is its iteration.
+      rule, or backtracked); :func:`iterate` is its iteration. :class:`_BatchRule` runs it on
+      the loop with the stop test :func:`check` and the verdicts, removing finished problems
+      from the batch.
     * :class:`ikcore.solvers.prioritized.PrioritizedRule` — strict task priorities on one
       problem: levels, a lexicographic accept test, damping per level, the hard goals restored
       at every trial point, its own stop tests (settled, stationary, budgets) and proofs.
@@ -504,6 +506,14 @@ class Rule:
         """W is a final state (:func:`run_rule` stops there)."""
         return False
 
+    def iterate(self, W: Any) -> Any:
+        """One iteration after the stop tests: propose → evaluate → accept (a :class:`Stop` from
+        ``propose`` ends it). A rule with a faster equivalent (a compiled kernel) overrides it."""
+        step = self.propose(W)
+        if type(step) is Stop:
+            return step.state
+        return self.accept(W, step, self.evaluate(W, step))
+
 
 @dataclass(frozen=True, eq=False)
 class Stop:
@@ -513,18 +523,19 @@ class Stop:
 
 
 def advance(rule: Rule, W: Any) -> Any:
-    """One iteration of the common loop: ``rule``'s stop tests, then propose → evaluate → accept."""
+    """One iteration of the common loop: ``rule``'s stop tests, then its iteration
+    (:meth:`Rule.iterate`: propose → evaluate → accept)."""
     end = rule.stop(W)
     if end is not None:
         return end.state
-    step = rule.propose(W)
-    if type(step) is Stop:
-        return step.state
-    return rule.accept(W, step, rule.evaluate(W, step))
+    return rule.iterate(W)
 
 
 def run_rule(rule: Rule, W: Any) -> Any:
-    """Iterate :func:`advance` from W until ``rule.ended`` (a single problem's solve)."""
+    """The common loop: :func:`advance` from W until ``rule.ended``. Every driver runs on it:
+    a prioritized solve (:class:`~ikcore.solvers.prioritized.PrioritizedRule`, one problem), and
+    the E rule's batches (:class:`_BatchRule`: a batch, a single solve as a batch of one, a
+    traced one, restart rounds)."""
     while not rule.ended(W):
         W = advance(rule, W)
     return W
@@ -597,14 +608,17 @@ class ERule(Rule):
         method.after(ctx, N, accepted)
         return N
 
+    def iterate(self, W: IterState) -> IterState:
+        """propose → evaluate → accept, or the method's compiled iteration (``iterate1``: LM).
+        (The stop test, :func:`check`, is the batch driver's: :class:`_BatchRule`.)"""
+        N = self.method.iterate1(self.ctx, W)
+        return N if N is not None else Rule.iterate(self, W)
+
 
 def iterate(ctx: Context, method: Method, W: IterState) -> IterState:
     """One iteration of the E rule (:class:`ERule`) for every problem in W; returns a new state
     (W is not modified). A compiled method iterates any batch itself (``method.iterate1``: LM)."""
-    N1 = method.iterate1(ctx, W)
-    if N1 is not None:
-        return N1
-    return advance(ERule(ctx, method), W)  # (its stop test, check, is the batch loop's: _run)
+    return ERule(ctx, method).iterate(W)
 
 
 def made_progress(E: Any, En: Any, stall_tol: float, abs_tol: float) -> Any:
@@ -1033,6 +1047,84 @@ class _Out:
         return _Out(self.q[s], self.e[s], self.J[s], self.E[s], self.res[s], self.it[s], self.code[s])
 
 
+class _Batch:
+    """The state of :class:`_BatchRule`'s loop: the problems still running (``W``, the batch
+    rows ``idx`` they came from) and the finished ones (``out``; ``done`` when every one is)."""
+
+    __slots__ = ("W", "done", "idx", "out")
+
+    def __init__(self, W: IterState) -> None:
+        self.W = W
+        self.idx: NDArray[np.int64] | None = None  # None: every row, in order
+        self.out: _Out | None = None
+        self.done = False
+
+
+class _BatchRule(Rule):
+    """The E rule of ``method`` driven over a batch on the common loop (:func:`run_rule`): the
+    stop test :func:`check` before every iteration, which moves finished problems out of the
+    batch into ``_Batch.out`` (a :class:`TracePoint` of every state to ``tracer``: a batch of
+    one); the iteration is the method's compiled ``run1`` (LM: iterations until the problem
+    needs a verdict) when it has one and no trace is kept, else :meth:`ERule.iterate`."""
+
+    __slots__ = ("deadline", "max_iterations", "rule", "tracer")
+
+    def __init__(
+        self, ctx: Context, method: Method, max_iterations: int, deadline: float | None, tracer: list | None
+    ) -> None:
+        self.rule = ERule(ctx, method)
+        self.max_iterations = max_iterations
+        self.deadline = deadline
+        self.tracer = tracer
+
+    def stop(self, S: _Batch) -> Stop | None:
+        ctx = self.rule.ctx
+        late = self.deadline is not None and time.perf_counter() > self.deadline
+        code, W = check(ctx, S.W, self.max_iterations, late)
+        if self.tracer is not None:
+            self.tracer.append(TracePoint.of(W))
+        S.W = W
+        fin = code != _RUN
+        nf = np.count_nonzero(fin)
+        if not nf:
+            return None
+        b = fin.shape[0]
+        if S.out is None and nf == b:  # every problem finished at once: its state is the answer
+            S.out, S.done = _Out(W.q, W.e, W.J, W.E, W.res, W.it, code), True
+            return Stop(S)
+        if S.out is None:
+            n = W.q.shape[1]
+            S.idx = np.arange(b)
+            S.out = _Out(
+                q=np.empty((b, n)), e=np.empty((b, ctx.ev.m)), J=np.empty((b, ctx.ev.m, n)), E=np.empty(b),
+                res=np.empty((b, W.res.shape[1])), it=np.zeros(b, dtype=np.int64), code=np.zeros(b, dtype=np.int64),
+            )  # fmt: skip
+        out, idx = S.out, S.idx
+        assert idx is not None
+        f = np.flatnonzero(fin)
+        dst = idx[f]
+        out.q[dst], out.e[dst], out.J[dst] = W.q[f], W.e[f], W.J[f]
+        out.E[dst], out.res[dst], out.it[dst], out.code[dst] = W.E[f], W.res[f], W.it[f], code[f]
+        if nf == b:
+            S.done = True
+            return Stop(S)
+        keep = np.flatnonzero(~fin)
+        S.W = W.take(keep)
+        S.idx = idx[keep]
+        return None
+
+    def iterate(self, S: _Batch) -> _Batch:
+        rule = self.rule
+        N = None
+        if self.tracer is None:  # (a trace needs every iteration's state)
+            N = rule.method.run1(rule.ctx, S.W, self.max_iterations, self.deadline)
+        S.W = N if N is not None else rule.iterate(S.W)
+        return S
+
+    def ended(self, S: _Batch) -> bool:
+        return S.done
+
+
 def _run(
     ctx: Context,
     method: Method,
@@ -1044,13 +1136,13 @@ def _run(
     W: IterState | None = None,
     hold: bool = True,
 ) -> _Out:
-    """Iterate a batch until every problem has a verdict; converged problems leave the batch.
-    ``tracer`` (a batch of one only) gets a :class:`TracePoint` of every state. ``W``: the state
-    of Q0's problems to go on from (what a method's :meth:`~Method.solve1` returned when it
-    needed a verdict), instead of starting at Q0. ``hold``: apply :func:`_hold` (a restart from
-    a random seed has no start to hold: the caller keeps its earlier answer unless this one is
-    lower)."""
-    B, n = Q0.shape
+    """Iterate a batch until every problem has a verdict (:class:`_BatchRule` on the common
+    loop); finished problems leave the batch. ``tracer`` (a batch of one only) gets a
+    :class:`TracePoint` of every state. ``W``: the state of Q0's problems to go on from (what a
+    method's :meth:`~Method.solve1` returned when it needed a verdict), instead of starting at
+    Q0. ``hold``: apply :func:`_hold` (a restart from a random seed has no start to hold: the
+    caller keeps its earlier answer unless this one is lower)."""
+    B = Q0.shape[0]
     if W is None and tracer is None and B >= _BATCH_FAST_MIN:
         # a method's struct-of-arrays path iterates the whole batch until each problem
         # converges or needs a verdict (None: it does not apply to this problem)
@@ -1070,43 +1162,9 @@ def _run(
         W = r
     if W is None:
         W = _init(ctx, method, Q0, rows)
-    if B == 1:  # the interactive case: no bookkeeping of a shrinking batch
-        # a method's run1 iterates until it needs a verdict; a trace needs every iteration's W
-        while True:
-            late = deadline is not None and time.perf_counter() > deadline
-            code, W = check(ctx, W, max_iterations, late)
-            if tracer is not None:
-                tracer.append(TracePoint.of(W))
-            if code[0] != _RUN:
-                o1 = _Out(W.q, W.e, W.J, W.E, W.res, W.it, code)
-                return _hold(ctx, method, o1, Q0, rows) if hold else o1
-            N = None if tracer is not None else method.run1(ctx, W, max_iterations, deadline)
-            W = N if N is not None else iterate(ctx, method, W)
-    out = _Out(
-        q=np.empty((B, n)),
-        e=np.empty((B, ctx.ev.m)),
-        J=np.empty((B, ctx.ev.m, n)),
-        E=np.empty(B),
-        res=np.empty((B, W.res.shape[1])),
-        it=np.zeros(B, dtype=np.int64),
-        code=np.zeros(B, dtype=np.int64),
-    )
-    idx = np.arange(B)
-    while True:
-        late = deadline is not None and time.perf_counter() > deadline
-        code, W = check(ctx, W, max_iterations, late)
-        fin = code != _RUN
-        if fin.any():
-            f = np.flatnonzero(fin)
-            dst = idx[f]
-            out.q[dst], out.e[dst], out.J[dst] = W.q[f], W.e[f], W.J[f]
-            out.E[dst], out.res[dst], out.it[dst], out.code[dst] = W.E[f], W.res[f], W.it[f], code[f]
-            if fin.all():
-                return _hold(ctx, method, out, Q0, rows) if hold else out
-            keep = np.flatnonzero(~fin)
-            W = W.take(keep)
-            idx = idx[keep]
-        W = iterate(ctx, method, W)
+    out = run_rule(_BatchRule(ctx, method, max_iterations, deadline, tracer), _Batch(W)).out
+    assert out is not None
+    return _hold(ctx, method, out, Q0, rows) if hold else out
 
 
 def _hold(ctx: Context, method: Method, out: _Out, Q0: Array, rows: NDArray[np.int64] | None) -> _Out:
