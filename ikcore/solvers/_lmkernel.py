@@ -33,8 +33,6 @@ from numpy.typing import NDArray
 
 from ..cache import derived_table
 from ..compiled import kernels
-from ..goals import no_tree
-from ..problem import GoalKind
 from .iterative import IterState, TracePoint
 
 Array = NDArray[np.float64]
@@ -48,7 +46,6 @@ CHUNK = 64
 _CHUNK_WORK = 8192
 #: Smallest batch split over threads.
 _THREAD_MIN = 256
-_KIND = {GoalKind.POSITION: 0, GoalKind.ORIENTATION: 1, GoalKind.POSE: 2}
 _POOL: list[ThreadPoolExecutor] = []
 
 
@@ -73,11 +70,9 @@ def _prep(ctx: Any) -> tuple[tuple, Array, Array, Array]:
 def _model(ctx: Any) -> tuple:
     """``(C, jq, jr, MI, MK, SK, SB, mask, GI)``: the serial chain's arrays
     (:attr:`~ikcore.kinematics.chain.SerialChain.arrays`, made once per (model, site)) or the
-    tree evaluator's (:attr:`ikcore.goals.GoalStack.kernel_model`), the other half empty."""
-    ev = ctx.ev
-    if ev.kernel is not None:
-        return (*ev.kernel.arrays, *no_tree(ev.nq))
-    return ev.stack.kernel_model
+    tree evaluator's (:attr:`ikcore.goals.GoalStack.kernel_model`), the other half empty — the
+    evaluator's :attr:`~ikcore.solvers.evaluate.Evaluator.kernel_model`."""
+    return ctx.ev.kernel_model
 
 
 def _limits(ctx: Any) -> Array:
@@ -108,7 +103,7 @@ def _params(ctx: Any) -> Array:
     exist once, in the kernel."""
     p = ctx.params
     ev = ctx.ev
-    chain = 0 if ev.kernel is None else _KIND[ev.kind] + 1
+    chain = ev.chain_code
     tolp, tolo = float(ev.tol[0]), float(ev.tol[1])
     rho = float(ctx.problem.rest_weight)
     key = (id(p), chain, tolp, tolo, ctx.abs_progress, ctx.limited, ev.fd, ev.fd_eps, rho)
@@ -143,36 +138,15 @@ def _lm_fields() -> tuple[str, ...]:
 
 def _rows(ctx: Any) -> Array:
     """RW (2, m): each row's weight √w and its residual column (2g for a length row of goal g,
-    2g + 1 for an angle row: the evaluator's ``residual_matrix``), made once per problem
-    structure (the evaluator's arrays are the structure's, shared by every solve of it)."""
-    ev = ctx.ev
-    hit = _RW_CACHE.get(id(ev.residual_matrix))
-    if hit is None or hit[0] is not ev.residual_matrix:
-        RW = np.stack([ev.sqrt_w, np.argmax(ev.residual_matrix, axis=1).astype(float)]).astype(np.float64)
-        if len(_RW_CACHE) > 64:
-            _RW_CACHE.clear()
-        hit = _RW_CACHE[id(ev.residual_matrix)] = (ev.residual_matrix, RW)
-    return hit[1]
-
-
-_RW_CACHE: dict[int, tuple[Array, Array]] = {}
+    2g + 1 for an angle row), made once per problem structure
+    (:attr:`~ikcore.solvers.evaluate.Evaluator.kernel_rows`)."""
+    return ctx.ev.kernel_rows
 
 
 def _targets(ctx: Any, rows: NDArray[np.int64] | None, B: int) -> Array:
-    """TG (B or 1, G, 3, 4): ``[R_target | p_target]`` of each problem's goals."""
-    ev = ctx.ev
-    if ev.kernel is None:
-        return ev._stack_targets_of(rows, B)[1]
-    tgt = ev._target(rows, B)
-    kind = ev.kind
-    if kind is GoalKind.POSE:
-        return np.array(tgt[:, None, :3, :], order="C")  # (a writable copy: the kernel's signature)
-    TG = np.zeros((tgt.shape[0], 1, 3, 4))
-    if kind is GoalKind.POSITION:
-        TG[:, 0, :, 3] = tgt
-    elif kind is GoalKind.ORIENTATION:
-        TG[:, 0, :, :3] = tgt
-    return TG
+    """TG (B or 1, G, 3, 4): ``[R_target | p_target]`` of each problem's goals
+    (:meth:`~ikcore.solvers.evaluate.Evaluator.kernel_targets`)."""
+    return ctx.ev.kernel_targets(rows, B)
 
 
 def _call(

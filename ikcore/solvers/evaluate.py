@@ -21,10 +21,19 @@ A batch may carry its own targets for the single goal (``targets`` of shape (B, 
 (B, 4, 4)); row ``i`` of ``Q`` is then paired with target ``rows[i]``.
 
 ``jacobian="finite_difference"`` replaces ``J`` by central differences of the error,
-``J[:, k] = −(e(q + h e_k) − e(q − h e_k)) / 2h`` (h = ``fd_eps``), one batched evaluation of
-2·nq configurations per Jacobian — the lecture's quick-and-dirty path, for comparison. (For
-orientation rows this is the derivative of the log error itself, which equals the geometric
-``J_ω`` up to O(|e|); near a rotation error of π the log is discontinuous and so is this.)
+``J[:, k] = −(e(q + h e_k) − e(q − h e_k)) / 2h`` (h = ``fd_eps``) — the lecture's
+quick-and-dirty path, for comparison. They are computed in one place, the compiled LM kernel
+(:mod:`ikcore.compiled._lm`, its ``fd`` / ``fd_eps`` parameters): :meth:`Evaluator.__call__`
+asks the kernel for the evaluation of the batch as a start (no iteration), which is ``e`` and
+the central-difference ``J`` of each configuration — the very Jacobian the LM iterates on, and
+the one DLS, pseudo-inverse, SDLS and transpose read. (For orientation rows this is the
+derivative of the log error itself, which equals the geometric ``J_ω`` up to O(|e|); near a
+rotation error of π the log is discontinuous and so is this.)
+
+The kernel's view of the goals — their evaluation arrays (:attr:`Evaluator.kernel_model`), the
+rows' weights and residual columns (:attr:`Evaluator.kernel_rows`) and the packed targets
+(:meth:`Evaluator.kernel_targets`) — is made here, once per goal structure, for that call and
+for the LM's drivers (:mod:`ikcore.solvers._lmkernel`).
 """
 
 from __future__ import annotations
@@ -37,8 +46,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cache import derived_table
+from ..compiled import kernels
 from ..errors import InputError, ShapeError
-from ..goals import GoalStack, angle_rows
+from ..goals import GoalStack, angle_rows, no_tree
 from ..kinematics.chain import SerialChain, serial_chain
 from ..problem import GoalKind, Problem
 from ..spatial import log_so3, log_so3_floats
@@ -64,6 +74,14 @@ class _Structure:
     unit_weights: bool
     stack: GoalStack | None
     """several goals (or one on a site the chain code does not cover): the stacked evaluation."""
+    kernel_model: tuple
+    """the compiled kernel's goal-evaluation arguments: the chain's and an empty tree, or the
+    stack's (no chain)."""
+    kernel_rows: Array
+    """RW (2, m): each row's √w and its residual column (the kernel's ``RW``)."""
+    chain_code: int
+    """the kernel's ``P[chain]``: 0 (the tree evaluator), else 1 + the chain goal's kind
+    (1 position, 2 orientation, 3 pose)."""
 
 
 def _structure(problem: Problem) -> _Structure:
@@ -96,9 +114,14 @@ def _structure(problem: Problem) -> _Structure:
         r0 += rows
     single = problem.single_site()
     chain = serial_chain(problem.model, single[0]) if single else None
+    stack = None if chain is not None else GoalStack.of(problem.model, goals)
+    kmodel = stack.kernel_model if stack is not None else (*chain.arrays, *no_tree(problem.model.nq))  # type: ignore[union-attr]
+    sqrt_w = np.array(w)
+    # RW: the kernel's residual column of a row is 2g (length) or 2g + 1 (angle): R's columns
+    RW = np.stack([sqrt_w, np.argmax(R, axis=1).astype(float)]).reshape(2, m)
     st = _Structure(
         m=m,
-        sqrt_w=np.array(w),
+        sqrt_w=sqrt_w,
         row_angle=np.array(ang, dtype=bool),
         residual_matrix=R,
         tol=np.array(tol),
@@ -106,7 +129,10 @@ def _structure(problem: Problem) -> _Structure:
         kernel=chain,
         code=chain if problem.model.nq <= _CODE_MAX_NQ else None,
         unit_weights=all(x == 1.0 for x in w),
-        stack=None if chain is not None else GoalStack.of(problem.model, goals),
+        stack=stack,
+        kernel_model=kmodel,
+        kernel_rows=RW,
+        chain_code=0 if chain is None or single is None else _CHAIN_CODE[single[1]],
     )
     for a_ in (st.sqrt_w, st.row_angle, st.residual_matrix, st.tol):
         a_.flags.writeable = False
@@ -115,6 +141,9 @@ def _structure(problem: Problem) -> _Structure:
     cache[key] = st
     return st
 
+
+_NO_TRACE = np.empty((0, 1))
+_CHAIN_CODE = {GoalKind.POSITION: 1, GoalKind.ORIENTATION: 2, GoalKind.POSE: 3}
 
 #: Longest chain evaluated through generated code (:mod:`ikcore.kinematics.chain`); longer ones (the 100-link
 #: chain: ~1,800 lines) use the batched 4×4 scan, which is cheaper per joint there.
@@ -158,6 +187,13 @@ class Evaluator:
         self.unit_weights = st.unit_weights
         """every row weight is 1."""
         self.stack: GoalStack | None = st.stack
+        self.kernel_model = st.kernel_model
+        """the compiled kernel's goal-evaluation arguments (the chain's, or the tree's)."""
+        self.kernel_rows = st.kernel_rows
+        """RW (2, m): the kernel's row weights √w and residual columns."""
+        self.chain_code = st.chain_code
+        """the kernel's ``P[chain]``: 0 the tree evaluator, else 1 + the chain goal's kind."""
+        self._fd_args: tuple[Array, Array, int] | None = None  # (L, P, S width) of _kernel_eval
         # the stack is cached by the goals' structure and holds the goals it was built from, so
         # this problem's targets are passed to it on every evaluation (never the stack's own)
         self._stack_targets = None if st.stack is None else st.stack.prepare([g.target for g in goals])
@@ -248,9 +284,10 @@ class Evaluator:
         return self.stack.prepare([self._target(rows, B)])
 
     def __call__(self, Q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
-        """``(e (B, m), J (B, m, nq))`` at configurations Q (B, nq), unweighted."""
+        """``(e (B, m), J (B, m, nq))`` at configurations Q (B, nq), unweighted; with
+        ``jacobian="finite_difference"`` both from the compiled kernel (:meth:`_kernel_eval`)."""
         if self.fd:
-            return self.error(Q, rows), self._fd_jacobian(Q, rows)
+            return self._kernel_eval(Q, rows)
         return self._goal_eval(Q, rows)
 
     def _goal_eval(self, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array]:
@@ -326,16 +363,46 @@ class Evaluator:
         rp = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         return np.array([e0, e1, e2, w0, w1, w2]), J6, rp, ro
 
-    def _fd_jacobian(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
-        B, n = Q.shape
-        h = self.fd_eps
-        H = np.eye(n) * h
-        Qs = np.concatenate([Q[:, None, :] + H, Q[:, None, :] - H], axis=1).reshape(B * 2 * n, n)
-        r = None
-        if self.targets is not None:
-            r = np.repeat(np.arange(B) if rows is None else rows, 2 * n)
-        E = self.error(Qs, r).reshape(B, 2, n, self.m)
-        return -np.swapaxes(E[:, 0] - E[:, 1], 1, 2) / (2 * h)
+    # -- the compiled kernel's view -------------------------------------------------------------------
+    def kernel_targets(self, rows: NDArray[np.int64] | None, B: int) -> Array:
+        """TG (B or 1, G, 3, 4): ``[R_target | p_target]`` of each problem's goals, the kernel's
+        targets (the problem's, or each row's own: a batch's ``targets``)."""
+        if self.kernel is None:
+            return self._stack_targets_of(rows, B)[1]
+        tgt = self._target(rows, B)
+        kind = self.kind
+        if kind is GoalKind.POSE:
+            return np.array(tgt[:, None, :3, :], order="C")  # (a writable copy: the kernel's signature)
+        TG = np.zeros((tgt.shape[0], 1, 3, 4))
+        if kind is GoalKind.POSITION:
+            TG[:, 0, :, 3] = tgt
+        else:
+            TG[:, 0, :, :3] = tgt
+        return TG
+
+    def _kernel_eval(self, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array]:
+        """``(e (B, m), J (B, m, nq))`` at Q (B, nq) with J by central differences: one call of
+        the compiled LM kernel with no iteration, whose start state is the evaluation (its
+        ``fd`` flag set, step ``fd_eps``; no limits: q is not clipped)."""
+        B, nq = Q.shape
+        if self._fd_args is None:
+            from ..compiled._lm import P_FIELDS, S_SIZE  # (imports numba: only once evaluating)
+
+            P = np.zeros(len(P_FIELDS))
+            P[P_FIELDS.index("chain")] = float(self.chain_code)
+            P[P_FIELDS.index("fd")] = 1.0
+            P[P_FIELDS.index("fd_eps")] = self.fd_eps
+            self._fd_args = (np.zeros((4, nq)), P, S_SIZE)
+        L, P, ns = self._fd_args
+        Qc = np.array(Q, dtype=np.float64, order="C")  # (a writable copy: the kernel's signature)
+        e = np.empty((B, self.m))
+        J = np.empty((B, self.m, nq))
+        # max_it = it_stop = 0, start: the start state's evaluation is all the kernel does
+        kernels().lm_batch(
+            *self.kernel_model, self.kernel_targets(rows, B), L, P, self.kernel_rows, Qc,
+            np.zeros((B, ns)), e, J, np.empty((B, self.tol.shape[0])), 0, 0, 0, 1, _NO_TRACE,
+        )  # fmt: skip
+        return e, J
 
     def residuals(self, e: Array) -> Array:
         """Per-goal residual norms (B, 2G): columns (position of goal 0, orientation of goal 0, ...)."""
