@@ -47,14 +47,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError, ShapeError
 from .problem import Goal, GoalReport, Problem, SolveResult, Status, goal_reports
-from .solvers.prioritized import (
-    PrioritizedParams,
-    _context,
-    _level_norms,
-    _lex_compare,
-    prioritized_direction,
-    solve,
-)
+from .solvers.nullspace import prioritized_direction
+from .solvers.prioritized import solve
+from .solvers.prioritized.levels import _context, _level_norms
+from .solvers.prioritized.params import PrioritizedParams
+from .solvers.prioritized.rule import _lex_compare
 
 __all__ = [
     "JointTrajectory",

@@ -25,7 +25,8 @@ from .. import forward_kinematics, presets
 from ..kinematics import center_of_mass, site_transforms
 from ..model import Model
 from ..problem import Problem, com_goal, foot_plant, position_goal
-from ..solvers.prioritized import PrioritizedParams, solve
+from ..solvers.prioritized import solve
+from ..solvers.prioritized.params import PrioritizedParams
 
 __all__ = ["far_drag_targets", "humanoid_frames", "run"]
 

@@ -8,13 +8,13 @@ from app.cli.bench_viewer import _DRAG_GOAL, _drag_script, _hard_error
 from app.features.scenes import open_scene
 from app.hosts.headless import HeadlessHost
 from app.playground import Playground
-from ikcore.solvers import prioritized as P
+from ikcore.solvers.prioritized import diagnosis
 
 
 def test_dragging_far_diagnoses_nothing_and_the_release_shows_the_reasons(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     calls: list[int] = []
-    real = P._diagnose
-    monkeypatch.setattr(P, "_diagnose", lambda *a: calls.append(1) or real(*a))
+    real = diagnosis._diagnose
+    monkeypatch.setattr(diagnosis, "_diagnose", lambda *a: calls.append(1) or real(*a))
     with HeadlessHost(640, 400, msaa=0) as host:
         app = Playground(open_scene("humanoid"), live=True)
         app.state.time_budget = 30.0  # the release's solve: generous on a loaded machine

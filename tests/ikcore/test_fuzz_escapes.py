@@ -10,7 +10,7 @@ import pytest
 from ikcore.errors import IkError
 from ikcore.io import scene_from_dict
 from ikcore.resources import shipped_dir
-from ikcore.solvers.prioritized import PrioritizedParams
+from ikcore.solvers.prioritized.params import PrioritizedParams
 
 SCENES = shipped_dir("assets") / "scenes"
 

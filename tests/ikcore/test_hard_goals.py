@@ -22,6 +22,8 @@ from ikcore.errors import SolverError
 from ikcore.io import load_scene, preset_path
 from ikcore.problem import Problem, Status, foot_plant, position_goal
 from ikcore.solvers import prioritized as P
+from ikcore.solvers.prioritized.params import PrioritizedParams, WeightedParams
+from ikcore.solvers.prioritized.rule import start, step
 
 FOOT_TOL = 1e-6  # m / rad: the bar of the issue (the solver polishes to constraint_tol = 2e-7)
 INTERACTIVE_MAX_ITERATIONS = 100  # what the viewer allows a drag frame (app.base.solving)
@@ -109,10 +111,10 @@ def test_stepping_with_feasible_trials_keeps_the_feet_at_every_iterate(humanoid_
     goals[2] = goals[2].with_target(np.add(goals[2].target, (0.3, 0.4, 0.3)))
     problem = _problem(scene, goals)
     q0 = solvers.solve(_problem(scene, scene.goals), scene.start_q, params).q
-    st = P.start(problem, q0, params)
+    st = start(problem, q0, params)
     seen = 0
     while st.done is None:
-        st = P.step(problem, st, params)
+        st = step(problem, st, params)
         feet = _feet(P.finish(problem, st, params))
         assert max(feet) <= FOOT_TOL, (st.iteration, feet)
         seen += 1
@@ -152,9 +154,9 @@ def test_prioritized_polishes_hard_goals_even_when_it_stops_at_once(humanoid_sce
     # outside constraint_tol): a budget that ends the solve before its first iteration used to
     # return that start as CONVERGED with the feet unpolished; now they come back to 2e-7
     scene = humanoid_scene
-    q = P.solve(_problem(scene, scene.goals), scene.start_q, P.PrioritizedParams()).q.copy()
+    q = P.solve(_problem(scene, scene.goals), scene.start_q, PrioritizedParams()).q.copy()
     q[0] += 5e-5  # the free root's x translation: the whole body, feet included, moves 50 µm
-    for params in (P.PrioritizedParams(), P.WeightedParams(), P.PrioritizedParams(feasible_trials=True)):
+    for params in (PrioritizedParams(), WeightedParams(), PrioritizedParams(feasible_trials=True)):
         problem = Problem(scene.model, scene.goals, time_budget=1e-12, rest_weight=0.01)
         r = P.solve(problem, q, params)
         assert r.status is Status.CONVERGED and all(g.met for g in r.goals)

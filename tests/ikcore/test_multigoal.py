@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from ikcore import forward_kinematics, presets
 from ikcore.errors import InputError, ShapeError
+from ikcore.goals import GoalStack
 from ikcore.kinematics import center_of_mass, site_positions, site_transforms
 from ikcore.problem import (
     Problem,
@@ -23,7 +24,10 @@ from ikcore.problem import (
     stack_goals,
 )
 from ikcore.solvers import prioritized as P
-from ikcore.solvers.prioritized import PrioritizedParams, WeightedParams
+from ikcore.solvers.nullspace import prioritized_direction
+from ikcore.solvers.prioritized.levels import level_info
+from ikcore.solvers.prioritized.params import PrioritizedParams, WeightedParams
+from ikcore.solvers.prioritized.rule import start, step
 from ikcore.spatial import log_so3, rot_z
 
 from .multigoal_models import cart_two_arms, four_bar, site_pose
@@ -64,7 +68,7 @@ def test_goal_stack_jacobian_is_the_derivative_of_its_errors(humanoid) -> None:
         com_goal([0.05, 0.0, 0.9], axes="xy"),
         loop_closure("l_palm", "head_top"),
     )
-    stack = P.GoalStack(m, goals)
+    stack = GoalStack(m, goals)
     e, J = stack.evaluate(q)
     assert e.shape == (J.shape[0],) and J.shape[1] == m.nq
     assert np.linalg.norm(e) > 0.1  # the position, COM and loop rows are away from zero
@@ -97,11 +101,11 @@ def test_lower_priority_never_degrades_higher_on_random_trees(model, seed) -> No
     T_lo[:3, :3] = rot_z(rng.uniform(-3, 3))
     T_lo[:3, 3] = rng.uniform(-2, 2, 3)
     lo = pose_goal(model.site_names[lo_site], T_lo, weight=5.0, priority=2)
-    stack = P.GoalStack(model, (hi, lo))
+    stack = GoalStack(model, (hi, lo))
     e, J = stack.evaluate(q)
     lam = float(rng.choice([1e-3, 1e-2, 0.3]))
-    only_hi, _, _ = P.prioritized_direction([e[:3]], [J[:3]], [lam])
-    both, _, _ = P.prioritized_direction(
+    only_hi, _, _ = prioritized_direction([e[:3]], [J[:3]], [lam])
+    both, _, _ = prioritized_direction(
         [e[:3], np.sqrt(5.0) * e[3:]],
         [J[:3], np.sqrt(5.0) * J[3:]],
         [lam, lam],
@@ -128,7 +132,7 @@ def test_lower_priority_does_not_degrade_the_higher_one_nonlinear() -> None:
     assert alone.goals[0].position_residual > 0.1  # really unreachable
     assert both.goals[0].position_residual == pytest.approx(alone.goals[0].position_residual, abs=2e-5)
     assert both.trace is not None
-    e, _ = P.GoalStack(arm, (far,)).evaluate(both.trace.q)
+    e, _ = GoalStack(arm, (far,)).evaluate(both.trace.q)
     hi = np.linalg.norm(e, axis=1)
     assert np.all(np.diff(hi) <= 1e-12)
     before = float(np.linalg.norm(log_so3(R @ site_pose(arm, q0, "palm")[:3, :3].T)))
@@ -184,10 +188,10 @@ def test_four_bar_closes_and_keeps_one_dof() -> None:
     gap = np.linalg.norm(site_pose(m, r.q, "coupler_end")[:3, 3] - site_pose(m, r.q, "rocker_end")[:3, 3])
     assert r.status is Status.CONVERGED and gap < 1e-6
     # null-space dimension of the loop Jacobian at the closed pose = 1
-    _, J = P.GoalStack(m, (loop,)).evaluate(r.q)
+    _, J = GoalStack(m, (loop,)).evaluate(r.q)
     s = np.linalg.svd(J, compute_uv=False)
     assert m.nq - int(np.sum(s > 1e-8 * s.max())) == 1
-    assert P.level_info(p, r.q)[0].remaining_dof == 1
+    assert level_info(p, r.q)[0].remaining_dof == 1
     # ... and that DOF is usable: drive the crank angle with a lower-priority goal, loop stays shut
     crank = position_goal("crank_end", [0.4 * np.sin(1.2), 0, 0.4 * np.cos(1.2)], priority=1)
     r2 = P.solve(Problem(m, (loop, crank)), r.q)
@@ -244,7 +248,7 @@ def test_contradictory_goals_settle_with_residuals_split_by_weight(params) -> No
     # settled: the joint change per iteration goes to 0, and the weighted error never rose
     assert r.trace is not None
     assert np.max(r.trace.step[-5:]) < 1e-5
-    stack = P.GoalStack(p.model, p.goals)
+    stack = GoalStack(p.model, p.goals)
     e, _ = stack.evaluate(r.trace.q)
     merit = (e[:, :3] ** 2).sum(1) * 1.0 + (e[:, 3:] ** 2).sum(1) * 3.0
     assert np.all(np.diff(merit) <= 1e-9 * merit[:-1])
@@ -331,11 +335,11 @@ def test_step_mode_reaches_the_same_answer_and_never_mutates(humanoid) -> None:
     q0 = m.rest.copy()
     q0_copy = q0.copy()
     direct = P.solve(p, q0)
-    st0 = P.start(p, q0)
+    st0 = start(p, q0)
     st = st0
     states = [st]
     while st.done is None:
-        st = P.step(p, st)
+        st = step(p, st)
         states.append(st)
     stepped = P.finish(p, st)
     np.testing.assert_array_equal(direct.q, stepped.q)

@@ -11,6 +11,11 @@ from ikcore import presets
 from ikcore.problem import Problem, Status, position_goal
 from ikcore.solvers import prioritized as P
 from ikcore.solvers.iterative import proven_unreachable
+from ikcore.solvers.prioritized import diagnosis
+from ikcore.solvers.prioritized.diagnosis import _diagnose, _proven
+from ikcore.solvers.prioritized.levels import _context
+from ikcore.solvers.prioritized.params import PrioritizedParams
+from ikcore.solvers.prioritized.rule import PrioritizedRule, start, step
 
 
 def test_a_proof_of_one_goal_is_that_goals_entry_of_the_whole_problem() -> None:
@@ -26,8 +31,8 @@ def test_a_proof_of_one_goal_is_that_goals_entry_of_the_whole_problem() -> None:
     r = P.solve(problem, arm.rest + 0.1)
     whole = proven_unreachable(problem, r.q)
     assert whole.tolist() == [True, False]
-    ctx = P._context(problem, "priority")
-    assert [P._proven(problem, ctx, r.q, i) for i in (1, 0)] == [False, True]
+    ctx = _context(problem, "priority")
+    assert [_proven(problem, ctx, r.q, i) for i in (1, 0)] == [False, True]
     assert r.status is Status.STALLED  # goal 1 unmet without a proof: not UNREACHABLE
     assert r.goals[0].reason.startswith("out of reach")
     assert np.all(np.isfinite(r.q))
@@ -66,15 +71,15 @@ def test_the_diagnosis_is_made_when_a_reason_is_read_and_is_the_eager_one(monkey
     read, once, and they are what diagnosing the final state right away gives; the status is
     decided without them."""
     p, q0 = _cart_stalled()
-    params = P.PrioritizedParams()
-    st = P.start(p, q0, params)
+    params = PrioritizedParams()
+    st = start(p, q0, params)
     while st.done is None:
-        st = P.step(p, st, params)
-    ctx = P._context(p, params.mode)
-    eager = P._diagnose(p, ctx, st, params)  # before finish: what the reasons must be
+        st = step(p, st, params)
+    ctx = _context(p, params.mode)
+    eager = _diagnose(p, ctx, st, params)  # before finish: what the reasons must be
     calls = []
-    real = P._diagnose
-    monkeypatch.setattr(P, "_diagnose", lambda *a: calls.append(1) or real(*a))
+    real = _diagnose
+    monkeypatch.setattr(diagnosis, "_diagnose", lambda *a: calls.append(1) or real(*a))
     ctx.reasons_memo.clear()
     r = P.finish(p, st, params)
     assert r.status is Status.STALLED and not r.goals[1].met and r.position_error > 1.0
@@ -145,7 +150,7 @@ def test_a_drag_reuses_one_context_and_it_answers_as_a_fresh_one() -> None:
         goals[2] = goals[2].with_target(t)
         p = _frame(scene, goals)
         reused = P.solve(p, q_reused, params)
-        seen.add(id(P._context(p, params.mode)))
+        seen.add(id(_context(p, params.mode)))
         cache.clear()
         fresh = P.solve(p, q_fresh, params)
         assert reused.status is fresh.status and reused.iterations == fresh.iterations
@@ -153,7 +158,7 @@ def test_a_drag_reuses_one_context_and_it_answers_as_a_fresh_one() -> None:
         assert [g.reason for g in reused.goals] == [g.reason for g in fresh.goals]
         q_reused, q_fresh = reused.q, fresh.q
     p = _frame(scene, scene.goals)
-    assert P._context(p, params.mode) is P._context(_frame(scene, goals), params.mode)  # targets only
+    assert _context(p, params.mode) is _context(_frame(scene, goals), params.mode)  # targets only
 
 
 def test_a_changed_goal_structure_gets_its_own_context() -> None:
@@ -174,13 +179,13 @@ def test_a_changed_goal_structure_gets_its_own_context() -> None:
     }
     q0 = scene.model.clip_to_limits(scene.start_q)
     p0 = _frame(scene, base)
-    ctx0 = P._context(p0, params.mode)
+    ctx0 = _context(p0, params.mode)
     problems = {k: _frame(scene, g) for k, g in variants.items()}
     problems["tolerance"] = _frame(scene, base, tol_position=1e-3)
     problems["locked"] = _frame(scene, base, locked=(7,))
     cache = scene.model._derived.setdefault("prioritized_contexts", {})
     for name, p in problems.items():
-        ctx = P._context(p, params.mode)
+        ctx = _context(p, params.mode)
         assert ctx is not ctx0, name
         assert ctx.stack.m == sum(g.rows for g in p.goals), name
         P.solve(p0, q0, params)  # the base context in use just before
@@ -188,7 +193,7 @@ def test_a_changed_goal_structure_gets_its_own_context() -> None:
         cache.clear()
         fresh = P.solve(p, q0, params)
         assert reused.status is fresh.status and np.array_equal(reused.q, fresh.q), name
-    assert P._context(p0, "weighted") is not P._context(p0, "priority")
+    assert _context(p0, "weighted") is not _context(p0, "priority")
 
 
 # -- one loop (issue 16): the prioritized step and the E rule are rules of iterative.advance ------------
@@ -203,12 +208,12 @@ def test_the_prioritized_solver_runs_on_the_common_loop() -> None:
     goals[2] = goals[2].with_target(targets[1])
     p = _frame(scene, goals)
     q0 = scene.model.clip_to_limits(scene.start_q)
-    rule = P.PrioritizedRule(p, params)
+    rule = PrioritizedRule(p, params)
     assert isinstance(rule, I.Rule)
-    st = by_hand = P.start(p, q0, params)
+    st = by_hand = start(p, q0, params)
     kinds = set()
     while st.done is None:
-        stepped = P.step(p, st, params)
+        stepped = step(p, st, params)
         end = rule.stop(by_hand)
         if end is None:
             proposal = rule.propose(by_hand)
@@ -225,7 +230,7 @@ def test_the_prioritized_solver_runs_on_the_common_loop() -> None:
     assert "accept" in kinds and kinds - {"accept"}  # iterations, then an end from a test
     solved = P.solve(p, q0, params)
     assert np.array_equal(solved.q, P.finish(p, st, params).q) and solved.status is st.done
-    assert np.array_equal(I.run_rule(rule, P.start(p, q0, params)).q, st.q)
+    assert np.array_equal(I.run_rule(rule, start(p, q0, params)).q, st.q)
 
 
 def test_iterate_is_the_e_rule_on_the_common_loop() -> None:

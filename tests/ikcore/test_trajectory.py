@@ -66,7 +66,7 @@ def test_spline_chain_rule_jacobian_matches_finite_differences() -> None:
             # (orientation rows: d log(R_t Rᵀ) equals the geometric J_ω only up to O(|e|))
             np.testing.assert_allclose(-d[:, :3], J[:, :3, k, j], atol=1e-6)
     # orientation rows: the chain rule's structure, ∂e_t/∂c_k = B_k(s_t) J_t(q(s_t))
-    from ikcore.solvers.prioritized import GoalStack
+    from ikcore.goals import GoalStack
 
     B = bspline_basis(5, [0.3, 0.8])
     for t in range(2):

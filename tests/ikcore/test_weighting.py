@@ -17,7 +17,7 @@ from ikcore.analysis._refine import Task, refine
 from ikcore.problem import Problem, position_goal
 from ikcore.solvers import DLSParams, LMParams, solve, solve_batch
 from ikcore.solvers.evaluate import Evaluator
-from ikcore.solvers.prioritized import PrioritizedParams, WeightedParams
+from ikcore.solvers.prioritized.params import PrioritizedParams, WeightedParams
 
 from .multigoal_models import cart_two_arms
 
