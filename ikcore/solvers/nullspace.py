@@ -10,6 +10,8 @@ joint entries, ``P_{-1} = I`` and ``dq = 0``, for each level k (rows ``e_k``, Ja
                                                            with σ > sv_tol)
 
 with a clamping loop for box bounds on the step and a ``|dq|_∞`` budget spent in priority order.
+:func:`level_projectors` is the same chain of projectors on its own, from SVDs (what each level
+may still move and the rank it uses: the diagnosis of an answer and the viewer's level table).
 The multi-goal solver (:mod:`ikcore.solvers.prioritized`) drives it with levels built from the
 common goal evaluator; the spline optimiser (:mod:`ikcore.trajectory`) uses it too.
 """
@@ -32,7 +34,7 @@ except ImportError:  # pragma: no cover - another numpy layout: the public wrapp
         return np.linalg.eigh(G)
 
 
-__all__ = ["prioritized_direction"]
+__all__ = ["level_projectors", "prioritized_direction"]
 
 
 def prioritized_direction(
@@ -173,6 +175,29 @@ def prioritized_direction(
         hi = np.inf if upper is None else upper
         dq_fixed[viol] = np.clip(dq, lo, hi)[viol]
     return dq, clamped, ranks
+
+
+def level_projectors(jacobians: Sequence[Array], sv_tol: float) -> tuple[list[Array], list[int]]:
+    """The projector each level sees and the rank it uses, level 0 highest.
+
+    ``jacobians[k]`` (m_k, n) are level k's (weighted) rows. With ``P_{-1} = I`` (n × n): the SVD
+    ``J_k P_{k−1} = U Σ Vᵀ``, ``V_r`` the right singular vectors with σ > ``sv_tol``, and
+    ``P_k = P_{k−1} − V_r V_rᵀ``. Returns ``(projectors, ranks)``: ``projectors[k]`` is
+    ``P_{k−1}`` (n, n), the motion the levels above leave level k, and ``ranks[k]`` the number of
+    directions level k takes from it (so ``n − Σ_{j≤k} ranks[j]`` are left below it). The
+    projectors of :func:`prioritized_direction`, from the SVD (its step takes them from an eigh
+    of ``J̃J̃ᵀ``, with ``σ² > sv_tol²``), for callers that want the projectors themselves."""
+    n = jacobians[0].shape[1] if jacobians else 0
+    P = np.eye(n)
+    projectors: list[Array] = []
+    ranks: list[int] = []
+    for J in jacobians:
+        projectors.append(P.copy())
+        _, s, Vt = np.linalg.svd(J @ P, full_matrices=False)
+        Vr = Vt[s > sv_tol]
+        P = P - Vr.T @ Vr
+        ranks.append(int(Vr.shape[0]))
+    return projectors, ranks
 
 
 def _eigh(G: Array) -> tuple[Array, Array]:

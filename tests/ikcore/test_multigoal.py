@@ -24,7 +24,7 @@ from ikcore.problem import (
     stack_goals,
 )
 from ikcore.solvers import prioritized as P
-from ikcore.solvers.nullspace import prioritized_direction
+from ikcore.solvers.nullspace import level_projectors, prioritized_direction
 from ikcore.solvers.prioritized.levels import level_info
 from ikcore.solvers.prioritized.params import PrioritizedParams, WeightedParams
 from ikcore.solvers.prioritized.rule import start, step
@@ -115,6 +115,32 @@ def test_lower_priority_never_degrades_higher_on_random_trees(model, seed) -> No
     # to rounding (measured ≤ 4e-14 relative over 4,000 random trees; the eigh-based projector
     # leaked up to 4e-6 here, hence the bound)
     assert np.linalg.norm(a - b) <= 1e-11 * max(1.0, float(np.linalg.norm(both))), (a, b)
+
+
+def test_level_projectors_are_the_steps_projectors() -> None:
+    """``level_projectors`` (the diagnosis' and ``level_info``'s projectors, from SVDs): each one
+    an orthogonal projector that the levels above cannot see through (``J_j P_k = 0``, j < k),
+    with the ranks ``prioritized_direction``'s step uses, and the posture task's step is the last
+    projector applied to it (a step with no levels left to move: a wide, a square and a
+    rank-deficient level)."""
+    rng = np.random.default_rng(3)
+    n = 9
+    low_rank = rng.normal(size=(4, 2)) @ rng.normal(size=(2, n))
+    jacs = [rng.normal(size=(3, n)), low_rank, rng.normal(size=(2, n)), rng.normal(size=(n, n))]
+    projs, ranks = level_projectors(jacs, 1e-6)
+    _, _, step_ranks = prioritized_direction([np.zeros(J.shape[0]) for J in jacs], jacs, [1e-3] * 4)
+    assert ranks == step_ranks == [3, 2, 2, 2]
+    for k, Pk in enumerate(projs):
+        np.testing.assert_allclose(Pk, Pk.T, atol=1e-12)
+        np.testing.assert_allclose(Pk @ Pk, Pk, atol=1e-12)
+        assert round(float(np.trace(Pk))) == n - sum(ranks[:k])
+        for J in jacs[:k]:
+            np.testing.assert_allclose(J @ Pk, 0.0, atol=1e-10)
+    z = rng.normal(size=n)
+    three = jacs[:3]
+    dq, _, _ = prioritized_direction([np.zeros(J.shape[0]) for J in three], three, [1e-3] * 3, posture=z)
+    last, _ = level_projectors([*three, np.zeros((1, n))], 1e-6)
+    np.testing.assert_allclose(dq, last[3] @ z, atol=1e-10)
 
 
 def test_lower_priority_does_not_degrade_the_higher_one_nonlinear() -> None:

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from ...kinematics import forward_kinematics
 from ...problem import GoalKind, GoalReport, Problem, SolveResult
 from ..iterative import proven_unreachable
+from ..nullspace import level_projectors
 from .levels import _Context
 from .params import PrioritizedParams, PrioritizedState
 
@@ -89,14 +90,8 @@ def _diagnose(
     cols = np.flatnonzero(ctx.free)
     at_lo = (q <= state.lower + 1e-9)[cols]
     at_hi = (q >= state.upper - 1e-9)[cols]
-    projs: list[Array] = []
-    P = np.eye(cols.size)
     Jw = ctx.sw[:, None] * J[ctx.perm][:, cols]
-    for a, b in ctx.bounds:
-        projs.append(P.copy())
-        _, s, Vt = np.linalg.svd(Jw[a:b] @ P, full_matrices=False)
-        Vr = Vt[s > params.sv_tol]
-        P = P - Vr.T @ Vr
+    projs, _ = level_projectors([Jw[a:b] for a, b in ctx.bounds], params.sv_tol)
     tiny = 1e-4
     for i, _g in enumerate(problem.goals):
         if pos[i] <= problem.tol_position and ori[i] <= problem.tol_orientation:

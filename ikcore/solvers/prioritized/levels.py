@@ -29,6 +29,7 @@ from ...errors import InputError, ShapeError
 from ...goals import GoalStack
 from ...model import Model
 from ...problem import Problem
+from ..nullspace import level_projectors
 from .params import _MODES, PrioritizedParams
 
 __all__ = ["LevelInfo", "build_levels", "level_info"]
@@ -262,14 +263,11 @@ def level_info(problem: Problem, q: ArrayLike, params: PrioritizedParams | None 
     _, J = ctx.stack.evaluate(_check_q0(problem, q, "q"), ctx.stack.targets_of(problem.goals))
     cols = np.flatnonzero(ctx.free)
     Jw = ctx.sw[:, None] * J[ctx.perm][:, cols]
-    P = np.eye(cols.size)
+    _, ranks = level_projectors([Jw[a:b] for a, b in ctx.bounds], params.sv_tol)
     left = cols.size
     out = []
     for k, (a, b) in enumerate(ctx.bounds):
-        _, s, Vt = np.linalg.svd(Jw[a:b] @ P, full_matrices=False)
-        Vr = Vt[s > params.sv_tol]
-        P = P - Vr.T @ Vr
-        left -= Vr.shape[0]
+        left -= ranks[k]
         names = tuple(problem.goals[i].label for i in ctx.groups[k])
-        out.append(LevelInfo(k, names, b - a, int(Vr.shape[0]), left))
+        out.append(LevelInfo(k, names, b - a, ranks[k], left))
     return out
