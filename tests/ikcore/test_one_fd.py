@@ -100,3 +100,21 @@ def test_the_kernels_fd_jacobian_is_the_central_difference_of_the_error(problem)
         np.testing.assert_allclose(J, ref, atol=2e-15 / h)
     _, Ja = Evaluator(pr)(Q)
     assert np.abs(J - Ja).max() > 1e-8  # (h = 1e-3 really is used)
+
+
+def test_a_batchs_own_targets_reach_the_kernels_fd_row_by_row() -> None:
+    """A batch with a target per element (``Evaluator(problem, targets)``, the rows of a shrinking
+    batch): each row's FD error and Jacobian are those of its own one-target problem."""
+    pr = _chain()
+    m = pr.model
+    rng = np.random.default_rng(6)
+    Q = np.clip(m.rest + rng.normal(0, 0.3, (6, m.nq)), pr.lower, pr.upper)
+    T = ik.site_transforms(m, ik.forward_kinematics(m, Q[::-1] + 0.1), [0])[:, 0]
+    ev = Evaluator(pr, T, jacobian="finite_difference")
+    rows = np.array([4, 1, 5])
+    e, J = ev(Q[rows], rows)
+    for k, i in enumerate(rows):
+        own = Problem(m, (pose_goal(m.site_names[0], T[i]),))
+        e1, J1 = Evaluator(own, jacobian="finite_difference")(Q[i][None])
+        np.testing.assert_array_equal(e[k], e1[0])
+        np.testing.assert_array_equal(J[k], J1[0])
