@@ -6,7 +6,7 @@
   zero Jacobian columns, and the largest position / orientation residual over the goals.
 * :func:`refine` / :func:`refine_to_points` — the multi-start refinement of
   :mod:`ikcore.analysis.solutions` and :mod:`ikcore.analysis.workspace`: a thin driver of the
-  solvers' damped least squares (:func:`ikcore.solvers.iterative.batch_solve`, what
+  solvers' damped least squares (:func:`ikcore.solvers.drivers.batch_solve`, what
   :func:`~ikcore.solvers.solve_batch` runs: one vectorised batch over the seeds, the Jacobian
   methods' one per-iteration rule; without the proof test of stopped seeds) with the analysis' settings —
   ``dq = J̃ᵀ(J̃J̃ᵀ + λ I)⁻¹ ẽ`` with Sugihara's damping ``λ = ½|ẽ|² + λ̄``, λ̄ = 1e-6 ℓ² (ℓ a
@@ -130,7 +130,7 @@ def refine(
     current configuration and residuals). ``targets`` (B, ...): row b aims the problem's single
     goal at ``targets[b]`` (as in :func:`ikcore.solvers.solve_batch`). ``converged`` is judged
     against the problem's own tolerances."""
-    from ..solvers.iterative import batch_solve
+    from ..solvers.drivers import batch_solve
     from ..solvers.jacobian import DLSMethod, DLSParams
 
     task = task or Task(problem)

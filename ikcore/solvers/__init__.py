@@ -27,8 +27,8 @@ states), :mod:`.analytic` (2-segment arm, 3-link planar arm), :mod:`.jacobian` (
 pseudo-inverse, DLS, SDLS, Levenberg–Marquardt, and the limit handling they share; LM — one
 goal or several, chain or tree — runs in the compiled kernel of :mod:`ikcore.compiled`, which
 holds its rule, driven by :mod:`._lmkernel`), :mod:`._soa` (the batched damped solve in
-struct-of-arrays layout), :mod:`.ccd`, :mod:`.fabrik`, :mod:`.iterative` (the common loop: progress and stopping
-rules, the UNREACHABLE criterion, restarts, batching), :mod:`.evaluate` (the one goal evaluator:
+struct-of-arrays layout), :mod:`.ccd`, :mod:`.fabrik`, :mod:`.loop` (the common loop: state, rules, progress), :mod:`.verdicts` (stopping
+rules, the UNREACHABLE criterion), :mod:`.drivers` (single solves, batches, restarts), :mod:`.stepping`, :mod:`.evaluate` (the one goal evaluator:
 stacked goal errors / Jacobians with √w row weights, the multi-goal :class:`ikcore.goals.GoalStack`,
 finite differences; a single site on a serial chain runs through :mod:`ikcore.kinematics.chain`),
 :mod:`.nullspace` (strict-priority null-space steps) and :mod:`.prioritized` (the multi-goal
@@ -57,7 +57,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import SolverError, unknown_name
 from ..problem import GoalKind, Problem, SolveResult
-from . import iterative
+from . import drivers, loop, stepping
 from .analytic import ThreeLinkParams, TwoLinkParams, solve_three_link, solve_two_link
 from .base import BatchResult, Settings, SolverInfo, SolverParams, SolverState, on_limits, param
 from .ccd import CCDMethod, CCDParams
@@ -382,7 +382,7 @@ def _loop_batch(
 
 
 def _iterative_entry(
-    method: iterative.Method,
+    method: loop.Method,
     key: str,
     name: str,
     description: str,
@@ -396,19 +396,19 @@ def _iterative_entry(
     check_model: Any = None,
 ) -> SolverInfo:
     def _solve(problem: Problem, q0: Array, p: SolverParams, trace: bool, rng: Any) -> SolveResult:
-        return iterative.run_single(problem, method, q0, p, trace=trace, rng=rng)
+        return drivers.run_single(problem, method, q0, p, trace=trace, rng=rng)
 
     def _start(problem: Problem, q0: Array, p: SolverParams) -> SolverState:
-        return iterative.start_state(problem, method, q0, p)
+        return stepping.start_state(problem, method, q0, p)
 
     def _step(problem: Problem, state: SolverState, p: SolverParams) -> SolverState:
-        return iterative.step_state(problem, method, state, p)
+        return stepping.step_state(problem, method, state, p)
 
     def _finish(problem: Problem, state: SolverState, p: SolverParams) -> SolveResult:
-        return iterative.finish_state(problem, method, state, p)
+        return stepping.finish_state(problem, method, state, p)
 
     def _batch(problem: Problem, Q0: Array, targets: Array | None, p: SolverParams, rng: Any) -> BatchResult:
-        return iterative.batch_solve(problem, method, Q0, targets, p, rng)
+        return drivers.batch_solve(problem, method, Q0, targets, p, rng)
 
     return SolverInfo(
         key=key,

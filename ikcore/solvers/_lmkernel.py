@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from ..cache import derived_table
 from ..compiled import kernels
-from .iterative import IterState, TracePoint
+from .loop import IterState, TracePoint
 
 Array = NDArray[np.float64]
 

@@ -46,7 +46,8 @@ from ..errors import ShapeError, SolverError
 from ..kinematics.planar import PlanarGeometry, planar_geometry
 from ..problem import GoalKind, Problem, SolveResult, Status
 from .base import BatchResult, SolverInfo, SolverParams, on_limits, param
-from .iterative import Context, make_result
+from .drivers import make_result
+from .loop import Context
 
 __all__ = [
     "ELBOW_DOWN",

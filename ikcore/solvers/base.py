@@ -27,7 +27,7 @@ from ..errors import InputError
 from ..problem import Goal, GoalKind, Problem, SolveResult, Status
 
 if TYPE_CHECKING:
-    from .iterative import Paused
+    from .loop import Paused
 
 __all__ = [
     "BatchResult",
@@ -64,7 +64,7 @@ def param(
 
 @dataclass(frozen=True)
 class Settings:
-    """The settings the common iteration framework (:mod:`ikcore.solvers.iterative`) reads from
+    """The settings the common iteration framework (:mod:`ikcore.solvers.loop`) reads from
     every method's parameters, typed, with the value a method gets when its parameters class
     does not expose the setting as a field (a slider): :attr:`SolverParams.settings`.
     """
@@ -224,7 +224,7 @@ class SolverState:
     """The state of an iterative solve between iterations. Immutable: :func:`step` returns a new one.
 
     ``status`` is None while the solver would continue, else the verdict it reached (the viewer
-    stops animating then). An iterative method (:mod:`ikcore.solvers.iterative`) keeps its whole
+    stops animating then). An iterative method (:mod:`ikcore.solvers.loop`) keeps its whole
     iteration state in ``paused`` (the Levenberg–Marquardt multiplier μ, the stall counter, ...),
     so stepping is a pure function of the state; other solvers keep what they need in ``memory``.
     """
@@ -246,7 +246,7 @@ class SolverState:
     J: Array | None = field(default=None, repr=False)
     """(m, nq) cached stacked Jacobian at q."""
     paused: Paused | None = field(default=None, repr=False)
-    """an iterative method's state between steps (:class:`ikcore.solvers.iterative.Paused`)."""
+    """an iterative method's state between steps (:class:`ikcore.solvers.loop.Paused`)."""
 
     @property
     def done(self) -> bool:

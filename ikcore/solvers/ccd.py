@@ -22,7 +22,7 @@ site axes ``u_gc`` (target axes ``v_gc``, c = x, y, z, weighted by ``w_g · orie
 A sweep is vectorised over the problems of a batch: the loops run over joints and goals only,
 every quantity above is an array with a leading batch axis (each problem with its own target when
 the batch carries per-element targets), so a single solve and the step mode (a batch of one) run
-the very same code as :func:`ikcore.solvers.iterative.batch_solve`.
+the very same code as :func:`ikcore.solvers.drivers.batch_solve`.
 
 CCD is simple and never singular but converges linearly and tends to curl chains; the viewer shows
 it sweep by sweep.
@@ -42,7 +42,7 @@ from ..model import JointKind
 from ..problem import GoalKind
 from ..spatial import exp_so3, log_so3
 from .base import SolverParams, param
-from .iterative import Context, IterState, Method
+from .loop import Context, IterState, Method
 
 __all__ = ["CCDMethod", "CCDParams"]
 

@@ -18,7 +18,7 @@ the plane allows (and reported unmet).
 
 Both passes run for every active problem of a batch at once (each with its own target when the
 batch has per-element targets), looping over the joints only; a single solve and the step mode
-are a batch of one, so :func:`~ikcore.solvers.iterative.batch_solve` gives what solving the
+are a batch of one, so :func:`~ikcore.solvers.drivers.batch_solve` gives what solving the
 elements one by one gives.
 
 **Spatial chains** (any other serial chain of revolute and ball joints, e.g. the tentacle, the
@@ -83,7 +83,7 @@ from ..spatial import exp_so3, log_so3
 from .analytic import planar_geometry
 from .base import SolverParams, param
 from .ccd import _best_rotation, _cross, _dot, _pin_angle
-from .iterative import Context, IterState, Method
+from .loop import Context, IterState, Method
 
 __all__ = ["FABRIKMethod", "FABRIKParams"]
 

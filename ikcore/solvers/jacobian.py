@@ -56,7 +56,7 @@ from . import _lmkernel
 from ._soa import chol_solve_soa, damped_soa
 from .base import SolverParams, param
 from .evaluate import JACOBIAN_MODES
-from .iterative import Context, IterState, Memory, Method
+from .loop import Context, IterState, Memory, Method
 
 __all__ = [
     "DLSParams",

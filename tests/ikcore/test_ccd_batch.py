@@ -11,7 +11,8 @@ from ikcore.model import JointKind
 from ikcore.problem import Goal, Problem, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import CCDParams, solve
 from ikcore.solvers.ccd import CCDMethod
-from ikcore.solvers.iterative import Context, _init, batch_solve
+from ikcore.solvers.drivers import batch_solve
+from ikcore.solvers.loop import Context, _init
 
 from .multigoal_models import cart_two_arms, site_pose
 

@@ -24,8 +24,8 @@ from ikcore.problem import Problem, Status, com_goal, orientation_goal, pose_goa
 from ikcore.solvers import LMParams, evaluate, solve
 from ikcore.solvers import _lmkernel as K
 from ikcore.solvers import jacobian as J_
-from ikcore.solvers.iterative import Context, _evaluate, _init, made_progress
 from ikcore.solvers.jacobian import LMMethod
+from ikcore.solvers.loop import Context, _evaluate, _init, made_progress
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 

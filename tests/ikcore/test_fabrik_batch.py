@@ -14,8 +14,9 @@ from ikcore import presets
 from ikcore.problem import Problem, Status, position_goal
 from ikcore.solvers import FABRIKParams, solve
 from ikcore.solvers.analytic import PlanarGeometry, planar_geometry
+from ikcore.solvers.drivers import batch_solve
 from ikcore.solvers.fabrik import FABRIKMethod
-from ikcore.solvers.iterative import Context, _init, batch_solve
+from ikcore.solvers.loop import Context, _init
 
 # preset, its link lengths, and the joint-limit bound (rad) of its limited twin
 CASES: dict[str, tuple[Callable[[], ik.Model], list[float], float]] = {

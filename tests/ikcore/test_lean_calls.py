@@ -24,7 +24,7 @@ from ikcore import presets
 from ikcore.errors import InputError, UnknownNameError
 from ikcore.problem import GoalReport, Problem, SolveResult, Status, pose_goal, position_goal
 from ikcore.solvers import LMParams, solve
-from ikcore.solvers.iterative import Context
+from ikcore.solvers.loop import Context
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 
@@ -134,7 +134,7 @@ def test_results_built_field_by_field_carry_every_field() -> None:
 
 
 def _row(W, i, rows=None):
-    from ikcore.solvers.iterative import IterState
+    from ikcore.solvers.loop import IterState
 
     k = slice(i, i + 1)
     return IterState(
@@ -166,7 +166,8 @@ def test_the_gradient_ratios_of_one_problem_and_of_a_batch_are_the_definition(we
     """ρ with and without the limits (one coding for a batch and a batch of one) equals the
     definition computed joint by joint, for states on and off the limits, weighted rows,
     locked joints; each problem alone gives its ratios inside the batch."""
-    from ikcore.solvers.iterative import Method, _gradient_ratios, _init
+    from ikcore.solvers.loop import Method, _init
+    from ikcore.solvers.verdicts import _gradient_ratios
 
     m = presets.panda()
     rng = np.random.default_rng(7)
@@ -188,7 +189,7 @@ def test_the_one_problem_verdict_is_the_batch_verdict() -> None:
     against a limit): the verdict of each alone (a batch of one, its own target) equals its
     verdict inside the batch (per-sample targets), and so does a far target's (the reach ball)."""
     from ikcore.solvers import _lmkernel as K
-    from ikcore.solvers.iterative import check
+    from ikcore.solvers.verdicts import check
 
     m = presets.panda()
     n = 80
@@ -228,7 +229,7 @@ def test_random_configurations_are_the_uniform_draws() -> None:
 def test_restarts_in_rounds_give_the_sequential_answer(monkeypatch: pytest.MonkeyPatch) -> None:
     """A single solve's restarts run side by side in rounds; read in draw order they give the
     answer, the iteration count and the restart count of one restart at a time."""
-    from ikcore.solvers import iterative
+    from ikcore.solvers import drivers
 
     m = presets.panda()
     T = _pose_batch(m, m.random_q(np.random.default_rng(1), 120))
@@ -236,8 +237,8 @@ def test_restarts_in_rounds_give_the_sequential_answer(monkeypatch: pytest.Monke
     p = LMParams(restarts=40)  # an explicit count: no wall-clock budget decides how many run
     problems = [pr.with_goals((pr.goals[0].with_target(t),)) for t in T]
     rounds = [solve(x, READY, p) for x in problems]
-    monkeypatch.setattr(iterative, "_RESTART_ROUND", 1)
-    monkeypatch.setattr(iterative, "_RESTART_ROUND_MAX", 1)
+    monkeypatch.setattr(drivers, "_RESTART_ROUND", 1)
+    monkeypatch.setattr(drivers, "_RESTART_ROUND_MAX", 1)
     one_by_one = [solve(x, READY, p) for x in problems]
     restarted = 0
     for a, b in zip(rounds, one_by_one, strict=True):
@@ -251,7 +252,7 @@ def test_a_kernel_batch_restarts_its_stragglers_without_a_wide_fan(monkeypatch: 
     """With the compiled kernel a batch's cost is its problems' iterations: the restart rounds do
     not fan each of a few stragglers out to 16 random starts at once (fewer iterations in all,
     every problem still solved)."""
-    from ikcore.solvers import iterative, solve_batch
+    from ikcore.solvers import drivers, solve_batch
 
     m = presets.panda()
     T = _pose_batch(m, m.random_q(np.random.default_rng(3), 300))
@@ -259,14 +260,14 @@ def test_a_kernel_batch_restarts_its_stragglers_without_a_wide_fan(monkeypatch: 
     Q0 = np.tile(READY, (300, 1))
     p = LMParams(restarts=50)
     lean = solve_batch(pr, Q0, T, p)
-    monkeypatch.setattr(iterative, "_RESTART_BATCH_FAST", iterative._RESTART_BATCH)
+    monkeypatch.setattr(drivers, "_RESTART_BATCH_FAST", drivers._RESTART_BATCH)
     wide = solve_batch(pr, Q0, T, p)
     assert lean.converged.all() and wide.converged.all()
     assert lean.iterations.sum() < 0.85 * wide.iterations.sum()  # (5,628 and 7,917)
 
 
 def test_the_restart_generator_is_default_rngs_stream() -> None:
-    from ikcore.solvers.iterative import _restart_rng
+    from ikcore.solvers.drivers import _restart_rng
 
     for seed in (0, 7):
         a = _restart_rng(LMParams(seed=seed), None).random(20)

@@ -15,8 +15,8 @@ from ikcore.analysis._refine import refine
 from ikcore.compiled._lm import P_FIELDS
 from ikcore.problem import Problem, com_goal, position_goal
 from ikcore.solvers import LMParams, _lmkernel, solve, solve_batch
-from ikcore.solvers.iterative import Method
 from ikcore.solvers.jacobian import DLSMethod, LMMethod
+from ikcore.solvers.loop import Method
 
 
 def _problem(**kw) -> Problem:

@@ -1,8 +1,8 @@
-"""One loop (issue 16): every driver of an iterative solve runs on ``iterative.run_rule``.
+"""One loop (issue 16): every driver of an iterative solve runs on ``loop.run_rule``.
 
 A single solve that needs a verdict (a batch of one), a traced one, a batch, restart rounds and
-the prioritized solver each iterate through the common loop's :func:`~ikcore.solvers.iterative.advance`
-— the E rule as :class:`~ikcore.solvers.iterative._BatchRule` over a shrinking batch, the
+the prioritized solver each iterate through the common loop's :func:`~ikcore.solvers.loop.advance`
+— the E rule as :class:`~ikcore.solvers.drivers._BatchRule` over a shrinking batch, the
 multi-goal solver as :class:`~ikcore.solvers.prioritized.PrioritizedRule`.
 """
 
@@ -13,7 +13,7 @@ import pytest
 
 from ikcore import forward_kinematics, presets, site_transforms
 from ikcore.problem import Problem, pose_goal, position_goal
-from ikcore.solvers import DLSParams, LMParams, iterative, prioritized, solve, solve_batch
+from ikcore.solvers import DLSParams, LMParams, loop, prioritized, solve, solve_batch
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 
@@ -22,13 +22,13 @@ READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 def rules(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     """The rule type of every :func:`advance` the common loop makes."""
     seen: list[str] = []
-    real = iterative.advance
+    real = loop.advance
 
     def counting(rule, W):
         seen.append(type(rule).__name__)
         return real(rule, W)
 
-    monkeypatch.setattr(iterative, "advance", counting)
+    monkeypatch.setattr(loop, "advance", counting)
     return seen
 
 

@@ -10,12 +10,12 @@ import numpy as np
 from ikcore import presets
 from ikcore.problem import Problem, Status, position_goal
 from ikcore.solvers import prioritized as P
-from ikcore.solvers.iterative import proven_unreachable
 from ikcore.solvers.prioritized import diagnosis
 from ikcore.solvers.prioritized.diagnosis import _diagnose, _proven
 from ikcore.solvers.prioritized.levels import _context
 from ikcore.solvers.prioritized.params import PrioritizedParams
 from ikcore.solvers.prioritized.rule import PrioritizedRule, start, step
+from ikcore.solvers.verdicts import proven_unreachable
 
 
 def test_a_proof_of_one_goal_is_that_goals_entry_of_the_whole_problem() -> None:
@@ -196,12 +196,12 @@ def test_a_changed_goal_structure_gets_its_own_context() -> None:
     assert _context(p0, "weighted") is not _context(p0, "priority")
 
 
-# -- one loop (issue 16): the prioritized step and the E rule are rules of iterative.advance ------------
+# -- one loop (issue 16): the prioritized step and the E rule are rules of loop.advance ------------
 def test_the_prioritized_solver_runs_on_the_common_loop() -> None:
-    """``step`` is one :func:`iterative.advance` of :class:`PrioritizedRule`, and ``solve`` is
-    :func:`iterative.run_rule` of it: driving the rule by hand through the common loop's parts
+    """``step`` is one :func:`loop.advance` of :class:`PrioritizedRule`, and ``solve`` is
+    :func:`loop.run_rule` of it: driving the rule by hand through the common loop's parts
     (stop → propose → evaluate → accept) gives every iterate and the answer bit for bit."""
-    from ikcore.solvers import iterative as I
+    from ikcore.solvers import loop as I
 
     scene, params, targets = _humanoid_drag()
     goals = list(scene.goals)
@@ -234,11 +234,11 @@ def test_the_prioritized_solver_runs_on_the_common_loop() -> None:
 
 
 def test_iterate_is_the_e_rule_on_the_common_loop() -> None:
-    """``iterative.iterate`` (every Jacobian method's batched iteration) is :func:`advance` of
+    """``loop.iterate`` (every Jacobian method's batched iteration) is :func:`advance` of
     :class:`ERule`: its parts by hand give the same next states bit for bit (a batch of trees;
     a rejecting rule turns some steps down, DLS backtracks). (LM iterates in its compiled kernel,
     ``LMMethod.iterate1``, not through ERule.)"""
-    from ikcore.solvers import iterative as I
+    from ikcore.solvers import loop as I
     from ikcore.solvers.jacobian import DLSMethod, DLSParams
 
     class Rejecting(DLSMethod):  # the accept rule of a method that rejects (as LM's did)

@@ -15,8 +15,8 @@ from ikcore.model import ModelBuilder
 from ikcore.problem import GoalKind, Problem, Status, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import LMParams, solve, solve_batch
 from ikcore.solvers._lmkernel import run_batch
-from ikcore.solvers.iterative import Context, Method, _init, iterate
 from ikcore.solvers.jacobian import LMMethod
+from ikcore.solvers.loop import Context, Method, _init, iterate
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 
@@ -232,7 +232,7 @@ def test_struct_of_arrays_handles_degenerate_input() -> None:
 
 
 def test_first_restart_sends_joints_stuck_on_a_limit_the_long_way_round() -> None:
-    from ikcore.solvers.iterative import _wrapped_seed
+    from ikcore.solvers.drivers import _wrapped_seed
 
     m = presets.panda()
     ctx = Context.make(Problem(m, (pose_goal(m.site_names[0], np.eye(4)),)), LMParams(auto_restarts=False))

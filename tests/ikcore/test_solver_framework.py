@@ -68,7 +68,7 @@ def test_a_registry_of_ones_own_leaves_the_default_untouched() -> None:
 
 
 def test_a_batch_without_verdicts_stops_plainly() -> None:
-    from ikcore.solvers.iterative import batch_solve
+    from ikcore.solvers.drivers import batch_solve
     from ikcore.solvers.jacobian import LMMethod
 
     arm = presets.two_link_arm()

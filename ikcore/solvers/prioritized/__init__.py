@@ -4,9 +4,9 @@ The multi-goal solver of ikcore. It takes the same :class:`~ikcore.problem.Probl
 solver and returns the same :class:`~ikcore.problem.SolveResult`, with a per-goal report that says
 which goals were met, the residual of each, the priority level it was pursued at and — for the
 viewer's "why did it not reach" panel — a reason when it was not met (diagnosed when first read).
-It runs on the common iteration loop (:func:`ikcore.solvers.iterative.advance`):
+It runs on the common iteration loop (:func:`ikcore.solvers.loop.advance`):
 :class:`~ikcore.solvers.prioritized.rule.PrioritizedRule` is its stop / propose / evaluate /
-accept rule, as :class:`~ikcore.solvers.iterative.ERule` is the Jacobian methods'.
+accept rule, as :class:`~ikcore.solvers.loop.ERule` is the Jacobian methods'.
 
 This module is the solver's interface: :func:`solve` (from a start to a result), :func:`finish`
 (the :class:`~ikcore.problem.SolveResult` of a state: statuses decided, reasons diagnosed when
@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ...problem import Problem, SolveResult, Status, Trace, goal_reports
 from ..base import SolverInfo, SolverState
-from ..iterative import run_rule
+from ..loop import run_rule
 from .diagnosis import _closest_reach, _ExplainedReport, _ExplainedResult, _Explanation, _fields_of
 from .levels import _context, _goals_met, _total_error
 from .params import PrioritizedParams, PrioritizedState, WeightedParams
@@ -113,7 +113,7 @@ def solve(
     reference: ArrayLike | None = None,
 ) -> SolveResult:
     """Solve ``problem`` from ``q0`` (not modified): iterate :func:`step` until it ends (the common
-    loop, :func:`ikcore.solvers.iterative.run_rule`, with :class:`PrioritizedRule`).
+    loop, :func:`ikcore.solvers.loop.run_rule`, with :class:`PrioritizedRule`).
 
     ``lower`` / ``upper`` / ``reference`` / ``trace``: see :func:`start`. Returns a
     :class:`SolveResult` whose ``goals`` hold one :class:`GoalReport` per goal (met, residuals,
@@ -121,7 +121,7 @@ def solve(
     """
     params = params or PrioritizedParams()
     st = start(problem, q0, params, trace=trace, lower=lower, upper=upper, reference=reference)
-    st = run_rule(PrioritizedRule(problem, params), st)  # the common loop (ikcore.solvers.iterative)
+    st = run_rule(PrioritizedRule(problem, params), st)  # the common loop (ikcore.solvers.loop)
     return finish(problem, st, params)
 
 

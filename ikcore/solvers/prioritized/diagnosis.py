@@ -1,7 +1,7 @@
 """Why an unmet goal stopped where it is: the multi-goal solver's per-goal proofs and reasons.
 
 * the unreachability proofs, per goal (:func:`_proven`: the test every iterative solver uses,
-  :func:`ikcore.solvers.iterative.proven_unreachable`, asked for one goal at a time and
+  :func:`ikcore.solvers.verdicts.proven_unreachable`, asked for one goal at a time and
   remembered for the last iterate; :func:`_unmet_proven`: every unmet goal proven, which makes
   a settled solve UNREACHABLE rather than STALLED);
 * the reasons (:func:`_diagnose`): out of reach, held by joint limits, blocked by higher-priority
@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 
 from ...kinematics import forward_kinematics
 from ...problem import GoalKind, GoalReport, Problem, SolveResult
-from ..iterative import proven_unreachable
 from ..nullspace import level_projectors
+from ..verdicts import proven_unreachable
 from .levels import _Context
 from .params import PrioritizedParams, PrioritizedState
 
@@ -41,7 +41,7 @@ def _unmet_proven(problem: Problem, ctx: _Context, state: PrioritizedState) -> b
 
 
 def _proven(problem: Problem, ctx: _Context, q: Array, i: int) -> bool:
-    """:func:`ikcore.solvers.iterative.proven_unreachable` of goal ``i`` alone at ``q`` (the test
+    """:func:`ikcore.solvers.verdicts.proven_unreachable` of goal ``i`` alone at ``q`` (the test
     is per goal, so asking for one goal gives that goal's entry of the whole problem's answer),
     remembered for the last ``q`` (by identity: iterates are never modified) — the settled status
     and the diagnosis of the same answer ask for the same proofs."""

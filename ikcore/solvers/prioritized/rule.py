@@ -1,9 +1,9 @@
 """The multi-goal solver's iteration: :class:`PrioritizedRule` on the common loop.
 
 :class:`PrioritizedRule` is a stop / propose / evaluate / accept rule of
-:class:`ikcore.solvers.iterative.Rule`, run by :func:`ikcore.solvers.iterative.advance` (one
-iteration: :func:`step`) and :func:`~ikcore.solvers.iterative.run_rule` (a solve), as
-:class:`~ikcore.solvers.iterative.ERule` is the Jacobian methods'. :func:`start` makes the state
+:class:`ikcore.solvers.loop.Rule`, run by :func:`ikcore.solvers.loop.advance` (one
+iteration: :func:`step`) and :func:`~ikcore.solvers.loop.run_rule` (a solve), as
+:class:`~ikcore.solvers.loop.ERule` is the Jacobian methods'. :func:`start` makes the state
 before the first iteration. The levels come from :mod:`ikcore.solvers.prioritized.levels`, the
 matrix part of the step from :mod:`ikcore.solvers.nullspace`.
 
@@ -111,7 +111,7 @@ from numpy.typing import ArrayLike, NDArray
 from ...errors import InputError, ShapeError
 from ...kinematics import Kinematics, forward_kinematics
 from ...problem import Problem, Status
-from ..iterative import Rule, Stop, advance
+from ..loop import Rule, Stop, advance
 from ..nullspace import prioritized_direction
 from .diagnosis import _unmet_proven
 from .levels import _BAND, _check_q0, _Context, _context, _goals_met, _level_norms, _total_error
@@ -247,7 +247,7 @@ def step(
 
     Proposes the prioritized step, evaluates the goals there and accepts or rejects it (see the
     module docstring); sets ``done`` when the solve ends. The viewer's step mode calls this. It is
-    one iteration of the common loop (:func:`ikcore.solvers.iterative.advance`) with
+    one iteration of the common loop (:func:`ikcore.solvers.loop.advance`) with
     :class:`PrioritizedRule`.
     """
     return advance(PrioritizedRule(problem, params or PrioritizedParams()), state)
@@ -275,7 +275,7 @@ class _Proposal:
 
 
 class PrioritizedRule(Rule):
-    """The prioritized iteration on the common loop (:class:`ikcore.solvers.iterative.Rule`).
+    """The prioritized iteration on the common loop (:class:`ikcore.solvers.loop.Rule`).
 
     ``stop``: CONVERGED when every goal is met tightly and there is no posture task; the
     iteration cap (UNREACHABLE with proof, else MAX_ITERATIONS) and the time budget, both after
