@@ -76,9 +76,14 @@ def cache_dir() -> Path | None:
     return _STATE["dir"]
 
 
-def njit(*args: Any, parallel: bool = False) -> Any:
+def njit(*args: Any, parallel: bool = False, inner: bool = False) -> Any:
     """``numba.njit`` with ikcore's settings: cached on disk when :func:`cache_dir` is writable,
-    ``nogil``, no ``fastmath`` (the kernels must give numpy's numbers to rounding)."""
+    ``nogil``, no ``fastmath`` (the kernels must give numpy's numbers to rounding).
+
+    ``inner``: a helper only other kernels call, never Python — compiled without numba's
+    reference counting (it allocates nothing; its callers hold its arrays) and without the
+    Python and C wrappers. Both are code that numba would generate, type and optimise at every
+    level of calls, for nothing: ~1.5 s of the cold compile."""
     cache = cache_dir() is not None
     import numba
 
@@ -87,7 +92,8 @@ def njit(*args: Any, parallel: bool = False) -> Any:
             # numba was imported before us: point its cache at the folder chosen here
             numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
         _content_locator()
-    return numba.njit(*args, cache=cache, nogil=True, parallel=parallel, error_model="numpy")
+    extra = {"_nrt": False, "no_cpython_wrapper": True, "no_cfunc_wrapper": True} if inner else {}
+    return numba.njit(*args, cache=cache, nogil=True, parallel=parallel, error_model="numpy", **extra)
 
 
 #: The kernel modules, compiled in this order by :func:`warm` (each has a ``SIGNATURES`` table).

@@ -54,7 +54,9 @@ expressions: those cost numba seconds of compile each), each helper called with 
 argument types, two entry points with explicit signatures (a second specialisation — a literal
 argument, a non-contiguous array — would compile everything again; the tree evaluator has no
 entry point of its own, since every entry point that holds it compiles it again), compiled
-once into the cache of :mod:`ikcore.compiled`. No ``prange``: numba's parallel pipeline tripled
+once into the cache of :mod:`ikcore.compiled`; every helper is ``inner`` (no reference counting,
+no Python wrapper: :func:`ikcore.compiled.njit`), and no helper is called with a literal where
+it is also called with a variable (``_record``'s row was once both: two copies). No ``prange``: numba's parallel pipeline tripled
 the compile time; threads over the nogil kernel give the same parallelism.
 """
 
@@ -83,7 +85,7 @@ S_SIZE = len(S_FIELDS)
 E_, MU, LAM, STEP, IT, STALL, DIV, DONE, TRACED = range(S_SIZE)
 
 
-@njit
+@njit(inner=True)
 def _kin(C, jq, jr, q, J):  # pragma: no cover - compiled
     """The chain at q: world Jacobian into J (6, nq); returns the site pose's 3×4 entries row by
     row (rotation and position)."""
@@ -141,7 +143,7 @@ def _kin(C, jq, jr, q, J):  # pragma: no cover - compiled
     return x00, x01, x02, x03, x10, x11, x12, x13, x20, x21, x22, x23
 
 
-@njit
+@njit(inner=True)
 def _fk(C, jq, jr, q, e, J, kind, tg):  # pragma: no cover - compiled
     """World Jacobian J (6, nq) and goal error e (6,) at q (unused rows 0); returns (rp, ro)."""
     x00, x01, x02, x03, x10, x11, x12, x13, x20, x21, x22, x23 = _kin(C, jq, jr, q, J)
@@ -171,7 +173,7 @@ def _fk(C, jq, jr, q, e, J, kind, tg):  # pragma: no cover - compiled
     return rp, ro
 
 
-@njit
+@njit(inner=True)
 def _damped(Jf, r0, m, r, lam, A, y, out):  # pragma: no cover - compiled
     """``out = (J_fᵀJ_f + λI)⁻¹ J_fᵀ r`` over rows r0 … r0+m of J_f (6, n), in the smaller form:
     ``J_fᵀ (J_f J_fᵀ + λI)⁻¹ r`` (m × m) when m ≤ n; Cholesky of the SPD matrix A (k, k)."""
@@ -233,7 +235,7 @@ def _damped(Jf, r0, m, r, lam, A, y, out):  # pragma: no cover - compiled
             out[c] = y[c]
 
 
-@njit
+@njit(inner=True)
 def _clamp_step(dl, ms):  # pragma: no cover - compiled
     """Scale dl so that max |dl_k| ≤ ms (ms > 0)."""
     a = 0.0
@@ -245,7 +247,7 @@ def _clamp_step(dl, ms):  # pragma: no cover - compiled
             dl[k] *= sc
 
 
-@njit
+@njit(inner=True)
 def _record(tr, row, q, res, step, lam, J):  # pragma: no cover - compiled
     """Trace row: q (nq), the residuals (2G), step, λ, J (m·nq)."""
     nq = q.shape[0]
@@ -264,7 +266,7 @@ def _record(tr, row, q, res, step, lam, J):  # pragma: no cover - compiled
             tr[row, o + r * nq + c] = J[r, c]
 
 
-@njit
+@njit(inner=True)
 def _converged(res, tolp, tolo):  # pragma: no cover - compiled
     """Every goal within its tolerances: res (2G) = (length, angle) residuals per goal."""
     for c in range(res.shape[0]):
@@ -285,7 +287,7 @@ SIGNATURES = {
 }
 
 
-@njit
+@njit(inner=True)
 def _work_size(nq, m, nc, nb):  # pragma: no cover - compiled
     """Floats of the LM loop's work buffer: A, y, three m×nq, five m, five nq, two 2G, the
     chain's 6 + 6×nq, the tree evaluator's."""
@@ -368,8 +370,10 @@ def lm_batch(
         J6 = wk[o + 6 : o + 6 + 6 * nq].reshape((6, nq))
         o += 6 + 6 * nq
         wt = wk[o:]
-        ntr = 0
         K = tr.shape[0]
+        # trace rows written (0; not the literal 0, which made numba compile _record twice, for
+        # a literal row and for an int64 one)
+        ntr = min(K, 0)
         E, mu, lam, step = S[0], S[1], S[2], S[3]
         it, stall = int(S[4]), int(S[5])
         diverged = S[6] != 0.0

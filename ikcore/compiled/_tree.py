@@ -45,7 +45,7 @@ _SMALL = 1e-6  # ikcore.spatial._SMALL: the series of the Rodrigues coefficients
 _NEAR_PI = math.pi - 1e-3  # ikcore.spatial._NEAR_PI
 
 
-@njit
+@njit(inner=True)
 def _log(a, b, c, d, e, f, g, h, i):  # pragma: no cover - compiled
     """:func:`ikcore.spatial.log_so3_floats`: the rotation vector of one rotation (row by row)."""
     cs = (a + e + i - 1.0) * 0.5
@@ -77,7 +77,7 @@ def _log(a, b, c, d, e, f, g, h, i):  # pragma: no cover - compiled
     return (h - f) * sc, (c - g) * sc, (d - b) * sc
 
 
-@njit
+@njit(inner=True)
 def _rod(x, y, z):  # pragma: no cover - compiled
     """``(a, b, c) = (sin θ / θ, (1 − cos θ) / θ², (θ − sin θ) / θ³)`` of the rotation vector
     (x, y, z) (:func:`ikcore.spatial._rodrigues_coefficients`)."""
@@ -89,7 +89,7 @@ def _rod(x, y, z):  # pragma: no cover - compiled
     return s / th, (1.0 - math.cos(th)) / (th * th), (th - s) / (th * th * th)
 
 
-@njit
+@njit(inner=True)
 def _exp_into(x, y, z, a, b, M):  # pragma: no cover - compiled
     """``M[:3, :3] = I + a [r] + b [r]²`` for r = (x, y, z) (exp or, with other a, b, J_l)."""
     # [r] = [[0, −z, y], [z, 0, −x], [−y, x, 0]];  [r]² = r rᵀ − |r|² I
@@ -105,7 +105,7 @@ def _exp_into(x, y, z, a, b, M):  # pragma: no cover - compiled
     M[2, 1] = a * x + b * y * z
 
 
-@njit
+@njit(inner=True)
 def _frames(MI, MK, q, F, X):  # pragma: no cover - compiled
     """Every joint frame after its motion into F (nb, 3, 4); X (3, 4) scratch."""
     nb = MI.shape[0]
@@ -158,7 +158,7 @@ def _frames(MI, MK, q, F, X):  # pragma: no cover - compiled
                 F[i, r, 3] += F[p, r, 3]
 
 
-@njit
+@njit(inner=True)
 def _twists(MI, q, F, TW):  # pragma: no cover - compiled
     """Per q entry k: ``TW[k] = [w (3), u (3), c (3)]`` (see the module docstring)."""
     nb = MI.shape[0]
@@ -213,7 +213,7 @@ def _twists(MI, q, F, TW):  # pragma: no cover - compiled
                         TW[k, 6 + r] = F[i, r, 3]
 
 
-@njit
+@njit(inner=True)
 def _point_col(TW, k, p0, p1, p2):  # pragma: no cover - compiled
     """Linear Jacobian column k of the world point p: ``w_k × (p − c_k) + u_k``."""
     w0, w1, w2 = TW[k, 0], TW[k, 1], TW[k, 2]
@@ -221,7 +221,7 @@ def _point_col(TW, k, p0, p1, p2):  # pragma: no cover - compiled
     return w1 * d2 - w2 * d1 + TW[k, 3], w2 * d0 - w0 * d2 + TW[k, 4], w0 * d1 - w1 * d0 + TW[k, 5]
 
 
-@njit
+@njit(inner=True)
 def _site(F, SK, SB, s, Y):  # pragma: no cover - compiled
     """Site s's world transform into Y (3, 4)."""
     b = SB[s]
@@ -232,7 +232,7 @@ def _site(F, SK, SB, s, Y):  # pragma: no cover - compiled
         Y[r, 3] += F[b, r, 3]
 
 
-@njit
+@njit(inner=True)
 def _rot_err(A, B, e, r0):  # pragma: no cover - compiled
     """``e[r0:r0+3] = log(R_A R_Bᵀ)`` for the 3×3 parts of A, B."""
     m00 = A[0, 0] * B[0, 0] + A[0, 1] * B[0, 1] + A[0, 2] * B[0, 2]
@@ -248,7 +248,7 @@ def _rot_err(A, B, e, r0):  # pragma: no cover - compiled
     e[r0], e[r0 + 1], e[r0 + 2] = w0, w1, w2
 
 
-@njit
+@njit(inner=True)
 def _site_jac(TW, mask, SB, s, Y, J, r0, lin, ang, sign, add):  # pragma: no cover - compiled
     """Site s's Jacobian rows (at its world pose Y) into J: the linear rows at r0 (``lin``), then
     the angular rows (``ang``; at r0 + 3 when ``lin``), times ``sign``, added when ``add``."""
@@ -279,7 +279,7 @@ def _site_jac(TW, mask, SB, s, Y, J, r0, lin, ang, sign, add):  # pragma: no cov
                 J[ra, k], J[ra + 1, k], J[ra + 2, k] = x0, x1, x2
 
 
-@njit
+@njit(inner=True)
 def _com(MI, MK, F, mask, TW, GI, g, tg, e, J, want_J, CB):  # pragma: no cover - compiled
     """Goal g, a centre-of-mass goal: its rows of e (and J); CB (nb, 3) scratch (body centres)."""
     nb = MI.shape[0]
@@ -340,7 +340,7 @@ def _com(MI, MK, F, mask, TW, GI, g, tg, e, J, want_J, CB):  # pragma: no cover 
                 rr += 1
 
 
-@njit
+@njit(inner=True)
 def _goals_at(MI, MK, SK, SB, mask, GI, tg, q, e, J, want_J, wk):  # pragma: no cover - compiled
     """The stacked errors e (m,) and, with ``want_J``, Jacobian J (m, nq) of the goals GI at q;
     ``tg`` (G, 3, 4) their targets; ``wk`` a work buffer of :func:`tree_work_size` floats."""
@@ -386,7 +386,7 @@ def _goals_at(MI, MK, SK, SB, mask, GI, tg, q, e, J, want_J, wk):  # pragma: no 
                 _site_jac(TW, mask, SB, sb, Z, J, r, kd > 0, kd == 5, -1.0, kd > 0)
 
 
-@njit
+@njit(inner=True)
 def tree_work_size(nb, nq):  # pragma: no cover - compiled
     """Floats of :func:`_goals_at`'s work buffer: frames, twists, three 3×4 poses, body centres."""
     return 12 * nb + 9 * nq + 36 + 3 * nb

@@ -361,3 +361,27 @@ def test_a_large_batch_checks_its_deadline_every_few_iterations() -> None:
     ctx = Context.make(Problem(m, (pose_goal(m.site_names[0], T[0]),)), LMParams(), T)
     W = K.run_batch(ctx, np.tile(READY, (B, 1)), np.arange(B), 200, time.perf_counter() - 1.0)
     assert W.it.max() == max(1, K._CHUNK_WORK // B) < K.CHUNK
+
+
+def test_every_helper_kernel_compiles_inner_and_only_entry_points_have_wrappers() -> None:
+    """Compile time: a helper that only other kernels call is ``inner`` (no reference counting,
+    no Python / C wrapper) — numba would otherwise generate, type and optimise that code at
+    every level of calls (~4 s of a ~22 s cold compile); only the entry points keep them."""
+    from numba.core.registry import CPUDispatcher
+
+    from ikcore.compiled import _lm, _tree
+
+    entry = {name for mod in (_lm, _tree) for name in mod.SIGNATURES}
+    assert entry == {"lm_batch", "chain_eval"}
+    seen = 0
+    for mod in (_lm, _tree):
+        for name, disp in vars(mod).items():
+            if not isinstance(disp, CPUDispatcher) or disp.py_func.__module__ != mod.__name__:
+                continue
+            opts = disp.targetoptions
+            if name in entry:
+                assert not opts.get("no_cpython_wrapper"), name
+            else:
+                seen += 1
+                assert opts.get("no_cpython_wrapper") and opts.get("_nrt") is False, (name, opts)
+    assert seen >= 15
