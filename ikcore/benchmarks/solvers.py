@@ -15,7 +15,9 @@ the previous answer, like a drag; ``jumps`` counts steps where any joint moved b
 Times are per solve call (the problem is built outside the timed region); ``p95 cpu ms`` is the
 p95 of the process's CPU time over the same calls (on a busy machine the wall-clock p95 also
 counts the time slices other processes took). The ``batch`` rows solve
-many full-pose targets in one :func:`~ikcore.solvers.solve_batch` call and report solves/s.
+many full-pose targets in one :func:`~ikcore.solvers.solve_batch` call and report solves/s;
+``mean it`` is the mean of each problem's iterations, its restarts' included (a batch's cost:
+the median hides the few problems that take many restarts).
 """
 
 from __future__ import annotations
@@ -77,6 +79,8 @@ def _row(problem_name, solver, mode, n, ok, inlim, times, its, jumps=None, cpu=N
         "p95 ms": float(np.percentile(t, 95)),
         "p95 cpu ms": float(np.percentile(c, 95)),
         "median it": float(np.median(its)),
+        # (a batch's cost: every problem's iterations, its restarts' included, over the problems)
+        "mean it": round(float(np.mean(its)), 2),
         "jumps": "" if jumps is None else int(jumps),
         "solves/s": "",
     }
