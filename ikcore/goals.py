@@ -195,6 +195,39 @@ NO_CHAIN = (np.zeros((1, 4, 4)), np.zeros(0, np.int64), np.zeros(0, np.bool_))
 _NO_TRACE = np.empty((0, 1))
 
 
+def evaluate_in_kernel(
+    model_args: tuple, TG: Array, L: Array, P: Array, RW: Array, Q: Array, m: int, n_res: int, want_J: bool
+) -> tuple[Array, Array]:
+    """The goals' rows at configurations Q (B, nq): ``(e (B, m), J (B, m, nq))`` (J with no
+    columns when ``want_J`` is False) — one call of the compiled LM's entry point with no
+    iteration (max_it = it_stop = 0, ``start``), whose start state is the evaluation. The one
+    place every evaluation through the kernel is made (the goal stack, the finite-difference
+    Jacobians of the solvers). ``model_args``: the chain's and the tree's kernel arguments; TG
+    (B or 1, G, 3, 4) the packed targets; L (4, nq), P, RW (2, m) the kernel's limits,
+    parameters (their ``errors_only`` / ``fd`` fields decide what J is) and rows; ``n_res``
+    the residual columns (2 per goal). Raises :class:`~ikcore.errors.ShapeError` when the
+    targets' samples match neither one nor every configuration (the kernel reads ``TG[b]``
+    unchecked)."""
+    if not (Q.flags.c_contiguous and Q.flags.writeable) or Q.dtype != np.float64:
+        Q = np.array(Q, dtype=np.float64, order="C")  # (the kernel's one signature)
+    B, nq = Q.shape
+    if TG.shape[0] not in (1, B):
+        raise ShapeError(
+            f"the goals' targets carry {TG.shape[0]} samples but q has {B} configurations: "
+            "give one target per configuration, or one for all"
+        )
+    e = np.empty((B, m))
+    J = np.empty((B, m, nq if want_J else 0))  # (no columns: the kernel writes none)
+    kernels().lm_batch(
+        *model_args, TG, L, P, RW, Q, np.zeros((B, _S_SIZE)), e, J, np.empty((B, n_res)), 0, 0, 0, 1, _NO_TRACE,
+    )  # fmt: skip
+    return e, J
+
+
+#: The kernel's state width (:data:`ikcore.compiled._lm.S_SIZE`; checked by the tests).
+_S_SIZE = 9
+
+
 def no_tree(nq: int) -> tuple:
     """The empty tree-evaluator arguments (a model of no bodies, no goals) for nq columns."""
     t = _NO_TREE.get(nq)
@@ -326,26 +359,22 @@ class GoalStack:
         return self.prepare(targets)[1]  # type: ignore[arg-type]
 
     def _run(self, q: Array, TG: Array, want_J: bool) -> tuple[Array, Array | None]:
-        """One kernel call at q (nq,) or (B, nq): e (..., m) and J (..., m, nq) or None — the
-        compiled LM's entry point with no iteration (its start state is the evaluation)."""
+        """One kernel call at q (nq,) or (B, nq): e (..., m) and J (..., m, nq) or None
+        (:func:`evaluate_in_kernel`)."""
         single = q.ndim == 1
         Q = q.reshape(1, -1) if single else q
-        if not (Q.flags.c_contiguous and Q.flags.writeable) or Q.dtype != np.float64:
-            Q = np.array(Q, dtype=np.float64, order="C")  # (the kernel's one signature)
-        B = Q.shape[0]
-        nq = self.model.nq
-        if TG.shape[0] not in (1, B):
-            raise ShapeError(
-                f"the goals' targets carry {TG.shape[0]} samples but q has {B} configurations: "
-                "give one target per configuration, or one for all"
-            )
-        e = np.empty((B, self.m))
-        J = np.empty((B, self.m, nq if want_J else 0))  # (no columns: the kernel writes none)
         L, P, RW = self._eval_args()
-        kernels().lm_batch(
-            *self.kernel_model, TG, L, P[0 if want_J else 1], RW, Q, np.zeros((B, 9)), e, J,
-            np.empty((B, self.residual_matrix.shape[1])), 0, 0, 0, 1, _NO_TRACE,
-        )  # fmt: skip
+        e, J = evaluate_in_kernel(
+            self.kernel_model,
+            TG,
+            L,
+            P[0 if want_J else 1],
+            RW,
+            Q,
+            self.m,
+            self.residual_matrix.shape[1],
+            want_J,
+        )
         if single:
             return e[0], (J[0] if want_J else None)
         return e, (J if want_J else None)

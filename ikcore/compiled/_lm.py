@@ -42,12 +42,12 @@ clamped to ``max_step``; joints that would cross a limit put on it and the rest 
 the error left over (the active set, ``limit_passes`` times); the Jacobian analytic or by
 central differences of e (``fd``, step ``fd_eps``); a step accepted when E = ½|√w e|² is finite
 and not larger (μ ÷ μ_down, never below 1; else μ × μ_up, at most 1e12) — the LM rule, here and
-nowhere else; progress as :func:`ikcore.solvers.iterative.made_progress`. The loop stops when
+nowhere else; progress as :func:`ikcore.solvers.loop.made_progress`. The loop stops when
 every goal is within tolerance, after ``stall_patience`` iterations without progress, at
 ``max_it`` iterations, when E stops being finite, after one iteration (``once``) or — paused,
 ``S[DONE] = 0`` — at ``it_stop`` iterations, so the caller can check its clock and continue.
 What the stop *means* (converged, unreachable, stalled, ...) is not decided here:
-:func:`ikcore.solvers.iterative.check` gives the verdict.
+:func:`ikcore.solvers.verdicts.check` gives the verdict.
 
 Compile time: every loop is written out over scalars (no slice assignment, no temporary array
 expressions: those cost numba seconds of compile each), each helper called with one set of

@@ -6,8 +6,8 @@ free-joint / rest table — is prepared once and kept in the model's derived cac
 (:mod:`ikcore.cache`); per call only the targets, the parameter vector and the state are built.
 Every Levenberg–Marquardt solve runs here: one goal on a serial chain, several goals, a tree,
 the centre of mass, the rest prior, finite differences. The kernel returns q and how it stopped; a problem that
-did not converge goes back to :func:`ikcore.solvers.iterative.check` as an
-:class:`~ikcore.solvers.iterative.IterState`, whose verdict code is the same as for every other
+did not converge goes back to :func:`ikcore.solvers.verdicts.check` as an
+:class:`~ikcore.solvers.loop.IterState`, whose verdict code is the same as for every other
 path.
 
 Three uses, one kernel:
@@ -339,7 +339,7 @@ def solve1(
 ) -> tuple[Array, Array, Array, float, float, int] | IterState:
     """One attempt from q0 (nq,): ``(q, e, J, rp, ro, iterations)`` when one goal ends within
     tolerance, else the state (for the verdict, or several goals' convergence). ``tracer`` gets
-    every state as a :class:`~ikcore.solvers.iterative.TracePoint` (all but the last when a
+    every state as a :class:`~ikcore.solvers.loop.TracePoint` (all but the last when a
     state is returned: the caller records that one after its verdict)."""
     nq = q0.shape[0]
     Q = np.array(q0, dtype=np.float64).reshape(1, nq)

@@ -46,9 +46,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cache import derived_table
-from ..compiled import kernels
 from ..errors import InputError, ShapeError
-from ..goals import GoalStack, angle_rows, no_tree
+from ..goals import GoalStack, angle_rows, evaluate_in_kernel, no_tree
 from ..kinematics.chain import SerialChain, serial_chain
 from ..problem import GoalKind, Problem
 from ..spatial import log_so3, log_so3_floats
@@ -142,7 +141,6 @@ def _structure(problem: Problem) -> _Structure:
     return st
 
 
-_NO_TRACE = np.empty((0, 1))
 _CHAIN_CODE = {GoalKind.POSITION: 1, GoalKind.ORIENTATION: 2, GoalKind.POSE: 3}
 
 #: Longest chain evaluated through generated code (:mod:`ikcore.kinematics.chain`); longer ones (the 100-link
@@ -193,7 +191,7 @@ class Evaluator:
         """RW (2, m): the kernel's row weights √w and residual columns."""
         self.chain_code = st.chain_code
         """the kernel's ``P[chain]``: 0 the tree evaluator, else 1 + the chain goal's kind."""
-        self._fd_args: tuple[Array, Array, int] | None = None  # (L, P, S width) of _kernel_eval
+        self._fd_args: tuple[Array, Array] | None = None  # (L, P) of _kernel_eval
         # the stack is cached by the goals' structure and holds the goals it was built from, so
         # this problem's targets are passed to it on every evaluation (never the stack's own)
         self._stack_targets = None if st.stack is None else st.stack.prepare([g.target for g in goals])
@@ -381,28 +379,24 @@ class Evaluator:
         return TG
 
     def _kernel_eval(self, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array]:
-        """``(e (B, m), J (B, m, nq))`` at Q (B, nq) with J by central differences: one call of
-        the compiled LM kernel with no iteration, whose start state is the evaluation (its
-        ``fd`` flag set, step ``fd_eps``; no limits: q is not clipped)."""
+        """``(e (B, m), J (B, m, nq))`` at Q (B, nq) with J by central differences: the compiled
+        LM kernel's evaluation (:func:`~ikcore.goals.evaluate_in_kernel`) with its ``fd`` flag
+        set, step ``fd_eps``; no limits: q is not clipped."""
         B, nq = Q.shape
         if self._fd_args is None:
-            from ..compiled._lm import P_FIELDS, S_SIZE  # (imports numba: only once evaluating)
+            from ..compiled._lm import P_FIELDS  # (imports numba: only once evaluating)
 
             P = np.zeros(len(P_FIELDS))
             P[P_FIELDS.index("chain")] = float(self.chain_code)
             P[P_FIELDS.index("fd")] = 1.0
             P[P_FIELDS.index("fd_eps")] = self.fd_eps
-            self._fd_args = (np.zeros((4, nq)), P, S_SIZE)
-        L, P, ns = self._fd_args
-        Qc = np.array(Q, dtype=np.float64, order="C")  # (a writable copy: the kernel's signature)
-        e = np.empty((B, self.m))
-        J = np.empty((B, self.m, nq))
-        # max_it = it_stop = 0, start: the start state's evaluation is all the kernel does
-        kernels().lm_batch(
-            *self.kernel_model, self.kernel_targets(rows, B), L, P, self.kernel_rows, Qc,
-            np.zeros((B, ns)), e, J, np.empty((B, self.tol.shape[0])), 0, 0, 0, 1, _NO_TRACE,
+            self._fd_args = (np.zeros((4, nq)), P)
+        L, P = self._fd_args
+        Qc = np.array(Q, dtype=np.float64, order="C")  # (a copy: the caller's Q stays its own)
+        return evaluate_in_kernel(
+            self.kernel_model, self.kernel_targets(rows, B), L, P, self.kernel_rows, Qc, self.m,
+            self.tol.shape[0], True,
         )  # fmt: skip
-        return e, J
 
     def residuals(self, e: Array) -> Array:
         """Per-goal residual norms (B, 2G): columns (position of goal 0, orientation of goal 0, ...)."""

@@ -528,8 +528,8 @@ class LMMethod(Method):
         """A whole single solve from q0 (nq,) in the kernel, without an iteration state while it
         goes well: ``(q, e, J, position residual, orientation residual, iterations)`` when one goal
         ends within tolerance, else the :class:`IterState` for the caller's verdict (stall,
-        iteration cap, ...; :func:`~ikcore.solvers.iterative.check`). ``tracer``: a trace's list;
-        each state gets a :class:`~ikcore.solvers.iterative.TracePoint` — all of them when the
+        iteration cap, ...; :func:`~ikcore.solvers.verdicts.check`). ``tracer``: a trace's list;
+        each state gets a :class:`~ikcore.solvers.loop.TracePoint` — all of them when the
         tuple is returned, all but the last otherwise (the caller records that one after its
         verdict)."""
         if not _lmkernel.applies(ctx):

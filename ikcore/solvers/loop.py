@@ -174,7 +174,9 @@ class Context:
             bands = (lo + 1e-9, hi - 1e-9)
             gbands = (lo + 1e-12, hi - 1e-12)
             can = bool(model.nq > 0 and free.any())
-            hit = cache[key] = (lo, hi, free, limited, can, bands, gbands, free.astype(float))
+            free_f = free.astype(float)
+            free_f.flags.writeable = False  # (shared by every solve of the structure, as lo, hi, free)
+            hit = cache[key] = (lo, hi, free, limited, can, bands, gbands, free_f)
         lo, hi, free, limited, can, bands, gbands, free_f = hit
         tol = 0.01 * min(problem.tol_position, problem.tol_orientation)
         unit = ev.unit_weights
@@ -314,8 +316,8 @@ class Method:
     def run1(
         self, ctx: Context, W: IterState, max_iterations: int, deadline: float | None
     ) -> IterState | None:
-        """Such iterations on a batch of one until the problem converges or needs a verdict
-        (stall, iteration cap, time, non-finite error)."""
+        """Such iterations on a batch (one problem, or the problems of a batch still running)
+        until each converges or needs a verdict (stall, iteration cap, time, non-finite error)."""
         return None
 
     def solve1(

@@ -143,15 +143,18 @@ def _gradient_ratios(ctx: Context, W: IterState) -> tuple[Array, Array]:
         Jw = Jw * sw[:, None]
     b, m, n = Jw.shape
     g = (ew[:, None, :] @ Jw).reshape(b, n)
-    g2 = g * g
+    jj = Jw.reshape(b, 1, m * n) @ Jw.reshape(b, m * n, 1)
+    ee = ew.reshape(b, 1, m) @ ew.reshape(b, m, 1)
+    # g scaled before it is squared, and the scale a product of roots: ρ is scale-free, and
+    # g² or ‖J̃‖²|ẽ|² overflow for weights above ~1e154 (ρ would read NaN or 0, "stationary")
+    scale = np.maximum(np.sqrt(jj.reshape(b)) * np.sqrt(ee.reshape(b)), 1e-300)
+    gs = g / scale[:, None]
+    g2 = gs * gs
     # kept with the limits: inside the band on the side g pushes towards (g = 0 adds nothing)
     lo_t, hi_t = ctx.grad_bands
     inside = np.where(g < 0, W.q > lo_t, W.q < hi_t)
     ff = ctx.free_f
-    jj = Jw.reshape(b, 1, m * n) @ Jw.reshape(b, m * n, 1)
-    ee = ew.reshape(b, 1, m) @ ew.reshape(b, m, 1)
-    scale = np.maximum(np.sqrt(jj.reshape(b) * ee.reshape(b)), 1e-300)
-    return np.sqrt((g2 * inside) @ ff) / scale, np.sqrt(g2 @ ff) / scale
+    return np.sqrt((g2 * inside) @ ff), np.sqrt(g2 @ ff)
 
 
 def _out_of_reach(ctx: Context, W: IterState) -> NDArray[np.bool_]:

@@ -322,3 +322,24 @@ def test_a_copied_context_evaluates_its_own_problems_targets() -> None:
     np.testing.assert_array_equal(e, e0)
     np.testing.assert_array_equal(J, J0)
     assert not np.allclose(e, Evaluator(first)(Q)[0])  # (the targets differ)
+
+
+def test_the_gradient_ratios_do_not_depend_on_the_weights_scale() -> None:
+    """ρ = |P J̃ᵀẽ| / (‖J̃‖|ẽ|) is scale-free: a goal weighted 1e160 (√w = 1e80 on every row)
+    has the ratios of weight 1. Squaring g or the product ‖J̃‖²|ẽ|² unscaled overflowed above
+    ~1e154 (ρ read NaN: "not stationary", or 0: "stationary")."""
+    from ikcore.solvers.loop import Method, _init
+    from ikcore.solvers.verdicts import _gradient_ratios
+
+    m = presets.panda()
+    Q = np.clip(
+        m.lower + (m.upper - m.lower) * np.random.default_rng(3).uniform(-0.1, 1.1, (12, 7)), m.lower, m.upper
+    )
+    out = []
+    for w in (1.0, 1e160):
+        pr = Problem(m, (pose_goal(m.site_names[0], _pose(m, READY), weight=w),))
+        ctx = Context.make(pr, LMParams())
+        out.append(_gradient_ratios(ctx, _init(ctx, Method(), Q, None)))
+    for a, b in zip(out[0], out[1], strict=True):
+        assert np.isfinite(b).all() and (a > 0).all()
+        np.testing.assert_allclose(b, a, rtol=1e-12)

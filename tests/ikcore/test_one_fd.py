@@ -118,3 +118,23 @@ def test_a_batchs_own_targets_reach_the_kernels_fd_row_by_row() -> None:
         e1, J1 = Evaluator(own, jacobian="finite_difference")(Q[i][None])
         np.testing.assert_array_equal(e[k], e1[0])
         np.testing.assert_array_equal(J[k], J1[0])
+
+
+def test_targets_that_match_no_configuration_are_a_shape_error_not_a_read_past_the_end() -> None:
+    """The kernel reads ``TG[b]`` unchecked: a batch of 5 configurations against 2 per-sample
+    targets (and no rows to pair them) read past the targets' end (errors of 1e161; a segfault
+    at 200,000 configurations). The one kernel evaluation (:func:`ikcore.goals.evaluate_in_kernel`)
+    refuses it with a ShapeError, for the FD Jacobians as for the goal stack."""
+    from ikcore.compiled._lm import S_SIZE
+    from ikcore.errors import ShapeError
+    from ikcore.goals import _S_SIZE
+
+    assert _S_SIZE == S_SIZE  # (the width the evaluation gives the kernel's state)
+    pr = _chain()
+    m = pr.model
+    T = ik.site_transforms(m, ik.forward_kinematics(m, np.stack([m.rest, m.rest + 0.1])), [0])[:, 0]
+    ev = Evaluator(pr, T, jacobian="finite_difference")
+    with pytest.raises(ShapeError, match="2 samples but q has 5 configurations"):
+        ev(np.tile(m.rest, (5, 1)))
+    e, J = ev(np.tile(m.rest, (2, 1)))  # one target per configuration: fine
+    assert e.shape == (2, 6) and J.shape == (2, 6, m.nq)

@@ -234,8 +234,8 @@ def test_the_prioritized_solver_runs_on_the_common_loop() -> None:
 
 
 def test_iterate_is_the_e_rule_on_the_common_loop() -> None:
-    """``loop.iterate`` (every Jacobian method's batched iteration) is :func:`advance` of
-    :class:`ERule`: its parts by hand give the same next states bit for bit (a batch of trees;
+    """``loop.iterate`` (every Jacobian method's batched iteration) is :meth:`Rule.iterate` of
+    :class:`ERule` (propose → evaluate → accept; :func:`advance` adds the stop tests): its parts by hand give the same next states bit for bit (a batch of trees;
     a rejecting rule turns some steps down, DLS backtracks). (LM iterates in its compiled kernel,
     ``LMMethod.iterate1``, not through ERule.)"""
     from ikcore.solvers import loop as I

@@ -37,15 +37,33 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ...goals import GoalStack
 from ...problem import Problem, SolveResult, Status, Trace, goal_reports
 from ..base import SolverInfo, SolverState
 from ..loop import run_rule
+from ..nullspace import prioritized_direction
 from .diagnosis import _closest_reach, _ExplainedReport, _ExplainedResult, _Explanation, _fields_of
-from .levels import _context, _goals_met, _total_error
+from .levels import LevelInfo, _context, _goals_met, _total_error, build_levels, level_info
 from .params import PrioritizedParams, PrioritizedState, WeightedParams
 from .rule import PrioritizedRule, start, step
 
-__all__ = ["finish", "solve", "solver_infos"]
+#: The package's public names: those of the module it was split from (its interface, the
+#: parameters and state, the levels for the viewer, the step for step mode, the maths).
+__all__ = [
+    "GoalStack",
+    "LevelInfo",
+    "PrioritizedParams",
+    "PrioritizedState",
+    "WeightedParams",
+    "build_levels",
+    "finish",
+    "level_info",
+    "prioritized_direction",
+    "solve",
+    "solver_infos",
+    "start",
+    "step",
+]
 
 Array = NDArray[np.float64]
 

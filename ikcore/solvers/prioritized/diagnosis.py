@@ -134,7 +134,7 @@ class _Explanation:
     a batch, an interim TIME_BUDGET answer the next frame replaces); the diagnosis (an SVD per
     level, a Jacobian, proofs) is made when a reason or the result's message is read (the
     viewer's goal tooltip, its solver panel after a drag, a test). The status never depends on
-    it (it is decided before, in the rule's tests and :func:`finish`). ``state`` is immutable,
+    it (it is decided before, in the rule's tests and :func:`ikcore.solvers.prioritized.finish`). ``state`` is immutable,
     so the answer is the one an eager diagnosis gave.
     """
 

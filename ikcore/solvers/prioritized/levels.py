@@ -89,11 +89,11 @@ class _Context:
     memo: list = field(default_factory=list, repr=False, compare=False)
     """the last few (e, residuals) pairs, by identity of e (e arrays are never modified)."""
     reasons_memo: list = field(default_factory=list, repr=False, compare=False)
-    """the last iterate's per-goal reasons (:func:`_reasons`)."""
+    """the last iterate's per-goal reasons (:func:`~ikcore.solvers.prioritized.diagnosis._reasons`)."""
     norms_memo: list = field(default_factory=list, repr=False, compare=False)
     """the last few (e, constraint_tol, level norms) (:func:`_level_norms`)."""
     proof_memo: list = field(default_factory=list, repr=False, compare=False)
-    """[q, problem, {goal: proven}]: the unreachability proofs at the last iterate (:func:`_proven`)."""
+    """[q, problem, {goal: proven}]: the unreachability proofs at the last iterate (:func:`~ikcore.solvers.prioritized.diagnosis._proven`)."""
 
     def residuals(self, e: Array) -> tuple[Array, Array]:
         """``stack.residuals(e)``, remembered for the last few error arrays."""
