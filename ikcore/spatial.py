@@ -35,6 +35,7 @@ __all__ = [
     "make_transform",
     "matrix_to_rpy",
     "pose_error",
+    "rodrigues_floats",
     "rot_x",
     "rot_y",
     "rot_z",
@@ -136,21 +137,50 @@ def log_so3(R: ArrayLike) -> Array:
 def log_so3_floats(
     a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, i: float
 ) -> tuple[float, float, float]:
-    """:func:`log_so3` of ONE rotation given row by row as Python floats → its rotation vector
-    as three floats (same formulas; for the solvers' per-iteration loops)."""
+    """:func:`log_so3` of ONE rotation given row by row as floats → its rotation vector as three
+    floats: the same formulas in scalars, for the solvers' per-iteration loops — and the very
+    function the compiled kernels call (:mod:`ikcore.compiled._tree` compiles it), so the log
+    is written once. Near π the axis comes from the symmetric part as in :func:`_log_near_pi`:
+    ``n nᵀ = (S − cos θ I) / (1 − cos θ)``, its largest diagonal entry's column, the sign of n
+    following the antisymmetric part."""
     cs = (a + e + i - 1.0) * 0.5
     cs = 1.0 if cs > 1.0 else (-1.0 if cs < -1.0 else cs)
     th = math.acos(cs)
     if th > _NEAR_PI:
-        M = np.array([[a, b, c], [d, e, f], [g, h, i]])
-        v = np.array([h - f, c - g, d - b])
-        w = _log_near_pi(M[None], np.array([cs]), np.array([th]), v[None])[0]
-        return float(w[0]), float(w[1]), float(w[2])
+        den = max(1.0 - cs, 1e-12)
+        n00 = (a - cs) / den
+        n11 = (e - cs) / den
+        n22 = (i - cs) / den
+        s01 = 0.5 * (b + d) / den
+        s02 = 0.5 * (c + g) / den
+        s12 = 0.5 * (f + h) / den
+        if n00 >= n11 and n00 >= n22:  # (the first of equal entries, as argmax)
+            k0, k1, k2, dk = n00, s01, s02, n00
+        elif n11 >= n22:
+            k0, k1, k2, dk = s01, n11, s12, n11
+        else:
+            k0, k1, k2, dk = s02, s12, n22, n22
+        nrm = math.sqrt(max(dk, 1e-300))
+        k0, k1, k2 = k0 / nrm, k1 / nrm, k2 / nrm
+        sign = -1.0 if k0 * (h - f) + k1 * (c - g) + k2 * (d - b) < 0.0 else 1.0
+        return sign * th * k0, sign * th * k1, sign * th * k2
     if th < 1e-4:
         sc = 0.5 + th * th / 12.0
     else:
         sc = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
     return (h - f) * sc, (c - g) * sc, (d - b) * sc
+
+
+def rodrigues_floats(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """:func:`_rodrigues_coefficients` of ONE rotation vector (x, y, z) as floats: ``(sin θ / θ,
+    (1 − cos θ) / θ², (θ − sin θ) / θ³)`` with the same series below ``_SMALL`` — the function
+    the compiled kernels call for their exp and J_l (:mod:`ikcore.compiled._tree`)."""
+    th2 = x * x + y * y + z * z
+    th = math.sqrt(th2)
+    if th < _SMALL:
+        return 1.0 - th2 / 6.0, 0.5 - th2 / 24.0, 1.0 / 6.0 - th2 / 120.0
+    s = math.sin(th)
+    return s / th, (1.0 - math.cos(th)) / (th * th), (th - s) / (th * th * th)
 
 
 def _log_near_pi(R: Array, cos_t: Array, theta: Array, vee: Array) -> Array:

@@ -107,6 +107,7 @@ def _digest() -> str:
     here = Path(__file__).parent
     for name in _MODULES:
         h.update((here / f"{name}.py").read_bytes())
+    h.update((here.parent / "spatial.py").read_bytes())  # (its scalar log / exp are compiled in)
     return h.hexdigest()[:20]
 
 

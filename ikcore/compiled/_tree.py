@@ -37,56 +37,17 @@ from __future__ import annotations
 
 import math
 
+from ..spatial import log_so3_floats, rodrigues_floats
 from . import njit
 
 __all__ = ["SIGNATURES", "tree_work_size"]
 
-_SMALL = 1e-6  # ikcore.spatial._SMALL: the series of the Rodrigues coefficients below it
-_NEAR_PI = math.pi - 1e-3  # ikcore.spatial._NEAR_PI
 
-
-@njit(inner=True)
-def _log(a, b, c, d, e, f, g, h, i):  # pragma: no cover - compiled
-    """:func:`ikcore.spatial.log_so3_floats`: the rotation vector of one rotation (row by row)."""
-    cs = (a + e + i - 1.0) * 0.5
-    cs = 1.0 if cs > 1.0 else (-1.0 if cs < -1.0 else cs)
-    th = math.acos(cs)
-    if th > _NEAR_PI:
-        # the axis from the symmetric part: n nᵀ = (S − cos θ I) / (1 − cos θ)
-        den = max(1.0 - cs, 1e-12)
-        n00 = (a - cs) / den
-        n11 = (e - cs) / den
-        n22 = (i - cs) / den
-        s01 = 0.5 * (b + d) / den
-        s02 = 0.5 * (c + g) / den
-        s12 = 0.5 * (f + h) / den
-        if n00 >= n11 and n00 >= n22:
-            k0, k1, k2, dk = n00, s01, s02, n00
-        elif n11 >= n22:
-            k0, k1, k2, dk = s01, n11, s12, n11
-        else:
-            k0, k1, k2, dk = s02, s12, n22, n22
-        nrm = math.sqrt(max(dk, 1e-300))
-        k0, k1, k2 = k0 / nrm, k1 / nrm, k2 / nrm
-        sign = -1.0 if k0 * (h - f) + k1 * (c - g) + k2 * (d - b) < 0.0 else 1.0
-        return sign * th * k0, sign * th * k1, sign * th * k2
-    if th < 1e-4:
-        sc = 0.5 + th * th / 12.0
-    else:
-        sc = th / (2.0 * math.sqrt(max(1.0 - cs * cs, 1e-300)))
-    return (h - f) * sc, (c - g) * sc, (d - b) * sc
-
-
-@njit(inner=True)
-def _rod(x, y, z):  # pragma: no cover - compiled
-    """``(a, b, c) = (sin θ / θ, (1 − cos θ) / θ², (θ − sin θ) / θ³)`` of the rotation vector
-    (x, y, z) (:func:`ikcore.spatial._rodrigues_coefficients`)."""
-    th2 = x * x + y * y + z * z
-    th = math.sqrt(th2)
-    if th < _SMALL:
-        return 1.0 - th2 / 6.0, 0.5 - th2 / 24.0, 1.0 / 6.0 - th2 / 120.0
-    s = math.sin(th)
-    return s / th, (1.0 - math.cos(th)) / (th * th), (th - s) / (th * th * th)
+#: The one SO(3) log and Rodrigues coefficients of ikcore, :func:`ikcore.spatial.log_so3_floats`
+#: and :func:`ikcore.spatial.rodrigues_floats`, compiled (written once, in scalars, for Python
+#: floats and the kernels alike; the kernels' cache digest covers spatial.py).
+_log = njit(inner=True)(log_so3_floats)
+_rod = njit(inner=True)(rodrigues_floats)
 
 
 @njit(inner=True)

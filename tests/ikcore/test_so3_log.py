@@ -45,3 +45,19 @@ def test_batched_and_float_logs_agree_and_invert_exp() -> None:
 def test_the_solvers_carry_no_log_or_exp_of_their_own(module: object) -> None:
     own = {"fast_log_so3", "_log_floats", "_log1", "_log_soa", "_log_few", "_rodrigues"}
     assert not own & set(vars(module))
+
+
+def test_the_kernels_compile_the_one_scalar_log_and_rodrigues() -> None:
+    """The compiled kernels carry no log or Rodrigues of their own: ``_tree._log`` and
+    ``_tree._rod`` are :func:`ikcore.spatial.log_so3_floats` and
+    :func:`ikcore.spatial.rodrigues_floats` compiled, and the scalar Rodrigues coefficients are
+    the batched ones (the exp of ``exp_so3``) at 0, small, generic and near-π angles."""
+    from ikcore.compiled import _tree
+    from ikcore.spatial import _rodrigues_coefficients, rodrigues_floats
+
+    assert _tree._log.py_func is log_so3_floats
+    assert _tree._rod.py_func is rodrigues_floats
+    r = _vectors()
+    theta = np.linalg.norm(r, axis=1)
+    abc = np.array([rodrigues_floats(*v) for v in r.tolist()])
+    np.testing.assert_allclose(abc, np.stack(_rodrigues_coefficients(theta), axis=1), rtol=1e-13, atol=1e-15)
