@@ -428,6 +428,8 @@ class Playground:
             state.drag_time_budget = LIVE_DRAG_TIME_BUDGET
         update.apply(state, acts)
         self._finish_cut_short_solve(drag_before, result_before)
+        if drag_before is not None and state.drag is None:  # the drag ended: racers cut short go on
+            solving.finish_race(state)
         if state.lesson is not None:  # the step's scripted motion, by this frame's dt
             update.apply(state, lesson.motion_actions(state, frame.dt))
             if state.lesson is not None and state.lesson.tab_request:

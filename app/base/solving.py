@@ -225,10 +225,14 @@ def pose_set(state: AppState, source: str) -> None:
 def run_race(state: AppState, q_start: np.ndarray) -> None:
     """Race mode: every solver that accepts the goals, from ``q_start``, with its defaults.
 
-    The solvers share the interactive time budget (each gets an equal part of it, at least
-    10 ms), so a race frame takes about as long as one solve."""
+    The racers share one interactive solve's time budget (:func:`time_budget`) equally, so a
+    race frame's solves take about that budget in all, plus each solver's set-up: during a live
+    drag (10 ms for ~8 racers) a slow racer (transpose, CCD) stops after ~1 ms with
+    TIME_BUDGET, and the race is run again with the full budget when the drag ends
+    (:func:`finish_race`). (A floor of 10 ms a racer made a Panda race drag frame spend ~25 ms in
+    transpose and CCD alone.) ``q_start`` is kept in :attr:`AppState.race_start`."""
     names = solver_names()
-    share = max(time_budget(state) / max(len(names), 1), 0.01)
+    share = time_budget(state) / max(len(names), 1)
     results = {}
     for name in names:
         try:
@@ -236,4 +240,21 @@ def run_race(state: AppState, q_start: np.ndarray) -> None:
         except IkError:
             continue  # this method does not take these goals (e.g. an analytic 2-link solver)
     state.race = results
+    state.race_start = np.array(q_start, dtype=float)
     state.race_step, state.race_playing = None, False  # a new race shows the answers
+
+
+def finish_race(state: AppState) -> bool:
+    """After a drag: run the race again from its start with the full budget when a racer ran
+    out of its share of a drag frame's budget (TIME_BUDGET), so the race table and ghosts show
+    how far each solver gets, not how far it got in ~1 ms. Returns whether it ran."""
+    from ikcore.problem import Status
+
+    if not state.ui.race or state.race_start is None or state.drag is not None:
+        return False
+    if not any(r.status is Status.TIME_BUDGET for r in state.race.values()):
+        return False
+    if len(state.race_start) != state.model.nq:
+        return False
+    run_race(state, state.race_start)
+    return True

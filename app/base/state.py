@@ -177,6 +177,8 @@ class AppState:
     """path of an autosaved scene found at start, offered for restoring."""
     race: dict[str, SolveResult] = field(default_factory=dict)
     """race mode: each solver's result on the current target (empty when off)."""
+    race_start: np.ndarray | None = None
+    """the pose the current race started from (:func:`app.base.solving.run_race`)."""
     race_step: int | None = None
     """race playback: the iteration every raced solver is shown at (None = their answers)."""
     race_playing: bool = False
