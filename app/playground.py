@@ -58,7 +58,8 @@ ANALYSIS_FRACTION = 0.45
 Pixel sizes here (and ``app.ui.common.PANEL_W``, capped by :func:`app.ui.common.panel_width`) are at UI scale 1; the layout multiplies them by
 ``FrameInput.ui_scale`` (HiDPI, see :mod:`app.loop.frame_runner`)."""
 SOLUTIONS_EVERY = 3
-"""while dragging, every how many frames the solution set (ghosts, list) is recomputed."""
+"""while a timeline plays, every how many frames the solution set (ghosts, list) is recomputed
+(a drag waits until the target holds still: see :meth:`app.view.overlays.OverlayCache.solution_set`)."""
 LIVE_DRAG_TIME_BUDGET = 0.010
 """seconds a live window's solve may take in each frame of a drag (the frame is 16.7 ms; the
 humanoid's prioritized solve needs 15-35 ms to converge a frame's move on this 2-core machine,
@@ -263,7 +264,7 @@ class Playground:
                 for name, r in state.race.items()
                 if state.race_step is not None or name != state.solver
             ]
-        if state.ui.show_solutions:
+        if state.ui.show_solutions and not self.overlays.stale:  # (stale: found for an earlier target)
             return overlays.ghost_poses(self.overlays.solutions, state.q)
         return []
 
@@ -393,6 +394,7 @@ class Playground:
                 h - status_h - ah,
                 w - left_w - panel_w,
                 ah,
+                stale=self.overlays.stale,
             )
         if state.ui.panels and state.ui.show_timeline:  # issue 14: at the bottom of the 3D view
             vx, vy, vw, vh = self.view_rect(frame.width, frame.height, s) or (
@@ -435,18 +437,24 @@ class Playground:
             if state.lesson is not None and state.lesson.tab_request:
                 self.cspace.select_tab, state.lesson.tab_request = state.lesson.tab_request, None
         wants_solutions = state.ui.show_solutions or state.ui.show_jacobian_panel or state.ui.keep_branch
-        # while dragging, the multi-start solution search runs every SOLUTIONS_EVERY-th frame only
-        # (the ghosts lag a frame or two; keep-branch needs it every frame). Step mode too: its
-        # ghosts and list follow the target (the stepped solve restarts when the target moves).
+        # while a drag moves the target, the multi-start search waits until it holds still or is
+        # let go (OverlayCache.solution_set: the set it keeps meanwhile is stale, so no ghosts are
+        # drawn from it); keep-branch needs it every frame. A timeline playing runs the search
+        # every SOLUTIONS_EVERY-th frame only (its ghosts lag a frame or two).
         throttled = (
-            (state.drag is not None or timeline.playing(state))
+            timeline.playing(state)
+            and state.drag is None
             and state.frame_count % SOLUTIONS_EVERY
-            and not state.ui.keep_branch
             # stale solutions of another model (a lesson step that opens with a drag) are redone
             and getattr(getattr(self.overlays.solutions, "problem", None), "model", None) is state.model
         )
         if wants_solutions:
-            sols = self.overlays.solutions if throttled else self.overlays.solution_set(state)
+            wait = state.drag is not None and not state.ui.keep_branch
+            sols = (
+                self.overlays.solutions
+                if throttled
+                else self.overlays.solution_set(state, wait_while_moving=wait)
+            )
             if state.drag is not None and state.model is model_before and not state.ui.step_mode:
                 self._check_branch(q_before, sols)
         race.advance(state, frame.dt)

@@ -69,9 +69,19 @@ def window_open(ui: UiToggles) -> bool:
 
 
 def analysis_window(
-    state: AppState, sols: an.SolutionSet | None, view: CSpaceView, x: float, y: float, w: float, h: float
+    state: AppState,
+    sols: an.SolutionSet | None,
+    view: CSpaceView,
+    x: float,
+    y: float,
+    w: float,
+    h: float,
+    *,
+    stale: bool = False,
 ) -> list[A.Action]:
-    """The window itself (placed in the free space between the side panels)."""
+    """The window itself (placed in the free space between the side panels). ``stale``: ``sols``
+    was found for an earlier target (the search waits while a drag moves it,
+    :meth:`app.view.overlays.OverlayCache.solution_set`): the tabs show none of it."""
     out: list[A.Action] = []
     seen = tuple(name for name in WINDOW_TOGGLES if getattr(state.ui, name))
     turned_on = [name for name in seen if name not in view.seen and name in _TAB_OF]
@@ -90,13 +100,13 @@ def analysis_window(
             tab_flags = imgui.TabItemFlags_.set_selected if view.select_tab == name else 0
             if imgui.begin_tab_item(name, None, tab_flags)[0]:
                 if name == "Solutions":
-                    out += _solutions_tab(state, sols, view)
+                    out += _solutions_tab(state, sols, view, stale)
                 elif name == "Jacobian":
                     out += _jacobian_tab(state, view)
                 elif name == "C-space":
-                    out += _cspace_tab(state, sols, view)
+                    out += _cspace_tab(state, None if stale else sols, view)
                 else:
-                    out += section_tab(state, sols, view)
+                    out += section_tab(state, None if stale else sols, view)
                 imgui.end_tab_item()
         view.select_tab = ""
         imgui.end_tab_bar()
@@ -104,13 +114,22 @@ def analysis_window(
     return out
 
 
-def _solutions_tab(state: AppState, sols: an.SolutionSet | None, view: CSpaceView) -> list[A.Action]:
+STALE_NOTE = "the target is moving: its solutions are searched when it holds still or is let go"
+"""what the Solutions tab says while a drag moves the target (the search waits)."""
+
+
+def _solutions_tab(
+    state: AppState, sols: an.SolutionSet | None, view: CSpaceView, stale: bool = False
+) -> list[A.Action]:
     out: list[A.Action] = []
     ch, _keep = imgui.checkbox("keep branch while dragging", state.ui.keep_branch)
     if imgui.is_item_hovered():
         imgui.set_tooltip("when the solver jumps to another solution branch, stay on the nearest one")
     if ch:
         out.append(A.Toggle("keep_branch"))
+    if stale:
+        imgui.text_disabled(STALE_NOTE)
+        return out
     if sols is None:
         imgui.text_disabled("no position / pose goal to solve for")
         return out

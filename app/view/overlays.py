@@ -34,7 +34,7 @@ OUTLINE_RGBA = DARK.outline
 ELLIPSOID_RGBA = DARK.ellipsoid
 SOLUTION_BUDGET_S = 0.01
 """seconds of multi-start refinement allowed per recomputation in a live window (the frame is
-16.7 ms; while dragging the search runs every few frames, see ``playground.SOLUTIONS_EVERY``)."""
+16.7 ms; while a drag moves the target the search waits, see :meth:`OverlayCache.solution_set`)."""
 HEADLESS_SOLUTION_BUDGET_S = 1.0
 """the same bound for headless renders and tests: large enough that it does not bite on the
 presets (results stay reproducible), small enough that no scene can hang a render."""
@@ -218,7 +218,12 @@ class OverlayCache:
     (:data:`DRAG_VERIFY_BUDGET_S` live); ``None`` = :attr:`verify_budget` (headless renders stay
     reproducible)."""
     _sol_key: tuple | None = None
+    _seen_key: tuple | None = None
+    """the problem's key at the previous :meth:`solution_set` call (did it move since?)."""
     solutions: an.SolutionSet | None = None
+    stale: bool = False
+    """:attr:`solutions` was found for an earlier problem (the search waits while a drag moves
+    the target: see :meth:`solution_set`); the view draws no ghosts from it."""
     error: str = ""
 
     def workspace(self, state: AppState) -> Overlay:
@@ -248,11 +253,20 @@ class OverlayCache:
             kept = self._slices[az] = (slice_overlay(ws.voxels, target, state, budget), not dragging)
         return kept[0]
 
-    def solution_set(self, state: AppState) -> an.SolutionSet | None:
+    def solution_set(self, state: AppState, *, wait_while_moving: bool = False) -> an.SolutionSet | None:
         """Every distinct solution of the scene's problem (all its goals), recomputed when a
-        target, a goal, the limits switch or the locked joints change."""
+        target, a goal, the limits switch or the locked joints change.
+
+        ``wait_while_moving`` (a drag): while the problem changes from frame to frame, the
+        multi-start search waits (it costs 12-22 ms on the Panda and the humanoid even with a
+        10 ms budget: a third of every drag frame when it ran every third frame) and the last set
+        is returned with :attr:`stale` set: it was found for an earlier target, so the view
+        must not draw it as this target's solutions. The search runs on the first frame the
+        problem holds still (the pointer pauses) and when the drag ends. A closed-form set
+        (``method == "analytic"``: microseconds) is recomputed every frame regardless."""
         from app.base import solving  # late: solving imports the state module this one does
 
+        self.stale = False
         if not any(g.kind in (GoalKind.POSITION, GoalKind.POSE, GoalKind.ORIENTATION) for g in state.goals):
             return None
         goals_key = tuple(
@@ -272,7 +286,17 @@ class OverlayCache:
         settings = dict(state.scene.settings) if state.scene is not None else {}
         tols = (settings.get("tol_position"), settings.get("tol_orientation"))
         key = (state.model, state.use_limits, goals_key, state.locked, tols)
+        moving, self._seen_key = key != self._seen_key, key
         if key == self._sol_key:
+            return self.solutions
+        if (
+            wait_while_moving
+            and moving
+            and self.solutions is not None
+            and self.solutions.method != "analytic"
+            and self.solutions.problem.model is state.model
+        ):
+            self.stale = True
             return self.solutions
         self._sol_key = key
         try:
