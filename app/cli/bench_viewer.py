@@ -22,9 +22,11 @@ leaves the closest reach), and for scenes with hard goals (the humanoid's foot
 plants) ``max_hard_error_m``: the largest hard-goal position residual over every frame's answer
 (issue 13: hard goals hold while dragging, ≤ 1e-6 m). ``mesh_triangles``: the triangles of the
 robot's meshes drawn in the last frame, ghosts included (0 for robots drawn as skeletons);
-``ghost_instances``: the instances of its ghost pass (other solutions, raced solvers): the live
-window's solution search has a small time budget, so how many ghosts a row draws depends on the
-machine's load (``python -m app.cli.bench_render scenes`` times the scene alone with fixed ghosts).
+``ghost_instances``: the instances of the last frame's ghost pass (other solutions, raced solvers),
+the release frame's: while the drag moves the target the solution search waits and no solution
+ghosts are drawn (:meth:`app.view.overlays.OverlayCache.solution_set`), the search at release
+has a small time budget, so how many ghosts it finds depends on the machine's load
+(``python -m app.cli.bench_render scenes`` times the scene alone with fixed ghosts).
 
 The ``panda`` rows are the shipped Panda with its meshes (issue 17); ``panda (skeleton)`` is the
 same drag with the skeleton toggle (K) on, for comparison; the last row is the gallery's Talos

@@ -41,6 +41,47 @@ rings) and cylinder (segments): 144, 120 and 64 triangles instead of the opaque 
 and 96. A ghost is translucent and mostly behind or inside the opaque arm, and on a software
 renderer every triangle costs (set-up and binning on the calling thread): the Panda's skeleton
 ghosts (6 ghosts, 110 instances) drew 27,000 triangles, now 11,000."""
+LOD_MAX_ERROR_PX = 0.3
+"""An opaque capsule, sphere or cylinder is drawn with the ghost pass's coarser unit mesh when
+its silhouette would move by at most this many pixels: a polygon of angular step ``a`` around a
+circle of ``r`` pixels lies within ``r (1 − cos(a / 2))`` of it, so the coarse capsule and sphere
+(30° steps) serve radii up to ~8.8 px and the cylinder (22.5°) up to ~15.6 px
+(:func:`coarse_radius_px`). The humanoid's 19 capsules are ~7-8 px at 1280×720: its opaque
+primitives went from 15,544 to ~9,000 triangles, each of which llvmpipe sets up and bins on the
+calling thread. ``SceneRenderer.lod = False`` draws every opaque one fine (for comparison)."""
+
+
+def coarse_radius_px(kind: str) -> float:
+    """The largest on-screen radius (px) at which an opaque ``kind`` is drawn coarse: where the
+    coarse unit mesh's largest angular step ``a`` keeps ``r (1 − cos(a / 2)) ≤``
+    :data:`LOD_MAX_ERROR_PX` (the sagitta of a chord of the silhouette circle)."""
+    if kind == "capsule":
+        seg, rings = GHOST_CAPSULE
+        step = max(2 * np.pi / seg, (np.pi / 2) / rings)
+    elif kind == "sphere":
+        seg, rings = GHOST_SPHERE
+        step = max(2 * np.pi / seg, np.pi / rings)
+    else:
+        step = 2 * np.pi / GHOST_CYLINDER[0]
+    return float(LOD_MAX_ERROR_PX / (1.0 - np.cos(step / 2)))
+
+
+def radius_px(rows: F32, view: np.ndarray, proj: np.ndarray, h: int, orthographic: bool) -> np.ndarray:
+    """(N,) the largest on-screen radius (px) of primitives ``rows`` (N, 11: p0, p1, radius, ...):
+    the radius seen at the nearest depth any of its points can have (nearer end less the
+    radius), so never an underestimate; ``inf`` for one reaching the eye's plane."""
+    r = rows[:, 6].astype(np.float64)
+    scale = float(proj[1, 1]) * h / 2.0
+    if orthographic:
+        return r * scale
+    z = view[2, :3].astype(np.float64)
+    d0 = -(rows[:, 0:3].astype(np.float64) @ z + float(view[2, 3]))
+    d1 = -(rows[:, 3:6].astype(np.float64) @ z + float(view[2, 3]))
+    depth = np.minimum(d0, d1) - r
+    out = np.full(len(rows), np.inf)
+    ok = depth > 1e-6
+    out[ok] = r[ok] * scale / depth[ok]
+    return out
 
 
 # ------------------------------------------------------------------------------------------
@@ -127,15 +168,21 @@ class SceneRenderer:
                 vbo = ctx.buffer(mesh.vertices.tobytes())
                 ibo = ctx.buffer(mesh.indices.tobytes())
                 self._owned += [vbo, ibo]
-                self._unit_triangles[kind, pass_] = len(mesh.indices)
-                inst = GrowBuffer(ctx, 64 * 44)
-                self._inst[kind, pass_] = inst
-                self._vaos[kind, pass_] = ctx.vertex_array(
-                    self._mesh.prog,
-                    [(vbo, *_MESH_FMT), (inst.buffer, *_INST_FMT)],
-                    index_buffer=ibo,
-                    index_element_size=4,
-                )
+                # the ghost pass's coarse unit mesh also draws small opaque instances ("coarse")
+                for p in (pass_, "coarse") if pass_ == "ghost" else (pass_,):
+                    self._unit_triangles[kind, p] = len(mesh.indices)
+                    inst = GrowBuffer(ctx, 64 * 44)
+                    self._inst[kind, p] = inst
+                    self._vaos[kind, p] = ctx.vertex_array(
+                        self._mesh.prog,
+                        [(vbo, *_MESH_FMT), (inst.buffer, *_INST_FMT)],
+                        index_buffer=ibo,
+                        index_element_size=4,
+                    )
+        self.lod = True
+        """draw opaque capsules, spheres and cylinders that are small on screen with the coarse
+        unit meshes (:data:`LOD_MAX_ERROR_PX`); False = all with the fine ones."""
+        self._n: dict[tuple[str, str], int] = {}
         quad = ctx.buffer(LINE_QUAD.tobytes())
         self._owned.append(quad)
         self._line_inst = {k: GrowBuffer(ctx, 256 * 52) for k in ("depth", "top", "grid")}
@@ -375,11 +422,14 @@ class SceneRenderer:
         return (x0, h - y1, x1 - x0, y1 - y0)
 
     # ----------------------------------------------------------------------------- drawing
-    def _draw_meshes(self, counts: dict[str, int], pass_: str) -> None:
-        for kind in self.KINDS:
-            n = counts[f"{kind}_{pass_}"]
-            if n:
-                self._vaos[kind, pass_].render(moderngl.TRIANGLES, instances=n)
+    def _draw_meshes(self, pass_: str) -> None:
+        """The capsules, spheres and cylinders of ``pass_`` ("opaque": the fine and the coarse
+        instances; "ghost")."""
+        for p in ("opaque", "coarse") if pass_ == "opaque" else (pass_,):
+            for kind in self.KINDS:
+                n = self._n[kind, p]
+                if n:
+                    self._vaos[kind, p].render(moderngl.TRIANGLES, instances=n)
 
     def render(self, scene: SceneDrawList, camera: OrbitCamera, target: SceneTarget) -> None:
         """Draw ``scene`` seen by ``camera`` into ``target`` (already :meth:`~SceneTarget.ensure`-d).
@@ -415,12 +465,17 @@ class SceneRenderer:
             rows = self._instances(scene, kind)
             all_rows.append(rows)
             ghost = rows[:, 10] < GHOST_ALPHA
-            for pass_, sel in (("opaque", rows[~ghost]), ("ghost", rows[ghost])):
+            opaque = rows[~ghost]
+            small = np.zeros(len(opaque), dtype=bool)
+            if self.lod and len(opaque):
+                small = radius_px(opaque, view, proj, h, camera.orthographic) <= coarse_radius_px(kind)
+            for pass_, sel in (("opaque", opaque[~small]), ("coarse", opaque[small]), ("ghost", rows[ghost])):
                 self._inst[kind, pass_].upload(sel)
-                counts[f"{kind}_{pass_}"] = len(sel)
-        counts["prim_triangles"] = sum(
-            counts[f"{kind}_{pass_}"] * n for (kind, pass_), n in self._unit_triangles.items()
-        )
+                self._n[kind, pass_] = len(sel)
+            counts[f"{kind}_opaque"] = len(opaque)  # (of which coarse:)
+            counts[f"{kind}_coarse"] = int(small.sum())
+            counts[f"{kind}_ghost"] = self._n[kind, "ghost"]
+        counts["prim_triangles"] = sum(self._n[key] * n for key, n in self._unit_triangles.items())
         geom_draws, geom_bounds = self._geom_instances(scene)
         all_rows.append(geom_bounds)
         counts["mesh_opaque"] = sum(len(r) for _, p, _, r in geom_draws if p == "opaque")
@@ -450,14 +505,14 @@ class SceneRenderer:
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
             ctx.cull_face = "back"
             self._mark("clear")
-            self._draw_meshes(counts, "opaque")
+            self._draw_meshes("opaque")
             self._mark("opaque_prims")
             self._draw_geom(geom_draws, "opaque")
             self._mark("opaque_meshes")
             ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
             ctx.blend_func = blend
             mesh_fbo.depth_mask = False
-            self._draw_meshes(counts, "ghost")
+            self._draw_meshes("ghost")
             self._mark("ghost_prims")
             self._draw_geom(geom_draws, "ghost")
             self._mark("ghost_meshes")
@@ -526,7 +581,8 @@ class SceneRenderer:
     @property
     def last_counts(self) -> dict[str, int]:
         """Instance/primitive counts drawn by the last :meth:`render` (for tests and stats):
-        instances per kind and pass (``capsule_ghost`` ...), ``prim_triangles`` (the capsules',
+        instances per kind and pass (``capsule_opaque``, of which ``capsule_coarse`` drawn with the
+        coarse unit mesh, ``capsule_ghost`` ...), ``prim_triangles`` (the capsules',
         spheres' and cylinders' triangles), ``mesh_triangles`` (the mesh instances'), lines,
         translucent triangles and grid segments."""
         return dict(self._counts)
