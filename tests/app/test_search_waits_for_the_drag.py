@@ -34,6 +34,7 @@ def test_the_panda_search_waits_while_the_target_moves_and_runs_when_it_holds_or
     calls = _counting(monkeypatch)
     with HeadlessHost(960, 600, msaa=0) as host:
         app = Playground(open_scene("panda"), live=True)
+        app.overlays.time_budget = overlays.HEADLESS_SOLUTION_BUDGET_S  # (the live 10 ms: load-dependent)
         app.state.ui.show_jacobian_panel = True  # the analysis window, as in the bench row
         host.run(app.build, frames=3)
         assert app.overlays.solutions is not None and app.overlays.solutions.method == "multistart"
@@ -78,6 +79,7 @@ def test_the_solutions_tab_says_the_search_waits_instead_of_listing_an_earlier_t
     )
     with HeadlessHost(960, 600, msaa=0) as host:
         app = Playground(open_scene("panda"), live=True)
+        app.overlays.time_budget = overlays.HEADLESS_SOLUTION_BUDGET_S  # (the live 10 ms: load-dependent)
         app.state.ui.show_jacobian_panel = True
         host.run(app.build, frames=3)
         assert any("##sol" in r for r in rows), "the list of solutions is shown"
