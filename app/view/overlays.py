@@ -263,7 +263,7 @@ class OverlayCache:
         is returned with :attr:`stale` set: it was found for an earlier target, so the view
         must not draw it as this target's solutions. The search runs on the first frame the
         problem holds still (the pointer pauses) and when the drag ends. A closed-form set
-        (``method == "analytic"``: microseconds) is recomputed every frame regardless."""
+        (``method == "analytic"``: ~1 ms on the 2-link arm, no multi-start) is recomputed every frame."""
         from app.base import solving  # late: solving imports the state module this one does
 
         self.stale = False

@@ -104,4 +104,4 @@ def test_a_closed_form_set_follows_the_drag_every_frame(monkeypatch) -> None:  #
         for ev in script[3:-1]:
             host.frame(ev, 1 / 60, app.build)
             assert not app.overlays.stale
-        assert len(calls) == 5, "closed form (microseconds): every frame of the drag"
+        assert len(calls) == 5, "closed form (~1 ms, no multi-start): every frame of the drag"
