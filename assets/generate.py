@@ -20,7 +20,7 @@ sys.path.insert(0, str(ROOT))
 from ikcore import center_of_mass, forward_kinematics, presets, site_transforms  # noqa: E402
 from ikcore.dh import DHRow  # noqa: E402
 from ikcore.io import Scene, import_urdf, load_dh, save_scene  # noqa: E402
-from ikcore.io._common import atomic_write_text, dumps_json  # noqa: E402
+from ikcore.io._writing import atomic_write_text, dumps_json  # noqa: E402
 from ikcore.io.dh_file import dh_to_dict  # noqa: E402
 from ikcore.problem import (  # noqa: E402
     com_goal,

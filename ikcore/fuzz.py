@@ -431,7 +431,7 @@ def exercise(scene: Any, base_dir: Path | None = None) -> None:
     Save → Open returning an equivalent scene.
     """
     from . import solvers
-    from .io._common import dumps_json
+    from .io._writing import dumps_json
     from .io.check import _scene_summary
     from .io.scene import scene_from_dict, scene_to_dict
     from .kinematics import forward_kinematics, reach_sphere, site_positions
@@ -478,7 +478,7 @@ def _finite(what: str, a: Any) -> None:
 
 def _located(exc: IkError, location: str) -> bool:
     """True when the refusal names its place: a FileFormatError located in the case's file."""
-    from .io._common import problems_of
+    from .io._problems import problems_of
 
     if not isinstance(exc, FileFormatError):
         return False

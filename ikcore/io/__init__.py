@@ -11,15 +11,8 @@ helpers: :class:`Problems` (collects every problem with its place, then raises o
 reading), :func:`tree_problem`, :func:`problems_of` and :func:`check_camera`.
 """
 
-from ._common import (
-    MAX_FILE_BYTES,
-    FileProblemsError,
-    Problems,
-    parse_json,
-    problems_of,
-    read_text,
-    tree_problem,
-)
+from ._problems import FileProblemsError, Problems, problems_of, tree_problem
+from ._reading import MAX_FILE_BYTES, parse_json, read_text
 from .check import check_file
 from .dh_file import dh_from_dict, dh_from_text, dh_to_dict, load_dh
 from .scene import (

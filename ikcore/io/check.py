@@ -27,7 +27,7 @@ from typing import TextIO
 
 from ..errors import FileFormatError, IkError
 from ..model import Model
-from ._common import problems_of
+from ._problems import problems_of
 from .scene import Scene, file_kind, open_file, preset_path
 
 __all__ = ["check_file", "main", "silence_stdout"]

@@ -48,7 +48,8 @@ from ..dh import DHRow, model_from_dh
 from ..errors import IkError
 from ..model import MAX_BODIES, MAX_LENGTH, Model
 from ..spatial import make_transform
-from ._common import MAX_FILE_BYTES, Problems, parse_json, read_text, tree_problem
+from ._problems import Problems, tree_problem
+from ._reading import MAX_FILE_BYTES, parse_json, read_text
 
 __all__ = ["dh_from_dict", "dh_from_text", "dh_to_dict", "load_dh"]
 

@@ -112,17 +112,9 @@ from ..problem import (
     position_goal,
 )
 from ..resources import shipped_dir
-from ._common import (
-    MAX_FILE_BYTES,
-    FileProblemsError,
-    Problems,
-    atomic_write_text,
-    dumps_json,
-    parse_json,
-    problems_of,
-    read_text,
-    tree_problem,
-)
+from ._problems import FileProblemsError, Problems, problems_of, tree_problem
+from ._reading import MAX_FILE_BYTES, parse_json, read_text
+from ._writing import atomic_write_text, dumps_json
 from .urdf import RobotVisuals
 
 __all__ = [

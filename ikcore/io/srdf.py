@@ -26,7 +26,8 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from ._common import MAX_FILE_BYTES, Problems, read_text
+from ._problems import Problems
+from ._reading import MAX_FILE_BYTES, read_text
 from .urdf import _blank_late_declaration, _line, _parse_xml
 
 __all__ = ["Srdf", "SrdfEndEffector", "SrdfGripper", "load_srdf", "parse_srdf"]

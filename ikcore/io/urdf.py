@@ -84,7 +84,8 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import FileFormatError, IkError
 from ..model import MAX_BODIES, JointKind, Model, ModelBuilder
 from ..spatial import make_transform, rotation_aligning_z
-from ._common import MAX_FILE_BYTES, Problems, decode_text, read_text
+from ._problems import Problems
+from ._reading import MAX_FILE_BYTES, decode_text, read_text
 
 __all__ = [
     "MimicJoint",

@@ -17,7 +17,7 @@ from app.cli.lesson import check_main
 from app.features import lesson as L
 from app.loop import update
 from app.loop.input import PointerState, view_actions
-from ikcore.io._common import FileProblemsError
+from ikcore.io._problems import FileProblemsError
 from ikcore.problem import Status
 
 SMALL = {

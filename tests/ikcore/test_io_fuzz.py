@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from ikcore.errors import IkError
 from ikcore.fuzz import INSERTS
 from ikcore.io import dh_from_dict, dh_from_text, import_urdf, scene_from_dict
-from ikcore.io._common import decode_text, parse_json
+from ikcore.io._reading import decode_text, parse_json
 
 ROOT = Path(__file__).parents[2]
 SCENES = ROOT / "assets" / "scenes"

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from ikcore.errors import IkError, InputError, SaveError
-from ikcore.io import _common
-from ikcore.io._common import STALE_TEMP_SECONDS, atomic_write_text
+from ikcore.io import _writing
+from ikcore.io._writing import STALE_TEMP_SECONDS, atomic_write_text
 from ikcore.io.scene import load_scene, save_scene, scene_from_dict
 
 ROOT = Path(__file__).parents[2]
@@ -185,7 +185,7 @@ def test_an_error_mid_write_is_a_save_error_and_leaves_nothing(tmp_path: Path, m
     def full(*a, **k):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(_common.os, "fsync", full)
+    monkeypatch.setattr(_writing.os, "fsync", full)
     with pytest.raises(SaveError, match="is full; free some space"):
         atomic_write_text(path, "new")
     monkeypatch.undo()

@@ -784,7 +784,7 @@ def test_escapes_found_by_the_long_fuzz_run_are_located_errors(tmp_path: Path) -
     nul = {"version": 1, "model": {"dh": "robot.dh\x00"}}
     with pytest.raises(FileFormatError, match=r"s.json: \$\.model\.dh: .* cannot hold a NUL character"):
         scene_from_dict(nul, location="s.json")
-    from ikcore.io._common import read_text
+    from ikcore.io._reading import read_text
 
     with pytest.raises(FileFormatError, match="the path holds a NUL character"):
         read_text("a\x00b.json")
