@@ -49,7 +49,7 @@ from .errors import MissingExtraError, unknown_name
 from .model import Model
 
 if TYPE_CHECKING:
-    from .io.urdf import RobotVisuals
+    from .io.visuals import RobotVisuals
 
 __all__ = [
     "DISTRIBUTION",
@@ -345,9 +345,10 @@ def open_robot(name: str) -> RobotSetup:
     Raises :class:`~ikcore.errors.MissingExtraError` without the extra, UnknownNameError for a
     name not in :data:`GALLERY`, FileFormatError if an installed file cannot be read.
     """
+    from .io.end_effector import chain_tips
     from .io.scene import up_transform
     from .io.srdf import load_srdf
-    from .io.urdf import chain_tips, import_urdf
+    from .io.urdf import import_urdf
     from .kinematics import forward_kinematics, site_positions
 
     robot = entry(name)

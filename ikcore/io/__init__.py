@@ -32,7 +32,8 @@ from .scene import (
     scene_from_dict,
     scene_to_dict,
 )
-from .urdf import MimicJoint, UrdfGeometry, UrdfImport, apply_mimic, import_urdf, load_urdf
+from .urdf import MimicJoint, UrdfImport, apply_mimic, import_urdf, load_urdf
+from .visuals import UrdfGeometry
 
 __all__ = [
     "MAX_FILE_BYTES",

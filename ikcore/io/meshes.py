@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FileFormatError
-from .urdf import RobotVisuals, UrdfGeometry
+from .visuals import RobotVisuals, UrdfGeometry
 
 __all__ = [
     "CREASE_ANGLE_DEG",

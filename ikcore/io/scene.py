@@ -115,7 +115,7 @@ from ..resources import shipped_dir
 from ._problems import FileProblemsError, Problems, problems_of, tree_problem
 from ._reading import MAX_FILE_BYTES, parse_json, read_text
 from ._writing import atomic_write_text, dumps_json
-from .urdf import RobotVisuals
+from .visuals import RobotVisuals
 
 __all__ = [
     "ASSETS_DIR",
@@ -1332,7 +1332,8 @@ def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = Fal
     from ..kinematics import forward_kinematics, site_transforms
     from ..problem import position_goal
     from .dh_file import load_dh
-    from .urdf import import_urdf, natural_end_effector
+    from .end_effector import natural_end_effector
+    from .urdf import import_urdf
 
     p = Path(path)
     ref: dict[str, Any] = {key: p.name}

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 from ._problems import Problems
 from ._reading import MAX_FILE_BYTES, read_text
-from .urdf import _blank_late_declaration, _line, _parse_xml
+from ._xml import _blank_late_declaration, _line, _parse_xml
 
 __all__ = ["Srdf", "SrdfEndEffector", "SrdfGripper", "load_srdf", "parse_srdf"]
 

@@ -65,20 +65,16 @@ is recognised and refused with that advice.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
-import re
 import string
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
-from xml.etree.ElementTree import Element, ParseError, TreeBuilder
+from xml.etree.ElementTree import Element
 
 import numpy as np
-from defusedxml import DefusedXmlException
-from defusedxml.ElementTree import DefusedXMLParser
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import FileFormatError, IkError
@@ -86,29 +82,29 @@ from ..model import MAX_BODIES, JointKind, Model, ModelBuilder
 from ..spatial import make_transform, rotation_aligning_z
 from ._problems import Problems
 from ._reading import MAX_FILE_BYTES, decode_text, read_text
+from ._xml import _blank_late_declaration, _float, _floats, _Ignored, _line, _origin, _parse_xml, _tag
+from .end_effector import _end_effector
+from .visuals import RobotVisuals, UrdfGeometry, _geometry, _material_rgba, _with_visuals
 
-__all__ = [
-    "MimicJoint",
-    "RobotVisuals",
-    "UrdfGeometry",
-    "UrdfImport",
-    "apply_mimic",
-    "chain_tips",
-    "import_urdf",
-    "load_urdf",
-    "natural_end_effector",
-    "resolve_mesh",
-]
+__all__ = ["MimicJoint", "UrdfImport", "apply_mimic", "import_urdf", "load_urdf"]
+
 
 Array = NDArray[np.float64]
 
-_LINE = "\x00line"  # attribute key holding an element's line (cannot occur in real XML)
+
 _XACRO_NS = "{http://www.ros.org/wiki/xacro}"
+
+
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
+
 _IGNORED_JOINT_CHILDREN = ("calibration", "dynamics", "safety_controller", "joint_properties")
+
+
 _IGNORED_ROBOT_CHILDREN = ("transmission", "gazebo")
+
+
 _LEADING = string.whitespace + "\ufeff"  # what may precede the first "<" of a URDF given as text
-_LATE_DECLARATION = re.compile(r"[ \t\r\n\ufeff]+(<\?xml\b.*?\?>)", re.S)
 
 
 @dataclass(frozen=True)
@@ -119,51 +115,6 @@ class MimicJoint:
     leader: str
     multiplier: float = 1.0
     offset: float = 0.0
-
-
-@dataclass(frozen=True)
-class UrdfGeometry:
-    """One visual shape of a link: ``kind`` box (size = x, y, z edge lengths, m), cylinder
-    (radius, length along the geometry frame's z, m), sphere (radius, m) or mesh (size = scale
-    x, y, z, unitless; ``filename`` as written, ``path`` where it was found on disk)."""
-
-    link: str
-    kind: str
-    size: tuple[float, ...]
-    T_link_geom: Array
-    """(4, 4) geometry frame in the link frame (the visual ``<origin>``)."""
-    filename: str | None = None
-    rgba: tuple[float, float, float, float] | None = None
-    """the ``<material>`` colour (r, g, b, a in [0, 1], as written), None when none is given."""
-    path: str | None = None
-    """a mesh's file, resolved by :func:`resolve_mesh`; None when not found (or not a mesh)."""
-    line: str = "0"
-    """the ``<visual>`` element's line in the URDF."""
-
-
-@dataclass(frozen=True, eq=False)
-class RobotVisuals:
-    """What a robot looks like: every link's visual shapes (plain data; no file is read here).
-
-    Kept beside the model (on :class:`~ikcore.io.scene.Scene`), never inside it: the kinematics do
-    not depend on it. Compared and hashed by identity, so a loader's cache can key on it.
-    """
-
-    shapes: tuple[UrdfGeometry, ...]
-    """every link's ``<visual>`` shapes, in file order."""
-    source: str
-    """the URDF (path or ``<urdf string>``), for messages."""
-    missing: tuple[str, ...] = ()
-    """``"file:line: link 'x': mesh 'y' not found (looked in ...)"`` for each unresolved mesh."""
-
-    def for_link(self, link: str) -> tuple[UrdfGeometry, ...]:
-        """The shapes of one link (may be empty)."""
-        return tuple(g for g in self.shapes if g.link == link)
-
-    @property
-    def meshes(self) -> tuple[UrdfGeometry, ...]:
-        """The mesh shapes."""
-        return tuple(g for g in self.shapes if g.kind == "mesh")
 
 
 class UrdfImport(NamedTuple):
@@ -182,137 +133,6 @@ class UrdfImport(NamedTuple):
     movable chain, or the frame the gripper hangs from; never a finger."""
     visuals: RobotVisuals | None = None
     """the links' visual shapes with their mesh files resolved (:class:`RobotVisuals`)."""
-
-
-class _LineTreeBuilder(TreeBuilder):
-    """A TreeBuilder that records each element's source line in a private attribute."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.expat: Any = None
-
-    def start(self, tag: str, attrs: dict[str, str]) -> Element:  # type: ignore[override]
-        line = self.expat.CurrentLineNumber if self.expat is not None else 0
-        return super().start(tag, {**attrs, _LINE: str(line)})
-
-
-def _line(e: Element) -> str:
-    return e.get(_LINE, "0")
-
-
-class _ExternalDTDError(Exception):
-    pass
-
-
-def _blank_late_declaration(text: str) -> str:
-    """``text`` with an XML declaration that whitespace or a byte-order mark precedes blanked out.
-
-    XML allows nothing before ``<?xml ...?>``, but real files start with a newline (PyBullet's
-    ``diff_ring.urdf``) or a BOM after an editor's blank line; expat refuses them ("XML or text
-    declaration not at start of entity"). The text is already decoded, so the declaration says
-    nothing we need: it is replaced by spaces (its own newlines kept) and a BOM by a space, so
-    every line and column the parser reports is still the file's.
-    """
-    text = text.removeprefix("\ufeff")  # a str given directly may still hold the BOM
-    m = _LATE_DECLARATION.match(text)
-    if m is None:
-        return text
-    lead = m.group(0)[: m.start(1)].replace("\ufeff", " ")
-    decl = re.sub(r"[^\n]", " ", m.group(1))
-    return lead + decl + text[m.end() :]
-
-
-def _parse_xml(text: str, name: str) -> Element:
-    target = _LineTreeBuilder()
-    parser = DefusedXMLParser(target=target, forbid_dtd=False, forbid_entities=True, forbid_external=True)
-    target.expat = parser.parser
-
-    def doctype(_name: str, sysid: str | None, pubid: str | None, _internal: bool) -> None:
-        if sysid or pubid:
-            raise _ExternalDTDError(sysid or pubid or "")
-
-    parser.parser.StartDoctypeDeclHandler = doctype
-    try:
-        parser.feed(text)
-        return parser.close()
-    except ParseError as exc:
-        line = exc.position[0] if getattr(exc, "position", None) else 0
-        msg = str(exc).split(": line")[0]
-        raise FileFormatError(f"malformed XML: {msg}", f"{name}:{line}") from None
-    except _ExternalDTDError as exc:
-        line = getattr(parser.parser, "CurrentLineNumber", 0)
-        raise FileFormatError(
-            f"unsafe XML refused: external DTD {exc.args[0]!r} (nothing is fetched)", f"{name}:{line}"
-        ) from None
-    except DefusedXmlException as exc:
-        line = getattr(parser.parser, "CurrentLineNumber", 0)
-        kind = type(exc).__name__
-        why = {
-            "EntitiesForbidden": "entity declarations are not allowed (entity bombs, external entities)",
-            "ExternalReferenceForbidden": "external entities / references are not allowed",
-            "DTDForbidden": "a DTD (<!DOCTYPE ...>) is not allowed in a URDF",
-        }.get(kind, str(exc))
-        raise FileFormatError(f"unsafe XML refused: {why}", f"{name}:{line}") from None
-    except (ValueError, RecursionError, MemoryError) as exc:
-        raise FileFormatError(f"cannot parse XML: {exc}", name) from None
-
-
-def _floats(p: Problems, e: Element, attr: str, n: int, default: tuple[float, ...] | None) -> Array | None:
-    raw = e.get(attr)
-    where = _line(e)
-    if raw is None:
-        if default is None:
-            p.add(where, f"<{e.tag}> needs attribute {attr!r}")
-            return None
-        return np.array(default, dtype=float)
-    parts = raw.split()
-    if len(parts) != n:
-        p.add(where, f"<{e.tag} {attr}={raw!r}>: expected {n} numbers, got {len(parts)}")
-        return None
-    try:
-        vals = np.array([float(s) for s in parts])
-    except ValueError:
-        p.add(where, f"<{e.tag} {attr}={raw!r}>: not a list of numbers")
-        return None
-    if not np.all(np.isfinite(vals)):
-        p.add(where, f"<{e.tag} {attr}={raw!r}>: numbers must be finite (no nan / inf)")
-        return None
-    return vals
-
-
-def _float(p: Problems, e: Element, attr: str, default: float | None) -> float | None:
-    v = _floats(p, e, attr, 1, None if default is None else (default,))
-    return None if v is None else float(v[0])
-
-
-def _origin(p: Problems, parent: Element) -> Array | None:
-    o = parent.find("origin")
-    if o is None:
-        return np.eye(4)
-    xyz = _floats(p, o, "xyz", 3, (0.0, 0.0, 0.0))
-    rpy = _floats(p, o, "rpy", 3, (0.0, 0.0, 0.0))
-    if xyz is None or rpy is None:
-        return None
-    return make_transform(xyz, rpy)
-
-
-class _Ignored:
-    """Collects ignored elements by name (one warning per name, listing lines)."""
-
-    def __init__(self) -> None:
-        self.lines: dict[str, list[str]] = {}
-
-    def add(self, what: str, line: str) -> None:
-        self.lines.setdefault(what, []).append(line)
-
-    def warnings(self, name: str, why: Mapping[str, str]) -> list[str]:
-        out = []
-        for what, lines in self.lines.items():
-            shown = ", ".join(lines[:8]) + (f", ... ({len(lines)} in all)" if len(lines) > 8 else "")
-            out.append(
-                f"{name}:{lines[0]}: {what} ignored ({why.get(what, 'not used by ikplay')}); lines {shown}"
-            )
-        return out
 
 
 _WHY = {
@@ -404,10 +224,6 @@ def apply_mimic(model: Model, mimic: Mapping[str, MimicJoint], q: ArrayLike) -> 
             k, kl = int(model.q_start[j]), int(model.q_start[lead])
             out[..., k] = np.clip(m.multiplier * out[..., kl] + m.offset, model.lower[k], model.upper[k])
     return out
-
-
-def _tag(e: Element) -> str:
-    return e.tag if isinstance(e.tag, str) else "?"
 
 
 def _build(
@@ -775,294 +591,3 @@ def _build(
         {k: tuple(v) for k, v in geometry.items()},
         None if pick is None else pick[0],
     )
-
-
-# ---- the natural end effector ------------------------------------------------------------------------
-_FINGER_NAME = re.compile(r"finger|thumb|knuckle|jaw", re.I)
-_TOOL_NAME = re.compile(r"tcp|tool|grasp|endpoint|end_?effector|eef|(^|_)ee($|_)|gripper|hand|flange", re.I)
-_SENSOR_NAME = re.compile(r"camera|optical|sensor|imu|range|sonar|laser|lidar|accel|visual|collision", re.I)
-
-
-def natural_end_effector(model: Model) -> str | None:
-    """The site a default goal should hold: the tip of the longest movable chain, fingers ignored.
-
-    The rule (it reads only the model, so a robot opened from a scene file gets the same answer as
-    the importer's :attr:`UrdfImport.end_effector`):
-
-    1. **Finger joints** are moving joints that are short (at most 3 moving joints in the subtree
-       they start, themselves included) and either are named like a finger (the joint's or the
-       child link's name contains ``finger``, ``thumb``, ``knuckle`` or ``jaw``, any case), or are
-       *jaws*: two or more sibling joints of one kind with finite limits and nothing moving below
-       them, which are everything that moves below their parent (the Panda's and Baxter's
-       prismatic fingers, R2-D2's revolute gripper; wheels are unlimited, so never jaws). The link
-       a finger hangs from is a **hand**; finger links and everything below them are never
-       candidates — unless nothing else moves at all (a gripper on its own: then its fingers are
-       the only chains there are).
-    2. **Candidates** are the model's sites outside fingers, plus (in the importer) each hand
-       without a site of its own; when such a hand wins, the importer adds a site there named like
-       the hand link (so a later call on the model finds it again).
-    3. The best candidate has, in this order: the most degrees of freedom from the world (finger
-       joints not counted) — the tip of the longest movable chain; then sits at or below a hand;
-       then has a tool-like name (``tcp``, ``tool``, ``grasp``, ``endpoint``, ``end_effector``,
-       ``eef``, ``ee``, ``gripper``, ``hand``, ``flange``: +1) rather than a sensor's (``camera``,
-       ``optical``, ``sensor``, ``imu``, ``range``, ``sonar``, ``laser``, ``lidar``, ``accel``,
-       ``visual``, ``collision``: −1); then hangs furthest beyond the last moving joint (most fixed
-       joints after it: a TCP beyond a flange); then comes first in site order.
-
-    Results on real robots: Panda → ``panda_grasptarget`` (the TCP below ``panda_hand``, not
-    ``panda_leftfinger``); Sawyer → ``right_l6``; Baxter → ``right_gripper`` (its ``right_endpoint``
-    frame); Laikago → ``FR_lower_leg`` (four equal legs: the first); Atlas → ``l_hand``; a bare
-    gripper → its first finger tip. None when the model has no sites.
-    """
-    pick = _end_effector(model, hand_sites=False)
-    return None if pick is None else pick[0]
-
-
-def chain_tips(model: Model) -> tuple[tuple[str, int, bool], ...]:
-    """The tips of the movable chains, fingers excluded: ``(name, body, is_site)`` per tip.
-
-    A *tip* is a moving joint's body with no moving joint below it other than fingers (the
-    finger rule of :func:`natural_end_effector`); each tip's frame is the best-ranked candidate
-    (same ranking) among the sites on it or on the fixed frames below it — or, for a hand without
-    a site of its own, the hand link (``is_site`` False: the caller adds a site named like it).
-    Order: as the tips come in the model. A robot that moves nothing but fingers (a bare hand)
-    gets its finger tips. Empty when nothing moves.
-    """
-    return _end_effector(model, hand_sites=True, tips=True)  # type: ignore[return-value]
-
-
-def _end_effector(model: Model, *, hand_sites: bool, tips: bool = False):
-    """``(site name, body)`` of :func:`natural_end_effector`; with ``hand_sites`` a hand without a
-    site may win under its link's name (the caller then adds that site). With ``tips`` the best
-    candidate of every chain tip instead (:func:`chain_tips`)."""
-    nb = model.nb
-    kids = model.children
-    moving = np.asarray(model.joint_kind) != int(JointKind.FIXED)
-    width = np.asarray(model.q_width)
-    n_sub = moving.astype(int)  # moving joints in the subtree a body starts (itself included)
-    for bi in range(nb - 1, -1, -1):  # bodies are in topological order
-        if model.parent[bi] >= 0:
-            n_sub[model.parent[bi]] += n_sub[bi]
-
-    def limited(bi: int) -> bool:
-        k = slice(int(model.q_start[bi]), int(model.q_start[bi] + width[bi]))
-        return bool(np.all(np.isfinite(model.lower[k])) and np.all(np.isfinite(model.upper[k])))
-
-    finger = np.zeros(nb, dtype=bool)  # the inboard joint is a finger joint
-    for bi in range(nb):
-        named = _FINGER_NAME.search(model.joint_names[bi]) or _FINGER_NAME.search(model.body_names[bi])
-        finger[bi] = moving[bi] and n_sub[bi] <= 3 and bool(named)
-    for h in range(nb):  # jaws: everything that moves below h is >= 2 limited, same-kind, bare joints
-        below = [c for c in kids[h] if n_sub[c] > 0]
-        if (
-            len(below) >= 2
-            and all(moving[c] and n_sub[c] == 1 and limited(c) for c in below)
-            and len({int(model.joint_kind[c]) for c in below}) == 1
-        ):
-            finger[below] = True
-
-    def choose(fingers: NDArray[np.bool_]) -> tuple[tuple[int, int, int, int, int], str, int] | None:
-        in_finger = np.zeros(nb, dtype=bool)
-        dof = np.zeros(nb, dtype=int)  # degrees of freedom from the world, fingers not counted
-        under_hand = np.zeros(nb, dtype=bool)
-        fixed_run = np.zeros(nb, dtype=int)  # fixed joints since the last moving one
-        hands: list[int] = []
-        for bi in range(nb):
-            par = int(model.parent[bi])
-            up_in = par >= 0 and in_finger[par]
-            in_finger[bi] = up_in or fingers[bi]
-            if fingers[bi] and not up_in and par >= 0 and par not in hands:
-                hands.append(par)
-            dof[bi] = (dof[par] if par >= 0 else 0) + (0 if in_finger[bi] else int(width[bi]))
-            fixed_run[bi] = 0 if moving[bi] else (fixed_run[par] + 1 if par >= 0 else 1)
-        for h in hands:  # hands and the fixed frames below them (fingers excluded)
-            stack = [h]
-            while stack:
-                bi = stack.pop()
-                under_hand[bi] = True
-                stack.extend(c for c in kids[bi] if not in_finger[c])
-        cands = [
-            (sn, int(sb))
-            for sn, sb in zip(model.site_names, model.site_body, strict=True)
-            if not in_finger[sb]
-        ]
-        if hand_sites:
-            cands += [
-                (model.body_names[h], h)
-                for h in hands
-                if model.body_names[h] not in model.site_names and h not in model.site_body
-            ]
-        best = None
-        # the chain tip a body belongs to: its last moving (non-finger) joint's body, when nothing
-        # but fingers moves below that one (-1: no tip)
-        last = np.full(nb, -1)
-        moves_below = np.zeros(nb, dtype=bool)
-        for bi in range(nb - 1, -1, -1):
-            par = int(model.parent[bi])
-            if par >= 0 and not in_finger[bi] and (moving[bi] or moves_below[bi]):
-                moves_below[par] = True
-        for bi in range(nb):
-            par = int(model.parent[bi])
-            if in_finger[bi]:
-                continue
-            last[bi] = bi if moving[bi] else (last[par] if par >= 0 else -1)
-        per_tip: dict[int, tuple[tuple[int, int, int, int, int], str, int]] = {}
-        for order, (sn, bi) in enumerate(cands):
-            score = (1 if _TOOL_NAME.search(sn) else 0) - (1 if _SENSOR_NAME.search(sn) else 0)
-            key = (int(dof[bi]), int(under_hand[bi]), score, int(fixed_run[bi]), -order)
-            if best is None or key > best[0]:
-                best = (key, sn, bi)
-            t = int(last[bi])
-            if t >= 0 and not moves_below[t] and (t not in per_tip or key > per_tip[t][0]):
-                per_tip[t] = (key, sn, bi)
-        if tips:
-            return [per_tip[t] for t in sorted(per_tip)]
-        return best
-
-    if tips:
-        found = choose(finger)
-        if not found and finger.any():  # nothing but fingers moves: a bare hand's finger tips
-            found = choose(np.zeros(nb, dtype=bool))
-        return tuple((sn, bi, sn in model.site_names) for _, sn, bi in found)
-    best = choose(finger)
-    if (best is None or best[0][0] == 0) and finger.any():  # nothing but fingers moves
-        best = choose(np.zeros(nb, dtype=bool))
-    return None if best is None else (best[1], best[2])
-
-
-def _material_rgba(
-    p: Problems, mat: Element | None, named: Mapping[str, tuple[float, float, float, float]]
-) -> tuple[float, float, float, float] | None:
-    """The colour of a ``<material>``: its ``<color rgba>``, else the robot-level material of the
-    same name; None when neither (a texture-only material)."""
-    if mat is None:
-        return None
-    c = mat.find("color")
-    if c is not None:
-        v = _floats(p, c, "rgba", 4, None)
-        if v is not None:
-            return tuple(float(x) for x in np.clip(v, 0.0, 1.0))  # type: ignore[return-value]
-    return named.get(mat.get("name") or "")
-
-
-def _geometry(
-    p: Problems,
-    link: str,
-    vis: Element,
-    ignored: _Ignored,
-    materials: Mapping[str, tuple[float, float, float, float]],
-) -> UrdfGeometry | None:
-    T = _origin(p, vis)
-    g = vis.find("geometry")
-    if g is None or T is None:
-        return None
-    rgba = _material_rgba(p, vis.find("material"), materials)
-    line = _line(vis)
-    for shape in g:
-        t = _tag(shape)
-        if t == "box":
-            s = _floats(p, shape, "size", 3, None)
-            return (
-                None
-                if s is None
-                else UrdfGeometry(link, "box", tuple(map(float, s)), T, None, rgba, None, line)
-            )
-        if t == "cylinder":
-            r, length = _float(p, shape, "radius", None), _float(p, shape, "length", None)
-            if r is None or length is None:
-                return None
-            return UrdfGeometry(link, "cylinder", (r, length), T, None, rgba, None, line)
-        if t == "sphere":
-            r = _float(p, shape, "radius", None)
-            return None if r is None else UrdfGeometry(link, "sphere", (r,), T, None, rgba, None, line)
-        if t == "mesh":  # an unusual scale (PyBullet writes "1 1 1 1") is only noted
-            raw = (shape.get("scale") or "1 1 1").split()
-            scale = (1.0, 1.0, 1.0)
-            try:
-                vals = [float(v) for v in raw]
-            except ValueError:
-                vals = []
-            if len(vals) in (1, 3) and all(math.isfinite(v) for v in vals):
-                scale = tuple(vals * 3 if len(vals) == 1 else vals)
-            else:
-                p.add(
-                    _line(shape),
-                    f"<mesh scale={shape.get('scale')!r}>: expected 3 finite numbers (1 1 1 recorded)",
-                )
-            return UrdfGeometry(link, "mesh", scale, T, shape.get("filename"), rgba, None, line)
-        ignored.add(f"<{t}>", _line(shape))
-    return None
-
-
-# ---- mesh files ----------------------------------------------------------------------------------
-_ANCESTORS = 3  # how many folders above the URDF's a package:// path may be found in
-_REMOTE = re.compile(r"^[a-z][a-z0-9+.-]*://", re.I)
-
-
-def resolve_mesh(filename: str, search: Sequence[str | os.PathLike[str]]) -> Path | None:
-    """The local file a visual's ``filename`` names, or None (nothing is ever fetched).
-
-    ``search`` is the list of folders to look in: the URDF's folder first, then the folders the
-    caller passes. ``file:///abs/x.stl`` and absolute paths are taken as they are. A relative
-    path is looked up in each folder. ``package://pkg/dir/x.stl`` names a file inside a ROS
-    package, whose folder is not known without ROS: it is looked up as every tail of
-    ``pkg/dir/x.stl`` (``pkg/dir/x.stl``, ``dir/x.stl``, ``x.stl``), longest first, in each search
-    folder and in up to three folders above each — so a robot folder copied out of its package
-    (``robot/urdf/r.urdf`` beside ``robot/meshes/x.stl``) still finds its meshes. Any other
-    scheme (``http://`` …) is never resolved.
-    """
-    name = filename.strip()
-    if name.lower().startswith("file://"):
-        p = Path(name[len("file://") :])
-        return p if p.is_absolute() and p.is_file() else None
-    package = name.lower().startswith("package://")
-    if package:
-        name = name[len("package://") :]
-    elif _REMOTE.match(name):
-        return None
-    if not package and Path(name).is_absolute():
-        return Path(name) if Path(name).is_file() else None
-    parts = [s for s in name.replace("\\", "/").split("/") if s not in ("", ".")]
-    if not parts or (".." in parts and package):
-        return None
-    bases: list[Path] = []
-    for d in search:
-        b = Path(d)
-        for _ in range(_ANCESTORS + 1 if package else 1):
-            if b not in bases:
-                bases.append(b)
-            b = b.parent
-    tails = [parts[k:] for k in range(len(parts))] if package else [parts]
-    for tail in tails:
-        for b in bases:
-            f = b.joinpath(*tail)
-            if f.is_file():
-                return f
-    return None
-
-
-def _with_visuals(imp: UrdfImport, name: str, search: Sequence[Path]) -> UrdfImport:
-    """``imp`` with its :class:`RobotVisuals`: every mesh's file looked up on disk."""
-    shapes: list[UrdfGeometry] = []
-    missing: list[str] = []
-    looked = ", ".join(str(d) for d in search) or "no folder (a URDF given as text: pass mesh_path)"
-    for link_shapes in imp.geometry.values():
-        for g in link_shapes:
-            if g.kind == "mesh":
-                f = resolve_mesh(g.filename or "", search) if g.filename else None
-                if f is None:
-                    remote = bool(_REMOTE.match(g.filename or "")) and not (
-                        g.filename or ""
-                    ).lower().startswith(("package://", "file://"))
-                    why = (
-                        "is not fetched (remote files never are)"
-                        if remote
-                        else f"not found (looked in {looked})"
-                    )
-                    missing.append(f"{name}:{g.line}: link {g.link!r}: mesh {g.filename!r} {why}")
-                else:
-                    g = dataclasses.replace(g, path=str(f))
-            shapes.append(g)
-    geometry = {k: tuple(x for x in shapes if x.link == k) for k in imp.geometry}
-    visuals = RobotVisuals(tuple(shapes), name, tuple(missing))
-    return imp._replace(geometry=geometry, visuals=visuals)

@@ -19,7 +19,8 @@ from ikcore.io.meshes import (
     load_mesh,
     load_visuals,
 )
-from ikcore.io.urdf import import_urdf, resolve_mesh
+from ikcore.io.urdf import import_urdf
+from ikcore.io.visuals import resolve_mesh
 from ikcore.problem import GoalKind, pose_goal
 from ikcore.resources import shipped_dir
 from ikcore.solvers import solve

@@ -12,7 +12,7 @@ import pytest
 
 from ikcore import FileFormatError, IkError, forward_kinematics, presets, site_transforms
 from ikcore.io import apply_mimic, import_urdf, load_urdf
-from ikcore.io import urdf as urdf_module
+from ikcore.io.end_effector import natural_end_effector
 from ikcore.model import MAX_BODIES
 
 DATA = Path(__file__).parents[1] / "data"
@@ -467,7 +467,7 @@ def test_geometry_the_model_uses_is_still_validated() -> None:
 def test_natural_end_effector_of_the_projects_urdfs(fname: str, expected: str) -> None:
     imp = import_urdf(DATA / fname)
     assert imp.end_effector == expected
-    assert urdf_module.natural_end_effector(imp.model) == expected  # the model alone gives the same answer
+    assert natural_end_effector(imp.model) == expected  # the model alone gives the same answer
 
 
 def test_a_hand_without_a_frame_gets_a_site_and_fingers_are_never_chosen() -> None:
@@ -500,7 +500,7 @@ def test_natural_end_effector_of_real_robots(name: str, expected: str) -> None:
     for root_free in (False, True):
         imp = import_urdf(SHARED / f"{name}.urdf", root_free=root_free)
         assert imp.end_effector == expected
-        assert urdf_module.natural_end_effector(imp.model) == expected
+        assert natural_end_effector(imp.model) == expected
     assert set(import_urdf(SHARED / "panda.urdf").model.site_names) == {
         "panda_leftfinger",
         "panda_rightfinger",
