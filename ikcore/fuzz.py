@@ -203,7 +203,7 @@ def seeds(root: Path = ROOT) -> dict[str, list[Path]]:
 
 def _loads(p: Path) -> bool:
     """Seeds must open as they are (a scene pointing at a robot outside the repository does not)."""
-    from .io.scene import open_file
+    from .io.opening import open_file
 
     try:
         open_file(p)
@@ -514,7 +514,8 @@ def run_case(
     case: Case, folder: Path, on_accepted: Callable[[Any, Case], None] | None = None
 ) -> tuple[str, str]:
     """``("refused" | "accepted" | "untyped" | "broken", detail)`` for one case."""
-    from .io.scene import open_file, scene_from_dict
+    from .io.opening import open_file
+    from .io.scene import scene_from_dict
 
     folder = folder / case.folder
     if case.kind == "dict":

@@ -346,7 +346,7 @@ def open_robot(name: str) -> RobotSetup:
     name not in :data:`GALLERY`, FileFormatError if an installed file cannot be read.
     """
     from .io.end_effector import chain_tips
-    from .io.scene import up_transform
+    from .io.scene_model import up_transform
     from .io.srdf import load_srdf
     from .io.urdf import import_urdf
     from .kinematics import forward_kinematics, site_positions
@@ -466,7 +466,8 @@ def gallery_scene(name: str):
     (:func:`goals_for`); the model is kept as the reference ``{"robot": "example-robot-data:NAME"}``
     so saving writes the name, never the files. The solver is ``prioritized`` when feet are
     planted (hard goals), else ``lm``."""
-    from .io.scene import Scene, check_scene_solver
+    from .io.scene import Scene
+    from .io.scene_fields import check_scene_solver
 
     setup = open_robot(entry(name).name)
     r = setup.robot

@@ -65,8 +65,9 @@ from typing import Any
 from app.base.camera import VIEWS
 from app.features.formulas import FORMULA_IDS
 from ikcore.errors import FileFormatError, IkError
-from ikcore.io import Problems, parse_json, problems_of, read_text, tree_problem
+from ikcore.io import Problems, opening, parse_json, problems_of, read_text, scene_fields, tree_problem
 from ikcore.io import scene as scene_io
+from ikcore.model import MAX_LENGTH, MAX_REACH
 from ikcore.problem import GoalKind
 from ikcore.resources import shipped_dir
 
@@ -366,7 +367,7 @@ def _open_scene(p: Problems, ref: str, where: str, base: Path, cache: dict[str, 
         problems: list[str] = []
         sc = None
         try:
-            sc = scene_io.load_scene(path if Path(ref).suffix else scene_io.preset_path(ref))
+            sc = scene_io.load_scene(path if Path(ref).suffix else opening.preset_path(ref))
         except FileFormatError as exc:
             problems = [f"scene {ref!r}: {loc + ': ' if loc else ''}{msg}" for loc, msg in problems_of(exc)]
         except IkError as exc:  # an unknown preset lists the presets
@@ -413,7 +414,7 @@ def _step(
             solver = p.string(sd.get("name"), f"{where}.solver.name") if "name" in sd else None
             params = copy.deepcopy(p.mapping(sd.get("params", {}), f"{where}.solver.params") or {})
         if solver is not None:
-            scene_io.check_solver(p, solver, params, f"{where}.solver")
+            scene_fields.check_solver(p, solver, params, f"{where}.solver")
     keep = None
     goals = scene.goals if scene is not None else ()
     if "goals" in d and (arr := p.array(d["goals"], f"{where}.goals")) is not None:
@@ -442,11 +443,11 @@ def _step(
                     w, f"goal {i} is a {goals[i].kind.value} goal; only position, pose and com targets move"
                 )
                 continue
-            v = p.vector(t, w, 3, bound=scene_io.MAX_REACH)
+            v = p.vector(t, w, 3, bound=MAX_REACH)
             targets.append(None if v is None else tuple(float(x) for x in v))
     q = None
     if d.get("q") is not None and model is not None:
-        v = p.vector(d["q"], f"{where}.q", model.nq, bound=scene_io.MAX_LENGTH)
+        v = p.vector(d["q"], f"{where}.q", model.nq, bound=MAX_LENGTH)
         q = None if v is None else tuple(float(x) for x in v)
     flags = {}
     for key in ("solve", "use_limits"):
@@ -469,7 +470,7 @@ def _step(
     if scene is not None and solver is not None and len(p.items) == n_before:  # as a scene is checked:
         try:  # the solver must take the step's goals (else opening the step could not solve)
             trial = dataclasses.replace(scene, solver=solver, solver_params=params, goals=goals)
-            scene_io.check_scene_solver(trial, p.file)
+            scene_fields.check_scene_solver(trial, p.file)
         except FileFormatError as exc:
             for _, msg in problems_of(exc):
                 p.add(f"{where}.solver", msg)
@@ -508,7 +509,9 @@ def _camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
         if v not in VIEWS:
             p.add(f"{where}.view", f"unknown view {v!r}; valid: {', '.join(VIEWS)}")
         out["view"] = v
-    cam = scene_io.check_camera(p, {k: v for k, v in d.items() if k != "view"}, where)  # the scene's checks
+    cam = scene_fields.check_camera(
+        p, {k: v for k, v in d.items() if k != "view"}, where
+    )  # the scene's checks
     return {**cam, **({"view": out["view"]} if "view" in out else {})}
 
 
@@ -537,9 +540,7 @@ def _motion(p: Problems, raw: Any, where: str, model: Any, view: dict[str, bool]
         arr = p.array(d.get("path"), f"{where}.path", max_len=10_000)
         if arr is not None and len(arr) < 2:
             p.add(f"{where}.path", "needs at least 2 points")
-        pts = [
-            p.vector(v, f"{where}.path[{i}]", 3, bound=scene_io.MAX_REACH) for i, v in enumerate(arr or [])
-        ]
+        pts = [p.vector(v, f"{where}.path[{i}]", 3, bound=MAX_REACH) for i, v in enumerate(arr or [])]
         out["path"] = tuple(tuple(float(x) for x in v) for v in pts if v is not None)
         out["goal"] = p.integer(d.get("goal", 0), f"{where}.goal", minimum=0)
         if kind == "timeline":
@@ -560,9 +561,9 @@ def _motion(p: Problems, raw: Any, where: str, model: Any, view: dict[str, bool]
             out["joint"] = j
         elif model is not None:
             p.add(f"{where}.joint", "must be a q index or a DOF name")
-        out["end"] = p.number(d.get("to"), f"{where}.to", bound=scene_io.MAX_LENGTH)
+        out["end"] = p.number(d.get("to"), f"{where}.to", bound=MAX_LENGTH)
         if "from" in d:
-            out["start"] = p.number(d["from"], f"{where}.from", bound=scene_io.MAX_LENGTH)
+            out["start"] = p.number(d["from"], f"{where}.from", bound=MAX_LENGTH)
     else:
         out["count"] = p.integer(d.get("count"), f"{where}.count", minimum=1, maximum=10_000)
         if not view.get("step_mode"):

@@ -19,7 +19,8 @@ import numpy as np
 from app.base.camera import OrbitCamera
 from app.base.state import AppState, UiToggles
 from ikcore import Model, forward_kinematics, site_positions
-from ikcore.io.scene import Scene, file_kind, list_presets, load_scene, open_file, preset_path, robot_scene
+from ikcore.io.opening import file_kind, list_presets, open_file, preset_path, robot_scene
+from ikcore.io.scene import Scene, load_scene
 from ikcore.resources import shipped_dir
 from ikcore.robots import PREFIX as ROBOT_PREFIX
 

@@ -15,23 +15,10 @@ from ._problems import FileProblemsError, Problems, problems_of, tree_problem
 from ._reading import MAX_FILE_BYTES, parse_json, read_text
 from .check import check_file
 from .dh_file import dh_from_dict, dh_from_text, dh_to_dict, load_dh
-from .scene import (
-    PRESET_MODELS,
-    SCENE_VERSION,
-    Scene,
-    check_camera,
-    file_kind,
-    list_presets,
-    load_scene,
-    migrate,
-    model_from_dict,
-    model_to_dict,
-    open_file,
-    preset_path,
-    save_scene,
-    scene_from_dict,
-    scene_to_dict,
-)
+from .opening import file_kind, list_presets, open_file, preset_path
+from .scene import SCENE_VERSION, Scene, load_scene, migrate, save_scene, scene_from_dict, scene_to_dict
+from .scene_fields import check_camera
+from .scene_model import PRESET_MODELS, model_from_dict, model_to_dict
 from .urdf import MimicJoint, UrdfImport, apply_mimic, import_urdf, load_urdf
 from .visuals import UrdfGeometry
 

@@ -28,7 +28,8 @@ from typing import TextIO
 from ..errors import FileFormatError, IkError
 from ..model import Model
 from ._problems import problems_of
-from .scene import Scene, file_kind, open_file, preset_path
+from .opening import file_kind, open_file, preset_path
+from .scene import Scene
 
 __all__ = ["check_file", "main", "silence_stdout"]
 

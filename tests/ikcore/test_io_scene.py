@@ -507,7 +507,7 @@ def test_solver_is_validated_against_the_registry_when_present(monkeypatch: pyte
     import dataclasses
     import types
 
-    import ikcore.io.scene as scene_mod
+    import ikcore.io.scene_fields as scene_mod
 
     @dataclasses.dataclass(frozen=True)
     class DlsParams:
@@ -556,7 +556,7 @@ def test_presets_module_models_are_unchanged() -> None:
 # RecursionError / a lone surrogate through.
 
 from ikcore.io.check import check_file  # noqa: E402
-from ikcore.io.scene import file_kind, open_file  # noqa: E402
+from ikcore.io.opening import file_kind, open_file  # noqa: E402
 
 
 def _two_link_scene(**extra: object) -> dict:

@@ -230,7 +230,7 @@ def test_the_default_goal_of_a_long_robot_can_be_saved_and_read_back(tmp_path) -
     MAX_REACH (what any valid model reaches), not by one link's MAX_LENGTH (found by the fuzzer:
     a DH robot's default goal could not be saved and reopened)."""
     from ikcore.io import load_scene, save_scene
-    from ikcore.io.scene import open_file
+    from ikcore.io.opening import open_file
 
     dh = tmp_path / "long.dh"
     dh.write_text("1e6 0 0 0\n1e6 0 0 0\n1e6 0 0 0\n")

@@ -20,7 +20,8 @@ from ikcore.errors import FileFormatError, MissingExtraError, UnknownNameError
 from ikcore.io.check import check_file
 from ikcore.io.check import main as check_main
 from ikcore.io.end_effector import _FINGER_NAME
-from ikcore.io.scene import load_scene, save_scene, scene_from_dict, up_transform
+from ikcore.io.scene import load_scene, save_scene, scene_from_dict
+from ikcore.io.scene_model import up_transform
 from ikcore.io.srdf import parse_srdf
 from ikcore.kinematics import center_of_mass, forward_kinematics, site_transforms
 from ikcore.model import JointKind
