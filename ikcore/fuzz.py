@@ -14,7 +14,7 @@ inserted, truncation, invalid UTF-8) — and opens it the way a user would:
 
 * ``dict``: :func:`~ikcore.io.scene.scene_from_dict` on the mutated tree (a script's path);
 * ``scene`` / ``urdf`` / ``dh`` files: the mutated text written to a file and opened with
-  :func:`~ikcore.io.scene.open_file` — the one loader behind ``ikplay check``, ``ikplay render``
+  :func:`~ikcore.io.opening.open_file` — the one loader behind ``ikplay check``, ``ikplay render``
   and the window;
 * a few fixed hostile files: a FIFO, a symlink to ``/dev/zero`` named ``.urdf``, a directory,
   an empty file, a ``.xacro``.

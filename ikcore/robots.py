@@ -10,13 +10,13 @@ the robots (:data:`GALLERY`, :func:`list_robots`) and opens one (:func:`open_rob
 
 * **the model**: the URDF through :func:`ikcore.io.urdf.import_urdf` — the root **fixed** for
   arms, hands, mobile bases and benches, **free** (6 DOF) for legged robots, humanoids and
-  flying robots; turned Z-up (:data:`~ikcore.io.scene.UP_AXES`: the ``human`` model is Y-up) and
+  flying robots; turned Z-up (:data:`~ikcore.io.scene_model.UP_AXES`: the ``human`` model is Y-up) and
   lifted so that the lowest foot stands on z = 0; its rest pose is the **home** posture: the
   SRDF's named ``group_state`` (``half_sitting``, ``standing``, ``default`` ...) where there is
   one, else the URDF's zero pose clipped to the limits;
 * **end effectors**: the SRDF's ``<end_effector>`` and ``<gripper>`` links where the SRDF names
   any; else (or for a legged robot whose SRDF names only feet) the tips of the movable chains
-  (:func:`ikcore.io.urdf.chain_tips`: never a finger), without cameras and other sensors, heads
+  (:func:`ikcore.io.end_effector.chain_tips`: never a finger), without cameras and other sensors, heads
   and wheels; a few robots name theirs in the catalogue (:attr:`GalleryRobot.end_effectors`);
 * **goals**: for legged robots and humanoids every foot is **planted** (flat-footed humanoids:
   a hard pose; point feet: a hard position) at its home pose, the centre of mass is held over
@@ -99,7 +99,7 @@ class GalleryRobot:
     posture: str | None = None
     """the SRDF ``group_state`` that is home (None: the SRDF's first, or the zero pose)."""
     up: str = "z"
-    """the file's up axis (:data:`~ikcore.io.scene.UP_AXES`)."""
+    """the file's up axis (:data:`~ikcore.io.scene_model.UP_AXES`)."""
     end_effectors: tuple[str, ...] = ()
     """links that are the end effectors, when the SRDF / the chain tips would not pick them."""
     feet: tuple[str, ...] = ()

@@ -171,7 +171,7 @@ def load_preset(name: str) -> AppState:
 
 
 def load_scene_file(path: str | Path) -> AppState:
-    """A fresh state for a scene, URDF or DH file, read by :func:`ikcore.io.scene.open_file` —
+    """A fresh state for a scene, URDF or DH file, read by :func:`ikcore.io.opening.open_file` —
     the loader ``ikplay check`` uses (FileFormatError names every problem and where; the caller
     keeps its current scene). The state has no ``scene_path`` (e.g. a restored autosave)."""
     return state_from_scene(open_file(Path(path)))
@@ -189,7 +189,7 @@ def open_path(path: str | Path) -> AppState:
 
 def load_robot_file(path: str | Path) -> AppState:
     """A URDF or DH file opened on its own: the robot at rest with a goal on its natural end
-    effector (see :func:`ikcore.io.scene.robot_scene`; drag the target from there)."""
+    effector (see :func:`ikcore.io.opening.robot_scene`; drag the target from there)."""
     p = Path(path)
     return state_from_scene(robot_scene(p, "urdf" if file_kind(p) == "urdf" else "dh"), p.stem)
 
@@ -198,7 +198,7 @@ def open_scene(name_or_path: str | Path) -> AppState:
     """A preset by name, a gallery robot (``example-robot-data:NAME``), or any file ``ikplay
     check`` reads (scene, URDF, DH) by path.
 
-    Files go through :func:`ikcore.io.scene.open_file`, the loader ``ikplay check`` uses, so
+    Files go through :func:`ikcore.io.opening.open_file`, the loader ``ikplay check`` uses, so
     what check accepts opens here and what it refuses raises the same located
     :class:`~ikcore.errors.FileFormatError` (the caller keeps its current scene). A name that is
     not an existing path and has no file suffix is a preset name.

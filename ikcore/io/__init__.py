@@ -9,6 +9,15 @@ Other JSON formats built on these files (the app's lesson files) use the same lo
 helpers: :class:`Problems` (collects every problem with its place, then raises one
 :class:`FileProblemsError`), :func:`read_text` / :func:`parse_json` (size- and depth-bounded
 reading), :func:`tree_problem`, :func:`problems_of` and :func:`check_camera`.
+
+Modules: :mod:`~ikcore.io.scene` (the :class:`Scene` and its round trip),
+:mod:`~ikcore.io.scene_model` (its ``model`` entry), :mod:`~ikcore.io.scene_fields` (goals,
+solver, settings, camera), :mod:`~ikcore.io.opening` (any file a user opens, the presets),
+:mod:`~ikcore.io.urdf` (URDF → model) with :mod:`~ikcore.io.visuals` and
+:mod:`~ikcore.io.end_effector`, :mod:`~ikcore.io.srdf`, :mod:`~ikcore.io.dh_file`,
+:mod:`~ikcore.io.meshes`, :mod:`~ikcore.io.check`; the shared helpers ``_problems`` (located
+problems), ``_reading`` (safe text and strict JSON), ``_writing`` (canonical JSON, atomic
+writes) and ``_xml`` (the safe line-numbered XML parse).
 """
 
 from ._problems import FileProblemsError, Problems, problems_of, tree_problem

@@ -316,7 +316,7 @@ def tree_problem(obj: Any, root: str = "$", *, max_depth: int = MAX_JSON_DEPTH) 
     Checks, without recursion (so a 100 000-level tree is fine to inspect): nesting deeper than
     ``max_depth``, object keys that are not strings, strings or keys that are not valid
     Unicode, and NaN / infinite floats (which a parsed file cannot hold either). Every loader of dicts calls this first, so a dict from a script meets the same rules
-    as a parsed file (which :func:`parse_json` checks the same way).
+    as a parsed file (which :func:`~ikcore.io._reading.parse_json` checks the same way).
     """
     stack: list[tuple[Any, str, int]] = [(obj, root, 1)]
     while stack:

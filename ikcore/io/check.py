@@ -5,14 +5,14 @@ any warnings as ``warning: ...`` lines, or one ``error: LOCATION: message`` line
 (``file:line`` for XML and text tables, ``file: $.json.path`` for JSON). Exit status: 0 when
 every file is valid, 1 when any file has problems, 2 for bad usage.
 
-Every file is opened by :func:`ikcore.io.scene.open_file`, the one loader the window and
-``ikplay render`` use too: its kind is decided by :func:`~ikcore.io.scene.file_kind` (``.urdf``
+Every file is opened by :func:`ikcore.io.opening.open_file`, the one loader the window and
+``ikplay render`` use too: its kind is decided by :func:`~ikcore.io.opening.file_kind` (``.urdf``
 / ``.xml`` → URDF, ``.dh`` → DH text table, ``.json`` → a DH table when it says ``"format":
 "dh"``, else a scene; ``.xacro`` is refused with the command that expands it; other names by
 their content), only regular files are read (a FIFO or a device is refused, never waited on),
 and a scene whose solver cannot take its goals is refused. Output to a closed pipe
 (``ikplay check F | head -c3``) ends quietly. A bare name that is not a file is a
-shipped preset (``ikplay check panda``), found where :func:`~ikcore.io.scene.preset_path` finds it.
+shipped preset (``ikplay check panda``), found where :func:`~ikcore.io.opening.preset_path` finds it.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def check_file(path: str | Path, *, root_free: bool = False) -> tuple[bool, list
     """Validate one file (or a shipped preset by name, as ``ikplay NAME`` opens it). Returns
     ``(ok, lines)``: the report lines ``check`` prints.
 
-    The file is opened by :func:`~ikcore.io.scene.open_file`, the loader the window and
+    The file is opened by :func:`~ikcore.io.opening.open_file`, the loader the window and
     ``ikplay render`` use, so ``ok`` here means the window opens it, and each ``error:`` line is
     the message opening it would give.
     """

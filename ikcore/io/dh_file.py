@@ -31,7 +31,7 @@ convention, angles, site, base and tool (``x y z [roll pitch yaw]``), then one r
     #   a        alpha    d        theta  kind      lower     upper    name
         0        1.5708   0.089159 0      revolute  -6.2832   6.2832   ur5_link1
 
-Errors are :class:`~ikcore.io._common.FileProblemsError` listing every problem, located by JSON
+Errors are :class:`~ikcore.io.FileProblemsError` listing every problem, located by JSON
 path (``panda.dh.json: $.rows[3].alpha``) or line (``ur5.dh:7``).
 """
 
@@ -59,7 +59,7 @@ _ROW_KEYS = ("a", "alpha", "d", "theta", "kind", "lower", "upper", "name")
 
 def load_dh(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> Model:
     """Read a DH file: JSON when the name ends in ``.json`` or the content starts with ``{``
-    (as :func:`ikcore.io.scene.file_kind` decides), else the text table form."""
+    (as :func:`ikcore.io.opening.file_kind` decides), else the text table form."""
     p = Path(path)
     text = read_text(p, max_bytes=max_bytes, what="DH file")
     if p.suffix.lower() == ".json" or (p.suffix.lower() != ".dh" and text.lstrip().startswith("{")):

@@ -31,7 +31,7 @@ def natural_end_effector(model: Model) -> str | None:
     """The site a default goal should hold: the tip of the longest movable chain, fingers ignored.
 
     The rule (it reads only the model, so a robot opened from a scene file gets the same answer as
-    the importer's :attr:`UrdfImport.end_effector`):
+    the importer's :attr:`~ikcore.io.urdf.UrdfImport.end_effector`):
 
     1. **Finger joints** are moving joints that are short (at most 3 moving joints in the subtree
        they start, themselves included) and either are named like a finger (the joint's or the

@@ -4,7 +4,7 @@
 through :mod:`collada`, pycollada) into a :class:`MeshData` — vertices, crease-angle normals,
 per-vertex colours from the file's materials (when it has any) and triangle indices, float32 /
 uint32 — cached per file (path, size and modification time) and triangle budget.
-:func:`load_visuals` does it for every shape of a :class:`~ikcore.io.urdf.RobotVisuals` (boxes,
+:func:`load_visuals` does it for every shape of a :class:`~ikcore.io.visuals.RobotVisuals` (boxes,
 cylinders and spheres become unit meshes scaled by the shape's transform) and says, in one line,
 which links could not be drawn (a missing or unreadable file: those links fall back to capsules).
 Nothing is ever fetched from the network and no error escapes: every failure is a line of text.

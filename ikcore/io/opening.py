@@ -108,7 +108,8 @@ def file_kind(path: str | os.PathLike[str], text: str | None = None) -> str:
 
 
 def open_file(path: str | os.PathLike[str], *, root_free: bool = False) -> Scene:
-    """Open any file a user may give — scene, URDF or DH (JSON or text) — as a :class:`Scene`.
+    """Open any file a user may give — scene, URDF or DH (JSON or text) — as a
+    :class:`~ikcore.io.scene.Scene`.
 
     The one loader behind ``ikplay check``, ``ikplay render`` and the window's File > Open, so
     what one accepts the others open, and what one refuses the others refuse with the same
@@ -125,7 +126,7 @@ def open_file(path: str | os.PathLike[str], *, root_free: bool = False) -> Scene
 def robot_scene(path: str | os.PathLike[str], key: str, *, root_free: bool = False) -> Scene:
     """A URDF (``key="urdf"``) or DH (``key="dh"``) file opened on its own: the robot at rest, the
     LM solver, and a goal on its natural end effector
-    (:func:`~ikcore.io.urdf.natural_end_effector`: the tip of the longest movable chain or the
+    (:func:`~ikcore.io.end_effector.natural_end_effector`: the tip of the longest movable chain or the
     frame its gripper hangs from, never a finger) — a full pose goal when at least 6 degrees of
     freedom move that site, else a position goal (a 2-link arm cannot hold a 6-D pose) — placed
     where that site is, so the arm starts solved.

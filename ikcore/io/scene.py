@@ -1,5 +1,11 @@
 """Scene files: a model, its goals, the solver and its parameters, the camera and display options.
 
+This module holds the :class:`Scene` value and its round trip (:func:`scene_from_dict`,
+:func:`load_scene`, :func:`scene_to_dict`, :func:`save_scene`, :func:`migrate`); the ``model``
+entry is read and written by :mod:`ikcore.io.scene_model`, the goals, solver, settings and camera
+by :mod:`ikcore.io.scene_fields`, and any file a user opens (scene, URDF, DH) and the shipped
+presets are found by :mod:`ikcore.io.opening`.
+
 A scene file is UTF-8 JSON (at most 20 MB), one object, **schema version 1**::
 
     {
@@ -24,16 +30,17 @@ towards +z, as in :mod:`app.base.camera`, which works in radians).
 
 ``MODEL`` is a *reference* or an *explicit* model:
 
-* ``{"preset": "panda", "args": {...}}`` — a model built in code (:data:`PRESET_MODELS`; ``args``
-  are keyword arguments of that function, numbers / strings / booleans only).
+* ``{"preset": "panda", "args": {...}}`` — a model built in code
+  (:data:`~ikcore.io.scene_model.PRESET_MODELS`; ``args`` are keyword arguments of that
+  function, numbers / strings / booleans only).
 * ``{"urdf": "robots/arm.urdf", "root_free": false, "root": {"xyz": [0, 0, 0], "rpy": [0, 0, 0]},
   "sites": {"tool": {"link": "l7", "xyz": [0, 0, 0.1], "rpy": [0, 0, 0]}}}`` — a URDF file,
   relative to the scene file (``root``: where the root link sits in the world, e.g. to stand a
   Y-up robot upright; ``root_free``: float it on a 6-DOF free joint; ``sites``: extra named
   sites besides the automatic one at every leaf link).
   ``"up": "y"`` names the file's up axis (``x``, ``y`` or ``z``, the default): the robot is
-  turned so that axis points up the world's +z (:func:`up_transform`; Y-up robots such as the
-  Laikago as Unitree publishes it), before ``root`` places it.
+  turned so that axis points up the world's +z (:func:`~ikcore.io.scene_model.up_transform`;
+  Y-up robots such as the Laikago as Unitree publishes it), before ``root`` places it.
 * ``{"robot": "example-robot-data:talos"}`` — a robot of the gallery by name
   (:mod:`ikcore.robots`, ``pip install ikplay[robots]``): its URDF, SRDF end effectors, root
   and home pose as :func:`ikcore.robots.open_robot` sets them up. Saving writes the name back,
@@ -78,7 +85,7 @@ Migration: :func:`migrate` upgrades older versions step by step (:data:`MIGRATIO
 "position"}``, ``"solver"`` a plain name with ``"solver_params"``) is read as version 1. A file
 from a newer version is refused with a message saying so.
 
-Every problem is reported as a :class:`~ikcore.io._common.FileProblemsError` (a
+Every problem is reported as a :class:`~ikcore.io.FileProblemsError` (a
 :class:`~ikcore.errors.FileFormatError`) listing *all* problems found, each located by a JSON path
 such as ``scene.json: $.goals[2].site``. Loading is a pure function: nothing is executed, nothing
 the caller holds is changed.
@@ -259,7 +266,7 @@ def scene_from_dict(
 
     ``location`` names the source in messages; ``base_dir`` resolves the model's relative paths.
     Collects every problem it can find and raises one
-    :class:`~ikcore.io._common.FileProblemsError` listing them all.
+    :class:`~ikcore.io.FileProblemsError` listing them all.
     """
     _check_tree(data, location)
     d = migrate(data, location=location)
@@ -333,7 +340,7 @@ def load_scene(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES)
     """Read and validate a scene file (see the module docstring for the schema).
 
     Raises :class:`~ikcore.errors.FileFormatError` (a
-    :class:`~ikcore.io._common.FileProblemsError` when the content is invalid) naming the file and
+    :class:`~ikcore.io.FileProblemsError` when the content is invalid) naming the file and
     each place. Pure: nothing outside the returned Scene is created or changed.
     """
     p = Path(path)
@@ -390,7 +397,7 @@ def scene_to_dict(scene: Scene, *, relative_to: str | os.PathLike[str] | None = 
 
 
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
-    """Write a scene file atomically (:func:`~ikcore.io._common.atomic_write_text`: temp file in
+    """Write a scene file atomically (:func:`~ikcore.io._writing.atomic_write_text`: temp file in
     the same folder, fsync, ``os.replace``; a symlink stays a link, the file keeps its mode).
 
     A crash or an exception mid-write leaves any previous file at ``path`` intact; an exception

@@ -151,7 +151,7 @@ def model_from_dict(
 
     ``location`` names the source in error messages (e.g. a file name); ``base_dir`` resolves
     relative paths of references (default: the current directory). Raises
-    :class:`~ikcore.io._common.FileProblemsError` listing every problem found.
+    :class:`~ikcore.io.FileProblemsError` listing every problem found.
     """
     _check_tree(data, location)
     p = Problems(location)
@@ -551,8 +551,8 @@ def _loc(file: str, where: str) -> str:
 
 
 def _check_tree(data: Any, location: str, root: str = "$") -> None:
-    """Refuse a tree nested too deeply or holding invalid Unicode (as :func:`parse_json` does for
-    files), before anything walks it recursively."""
+    """Refuse a tree nested too deeply or holding invalid Unicode (as
+    :func:`~ikcore.io._reading.parse_json` does for files), before anything walks it recursively."""
     bad = tree_problem(data, root)
     if bad is not None:
         raise FileFormatError(bad[1], _loc(location, bad[0]))

@@ -15,9 +15,9 @@ error):
 * ``<virtual_joint type=>`` → :attr:`Srdf.floating` when it is floating (the robot's base moves).
 
 The XML is parsed by the URDF importer's parser (:mod:`defusedxml`: no entities, no external
-DTD; every problem located as ``file:line``), capped at :data:`~ikcore.io._common.MAX_FILE_BYTES`.
+DTD; every problem located as ``file:line``), capped at :data:`~ikcore.io.MAX_FILE_BYTES`.
 A malformed file or a required attribute missing raises
-:class:`~ikcore.io._common.FileProblemsError` listing each problem with its line.
+:class:`~ikcore.io.FileProblemsError` listing each problem with its line.
 """
 
 from __future__ import annotations

@@ -1,5 +1,9 @@
 """URDF import: a robot description (ROS's XML format) → :class:`~ikcore.model.Model`.
 
+This module builds the model (:func:`import_urdf`, :func:`load_urdf`, mimic joints); the safe
+line-numbered XML parse it shares with the SRDF reader is :mod:`ikcore.io._xml`, the visual
+shapes and mesh lookup :mod:`ikcore.io.visuals`, the end-effector rule :mod:`ikcore.io.end_effector`.
+
 What is read (lengths in metres, angles in radians, masses in kg):
 
 * every ``<link>`` becomes a body with the link's name; its frame is the URDF link frame. The
@@ -34,17 +38,19 @@ What is read (lengths in metres, angles in radians, masses in kg):
 * sites: one at every leaf link's frame (links without children: end effectors, feet, cameras),
   named like the link, plus the named ones passed in ``sites``, plus one at a gripper's hand link
   when that hand is the natural end effector and has no frame of its own.
-* :attr:`UrdfImport.end_effector` names the natural end effector (:func:`natural_end_effector`:
-  the tip of the longest movable chain, or the frame a gripper hangs from; never a finger).
+* :attr:`UrdfImport.end_effector` names the natural end effector
+  (:func:`~ikcore.io.end_effector.natural_end_effector`: the tip of the longest movable chain,
+  or the frame a gripper hangs from; never a finger).
 * ``<visual>`` shapes — boxes, cylinders, spheres and meshes, each with its ``<origin>``, a
   mesh's ``scale`` and the ``<material>`` colour (given inline or by the name of a robot-level
-  ``<material>``) — become :attr:`UrdfImport.visuals`, a :class:`RobotVisuals` (plain data; the
-  viewer draws it, :mod:`ikcore.io.meshes` reads the mesh files). A mesh ``filename`` is resolved
-  on the local disk only (:func:`resolve_mesh`: ``package://``, ``file://``, relative and
-  absolute paths; never fetched from the network); a mesh that is not found is listed in
-  :attr:`RobotVisuals.missing` and its link is drawn as capsules. Visual geometry never changes
-  the kinematics, so a problem in it (a mesh ``scale="1 1 1 1"``, a box with two sizes) is a
-  warning and never refuses the robot; everything the model uses is validated.
+  ``<material>``) — become :attr:`UrdfImport.visuals`, a :class:`~ikcore.io.visuals.RobotVisuals`
+  (plain data; the viewer draws it, :mod:`ikcore.io.meshes` reads the mesh files). A mesh
+  ``filename`` is resolved on the local disk only (:func:`~ikcore.io.visuals.resolve_mesh`:
+  ``package://``, ``file://``, relative and absolute paths; never fetched from the network); a
+  mesh that is not found is listed in :attr:`~ikcore.io.visuals.RobotVisuals.missing` and its
+  link is drawn as capsules. Visual geometry never changes the kinematics, so a problem in it (a
+  mesh ``scale="1 1 1 1"``, a box with two sizes) is a warning and never refuses the robot;
+  everything the model uses is validated.
 
 Everything else (``<transmission>``, ``<gazebo>``, ``<safety_controller>``, ``<dynamics>``,
 ``<calibration>``, PyBullet's ``<contact>``, ...) is ignored with one warning per element name,
@@ -56,7 +62,7 @@ in PyBullet's ``diff_ring.urdf``) is accepted, with every reported line still th
 Safety: the XML is parsed with :mod:`defusedxml` (entity declarations, entity expansion bombs and
 external entities / DTDs are refused), the file is capped at 20 MB and must be UTF-8 text, and
 a robot with more than :data:`~ikcore.model.MAX_BODIES` links is refused before any model is
-allocated. Every problem found raises a :class:`~ikcore.io._common.FileProblemsError` (a
+allocated. Every problem found raises a :class:`~ikcore.io.FileProblemsError` (a
 :class:`~ikcore.errors.FileFormatError`) listing each problem with its line.
 
 ``.xacro`` files must be expanded first (``xacro robot.urdf.xacro > robot.urdf``); a xacro file
@@ -129,10 +135,10 @@ class UrdfImport(NamedTuple):
     geometry: dict[str, tuple[UrdfGeometry, ...]]
     """visual primitives by link name."""
     end_effector: str | None = None
-    """the site a default goal should hold (:func:`natural_end_effector`): the tip of the longest
-    movable chain, or the frame the gripper hangs from; never a finger."""
+    """the site a default goal should hold (:func:`~ikcore.io.end_effector.natural_end_effector`):
+    the tip of the longest movable chain, or the frame the gripper hangs from; never a finger."""
     visuals: RobotVisuals | None = None
-    """the links' visual shapes with their mesh files resolved (:class:`RobotVisuals`)."""
+    """the links' visual shapes with their mesh files resolved (:class:`~ikcore.io.visuals.RobotVisuals`)."""
 
 
 _WHY = {
@@ -163,8 +169,8 @@ def import_urdf(
     ``root`` (4×4, default identity) places the root link in the world — e.g. to stand a Y-up
     robot upright in ikplay's Z-up world (the Laikago file needs ``rpy = (π/2, 0, π)``). With
     ``root_free`` the free joint's axes stay world-aligned and q = 0 is this pose.
-    ``mesh_path``: more folders to find visual meshes in (:func:`resolve_mesh`), after the URDF's
-    own folder and its parents.
+    ``mesh_path``: more folders to find visual meshes in (:func:`~ikcore.io.visuals.resolve_mesh`),
+    after the URDF's own folder and its parents.
     Returns an :class:`UrdfImport`; raises :class:`~ikcore.errors.FileFormatError` for a file that
     cannot be read, is not well-formed / safe XML or is not a valid URDF (every problem listed).
     """
