@@ -65,7 +65,16 @@ from typing import Any
 from app.base.camera import VIEWS
 from app.features.formulas import FORMULA_IDS
 from ikcore.errors import FileFormatError, IkError
-from ikcore.io import Problems, opening, parse_json, problems_of, read_text, scene_fields, tree_problem
+from ikcore.io import (
+    Problems,
+    check_camera,
+    opening,
+    parse_json,
+    problems_of,
+    read_text,
+    scene_fields,
+    tree_problem,
+)
 from ikcore.io import scene as scene_io
 from ikcore.model import MAX_LENGTH, MAX_REACH
 from ikcore.problem import GoalKind
@@ -509,9 +518,7 @@ def _camera(p: Problems, raw: Any, where: str) -> dict[str, Any]:
         if v not in VIEWS:
             p.add(f"{where}.view", f"unknown view {v!r}; valid: {', '.join(VIEWS)}")
         out["view"] = v
-    cam = scene_fields.check_camera(
-        p, {k: v for k, v in d.items() if k != "view"}, where
-    )  # the scene's checks
+    cam = check_camera(p, {k: v for k, v in d.items() if k != "view"}, where)  # the scene's checks
     return {**cam, **({"view": out["view"]} if "view" in out else {})}
 
 
