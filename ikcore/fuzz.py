@@ -14,7 +14,7 @@ inserted, truncation, invalid UTF-8) — and opens it the way a user would:
 
 * ``dict``: :func:`~ikcore.io.scene.scene_from_dict` on the mutated tree (a script's path);
 * ``scene`` / ``urdf`` / ``dh`` files: the mutated text written to a file and opened with
-  :func:`~ikcore.io.scene.open_file` — the one loader behind ``ikplay check``, ``ikplay render``
+  :func:`~ikcore.io.opening.open_file` — the one loader behind ``ikplay check``, ``ikplay render``
   and the window;
 * a few fixed hostile files: a FIFO, a symlink to ``/dev/zero`` named ``.urdf``, a directory,
   an empty file, a ``.xacro``.
@@ -203,7 +203,7 @@ def seeds(root: Path = ROOT) -> dict[str, list[Path]]:
 
 def _loads(p: Path) -> bool:
     """Seeds must open as they are (a scene pointing at a robot outside the repository does not)."""
-    from .io.scene import open_file
+    from .io.opening import open_file
 
     try:
         open_file(p)
@@ -431,7 +431,7 @@ def exercise(scene: Any, base_dir: Path | None = None) -> None:
     Save → Open returning an equivalent scene.
     """
     from . import solvers
-    from .io._common import dumps_json
+    from .io._writing import dumps_json
     from .io.check import _scene_summary
     from .io.scene import scene_from_dict, scene_to_dict
     from .kinematics import forward_kinematics, reach_sphere, site_positions
@@ -478,7 +478,7 @@ def _finite(what: str, a: Any) -> None:
 
 def _located(exc: IkError, location: str) -> bool:
     """True when the refusal names its place: a FileFormatError located in the case's file."""
-    from .io._common import problems_of
+    from .io._problems import problems_of
 
     if not isinstance(exc, FileFormatError):
         return False
@@ -514,7 +514,8 @@ def run_case(
     case: Case, folder: Path, on_accepted: Callable[[Any, Case], None] | None = None
 ) -> tuple[str, str]:
     """``("refused" | "accepted" | "untyped" | "broken", detail)`` for one case."""
-    from .io.scene import open_file, scene_from_dict
+    from .io.opening import open_file
+    from .io.scene import scene_from_dict
 
     folder = folder / case.folder
     if case.kind == "dict":

@@ -10,13 +10,13 @@ the robots (:data:`GALLERY`, :func:`list_robots`) and opens one (:func:`open_rob
 
 * **the model**: the URDF through :func:`ikcore.io.urdf.import_urdf` — the root **fixed** for
   arms, hands, mobile bases and benches, **free** (6 DOF) for legged robots, humanoids and
-  flying robots; turned Z-up (:data:`~ikcore.io.scene.UP_AXES`: the ``human`` model is Y-up) and
+  flying robots; turned Z-up (:data:`~ikcore.io.scene_model.UP_AXES`: the ``human`` model is Y-up) and
   lifted so that the lowest foot stands on z = 0; its rest pose is the **home** posture: the
   SRDF's named ``group_state`` (``half_sitting``, ``standing``, ``default`` ...) where there is
   one, else the URDF's zero pose clipped to the limits;
 * **end effectors**: the SRDF's ``<end_effector>`` and ``<gripper>`` links where the SRDF names
   any; else (or for a legged robot whose SRDF names only feet) the tips of the movable chains
-  (:func:`ikcore.io.urdf.chain_tips`: never a finger), without cameras and other sensors, heads
+  (:func:`ikcore.io.end_effector.chain_tips`: never a finger), without cameras and other sensors, heads
   and wheels; a few robots name theirs in the catalogue (:attr:`GalleryRobot.end_effectors`);
 * **goals**: for legged robots and humanoids every foot is **planted** (flat-footed humanoids:
   a hard pose; point feet: a hard position) at its home pose, the centre of mass is held over
@@ -49,7 +49,7 @@ from .errors import MissingExtraError, unknown_name
 from .model import Model
 
 if TYPE_CHECKING:
-    from .io.urdf import RobotVisuals
+    from .io.visuals import RobotVisuals
 
 __all__ = [
     "DISTRIBUTION",
@@ -99,7 +99,7 @@ class GalleryRobot:
     posture: str | None = None
     """the SRDF ``group_state`` that is home (None: the SRDF's first, or the zero pose)."""
     up: str = "z"
-    """the file's up axis (:data:`~ikcore.io.scene.UP_AXES`)."""
+    """the file's up axis (:data:`~ikcore.io.scene_model.UP_AXES`)."""
     end_effectors: tuple[str, ...] = ()
     """links that are the end effectors, when the SRDF / the chain tips would not pick them."""
     feet: tuple[str, ...] = ()
@@ -345,9 +345,10 @@ def open_robot(name: str) -> RobotSetup:
     Raises :class:`~ikcore.errors.MissingExtraError` without the extra, UnknownNameError for a
     name not in :data:`GALLERY`, FileFormatError if an installed file cannot be read.
     """
-    from .io.scene import up_transform
+    from .io.end_effector import chain_tips
+    from .io.scene_model import up_transform
     from .io.srdf import load_srdf
-    from .io.urdf import chain_tips, import_urdf
+    from .io.urdf import import_urdf
     from .kinematics import forward_kinematics, site_positions
 
     robot = entry(name)
@@ -465,7 +466,8 @@ def gallery_scene(name: str):
     (:func:`goals_for`); the model is kept as the reference ``{"robot": "example-robot-data:NAME"}``
     so saving writes the name, never the files. The solver is ``prioritized`` when feet are
     planted (hard goals), else ``lm``."""
-    from .io.scene import Scene, check_scene_solver
+    from .io.scene import Scene
+    from .io.scene_fields import check_scene_solver
 
     setup = open_robot(entry(name).name)
     r = setup.robot

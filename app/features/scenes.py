@@ -19,7 +19,8 @@ import numpy as np
 from app.base.camera import OrbitCamera
 from app.base.state import AppState, UiToggles
 from ikcore import Model, forward_kinematics, site_positions
-from ikcore.io.scene import Scene, file_kind, list_presets, load_scene, open_file, preset_path, robot_scene
+from ikcore.io.opening import file_kind, list_presets, open_file, preset_path, robot_scene
+from ikcore.io.scene import Scene, load_scene
 from ikcore.resources import shipped_dir
 from ikcore.robots import PREFIX as ROBOT_PREFIX
 
@@ -170,7 +171,7 @@ def load_preset(name: str) -> AppState:
 
 
 def load_scene_file(path: str | Path) -> AppState:
-    """A fresh state for a scene, URDF or DH file, read by :func:`ikcore.io.scene.open_file` —
+    """A fresh state for a scene, URDF or DH file, read by :func:`ikcore.io.opening.open_file` —
     the loader ``ikplay check`` uses (FileFormatError names every problem and where; the caller
     keeps its current scene). The state has no ``scene_path`` (e.g. a restored autosave)."""
     return state_from_scene(open_file(Path(path)))
@@ -188,7 +189,7 @@ def open_path(path: str | Path) -> AppState:
 
 def load_robot_file(path: str | Path) -> AppState:
     """A URDF or DH file opened on its own: the robot at rest with a goal on its natural end
-    effector (see :func:`ikcore.io.scene.robot_scene`; drag the target from there)."""
+    effector (see :func:`ikcore.io.opening.robot_scene`; drag the target from there)."""
     p = Path(path)
     return state_from_scene(robot_scene(p, "urdf" if file_kind(p) == "urdf" else "dh"), p.stem)
 
@@ -197,7 +198,7 @@ def open_scene(name_or_path: str | Path) -> AppState:
     """A preset by name, a gallery robot (``example-robot-data:NAME``), or any file ``ikplay
     check`` reads (scene, URDF, DH) by path.
 
-    Files go through :func:`ikcore.io.scene.open_file`, the loader ``ikplay check`` uses, so
+    Files go through :func:`ikcore.io.opening.open_file`, the loader ``ikplay check`` uses, so
     what check accepts opens here and what it refuses raises the same located
     :class:`~ikcore.errors.FileFormatError` (the caller keeps its current scene). A name that is
     not an existing path and has no file suffix is a preset name.

@@ -9,37 +9,27 @@ Other JSON formats built on these files (the app's lesson files) use the same lo
 helpers: :class:`Problems` (collects every problem with its place, then raises one
 :class:`FileProblemsError`), :func:`read_text` / :func:`parse_json` (size- and depth-bounded
 reading), :func:`tree_problem`, :func:`problems_of` and :func:`check_camera`.
+
+Modules: :mod:`~ikcore.io.scene` (the :class:`Scene` and its round trip),
+:mod:`~ikcore.io.scene_model` (its ``model`` entry), :mod:`~ikcore.io.scene_fields` (goals,
+solver, settings, camera), :mod:`~ikcore.io.opening` (any file a user opens, the presets),
+:mod:`~ikcore.io.urdf` (URDF → model) with :mod:`~ikcore.io.visuals` and
+:mod:`~ikcore.io.end_effector`, :mod:`~ikcore.io.srdf`, :mod:`~ikcore.io.dh_file`,
+:mod:`~ikcore.io.meshes`, :mod:`~ikcore.io.check`; the shared helpers ``_problems`` (located
+problems), ``_reading`` (safe text and strict JSON), ``_writing`` (canonical JSON, atomic
+writes) and ``_xml`` (the safe line-numbered XML parse).
 """
 
-from ._common import (
-    MAX_FILE_BYTES,
-    FileProblemsError,
-    Problems,
-    parse_json,
-    problems_of,
-    read_text,
-    tree_problem,
-)
+from ._problems import FileProblemsError, Problems, problems_of, tree_problem
+from ._reading import MAX_FILE_BYTES, parse_json, read_text
 from .check import check_file
 from .dh_file import dh_from_dict, dh_from_text, dh_to_dict, load_dh
-from .scene import (
-    PRESET_MODELS,
-    SCENE_VERSION,
-    Scene,
-    check_camera,
-    file_kind,
-    list_presets,
-    load_scene,
-    migrate,
-    model_from_dict,
-    model_to_dict,
-    open_file,
-    preset_path,
-    save_scene,
-    scene_from_dict,
-    scene_to_dict,
-)
-from .urdf import MimicJoint, UrdfGeometry, UrdfImport, apply_mimic, import_urdf, load_urdf
+from .opening import file_kind, list_presets, open_file, preset_path
+from .scene import SCENE_VERSION, Scene, load_scene, migrate, save_scene, scene_from_dict, scene_to_dict
+from .scene_fields import check_camera
+from .scene_model import PRESET_MODELS, model_from_dict, model_to_dict
+from .urdf import MimicJoint, UrdfImport, apply_mimic, import_urdf, load_urdf
+from .visuals import UrdfGeometry
 
 __all__ = [
     "MAX_FILE_BYTES",

@@ -15,9 +15,9 @@ error):
 * ``<virtual_joint type=>`` → :attr:`Srdf.floating` when it is floating (the robot's base moves).
 
 The XML is parsed by the URDF importer's parser (:mod:`defusedxml`: no entities, no external
-DTD; every problem located as ``file:line``), capped at :data:`~ikcore.io._common.MAX_FILE_BYTES`.
+DTD; every problem located as ``file:line``), capped at :data:`~ikcore.io.MAX_FILE_BYTES`.
 A malformed file or a required attribute missing raises
-:class:`~ikcore.io._common.FileProblemsError` listing each problem with its line.
+:class:`~ikcore.io.FileProblemsError` listing each problem with its line.
 """
 
 from __future__ import annotations
@@ -26,8 +26,9 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from ._common import MAX_FILE_BYTES, Problems, read_text
-from .urdf import _blank_late_declaration, _line, _parse_xml
+from ._problems import Problems
+from ._reading import MAX_FILE_BYTES, read_text
+from ._xml import _blank_late_declaration, _line, _parse_xml
 
 __all__ = ["Srdf", "SrdfEndEffector", "SrdfGripper", "load_srdf", "parse_srdf"]
 

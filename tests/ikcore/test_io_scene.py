@@ -507,7 +507,7 @@ def test_solver_is_validated_against_the_registry_when_present(monkeypatch: pyte
     import dataclasses
     import types
 
-    import ikcore.io.scene as scene_mod
+    import ikcore.io.scene_fields as scene_mod
 
     @dataclasses.dataclass(frozen=True)
     class DlsParams:
@@ -556,7 +556,7 @@ def test_presets_module_models_are_unchanged() -> None:
 # RecursionError / a lone surrogate through.
 
 from ikcore.io.check import check_file  # noqa: E402
-from ikcore.io.scene import file_kind, open_file  # noqa: E402
+from ikcore.io.opening import file_kind, open_file  # noqa: E402
 
 
 def _two_link_scene(**extra: object) -> dict:
@@ -784,7 +784,7 @@ def test_escapes_found_by_the_long_fuzz_run_are_located_errors(tmp_path: Path) -
     nul = {"version": 1, "model": {"dh": "robot.dh\x00"}}
     with pytest.raises(FileFormatError, match=r"s.json: \$\.model\.dh: .* cannot hold a NUL character"):
         scene_from_dict(nul, location="s.json")
-    from ikcore.io._common import read_text
+    from ikcore.io._reading import read_text
 
     with pytest.raises(FileFormatError, match="the path holds a NUL character"):
         read_text("a\x00b.json")
