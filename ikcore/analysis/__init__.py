@@ -3,10 +3,14 @@ target, configuration-space sections, singularities and manipulability, continui
 
 Pure numpy, no GL. Modules:
 
-* :mod:`~ikcore.analysis.workspace` — exact 2-link region (annulus cut by limits), sampled 2D maps
-  and 3D voxels with outlines and dexterity, ``reachability_query``
-* :mod:`~ikcore.analysis.solutions` — analytic branches, batched multi-start + clustering,
-  discrete vs connected (null-space walks)
+* :mod:`~ikcore.analysis.workspace` — the best description of a site's reachable set and
+  ``reachability_query`` on it, built from
+  :mod:`~ikcore.analysis.two_link_region` (exact 2-link region: annulus cut by limits),
+  :mod:`~ikcore.analysis.reach_map2d` (sampled 2D maps with outlines, dexterity, IK-checked cells),
+  :mod:`~ikcore.analysis.reach_voxels` (sampled 3D voxels) and
+  :mod:`~ikcore.analysis.reach_sampling` (random configurations, binning)
+* :mod:`~ikcore.analysis.solutions` — analytic branches, batched multi-start + clustering
+* :mod:`~ikcore.analysis.self_motion` — discrete vs connected solutions (null-space walks)
 * :mod:`~ikcore.analysis.cspace` — error heatmaps over two DOF, singular curves, solver paths,
   the line section θ0 + c·θ*
 * :mod:`~ikcore.analysis.manipulability` — singular values, condition number, Yoshikawa measure,
@@ -28,37 +32,30 @@ from .continuity import (
 )
 from .cspace import CSpaceMap, LineSection, cspace_map, cspace_path, default_range, line_section
 from .manipulability import Manipulability, manipulability
+from .reach_map2d import (
+    CELL_IK_REACHED,
+    CELL_NOT_SAMPLED,
+    CELL_SAMPLED,
+    CELL_UNREACHABLE,
+    ReachMap2D,
+    enclosed_cells,
+    reach_extent,
+    reachability_map_2d,
+    verify_empty_cells,
+)
+from .reach_sampling import sample_site_points
+from .reach_voxels import ReachVoxels, reachability_voxels
+from .self_motion import Connectivity, is_connected, null_space_walk
 from .solutions import (
     DEFAULT_CLUSTER_TOL,
-    Connectivity,
     Solution,
     SolutionSet,
     analytic_solutions,
     find_solutions,
     fit_to_limits,
-    is_connected,
-    null_space_walk,
 )
-from .workspace import (
-    CELL_IK_REACHED,
-    CELL_NOT_SAMPLED,
-    CELL_SAMPLED,
-    CELL_UNREACHABLE,
-    Arc,
-    ReachMap2D,
-    ReachQuery,
-    ReachVoxels,
-    TwoLinkRegion,
-    enclosed_cells,
-    reach_extent,
-    reachability_map_2d,
-    reachability_query,
-    reachability_voxels,
-    sample_site_points,
-    two_link_region,
-    verify_empty_cells,
-    workspace,
-)
+from .two_link_region import Arc, TwoLinkRegion, two_link_region
+from .workspace import ReachQuery, reachability_query, workspace
 
 __all__ = [
     "CELL_IK_REACHED",

@@ -5,7 +5,7 @@
   ``√w`` (so ``|e|² = Σ w_i |e_i|²``, the objective every solver minimises), locked entries with
   zero Jacobian columns, and the largest position / orientation residual over the goals.
 * :func:`refine` / :func:`refine_to_points` — the multi-start refinement of
-  :mod:`ikcore.analysis.solutions` and :mod:`ikcore.analysis.workspace`: a thin driver of the
+  :mod:`ikcore.analysis.solutions` and :mod:`ikcore.analysis.reach_map2d`: a thin driver of the
   solvers' damped least squares (:func:`ikcore.solvers.drivers.batch_solve`, what
   :func:`~ikcore.solvers.solve_batch` runs: one vectorised batch over the seeds, the Jacobian
   methods' one per-iteration rule; without the proof test of stopped seeds) with the analysis' settings —
