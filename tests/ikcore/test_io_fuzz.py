@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ikcore.errors import IkError
-from ikcore.fuzz import INSERTS
+from ikcore.fuzz_cases import INSERTS
 from ikcore.io import dh_from_dict, dh_from_text, import_urdf, scene_from_dict
 from ikcore.io._common import decode_text, parse_json
 
@@ -218,24 +218,24 @@ def test_seeded_fuzzer_ci_run() -> None:
 
 
 def test_fuzzer_is_reproducible_and_mutates() -> None:
-    from ikcore import fuzz
+    from ikcore import fuzz_cases
 
-    a = [(c.kind, c.seed, c.mutations) for c in fuzz.cases(60, seed=7)]
-    b = [(c.kind, c.seed, c.mutations) for c in fuzz.cases(60, seed=7)]
-    c = [(c.kind, c.seed, c.mutations) for c in fuzz.cases(60, seed=8)]
+    a = [(c.kind, c.seed, c.mutations) for c in fuzz_cases.cases(60, seed=7)]
+    b = [(c.kind, c.seed, c.mutations) for c in fuzz_cases.cases(60, seed=7)]
+    c = [(c.kind, c.seed, c.mutations) for c in fuzz_cases.cases(60, seed=8)]
     assert a == b and a != c
     assert all(m for _, _, m in a)
-    seeds = fuzz.seeds()
+    seeds = fuzz_cases.seeds()
     assert len(seeds["scene"]) >= 10 and seeds["urdf"] and seeds["dh"] and seeds["dh_json"]
 
 
 def test_fuzzer_counts_escapes_and_broken_scenes(monkeypatch: pytest.MonkeyPatch) -> None:
     """The fuzzer itself can fail: an untyped exception and an accepted scene that breaks are
     counted (and the command exits 1)."""
-    from ikcore import fuzz
+    from ikcore import fuzz, fuzz_cases
     from ikcore.io import scene as scene_mod
 
-    files = fuzz.seeds()  # before the patch: the seeds are checked to load
+    files = fuzz_cases.seeds()  # before the patch: the seeds are checked to load
     calls = {"n": 0}
     real = scene_mod.scene_from_dict
 
@@ -262,12 +262,12 @@ def test_mutator_survives_its_own_hostile_values() -> None:
     itself (before: OverflowError multiplying 10**400 by 1e6 stopped a --long run)."""
     import random
 
-    from ikcore import fuzz
+    from ikcore import fuzz_cases
 
     rng = random.Random(3)
     tree: object = {"a": [10**400, 2, 1.5, "x"], "b": {"c": None}}
     for _ in range(2000):
-        out, done = fuzz.mutate_tree(tree, rng)
+        out, done = fuzz_cases.mutate_tree(tree, rng)
         assert done
         if isinstance(out, dict) and out and not any("nested" in d for d in done):
             tree = out  # mutate the mutant next (deep ones are left: they only get deeper)
