@@ -37,7 +37,8 @@ from .kinematics import (
     site_positions,
     site_transforms,
 )
-from .model import JointKind, Model, ModelBuilder, chain
+from .model import JointKind, Model
+from .model_builder import ModelBuilder, chain
 
 __all__ = [
     "FileFormatError",

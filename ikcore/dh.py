@@ -20,7 +20,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import ModelError
-from .model import JointKind, Model, ModelBuilder
+from .model import JointKind, Model
+from .model_builder import ModelBuilder
 from .spatial import make_transform, rot_x, rot_z
 
 __all__ = ["DHRow", "model_from_dh"]

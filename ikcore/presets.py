@@ -11,7 +11,8 @@ import math
 import numpy as np
 
 from .dh import DHRow, model_from_dh
-from .model import JointKind, Model, ModelBuilder, chain
+from .model import JointKind, Model
+from .model_builder import ModelBuilder, chain
 from .spatial import make_transform
 
 __all__ = [

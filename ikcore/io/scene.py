@@ -100,7 +100,8 @@ from numpy.typing import NDArray
 
 from .. import presets
 from ..errors import FileFormatError, IkError
-from ..model import MAX_BODIES, MAX_LENGTH, MAX_REACH, JointKind, Model, ModelBuilder
+from ..model import MAX_BODIES, MAX_LENGTH, MAX_REACH, JointKind, Model
+from ..model_builder import ModelBuilder
 from ..problem import (
     Goal,
     GoalKind,

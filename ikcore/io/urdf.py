@@ -82,7 +82,8 @@ from defusedxml.ElementTree import DefusedXMLParser
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import FileFormatError, IkError
-from ..model import MAX_BODIES, JointKind, Model, ModelBuilder
+from ..model import MAX_BODIES, JointKind, Model
+from ..model_builder import ModelBuilder
 from ..spatial import make_transform, rotation_aligning_z
 from ._common import MAX_FILE_BYTES, Problems, decode_text, read_text
 

@@ -19,7 +19,7 @@ import pytest
 import ikcore as ik
 from ikcore import presets
 from ikcore.compiled import kernels
-from ikcore.model import ModelBuilder
+from ikcore.model_builder import ModelBuilder
 from ikcore.problem import Problem, Status, com_goal, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import LMParams, evaluate, solve
 from ikcore.solvers import _lmkernel as K

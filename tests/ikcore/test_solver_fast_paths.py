@@ -11,7 +11,7 @@ import pytest
 import ikcore as ik
 from ikcore import presets
 from ikcore.kinematics.chain import serial_chain as chain_code
-from ikcore.model import ModelBuilder
+from ikcore.model_builder import ModelBuilder
 from ikcore.problem import GoalKind, Problem, Status, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import LMParams, solve, solve_batch
 from ikcore.solvers._lmkernel import run_batch

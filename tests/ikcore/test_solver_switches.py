@@ -13,7 +13,7 @@ import pytest
 
 import ikcore as ik
 from ikcore import presets
-from ikcore.model import ModelBuilder
+from ikcore.model_builder import ModelBuilder
 from ikcore.problem import Problem, SolveResult, Status, pose_goal, position_goal
 from ikcore.solvers import (
     CCDParams,
