@@ -63,7 +63,7 @@ from .base import BatchResult, Settings, SolverInfo, SolverParams, SolverState, 
 from .ccd import CCDMethod, CCDParams
 from .evaluate import Evaluator
 from .fabrik import FABRIKMethod, FABRIKParams
-from .fabrik import check_model as fabrik_check_model
+from .fabrik_spatial import check_model as fabrik_check_model
 from .jacobian import (
     DLSMethod,
     DLSParams,

@@ -16,7 +16,9 @@ from ikcore.errors import SolverError
 from ikcore.problem import Problem, Status, pose_goal, position_goal
 from ikcore.solvers import FABRIKParams, solve, solve_batch
 from ikcore.solvers.drivers import batch_solve
-from ikcore.solvers.fabrik import FABRIKMethod, _Chain, _chain, _Spatial, _spatial_pass, _spatial_pass1
+from ikcore.solvers.fabrik import FABRIKMethod, _chain
+from ikcore.solvers.fabrik_planar import _Chain
+from ikcore.solvers.fabrik_spatial import _Spatial, _spatial_pass, _spatial_pass1
 from ikcore.solvers.loop import Context, _init
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # the Panda's ready pose

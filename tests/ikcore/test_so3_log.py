@@ -10,7 +10,7 @@ import pytest
 
 import ikcore.solvers._soa as soa
 import ikcore.solvers.evaluate as evaluate
-import ikcore.solvers.fabrik as fabrik
+import ikcore.solvers.fabrik_spatial as fabrik_spatial
 import ikcore.solvers.prioritized as prioritized
 from ikcore.solvers.prioritized import diagnosis, levels, params, rule
 from ikcore.spatial import exp_so3, log_so3, log_so3_floats
@@ -41,7 +41,9 @@ def test_batched_and_float_logs_agree_and_invert_exp() -> None:
     np.testing.assert_allclose(log_so3(R.reshape(2, 48, 3, 3)), w.reshape(2, 48, 3), atol=1e-15)
 
 
-@pytest.mark.parametrize("module", [evaluate, soa, prioritized, params, levels, rule, diagnosis, fabrik])
+@pytest.mark.parametrize(
+    "module", [evaluate, soa, prioritized, params, levels, rule, diagnosis, fabrik_spatial]
+)
 def test_the_solvers_carry_no_log_or_exp_of_their_own(module: object) -> None:
     own = {"fast_log_so3", "_log_floats", "_log1", "_log_soa", "_log_few", "_rodrigues"}
     assert not own & set(vars(module))
