@@ -22,7 +22,8 @@ from numpy.typing import NDArray
 
 from .. import presets
 from ..errors import FileFormatError, IkError
-from ..model import MAX_BODIES, JointKind, Model, ModelBuilder
+from ..model import MAX_BODIES, JointKind, Model
+from ..model_builder import ModelBuilder
 from ._problems import Problems, problems_of, tree_problem
 from .visuals import RobotVisuals
 

@@ -84,7 +84,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import FileFormatError, IkError
-from ..model import MAX_BODIES, JointKind, Model, ModelBuilder
+from ..model import MAX_BODIES, JointKind, Model
+from ..model_builder import ModelBuilder
 from ..spatial import make_transform, rotation_aligning_z
 from ._problems import Problems
 from ._reading import MAX_FILE_BYTES, decode_text, read_text
