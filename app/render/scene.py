@@ -5,7 +5,8 @@ world metres, sRGB colours with alpha in [0, 1]; :mod:`app.render.draw_list`) an
 :class:`SceneRenderer` draws it with one instanced call per primitive kind and pass. GPU buffers are persistent and grow-only; programs, meshes and vertex
 arrays are created once in the constructor.
 
-The passes are described in :class:`SceneRenderer`.
+The passes are described in :class:`SceneRenderer`. (One concept, kept whole at ~630 lines: the
+renderer's passes share its buffers, programs and per-frame instance rows.)
 """
 
 from __future__ import annotations
