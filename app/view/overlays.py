@@ -35,6 +35,11 @@ ELLIPSOID_RGBA = DARK.ellipsoid
 SOLUTION_BUDGET_S = 0.01
 """seconds of multi-start refinement allowed per recomputation in a live window (the frame is
 16.7 ms; while a drag moves the target the search waits, see :meth:`OverlayCache.solution_set`)."""
+DRAG_HOLD_FRAMES = 3
+"""frames in a row a drag's target must hold still before the solution search runs (~0.1 s at
+30 fps): pointer events come slower than frames in a slow drag (xdotool at 33 Hz against a
+~30 fps humanoid window), so one unchanged frame is no pause — a search on each such frame cost
+the drag 16-21 ms every few frames (29 → 23 fps in the real window)."""
 HEADLESS_SOLUTION_BUDGET_S = 1.0
 """the same bound for headless renders and tests: large enough that it does not bite on the
 presets (results stay reproducible), small enough that no scene can hang a render."""
@@ -219,6 +224,8 @@ class OverlayCache:
     reproducible)."""
     _sol_key: tuple | None = None
     _seen_key: tuple | None = None
+    _still_frames: int = 0
+    """frames in a row whose problem equalled the previous frame's (a drag's pointer at rest)."""
     """the problem's key at the previous :meth:`solution_set` call (did it move since?)."""
     solutions: an.SolutionSet | None = None
     stale: bool = False
@@ -262,7 +269,8 @@ class OverlayCache:
         10 ms budget: a third of every drag frame when it ran every third frame) and the last set
         is returned with :attr:`stale` set: it was found for an earlier target, so the view
         must not draw it as this target's solutions. The search runs on the first frame the
-        problem holds still (the pointer pauses) and when the drag ends. A closed-form set
+        problem has held still for :data:`DRAG_HOLD_FRAMES` frames (the pointer pauses) and when the
+        drag ends. A closed-form set
         (``method == "analytic"``: ~1 ms on the 2-link arm, no multi-start) is recomputed every frame."""
         from app.base import solving  # late: solving imports the state module this one does
 
@@ -286,12 +294,13 @@ class OverlayCache:
         settings = dict(state.scene.settings) if state.scene is not None else {}
         tols = (settings.get("tol_position"), settings.get("tol_orientation"))
         key = (state.model, state.use_limits, goals_key, state.locked, tols)
-        moving, self._seen_key = key != self._seen_key, key
+        self._still_frames = 0 if key != self._seen_key else self._still_frames + 1
+        self._seen_key = key
         if key == self._sol_key:
             return self.solutions
         if (
             wait_while_moving
-            and moving
+            and self._still_frames < DRAG_HOLD_FRAMES
             and self.solutions is not None
             and self.solutions.method != "analytic"
             and self.solutions.problem.model is state.model

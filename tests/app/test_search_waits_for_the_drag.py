@@ -49,6 +49,9 @@ def test_the_panda_search_waits_while_the_target_moves_and_runs_when_it_holds_or
             # before: a search in every third frame, its ghosts drawn for a target it had left
             assert not calls, "no search while the target moves"
             assert app.overlays.stale and app.pointer.ghosts == [], "no ghosts of an earlier target"
+        for _ in range(overlays.DRAG_HOLD_FRAMES - 1):  # one frame without a move is no pause yet
+            host.frame([], 1 / 60, app.build)
+            assert not calls and app.overlays.stale
         host.frame([], 1 / 60, app.build)  # the pointer holds still: the search runs for this target
         assert len(calls) == 1 and not app.overlays.stale
         np.testing.assert_array_equal(calls[0], np.asarray(app.state.goals[0].target, dtype=float))
