@@ -224,9 +224,9 @@ class OverlayCache:
     reproducible)."""
     _sol_key: tuple | None = None
     _seen_key: tuple | None = None
+    """the problem's key at the previous :meth:`solution_set` call (did it move since?)."""
     _still_frames: int = 0
     """frames in a row whose problem equalled the previous frame's (a drag's pointer at rest)."""
-    """the problem's key at the previous :meth:`solution_set` call (did it move since?)."""
     solutions: an.SolutionSet | None = None
     stale: bool = False
     """:attr:`solutions` was found for an earlier problem (the search waits while a drag moves
@@ -269,9 +269,9 @@ class OverlayCache:
         10 ms budget: a third of every drag frame when it ran every third frame) and the last set
         is returned with :attr:`stale` set: it was found for an earlier target, so the view
         must not draw it as this target's solutions. The search runs on the first frame the
-        problem has held still for :data:`DRAG_HOLD_FRAMES` frames (the pointer pauses) and when the
-        drag ends. A closed-form set
-        (``method == "analytic"``: ~1 ms on the 2-link arm, no multi-start) is recomputed every frame."""
+        problem has held still for :data:`DRAG_HOLD_FRAMES` frames (the pointer pauses) and when
+        the drag ends. A closed-form set (``method == "analytic"``: ~1 ms on the 2-link arm, no
+        multi-start) is recomputed every frame."""
         from app.base import solving  # late: solving imports the state module this one does
 
         self.stale = False
