@@ -86,6 +86,25 @@ E_, MU, LAM, STEP, IT, STALL, DIV, DONE, TRACED = range(S_SIZE)
 
 
 @njit(inner=True)
+def _joint_row(a0, a1, a2, a3, c, s, rev, f):  # pragma: no cover - compiled
+    """One row (a0 a1 a2 a3) of the chain's frame X ← X · M(q) · F across one joint:
+    ``M = Rz(q)`` with ``(c, s) = (cos q, sin q)`` when ``rev``, else ``M = Tz(d)`` with ``c = d``;
+    F = the next constant factor C_{k+1}. The chain kinematics' one step, used by :func:`_kin`
+    (row by row) and by the position sweeps of :mod:`ikcore.compiled._sweep` (row by row over a
+    block of configurations)."""
+    if rev:  # X · Rz(q)
+        a0, a1 = c * a0 + s * a1, c * a1 - s * a0
+    else:  # X · Tz(d)
+        a3 += c * a2
+    return (
+        a0 * f[0, 0] + a1 * f[1, 0] + a2 * f[2, 0],
+        a0 * f[0, 1] + a1 * f[1, 1] + a2 * f[2, 1],
+        a0 * f[0, 2] + a1 * f[1, 2] + a2 * f[2, 2],
+        a0 * f[0, 3] + a1 * f[1, 3] + a2 * f[2, 3] + a3,
+    )
+
+
+@njit(inner=True)
 def _kin(C, jq, jr, q, J):  # pragma: no cover - compiled
     """The chain at q: world Jacobian into J (6, nq); returns the site pose's 3×4 entries row by
     row (rotation and position)."""
@@ -102,33 +121,13 @@ def _kin(C, jq, jr, q, J):  # pragma: no cover - compiled
         # joint k's axis z and origin o, parked in its column until p is known
         J[3, qi], J[4, qi], J[5, qi] = x02, x12, x22
         J[0, qi], J[1, qi], J[2, qi] = x03, x13, x23
-        if jr[k]:  # X · Rz(q)
-            c = math.cos(q[qi])
-            s = math.sin(q[qi])
-            x00, x01 = c * x00 + s * x01, c * x01 - s * x00
-            x10, x11 = c * x10 + s * x11, c * x11 - s * x10
-            x20, x21 = c * x20 + s * x21, c * x21 - s * x20
-        else:  # X · Tz(q)
-            d = q[qi]
-            x03 += d * x02
-            x13 += d * x12
-            x23 += d * x22
+        rev = jr[k]
+        ck = math.cos(q[qi]) if rev else q[qi]  # (prismatic: the row step's c carries d)
+        sk = math.sin(q[qi]) if rev else 0.0
         f = C[k + 1]
-        a0, a1, a2 = x00, x01, x02
-        x00 = a0 * f[0, 0] + a1 * f[1, 0] + a2 * f[2, 0]
-        x01 = a0 * f[0, 1] + a1 * f[1, 1] + a2 * f[2, 1]
-        x02 = a0 * f[0, 2] + a1 * f[1, 2] + a2 * f[2, 2]
-        x03 = a0 * f[0, 3] + a1 * f[1, 3] + a2 * f[2, 3] + x03
-        a0, a1, a2 = x10, x11, x12
-        x10 = a0 * f[0, 0] + a1 * f[1, 0] + a2 * f[2, 0]
-        x11 = a0 * f[0, 1] + a1 * f[1, 1] + a2 * f[2, 1]
-        x12 = a0 * f[0, 2] + a1 * f[1, 2] + a2 * f[2, 2]
-        x13 = a0 * f[0, 3] + a1 * f[1, 3] + a2 * f[2, 3] + x13
-        a0, a1, a2 = x20, x21, x22
-        x20 = a0 * f[0, 0] + a1 * f[1, 0] + a2 * f[2, 0]
-        x21 = a0 * f[0, 1] + a1 * f[1, 1] + a2 * f[2, 1]
-        x22 = a0 * f[0, 2] + a1 * f[1, 2] + a2 * f[2, 2]
-        x23 = a0 * f[0, 3] + a1 * f[1, 3] + a2 * f[2, 3] + x23
+        x00, x01, x02, x03 = _joint_row(x00, x01, x02, x03, ck, sk, rev, f)
+        x10, x11, x12, x13 = _joint_row(x10, x11, x12, x13, ck, sk, rev, f)
+        x20, x21, x22, x23 = _joint_row(x20, x21, x22, x23, ck, sk, rev, f)
     for k in range(n):
         qi = jq[k]
         z0, z1, z2 = J[3, qi], J[4, qi], J[5, qi]

@@ -17,16 +17,17 @@ and fixed joints folded into the constants, the site transform is
 ``[z_k; 0]`` (prismatic), with ``z_k`` / ``o_k`` the axis and origin of joint k's frame
 ``C_0 M_1 ⋯ C_{k−1}`` and p the site position.
 
-Implementation — one kernel, compiled:
+Implementation — one kinematics, compiled (:mod:`ikcore.compiled`, numba), over the arrays ``C``,
+``qidx``, ``revolute``:
 
-* the pose and Jacobian of any batch (B ≥ 1, any chain length) — the compiled kernel
-  :func:`ikcore.compiled._lm.chain_eval` (numba) over the arrays ``C``, ``qidx``, ``revolute``,
+* the pose and Jacobian of any batch (B ≥ 1, any chain length) — :func:`ikcore.compiled._lm.chain_eval`,
   the very kinematics the compiled LM iterates on (:meth:`SerialChain.evaluate`,
-  :meth:`~SerialChain.transforms`, :meth:`~SerialChain.position_jacobian_bl`);
-* the position-only sweeps of the analysis — straight-line code with every constant folded
-  (:mod:`ikcore.kinematics._codegen`, the backward pass ``position`` / ``position_approach``) on
-  rows of any float dtype (float32 for the sampled reachability maps), one element-wise numpy
-  call per line over a large batch;
+  :meth:`~SerialChain.transforms`, :meth:`~SerialChain.position_jacobian_bl`, and
+  :meth:`~SerialChain.positions` in float64);
+* the float32 position sweeps of the analysis (:meth:`SerialChain.positions` with
+  ``dtype=np.float32``, the sampled reachability maps) — :func:`ikcore.compiled._sweep.chain_points`:
+  the same joint step (:func:`ikcore.compiled._lm._joint_row`) in float64 over blocks of
+  configurations, rounded to float32 at the end.
 
 All are tested against :mod:`ikcore.kinematics.tree`.
 """
@@ -42,9 +43,9 @@ from numpy.typing import NDArray
 
 from ..cache import derived_table
 from ..compiled import kernels
+from ..errors import InputError
 from ..model import JointKind, Model
 from ..spatial import invert_transform, rotation_aligning_z
-from ._codegen import compile_chain, emit_chain
 
 __all__ = ["SerialChain", "serial_chain"]
 
@@ -55,13 +56,11 @@ Array = NDArray[np.float64]
 class SerialChain:
     """The chain of one site (see the module docstring). ``n`` = moving joints on the path (≤ nq).
 
-    Immutable; the compiled code is built on first use and holds no reference to the model.
+    Immutable; holds no reference to the model.
     """
 
     nq: int
     site: int
-    label: str
-    """model name and site, for the compiled code's file name (tracebacks)."""
     qidx: NDArray[np.int64]
     """(n,) q index of each moving joint, root first."""
     revolute: NDArray[np.bool_]
@@ -81,21 +80,6 @@ class SerialChain:
     def all_revolute(self) -> bool:
         """Every moving joint is revolute."""
         return bool(self.revolute.all())
-
-    # -- the generated code -------------------------------------------------------------------------------
-    @cached_property
-    def _backward(self) -> dict[str, Any]:
-        """The generated position-only code (its namespace: ``position``, ``position_approach``)."""
-        source = emit_chain(self.C, self.qidx, self.revolute)
-        ns = compile_chain(source, f"{self.label} (positions)")
-        ns["__source__"] = source
-        return ns
-
-    @property
-    def source(self) -> str:
-        """The generated Python source of the position sweeps
-        (:func:`~ikcore.kinematics._codegen.emit_chain`)."""
-        return self._backward["__source__"]
 
     # -- drivers ----------------------------------------------------------------------------------------
     @cached_property
@@ -136,21 +120,27 @@ class SerialChain:
     ) -> Array | tuple[Array, Array]:
         """Site positions (B, 3) for Q (B, nq); with ``approach`` also the site's z axis (B, 3).
 
-        The backward-pass code on rows of ``dtype``: ``np.float32`` (about 1e-6 relative
-        accuracy) is 2–3× faster — trig dominates — and is what the sampled reachability maps
-        use: their cells are far coarser than that.
+        ``dtype`` np.float64: the pose kernel's positions (:meth:`transforms`). ``np.float32``,
+        for the sampled reachability maps (whose cells are far coarser): float32 rows in and out
+        through the position sweep :func:`ikcore.compiled._sweep.chain_points` — Q rounded to
+        float32, then the same kinematics in float64 (no Jacobian, vectorised over blocks of
+        configurations), the result rounded to float32.
         """
         Q = np.asarray(Q)
-        B = Q.shape[0]
-        QT = np.ascontiguousarray(Q.T, dtype=dtype)
-        fn = self._backward["position_approach" if approach else "position"]
-        v = fn(QT, np.cos, np.sin)
-        out = np.empty((len(v), B), dtype=dtype)
-        for i, x in enumerate(v):
-            out[i] = x
+        if np.dtype(dtype) == np.float32:
+            Q32 = np.ascontiguousarray(Q, dtype=np.float32).reshape(-1, self.nq)
+            B = Q32.shape[0]
+            P = np.empty((B, 3), dtype=np.float32)
+            A = np.empty((B if approach else 0, 3), dtype=np.float32)
+            C, jq, jr = self.arrays
+            kernels().chain_points(C, jq, jr, Q32, P, A)
+            return (P, A) if approach else P
+        if np.dtype(dtype) != np.float64:
+            raise InputError(f"SerialChain.positions: dtype must be np.float32 or np.float64, got {dtype!r}")
+        T = self.transforms(np.asarray(Q, dtype=np.float64).reshape(-1, self.nq))
         if approach:
-            return out[:3].T, out[3:].T
-        return out.T
+            return T[:, :3, 3].copy(), T[:, :3, 2].copy()
+        return T[:, :3, 3].copy()
 
     def jacobian(self, Q: Array) -> tuple[Array, Array, Array]:
         """Site rotation (B, 3, 3), position (B, 3) and geometric Jacobian (B, 6, nq)."""
@@ -210,7 +200,6 @@ def _build(model: Model, site: int) -> SerialChain | None:
     chain = SerialChain(
         nq=model.nq,
         site=site,
-        label=f"{model.name or 'model'} site {site}",
         qidx=np.array(qidx, dtype=np.int64),
         revolute=np.array(rev, dtype=bool),
         C=np.array(consts),

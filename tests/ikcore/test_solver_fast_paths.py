@@ -1,5 +1,5 @@
-"""The fast paths behind the solvers: generated chain code, the one-problem LM loop (run1) and the
-struct-of-arrays batched LM — each checked against the general code it replaces."""
+"""The fast paths behind the solvers: the compiled chain kinematics, the one-problem LM loop (run1)
+and the struct-of-arrays batched LM — each checked against the general code it replaces."""
 
 from __future__ import annotations
 
@@ -55,8 +55,8 @@ MODELS = {
 
 @pytest.mark.parametrize("name", sorted(MODELS))
 def test_the_chain_matches_the_kinematics(name: str) -> None:
-    """The compiled pose + Jacobian (a batch and one configuration) and the generated position
-    code, against the tree kinematics."""
+    """The compiled pose + Jacobian (a batch and one configuration) and the positions, against
+    the tree kinematics."""
     m = MODELS[name]()
     code = chain_code(m, 0)
     assert code is not None
@@ -72,13 +72,6 @@ def test_the_chain_matches_the_kinematics(name: str) -> None:
         np.testing.assert_allclose(Tf[0], t, atol=1e-12)
         np.testing.assert_allclose(Jf[0], j, atol=1e-12)
     np.testing.assert_allclose(code.positions(Q), T[:, :3, 3], atol=1e-12)
-
-
-def test_generated_code_folds_constants() -> None:
-    # the Panda's DH twists are 0 / ±90°: their cos(π/2) = 6.1e-17 becomes an exact 0
-    code = chain_code(presets.panda(), 0)
-    assert code is not None
-    assert "def position(" in code.source and "6.123" not in code.source
 
 
 def test_no_code_for_ball_joints() -> None:
