@@ -12,9 +12,9 @@ What differs is the order of the loops, for speed: ``_kin`` runs one configurati
 (scalar); here a block of :data:`BLOCK` configurations goes through each joint together, row by
 row of X, so the innermost loop runs over the block with no branch and no call, and LLVM
 vectorises it (4 float64 lanes on AVX2). Its cos / sin are :func:`_sincos` — a polynomial that
-vectorises too (the C library's ``cos`` / ``sin`` are one scalar call per value: ~5× the whole
-sweep). Measured on the Panda, 100,000 configurations: ~1.5 ms quiet (the generated numpy code it
-replaced took ~5 ms).
+vectorises too (the C library's ``cos`` / ``sin`` are one scalar call per value: for 100,000
+Panda configurations ~8× the whole sweep). Measured on the Panda, 100,000 configurations: 4.7 ms
+of CPU where the generated numpy code it replaced took 12.6 ms (same loaded 2-core machine).
 
 Compile time: one entry point with one signature (:data:`SIGNATURES`), helpers ``inner``
 (:func:`ikcore.compiled.njit`); scalar loops only (see :mod:`ikcore.compiled._lm`).

@@ -6,8 +6,9 @@
 * :mod:`ikcore.kinematics.chain` — :class:`~ikcore.kinematics.chain.SerialChain`, ONE chain per
   (model, site) whose path has only revolute, prismatic and fixed joints: pose and Jacobian of
   any batch through the compiled kernel (:mod:`ikcore.compiled`, the kinematics the compiled LM
-  iterates on), and generated straight-line code for the float32 position-only sweeps of the
-  analysis; every solver and analysis tool takes its single-site fast path through it;
+  iterates on), and the float32 position-only sweeps of the analysis through the same compiled
+  kinematics (:mod:`ikcore.compiled._sweep`); every solver and analysis tool takes its single-site
+  fast path through it;
 * :mod:`ikcore.kinematics.planar` — the planar-chain description (parallel revolute axes) that
   the closed-form solvers, FABRIK and the analysis read.
 

@@ -152,6 +152,9 @@ def test_the_sweep_and_the_pose_kernel_share_one_joint_step() -> None:
     assert _sweep._joint_row is _lm._joint_row
     assert "_joint_row" in _lm._kin.py_func.__code__.co_names
     assert "_joint_row" in _sweep.chain_points.py_func.__code__.co_names
+    for helper in (_sweep._sincos, _lm._joint_row):  # compile time: no wrappers, no refcounts
+        assert helper.targetoptions.get("no_cpython_wrapper") and helper.targetoptions.get("_nrt") is False
+    assert set(_sweep.SIGNATURES) == {"chain_points"}
     assert importlib.util.find_spec("ikcore.kinematics._codegen") is None
     for gone in ("source", "_backward", "label"):
         assert not hasattr(serial_chain(presets.panda(), 0), gone)
