@@ -127,6 +127,10 @@ class SerialChain:
         configurations), the result rounded to float32.
         """
         Q = np.asarray(Q)
+        if Q.ndim not in (1, 2) or Q.shape[-1] != self.nq:
+            raise InputError(
+                f"SerialChain.positions: Q must have shape (B, {self.nq}) or ({self.nq},), got {Q.shape}"
+            )
         if np.dtype(dtype) == np.float32:
             Q32 = np.ascontiguousarray(Q, dtype=np.float32).reshape(-1, self.nq)
             B = Q32.shape[0]

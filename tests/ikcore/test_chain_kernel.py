@@ -144,6 +144,9 @@ def test_the_float32_sweep_is_the_pose_kernel_rounded(make: Callable[[], ik.Mode
     assert ch.positions(Q[:0], dtype=np.float32).shape == (0, 3)
     with pytest.raises(ik.InputError, match=r"float32 or np\.float64"):
         ch.positions(Q, dtype=np.float16)
+    with pytest.raises(ik.InputError, match=r"Q must have shape"):
+        ch.positions(Q[:, :-1], dtype=np.float32)  # (before: a bare IndexError)
+    np.testing.assert_array_equal(ch.positions(Q32[0], dtype=np.float32), p[:1])
 
 
 def test_the_sweep_and_the_pose_kernel_share_one_joint_step() -> None:
