@@ -8,14 +8,15 @@ error ``e`` (B, m) and Jacobian ``J`` (B, m, nq) of the goals (the row order and
 
 Two paths give the same numbers:
 
-* the *fast path*: one position / orientation / pose goal on a site whose path from the world has
-  only revolute, prismatic or fixed joints — :class:`ikcore.kinematics.chain.SerialChain`'s
-  compiled pose + Jacobian (for one configuration with the error in Python floats,
-  :meth:`Evaluator.eval_flat`, on chains of up to ``_CODE_MAX_NQ`` joints);
+* the *chain path*: one position / orientation / pose goal on a site whose path from the world
+  has only revolute, prismatic or fixed joints — the compiled LM kernel's own evaluation
+  (:func:`ikcore.goals.evaluate_in_kernel`: :class:`ikcore.kinematics.chain.SerialChain`'s
+  kinematics and the goal's error rows, the very numbers the LM iterates on), for one
+  configuration and a batch alike;
 * the *generic path*: any goals (several sites, centre of mass, loops), any joints — through
   :class:`ikcore.goals.GoalStack`, the compiled tree evaluator (:mod:`ikcore.compiled._tree`:
   kinematics and every goal's rows in one pass; the prioritized solver builds its levels from
-  the same stack).
+  the same stack), which reads the same kernel entry.
 
 A batch may carry its own targets for the single goal (``targets`` of shape (B, 3), (B, 3, 3) or
 (B, 4, 4)); row ``i`` of ``Q`` is then paired with target ``rows[i]``.
@@ -24,8 +25,8 @@ A batch may carry its own targets for the single goal (``targets`` of shape (B, 
 ``J[:, k] = −(e(q + h e_k) − e(q − h e_k)) / 2h`` (h = ``fd_eps``) — the lecture's
 quick-and-dirty path, for comparison. They are computed in one place, the compiled LM kernel
 (:mod:`ikcore.compiled._lm`, its ``fd`` / ``fd_eps`` parameters): :meth:`Evaluator.__call__`
-asks the kernel for the evaluation of the batch as a start (no iteration), which is ``e`` and
-the central-difference ``J`` of each configuration — the very Jacobian the LM iterates on, and
+asks the kernel for the evaluation of the batch as a start (no iteration) with the ``fd`` flag
+set, which is ``e`` and the central-difference ``J`` of each configuration — the very Jacobian the LM iterates on, and
 the one DLS, pseudo-inverse, SDLS and transpose read. (For orientation rows this is the
 derivative of the log error itself, which equals the geometric ``J_ω`` up to O(|e|); near a
 rotation error of π the log is discontinuous and so is this.)
@@ -38,9 +39,7 @@ for the LM's drivers (:mod:`ikcore.solvers._lmkernel`).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,7 +49,6 @@ from ..errors import InputError, ShapeError
 from ..goals import GoalStack, angle_rows, evaluate_in_kernel, no_tree
 from ..kinematics.chain import SerialChain, serial_chain
 from ..problem import GoalKind, Problem
-from ..spatial import log_so3, log_so3_floats
 
 __all__ = ["JACOBIAN_MODES", "Evaluator", "GoalStack"]
 
@@ -69,7 +67,6 @@ class _Structure:
     tol: Array
     single: tuple[int, GoalKind] | None
     kernel: SerialChain | None
-    code: SerialChain | None
     unit_weights: bool
     stack: GoalStack | None
     """several goals (or one on a site the chain code does not cover): the stacked evaluation."""
@@ -126,7 +123,6 @@ def _structure(problem: Problem) -> _Structure:
         tol=np.array(tol),
         single=single,
         kernel=chain,
-        code=chain if problem.model.nq <= _CODE_MAX_NQ else None,
         unit_weights=all(x == 1.0 for x in w),
         stack=stack,
         kernel_model=kmodel,
@@ -143,9 +139,8 @@ def _structure(problem: Problem) -> _Structure:
 
 _CHAIN_CODE = {GoalKind.POSITION: 1, GoalKind.ORIENTATION: 2, GoalKind.POSE: 3}
 
-#: Longest chain evaluated through generated code (:mod:`ikcore.kinematics.chain`); longer ones (the 100-link
-#: chain: ~1,800 lines) use the batched 4×4 scan, which is cheaper per joint there.
-_CODE_MAX_NQ = 24
+#: :meth:`Evaluator._in_kernel`'s modes (rows of its kernel parameters).
+_ANALYTIC, _ERRORS_ONLY, _FD = 0, 1, 2
 
 
 class Evaluator:
@@ -181,7 +176,6 @@ class Evaluator:
         self.single = st.single
         self.kind = self.single[1] if self.single else None
         self.kernel: SerialChain | None = st.kernel
-        self.code: SerialChain | None = st.code
         self.unit_weights = st.unit_weights
         """every row weight is 1."""
         self.stack: GoalStack | None = st.stack
@@ -191,11 +185,10 @@ class Evaluator:
         """RW (2, m): the kernel's row weights √w and residual columns."""
         self.chain_code = st.chain_code
         """the kernel's ``P[chain]``: 0 the tree evaluator, else 1 + the chain goal's kind."""
-        self._fd_args: tuple[Array, Array] | None = None  # (L, P) of _kernel_eval
+        self._kernel_args: tuple[Array, Array] | None = None  # (L, P rows) of _in_kernel
         # the stack is cached by the goals' structure and holds the goals it was built from, so
         # this problem's targets are passed to it on every evaluation (never the stack's own)
         self._stack_targets = None if st.stack is None else st.stack.prepare([g.target for g in goals])
-        self._flat_target: tuple[Array, Any, Any] | None = None  # (target, its lists) for eval_flat
         self.targets: Array | None = None
         if targets is not None:
             if self.single is None:
@@ -231,7 +224,6 @@ class Evaluator:
         d = ev.__dict__
         d.update(self.__dict__)
         d["problem"] = problem
-        d["_flat_target"] = None
         if self.stack is not None:
             d["_stack_targets"] = self.stack.prepare([g.target for g in problem.goals])
         return ev
@@ -242,35 +234,15 @@ class Evaluator:
             return self.problem.goals[0].target[None]
         return self.targets if rows is None else self.targets[rows]
 
-    def _single_error(self, T: Array, tgt: Array) -> Array:
-        kind = self.kind
-        if kind is GoalKind.POSITION:
-            return tgt - T[:, :3, 3]
-        Rt = tgt if kind is GoalKind.ORIENTATION else tgt[:, :3, :3]
-        M = Rt @ np.swapaxes(T[:, :3, :3], 1, 2)
-        er = log_so3(M)
-        if kind is GoalKind.ORIENTATION:
-            return er
-        return np.concatenate([tgt[:, :3, 3] - T[:, :3, 3], er], axis=1)
-
-    def _single_jac(self, J6: Array) -> Array:
-        if self.kind is GoalKind.POSITION:
-            return J6[:, :3]
-        if self.kind is GoalKind.ORIENTATION:
-            return J6[:, 3:]
-        return J6
-
     # -- public -------------------------------------------------------------------------------------------
     def error(self, Q: Array, rows: NDArray[np.int64] | None = None) -> Array:
         """Stacked unweighted error (B, m) at configurations Q (B, nq)."""
         return self._goal_error(Q, rows)
 
     def _goal_error(self, Q: Array, rows: NDArray[np.int64] | None) -> Array:
-        B = Q.shape[0]
         if self.kernel is not None:
-            if self.code is not None and B == 1:
-                return self._eval_one(Q[0], rows, jacobian=False)[0]
-            return self._single_error(self.kernel.transforms(Q), self._target(rows, B))
+            return self._in_kernel(Q, rows, _ERRORS_ONLY)[0]
+        B = Q.shape[0]
         assert self.stack is not None
         return self.stack.errors(Q, self._stack_targets_of(rows, B))[0]
 
@@ -283,83 +255,17 @@ class Evaluator:
 
     def __call__(self, Q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
         """``(e (B, m), J (B, m, nq))`` at configurations Q (B, nq), unweighted; with
-        ``jacobian="finite_difference"`` both from the compiled kernel (:meth:`_kernel_eval`)."""
+        ``jacobian="finite_difference"`` J by the compiled kernel's central differences."""
         if self.fd:
-            return self._kernel_eval(Q, rows)
+            return self._in_kernel(Q, rows, _FD)
         return self._goal_eval(Q, rows)
 
     def _goal_eval(self, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array]:
-        B = Q.shape[0]
         if self.kernel is not None:
-            if self.code is not None and B == 1:
-                return self._eval_one(Q[0], rows, jacobian=True)  # type: ignore[return-value]
-            T, J6 = self.kernel.evaluate(Q)
-            return self._single_error(T, self._target(rows, B)), self._single_jac(J6)
+            return self._in_kernel(Q, rows, _ANALYTIC)
+        B = Q.shape[0]
         assert self.stack is not None
         return self.stack.evaluate(Q, self._stack_targets_of(rows, B))
-
-    # -- the generated-code paths ------------------------------------------------------------------------
-    def _eval_one(
-        self, q: Array, rows: NDArray[np.int64] | None, *, jacobian: bool
-    ) -> tuple[Array, Array | None]:
-        """One configuration through the generated code: ``(e (1, m), J (1, m, nq) or None)``."""
-        e, J, _, _ = self.eval_flat(q, jacobian=jacobian, target=self._target(rows, 1)[0])
-        return e[None], (None if J is None else J[None])
-
-    def eval_flat(
-        self, q: Array | list[float], *, jacobian: bool = True, target: Array | None = None
-    ) -> tuple[Array, Array | None, float, float]:
-        """One configuration q (nq,) through the generated code, in Python floats:
-        ``(e (m,), J (m, nq) or None, position residual, orientation residual)`` — the same
-        formulas as :meth:`_single_error`, :func:`~ikcore.spatial.log_so3_floats` and :meth:`residuals`. Needs
-        :attr:`code` (a single goal on a serial chain); ``target`` defaults to the goal's.
-        ``q`` may be a list of floats."""
-        code = self.code
-        assert code is not None
-        ql = q if type(q) is list else q.tolist()  # type: ignore[union-attr]
-        # the compiled chain kernel, the very kinematics the compiled LM iterates on (so an
-        # accept / reject never flips between the two on rounding); its one-entry cache serves a
-        # drag, which solves from the previous answer
-        T1, J1 = code.evaluate(np.array([ql], dtype=np.float64))
-        T0 = T1[0]
-        v = [*T0[:3, :3].ravel().tolist(), *T0[:3, 3].tolist()]
-        J6 = J1[0] if jacobian else None
-        tgt = self.problem.goals[0].target if target is None else target
-        hit = self._flat_target
-        if hit is None or hit[0] is not tgt:
-            t_ = tgt.tolist()
-            if self.kind is GoalKind.POSE:
-                hit = (tgt, [r[:3] for r in t_[:3]], [t_[0][3], t_[1][3], t_[2][3]])
-            elif self.kind is GoalKind.ORIENTATION:
-                hit = (tgt, t_, [0.0, 0.0, 0.0])
-            else:
-                hit = (tgt, None, t_)
-            self._flat_target = hit
-        _, Rt, (t0, t1, t2) = hit
-        kind = self.kind
-        if kind is GoalKind.POSITION:
-            e0, e1, e2 = t0 - v[9], t1 - v[10], t2 - v[11]
-            J = None if J6 is None else J6[:3]
-            return np.array([e0, e1, e2]), J, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), 0.0
-        r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = v[:12]
-        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Rt
-        # M = Rt · Rᵀ (the rotation still to go, world frame), then its log
-        m00 = a0 * r00 + a1 * r01 + a2 * r02
-        m11 = b0 * r10 + b1 * r11 + b2 * r12
-        m22 = c0 * r20 + c1 * r21 + c2 * r22
-        m01 = a0 * r10 + a1 * r11 + a2 * r12
-        m02 = a0 * r20 + a1 * r21 + a2 * r22
-        m10 = b0 * r00 + b1 * r01 + b2 * r02
-        m12 = b0 * r20 + b1 * r21 + b2 * r22
-        m20 = c0 * r00 + c1 * r01 + c2 * r02
-        m21 = c0 * r10 + c1 * r11 + c2 * r12
-        w0, w1, w2 = log_so3_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22)
-        ro = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        if kind is GoalKind.ORIENTATION:
-            return np.array([w0, w1, w2]), (None if J6 is None else J6[3:]), 0.0, ro
-        e0, e1, e2 = t0 - p0, t1 - p1, t2 - p2
-        rp = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        return np.array([e0, e1, e2, w0, w1, w2]), J6, rp, ro
 
     # -- the compiled kernel's view -------------------------------------------------------------------
     def kernel_targets(self, rows: NDArray[np.int64] | None, B: int) -> Array:
@@ -378,24 +284,26 @@ class Evaluator:
             TG[:, 0, :, :3] = tgt
         return TG
 
-    def _kernel_eval(self, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array]:
-        """``(e (B, m), J (B, m, nq))`` at Q (B, nq) with J by central differences: the compiled
-        LM kernel's evaluation (:func:`~ikcore.goals.evaluate_in_kernel`) with its ``fd`` flag
-        set, step ``fd_eps``; no limits: q is not clipped."""
+    def _in_kernel(self, Q: Array, rows: NDArray[np.int64] | None, mode: int) -> tuple[Array, Array]:
+        """``(e (B, m), J (B, m, nq))`` at Q (B, nq) from the compiled LM kernel's evaluation
+        (:func:`~ikcore.goals.evaluate_in_kernel`): ``mode`` :data:`_ANALYTIC` (the geometric
+        J), :data:`_ERRORS_ONLY` (J with no columns) or :data:`_FD` (J by central differences,
+        step ``fd_eps``); no limits: q is not clipped."""
         B, nq = Q.shape
-        if self._fd_args is None:
+        if self._kernel_args is None:
             from ..compiled._lm import P_FIELDS  # (imports numba: only once evaluating)
 
-            P = np.zeros(len(P_FIELDS))
-            P[P_FIELDS.index("chain")] = float(self.chain_code)
-            P[P_FIELDS.index("fd")] = 1.0
-            P[P_FIELDS.index("fd_eps")] = self.fd_eps
-            self._fd_args = (np.zeros((4, nq)), P)
-        L, P = self._fd_args
+            P = np.zeros((3, len(P_FIELDS)))
+            P[:, P_FIELDS.index("chain")] = float(self.chain_code)
+            P[_ERRORS_ONLY, P_FIELDS.index("errors_only")] = 1.0
+            P[_FD, P_FIELDS.index("fd")] = 1.0
+            P[_FD, P_FIELDS.index("fd_eps")] = self.fd_eps
+            self._kernel_args = (np.zeros((4, nq)), P)
+        L, P = self._kernel_args
         Qc = np.array(Q, dtype=np.float64, order="C")  # (a copy: the caller's Q stays its own)
         return evaluate_in_kernel(
-            self.kernel_model, self.kernel_targets(rows, B), L, P, self.kernel_rows, Qc, self.m,
-            self.tol.shape[0], True,
+            self.kernel_model, self.kernel_targets(rows, B), L, P[mode], self.kernel_rows, Qc, self.m,
+            self.tol.shape[0], mode != _ERRORS_ONLY,
         )  # fmt: skip
 
     def residuals(self, e: Array) -> Array:

@@ -345,12 +345,6 @@ class Method:
 def _evaluate(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> tuple[Array, Array, Array, Array]:
     """``(e (b, m), J (b, m, nq), E (b,), res (b, 2G))`` at configurations Q (b, nq)."""
     ev = ctx.ev
-    if Q.shape[0] == 1 and rows is None and ev.code is not None and not ev.fd:
-        # one problem on a serial chain: the generated code in floats (Evaluator.eval_flat), the
-        # kinematics and residuals the compiled LM kernel computes
-        e1, J1, rp, ro = ev.eval_flat(Q[0])
-        E1 = 0.5 * float(ev.sqrt_w[0]) ** 2 * (rp * rp + ro * ro)
-        return e1[None], J1[None], np.array([E1]), np.array([[rp, ro]])  # type: ignore[index]
     e, J = ev(Q, rows)
     ew = e if ctx.unit_w else e * ev.sqrt_w
     E = 0.5 * np.einsum("bi,bi->b", ew, ew)

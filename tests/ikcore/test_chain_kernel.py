@@ -52,7 +52,8 @@ def test_the_solvers_batches_and_analysis_share_one_chain(monkeypatch: pytest.Mo
     ch = serial_chain(m, 0)
     assert ch is not None and serial_chain(m, 0) is ch
     ev = Evaluator(problem)
-    assert ev.kernel is ch and ev.code is ch  # the scan and the generated code: one object
+    assert ev.kernel is ch
+    assert all(a is b for a, b in zip(ev.kernel_model[:3], ch.arrays, strict=True))  # the LM kernel's chain
     assert Task(problem).chain is ch  # the analysis' refinement
 
     calls = _count_calls(ch)
@@ -77,10 +78,8 @@ def test_the_solvers_batches_and_analysis_share_one_chain(monkeypatch: pytest.Mo
     p32 = ch.positions(Q, dtype=np.float32)  # the analysis' float32 position sweep
     p, a = ch.positions(Q, approach=True)
     assert calls["position"] == 1 and calls["position_approach"] == 1
-    ev.eval_flat(Q[1])  # the evaluator's one configuration: the same kernel
-    assert calls["compiled"] == 3
     Ts, Js = ch.evaluate(Q[:8])  # a small batch: the same kernel again
-    assert calls["compiled"] == 4
+    assert calls["compiled"] == 3
 
     np.testing.assert_allclose(T1[0], T[0], atol=1e-12)
     np.testing.assert_allclose(J1[0], J[0], atol=1e-12)

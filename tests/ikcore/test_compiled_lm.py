@@ -20,12 +20,14 @@ import ikcore as ik
 from ikcore import presets
 from ikcore.compiled import kernels
 from ikcore.model_builder import ModelBuilder
-from ikcore.problem import Problem, Status, com_goal, orientation_goal, pose_goal, position_goal
+from ikcore.problem import GoalKind, Problem, Status, com_goal, orientation_goal, pose_goal, position_goal
 from ikcore.solvers import LMParams, evaluate, solve
 from ikcore.solvers import _lmkernel as K
 from ikcore.solvers import jacobian as J_
 from ikcore.solvers.jacobian import LMMethod
 from ikcore.solvers.loop import Context, _evaluate, _init, made_progress
+
+from .oracles import single_goal_error, single_goal_jacobian
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 
@@ -88,10 +90,12 @@ def test_compiled_goal_error_matches_the_evaluator(kind: str) -> None:
             e, J, res, it, mu = W[1][None], W[2][None], np.array([W[3:5]]), W[5], 1.0
         else:
             e, J, res, it, mu = W.e, W.J, W.res, int(W.it[0]), float(W.memory.mu[0])
-        e_ref = ev._single_error(ev.kernel.transforms(q[None]), ev._target(None, 1))
-        _, J_ref = ev.kernel.evaluate(q[None])
+        kind_ = goal.kind
+        target = {GoalKind.POSITION: Tt[:3, 3], GoalKind.ORIENTATION: Tt[:3, :3]}.get(kind_, Tt)
+        e_ref = single_goal_error(m, q[None], 0, kind_, target)
+        J_ref = single_goal_jacobian(m, q[None], 0, kind_)
         np.testing.assert_allclose(e, e_ref, atol=1e-12)
-        np.testing.assert_allclose(J, ev._single_jac(J_ref), atol=1e-12)
+        np.testing.assert_allclose(J, J_ref, atol=1e-12)
         np.testing.assert_allclose(res, ev.residuals(e_ref), atol=1e-12)
         assert it == 0 and mu == 1.0
 

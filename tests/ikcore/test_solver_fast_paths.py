@@ -18,6 +18,8 @@ from ikcore.solvers._lmkernel import run_batch
 from ikcore.solvers.jacobian import LMMethod
 from ikcore.solvers.loop import Context, Method, _init, iterate
 
+from .oracles import single_goal_error, single_goal_jacobian
+
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 
 
@@ -86,7 +88,11 @@ def test_no_code_for_ball_joints() -> None:
 
 
 @pytest.mark.parametrize("kind", [GoalKind.POSITION, GoalKind.ORIENTATION, GoalKind.POSE])
-def test_flat_evaluation_matches_the_batched_error(kind: GoalKind) -> None:
+def test_the_evaluator_matches_the_tree_kinematics_for_one_configuration_and_a_batch(kind: GoalKind) -> None:
+    """The evaluator's chain path (the LM kernel's own evaluation) against the plain reference
+    (the tree kinematics and numpy's log), one configuration at a time and as one batch:
+    random poses, plus poses whose rotation still to go is near π, within 1e-3 of it (the log
+    map's other branch), small (< 1e-4 rad) and zero."""
     m = presets.panda()
     rng = np.random.default_rng(3)
     Tt = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(rng, 1)), [0])[0, 0]
@@ -98,18 +104,35 @@ def test_flat_evaluation_matches_the_batched_error(kind: GoalKind) -> None:
     }[kind]
     ctx = Context.make(Problem(m, (goal,)), LMParams())
     ev = ctx.ev
-    # random poses, plus poses whose rotation still to go is near π, within 1e-3 of it (the
-    # log map's other branch), small (< 1e-4 rad) and zero
     q_goal = m.random_q(np.random.default_rng(3), 1)[0]  # the configuration the target came from
     near = [q_goal + np.eye(7)[6] * a for a in (np.pi - 2e-3, np.pi - 5e-4, 3e-5, 0.0)]
-    for q in [*m.random_q(rng, 20), *near]:
-        e, J, rp, ro = ev.eval_flat(q)
-        e_ref = ev._single_error(ev.kernel.transforms(q[None]), ev._target(None, 1))[0]
-        _, J_ref = ev.kernel.evaluate(q[None])
-        np.testing.assert_allclose(e, e_ref, atol=1e-12)
-        np.testing.assert_allclose(J, ev._single_jac(J_ref)[0], atol=1e-12)
-        res = ev.residuals(e[None])[0]
-        assert math.isclose(rp, res[0], abs_tol=1e-12) and math.isclose(ro, res[1], abs_tol=1e-12)
+    Q = np.array([*m.random_q(rng, 20), *near])
+    target = {GoalKind.POSITION: Tt[:3, 3], GoalKind.ORIENTATION: Tt[:3, :3]}.get(kind, Tt)
+    e_ref = single_goal_error(m, Q, 0, kind, target)
+    J_ref = single_goal_jacobian(m, Q, 0, kind)
+    for i, q in enumerate(Q):
+        e, J = ev(q[None])
+        np.testing.assert_allclose(e[0], e_ref[i], atol=1e-12)
+        np.testing.assert_allclose(J[0], J_ref[i], atol=1e-12)
+        np.testing.assert_allclose(ev.error(q[None])[0], e_ref[i], atol=1e-12)
+    e, J = ev(Q)
+    np.testing.assert_allclose(e, e_ref, atol=1e-12)
+    np.testing.assert_allclose(J, J_ref, atol=1e-12)
+    res = ev.residuals(e)  # (B, 2): |position rows|, |angle rows|
+    lin = {GoalKind.POSITION: e_ref, GoalKind.ORIENTATION: e_ref[:, :0]}.get(kind, e_ref[:, :3])
+    ang = {GoalKind.POSITION: e_ref[:, :0], GoalKind.ORIENTATION: e_ref}.get(kind, e_ref[:, 3:])
+    np.testing.assert_allclose(res[:, 0], np.linalg.norm(lin, axis=1), atol=1e-12)
+    np.testing.assert_allclose(res[:, 1], np.linalg.norm(ang, axis=1), atol=1e-12)
+
+
+def test_no_second_coding_of_the_chain_goal_error() -> None:
+    """The chain goal's error is the kernel's: the evaluator keeps no error formula of its own
+    (a float one for one configuration, a numpy one for a batch) beside it."""
+    from ikcore.solvers import evaluate
+
+    for name in ("eval_flat", "_single_error", "_single_jac", "_eval_one"):
+        assert not hasattr(evaluate.Evaluator, name), name
+    assert not hasattr(evaluate, "_CODE_MAX_NQ")
 
 
 def test_run1_iteration_equals_the_batched_iteration() -> None:
