@@ -20,6 +20,14 @@ ikcore stays numpy. This module owns how they are compiled:
 ``make setup`` runs it, so the first window or test run does not compile. A program that wants
 to show a "preparing solvers (once)" screen asks :func:`cache_is_warm` (cheap, never compiles)
 and runs :func:`warm` (with a progress callback) in a thread.
+
+**A cold compile in parallel processes**: with a writable cache and two cores or more,
+:func:`warm` compiles in worker processes (:func:`_compile_parallel`), each one filling the shared
+cache, and then loads everything from it. The work is split into jobs: first the large helpers a
+module declares in ``HELPERS`` (each for exactly the argument types its entry points call it
+with, so their compiles load it from the cache) and the entry points of the modules that declare
+none, then the entry points of the modules that do. Wall time is then about the longest chain of
+jobs instead of their sum.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import threading
@@ -171,6 +180,11 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
     (:func:`kernels`); ``progress(done, total, name)`` is called before each one and at the end
     (``done == total``). Safe from any thread (one at a time); a second call returns at once.
 
+    A cold, writable cache on two cores or more is filled by worker processes first
+    (:func:`_compile_parallel`; ``progress`` then counts their jobs, and the entry points load from
+    the cache after them); otherwise — one core, ``$IKPLAY_COMPILE_JOBS=1``, a cache that cannot
+    be written (in-memory compile), a warm cache — this process compiles or loads each one.
+
     Each entry point gets exactly its signature in ``SIGNATURES`` and no other: a call with other
     types raises ``TypeError`` instead of compiling a second specialisation in the middle of a
     drag."""
@@ -183,19 +197,155 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
 
         mods = [importlib.import_module(f"{__name__}.{m}") for m in _MODULES]
         todo = [(mod, name) for mod in mods for name in mod.SIGNATURES]
+        pre = 0  # the workers' jobs, counted first
+        if not cache_is_warm() and cache_dir() is not None and _workers() > 1:
+            phases = jobs()
+            pre = sum(len(p) for p in phases)
+            total = pre + len(todo)
+            _compile_parallel(
+                phases, _workers(), None if progress is None else lambda i, job: progress(i, total, job)
+            )
         for i, (mod, name) in enumerate(todo):
             if progress is not None:
-                progress(i, len(todo), name)
+                progress(pre + i, pre + len(todo), name)
             disp = getattr(mod, name)
             disp.compile(mod.SIGNATURES[name])
             disp.disable_compile()
         if progress is not None:
-            progress(len(todo), len(todo), "")
+            progress(pre + len(todo), pre + len(todo), "")
         _mark_warm()
         _STATE["mod"] = out = ModuleType("ikcore.compiled.entry_points")
         for mod, name in todo:
             setattr(out, name, getattr(mod, name))
         return out
+
+
+def _workers() -> int:
+    """Worker processes of a cold compile: ``$IKPLAY_COMPILE_JOBS``, else the CPUs this process
+    may run on (at most 4: there are few long jobs)."""
+    n = os.environ.get("IKPLAY_COMPILE_JOBS")
+    if n:
+        return max(1, int(n))
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, 4))
+
+
+def jobs(modules: tuple[str, ...] = _MODULES) -> list[list[str]]:
+    """The cold compile's jobs in two phases, each job ``"module:name"`` (a name of another
+    kernel module as ``"_tree._goals_at"``): phase 1 every module's ``HELPERS`` and the entry
+    points of the modules without helpers, phase 2 the entry points of the modules with helpers
+    (their compile then loads the helpers from the cache)."""
+    import importlib
+
+    first: list[str] = []
+    second: list[str] = []
+    for m in modules:
+        mod = importlib.import_module(f"{__name__}.{m}")
+        helpers = getattr(mod, "HELPERS", {})
+        first += [f"{m}:{h}" for h in helpers]
+        (second if helpers else first).extend(f"{m}:{e}" for e in mod.SIGNATURES)
+    return [first, second]
+
+
+def _compile_job(job: str) -> None:
+    """Compile one job of :func:`jobs` in this process (into the cache): an entry point for its
+    signature, a helper for the argument types in its module's ``HELPERS``."""
+    import importlib
+
+    m, name = job.split(":")
+    mod = importlib.import_module(f"{__name__}.{m}")
+    if name in mod.SIGNATURES:
+        getattr(mod, name).compile(mod.SIGNATURES[name])
+        return
+    from numba.core.sigutils import normalize_signature
+
+    args, _ = normalize_signature(mod.HELPERS[name])
+    owner = mod
+    for part in name.split(".")[:-1]:  # a helper of another kernel module ("_tree._goals_at")
+        owner = importlib.import_module(f"{__name__}.{part}")
+    getattr(owner, name.split(".")[-1]).compile(args)
+
+
+def _worker() -> None:
+    """A compile worker (``python -m ikcore.compiled --worker``): compiles each job read from
+    stdin, one per line, and answers ``ok <job>`` or ``error <job> <why>`` on stdout."""
+    cache_dir()
+    for line in sys.stdin:
+        job = line.strip()
+        if not job:
+            continue
+        try:
+            _compile_job(job)
+            print(f"ok {job}", flush=True)
+        except Exception as exc:  # the parent compiles what is missing itself
+            print(f"error {job} {type(exc).__name__}: {exc}".replace("\n", " "), flush=True)
+
+
+def _compile_parallel(
+    phases: list[list[str]], n: int, started: Callable[[int, str], None] | None = None
+) -> bool:
+    """Fill the cache with the jobs of ``phases`` (:func:`jobs`) in ``n`` worker processes, each
+    taking the next job of its phase when it finishes one (a phase starts when the one before is
+    done); ``started(done, job)`` when a job is handed out (``done``: jobs finished so far). False
+    when a worker died or a job did not compile (the caller then compiles what is missing in its
+    own process, as without workers)."""
+    env = {**os.environ, "IKPLAY_COMPILE_JOBS": "1"}
+    if cache_dir() is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache_dir())
+    n = max(1, min(n, max(len(p) for p in phases)))
+    cmd = [sys.executable, "-m", __name__, "--worker"]
+    procs = [
+        subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, bufsize=1)
+        for _ in range(n)
+    ]
+    done = 0
+    ok = True
+    try:
+        for phase in phases:
+            queue = list(phase)
+            busy: list[subprocess.Popen] = []
+            idle = list(procs)
+            while queue or busy:
+                while queue and idle:
+                    p = idle.pop()
+                    job = queue.pop(0)
+                    if started is not None:
+                        started(done, job)
+                    assert p.stdin is not None
+                    p.stdin.write(job + "\n")
+                    p.stdin.flush()
+                    busy.append(p)
+                p = _first_answer(busy)
+                busy.remove(p)
+                assert p.stdout is not None
+                answer = p.stdout.readline()
+                if not answer:  # the worker died
+                    ok = False
+                    continue
+                ok = ok and answer.startswith("ok ")
+                done += 1
+                idle.append(p)
+    finally:
+        for p in procs:
+            if p.stdin is not None:
+                p.stdin.close()
+        for p in procs:
+            p.wait()
+    return ok
+
+
+def _first_answer(procs: list[subprocess.Popen]) -> subprocess.Popen:
+    """The first of ``procs`` with a line (or end of file) to read on its stdout."""
+    import selectors
+
+    with selectors.DefaultSelector() as sel:
+        for p in procs:
+            sel.register(p.stdout, selectors.EVENT_READ, p)  # type: ignore[arg-type]
+        key, _ = sel.select()[0]
+        return key.data
 
 
 def _stamp() -> dict[str, Any]:

@@ -69,7 +69,7 @@ import numpy as np
 from . import njit
 from ._tree import _goals_at, _log, tree_work_size
 
-__all__ = ["P_FIELDS", "SIGNATURES", "S_FIELDS", "chain_eval", "lm_batch"]
+__all__ = ["HELPERS", "P_FIELDS", "SIGNATURES", "S_FIELDS", "chain_eval", "lm_batch"]
 
 #: The entries of the parameter vector ``P`` (float64; flags and counts as exact floats).
 P_FIELDS = (
@@ -174,8 +174,8 @@ def _fk(C, jq, jr, q, e, J, kind, tg):  # pragma: no cover - compiled
 
 
 @njit(inner=True)
-def _damped(Jf, r0, m, r, lam, A, y, out):  # pragma: no cover - compiled
-    """``out = (J_fᵀJ_f + λI)⁻¹ J_fᵀ r`` over rows r0 … r0+m of J_f (6, n), in the smaller form:
+def _damped(Jf, m, r, lam, A, y, out):  # pragma: no cover - compiled
+    """``out = (J_fᵀJ_f + λI)⁻¹ J_fᵀ r`` over the m rows of J_f (m, n), in the smaller form:
     ``J_fᵀ (J_f J_fᵀ + λI)⁻¹ r`` (m × m) when m ≤ n; Cholesky of the SPD matrix A (k, k)."""
     n = Jf.shape[1]
     if m <= n:
@@ -184,22 +184,22 @@ def _damped(Jf, r0, m, r, lam, A, y, out):  # pragma: no cover - compiled
             for j in range(i + 1):
                 s = 0.0
                 for c in range(n):
-                    s += Jf[r0 + i, c] * Jf[r0 + j, c]
+                    s += Jf[i, c] * Jf[j, c]
                 A[i, j] = s
             A[i, i] += lam
-            y[i] = r[r0 + i]
+            y[i] = r[i]
     else:
         k = n
         for i in range(n):
             for j in range(i + 1):
                 s = 0.0
                 for c in range(m):
-                    s += Jf[r0 + c, i] * Jf[r0 + c, j]
+                    s += Jf[c, i] * Jf[c, j]
                 A[i, j] = s
             A[i, i] += lam
             s = 0.0
             for c in range(m):
-                s += r[r0 + c] * Jf[r0 + c, i]
+                s += r[c] * Jf[c, i]
             y[i] = s
     # Cholesky A = L Lᵀ in the lower triangle, its diagonal kept as 1 / L_jj (multiplications
     # instead of divisions; a pivot ≤ 0 from rounding taken as 1e-300)
@@ -228,7 +228,7 @@ def _damped(Jf, r0, m, r, lam, A, y, out):  # pragma: no cover - compiled
         for c in range(n):
             s = 0.0
             for i in range(m):
-                s += y[i] * Jf[r0 + i, c]
+                s += y[i] * Jf[i, c]
             out[c] = s
     else:
         for c in range(n):
@@ -287,6 +287,23 @@ SIGNATURES = {
 }
 
 
+_F1, _F2, _F3 = "float64[::1]", "float64[:, ::1]", "float64[:, :, ::1]"
+#: The helpers a cold compile builds first, in worker processes of their own
+#: (:func:`ikcore.compiled.warm`), for exactly the argument types lm_batch calls them with: its
+#: compile (and chain_eval's) then loads them from the cache. (Types that drift from the call's
+#: cost time, not correctness: lm_batch then compiles that helper itself; a test checks them.)
+HELPERS = {
+    "_tree._goals_at": f"(int64[:, ::1], {_F3}, {_F3}, int64[::1], boolean[:, ::1], int64[:, ::1], {_F3}, "
+    f"{_F1}, {_F1}, {_F2}, boolean, {_F1})",
+    "_fk": f"({_F3}, int64[::1], boolean[::1], {_F1}, {_F1}, {_F2}, int64, {_F2})",
+    "_damped": f"({_F2}, int64, {_F1}, float64, {_F2}, {_F1}, {_F1})",
+    "_record": f"({_F2}, int64, {_F1}, {_F1}, float64, float64, {_F2})",
+    "_clamp_step": f"({_F1}, float64)",
+    "_converged": f"({_F1}, float64, float64)",
+    "_work_size": "(int64, int64, int64, int64)",
+}
+
+
 @njit(inner=True)
 def _work_size(nq, m, nc, nb):  # pragma: no cover - compiled
     """Floats of the LM loop's work buffer: A, y, three m×nq, five m, five nq, two 2G, the
@@ -318,12 +335,17 @@ def lm_batch(
     none = TR[:0]
     wk = np.empty(_work_size(nq, EE.shape[1], RR.shape[1], MI.shape[0]))
     viol = np.zeros(nq, dtype=np.bool_)
+    # each row's residual column (RW[1] as integers, once per call)
+    rc = np.empty(EE.shape[1], dtype=np.int64)
+    for r in range(rc.shape[0]):
+        rc[r] = int(RW[1, r])
     for b in range(B):
         if SS[b, 7] != 0.0:
             continue
         # the LM loop of problem b (written here, not in a function of its own: each level of
         # calls compiles everything below it again); q, S, e, J, res in place
         tg = TG[b if nt > 1 else 0]
+        tg0 = tg[0]
         q, S, e, J, res = Q[b], SS[b], EE[b], JJ[b], RR[b]
         tr = TR if b == 0 else none
         nq = q.shape[0]
@@ -379,6 +401,7 @@ def lm_batch(
         diverged = S[6] != 0.0
         done = False
         fresh = start  # the start state still to evaluate (through the loop's one evaluation)
+        jw_ok = False
         if start and limited:
             for k in range(nq):
                 q[k] = min(max(q[k], L[0, k]), L[1, k])
@@ -403,7 +426,7 @@ def lm_batch(
                 for r in range(m):
                     x = e[r] * RW[0, r]
                     if clamp:
-                        x *= fc[int(RW[1, r])]
+                        x *= fc[rc[r]]
                     ew[r] = x
                     Ec += x * x
                 Ec *= 0.5
@@ -415,8 +438,11 @@ def lm_batch(
                 lam = max(lam, 1e-12)
                 for r in range(m):
                     rr[r] = ew[r]
-                    for c in range(nq):
-                        Jw[r, c] = J[r, c] * RW[0, r]
+                if not jw_ok:  # J̃ = √w J, again only when J changed (a rejected step keeps it)
+                    for r in range(m):
+                        for c in range(nq):
+                            Jw[r, c] = J[r, c] * RW[0, r]
+                    jw_ok = True
                 for c in range(nq):
                     fr[c] = L[2, c]
                     fixed[c] = 0.0
@@ -439,7 +465,7 @@ def lm_batch(
                     for r in range(m):
                         for c in range(nq):
                             Jf[r, c] = Jw[r, c] * fr[c]
-                    _damped(Jf, 0, m, rr, lam, A, y, dl)
+                    _damped(Jf, m, rr, lam, A, y, dl)
                     if kp == 0 and rho > 0.0:
                         # (I − J̃⁺J̃) z with z = ρ (q_rest − q), J̃⁺ = J̃ᵀ(J̃J̃ᵀ + 1e-9 I)⁻¹ (the pull
                         # towards the rest pose that leaves the goals unchanged to first order)
@@ -450,7 +476,7 @@ def lm_batch(
                             for c in range(nq):
                                 s += Jf[r, c] * zr[c]
                             en[r] = s
-                        _damped(Jf, 0, m, en, 1e-9, A, y, qn)
+                        _damped(Jf, m, en, 1e-9, A, y, qn)
                         for c in range(nq):
                             dl[c] += zr[c] - qn[c]
                     for c in range(nq):
@@ -496,13 +522,16 @@ def lm_batch(
                     out = em
                 want = jv == 0 and wantv and not fd
                 if chain > 0:  # the serial chain's kinematics: its position / orientation rows of 6
-                    _fk(C, jq, jr, qn, wk6, J6, chain - 1, tg[0])
-                    r0 = 3 if chain == 2 else 0
-                    for r in range(m):
-                        out[r] = wk6[r0 + r]
-                        if want:
-                            for c in range(nq):
-                                Jn[r, c] = J6[r0 + r, c]
+                    # (a pose goal's 6 rows straight into e and J; one kind alone through wk6, J6)
+                    full = m == 6
+                    _fk(C, jq, jr, qn, out if full else wk6, Jn if full and want else J6, chain - 1, tg0)
+                    if not full:
+                        r0 = 3 if chain == 2 else 0
+                        for r in range(m):
+                            out[r] = wk6[r0 + r]
+                            if want:
+                                for c in range(nq):
+                                    Jn[r, c] = J6[r0 + r, c]
                 else:
                     _goals_at(MI, MK, SK, SB, mask, GI, tg, qn, out, Jn, want, wt)
                 if jv > 0 and jv % 2 == 0:
@@ -514,7 +543,7 @@ def lm_batch(
             En = 0.0
             for r in range(m):
                 x = en[r]
-                resn[int(RW[1, r])] += x * x
+                resn[rc[r]] += x * x
                 x *= RW[0, r]
                 En += x * x
             for c in range(nc):
@@ -553,6 +582,7 @@ def lm_batch(
                 for c in range(nc):
                     res[c] = resn[c]
                 E = En
+                jw_ok = False
             else:
                 diverged = not math.isfinite(En)
                 prog = False
