@@ -195,11 +195,12 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
         cache_dir()
         import importlib
 
-        mods = [importlib.import_module(f"{__name__}.{m}") for m in _MODULES]
+        names = _MODULES  # (the modules whose entry points are compiled now)
+        mods = [importlib.import_module(f"{__name__}.{m}") for m in names]
         todo = [(mod, name) for mod in mods for name in mod.SIGNATURES]
         pre = 0  # the workers' jobs, counted first
         if not cache_is_warm() and cache_dir() is not None and _workers() > 1:
-            phases = jobs()
+            phases = jobs(names)
             pre = sum(len(p) for p in phases)
             total = pre + len(todo)
             _compile_parallel(
@@ -270,8 +271,8 @@ def _compile_job(job: str) -> None:
 
 
 def _worker() -> None:
-    """A compile worker (``python -m ikcore.compiled --worker``): compiles each job read from
-    stdin, one per line, and answers ``ok <job>`` or ``error <job> <why>`` on stdout."""
+    """A compile worker of :func:`_compile_parallel`: compiles each job read from stdin, one per
+    line, and answers ``ok <job>`` or ``error <job> <why>`` on stdout."""
     cache_dir()
     for line in sys.stdin:
         job = line.strip()
@@ -296,7 +297,11 @@ def _compile_parallel(
     if cache_dir() is not None:
         env["NUMBA_CACHE_DIR"] = str(cache_dir())
     n = max(1, min(n, max(len(p) for p in phases)))
-    cmd = [sys.executable, "-m", __name__, "--worker"]
+    # (this very package first on the workers' path: a checkout in their working folder must not
+    # stand in for it)
+    root = str(Path(__file__).resolve().parents[2])
+    boot = f"import sys; sys.path.insert(0, {root!r}); from {__name__} import _worker; _worker()"
+    cmd = [sys.executable, "-c", boot]
     procs = [
         subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, bufsize=1)
         for _ in range(n)

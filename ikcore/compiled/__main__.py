@@ -7,17 +7,13 @@ from __future__ import annotations
 import argparse
 import time
 
-from . import _worker, cache_is_warm, jit_status, warm
+from . import cache_is_warm, jit_status, warm
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m ikcore.compiled", description=__doc__)
     ap.add_argument("--warm", action="store_true", help="compile or load every kernel now")
-    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)  # (warm's compile workers)
     args = ap.parse_args(argv)
-    if args.worker:
-        _worker()
-        return 0
     print(jit_status())
     print("cache warm" if cache_is_warm() else "cache cold: the first solve compiles the kernels (~20 s)")
     if args.warm:
