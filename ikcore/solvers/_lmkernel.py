@@ -44,8 +44,9 @@ CHUNK = 64
 #: ... and at most this many problem-iterations per call (~10 ms), so a large batch checks its
 #: deadline as often.
 _CHUNK_WORK = 8192
-#: Smallest batch split over threads.
-_THREAD_MIN = 256
+#: Smallest batch split over threads: 64 problems of ~10 iterations are ~1 ms of kernel, against
+#: ~0.05 ms to hand half of them to a thread (a batch's late restart rounds are this size).
+_THREAD_MIN = 64
 _POOL: list[ThreadPoolExecutor] = []
 
 
