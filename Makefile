@@ -3,7 +3,8 @@
 #   make test   set everything up and run the whole test suite (headless, EGL + Xvfb)
 #   make robots add the robot gallery (example-robot-data, a 131 MB wheel; `make test` needs it)
 # Each target warms the compiled solver kernels first (python -m ikcore.compiled --warm: ~15-20 s
-# of CPU once, into ~/.cache/ikplay/numba or $XDG_CACHE_HOME/ikplay/numba; ~1 s when warm).
+# of CPU once, split over worker processes on 2+ cores (IKPLAY_COMPILE_JOBS=1: one process), into
+# ~/.cache/ikplay/numba or $XDG_CACHE_HOME/ikplay/numba; ~1 s when warm).
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin

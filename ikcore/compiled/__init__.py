@@ -199,7 +199,7 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
         mods = [importlib.import_module(f"{__name__}.{m}") for m in names]
         todo = [(mod, name) for mod in mods for name in mod.SIGNATURES]
         pre = 0  # the workers' jobs, counted first
-        if not cache_is_warm() and cache_dir() is not None and _workers() > 1:
+        if not cache_is_warm() and cache_dir() is not None and _workers() > 1 and sys.executable:
             phases = jobs(names)
             pre = sum(len(p) for p in phases)
             total = pre + len(todo)
@@ -302,32 +302,51 @@ def _compile_parallel(
     root = str(Path(__file__).resolve().parents[2])
     boot = f"import sys; sys.path.insert(0, {root!r}); from {__name__} import _worker; _worker()"
     cmd = [sys.executable, "-c", boot]
-    procs = [
-        subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, bufsize=1)
-        for _ in range(n)
-    ]
+    procs: list[subprocess.Popen] = []
+    try:
+        for _ in range(n):
+            procs.append(
+                subprocess.Popen(
+                    cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, bufsize=1
+                )
+            )
+    except OSError:  # no interpreter to start: this process compiles
+        for p in procs:
+            p.kill()
+        return False
     done = 0
     ok = True
+    alive = list(procs)
     try:
         for phase in phases:
             queue = list(phase)
             busy: list[subprocess.Popen] = []
-            idle = list(procs)
+            idle = list(alive)
             while queue or busy:
                 while queue and idle:
                     p = idle.pop()
                     job = queue.pop(0)
                     if started is not None:
                         started(done, job)
-                    assert p.stdin is not None
-                    p.stdin.write(job + "\n")
-                    p.stdin.flush()
+                    try:
+                        assert p.stdin is not None
+                        p.stdin.write(job + "\n")
+                        p.stdin.flush()
+                    except OSError:  # the worker died: its job is left to the caller
+                        alive.remove(p)
+                        ok = False
+                        continue
                     busy.append(p)
+                if not busy:  # no worker left
+                    return False
                 p = _first_answer(busy)
                 busy.remove(p)
                 assert p.stdout is not None
                 answer = p.stdout.readline()
-                if not answer:  # the worker died
+                while answer and not answer.startswith(("ok ", "error ")):  # (a stray print)
+                    answer = p.stdout.readline()
+                if not answer:  # the worker died (its job is left to the caller)
+                    alive.remove(p)
                     ok = False
                     continue
                 ok = ok and answer.startswith("ok ")
@@ -335,8 +354,11 @@ def _compile_parallel(
                 idle.append(p)
     finally:
         for p in procs:
-            if p.stdin is not None:
-                p.stdin.close()
+            try:
+                if p.stdin is not None:
+                    p.stdin.close()
+            except OSError:
+                pass
         for p in procs:
             p.wait()
     return ok

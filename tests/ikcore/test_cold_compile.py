@@ -125,3 +125,22 @@ def test_warm_compiles_in_workers_when_the_cache_is_cold_and_counts_their_jobs()
     r1 = _warm_with_workers({"IKPLAY_COMPILE_JOBS": "1"})
     assert r1["calls"] == []
     assert r1["progress"][-1] == [len(_lm.SIGNATURES), len(_lm.SIGNATURES), ""]
+
+
+def test_workers_that_die_leave_their_jobs_to_the_caller_without_a_hang(tmp_path) -> None:
+    """Workers that exit at once (here: an "interpreter" that is ``true``) make the call return
+    False — warm() then compiles in its own process — instead of waiting for their answers."""
+    code = textwrap.dedent(
+        """
+        import sys
+        from ikcore.compiled import _compile_parallel
+        sys.executable = "true"
+        print(_compile_parallel([["_lm:_converged", "_lm:_clamp_step"], ["_lm:_work_size"]], 2))
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=_env(IKPLAY_CACHE_DIR=str(tmp_path / "c")), capture_output=True,
+        text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-1] == "False"
