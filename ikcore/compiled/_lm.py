@@ -457,14 +457,17 @@ def lm_batch(
                             if viol[c]:
                                 fixed[c] = min(max(qn[c], L[0, c]), L[1, c]) - q[c]
                                 fr[c] = 0.0
+                                for r in range(m):  # (J̃_f's other columns are as they were)
+                                    Jf[r, c] = Jw[r, c] * fr[c]
                         for r in range(m):
                             s = ew[r]
                             for c in range(nq):
                                 s -= Jw[r, c] * fixed[c]
                             rr[r] = s
-                    for r in range(m):
-                        for c in range(nq):
-                            Jf[r, c] = Jw[r, c] * fr[c]
+                    else:
+                        for r in range(m):
+                            for c in range(nq):
+                                Jf[r, c] = Jw[r, c] * fr[c]
                     _damped(Jf, m, rr, lam, A, y, dl)
                     if kp == 0 and rho > 0.0:
                         # (I − J̃⁺J̃) z with z = ρ (q_rest − q), J̃⁺ = J̃ᵀ(J̃J̃ᵀ + 1e-9 I)⁻¹ (the pull
