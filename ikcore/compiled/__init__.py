@@ -201,6 +201,7 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
         pre = 0  # the workers' jobs, counted first
         if not cache_is_warm() and cache_dir() is not None and _workers() > 1 and sys.executable:
             phases = jobs(names)
+            _STATE["names"] = names
             pre = sum(len(p) for p in phases)
             total = pre + len(todo)
             _compile_parallel(
@@ -272,15 +273,18 @@ def _compile_job(job: str) -> None:
 
 def _worker() -> None:
     """A compile worker of :func:`_compile_parallel`: compiles each job read from stdin, one per
-    line, and answers ``ok <job>`` or ``error <job> <why>`` on stdout."""
+    line, and answers ``ok <job> <CPU seconds>`` or ``error <job> <why>`` on stdout."""
+    import time
+
     cache_dir()
     for line in sys.stdin:
         job = line.strip()
         if not job:
             continue
         try:
+            t0 = time.process_time()
             _compile_job(job)
-            print(f"ok {job}", flush=True)
+            print(f"ok {job} {time.process_time() - t0:.3f}", flush=True)
         except Exception as exc:  # the parent compiles what is missing itself
             print(f"error {job} {type(exc).__name__}: {exc}".replace("\n", " "), flush=True)
 
@@ -350,6 +354,9 @@ def _compile_parallel(
                     ok = False
                     continue
                 ok = ok and answer.startswith("ok ")
+                if answer.startswith("ok "):  # (the job's CPU time, for compile_report)
+                    parts = answer.split()
+                    _STATE.setdefault("jobs", {})[parts[1]] = float(parts[2]) if len(parts) > 2 else 0.0
                 done += 1
                 idle.append(p)
     finally:
@@ -362,6 +369,22 @@ def _compile_parallel(
         for p in procs:
             p.wait()
     return ok
+
+
+def compile_report() -> str:
+    """One line on this process's cold compile in workers (empty when there was none): the CPU
+    seconds of all jobs, and of the longest chain — the longest job of each phase, about the
+    wall time on an otherwise idle machine with a core per worker."""
+    times = _STATE.get("jobs")
+    if not times:
+        return ""
+    phases = jobs(_STATE.get("names", _MODULES))
+    chain = sum(max((times.get(j, 0.0) for j in p), default=0.0) for p in phases)
+    slow = max(times, key=times.__getitem__)
+    return (
+        f"compile workers: {sum(times.values()):.1f} s CPU in {len(times)} jobs; longest chain "
+        f"{chain:.1f} s (longest job {slow} {times[slow]:.1f} s)"
+    )
 
 
 def _first_answer(procs: list[subprocess.Popen]) -> subprocess.Popen:

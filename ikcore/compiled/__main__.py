@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from . import cache_is_warm, jit_status, warm
+from . import cache_is_warm, compile_report, jit_status, warm
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -20,6 +20,8 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         warm(lambda i, n, name: print(f"  [{i}/{n}] {name}" if name else "  done", flush=True))
         print(f"kernels ready in {time.perf_counter() - t0:.1f} s (numba import included)")
+        if compile_report():
+            print(compile_report())
     return 0
 
 

@@ -67,8 +67,10 @@ def test_compile_workers_fill_the_cache_phase_by_phase(tmp_path) -> None:
             [["_lm:_converged", "_lm:_clamp_step"], ["_lm:_work_size"]], 2,
             lambda done, job: events.append([done, job]),
         )
+        from ikcore.compiled import _STATE
+        times = dict(_STATE["jobs"])
         bad = _compile_parallel([["_lm:_no_such_kernel"]], 2)
-        print(json.dumps([ok, bad, events]))
+        print(json.dumps([ok, bad, events, times]))
         """
     )
     cache = tmp_path / "cache"
@@ -77,8 +79,10 @@ def test_compile_workers_fill_the_cache_phase_by_phase(tmp_path) -> None:
         timeout=300,
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
-    ok, bad, events = json.loads(out.stdout.splitlines()[-1])
+    ok, bad, events, times = json.loads(out.stdout.splitlines()[-1])
     assert ok is True and bad is False
+    assert sorted(times) == ["_lm:_clamp_step", "_lm:_converged", "_lm:_work_size"]
+    assert all(t > 0.0 for t in times.values())  # (each job's CPU seconds, from its worker)
     assert sorted(j for _, j in events[:2]) == ["_lm:_clamp_step", "_lm:_converged"]
     assert events[2] == [2, "_lm:_work_size"]  # (after both of phase 1)
     for name in ("_converged", "_clamp_step", "_work_size"):
