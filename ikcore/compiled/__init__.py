@@ -227,7 +227,15 @@ def _workers() -> int:
     may run on (at most 4: there are few long jobs)."""
     n = os.environ.get("IKPLAY_COMPILE_JOBS")
     if n:
-        return max(1, int(n))
+        try:
+            return max(1, int(n))
+        except ValueError:
+            from ..errors import InputError
+
+            raise InputError(
+                f"IKPLAY_COMPILE_JOBS={n!r} is not a whole number: set it to the number of compile "
+                "processes (1: compile in this process) or unset it"
+            ) from None
     try:
         cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux

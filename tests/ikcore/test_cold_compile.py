@@ -11,6 +11,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from ikcore import compiled
 from ikcore.compiled import _lm, cache_dir, jobs, kernels
 
@@ -148,3 +150,13 @@ def test_workers_that_die_leave_their_jobs_to_the_caller_without_a_hang(tmp_path
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     assert out.stdout.split()[-1] == "False"
+
+
+def test_a_compile_jobs_setting_that_is_no_number_is_a_typed_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    from ikcore.errors import InputError
+
+    monkeypatch.setenv("IKPLAY_COMPILE_JOBS", "two")
+    with pytest.raises(InputError, match="IKPLAY_COMPILE_JOBS='two' is not a whole number"):
+        compiled._workers()
+    monkeypatch.setenv("IKPLAY_COMPILE_JOBS", "3")
+    assert compiled._workers() == 3
