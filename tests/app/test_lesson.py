@@ -121,6 +121,14 @@ def test_a_step_inherits_the_previous_scene_and_text_splits_into_paragraphs() ->
         ),
         (_bad(step1_scene="missing.json"), "$.steps[1](drag).scene", "missing.json"),
         (_bad(step1_id="fk"), "$.steps[1](fk).id", "already the id of step 0"),
+        # the step's camera goes through the scene file's camera check (check_camera) and its view
+        (_bad(step1_camera="x"), "$.steps[1](drag).camera", "must be an object"),
+        (_bad(step1_camera={"distance": -1}), "$.steps[1](drag).camera.distance", "must be > 0"),
+        (_bad(step1_camera={"fov": 500}), "$.steps[1](drag).camera.fov", "must be <= 170"),
+        (_bad(step1_camera={"target": [1, 2]}), "$.steps[1](drag).camera.target", "must have 3 numbers"),
+        (_bad(step1_camera={"ortho": 3}), "$.steps[1](drag).camera.ortho", "must be true or false"),
+        (_bad(step1_camera={"azimuth": "left"}), "$.steps[1](drag).camera.azimuth", "must be a number"),
+        (_bad(step1_camera={"view": "sideways"}), "$.steps[1](drag).camera.view", "valid: home, front"),
         (_bad(step1_colour=1), "$.steps[1](drag).colour", "valid fields"),
         (
             _bad(step1_motion={"kind": "spin"}),
@@ -149,6 +157,22 @@ def test_bad_lesson_files_give_located_errors(data: dict, where: str, words: str
     hits = [msg for loc, msg in found if loc == f"bad.json: {where}"]
     assert hits, f"no problem at {where}; got {found}"
     assert any(words in m for m in hits), hits
+
+
+def test_a_steps_camera_is_checked_and_applied_with_its_view() -> None:
+    """The lesson format's camera check (lesson_format._camera: the scene file's check_camera
+    plus the named view): a valid camera reaches the step and its state, a bad one is refused
+    at its place, and every bad entry of one camera is reported, not just the first."""
+    d = copy.deepcopy(SMALL)
+    d["steps"][1]["camera"] = {"view": "side", "distance": 3.0, "fov": 30.0, "target": [0.1, 0.0, 0.4]}
+    les = L.lesson_from_dict(d, location="small.json", base_dir=".")
+    assert les.steps[1].camera == {"view": "side", "distance": 3.0, "fov": 30.0, "target": [0.1, 0.0, 0.4]}
+    cam = L.step_state(les, 1).camera
+    assert cam.distance == 3.0 and cam.fov_y == 30.0 and np.allclose(cam.target, [0.1, 0.0, 0.4])
+    assert np.isclose(cam.azimuth, 0.0) and np.isclose(cam.elevation, 0.0)  # "side": from +x
+    found = problems(_bad(step1_camera={"distance": 0, "fov": 0.5, "elevation": [1], "view": 2}))
+    where = {loc.split(": ", 1)[1] for loc, _ in found}
+    assert where == {f"$.steps[1](drag).camera.{k}" for k in ("distance", "fov", "elevation", "view")}, found
 
 
 def test_every_problem_is_reported_at_once() -> None:
