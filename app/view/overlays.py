@@ -40,6 +40,13 @@ DRAG_HOLD_FRAMES = 3
 30 fps): pointer events come slower than frames in a slow drag (xdotool at 33 Hz against a
 ~30 fps humanoid window), so one unchanged frame is no pause — a search on each such frame cost
 the drag 16-21 ms every few frames (29 → 23 fps in the real window)."""
+SEARCH_CONTINUATIONS = 8
+"""times a solution search cut short by its time budget (:attr:`SolutionSet.timed_out`: on a
+loaded machine the live 10 ms can end it before slow seeds converge) is continued on the next
+frames while the problem holds still: each continuation refines the solutions found so far as
+seeds plus fresh random ones (another seed of the generator), so ghosts missing after a release
+appear over the following idle frames; bounded so a machine that can never finish does not
+spend every idle frame's budget on it."""
 HEADLESS_SOLUTION_BUDGET_S = 1.0
 """the same bound for headless renders and tests: large enough that it does not bite on the
 presets (results stay reproducible), small enough that no scene can hang a render."""
@@ -227,6 +234,8 @@ class OverlayCache:
     """the problem's key at the previous :meth:`solution_set` call (did it move since?)."""
     _still_frames: int = 0
     """frames in a row whose problem equalled the previous frame's (a drag's pointer at rest)."""
+    _continuations: int = 0
+    """continuations of the current problem's timed-out search so far (:data:`SEARCH_CONTINUATIONS`)."""
     solutions: an.SolutionSet | None = None
     stale: bool = False
     """:attr:`solutions` was found for an earlier problem (the search waits while a drag moves
@@ -271,8 +280,12 @@ class OverlayCache:
         must not draw it as this target's solutions. The search runs on the first frame the
         problem has held still for :data:`DRAG_HOLD_FRAMES` frames (the pointer pauses) and when
         the drag ends. A closed-form set (``method == "analytic"``: ~1 ms on the 2-link arm, no
-        multi-start) is recomputed every frame."""
-        from app.base import solving  # late: solving imports the state module this one does
+        multi-start) is recomputed every frame.
+
+        A search its time budget cut short (:attr:`SolutionSet.timed_out`) is continued on the
+        following calls for the same problem (idle frames), up to :data:`SEARCH_CONTINUATIONS`
+        times: the solutions found so far seed it with fresh random seeds, and a continuation
+        that finds fewer keeps the earlier set (nothing drawn disappears)."""
 
         self.stale = False
         if not any(g.kind in (GoalKind.POSITION, GoalKind.POSE, GoalKind.ORIENTATION) for g in state.goals):
@@ -297,6 +310,10 @@ class OverlayCache:
         self._still_frames = 0 if key != self._seen_key else self._still_frames + 1
         self._seen_key = key
         if key == self._sol_key:
+            sols = self.solutions
+            if sols is not None and sols.timed_out and self._continuations < SEARCH_CONTINUATIONS:
+                self._continuations += 1
+                self._search(state, rng=self._continuations)
             return self.solutions
         if (
             wait_while_moving
@@ -308,17 +325,32 @@ class OverlayCache:
             self.stale = True
             return self.solutions
         self._sol_key = key
+        self._continuations = 0
+        self._search(state, rng=0)
+        return self.solutions
+
+    def _search(self, state: AppState, rng: int) -> None:
+        """One multi-start search for ``state``'s problem into :attr:`solutions`, seeded with the
+        solutions of the last search (``rng``: the random seeds' generator seed). A continuation
+        (``rng`` > 0, same problem) that finds fewer solutions than the set it continues keeps
+        that set, still marked timed out."""
+        from app.base import solving  # late: solving imports the state module this one does
+
+        before = self.solutions
         try:
             problem = solving.make_problem(state)
-            seeds = self.solutions.Q if self.solutions is not None and self.solutions.count else None
+            seeds = before.Q if before is not None and before.count else None
             if seeds is not None and seeds.shape[1] != state.model.nq:
                 seeds = None
-            self.solutions = an.find_solutions(
-                problem, state.q, n_seeds=64, rng=0, seeds=seeds, time_budget=self.time_budget
+            found = an.find_solutions(
+                problem, state.q, n_seeds=64, rng=rng, seeds=seeds, time_budget=self.time_budget
             )
         except IkError as exc:
             self.solutions, self.error = None, f"solutions: {exc}"
-        return self.solutions
+            return
+        if rng > 0 and before is not None and found.count < before.count:
+            return  # a continuation cut shorter than the search it continues: keep what was found
+        self.solutions = found
 
 
 @dataclass(frozen=True)
