@@ -17,7 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from app.base.camera import OrbitCamera
+from app.base.model_scale import model_scale
 from app.base.state import AppState
+from app.view.overlays import ELLIPSOID_SIZE
 from ikcore import forward_kinematics, site_positions
 from ikcore.io.meshes import MeshData
 from ikcore.kinematics import Kinematics, reach_sphere
@@ -33,13 +35,21 @@ def framing_points(state: AppState, camera: OrbitCamera) -> np.ndarray:
     """What the camera must show, (N, 3) world metres.
 
     * the figure at its current pose (joint origins and sites, and the corners of each drawn
-      mesh's box: :func:`robot_mesh_points`, so a robot's shell is not cut by the view's edge);
+      mesh's box: :func:`robot_mesh_points`, so a robot's shell is not cut by the view's edge),
+      and the primitives drawn for it — capsules, joint glyphs, site and target markers
+      (:func:`app.view.scene_view.figure_spheres`) — as their spheres' extreme points along the
+      camera's right and up axes (a head or a raised hand drawn as a ball is not cut by the
+      view's top edge);
     * every goal's target (what the user drags);
+    * with the analysis window open, the manipulability ellipsoid drawn at the selected goal's
+      site: a ball of :data:`app.view.overlays.ELLIPSOID_SIZE` times the model's scale;
     * the reach of every goal's site: the ball of :func:`ikcore.kinematics.reach_sphere`
       (skipped when unbounded, e.g. below a free root), as its six extreme points along the
       camera's axes — exactly its silhouette's extent in an orthographic view. Planar models
       move in the x-z plane, so only its disc in that plane counts there.
     """
+    from app.view.scene_view import figure_spheres  # late, as in robot_mesh_points
+
     model, q = state.model, state.q
     kin = forward_kinematics(model, q)
     parts = [kin.T_world_frame[:, :3, 3]]
@@ -51,6 +61,16 @@ def framing_points(state: AppState, camera: OrbitCamera) -> np.ndarray:
         parts.append(np.array([state.target_position(i) for i in goals], dtype=np.float64).reshape(-1, 3))
     right, up, forward = camera.basis()
     axes = (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])) if model.planar else (right, up, forward)
+    balls = [figure_spheres(state, kin)]
+    if state.ui.show_jacobian_panel and state.goals:
+        goal = state.goals[min(state.selected_goal, len(state.goals) - 1)]
+        if goal.site is not None:
+            centre = site_positions(model, kin)[model.site_index(goal.site)]
+            balls.append((centre[None], np.array([ELLIPSOID_SIZE * model_scale(model)])))
+    for centres, radii in balls:
+        for ax in axes[:2]:  # the silhouette's extent across the view
+            for sign in (1.0, -1.0):
+                parts.append(centres + sign * radii[:, None] * ax)
     sites = {state.goals[i].site for i in goals if state.goals[i].site is not None}
     for site in sorted(sites):
         centre, radius = reach_sphere(model, site)

@@ -389,6 +389,11 @@ def ghost_poses(sols: an.SolutionSet | None, q_current: np.ndarray, max_ghosts: 
     return out
 
 
+ELLIPSOID_SIZE = 0.5
+"""the drawn ellipsoid's largest semi-axis, in units of the model's scale (its shape is drawn,
+not its absolute size: :func:`ellipse_lines`)."""
+
+
 def ellipse_lines(state: AppState) -> np.ndarray:
     """The manipulability (velocity) ellipsoid at the selected goal's site as three ellipses:
     (K, 2, 3) segment end points (K = 0 without a goal site)."""
@@ -399,7 +404,7 @@ def ellipse_lines(state: AppState) -> np.ndarray:
     c = np.asarray(m.centre)
 
     radii = np.asarray(m.ellipsoid_radii, dtype=float)
-    scale = 0.5 * model_scale(state.model) / max(float(radii.max()), 1e-9)
+    scale = ELLIPSOID_SIZE * model_scale(state.model) / max(float(radii.max()), 1e-9)
     axes = np.asarray(m.ellipsoid_axes, dtype=float) * (radii * scale)
     t = np.linspace(0.0, 2 * math.pi, 49)
     out = []

@@ -247,6 +247,34 @@ def _part_colours(parts: tuple, alpha: float, pal: Palette) -> tuple[np.ndarray,
     return np.array(rgba), np.array(vcol)
 
 
+def _drawn_meshes(state: AppState) -> LoadedVisuals | None:
+    """The visuals the 3D view draws the robot with, or None when it draws the skeleton (the
+    skeleton toggle, no visuals, or none of its meshes loaded)."""
+    lv = None if state.ui.skeleton else robot_meshes(state)
+    return lv if lv is not None and lv.parts else None
+
+
+def figure_spheres(state: AppState, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding spheres of the primitives the 3D view draws for the figure at the pose ``kin``:
+    ``(centres (N, 3), radii (N,))`` in metres — the skeleton's capsule ends, joint glyphs and
+    site markers (of every body when it is drawn as a skeleton, else of those whose mesh failed)
+    and the targets' markers, made by the code that draws them (:func:`_arm`, :func:`_targets`),
+    so the camera's framing (:mod:`app.view.framing`) sees their size, not only their centres."""
+    model = state.model
+    parts = _Parts()
+    pal = palette_for(state.ui.present)
+    lv = _drawn_meshes(state)
+    _arm(parts, model, kin, pal=pal, bodies=None if lv is None else set(_placed(model, lv).failed))
+    _targets(parts, state, pal)
+    ends = [p for ab in parts.caps for p in ab]
+    centres = np.array([*ends, *parts.sph, *parts.cyl], dtype=np.float64).reshape(-1, 3)
+    cyl = np.hypot(np.asarray(parts.cyl_r, dtype=float), np.asarray(parts.cyl_h, dtype=float))
+    radii = np.concatenate(
+        [np.repeat(np.asarray(parts.cap_r, dtype=float), 2), np.asarray(parts.sph_r, float), cyl]
+    )
+    return centres, radii
+
+
 def _arm(
     parts: _Parts,
     model: Model,
@@ -406,9 +434,7 @@ def build_draw_list(
     kin = forward_kinematics(model, state.q)
     parts = _Parts()
     pal = palette_for(state.ui.present)
-    lv = None if state.ui.skeleton else robot_meshes(state)
-    if lv is not None and not lv.parts:
-        lv = None  # no mesh loaded at all: the skeleton, as before
+    lv = _drawn_meshes(state)
     if lv is None:
         _arm(parts, model, kin, pal=pal)
     else:

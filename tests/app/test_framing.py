@@ -132,3 +132,52 @@ def test_fit_puts_points_in_an_offset_rect(ortho: bool) -> None:
     assert fill > 0.99
     assert (f.azimuth, f.elevation, f.orthographic) == (cam.azimuth, cam.elevation, cam.orthographic)
     assert f.orbit(40, 0).reset() == f  # the framed view is the home view
+
+
+def _drawn_extent(scene, camera: OrbitCamera, w: int, h: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """(N, 2) pixels: the extreme points, across the view, of every opaque capsule, sphere and
+    pin-joint disc of a draw list (the figure, its site and target markers)."""
+    right, up, _ = camera.basis()
+    balls = []
+    for c, r, rgba in (
+        (
+            np.asarray(scene.capsule_ends).reshape(-1, 3),
+            np.repeat(scene.capsule_radius, 2),
+            np.repeat(scene.capsule_rgba, 2, axis=0),
+        ),
+        (scene.sphere_centre, scene.sphere_radius, scene.sphere_rgba),
+        (
+            scene.cylinder_centre,
+            np.hypot(scene.cylinder_radius, scene.cylinder_half_length),
+            scene.cylinder_rgba,
+        ),
+    ):
+        keep = np.asarray(rgba).reshape(-1, 4)[:, 3] >= 0.999  # not the ghosts (never framed)
+        c, r = np.asarray(c, float).reshape(-1, 3)[keep], np.asarray(r, float).reshape(-1)[keep]
+        balls += [c + s * r[:, None] * ax for ax in (right, up) for s in (1.0, -1.0)]
+    px, _ = camera.project(np.concatenate(balls), w, h)
+    return px
+
+
+@pytest.mark.parametrize("analysis", [False, True], ids=["desk", "analysis window"])
+@pytest.mark.parametrize("name", PRESETS)
+def test_the_figure_as_drawn_is_framed_with_the_margin_at_start(
+    ctx: moderngl.Context, name: str, analysis: bool
+) -> None:
+    """The framing counts the drawn size of the figure's balls and capsules, not only the joint
+    origins: before, the humanoid's head and raised hand (balls) touched the top edge of the 3D
+    view at first start (8 px free instead of the 24 px margin; with the analysis window open
+    the head and the ellipsoid at its hand were cut)."""
+    from app.view.framing import MARGIN_PX
+
+    with HeadlessHost(W, H, ctx=ctx, msaa=0) as host:
+        app = Playground(load_preset(name))
+        app.state.ui.show_jacobian_panel = analysis
+        host.run(app.build, frames=2)
+        out = host.last_output
+        x, y, rw, rh = _visible_rect(app, W, H, 1.0)
+        px = _drawn_extent(out.scene, out.camera, W, H)
+        free = min(px[:, 0].min() - x, x + rw - px[:, 0].max(), px[:, 1].min() - y, y + rh - px[:, 1].max())
+        assert free >= MARGIN_PX - 1.5, (
+            f"{name}: the drawn figure comes {free:.1f} px from the 3D view's edge"
+        )

@@ -55,3 +55,12 @@ def test_golden_panda_top_view(golden: GoldenChecker) -> None:
     state = _state("panda", panels=False)
     state.camera = view_camera(state.camera, "top")
     golden.check(render_state(state, SIZE), "panda_top")
+
+
+def test_golden_humanoid_framed_at_start(golden: GoldenChecker) -> None:
+    """The humanoid as it opens: the whole figure (its head and raised hand are balls) framed
+    with the margin (the head touched the top edge before the framing counted the balls' size).
+    Without the ghosts and the workspace: their searches run within time budgets."""
+    state = _state("humanoid", panels=False)
+    state.ui.show_solutions = state.ui.show_workspace = False
+    golden.check(render_state(state, SIZE), "humanoid_start")
