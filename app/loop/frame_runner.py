@@ -71,6 +71,9 @@ from app.render.imgui_renderer import ImGuiRenderer
 from app.render.scene import SceneRenderer
 from app.render.target import SceneTarget
 
+FRAME_ROUNDING = 0.0
+"""corner radius (px at UI scale 1) of the panels' frames (fields, sliders, buttons) and slider
+grabs: square, as ImGui draws them by default (see :meth:`FrameRunner._apply_scale`)."""
 DEFAULT_FONT = (
     Path(imgui_bundle.__file__).resolve().parent / "assets" / "fonts" / "Roboto" / "Roboto-Regular.ttf"
 )
@@ -344,8 +347,12 @@ class FrameRunner:
         style = imgui.get_style()
         style.font_size_base = self.font_size
         style.window_rounding = 6.0
-        style.frame_rounding = 4.0
-        style.grab_rounding = 4.0
+        # square frames and grabs (ImGui's default): a rounded one is a convex polygon of ~28
+        # points with an anti-aliased fringe, ~80 triangles instead of 2, and on llvmpipe every
+        # triangle costs: rounding 4 drew 1,226 of the panels' 4,062 triangles in a Panda drag
+        # frame (~1.4 ms of CPU a frame, paired A/B at load ~7)
+        style.frame_rounding = FRAME_ROUNDING
+        style.grab_rounding = FRAME_ROUNDING
         style.window_border_size = 0.0
         if self._theme == "projector":
             imgui.style_colors_light()
