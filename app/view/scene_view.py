@@ -36,12 +36,16 @@ simplified to :data:`GHOST_TRIANGLE_BUDGET`, while its meshes have at most this 
 heavier robots' ghosts are skeletons (clustered that far, their meshes would be blobs)."""
 
 
-VIEW_TRIANGLE_BUDGET = 30_000
+VIEW_TRIANGLE_BUDGET = 20_000
 """triangles a robot's meshes keep in the 3D view (each drawn instance counts): heavier robots
 are simplified at load to it (:func:`ikcore.io.meshes.load_visuals`: vertex clustering, each
 file's share in proportion). On llvmpipe a triangle costs about 0.2-0.4 µs of the frame: the
 gallery's Talos (159,380 triangles in its files, 120,322 at the loader's default budget) drew
-its meshes in 25-57 ms, at 30,000 in 8-14 ms; at 15,000 its chest turns coarse."""
+its meshes in 25-57 ms, at 30,000 in 8-14 ms; 20,000 (20,216 drawn) saved another 2.5 ms of
+CPU a drag frame (30,000 / 20,000 / 15,000 in paired blocks of one run at load ~6: 32.4 / 29.9
+/ 28.7 ms) and looks the same at the desk layout's size (a close-up shows a few more facets at
+the neck); at 15,000 its chest turns coarse. Robots under it (the Panda's 7,068, UR5, Solo,
+SO-101) are drawn as loaded."""
 GHOST_TRIANGLE_BUDGET = 800
 """triangles one mesh ghost keeps: a robot's meshes are simplified again for its ghosts
 (:func:`ikcore.io.meshes.load_visuals` with this budget: vertex clustering, each file's share
