@@ -14,8 +14,9 @@ Nothing is ever fetched from the network and no error escapes: every failure is 
 snapped to a cubic grid, each occupied cell becomes one vertex (the mean of its vertices), and
 triangles whose corners fall into fewer than three cells (or repeat another) are dropped. The
 cell size is found by bisection (on its logarithm, 16 steps) as the smallest that meets the
-budget. A robot's meshes share :data:`ROBOT_TRIANGLE_BUDGET` = 120,000 triangles (each drawn
-instance counts): over it, every file's budget is scaled down in proportion. Vertex clustering
+budget. A robot's meshes share :data:`ROBOT_TRIANGLE_BUDGET` = 120,000 triangles by default
+(each drawn instance counts; the viewer's 3D view passes 20,000): over it, every file's budget
+is scaled down in proportion. Vertex clustering
 needs nothing but numpy (trimesh's quadric decimation needs the extra package
 ``fast-simplification``), keeps silhouettes, and is fast (≈ 10 ms for 100k triangles); it rounds
 small features away first, which is what the frame budget asks of a far-away link.
@@ -73,7 +74,9 @@ triangle there — 120,000 triangles 171 ms, 40,000 triangles 48 ms, the 2,364 c
 triangles 25 ms (the skeleton 20–28 ms). 40,000 (with 10,000 per file) kept the COLLADA Panda's
 look but tore holes in Talos's torso and head (vertex clustering that coarse drops too many
 triangles), so the budget stays at 120,000: a heavy robot costs frame rate on llvmpipe rather
-than its looks; its ghosts are skeletons (:data:`app.view.scene_view.GHOST_MESH_TRIANGLES`)."""
+than its looks; its ghosts are skeletons (:data:`app.view.scene_view.GHOST_MESH_TRIANGLES`).
+This is the loader's default; the viewer's 3D view asks for less
+(:data:`app.view.scene_view.VIEW_TRIANGLE_BUDGET`, 20,000: Talos at 20,216 triangles)."""
 CREASE_ANGLE_DEG = 30.0
 """triangles meeting at more than this angle keep a sharp edge between them."""
 MAX_MESH_BYTES = 64 * 2**20
