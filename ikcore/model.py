@@ -295,8 +295,10 @@ class Model:
     def check_q(self, q: ArrayLike, name: str = "q") -> Array:
         """Return ``q`` as a float array of shape (nq,) or (B, nq); reject wrong shapes and NaN."""
         arr = np.asarray(q, dtype=float)
-        if arr.ndim == 1 and arr.shape[0] == self.nq and math.isfinite(float(arr.sum())):
-            return arr  # the common case, in two numpy calls (a finite sum: no NaN / inf entry)
+        if arr.ndim == 1 and arr.shape[0] == self.nq and math.isfinite(sum(arr.tolist())):
+            # the common case, in Python floats (a numpy sum costs ~1 µs more): a finite sum has
+            # no NaN / inf entry (finite entries whose sum overflows take the full test below)
+            return arr
         if arr.ndim not in (1, 2) or arr.shape[-1] != self.nq:
             raise ShapeError(
                 f"{name} has shape {arr.shape}; model {self.name!r} needs ({self.nq},) or "

@@ -39,9 +39,11 @@ from .kinematics import Kinematics
 from .model import Model
 
 __all__ = [
+    "Deferred",
     "Goal",
     "GoalKind",
     "GoalReport",
+    "Key",
     "Problem",
     "SolveResult",
     "Status",
@@ -70,7 +72,28 @@ class GoalKind(StrEnum):
     LOOP = "loop"
 
 
+#: the kinds as module constants (an enum member read through its class costs ~0.3 µs in
+#: Python 3.11: the per-solve paths compare against these)
+_POSITION, _ORIENTATION, _POSE, _COM = GoalKind.POSITION, GoalKind.ORIENTATION, GoalKind.POSE, GoalKind.COM
+
 _AXES = {"xyz": (0, 1, 2), "xy": (0, 1), "z": (2,), "x": (0,), "y": (1,), "xz": (0, 2)}
+
+
+class Key(tuple):
+    """A tuple that hashes once: a cache key built once and looked up on every solve (a
+    problem's :attr:`Problem.structure`, a parameters object's ``identity``). Equal to, and
+    hashed as, the plain tuple; pickled as one (a hash of strings differs between processes)."""
+
+    def __new__(cls, items: tuple) -> Key:
+        k = tuple.__new__(cls, items)
+        k._hash = tuple.__hash__(k)
+        return k
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __reduce__(self) -> tuple:
+        return Key, (tuple(self),)
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,18 +169,21 @@ class Goal:
         ``__init__``)."""
         t = _checked_target(self, np.array(target, dtype=float))
         t.flags.writeable = False
+        mine = self.__dict__
+        if "structure" not in mine:  # (made once, then every moved copy carries them)
+            self.structure  # noqa: B018
+            self.label  # noqa: B018
         g = object.__new__(Goal)
         d = g.__dict__
-        mine = self.__dict__
-        for k in _GOAL_KEPT:  # the fields, and the kept values that do not depend on the target
-            if k in mine:
-                d[k] = mine[k]
+        # every field, and the kept values, which do not depend on the target (only
+        # _GOAL_KEPT's are ever kept on a goal: tests/ikcore/test_lean_calls.py)
+        d.update(mine)
         d["target"] = t
         return g
 
 
-#: What :meth:`Goal.with_target` copies: every field, and the kept (cached) values that do not
-#: depend on the target.
+#: What a goal's ``__dict__`` holds, and :meth:`Goal.with_target` copies: every field, and the
+#: kept (cached) values that do not depend on the target.
 _GOAL_KEPT = (*(f.name for f in dataclasses.fields(Goal)), "label", "structure")
 
 
@@ -169,25 +195,56 @@ def _finite(a: Array, what: str) -> Array:
 
 def _rotation_ok(R: list[list[float]]) -> bool:
     """``R Rᵀ = I`` within ``np.allclose(…, atol=1e-6)`` (1e-6 off the diagonal, 1.1e-5 on it)
-    and ``det R ≥ 0``, in Python floats: a goal is validated every time its target moves (each
-    frame of a drag), and the numpy form of this test cost ~60 µs."""
+    and ``det R ≥ 0``, R as nested lists of Python floats (:func:`_rotation_ok9`)."""
     (a, b, c), (d, e, f), (g, h, i) = R
-    rows = ((a, b, c), (d, e, f), (g, h, i))
-    for k in range(3):
-        x = rows[k]
-        for j in range(k, 3):
-            y = rows[j]
-            dot = x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
-            if not abs(dot - (1.0 if j == k else 0.0)) <= (1.1e-5 if j == k else 1e-6):
-                return False
-    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) >= 0.0
+    return _rotation_ok9(a, b, c, d, e, f, g, h, i)
+
+
+def _rotation_ok9(a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float,
+                  i: float) -> bool:  # fmt: skip
+    """:func:`_rotation_ok` of the rows (a, b, c), (d, e, f), (g, h, i), unrolled: a goal's target
+    is validated every time it moves (each frame of a drag), and the numpy form of this test
+    cost ~60 µs. A NaN or infinite entry fails it (every comparison with NaN is False)."""
+    return (
+        abs(a * a + b * b + c * c - 1.0) <= 1.1e-5
+        and abs(d * d + e * e + f * f - 1.0) <= 1.1e-5
+        and abs(g * g + h * h + i * i - 1.0) <= 1.1e-5
+        and abs(a * d + b * e + c * f) <= 1e-6
+        and abs(a * g + b * h + c * i) <= 1e-6
+        and abs(d * g + e * h + f * i) <= 1e-6
+        and a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) >= 0.0
+    )
 
 
 def _checked_target(g: Goal, t: Array) -> Array:
     """The target ``t`` (a float array) of goal ``g``'s kind, checked: its shape, finite
     entries, and for orientation / pose goals a rotation (``R Rᵀ = I``, det +1). An orientation
     goal given a 4×4 transform keeps its rotation block. Raises :class:`InputError` naming the
-    goal."""
+    goal.
+
+    A valid target of the usual shape (a drag's, every frame) passes in Python floats from one
+    ``tolist`` (~2 µs): a rotation block that passes :func:`_rotation_ok9` is finite, and a finite
+    sum of the other entries means they are; anything else (a bad target, or finite entries
+    whose sum overflows) takes the full check, which names what is wrong."""
+    kind = g.kind
+    shape = t.shape
+    if kind is _POSE and shape == (4, 4):
+        (a, b, c, x), (d, e, f, y), (g_, h, i, z), (u, v, w, s) = t.tolist()
+        if _rotation_ok9(a, b, c, d, e, f, g_, h, i) and math.isfinite(x + y + z + u + v + w + s):
+            return t
+    elif (kind is _POSITION or kind is _COM) and shape == (3,):
+        x, y, z = t.tolist()
+        if math.isfinite(x + y + z):
+            return t
+    elif kind is _ORIENTATION and shape == (3, 3):
+        (a, b, c), (d, e, f), (g_, h, i) = t.tolist()
+        if _rotation_ok9(a, b, c, d, e, f, g_, h, i):
+            return t
+    return _checked_target_fully(g, t)
+
+
+def _checked_target_fully(g: Goal, t: Array) -> Array:
+    """:func:`_checked_target` test by test, in the order of the errors it raises."""
     kind = g.kind
     if kind is GoalKind.POSE:
         if t.shape != (4, 4):
@@ -200,7 +257,7 @@ def _checked_target(g: Goal, t: Array) -> Array:
             t = t[:3, :3]
         if t.shape != (3, 3):
             raise InputError(f"goal {g.label!r}: target must be a rotation of shape (3, 3), got {t.shape}")
-    if not np.isfinite(t).all():  # (the message is built only when it fails)
+    if not np.isfinite(t).all():
         _finite(t, f"goal {g.label!r}: target")
     if kind is GoalKind.POSE or kind is GoalKind.ORIENTATION:
         if not _rotation_ok(t[:3, :3].tolist()):
@@ -347,6 +404,9 @@ class Problem:
             for s in (g.site, g.other_site):
                 if s is not None:
                     self.model.site_index(s)  # raises UnknownNameError listing valid sites
+        # the site names (and None) checked against this model: goals on them need no check
+        # again (with_goals, every frame of a drag)
+        object.__setattr__(self, "_valid_sites", frozenset(s for g in goals for s in (g.site, g.other_site)))
         for name, v in (("tol_position", self.tol_position), ("tol_orientation", self.tol_orientation)):
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be a finite number > 0, got {v!r}")
@@ -382,17 +442,43 @@ class Problem:
         new check of the settings or the site names: the problem is copied with them (a few
         microseconds, every frame of a drag); any other goals go through the full validation."""
         goals = tuple(goals)
-        if goals:
-            known = {s for g in self.goals for s in (g.site, g.other_site)}
-            if all(type(g) is Goal and g.site in known and g.other_site in known for g in goals):
+        known = self.__dict__["_valid_sites"]
+        for g in goals:
+            if type(g) is not Goal or g.site not in known or g.other_site not in known:
+                break
+        else:
+            if goals:
                 out = object.__new__(Problem)
                 d = out.__dict__
                 mine = self.__dict__
-                for k in _PROBLEM_FIELDS:
-                    d[k] = mine[k]
+                if "structure" not in mine:  # (made once, then carried along)
+                    self.structure  # noqa: B018
+                d.update(mine)  # the fields, _valid_sites (the same model's names), structure
                 d["goals"] = goals
+                old = self.goals  # the structure is kept only when every goal keeps its own
+                if len(old) != len(goals) or any(
+                    g.structure != o.structure for g, o in zip(goals, old, strict=True)
+                ):
+                    del d["structure"]
                 return out
-        return Problem(**{**self.__dict__, "goals": goals})
+        return Problem(**{k: self.__dict__[k] for k in _PROBLEM_FIELDS}, goals=goals)
+
+    @functools.cached_property
+    def structure(self) -> Key:
+        """``(each goal's structure, tol_position, tol_orientation, use_limits, locked,
+        rest_weight)``: everything of the problem but the model and the targets — what a solve's
+        context is kept by (:meth:`ikcore.solvers.loop.Context.make`). Made once; carried along by
+        :meth:`with_goals` while every goal keeps its structure (a drag's moved target)."""
+        return Key(
+            (
+                tuple([g.structure for g in self.goals]),
+                self.tol_position,
+                self.tol_orientation,
+                self.use_limits,
+                tuple(self.locked),
+                self.rest_weight,
+            )
+        )
 
     def single_site(self) -> tuple[int, GoalKind] | None:
         """(site index, kind) when the problem is one position / orientation / pose goal."""
@@ -406,7 +492,7 @@ class Problem:
         return None
 
 
-_PROBLEM_FIELDS = tuple(f.name for f in dataclasses.fields(Problem))
+_PROBLEM_FIELDS = tuple(f.name for f in dataclasses.fields(Problem) if f.name != "goals")
 
 
 @dataclass(frozen=True)
@@ -491,6 +577,7 @@ class SolveResult:
     active_limits: NDArray[np.bool_]
     """(nq,) True where q sits on a limit."""
     goals: tuple[GoalReport, ...] = ()
+    """one report per goal of the problem (made when first read, :class:`Deferred`)."""
     trace: Trace | None = None
     solver: str = ""
     message: str = ""
@@ -498,6 +585,55 @@ class SolveResult:
     """for an unreachable single position goal: the nearest reachable point (m), when known."""
     solutions: tuple[Array, ...] = ()
     """every solution branch an analytic solver found (each (nq,)); ``q`` is one of them."""
+
+
+class Deferred:
+    """A value made when first read: ``fn(*args)``. A result field that costs more than its
+    readers are worth on the hot path (the per-goal reports of every solve: a drag reads only q)
+    holds one of these until it is read (:func:`_deferred_field`); equal, pickled and copied as the
+    value itself."""
+
+    __slots__ = ("args", "fn")
+
+    def __init__(self, fn: object, *args: object) -> None:
+        self.fn = fn
+        self.args = args
+
+
+def _deferred_field(cls: type, name: str) -> None:
+    """Make dataclass field ``name`` of the frozen ``cls`` a property over ``__dict__["_" + name]``
+    that turns a :class:`Deferred` into its value (once, when first read). The dataclass's
+    ``__init__`` (and so ``dataclasses.replace``) stores through the setter; every reader —
+    attribute access, ``==``, ``repr``, ``dataclasses.fields`` users, pickling through
+    ``__getstate__`` — sees the value."""
+    slot = "_" + name
+
+    def get(self: object) -> object:
+        v = self.__dict__[slot]
+        if type(v) is Deferred:
+            v = self.__dict__[slot] = v.fn(*v.args)  # type: ignore[operator]
+        return v
+
+    def put(self: object, value: object) -> None:  # (the frozen dataclass's __init__ stores through it)
+        self.__dict__[slot] = value
+
+    setattr(cls, name, property(get, put))
+
+
+def _result_state(self: SolveResult) -> dict:
+    """A result's pickled state: every deferred field made (:func:`_deferred_field`)."""
+    d = dict(self.__dict__)
+    for k in _DEFERRED:
+        d["_" + k] = getattr(self, k)
+    return d
+
+
+#: the fields of :class:`SolveResult` made when first read
+_DEFERRED = ("goals",)
+for _name in _DEFERRED:
+    _deferred_field(SolveResult, _name)
+SolveResult.__getstate__ = _result_state  # type: ignore[method-assign]
+del _name
 
 
 def stack_goals(problem: Problem, kin: Kinematics) -> tuple[list[Array], list[Array]]:

@@ -12,7 +12,8 @@ Start modes: ``home`` (a fixed start pose: the rest pose, or the Panda's "ready"
 ``track`` (the target follows a smooth path, moving a little each step, and each solve starts from
 the previous answer, like a drag; ``jumps`` counts steps where any joint moved by more than
 0.5 rad). ``success`` = converged; ``in-limits`` = converged with q within the joint limits.
-Times are per solve call (the problem is built outside the timed region); ``p95 cpu ms`` is the
+Times are per solve call, building the moved goal and its problem included (``with_target``,
+``with_goals``: how a caller solves a new target); ``p95 cpu ms`` is the
 p95 of the process's CPU time over the same calls (on a busy machine the wall-clock p95 also
 counts the time slices other processes took). The ``batch`` rows solve
 many full-pose targets in one :func:`~ikcore.solvers.solve_batch` call and report solves/s;
@@ -93,10 +94,9 @@ def _home(name, model, pose, key, params, q0, n, seed=1, base=None):
     base = base or Problem(model, (_goal(model, T[0], pose),))
     ok, inl, times, its, cpu = [], [], [], [], []
     for i in range(n):
-        pr = base.with_goals((base.goals[0].with_target(T[i]),))
         c0 = time.process_time()
         t0 = time.perf_counter()
-        r = solve(pr, q0, params)
+        r = solve(base.with_goals((base.goals[0].with_target(T[i]),)), q0, params)
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
         ok.append(r.status.ok)
@@ -114,10 +114,9 @@ def _track(name, model, pose, key, params, q0, steps, seed=2, amp=0.6):
     ok, inl, times, its, cpu = [], [], [], [], []
     jumps = 0
     for i in range(steps):
-        pr = base.with_goals((base.goals[0].with_target(T[i]),))
         c0 = time.process_time()
         t0 = time.perf_counter()
-        r = solve(pr, q, params)
+        r = solve(base.with_goals((base.goals[0].with_target(T[i]),)), q, params)
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
         if np.abs(r.q - q).max() > 0.5:

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError
-from ..problem import Goal, GoalKind, Problem, SolveResult, Status
+from ..problem import Goal, GoalKind, Key, Problem, SolveResult, Status
 
 if TYPE_CHECKING:
     from .loop import Paused
@@ -137,16 +137,18 @@ class SolverParams:
         # the value types are part of the key: 1 == True == 1.0, yet only True is a valid bool
         key: tuple[Any, ...] | None = (type(self), values, tuple(map(type, values)))
         try:
-            if key in _VALID:  # these very values passed before (the viewer rebuilds them per solve)
-                d["identity"] = key
-                return
+            key = Key(key)  # (hashed once: every solve's context is looked up by it)
         except TypeError:  # an unhashable value: validated every time
             key = None
+        seen = _VALID.get(key) if key is not None else None
+        if seen is not None:  # these very values passed before (the viewer rebuilds them per solve)
+            d["identity"] = seen  # (the first one's key: equal parameters share one object)
+            return
         self._validate(fields)
         if key is not None:
             if len(_VALID) > 4096:
                 _VALID.clear()
-            _VALID.add(key)
+            _VALID[key] = key
             d["identity"] = key
 
     def _validate(self, fields: tuple[dataclasses.Field, ...]) -> None:
@@ -215,7 +217,7 @@ def _fields(cls: type) -> tuple[dataclasses.Field, ...]:
 
 _FIELDS: dict[type, tuple[dataclasses.Field, ...]] = {}
 #: (type, field values) of parameters that passed validation, and their settings (frozen, shared)
-_VALID: set[tuple[Any, ...]] = set()
+_VALID: dict[Key, Key] = {}
 _SETTINGS: dict[tuple[Any, ...], Settings] = {}
 
 

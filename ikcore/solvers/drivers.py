@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model import JointKind
-from ..problem import GoalKind, Problem, SolveResult, Status, Trace, goal_reports
+from ..problem import Deferred, GoalKind, Problem, SolveResult, Status, Trace, goal_reports
 from .base import BatchResult, SolverParams, on_limits
 from .loop import (
     Context,
@@ -402,7 +402,7 @@ def run_single(
         if type(r) is tuple:
             ql, e1, _, rp, ro, it1 = r
             return make_result(
-                ctx, ql, e1, [rp, ro], Status.CONVERGED, it1, time.perf_counter() - t0, method.key
+                ctx, ql, e1, [rp, ro], _ST_CONVERGED, it1, time.perf_counter() - t0, method.key
             )
         W0 = r
     best = _run(ctx, method, q0[None].copy(), None, first_it, deadline, tracer, W0)
@@ -483,8 +483,9 @@ def make_result(
     message: str = "",
     closest: Array | None = None,
 ) -> SolveResult:
-    """Assemble a :class:`SolveResult` (copies q; computes active limits and goal reports).
-    ``res`` (2G,): the goals' residuals, an array or a list of floats."""
+    """Assemble a :class:`SolveResult` (copies q; computes the active limits; the goal reports
+    are made when first read, :class:`~ikcore.problem.Deferred`: every solve ends here, a drag
+    reads only q). ``res`` (2G,): the goals' residuals, an array or a list of floats."""
     problem = ctx.problem
     q = np.array(q, dtype=float)
     rl = res if type(res) is list else res.tolist()
@@ -495,24 +496,26 @@ def make_result(
         active = (q <= lo_e) | (q >= hi_e)
     else:
         active = np.zeros(q.shape[0], dtype=bool)
-    if closest is None and status is Status.UNREACHABLE and ctx.ev.single is not None:
+    if closest is None and status is _ST_UNREACHABLE and ctx.ev.single is not None:
         if ctx.ev.kind in (GoalKind.POSITION, GoalKind.POSE):
             tgt = ctx.ev._target(None, 1)[0] if ctx.ev.targets is None else None
             if tgt is not None:
                 p_t = tgt if ctx.ev.kind is GoalKind.POSITION else tgt[:3, 3]
                 closest = p_t - e[:3]
-    if not message:
-        message = _MESSAGES[status]
-    # every solve ends here: built without the frozen dataclass's __init__, every field given
+    # built without the frozen dataclass's __init__, every field given (goals under its
+    # deferred field's slot)
     out = object.__new__(SolveResult)
-    out.__dict__.update(
-        q=q, status=status, position_error=max(pos) if pos else 0.0,
-        orientation_error=max(ori) if ori else 0.0, iterations=int(iterations), wall_time=float(wall),
-        active_limits=active, goals=goal_reports(problem, pos, ori), trace=trace, solver=solver,
-        message=message, closest_reach=closest, solutions=(),
-    )  # fmt: skip
+    object.__setattr__(out, "__dict__", {
+        "q": q, "status": status, "position_error": max(pos) if pos else 0.0,
+        "orientation_error": max(ori) if ori else 0.0, "iterations": int(iterations),
+        "wall_time": float(wall), "active_limits": active,
+        "_goals": Deferred(goal_reports, problem, pos, ori), "trace": trace, "solver": solver,
+        "message": message or _MESSAGES[status], "closest_reach": closest, "solutions": (),
+    })  # fmt: skip
     return out
 
+
+_ST_CONVERGED, _ST_UNREACHABLE = Status.CONVERGED, Status.UNREACHABLE  # (read per solve: see problem._POSE)
 
 _MESSAGES = {
     Status.CONVERGED: "every goal within tolerance",

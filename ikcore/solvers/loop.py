@@ -126,11 +126,8 @@ class Context:
         own targets — a drag builds a new problem every frame."""
         if targets is not None:
             return cls._build(problem, params, targets, confirm, verdicts)
-        key = (
-            tuple([g.structure for g in problem.goals]),
-            problem.tol_position, problem.tol_orientation, problem.use_limits, problem.locked,
-            problem.rest_weight, params.identity, confirm, verdicts,
-        )  # fmt: skip
+        # (both halves hash once: Problem.structure and the parameters' identity are Keys)
+        key = (problem.structure, params.identity, confirm, verdicts)
         table = derived_table(problem.model, "solver_contexts")
         hit = table.get(key)
         # (an equal parameters object shares the context; an identity key holds its object, so
