@@ -168,7 +168,7 @@ class Goal:
         frame of a drag, so it costs a few microseconds (a copy of the fields, no dataclass
         ``__init__``)."""
         t = _checked_target(self, np.array(target, dtype=float))
-        t.flags.writeable = False
+        t.setflags(write=False)
         mine = self.__dict__
         if "structure" not in mine:  # (made once, then every moved copy carries them)
             self.structure  # noqa: B018
@@ -442,24 +442,25 @@ class Problem:
         new check of the settings or the site names: the problem is copied with them (a few
         microseconds, every frame of a drag); any other goals go through the full validation."""
         goals = tuple(goals)
-        known = self.__dict__["_valid_sites"]
-        for g in goals:
+        mine = self.__dict__
+        known = mine["_valid_sites"]
+        old = self.goals
+        same = len(old) == len(goals)  # every goal keeps its structure: so does the problem
+        for i, g in enumerate(goals):
             if type(g) is not Goal or g.site not in known or g.other_site not in known:
                 break
+            if same and g.structure is not old[i].structure and g.structure != old[i].structure:
+                same = False
         else:
             if goals:
+                if same and "structure" not in mine:  # (made once, then carried along)
+                    self.structure  # noqa: B018
                 out = object.__new__(Problem)
                 d = out.__dict__
-                mine = self.__dict__
-                if "structure" not in mine:  # (made once, then carried along)
-                    self.structure  # noqa: B018
                 d.update(mine)  # the fields, _valid_sites (the same model's names), structure
                 d["goals"] = goals
-                old = self.goals  # the structure is kept only when every goal keeps its own
-                if len(old) != len(goals) or any(
-                    g.structure != o.structure for g, o in zip(goals, old, strict=True)
-                ):
-                    del d["structure"]
+                if not same:
+                    d.pop("structure", None)
                 return out
         return Problem(**{k: self.__dict__[k] for k in _PROBLEM_FIELDS}, goals=goals)
 

@@ -342,7 +342,7 @@ def solve1(
     every state as a :class:`~ikcore.solvers.loop.TracePoint` (all but the last when a
     state is returned: the caller records that one after its verdict)."""
     nq = q0.shape[0]
-    Q = np.array(q0, dtype=np.float64).reshape(1, nq)
+    Q = np.array(q0, dtype=np.float64, ndmin=2)  # (1, nq), a copy
     S, ER = _state(ctx, 1, nq)
     TG = _targets(ctx, None, 1)
     tr = None if tracer is None else np.empty((CHUNK + 1, _trace_width(ctx)))

@@ -141,6 +141,7 @@ def _structure(problem: Problem) -> _Structure:
     return st
 
 
+_POSE = GoalKind.POSE  # (read per solve: an enum member through its class costs ~0.3 µs in 3.11)
 _CHAIN_CODE = {GoalKind.POSITION: 1, GoalKind.ORIENTATION: 2, GoalKind.POSE: 3}
 
 #: Longest chain evaluated through generated code (:mod:`ikcore.kinematics.chain`); longer ones (the 100-link
@@ -367,10 +368,13 @@ class Evaluator:
         targets (the problem's, or each row's own: a batch's ``targets``)."""
         if self.kernel is None:
             return self._stack_targets_of(rows, B)[1]
-        tgt = self._target(rows, B)
         kind = self.kind
-        if kind is GoalKind.POSE:
+        if kind is _POSE:
+            if self.targets is None:  # (the problem's own: one writable copy, (1, 1, 3, 4))
+                return np.array(self.problem.goals[0].target[:3], ndmin=4)
+            tgt = self._target(rows, B)
             return np.array(tgt[:, None, :3, :], order="C")  # (a writable copy: the kernel's signature)
+        tgt = self._target(rows, B)
         TG = np.zeros((tgt.shape[0], 1, 3, 4))
         if kind is GoalKind.POSITION:
             TG[:, 0, :, 3] = tgt
