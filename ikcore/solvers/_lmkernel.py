@@ -291,13 +291,17 @@ def _work(Q: Array, S: Array, ER: tuple[Array, Array, Array], rows: Any, kicks: 
     from .jacobian import LMMemory  # (jacobian imports this module)
 
     E, J, R = ER
-    # views of the kernel's arrays, which nothing touches again
-    return IterState(
-        q=Q, e=E, J=J, E=S[:, _E], res=R, rows=rows, it=S[:, _IT].astype(np.int64),
-        stall=S[:, _STALL].astype(np.int64), step=S[:, _STEP], lam=S[:, _LAM],
-        kicks=np.zeros(Q.shape[0], dtype=np.int64) if kicks is None else kicks,
-        diverged=S[:, _DIV] != 0.0, memory=LMMemory(S[:, _MU]),
-    )  # fmt: skip
+    # views of the kernel's arrays, which nothing touches again; built without the dataclass
+    # __init__ (every field given: this runs for each attempt that needs a verdict)
+    St = S.T
+    out = object.__new__(IterState)
+    out.__dict__ = {
+        "q": Q, "e": E, "J": J, "E": St[_E], "res": R, "rows": rows,
+        "it": St[_IT].astype(np.int64), "stall": St[_STALL].astype(np.int64), "step": St[_STEP],
+        "lam": St[_LAM], "kicks": np.zeros(Q.shape[0], dtype=np.int64) if kicks is None else kicks,
+        "diverged": St[_DIV] != 0.0, "memory": LMMemory(St[_MU]),
+    }  # fmt: skip
+    return out
 
 
 def _from_work(ctx: Any, W: IterState) -> tuple[Array, Array, tuple[Array, Array, Array]]:

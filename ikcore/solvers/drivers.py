@@ -323,7 +323,9 @@ def _attempt_iterations(problem: Problem, params: SolverParams, first: bool) -> 
 
 def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.random.Generator:
     """``rng``, else a fresh generator of the parameters' seed: ``default_rng(seed)``'s stream,
-    from a kept seed sequence (hashing the seed is half of ``default_rng``'s ~25 µs)."""
+    from a kept seed sequence whose generated state is kept too (:class:`_KeptSeed`: hashing
+    the seed and generating PCG64's state are ~15 of ``default_rng``'s ~25 µs, every solve that
+    restarts)."""
     if rng is not None:
         return rng
     seed = params.settings.seed
@@ -331,11 +333,28 @@ def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.ra
     if ss is None:
         if len(_SEEDS) > 64:
             _SEEDS.clear()
-        ss = _SEEDS[seed] = np.random.SeedSequence(seed)
+        ss = _SEEDS[seed] = _KeptSeed(np.random.SeedSequence(seed))
     return np.random.Generator(np.random.PCG64(ss))
 
 
-_SEEDS: dict[int, np.random.SeedSequence] = {}
+class _KeptSeed(np.random.bit_generator.ISeedSequence):
+    """A :class:`numpy.random.SeedSequence` whose generated states are kept: the same words
+    (a copy each time) for the same request, so a bit generator seeded by it starts where one
+    seeded by the sequence itself does."""
+
+    def __init__(self, ss: np.random.SeedSequence) -> None:
+        self.ss = ss
+        self.kept: dict[tuple[int, str], NDArray] = {}
+
+    def generate_state(self, n_words: int, dtype: type = np.uint32) -> NDArray:
+        key = (int(n_words), np.dtype(dtype).str)
+        st = self.kept.get(key)
+        if st is None:
+            st = self.kept[key] = self.ss.generate_state(n_words, dtype)
+        return st.copy()
+
+
+_SEEDS: dict[int, _KeptSeed] = {}
 
 
 def _random_q(ctx: Context, rng: np.random.Generator, size: int) -> Array:
