@@ -224,3 +224,32 @@ def test_the_benchmark_times_the_goal_building_too(monkeypatch) -> None:
         bench._track("2-link", m, False, "lm", LMParams(), np.array([0.3, 0.6]), 5),
     ):
         assert row["median ms"] == pytest.approx(1000.0)
+
+
+def test_the_kernels_state_carries_every_field_of_an_iteration_state() -> None:
+    """``_lmkernel._work`` builds the state without the dataclass ``__init__``: every field is
+    there, with the kernel's values."""
+    from ikcore.solvers import _lmkernel
+    from ikcore.solvers.loop import IterState
+
+    m = presets.panda()
+    far = _pose(m, READY)
+    far[:3, 3] *= 4.0
+    pr = Problem(m, (pose_goal(m.site_names[0], far),))
+    ctx = Context.make(pr, LMParams())
+    W = _lmkernel.solve1(ctx, READY.copy(), 5, None)  # (out of reach: a state, not a tuple)
+    assert isinstance(W, IterState)
+    assert set(W.__dict__) == {f.name for f in dataclasses.fields(IterState)}
+    assert W.it.dtype == np.int64 and W.it[0] == 5 and W.q.shape == (1, 7) and W.kicks[0] == 0
+    assert W.diverged.dtype == bool and W.memory.mu.shape == (1,)
+
+
+def test_a_restart_generator_is_a_fresh_default_rng_stream_each_time() -> None:
+    """The kept seed state gives ``default_rng(seed)``'s streams (floats, integers, normals),
+    from the start every time."""
+    for seed in (0, 3, 2**31 - 1):
+        for _ in range(2):
+            g, ref = drivers._restart_rng(LMParams(seed=seed), None), np.random.default_rng(seed)
+            np.testing.assert_array_equal(g.random(7), ref.random(7))
+            np.testing.assert_array_equal(g.integers(0, 1000, 5), ref.integers(0, 1000, 5))
+            np.testing.assert_array_equal(g.normal(size=3), ref.normal(size=3))
