@@ -41,6 +41,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .cache import derived_table
 from .errors import InputError, ModelError, ShapeError, unknown_name
 
 __all__ = [
@@ -321,12 +322,19 @@ class Model:
 
     def random_q(self, rng: np.random.Generator, size: int | None = None, span: float = math.pi) -> Array:
         """Uniform random configurations within limits; unlimited entries in [−span, span]."""
-        lo = np.where(np.isfinite(self.lower), self.lower, -span)
-        hi = np.where(np.isfinite(self.upper), self.upper, span)
+        bounds = derived_table(self, "random_q_bounds")  # (per span: every restart draws)
+        hit = bounds.get(span)
+        if hit is None:
+            lo = np.where(np.isfinite(self.lower), self.lower, -span)
+            hi = np.where(np.isfinite(self.upper), self.upper, span)
+            hit = bounds[span] = (lo, hi - lo)
+            for a in hit:
+                a.flags.writeable = False
+        lo, width = hit
         shape = (self.nq,) if size is None else (size, self.nq)
         # = rng.uniform(lo, hi, shape), the same numbers (uniform computes lo + (hi − lo)·u from
         # the same doubles), without its broadcasting path (~40 µs a call; restarts draw often)
-        return lo + (hi - lo) * rng.random(shape)
+        return lo + width * rng.random(shape)
 
     def summary(self) -> str:
         """One line: name, bodies, DOF, sites."""
