@@ -576,7 +576,7 @@ class SolveResult:
     wall_time: float
     """seconds."""
     active_limits: NDArray[np.bool_]
-    """(nq,) True where q sits on a limit."""
+    """(nq,) True where q sits on a limit (made when first read, :class:`Deferred`)."""
     goals: tuple[GoalReport, ...] = ()
     """one report per goal of the problem (made when first read, :class:`Deferred`)."""
     trace: Trace | None = None
@@ -630,7 +630,7 @@ def _result_state(self: SolveResult) -> dict:
 
 
 #: the fields of :class:`SolveResult` made when first read
-_DEFERRED = ("goals",)
+_DEFERRED = ("active_limits", "goals")
 for _name in _DEFERRED:
     _deferred_field(SolveResult, _name)
 SolveResult.__getstate__ = _result_state  # type: ignore[method-assign]

@@ -502,17 +502,18 @@ def make_result(
     message: str = "",
     closest: Array | None = None,
 ) -> SolveResult:
-    """Assemble a :class:`SolveResult` (copies q; computes the active limits; the goal reports
-    are made when first read, :class:`~ikcore.problem.Deferred`: every solve ends here, a drag
+    """Assemble a :class:`SolveResult` (copies q; the active limits and the goal reports are
+    made when first read, :class:`~ikcore.problem.Deferred`: every solve ends here, and a drag
     reads only q). ``res`` (2G,): the goals' residuals, an array or a list of floats."""
     problem = ctx.problem
     q = np.array(q, dtype=float)
     rl = res if type(res) is list else res.tolist()
     pos = rl[0::2]
     ori = rl[1::2]
-    if problem.use_limits:  # (on_limits, with the bands precomputed: this runs every solve)
+    if problem.use_limits:  # (on_limits with the bands precomputed, when first read; from q as
+        # it is now: the result's own q may be changed by its reader)
         lo_e, hi_e = ctx.limit_bands
-        active = (q <= lo_e) | (q >= hi_e)
+        active: Deferred | Array = Deferred(_on_bands, q.copy(), lo_e, hi_e)
     else:
         active = np.zeros(q.shape[0], dtype=bool)
     if closest is None and status is _ST_UNREACHABLE and ctx.ev.single is not None:
@@ -521,17 +522,22 @@ def make_result(
             if tgt is not None:
                 p_t = tgt if ctx.ev.kind is GoalKind.POSITION else tgt[:3, 3]
                 closest = p_t - e[:3]
-    # built without the frozen dataclass's __init__, every field given (goals under its
-    # deferred field's slot)
+    # built without the frozen dataclass's __init__, every field given (the deferred ones under
+    # their slots)
     out = object.__new__(SolveResult)
     object.__setattr__(out, "__dict__", {
         "q": q, "status": status, "position_error": max(pos) if pos else 0.0,
         "orientation_error": max(ori) if ori else 0.0, "iterations": int(iterations),
-        "wall_time": float(wall), "active_limits": active,
+        "wall_time": float(wall), "_active_limits": active,
         "_goals": Deferred(goal_reports, problem, pos, ori), "trace": trace, "solver": solver,
         "message": message or _MESSAGES[status], "closest_reach": closest, "solutions": (),
     })  # fmt: skip
     return out
+
+
+def _on_bands(q: Array, lo_e: Array, hi_e: Array) -> NDArray[np.bool_]:
+    """(nq,) True where q is at or beyond a limit band (:attr:`Context.limit_bands`)."""
+    return (q <= lo_e) | (q >= hi_e)
 
 
 _ST_CONVERGED, _ST_UNREACHABLE = Status.CONVERGED, Status.UNREACHABLE  # (read per solve: see problem._POSE)

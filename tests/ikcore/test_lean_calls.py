@@ -127,7 +127,13 @@ def test_results_built_field_by_field_carry_every_field() -> None:
     m = presets.panda()
     pr = Problem(m, (pose_goal(m.site_names[0], _pose(m, READY + 0.05)),))
     r = solve(pr, READY, LMParams())
-    assert set(r.__dict__) == {f.name for f in dataclasses.fields(SolveResult)} - {"goals"} | {"_goals"}
+    assert set(r.__dict__) == {f.name for f in dataclasses.fields(SolveResult)} - {
+        "goals",
+        "active_limits",
+    } | {
+        "_goals",
+        "_active_limits",
+    }
     assert all(set(g.__dict__) == {f.name for f in dataclasses.fields(GoalReport)} for g in r.goals)
     assert dataclasses.replace(r).__dict__.keys() == r.__dict__.keys()
     assert r.goals[0].met and r.goals[0].name == pr.goals[0].label

@@ -253,3 +253,28 @@ def test_a_restart_generator_is_a_fresh_default_rng_stream_each_time() -> None:
             np.testing.assert_array_equal(g.random(7), ref.random(7))
             np.testing.assert_array_equal(g.integers(0, 1000, 5), ref.integers(0, 1000, 5))
             np.testing.assert_array_equal(g.normal(size=3), ref.normal(size=3))
+
+
+def test_the_active_limits_are_made_when_read_from_the_answer_as_it_was(monkeypatch) -> None:
+    """Deferred like the reports: equal to :func:`on_limits` of the answer, made once, and from
+    the q the solve returned even when the reader changed ``result.q`` first."""
+    from ikcore.solvers.base import on_limits
+
+    m = presets.panda()
+    calls = []
+    real = drivers._on_bands
+    monkeypatch.setattr(drivers, "_on_bands", lambda *a: calls.append(1) or real(*a))
+    q_far = READY.copy()
+    q_far[5] = m.upper[5] + 0.8  # (a pose past joint 6's limit: the answer ends on a limit)
+    pr = Problem(m, (pose_goal(m.site_names[0], _pose(m, q_far)),))
+    r = solve(pr, READY, LMParams())
+    assert calls == []
+    q = r.q.copy()
+    r.q[:] = 0.0  # a reader that changes the answer in place
+    got = r.active_limits
+    assert calls == [1]
+    np.testing.assert_array_equal(got, on_limits(pr, q))
+    assert got.any() and r.active_limits is got and calls == [1]
+    assert pickle.loads(pickle.dumps(solve(pr, READY, LMParams()))).active_limits.tolist() == got.tolist()
+    off = Problem(m, pr.goals, use_limits=False)
+    assert not solve(off, READY, LMParams()).active_limits.any()
