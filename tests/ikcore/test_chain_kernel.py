@@ -39,7 +39,8 @@ def test_the_solvers_batches_and_analysis_share_one_chain(monkeypatch: pytest.Mo
     ch = serial_chain(m, 0)
     assert ch is not None and serial_chain(m, 0) is ch
     ev = Evaluator(problem)
-    assert ev.kernel is ch and ev.code is ch  # the evaluator's two names for it: one object
+    assert ev.kernel is ch
+    assert all(a is b for a, b in zip(ev.kernel_model[:3], ch.arrays, strict=True))  # the LM kernel's chain
     assert Task(problem).chain is ch  # the analysis' refinement
 
     calls: Counter[str] = Counter()
@@ -68,10 +69,8 @@ def test_the_solvers_batches_and_analysis_share_one_chain(monkeypatch: pytest.Mo
     assert calls["sweep"] == 1
     p, a = ch.positions(Q, approach=True)  # float64 positions: the pose kernel
     assert calls["compiled"] == 3
-    ev.eval_flat(Q[1])  # the evaluator's one configuration: the same kernel
-    assert calls["compiled"] == 4
     Ts, Js = ch.evaluate(Q[:8])  # a small batch: the same kernel again
-    assert calls["compiled"] == 5 and calls["sweep"] == 1
+    assert calls["compiled"] == 4 and calls["sweep"] == 1
 
     np.testing.assert_allclose(T1[0], T[0], atol=1e-12)
     np.testing.assert_allclose(J1[0], J[0], atol=1e-12)
