@@ -96,8 +96,10 @@ def njit(*args: Any, parallel: bool = False, inner: bool = False) -> Any:
     return numba.njit(*args, cache=cache, nogil=True, parallel=parallel, error_model="numpy", **extra)
 
 
-#: The kernel modules, compiled in this order by :func:`warm` (each has a ``SIGNATURES`` table).
-_MODULES = ("_lm", "_tree")
+#: The kernel modules, compiled in this order by :func:`warm` (each has a ``SIGNATURES`` table);
+#: one with ``LAZY = True`` (a solver's own: FABRIK's) only when that solver first asks for it
+#: (:func:`lazy_kernels`) or by :func:`warm`, never by :func:`kernels`.
+_MODULES = ("_lm", "_tree", "_fabrik")
 
 
 def _digest() -> str:
@@ -162,27 +164,38 @@ def kernels() -> ModuleType:
     compiles or loads the kernels on first use: :func:`warm`)."""
     mod = _STATE.get("mod")
     if mod is None:
-        mod = warm()
+        mod = warm(lazy=False)
     return mod
 
 
-def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
-    """Compile (or load from the cache) every entry point of the kernel modules and return them
-    (:func:`kernels`); ``progress(done, total, name)`` is called before each one and at the end
-    (``done == total``). Safe from any thread (one at a time); a second call returns at once.
+def lazy_kernels(module: str) -> ModuleType:
+    """The entry points of the ``LAZY`` kernel module ``module`` (e.g. ``"_fabrik"``), compiled
+    (or loaded from the cache) on first use."""
+    mod = _STATE.get(module)
+    if mod is None:
+        warm(lazy=True, only=module)
+        mod = _STATE[module]
+    return mod
+
+
+def warm(
+    progress: Callable[[int, int, str], None] | None = None, *, lazy: bool = True, only: str = ""
+) -> ModuleType:
+    """Compile (or load from the cache) every entry point of the kernel modules and return the
+    non-lazy ones (:func:`kernels`); ``progress(done, total, name)`` is called before each one and
+    at the end (``done == total``). Safe from any thread (one at a time); what is compiled stays.
+    ``lazy=False``: not the ``LAZY`` modules; ``only``: that module alone.
 
     Each entry point gets exactly its signature in ``SIGNATURES`` and no other: a call with other
     types raises ``TypeError`` instead of compiling a second specialisation in the middle of a
     drag."""
     with _LOCK:
-        mod = _STATE.get("mod")
-        if mod is not None:
-            return mod
         cache_dir()
         import importlib
 
-        mods = [importlib.import_module(f"{__name__}.{m}") for m in _MODULES]
-        todo = [(mod, name) for mod in mods for name in mod.SIGNATURES]
+        mods = {m: importlib.import_module(f"{__name__}.{m}") for m in _MODULES if m == only or not only}
+        mods = {m: v for m, v in mods.items() if (lazy or not getattr(v, "LAZY", False)) and m not in _STATE}
+        todo = [(mod, name) for mod in mods.values() for name in mod.SIGNATURES]
         for i, (mod, name) in enumerate(todo):
             if progress is not None:
                 progress(i, len(todo), name)
@@ -191,11 +204,15 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
             disp.disable_compile()
         if progress is not None:
             progress(len(todo), len(todo), "")
-        _mark_warm()
-        _STATE["mod"] = out = ModuleType("ikcore.compiled.entry_points")
-        for mod, name in todo:
-            setattr(out, name, getattr(mod, name))
-        return out
+        for m, mod in mods.items():  # one namespace per module, and one of every non-lazy entry point
+            _STATE[m] = ns = ModuleType(f"ikcore.compiled.entry_points.{m}")
+            entries = {name: getattr(mod, name) for name in mod.SIGNATURES}
+            vars(ns).update(entries)
+            if not getattr(mod, "LAZY", False):
+                vars(_STATE.setdefault("mod", ModuleType("ikcore.compiled.entry_points"))).update(entries)
+        if all(m in _STATE for m in _MODULES):
+            _mark_warm()
+        return _STATE[only] if only else _STATE["mod"]
 
 
 def _stamp() -> dict[str, Any]:

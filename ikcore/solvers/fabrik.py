@@ -16,7 +16,6 @@ solving the elements one by one gives.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -27,7 +26,7 @@ from ..errors import SolverError
 from ..problem import GoalKind
 from .analytic import planar_geometry
 from .base import SolverParams, param
-from .fabrik_planar import _Chain, _pass, _pass1, _plane_targets
+from .fabrik_planar import _Chain, _pass, _plane_targets
 from .fabrik_spatial import _Spatial, _spatial_chain, _spatial_pass, _spatial_pass1, _spatial_targets
 from .loop import Context, IterState, Method
 
@@ -72,19 +71,14 @@ def _chain(ctx: Context) -> _Chain | _Spatial:
         sp = _spatial_chain(ctx, sel[0])
         ctx.scratch["fabrik_chain"] = sp
         return sp
-    idx = tuple(int(k) for k in geo.qidx)
-    lo, hi = ctx.lo.tolist(), ctx.hi.tolist()
-    L = tuple(float(x) for x in geo.lengths)
+    idx = np.asarray(geo.qidx, dtype=np.int64)
+    G = np.stack(
+        [geo.lengths, geo.psi, np.where(geo.sign > 0, 1.0, -1.0), ctx.lo[idx], ctx.hi[idx], ctx.free[idx]]
+    )
     ch = _Chain(
-        lengths=L,
-        psi=tuple(float(x) for x in geo.psi),
-        positive=tuple(bool(s > 0) for s in geo.sign),
+        G=np.ascontiguousarray(G, dtype=float),
         qidx=idx,
-        total=sum(L),
         plane=np.array([geo.origin, geo.ex, geo.ey], dtype=float),
-        lo=tuple(lo[j] if math.isfinite(lo[j]) else None for j in idx),
-        hi=tuple(hi[j] if math.isfinite(hi[j]) else None for j in idx),
-        free=tuple(bool(ctx.free[j]) for j in idx),
     )
     ctx.scratch["fabrik_chain"] = ch
     return ch
@@ -111,9 +105,7 @@ class FABRIKMethod(Method):
                 return _spatial_pass1(ch, Q[0], Ts[0], ws)[None] - Q, _NAN_1
             return _spatial_pass(ctx, ch, Q, Ts, ws) - Q, np.full(b, np.nan)
         T = _plane_targets(ctx, ch, W.rows, b)
-        if b == 1:  # a single solve / a drag: the same passes in Python scalars (5× faster here)
-            return np.array([_pass1(ch, Q[0].tolist(), complex(T[0]))]) - Q, _NAN_1
-        return _pass(ch, Q, T) - Q, np.full(b, np.nan)
+        return _pass(ch, Q, T) - Q, _NAN_1 if b == 1 else np.full(b, np.nan)
 
 
 _NAN_1 = np.full(1, np.nan)

@@ -59,8 +59,8 @@ from ..kinematics import forward_kinematics, site_positions
 from ..model import JointKind, Model
 from ..problem import Problem
 from ..spatial import exp_so3, log_so3
-from .ccd import _best_rotation, _cross, _dot, _pin_angle
-from .fabrik_planar import _EPS, _TWO_PI
+from .ccd import _TWO_PI, _best_rotation, _cross, _dot, _pin_angle
+from .fabrik_planar import _EPS
 from .loop import Context
 
 __all__ = ["check_model"]

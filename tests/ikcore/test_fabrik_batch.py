@@ -264,7 +264,32 @@ def test_one_iteration_matches_the_per_problem_code(name: str, limits: bool, loc
     for i in range(3):
         ref = _reference_pass(geo, Q[i], T[0], ctx1.lo, ctx1.hi, ctx1.free)
         np.testing.assert_allclose(Q[i] + dq1[i], ref, atol=1e-11, rtol=0)
-    # a batch of one (a single solve) takes the scalar pass: the same numbers, element by element
+    # a batch of one (a single solve) runs the same compiled pass: the same numbers, element by element
     for i, r in enumerate(rows):
         d1, _ = FABRIKMethod().propose(ctx, _init(ctx, FABRIKMethod(), Q[r : r + 1], rows[i : i + 1]))
         np.testing.assert_allclose(Q[r] + d1[0], W.q[i] + dq[i], atol=1e-11, rtol=0, err_msg=f"row {r}")
+
+
+def test_a_single_solve_and_a_batch_run_the_one_compiled_pass(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The planar passes are coded once (:func:`ikcore.compiled._fabrik.planar_pass`): a single
+    solve, the step mode and a batch all call that kernel, and nothing else iterates."""
+    from ikcore.compiled import _fabrik, lazy_kernels
+
+    ns = lazy_kernels("_fabrik")
+    assert ns.planar_pass is _fabrik.planar_pass
+    calls: list[int] = []
+    kernel = ns.planar_pass
+
+    def counting(G: np.ndarray, qidx: np.ndarray, Q: np.ndarray, T: np.ndarray, out: np.ndarray) -> None:
+        calls.append(Q.shape[0])
+        kernel(G, qidx, Q, T, out)
+
+    monkeypatch.setattr(ns, "planar_pass", counting)
+    m = _model("chain10", True)
+    T, _, _ = _targets(m, 6, 1, seed=8)
+    pr = _problem(m, T[0], max_iterations=40)
+    r = solve(pr, m.rest, FABRIKParams())
+    assert r.iterations > 0 and calls == [1] * r.iterations  # one call per iteration, a batch of one
+    calls.clear()
+    br = batch_solve(pr, FABRIKMethod(), np.tile(m.rest, (len(T), 1)), T, FABRIKParams())
+    assert calls and calls[0] == len(T) and sum(calls) == int(br.iterations.sum())
