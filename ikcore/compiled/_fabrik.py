@@ -26,8 +26,9 @@ import math
 import numpy as np
 
 from . import njit
+from ._tree import _exp_into, _frames, _log, _rod, _site
 
-__all__ = ["LAZY", "SIGNATURES", "planar_pass"]
+__all__ = ["LAZY", "SIGNATURES", "planar_pass", "spatial_pass"]
 
 #: Compiled when FABRIK first runs (or by ``--warm``), not with the LM kernels.
 LAZY = True
@@ -38,6 +39,8 @@ _TWO_PI = 2.0 * math.pi
 #: The entry points and their one signature each.
 SIGNATURES = {
     "planar_pass": "void(float64[:, ::1], int64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1])",
+    "spatial_pass": "void(int64[:, ::1], float64[:, :, ::1], float64[:, :, ::1], int64[::1], int64[:, ::1], "
+    "float64[::1], float64[:, ::1], int64, float64, float64[:, ::1], float64[:, ::1], float64[:, ::1])",
 }
 
 
@@ -129,3 +132,340 @@ def planar_pass(G, qidx, Q, T, out):  # pragma: no cover - compiled
             a = G[1, k] + acc
             cx += G[0, k] * math.cos(a)
             cy += G[0, k] * math.sin(a)
+
+
+@njit(inner=True)
+def _pin_angle(k1, k2, a_lo, a_hi):  # pragma: no cover - compiled
+    """The change θ ∈ [a_lo, a_hi] maximising ``k1 cos θ + k2 sin θ`` (a_lo ≤ 0 ≤ a_hi, finite):
+    θ* = atan2(k2, k1) if allowed, or θ* ∓ 2π if that is; otherwise the end with the larger
+    objective — exact, since the objective is unimodal on the circle (the rule of
+    :func:`ikcore.solvers.ccd._pin_angle`, for one joint)."""
+    th = math.atan2(k2, k1)
+    if a_lo <= th <= a_hi:
+        return th
+    if a_lo <= th - _TWO_PI <= a_hi:
+        return th - _TWO_PI
+    if a_lo <= th + _TWO_PI <= a_hi:
+        return th + _TWO_PI
+    f_lo = k1 * math.cos(a_lo) + k2 * math.sin(a_lo)
+    f_hi = k1 * math.cos(a_hi) + k2 * math.sin(a_hi)
+    return a_hi if f_hi > f_lo else a_lo
+
+
+@njit(inner=True)
+def _axis_angle(x, y, z, th, D):  # pragma: no cover - compiled
+    """``D = exp(θ [n])`` for the unit axis n = (x, y, z) (Rodrigues)."""
+    co = math.cos(th)
+    si = math.sin(th)
+    c1 = 1.0 - co
+    D[0, 0] = co + c1 * x * x
+    D[0, 1] = c1 * x * y - si * z
+    D[0, 2] = c1 * x * z + si * y
+    D[1, 0] = c1 * y * x + si * z
+    D[1, 1] = co + c1 * y * y
+    D[1, 2] = c1 * y * z - si * x
+    D[2, 0] = c1 * z * x - si * y
+    D[2, 1] = c1 * z * y + si * x
+    D[2, 2] = co + c1 * z * z
+
+
+@njit(inner=True)
+def _minimal_rotation(x0, x1, x2, y0, y1, y2, D):  # pragma: no cover - compiled
+    """``D`` = the minimal rotation taking the direction of x to that of y (about x × y; a half
+    turn about an axis ⊥ x when y is opposite; the identity for a zero vector) — the one-pair
+    case of :func:`ikcore.solvers.ccd._best_rotation`."""
+    nx = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    c0 = x1 * y2 - x2 * y1
+    c1 = x2 * y0 - x0 * y2
+    c2 = x0 * y1 - x1 * y0
+    sn = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    xy = x0 * y0 + x1 * y1 + x2 * y2
+    par = sn < 1e-12
+    if nx < 1e-12 or ny < 1e-12 or (par and xy > 0):
+        _axis_angle(1.0, 0.0, 0.0, 0.0, D)
+    elif par:  # opposite: a half turn about x × e_x (or x × e_y when x is along e_x)
+        p0, p1, p2 = 0.0, x2, -x1
+        if math.sqrt(p0 * p0 + p1 * p1 + p2 * p2) < 1e-9:
+            p0, p1, p2 = -x2, 0.0, x0
+        pn = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+        _axis_angle(p0 / pn, p1 / pn, p2 / pn, math.pi, D)
+    else:
+        _axis_angle(c0 / sn, c1 / sn, c2 / sn, math.atan2(sn, xy), D)
+
+
+@njit(inner=True)
+def _wahba2(X, Y, w, h, K, V, D):  # pragma: no cover - compiled
+    """``D`` = the rotation maximising Σ_i w_i y_i·(D x_i) for two pairs (rows of X, Y (2, 3)):
+    Davenport's q-method — the unit quaternion of the largest eigenvalue of
+    ``K = [[S − σI, z], [zᵀ, σ]]`` (H = Σ w y xᵀ, S = H + Hᵀ, σ = tr H, z = the vee of H − Hᵀ),
+    by cyclic Jacobi rotations on K (4, 4) with V (4, 4) the eigenvectors; h (3, 3) scratch. When the x's or the
+    y's are parallel (H of rank 1: every rotation taking one line onto the other is optimal) the
+    minimal one, from x' to H x' (or Hᵀ y' to y')."""
+    for i in range(3):
+        for j in range(3):
+            h[i, j] = w[0] * Y[0, i] * X[0, j] + w[1] * Y[1, i] * X[1, j]
+    cx0 = X[0, 1] * X[1, 2] - X[0, 2] * X[1, 1]
+    cx1 = X[0, 2] * X[1, 0] - X[0, 0] * X[1, 2]
+    cx2 = X[0, 0] * X[1, 1] - X[0, 1] * X[1, 0]
+    cy0 = Y[0, 1] * Y[1, 2] - Y[0, 2] * Y[1, 1]
+    cy1 = Y[0, 2] * Y[1, 0] - Y[0, 0] * Y[1, 2]
+    cy2 = Y[0, 0] * Y[1, 1] - Y[0, 1] * Y[1, 0]
+    nx0 = math.sqrt(X[0, 0] ** 2 + X[0, 1] ** 2 + X[0, 2] ** 2)
+    nx1 = math.sqrt(X[1, 0] ** 2 + X[1, 1] ** 2 + X[1, 2] ** 2)
+    ny0 = math.sqrt(Y[0, 0] ** 2 + Y[0, 1] ** 2 + Y[0, 2] ** 2)
+    ny1 = math.sqrt(Y[1, 0] ** 2 + Y[1, 1] ** 2 + Y[1, 2] ** 2)
+    if math.sqrt(cx0 * cx0 + cx1 * cx1 + cx2 * cx2) <= 1e-12 * nx0 * nx1:
+        i = 0 if nx0 >= nx1 else 1  # x' the x line: y' = H x'
+        a0, a1, a2 = X[i, 0], X[i, 1], X[i, 2]
+        _minimal_rotation(
+            a0, a1, a2,
+            h[0, 0] * a0 + h[0, 1] * a1 + h[0, 2] * a2,
+            h[1, 0] * a0 + h[1, 1] * a1 + h[1, 2] * a2,
+            h[2, 0] * a0 + h[2, 1] * a1 + h[2, 2] * a2,
+            D,
+        )  # fmt: skip
+        return
+    if math.sqrt(cy0 * cy0 + cy1 * cy1 + cy2 * cy2) <= 1e-12 * ny0 * ny1:
+        i = 0 if ny0 >= ny1 else 1  # y' the y line: x' = Hᵀ y'
+        a0, a1, a2 = Y[i, 0], Y[i, 1], Y[i, 2]
+        _minimal_rotation(
+            h[0, 0] * a0 + h[1, 0] * a1 + h[2, 0] * a2,
+            h[0, 1] * a0 + h[1, 1] * a1 + h[2, 1] * a2,
+            h[0, 2] * a0 + h[1, 2] * a1 + h[2, 2] * a2,
+            a0, a1, a2,
+            D,
+        )  # fmt: skip
+        return
+    sg = h[0, 0] + h[1, 1] + h[2, 2]
+    for i in range(3):
+        for j in range(3):
+            K[i, j] = h[i, j] + h[j, i]
+        K[i, i] -= sg
+    K[0, 3] = K[3, 0] = h[2, 1] - h[1, 2]
+    K[1, 3] = K[3, 1] = h[0, 2] - h[2, 0]
+    K[2, 3] = K[3, 2] = h[1, 0] - h[0, 1]
+    K[3, 3] = sg
+    for i in range(4):
+        for j in range(4):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(60):
+        off = 0.0
+        dia = 0.0
+        for i in range(4):
+            dia += K[i, i] * K[i, i]
+            for j in range(i + 1, 4):
+                off += K[i, j] * K[i, j]
+        if off <= 1e-32 * dia:
+            break
+        for p in range(3):
+            for q in range(p + 1, 4):
+                apq = K[p, q]
+                if apq == 0.0:
+                    continue
+                tau = (K[q, q] - K[p, p]) / (2.0 * apq)
+                t = (1.0 if tau >= 0.0 else -1.0) / (abs(tau) + math.sqrt(1.0 + tau * tau))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = t * c
+                for r in range(4):  # K ← K Jᵀ... (columns p, q), then rows, V ← V J
+                    kp, kq = K[r, p], K[r, q]
+                    K[r, p] = c * kp - s * kq
+                    K[r, q] = s * kp + c * kq
+                for r in range(4):
+                    kp, kq = K[p, r], K[q, r]
+                    K[p, r] = c * kp - s * kq
+                    K[q, r] = s * kp + c * kq
+                for r in range(4):
+                    vp, vq = V[r, p], V[r, q]
+                    V[r, p] = c * vp - s * vq
+                    V[r, q] = s * vp + c * vq
+    best = 0
+    for i in range(1, 4):
+        if K[i, i] > K[best, best]:
+            best = i
+    # the quaternion (v, s) = V[:, best] → the rotation it represents
+    x, y, z, s = V[0, best], V[1, best], V[2, best], V[3, best]
+    nn = math.sqrt(x * x + y * y + z * z + s * s)
+    x, y, z, s = x / nn, y / nn, z / nn, s / nn
+    D[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    D[0, 1] = 2.0 * (x * y - s * z)
+    D[0, 2] = 2.0 * (x * z + s * y)
+    D[1, 0] = 2.0 * (x * y + s * z)
+    D[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    D[1, 2] = 2.0 * (y * z - s * x)
+    D[2, 0] = 2.0 * (x * z - s * y)
+    D[2, 1] = 2.0 * (y * z + s * x)
+    D[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(inner=True)
+def _mat3(A, B, C, ta, tb):  # pragma: no cover - compiled
+    """``C = op(A) op(B)`` for 3×3 blocks (op = transpose where ``ta`` / ``tb``); C is neither."""
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for t in range(3):
+                s += (A[t, i] if ta else A[i, t]) * (B[j, t] if tb else B[t, j])
+            C[i, j] = s
+
+
+@njit
+def spatial_pass(MI, MK, SK, SB, JI, lengths, L, site, ws, Q, T, out):  # pragma: no cover - compiled
+    """One constrained-FABRIK iteration of each problem b on a spatial chain of pins and balls:
+    ``Q[b]`` → ``out[b]``, targets T (B or 1, 3) — the formulas of
+    :mod:`ikcore.solvers.fabrik_spatial` (its module docstring gives the maths).
+
+    The tree's arrays ``MI`` … ``SB`` (:func:`ikcore.goals.tree_arrays`) give the joint frames
+    and the site ``site``; ``JI`` (5, n) per moving joint on the path: its body, ball (1) / pin
+    (0), q start, aimed point m and moving (some entry free); ``lengths`` (n,) |P_{k+1} − P_k|;
+    ``L`` (3, nq) lower and upper limits and free (1) / locked (0) per q entry; ``ws`` the site's
+    weight in each joint's fit.
+
+    Backward pass on the points (``B_n = t``; ``B_0`` not needed), then the forward pass keeping
+    the rigid motion ``x ↦ R x + t`` of everything outboard: joint k sees its centre
+    ``c = R P_k + t``, axis ``R a_k`` and vectors ``r_i = R (P_i − P_k)`` to its aimed point (and
+    the site when ws > 0), with goals ``s_i = B_i − c``; a pin turns by the best allowed angle
+    (:func:`_pin_angle` of ``k1 = Σ w r⊥·s⊥``, ``k2 = Σ w a·(r × s)``; kept when both vanish), a
+    ball by the best rotation Δ* composed as ``exp(q') = R_wjᵀ Δ* R_wj exp(q)``, clipped per
+    entry; then ``R ← Δ R``, ``t ← Δ (t − c) + c`` with the rotation Δ actually applied."""
+    B, nq = Q.shape
+    n = JI.shape[1]
+    nt = T.shape[0]
+    nb = MI.shape[0]
+    F = np.empty((nb, 3, 4))
+    X = np.empty((3, 4))
+    Y = np.empty((3, 4))
+    P = np.empty((n + 1, 3))
+    Bk = np.empty((n + 1, 3))
+    R = np.empty((3, 3))
+    tr = np.empty(3)
+    rr = np.empty((2, 3))
+    ss = np.empty((2, 3))
+    wv = np.empty(2)
+    D = np.empty((3, 3))
+    Fr = np.empty((3, 3))
+    M1 = np.empty((3, 3))
+    M2 = np.empty((3, 3))
+    K = np.empty((4, 4))
+    V = np.empty((4, 4))
+    for b in range(B):
+        q = Q[b]
+        o = out[b]
+        for c in range(nq):
+            o[c] = q[c]
+        if n == 0:
+            continue
+        tb = b if nt > 1 else 0
+        _frames(MI, MK, q, F, X)
+        _site(F, SK, SB, site, Y)
+        for k in range(n):
+            for i in range(3):
+                P[k, i] = F[JI[0, k], i, 3]
+        for i in range(3):
+            P[n, i] = Y[i, 3]
+            Bk[n, i] = T[tb, i]
+        for k in range(n - 1, 0, -1):  # the backward pass
+            Lk = lengths[k]
+            if Lk <= _EPS:
+                for i in range(3):
+                    Bk[k, i] = Bk[k + 1, i]
+                continue
+            r2 = 0.0
+            for i in range(3):
+                d0 = P[k, i] - Bk[k + 1, i]
+                r2 += d0 * d0
+            r = math.sqrt(r2)
+            for i in range(3):
+                if r > _EPS:
+                    Bk[k, i] = Bk[k + 1, i] + (P[k, i] - Bk[k + 1, i]) * (Lk / r)
+                else:  # coincident points: keep the link's direction
+                    Bk[k, i] = Bk[k + 1, i] - (P[k + 1, i] - P[k, i])
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = 1.0 if i == j else 0.0
+            tr[i] = 0.0
+        for k in range(n):  # the forward pass
+            if JI[4, k] == 0:
+                continue  # a locked joint carries its frame
+            m, s0 = JI[3, k], JI[2, k]
+            npt = 1 if (ws <= 0.0 or m == n) else 2
+            wv[0] = 1.0
+            wv[1] = ws
+            body = JI[0, k]
+            c0 = R[0, 0] * P[k, 0] + R[0, 1] * P[k, 1] + R[0, 2] * P[k, 2] + tr[0]
+            c1 = R[1, 0] * P[k, 0] + R[1, 1] * P[k, 1] + R[1, 2] * P[k, 2] + tr[1]
+            c2 = R[2, 0] * P[k, 0] + R[2, 1] * P[k, 1] + R[2, 2] * P[k, 2] + tr[2]
+            for p in range(npt):
+                i = m if p == 0 else n
+                e0, e1, e2 = P[i, 0] - P[k, 0], P[i, 1] - P[k, 1], P[i, 2] - P[k, 2]
+                for j in range(3):
+                    rr[p, j] = R[j, 0] * e0 + R[j, 1] * e1 + R[j, 2] * e2
+                ss[p, 0] = Bk[i, 0] - c0
+                ss[p, 1] = Bk[i, 1] - c1
+                ss[p, 2] = Bk[i, 2] - c2
+            for i in range(3):  # Fr = R · (the joint frame's rotation after its motion)
+                for j in range(3):
+                    Fr[i, j] = R[i, 0] * F[body, 0, j] + R[i, 1] * F[body, 1, j] + R[i, 2] * F[body, 2, j]
+            if JI[1, k] != 0:  # ball: Δ* (Wahba), composed into the joint rotation, clipped
+                if npt == 1:
+                    _minimal_rotation(rr[0, 0], rr[0, 1], rr[0, 2], ss[0, 0], ss[0, 1], ss[0, 2], M2)
+                else:
+                    _wahba2(rr, ss, wv, M1, K, V, M2)
+                x, y, z = q[s0], q[s0 + 1], q[s0 + 2]
+                ra, rb, _ = _rod(-x, -y, -z)
+                _exp_into(-x, -y, -z, ra, rb, D)
+                _mat3(Fr, D, M1, False, False)  # R_wj = Fr exp(−q): the joint frame before its motion
+                _mat3(M2, Fr, D, False, False)  # Δ* Fr
+                _mat3(M1, D, M2, True, False)  # R_wjᵀ Δ* Fr
+                w0, w1, w2 = _log(
+                    M2[0, 0], M2[0, 1], M2[0, 2], M2[1, 0], M2[1, 1], M2[1, 2], M2[2, 0], M2[2, 1], M2[2, 2]
+                )
+                for i in range(3):
+                    v = w0 if i == 0 else (w1 if i == 1 else w2)
+                    v = min(max(v, L[0, s0 + i]), L[1, s0 + i])
+                    o[s0 + i] = v if L[2, s0 + i] != 0.0 else q[s0 + i]
+                x, y, z = o[s0], o[s0 + 1], o[s0 + 2]
+                ra, rb, _ = _rod(x, y, z)
+                _exp_into(x, y, z, ra, rb, M2)
+                _mat3(M1, M2, D, False, False)  # R_wj exp(q')
+                _mat3(D, Fr, M2, False, True)  # Δ = R_wj exp(q') Frᵀ
+                for i in range(3):
+                    for j in range(3):
+                        D[i, j] = M2[i, j]
+            else:  # pin about the axis a = Fr's z
+                a0, a1, a2 = Fr[0, 2], Fr[1, 2], Fr[2, 2]
+                k1 = 0.0
+                k2 = 0.0
+                sc = 0.0
+                for p in range(npt):
+                    r0, r1, r2_ = rr[p, 0], rr[p, 1], rr[p, 2]
+                    s0_, s1, s2 = ss[p, 0], ss[p, 1], ss[p, 2]
+                    ra_ = r0 * a0 + r1 * a1 + r2_ * a2
+                    sa = s0_ * a0 + s1 * a1 + s2 * a2
+                    rs = r0 * s0_ + r1 * s1 + r2_ * s2
+                    x0 = a1 * r2_ - a2 * r1  # a × r
+                    x1 = a2 * r0 - a0 * r2_
+                    x2 = a0 * r1 - a1 * r0
+                    k1 += wv[p] * (rs - ra_ * sa)
+                    k2 += wv[p] * (x0 * s0_ + x1 * s1 + x2 * s2)
+                    sc += wv[p] * math.sqrt((r0 * r0 + r1 * r1 + r2_ * r2_) * (s0_ * s0_ + s1 * s1 + s2 * s2))
+                # r or s along the axis (k1 = k2 = 0) or already aligned: keep q, so nothing drifts
+                if not math.hypot(k1, k2) - k1 > 1e-12 * sc + 1e-300:
+                    continue
+                qj = q[s0]
+                th = _pin_angle(k1, k2, max(L[0, s0] - qj, -_TWO_PI), min(L[1, s0] - qj, _TWO_PI))
+                o[s0] = qj + th
+                _axis_angle(a0, a1, a2, th, D)
+            if k == n - 1:
+                break  # the site's new position is not needed
+            for j in range(3):  # R ← Δ R, t ← Δ (t − c) + c
+                r0, r1, r2_ = R[0, j], R[1, j], R[2, j]
+                for i in range(3):
+                    M1[i, j] = D[i, 0] * r0 + D[i, 1] * r1 + D[i, 2] * r2_
+            u0, u1, u2 = tr[0] - c0, tr[1] - c1, tr[2] - c2
+            tr[0] = D[0, 0] * u0 + D[0, 1] * u1 + D[0, 2] * u2 + c0
+            tr[1] = D[1, 0] * u0 + D[1, 1] * u1 + D[1, 2] * u2 + c1
+            tr[2] = D[2, 0] * u0 + D[2, 1] * u1 + D[2, 2] * u2 + c2
+            for i in range(3):
+                for j in range(3):
+                    R[i, j] = M1[i, j]

@@ -9,9 +9,10 @@ a solve (``_chain``) and runs its passes:
 * spatial serial chains of revolute and ball joints (the tentacle, the ball arm, the Panda, the
   UR5): :mod:`.fabrik_spatial`, the paper's constrained FABRIK plus a site term.
 
-Both run for every active problem of a batch at once; a single solve and the step mode are a
-batch of one (run in Python floats), so :func:`~ikcore.solvers.drivers.batch_solve` gives what
-solving the elements one by one gives.
+Each pass is coded once, compiled (:mod:`ikcore.compiled._fabrik`, compiled on the first FABRIK
+solve or by ``python -m ikcore.compiled --warm``), and runs every active problem of a batch in one
+call; a single solve and the step mode are a batch of one, so
+:func:`~ikcore.solvers.drivers.batch_solve` gives what solving the elements one by one gives.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from ..problem import GoalKind
 from .analytic import planar_geometry
 from .base import SolverParams, param
 from .fabrik_planar import _Chain, _pass, _plane_targets
-from .fabrik_spatial import _Spatial, _spatial_chain, _spatial_pass, _spatial_pass1, _spatial_targets
+from .fabrik_spatial import _Spatial, _spatial_chain, _spatial_pass, _spatial_targets
 from .loop import Context, IterState, Method
 
 __all__ = ["FABRIKMethod", "FABRIKParams"]
@@ -94,16 +95,15 @@ class FABRIKMethod(Method):
     key: ClassVar[str] = "fabrik"
 
     def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
-        """``(q' − q, NaN)`` per problem, q' = :func:`_pass` of W.q (b, nq)."""
+        """``(q' − q, NaN)`` per problem, q' = one pass of W.q (b, nq): :func:`.fabrik_planar._pass`
+        or :func:`.fabrik_spatial._spatial_pass`."""
         ch = _chain(ctx)
         Q = W.q
         b = Q.shape[0]
         if isinstance(ch, _Spatial):
-            Ts = _spatial_targets(ctx, W.rows, b)
             ws = float(ctx.params.site_weight)  # type: ignore[attr-defined]
-            if b == 1:  # a single solve / a drag: the same pass in Python floats
-                return _spatial_pass1(ch, Q[0], Ts[0], ws)[None] - Q, _NAN_1
-            return _spatial_pass(ctx, ch, Q, Ts, ws) - Q, np.full(b, np.nan)
+            Qn = _spatial_pass(ch, Q, _spatial_targets(ctx, W.rows), ws)
+            return Qn - Q, _NAN_1 if b == 1 else np.full(b, np.nan)
         T = _plane_targets(ctx, ch, W.rows, b)
         return _pass(ch, Q, T) - Q, _NAN_1 if b == 1 else np.full(b, np.nan)
 

@@ -71,9 +71,6 @@ def _to_plane(ch: _Chain, target: Array) -> Array:
     return np.stack([x, y], axis=1)
 
 
-_EPS = 1e-12  # lengths and distances at or below this count as zero
-
-
 def _pass(ch: _Chain, Q: Array, T: Array) -> Array:
     """One FABRIK iteration of b problems: ``Q`` (b, nq) → the new configurations (b, nq), for
     targets ``T`` (b or 1, 2) in the plane — :func:`ikcore.compiled._fabrik.planar_pass`."""

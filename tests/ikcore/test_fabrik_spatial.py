@@ -1,7 +1,7 @@
 """FABRIK on spatial chains of pins and balls (the tentacle, the ball arm, the Panda, the UR5):
 reachable targets converge, the limits always hold, a batch equals its elements one by one, the
-scalar pass for a batch of one equals the batched pass, a smooth path is tracked, and chains or
-goals it cannot take are refused."""
+one compiled pass equals a plain numpy reference of the maths and serves a single solve and a
+batch alike, a smooth path is tracked, and chains or goals it cannot take are refused."""
 
 from __future__ import annotations
 
@@ -15,11 +15,13 @@ from ikcore import presets
 from ikcore.errors import SolverError
 from ikcore.problem import Problem, Status, pose_goal, position_goal
 from ikcore.solvers import FABRIKParams, solve, solve_batch
+from ikcore.solvers.ccd import _TWO_PI, _best_rotation, _cross, _dot, _pin_angle
 from ikcore.solvers.drivers import batch_solve
 from ikcore.solvers.fabrik import FABRIKMethod, _chain
 from ikcore.solvers.fabrik_planar import _Chain
-from ikcore.solvers.fabrik_spatial import _Spatial, _spatial_pass, _spatial_pass1
+from ikcore.solvers.fabrik_spatial import _Spatial, _spatial_pass
 from ikcore.solvers.loop import Context, _init
+from ikcore.spatial import exp_so3, log_so3
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # the Panda's ready pose
 
@@ -140,10 +142,75 @@ def test_batch_equals_one_by_one(name: str) -> None:
     assert br.converged.any() and not br.converged.all()
 
 
+def _mv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return (R @ v[:, :, None])[:, :, 0]
+
+
+def _reference_pass(ch: _Spatial, Q: np.ndarray, T: np.ndarray, ws: float) -> np.ndarray:
+    """One constrained-FABRIK iteration in plain numpy over the batch (the module docstring's
+    maths, as the batched pass was before it was compiled; kept as an oracle): the tree
+    kinematics for the points, CCD's Wahba (``_best_rotation``: its SVD) and pin rule."""
+    model = ch.model
+    JI, lengths, L = ch.arrays[4], ch.arrays[5], ch.arrays[6]
+    body, n = list(JI[0]), JI.shape[1]
+    q = np.array(Q, dtype=float)
+    kin = ik.forward_kinematics(model, Q)
+    Fj = kin.T_world_frame[:, body]
+    P = np.concatenate([Fj[:, :, :3, 3], ik.site_positions(model, kin, [ch.site])], axis=1)
+    B = P.copy()
+    B[:, n] = T
+    for k in range(n - 1, 0, -1):
+        nxt = B[:, k + 1]
+        if lengths[k] <= 1e-12:
+            B[:, k] = nxt
+            continue
+        d = B[:, k] - nxt
+        r = np.sqrt(_dot(d, d))
+        ok = r > 1e-12
+        u = P[:, k + 1] - P[:, k]
+        B[:, k] = np.where(ok[:, None], nxt + d * (lengths[k] / np.where(ok, r, 1.0))[:, None], nxt - u)
+    R = np.tile(np.eye(3), (len(Q), 1, 1))
+    t = np.zeros((len(Q), 3))
+    for k in range(n):
+        if not JI[4, k]:
+            continue
+        m, s0 = int(JI[3, k]), int(JI[2, k])
+        sel = [m] if (ws <= 0.0 or m == n) else [m, n]
+        w = np.array([1.0, ws])[: len(sel)]
+        c = _mv(R, P[:, k]) + t
+        rr = (P[:, sel] - P[:, k][:, None]) @ np.swapaxes(R, 1, 2)
+        Fr = R @ Fj[:, k, :3, :3]
+        ss = B[:, sel] - c[:, None]
+        if JI[1, k]:
+            sl = slice(s0, s0 + 3)
+            Rwj = Fr @ exp_so3(-q[:, sl])
+            rn = np.clip(log_so3(np.swapaxes(Rwj, 1, 2) @ _best_rotation(rr, ss, w) @ Fr), L[0, sl], L[1, sl])
+            rn = np.where(L[2, sl] != 0.0, rn, q[:, sl])
+            q[:, sl] = rn
+            D = Rwj @ exp_so3(rn) @ np.swapaxes(Fr, 1, 2)
+        else:
+            a = Fr[:, :, 2]
+            a3 = a[:, None]
+            ra = _dot(rr, a3)
+            k1 = (_dot(rr, ss) - ra * _dot(ss, a3)) @ w
+            k2 = _dot(_cross(a3, rr), ss) @ w
+            sc = np.sqrt(_dot(rr, rr) * _dot(ss, ss)) @ w
+            act = np.hypot(k1, k2) - k1 > 1e-12 * sc + 1e-300
+            qj = q[:, s0]
+            th = _pin_angle(k1, k2, np.maximum(L[0, s0] - qj, -_TWO_PI), np.minimum(L[1, s0] - qj, _TWO_PI))
+            th = np.where(act, th, 0.0)
+            q[:, s0] = qj + th
+            D = exp_so3(a * th[:, None])
+            D[~act] = np.eye(3)
+        R, t = D @ R, np.where(act[:, None], _mv(D, t - c) + c, t) if not JI[1, k] else _mv(D, t - c) + c
+    return q
+
+
 @pytest.mark.parametrize("name", list(PRESETS))
 @pytest.mark.parametrize("site_weight", [0.0, 1.0, 4.0])
-def test_scalar_pass_equals_batched_pass(name: str, site_weight: float) -> None:
-    """The b == 1 pass in Python floats gives the batched pass's q, also with locked joints."""
+def test_the_compiled_pass_equals_the_reference(name: str, site_weight: float) -> None:
+    """The one compiled pass gives the numpy reference's q (random starts: no degenerate fit),
+    also with locked joints, per-problem targets and one shared target."""
     m = PRESETS[name]()
     rng = np.random.default_rng(41)
     Q = m.random_q(rng, 25)
@@ -152,12 +219,54 @@ def test_scalar_pass_equals_batched_pass(name: str, site_weight: float) -> None:
         ctx = Context.make(_problem(m, T[0], locked=locked), FABRIKParams(site_weight=site_weight), T)
         ch = _chain(ctx)
         assert isinstance(ch, _Spatial)
-        A = _spatial_pass(ctx, ch, Q, T, site_weight)
+        A = _spatial_pass(ch, Q, T, site_weight)
         assert not np.array_equal(A, Q)
-        for i in range(len(Q)):
-            np.testing.assert_allclose(_spatial_pass1(ch, Q[i], T[i], site_weight), A[i], atol=1e-11, rtol=0)
+        np.testing.assert_allclose(A, _reference_pass(ch, Q, T, site_weight), atol=1e-11, rtol=0)
+        one = _spatial_pass(ch, Q, T[:1], site_weight)  # one target for all
+        np.testing.assert_allclose(
+            one, _reference_pass(ch, Q, np.tile(T[0], (25, 1)), site_weight), atol=1e-11
+        )
         for j in locked:
             np.testing.assert_array_equal(A[:, j], Q[:, j])
+
+
+def test_a_straight_ball_arm_turns_without_twist() -> None:
+    """From the straight rest pose every point lies on one line, so a ball joint fitting two of
+    them (its link end and the site) has a whole circle of equally good rotations; the pass takes
+    the minimal one, no twist about the arm. (Before, the SVD of the rank-1 fit picked LAPACK's
+    arbitrary completion: twists of up to its ±2 rad limit.)"""
+    m = presets.ball_arm()
+    T = _reachable(m, 12, seed=43)
+    ctx = Context.make(_problem(m, T[0]), FABRIKParams(site_weight=1.0), T)
+    ch = _chain(ctx)
+    assert isinstance(ch, _Spatial)
+    A = _spatial_pass(ch, np.tile(m.rest, (len(T), 1)), T, 1.0)
+    axis = ik.forward_kinematics(m, m.rest).T_world_frame[0, :3, :3].T @ np.array([0.0, 0.0, 1.0])
+    assert np.abs(A[:, 0:3] @ axis).max() < 1e-12  # the shoulder's rotation vector ⊥ the arm
+    assert np.linalg.norm(A[:, 0:3], axis=1).min() > 1e-3  # and it did turn
+
+
+def test_a_single_solve_and_a_batch_run_the_one_compiled_pass(monkeypatch: pytest.MonkeyPatch) -> None:
+    from ikcore.compiled import _fabrik, lazy_kernels
+
+    ns = lazy_kernels("_fabrik")
+    assert ns.spatial_pass is _fabrik.spatial_pass
+    calls: list[int] = []
+    kernel = ns.spatial_pass
+
+    def counting(*args: object) -> None:
+        calls.append(args[9].shape[0])  # type: ignore[attr-defined]
+        kernel(*args)
+
+    monkeypatch.setattr(ns, "spatial_pass", counting)
+    m = presets.panda()
+    T = _reachable(m, 5, seed=44)
+    pr = _problem(m, T[0], max_iterations=60)
+    r = solve(pr, READY, FABRIKParams())
+    assert r.iterations > 0 and calls == [1] * r.iterations
+    calls.clear()
+    br = batch_solve(pr, FABRIKMethod(), np.tile(READY, (len(T), 1)), T, FABRIKParams())
+    assert calls[0] == len(T) and sum(calls) == int(br.iterations.sum())
 
 
 def test_one_pass_moves_the_site_towards_the_target() -> None:
@@ -168,7 +277,7 @@ def test_one_pass_moves_the_site_towards_the_target() -> None:
     ch = _chain(ctx)
     Q = np.tile(m.rest, (len(T), 1))
     before = np.linalg.norm(_tips(m, Q) - T, axis=1)
-    after = np.linalg.norm(_tips(m, _spatial_pass(ctx, ch, Q, T, 1.0)) - T, axis=1)  # type: ignore[arg-type]
+    after = np.linalg.norm(_tips(m, _spatial_pass(ch, Q, T, 1.0)) - T, axis=1)  # type: ignore[arg-type]
     assert np.all(after < 0.5 * before)
 
 
