@@ -195,118 +195,80 @@ def _minimal_rotation(x0, x1, x2, y0, y1, y2, D):  # pragma: no cover - compiled
 
 
 @njit(inner=True)
-def _wahba2(X, Y, w, h, K, V, D):  # pragma: no cover - compiled
-    """``D`` = the rotation maximising Σ_i w_i y_i·(D x_i) for two pairs (rows of X, Y (2, 3)):
-    Davenport's q-method — the unit quaternion of the largest eigenvalue of
-    ``K = [[S − σI, z], [zᵀ, σ]]`` (H = Σ w y xᵀ, S = H + Hᵀ, σ = tr H, z = the vee of H − Hᵀ),
-    by cyclic Jacobi rotations on K (4, 4) with V (4, 4) the eigenvectors; h (3, 3) scratch. When the x's or the
-    y's are parallel (H of rank 1: every rotation taking one line onto the other is optimal) the
-    minimal one, from x' to H x' (or Hᵀ y' to y')."""
-    for i in range(3):
-        for j in range(3):
-            h[i, j] = w[0] * Y[0, i] * X[0, j] + w[1] * Y[1, i] * X[1, j]
+def _wahba2(X, Y, w, A, D):  # pragma: no cover - compiled
+    """``D`` = the rotation maximising Σ_i w_i y_i·(D x_i) for two pairs (rows of X, Y (2, 3));
+    A (3, 3) scratch. Where neither the x's nor the y's are parallel, H = Σ w y xᵀ has rank 2
+    with null vectors n_x = x_1 × x_2 (right) and n_y = y_1 × y_2 (left), so the best rotation
+    takes n̂_x to +n̂_y or to −n̂_y: for each, the minimal such rotation A and then the best turn
+    φ about n̂_y of the in-plane vectors ``r_i = A x_i`` onto y_i, ``φ = atan2(k2, k1)`` with
+    ``k1 = Σ w r·y``, ``k2 = Σ w n̂_y·(r × y)``, worth ``hypot(k1, k2)`` — the larger of the two
+    is the optimum (the SVD solution's σ_1 + σ_2). When the x's or the y's are parallel (rank 1:
+    every rotation taking the one line onto the other is optimal) the minimal one, from x' to
+    H x' (or Hᵀ y' to y')."""
     cx0 = X[0, 1] * X[1, 2] - X[0, 2] * X[1, 1]
     cx1 = X[0, 2] * X[1, 0] - X[0, 0] * X[1, 2]
     cx2 = X[0, 0] * X[1, 1] - X[0, 1] * X[1, 0]
     cy0 = Y[0, 1] * Y[1, 2] - Y[0, 2] * Y[1, 1]
     cy1 = Y[0, 2] * Y[1, 0] - Y[0, 0] * Y[1, 2]
     cy2 = Y[0, 0] * Y[1, 1] - Y[0, 1] * Y[1, 0]
-    nx0 = math.sqrt(X[0, 0] ** 2 + X[0, 1] ** 2 + X[0, 2] ** 2)
-    nx1 = math.sqrt(X[1, 0] ** 2 + X[1, 1] ** 2 + X[1, 2] ** 2)
-    ny0 = math.sqrt(Y[0, 0] ** 2 + Y[0, 1] ** 2 + Y[0, 2] ** 2)
-    ny1 = math.sqrt(Y[1, 0] ** 2 + Y[1, 1] ** 2 + Y[1, 2] ** 2)
-    if math.sqrt(cx0 * cx0 + cx1 * cx1 + cx2 * cx2) <= 1e-12 * nx0 * nx1:
-        i = 0 if nx0 >= nx1 else 1  # x' the x line: y' = H x'
-        a0, a1, a2 = X[i, 0], X[i, 1], X[i, 2]
-        _minimal_rotation(
-            a0, a1, a2,
-            h[0, 0] * a0 + h[0, 1] * a1 + h[0, 2] * a2,
-            h[1, 0] * a0 + h[1, 1] * a1 + h[1, 2] * a2,
-            h[2, 0] * a0 + h[2, 1] * a1 + h[2, 2] * a2,
-            D,
-        )  # fmt: skip
+    nx0 = math.sqrt(X[0, 0] * X[0, 0] + X[0, 1] * X[0, 1] + X[0, 2] * X[0, 2])
+    nx1 = math.sqrt(X[1, 0] * X[1, 0] + X[1, 1] * X[1, 1] + X[1, 2] * X[1, 2])
+    ny0 = math.sqrt(Y[0, 0] * Y[0, 0] + Y[0, 1] * Y[0, 1] + Y[0, 2] * Y[0, 2])
+    ny1 = math.sqrt(Y[1, 0] * Y[1, 0] + Y[1, 1] * Y[1, 1] + Y[1, 2] * Y[1, 2])
+    ncx = math.sqrt(cx0 * cx0 + cx1 * cx1 + cx2 * cx2)
+    ncy = math.sqrt(cy0 * cy0 + cy1 * cy1 + cy2 * cy2)
+    if ncx <= 1e-12 * nx0 * nx1 or ncy <= 1e-12 * ny0 * ny1:
+        # rank 1: x' = the x line, y' = H x' (or y' the y line, x' = Hᵀ y')
+        byx = ncx <= 1e-12 * nx0 * nx1
+        Pl, Ot = (X, Y) if byx else (Y, X)  # the parallel pair, the other
+        i = (0 if nx0 >= nx1 else 1) if byx else (0 if ny0 >= ny1 else 1)
+        a0, a1, a2 = Pl[i, 0], Pl[i, 1], Pl[i, 2]
+        f0 = w[0] * (Pl[0, 0] * a0 + Pl[0, 1] * a1 + Pl[0, 2] * a2)
+        f1 = w[1] * (Pl[1, 0] * a0 + Pl[1, 1] * a1 + Pl[1, 2] * a2)
+        u0, u1, u2 = (
+            f0 * Ot[0, 0] + f1 * Ot[1, 0],
+            f0 * Ot[0, 1] + f1 * Ot[1, 1],
+            f0 * Ot[0, 2] + f1 * Ot[1, 2],
+        )
+        if byx:
+            _minimal_rotation(a0, a1, a2, u0, u1, u2, D)
+        else:
+            _minimal_rotation(u0, u1, u2, a0, a1, a2, D)
         return
-    if math.sqrt(cy0 * cy0 + cy1 * cy1 + cy2 * cy2) <= 1e-12 * ny0 * ny1:
-        i = 0 if ny0 >= ny1 else 1  # y' the y line: x' = Hᵀ y'
-        a0, a1, a2 = Y[i, 0], Y[i, 1], Y[i, 2]
-        _minimal_rotation(
-            h[0, 0] * a0 + h[1, 0] * a1 + h[2, 0] * a2,
-            h[0, 1] * a0 + h[1, 1] * a1 + h[2, 1] * a2,
-            h[0, 2] * a0 + h[1, 2] * a1 + h[2, 2] * a2,
-            a0, a1, a2,
-            D,
-        )  # fmt: skip
-        return
-    sg = h[0, 0] + h[1, 1] + h[2, 2]
-    for i in range(3):
-        for j in range(3):
-            K[i, j] = h[i, j] + h[j, i]
-        K[i, i] -= sg
-    K[0, 3] = K[3, 0] = h[2, 1] - h[1, 2]
-    K[1, 3] = K[3, 1] = h[0, 2] - h[2, 0]
-    K[2, 3] = K[3, 2] = h[1, 0] - h[0, 1]
-    K[3, 3] = sg
-    for i in range(4):
-        for j in range(4):
-            V[i, j] = 1.0 if i == j else 0.0
-    for _ in range(60):
-        off = 0.0
-        dia = 0.0
-        for i in range(4):
-            dia += K[i, i] * K[i, i]
-            for j in range(i + 1, 4):
-                off += K[i, j] * K[i, j]
-        if off <= 1e-32 * dia:
-            break
-        for p in range(3):
-            for q in range(p + 1, 4):
-                apq = K[p, q]
-                if apq == 0.0:
-                    continue
-                tau = (K[q, q] - K[p, p]) / (2.0 * apq)
-                t = (1.0 if tau >= 0.0 else -1.0) / (abs(tau) + math.sqrt(1.0 + tau * tau))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = t * c
-                for r in range(4):  # K ← K Jᵀ... (columns p, q), then rows, V ← V J
-                    kp, kq = K[r, p], K[r, q]
-                    K[r, p] = c * kp - s * kq
-                    K[r, q] = s * kp + c * kq
-                for r in range(4):
-                    kp, kq = K[p, r], K[q, r]
-                    K[p, r] = c * kp - s * kq
-                    K[q, r] = s * kp + c * kq
-                for r in range(4):
-                    vp, vq = V[r, p], V[r, q]
-                    V[r, p] = c * vp - s * vq
-                    V[r, q] = s * vp + c * vq
-    best = 0
-    for i in range(1, 4):
-        if K[i, i] > K[best, best]:
-            best = i
-    # the quaternion (v, s) = V[:, best] → the rotation it represents
-    x, y, z, s = V[0, best], V[1, best], V[2, best], V[3, best]
-    nn = math.sqrt(x * x + y * y + z * z + s * s)
-    x, y, z, s = x / nn, y / nn, z / nn, s / nn
-    D[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    D[0, 1] = 2.0 * (x * y - s * z)
-    D[0, 2] = 2.0 * (x * z + s * y)
-    D[1, 0] = 2.0 * (x * y + s * z)
-    D[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    D[1, 2] = 2.0 * (y * z - s * x)
-    D[2, 0] = 2.0 * (x * z - s * y)
-    D[2, 1] = 2.0 * (y * z + s * x)
-    D[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    n0, n1, n2 = cy0 / ncy, cy1 / ncy, cy2 / ncy
+    best = -1.0
+    for sg in (1.0, -1.0):  # n̂_x → ±n̂_y
+        _minimal_rotation(cx0, cx1, cx2, sg * cy0, sg * cy1, sg * cy2, A)
+        k1 = 0.0
+        k2 = 0.0
+        for p in range(2):
+            x0, x1, x2 = X[p, 0], X[p, 1], X[p, 2]
+            r0 = A[0, 0] * x0 + A[0, 1] * x1 + A[0, 2] * x2
+            r1 = A[1, 0] * x0 + A[1, 1] * x1 + A[1, 2] * x2
+            r2 = A[2, 0] * x0 + A[2, 1] * x1 + A[2, 2] * x2
+            y0, y1, y2 = Y[p, 0], Y[p, 1], Y[p, 2]
+            k1 += w[p] * (r0 * y0 + r1 * y1 + r2 * y2)
+            k2 += w[p] * (n0 * (r1 * y2 - r2 * y1) + n1 * (r2 * y0 - r0 * y2) + n2 * (r0 * y1 - r1 * y0))
+        f = math.hypot(k1, k2)
+        if f > best:  # D = Rot(n̂_y, φ) A
+            best = f
+            _axis_angle(n0, n1, n2, math.atan2(k2, k1), D)
+            for j in range(3):
+                d0 = D[0, 0] * A[0, j] + D[0, 1] * A[1, j] + D[0, 2] * A[2, j]
+                d1 = D[1, 0] * A[0, j] + D[1, 1] * A[1, j] + D[1, 2] * A[2, j]
+                d2 = D[2, 0] * A[0, j] + D[2, 1] * A[1, j] + D[2, 2] * A[2, j]
+                A[0, j], A[1, j], A[2, j] = d0, d1, d2
+            for i in range(3):
+                for j in range(3):
+                    D[i, j] = A[i, j]
 
 
 @njit(inner=True)
-def _mat3(A, B, C, ta, tb):  # pragma: no cover - compiled
-    """``C = op(A) op(B)`` for 3×3 blocks (op = transpose where ``ta`` / ``tb``); C is neither."""
+def _mat3(A, B, C):  # pragma: no cover - compiled
+    """``C = A B`` for 3×3 blocks; C is neither."""
     for i in range(3):
         for j in range(3):
-            s = 0.0
-            for t in range(3):
-                s += (A[t, i] if ta else A[i, t]) * (B[j, t] if tb else B[t, j])
-            C[i, j] = s
+            C[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
 @njit
@@ -346,8 +308,7 @@ def spatial_pass(MI, MK, SK, SB, JI, lengths, L, site, ws, Q, T, out):  # pragma
     Fr = np.empty((3, 3))
     M1 = np.empty((3, 3))
     M2 = np.empty((3, 3))
-    K = np.empty((4, 4))
-    V = np.empty((4, 4))
+    M3 = np.empty((3, 3))
     for b in range(B):
         q = Q[b]
         o = out[b]
@@ -410,13 +371,16 @@ def spatial_pass(MI, MK, SK, SB, JI, lengths, L, site, ws, Q, T, out):  # pragma
                 if npt == 1:
                     _minimal_rotation(rr[0, 0], rr[0, 1], rr[0, 2], ss[0, 0], ss[0, 1], ss[0, 2], M2)
                 else:
-                    _wahba2(rr, ss, wv, M1, K, V, M2)
+                    _wahba2(rr, ss, wv, M1, M2)
                 x, y, z = q[s0], q[s0 + 1], q[s0 + 2]
                 ra, rb, _ = _rod(-x, -y, -z)
                 _exp_into(-x, -y, -z, ra, rb, D)
-                _mat3(Fr, D, M1, False, False)  # R_wj = Fr exp(−q): the joint frame before its motion
-                _mat3(M2, Fr, D, False, False)  # Δ* Fr
-                _mat3(M1, D, M2, True, False)  # R_wjᵀ Δ* Fr
+                _mat3(Fr, D, M1)  # R_wj = Fr exp(−q): the joint frame before its motion
+                _mat3(M2, Fr, D)  # Δ* Fr
+                for i in range(3):  # R_wjᵀ, then R_wjᵀ Δ* Fr
+                    for j in range(3):
+                        M3[i, j] = M1[j, i]
+                _mat3(M3, D, M2)
                 w0, w1, w2 = _log(
                     M2[0, 0], M2[0, 1], M2[0, 2], M2[1, 0], M2[1, 1], M2[1, 2], M2[2, 0], M2[2, 1], M2[2, 2]
                 )
@@ -427,8 +391,11 @@ def spatial_pass(MI, MK, SK, SB, JI, lengths, L, site, ws, Q, T, out):  # pragma
                 x, y, z = o[s0], o[s0 + 1], o[s0 + 2]
                 ra, rb, _ = _rod(x, y, z)
                 _exp_into(x, y, z, ra, rb, M2)
-                _mat3(M1, M2, D, False, False)  # R_wj exp(q')
-                _mat3(D, Fr, M2, False, True)  # Δ = R_wj exp(q') Frᵀ
+                _mat3(M1, M2, D)  # R_wj exp(q')
+                for i in range(3):  # Frᵀ, then Δ = R_wj exp(q') Frᵀ
+                    for j in range(3):
+                        M3[i, j] = Fr[j, i]
+                _mat3(D, M3, M2)
                 for i in range(3):
                     for j in range(3):
                         D[i, j] = M2[i, j]
