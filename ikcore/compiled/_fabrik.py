@@ -6,7 +6,11 @@ maths): points in the chain's plane as ``(x, y)``, link k of length ``l_k`` at t
 ``θ_k = ψ_k + Σ_{i≤k} s_i q_i``. A single solve, a drag and the step mode are a batch of one;
 a batch loops over its problems here, each with its own target or all with one.
 
-Data (prepared once per solve by :mod:`ikcore.solvers.fabrik_planar`):
+:func:`spatial_pass` — one constrained-FABRIK iteration of B problems on a spatial serial chain
+of pins and balls, the formulas of :mod:`ikcore.solvers.fabrik_spatial` (the points from the
+tree kinematics of :mod:`ikcore.compiled._tree`, its data described in the function's docstring).
+
+The planar pass's data (prepared once per solve by :mod:`ikcore.solvers.fabrik_planar`):
 
 * ``G`` (6, n): per chain joint its link length l_k (m), ψ_k (rad), s_k = ±1, lower and upper
   limit (±inf where none) and free (1) / locked (0);

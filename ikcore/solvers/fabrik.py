@@ -104,7 +104,7 @@ class FABRIKMethod(Method):
             ws = float(ctx.params.site_weight)  # type: ignore[attr-defined]
             Qn = _spatial_pass(ch, Q, _spatial_targets(ctx, W.rows), ws)
             return Qn - Q, _NAN_1 if b == 1 else np.full(b, np.nan)
-        T = _plane_targets(ctx, ch, W.rows, b)
+        T = _plane_targets(ctx, ch, W.rows)
         return _pass(ch, Q, T) - Q, _NAN_1 if b == 1 else np.full(b, np.nan)
 
 

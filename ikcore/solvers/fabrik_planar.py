@@ -49,8 +49,8 @@ class _Chain:
     """(3, 3): rows origin, ex, ey (a target's in-plane coordinates)."""
 
 
-def _plane_targets(ctx: Context, ch: _Chain, rows: NDArray[np.int64] | None, b: int) -> Array:
-    """(b, 2) in-plane targets ``(x, y)`` of the active problems: the batch's own targets
+def _plane_targets(ctx: Context, ch: _Chain, rows: NDArray[np.int64] | None) -> Array:
+    """(b, 2) in-plane targets ``(x, y)`` of the b active problems: the batch's own targets
     (``ctx.ev.targets``, followed through the shrinking batch by ``rows``), or (1, 2) the goal's."""
     own = rows is not None and ctx.ev.targets is not None
     key = "fabrik_targets_own" if own else "fabrik_target"
