@@ -122,15 +122,20 @@ def test_warm_compiles_in_workers_when_the_cache_is_cold_and_counts_their_jobs()
     r = _warm_with_workers({"IKPLAY_COMPILE_JOBS": "2"})
     assert r["calls"] == [[r["jobs"], 2]]
     n_jobs = sum(len(p) for p in r["jobs"])
-    total = n_jobs + len(_lm.SIGNATURES)
+    import importlib
+
+    entries = [
+        n for m in compiled._MODULES for n in importlib.import_module(f"ikcore.compiled.{m}").SIGNATURES
+    ]
+    total = n_jobs + len(entries)
     assert {n for _, n, _ in r["progress"]} == {total}
     assert [i for i, _, _ in r["progress"]] == sorted(i for i, _, _ in r["progress"])
     assert r["progress"][-1] == [total, total, ""]
-    assert [name for _, _, name in r["progress"][n_jobs:-1]] == list(_lm.SIGNATURES)
+    assert [name for _, _, name in r["progress"][n_jobs:-1]] == entries
     # one worker: this process compiles (or loads) every entry point itself, as before
     r1 = _warm_with_workers({"IKPLAY_COMPILE_JOBS": "1"})
     assert r1["calls"] == []
-    assert r1["progress"][-1] == [len(_lm.SIGNATURES), len(_lm.SIGNATURES), ""]
+    assert r1["progress"][-1] == [len(entries), len(entries), ""]
 
 
 def test_workers_that_die_leave_their_jobs_to_the_caller_without_a_hang(tmp_path) -> None:
