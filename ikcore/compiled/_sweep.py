@@ -29,7 +29,11 @@ import numpy as np
 from . import njit
 from ._lm import _joint_row
 
-__all__ = ["BLOCK", "SIGNATURES", "chain_points"]
+__all__ = ["BLOCK", "LAZY", "SIGNATURES", "chain_points"]
+
+#: Compiled on the first sweep (an analysis map) or by ``--warm``, not with the solvers' kernels:
+#: a cold cache's first solve does not wait for it (:func:`ikcore.compiled.lazy_kernels`).
+LAZY = True
 
 #: Configurations per block: the block's frames X (12 × BLOCK float64), joint values and cos / sin
 #: stay in the L1 / L2 cache.

@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cache import derived_table
-from ..compiled import kernels
+from ..compiled import kernels, lazy_kernels
 from ..errors import InputError
 from ..model import JointKind, Model
 from ..spatial import invert_transform, rotation_aligning_z
@@ -137,7 +137,7 @@ class SerialChain:
             P = np.empty((B, 3), dtype=np.float32)
             A = np.empty((B if approach else 0, 3), dtype=np.float32)
             C, jq, jr = self.arrays
-            kernels().chain_points(C, jq, jr, Q32, P, A)
+            lazy_kernels("_sweep").chain_points(C, jq, jr, Q32, P, A)
             return (P, A) if approach else P
         if np.dtype(dtype) != np.float64:
             raise InputError(f"SerialChain.positions: dtype must be np.float32 or np.float64, got {dtype!r}")

@@ -22,7 +22,7 @@ import ikcore as ik
 from ikcore import presets
 from ikcore.analysis._common import planar_geometry as analysis_planar_geometry
 from ikcore.analysis._refine import Task
-from ikcore.compiled import _lm, _sweep, kernels
+from ikcore.compiled import _lm, _sweep, kernels, lazy_kernels
 from ikcore.kinematics.chain import serial_chain
 from ikcore.kinematics.planar import PlanarGeometry
 from ikcore.problem import Problem, pose_goal
@@ -54,7 +54,8 @@ def test_the_solvers_batches_and_analysis_share_one_chain(monkeypatch: pytest.Mo
         return counted
 
     monkeypatch.setattr(lm, "chain_eval", counting(lm.chain_eval, "compiled"))
-    monkeypatch.setattr(lm, "chain_points", counting(lm.chain_points, "sweep"))
+    sweep = lazy_kernels("_sweep")
+    monkeypatch.setattr(sweep, "chain_points", counting(sweep.chain_points, "sweep"))
     rng = np.random.default_rng(4)
     Q = m.random_q(rng, 40)
     kin = ik.forward_kinematics(m, Q)
@@ -157,6 +158,8 @@ def test_the_sweep_and_the_pose_kernel_share_one_joint_step() -> None:
     for helper in (_sweep._sincos, _lm._joint_row):  # compile time: no wrappers, no refcounts
         assert helper.targetoptions.get("no_cpython_wrapper") and helper.targetoptions.get("_nrt") is False
     assert set(_sweep.SIGNATURES) == {"chain_points"}
+    # lazy: not among the solvers' kernels (a cold cache's first solve does not compile it)
+    assert _sweep.LAZY and not hasattr(kernels(), "chain_points")
     assert importlib.util.find_spec("ikcore.kinematics._codegen") is None
     for gone in ("source", "_backward", "label"):
         assert not hasattr(serial_chain(presets.panda(), 0), gone)
