@@ -56,6 +56,7 @@ __all__ = [
     "EXCLUDED",
     "GALLERY",
     "INSTALL_HINT",
+    "LEGGED_SOLVER_PARAMS",
     "PREFIX",
     "GalleryRobot",
     "RobotSetup",
@@ -461,11 +462,22 @@ def goals_for(setup: RobotSetup, q: Array | None = None):
     return tuple(goals)
 
 
+LEGGED_SOLVER_PARAMS = {"feasible_trials": True, "stationary_tol": 0.003, "null_space_tol": 0.01}
+"""The prioritized solver's settings of a gallery robot with planted feet — the interactive ones
+of the humanoid preset (``assets/scenes/humanoid.json``, its damping aside). With the defaults a
+drag re-solve of the Talos iterated until the viewer's per-frame budget ran out (10 ms, 7–16
+iterations): the rest prior moves 1 % of the way home per iteration (``rest_weight`` 0.01), and
+the default ``null_space_tol`` (1e-4 rad) waits for that creep to settle. With 0.01 a met frame
+stops once the goals hold (the prior still acts while the goals move); ``feasible_trials`` keeps
+the feet on the ground at every iterate and ``stationary_tol`` ends a drag out of reach as soon as
+it is first-order optimal (STALLED) instead of creeping to the budget."""
+
+
 def gallery_scene(name: str):
     """A :class:`~ikcore.io.scene.Scene` of a gallery robot at home with its default goals
     (:func:`goals_for`); the model is kept as the reference ``{"robot": "example-robot-data:NAME"}``
     so saving writes the name, never the files. The solver is ``prioritized`` when feet are
-    planted (hard goals), else ``lm``."""
+    planted (hard goals), with :data:`LEGGED_SOLVER_PARAMS`, else ``lm``."""
     from .io.scene import Scene
     from .io.scene_fields import check_scene_solver
 
@@ -476,6 +488,7 @@ def gallery_scene(name: str):
         model=setup.model,
         goals=goals,
         solver="prioritized" if setup.feet else "lm",
+        solver_params=dict(LEGGED_SOLVER_PARAMS) if setup.feet else {},
         description=f"{r.title or r.name} (example-robot-data, {licence(r.name)[0]})",
         name=r.name,
         model_ref={"robot": r.reference},

@@ -222,3 +222,64 @@ def test_the_srdf_reader_reads_what_the_gallery_needs_and_locates_problems() -> 
         )
     with pytest.raises(FileFormatError, match="unsafe XML refused"):
         parse_srdf('<!DOCTYPE r [<!ENTITY a "b">]><robot>&a;</robot>', "x.srdf")
+
+
+def _scene_params(scene):
+    """The scene's solver with the scene's own parameters (what the viewer solves with)."""
+    _, params = solver_for(scene.solver)
+    known = {f.name for f in dataclasses.fields(params)}
+    return dataclasses.replace(params, **{k: v for k, v in scene.solver_params.items() if k in known})
+
+
+def test_the_talos_scene_tracks_a_drag_in_a_few_iterations_per_frame_with_its_feet_held() -> None:
+    # issue 17: with the solver's defaults the rest prior's null-space creep (a step of 1 % of the
+    # way to home per iteration, stopped only below null_space_tol = 1e-4) kept every frame of a
+    # drag iterating until the viewer's 10 ms budget ran out (7-16 iterations; 100 without a
+    # budget). The gallery's legged scenes carry the humanoid preset's interactive settings.
+    # Counts, not time: no time budget, the viewer's cap of 100 iterations per frame.
+    scene = robots.gallery_scene("talos")
+    params = _scene_params(scene)
+    hand = next(i for i, g in enumerate(scene.goals) if g.name == "gripper_left_base_link")
+    T0 = np.array(scene.goals[hand].target)
+    q = scene.model.rest
+    iters = []
+    for k in range(30):  # a circle of 5 cm radius in 30 frames (~1 cm per frame)
+        a = 2 * np.pi * k / 30
+        T = T0.copy()
+        T[:3, 3] += 0.05 * np.array([0.0, np.sin(a), 1.0 - np.cos(a)])
+        goals = list(scene.goals)
+        goals[hand] = goals[hand].with_target(T)
+        problem = dataclasses.replace(scene.problem(tuple(goals)), max_iterations=100, time_budget=None)
+        res = solve(problem, q, params)
+        assert res.status.value == "converged", (k, res.status, res.message)
+        assert max(g.position_residual for g in res.goals if g.hard) <= 1e-6, k
+        q = res.q
+        iters.append(res.iterations)
+    assert max(iters) <= 6, iters
+
+
+def test_the_talos_scene_settles_a_far_drag_honestly_with_its_feet_held() -> None:
+    # a drag mostly out of reach (ikcore.benchmarks.humanoid.far_drag_targets): every frame ends
+    # CONVERGED, or STALLED (the feet hold the hand back: never UNREACHABLE) well before the
+    # viewer's cap of 100 iterations — before: 35 iterations median, frames ending at the cap
+    from ikcore.benchmarks.humanoid import far_drag_targets
+
+    scene = robots.gallery_scene("talos")
+    params = _scene_params(scene)
+    hand = next(i for i, g in enumerate(scene.goals) if g.name == "gripper_left_base_link")
+    T0 = np.array(scene.goals[hand].target)
+    q = scene.model.rest
+    iters, statuses = [], set()
+    for p in far_drag_targets(T0[:3, 3], 30):
+        T = T0.copy()
+        T[:3, 3] = p
+        goals = list(scene.goals)
+        goals[hand] = goals[hand].with_target(T)
+        problem = dataclasses.replace(scene.problem(tuple(goals)), max_iterations=100, time_budget=None)
+        res = solve(problem, q, params)
+        assert max(g.position_residual for g in res.goals if g.hard) <= 1e-6
+        statuses.add(res.status.value)
+        iters.append(res.iterations)
+        q = res.q
+    assert statuses <= {"converged", "stalled"} and "stalled" in statuses, statuses
+    assert float(np.median(iters)) <= 10 and max(iters) < 100, iters
