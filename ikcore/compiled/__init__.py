@@ -97,7 +97,7 @@ def njit(*args: Any, parallel: bool = False, inner: bool = False) -> Any:
 
 
 #: The kernel modules, compiled in this order by :func:`warm` (each has a ``SIGNATURES`` table).
-_MODULES = ("_lm", "_tree")
+_MODULES = ("_lm", "_tree", "_nullspace")
 
 
 def _digest() -> str:

@@ -24,15 +24,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..compiled import kernels
+
 Array = NDArray[np.float64]
-
-try:  # the gufunc behind np.linalg.eigh (see _eigh)
-    from numpy.linalg._umath_linalg import eigh_lo as _EIGH_LO
-except ImportError:  # pragma: no cover - another numpy layout: the public wrapper
-
-    def _EIGH_LO(G: Array, signature: str = "") -> tuple[Array, Array]:
-        return np.linalg.eigh(G)
-
 
 __all__ = ["level_projectors", "prioritized_direction"]
 
@@ -81,100 +75,46 @@ def prioritized_direction(
     """
     L = len(errors)
     lam = np.asarray(damping, dtype=float)
-    lam2 = lam * lam if lam.shape == (L,) else np.broadcast_to(lam, (L,)) ** 2
+    lam2 = np.array(np.broadcast_to(lam * lam, (L,)), dtype=float)
     n = jacobians[0].shape[1] if L else (posture.shape[0] if posture is not None else 0)
-    free = np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
-    clamped = np.zeros(n, dtype=bool)
-    dq_fixed = np.zeros(n)
-    ranks: list[int] = [0] * L
-    dq = dq_fixed
-    any_fixed = False
-    sv2 = sv_tol * sv_tol
-    for _ in range(n + 1):
-        use = free & ~clamped
-        cols = None if use.all() else np.flatnonzero(use)
-        na = n if cols is None else cols.size
-        dq = dq_fixed.copy()
-        if na:
-            x = np.zeros(na)
-            P: Array | None = None  # None = identity (reduced coordinates)
-            exhausted = False
-            incs = [0.0] * (L + 1)
-            grads = [math.inf] * L
-            for k in range(L):
-                J = jacobians[k]
-                Ja = J if cols is None else J[:, cols]
-                r = errors[k] - J @ dq_fixed if any_fixed else errors[k]
-                if k:
-                    r = r - Ja @ x
-                Jt = Ja if P is None else Ja @ P
-                w, U = _eigh(Jt @ Jt.T)
-                np.maximum(w, 0.0, out=w)
-                JtU = Jt.T @ U
-                Utr = U.T @ r
-                if gradients is not None:  # |J̃ᵀ r| = |diag(σ) Uᵀ r| (J̃ᵀ U has orthogonal columns)
-                    gn = math.sqrt(float(w @ (Utr * Utr)))
-                    sc = math.sqrt(float(w.sum())) * math.sqrt(float(r @ r))
-                    grads[k] = gn / sc if sc > 0 else 0.0
-                delta = JtU @ (Utr / (w + lam2[k]))
-                if P is not None:
-                    # back into the null space of the levels above: a weak direction (σ ~ λ)
-                    # gains up to 1/(2λ), and the rounding error of its vector with it (without
-                    # this, up to 1e-3 of a higher level's task-space step leaked on random
-                    # trees; with it ≤ 3e-13)
-                    delta = P @ delta
-                inc = 0.0 if increments is None or not delta.size else float(np.abs(delta).max())
-                xd = x + delta
-                if max_step is not None and float(np.abs(xd).max()) > max_step:
-                    alpha = _budget(x, delta, max_step)
-                    if alpha < 1.0:
-                        x = x + alpha * delta
-                        incs[k] = alpha * inc
-                        exhausted = True
-                        break
-                incs[k] = inc
-                x = xd
-                keep = w > sv2
-                nk = int(np.count_nonzero(keep))
-                ranks[k] = nk
-                if nk and (k < L - 1 or posture is not None):  # (the last projector is unused)
-                    Vr = JtU / np.sqrt(w) if nk == w.size else JtU[:, keep] / np.sqrt(w[keep])
-                    P = (np.eye(na) if P is None else P) - Vr @ Vr.T
-            if posture is not None and not exhausted:
-                z = posture if cols is None else posture[cols]
-                delta = z if P is None else P @ z
-                xd = x + delta
-                if max_step is not None and float(np.abs(xd).max()) > max_step:
-                    delta = _budget(x, delta, max_step) * delta
-                    xd = x + delta
-                if increments is not None:
-                    incs[L] = float(np.abs(delta).max()) if delta.size else 0.0
-                x = xd
-            if increments is not None:
-                increments[:] = incs
-            if gradients is not None:
-                gradients[:] = grads
-            if cols is None:
-                dq = dq + x
-            else:
-                dq[cols] += x
-        if lower is None and upper is None:
-            break
-        if lower is not None:
-            viol = dq < lower - 1e-12
-            if upper is not None:
-                viol |= dq > upper + 1e-12
-        else:
-            viol = dq > upper + 1e-12
-        viol &= ~clamped
-        if not viol.any():
-            break
-        clamped |= viol
-        any_fixed = True
-        lo = -np.inf if lower is None else lower
-        hi = np.inf if upper is None else upper
-        dq_fixed[viol] = np.clip(dq, lo, hi)[viol]
-    return dq, clamped, ranks
+    rows = np.zeros(L + 1, dtype=np.int64)
+    for k, e in enumerate(errors):
+        rows[k + 1] = rows[k] + e.shape[0]
+    E = np.concatenate(errors) if L > 1 else (np.array(errors[0], float) if L else np.zeros(0))
+    Jm = np.concatenate(jacobians) if L > 1 else (jacobians[0] if L else np.zeros((0, n)))
+    dq = np.empty(n)
+    clamped = np.empty(n, dtype=bool)
+    ranks = np.empty(L, dtype=np.int64)
+    incs = np.empty(L + 1)
+    grads = np.empty(L)
+    flags = np.zeros(1, dtype=np.int64)
+    kernels().direction(
+        _arr(E, np.float64), _arr(Jm, np.float64), rows, lam2,
+        np.ones(n, dtype=bool) if free is None else _arr(free, np.bool_),
+        _vector(lower, -math.inf, n), _vector(upper, math.inf, n), _vector(posture, 0.0, n),
+        posture is not None, float(sv_tol) ** 2, math.inf if max_step is None else float(max_step),
+        gradients is not None, dq, clamped, ranks, incs, grads, flags,
+    )  # fmt: skip
+    if flags[0]:  # (a pass had free entries: its increments and gradients were written)
+        if increments is not None:
+            increments[:] = incs.tolist()
+        if gradients is not None:
+            gradients[:] = grads.tolist()
+    return dq, clamped, ranks.tolist()
+
+
+def _arr(v: ArrayLike, dtype: type) -> NDArray:
+    """``v`` as the kernel takes it: C-contiguous, writeable (numba types a read-only array as
+    another signature), of ``dtype`` — itself when it already is."""
+    a = np.asarray(v)
+    if a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=dtype, order="C")
+
+
+def _vector(v: ArrayLike | None, fill: float, n: int) -> Array:
+    """``v`` as a float (n,) array for the kernel, or ``fill`` everywhere when None."""
+    return np.full(n, fill) if v is None else _arr(v, np.float64)
 
 
 def level_projectors(jacobians: Sequence[Array], sv_tol: float) -> tuple[list[Array], list[int]]:
@@ -198,18 +138,3 @@ def level_projectors(jacobians: Sequence[Array], sv_tol: float) -> tuple[list[Ar
         P = P - Vr.T @ Vr
         ranks.append(int(Vr.shape[0]))
     return projectors, ranks
-
-
-def _eigh(G: Array) -> tuple[Array, Array]:
-    """``np.linalg.eigh(G)`` of one real symmetric matrix (lower triangle), without the wrapper's
-    checks (the same LAPACK call: identical values; about half the cost at 12 × 12)."""
-    return _EIGH_LO(G, signature="d->dd")
-
-
-def _budget(x: Array, delta: Array, limit: float) -> float:
-    """Largest α ∈ [0, 1] with ``|x + α δ|_∞ ≤ limit`` (given ``|x|_∞ ≤ limit``)."""
-    if not x.size or float(np.abs(x + delta).max()) <= limit:
-        return 1.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = np.where(delta > 0, (limit - x) / delta, np.where(delta < 0, (-limit - x) / delta, np.inf))
-    return float(np.clip(np.min(a), 0.0, 1.0))

@@ -38,19 +38,45 @@ def test_a_proof_of_one_goal_is_that_goals_entry_of_the_whole_problem() -> None:
     assert np.all(np.isfinite(r.q))
 
 
-def test_the_bare_eigh_is_numpys_eigh() -> None:
-    """``nullspace._eigh`` calls the gufunc behind ``np.linalg.eigh`` without its checks: the
-    values and vectors must be numpy's, bit for bit (the null-space step's projectors and
-    damped steps are built from them)."""
-    from ikcore.solvers.nullspace import _eigh
+def _textbook_step(errors, jacobians, damping, sv_tol):
+    """The recursive damped null-space step from SVDs (Siciliano & Slotine; no bounds): the
+    reference the compiled step is checked against."""
+    n = jacobians[0].shape[1]
+    P, dq, ranks = np.eye(n), np.zeros(n), []
+    for e, J, lam in zip(errors, jacobians, damping, strict=True):
+        Jt = J @ P
+        U, s, Vt = np.linalg.svd(Jt, full_matrices=False)
+        dq = dq + P @ (Vt.T @ ((s / (s * s + lam * lam)) * (U.T @ (e - J @ dq))))
+        Vr = Vt[s > sv_tol]
+        P = P - Vr.T @ Vr
+        ranks.append(int(Vr.shape[0]))
+    return dq, ranks
+
+
+def test_the_compiled_step_is_the_textbook_recursion() -> None:
+    """``prioritized_direction`` (compiled, its eigen-decompositions by Jacobi rotations) gives the
+    SVD-built recursion's step and ranks — full-rank, rank-deficient (a repeated row) and
+    over-determined levels — and the clamping loop keeps the step within its bounds with the
+    clamped entries on them. (Replaces the check that the numpy coding's bare eigh was numpy's.)"""
+    from ikcore.solvers.nullspace import prioritized_direction
 
     rng = np.random.default_rng(7)
-    for m in (1, 2, 8, 12):
-        A = rng.normal(size=(m, 40))
-        G = A @ A.T
-        w, U = _eigh(G)
-        w0, U0 = np.linalg.eigh(G)
-        assert np.array_equal(w, w0) and np.array_equal(U, U0)
+    for trial in range(200):
+        n = int(rng.integers(2, 41))
+        sizes = [int(rng.integers(1, 13)) for _ in range(int(rng.integers(1, 4)))]
+        errs = [rng.normal(size=m) for m in sizes]
+        jacs = [rng.normal(size=(m, n)) for m in sizes]
+        if trial % 3 == 0 and sizes[0] > 1:
+            jacs[0][-1] = 2.0 * jacs[0][0]  # rank deficient
+        lam = rng.uniform(1e-4, 0.3, size=len(sizes))
+        dq, clamped, ranks = prioritized_direction(errs, jacs, lam)
+        ref, ref_ranks = _textbook_step(errs, jacs, lam, 1e-6)
+        assert ranks == ref_ranks and not clamped.any()
+        np.testing.assert_allclose(dq, ref, rtol=0, atol=1e-9 * (1 + np.abs(ref).max()))
+        lo, hi = -rng.uniform(0, 0.2, n), rng.uniform(0, 0.2, n)
+        dq, clamped, _ = prioritized_direction(errs, jacs, lam, lower=lo, upper=hi)
+        assert np.all(dq >= lo - 1e-12) and np.all(dq <= hi + 1e-12)
+        assert np.all(np.isclose(dq[clamped], lo[clamped]) | np.isclose(dq[clamped], hi[clamped]))
 
 
 def _cart_stalled():

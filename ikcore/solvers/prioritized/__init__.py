@@ -43,9 +43,9 @@ from ..base import SolverInfo, SolverState
 from ..loop import run_rule
 from ..nullspace import prioritized_direction
 from .diagnosis import _closest_reach, _ExplainedReport, _ExplainedResult, _Explanation, _fields_of
-from .levels import LevelInfo, _context, _goals_met, _total_error, build_levels, level_info
+from .levels import LevelInfo, _Context, _context, _goals_met, _total_error, build_levels, level_info
 from .params import PrioritizedParams, PrioritizedState, WeightedParams
-from .rule import PrioritizedRule, start, step
+from .rule import PrioritizedRule, _check_problem, _start, start, step
 
 #: The package's public names: those of the module it was split from (its interface, the
 #: parameters and state, the levels for the viewer, the step for step mode, the maths).
@@ -74,7 +74,13 @@ def finish(problem: Problem, state: PrioritizedState, params: PrioritizedParams 
     The status and residuals are decided here; the unmet goals' reasons, and the message that
     lists them, are diagnosed when first read (:class:`_Explanation`)."""
     params = params or PrioritizedParams()
-    ctx = _context(problem, params.mode)
+    return _finish(problem, state, params, _context(problem, params.mode))
+
+
+def _finish(
+    problem: Problem, state: PrioritizedState, params: PrioritizedParams, ctx: _Context
+) -> SolveResult:
+    """:func:`finish` with the problem's context given (:func:`solve` has it from its rule)."""
     pos, ori = ctx.residuals(state.e)
     met_all, _ = _goals_met(problem, ctx, state.e, params)
     status = state.done
@@ -138,9 +144,11 @@ def solve(
     level, reason).
     """
     params = params or PrioritizedParams()
-    st = start(problem, q0, params, trace=trace, lower=lower, upper=upper, reference=reference)
-    st = run_rule(PrioritizedRule(problem, params), st)  # the common loop (ikcore.solvers.loop)
-    return finish(problem, st, params)
+    _check_problem(problem)
+    rule = PrioritizedRule(problem, params)
+    st = _start(problem, q0, params, rule.ctx, trace, lower, upper, reference)
+    st = run_rule(rule, st)  # the common loop (ikcore.solvers.loop)
+    return _finish(problem, st, params, rule.ctx)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -91,7 +91,7 @@ class _Context:
     reasons_memo: list = field(default_factory=list, repr=False, compare=False)
     """the last iterate's per-goal reasons (:func:`~ikcore.solvers.prioritized.diagnosis._reasons`)."""
     norms_memo: list = field(default_factory=list, repr=False, compare=False)
-    """the last few (e, constraint_tol, level norms) (:func:`_level_norms`)."""
+    """the last few (e, constraint_tol, (level norms, met, tight)) (:func:`_at`)."""
     proof_memo: list = field(default_factory=list, repr=False, compare=False)
     """[q, problem, {goal: proven}]: the unreachability proofs at the last iterate (:func:`~ikcore.solvers.prioritized.diagnosis._proven`)."""
 
@@ -204,32 +204,40 @@ def _total_error(ctx: _Context, e: Array) -> float:
 
 
 def _goals_met(problem: Problem, ctx: _Context, e: Array, params: PrioritizedParams) -> tuple[bool, bool]:
-    """(every goal within the problem's tolerance, and hard goals also within constraint_tol)."""
-    pos, ori = ctx.residuals(e)
-    met = bool(np.all(pos <= problem.tol_position) and np.all(ori <= problem.tol_orientation))
-    if not met or not ctx.hard.any():
-        return met, met
-    h = ctx.hard
-    tight = bool(
-        np.all(pos[h] <= min(params.constraint_tol, problem.tol_position))
-        and np.all(ori[h] <= min(params.constraint_tol, problem.tol_orientation))
-    )
-    return met, tight
+    """(every goal within the problem's tolerance, and hard goals also within constraint_tol) —
+    read from :func:`_at` (computed once per error array)."""
+    at = _at(problem, ctx, e, params)
+    return at[2], at[3]
 
 
 def _level_norms(problem: Problem, ctx: _Context, e: Array, params: PrioritizedParams) -> tuple[Array, Array]:
     """Per level (L,): the largest goal residual in units of its tolerance, and the same with the
     hard goals measured against ``constraint_tol`` (> 1 means "not met"). Max over any batch axis.
-    Remembered for the last few error arrays (by identity: e arrays are never modified)."""
+    Read from :func:`_at` (computed once per error array)."""
+    at = _at(problem, ctx, e, params)
+    return at[0], at[1]
+
+
+def _at(problem: Problem, ctx: _Context, e: Array, params: PrioritizedParams) -> tuple:
+    """``(n, n_met, met, tight)`` at the errors ``e``: the level norms of :func:`_level_norms` and
+    the two flags of :func:`_goals_met` — remembered for the last few error arrays (by identity: e
+    arrays are never modified), so the several readers of one iterate (the stop test, the step,
+    the acceptance test, the settle tests) compute them once. The tolerances are the context's
+    (its key holds them); ``constraint_tol`` is part of the memo's key."""
     ct = params.constraint_tol
     memo = ctx.norms_memo
     for ee, c, out in memo:
         if ee is e and c == ct:
             return out
     pos, ori = ctx.residuals(e)
+    tp, to = problem.tol_position, problem.tol_orientation
+    met = bool(np.all(pos <= tp) and np.all(ori <= to))
+    tight = met
+    if met and ctx.hard.any():
+        h = ctx.hard
+        tight = bool(np.all(pos[h] <= min(ct, tp)) and np.all(ori[h] <= min(ct, to)))
     if pos.ndim > 1:
         pos, ori = pos.max(axis=tuple(range(pos.ndim - 1))), ori.max(axis=tuple(range(ori.ndim - 1)))
-    tp, to = problem.tol_position, problem.tol_orientation
     r = np.maximum(pos / tp, ori / to)
     r_met = np.where(ctx.hard, np.maximum(pos / min(ct, tp), ori / min(ct, to)), r)
     n = np.zeros(ctx.levels)
@@ -237,7 +245,7 @@ def _level_norms(problem: Problem, ctx: _Context, e: Array, params: PrioritizedP
     np.maximum.at(n, ctx.goal_level, r)
     np.maximum.at(n_met, ctx.goal_level, r_met)
     n.flags.writeable = n_met.flags.writeable = False  # (shared by every caller of the memo)
-    out = (n, n_met)
+    out = (n, n_met, met, tight)
     memo.insert(0, (e, ct, out))
     del memo[4:]
     return out

@@ -136,3 +136,20 @@ class PrioritizedState:
     """the Jacobian of the previous iterate (chord step: reused after a small accepted step)."""
     _J_reused: bool = False
     _targets: tuple | None = field(default=None, repr=False)
+
+
+_STATE_FIELDS = frozenset(PrioritizedState.__dataclass_fields__)
+
+
+def _evolve(state: PrioritizedState, **changes: object) -> PrioritizedState:
+    """``dataclasses.replace(state, **changes)`` without the generated ``__init__``'s per-field
+    frozen assignments (~10 µs for the state's 20 fields; an iteration makes several): a copy of
+    the instance's fields with ``changes`` applied. Unknown names raise ``TypeError`` as
+    ``replace`` does; the state has no ``__post_init__`` to run."""
+    if not changes.keys() <= _STATE_FIELDS:
+        raise TypeError(f"PrioritizedState has no field {sorted(changes.keys() - _STATE_FIELDS)[0]!r}")
+    new = object.__new__(PrioritizedState)
+    d = new.__dict__
+    d.update(state.__dict__)
+    d.update(changes)
+    return new

@@ -102,7 +102,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -115,9 +115,9 @@ from ..loop import Rule, Stop, advance
 from ..nullspace import prioritized_direction
 from .diagnosis import _unmet_proven
 from .levels import _BAND, _check_q0, _Context, _context, _goals_met, _level_norms, _total_error
-from .params import PrioritizedParams, PrioritizedState
+from .params import PrioritizedParams, PrioritizedState, _evolve
 
-__all__ = ["PrioritizedRule", "start", "step"]
+__all__ = ["PrioritizedRule", "start", "step"]  # (_start: for solve)
 
 Array = NDArray[np.float64]
 
@@ -141,7 +141,21 @@ def start(
     """
     params = params or PrioritizedParams()
     _check_problem(problem)
-    ctx = _context(problem, params.mode)
+    return _start(problem, q0, params, _context(problem, params.mode), trace, lower, upper, reference)
+
+
+def _start(
+    problem: Problem,
+    q0: ArrayLike,
+    params: PrioritizedParams,
+    ctx: _Context,
+    trace: bool,
+    lower: ArrayLike | None,
+    upper: ArrayLike | None,
+    reference: ArrayLike | None,
+) -> PrioritizedState:
+    """:func:`start` with the problem's context given (:func:`~ikcore.solvers.prioritized.solve`
+    has it from its rule: one context look-up per solve)."""
     model = problem.model
     q = _check_q0(problem, q0)
     lo = problem.lower.copy()
@@ -169,7 +183,7 @@ def start(
         started=time.perf_counter(), tracing=trace, _kin=kin, _targets=targets,
     )  # fmt: skip
     if trace:
-        st = replace(
+        st = _evolve(
             st,
             trace_error=(_total_error(ctx, e),),
             trace_q=(q.copy(),),
@@ -304,7 +318,7 @@ class PrioritizedRule(Rule):
             return Stop(state)
         met, tight = _goals_met(problem, ctx, state.e, params)
         if tight and _posture(problem, state.q, state.reference, params) is None:
-            return Stop(replace(state, done=Status.CONVERGED))
+            return Stop(_evolve(state, done=Status.CONVERGED))
         if state.iteration >= problem.max_iterations:
             # a far target is UNREACHABLE (with proof), whichever budget ran out first
             out = (
@@ -332,11 +346,11 @@ class PrioritizedRule(Rule):
             ):  # chord (Shamanskii) step while polishing: every level is within 10× its tolerance
                 # and the iterate barely moved, so the previous Jacobian is kept once
                 J = state._J_prev
-                state = replace(state, J=J, _J_reused=True, _J_prev=None)
+                state = _evolve(state, J=J, _J_reused=True, _J_prev=None)
             else:
                 kin = state._kin if state._kin is not None else forward_kinematics(problem.model, q)
                 J = ctx.stack.jacobian(kin)
-                state = replace(state, J=J, _J_reused=False)
+                state = _evolve(state, J=J, _J_reused=False)
         ew = ctx.sw * e[ctx.perm]
         Jw = ctx.sw[:, None] * J[ctx.perm]
         errs = [ew[a:b] for a, b in ctx.bounds]
@@ -359,16 +373,16 @@ class PrioritizedRule(Rule):
             if all(g <= params.stationary_tol for g, u in zip(grads, unmet, strict=True) if u):
                 # every unmet level is at a stationary point of its own error in the motion the
                 # levels above leave it (first-order optimal): more iterations only creep
-                st = replace(state, last_step=0.0)
+                st = _evolve(state, last_step=0.0)
                 return Stop(_end(problem, ctx, st, params, _settled_status(problem, ctx, st, params, met)))
         size = float(np.max(np.abs(dq))) if dq.size else 0.0
         if size > params.max_step:
             dq = dq * (params.max_step / size)
             size = params.max_step
         if met and tight and size <= params.null_space_tol:
-            return Stop(replace(state, done=Status.CONVERGED, last_step=size))
+            return Stop(_evolve(state, done=Status.CONVERGED, last_step=size))
         if size <= params.step_tol:
-            st = replace(state, last_step=size)
+            st = _evolve(state, last_step=size)
             return Stop(_end(problem, ctx, st, params, _settled_status(problem, ctx, st, params, met)))
         return _Proposal(state, met, z, J, ew, Jw, E_old, n_old, n_met_old, restore, dq, size)
 
@@ -423,7 +437,7 @@ class PrioritizedRule(Rule):
                 jac = {"J": J_trial, "_J_prev": None, "_J_reused": n_fix > 0}
             else:
                 jac = {"J": None, "_J_prev": None if state._J_reused else J, "_J_reused": False}
-            new = replace(
+            new = _evolve(
                 state, q=q_new, e=e_new, _kin=kin_new, damping=lam, iteration=it, last_step=size,
                 posture_scale=min(1.0, 2.0 * state.posture_scale),
                 stall=0 if progress or met else state.stall + 1, done=done, **jac,
@@ -439,7 +453,7 @@ class PrioritizedRule(Rule):
                 lam[k:] *= 4.0
             # (a reused Jacobian that failed is recomputed at this iterate)
             jac = {"J": None, "_J_prev": None, "_J_reused": False} if state._J_reused else {}
-            new = replace(
+            new = _evolve(
                 state, damping=lam, iteration=it, last_step=0.0, posture_scale=0.5 * state.posture_scale,
                 stall=state.stall + 1, **jac,
             )  # fmt: skip
@@ -449,7 +463,7 @@ class PrioritizedRule(Rule):
         if new.done is None and new.stall >= params.stall_patience:
             new = _end(problem, ctx, new, params, _settled_status(problem, ctx, new, params, met))
         if state.tracing:
-            new = replace(
+            new = _evolve(
                 new,
                 trace_error=(*state.trace_error, _total_error(ctx, new.e)),
                 trace_q=(*state.trace_q, new.q.copy()),
@@ -553,7 +567,7 @@ def _end(
     re-checked (CONVERGED only if every goal is met).
     """
     if ctx.hard_stack is None:
-        return replace(state, done=status)
+        return _evolve(state, done=status)
     tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
     for _ in range(5):
         kin = state._kin if state._kin is not None else forward_kinematics(problem.model, state.q)
@@ -562,12 +576,12 @@ def _end(
         )
         if not n:
             break
-        state = replace(
+        state = _evolve(
             state, q=q, e=e, J=None, _kin=kin, _J_reused=False, _J_prev=None,
             iteration=state.iteration + 1, last_step=float(np.max(np.abs(q - state.q))),
         )  # fmt: skip
         if state.tracing:
-            state = replace(
+            state = _evolve(
                 state,
                 trace_error=(*state.trace_error, _total_error(ctx, e)),
                 trace_q=(*state.trace_q, q.copy()),
@@ -579,7 +593,7 @@ def _end(
         status = Status.CONVERGED
     elif status is Status.CONVERGED:  # the restoration could not keep what was met
         status = Status.STALLED
-    return replace(state, done=status)
+    return _evolve(state, done=status)
 
 
 def _settled_status(
