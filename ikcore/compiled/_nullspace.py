@@ -114,17 +114,21 @@ def _row_dot(J, row, cols, na, x):  # pragma: no cover - compiled
 
 
 @njit(inner=True)
-def _projected(J, a, mk, cols, na, P, have_P, Jt, G):  # pragma: no cover - compiled
-    """``J̃ = J[a:a+mk, cols] P`` into Jt (P the identity when not ``have_P``) and ``G = J̃ J̃ᵀ``."""
+def _projected(J, a, mk, cols, na, P, have_P, Jt, G, row):  # pragma: no cover - compiled
+    """``J̃ = J[a:a+mk, cols] P`` into Jt (P the identity when not ``have_P``) and ``G = J̃ J̃ᵀ``.
+    P is symmetric: its rows are read (contiguous), each J row gathered into ``row`` first."""
     for i in range(mk):
-        for c in range(na):
-            if have_P:
+        for d in range(na):
+            row[d] = J[a + i, cols[d]]
+        if have_P:
+            for c in range(na):
                 s = 0.0
                 for d in range(na):
-                    s += J[a + i, cols[d]] * P[d, c]
+                    s += P[c, d] * row[d]
                 Jt[i, c] = s
-            else:
-                Jt[i, c] = J[a + i, cols[c]]
+        else:
+            for c in range(na):
+                Jt[i, c] = row[c]
     for i in range(mk):
         for l in range(i + 1):
             s = 0.0
@@ -148,6 +152,7 @@ def direction(
     dq_fixed = np.zeros(n)
     cols = np.empty(n, np.int64)
     every = np.arange(n)
+    row = np.empty(n)
     x = np.empty(n)
     delta = np.empty(n)
     zz = np.empty(n)
@@ -194,7 +199,7 @@ def direction(
                     if k:
                         ri -= _row_dot(J, a + i, cols, na, x)
                     r[i] = ri
-                _projected(J, a, mk, cols, na, P, have_P, Jt, G)
+                _projected(J, a, mk, cols, na, P, have_P, Jt, G, row)
                 _jacobi(G, mk, w, U)
                 for i in range(mk):
                     w[i] = max(w[i], 0.0)

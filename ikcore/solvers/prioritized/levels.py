@@ -83,6 +83,8 @@ class _Context:
     hard_level: NDArray[np.bool_]  # (L,) True for the level of hard goals
     free: NDArray[np.bool_]
     hard: NDArray[np.bool_]  # (G,)
+    any_hard: bool
+    level_of_goal: NDArray[np.bool_]  # (L, G): goal g is in level k
     hard_stack: GoalStack | None = None
     """the hard goals alone (level 0 when there are any), in level-0 row order: their Jacobian
     for the restoration steps (cheaper than the whole stack's)."""
@@ -176,7 +178,9 @@ def _context(problem: Problem, mode: str) -> _Context:
         w_ori=np.array(w_ori),
         hard_level=np.array([all(problem.goals[i].hard for i in idx) for idx in groups]),
         free=free,
-        hard=np.array([g.hard for g in problem.goals]),
+        hard=np.array([g.hard for g in problem.goals], dtype=bool),
+        any_hard=any(g.hard for g in problem.goals),
+        level_of_goal=goal_level[None, :] == np.arange(len(groups))[:, None],
         hard_stack=(
             GoalStack.of(model, [problem.goals[i] for i in groups[0]])
             if groups and all(problem.goals[i].hard for i in groups[0])
@@ -231,19 +235,21 @@ def _at(problem: Problem, ctx: _Context, e: Array, params: PrioritizedParams) ->
             return out
     pos, ori = ctx.residuals(e)
     tp, to = problem.tol_position, problem.tol_orientation
-    met = bool(np.all(pos <= tp) and np.all(ori <= to))
+    met = bool((pos <= tp).all() and (ori <= to).all())
     tight = met
-    if met and ctx.hard.any():
+    if met and ctx.any_hard:
         h = ctx.hard
-        tight = bool(np.all(pos[h] <= min(ct, tp)) and np.all(ori[h] <= min(ct, to)))
+        tight = bool((pos[h] <= min(ct, tp)).all() and (ori[h] <= min(ct, to)).all())
     if pos.ndim > 1:
         pos, ori = pos.max(axis=tuple(range(pos.ndim - 1))), ori.max(axis=tuple(range(ori.ndim - 1)))
     r = np.maximum(pos / tp, ori / to)
-    r_met = np.where(ctx.hard, np.maximum(pos / min(ct, tp), ori / min(ct, to)), r)
-    n = np.zeros(ctx.levels)
-    n_met = np.zeros(ctx.levels)
-    np.maximum.at(n, ctx.goal_level, r)
-    np.maximum.at(n_met, ctx.goal_level, r_met)
+    # per level, the largest of its goals' (the residuals are ≥ 0: the other goals count as 0)
+    n = np.where(ctx.level_of_goal, r, 0.0).max(axis=1, initial=0.0)
+    if ctx.any_hard:
+        r_met = np.where(ctx.hard, np.maximum(pos / min(ct, tp), ori / min(ct, to)), r)
+        n_met = np.where(ctx.level_of_goal, r_met, 0.0).max(axis=1, initial=0.0)
+    else:
+        n_met = n
     n.flags.writeable = n_met.flags.writeable = False  # (shared by every caller of the memo)
     out = (n, n_met, met, tight)
     memo.insert(0, (e, ct, out))

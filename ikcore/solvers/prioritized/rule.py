@@ -170,7 +170,7 @@ def _start(
             lo = np.maximum(lo, a)
         else:
             hi = np.minimum(hi, a)
-    if np.any(lo > hi):
+    if (lo > hi).any():
         k = int(np.argmax(lo > hi))
         raise InputError(f"bounds are empty for {model.dof_names[k]}: lower {lo[k]} > upper {hi[k]}")
     q = np.clip(q, lo, hi)
@@ -342,7 +342,7 @@ class PrioritizedRule(Rule):
                 state._J_prev is not None
                 and 0.0 < state.last_step <= params.reuse_jacobian
                 and not tight
-                and bool(np.all(_level_norms(problem, ctx, e, params)[0] <= ctx.band_f))
+                and bool((_level_norms(problem, ctx, e, params)[0] <= ctx.band_f).all())
             ):  # chord (Shamanskii) step while polishing: every level is within 10× its tolerance
                 # and the iterate barely moved, so the previous Jacobian is kept once
                 J = state._J_prev
@@ -392,7 +392,7 @@ class PrioritizedRule(Rule):
         q_new = np.clip(state.q + step.dq, state.lower, state.upper)  # rounding only: dq respects the bounds
         tg = state._targets if state._targets is not None else ctx.stack.targets_of(problem.goals)
         e_new, kin_new = ctx.stack.errors(q_new, tg)
-        ok = bool(np.all(np.isfinite(e_new)))
+        ok = bool(np.isfinite(e_new).all())
         if ok and params.feasible_trials and not step.restore:  # back onto the hard goals before judging
             q_new, e_new, kin_new, n_fix, J_trial = _restore_hard(
                 problem, ctx, params, q_new, e_new, kin_new, tg, state.lower, state.upper, steps=3,
@@ -428,7 +428,7 @@ class PrioritizedRule(Rule):
                 lam[:k] /= 3.0
                 lam[k:] *= max(1.0 / 3.0, 1.0 - (2.0 * min(rho, 1.0) - 1.0) ** 3)  # Nielsen (1999)
             lam = np.clip(lam, params.min_damping, params.max_damping)
-            progress = bool(np.any(E_old - E_new > 1e-12 * np.maximum(E_old, 1e-300)))
+            progress = bool((E_old - E_new > 1e-12 * np.maximum(E_old, 1e-300)).any())
             done = None
             if z is None and _goals_met(problem, ctx, e_new, params)[1]:
                 done = Status.CONVERGED  # (saves the viewer and solve() one more call to find out)
@@ -535,7 +535,7 @@ def _restore_hard(
             q1 = q + dq
             out = (q1 < lower) | (q1 > upper)
             if not out.any():
-                fast = bool(np.all(np.isfinite(dq)) and float(np.max(np.abs(dq))) <= params.max_step)
+                fast = bool(np.isfinite(dq).all() and float(np.abs(dq).max()) <= params.max_step)
                 break
             if not np.all((q[out] <= lower[out]) | (q[out] >= upper[out])):
                 break
@@ -548,7 +548,7 @@ def _restore_hard(
             )  # fmt: skip
         q1 = np.clip(q + dq, lower, upper)
         e1, kin1 = ctx.stack.errors(q1, targets)
-        if not (np.all(np.isfinite(e1)) and float((e1 * e1) @ col) < float((e * e) @ col)):
+        if not (np.isfinite(e1).all() and float((e1 * e1) @ col) < float((e * e) @ col)):
             break
         q, e, kin = q1, e1, kin1
         taken += 1
