@@ -3,7 +3,7 @@
 The one coding of :func:`ikcore.solvers.nullspace.prioritized_direction` (which describes the
 maths and packs its arguments): for each clamping pass, the levels in priority order on the free
 entries that are not clamped (reduced coordinates), per level ``J̃ = J_k P``, the eigen-
-decomposition ``J̃ J̃ᵀ = U diag(σ²) Uᵀ`` (cyclic Jacobi: m_k is a level's rows, a few to a few
+decomposition ``J̃ J̃ᵀ = U diag(σ²) Uᵀ`` (tridiagonal QL: m_k is a level's rows, a few to a few
 tens), the damped increment ``P J̃ᵀ U diag(1/(σ² + λ²)) Uᵀ r``, the ``|dq|_∞`` budget spent in
 priority order and the projector update ``P ← P − V_r V_rᵀ`` (``V_r = J̃ᵀ U_r / σ_r``,
 σ_r² > sv_tol²); then the posture task, then the bounds check that clamps violating entries and
@@ -28,53 +28,124 @@ __all__ = ["SIGNATURES", "direction"]
 
 
 @njit(inner=True)
-def _jacobi(G, m, w, U):  # pragma: no cover - compiled
-    """Eigen-decomposition of the symmetric G[:m, :m] (overwritten): eigenvalues into w[:m],
-    eigenvectors into the columns of U[:m, :m]. Cyclic Jacobi rotations until the off-diagonal
-    part is below 1e-16 of the norm (or 60 sweeps); accurate to rounding in every eigenvalue."""
+def _eigh(G, m, w, U, off):  # pragma: no cover - compiled
+    """Eigen-decomposition of the symmetric G[:m, :m] (read only): eigenvalues into w[:m] (in no
+    particular order), orthonormal eigenvectors into the columns of U[:m, :m]; ``off`` (m,) is work.
+    Householder reduction to tridiagonal form, then the implicit QL iteration with Wilkinson
+    shifts (tred2 / tqli, Numerical Recipes §11.2–11.3; LAPACK's dsteqr does the same): ~(4/3)m³
+    + ~6m³ flops, against ~20m³ for cyclic Jacobi rotations at m = 12."""
     for i in range(m):
         for j in range(m):
-            U[i, j] = 0.0
+            U[i, j] = G[i, j]
+    # tred2 (NR), on U in place: afterwards U is the orthogonal Q, w the diagonal, off the sub-diagonal
+    for i in range(m - 1, 0, -1):
+        l = i - 1
+        h = 0.0
+        if l > 0:
+            scale = 0.0
+            for k in range(l + 1):
+                scale += abs(U[i, k])
+            if scale == 0.0:
+                off[i] = U[i, l]
+            else:
+                for k in range(l + 1):
+                    U[i, k] /= scale
+                    h += U[i, k] * U[i, k]
+                f = U[i, l]
+                g = -math.sqrt(h) if f >= 0.0 else math.sqrt(h)
+                off[i] = scale * g
+                h -= f * g
+                U[i, l] = f - g
+                f = 0.0
+                for j in range(l + 1):
+                    U[j, i] = U[i, j] / h
+                    g = 0.0
+                    for k in range(j + 1):
+                        g += U[j, k] * U[i, k]
+                    for k in range(j + 1, l + 1):
+                        g += U[k, j] * U[i, k]
+                    off[j] = g / h
+                    f += off[j] * U[i, j]
+                hh = f / (h + h)
+                for j in range(l + 1):
+                    f = U[i, j]
+                    g = off[j] - hh * f
+                    off[j] = g
+                    for k in range(j + 1):
+                        U[j, k] -= f * off[k] + g * U[i, k]
+        else:
+            off[i] = U[i, l]
+        w[i] = h
+    w[0] = 0.0
+    off[0] = 0.0
+    for i in range(m):
+        l = i - 1
+        if w[i] != 0.0:
+            for j in range(l + 1):
+                g = 0.0
+                for k in range(l + 1):
+                    g += U[i, k] * U[k, j]
+                for k in range(l + 1):
+                    U[k, j] -= g * U[k, i]
+        w[i] = U[i, i]
         U[i, i] = 1.0
-    norm2 = 0.0
-    for i in range(m):
-        for j in range(m):
-            norm2 += G[i, j] * G[i, j]
-    for _ in range(60):
-        off = 0.0
-        for p in range(m - 1):
-            for q in range(p + 1, m):
-                off += G[p, q] * G[p, q]
-        if off <= 1e-32 * norm2 or off == 0.0:
-            break
-        for p in range(m - 1):
-            for q in range(p + 1, m):
-                apq = G[p, q]
-                if apq == 0.0:
-                    continue
-                theta = (G[q, q] - G[p, p]) / (2.0 * apq)
-                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                if theta < 0.0:
-                    t = -t
-                c = 1.0 / math.sqrt(t * t + 1.0)
-                s = t * c
+        for j in range(l + 1):
+            U[j, i] = 0.0
+            U[i, j] = 0.0
+    # tqli
+    for i in range(1, m):
+        off[i - 1] = off[i]
+    if m:
+        off[m - 1] = 0.0
+    for l in range(m):
+        it = 0
+        while True:
+            mm = l
+            while mm < m - 1:
+                dd = abs(w[mm]) + abs(w[mm + 1])
+                if abs(off[mm]) <= 1e-300 or abs(off[mm]) + dd == dd:
+                    break
+                mm += 1
+            if mm == l:
+                break
+            it += 1
+            if it > 60:
+                break
+            g = (w[l + 1] - w[l]) / (2.0 * off[l])
+            r = math.hypot(g, 1.0)
+            g = w[mm] - w[l] + off[l] / (g + (r if g >= 0.0 else -r))
+            s = 1.0
+            c = 1.0
+            p = 0.0
+            i = mm - 1
+            early = False
+            while i >= l:
+                f = s * off[i]
+                b = c * off[i]
+                r = math.hypot(f, g)
+                off[i + 1] = r
+                if r == 0.0:
+                    w[i + 1] -= p
+                    off[mm] = 0.0
+                    early = True
+                    break
+                s = f / r
+                c = g / r
+                g = w[i + 1] - p
+                r = (w[i] - g) * s + 2.0 * c * b
+                p = s * r
+                w[i + 1] = g + p
+                g = c * r - b
                 for k in range(m):
-                    gp = G[k, p]
-                    gq = G[k, q]
-                    G[k, p] = c * gp - s * gq
-                    G[k, q] = s * gp + c * gq
-                for k in range(m):
-                    gp = G[p, k]
-                    gq = G[q, k]
-                    G[p, k] = c * gp - s * gq
-                    G[q, k] = s * gp + c * gq
-                for k in range(m):
-                    up = U[k, p]
-                    uq = U[k, q]
-                    U[k, p] = c * up - s * uq
-                    U[k, q] = s * up + c * uq
-    for i in range(m):
-        w[i] = G[i, i]
+                    f = U[k, i + 1]
+                    U[k, i + 1] = s * U[k, i] + c * f
+                    U[k, i] = c * U[k, i] - s * f
+                i -= 1
+            if early:
+                continue
+            w[l] -= p
+            off[l] = g
+            off[mm] = 0.0
 
 
 @njit(inner=True)
@@ -161,6 +232,7 @@ def direction(
     G = np.empty((max(mk_max, 1), max(mk_max, 1)))
     U = np.empty((max(mk_max, 1), max(mk_max, 1)))
     w = np.empty(max(mk_max, 1))
+    off = np.empty(max(mk_max, 1))
     r = np.empty(max(mk_max, 1))
     Utr = np.empty(max(mk_max, 1))
     JtU = np.empty((n, max(mk_max, 1)))
@@ -200,7 +272,7 @@ def direction(
                         ri -= _row_dot(J, a + i, cols, na, x)
                     r[i] = ri
                 _projected(J, a, mk, cols, na, P, have_P, Jt, G, row)
-                _jacobi(G, mk, w, U)
+                _eigh(G, mk, w, U, off)
                 for i in range(mk):
                     w[i] = max(w[i], 0.0)
                 for c in range(na):

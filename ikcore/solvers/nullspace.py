@@ -67,15 +67,16 @@ def prioritized_direction(
 
     Guarantee (when nothing is clamped or budget-limited): ``J_k dq`` does not depend on any level
     below k.
-    Per level, with ``J̃ = J_k P``: ``G = J̃ J̃ᵀ = U diag(σ²) Uᵀ`` (eigh of an m_k × m_k matrix,
-    cheaper than an SVD of J̃); damped step ``P J̃ᵀ U diag(1/(σ² + λ²)) Uᵀ r`` (the leading P is
+    Per level, with ``J̃ = J_k P``: ``G = J̃ J̃ᵀ = U diag(σ²) Uᵀ`` (eigen-decomposition of an
+    m_k × m_k matrix, cheaper than an SVD of J̃); damped step ``P J̃ᵀ U diag(1/(σ² + λ²)) Uᵀ r`` (the leading P is
     1 in exact arithmetic; in floating point it keeps the increment in the null space of the
     levels above to rounding); the projector loses ``V_r V_rᵀ`` with ``V_r = J̃ᵀ U_r / σ_r`` for
-    σ_r > sv_tol.
+    σ_r > sv_tol. Computed by the compiled kernel :func:`ikcore.compiled._nullspace.direction`
+    (its one coding; this function packs the levels for it).
     """
     L = len(errors)
     lam = np.asarray(damping, dtype=float)
-    lam2 = np.array(np.broadcast_to(lam * lam, (L,)), dtype=float)
+    lam2 = lam * lam if lam.shape == (L,) else np.full(L, float(lam.reshape(-1)[0]) ** 2)
     n = jacobians[0].shape[1] if L else (posture.shape[0] if posture is not None else 0)
     rows = np.zeros(L + 1, dtype=np.int64)
     for k, e in enumerate(errors):

@@ -54,7 +54,7 @@ def _textbook_step(errors, jacobians, damping, sv_tol):
 
 
 def test_the_compiled_step_is_the_textbook_recursion() -> None:
-    """``prioritized_direction`` (compiled, its eigen-decompositions by Jacobi rotations) gives the
+    """``prioritized_direction`` (compiled, its eigen-decompositions by tridiagonal QL) gives the
     SVD-built recursion's step and ranks — full-rank, rank-deficient (a repeated row) and
     over-determined levels — and the clamping loop keeps the step within its bounds with the
     clamped entries on them. (Replaces the check that the numpy coding's bare eigh was numpy's.)"""
