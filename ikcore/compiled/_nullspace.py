@@ -6,7 +6,8 @@ entries that are not clamped (reduced coordinates), per level ``J̃ = J_k P``, t
 decomposition ``J̃ J̃ᵀ = U diag(σ²) Uᵀ`` (tridiagonal QL: m_k is a level's rows, a few to a few
 tens), the damped increment ``P J̃ᵀ U diag(1/(σ² + λ²)) Uᵀ r``, the ``|dq|_∞`` budget spent in
 priority order and the projector update ``P ← P − V_r V_rᵀ`` (``V_r = J̃ᵀ U_r / σ_r``,
-σ_r² > sv_tol²); then the posture task, then the bounds check that clamps violating entries and
+σ_r² > sv_tol²; P kept as ``I − VᵀV``, the rows V the directions taken so far: O(m n r) per
+level instead of O(m n²)); then the posture task, then the bounds check that clamps violating entries and
 solves again. Written with explicit loops (no slice assignments: they cost seconds of compile).
 
 Arrays: ``E`` (m,) the levels' rows stacked in level order, ``J`` (m, n), ``B`` (L + 1,) each
@@ -166,13 +167,16 @@ def _budget(x, d, na, limit):  # pragma: no cover - compiled
 
 
 @njit(inner=True)
-def _matvec(P, v, na, out):  # pragma: no cover - compiled
-    """``out[:na] = P[:na, :na] @ v[:na]``."""
+def _project(V, nv, v, na, out):  # pragma: no cover - compiled
+    """``out[:na] = P v[:na]`` with ``P = I − Σ_j V[j] V[j]ᵀ`` (rows V[:nv, :na] orthonormal)."""
     for c in range(na):
+        out[c] = v[c]
+    for j in range(nv):
         s = 0.0
-        for d in range(na):
-            s += P[c, d] * v[d]
-        out[c] = s
+        for c in range(na):
+            s += V[j, c] * v[c]
+        for c in range(na):
+            out[c] -= s * V[j, c]
 
 
 @njit(inner=True)
@@ -185,21 +189,13 @@ def _row_dot(J, row, cols, na, x):  # pragma: no cover - compiled
 
 
 @njit(inner=True)
-def _projected(J, a, mk, cols, na, P, have_P, Jt, G, row):  # pragma: no cover - compiled
-    """``J̃ = J[a:a+mk, cols] P`` into Jt (P the identity when not ``have_P``) and ``G = J̃ J̃ᵀ``.
-    P is symmetric: its rows are read (contiguous), each J row gathered into ``row`` first."""
+def _projected(J, a, mk, cols, na, V, nv, Jt, G, row):  # pragma: no cover - compiled
+    """``J̃ = J[a:a+mk, cols] P`` into Jt (P of :func:`_project`; symmetric, so each row of J̃ is
+    P applied to the gathered row of J) and ``G = J̃ J̃ᵀ``."""
     for i in range(mk):
         for d in range(na):
             row[d] = J[a + i, cols[d]]
-        if have_P:
-            for c in range(na):
-                s = 0.0
-                for d in range(na):
-                    s += P[c, d] * row[d]
-                Jt[i, c] = s
-        else:
-            for c in range(na):
-                Jt[i, c] = row[c]
+        _project(V, nv, row, na, Jt[i])
     for i in range(mk):
         for l in range(i + 1):
             s = 0.0
@@ -227,7 +223,7 @@ def direction(
     x = np.empty(n)
     delta = np.empty(n)
     zz = np.empty(n)
-    P = np.empty((n, n))
+    V = np.empty((n, n))  # the directions the levels above took, as rows (P = I − VᵀV)
     Jt = np.empty((max(mk_max, 1), n))
     G = np.empty((max(mk_max, 1), max(mk_max, 1)))
     U = np.empty((max(mk_max, 1), max(mk_max, 1)))
@@ -254,7 +250,7 @@ def direction(
             flags[0] = 1
             for c in range(na):
                 x[c] = 0.0
-            have_P = False
+            nv = 0
             exhausted = False
             for k in range(L + 1):
                 incs[k] = 0.0
@@ -271,7 +267,7 @@ def direction(
                     if k:
                         ri -= _row_dot(J, a + i, cols, na, x)
                     r[i] = ri
-                _projected(J, a, mk, cols, na, P, have_P, Jt, G, row)
+                _projected(J, a, mk, cols, na, V, nv, Jt, G, row)
                 _eigh(G, mk, w, U, off)
                 for i in range(mk):
                     w[i] = max(w[i], 0.0)
@@ -301,13 +297,9 @@ def direction(
                     for i in range(mk):
                         s += JtU[c, i] * (Utr[i] / (w[i] + lam2[k]))
                     zz[c] = s
-                if have_P:
-                    # back into the null space of the levels above (a weak direction gains up
-                    # to 1/(2λ), and its rounding error with it)
-                    _matvec(P, zz, na, delta)
-                else:
-                    for c in range(na):
-                        delta[c] = zz[c]
+                # back into the null space of the levels above (a weak direction gains up to
+                # 1/(2λ), and its rounding error with it)
+                _project(V, nv, zz, na, delta)
                 inc = 0.0
                 big = 0.0
                 for c in range(na):
@@ -330,28 +322,16 @@ def direction(
                         nk += 1
                 ranks[k] = nk
                 if nk and (k < L - 1 or has_z):  # (the last projector is unused)
-                    if not have_P:
-                        for c in range(na):
-                            for d in range(na):
-                                P[c, d] = 0.0
-                            P[c, c] = 1.0
-                        have_P = True
                     for i in range(mk):
-                        if w[i] > sv2:
+                        if w[i] > sv2 and nv < na:  # (na directions: P = 0, nothing is left)
                             sq = math.sqrt(w[i])
                             for c in range(na):
-                                zz[c] = JtU[c, i] / sq
-                            for c in range(na):
-                                for d in range(na):
-                                    P[c, d] -= zz[c] * zz[d]
+                                V[nv, c] = JtU[c, i] / sq
+                            nv += 1
             if has_z and not exhausted:
                 for c in range(na):
                     zz[c] = z[cols[c]]
-                if have_P:
-                    _matvec(P, zz, na, delta)
-                else:
-                    for c in range(na):
-                        delta[c] = zz[c]
+                _project(V, nv, zz, na, delta)
                 big = 0.0
                 for c in range(na):
                     big = max(big, abs(x[c] + delta[c]))
