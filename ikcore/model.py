@@ -41,6 +41,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .cache import derived_table
 from .errors import InputError, ModelError, ShapeError, unknown_name
 
 __all__ = [
@@ -295,8 +296,10 @@ class Model:
     def check_q(self, q: ArrayLike, name: str = "q") -> Array:
         """Return ``q`` as a float array of shape (nq,) or (B, nq); reject wrong shapes and NaN."""
         arr = np.asarray(q, dtype=float)
-        if arr.ndim == 1 and arr.shape[0] == self.nq and math.isfinite(float(arr.sum())):
-            return arr  # the common case, in two numpy calls (a finite sum: no NaN / inf entry)
+        if arr.ndim == 1 and arr.shape[0] == self.nq and math.isfinite(sum(arr.tolist())):
+            # the common case, in Python floats (a numpy sum costs ~1 µs more): a finite sum has
+            # no NaN / inf entry (finite entries whose sum overflows take the full test below)
+            return arr
         if arr.ndim not in (1, 2) or arr.shape[-1] != self.nq:
             raise ShapeError(
                 f"{name} has shape {arr.shape}; model {self.name!r} needs ({self.nq},) or "
@@ -319,12 +322,19 @@ class Model:
 
     def random_q(self, rng: np.random.Generator, size: int | None = None, span: float = math.pi) -> Array:
         """Uniform random configurations within limits; unlimited entries in [−span, span]."""
-        lo = np.where(np.isfinite(self.lower), self.lower, -span)
-        hi = np.where(np.isfinite(self.upper), self.upper, span)
+        bounds = derived_table(self, "random_q_bounds")  # (per span: every restart draws)
+        hit = bounds.get(span)
+        if hit is None:
+            lo = np.where(np.isfinite(self.lower), self.lower, -span)
+            hi = np.where(np.isfinite(self.upper), self.upper, span)
+            hit = bounds[span] = (lo, hi - lo)
+            for a in hit:
+                a.flags.writeable = False
+        lo, width = hit
         shape = (self.nq,) if size is None else (size, self.nq)
         # = rng.uniform(lo, hi, shape), the same numbers (uniform computes lo + (hi − lo)·u from
         # the same doubles), without its broadcasting path (~40 µs a call; restarts draw often)
-        return lo + (hi - lo) * rng.random(shape)
+        return lo + width * rng.random(shape)
 
     def summary(self) -> str:
         """One line: name, bodies, DOF, sites."""

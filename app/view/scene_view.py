@@ -36,12 +36,16 @@ simplified to :data:`GHOST_TRIANGLE_BUDGET`, while its meshes have at most this 
 heavier robots' ghosts are skeletons (clustered that far, their meshes would be blobs)."""
 
 
-VIEW_TRIANGLE_BUDGET = 30_000
+VIEW_TRIANGLE_BUDGET = 20_000
 """triangles a robot's meshes keep in the 3D view (each drawn instance counts): heavier robots
 are simplified at load to it (:func:`ikcore.io.meshes.load_visuals`: vertex clustering, each
 file's share in proportion). On llvmpipe a triangle costs about 0.2-0.4 µs of the frame: the
 gallery's Talos (159,380 triangles in its files, 120,322 at the loader's default budget) drew
-its meshes in 25-57 ms, at 30,000 in 8-14 ms; at 15,000 its chest turns coarse."""
+its meshes in 25-57 ms, at 30,000 in 8-14 ms; 20,000 (20,216 drawn) saved another 2.5 ms of
+CPU a drag frame (30,000 / 20,000 / 15,000 in paired blocks of one run at load ~6: 32.4 / 29.9
+/ 28.7 ms) and looks the same at the desk layout's size (a close-up shows a few more facets at
+the neck); at 15,000 its chest turns coarse. Robots under it (the Panda's 7,068, UR5, Solo,
+SO-101) are drawn as loaded."""
 GHOST_TRIANGLE_BUDGET = 800
 """triangles one mesh ghost keeps: a robot's meshes are simplified again for its ghosts
 (:func:`ikcore.io.meshes.load_visuals` with this budget: vertex clustering, each file's share
@@ -247,6 +251,34 @@ def _part_colours(parts: tuple, alpha: float, pal: Palette) -> tuple[np.ndarray,
     return np.array(rgba), np.array(vcol)
 
 
+def _drawn_meshes(state: AppState) -> LoadedVisuals | None:
+    """The visuals the 3D view draws the robot with, or None when it draws the skeleton (the
+    skeleton toggle, no visuals, or none of its meshes loaded)."""
+    lv = None if state.ui.skeleton else robot_meshes(state)
+    return lv if lv is not None and lv.parts else None
+
+
+def figure_spheres(state: AppState, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding spheres of the primitives the 3D view draws for the figure at the pose ``kin``:
+    ``(centres (N, 3), radii (N,))`` in metres — the skeleton's capsule ends, joint glyphs and
+    site markers (of every body when it is drawn as a skeleton, else of those whose mesh failed)
+    and the targets' markers, made by the code that draws them (:func:`_arm`, :func:`_targets`),
+    so the camera's framing (:mod:`app.view.framing`) sees their size, not only their centres."""
+    model = state.model
+    parts = _Parts()
+    pal = palette_for(state.ui.present)
+    lv = _drawn_meshes(state)
+    _arm(parts, model, kin, pal=pal, bodies=None if lv is None else set(_placed(model, lv).failed))
+    _targets(parts, state, pal)
+    ends = [p for ab in parts.caps for p in ab]
+    centres = np.array([*ends, *parts.sph, *parts.cyl], dtype=np.float64).reshape(-1, 3)
+    cyl = np.hypot(np.asarray(parts.cyl_r, dtype=float), np.asarray(parts.cyl_h, dtype=float))
+    radii = np.concatenate(
+        [np.repeat(np.asarray(parts.cap_r, dtype=float), 2), np.asarray(parts.sph_r, float), cyl]
+    )
+    return centres, radii
+
+
 def _arm(
     parts: _Parts,
     model: Model,
@@ -406,9 +438,7 @@ def build_draw_list(
     kin = forward_kinematics(model, state.q)
     parts = _Parts()
     pal = palette_for(state.ui.present)
-    lv = None if state.ui.skeleton else robot_meshes(state)
-    if lv is not None and not lv.parts:
-        lv = None  # no mesh loaded at all: the skeleton, as before
+    lv = _drawn_meshes(state)
     if lv is None:
         _arm(parts, model, kin, pal=pal)
     else:

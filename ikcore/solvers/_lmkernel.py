@@ -44,8 +44,9 @@ CHUNK = 64
 #: ... and at most this many problem-iterations per call (~10 ms), so a large batch checks its
 #: deadline as often.
 _CHUNK_WORK = 8192
-#: Smallest batch split over threads.
-_THREAD_MIN = 256
+#: Smallest batch split over threads: 64 problems of ~10 iterations are ~1 ms of kernel, against
+#: ~0.05 ms to hand half of them to a thread (a batch's late restart rounds are this size).
+_THREAD_MIN = 64
 _POOL: list[ThreadPoolExecutor] = []
 
 
@@ -291,13 +292,17 @@ def _work(Q: Array, S: Array, ER: tuple[Array, Array, Array], rows: Any, kicks: 
     from .jacobian import LMMemory  # (jacobian imports this module)
 
     E, J, R = ER
-    # views of the kernel's arrays, which nothing touches again
-    return IterState(
-        q=Q, e=E, J=J, E=S[:, _E], res=R, rows=rows, it=S[:, _IT].astype(np.int64),
-        stall=S[:, _STALL].astype(np.int64), step=S[:, _STEP], lam=S[:, _LAM],
-        kicks=np.zeros(Q.shape[0], dtype=np.int64) if kicks is None else kicks,
-        diverged=S[:, _DIV] != 0.0, memory=LMMemory(S[:, _MU]),
-    )  # fmt: skip
+    # views of the kernel's arrays, which nothing touches again; built without the dataclass
+    # __init__ (every field given: this runs for each attempt that needs a verdict)
+    St = S.T
+    out = object.__new__(IterState)
+    out.__dict__ = {
+        "q": Q, "e": E, "J": J, "E": St[_E], "res": R, "rows": rows,
+        "it": St[_IT].astype(np.int64), "stall": St[_STALL].astype(np.int64), "step": St[_STEP],
+        "lam": St[_LAM], "kicks": np.zeros(Q.shape[0], dtype=np.int64) if kicks is None else kicks,
+        "diverged": St[_DIV] != 0.0, "memory": LMMemory(St[_MU]),
+    }  # fmt: skip
+    return out
 
 
 def _from_work(ctx: Any, W: IterState) -> tuple[Array, Array, tuple[Array, Array, Array]]:
@@ -342,7 +347,7 @@ def solve1(
     every state as a :class:`~ikcore.solvers.loop.TracePoint` (all but the last when a
     state is returned: the caller records that one after its verdict)."""
     nq = q0.shape[0]
-    Q = np.array(q0, dtype=np.float64).reshape(1, nq)
+    Q = np.array(q0, dtype=np.float64, ndmin=2)  # (1, nq), a copy
     S, ER = _state(ctx, 1, nq)
     TG = _targets(ctx, None, 1)
     tr = None if tracer is None else np.empty((CHUNK + 1, _trace_width(ctx)))
