@@ -118,19 +118,25 @@ def _warm_with_workers(extra_env: dict[str, str]) -> dict:
 
 
 def test_warm_compiles_in_workers_when_the_cache_is_cold_and_counts_their_jobs() -> None:
+    import importlib
+
     kernels()  # (the cache this test's processes load from)
+    # every kernel module's entry points, in warm()'s order
+    entries = [
+        n for m in compiled._MODULES for n in importlib.import_module(f"ikcore.compiled.{m}").SIGNATURES
+    ]
     r = _warm_with_workers({"IKPLAY_COMPILE_JOBS": "2"})
     assert r["calls"] == [[r["jobs"], 2]]
     n_jobs = sum(len(p) for p in r["jobs"])
-    total = n_jobs + len(_lm.SIGNATURES)
+    total = n_jobs + len(entries)
     assert {n for _, n, _ in r["progress"]} == {total}
     assert [i for i, _, _ in r["progress"]] == sorted(i for i, _, _ in r["progress"])
     assert r["progress"][-1] == [total, total, ""]
-    assert [name for _, _, name in r["progress"][n_jobs:-1]] == list(_lm.SIGNATURES)
+    assert [name for _, _, name in r["progress"][n_jobs:-1]] == entries
     # one worker: this process compiles (or loads) every entry point itself, as before
     r1 = _warm_with_workers({"IKPLAY_COMPILE_JOBS": "1"})
     assert r1["calls"] == []
-    assert r1["progress"][-1] == [len(_lm.SIGNATURES), len(_lm.SIGNATURES), ""]
+    assert r1["progress"][-1] == [len(entries), len(entries), ""]
 
 
 def test_workers_that_die_leave_their_jobs_to_the_caller_without_a_hang(tmp_path) -> None:
