@@ -118,15 +118,16 @@ def _warm_with_workers(extra_env: dict[str, str]) -> dict:
 
 
 def test_warm_compiles_in_workers_when_the_cache_is_cold_and_counts_their_jobs() -> None:
-    kernels()  # (the cache this test's processes load from)
-    r = _warm_with_workers({"IKPLAY_COMPILE_JOBS": "2"})
-    assert r["calls"] == [[r["jobs"], 2]]
-    n_jobs = sum(len(p) for p in r["jobs"])
     import importlib
 
+    kernels()  # (the cache this test's processes load from)
+    # every kernel module's entry points, in warm()'s order
     entries = [
         n for m in compiled._MODULES for n in importlib.import_module(f"ikcore.compiled.{m}").SIGNATURES
     ]
+    r = _warm_with_workers({"IKPLAY_COMPILE_JOBS": "2"})
+    assert r["calls"] == [[r["jobs"], 2]]
+    n_jobs = sum(len(p) for p in r["jobs"])
     total = n_jobs + len(entries)
     assert {n for _, n, _ in r["progress"]} == {total}
     assert [i for i, _, _ in r["progress"]] == sorted(i for i, _, _ in r["progress"])
