@@ -88,7 +88,7 @@ def test_a_warm_cache_loads_the_kernels_at_once_without_the_screen(monkeypatch: 
     monkeypatch.setitem(ikcore.compiled._STATE, "mod", None)  # not loaded in this process yet
     loads: list[object] = []
 
-    def load(progress=None):
+    def load(progress=None, **_kw):  # (kernels() passes lazy=False)
         loads.append(progress)
         return object()
 
