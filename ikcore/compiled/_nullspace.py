@@ -25,7 +25,7 @@ import numpy as np
 
 from . import njit
 
-__all__ = ["SIGNATURES", "direction"]
+__all__ = ["HELPERS", "SIGNATURES", "direction"]
 
 
 @njit(inner=True)
@@ -239,7 +239,7 @@ def direction(
     any_fixed = False
     flags[0] = 0
     for _ in range(n + 1):
-        na = 0
+        na = np.int64(0)  # (not the literal 0: the helpers are compiled for int64, HELPERS)
         for j in range(n):
             if free[j] and not clamped[j]:
                 cols[na] = j
@@ -250,7 +250,7 @@ def direction(
             flags[0] = 1
             for c in range(na):
                 x[c] = 0.0
-            nv = 0
+            nv = np.int64(0)
             exhausted = False
             for k in range(L + 1):
                 incs[k] = 0.0
@@ -356,6 +356,18 @@ def direction(
             break
         any_fixed = True
 
+
+#: The helpers' argument types (how :func:`direction` calls them): a cold compile builds them in
+#: its first phase, in parallel with the other modules' (:func:`ikcore.compiled.jobs`), and
+#: direction's own compile, in the second phase, loads them from the cache.
+_F1, _F2 = "float64[::1]", "float64[:, ::1]"
+HELPERS = {
+    "_eigh": f"({_F2}, int64, {_F1}, {_F2}, {_F1})",
+    "_budget": f"({_F1}, {_F1}, int64, float64)",
+    "_project": f"({_F2}, int64, {_F1}, int64, {_F1})",
+    "_row_dot": f"({_F2}, int64, int64[::1], int64, {_F1})",
+    "_projected": f"({_F2}, int64, int64, int64[::1], int64, {_F2}, int64, {_F2}, {_F2}, {_F1})",
+}
 
 SIGNATURES = {
     "direction": "void(float64[::1], float64[:, ::1], int64[::1], float64[::1], boolean[::1], "

@@ -34,7 +34,12 @@ def test_a_cold_compile_builds_the_helpers_first_then_the_entry_points_that_call
     }
     assert {f"_lm:{h}" for h in _lm.HELPERS} <= set(first)
     assert "_lm:_tree._goals_at" in first and "_lm:_damped" in first
-    assert entry == (set(first) | set(second)) - {f"_lm:{h}" for h in _lm.HELPERS}
+    helpers = {
+        f"{m}:{h}"
+        for m in compiled._MODULES
+        for h in getattr(importlib.import_module(f"ikcore.compiled.{m}"), "HELPERS", {})
+    }
+    assert entry == (set(first) | set(second)) - helpers
     assert "_lm:lm_batch" in second and "_lm:lm_batch" not in first
     assert len(first + second) == len(set(first + second))  # nothing compiled twice
 

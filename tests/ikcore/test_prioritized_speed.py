@@ -79,6 +79,22 @@ def test_the_compiled_step_is_the_textbook_recursion() -> None:
         assert np.all(np.isclose(dq[clamped], lo[clamped]) | np.isclose(dq[clamped], hi[clamped]))
 
 
+def test_the_null_space_kernels_helpers_are_compiled_once_for_their_declared_types() -> None:
+    """``_nullspace.HELPERS`` declares how ``direction`` calls its helpers (a cold compile builds
+    them first, in parallel workers): each must have exactly one compile in the cache, of its
+    declared types — a declaration that drifted from the call (a literal 0 for a counter, say)
+    leaves a second one, compiled again inside direction's own compile."""
+    from numba.core.sigutils import normalize_signature
+
+    from ikcore.compiled import _nullspace, cache_dir, kernels
+
+    assert cache_dir() is not None
+    kernels()
+    for name, sig in _nullspace.HELPERS.items():
+        index = getattr(_nullspace, name)._cache._cache_file._load_index()
+        assert [key[0] for key in index] == [tuple(normalize_signature(sig)[0])], (name, list(index))
+
+
 def _cart_stalled():
     from .multigoal_models import cart_two_arms
 
