@@ -105,8 +105,10 @@ def njit(*args: Any, parallel: bool = False, inner: bool = False) -> Any:
     return numba.njit(*args, cache=cache, nogil=True, parallel=parallel, error_model="numpy", **extra)
 
 
-#: The kernel modules, compiled in this order by :func:`warm` (each has a ``SIGNATURES`` table).
-_MODULES = ("_lm", "_tree", "_nullspace")
+#: The kernel modules, compiled in this order by :func:`warm` (each has a ``SIGNATURES`` table);
+#: one with ``LAZY = True`` (a solver's own: FABRIK's, the analysis' sweep) only when it is first
+#: asked for (:func:`lazy_kernels`) or by :func:`warm`, never by :func:`kernels`.
+_MODULES = ("_lm", "_tree", "_nullspace", "_sweep", "_fabrik")
 
 
 def _digest() -> str:
@@ -171,14 +173,26 @@ def kernels() -> ModuleType:
     compiles or loads the kernels on first use: :func:`warm`)."""
     mod = _STATE.get("mod")
     if mod is None:
-        mod = warm()
+        mod = warm(lazy=False)
     return mod
 
 
-def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
-    """Compile (or load from the cache) every entry point of the kernel modules and return them
-    (:func:`kernels`); ``progress(done, total, name)`` is called before each one and at the end
-    (``done == total``). Safe from any thread (one at a time); a second call returns at once.
+def lazy_kernels(module: str) -> ModuleType:
+    """The entry points of the ``LAZY`` kernel module ``module`` (e.g. ``"_fabrik"``), compiled
+    (or loaded from the cache) on first use."""
+    mod = _STATE.get(f"ns:{module}")
+    if mod is None:
+        mod = warm(only=module)
+    return mod
+
+
+def warm(
+    progress: Callable[[int, int, str], None] | None = None, *, lazy: bool = True, only: str = ""
+) -> ModuleType:
+    """Compile (or load from the cache) every entry point of the kernel modules and return the
+    non-lazy ones (:func:`kernels`); ``progress(done, total, name)`` is called before each one and
+    at the end (``done == total``). Safe from any thread (one at a time); what is compiled stays.
+    ``lazy=False``: not the ``LAZY`` modules; ``only``: that module alone (its entry points).
 
     A cold, writable cache on two cores or more is filled by worker processes first
     (:func:`_compile_parallel`; ``progress`` then counts their jobs, and the entry points load from
@@ -189,17 +203,18 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
     types raises ``TypeError`` instead of compiling a second specialisation in the middle of a
     drag."""
     with _LOCK:
-        mod = _STATE.get("mod")
-        if mod is not None:
-            return mod
         cache_dir()
         import importlib
 
-        names = _MODULES  # (the modules whose entry points are compiled now)
+        def wanted(m: str) -> bool:
+            lazy_m = getattr(importlib.import_module(f"{__name__}.{m}"), "LAZY", False)
+            return f"ns:{m}" not in _STATE and (m == only if only else lazy or not lazy_m)
+
+        names = tuple(m for m in _MODULES if wanted(m))  # (the modules whose entry points are compiled now)
         mods = [importlib.import_module(f"{__name__}.{m}") for m in names]
         todo = [(mod, name) for mod in mods for name in mod.SIGNATURES]
         pre = 0  # the workers' jobs, counted first
-        if not cache_is_warm() and cache_dir() is not None and _workers() > 1 and sys.executable:
+        if names and not cache_is_warm() and cache_dir() is not None and _workers() > 1 and sys.executable:
             phases = jobs(names)
             _STATE["names"] = names
             pre = sum(len(p) for p in phases)
@@ -215,11 +230,15 @@ def warm(progress: Callable[[int, int, str], None] | None = None) -> ModuleType:
             disp.disable_compile()
         if progress is not None:
             progress(pre + len(todo), pre + len(todo), "")
-        _mark_warm()
-        _STATE["mod"] = out = ModuleType("ikcore.compiled.entry_points")
-        for mod, name in todo:
-            setattr(out, name, getattr(mod, name))
-        return out
+        for m, mod in zip(names, mods, strict=True):  # a namespace per module, one of the non-lazy
+            entries = {name: getattr(mod, name) for name in mod.SIGNATURES}
+            _STATE[f"ns:{m}"] = ns = ModuleType(f"ikcore.compiled.entry_points.{m}")
+            vars(ns).update(entries)
+            if not getattr(mod, "LAZY", False):
+                vars(_STATE.setdefault("mod", ModuleType("ikcore.compiled.entry_points"))).update(entries)
+        if all(f"ns:{m}" in _STATE for m in _MODULES):
+            _mark_warm()
+        return _STATE[f"ns:{only}"] if only else _STATE["mod"]
 
 
 def _workers() -> int:

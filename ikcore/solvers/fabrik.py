@@ -9,14 +9,14 @@ a solve (``_chain``) and runs its passes:
 * spatial serial chains of revolute and ball joints (the tentacle, the ball arm, the Panda, the
   UR5): :mod:`.fabrik_spatial`, the paper's constrained FABRIK plus a site term.
 
-Both run for every active problem of a batch at once; a single solve and the step mode are a
-batch of one (run in Python floats), so :func:`~ikcore.solvers.drivers.batch_solve` gives what
-solving the elements one by one gives.
+Each pass is coded once, compiled (:mod:`ikcore.compiled._fabrik`, compiled on the first FABRIK
+solve or by ``python -m ikcore.compiled --warm``), and runs every active problem of a batch in one
+call; a single solve and the step mode are a batch of one, so
+:func:`~ikcore.solvers.drivers.batch_solve` gives what solving the elements one by one gives.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -27,8 +27,8 @@ from ..errors import SolverError
 from ..problem import GoalKind
 from .analytic import planar_geometry
 from .base import SolverParams, param
-from .fabrik_planar import _Chain, _pass, _pass1, _plane_targets
-from .fabrik_spatial import _Spatial, _spatial_chain, _spatial_pass, _spatial_pass1, _spatial_targets
+from .fabrik_planar import _Chain, _pass, _plane_targets
+from .fabrik_spatial import _Spatial, _spatial_chain, _spatial_pass, _spatial_targets
 from .loop import Context, IterState, Method
 
 __all__ = ["FABRIKMethod", "FABRIKParams"]
@@ -72,19 +72,14 @@ def _chain(ctx: Context) -> _Chain | _Spatial:
         sp = _spatial_chain(ctx, sel[0])
         ctx.scratch["fabrik_chain"] = sp
         return sp
-    idx = tuple(int(k) for k in geo.qidx)
-    lo, hi = ctx.lo.tolist(), ctx.hi.tolist()
-    L = tuple(float(x) for x in geo.lengths)
+    idx = np.asarray(geo.qidx, dtype=np.int64)
+    G = np.stack(
+        [geo.lengths, geo.psi, np.where(geo.sign > 0, 1.0, -1.0), ctx.lo[idx], ctx.hi[idx], ctx.free[idx]]
+    )
     ch = _Chain(
-        lengths=L,
-        psi=tuple(float(x) for x in geo.psi),
-        positive=tuple(bool(s > 0) for s in geo.sign),
+        G=np.ascontiguousarray(G, dtype=float),
         qidx=idx,
-        total=sum(L),
         plane=np.array([geo.origin, geo.ex, geo.ey], dtype=float),
-        lo=tuple(lo[j] if math.isfinite(lo[j]) else None for j in idx),
-        hi=tuple(hi[j] if math.isfinite(hi[j]) else None for j in idx),
-        free=tuple(bool(ctx.free[j]) for j in idx),
     )
     ctx.scratch["fabrik_chain"] = ch
     return ch
@@ -100,20 +95,17 @@ class FABRIKMethod(Method):
     key: ClassVar[str] = "fabrik"
 
     def propose(self, ctx: Context, W: IterState) -> tuple[Array, Array]:
-        """``(q' − q, NaN)`` per problem, q' = :func:`_pass` of W.q (b, nq)."""
+        """``(q' − q, NaN)`` per problem, q' = one pass of W.q (b, nq): :func:`.fabrik_planar._pass`
+        or :func:`.fabrik_spatial._spatial_pass`."""
         ch = _chain(ctx)
         Q = W.q
         b = Q.shape[0]
         if isinstance(ch, _Spatial):
-            Ts = _spatial_targets(ctx, W.rows, b)
             ws = float(ctx.params.site_weight)  # type: ignore[attr-defined]
-            if b == 1:  # a single solve / a drag: the same pass in Python floats
-                return _spatial_pass1(ch, Q[0], Ts[0], ws)[None] - Q, _NAN_1
-            return _spatial_pass(ctx, ch, Q, Ts, ws) - Q, np.full(b, np.nan)
-        T = _plane_targets(ctx, ch, W.rows, b)
-        if b == 1:  # a single solve / a drag: the same passes in Python scalars (5× faster here)
-            return np.array([_pass1(ch, Q[0].tolist(), complex(T[0]))]) - Q, _NAN_1
-        return _pass(ch, Q, T) - Q, np.full(b, np.nan)
+            Qn = _spatial_pass(ch, Q, _spatial_targets(ctx, W.rows), ws)
+            return Qn - Q, _NAN_1 if b == 1 else np.full(b, np.nan)
+        T = _plane_targets(ctx, ch, W.rows)
+        return _pass(ch, Q, T) - Q, _NAN_1 if b == 1 else np.full(b, np.nan)
 
 
 _NAN_1 = np.full(1, np.nan)
