@@ -383,8 +383,11 @@ def _wrapped_seed(ctx: Context, Q: Array) -> tuple[Array, NDArray[np.bool_]]:
         wide = ctx.shared["wide_revolute"] = rev & ((hi - lo) > math.pi) & ctx.free
     lo_b, hi_b = ctx.limit_bands
     on = wide & ((Q <= lo_b) | (Q >= hi_b))
+    moved = on.any(axis=1)
+    if not moved.any():  # (the usual case: no seed changes, Q is every seed)
+        return Q, moved
     S = np.where(on, np.clip(Q - 2.0 * math.pi * np.sign(Q), lo, hi), Q)
-    return S, on.any(axis=1)
+    return S, moved
 
 
 def run_single(
