@@ -49,9 +49,10 @@ TALOS = "example-robot-data:talos"
 #: (its feet stay planted, as a user would leave them).
 _DRAG_GOAL = {"humanoid": 2, TALOS: 3}
 #: Size of the drag loop (px: x, y): a small circle, except the humanoid's hand, dragged FAR — a
-#: loop about 1.7 m across and 1.2 m high at its depth (≈ 240 px per m), from the reachable start
+#: loop about 1.7 m across and 1.2 m high at its depth (≈ 190 px per m since the framing counts
+#: the drawn balls and the ellipsoid; 200 × 150 px at the earlier ≈ 240), from the reachable start
 #: across the body and above the head, mostly out of reach (issue 13).
-_DRAG_SIZE = {"humanoid": (200.0, 150.0)}
+_DRAG_SIZE = {"humanoid": (162.0, 121.0)}
 
 
 def _drag_script(
