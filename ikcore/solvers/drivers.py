@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model import JointKind
-from ..problem import GoalKind, Problem, SolveResult, Status, Trace, goal_reports
+from ..problem import Deferred, GoalKind, Problem, SolveResult, Status, Trace, goal_reports
 from .base import BatchResult, SolverParams, on_limits
 from .loop import (
     Context,
@@ -323,7 +323,9 @@ def _attempt_iterations(problem: Problem, params: SolverParams, first: bool) -> 
 
 def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.random.Generator:
     """``rng``, else a fresh generator of the parameters' seed: ``default_rng(seed)``'s stream,
-    from a kept seed sequence (hashing the seed is half of ``default_rng``'s ~25 µs)."""
+    from a kept seed sequence whose generated state is kept too (:class:`_KeptSeed`: hashing
+    the seed and generating PCG64's state are ~15 of ``default_rng``'s ~25 µs, every solve that
+    restarts)."""
     if rng is not None:
         return rng
     seed = params.settings.seed
@@ -331,11 +333,28 @@ def _restart_rng(params: SolverParams, rng: np.random.Generator | None) -> np.ra
     if ss is None:
         if len(_SEEDS) > 64:
             _SEEDS.clear()
-        ss = _SEEDS[seed] = np.random.SeedSequence(seed)
+        ss = _SEEDS[seed] = _KeptSeed(np.random.SeedSequence(seed))
     return np.random.Generator(np.random.PCG64(ss))
 
 
-_SEEDS: dict[int, np.random.SeedSequence] = {}
+class _KeptSeed(np.random.bit_generator.ISeedSequence):
+    """A :class:`numpy.random.SeedSequence` whose generated states are kept: the same words
+    (a copy each time) for the same request, so a bit generator seeded by it starts where one
+    seeded by the sequence itself does."""
+
+    def __init__(self, ss: np.random.SeedSequence) -> None:
+        self.ss = ss
+        self.kept: dict[tuple[int, str], NDArray] = {}
+
+    def generate_state(self, n_words: int, dtype: type = np.uint32) -> NDArray:
+        key = (int(n_words), np.dtype(dtype).str)
+        st = self.kept.get(key)
+        if st is None:
+            st = self.kept[key] = self.ss.generate_state(n_words, dtype)
+        return st.copy()
+
+
+_SEEDS: dict[int, _KeptSeed] = {}
 
 
 def _random_q(ctx: Context, rng: np.random.Generator, size: int) -> Array:
@@ -402,7 +421,7 @@ def run_single(
         if type(r) is tuple:
             ql, e1, _, rp, ro, it1 = r
             return make_result(
-                ctx, ql, e1, [rp, ro], Status.CONVERGED, it1, time.perf_counter() - t0, method.key
+                ctx, ql, e1, [rp, ro], _ST_CONVERGED, it1, time.perf_counter() - t0, method.key
             )
         W0 = r
     best = _run(ctx, method, q0[None].copy(), None, first_it, deadline, tracer, W0)
@@ -483,36 +502,45 @@ def make_result(
     message: str = "",
     closest: Array | None = None,
 ) -> SolveResult:
-    """Assemble a :class:`SolveResult` (copies q; computes active limits and goal reports).
-    ``res`` (2G,): the goals' residuals, an array or a list of floats."""
+    """Assemble a :class:`SolveResult` (copies q; the active limits and the goal reports are
+    made when first read, :class:`~ikcore.problem.Deferred`: every solve ends here, and a drag
+    reads only q). ``res`` (2G,): the goals' residuals, an array or a list of floats."""
     problem = ctx.problem
     q = np.array(q, dtype=float)
     rl = res if type(res) is list else res.tolist()
     pos = rl[0::2]
     ori = rl[1::2]
-    if problem.use_limits:  # (on_limits, with the bands precomputed: this runs every solve)
+    if problem.use_limits:  # (on_limits with the bands precomputed, when first read; from q as
+        # it is now: the result's own q may be changed by its reader)
         lo_e, hi_e = ctx.limit_bands
-        active = (q <= lo_e) | (q >= hi_e)
+        active: Deferred | Array = Deferred(_on_bands, q.copy(), lo_e, hi_e)
     else:
         active = np.zeros(q.shape[0], dtype=bool)
-    if closest is None and status is Status.UNREACHABLE and ctx.ev.single is not None:
+    if closest is None and status is _ST_UNREACHABLE and ctx.ev.single is not None:
         if ctx.ev.kind in (GoalKind.POSITION, GoalKind.POSE):
             tgt = ctx.ev._target(None, 1)[0] if ctx.ev.targets is None else None
             if tgt is not None:
                 p_t = tgt if ctx.ev.kind is GoalKind.POSITION else tgt[:3, 3]
                 closest = p_t - e[:3]
-    if not message:
-        message = _MESSAGES[status]
-    # every solve ends here: built without the frozen dataclass's __init__, every field given
+    # built without the frozen dataclass's __init__, every field given (the deferred ones under
+    # their slots)
     out = object.__new__(SolveResult)
-    out.__dict__.update(
-        q=q, status=status, position_error=max(pos) if pos else 0.0,
-        orientation_error=max(ori) if ori else 0.0, iterations=int(iterations), wall_time=float(wall),
-        active_limits=active, goals=goal_reports(problem, pos, ori), trace=trace, solver=solver,
-        message=message, closest_reach=closest, solutions=(),
-    )  # fmt: skip
+    object.__setattr__(out, "__dict__", {
+        "q": q, "status": status, "position_error": max(pos) if pos else 0.0,
+        "orientation_error": max(ori) if ori else 0.0, "iterations": int(iterations),
+        "wall_time": float(wall), "_active_limits": active,
+        "_goals": Deferred(goal_reports, problem, pos, ori), "trace": trace, "solver": solver,
+        "message": message or _MESSAGES[status], "closest_reach": closest, "solutions": (),
+    })  # fmt: skip
     return out
 
+
+def _on_bands(q: Array, lo_e: Array, hi_e: Array) -> NDArray[np.bool_]:
+    """(nq,) True where q is at or beyond a limit band (:attr:`Context.limit_bands`)."""
+    return (q <= lo_e) | (q >= hi_e)
+
+
+_ST_CONVERGED, _ST_UNREACHABLE = Status.CONVERGED, Status.UNREACHABLE  # (read per solve: see problem._POSE)
 
 _MESSAGES = {
     Status.CONVERGED: "every goal within tolerance",
