@@ -177,7 +177,8 @@ def _axis_angle(x, y, z, th, D):  # pragma: no cover - compiled
 def _minimal_rotation(x0, x1, x2, y0, y1, y2, D):  # pragma: no cover - compiled
     """``D`` = the minimal rotation taking the direction of x to that of y (about x × y; a half
     turn about an axis ⊥ x when y is opposite; the identity for a zero vector) — the one-pair
-    case of :func:`ikcore.solvers.ccd._best_rotation`."""
+    case of :func:`ikcore.solvers.ccd._best_rotation`, with thresholds relative to |x| and |y|
+    (the vectors may be millimetres, or the unnormalised cross products of :func:`_wahba2`)."""
     nx = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
     ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     c0 = x1 * y2 - x2 * y1
@@ -185,12 +186,12 @@ def _minimal_rotation(x0, x1, x2, y0, y1, y2, D):  # pragma: no cover - compiled
     c2 = x0 * y1 - x1 * y0
     sn = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
     xy = x0 * y0 + x1 * y1 + x2 * y2
-    par = sn < 1e-12
-    if nx < 1e-12 or ny < 1e-12 or (par and xy > 0):
+    par = sn <= 1e-12 * nx * ny
+    if nx <= 1e-300 or ny <= 1e-300 or (par and xy > 0):
         _axis_angle(1.0, 0.0, 0.0, 0.0, D)
     elif par:  # opposite: a half turn about x × e_x (or x × e_y when x is along e_x)
         p0, p1, p2 = 0.0, x2, -x1
-        if math.sqrt(p0 * p0 + p1 * p1 + p2 * p2) < 1e-9:
+        if math.sqrt(p0 * p0 + p1 * p1 + p2 * p2) < 1e-9 * nx:
             p0, p1, p2 = -x2, 0.0, x0
         pn = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
         _axis_angle(p0 / pn, p1 / pn, p2 / pn, math.pi, D)

@@ -9,6 +9,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 
@@ -78,3 +79,31 @@ def test_two_entry_points_and_every_helper_inner() -> None:
             seen += 1
             assert opts.get("no_cpython_wrapper") and opts.get("_nrt") is False, (name, opts)
     assert seen >= 5
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-3])
+def test_the_two_pair_wahba_fit_equals_the_svd_at_any_scale(scale: float) -> None:
+    """The ball joints' two-pair fit (``_wahba2``, closed form) gives the SVD's optimum
+    (:func:`ikcore.solvers.ccd._best_rotation`) for vectors of metres and of millimetres. (With
+    absolute thresholds on the unnormalised cross products, ~30 % of the 1 mm pairs were taken
+    as parallel: off the optimum by up to 0.76 of the objective's scale.)"""
+    import numba
+
+    from ikcore.compiled import _fabrik
+    from ikcore.solvers.ccd import _best_rotation
+
+    @numba.njit
+    def fit(X, Y, w):  # pragma: no cover - compiled
+        A = np.empty((3, 3))
+        D = np.empty((3, 3))
+        _fabrik._wahba2(X, Y, w, A, D)
+        return D
+
+    rng = np.random.default_rng(12)
+    X = rng.normal(size=(300, 2, 3)) * scale
+    Y = rng.normal(size=(300, 2, 3)) * scale
+    w = np.array([1.0, 0.7])
+    R = _best_rotation(X, Y, w)
+    D = np.array([fit(X[i], Y[i], w) for i in range(len(X))])
+    np.testing.assert_allclose(D @ np.swapaxes(D, 1, 2), np.broadcast_to(np.eye(3), D.shape), atol=1e-12)
+    np.testing.assert_allclose(D, R, atol=1e-9)  # (random pairs: the optimum is unique)
