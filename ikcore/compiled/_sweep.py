@@ -111,13 +111,17 @@ def _sincos(x):  # pragma: no cover - compiled
 
 @njit
 def chain_points(C, jq, jr, Q, P, A):  # pragma: no cover - compiled
-    """Site positions P (B, 3) and — when A has B rows, not 0 — z axes A (B, 3) of the chain at the
-    configurations Q (B, nq), float32 in and out, float64 inside (see the module docstring).
+    """Site positions P (3, B) and — when A has B columns, not 0 — z axes A (3, B) of the chain at
+    the configurations Q (B, nq), float32 in and out, float64 inside (see the module docstring).
+    P and A are coordinate-major (struct of arrays), as the maps read them: their transposes are
+    the (B, 3) rows, whose per-coordinate reductions (min, max, binning) then run over
+    contiguous memory (over a C-ordered (B, 3) float32 array numpy's ``min(axis=0)`` is ~100×
+    slower).
 
     Single-threaded and holding no lock (``nogil``): a caller may split a batch over threads."""
     n = jq.shape[0]
     B = Q.shape[0]
-    app = A.shape[0] > 0
+    app = A.shape[1] > 0
     X = np.empty((12, BLOCK))  # the block's frames, entry (i, j) of X in row 4i + j
     QB = np.empty((max(n, 1), BLOCK))  # the block's joint values, path joint k in row k
     CB = np.empty(BLOCK)
@@ -172,11 +176,11 @@ def chain_points(C, jq, jr, Q, P, A):  # pragma: no cover - compiled
                         x2[i] = a2
                         x3[i] = a3
         for i in range(m):
-            P[b0 + i, 0] = X[3, i]
-            P[b0 + i, 1] = X[7, i]
-            P[b0 + i, 2] = X[11, i]
+            P[0, b0 + i] = X[3, i]
+            P[1, b0 + i] = X[7, i]
+            P[2, b0 + i] = X[11, i]
         if app:
             for i in range(m):
-                A[b0 + i, 0] = X[2, i]
-                A[b0 + i, 1] = X[6, i]
-                A[b0 + i, 2] = X[10, i]
+                A[0, b0 + i] = X[2, i]
+                A[1, b0 + i] = X[6, i]
+                A[2, b0 + i] = X[10, i]

@@ -134,11 +134,13 @@ class SerialChain:
         if np.dtype(dtype) == np.float32:
             Q32 = np.ascontiguousarray(Q, dtype=np.float32).reshape(-1, self.nq)
             B = Q32.shape[0]
-            P = np.empty((B, 3), dtype=np.float32)
-            A = np.empty((B if approach else 0, 3), dtype=np.float32)
+            # (3, B) written, (B, 3) returned: the transposed view, whose coordinates are each
+            # contiguous (the maps reduce and bin per coordinate)
+            P = np.empty((3, B), dtype=np.float32)
+            A = np.empty((3, B if approach else 0), dtype=np.float32)
             C, jq, jr = self.arrays
             lazy_kernels("_sweep").chain_points(C, jq, jr, Q32, P, A)
-            return (P, A) if approach else P
+            return (P.T, A.T) if approach else P.T
         if np.dtype(dtype) != np.float64:
             raise InputError(f"SerialChain.positions: dtype must be np.float32 or np.float64, got {dtype!r}")
         T = self.transforms(np.asarray(Q, dtype=np.float64).reshape(-1, self.nq))

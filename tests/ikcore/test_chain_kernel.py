@@ -134,6 +134,9 @@ def test_the_float32_sweep_is_the_pose_kernel_rounded(make: Callable[[], ik.Mode
     T = ch.transforms(Q32.astype(float))
     p, a = ch.positions(Q32, approach=True, dtype=np.float32)
     assert p.dtype == np.float32 and a.dtype == np.float32 and p.shape == a.shape == (700, 3)
+    # each coordinate contiguous (the (3, B) rows the kernel writes, transposed): the maps reduce
+    # and bin per coordinate, which over C-ordered (B, 3) float32 rows numpy does ~100x slower
+    assert p.flags.f_contiguous and a.flags.f_contiguous
     for got, want in ((p, T[:, :3, 3]), (a, T[:, :3, 2])):
         assert np.all(np.abs(got - want) <= 0.5 * _ulp32(want) + 1e-12)
     np.testing.assert_array_equal(ch.positions(Q32, dtype=np.float32), p)  # without the axes: the same
