@@ -214,7 +214,13 @@ def warm(
         mods = [importlib.import_module(f"{__name__}.{m}") for m in names]
         todo = [(mod, name) for mod in mods for name in mod.SIGNATURES]
         pre = 0  # the workers' jobs, counted first
-        if names and not cache_is_warm() and cache_dir() is not None and _workers() > 1 and sys.executable:
+        if (
+            names
+            and not cache_is_warm(names)
+            and cache_dir() is not None
+            and _workers() > 1
+            and sys.executable
+        ):
             phases = jobs(names)
             _STATE["names"] = names
             pre = sum(len(p) for p in phases)
@@ -236,8 +242,7 @@ def warm(
             vars(ns).update(entries)
             if not getattr(mod, "LAZY", False):
                 vars(_STATE.setdefault("mod", ModuleType("ikcore.compiled.entry_points"))).update(entries)
-        if all(f"ns:{m}" in _STATE for m in _MODULES):
-            _mark_warm()
+        _mark_warm(names)
         return _STATE[f"ns:{only}"] if only else _STATE["mod"]
 
 
@@ -370,7 +375,9 @@ def _compile_parallel(
                     busy.append(p)
                 if not busy:  # no worker left
                     return False
-                p = _first_answer(busy)
+                p = _first_answer(busy, _JOB_TIMEOUT)
+                if p is None:  # no answer for that long: hung workers; this process compiles
+                    return False
                 busy.remove(p)
                 assert p.stdout is not None
                 answer = p.stdout.readline()
@@ -394,8 +401,18 @@ def _compile_parallel(
             except OSError:
                 pass
         for p in procs:
-            p.wait()
+            try:
+                p.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:  # (a hung worker, or one still compiling)
+                p.kill()
+                p.wait()
     return ok
+
+
+#: Seconds without any worker answering after which a cold compile in workers is given up (the
+#: process then compiles what is missing itself): far above the longest job (``lm_batch``,
+#: ~8 s on an idle core, ~100 s on a machine loaded 5×), so only a hung worker meets it.
+_JOB_TIMEOUT = 600.0
 
 
 def compile_report() -> str:
@@ -414,15 +431,16 @@ def compile_report() -> str:
     )
 
 
-def _first_answer(procs: list[subprocess.Popen]) -> subprocess.Popen:
-    """The first of ``procs`` with a line (or end of file) to read on its stdout."""
+def _first_answer(procs: list[subprocess.Popen], timeout: float) -> subprocess.Popen | None:
+    """The first of ``procs`` with a line (or end of file) to read on its stdout; None when none
+    has one within ``timeout`` seconds."""
     import selectors
 
     with selectors.DefaultSelector() as sel:
         for p in procs:
             sel.register(p.stdout, selectors.EVENT_READ, p)  # type: ignore[arg-type]
-        key, _ = sel.select()[0]
-        return key.data
+        ready = sel.select(timeout)
+        return ready[0][0].data if ready else None
 
 
 def _stamp() -> dict[str, Any]:
@@ -432,34 +450,56 @@ def _stamp() -> dict[str, Any]:
     return {"numba": version("numba"), "python": sys.version.split()[0]}
 
 
-def _marker() -> Path | None:
+def _marker(module: str) -> Path | None:
+    """The file that says kernel module ``module`` is in the cache for this source."""
     d = cache_dir()
-    return None if d is None else d / f"ikplay-warm-{_digest()}.json"
+    return None if d is None else d / f"ikplay-warm-{_digest()}-{module}.json"
 
 
-def _mark_warm() -> None:
-    m = _marker()
-    if m is None:
-        return
-    try:
-        m.write_text(json.dumps(_stamp()))
-    except OSError:
-        pass
+def _mark_warm(modules: tuple[str, ...]) -> None:
+    """Record that ``modules`` were compiled or loaded (so the cache holds them), one marker each:
+    a process that loads only the solvers' kernels (:func:`kernels`) marks those, and a later
+    process that needs only them finds the cache warm, whatever the ``LAZY`` modules' state."""
+    stamp = json.dumps(_stamp())
+    for module in modules:
+        m = _marker(module)
+        if m is None:
+            return
+        try:
+            m.write_text(stamp)
+        except OSError:
+            return
 
 
-def cache_is_warm() -> bool:
-    """True when the kernels are loaded in this process, or the cache holds them for this
-    source, numba and Python (written by :func:`warm`), so the first solve does not compile.
-    Cheap (a file read; never imports numba, never compiles)."""
-    if _STATE.get("mod") is not None:
+def _non_lazy() -> tuple[str, ...]:
+    import importlib
+
+    return tuple(
+        m for m in _MODULES if not getattr(importlib.import_module(f"{__name__}.{m}"), "LAZY", False)
+    )
+
+
+def cache_is_warm(modules: tuple[str, ...] | None = None) -> bool:
+    """True when kernel ``modules`` (default: the solvers' own, what :func:`kernels` loads — not the
+    ``LAZY`` ones) are loaded in this process, or the cache holds them for this source, numba
+    and Python (markers written by :func:`warm`), so using them does not compile. Cheap (file
+    reads; never imports numba, never compiles)."""
+    names = _non_lazy() if modules is None else modules
+    if all(f"ns:{m}" in _STATE for m in names):
         return True
-    m = _marker()
-    if m is None:
-        return False
-    try:
-        return json.loads(m.read_text()) == json.loads(json.dumps(_stamp()))
-    except (OSError, ValueError):
-        return False
+    want = json.loads(json.dumps(_stamp()))
+    for m in names:
+        if f"ns:{m}" in _STATE:
+            continue
+        path = _marker(m)
+        if path is None:
+            return False
+        try:
+            if json.loads(path.read_text()) != want:
+                return False
+        except (OSError, ValueError):
+            return False
+    return True
 
 
 # decided when ikcore.solvers is imported (cheap: no numba import), so a test or a program that

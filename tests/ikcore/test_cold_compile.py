@@ -109,7 +109,7 @@ def _warm_with_workers(extra_env: dict[str, str]) -> dict:
             for i, job in enumerate(j for p in phases for j in p):
                 started(i, job)
             return True
-        c.cache_is_warm = lambda: False
+        c.cache_is_warm = lambda *names: False
         c._compile_parallel = fake
         c.warm(lambda i, n, name: progress.append([i, n, name]))
         print(json.dumps({"calls": calls, "progress": progress, "jobs": c.jobs()}))
@@ -171,3 +171,62 @@ def test_a_compile_jobs_setting_that_is_no_number_is_a_typed_error(monkeypatch: 
         compiled._workers()
     monkeypatch.setenv("IKPLAY_COMPILE_JOBS", "3")
     assert compiled._workers() == 3
+
+
+def test_workers_that_hang_are_given_up_and_killed(tmp_path) -> None:
+    """Workers that start but never answer (here: an "interpreter" that sleeps) make the call
+    return False after the job timeout — warm() then compiles in its own process — and are
+    killed, instead of blocking the first solve forever (before: a select and a wait without
+    timeouts)."""
+    code = textwrap.dedent(
+        """
+        import sys, time
+        import ikcore.compiled as c
+        sleeper = sys.argv[1]
+        sys.executable = sleeper
+        c._JOB_TIMEOUT = 1.0
+        t0 = time.monotonic()
+        print(c._compile_parallel([["_lm:_converged", "_lm:_clamp_step"]], 2), time.monotonic() - t0)
+        """
+    )
+    sleeper = tmp_path / "sleeper"
+    sleeper.write_text("#!/bin/sh\nexec sleep 600\n")
+    sleeper.chmod(0o755)
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(sleeper)], env=_env(IKPLAY_CACHE_DIR=str(tmp_path / "c")),
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    ok, seconds = out.stdout.split()[-2:]
+    assert ok == "False" and float(seconds) < 60, out.stdout
+
+
+def test_a_process_that_loads_only_the_solvers_kernels_marks_them_warm(tmp_path) -> None:
+    """The first solve of a process loads the solvers' kernels (not the LAZY modules); it marks
+    them, so the next process finds the cache warm and starts no compile workers (before: the
+    one marker waited for every module, LAZY ones included, and every process started workers
+    again). A LAZY module is still cold until something loads it."""
+    code = textwrap.dedent(
+        """
+        import ikcore.compiled as c
+        calls = []
+        real = c._compile_parallel
+        def counted(*a, **k):
+            calls.append(1)
+            return real(*a, **k)
+        c._compile_parallel = counted
+        before = c.cache_is_warm()
+        c.kernels()
+        print(before, len(calls), c.cache_is_warm(), c.cache_is_warm(("_fabrik",)))
+        """
+    )
+    env = _env(IKPLAY_CACHE_DIR=str(tmp_path / "c"), IKPLAY_COMPILE_JOBS="1")
+    runs = []
+    for _ in range(2):
+        out = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=900
+        )
+        assert out.returncode == 0, out.stderr
+        runs.append(out.stdout.split()[-4:])
+    assert runs[0] == ["False", "0", "True", "False"]  # cold: compiled in-process (one job), then marked
+    assert runs[1] == ["True", "0", "True", "False"]  # warm from the markers: nothing to compile
