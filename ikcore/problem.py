@@ -3,7 +3,9 @@
 A :class:`Problem` is a model plus one or more :class:`Goal`\\ s, whether joint limits apply,
 tolerances and an iteration / time budget. Every solver takes a problem and a start
 configuration and returns a :class:`SolveResult` whose :class:`Status` tells honestly what
-happened.
+happened. (One module, ~660 lines, kept whole: what goes into a solve and what comes out are one
+public API — a student's solver file imports ``Problem``, ``SolveResult``, ``Status`` and
+``Trace`` from here, as ``assets/examples/student_transpose.py`` does.)
 
 Goal error conventions (``e = desired − current``, so a step ``dq = J⁺ e`` reduces it):
 
