@@ -108,7 +108,7 @@ def njit(*args: Any, parallel: bool = False, inner: bool = False) -> Any:
 #: The kernel modules, compiled in this order by :func:`warm` (each has a ``SIGNATURES`` table);
 #: one with ``LAZY = True`` (a solver's own: FABRIK's, the analysis' sweep) only when it is first
 #: asked for (:func:`lazy_kernels`) or by :func:`warm`, never by :func:`kernels`.
-_MODULES = ("_lm", "_tree", "_nullspace", "_sweep", "_fabrik")
+_MODULES = ("_lm", "_tree", "_nullspace", "_sweep", "_rotations", "_fabrik")
 
 
 def _digest() -> str:

@@ -8,7 +8,8 @@ a batch loops over its problems here, each with its own target or all with one.
 
 :func:`spatial_pass` — one constrained-FABRIK iteration of B problems on a spatial serial chain
 of pins and balls, the formulas of :mod:`ikcore.solvers.fabrik_spatial` (the points from the
-tree kinematics of :mod:`ikcore.compiled._tree`, its data described in the function's docstring).
+tree kinematics of :mod:`ikcore.compiled._tree`, its data described in the function's docstring);
+its pin rule and single-pair rotation are CCD's, the one coding in :mod:`ikcore.compiled._rotations`.
 
 The planar pass's data (prepared once per solve by :mod:`ikcore.solvers.fabrik_planar`):
 
@@ -30,6 +31,7 @@ import math
 import numpy as np
 
 from . import njit
+from ._rotations import _axis_angle, _minimal_rotation, _pin_angle
 from ._tree import _exp_into, _frames, _log, _rod, _site
 
 __all__ = ["LAZY", "SIGNATURES", "planar_pass", "spatial_pass"]
@@ -139,67 +141,6 @@ def planar_pass(G, qidx, Q, T, out):  # pragma: no cover - compiled
 
 
 @njit(inner=True)
-def _pin_angle(k1, k2, a_lo, a_hi):  # pragma: no cover - compiled
-    """The change θ ∈ [a_lo, a_hi] maximising ``k1 cos θ + k2 sin θ`` (a_lo ≤ 0 ≤ a_hi, finite):
-    θ* = atan2(k2, k1) if allowed, or θ* ∓ 2π if that is; otherwise the end with the larger
-    objective — exact, since the objective is unimodal on the circle (the rule of
-    :func:`ikcore.solvers.ccd._pin_angle`, for one joint)."""
-    th = math.atan2(k2, k1)
-    if a_lo <= th <= a_hi:
-        return th
-    if a_lo <= th - _TWO_PI <= a_hi:
-        return th - _TWO_PI
-    if a_lo <= th + _TWO_PI <= a_hi:
-        return th + _TWO_PI
-    f_lo = k1 * math.cos(a_lo) + k2 * math.sin(a_lo)
-    f_hi = k1 * math.cos(a_hi) + k2 * math.sin(a_hi)
-    return a_hi if f_hi > f_lo else a_lo
-
-
-@njit(inner=True)
-def _axis_angle(x, y, z, th, D):  # pragma: no cover - compiled
-    """``D = exp(θ [n])`` for the unit axis n = (x, y, z) (Rodrigues)."""
-    co = math.cos(th)
-    si = math.sin(th)
-    c1 = 1.0 - co
-    D[0, 0] = co + c1 * x * x
-    D[0, 1] = c1 * x * y - si * z
-    D[0, 2] = c1 * x * z + si * y
-    D[1, 0] = c1 * y * x + si * z
-    D[1, 1] = co + c1 * y * y
-    D[1, 2] = c1 * y * z - si * x
-    D[2, 0] = c1 * z * x - si * y
-    D[2, 1] = c1 * z * y + si * x
-    D[2, 2] = co + c1 * z * z
-
-
-@njit(inner=True)
-def _minimal_rotation(x0, x1, x2, y0, y1, y2, D):  # pragma: no cover - compiled
-    """``D`` = the minimal rotation taking the direction of x to that of y (about x × y; a half
-    turn about an axis ⊥ x when y is opposite; the identity for a zero vector) — the one-pair
-    case of :func:`ikcore.solvers.ccd._best_rotation`, with thresholds relative to |x| and |y|
-    (the vectors may be millimetres, or the unnormalised cross products of :func:`_wahba2`)."""
-    nx = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-    ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-    c0 = x1 * y2 - x2 * y1
-    c1 = x2 * y0 - x0 * y2
-    c2 = x0 * y1 - x1 * y0
-    sn = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-    xy = x0 * y0 + x1 * y1 + x2 * y2
-    par = sn <= 1e-12 * nx * ny
-    if nx <= 1e-300 or ny <= 1e-300 or (par and xy > 0):
-        _axis_angle(1.0, 0.0, 0.0, 0.0, D)
-    elif par:  # opposite: a half turn about x × e_x (or x × e_y when x is along e_x)
-        p0, p1, p2 = 0.0, x2, -x1
-        if math.sqrt(p0 * p0 + p1 * p1 + p2 * p2) < 1e-9 * nx:
-            p0, p1, p2 = -x2, 0.0, x0
-        pn = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-        _axis_angle(p0 / pn, p1 / pn, p2 / pn, math.pi, D)
-    else:
-        _axis_angle(c0 / sn, c1 / sn, c2 / sn, math.atan2(sn, xy), D)
-
-
-@njit(inner=True)
 def _wahba2(X, Y, w, A, D):  # pragma: no cover - compiled
     """``D`` = the rotation maximising Σ_i w_i y_i·(D x_i) for two pairs (rows of X, Y (2, 3));
     A (3, 3) scratch. Where neither the x's nor the y's are parallel, H = Σ w y xᵀ has rank 2
@@ -292,7 +233,7 @@ def spatial_pass(MI, MK, SK, SB, JI, lengths, L, site, ws, Q, T, out):  # pragma
     the rigid motion ``x ↦ R x + t`` of everything outboard: joint k sees its centre
     ``c = R P_k + t``, axis ``R a_k`` and vectors ``r_i = R (P_i − P_k)`` to its aimed point (and
     the site when ws > 0), with goals ``s_i = B_i − c``; a pin turns by the best allowed angle
-    (:func:`_pin_angle` of ``k1 = Σ w r⊥·s⊥``, ``k2 = Σ w a·(r × s)``; kept when both vanish), a
+    (:func:`ikcore.compiled._rotations._pin_angle` of ``k1 = Σ w r⊥·s⊥``, ``k2 = Σ w a·(r × s)``; kept when both vanish), a
     ball by the best rotation Δ* composed as ``exp(q') = R_wjᵀ Δ* R_wj exp(q)``, clipped per
     entry; then ``R ← Δ R``, ``t ← Δ (t − c) + c`` with the rotation Δ actually applied."""
     B, nq = Q.shape

@@ -37,6 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiled import lazy_kernels
 from ..kinematics import forward_kinematics, site_transforms
 from ..model import JointKind
 from ..problem import GoalKind
@@ -90,27 +91,6 @@ _I2 = np.array([2, 0, 1])
 def _cross(x: Array, y: Array) -> Array:
     """Cross product over the last axis, broadcasting (fewer numpy calls than ``np.cross``)."""
     return x[..., _I1] * y[..., _I2] - x[..., _I2] * y[..., _I1]
-
-
-_TWO_PI = 2.0 * math.pi
-
-
-def _pin_angle(k1: Array, k2: Array, a_lo: Array, a_hi: Array) -> Array:
-    """The change θ ∈ [a_lo, a_hi] maximising ``k1 cos θ + k2 sin θ`` (a_lo ≤ 0 ≤ a_hi, finite).
-
-    θ* = atan2(k2, k1) if allowed, or θ* ∓ 2π (the same angle) if that is; otherwise the end with
-    the larger objective — exact, since the objective is unimodal on the circle."""
-    th = np.arctan2(k2, k1)
-    inside = (a_lo <= th) & (th <= a_hi)
-    if inside.all():
-        return th
-    for w in (th - _TWO_PI, th + _TWO_PI):
-        ok = ~inside & (a_lo <= w) & (w <= a_hi)
-        th = np.where(ok, w, th)
-        inside = inside | ok
-    f_lo = k1 * np.cos(a_lo) + k2 * np.sin(a_lo)
-    f_hi = k1 * np.cos(a_hi) + k2 * np.sin(a_hi)
-    return np.where(inside, th, np.where(f_hi > f_lo, a_hi, a_lo))
 
 
 class CCDMethod(Method):
@@ -223,7 +203,11 @@ def _sweep(ctx: Context, Q: Array, rows: NDArray[np.int64] | None) -> Array:
             qj = q[:, s0]
             a_lo = np.maximum(-step, lo[s0] - qj)
             a_hi = np.minimum(step, hi[s0] - qj)
-            th = _pin_angle(k1, k2, a_lo, a_hi)
+            # the one coding of the pin rule (FABRIK's too): ikcore.compiled._rotations._pin_angle
+            th = np.empty(b)
+            lazy_kernels("_rotations").pin_angles(
+                np.ascontiguousarray(k1, dtype=float), np.ascontiguousarray(k2, dtype=float), a_lo, a_hi, th
+            )
             if not every:
                 th = np.where(act, th, 0.0)
             q[:, s0] = qj + th

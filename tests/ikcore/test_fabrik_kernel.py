@@ -62,22 +62,26 @@ def test_the_lm_does_not_compile_fabrik_and_the_first_fabrik_solve_does() -> Non
 
 def test_two_entry_points_and_every_helper_inner() -> None:
     """Compile time: FABRIK has two entry points (planar, spatial) with one signature each; every
-    helper only kernels call is ``inner`` (no reference counting, no Python / C wrapper)."""
+    helper only kernels call — its own and the rotation rules it shares with CCD
+    (:mod:`ikcore.compiled._rotations`) — is ``inner`` (no reference counting, no Python / C
+    wrapper)."""
     from numba.core.registry import CPUDispatcher
 
-    from ikcore.compiled import _fabrik
+    from ikcore.compiled import _fabrik, _rotations
 
     assert set(_fabrik.SIGNATURES) == {"planar_pass", "spatial_pass"} and _fabrik.LAZY
+    assert set(_rotations.SIGNATURES) == {"pin_angles", "minimal_rotations"} and _rotations.LAZY
     seen = 0
-    for name, disp in vars(_fabrik).items():
-        if not isinstance(disp, CPUDispatcher) or disp.py_func.__module__ != _fabrik.__name__:
-            continue
-        opts = disp.targetoptions
-        if name in _fabrik.SIGNATURES:
-            assert not opts.get("no_cpython_wrapper"), name
-        else:
-            seen += 1
-            assert opts.get("no_cpython_wrapper") and opts.get("_nrt") is False, (name, opts)
+    for mod in (_fabrik, _rotations):
+        for name, disp in vars(mod).items():
+            if not isinstance(disp, CPUDispatcher) or disp.py_func.__module__ != mod.__name__:
+                continue
+            opts = disp.targetoptions
+            if name in mod.SIGNATURES:
+                assert not opts.get("no_cpython_wrapper"), name
+            else:
+                seen += 1
+                assert opts.get("no_cpython_wrapper") and opts.get("_nrt") is False, (name, opts)
     assert seen >= 5
 
 

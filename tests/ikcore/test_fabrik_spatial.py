@@ -15,7 +15,7 @@ from ikcore import presets
 from ikcore.errors import SolverError
 from ikcore.problem import Problem, Status, pose_goal, position_goal
 from ikcore.solvers import FABRIKParams, solve, solve_batch
-from ikcore.solvers.ccd import _TWO_PI, _best_rotation, _cross, _dot, _pin_angle
+from ikcore.solvers.ccd import _best_rotation, _cross, _dot
 from ikcore.solvers.drivers import batch_solve
 from ikcore.solvers.fabrik import FABRIKMethod, _chain
 from ikcore.solvers.fabrik_planar import _Chain
@@ -149,7 +149,11 @@ def _mv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _reference_pass(ch: _Spatial, Q: np.ndarray, T: np.ndarray, ws: float) -> np.ndarray:
     """One constrained-FABRIK iteration in plain numpy over the batch (the module docstring's
     maths, as the batched pass was before it was compiled; kept as an oracle): the tree
-    kinematics for the points, CCD's Wahba (``_best_rotation``: its SVD) and pin rule."""
+    kinematics for the points, CCD's Wahba (``_best_rotation``: its SVD) and the pin rule shared
+    with CCD (``pin_angles``, itself checked against a brute-force maximum in test_rotations.py)."""
+    from ikcore.compiled import lazy_kernels
+
+    two_pi = 2.0 * np.pi
     model = ch.model
     JI, lengths, L = ch.arrays[4], ch.arrays[5], ch.arrays[6]
     body, n = list(JI[0]), JI.shape[1]
@@ -197,7 +201,9 @@ def _reference_pass(ch: _Spatial, Q: np.ndarray, T: np.ndarray, ws: float) -> np
             sc = np.sqrt(_dot(rr, rr) * _dot(ss, ss)) @ w
             act = np.hypot(k1, k2) - k1 > 1e-12 * sc + 1e-300
             qj = q[:, s0]
-            th = _pin_angle(k1, k2, np.maximum(L[0, s0] - qj, -_TWO_PI), np.minimum(L[1, s0] - qj, _TWO_PI))
+            th = np.empty(len(qj))
+            lo, hi = np.maximum(L[0, s0] - qj, -two_pi), np.minimum(L[1, s0] - qj, two_pi)
+            lazy_kernels("_rotations").pin_angles(k1, k2, lo, hi, th)
             th = np.where(act, th, 0.0)
             q[:, s0] = qj + th
             D = exp_so3(a * th[:, None])
