@@ -257,29 +257,23 @@ def _best_rotation(X: Array, Y: Array, w: Array) -> Array:
     """Per problem, the rotation R maximising Σ_k w_k y_k·(R x_k) (Wahba); X, Y (b, n, 3), w (n,).
 
     For a single pair (n = 1) the minimal rotation taking x to y (about x × y; a half turn about
-    an axis ⊥ x when y is opposite; the identity for a zero vector). Otherwise the SVD solution
+    an axis ⊥ x when y is opposite; the identity for a zero vector): the compiled
+    :func:`ikcore.compiled._rotations.minimal_rotations`, FABRIK's rule too. Otherwise the SVD solution
     ``R = U diag(1, 1, det(U Vᵀ)) Vᵀ`` of ``H = Σ w y xᵀ = U S Vᵀ``. Returns (b, 3, 3).
     """
     b = X.shape[0]
-    if X.shape[1] == 1:
+    if X.shape[1] == 1:  # the one coding: ikcore.compiled._rotations._minimal_rotation
         x, y = X[:, 0], Y[:, 0]
-        nx, ny = np.sqrt(_dot(x, x)), np.sqrt(_dot(y, y))
-        c = _cross(x, y)
-        sn = np.sqrt(_dot(c, c))
-        xy = _dot(x, y)
-        ang = np.arctan2(sn, xy)
-        par = sn < 1e-12  # x, y (anti)parallel
-        out = exp_so3(c / np.where(par, 1.0, sn)[:, None] * ang[:, None])
-        flip = par & (xy <= 0)
-        if flip.any():
-            xf = x[flip]
-            perp = _cross(xf, np.array([1.0, 0.0, 0.0]))
-            small = np.sqrt(_dot(perp, perp)) < 1e-9
-            perp = np.where(small[:, None], _cross(xf, np.array([0.0, 1.0, 0.0])), perp)
-            out[flip] = exp_so3(perp / np.sqrt(_dot(perp, perp))[:, None] * math.pi)
-        still = (nx < 1e-12) | (ny < 1e-12) | (par & (xy > 0))
-        if still.any():
-            out[still] = np.eye(3)
+        # a site within 1e-12 m of the ball's centre (or its target there) has no direction:
+        # zeroed, so that the rule keeps the joint (its own threshold is relative to |x| and |y|,
+        # and would turn the ball after a rounding-noise vector)
+        zero = (_dot(x, x) < 1e-24) | (_dot(y, y) < 1e-24)
+        if zero.any():
+            x = np.where(zero[:, None], 0.0, x)
+        out = np.empty((b, 3, 3))
+        lazy_kernels("_rotations").minimal_rotations(
+            np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float), out
+        )
         return out
     H = np.swapaxes(Y * w[None, :, None], 1, 2) @ X  # (b, 3, 3) Σ w y xᵀ
     Us, _, Vt = np.linalg.svd(H)

@@ -4,6 +4,7 @@ maximum over a fine grid for the pin rule; the defining properties for the minim
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -25,6 +26,7 @@ def test_ccd_and_fabrik_share_one_coding_of_each_rule(monkeypatch: pytest.Monkey
     from ikcore.solvers import ccd
 
     assert not hasattr(ccd, "_pin_angle")
+    assert "arctan2" not in inspect.getsource(ccd)  # (both numpy copies were built on it)
     assert _fabrik._pin_angle is _rotations._pin_angle
     assert _fabrik._minimal_rotation is _rotations._minimal_rotation
     assert "_pin_angle" in _rotations.pin_angles.py_func.__code__.co_names
@@ -41,7 +43,7 @@ def test_ccd_and_fabrik_share_one_coding_of_each_rule(monkeypatch: pytest.Monkey
             return _real(*args)
 
         monkeypatch.setattr(ns, name, counted)
-    for m, calls_of in ((presets.two_link_arm(), "pin_angles"),):
+    for m, calls_of in ((presets.ball_arm(), "minimal_rotations"), (presets.two_link_arm(), "pin_angles")):
         target = ik.site_transforms(m, ik.forward_kinematics(m, m.random_q(np.random.default_rng(3), 1)), [0])
         problem = Problem(m, (position_goal(m.site_names[0], target[0, 0, :3, 3]),))
         solve(problem, m.random_q(np.random.default_rng(4), 1)[0], CCDParams(time_budget=0.0))
@@ -123,3 +125,24 @@ def test_the_minimal_rotation_takes_x_to_y_by_the_angle_between_them(scale: floa
     ax = np.cross(X[gen], Y[gen])
     np.testing.assert_allclose((D[gen] @ ax[:, :, None])[:, :, 0], ax, atol=1e-12 * scale**2)
     np.testing.assert_allclose(D[23:35], np.broadcast_to(np.eye(3), (12, 3, 3)), atol=0.0)
+
+
+def test_ccds_single_pair_ball_fit_is_the_shared_rule_and_keeps_a_centred_site() -> None:
+    """CCD's one-pair Wahba fit is the compiled minimal rotation (same numbers); a site or target
+    within 1e-12 m of the ball's centre (rounding noise, no direction) keeps the joint, as CCD's
+    numpy copy did (the shared rule alone would turn the ball after the noise vector)."""
+    from ikcore.solvers.ccd import _best_rotation
+
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(50, 1, 3))
+    Y = rng.normal(size=(50, 1, 3))
+    X[:3, 0] = [[1e-14, 0.0, 0.0], [0.0, -3e-13, 2e-13], [5e-13, 0.0, 0.0]]
+    Y[3:5, 0] = [[0.0, 4e-13, 0.0], [1e-15, 0.0, 1e-15]]
+    D = np.empty((50, 3, 3))
+    lazy_kernels("_rotations").minimal_rotations(
+        np.ascontiguousarray(X[:, 0]), np.ascontiguousarray(Y[:, 0]), D
+    )
+    R = _best_rotation(X, Y, np.ones(1))
+    np.testing.assert_array_equal(R[5:], D[5:])
+    np.testing.assert_array_equal(R[:5], np.broadcast_to(np.eye(3), (5, 3, 3)))
+    assert not np.allclose(D[:5], np.eye(3))  # (what the shared rule alone gives there)
