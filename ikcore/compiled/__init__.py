@@ -109,6 +109,10 @@ def njit(*args: Any, parallel: bool = False, inner: bool = False) -> Any:
 #: one with ``LAZY = True`` (a solver's own: FABRIK's, the analysis' sweep) only when it is first
 #: asked for (:func:`lazy_kernels`) or by :func:`warm`, never by :func:`kernels`.
 _MODULES = ("_lm", "_tree", "_nullspace", "_sweep", "_rotations", "_fabrik")
+#: The ``LAZY`` ones, named here too so that :func:`cache_is_warm` can tell without importing
+#: a kernel module (which imports numba); each module's own ``LAZY`` flag says the same
+#: (tests/ikcore/test_cold_compile.py checks that they agree).
+_LAZY_MODULES = ("_sweep", "_rotations", "_fabrik")
 
 
 def _digest() -> str:
@@ -207,8 +211,7 @@ def warm(
         import importlib
 
         def wanted(m: str) -> bool:
-            lazy_m = getattr(importlib.import_module(f"{__name__}.{m}"), "LAZY", False)
-            return f"ns:{m}" not in _STATE and (m == only if only else lazy or not lazy_m)
+            return f"ns:{m}" not in _STATE and (m == only if only else lazy or m not in _LAZY_MODULES)
 
         names = tuple(m for m in _MODULES if wanted(m))  # (the modules whose entry points are compiled now)
         mods = [importlib.import_module(f"{__name__}.{m}") for m in names]
@@ -240,7 +243,7 @@ def warm(
             entries = {name: getattr(mod, name) for name in mod.SIGNATURES}
             _STATE[f"ns:{m}"] = ns = ModuleType(f"ikcore.compiled.entry_points.{m}")
             vars(ns).update(entries)
-            if not getattr(mod, "LAZY", False):
+            if m not in _LAZY_MODULES:
                 vars(_STATE.setdefault("mod", ModuleType("ikcore.compiled.entry_points"))).update(entries)
         _mark_warm(names)
         return _STATE[f"ns:{only}"] if only else _STATE["mod"]
@@ -472,11 +475,8 @@ def _mark_warm(modules: tuple[str, ...]) -> None:
 
 
 def _non_lazy() -> tuple[str, ...]:
-    import importlib
-
-    return tuple(
-        m for m in _MODULES if not getattr(importlib.import_module(f"{__name__}.{m}"), "LAZY", False)
-    )
+    """The kernel modules :func:`kernels` loads (not the ``LAZY`` ones), without importing any."""
+    return tuple(m for m in _MODULES if m not in _LAZY_MODULES)
 
 
 def cache_is_warm(modules: tuple[str, ...] | None = None) -> bool:

@@ -230,3 +230,26 @@ def test_a_process_that_loads_only_the_solvers_kernels_marks_them_warm(tmp_path)
         runs.append(out.stdout.split()[-4:])
     assert runs[0] == ["False", "0", "True", "False"]  # cold: compiled in-process (one job), then marked
     assert runs[1] == ["True", "0", "True", "False"]  # warm from the markers: nothing to compile
+
+
+def test_the_lazy_modules_are_named_once_as_each_module_flags_itself() -> None:
+    import importlib
+
+    flagged = {
+        m
+        for m in compiled._MODULES
+        if getattr(importlib.import_module(f"ikcore.compiled.{m}"), "LAZY", False)
+    }
+    assert flagged == set(compiled._LAZY_MODULES)
+
+
+def test_asking_whether_the_cache_is_warm_never_imports_numba(tmp_path) -> None:
+    """The window asks before it opens (the "preparing solvers" screen); the answer is file reads
+    (before: it imported every kernel module, and with them numba, to read their LAZY flags)."""
+    code = "import sys, ikcore.compiled as c; c.cache_is_warm(); c.cache_is_warm(('_fabrik',)); print('numba' in sys.modules)"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=_env(IKPLAY_CACHE_DIR=str(tmp_path / "c")), capture_output=True,
+        text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-1] == "False"
